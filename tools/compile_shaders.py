@@ -1,0 +1,69 @@
+#!/usr/bin/env python3
+"""Compile every glsl/NAME.STAGE into spirv/NAME.STAGE.spv (glslangValidator -V --target-env vulkan1.2).
+
+--check recompiles into a temp dir and fails on any stale, missing or orphaned .spv, then runs
+spirv-val on every committed module: the CI step that keeps spirv/ 1:1 with glsl/.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from vkclouds.shadertools import ToolMissing, compile_tree, spirv_val  # noqa: E402
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--check", action="store_true", help="verify spirv/ matches glsl/ without writing it")
+    ap.add_argument("--glsl", type=Path, default=ROOT / "glsl")
+    ap.add_argument("--spirv", type=Path, default=ROOT / "spirv")
+    args = ap.parse_args(argv)
+    try:
+        if args.check:
+            return check(args.glsl, args.spirv)
+        diags = compile_tree(args.glsl, args.spirv)
+    except ToolMissing as exc:
+        print(f"compile_shaders: {exc}", file=sys.stderr)
+        return 2
+    for d in diags:
+        print(d, file=sys.stderr)
+    errors = [d for d in diags if d.severity == "error"]
+    expected = {f"{p.name}.spv" for p in args.glsl.iterdir() if p.is_file() and p.suffix.lstrip(".") in ("vert", "tesc", "tese", "geom", "frag", "comp")}
+    for orphan in sorted(p for p in args.spirv.glob("*.spv") if p.name not in expected):
+        orphan.unlink()
+        print(f"removed orphan {orphan}")
+    print(f"compiled {len(expected)} shader(s) into {args.spirv}" + (f", {len(errors)} error(s)" if errors else ""))
+    return 1 if errors else 0
+
+
+def check(glsl: Path, spirv: Path) -> int:
+    problems = []
+    with tempfile.TemporaryDirectory() as tmp:
+        fresh = Path(tmp)
+        diags = compile_tree(glsl, fresh)
+        problems += [str(d) for d in diags if d.severity == "error"]
+        want = {p.name: p.read_bytes() for p in fresh.glob("*.spv")}
+        have = {p.name: p.read_bytes() for p in spirv.glob("*.spv")} if spirv.is_dir() else {}
+        for name in sorted(want):
+            if name not in have:
+                problems.append(f"{spirv / name}: missing (run tools/compile_shaders.py)")
+            elif have[name] != want[name]:
+                problems.append(f"{spirv / name}: stale, differs from glsl/{name[:-4]} (run tools/compile_shaders.py)")
+        for name in sorted(set(have) - set(want)):
+            problems.append(f"{spirv / name}: orphaned, no glsl/{name[:-4]} (delete it)")
+    for name in sorted(have):
+        problems += [str(d) for d in spirv_val(spirv / name, str(spirv / name))]
+    for p in problems:
+        print(p, file=sys.stderr)
+    print(f"checked {len(have)} SPIR-V module(s): " + ("OK" if not problems else f"{len(problems)} problem(s)"))
+    return 1 if problems else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

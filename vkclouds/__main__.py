@@ -1,0 +1,7 @@
+"""``python -m vkclouds`` is the same as the ``vkclouds`` console script."""
+
+import sys
+
+from vkclouds.cli import main
+
+sys.exit(main())

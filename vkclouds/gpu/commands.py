@@ -1,0 +1,194 @@
+"""One-time command submission, image layout barriers, and timestamp queries."""
+
+from __future__ import annotations
+
+import contextlib
+
+from vkclouds.gpu._vk import call, ffi, track, untrack, vk
+
+FENCE_TIMEOUT_NS = 120 * 10**9  # lavapipe is slow, but two minutes means something is stuck
+
+
+class Fence:
+    """A fence owned by its creator; ``wait()`` turns VkTimeout into a clear error."""
+
+    def __init__(self, ctx, signaled: bool = False):
+        self.ctx = ctx
+        info = vk.VkFenceCreateInfo(flags=vk.VK_FENCE_CREATE_SIGNALED_BIT if signaled else 0)
+        self.handle = call(vk.vkCreateFence, ctx.device, info, None, what="creating a fence")
+        track("VkFence")
+        ctx.adopt(self)
+
+    def wait(self, what: str, timeout_ns: int = FENCE_TIMEOUT_NS) -> None:
+        from vkclouds.errors import VulkanError
+
+        try:
+            vk.vkWaitForFences(self.ctx.device, 1, [self.handle], vk.VK_TRUE, timeout_ns)
+        except vk.VkTimeout as exc:  # expected positive code: report it, don't hang
+            raise VulkanError(f"timed out after {timeout_ns / 1e9:.0f} s waiting for {what}") from exc
+        except (vk.VkError, vk.VkException):
+            call(vk.vkWaitForFences, self.ctx.device, 1, [self.handle], vk.VK_TRUE, timeout_ns, what=f"waiting for {what}")
+
+    def reset(self) -> None:
+        vk.vkResetFences(self.ctx.device, 1, [self.handle])
+
+    def close(self) -> None:
+        if self.handle is not None:
+            vk.vkDestroyFence(self.ctx.device, self.handle, None)
+            untrack("VkFence")
+            self.handle = None
+            self.ctx.release(self)
+
+
+class CommandBuffer:
+    """A primary command buffer from the context's pool, with a fence for its submissions."""
+
+    def __init__(self, ctx):
+        self.ctx = ctx
+        info = vk.VkCommandBufferAllocateInfo(
+            commandPool=ctx.command_pool, level=vk.VK_COMMAND_BUFFER_LEVEL_PRIMARY, commandBufferCount=1
+        )
+        self.handle = call(vk.vkAllocateCommandBuffers, ctx.device, info, what="allocating a command buffer")[0]
+        track("VkCommandBuffer")
+        self.fence = Fence(ctx)
+        ctx.adopt(self)
+        self._keepalive: list = []  # cffi objects (push-constant data...) that must outlive recording
+
+    def keep(self, obj):
+        """Keep ``obj`` alive until the next ``begin()`` (cffi memory used by recorded commands)."""
+        self._keepalive.append(obj)
+        return obj
+
+    def begin(self, one_time: bool = True) -> None:
+        vk.vkResetCommandBuffer(self.handle, 0)
+        self._keepalive.clear()
+        flags = vk.VK_COMMAND_BUFFER_USAGE_ONE_TIME_SUBMIT_BIT if one_time else 0
+        call(vk.vkBeginCommandBuffer, self.handle, vk.VkCommandBufferBeginInfo(flags=flags), what="beginning a command buffer")
+
+    def end(self) -> None:
+        call(vk.vkEndCommandBuffer, self.handle, what="ending a command buffer")
+
+    def submit_and_wait(self, what: str = "a GPU submission") -> None:
+        self.fence.reset()
+        cmds = ffi.new("VkCommandBuffer[]", [self.handle])
+        submit = vk.VkSubmitInfo(commandBufferCount=1, pCommandBuffers=cmds)
+        call(vk.vkQueueSubmit, self.ctx.queue, 1, [submit], self.fence.handle, what=f"submitting {what}")
+        self.fence.wait(what)
+
+    def close(self) -> None:
+        if self.handle is not None:
+            vk.vkFreeCommandBuffers(self.ctx.device, self.ctx.command_pool, 1, [self.handle])
+            untrack("VkCommandBuffer")
+            self.handle = None
+            self.fence.close()
+            self._keepalive.clear()
+            self.ctx.release(self)
+
+
+@contextlib.contextmanager
+def one_time_commands(ctx, what: str):
+    """``with one_time_commands(ctx, 'uploading x') as cmd:`` records, submits and waits."""
+    cb = CommandBuffer(ctx)
+    try:
+        cb.begin()
+        yield cb
+        cb.end()
+        cb.submit_and_wait(what)
+    finally:
+        cb.close()
+
+
+_ACCESS_FOR_LAYOUT = {
+    "VK_IMAGE_LAYOUT_UNDEFINED": (0, "VK_PIPELINE_STAGE_TOP_OF_PIPE_BIT"),
+    "VK_IMAGE_LAYOUT_GENERAL": (
+        "VK_ACCESS_SHADER_READ_BIT|VK_ACCESS_SHADER_WRITE_BIT",
+        "VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT",
+    ),
+    "VK_IMAGE_LAYOUT_TRANSFER_SRC_OPTIMAL": ("VK_ACCESS_TRANSFER_READ_BIT", "VK_PIPELINE_STAGE_TRANSFER_BIT"),
+    "VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL": ("VK_ACCESS_TRANSFER_WRITE_BIT", "VK_PIPELINE_STAGE_TRANSFER_BIT"),
+    "VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL": (
+        "VK_ACCESS_SHADER_READ_BIT",
+        "VK_PIPELINE_STAGE_VERTEX_SHADER_BIT|VK_PIPELINE_STAGE_TESSELLATION_EVALUATION_SHADER_BIT"
+        "|VK_PIPELINE_STAGE_FRAGMENT_SHADER_BIT|VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT",
+    ),
+    "VK_IMAGE_LAYOUT_COLOR_ATTACHMENT_OPTIMAL": (
+        "VK_ACCESS_COLOR_ATTACHMENT_WRITE_BIT",
+        "VK_PIPELINE_STAGE_COLOR_ATTACHMENT_OUTPUT_BIT",
+    ),
+}
+
+
+def _bits(spec) -> int:
+    if not spec:
+        return 0
+    out = 0
+    for name in spec.split("|"):
+        out |= getattr(vk, name)
+    return out
+
+
+def transition(cmd: CommandBuffer, image, new_layout: str, aspect: int | None = None) -> None:
+    """Record a full-image layout transition from the image's tracked layout to ``new_layout``."""
+    old = image.layout
+    src_access, src_stage = _ACCESS_FOR_LAYOUT[old]
+    dst_access, dst_stage = _ACCESS_FOR_LAYOUT[new_layout]
+    barrier = vk.VkImageMemoryBarrier(
+        srcAccessMask=_bits(src_access),
+        dstAccessMask=_bits(dst_access),
+        oldLayout=getattr(vk, old),
+        newLayout=getattr(vk, new_layout),
+        srcQueueFamilyIndex=vk.VK_QUEUE_FAMILY_IGNORED,
+        dstQueueFamilyIndex=vk.VK_QUEUE_FAMILY_IGNORED,
+        image=image.handle,
+        subresourceRange=image.subresource_range(aspect),
+    )
+    vk.vkCmdPipelineBarrier(cmd.handle, _bits(src_stage), _bits(dst_stage), 0, 0, None, 0, None, 1, [barrier])
+    image.layout = new_layout
+
+
+class TimestampQueries:
+    """A small timestamp query pool: ``write(cmd, i)`` then ``seconds(a, b)`` after the submit."""
+
+    def __init__(self, ctx, count: int = 2):
+        self.ctx = ctx
+        self.count = count
+        self.period_ns = ctx.limits.timestampPeriod
+        fam = vk.vkGetPhysicalDeviceQueueFamilyProperties(ctx.physical_device)[ctx.queue_family]
+        self.valid_bits = fam.timestampValidBits
+        if self.valid_bits == 0 or not ctx.limits.timestampComputeAndGraphics:
+            from vkclouds.errors import DeviceUnsuitable
+
+            raise DeviceUnsuitable(f"{ctx.device_name} has no timestamp queries on its queue")
+        info = vk.VkQueryPoolCreateInfo(queryType=vk.VK_QUERY_TYPE_TIMESTAMP, queryCount=count)
+        self.handle = call(vk.vkCreateQueryPool, ctx.device, info, None, what="creating a timestamp query pool")
+        track("VkQueryPool")
+        ctx.adopt(self)
+
+    def reset(self, cmd: CommandBuffer) -> None:
+        vk.vkCmdResetQueryPool(cmd.handle, self.handle, 0, self.count)
+
+    def write(self, cmd: CommandBuffer, index: int, stage=None) -> None:
+        stage = vk.VK_PIPELINE_STAGE_BOTTOM_OF_PIPE_BIT if stage is None else stage
+        vk.vkCmdWriteTimestamp(cmd.handle, stage, self.handle, index)
+
+    def ticks(self) -> list[int]:
+        data = ffi.new("uint64_t[]", self.count)
+        call(
+            vk.vkGetQueryPoolResults,
+            self.ctx.device, self.handle, 0, self.count, self.count * 8, data, 8,
+            vk.VK_QUERY_RESULT_64_BIT | vk.VK_QUERY_RESULT_WAIT_BIT,
+            what="reading timestamp queries",
+        )
+        mask = (1 << self.valid_bits) - 1 if self.valid_bits < 64 else (1 << 64) - 1
+        return [int(data[i]) & mask for i in range(self.count)]
+
+    def seconds(self, a: int = 0, b: int = 1) -> float:
+        t = self.ticks()
+        return (t[b] - t[a]) * self.period_ns * 1e-9
+
+    def close(self) -> None:
+        if self.handle is not None:
+            vk.vkDestroyQueryPool(self.ctx.device, self.handle, None)
+            untrack("VkQueryPool")
+            self.handle = None
+            self.ctx.release(self)

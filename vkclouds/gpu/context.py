@@ -1,0 +1,395 @@
+"""Vulkan instance, validation messenger, physical-device choice with reasons, device, queue, pools.
+
+A ``Context`` owns every Vulkan object made through it: resources register with it and are
+destroyed in reverse order of creation by ``close()`` (idempotent), also on exceptions in a
+``with`` block.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import threading
+from dataclasses import dataclass, field
+
+from vkclouds.errors import DeviceUnsuitable, NoVulkanDriver, ValidationFailure, VulkanError
+from vkclouds.gpu._vk import INSTALL_HINT, call, ffi, require_vulkan, track, untrack, vk, vk_error_name
+
+log = logging.getLogger("vkclouds.gpu")
+
+VALIDATION_LAYER = "VK_LAYER_KHRONOS_validation"
+API_VERSION = (1, 2, 0)
+
+# Formats the noise volume is stored in; the device must be able to write them from a compute
+# shader (storage image) and filter them in the renderer (sampled, linear) as 3D images.
+VOLUME_FORMATS = {
+    "r8": "VK_FORMAT_R8_UNORM",
+    "rgba8": "VK_FORMAT_R8G8B8A8_UNORM",
+    "r16f": "VK_FORMAT_R16_SFLOAT",
+    "rgba16f": "VK_FORMAT_R16G16B16A16_SFLOAT",
+    "r32f": "VK_FORMAT_R32_SFLOAT",
+    "rgba32f": "VK_FORMAT_R32G32B32A32_SFLOAT",
+}
+REQUIRED_FEATURES = ("tessellationShader", "shaderStorageImageWriteWithoutFormat")
+OPTIONAL_FEATURES = ("fillModeNonSolid", "pipelineStatisticsQuery", "sampleRateShading", "samplerAnisotropy")
+# The bindings leave the Vulkan 1.1 names of these two bits as None; values from the spec.
+FORMAT_FEATURE_TRANSFER_SRC = 0x4000
+FORMAT_FEATURE_TRANSFER_DST = 0x8000
+_TYPE_RANK = {"DISCRETE_GPU": 4, "INTEGRATED_GPU": 3, "VIRTUAL_GPU": 2, "OTHER": 1, "CPU": 0}
+
+
+def validation_requested(flag: bool | None = None) -> bool:
+    """``--validation`` wins; otherwise VKCLOUDS_VALIDATION=1 turns the layer on."""
+    if flag is not None:
+        return flag
+    return os.environ.get("VKCLOUDS_VALIDATION", "").strip().lower() in ("1", "true", "yes", "on", "strict")
+
+
+def version_str(v: int) -> str:
+    return f"{v >> 22}.{(v >> 12) & 0x3FF}.{v & 0xFFF}"
+
+
+@dataclass
+class DeviceReport:
+    """One physical device as `vkclouds devices` shows it."""
+
+    index: int
+    name: str
+    type: str
+    driver: str
+    api_version: str
+    reasons: list[str] = field(default_factory=list)
+    handle: object = None
+    queue_family: int | None = None
+
+    @property
+    def usable(self) -> bool:
+        return not self.reasons
+
+    @property
+    def rank(self) -> int:
+        return _TYPE_RANK.get(self.type, 1)
+
+    def line(self) -> str:
+        status = "usable" if self.usable else "not usable: " + "; ".join(self.reasons)
+        return f"[{self.index}] {self.name} ({self.type.lower().replace('_', ' ')}, driver {self.driver}, Vulkan {self.api_version}): {status}"
+
+
+# The vulkan package keeps one Python callback for all messengers; route messages to every
+# context that has validation on.
+_MESSENGER_SINKS: list = []
+_SINK_LOCK = threading.Lock()
+
+
+def _debug_callback(severity, types, callback_data, user_data):
+    try:
+        msg = ffi.string(callback_data.pMessage).decode("utf-8", "replace")
+    except Exception:  # pragma: no cover - defensive, a callback must never raise into C
+        msg = "<unreadable validation message>"
+    with _SINK_LOCK:
+        sinks = list(_MESSENGER_SINKS)
+    for sink in sinks:
+        sink(int(severity), msg)
+    return 0  # VK_FALSE: never abort the call
+
+
+class Context:
+    """Instance + device + queue + command pool, the owner of everything made through it."""
+
+    def __init__(
+        self,
+        *,
+        validation: bool | None = None,
+        gpu: str | None = None,
+        instance_extensions: tuple[str, ...] = (),
+        device_extensions: tuple[str, ...] = (),
+        app_name: str = "vkclouds",
+    ):
+        self.vk = require_vulkan()
+        self.validation = validation_requested(validation)
+        self.validation_messages: list[tuple[str, str]] = []
+        self._children: list = []  # resources, closed LIFO before our own handles
+        self._own: list[tuple[str, object]] = []  # (kind, destroy thunk) LIFO
+        self._closed = False
+        self.instance = None
+        self.device = None
+        try:
+            self._create_instance(instance_extensions, app_name)
+            self._pick_device(gpu if gpu is not None else os.environ.get("VKCLOUDS_GPU") or None, device_extensions)
+            self._create_device(device_extensions)
+        except BaseException:
+            self.close(check=False)
+            raise
+
+    # ------------------------------------------------------------------ ownership
+    def _own_handle(self, kind: str, destroy) -> None:
+        track(kind)
+        self._own.append((kind, destroy))
+
+    def adopt(self, resource) -> None:
+        """Register a resource (anything with ``close()``) to be closed with this context."""
+        self._children.append(resource)
+
+    def release(self, resource) -> None:
+        try:
+            self._children.remove(resource)
+        except ValueError:
+            pass
+
+    def close(self, check: bool = True) -> None:
+        """Destroy every child, then our own handles, in reverse order of creation. Idempotent."""
+        if self._closed:
+            return
+        self._closed = True
+        if self.device is not None:
+            try:
+                vk.vkDeviceWaitIdle(self.device)
+            except (vk.VkError, vk.VkException) as exc:  # device lost: still free what we can
+                log.warning("vkDeviceWaitIdle failed with %s during close", vk_error_name(exc))
+        while self._children:
+            self._children[-1].close()
+        while self._own:
+            kind, destroy = self._own.pop()
+            destroy()
+            untrack(kind)
+        with _SINK_LOCK:
+            if self._sink in _MESSENGER_SINKS:
+                _MESSENGER_SINKS.remove(self._sink)
+        if check:
+            self.check_validation()
+
+    def check_validation(self) -> None:
+        """Raise ValidationFailure if the validation layer reported anything (strict mode)."""
+        if self.validation_messages:
+            first = self.validation_messages[0][1].replace("\n", " ")
+            raise ValidationFailure(
+                f"validation layer reported {len(self.validation_messages)} message(s); first: {first[:400]}"
+            )
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, exc_type, exc, tb):
+        # Do not mask the original error with a validation summary.
+        self.close(check=exc_type is None)
+
+    # ------------------------------------------------------------------ instance
+    def _sink(self, severity: int, msg: str) -> None:
+        level = "error" if severity & vk.VK_DEBUG_UTILS_MESSAGE_SEVERITY_ERROR_BIT_EXT else "warning"
+        self.validation_messages.append((level, msg))
+        log.error("validation %s: %s", level, msg)
+
+    def _create_instance(self, extra_exts, app_name) -> None:
+        layers_avail = {p.layerName for p in _enumerate(vk.vkEnumerateInstanceLayerProperties)}
+        exts_avail = {p.extensionName for p in _enumerate(vk.vkEnumerateInstanceExtensionProperties, None)}
+        layers, exts = [], list(extra_exts)
+        if self.validation:
+            if VALIDATION_LAYER not in layers_avail:
+                raise NoVulkanDriver(
+                    f"validation was requested but {VALIDATION_LAYER} is not installed; "
+                    "apt-get install vulkan-validationlayers"
+                )
+            layers.append(VALIDATION_LAYER)
+            exts.append(vk.VK_EXT_DEBUG_UTILS_EXTENSION_NAME)
+        missing = [e for e in exts if e not in exts_avail and e != vk.VK_EXT_DEBUG_UTILS_EXTENSION_NAME]
+        if missing:
+            raise NoVulkanDriver(f"Vulkan instance extension(s) {', '.join(missing)} not available")
+        self._app_name = ffi.new("char[]", app_name.encode())
+        app_info = vk.VkApplicationInfo(
+            pApplicationName=app_name,
+            applicationVersion=vk.VK_MAKE_VERSION(0, 1, 0),
+            pEngineName="vkclouds",
+            engineVersion=vk.VK_MAKE_VERSION(0, 1, 0),
+            apiVersion=vk.VK_MAKE_VERSION(*API_VERSION),
+        )
+        info = vk.VkInstanceCreateInfo(
+            pApplicationInfo=app_info,
+            enabledLayerCount=len(layers),
+            ppEnabledLayerNames=layers or None,
+            enabledExtensionCount=len(exts),
+            ppEnabledExtensionNames=exts or None,
+        )
+        try:
+            self.instance = vk.vkCreateInstance(info, None)
+        except (vk.VkError, vk.VkException) as exc:
+            if isinstance(exc, vk.VkErrorIncompatibleDriver):
+                raise NoVulkanDriver(f"no Vulkan driver found (vkCreateInstance: VK_ERROR_INCOMPATIBLE_DRIVER); {INSTALL_HINT}") from exc
+            raise VulkanError(f"vkCreateInstance failed with {vk_error_name(exc)} while creating the Vulkan 1.2 instance") from exc
+        inst = self.instance
+        self._own_handle("VkInstance", lambda: vk.vkDestroyInstance(inst, None))
+        self.instance_extensions = tuple(exts)
+        if self.validation:
+            with _SINK_LOCK:
+                _MESSENGER_SINKS.append(self._sink)
+            create = vk.vkGetInstanceProcAddr(inst, "vkCreateDebugUtilsMessengerEXT")
+            destroy = vk.vkGetInstanceProcAddr(inst, "vkDestroyDebugUtilsMessengerEXT")
+            minfo = vk.VkDebugUtilsMessengerCreateInfoEXT(
+                messageSeverity=vk.VK_DEBUG_UTILS_MESSAGE_SEVERITY_WARNING_BIT_EXT
+                | vk.VK_DEBUG_UTILS_MESSAGE_SEVERITY_ERROR_BIT_EXT,
+                messageType=vk.VK_DEBUG_UTILS_MESSAGE_TYPE_GENERAL_BIT_EXT
+                | vk.VK_DEBUG_UTILS_MESSAGE_TYPE_VALIDATION_BIT_EXT
+                | vk.VK_DEBUG_UTILS_MESSAGE_TYPE_PERFORMANCE_BIT_EXT,
+                pfnUserCallback=_debug_callback,
+            )
+            messenger = call(create, inst, minfo, None, what="creating the validation messenger")
+            self._own_handle("VkDebugUtilsMessengerEXT", lambda: destroy(inst, messenger, None))
+
+    # ------------------------------------------------------------------ devices
+    def _pick_device(self, wanted: str | None, device_exts) -> None:
+        reports = survey_devices(self.instance, device_exts)
+        if not reports:
+            raise NoVulkanDriver(f"Vulkan found no physical device; {INSTALL_HINT}")
+        self.device_reports = reports
+        pool = reports
+        if wanted:
+            pool = [r for r in reports if wanted.lower() in r.name.lower()]
+            if not pool:
+                names = ", ".join(r.name for r in reports)
+                raise DeviceUnsuitable(f"no Vulkan device matches --gpu {wanted!r} (devices: {names})")
+        usable = [r for r in pool if r.usable]
+        if not usable:
+            raise DeviceUnsuitable("no usable Vulkan device: " + " | ".join(r.line() for r in pool))
+        # Prefer a real GPU; lavapipe (a CPU device) is the fallback. Stable for equal ranks.
+        best = max(usable, key=lambda r: (r.rank, -r.index))
+        for r in reports:
+            log.debug("device %s%s", r.line(), "  <- chosen" if r is best else "")
+        self.report = best
+        self.physical_device = best.handle
+        self.queue_family = best.queue_family
+        self.properties = vk.vkGetPhysicalDeviceProperties(best.handle)
+        self.limits = self.properties.limits
+        self.memory_properties = vk.vkGetPhysicalDeviceMemoryProperties(best.handle)
+        self.device_name = best.name
+        self.is_cpu = best.type == "CPU"
+
+    def _create_device(self, device_exts) -> None:
+        feats_avail = vk.vkGetPhysicalDeviceFeatures(self.physical_device)
+        enable = {f: True for f in REQUIRED_FEATURES}
+        for f in OPTIONAL_FEATURES:
+            if getattr(feats_avail, f):
+                enable[f] = True
+        self.features = frozenset(enable)
+        features = vk.VkPhysicalDeviceFeatures(**enable)
+        priorities = ffi.new("float[]", [1.0])
+        qinfo = vk.VkDeviceQueueCreateInfo(queueFamilyIndex=self.queue_family, queueCount=1, pQueuePriorities=priorities)
+        exts = list(device_exts)
+        info = vk.VkDeviceCreateInfo(
+            queueCreateInfoCount=1,
+            pQueueCreateInfos=[qinfo],
+            enabledExtensionCount=len(exts),
+            ppEnabledExtensionNames=exts or None,
+            pEnabledFeatures=features,
+        )
+        self.device = call(vk.vkCreateDevice, self.physical_device, info, None, what=f"creating the logical device on {self.device_name}")
+        dev = self.device
+        self._own_handle("VkDevice", lambda: vk.vkDestroyDevice(dev, None))
+        self.queue = vk.vkGetDeviceQueue(dev, self.queue_family, 0)
+        pinfo = vk.VkCommandPoolCreateInfo(
+            flags=vk.VK_COMMAND_POOL_CREATE_RESET_COMMAND_BUFFER_BIT, queueFamilyIndex=self.queue_family
+        )
+        self.command_pool = call(vk.vkCreateCommandPool, dev, pinfo, None, what="creating the command pool")
+        pool = self.command_pool
+        self._own_handle("VkCommandPool", lambda: vk.vkDestroyCommandPool(dev, pool, None))
+        log.info("using %s (%s, Vulkan %s)", self.device_name, self.report.driver, self.report.api_version)
+
+    # ------------------------------------------------------------------ helpers
+    def memory_type(self, type_bits: int, flags: int, what: str) -> int:
+        """Index of the first memory type allowed by ``type_bits`` that has all of ``flags``."""
+        mp = self.memory_properties
+        for i in range(mp.memoryTypeCount):
+            if type_bits & (1 << i) and (mp.memoryTypes[i].propertyFlags & flags) == flags:
+                return i
+        raise VulkanError(f"no memory type with flags 0x{flags:x} for {what} on {self.device_name}")
+
+    def heap_size(self, type_index: int) -> int:
+        mp = self.memory_properties
+        return mp.memoryHeaps[mp.memoryTypes[type_index].heapIndex].size
+
+    def format_features(self, vk_format: int) -> int:
+        return vk.vkGetPhysicalDeviceFormatProperties(self.physical_device, vk_format).optimalTilingFeatures
+
+
+def _enumerate(fn, *args):
+    try:
+        return fn(*args)
+    except (vk.VkError, vk.VkException) as exc:
+        if isinstance(exc, vk.VkErrorIncompatibleDriver):
+            raise NoVulkanDriver(f"no Vulkan driver found; {INSTALL_HINT}") from exc
+        raise VulkanError(f"{fn.__name__} failed with {vk_error_name(exc)}") from exc
+
+
+def survey_devices(instance, device_exts=()) -> list[DeviceReport]:
+    """Every physical device with the reasons it cannot run vkclouds (empty list = usable)."""
+    devices = _enumerate(vk.vkEnumeratePhysicalDevices, instance)
+    reports = []
+    for i, pd in enumerate(devices):
+        props = vk.vkGetPhysicalDeviceProperties(pd)
+        dtype = _device_type(props.deviceType)
+        driver = "?"
+        try:
+            drv = vk.VkPhysicalDeviceDriverProperties()
+            p2 = vk.VkPhysicalDeviceProperties2(pNext=drv)
+            vk.vkGetPhysicalDeviceProperties2(pd, p2)
+            driver = f"{ffi.string(drv.driverName).decode()} {ffi.string(drv.driverInfo).decode()}".strip()
+        except Exception:  # very old drivers: keep the '?'
+            pass
+        rep = DeviceReport(i, props.deviceName, dtype, driver, version_str(props.apiVersion), handle=pd)
+        if props.apiVersion < vk.VK_MAKE_VERSION(*API_VERSION):
+            rep.reasons.append(f"Vulkan {rep.api_version} < 1.2")
+        feats = vk.vkGetPhysicalDeviceFeatures(pd)
+        for f in REQUIRED_FEATURES:
+            if not getattr(feats, f):
+                rep.reasons.append(f"no {f}")
+        families = vk.vkGetPhysicalDeviceQueueFamilyProperties(pd)
+        want = vk.VK_QUEUE_GRAPHICS_BIT | vk.VK_QUEUE_COMPUTE_BIT
+        for qi, fam in enumerate(families):
+            if fam.queueFlags & want == want and fam.queueCount > 0:
+                rep.queue_family = qi
+                break
+        else:
+            rep.reasons.append("no graphics+compute queue")
+        need = (
+            vk.VK_FORMAT_FEATURE_STORAGE_IMAGE_BIT
+            | vk.VK_FORMAT_FEATURE_SAMPLED_IMAGE_BIT
+            | FORMAT_FEATURE_TRANSFER_SRC
+            | FORMAT_FEATURE_TRANSFER_DST
+        )
+        for short, fmt_name in VOLUME_FORMATS.items():
+            fmt = getattr(vk, fmt_name)
+            have = vk.vkGetPhysicalDeviceFormatProperties(pd, fmt).optimalTilingFeatures
+            if have & need != need:
+                rep.reasons.append(f"{short} not usable as a storage+sampled image")
+        if device_exts:
+            avail = {e.extensionName for e in _enumerate(vk.vkEnumerateDeviceExtensionProperties, pd, None)}
+            for e in device_exts:
+                if e not in avail:
+                    rep.reasons.append(f"no {e}")
+        reports.append(rep)
+    return reports
+
+
+def _device_type(t: int) -> str:
+    for name in ("DISCRETE_GPU", "INTEGRATED_GPU", "VIRTUAL_GPU", "CPU"):
+        if t == getattr(vk, f"VK_PHYSICAL_DEVICE_TYPE_{name}"):
+            return name
+    return "OTHER"
+
+
+def list_devices() -> list[DeviceReport]:
+    """Reports for `vkclouds devices`, with a throw-away instance (no validation)."""
+    require_vulkan()
+    app_info = vk.VkApplicationInfo(pApplicationName="vkclouds", apiVersion=vk.VK_MAKE_VERSION(*API_VERSION))
+    info = vk.VkInstanceCreateInfo(pApplicationInfo=app_info)
+    try:
+        inst = vk.vkCreateInstance(info, None)
+    except vk.VkErrorIncompatibleDriver as exc:
+        raise NoVulkanDriver(f"no Vulkan driver found (vkCreateInstance: VK_ERROR_INCOMPATIBLE_DRIVER); {INSTALL_HINT}") from exc
+    track("VkInstance")
+    try:
+        reports = survey_devices(inst)
+    finally:
+        vk.vkDestroyInstance(inst, None)
+        untrack("VkInstance")
+    if not reports:
+        raise NoVulkanDriver(f"Vulkan found no physical device; {INSTALL_HINT}")
+    return reports

@@ -1,0 +1,326 @@
+"""Buffers, 2D/3D images and samplers: memory-type choice, limit checks before allocating,
+upload from numpy and readback to numpy (honouring the copy's row pitch)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from vkclouds.errors import DeviceLimitError
+from vkclouds.gpu._vk import call, ffi, track, untrack, vk
+from vkclouds.gpu.commands import one_time_commands, transition
+
+# format name -> (numpy dtype, components); the texel size follows.
+FORMAT_INFO = {
+    "VK_FORMAT_R8_UNORM": (np.uint8, 1),
+    "VK_FORMAT_R8G8B8A8_UNORM": (np.uint8, 4),
+    "VK_FORMAT_R8G8B8A8_SRGB": (np.uint8, 4),
+    "VK_FORMAT_B8G8R8A8_UNORM": (np.uint8, 4),
+    "VK_FORMAT_B8G8R8A8_SRGB": (np.uint8, 4),
+    "VK_FORMAT_R16_SFLOAT": (np.float16, 1),
+    "VK_FORMAT_R16G16B16A16_SFLOAT": (np.float16, 4),
+    "VK_FORMAT_R32_SFLOAT": (np.float32, 1),
+    "VK_FORMAT_R32G32B32A32_SFLOAT": (np.float32, 4),
+    "VK_FORMAT_D32_SFLOAT": (np.float32, 1),
+}
+_FORMAT_BY_VALUE = {getattr(vk, n): n for n in FORMAT_INFO} if vk is not None else {}
+
+HOST = "host"
+DEVICE = "device"
+
+
+def format_name(fmt: int) -> str:
+    return _FORMAT_BY_VALUE.get(fmt, str(fmt))
+
+
+def _mib(n: int) -> str:
+    return f"{n / 2**20:.1f} MiB"
+
+
+class Buffer:
+    """A VkBuffer with its own memory; ``memory=HOST`` maps it (coherent) for write()/read()."""
+
+    def __init__(self, ctx, size: int, usage: int, memory: str = HOST, what: str = "a buffer"):
+        self.ctx, self.size, self.what = ctx, int(size), what
+        self.handle = self.memory = None
+        if self.size <= 0:
+            raise DeviceLimitError(f"{what}: size must be positive, got {self.size} bytes")
+        if usage & vk.VK_BUFFER_USAGE_STORAGE_BUFFER_BIT and self.size > ctx.limits.maxStorageBufferRange:
+            raise DeviceLimitError(
+                f"{what}: {_mib(self.size)} exceeds maxStorageBufferRange {_mib(ctx.limits.maxStorageBufferRange)} on {ctx.device_name}"
+            )
+        flags = (
+            vk.VK_MEMORY_PROPERTY_HOST_VISIBLE_BIT | vk.VK_MEMORY_PROPERTY_HOST_COHERENT_BIT
+            if memory == HOST
+            else vk.VK_MEMORY_PROPERTY_DEVICE_LOCAL_BIT
+        )
+        info = vk.VkBufferCreateInfo(size=self.size, usage=usage, sharingMode=vk.VK_SHARING_MODE_EXCLUSIVE)
+        ctx.adopt(self)
+        try:
+            self.handle = call(vk.vkCreateBuffer, ctx.device, info, None, what=f"creating {what} ({_mib(self.size)})")
+            track("VkBuffer")
+            req = vk.vkGetBufferMemoryRequirements(ctx.device, self.handle)
+            mtype = ctx.memory_type(req.memoryTypeBits, flags, what)
+            if req.size > ctx.heap_size(mtype):
+                raise DeviceLimitError(f"{what}: {_mib(req.size)} exceeds the memory heap ({_mib(ctx.heap_size(mtype))}) of {ctx.device_name}")
+            self.memory = _allocate(ctx, req.size, mtype, what)
+            call(vk.vkBindBufferMemory, ctx.device, self.handle, self.memory, 0, what=f"binding memory for {what}")
+        except BaseException:
+            self.close()
+            raise
+        self.host = memory == HOST
+
+    def write(self, data, offset: int = 0) -> None:
+        raw = np.ascontiguousarray(data).view(np.uint8).reshape(-1)
+        if offset + raw.nbytes > self.size:
+            raise DeviceLimitError(f"{self.what}: write of {raw.nbytes} bytes at {offset} overflows {self.size}")
+        mapped = call(vk.vkMapMemory, self.ctx.device, self.memory, offset, raw.nbytes, 0, what=f"mapping {self.what}")
+        try:
+            np.frombuffer(mapped, dtype=np.uint8)[:] = raw
+        finally:
+            vk.vkUnmapMemory(self.ctx.device, self.memory)
+
+    def read(self, dtype=np.uint8, offset: int = 0, nbytes: int | None = None) -> np.ndarray:
+        nbytes = self.size - offset if nbytes is None else nbytes
+        mapped = call(vk.vkMapMemory, self.ctx.device, self.memory, offset, nbytes, 0, what=f"mapping {self.what}")
+        try:
+            out = np.frombuffer(mapped, dtype=np.uint8).copy()  # copy before unmapping: it is a view
+        finally:
+            vk.vkUnmapMemory(self.ctx.device, self.memory)
+        return out.view(dtype)
+
+    def close(self) -> None:
+        dev = self.ctx.device
+        if self.handle is not None:
+            vk.vkDestroyBuffer(dev, self.handle, None)
+            untrack("VkBuffer")
+            self.handle = None
+        if self.memory is not None:
+            vk.vkFreeMemory(dev, self.memory, None)
+            untrack("VkDeviceMemory")
+            self.memory = None
+        self.ctx.release(self)
+
+
+def _allocate(ctx, size: int, mtype: int, what: str):
+    info = vk.VkMemoryAllocateInfo(allocationSize=size, memoryTypeIndex=mtype)
+    mem = call(vk.vkAllocateMemory, ctx.device, info, None, what=f"allocating {_mib(size)} for {what}")
+    track("VkDeviceMemory")
+    return mem
+
+
+class Image:
+    """A device-local 2D or 3D image with one view; tracks its layout for barriers."""
+
+    def __init__(
+        self,
+        ctx,
+        extent: tuple[int, int, int],
+        fmt: str,
+        usage: int,
+        *,
+        samples: int = 1,
+        what: str = "an image",
+        dim: int | None = None,
+    ):
+        self.ctx, self.what = ctx, what
+        self.handle = self.memory = self.view = None
+        w, h, d = (int(x) for x in extent)
+        self.extent = (w, h, d)
+        self.dim = dim or (3 if d > 1 else 2)
+        self.format_name = fmt
+        self.format = getattr(vk, fmt)
+        self.samples = samples
+        self.layout = "VK_IMAGE_LAYOUT_UNDEFINED"
+        self.is_depth = fmt.startswith("VK_FORMAT_D")
+        self.aspect = vk.VK_IMAGE_ASPECT_DEPTH_BIT if self.is_depth else vk.VK_IMAGE_ASPECT_COLOR_BIT
+        self.dtype, self.components = FORMAT_INFO[fmt]
+        self.texel_size = np.dtype(self.dtype).itemsize * self.components
+        self._check_limits(usage)
+        itype = vk.VK_IMAGE_TYPE_3D if self.dim == 3 else vk.VK_IMAGE_TYPE_2D
+        info = vk.VkImageCreateInfo(
+            imageType=itype,
+            format=self.format,
+            extent=vk.VkExtent3D(width=w, height=h, depth=d),
+            mipLevels=1,
+            arrayLayers=1,
+            samples=samples,
+            tiling=vk.VK_IMAGE_TILING_OPTIMAL,
+            usage=usage,
+            sharingMode=vk.VK_SHARING_MODE_EXCLUSIVE,
+            initialLayout=vk.VK_IMAGE_LAYOUT_UNDEFINED,
+        )
+        ctx.adopt(self)
+        try:
+            self.handle = call(vk.vkCreateImage, ctx.device, info, None, what=f"creating {what} {self.size_str()}")
+            track("VkImage")
+            req = vk.vkGetImageMemoryRequirements(ctx.device, self.handle)
+            mtype = ctx.memory_type(req.memoryTypeBits, vk.VK_MEMORY_PROPERTY_DEVICE_LOCAL_BIT, what)
+            self.memory = _allocate(ctx, req.size, mtype, what)
+            call(vk.vkBindImageMemory, ctx.device, self.handle, self.memory, 0, what=f"binding memory for {what}")
+            vinfo = vk.VkImageViewCreateInfo(
+                image=self.handle,
+                viewType=vk.VK_IMAGE_VIEW_TYPE_3D if self.dim == 3 else vk.VK_IMAGE_VIEW_TYPE_2D,
+                format=self.format,
+                subresourceRange=self.subresource_range(),
+            )
+            self.view = call(vk.vkCreateImageView, ctx.device, vinfo, None, what=f"creating a view of {what}")
+            track("VkImageView")
+        except BaseException:
+            self.close()
+            raise
+
+    def size_str(self) -> str:
+        w, h, d = self.extent
+        return f"{w}x{h}x{d}" if self.dim == 3 else f"{w}x{h}"
+
+    def _check_limits(self, usage: int) -> None:
+        ctx, lim = self.ctx, self.ctx.limits
+        w, h, d = self.extent
+        if min(w, h, d) < 1:
+            raise DeviceLimitError(f"{self.what}: size {self.size_str()} must be at least 1 in every axis")
+        cap = lim.maxImageDimension3D if self.dim == 3 else lim.maxImageDimension2D
+        capname = "maxImageDimension3D" if self.dim == 3 else "maxImageDimension2D"
+        if max(w, h, d) > cap:
+            raise DeviceLimitError(f"{self.what}: size {self.size_str()} exceeds {capname} {cap} of {ctx.device_name}")
+        itype = vk.VK_IMAGE_TYPE_3D if self.dim == 3 else vk.VK_IMAGE_TYPE_2D
+        try:
+            props = vk.vkGetPhysicalDeviceImageFormatProperties(
+                ctx.physical_device, self.format, itype, vk.VK_IMAGE_TILING_OPTIMAL, usage, 0
+            )
+        except vk.VkErrorFormatNotSupported:
+            raise DeviceLimitError(f"{self.what}: {self.format_name} {self.dim}D images with this usage are not supported by {ctx.device_name}") from None
+        me = props.maxExtent
+        if w > me.width or h > me.height or d > me.depth:
+            raise DeviceLimitError(
+                f"{self.what}: size {self.size_str()} exceeds the {self.format_name} limit {me.width}x{me.height}x{me.depth} of {ctx.device_name}"
+            )
+        if not props.sampleCounts & self.samples:
+            raise DeviceLimitError(f"{self.what}: {self.samples}x MSAA is not supported for {self.format_name} on {ctx.device_name}")
+        nbytes = w * h * d * self.texel_size * self.samples
+        if nbytes > props.maxResourceSize:
+            raise DeviceLimitError(f"{self.what}: {_mib(nbytes)} exceeds maxResourceSize {_mib(props.maxResourceSize)} of {ctx.device_name}")
+        mtype = ctx.memory_type(0xFFFFFFFF, vk.VK_MEMORY_PROPERTY_DEVICE_LOCAL_BIT, self.what)
+        if nbytes > ctx.heap_size(mtype):
+            raise DeviceLimitError(f"{self.what}: {_mib(nbytes)} exceeds the device-local heap ({_mib(ctx.heap_size(mtype))}) of {ctx.device_name}")
+
+    def subresource_range(self, aspect: int | None = None):
+        return vk.VkImageSubresourceRange(
+            aspectMask=self.aspect if aspect is None else aspect, baseMipLevel=0, levelCount=1, baseArrayLayer=0, layerCount=1
+        )
+
+    def _row_pitch(self) -> int:
+        """Bytes per row in staging copies: the device's optimal pitch alignment, a texel multiple."""
+        align = max(1, int(self.ctx.limits.optimalBufferCopyRowPitchAlignment))
+        step = math.lcm(align, self.texel_size)
+        return -(-self.extent[0] * self.texel_size // step) * step
+
+    def _region(self, pitch: int):
+        w, h, d = self.extent
+        return vk.VkBufferImageCopy(
+            bufferOffset=0,
+            bufferRowLength=pitch // self.texel_size,
+            bufferImageHeight=h,
+            imageSubresource=vk.VkImageSubresourceLayers(aspectMask=self.aspect, mipLevel=0, baseArrayLayer=0, layerCount=1),
+            imageOffset=vk.VkOffset3D(x=0, y=0, z=0),
+            imageExtent=vk.VkExtent3D(width=w, height=h, depth=d),
+        )
+
+    def upload(self, array: np.ndarray, final_layout: str = "VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL") -> None:
+        """Copy ``array`` ([z, y, x(, c)] of this format's dtype) into the image."""
+        w, h, d = self.extent
+        arr = np.asarray(array, dtype=self.dtype).reshape(d, h, w, self.components)
+        pitch = self._row_pitch()
+        staged = np.zeros((d, h, pitch), np.uint8)
+        staged[:, :, : w * self.texel_size] = np.ascontiguousarray(arr).view(np.uint8).reshape(d, h, -1)
+        staging = Buffer(self.ctx, staged.nbytes, vk.VK_BUFFER_USAGE_TRANSFER_SRC_BIT, HOST, f"staging for {self.what}")
+        try:
+            staging.write(staged)
+            region = self._region(pitch)
+            with one_time_commands(self.ctx, f"uploading {self.what}") as cmd:
+                transition(cmd, self, "VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL")
+                vk.vkCmdCopyBufferToImage(cmd.handle, staging.handle, self.handle, vk.VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL, 1, [region])
+                transition(cmd, self, final_layout)
+        finally:
+            staging.close()
+
+    def readback(self, final_layout: str | None = None) -> np.ndarray:
+        """The image as numpy ``[z, y, x, c]`` (3D) or ``[y, x, c]`` (2D), padding rows stripped."""
+        if self.samples != 1:
+            raise DeviceLimitError(f"{self.what}: a multisampled image must be resolved before readback")
+        w, h, d = self.extent
+        pitch = self._row_pitch()
+        staging = Buffer(self.ctx, pitch * h * d, vk.VK_BUFFER_USAGE_TRANSFER_DST_BIT, HOST, f"readback of {self.what}")
+        try:
+            keep = final_layout or self.layout
+            with one_time_commands(self.ctx, f"reading back {self.what}") as cmd:
+                transition(cmd, self, "VK_IMAGE_LAYOUT_TRANSFER_SRC_OPTIMAL")
+                vk.vkCmdCopyImageToBuffer(cmd.handle, self.handle, vk.VK_IMAGE_LAYOUT_TRANSFER_SRC_OPTIMAL, staging.handle, 1, [self._region(pitch)])
+                if keep != "VK_IMAGE_LAYOUT_UNDEFINED":
+                    transition(cmd, self, keep)
+            raw = staging.read().reshape(d, h, pitch)[:, :, : w * self.texel_size]
+        finally:
+            staging.close()
+        out = np.ascontiguousarray(raw).view(self.dtype).reshape(d, h, w, self.components)
+        return out if self.dim == 3 else out[0]
+
+    def close(self) -> None:
+        dev = self.ctx.device
+        if self.view is not None:
+            vk.vkDestroyImageView(dev, self.view, None)
+            untrack("VkImageView")
+            self.view = None
+        if self.handle is not None:
+            vk.vkDestroyImage(dev, self.handle, None)
+            untrack("VkImage")
+            self.handle = None
+        if self.memory is not None:
+            vk.vkFreeMemory(dev, self.memory, None)
+            untrack("VkDeviceMemory")
+            self.memory = None
+        self.ctx.release(self)
+
+
+class Sampler:
+    """A sampler; ``repeat=True, linear=True`` is the noise volume's REPEAT/trilinear sampler."""
+
+    def __init__(self, ctx, *, repeat: bool = True, linear: bool = True):
+        self.ctx = ctx
+        filt = vk.VK_FILTER_LINEAR if linear else vk.VK_FILTER_NEAREST
+        mode = vk.VK_SAMPLER_ADDRESS_MODE_REPEAT if repeat else vk.VK_SAMPLER_ADDRESS_MODE_CLAMP_TO_EDGE
+        info = vk.VkSamplerCreateInfo(
+            magFilter=filt,
+            minFilter=filt,
+            mipmapMode=vk.VK_SAMPLER_MIPMAP_MODE_LINEAR if linear else vk.VK_SAMPLER_MIPMAP_MODE_NEAREST,
+            addressModeU=mode,
+            addressModeV=mode,
+            addressModeW=mode,
+            maxLod=0.0,
+        )
+        self.handle = call(vk.vkCreateSampler, ctx.device, info, None, what="creating a sampler")
+        track("VkSampler")
+        ctx.adopt(self)
+
+    def close(self) -> None:
+        if self.handle is not None:
+            vk.vkDestroySampler(self.ctx.device, self.handle, None)
+            untrack("VkSampler")
+            self.handle = None
+            self.ctx.release(self)
+
+
+__all__ = ["Buffer", "Image", "Sampler", "HOST", "DEVICE", "FORMAT_INFO", "format_name", "ffi"]
+
+
+def volume_image(ctx, size: int, short_format: str, what: str = "the noise volume") -> Image:
+    """A size^3 3D image a compute shader writes (storage) and the renderer samples."""
+    from vkclouds.gpu.context import VOLUME_FORMATS
+
+    usage = (
+        vk.VK_IMAGE_USAGE_STORAGE_BIT
+        | vk.VK_IMAGE_USAGE_SAMPLED_BIT
+        | vk.VK_IMAGE_USAGE_TRANSFER_SRC_BIT
+        | vk.VK_IMAGE_USAGE_TRANSFER_DST_BIT
+    )
+    return Image(ctx, (size, size, size), VOLUME_FORMATS[short_format], usage, what=what, dim=3)

@@ -1,0 +1,337 @@
+"""Compute and graphics (tessellation-capable) pipeline builders, with their descriptor layouts.
+
+Per shared/DESIGN.md §4, every nested struct, array and string handed to a vkCreate* call is
+bound to a local that lives until the call returns (the bindings copy nested structs by value
+and the temporaries' strings would otherwise die early).
+"""
+
+from __future__ import annotations
+
+import struct
+from dataclasses import dataclass
+
+from vkclouds.errors import VulkanError
+from vkclouds.gpu._vk import call, ffi, track, untrack, vk
+from vkclouds.gpu.shaders import ShaderModule, load_spirv
+
+DESCRIPTOR_TYPES = {
+    "storage_image": "VK_DESCRIPTOR_TYPE_STORAGE_IMAGE",
+    "sampled_image": "VK_DESCRIPTOR_TYPE_COMBINED_IMAGE_SAMPLER",
+    "storage_buffer": "VK_DESCRIPTOR_TYPE_STORAGE_BUFFER",
+    "uniform_buffer": "VK_DESCRIPTOR_TYPE_UNIFORM_BUFFER",
+}
+STAGE_BITS = {
+    "vert": "VK_SHADER_STAGE_VERTEX_BIT",
+    "tesc": "VK_SHADER_STAGE_TESSELLATION_CONTROL_BIT",
+    "tese": "VK_SHADER_STAGE_TESSELLATION_EVALUATION_BIT",
+    "geom": "VK_SHADER_STAGE_GEOMETRY_BIT",
+    "frag": "VK_SHADER_STAGE_FRAGMENT_BIT",
+    "comp": "VK_SHADER_STAGE_COMPUTE_BIT",
+}
+
+
+@dataclass(frozen=True)
+class Binding:
+    """One descriptor binding of set 0: ``Binding(0, 'storage_image', stages=('comp',))``."""
+
+    binding: int
+    kind: str
+    stages: tuple[str, ...] = ("comp",)
+
+
+def _stage_mask(stages) -> int:
+    mask = 0
+    for s in stages:
+        mask |= getattr(vk, STAGE_BITS[s])
+    return mask
+
+
+def _spec_info(spec: dict[int, int | float | bool] | None):
+    """(VkSpecializationInfo or None, keepalive list) from ``{constant_id: value}``."""
+    if not spec:
+        return None, []
+    data = b""
+    entries = []
+    for i, (cid, value) in enumerate(sorted(spec.items())):
+        if isinstance(value, bool):
+            data += struct.pack("<I", int(value))
+        elif isinstance(value, int):
+            data += struct.pack("<I" if value >= 0 else "<i", value)
+        else:
+            data += struct.pack("<f", float(value))
+        entries.append(vk.VkSpecializationMapEntry(constantID=cid, offset=4 * i, size=4))
+    blob = ffi.new("char[]", data)
+    info = vk.VkSpecializationInfo(mapEntryCount=len(entries), pMapEntries=entries, dataSize=len(data), pData=blob)
+    return info, [blob, entries, info]
+
+
+class PipelineLayout:
+    """Descriptor-set layout (set 0) + push-constant range + pipeline layout, and a descriptor pool."""
+
+    def __init__(self, ctx, bindings: list[Binding], push_size: int, push_stages: tuple[str, ...], max_sets: int, what: str):
+        self.ctx, self.bindings, self.push_size, self.what = ctx, list(bindings), push_size, what
+        self.push_stage_mask = _stage_mask(push_stages)
+        self.set_layout = self.layout = self.pool = None
+        dev = ctx.device
+        ctx.adopt(self)
+        try:
+            lb = [
+                vk.VkDescriptorSetLayoutBinding(
+                    binding=b.binding,
+                    descriptorType=getattr(vk, DESCRIPTOR_TYPES[b.kind]),
+                    descriptorCount=1,
+                    stageFlags=_stage_mask(b.stages),
+                )
+                for b in self.bindings
+            ]
+            linfo = vk.VkDescriptorSetLayoutCreateInfo(bindingCount=len(lb), pBindings=lb or None)
+            self.set_layout = call(vk.vkCreateDescriptorSetLayout, dev, linfo, None, what=f"creating the descriptor layout of {what}")
+            track("VkDescriptorSetLayout")
+            ranges = [vk.VkPushConstantRange(stageFlags=self.push_stage_mask, offset=0, size=push_size)] if push_size else []
+            if push_size > ctx.limits.maxPushConstantsSize:
+                raise VulkanError(f"{what}: {push_size} bytes of push constants exceed maxPushConstantsSize {ctx.limits.maxPushConstantsSize}")
+            set_layouts = [self.set_layout]
+            pinfo = vk.VkPipelineLayoutCreateInfo(
+                setLayoutCount=1, pSetLayouts=set_layouts, pushConstantRangeCount=len(ranges), pPushConstantRanges=ranges or None
+            )
+            self.layout = call(vk.vkCreatePipelineLayout, dev, pinfo, None, what=f"creating the pipeline layout of {what}")
+            track("VkPipelineLayout")
+            if self.bindings:
+                counts: dict[str, int] = {}
+                for b in self.bindings:
+                    counts[b.kind] = counts.get(b.kind, 0) + max_sets
+                sizes = [vk.VkDescriptorPoolSize(type=getattr(vk, DESCRIPTOR_TYPES[k]), descriptorCount=n) for k, n in counts.items()]
+                dinfo = vk.VkDescriptorPoolCreateInfo(
+                    flags=vk.VK_DESCRIPTOR_POOL_CREATE_FREE_DESCRIPTOR_SET_BIT, maxSets=max_sets, poolSizeCount=len(sizes), pPoolSizes=sizes
+                )
+                self.pool = call(vk.vkCreateDescriptorPool, dev, dinfo, None, what=f"creating the descriptor pool of {what}")
+                track("VkDescriptorPool")
+        except BaseException:
+            self.close()
+            raise
+
+    def allocate_set(self) -> DescriptorSet:
+        return DescriptorSet(self)
+
+    def push(self, cmd, data: bytes) -> None:
+        """Record push constants; the cffi copy is kept alive by the command buffer."""
+        if len(data) != self.push_size:
+            raise VulkanError(f"{self.what}: push constants are {len(data)} bytes, the layout says {self.push_size}")
+        blob = cmd.keep(ffi.new("char[]", bytes(data)))
+        vk.vkCmdPushConstants(cmd.handle, self.layout, self.push_stage_mask, 0, len(data), blob)
+
+    def close(self) -> None:
+        dev = self.ctx.device
+        if self.pool is not None:
+            vk.vkDestroyDescriptorPool(dev, self.pool, None)  # frees its sets
+            untrack("VkDescriptorPool")
+            self.pool = None
+        if self.layout is not None:
+            vk.vkDestroyPipelineLayout(dev, self.layout, None)
+            untrack("VkPipelineLayout")
+            self.layout = None
+        if self.set_layout is not None:
+            vk.vkDestroyDescriptorSetLayout(dev, self.set_layout, None)
+            untrack("VkDescriptorSetLayout")
+            self.set_layout = None
+        self.ctx.release(self)
+
+
+class DescriptorSet:
+    """A set allocated from a PipelineLayout's pool; writes take our Image/Buffer/Sampler objects."""
+
+    def __init__(self, layout: PipelineLayout):
+        self.layout = layout
+        layouts = [layout.set_layout]
+        info = vk.VkDescriptorSetAllocateInfo(descriptorPool=layout.pool, descriptorSetCount=1, pSetLayouts=layouts)
+        self.handle = call(vk.vkAllocateDescriptorSets, layout.ctx.device, info, what=f"allocating a descriptor set for {layout.what}")[0]
+
+    def _kind(self, binding: int) -> str:
+        for b in self.layout.bindings:
+            if b.binding == binding:
+                return b.kind
+        raise VulkanError(f"{self.layout.what} has no binding {binding}")
+
+    def write_image(self, binding: int, image, sampler=None, layout: str | None = None) -> None:
+        kind = self._kind(binding)
+        if layout is None:
+            layout = "VK_IMAGE_LAYOUT_GENERAL" if kind == "storage_image" else "VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL"
+        infos = [vk.VkDescriptorImageInfo(sampler=sampler.handle if sampler else None, imageView=image.view, imageLayout=getattr(vk, layout))]
+        w = vk.VkWriteDescriptorSet(
+            dstSet=self.handle, dstBinding=binding, descriptorCount=1, descriptorType=getattr(vk, DESCRIPTOR_TYPES[kind]), pImageInfo=infos
+        )
+        vk.vkUpdateDescriptorSets(self.layout.ctx.device, 1, [w], 0, None)
+
+    def write_buffer(self, binding: int, buffer, offset: int = 0, size: int | None = None) -> None:
+        kind = self._kind(binding)
+        infos = [vk.VkDescriptorBufferInfo(buffer=buffer.handle, offset=offset, range=size or vk.VK_WHOLE_SIZE)]
+        w = vk.VkWriteDescriptorSet(
+            dstSet=self.handle, dstBinding=binding, descriptorCount=1, descriptorType=getattr(vk, DESCRIPTOR_TYPES[kind]), pBufferInfo=infos
+        )
+        vk.vkUpdateDescriptorSets(self.layout.ctx.device, 1, [w], 0, None)
+
+
+class _Pipeline:
+    bind_point: int
+
+    def _finish(self, handle) -> None:
+        self.handle = handle
+        track("VkPipeline")
+
+    def bind(self, cmd, descriptor_set: DescriptorSet | None = None) -> None:
+        vk.vkCmdBindPipeline(cmd.handle, self.bind_point, self.handle)
+        if descriptor_set is not None:
+            vk.vkCmdBindDescriptorSets(cmd.handle, self.bind_point, self.layout.layout, 0, 1, [descriptor_set.handle], 0, None)
+
+    def close(self) -> None:
+        if getattr(self, "handle", None) is not None:
+            vk.vkDestroyPipeline(self.ctx.device, self.handle, None)
+            untrack("VkPipeline")
+            self.handle = None
+        for m in getattr(self, "_modules", []):
+            m.close()
+        self._modules = []
+        if getattr(self, "layout", None) is not None and self._owns_layout:
+            self.layout.close()
+        self.ctx.release(self)
+
+
+class ComputePipeline(_Pipeline):
+    """``ComputePipeline(ctx, 'noise.comp', [Binding(0, 'storage_image')], push_size=32, spec={0: 64})``."""
+
+    def __init__(self, ctx, shader: str | bytes, bindings: list[Binding] = (), *, push_size: int = 0,
+                 spec: dict | None = None, max_sets: int = 4, layout: PipelineLayout | None = None, label: str | None = None):
+        self.ctx = ctx
+        self.bind_point = vk.VK_PIPELINE_BIND_POINT_COMPUTE
+        self.label = label or (shader if isinstance(shader, str) else "a compute shader")
+        self.handle = None
+        self._modules = []
+        self._owns_layout = layout is None
+        self.layout = None
+        ctx.adopt(self)
+        try:
+            self.layout = layout or PipelineLayout(ctx, list(bindings), push_size, ("comp",), max_sets, self.label)
+            code = load_spirv(shader) if isinstance(shader, str) else shader
+            module = ShaderModule(ctx, code, self.label)
+            self._modules.append(module)
+            spec_info, keep = _spec_info(spec)
+            entry = ffi.new("char[]", b"main")
+            stage = vk.VkPipelineShaderStageCreateInfo(
+                stage=vk.VK_SHADER_STAGE_COMPUTE_BIT, module=module.handle, pName=entry, pSpecializationInfo=spec_info
+            )
+            info = vk.VkComputePipelineCreateInfo(stage=stage, layout=self.layout.layout)
+            handles = call(vk.vkCreateComputePipelines, ctx.device, None, 1, [info], None, what=f"creating the compute pipeline {self.label}")
+            del keep, entry
+            self._finish(handles[0])
+        except BaseException:
+            self.close()
+            raise
+
+    def dispatch(self, cmd, groups: tuple[int, int, int], descriptor_set=None, push: bytes | None = None) -> None:
+        self.bind(cmd, descriptor_set)
+        if push is not None:
+            self.layout.push(cmd, push)
+        vk.vkCmdDispatch(cmd.handle, *groups)
+
+
+@dataclass
+class GraphicsState:
+    """Fixed-function state of a graphics pipeline (dynamic viewport and scissor)."""
+
+    topology: str = "VK_PRIMITIVE_TOPOLOGY_TRIANGLE_LIST"
+    patch_control_points: int = 0  # > 0 with tessellation stages
+    polygon_mode: str = "VK_POLYGON_MODE_FILL"
+    cull_mode: str = "VK_CULL_MODE_NONE"
+    front_face: str = "VK_FRONT_FACE_COUNTER_CLOCKWISE"
+    depth_test: bool = True
+    depth_write: bool = True
+    depth_compare: str = "VK_COMPARE_OP_LESS_OR_EQUAL"
+    samples: int = 1
+    blend: bool = False
+    # vertex input: [(binding, stride)], [(location, binding, VK_FORMAT_..., offset)]
+    vertex_bindings: tuple = ()
+    vertex_attributes: tuple = ()
+
+
+class GraphicsPipeline(_Pipeline):
+    """Graphics pipeline from ``stages={'vert': 'clouds.vert', 'tesc': ..., 'tese': ..., 'frag': ...}``
+    (SPIR-V names or bytes) for one subpass of ``render_pass``."""
+
+    def __init__(self, ctx, stages: dict[str, str | bytes], render_pass, state: GraphicsState,
+                 bindings: list[Binding] = (), *, push_size: int = 0, push_stages: tuple[str, ...] = ("vert",),
+                 spec: dict | None = None, max_sets: int = 4, layout: PipelineLayout | None = None, label: str = "a graphics pipeline"):
+        self.ctx, self.label = ctx, label
+        self.bind_point = vk.VK_PIPELINE_BIND_POINT_GRAPHICS
+        self.handle = None
+        self._modules = []
+        self._owns_layout = layout is None
+        self.layout = None
+        ctx.adopt(self)
+        tess = "tesc" in stages or "tese" in stages
+        try:
+            if tess and not ("tesc" in stages and "tese" in stages):
+                raise VulkanError(f"{label}: tessellation needs both 'tesc' and 'tese' stages")
+            if tess and state.patch_control_points < 1:
+                raise VulkanError(f"{label}: tessellation needs patch_control_points >= 1")
+            self.layout = layout or PipelineLayout(ctx, list(bindings), push_size, push_stages, max_sets, label)
+            spec_info, keep = _spec_info(spec)
+            entry = ffi.new("char[]", b"main")
+            stage_infos = []
+            for name in ("vert", "tesc", "tese", "geom", "frag"):
+                if name not in stages:
+                    continue
+                src = stages[name]
+                code = load_spirv(src) if isinstance(src, str) else src
+                module = ShaderModule(ctx, code, src if isinstance(src, str) else f"{label} ({name})")
+                self._modules.append(module)
+                stage_infos.append(
+                    vk.VkPipelineShaderStageCreateInfo(
+                        stage=getattr(vk, STAGE_BITS[name]), module=module.handle, pName=entry, pSpecializationInfo=spec_info
+                    )
+                )
+            vb = [vk.VkVertexInputBindingDescription(binding=b, stride=s, inputRate=vk.VK_VERTEX_INPUT_RATE_VERTEX) for b, s in state.vertex_bindings]
+            va = [
+                vk.VkVertexInputAttributeDescription(location=loc, binding=b, format=getattr(vk, f), offset=o)
+                for loc, b, f, o in state.vertex_attributes
+            ]
+            vertex_input = vk.VkPipelineVertexInputStateCreateInfo(
+                vertexBindingDescriptionCount=len(vb), pVertexBindingDescriptions=vb or None,
+                vertexAttributeDescriptionCount=len(va), pVertexAttributeDescriptions=va or None,
+            )
+            topology = "VK_PRIMITIVE_TOPOLOGY_PATCH_LIST" if tess else state.topology
+            input_assembly = vk.VkPipelineInputAssemblyStateCreateInfo(topology=getattr(vk, topology))
+            tess_state = vk.VkPipelineTessellationStateCreateInfo(patchControlPoints=state.patch_control_points) if tess else None
+            viewport = vk.VkPipelineViewportStateCreateInfo(viewportCount=1, scissorCount=1)
+            raster = vk.VkPipelineRasterizationStateCreateInfo(
+                polygonMode=getattr(vk, state.polygon_mode), cullMode=getattr(vk, state.cull_mode),
+                frontFace=getattr(vk, state.front_face), lineWidth=1.0,
+            )
+            multisample = vk.VkPipelineMultisampleStateCreateInfo(rasterizationSamples=state.samples)
+            depth = vk.VkPipelineDepthStencilStateCreateInfo(
+                depthTestEnable=state.depth_test, depthWriteEnable=state.depth_write, depthCompareOp=getattr(vk, state.depth_compare)
+            )
+            mask = vk.VK_COLOR_COMPONENT_R_BIT | vk.VK_COLOR_COMPONENT_G_BIT | vk.VK_COLOR_COMPONENT_B_BIT | vk.VK_COLOR_COMPONENT_A_BIT
+            attach = [
+                vk.VkPipelineColorBlendAttachmentState(
+                    blendEnable=state.blend,
+                    srcColorBlendFactor=vk.VK_BLEND_FACTOR_SRC_ALPHA, dstColorBlendFactor=vk.VK_BLEND_FACTOR_ONE_MINUS_SRC_ALPHA,
+                    colorBlendOp=vk.VK_BLEND_OP_ADD,
+                    srcAlphaBlendFactor=vk.VK_BLEND_FACTOR_ONE, dstAlphaBlendFactor=vk.VK_BLEND_FACTOR_ONE_MINUS_SRC_ALPHA,
+                    alphaBlendOp=vk.VK_BLEND_OP_ADD, colorWriteMask=mask,
+                )
+            ]
+            blend = vk.VkPipelineColorBlendStateCreateInfo(attachmentCount=1, pAttachments=attach)
+            dyn_states = [vk.VK_DYNAMIC_STATE_VIEWPORT, vk.VK_DYNAMIC_STATE_SCISSOR]
+            dynamic = vk.VkPipelineDynamicStateCreateInfo(dynamicStateCount=len(dyn_states), pDynamicStates=dyn_states)
+            info = vk.VkGraphicsPipelineCreateInfo(
+                stageCount=len(stage_infos), pStages=stage_infos, pVertexInputState=vertex_input,
+                pInputAssemblyState=input_assembly, pTessellationState=tess_state, pViewportState=viewport,
+                pRasterizationState=raster, pMultisampleState=multisample, pDepthStencilState=depth,
+                pColorBlendState=blend, pDynamicState=dynamic, layout=self.layout.layout, renderPass=render_pass, subpass=0,
+            )
+            handles = call(vk.vkCreateGraphicsPipelines, ctx.device, None, 1, [info], None, what=f"creating {label}")
+            del keep, entry
+            self._finish(handles[0])
+        except BaseException:
+            self.close()
+            raise

@@ -1,0 +1,138 @@
+"""Offscreen render target: colour (+ MSAA resolve) + depth, render pass, framebuffer, readback."""
+
+from __future__ import annotations
+
+from vkclouds.gpu._vk import call, track, untrack, vk
+from vkclouds.gpu.memory import Image
+
+COLOR_FORMAT = "VK_FORMAT_R8G8B8A8_SRGB"
+DEPTH_FORMAT = "VK_FORMAT_D32_SFLOAT"
+
+
+class OffscreenTarget:
+    """Renders into an sRGB colour image; with ``samples > 1`` the MSAA colour is resolved into it."""
+
+    def __init__(self, ctx, width: int, height: int, *, samples: int = 1, color_format: str = COLOR_FORMAT):
+        self.ctx, self.width, self.height, self.samples = ctx, int(width), int(height), int(samples)
+        self.render_pass = self.framebuffer = None
+        self.msaa = None
+        ctx.adopt(self)
+        usage_out = vk.VK_IMAGE_USAGE_COLOR_ATTACHMENT_BIT | vk.VK_IMAGE_USAGE_TRANSFER_SRC_BIT
+        try:
+            # The resolved/single-sample image is the one read back.
+            self.color = Image(ctx, (self.width, self.height, 1), color_format, usage_out, what="the colour target", dim=2)
+            if self.samples > 1:
+                self.msaa = Image(ctx, (self.width, self.height, 1), color_format,
+                                  vk.VK_IMAGE_USAGE_COLOR_ATTACHMENT_BIT | vk.VK_IMAGE_USAGE_TRANSIENT_ATTACHMENT_BIT,
+                                  samples=self.samples, what="the MSAA colour target", dim=2)
+            self.depth = Image(ctx, (self.width, self.height, 1), DEPTH_FORMAT, vk.VK_IMAGE_USAGE_DEPTH_STENCIL_ATTACHMENT_BIT,
+                               samples=self.samples, what="the depth target", dim=2)
+            self._make_pass(color_format)
+        except BaseException:
+            self.close()
+            raise
+
+    def _make_pass(self, color_format: str) -> None:
+        fmt = getattr(vk, color_format)
+        ms = self.samples > 1
+        final_color = vk.VK_IMAGE_LAYOUT_TRANSFER_SRC_OPTIMAL
+        attachments = [
+            vk.VkAttachmentDescription(
+                format=fmt, samples=self.samples, loadOp=vk.VK_ATTACHMENT_LOAD_OP_CLEAR,
+                storeOp=vk.VK_ATTACHMENT_STORE_OP_DONT_CARE if ms else vk.VK_ATTACHMENT_STORE_OP_STORE,
+                stencilLoadOp=vk.VK_ATTACHMENT_LOAD_OP_DONT_CARE, stencilStoreOp=vk.VK_ATTACHMENT_STORE_OP_DONT_CARE,
+                initialLayout=vk.VK_IMAGE_LAYOUT_UNDEFINED,
+                finalLayout=vk.VK_IMAGE_LAYOUT_COLOR_ATTACHMENT_OPTIMAL if ms else final_color,
+            ),
+            vk.VkAttachmentDescription(
+                format=getattr(vk, DEPTH_FORMAT), samples=self.samples, loadOp=vk.VK_ATTACHMENT_LOAD_OP_CLEAR,
+                storeOp=vk.VK_ATTACHMENT_STORE_OP_DONT_CARE, stencilLoadOp=vk.VK_ATTACHMENT_LOAD_OP_DONT_CARE,
+                stencilStoreOp=vk.VK_ATTACHMENT_STORE_OP_DONT_CARE, initialLayout=vk.VK_IMAGE_LAYOUT_UNDEFINED,
+                finalLayout=vk.VK_IMAGE_LAYOUT_DEPTH_STENCIL_ATTACHMENT_OPTIMAL,
+            ),
+        ]
+        if ms:
+            attachments.append(
+                vk.VkAttachmentDescription(
+                    format=fmt, samples=1, loadOp=vk.VK_ATTACHMENT_LOAD_OP_DONT_CARE, storeOp=vk.VK_ATTACHMENT_STORE_OP_STORE,
+                    stencilLoadOp=vk.VK_ATTACHMENT_LOAD_OP_DONT_CARE, stencilStoreOp=vk.VK_ATTACHMENT_STORE_OP_DONT_CARE,
+                    initialLayout=vk.VK_IMAGE_LAYOUT_UNDEFINED, finalLayout=final_color,
+                )
+            )
+        color_ref = [vk.VkAttachmentReference(attachment=0, layout=vk.VK_IMAGE_LAYOUT_COLOR_ATTACHMENT_OPTIMAL)]
+        depth_ref = vk.VkAttachmentReference(attachment=1, layout=vk.VK_IMAGE_LAYOUT_DEPTH_STENCIL_ATTACHMENT_OPTIMAL)
+        resolve_ref = [vk.VkAttachmentReference(attachment=2, layout=vk.VK_IMAGE_LAYOUT_COLOR_ATTACHMENT_OPTIMAL)] if ms else None
+        subpass = vk.VkSubpassDescription(
+            pipelineBindPoint=vk.VK_PIPELINE_BIND_POINT_GRAPHICS, colorAttachmentCount=1, pColorAttachments=color_ref,
+            pResolveAttachments=resolve_ref, pDepthStencilAttachment=depth_ref,
+        )
+        # Make the colour writes visible to the readback copy that follows the pass.
+        deps = [
+            vk.VkSubpassDependency(
+                srcSubpass=0, dstSubpass=vk.VK_SUBPASS_EXTERNAL,
+                srcStageMask=vk.VK_PIPELINE_STAGE_COLOR_ATTACHMENT_OUTPUT_BIT, dstStageMask=vk.VK_PIPELINE_STAGE_TRANSFER_BIT,
+                srcAccessMask=vk.VK_ACCESS_COLOR_ATTACHMENT_WRITE_BIT, dstAccessMask=vk.VK_ACCESS_TRANSFER_READ_BIT,
+            ),
+            vk.VkSubpassDependency(
+                srcSubpass=vk.VK_SUBPASS_EXTERNAL, dstSubpass=0,
+                srcStageMask=vk.VK_PIPELINE_STAGE_TRANSFER_BIT | vk.VK_PIPELINE_STAGE_COLOR_ATTACHMENT_OUTPUT_BIT
+                | vk.VK_PIPELINE_STAGE_LATE_FRAGMENT_TESTS_BIT,
+                dstStageMask=vk.VK_PIPELINE_STAGE_COLOR_ATTACHMENT_OUTPUT_BIT | vk.VK_PIPELINE_STAGE_EARLY_FRAGMENT_TESTS_BIT,
+                srcAccessMask=vk.VK_ACCESS_TRANSFER_READ_BIT | vk.VK_ACCESS_DEPTH_STENCIL_ATTACHMENT_WRITE_BIT,
+                dstAccessMask=vk.VK_ACCESS_COLOR_ATTACHMENT_WRITE_BIT | vk.VK_ACCESS_DEPTH_STENCIL_ATTACHMENT_WRITE_BIT,
+            ),
+        ]
+        subpasses = [subpass]
+        info = vk.VkRenderPassCreateInfo(
+            attachmentCount=len(attachments), pAttachments=attachments, subpassCount=1, pSubpasses=subpasses,
+            dependencyCount=len(deps), pDependencies=deps,
+        )
+        self.render_pass = call(vk.vkCreateRenderPass, self.ctx.device, info, None, what="creating the offscreen render pass")
+        track("VkRenderPass")
+        views = [self.msaa.view if ms else self.color.view, self.depth.view] + ([self.color.view] if ms else [])
+        finfo = vk.VkFramebufferCreateInfo(
+            renderPass=self.render_pass, attachmentCount=len(views), pAttachments=views, width=self.width, height=self.height, layers=1
+        )
+        self.framebuffer = call(vk.vkCreateFramebuffer, self.ctx.device, finfo, None, what=f"creating a {self.width}x{self.height} framebuffer")
+        track("VkFramebuffer")
+
+    def begin(self, cmd, clear_rgba=(0.0, 0.0, 0.0, 1.0)) -> None:
+        clears = [
+            vk.VkClearValue(color=vk.VkClearColorValue(float32=list(clear_rgba))),
+            vk.VkClearValue(depthStencil=vk.VkClearDepthStencilValue(depth=1.0, stencil=0)),
+        ]
+        if self.samples > 1:
+            clears.append(clears[0])
+        area = vk.VkRect2D(offset=vk.VkOffset2D(x=0, y=0), extent=vk.VkExtent2D(width=self.width, height=self.height))
+        info = vk.VkRenderPassBeginInfo(
+            renderPass=self.render_pass, framebuffer=self.framebuffer, renderArea=area, clearValueCount=len(clears), pClearValues=clears
+        )
+        vk.vkCmdBeginRenderPass(cmd.handle, info, vk.VK_SUBPASS_CONTENTS_INLINE)
+        vp = vk.VkViewport(x=0.0, y=0.0, width=float(self.width), height=float(self.height), minDepth=0.0, maxDepth=1.0)
+        vk.vkCmdSetViewport(cmd.handle, 0, 1, [vp])
+        vk.vkCmdSetScissor(cmd.handle, 0, 1, [area])
+
+    def end(self, cmd) -> None:
+        vk.vkCmdEndRenderPass(cmd.handle)
+        self.color.layout = "VK_IMAGE_LAYOUT_TRANSFER_SRC_OPTIMAL"
+
+    def readback(self):
+        """The resolved colour as uint8 ``[height, width, 4]`` (sRGB-encoded, as a PNG stores it)."""
+        return self.color.readback()
+
+    def close(self) -> None:
+        dev = self.ctx.device
+        if self.framebuffer is not None:
+            vk.vkDestroyFramebuffer(dev, self.framebuffer, None)
+            untrack("VkFramebuffer")
+            self.framebuffer = None
+        if self.render_pass is not None:
+            vk.vkDestroyRenderPass(dev, self.render_pass, None)
+            untrack("VkRenderPass")
+            self.render_pass = None
+        for name in ("depth", "msaa", "color"):
+            img = getattr(self, name, None)
+            if img is not None:
+                img.close()
+                setattr(self, name, None)
+        self.ctx.release(self)

@@ -1,0 +1,152 @@
+"""The Worley volume on the GPU: glsl/noise.comp dispatched into a device-local 3D image
+(REPEAT/trilinear sampler for the renderer), read back to numpy, channel means measured,
+and reused from the content-addressed cache when the parameters match."""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+import struct
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from vkclouds.gpu import Binding, CommandBuffer, ComputePipeline, Sampler, TimestampQueries, transition, volume_image
+from vkclouds.gpu.shaders import load_spirv
+from vkclouds.noise import cache
+from vkclouds.noise.params import MAPPINGS, NoiseParams, channel_key, to_float
+
+log = logging.getLogger("vkclouds.noise")
+SHADER = "noise.comp"
+PUSH = struct.Struct("<4i4i16I")  # mirrors Params in glsl/noise.comp (96 bytes)
+assert PUSH.size == 96
+
+
+def workgroup_size(ctx) -> tuple[int, int, int]:
+    """llvmpipe vectorises along x only, so a long x row fills its lanes; GPUs like 64 too."""
+    return (64, 1, 1) if ctx.is_cpu else (64, 1, 1)
+
+
+def push_constants(p: NoiseParams) -> bytes:
+    cells = list(p.cells) + [1] * (4 - p.channels)
+    keys = []
+    for ch in range(4):
+        keys += list(channel_key(p.seed, ch)) + [0]
+    return PUSH.pack(*p.origin, p.size, *cells, *keys)
+
+
+def shader_digest() -> str:
+    return hashlib.sha256(load_spirv(SHADER)).hexdigest()[:16]
+
+
+class NoiseGenerator:
+    """One specialised compute pipeline (S, channel count, mapping, invert are compiled in)."""
+
+    def __init__(self, ctx, params: NoiseParams):
+        self.ctx = ctx
+        self.params = params.validate(ctx.limits.maxImageDimension3D)
+        self.local = workgroup_size(ctx)
+        spec = {
+            0: self.local[0], 1: self.local[1], 2: self.local[2],
+            3: params.supersample, 4: params.channels, 5: MAPPINGS.index(params.mapping), 6: bool(params.invert),
+        }
+        t0 = time.perf_counter()
+        self.pipeline = ComputePipeline(ctx, SHADER, [Binding(0, "storage_image")], push_size=PUSH.size, spec=spec, max_sets=1)
+        log.debug("noise pipeline created in %.3f s", time.perf_counter() - t0)
+        self.set = self.pipeline.layout.allocate_set()
+        self.bound = None
+
+    def groups(self) -> tuple[int, int, int]:
+        n = self.params.size
+        lx, ly, lz = self.local
+        return (-(-n // lx), -(-n // ly), -(-n // lz))
+
+    def record(self, cmd: CommandBuffer, image, params: NoiseParams | None = None, queries: TimestampQueries | None = None) -> None:
+        """Record the dispatch that fills ``image`` and leaves it ready for sampling."""
+        p = params or self.params
+        if self.bound is not image:
+            self.set.write_image(0, image)
+            self.bound = image
+        transition(cmd, image, "VK_IMAGE_LAYOUT_GENERAL")
+        if queries is not None:
+            queries.reset(cmd)
+            queries.write(cmd, 0)
+        self.pipeline.dispatch(cmd, self.groups(), self.set, push_constants(p))
+        if queries is not None:
+            queries.write(cmd, 1)
+        transition(cmd, image, "VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL")
+
+    def close(self) -> None:
+        self.pipeline.close()
+
+
+@dataclass
+class NoiseVolume:
+    """The generated volume: GPU image + sampler for the renderer, the stored texels, the means."""
+
+    params: NoiseParams
+    image: object
+    sampler: object
+    data: np.ndarray  # stored texels [z, y, x, channel] (channels = len(cells))
+    means: tuple[float, ...]
+    from_cache: bool = False
+    timings: dict = field(default_factory=dict)
+
+    def as_float(self) -> np.ndarray:
+        return to_float(self.data)
+
+    def close(self) -> None:
+        self.sampler.close()
+        self.image.close()
+
+
+def channel_means(data: np.ndarray) -> tuple[float, ...]:
+    f = to_float(data)
+    return tuple(float(f[..., c].mean(dtype=np.float64)) for c in range(f.shape[-1]))
+
+
+def generate(ctx, params: NoiseParams, *, use_cache: bool = True) -> NoiseVolume:
+    """Generate (or fetch from the cache) the volume for ``params`` on ``ctx``'s device."""
+    p = params.validate(ctx.limits.maxImageDimension3D)
+    shape = (p.size, p.size, p.size, p.channels)
+    key = p.cache_key(shader_digest())
+    timings: dict = {}
+    image = volume_image(ctx, p.size, p.format)
+    try:
+        hit = cache.load(key, shape, p.dtype) if use_cache else None
+        if hit is not None:
+            data, means = hit
+            t0 = time.perf_counter()
+            full = np.zeros(shape[:3] + (image.components,), p.dtype)
+            full[..., : p.channels] = data
+            image.upload(full)
+            timings["upload_s"] = time.perf_counter() - t0
+            log.info("noise volume %s from the cache", key)
+        else:
+            gen = NoiseGenerator(ctx, p)
+            queries = TimestampQueries(ctx, 2)
+            cmd = CommandBuffer(ctx)
+            try:
+                t0 = time.perf_counter()
+                cmd.begin()
+                gen.record(cmd, image, p, queries)
+                cmd.end()
+                cmd.submit_and_wait("the noise dispatch")
+                timings["wall_s"] = time.perf_counter() - t0
+                timings["gpu_s"] = queries.seconds()
+            finally:
+                cmd.close()
+                queries.close()
+                gen.close()
+            t0 = time.perf_counter()
+            data = np.ascontiguousarray(image.readback()[..., : p.channels])
+            timings["readback_s"] = time.perf_counter() - t0
+            means = channel_means(data)
+            if use_cache:
+                cache.store(key, data, means, p)
+        sampler = Sampler(ctx, repeat=True, linear=True)
+    except BaseException:
+        image.close()
+        raise
+    return NoiseVolume(p, image, sampler, data, tuple(means), from_cache=hit is not None, timings=timings)
