@@ -108,6 +108,7 @@ class Context:
         self.vk = require_vulkan()
         self.validation = validation_requested(validation)
         self.validation_messages: list[tuple[str, str]] = []
+        self.log_validation = True  # check-shaders reports them per file instead
         self._children: list = []  # resources, closed LIFO before our own handles
         self._own: list[tuple[str, object]] = []  # (kind, destroy thunk) LIFO
         self._closed = False
@@ -177,7 +178,8 @@ class Context:
     def _sink(self, severity: int, msg: str) -> None:
         level = "error" if severity & vk.VK_DEBUG_UTILS_MESSAGE_SEVERITY_ERROR_BIT_EXT else "warning"
         self.validation_messages.append((level, msg))
-        log.error("validation %s: %s", level, msg)
+        if self.log_validation:
+            log.error("validation %s: %s", level, msg)
 
     def _create_instance(self, extra_exts, app_name) -> None:
         layers_avail = {p.layerName for p in _enumerate(vk.vkEnumerateInstanceLayerProperties)}

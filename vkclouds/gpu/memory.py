@@ -324,3 +324,8 @@ def volume_image(ctx, size: int, short_format: str, what: str = "the noise volum
         | vk.VK_IMAGE_USAGE_TRANSFER_DST_BIT
     )
     return Image(ctx, (size, size, size), VOLUME_FORMATS[short_format], usage, what=what, dim=3)
+
+
+def storage_buffer(ctx, nbytes: int, what: str = "a storage buffer") -> Buffer:
+    """A device-local storage buffer (compute output that stays on the GPU)."""
+    return Buffer(ctx, nbytes, vk.VK_BUFFER_USAGE_STORAGE_BUFFER_BIT, DEVICE, what)

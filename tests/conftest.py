@@ -1,0 +1,64 @@
+"""Test fixtures: one GPU context for the session with strict validation; a test that makes
+the validation layer say anything (warning or error) fails."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+os.environ.setdefault("XDG_RUNTIME_DIR", tempfile.mkdtemp(prefix="vkclouds-xdg-"))
+os.environ["VKCLOUDS_VALIDATION"] = "1"  # subprocesses too: the CLI exits 3 on any message
+
+
+@pytest.fixture(scope="session")
+def ctx():
+    from vkclouds.gpu import Context
+
+    c = Context(validation=True)
+    assert c.validation
+    yield c
+    c.close(check=False)
+
+
+@pytest.fixture(autouse=True)
+def strict_validation(request):
+    """Fail the test if the session context logged validation messages during it."""
+    if "ctx" not in request.fixturenames:
+        yield
+        return
+    c = request.getfixturevalue("ctx")
+    before = len(c.validation_messages)
+    yield
+    new = c.validation_messages[before:]
+    del c.validation_messages[before:]
+    if new:
+        pytest.fail("validation layer: " + " | ".join(f"{lvl}: {msg}" for lvl, msg in new[:3]), pytrace=False)
+
+
+@pytest.fixture(autouse=True)
+def isolated_cache(tmp_path, monkeypatch):
+    monkeypatch.setenv("VKCLOUDS_CACHE_DIR", str(tmp_path / "cache"))
+
+
+def run_cli(*args, env=None, cwd=None):
+    """Run `python -m vkclouds ARGS` in a subprocess; returns CompletedProcess (text)."""
+    full_env = dict(os.environ)
+    full_env.update(env or {})
+    return subprocess.run([sys.executable, "-m", "vkclouds", *map(str, args)], capture_output=True, text=True, env=full_env, cwd=cwd)
+
+
+def assert_one_line_error(proc, status=2, contains=()):
+    assert proc.returncode == status, (proc.returncode, proc.stdout, proc.stderr)
+    lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1, proc.stderr
+    assert "Traceback" not in proc.stderr
+    assert lines[0].startswith("vkclouds: error: "), lines[0]
+    for c in contains:
+        assert c in lines[0], (c, lines[0])
+    return lines[0]

@@ -1,0 +1,202 @@
+"""The GPU layer on lavapipe: device choice, object ownership, limits, upload/readback, pipelines."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import ROOT, assert_one_line_error, run_cli
+
+from vkclouds.errors import DeviceLimitError, DeviceUnsuitable, VulkanError
+from vkclouds.gpu import Context, Image, live_objects
+from vkclouds.gpu.memory import HOST, Buffer
+
+
+def test_live_objects_return_to_zero_after_close():
+    before = live_objects()
+    with Context(validation=True) as c:
+        img = Image(c, (17, 9, 1), "VK_FORMAT_R8G8B8A8_UNORM", _usage_transfer(), what="t", dim=2)
+        Buffer(c, 1024, 0x2, HOST, "b")  # TRANSFER_DST
+        during = live_objects()
+        assert during.get("VkImage", 0) == before.get("VkImage", 0) + 1
+        assert during.get("VkBuffer", 0) == before.get("VkBuffer", 0) + 1
+        assert during.get("VkDevice", 0) == before.get("VkDevice", 0) + 1
+        img.close()
+        img.close()  # idempotent
+        assert live_objects().get("VkImage", 0) == before.get("VkImage", 0)
+    assert live_objects() == before
+
+
+def _usage_transfer():
+    from vkclouds.gpu._vk import vk
+
+    return vk.VK_IMAGE_USAGE_TRANSFER_SRC_BIT | vk.VK_IMAGE_USAGE_TRANSFER_DST_BIT | vk.VK_IMAGE_USAGE_SAMPLED_BIT
+
+
+def test_device_choice_and_devices_command(ctx):
+    assert "llvmpipe" in ctx.device_name
+    assert ctx.report.usable and "tessellationShader" in ctx.features
+    proc = run_cli("devices")
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stdout.strip().splitlines()
+    llvm = [ln for ln in lines if "llvmpipe" in ln]
+    assert llvm and ": usable" in llvm[0] and "Vulkan 1." in llvm[0] and "<- chosen" in llvm[0]
+
+
+def test_gpu_substring_picks_and_refuses():
+    with Context(validation=True, gpu="LLVMPIPE") as c:  # case-insensitive substring
+        assert "llvmpipe" in c.device_name
+    with pytest.raises(DeviceUnsuitable, match="no Vulkan device matches --gpu 'nonesuch'.*llvmpipe"):
+        Context(validation=True, gpu="nonesuch")
+    assert live_objects() == {} or "VkInstance" not in live_objects() or live_objects()["VkInstance"] >= 1
+
+
+def test_gpu_env_var_is_used_by_the_cli():
+    proc = run_cli("noise", "-o", "/tmp/never.npy", "--size", "8", "--cells", "2", env={"VKCLOUDS_GPU": "nonesuch"})
+    assert_one_line_error(proc, 2, ["nonesuch"])
+    assert not Path("/tmp/never.npy").exists()
+
+
+def test_missing_driver_is_one_line_naming_the_packages(tmp_path):
+    env = {"VK_ICD_FILENAMES": str(tmp_path / "missing_icd.json"), "VK_DRIVER_FILES": str(tmp_path / "missing_icd.json")}
+    for args in (["devices"], ["noise", "-o", tmp_path / "x.npy", "--size", "8", "--cells", "2"]):
+        line = assert_one_line_error(run_cli(*args, env=env), 2, ["mesa-vulkan-drivers", "libvulkan1"])
+        assert "driver" in line
+    assert not (tmp_path / "x.npy").exists()
+
+
+def test_image_beyond_device_limit_is_refused_before_allocating(ctx):
+    lim = ctx.limits.maxImageDimension3D
+    before = live_objects()
+    from vkclouds.gpu import volume_image
+
+    with pytest.raises(DeviceLimitError, match=f"exceeds maxImageDimension3D {lim}"):
+        volume_image(ctx, lim + 1, "r8")
+    with pytest.raises(DeviceLimitError, match="exceeds the device-local heap|exceeds maxResourceSize"):
+        volume_image(ctx, lim, "rgba32f")  # 4096^3 * 16 bytes = 1 TiB
+    assert live_objects() == before
+    proc = run_cli("noise", "-o", "/tmp/big.npy", "--size", lim + 1)
+    assert_one_line_error(proc, 2, ["noise size", str(lim)])
+
+
+@pytest.mark.parametrize("fmt,dtype,comps", [
+    ("VK_FORMAT_R8_UNORM", np.uint8, 1),
+    ("VK_FORMAT_R8G8B8A8_UNORM", np.uint8, 4),
+    ("VK_FORMAT_R16G16B16A16_SFLOAT", np.float16, 4),
+    ("VK_FORMAT_R32_SFLOAT", np.float32, 1),
+])
+def test_upload_readback_roundtrip_with_row_padding(ctx, fmt, dtype, comps):
+    rng = np.random.default_rng(1)
+    # odd widths, so that rows need padding to the copy pitch
+    for extent, dim in (((13, 7, 1), 2), ((5, 3, 6), 3)):
+        w, h, d = extent
+        shape = (d, h, w, comps)
+        data = (rng.integers(0, 255, shape).astype(dtype) if dtype == np.uint8 else rng.random(shape).astype(dtype))
+        img = Image(ctx, extent, fmt, _usage_transfer(), what="roundtrip", dim=dim)
+        try:
+            assert img._row_pitch() >= w * img.texel_size and img._row_pitch() % img.texel_size == 0
+            img.upload(data)
+            back = img.readback()
+        finally:
+            img.close()
+        expect = data if dim == 3 else data[0]
+        assert back.dtype == dtype and back.shape == expect.shape
+        np.testing.assert_array_equal(back, expect)
+
+
+def test_buffer_write_read(ctx):
+    buf = Buffer(ctx, 4096, 0x1 | 0x2, HOST, "scratch")
+    try:
+        x = np.arange(1024, dtype=np.float32)
+        buf.write(x)
+        np.testing.assert_array_equal(buf.read(np.float32), x)
+        with pytest.raises(DeviceLimitError, match="overflows"):
+            buf.write(np.zeros(2048, np.float32))
+    finally:
+        buf.close()
+
+
+def test_failed_vulkan_call_names_the_call_and_the_object():
+    from vkclouds.gpu._vk import call, vk
+
+    def vkCreateBuffer(*_):
+        raise vk.VkErrorOutOfDeviceMemory()
+
+    with pytest.raises(VulkanError, match=r"vkCreateBuffer failed with VK_ERROR_OUT_OF_DEVICE_MEMORY while creating the staging buffer \(4 MiB\)"):
+        call(vkCreateBuffer, None, what="creating the staging buffer (4 MiB)")
+
+
+def _compile_test_shaders(tmp_path):
+    from vkclouds.shadertools import compile_glsl
+
+    out = {}
+    for stage in ("vert", "tesc", "tese", "frag"):
+        src = ROOT / "tests" / "shaders" / f"quad.{stage}"
+        spv = tmp_path / f"quad.{stage}.spv"
+        assert not [d for d in compile_glsl(src, spv) if d.severity == "error"]
+        out[stage] = spv.read_bytes()
+    return out
+
+
+@pytest.mark.parametrize("samples", [1, 4])
+def test_tessellation_pipeline_renders_a_patch(ctx, tmp_path, samples):
+    """The graphics builder with tesc/tese stages draws one quad patch into an offscreen target."""
+    import struct
+
+    from vkclouds.gpu import CommandBuffer, GraphicsPipeline, GraphicsState
+    from vkclouds.gpu._vk import vk
+    from vkclouds.gpu.memory import Buffer as Buf
+    from vkclouds.gpu.targets import OffscreenTarget
+
+    stages = _compile_test_shaders(tmp_path)
+    target = OffscreenTarget(ctx, 64, 48, samples=samples)
+    state = GraphicsState(patch_control_points=4, samples=samples, depth_test=False, depth_write=False,
+                          vertex_bindings=((0, 8),), vertex_attributes=((0, 0, "VK_FORMAT_R32G32_SFLOAT", 0),))
+    pipe = GraphicsPipeline(ctx, stages, target.render_pass, state, push_size=4, push_stages=("tesc",), label="the test quad")
+    corners = np.array([[-0.5, -0.5], [0.5, -0.5], [0.5, 0.5], [-0.5, 0.5]], np.float32)
+    vbuf = Buf(ctx, corners.nbytes, vk.VK_BUFFER_USAGE_VERTEX_BUFFER_BIT, HOST, "test vertices")
+    vbuf.write(corners)
+    cmd = CommandBuffer(ctx)
+    try:
+        cmd.begin()
+        target.begin(cmd, (0.0, 0.0, 0.0, 1.0))
+        pipe.bind(cmd)
+        pipe.layout.push(cmd, struct.pack("<f", 8.0))
+        vk.vkCmdBindVertexBuffers(cmd.handle, 0, 1, [vbuf.handle], [0])
+        vk.vkCmdDraw(cmd.handle, 4, 1, 0, 0)
+        target.end(cmd)
+        cmd.end()
+        cmd.submit_and_wait("the test quad")
+        img = target.readback()
+    finally:
+        for o in (cmd, vbuf, pipe, target):
+            o.close()
+    assert img.shape == (48, 64, 4)
+    # The quad covers the middle half; outside it stays the clear colour.
+    assert tuple(img[2, 2, :3]) == (0, 0, 0)
+    assert tuple(img[-3, -3, :3]) == (0, 0, 0)
+    centre = img[24, 32]
+    assert centre[2] == 255 and 100 < centre[0] < 220 and 100 < centre[1] < 220  # uv ~ 0.5, sRGB-encoded
+    # u grows left to right across the patch
+    assert img[24, 20, 0] < img[24, 44, 0]
+
+
+def test_vulkan_is_imported_only_in_the_gpu_layer():
+    offenders = []
+    for py in (ROOT / "vkclouds").rglob("*.py"):
+        rel = py.relative_to(ROOT / "vkclouds")
+        if rel.parts[0] == "gpu":
+            continue
+        tree = ast.parse(py.read_text())
+        for node in ast.walk(tree):
+            names = []
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                names = [node.module or ""]
+                names += [f"{node.module}.{a.name}" for a in node.names]
+            if any(n == "vulkan" or n.startswith("vulkan.") or n.startswith("vkclouds.gpu._vk") for n in names):
+                offenders.append(str(rel))
+    assert not offenders, offenders

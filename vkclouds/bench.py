@@ -1,0 +1,186 @@
+"""`vkclouds bench noise`: the noise dispatch against same-run baselines (the numpy reference
+and an FMA micro-benchmark), medians of repeated runs. Documented in benchmarks/README.md."""
+
+from __future__ import annotations
+
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+from vkclouds.gpu import Binding, CommandBuffer, ComputePipeline, TimestampQueries, volume_image
+from vkclouds.gpu.memory import storage_buffer
+from vkclouds.noise.params import NoiseParams
+from vkclouds.noise.reference import reference_volume
+from vkclouds.noise.volume import NoiseGenerator
+
+FMA_ITER = 2048
+FMA_CHAINS = 8
+
+
+def _median(xs):
+    return float(statistics.median(xs))
+
+
+def noise_dispatch(ctx, params: NoiseParams, repeats: int) -> dict:
+    gen = NoiseGenerator(ctx, params)
+    image = volume_image(ctx, params.size, params.format)
+    queries = TimestampQueries(ctx, 2)
+    cmd = CommandBuffer(ctx)
+    gpu, wall = [], []
+    try:
+        for i in range(repeats + 1):  # the first run includes llvmpipe's lazy shader compile
+            t0 = time.perf_counter()
+            cmd.begin()
+            gen.record(cmd, image, params, queries)
+            cmd.end()
+            cmd.submit_and_wait("the noise benchmark dispatch")
+            w = time.perf_counter() - t0
+            if i:
+                wall.append(w)
+                gpu.append(queries.seconds())
+            else:
+                first = w
+    finally:
+        cmd.close()
+        queries.close()
+        image.close()
+        gen.close()
+    return {"gpu_s": gpu, "wall_s": wall, "first_wall_s": first}
+
+
+def fma_rate(ctx, repeats: int, min_seconds: float = 0.05) -> dict:
+    """FMA/s of the micro-benchmark shader (median), sized to run at least ``min_seconds``."""
+    import struct
+
+    pipe = ComputePipeline(ctx, "fma.comp", [Binding(0, "storage_buffer")], push_size=8, spec={0: 64, 1: FMA_ITER}, max_sets=1)
+    dset = pipe.layout.allocate_set()
+    queries = TimestampQueries(ctx, 2)
+    cmd = CommandBuffer(ctx)
+    push = struct.pack("<ff", 0.9999, 0.0001)
+    groups = 64
+    sink = None
+    try:
+        while True:
+            if sink is not None:
+                sink.close()
+            sink = storage_buffer(ctx, groups * 64 * 4, "the FMA benchmark sink")
+            dset.write_buffer(0, sink)
+            times = []
+            for _ in range(repeats if groups > 64 else 1):
+                cmd.begin()
+                queries.reset(cmd)
+                queries.write(cmd, 0)
+                pipe.dispatch(cmd, (groups, 1, 1), dset, push)
+                queries.write(cmd, 1)
+                cmd.end()
+                cmd.submit_and_wait("the FMA benchmark")
+                times.append(queries.seconds())
+            t = _median(times)
+            if t >= min_seconds or groups >= 1 << 22:
+                break
+            groups = min(1 << 22, groups * max(2, int(min_seconds / max(t, 1e-6)) + 1))
+    finally:
+        cmd.close()
+        queries.close()
+        if sink is not None:
+            sink.close()
+        pipe.close()
+    fmas = groups * 64 * FMA_ITER * FMA_CHAINS
+    return {"fma_per_s": fmas / t, "gflops": 2 * fmas / t / 1e9, "fma_s": t, "fma_count": fmas}
+
+
+def numpy_rate(params: NoiseParams, seconds: float) -> dict:
+    """Sub-samples/s of the numpy reference, on a volume sized to take about ``seconds``."""
+    s = params.supersample
+
+    def run(n):
+        p = NoiseParams(size=n, cells=tuple(min(c, n // 2) for c in params.cells), supersample=s, seed=params.seed,
+                        mapping=params.mapping, format=params.format)
+        t0 = time.perf_counter()
+        reference_volume(p)
+        return time.perf_counter() - t0, n**3 * s**3
+
+    t, count = run(8)
+    rate = count / t
+    n = int(round((seconds * rate / s**3) ** (1 / 3)))
+    n = max(8, min(n, params.size))
+    if n > 8:
+        t, count = run(n)
+    return {"numpy_size": n, "numpy_s": t, "numpy_subsamples_per_s": count / t, "numpy_s_per_subsample": t / count}
+
+
+def command_time(params: NoiseParams, repeats: int = 3) -> float:
+    """Median wall time of the whole `vkclouds noise` command (new process, no cache)."""
+    times = []
+    with tempfile.TemporaryDirectory() as tmp:
+        out = os.path.join(tmp, "bench.npy")
+        cmd = [sys.executable, "-m", "vkclouds", "noise", "-o", out, "--no-cache", "--size", str(params.size),
+               "--cells", ",".join(map(str, params.cells)), "--supersample", str(params.supersample)]
+        env = dict(os.environ)
+        env.pop("VKCLOUDS_VALIDATION", None)
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            subprocess.run(cmd, check=True, capture_output=True, env=env)
+            times.append(time.perf_counter() - t0)
+    return _median(times)
+
+
+def bench_noise(ctx, params: NoiseParams, repeats: int = 5, numpy_seconds: float = 10.0, whole_command: bool = True) -> dict:
+    d = noise_dispatch(ctx, params, repeats)
+    dispatch_s = _median(d["gpu_s"])
+    wall_s = _median(d["wall_s"])
+    rate = params.subsamples / dispatch_s
+    fma = fma_rate(ctx, repeats)
+    npy = numpy_rate(params, numpy_seconds) if numpy_seconds > 0 else {}
+    result = {
+        "device": ctx.device_name,
+        "driver": ctx.report.driver,
+        "size": params.size,
+        "supersample": params.supersample,
+        "cells": list(params.cells),
+        "subsamples": params.subsamples,
+        "repeats": repeats,
+        "dispatch_s": dispatch_s,
+        "dispatch_wall_s": wall_s,
+        "first_dispatch_wall_s": d["first_wall_s"],
+        "dispatch_s_all": d["gpu_s"],
+        "subsamples_per_s": rate,
+        **fma,
+        "fma_fraction": rate / fma["fma_per_s"],
+        "fma_per_subsample": fma["fma_per_s"] / rate,
+        **npy,
+    }
+    if npy:
+        result["numpy_ratio"] = rate / npy["numpy_subsamples_per_s"]
+    if whole_command:
+        result["command_s"] = command_time(params)
+    return result
+
+
+def format_table(r: dict) -> str:
+    rows = [
+        ("device", f"{r['device']} ({r['driver']})"),
+        ("volume", f"{r['size']}^3, cells {','.join(map(str, r['cells']))}, {r['supersample']}^3 sub-samples = {r['subsamples']:,}"),
+        ("dispatch (GPU, median)", f"{r['dispatch_s'] * 1e3:.3f} ms over {r['repeats']} runs"),
+        ("dispatch (wall, median)", f"{r['dispatch_wall_s'] * 1e3:.3f} ms (first, with lazy compile: {r['first_dispatch_wall_s'] * 1e3:.1f} ms)"),
+        ("sub-samples / s", f"{r['subsamples_per_s']:.4g}"),
+        ("FMA micro-benchmark", f"{r['fma_per_s']:.4g} FMA/s ({r['gflops']:.1f} GFLOP/s)"),
+        ("fma_fraction", f"{r['fma_fraction']:.4f} sub-samples per FMA slot ({r['fma_per_subsample']:.1f} FMA-equivalents per sub-sample)"),
+    ]
+    if "numpy_ratio" in r:
+        rows += [
+            ("numpy reference", f"{r['numpy_size']}^3 in {r['numpy_s']:.2f} s = {r['numpy_s_per_subsample'] * 1e6:.3f} us per sub-sample"),
+            ("numpy_ratio", f"{r['numpy_ratio']:.0f}x"),
+        ]
+    if "command_s" in r:
+        rows.append(("`vkclouds noise` (whole, no cache)", f"{r['command_s']:.3f} s (median of 3)"))
+    width = max(len(k) for k, _ in rows)
+    return "\n".join(f"{k:<{width}}  {v}" for k, v in rows)
+
+
+__all__ = ["bench_noise", "format_table", "np"]

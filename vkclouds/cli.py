@@ -1,0 +1,276 @@
+"""`vkclouds` command line: devices | noise | check-shaders | bench.
+
+Every vkclouds error becomes one stderr line and exit status 2 (3 for validation messages
+under strict validation); a bug prints one line too, with the traceback only under -v.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import os
+import sys
+import time
+from pathlib import Path
+
+from vkclouds import __version__
+from vkclouds.errors import ConfigError, OutputError, VkcloudsError
+
+log = logging.getLogger("vkclouds")
+
+
+# ---------------------------------------------------------------- helpers
+def _int_list(text: str, what: str) -> tuple[int, ...]:
+    try:
+        vals = tuple(int(x) for x in text.split(","))
+    except ValueError:
+        raise ConfigError(f"{what} must be comma-separated integers like 8 or 4,8,16,32, got {text!r}") from None
+    return vals
+
+
+def check_output_path(path: str) -> None:
+    """Refuse an unwritable output before doing any GPU work."""
+    p = Path(path)
+    folder = p.parent if str(p.parent) else Path(".")
+    if p.is_dir():
+        raise OutputError(f"cannot write {p}: it is a directory")
+    if not folder.is_dir():
+        raise OutputError(f"cannot write {p}: folder {folder} does not exist")
+    if not os.access(folder, os.W_OK):
+        raise OutputError(f"cannot write {p}: folder {folder} is not writable")
+
+
+def _context(args, **kw):
+    from vkclouds.gpu import Context
+
+    return Context(validation=True if args.validation else None, gpu=args.gpu, **kw)
+
+
+# ---------------------------------------------------------------- commands
+def cmd_devices(args) -> int:
+    from vkclouds.gpu import list_devices
+
+    reports = list_devices()
+    usable = [r for r in reports if r.usable]
+    wanted = args.gpu or os.environ.get("VKCLOUDS_GPU")
+    pool = [r for r in usable if not wanted or wanted.lower() in r.name.lower()]
+    chosen = max(pool, key=lambda r: (r.rank, -r.index)) if pool else None
+    for r in reports:
+        print(r.line() + ("  <- chosen" if r is chosen else ""))
+    return 0 if usable else 2
+
+
+def noise_params_from_args(args):
+    from vkclouds.noise.params import NoiseParams
+
+    return NoiseParams(
+        size=args.size,
+        cells=_int_list(args.cells, "--cells"),
+        supersample=args.supersample,
+        seed=args.seed,
+        mapping=args.mapping,
+        invert=args.invert,
+        format=args.format,
+    )
+
+
+def cmd_noise(args) -> int:
+    from vkclouds.noise.params import to_float
+    from vkclouds.writers import noise_preview, write_npy, write_png
+
+    params = noise_params_from_args(args).validate()
+    check_output_path(args.output)
+    if args.preview:
+        check_output_path(args.preview)
+    t0 = time.perf_counter()
+    from vkclouds.noise.volume import generate
+
+    with _context(args) as ctx:
+        vol = generate(ctx, params, use_cache=not args.no_cache)
+        data = vol.data
+        means = vol.means
+        timings = vol.timings
+        from_cache = vol.from_cache
+        vol.close()
+    as_float = to_float(data)
+    out = as_float if args.float else data
+    if params.channels == 1:
+        out = out[..., 0]
+    write_npy(args.output, out)
+    if args.preview:
+        write_png(args.preview, noise_preview(as_float))
+    total = time.perf_counter() - t0
+    n, s = params.size, params.supersample
+    how = "from the cache" if from_cache else f"generated in {timings['gpu_s'] * 1e3:.1f} ms GPU ({timings['wall_s'] * 1e3:.1f} ms wall)"
+    print(
+        f"{args.output}: {n}x{n}x{n} {params.format}{' as float32' if args.float else ''}, "
+        f"cells {','.join(map(str, params.cells))}, {s}^3 = {s**3} sub-samples a voxel ({params.subsamples:,} in all), "
+        f"{how}, {total:.2f} s total; channel means {', '.join(f'{m:.4f}' for m in means)}"
+    )
+    if args.preview:
+        print(f"{args.preview}: preview of {4} z-slices per channel and a 2x2 tiling check")
+    return 0
+
+
+def cmd_check_shaders(args) -> int:
+    import tempfile
+
+    from vkclouds.shadertools import Diagnostic, ToolMissing, compile_glsl, find_sources, spirv_val, stage_of
+
+    for p in args.paths:
+        if not Path(p).exists():
+            raise ConfigError(f"check-shaders: {p} does not exist")
+    sources = find_sources(args.paths)
+    bad_ext = [s for s in sources if not stage_of(s)]
+    if bad_ext:
+        raise ConfigError(f"check-shaders: cannot tell the stage of {bad_ext[0]} (use .vert .tesc .tese .geom .frag .comp)")
+    if not sources:
+        raise ConfigError(f"check-shaders: no GLSL shaders (.vert .tesc .tese .geom .frag .comp) under {' '.join(args.paths)}")
+    ctx = None
+    device_note = None
+    if not args.no_device:
+        from vkclouds.gpu import Context
+
+        try:
+            ctx = Context(validation=True, gpu=args.gpu)  # the driver checks always run with validation
+            ctx.log_validation = False  # reported per file below
+        except VkcloudsError as exc:
+            device_note = f"driver checks skipped: {exc}"
+            ctx = None
+    results = []
+    try:
+        from vkclouds.gpu.check import driver_check
+
+        for src in sources:
+            includes = [*args.include, src.parent / "include"]
+            with tempfile.TemporaryDirectory() as tmp:
+                spv = Path(tmp) / (src.name + ".spv")
+                try:
+                    diags = compile_glsl(src, spv, include_dirs=includes, defines=args.define)
+                except ToolMissing as exc:
+                    raise ConfigError(f"check-shaders: {exc}") from None
+                errors = [d for d in diags if d.severity == "error"]
+                if len(errors) > 1:  # glslang's follow-on "Missing entry point" adds nothing
+                    diags = [d for d in diags if "Missing entry point" not in d.message]
+                if not errors:
+                    diags += spirv_val(spv, str(src))
+                    errors = [d for d in diags if d.severity == "error"]
+                if not errors and ctx is not None:
+                    for msg in driver_check(ctx, spv.read_bytes(), str(src)):
+                        diags.append(Diagnostic(str(src), 1, "error", msg, "driver"))
+                errors = [d for d in diags if d.severity == "error"]
+                results.append((src, diags, not errors))
+    finally:
+        if ctx is not None:
+            ctx.close(check=False)
+    failed = [r for r in results if not r[2]]
+    if args.json:
+        print(json.dumps({
+            "passed": len(results) - len(failed),
+            "failed": len(failed),
+            "device": None if ctx is None else ctx.device_name,
+            "note": device_note,
+            "files": [{"path": str(s), "ok": ok, "diagnostics": [d.as_dict() for d in ds]} for s, ds, ok in results],
+        }, indent=2))
+    else:
+        for _, diags, _ok in results:
+            for d in diags:
+                print(d)
+        if device_note:
+            print(f"check-shaders: {device_note}", file=sys.stderr)
+        where = f", driver checks on {ctx.device_name}" if ctx is not None else ""
+        if failed:
+            print(f"check-shaders: FAIL, {len(failed)} of {len(results)} shader(s) have errors{where}")
+        else:
+            print(f"check-shaders: OK, all {len(results)} shader(s) compile and validate{where}")
+    return 1 if failed else 0
+
+
+def cmd_bench(args) -> int:
+    from vkclouds.bench import bench_noise, format_table
+    from vkclouds.noise.params import NoiseParams
+
+    params = NoiseParams(size=args.size, cells=_int_list(args.cells, "--cells"), supersample=args.supersample).validate()
+    with _context(args) as ctx:
+        result = bench_noise(ctx, params, repeats=args.repeats, numpy_seconds=args.numpy_seconds, whole_command=not args.no_command)
+    print(json.dumps(result, indent=2) if args.json else format_table(result))
+    return 0
+
+
+# ---------------------------------------------------------------- parser
+def build_parser() -> argparse.ArgumentParser:
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("-v", "--verbose", action="store_true", default=argparse.SUPPRESS, help="debug logging")
+    common.add_argument("--validation", action="store_true", default=argparse.SUPPRESS,
+                        help="enable the Vulkan validation layer (also VKCLOUDS_VALIDATION=1); any message fails the command")
+    common.add_argument("--gpu", metavar="NAME", default=argparse.SUPPRESS, help="pick the device whose name contains NAME (also VKCLOUDS_GPU)")
+
+    ap = argparse.ArgumentParser(prog="vkclouds", description="Stylised, animated Vulkan cloud backgrounds.", parents=[common])
+    ap.add_argument("--version", action="version", version=f"vkclouds {__version__}")
+    sub = ap.add_subparsers(dest="command", metavar="COMMAND", required=True)
+
+    p = sub.add_parser("devices", parents=[common], help="list Vulkan devices and whether each is usable",
+                       description="One line per physical device: name, driver, Vulkan version, usable or why not.")
+    p.set_defaults(func=cmd_devices)
+
+    p = sub.add_parser("noise", parents=[common], help="generate the tileable 3D Worley noise volume",
+                       description="Generate the tileable Worley volume on the GPU and write it as .npy ([z, y, x(, channel)]).")
+    p.add_argument("-o", "--output", required=True, metavar="PATH", help="output .npy")
+    p.add_argument("--size", type=int, default=128, help="voxels per axis (default 128)")
+    p.add_argument("--cells", default="8", help="cell count (tiling period) per channel: 8, or 4,8,16,32 for 4 octaves")
+    p.add_argument("--supersample", type=int, default=5, help="sub-samples per axis per voxel, 1-8 (default 5: 125 a voxel)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--mapping", choices=["cos", "linear"], default="cos", help="cos(d) round gradient (default) or 1 - d")
+    p.add_argument("--invert", action="store_true", help="store 1 - value")
+    p.add_argument("--format", choices=["r8", "rgba8", "r16f", "rgba16f", "r32f", "rgba32f"], default=None,
+                   help="stored format (default r8 for one channel, rgba8 for several)")
+    p.add_argument("--float", action="store_true", help="write float32 values instead of the stored format")
+    p.add_argument("--preview", metavar="PNG", help="also write a PNG of a few slices side by side")
+    p.add_argument("--no-cache", action="store_true", help="regenerate even if a cached volume matches")
+    p.set_defaults(func=cmd_noise)
+
+    p = sub.add_parser("check-shaders", parents=[common], help="compile and validate GLSL shaders (for CI)",
+                       description="Compile GLSL (stage from the extension), run spirv-val, and create the shader module "
+                                   "(and compute pipeline) on a Vulkan device with validation on. Prints path:line: error: message.")
+    p.add_argument("paths", nargs="+", help="GLSL files or folders")
+    p.add_argument("-I", dest="include", action="append", default=[], metavar="DIR", help="include directory (repeatable)")
+    p.add_argument("-D", dest="define", action="append", default=[], metavar="NAME[=VALUE]", help="preprocessor macro (repeatable)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--no-device", action="store_true", help="skip the driver checks")
+    p.set_defaults(func=cmd_check_shaders)
+
+    p = sub.add_parser("bench", parents=[common], help="benchmarks (noise)", description="Benchmarks; see benchmarks/README.md.")
+    bsub = p.add_subparsers(dest="what", metavar="WHAT", required=True)
+    b = bsub.add_parser("noise", parents=[common], help="noise dispatch vs numpy reference and FMA peak",
+                        description="Median noise dispatch time, sub-samples/s, numpy reference ratio and FMA fraction.")
+    b.add_argument("--size", type=int, default=128)
+    b.add_argument("--cells", default="8")
+    b.add_argument("--supersample", type=int, default=5)
+    b.add_argument("--repeats", type=int, default=5, help="dispatches to take the median of (default 5)")
+    b.add_argument("--numpy-seconds", type=float, default=10.0, help="size the numpy baseline to take about this long (0: skip)")
+    b.add_argument("--no-command", action="store_true", help="skip timing the whole `vkclouds noise` command")
+    b.add_argument("--json", action="store_true", help="print one JSON object")
+    b.set_defaults(func=cmd_bench)
+    return ap
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    for name, default in (("verbose", False), ("validation", False), ("gpu", None)):
+        if not hasattr(args, name):
+            setattr(args, name, default)
+    logging.basicConfig(level=logging.DEBUG if args.verbose else logging.WARNING, format="vkclouds: %(levelname)s: %(message)s")
+    try:
+        return args.func(args)
+    except VkcloudsError as exc:
+        print(f"vkclouds: error: {exc}", file=sys.stderr)
+        return exc.exit_status
+    except KeyboardInterrupt:
+        print("vkclouds: interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:  # a bug: still one line, the traceback with -v
+        if args.verbose:
+            raise
+        print(f"vkclouds: internal error: {type(exc).__name__}: {exc} (run with -v for the traceback)", file=sys.stderr)
+        return 1
