@@ -26,8 +26,8 @@ def _median(xs):
     return float(statistics.median(xs))
 
 
-def noise_dispatch(ctx, params: NoiseParams, repeats: int) -> dict:
-    gen = NoiseGenerator(ctx, params)
+def noise_dispatch(ctx, params: NoiseParams, repeats: int, local_size=None) -> dict:
+    gen = NoiseGenerator(ctx, params, local_size)
     image = volume_image(ctx, params.size, params.format)
     queries = TimestampQueries(ctx, 2)
     cmd = CommandBuffer(ctx)
@@ -50,7 +50,7 @@ def noise_dispatch(ctx, params: NoiseParams, repeats: int) -> dict:
         queries.close()
         image.close()
         gen.close()
-    return {"gpu_s": gpu, "wall_s": wall, "first_wall_s": first}
+    return {"gpu_s": gpu, "wall_s": wall, "first_wall_s": first, "local_size": list(gen.local)}
 
 
 def fma_rate(ctx, repeats: int, min_seconds: float = 0.05) -> dict:
@@ -130,8 +130,9 @@ def command_time(params: NoiseParams, repeats: int = 3) -> float:
     return _median(times)
 
 
-def bench_noise(ctx, params: NoiseParams, repeats: int = 5, numpy_seconds: float = 10.0, whole_command: bool = True) -> dict:
-    d = noise_dispatch(ctx, params, repeats)
+def bench_noise(ctx, params: NoiseParams, repeats: int = 5, numpy_seconds: float = 10.0, whole_command: bool = True,
+                local_size=None) -> dict:
+    d = noise_dispatch(ctx, params, repeats, local_size)
     dispatch_s = _median(d["gpu_s"])
     wall_s = _median(d["wall_s"])
     rate = params.subsamples / dispatch_s
@@ -145,6 +146,7 @@ def bench_noise(ctx, params: NoiseParams, repeats: int = 5, numpy_seconds: float
         "cells": list(params.cells),
         "subsamples": params.subsamples,
         "repeats": repeats,
+        "local_size": d["local_size"],
         "dispatch_s": dispatch_s,
         "dispatch_wall_s": wall_s,
         "first_dispatch_wall_s": d["first_wall_s"],
@@ -166,7 +168,7 @@ def format_table(r: dict) -> str:
     rows = [
         ("device", f"{r['device']} ({r['driver']})"),
         ("volume", f"{r['size']}^3, cells {','.join(map(str, r['cells']))}, {r['supersample']}^3 sub-samples = {r['subsamples']:,}"),
-        ("dispatch (GPU, median)", f"{r['dispatch_s'] * 1e3:.3f} ms over {r['repeats']} runs"),
+        ("dispatch (GPU, median)", f"{r['dispatch_s'] * 1e3:.3f} ms over {r['repeats']} runs, workgroup {'x'.join(map(str, r['local_size']))}"),
         ("dispatch (wall, median)", f"{r['dispatch_wall_s'] * 1e3:.3f} ms (first, with lazy compile: {r['first_dispatch_wall_s'] * 1e3:.1f} ms)"),
         ("sub-samples / s", f"{r['subsamples_per_s']:.4g}"),
         ("FMA micro-benchmark", f"{r['fma_per_s']:.4g} FMA/s ({r['gflops']:.1f} GFLOP/s)"),

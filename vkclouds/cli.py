@@ -193,7 +193,11 @@ def cmd_bench(args) -> int:
 
     params = NoiseParams(size=args.size, cells=_int_list(args.cells, "--cells"), supersample=args.supersample).validate()
     with _context(args) as ctx:
-        result = bench_noise(ctx, params, repeats=args.repeats, numpy_seconds=args.numpy_seconds, whole_command=not args.no_command)
+        local = _int_list(args.local_size, "--local-size") if args.local_size else None
+        if local is not None and (len(local) != 3 or min(local) < 1):
+            raise ConfigError(f"--local-size must be three positive integers like 64,1,1, got {args.local_size!r}")
+        result = bench_noise(ctx, params, repeats=args.repeats, numpy_seconds=args.numpy_seconds, whole_command=not args.no_command,
+                             local_size=local)
     print(json.dumps(result, indent=2) if args.json else format_table(result))
     return 0
 
@@ -250,6 +254,7 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--repeats", type=int, default=5, help="dispatches to take the median of (default 5)")
     b.add_argument("--numpy-seconds", type=float, default=10.0, help="size the numpy baseline to take about this long (0: skip)")
     b.add_argument("--no-command", action="store_true", help="skip timing the whole `vkclouds noise` command")
+    b.add_argument("--local-size", metavar="X,Y,Z", help="workgroup size of the noise shader (default 64,1,1)")
     b.add_argument("--json", action="store_true", help="print one JSON object")
     b.set_defaults(func=cmd_bench)
     return ap

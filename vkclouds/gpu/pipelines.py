@@ -164,7 +164,7 @@ class DescriptorSet:
 
     def write_buffer(self, binding: int, buffer, offset: int = 0, size: int | None = None) -> None:
         kind = self._kind(binding)
-        infos = [vk.VkDescriptorBufferInfo(buffer=buffer.handle, offset=offset, range=size or vk.VK_WHOLE_SIZE)]
+        infos = [vk.VkDescriptorBufferInfo(buffer=buffer.handle, offset=offset, range=size or buffer.size - offset)]
         w = vk.VkWriteDescriptorSet(
             dstSet=self.handle, dstBinding=binding, descriptorCount=1, descriptorType=getattr(vk, DESCRIPTOR_TYPES[kind]), pBufferInfo=infos
         )

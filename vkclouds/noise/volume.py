@@ -24,8 +24,8 @@ assert PUSH.size == 96
 
 
 def workgroup_size(ctx) -> tuple[int, int, int]:
-    """llvmpipe vectorises along x only, so a long x row fills its lanes; GPUs like 64 too."""
-    return (64, 1, 1) if ctx.is_cpu else (64, 1, 1)
+    """llvmpipe vectorises along x only, so a long x row fills its lanes (DESIGN.md §4)."""
+    return (64, 1, 1)
 
 
 def push_constants(p: NoiseParams) -> bytes:
@@ -43,10 +43,10 @@ def shader_digest() -> str:
 class NoiseGenerator:
     """One specialised compute pipeline (S, channel count, mapping, invert are compiled in)."""
 
-    def __init__(self, ctx, params: NoiseParams):
+    def __init__(self, ctx, params: NoiseParams, local_size: tuple[int, int, int] | None = None):
         self.ctx = ctx
         self.params = params.validate(ctx.limits.maxImageDimension3D)
-        self.local = workgroup_size(ctx)
+        self.local = tuple(local_size) if local_size else workgroup_size(ctx)
         spec = {
             0: self.local[0], 1: self.local[1], 2: self.local[2],
             3: params.supersample, 4: params.channels, 5: MAPPINGS.index(params.mapping), 6: bool(params.invert),
