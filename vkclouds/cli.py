@@ -187,6 +187,62 @@ def cmd_check_shaders(args) -> int:
     return 1 if failed else 0
 
 
+def _vec3(text: str, what: str) -> tuple[float, float, float]:
+    try:
+        vals = tuple(float(x) for x in text.split(","))
+    except ValueError:
+        vals = ()
+    if len(vals) != 3:
+        raise ConfigError(f"{what} must be three comma-separated numbers like 0,12,0, got {text!r}")
+    return vals
+
+
+def config_from_args(args):
+    """The render config from the defaults, the camera/size flags and --set overrides."""
+    from dataclasses import replace
+
+    from vkclouds.config import Config, apply_overrides
+
+    cfg = Config()
+    cam, ren = cfg.camera, cfg.render
+    if args.camera:
+        cam = replace(cam, position=_vec3(args.camera, "--camera"))
+    if args.look_at:
+        cam = replace(cam, look_at=_vec3(args.look_at, "--look-at"))
+    if args.yaw is not None or args.pitch is not None:
+        if args.look_at:
+            raise ConfigError("give either --look-at or --yaw/--pitch, not both")
+        cam = replace(cam, look_at=None, yaw=args.yaw if args.yaw is not None else cam.yaw,
+                      pitch=args.pitch if args.pitch is not None else cam.pitch)
+    if args.fov is not None:
+        cam = replace(cam, fov=args.fov)
+    ren = replace(ren, width=args.width, height=args.height, time=args.time, msaa=args.msaa)
+    cfg = replace(cfg, camera=cam, render=ren)
+    if args.seed is not None:
+        cfg = replace(cfg, noise=replace(cfg.noise, seed=args.seed))
+    return apply_overrides(cfg, args.set).validate()
+
+
+def cmd_capture(args) -> int:
+    from vkclouds.capture import Scene
+    from vkclouds.writers import write_png
+
+    cfg = config_from_args(args)
+    check_output_path(args.output)
+    t0 = time.perf_counter()
+    with _context(args) as ctx:
+        cfg.validate(ctx.limits.maxImageDimension2D)
+        scene = Scene.open(ctx, cfg, use_cache=not args.no_cache)
+        try:
+            image = scene.render()
+        finally:
+            scene.close()
+    write_png(args.output, image[..., :3])
+    r = cfg.render
+    print(f"{args.output}: {r.width}x{r.height}, {r.msaa}x MSAA, t = {r.time:g} s, {time.perf_counter() - t0:.2f} s")
+    return 0
+
+
 def cmd_bench(args) -> int:
     from vkclouds.bench import bench_noise, format_table
     from vkclouds.noise.params import NoiseParams
@@ -233,6 +289,24 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--preview", metavar="PNG", help="also write a PNG of a few slices side by side")
     p.add_argument("--no-cache", action="store_true", help="regenerate even if a cached volume matches")
     p.set_defaults(func=cmd_noise)
+
+    p = sub.add_parser("capture", parents=[common], help="render the clouds offscreen to a PNG",
+                       description="Render the cloud scene offscreen (no window needed) and write a PNG.")
+    p.add_argument("-o", "--output", required=True, metavar="PNG")
+    p.add_argument("--width", type=int, default=1280)
+    p.add_argument("--height", type=int, default=720)
+    p.add_argument("--msaa", type=int, choices=[1, 4], default=4, help="samples per pixel (default 4)")
+    p.add_argument("--time", type=float, default=0.0, help="animation time in seconds")
+    p.add_argument("--camera", metavar="X,Y,Z", help="camera position (default 0,13,0)")
+    p.add_argument("--look-at", metavar="X,Y,Z", help="point the camera looks at (default 0,3,-45)")
+    p.add_argument("--yaw", type=float, help="degrees, 0 looks down -z, positive turns right (instead of --look-at)")
+    p.add_argument("--pitch", type=float, help="degrees, negative looks down")
+    p.add_argument("--fov", type=float, help="vertical field of view in degrees (default 60)")
+    p.add_argument("--seed", type=int, help="noise seed")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="any render parameter, e.g. clouds.displacement=4 (repeatable)")
+    p.add_argument("--no-cache", action="store_true", help="regenerate the noise volume")
+    p.set_defaults(func=cmd_capture)
 
     p = sub.add_parser("check-shaders", parents=[common], help="compile and validate GLSL shaders (for CI)",
                        description="Compile GLSL (stage from the extension), run spirv-val, and create the shader module "

@@ -167,9 +167,10 @@ class TimestampQueries:
     def reset(self, cmd: CommandBuffer) -> None:
         vk.vkCmdResetQueryPool(cmd.handle, self.handle, 0, self.count)
 
-    def write(self, cmd: CommandBuffer, index: int, stage=None) -> None:
-        stage = vk.VK_PIPELINE_STAGE_BOTTOM_OF_PIPE_BIT if stage is None else stage
-        vk.vkCmdWriteTimestamp(cmd.handle, stage, self.handle, index)
+    def write(self, cmd: CommandBuffer, index: int, stage: str = "bottom") -> None:
+        """``stage='top'`` stamps before the following work starts, ``'bottom'`` after it is done."""
+        bit = vk.VK_PIPELINE_STAGE_TOP_OF_PIPE_BIT if stage == "top" else vk.VK_PIPELINE_STAGE_BOTTOM_OF_PIPE_BIT
+        vk.vkCmdWriteTimestamp(cmd.handle, bit, self.handle, index)
 
     def ticks(self) -> list[int]:
         data = ffi.new("uint64_t[]", self.count)
@@ -185,6 +186,68 @@ class TimestampQueries:
     def seconds(self, a: int = 0, b: int = 1) -> float:
         t = self.ticks()
         return (t[b] - t[a]) * self.period_ns * 1e-9
+
+    def close(self) -> None:
+        if self.handle is not None:
+            vk.vkDestroyQueryPool(self.ctx.device, self.handle, None)
+            untrack("VkQueryPool")
+            self.handle = None
+            self.ctx.release(self)
+
+
+def bind_vertex_buffer(cmd: CommandBuffer, buffer, binding: int = 0) -> None:
+    vk.vkCmdBindVertexBuffers(cmd.handle, binding, 1, [buffer.handle], [0])
+
+
+def draw(cmd: CommandBuffer, vertex_count: int, first_vertex: int = 0) -> None:
+    vk.vkCmdDraw(cmd.handle, vertex_count, 1, first_vertex, 0)
+
+
+class PipelineStatistics:
+    """Tessellation-evaluation invocations, control patches and clipping invocations (the
+    primitives reaching the clipper) of what is recorded between ``begin`` and ``end``."""
+
+    NAMES = ("tess_control_patches", "tess_eval_invocations", "clipping_invocations", "fragment_invocations")
+
+    def __init__(self, ctx):
+        from vkclouds.errors import DeviceUnsuitable
+
+        if "pipelineStatisticsQuery" not in ctx.features:
+            raise DeviceUnsuitable(f"{ctx.device_name} has no pipeline statistics queries")
+        self.ctx = ctx
+        # result order follows the bit order
+        self.flags = (
+            vk.VK_QUERY_PIPELINE_STATISTIC_CLIPPING_INVOCATIONS_BIT
+            | vk.VK_QUERY_PIPELINE_STATISTIC_FRAGMENT_SHADER_INVOCATIONS_BIT
+            | vk.VK_QUERY_PIPELINE_STATISTIC_TESSELLATION_CONTROL_SHADER_PATCHES_BIT
+            | vk.VK_QUERY_PIPELINE_STATISTIC_TESSELLATION_EVALUATION_SHADER_INVOCATIONS_BIT
+        )
+        info = vk.VkQueryPoolCreateInfo(queryType=vk.VK_QUERY_TYPE_PIPELINE_STATISTICS, queryCount=1, pipelineStatistics=self.flags)
+        self.handle = call(vk.vkCreateQueryPool, ctx.device, info, None, what="creating a pipeline-statistics query pool")
+        track("VkQueryPool")
+        ctx.adopt(self)
+
+    def reset(self, cmd: CommandBuffer) -> None:
+        vk.vkCmdResetQueryPool(cmd.handle, self.handle, 0, 1)
+
+    def begin(self, cmd: CommandBuffer) -> None:
+        vk.vkCmdBeginQuery(cmd.handle, self.handle, 0, 0)
+
+    def end(self, cmd: CommandBuffer) -> None:
+        vk.vkCmdEndQuery(cmd.handle, self.handle, 0)
+
+    def results(self) -> dict[str, int]:
+        data = ffi.new("uint64_t[]", 4)
+        call(vk.vkGetQueryPoolResults, self.ctx.device, self.handle, 0, 1, 32, data, 32,
+             vk.VK_QUERY_RESULT_64_BIT | vk.VK_QUERY_RESULT_WAIT_BIT, what="reading pipeline statistics")
+        # Vulkan returns the enabled statistics in order of increasing bit value
+        by_bit = sorted([
+            (vk.VK_QUERY_PIPELINE_STATISTIC_CLIPPING_INVOCATIONS_BIT, "clipping_invocations"),
+            (vk.VK_QUERY_PIPELINE_STATISTIC_FRAGMENT_SHADER_INVOCATIONS_BIT, "fragment_invocations"),
+            (vk.VK_QUERY_PIPELINE_STATISTIC_TESSELLATION_CONTROL_SHADER_PATCHES_BIT, "tess_control_patches"),
+            (vk.VK_QUERY_PIPELINE_STATISTIC_TESSELLATION_EVALUATION_SHADER_INVOCATIONS_BIT, "tess_eval_invocations"),
+        ])
+        return {name: int(data[i]) for i, (_, name) in enumerate(by_bit)}
 
     def close(self) -> None:
         if self.handle is not None:

@@ -329,3 +329,15 @@ def volume_image(ctx, size: int, short_format: str, what: str = "the noise volum
 def storage_buffer(ctx, nbytes: int, what: str = "a storage buffer") -> Buffer:
     """A device-local storage buffer (compute output that stays on the GPU)."""
     return Buffer(ctx, nbytes, vk.VK_BUFFER_USAGE_STORAGE_BUFFER_BIT, DEVICE, what)
+
+
+def uniform_buffer(ctx, nbytes: int, what: str = "a uniform buffer") -> Buffer:
+    """A host-visible, coherent uniform buffer, rewritten each frame."""
+    return Buffer(ctx, nbytes, vk.VK_BUFFER_USAGE_UNIFORM_BUFFER_BIT, HOST, what)
+
+
+def vertex_buffer(ctx, data: np.ndarray, what: str = "a vertex buffer") -> Buffer:
+    """A vertex buffer holding ``data`` (host-visible: written once, read by the GPU)."""
+    buf = Buffer(ctx, data.nbytes, vk.VK_BUFFER_USAGE_VERTEX_BUFFER_BIT, HOST, what)
+    buf.write(data)
+    return buf

@@ -1,0 +1,25 @@
+#version 450
+// Cloud plane shading: soft, cartoony light (wrapped diffuse from the sun, sky and bounce
+// ambient, the noise occlusion), then distance fog; the plane fades into the fog before its rim.
+#extension GL_GOOGLE_include_directive : require
+#include "frame.glsl"
+
+layout(location = 0) in vec3 e_world;
+layout(location = 1) in vec3 e_normal;
+layout(location = 2) in float e_occlusion;
+layout(location = 0) out vec4 color;
+
+void main() {
+    vec3 n = normalize(e_normal);
+    vec3 l = frame.sun_dir.xyz;
+    float wrap = frame.sun_dir.w;
+    float diffuse = clamp((dot(n, l) + wrap) / (1.0 + wrap), 0.0, 1.0);
+    diffuse = smoothstep(0.0, 1.0, diffuse);  // a softer, toon-like falloff
+    float occ = e_occlusion;
+    vec3 ambient = mix(frame.bounce_ambient.rgb, frame.sky_ambient.rgb, n.y * 0.5 + 0.5) * frame.sun_color.w;
+    vec3 lit = frame.albedo.rgb * (frame.sun_color.rgb * diffuse * mix(0.55, 1.0, occ) + ambient * occ);
+    float f = fog_amount(e_world);
+    float rim = distance(e_world.xz, frame.origin.xy);
+    f = max(f, smoothstep(frame.tess.z, frame.tess.w, rim));
+    color = vec4(mix(lit, frame.fog_color.rgb, f), 1.0);
+}

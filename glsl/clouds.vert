@@ -1,0 +1,11 @@
+#version 450
+// Cloud plane: a patch corner (plane-local metres) moved to the snapped origin.
+#extension GL_GOOGLE_include_directive : require
+#include "frame.glsl"
+
+layout(location = 0) in vec2 corner;
+layout(location = 0) out vec3 v_world;
+
+void main() {
+    v_world = vec3(corner.x + frame.origin.x, frame.origin.z, corner.y + frame.origin.y);
+}

@@ -1,0 +1,35 @@
+// Per-frame uniforms shared by every world shader (mirrored by vkclouds/scene/layouts.py).
+#ifndef VKCLOUDS_FRAME_GLSL
+#define VKCLOUDS_FRAME_GLSL
+
+layout(std140, set = 0, binding = 0) uniform Frame {
+    mat4 view_proj;
+    mat4 inv_view_proj;
+    vec4 camera;         // xyz position, w time (s)
+    vec4 origin;         // x, z of the snapped plane origin, plane height, radius
+    vec4 screen;         // width, height, focal length (px), target edge length (px)
+    vec4 tess;           // max level, displacement bound (m), fade start (m), fade end (m)
+    vec4 frustum[6];
+    vec4 tiling;         // xyz noise tiling (periods per 100 m), w noise mean
+    vec4 scroll;         // xyz noise scroll per second, w layer count
+    vec4 layers[4];      // tiling factor, displacement * weight, bump, 0
+    vec4 sun_dir;        // xyz towards the sun, w wrap
+    vec4 sun_color;      // linear rgb * intensity, w ambient strength
+    vec4 sky_ambient;
+    vec4 bounce_ambient;
+    vec4 albedo;
+    vec4 fog_color;
+    vec4 fog;            // start, end
+    vec4 sky_zenith;
+    vec4 sky_horizon;
+} frame;
+
+layout(set = 0, binding = 1) uniform sampler3D noise_volume;
+
+// Distance fog to the solid fog colour; the cloud plane also fades into it before its rim.
+float fog_amount(vec3 world_pos) {
+    float d = distance(world_pos, frame.camera.xyz);
+    return smoothstep(frame.fog.x, frame.fog.y, d);
+}
+
+#endif

@@ -1,0 +1,113 @@
+"""Camera maths in numpy: view and Vulkan projection (y down in NDC, depth 0..1), frustum planes.
+
+World space is right-handed with y up; yaw 0 looks down -z, positive yaw turns right (to +x),
+positive pitch looks up. Matrices are row-major here and go to GLSL transposed (column-major).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+UP = np.array([0.0, 1.0, 0.0])
+
+
+def direction(yaw_deg: float, pitch_deg: float) -> np.ndarray:
+    y, p = math.radians(yaw_deg), math.radians(pitch_deg)
+    return np.array([math.sin(y) * math.cos(p), math.sin(p), -math.cos(y) * math.cos(p)])
+
+
+def yaw_pitch(forward) -> tuple[float, float]:
+    f = np.asarray(forward, np.float64)
+    f = f / np.linalg.norm(f)
+    return math.degrees(math.atan2(f[0], -f[2])), math.degrees(math.asin(max(-1.0, min(1.0, f[1]))))
+
+
+@dataclass(frozen=True)
+class Camera:
+    position: tuple[float, float, float]
+    yaw: float
+    pitch: float
+    fov: float = 60.0  # vertical, degrees
+    near: float = 0.1
+    far: float = 2000.0
+
+    @classmethod
+    def from_config(cls, cam) -> Camera:
+        if cam.look_at is not None:
+            yaw, pitch = yaw_pitch(np.subtract(cam.look_at, cam.position))
+        else:
+            yaw, pitch = cam.yaw, cam.pitch
+        return cls(tuple(float(x) for x in cam.position), yaw, pitch, cam.fov, cam.near, cam.far)
+
+    @property
+    def pos(self) -> np.ndarray:
+        return np.asarray(self.position, np.float64)
+
+    @property
+    def forward(self) -> np.ndarray:
+        return direction(self.yaw, self.pitch)
+
+    def basis(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        f = self.forward
+        r = np.cross(f, UP)
+        r /= np.linalg.norm(r)
+        u = np.cross(r, f)
+        return r, u, f
+
+    def view(self) -> np.ndarray:
+        r, u, f = self.basis()
+        p = self.pos
+        return np.array([
+            [r[0], r[1], r[2], -r @ p],
+            [u[0], u[1], u[2], -u @ p],
+            [-f[0], -f[1], -f[2], f @ p],
+            [0.0, 0.0, 0.0, 1.0],
+        ])
+
+    def projection(self, aspect: float) -> np.ndarray:
+        """Vulkan clip space: x right, y down, depth 0 at near and 1 at far."""
+        t = 1.0 / math.tan(math.radians(self.fov) / 2)
+        n, fa = self.near, self.far
+        return np.array([
+            [t / aspect, 0.0, 0.0, 0.0],
+            [0.0, -t, 0.0, 0.0],
+            [0.0, 0.0, fa / (n - fa), n * fa / (n - fa)],
+            [0.0, 0.0, -1.0, 0.0],
+        ])
+
+    def view_projection(self, aspect: float) -> np.ndarray:
+        return self.projection(aspect) @ self.view()
+
+    def focal_px(self, height: int) -> float:
+        """Pixels per unit of (size / distance): projected length = size * focal_px / distance."""
+        return height / 2 / math.tan(math.radians(self.fov) / 2)
+
+    def project(self, points, width: int, height: int) -> np.ndarray:
+        """World points (..., 3) to pixel coordinates (..., 2) and depth (..., 1); w <= 0 gives nan."""
+        pts = np.asarray(points, np.float64)
+        h = np.concatenate([pts, np.ones(pts.shape[:-1] + (1,))], -1) @ self.view_projection(width / height).T
+        w = h[..., 3:4]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            ndc = np.where(w > 0, h[..., :3] / w, np.nan)
+        px = (ndc[..., 0:1] * 0.5 + 0.5) * width
+        py = (ndc[..., 1:2] * 0.5 + 0.5) * height
+        return np.concatenate([px, py, ndc[..., 2:3]], -1)
+
+
+def frustum_planes(view_proj: np.ndarray) -> np.ndarray:
+    """Six planes (a, b, c, d), inside where a*x + b*y + c*z + d >= 0, normalised; Vulkan depth 0..1."""
+    m = view_proj
+    planes = np.array([m[3] + m[0], m[3] - m[0], m[3] + m[1], m[3] - m[1], m[2], m[3] - m[2]])
+    return planes / np.linalg.norm(planes[:, :3], axis=1, keepdims=True)
+
+
+def boxes_visible(planes: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """Which axis-aligned boxes (M, 3) x (M, 3) are not entirely outside any plane."""
+    n = planes[:, :3]
+    # the box corner farthest along each plane normal
+    pv = np.where(n[None, :, :] >= 0, hi[:, None, :], lo[:, None, :])
+    dist = np.einsum("mpk,pk->mp", pv, n) + planes[None, :, 3]
+    return np.all(dist >= 0, axis=1)
