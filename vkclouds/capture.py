@@ -52,20 +52,20 @@ class Scene:
     def render(self, cfg=None, *, stats=None, flat: bool = False, queries=None) -> np.ndarray:
         """Render one frame with ``cfg`` (same size, sample count and plane radius) -> uint8 [H, W, 4]."""
         cfg = (cfg or self.cfg).validate(self.ctx.limits.maxImageDimension2D)
-        frame = self.prepare(cfg)
-        self.submit(frame, stats=stats, flat=flat, queries=queries)
+        frame = self.prepare(cfg, flat=flat)
+        self.submit(frame, stats=stats, queries=queries)
         return self.target.readback()
 
-    def prepare(self, cfg):
-        return self.renderer.prepare(cfg, Camera.from_config(cfg.camera), self.target.width, self.target.height)
+    def prepare(self, cfg, flat: bool = False):
+        return self.renderer.prepare(cfg, Camera.from_config(cfg.camera), self.target.width, self.target.height, flat=flat)
 
-    def submit(self, frame, *, stats=None, flat: bool = False, queries=None) -> None:
+    def submit(self, frame, *, stats=None, queries=None) -> None:
         cmd = self.cmd
         cmd.begin()
         if queries is not None:
             queries.reset(cmd)
             queries.write(cmd, 0, stage="top")
-        record_frame(cmd, self.target, self.renderer, frame, stats=stats, flat=flat)
+        record_frame(cmd, self.target, self.renderer, frame, stats=stats)
         if queries is not None:
             queries.write(cmd, 1)
         cmd.end()

@@ -255,3 +255,11 @@ class PipelineStatistics:
             untrack("VkQueryPool")
             self.handle = None
             self.ctx.release(self)
+
+
+def bind_index_buffer(cmd: CommandBuffer, buffer) -> None:
+    vk.vkCmdBindIndexBuffer(cmd.handle, buffer.handle, 0, vk.VK_INDEX_TYPE_UINT32)
+
+
+def draw_indexed(cmd: CommandBuffer, index_count: int, first_index: int = 0) -> None:
+    vk.vkCmdDrawIndexed(cmd.handle, index_count, 1, first_index, 0, 0)

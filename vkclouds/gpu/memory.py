@@ -341,3 +341,8 @@ def vertex_buffer(ctx, data: np.ndarray, what: str = "a vertex buffer") -> Buffe
     buf = Buffer(ctx, data.nbytes, vk.VK_BUFFER_USAGE_VERTEX_BUFFER_BIT, HOST, what)
     buf.write(data)
     return buf
+
+
+def index_buffer(ctx, count: int, what: str = "an index buffer") -> Buffer:
+    """A host-visible uint32 index buffer of ``count`` indices, rewritten per frame."""
+    return Buffer(ctx, 4 * max(1, count), vk.VK_BUFFER_USAGE_INDEX_BUFFER_BIT, HOST, what)

@@ -97,6 +97,12 @@ class NoiseVolume:
     def as_float(self) -> np.ndarray:
         return to_float(self.data)
 
+    def spread(self, channel: int = 0) -> float:
+        """Largest |value - mean| in the channel: bounds how far the displacement moves a vertex."""
+        f = to_float(self.data[..., channel])
+        m = self.means[channel]
+        return float(max(m - f.min(), f.max() - m))
+
     def close(self) -> None:
         self.sampler.close()
         self.image.close()

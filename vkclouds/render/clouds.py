@@ -1,8 +1,9 @@
 """The cloud renderer and ``record_frame``, the one draw path of capture, benchmark and viewer.
 
-Per frame the CPU snaps the plane origin to the camera, culls whole chunks of the disc against
-the frustum (the control shader would otherwise run over every patch), writes the frame
-uniforms, and records: the tessellated plane, chunk by chunk, then the sky where nothing is.
+Per frame the CPU snaps the plane origin to the camera, culls the patches against the frustum
+and the fade radius (chunks first, then patches: on lavapipe the control shader costs about
+2 us a patch even for a patch it culls), sorts them nearest first, writes the uniforms and the
+index list, and records: the tessellated plane in one indexed draw, then the sky where nothing is.
 """
 
 from __future__ import annotations
@@ -12,56 +13,72 @@ from dataclasses import dataclass
 import numpy as np
 
 from vkclouds.gpu import Binding, GraphicsPipeline, GraphicsState
-from vkclouds.gpu.commands import bind_vertex_buffer, draw
-from vkclouds.gpu.memory import uniform_buffer, vertex_buffer
+from vkclouds.gpu.commands import bind_index_buffer, bind_vertex_buffer, draw, draw_indexed
+from vkclouds.gpu.memory import index_buffer, uniform_buffer, vertex_buffer
 from vkclouds.gpu.pipelines import PipelineLayout
 from vkclouds.scene.camera import Camera, frustum_planes
 from vkclouds.scene.layouts import FRAME_DTYPE, displacement_bound, frame_uniforms, srgb_to_linear
-from vkclouds.scene.plane import PlaneMesh, build_plane, snap_origin
+from vkclouds.scene.plane import PlaneMesh, build_plane, far_patches, patch_indices, snap_origin
 
 CLOUD_STAGES = {"vert": "clouds.vert", "tesc": "clouds.tesc", "tese": "clouds.tese", "frag": "clouds.frag"}
 FLAT_STAGES = {"vert": "clouds_flat.vert", "frag": "clouds.frag"}
+FAR_STAGES = {"vert": "clouds_far.vert", "frag": "clouds.frag"}
 SKY_STAGES = {"vert": "sky.vert", "frag": "sky.frag"}
 CORNER_INPUT = dict(vertex_bindings=((0, 8),), vertex_attributes=((0, 0, "VK_FORMAT_R32G32_SFLOAT", 0),))
 
 
 @dataclass
 class Frame:
-    """What one recorded frame draws: the uniforms and the visible patch ranges."""
+    """What one recorded frame draws: its resource slot, the uniforms and the visible patches."""
 
+    slot: int
     camera: Camera
     origin: tuple[int, int]
     uniforms: np.ndarray
-    ranges: list[tuple[int, int]]  # (first patch, patch count), merged runs of visible chunks
-    chunks_visible: int
+    near: int  # visible patches that are tessellated, nearest first
+    far: int  # visible patches at level 1 everywhere, drawn as displaced triangles
     clear_rgb: tuple[float, float, float]
+    flat: bool = False  # indices prepared for the flat baseline instead
 
     @property
     def patches(self) -> int:
-        return sum(n for _, n in self.ranges)
+        return self.near + self.far
+
+
+class _Slot:
+    """Per-frame-in-flight resources: uniforms, index lists (tessellated and flat), descriptor set."""
+
+    def __init__(self, renderer, i: int):
+        ctx, n = renderer.ctx, renderer.mesh.patches
+        self.ubo = renderer._keep(uniform_buffer(ctx, FRAME_DTYPE.itemsize, f"the frame uniforms ({i})"))
+        self.indices = renderer._keep(index_buffer(ctx, n, f"the tessellated patches ({i})"))
+        self.tri_indices = renderer._keep(index_buffer(ctx, n * 6, f"the far / flat patch triangles ({i})"))
+        self.set = renderer.layout.allocate_set()
+        self.set.write_buffer(0, self.ubo)
+        self.set.write_image(1, renderer.volume.image, renderer.volume.sampler)
+        self.visible = np.zeros(0, np.int64)
 
 
 class CloudRenderer:
-    """Pipelines, plane mesh, uniforms and descriptors for one render pass / sample count."""
+    """Pipelines, plane mesh and per-frame slots for one render pass / sample count."""
 
-    def __init__(self, ctx, volume, render_pass, samples: int, *, radius: float, chunk: int, wireframe: bool = False):
+    def __init__(self, ctx, volume, render_pass, samples: int, *, radius: float, chunk: int,
+                 wireframe: bool = False, slots: int = 1):
         self.ctx, self.volume, self.samples = ctx, volume, samples
         self.max_level = float(ctx.limits.maxTessellationGenerationLevel)
+        self.spread = volume.spread(0)
         self._objs: list = []
         ctx.adopt(self)
         try:
             self.mesh: PlaneMesh = build_plane(radius, chunk)
-            self.vbuf = self._keep(vertex_buffer(ctx, self.mesh.corners, "the cloud-plane patches"))
-            self.flat_vbuf = None
-            self.ubo = self._keep(uniform_buffer(ctx, FRAME_DTYPE.itemsize, "the frame uniforms"))
+            self.vbuf = self._keep(vertex_buffer(ctx, self.mesh.patch_min, "the cloud-plane patches"))
+            self.corner_vbuf = self._keep(vertex_buffer(ctx, self.mesh.lattice, "the cloud-plane corner lattice"))
             bindings = [
                 Binding(0, "uniform_buffer", ("vert", "tesc", "tese", "frag")),
-                Binding(1, "sampled_image", ("tese", "frag")),
+                Binding(1, "sampled_image", ("vert", "tese", "frag")),
             ]
-            self.layout = self._keep(PipelineLayout(ctx, bindings, 0, (), 1, "the cloud pipelines"))
-            self.set = self.layout.allocate_set()
-            self.set.write_buffer(0, self.ubo)
-            self.set.write_image(1, volume.image, volume.sampler)
+            self.layout = self._keep(PipelineLayout(ctx, bindings, 0, (), slots, "the cloud pipelines"))
+            self.slots = [_Slot(self, i) for i in range(slots)]
             self.render_pass = render_pass
             self.clouds = self._keep(self._clouds_pipeline(wireframe))
             self.sky = self._keep(GraphicsPipeline(
@@ -69,6 +86,8 @@ class CloudRenderer:
                 GraphicsState(samples=samples, depth_write=False, depth_compare="VK_COMPARE_OP_LESS_OR_EQUAL"),
                 layout=self.layout, label="the sky pipeline",
             ))
+            self.far = self._keep(GraphicsPipeline(ctx, FAR_STAGES, render_pass, GraphicsState(samples=samples, polygon_mode=self._mode(wireframe), **CORNER_INPUT),
+                                                   layout=self.layout, label="the far cloud-plane pipeline"))
             self.flat = None
         except BaseException:
             self.close()
@@ -78,50 +97,59 @@ class CloudRenderer:
         self._objs.append(obj)
         return obj
 
+    def _mode(self, wireframe: bool) -> str:
+        return "VK_POLYGON_MODE_LINE" if wireframe and "fillModeNonSolid" in self.ctx.features else "VK_POLYGON_MODE_FILL"
+
     def _clouds_pipeline(self, wireframe: bool):
-        mode = "VK_POLYGON_MODE_LINE" if wireframe and "fillModeNonSolid" in self.ctx.features else "VK_POLYGON_MODE_FILL"
-        state = GraphicsState(patch_control_points=4, samples=self.samples, polygon_mode=mode, **CORNER_INPUT)
+        state = GraphicsState(patch_control_points=1, samples=self.samples, polygon_mode=self._mode(wireframe), **CORNER_INPUT)
         return GraphicsPipeline(self.ctx, CLOUD_STAGES, self.render_pass, state, layout=self.layout, label="the cloud-plane pipeline")
 
     def ensure_flat(self) -> None:
         """The untessellated baseline pipeline (benchmarks), made on first use."""
         if self.flat is None:
-            self.flat_vbuf = self._keep(vertex_buffer(self.ctx, self.mesh.flat_triangles(), "the flat-plane triangles"))
             state = GraphicsState(samples=self.samples, **CORNER_INPUT)
             self.flat = self._keep(GraphicsPipeline(self.ctx, FLAT_STAGES, self.render_pass, state, layout=self.layout, label="the flat-plane pipeline"))
 
-    def prepare(self, cfg, camera: Camera, width: int, height: int) -> Frame:
-        """CPU side of a frame: snap, cull chunks, fill and upload the uniforms."""
+    def prepare(self, cfg, camera: Camera, width: int, height: int, slot: int = 0, flat: bool = False) -> Frame:
+        """CPU side of a frame: snap the origin, cull patches (nearest first), upload the uniforms
+        and the index list into ``slot`` (which the GPU must be done with)."""
         c = cfg.clouds
+        s = self.slots[slot]
         origin = snap_origin(camera.position[0], camera.position[2])
-        u = frame_uniforms(cfg, camera, origin, self.volume.means[0], self.max_level, width, height)
+        u = frame_uniforms(cfg, camera, origin, self.volume.means[0], self.max_level, width, height, self.spread)
         planes = frustum_planes(camera.view_projection(width / height))
-        visible = self.mesh.visible_chunks(planes, origin, c.height, displacement_bound(c))
-        ranges: list[list[int]] = []
-        for ci in visible:
-            first, count = int(self.mesh.chunk_first[ci]), int(self.mesh.chunk_count[ci])
-            if ranges and ranges[-1][0] + ranges[-1][1] == first:
-                ranges[-1][1] += count
-            else:
-                ranges.append([first, count])
-        self.ubo.write(u)
-        fog = tuple(float(x) for x in srgb_to_linear(cfg.fog.color))
-        return Frame(camera, origin, u, [tuple(r) for r in ranges], len(visible), fog)
-
-    def record(self, cmd, frame: Frame, flat: bool = False) -> None:
-        """Inside a render pass: the plane (tessellated, or the flat baseline), then the sky."""
+        visible = self.mesh.visible_patches(planes, origin, c.height, displacement_bound(c, self.spread),
+                                            eye=camera.position, fade_end=c.fade_end * c.radius)
+        s.ubo.write(u)
         if flat:
             self.ensure_flat()
-            self.flat.bind(cmd, self.set)
-            bind_vertex_buffer(cmd, self.flat_vbuf)
-            for first, count in frame.ranges:
-                draw(cmd, count * 6, first * 6)
+            far = np.ones(len(visible), bool)
         else:
-            self.clouds.bind(cmd, self.set)
+            far = far_patches(self.mesh.patch_min[visible], origin, c.height, camera.position,
+                              float(u["screen"][2]), c.edge_px)
+        near_idx, far_idx = visible[~far], visible[far]
+        if len(near_idx):
+            s.indices.write(patch_indices(near_idx))
+        if len(far_idx):
+            s.tri_indices.write(patch_indices(far_idx, self.mesh))
+        fog = tuple(float(x) for x in srgb_to_linear(cfg.fog.color))
+        return Frame(slot, camera, origin, u, len(near_idx), len(far_idx), fog, flat)
+
+    def record(self, cmd, frame: Frame) -> None:
+        """Inside a render pass: the tessellated patches, the far patches (or, for a frame prepared
+        with ``flat=True``, the flat baseline instead of both), then the sky where nothing is."""
+        s = self.slots[frame.slot]
+        if frame.near:
+            self.clouds.bind(cmd, s.set)
             bind_vertex_buffer(cmd, self.vbuf)
-            for first, count in frame.ranges:
-                draw(cmd, count * 4, first * 4)
-        self.sky.bind(cmd, self.set)
+            bind_index_buffer(cmd, s.indices)
+            draw_indexed(cmd, frame.near)
+        if frame.far:
+            (self.flat if frame.flat else self.far).bind(cmd, s.set)
+            bind_vertex_buffer(cmd, self.corner_vbuf)
+            bind_index_buffer(cmd, s.tri_indices)
+            draw_indexed(cmd, frame.far * 6)
+        self.sky.bind(cmd, s.set)
         draw(cmd, 3)
 
     def close(self) -> None:
@@ -130,14 +158,14 @@ class CloudRenderer:
         self.ctx.release(self)
 
 
-def record_frame(cmd, target, renderer: CloudRenderer, frame: Frame, *, stats=None, flat: bool = False) -> None:
+def record_frame(cmd, target, renderer: CloudRenderer, frame: Frame, *, stats=None) -> None:
     """Record one whole frame into ``target`` (offscreen or swapchain image): the one draw path."""
     if stats is not None:
         stats.reset(cmd)
     target.begin(cmd, (*frame.clear_rgb, 1.0))
     if stats is not None:
         stats.begin(cmd)
-    renderer.record(cmd, frame, flat=flat)
+    renderer.record(cmd, frame)
     if stats is not None:
         stats.end(cmd)
     target.end(cmd)

@@ -54,13 +54,14 @@ def sun_direction(elevation_deg: float, azimuth_deg: float) -> np.ndarray:
     return np.array([math.sin(a) * math.cos(e), math.sin(e), -math.cos(a) * math.cos(e)])
 
 
-def displacement_bound(clouds) -> float:
-    """Largest distance a vertex can move: per layer |d - mean| <= 1 times displacement*weight/tiling."""
-    return float(sum(clouds.displacement * layer.weight / layer.tiling for layer in clouds.layers))
+def displacement_bound(clouds, spread: float = 1.0) -> float:
+    """Largest distance a vertex can move: per layer |d - mean| <= spread (the volume's measured
+    largest deviation from its mean, at most 1) times displacement * weight / tiling."""
+    return float(sum(clouds.displacement * layer.weight / layer.tiling for layer in clouds.layers) * spread)
 
 
 def frame_uniforms(cfg, camera: Camera, origin: tuple[int, int], noise_mean: float, max_level: float,
-                   width: int | None = None, height: int | None = None) -> np.ndarray:
+                   width: int | None = None, height: int | None = None, spread: float = 1.0) -> np.ndarray:
     c, lt, fog = cfg.clouds, cfg.light, cfg.fog
     w = width or cfg.render.width
     h = height or cfg.render.height
@@ -71,7 +72,7 @@ def frame_uniforms(cfg, camera: Camera, origin: tuple[int, int], noise_mean: flo
     u["camera"] = (*camera.position, cfg.render.time)
     u["origin"] = (origin[0], origin[1], c.height, c.radius)
     u["screen"] = (w, h, camera.focal_px(h), c.edge_px)
-    u["tess"] = (min(c.max_level, max_level), displacement_bound(c), c.fade_start * c.radius, c.fade_end * c.radius)
+    u["tess"] = (min(c.max_level, max_level), displacement_bound(c, spread), c.fade_start * c.radius, c.fade_end * c.radius)
     u["frustum"] = frustum_planes(vp)
     u["tiling"] = (*c.tiling, noise_mean)
     u["scroll"] = (*c.scroll, len(c.layers))

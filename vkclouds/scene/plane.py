@@ -19,7 +19,9 @@ def snap_origin(x: float, z: float) -> tuple[int, int]:
 
 @dataclass
 class PlaneMesh:
-    """Patch corners in plane-local metres, 4 vertices a patch, patches ordered by chunk."""
+    """Patch corners in plane-local metres, 4 vertices a patch, patches ordered by chunk; and the
+    lattice of distinct corner points with each patch's 4 corner indices into it, so that the
+    triangle paths shade a corner shared by four patches once (llvmpipe's vertex cache)."""
 
     corners: np.ndarray  # float32 (patches * 4, 2): x, z
     chunk_first: np.ndarray  # first patch of each chunk
@@ -27,22 +29,65 @@ class PlaneMesh:
     chunk_lo: np.ndarray  # (chunks, 2) local x, z min of the chunk's patches
     chunk_hi: np.ndarray  # (chunks, 2)
     radius: float
+    lattice: np.ndarray = None  # float32 (points, 2): distinct corner points
+    corner_index: np.ndarray = None  # uint32 (patches, 4): corners of each patch in the lattice
 
     @property
     def patches(self) -> int:
         return len(self.corners) // 4
 
-    def flat_triangles(self) -> np.ndarray:
-        """The same patches as two triangles each (the untessellated baseline), float32 (patches*6, 2)."""
-        c = self.corners.reshape(-1, 4, 2)
-        return np.ascontiguousarray(c[:, [0, 1, 2, 0, 2, 3]].reshape(-1, 2))
-
-    def visible_chunks(self, planes: np.ndarray, origin: tuple[int, int], height: float, bound: float) -> np.ndarray:
-        """Indices of chunks whose box, grown by the displacement bound, meets the frustum."""
+    def visible_patches(self, planes: np.ndarray, origin: tuple[int, int], height: float, bound: float,
+                        eye=None, fade_end: float | None = None) -> np.ndarray:
+        """Indices of the patches whose box, grown by the displacement bound, meets the frustum
+        and lies within ``fade_end`` metres of the origin (beyond it the plane is pure fog
+        colour, which the sky draws too), nearest to ``eye`` first so that depth testing rejects
+        what lies behind. Chunks are tested first, then the patches of the chunks that pass."""
         ox, oz = origin
         lo = np.stack([self.chunk_lo[:, 0] + ox - bound, np.full(len(self.chunk_lo), height - bound), self.chunk_lo[:, 1] + oz - bound], 1)
         hi = np.stack([self.chunk_hi[:, 0] + ox + bound, np.full(len(self.chunk_hi), height + bound), self.chunk_hi[:, 1] + oz + bound], 1)
-        return np.nonzero(boxes_visible(planes, lo, hi))[0]
+        chunks = np.nonzero(boxes_visible(planes, lo, hi))[0]
+        if not len(chunks):
+            return np.zeros(0, np.int64)
+        idx = np.concatenate([np.arange(self.chunk_first[c], self.chunk_first[c] + self.chunk_count[c]) for c in chunks])
+        plo = self.patch_min[idx]
+        lo = np.stack([plo[:, 0] + ox - bound, np.full(len(idx), height - bound), plo[:, 1] + oz - bound], 1)
+        hi = lo + np.array([1 + 2 * bound, 2 * bound, 1 + 2 * bound])
+        keep = boxes_visible(planes, lo, hi)
+        if fade_end is not None:
+            nearest = np.clip(0.0, plo, plo + 1)  # the patch point nearest the origin (plane-local)
+            keep &= np.linalg.norm(nearest, axis=1) <= fade_end + bound
+        idx = idx[keep]
+        if eye is not None and len(idx):
+            centre = self.patch_min[idx] + 0.5 + np.array([ox, oz])
+            d = np.hypot(centre[:, 0] - eye[0], centre[:, 1] - eye[2])
+            idx = idx[np.argsort(d, kind="stable")]
+        return idx
+
+    @property
+    def patch_min(self) -> np.ndarray:
+        """The min corner of each patch (the one control point the tessellated pipeline takes)."""
+        return np.ascontiguousarray(self.corners[0::4])
+
+
+def far_patches(patch_min: np.ndarray, origin: tuple[int, int], height: float, eye, focal_px: float,
+                edge_px: float, margin: float = 0.9) -> np.ndarray:
+    """Which patches get tessellation level 1 on every edge, with a margin: the raw level of each
+    edge (its projected length over the target, the formula of glsl/clouds.tesc) is below
+    ``margin`` < 1, so the GPU clamps it to exactly 1 whatever its rounding."""
+    x = patch_min[:, 0].astype(np.float64) + origin[0]
+    z = patch_min[:, 1].astype(np.float64) + origin[1]
+    mids = np.stack([np.stack([x + 0.5, z], 1), np.stack([x + 1, z + 0.5], 1), np.stack([x + 0.5, z + 1], 1), np.stack([x, z + 0.5], 1)], 1)
+    d = np.sqrt((mids[..., 0] - eye[0]) ** 2 + (height - eye[1]) ** 2 + (mids[..., 1] - eye[2]) ** 2)
+    level = focal_px / np.maximum(d, 1e-3) / edge_px
+    return level.max(axis=1) < margin
+
+
+def patch_indices(patches: np.ndarray, mesh: PlaneMesh | None = None) -> np.ndarray:
+    """uint32 indices drawing ``patches``: into ``patch_min`` (one control point a patch), or,
+    given the mesh, into its ``lattice`` as two triangles a patch."""
+    if mesh is None:
+        return np.ascontiguousarray(patches.astype(np.uint32))
+    return np.ascontiguousarray(mesh.corner_index[patches][:, [0, 1, 2, 0, 2, 3]].reshape(-1))
 
 
 def build_plane(radius: float, chunk: int = 8) -> PlaneMesh:
@@ -62,4 +107,7 @@ def build_plane(radius: float, chunk: int = 8) -> PlaneMesh:
     corners = (np.stack([i, j], 1)[:, None, :].astype(np.float32) + offs[None]).reshape(-1, 2)
     lo = np.stack([np.minimum.reduceat(i, starts), np.minimum.reduceat(j, starts)], 1).astype(np.float64)
     hi = np.stack([np.maximum.reduceat(i, starts), np.maximum.reduceat(j, starts)], 1).astype(np.float64) + 1
-    return PlaneMesh(np.ascontiguousarray(corners), starts, counts, lo, hi, float(radius))
+    lattice, inverse = np.unique(corners, axis=0, return_inverse=True)
+    corner_index = inverse.reshape(-1, 4).astype(np.uint32)
+    return PlaneMesh(np.ascontiguousarray(corners), starts, counts, lo, hi, float(radius),
+                     np.ascontiguousarray(lattice.astype(np.float32)), corner_index)
