@@ -56,7 +56,8 @@ def test_compile_is_deterministic_and_writes_every_module(tmp_path):
 def test_check_shaders_passes_on_our_glsl():
     proc = run_cli("check-shaders", ROOT / "glsl")
     assert proc.returncode == 0, proc.stdout + proc.stderr
-    assert "OK, all 2 shader(s)" in proc.stdout and "driver checks on llvmpipe" in proc.stdout
+    n = len([p for p in (ROOT / "glsl").iterdir() if p.is_file()])
+    assert f"OK, all {n} shader(s)" in proc.stdout and "driver checks on llvmpipe" in proc.stdout
 
 
 BROKEN = """#version 450

@@ -27,6 +27,7 @@ class Scene:
     target: object = None
     renderer: object = None
     cmd: object = None
+    last_frame: object = None
     timings: dict = field(default_factory=dict)
 
     @classmethod
@@ -49,15 +50,16 @@ class Scene:
             raise
         return s
 
-    def render(self, cfg=None, *, stats=None, flat: bool = False, queries=None) -> np.ndarray:
+    def render(self, cfg=None, *, stats=None, flat: bool = False, queries=None, origin=None) -> np.ndarray:
         """Render one frame with ``cfg`` (same size, sample count and plane radius) -> uint8 [H, W, 4]."""
         cfg = (cfg or self.cfg).validate(self.ctx.limits.maxImageDimension2D)
-        frame = self.prepare(cfg, flat=flat)
+        frame = self.prepare(cfg, flat=flat, origin=origin)
         self.submit(frame, stats=stats, queries=queries)
+        self.last_frame = frame
         return self.target.readback()
 
-    def prepare(self, cfg, flat: bool = False):
-        return self.renderer.prepare(cfg, Camera.from_config(cfg.camera), self.target.width, self.target.height, flat=flat)
+    def prepare(self, cfg, flat: bool = False, origin=None):
+        return self.renderer.prepare(cfg, Camera.from_config(cfg.camera), self.target.width, self.target.height, flat=flat, origin=origin)
 
     def submit(self, frame, *, stats=None, queries=None) -> None:
         cmd = self.cmd

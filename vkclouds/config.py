@@ -145,6 +145,8 @@ def _range(name: str, v, lo, hi) -> None:
 
 
 # ---------------------------------------------------------------- --set key=value
+OPTIONAL_KEYS = {"camera.look_at"}  # "none" unsets them (camera.look_at=none: use yaw/pitch)
+
 def all_keys(cfg: Config) -> list[str]:
     out = []
     for sec in fields(cfg):
@@ -175,7 +177,7 @@ def _parse(text: str, current, key: str):
         if isinstance(current, str) or current is None and key.endswith("format"):
             return text
         if isinstance(current, tuple) or current is None:
-            if current is None and text.lower() == "none":
+            if text.lower() == "none" and key in OPTIONAL_KEYS:
                 return None
             vals = tuple(float(x) for x in text.split(","))
             if current is not None and len(vals) != len(current):

@@ -18,12 +18,17 @@ from vkclouds.gpu.memory import index_buffer, uniform_buffer, vertex_buffer
 from vkclouds.gpu.pipelines import PipelineLayout
 from vkclouds.scene.camera import Camera, frustum_planes
 from vkclouds.scene.layouts import FRAME_DTYPE, displacement_bound, frame_uniforms, srgb_to_linear
-from vkclouds.scene.plane import PlaneMesh, build_plane, far_patches, patch_indices, snap_origin
+from vkclouds.scene.plane import PlaneMesh, batches, build_plane, edge_levels, patch_indices, snap_origin, tess_vertex_bound
 
 CLOUD_STAGES = {"vert": "clouds.vert", "tesc": "clouds.tesc", "tese": "clouds.tese", "frag": "clouds.frag"}
 FLAT_STAGES = {"vert": "clouds_flat.vert", "frag": "clouds.frag"}
 FAR_STAGES = {"vert": "clouds_far.vert", "frag": "clouds.frag"}
 SKY_STAGES = {"vert": "sky.vert", "frag": "sky.frag"}
+# llvmpipe (Mesa 22.3) silently drops tessellated output past 65,536 vertices in one draw
+# (16-bit element indices after the tessellator): split the tessellated patches into draws whose
+# vertex bound stays under that.
+TESS_VERTICES_PER_DRAW = 60000
+FAR_MARGIN = 0.9
 CORNER_INPUT = dict(vertex_bindings=((0, 8),), vertex_attributes=((0, 0, "VK_FORMAT_R32G32_SFLOAT", 0),))
 
 
@@ -36,6 +41,7 @@ class Frame:
     origin: tuple[int, int]
     uniforms: np.ndarray
     near: int  # visible patches that are tessellated, nearest first
+    near_draws: list  # (first, count) runs of them, each within TESS_VERTICES_PER_DRAW
     far: int  # visible patches at level 1 everywhere, drawn as displaced triangles
     clear_rgb: tuple[float, float, float]
     flat: bool = False  # indices prepared for the flat baseline instead
@@ -110,30 +116,34 @@ class CloudRenderer:
             state = GraphicsState(samples=self.samples, **CORNER_INPUT)
             self.flat = self._keep(GraphicsPipeline(self.ctx, FLAT_STAGES, self.render_pass, state, layout=self.layout, label="the flat-plane pipeline"))
 
-    def prepare(self, cfg, camera: Camera, width: int, height: int, slot: int = 0, flat: bool = False) -> Frame:
+    def prepare(self, cfg, camera: Camera, width: int, height: int, slot: int = 0, flat: bool = False,
+                origin: tuple[int, int] | None = None) -> Frame:
         """CPU side of a frame: snap the origin, cull patches (nearest first), upload the uniforms
         and the index list into ``slot`` (which the GPU must be done with)."""
         c = cfg.clouds
         s = self.slots[slot]
-        origin = snap_origin(camera.position[0], camera.position[2])
+        if origin is None:  # tests force another origin to show that it does not change the picture
+            origin = snap_origin(camera.position[0], camera.position[2])
         u = frame_uniforms(cfg, camera, origin, self.volume.means[0], self.max_level, width, height, self.spread)
         planes = frustum_planes(camera.view_projection(width / height))
         visible = self.mesh.visible_patches(planes, origin, c.height, displacement_bound(c, self.spread),
                                             eye=camera.position, fade_end=c.fade_end * c.radius)
         s.ubo.write(u)
+        levels = edge_levels(self.mesh.patch_min[visible], origin, c.height, camera.position, float(u["screen"][2]), c.edge_px)
         if flat:
             self.ensure_flat()
             far = np.ones(len(visible), bool)
         else:
-            far = far_patches(self.mesh.patch_min[visible], origin, c.height, camera.position,
-                              float(u["screen"][2]), c.edge_px)
+            # level 1 on every edge, with a margin so the GPU's rounding clamps it to exactly 1 too
+            far = levels.max(axis=1) < FAR_MARGIN
         near_idx, far_idx = visible[~far], visible[far]
+        draws = batches(tess_vertex_bound(levels[~far], float(u["tess"][0])), TESS_VERTICES_PER_DRAW)
         if len(near_idx):
             s.indices.write(patch_indices(near_idx))
         if len(far_idx):
             s.tri_indices.write(patch_indices(far_idx, self.mesh))
         fog = tuple(float(x) for x in srgb_to_linear(cfg.fog.color))
-        return Frame(slot, camera, origin, u, len(near_idx), len(far_idx), fog, flat)
+        return Frame(slot, camera, origin, u, len(near_idx), draws, len(far_idx), fog, flat)
 
     def record(self, cmd, frame: Frame) -> None:
         """Inside a render pass: the tessellated patches, the far patches (or, for a frame prepared
@@ -143,7 +153,8 @@ class CloudRenderer:
             self.clouds.bind(cmd, s.set)
             bind_vertex_buffer(cmd, self.vbuf)
             bind_index_buffer(cmd, s.indices)
-            draw_indexed(cmd, frame.near)
+            for first, count in frame.near_draws:
+                draw_indexed(cmd, count, first)
         if frame.far:
             (self.flat if frame.flat else self.far).bind(cmd, s.set)
             bind_vertex_buffer(cmd, self.corner_vbuf)

@@ -69,17 +69,34 @@ class PlaneMesh:
         return np.ascontiguousarray(self.corners[0::4])
 
 
-def far_patches(patch_min: np.ndarray, origin: tuple[int, int], height: float, eye, focal_px: float,
-                edge_px: float, margin: float = 0.9) -> np.ndarray:
-    """Which patches get tessellation level 1 on every edge, with a margin: the raw level of each
-    edge (its projected length over the target, the formula of glsl/clouds.tesc) is below
-    ``margin`` < 1, so the GPU clamps it to exactly 1 whatever its rounding."""
+def edge_levels(patch_min: np.ndarray, origin: tuple[int, int], height: float, eye, focal_px: float, edge_px: float) -> np.ndarray:
+    """Raw (unclamped) tessellation level of each patch's 4 edges, the formula of glsl/clouds.tesc."""
     x = patch_min[:, 0].astype(np.float64) + origin[0]
     z = patch_min[:, 1].astype(np.float64) + origin[1]
     mids = np.stack([np.stack([x + 0.5, z], 1), np.stack([x + 1, z + 0.5], 1), np.stack([x + 0.5, z + 1], 1), np.stack([x, z + 0.5], 1)], 1)
     d = np.sqrt((mids[..., 0] - eye[0]) ** 2 + (height - eye[1]) ** 2 + (mids[..., 1] - eye[2]) ** 2)
-    level = focal_px / np.maximum(d, 1e-3) / edge_px
-    return level.max(axis=1) < margin
+    return focal_px / np.maximum(d, 1e-3) / edge_px
+
+
+def tess_vertex_bound(levels: np.ndarray, max_level: float) -> np.ndarray:
+    """An upper bound on the vertices the tessellator makes for each patch from its edge levels
+    (fractional-odd spacing rounds a level up to the next odd integer n: at most (n + 2)^2)."""
+    top = np.clip(levels.max(axis=1), 1.0, max_level)
+    n = 2 * np.ceil((top - 1) / 2) + 1
+    return (n + 2) ** 2
+
+
+def batches(cost: np.ndarray, budget: float) -> list[tuple[int, int]]:
+    """Split a sequence into consecutive (first, count) runs whose summed cost stays within budget."""
+    out, first, acc = [], 0, 0.0
+    for i, c in enumerate(cost):
+        if acc + c > budget and i > first:
+            out.append((first, i - first))
+            first, acc = i, 0.0
+        acc += c
+    if len(cost) > first:
+        out.append((first, len(cost) - first))
+    return out
 
 
 def patch_indices(patches: np.ndarray, mesh: PlaneMesh | None = None) -> np.ndarray:

@@ -1,0 +1,216 @@
+"""The cloud plane rendered on lavapipe: real pixels read back, validation strict."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import ROOT, assert_one_line_error, run_cli
+
+from vkclouds.capture import Scene
+from vkclouds.config import Config, apply_overrides
+from vkclouds.gpu import live_objects
+from vkclouds.gpu.commands import PipelineStatistics
+
+W, H = 320, 180
+SMALL = [f"render.width={W}", f"render.height={H}", "render.msaa=1"]
+# Red clouds, no fog, no rim fade, sun behind: a cloud pixel is red, anything else is sky.
+MASK = ["light.albedo=1,0,0", "fog.start=20000", "fog.end=30000", "clouds.fade_start=1", "clouds.fade_end=1", "light.sun_azimuth=180"]
+GOLDEN = ROOT / "tests" / "goldens" / "default_640x360.png"
+ARTIFACTS = ROOT / "tests" / "_artifacts"
+
+
+def cfg(*sets):
+    return apply_overrides(Config(), [*SMALL, *sets])
+
+
+def cloud_mask(img):
+    rgb = img[..., :3].astype(int)
+    return rgb[..., 0] > rgb[..., 2] + 25
+
+
+@pytest.fixture(scope="module")
+def scene(ctx):
+    s = Scene.open(ctx, cfg())
+    yield s
+    s.close()
+
+
+def test_default_view_has_sky_above_and_shaded_clouds_below(scene):
+    img = scene.render(cfg())[..., :3].astype(float)
+    top, bottom = img[: H // 5], img[-H // 4 :]
+    assert np.all(top[..., 2] > top[..., 0] + 20)  # blue sky
+    assert top[0, :, 2].mean() < img[H // 3, :, 2].mean()  # a gradient: deeper blue at the top
+    lum = bottom @ [0.2126, 0.7152, 0.0722]
+    assert lum.std() > 10  # shaded, not flat
+    assert lum.mean() > (top @ [0.2126, 0.7152, 0.0722]).mean()  # bright clouds under the sky
+    assert (np.abs(bottom[..., 2] - bottom[..., 0]) < 60).mean() > 0.9  # white-ish, not sky blue
+
+
+def _silhouette(img):
+    m = cloud_mask(img)
+    rows = np.where(m.any(axis=0), m.argmax(axis=0), H)  # topmost cloud row per column
+    x = np.arange(W)
+    fit = np.polyval(np.polyfit(x, rows, 2), x)
+    return rows, np.abs(rows - fit).std()
+
+
+def test_displacement_makes_the_horizon_bumpy(scene):
+    view = ["camera.position=0,3,0", "camera.look_at=none", "camera.yaw=0", "camera.pitch=-1"]
+    rows_flat, rough_flat = _silhouette(scene.render(cfg(*MASK, *view, "clouds.displacement=0")))
+    rows_bumpy, rough_bumpy = _silhouette(scene.render(cfg(*MASK, *view)))
+    assert np.all(rows_flat < H) and np.all(rows_bumpy < H)  # the plane is in view in every column
+    assert rough_flat < 0.5  # a straight (gently curved) rim
+    assert rough_bumpy > 2.5 * rough_flat + 0.5  # puffs stick up above it
+    assert rows_bumpy.min() < rows_flat.min() - 3  # rising above the flat rim
+
+
+def test_time_moves_the_clouds(scene):
+    def diff(a, b):
+        return np.abs(a[H // 2 :, :, :3].astype(float) - b[H // 2 :, :, :3].astype(float)).mean()
+
+    t0 = scene.render(cfg("render.time=10"))
+    t1 = scene.render(cfg("render.time=11"))
+    t60 = scene.render(cfg(f"render.time={10 + 1 / 60}"))
+    assert diff(t0, t1) > 1.0
+    assert diff(t0, t60) < diff(t0, t1) / 8
+    assert diff(t0, t60) > 0  # but it does move
+
+
+def test_no_popping_when_the_origin_snaps(scene):
+    base = ["camera.look_at=none", "camera.yaw=10", "camera.pitch=-20"]
+    a = scene.render(cfg(*base, "camera.position=0.3,13,0"), origin=(0, 0))
+    b = scene.render(cfg(*base, "camera.position=0.3,13,0"), origin=(1, 0))
+    # the same world, drawn from planes whose origins differ by a metre: the same interior (the
+    # bottom third, well inside the radius; only the rim's fade follows the origin)
+    inner = (slice(2 * H // 3, H), slice(0, W))
+    assert np.abs(a[inner].astype(int) - b[inner].astype(int)).max() <= 2
+
+    def at(x):
+        return scene.render(cfg(*base, f"camera.position={x},13,0")).astype(float)
+
+    frames = {x: at(x) for x in (0.45, 0.47, 0.49, 0.51, 0.53, 0.55)}
+    step = {(p, q): np.abs(frames[p] - frames[q]).mean() for p, q in ((0.45, 0.47), (0.47, 0.49), (0.49, 0.51), (0.51, 0.53), (0.53, 0.55))}
+    across = step[(0.49, 0.51)]  # the origin snaps from 0 to 1 here
+    others = [v for k, v in step.items() if k != (0.49, 0.51)]
+    assert across <= 1.5 * max(others) + 0.05, step
+
+
+VIEWS = [
+    ["camera.position=0,25,0", "camera.pitch=-89"],  # straight down
+    ["camera.position=0,8,0", "camera.pitch=-45"],  # across tessellated and far patches
+    ["camera.position=3.4,6,-2.2", "camera.yaw=37", "camera.pitch=-40"],
+]
+
+
+@pytest.mark.parametrize("view", VIEWS, ids=["down", "across", "skew"])
+@pytest.mark.parametrize("edge_px", [2, 6, 28, 400])
+def test_no_cracks_at_any_lod(scene, view, edge_px):
+    img = scene.render(cfg(*MASK, "camera.look_at=none", *view, f"clouds.edge_px={edge_px}"))
+    holes = ~cloud_mask(img)
+    assert holes.sum() == 0, f"{holes.sum()} sky pixels inside the plane"
+    f = scene.last_frame
+    if edge_px == 2:
+        assert f.near > 0 and f.far == 0  # every patch tessellated, most at high levels
+    if edge_px == 6 and view is VIEWS[1]:
+        assert f.near > 100 and f.far > 100  # the seam between the two paths is in view
+    if edge_px == 400:
+        assert f.near == 0  # level 1 everywhere
+
+
+def test_lod_falls_as_the_camera_rises_and_stays_within_the_limit(ctx, scene):
+    stats = PipelineStatistics(ctx)
+    look = ["camera.look_at=none", "camera.pitch=-45"]
+    try:
+        tes = []
+        for y in (6, 12, 24):
+            scene.render(cfg(*look, f"camera.position=0,{y},0", "clouds.edge_px=3"), stats=stats)
+            tes.append(stats.results()["tess_eval_invocations"])
+        assert tes[0] > tes[1] > tes[2] > 0, tes
+        limit = ctx.limits.maxTessellationGenerationLevel
+        for max_level in (4, limit):  # a 1-pixel target asks for far more than either
+            scene.render(cfg(*look, "camera.position=0,6,0", "clouds.edge_px=1", f"clouds.max_level={max_level}"), stats=stats)
+            r, near = stats.results(), scene.last_frame.near
+            assert r["tess_control_patches"] == near > 0
+            # fractional-odd spacing rounds a level up to the next odd integer: at most L + 2 points a side
+            assert r["tess_eval_invocations"] <= near * (max_level + 2) ** 2
+        # the clamp is what bounds it: every patch wants more than 2, so each gets level 2 -> 3
+        # (odd) -> 4 x 4 points
+        scene.render(cfg(*look, "camera.position=0,6,0", "clouds.edge_px=1", "clouds.max_level=2"), stats=stats)
+        assert stats.results()["tess_eval_invocations"] == scene.last_frame.near * 16
+    finally:
+        stats.close()
+
+
+def test_golden_default_scene(ctx):
+    """The default scene (at 640x360 to keep the test quick) against tests/goldens, lavapipe only.
+    Regenerate with VKCLOUDS_UPDATE_GOLDENS=1; on failure the diff is written to tests/_artifacts."""
+    from PIL import Image
+
+    assert "llvmpipe" in ctx.device_name, "goldens are for lavapipe only"
+    s = Scene.open(ctx, apply_overrides(Config(), ["render.width=640", "render.height=360"]))
+    try:
+        img = s.render()[..., :3]
+    finally:
+        s.close()
+    if os.environ.get("VKCLOUDS_UPDATE_GOLDENS") == "1" or not GOLDEN.exists():
+        GOLDEN.parent.mkdir(exist_ok=True)
+        Image.fromarray(img).save(GOLDEN)
+        if os.environ.get("VKCLOUDS_UPDATE_GOLDENS") != "1":
+            pytest.fail(f"no golden image yet: wrote {GOLDEN}, check it and commit it")
+    golden = np.asarray(Image.open(GOLDEN))[..., :3]
+    diff = np.abs(img.astype(int) - golden.astype(int))
+    ok = diff.mean() < 1.0 and np.percentile(diff.max(axis=2), 99.5) <= 12
+    if not ok:
+        ARTIFACTS.mkdir(exist_ok=True)
+        Image.fromarray(img).save(ARTIFACTS / "default_actual.png")
+        Image.fromarray(np.clip(diff * 8, 0, 255).astype(np.uint8)).save(ARTIFACTS / "default_diff.png")
+    assert ok, f"golden mismatch: mean {diff.mean():.2f}, 99.5th percentile {np.percentile(diff.max(axis=2), 99.5)}; see {ARTIFACTS}"
+    # and the semantic checks behind it
+    assert (img[:40, :, 2].astype(int) > img[:40, :, 0].astype(int) + 20).all()
+
+
+def test_scene_close_frees_everything(ctx):
+    before = live_objects()
+    s = Scene.open(ctx, cfg())
+    s.render()
+    s.close()
+    assert live_objects() == before
+
+
+def test_capture_cli_writes_the_png(tmp_path):
+    out = tmp_path / "c.png"
+    proc = run_cli("capture", "-o", out, "--width", "160", "--height", "90", "--time", "2", "--camera", "0,12,0", "--look-at", "0,4,-40",
+                   "--set", "clouds.displacement=12", "--msaa", "4")
+    assert proc.returncode == 0, proc.stderr
+    from PIL import Image
+
+    img = np.asarray(Image.open(out))
+    assert img.shape == (90, 160, 3) and img[:10, :, 2].mean() > img[:10, :, 0].mean() + 20 and img[-20:].std() > 5
+    assert not list(tmp_path.glob(".*tmp"))
+
+
+@pytest.mark.parametrize("args,contains", [
+    (["--width", "0"], ["render.width must be an integer from 1 to"]),
+    (["--height", "20000"], ["render.height must be an integer from 1 to", "maxImageDimension2D"]),
+    (["--camera", "1,2"], ["--camera must be three comma-separated numbers"]),
+    (["--camera", "a,b,c"], ["--camera must be three comma-separated numbers"]),
+    (["--set", "clouds.displacment=3"], ["unknown key 'clouds.displacment'", "did you mean clouds.displacement"]),
+    (["--set", "clouds.radius=1"], ["clouds.radius must be a number from 2 to 400"]),
+    (["--yaw", "10", "--look-at", "0,0,-1"], ["either --look-at or --yaw/--pitch"]),
+])
+def test_capture_bad_input(tmp_path, args, contains):
+    out = tmp_path / "c.png"
+    assert_one_line_error(run_cli("capture", "-o", out, *args), 2, contains)
+    assert not out.exists()
+
+
+def test_capture_unwritable_path(tmp_path):
+    out = tmp_path / "missing" / "c.png"
+    assert_one_line_error(run_cli("capture", "-o", out, "--width", "64", "--height", "36"), 2, ["does not exist"])
+    assert not out.exists()
+    target = Path("/proc/vkclouds-capture.png")
+    assert_one_line_error(run_cli("capture", "-o", target, "--width", "64", "--height", "36"), 2, ["cannot write"])
+    assert not target.exists()

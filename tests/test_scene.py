@@ -1,0 +1,135 @@
+"""Scene maths on the CPU: camera, Vulkan clip conventions, frustum, the plane mesh, layouts, config."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from vkclouds.config import Config, apply_overrides
+from vkclouds.errors import ConfigError
+from vkclouds.scene.camera import Camera, boxes_visible, frustum_planes
+from vkclouds.scene.layouts import FRAME_DTYPE, FRAME_OFFSETS, displacement_bound
+from vkclouds.scene.plane import batches, build_plane, edge_levels, patch_indices, snap_origin, tess_vertex_bound
+
+
+def test_projection_follows_vulkan_conventions():
+    cam = Camera((1.0, 5.0, 2.0), yaw=30.0, pitch=-10.0, fov=60.0, near=0.5, far=100.0)
+    w, h = 640, 360
+    ahead = cam.pos + 10 * cam.forward
+    px = cam.project(ahead, w, h)
+    assert abs(px[0] - w / 2) < 1e-6 and abs(px[1] - h / 2) < 1e-6  # the view centre
+    r, u, f = cam.basis()
+    above = cam.project(ahead + u, w, h)
+    right = cam.project(ahead + r, w, h)
+    assert above[1] < h / 2 and right[0] > w / 2  # y grows downwards, x to the right
+    assert abs(cam.project(cam.pos + cam.near * f, w, h)[2]) < 1e-9  # depth 0 at near
+    assert abs(cam.project(cam.pos + cam.far * f, w, h)[2] - 1) < 1e-9  # and 1 at far
+    # focal length: a 1 m object 10 m away spans focal_px / 10 pixels
+    span = np.linalg.norm(cam.project(ahead + u * 0.5, w, h)[:2] - cam.project(ahead - u * 0.5, w, h)[:2])
+    assert abs(span - cam.focal_px(h) / 10) < 1e-6
+
+
+def test_look_at_and_yaw_pitch_agree():
+    from vkclouds.config import CameraConfig
+
+    a = Camera.from_config(CameraConfig(position=(0, 10, 0), look_at=(10, 10, -10)))
+    assert abs(a.yaw - 45) < 1e-9 and abs(a.pitch) < 1e-9
+    b = Camera.from_config(CameraConfig(position=(0, 10, 0), look_at=None, yaw=45, pitch=0))
+    np.testing.assert_allclose(a.view(), b.view(), atol=1e-12)
+
+
+def test_frustum_planes_and_box_test():
+    cam = Camera((0.0, 10.0, 0.0), 0.0, -20.0)
+    planes = frustum_planes(cam.view_projection(16 / 9))
+    inside = cam.pos + 20 * cam.forward
+    behind = cam.pos - 20 * cam.forward
+    lo = np.array([inside - 0.5, behind - 0.5])
+    hi = lo + 1
+    assert list(boxes_visible(planes, lo, hi)) == [True, False]
+    # a box straddling the left plane is kept
+    r, _, _ = cam.basis()
+    edge = inside + r * (-20 * math.tan(math.radians(30)) * 16 / 9)
+    assert boxes_visible(planes, (edge - 2)[None], (edge + 2)[None])[0]
+
+
+def test_snap_rounds_to_nearest_metre():
+    assert snap_origin(0.49, -0.49) == (0, 0)
+    assert snap_origin(0.51, -0.51) == (1, -1)
+    assert snap_origin(0.5, -0.5) == (1, 0)  # half rounds up, both signs
+    assert snap_origin(2.5, 3.5) == (3, 4)  # not banker's rounding
+
+
+def test_plane_mesh_is_round_unit_patches_in_chunks():
+    mesh = build_plane(20.0, chunk=4)
+    mins = mesh.patch_min
+    assert abs(mesh.patches - math.pi * 400) < 0.03 * math.pi * 400
+    assert np.all(np.hypot(mins[:, 0] + 0.5, mins[:, 1] + 0.5) <= 20.0)
+    c = mesh.corners.reshape(-1, 4, 2)
+    np.testing.assert_array_equal(c[:, 2] - c[:, 0], np.ones((mesh.patches, 2)))  # 1 x 1 m
+    assert mesh.chunk_count.sum() == mesh.patches and np.all(mesh.chunk_count <= 16)
+    # the lattice indices reproduce the corners
+    np.testing.assert_array_equal(mesh.lattice[mesh.corner_index].reshape(-1, 2), mesh.corners)
+    tri = patch_indices(np.array([0, 5]), mesh)
+    assert tri.dtype == np.uint32 and len(tri) == 12
+
+
+def test_far_patches_have_level_one_on_every_edge():
+    mesh = build_plane(60.0)
+    eye = (0.0, 13.0, 0.0)
+    far = edge_levels(mesh.patch_min, (0, 0), 0.0, eye, focal_px=623.5, edge_px=28.0).max(axis=1) < 0.9
+    d = np.hypot(mesh.patch_min[:, 0] + 0.5, mesh.patch_min[:, 1] + 0.5)
+    # level 1 below 623.5 / 28 * 0.9 ~ 20 m from the eye: near patches are the close ones
+    assert far.any() and (~far).any()
+    assert d[~far].max() < d[far].min() + 2.0
+    # the raw level of every edge (its midpoint's distance, as glsl/clouds.tesc) is below 0.9
+    x, z = mesh.patch_min[far, 0].astype(float), mesh.patch_min[far, 1].astype(float)
+    for mx, mz in ((x + 0.5, z), (x + 1, z + 0.5), (x + 0.5, z + 1), (x, z + 0.5)):
+        assert np.all(623.5 / np.sqrt(mx**2 + 13**2 + mz**2) / 28.0 < 0.9)
+
+
+def test_frame_uniform_layout_is_std140():
+    assert FRAME_DTYPE.itemsize == 528
+    for name, off in FRAME_OFFSETS.items():
+        assert FRAME_DTYPE.fields[name][1] == off and off % 16 == 0
+    # the GLSL block declares the same members in the same order
+    from pathlib import Path
+
+    src = (Path(__file__).resolve().parent.parent / "glsl" / "include" / "frame.glsl").read_text()
+    block = src[src.index("uniform Frame {") : src.index("} frame;")]
+    members = [ln.split()[1].split("[")[0].rstrip(";") for ln in block.splitlines()[1:] if ln.strip() and not ln.strip().startswith("//")]
+    assert members == list(FRAME_DTYPE.names)
+
+
+def test_displacement_bound_uses_the_measured_spread():
+    c = Config().clouds
+    full = displacement_bound(c)
+    assert full == pytest.approx(sum(c.displacement * lay.weight / lay.tiling for lay in c.layers))
+    assert displacement_bound(c, 0.3) == pytest.approx(0.3 * full)
+
+
+def test_set_overrides_and_errors():
+    cfg = apply_overrides(Config(), ["clouds.displacement=4", "camera.position=1,2,3", "clouds.layers=1:1,2:0.5,4:0.25", "render.msaa=1"])
+    assert cfg.clouds.displacement == 4.0 and cfg.camera.position == (1.0, 2.0, 3.0)
+    assert [(lay.tiling, lay.weight) for lay in cfg.clouds.layers] == [(1.0, 1.0), (2.0, 0.5), (4.0, 0.25)]
+    with pytest.raises(ConfigError, match="unknown key 'clouds.displacment'; did you mean clouds.displacement"):
+        apply_overrides(Config(), ["clouds.displacment=3"])
+    with pytest.raises(ConfigError, match="not a valid 3 comma-separated numbers"):
+        apply_overrides(Config(), ["camera.position=1,2"])
+    with pytest.raises(ConfigError, match="key=value"):
+        apply_overrides(Config(), ["clouds.displacement"])
+    with pytest.raises(ConfigError, match="clouds.displacement must be a number from 0 to 100"):
+        apply_overrides(Config(), ["clouds.displacement=-1"]).validate()
+    with pytest.raises(ConfigError, match="render.msaa must be 1 or 4"):
+        apply_overrides(Config(), ["render.msaa=2"]).validate()
+
+
+def test_tessellated_draws_stay_under_the_vertex_budget():
+    levels = np.array([[1, 1, 1, 1], [64, 3, 3, 3], [4.2, 1, 1, 1], [100, 1, 1, 1]], float)
+    bound = tess_vertex_bound(levels, 64.0)
+    assert list(bound) == [9, 67**2, 49, 67**2]  # levels 1, 65 (odd), 5, clamped 65
+    runs = batches(np.array([30, 30, 30, 50, 10, 90]), 100)
+    assert runs == [(0, 3), (3, 2), (5, 1)]
+    assert batches(np.array([150.0]), 100) == [(0, 1)]  # one item over budget still gets a draw
+    assert batches(np.array([]), 100) == []
