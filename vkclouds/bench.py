@@ -186,3 +186,93 @@ def format_table(r: dict) -> str:
 
 
 __all__ = ["bench_noise", "format_table", "np"]
+
+
+# ---------------------------------------------------------------- render
+RENDER_CAMERAS = {
+    "default": [],
+    # grazing: just above the cloud tops, looking level across the whole plane to its rim
+    "worst": ["camera.position=0,2.5,0", "camera.look_at=none", "camera.yaw=0", "camera.pitch=-2"],
+}
+
+
+def bench_render(ctx, *, sizes=((1280, 720), (1920, 1080)), msaas=(1, 4), cameras=("default", "worst"),
+                 frames: int = 30, warmup: int = 5, whole_command: bool = True) -> dict:
+    """Frame times of the cloud scene against the flat, untessellated plane, interleaved frame by
+    frame in the same run (medians), with the pipeline statistics of one frame."""
+    from vkclouds.capture import Scene
+    from vkclouds.config import Config, apply_overrides
+    from vkclouds.gpu.commands import PipelineStatistics
+
+    entries = []
+    queries = TimestampQueries(ctx, 2)
+    stats = PipelineStatistics(ctx)
+    try:
+        for w, h in sizes:
+            for msaa in msaas:
+                base = apply_overrides(Config(), [f"render.width={w}", f"render.height={h}", f"render.msaa={msaa}"])
+                scene = Scene.open(ctx, base)
+                try:
+                    for cam in cameras:
+                        cfg = apply_overrides(base, RENDER_CAMERAS[cam]).validate()
+                        times = {False: ([], []), True: ([], [])}
+                        for i in range(warmup + frames):
+                            for flat in (False, True):
+                                t0 = time.perf_counter()
+                                frame = scene.prepare(cfg, flat=flat)
+                                scene.submit(frame, queries=queries)
+                                wall = time.perf_counter() - t0
+                                if i >= warmup:
+                                    times[flat][0].append(queries.seconds())
+                                    times[flat][1].append(wall)
+                        frame = scene.prepare(cfg)
+                        scene.submit(frame, stats=stats)
+                        st = stats.results()
+                        gpu, wall = _median(times[False][0]), _median(times[False][1])
+                        flat_gpu, flat_wall = _median(times[True][0]), _median(times[True][1])
+                        entries.append({
+                            "width": w, "height": h, "msaa": msaa, "camera": cam,
+                            "fps": 1.0 / wall, "frame_ms": gpu * 1e3, "wall_ms": wall * 1e3,
+                            "flat_ms": flat_gpu * 1e3, "flat_wall_ms": flat_wall * 1e3, "flat_ratio": gpu / flat_gpu,
+                            "tess_eval_invocations": st["tess_eval_invocations"], "primitives": st["clipping_invocations"],
+                            "tessellated_patches": frame.near, "far_patches": frame.far, "frames": frames,
+                        })
+                finally:
+                    scene.close()
+    finally:
+        stats.close()
+        queries.close()
+    result = {"device": ctx.device_name, "driver": ctx.report.driver, "entries": entries}
+    if whole_command:
+        result["capture_command_s"] = capture_command_time()
+    return result
+
+
+def capture_command_time(repeats: int = 3) -> float:
+    """Median wall time of a whole default `vkclouds capture` (new process; the noise cache warm)."""
+    times = []
+    with tempfile.TemporaryDirectory() as tmp:
+        out = os.path.join(tmp, "bench.png")
+        cmd = [sys.executable, "-m", "vkclouds", "capture", "-o", out]
+        env = dict(os.environ)
+        env.pop("VKCLOUDS_VALIDATION", None)
+        subprocess.run(cmd, check=True, capture_output=True, env=env)  # warms the noise cache
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            subprocess.run(cmd, check=True, capture_output=True, env=env)
+            times.append(time.perf_counter() - t0)
+    return _median(times)
+
+
+def format_render_table(r: dict) -> str:
+    head = f"{'size':>10} {'msaa':>4} {'camera':>8} {'fps':>6} {'frame ms':>9} {'wall ms':>8} {'flat ms':>8} {'ratio':>6} {'TES inv':>8} {'prims':>7} {'tess/far patches':>17}"
+    lines = [f"device: {r['device']} ({r['driver']})", head]
+    for e in r["entries"]:
+        lines.append(
+            f"{e['width']:>5}x{e['height']:<4} {e['msaa']:>4} {e['camera']:>8} {e['fps']:>6.1f} {e['frame_ms']:>9.2f} {e['wall_ms']:>8.2f} "
+            f"{e['flat_ms']:>8.2f} {e['flat_ratio']:>6.2f} {e['tess_eval_invocations']:>8} {e['primitives']:>7} "
+            f"{e['tessellated_patches']:>8}/{e['far_patches']:<8}"
+        )
+    if "capture_command_s" in r:
+        lines.append(f"whole `vkclouds capture` (1280x720, 4x MSAA, warm noise cache): {r['capture_command_s']:.3f} s (median of 3)")
+    return "\n".join(lines)

@@ -243,6 +243,32 @@ def cmd_capture(args) -> int:
     return 0
 
 
+def cmd_bench_render(args) -> int:
+    from vkclouds.bench import RENDER_CAMERAS, bench_render, format_render_table
+
+    sizes = []
+    for item in args.sizes.split(","):
+        try:
+            w, h = (int(x) for x in item.lower().split("x"))
+        except ValueError:
+            raise ConfigError(f"--sizes wants WIDTHxHEIGHT[,...] like 1280x720,1920x1080, got {args.sizes!r}") from None
+        sizes.append((w, h))
+    msaas = _int_list(args.msaa, "--msaa")
+    if any(m not in (1, 4) for m in msaas):
+        raise ConfigError(f"--msaa values must be 1 or 4, got {args.msaa!r}")
+    cameras = args.cameras.split(",")
+    for c in cameras:
+        if c not in RENDER_CAMERAS:
+            raise ConfigError(f"--cameras: unknown camera {c!r} (known: {', '.join(RENDER_CAMERAS)})")
+    if args.frames < 1:
+        raise ConfigError("--frames must be at least 1")
+    with _context(args) as ctx:
+        result = bench_render(ctx, sizes=sizes, msaas=msaas, cameras=cameras, frames=args.frames, warmup=args.warmup,
+                              whole_command=not args.no_command)
+    print(json.dumps(result, indent=2) if args.json else format_render_table(result))
+    return 0
+
+
 def cmd_bench(args) -> int:
     from vkclouds.bench import bench_noise, format_table
     from vkclouds.noise.params import NoiseParams
@@ -331,6 +357,17 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--local-size", metavar="X,Y,Z", help="workgroup size of the noise shader (default 64,1,1)")
     b.add_argument("--json", action="store_true", help="print one JSON object")
     b.set_defaults(func=cmd_bench)
+    b = bsub.add_parser("render", parents=[common], help="frame times of the cloud scene vs a flat plane",
+                        description="Median frame times (GPU timestamps and wall) of the cloud scene and, interleaved in the "
+                                    "same run, of the flat untessellated plane; pipeline statistics; the whole capture command.")
+    b.add_argument("--sizes", default="1280x720,1920x1080", help="WIDTHxHEIGHT list (default 1280x720,1920x1080)")
+    b.add_argument("--msaa", default="1,4", help="sample counts (default 1,4)")
+    b.add_argument("--cameras", default="default,worst", help="default (the capture view) and/or worst (grazing, across the plane)")
+    b.add_argument("--frames", type=int, default=30, help="measured frames per configuration (default 30)")
+    b.add_argument("--warmup", type=int, default=5, help="frames before measuring (default 5)")
+    b.add_argument("--no-command", action="store_true", help="skip timing the whole `vkclouds capture` command")
+    b.add_argument("--json", action="store_true", help="print one JSON object")
+    b.set_defaults(func=cmd_bench_render)
     return ap
 
 

@@ -45,7 +45,7 @@ class CloudConfig:
     tiling: Vec3 = (1.6, 1.6, 1.6)  # the seed's _Tiling1 (noise periods per 100 m)
     scroll: Vec3 = (0.004, 0.010, 0.002)  # the seed's _Tiling2: noise units per second
     layers: tuple[Layer, ...] = (Layer(1.0, 1.0), Layer(2.7, 0.55))
-    edge_px: float = 28.0  # tessellation target: projected edge length in pixels
+    edge_px: float = 36.0  # tessellation target: projected edge length in pixels
     max_level: float = 64.0  # clamped further to the device's maxTessellationGenerationLevel
     chunk: int = 8  # metres per side of the CPU-culled chunks of the plane
     fade_start: float = 0.70  # fraction of the radius where the plane starts fading into fog

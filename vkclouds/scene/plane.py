@@ -48,7 +48,9 @@ class PlaneMesh:
         chunks = np.nonzero(boxes_visible(planes, lo, hi))[0]
         if not len(chunks):
             return np.zeros(0, np.int64)
-        idx = np.concatenate([np.arange(self.chunk_first[c], self.chunk_first[c] + self.chunk_count[c]) for c in chunks])
+        counts = self.chunk_count[chunks]
+        run_start = np.repeat(self.chunk_first[chunks] - (np.cumsum(counts) - counts), counts)
+        idx = run_start + np.arange(counts.sum())  # every patch of the kept chunks
         plo = self.patch_min[idx]
         lo = np.stack([plo[:, 0] + ox - bound, np.full(len(idx), height - bound), plo[:, 1] + oz - bound], 1)
         hi = lo + np.array([1 + 2 * bound, 2 * bound, 1 + 2 * bound])
@@ -87,15 +89,15 @@ def tess_vertex_bound(levels: np.ndarray, max_level: float) -> np.ndarray:
 
 
 def batches(cost: np.ndarray, budget: float) -> list[tuple[int, int]]:
-    """Split a sequence into consecutive (first, count) runs whose summed cost stays within budget."""
-    out, first, acc = [], 0, 0.0
-    for i, c in enumerate(cost):
-        if acc + c > budget and i > first:
-            out.append((first, i - first))
-            first, acc = i, 0.0
-        acc += c
-    if len(cost) > first:
-        out.append((first, len(cost) - first))
+    """Split a sequence into consecutive (first, count) runs whose summed cost stays within budget
+    (greedy; an item over budget on its own still gets a run)."""
+    csum = np.concatenate([[0.0], np.cumsum(cost, dtype=np.float64)])
+    out, first, n = [], 0, len(cost)
+    while first < n:
+        end = int(np.searchsorted(csum, csum[first] + budget, side="right")) - 1
+        end = min(max(end, first + 1), n)
+        out.append((first, end - first))
+        first = end
     return out
 
 
