@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # One-stop set-up on Debian 12: installs what is missing (apt packages, .venv, the package),
 # then runs a task. Idempotent and quick when everything is there.
-#   bash tools/dev.sh demo    the main job: render the picture into out/
+#   bash tools/dev.sh demo    the main job: render the cloud picture to out/clouds.png
 #   bash tools/dev.sh test    the test suite (CI runs exactly this)
 #   bash tools/dev.sh setup   only the set-up
 set -euo pipefail
@@ -49,8 +49,7 @@ case "$task" in
     setup) ;;
     demo)
         mkdir -p out
-        .venv/bin/vkclouds noise -o out/worley.npy --preview out/noise.png "$@"
-        echo "dev.sh: wrote out/noise.png"
+        .venv/bin/vkclouds capture -o out/clouds.png "$@"
         ;;
     test) exec .venv/bin/python -m pytest -q "$@" ;;
     *) echo "usage: bash tools/dev.sh demo|test|setup" >&2; exit 2 ;;
