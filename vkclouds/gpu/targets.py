@@ -33,84 +33,13 @@ class OffscreenTarget:
             raise
 
     def _make_pass(self, color_format: str) -> None:
-        fmt = getattr(vk, color_format)
-        ms = self.samples > 1
-        final_color = vk.VK_IMAGE_LAYOUT_TRANSFER_SRC_OPTIMAL
-        attachments = [
-            vk.VkAttachmentDescription(
-                format=fmt, samples=self.samples, loadOp=vk.VK_ATTACHMENT_LOAD_OP_CLEAR,
-                storeOp=vk.VK_ATTACHMENT_STORE_OP_DONT_CARE if ms else vk.VK_ATTACHMENT_STORE_OP_STORE,
-                stencilLoadOp=vk.VK_ATTACHMENT_LOAD_OP_DONT_CARE, stencilStoreOp=vk.VK_ATTACHMENT_STORE_OP_DONT_CARE,
-                initialLayout=vk.VK_IMAGE_LAYOUT_UNDEFINED,
-                finalLayout=vk.VK_IMAGE_LAYOUT_COLOR_ATTACHMENT_OPTIMAL if ms else final_color,
-            ),
-            vk.VkAttachmentDescription(
-                format=getattr(vk, DEPTH_FORMAT), samples=self.samples, loadOp=vk.VK_ATTACHMENT_LOAD_OP_CLEAR,
-                storeOp=vk.VK_ATTACHMENT_STORE_OP_DONT_CARE, stencilLoadOp=vk.VK_ATTACHMENT_LOAD_OP_DONT_CARE,
-                stencilStoreOp=vk.VK_ATTACHMENT_STORE_OP_DONT_CARE, initialLayout=vk.VK_IMAGE_LAYOUT_UNDEFINED,
-                finalLayout=vk.VK_IMAGE_LAYOUT_DEPTH_STENCIL_ATTACHMENT_OPTIMAL,
-            ),
-        ]
-        if ms:
-            attachments.append(
-                vk.VkAttachmentDescription(
-                    format=fmt, samples=1, loadOp=vk.VK_ATTACHMENT_LOAD_OP_DONT_CARE, storeOp=vk.VK_ATTACHMENT_STORE_OP_STORE,
-                    stencilLoadOp=vk.VK_ATTACHMENT_LOAD_OP_DONT_CARE, stencilStoreOp=vk.VK_ATTACHMENT_STORE_OP_DONT_CARE,
-                    initialLayout=vk.VK_IMAGE_LAYOUT_UNDEFINED, finalLayout=final_color,
-                )
-            )
-        color_ref = [vk.VkAttachmentReference(attachment=0, layout=vk.VK_IMAGE_LAYOUT_COLOR_ATTACHMENT_OPTIMAL)]
-        depth_ref = vk.VkAttachmentReference(attachment=1, layout=vk.VK_IMAGE_LAYOUT_DEPTH_STENCIL_ATTACHMENT_OPTIMAL)
-        resolve_ref = [vk.VkAttachmentReference(attachment=2, layout=vk.VK_IMAGE_LAYOUT_COLOR_ATTACHMENT_OPTIMAL)] if ms else None
-        subpass = vk.VkSubpassDescription(
-            pipelineBindPoint=vk.VK_PIPELINE_BIND_POINT_GRAPHICS, colorAttachmentCount=1, pColorAttachments=color_ref,
-            pResolveAttachments=resolve_ref, pDepthStencilAttachment=depth_ref,
-        )
-        # Make the colour writes visible to the readback copy that follows the pass.
-        deps = [
-            vk.VkSubpassDependency(
-                srcSubpass=0, dstSubpass=vk.VK_SUBPASS_EXTERNAL,
-                srcStageMask=vk.VK_PIPELINE_STAGE_COLOR_ATTACHMENT_OUTPUT_BIT, dstStageMask=vk.VK_PIPELINE_STAGE_TRANSFER_BIT,
-                srcAccessMask=vk.VK_ACCESS_COLOR_ATTACHMENT_WRITE_BIT, dstAccessMask=vk.VK_ACCESS_TRANSFER_READ_BIT,
-            ),
-            vk.VkSubpassDependency(
-                srcSubpass=vk.VK_SUBPASS_EXTERNAL, dstSubpass=0,
-                srcStageMask=vk.VK_PIPELINE_STAGE_TRANSFER_BIT | vk.VK_PIPELINE_STAGE_COLOR_ATTACHMENT_OUTPUT_BIT
-                | vk.VK_PIPELINE_STAGE_LATE_FRAGMENT_TESTS_BIT,
-                dstStageMask=vk.VK_PIPELINE_STAGE_COLOR_ATTACHMENT_OUTPUT_BIT | vk.VK_PIPELINE_STAGE_EARLY_FRAGMENT_TESTS_BIT,
-                srcAccessMask=vk.VK_ACCESS_TRANSFER_READ_BIT | vk.VK_ACCESS_DEPTH_STENCIL_ATTACHMENT_WRITE_BIT,
-                dstAccessMask=vk.VK_ACCESS_COLOR_ATTACHMENT_WRITE_BIT | vk.VK_ACCESS_DEPTH_STENCIL_ATTACHMENT_WRITE_BIT,
-            ),
-        ]
-        subpasses = [subpass]
-        info = vk.VkRenderPassCreateInfo(
-            attachmentCount=len(attachments), pAttachments=attachments, subpassCount=1, pSubpasses=subpasses,
-            dependencyCount=len(deps), pDependencies=deps,
-        )
-        self.render_pass = call(vk.vkCreateRenderPass, self.ctx.device, info, None, what="creating the offscreen render pass")
-        track("VkRenderPass")
-        views = [self.msaa.view if ms else self.color.view, self.depth.view] + ([self.color.view] if ms else [])
-        finfo = vk.VkFramebufferCreateInfo(
-            renderPass=self.render_pass, attachmentCount=len(views), pAttachments=views, width=self.width, height=self.height, layers=1
-        )
-        self.framebuffer = call(vk.vkCreateFramebuffer, self.ctx.device, finfo, None, what=f"creating a {self.width}x{self.height} framebuffer")
-        track("VkFramebuffer")
+        self.render_pass = make_render_pass(self.ctx, color_format, self.samples, vk.VK_IMAGE_LAYOUT_TRANSFER_SRC_OPTIMAL,
+                                            vk.VK_PIPELINE_STAGE_TRANSFER_BIT, vk.VK_ACCESS_TRANSFER_READ_BIT)
+        views = [self.msaa.view if self.samples > 1 else self.color.view, self.depth.view] + ([self.color.view] if self.samples > 1 else [])
+        self.framebuffer = make_framebuffer(self.ctx, self.render_pass, views, self.width, self.height)
 
     def begin(self, cmd, clear_rgba=(0.0, 0.0, 0.0, 1.0)) -> None:
-        clears = [
-            vk.VkClearValue(color=vk.VkClearColorValue(float32=list(clear_rgba))),
-            vk.VkClearValue(depthStencil=vk.VkClearDepthStencilValue(depth=1.0, stencil=0)),
-        ]
-        if self.samples > 1:
-            clears.append(clears[0])
-        area = vk.VkRect2D(offset=vk.VkOffset2D(x=0, y=0), extent=vk.VkExtent2D(width=self.width, height=self.height))
-        info = vk.VkRenderPassBeginInfo(
-            renderPass=self.render_pass, framebuffer=self.framebuffer, renderArea=area, clearValueCount=len(clears), pClearValues=clears
-        )
-        vk.vkCmdBeginRenderPass(cmd.handle, info, vk.VK_SUBPASS_CONTENTS_INLINE)
-        vp = vk.VkViewport(x=0.0, y=0.0, width=float(self.width), height=float(self.height), minDepth=0.0, maxDepth=1.0)
-        vk.vkCmdSetViewport(cmd.handle, 0, 1, [vp])
-        vk.vkCmdSetScissor(cmd.handle, 0, 1, [area])
+        begin_pass(cmd, self.render_pass, self.framebuffer, self.width, self.height, self.samples, clear_rgba)
 
     def end(self, cmd) -> None:
         vk.vkCmdEndRenderPass(cmd.handle)
@@ -136,3 +65,90 @@ class OffscreenTarget:
                 img.close()
                 setattr(self, name, None)
         self.ctx.release(self)
+
+
+def begin_pass(cmd, render_pass, framebuffer, width: int, height: int, samples: int, clear_rgba) -> None:
+    """Begin ``render_pass`` clearing colour and depth, with a full viewport and scissor."""
+    clears = [
+        vk.VkClearValue(color=vk.VkClearColorValue(float32=list(clear_rgba))),
+        vk.VkClearValue(depthStencil=vk.VkClearDepthStencilValue(depth=1.0, stencil=0)),
+    ]
+    if samples > 1:
+        clears.append(clears[0])
+    area = vk.VkRect2D(offset=vk.VkOffset2D(x=0, y=0), extent=vk.VkExtent2D(width=width, height=height))
+    info = vk.VkRenderPassBeginInfo(
+        renderPass=render_pass, framebuffer=framebuffer, renderArea=area, clearValueCount=len(clears), pClearValues=clears
+    )
+    vk.vkCmdBeginRenderPass(cmd.handle, info, vk.VK_SUBPASS_CONTENTS_INLINE)
+    vp = vk.VkViewport(x=0.0, y=0.0, width=float(width), height=float(height), minDepth=0.0, maxDepth=1.0)
+    vk.vkCmdSetViewport(cmd.handle, 0, 1, [vp])
+    vk.vkCmdSetScissor(cmd.handle, 0, 1, [area])
+
+
+def make_render_pass(ctx, color_format: str, samples: int, final_layout: int, next_stage: int, next_access: int):
+    """Colour (+ MSAA resolve) + depth render pass; the colour ends in ``final_layout``, visible to
+    ``next_stage``/``next_access`` (the readback copy, or the presentation engine)."""
+    fmt = getattr(vk, color_format)
+    ms = samples > 1
+    attachments = [
+        vk.VkAttachmentDescription(
+            format=fmt, samples=samples, loadOp=vk.VK_ATTACHMENT_LOAD_OP_CLEAR,
+            storeOp=vk.VK_ATTACHMENT_STORE_OP_DONT_CARE if ms else vk.VK_ATTACHMENT_STORE_OP_STORE,
+            stencilLoadOp=vk.VK_ATTACHMENT_LOAD_OP_DONT_CARE, stencilStoreOp=vk.VK_ATTACHMENT_STORE_OP_DONT_CARE,
+            initialLayout=vk.VK_IMAGE_LAYOUT_UNDEFINED,
+            finalLayout=vk.VK_IMAGE_LAYOUT_COLOR_ATTACHMENT_OPTIMAL if ms else final_layout,
+        ),
+        vk.VkAttachmentDescription(
+            format=getattr(vk, DEPTH_FORMAT), samples=samples, loadOp=vk.VK_ATTACHMENT_LOAD_OP_CLEAR,
+            storeOp=vk.VK_ATTACHMENT_STORE_OP_DONT_CARE, stencilLoadOp=vk.VK_ATTACHMENT_LOAD_OP_DONT_CARE,
+            stencilStoreOp=vk.VK_ATTACHMENT_STORE_OP_DONT_CARE, initialLayout=vk.VK_IMAGE_LAYOUT_UNDEFINED,
+            finalLayout=vk.VK_IMAGE_LAYOUT_DEPTH_STENCIL_ATTACHMENT_OPTIMAL,
+        ),
+    ]
+    if ms:
+        attachments.append(
+            vk.VkAttachmentDescription(
+                format=fmt, samples=1, loadOp=vk.VK_ATTACHMENT_LOAD_OP_DONT_CARE, storeOp=vk.VK_ATTACHMENT_STORE_OP_STORE,
+                stencilLoadOp=vk.VK_ATTACHMENT_LOAD_OP_DONT_CARE, stencilStoreOp=vk.VK_ATTACHMENT_STORE_OP_DONT_CARE,
+                initialLayout=vk.VK_IMAGE_LAYOUT_UNDEFINED, finalLayout=final_layout,
+            )
+        )
+    color_ref = [vk.VkAttachmentReference(attachment=0, layout=vk.VK_IMAGE_LAYOUT_COLOR_ATTACHMENT_OPTIMAL)]
+    depth_ref = vk.VkAttachmentReference(attachment=1, layout=vk.VK_IMAGE_LAYOUT_DEPTH_STENCIL_ATTACHMENT_OPTIMAL)
+    resolve_ref = [vk.VkAttachmentReference(attachment=2, layout=vk.VK_IMAGE_LAYOUT_COLOR_ATTACHMENT_OPTIMAL)] if ms else None
+    subpass = vk.VkSubpassDescription(
+        pipelineBindPoint=vk.VK_PIPELINE_BIND_POINT_GRAPHICS, colorAttachmentCount=1, pColorAttachments=color_ref,
+        pResolveAttachments=resolve_ref, pDepthStencilAttachment=depth_ref,
+    )
+    deps = [
+        vk.VkSubpassDependency(
+            srcSubpass=0, dstSubpass=vk.VK_SUBPASS_EXTERNAL,
+            srcStageMask=vk.VK_PIPELINE_STAGE_COLOR_ATTACHMENT_OUTPUT_BIT, dstStageMask=next_stage,
+            srcAccessMask=vk.VK_ACCESS_COLOR_ATTACHMENT_WRITE_BIT, dstAccessMask=next_access,
+        ),
+        vk.VkSubpassDependency(
+            srcSubpass=vk.VK_SUBPASS_EXTERNAL, dstSubpass=0,
+            srcStageMask=vk.VK_PIPELINE_STAGE_TRANSFER_BIT | vk.VK_PIPELINE_STAGE_COLOR_ATTACHMENT_OUTPUT_BIT
+            | vk.VK_PIPELINE_STAGE_LATE_FRAGMENT_TESTS_BIT,
+            dstStageMask=vk.VK_PIPELINE_STAGE_COLOR_ATTACHMENT_OUTPUT_BIT | vk.VK_PIPELINE_STAGE_EARLY_FRAGMENT_TESTS_BIT,
+            srcAccessMask=vk.VK_ACCESS_TRANSFER_READ_BIT | vk.VK_ACCESS_DEPTH_STENCIL_ATTACHMENT_WRITE_BIT,
+            dstAccessMask=vk.VK_ACCESS_COLOR_ATTACHMENT_WRITE_BIT | vk.VK_ACCESS_DEPTH_STENCIL_ATTACHMENT_WRITE_BIT,
+        ),
+    ]
+    subpasses = [subpass]
+    info = vk.VkRenderPassCreateInfo(
+        attachmentCount=len(attachments), pAttachments=attachments, subpassCount=1, pSubpasses=subpasses,
+        dependencyCount=len(deps), pDependencies=deps,
+    )
+    rp = call(vk.vkCreateRenderPass, ctx.device, info, None, what="creating a render pass")
+    track("VkRenderPass")
+    return rp
+
+
+def make_framebuffer(ctx, render_pass, views: list, width: int, height: int):
+    finfo = vk.VkFramebufferCreateInfo(
+        renderPass=render_pass, attachmentCount=len(views), pAttachments=views, width=width, height=height, layers=1
+    )
+    fb = call(vk.vkCreateFramebuffer, ctx.device, finfo, None, what=f"creating a {width}x{height} framebuffer")
+    track("VkFramebuffer")
+    return fb
