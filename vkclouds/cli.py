@@ -216,7 +216,7 @@ def config_from_args(args):
                       pitch=args.pitch if args.pitch is not None else cam.pitch)
     if args.fov is not None:
         cam = replace(cam, fov=args.fov)
-    ren = replace(ren, width=args.width, height=args.height, time=args.time, msaa=args.msaa)
+    ren = replace(ren, width=args.width, height=args.height, time=args.time, msaa=args.msaa or ren.msaa)
     cfg = replace(cfg, camera=cam, render=ren)
     if args.seed is not None:
         cfg = replace(cfg, noise=replace(cfg.noise, seed=args.seed))
@@ -240,6 +240,27 @@ def cmd_capture(args) -> int:
     write_png(args.output, image[..., :3])
     r = cfg.render
     print(f"{args.output}: {r.width}x{r.height}, {r.msaa}x MSAA, t = {r.time:g} s, {time.perf_counter() - t0:.2f} s")
+    return 0
+
+
+def cmd_view(args) -> int:
+    from vkclouds.viewer import Viewer
+
+    cfg = config_from_args(args)
+    if args.fps_cap < 0:
+        raise ConfigError(f"--fps-cap must be 0 (none) or positive, got {args.fps_cap}")
+    if args.frames < 0:
+        raise ConfigError(f"--frames must be 0 (until closed) or positive, got {args.frames}")
+    if args.screenshot:
+        check_output_path(args.screenshot)
+    viewer = Viewer(cfg, vsync=not args.no_vsync, msaa=args.msaa, fps_cap=args.fps_cap, frames=args.frames,
+                    screenshot=args.screenshot, paused=args.paused, validation=True if args.validation else None, gpu=args.gpu)
+    result = viewer.run()
+    x, y, z = result["camera"]
+    print(f"camera {x:.3f},{y:.3f},{z:.3f} yaw {result['yaw']:.2f} pitch {result['pitch']:.2f} time {result['time']:.3f}; "
+          f"{result['frames']} frames at {result['width']}x{result['height']}, {result['msaa']}x MSAA, {result['present_mode']}")
+    if args.stats:
+        print(f"median frame {result['median_frame_s'] * 1e3:.2f} ms = {result['fps']:.1f} fps over {result['frames']} frames")
     return 0
 
 
@@ -333,6 +354,27 @@ def build_parser() -> argparse.ArgumentParser:
                    help="any render parameter, e.g. clouds.displacement=4 (repeatable)")
     p.add_argument("--no-cache", action="store_true", help="regenerate the noise volume")
     p.set_defaults(func=cmd_capture)
+
+    p = sub.add_parser("view", parents=[common], help="open the interactive viewer window",
+                       description="A window with a fly camera and live tuning (press H in it for the keys).")
+    p.add_argument("--width", type=int, default=1280)
+    p.add_argument("--height", type=int, default=720)
+    p.add_argument("--msaa", type=int, choices=[1, 4], default=None, help="samples per pixel (default 1 on lavapipe, 4 on a GPU)")
+    p.add_argument("--time", type=float, default=0.0, help="animation time to start at, in seconds")
+    p.add_argument("--paused", action="store_true", help="start with time paused")
+    p.add_argument("--camera", metavar="X,Y,Z", help="camera position")
+    p.add_argument("--look-at", metavar="X,Y,Z", help="point the camera looks at")
+    p.add_argument("--yaw", type=float)
+    p.add_argument("--pitch", type=float)
+    p.add_argument("--fov", type=float)
+    p.add_argument("--seed", type=int, help="noise seed")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="any render parameter (repeatable)")
+    p.add_argument("--no-vsync", action="store_true", help="MAILBOX or IMMEDIATE presentation instead of FIFO")
+    p.add_argument("--fps-cap", type=float, default=60.0, help="frame-rate cap (default 60; 0: none)")
+    p.add_argument("--frames", type=int, default=0, help="quit after N frames (default: when closed)")
+    p.add_argument("--screenshot", metavar="PNG", help="save the last frame's view as PNG on exit")
+    p.add_argument("--stats", action="store_true", help="print the median frame rate on exit")
+    p.set_defaults(func=cmd_view, no_cache=False)
 
     p = sub.add_parser("check-shaders", parents=[common], help="compile and validate GLSL shaders (for CI)",
                        description="Compile GLSL (stage from the extension), run spirv-val, and create the shader module "

@@ -53,6 +53,7 @@ class CommandBuffer:
         self.fence = Fence(ctx)
         ctx.adopt(self)
         self._keepalive: list = []  # cffi objects (push-constant data...) that must outlive recording
+        self.submitted = False  # set by asynchronous submits (the viewer), cleared after the fence wait
 
     def keep(self, obj):
         """Keep ``obj`` alive until the next ``begin()`` (cffi memory used by recorded commands)."""

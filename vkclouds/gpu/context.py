@@ -295,6 +295,9 @@ class Context:
         log.info("using %s (%s, Vulkan %s)", self.device_name, self.report.driver, self.report.api_version)
 
     # ------------------------------------------------------------------ helpers
+    def wait_idle(self) -> None:
+        call(vk.vkDeviceWaitIdle, self.device, what="waiting for the device to go idle")
+
     def memory_type(self, type_bits: int, flags: int, what: str) -> int:
         """Index of the first memory type allowed by ``type_bits`` that has all of ``flags``."""
         mp = self.memory_properties

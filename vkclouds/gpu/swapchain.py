@@ -8,7 +8,7 @@ from __future__ import annotations
 import logging
 
 from vkclouds.errors import DeviceUnsuitable, VulkanError
-from vkclouds.gpu._vk import call, ffi, track, untrack, vk, vk_error_name
+from vkclouds.gpu._vk import call, ffi, track, untrack, vk
 from vkclouds.gpu.memory import Image
 from vkclouds.gpu.targets import DEPTH_FORMAT, begin_pass, make_framebuffer, make_render_pass
 
@@ -44,8 +44,11 @@ class Swapchain:
         self._create = gd("vkCreateSwapchainKHR")
         self._destroy = gd("vkDestroySwapchainKHR")
         self._images = gd("vkGetSwapchainImagesKHR")
-        self._acquire = gd("vkAcquireNextImageKHR")
-        self._present = gd("vkQueuePresentKHR")
+        # acquire and present are called raw: the bindings raise on VK_SUBOPTIMAL_KHR and drop the
+        # acquired index, but a suboptimal image is still acquired (its semaphore will signal)
+        self._acquire = _raw_device_fn(ctx.device, "vkAcquireNextImageKHR")
+        self._present = _raw_device_fn(ctx.device, "vkQueuePresentKHR")
+        self.suboptimal = False
         if not self._support(ctx.physical_device, ctx.queue_family, surface):
             raise DeviceUnsuitable(f"{ctx.device_name} cannot present to this window from queue family {ctx.queue_family}")
         fmts = self._formats(ctx.physical_device, surface)
@@ -66,8 +69,7 @@ class Swapchain:
                                      vk.VK_PRESENT_MODE_FIFO_KHR)
         self.present_mode_name = {vk.VK_PRESENT_MODE_FIFO_KHR: "FIFO", vk.VK_PRESENT_MODE_MAILBOX_KHR: "MAILBOX",
                                   vk.VK_PRESENT_MODE_IMMEDIATE_KHR: "IMMEDIATE"}.get(self.present_mode, str(self.present_mode))
-        self.render_pass = make_render_pass(ctx, self.format_name, samples, vk.VK_IMAGE_LAYOUT_PRESENT_SRC_KHR,
-                                            vk.VK_PIPELINE_STAGE_BOTTOM_OF_PIPE_BIT, 0)
+        self.render_pass = make_render_pass(ctx, self.format_name, samples, vk.VK_IMAGE_LAYOUT_PRESENT_SRC_KHR)
         self.handle = None
         self.views, self.framebuffers, self.images = [], [], []
         self.depth = self.msaa = None
@@ -153,34 +155,33 @@ class Swapchain:
 
     # ------------------------------------------------------------------ per frame
     def acquire(self, semaphore) -> bool:
-        """Acquire the next image into ``self.index``; False if the swapchain must be rebuilt."""
-        try:
-            self.index = self._acquire(self.ctx.device, self.handle, 10**9, semaphore, None)
-        except vk.VkErrorOutOfDateKhr:
+        """Acquire the next image into ``self.index``; False if the swapchain must be rebuilt first.
+        A suboptimal image is used (and ``self.suboptimal`` set, so the caller rebuilds after it)."""
+        idx = ffi.new("uint32_t*")
+        res = self._acquire(self.ctx.device, self.handle, 10**9, semaphore.handle, ffi.NULL, idx)
+        if res == vk.VK_ERROR_OUT_OF_DATE_KHR:
             return False
-        except vk.VkSuboptimalKhr:
-            # the image was acquired and the semaphore will be signalled, but the binding raised
-            # before returning the index: rebuild now, and acquire again next frame
-            return False
-        except vk.VkTimeout as exc:
-            raise VulkanError("vkAcquireNextImageKHR timed out after 1 s (the window system stopped presenting)") from exc
-        except (vk.VkError, vk.VkException) as exc:
-            raise VulkanError(f"vkAcquireNextImageKHR failed with {vk_error_name(exc)}") from exc
+        if res == vk.VK_TIMEOUT:
+            raise VulkanError("vkAcquireNextImageKHR timed out after 1 s (the window system stopped presenting)")
+        if res not in (vk.VK_SUCCESS, vk.VK_SUBOPTIMAL_KHR):
+            raise VulkanError(f"vkAcquireNextImageKHR failed with VkResult {res}")
+        self.suboptimal = res == vk.VK_SUBOPTIMAL_KHR
+        self.index = int(idx[0])
         return True
 
     def present(self, semaphore) -> bool:
         """Queue the current image for presentation; False if the swapchain should be rebuilt."""
-        sems = [semaphore]
-        swaps = [self.handle]
+        sems = ffi.new("VkSemaphore[]", [semaphore.handle])
+        swaps = ffi.new("VkSwapchainKHR[]", [self.handle])
         idx = ffi.new("uint32_t[]", [self.index])
-        info = vk.VkPresentInfoKHR(waitSemaphoreCount=1, pWaitSemaphores=sems, swapchainCount=1, pSwapchains=swaps, pImageIndices=idx)
-        try:
-            self._present(self.ctx.queue, info)
-        except (vk.VkErrorOutOfDateKhr, vk.VkSuboptimalKhr):
+        info = ffi.new("VkPresentInfoKHR*", {"sType": vk.VK_STRUCTURE_TYPE_PRESENT_INFO_KHR, "waitSemaphoreCount": 1,
+                                              "pWaitSemaphores": sems, "swapchainCount": 1, "pSwapchains": swaps, "pImageIndices": idx})
+        res = self._present(self.ctx.queue, info)
+        if res in (vk.VK_ERROR_OUT_OF_DATE_KHR, vk.VK_SUBOPTIMAL_KHR):
             return False
-        except (vk.VkError, vk.VkException) as exc:
-            raise VulkanError(f"vkQueuePresentKHR failed with {vk_error_name(exc)}") from exc
-        return True
+        if res != vk.VK_SUCCESS:
+            raise VulkanError(f"vkQueuePresentKHR failed with VkResult {res}")
+        return not self.suboptimal
 
     def begin(self, cmd, clear_rgba) -> None:
         begin_pass(cmd, self.render_pass, self.framebuffers[self.index], self.width, self.height, self.samples, clear_rgba)
@@ -197,6 +198,13 @@ class Swapchain:
             untrack("VkRenderPass")
             self.render_pass = None
         self.ctx.release(self)
+
+
+def _raw_device_fn(device, name: str):
+    ptr = vk.lib.vkGetDeviceProcAddr(device, name.encode())
+    if ptr == ffi.NULL:
+        raise VulkanError(f"{name} is not available (VK_KHR_swapchain not enabled?)")
+    return ffi.cast(f"PFN_{name}", ptr)
 
 
 class Semaphore:

@@ -33,8 +33,7 @@ class OffscreenTarget:
             raise
 
     def _make_pass(self, color_format: str) -> None:
-        self.render_pass = make_render_pass(self.ctx, color_format, self.samples, vk.VK_IMAGE_LAYOUT_TRANSFER_SRC_OPTIMAL,
-                                            vk.VK_PIPELINE_STAGE_TRANSFER_BIT, vk.VK_ACCESS_TRANSFER_READ_BIT)
+        self.render_pass = make_render_pass(self.ctx, color_format, self.samples, vk.VK_IMAGE_LAYOUT_TRANSFER_SRC_OPTIMAL)
         views = [self.msaa.view if self.samples > 1 else self.color.view, self.depth.view] + ([self.color.view] if self.samples > 1 else [])
         self.framebuffer = make_framebuffer(self.ctx, self.render_pass, views, self.width, self.height)
 
@@ -85,9 +84,11 @@ def begin_pass(cmd, render_pass, framebuffer, width: int, height: int, samples: 
     vk.vkCmdSetScissor(cmd.handle, 0, 1, [area])
 
 
-def make_render_pass(ctx, color_format: str, samples: int, final_layout: int, next_stage: int, next_access: int):
-    """Colour (+ MSAA resolve) + depth render pass; the colour ends in ``final_layout``, visible to
-    ``next_stage``/``next_access`` (the readback copy, or the presentation engine)."""
+def make_render_pass(ctx, color_format: str, samples: int, final_layout: int):
+    """Colour (+ MSAA resolve) + depth render pass; the colour ends in ``final_layout`` (for the
+    readback copy, or for presentation). The subpass dependencies are the same for both, so an
+    offscreen pass of the swapchain's format is compatible with the window's pipelines (the
+    viewer's screenshots)."""
     fmt = getattr(vk, color_format)
     ms = samples > 1
     attachments = [
@@ -123,8 +124,9 @@ def make_render_pass(ctx, color_format: str, samples: int, final_layout: int, ne
     deps = [
         vk.VkSubpassDependency(
             srcSubpass=0, dstSubpass=vk.VK_SUBPASS_EXTERNAL,
-            srcStageMask=vk.VK_PIPELINE_STAGE_COLOR_ATTACHMENT_OUTPUT_BIT, dstStageMask=next_stage,
-            srcAccessMask=vk.VK_ACCESS_COLOR_ATTACHMENT_WRITE_BIT, dstAccessMask=next_access,
+            srcStageMask=vk.VK_PIPELINE_STAGE_COLOR_ATTACHMENT_OUTPUT_BIT,
+            dstStageMask=vk.VK_PIPELINE_STAGE_TRANSFER_BIT | vk.VK_PIPELINE_STAGE_BOTTOM_OF_PIPE_BIT,
+            srcAccessMask=vk.VK_ACCESS_COLOR_ATTACHMENT_WRITE_BIT, dstAccessMask=vk.VK_ACCESS_TRANSFER_READ_BIT,
         ),
         vk.VkSubpassDependency(
             srcSubpass=vk.VK_SUBPASS_EXTERNAL, dstSubpass=0,

@@ -85,15 +85,10 @@ class CloudRenderer:
             ]
             self.layout = self._keep(PipelineLayout(ctx, bindings, 0, (), slots, "the cloud pipelines"))
             self.slots = [_Slot(self, i) for i in range(slots)]
+            self.clouds = self.far = self.sky = None
             self.render_pass = render_pass
-            self.clouds = self._keep(self._clouds_pipeline(wireframe))
-            self.sky = self._keep(GraphicsPipeline(
-                ctx, SKY_STAGES, render_pass,
-                GraphicsState(samples=samples, depth_write=False, depth_compare="VK_COMPARE_OP_LESS_OR_EQUAL"),
-                layout=self.layout, label="the sky pipeline",
-            ))
-            self.far = self._keep(GraphicsPipeline(ctx, FAR_STAGES, render_pass, GraphicsState(samples=samples, polygon_mode=self._mode(wireframe), **CORNER_INPUT),
-                                                   layout=self.layout, label="the far cloud-plane pipeline"))
+            self.wireframe = wireframe
+            self.clouds, self.far, self.sky = self._pipelines(wireframe)
             self.flat = None
         except BaseException:
             self.close()
@@ -103,12 +98,47 @@ class CloudRenderer:
         self._objs.append(obj)
         return obj
 
-    def _mode(self, wireframe: bool) -> str:
-        return "VK_POLYGON_MODE_LINE" if wireframe and "fillModeNonSolid" in self.ctx.features else "VK_POLYGON_MODE_FILL"
+    def _pipelines(self, wireframe: bool):
+        """The cloud-plane (tessellated), far-patch and sky pipelines, from the SPIR-V on disk."""
+        ctx, rp, n = self.ctx, self.render_pass, self.samples
+        mode = "VK_POLYGON_MODE_LINE" if wireframe and "fillModeNonSolid" in ctx.features else "VK_POLYGON_MODE_FILL"
+        made = []
+        try:
+            made.append(GraphicsPipeline(ctx, CLOUD_STAGES, rp, GraphicsState(patch_control_points=1, samples=n, polygon_mode=mode, **CORNER_INPUT),
+                                         layout=self.layout, label="the cloud-plane pipeline"))
+            made.append(GraphicsPipeline(ctx, FAR_STAGES, rp, GraphicsState(samples=n, polygon_mode=mode, **CORNER_INPUT),
+                                         layout=self.layout, label="the far cloud-plane pipeline"))
+            made.append(GraphicsPipeline(ctx, SKY_STAGES, rp, GraphicsState(samples=n, depth_write=False, depth_compare="VK_COMPARE_OP_LESS_OR_EQUAL"),
+                                         layout=self.layout, label="the sky pipeline"))
+        except BaseException:
+            for p in made:
+                p.close()
+            raise
+        return tuple(made)
 
-    def _clouds_pipeline(self, wireframe: bool):
-        state = GraphicsState(patch_control_points=1, samples=self.samples, polygon_mode=self._mode(wireframe), **CORNER_INPUT)
-        return GraphicsPipeline(self.ctx, CLOUD_STAGES, self.render_pass, state, layout=self.layout, label="the cloud-plane pipeline")
+    def _swap(self, new) -> None:
+        old = (self.clouds, self.far, self.sky)
+        self.clouds, self.far, self.sky = new
+        for p in old:
+            p.close()
+
+    def set_wireframe(self, on: bool) -> None:
+        """Wireframe (fillModeNonSolid) or filled; the caller makes sure the GPU is idle."""
+        if on != self.wireframe:
+            self._swap(self._pipelines(on))
+            self.wireframe = on
+
+    def reload(self) -> None:
+        """Rebuild the pipelines from spirv/ (after tools/compile_shaders.py); on any error the old
+        ones stay and the error propagates. The caller makes sure the GPU is idle."""
+        self._swap(self._pipelines(self.wireframe))
+        if self.flat is not None:
+            old = self.flat
+            state = GraphicsState(samples=self.samples, **CORNER_INPUT)
+            self.flat = GraphicsPipeline(self.ctx, FLAT_STAGES, self.render_pass, state, layout=self.layout, label="the flat-plane pipeline")
+            self._objs.remove(old)
+            old.close()
+            self._objs.append(self.flat)
 
     def ensure_flat(self) -> None:
         """The untessellated baseline pipeline (benchmarks), made on first use."""
@@ -164,6 +194,10 @@ class CloudRenderer:
         draw(cmd, 3)
 
     def close(self) -> None:
+        for p in (getattr(self, "sky", None), getattr(self, "far", None), getattr(self, "clouds", None)):
+            if p is not None:
+                p.close()
+        self.clouds = self.far = self.sky = None
         while self._objs:
             self._objs.pop().close()
         self.ctx.release(self)

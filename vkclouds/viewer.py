@@ -1,0 +1,307 @@
+"""`vkclouds view`: a GLFW window presenting through a Vulkan swapchain, drawn with the same
+``record_frame`` as `vkclouds capture`; fly camera, live tuning keys, screenshots, shader reload.
+
+Two frames in flight (per-slot command buffer, semaphores, uniforms and index lists), a
+frame-rate cap (FIFO is not paced under Xvfb), rebuilds on resize / out-of-date / suboptimal,
+and rendering pauses while the window is minimised.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import statistics
+import time
+from dataclasses import replace
+
+import numpy as np
+
+from vkclouds.config import Layer
+from vkclouds.errors import VkcloudsError
+from vkclouds.scene.camera import Camera
+
+log = logging.getLogger("vkclouds.viewer")
+
+HELP = """vkclouds viewer keys
+  W/A/S/D     fly forward / left / back / right     Q/E  down / up     Shift  4x faster
+  right drag  look around
+  1 / 2       displacement - / +                    3 / 4  scroll speed - / +
+  5 / 6       fewer / more layers                   7 / 8  coarser / finer tessellation
+  F           wireframe                             Space  pause time
+  P           save a screenshot PNG                 R      reload shaders from spirv/
+  H           this help                             Esc    quit"""
+
+MOVE_SPEED = 8.0  # metres per second
+LOOK_SPEED = 0.15  # degrees per pixel of mouse drag
+
+
+class NoDisplay(VkcloudsError):
+    pass
+
+
+class Viewer:
+    def __init__(self, cfg, *, vsync: bool = True, msaa: int | None = None, fps_cap: float = 60.0, frames: int = 0,
+                 screenshot: str | None = None, paused: bool = False, validation: bool | None = None, gpu: str | None = None,
+                 title: str = "vkclouds"):
+        self.cfg = cfg
+        self.vsync, self.msaa_arg, self.fps_cap, self.max_frames = vsync, msaa, fps_cap, frames
+        self.screenshot_path, self.paused = screenshot, paused
+        self.validation, self.gpu, self.title = validation, gpu, title
+        cam = Camera.from_config(cfg.camera)
+        self.pos = np.array(cam.position, np.float64)
+        self.yaw, self.pitch = cam.yaw, cam.pitch
+        self.time = cfg.render.time
+        self.frame_times: list[float] = []
+        self.resized = False
+        self.drag = None
+        self.want_screenshot = False
+        self.want_reload = False
+        self.want_wire = None
+        self.primitives = 0
+
+    # ------------------------------------------------------------------ config edits from keys
+    def camera(self) -> Camera:
+        c = self.cfg.camera
+        return Camera(tuple(float(x) for x in self.pos), self.yaw, self.pitch, c.fov, c.near, c.far)
+
+    def frame_cfg(self, width: int, height: int):
+        cam = replace(self.cfg.camera, position=tuple(float(x) for x in self.pos), look_at=None, yaw=self.yaw, pitch=self.pitch)
+        return replace(self.cfg, camera=cam, render=replace(self.cfg.render, width=width, height=height, time=self.time))
+
+    def _clouds(self, **kw) -> None:
+        self.cfg = replace(self.cfg, clouds=replace(self.cfg.clouds, **kw))
+
+    def on_key(self, window, key, scancode, action, mods) -> None:
+        import glfw
+
+        if action != glfw.PRESS:
+            return
+        c = self.cfg.clouds
+        if key == glfw.KEY_ESCAPE:
+            glfw.set_window_should_close(window, True)
+        elif key == glfw.KEY_SPACE:
+            self.paused = not self.paused
+        elif key == glfw.KEY_1:
+            self._clouds(displacement=max(0.0, c.displacement - 1.0))
+        elif key == glfw.KEY_2:
+            self._clouds(displacement=min(100.0, c.displacement + 1.0))
+        elif key == glfw.KEY_3:
+            self._clouds(scroll=tuple(x * 0.8 for x in c.scroll))
+        elif key == glfw.KEY_4:
+            self._clouds(scroll=tuple(x * 1.25 for x in c.scroll))
+        elif key == glfw.KEY_5 and len(c.layers) > 1:
+            self._clouds(layers=c.layers[:-1])
+        elif key == glfw.KEY_6 and len(c.layers) < 4:
+            last = c.layers[-1]
+            self._clouds(layers=(*c.layers, Layer(min(64.0, last.tiling * 2.7), last.weight * 0.55)))
+        elif key == glfw.KEY_7:
+            self._clouds(edge_px=min(1000.0, c.edge_px * 1.25))
+        elif key == glfw.KEY_8:
+            self._clouds(edge_px=max(1.0, c.edge_px * 0.8))
+        elif key == glfw.KEY_F:
+            self.want_wire = True
+        elif key == glfw.KEY_P:
+            self.want_screenshot = True
+        elif key == glfw.KEY_R:
+            self.want_reload = True
+        elif key == glfw.KEY_H:
+            print(HELP, flush=True)
+        if key in (glfw.KEY_1, glfw.KEY_2, glfw.KEY_3, glfw.KEY_4, glfw.KEY_5, glfw.KEY_6, glfw.KEY_7, glfw.KEY_8):
+            c = self.cfg.clouds
+            print(f"displacement {c.displacement:g} m, scroll x{c.scroll[1] / 0.010:.2f}, {len(c.layers)} layer(s), "
+                  f"edge target {c.edge_px:.1f} px", flush=True)
+
+    def on_mouse_button(self, window, button, action, mods) -> None:
+        import glfw
+
+        if button == glfw.MOUSE_BUTTON_RIGHT:
+            self.drag = glfw.get_cursor_pos(window) if action == glfw.PRESS else None
+
+    def on_cursor(self, window, x, y) -> None:
+        if self.drag is not None:
+            dx, dy = x - self.drag[0], y - self.drag[1]
+            self.drag = (x, y)
+            self.yaw = (self.yaw + dx * LOOK_SPEED + 180.0) % 360.0 - 180.0
+            self.pitch = max(-89.0, min(89.0, self.pitch - dy * LOOK_SPEED))
+
+    def fly(self, window, dt: float) -> None:
+        import glfw
+
+        def down(k):
+            return glfw.get_key(window, k) == glfw.PRESS
+
+        cam = self.camera()
+        right, _, fwd = cam.basis()
+        move = np.zeros(3)
+        move += fwd * (down(glfw.KEY_W) - down(glfw.KEY_S))
+        move += right * (down(glfw.KEY_D) - down(glfw.KEY_A))
+        move[1] += down(glfw.KEY_E) - down(glfw.KEY_Q)
+        n = np.linalg.norm(move)
+        if n > 0:
+            fast = 4.0 if down(glfw.KEY_LEFT_SHIFT) or down(glfw.KEY_RIGHT_SHIFT) else 1.0
+            self.pos += move / n * MOVE_SPEED * fast * dt
+
+    # ------------------------------------------------------------------ main loop
+    def run(self) -> dict:
+        import glfw
+
+        if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+            raise NoDisplay("no display: DISPLAY is not set, so no window can open (vkclouds capture renders without one)")
+        if not glfw.init():
+            raise NoDisplay("no display: GLFW could not open a connection to the window system (vkclouds capture renders without one)")
+        try:
+            return self._run_window(glfw)
+        finally:
+            glfw.terminate()
+
+    def _run_window(self, glfw) -> dict:
+        from vkclouds.gpu import CommandBuffer, Context
+        from vkclouds.gpu.commands import PipelineStatistics
+        from vkclouds.gpu.swapchain import Semaphore, Swapchain, create_surface, submit_frame
+        from vkclouds.noise.volume import generate
+        from vkclouds.render.clouds import CloudRenderer, record_frame
+
+        r = self.cfg.render
+        glfw.window_hint(glfw.CLIENT_API, glfw.NO_API)
+        glfw.window_hint(glfw.RESIZABLE, True)
+        window = glfw.create_window(r.width, r.height, self.title, None, None)
+        if not window:
+            raise NoDisplay("no display: GLFW could not create a window (vkclouds capture renders without one)")
+        glfw.set_key_callback(window, self.on_key)
+        glfw.set_mouse_button_callback(window, self.on_mouse_button)
+        glfw.set_cursor_pos_callback(window, self.on_cursor)
+        glfw.set_framebuffer_size_callback(window, lambda *_: setattr(self, "resized", True))
+        exts = tuple(glfw.get_required_instance_extensions() or ())
+        try:
+            with Context(validation=self.validation, gpu=self.gpu, instance_extensions=exts, device_extensions=("VK_KHR_swapchain",)) as ctx:
+                self.msaa = self.msaa_arg or (1 if ctx.is_cpu else 4)
+                surface = create_surface(ctx, window)
+                fbw, fbh = glfw.get_framebuffer_size(window)
+                sc = Swapchain(ctx, surface, fbw, fbh, vsync=self.vsync, samples=self.msaa)
+                volume = generate(ctx, self.cfg.noise)
+                renderer = CloudRenderer(ctx, volume, sc.render_pass, self.msaa, radius=self.cfg.clouds.radius,
+                                         chunk=self.cfg.clouds.chunk, slots=2)
+                cmds = [CommandBuffer(ctx) for _ in range(2)]
+                acquired = [Semaphore(ctx) for _ in range(2)]
+                rendered = [Semaphore(ctx) for _ in range(2)]
+                stats = [PipelineStatistics(ctx) if "pipelineStatisticsQuery" in ctx.features else None for _ in range(2)]
+                log.info("window %dx%d, %s, %dx MSAA, present mode %s", sc.width, sc.height, sc.format_name, self.msaa, sc.present_mode_name)
+                result = self._loop(glfw, window, ctx, sc, renderer, cmds, acquired, rendered, stats, record_frame, submit_frame)
+                ctx.check_validation()
+                if self.screenshot_path:
+                    self.save_screenshot(ctx, sc, renderer, self.screenshot_path)
+                ctx.wait_idle()
+                return result
+        finally:
+            glfw.destroy_window(window)
+
+    def _loop(self, glfw, window, ctx, sc, renderer, cmds, acquired, rendered, stats, record_frame, submit_frame) -> dict:
+        n = 0
+        last = time.perf_counter()
+        title_at = last
+        period = 1.0 / self.fps_cap if self.fps_cap > 0 else 0.0
+        while not glfw.window_should_close(window):
+            glfw.poll_events()
+            fbw, fbh = glfw.get_framebuffer_size(window)
+            if fbw == 0 or fbh == 0 or glfw.get_window_attrib(window, glfw.ICONIFIED):
+                glfw.wait_events_timeout(0.1)  # minimised: render nothing until restored
+                last = time.perf_counter()
+                continue
+            now = time.perf_counter()
+            dt, last = now - last, now
+            self.fly(window, dt)
+            if not self.paused:
+                self.time += dt
+            slot = n % 2
+            cmd = cmds[slot]
+            if cmd.submitted:
+                cmd.fence.wait("a window frame")
+                cmd.submitted = False
+                if stats[slot] is not None:
+                    self.primitives = stats[slot].results()["clipping_invocations"]
+            if self.want_wire is not None or self.want_reload or self.want_screenshot:
+                self._handle_requests(ctx, sc, renderer)
+            if self.resized or (fbw, fbh) != (sc.width, sc.height):
+                sc.rebuild(fbw, fbh)
+                self.resized = False
+            if not sc.acquire(acquired[slot]):
+                sc.rebuild(fbw, fbh)
+                continue
+            cfg = self.frame_cfg(sc.width, sc.height)
+            frame = renderer.prepare(cfg, self.camera(), sc.width, sc.height, slot=slot)
+            cmd.begin()
+            record_frame(cmd, sc, renderer, frame, stats=stats[slot])
+            cmd.end()
+            submit_frame(cmd, acquired[slot], rendered[slot])
+            if not sc.present(rendered[slot]):
+                sc.rebuild(*glfw.get_framebuffer_size(window))
+            n += 1
+            spent = time.perf_counter() - now
+            if period > spent:
+                time.sleep(period - spent)
+            self.frame_times.append(time.perf_counter() - now)
+            if now - title_at > 0.5 and len(self.frame_times) > 1:
+                ft = statistics.median(self.frame_times[-30:])
+                glfw.set_window_title(window, f"{self.title} - {1 / ft:.1f} fps, {ft * 1e3:.1f} ms, {self.primitives:,} triangles")
+                title_at = now
+            if self.max_frames and n >= self.max_frames:
+                break
+        for c in cmds:
+            if c.submitted:
+                c.fence.wait("a window frame")
+                c.submitted = False
+        times = self.frame_times[2:] or self.frame_times
+        med = statistics.median(times) if times else float("nan")
+        return {"frames": n, "median_frame_s": med, "fps": 1 / med if times else 0.0, "width": sc.width, "height": sc.height,
+                "msaa": self.msaa, "present_mode": sc.present_mode_name, "camera": tuple(float(x) for x in self.pos),
+                "yaw": self.yaw, "pitch": self.pitch, "time": self.time}
+
+    def _handle_requests(self, ctx, sc, renderer) -> None:
+        ctx.wait_idle()
+        if self.want_wire is not None:
+            if "fillModeNonSolid" not in ctx.features:
+                print("wireframe needs fillModeNonSolid, which this device lacks", flush=True)
+            else:
+                renderer.set_wireframe(not renderer.wireframe)
+            self.want_wire = None
+        if self.want_reload:
+            self.want_reload = False
+            try:
+                renderer.reload()
+                print("shaders reloaded from spirv/", flush=True)
+            except VkcloudsError as exc:
+                print(f"shader reload failed, keeping the old pipelines: {exc}", flush=True)
+        if self.want_screenshot:
+            self.want_screenshot = False
+            path = time.strftime("vkclouds-%Y%m%d-%H%M%S.png")
+            self.save_screenshot(ctx, sc, renderer, path)
+
+    def save_screenshot(self, ctx, sc, renderer, path: str) -> None:
+        """Render the current view offscreen through the same draw path (so the pixels are those of
+        `vkclouds capture` with this camera, time, size and MSAA) and write it as PNG."""
+        from vkclouds.gpu import CommandBuffer
+        from vkclouds.gpu.targets import OffscreenTarget
+        from vkclouds.render.clouds import record_frame
+        from vkclouds.writers import write_png
+
+        ctx.wait_idle()
+        target = OffscreenTarget(ctx, sc.width, sc.height, samples=self.msaa, color_format=sc.format_name)
+        cmd = CommandBuffer(ctx)
+        try:
+            cfg = self.frame_cfg(sc.width, sc.height)
+            frame = renderer.prepare(cfg, self.camera(), sc.width, sc.height, slot=0)
+            cmd.begin()
+            record_frame(cmd, target, renderer, frame)
+            cmd.end()
+            cmd.submit_and_wait("the screenshot")
+            img = target.readback()[..., :3]
+        finally:
+            cmd.close()
+            target.close()
+        if sc.format_name.startswith("VK_FORMAT_B8G8R8A8"):
+            img = img[..., ::-1]
+        write_png(path, np.ascontiguousarray(img))
+        print(f"screenshot: {path}", flush=True)
+
+
+__all__ = ["Viewer", "HELP", "NoDisplay"]
