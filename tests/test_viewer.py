@@ -1,0 +1,144 @@
+"""The viewer in a real window on its own Xvfb display, driven with xdotool; validation strict
+(VKCLOUDS_VALIDATION=1 from conftest makes the viewer exit 3 on any message)."""
+
+from __future__ import annotations
+
+import os
+import re
+import select
+import shutil
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+from conftest import assert_one_line_error, run_cli
+
+pytestmark = pytest.mark.skipif(not shutil.which("Xvfb") or not shutil.which("xdotool"), reason="needs xvfb and xdotool (.ci/run installs them)")
+CAMERA = re.compile(r"camera (-?[\d.]+),(-?[\d.]+),(-?[\d.]+) yaw (-?[\d.]+) pitch (-?[\d.]+) time ([\d.]+); (\d+) frames at (\d+)x(\d+)")
+
+
+@pytest.fixture(scope="module")
+def display():
+    """A private Xvfb on a free display number (-displayfd writes it once the server is ready)."""
+    r, w = os.pipe()
+    proc = subprocess.Popen(["Xvfb", "-displayfd", str(w), "-screen", "0", "1280x800x24", "-nolisten", "tcp"],
+                            pass_fds=(w,), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    os.close(w)
+    buf = b""
+    deadline = time.time() + 20
+    while not buf.endswith(b"\n") and time.time() < deadline:
+        ready, _, _ = select.select([r], [], [], 1.0)
+        if ready:
+            chunk = os.read(r, 64)
+            if not chunk:
+                break
+            buf += chunk
+    os.close(r)
+    if not buf.strip():
+        proc.kill()
+        pytest.fail("Xvfb did not start")
+    yield f":{buf.strip().decode()}"
+    proc.terminate()
+    proc.wait(timeout=10)
+
+
+def xdo(display, *args, check=True):
+    return subprocess.run(["xdotool", *map(str, args)], env={**os.environ, "DISPLAY": display}, capture_output=True, text=True,
+                          check=check, timeout=30)
+
+
+def start_viewer(display, *args):
+    env = {**os.environ, "DISPLAY": display}
+    return subprocess.Popen([sys.executable, "-m", "vkclouds", "view", *map(str, args)], env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+
+
+def window_id(display, proc, timeout=30.0):
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        if proc.poll() is not None:
+            pytest.fail(f"viewer exited early: {proc.stderr.read()}")
+        out = xdo(display, "search", "--name", "^vkclouds", check=False).stdout.split()
+        if out:
+            time.sleep(0.5)  # let it present a few frames
+            return out[0]
+        time.sleep(0.2)
+    proc.kill()
+    pytest.fail("the viewer window did not appear")
+
+
+def finish(proc, timeout=30):
+    out, err = proc.communicate(timeout=timeout)
+    assert proc.returncode == 0, (proc.returncode, out, err)
+    m = CAMERA.search(out)
+    assert m, out
+    return m, out, err
+
+
+def load(path):
+    from PIL import Image
+
+    return np.asarray(Image.open(path)).astype(int)
+
+
+def test_screenshot_matches_capture(display, tmp_path):
+    shot, cap = tmp_path / "view.png", tmp_path / "cap.png"
+    proc = start_viewer(display, "--frames", "5", "--paused", "--time", "3", "--width", "320", "--height", "180", "--screenshot", shot)
+    m, out, _ = finish(proc)
+    assert int(m[7]) == 5 and (int(m[8]), int(m[9])) == (320, 180) and "1x MSAA" in out  # MSAA 1 by default on lavapipe
+    proc = run_cli("capture", "-o", cap, "--time", "3", "--width", "320", "--height", "180", "--msaa", "1")
+    assert proc.returncode == 0, proc.stderr
+    a, b = load(shot), load(cap)
+    assert a.shape == b.shape
+    assert np.abs(a - b).mean() < 0.5 and np.abs(a - b).max() <= 8
+
+
+def test_keys_move_and_turn_the_camera(display, tmp_path):
+    shot = tmp_path / "moved.png"
+    proc = start_viewer(display, "--paused", "--time", "2", "--width", "320", "--height", "180", "--screenshot", shot)
+    wid = window_id(display, proc)
+    xdo(display, "mousemove", "--window", wid, 160, 90)
+    xdo(display, "keydown", "--window", wid, "w")
+    time.sleep(0.8)
+    xdo(display, "keyup", "--window", wid, "w")
+    xdo(display, "mousedown", "--window", wid, 3)
+    for _ in range(8):
+        xdo(display, "mousemove_relative", "--", 15, 0)
+        time.sleep(0.05)
+    xdo(display, "mouseup", "--window", wid, 3)
+    time.sleep(0.3)
+    xdo(display, "key", "--window", wid, "Escape")
+    m, out, err = finish(proc)
+    x, y, z, yaw, pitch = (float(m[i]) for i in range(1, 6))
+    # W flies along the view direction: yaw 0 looks down -z, pitch -12.5 slightly down
+    assert z < -2.0 and abs(x) < 1.0 and y < 13.0, out
+    assert yaw > 5.0 and abs(pitch + 12.53) < 0.5, out  # dragging right turns right
+    # and the screenshot is the capture from the reported camera
+    cap = tmp_path / "cap.png"
+    proc = run_cli("capture", "-o", cap, "--width", "320", "--height", "180", "--msaa", "1", "--time", m[6],
+                   "--camera", f"{x},{y},{z}", "--yaw", yaw, "--pitch", pitch)
+    assert proc.returncode == 0, proc.stderr
+    assert np.abs(load(shot) - load(cap)).mean() < 1.5
+    start = tmp_path / "start.png"
+    run_cli("capture", "-o", start, "--width", "320", "--height", "180", "--msaa", "1", "--time", m[6])
+    assert np.abs(load(shot) - load(start)).mean() > 5  # it did move
+
+
+def test_resize_keeps_rendering_at_the_new_size(display):
+    proc = start_viewer(display, "--width", "320", "--height", "180")
+    wid = window_id(display, proc)
+    xdo(display, "windowsize", wid, 400, 300)
+    time.sleep(1.5)
+    xdo(display, "mousemove", "--window", wid, 50, 50)
+    xdo(display, "key", "--window", wid, "Escape")
+    m, out, err = finish(proc)
+    assert (int(m[8]), int(m[9])) == (400, 300), out
+    assert "validation" not in err.lower()
+
+
+def test_no_display_is_one_line(tmp_path):
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    proc = subprocess.run([sys.executable, "-m", "vkclouds", "view", "--frames", "1"], env=env, capture_output=True, text=True)
+    assert_one_line_error(proc, 2, ["no display", "vkclouds capture"])
