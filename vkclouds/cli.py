@@ -260,7 +260,8 @@ def cmd_view(args) -> int:
     print(f"camera {x:.3f},{y:.3f},{z:.3f} yaw {result['yaw']:.2f} pitch {result['pitch']:.2f} time {result['time']:.3f}; "
           f"{result['frames']} frames at {result['width']}x{result['height']}, {result['msaa']}x MSAA, {result['present_mode']}")
     if args.stats:
-        print(f"median frame {result['median_frame_s'] * 1e3:.2f} ms = {result['fps']:.1f} fps over {result['frames']} frames")
+        parts = ", ".join(f"{k} {v:.2f} ms" for k, v in result.get("spent_ms", {}).items())
+        print(f"median frame {result['median_frame_s'] * 1e3:.2f} ms = {result['fps']:.1f} fps over {result['frames']} frames ({parts})")
     return 0
 
 

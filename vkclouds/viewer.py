@@ -58,6 +58,7 @@ class Viewer:
         self.want_reload = False
         self.want_wire = None
         self.primitives = 0
+        self.spent = {"wait": [], "acquire": [], "record": [], "present": []}  # seconds per frame, for --stats
 
     # ------------------------------------------------------------------ config edits from keys
     def camera(self) -> Camera:
@@ -214,6 +215,7 @@ class Viewer:
                 self.time += dt
             slot = n % 2
             cmd = cmds[slot]
+            t_wait = time.perf_counter()
             if cmd.submitted:
                 cmd.fence.wait("a window frame")
                 cmd.submitted = False
@@ -224,17 +226,23 @@ class Viewer:
             if self.resized or (fbw, fbh) != (sc.width, sc.height):
                 sc.rebuild(fbw, fbh)
                 self.resized = False
+            t_acq = time.perf_counter()
             if not sc.acquire(acquired[slot]):
                 sc.rebuild(fbw, fbh)
                 continue
+            t_rec = time.perf_counter()
             cfg = self.frame_cfg(sc.width, sc.height)
             frame = renderer.prepare(cfg, self.camera(), sc.width, sc.height, slot=slot)
             cmd.begin()
             record_frame(cmd, sc, renderer, frame, stats=stats[slot])
             cmd.end()
             submit_frame(cmd, acquired[slot], rendered[slot])
+            t_pre = time.perf_counter()
             if not sc.present(rendered[slot]):
                 sc.rebuild(*glfw.get_framebuffer_size(window))
+            t_end = time.perf_counter()
+            for key, dt_ in (("wait", t_acq - t_wait), ("acquire", t_rec - t_acq), ("record", t_pre - t_rec), ("present", t_end - t_pre)):
+                self.spent[key].append(dt_)
             n += 1
             spent = time.perf_counter() - now
             if period > spent:
@@ -254,7 +262,8 @@ class Viewer:
         med = statistics.median(times) if times else float("nan")
         return {"frames": n, "median_frame_s": med, "fps": 1 / med if times else 0.0, "width": sc.width, "height": sc.height,
                 "msaa": self.msaa, "present_mode": sc.present_mode_name, "camera": tuple(float(x) for x in self.pos),
-                "yaw": self.yaw, "pitch": self.pitch, "time": self.time}
+                "yaw": self.yaw, "pitch": self.pitch, "time": self.time,
+                "spent_ms": {k: 1e3 * statistics.median(v[2:] or v) for k, v in self.spent.items() if v}}
 
     def _handle_requests(self, ctx, sc, renderer) -> None:
         ctx.wait_idle()
