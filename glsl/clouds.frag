@@ -3,6 +3,7 @@
 // ambient, the noise occlusion), then distance fog; the plane fades into the fog before its rim.
 #extension GL_GOOGLE_include_directive : require
 #include "frame.glsl"
+#include "fog.glsl"
 
 layout(location = 0) in vec3 e_world;
 layout(location = 1) in vec3 e_normal;
@@ -18,8 +19,7 @@ void main() {
     float occ = e_occlusion;
     vec3 ambient = mix(frame.bounce_ambient.rgb, frame.sky_ambient.rgb, n.y * 0.5 + 0.5) * frame.sun_color.w;
     vec3 lit = frame.albedo.rgb * (frame.sun_color.rgb * diffuse * mix(0.55, 1.0, occ) + ambient * occ);
-    float f = fog_amount(e_world);
-    float rim = distance(e_world.xz, frame.origin.xy);
-    f = max(f, smoothstep(frame.tess.z, frame.tess.w, rim));
-    color = vec4(mix(lit, frame.fog_color.rgb, f), 1.0);
+    // the plane itself fades into the fog before its rim (and fog.glsl's estimate takes over)
+    float rim = smoothstep(frame.tess.z, frame.tess.w, distance(e_world.xz, frame.origin.xy));
+    color = vec4(mix(apply_fog(lit, e_world), frame.fog_color.rgb, rim), 1.0);
 }

@@ -90,7 +90,7 @@ def test_far_patches_have_level_one_on_every_edge():
 
 
 def test_frame_uniform_layout_is_std140():
-    assert FRAME_DTYPE.itemsize == 528
+    assert FRAME_DTYPE.itemsize == 592
     for name, off in FRAME_OFFSETS.items():
         assert FRAME_DTYPE.fields[name][1] == off and off % 16 == 0
     # the GLSL block declares the same members in the same order

@@ -197,7 +197,7 @@ RENDER_CAMERAS = {
 
 
 def bench_render(ctx, *, sizes=((1280, 720), (1920, 1080)), msaas=(1, 4), cameras=("default", "worst"),
-                 frames: int = 30, warmup: int = 5, whole_command: bool = True) -> dict:
+                 frames: int = 30, warmup: int = 5, whole_command: bool = True, base=None) -> dict:
     """Frame times of the cloud scene against the flat, untessellated plane, interleaved frame by
     frame in the same run (medians), with the pipeline statistics of one frame."""
     from vkclouds.capture import Scene
@@ -210,11 +210,11 @@ def bench_render(ctx, *, sizes=((1280, 720), (1920, 1080)), msaas=(1, 4), camera
     try:
         for w, h in sizes:
             for msaa in msaas:
-                base = apply_overrides(Config(), [f"render.width={w}", f"render.height={h}", f"render.msaa={msaa}"])
-                scene = Scene.open(ctx, base)
+                sized = apply_overrides(base or Config(), [f"render.width={w}", f"render.height={h}", f"render.msaa={msaa}"])
+                scene = Scene.open(ctx, sized)
                 try:
                     for cam in cameras:
-                        cfg = apply_overrides(base, RENDER_CAMERAS[cam]).validate()
+                        cfg = apply_overrides(sized, RENDER_CAMERAS[cam]).validate()
                         times = {False: ([], []), True: ([], [])}
                         for i in range(warmup + frames):
                             for flat in (False, True):

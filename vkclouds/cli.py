@@ -62,16 +62,29 @@ def cmd_devices(args) -> int:
 
 
 def noise_params_from_args(args):
+    """Flags given on the command line win; the rest come from the preset's [noise] section, or
+    the plain defaults (one channel of 8 cells, stored as r8)."""
+    from dataclasses import replace
+
     from vkclouds.noise.params import NoiseParams
 
+    base = NoiseParams()
+    if args.preset:
+        from vkclouds.presets import load_preset
+
+        base = load_preset(args.preset).noise
+        if args.format is None and args.cells is not None:
+            base = replace(base, format=None)  # re-derive the format from the new channel count
+    cells = _int_list(args.cells, "--cells") if args.cells is not None else base.cells
+    fmt = args.format if args.format is not None else (base.format if args.preset else None)
     return NoiseParams(
-        size=args.size,
-        cells=_int_list(args.cells, "--cells"),
-        supersample=args.supersample,
-        seed=args.seed,
-        mapping=args.mapping,
-        invert=args.invert,
-        format=args.format,
+        size=args.size if args.size is not None else base.size,
+        cells=cells,
+        supersample=args.supersample if args.supersample is not None else base.supersample,
+        seed=args.seed if args.seed is not None else base.seed,
+        mapping=args.mapping if args.mapping is not None else base.mapping,
+        invert=args.invert or base.invert,
+        format=fmt,
     )
 
 
@@ -110,6 +123,14 @@ def cmd_noise(args) -> int:
     )
     if args.preview:
         print(f"{args.preview}: preview of {4} z-slices per channel and a 2x2 tiling check")
+    return 0
+
+
+def cmd_presets(args) -> int:
+    from vkclouds.presets import describe
+
+    for name, text in describe():
+        print(f"{name:<10} {text}")
     return 0
 
 
@@ -201,9 +222,10 @@ def config_from_args(args):
     """The render config from the defaults, the camera/size flags and --set overrides."""
     from dataclasses import replace
 
-    from vkclouds.config import Config, apply_overrides
+    from vkclouds.config import apply_overrides
+    from vkclouds.presets import load_preset
 
-    cfg = Config()
+    cfg = load_preset(args.preset)
     cam, ren = cfg.camera, cfg.render
     if args.camera:
         cam = replace(cam, position=_vec3(args.camera, "--camera"))
@@ -285,8 +307,10 @@ def cmd_bench_render(args) -> int:
     if args.frames < 1:
         raise ConfigError("--frames must be at least 1")
     with _context(args) as ctx:
+        from vkclouds.presets import load_preset
+
         result = bench_render(ctx, sizes=sizes, msaas=msaas, cameras=cameras, frames=args.frames, warmup=args.warmup,
-                              whole_command=not args.no_command)
+                              whole_command=not args.no_command, base=load_preset(args.preset))
     print(json.dumps(result, indent=2) if args.json else format_render_table(result))
     return 0
 
@@ -325,18 +349,23 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("noise", parents=[common], help="generate the tileable 3D Worley noise volume",
                        description="Generate the tileable Worley volume on the GPU and write it as .npy ([z, y, x(, channel)]).")
     p.add_argument("-o", "--output", required=True, metavar="PATH", help="output .npy")
-    p.add_argument("--size", type=int, default=128, help="voxels per axis (default 128)")
-    p.add_argument("--cells", default="8", help="cell count (tiling period) per channel: 8, or 4,8,16,32 for 4 octaves")
-    p.add_argument("--supersample", type=int, default=5, help="sub-samples per axis per voxel, 1-8 (default 5: 125 a voxel)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--mapping", choices=["cos", "linear"], default="cos", help="cos(d) round gradient (default) or 1 - d")
+    p.add_argument("--size", type=int, default=None, help="voxels per axis (default 128)")
+    p.add_argument("--cells", default=None, help="cell count (tiling period) per channel: 8, or 4,8,16,32 for 4 octaves")
+    p.add_argument("--supersample", type=int, default=None, help="sub-samples per axis per voxel, 1-8 (default 5: 125 a voxel)")
+    p.add_argument("--seed", type=int, default=None)
+    p.add_argument("--mapping", choices=["cos", "linear"], default=None, help="cos(d) round gradient (default) or 1 - d")
     p.add_argument("--invert", action="store_true", help="store 1 - value")
     p.add_argument("--format", choices=["r8", "rgba8", "r16f", "rgba16f", "r32f", "rgba32f"], default=None,
                    help="stored format (default r8 for one channel, rgba8 for several)")
     p.add_argument("--float", action="store_true", help="write float32 values instead of the stored format")
     p.add_argument("--preview", metavar="PNG", help="also write a PNG of a few slices side by side")
     p.add_argument("--no-cache", action="store_true", help="regenerate even if a cached volume matches")
+    p.add_argument("--preset", metavar="NAME|FILE", help="take the parameters not given here from a preset's [noise] section")
     p.set_defaults(func=cmd_noise)
+
+    p = sub.add_parser("presets", parents=[common], help="list the built-in presets",
+                       description="One line per built-in preset; --preset also takes a TOML file (see README).")
+    p.set_defaults(func=cmd_presets)
 
     p = sub.add_parser("capture", parents=[common], help="render the clouds offscreen to a PNG",
                        description="Render the cloud scene offscreen (no window needed) and write a PNG.")
@@ -351,6 +380,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--pitch", type=float, help="degrees, negative looks down")
     p.add_argument("--fov", type=float, help="vertical field of view in degrees (default 60)")
     p.add_argument("--seed", type=int, help="noise seed")
+    p.add_argument("--preset", metavar="NAME|FILE", help="built-in preset (default, sunset, overcast) or a TOML file")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="any render parameter, e.g. clouds.displacement=4 (repeatable)")
     p.add_argument("--no-cache", action="store_true", help="regenerate the noise volume")
@@ -369,6 +399,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--pitch", type=float)
     p.add_argument("--fov", type=float)
     p.add_argument("--seed", type=int, help="noise seed")
+    p.add_argument("--preset", metavar="NAME|FILE", help="built-in preset (default, sunset, overcast) or a TOML file")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="any render parameter (repeatable)")
     p.add_argument("--no-vsync", action="store_true", help="MAILBOX or IMMEDIATE presentation instead of FIFO")
     p.add_argument("--fps-cap", type=float, default=60.0, help="frame-rate cap (default 60; 0: none)")
@@ -409,6 +440,7 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--frames", type=int, default=30, help="measured frames per configuration (default 30)")
     b.add_argument("--warmup", type=int, default=5, help="frames before measuring (default 5)")
     b.add_argument("--no-command", action="store_true", help="skip timing the whole `vkclouds capture` command")
+    b.add_argument("--preset", metavar="NAME|FILE", help="the scene to measure (default: the default preset)")
     b.add_argument("--json", action="store_true", help="print one JSON object")
     b.set_defaults(func=cmd_bench_render)
     return ap

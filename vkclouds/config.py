@@ -69,9 +69,44 @@ class LightConfig:
 
 @dataclass(frozen=True)
 class FogConfig:
-    color: Vec3 = (0.74, 0.86, 0.98)  # sRGB, the solid fog colour
-    start: float = 20.0  # metres from the camera
-    end: float = 140.0
+    color: Vec3 = (0.84, 0.90, 0.98)  # sRGB, the solid fog colour
+    start: float = 25.0  # metres from the camera
+    end: float = 900.0
+    band: float = 3.0  # metres: world geometry fades to fog over this band below the cloud surface
+    clouds: bool = True  # estimate the cloud surface beyond the mesh from the noise (glsl/include/fog.glsl)
+
+
+@dataclass(frozen=True)
+class BackgroundConfig:
+    """Distant noise-shaped cloud billboards around the horizon, lit through by the sun."""
+
+    enabled: bool = True
+    count: int = 12
+    distance: float = 900.0  # metres from the camera (they follow it, like the sky)
+    height: float = -40.0  # base height relative to the plane (below it: the base hides in the haze)
+    size: float = 260.0  # billboard width in metres (height is half of it)
+    azimuth: float = 0.0  # degrees: where the first one stands (0 = -z), the rest evenly around
+    seed: int = 1
+    coverage: float = 0.55  # 0..1: how much of each billboard is cloud
+    color: Vec3 = (0.97, 0.97, 1.0)  # sRGB
+    transmission: float = 1.2  # sun light through thin cloud, towards the sun
+    phase_g: float = 0.6  # Henyey-Greenstein forward scattering
+    silver: float = 1.6  # extra brightness of back-lit edges
+
+
+@dataclass(frozen=True)
+class WorldObject:
+    """A simple mesh placed in the world: box (size = x, y, z extents), cylinder (size = diameter,
+    height, unused) or sphere (size = diameter, unused, unused); position is the bottom centre
+    (the centre for a sphere)."""
+
+    kind: str = "box"
+    position: Vec3 = (0.0, 0.0, 0.0)
+    size: Vec3 = (1.0, 1.0, 1.0)
+    color: Vec3 = (0.8, 0.8, 0.8)  # sRGB
+
+
+OBJECT_KINDS = ("box", "cylinder", "sphere")
 
 
 @dataclass(frozen=True)
@@ -90,6 +125,8 @@ class Config:
     fog: FogConfig = field(default_factory=FogConfig)
     camera: CameraConfig = field(default_factory=CameraConfig)
     render: RenderConfig = field(default_factory=RenderConfig)
+    background: BackgroundConfig = field(default_factory=BackgroundConfig)
+    objects: tuple[WorldObject, ...] = ()
 
     def validate(self, max_dimension: int | None = None) -> Config:
         r, c, cam, lt, fog = self.render, self.clouds, self.camera, self.light, self.fog
@@ -125,7 +162,27 @@ class Config:
         _range("light.wrap", lt.wrap, 0, 1)
         _range("fog.start", fog.start, 0, 1e5)
         _range("fog.end", fog.end, fog.start + 1e-3, 1e6)
-        for group in (lt, fog):
+        _range("fog.band", fog.band, 0.01, 100)
+        bg = self.background
+        if not isinstance(bg.count, int) or not 0 <= bg.count <= 64:
+            raise ConfigError(f"background.count must be an integer from 0 to 64, got {bg.count!r}")
+        _range("background.distance", bg.distance, 50, cam.far * 0.95)
+        _range("background.height", bg.height, -1000, 5000)
+        _range("background.size", bg.size, 1, 5000)
+        _range("background.coverage", bg.coverage, 0, 1)
+        _range("background.transmission", bg.transmission, 0, 10)
+        _range("background.phase_g", bg.phase_g, 0, 0.95)
+        _range("background.silver", bg.silver, 0, 10)
+        if len(self.objects) > 256:
+            raise ConfigError(f"objects: at most 256, got {len(self.objects)}")
+        for i, o in enumerate(self.objects):
+            if o.kind not in OBJECT_KINDS:
+                raise ConfigError(f"objects[{i}].kind must be one of {', '.join(OBJECT_KINDS)}, got {o.kind!r}")
+            for x in o.size:
+                _range(f"objects[{i}].size", x, 0.01, 10000)
+            for x in o.color:
+                _range(f"objects[{i}].color", x, 0, 1)
+        for group in (lt, fog, bg):
             for f in fields(group):
                 v = getattr(group, f.name)
                 if isinstance(v, tuple) and f.name != "layers":
@@ -136,7 +193,8 @@ class Config:
 
 
 def _section(obj) -> str:
-    return {CameraConfig: "camera", CloudConfig: "clouds", LightConfig: "light", FogConfig: "fog", RenderConfig: "render"}.get(type(obj), "?")
+    return {CameraConfig: "camera", CloudConfig: "clouds", LightConfig: "light", FogConfig: "fog", RenderConfig: "render",
+            BackgroundConfig: "background"}.get(type(obj), "?")
 
 
 def _range(name: str, v, lo, hi) -> None:
@@ -147,11 +205,14 @@ def _range(name: str, v, lo, hi) -> None:
 # ---------------------------------------------------------------- --set key=value
 OPTIONAL_KEYS = {"camera.look_at"}  # "none" unsets them (camera.look_at=none: use yaw/pitch)
 
+SECTIONS = ("noise", "clouds", "light", "fog", "camera", "render", "background")
+
+
 def all_keys(cfg: Config) -> list[str]:
     out = []
-    for sec in fields(cfg):
-        for f in fields(getattr(cfg, sec.name)):
-            out.append(f"{sec.name}.{f.name}")
+    for sec in SECTIONS:
+        for f in fields(getattr(cfg, sec)):
+            out.append(f"{sec}.{f.name}")
     return out
 
 

@@ -19,17 +19,15 @@ layout(std140, set = 0, binding = 0) uniform Frame {
     vec4 bounce_ambient;
     vec4 albedo;
     vec4 fog_color;
-    vec4 fog;            // start, end
+    vec4 fog;            // start, end, band below the estimated cloud surface, estimate on (1)
     vec4 sky_zenith;
     vec4 sky_horizon;
+    vec4 bg0;            // background: distance, height, size, count
+    vec4 bg1;            // coverage, transmission, phase g, silver
+    vec4 bg2;            // first azimuth (radians), seed
+    vec4 bg_color;
 } frame;
 
 layout(set = 0, binding = 1) uniform sampler3D noise_volume;
-
-// Distance fog to the solid fog colour; the cloud plane also fades into it before its rim.
-float fog_amount(vec3 world_pos) {
-    float d = distance(world_pos, frame.camera.xyz);
-    return smoothstep(frame.fog.x, frame.fog.y, d);
-}
 
 #endif

@@ -18,12 +18,17 @@ from vkclouds.gpu.memory import index_buffer, uniform_buffer, vertex_buffer
 from vkclouds.gpu.pipelines import PipelineLayout
 from vkclouds.scene.camera import Camera, frustum_planes
 from vkclouds.scene.layouts import FRAME_DTYPE, displacement_bound, frame_uniforms, srgb_to_linear
+from vkclouds.scene.objects import object_vertices
 from vkclouds.scene.plane import PlaneMesh, batches, build_plane, edge_levels, patch_indices, snap_origin, tess_vertex_bound
 
 CLOUD_STAGES = {"vert": "clouds.vert", "tesc": "clouds.tesc", "tese": "clouds.tese", "frag": "clouds.frag"}
 FLAT_STAGES = {"vert": "clouds_flat.vert", "frag": "clouds.frag"}
 FAR_STAGES = {"vert": "clouds_far.vert", "frag": "clouds.frag"}
 SKY_STAGES = {"vert": "sky.vert", "frag": "sky.frag"}
+OBJECT_STAGES = {"vert": "objects.vert", "frag": "objects.frag"}
+BACKGROUND_STAGES = {"vert": "background.vert", "frag": "background.frag"}
+OBJECT_INPUT = dict(vertex_bindings=((0, 36),), vertex_attributes=(
+    (0, 0, "VK_FORMAT_R32G32B32_SFLOAT", 0), (1, 0, "VK_FORMAT_R32G32B32_SFLOAT", 12), (2, 0, "VK_FORMAT_R32G32B32_SFLOAT", 24)))
 # llvmpipe (Mesa 22.3) silently drops tessellated output past 65,536 vertices in one draw
 # (16-bit element indices after the tessellator): split the tessellated patches into draws whose
 # vertex bound stays under that.
@@ -45,6 +50,7 @@ class Frame:
     far: int  # visible patches at level 1 everywhere, drawn as displaced triangles
     clear_rgb: tuple[float, float, float]
     flat: bool = False  # indices prepared for the flat baseline instead
+    background: bool = True  # draw the background clouds (tests turn them off to compare)
 
     @property
     def patches(self) -> int:
@@ -69,7 +75,7 @@ class CloudRenderer:
     """Pipelines, plane mesh and per-frame slots for one render pass / sample count."""
 
     def __init__(self, ctx, volume, render_pass, samples: int, *, radius: float, chunk: int,
-                 wireframe: bool = False, slots: int = 1):
+                 wireframe: bool = False, slots: int = 1, objects=()):
         self.ctx, self.volume, self.samples = ctx, volume, samples
         self.max_level = float(ctx.limits.maxTessellationGenerationLevel)
         self.spread = volume.spread(0)
@@ -78,6 +84,10 @@ class CloudRenderer:
         try:
             self.mesh: PlaneMesh = build_plane(radius, chunk)
             self.vbuf = self._keep(vertex_buffer(ctx, self.mesh.patch_min, "the cloud-plane patches"))
+            self.objects = tuple(objects)
+            verts = object_vertices(self.objects)
+            self.object_count = len(verts)
+            self.object_vbuf = self._keep(vertex_buffer(ctx, verts, "the world objects")) if len(verts) else None
             self.corner_vbuf = self._keep(vertex_buffer(ctx, self.mesh.lattice, "the cloud-plane corner lattice"))
             bindings = [
                 Binding(0, "uniform_buffer", ("vert", "tesc", "tese", "frag")),
@@ -85,10 +95,10 @@ class CloudRenderer:
             ]
             self.layout = self._keep(PipelineLayout(ctx, bindings, 0, (), slots, "the cloud pipelines"))
             self.slots = [_Slot(self, i) for i in range(slots)]
-            self.clouds = self.far = self.sky = None
+            self.clouds = self.far = self.sky = self.solid = self.background = None
             self.render_pass = render_pass
             self.wireframe = wireframe
-            self.clouds, self.far, self.sky = self._pipelines(wireframe)
+            self.clouds, self.far, self.sky, self.solid, self.background = self._pipelines(wireframe)
             self.flat = None
         except BaseException:
             self.close()
@@ -110,6 +120,11 @@ class CloudRenderer:
                                          layout=self.layout, label="the far cloud-plane pipeline"))
             made.append(GraphicsPipeline(ctx, SKY_STAGES, rp, GraphicsState(samples=n, depth_write=False, depth_compare="VK_COMPARE_OP_LESS_OR_EQUAL"),
                                          layout=self.layout, label="the sky pipeline"))
+            made.append(GraphicsPipeline(ctx, OBJECT_STAGES, rp, GraphicsState(samples=n, polygon_mode=mode, cull_mode="VK_CULL_MODE_NONE", **OBJECT_INPUT),
+                                         layout=self.layout, label="the world-object pipeline"))
+            made.append(GraphicsPipeline(ctx, BACKGROUND_STAGES, rp,
+                                         GraphicsState(samples=n, depth_write=False, depth_compare="VK_COMPARE_OP_LESS_OR_EQUAL", blend=True),
+                                         layout=self.layout, label="the background-cloud pipeline"))
         except BaseException:
             for p in made:
                 p.close()
@@ -117,8 +132,8 @@ class CloudRenderer:
         return tuple(made)
 
     def _swap(self, new) -> None:
-        old = (self.clouds, self.far, self.sky)
-        self.clouds, self.far, self.sky = new
+        old = (self.clouds, self.far, self.sky, self.solid, self.background)
+        self.clouds, self.far, self.sky, self.solid, self.background = new
         for p in old:
             p.close()
 
@@ -190,14 +205,24 @@ class CloudRenderer:
             bind_vertex_buffer(cmd, self.corner_vbuf)
             bind_index_buffer(cmd, s.tri_indices)
             draw_indexed(cmd, frame.far * 6)
+        if self.object_vbuf is not None:
+            self.solid.bind(cmd, s.set)
+            bind_vertex_buffer(cmd, self.object_vbuf)
+            draw(cmd, self.object_count)
         self.sky.bind(cmd, s.set)
         draw(cmd, 3)
+        count = int(frame.uniforms["bg0"][3]) if frame.background else 0
+        if count:
+            # after the sky: blended over it, depth-tested against the world, never in front of it
+            self.background.bind(cmd, s.set)
+            draw(cmd, 6 * count)
 
     def close(self) -> None:
-        for p in (getattr(self, "sky", None), getattr(self, "far", None), getattr(self, "clouds", None)):
+        for name in ("background", "solid", "sky", "far", "clouds"):
+            p = getattr(self, name, None)
             if p is not None:
                 p.close()
-        self.clouds = self.far = self.sky = None
+        self.clouds = self.far = self.sky = self.solid = self.background = None
         while self._objs:
             self._objs.pop().close()
         self.ctx.release(self)

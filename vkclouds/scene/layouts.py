@@ -29,18 +29,22 @@ _FIELDS = [
     ("bounce_ambient", (4,)),
     ("albedo", (4,)),
     ("fog_color", (4,)),
-    ("fog", (4,)),  # start, end, 0, 0
+    ("fog", (4,)),  # start, end, band below the estimated cloud surface, 1 if that estimate is on
     ("sky_zenith", (4,)),
     ("sky_horizon", (4,)),
+    ("bg0", (4,)),  # background: distance, height, size, count
+    ("bg1", (4,)),  # coverage, transmission, phase g, silver
+    ("bg2", (4,)),  # first azimuth (radians), seed, 0, 0
+    ("bg_color", (4,)),  # linear rgb
 ]
 FRAME_DTYPE = np.dtype([(n, np.float32, s) for n, s in _FIELDS])
 FRAME_OFFSETS = {
     "view_proj": 0, "inv_view_proj": 64, "camera": 128, "origin": 144, "screen": 160, "tess": 176,
     "frustum": 192, "tiling": 288, "scroll": 304, "layers": 320, "sun_dir": 384, "sun_color": 400,
     "sky_ambient": 416, "bounce_ambient": 432, "albedo": 448, "fog_color": 464, "fog": 480,
-    "sky_zenith": 496, "sky_horizon": 512,
+    "sky_zenith": 496, "sky_horizon": 512, "bg0": 528, "bg1": 544, "bg2": 560, "bg_color": 576,
 }
-assert FRAME_DTYPE.itemsize == 528, FRAME_DTYPE.itemsize
+assert FRAME_DTYPE.itemsize == 592, FRAME_DTYPE.itemsize
 assert all(FRAME_DTYPE.fields[k][1] == v for k, v in FRAME_OFFSETS.items())
 
 
@@ -84,7 +88,12 @@ def frame_uniforms(cfg, camera: Camera, origin: tuple[int, int], noise_mean: flo
     u["bounce_ambient"] = (*srgb_to_linear(lt.bounce_ambient), 0)
     u["albedo"] = (*srgb_to_linear(lt.albedo), 0)
     u["fog_color"] = (*srgb_to_linear(fog.color), 0)
-    u["fog"] = (fog.start, fog.end, 0, 0)
+    u["fog"] = (fog.start, fog.end, fog.band, 1.0 if fog.clouds else 0.0)
+    bg = cfg.background
+    u["bg0"] = (bg.distance, bg.height, bg.size, bg.count if bg.enabled else 0)
+    u["bg1"] = (bg.coverage, bg.transmission, bg.phase_g, bg.silver)
+    u["bg2"] = (math.radians(bg.azimuth), bg.seed % 1024, 0, 0)
+    u["bg_color"] = (*srgb_to_linear(bg.color), 0)
     u["sky_zenith"] = (*srgb_to_linear(lt.sky_zenith), 0)
     u["sky_horizon"] = (*srgb_to_linear(lt.sky_horizon), 0)
     return u

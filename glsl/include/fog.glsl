@@ -1,0 +1,40 @@
+// The one fog function every world shader calls (clouds, objects). Distance fog to the solid
+// fog colour; and beyond the cloud-plane mesh, the displaced cloud surface estimated from the
+// same noise, layers, scroll and time at the plane height: geometry below it fades to the fog
+// colour over a short band, so objects beyond the mesh sink into clouds that are not drawn.
+#ifndef VKCLOUDS_FOG_GLSL
+#define VKCLOUDS_FOG_GLSL
+
+// Height of the displaced cloud surface above (x, z): the vertical part of displace.glsl's push.
+float cloud_surface(vec2 xz) {
+    vec3 p = vec3(xz.x, frame.origin.z, xz.y);
+    float mean = frame.tiling.w;
+    int layers = int(frame.scroll.w);
+    for (int i = 0; i < layers; ++i) {
+        float tile = frame.layers[i].x;
+        vec3 uvw = p * 0.01 * frame.tiling.xyz * tile + frame.camera.w * frame.scroll.xyz;
+        float d = textureLod(noise_volume, uvw, 0.0).r;
+        p.y += (d - mean) * frame.layers[i].y / tile;
+    }
+    return p.y;
+}
+
+float fog_amount(vec3 world_pos) {
+    float f = smoothstep(frame.fog.x, frame.fog.y, distance(world_pos, frame.camera.xyz));
+    if (frame.fog.w > 0.5) {
+        // 0 inside the mesh, 1 where the mesh has faded out: the estimate takes over from it
+        float beyond = smoothstep(frame.tess.z, frame.tess.w, distance(world_pos.xz, frame.origin.xy));
+        if (beyond > 0.0) {
+            float surface = cloud_surface(world_pos.xz);
+            float under = 1.0 - smoothstep(surface - frame.fog.z, surface, world_pos.y);
+            f = max(f, under * beyond);
+        }
+    }
+    return f;
+}
+
+vec3 apply_fog(vec3 color, vec3 world_pos) {
+    return mix(color, frame.fog_color.rgb, fog_amount(world_pos));
+}
+
+#endif

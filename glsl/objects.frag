@@ -1,0 +1,19 @@
+#version 450
+// World objects: lit by the same sun and ambient as the clouds, shaded by the same fog.
+#extension GL_GOOGLE_include_directive : require
+#include "frame.glsl"
+#include "fog.glsl"
+
+layout(location = 0) in vec3 o_world;
+layout(location = 1) in vec3 o_normal;
+layout(location = 2) in vec3 o_albedo;
+layout(location = 0) out vec4 color;
+
+void main() {
+    vec3 n = normalize(o_normal);
+    float wrap = frame.sun_dir.w * 0.5;
+    float diffuse = clamp((dot(n, frame.sun_dir.xyz) + wrap) / (1.0 + wrap), 0.0, 1.0);
+    vec3 ambient = mix(frame.bounce_ambient.rgb, frame.sky_ambient.rgb, n.y * 0.5 + 0.5) * frame.sun_color.w;
+    vec3 lit = o_albedo * (frame.sun_color.rgb * diffuse + ambient);
+    color = vec4(apply_fog(lit, o_world), 1.0);
+}
