@@ -42,7 +42,7 @@ def test_default_view_has_sky_above_and_shaded_clouds_below(scene):
     img = scene.render(cfg())[..., :3].astype(float)
     top, bottom = img[: H // 5], img[-H // 4 :]
     assert np.all(top[..., 2] > top[..., 0] + 20)  # blue sky
-    assert top[0, :, 2].mean() < img[H // 3, :, 2].mean()  # a gradient: deeper blue at the top
+    assert top[0, :, 0].mean() < img[H // 3, :, 0].mean() - 10  # a gradient: deeper blue (less red) at the top
     lum = bottom @ [0.2126, 0.7152, 0.0722]
     assert lum.std() > 10  # shaded, not flat
     assert lum.mean() > (top @ [0.2126, 0.7152, 0.0722]).mean()  # bright clouds under the sky
@@ -145,12 +145,15 @@ def test_lod_falls_as_the_camera_rises_and_stays_within_the_limit(ctx, scene):
 
 
 def test_golden_default_scene(ctx):
-    """The default scene (at 640x360 to keep the test quick) against tests/goldens, lavapipe only.
-    Regenerate with VKCLOUDS_UPDATE_GOLDENS=1; on failure the diff is written to tests/_artifacts."""
+    """The default preset's full scene (at 640x360 to keep the test quick) against tests/goldens,
+    lavapipe only. Regenerate with VKCLOUDS_UPDATE_GOLDENS=1; on failure the diff is written to
+    tests/_artifacts."""
     from PIL import Image
 
+    from vkclouds.presets import load_preset
+
     assert "llvmpipe" in ctx.device_name, "goldens are for lavapipe only"
-    s = Scene.open(ctx, apply_overrides(Config(), ["render.width=640", "render.height=360"]))
+    s = Scene.open(ctx, apply_overrides(load_preset("default"), ["render.width=640", "render.height=360"]))
     try:
         img = s.render()[..., :3]
     finally:
@@ -168,8 +171,10 @@ def test_golden_default_scene(ctx):
         Image.fromarray(img).save(ARTIFACTS / "default_actual.png")
         Image.fromarray(np.clip(diff * 8, 0, 255).astype(np.uint8)).save(ARTIFACTS / "default_diff.png")
     assert ok, f"golden mismatch: mean {diff.mean():.2f}, 99.5th percentile {np.percentile(diff.max(axis=2), 99.5)}; see {ARTIFACTS}"
-    # and the semantic checks behind it
-    assert (img[:40, :, 2].astype(int) > img[:40, :, 0].astype(int) + 20).all()
+    # and the semantic checks behind it: sky above (clear of the pillars), shaded clouds below
+    sky = img[:40, 250:400].astype(int)
+    assert (sky[..., 2] > sky[..., 0] + 20).all()
+    assert (img[-60:, :, :3].astype(float) @ [0.2126, 0.7152, 0.0722]).std() > 10
 
 
 def test_scene_close_frees_everything(ctx):
