@@ -17,7 +17,8 @@ void main() {
     vec2 c = corners[k];
     float count = max(frame.bg0.w, 1.0);
     vec3 jitter = vec3(pcg3d(uvec3(i, uint(frame.bg2.y), 7u)) >> 8u) * (1.0 / 16777216.0);
-    float a = frame.bg2.x + (float(i) + (jitter.x - 0.5) * 0.6) * 6.2831853 / count;
+    float spacing = 6.2831853 / count;
+    float a = frame.bg2.x + float(i) * spacing + (jitter.x - 0.5) * min(0.6 * spacing, 0.3);
     float dist = frame.bg0.x * (0.85 + 0.3 * jitter.y);
     float width = frame.bg0.z * (0.7 + 0.6 * jitter.z);
     vec3 dir = vec3(sin(a), 0.0, -cos(a));

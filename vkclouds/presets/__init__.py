@@ -77,6 +77,9 @@ def apply_dict(cfg: Config, data: dict, label: str) -> Config:
             if key not in names:
                 raise ConfigError(f"preset {label}: unknown key {path!r}{_closest(path, [f'{top}.{n}' for n in names])}")
             changes[key] = _convert(v, getattr(group, key), path, label)
+        if top == "noise" and "cells" in changes and "format" not in changes:
+            # the render volume is half-float: one channel r16f, several rgba16f
+            changes["format"] = "r16f" if len(changes["cells"]) == 1 else "rgba16f"
         try:
             cfg = replace(cfg, **{top: replace(group, **changes)})
         except (TypeError, ValueError) as exc:
@@ -144,4 +147,5 @@ def _object(o, i: int, label: str) -> WorldObject:
     kind = o.get("kind", base.kind)
     if not isinstance(kind, str):
         raise ConfigError(f"preset {label}: {path}.kind must be a string, got {kind!r}")
-    return WorldObject(kind, *(_convert(o.get(n, getattr(base, n)), getattr(base, n), f"{path}.{n}", label) for n in ("position", "size", "color")))
+    vals = [_convert(o[n], getattr(base, n), f"{path}.{n}", label) if n in o else getattr(base, n) for n in ("position", "size", "color")]
+    return WorldObject(kind, *vals)

@@ -1,0 +1,230 @@
+"""Fog beyond the mesh, background clouds, world objects and presets, on lavapipe."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from conftest import assert_one_line_error, run_cli
+
+from vkclouds.capture import Scene
+from vkclouds.config import Config, WorldObject, apply_overrides
+from vkclouds.noise.params import to_float
+from vkclouds.presets import BUILTIN, load_preset
+from vkclouds.scene.camera import Camera
+from vkclouds.scene.fog import cloud_surface
+from vkclouds.scene.layouts import srgb_to_linear
+
+W, H = 320, 180
+PILLAR = WorldObject("box", (0.0, -40.0, -150.0), (12.0, 90.0, 12.0), (1.0, 0.15, 0.15))
+# level view at a red pillar 150 m away, far beyond the mesh; no distance fog, no background
+PILLAR_VIEW = ["camera.position=0,40,0", "camera.look_at=0,0,-150", "fog.start=5000", "fog.end=6000", "background.enabled=false",
+               f"render.width={W}", f"render.height={H}", "render.msaa=1"]
+
+
+def pillar_cfg(*sets):
+    return replace(apply_overrides(Config(), [*PILLAR_VIEW, *sets]), objects=(PILLAR,))
+
+
+def fog_rgb(cfg):
+    return np.round(np.asarray(cfg.fog.color) * 255).astype(int)
+
+
+def render(ctx, cfg, **kw):
+    s = Scene.open(ctx, cfg)
+    try:
+        img = s.render(**kw)[..., :3].astype(int)
+        return img, s.volume.as_float()[..., 0], s.volume.means[0]
+    finally:
+        s.close()
+
+
+def row_of(cfg, y, z=-144.0):
+    cam = Camera.from_config(cfg.camera)
+    return cam.project(np.array([0.0, y, z]), W, H)[1]
+
+
+def test_pillar_beyond_the_mesh_sinks_into_the_estimated_clouds(ctx):
+    cfg = pillar_cfg()
+    img, volume, mean = render(ctx, cfg)
+    surface = float(cloud_surface(cfg, volume, mean, 0.0, -144.0))  # the pillar's front face
+    col = img[:, W // 2]
+    fog = fog_rgb(cfg)
+    below = int(np.ceil(row_of(cfg, surface - cfg.fog.band - 1.0)))  # fully under the band
+    above = int(np.floor(row_of(cfg, surface + 4.0)))  # well above the surface
+    top = int(np.ceil(row_of(cfg, 40.0)))  # inside the pillar, under its top (50 m)
+    # down to where the mesh (radius 60 m, faded out by 55 m) could rise in front of the pillar
+    from vkclouds.scene.layouts import displacement_bound
+
+    c = cfg.clouds
+    spread = max(mean - volume.min(), volume.max() - mean)
+    rim = int(np.floor(row_of(cfg, c.height + displacement_bound(c, spread), -c.fade_end * c.radius)))
+    assert top < above < below < rim - 3
+    # under the estimated surface: the solid fog colour, within 2/255
+    assert np.abs(col[below:rim] - fog).max() <= 2, (surface, col[below:rim][:5])
+    # well above it: the lit red pillar, nothing like the fog
+    assert (col[top:above, 0] > col[top:above, 1] + 60).all()
+    # without the estimate the same pixels are the pillar: it is the fog that hides them
+    off, _, _ = render(ctx, pillar_cfg("fog.clouds=false"))
+    assert (off[below:rim, W // 2, 0] > off[below:rim, W // 2, 1] + 60).all()
+
+
+def _disappears(img):
+    """Lowest row of the centre column that still shows the red pillar."""
+    col = img[:, W // 2]
+    red = np.nonzero(col[:, 0] > col[:, 1] + 60)[0]
+    return int(red.max())
+
+
+def test_fog_agrees_with_the_real_clouds(ctx):
+    """The same view with the mesh reaching past the pillar (radius 260 m: the pillar at 150 m is
+    inside the fade start, 182 m, so the estimate is off there and the real clouds hide it) and
+    with the default 60 m mesh (the estimate hides it). The tolerance: the estimate is taken at one
+    point, the pillar's face, and is the vertical part of the displacement only; the mesh in front
+    moves along tilted normals and hides the pillar from its nearest crest along the line of
+    sight. Both differ by at most the displacement bound (the measured spread times the layers'
+    displacement), projected at that distance, plus the fade band."""
+    from vkclouds.scene.layouts import displacement_bound
+
+    near = pillar_cfg()
+    img_fog, volume, mean = render(ctx, near)
+    far = pillar_cfg("clouds.radius=260")
+    img_mesh, _, _ = render(ctx, far)
+    a, b = _disappears(img_fog), _disappears(img_mesh)
+    spread = max(mean - volume.min(), volume.max() - mean)
+    bound = displacement_bound(near.clouds, spread) + near.fog.band
+    focal = Camera.from_config(near.camera).focal_px(H)
+    tol = focal * bound / 144.0
+    print(f"pillar disappears at row {a} (fog estimate) vs {b} (mesh), tolerance {tol:.1f} px")
+    assert abs(a - b) <= tol, (a, b, tol)
+    assert b < H - 5  # and the mesh does hide it
+
+
+def test_background_clouds_never_cover_the_world_but_show_in_the_sky(ctx):
+    base = apply_overrides(load_preset("default"), [f"render.width={W}", f"render.height={H}", "render.msaa=1"])
+    with_bg, _, _ = render(ctx, base)
+    without, _, _ = render(ctx, apply_overrides(base, ["background.enabled=false"]))
+    no_objects, _, _ = render(ctx, replace(apply_overrides(base, ["background.enabled=false"]), objects=()))
+    objects = np.any(without != no_objects, axis=2)
+    assert objects.sum() > 500  # the platform and the pillars are in view
+    np.testing.assert_array_equal(with_bg[objects], without[objects])
+    sky_changed = np.any(with_bg != without, axis=2) & ~objects
+    assert sky_changed.sum() > 300  # the background clouds show, against the sky
+    # and only where nothing of the world is drawn: not over the cloud plane near the camera
+    assert not sky_changed[-H // 3 :].any()
+
+
+def _edge_brightness(ctx, sun_azimuth):
+    sets = [f"render.width={W}", f"render.height={H}", "render.msaa=1", "camera.position=0,10,0", "camera.look_at=0,40,-500",
+            "background.count=1", "background.azimuth=0", "background.distance=500", "background.height=0",
+            "light.sky_zenith=0,0,0", "light.sky_horizon=0,0,0", "fog.color=0,0,0", "light.sun_elevation=22",
+            f"light.sun_azimuth={sun_azimuth}", "clouds.radius=20", "clouds.displacement=0"]
+    cfg = apply_overrides(Config(), sets)
+    img, _, _ = render(ctx, cfg)
+    off, _, _ = render(ctx, apply_overrides(cfg, ["background.enabled=false"]))
+    cloud = np.any(np.abs(img - off) > 3, axis=2)
+    interior = cloud.copy()
+    for dy, dx in ((1, 0), (-1, 0), (0, 1), (0, -1), (2, 0), (-2, 0), (0, 2), (0, -2)):
+        interior &= np.roll(cloud, (dy, dx), axis=(0, 1))
+    edge = cloud & ~interior
+    lum = img.astype(float) @ [0.2126, 0.7152, 0.0722]
+    return lum[edge].mean(), lum[interior].mean(), edge.sum()
+
+
+def test_background_transmission_is_brighter_at_thin_edges_towards_the_sun(ctx):
+    towards_edge, towards_core, n = _edge_brightness(ctx, 0.0)  # the sun behind the cloud
+    away_edge, away_core, _ = _edge_brightness(ctx, 180.0)  # the sun behind the camera
+    assert n > 50
+    assert towards_edge > away_edge + 15
+    # it is the thin edges that light up: more than the thick middle does
+    assert towards_edge - away_edge > towards_core - away_core
+
+
+def test_the_plane_rim_is_invisible(ctx):
+    w, h = 640, 360
+    cfg = replace(apply_overrides(Config(), [f"render.width={w}", f"render.height={h}", "render.msaa=1", "background.enabled=false"]), objects=())
+    img, volume, mean = render(ctx, cfg)
+    from vkclouds.scene.layouts import displacement_bound
+
+    cam = Camera.from_config(cfg.camera)
+    spread = max(mean - volume.min(), volume.max() - mean)
+    c = cfg.clouds
+    # rows between the highest the faded-out rim can reach and the sky's fog band just below the horizon
+    rim_top = cam.project(np.array([0.0, c.height + displacement_bound(c, spread), -c.fade_end * c.radius]), w, h)[1]
+    horizon = cam.project(cam.pos + np.array([0.0, -0.03, -1.0]) * 1000, w, h)[1]
+    rows = slice(int(np.ceil(horizon)) + 1, int(np.floor(rim_top)))
+    assert rows.stop - rows.start >= 5
+    band = img[rows]
+    assert np.abs(band - fog_rgb(cfg)).max() <= 3
+
+
+@pytest.mark.parametrize("name", BUILTIN)
+def test_every_builtin_preset_renders(ctx, name, tmp_path):
+    cfg = apply_overrides(load_preset(name), [f"render.width={W}", f"render.height={H}", "render.msaa=1"])
+    img, _, _ = render(ctx, cfg)
+    lum = img.astype(float) @ [0.2126, 0.7152, 0.0722]
+    assert lum.std() > 8 and 40 < lum.mean() < 250
+    assert lum[-H // 3 :].std() > 4  # shaded clouds in the lower third
+    # the CLI takes it too
+    out = tmp_path / f"{name}.png"
+    proc = run_cli("capture", "--preset", name, "-o", out, "--width", 64, "--height", 36, "--msaa", 1)
+    assert proc.returncode == 0, proc.stderr
+
+
+def test_presets_command_lists_them():
+    proc = run_cli("presets")
+    assert proc.returncode == 0
+    lines = proc.stdout.strip().splitlines()
+    assert [ln.split()[0] for ln in lines] == list(BUILTIN) and all(len(ln.split()) > 3 for ln in lines)
+
+
+@pytest.mark.parametrize("text,contains", [
+    ("[clouds]\ndisplacment = 3\n", ["preset", "unknown key 'clouds.displacment'", "did you mean clouds.displacement"]),
+    ("[cloud]\ndisplacement = 3\n", ["unknown key 'cloud'", "did you mean clouds"]),
+    ("[light]\nsun_elevation = 'high'\n", ["light.sun_elevation must be a number", "str"]),
+    ("[light]\nsun_elevation = 120\n", ["light.sun_elevation must be a number from -90 to 90", "120"]),
+    ("[camera]\nposition = [1, 2]\n", ["camera.position must be a list of 3 numbers"]),
+    ("[[objects]]\nkind = 'pyramid'\n", ["objects[0].kind must be one of box, cylinder, sphere"]),
+    ("[[objects]]\nkind = 'box'\ncolour = [1, 0, 0]\n", ["unknown key 'objects[0].colour'", "did you mean color"]),
+    ("[clouds\n", ["not valid TOML"]),
+])
+def test_bad_presets_are_one_line(tmp_path, text, contains):
+    p = tmp_path / "bad.toml"
+    p.write_text(text)
+    out = tmp_path / "x.png"
+    assert_one_line_error(run_cli("capture", "--preset", p, "-o", out, "--width", 64, "--height", 36), 2, contains)
+    assert not out.exists()
+
+
+def test_unknown_preset_name(tmp_path):
+    assert_one_line_error(run_cli("capture", "--preset", "sunsett", "-o", tmp_path / "x.png"), 2,
+                          ["neither a built-in", "did you mean sunset"])
+
+
+def test_set_overrides_a_preset_and_presets_drive_noise(tmp_path):
+    cfg = apply_overrides(load_preset("sunset"), ["light.sun_elevation=40"])
+    assert cfg.light.sun_elevation == 40 and cfg.fog.color == load_preset("sunset").fog.color
+    p = tmp_path / "n.toml"
+    p.write_text("[noise]\nsize = 16\ncells = [2, 4]\nsupersample = 1\n")
+    out = tmp_path / "n.npy"
+    proc = run_cli("noise", "--preset", p, "-o", out)
+    assert proc.returncode == 0, proc.stderr
+    assert np.load(out).shape == (16, 16, 16, 2)
+    proc = run_cli("noise", "--preset", p, "-o", out, "--size", "32")  # a flag wins over the preset
+    assert np.load(out).shape == (32, 32, 32, 2)
+
+
+def test_world_object_meshes():
+    from vkclouds.scene.objects import object_vertices
+
+    v = object_vertices([WorldObject("box", (1, 2, 3), (2, 4, 6)), WorldObject("cylinder", (0, 0, 0), (2, 5, 0)),
+                         WorldObject("sphere", (0, 10, 0), (4, 0, 0))])
+    box, cyl, sph = v[:36], v[36 : 36 + 32 * 12], v[36 + 32 * 12 :]
+    np.testing.assert_allclose(box["position"].min(0), [0, 2, 0], atol=1e-6)
+    np.testing.assert_allclose(box["position"].max(0), [2, 6, 6], atol=1e-6)
+    np.testing.assert_allclose(np.linalg.norm(v["normal"], axis=1), 1, atol=1e-5)
+    assert abs(np.hypot(cyl["position"][:, 0], cyl["position"][:, 2]).max() - 1) < 1e-6 and cyl["position"][:, 1].max() == 5
+    np.testing.assert_allclose(np.linalg.norm(sph["position"] - [0, 10, 0], axis=1), 2, atol=1e-5)
+    np.testing.assert_allclose(box["color"][0], srgb_to_linear([0.8, 0.8, 0.8]), atol=1e-6)
+    assert to_float(np.array([255], np.uint8))[0] == 1.0
