@@ -28,6 +28,9 @@ def atomic_path(path: str | os.PathLike):
     except OSError as exc:
         raise OutputError(f"cannot write {target}: {exc.strerror or exc}") from None
     os.close(fd)
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; the result should get the usual mode
     try:
         yield Path(tmp)
         with open(tmp, "rb+") as f:
