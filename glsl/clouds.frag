@@ -21,5 +21,5 @@ void main() {
     vec3 lit = frame.albedo.rgb * (frame.sun_color.rgb * diffuse * mix(0.55, 1.0, occ) + ambient * occ);
     // the plane itself fades into the fog before its rim (and fog.glsl's estimate takes over)
     float rim = smoothstep(frame.tess.z, frame.tess.w, distance(e_world.xz, frame.origin.xy));
-    color = vec4(mix(apply_fog(lit, e_world), frame.fog_color.rgb, rim), 1.0);
+    color = vec4(mix(apply_fog(lit, e_world, false), frame.fog_color.rgb, rim), 1.0);
 }

@@ -15,5 +15,5 @@ void main() {
     float diffuse = clamp((dot(n, frame.sun_dir.xyz) + wrap) / (1.0 + wrap), 0.0, 1.0);
     vec3 ambient = mix(frame.bounce_ambient.rgb, frame.sky_ambient.rgb, n.y * 0.5 + 0.5) * frame.sun_color.w;
     vec3 lit = o_albedo * (frame.sun_color.rgb * diffuse + ambient);
-    color = vec4(apply_fog(lit, o_world), 1.0);
+    color = vec4(apply_fog(lit, o_world, true), 1.0);
 }

@@ -19,9 +19,12 @@ float cloud_surface(vec2 xz) {
     return p.y;
 }
 
-float fog_amount(vec3 world_pos) {
+// ``beyond_mesh``: a literal at each call. The cloud plane passes false (inside its radius the
+// estimate's weight is 0 and its own rim fade takes over), so its shader does not carry the two
+// noise taps at all: on llvmpipe an `if` never skips work, every fragment would pay for them.
+float fog_amount(vec3 world_pos, bool beyond_mesh) {
     float f = smoothstep(frame.fog.x, frame.fog.y, distance(world_pos, frame.camera.xyz));
-    if (frame.fog.w > 0.5) {
+    if (beyond_mesh && frame.fog.w > 0.5) {
         // 0 inside the mesh, 1 where the mesh has faded out: the estimate takes over from it
         float beyond = smoothstep(frame.tess.z, frame.tess.w, distance(world_pos.xz, frame.origin.xy));
         if (beyond > 0.0) {
@@ -33,8 +36,8 @@ float fog_amount(vec3 world_pos) {
     return f;
 }
 
-vec3 apply_fog(vec3 color, vec3 world_pos) {
-    return mix(color, frame.fog_color.rgb, fog_amount(world_pos));
+vec3 apply_fog(vec3 color, vec3 world_pos, bool beyond_mesh) {
+    return mix(color, frame.fog_color.rgb, fog_amount(world_pos, beyond_mesh));
 }
 
 #endif
