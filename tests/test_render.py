@@ -219,3 +219,22 @@ def test_capture_unwritable_path(tmp_path):
     target = Path("/proc/vkclouds-capture.png")
     assert_one_line_error(run_cli("capture", "-o", target, "--width", "64", "--height", "36"), 2, ["cannot write"])
     assert not target.exists()
+
+
+def test_bench_render_json_is_consistent():
+    import json
+
+    proc = run_cli("bench", "render", "--sizes", "160x90", "--msaa", "1,4", "--cameras", "default,worst", "--frames", "2",
+                   "--warmup", "1", "--no-command", "--json")
+    assert proc.returncode == 0, proc.stderr
+    r = json.loads(proc.stdout)
+    assert "llvmpipe" in r["device"] and len(r["entries"]) == 4
+    for e in r["entries"]:
+        for k in ("width", "height", "msaa", "camera", "fps", "frame_ms", "flat_ratio", "empty_pass_ms", "tess_eval_invocations", "primitives"):
+            assert k in e, k
+        assert abs(e["flat_ratio"] - e["frame_ms"] / e["flat_ms"]) < 1e-9
+        assert abs(e["fps"] - 1000.0 / e["wall_ms"]) < 1e-6 * e["fps"]
+        assert e["frame_ms"] > 0 and e["primitives"] > 0
+    assert {(e["msaa"], e["camera"]) for e in r["entries"]} == {(1, "default"), (1, "worst"), (4, "default"), (4, "worst")}
+    bad = run_cli("bench", "render", "--sizes", "160by90")
+    assert_one_line_error(bad, 2, ["--sizes wants WIDTHxHEIGHT"])

@@ -212,6 +212,7 @@ def bench_render(ctx, *, sizes=((1280, 720), (1920, 1080)), msaas=(1, 4), camera
             for msaa in msaas:
                 sized = apply_overrides(base or Config(), [f"render.width={w}", f"render.height={h}", f"render.msaa={msaa}"])
                 scene = Scene.open(ctx, sized)
+                empty = empty_pass_ms(scene, queries, frames)
                 try:
                     for cam in cameras:
                         cfg = apply_overrides(sized, RENDER_CAMERAS[cam]).validate()
@@ -236,6 +237,7 @@ def bench_render(ctx, *, sizes=((1280, 720), (1920, 1080)), msaas=(1, 4), camera
                             "flat_ms": flat_gpu * 1e3, "flat_wall_ms": flat_wall * 1e3, "flat_ratio": gpu / flat_gpu,
                             "tess_eval_invocations": st["tess_eval_invocations"], "primitives": st["clipping_invocations"],
                             "tessellated_patches": frame.near, "far_patches": frame.far, "frames": frames,
+                            "empty_pass_ms": empty,
                         })
                 finally:
                     scene.close()
@@ -246,6 +248,24 @@ def bench_render(ctx, *, sizes=((1280, 720), (1920, 1080)), msaas=(1, 4), camera
     if whole_command:
         result["capture_command_s"] = capture_command_time()
     return result
+
+
+def empty_pass_ms(scene, queries, frames: int) -> float:
+    """Median GPU time of the same render pass with nothing drawn (clears, MSAA resolve, store):
+    the floor under any frame at this size and sample count."""
+    cmd, target, times = scene.cmd, scene.target, []
+    for i in range(frames + 3):
+        cmd.begin()
+        queries.reset(cmd)
+        queries.write(cmd, 0, stage="top")
+        target.begin(cmd, (0.0, 0.0, 0.0, 1.0))
+        target.end(cmd)
+        queries.write(cmd, 1)
+        cmd.end()
+        cmd.submit_and_wait("an empty render pass")
+        if i >= 3:
+            times.append(queries.seconds())
+    return _median(times) * 1e3
 
 
 def capture_command_time(repeats: int = 3) -> float:
@@ -265,12 +285,13 @@ def capture_command_time(repeats: int = 3) -> float:
 
 
 def format_render_table(r: dict) -> str:
-    head = f"{'size':>10} {'msaa':>4} {'camera':>8} {'fps':>6} {'frame ms':>9} {'wall ms':>8} {'flat ms':>8} {'ratio':>6} {'TES inv':>8} {'prims':>7} {'tess/far patches':>17}"
+    head = (f"{'size':>10} {'msaa':>4} {'camera':>8} {'fps':>6} {'frame ms':>9} {'wall ms':>8} {'flat ms':>8} {'ratio':>6} "
+            f"{'empty ms':>8} {'TES inv':>8} {'prims':>7} {'tess/far patches':>17}")
     lines = [f"device: {r['device']} ({r['driver']})", head]
     for e in r["entries"]:
         lines.append(
             f"{e['width']:>5}x{e['height']:<4} {e['msaa']:>4} {e['camera']:>8} {e['fps']:>6.1f} {e['frame_ms']:>9.2f} {e['wall_ms']:>8.2f} "
-            f"{e['flat_ms']:>8.2f} {e['flat_ratio']:>6.2f} {e['tess_eval_invocations']:>8} {e['primitives']:>7} "
+            f"{e['flat_ms']:>8.2f} {e['flat_ratio']:>6.2f} {e.get('empty_pass_ms', float('nan')):>8.3f} {e['tess_eval_invocations']:>8} {e['primitives']:>7} "
             f"{e['tessellated_patches']:>8}/{e['far_patches']:<8}"
         )
     if "capture_command_s" in r:
