@@ -142,3 +142,30 @@ def test_no_display_is_one_line(tmp_path):
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
     proc = subprocess.run([sys.executable, "-m", "vkclouds", "view", "--frames", "1"], env=env, capture_output=True, text=True)
     assert_one_line_error(proc, 2, ["no display", "vkclouds capture"])
+
+
+def test_tuning_keys_wireframe_screenshot_and_reload(display, tmp_path):
+    """F, P, R (a good and a broken reload), H and the tuning keys, then Esc: all clean."""
+    spirv = tmp_path / "spirv"
+    shutil.copytree(os.path.join(os.path.dirname(__file__), "..", "spirv"), spirv)
+    env = {**os.environ, "DISPLAY": display, "VKCLOUDS_SPIRV_DIR": str(spirv)}
+    proc = subprocess.Popen([sys.executable, "-m", "vkclouds", "view", "--width", "320", "--height", "180"], env=env, cwd=tmp_path,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    wid = window_id(display, proc)
+    xdo(display, "mousemove", "--window", wid, 100, 100)
+    for key in ("2", "2", "6", "8", "h", "f", "p"):
+        xdo(display, "key", "--window", wid, key)
+        time.sleep(0.3)
+    xdo(display, "key", "--window", wid, "r")
+    time.sleep(1.0)
+    (spirv / "clouds.frag.spv").write_bytes(b"not spir-v at all")  # a broken rebuild
+    xdo(display, "key", "--window", wid, "r")
+    time.sleep(1.0)
+    xdo(display, "key", "--window", wid, "Escape")
+    m, out, err = finish(proc)
+    assert "displacement 18 m" in out and "3 layer(s)" in out and "edge target 28.8 px" in out, out
+    assert "W/A/S/D" in out  # H printed the help
+    assert "shaders reloaded from spirv/" in out
+    assert "shader reload failed, keeping the old pipelines" in out and "not a SPIR-V module" in out
+    shots = list(tmp_path.glob("vkclouds-*.png"))
+    assert len(shots) == 1 and load(shots[0]).shape == (180, 320, 3)
