@@ -15,7 +15,7 @@ import time
 from pathlib import Path
 
 from vkclouds import __version__
-from vkclouds.errors import ConfigError, OutputError, VkcloudsError
+from vkclouds.errors import ConfigError, VkcloudsError
 
 log = logging.getLogger("vkclouds")
 
@@ -31,14 +31,9 @@ def _int_list(text: str, what: str) -> tuple[int, ...]:
 
 def check_output_path(path: str) -> None:
     """Refuse an unwritable output before doing any GPU work."""
-    p = Path(path)
-    folder = p.parent if str(p.parent) else Path(".")
-    if p.is_dir():
-        raise OutputError(f"cannot write {p}: it is a directory")
-    if not folder.is_dir():
-        raise OutputError(f"cannot write {p}: folder {folder} does not exist")
-    if not os.access(folder, os.W_OK):
-        raise OutputError(f"cannot write {p}: folder {folder} is not writable")
+    from vkclouds.writers import check_writable
+
+    check_writable(path)
 
 
 def _context(args, **kw):

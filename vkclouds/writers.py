@@ -14,15 +14,25 @@ import numpy as np
 from vkclouds.errors import OutputError
 
 
-@contextlib.contextmanager
-def atomic_path(path: str | os.PathLike):
-    """Yield a temp path beside ``path``; on success it is renamed over ``path``, else removed."""
+def check_writable(path: str | os.PathLike) -> Path:
+    """The folder ``path`` would be written in; OutputError if it cannot be (checked before any
+    GPU work by the CLI, and again by atomic_path)."""
     target = Path(path)
     folder = target.parent if str(target.parent) else Path(".")
     if target.is_dir():
         raise OutputError(f"cannot write {target}: it is a directory")
     if not folder.is_dir():
         raise OutputError(f"cannot write {target}: folder {folder} does not exist")
+    if not os.access(folder, os.W_OK):
+        raise OutputError(f"cannot write {target}: folder {folder} is not writable")
+    return folder
+
+
+@contextlib.contextmanager
+def atomic_path(path: str | os.PathLike):
+    """Yield a temp path beside ``path``; on success it is renamed over ``path``, else removed."""
+    target = Path(path)
+    folder = check_writable(target)
     try:
         fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=folder)
     except OSError as exc:
