@@ -169,3 +169,10 @@ def test_tuning_keys_wireframe_screenshot_and_reload(display, tmp_path):
     assert "shader reload failed, keeping the old pipelines" in out and "not a SPIR-V module" in out
     shots = list(tmp_path.glob("vkclouds-*.png"))
     assert len(shots) == 1 and load(shots[0]).shape == (180, 320, 3)
+
+
+def test_no_usable_device_is_the_device_report(display):
+    env = {**os.environ, "DISPLAY": display, "VKCLOUDS_GPU": "nonesuch"}
+    proc = subprocess.run([sys.executable, "-m", "vkclouds", "view", "--frames", "1"], env=env, capture_output=True, text=True, timeout=60)
+    line = assert_one_line_error(proc, 2, ["nonesuch", "llvmpipe"])
+    assert "Traceback" not in line
