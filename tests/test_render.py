@@ -238,3 +238,46 @@ def test_bench_render_json_is_consistent():
     assert {(e["msaa"], e["camera"]) for e in r["entries"]} == {(1, "default"), (1, "worst"), (4, "default"), (4, "worst")}
     bad = run_cli("bench", "render", "--sizes", "160by90")
     assert_one_line_error(bad, 2, ["--sizes wants WIDTHxHEIGHT"])
+
+
+def test_capture_animations(tmp_path):
+    from PIL import Image
+
+    common = ["--width", "96", "--height", "54", "--msaa", "1", "--time", "5"]
+    gif = tmp_path / "a.gif"
+    proc = run_cli("capture", "-o", gif, "--frames", "4", "--fps", "2", *common)
+    assert proc.returncode == 0, proc.stderr
+    im = Image.open(gif)
+    assert im.n_frames == 4
+    frames = []
+    for i in range(4):
+        im.seek(i)
+        frames.append(np.asarray(im.convert("RGB")).astype(int))
+    assert np.abs(frames[0] - frames[3]).mean() > 0.5  # 1.5 s apart: the clouds moved
+    mp4 = tmp_path / "a.mp4"
+    proc = run_cli("capture", "-o", mp4, "--duration", "0.3", "--fps", "10", *common)
+    assert proc.returncode == 0, proc.stderr
+    import imageio.v2 as imageio
+
+    video = [f for f in imageio.get_reader(str(mp4))]
+    assert len(video) == 3 and video[0].shape == (54, 96, 3)
+    proc = run_cli("capture", "-o", tmp_path / "s_%03d.png", "--frames", "3", *common)
+    assert proc.returncode == 0, proc.stderr
+    seq = sorted(p.name for p in tmp_path.glob("s_*.png"))
+    assert seq == ["s_000.png", "s_001.png", "s_002.png"]
+    # the still at t = 5 is the first frame of the sequence
+    still = tmp_path / "still.png"
+    run_cli("capture", "-o", still, *common)
+    np.testing.assert_array_equal(np.asarray(Image.open(still)), np.asarray(Image.open(tmp_path / "s_000.png")))
+    assert not list(tmp_path.glob(".*tmp*"))
+
+
+@pytest.mark.parametrize("args,contains", [
+    (["-o", "a.bmp", "--frames", "2"], ["cannot write an animation to", ".gif"]),
+    (["-o", "a.gif", "--frames", "0"], ["1 to 100000 frames"]),
+    (["-o", "a.gif", "--frames", "2", "--fps", "0"], ["--fps must be"]),
+])
+def test_capture_animation_bad_input(tmp_path, args, contains):
+    args = [str(tmp_path / a) if a.startswith("a.") else a for a in args]
+    assert_one_line_error(run_cli("capture", *args, "--width", "32", "--height", "18"), 2, contains)
+    assert not list(tmp_path.iterdir())

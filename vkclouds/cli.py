@@ -242,9 +242,11 @@ def config_from_args(args):
 
 def cmd_capture(args) -> int:
     from vkclouds.capture import Scene
-    from vkclouds.writers import write_png
+    from vkclouds.writers import AnimationWriter, write_png
 
     cfg = config_from_args(args)
+    if args.duration is not None or args.frames is not None:
+        return capture_animation(args, cfg, Scene, AnimationWriter)
     check_output_path(args.output)
     t0 = time.perf_counter()
     with _context(args) as ctx:
@@ -310,6 +312,33 @@ def cmd_bench_render(args) -> int:
     return 0
 
 
+def capture_animation(args, cfg, Scene, AnimationWriter) -> int:
+    """Frames at t = --time + i / --fps into a GIF, a video or a PNG sequence."""
+    from dataclasses import replace
+
+    if args.fps <= 0 or args.fps > 240:
+        raise ConfigError(f"--fps must be from 0 to 240, got {args.fps}")
+    frames = args.frames if args.frames is not None else int(round(args.duration * args.fps))
+    if args.duration is not None and args.duration <= 0 or frames < 1 or frames > 100000:
+        raise ConfigError(f"an animation needs 1 to 100000 frames (--duration x --fps, or --frames), got {frames}")
+    writer = AnimationWriter(args.output, args.fps)
+    t0 = time.perf_counter()
+    with _context(args) as ctx:
+        cfg.validate(ctx.limits.maxImageDimension2D)
+        scene = Scene.open(ctx, cfg, use_cache=not args.no_cache)
+        try:
+            with writer:
+                for i in range(frames):
+                    frame_cfg = replace(cfg, render=replace(cfg.render, time=cfg.render.time + i / args.fps))
+                    writer.add(scene.render(frame_cfg)[..., :3])
+        finally:
+            scene.close()
+    r = cfg.render
+    print(f"{args.output}: {frames} frames at {args.fps:g} fps ({writer.kind}), {r.width}x{r.height}, {r.msaa}x MSAA, "
+          f"t = {r.time:g} .. {r.time + (frames - 1) / args.fps:g} s, {time.perf_counter() - t0:.2f} s")
+    return 0
+
+
 def cmd_bench(args) -> int:
     from vkclouds.bench import bench_noise, format_table
     from vkclouds.noise.params import NoiseParams
@@ -368,7 +397,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--width", type=int, default=1280)
     p.add_argument("--height", type=int, default=720)
     p.add_argument("--msaa", type=int, choices=[1, 4], default=4, help="samples per pixel (default 4)")
-    p.add_argument("--time", type=float, default=0.0, help="animation time in seconds")
+    p.add_argument("--time", type=float, default=0.0, help="animation time in seconds (of the first frame)")
+    p.add_argument("--duration", type=float, help="an animation of this many seconds: -o ends in .gif, .mp4, .webm, .mkv, .mov or is "
+                                                   "a pattern like clouds_%%04d.png")
+    p.add_argument("--frames", type=int, help="an animation of this many frames (instead of --duration)")
+    p.add_argument("--fps", type=float, default=30.0, help="frames per second of an animation (default 30)")
     p.add_argument("--camera", metavar="X,Y,Z", help="camera position (default 0,13,0)")
     p.add_argument("--look-at", metavar="X,Y,Z", help="point the camera looks at (default 0,3,-45)")
     p.add_argument("--yaw", type=float, help="degrees, 0 looks down -z, positive turns right (instead of --look-at)")
