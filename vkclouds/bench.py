@@ -10,8 +10,6 @@ import sys
 import tempfile
 import time
 
-import numpy as np
-
 from vkclouds.gpu import Binding, CommandBuffer, ComputePipeline, TimestampQueries, volume_image
 from vkclouds.gpu.memory import storage_buffer
 from vkclouds.noise.params import NoiseParams
@@ -183,9 +181,6 @@ def format_table(r: dict) -> str:
         rows.append(("`vkclouds noise` (whole, no cache)", f"{r['command_s']:.3f} s (median of 3)"))
     width = max(len(k) for k, _ in rows)
     return "\n".join(f"{k:<{width}}  {v}" for k, v in rows)
-
-
-__all__ = ["bench_noise", "format_table", "np"]
 
 
 # ---------------------------------------------------------------- render

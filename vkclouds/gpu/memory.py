@@ -8,7 +8,7 @@ import math
 import numpy as np
 
 from vkclouds.errors import DeviceLimitError
-from vkclouds.gpu._vk import call, ffi, track, untrack, vk
+from vkclouds.gpu._vk import call, track, untrack, vk
 from vkclouds.gpu.commands import one_time_commands, transition
 
 # format name -> (numpy dtype, components); the texel size follows.
@@ -308,9 +308,6 @@ class Sampler:
             untrack("VkSampler")
             self.handle = None
             self.ctx.release(self)
-
-
-__all__ = ["Buffer", "Image", "Sampler", "HOST", "DEVICE", "FORMAT_INFO", "format_name", "ffi"]
 
 
 def volume_image(ctx, size: int, short_format: str, what: str = "the noise volume") -> Image:

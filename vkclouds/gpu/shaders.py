@@ -10,7 +10,7 @@ import os
 from pathlib import Path
 
 from vkclouds.errors import ShaderError
-from vkclouds.gpu._vk import call, ffi, track, untrack, vk
+from vkclouds.gpu._vk import call, track, untrack, vk
 
 SPIRV_MAGIC = 0x07230203
 
@@ -62,5 +62,3 @@ class ShaderModule:
             self.handle = None
             self.ctx.release(self)
 
-
-__all__ = ["ShaderModule", "load_spirv", "spirv_dir", "check_spirv", "ffi"]
