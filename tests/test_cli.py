@@ -67,3 +67,17 @@ def test_unwritable_output_is_refused(tmp_path):
         assert not os.path.exists(target)
     finally:
         ro.chmod(0o755)
+
+
+def test_every_subpackage_and_data_file_is_packaged():
+    """pyproject lists packages explicitly: a new subpackage or data folder must be added there."""
+    import tomllib
+
+    from conftest import ROOT
+
+    cfg = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
+    listed = set(cfg["packages"])
+    found = {".".join(p.parent.relative_to(ROOT).parts) for p in (ROOT / "vkclouds").rglob("__init__.py")}
+    assert found <= listed, found - listed
+    assert cfg["package-dir"]["vkclouds._spirv"] == "spirv"
+    assert "*.toml" in cfg["package-data"]["vkclouds.presets"] and "*.spv" in cfg["package-data"]["vkclouds._spirv"]
