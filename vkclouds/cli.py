@@ -355,6 +355,23 @@ def cmd_bench(args) -> int:
 
 
 # ---------------------------------------------------------------- parser
+def add_scene_args(p, *, msaa_default, msaa_help: str, time_help: str) -> None:
+    """The flags `capture` and `view` share: size, samples, time, camera, seed, preset, --set."""
+    p.add_argument("--width", type=int, default=1280)
+    p.add_argument("--height", type=int, default=720)
+    p.add_argument("--msaa", type=int, choices=[1, 4], default=msaa_default, help=msaa_help)
+    p.add_argument("--time", type=float, default=0.0, help=time_help)
+    p.add_argument("--camera", metavar="X,Y,Z", help="camera position (default 0,13,0)")
+    p.add_argument("--look-at", metavar="X,Y,Z", help="point the camera looks at (default 0,3,-45)")
+    p.add_argument("--yaw", type=float, help="degrees, 0 looks down -z, positive turns right (instead of --look-at)")
+    p.add_argument("--pitch", type=float, help="degrees, negative looks down")
+    p.add_argument("--fov", type=float, help="vertical field of view in degrees (default 60)")
+    p.add_argument("--seed", type=int, help="noise seed")
+    p.add_argument("--preset", metavar="NAME|FILE", help="built-in preset (default, sunset, overcast) or a TOML file")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="any render parameter, e.g. clouds.displacement=4 (repeatable)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     common = argparse.ArgumentParser(add_help=False)
     common.add_argument("-v", "--verbose", action="store_true", default=argparse.SUPPRESS, help="debug logging")
@@ -394,41 +411,19 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("capture", parents=[common], help="render the clouds offscreen to a PNG",
                        description="Render the cloud scene offscreen (no window needed) and write a PNG.")
     p.add_argument("-o", "--output", required=True, metavar="PNG")
-    p.add_argument("--width", type=int, default=1280)
-    p.add_argument("--height", type=int, default=720)
-    p.add_argument("--msaa", type=int, choices=[1, 4], default=4, help="samples per pixel (default 4)")
-    p.add_argument("--time", type=float, default=0.0, help="animation time in seconds (of the first frame)")
+    add_scene_args(p, msaa_default=4, msaa_help="samples per pixel (default 4)", time_help="animation time in seconds (of the first frame)")
     p.add_argument("--duration", type=float, help="an animation of this many seconds: -o ends in .gif, .mp4, .webm, .mkv, .mov or is "
                                                    "a pattern like clouds_%%04d.png")
     p.add_argument("--frames", type=int, help="an animation of this many frames (instead of --duration)")
     p.add_argument("--fps", type=float, default=30.0, help="frames per second of an animation (default 30)")
-    p.add_argument("--camera", metavar="X,Y,Z", help="camera position (default 0,13,0)")
-    p.add_argument("--look-at", metavar="X,Y,Z", help="point the camera looks at (default 0,3,-45)")
-    p.add_argument("--yaw", type=float, help="degrees, 0 looks down -z, positive turns right (instead of --look-at)")
-    p.add_argument("--pitch", type=float, help="degrees, negative looks down")
-    p.add_argument("--fov", type=float, help="vertical field of view in degrees (default 60)")
-    p.add_argument("--seed", type=int, help="noise seed")
-    p.add_argument("--preset", metavar="NAME|FILE", help="built-in preset (default, sunset, overcast) or a TOML file")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="any render parameter, e.g. clouds.displacement=4 (repeatable)")
     p.add_argument("--no-cache", action="store_true", help="regenerate the noise volume")
     p.set_defaults(func=cmd_capture)
 
     p = sub.add_parser("view", parents=[common], help="open the interactive viewer window",
                        description="A window with a fly camera and live tuning (press H in it for the keys).")
-    p.add_argument("--width", type=int, default=1280)
-    p.add_argument("--height", type=int, default=720)
-    p.add_argument("--msaa", type=int, choices=[1, 4], default=None, help="samples per pixel (default 1 on lavapipe, 4 on a GPU)")
-    p.add_argument("--time", type=float, default=0.0, help="animation time to start at, in seconds")
+    add_scene_args(p, msaa_default=None, msaa_help="samples per pixel (default 1 on lavapipe, 4 on a GPU)",
+                   time_help="animation time to start at, in seconds")
     p.add_argument("--paused", action="store_true", help="start with time paused")
-    p.add_argument("--camera", metavar="X,Y,Z", help="camera position")
-    p.add_argument("--look-at", metavar="X,Y,Z", help="point the camera looks at")
-    p.add_argument("--yaw", type=float)
-    p.add_argument("--pitch", type=float)
-    p.add_argument("--fov", type=float)
-    p.add_argument("--seed", type=int, help="noise seed")
-    p.add_argument("--preset", metavar="NAME|FILE", help="built-in preset (default, sunset, overcast) or a TOML file")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="any render parameter (repeatable)")
     p.add_argument("--no-vsync", action="store_true", help="MAILBOX or IMMEDIATE presentation instead of FIFO")
     p.add_argument("--fps-cap", type=float, default=60.0, help="frame-rate cap (default 60; 0: none)")
     p.add_argument("--frames", type=int, default=0, help="quit after N frames (default: when closed)")
