@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import contextlib
 
-from vkclouds.gpu._vk import call, ffi, track, untrack, vk
+from vkclouds.errors import VulkanError
+from vkclouds.gpu._vk import call, ffi, track, untrack, vk, vk_error_name
 
 FENCE_TIMEOUT_NS = 120 * 10**9  # lavapipe is slow, but two minutes means something is stuck
 
@@ -20,14 +21,12 @@ class Fence:
         ctx.adopt(self)
 
     def wait(self, what: str, timeout_ns: int = FENCE_TIMEOUT_NS) -> None:
-        from vkclouds.errors import VulkanError
-
         try:
             vk.vkWaitForFences(self.ctx.device, 1, [self.handle], vk.VK_TRUE, timeout_ns)
         except vk.VkTimeout as exc:  # expected positive code: report it, don't hang
             raise VulkanError(f"timed out after {timeout_ns / 1e9:.0f} s waiting for {what}") from exc
-        except (vk.VkError, vk.VkException):
-            call(vk.vkWaitForFences, self.ctx.device, 1, [self.handle], vk.VK_TRUE, timeout_ns, what=f"waiting for {what}")
+        except (vk.VkError, vk.VkException) as exc:  # device lost etc.: report it, do not wait again
+            raise VulkanError(f"vkWaitForFences failed with {vk_error_name(exc)} while waiting for {what}") from exc
 
     def reset(self) -> None:
         vk.vkResetFences(self.ctx.device, 1, [self.handle])

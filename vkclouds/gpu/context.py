@@ -196,7 +196,6 @@ class Context:
         missing = [e for e in exts if e not in exts_avail and e != vk.VK_EXT_DEBUG_UTILS_EXTENSION_NAME]
         if missing:
             raise NoVulkanDriver(f"Vulkan instance extension(s) {', '.join(missing)} not available")
-        self._app_name = ffi.new("char[]", app_name.encode())
         app_info = vk.VkApplicationInfo(
             pApplicationName=app_name,
             applicationVersion=vk.VK_MAKE_VERSION(0, 1, 0),
