@@ -42,7 +42,8 @@ class Scene:
             s.target = OffscreenTarget(ctx, r.width, r.height, samples=r.msaa)
             t0 = time.perf_counter()
             s.renderer = CloudRenderer(ctx, s.volume, s.target.render_pass, r.msaa, radius=cfg.clouds.radius,
-                                       chunk=cfg.clouds.chunk, wireframe=wireframe, objects=cfg.objects)
+                                       chunk=cfg.clouds.chunk, wireframe=wireframe, objects=cfg.objects,
+                                       layers=len(cfg.clouds.layers))
             s.timings["pipelines_s"] = time.perf_counter() - t0
             s.cmd = CommandBuffer(ctx)
         except BaseException:

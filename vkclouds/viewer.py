@@ -181,7 +181,8 @@ class Viewer:
                 sc = Swapchain(ctx, surface, fbw, fbh, vsync=self.vsync, samples=self.msaa)
                 volume = generate(ctx, self.cfg.noise)
                 renderer = CloudRenderer(ctx, volume, sc.render_pass, self.msaa, radius=self.cfg.clouds.radius,
-                                         chunk=self.cfg.clouds.chunk, slots=2, objects=self.cfg.objects)
+                                         chunk=self.cfg.clouds.chunk, slots=2, objects=self.cfg.objects,
+                                         layers=len(self.cfg.clouds.layers))
                 cmds = [CommandBuffer(ctx) for _ in range(2)]
                 acquired = [Semaphore(ctx) for _ in range(2)]
                 rendered = [Semaphore(ctx) for _ in range(2)]

@@ -16,8 +16,7 @@ void displace(inout vec3 p, out vec3 normal, out float occlusion) {
     normal = N;
     occlusion = 1.0;
     float mean = frame.tiling.w;
-    int layers = int(frame.scroll.w);
-    for (int i = 0; i < layers; ++i) {
+    for (int i = 0; i < LAYER_COUNT; ++i) {
         float tile = frame.layers[i].x;
         float disp = frame.layers[i].y;
         float bump = frame.layers[i].z;

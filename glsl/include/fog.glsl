@@ -9,8 +9,7 @@
 float cloud_surface(vec2 xz) {
     vec3 p = vec3(xz.x, frame.origin.z, xz.y);
     float mean = frame.tiling.w;
-    int layers = int(frame.scroll.w);
-    for (int i = 0; i < layers; ++i) {
+    for (int i = 0; i < LAYER_COUNT; ++i) {
         float tile = frame.layers[i].x;
         vec3 uvw = p * 0.01 * frame.tiling.xyz * tile + frame.camera.w * frame.scroll.xyz;
         float d = textureLod(noise_volume, uvw, 0.0).r;

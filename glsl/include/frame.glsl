@@ -30,4 +30,11 @@ layout(std140, set = 0, binding = 0) uniform Frame {
 
 layout(set = 0, binding = 1) uniform sampler3D noise_volume;
 
+// The number of noise layers, a specialisation constant (1..4) rather than a uniform, so every
+// layer loop has a compile-time trip count and is fully unrolled: llvmpipe (Mesa 22.3) leaks a
+// few hundred KB of native memory on every draw of a vertex or tessellation shader that runs a
+// loop it cannot unroll. The renderer builds its pipelines per layer count
+// (vkclouds/render/clouds.py); a test measures RSS over thousands of frames (tests/test_memory.py).
+layout(constant_id = 0) const int LAYER_COUNT = 2;
+
 #endif

@@ -34,6 +34,7 @@ OBJECT_INPUT = dict(vertex_bindings=((0, 36),), vertex_attributes=(
 # vertex bound stays under that.
 TESS_VERTICES_PER_DRAW = 60000
 FAR_MARGIN = 0.9
+LAYER_COUNT_ID = 0  # constant_id of LAYER_COUNT in glsl/include/frame.glsl
 CORNER_INPUT = dict(vertex_bindings=((0, 8),), vertex_attributes=((0, 0, "VK_FORMAT_R32G32_SFLOAT", 0),))
 
 
@@ -75,7 +76,7 @@ class CloudRenderer:
     """Pipelines, plane mesh and per-frame slots for one render pass / sample count."""
 
     def __init__(self, ctx, volume, render_pass, samples: int, *, radius: float, chunk: int,
-                 wireframe: bool = False, slots: int = 1, objects=()):
+                 wireframe: bool = False, slots: int = 1, objects=(), layers: int = 2):
         self.ctx, self.volume, self.samples = ctx, volume, samples
         self.max_level = float(ctx.limits.maxTessellationGenerationLevel)
         self.spread = volume.spread(0)
@@ -98,6 +99,10 @@ class CloudRenderer:
             self.clouds = self.far = self.sky = self.solid = self.background = None
             self.render_pass = render_pass
             self.wireframe = wireframe
+            self.layer_count = layers
+            # pipelines of other layer counts (the count is a specialisation constant, see
+            # glsl/include/frame.glsl), kept so the viewer's 5/6 keys switch without a wait
+            self._by_layers: dict[int, tuple] = {}
             self.clouds, self.far, self.sky, self.solid, self.background = self._pipelines(wireframe)
             self.flat = None
         except BaseException:
@@ -108,34 +113,59 @@ class CloudRenderer:
         self._objs.append(obj)
         return obj
 
-    def _pipelines(self, wireframe: bool):
-        """The cloud-plane (tessellated), far-patch and sky pipelines, from the SPIR-V on disk."""
+    def _pipelines(self, wireframe: bool, layers: int | None = None):
+        """The cloud-plane (tessellated), far-patch, sky, object and background pipelines, from
+        the SPIR-V on disk, specialised for ``layers`` noise layers."""
         ctx, rp, n = self.ctx, self.render_pass, self.samples
+        spec = {LAYER_COUNT_ID: int(self.layer_count if layers is None else layers)}
         mode = "VK_POLYGON_MODE_LINE" if wireframe and "fillModeNonSolid" in ctx.features else "VK_POLYGON_MODE_FILL"
         made = []
         try:
             made.append(GraphicsPipeline(ctx, CLOUD_STAGES, rp, GraphicsState(patch_control_points=1, samples=n, polygon_mode=mode, **CORNER_INPUT),
-                                         layout=self.layout, label="the cloud-plane pipeline"))
+                                         layout=self.layout, spec=spec, label="the cloud-plane pipeline"))
             made.append(GraphicsPipeline(ctx, FAR_STAGES, rp, GraphicsState(samples=n, polygon_mode=mode, **CORNER_INPUT),
-                                         layout=self.layout, label="the far cloud-plane pipeline"))
+                                         layout=self.layout, spec=spec, label="the far cloud-plane pipeline"))
             made.append(GraphicsPipeline(ctx, SKY_STAGES, rp, GraphicsState(samples=n, depth_write=False, depth_compare="VK_COMPARE_OP_LESS_OR_EQUAL"),
-                                         layout=self.layout, label="the sky pipeline"))
+                                         layout=self.layout, spec=spec, label="the sky pipeline"))
             made.append(GraphicsPipeline(ctx, OBJECT_STAGES, rp, GraphicsState(samples=n, polygon_mode=mode, cull_mode="VK_CULL_MODE_NONE", **OBJECT_INPUT),
-                                         layout=self.layout, label="the world-object pipeline"))
+                                         layout=self.layout, spec=spec, label="the world-object pipeline"))
             made.append(GraphicsPipeline(ctx, BACKGROUND_STAGES, rp,
                                          GraphicsState(samples=n, depth_write=False, depth_compare="VK_COMPARE_OP_LESS_OR_EQUAL", blend=True),
-                                         layout=self.layout, label="the background-cloud pipeline"))
+                                         layout=self.layout, spec=spec, label="the background-cloud pipeline"))
         except BaseException:
             for p in made:
                 p.close()
             raise
         return tuple(made)
 
+    def _current(self) -> tuple:
+        return (self.clouds, self.far, self.sky, self.solid, self.background)
+
+    def _drop_cached(self) -> None:
+        cached = getattr(self, "_by_layers", {})
+        while cached:
+            for p in cached.popitem()[1]:
+                p.close()
+
     def _swap(self, new) -> None:
-        old = (self.clouds, self.far, self.sky, self.solid, self.background)
+        """Install ``new`` for the current layer count; every other pipeline set is dropped (they
+        were built with the old shaders or fill mode)."""
+        old = self._current()
         self.clouds, self.far, self.sky, self.solid, self.background = new
         for p in old:
             p.close()
+        self._drop_cached()
+
+    def set_layers(self, layers: int) -> None:
+        """Switch to pipelines specialised for ``layers`` noise layers, built on first use and kept
+        (a pipeline still used by a frame in flight is never destroyed here)."""
+        layers = int(layers)
+        if layers == self.layer_count:
+            return
+        new = self._by_layers.pop(layers, None) or self._pipelines(self.wireframe, layers)
+        self._by_layers[self.layer_count] = self._current()
+        self.clouds, self.far, self.sky, self.solid, self.background = new
+        self.layer_count = layers
 
     def set_wireframe(self, on: bool) -> None:
         """Wireframe (fillModeNonSolid) or filled; the caller makes sure the GPU is idle."""
@@ -149,8 +179,7 @@ class CloudRenderer:
         self._swap(self._pipelines(self.wireframe))
         if self.flat is not None:
             old = self.flat
-            state = GraphicsState(samples=self.samples, **CORNER_INPUT)
-            self.flat = GraphicsPipeline(self.ctx, FLAT_STAGES, self.render_pass, state, layout=self.layout, label="the flat-plane pipeline")
+            self.flat = self._flat_pipeline()
             self._objs.remove(old)
             old.close()
             self._objs.append(self.flat)
@@ -158,8 +187,11 @@ class CloudRenderer:
     def ensure_flat(self) -> None:
         """The untessellated baseline pipeline (benchmarks), made on first use."""
         if self.flat is None:
-            state = GraphicsState(samples=self.samples, **CORNER_INPUT)
-            self.flat = self._keep(GraphicsPipeline(self.ctx, FLAT_STAGES, self.render_pass, state, layout=self.layout, label="the flat-plane pipeline"))
+            self.flat = self._keep(self._flat_pipeline())
+
+    def _flat_pipeline(self):
+        state = GraphicsState(samples=self.samples, **CORNER_INPUT)
+        return GraphicsPipeline(self.ctx, FLAT_STAGES, self.render_pass, state, layout=self.layout, label="the flat-plane pipeline")
 
     def prepare(self, cfg, camera: Camera, width: int, height: int, slot: int = 0, flat: bool = False,
                 origin: tuple[int, int] | None = None) -> Frame:
@@ -167,6 +199,7 @@ class CloudRenderer:
         and the index list into ``slot`` (which the GPU must be done with)."""
         c = cfg.clouds
         s = self.slots[slot]
+        self.set_layers(len(c.layers))
         if origin is None:  # tests force another origin to show that it does not change the picture
             origin = snap_origin(camera.position[0], camera.position[2])
         u = frame_uniforms(cfg, camera, origin, self.volume.means[0], self.max_level, width, height, self.spread)
@@ -223,6 +256,7 @@ class CloudRenderer:
             if p is not None:
                 p.close()
         self.clouds = self.far = self.sky = self.solid = self.background = None
+        self._drop_cached()
         while self._objs:
             self._objs.pop().close()
         self.ctx.release(self)
