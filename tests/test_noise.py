@@ -140,7 +140,7 @@ def test_cache_reuses_and_rejects_corrupt_files(ctx):
     data, _, hit = gpu_volume(ctx, p, use_cache=True)
     assert not hit and data.tobytes() == first.tobytes()
     path.write_bytes(b"garbage")
-    assert cache.load(p.cache_key(shader_digest()), (16, 16, 16, 1), np.uint8) is None
+    assert cache.load(p.cache_key(shader_digest()), (16, 16, 16, 1), np.uint8, p) is None
     assert not path.exists()  # a bad file is removed
     # other parameters, other address
     assert NoiseParams(size=16, cells=(4,), supersample=2, seed=5).cache_key("x") != p.cache_key("x")

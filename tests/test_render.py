@@ -198,10 +198,10 @@ def test_capture_cli_writes_the_png(tmp_path):
 
 
 @pytest.mark.parametrize("args,contains", [
-    (["--width", "0"], ["render.width must be an integer from 1 to"]),
-    (["--height", "20000"], ["render.height must be an integer from 1 to", "maxImageDimension2D"]),
-    (["--camera", "1,2"], ["--camera must be three comma-separated numbers"]),
-    (["--camera", "a,b,c"], ["--camera must be three comma-separated numbers"]),
+    (["--width", "0"], ["argument --width: must be an integer from 1 to"]),
+    (["--set", "render.height=20000"], ["render.height must be an integer from 1 to", "maxImageDimension2D"]),
+    (["--camera", "1,2"], ["--camera must be three comma-separated finite numbers"]),
+    (["--camera", "a,b,c"], ["--camera must be three comma-separated finite numbers"]),
     (["--set", "clouds.displacment=3"], ["unknown key 'clouds.displacment'", "did you mean clouds.displacement"]),
     (["--set", "clouds.radius=1"], ["clouds.radius must be a number from 2 to 400"]),
     (["--yaw", "10", "--look-at", "0,0,-1"], ["either --look-at or --yaw/--pitch"]),
@@ -274,8 +274,9 @@ def test_capture_animations(tmp_path):
 
 @pytest.mark.parametrize("args,contains", [
     (["-o", "a.bmp", "--frames", "2"], ["cannot write an animation to", ".gif"]),
-    (["-o", "a.gif", "--frames", "0"], ["1 to 100000 frames"]),
-    (["-o", "a.gif", "--frames", "2", "--fps", "0"], ["--fps must be"]),
+    (["-o", "a.gif", "--frames", "0"], ["--frames: must be an integer from 1 to 100000"]),
+    (["-o", "a.gif", "--frames", "2", "--fps", "0"], ["--fps: must be a number above 0"]),
+    (["-o", "a.gif", "--duration", "1e5", "--fps", "240"], ["1 to 100000 frames"]),
 ])
 def test_capture_animation_bad_input(tmp_path, args, contains):
     args = [str(tmp_path / a) if a.startswith("a.") else a for a in args]

@@ -7,17 +7,23 @@ under strict validation); a bug prints one line too, with the traceback only und
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import logging
+import math
 import os
+import re
+import signal
 import sys
+import threading
 import time
 from pathlib import Path
 
 from vkclouds import __version__
-from vkclouds.errors import ConfigError, VkcloudsError
+from vkclouds.errors import ConfigError, UsageError, VkcloudsError
 
 log = logging.getLogger("vkclouds")
+MAX_FRAMES = 100000  # frames in one animation
 
 
 # ---------------------------------------------------------------- helpers
@@ -29,11 +35,30 @@ def _int_list(text: str, what: str) -> tuple[int, ...]:
     return vals
 
 
-def check_output_path(path: str) -> None:
-    """Refuse an unwritable output before doing any GPU work."""
+def number(lo: float, hi: float, *, integer: bool = False, lo_open: bool = False):
+    """An argparse ``type``: a finite number (an integer with ``integer``) from ``lo`` to ``hi``
+    (``lo`` itself excluded with ``lo_open``); NaN, inf and anything else is a usage error."""
+
+    def parse(text: str):
+        try:
+            v = int(text) if integer else float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{'an integer' if integer else 'a number'} is needed, got {text!r}") from None
+        if not math.isfinite(v) or v < lo or v > hi or (lo_open and v == lo):
+            fmt = str if integer else "{:g}".format
+            span = f"above {fmt(lo)} and at most {fmt(hi)}" if lo_open else f"from {fmt(lo)} to {fmt(hi)}"
+            raise argparse.ArgumentTypeError(f"must be {'an integer' if integer else 'a number'} {span}, got {text!r}")
+        return v
+
+    parse.__name__ = "integer" if integer else "number"
+    return parse
+
+
+def check_output_path(path: str, kind: str | None = None) -> None:
+    """Refuse an output before doing any GPU work: see vkclouds.writers.check_writable."""
     from vkclouds.writers import check_writable
 
-    check_writable(path)
+    check_writable(path, kind)
 
 
 def _context(args, **kw):
@@ -85,12 +110,12 @@ def noise_params_from_args(args):
 
 def cmd_noise(args) -> int:
     from vkclouds.noise.params import to_float
-    from vkclouds.writers import noise_preview, write_npy, write_png
+    from vkclouds.writers import noise_preview, write_image, write_npy
 
     params = noise_params_from_args(args).validate()
-    check_output_path(args.output)
+    check_output_path(args.output, "noise")
     if args.preview:
-        check_output_path(args.preview)
+        check_output_path(args.preview, "still")
     t0 = time.perf_counter()
     from vkclouds.noise.volume import generate
 
@@ -107,7 +132,7 @@ def cmd_noise(args) -> int:
         out = out[..., 0]
     write_npy(args.output, out)
     if args.preview:
-        write_png(args.preview, noise_preview(as_float))
+        write_image(args.preview, noise_preview(as_float))
     total = time.perf_counter() - t0
     n, s = params.size, params.supersample
     how = "from the cache" if from_cache else f"generated in {timings['gpu_s'] * 1e3:.1f} ms GPU ({timings['wall_s'] * 1e3:.1f} ms wall)"
@@ -132,11 +157,14 @@ def cmd_presets(args) -> int:
 def cmd_check_shaders(args) -> int:
     import tempfile
 
-    from vkclouds.shadertools import Diagnostic, ToolMissing, compile_glsl, find_sources, spirv_val, stage_of
+    from vkclouds.shadertools import Diagnostic, ToolMissing, check_input_file, compile_glsl, find_sources, spirv_val, stage_of
 
     for p in args.paths:
         if not Path(p).exists():
             raise ConfigError(f"check-shaders: {p} does not exist")
+        why = check_input_file(Path(p)) if not Path(p).is_dir() else None
+        if why:
+            raise ConfigError(f"check-shaders: cannot read {p}: {why}")
     sources = find_sources(args.paths)
     bad_ext = [s for s in sources if not stage_of(s)]
     if bad_ext:
@@ -145,6 +173,7 @@ def cmd_check_shaders(args) -> int:
         raise ConfigError(f"check-shaders: no GLSL shaders (.vert .tesc .tese .geom .frag .comp) under {' '.join(args.paths)}")
     ctx = None
     device_note = None
+    stack = contextlib.ExitStack()
     if not args.no_device:
         from vkclouds.gpu import Context
 
@@ -158,26 +187,27 @@ def cmd_check_shaders(args) -> int:
     try:
         from vkclouds.gpu.check import driver_check
 
-        for src in sources:
+        tmpdir = stack.enter_context(tempfile.TemporaryDirectory(prefix="vkclouds-check-"))
+        for i, src in enumerate(sources):
             includes = [*args.include, src.parent / "include"]
-            with tempfile.TemporaryDirectory() as tmp:
-                spv = Path(tmp) / (src.name + ".spv")
-                try:
-                    diags = compile_glsl(src, spv, include_dirs=includes, defines=args.define)
-                except ToolMissing as exc:
-                    raise ConfigError(f"check-shaders: {exc}") from None
+            spv = Path(tmpdir) / f"{i}.spv"
+            try:
+                diags = compile_glsl(src, spv, include_dirs=includes, defines=args.define)
+            except ToolMissing as exc:
+                raise ConfigError(f"check-shaders: {exc}") from None
+            errors = [d for d in diags if d.severity == "error"]
+            if len(errors) > 1:  # glslang's follow-on "Missing entry point" adds nothing
+                diags = [d for d in diags if "Missing entry point" not in d.message]
+            if not errors:
+                diags += spirv_val(spv, str(src))
                 errors = [d for d in diags if d.severity == "error"]
-                if len(errors) > 1:  # glslang's follow-on "Missing entry point" adds nothing
-                    diags = [d for d in diags if "Missing entry point" not in d.message]
-                if not errors:
-                    diags += spirv_val(spv, str(src))
-                    errors = [d for d in diags if d.severity == "error"]
-                if not errors and ctx is not None:
-                    for msg in driver_check(ctx, spv.read_bytes(), str(src)):
-                        diags.append(Diagnostic(str(src), 1, "error", msg, "driver"))
-                errors = [d for d in diags if d.severity == "error"]
-                results.append((src, diags, not errors))
+            if not errors and ctx is not None:
+                for msg in driver_check(ctx, spv.read_bytes(), str(src)):
+                    diags.append(Diagnostic(str(src), 1, "error", msg, "driver"))
+            errors = [d for d in diags if d.severity == "error"]
+            results.append((src, diags, not errors))
     finally:
+        stack.close()
         if ctx is not None:
             ctx.close(check=False)
     failed = [r for r in results if not r[2]]
@@ -208,8 +238,8 @@ def _vec3(text: str, what: str) -> tuple[float, float, float]:
         vals = tuple(float(x) for x in text.split(","))
     except ValueError:
         vals = ()
-    if len(vals) != 3:
-        raise ConfigError(f"{what} must be three comma-separated numbers like 0,12,0, got {text!r}")
+    if len(vals) != 3 or not all(math.isfinite(v) and abs(v) <= 1e6 for v in vals):
+        raise ConfigError(f"{what} must be three comma-separated finite numbers (at most 1e6 in size) like 0,12,0, got {text!r}")
     return vals
 
 
@@ -242,12 +272,14 @@ def config_from_args(args):
 
 def cmd_capture(args) -> int:
     from vkclouds.capture import Scene
-    from vkclouds.writers import AnimationWriter, write_png
+    from vkclouds.writers import AnimationWriter, is_sequence_pattern, write_image
 
     cfg = config_from_args(args)
     if args.duration is not None or args.frames is not None:
         return capture_animation(args, cfg, Scene, AnimationWriter)
-    check_output_path(args.output)
+    if is_sequence_pattern(args.output) or Path(args.output).suffix.lower() in (".gif", ".mp4", ".webm", ".mkv", ".mov"):
+        raise ConfigError(f"{args.output} is an animation target: give --frames N or --duration SECONDS (a still is .png, .jpg, .webp or .tif)")
+    check_output_path(args.output, "still")
     t0 = time.perf_counter()
     with _context(args) as ctx:
         cfg.validate(ctx.limits.maxImageDimension2D)
@@ -256,7 +288,7 @@ def cmd_capture(args) -> int:
             image = scene.render()
         finally:
             scene.close()
-    write_png(args.output, image[..., :3])
+    write_image(args.output, image[..., :3])
     r = cfg.render
     print(f"{args.output}: {r.width}x{r.height}, {r.msaa}x MSAA, t = {r.time:g} s, {time.perf_counter() - t0:.2f} s")
     return 0
@@ -266,12 +298,8 @@ def cmd_view(args) -> int:
     from vkclouds.viewer import Viewer
 
     cfg = config_from_args(args)
-    if args.fps_cap < 0:
-        raise ConfigError(f"--fps-cap must be 0 (none) or positive, got {args.fps_cap}")
-    if args.frames < 0:
-        raise ConfigError(f"--frames must be 0 (until closed) or positive, got {args.frames}")
     if args.screenshot:
-        check_output_path(args.screenshot)
+        check_output_path(args.screenshot, "still")
     viewer = Viewer(cfg, vsync=not args.no_vsync, msaa=args.msaa, fps_cap=args.fps_cap, frames=args.frames,
                     screenshot=args.screenshot, paused=args.paused, validation=True if args.validation else None, gpu=args.gpu)
     result = viewer.run()
@@ -280,7 +308,7 @@ def cmd_view(args) -> int:
           f"{result['frames']} frames at {result['width']}x{result['height']}, {result['msaa']}x MSAA, {result['present_mode']}")
     if args.stats:
         parts = ", ".join(f"{k} {v:.2f} ms" for k, v in result.get("spent_ms", {}).items())
-        print(f"median frame {result['median_frame_s'] * 1e3:.2f} ms = {result['fps']:.1f} fps over {result['frames']} frames ({parts})")
+        print(f"median frame {result['median_frame_s'] * 1e3:.2f} ms = {result['fps']:.1f} fps over {result['stats_frames']} frames ({parts})")
     return 0
 
 
@@ -301,8 +329,6 @@ def cmd_bench_render(args) -> int:
     for c in cameras:
         if c not in RENDER_CAMERAS:
             raise ConfigError(f"--cameras: unknown camera {c!r} (known: {', '.join(RENDER_CAMERAS)})")
-    if args.frames < 1:
-        raise ConfigError("--frames must be at least 1")
     with _context(args) as ctx:
         from vkclouds.presets import load_preset
 
@@ -316,12 +342,15 @@ def capture_animation(args, cfg, Scene, AnimationWriter) -> int:
     """Frames at t = --time + i / --fps into a GIF, a video or a PNG sequence."""
     from dataclasses import replace
 
-    if args.fps <= 0 or args.fps > 240:
-        raise ConfigError(f"--fps must be from 0 to 240, got {args.fps}")
+    if args.duration is not None and args.frames is not None:
+        raise ConfigError("give either --duration or --frames, not both")
     frames = args.frames if args.frames is not None else int(round(args.duration * args.fps))
-    if args.duration is not None and args.duration <= 0 or frames < 1 or frames > 100000:
-        raise ConfigError(f"an animation needs 1 to 100000 frames (--duration x --fps, or --frames), got {frames}")
-    writer = AnimationWriter(args.output, args.fps)
+    if frames < 1 or frames > MAX_FRAMES:
+        raise ConfigError(f"an animation needs 1 to {MAX_FRAMES} frames (--duration x --fps, or --frames), got {frames}")
+    last = cfg.render.time + (frames - 1) / args.fps
+    if not -1e6 <= last <= 1e6:
+        raise ConfigError(f"the last frame's time {last:g} s is beyond render.time's range (-1e6 to 1e6)")
+    writer = AnimationWriter(args.output, args.fps, frames, (cfg.render.width, cfg.render.height))
     t0 = time.perf_counter()
     with _context(args) as ctx:
         cfg.validate(ctx.limits.maxImageDimension2D)
@@ -344,10 +373,10 @@ def cmd_bench(args) -> int:
     from vkclouds.noise.params import NoiseParams
 
     params = NoiseParams(size=args.size, cells=_int_list(args.cells, "--cells"), supersample=args.supersample).validate()
+    local = _int_list(args.local_size, "--local-size") if args.local_size else None
+    if local is not None and (len(local) != 3 or min(local) < 1):
+        raise ConfigError(f"--local-size must be three positive integers like 64,1,1, got {args.local_size!r}")
     with _context(args) as ctx:
-        local = _int_list(args.local_size, "--local-size") if args.local_size else None
-        if local is not None and (len(local) != 3 or min(local) < 1):
-            raise ConfigError(f"--local-size must be three positive integers like 64,1,1, got {args.local_size!r}")
         result = bench_noise(ctx, params, repeats=args.repeats, numpy_seconds=args.numpy_seconds, whole_command=not args.no_command,
                              local_size=local)
     print(json.dumps(result, indent=2) if args.json else format_table(result))
@@ -357,29 +386,65 @@ def cmd_bench(args) -> int:
 # ---------------------------------------------------------------- parser
 def add_scene_args(p, *, msaa_default, msaa_help: str, time_help: str) -> None:
     """The flags `capture` and `view` share: size, samples, time, camera, seed, preset, --set."""
-    p.add_argument("--width", type=int, default=1280)
-    p.add_argument("--height", type=int, default=720)
+    p.add_argument("--width", type=number(1, 16384, integer=True), default=1280)
+    p.add_argument("--height", type=number(1, 16384, integer=True), default=720)
     p.add_argument("--msaa", type=int, choices=[1, 4], default=msaa_default, help=msaa_help)
-    p.add_argument("--time", type=float, default=0.0, help=time_help)
+    p.add_argument("--time", type=number(-1e6, 1e6), default=0.0, help=time_help)
     p.add_argument("--camera", metavar="X,Y,Z", help="camera position (default 0,13,0)")
     p.add_argument("--look-at", metavar="X,Y,Z", help="point the camera looks at (default 0,3,-45)")
-    p.add_argument("--yaw", type=float, help="degrees, 0 looks down -z, positive turns right (instead of --look-at)")
-    p.add_argument("--pitch", type=float, help="degrees, negative looks down")
-    p.add_argument("--fov", type=float, help="vertical field of view in degrees (default 60)")
-    p.add_argument("--seed", type=int, help="noise seed")
+    p.add_argument("--yaw", type=number(-3600, 3600), help="degrees, 0 looks down -z, positive turns right (instead of --look-at)")
+    p.add_argument("--pitch", type=number(-89.9, 89.9), help="degrees, negative looks down")
+    p.add_argument("--fov", type=number(5, 150), help="vertical field of view in degrees (default 60)")
+    p.add_argument("--seed", type=number(0, 2**64 - 1, integer=True), help="noise seed")
     p.add_argument("--preset", metavar="NAME|FILE", help="built-in preset (default, sunset, overcast) or a TOML file")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="any render parameter, e.g. clouds.displacement=4 (repeatable)")
 
 
+class Parser(argparse.ArgumentParser):
+    """argparse, with a usage error as one line (UsageError: ``vkclouds: error: ...``, exit 2)
+    pointing to ``--help``, instead of a usage block."""
+
+    def error(self, message: str):
+        raise UsageError(f"{self.prog}: {message} (see '{self.prog} --help')")
+
+
+# A value that starts with '-' and is a number or a list of numbers: -11,300,5 or -35 or -.5
+_NEGATIVE = re.compile(r"^-(\d|\.\d|inf|nan)", re.IGNORECASE)
+
+
+def join_negative_values(parser: argparse.ArgumentParser, argv: list[str]) -> list[str]:
+    """``--camera -11,300,5`` -> ``--camera=-11,300,5``: argparse takes a value that starts with
+    '-' for an option unless it is one plain negative number, so coordinate lists need this."""
+    takes_value = set()
+    stack = [parser]
+    while stack:
+        p = stack.pop()
+        for action in p._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                stack.extend(action.choices.values())
+            elif action.option_strings and action.nargs is None and action.const is None:
+                takes_value.update(o for o in action.option_strings if o.startswith("--"))
+    out, i = [], 0
+    while i < len(argv):
+        tok = argv[i]
+        if tok in takes_value and i + 1 < len(argv) and _NEGATIVE.match(argv[i + 1]):
+            out.append(f"{tok}={argv[i + 1]}")
+            i += 2
+            continue
+        out.append(tok)
+        i += 1
+    return out
+
+
 def build_parser() -> argparse.ArgumentParser:
-    common = argparse.ArgumentParser(add_help=False)
+    common = Parser(add_help=False)
     common.add_argument("-v", "--verbose", action="store_true", default=argparse.SUPPRESS, help="debug logging")
     common.add_argument("--validation", action="store_true", default=argparse.SUPPRESS,
                         help="enable the Vulkan validation layer (also VKCLOUDS_VALIDATION=1); any message fails the command")
     common.add_argument("--gpu", metavar="NAME", default=argparse.SUPPRESS, help="pick the device whose name contains NAME (also VKCLOUDS_GPU)")
 
-    ap = argparse.ArgumentParser(prog="vkclouds", description="Stylised, animated Vulkan cloud backgrounds.", parents=[common])
+    ap = Parser(prog="vkclouds", description="Stylised, animated Vulkan cloud backgrounds.", parents=[common])
     ap.add_argument("--version", action="version", version=f"vkclouds {__version__}")
     sub = ap.add_subparsers(dest="command", metavar="COMMAND", required=True)
 
@@ -390,10 +455,10 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("noise", parents=[common], help="generate the tileable 3D Worley noise volume",
                        description="Generate the tileable Worley volume on the GPU and write it as .npy ([z, y, x(, channel)]).")
     p.add_argument("-o", "--output", required=True, metavar="PATH", help="output .npy")
-    p.add_argument("--size", type=int, default=None, help="voxels per axis (default 128)")
+    p.add_argument("--size", type=number(4, 65536, integer=True), default=None, help="voxels per axis (default 128)")
     p.add_argument("--cells", default=None, help="cell count (tiling period) per channel: 8, or 4,8,16,32 for 4 octaves")
-    p.add_argument("--supersample", type=int, default=None, help="sub-samples per axis per voxel, 1-8 (default 5: 125 a voxel)")
-    p.add_argument("--seed", type=int, default=None)
+    p.add_argument("--supersample", type=number(1, 8, integer=True), default=None, help="sub-samples per axis per voxel, 1-8 (default 5: 125 a voxel)")
+    p.add_argument("--seed", type=number(0, 2**64 - 1, integer=True), default=None)
     p.add_argument("--mapping", choices=["cos", "linear"], default=None, help="cos(d) round gradient (default) or 1 - d")
     p.add_argument("--invert", action="store_true", help="store 1 - value")
     p.add_argument("--format", choices=["r8", "rgba8", "r16f", "rgba16f", "r32f", "rgba32f"], default=None,
@@ -412,10 +477,10 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Render the cloud scene offscreen (no window needed) and write a PNG.")
     p.add_argument("-o", "--output", required=True, metavar="PNG")
     add_scene_args(p, msaa_default=4, msaa_help="samples per pixel (default 4)", time_help="animation time in seconds (of the first frame)")
-    p.add_argument("--duration", type=float, help="an animation of this many seconds: -o ends in .gif, .mp4, .webm, .mkv, .mov or is "
+    p.add_argument("--duration", type=number(0, 1e5, lo_open=True), help="an animation of this many seconds: -o ends in .gif, .mp4, .webm, .mkv, .mov or is "
                                                    "a pattern like clouds_%%04d.png")
-    p.add_argument("--frames", type=int, help="an animation of this many frames (instead of --duration)")
-    p.add_argument("--fps", type=float, default=30.0, help="frames per second of an animation (default 30)")
+    p.add_argument("--frames", type=number(1, MAX_FRAMES, integer=True), help="an animation of this many frames (instead of --duration)")
+    p.add_argument("--fps", type=number(0, 240, lo_open=True), default=30.0, help="frames per second of an animation (default 30)")
     p.add_argument("--no-cache", action="store_true", help="regenerate the noise volume")
     p.set_defaults(func=cmd_capture)
 
@@ -425,8 +490,8 @@ def build_parser() -> argparse.ArgumentParser:
                    time_help="animation time to start at, in seconds")
     p.add_argument("--paused", action="store_true", help="start with time paused")
     p.add_argument("--no-vsync", action="store_true", help="MAILBOX or IMMEDIATE presentation instead of FIFO")
-    p.add_argument("--fps-cap", type=float, default=60.0, help="frame-rate cap (default 60; 0: none)")
-    p.add_argument("--frames", type=int, default=0, help="quit after N frames (default: when closed)")
+    p.add_argument("--fps-cap", type=number(0, 1000), default=60.0, help="frame-rate cap (default 60; 0: none)")
+    p.add_argument("--frames", type=number(0, 10**9, integer=True), default=0, help="quit after N frames (default: when closed)")
     p.add_argument("--screenshot", metavar="PNG", help="save the last frame's view as PNG on exit")
     p.add_argument("--stats", action="store_true", help="print the median frame rate on exit")
     p.set_defaults(func=cmd_view, no_cache=False)
@@ -445,11 +510,11 @@ def build_parser() -> argparse.ArgumentParser:
     bsub = p.add_subparsers(dest="what", metavar="WHAT", required=True)
     b = bsub.add_parser("noise", parents=[common], help="noise dispatch vs numpy reference and FMA peak",
                         description="Median noise dispatch time, sub-samples/s, numpy reference ratio and FMA fraction.")
-    b.add_argument("--size", type=int, default=128)
+    b.add_argument("--size", type=number(4, 65536, integer=True), default=128)
     b.add_argument("--cells", default="8")
-    b.add_argument("--supersample", type=int, default=5)
-    b.add_argument("--repeats", type=int, default=5, help="dispatches to take the median of (default 5)")
-    b.add_argument("--numpy-seconds", type=float, default=10.0, help="size the numpy baseline to take about this long (0: skip)")
+    b.add_argument("--supersample", type=number(1, 8, integer=True), default=5)
+    b.add_argument("--repeats", type=number(1, 1000, integer=True), default=5, help="dispatches to take the median of (default 5)")
+    b.add_argument("--numpy-seconds", type=number(0, 3600), default=10.0, help="size the numpy baseline to take about this long (0: skip)")
     b.add_argument("--no-command", action="store_true", help="skip timing the whole `vkclouds noise` command")
     b.add_argument("--local-size", metavar="X,Y,Z", help="workgroup size of the noise shader (default 64,1,1)")
     b.add_argument("--json", action="store_true", help="print one JSON object")
@@ -460,8 +525,8 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--sizes", default="1280x720,1920x1080", help="WIDTHxHEIGHT list (default 1280x720,1920x1080)")
     b.add_argument("--msaa", default="1,4", help="sample counts (default 1,4)")
     b.add_argument("--cameras", default="default,worst", help="default (the capture view) and/or worst (grazing, across the plane)")
-    b.add_argument("--frames", type=int, default=30, help="measured frames per configuration (default 30)")
-    b.add_argument("--warmup", type=int, default=5, help="frames before measuring (default 5)")
+    b.add_argument("--frames", type=number(1, 100000, integer=True), default=30, help="measured frames per configuration (default 30)")
+    b.add_argument("--warmup", type=number(0, 10000, integer=True), default=5, help="frames before measuring (default 5)")
     b.add_argument("--no-command", action="store_true", help="skip timing the whole `vkclouds capture` command")
     b.add_argument("--preset", metavar="NAME|FILE", help="the scene to measure (default: the default preset)")
     b.add_argument("--json", action="store_true", help="print one JSON object")
@@ -469,22 +534,57 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
+class Terminated(BaseException):
+    """SIGTERM, raised in the main thread so that every ``finally`` (temp files, ffmpeg, GPU
+    objects) runs as for Ctrl-C."""
+
+
+def _on_sigterm(signum, frame):
+    raise Terminated()
+
+
+def _stderr(line: str) -> None:
+    try:
+        print(line, file=sys.stderr, flush=True)
+    except (BrokenPipeError, OSError):
+        pass
+
+
 def main(argv=None) -> int:
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    argv = join_negative_values(parser, list(sys.argv[1:] if argv is None else argv))
+    try:
+        args = parser.parse_args(argv)
+    except UsageError as exc:
+        _stderr(f"vkclouds: error: {exc}")
+        return exc.exit_status
     for name, default in (("verbose", False), ("validation", False), ("gpu", None)):
         if not hasattr(args, name):
             setattr(args, name, default)
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.WARNING, format="vkclouds: %(levelname)s: %(message)s")
+    previous = signal.signal(signal.SIGTERM, _on_sigterm) if threading.current_thread() is threading.main_thread() else None
     try:
         return args.func(args)
     except VkcloudsError as exc:
-        print(f"vkclouds: error: {exc}", file=sys.stderr)
+        _stderr(f"vkclouds: error: {exc}")
         return exc.exit_status
     except KeyboardInterrupt:
-        print("vkclouds: interrupted", file=sys.stderr)
+        _stderr("vkclouds: interrupted")
         return 130
+    except Terminated:
+        _stderr("vkclouds: terminated")
+        return 143
+    except BrokenPipeError:
+        # the reader went away (`vkclouds ... | head`): not an error of ours; keep Python from
+        # complaining again when it flushes stdout at exit
+        with contextlib.suppress(OSError):
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     except Exception as exc:  # a bug: still one line, the traceback with -v
         if args.verbose:
             raise
-        print(f"vkclouds: internal error: {type(exc).__name__}: {exc} (run with -v for the traceback)", file=sys.stderr)
+        _stderr(f"vkclouds: internal error: {type(exc).__name__}: {exc} (run with -v for the traceback)")
         return 1
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import math
 from dataclasses import dataclass, field, fields, replace
 
 from vkclouds.errors import ConfigError
@@ -131,6 +132,7 @@ class Config:
     def validate(self, max_dimension: int | None = None) -> Config:
         r, c, cam, lt, fog = self.render, self.clouds, self.camera, self.light, self.fog
         self.noise.validate()
+        _check_types_and_ranges(self)
         limit = max_dimension or 16384
         for name, v in (("render.width", r.width), ("render.height", r.height)):
             if not isinstance(v, int) or not 1 <= v <= limit:
@@ -190,6 +192,94 @@ class Config:
                         if not 0 <= x <= 1 and f.name.endswith(("color", "ambient", "zenith", "horizon", "albedo")):
                             raise ConfigError(f"{_section(group)}.{f.name} components must be from 0 to 1 (sRGB), got {v}")
         return self
+
+
+# Fixed ranges of the fields not checked one by one in validate(); every number anywhere in the
+# config must also be finite (NaN, inf and 1e30 are refused with the key's name).
+RANGES = {
+    "clouds.height": (-1e4, 1e4),
+    "clouds.tiling": (1e-3, 1000.0),
+    "clouds.scroll": (-10.0, 10.0),
+    "light.sun_azimuth": (-3600.0, 3600.0),
+    "light.sun_intensity": (0.0, 100.0),
+    "light.ambient": (0.0, 10.0),
+    "camera.position": (-1e6, 1e6),
+    "camera.look_at": (-1e6, 1e6),
+    "camera.yaw": (-3600.0, 3600.0),
+    "background.azimuth": (-3600.0, 3600.0),
+    "background.seed": (0, 2**31 - 1),
+}
+OBJECT_POSITION_RANGE = (-1e6, 1e6)
+
+
+def _check_value(name: str, v, default) -> None:
+    """Type (bool, int, float, tuples of numbers) as the default's; every number finite; the
+    RANGES entry if there is one."""
+    if isinstance(default, bool):
+        if not isinstance(v, bool):
+            raise ConfigError(f"{name} must be true or false, got {v!r}")
+        return
+    if isinstance(default, int):
+        if isinstance(v, bool) or not isinstance(v, int):
+            raise ConfigError(f"{name} must be an integer, got {v!r}")
+    elif isinstance(default, float):
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise ConfigError(f"{name} must be a finite number, got {v!r}")
+    elif isinstance(default, tuple) or (default is None and name in OPTIONAL_KEYS):
+        if v is None and name in OPTIONAL_KEYS:
+            return
+        if not isinstance(v, tuple) or (default is not None and len(v) != len(default)):
+            raise ConfigError(f"{name} must be {len(default) if default else 3} numbers, got {v!r}")
+        for x in v:
+            if isinstance(x, (Layer, WorldObject)):
+                continue
+            if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
+                raise ConfigError(f"{name} must hold finite numbers, got {v!r}")
+    else:
+        return
+    if name in RANGES:
+        lo, hi = RANGES[name]
+        for x in (v if isinstance(v, tuple) else (v,)):
+            if not lo <= x <= hi:
+                raise ConfigError(f"{name} must be from {_num(lo)} to {_num(hi)}, got {_show(v)}")
+
+
+def _num(x) -> str:
+    return str(x) if isinstance(x, int) else f"{x:g}"
+
+
+def _show(v) -> str:
+    return ",".join(f"{x:g}" for x in v) if isinstance(v, tuple) else f"{v!r}"
+
+
+def _check_types_and_ranges(cfg: Config) -> None:
+    for sec in SECTIONS:
+        if sec == "noise":
+            continue
+        group = getattr(cfg, sec)
+        base = type(group)()
+        for f in fields(group):
+            if f.name == "layers":
+                for i, layer in enumerate(group.layers):
+                    if not isinstance(layer, Layer):
+                        raise ConfigError(f"clouds.layers[{i}] must be a layer (tiling:weight), got {layer!r}")
+                    for attr in ("tiling", "weight"):
+                        x = getattr(layer, attr)
+                        if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
+                            raise ConfigError(f"clouds.layers[{i}].{attr} must be a finite number, got {x!r}")
+                continue
+            _check_value(f"{sec}.{f.name}", getattr(group, f.name), getattr(base, f.name))
+    for i, o in enumerate(cfg.objects):
+        if not isinstance(o, WorldObject):
+            raise ConfigError(f"objects[{i}] must be a world object, got {o!r}")
+        for attr in ("position", "size", "color"):
+            v = getattr(o, attr)
+            if not isinstance(v, tuple) or len(v) != 3 or any(
+                    isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x) for x in v):
+                raise ConfigError(f"objects[{i}].{attr} must be 3 finite numbers, got {v!r}")
+        lo, hi = OBJECT_POSITION_RANGE
+        if not all(lo <= x <= hi for x in o.position):
+            raise ConfigError(f"objects[{i}].position must be from {lo:g} to {hi:g}, got {_show(o.position)}")
 
 
 def _section(obj) -> str:

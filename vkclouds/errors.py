@@ -35,6 +35,10 @@ class ConfigError(VkcloudsError):
     """A parameter is invalid; the message names the parameter and the allowed range."""
 
 
+class UsageError(ConfigError):
+    """The command line itself is wrong (unknown option, missing argument, bad number)."""
+
+
 class OutputError(VkcloudsError):
     """A file could not be written (unwritable path, full disk...)."""
 

@@ -38,6 +38,55 @@ class ToolMissing(RuntimeError):
     pass
 
 
+TOOL_TIMEOUT_S = 60.0  # one glslangValidator or spirv-val run; big shaders take well under a second
+TOOL_MEMORY = 1 << 30  # address-space limit of a tool run: an #include cycle without guards grows without end
+
+
+def _limit_memory() -> None:  # runs in the child, before exec
+    import resource
+
+    resource.setrlimit(resource.RLIMIT_AS, (TOOL_MEMORY, TOOL_MEMORY))
+
+
+@dataclass
+class ToolRun:
+    returncode: int
+    output: str  # stdout + stderr, decoded leniently (a shader may hold any bytes)
+    failure: str | None = None  # why the run did not finish normally, in words
+
+
+def run_tool(cmd: list[str], timeout_s: float = TOOL_TIMEOUT_S) -> ToolRun:
+    """Run an external tool with a time and memory bound; never raises for what the tool does."""
+    try:
+        proc = subprocess.run(cmd, capture_output=True, timeout=timeout_s, stdin=subprocess.DEVNULL, preexec_fn=_limit_memory)
+    except subprocess.TimeoutExpired as exc:
+        out = (exc.stdout or b"") + (exc.stderr or b"")
+        return ToolRun(-1, out.decode("utf-8", "replace"),
+                       f"{Path(cmd[0]).name} did not finish within {timeout_s:.0f} s (an #include cycle without include guards?)")
+    out = (proc.stdout + proc.stderr).decode("utf-8", "replace")
+    failure = None
+    if proc.returncode < 0 or "bad_alloc" in out or "out of memory" in out.lower():
+        failure = (f"{Path(cmd[0]).name} ran out of memory or crashed (exit {proc.returncode}; "
+                   f"an #include cycle without include guards?)")
+    return ToolRun(proc.returncode, out, failure)
+
+
+def check_input_file(path: Path) -> str | None:
+    """Why ``path`` cannot be read as a shader source (None if it can): a FIFO would block."""
+    import os
+    import stat
+
+    try:
+        st = os.stat(path)
+    except OSError as exc:
+        return exc.strerror or str(exc)
+    if stat.S_ISDIR(st.st_mode):
+        return "it is a directory"
+    if not stat.S_ISREG(st.st_mode):
+        return "it is not a regular file (a FIFO or device would block)"
+    return None
+
+
 def tool(name: str) -> str:
     path = shutil.which(name)
     if not path:
@@ -59,12 +108,18 @@ def compile_glsl(src: Path, out: Path, include_dirs=(), defines=()) -> list[Diag
     for d in defines:
         cmd.append(f"-D{d}")
     cmd.append(str(src))
-    proc = subprocess.run(cmd, capture_output=True, text=True)
-    diags = _parse_glslang(proc.stdout + proc.stderr, src)
-    if proc.returncode != 0 and not any(d.severity == "error" for d in diags):
-        text = (proc.stdout + proc.stderr).strip().splitlines()
-        diags.append(Diagnostic(str(src), 1, "error", text[-1] if text else f"glslangValidator exit {proc.returncode}", "compile"))
-    if proc.returncode != 0 and out.exists():
+    why = check_input_file(src)
+    if why:
+        return [Diagnostic(str(src), 1, "error", f"cannot read it: {why}", "compile")]
+    run = run_tool(cmd)
+    if run.failure:
+        diags = [Diagnostic(str(src), 1, "error", run.failure, "compile")]
+    else:
+        diags = _parse_glslang(run.output, src)
+    if run.returncode != 0 and not any(d.severity == "error" for d in diags):
+        text = run.output.strip().splitlines()
+        diags.append(Diagnostic(str(src), 1, "error", text[-1] if text else f"glslangValidator exit {run.returncode}", "compile"))
+    if run.returncode != 0 and out.exists():
         out.unlink()
     return diags
 
@@ -90,10 +145,10 @@ def _parse_glslang(text: str, src: Path) -> list[Diagnostic]:
 
 
 def spirv_val(spv: Path, label: str) -> list[Diagnostic]:
-    proc = subprocess.run([tool("spirv-val"), "--target-env", TARGET_ENV, str(spv)], capture_output=True, text=True)
-    if proc.returncode == 0:
+    run = run_tool([tool("spirv-val"), "--target-env", TARGET_ENV, str(spv)])
+    if run.returncode == 0:
         return []
-    text = " ".join((proc.stdout + proc.stderr).split())
+    text = run.failure or " ".join(run.output.split())
     text = re.sub(r"^error: line \d+: ", "", text)
     return [Diagnostic(label, 1, "error", f"spirv-val: {text}", "spirv-val")]
 

@@ -12,6 +12,7 @@ import logging
 import os
 import statistics
 import time
+from collections import deque
 from dataclasses import replace
 
 import numpy as np
@@ -39,6 +40,8 @@ class NoDisplay(VkcloudsError):
     pass
 
 
+STATS_FRAMES = 4096  # --stats: medians over the last this many frames
+
 class Viewer:
     def __init__(self, cfg, *, vsync: bool = True, msaa: int | None = None, fps_cap: float = 60.0, frames: int = 0,
                  screenshot: str | None = None, paused: bool = False, validation: bool | None = None, gpu: str | None = None,
@@ -51,14 +54,16 @@ class Viewer:
         self.pos = np.array(cam.position, np.float64)
         self.yaw, self.pitch = cam.yaw, cam.pitch
         self.time = cfg.render.time
-        self.frame_times: list[float] = []
+        # the last STATS_FRAMES frames only: a viewer left running for hours must not grow
+        self.frame_times: deque[float] = deque(maxlen=STATS_FRAMES)
         self.resized = False
         self.drag = None
         self.want_screenshot = False
         self.want_reload = False
         self.want_wire = None
         self.primitives = 0
-        self.spent = {"wait": [], "acquire": [], "record": [], "present": []}  # seconds per frame, for --stats
+        # seconds per frame, for --stats
+        self.spent = {k: deque(maxlen=STATS_FRAMES) for k in ("wait", "acquire", "record", "present")}
 
     # ------------------------------------------------------------------ config edits from keys
     def camera(self) -> Camera:
@@ -250,7 +255,7 @@ class Viewer:
                 time.sleep(period - spent)
             self.frame_times.append(time.perf_counter() - now)
             if now - title_at > 0.5 and len(self.frame_times) > 1:
-                ft = statistics.median(self.frame_times[-30:])
+                ft = statistics.median(list(self.frame_times)[-30:])
                 glfw.set_window_title(window, f"{self.title} - {1 / ft:.1f} fps, {ft * 1e3:.1f} ms, {self.primitives:,} triangles")
                 title_at = now
             if self.max_frames and n >= self.max_frames:
@@ -259,12 +264,12 @@ class Viewer:
             if c.submitted:
                 c.fence.wait("a window frame")
                 c.submitted = False
-        times = self.frame_times[2:] or self.frame_times
+        times = list(self.frame_times)[2:] or list(self.frame_times)
         med = statistics.median(times) if times else float("nan")
-        return {"frames": n, "median_frame_s": med, "fps": 1 / med if times else 0.0, "width": sc.width, "height": sc.height,
+        return {"frames": n, "stats_frames": len(times), "median_frame_s": med, "fps": 1 / med if times else 0.0, "width": sc.width, "height": sc.height,
                 "msaa": self.msaa, "present_mode": sc.present_mode_name, "camera": tuple(float(x) for x in self.pos),
                 "yaw": self.yaw, "pitch": self.pitch, "time": self.time,
-                "spent_ms": {k: 1e3 * statistics.median(v[2:] or v) for k, v in self.spent.items() if v}}
+                "spent_ms": {k: 1e3 * statistics.median(list(v)[2:] or v) for k, v in self.spent.items() if v}}
 
     def _handle_requests(self, ctx, sc, renderer) -> None:
         ctx.wait_idle()

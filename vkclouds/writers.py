@@ -1,59 +1,177 @@
-"""Every file vkclouds writes goes through here: atomic (temp file in the target folder, fsync,
-rename), so a failure never leaves a half-written file. Noise exports (.npy, slice previews)
-and PNG images; engine formats (KTX2, DDS, slice atlases) belong here too."""
+"""Every file vkclouds writes goes through here. Targets are checked before any GPU work (the
+extension names the format; ``-``, folders, non-regular files such as device nodes and FIFOs,
+names the filesystem cannot hold are refused), and writes are atomic: a temp file in the
+target's folder, fsync, rename. A failure or SIGTERM/SIGINT removes the temp file; temp files
+left by a killed process are swept from the folder once they are an hour old. Noise exports
+(.npy, slice previews), stills (PNG, JPEG, WebP, TIFF through Pillow) and animations (GIF
+through Pillow; H.264/VP9 video through the ffmpeg that imageio-ffmpeg ships) live here."""
 
 from __future__ import annotations
 
 import contextlib
+import errno
+import logging
 import os
+import re
+import secrets
+import stat
+import string
+import subprocess
 import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
 
 from vkclouds.errors import OutputError
 
+log = logging.getLogger("vkclouds.writers")
 
-def check_writable(path: str | os.PathLike) -> Path:
-    """The folder ``path`` would be written in; OutputError if it cannot be (checked before any
-    GPU work by the CLI, and again by atomic_path)."""
-    target = Path(path)
+STILL_FORMATS = {".png": "PNG", ".jpg": "JPEG", ".jpeg": "JPEG", ".webp": "WEBP", ".tif": "TIFF", ".tiff": "TIFF"}
+VIDEO_EXTENSIONS = (".mp4", ".webm", ".mkv", ".mov")
+ANIMATION_EXTENSIONS = (".gif", *VIDEO_EXTENSIONS)
+NOISE_EXTENSIONS = (".npy",)
+KIND_EXTENSIONS = {"still": tuple(STILL_FORMATS), "animation": ANIMATION_EXTENSIONS, "noise": NOISE_EXTENSIONS}
+KIND_WORDS = {"still": "an image", "animation": "an animation", "noise": "a noise volume"}
+
+# .NAME.XXXXXXXX.vkclouds-tmp: ours alone; (.NAME.XXXXXXXX.tmp[.ext] is what earlier versions left)
+TEMP_SUFFIX = ".vkclouds-tmp"
+_TEMP_RE = re.compile(r"^\..*\.[A-Za-z0-9_]{8}(\.vkclouds-tmp|\.tmp(\.[A-Za-z0-9]{1,5})?)$")
+STALE_AFTER_S = 3600.0
+_swept: set[str] = set()
+_FILE_KINDS = ((stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"), (stat.S_ISFIFO, "a FIFO"),
+               (stat.S_ISSOCK, "a socket"))
+
+
+def _not_regular(mode: int) -> str | None:
+    for test, word in _FILE_KINDS:
+        if test(mode):
+            return word
+    return None if stat.S_ISREG(mode) else "not a regular file"
+
+
+def _name_max(folder: Path) -> tuple[int, int]:
+    try:
+        return os.pathconf(folder, "PC_NAME_MAX"), os.pathconf(folder, "PC_PATH_MAX")
+    except (OSError, ValueError):
+        return 255, 4096
+
+
+def check_writable(path: str | os.PathLike, kind: str | None = None) -> Path:
+    """The path that will be written for ``path`` (symlinks followed, so a link keeps pointing at
+    the new file), or OutputError before any GPU work: ``-``, a wrong extension for ``kind``
+    ('still', 'animation', 'noise'), a folder, a device node, FIFO or socket, a missing or
+    unwritable folder, a name too long for the filesystem."""
+    text = os.fspath(path)
+    if text in ("-", ""):
+        raise OutputError(f"cannot write to {'standard output' if text == '-' else 'an empty path'}: give a file name like "
+                          f"{'clouds.png' if kind != 'noise' else 'worley.npy'}")
+    target = Path(os.path.realpath(text)) if os.path.islink(text) else Path(text)
     folder = target.parent if str(target.parent) else Path(".")
-    if target.is_dir():
-        raise OutputError(f"cannot write {target}: it is a directory")
+    try:
+        st = os.stat(target)
+    except FileNotFoundError:
+        st = None
+    except OSError as exc:
+        if exc.errno == errno.ENAMETOOLONG:
+            raise OutputError(f"cannot write {text}: the file name is too long for the filesystem") from None
+        raise OutputError(f"cannot write {text}: {exc.strerror or exc}") from None
+    if st is not None:
+        if stat.S_ISDIR(st.st_mode):
+            raise OutputError(f"cannot write {text}: it is a directory")
+        what = _not_regular(st.st_mode)
+        if what:
+            raise OutputError(f"cannot write {text}: it is {what}, not a regular file (vkclouds never replaces one)")
+    if kind is not None:
+        ext = Path(text).suffix.lower()
+        allowed = KIND_EXTENSIONS[kind]
+        if ext not in allowed:
+            extra = " or a pattern like clouds_%04d.png" if kind == "animation" else ""
+            got = f"'{ext}' is not a format vkclouds writes" if ext else "the name has no extension to tell the format"
+            raise OutputError(f"cannot write {KIND_WORDS[kind]} to {text}: {got}; use {', '.join(allowed)}{extra}")
     if not folder.is_dir():
-        raise OutputError(f"cannot write {target}: folder {folder} does not exist")
+        raise OutputError(f"cannot write {text}: folder {folder} does not exist")
     if not os.access(folder, os.W_OK):
-        raise OutputError(f"cannot write {target}: folder {folder} is not writable")
-    return folder
+        raise OutputError(f"cannot write {text}: folder {folder} is not writable")
+    name_max, path_max = _name_max(folder)
+    if len(os.fsencode(target.name)) > name_max or len(os.fsencode(os.path.abspath(target))) >= path_max:
+        raise OutputError(f"cannot write {text}: the file name is too long for the filesystem ({name_max} bytes at most)")
+    return target
+
+
+def sweep_stale_temps(folder: str | os.PathLike, max_age_s: float = STALE_AFTER_S) -> int:
+    """Remove temp files of ours (``.NAME.XXXXXXXX.vkclouds-tmp``) older than ``max_age_s`` from
+    ``folder``: what a killed process (SIGKILL, power loss) left. Once per folder per process."""
+    key = os.path.abspath(folder)
+    if key in _swept:
+        return 0
+    _swept.add(key)
+    removed = 0
+    now = time.time()
+    try:
+        entries = list(os.scandir(folder))
+    except OSError:
+        return 0
+    for e in entries:
+        if not _TEMP_RE.match(e.name):
+            continue
+        try:
+            st = e.stat(follow_symlinks=False)
+            if stat.S_ISREG(st.st_mode) and now - st.st_mtime > max_age_s and st.st_uid == os.getuid():
+                os.unlink(e.path)
+                removed += 1
+        except OSError:
+            continue
+    if removed:
+        log.info("removed %d stale temp file(s) from %s", removed, folder)
+    return removed
+
+
+def _temp_in(folder: Path, name: str) -> Path:
+    """A new, empty temp file beside the target, with the usual mode (mkstemp-like, O_EXCL)."""
+    stem = name[:80]
+    umask = os.umask(0)
+    os.umask(umask)
+    for _ in range(100):
+        tmp = folder / f".{stem}.{secrets.token_hex(4)}{TEMP_SUFFIX}"
+        try:
+            fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666 & ~umask)
+        except FileExistsError:
+            continue
+        os.close(fd)
+        return tmp
+    raise OSError(errno.EEXIST, "no free temp file name")
 
 
 @contextlib.contextmanager
-def atomic_path(path: str | os.PathLike, keep_extension: bool = False):
-    """Yield a temp path beside ``path``; on success it is renamed over ``path``, else removed.
-    ``keep_extension``: the temp name ends like the target (for writers that pick the format by it)."""
-    target = Path(path)
-    folder = check_writable(target)
+def atomic_path(path: str | os.PathLike, kind: str | None = None):
+    """Yield a temp path beside ``path``; on success it is fsynced and renamed over ``path``,
+    on any failure (or SIGTERM/SIGINT, which the CLI turns into exceptions) removed."""
+    target = check_writable(path, kind)
+    folder = target.parent if str(target.parent) else Path(".")
+    sweep_stale_temps(folder)
     try:
-        suffix = ".tmp" + (target.suffix if keep_extension else "")
-        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=suffix, dir=folder)
+        tmp = _temp_in(folder, target.name)
     except OSError as exc:
-        raise OutputError(f"cannot write {target}: {exc.strerror or exc}") from None
-    os.close(fd)
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; the result should get the usual mode
+        raise OutputError(f"cannot write {path}: {exc.strerror or exc}") from None
     try:
-        yield Path(tmp)
+        yield tmp
         with open(tmp, "rb+") as f:
             os.fsync(f.fileno())
+        try:  # checked again: something may have appeared there while we rendered
+            what = _not_regular(os.stat(target).st_mode)
+        except FileNotFoundError:
+            what = None
+        if what:
+            raise OutputError(f"cannot write {path}: it is {what}, not a regular file (vkclouds never replaces one)")
         os.replace(tmp, target)
     except OSError as exc:
         first = str(exc.strerror or exc).strip().splitlines()[0]
-        raise OutputError(f"cannot write {target}: {first}") from None
+        raise OutputError(f"cannot write {path}: {first}") from None
     finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+        with contextlib.suppress(OSError):
+            if os.path.lexists(tmp):
+                os.unlink(tmp)
 
 
 def write_bytes(path, data: bytes) -> None:
@@ -62,21 +180,31 @@ def write_bytes(path, data: bytes) -> None:
 
 
 def write_npy(path, array: np.ndarray) -> None:
-    with atomic_path(path) as tmp:
+    with atomic_path(path, "noise") as tmp:
         with open(tmp, "wb") as f:
             np.save(f, np.ascontiguousarray(array))
 
 
-def write_png(path, rgb: np.ndarray) -> None:
-    """Write uint8 [H, W] (grey), [H, W, 3] or [H, W, 4] as PNG with Pillow."""
+def write_image(path, rgb: np.ndarray) -> None:
+    """Write uint8 [H, W] (grey), [H, W, 3] or [H, W, 4] in the format the extension names
+    (.png, .jpg/.jpeg, .webp, .tif/.tiff), with Pillow."""
     from PIL import Image
 
     arr = np.ascontiguousarray(rgb)
     if arr.dtype != np.uint8:
-        raise ValueError(f"write_png wants uint8, got {arr.dtype}")
+        raise ValueError(f"write_image wants uint8, got {arr.dtype}")
+    fmt = STILL_FORMATS.get(Path(os.fspath(path)).suffix.lower())
+    if fmt is None:
+        check_writable(path, "still")  # raises the one-line error naming the formats
     img = Image.fromarray(arr)
-    with atomic_path(path) as tmp:
-        img.save(tmp, format="PNG")
+    if fmt == "JPEG" and img.mode == "RGBA":
+        img = img.convert("RGB")
+    options = {"PNG": {}, "JPEG": {"quality": 95}, "WEBP": {"quality": 95, "method": 4}, "TIFF": {"compression": "tiff_deflate"}}[fmt]
+    with atomic_path(path, "still") as tmp:
+        img.save(tmp, format=fmt, **options)
+
+
+write_png = write_image  # the noise preview and older callers
 
 
 def noise_preview(volume: np.ndarray, slices: int = 4, gap: int = 4) -> np.ndarray:
@@ -99,24 +227,143 @@ def noise_preview(volume: np.ndarray, slices: int = 4, gap: int = 4) -> np.ndarr
     return (np.clip(out, 0, 1) * 255 + 0.5).astype(np.uint8)
 
 
-VIDEO_EXTENSIONS = (".mp4", ".webm", ".mkv", ".mov")
+# ---------------------------------------------------------------- image sequences
+_PERCENT_RE = re.compile(r"%(0?\d{0,2})d")
 
 
 def is_sequence_pattern(path: str) -> bool:
-    """``clouds_%04d.png`` or ``clouds_{frame}.png``: one PNG per frame."""
-    return "{frame" in str(path) or ("%" in str(path) and "d" in str(path).split("%", 1)[1])
+    """``clouds_%04d.png`` or ``clouds_{frame}.png`` / ``{frame:05d}``: one image per frame."""
+    text = str(path)
+    return "{" in text or "%" in text.replace("%%", "")
 
 
 def sequence_path(pattern: str, i: int) -> str:
-    return pattern.format(frame=i) if "{frame" in pattern else pattern % i
+    return pattern.format(frame=i) if "{" in pattern else pattern % i
+
+
+def check_sequence_pattern(pattern: str, frames: int = 1) -> None:
+    """OutputError unless ``pattern`` holds exactly one frame number ({frame}, {frame:04d} or
+    %04d, nothing else to fill in), names a still format and gives writable names for frame 0
+    and for the last frame."""
+    text = str(pattern)
+    bad = f"bad sequence pattern {text!r}: "
+    if "{" in text:
+        try:
+            fields = [(name, spec, conv) for _, name, spec, conv in string.Formatter().parse(text) if name is not None]
+        except ValueError as exc:
+            raise OutputError(bad + f"{exc} (use {{frame}} or {{frame:04d}})") from None
+        if [f[0] for f in fields] != ["frame"]:
+            raise OutputError(bad + "it must hold {frame} once and no other {field} (write {{ and }} for braces)")
+        try:
+            names = [text.format(frame=i) for i in (0, 1)]
+        except (ValueError, TypeError, KeyError, IndexError) as exc:
+            raise OutputError(bad + f"{exc} (use {{frame}} or {{frame:04d}})") from None
+    else:
+        convs = _PERCENT_RE.findall(text.replace("%%", ""))
+        rest = _PERCENT_RE.sub("", text.replace("%%", ""))
+        if len(convs) != 1 or "%" in rest:
+            raise OutputError(bad + "it must hold one %d (or %04d) and no other % conversion (write %% for a percent sign)")
+        names = [text % i for i in (0, 1)]
+    if names[0] == names[1]:
+        raise OutputError(bad + "the frame number does not change the file name")
+    check_writable(names[0], "still")
+    check_writable(sequence_path(text, max(0, frames - 1)), "still")
+
+
+# ---------------------------------------------------------------- animations
+GIF_MEMORY_LIMIT = 2 << 30  # a GIF is encoded from all its frames at once
+
+
+def ffmpeg_exe() -> str:
+    try:
+        import imageio_ffmpeg
+
+        return imageio_ffmpeg.get_ffmpeg_exe()
+    except Exception as exc:  # noqa: BLE001 - any failure to find it is the same for the user
+        raise OutputError(f"cannot write a video: no ffmpeg ({exc}); pip install imageio-ffmpeg") from None
+
+
+def video_frame_count(path: str, timeout_s: float = 600.0) -> int:
+    """Frames in a video, counted by ffmpeg (stream copy: no decode)."""
+    cmd = [ffmpeg_exe(), "-nostdin", "-v", "error", "-i", str(path), "-map", "0:v:0", "-c", "copy", "-f", "null", "-"]
+    cmd.insert(-1, "-progress")
+    cmd.insert(-1, "pipe:1")
+    proc = subprocess.run(cmd, capture_output=True, timeout=timeout_s)
+    if proc.returncode != 0:
+        raise OutputError(f"ffmpeg cannot read {path} back: {_last_line(proc.stderr)}")
+    frames = [int(m) for m in re.findall(rb"^frame=(\d+)", proc.stdout, re.M)]
+    return frames[-1] if frames else 0
+
+
+def _last_line(raw: bytes) -> str:
+    lines = [ln.strip() for ln in raw.decode("utf-8", "replace").splitlines() if ln.strip()]
+    return lines[-1] if lines else "no message"
+
+
+class _Ffmpeg:
+    """Raw RGB frames piped into the bundled ffmpeg; its exit status and the frame count of what
+    it wrote are checked, so a failed encode (a full disk, a killed encoder) is an error."""
+
+    TIMEOUT_S = 600.0
+
+    def __init__(self, out: Path, ext: str, fps: float, size: tuple[int, int]):
+        self.out, self.size, self.frames = out, size, 0
+        w, h = size
+        codec = ["-c:v", "libvpx-vp9", "-b:v", "0", "-crf", "24", "-row-mt", "1"] if ext == ".webm" else \
+                ["-c:v", "libx264", "-crf", "12", "-preset", "medium"]
+        muxer = {".mp4": "mp4", ".mov": "mov", ".mkv": "matroska", ".webm": "webm"}[ext]
+        self.cmd = [ffmpeg_exe(), "-nostdin", "-y", "-v", "error", "-f", "rawvideo", "-pix_fmt", "rgb24", "-s", f"{w}x{h}",
+                    "-r", f"{fps:g}", "-i", "pipe:0", "-an", "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2", *codec,
+                    "-pix_fmt", "yuv420p", "-f", muxer, str(out)]
+        self.log = tempfile.TemporaryFile()
+        self.proc = subprocess.Popen(self.cmd, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=self.log)
+
+    def _failure(self, what: str) -> OutputError:
+        self.log.seek(0)
+        return OutputError(f"cannot write {what}: ffmpeg failed (exit {self.proc.returncode}): {_last_line(self.log.read())}")
+
+    def add(self, rgb: np.ndarray, what: str) -> None:
+        if rgb.shape[1::-1] != self.size:
+            raise OutputError(f"cannot write {what}: frame of {rgb.shape[1]}x{rgb.shape[0]} in a {self.size[0]}x{self.size[1]} video")
+        try:
+            self.proc.stdin.write(np.ascontiguousarray(rgb[..., :3]).tobytes())
+        except (BrokenPipeError, OSError):
+            self.abort()
+            raise self._failure(what) from None
+        self.frames += 1
+
+    def finish(self, what: str) -> None:
+        try:
+            self.proc.stdin.close()
+        except OSError:
+            pass
+        try:
+            self.proc.wait(timeout=self.TIMEOUT_S)
+        except subprocess.TimeoutExpired:
+            self.abort()
+            raise OutputError(f"cannot write {what}: ffmpeg did not finish within {self.TIMEOUT_S:.0f} s") from None
+        if self.proc.returncode != 0:
+            raise self._failure(what)
+        got = video_frame_count(str(self.out))
+        if got != self.frames:
+            raise OutputError(f"cannot write {what}: ffmpeg wrote {got} of {self.frames} frames")
+        self.log.close()
+
+    def abort(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.kill()
+            self.proc.wait()
+        with contextlib.suppress(OSError):
+            self.proc.stdin.close()
 
 
 class AnimationWriter:
-    """Frames to an animated GIF (Pillow), a video (imageio with its bundled ffmpeg) or a PNG
-    sequence; the GIF and the video are written to a temp file and renamed when complete."""
+    """Frames to an animated GIF (Pillow), a video (the bundled ffmpeg) or an image sequence.
+    The GIF and the video are written to a temp file and renamed only when complete and
+    verified; the target is checked when the writer is made, before any rendering."""
 
-    def __init__(self, path: str, fps: float):
-        self.path, self.fps = str(path), fps
+    def __init__(self, path: str, fps: float, frames: int = 1, size: tuple[int, int] | None = None):
+        self.path, self.fps, self.size = str(path), fps, size
         self.ext = Path(self.path).suffix.lower()
         self.frames: list[np.ndarray] = []
         self._video = None
@@ -124,47 +371,59 @@ class AnimationWriter:
         self.written: list[str] = []
         if is_sequence_pattern(self.path):
             self.kind = "sequence"
-            check_writable(sequence_path(self.path, 0))
-        elif self.ext == ".gif":
-            self.kind = "gif"
-            check_writable(self.path)
-        elif self.ext in VIDEO_EXTENSIONS:
-            self.kind = "video"
-            check_writable(self.path)
+            check_sequence_pattern(self.path, frames)
         else:
-            raise OutputError(f"cannot write an animation to {self.path}: use .gif, {', '.join(VIDEO_EXTENSIONS)} or a pattern like clouds_%04d.png")
+            check_writable(self.path, "animation")
+            self.kind = "gif" if self.ext == ".gif" else "video"
+        if self.kind == "gif" and size is not None:
+            need = frames * size[0] * size[1] * 4
+            if need > GIF_MEMORY_LIMIT:
+                raise OutputError(f"cannot write {self.path}: a GIF is encoded from all its frames at once, and {frames} frames of "
+                                  f"{size[0]}x{size[1]} need {need / 2**30:.1f} GiB; use .mp4 or .webm, a PNG sequence, or fewer frames")
+        if self.kind == "video":
+            ffmpeg_exe()
 
     def __enter__(self):
         if self.kind == "video":
-            import imageio.v2 as imageio
-
-            self._ctx = atomic_path(self.path, keep_extension=True)
-            tmp = self._ctx.__enter__()
-            codec = "libvpx-vp9" if self.ext == ".webm" else "libx264"
-            self._video = imageio.get_writer(str(tmp), format="FFMPEG", fps=self.fps, codec=codec, macro_block_size=1, quality=8,
-                                             ffmpeg_log_level="error")
+            self._ctx = atomic_path(self.path, "animation")
+            self._tmp = self._ctx.__enter__()
         return self
 
     def add(self, rgb: np.ndarray) -> None:
         if self.kind == "sequence":
             p = sequence_path(self.path, len(self.written))
-            write_png(p, rgb)
+            write_image(p, rgb)
             self.written.append(p)
         elif self.kind == "gif":
             self.frames.append(np.ascontiguousarray(rgb))
         else:
-            self._video.append_data(np.ascontiguousarray(rgb))
-            self.written.append(self.path)
+            if self._video is None:
+                self._video = _Ffmpeg(self._tmp, self.ext, self.fps, (rgb.shape[1], rgb.shape[0]))
+            self._video.add(rgb, self.path)
 
     def __exit__(self, exc_type, exc, tb):
         if self.kind == "video":
-            self._video.close()
-            return self._ctx.__exit__(exc_type, exc, tb)
+            if exc_type is None:
+                try:
+                    if self._video is None:
+                        raise OutputError(f"cannot write {self.path}: no frames")
+                    self._video.finish(self.path)
+                except BaseException as err:
+                    if self._video is not None:
+                        self._video.abort()
+                    self._ctx.__exit__(type(err), err, err.__traceback__)
+                    raise
+            elif self._video is not None:
+                self._video.abort()
+            result = self._ctx.__exit__(exc_type, exc, tb)
+            if exc_type is None:
+                self.written.append(self.path)
+            return result
         if self.kind == "gif" and exc_type is None and self.frames:
             from PIL import Image
 
             imgs = [Image.fromarray(f) for f in self.frames]
-            with atomic_path(self.path) as tmp:
+            with atomic_path(self.path, "animation") as tmp:
                 imgs[0].save(tmp, format="GIF", save_all=True, append_images=imgs[1:], duration=int(round(1000 / self.fps)), loop=0)
             self.written.append(self.path)
         return False

@@ -213,9 +213,7 @@ class Context:
         try:
             self.instance = vk.vkCreateInstance(info, None)
         except (vk.VkError, vk.VkException) as exc:
-            if isinstance(exc, vk.VkErrorIncompatibleDriver):
-                raise NoVulkanDriver(f"no Vulkan driver found (vkCreateInstance: VK_ERROR_INCOMPATIBLE_DRIVER); {INSTALL_HINT}") from exc
-            raise VulkanError(f"vkCreateInstance failed with {vk_error_name(exc)} while creating the Vulkan 1.2 instance") from exc
+            raise instance_failure(exc) from exc
         inst = self.instance
         self._own_handle("VkInstance", lambda: vk.vkDestroyInstance(inst, None))
         self.instance_extensions = tuple(exts)
@@ -379,6 +377,55 @@ def _device_type(t: int) -> str:
     return "OTHER"
 
 
+ICD_DIRS = ("/etc/vulkan/icd.d", "/usr/local/share/vulkan/icd.d", "/usr/share/vulkan/icd.d")
+
+
+def icd_problem() -> str | None:
+    """What is wrong with the Vulkan driver manifests (ICD JSON files) the loader reads, if
+    anything: unreadable, not JSON, no library_path, a library that does not exist."""
+    import json
+
+    env = os.environ.get("VK_DRIVER_FILES") or os.environ.get("VK_ICD_FILENAMES")
+    if env:
+        where = "VK_DRIVER_FILES" if os.environ.get("VK_DRIVER_FILES") else "VK_ICD_FILENAMES"
+        files = [f for f in env.split(os.pathsep) if f]
+    else:
+        where = "the system's icd.d folders"
+        files = sorted(os.path.join(d, f) for d in ICD_DIRS if os.path.isdir(d) for f in os.listdir(d) if f.endswith(".json"))
+        if not files:
+            return f"no Vulkan driver manifest in {', '.join(ICD_DIRS)}"
+    problems = []
+    for f in files:
+        try:
+            with open(f, "rb") as fh:
+                data = json.loads(fh.read(1 << 20))
+        except OSError as exc:
+            problems.append(f"{f} cannot be read ({exc.strerror or exc})")
+            continue
+        except ValueError:
+            problems.append(f"{f} is not valid JSON")
+            continue
+        lib = data.get("ICD", {}).get("library_path") if isinstance(data, dict) and isinstance(data.get("ICD"), dict) else None
+        if not isinstance(lib, str):
+            problems.append(f"{f} has no ICD.library_path")
+        elif os.sep in lib and not os.path.exists(lib if os.path.isabs(lib) else os.path.join(os.path.dirname(f), lib)):
+            problems.append(f"{f} names a driver library {lib} that does not exist")
+    if problems and len(problems) == len(files):
+        return f"the Vulkan driver manifest {problems[0]} (from {where})"
+    return None
+
+
+def instance_failure(exc) -> Exception:
+    """The one-line error for a failed vkCreateInstance: a driver (ICD) problem is named as one."""
+    code = vk_error_name(exc)
+    problem = icd_problem()
+    if problem:
+        return NoVulkanDriver(f"no usable Vulkan driver: {problem} (vkCreateInstance: {code}); {INSTALL_HINT}")
+    if isinstance(exc, vk.VkErrorIncompatibleDriver):
+        return NoVulkanDriver(f"no Vulkan driver found (vkCreateInstance: {code}); {INSTALL_HINT}")
+    return VulkanError(f"vkCreateInstance failed with {code} while creating the Vulkan 1.2 instance")
+
+
 def list_devices() -> list[DeviceReport]:
     """Reports for `vkclouds devices`, with a throw-away instance (no validation)."""
     require_vulkan()
@@ -386,8 +433,8 @@ def list_devices() -> list[DeviceReport]:
     info = vk.VkInstanceCreateInfo(pApplicationInfo=app_info)
     try:
         inst = vk.vkCreateInstance(info, None)
-    except vk.VkErrorIncompatibleDriver as exc:
-        raise NoVulkanDriver(f"no Vulkan driver found (vkCreateInstance: VK_ERROR_INCOMPATIBLE_DRIVER); {INSTALL_HINT}") from exc
+    except (vk.VkError, vk.VkException) as exc:
+        raise instance_failure(exc) from exc
     track("VkInstance")
     try:
         reports = survey_devices(inst)

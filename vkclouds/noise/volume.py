@@ -6,12 +6,14 @@ from __future__ import annotations
 
 import hashlib
 import logging
+import math
 import struct
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from vkclouds.errors import DeviceLimitError
 from vkclouds.gpu import Binding, CommandBuffer, ComputePipeline, Sampler, TimestampQueries, transition, volume_image
 from vkclouds.gpu.shaders import load_spirv
 from vkclouds.noise import cache
@@ -48,6 +50,11 @@ class NoiseGenerator:
         self.ctx = ctx
         self.params = params.validate(ctx.limits.maxImageDimension3D)
         self.local = tuple(local_size) if local_size else workgroup_size(ctx)
+        lim = ctx.limits
+        most = tuple(int(lim.maxComputeWorkGroupSize[i]) for i in range(3))
+        if any(a > b for a, b in zip(self.local, most, strict=True)) or math.prod(self.local) > lim.maxComputeWorkGroupInvocations:
+            raise DeviceLimitError(f"workgroup size {'x'.join(map(str, self.local))} is beyond {ctx.device_name}'s limits "
+                                   f"(at most {'x'.join(map(str, most))} and {lim.maxComputeWorkGroupInvocations} invocations a group)")
         spec = {
             0: self.local[0], 1: self.local[1], 2: self.local[2],
             3: params.supersample, 4: params.channels, 5: MAPPINGS.index(params.mapping), 6: bool(params.invert),
@@ -121,7 +128,7 @@ def generate(ctx, params: NoiseParams, *, use_cache: bool = True) -> NoiseVolume
     timings: dict = {}
     image = volume_image(ctx, p.size, p.format)
     try:
-        hit = cache.load(key, shape, p.dtype) if use_cache else None
+        hit = cache.load(key, shape, p.dtype, p) if use_cache else None
         if hit is not None:
             data, means = hit
             t0 = time.perf_counter()
