@@ -167,11 +167,21 @@ def atomic_path(path: str | os.PathLike, kind: str | None = None):
         os.replace(tmp, target)
     except OSError as exc:
         first = str(exc.strerror or exc).strip().splitlines()[0]
+        if exc.errno is None and _disk_full(folder):  # numpy's short write says only "N requested and M written"
+            first = f"No space left on device ({first})"
         raise OutputError(f"cannot write {path}: {first}") from None
     finally:
         with contextlib.suppress(OSError):
             if os.path.lexists(tmp):
                 os.unlink(tmp)
+
+
+def _disk_full(folder: Path) -> bool:
+    try:
+        st = os.statvfs(folder)
+    except OSError:
+        return False
+    return st.f_bavail * st.f_frsize < (1 << 20)
 
 
 def write_bytes(path, data: bytes) -> None:

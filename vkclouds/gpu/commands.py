@@ -73,9 +73,19 @@ class CommandBuffer:
         cmds = ffi.new("VkCommandBuffer[]", [self.handle])
         submit = vk.VkSubmitInfo(commandBufferCount=1, pCommandBuffers=cmds)
         call(vk.vkQueueSubmit, self.ctx.queue, 1, [submit], self.fence.handle, what=f"submitting {what}")
+        self.submitted = True
         self.fence.wait(what)
+        self.submitted = False
 
     def close(self) -> None:
+        if self.handle is not None and self.submitted:
+            # still pending (an exception, Ctrl-C or SIGTERM came between submit and wait):
+            # freeing it now would be a use-after-free in the driver
+            try:
+                self.fence.wait("a command buffer being closed", timeout_ns=10 * 10**9)
+            except VulkanError:
+                self.ctx.wait_idle()
+            self.submitted = False
         if self.handle is not None:
             vk.vkFreeCommandBuffers(self.ctx.device, self.ctx.command_pool, 1, [self.handle])
             untrack("VkCommandBuffer")
