@@ -174,6 +174,8 @@ def test_still_formats_follow_the_extension(tmp_path):
         assert proc.returncode == 0, proc.stderr
         with Image.open(out) as img:
             assert img.format == fmt and img.size == (48, 27)
+    assert run_cli("capture", "-o", tmp_path / "100%.png", *SMALL).returncode == 0  # a lone % is no pattern
+    assert (tmp_path / "100%.png").is_file()
     no_temp_files(tmp_path)
 
 

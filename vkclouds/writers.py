@@ -239,12 +239,13 @@ def noise_preview(volume: np.ndarray, slices: int = 4, gap: int = 4) -> np.ndarr
 
 # ---------------------------------------------------------------- image sequences
 _PERCENT_RE = re.compile(r"%(0?\d{0,2})d")
+_CONVERSION_RE = re.compile(r"%[-#0 +]*\d*(\.\d+)?[a-zA-Z]")  # any printf conversion: %d, %04d, %s
 
 
 def is_sequence_pattern(path: str) -> bool:
     """``clouds_%04d.png`` or ``clouds_{frame}.png`` / ``{frame:05d}``: one image per frame."""
     text = str(path)
-    return "{" in text or "%" in text.replace("%%", "")
+    return "{" in text or bool(_CONVERSION_RE.search(text.replace("%%", "")))
 
 
 def sequence_path(pattern: str, i: int) -> str:
