@@ -400,6 +400,27 @@ def test_damaged_cache_is_discarded_with_a_warning(tmp_path, damage):
     assert "from the cache" in proc.stdout and not proc.stderr.strip(), proc.stderr
 
 
+def test_stale_temp_files_are_swept_from_the_cache(tmp_path):
+    noise = tmp_path / "cache" / "noise"
+    noise.mkdir(parents=True)
+    stale = noise / ".abc.vkn.12345678.vkclouds-tmp"
+    stale.write_bytes(b"x" * 1000)
+    old = time.time() - 7200
+    os.utime(stale, (old, old))
+    proc = run_cli("noise", "-o", tmp_path / "a.npy", "--size", "16", "--cells", "4", "--supersample", "1",
+                   env={"VKCLOUDS_CACHE_DIR": str(tmp_path / "cache")})
+    assert proc.returncode == 0, proc.stderr
+    assert not stale.exists() and len(list(noise.glob("*.vkn"))) == 1
+
+
+def test_fifo_preset_is_refused(tmp_path):
+    fifo = tmp_path / "p.toml"
+    os.mkfifo(fifo)
+    proc = subprocess.run([sys.executable, "-m", "vkclouds", "capture", "-o", str(tmp_path / "c.png"), "--preset", str(fifo)],
+                          capture_output=True, text=True, timeout=60)
+    assert_one_line_error(proc, 2, ["not a regular file"])
+
+
 def test_fifo_in_place_of_the_cache_file_does_not_hang(tmp_path):
     cache_dir = tmp_path / "cache"
     env = {**os.environ, "VKCLOUDS_CACHE_DIR": str(cache_dir)}

@@ -36,6 +36,8 @@ def load_preset(spec: str | None) -> Config:
         path, label = builtin_path(spec), spec
     else:
         path, label = Path(spec), spec
+        if path.exists() and not path.is_file():
+            raise ConfigError(f"preset {spec}: it is {'a directory' if path.is_dir() else 'not a regular file'}; give a TOML file")
         if not path.is_file():
             close = difflib.get_close_matches(spec, BUILTIN, n=1)
             hint = f"; did you mean {close[0]}?" if close else ""
