@@ -78,7 +78,7 @@ def test_image_beyond_device_limit_is_refused_before_allocating(ctx):
         volume_image(ctx, lim, "rgba32f")  # 4096^3 * 16 bytes = 1 TiB
     assert live_objects() == before
     proc = run_cli("noise", "-o", "/tmp/big.npy", "--size", lim + 1)
-    assert_one_line_error(proc, 2, ["noise size", str(lim)])
+    assert_one_line_error(proc, 2, ["noise.size", str(lim)])
 
 
 @pytest.mark.parametrize("fmt,dtype,comps", [

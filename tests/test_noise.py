@@ -91,10 +91,10 @@ def test_tiles_exactly_and_seams_are_smooth(ctx):
 
 
 def test_seed_reproducible_and_distinct(ctx):
-    a, _, _ = gpu_volume(ctx, NoiseParams(size=16, cells=(4,), supersample=2, seed=1))
-    b, _, _ = gpu_volume(ctx, NoiseParams(size=16, cells=(4,), supersample=2, seed=1))
-    c, _, _ = gpu_volume(ctx, NoiseParams(size=16, cells=(4,), supersample=2, seed=2))
-    big, _, _ = gpu_volume(ctx, NoiseParams(size=16, cells=(4,), supersample=2, seed=2**40 + 1))
+    a, _, _ = gpu_volume(ctx, NoiseParams(size=16, cells=(4,), supersample=2, seed=1, format="r8"))
+    b, _, _ = gpu_volume(ctx, NoiseParams(size=16, cells=(4,), supersample=2, seed=1, format="r8"))
+    c, _, _ = gpu_volume(ctx, NoiseParams(size=16, cells=(4,), supersample=2, seed=2, format="r8"))
+    big, _, _ = gpu_volume(ctx, NoiseParams(size=16, cells=(4,), supersample=2, seed=2**40 + 1, format="r8"))
     assert a.tobytes() == b.tobytes()
     assert (a != c).mean() > 0.5 and (a != big).mean() > 0.5
     for v in (a, c):
@@ -102,17 +102,17 @@ def test_seed_reproducible_and_distinct(ctx):
 
 
 @pytest.mark.parametrize("kwargs,message", [
-    ({"size": 3}, "noise size must be an integer from 4 to"),
-    ({"size": 5000}, "noise size must be an integer from 4 to 4096"),
+    ({"size": 3}, "noise.size must be an integer from 4 to"),
+    ({"size": 5000}, "noise.size must be an integer from 4 to 4096"),
     ({"cells": ()}, "give 1 to 4 cell counts"),
     ({"cells": (1, 2, 3, 4, 5)}, "give 1 to 4 cell counts"),
     ({"size": 16, "cells": (9,)}, "from 1 to size/2 = 8"),
     ({"cells": (0,)}, "from 1 to size/2"),
-    ({"supersample": 0}, "noise supersample must be an integer from 1 to 8"),
-    ({"supersample": 9}, "noise supersample must be an integer from 1 to 8"),
-    ({"seed": -1}, "noise seed must be an integer from 0 to 2^64-1"),
-    ({"mapping": "sin"}, "noise mapping must be one of cos, linear"),
-    ({"format": "bc7"}, "noise format must be one of"),
+    ({"supersample": 0}, "noise.supersample must be an integer from 1 to 8"),
+    ({"supersample": 9}, "noise.supersample must be an integer from 1 to 8"),
+    ({"seed": -1}, "noise.seed must be an integer from 0 to 18446744073709551615"),
+    ({"mapping": "sin"}, "noise.mapping must be cos or linear"),
+    ({"format": "bc7"}, "noise.format must be one of"),
     ({"cells": (4, 8), "format": "r16f"}, "holds 1 channel but 2 cell counts"),
 ])
 def test_invalid_parameters_refused_before_any_allocation(ctx, kwargs, message):
@@ -150,9 +150,10 @@ def test_noise_cli_writes_npy_and_preview(tmp_path):
     out, prev = tmp_path / "w.npy", tmp_path / "w.png"
     proc = run_cli("noise", "-o", out, "--size", "16", "--cells", "4", "--supersample", "2", "--preview", prev)
     assert proc.returncode == 0, proc.stderr
-    assert "16x16x16 r8" in proc.stdout and "8 sub-samples a voxel" in proc.stdout and "channel means 0." in proc.stdout
+    # the one format rule (noise.params.default_format): half floats, as the renderer and presets use
+    assert "16x16x16 r16f" in proc.stdout and "8 sub-samples a voxel" in proc.stdout and "channel means 0." in proc.stdout
     a = np.load(out)
-    assert a.shape == (16, 16, 16) and a.dtype == np.uint8
+    assert a.shape == (16, 16, 16) and a.dtype == np.float16
     from PIL import Image
 
     img = np.asarray(Image.open(prev))
@@ -193,5 +194,5 @@ def test_unknown_bench_target_is_usage_error():
 def test_cli_atomic_write_no_partial_file(tmp_path):
     out = tmp_path / "x.npy"
     out.write_bytes(b"previous")
-    assert_one_line_error(run_cli("noise", "-o", out, "--size", "16", "--cells", "40"), 2, ["noise cells"])
+    assert_one_line_error(run_cli("noise", "-o", out, "--size", "16", "--cells", "40"), 2, ["noise.cells"])
     assert out.read_bytes() == b"previous"  # an earlier file is untouched by a failed run

@@ -26,7 +26,7 @@ def _median(xs):
 
 def noise_dispatch(ctx, params: NoiseParams, repeats: int, local_size=None) -> dict:
     gen = NoiseGenerator(ctx, params, local_size)
-    image = volume_image(ctx, params.size, params.format)
+    image = volume_image(ctx, params.size, params.stored)
     queries = TimestampQueries(ctx, 2)
     cmd = CommandBuffer(ctx)
     gpu, wall = [], []

@@ -83,7 +83,7 @@ def cmd_devices(args) -> int:
 
 def noise_params_from_args(args):
     """Flags given on the command line win; the rest come from the preset's [noise] section, or
-    the plain defaults (one channel of 8 cells, stored as r8)."""
+    the defaults (one channel of 8 cells; the format follows noise.params.default_format)."""
     from dataclasses import replace
 
     from vkclouds.noise.params import NoiseParams
@@ -93,19 +93,11 @@ def noise_params_from_args(args):
         from vkclouds.presets import load_preset
 
         base = load_preset(args.preset).noise
-        if args.format is None and args.cells is not None:
-            base = replace(base, format=None)  # re-derive the format from the new channel count
-    cells = _int_list(args.cells, "--cells") if args.cells is not None else base.cells
-    fmt = args.format if args.format is not None else (base.format if args.preset else None)
-    return NoiseParams(
-        size=args.size if args.size is not None else base.size,
-        cells=cells,
-        supersample=args.supersample if args.supersample is not None else base.supersample,
-        seed=args.seed if args.seed is not None else base.seed,
-        mapping=args.mapping if args.mapping is not None else base.mapping,
-        invert=args.invert or base.invert,
-        format=fmt,
-    )
+    given = {
+        "size": args.size, "supersample": args.supersample, "seed": args.seed, "mapping": args.mapping, "format": args.format,
+        "cells": _int_list(args.cells, "--cells") if args.cells is not None else None, "invert": True if args.invert else None,
+    }
+    return replace(base, **{k: v for k, v in given.items() if v is not None})
 
 
 def cmd_noise(args) -> int:
@@ -137,12 +129,29 @@ def cmd_noise(args) -> int:
     n, s = params.size, params.supersample
     how = "from the cache" if from_cache else f"generated in {timings['gpu_s'] * 1e3:.1f} ms GPU ({timings['wall_s'] * 1e3:.1f} ms wall)"
     print(
-        f"{args.output}: {n}x{n}x{n} {params.format}{' as float32' if args.float else ''}, "
+        f"{args.output}: {n}x{n}x{n} {params.stored}{' as float32' if args.float else ''}, "
         f"cells {','.join(map(str, params.cells))}, {s}^3 = {s**3} sub-samples a voxel ({params.subsamples:,} in all), "
         f"{how}, {total:.2f} s total; channel means {', '.join(f'{m:.4f}' for m in means)}"
     )
     if args.preview:
         print(f"{args.preview}: preview of {4} z-slices per channel and a 2x2 tiling check")
+    return 0
+
+
+def cmd_params(args) -> int:
+    from vkclouds.config import params_markdown, schema_rows
+
+    rows = schema_rows()
+    if args.json:
+        print(json.dumps(rows, indent=1))
+    elif args.markdown:
+        print(params_markdown(), end="")
+    else:
+        w = max(len(r["key"]) for r in rows)
+        for r in rows:
+            span = f" [{r['range']}]" if r["range"] else ""
+            unit = f" {r['unit']}" if r["unit"] else ""
+            print(f"{r['key']:<{w}}  {r['type']:<9} {r['default']}{unit}{span}  {r['doc']}")
     return 0
 
 
@@ -386,8 +395,8 @@ def cmd_bench(args) -> int:
 # ---------------------------------------------------------------- parser
 def add_scene_args(p, *, msaa_default, msaa_help: str, time_help: str) -> None:
     """The flags `capture` and `view` share: size, samples, time, camera, seed, preset, --set."""
-    p.add_argument("--width", type=number(1, 16384, integer=True), default=1280)
-    p.add_argument("--height", type=number(1, 16384, integer=True), default=720)
+    p.add_argument("--width", type=number(1, 65536, integer=True), default=1280)
+    p.add_argument("--height", type=number(1, 65536, integer=True), default=720)
     p.add_argument("--msaa", type=int, choices=[1, 4], default=msaa_default, help=msaa_help)
     p.add_argument("--time", type=number(-1e6, 1e6), default=0.0, help=time_help)
     p.add_argument("--camera", metavar="X,Y,Z", help="camera position (default 0,13,0)")
@@ -461,13 +470,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=number(0, 2**64 - 1, integer=True), default=None)
     p.add_argument("--mapping", choices=["cos", "linear"], default=None, help="cos(d) round gradient (default) or 1 - d")
     p.add_argument("--invert", action="store_true", help="store 1 - value")
-    p.add_argument("--format", choices=["r8", "rgba8", "r16f", "rgba16f", "r32f", "rgba32f"], default=None,
-                   help="stored format (default r8 for one channel, rgba8 for several)")
+    p.add_argument("--format", choices=["auto", "r8", "rgba8", "r16f", "rgba16f", "r32f", "rgba32f"], default=None,
+                   help="stored format (default auto: r16f for one channel, rgba16f for several)")
     p.add_argument("--float", action="store_true", help="write float32 values instead of the stored format")
     p.add_argument("--preview", metavar="PNG", help="also write a PNG of a few slices side by side")
     p.add_argument("--no-cache", action="store_true", help="regenerate even if a cached volume matches")
     p.add_argument("--preset", metavar="NAME|FILE", help="take the parameters not given here from a preset's [noise] section")
     p.set_defaults(func=cmd_noise)
+
+    p = sub.add_parser("params", parents=[common], help="list every parameter: key, type, default, range, unit and doc",
+                       description="Every key that --set and presets take, with its type, default, range, unit and what it does.")
+    p.add_argument("--json", action="store_true", help="print one JSON list")
+    p.add_argument("--markdown", action="store_true", help="print the README's table")
+    p.set_defaults(func=cmd_params)
 
     p = sub.add_parser("presets", parents=[common], help="list the built-in presets",
                        description="One line per built-in preset; --preset also takes a TOML file (see README).")

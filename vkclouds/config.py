@@ -1,19 +1,19 @@
 """Every render parameter in one validated, frozen configuration shared by capture and viewer.
 
-``apply_overrides(cfg, ["clouds.displacement=4"])`` is what ``--set`` does: the key path must
-exist (an unknown key gets the closest valid one), the value is parsed as the field's type, and
-``validate()`` names the field and its allowed range.
+Each field is declared once with ``param()`` (vkclouds/schema.py): type, default, range or
+choices, unit, doc and the frame-uniform member it feeds. ``Config.validate()``, ``--set``
+(``apply_overrides``), presets (vkclouds/presets), `vkclouds params`, the README key table and
+the viewer's tuning limits are all derived from those declarations; the few rules that tie two
+fields together are in ``CROSS_RULES``.
 """
 
 from __future__ import annotations
 
-import dataclasses
-import difflib
-import math
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field, replace
 
 from vkclouds.errors import ConfigError
-from vkclouds.noise.params import NoiseParams
+from vkclouds.noise.params import NoiseParams, default_format
+from vkclouds.schema import Spec, check, check_dataclass, closest, coerce_text, coerce_toml, fmt_num, param, range_text, specs
 
 Vec3 = tuple[float, float, float]
 
@@ -22,77 +22,93 @@ Vec3 = tuple[float, float, float]
 class Layer:
     """One displacement layer: noise tiling factor and weight (the seed's ``tile``)."""
 
-    tiling: float = 1.0
-    weight: float = 1.0
+    tiling: float = param(1.0, 0.05, 64.0, doc="noise tiling factor of the layer (the seed's tile)", uniform="layers[i].x")
+    weight: float = param(1.0, 0.0, 10.0, doc="share of clouds.displacement the layer moves", uniform="layers[i].y")
 
 
 @dataclass(frozen=True)
 class CameraConfig:
-    position: Vec3 = (0.0, 13.0, 0.0)
-    look_at: Vec3 | None = (0.0, 3.0, -45.0)  # None: use yaw/pitch
-    yaw: float = 0.0  # degrees, 0 looks down -z, positive turns right
-    pitch: float = -12.0  # degrees, negative looks down
-    fov: float = 60.0  # vertical, degrees
-    near: float = 0.1
-    far: float = 2000.0
+    position: Vec3 = param((0.0, 13.0, 0.0), -1e6, 1e6, unit="m", doc="camera position", uniform="camera_pos")
+    look_at: Vec3 | None = param((0.0, 3.0, -45.0), -1e6, 1e6, kind="optvec3", unit="m",
+                                 doc="point the camera looks at; none: use camera.yaw and camera.pitch")
+    yaw: float = param(0.0, -3600.0, 3600.0, unit="deg", doc="heading: 0 looks down -z, positive turns right (without look_at)")
+    pitch: float = param(-12.0, -89.9, 89.9, unit="deg", doc="negative looks down (without look_at)")
+    fov: float = param(60.0, 5.0, 150.0, unit="deg", doc="vertical field of view")
+    near: float = param(0.1, 1e-3, 100.0, unit="m", doc="near clip plane")
+    far: float = param(2000.0, 0.002, 1e6, unit="m", doc="far clip plane (at least twice near)")
 
 
 @dataclass(frozen=True)
 class CloudConfig:
-    radius: float = 60.0  # metres: the round plane of 1x1 m patches around the camera
-    height: float = 0.0  # plane height (world y)
-    displacement: float = 16.0  # metres, the seed's _Displacement
-    bump: float = 16.0  # the seed's _BumpIntensity
-    tiling: Vec3 = (1.6, 1.6, 1.6)  # the seed's _Tiling1 (noise periods per 100 m)
-    scroll: Vec3 = (0.004, 0.010, 0.002)  # the seed's _Tiling2: noise units per second
-    layers: tuple[Layer, ...] = (Layer(1.0, 1.0), Layer(2.7, 0.55))
-    edge_px: float = 36.0  # tessellation target: projected edge length in pixels
-    max_level: float = 64.0  # clamped further to the device's maxTessellationGenerationLevel
-    chunk: int = 8  # metres per side of the CPU-culled chunks of the plane
-    fade_start: float = 0.70  # fraction of the radius where the plane starts fading into fog
-    fade_end: float = 0.92
+    ITEM = {"layers": Layer}
+
+    radius: float = param(60.0, 2.0, 400.0, unit="m", doc="radius of the round plane of 1 x 1 m patches around the camera",
+                          uniform="plane_radius")
+    height: float = param(0.0, -1e4, 1e4, unit="m", doc="plane height (world y)", uniform="plane_height")
+    displacement: float = param(16.0, 0.0, 100.0, unit="m", doc="displacement along the bent normals (the seed's _Displacement)",
+                                uniform="layers[i].y")
+    bump: float = param(16.0, 0.0, 100.0, doc="how far the noise bends the normals (the seed's _BumpIntensity)", uniform="layers[i].z")
+    tiling: Vec3 = param((1.6, 1.6, 1.6), 1e-3, 1000.0, unit="1/100 m", doc="noise periods per 100 m (the seed's _Tiling1)",
+                         uniform="tiling")
+    scroll: Vec3 = param((0.004, 0.010, 0.002), -10.0, 10.0, unit="1/s", doc="noise scroll per second (the seed's _Tiling2)",
+                         uniform="scroll")
+    layers: tuple[Layer, ...] = param((Layer(1.0, 1.0), Layer(2.7, 0.55)), kind="layers",
+                                      doc="1 to 4 noise layers, tiling:weight each (a specialisation constant: the count)",
+                                      uniform="layers")
+    edge_px: float = param(36.0, 1.0, 1000.0, unit="px", doc="tessellation target: projected edge length", uniform="edge_px")
+    max_level: float = param(64.0, 1.0, 64.0, doc="tessellation level cap (also the device's maxTessellationGenerationLevel)",
+                             uniform="max_level")
+    chunk: int = param(8, 1, 64, unit="m", doc="side of the CPU-culled chunks of the plane")
+    fade_start: float = param(0.70, 0.0, 1.0, unit="x radius", doc="where the plane starts fading into the fog", uniform="fade_start")
+    fade_end: float = param(0.92, 0.0, 1.0, unit="x radius", doc="where the plane has faded into the fog (at least fade_start)",
+                            uniform="fade_end")
 
 
 @dataclass(frozen=True)
 class LightConfig:
-    sun_elevation: float = 30.0  # degrees above the horizon
-    sun_azimuth: float = -60.0  # degrees from -z (the default view direction), positive right
-    sun_color: Vec3 = (1.0, 0.96, 0.88)  # sRGB
-    sun_intensity: float = 0.85
-    wrap: float = 0.6  # wrapped diffuse: 0 Lambert, 1 half-Lambert
-    albedo: Vec3 = (1.0, 1.0, 1.0)
-    sky_ambient: Vec3 = (0.62, 0.76, 0.98)  # sRGB, ambient from above
-    bounce_ambient: Vec3 = (0.78, 0.74, 0.86)  # sRGB, ambient from below (cloud bounce)
-    ambient: float = 0.42
-    sky_zenith: Vec3 = (0.20, 0.45, 0.90)  # sRGB
-    sky_horizon: Vec3 = (0.70, 0.84, 0.98)  # sRGB
+    sun_elevation: float = param(30.0, -90.0, 90.0, unit="deg", doc="sun height above the horizon", uniform="sun_dir")
+    sun_azimuth: float = param(-60.0, -3600.0, 3600.0, unit="deg", doc="sun direction from -z, positive right", uniform="sun_dir")
+    sun_color: Vec3 = param((1.0, 0.96, 0.88), kind="color", doc="sun colour (sRGB)", uniform="sun_color")
+    sun_intensity: float = param(0.85, 0.0, 100.0, doc="sun strength", uniform="sun_color")
+    wrap: float = param(0.6, 0.0, 1.0, doc="wrapped diffuse: 0 Lambert, 1 half-Lambert", uniform="wrap")
+    albedo: Vec3 = param((1.0, 1.0, 1.0), kind="color", doc="cloud albedo (sRGB)", uniform="albedo")
+    sky_ambient: Vec3 = param((0.62, 0.76, 0.98), kind="color", doc="ambient light from above (sRGB)", uniform="sky_ambient")
+    bounce_ambient: Vec3 = param((0.78, 0.74, 0.86), kind="color", doc="ambient light from below, cloud bounce (sRGB)",
+                                 uniform="bounce_ambient")
+    ambient: float = param(0.42, 0.0, 10.0, doc="ambient strength", uniform="ambient")
+    sky_zenith: Vec3 = param((0.20, 0.45, 0.90), kind="color", doc="sky colour overhead (sRGB)", uniform="sky_zenith")
+    sky_horizon: Vec3 = param((0.70, 0.84, 0.98), kind="color", doc="sky colour at the horizon (sRGB)", uniform="sky_horizon")
 
 
 @dataclass(frozen=True)
 class FogConfig:
-    color: Vec3 = (0.84, 0.90, 0.98)  # sRGB, the solid fog colour
-    start: float = 25.0  # metres from the camera
-    end: float = 900.0
-    band: float = 3.0  # metres: world geometry fades to fog over this band below the cloud surface
-    clouds: bool = True  # estimate the cloud surface beyond the mesh from the noise (glsl/include/fog.glsl)
+    color: Vec3 = param((0.84, 0.90, 0.98), kind="color", doc="the solid fog colour (sRGB)", uniform="fog_color")
+    start: float = param(25.0, 0.0, 1e5, unit="m", doc="fog starts this far from the camera", uniform="fog_start")
+    end: float = param(900.0, 1e-3, 1e6, unit="m", doc="fog is solid this far from the camera (beyond start)", uniform="fog_end")
+    band: float = param(3.0, 0.01, 100.0, unit="m", doc="world geometry fades to fog over this band below the cloud surface",
+                        uniform="fog_band")
+    clouds: bool = param(True, doc="estimate the cloud surface beyond the mesh from the noise (glsl/include/fog.glsl)",
+                         uniform="fog_clouds")
 
 
 @dataclass(frozen=True)
 class BackgroundConfig:
     """Distant noise-shaped cloud billboards around the horizon, lit through by the sun."""
 
-    enabled: bool = True
-    count: int = 12
-    distance: float = 900.0  # metres from the camera (they follow it, like the sky)
-    height: float = -40.0  # base height relative to the plane (below it: the base hides in the haze)
-    size: float = 260.0  # billboard width in metres (height is half of it)
-    azimuth: float = 0.0  # degrees: where the first one stands (0 = -z), the rest evenly around
-    seed: int = 1
-    coverage: float = 0.55  # 0..1: how much of each billboard is cloud
-    color: Vec3 = (0.97, 0.97, 1.0)  # sRGB
-    transmission: float = 1.2  # sun light through thin cloud, towards the sun
-    phase_g: float = 0.6  # Henyey-Greenstein forward scattering
-    silver: float = 1.6  # extra brightness of back-lit edges
+    enabled: bool = param(True, doc="draw the background clouds", uniform="bg_count")
+    count: int = param(12, 0, 64, doc="billboards on the ring", uniform="bg_count")
+    distance: float = param(900.0, 50.0, 1e6, unit="m", doc="ring radius around the camera (at most 0.95 x camera.far)",
+                            uniform="bg_distance")
+    height: float = param(-40.0, -1000.0, 5000.0, unit="m", doc="base height relative to the plane", uniform="bg_height")
+    size: float = param(260.0, 1.0, 5000.0, unit="m", doc="billboard width (height is half of it)", uniform="bg_size")
+    azimuth: float = param(0.0, -3600.0, 3600.0, unit="deg", doc="where the first one stands (0 = -z), the rest evenly around",
+                           uniform="bg_azimuth")
+    seed: int = param(1, 0, 2**31 - 1, doc="shape seed", uniform="bg_seed")
+    coverage: float = param(0.55, 0.0, 1.0, doc="how much of each billboard is cloud", uniform="bg_coverage")
+    color: Vec3 = param((0.97, 0.97, 1.0), kind="color", doc="background cloud colour (sRGB)", uniform="bg_color")
+    transmission: float = param(1.2, 0.0, 10.0, doc="sun light through thin cloud, towards the sun", uniform="bg_transmission")
+    phase_g: float = param(0.6, 0.0, 0.95, doc="Henyey-Greenstein forward scattering", uniform="bg_phase_g")
+    silver: float = param(1.6, 0.0, 10.0, doc="extra brightness of back-lit edges", uniform="bg_silver")
 
 
 @dataclass(frozen=True)
@@ -101,26 +117,33 @@ class WorldObject:
     height, unused) or sphere (size = diameter, unused, unused); position is the bottom centre
     (the centre for a sphere)."""
 
-    kind: str = "box"
-    position: Vec3 = (0.0, 0.0, 0.0)
-    size: Vec3 = (1.0, 1.0, 1.0)
-    color: Vec3 = (0.8, 0.8, 0.8)  # sRGB
+    kind: str = param("box", choices=("box", "cylinder", "sphere"), doc="box, cylinder or sphere")
+    position: Vec3 = param((0.0, 0.0, 0.0), -1e6, 1e6, unit="m", doc="bottom centre (a sphere's centre)")
+    size: Vec3 = param((1.0, 1.0, 1.0), 0.01, 10000.0, unit="m", doc="box: x, y, z; cylinder: diameter, height; sphere: diameter")
+    color: Vec3 = param((0.8, 0.8, 0.8), kind="color", doc="colour (sRGB)")
 
 
 OBJECT_KINDS = ("box", "cylinder", "sphere")
+MAX_OBJECTS = 256
 
 
 @dataclass(frozen=True)
 class RenderConfig:
-    width: int = 1280
-    height: int = 720
-    msaa: int = 4
-    time: float = 0.0
+    width: int = param(1280, 1, 65536, unit="px", doc="image width (also at most the device's maxImageDimension2D)", uniform="screen_size")
+    height: int = param(720, 1, 65536, unit="px", doc="image height (also at most the device's maxImageDimension2D)",
+                        uniform="screen_size")
+    msaa: int = param(4, choices=(1, 4), unit="samples", doc="samples per pixel")
+    time: float = param(0.0, -1e6, 1e6, unit="s", doc="animation time", uniform="time")
+
+
+SECTIONS = ("noise", "clouds", "light", "fog", "camera", "render", "background")
+SECTION_TYPES = {"noise": NoiseParams, "clouds": CloudConfig, "light": LightConfig, "fog": FogConfig, "camera": CameraConfig,
+                 "render": RenderConfig, "background": BackgroundConfig}
 
 
 @dataclass(frozen=True)
 class Config:
-    noise: NoiseParams = field(default_factory=lambda: NoiseParams(format="r16f"))
+    noise: NoiseParams = field(default_factory=NoiseParams)
     clouds: CloudConfig = field(default_factory=CloudConfig)
     light: LightConfig = field(default_factory=LightConfig)
     fog: FogConfig = field(default_factory=FogConfig)
@@ -130,241 +153,154 @@ class Config:
     objects: tuple[WorldObject, ...] = ()
 
     def validate(self, max_dimension: int | None = None) -> Config:
-        r, c, cam, lt, fog = self.render, self.clouds, self.camera, self.light, self.fog
+        """ConfigError naming the first bad field: its type, finiteness and range from the schema,
+        then the rules that tie fields together and the device's image limit."""
         self.noise.validate()
-        _check_types_and_ranges(self)
-        limit = max_dimension or 16384
-        for name, v in (("render.width", r.width), ("render.height", r.height)):
-            if not isinstance(v, int) or not 1 <= v <= limit:
-                raise ConfigError(f"{name} must be an integer from 1 to {limit} (maxImageDimension2D), got {v!r}")
-        if r.msaa not in (1, 4):
-            raise ConfigError(f"render.msaa must be 1 or 4, got {r.msaa!r}")
-        _range("render.time", r.time, -1e6, 1e6)
-        _range("clouds.radius", c.radius, 2, 400)
-        _range("clouds.displacement", c.displacement, 0, 100)
-        _range("clouds.bump", c.bump, 0, 100)
-        _range("clouds.edge_px", c.edge_px, 1, 1000)
-        _range("clouds.max_level", c.max_level, 1, 64)
-        _range("clouds.fade_start", c.fade_start, 0, 1)
-        _range("clouds.fade_end", c.fade_end, c.fade_start, 1)
-        if not 1 <= len(c.layers) <= 4:
-            raise ConfigError(f"clouds.layers must hold 1 to 4 layers, got {len(c.layers)}")
-        for i, layer in enumerate(c.layers):
-            _range(f"clouds.layers[{i}].tiling", layer.tiling, 0.05, 64)
-            _range(f"clouds.layers[{i}].weight", layer.weight, 0, 10)
-        if not isinstance(c.chunk, int) or not 1 <= c.chunk <= 64:
-            raise ConfigError(f"clouds.chunk must be an integer from 1 to 64, got {c.chunk!r}")
-        _range("camera.fov", cam.fov, 5, 150)
-        _range("camera.near", cam.near, 1e-3, 100)
-        _range("camera.far", cam.far, cam.near * 2, 1e6)
-        _range("camera.pitch", cam.pitch, -89.9, 89.9)
-        if cam.look_at is not None and all(abs(a - b) < 1e-6 for a, b in zip(cam.look_at, cam.position, strict=True)):
-            raise ConfigError("camera.look_at must differ from camera.position")
-        _range("light.sun_elevation", lt.sun_elevation, -90, 90)
-        _range("light.wrap", lt.wrap, 0, 1)
-        _range("fog.start", fog.start, 0, 1e5)
-        _range("fog.end", fog.end, fog.start + 1e-3, 1e6)
-        _range("fog.band", fog.band, 0.01, 100)
-        bg = self.background
-        if not isinstance(bg.count, int) or not 0 <= bg.count <= 64:
-            raise ConfigError(f"background.count must be an integer from 0 to 64, got {bg.count!r}")
-        _range("background.distance", bg.distance, 50, cam.far * 0.95)
-        _range("background.height", bg.height, -1000, 5000)
-        _range("background.size", bg.size, 1, 5000)
-        _range("background.coverage", bg.coverage, 0, 1)
-        _range("background.transmission", bg.transmission, 0, 10)
-        _range("background.phase_g", bg.phase_g, 0, 0.95)
-        _range("background.silver", bg.silver, 0, 10)
-        if len(self.objects) > 256:
-            raise ConfigError(f"objects: at most 256, got {len(self.objects)}")
+        for sec in SECTIONS[1:]:
+            check_dataclass(sec, getattr(self, sec))
+        if not isinstance(self.objects, tuple) or len(self.objects) > MAX_OBJECTS:
+            raise ConfigError(f"objects: at most {MAX_OBJECTS}, got {len(self.objects)}")
         for i, o in enumerate(self.objects):
-            if o.kind not in OBJECT_KINDS:
-                raise ConfigError(f"objects[{i}].kind must be one of {', '.join(OBJECT_KINDS)}, got {o.kind!r}")
-            for x in o.size:
-                _range(f"objects[{i}].size", x, 0.01, 10000)
-            for x in o.color:
-                _range(f"objects[{i}].color", x, 0, 1)
-        for group in (lt, fog, bg):
-            for f in fields(group):
-                v = getattr(group, f.name)
-                if isinstance(v, tuple) and f.name != "layers":
-                    for x in v:
-                        if not 0 <= x <= 1 and f.name.endswith(("color", "ambient", "zenith", "horizon", "albedo")):
-                            raise ConfigError(f"{_section(group)}.{f.name} components must be from 0 to 1 (sRGB), got {v}")
+            if not isinstance(o, WorldObject):
+                raise ConfigError(f"objects[{i}] must be a world object, got {o!r}")
+            check_dataclass(f"objects[{i}]", o)
+        for rule in CROSS_RULES:
+            rule(self)
+        limit = max_dimension or 16384
+        for name in ("width", "height"):
+            v = getattr(self.render, name)
+            if v > limit:
+                raise ConfigError(f"render.{name} must be an integer from 1 to {limit} (maxImageDimension2D), got {v!r}")
         return self
 
 
-# Fixed ranges of the fields not checked one by one in validate(); every number anywhere in the
-# config must also be finite (NaN, inf and 1e30 are refused with the key's name).
-RANGES = {
-    "clouds.height": (-1e4, 1e4),
-    "clouds.tiling": (1e-3, 1000.0),
-    "clouds.scroll": (-10.0, 10.0),
-    "light.sun_azimuth": (-3600.0, 3600.0),
-    "light.sun_intensity": (0.0, 100.0),
-    "light.ambient": (0.0, 10.0),
-    "camera.position": (-1e6, 1e6),
-    "camera.look_at": (-1e6, 1e6),
-    "camera.yaw": (-3600.0, 3600.0),
-    "background.azimuth": (-3600.0, 3600.0),
-    "background.seed": (0, 2**31 - 1),
-}
-OBJECT_POSITION_RANGE = (-1e6, 1e6)
+def _layers_count(cfg: Config) -> None:
+    if not 1 <= len(cfg.clouds.layers) <= 4:
+        raise ConfigError(f"clouds.layers must hold 1 to 4 layers, got {len(cfg.clouds.layers)}")
 
 
-def _check_value(name: str, v, default) -> None:
-    """Type (bool, int, float, tuples of numbers) as the default's; every number finite; the
-    RANGES entry if there is one."""
-    if isinstance(default, bool):
-        if not isinstance(v, bool):
-            raise ConfigError(f"{name} must be true or false, got {v!r}")
-        return
-    if isinstance(default, int):
-        if isinstance(v, bool) or not isinstance(v, int):
-            raise ConfigError(f"{name} must be an integer, got {v!r}")
-    elif isinstance(default, float):
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-            raise ConfigError(f"{name} must be a finite number, got {v!r}")
-    elif isinstance(default, tuple) or (default is None and name in OPTIONAL_KEYS):
-        if v is None and name in OPTIONAL_KEYS:
-            return
-        if not isinstance(v, tuple) or (default is not None and len(v) != len(default)):
-            raise ConfigError(f"{name} must be {len(default) if default else 3} numbers, got {v!r}")
-        for x in v:
-            if isinstance(x, (Layer, WorldObject)):
-                continue
-            if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
-                raise ConfigError(f"{name} must hold finite numbers, got {v!r}")
-    else:
-        return
-    if name in RANGES:
-        lo, hi = RANGES[name]
-        for x in (v if isinstance(v, tuple) else (v,)):
-            if not lo <= x <= hi:
-                raise ConfigError(f"{name} must be from {_num(lo)} to {_num(hi)}, got {_show(v)}")
+def _fade(cfg: Config) -> None:
+    c = cfg.clouds
+    if c.fade_end < c.fade_start:
+        raise ConfigError(f"clouds.fade_end must be a number from {fmt_num(c.fade_start)} (clouds.fade_start) to 1, got {c.fade_end!r}")
 
 
-def _num(x) -> str:
-    return str(x) if isinstance(x, int) else f"{x:g}"
+def _clip(cfg: Config) -> None:
+    cam = cfg.camera
+    if cam.far < cam.near * 2:
+        raise ConfigError(f"camera.far must be a number from {fmt_num(cam.near * 2)} (2 x camera.near) to 1e+06, got {cam.far!r}")
+    if cam.look_at is not None and all(abs(a - b) < 1e-6 for a, b in zip(cam.look_at, cam.position, strict=True)):
+        raise ConfigError("camera.look_at must differ from camera.position")
 
 
-def _show(v) -> str:
-    return ",".join(f"{x:g}" for x in v) if isinstance(v, tuple) else f"{v!r}"
+def _fog(cfg: Config) -> None:
+    if cfg.fog.end <= cfg.fog.start:
+        raise ConfigError(f"fog.end must be a number above fog.start ({fmt_num(cfg.fog.start)}), got {cfg.fog.end!r}")
 
 
-def _check_types_and_ranges(cfg: Config) -> None:
-    for sec in SECTIONS:
-        if sec == "noise":
-            continue
-        group = getattr(cfg, sec)
-        base = type(group)()
-        for f in fields(group):
-            if f.name == "layers":
-                for i, layer in enumerate(group.layers):
-                    if not isinstance(layer, Layer):
-                        raise ConfigError(f"clouds.layers[{i}] must be a layer (tiling:weight), got {layer!r}")
-                    for attr in ("tiling", "weight"):
-                        x = getattr(layer, attr)
-                        if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
-                            raise ConfigError(f"clouds.layers[{i}].{attr} must be a finite number, got {x!r}")
-                continue
-            _check_value(f"{sec}.{f.name}", getattr(group, f.name), getattr(base, f.name))
-    for i, o in enumerate(cfg.objects):
-        if not isinstance(o, WorldObject):
-            raise ConfigError(f"objects[{i}] must be a world object, got {o!r}")
-        for attr in ("position", "size", "color"):
-            v = getattr(o, attr)
-            if not isinstance(v, tuple) or len(v) != 3 or any(
-                    isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x) for x in v):
-                raise ConfigError(f"objects[{i}].{attr} must be 3 finite numbers, got {v!r}")
-        lo, hi = OBJECT_POSITION_RANGE
-        if not all(lo <= x <= hi for x in o.position):
-            raise ConfigError(f"objects[{i}].position must be from {lo:g} to {hi:g}, got {_show(o.position)}")
+def _background(cfg: Config) -> None:
+    far = cfg.camera.far * 0.95
+    if cfg.background.distance > far:
+        raise ConfigError(f"background.distance must be a number from 50 to {fmt_num(far)} (0.95 x camera.far), got {cfg.background.distance!r}")
 
 
-def _section(obj) -> str:
-    return {CameraConfig: "camera", CloudConfig: "clouds", LightConfig: "light", FogConfig: "fog", RenderConfig: "render",
-            BackgroundConfig: "background"}.get(type(obj), "?")
+CROSS_RULES = (_layers_count, _fade, _clip, _fog, _background)
 
 
-def _range(name: str, v, lo, hi) -> None:
-    if not isinstance(v, (int, float)) or isinstance(v, bool) or not lo <= v <= hi:
-        raise ConfigError(f"{name} must be a number from {lo:g} to {hi:g}, got {v!r}")
-
-
-# ---------------------------------------------------------------- --set key=value
+# ---------------------------------------------------------------- the schema as a table
 OPTIONAL_KEYS = {"camera.look_at"}  # "none" unsets them (camera.look_at=none: use yaw/pitch)
 
-SECTIONS = ("noise", "clouds", "light", "fog", "camera", "render", "background")
+
+def schema() -> list[tuple[str, Spec, object]]:
+    """(section.key, Spec, default) of every parameter, in declaration order."""
+    return [(f"{sec}.{name}", spec, default) for sec in SECTIONS for name, spec, default in specs(SECTION_TYPES[sec]) if spec.tunable]
 
 
-def all_keys(cfg: Config) -> list[str]:
-    out = []
-    for sec in SECTIONS:
-        for f in fields(getattr(cfg, sec)):
-            out.append(f"{sec}.{f.name}")
-    return out
+def spec_of(key: str) -> Spec:
+    for k, spec, _ in schema():
+        if k == key:
+            return spec
+    raise KeyError(key)
 
 
-def _parse(text: str, current, key: str):
-    text = text.strip()
+def all_keys(cfg: Config | None = None) -> list[str]:
+    return [k for k, _, _ in schema()]
+
+
+def show_default(spec: Spec, default) -> str:
+    if spec.kind == "layers":
+        return ",".join(f"{fmt_num(x.tiling)}:{fmt_num(x.weight)}" for x in default)
+    if isinstance(default, tuple):
+        return ",".join(fmt_num(x) for x in default)
+    if default is None:
+        return "none"
+    if isinstance(default, bool):
+        return "true" if default else "false"
+    return fmt_num(default) if isinstance(default, (int, float)) else str(default)
+
+
+def schema_rows() -> list[dict]:
+    """One row per parameter for `vkclouds params` and the README table."""
+    rows = []
+    for key, spec, default in schema():
+        kind = {"optvec3": "vec3|none", "color": "sRGB vec3", "cells": "int list", "layers": "tiling:weight list"}.get(spec.kind, spec.kind)
+        rows.append({"key": key, "type": kind, "default": show_default(spec, default), "range": range_text(spec),
+                     "unit": spec.unit, "doc": spec.doc, "uniform": spec.uniform})
+    return rows
+
+
+def params_markdown() -> str:
+    """The README's parameter table (README.md holds it between the params markers)."""
+    lines = ["| key | type | default | range | unit | what it does |", "| --- | --- | --- | --- | --- | --- |"]
+    for r in schema_rows():
+        lines.append(f"| `{r['key']}` | {r['type']} | `{r['default']}` | {r['range']} | {r['unit']} | {r['doc']} |")
+    return "\n".join(lines) + "\n"
+
+
+def tuning_limits(key: str) -> tuple[float, float]:
+    """(lo, hi) of a parameter, for the viewer's tuning keys."""
+    spec = spec_of(key)
+    return spec.lo, spec.hi
+
+
+def tuning_limits_of(cls, name: str) -> tuple[float, float]:
+    """(lo, hi) of a field of a nested schema dataclass (Layer.tiling...)."""
+    spec = next(s for n, s, _ in specs(cls) if n == name)
+    return spec.lo, spec.hi
+
+
+# ---------------------------------------------------------------- one parser for --set and presets
+def set_value(cfg: Config, key: str, raw, *, text: bool) -> Config:
+    """``cfg`` with ``key`` set from ``raw``: text from ``--set`` or a TOML value (``text=False``);
+    checked against the schema (ConfigError naming the key; an unknown key gets the closest)."""
+    keys = all_keys()
+    if key not in keys:
+        raise ConfigError(f"unknown key {key!r}{closest(key, keys)}")
+    sec, name = key.split(".", 1)
+    group = getattr(cfg, sec)
+    spec = spec_of(key)
+    item = getattr(type(group), "ITEM", {}).get(name)
+    value = coerce_text(key, spec, raw, item) if text else coerce_toml(key, spec, raw, item)
+    check(key, spec, value)
     try:
-        if isinstance(current, bool):
-            low = text.lower()
-            if low in ("1", "true", "yes", "on"):
-                return True
-            if low in ("0", "false", "no", "off"):
-                return False
-            raise ValueError
-        if isinstance(current, int):
-            return int(text)
-        if isinstance(current, float):
-            return float(text)
-        if key.endswith(".layers"):
-            # "1:1,2.7:0.55": tiling:weight per layer
-            return tuple(Layer(*(float(x) for x in part.split(":"))) for part in text.split(",") if part)
-        if key.endswith(".cells"):
-            return tuple(int(x) for x in text.split(","))
-        if isinstance(current, str) or current is None and key.endswith("format"):
-            return text
-        if isinstance(current, tuple) or current is None:
-            if text.lower() == "none" and key in OPTIONAL_KEYS:
-                return None
-            vals = tuple(float(x) for x in text.split(","))
-            if current is not None and len(vals) != len(current):
-                raise ValueError
-            if current is None and len(vals) != 3:
-                raise ValueError
-            return vals
-    except (ValueError, TypeError):
-        pass
-    kind = type(current).__name__ if current is not None else "3 numbers"
-    if isinstance(current, tuple):
-        kind = f"{len(current)} comma-separated numbers"
-    raise ConfigError(f"--set {key}: {text!r} is not a valid {kind}")
+        group = replace(group, **{name: value})
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f"{key}: {exc}") from None
+    return replace(cfg, **{sec: group})
 
 
 def apply_overrides(cfg: Config, items: list[str]) -> Config:
+    """What ``--set KEY=VALUE`` does, for each item in order."""
     for item in items:
         if "=" not in item:
             raise ConfigError(f"--set wants key=value (e.g. clouds.displacement=4), got {item!r}")
         key, value = item.split("=", 1)
         key = key.strip()
-        keys = all_keys(cfg)
-        if key not in keys:
-            close = difflib.get_close_matches(key, keys, n=1, cutoff=0.4)
-            hint = f"; did you mean {close[0]}?" if close else ""
-            raise ConfigError(f"--set: unknown key {key!r}{hint}")
-        sec, name = key.split(".", 1)
-        group = getattr(cfg, sec)
-        new = _parse(value, getattr(group, name), key)
-        try:
-            group = replace(group, **{name: new})
-        except (TypeError, ValueError) as exc:
-            raise ConfigError(f"--set {key}: {exc}") from None
-        cfg = replace(cfg, **{sec: group})
+        if key not in all_keys():
+            raise ConfigError(f"--set: unknown key {key!r}{closest(key, all_keys())}")
+        cfg = set_value(cfg, key, value, text=True)
     return cfg
 
 
-def as_dict(cfg: Config) -> dict:
-    return dataclasses.asdict(cfg)
+__all__ = ["Config", "Layer", "WorldObject", "apply_overrides", "set_value", "schema", "schema_rows", "params_markdown",
+           "default_format", "OBJECT_KINDS", "SECTIONS"]

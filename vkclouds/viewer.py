@@ -17,9 +17,10 @@ from dataclasses import replace
 
 import numpy as np
 
-from vkclouds.config import Layer
+from vkclouds.config import Layer, tuning_limits, tuning_limits_of
 from vkclouds.errors import VkcloudsError
 from vkclouds.scene.camera import Camera
+from vkclouds.scene.layouts import MAX_LAYERS
 
 log = logging.getLogger("vkclouds.viewer")
 
@@ -38,6 +39,12 @@ LOOK_SPEED = 0.15  # degrees per pixel of mouse drag
 
 class NoDisplay(VkcloudsError):
     pass
+
+
+def _clamp(key: str, v: float) -> float:
+    """A tuning key's new value, kept inside the parameter's range from the schema."""
+    lo, hi = tuning_limits(key)
+    return min(hi, max(lo, v))
 
 
 STATS_FRAMES = 4096  # --stats: medians over the last this many frames
@@ -88,22 +95,23 @@ class Viewer:
         elif key == glfw.KEY_SPACE:
             self.paused = not self.paused
         elif key == glfw.KEY_1:
-            self._clouds(displacement=max(0.0, c.displacement - 1.0))
+            self._clouds(displacement=_clamp("clouds.displacement", c.displacement - 1.0))
         elif key == glfw.KEY_2:
-            self._clouds(displacement=min(100.0, c.displacement + 1.0))
+            self._clouds(displacement=_clamp("clouds.displacement", c.displacement + 1.0))
         elif key == glfw.KEY_3:
-            self._clouds(scroll=tuple(x * 0.8 for x in c.scroll))
+            self._clouds(scroll=tuple(_clamp("clouds.scroll", x * 0.8) for x in c.scroll))
         elif key == glfw.KEY_4:
-            self._clouds(scroll=tuple(x * 1.25 for x in c.scroll))
+            self._clouds(scroll=tuple(_clamp("clouds.scroll", x * 1.25) for x in c.scroll))
         elif key == glfw.KEY_5 and len(c.layers) > 1:
             self._clouds(layers=c.layers[:-1])
-        elif key == glfw.KEY_6 and len(c.layers) < 4:
+        elif key == glfw.KEY_6 and len(c.layers) < MAX_LAYERS:
             last = c.layers[-1]
-            self._clouds(layers=(*c.layers, Layer(min(64.0, last.tiling * 2.7), last.weight * 0.55)))
+            lo, hi = tuning_limits_of(Layer, "tiling")
+            self._clouds(layers=(*c.layers, Layer(min(hi, last.tiling * 2.7), last.weight * 0.55)))
         elif key == glfw.KEY_7:
-            self._clouds(edge_px=min(1000.0, c.edge_px * 1.25))
+            self._clouds(edge_px=_clamp("clouds.edge_px", c.edge_px * 1.25))
         elif key == glfw.KEY_8:
-            self._clouds(edge_px=max(1.0, c.edge_px * 0.8))
+            self._clouds(edge_px=_clamp("clouds.edge_px", c.edge_px * 0.8))
         elif key == glfw.KEY_F:
             self.want_wire = True
         elif key == glfw.KEY_P:

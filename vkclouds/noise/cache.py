@@ -16,7 +16,6 @@ import logging
 import math
 import os
 import stat
-from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
@@ -55,7 +54,7 @@ def _header(key: str, data: np.ndarray, payload: bytes, means, params) -> dict:
         "payload_bytes": len(payload),
         "sha256": hashlib.sha256(payload).hexdigest(),
         "means": [float(m) for m in means],
-        "params": _jsonable(asdict(params)),
+        "params": _jsonable(params.identity()),
     }
 
 
@@ -126,7 +125,7 @@ def decode(raw: bytes, key: str, shape, dtype, params) -> tuple[np.ndarray, tupl
     want_dtype = np.dtype(dtype)
     expected = {
         "version": VERSION, "key": key, "shape": list(shape), "dtype": want_dtype.str,
-        "payload_bytes": int(np.prod(shape)) * want_dtype.itemsize, "params": _jsonable(asdict(params)),
+        "payload_bytes": int(np.prod(shape)) * want_dtype.itemsize, "params": _jsonable(params.identity()),
     }
     for name, value in expected.items():
         if header.get(name) != value:

@@ -9,6 +9,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from vkclouds.errors import ConfigError
+from vkclouds.schema import check_dataclass, param
 
 MAPPINGS = ("cos", "linear")
 # format -> (channels it holds, numpy dtype of the stored texels)
@@ -21,24 +22,33 @@ FORMATS = {
     "rgba32f": (4, np.float32),
 }
 MAX_SUPERSAMPLE = 8
-DEFAULT_OCTAVES = (4, 8, 16, 32)  # the multi-channel default: octaves for layered detail
+
+
+def default_format(channels: int) -> str:
+    """The one rule for an unspecified format, for `vkclouds noise`, presets and the renderer alike:
+    half floats (smooth displacement, no 8-bit steps), one channel or four."""
+    return "r16f" if channels == 1 else "rgba16f"
 
 
 @dataclass(frozen=True)
 class NoiseParams:
-    size: int = 128
-    cells: tuple[int, ...] = (8,)
-    supersample: int = 5
-    seed: int = 0
-    mapping: str = "cos"
-    invert: bool = False
-    format: str | None = None  # None: r8 for one channel, rgba8 for several
+    size: int = param(128, 4, 65536, unit="voxels", doc="voxels per axis of the tileable volume (also at most the device's maxImageDimension3D)")
+    cells: tuple[int, ...] = param((8,), kind="cells", unit="cells",
+                                   doc="cell count per axis (the tiling period), 1 to size/2, per channel: 8, or 4,8,16,32 for octaves")
+    supersample: int = param(5, 1, MAX_SUPERSAMPLE, unit="per axis", doc="sub-samples per axis per voxel (5: 125 a voxel)")
+    seed: int = param(0, 0, 2**64 - 1, doc="hash seed of the feature points")
+    mapping: str = param("cos", choices=MAPPINGS, doc="cos(d) round gradient, or linear 1 - d")
+    invert: bool = param(False, doc="store 1 - value")
+    format: str = param("auto", choices=("auto", *FORMATS), doc="stored texel format; auto: r16f for one channel, rgba16f for several")
     origin: tuple[int, int, int] = field(default=(0, 0, 0))  # voxel offset of the domain (tests)
 
     def __post_init__(self):
-        object.__setattr__(self, "cells", tuple(int(c) for c in self.cells) if not isinstance(self.cells, int) else (int(self.cells),))
+        cells = self.cells
+        cells = (cells,) if isinstance(cells, int) and not isinstance(cells, bool) else cells
+        if isinstance(cells, (tuple, list)) and all(isinstance(c, int) and not isinstance(c, bool) for c in cells):
+            object.__setattr__(self, "cells", tuple(cells))
         if self.format is None:
-            object.__setattr__(self, "format", "r8" if len(self.cells) == 1 else "rgba8")
+            object.__setattr__(self, "format", "auto")
         object.__setattr__(self, "origin", tuple(int(o) for o in self.origin))
 
     @property
@@ -46,8 +56,17 @@ class NoiseParams:
         return len(self.cells)
 
     @property
+    def stored(self) -> str:
+        """The texel format: ``format``, or for ``auto`` the one rule, default_format()."""
+        return default_format(len(self.cells)) if self.format == "auto" else self.format
+
+    @property
     def dtype(self):
-        return FORMATS[self.format][1]
+        return FORMATS[self.stored][1]
+
+    def identity(self) -> dict:
+        """Every parameter that changes the bytes (``auto`` resolved): the cache's address and header."""
+        return {**asdict(self), "format": self.stored}
 
     @property
     def subsamples(self) -> int:
@@ -55,31 +74,24 @@ class NoiseParams:
 
     def validate(self, max_size: int | None = None) -> NoiseParams:
         """Raise ConfigError naming the first bad parameter and its allowed range."""
+        check_dataclass("noise", self)
         hi = max_size if max_size is not None else 4096
-        if not isinstance(self.size, int) or not 4 <= self.size <= hi:
-            raise ConfigError(f"noise size must be an integer from 4 to {hi} (maxImageDimension3D), got {self.size!r}")
+        if not 4 <= self.size <= hi:
+            raise ConfigError(f"noise.size must be an integer from 4 to {hi} (maxImageDimension3D), got {self.size!r}")
         if not 1 <= len(self.cells) <= 4:
-            raise ConfigError(f"noise cells: give 1 to 4 cell counts (one per channel), got {len(self.cells)}")
+            raise ConfigError(f"noise.cells: give 1 to 4 cell counts (one per channel), got {len(self.cells)}")
         for c in self.cells:
             if not 1 <= c <= self.size // 2:
-                raise ConfigError(f"noise cells must each be from 1 to size/2 = {self.size // 2} (smaller cells alias), got {c}")
-        if not isinstance(self.supersample, int) or not 1 <= self.supersample <= MAX_SUPERSAMPLE:
-            raise ConfigError(f"noise supersample must be an integer from 1 to {MAX_SUPERSAMPLE} (per axis), got {self.supersample!r}")
-        if not isinstance(self.seed, int) or not 0 <= self.seed < 2**64:
-            raise ConfigError(f"noise seed must be an integer from 0 to 2^64-1, got {self.seed!r}")
-        if self.mapping not in MAPPINGS:
-            raise ConfigError(f"noise mapping must be one of {', '.join(MAPPINGS)}, got {self.mapping!r}")
-        if self.format not in FORMATS:
-            raise ConfigError(f"noise format must be one of {', '.join(FORMATS)}, got {self.format!r}")
-        if FORMATS[self.format][0] < self.channels:
-            raise ConfigError(f"noise format {self.format} holds 1 channel but {self.channels} cell counts were given; use rgba8, rgba16f or rgba32f")
+                raise ConfigError(f"noise.cells must each be from 1 to size/2 = {self.size // 2} (smaller cells alias), got {c}")
+        if FORMATS[self.stored][0] < self.channels:
+            raise ConfigError(f"noise.format {self.stored} holds 1 channel but {self.channels} cell counts were given; use rgba8, rgba16f or rgba32f")
         if any(o < 0 for o in self.origin):
             raise ConfigError(f"noise origin must be non-negative voxels, got {self.origin}")
         return self
 
     def cache_key(self, shader_digest: str) -> str:
         """Content address: every parameter that changes the bytes, plus the shader itself."""
-        blob = json.dumps({**asdict(self), "shader": shader_digest}, sort_keys=True)
+        blob = json.dumps({**self.identity(), "shader": shader_digest}, sort_keys=True)
         return hashlib.sha256(blob.encode()).hexdigest()[:32]
 
 

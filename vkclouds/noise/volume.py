@@ -126,7 +126,7 @@ def generate(ctx, params: NoiseParams, *, use_cache: bool = True) -> NoiseVolume
     shape = (p.size, p.size, p.size, p.channels)
     key = p.cache_key(shader_digest())
     timings: dict = {}
-    image = volume_image(ctx, p.size, p.format)
+    image = volume_image(ctx, p.size, p.stored)
     try:
         hit = cache.load(key, shape, p.dtype, p) if use_cache else None
         if hit is not None:
