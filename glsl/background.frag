@@ -16,27 +16,27 @@ float hg(float cos_theta, float g) {
 }
 
 void main() {
-    vec3 o = vec3(float(b_index) * 0.371 + frame.bg2.y * 0.013, float(b_index) * 0.173, frame.camera.w * 0.003);
+    vec3 o = vec3(float(b_index) * 0.371 + frame.bg_seed * 0.013, float(b_index) * 0.173, frame.time * 0.003);
     float n1 = textureLod(noise_volume, o + vec3(b_uv.x * 0.35, b_uv.y * 0.18, 0.0), 0.0).r;
     float n2 = textureLod(noise_volume, o * 1.7 + vec3(b_uv.x * 0.9, b_uv.y * 0.45, 0.31), 0.0).r;
     float noise = (n1 - 0.54) / 0.46 * 0.7 + (n2 - 0.54) / 0.46 * 0.3;  // 0..1
     // a rounded heap with a flatter base
     vec2 q = vec2(b_uv.x, b_uv.y * 1.5 + 0.45);
     float heap = 1.0 - dot(q, q) * 0.55 - max(-b_uv.y - 0.55, 0.0) * 3.0;
-    float shape = noise * 0.75 + heap * 0.55 - (1.0 - frame.bg1.x) * 0.9;
+    float shape = noise * 0.75 + heap * 0.55 - (1.0 - frame.bg_coverage) * 0.9;
     float alpha = smoothstep(0.35, 0.45, shape) * smoothstep(1.0, 0.82, max(abs(b_uv.x), abs(b_uv.y)));  // never a cut edge
     float thick = smoothstep(0.35, 0.9, shape);  // 0 at the edges, 1 deep inside
     if (alpha <= 0.0) discard;
     vec3 v = normalize(b_dir);
-    float cos_theta = dot(v, frame.sun_dir.xyz);
-    vec3 ambient = frame.sky_ambient.rgb * frame.sun_color.w * (0.8 + 0.3 * b_uv.y);
+    float cos_theta = dot(v, frame.sun_dir);
+    vec3 ambient = frame.sky_ambient * frame.ambient * (0.8 + 0.3 * b_uv.y);
     // lit from above and from the sun's side, darker at the base
-    vec3 lit = frame.bg_color.rgb * (ambient * 1.2 + frame.sun_color.rgb * (0.55 + 0.35 * b_uv.y) * mix(0.6, 1.0, thick));
+    vec3 lit = frame.bg_color * (ambient * 1.2 + frame.sun_color * (0.55 + 0.35 * b_uv.y) * mix(0.6, 1.0, thick));
     float thin = 1.0 - thick;
-    vec3 through = frame.sun_color.rgb * frame.bg1.y * hg(cos_theta, frame.bg1.z) * 0.08 * thin;
-    vec3 silver = frame.sun_color.rgb * frame.bg1.w * pow(thin, 3.0) * pow(max(cos_theta, 0.0), 6.0);
+    vec3 through = frame.sun_color * frame.bg_transmission * hg(cos_theta, frame.bg_phase_g) * 0.08 * thin;
+    vec3 silver = frame.sun_color * frame.bg_silver * pow(thin, 3.0) * pow(max(cos_theta, 0.0), 6.0);
     vec3 c = lit + through + silver;
     // their bases melt into the horizon haze
-    c = mix(frame.fog_color.rgb, c, smoothstep(-1.0, 0.1, b_uv.y) * 0.75 + 0.25);
+    c = mix(frame.fog_color, c, smoothstep(-1.0, 0.1, b_uv.y) * 0.75 + 0.25);
     color = vec4(c, alpha);
 }

@@ -12,14 +12,14 @@ layout(location = 0) out vec4 color;
 
 void main() {
     vec3 n = normalize(e_normal);
-    vec3 l = frame.sun_dir.xyz;
-    float wrap = frame.sun_dir.w;
+    vec3 l = frame.sun_dir;
+    float wrap = frame.wrap;
     float diffuse = clamp((dot(n, l) + wrap) / (1.0 + wrap), 0.0, 1.0);
     diffuse = smoothstep(0.0, 1.0, diffuse);  // a softer, toon-like falloff
     float occ = e_occlusion;
-    vec3 ambient = mix(frame.bounce_ambient.rgb, frame.sky_ambient.rgb, n.y * 0.5 + 0.5) * frame.sun_color.w;
-    vec3 lit = frame.albedo.rgb * (frame.sun_color.rgb * diffuse * mix(0.55, 1.0, occ) + ambient * occ);
+    vec3 ambient = mix(frame.bounce_ambient, frame.sky_ambient, n.y * 0.5 + 0.5) * frame.ambient;
+    vec3 lit = frame.albedo * (frame.sun_color * diffuse * mix(0.55, 1.0, occ) + ambient * occ);
     // the plane itself fades into the fog before its rim (and fog.glsl's estimate takes over)
-    float rim = smoothstep(frame.tess.z, frame.tess.w, distance(e_world.xz, frame.origin.xy));
-    color = vec4(mix(apply_fog(lit, e_world, false), frame.fog_color.rgb, rim), 1.0);
+    float rim = smoothstep(frame.fade_start, frame.fade_end, distance(e_world.xz, frame.plane_origin));
+    color = vec4(mix(apply_fog(lit, e_world, false), frame.fog_color, rim), 1.0);
 }

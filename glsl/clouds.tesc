@@ -13,17 +13,17 @@ layout(location = 0) out vec3 c_world[];
 
 float edge_level(vec3 a, vec3 b) {
     vec3 mid = 0.5 * (a + b);
-    float dist = max(distance(mid, frame.camera.xyz), 1e-3);
-    float pixels = distance(a, b) * frame.screen.z / dist;
-    return clamp(pixels / frame.screen.w, 1.0, frame.tess.x);
+    float dist = max(distance(mid, frame.camera_pos), 1e-3);
+    float pixels = distance(a, b) * frame.focal_px / dist;
+    return clamp(pixels / frame.edge_px, 1.0, frame.max_level);
 }
 
 bool culled(vec3 c0) {
-    float g = frame.tess.y;
+    float g = frame.displacement_bound;
     vec3 lo = c0 - vec3(g);
     vec3 hi = c0 + vec3(1.0 + g, g, 1.0 + g);
-    vec2 nearest = clamp(frame.origin.xy, c0.xz, c0.xz + 1.0);
-    if (distance(nearest, frame.origin.xy) > frame.tess.w + g) return true;
+    vec2 nearest = clamp(frame.plane_origin, c0.xz, c0.xz + 1.0);
+    if (distance(nearest, frame.plane_origin) > frame.fade_end + g) return true;
     for (int i = 0; i < 6; ++i) {
         vec4 p = frame.frustum[i];
         vec3 far_corner = mix(lo, hi, step(0.0, p.xyz));

@@ -7,5 +7,5 @@ layout(location = 0) in vec2 corner;
 layout(location = 0) out vec3 v_world;
 
 void main() {
-    v_world = vec3(corner.x + frame.origin.x, frame.origin.z, corner.y + frame.origin.y);
+    v_world = vec3(corner.x + frame.plane_origin.x, frame.plane_height, corner.y + frame.plane_origin.y);
 }

@@ -13,7 +13,7 @@ layout(location = 1) out vec3 e_normal;
 layout(location = 2) out float e_occlusion;
 
 void main() {
-    vec3 p = vec3(corner.x + frame.origin.x, frame.origin.z, corner.y + frame.origin.y);
+    vec3 p = vec3(corner.x + frame.plane_origin.x, frame.plane_height, corner.y + frame.plane_origin.y);
     vec3 normal;
     float occlusion;
     displace(p, normal, occlusion);

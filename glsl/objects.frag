@@ -11,9 +11,9 @@ layout(location = 0) out vec4 color;
 
 void main() {
     vec3 n = normalize(o_normal);
-    float wrap = frame.sun_dir.w * 0.5;
-    float diffuse = clamp((dot(n, frame.sun_dir.xyz) + wrap) / (1.0 + wrap), 0.0, 1.0);
-    vec3 ambient = mix(frame.bounce_ambient.rgb, frame.sky_ambient.rgb, n.y * 0.5 + 0.5) * frame.sun_color.w;
-    vec3 lit = o_albedo * (frame.sun_color.rgb * diffuse + ambient);
+    float wrap = frame.wrap * 0.5;
+    float diffuse = clamp((dot(n, frame.sun_dir) + wrap) / (1.0 + wrap), 0.0, 1.0);
+    vec3 ambient = mix(frame.bounce_ambient, frame.sky_ambient, n.y * 0.5 + 0.5) * frame.ambient;
+    vec3 lit = o_albedo * (frame.sun_color * diffuse + ambient);
     color = vec4(apply_fog(lit, o_world, true), 1.0);
 }

@@ -89,17 +89,45 @@ def test_far_patches_have_level_one_on_every_edge():
         assert np.all(623.5 / np.sqrt(mx**2 + 13**2 + mz**2) / 28.0 < 0.9)
 
 
-def test_frame_uniform_layout_is_std140():
-    assert FRAME_DTYPE.itemsize == 592
-    for name, off in FRAME_OFFSETS.items():
-        assert FRAME_DTYPE.fields[name][1] == off and off % 16 == 0
-    # the GLSL block declares the same members in the same order
+def _spirv_block_offsets(code: bytes, block: str) -> dict[str, int]:
+    """Member name -> Offset decoration of the struct named ``block`` in a SPIR-V module (what
+    glslang laid out, independently of our numpy layout)."""
+    import struct
+
+    words = struct.unpack(f"<{len(code) // 4}I", code)
+    names, members, offsets = {}, {}, {}
+    i = 5
+    while i < len(words):
+        op, n = words[i] & 0xFFFF, words[i] >> 16
+        args = words[i + 1 : i + n]
+        text = lambda ws: bytes(b for w in ws for b in w.to_bytes(4, "little")).split(b"\0")[0].decode()  # noqa: E731
+        if op == 5:  # OpName
+            names[args[0]] = text(args[1:])
+        elif op == 6:  # OpMemberName
+            members[(args[0], args[1])] = text(args[2:])
+        elif op == 72 and args[2] == 35:  # OpMemberDecorate ... Offset
+            offsets[(args[0], args[1])] = args[3]
+        i += n
+    sid = next(k for k, v in names.items() if v == block)
+    return {members[(sid, m)]: off for (s_, m), off in sorted(offsets.items()) if s_ == sid}
+
+
+@pytest.mark.parametrize("module", ["clouds.frag.spv", "clouds.tesc.spv", "background.frag.spv", "sky.frag.spv"])
+def test_frame_uniform_layout_matches_the_compiled_shaders(module):
+    """FRAME_DTYPE's offsets are those glslang gave the Frame block in the committed SPIR-V, and
+    frame.glsl's block is the one generated from FRAME_MEMBERS."""
     from pathlib import Path
 
-    src = (Path(__file__).resolve().parent.parent / "glsl" / "include" / "frame.glsl").read_text()
-    block = src[src.index("uniform Frame {") : src.index("} frame;")]
-    members = [ln.split()[1].split("[")[0].rstrip(";") for ln in block.splitlines()[1:] if ln.strip() and not ln.strip().startswith("//")]
-    assert members == list(FRAME_DTYPE.names)
+    from vkclouds.scene.layouts import FRAME_MEMBERS, with_frame_block
+
+    root = Path(__file__).resolve().parent.parent
+    got = _spirv_block_offsets((root / "spirv" / module).read_bytes(), "Frame")
+    assert list(got) == [m.name for m in FRAME_MEMBERS] == list(FRAME_DTYPE.names)
+    assert got == FRAME_OFFSETS
+    assert all(FRAME_DTYPE.fields[name][1] == off for name, off in got.items())
+    src = (root / "glsl" / "include" / "frame.glsl").read_text()
+    assert with_frame_block(src) == src
+    assert FRAME_DTYPE.itemsize % 16 == 0 and FRAME_DTYPE.itemsize >= max(got.values()) + 4
 
 
 def test_displacement_bound_uses_the_measured_spread():

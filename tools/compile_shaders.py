@@ -1,6 +1,9 @@
 #!/usr/bin/env python3
 """Compile every glsl/NAME.STAGE into spirv/NAME.STAGE.spv (glslangValidator -V --target-env vulkan1.2).
 
+First the Frame uniform block of glsl/include/frame.glsl is regenerated from FRAME_MEMBERS in
+vkclouds/scene/layouts.py, so the GLSL and the numpy layout cannot drift apart.
+
 --check recompiles into a temp dir and fails on any stale, missing or orphaned .spv, then runs
 spirv-val on every committed module: the CI step that keeps spirv/ 1:1 with glsl/.
 """
@@ -15,6 +18,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+from vkclouds.scene.layouts import with_frame_block  # noqa: E402
 from vkclouds.shadertools import ToolMissing, compile_tree, spirv_val  # noqa: E402
 
 
@@ -27,6 +31,11 @@ def main(argv=None) -> int:
     try:
         if args.check:
             return check(args.glsl, args.spirv)
+        frame = args.glsl / "include" / "frame.glsl"
+        text = frame.read_text()
+        if with_frame_block(text) != text:
+            frame.write_text(with_frame_block(text))
+            print(f"regenerated the Frame block of {frame} from FRAME_MEMBERS")
         diags = compile_tree(args.glsl, args.spirv)
     except ToolMissing as exc:
         print(f"compile_shaders: {exc}", file=sys.stderr)
@@ -44,6 +53,9 @@ def main(argv=None) -> int:
 
 def check(glsl: Path, spirv: Path) -> int:
     problems = []
+    frame = glsl / "include" / "frame.glsl"
+    if with_frame_block(frame.read_text()) != frame.read_text():
+        problems.append(f"{frame}: the Frame block differs from FRAME_MEMBERS in vkclouds/scene/layouts.py (run tools/compile_shaders.py)")
     with tempfile.TemporaryDirectory() as tmp:
         fresh = Path(tmp)
         diags = compile_tree(glsl, fresh)

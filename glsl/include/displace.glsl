@@ -15,12 +15,12 @@ void displace(inout vec3 p, out vec3 normal, out float occlusion) {
     vec3 local_normal = vec3(0.0, 0.0, 1.0);
     normal = N;
     occlusion = 1.0;
-    float mean = frame.tiling.w;
+    float mean = frame.noise_mean;
     for (int i = 0; i < LAYER_COUNT; ++i) {
         float tile = frame.layers[i].x;
         float disp = frame.layers[i].y;
         float bump = frame.layers[i].z;
-        vec3 uvw = p * 0.01 * frame.tiling.xyz * tile + frame.camera.w * frame.scroll.xyz;
+        vec3 uvw = p * 0.01 * frame.tiling * tile + frame.time * frame.scroll;
         float d = textureLod(noise_volume, uvw, 0.0).r;
         float d_t = textureLod(noise_volume, uvw + T * 0.05, 0.0).r;
         float d_b = textureLod(noise_volume, uvw + B * 0.05, 0.0).r;

@@ -1,32 +1,58 @@
-// Per-frame uniforms shared by every world shader (mirrored by vkclouds/scene/layouts.py).
+// Per-frame uniforms shared by every world shader; the block is generated from FRAME_MEMBERS in
+// vkclouds/scene/layouts.py (edit it there, then run tools/compile_shaders.py).
 #ifndef VKCLOUDS_FRAME_GLSL
 #define VKCLOUDS_FRAME_GLSL
 
+// generated:begin (FRAME_MEMBERS in vkclouds/scene/layouts.py; tools/compile_shaders.py writes it)
 layout(std140, set = 0, binding = 0) uniform Frame {
-    mat4 view_proj;
-    mat4 inv_view_proj;
-    vec4 camera;         // xyz position, w time (s)
-    vec4 origin;         // x, z of the snapped plane origin, plane height, radius
-    vec4 screen;         // width, height, focal length (px), target edge length (px)
-    vec4 tess;           // max level, displacement bound (m), fade start (m), fade end (m)
-    vec4 frustum[6];
-    vec4 tiling;         // xyz noise tiling (periods per 100 m), w noise mean
-    vec4 scroll;         // xyz noise scroll per second, w layer count
-    vec4 layers[4];      // tiling factor, displacement * weight, bump, 0
-    vec4 sun_dir;        // xyz towards the sun, w wrap
-    vec4 sun_color;      // linear rgb * intensity, w ambient strength
-    vec4 sky_ambient;
-    vec4 bounce_ambient;
-    vec4 albedo;
-    vec4 fog_color;
-    vec4 fog;            // start, end, band below the estimated cloud surface, estimate on (1)
-    vec4 sky_zenith;
-    vec4 sky_horizon;
-    vec4 bg0;            // background: distance, height, size, count
-    vec4 bg1;            // coverage, transmission, phase g, silver
-    vec4 bg2;            // first azimuth (radians), seed
-    vec4 bg_color;
+    mat4 view_proj;             // world -> clip
+    mat4 inv_view_proj;         // clip -> world
+    vec4 frustum[6];            // world-space planes (xyz normal inward, w distance)
+    vec4 layers[4];             // per noise layer: tiling factor, displacement x weight (m), bump, 0
+    vec3 camera_pos;            // m
+    float time;                 // s
+    vec2 plane_origin;          // x, z of the snapped cloud-plane origin (m)
+    float plane_height;         // m
+    float plane_radius;         // m
+    vec2 screen_size;           // px
+    float focal_px;             // focal length in pixels
+    float edge_px;              // tessellation target edge length (px)
+    float max_level;            // tessellation level cap (the config's, clamped to the device's)
+    float displacement_bound;   // largest distance a vertex moves (m)
+    float fade_start;           // where the plane starts fading into the fog (m from its origin)
+    float fade_end;             // where it has faded (m from its origin)
+    vec3 tiling;                // noise periods per 100 m
+    float noise_mean;           // measured mean of the volume's first channel
+    vec3 scroll;                // noise scroll per second
+    float noise_spread;         // largest |value - mean| of the first channel
+    vec3 sun_dir;               // towards the sun
+    float wrap;                 // wrapped diffuse
+    vec3 sun_color;             // linear rgb x intensity
+    float ambient;              // ambient strength
+    vec3 sky_ambient;           // linear rgb
+    float fog_start;            // m
+    vec3 bounce_ambient;        // linear rgb
+    float fog_end;              // m
+    vec3 albedo;                // linear rgb
+    float fog_band;             // m below the estimated cloud surface
+    vec3 fog_color;             // linear rgb
+    float fog_clouds;           // 1: estimate the cloud surface beyond the mesh
+    vec3 sky_zenith;            // linear rgb
+    float bg_distance;          // background ring radius (m)
+    vec3 sky_horizon;           // linear rgb
+    float bg_height;            // background base height above the plane (m)
+    vec3 bg_color;              // linear rgb
+    float bg_size;              // background billboard width (m)
+    float bg_count;             // background billboards drawn (0: none)
+    float bg_coverage;
+    float bg_transmission;
+    float bg_phase_g;
+    float bg_silver;
+    float bg_azimuth;           // radians
+    float bg_seed;              // 0 .. 1023
+    float pad0;
 } frame;
+// generated:end
 
 layout(set = 0, binding = 1) uniform sampler3D noise_volume;
 

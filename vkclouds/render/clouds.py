@@ -207,7 +207,7 @@ class CloudRenderer:
         visible = self.mesh.visible_patches(planes, origin, c.height, displacement_bound(c, self.spread),
                                             eye=camera.position, fade_end=c.fade_end * c.radius)
         s.ubo.write(u)
-        levels = edge_levels(self.mesh.patch_min[visible], origin, c.height, camera.position, float(u["screen"][2]), c.edge_px)
+        levels = edge_levels(self.mesh.patch_min[visible], origin, c.height, camera.position, float(u["focal_px"]), c.edge_px)
         if flat:
             self.ensure_flat()
             far = np.ones(len(visible), bool)
@@ -215,7 +215,7 @@ class CloudRenderer:
             # level 1 on every edge, with a margin so the GPU's rounding clamps it to exactly 1 too
             far = levels.max(axis=1) < FAR_MARGIN
         near_idx, far_idx = visible[~far], visible[far]
-        draws = batches(tess_vertex_bound(levels[~far], float(u["tess"][0])), TESS_VERTICES_PER_DRAW)
+        draws = batches(tess_vertex_bound(levels[~far], float(u["max_level"])), TESS_VERTICES_PER_DRAW)
         if len(near_idx):
             s.indices.write(patch_indices(near_idx))
         if len(far_idx):
@@ -244,7 +244,7 @@ class CloudRenderer:
             draw(cmd, self.object_count)
         self.sky.bind(cmd, s.set)
         draw(cmd, 3)
-        count = int(frame.uniforms["bg0"][3]) if frame.background else 0
+        count = int(frame.uniforms["bg_count"]) if frame.background else 0
         if count:
             # after the sky: blended over it, depth-tested against the world, never in front of it
             self.background.bind(cmd, s.set)

@@ -4,6 +4,7 @@ offsets, and filled from the config and camera (pure numpy; no Vulkan)."""
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -11,41 +12,114 @@ from vkclouds.scene.camera import Camera, frustum_planes
 
 MAX_LAYERS = 4
 
-# (name, numpy shape) in declaration order; every member is 16-byte aligned in std140.
-_FIELDS = [
-    ("view_proj", (4, 4)),
-    ("inv_view_proj", (4, 4)),
-    ("camera", (4,)),  # xyz position, w time (s)
-    ("origin", (4,)),  # x, z of the snapped plane origin, plane height, radius
-    ("screen", (4,)),  # width, height, focal length (px), target edge length (px)
-    ("tess", (4,)),  # max level, displacement bound (m), fade start (m), fade end (m)
-    ("frustum", (6, 4)),
-    ("tiling", (4,)),  # xyz noise tiling (periods per 100 m), w noise mean
-    ("scroll", (4,)),  # xyz noise scroll per second, w layer count
-    ("layers", (MAX_LAYERS, 4)),  # tiling factor, displacement * weight, bump, 0
-    ("sun_dir", (4,)),  # xyz towards the sun, w wrap
-    ("sun_color", (4,)),  # linear rgb * intensity, w ambient strength
-    ("sky_ambient", (4,)),
-    ("bounce_ambient", (4,)),
-    ("albedo", (4,)),
-    ("fog_color", (4,)),
-    ("fog", (4,)),  # start, end, band below the estimated cloud surface, 1 if that estimate is on
-    ("sky_zenith", (4,)),
-    ("sky_horizon", (4,)),
-    ("bg0", (4,)),  # background: distance, height, size, count
-    ("bg1", (4,)),  # coverage, transmission, phase g, silver
-    ("bg2", (4,)),  # first azimuth (radians), seed, 0, 0
-    ("bg_color", (4,)),  # linear rgb
-]
-FRAME_DTYPE = np.dtype([(n, np.float32, s) for n, s in _FIELDS])
-FRAME_OFFSETS = {
-    "view_proj": 0, "inv_view_proj": 64, "camera": 128, "origin": 144, "screen": 160, "tess": 176,
-    "frustum": 192, "tiling": 288, "scroll": 304, "layers": 320, "sun_dir": 384, "sun_color": 400,
-    "sky_ambient": 416, "bounce_ambient": 432, "albedo": 448, "fog_color": 464, "fog": 480,
-    "sky_zenith": 496, "sky_horizon": 512, "bg0": 528, "bg1": 544, "bg2": 560, "bg_color": 576,
-}
-assert FRAME_DTYPE.itemsize == 592, FRAME_DTYPE.itemsize
-assert all(FRAME_DTYPE.fields[k][1] == v for k, v in FRAME_OFFSETS.items())
+
+@dataclass(frozen=True)
+class Member:
+    """One member of the Frame uniform block: GLSL type, array length (0: none), what it holds."""
+
+    name: str
+    type: str
+    count: int = 0
+    doc: str = ""
+
+
+# The Frame uniform block, declared once: glsl/include/frame.glsl is generated from this list
+# (tools/compile_shaders.py writes it; --check and tests/test_schema.py fail when it is stale),
+# and FRAME_DTYPE below mirrors it with std140 offsets.
+FRAME_MEMBERS = (
+    Member("view_proj", "mat4", doc="world -> clip"),
+    Member("inv_view_proj", "mat4", doc="clip -> world"),
+    Member("frustum", "vec4", 6, "world-space planes (xyz normal inward, w distance)"),
+    Member("layers", "vec4", MAX_LAYERS, "per noise layer: tiling factor, displacement x weight (m), bump, 0"),
+    Member("camera_pos", "vec3", doc="m"),
+    Member("time", "float", doc="s"),
+    Member("plane_origin", "vec2", doc="x, z of the snapped cloud-plane origin (m)"),
+    Member("plane_height", "float", doc="m"),
+    Member("plane_radius", "float", doc="m"),
+    Member("screen_size", "vec2", doc="px"),
+    Member("focal_px", "float", doc="focal length in pixels"),
+    Member("edge_px", "float", doc="tessellation target edge length (px)"),
+    Member("max_level", "float", doc="tessellation level cap (the config's, clamped to the device's)"),
+    Member("displacement_bound", "float", doc="largest distance a vertex moves (m)"),
+    Member("fade_start", "float", doc="where the plane starts fading into the fog (m from its origin)"),
+    Member("fade_end", "float", doc="where it has faded (m from its origin)"),
+    Member("tiling", "vec3", doc="noise periods per 100 m"),
+    Member("noise_mean", "float", doc="measured mean of the volume's first channel"),
+    Member("scroll", "vec3", doc="noise scroll per second"),
+    Member("noise_spread", "float", doc="largest |value - mean| of the first channel"),
+    Member("sun_dir", "vec3", doc="towards the sun"),
+    Member("wrap", "float", doc="wrapped diffuse"),
+    Member("sun_color", "vec3", doc="linear rgb x intensity"),
+    Member("ambient", "float", doc="ambient strength"),
+    Member("sky_ambient", "vec3", doc="linear rgb"),
+    Member("fog_start", "float", doc="m"),
+    Member("bounce_ambient", "vec3", doc="linear rgb"),
+    Member("fog_end", "float", doc="m"),
+    Member("albedo", "vec3", doc="linear rgb"),
+    Member("fog_band", "float", doc="m below the estimated cloud surface"),
+    Member("fog_color", "vec3", doc="linear rgb"),
+    Member("fog_clouds", "float", doc="1: estimate the cloud surface beyond the mesh"),
+    Member("sky_zenith", "vec3", doc="linear rgb"),
+    Member("bg_distance", "float", doc="background ring radius (m)"),
+    Member("sky_horizon", "vec3", doc="linear rgb"),
+    Member("bg_height", "float", doc="background base height above the plane (m)"),
+    Member("bg_color", "vec3", doc="linear rgb"),
+    Member("bg_size", "float", doc="background billboard width (m)"),
+    Member("bg_count", "float", doc="background billboards drawn (0: none)"),
+    Member("bg_coverage", "float"),
+    Member("bg_transmission", "float"),
+    Member("bg_phase_g", "float"),
+    Member("bg_silver", "float"),
+    Member("bg_azimuth", "float", doc="radians"),
+    Member("bg_seed", "float", doc="0 .. 1023"),
+    Member("pad0", "float"),
+)
+
+_STD140 = {"float": (4, 4, ()), "vec2": (8, 8, (2,)), "vec3": (16, 12, (3,)), "vec4": (16, 16, (4,)), "mat4": (16, 64, (4, 4))}
+
+
+def std140_layout(members) -> tuple[np.dtype, dict[str, int]]:
+    """numpy dtype and offsets of a std140 block (arrays: a 16-byte stride per element)."""
+    names, formats, offsets = [], [], []
+    offset = 0
+    for m in members:
+        align, size, shape = _STD140[m.type]
+        if m.count:
+            if m.type not in ("vec4", "mat4"):
+                raise ValueError(f"{m.name}: only vec4/mat4 arrays are laid out here")
+            align, size, shape = 16, size * m.count, (m.count, *shape)
+        offset = (offset + align - 1) // align * align
+        names.append(m.name)
+        formats.append((np.float32, shape) if shape else np.float32)
+        offsets.append(offset)
+        offset += size
+    itemsize = (offset + 15) // 16 * 16
+    dtype = np.dtype({"names": names, "formats": formats, "offsets": offsets, "itemsize": itemsize})
+    return dtype, dict(zip(names, offsets, strict=True))
+
+
+FRAME_DTYPE, FRAME_OFFSETS = std140_layout(FRAME_MEMBERS)
+assert FRAME_DTYPE.itemsize == 560, FRAME_DTYPE.itemsize  # a guard: a new member changes it on purpose
+
+GLSL_BEGIN = "// generated:begin (FRAME_MEMBERS in vkclouds/scene/layouts.py; tools/compile_shaders.py writes it)\n"
+GLSL_END = "// generated:end\n"
+
+
+def frame_glsl_block() -> str:
+    """The Frame uniform block as GLSL, between the generated markers of glsl/include/frame.glsl."""
+    lines = [GLSL_BEGIN, "layout(std140, set = 0, binding = 0) uniform Frame {\n"]
+    for m in FRAME_MEMBERS:
+        decl = f"    {m.type} {m.name}{f'[{m.count}]' if m.count else ''};"
+        lines.append(f"{decl:<32}// {m.doc}\n" if m.doc else decl + "\n")
+    lines += ["} frame;\n", GLSL_END]
+    return "".join(lines)
+
+
+def with_frame_block(text: str) -> str:
+    """``text`` (frame.glsl) with its generated block rewritten from FRAME_MEMBERS."""
+    head, rest = text.split(GLSL_BEGIN, 1)
+    _, tail = rest.split(GLSL_END, 1)
+    return head + frame_glsl_block() + tail
 
 
 def srgb_to_linear(c) -> np.ndarray:
@@ -66,6 +140,7 @@ def displacement_bound(clouds, spread: float = 1.0) -> float:
 
 def frame_uniforms(cfg, camera: Camera, origin: tuple[int, int], noise_mean: float, max_level: float,
                    width: int | None = None, height: int | None = None, spread: float = 1.0) -> np.ndarray:
+    """The Frame block for one frame, by member name (FRAME_MEMBERS)."""
     c, lt, fog = cfg.clouds, cfg.light, cfg.fog
     w = width or cfg.render.width
     h = height or cfg.render.height
@@ -73,27 +148,42 @@ def frame_uniforms(cfg, camera: Camera, origin: tuple[int, int], noise_mean: flo
     u = np.zeros((), FRAME_DTYPE)
     u["view_proj"] = vp.T  # GLSL is column-major
     u["inv_view_proj"] = np.linalg.inv(vp).T
-    u["camera"] = (*camera.position, cfg.render.time)
-    u["origin"] = (origin[0], origin[1], c.height, c.radius)
-    u["screen"] = (w, h, camera.focal_px(h), c.edge_px)
-    u["tess"] = (min(c.max_level, max_level), displacement_bound(c, spread), c.fade_start * c.radius, c.fade_end * c.radius)
     u["frustum"] = frustum_planes(vp)
-    u["tiling"] = (*c.tiling, noise_mean)
-    u["scroll"] = (*c.scroll, len(c.layers))
     for i, layer in enumerate(c.layers):
         u["layers"][i] = (layer.tiling, c.displacement * layer.weight, c.bump, 0.0)
-    u["sun_dir"] = (*sun_direction(lt.sun_elevation, lt.sun_azimuth), lt.wrap)
-    u["sun_color"] = (*(srgb_to_linear(lt.sun_color) * lt.sun_intensity), lt.ambient)
-    u["sky_ambient"] = (*srgb_to_linear(lt.sky_ambient), 0)
-    u["bounce_ambient"] = (*srgb_to_linear(lt.bounce_ambient), 0)
-    u["albedo"] = (*srgb_to_linear(lt.albedo), 0)
-    u["fog_color"] = (*srgb_to_linear(fog.color), 0)
-    u["fog"] = (fog.start, fog.end, fog.band, 1.0 if fog.clouds else 0.0)
+    u["camera_pos"] = camera.position
+    u["time"] = cfg.render.time
+    u["plane_origin"] = origin
+    u["plane_height"] = c.height
+    u["plane_radius"] = c.radius
+    u["screen_size"] = (w, h)
+    u["focal_px"] = camera.focal_px(h)
+    u["edge_px"] = c.edge_px
+    u["max_level"] = min(c.max_level, max_level)
+    u["displacement_bound"] = displacement_bound(c, spread)
+    u["fade_start"] = c.fade_start * c.radius
+    u["fade_end"] = c.fade_end * c.radius
+    u["tiling"] = c.tiling
+    u["noise_mean"] = noise_mean
+    u["scroll"] = c.scroll
+    u["noise_spread"] = spread
+    u["sun_dir"] = sun_direction(lt.sun_elevation, lt.sun_azimuth)
+    u["wrap"] = lt.wrap
+    u["sun_color"] = srgb_to_linear(lt.sun_color) * lt.sun_intensity
+    u["ambient"] = lt.ambient
+    u["sky_ambient"] = srgb_to_linear(lt.sky_ambient)
+    u["bounce_ambient"] = srgb_to_linear(lt.bounce_ambient)
+    u["albedo"] = srgb_to_linear(lt.albedo)
+    u["fog_color"] = srgb_to_linear(fog.color)
+    u["fog_start"], u["fog_end"], u["fog_band"] = fog.start, fog.end, fog.band
+    u["fog_clouds"] = 1.0 if fog.clouds else 0.0
+    u["sky_zenith"] = srgb_to_linear(lt.sky_zenith)
+    u["sky_horizon"] = srgb_to_linear(lt.sky_horizon)
     bg = cfg.background
-    u["bg0"] = (bg.distance, bg.height, bg.size, bg.count if bg.enabled else 0)
-    u["bg1"] = (bg.coverage, bg.transmission, bg.phase_g, bg.silver)
-    u["bg2"] = (math.radians(bg.azimuth), bg.seed % 1024, 0, 0)
-    u["bg_color"] = (*srgb_to_linear(bg.color), 0)
-    u["sky_zenith"] = (*srgb_to_linear(lt.sky_zenith), 0)
-    u["sky_horizon"] = (*srgb_to_linear(lt.sky_horizon), 0)
+    u["bg_distance"], u["bg_height"], u["bg_size"] = bg.distance, bg.height, bg.size
+    u["bg_count"] = bg.count if bg.enabled else 0
+    u["bg_coverage"], u["bg_transmission"], u["bg_phase_g"], u["bg_silver"] = bg.coverage, bg.transmission, bg.phase_g, bg.silver
+    u["bg_azimuth"] = math.radians(bg.azimuth)
+    u["bg_seed"] = bg.seed % 1024
+    u["bg_color"] = srgb_to_linear(bg.color)
     return u
