@@ -2,7 +2,7 @@
 // Tileable 3D Worley (F1) noise volume: each voxel is the mean of S^3 sub-samples of
 // cos(d) or 1-d, d = distance to the nearest feature point, one point per cell, period C cells.
 //
-// Shaped for llvmpipe (shared/DESIGN.md §4), which vectorises along local_size_x and runs
+// Shaped for llvmpipe (docs/ARCHITECTURE.md, "Facts about llvmpipe"), which vectorises along local_size_x and runs
 // loops for the longest lane: per voxel, hash the 3x3x3 cells around the voxel's cell once,
 // keep only the cells that can hold the nearest point for *some* sub-sample of the voxel
 // (box lower bound <= the best box upper bound), then for each kept cell update all S^3

@@ -17,13 +17,11 @@ import signal
 import sys
 import threading
 import time
-from pathlib import Path
 
 from vkclouds import __version__
 from vkclouds.errors import ConfigError, UsageError, VkcloudsError
 
 log = logging.getLogger("vkclouds")
-MAX_FRAMES = 100000  # frames in one animation
 
 
 # ---------------------------------------------------------------- helpers
@@ -164,82 +162,17 @@ def cmd_presets(args) -> int:
 
 
 def cmd_check_shaders(args) -> int:
-    import tempfile
+    from vkclouds.checkshaders import check_shaders
 
-    from vkclouds.shadertools import Diagnostic, ToolMissing, check_input_file, compile_glsl, find_sources, spirv_val, stage_of
-
-    for p in args.paths:
-        if not Path(p).exists():
-            raise ConfigError(f"check-shaders: {p} does not exist")
-        why = check_input_file(Path(p)) if not Path(p).is_dir() else None
-        if why:
-            raise ConfigError(f"check-shaders: cannot read {p}: {why}")
-    sources = find_sources(args.paths)
-    bad_ext = [s for s in sources if not stage_of(s)]
-    if bad_ext:
-        raise ConfigError(f"check-shaders: cannot tell the stage of {bad_ext[0]} (use .vert .tesc .tese .geom .frag .comp)")
-    if not sources:
-        raise ConfigError(f"check-shaders: no GLSL shaders (.vert .tesc .tese .geom .frag .comp) under {' '.join(args.paths)}")
-    ctx = None
-    device_note = None
-    stack = contextlib.ExitStack()
-    if not args.no_device:
-        from vkclouds.gpu import Context
-
-        try:
-            ctx = Context(validation=True, gpu=args.gpu)  # the driver checks always run with validation
-            ctx.log_validation = False  # reported per file below
-        except VkcloudsError as exc:
-            device_note = f"driver checks skipped: {exc}"
-            ctx = None
-    results = []
-    try:
-        from vkclouds.gpu.check import driver_check
-
-        tmpdir = stack.enter_context(tempfile.TemporaryDirectory(prefix="vkclouds-check-"))
-        for i, src in enumerate(sources):
-            includes = [*args.include, src.parent / "include"]
-            spv = Path(tmpdir) / f"{i}.spv"
-            try:
-                diags = compile_glsl(src, spv, include_dirs=includes, defines=args.define)
-            except ToolMissing as exc:
-                raise ConfigError(f"check-shaders: {exc}") from None
-            errors = [d for d in diags if d.severity == "error"]
-            if len(errors) > 1:  # glslang's follow-on "Missing entry point" adds nothing
-                diags = [d for d in diags if "Missing entry point" not in d.message]
-            if not errors:
-                diags += spirv_val(spv, str(src))
-                errors = [d for d in diags if d.severity == "error"]
-            if not errors and ctx is not None:
-                for msg in driver_check(ctx, spv.read_bytes(), str(src)):
-                    diags.append(Diagnostic(str(src), 1, "error", msg, "driver"))
-            errors = [d for d in diags if d.severity == "error"]
-            results.append((src, diags, not errors))
-    finally:
-        stack.close()
-        if ctx is not None:
-            ctx.close(check=False)
-    failed = [r for r in results if not r[2]]
+    report = check_shaders(args.paths, include_dirs=args.include, defines=args.define, use_device=not args.no_device, gpu=args.gpu)
     if args.json:
-        print(json.dumps({
-            "passed": len(results) - len(failed),
-            "failed": len(failed),
-            "device": None if ctx is None else ctx.device_name,
-            "note": device_note,
-            "files": [{"path": str(s), "ok": ok, "diagnostics": [d.as_dict() for d in ds]} for s, ds, ok in results],
-        }, indent=2))
+        print(report.as_json())
     else:
-        for _, diags, _ok in results:
-            for d in diags:
-                print(d)
-        if device_note:
-            print(f"check-shaders: {device_note}", file=sys.stderr)
-        where = f", driver checks on {ctx.device_name}" if ctx is not None else ""
-        if failed:
-            print(f"check-shaders: FAIL, {len(failed)} of {len(results)} shader(s) have errors{where}")
-        else:
-            print(f"check-shaders: OK, all {len(results)} shader(s) compile and validate{where}")
-    return 1 if failed else 0
+        if report.note:
+            _stderr(f"check-shaders: {report.note}")
+        for line in report.lines():
+            print(line)
+    return 1 if report.failed else 0
 
 
 def _vec3(text: str, what: str) -> tuple[float, float, float]:
@@ -280,24 +213,24 @@ def config_from_args(args):
 
 
 def cmd_capture(args) -> int:
-    from vkclouds.capture import Scene
-    from vkclouds.writers import AnimationWriter, is_sequence_pattern, write_image
+    from vkclouds import capture
 
     cfg = config_from_args(args)
-    if args.duration is not None or args.frames is not None:
-        return capture_animation(args, cfg, Scene, AnimationWriter)
-    if is_sequence_pattern(args.output) or Path(args.output).suffix.lower() in (".gif", ".mp4", ".webm", ".mkv", ".mov"):
-        raise ConfigError(f"{args.output} is an animation target: give --frames N or --duration SECONDS (a still is .png, .jpg, .webp or .tif)")
-    check_output_path(args.output, "still")
     t0 = time.perf_counter()
+    if args.duration is not None or args.frames is not None:
+        if args.duration is not None and args.frames is not None:
+            raise ConfigError("give either --duration or --frames, not both")
+        frames = args.frames if args.frames is not None else int(round(args.duration * args.fps))
+        writer = capture.animation_writer(cfg, args.output, frames, args.fps)  # checks the target before any GPU work
+        with _context(args) as ctx:
+            capture.animation(ctx, cfg, writer, frames, args.fps, use_cache=not args.no_cache)
+        r = cfg.render
+        print(f"{args.output}: {frames} frames at {args.fps:g} fps ({writer.kind}), {r.width}x{r.height}, {r.msaa}x MSAA, "
+              f"t = {r.time:g} .. {r.time + (frames - 1) / args.fps:g} s, {time.perf_counter() - t0:.2f} s")
+        return 0
+    capture.check_still_target(args.output)
     with _context(args) as ctx:
-        cfg.validate(ctx.limits.maxImageDimension2D)
-        scene = Scene.open(ctx, cfg, use_cache=not args.no_cache)
-        try:
-            image = scene.render()
-        finally:
-            scene.close()
-    write_image(args.output, image[..., :3])
+        capture.still(ctx, cfg, args.output, use_cache=not args.no_cache)
     r = cfg.render
     print(f"{args.output}: {r.width}x{r.height}, {r.msaa}x MSAA, t = {r.time:g} s, {time.perf_counter() - t0:.2f} s")
     return 0
@@ -344,36 +277,6 @@ def cmd_bench_render(args) -> int:
         result = bench_render(ctx, sizes=sizes, msaas=msaas, cameras=cameras, frames=args.frames, warmup=args.warmup,
                               whole_command=not args.no_command, base=load_preset(args.preset))
     print(json.dumps(result, indent=2) if args.json else format_render_table(result))
-    return 0
-
-
-def capture_animation(args, cfg, Scene, AnimationWriter) -> int:
-    """Frames at t = --time + i / --fps into a GIF, a video or a PNG sequence."""
-    from dataclasses import replace
-
-    if args.duration is not None and args.frames is not None:
-        raise ConfigError("give either --duration or --frames, not both")
-    frames = args.frames if args.frames is not None else int(round(args.duration * args.fps))
-    if frames < 1 or frames > MAX_FRAMES:
-        raise ConfigError(f"an animation needs 1 to {MAX_FRAMES} frames (--duration x --fps, or --frames), got {frames}")
-    last = cfg.render.time + (frames - 1) / args.fps
-    if not -1e6 <= last <= 1e6:
-        raise ConfigError(f"the last frame's time {last:g} s is beyond render.time's range (-1e6 to 1e6)")
-    writer = AnimationWriter(args.output, args.fps, frames, (cfg.render.width, cfg.render.height))
-    t0 = time.perf_counter()
-    with _context(args) as ctx:
-        cfg.validate(ctx.limits.maxImageDimension2D)
-        scene = Scene.open(ctx, cfg, use_cache=not args.no_cache)
-        try:
-            with writer:
-                for i in range(frames):
-                    frame_cfg = replace(cfg, render=replace(cfg.render, time=cfg.render.time + i / args.fps))
-                    writer.add(scene.render(frame_cfg)[..., :3])
-        finally:
-            scene.close()
-    r = cfg.render
-    print(f"{args.output}: {frames} frames at {args.fps:g} fps ({writer.kind}), {r.width}x{r.height}, {r.msaa}x MSAA, "
-          f"t = {r.time:g} .. {r.time + (frames - 1) / args.fps:g} s, {time.perf_counter() - t0:.2f} s")
     return 0
 
 
@@ -494,7 +397,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_scene_args(p, msaa_default=4, msaa_help="samples per pixel (default 4)", time_help="animation time in seconds (of the first frame)")
     p.add_argument("--duration", type=number(0, 1e5, lo_open=True), help="an animation of this many seconds: -o ends in .gif, .mp4, .webm, .mkv, .mov or is "
                                                    "a pattern like clouds_%%04d.png")
-    p.add_argument("--frames", type=number(1, MAX_FRAMES, integer=True), help="an animation of this many frames (instead of --duration)")
+    p.add_argument("--frames", type=number(1, 100000, integer=True), help="an animation of this many frames (instead of --duration)")
     p.add_argument("--fps", type=number(0, 240, lo_open=True), default=30.0, help="frames per second of an animation (default 30)")
     p.add_argument("--no-cache", action="store_true", help="regenerate the noise volume")
     p.set_defaults(func=cmd_capture)

@@ -43,6 +43,10 @@ class OutputError(VkcloudsError):
     """A file could not be written (unwritable path, full disk...)."""
 
 
+class ToolMissing(VkcloudsError):
+    """An external build tool (glslangValidator, spirv-val) is not installed."""
+
+
 class ValidationFailure(VkcloudsError):
     """Validation layers reported errors or warnings while strict validation was on."""
 

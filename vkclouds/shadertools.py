@@ -13,6 +13,8 @@ import tempfile
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+from vkclouds.errors import ToolMissing
+
 STAGES = ("vert", "tesc", "tese", "geom", "frag", "comp")
 TARGET_ENV = "vulkan1.2"
 _GLSLANG_MSG = re.compile(r"^(?P<sev>ERROR|WARNING): (?P<file>.+?):(?P<line>\d+): (?P<msg>.*)$")
@@ -32,10 +34,6 @@ class Diagnostic:
 
     def as_dict(self) -> dict:
         return asdict(self)
-
-
-class ToolMissing(RuntimeError):
-    pass
 
 
 TOOL_TIMEOUT_S = 60.0  # one glslangValidator or spirv-val run; big shaders take well under a second

@@ -202,7 +202,7 @@ def write_image(path, rgb: np.ndarray) -> None:
 
     arr = np.ascontiguousarray(rgb)
     if arr.dtype != np.uint8:
-        raise ValueError(f"write_image wants uint8, got {arr.dtype}")
+        raise OutputError(f"cannot write {path}: images are written from uint8 pixels, got {arr.dtype}")
     fmt = STILL_FORMATS.get(Path(os.fspath(path)).suffix.lower())
     if fmt is None:
         check_writable(path, "still")  # raises the one-line error naming the formats

@@ -217,7 +217,6 @@ class PipelineStatistics:
     """Tessellation-evaluation invocations, control patches and clipping invocations (the
     primitives reaching the clipper) of what is recorded between ``begin`` and ``end``."""
 
-    NAMES = ("tess_control_patches", "tess_eval_invocations", "clipping_invocations", "fragment_invocations")
 
     def __init__(self, ctx):
         from vkclouds.errors import DeviceUnsuitable

@@ -238,7 +238,6 @@ class Context:
         reports = survey_devices(self.instance, device_exts)
         if not reports:
             raise NoVulkanDriver(f"Vulkan found no physical device; {INSTALL_HINT}")
-        self.device_reports = reports
         pool = reports
         if wanted:
             pool = [r for r in reports if wanted.lower() in r.name.lower()]
@@ -307,8 +306,6 @@ class Context:
         mp = self.memory_properties
         return mp.memoryHeaps[mp.memoryTypes[type_index].heapIndex].size
 
-    def format_features(self, vk_format: int) -> int:
-        return vk.vkGetPhysicalDeviceFormatProperties(self.physical_device, vk_format).optimalTilingFeatures
 
 
 def _enumerate(fn, *args):

@@ -24,14 +24,9 @@ FORMAT_INFO = {
     "VK_FORMAT_R32G32B32A32_SFLOAT": (np.float32, 4),
     "VK_FORMAT_D32_SFLOAT": (np.float32, 1),
 }
-_FORMAT_BY_VALUE = {getattr(vk, n): n for n in FORMAT_INFO} if vk is not None else {}
 
 HOST = "host"
 DEVICE = "device"
-
-
-def format_name(fmt: int) -> str:
-    return _FORMAT_BY_VALUE.get(fmt, str(fmt))
 
 
 def _mib(n: int) -> str:
@@ -69,7 +64,6 @@ class Buffer:
         except BaseException:
             self.close()
             raise
-        self.host = memory == HOST
 
     def write(self, data, offset: int = 0) -> None:
         raw = np.ascontiguousarray(data).view(np.uint8).reshape(-1)

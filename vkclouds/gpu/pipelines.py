@@ -1,6 +1,6 @@
 """Compute and graphics (tessellation-capable) pipeline builders, with their descriptor layouts.
 
-Per shared/DESIGN.md §4, every nested struct, array and string handed to a vkCreate* call is
+As docs/ARCHITECTURE.md ("Facts about the vulkan package") says, every nested struct, array and string handed to a vkCreate* call is
 bound to a local that lives until the call returns (the bindings copy nested structs by value
 and the temporaries' strings would otherwise die early).
 """

@@ -1,6 +1,6 @@
 """Independent, vectorised numpy reference of the Worley volume (tests and benchmark baseline).
 
-Straight from the definition in shared/DESIGN.md §1, in float64 global coordinates: for every
+Straight from the definition in docs/ARCHITECTURE.md ("The noise volume"), in float64 global coordinates: for every
 sub-sample point p (in cell units), F1 = the distance to the nearest feature point
 ``c + hash(c mod C)``. The 27 cells around floor(p) are searched first; points whose F1 could
 be beaten from the next ring (F1 larger than the distance to the 3x3x3 block's faces) are

@@ -26,7 +26,7 @@ assert PUSH.size == 96
 
 
 def workgroup_size(ctx) -> tuple[int, int, int]:
-    """llvmpipe vectorises along x only, so a long x row fills its lanes (DESIGN.md §4); on a
+    """llvmpipe vectorises along x only, so a long x row fills its lanes (docs/ARCHITECTURE.md, "Facts about llvmpipe"); on a
     GPU a compact 4x4x4 block keeps a warp's voxels, and so their kept-cell counts, alike."""
     return (64, 1, 1) if ctx.is_cpu else (4, 4, 4)
 
