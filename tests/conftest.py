@@ -26,6 +26,13 @@ def ctx():
     c.close(check=False)
 
 
+def lavapipe_only(ctx) -> None:
+    """Skip an expectation that holds on lavapipe alone (its device name, the goldens), unless
+    VKCLOUDS_LAVAPIPE_TESTS=1 asks for it anyway."""
+    if "llvmpipe" not in ctx.device_name and not os.environ.get("VKCLOUDS_LAVAPIPE_TESTS"):
+        pytest.skip(f"lavapipe-only expectation; the device is {ctx.device_name} (VKCLOUDS_LAVAPIPE_TESTS=1 runs it)")
+
+
 @pytest.fixture(autouse=True)
 def strict_validation(request):
     """Fail the test if the session context logged validation messages during it."""

@@ -35,7 +35,7 @@ def test_help_on_every_subcommand(cmd):
 def test_verbose_logs_the_device_choice(tmp_path):
     proc = run_cli("-v", "noise", "-o", tmp_path / "n.npy", "--size", "8", "--cells", "2", "--supersample", "1")
     assert proc.returncode == 0, proc.stderr
-    assert "vkclouds: DEBUG: device [0] llvmpipe" in proc.stderr and "<- chosen" in proc.stderr
+    assert "vkclouds: DEBUG: device [0] " in proc.stderr and "<- chosen" in proc.stderr
 
 
 @pytest.mark.parametrize("args,contains", [

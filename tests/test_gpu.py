@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import ast
+import re
 from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import ROOT, assert_one_line_error, run_cli
+from conftest import ROOT, assert_one_line_error, lavapipe_only, run_cli
 
 from vkclouds.errors import DeviceLimitError, DeviceUnsuitable, VulkanError
 from vkclouds.gpu import Context, Image, live_objects
@@ -36,19 +37,24 @@ def _usage_transfer():
 
 
 def test_device_choice_and_devices_command(ctx):
-    assert "llvmpipe" in ctx.device_name
     assert ctx.report.usable and "tessellationShader" in ctx.features
     proc = run_cli("devices")
     assert proc.returncode == 0, proc.stderr
     lines = proc.stdout.strip().splitlines()
-    llvm = [ln for ln in lines if "llvmpipe" in ln]
-    assert llvm and ": usable" in llvm[0] and "Vulkan 1." in llvm[0] and "<- chosen" in llvm[0]
+    chosen = [ln for ln in lines if "<- chosen" in ln]
+    assert len(chosen) == 1 and ctx.device_name in chosen[0] and ": usable" in chosen[0] and "Vulkan 1." in chosen[0]
 
 
-def test_gpu_substring_picks_and_refuses():
-    with Context(validation=True, gpu="LLVMPIPE") as c:  # case-insensitive substring
-        assert "llvmpipe" in c.device_name
-    with pytest.raises(DeviceUnsuitable, match="no Vulkan device matches --gpu 'nonesuch'.*llvmpipe"):
+def test_lavapipe_is_the_default_device(ctx):
+    lavapipe_only(ctx)
+    assert "llvmpipe" in ctx.device_name and ctx.is_cpu
+
+
+def test_gpu_substring_picks_and_refuses(ctx):
+    word = ctx.device_name.split()[0]
+    with Context(validation=True, gpu=word.upper()) as c:  # case-insensitive substring
+        assert c.device_name == ctx.device_name
+    with pytest.raises(DeviceUnsuitable, match=f"no Vulkan device matches --gpu 'nonesuch'.*{re.escape(word)}"):
         Context(validation=True, gpu="nonesuch")
     assert live_objects() == {} or "VkInstance" not in live_objects() or live_objects()["VkInstance"] >= 1
 

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import ROOT, assert_one_line_error, run_cli
+from conftest import ROOT, assert_one_line_error, lavapipe_only, run_cli
 
 from vkclouds.capture import Scene
 from vkclouds.config import Config, apply_overrides
@@ -152,7 +152,7 @@ def test_golden_default_scene(ctx):
 
     from vkclouds.presets import load_preset
 
-    assert "llvmpipe" in ctx.device_name, "goldens are for lavapipe only"
+    lavapipe_only(ctx)
     s = Scene.open(ctx, apply_overrides(load_preset("default"), ["render.width=640", "render.height=360"]))
     try:
         img = s.render()[..., :3]
@@ -221,14 +221,14 @@ def test_capture_unwritable_path(tmp_path):
     assert not target.exists()
 
 
-def test_bench_render_json_is_consistent():
+def test_bench_render_json_is_consistent(ctx):
     import json
 
     proc = run_cli("bench", "render", "--sizes", "160x90", "--msaa", "1,4", "--cameras", "default,worst", "--frames", "2",
                    "--warmup", "1", "--no-command", "--json")
     assert proc.returncode == 0, proc.stderr
     r = json.loads(proc.stdout)
-    assert "llvmpipe" in r["device"] and len(r["entries"]) == 4
+    assert r["device"].startswith(ctx.device_name) and len(r["entries"]) == 4
     for e in r["entries"]:
         for k in ("width", "height", "msaa", "camera", "fps", "frame_ms", "flat_ratio", "empty_pass_ms", "tess_eval_invocations", "primitives"):
             assert k in e, k

@@ -53,11 +53,11 @@ def test_compile_is_deterministic_and_writes_every_module(tmp_path):
         assert (out1 / n).read_bytes() == (out2 / n).read_bytes() == (ROOT / "spirv" / n).read_bytes()
 
 
-def test_check_shaders_passes_on_our_glsl():
+def test_check_shaders_passes_on_our_glsl(ctx):
     proc = run_cli("check-shaders", ROOT / "glsl")
     assert proc.returncode == 0, proc.stdout + proc.stderr
     n = len([p for p in (ROOT / "glsl").iterdir() if p.is_file()])
-    assert f"OK, all {n} shader(s)" in proc.stdout and "driver checks on llvmpipe" in proc.stdout
+    assert f"OK, all {n} shader(s)" in proc.stdout and f"driver checks on {ctx.device_name}" in proc.stdout
 
 
 BROKEN = """#version 450
