@@ -206,3 +206,55 @@ def test_vulkan_is_imported_only_in_the_gpu_layer():
             if any(n == "vulkan" or n.startswith("vulkan.") or n.startswith("vkclouds.gpu._vk") for n in names):
                 offenders.append(str(rel))
     assert not offenders, offenders
+
+
+def test_use_after_close_names_the_object(ctx):
+    from vkclouds.errors import VulkanError
+    from vkclouds.gpu import CommandBuffer
+    from vkclouds.gpu.memory import uniform_buffer
+    from vkclouds.gpu.targets import OffscreenTarget
+
+    buf = uniform_buffer(ctx, 64, "the test uniforms")
+    buf.close()
+    with pytest.raises(VulkanError, match="the test uniforms was used after close"):
+        buf.write(np.zeros(16, np.float32))
+    target = OffscreenTarget(ctx, 8, 8)
+    target.close()
+    with pytest.raises(VulkanError, match="the 8x8 offscreen target was used after close"):
+        target.readback()
+    cmd = CommandBuffer(ctx, "the test commands")
+    cmd.close()
+    cmd.close()  # idempotent
+    with pytest.raises(VulkanError, match="the test commands was used after close"):
+        cmd.begin()
+
+
+def test_every_object_has_one_owner_and_bytes_are_counted(ctx):
+    from vkclouds.gpu import GpuObject, live_bytes
+    from vkclouds.gpu.memory import storage_buffer
+
+    before_objects, before_bytes = live_objects(), live_bytes().get("VkDeviceMemory", 0)
+    parent = GpuObject(ctx, "a test parent")
+    child = storage_buffer(ctx, 1 << 20, "a test child")
+    assert child in ctx._children and live_bytes()["VkDeviceMemory"] >= before_bytes + (1 << 20)
+    parent.keep(child)
+    assert child not in ctx._children and child in parent._kept  # moved, not shared
+    parent.close()
+    assert child.closed and live_objects() == before_objects and live_bytes().get("VkDeviceMemory", 0) == before_bytes
+
+
+def test_closing_a_context_cannot_loop_forever():
+    """A child whose close() never releases itself (a bug) still lets the context close."""
+    from vkclouds.gpu import Context
+
+    c = Context(validation=True)
+
+    class Stubborn:
+        calls = 0
+
+        def close(self):
+            Stubborn.calls += 1  # and never c.release(self)
+
+    c.adopt(Stubborn())
+    c.close()
+    assert Stubborn.calls == 1 and c._children == []

@@ -174,5 +174,5 @@ def test_tuning_keys_wireframe_screenshot_and_reload(display, tmp_path):
 def test_no_usable_device_is_the_device_report(display):
     env = {**os.environ, "DISPLAY": display, "VKCLOUDS_GPU": "nonesuch"}
     proc = subprocess.run([sys.executable, "-m", "vkclouds", "view", "--frames", "1"], env=env, capture_output=True, text=True, timeout=60)
-    line = assert_one_line_error(proc, 2, ["nonesuch", ": usable"])
+    line = assert_one_line_error(proc, 2, ["nonesuch", "(devices: "])
     assert "Traceback" not in line

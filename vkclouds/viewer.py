@@ -171,7 +171,7 @@ class Viewer:
     def _run_window(self, glfw) -> dict:
         from vkclouds.gpu import CommandBuffer, Context
         from vkclouds.gpu.commands import PipelineStatistics
-        from vkclouds.gpu.swapchain import Semaphore, Swapchain, create_surface, submit_frame
+        from vkclouds.gpu.swapchain import Semaphore, Swapchain, create_surface
         from vkclouds.noise.volume import generate
         from vkclouds.render.clouds import CloudRenderer, record_frame
 
@@ -201,7 +201,7 @@ class Viewer:
                 rendered = [Semaphore(ctx) for _ in range(2)]
                 stats = [PipelineStatistics(ctx) if "pipelineStatisticsQuery" in ctx.features else None for _ in range(2)]
                 log.info("window %dx%d, %s, %dx MSAA, present mode %s", sc.width, sc.height, sc.format_name, self.msaa, sc.present_mode_name)
-                result = self._loop(glfw, window, ctx, sc, renderer, cmds, acquired, rendered, stats, record_frame, submit_frame)
+                result = self._loop(glfw, window, ctx, sc, renderer, cmds, acquired, rendered, stats, record_frame)
                 ctx.check_validation()
                 if self.screenshot_path:
                     self.save_screenshot(ctx, sc, renderer, self.screenshot_path)
@@ -210,7 +210,7 @@ class Viewer:
         finally:
             glfw.destroy_window(window)
 
-    def _loop(self, glfw, window, ctx, sc, renderer, cmds, acquired, rendered, stats, record_frame, submit_frame) -> dict:
+    def _loop(self, glfw, window, ctx, sc, renderer, cmds, acquired, rendered, stats, record_frame) -> dict:
         n = 0
         last = time.perf_counter()
         title_at = last
@@ -231,8 +231,7 @@ class Viewer:
             cmd = cmds[slot]
             t_wait = time.perf_counter()
             if cmd.submitted:
-                cmd.fence.wait("a window frame")
-                cmd.submitted = False
+                cmd.wait_done("a window frame")
                 if stats[slot] is not None:
                     self.primitives = stats[slot].results()["clipping_invocations"]
             if self.want_wire is not None or self.want_reload or self.want_screenshot:
@@ -250,7 +249,7 @@ class Viewer:
             cmd.begin()
             record_frame(cmd, sc, renderer, frame, stats=stats[slot])
             cmd.end()
-            submit_frame(cmd, acquired[slot], rendered[slot])
+            cmd.submit("a window frame", wait=acquired[slot], signal=rendered[slot])
             t_pre = time.perf_counter()
             if not sc.present(rendered[slot]):
                 sc.rebuild(*glfw.get_framebuffer_size(window))
@@ -269,9 +268,7 @@ class Viewer:
             if self.max_frames and n >= self.max_frames:
                 break
         for c in cmds:
-            if c.submitted:
-                c.fence.wait("a window frame")
-                c.submitted = False
+            c.wait_done("a window frame")
         times = list(self.frame_times)[2:] or list(self.frame_times)
         med = statistics.median(times) if times else float("nan")
         return {"frames": n, "stats_frames": len(times), "median_frame_s": med, "fps": 1 / med if times else 0.0, "width": sc.width, "height": sc.height,

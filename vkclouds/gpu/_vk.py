@@ -53,21 +53,97 @@ def call(fn, *args, what: str):
 
 
 # ---------------------------------------------------------------- live-object accounting
-# Every Vulkan handle vkclouds creates is counted here by kind when made and when destroyed,
-# so a test (or `-v` logging) can prove that nothing leaks across thousands of frames.
+# Every Vulkan handle vkclouds creates is counted here by kind (and its memory in bytes) when made
+# and when destroyed, so a test (or `-v` logging) can prove that nothing leaks across thousands of
+# frames. Handles are registered through GpuObject.own(); Context's own handles through track().
 _LIVE: Counter[str] = Counter()
+_BYTES: Counter[str] = Counter()
 
 
-def track(kind: str) -> None:
+def track(kind: str, nbytes: int = 0) -> None:
     _LIVE[kind] += 1
+    _BYTES[kind] += nbytes
 
 
-def untrack(kind: str) -> None:
+def untrack(kind: str, nbytes: int = 0) -> None:
     _LIVE[kind] -= 1
+    _BYTES[kind] -= nbytes
     if _LIVE[kind] == 0:
         del _LIVE[kind]
+        _BYTES.pop(kind, None)
 
 
 def live_objects() -> dict[str, int]:
     """Live Vulkan objects per kind (``{"VkBuffer": 2, ...}``); empty when everything is closed."""
     return {k: v for k, v in _LIVE.items() if v}
+
+
+def live_bytes() -> dict[str, int]:
+    """Bytes held per kind of handle (device memory allocations: ``{"VkDeviceMemory": ...}``)."""
+    return {k: v for k, v in _BYTES.items() if v}
+
+
+class GpuObject:
+    """The one owner of its Vulkan handles and child objects, and owned by exactly one owner (the
+    Context, or the GpuObject that keep()s it). ``close()`` destroys children, then handles, in
+    reverse order of creation; it is idempotent, and a method called after it raises a
+    VulkanError naming the object (``self.alive()``)."""
+
+    def __init__(self, ctx, label: str):
+        self.ctx, self.label = ctx, label
+        self._handles: list[tuple[str, object, object, int]] = []  # (kind, handle, destroy(handle), bytes), LIFO
+        self._kept: list[GpuObject] = []
+        self._closed = False
+        self._owner = ctx
+        ctx.adopt(self)
+
+    def own(self, kind: str, handle, destroy, nbytes: int = 0):
+        """Register ``handle`` (destroyed with ``destroy(handle)`` at close); returns it."""
+        self._handles.append((kind, handle, destroy, nbytes))
+        track(kind, nbytes)
+        return handle
+
+    def keep(self, child: GpuObject) -> GpuObject:
+        """Take ``child`` over from its owner: it is closed with this object (before its handles)."""
+        if child._owner is not None:
+            child._owner.release(child)
+        child._owner = self
+        self._kept.append(child)
+        return child
+
+    def release(self, child: GpuObject) -> None:
+        if child in self._kept:
+            self._kept.remove(child)
+
+    def drop(self, child: GpuObject) -> None:
+        """Close a kept child now (e.g. a pipeline replaced by a rebuilt one)."""
+        child.close()
+
+    @property
+    def closed(self) -> bool:
+        return self._closed
+
+    def alive(self) -> None:
+        if self._closed:
+            raise VulkanError(f"{self.label} was used after close()")
+
+    def close(self) -> None:
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            self._before_close()
+            for child in reversed(list(self._kept)):  # a snapshot: a child that misbehaves cannot make this loop
+                child.close()
+            self._kept.clear()
+            while self._handles:
+                kind, handle, destroy, nbytes = self._handles.pop()
+                destroy(handle)
+                untrack(kind, nbytes)
+        finally:
+            owner, self._owner = self._owner, None
+            if owner is not None:
+                owner.release(self)
+
+    def _before_close(self) -> None:
+        """Hook: what must happen before the handles go (waiting for pending GPU work)."""

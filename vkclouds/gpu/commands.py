@@ -5,22 +5,23 @@ from __future__ import annotations
 import contextlib
 
 from vkclouds.errors import VulkanError
-from vkclouds.gpu._vk import call, ffi, track, untrack, vk, vk_error_name
+from vkclouds.gpu._vk import GpuObject, call, ffi, vk, vk_error_name
 
 FENCE_TIMEOUT_NS = 120 * 10**9  # lavapipe is slow, but two minutes means something is stuck
 
 
-class Fence:
+class Fence(GpuObject):
     """A fence owned by its creator; ``wait()`` turns VkTimeout into a clear error."""
 
     def __init__(self, ctx, signaled: bool = False):
-        self.ctx = ctx
+        super().__init__(ctx, "a fence")
         info = vk.VkFenceCreateInfo(flags=vk.VK_FENCE_CREATE_SIGNALED_BIT if signaled else 0)
-        self.handle = call(vk.vkCreateFence, ctx.device, info, None, what="creating a fence")
-        track("VkFence")
-        ctx.adopt(self)
+        dev = ctx.device
+        self.handle = self.own("VkFence", call(vk.vkCreateFence, dev, info, None, what="creating a fence"),
+                               lambda h: vk.vkDestroyFence(dev, h, None))
 
     def wait(self, what: str, timeout_ns: int = FENCE_TIMEOUT_NS) -> None:
+        self.alive()
         try:
             vk.vkWaitForFences(self.ctx.device, 1, [self.handle], vk.VK_TRUE, timeout_ns)
         except vk.VkTimeout as exc:  # expected positive code: report it, don't hang
@@ -29,56 +30,79 @@ class Fence:
             raise VulkanError(f"vkWaitForFences failed with {vk_error_name(exc)} while waiting for {what}") from exc
 
     def reset(self) -> None:
+        self.alive()
         vk.vkResetFences(self.ctx.device, 1, [self.handle])
 
-    def close(self) -> None:
-        if self.handle is not None:
-            vk.vkDestroyFence(self.ctx.device, self.handle, None)
-            untrack("VkFence")
-            self.handle = None
-            self.ctx.release(self)
 
-
-class CommandBuffer:
+class CommandBuffer(GpuObject):
     """A primary command buffer from the context's pool, with a fence for its submissions."""
 
-    def __init__(self, ctx):
-        self.ctx = ctx
+    def __init__(self, ctx, label: str = "a command buffer"):
+        super().__init__(ctx, label)
         info = vk.VkCommandBufferAllocateInfo(
             commandPool=ctx.command_pool, level=vk.VK_COMMAND_BUFFER_LEVEL_PRIMARY, commandBufferCount=1
         )
-        self.handle = call(vk.vkAllocateCommandBuffers, ctx.device, info, what="allocating a command buffer")[0]
-        track("VkCommandBuffer")
-        self.fence = Fence(ctx)
-        ctx.adopt(self)
+        dev, pool = ctx.device, ctx.command_pool
+        try:
+            self.handle = self.own("VkCommandBuffer", call(vk.vkAllocateCommandBuffers, dev, info, what="allocating a command buffer")[0],
+                                   lambda h: vk.vkFreeCommandBuffers(dev, pool, 1, [h]))
+            self.fence = self.keep(Fence(ctx))
+        except BaseException:
+            self.close()
+            raise
         self._keepalive: list = []  # cffi objects (push-constant data...) that must outlive recording
-        self.submitted = False  # set by asynchronous submits (the viewer), cleared after the fence wait
+        self.submitted = False  # set by every submit, cleared after the fence wait
 
-    def keep(self, obj):
+    def keep_alive(self, obj):
         """Keep ``obj`` alive until the next ``begin()`` (cffi memory used by recorded commands)."""
         self._keepalive.append(obj)
         return obj
 
     def begin(self, one_time: bool = True) -> None:
+        self.alive()
         vk.vkResetCommandBuffer(self.handle, 0)
         self._keepalive.clear()
         flags = vk.VK_COMMAND_BUFFER_USAGE_ONE_TIME_SUBMIT_BIT if one_time else 0
         call(vk.vkBeginCommandBuffer, self.handle, vk.VkCommandBufferBeginInfo(flags=flags), what="beginning a command buffer")
 
     def end(self) -> None:
+        self.alive()
         call(vk.vkEndCommandBuffer, self.handle, what="ending a command buffer")
 
-    def submit_and_wait(self, what: str = "a GPU submission") -> None:
+    def submit(self, what: str = "a GPU submission", wait=None, signal=None, wait_stage: int | None = None) -> None:
+        """The one submission helper: submit with this buffer's fence, optionally waiting on and
+        signalling a semaphore (the viewer's acquire and present); ``wait_done()`` waits for it."""
+        self.alive()
         self.fence.reset()
         cmds = ffi.new("VkCommandBuffer[]", [self.handle])
-        submit = vk.VkSubmitInfo(commandBufferCount=1, pCommandBuffers=cmds)
-        call(vk.vkQueueSubmit, self.ctx.queue, 1, [submit], self.fence.handle, what=f"submitting {what}")
+        kw = {}
+        keep = []
+        if wait is not None:
+            waits = [wait.handle]
+            stages = ffi.new("VkPipelineStageFlags[]", [wait_stage or vk.VK_PIPELINE_STAGE_COLOR_ATTACHMENT_OUTPUT_BIT])
+            kw.update(waitSemaphoreCount=1, pWaitSemaphores=waits, pWaitDstStageMask=stages)
+            keep += [waits, stages]
+        if signal is not None:
+            signals = [signal.handle]
+            kw.update(signalSemaphoreCount=1, pSignalSemaphores=signals)
+            keep.append(signals)
+        info = vk.VkSubmitInfo(commandBufferCount=1, pCommandBuffers=cmds, **kw)
+        call(vk.vkQueueSubmit, self.ctx.queue, 1, [info], self.fence.handle, what=f"submitting {what}")
+        del keep
         self.submitted = True
-        self.fence.wait(what)
-        self.submitted = False
 
-    def close(self) -> None:
-        if self.handle is not None and self.submitted:
+    def wait_done(self, what: str = "a GPU submission") -> None:
+        """Wait for the last submit (if it is still pending)."""
+        if self.submitted:
+            self.fence.wait(what)
+            self.submitted = False
+
+    def submit_and_wait(self, what: str = "a GPU submission") -> None:
+        self.submit(what)
+        self.wait_done(what)
+
+    def _before_close(self) -> None:
+        if self.submitted:
             # still pending (an exception, Ctrl-C or SIGTERM came between submit and wait):
             # freeing it now would be a use-after-free in the driver
             try:
@@ -86,13 +110,7 @@ class CommandBuffer:
             except VulkanError:
                 self.ctx.wait_idle()
             self.submitted = False
-        if self.handle is not None:
-            vk.vkFreeCommandBuffers(self.ctx.device, self.ctx.command_pool, 1, [self.handle])
-            untrack("VkCommandBuffer")
-            self.handle = None
-            self.fence.close()
-            self._keepalive.clear()
-            self.ctx.release(self)
+        self._keepalive.clear()
 
 
 @contextlib.contextmanager
@@ -156,7 +174,7 @@ def transition(cmd: CommandBuffer, image, new_layout: str, aspect: int | None = 
     image.layout = new_layout
 
 
-class TimestampQueries:
+class TimestampQueries(GpuObject):
     """A small timestamp query pool: ``write(cmd, i)`` then ``seconds(a, b)`` after the submit."""
 
     def __init__(self, ctx, count: int = 2):
@@ -170,9 +188,10 @@ class TimestampQueries:
 
             raise DeviceUnsuitable(f"{ctx.device_name} has no timestamp queries on its queue")
         info = vk.VkQueryPoolCreateInfo(queryType=vk.VK_QUERY_TYPE_TIMESTAMP, queryCount=count)
-        self.handle = call(vk.vkCreateQueryPool, ctx.device, info, None, what="creating a timestamp query pool")
-        track("VkQueryPool")
-        ctx.adopt(self)
+        super().__init__(ctx, "a timestamp query pool")
+        dev = ctx.device
+        self.handle = self.own("VkQueryPool", call(vk.vkCreateQueryPool, dev, info, None, what="creating a timestamp query pool"),
+                               lambda h: vk.vkDestroyQueryPool(dev, h, None))
 
     def reset(self, cmd: CommandBuffer) -> None:
         vk.vkCmdResetQueryPool(cmd.handle, self.handle, 0, self.count)
@@ -197,12 +216,6 @@ class TimestampQueries:
         t = self.ticks()
         return (t[b] - t[a]) * self.period_ns * 1e-9
 
-    def close(self) -> None:
-        if self.handle is not None:
-            vk.vkDestroyQueryPool(self.ctx.device, self.handle, None)
-            untrack("VkQueryPool")
-            self.handle = None
-            self.ctx.release(self)
 
 
 def bind_vertex_buffer(cmd: CommandBuffer, buffer, binding: int = 0) -> None:
@@ -213,7 +226,7 @@ def draw(cmd: CommandBuffer, vertex_count: int, first_vertex: int = 0) -> None:
     vk.vkCmdDraw(cmd.handle, vertex_count, 1, first_vertex, 0)
 
 
-class PipelineStatistics:
+class PipelineStatistics(GpuObject):
     """Tessellation-evaluation invocations, control patches and clipping invocations (the
     primitives reaching the clipper) of what is recorded between ``begin`` and ``end``."""
 
@@ -232,9 +245,10 @@ class PipelineStatistics:
             | vk.VK_QUERY_PIPELINE_STATISTIC_TESSELLATION_EVALUATION_SHADER_INVOCATIONS_BIT
         )
         info = vk.VkQueryPoolCreateInfo(queryType=vk.VK_QUERY_TYPE_PIPELINE_STATISTICS, queryCount=1, pipelineStatistics=self.flags)
-        self.handle = call(vk.vkCreateQueryPool, ctx.device, info, None, what="creating a pipeline-statistics query pool")
-        track("VkQueryPool")
-        ctx.adopt(self)
+        super().__init__(ctx, "a pipeline-statistics query pool")
+        dev = ctx.device
+        self.handle = self.own("VkQueryPool", call(vk.vkCreateQueryPool, dev, info, None, what="creating a pipeline-statistics query pool"),
+                               lambda h: vk.vkDestroyQueryPool(dev, h, None))
 
     def reset(self, cmd: CommandBuffer) -> None:
         vk.vkCmdResetQueryPool(cmd.handle, self.handle, 0, 1)
@@ -258,12 +272,6 @@ class PipelineStatistics:
         ])
         return {name: int(data[i]) for i, (_, name) in enumerate(by_bit)}
 
-    def close(self) -> None:
-        if self.handle is not None:
-            vk.vkDestroyQueryPool(self.ctx.device, self.handle, None)
-            untrack("VkQueryPool")
-            self.handle = None
-            self.ctx.release(self)
 
 
 def bind_index_buffer(cmd: CommandBuffer, buffer) -> None:

@@ -147,8 +147,9 @@ class Context:
                 vk.vkDeviceWaitIdle(self.device)
             except (vk.VkError, vk.VkException) as exc:  # device lost: still free what we can
                 log.warning("vkDeviceWaitIdle failed with %s during close", vk_error_name(exc))
-        while self._children:
-            self._children[-1].close()
+        for child in reversed(list(self._children)):  # a snapshot: close() cannot loop forever
+            child.close()
+        self._children.clear()
         while self._own:
             kind, destroy = self._own.pop()
             destroy()

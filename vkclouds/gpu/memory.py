@@ -8,7 +8,7 @@ import math
 import numpy as np
 
 from vkclouds.errors import DeviceLimitError
-from vkclouds.gpu._vk import call, track, untrack, vk
+from vkclouds.gpu._vk import GpuObject, call, vk
 from vkclouds.gpu.commands import one_time_commands, transition
 
 # format name -> (numpy dtype, components); the texel size follows.
@@ -33,11 +33,11 @@ def _mib(n: int) -> str:
     return f"{n / 2**20:.1f} MiB"
 
 
-class Buffer:
+class Buffer(GpuObject):
     """A VkBuffer with its own memory; ``memory=HOST`` maps it (coherent) for write()/read()."""
 
     def __init__(self, ctx, size: int, usage: int, memory: str = HOST, what: str = "a buffer"):
-        self.ctx, self.size, self.what = ctx, int(size), what
+        self.size, self.what = int(size), what
         self.handle = self.memory = None
         if self.size <= 0:
             raise DeviceLimitError(f"{what}: size must be positive, got {self.size} bytes")
@@ -51,21 +51,29 @@ class Buffer:
             else vk.VK_MEMORY_PROPERTY_DEVICE_LOCAL_BIT
         )
         info = vk.VkBufferCreateInfo(size=self.size, usage=usage, sharingMode=vk.VK_SHARING_MODE_EXCLUSIVE)
-        ctx.adopt(self)
+        super().__init__(ctx, what)
+        dev = ctx.device
         try:
-            self.handle = call(vk.vkCreateBuffer, ctx.device, info, None, what=f"creating {what} ({_mib(self.size)})")
-            track("VkBuffer")
-            req = vk.vkGetBufferMemoryRequirements(ctx.device, self.handle)
+            # memory is registered first, so that it is freed after the buffer
+            req_buf = call(vk.vkCreateBuffer, dev, info, None, what=f"creating {what} ({_mib(self.size)})")
+            req = vk.vkGetBufferMemoryRequirements(dev, req_buf)
             mtype = ctx.memory_type(req.memoryTypeBits, flags, what)
             if req.size > ctx.heap_size(mtype):
+                vk.vkDestroyBuffer(dev, req_buf, None)
                 raise DeviceLimitError(f"{what}: {_mib(req.size)} exceeds the memory heap ({_mib(ctx.heap_size(mtype))}) of {ctx.device_name}")
-            self.memory = _allocate(ctx, req.size, mtype, what)
-            call(vk.vkBindBufferMemory, ctx.device, self.handle, self.memory, 0, what=f"binding memory for {what}")
+            try:
+                self.memory = _allocate(self, req.size, mtype, what)
+            except BaseException:
+                vk.vkDestroyBuffer(dev, req_buf, None)
+                raise
+            self.handle = self.own("VkBuffer", req_buf, lambda h: vk.vkDestroyBuffer(dev, h, None))
+            call(vk.vkBindBufferMemory, dev, self.handle, self.memory, 0, what=f"binding memory for {what}")
         except BaseException:
             self.close()
             raise
 
     def write(self, data, offset: int = 0) -> None:
+        self.alive()
         raw = np.ascontiguousarray(data).view(np.uint8).reshape(-1)
         if offset + raw.nbytes > self.size:
             raise DeviceLimitError(f"{self.what}: write of {raw.nbytes} bytes at {offset} overflows {self.size}")
@@ -76,6 +84,7 @@ class Buffer:
             vk.vkUnmapMemory(self.ctx.device, self.memory)
 
     def read(self, dtype=np.uint8, offset: int = 0, nbytes: int | None = None) -> np.ndarray:
+        self.alive()
         nbytes = self.size - offset if nbytes is None else nbytes
         mapped = call(vk.vkMapMemory, self.ctx.device, self.memory, offset, nbytes, 0, what=f"mapping {self.what}")
         try:
@@ -84,27 +93,16 @@ class Buffer:
             vk.vkUnmapMemory(self.ctx.device, self.memory)
         return out.view(dtype)
 
-    def close(self) -> None:
-        dev = self.ctx.device
-        if self.handle is not None:
-            vk.vkDestroyBuffer(dev, self.handle, None)
-            untrack("VkBuffer")
-            self.handle = None
-        if self.memory is not None:
-            vk.vkFreeMemory(dev, self.memory, None)
-            untrack("VkDeviceMemory")
-            self.memory = None
-        self.ctx.release(self)
 
-
-def _allocate(ctx, size: int, mtype: int, what: str):
+def _allocate(owner: GpuObject, size: int, mtype: int, what: str):
+    """Device memory owned by ``owner`` (freed after everything it registers later)."""
+    dev = owner.ctx.device
     info = vk.VkMemoryAllocateInfo(allocationSize=size, memoryTypeIndex=mtype)
-    mem = call(vk.vkAllocateMemory, ctx.device, info, None, what=f"allocating {_mib(size)} for {what}")
-    track("VkDeviceMemory")
-    return mem
+    mem = call(vk.vkAllocateMemory, dev, info, None, what=f"allocating {_mib(size)} for {what}")
+    return owner.own("VkDeviceMemory", mem, lambda m: vk.vkFreeMemory(dev, m, None), nbytes=int(size))
 
 
-class Image:
+class Image(GpuObject):
     """A device-local 2D or 3D image with one view; tracks its layout for barriers."""
 
     def __init__(
@@ -118,7 +116,7 @@ class Image:
         what: str = "an image",
         dim: int | None = None,
     ):
-        self.ctx, self.what = ctx, what
+        self.ctx, self.what = ctx, what  # (set before the limits check; GpuObject registers below)
         self.handle = self.memory = self.view = None
         w, h, d = (int(x) for x in extent)
         self.extent = (w, h, d)
@@ -145,22 +143,27 @@ class Image:
             sharingMode=vk.VK_SHARING_MODE_EXCLUSIVE,
             initialLayout=vk.VK_IMAGE_LAYOUT_UNDEFINED,
         )
-        ctx.adopt(self)
+        super().__init__(ctx, what)
+        dev = ctx.device
         try:
-            self.handle = call(vk.vkCreateImage, ctx.device, info, None, what=f"creating {what} {self.size_str()}")
-            track("VkImage")
-            req = vk.vkGetImageMemoryRequirements(ctx.device, self.handle)
-            mtype = ctx.memory_type(req.memoryTypeBits, vk.VK_MEMORY_PROPERTY_DEVICE_LOCAL_BIT, what)
-            self.memory = _allocate(ctx, req.size, mtype, what)
-            call(vk.vkBindImageMemory, ctx.device, self.handle, self.memory, 0, what=f"binding memory for {what}")
+            image = call(vk.vkCreateImage, dev, info, None, what=f"creating {what} {self.size_str()}")
+            req = vk.vkGetImageMemoryRequirements(dev, image)
+            try:
+                mtype = ctx.memory_type(req.memoryTypeBits, vk.VK_MEMORY_PROPERTY_DEVICE_LOCAL_BIT, what)
+                self.memory = _allocate(self, req.size, mtype, what)
+            except BaseException:
+                vk.vkDestroyImage(dev, image, None)
+                raise
+            self.handle = self.own("VkImage", image, lambda h: vk.vkDestroyImage(dev, h, None))
+            call(vk.vkBindImageMemory, dev, self.handle, self.memory, 0, what=f"binding memory for {what}")
             vinfo = vk.VkImageViewCreateInfo(
                 image=self.handle,
                 viewType=vk.VK_IMAGE_VIEW_TYPE_3D if self.dim == 3 else vk.VK_IMAGE_VIEW_TYPE_2D,
                 format=self.format,
                 subresourceRange=self.subresource_range(),
             )
-            self.view = call(vk.vkCreateImageView, ctx.device, vinfo, None, what=f"creating a view of {what}")
-            track("VkImageView")
+            view = call(vk.vkCreateImageView, dev, vinfo, None, what=f"creating a view of {what}")
+            self.view = self.own("VkImageView", view, lambda v: vk.vkDestroyImageView(dev, v, None))
         except BaseException:
             self.close()
             raise
@@ -223,6 +226,7 @@ class Image:
 
     def upload(self, array: np.ndarray, final_layout: str = "VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL") -> None:
         """Copy ``array`` ([z, y, x(, c)] of this format's dtype) into the image."""
+        self.alive()
         w, h, d = self.extent
         arr = np.asarray(array, dtype=self.dtype).reshape(d, h, w, self.components)
         pitch = self._row_pitch()
@@ -241,6 +245,7 @@ class Image:
 
     def readback(self, final_layout: str | None = None) -> np.ndarray:
         """The image as numpy ``[z, y, x, c]`` (3D) or ``[y, x, c]`` (2D), padding rows stripped."""
+        self.alive()
         if self.samples != 1:
             raise DeviceLimitError(f"{self.what}: a multisampled image must be resolved before readback")
         w, h, d = self.extent
@@ -259,28 +264,12 @@ class Image:
         out = np.ascontiguousarray(raw).view(self.dtype).reshape(d, h, w, self.components)
         return out if self.dim == 3 else out[0]
 
-    def close(self) -> None:
-        dev = self.ctx.device
-        if self.view is not None:
-            vk.vkDestroyImageView(dev, self.view, None)
-            untrack("VkImageView")
-            self.view = None
-        if self.handle is not None:
-            vk.vkDestroyImage(dev, self.handle, None)
-            untrack("VkImage")
-            self.handle = None
-        if self.memory is not None:
-            vk.vkFreeMemory(dev, self.memory, None)
-            untrack("VkDeviceMemory")
-            self.memory = None
-        self.ctx.release(self)
 
-
-class Sampler:
+class Sampler(GpuObject):
     """A sampler; ``repeat=True, linear=True`` is the noise volume's REPEAT/trilinear sampler."""
 
     def __init__(self, ctx, *, repeat: bool = True, linear: bool = True):
-        self.ctx = ctx
+        super().__init__(ctx, "a sampler")
         filt = vk.VK_FILTER_LINEAR if linear else vk.VK_FILTER_NEAREST
         mode = vk.VK_SAMPLER_ADDRESS_MODE_REPEAT if repeat else vk.VK_SAMPLER_ADDRESS_MODE_CLAMP_TO_EDGE
         info = vk.VkSamplerCreateInfo(
@@ -292,16 +281,13 @@ class Sampler:
             addressModeW=mode,
             maxLod=0.0,
         )
-        self.handle = call(vk.vkCreateSampler, ctx.device, info, None, what="creating a sampler")
-        track("VkSampler")
-        ctx.adopt(self)
-
-    def close(self) -> None:
-        if self.handle is not None:
-            vk.vkDestroySampler(self.ctx.device, self.handle, None)
-            untrack("VkSampler")
-            self.handle = None
-            self.ctx.release(self)
+        dev = ctx.device
+        try:
+            self.handle = self.own("VkSampler", call(vk.vkCreateSampler, dev, info, None, what="creating a sampler"),
+                                   lambda h: vk.vkDestroySampler(dev, h, None))
+        except BaseException:
+            self.close()
+            raise
 
 
 def volume_image(ctx, size: int, short_format: str, what: str = "the noise volume") -> Image:

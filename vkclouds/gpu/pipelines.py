@@ -11,7 +11,7 @@ import struct
 from dataclasses import dataclass
 
 from vkclouds.errors import VulkanError
-from vkclouds.gpu._vk import call, ffi, track, untrack, vk
+from vkclouds.gpu._vk import GpuObject, call, ffi, vk
 from vkclouds.gpu.shaders import ShaderModule, load_spirv
 
 DESCRIPTOR_TYPES = {
@@ -65,15 +65,15 @@ def _spec_info(spec: dict[int, int | float | bool] | None):
     return info, [blob, entries, info]
 
 
-class PipelineLayout:
+class PipelineLayout(GpuObject):
     """Descriptor-set layout (set 0) + push-constant range + pipeline layout, and a descriptor pool."""
 
     def __init__(self, ctx, bindings: list[Binding], push_size: int, push_stages: tuple[str, ...], max_sets: int, what: str):
-        self.ctx, self.bindings, self.push_size, self.what = ctx, list(bindings), push_size, what
+        super().__init__(ctx, f"the layout of {what}")
+        self.bindings, self.push_size, self.what = list(bindings), push_size, what
         self.push_stage_mask = _stage_mask(push_stages)
         self.set_layout = self.layout = self.pool = None
         dev = ctx.device
-        ctx.adopt(self)
         try:
             lb = [
                 vk.VkDescriptorSetLayoutBinding(
@@ -85,8 +85,9 @@ class PipelineLayout:
                 for b in self.bindings
             ]
             linfo = vk.VkDescriptorSetLayoutCreateInfo(bindingCount=len(lb), pBindings=lb or None)
-            self.set_layout = call(vk.vkCreateDescriptorSetLayout, dev, linfo, None, what=f"creating the descriptor layout of {what}")
-            track("VkDescriptorSetLayout")
+            self.set_layout = self.own("VkDescriptorSetLayout", call(vk.vkCreateDescriptorSetLayout, dev, linfo, None,
+                                                                     what=f"creating the descriptor layout of {what}"),
+                                       lambda h: vk.vkDestroyDescriptorSetLayout(dev, h, None))
             ranges = [vk.VkPushConstantRange(stageFlags=self.push_stage_mask, offset=0, size=push_size)] if push_size else []
             if push_size > ctx.limits.maxPushConstantsSize:
                 raise VulkanError(f"{what}: {push_size} bytes of push constants exceed maxPushConstantsSize {ctx.limits.maxPushConstantsSize}")
@@ -94,8 +95,9 @@ class PipelineLayout:
             pinfo = vk.VkPipelineLayoutCreateInfo(
                 setLayoutCount=1, pSetLayouts=set_layouts, pushConstantRangeCount=len(ranges), pPushConstantRanges=ranges or None
             )
-            self.layout = call(vk.vkCreatePipelineLayout, dev, pinfo, None, what=f"creating the pipeline layout of {what}")
-            track("VkPipelineLayout")
+            self.layout = self.own("VkPipelineLayout", call(vk.vkCreatePipelineLayout, dev, pinfo, None,
+                                                            what=f"creating the pipeline layout of {what}"),
+                                   lambda h: vk.vkDestroyPipelineLayout(dev, h, None))
             if self.bindings:
                 counts: dict[str, int] = {}
                 for b in self.bindings:
@@ -104,37 +106,24 @@ class PipelineLayout:
                 dinfo = vk.VkDescriptorPoolCreateInfo(
                     flags=vk.VK_DESCRIPTOR_POOL_CREATE_FREE_DESCRIPTOR_SET_BIT, maxSets=max_sets, poolSizeCount=len(sizes), pPoolSizes=sizes
                 )
-                self.pool = call(vk.vkCreateDescriptorPool, dev, dinfo, None, what=f"creating the descriptor pool of {what}")
-                track("VkDescriptorPool")
+                # the pool frees its sets when it goes
+                self.pool = self.own("VkDescriptorPool", call(vk.vkCreateDescriptorPool, dev, dinfo, None,
+                                                              what=f"creating the descriptor pool of {what}"),
+                                     lambda h: vk.vkDestroyDescriptorPool(dev, h, None))
         except BaseException:
             self.close()
             raise
 
     def allocate_set(self) -> DescriptorSet:
+        self.alive()
         return DescriptorSet(self)
 
     def push(self, cmd, data: bytes) -> None:
         """Record push constants; the cffi copy is kept alive by the command buffer."""
         if len(data) != self.push_size:
             raise VulkanError(f"{self.what}: push constants are {len(data)} bytes, the layout says {self.push_size}")
-        blob = cmd.keep(ffi.new("char[]", bytes(data)))
+        blob = cmd.keep_alive(ffi.new("char[]", bytes(data)))
         vk.vkCmdPushConstants(cmd.handle, self.layout, self.push_stage_mask, 0, len(data), blob)
-
-    def close(self) -> None:
-        dev = self.ctx.device
-        if self.pool is not None:
-            vk.vkDestroyDescriptorPool(dev, self.pool, None)  # frees its sets
-            untrack("VkDescriptorPool")
-            self.pool = None
-        if self.layout is not None:
-            vk.vkDestroyPipelineLayout(dev, self.layout, None)
-            untrack("VkPipelineLayout")
-            self.layout = None
-        if self.set_layout is not None:
-            vk.vkDestroyDescriptorSetLayout(dev, self.set_layout, None)
-            untrack("VkDescriptorSetLayout")
-            self.set_layout = None
-        self.ctx.release(self)
 
 
 class DescriptorSet:
@@ -171,29 +160,23 @@ class DescriptorSet:
         vk.vkUpdateDescriptorSets(self.layout.ctx.device, 1, [w], 0, None)
 
 
-class _Pipeline:
+class _Pipeline(GpuObject):
     bind_point: int
 
+    def _setup(self, ctx, label: str, layout) -> None:
+        super().__init__(ctx, label)
+        self.handle = None
+        self.layout = layout  # a shared layout is not ours; one made here is kept (closed with us)
+
     def _finish(self, handle) -> None:
-        self.handle = handle
-        track("VkPipeline")
+        dev = self.ctx.device
+        self.handle = self.own("VkPipeline", handle, lambda h: vk.vkDestroyPipeline(dev, h, None))
 
     def bind(self, cmd, descriptor_set: DescriptorSet | None = None) -> None:
+        self.alive()
         vk.vkCmdBindPipeline(cmd.handle, self.bind_point, self.handle)
         if descriptor_set is not None:
             vk.vkCmdBindDescriptorSets(cmd.handle, self.bind_point, self.layout.layout, 0, 1, [descriptor_set.handle], 0, None)
-
-    def close(self) -> None:
-        if getattr(self, "handle", None) is not None:
-            vk.vkDestroyPipeline(self.ctx.device, self.handle, None)
-            untrack("VkPipeline")
-            self.handle = None
-        for m in getattr(self, "_modules", []):
-            m.close()
-        self._modules = []
-        if getattr(self, "layout", None) is not None and self._owns_layout:
-            self.layout.close()
-        self.ctx.release(self)
 
 
 class ComputePipeline(_Pipeline):
@@ -201,19 +184,13 @@ class ComputePipeline(_Pipeline):
 
     def __init__(self, ctx, shader: str | bytes, bindings: list[Binding] = (), *, push_size: int = 0,
                  spec: dict | None = None, max_sets: int = 4, layout: PipelineLayout | None = None, label: str | None = None):
-        self.ctx = ctx
         self.bind_point = vk.VK_PIPELINE_BIND_POINT_COMPUTE
-        self.label = label or (shader if isinstance(shader, str) else "a compute shader")
-        self.handle = None
-        self._modules = []
-        self._owns_layout = layout is None
-        self.layout = None
-        ctx.adopt(self)
+        self._setup(ctx, label or (shader if isinstance(shader, str) else "a compute shader"), layout)
         try:
-            self.layout = layout or PipelineLayout(ctx, list(bindings), push_size, ("comp",), max_sets, self.label)
+            if layout is None:
+                self.layout = self.keep(PipelineLayout(ctx, list(bindings), push_size, ("comp",), max_sets, self.label))
             code = load_spirv(shader) if isinstance(shader, str) else shader
-            module = ShaderModule(ctx, code, self.label)
-            self._modules.append(module)
+            module = self.keep(ShaderModule(ctx, code, self.label))
             spec_info, keep = _spec_info(spec)
             entry = ffi.new("char[]", b"main")
             stage = vk.VkPipelineShaderStageCreateInfo(
@@ -260,20 +237,16 @@ class GraphicsPipeline(_Pipeline):
     def __init__(self, ctx, stages: dict[str, str | bytes], render_pass, state: GraphicsState,
                  bindings: list[Binding] = (), *, push_size: int = 0, push_stages: tuple[str, ...] = ("vert",),
                  spec: dict | None = None, max_sets: int = 4, layout: PipelineLayout | None = None, label: str = "a graphics pipeline"):
-        self.ctx, self.label = ctx, label
         self.bind_point = vk.VK_PIPELINE_BIND_POINT_GRAPHICS
-        self.handle = None
-        self._modules = []
-        self._owns_layout = layout is None
-        self.layout = None
-        ctx.adopt(self)
+        self._setup(ctx, label, layout)
         tess = "tesc" in stages or "tese" in stages
         try:
             if tess and not ("tesc" in stages and "tese" in stages):
                 raise VulkanError(f"{label}: tessellation needs both 'tesc' and 'tese' stages")
             if tess and state.patch_control_points < 1:
                 raise VulkanError(f"{label}: tessellation needs patch_control_points >= 1")
-            self.layout = layout or PipelineLayout(ctx, list(bindings), push_size, push_stages, max_sets, label)
+            if layout is None:
+                self.layout = self.keep(PipelineLayout(ctx, list(bindings), push_size, push_stages, max_sets, label))
             spec_info, keep = _spec_info(spec)
             entry = ffi.new("char[]", b"main")
             stage_infos = []
@@ -282,8 +255,7 @@ class GraphicsPipeline(_Pipeline):
                     continue
                 src = stages[name]
                 code = load_spirv(src) if isinstance(src, str) else src
-                module = ShaderModule(ctx, code, src if isinstance(src, str) else f"{label} ({name})")
-                self._modules.append(module)
+                module = self.keep(ShaderModule(ctx, code, src if isinstance(src, str) else f"{label} ({name})"))
                 stage_infos.append(
                     vk.VkPipelineShaderStageCreateInfo(
                         stage=getattr(vk, STAGE_BITS[name]), module=module.handle, pName=entry, pSpecializationInfo=spec_info

@@ -10,7 +10,7 @@ import os
 from pathlib import Path
 
 from vkclouds.errors import ShaderError
-from vkclouds.gpu._vk import call, track, untrack, vk
+from vkclouds.gpu._vk import GpuObject, call, vk
 
 SPIRV_MAGIC = 0x07230203
 
@@ -43,22 +43,14 @@ def check_spirv(code: bytes, label: str) -> None:
         raise ShaderError(f"{label} is not a SPIR-V module (bad magic or length {len(code)})")
 
 
-class ShaderModule:
+class ShaderModule(GpuObject):
     """A VkShaderModule; the driver may reject SPIR-V that compiled, so the error names the file."""
 
     def __init__(self, ctx, code: bytes, label: str):
-        self.ctx, self.label = ctx, label
         check_spirv(code, label)
+        super().__init__(ctx, label)
         self._code = code  # the create info points into this buffer
         info = vk.VkShaderModuleCreateInfo(codeSize=len(code), pCode=code)
-        self.handle = call(vk.vkCreateShaderModule, ctx.device, info, None, what=f"creating the shader module {label}")
-        track("VkShaderModule")
-        ctx.adopt(self)
-
-    def close(self) -> None:
-        if self.handle is not None:
-            vk.vkDestroyShaderModule(self.ctx.device, self.handle, None)
-            untrack("VkShaderModule")
-            self.handle = None
-            self.ctx.release(self)
-
+        dev = ctx.device
+        self.handle = self.own("VkShaderModule", call(vk.vkCreateShaderModule, dev, info, None, what=f"creating the shader module {label}"),
+                               lambda h: vk.vkDestroyShaderModule(dev, h, None))

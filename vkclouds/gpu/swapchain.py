@@ -8,7 +8,7 @@ from __future__ import annotations
 import logging
 
 from vkclouds.errors import DeviceUnsuitable, VulkanError
-from vkclouds.gpu._vk import call, ffi, track, untrack, vk
+from vkclouds.gpu._vk import GpuObject, call, ffi, vk
 from vkclouds.gpu.memory import Image
 from vkclouds.gpu.targets import DEPTH_FORMAT, begin_pass, make_framebuffer, make_render_pass
 
@@ -32,9 +32,55 @@ def create_surface(ctx, window) -> object:
     return surface
 
 
-class Swapchain:
+class _Images(GpuObject):
+    """One generation of a swapchain: the VkSwapchainKHR, its image views, framebuffers and the
+    depth / MSAA images of that size. A rebuild makes the next generation (retiring this one's
+    swapchain through oldSwapchain) and then closes this one."""
+
+    def __init__(self, sc, width: int, height: int, old=None):
+        super().__init__(sc.ctx, f"the {width}x{height} swapchain")
+        self.width, self.height = width, height
+        ctx, dev = sc.ctx, sc.ctx.device
+        count = sc.image_count
+        info = vk.VkSwapchainCreateInfoKHR(
+            surface=sc.surface, minImageCount=count, imageFormat=sc.format, imageColorSpace=vk.VK_COLOR_SPACE_SRGB_NONLINEAR_KHR,
+            imageExtent=vk.VkExtent2D(width=width, height=height), imageArrayLayers=1,
+            imageUsage=vk.VK_IMAGE_USAGE_COLOR_ATTACHMENT_BIT, imageSharingMode=vk.VK_SHARING_MODE_EXCLUSIVE,
+            preTransform=sc.transform, compositeAlpha=vk.VK_COMPOSITE_ALPHA_OPAQUE_BIT_KHR,
+            presentMode=sc.present_mode, clipped=vk.VK_TRUE, oldSwapchain=old,
+        )
+        destroy = sc._destroy
+        try:
+            self.handle = self.own("VkSwapchainKHR", call(sc._create, dev, info, None, what=f"creating a {width}x{height} swapchain"),
+                                   lambda h: destroy(dev, h, None))
+            self.images = list(sc._images(dev, self.handle))
+            self.depth = self.keep(Image(ctx, (width, height, 1), DEPTH_FORMAT, vk.VK_IMAGE_USAGE_DEPTH_STENCIL_ATTACHMENT_BIT,
+                                         samples=sc.samples, what="the window depth buffer", dim=2))
+            self.msaa = None
+            if sc.samples > 1:
+                self.msaa = self.keep(Image(ctx, (width, height, 1), sc.format_name,
+                                            vk.VK_IMAGE_USAGE_COLOR_ATTACHMENT_BIT | vk.VK_IMAGE_USAGE_TRANSIENT_ATTACHMENT_BIT,
+                                            samples=sc.samples, what="the window MSAA colour", dim=2))
+            self.framebuffers = []
+            for img in self.images:
+                vinfo = vk.VkImageViewCreateInfo(
+                    image=img, viewType=vk.VK_IMAGE_VIEW_TYPE_2D, format=sc.format,
+                    subresourceRange=vk.VkImageSubresourceRange(aspectMask=vk.VK_IMAGE_ASPECT_COLOR_BIT, baseMipLevel=0, levelCount=1,
+                                                                baseArrayLayer=0, layerCount=1),
+                )
+                view = self.own("VkImageView", call(vk.vkCreateImageView, dev, vinfo, None, what="creating a swapchain image view"),
+                                lambda v: vk.vkDestroyImageView(dev, v, None))
+                attach = [self.msaa.view, self.depth.view, view] if sc.samples > 1 else [view, self.depth.view]
+                self.framebuffers.append(make_framebuffer(self, sc.render_pass, attach, width, height))
+        except BaseException:
+            self.close()
+            raise
+
+
+class Swapchain(GpuObject):
     def __init__(self, ctx, surface, width: int, height: int, *, vsync: bool = True, samples: int = 1):
-        self.ctx, self.surface, self.samples, self.vsync = ctx, surface, samples, vsync
+        super().__init__(ctx, "the window swapchain")
+        self.surface, self.samples, self.vsync = surface, samples, vsync
         gi = lambda n: vk.vkGetInstanceProcAddr(ctx.instance, n)  # noqa: E731
         gd = lambda n: vk.vkGetDeviceProcAddr(ctx.device, n)  # noqa: E731
         self._support = gi("vkGetPhysicalDeviceSurfaceSupportKHR")
@@ -69,12 +115,9 @@ class Swapchain:
                                      vk.VK_PRESENT_MODE_FIFO_KHR)
         self.present_mode_name = {vk.VK_PRESENT_MODE_FIFO_KHR: "FIFO", vk.VK_PRESENT_MODE_MAILBOX_KHR: "MAILBOX",
                                   vk.VK_PRESENT_MODE_IMMEDIATE_KHR: "IMMEDIATE"}.get(self.present_mode, str(self.present_mode))
-        self.render_pass = make_render_pass(ctx, self.format_name, samples, vk.VK_IMAGE_LAYOUT_PRESENT_SRC_KHR)
-        self.handle = None
-        self.views, self.framebuffers, self.images = [], [], []
-        self.depth = self.msaa = None
+        self.render_pass = make_render_pass(self, self.format_name, samples, vk.VK_IMAGE_LAYOUT_PRESENT_SRC_KHR)
+        self.gen = None
         self.index = 0
-        ctx.adopt(self)
         try:
             self._build(width, height)
         except BaseException:
@@ -82,75 +125,39 @@ class Swapchain:
             raise
 
     # ------------------------------------------------------------------ (re)build
+    @property
+    def handle(self):
+        return self.gen.handle
+
+    @property
+    def width(self) -> int:
+        return self.gen.width
+
+    @property
+    def height(self) -> int:
+        return self.gen.height
+
     def _build(self, width: int, height: int) -> None:
         ctx = self.ctx
         caps = self._caps(ctx.physical_device, self.surface)
         cur = caps.currentExtent
         if cur.width != 0xFFFFFFFF:
             width, height = cur.width, cur.height
-        width = max(caps.minImageExtent.width, min(caps.maxImageExtent.width, width))
-        height = max(caps.minImageExtent.height, min(caps.maxImageExtent.height, height))
-        self.width, self.height = int(width), int(height)
+        width = int(max(caps.minImageExtent.width, min(caps.maxImageExtent.width, width)))
+        height = int(max(caps.minImageExtent.height, min(caps.maxImageExtent.height, height)))
         count = caps.minImageCount + 1
-        if caps.maxImageCount:
-            count = min(count, caps.maxImageCount)
-        old = self.handle
-        info = vk.VkSwapchainCreateInfoKHR(
-            surface=self.surface, minImageCount=count, imageFormat=self.format, imageColorSpace=vk.VK_COLOR_SPACE_SRGB_NONLINEAR_KHR,
-            imageExtent=vk.VkExtent2D(width=self.width, height=self.height), imageArrayLayers=1,
-            imageUsage=vk.VK_IMAGE_USAGE_COLOR_ATTACHMENT_BIT, imageSharingMode=vk.VK_SHARING_MODE_EXCLUSIVE,
-            preTransform=caps.currentTransform, compositeAlpha=vk.VK_COMPOSITE_ALPHA_OPAQUE_BIT_KHR,
-            presentMode=self.present_mode, clipped=vk.VK_TRUE, oldSwapchain=old,
-        )
-        self.handle = call(self._create, ctx.device, info, None, what=f"creating a {self.width}x{self.height} swapchain")
-        track("VkSwapchainKHR")
+        self.image_count = min(count, caps.maxImageCount) if caps.maxImageCount else count
+        self.transform = caps.currentTransform
+        old = self.gen
+        self.gen = self.keep(_Images(self, width, height, old.handle if old is not None else None))
         if old is not None:
-            self._destroy(ctx.device, old, None)
-            untrack("VkSwapchainKHR")
-        self.images = list(self._images(ctx.device, self.handle))
-        for img in self.images:
-            vinfo = vk.VkImageViewCreateInfo(
-                image=img, viewType=vk.VK_IMAGE_VIEW_TYPE_2D, format=self.format,
-                subresourceRange=vk.VkImageSubresourceRange(aspectMask=vk.VK_IMAGE_ASPECT_COLOR_BIT, baseMipLevel=0, levelCount=1,
-                                                            baseArrayLayer=0, layerCount=1),
-            )
-            self.views.append(call(vk.vkCreateImageView, ctx.device, vinfo, None, what="creating a swapchain image view"))
-            track("VkImageView")
-        self.depth = Image(ctx, (self.width, self.height, 1), DEPTH_FORMAT, vk.VK_IMAGE_USAGE_DEPTH_STENCIL_ATTACHMENT_BIT,
-                           samples=self.samples, what="the window depth buffer", dim=2)
-        if self.samples > 1:
-            self.msaa = Image(ctx, (self.width, self.height, 1), self.format_name,
-                              vk.VK_IMAGE_USAGE_COLOR_ATTACHMENT_BIT | vk.VK_IMAGE_USAGE_TRANSIENT_ATTACHMENT_BIT,
-                              samples=self.samples, what="the window MSAA colour", dim=2)
-        for view in self.views:
-            attach = [self.msaa.view, self.depth.view, view] if self.samples > 1 else [view, self.depth.view]
-            self.framebuffers.append(make_framebuffer(ctx, self.render_pass, attach, self.width, self.height))
-        log.debug("swapchain %dx%d, %d images, %s, %s", self.width, self.height, len(self.images), self.format_name, self.present_mode_name)
-
-    def _teardown(self, keep_swapchain: bool) -> None:
-        dev = self.ctx.device
-        for fb in self.framebuffers:
-            vk.vkDestroyFramebuffer(dev, fb, None)
-            untrack("VkFramebuffer")
-        self.framebuffers = []
-        for v in self.views:
-            vk.vkDestroyImageView(dev, v, None)
-            untrack("VkImageView")
-        self.views = []
-        for name in ("depth", "msaa"):
-            img = getattr(self, name)
-            if img is not None:
-                img.close()
-                setattr(self, name, None)
-        if not keep_swapchain and self.handle is not None:
-            self._destroy(dev, self.handle, None)
-            untrack("VkSwapchainKHR")
-            self.handle = None
+            old.close()  # its swapchain was retired by the new one
+        log.debug("swapchain %dx%d, %d images, %s, %s", width, height, len(self.gen.images), self.format_name, self.present_mode_name)
 
     def rebuild(self, width: int, height: int) -> None:
         """New images at the window's size (after a resize, VK_ERROR_OUT_OF_DATE or SUBOPTIMAL)."""
+        self.alive()
         vk.vkDeviceWaitIdle(self.ctx.device)
-        self._teardown(keep_swapchain=True)  # the old swapchain is retired by the new one
         self._build(width, height)
 
     # ------------------------------------------------------------------ per frame
@@ -184,20 +191,11 @@ class Swapchain:
         return not self.suboptimal
 
     def begin(self, cmd, clear_rgba) -> None:
-        begin_pass(cmd, self.render_pass, self.framebuffers[self.index], self.width, self.height, self.samples, clear_rgba)
+        self.alive()
+        begin_pass(cmd, self.render_pass, self.gen.framebuffers[self.index], self.width, self.height, self.samples, clear_rgba)
 
     def end(self, cmd) -> None:
         vk.vkCmdEndRenderPass(cmd.handle)
-
-    def close(self) -> None:
-        if self.render_pass is None and self.handle is None:
-            return
-        self._teardown(keep_swapchain=False)
-        if self.render_pass is not None:
-            vk.vkDestroyRenderPass(self.ctx.device, self.render_pass, None)
-            untrack("VkRenderPass")
-            self.render_pass = None
-        self.ctx.release(self)
 
 
 def _raw_device_fn(device, name: str):
@@ -207,30 +205,9 @@ def _raw_device_fn(device, name: str):
     return ffi.cast(f"PFN_{name}", ptr)
 
 
-class Semaphore:
+class Semaphore(GpuObject):
     def __init__(self, ctx):
-        self.ctx = ctx
-        self.handle = call(vk.vkCreateSemaphore, ctx.device, vk.VkSemaphoreCreateInfo(), None, what="creating a semaphore")
-        track("VkSemaphore")
-        ctx.adopt(self)
-
-    def close(self) -> None:
-        if self.handle is not None:
-            vk.vkDestroySemaphore(self.ctx.device, self.handle, None)
-            untrack("VkSemaphore")
-            self.handle = None
-            self.ctx.release(self)
-
-
-def submit_frame(cmd, wait_semaphore, signal_semaphore) -> None:
-    """Submit ``cmd`` waiting for the acquired image and signalling the present semaphore; the
-    command buffer's fence tells when its resources (frame slot) are free again."""
-    cmd.fence.reset()
-    cmds = ffi.new("VkCommandBuffer[]", [cmd.handle])
-    waits = [wait_semaphore.handle]
-    stages = ffi.new("VkPipelineStageFlags[]", [vk.VK_PIPELINE_STAGE_COLOR_ATTACHMENT_OUTPUT_BIT])
-    signals = [signal_semaphore.handle]
-    info = vk.VkSubmitInfo(waitSemaphoreCount=1, pWaitSemaphores=waits, pWaitDstStageMask=stages, commandBufferCount=1,
-                           pCommandBuffers=cmds, signalSemaphoreCount=1, pSignalSemaphores=signals)
-    call(vk.vkQueueSubmit, cmd.ctx.queue, 1, [info], cmd.fence.handle, what="submitting a window frame")
-    cmd.submitted = True
+        super().__init__(ctx, "a semaphore")
+        dev = ctx.device
+        self.handle = self.own("VkSemaphore", call(vk.vkCreateSemaphore, dev, vk.VkSemaphoreCreateInfo(), None, what="creating a semaphore"),
+                               lambda h: vk.vkDestroySemaphore(dev, h, None))

@@ -2,42 +2,40 @@
 
 from __future__ import annotations
 
-from vkclouds.gpu._vk import call, track, untrack, vk
+from vkclouds.gpu._vk import GpuObject, call, vk
 from vkclouds.gpu.memory import Image
 
 COLOR_FORMAT = "VK_FORMAT_R8G8B8A8_SRGB"
 DEPTH_FORMAT = "VK_FORMAT_D32_SFLOAT"
 
 
-class OffscreenTarget:
+class OffscreenTarget(GpuObject):
     """Renders into an sRGB colour image; with ``samples > 1`` the MSAA colour is resolved into it."""
 
     def __init__(self, ctx, width: int, height: int, *, samples: int = 1, color_format: str = COLOR_FORMAT):
-        self.ctx, self.width, self.height, self.samples = ctx, int(width), int(height), int(samples)
+        super().__init__(ctx, f"the {width}x{height} offscreen target")
+        self.width, self.height, self.samples = int(width), int(height), int(samples)
         self.render_pass = self.framebuffer = None
         self.msaa = None
-        ctx.adopt(self)
         usage_out = vk.VK_IMAGE_USAGE_COLOR_ATTACHMENT_BIT | vk.VK_IMAGE_USAGE_TRANSFER_SRC_BIT
         try:
             # The resolved/single-sample image is the one read back.
-            self.color = Image(ctx, (self.width, self.height, 1), color_format, usage_out, what="the colour target", dim=2)
+            self.color = self.keep(Image(ctx, (self.width, self.height, 1), color_format, usage_out, what="the colour target", dim=2))
             if self.samples > 1:
-                self.msaa = Image(ctx, (self.width, self.height, 1), color_format,
-                                  vk.VK_IMAGE_USAGE_COLOR_ATTACHMENT_BIT | vk.VK_IMAGE_USAGE_TRANSIENT_ATTACHMENT_BIT,
-                                  samples=self.samples, what="the MSAA colour target", dim=2)
-            self.depth = Image(ctx, (self.width, self.height, 1), DEPTH_FORMAT, vk.VK_IMAGE_USAGE_DEPTH_STENCIL_ATTACHMENT_BIT,
-                               samples=self.samples, what="the depth target", dim=2)
-            self._make_pass(color_format)
+                self.msaa = self.keep(Image(ctx, (self.width, self.height, 1), color_format,
+                                            vk.VK_IMAGE_USAGE_COLOR_ATTACHMENT_BIT | vk.VK_IMAGE_USAGE_TRANSIENT_ATTACHMENT_BIT,
+                                            samples=self.samples, what="the MSAA colour target", dim=2))
+            self.depth = self.keep(Image(ctx, (self.width, self.height, 1), DEPTH_FORMAT, vk.VK_IMAGE_USAGE_DEPTH_STENCIL_ATTACHMENT_BIT,
+                                         samples=self.samples, what="the depth target", dim=2))
+            self.render_pass = make_render_pass(self, color_format, self.samples, vk.VK_IMAGE_LAYOUT_TRANSFER_SRC_OPTIMAL)
+            views = [self.msaa.view if self.samples > 1 else self.color.view, self.depth.view] + ([self.color.view] if self.samples > 1 else [])
+            self.framebuffer = make_framebuffer(self, self.render_pass, views, self.width, self.height)
         except BaseException:
             self.close()
             raise
 
-    def _make_pass(self, color_format: str) -> None:
-        self.render_pass = make_render_pass(self.ctx, color_format, self.samples, vk.VK_IMAGE_LAYOUT_TRANSFER_SRC_OPTIMAL)
-        views = [self.msaa.view if self.samples > 1 else self.color.view, self.depth.view] + ([self.color.view] if self.samples > 1 else [])
-        self.framebuffer = make_framebuffer(self.ctx, self.render_pass, views, self.width, self.height)
-
     def begin(self, cmd, clear_rgba=(0.0, 0.0, 0.0, 1.0)) -> None:
+        self.alive()
         begin_pass(cmd, self.render_pass, self.framebuffer, self.width, self.height, self.samples, clear_rgba)
 
     def end(self, cmd) -> None:
@@ -46,24 +44,8 @@ class OffscreenTarget:
 
     def readback(self):
         """The resolved colour as uint8 ``[height, width, 4]`` (sRGB-encoded, as a PNG stores it)."""
+        self.alive()
         return self.color.readback()
-
-    def close(self) -> None:
-        dev = self.ctx.device
-        if self.framebuffer is not None:
-            vk.vkDestroyFramebuffer(dev, self.framebuffer, None)
-            untrack("VkFramebuffer")
-            self.framebuffer = None
-        if self.render_pass is not None:
-            vk.vkDestroyRenderPass(dev, self.render_pass, None)
-            untrack("VkRenderPass")
-            self.render_pass = None
-        for name in ("depth", "msaa", "color"):
-            img = getattr(self, name, None)
-            if img is not None:
-                img.close()
-                setattr(self, name, None)
-        self.ctx.release(self)
 
 
 def begin_pass(cmd, render_pass, framebuffer, width: int, height: int, samples: int, clear_rgba) -> None:
@@ -84,7 +66,7 @@ def begin_pass(cmd, render_pass, framebuffer, width: int, height: int, samples: 
     vk.vkCmdSetScissor(cmd.handle, 0, 1, [area])
 
 
-def make_render_pass(ctx, color_format: str, samples: int, final_layout: int):
+def make_render_pass(owner: GpuObject, color_format: str, samples: int, final_layout: int):
     """Colour (+ MSAA resolve) + depth render pass; the colour ends in ``final_layout`` (for the
     readback copy, or for presentation). The subpass dependencies are the same for both, so an
     offscreen pass of the swapchain's format is compatible with the window's pipelines (the
@@ -142,15 +124,15 @@ def make_render_pass(ctx, color_format: str, samples: int, final_layout: int):
         attachmentCount=len(attachments), pAttachments=attachments, subpassCount=1, pSubpasses=subpasses,
         dependencyCount=len(deps), pDependencies=deps,
     )
-    rp = call(vk.vkCreateRenderPass, ctx.device, info, None, what="creating a render pass")
-    track("VkRenderPass")
-    return rp
+    dev = owner.ctx.device
+    rp = call(vk.vkCreateRenderPass, dev, info, None, what="creating a render pass")
+    return owner.own("VkRenderPass", rp, lambda h: vk.vkDestroyRenderPass(dev, h, None))
 
 
-def make_framebuffer(ctx, render_pass, views: list, width: int, height: int):
+def make_framebuffer(owner: GpuObject, render_pass, views: list, width: int, height: int):
     finfo = vk.VkFramebufferCreateInfo(
         renderPass=render_pass, attachmentCount=len(views), pAttachments=views, width=width, height=height, layers=1
     )
-    fb = call(vk.vkCreateFramebuffer, ctx.device, finfo, None, what=f"creating a {width}x{height} framebuffer")
-    track("VkFramebuffer")
-    return fb
+    dev = owner.ctx.device
+    fb = call(vk.vkCreateFramebuffer, dev, finfo, None, what=f"creating a {width}x{height} framebuffer")
+    return owner.own("VkFramebuffer", fb, lambda h: vk.vkDestroyFramebuffer(dev, h, None))

@@ -9,12 +9,11 @@ import logging
 import math
 import struct
 import time
-from dataclasses import dataclass, field
 
 import numpy as np
 
 from vkclouds.errors import DeviceLimitError
-from vkclouds.gpu import Binding, CommandBuffer, ComputePipeline, Sampler, TimestampQueries, transition, volume_image
+from vkclouds.gpu import Binding, CommandBuffer, ComputePipeline, GpuObject, Sampler, TimestampQueries, transition, volume_image
 from vkclouds.gpu.shaders import load_spirv
 from vkclouds.noise import cache
 from vkclouds.noise.params import MAPPINGS, NoiseParams, channel_key, to_float
@@ -43,7 +42,7 @@ def shader_digest() -> str:
     return hashlib.sha256(load_spirv(SHADER)).hexdigest()[:16]
 
 
-class NoiseGenerator:
+class NoiseGenerator(GpuObject):
     """One specialised compute pipeline (S, channel count, mapping, invert are compiled in)."""
 
     def __init__(self, ctx, params: NoiseParams, local_size: tuple[int, int, int] | None = None):
@@ -60,7 +59,12 @@ class NoiseGenerator:
             3: params.supersample, 4: params.channels, 5: MAPPINGS.index(params.mapping), 6: bool(params.invert),
         }
         t0 = time.perf_counter()
-        self.pipeline = ComputePipeline(ctx, SHADER, [Binding(0, "storage_image")], push_size=PUSH.size, spec=spec, max_sets=1)
+        super().__init__(ctx, "the noise generator")
+        try:
+            self.pipeline = self.keep(ComputePipeline(ctx, SHADER, [Binding(0, "storage_image")], push_size=PUSH.size, spec=spec, max_sets=1))
+        except BaseException:
+            self.close()
+            raise
         log.debug("noise pipeline created in %.3f s", time.perf_counter() - t0)
         self.set = self.pipeline.layout.allocate_set()
         self.bound = None
@@ -72,6 +76,7 @@ class NoiseGenerator:
 
     def record(self, cmd: CommandBuffer, image, params: NoiseParams | None = None, queries: TimestampQueries | None = None) -> None:
         """Record the dispatch that fills ``image`` and leaves it ready for sampling."""
+        self.alive()
         p = params or self.params
         if self.bound is not image:
             self.set.write_image(0, image)
@@ -85,21 +90,19 @@ class NoiseGenerator:
             queries.write(cmd, 1)
         transition(cmd, image, "VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL")
 
-    def close(self) -> None:
-        self.pipeline.close()
+class NoiseVolume(GpuObject):
+    """The generated volume: GPU image + sampler for the renderer (it owns both), the stored
+    texels and the channel means."""
 
-
-@dataclass
-class NoiseVolume:
-    """The generated volume: GPU image + sampler for the renderer, the stored texels, the means."""
-
-    params: NoiseParams
-    image: object
-    sampler: object
-    data: np.ndarray  # stored texels [z, y, x, channel] (channels = len(cells))
-    means: tuple[float, ...]
-    from_cache: bool = False
-    timings: dict = field(default_factory=dict)
+    def __init__(self, ctx, params: NoiseParams, image, sampler, data: np.ndarray, means, *, from_cache: bool = False,
+                 timings: dict | None = None):
+        super().__init__(ctx, "the noise volume")
+        self.params = params
+        self.image, self.sampler = self.keep(image), self.keep(sampler)
+        self.data = data  # stored texels [z, y, x, channel] (channels = len(cells))
+        self.means = tuple(means)
+        self.from_cache = from_cache
+        self.timings = timings or {}
 
     def as_float(self) -> np.ndarray:
         return to_float(self.data)
@@ -110,9 +113,6 @@ class NoiseVolume:
         m = self.means[channel]
         return float(max(m - f.min(), f.max() - m))
 
-    def close(self) -> None:
-        self.sampler.close()
-        self.image.close()
 
 
 def channel_means(data: np.ndarray) -> tuple[float, ...]:
@@ -163,4 +163,4 @@ def generate(ctx, params: NoiseParams, *, use_cache: bool = True) -> NoiseVolume
     except BaseException:
         image.close()
         raise
-    return NoiseVolume(p, image, sampler, data, tuple(means), from_cache=hit is not None, timings=timings)
+    return NoiseVolume(ctx, p, image, sampler, data, tuple(means), from_cache=hit is not None, timings=timings)

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vkclouds.gpu import Binding, GraphicsPipeline, GraphicsState
+from vkclouds.gpu import Binding, GpuObject, GraphicsPipeline, GraphicsState
 from vkclouds.gpu.commands import bind_index_buffer, bind_vertex_buffer, draw, draw_indexed
 from vkclouds.gpu.memory import index_buffer, uniform_buffer, vertex_buffer
 from vkclouds.gpu.pipelines import PipelineLayout
@@ -63,55 +63,51 @@ class _Slot:
 
     def __init__(self, renderer, i: int):
         ctx, n = renderer.ctx, renderer.mesh.patches
-        self.ubo = renderer._keep(uniform_buffer(ctx, FRAME_DTYPE.itemsize, f"the frame uniforms ({i})"))
-        self.indices = renderer._keep(index_buffer(ctx, n, f"the tessellated patches ({i})"))
-        self.tri_indices = renderer._keep(index_buffer(ctx, n * 6, f"the far / flat patch triangles ({i})"))
+        self.ubo = renderer.keep(uniform_buffer(ctx, FRAME_DTYPE.itemsize, f"the frame uniforms ({i})"))
+        self.indices = renderer.keep(index_buffer(ctx, n, f"the tessellated patches ({i})"))
+        self.tri_indices = renderer.keep(index_buffer(ctx, n * 6, f"the far / flat patch triangles ({i})"))
         self.set = renderer.layout.allocate_set()
         self.set.write_buffer(0, self.ubo)
         self.set.write_image(1, renderer.volume.image, renderer.volume.sampler)
         self.visible = np.zeros(0, np.int64)
 
 
-class CloudRenderer:
-    """Pipelines, plane mesh and per-frame slots for one render pass / sample count."""
+class CloudRenderer(GpuObject):
+    """Pipelines, plane mesh and per-frame slots for one render pass / sample count; it owns all of
+    them (GpuObject.keep), the noise volume stays its caller's."""
 
     def __init__(self, ctx, volume, render_pass, samples: int, *, radius: float, chunk: int,
                  wireframe: bool = False, slots: int = 1, objects=(), layers: int = 2):
-        self.ctx, self.volume, self.samples = ctx, volume, samples
+        super().__init__(ctx, "the cloud renderer")
+        self.volume, self.samples = volume, samples
         self.max_level = float(ctx.limits.maxTessellationGenerationLevel)
         self.spread = volume.spread(0)
-        self._objs: list = []
-        ctx.adopt(self)
+        self.clouds = self.far = self.sky = self.solid = self.background = None
+        self._by_layers: dict[int, tuple] = {}
         try:
             self.mesh: PlaneMesh = build_plane(radius, chunk)
-            self.vbuf = self._keep(vertex_buffer(ctx, self.mesh.patch_min, "the cloud-plane patches"))
+            self.vbuf = self.keep(vertex_buffer(ctx, self.mesh.patch_min, "the cloud-plane patches"))
             self.objects = tuple(objects)
             verts = object_vertices(self.objects)
             self.object_count = len(verts)
-            self.object_vbuf = self._keep(vertex_buffer(ctx, verts, "the world objects")) if len(verts) else None
-            self.corner_vbuf = self._keep(vertex_buffer(ctx, self.mesh.lattice, "the cloud-plane corner lattice"))
+            self.object_vbuf = self.keep(vertex_buffer(ctx, verts, "the world objects")) if len(verts) else None
+            self.corner_vbuf = self.keep(vertex_buffer(ctx, self.mesh.lattice, "the cloud-plane corner lattice"))
             bindings = [
                 Binding(0, "uniform_buffer", ("vert", "tesc", "tese", "frag")),
                 Binding(1, "sampled_image", ("vert", "tese", "frag")),
             ]
-            self.layout = self._keep(PipelineLayout(ctx, bindings, 0, (), slots, "the cloud pipelines"))
+            self.layout = self.keep(PipelineLayout(ctx, bindings, 0, (), slots, "the cloud pipelines"))
             self.slots = [_Slot(self, i) for i in range(slots)]
-            self.clouds = self.far = self.sky = self.solid = self.background = None
             self.render_pass = render_pass
             self.wireframe = wireframe
             self.layer_count = layers
             # pipelines of other layer counts (the count is a specialisation constant, see
             # glsl/include/frame.glsl), kept so the viewer's 5/6 keys switch without a wait
-            self._by_layers: dict[int, tuple] = {}
             self.clouds, self.far, self.sky, self.solid, self.background = self._pipelines(wireframe)
             self.flat = None
         except BaseException:
             self.close()
             raise
-
-    def _keep(self, obj):
-        self._objs.append(obj)
-        return obj
 
     def _pipelines(self, wireframe: bool, layers: int | None = None):
         """The cloud-plane (tessellated), far-patch, sky, object and background pipelines, from
@@ -136,7 +132,7 @@ class CloudRenderer:
             for p in made:
                 p.close()
             raise
-        return tuple(made)
+        return tuple(self.keep(p) for p in made)
 
     def _current(self) -> tuple:
         return (self.clouds, self.far, self.sky, self.solid, self.background)
@@ -179,15 +175,13 @@ class CloudRenderer:
         self._swap(self._pipelines(self.wireframe))
         if self.flat is not None:
             old = self.flat
-            self.flat = self._flat_pipeline()
-            self._objs.remove(old)
+            self.flat = self.keep(self._flat_pipeline())
             old.close()
-            self._objs.append(self.flat)
 
     def ensure_flat(self) -> None:
         """The untessellated baseline pipeline (benchmarks), made on first use."""
         if self.flat is None:
-            self.flat = self._keep(self._flat_pipeline())
+            self.flat = self.keep(self._flat_pipeline())
 
     def _flat_pipeline(self):
         state = GraphicsState(samples=self.samples, **CORNER_INPUT)
@@ -250,16 +244,9 @@ class CloudRenderer:
             self.background.bind(cmd, s.set)
             draw(cmd, 6 * count)
 
-    def close(self) -> None:
-        for name in ("background", "solid", "sky", "far", "clouds"):
-            p = getattr(self, name, None)
-            if p is not None:
-                p.close()
+    def _before_close(self) -> None:
         self.clouds = self.far = self.sky = self.solid = self.background = None
-        self._drop_cached()
-        while self._objs:
-            self._objs.pop().close()
-        self.ctx.release(self)
+        self._by_layers = {}
 
 
 def record_frame(cmd, target, renderer: CloudRenderer, frame: Frame, *, stats=None) -> None:
