@@ -258,3 +258,21 @@ def test_closing_a_context_cannot_loop_forever():
     c.adopt(Stubborn())
     c.close()
     assert Stubborn.calls == 1 and c._children == []
+
+
+def test_requirements_come_from_the_caller():
+    """A device is refused only for what the caller needs: here a feature llvmpipe lacks
+    (sparseBinding) refuses it for that caller, while check-shaders' ANY takes it; `devices`
+    says per command what a device can run."""
+    from vkclouds.gpu.context import ANY, Requirements, list_devices
+
+    with pytest.raises(DeviceUnsuitable, match="no Vulkan device can run sparse: .*no sparseBinding"):
+        Context(validation=True, requirements=Requirements("sparse", ("sparseBinding",)))
+    with Context(validation=True, requirements=ANY) as c:
+        assert c.requirements is ANY
+    reports = list_devices()
+    assert all(set(r.commands) == {"capture", "view", "bench render", "noise", "bench noise", "check-shaders"} for r in reports)
+    assert all(r.commands["check-shaders"] == [] for r in reports if r.usable)
+    proc = run_cli("devices")
+    lines = proc.stdout.splitlines()
+    assert any(ln.startswith("    runs ") and "check-shaders" in ln for ln in lines), proc.stdout

@@ -76,9 +76,11 @@ def check_shaders(paths, *, include_dirs=(), defines=(), use_device: bool = True
     ctx = None
     if use_device:
         from vkclouds.gpu import Context
+        from vkclouds.gpu.context import ANY
 
         try:
-            ctx = Context(validation=True, gpu=gpu)  # the driver checks always run with validation
+            # any Vulkan 1.2 device will do (none of the renderer's needs); validation always on
+            ctx = Context(validation=True, gpu=gpu, requirements=ANY)
             ctx.log_validation = False  # reported per file instead
             report.device = ctx.device_name
         except VkcloudsError as exc:

@@ -59,23 +59,30 @@ def check_output_path(path: str, kind: str | None = None) -> None:
     check_writable(path, kind)
 
 
-def _context(args, **kw):
+def _context(args, requirements=None, **kw):
+    """The Vulkan context for a command; ``requirements`` (vkclouds.gpu.context) say what the
+    command needs of the device (default: rendering)."""
     from vkclouds.gpu import Context
+    from vkclouds.gpu.context import RENDER
 
-    return Context(validation=True if args.validation else None, gpu=args.gpu, **kw)
+    return Context(validation=True if args.validation else None, gpu=args.gpu, requirements=requirements or RENDER, **kw)
 
 
 # ---------------------------------------------------------------- commands
 def cmd_devices(args) -> int:
     from vkclouds.gpu import list_devices
 
-    reports = list_devices()
+    reports = list_devices()  # usable: any Vulkan 1.2 device with a graphics+compute queue
     usable = [r for r in reports if r.usable]
     wanted = args.gpu or os.environ.get("VKCLOUDS_GPU")
     pool = [r for r in usable if not wanted or wanted.lower() in r.name.lower()]
-    chosen = max(pool, key=lambda r: (r.rank, -r.index)) if pool else None
+    # the device the renderer would pick: the best that can render, else the best of any
+    renders = [r for r in pool if not r.commands.get("capture")]
+    chosen = max(renders or pool, key=lambda r: (r.rank, -r.index)) if pool else None
     for r in reports:
         print(r.line() + ("  <- chosen" if r is chosen else ""))
+        if r.usable:
+            print(f"    {r.commands_line()}")
     return 0 if usable else 2
 
 
@@ -107,9 +114,10 @@ def cmd_noise(args) -> int:
     if args.preview:
         check_output_path(args.preview, "still")
     t0 = time.perf_counter()
+    from vkclouds.gpu.context import noise_requirements
     from vkclouds.noise.volume import generate
 
-    with _context(args) as ctx:
+    with _context(args, noise_requirements(params.stored)) as ctx:
         vol = generate(ctx, params, use_cache=not args.no_cache)
         data = vol.data
         means = vol.means
@@ -288,7 +296,9 @@ def cmd_bench(args) -> int:
     local = _int_list(args.local_size, "--local-size") if args.local_size else None
     if local is not None and (len(local) != 3 or min(local) < 1):
         raise ConfigError(f"--local-size must be three positive integers like 64,1,1, got {args.local_size!r}")
-    with _context(args) as ctx:
+    from vkclouds.gpu.context import noise_requirements
+
+    with _context(args, noise_requirements(params.stored)) as ctx:
         result = bench_noise(ctx, params, repeats=args.repeats, numpy_seconds=args.numpy_seconds, whole_command=not args.no_command,
                              local_size=local)
     print(json.dumps(result, indent=2) if args.json else format_table(result))

@@ -171,6 +171,7 @@ class Viewer:
     def _run_window(self, glfw) -> dict:
         from vkclouds.gpu import CommandBuffer, Context
         from vkclouds.gpu.commands import PipelineStatistics
+        from vkclouds.gpu.context import RENDER
         from vkclouds.gpu.swapchain import Semaphore, Swapchain, create_surface
         from vkclouds.noise.volume import generate
         from vkclouds.render.clouds import CloudRenderer, record_frame
@@ -187,7 +188,8 @@ class Viewer:
         glfw.set_framebuffer_size_callback(window, lambda *_: setattr(self, "resized", True))
         exts = tuple(glfw.get_required_instance_extensions() or ())
         try:
-            with Context(validation=self.validation, gpu=self.gpu, instance_extensions=exts, device_extensions=("VK_KHR_swapchain",)) as ctx:
+            with Context(validation=self.validation, gpu=self.gpu, instance_extensions=exts, device_extensions=("VK_KHR_swapchain",),
+                         requirements=RENDER) as ctx:
                 self.msaa = self.msaa_arg or (1 if ctx.is_cpu else 4)
                 surface = create_surface(ctx, window)
                 fbw, fbh = glfw.get_framebuffer_size(window)

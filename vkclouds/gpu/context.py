@@ -30,8 +30,37 @@ VOLUME_FORMATS = {
     "r32f": "VK_FORMAT_R32_SFLOAT",
     "rgba32f": "VK_FORMAT_R32G32B32A32_SFLOAT",
 }
-REQUIRED_FEATURES = ("tessellationShader", "shaderStorageImageWriteWithoutFormat")
-OPTIONAL_FEATURES = ("fillModeNonSolid", "pipelineStatisticsQuery", "sampleRateShading", "samplerAnisotropy")
+
+
+@dataclass(frozen=True)
+class Requirements:
+    """What a caller needs of a device: features to enable and volume formats it must be able to
+    write from a compute shader and sample (on top of Vulkan 1.2 and a graphics+compute queue)."""
+
+    name: str
+    features: tuple[str, ...] = ()
+    volume_formats: tuple[str, ...] = ()
+
+    def __or__(self, other: Requirements) -> Requirements:
+        return Requirements(f"{self.name}+{other.name}", tuple(dict.fromkeys(self.features + other.features)),
+                            tuple(dict.fromkeys(self.volume_formats + other.volume_formats)))
+
+
+ANY = Requirements("any")  # check-shaders, devices: any Vulkan 1.2 device with graphics+compute
+NOISE_REQUIREMENTS = Requirements("noise", ("shaderStorageImageWriteWithoutFormat",))
+
+
+def noise_requirements(volume_format: str) -> Requirements:
+    return Requirements(f"noise ({volume_format})", NOISE_REQUIREMENTS.features, (volume_format,))
+
+
+# the renderer draws a tessellated plane over the default half-float volume
+RENDER = noise_requirements("r16f") | Requirements("render", ("tessellationShader",))
+# `vkclouds devices` says which commands a device can run
+COMMANDS = {"capture": RENDER, "view": RENDER, "bench render": RENDER, "noise": noise_requirements("r16f"),
+            "bench noise": noise_requirements("r8"), "check-shaders": ANY}
+# enabled wherever the device has them (the required ones are the caller's Requirements)
+OPTIONAL_FEATURES = ("tessellationShader", "geometryShader", "shaderStorageImageWriteWithoutFormat", "fillModeNonSolid", "pipelineStatisticsQuery", "sampleRateShading", "samplerAnisotropy")
 # The bindings leave the Vulkan 1.1 names of these two bits as None; values from the spec.
 FORMAT_FEATURE_TRANSFER_SRC = 0x4000
 FORMAT_FEATURE_TRANSFER_DST = 0x8000
@@ -58,9 +87,10 @@ class DeviceReport:
     type: str
     driver: str
     api_version: str
-    reasons: list[str] = field(default_factory=list)
+    reasons: list[str] = field(default_factory=list)  # why it cannot meet the caller's requirements
     handle: object = None
     queue_family: int | None = None
+    commands: dict[str, list[str]] = field(default_factory=dict)  # command -> what it lacks for it ([] = can run)
 
     @property
     def usable(self) -> bool:
@@ -73,6 +103,12 @@ class DeviceReport:
     def line(self) -> str:
         status = "usable" if self.usable else "not usable: " + "; ".join(self.reasons)
         return f"[{self.index}] {self.name} ({self.type.lower().replace('_', ' ')}, driver {self.driver}, Vulkan {self.api_version}): {status}"
+
+    def commands_line(self) -> str:
+        runs = [c for c, lack in self.commands.items() if not lack]
+        cannot = [f"{c} ({'; '.join(lack)})" for c, lack in self.commands.items() if lack]
+        text = "runs " + (", ".join(runs) if runs else "nothing")
+        return text + (f"; cannot run {', '.join(cannot)}" if cannot else "")
 
 
 # The vulkan package keeps one Python callback for all messengers; route messages to every
@@ -104,6 +140,7 @@ class Context:
         instance_extensions: tuple[str, ...] = (),
         device_extensions: tuple[str, ...] = (),
         app_name: str = "vkclouds",
+        requirements: Requirements = RENDER,
     ):
         self.vk = require_vulkan()
         self.validation = validation_requested(validation)
@@ -116,6 +153,7 @@ class Context:
         self.device = None
         try:
             self._create_instance(instance_extensions, app_name)
+            self.requirements = requirements
             self._pick_device(gpu if gpu is not None else os.environ.get("VKCLOUDS_GPU") or None, device_extensions)
             self._create_device(device_extensions)
         except BaseException:
@@ -236,7 +274,7 @@ class Context:
 
     # ------------------------------------------------------------------ devices
     def _pick_device(self, wanted: str | None, device_exts) -> None:
-        reports = survey_devices(self.instance, device_exts)
+        reports = survey_devices(self.instance, self.requirements, device_exts)
         if not reports:
             raise NoVulkanDriver(f"Vulkan found no physical device; {INSTALL_HINT}")
         pool = reports
@@ -247,7 +285,7 @@ class Context:
                 raise DeviceUnsuitable(f"no Vulkan device matches --gpu {wanted!r} (devices: {names})")
         usable = [r for r in pool if r.usable]
         if not usable:
-            raise DeviceUnsuitable("no usable Vulkan device: " + " | ".join(r.line() for r in pool))
+            raise DeviceUnsuitable(f"no Vulkan device can run {self.requirements.name}: " + " | ".join(r.line() for r in pool))
         # Prefer a real GPU; lavapipe (a CPU device) is the fallback. Stable for equal ranks.
         best = max(usable, key=lambda r: (r.rank, -r.index))
         for r in reports:
@@ -263,7 +301,7 @@ class Context:
 
     def _create_device(self, device_exts) -> None:
         feats_avail = vk.vkGetPhysicalDeviceFeatures(self.physical_device)
-        enable = {f: True for f in REQUIRED_FEATURES}
+        enable = {f: True for f in self.requirements.features}
         for f in OPTIONAL_FEATURES:
             if getattr(feats_avail, f):
                 enable[f] = True
@@ -318,8 +356,25 @@ def _enumerate(fn, *args):
         raise VulkanError(f"{fn.__name__} failed with {vk_error_name(exc)}") from exc
 
 
-def survey_devices(instance, device_exts=()) -> list[DeviceReport]:
-    """Every physical device with the reasons it cannot run vkclouds (empty list = usable)."""
+def _lacks(pd, props, feats, req: Requirements) -> list[str]:
+    """What ``pd`` lacks for ``req`` (features, volume formats)."""
+    out = [f"no {f}" for f in req.features if not getattr(feats, f)]
+    need = (
+        vk.VK_FORMAT_FEATURE_STORAGE_IMAGE_BIT
+        | vk.VK_FORMAT_FEATURE_SAMPLED_IMAGE_BIT
+        | FORMAT_FEATURE_TRANSFER_SRC
+        | FORMAT_FEATURE_TRANSFER_DST
+    )
+    for short in req.volume_formats:
+        have = vk.vkGetPhysicalDeviceFormatProperties(pd, getattr(vk, VOLUME_FORMATS[short])).optimalTilingFeatures
+        if have & need != need:
+            out.append(f"{short} not usable as a storage+sampled image")
+    return out
+
+
+def survey_devices(instance, requirements: Requirements = RENDER, device_exts=()) -> list[DeviceReport]:
+    """Every physical device with the reasons it cannot meet ``requirements`` (empty = usable)
+    and, per vkclouds command, what it lacks for that command."""
     devices = _enumerate(vk.vkEnumeratePhysicalDevices, instance)
     reports = []
     for i, pd in enumerate(devices):
@@ -337,9 +392,7 @@ def survey_devices(instance, device_exts=()) -> list[DeviceReport]:
         if props.apiVersion < vk.VK_MAKE_VERSION(*API_VERSION):
             rep.reasons.append(f"Vulkan {rep.api_version} < 1.2")
         feats = vk.vkGetPhysicalDeviceFeatures(pd)
-        for f in REQUIRED_FEATURES:
-            if not getattr(feats, f):
-                rep.reasons.append(f"no {f}")
+        base = list(rep.reasons)
         families = vk.vkGetPhysicalDeviceQueueFamilyProperties(pd)
         want = vk.VK_QUEUE_GRAPHICS_BIT | vk.VK_QUEUE_COMPUTE_BIT
         for qi, fam in enumerate(families):
@@ -347,18 +400,9 @@ def survey_devices(instance, device_exts=()) -> list[DeviceReport]:
                 rep.queue_family = qi
                 break
         else:
-            rep.reasons.append("no graphics+compute queue")
-        need = (
-            vk.VK_FORMAT_FEATURE_STORAGE_IMAGE_BIT
-            | vk.VK_FORMAT_FEATURE_SAMPLED_IMAGE_BIT
-            | FORMAT_FEATURE_TRANSFER_SRC
-            | FORMAT_FEATURE_TRANSFER_DST
-        )
-        for short, fmt_name in VOLUME_FORMATS.items():
-            fmt = getattr(vk, fmt_name)
-            have = vk.vkGetPhysicalDeviceFormatProperties(pd, fmt).optimalTilingFeatures
-            if have & need != need:
-                rep.reasons.append(f"{short} not usable as a storage+sampled image")
+            base.append("no graphics+compute queue")
+        rep.reasons = base + _lacks(pd, props, feats, requirements)
+        rep.commands = {cmd: base + _lacks(pd, props, feats, req) for cmd, req in COMMANDS.items()}
         if device_exts:
             avail = {e.extensionName for e in _enumerate(vk.vkEnumerateDeviceExtensionProperties, pd, None)}
             for e in device_exts:
@@ -424,7 +468,7 @@ def instance_failure(exc) -> Exception:
     return VulkanError(f"vkCreateInstance failed with {code} while creating the Vulkan 1.2 instance")
 
 
-def list_devices() -> list[DeviceReport]:
+def list_devices(requirements: Requirements = ANY) -> list[DeviceReport]:
     """Reports for `vkclouds devices`, with a throw-away instance (no validation)."""
     require_vulkan()
     app_info = vk.VkApplicationInfo(pApplicationName="vkclouds", apiVersion=vk.VK_MAKE_VERSION(*API_VERSION))
@@ -435,7 +479,7 @@ def list_devices() -> list[DeviceReport]:
         raise instance_failure(exc) from exc
     track("VkInstance")
     try:
-        reports = survey_devices(inst)
+        reports = survey_devices(inst, requirements)
     finally:
         vk.vkDestroyInstance(inst, None)
         untrack("VkInstance")
