@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import ast
 import re
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -59,10 +58,10 @@ def test_gpu_substring_picks_and_refuses(ctx):
     assert live_objects() == {} or "VkInstance" not in live_objects() or live_objects()["VkInstance"] >= 1
 
 
-def test_gpu_env_var_is_used_by_the_cli():
-    proc = run_cli("noise", "-o", "/tmp/never.npy", "--size", "8", "--cells", "2", env={"VKCLOUDS_GPU": "nonesuch"})
+def test_gpu_env_var_is_used_by_the_cli(tmp_path):
+    proc = run_cli("noise", "-o", tmp_path / "never.npy", "--size", "8", "--cells", "2", env={"VKCLOUDS_GPU": "nonesuch"})
     assert_one_line_error(proc, 2, ["nonesuch"])
-    assert not Path("/tmp/never.npy").exists()
+    assert not (tmp_path / "never.npy").exists()
 
 
 def test_missing_driver_is_one_line_naming_the_packages(tmp_path):
@@ -73,7 +72,7 @@ def test_missing_driver_is_one_line_naming_the_packages(tmp_path):
     assert not (tmp_path / "x.npy").exists()
 
 
-def test_image_beyond_device_limit_is_refused_before_allocating(ctx):
+def test_image_beyond_device_limit_is_refused_before_allocating(ctx, tmp_path):
     lim = ctx.limits.maxImageDimension3D
     before = live_objects()
     from vkclouds.gpu import volume_image
@@ -83,7 +82,7 @@ def test_image_beyond_device_limit_is_refused_before_allocating(ctx):
     with pytest.raises(DeviceLimitError, match="exceeds the device-local heap|exceeds maxResourceSize"):
         volume_image(ctx, lim, "rgba32f")  # 4096^3 * 16 bytes = 1 TiB
     assert live_objects() == before
-    proc = run_cli("noise", "-o", "/tmp/big.npy", "--size", lim + 1)
+    proc = run_cli("noise", "-o", tmp_path / "big.npy", "--size", lim + 1)
     assert_one_line_error(proc, 2, ["noise.size", str(lim)])
 
 

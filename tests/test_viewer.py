@@ -55,22 +55,78 @@ def start_viewer(display, *args):
                             stderr=subprocess.PIPE, text=True)
 
 
-def window_id(display, proc, timeout=30.0):
+TITLE = re.compile(r"fps, .* (\d+)x(\d+), camera (-?[\d.]+),(-?[\d.]+),(-?[\d.]+) yaw (-?[\d.]+) pitch (-?[\d.]+)")
+POLL_S = 0.05  # how often a condition is looked at (the waits end on conditions, not on time)
+
+
+def wait_until(what: str, cond, timeout: float = 30.0, proc=None):
     deadline = time.time() + timeout
     while time.time() < deadline:
-        if proc.poll() is not None:
-            pytest.fail(f"viewer exited early: {proc.stderr.read()}")
-        out = xdo(display, "search", "--name", "^vkclouds", check=False).stdout.split()
-        if out:
-            time.sleep(0.5)  # let it present a few frames
-            return out[0]
-        time.sleep(0.2)
-    proc.kill()
-    pytest.fail("the viewer window did not appear")
+        got = cond()
+        if got:
+            return got
+        if proc is not None and proc.poll() is not None:
+            pytest.fail(f"the viewer exited while waiting for {what}")
+        time.sleep(POLL_S)
+    pytest.fail(f"timed out waiting for {what}")
 
 
-def finish(proc, timeout=30):
-    out, err = proc.communicate(timeout=timeout)
+def title(display, wid) -> str:
+    return xdo(display, "getwindowname", wid, check=False).stdout.strip()
+
+
+def wait_title(display, wid, what: str, pred, proc=None):
+    """The window title's numbers (size, camera, yaw, pitch) once ``pred`` holds for them; the
+    viewer refreshes its title twice a second once it presents frames."""
+
+    def check():
+        m = TITLE.search(title(display, wid))
+        if m:
+            vals = (int(m[1]), int(m[2]), *(float(m[i]) for i in range(3, 8)))
+            return vals if pred(*vals) else None
+        return None
+
+    return wait_until(what, check, proc=proc)
+
+
+def window_id(display, proc, timeout=30.0):
+    out = wait_until("the viewer window", lambda: xdo(display, "search", "--name", "^vkclouds", check=False).stdout.split(),
+                     timeout, proc)
+    wid = out[0]
+    wait_title(display, wid, "the first frames", lambda *v: True, proc)  # it presents frames
+    return wid
+
+
+class Output:
+    """The viewer's stdout, read in a thread, so a test can wait for a line it prints."""
+
+    def __init__(self, proc):
+        import threading
+
+        self.proc, self.lines = proc, []
+        self.thread = threading.Thread(target=self._read, daemon=True)
+        self.thread.start()
+
+    def _read(self):
+        for line in self.proc.stdout:
+            self.lines.append(line)
+
+    def wait_for(self, text: str, count: int = 1):
+        return wait_until(f"{text!r} printed {count} time(s)", lambda: sum(text in ln for ln in self.lines) >= count, proc=self.proc)
+
+    @property
+    def text(self) -> str:
+        return "".join(self.lines)
+
+
+def finish(proc, timeout=30, output: Output | None = None):
+    if output is None:
+        out, err = proc.communicate(timeout=timeout)
+    else:
+        err = proc.stderr.read()
+        proc.wait(timeout=timeout)
+        output.thread.join(timeout)
+        out = output.text
     assert proc.returncode == 0, (proc.returncode, out, err)
     m = CAMERA.search(out)
     assert m, out
@@ -101,14 +157,13 @@ def test_keys_move_and_turn_the_camera(display, tmp_path):
     wid = window_id(display, proc)
     xdo(display, "mousemove", "--window", wid, 160, 90)
     xdo(display, "keydown", "--window", wid, "w")
-    time.sleep(0.8)
+    wait_title(display, wid, "W to fly forward", lambda w, h, x, y, z, yaw, pitch: z < -2.5, proc)
     xdo(display, "keyup", "--window", wid, "w")
     xdo(display, "mousedown", "--window", wid, 3)
     for _ in range(8):
         xdo(display, "mousemove_relative", "--", 15, 0)
-        time.sleep(0.05)
     xdo(display, "mouseup", "--window", wid, 3)
-    time.sleep(0.3)
+    wait_title(display, wid, "a right drag to turn right", lambda w, h, x, y, z, yaw, pitch: yaw > 5.0, proc)
     xdo(display, "key", "--window", wid, "Escape")
     m, out, err = finish(proc)
     x, y, z, yaw, pitch = (float(m[i]) for i in range(1, 6))
@@ -130,7 +185,7 @@ def test_resize_keeps_rendering_at_the_new_size(display):
     proc = start_viewer(display, "--width", "320", "--height", "180")
     wid = window_id(display, proc)
     xdo(display, "windowsize", wid, 400, 300)
-    time.sleep(1.5)
+    wait_title(display, wid, "frames at 400x300", lambda w, h, *rest: (w, h) == (400, 300), proc)
     xdo(display, "mousemove", "--window", wid, 50, 50)
     xdo(display, "key", "--window", wid, "Escape")
     m, out, err = finish(proc)
@@ -151,18 +206,23 @@ def test_tuning_keys_wireframe_screenshot_and_reload(display, tmp_path):
     env = {**os.environ, "DISPLAY": display, "VKCLOUDS_SPIRV_DIR": str(spirv)}
     proc = subprocess.Popen([sys.executable, "-m", "vkclouds", "view", "--width", "320", "--height", "180"], env=env, cwd=tmp_path,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    output = Output(proc)
     wid = window_id(display, proc)
     xdo(display, "mousemove", "--window", wid, 100, 100)
-    for key in ("2", "2", "6", "8", "h", "f", "p"):
+    for i, key in enumerate(("2", "2", "6", "8")):
         xdo(display, "key", "--window", wid, key)
-        time.sleep(0.3)
+        output.wait_for("displacement ", i + 1)  # each tuning key prints the new values
+    for key, printed in (("h", "W/A/S/D"), ("f", None), ("p", "screenshot: ")):
+        xdo(display, "key", "--window", wid, key)
+        if printed:
+            output.wait_for(printed)
     xdo(display, "key", "--window", wid, "r")
-    time.sleep(1.0)
+    output.wait_for("shaders reloaded from spirv/")
     (spirv / "clouds.frag.spv").write_bytes(b"not spir-v at all")  # a broken rebuild
     xdo(display, "key", "--window", wid, "r")
-    time.sleep(1.0)
+    output.wait_for("shader reload failed")
     xdo(display, "key", "--window", wid, "Escape")
-    m, out, err = finish(proc)
+    m, out, err = finish(proc, output=output)
     assert "displacement 18 m" in out and "3 layer(s)" in out and "edge target 28.8 px" in out, out
     assert "W/A/S/D" in out  # H printed the help
     assert "shaders reloaded from spirv/" in out

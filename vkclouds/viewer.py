@@ -265,7 +265,10 @@ class Viewer:
             self.frame_times.append(time.perf_counter() - now)
             if now - title_at > 0.5 and len(self.frame_times) > 1:
                 ft = statistics.median(list(self.frame_times)[-30:])
-                glfw.set_window_title(window, f"{self.title} - {1 / ft:.1f} fps, {ft * 1e3:.1f} ms, {self.primitives:,} triangles")
+                x, y, z = (float(v) for v in self.pos)
+                # the camera in the title: what to pass to `vkclouds capture --camera/--yaw/--pitch`
+                glfw.set_window_title(window, f"{self.title} - {1 / ft:.1f} fps, {ft * 1e3:.1f} ms, {self.primitives:,} triangles, "
+                                              f"{sc.width}x{sc.height}, camera {x:.1f},{y:.1f},{z:.1f} yaw {self.yaw:.1f} pitch {self.pitch:.1f}")
                 title_at = now
             if self.max_frames and n >= self.max_frames:
                 break
