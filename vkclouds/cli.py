@@ -1,4 +1,6 @@
-"""`vkclouds` command line: devices | noise | check-shaders | bench.
+"""`vkclouds` command line: capture | view | noise | params | presets | devices | check-shaders |
+bench. Each command parses its arguments and calls a module (capture, viewer, checkshaders,
+bench, noise.volume); output paths are checked before any GPU work.
 
 Every vkclouds error becomes one stderr line and exit status 2 (3 for validation messages
 under strict validation); a bug prints one line too, with the traceback only under -v.

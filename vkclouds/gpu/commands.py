@@ -1,4 +1,6 @@
-"""One-time command submission, image layout barriers, and timestamp queries."""
+"""Command buffers and their one submission helper (``CommandBuffer.submit``: captures, the
+viewer, benchmarks and the noise dispatch all submit through it), fences, image layout
+barriers, timestamp and pipeline-statistics queries."""
 
 from __future__ import annotations
 

@@ -1,5 +1,6 @@
-"""std140 uniform layout of glsl/include/frame.glsl, mirrored by a numpy dtype with asserted
-offsets, and filled from the config and camera (pure numpy; no Vulkan)."""
+"""The Frame uniform block, declared once (FRAME_MEMBERS): the std140 numpy dtype, the GLSL
+block of glsl/include/frame.glsl (generated), and the values of one frame from the config and
+camera, by member name (pure numpy; no Vulkan)."""
 
 from __future__ import annotations
 
