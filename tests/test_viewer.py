@@ -68,6 +68,8 @@ def wait_until(what: str, cond, timeout: float = 30.0, proc=None):
         if proc is not None and proc.poll() is not None:
             pytest.fail(f"the viewer exited while waiting for {what}")
         time.sleep(POLL_S)
+    if proc is not None:
+        proc.kill()  # never leave a window behind for the next test to find
     pytest.fail(f"timed out waiting for {what}")
 
 
@@ -90,11 +92,24 @@ def wait_title(display, wid, what: str, pred, proc=None):
 
 
 def window_id(display, proc, timeout=30.0):
-    out = wait_until("the viewer window", lambda: xdo(display, "search", "--name", "^vkclouds", check=False).stdout.split(),
-                     timeout, proc)
+    # this viewer's window (by process id), never a window some earlier test left
+    out = wait_until("the viewer window", lambda: xdo(display, "search", "--pid", proc.pid, "--name", "^vkclouds",
+                                                      check=False).stdout.split(), timeout, proc)
     wid = out[0]
     wait_title(display, wid, "the first frames", lambda *v: True, proc)  # it presents frames
     return wid
+
+
+def pointer_into(display, wid, x, y, proc=None):
+    """Move the pointer over the window and wait until the X server has it there: without a
+    window manager, key events go to the window under the pointer."""
+    xdo(display, "mousemove", "--window", wid, x, y)
+
+    def there():
+        loc = dict(kv.split(":", 1) for kv in xdo(display, "getmouselocation", check=False).stdout.split() if ":" in kv)
+        return loc.get("window") == str(wid)
+
+    wait_until("the pointer over the window", there, proc=proc)
 
 
 class Output:
@@ -120,13 +135,17 @@ class Output:
 
 
 def finish(proc, timeout=30, output: Output | None = None):
-    if output is None:
-        out, err = proc.communicate(timeout=timeout)
-    else:
-        err = proc.stderr.read()
-        proc.wait(timeout=timeout)
-        output.thread.join(timeout)
-        out = output.text
+    try:
+        if output is None:
+            out, err = proc.communicate(timeout=timeout)
+        else:
+            proc.wait(timeout=timeout)
+            err = proc.stderr.read()
+            output.thread.join(timeout)
+            out = output.text
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        pytest.fail(f"the viewer did not exit within {timeout} s")
     assert proc.returncode == 0, (proc.returncode, out, err)
     m = CAMERA.search(out)
     assert m, out
@@ -155,13 +174,13 @@ def test_keys_move_and_turn_the_camera(display, tmp_path):
     shot = tmp_path / "moved.png"
     proc = start_viewer(display, "--paused", "--time", "2", "--width", "320", "--height", "180", "--screenshot", shot)
     wid = window_id(display, proc)
-    xdo(display, "mousemove", "--window", wid, 160, 90)
+    pointer_into(display, wid, 160, 90, proc)
     xdo(display, "keydown", "--window", wid, "w")
     wait_title(display, wid, "W to fly forward", lambda w, h, x, y, z, yaw, pitch: z < -2.5, proc)
     xdo(display, "keyup", "--window", wid, "w")
     xdo(display, "mousedown", "--window", wid, 3)
     for _ in range(8):
-        xdo(display, "mousemove_relative", "--", 15, 0)
+        xdo(display, "mousemove_relative", "--sync", "--", 15, 0)
     xdo(display, "mouseup", "--window", wid, 3)
     wait_title(display, wid, "a right drag to turn right", lambda w, h, x, y, z, yaw, pitch: yaw > 5.0, proc)
     xdo(display, "key", "--window", wid, "Escape")
@@ -186,7 +205,7 @@ def test_resize_keeps_rendering_at_the_new_size(display):
     wid = window_id(display, proc)
     xdo(display, "windowsize", wid, 400, 300)
     wait_title(display, wid, "frames at 400x300", lambda w, h, *rest: (w, h) == (400, 300), proc)
-    xdo(display, "mousemove", "--window", wid, 50, 50)
+    pointer_into(display, wid, 50, 50, proc)
     xdo(display, "key", "--window", wid, "Escape")
     m, out, err = finish(proc)
     assert (int(m[8]), int(m[9])) == (400, 300), out
@@ -208,7 +227,7 @@ def test_tuning_keys_wireframe_screenshot_and_reload(display, tmp_path):
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     output = Output(proc)
     wid = window_id(display, proc)
-    xdo(display, "mousemove", "--window", wid, 100, 100)
+    pointer_into(display, wid, 100, 100, proc)
     for i, key in enumerate(("2", "2", "6", "8")):
         xdo(display, "key", "--window", wid, key)
         output.wait_for("displacement ", i + 1)  # each tuning key prints the new values
