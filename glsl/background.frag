@@ -10,6 +10,11 @@ layout(location = 1) in flat int b_index;
 layout(location = 2) in vec3 b_dir;
 layout(location = 0) out vec4 color;
 
+// The puff shape's offset and contrast, in units of the noise's spread (chosen by eye on the
+// default volume: mean 0.854, spread 0.500).
+const float PUFF_OFFSET = 0.6827;
+const float PUFF_CONTRAST = 1.0860;
+
 float hg(float cos_theta, float g) {
     float g2 = g * g;
     return (1.0 - g2) / pow(1.0 + g2 - 2.0 * g * cos_theta, 1.5);
@@ -19,7 +24,11 @@ void main() {
     vec3 o = vec3(float(b_index) * 0.371 + frame.bg_seed * 0.013, float(b_index) * 0.173, frame.time * 0.003);
     float n1 = textureLod(noise_volume, o + vec3(b_uv.x * 0.35, b_uv.y * 0.18, 0.0), 0.0).r;
     float n2 = textureLod(noise_volume, o * 1.7 + vec3(b_uv.x * 0.9, b_uv.y * 0.45, 0.31), 0.0).r;
-    float noise = (n1 - 0.54) / 0.46 * 0.7 + (n2 - 0.54) / 0.46 * 0.3;  // 0..1
+    // the two taps in units of the volume's measured spread about its measured mean (so another
+    // volume, seed or cell count shapes the puffs the same way), then the background's own look:
+    // about 0 at the low end of the noise, 1 at its top
+    float z = ((n1 * 0.7 + n2 * 0.3) - frame.noise_mean) / frame.noise_spread;
+    float noise = PUFF_OFFSET + PUFF_CONTRAST * z;
     // a rounded heap with a flatter base
     vec2 q = vec2(b_uv.x, b_uv.y * 1.5 + 0.45);
     float heap = 1.0 - dot(q, q) * 0.55 - max(-b_uv.y - 0.55, 0.0) * 3.0;
