@@ -52,6 +52,7 @@ class Frame:
     clear_rgb: tuple[float, float, float]
     flat: bool = False  # indices prepared for the flat baseline instead
     background: bool = True  # draw the background clouds (tests turn them off to compare)
+    background_count: int = 0  # billboards to draw (from the config, not read back from the uniforms)
 
     @property
     def patches(self) -> int:
@@ -201,7 +202,7 @@ class CloudRenderer(GpuObject):
         visible = self.mesh.visible_patches(planes, origin, c.height, displacement_bound(c, self.spread),
                                             eye=camera.position, fade_end=c.fade_end * c.radius)
         s.ubo.write(u)
-        levels = edge_levels(self.mesh.patch_min[visible], origin, c.height, camera.position, float(u["focal_px"]), c.edge_px)
+        levels = edge_levels(self.mesh.patch_min[visible], origin, c.height, camera.position, camera.focal_px(height), c.edge_px)
         if flat:
             self.ensure_flat()
             far = np.ones(len(visible), bool)
@@ -209,13 +210,14 @@ class CloudRenderer(GpuObject):
             # level 1 on every edge, with a margin so the GPU's rounding clamps it to exactly 1 too
             far = levels.max(axis=1) < FAR_MARGIN
         near_idx, far_idx = visible[~far], visible[far]
-        draws = batches(tess_vertex_bound(levels[~far], float(u["max_level"])), TESS_VERTICES_PER_DRAW)
+        draws = batches(tess_vertex_bound(levels[~far], min(c.max_level, self.max_level)), TESS_VERTICES_PER_DRAW)
         if len(near_idx):
             s.indices.write(patch_indices(near_idx))
         if len(far_idx):
             s.tri_indices.write(patch_indices(far_idx, self.mesh))
         fog = tuple(float(x) for x in srgb_to_linear(cfg.fog.color))
-        return Frame(slot, camera, origin, u, len(near_idx), draws, len(far_idx), fog, flat)
+        bg = cfg.background.count if cfg.background.enabled else 0
+        return Frame(slot, camera, origin, u, len(near_idx), draws, len(far_idx), fog, flat, background_count=bg)
 
     def record(self, cmd, frame: Frame) -> None:
         """Inside a render pass: the tessellated patches, the far patches (or, for a frame prepared
@@ -238,7 +240,7 @@ class CloudRenderer(GpuObject):
             draw(cmd, self.object_count)
         self.sky.bind(cmd, s.set)
         draw(cmd, 3)
-        count = int(frame.uniforms["bg_count"]) if frame.background else 0
+        count = frame.background_count if frame.background else 0
         if count:
             # after the sky: blended over it, depth-tested against the world, never in front of it
             self.background.bind(cmd, s.set)
