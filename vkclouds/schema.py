@@ -73,7 +73,7 @@ def _show(v) -> str:
 
 def range_text(spec: Spec) -> str:
     if spec.choices is not None:
-        return " | ".join(str(c) for c in spec.choices)
+        return ", ".join(str(c) for c in spec.choices)
     if spec.lo is None and spec.hi is None:
         return ""
     return f"{fmt_num(spec.lo)} .. {fmt_num(spec.hi)}"
