@@ -35,6 +35,8 @@ def test_readme_table_is_generated_and_fresh():
     readme = (ROOT / "README.md").read_text()
     for key, _, _ in schema():
         assert f"| `{key}` |" in readme, key
+    table = readme.split("<!-- params:begin", 1)[1].split("<!-- params:end", 1)[0].splitlines()[1:]
+    assert all(row.count("|") == 7 for row in table if row.strip()), "a cell holds a '|'"  # six columns, intact
 
 
 def test_params_command_lists_every_key():

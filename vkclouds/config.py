@@ -243,7 +243,7 @@ def schema_rows() -> list[dict]:
     """One row per parameter for `vkclouds params` and the README table."""
     rows = []
     for key, spec, default in schema():
-        kind = {"optvec3": "vec3|none", "color": "sRGB vec3", "cells": "int list", "layers": "tiling:weight list"}.get(spec.kind, spec.kind)
+        kind = {"optvec3": "vec3 or none", "color": "sRGB vec3", "cells": "int list", "layers": "tiling:weight list"}.get(spec.kind, spec.kind)
         rows.append({"key": key, "type": kind, "default": show_default(spec, default), "range": range_text(spec),
                      "unit": spec.unit, "doc": spec.doc, "uniform": spec.uniform})
     return rows
