@@ -198,7 +198,7 @@ def test_bad_still_targets_refused_before_rendering(tmp_path, target, contains):
 
 
 def test_other_commands_check_extensions(tmp_path):
-    assert_one_line_error(run_cli("noise", "-o", tmp_path / "n.txt", "--size", "8", "--cells", "2"), 2, ["'.txt' is not a format", ".npy"])
+    assert_one_line_error(run_cli("noise", "-o", tmp_path / "n.txt", "--size", "8", "--cells", "2"), 2, ["'.txt' is not a container", ".npy"])
     assert_one_line_error(run_cli("noise", "-o", tmp_path / "n.npy", "--size", "8", "--cells", "2", "--preview", tmp_path / "p.svg"), 2,
                           ["'.svg' is not a format"])
     assert_one_line_error(run_cli("view", "--screenshot", tmp_path / "s.bmp", env={"DISPLAY": ""}), 2, ["'.bmp' is not a format"])

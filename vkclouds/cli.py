@@ -108,11 +108,14 @@ def noise_params_from_args(args):
 
 
 def cmd_noise(args) -> int:
+    from vkclouds.exports import check_target, write_volume
     from vkclouds.noise.params import to_float
-    from vkclouds.writers import noise_preview, write_image, write_npy
+    from vkclouds.writers import noise_preview, write_image
 
     params = noise_params_from_args(args).validate()
-    check_output_path(args.output, "noise")
+    check_target(args.output, args.mips)
+    if args.float and not args.output.lower().endswith(".npy"):
+        raise ConfigError("--float applies to .npy; for float texels in other containers use --format r32f or rgba32f")
     if args.preview:
         check_output_path(args.preview, "still")
     t0 = time.perf_counter()
@@ -126,13 +129,9 @@ def cmd_noise(args) -> int:
         timings = vol.timings
         from_cache = vol.from_cache
         vol.close()
-    as_float = to_float(data)
-    out = as_float if args.float else data
-    if params.channels == 1:
-        out = out[..., 0]
-    write_npy(args.output, out)
+    notes = write_volume(args.output, data, params, means, mips=args.mips, as_float=args.float)
     if args.preview:
-        write_image(args.preview, noise_preview(as_float))
+        write_image(args.preview, noise_preview(to_float(data)))
     total = time.perf_counter() - t0
     n, s = params.size, params.supersample
     how = "from the cache" if from_cache else f"generated in {timings['gpu_s'] * 1e3:.1f} ms GPU ({timings['wall_s'] * 1e3:.1f} ms wall)"
@@ -141,6 +140,8 @@ def cmd_noise(args) -> int:
         f"cells {','.join(map(str, params.cells))}, {s}^3 = {s**3} sub-samples a voxel ({params.subsamples:,} in all), "
         f"{how}, {total:.2f} s total; channel means {', '.join(f'{m:.4f}' for m in means)}"
     )
+    for line in notes:
+        print(f"  {line}")
     if args.preview:
         print(f"{args.preview}: preview of {4} z-slices per channel and a 2x2 tiling check")
     return 0
@@ -378,7 +379,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("noise", parents=[common], help="generate the tileable 3D Worley noise volume",
                        description="Generate the tileable Worley volume on the GPU and write it as .npy ([z, y, x(, channel)]).")
-    p.add_argument("-o", "--output", required=True, metavar="PATH", help="output .npy")
+    p.add_argument("-o", "--output", required=True, metavar="PATH",
+                   help="output: .npy, .ktx2 or .dds (3D textures), .png (slice atlas + .json), .raw (+ .json)")
+    p.add_argument("--mips", action="store_true", help="a full mip chain (.ktx2, .dds); every level tiles")
     p.add_argument("--size", type=number(4, 65536, integer=True), default=None, help="voxels per axis (default 128)")
     p.add_argument("--cells", default=None, help="cell count (tiling period) per channel: 8, or 4,8,16,32 for 4 octaves")
     p.add_argument("--supersample", type=number(1, 8, integer=True), default=None, help="sub-samples per axis per voxel, 1-8 (default 5: 125 a voxel)")

@@ -30,7 +30,7 @@ log = logging.getLogger("vkclouds.writers")
 STILL_FORMATS = {".png": "PNG", ".jpg": "JPEG", ".jpeg": "JPEG", ".webp": "WEBP", ".tif": "TIFF", ".tiff": "TIFF"}
 VIDEO_EXTENSIONS = (".mp4", ".webm", ".mkv", ".mov")
 ANIMATION_EXTENSIONS = (".gif", *VIDEO_EXTENSIONS)
-NOISE_EXTENSIONS = (".npy",)
+NOISE_EXTENSIONS = (".npy", ".ktx2", ".dds", ".png", ".raw")  # vkclouds/exports.py NOISE_CONTAINERS
 KIND_EXTENSIONS = {"still": tuple(STILL_FORMATS), "animation": ANIMATION_EXTENSIONS, "noise": NOISE_EXTENSIONS}
 KIND_WORDS = {"still": "an image", "animation": "an animation", "noise": "a noise volume"}
 
@@ -196,14 +196,15 @@ def write_npy(path, array: np.ndarray) -> None:
 
 
 def write_image(path, rgb: np.ndarray) -> None:
-    """Write uint8 [H, W] (grey), [H, W, 3] or [H, W, 4] in the format the extension names
-    (.png, .jpg/.jpeg, .webp, .tif/.tiff), with Pillow."""
+    """Write uint8 [H, W] (grey), [H, W, 3] or [H, W, 4] (or uint16 [H, W] as 16-bit PNG/TIFF) in the
+    format the extension names (.png, .jpg/.jpeg, .webp, .tif/.tiff), with Pillow."""
     from PIL import Image
 
     arr = np.ascontiguousarray(rgb)
-    if arr.dtype != np.uint8:
-        raise OutputError(f"cannot write {path}: images are written from uint8 pixels, got {arr.dtype}")
     fmt = STILL_FORMATS.get(Path(os.fspath(path)).suffix.lower())
+    sixteen = arr.dtype == np.uint16 and arr.ndim == 2 and fmt in ("PNG", "TIFF")  # 16-bit grey (noise atlases)
+    if arr.dtype != np.uint8 and not sixteen:
+        raise OutputError(f"cannot write {path}: images are written from uint8 pixels (or 16-bit grey PNG/TIFF), got {arr.dtype}")
     if fmt is None:
         check_writable(path, "still")  # raises the one-line error naming the formats
     img = Image.fromarray(arr)

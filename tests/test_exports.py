@@ -1,0 +1,169 @@
+"""Engine exports of the noise volume (vkclouds/exports.py): KTX 2.0 and DDS read back field by
+field against their specifications (no independent reader of these 3D formats is installed),
+slice atlases read back with Pillow, raw bytes, mip chains that tile, and the bad-input cases."""
+
+from __future__ import annotations
+
+import json
+import struct
+
+import numpy as np
+import pytest
+from conftest import assert_one_line_error, run_cli
+
+from vkclouds.exports import FORMAT_CODES, KTX2_IDENTIFIER, atlas_grid, mip_chain, texels
+from vkclouds.noise.params import FORMATS, NoiseParams, to_float, to_stored
+from vkclouds.noise.reference import reference_volume
+
+SMALL = ["--size", "16", "--cells", "2", "--supersample", "1"]
+
+
+def _volume(fmt: str, cells=(2,), n=16) -> np.ndarray:
+    p = NoiseParams(size=n, cells=cells, supersample=1, format=fmt)
+    return to_stored(reference_volume(p), p.stored)
+
+
+@pytest.mark.parametrize("fmt", list(FORMAT_CODES))
+def test_mip_levels_tile_and_follow_the_volume(fmt):
+    """Each level is the 2x2x2 box filter of the one above; shifting the volume by 2^k voxels
+    shifts level k by one voxel on every axis, so no level has a seam where it wraps."""
+    comps = FORMATS[fmt][0]
+    vol = _volume(fmt, cells=(2, 4)[: 1 if comps == 1 else 2])
+    levels = mip_chain(vol, fmt, True)
+    assert [lv.shape[0] for lv in levels] == [16, 8, 4, 2, 1]
+    for k in range(1, len(levels)):
+        shifted = mip_chain(np.roll(vol, 2**k, axis=(0, 1, 2)), fmt, True)[k]
+        assert np.array_equal(shifted, np.roll(levels[k], 1, axis=(0, 1, 2))), k
+        above = to_float(levels[k - 1]).astype(np.float64)
+        n = above.shape[0] // 2
+        box = above.reshape(n, 2, n, 2, n, 2, -1).mean(axis=(1, 3, 5))
+        tol = 1.5 / 255 if fmt.endswith("8") else 2e-3 if "16" in fmt else 1e-6
+        assert np.abs(to_float(levels[k]) - box).max() <= tol * (2 ** (k - 1)), k  # rounding compounds level by level
+
+
+def _ktx2(raw: bytes) -> dict:
+    assert raw[:12] == KTX2_IDENTIFIER
+    names = ("vkFormat", "typeSize", "pixelWidth", "pixelHeight", "pixelDepth", "layerCount", "faceCount", "levelCount", "supercompression")
+    h = dict(zip(names, struct.unpack_from("<9I", raw, 12), strict=True))
+    h["dfdOffset"], h["dfdLength"], h["kvdOffset"], h["kvdLength"], h["sgdOffset"], h["sgdLength"] = struct.unpack_from("<4I2Q", raw, 48)
+    h["levels"] = [struct.unpack_from("<3Q", raw, 80 + 24 * i) for i in range(h["levelCount"])]
+    return h
+
+
+@pytest.mark.parametrize("fmt,cells", [("r8", "2"), ("rgba8", "2,4"), ("r16f", "2"), ("rgba16f", "2,4,8"), ("r32f", "2"), ("rgba32f", "2,4")])
+def test_ktx2_3d_texture_fields(tmp_path, fmt, cells):
+    out = tmp_path / "n.ktx2"
+    proc = run_cli("noise", "-o", out, "--size", "16", "--cells", cells, "--supersample", "1", "--format", fmt, "--mips")
+    assert proc.returncode == 0, proc.stderr
+    raw = out.read_bytes()
+    h = _ktx2(raw)
+    vk_format, _, bits, is_float = FORMAT_CODES[fmt]
+    comps = FORMATS[fmt][0]
+    texel = comps * bits // 8
+    assert (h["vkFormat"], h["typeSize"], h["pixelWidth"], h["pixelHeight"], h["pixelDepth"]) == (vk_format, bits // 8, 16, 16, 16)
+    assert (h["layerCount"], h["faceCount"], h["levelCount"], h["supercompression"]) == (0, 1, 5, 0)
+    assert h["dfdOffset"] == 80 + 24 * 5 and h["sgdOffset"] == h["sgdLength"] == 0
+    # levels: byte lengths of each size, offsets aligned to lcm(texel, 4), smallest level first in the file
+    offsets = [o for o, _, _ in h["levels"]]
+    for i, (off, length, ulength) in enumerate(h["levels"]):
+        n = 16 >> i
+        assert length == ulength == n**3 * texel and off % np.lcm(texel, 4) == 0
+    assert offsets == sorted(offsets, reverse=True) and offsets[-1] >= h["kvdOffset"] + h["kvdLength"]
+    assert h["levels"][0][0] + h["levels"][0][1] == len(raw)
+    # level data = the mip chain of the stored volume
+    lv0 = np.frombuffer(raw, FORMATS[fmt][1], 16**3 * comps, h["levels"][0][0]).reshape(16, 16, 16, comps)
+    lv1 = np.frombuffer(raw, FORMATS[fmt][1], 8**3 * comps, h["levels"][1][0]).reshape(8, 8, 8, comps)
+    assert np.array_equal(mip_chain(lv0, fmt, True)[1], lv1)
+    # the Data Format Descriptor
+    d = h["dfdOffset"]
+    total, word0, version, block = struct.unpack_from("<IIHH", raw, d)
+    assert total == h["dfdLength"] == 4 + 24 + 16 * comps and word0 == 0 and version == 2 and block == 24 + 16 * comps
+    model, primaries, transfer, flags = struct.unpack_from("<4B", raw, d + 12)
+    assert (model, primaries, transfer, flags) == (1, 1, 1, 0)  # RGBSDA, BT709, LINEAR, straight alpha
+    assert struct.unpack_from("<4B", raw, d + 16) == (0, 0, 0, 0) and struct.unpack_from("<8B", raw, d + 20)[0] == texel
+    for i in range(comps):
+        off, length, ctype, *_pos, lower, upper = struct.unpack_from("<HBB4BII", raw, d + 28 + 16 * i)
+        assert off == i * bits and length == bits - 1 and ctype & 0x0F == [0, 1, 2, 15][i]
+        if is_float:
+            assert ctype & 0xC0 == 0xC0 and (lower, upper) == (0xBF800000, 0x3F800000)
+        else:
+            assert ctype & 0xC0 == 0 and (lower, upper) == (0, 255)
+    # key/value data, sorted, each entry padded to 4 bytes
+    kvd = raw[h["kvdOffset"] : h["kvdOffset"] + h["kvdLength"]]
+    entries, pos = {}, 0
+    while pos < len(kvd):
+        (n,) = struct.unpack_from("<I", kvd, pos)
+        key, value = kvd[pos + 4 : pos + 4 + n].split(b"\0", 1)
+        entries[key.decode()] = value.rstrip(b"\0").decode()
+        pos += 4 + n + (-(4 + n)) % 4
+    assert list(entries) == ["KTXorientation", "KTXwriter"] and entries["KTXorientation"] == "rdi" and entries["KTXwriter"].startswith("vkclouds ")
+
+
+@pytest.mark.parametrize("fmt,cells,dxgi", [("r8", "2", 61), ("rgba8", "2,4", 28), ("r16f", "2", 54), ("rgba16f", "2,4", 10),
+                                            ("r32f", "2", 41), ("rgba32f", "2", 2)])
+def test_dds_volume_fields(tmp_path, fmt, cells, dxgi):
+    out = tmp_path / "n.dds"
+    proc = run_cli("noise", "-o", out, "--size", "16", "--cells", cells, "--supersample", "1", "--format", fmt, "--mips")
+    assert proc.returncode == 0, proc.stderr
+    raw = out.read_bytes()
+    assert raw[:4] == b"DDS "
+    size, flags, height, width, pitch, depth, mips = struct.unpack_from("<7I", raw, 4)
+    texel = FORMATS[fmt][0] * np.dtype(FORMATS[fmt][1]).itemsize
+    assert (size, height, width, depth, mips, pitch) == (124, 16, 16, 16, 5, 16 * texel)
+    assert flags & 0x1 and flags & 0x2 and flags & 0x4 and flags & 0x1000 and flags & 0x800000 and flags & 0x20000
+    pf_size, pf_flags, fourcc = struct.unpack_from("<3I", raw, 4 + 72)
+    assert pf_size == 32 and pf_flags == 0x4 and fourcc.to_bytes(4, "little") == b"DX10"
+    caps, caps2 = struct.unpack_from("<2I", raw, 4 + 104)
+    assert caps & 0x1000 and caps & 0x8 and caps & 0x400000 and caps2 == 0x200000  # TEXTURE, COMPLEX, MIPMAP; VOLUME
+    assert struct.unpack_from("<5I", raw, 128) == (dxgi, 4, 0, 1, 0)  # DXGI format, TEXTURE3D, array size 1
+    assert len(raw) == 148 + sum((16 >> i) ** 3 * texel for i in range(5))  # largest level first, packed
+
+
+def test_slice_atlas_and_sidecar(tmp_path):
+    out = tmp_path / "atlas.png"
+    proc = run_cli("noise", "-o", out, "--size", "16", "--cells", "2", "--supersample", "1", "--format", "r8")
+    assert proc.returncode == 0, proc.stderr
+    assert "Unity: Texture Shape 3D, Columns 4, Rows 4" in proc.stdout and "Tile Size X 16" in proc.stdout
+    assert "Slices Horizontal 4, Vertical 4" in proc.stdout
+    from PIL import Image
+
+    img = np.asarray(Image.open(out))
+    vol = _volume("r8")[..., 0]
+    assert img.shape == (64, 64) and img.dtype == np.uint8
+    for z in range(16):
+        r, c = divmod(z, 4)
+        assert np.array_equal(img[r * 16 : (r + 1) * 16, c * 16 : (c + 1) * 16], vol[z]), z
+    side = json.loads((tmp_path / "atlas.json").read_text())
+    assert side["grid"] == {"columns": 4, "rows": 4, "tile": [16, 16]} and side["format"] == "r8" and side["cells"] == [2]
+    assert side["slice_order"].startswith("row-major from the top-left") and len(side["channel_means"]) == 1
+    # a one-channel float volume is a 16-bit grey atlas
+    out16 = tmp_path / "a16.png"
+    assert run_cli("noise", "-o", out16, *SMALL).returncode == 0
+    img16 = np.asarray(Image.open(out16))
+    assert img16.dtype in (np.uint16, np.int32) and img16.max() > 255 and json.loads((tmp_path / "a16.json").read_text())["bits"] == 16
+    assert atlas_grid(128) == (12, 11)
+
+
+def test_raw_bytes_and_sidecar(tmp_path):
+    out = tmp_path / "n.raw"
+    proc = run_cli("noise", "-o", out, "--size", "16", "--cells", "2,4", "--supersample", "1", "--format", "rgba16f")
+    assert proc.returncode == 0, proc.stderr
+    side = json.loads((tmp_path / "n.json").read_text())
+    assert side["channels"] == 4 and side["format"] == "rgba16f" and side["layout"].startswith("[z][y][x][channel]")
+    data = np.frombuffer(out.read_bytes(), np.float16).reshape(16, 16, 16, 4)
+    ref = reference_volume(NoiseParams(size=16, cells=(2, 4), supersample=1, format="rgba16f"))
+    assert np.abs(data[..., :2].astype(np.float32) - ref).max() < 1e-3 and not data[..., 2:].any()
+    assert texels(data, "rgba16f").shape == (16, 16, 16, 4)
+
+
+@pytest.mark.parametrize("args,contains", [
+    (["-o", "n.vtf"], "'.vtf' is not a container vkclouds writes"),
+    (["-o", "n"], "no extension to tell the container"),
+    (["-o", "n.png", "--mips"], ".png holds one level"),
+    (["-o", "n.npy", "--mips"], ".npy holds one level"),
+    (["-o", "n.ktx2", "--float"], "--float applies to .npy"),
+])
+def test_export_bad_input(tmp_path, args, contains):
+    args = [str(tmp_path / a) if a.startswith("n") else a for a in args]
+    assert_one_line_error(run_cli("noise", *args, *SMALL), 2, [contains])
+    assert not list(tmp_path.iterdir()) or [p.name for p in tmp_path.iterdir()] == ["cache"]

@@ -1,0 +1,245 @@
+"""Engine exports of the noise volume: KTX 2.0 and DDS 3D textures (with mip chains), slice
+atlases for Unity / Unreal / Godot, and raw bytes with a JSON sidecar. Pure numpy and struct:
+the containers are encoded here from their specifications (KTX 2.0, the Khronos Data Format
+1.3 basic descriptor block, DirectX's DDS_HEADER / DDS_HEADER_DXT10) and written atomically
+through vkclouds.writers."""
+
+from __future__ import annotations
+
+import json
+import math
+import struct
+from pathlib import Path
+
+import numpy as np
+
+from vkclouds.errors import OutputError
+from vkclouds.noise.params import FORMATS, to_float, to_stored
+
+NOISE_CONTAINERS = (".npy", ".ktx2", ".dds", ".png", ".raw")
+WITH_LEVELS = (".ktx2", ".dds")
+
+# stored format -> (VkFormat, DXGI_FORMAT, bits per channel, float?)
+FORMAT_CODES = {
+    "r8": (9, 61, 8, False),  # VK_FORMAT_R8_UNORM, DXGI_FORMAT_R8_UNORM
+    "rgba8": (37, 28, 8, False),  # VK_FORMAT_R8G8B8A8_UNORM, DXGI_FORMAT_R8G8B8A8_UNORM
+    "r16f": (76, 54, 16, True),  # VK_FORMAT_R16_SFLOAT, DXGI_FORMAT_R16_FLOAT
+    "rgba16f": (97, 10, 16, True),  # VK_FORMAT_R16G16B16A16_SFLOAT, DXGI_FORMAT_R16G16B16A16_FLOAT
+    "r32f": (100, 41, 32, True),  # VK_FORMAT_R32_SFLOAT, DXGI_FORMAT_R32_FLOAT
+    "rgba32f": (109, 2, 32, True),  # VK_FORMAT_R32G32B32A32_SFLOAT, DXGI_FORMAT_R32G32B32A32_FLOAT
+}
+KTX2_IDENTIFIER = bytes([0xAB, 0x4B, 0x54, 0x58, 0x20, 0x32, 0x30, 0xBB, 0x0D, 0x0A, 0x1A, 0x0A])
+
+
+def texels(data: np.ndarray, fmt: str) -> np.ndarray:
+    """The stored texels as the container holds them: [z, y, x, C] with C the format's channel
+    count (a 1-channel volume in an RGBA format is padded with zeros)."""
+    comps = FORMATS[fmt][0]
+    arr = data if data.ndim == 4 else data[..., None]
+    if arr.shape[-1] < comps:
+        pad = np.zeros(arr.shape[:3] + (comps - arr.shape[-1],), arr.dtype)
+        arr = np.concatenate([arr, pad], axis=-1)
+    return np.ascontiguousarray(arr.astype(FORMATS[fmt][1], copy=False))
+
+
+def mip_chain(data: np.ndarray, fmt: str, mips: bool) -> list[np.ndarray]:
+    """Level 0 and, with ``mips``, each 2x2x2 box-filtered level below it (in float, then stored
+    as ``fmt``) while the size stays even. Averaging aligned 2x2x2 blocks of a volume that tiles
+    with an even period gives a volume that tiles with half the period: every level tiles."""
+    levels = [texels(data, fmt)]
+    if not mips:
+        return levels
+    f = to_float(levels[0]).astype(np.float64)
+    while f.shape[0] % 2 == 0 and f.shape[0] > 1:
+        n = f.shape[0] // 2
+        f = f.reshape(n, 2, n, 2, n, 2, -1).mean(axis=(1, 3, 5))
+        levels.append(to_stored(f, fmt))
+    return levels
+
+
+def _align(n: int, a: int) -> int:
+    return -(-n // a) * a
+
+
+# ---------------------------------------------------------------- KTX 2.0
+def _dfd(fmt: str) -> bytes:
+    """The Data Format Descriptor: one basic block (RGBSDA, BT.709 primaries, linear), one sample
+    per channel; unorm samples span 0..255, float samples are flagged FLOAT|SIGNED with -1..1."""
+    _, _, bits, is_float = FORMAT_CODES[fmt]
+    comps = FORMATS[fmt][0]
+    channel_ids = [0, 1, 2, 15][:comps]  # R, G, B, A
+    texel = comps * bits // 8
+    samples = b""
+    for i, cid in enumerate(channel_ids):
+        if is_float:
+            qualifiers, lower, upper = 0x80 | 0x40, 0xBF800000, 0x3F800000
+        else:
+            qualifiers, lower, upper = 0, 0, (1 << bits) - 1
+        samples += struct.pack("<HBB4BII", i * bits, bits - 1, cid | qualifiers, 0, 0, 0, 0, lower, upper)
+    block_size = 24 + len(samples)
+    block = struct.pack("<IHH4B4B8B", 0, 2, block_size, 1, 1, 1, 0, 0, 0, 0, 0, texel, 0, 0, 0, 0, 0, 0, 0) + samples
+    return struct.pack("<I", 4 + len(block)) + block
+
+
+def _kvd(pairs: list[tuple[str, str]]) -> bytes:
+    out = b""
+    for key, value in sorted(pairs):
+        kv = key.encode() + b"\0" + value.encode() + b"\0"
+        entry = struct.pack("<I", len(kv)) + kv
+        out += entry + b"\0" * (_align(len(entry), 4) - len(entry))
+    return out
+
+
+def encode_ktx2(levels: list[np.ndarray], fmt: str, writer: str) -> bytes:
+    vk_format, _, bits, _ = FORMAT_CODES[fmt]
+    n = levels[0].shape[0]
+    texel = levels[0].dtype.itemsize * levels[0].shape[-1]
+    count = len(levels)
+    header_size = 80 + 24 * count
+    dfd = _dfd(fmt)
+    kvd = _kvd([("KTXorientation", "rdi"), ("KTXwriter", writer)])
+    dfd_offset = header_size
+    kvd_offset = dfd_offset + len(dfd)
+    data_start = kvd_offset + len(kvd)
+    align = math.lcm(texel, 4)
+    # data: smallest level first, each level aligned to lcm(texel size, 4)
+    offsets = [0] * count
+    pos = data_start
+    blobs = []
+    for i in reversed(range(count)):
+        start = _align(pos, align)
+        blobs.append(b"\0" * (start - pos))
+        raw = levels[i].tobytes()
+        offsets[i] = start
+        blobs.append(raw)
+        pos = start + len(raw)
+    head = KTX2_IDENTIFIER + struct.pack("<9I", vk_format, bits // 8, n, n, n, 0, 1, count, 0)
+    index = struct.pack("<4I2Q", dfd_offset, len(dfd), kvd_offset, len(kvd), 0, 0)
+    level_index = b"".join(struct.pack("<3Q", offsets[i], levels[i].nbytes, levels[i].nbytes) for i in range(count))
+    out = head + index + level_index
+    assert len(out) == header_size
+    return out + dfd + kvd + b"".join(blobs)
+
+
+# ---------------------------------------------------------------- DDS
+def encode_dds(levels: list[np.ndarray], fmt: str) -> bytes:
+    """DDS_HEADER + DDS_HEADER_DXT10 for a 3D texture, largest level first."""
+    _, dxgi, _, _ = FORMAT_CODES[fmt]
+    n = levels[0].shape[0]
+    texel = levels[0].dtype.itemsize * levels[0].shape[-1]
+    mipped = len(levels) > 1
+    flags = 0x1 | 0x2 | 0x4 | 0x8 | 0x1000 | 0x800000 | (0x20000 if mipped else 0)  # CAPS HEIGHT WIDTH PITCH PIXELFORMAT DEPTH [MIPMAPCOUNT]
+    caps = 0x1000 | 0x8 | (0x400000 if mipped else 0)  # TEXTURE, COMPLEX (volumes too), [MIPMAP]
+    caps2 = 0x200000  # VOLUME
+    pixel_format = struct.pack("<8I", 32, 0x4, int.from_bytes(b"DX10", "little"), 0, 0, 0, 0, 0)
+    header = struct.pack("<7I", 124, flags, n, n, n * texel, n, len(levels)) + b"\0" * 44 + pixel_format
+    header += struct.pack("<5I", caps, caps2, 0, 0, 0)
+    assert len(header) == 124
+    dx10 = struct.pack("<5I", dxgi, 4, 0, 1, 0)  # TEXTURE3D, arraySize 1
+    return b"DDS " + header + dx10 + b"".join(level.tobytes() for level in levels)
+
+
+# ---------------------------------------------------------------- atlas and raw
+def atlas_grid(n: int) -> tuple[int, int]:
+    columns = math.ceil(math.sqrt(n))
+    return columns, math.ceil(n / columns)
+
+
+def atlas_image(data: np.ndarray, fmt: str) -> np.ndarray:
+    """All z-slices in a columns x rows grid, row-major from the top-left (slice z at row
+    z // columns, column z % columns): 8-bit grey or RGBA for unorm formats; 16-bit grey for a
+    one-channel float volume (Pillow has no 16-bit RGBA PNG), 8-bit RGBA for the others."""
+    arr = data if data.ndim == 4 else data[..., None]
+    n, chans = arr.shape[0], arr.shape[-1]
+    columns, rows = atlas_grid(n)
+    f = to_float(arr)
+    sixteen = FORMAT_CODES[fmt][3] and chans == 1
+    if sixteen:
+        px = np.clip(np.floor(f * 65535.0 + 0.5), 0, 65535).astype(np.uint16)
+    else:
+        px = np.clip(np.floor(f * 255.0 + 0.5), 0, 255).astype(np.uint8)
+    if chans > 1:  # RGBA (unused channels 0, alpha 1 where the volume has fewer than four)
+        full = np.zeros(arr.shape[:3] + (4,), px.dtype)
+        full[..., 3] = np.iinfo(px.dtype).max
+        full[..., :chans] = px
+        px = full
+    out = np.zeros((rows * n, columns * n) + px.shape[3:] if chans > 1 else (rows * n, columns * n), px.dtype)
+    for z in range(n):
+        r, c = divmod(z, columns)
+        out[r * n:(r + 1) * n, c * n:(c + 1) * n] = px[z] if chans > 1 else px[z, :, :, 0]
+    return out
+
+
+def sidecar(params, means, kind: str, extra: dict | None = None) -> dict:
+    n = params.size
+    columns, rows = atlas_grid(n)
+    info = {
+        "generator": "vkclouds", "container": kind, "size": [n, n, n], "cells": list(params.cells), "seed": params.seed,
+        "supersample": params.supersample, "mapping": params.mapping, "invert": params.invert, "format": params.stored,
+        "channel_means": [float(m) for m in means],
+        "tiling": f"tiles every {n} voxels on every axis ({', '.join(map(str, params.cells))} cells per channel)",
+        "layout": "[z][y][x][channel], x fastest",
+    }
+    if kind == "atlas":
+        info["grid"] = {"columns": columns, "rows": rows, "tile": [n, n]}
+        info["slice_order"] = "row-major from the top-left: slice z at row z // columns, column z % columns"
+    info.update(extra or {})
+    return info
+
+
+def import_settings(n: int) -> list[str]:
+    columns, rows = atlas_grid(n)
+    return [f"Unity: Texture Shape 3D, Columns {columns}, Rows {rows}",
+            f"Unreal: Volume Texture from the atlas, Tile Size X {n}, Tile Size Y {n}",
+            f"Godot: import as Texture3D, Slices Horizontal {columns}, Vertical {rows}"]
+
+
+def check_target(path: str, mips: bool) -> str:
+    """The container of ``path`` (its extension), or OutputError before any GPU work."""
+    from vkclouds.writers import check_writable
+
+    check_writable(path)  # a folder, a device node, a missing folder: said first
+    ext = Path(path).suffix.lower()
+    if ext not in NOISE_CONTAINERS:
+        got = f"'{ext}' is not a container vkclouds writes" if ext else "the name has no extension to tell the container"
+        raise OutputError(f"cannot write a noise volume to {path}: {got}; use {', '.join(NOISE_CONTAINERS)}")
+    if mips and ext not in WITH_LEVELS:
+        raise OutputError(f"cannot write mips to {path}: {ext} holds one level; use .ktx2 or .dds for a mip chain")
+    check_writable(path, "noise")
+    if ext in (".png", ".raw"):
+        check_writable(str(Path(path).with_suffix(".json")))
+    return ext
+
+
+def write_volume(path: str, data: np.ndarray, params, means, *, mips: bool = False, as_float: bool = False) -> list[str]:
+    """Write the volume to ``path`` in the container its extension names; returns what was
+    written (and lines to print: the engines' import settings for an atlas)."""
+    from vkclouds import __version__
+    from vkclouds.writers import write_bytes, write_image, write_npy
+
+    ext = check_target(path, mips)
+    fmt = params.stored
+    if ext == ".npy":
+        out = to_float(data) if as_float else data
+        write_npy(path, out[..., 0] if params.channels == 1 else out)
+        return []
+    if as_float:
+        raise OutputError(f"cannot write {path}: --float applies to .npy; pick --format r32f or rgba32f for float texels")
+    if ext == ".ktx2":
+        levels = mip_chain(data, fmt, mips)
+        write_bytes(path, encode_ktx2(levels, fmt, f"vkclouds {__version__}"))
+        return [f"{len(levels)} level(s)"]
+    if ext == ".dds":
+        levels = mip_chain(data, fmt, mips)
+        write_bytes(path, encode_dds(levels, fmt))
+        return [f"{len(levels)} level(s)"]
+    side = str(Path(path).with_suffix(".json"))
+    if ext == ".png":
+        img = atlas_image(data, fmt)
+        write_image(path, img)
+        info = sidecar(params, means, "atlas", {"bits": 16 if img.dtype == np.uint16 else 8})
+        write_bytes(side, (json.dumps(info, indent=1) + "\n").encode())
+        return [f"sidecar {side}", *import_settings(params.size)]
+    write_bytes(path, texels(data, fmt).tobytes())
+    write_bytes(side, (json.dumps(sidecar(params, means, "raw", {"channels": FORMATS[fmt][0]}), indent=1) + "\n").encode())
+    return [f"sidecar {side}"]
