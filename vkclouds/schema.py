@@ -198,6 +198,8 @@ def coerce_text(key: str, spec: Spec, text: str, item_cls=None):
 def coerce_toml(key: str, spec: Spec, v, item_cls=None):
     """A TOML value for ``key``, type-checked by the spec's kind (ConfigError if it does not fit)."""
     k = spec.kind
+    if isinstance(v, tuple) and k in ("vec3", "color", "optvec3", "cells", "layers"):
+        v = list(v)  # Python callers (vkclouds.api) pass tuples where TOML has arrays
 
     def number(x, path, integer=False):
         if not _is_number(x) or (integer and not isinstance(x, int)):
@@ -230,7 +232,7 @@ def coerce_toml(key: str, spec: Spec, v, item_cls=None):
     if k == "layers":
         if not isinstance(v, list):
             raise ConfigError(f"{key} must be a list of tables, got {type(v).__name__} {v!r}")
-        return tuple(coerce_table(f"{key}[{i}]", item_cls, item) for i, item in enumerate(v))
+        return tuple(item if isinstance(item, item_cls) else coerce_table(f"{key}[{i}]", item_cls, item) for i, item in enumerate(v))
     raise ConfigError(f"{key} cannot be set")
 
 

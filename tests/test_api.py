@@ -1,0 +1,79 @@
+"""The Python API (vkclouds/api.py): the same pixels and texels as the CLI, many frames on one
+context, presets and parameters to inspect, and the CLI's error classes."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import run_cli
+
+import vkclouds
+from vkclouds.errors import ConfigError
+
+
+def test_render_equals_capture(tmp_path):
+    from PIL import Image
+
+    img = vkclouds.render(width=96, height=54, msaa=1, time=2.5, overrides={"clouds.displacement": 10.0, "light.sun_elevation": "20"})
+    assert img.shape == (54, 96, 4) and img.dtype == np.uint8 and (img[..., 3] == 255).all()
+    out = tmp_path / "c.png"
+    proc = run_cli("capture", "-o", out, "--width", "96", "--height", "54", "--msaa", "1", "--time", "2.5",
+                   "--set", "clouds.displacement=10", "--set", "light.sun_elevation=20")
+    assert proc.returncode == 0, proc.stderr
+    assert np.array_equal(np.asarray(Image.open(out)), img[..., :3])
+
+
+def test_many_frames_on_one_renderer():
+    from vkclouds.gpu import live_objects
+
+    before = live_objects()
+    with vkclouds.Renderer(width=64, height=36, msaa=1) as r:
+        assert r.device
+        a, b = r.render(time=0.0), r.render(time=3.0)
+        moved = r.render(time=0.0, camera=(5.0, 20.0, 0.0), yaw=30.0, pitch=-20.0)
+        assert np.array_equal(a, r.render(time=0.0))  # deterministic
+        assert np.abs(a.astype(int) - b.astype(int)).mean() > 0.5 and np.abs(a.astype(int) - moved.astype(int)).mean() > 5
+        with pytest.raises(ConfigError, match="fixed per Renderer"):
+            r.render(overrides={"clouds.radius": 30.0})
+    assert np.array_equal(a, vkclouds.render(width=64, height=36, msaa=1, time=0.0))
+    assert live_objects() == before
+
+
+def test_noise_equals_the_cli(tmp_path):
+    vol = vkclouds.noise(size=16, cells=(2, 4), supersample=2, seed=3, format="rgba8")
+    assert vol.shape == (16, 16, 16, 2) and vol.dtype == np.uint8
+    out = tmp_path / "n.npy"
+    assert run_cli("noise", "-o", out, "--size", "16", "--cells", "2,4", "--supersample", "2", "--seed", "3", "--format", "rgba8").returncode == 0
+    assert np.array_equal(np.load(out), vol)
+    one = vkclouds.noise(size=16, cells=4, supersample=1, as_float=True)
+    assert one.shape == (16, 16, 16) and one.dtype == np.float32
+    from vkclouds.noise.params import NoiseParams  # the subpackage stays a package
+
+    assert NoiseParams().stored == "r16f"
+
+
+def test_presets_params_and_errors():
+    assert list(vkclouds.list_presets()) == ["default", "sunset", "overcast"]
+    cfg = vkclouds.load_preset("sunset")
+    assert cfg.light.sun_elevation < vkclouds.load_preset("default").light.sun_elevation
+    keys = [p["key"] for p in vkclouds.params()]
+    assert "clouds.displacement" in keys and "noise.format" in keys
+    with pytest.raises(ConfigError, match="did you mean clouds.displacement"):
+        vkclouds.render(width=16, height=9, overrides={"clouds.displacment": 3})
+    with pytest.raises(ConfigError, match="light.sun_intensity must be a finite number"):
+        vkclouds.render(width=16, height=9, overrides={"light.sun_intensity": float("nan")})
+    with pytest.raises(ConfigError, match="noise.size"):
+        vkclouds.noise(size=3)
+    with pytest.raises(AttributeError):
+        vkclouds.nonesuch  # noqa: B018
+
+
+def test_the_readme_example_runs():
+    from conftest import ROOT
+
+    text = (ROOT / "README.md").read_text()
+    block = text.split("### From Python", 1)[1].split("```python\n", 1)[1].split("```", 1)[0]
+    scope: dict = {}
+    exec(compile(block, "README.md", "exec"), scope)  # noqa: S102 - our own documentation
+    assert scope["img"].shape == (180, 320, 4) and len(scope["frames"]) == 4 and scope["vol"].shape == (32, 32, 32, 2)
+    assert scope["cfg"].fog.end > 0

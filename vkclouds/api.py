@@ -1,0 +1,148 @@
+"""The Python API: arrays, not files. The CLI's capture and noise jobs are built on the same
+pieces (vkclouds.capture.Scene, vkclouds.noise.volume.generate), and errors are the CLI's
+error classes (vkclouds.errors: ConfigError for a bad parameter, NoVulkanDriver, ...).
+
+    import vkclouds
+    img = vkclouds.render(width=640, height=360, time=2.0, overrides={"clouds.displacement": 10})
+    with vkclouds.Renderer(width=320, height=180) as r:      # many frames on one context
+        frames = [r.render(time=t / 30) for t in range(30)]
+    vol = vkclouds.noise(size=64, cells=(4, 8))               # the stored texels, [z, y, x, channel]
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from vkclouds.errors import ConfigError
+
+__all__ = ["Renderer", "render", "noise", "list_presets", "load_preset", "params"]
+
+
+def list_presets() -> dict[str, str]:
+    """The built-in presets: name -> description."""
+    from vkclouds.presets import describe
+
+    return dict(describe())
+
+
+def load_preset(name_or_path: str | None = None):
+    """A validated Config (frozen dataclasses: cfg.clouds.displacement, cfg.objects, ...)."""
+    from vkclouds.presets import load_preset as _load
+
+    return _load(name_or_path)
+
+
+def params() -> list[dict]:
+    """Every parameter: key, type, default, range, unit, doc (as `vkclouds params --json`)."""
+    from vkclouds.config import schema_rows
+
+    return schema_rows()
+
+
+def _config(preset, overrides, width, height, msaa, time, camera, look_at, yaw, pitch):
+    from vkclouds.config import set_value
+
+    cfg = load_preset(preset) if not hasattr(preset, "clouds") else preset
+    for key, value in (overrides or {}).items():
+        cfg = set_value(cfg, key, value, text=isinstance(value, str))
+    render_cfg = cfg.render
+    for name, v in (("width", width), ("height", height), ("msaa", msaa), ("time", time)):
+        if v is not None:
+            render_cfg = replace(render_cfg, **{name: v})
+    cam = cfg.camera
+    if camera is not None:
+        cam = replace(cam, position=tuple(float(x) for x in camera))
+    if look_at is not None and (yaw is not None or pitch is not None):
+        raise ConfigError("give either look_at or yaw/pitch, not both")
+    if look_at is not None:
+        cam = replace(cam, look_at=tuple(float(x) for x in look_at))
+    if yaw is not None or pitch is not None:
+        cam = replace(cam, look_at=None, yaw=float(yaw if yaw is not None else cam.yaw), pitch=float(pitch if pitch is not None else cam.pitch))
+    return replace(cfg, render=render_cfg, camera=cam).validate()
+
+
+class Renderer:
+    """One Vulkan context, noise volume and renderer for many frames of one size and sample
+    count. ``render()`` takes per-frame time, camera and overrides (a changed noise, size or
+    plane radius needs a new Renderer)."""
+
+    def __init__(self, *, preset=None, overrides: dict | None = None, width: int | None = None, height: int | None = None,
+                 msaa: int | None = None, camera=None, look_at=None, yaw=None, pitch=None, gpu: str | None = None,
+                 validation: bool | None = None, use_cache: bool = True):
+        from vkclouds.capture import Scene
+        from vkclouds.gpu import Context
+
+        self.cfg = _config(preset, overrides, width, height, msaa, None, camera, look_at, yaw, pitch)
+        self.ctx = Context(validation=validation, gpu=gpu)
+        try:
+            self.cfg = self.cfg.validate(self.ctx.limits.maxImageDimension2D)
+            self.scene = Scene.open(self.ctx, self.cfg, use_cache=use_cache)
+        except BaseException:
+            self.ctx.close(check=False)
+            raise
+
+    @property
+    def device(self) -> str:
+        return self.ctx.device_name
+
+    def render(self, time: float | None = None, *, camera=None, look_at=None, yaw=None, pitch=None,
+               overrides: dict | None = None) -> np.ndarray:
+        """One frame as an (height, width, 4) uint8 sRGB array."""
+        cfg = _config(self.cfg, overrides, None, None, None, time, camera, look_at, yaw, pitch)
+        fixed = (cfg.render.width, cfg.render.height, cfg.render.msaa, cfg.clouds.radius, cfg.clouds.chunk, cfg.noise, cfg.objects)
+        if fixed != (self.cfg.render.width, self.cfg.render.height, self.cfg.render.msaa, self.cfg.clouds.radius, self.cfg.clouds.chunk,
+                     self.cfg.noise, self.cfg.objects):
+            raise ConfigError("size, msaa, clouds.radius, clouds.chunk, noise and objects are fixed per Renderer; make a new one")
+        return self.scene.render(cfg).copy()
+
+    def close(self) -> None:
+        if getattr(self, "scene", None) is not None:
+            self.scene.close()
+            self.scene = None
+        if getattr(self, "ctx", None) is not None:
+            self.ctx.close()
+            self.ctx = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, exc_type, exc, tb):
+        if exc_type is None:
+            self.close()
+        else:  # keep the original error; still free everything
+            if self.scene is not None:
+                self.scene.close()
+                self.scene = None
+            self.ctx.close(check=False)
+            self.ctx = None
+
+
+def render(*, width: int = 1280, height: int = 720, time: float = 0.0, msaa: int | None = None, preset=None,
+           overrides: dict | None = None, camera=None, look_at=None, yaw=None, pitch=None, gpu: str | None = None,
+           validation: bool | None = None) -> np.ndarray:
+    """One frame of the scene as an (height, width, 4) uint8 sRGB array (what `vkclouds capture`
+    writes, plus alpha)."""
+    with Renderer(preset=preset, overrides=overrides, width=width, height=height, msaa=msaa, camera=camera, look_at=look_at,
+                  yaw=yaw, pitch=pitch, gpu=gpu, validation=validation) as r:
+        return r.render(time)
+
+
+def noise(size: int = 128, cells=8, supersample: int = 5, seed: int = 0, format: str = "auto", mapping: str = "cos",
+          invert: bool = False, *, gpu: str | None = None, validation: bool | None = None, use_cache: bool = True,
+          as_float: bool = False) -> np.ndarray:
+    """The tileable Worley volume: the stored texels (float32 with ``as_float``), [z, y, x] for
+    one channel, [z, y, x, channel] for several, exactly what `vkclouds noise -o v.npy` stores."""
+    from vkclouds.gpu import Context
+    from vkclouds.gpu.context import noise_requirements
+    from vkclouds.noise.params import NoiseParams, to_float
+    from vkclouds.noise.volume import generate
+
+    p = NoiseParams(size=size, cells=cells, supersample=supersample, seed=seed, format=format, mapping=mapping, invert=invert).validate()
+    with Context(validation=validation, gpu=gpu, requirements=noise_requirements(p.stored)) as ctx:
+        vol = generate(ctx, p, use_cache=use_cache)
+        data = vol.data
+        vol.close()
+    out = to_float(data) if as_float else data
+    return out[..., 0] if p.channels == 1 else out
