@@ -120,14 +120,98 @@ def animation_writer(cfg, path: str, frames: int, fps: float):
     return AnimationWriter(path, fps, frames, (cfg.render.width, cfg.render.height))
 
 
-def animation(ctx, cfg, writer, frames: int, fps: float, *, use_cache: bool = True) -> None:
-    """Frames at t = render.time + i / fps into ``writer`` (GIF, video or image sequence)."""
+def animation(ctx, cfg, writer, frames: int, fps: float, *, use_cache: bool = True, indices=None) -> int:
+    """Frames at t = render.time + i / fps into ``writer`` (GIF, video or image sequence), for i
+    in ``indices`` (default: all); returns how many were rendered."""
     cfg = cfg.validate(ctx.limits.maxImageDimension2D)
+    todo = list(range(frames) if indices is None else indices)
+    if not todo:
+        return 0
     scene = Scene.open(ctx, cfg, use_cache=use_cache)
     try:
         with writer:
-            for i in range(frames):
+            for i in todo:
                 frame_cfg = replace(cfg, render=replace(cfg.render, time=cfg.render.time + i / fps))
-                writer.add(scene.render(frame_cfg)[..., :3])
+                writer.add(scene.render(frame_cfg)[..., :3], index=i)
     finally:
         scene.close()
+    return len(todo)
+
+
+def parse_shard(text: str | None, count: int | None = None, env=None) -> tuple[int, int] | None:
+    """(index, count) from ``--shard I/N`` (0-based I), or from a batch system: Slurm array jobs
+    (SLURM_ARRAY_TASK_ID, less SLURM_ARRAY_TASK_MIN, of SLURM_ARRAY_TASK_COUNT) or Kubernetes
+    Indexed Jobs (JOB_COMPLETION_INDEX, with ``count`` from --shard-count); None: no sharding."""
+    import os
+
+    from vkclouds.errors import ConfigError
+
+    env = os.environ if env is None else env
+    if text is not None:
+        try:
+            i, n = (int(x) for x in text.split("/"))
+        except ValueError:
+            raise ConfigError(f"--shard wants I/N with 0 <= I < N, like 0/4, got {text!r}") from None
+        where = "--shard"
+    elif env.get("SLURM_ARRAY_TASK_ID") and env.get("SLURM_ARRAY_TASK_COUNT"):
+        try:
+            i = int(env["SLURM_ARRAY_TASK_ID"]) - int(env.get("SLURM_ARRAY_TASK_MIN", "0"))
+            n = int(env["SLURM_ARRAY_TASK_COUNT"])
+        except ValueError:
+            raise ConfigError("SLURM_ARRAY_TASK_ID / _MIN / _COUNT are not integers") from None
+        where = "the Slurm array (SLURM_ARRAY_TASK_ID - SLURM_ARRAY_TASK_MIN of SLURM_ARRAY_TASK_COUNT)"
+    elif env.get("JOB_COMPLETION_INDEX") is not None and env.get("JOB_COMPLETION_INDEX") != "":
+        if count is None:
+            raise ConfigError("JOB_COMPLETION_INDEX is set (a Kubernetes Indexed Job): give the job's completions as --shard-count N")
+        try:
+            i, n = int(env["JOB_COMPLETION_INDEX"]), int(count)
+        except ValueError:
+            raise ConfigError("JOB_COMPLETION_INDEX is not an integer") from None
+        where = "the Indexed Job (JOB_COMPLETION_INDEX of --shard-count)"
+    else:
+        return None
+    if not (n >= 1 and 0 <= i < n):
+        raise ConfigError(f"shard {i}/{n} from {where}: the index must be from 0 to count - 1 and the count at least 1")
+    return i, n
+
+
+def shard_frames(frames: int, shard: tuple[int, int] | None, pattern: str | None = None) -> tuple[list[int], int]:
+    """The global frame numbers this shard renders (every N-th, from its index: shards take
+    equal shares of any stretch of the animation) less those whose image is already complete
+    (so a shard resumes); and how many were skipped."""
+    from vkclouds.writers import complete_image, sequence_path
+
+    mine = list(range(frames)) if shard is None else list(range(shard[0], frames, shard[1]))
+    if pattern is None:
+        return mine, 0
+    todo = [i for i in mine if not complete_image(sequence_path(pattern, i))]
+    return todo, len(mine) - len(todo)
+
+
+def encode(pattern: str, output: str, fps: float) -> int:
+    """Join the image sequence ``pattern`` (frames 0, 1, ... until the first missing one) into a
+    GIF or video at ``fps``; returns the frame count."""
+    import os
+
+    from vkclouds.errors import ConfigError
+    from vkclouds.writers import AnimationWriter, check_sequence_pattern, is_sequence_pattern, read_image, sequence_path
+
+    if not is_sequence_pattern(pattern):
+        raise ConfigError(f"encode wants a sequence pattern with the frame number, like f_%04d.png, got {pattern!r}")
+    check_sequence_pattern(pattern)
+    frames = 0
+    while os.path.exists(sequence_path(pattern, frames)):
+        frames += 1
+    if frames == 0:
+        raise ConfigError(f"encode: no frames: {sequence_path(pattern, 0)} does not exist")
+    first = read_image(sequence_path(pattern, 0))
+    writer = AnimationWriter(output, fps, frames, (first.shape[1], first.shape[0]))
+    if writer.kind == "sequence":
+        raise ConfigError(f"encode writes a .gif or a video, not another sequence: {output}")
+    with writer:
+        for i in range(frames):
+            img = first if i == 0 else read_image(sequence_path(pattern, i))
+            if img.shape != first.shape:
+                raise ConfigError(f"encode: {sequence_path(pattern, i)} is {img.shape[1]}x{img.shape[0]}, frame 0 is {first.shape[1]}x{first.shape[0]}")
+            writer.add(img)
+    return frames

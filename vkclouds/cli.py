@@ -233,17 +233,34 @@ def cmd_capture(args) -> int:
             raise ConfigError("give either --duration or --frames, not both")
         frames = args.frames if args.frames is not None else int(round(args.duration * args.fps))
         writer = capture.animation_writer(cfg, args.output, frames, args.fps)  # checks the target before any GPU work
+        shard = capture.parse_shard(args.shard, args.shard_count)
+        if shard is not None and writer.kind != "sequence":
+            raise ConfigError(f"a sharded render writes an image sequence (like f_%04d.png), not {writer.kind}; "
+                              f"join the frames with vkclouds encode afterwards")
+        todo, skipped = capture.shard_frames(frames, shard, args.output if writer.kind == "sequence" else None)
         with _context(args) as ctx:
-            capture.animation(ctx, cfg, writer, frames, args.fps, use_cache=not args.no_cache)
+            done = capture.animation(ctx, cfg, writer, frames, args.fps, use_cache=not args.no_cache, indices=todo)
         r = cfg.render
-        print(f"{args.output}: {frames} frames at {args.fps:g} fps ({writer.kind}), {r.width}x{r.height}, {r.msaa}x MSAA, "
+        share = f", shard {shard[0]}/{shard[1]}: rendered {done}, {skipped} already complete" if shard or skipped else ""
+        print(f"{args.output}: {frames} frames at {args.fps:g} fps ({writer.kind}){share}, {r.width}x{r.height}, {r.msaa}x MSAA, "
               f"t = {r.time:g} .. {r.time + (frames - 1) / args.fps:g} s, {time.perf_counter() - t0:.2f} s")
         return 0
+    if args.shard is not None:
+        raise ConfigError("--shard splits an animation: give --frames N or --duration SECONDS and an image sequence pattern")
     capture.check_still_target(args.output)
     with _context(args) as ctx:
         capture.still(ctx, cfg, args.output, use_cache=not args.no_cache)
     r = cfg.render
     print(f"{args.output}: {r.width}x{r.height}, {r.msaa}x MSAA, t = {r.time:g} s, {time.perf_counter() - t0:.2f} s")
+    return 0
+
+
+def cmd_encode(args) -> int:
+    from vkclouds import capture
+
+    t0 = time.perf_counter()
+    frames = capture.encode(args.pattern, args.output, args.fps)
+    print(f"{args.output}: {frames} frames of {args.pattern} at {args.fps:g} fps, {time.perf_counter() - t0:.2f} s")
     return 0
 
 
@@ -415,7 +432,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--frames", type=number(1, 100000, integer=True), help="an animation of this many frames (instead of --duration)")
     p.add_argument("--fps", type=number(0, 240, lo_open=True), default=30.0, help="frames per second of an animation (default 30)")
     p.add_argument("--no-cache", action="store_true", help="regenerate the noise volume")
+    p.add_argument("--shard", metavar="I/N", help="render only frames i with i %% N == I (0-based) of an image sequence, skipping "
+                                                  "complete ones (default: from SLURM_ARRAY_TASK_ID or JOB_COMPLETION_INDEX)")
+    p.add_argument("--shard-count", type=number(1, 10**6, integer=True), metavar="N",
+                   help="the number of shards of a Kubernetes Indexed Job (with JOB_COMPLETION_INDEX)")
     p.set_defaults(func=cmd_capture)
+
+    p = sub.add_parser("encode", parents=[common], help="join an image sequence into a GIF or video",
+                       description="Join frames 0, 1, ... of an image sequence (e.g. the shards of a batch render) into a GIF or video.")
+    p.add_argument("pattern", help="the sequence, like f_%%04d.png or f_{frame:04d}.png")
+    p.add_argument("-o", "--output", required=True, metavar="PATH", help=".gif, .mp4, .webm, .mkv or .mov")
+    p.add_argument("--fps", type=number(0, 240, lo_open=True), default=30.0, help="frames per second (default 30)")
+    p.set_defaults(func=cmd_encode)
 
     p = sub.add_parser("view", parents=[common], help="open the interactive viewer window",
                        description="A window with a fly camera and live tuning (press H in it for the keys).")

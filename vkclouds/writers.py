@@ -401,9 +401,10 @@ class AnimationWriter:
             self._tmp = self._ctx.__enter__()
         return self
 
-    def add(self, rgb: np.ndarray) -> None:
+    def add(self, rgb: np.ndarray, index: int | None = None) -> None:
+        """Append a frame; a sequence takes its global frame ``index`` (shards write theirs only)."""
         if self.kind == "sequence":
-            p = sequence_path(self.path, len(self.written))
+            p = sequence_path(self.path, len(self.written) if index is None else index)
             write_image(p, rgb)
             self.written.append(p)
         elif self.kind == "gif":
@@ -439,3 +440,26 @@ class AnimationWriter:
                 imgs[0].save(tmp, format="GIF", save_all=True, append_images=imgs[1:], duration=int(round(1000 / self.fps)), loop=0)
             self.written.append(self.path)
         return False
+
+
+def complete_image(path: str) -> bool:
+    """True if ``path`` is a whole image file (writes are atomic, so a file that exists and
+    decodes is complete): what a resumed shard skips."""
+    from PIL import Image
+
+    try:
+        with Image.open(path) as img:
+            img.verify()
+        return True
+    except (OSError, ValueError, SyntaxError):
+        return False
+
+
+def read_image(path: str) -> np.ndarray:
+    from PIL import Image
+
+    try:
+        with Image.open(path) as img:
+            return np.asarray(img.convert("RGB"))
+    except (OSError, ValueError) as exc:
+        raise OutputError(f"cannot read {path}: {exc}") from None
