@@ -75,3 +75,35 @@ def test_encode_joins_a_sequence(tmp_path):
     assert_one_line_error(run_cli("encode", tmp_path / "none_%03d.png", "-o", tmp_path / "n.mp4"), 2, ["no frames"])
     assert_one_line_error(run_cli("encode", tmp_path / "plain.png", "-o", tmp_path / "n.mp4"), 2, ["wants a sequence pattern"])
     assert_one_line_error(run_cli("encode", tmp_path / "f_{frame:02d}.png", "-o", tmp_path / "n.bmp"), 2, ["'.bmp' is not a format"])
+
+
+def _on_a_terminal(args, tmp_path):
+    """Run the CLI with stdout and stderr on a pseudo-terminal; everything it printed."""
+    import os
+    import pty
+
+    pid, fd = pty.fork()
+    if pid == 0:  # the child: the CLI, on the terminal
+        os.execv(sys.executable, [sys.executable, "-m", "vkclouds", *map(str, args)])
+    out = b""
+    while True:
+        try:
+            chunk = os.read(fd, 4096)
+        except OSError:
+            break
+        if not chunk:
+            break
+        out += chunk
+    _, status = os.waitpid(pid, 0)
+    assert os.waitstatus_to_exitcode(status) == 0, out
+    return out.decode("utf-8", "replace")
+
+
+def test_progress_bars_only_on_a_terminal(tmp_path):
+    args = ["capture", "-o", tmp_path / "f_%03d.png", "--frames", "6", *SMALL]
+    shown = _on_a_terminal(args, tmp_path)
+    assert "frames:" in shown and "/6 [" in shown, shown
+    quiet = _on_a_terminal([*args[:2], tmp_path / "g_%03d.png", *args[3:], "--quiet"], tmp_path)
+    assert "frames:" not in quiet and "it/s" not in quiet and "frame/s" not in quiet
+    piped = run_cli("capture", "-o", tmp_path / "h_%03d.png", "--frames", "6", *SMALL)
+    assert piped.returncode == 0 and piped.stderr == "" and "frame/s" not in piped.stdout

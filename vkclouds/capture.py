@@ -127,10 +127,12 @@ def animation(ctx, cfg, writer, frames: int, fps: float, *, use_cache: bool = Tr
     todo = list(range(frames) if indices is None else indices)
     if not todo:
         return 0
+    from vkclouds.progress import progress
+
     scene = Scene.open(ctx, cfg, use_cache=use_cache)
     try:
         with writer:
-            for i in todo:
+            for i in progress(todo, total=len(todo), desc="frames", unit="frame"):
                 frame_cfg = replace(cfg, render=replace(cfg.render, time=cfg.render.time + i / fps))
                 writer.add(scene.render(frame_cfg)[..., :3], index=i)
     finally:
@@ -208,8 +210,10 @@ def encode(pattern: str, output: str, fps: float) -> int:
     writer = AnimationWriter(output, fps, frames, (first.shape[1], first.shape[0]))
     if writer.kind == "sequence":
         raise ConfigError(f"encode writes a .gif or a video, not another sequence: {output}")
+    from vkclouds.progress import progress
+
     with writer:
-        for i in range(frames):
+        for i in progress(range(frames), total=frames, desc="encoding", unit="frame"):
             img = first if i == 0 else read_image(sequence_path(pattern, i))
             if img.shape != first.shape:
                 raise ConfigError(f"encode: {sequence_path(pattern, i)} is {img.shape[1]}x{img.shape[0]}, frame 0 is {first.shape[1]}x{first.shape[0]}")

@@ -87,7 +87,9 @@ def check_shaders(paths, *, include_dirs=(), defines=(), use_device: bool = True
             report.note = f"driver checks skipped: {exc}"
     try:
         with tempfile.TemporaryDirectory(prefix="vkclouds-check-") as tmp:
-            for i, src in enumerate(sources):
+            from vkclouds.progress import progress
+
+            for i, src in progress(list(enumerate(sources)), total=len(sources), desc="shaders", unit="file"):
                 report.files.append(FileResult(src, _check_one(src, Path(tmp) / f"{i}.spv", [*include_dirs, src.parent / "include"],
                                                                defines, ctx)))
     finally:

@@ -385,6 +385,8 @@ def build_parser() -> argparse.ArgumentParser:
     common.add_argument("--validation", action="store_true", default=argparse.SUPPRESS,
                         help="enable the Vulkan validation layer (also VKCLOUDS_VALIDATION=1); any message fails the command")
     common.add_argument("--gpu", metavar="NAME", default=argparse.SUPPRESS, help="pick the device whose name contains NAME (also VKCLOUDS_GPU)")
+    common.add_argument("-q", "--quiet", action="store_true", default=argparse.SUPPRESS,
+                        help="no progress bars (they show only on a terminal anyway; also VKCLOUDS_QUIET=1)")
 
     ap = Parser(prog="vkclouds", description="Stylised, animated Vulkan cloud backgrounds.", parents=[common])
     ap.add_argument("--version", action="version", version=f"vkclouds {__version__}")
@@ -519,9 +521,12 @@ def main(argv=None) -> int:
     except UsageError as exc:
         _stderr(f"vkclouds: error: {exc}")
         return exc.exit_status
-    for name, default in (("verbose", False), ("validation", False), ("gpu", None)):
+    for name, default in (("verbose", False), ("validation", False), ("gpu", None), ("quiet", False)):
         if not hasattr(args, name):
             setattr(args, name, default)
+    from vkclouds.progress import set_quiet
+
+    set_quiet(args.quiet)
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.WARNING, format="vkclouds: %(levelname)s: %(message)s")
     previous = signal.signal(signal.SIGTERM, _on_sigterm) if threading.current_thread() is threading.main_thread() else None
     try:
