@@ -219,3 +219,88 @@ def encode(pattern: str, output: str, fps: float) -> int:
                 raise ConfigError(f"encode: {sequence_path(pattern, i)} is {img.shape[1]}x{img.shape[0]}, frame 0 is {first.shape[1]}x{first.shape[0]}")
             writer.add(img)
     return frames
+
+
+# ---------------------------------------------------------------- skyboxes
+def cube_faces(ctx, cfg, size: int, *, use_cache: bool = True) -> list[tuple[str, np.ndarray]]:
+    """The scene from the camera position as six 90-degree square faces (+X -X +Y -Y +Z -Z,
+    named px nx py ny pz nz), each (size, size, 3) uint8 sRGB."""
+    from vkclouds.scene.camera import face_cameras
+
+    cfg = replace(cfg, render=replace(cfg.render, width=size, height=size)).validate(ctx.limits.maxImageDimension2D)
+    scene = Scene.open(ctx, cfg, use_cache=use_cache)
+    try:
+        out = []
+        eye = Camera.from_config(cfg.camera)
+        for name, cam in face_cameras(eye.position, eye.near, eye.far):
+            frame = scene.renderer.prepare(cfg, cam, size, size)
+            scene.submit(frame)
+            out.append((name, scene.target.readback()[..., :3].copy()))
+        return out
+    finally:
+        scene.close()
+
+
+def panorama_from_cube(faces: list[np.ndarray], width: int) -> np.ndarray:
+    """An equirectangular (width x width/2) panorama sampled bilinearly from the cube faces:
+    longitude 0 (the centre column) looks down -z, +90 degrees (right) +x; the top row is up."""
+    from vkclouds.scene.camera import cube_lookup
+
+    h = width // 2
+    lon = ((np.arange(width) + 0.5) / width * 2 - 1) * np.pi
+    lat = (0.5 - (np.arange(h) + 0.5) / h) * np.pi
+    lon, lat = np.meshgrid(lon, lat)
+    d = np.stack([np.sin(lon) * np.cos(lat), np.sin(lat), -np.cos(lon) * np.cos(lat)], axis=-1)
+    face, s, t = cube_lookup(d)
+    size = faces[0].shape[0]
+    cube = np.stack([f.astype(np.float32) for f in faces])
+    x = np.clip(s * size - 0.5, 0, size - 1)
+    y = np.clip(t * size - 0.5, 0, size - 1)
+    x0, y0 = np.floor(x).astype(int), np.floor(y).astype(int)
+    x1, y1 = np.minimum(x0 + 1, size - 1), np.minimum(y0 + 1, size - 1)
+    fx, fy = (x - x0)[..., None], (y - y0)[..., None]
+    c = (cube[face, y0, x0] * (1 - fx) * (1 - fy) + cube[face, y0, x1] * fx * (1 - fy)
+         + cube[face, y1, x0] * (1 - fx) * fy + cube[face, y1, x1] * fx * fy)
+    return np.clip(c + 0.5, 0, 255).astype(np.uint8)
+
+
+def check_skybox_target(path: str, cubemap: bool, panorama: bool) -> None:
+    from pathlib import Path
+
+    from vkclouds.errors import ConfigError
+    from vkclouds.writers import check_writable
+
+    if cubemap and panorama:
+        raise ConfigError("give either --cubemap or --panorama, not both")
+    if cubemap:
+        if "{face}" in path:
+            for name in ("px", "nx", "py", "ny", "pz", "nz"):
+                check_writable(path.replace("{face}", name), "still")
+        elif Path(path).suffix.lower() == ".ktx2":
+            check_writable(path)
+        else:
+            raise ConfigError(f"--cubemap writes a .ktx2 cube map or six images named by a {{face}} pattern like sky_{{face}}.png, got {path!r}")
+    else:
+        check_writable(path, "still")
+
+
+def skybox(ctx, cfg, path: str, *, cubemap: bool, size: int, use_cache: bool = True) -> list[str]:
+    """Write a cube map (``size`` per face) or an equirectangular panorama (``size`` wide); the
+    files written."""
+    from vkclouds import __version__
+    from vkclouds.exports import encode_ktx2_cube
+    from vkclouds.writers import write_bytes, write_image
+
+    if cubemap:
+        faces = cube_faces(ctx, cfg, size, use_cache=use_cache)
+        if "{face}" in path:
+            written = []
+            for name, img in faces:
+                write_image(path.replace("{face}", name), img)
+                written.append(path.replace("{face}", name))
+            return written
+        write_bytes(path, encode_ktx2_cube([img for _, img in faces], f"vkclouds {__version__}"))
+        return [path]
+    faces = cube_faces(ctx, cfg, max(16, size // 4), use_cache=use_cache)
+    write_image(path, panorama_from_cube([img for _, img in faces], size))
+    return [path]

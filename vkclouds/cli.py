@@ -228,6 +228,16 @@ def cmd_capture(args) -> int:
 
     cfg = config_from_args(args)
     t0 = time.perf_counter()
+    if args.cubemap or args.panorama:
+        if args.duration is not None or args.frames is not None or args.shard is not None:
+            raise ConfigError("--cubemap / --panorama write one skybox: animated skyboxes are not supported yet")
+        capture.check_skybox_target(args.output, args.cubemap, args.panorama)
+        with _context(args) as ctx:
+            written = capture.skybox(ctx, cfg, args.output, cubemap=args.cubemap, size=cfg.render.width, use_cache=not args.no_cache)
+        what = f"cube map, 6 faces of {cfg.render.width}x{cfg.render.width}" if args.cubemap else \
+            f"equirectangular panorama {cfg.render.width}x{cfg.render.width // 2}"
+        print(f"{args.output}: {what}, t = {cfg.render.time:g} s, {time.perf_counter() - t0:.2f} s ({len(written)} file(s))")
+        return 0
     if args.duration is not None or args.frames is not None:
         if args.duration is not None and args.frames is not None:
             raise ConfigError("give either --duration or --frames, not both")
@@ -434,6 +444,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--frames", type=number(1, 100000, integer=True), help="an animation of this many frames (instead of --duration)")
     p.add_argument("--fps", type=number(0, 240, lo_open=True), default=30.0, help="frames per second of an animation (default 30)")
     p.add_argument("--no-cache", action="store_true", help="regenerate the noise volume")
+    p.add_argument("--cubemap", action="store_true", help="a skybox: six 90-degree faces of --width x --width from the camera "
+                                                          "(-o sky.ktx2, or sky_{face}.png for px nx py ny pz nz)")
+    p.add_argument("--panorama", action="store_true", help="a skybox: an equirectangular --width x --width/2 panorama")
     p.add_argument("--shard", metavar="I/N", help="render only frames i with i %% N == I (0-based) of an image sequence, skipping "
                                                   "complete ones (default: from SLURM_ARRAY_TASK_ID or JOB_COMPLETION_INDEX)")
     p.add_argument("--shard-count", type=number(1, 10**6, integer=True), metavar="N",

@@ -121,6 +121,31 @@ def encode_ktx2(levels: list[np.ndarray], fmt: str, writer: str) -> bytes:
     return out + dfd + kvd + b"".join(blobs)
 
 
+def encode_ktx2_cube(faces: list[np.ndarray], writer: str) -> bytes:
+    """A KTX 2.0 cube map (faceCount 6, pixelDepth 0) of six square RGB(A) uint8 sRGB faces in
+    the +X -X +Y -Y +Z -Z order, as VK_FORMAT_R8G8B8A8_SRGB (one level)."""
+    size = faces[0].shape[0]
+    rgba = []
+    for f in faces:
+        a = np.full(f.shape[:2] + (4,), 255, np.uint8)
+        a[..., : f.shape[2]] = f[..., :4]
+        rgba.append(a)
+    # DFD: RGBSDA, BT709, sRGB transfer; alpha is linear (KHR_DF_SAMPLE_DATATYPE_LINEAR)
+    samples = b"".join(struct.pack("<HBB4BII", i * 8, 7, cid | (0x10 if cid == 15 else 0), 0, 0, 0, 0, 0, 255)
+                       for i, cid in enumerate((0, 1, 2, 15)))
+    block = struct.pack("<IHH4B4B8B", 0, 2, 24 + len(samples), 1, 1, 2, 0, 0, 0, 0, 0, 4, 0, 0, 0, 0, 0, 0, 0) + samples
+    dfd = struct.pack("<I", 4 + len(block)) + block
+    kvd = _kvd([("KTXorientation", "rd"), ("KTXwriter", writer)])
+    header_size = 80 + 24
+    data_start = header_size + len(dfd) + len(kvd)
+    start = _align(data_start, 4)
+    data = b"".join(f.tobytes() for f in rgba)
+    head = KTX2_IDENTIFIER + struct.pack("<9I", 43, 1, size, size, 0, 0, 6, 1, 0)
+    index = struct.pack("<4I2Q", header_size, len(dfd), header_size + len(dfd), len(kvd), 0, 0)
+    level = struct.pack("<3Q", start, len(data), len(data))
+    return head + index + level + dfd + kvd + b"\0" * (start - data_start) + data
+
+
 # ---------------------------------------------------------------- DDS
 def encode_dds(levels: list[np.ndarray], fmt: str) -> bytes:
     """DDS_HEADER + DDS_HEADER_DXT10 for a 3D texture, largest level first."""

@@ -33,6 +33,9 @@ class Camera:
     fov: float = 60.0  # vertical, degrees
     near: float = 0.1
     far: float = 2000.0
+    # explicit (right, up, forward) axes instead of yaw/pitch: cube-map faces, which look straight
+    # up or down and are mirrored (a cube map is seen from inside: +X's right is -z)
+    axes: tuple | None = None
 
     @classmethod
     def from_config(cls, cam) -> Camera:
@@ -48,9 +51,13 @@ class Camera:
 
     @property
     def forward(self) -> np.ndarray:
+        if self.axes is not None:
+            return np.asarray(self.axes[2], np.float64)
         return direction(self.yaw, self.pitch)
 
     def basis(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        if self.axes is not None:
+            return tuple(np.asarray(a, np.float64) for a in self.axes)
         f = self.forward
         r = np.cross(f, UP)
         r /= np.linalg.norm(r)
@@ -111,3 +118,43 @@ def boxes_visible(planes: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndar
     pv = np.where(n[None, :, :] >= 0, hi[:, None, :], lo[:, None, :])
     dist = np.einsum("mpk,pk->mp", pv, n) + planes[None, :, 3]
     return np.all(dist >= 0, axis=1)
+
+
+# Cube-map faces in the order and orientation Vulkan and KTX2 use (+X -X +Y -Y +Z -Z; the
+# spec's face selection: column s and row t of a face run along sc and tc of its major axis).
+# Per face: (name, right = +sc, up = -tc, forward = the major axis).
+CUBE_FACES = (
+    ("px", (0, 0, -1), (0, 1, 0), (1, 0, 0)),
+    ("nx", (0, 0, 1), (0, 1, 0), (-1, 0, 0)),
+    ("py", (1, 0, 0), (0, 0, -1), (0, 1, 0)),
+    ("ny", (1, 0, 0), (0, 0, 1), (0, -1, 0)),
+    ("pz", (1, 0, 0), (0, 1, 0), (0, 0, 1)),
+    ("nz", (-1, 0, 0), (0, 1, 0), (0, 0, -1)),
+)
+
+
+def face_cameras(position, near: float, far: float) -> list[tuple[str, Camera]]:
+    """Six 90-degree cameras at ``position``, one per cube face."""
+    return [(name, Camera(tuple(float(x) for x in position), 0.0, 0.0, 90.0, near, far, axes=(r, u, f)))
+            for name, r, u, f in CUBE_FACES]
+
+
+def cube_lookup(dirs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Face index, column s and row t in 0..1 of directions (..., 3): the spec's face selection."""
+    d = np.asarray(dirs, np.float64)
+    ax = np.abs(d)
+    major = np.argmax(ax, axis=-1)
+    face = np.where(d[..., 0] >= 0, 0, 1)
+    face = np.where(major == 1, np.where(d[..., 1] >= 0, 2, 3), face)
+    face = np.where(major == 2, np.where(d[..., 2] >= 0, 4, 5), face)
+    s = np.zeros(d.shape[:-1])
+    t = np.zeros(d.shape[:-1])
+    for i, (_, r, u, f) in enumerate(CUBE_FACES):
+        m = face == i
+        if not m.any():
+            continue
+        dm = d[m]
+        ma = dm @ np.asarray(f, np.float64)
+        s[m] = (dm @ np.asarray(r, np.float64) / ma + 1) / 2
+        t[m] = (-(dm @ np.asarray(u, np.float64)) / ma + 1) / 2
+    return face, s, t

@@ -1,0 +1,102 @@
+"""Skyboxes: cube maps in Vulkan's face order and orientation (their edges meet), KTX2 cube
+files, and equirectangular panoramas that wrap and agree with a direct capture."""
+
+from __future__ import annotations
+
+import struct
+
+import numpy as np
+import pytest
+from conftest import assert_one_line_error, run_cli
+
+from vkclouds.scene.camera import CUBE_FACES, cube_lookup
+
+SIZE = 64
+
+
+@pytest.fixture(scope="module")
+def faces(tmp_path_factory):
+    from PIL import Image
+
+    d = tmp_path_factory.mktemp("cube")
+    proc = run_cli("capture", "--cubemap", "-o", d / "sky_{face}.png", "--width", SIZE, "--msaa", "1", "--time", "2")
+    assert proc.returncode == 0, proc.stderr
+    return [np.asarray(Image.open(d / f"sky_{name}.png")).astype(int) for name, *_ in CUBE_FACES]
+
+
+def _border_mismatch(faces) -> float:
+    """Mean colour difference between every border pixel and the pixel just across the edge on
+    the neighbouring face (found by the spec's face selection)."""
+    diffs = []
+    k = (np.arange(SIZE) + 0.5) / SIZE
+    for i, (_, r, u, f) in enumerate(CUBE_FACES):
+        r, u, f = (np.asarray(v, float) for v in (r, u, f))
+        for s, t, s_out, t_out in ((np.zeros(SIZE) + 0.5 / SIZE, k, -0.5 / SIZE, k), (np.ones(SIZE) - 0.5 / SIZE, k, 1 + 0.5 / SIZE, k),
+                                   (k, np.zeros(SIZE) + 0.5 / SIZE, k, -0.5 / SIZE), (k, np.ones(SIZE) - 0.5 / SIZE, k, 1 + 0.5 / SIZE)):
+            so = np.broadcast_to(s_out, k.shape)
+            to = np.broadcast_to(t_out, k.shape)
+            d = f + (2 * so[:, None] - 1) * r - (2 * to[:, None] - 1) * u
+            face, ns, nt = cube_lookup(d)
+            assert (face != i).all()
+            inside = faces[i][np.clip((t * SIZE).astype(int), 0, SIZE - 1), np.clip((s * SIZE).astype(int), 0, SIZE - 1)]
+            across = np.stack([faces[fc][min(int(y * SIZE), SIZE - 1), min(int(x * SIZE), SIZE - 1)] for fc, x, y in zip(face, ns, nt, strict=True)])
+            diffs.append(np.abs(inside - across).mean())
+    return float(np.mean(diffs))
+
+
+def test_cube_faces_meet_at_their_edges(faces):
+    good = _border_mismatch(faces)
+    assert good < 6.0, good
+    wrong = [f[:, ::-1] for f in faces]  # every face mirrored: the edges no longer meet
+    assert _border_mismatch(wrong) > 2 * good + 2
+
+
+def test_ktx2_cube_map(tmp_path, faces):
+    out = tmp_path / "sky.ktx2"
+    assert run_cli("capture", "--cubemap", "-o", out, "--width", SIZE, "--msaa", "1", "--time", "2").returncode == 0
+    raw = out.read_bytes()
+    vk_format, type_size, w, h, depth, layers, face_count, levels, sc = struct.unpack_from("<9I", raw, 12)
+    assert (vk_format, type_size, w, h, depth, layers, face_count, levels, sc) == (43, 1, SIZE, SIZE, 0, 0, 6, 1, 0)  # R8G8B8A8_SRGB
+    offset, length, _ = struct.unpack_from("<3Q", raw, 80)
+    assert length == 6 * SIZE * SIZE * 4 and offset % 4 == 0 and offset + length == len(raw)
+    data = np.frombuffer(raw, np.uint8, length, offset).reshape(6, SIZE, SIZE, 4)
+    for i in range(6):
+        assert np.array_equal(data[i, ..., :3], faces[i]) and (data[i, ..., 3] == 255).all()
+    dfd = struct.unpack_from("<IIHH4B", raw, struct.unpack_from("<I", raw, 48)[0])
+    assert dfd[4:8] == (1, 1, 2, 0)  # RGBSDA, BT709, sRGB
+
+
+def test_panorama_wraps_and_matches_a_direct_capture(tmp_path):
+    from PIL import Image
+
+    pano_path, direct_path = tmp_path / "p.png", tmp_path / "d.png"
+    assert run_cli("capture", "--panorama", "-o", pano_path, "--width", 512, "--msaa", "1", "--time", "2").returncode == 0
+    pano = np.asarray(Image.open(pano_path)).astype(int)
+    assert pano.shape == (256, 512, 3)
+    wrap = np.abs(pano[:, 0] - pano[:, -1]).mean()
+    assert wrap < 4.0 and wrap * 4 < np.abs(pano[:, 0] - pano[:, 256]).mean()
+    # the view straight down -z at 90 degrees, rendered directly, against the panorama's middle
+    assert run_cli("capture", "-o", direct_path, "--width", 128, "--height", 128, "--msaa", "1", "--time", "2", "--yaw", "0",
+                   "--pitch", "0", "--fov", "90").returncode == 0
+    direct = np.asarray(Image.open(direct_path)).astype(int)
+    ys, xs = np.mgrid[96:160, 224:288]  # panorama pixels within +-22 degrees of the view axis
+    lon = ((xs + 0.5) / 512 * 2 - 1) * np.pi
+    lat = (0.5 - (ys + 0.5) / 256) * np.pi
+    d = np.stack([np.sin(lon) * np.cos(lat), np.sin(lat), -np.cos(lon) * np.cos(lat)], -1)
+    px = ((d[..., 0] / -d[..., 2] + 1) / 2 * 128).astype(int)
+    py = ((-d[..., 1] / -d[..., 2] + 1) / 2 * 128).astype(int)
+    diff = np.abs(pano[ys, xs] - direct[py, px]).mean()
+    assert diff < 6.0, diff
+
+
+@pytest.mark.parametrize("args,contains", [
+    (["--cubemap", "--panorama", "-o", "s.png"], "either --cubemap or --panorama"),
+    (["--cubemap", "-o", "s.png"], "--cubemap writes a .ktx2 cube map or six images"),
+    (["--cubemap", "-o", "s_{face}.bmp"], "'.bmp' is not a format"),
+    (["--panorama", "-o", "s.ktx2"], "'.ktx2' is not a format"),
+    (["--cubemap", "-o", "s.ktx2", "--frames", "3"], "animated skyboxes are not supported yet"),
+])
+def test_skybox_bad_input(tmp_path, args, contains):
+    args = [str(tmp_path / a) if a.startswith("s") and "." in a else a for a in args]
+    assert_one_line_error(run_cli("capture", *args, "--width", "32", "--msaa", "1"), 2, [contains])
+    assert [p.name for p in tmp_path.iterdir() if p.name != "cache"] == []
