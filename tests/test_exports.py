@@ -167,3 +167,56 @@ def test_export_bad_input(tmp_path, args, contains):
     args = [str(tmp_path / a) if a.startswith("n") else a for a in args]
     assert_one_line_error(run_cli("noise", *args, *SMALL), 2, [contains])
     assert not list(tmp_path.iterdir()) or [p.name for p in tmp_path.iterdir()] == ["cache"]
+
+
+def test_dds_rgba8_volume_reads_back_with_openimageio(tmp_path):
+    """OpenImageIO, an independent reader, opens our RGBA8 DDS volume (it reads no R8 or float
+    DDS volumes) as 16x16x16 RGBA8 and finds the texels we wrote in its first slice (OpenImageIO
+    3.2.2 hands back slice 0 for every z of a DDS volume, ours or not, so the deeper slices are
+    checked field by field above)."""
+    oiio = pytest.importorskip("OpenImageIO")
+    out = tmp_path / "n.dds"
+    assert run_cli("noise", "-o", out, "--size", "16", "--cells", "2,4", "--supersample", "1", "--format", "rgba8", "--mips").returncode == 0
+    inp = oiio.ImageInput.open(str(out))
+    assert inp is not None, oiio.geterror()
+    spec = inp.spec()
+    assert (spec.width, spec.height, spec.depth, spec.nchannels) == (16, 16, 16, 4)
+    first = np.asarray(inp.read_scanlines(0, 0, 0, 16, 0, 0, 4, oiio.UINT8)).reshape(16, 16, 4)
+    inp.close()
+    vol = texels(_volume("rgba8", cells=(2, 4)), "rgba8")
+    assert np.array_equal(first, vol[0]) and not np.array_equal(first, vol[1])
+
+
+def test_exr_atlas_reads_back_with_openexr(tmp_path):
+    import OpenEXR
+
+    out = tmp_path / "atlas.exr"
+    proc = run_cli("noise", "-o", out, "--size", "16", "--cells", "2,4", "--supersample", "1", "--format", "rgba32f")
+    assert proc.returncode == 0 and "Columns 4, Rows 4" in proc.stdout, proc.stderr
+    with OpenEXR.File(str(out)) as f:
+        ch = f.channels()
+        assert sorted(ch) == ["G", "R"] and ch["R"].pixels.dtype == np.float16 and ch["R"].pixels.shape == (64, 64)
+        r = ch["R"].pixels.astype(np.float32)
+    ref = reference_volume(NoiseParams(size=16, cells=(2, 4), supersample=1, format="rgba32f"))
+    for z in (0, 5, 15):
+        row, col = divmod(z, 4)
+        assert np.abs(r[row * 16 : (row + 1) * 16, col * 16 : (col + 1) * 16] - ref[z, :, :, 0]).max() < 1e-3
+    assert json.loads((tmp_path / "atlas.json").read_text())["sample"] == "half float"
+
+
+def test_exr_stills_and_panoramas_are_linear_half_floats(tmp_path):
+    import OpenEXR
+    from PIL import Image
+
+    png, exr = tmp_path / "c.png", tmp_path / "c.exr"
+    for out in (png, exr):
+        assert run_cli("capture", "-o", out, "--width", "48", "--height", "27", "--msaa", "1").returncode == 0
+    with OpenEXR.File(str(exr)) as f:
+        lin = f.channels()["RGB"].pixels.astype(np.float32)
+    srgb = np.asarray(Image.open(png)).astype(np.float32) / 255
+    expect = np.where(srgb <= 0.04045, srgb / 12.92, ((srgb + 0.055) / 1.055) ** 2.4)
+    assert lin.shape == (27, 48, 3) and np.abs(lin - expect).max() < 2e-3
+    pano = tmp_path / "p.exr"
+    assert run_cli("capture", "--panorama", "-o", pano, "--width", "128", "--msaa", "1").returncode == 0
+    with OpenEXR.File(str(pano)) as f:
+        assert f.channels()["RGB"].pixels.shape == (64, 128, 3)

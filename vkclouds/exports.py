@@ -16,7 +16,7 @@ import numpy as np
 from vkclouds.errors import OutputError
 from vkclouds.noise.params import FORMATS, to_float, to_stored
 
-NOISE_CONTAINERS = (".npy", ".ktx2", ".dds", ".png", ".raw")
+NOISE_CONTAINERS = (".npy", ".ktx2", ".dds", ".png", ".exr", ".raw")
 WITH_LEVELS = (".ktx2", ".dds")
 
 # stored format -> (VkFormat, DXGI_FORMAT, bits per channel, float?)
@@ -195,6 +195,18 @@ def atlas_image(data: np.ndarray, fmt: str) -> np.ndarray:
     return out
 
 
+def atlas_values(data: np.ndarray) -> np.ndarray:
+    """The slice grid as float values [rows * n, columns * n(, channels)] (for EXR)."""
+    arr = to_float(data if data.ndim == 4 else data[..., None])
+    n, chans = arr.shape[0], arr.shape[-1]
+    columns, rows = atlas_grid(n)
+    out = np.zeros((rows * n, columns * n, chans), np.float32)
+    for z in range(n):
+        r, c = divmod(z, columns)
+        out[r * n:(r + 1) * n, c * n:(c + 1) * n] = arr[z]
+    return out[..., 0] if chans == 1 else out
+
+
 def sidecar(params, means, kind: str, extra: dict | None = None) -> dict:
     n = params.size
     columns, rows = atlas_grid(n)
@@ -231,7 +243,7 @@ def check_target(path: str, mips: bool) -> str:
     if mips and ext not in WITH_LEVELS:
         raise OutputError(f"cannot write mips to {path}: {ext} holds one level; use .ktx2 or .dds for a mip chain")
     check_writable(path, "noise")
-    if ext in (".png", ".raw"):
+    if ext in (".png", ".exr", ".raw"):
         check_writable(str(Path(path).with_suffix(".json")))
     return ext
 
@@ -240,7 +252,7 @@ def write_volume(path: str, data: np.ndarray, params, means, *, mips: bool = Fal
     """Write the volume to ``path`` in the container its extension names; returns what was
     written (and lines to print: the engines' import settings for an atlas)."""
     from vkclouds import __version__
-    from vkclouds.writers import write_bytes, write_image, write_npy
+    from vkclouds.writers import write_bytes, write_exr, write_image, write_npy
 
     ext = check_target(path, mips)
     fmt = params.stored
@@ -259,6 +271,11 @@ def write_volume(path: str, data: np.ndarray, params, means, *, mips: bool = Fal
         write_bytes(path, encode_dds(levels, fmt))
         return [f"{len(levels)} level(s)"]
     side = str(Path(path).with_suffix(".json"))
+    if ext == ".exr":  # the atlas as half floats, one channel per volume channel
+        write_exr(path, atlas_values(data))
+        info = sidecar(params, means, "atlas", {"bits": 16, "sample": "half float"})
+        write_bytes(side, (json.dumps(info, indent=1) + "\n").encode())
+        return [f"sidecar {side}", *import_settings(params.size)]
     if ext == ".png":
         img = atlas_image(data, fmt)
         write_image(path, img)

@@ -27,10 +27,10 @@ from vkclouds.errors import OutputError
 
 log = logging.getLogger("vkclouds.writers")
 
-STILL_FORMATS = {".png": "PNG", ".jpg": "JPEG", ".jpeg": "JPEG", ".webp": "WEBP", ".tif": "TIFF", ".tiff": "TIFF"}
+STILL_FORMATS = {".png": "PNG", ".jpg": "JPEG", ".jpeg": "JPEG", ".webp": "WEBP", ".tif": "TIFF", ".tiff": "TIFF", ".exr": "EXR"}
 VIDEO_EXTENSIONS = (".mp4", ".webm", ".mkv", ".mov")
 ANIMATION_EXTENSIONS = (".gif", *VIDEO_EXTENSIONS)
-NOISE_EXTENSIONS = (".npy", ".ktx2", ".dds", ".png", ".raw")  # vkclouds/exports.py NOISE_CONTAINERS
+NOISE_EXTENSIONS = (".npy", ".ktx2", ".dds", ".png", ".exr", ".raw")  # vkclouds/exports.py NOISE_CONTAINERS
 KIND_EXTENSIONS = {"still": tuple(STILL_FORMATS), "animation": ANIMATION_EXTENSIONS, "noise": NOISE_EXTENSIONS}
 KIND_WORDS = {"still": "an image", "animation": "an animation", "noise": "a noise volume"}
 
@@ -207,6 +207,11 @@ def write_image(path, rgb: np.ndarray) -> None:
         raise OutputError(f"cannot write {path}: images are written from uint8 pixels (or 16-bit grey PNG/TIFF), got {arr.dtype}")
     if fmt is None:
         check_writable(path, "still")  # raises the one-line error naming the formats
+    if fmt == "EXR":  # half-float, linear light (the sRGB pixels decoded)
+        rgb = arr[..., :3] if arr.ndim == 3 else arr
+        lin = srgb_decode(rgb.astype(np.float32) / (65535.0 if rgb.dtype == np.uint16 else 255.0))
+        write_exr(path, lin)
+        return
     img = Image.fromarray(arr)
     if fmt == "JPEG" and img.mode == "RGBA":
         img = img.convert("RGB")
@@ -216,6 +221,28 @@ def write_image(path, rgb: np.ndarray) -> None:
 
 
 write_png = write_image  # the noise preview and older callers
+
+
+def srgb_decode(c: np.ndarray) -> np.ndarray:
+    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4).astype(np.float32)
+
+
+def write_exr(path, values: np.ndarray) -> None:
+    """Half-float OpenEXR (the openexr package): [H, W] as one Y channel, [H, W, C] as RGB(A) or,
+    for other channel counts, R, G, B, A in order."""
+    import OpenEXR
+
+    v = np.ascontiguousarray(np.asarray(values, np.float32).astype(np.float16))
+    if v.ndim == 2:
+        channels = {"Y": v}
+    elif v.shape[2] in (3, 4):
+        channels = {"RGBA"[: v.shape[2]]: v}
+    else:
+        channels = {"RGBA"[i]: np.ascontiguousarray(v[..., i]) for i in range(v.shape[2])}
+    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
+    with atomic_path(path) as tmp:
+        with OpenEXR.File(header, channels) as f:
+            f.write(str(tmp))
 
 
 def noise_preview(volume: np.ndarray, slices: int = 4, gap: int = 4) -> np.ndarray:
