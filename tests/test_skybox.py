@@ -94,9 +94,21 @@ def test_panorama_wraps_and_matches_a_direct_capture(tmp_path):
     (["--cubemap", "-o", "s.png"], "--cubemap writes a .ktx2 cube map or six images"),
     (["--cubemap", "-o", "s_{face}.bmp"], "'.bmp' is not a format"),
     (["--panorama", "-o", "s.ktx2"], "'.ktx2' is not a format"),
-    (["--cubemap", "-o", "s.ktx2", "--frames", "3"], "animated skyboxes are not supported yet"),
+    (["--cubemap", "-o", "s.ktx2", "--frames", "3"], "animated cube maps are not supported yet"),
+    (["--panorama", "-o", "s.png", "--frames", "3"], "cannot write an animation"),
 ])
 def test_skybox_bad_input(tmp_path, args, contains):
     args = [str(tmp_path / a) if a.startswith("s") and "." in a else a for a in args]
     assert_one_line_error(run_cli("capture", *args, "--width", "32", "--msaa", "1"), 2, [contains])
     assert [p.name for p in tmp_path.iterdir() if p.name != "cache"] == []
+
+
+def test_animated_panorama(tmp_path):
+    import imageio.v3 as iio
+
+    out = tmp_path / "p.mp4"
+    proc = run_cli("capture", "--panorama", "-o", out, "--width", "128", "--msaa", "1", "--frames", "4", "--fps", "4")
+    assert proc.returncode == 0 and "4 panorama frames of 128x64" in proc.stdout, proc.stderr
+    frames = list(iio.imiter(out))
+    assert len(frames) == 4 and frames[0].shape == (64, 128, 3)
+    assert np.abs(frames[0].astype(int) - frames[-1].astype(int)).mean() > 0.2  # the clouds move

@@ -222,13 +222,15 @@ def encode(pattern: str, output: str, fps: float) -> int:
 
 
 # ---------------------------------------------------------------- skyboxes
-def cube_faces(ctx, cfg, size: int, *, use_cache: bool = True) -> list[tuple[str, np.ndarray]]:
+def cube_faces(ctx, cfg, size: int, *, use_cache: bool = True, scene=None) -> list[tuple[str, np.ndarray]]:
     """The scene from the camera position as six 90-degree square faces (+X -X +Y -Y +Z -Z,
-    named px nx py ny pz nz), each (size, size, 3) uint8 sRGB."""
+    named px nx py ny pz nz), each (size, size, 3) uint8 sRGB (on ``scene`` if given: one
+    opened at size x size, reused for the frames of an animation)."""
     from vkclouds.scene.camera import face_cameras
 
     cfg = replace(cfg, render=replace(cfg.render, width=size, height=size)).validate(ctx.limits.maxImageDimension2D)
-    scene = Scene.open(ctx, cfg, use_cache=use_cache)
+    own = scene is None
+    scene = Scene.open(ctx, cfg, use_cache=use_cache) if own else scene
     try:
         out = []
         eye = Camera.from_config(cfg.camera)
@@ -237,6 +239,24 @@ def cube_faces(ctx, cfg, size: int, *, use_cache: bool = True) -> list[tuple[str
             scene.submit(frame)
             out.append((name, scene.target.readback()[..., :3].copy()))
         return out
+    finally:
+        if own:
+            scene.close()
+
+
+def panorama_animation(ctx, cfg, writer, frames: int, fps: float, width: int, *, use_cache: bool = True) -> None:
+    """An animated equirectangular panorama: frames at t = render.time + i / fps into ``writer``."""
+    from vkclouds.progress import progress
+
+    size = max(16, width // 4)
+    face_cfg = replace(cfg, render=replace(cfg.render, width=size, height=size)).validate(ctx.limits.maxImageDimension2D)
+    scene = Scene.open(ctx, face_cfg, use_cache=use_cache)
+    try:
+        with writer:
+            for i in progress(range(frames), total=frames, desc="frames", unit="frame"):
+                t_cfg = replace(face_cfg, render=replace(face_cfg.render, time=cfg.render.time + i / fps))
+                faces = cube_faces(ctx, t_cfg, size, scene=scene)
+                writer.add(panorama_from_cube([img for _, img in faces], width), index=i)
     finally:
         scene.close()
 

@@ -224,13 +224,27 @@ def config_from_args(args):
 
 
 def cmd_capture(args) -> int:
+    from dataclasses import replace
+
     from vkclouds import capture
 
     cfg = config_from_args(args)
     t0 = time.perf_counter()
+    if args.panorama and not args.cubemap and (args.duration is not None or args.frames is not None):
+        if args.duration is not None and args.frames is not None:
+            raise ConfigError("give either --duration or --frames, not both")
+        frames = args.frames if args.frames is not None else int(round(args.duration * args.fps))
+        w = cfg.render.width
+        anim = replace(cfg, render=replace(cfg.render, height=max(1, w // 2)))
+        writer = capture.animation_writer(anim, args.output, frames, args.fps)
+        with _context(args) as ctx:
+            capture.panorama_animation(ctx, cfg, writer, frames, args.fps, w, use_cache=not args.no_cache)
+        print(f"{args.output}: {frames} panorama frames of {w}x{w // 2} at {args.fps:g} fps ({writer.kind}), {time.perf_counter() - t0:.2f} s")
+        return 0
     if args.cubemap or args.panorama:
         if args.duration is not None or args.frames is not None or args.shard is not None:
-            raise ConfigError("--cubemap / --panorama write one skybox: animated skyboxes are not supported yet")
+            raise ConfigError("--cubemap writes one cube map (animated cube maps are not supported yet; --panorama takes --frames)"
+                              if args.cubemap else "--shard does not apply to skyboxes")
         capture.check_skybox_target(args.output, args.cubemap, args.panorama)
         with _context(args) as ctx:
             written = capture.skybox(ctx, cfg, args.output, cubemap=args.cubemap, size=cfg.render.width, use_cache=not args.no_cache)
