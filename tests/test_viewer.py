@@ -180,10 +180,10 @@ def test_keys_move_and_turn_the_camera(display, tmp_path):
     xdo(display, "keydown", "--window", wid, "w")
     wait_title(display, wid, "W to fly forward", lambda w, h, x, y, z, yaw, pitch: z < -2.5, proc)
     xdo(display, "keyup", "--window", wid, "w")
-    xdo(display, "mousedown", "--window", wid, 3)
+    xdo(display, "mousedown", 3)  # real (XTEST) events, ordered with the real pointer motion below
     for _ in range(8):
         xdo(display, "mousemove_relative", "--sync", "--", 15, 0)
-    xdo(display, "mouseup", "--window", wid, 3)
+    xdo(display, "mouseup", 3)
     wait_title(display, wid, "a right drag to turn right", lambda w, h, x, y, z, yaw, pitch: yaw > 5.0, proc)
     xdo(display, "key", "--window", wid, "Escape")
     m, out, err = finish(proc)
