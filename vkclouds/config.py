@@ -111,19 +111,21 @@ class BackgroundConfig:
     silver: float = param(1.6, 0.0, 10.0, doc="extra brightness of back-lit edges", uniform="bg_silver")
 
 
+OBJECT_KINDS = ("box", "cylinder", "sphere")
+
+
 @dataclass(frozen=True)
 class WorldObject:
     """A simple mesh placed in the world: box (size = x, y, z extents), cylinder (size = diameter,
     height, unused) or sphere (size = diameter, unused, unused); position is the bottom centre
     (the centre for a sphere)."""
 
-    kind: str = param("box", choices=("box", "cylinder", "sphere"), doc="box, cylinder or sphere")
+    kind: str = param("box", choices=OBJECT_KINDS, doc="box, cylinder or sphere")
     position: Vec3 = param((0.0, 0.0, 0.0), -1e6, 1e6, unit="m", doc="bottom centre (a sphere's centre)")
     size: Vec3 = param((1.0, 1.0, 1.0), 0.01, 10000.0, unit="m", doc="box: x, y, z; cylinder: diameter, height; sphere: diameter")
     color: Vec3 = param((0.8, 0.8, 0.8), kind="color", doc="colour (sRGB)")
 
 
-OBJECT_KINDS = ("box", "cylinder", "sphere")
 MAX_OBJECTS = 256
 
 
@@ -208,9 +210,6 @@ CROSS_RULES = (_layers_count, _fade, _clip, _fog, _background)
 
 
 # ---------------------------------------------------------------- the schema as a table
-OPTIONAL_KEYS = {"camera.look_at"}  # "none" unsets them (camera.look_at=none: use yaw/pitch)
-
-
 def schema() -> list[tuple[str, Spec, object]]:
     """(section.key, Spec, default) of every parameter, in declaration order."""
     return [(f"{sec}.{name}", spec, default) for sec in SECTIONS for name, spec, default in specs(SECTION_TYPES[sec]) if spec.tunable]

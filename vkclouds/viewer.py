@@ -307,7 +307,7 @@ class Viewer:
         from vkclouds.gpu import CommandBuffer
         from vkclouds.gpu.targets import OffscreenTarget
         from vkclouds.render.clouds import record_frame
-        from vkclouds.writers import write_png
+        from vkclouds.writers import write_image
 
         ctx.wait_idle()
         target = OffscreenTarget(ctx, sc.width, sc.height, samples=self.msaa, color_format=sc.format_name)
@@ -325,7 +325,7 @@ class Viewer:
             target.close()
         if sc.format_name.startswith("VK_FORMAT_B8G8R8A8"):
             img = img[..., ::-1]
-        write_png(path, np.ascontiguousarray(img))
+        write_image(path, np.ascontiguousarray(img))
         print(f"screenshot: {path}", flush=True)
 
 

@@ -220,7 +220,6 @@ def write_image(path, rgb: np.ndarray) -> None:
         img.save(tmp, format=fmt, **options)
 
 
-write_png = write_image  # the noise preview and older callers
 
 
 def srgb_decode(c: np.ndarray) -> np.ndarray:

@@ -115,10 +115,6 @@ class GpuObject:
         if child in self._kept:
             self._kept.remove(child)
 
-    def drop(self, child: GpuObject) -> None:
-        """Close a kept child now (e.g. a pipeline replaced by a rebuilt one)."""
-        child.close()
-
     @property
     def closed(self) -> bool:
         return self._closed
