@@ -4,17 +4,21 @@
 #extension GL_GOOGLE_include_directive : require
 #include "frame.glsl"
 
-layout(location = 0) in vec2 ndc;
+layout(location = 0) in vec3 ray;
 layout(location = 0) out vec4 color;
 
 void main() {
-    vec4 far_point = frame.inv_view_proj * vec4(ndc, 1.0, 1.0);
-    vec3 dir = normalize(far_point.xyz / far_point.w - frame.camera_pos);
+    vec3 dir = normalize(ray);
     float up = dir.y;
-    vec3 sky = mix(frame.sky_horizon, frame.sky_zenith, pow(clamp(up, 0.0, 1.0), 0.55));
+    vec3 sky = mix(frame.sky_horizon, frame.sky_zenith, pow(clamp(up, 1e-6, 1.0), 0.55));
     // the horizon melts into the solid fog colour, so the plane's fog and the sky meet seamlessly
     sky = mix(frame.fog_color, sky, smoothstep(-0.02, 0.12, up));
     float s = max(dot(dir, frame.sun_dir), 0.0);
-    sky += frame.sun_color * (pow(s, 900.0) * 6.0 + pow(s, 12.0) * 0.12);
+    // s^900 (the disc) is exp(900 ln s), and ln s ~ s - 1 where the disc is not black;
+    // s^12 (the glow) by squaring: llvmpipe's pow is an exp2/log2 pair with special cases
+    float s3 = s * s * s;
+    float s12 = s3 * s3;
+    s12 *= s12;
+    sky += frame.sun_color * (exp(900.0 * (s - 1.0)) * 6.0 + s12 * 0.12);
     color = vec4(sky, 1.0);
 }
