@@ -1,5 +1,5 @@
 #version 450
-// Cloud plane: a patch corner (plane-local metres) moved to the snapped origin.
+// The 1 m level: a patch's min corner (level-local metres) moved to the level's snapped origin.
 #extension GL_GOOGLE_include_directive : require
 #include "frame.glsl"
 

@@ -42,8 +42,13 @@ class CameraConfig:
 class CloudConfig:
     ITEM = {"layers": Layer}
 
-    radius: float = param(60.0, 2.0, 400.0, unit="m", doc="radius of the round plane of 1 x 1 m patches around the camera",
-                          uniform="plane_radius")
+    radius: float = param(32.0, 10.0, 400.0, unit="m",
+                          doc="half side of the tessellated square of 1 x 1 m patches around the camera (rounded up to even); "
+                              "each ring beyond it is as many of its own, doubled, cells across",
+                          uniform="plane_half")
+    far_radius: float = param(4000.0, 10.0, 1e5, unit="m",
+                              doc="the sea reaches this far: rings of doubling cell size beyond clouds.radius (equal to it: no rings)",
+                              uniform="rings")
     height: float = param(0.0, -1e4, 1e4, unit="m", doc="plane height (world y)", uniform="plane_height")
     displacement: float = param(16.0, 0.0, 100.0, unit="m", doc="displacement along the bent normals (the seed's _Displacement)",
                                 uniform="layers[i].y")
@@ -59,9 +64,13 @@ class CloudConfig:
     max_level: float = param(64.0, 1.0, 64.0, doc="tessellation level cap (also the device's maxTessellationGenerationLevel)",
                              uniform="max_level")
     chunk: int = param(8, 1, 64, unit="m", doc="side of the CPU-culled chunks of the plane")
-    fade_start: float = param(0.70, 0.0, 1.0, unit="x radius", doc="where the plane starts fading into the fog", uniform="fade_start")
-    fade_end: float = param(0.92, 0.0, 1.0, unit="x radius", doc="where the plane has faded into the fog (at least fade_start)",
+    fade_start: float = param(0.70, 0.0, 1.0, unit="x far_radius", doc="where the sea starts fading into the fog", uniform="fade_start")
+    fade_end: float = param(0.92, 0.0, 1.0, unit="x far_radius", doc="where the sea has faded into the fog (at least fade_start)",
                             uniform="fade_end")
+    band_px: float = param(4.0, 0.25, 64.0, unit="px",
+                           doc="a noise layer fades to its mean where its features project below this, or where a level's cells "
+                               "are too coarse to carry them (no shimmer far away)",
+                           uniform="band_px")
 
 
 @dataclass(frozen=True)
@@ -89,6 +98,10 @@ class FogConfig:
                         uniform="fog_band")
     clouds: bool = param(True, doc="estimate the cloud surface beyond the mesh from the noise (glsl/include/fog.glsl)",
                          uniform="fog_clouds")
+    falloff: float = param(150.0, 0.0, 1e5, unit="m",
+                           doc="the haze thins with height above the cloud plane over this scale, so the sea stays visible from "
+                               "high above (0: the same density at every height)",
+                           uniform="fog_falloff")
 
 
 @dataclass(frozen=True)
@@ -185,6 +198,8 @@ def _fade(cfg: Config) -> None:
     c = cfg.clouds
     if c.fade_end < c.fade_start:
         raise ConfigError(f"clouds.fade_end must be a number from {fmt_num(c.fade_start)} (clouds.fade_start) to 1, got {c.fade_end!r}")
+    if c.far_radius < c.radius:
+        raise ConfigError(f"clouds.far_radius must be a number from {fmt_num(c.radius)} (clouds.radius) to 1e+05, got {c.far_radius!r}")
 
 
 def _clip(cfg: Config) -> None:

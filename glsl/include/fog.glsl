@@ -1,31 +1,48 @@
-// The one fog function every world shader calls (clouds, objects). Distance fog to the solid
-// fog colour; and beyond the cloud-plane mesh, the displaced cloud surface estimated from the
-// same noise, layers, scroll and time at the plane height: geometry below it fades to the fog
-// colour over a short band, so objects beyond the mesh sink into clouds that are not drawn.
+// The one fog function every world shader calls (clouds, objects): fog towards the solid fog
+// colour over the haze met along the view ray (its density thins with height above the cloud
+// plane, so the sea stays visible from high above); and beyond the drawn sea, the displaced
+// cloud surface estimated from the same noise, layers, band limit, scroll and time at the plane
+// height: geometry below it fades to the fog colour over a short band, so objects beyond the
+// mesh sink into clouds that are not drawn.
 #ifndef VKCLOUDS_FOG_GLSL
 #define VKCLOUDS_FOG_GLSL
 
-// Height of the displaced cloud surface above (x, z): the vertical part of displace.glsl's push.
+#include "sea.glsl"
+
+// Height of the displaced cloud surface above (x, z): the vertical part of sea.glsl's push, with
+// the geometry's band limit as if a level of frame.beyond_cell went on there.
 float cloud_surface(vec2 xz) {
     vec3 p = vec3(xz.x, frame.plane_height, xz.y);
     float mean = frame.noise_mean;
+    float dist = distance(p, frame.camera_pos);
     for (int i = 0; i < LAYER_COUNT; ++i) {
-        float tile = frame.layers[i].x;
-        vec3 uvw = p * 0.01 * frame.tiling * tile + frame.time * frame.scroll;
+        vec4 layer = frame.layers[i];
+        vec3 uvw = p * 0.01 * frame.tiling * layer.x + frame.time * frame.scroll;
         float d = textureLod(noise_volume, uvw, 0.0).r;
-        p.y += (d - mean) * frame.layers[i].y / tile;
+        p.y += (d - mean) * band_weight(layer.w, dist, frame.beyond_cell) * layer.y / layer.x;
     }
     return p.y;
 }
 
-// ``beyond_mesh``: a literal at each call. The cloud plane passes false (inside its radius the
-// estimate's weight is 0 and its own rim fade takes over), so its shader does not carry the two
+// Mean haze density between the camera and ``p``, relative to the plane height's: the density is
+// exp(-(y - plane_height) / falloff), integrated along the segment in closed form.
+float haze(vec3 p) {
+    if (frame.fog_falloff <= 0.0) return 1.0;
+    float y0 = clamp((frame.camera_pos.y - frame.plane_height) / frame.fog_falloff, -20.0, 80.0);
+    float y1 = clamp((p.y - frame.plane_height) / frame.fog_falloff, -20.0, 80.0);
+    float dy = y1 - y0;
+    float e0 = exp(-y0);
+    return abs(dy) < 1e-3 ? e0 * (1.0 - 0.5 * dy) : (e0 - exp(-y1)) / dy;
+}
+
+// ``beyond_mesh``: a literal at each call. The cloud sea passes false (inside its radius the
+// estimate's weight is 0 and its own rim fade takes over), so its shader does not carry the
 // noise taps at all: on llvmpipe an `if` never skips work, every fragment would pay for them.
 float fog_amount(vec3 world_pos, bool beyond_mesh) {
-    float f = smoothstep(frame.fog_start, frame.fog_end, distance(world_pos, frame.camera_pos));
+    float f = smoothstep(frame.fog_start, frame.fog_end, distance(world_pos, frame.camera_pos) * haze(world_pos));
     if (beyond_mesh && frame.fog_clouds > 0.5) {
-        // 0 inside the mesh, 1 where the mesh has faded out: the estimate takes over from it
-        float beyond = smoothstep(frame.fade_start, frame.fade_end, distance(world_pos.xz, frame.plane_origin));
+        // 0 inside the sea, 1 where it has faded out: the estimate takes over from it
+        float beyond = smoothstep(frame.fade_start, frame.fade_end, distance(world_pos.xz, frame.camera_pos.xz));
         if (beyond > 0.0) {
             float surface = cloud_surface(world_pos.xz);
             float under = 1.0 - smoothstep(surface - frame.fog_band, surface, world_pos.y);

@@ -8,19 +8,20 @@ layout(std140, set = 0, binding = 0) uniform Frame {
     mat4 view_proj;             // world -> clip
     mat4 inv_view_proj;         // clip -> world
     vec4 frustum[6];            // world-space planes (xyz normal inward, w distance)
-    vec4 layers[4];             // per noise layer: tiling factor, displacement x weight (m), bump, 0
+    vec4 layers[4];             // per noise layer: tiling factor, displacement x weight (m), bump, feature size (m)
+    vec4 rings[16];             // per sea level (0: the 1 m plane): x, z origin (m), cell size (m), 1 if it morphs
     vec3 camera_pos;            // m
     float time;                 // s
-    vec2 plane_origin;          // x, z of the snapped cloud-plane origin (m)
+    vec2 plane_origin;          // x, z of the snapped 1 m level's origin (m)
     float plane_height;         // m
-    float plane_radius;         // m
+    float plane_half;           // half side of every level in its own cells (clouds.radius, even)
     vec2 screen_size;           // px
     float focal_px;             // focal length in pixels
     float edge_px;              // tessellation target edge length (px)
     float max_level;            // tessellation level cap (the config's, clamped to the device's)
     float displacement_bound;   // largest distance a vertex moves (m)
-    float fade_start;           // where the plane starts fading into the fog (m from its origin)
-    float fade_end;             // where it has faded (m from its origin)
+    float fade_start;           // where the sea starts fading into the fog (m from the camera, across)
+    float fade_end;             // where it has faded (m from the camera, across)
     vec3 tiling;                // noise periods per 100 m
     float noise_mean;           // measured mean of the volume's first channel
     vec3 scroll;                // noise scroll per second
@@ -51,6 +52,14 @@ layout(std140, set = 0, binding = 0) uniform Frame {
     float bg_azimuth;           // radians
     float bg_seed;              // 0 .. 1023
     float pad0;
+    float morph_start;          // a level morphs into the next from this Chebyshev distance (cells)
+    float morph_end;            // ... to this one, where it is the next level's grid
+    float band_px;              // a layer fades out where its features project below this (px)
+    float fog_falloff;          // fog density height scale above the plane (m; 0: uniform)
+    float beyond_cell;          // cell size the band limit assumes beyond the last level (m)
+    float level_count;          // sea levels drawn, the 1 m plane included
+    float pad1;
+    float pad2;
 } frame;
 // generated:end
 

@@ -164,3 +164,28 @@ def generate(ctx, params: NoiseParams, *, use_cache: bool = True) -> NoiseVolume
         image.close()
         raise
     return NoiseVolume(ctx, p, image, sampler, data, tuple(means), from_cache=hit is not None, timings=timings)
+
+
+TANGENT_STEP = 0.05  # the seed's tap offset along the tangent and binormal, in texture periods
+
+
+def shift_along(d: np.ndarray, axis: int, shift: float) -> np.ndarray:
+    """``d`` sampled ``shift`` voxels further along ``axis``, periodically, linearly
+    interpolated (what a REPEAT/linear sampler returns at a voxel centre so moved)."""
+    whole = int(np.floor(shift))
+    frac = shift - whole
+    return (1.0 - frac) * np.roll(d, -whole, axis) + frac * np.roll(d, -whole - 1, axis)
+
+
+def sea_texels(volume: NoiseVolume) -> np.ndarray:
+    """[z, y, x, 4] float16 the sea samples once a layer instead of three times: the first
+    channel, and its differences to the taps one TANGENT_STEP along the tangent (+u) and the
+    binormal (-w) (glsl/include/sea.glsl). Filtering is linear, so a trilinear sample of these
+    differences is the difference of the samples, up to one more linear filter of the far tap."""
+    d = to_float(volume.data[..., 0]).astype(np.float32)
+    step = TANGENT_STEP * d.shape[2]
+    out = np.zeros(d.shape + (4,), np.float16)
+    out[..., 0] = d
+    out[..., 1] = d - shift_along(d, 2, step)
+    out[..., 2] = d - shift_along(d, 0, -step)
+    return out

@@ -1,9 +1,11 @@
 """The cloud renderer and ``record_frame``, the one draw path of capture, benchmark and viewer.
 
-Per frame the CPU snaps the plane origin to the camera, culls the patches against the frustum
-and the fade radius (chunks first, then patches: on lavapipe the control shader costs about
-2 us a patch even for a patch it culls), sorts them nearest first, writes the uniforms and the
-index list, and records: the tessellated plane in one indexed draw, then the sky where nothing is.
+Per frame the CPU snaps every sea level's origin to the camera (vkclouds/scene/plane.py), culls
+the 1 m level's patches against the frustum and the rim fade (chunks first, then patches: on
+lavapipe the control shader costs about 2 us a patch even for a patch it culls), sorts them
+nearest first, culls the rings' blocks, writes the uniforms and the index list, and records: the
+tessellated 1 m level, its far patches as triangles, the rings (one lattice, the level as the
+instance), the world objects, then the sky where nothing is and the background clouds.
 """
 
 from __future__ import annotations
@@ -14,16 +16,19 @@ import numpy as np
 
 from vkclouds.gpu import Binding, GpuObject, GraphicsPipeline, GraphicsState
 from vkclouds.gpu.commands import bind_index_buffer, bind_vertex_buffer, draw, draw_indexed
-from vkclouds.gpu.memory import index_buffer, uniform_buffer, vertex_buffer
+from vkclouds.gpu.memory import index_buffer, uniform_buffer, vertex_buffer, volume_image
+from vkclouds.noise.volume import sea_texels
 from vkclouds.gpu.pipelines import PipelineLayout
 from vkclouds.scene.camera import Camera, frustum_planes
 from vkclouds.scene.layouts import FRAME_DTYPE, displacement_bound, frame_uniforms, srgb_to_linear
 from vkclouds.scene.objects import object_vertices
-from vkclouds.scene.plane import PlaneMesh, batches, build_plane, edge_levels, patch_indices, snap_origin, tess_vertex_bound
+from vkclouds.scene.plane import (PlaneMesh, RingMesh, batches, build_plane, build_ring, edge_levels, patch_indices, plane_half,
+                                  ring_variant, snap_origin, tess_vertex_bound)
 
 CLOUD_STAGES = {"vert": "clouds.vert", "tesc": "clouds.tesc", "tese": "clouds.tese", "frag": "clouds.frag"}
 FLAT_STAGES = {"vert": "clouds_flat.vert", "frag": "clouds.frag"}
 FAR_STAGES = {"vert": "clouds_far.vert", "frag": "clouds.frag"}
+RING_STAGES = {"vert": "clouds_ring.vert", "frag": "clouds.frag"}
 SKY_STAGES = {"vert": "sky.vert", "frag": "sky.frag"}
 OBJECT_STAGES = {"vert": "objects.vert", "frag": "objects.frag"}
 BACKGROUND_STAGES = {"vert": "background.vert", "frag": "background.frag"}
@@ -49,6 +54,7 @@ class Frame:
     near: int  # visible patches that are tessellated, nearest first
     near_draws: list  # (first, count) runs of them, each within TESS_VERTICES_PER_DRAW
     far: int  # visible patches at level 1 everywhere, drawn as displaced triangles
+    rings: list  # (first index, index count, level) draws of the rings' visible blocks
     clear_rgb: tuple[float, float, float]
     flat: bool = False  # indices prepared for the flat baseline instead
     background: bool = True  # draw the background clouds (tests turn them off to compare)
@@ -57,6 +63,10 @@ class Frame:
     @property
     def patches(self) -> int:
         return self.near + self.far
+
+    @property
+    def ring_cells(self) -> int:
+        return sum(count for _, count, _ in self.rings) // 6
 
 
 class _Slot:
@@ -69,7 +79,7 @@ class _Slot:
         self.tri_indices = renderer.keep(index_buffer(ctx, n * 6, f"the far / flat patch triangles ({i})"))
         self.set = renderer.layout.allocate_set()
         self.set.write_buffer(0, self.ubo)
-        self.set.write_image(1, renderer.volume.image, renderer.volume.sampler)
+        self.set.write_image(1, renderer.sea_image, renderer.volume.sampler)
         self.visible = np.zeros(0, np.int64)
 
 
@@ -83,9 +93,13 @@ class CloudRenderer(GpuObject):
         self.volume, self.samples = volume, samples
         self.max_level = float(ctx.limits.maxTessellationGenerationLevel)
         self.spread = volume.spread(0)
-        self.clouds = self.far = self.sky = self.solid = self.background = None
+        self.clouds = self.far = self.ring_pipe = self.sky = self.solid = self.background = None
         self._by_layers: dict[int, tuple] = {}
         try:
+            # the first channel with its tangent and binormal differences, one tap a layer
+            texels = sea_texels(volume)
+            self.sea_image = self.keep(volume_image(ctx, texels.shape[0], "rgba16f", "the sea's noise and tangent differences"))
+            self.sea_image.upload(texels)
             self.mesh: PlaneMesh = build_plane(radius, chunk)
             self.vbuf = self.keep(vertex_buffer(ctx, self.mesh.patch_min, "the cloud-plane patches"))
             self.objects = tuple(objects)
@@ -93,6 +107,10 @@ class CloudRenderer(GpuObject):
             self.object_count = len(verts)
             self.object_vbuf = self.keep(vertex_buffer(ctx, verts, "the world objects")) if len(verts) else None
             self.corner_vbuf = self.keep(vertex_buffer(ctx, self.mesh.lattice, "the cloud-plane corner lattice"))
+            self.ring: RingMesh = build_ring(plane_half(radius))
+            self.ring_vbuf = self.keep(vertex_buffer(ctx, self.ring.lattice, "the ring lattice"))
+            self.ring_ibuf = self.keep(index_buffer(ctx, len(self.ring.indices), "the ring cells"))
+            self.ring_ibuf.write(self.ring.indices)
             bindings = [
                 Binding(0, "uniform_buffer", ("vert", "tesc", "tese", "frag")),
                 Binding(1, "sampled_image", ("vert", "tese", "frag")),
@@ -104,7 +122,7 @@ class CloudRenderer(GpuObject):
             self.layer_count = layers
             # pipelines of other layer counts (the count is a specialisation constant, see
             # glsl/include/frame.glsl), kept so the viewer's 5/6 keys switch without a wait
-            self.clouds, self.far, self.sky, self.solid, self.background = self._pipelines(wireframe)
+            self.clouds, self.far, self.ring_pipe, self.sky, self.solid, self.background = self._pipelines(wireframe)
             self.flat = None
         except BaseException:
             self.close()
@@ -122,6 +140,8 @@ class CloudRenderer(GpuObject):
                                          layout=self.layout, spec=spec, label="the cloud-plane pipeline"))
             made.append(GraphicsPipeline(ctx, FAR_STAGES, rp, GraphicsState(samples=n, polygon_mode=mode, **CORNER_INPUT),
                                          layout=self.layout, spec=spec, label="the far cloud-plane pipeline"))
+            made.append(GraphicsPipeline(ctx, RING_STAGES, rp, GraphicsState(samples=n, polygon_mode=mode, **CORNER_INPUT),
+                                         layout=self.layout, spec=spec, label="the ring pipeline"))
             made.append(GraphicsPipeline(ctx, SKY_STAGES, rp, GraphicsState(samples=n, depth_write=False, depth_compare="VK_COMPARE_OP_LESS_OR_EQUAL"),
                                          layout=self.layout, spec=spec, label="the sky pipeline"))
             made.append(GraphicsPipeline(ctx, OBJECT_STAGES, rp, GraphicsState(samples=n, polygon_mode=mode, cull_mode="VK_CULL_MODE_NONE", **OBJECT_INPUT),
@@ -136,7 +156,7 @@ class CloudRenderer(GpuObject):
         return tuple(self.keep(p) for p in made)
 
     def _current(self) -> tuple:
-        return (self.clouds, self.far, self.sky, self.solid, self.background)
+        return (self.clouds, self.far, self.ring_pipe, self.sky, self.solid, self.background)
 
     def _drop_cached(self) -> None:
         cached = getattr(self, "_by_layers", {})
@@ -148,7 +168,7 @@ class CloudRenderer(GpuObject):
         """Install ``new`` for the current layer count; every other pipeline set is dropped (they
         were built with the old shaders or fill mode)."""
         old = self._current()
-        self.clouds, self.far, self.sky, self.solid, self.background = new
+        self.clouds, self.far, self.ring_pipe, self.sky, self.solid, self.background = new
         for p in old:
             p.close()
         self._drop_cached()
@@ -161,7 +181,7 @@ class CloudRenderer(GpuObject):
             return
         new = self._by_layers.pop(layers, None) or self._pipelines(self.wireframe, layers)
         self._by_layers[self.layer_count] = self._current()
-        self.clouds, self.far, self.sky, self.solid, self.background = new
+        self.clouds, self.far, self.ring_pipe, self.sky, self.solid, self.background = new
         self.layer_count = layers
 
     def set_wireframe(self, on: bool) -> None:
@@ -190,8 +210,9 @@ class CloudRenderer(GpuObject):
 
     def prepare(self, cfg, camera: Camera, width: int, height: int, slot: int = 0, flat: bool = False,
                 origin: tuple[int, int] | None = None) -> Frame:
-        """CPU side of a frame: snap the origin, cull patches (nearest first), upload the uniforms
-        and the index list into ``slot`` (which the GPU must be done with)."""
+        """CPU side of a frame: snap the levels' origins, cull patches (nearest first) and ring
+        blocks, upload the uniforms and the index list into ``slot`` (which the GPU must be done
+        with)."""
         c = cfg.clouds
         s = self.slots[slot]
         self.set_layers(len(c.layers))
@@ -199,8 +220,17 @@ class CloudRenderer(GpuObject):
             origin = snap_origin(camera.position[0], camera.position[2])
         u = frame_uniforms(cfg, camera, origin, self.volume.means[0], self.max_level, width, height, self.spread)
         planes = frustum_planes(camera.view_projection(width / height))
-        visible = self.mesh.visible_patches(planes, origin, c.height, displacement_bound(c, self.spread),
-                                            eye=camera.position, fade_end=c.fade_end * c.radius)
+        bound = displacement_bound(c, self.spread)
+        fade_end = c.fade_end * c.far_radius
+        visible = self.mesh.visible_patches(planes, origin, c.height, bound, eye=camera.position, fade_end=fade_end)
+        rings = []
+        if not flat:
+            levels = u["rings"][: int(u["level_count"])]
+            for level in range(1, len(levels)):
+                cell = float(levels[level, 2])
+                variant = ring_variant(levels[level, :2], levels[level - 1, :2], cell)
+                for first, count in self.ring.draws(variant, levels[level, :2], cell, planes, c.height, bound, camera.position, fade_end):
+                    rings.append((first, count, level))
         s.ubo.write(u)
         levels = edge_levels(self.mesh.patch_min[visible], origin, c.height, camera.position, camera.focal_px(height), c.edge_px)
         if flat:
@@ -217,7 +247,7 @@ class CloudRenderer(GpuObject):
             s.tri_indices.write(patch_indices(far_idx, self.mesh))
         fog = tuple(float(x) for x in srgb_to_linear(cfg.fog.color))
         bg = cfg.background.count if cfg.background.enabled else 0
-        return Frame(slot, camera, origin, u, len(near_idx), draws, len(far_idx), fog, flat, background_count=bg)
+        return Frame(slot, camera, origin, u, len(near_idx), draws, len(far_idx), rings, fog, flat, background_count=bg)
 
     def record(self, cmd, frame: Frame) -> None:
         """Inside a render pass: the tessellated patches, the far patches (or, for a frame prepared
@@ -234,6 +264,12 @@ class CloudRenderer(GpuObject):
             bind_vertex_buffer(cmd, self.corner_vbuf)
             bind_index_buffer(cmd, s.tri_indices)
             draw_indexed(cmd, frame.far * 6)
+        if frame.rings:
+            self.ring_pipe.bind(cmd, s.set)
+            bind_vertex_buffer(cmd, self.ring_vbuf)
+            bind_index_buffer(cmd, self.ring_ibuf)
+            for first, count, level in frame.rings:
+                draw_indexed(cmd, count, first, instance=level)
         if self.object_vbuf is not None:
             self.solid.bind(cmd, s.set)
             bind_vertex_buffer(cmd, self.object_vbuf)
@@ -247,7 +283,7 @@ class CloudRenderer(GpuObject):
             draw(cmd, 6 * count)
 
     def _before_close(self) -> None:
-        self.clouds = self.far = self.sky = self.solid = self.background = None
+        self.clouds = self.far = self.ring_pipe = self.sky = self.solid = self.background = None
         self._by_layers = {}
 
 

@@ -10,8 +10,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from vkclouds.scene.camera import Camera, frustum_planes
+from vkclouds.scene.plane import level_count, level_origins, morph_band, plane_half
 
 MAX_LAYERS = 4
+MAX_LEVELS = 16  # the 1 m plane and up to 15 rings (clouds.far_radius / clouds.radius <= 2^14)
 
 
 @dataclass(frozen=True)
@@ -31,19 +33,20 @@ FRAME_MEMBERS = (
     Member("view_proj", "mat4", doc="world -> clip"),
     Member("inv_view_proj", "mat4", doc="clip -> world"),
     Member("frustum", "vec4", 6, "world-space planes (xyz normal inward, w distance)"),
-    Member("layers", "vec4", MAX_LAYERS, "per noise layer: tiling factor, displacement x weight (m), bump, 0"),
+    Member("layers", "vec4", MAX_LAYERS, "per noise layer: tiling factor, displacement x weight (m), bump, feature size (m)"),
+    Member("rings", "vec4", MAX_LEVELS, "per sea level (0: the 1 m plane): x, z origin (m), cell size (m), 1 if it morphs"),
     Member("camera_pos", "vec3", doc="m"),
     Member("time", "float", doc="s"),
-    Member("plane_origin", "vec2", doc="x, z of the snapped cloud-plane origin (m)"),
+    Member("plane_origin", "vec2", doc="x, z of the snapped 1 m level's origin (m)"),
     Member("plane_height", "float", doc="m"),
-    Member("plane_radius", "float", doc="m"),
+    Member("plane_half", "float", doc="half side of every level in its own cells (clouds.radius, even)"),
     Member("screen_size", "vec2", doc="px"),
     Member("focal_px", "float", doc="focal length in pixels"),
     Member("edge_px", "float", doc="tessellation target edge length (px)"),
     Member("max_level", "float", doc="tessellation level cap (the config's, clamped to the device's)"),
     Member("displacement_bound", "float", doc="largest distance a vertex moves (m)"),
-    Member("fade_start", "float", doc="where the plane starts fading into the fog (m from its origin)"),
-    Member("fade_end", "float", doc="where it has faded (m from its origin)"),
+    Member("fade_start", "float", doc="where the sea starts fading into the fog (m from the camera, across)"),
+    Member("fade_end", "float", doc="where it has faded (m from the camera, across)"),
     Member("tiling", "vec3", doc="noise periods per 100 m"),
     Member("noise_mean", "float", doc="measured mean of the volume's first channel"),
     Member("scroll", "vec3", doc="noise scroll per second"),
@@ -74,6 +77,14 @@ FRAME_MEMBERS = (
     Member("bg_azimuth", "float", doc="radians"),
     Member("bg_seed", "float", doc="0 .. 1023"),
     Member("pad0", "float"),
+    Member("morph_start", "float", doc="a level morphs into the next from this Chebyshev distance (cells)"),
+    Member("morph_end", "float", doc="... to this one, where it is the next level's grid"),
+    Member("band_px", "float", doc="a layer fades out where its features project below this (px)"),
+    Member("fog_falloff", "float", doc="fog density height scale above the plane (m; 0: uniform)"),
+    Member("beyond_cell", "float", doc="cell size the band limit assumes beyond the last level (m)"),
+    Member("level_count", "float", doc="sea levels drawn, the 1 m plane included"),
+    Member("pad1", "float"),
+    Member("pad2", "float"),
 )
 
 _STD140 = {"float": (4, 4, ()), "vec2": (8, 8, (2,)), "vec3": (16, 12, (3,)), "vec4": (16, 16, (4,)), "mat4": (16, 64, (4, 4))}
@@ -100,7 +111,7 @@ def std140_layout(members) -> tuple[np.dtype, dict[str, int]]:
 
 
 FRAME_DTYPE, FRAME_OFFSETS = std140_layout(FRAME_MEMBERS)
-assert FRAME_DTYPE.itemsize == 560, FRAME_DTYPE.itemsize  # a guard: a new member changes it on purpose
+assert FRAME_DTYPE.itemsize == 848, FRAME_DTYPE.itemsize  # a guard: a new member changes it on purpose
 
 GLSL_BEGIN = "// generated:begin (FRAME_MEMBERS in vkclouds/scene/layouts.py; tools/compile_shaders.py writes it)\n"
 GLSL_END = "// generated:end\n"
@@ -139,7 +150,13 @@ def displacement_bound(clouds, spread: float = 1.0) -> float:
     return float(sum(clouds.displacement * layer.weight / layer.tiling for layer in clouds.layers) * spread)
 
 
-def frame_uniforms(cfg, camera: Camera, origin: tuple[int, int], noise_mean: float, max_level: float,
+def feature_size(cfg, layer) -> float:
+    """Metres between the layer's Worley features across the plane (its finest axis): what the
+    band limit compares with a pixel's footprint and a level's cell size."""
+    return 100.0 / (max(cfg.clouds.tiling[0], cfg.clouds.tiling[2]) * layer.tiling * cfg.noise.cells[0])
+
+
+def frame_uniforms(cfg, camera: Camera, origin, noise_mean: float, max_level: float,
                    width: int | None = None, height: int | None = None, spread: float = 1.0) -> np.ndarray:
     """The Frame block for one frame, by member name (FRAME_MEMBERS)."""
     c, lt, fog = cfg.clouds, cfg.light, cfg.fog
@@ -151,19 +168,31 @@ def frame_uniforms(cfg, camera: Camera, origin: tuple[int, int], noise_mean: flo
     u["inv_view_proj"] = np.linalg.inv(vp).T
     u["frustum"] = frustum_planes(vp)
     for i, layer in enumerate(c.layers):
-        u["layers"][i] = (layer.tiling, c.displacement * layer.weight, c.bump, 0.0)
+        u["layers"][i] = (layer.tiling, c.displacement * layer.weight, c.bump, feature_size(cfg, layer))
     u["camera_pos"] = camera.position
     u["time"] = cfg.render.time
-    u["plane_origin"] = origin
+    levels = level_count(c.radius, c.far_radius, c.fade_end)
+    origins = level_origins(camera.position[0], camera.position[2], levels)
+    if origin is not None:
+        origins[0] = origin
+    for i in range(levels):
+        u["rings"][i] = (*origins[i], 2.0**i, 1.0 if i < levels - 1 else 0.0)
+    u["level_count"] = levels
+    u["beyond_cell"] = 2.0**levels
+    half = plane_half(c.radius)
+    u["morph_start"], u["morph_end"] = morph_band(half)
+    u["plane_origin"] = origins[0]
     u["plane_height"] = c.height
-    u["plane_radius"] = c.radius
+    u["plane_half"] = half
+    u["band_px"] = c.band_px
+    u["fog_falloff"] = fog.falloff
     u["screen_size"] = (w, h)
     u["focal_px"] = camera.focal_px(h)
     u["edge_px"] = c.edge_px
     u["max_level"] = min(c.max_level, max_level)
     u["displacement_bound"] = displacement_bound(c, spread)
-    u["fade_start"] = c.fade_start * c.radius
-    u["fade_end"] = c.fade_end * c.radius
+    u["fade_start"] = c.fade_start * c.far_radius
+    u["fade_end"] = c.fade_end * c.far_radius
     u["tiling"] = c.tiling
     u["noise_mean"] = noise_mean
     u["scroll"] = c.scroll

@@ -1,6 +1,18 @@
-"""The round cloud plane: 1 x 1 m quad patches within radius R, grouped into square chunks
-that the CPU culls against the frustum before drawing, and the origin snapped to the nearest
-metre of the camera's x and z (so the topology never pops as the plane follows the camera)."""
+"""The endless cloud sea, as nested square levels around the camera (geometry clipmaps with
+CDLOD-style morphing):
+
+- level 0 is the tessellated square of 1 x 1 m patches, H m across from its centre (H =
+  ``clouds.radius`` rounded up to even), grouped into chunks the CPU culls;
+- level l >= 1 is a ring of 2^l m cells, H cells across from its centre, around the hole that
+  level l - 1 fills.
+
+Each level's origin is the camera's x, z snapped *down* to twice its cell size, so it sits on the
+next level's grid and its hole is off the ring's centre by 0 or 1 of the ring's cells on each
+axis: four index lists per ring cover every case, and moving never changes a level's topology.
+Every vertex slides onto the next level's grid as its Chebyshev distance from the camera goes
+from ``morph_start`` to ``morph_end`` cells (glsl/include/sea.glsl); the camera is at most two
+cells off a level's centre, so a level has become the next one's grid wherever it meets it (no
+cracks) and wherever a re-snap hands its cells over (no popping)."""
 
 from __future__ import annotations
 
@@ -12,9 +24,120 @@ import numpy as np
 from vkclouds.scene.camera import boxes_visible
 
 
-def snap_origin(x: float, z: float) -> tuple[int, int]:
-    """Nearest metre (half rounds up, unlike numpy's banker's rounding)."""
-    return int(math.floor(x + 0.5)), int(math.floor(z + 0.5))
+RING_BLOCK = 8  # cells a side of the blocks a ring is culled in
+
+
+def plane_half(radius: float) -> int:
+    """H: half the side of every level, in its own cells (clouds.radius rounded up to even)."""
+    return max(2, 2 * math.ceil(radius / 2 - 1e-9))
+
+
+def morph_band(half: int) -> tuple[float, float]:
+    """Chebyshev distances (cells) over which a level morphs into the next one's grid. A level's
+    inner edge lies within H/2 + 1 cells of the camera, its outer edge beyond H - 2 (the camera
+    is up to two cells off its centre): the band sits between, with half a cell to spare."""
+    return half / 2 + 1.5, half - 2.5
+
+
+def level_count(radius: float, far_radius: float, fade_end: float) -> int:
+    """Levels drawn, the 1 m plane included: enough for the outermost level to cover the rim
+    fade's circle wherever the camera is in its snap cell (1 when far_radius <= radius)."""
+    half = plane_half(radius)
+    if far_radius <= radius:
+        return 1
+    n = 2
+    while (half - 2) * 2 ** (n - 1) < fade_end * far_radius:
+        n += 1
+    return n
+
+
+def snap_origin(x: float, z: float, level: int = 0) -> tuple[float, float]:
+    """Level ``level``'s origin: x and z snapped down to twice its cell size (2^(level + 1) m)."""
+    step = 2.0 ** (level + 1)
+    return float(math.floor(x / step) * step), float(math.floor(z / step) * step)
+
+
+def level_origins(x: float, z: float, levels: int) -> np.ndarray:
+    return np.array([snap_origin(x, z, i) for i in range(levels)], np.float64)
+
+
+@dataclass
+class RingMesh:
+    """One ring, in its own cells: the lattice of (2H + 1)^2 points and, for each of the four
+    places the hole can be (dx, dz in {0, 1}, variant 2 dz + dx), two triangles a cell outside the
+    hole, ordered by block, with each block's index range and cell bounds."""
+
+    half: int
+    lattice: np.ndarray  # float32 (points, 2): i, j in [-H, H]
+    indices: np.ndarray  # uint32, the four variants one after another
+    block_first: list  # per variant: first index of each block
+    block_count: list  # per variant: indices of each block
+    block_lo: list  # per variant: (blocks, 2) min cell corner
+    block_hi: list  # per variant: (blocks, 2) max cell corner
+
+    def draws(self, variant: int, origin, cell: float, planes: np.ndarray, height: float, bound: float,
+              eye, fade_end: float) -> list[tuple[int, int]]:
+        """(first index, index count) runs of the blocks of this ring whose box, grown by the
+        displacement bound and the morph's slide, meets the frustum within the fade radius."""
+        lo = self.block_lo[variant] * cell + np.asarray(origin)
+        hi = self.block_hi[variant] * cell + np.asarray(origin)
+        n = len(lo)
+        blo = np.stack([lo[:, 0] - cell - bound, np.full(n, height - bound), lo[:, 1] - cell - bound], 1)
+        bhi = np.stack([hi[:, 0] + bound, np.full(n, height + bound), hi[:, 1] + bound], 1)
+        keep = boxes_visible(planes, blo, bhi)
+        nearest = np.clip(np.array([eye[0], eye[2]]), lo - cell, hi)
+        keep &= np.hypot(nearest[:, 0] - eye[0], nearest[:, 1] - eye[2]) <= fade_end + bound
+        first, count = self.block_first[variant][keep], self.block_count[variant][keep]
+        runs: list[tuple[int, int]] = []
+        for f, c in zip(first.tolist(), count.tolist(), strict=True):
+            if runs and runs[-1][0] + runs[-1][1] == f:
+                runs[-1] = (runs[-1][0], runs[-1][1] + c)
+            else:
+                runs.append((f, c))
+        return runs
+
+
+def build_ring(half: int, block: int = RING_BLOCK) -> RingMesh:
+    h, side = half, 2 * half + 1
+    i, j = np.meshgrid(np.arange(-h, h), np.arange(-h, h), indexing="ij")
+    i, j = i.ravel(), j.ravel()
+    lattice = np.stack(np.meshgrid(np.arange(-h, h + 1), np.arange(-h, h + 1), indexing="ij"), -1).reshape(-1, 2)
+
+    def point(a, b):
+        return (a + h) * side + (b + h)
+
+    indices, firsts, counts, los, his = [], [], [], [], []
+    offset = 0
+    for variant in range(4):
+        dx, dz = variant & 1, variant >> 1
+        hole = (i >= dx - h // 2) & (i < dx + h // 2) & (j >= dz - h // 2) & (j < dz + h // 2)
+        ci, cj = i[~hole], j[~hole]
+        bi, bj = np.floor_divide(ci + h, block), np.floor_divide(cj + h, block)
+        order = np.lexsort((ci, cj, bi, bj))
+        ci, cj, bi, bj = ci[order], cj[order], bi[order], bj[order]
+        # corners (0,0) (1,0) (1,1) (0,1), triangles (0,1,2) (0,2,3): the 1 m level's diagonal,
+        # so a fully morphed fine cell is the coarse cell's triangle or a degenerate one
+        quad = np.stack([point(ci, cj), point(ci + 1, cj), point(ci + 1, cj + 1), point(ci, cj + 1)], 1)
+        idx = quad[:, [0, 1, 2, 0, 2, 3]].reshape(-1)
+        key = bj * 1000003 + bi
+        starts = np.concatenate([[0], np.nonzero(np.diff(key))[0] + 1])
+        ends = np.concatenate([starts[1:], [len(key)]])
+        firsts.append(offset + starts * 6)
+        counts.append((ends - starts) * 6)
+        los.append(np.stack([np.minimum.reduceat(ci, starts), np.minimum.reduceat(cj, starts)], 1).astype(np.float64))
+        his.append(np.stack([np.maximum.reduceat(ci, starts), np.maximum.reduceat(cj, starts)], 1).astype(np.float64) + 1)
+        indices.append(idx)
+        offset += len(idx)
+    return RingMesh(h, np.ascontiguousarray(lattice.astype(np.float32)), np.ascontiguousarray(np.concatenate(indices).astype(np.uint32)),
+                    firsts, counts, los, his)
+
+
+def ring_variant(origin, inner_origin, cell: float) -> int:
+    """Which of the four index lists: where the hole (level l - 1's square) sits in the ring."""
+    dx = int(round((inner_origin[0] - origin[0]) / cell))
+    dz = int(round((inner_origin[1] - origin[1]) / cell))
+    assert dx in (0, 1) and dz in (0, 1), (origin, inner_origin, cell)
+    return 2 * dz + dx
 
 
 @dataclass
@@ -43,7 +166,8 @@ class PlaneMesh:
         colour, which the sky draws too), nearest to ``eye`` first so that depth testing rejects
         what lies behind. Chunks are tested first, then the patches of the chunks that pass."""
         ox, oz = origin
-        lo = np.stack([self.chunk_lo[:, 0] + ox - bound, np.full(len(self.chunk_lo), height - bound), self.chunk_lo[:, 1] + oz - bound], 1)
+        # boxes grown by the displacement bound, and by a cell on the low side (the morph's slide)
+        lo = np.stack([self.chunk_lo[:, 0] + ox - 1 - bound, np.full(len(self.chunk_lo), height - bound), self.chunk_lo[:, 1] + oz - 1 - bound], 1)
         hi = np.stack([self.chunk_hi[:, 0] + ox + bound, np.full(len(self.chunk_hi), height + bound), self.chunk_hi[:, 1] + oz + bound], 1)
         chunks = np.nonzero(boxes_visible(planes, lo, hi))[0]
         if not len(chunks):
@@ -52,12 +176,14 @@ class PlaneMesh:
         run_start = np.repeat(self.chunk_first[chunks] - (np.cumsum(counts) - counts), counts)
         idx = run_start + np.arange(counts.sum())  # every patch of the kept chunks
         plo = self.patch_min[idx]
-        lo = np.stack([plo[:, 0] + ox - bound, np.full(len(idx), height - bound), plo[:, 1] + oz - bound], 1)
-        hi = lo + np.array([1 + 2 * bound, 2 * bound, 1 + 2 * bound])
+        lo = np.stack([plo[:, 0] + ox - 1 - bound, np.full(len(idx), height - bound), plo[:, 1] + oz - 1 - bound], 1)
+        hi = lo + np.array([2 + 2 * bound, 2 * bound, 2 + 2 * bound])
         keep = boxes_visible(planes, lo, hi)
-        if fade_end is not None:
-            nearest = np.clip(0.0, plo, plo + 1)  # the patch point nearest the origin (plane-local)
-            keep &= np.linalg.norm(nearest, axis=1) <= fade_end + bound
+        if fade_end is not None and eye is not None:
+            # the patch point nearest the camera, across (the rim fade is a circle around it)
+            e = np.array([eye[0] - ox, eye[2] - oz])
+            nearest = np.clip(e, plo - 1, plo + 1)
+            keep &= np.linalg.norm(nearest - e, axis=1) <= fade_end + bound
         idx = idx[keep]
         if eye is not None and len(idx):
             centre = self.patch_min[idx] + 0.5 + np.array([ox, oz])
@@ -72,7 +198,8 @@ class PlaneMesh:
 
 
 def edge_levels(patch_min: np.ndarray, origin: tuple[int, int], height: float, eye, focal_px: float, edge_px: float) -> np.ndarray:
-    """Raw (unclamped) tessellation level of each patch's 4 edges, the formula of glsl/clouds.tesc."""
+    """Raw (unclamped) tessellation level of each patch's 4 edges, the formula of glsl/clouds.tesc
+    (before the morph: the shader's levels are at most these)."""
     x = patch_min[:, 0].astype(np.float64) + origin[0]
     z = patch_min[:, 1].astype(np.float64) + origin[1]
     mids = np.stack([np.stack([x + 0.5, z], 1), np.stack([x + 1, z + 0.5], 1), np.stack([x + 0.5, z + 1], 1), np.stack([x, z + 0.5], 1)], 1)
@@ -110,11 +237,10 @@ def patch_indices(patches: np.ndarray, mesh: PlaneMesh | None = None) -> np.ndar
 
 
 def build_plane(radius: float, chunk: int = 8) -> PlaneMesh:
-    r = int(math.ceil(radius))
+    """Level 0: the square of 1 m patches, plane_half(radius) m from its origin each way."""
+    r = plane_half(radius)
     i, j = np.meshgrid(np.arange(-r, r), np.arange(-r, r), indexing="ij")
     i, j = i.ravel(), j.ravel()
-    inside = (i + 0.5) ** 2 + (j + 0.5) ** 2 <= radius**2
-    i, j = i[inside], j[inside]
     ci, cj = np.floor_divide(i, chunk), np.floor_divide(j, chunk)
     order = np.lexsort((i, j, ci, cj))
     i, j, ci, cj = i[order], j[order], ci[order], cj[order]

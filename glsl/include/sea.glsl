@@ -1,0 +1,76 @@
+// The cloud sea's surface, shared by every stage that draws or estimates it (the tessellated
+// 1 m level, its far triangles, the rings and the fog's estimate beyond the mesh), so that a point shared by two draws moves identically in both.
+// - morph: a level's grid point slides onto the next level's grid with its Chebyshev distance
+//   from the camera (vkclouds/scene/plane.py says why the band closes every seam);
+// - band limit: a layer fades to the volume's mean where its features project below
+//   frame.band_px pixels, or (for geometry) where the level's cells are too coarse to carry them;
+// - the seed's displaceStuff, summed over the layers.
+#ifndef VKCLOUDS_SEA_GLSL
+#define VKCLOUDS_SEA_GLSL
+
+const vec3 T = vec3(1.0, 0.0, 0.0);   // world tangent of the plane
+const vec3 B = vec3(0.0, 0.0, -1.0);  // world binormal (T x B = N)
+const vec3 N = vec3(0.0, 1.0, 0.0);
+
+// 0 inside the band, 1 where the level is the next one's grid; ``morphs`` is 0 for the last level.
+float morph_alpha(vec2 g, float cell, float morphs) {
+    vec2 e = frame.camera_pos.xz;
+    float d = max(abs(g.x - e.x), abs(g.y - e.y)) / cell;
+    return morphs * clamp((d - frame.morph_start) / (frame.morph_end - frame.morph_start), 0.0, 1.0);
+}
+
+// A grid point of the odd row or column slides down onto its even neighbour: fully morphed, the
+// fine cells are the coarse cell's two triangles and degenerate ones.
+vec2 morph(vec2 g, float cell, float alpha) {
+    vec2 odd = mod(round(g / cell), 2.0);
+    return g - odd * cell * alpha;
+}
+
+// The weight of a layer with features ``feature`` metres apart, ``dist`` metres from the camera.
+float band_px_weight(float feature, float dist) {
+    float px = feature * frame.focal_px / max(dist, 1e-3);
+    return smoothstep(frame.band_px, 2.0 * frame.band_px, px);
+}
+
+// ... and on a level whose cells are ``cell`` metres: a feature a cell is the least it can carry
+// (the normals and occlusion are the vertices' too, so they fade with it: no aliasing).
+float band_weight(float feature, float dist, float cell) {
+    return min(band_px_weight(feature, dist), smoothstep(0.5, 1.0, feature / cell));
+}
+
+// The noise is looked up in world space and scrolled through time, so it moves *through* the
+// surface; taps along the tangent and binormal bend the tangent-space normal; occlusion darkens
+// the crevices; the point is pushed in by the volume's measured mean and out by the sample,
+// along the new normal. ``p`` is the undisplaced point on the plane, on a level of ``cell`` m.
+void sea_point(inout vec3 p, float cell, out vec3 normal, out float occlusion) {
+    vec3 local_normal = vec3(0.0, 0.0, 1.0);
+    normal = N;
+    occlusion = 1.0;
+    float mean = frame.noise_mean;
+    float dist = distance(p, frame.camera_pos);
+    for (int i = 0; i < LAYER_COUNT; ++i) {
+        vec4 layer = frame.layers[i];
+        float w = band_weight(layer.w, dist, cell);
+        vec3 uvw = p * 0.01 * frame.tiling * layer.x + frame.time * frame.scroll;
+        // r: the noise; g, b: its differences to the taps 0.05 along T and B (sea_texels in
+        // vkclouds/noise/volume.py), so one tap a layer instead of three
+        vec3 s = textureLod(noise_volume, uvw, 0.0).rgb;
+        float d = s.r;
+        float inv_tile = 1.0 / layer.x;
+        local_normal.xy += s.gb * (layer.z * inv_tile * w);
+        occlusion *= pow(max(mix(mean, d, w), 1e-4), inv_tile);
+        normal = normalize(T * local_normal.x + B * local_normal.y + N * local_normal.z);
+        p += normal * ((d - mean) * w * layer.y * inv_tile);
+    }
+}
+
+// A level's grid point ``g`` (world x, z) -> the displaced point, its normal and occlusion.
+vec3 sea_vertex(vec2 g, float cell, float morphs, out vec3 normal, out float occlusion) {
+    float alpha = morph_alpha(g, cell, morphs);
+    vec2 plane = morph(g, cell, alpha);
+    vec3 p = vec3(plane.x, frame.plane_height, plane.y);
+    sea_point(p, cell * exp2(alpha), normal, occlusion);
+    return p;
+}
+
+#endif
