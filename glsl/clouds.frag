@@ -1,10 +1,22 @@
 #version 450
-// Cloud sea fragments: the vertices' light (glsl/include/sea_shade.glsl), the top side's or,
-// where the camera looks at the sea from below, the underside's.
-layout(location = 0) in vec3 e_top;
-layout(location = 1) in vec3 e_under;
+// Cloud sea fragments: the light of glsl/include/sea_shade.glsl from the vertices' normal bend
+// and occlusion (and, in the far rings' pipeline, the first layer's looked up here), mirrored
+// for the underside where the camera looks at the sea from below.
+#extension GL_GOOGLE_include_directive : require
+#include "frame.glsl"
+#include "sea_shade.glsl"
+
+layout(location = 0) in vec2 e_plane;
+layout(location = 1) in vec2 e_bend;
+layout(location = 2) in float e_occlusion;
+layout(location = 3) in vec2 e_fog;
 layout(location = 0) out vec4 color;
 
 void main() {
-    color = vec4(gl_FrontFacing ? e_under : e_top, 1.0);
+    vec2 bend = e_bend;
+    float occ = e_occlusion;
+    if (PIXEL_NOISE) layer_shading(vec3(e_plane.x, frame.plane_height, e_plane.y), bend, occ);
+    vec3 n = bent_normal(bend);
+    if (gl_FrontFacing) n.y = -n.y;  // seen from below: the underside, lit from beneath
+    color = vec4(sea_light(n, occ, e_fog), 1.0);
 }

@@ -7,8 +7,10 @@
 
 layout(quads, fractional_odd_spacing, ccw) in;
 layout(location = 0) in vec3 c_world[];
-layout(location = 0) out vec3 e_top;
-layout(location = 1) out vec3 e_under;
+layout(location = 0) out vec2 e_plane;
+layout(location = 1) out vec2 e_bend;
+layout(location = 2) out float e_occlusion;
+layout(location = 3) out vec2 e_fog;
 
 void main() {
     // the patch is the unit square at its min corner (integer metres): exact on shared edges
@@ -26,9 +28,8 @@ void main() {
     vec2 plane = mix(mix(m[0], m[1], uv.x), mix(m[3], m[2], uv.x), uv.y);
     float size = mix(mix(cell[0], cell[1], uv.x), mix(cell[3], cell[2], uv.x), uv.y);
     vec3 p = vec3(plane.x, frame.plane_height, plane.y);
-    vec3 normal;
-    float occlusion;
-    sea_point(p, size, normal, occlusion);
-    sea_colors(p, normal, occlusion, e_top, e_under);
+    sea_point(p, size, e_bend, e_occlusion);
+    e_plane = plane;
+    e_fog = sea_fog(p);
     gl_Position = frame.view_proj * vec4(p, 1.0);
 }

@@ -8,14 +8,14 @@
 #include "sea_shade.glsl"
 
 layout(location = 0) in vec2 corner;
-layout(location = 0) out vec3 e_top;
-layout(location = 1) out vec3 e_under;
+layout(location = 0) out vec2 e_plane;
+layout(location = 1) out vec2 e_bend;
+layout(location = 2) out float e_occlusion;
+layout(location = 3) out vec2 e_fog;
 
 void main() {
     vec2 g = corner + frame.plane_origin;
-    vec3 normal;
-    float occlusion;
-    vec3 p = sea_vertex(g, 1.0, frame.rings[0].w, normal, occlusion);
-    sea_colors(p, normal, occlusion, e_top, e_under);
+    vec3 p = sea_vertex(g, 1.0, frame.rings[0].w, e_plane, e_bend, e_occlusion);
+    e_fog = sea_fog(p);
     gl_Position = frame.view_proj * vec4(p, 1.0);
 }

@@ -5,11 +5,16 @@
 #include "sea_shade.glsl"
 
 layout(location = 0) in vec2 corner;
-layout(location = 0) out vec3 e_top;
-layout(location = 1) out vec3 e_under;
+layout(location = 0) out vec2 e_plane;
+layout(location = 1) out vec2 e_bend;
+layout(location = 2) out float e_occlusion;
+layout(location = 3) out vec2 e_fog;
 
 void main() {
     vec3 p = vec3(corner.x + frame.plane_origin.x, frame.plane_height, corner.y + frame.plane_origin.y);
-    sea_colors(p, vec3(0.0, 1.0, 0.0), 1.0, e_top, e_under);
+    e_plane = p.xz;
+    e_bend = vec2(0.0);
+    e_occlusion = 1.0;
+    e_fog = sea_fog(p);
     gl_Position = frame.view_proj * vec4(p, 1.0);
 }

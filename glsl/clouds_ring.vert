@@ -7,14 +7,14 @@
 #include "sea_shade.glsl"
 
 layout(location = 0) in vec2 lattice;
-layout(location = 0) out vec3 e_top;
-layout(location = 1) out vec3 e_under;
+layout(location = 0) out vec2 e_plane;
+layout(location = 1) out vec2 e_bend;
+layout(location = 2) out float e_occlusion;
+layout(location = 3) out vec2 e_fog;
 
 void main() {
     vec4 level = frame.rings[gl_InstanceIndex];
-    vec3 normal;
-    float occlusion;
-    vec3 p = sea_vertex(level.xy + lattice * level.z, level.z, level.w, normal, occlusion);
-    sea_colors(p, normal, occlusion, e_top, e_under);
+    vec3 p = sea_vertex(level.xy + lattice * level.z, level.z, level.w, e_plane, e_bend, e_occlusion);
+    e_fog = sea_fog(p);
     gl_Position = frame.view_proj * vec4(p, 1.0);
 }

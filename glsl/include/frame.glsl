@@ -72,4 +72,9 @@ layout(set = 0, binding = 1) uniform sampler3D noise_volume;
 // (vkclouds/render/clouds.py); a test measures RSS over thousands of frames (tests/test_memory.py).
 layout(constant_id = 0) const int LAYER_COUNT = 2;
 
+// The far rings' pipeline (vkclouds/render/clouds.py): there the cells are too coarse to carry
+// the first layer's features, so its normal and occlusion are looked up per pixel instead of
+// per vertex (clouds.frag); everywhere else false, and the fragment shader has no noise tap.
+layout(constant_id = 1) const bool PIXEL_NOISE = false;
+
 #endif

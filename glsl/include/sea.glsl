@@ -41,10 +41,13 @@ float band_weight(float feature, float dist, float cell) {
 // The noise is looked up in world space and scrolled through time, so it moves *through* the
 // surface; taps along the tangent and binormal bend the tangent-space normal; occlusion darkens
 // the crevices; the point is pushed in by the volume's measured mean and out by the sample,
-// along the new normal. ``p`` is the undisplaced point on the plane, on a level of ``cell`` m.
-void sea_point(inout vec3 p, float cell, out vec3 normal, out float occlusion) {
+// along the new normal. ``p`` is the undisplaced point on the plane, on a level of ``cell`` m;
+// ``bend`` and ``occlusion`` are what the shading takes from the vertex (with PIXEL_NOISE, all
+// but the first layer's: the fragment shader adds that one, see layer_shading).
+void sea_point(inout vec3 p, float cell, out vec2 bend, out float occlusion) {
     vec3 local_normal = vec3(0.0, 0.0, 1.0);
-    normal = N;
+    vec3 normal = N;
+    bend = vec2(0.0);
     occlusion = 1.0;
     float mean = frame.noise_mean;
     float dist = distance(p, frame.camera_pos);
@@ -57,19 +60,40 @@ void sea_point(inout vec3 p, float cell, out vec3 normal, out float occlusion) {
         vec3 s = textureLod(noise_volume, uvw, 0.0).rgb;
         float d = s.r;
         float inv_tile = 1.0 / layer.x;
-        local_normal.xy += s.gb * (layer.z * inv_tile * w);
-        occlusion *= pow(max(mix(mean, d, w), 1e-4), inv_tile);
+        vec2 b = s.gb * (layer.z * inv_tile * w);
+        local_normal.xy += b;
+        if (!(PIXEL_NOISE && i == 0)) {
+            bend += b;
+            occlusion *= pow(max(mix(mean, d, w), 1e-4), inv_tile);
+        }
         normal = normalize(T * local_normal.x + B * local_normal.y + N * local_normal.z);
         p += normal * ((d - mean) * w * layer.y * inv_tile);
     }
 }
 
-// A level's grid point ``g`` (world x, z) -> the displaced point, its normal and occlusion.
-vec3 sea_vertex(vec2 g, float cell, float morphs, out vec3 normal, out float occlusion) {
+// The first layer's share of the shading at the undisplaced point ``p``, band-limited by the
+// pixel footprint only (the far rings' fragments; the first layer's taps are at ``p`` itself,
+// so this is exactly what a vertex there would have added).
+void layer_shading(vec3 p, inout vec2 bend, inout float occlusion) {
+    vec4 layer = frame.layers[0];
+    float w = band_px_weight(layer.w, distance(p, frame.camera_pos));
+    vec3 s = textureLod(noise_volume, p * 0.01 * frame.tiling * layer.x + frame.time * frame.scroll, 0.0).rgb;
+    float inv_tile = 1.0 / layer.x;
+    bend += s.gb * (layer.z * inv_tile * w);
+    occlusion *= pow(max(mix(frame.noise_mean, s.r, w), 1e-4), inv_tile);
+}
+
+vec3 bent_normal(vec2 bend) {
+    return normalize(T * bend.x + B * bend.y + N);
+}
+
+// A level's grid point ``g`` (world x, z) -> the displaced point; ``plane`` the undisplaced
+// (morphed) x, z; the shading's bend and occlusion.
+vec3 sea_vertex(vec2 g, float cell, float morphs, out vec2 plane, out vec2 bend, out float occlusion) {
     float alpha = morph_alpha(g, cell, morphs);
-    vec2 plane = morph(g, cell, alpha);
+    plane = morph(g, cell, alpha);
     vec3 p = vec3(plane.x, frame.plane_height, plane.y);
-    sea_point(p, cell * exp2(alpha), normal, occlusion);
+    sea_point(p, cell * exp2(alpha), bend, occlusion);
     return p;
 }
 

@@ -40,6 +40,7 @@ OBJECT_INPUT = dict(vertex_bindings=((0, 36),), vertex_attributes=(
 TESS_VERTICES_PER_DRAW = 60000
 FAR_MARGIN = 0.9
 LAYER_COUNT_ID = 0  # constant_id of LAYER_COUNT in glsl/include/frame.glsl
+PIXEL_NOISE_ID = 1  # constant_id of PIXEL_NOISE: the far rings look the first layer up per pixel
 CORNER_INPUT = dict(vertex_bindings=((0, 8),), vertex_attributes=((0, 0, "VK_FORMAT_R32G32_SFLOAT", 0),))
 
 
@@ -55,6 +56,7 @@ class Frame:
     near_draws: list  # (first, count) runs of them, each within TESS_VERTICES_PER_DRAW
     far: int  # visible patches at level 1 everywhere, drawn as displaced triangles
     rings: list  # (first index, index count, level) draws of the rings' visible blocks
+    pixel_level: int  # the first ring drawn with the first layer's shading per pixel
     clear_rgb: tuple[float, float, float]
     flat: bool = False  # indices prepared for the flat baseline instead
     background: bool = True  # draw the background clouds (tests turn them off to compare)
@@ -67,6 +69,17 @@ class Frame:
     @property
     def ring_cells(self) -> int:
         return sum(count for _, count, _ in self.rings) // 6
+
+
+def pixel_level(feature: float) -> int:
+    """The first ring whose cells are too coarse to carry the first layer's features (``feature``
+    m apart; glsl/include/sea.glsl's band_weight) without a visible loss: beyond its inner edge
+    the first layer's normal and occlusion are looked up per pixel, inside the vertices carry
+    it whole, so the light is continuous across that edge."""
+    level = 1
+    while 2.0**level < 0.9 * feature:  # a cell of 0.9 features still carries 99.6 % of it
+        level += 1
+    return level
 
 
 class _Slot:
@@ -93,7 +106,7 @@ class CloudRenderer(GpuObject):
         self.volume, self.samples = volume, samples
         self.max_level = float(ctx.limits.maxTessellationGenerationLevel)
         self.spread = volume.spread(0)
-        self.clouds = self.far = self.ring_pipe = self.sky = self.solid = self.background = None
+        self.clouds = self.far = self.ring_pipe = self.far_ring_pipe = self.sky = self.solid = self.background = None
         self._by_layers: dict[int, tuple] = {}
         try:
             # the first channel with its tangent and binormal differences, one tap a layer
@@ -122,7 +135,7 @@ class CloudRenderer(GpuObject):
             self.layer_count = layers
             # pipelines of other layer counts (the count is a specialisation constant, see
             # glsl/include/frame.glsl), kept so the viewer's 5/6 keys switch without a wait
-            self.clouds, self.far, self.ring_pipe, self.sky, self.solid, self.background = self._pipelines(wireframe)
+            self.clouds, self.far, self.ring_pipe, self.far_ring_pipe, self.sky, self.solid, self.background = self._pipelines(wireframe)
             self.flat = None
         except BaseException:
             self.close()
@@ -142,6 +155,8 @@ class CloudRenderer(GpuObject):
                                          layout=self.layout, spec=spec, label="the far cloud-plane pipeline"))
             made.append(GraphicsPipeline(ctx, RING_STAGES, rp, GraphicsState(samples=n, polygon_mode=mode, **CORNER_INPUT),
                                          layout=self.layout, spec=spec, label="the ring pipeline"))
+            made.append(GraphicsPipeline(ctx, RING_STAGES, rp, GraphicsState(samples=n, polygon_mode=mode, **CORNER_INPUT),
+                                         layout=self.layout, spec={**spec, PIXEL_NOISE_ID: True}, label="the far-ring pipeline"))
             made.append(GraphicsPipeline(ctx, SKY_STAGES, rp, GraphicsState(samples=n, depth_write=False, depth_compare="VK_COMPARE_OP_LESS_OR_EQUAL"),
                                          layout=self.layout, spec=spec, label="the sky pipeline"))
             made.append(GraphicsPipeline(ctx, OBJECT_STAGES, rp, GraphicsState(samples=n, polygon_mode=mode, cull_mode="VK_CULL_MODE_NONE", **OBJECT_INPUT),
@@ -156,7 +171,7 @@ class CloudRenderer(GpuObject):
         return tuple(self.keep(p) for p in made)
 
     def _current(self) -> tuple:
-        return (self.clouds, self.far, self.ring_pipe, self.sky, self.solid, self.background)
+        return (self.clouds, self.far, self.ring_pipe, self.far_ring_pipe, self.sky, self.solid, self.background)
 
     def _drop_cached(self) -> None:
         cached = getattr(self, "_by_layers", {})
@@ -168,7 +183,7 @@ class CloudRenderer(GpuObject):
         """Install ``new`` for the current layer count; every other pipeline set is dropped (they
         were built with the old shaders or fill mode)."""
         old = self._current()
-        self.clouds, self.far, self.ring_pipe, self.sky, self.solid, self.background = new
+        self.clouds, self.far, self.ring_pipe, self.far_ring_pipe, self.sky, self.solid, self.background = new
         for p in old:
             p.close()
         self._drop_cached()
@@ -181,7 +196,7 @@ class CloudRenderer(GpuObject):
             return
         new = self._by_layers.pop(layers, None) or self._pipelines(self.wireframe, layers)
         self._by_layers[self.layer_count] = self._current()
-        self.clouds, self.far, self.ring_pipe, self.sky, self.solid, self.background = new
+        self.clouds, self.far, self.ring_pipe, self.far_ring_pipe, self.sky, self.solid, self.background = new
         self.layer_count = layers
 
     def set_wireframe(self, on: bool) -> None:
@@ -247,7 +262,8 @@ class CloudRenderer(GpuObject):
             s.tri_indices.write(patch_indices(far_idx, self.mesh))
         fog = tuple(float(x) for x in srgb_to_linear(cfg.fog.color))
         bg = cfg.background.count if cfg.background.enabled else 0
-        return Frame(slot, camera, origin, u, len(near_idx), draws, len(far_idx), rings, fog, flat, background_count=bg)
+        return Frame(slot, camera, origin, u, len(near_idx), draws, len(far_idx), rings, pixel_level(float(u["layers"][0, 3])),
+                     fog, flat, background_count=bg)
 
     def record(self, cmd, frame: Frame) -> None:
         """Inside a render pass: the tessellated patches, the far patches (or, for a frame prepared
@@ -265,10 +281,14 @@ class CloudRenderer(GpuObject):
             bind_index_buffer(cmd, s.tri_indices)
             draw_indexed(cmd, frame.far * 6)
         if frame.rings:
-            self.ring_pipe.bind(cmd, s.set)
             bind_vertex_buffer(cmd, self.ring_vbuf)
             bind_index_buffer(cmd, self.ring_ibuf)
+            bound = None
             for first, count, level in frame.rings:
+                pipe = self.far_ring_pipe if level >= frame.pixel_level else self.ring_pipe
+                if pipe is not bound:
+                    pipe.bind(cmd, s.set)
+                    bound = pipe
                 draw_indexed(cmd, count, first, instance=level)
         if self.object_vbuf is not None:
             self.solid.bind(cmd, s.set)
@@ -283,7 +303,7 @@ class CloudRenderer(GpuObject):
             draw(cmd, 6 * count)
 
     def _before_close(self) -> None:
-        self.clouds = self.far = self.ring_pipe = self.sky = self.solid = self.background = None
+        self.clouds = self.far = self.ring_pipe = self.far_ring_pipe = self.sky = self.solid = self.background = None
         self._by_layers = {}
 
 
