@@ -12,23 +12,27 @@ layout(location = 1) out vec2 e_bend;
 layout(location = 2) out float e_occlusion;
 layout(location = 3) out vec2 e_fog;
 
+void corner(vec2 c, float morphs, out vec2 m, out float cell) {
+    float alpha = morph_alpha(c, 1.0, morphs);
+    m = morph(c, 1.0, alpha);
+    cell = exp2(alpha);
+}
+
 void main() {
     // the patch is the unit square at its min corner (integer metres): exact on shared edges
     vec2 c0 = c_world[0].xz;
-    vec2 c[4] = vec2[4](c0, c0 + vec2(1.0, 0.0), c0 + vec2(1.0, 1.0), c0 + vec2(0.0, 1.0));
     float morphs = frame.rings[0].w;
-    vec2 m[4];
-    float cell[4];
-    for (int i = 0; i < 4; ++i) {
-        float alpha = morph_alpha(c[i], 1.0, morphs);
-        m[i] = morph(c[i], 1.0, alpha);
-        cell[i] = exp2(alpha);
-    }
+    // the four corners, morphed (no loop: see sea_point in sea.glsl)
+    vec4 m01, m23, size;
+    corner(c0, morphs, m01.xy, size.x);
+    corner(c0 + vec2(1.0, 0.0), morphs, m01.zw, size.y);
+    corner(c0 + vec2(1.0, 1.0), morphs, m23.xy, size.z);
+    corner(c0 + vec2(0.0, 1.0), morphs, m23.zw, size.w);
     vec2 uv = gl_TessCoord.xy;
-    vec2 plane = mix(mix(m[0], m[1], uv.x), mix(m[3], m[2], uv.x), uv.y);
-    float size = mix(mix(cell[0], cell[1], uv.x), mix(cell[3], cell[2], uv.x), uv.y);
+    vec2 plane = mix(mix(m01.xy, m01.zw, uv.x), mix(m23.zw, m23.xy, uv.x), uv.y);
+    float cell = mix(mix(size.x, size.y, uv.x), mix(size.w, size.z, uv.x), uv.y);
     vec3 p = vec3(plane.x, frame.plane_height, plane.y);
-    sea_point(p, size, e_bend, e_occlusion);
+    sea_point(p, cell, e_bend, e_occlusion);
     e_plane = plane;
     e_fog = sea_fog(p);
     gl_Position = frame.view_proj * vec4(p, 1.0);

@@ -11,28 +11,36 @@
 
 // Height of the displaced cloud surface above (x, z): the vertical part of sea.glsl's push, with
 // the geometry's band limit as if a level of frame.beyond_cell went on there.
+void surface_layer(int i, inout vec3 p, float dist) {
+    vec4 layer = frame.layers[i];
+    vec3 uvw = p * 0.01 * frame.tiling * layer.x + frame.time * frame.scroll;
+    float d = textureLod(noise_volume, uvw, 0.0).r;
+    p.y += (d - frame.noise_mean) * band_weight(layer.w, dist, frame.beyond_cell) * layer.y / layer.x;
+}
+
 float cloud_surface(vec2 xz) {
     vec3 p = vec3(xz.x, frame.plane_height, xz.y);
-    float mean = frame.noise_mean;
     float dist = distance(p, frame.camera_pos);
-    for (int i = 0; i < LAYER_COUNT; ++i) {
-        vec4 layer = frame.layers[i];
-        vec3 uvw = p * 0.01 * frame.tiling * layer.x + frame.time * frame.scroll;
-        float d = textureLod(noise_volume, uvw, 0.0).r;
-        p.y += (d - mean) * band_weight(layer.w, dist, frame.beyond_cell) * layer.y / layer.x;
-    }
+    // unrolled by hand, as sea_point is
+    surface_layer(0, p, dist);
+    if (LAYER_COUNT > 1) surface_layer(1, p, dist);
+    if (LAYER_COUNT > 2) surface_layer(2, p, dist);
+    if (LAYER_COUNT > 3) surface_layer(3, p, dist);
     return p.y;
 }
 
 // Mean haze density between the camera and ``p``, relative to the plane height's: the density is
 // exp(-(y - plane_height) / falloff), integrated along the segment in closed form.
 float haze(vec3 p) {
-    if (frame.fog_falloff <= 0.0) return 1.0;
-    float y0 = clamp((frame.camera_pos.y - frame.plane_height) / frame.fog_falloff, -20.0, 80.0);
-    float y1 = clamp((p.y - frame.plane_height) / frame.fog_falloff, -20.0, 80.0);
+    // no early return: glslang makes one a one-trip loop, and llvmpipe (Mesa 22.3) leaks native
+    // memory on every draw of a vertex-stage loop it does not unroll (tests/test_memory.py)
+    float falloff = max(frame.fog_falloff, 1e-6);
+    float y0 = clamp((frame.camera_pos.y - frame.plane_height) / falloff, -20.0, 80.0);
+    float y1 = clamp((p.y - frame.plane_height) / falloff, -20.0, 80.0);
     float dy = y1 - y0;
     float e0 = exp(-y0);
-    return abs(dy) < 1e-3 ? e0 * (1.0 - 0.5 * dy) : (e0 - exp(-y1)) / dy;
+    float mean = abs(dy) < 1e-3 ? e0 * (1.0 - 0.5 * dy) : (e0 - exp(-y1)) / dy;
+    return frame.fog_falloff > 0.0 ? mean : 1.0;
 }
 
 // ``beyond_mesh``: a literal at each call. The cloud sea passes false (inside its radius the

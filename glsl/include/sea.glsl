@@ -44,31 +44,37 @@ float band_weight(float feature, float dist, float cell) {
 // along the new normal. ``p`` is the undisplaced point on the plane, on a level of ``cell`` m;
 // ``bend`` and ``occlusion`` are what the shading takes from the vertex (with PIXEL_NOISE, all
 // but the first layer's: the fragment shader adds that one, see layer_shading).
+// One layer of sea_point (and the frame's state it carries along the chain).
+void sea_layer(int i, inout vec3 p, float cell, float dist, inout vec3 local_normal, inout vec2 bend, inout float occlusion) {
+    vec4 layer = frame.layers[i];
+    float w = band_weight(layer.w, dist, cell);
+    vec3 uvw = p * 0.01 * frame.tiling * layer.x + frame.time * frame.scroll;
+    // r: the noise; g, b: its differences to the taps 0.05 along T and B (sea_texels in
+    // vkclouds/noise/volume.py), so one tap a layer instead of three
+    vec3 s = textureLod(noise_volume, uvw, 0.0).rgb;
+    float inv_tile = 1.0 / layer.x;
+    vec2 b = s.gb * (layer.z * inv_tile * w);
+    local_normal.xy += b;
+    if (!(PIXEL_NOISE && i == 0)) {
+        bend += b;
+        occlusion *= pow(max(mix(frame.noise_mean, s.r, w), 1e-4), inv_tile);
+    }
+    vec3 normal = normalize(T * local_normal.x + B * local_normal.y + N * local_normal.z);
+    p += normal * ((s.r - frame.noise_mean) * w * layer.y * inv_tile);
+}
+
 void sea_point(inout vec3 p, float cell, out vec2 bend, out float occlusion) {
     vec3 local_normal = vec3(0.0, 0.0, 1.0);
-    vec3 normal = N;
     bend = vec2(0.0);
     occlusion = 1.0;
-    float mean = frame.noise_mean;
     float dist = distance(p, frame.camera_pos);
-    for (int i = 0; i < LAYER_COUNT; ++i) {
-        vec4 layer = frame.layers[i];
-        float w = band_weight(layer.w, dist, cell);
-        vec3 uvw = p * 0.01 * frame.tiling * layer.x + frame.time * frame.scroll;
-        // r: the noise; g, b: its differences to the taps 0.05 along T and B (sea_texels in
-        // vkclouds/noise/volume.py), so one tap a layer instead of three
-        vec3 s = textureLod(noise_volume, uvw, 0.0).rgb;
-        float d = s.r;
-        float inv_tile = 1.0 / layer.x;
-        vec2 b = s.gb * (layer.z * inv_tile * w);
-        local_normal.xy += b;
-        if (!(PIXEL_NOISE && i == 0)) {
-            bend += b;
-            occlusion *= pow(max(mix(mean, d, w), 1e-4), inv_tile);
-        }
-        normal = normalize(T * local_normal.x + B * local_normal.y + N * local_normal.z);
-        p += normal * ((d - mean) * w * layer.y * inv_tile);
-    }
+    // unrolled by hand: LLVM does not unroll a loop body this size, and llvmpipe (Mesa 22.3)
+    // leaks native memory on every draw of a vertex-stage loop it cannot unroll
+    // (tests/test_memory.py); LAYER_COUNT is a specialisation constant, so the guards fold away
+    sea_layer(0, p, cell, dist, local_normal, bend, occlusion);
+    if (LAYER_COUNT > 1) sea_layer(1, p, cell, dist, local_normal, bend, occlusion);
+    if (LAYER_COUNT > 2) sea_layer(2, p, cell, dist, local_normal, bend, occlusion);
+    if (LAYER_COUNT > 3) sea_layer(3, p, cell, dist, local_normal, bend, occlusion);
 }
 
 // The first layer's share of the shading at the undisplaced point ``p``, band-limited by the

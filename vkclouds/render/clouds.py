@@ -17,13 +17,24 @@ import numpy as np
 from vkclouds.gpu import Binding, GpuObject, GraphicsPipeline, GraphicsState
 from vkclouds.gpu.commands import bind_index_buffer, bind_vertex_buffer, draw, draw_indexed
 from vkclouds.gpu.memory import index_buffer, uniform_buffer, vertex_buffer, volume_image
-from vkclouds.noise.volume import sea_texels
 from vkclouds.gpu.pipelines import PipelineLayout
+from vkclouds.noise.volume import sea_texels
 from vkclouds.scene.camera import Camera, frustum_planes
 from vkclouds.scene.layouts import FRAME_DTYPE, displacement_bound, frame_uniforms, srgb_to_linear
 from vkclouds.scene.objects import object_vertices
-from vkclouds.scene.plane import (PlaneMesh, RingMesh, batches, build_plane, build_ring, edge_levels, patch_indices, plane_half,
-                                  ring_variant, snap_origin, tess_vertex_bound)
+from vkclouds.scene.plane import (
+    PlaneMesh,
+    RingMesh,
+    batches,
+    build_plane,
+    build_ring,
+    edge_levels,
+    patch_indices,
+    plane_half,
+    ring_variant,
+    snap_origin,
+    tess_vertex_bound,
+)
 
 CLOUD_STAGES = {"vert": "clouds.vert", "tesc": "clouds.tesc", "tese": "clouds.tese", "frag": "clouds.frag"}
 FLAT_STAGES = {"vert": "clouds_flat.vert", "frag": "clouds.frag"}

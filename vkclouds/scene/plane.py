@@ -23,7 +23,6 @@ import numpy as np
 
 from vkclouds.scene.camera import boxes_visible
 
-
 RING_BLOCK = 8  # cells a side of the blocks a ring is culled in
 
 

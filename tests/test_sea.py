@@ -1,0 +1,207 @@
+"""The endless cloud sea (vkclouds/scene/plane.py, glsl/include/sea.glsl): rings to the horizon
+from any height, without cracks at level boundaries, popping when a level re-snaps, or shimmer
+far away; rendered on the test device with strict validation."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from vkclouds.capture import Scene
+from vkclouds.config import Config, WorldObject, apply_overrides
+from vkclouds.scene.camera import Camera
+from vkclouds.scene.layouts import srgb_to_linear
+from vkclouds.scene.plane import build_ring, level_count, level_origins, morph_band, plane_half, ring_variant
+
+W, H = 640, 360
+SIZE = [f"render.width={W}", f"render.height={H}", "render.msaa=1"]
+# red clouds, no fog, no rim fade, no background: a cloud pixel is red, anything else is sky
+MASK = ["light.albedo=1,0,0", "fog.start=20000", "fog.end=30000", "clouds.fade_start=1", "clouds.fade_end=1",
+        "light.sun_azimuth=180", "background.enabled=false"]
+
+
+def cfg(*sets):
+    return apply_overrides(Config(), [*SIZE, *sets]).validate()
+
+
+def view(x, y, z, yaw, pitch):
+    return [f"camera.position={x},{y},{z}", "camera.look_at=none", f"camera.yaw={yaw}", f"camera.pitch={pitch}"]
+
+
+@pytest.fixture(scope="module")
+def scene(ctx):
+    s = Scene.open(ctx, cfg())
+    yield s
+    s.close()
+
+
+def grey(img):
+    return img[..., :3].astype(float) @ [0.2126, 0.7152, 0.0722] / 255.0
+
+
+def textured_blocks(img, rows=slice(None)):
+    """Share of the 16 x 16 blocks (of ``rows``) whose grey level varies by more than 2/255."""
+    g = grey(img)[rows]
+    h, w = g.shape[0] // 16 * 16, g.shape[1] // 16 * 16
+    blocks = g[:h, :w].reshape(h // 16, 16, w // 16, 16).std(axis=(1, 3))
+    return (blocks > 2 / 255).mean()
+
+
+# ---------------------------------------------------------------- CPU: the level layout
+@pytest.mark.parametrize("x", [0.0, 0.3, 1.99, 2.0, 5.5, -3.7, 1000.25, -777.5])
+def test_every_level_sits_on_the_next_ones_grid_and_its_hole_fits(x):
+    """A level's origin is on the next level's grid, the camera is within two cells of every
+    origin, and the hole of each ring is exactly the square of the level inside it."""
+    half = plane_half(32)
+    origins = level_origins(x, -x / 3, 8)
+    for level in range(8):
+        cell = 2.0**level
+        assert np.all(np.mod(origins[level], 2 * cell) == 0)
+        off = np.array([x, -x / 3]) - origins[level]
+        assert np.all((off >= 0) & (off < 2 * cell))
+    ring = build_ring(half)
+    for level in range(1, 8):
+        cell = 2.0**level
+        variant = ring_variant(origins[level], origins[level - 1], cell)
+        idx = ring.indices[sum(len(f) for f in ()) :]  # the lists of all variants
+        del idx
+        # the cells of this variant and the inner square, both in world metres
+        first = ring.block_first[variant][0]
+        last = ring.block_first[variant][-1] + ring.block_count[variant][-1]
+        tris = ring.indices[first:last].reshape(-1, 6)
+        corner = ring.lattice[tris[:, 0]] * cell + origins[level]
+        inner_lo = origins[level - 1] - half * cell / 2
+        inner_hi = origins[level - 1] + half * cell / 2
+        inside = np.all((corner >= inner_lo) & (corner < inner_hi), axis=1)
+        assert not inside.any()  # no cell of the ring covers the inner level
+        assert len(tris) == (2 * half) ** 2 - half**2  # and it has every other cell of its square
+
+
+def test_the_morph_band_lies_between_a_levels_edges():
+    """The band over which a level becomes the next one's grid starts outside its hole (the
+    inner level's edge can be H/2 + 1 cells away) and ends inside its own edge (H - 2)."""
+    for half in (10, 16, 32, 64):
+        start, end = morph_band(half)
+        assert half / 2 + 1 < start < end < half - 2
+
+
+def test_level_count_grows_with_the_log_of_the_radius():
+    counts = [level_count(32, r, 0.92) for r in (32, 1000, 2000, 4000, 8000)]
+    assert counts[0] == 1  # far_radius == radius: the 1 m plane alone
+    assert counts == sorted(counts) and counts[-1] - counts[1] == 3  # 8x the radius: 3 more levels
+    half = plane_half(32)
+    for r, n in zip((1000, 4000, 8000), counts[1:], strict=False):
+        assert (half - 2) * 2 ** (n - 1) >= 0.92 * r  # the last level holds the rim fade
+
+
+# ---------------------------------------------------------------- GPU: coverage from any height
+def test_from_80_m_looking_down_the_frame_is_cloud_to_its_top(scene):
+    img = scene.render(cfg(*view(0, 80, 0, 0, -35)))
+    assert textured_blocks(img) >= 0.9
+
+
+def test_from_300_m_the_lower_half_is_cloud(scene):
+    img = scene.render(cfg(*view(0, 300, 0, 0, -20)))
+    assert textured_blocks(img, slice(H // 2, H)) >= 0.9
+
+
+@pytest.mark.parametrize("height", [30, 100, 300])
+def test_no_cracks_looking_straight_down(scene, height):
+    img = scene.render(cfg(*MASK, *view(0.37, height, -0.61, 13, -89.9)))
+    holes = ~(img[..., 0].astype(int) > img[..., 2].astype(int) + 25)
+    assert holes.sum() == 0, f"{holes.sum()} sky pixels inside the sea from {height} m"
+    assert scene.last_frame.rings  # rings in view, not only the 1 m plane
+
+
+@pytest.mark.parametrize("cam", [view(0, -50, 0, 0, 10), view(0, -50, 0, 40, 0), view(0, -50, 0, 0, -30)],
+                         ids=["up", "level", "down"])
+def test_from_below_the_layer_the_underside_is_a_ceiling(scene, cam):
+    """From 50 m below, the sea is a cloud ceiling above the horizon, darker than from above
+    (lit from beneath), and looking down there is nothing but haze."""
+    img = scene.render(cfg(*cam)).astype(float)
+    g = grey(img)
+    cam_ = Camera.from_config(cfg(*cam).camera)
+    horizon = cam_.project(cam_.position + np.array([0.0, 0.0, -1.0e6]) * 0 + forward_far(cam_), W, H)[1]
+    if cam[-1].endswith("=-30"):
+        assert g.std() < 0.02  # haze below, no sea
+        return
+    top = g[: max(int(horizon) - 20, 16)]
+    assert textured_blocks(img, slice(0, max(int(horizon) - 20, 16))) >= 0.9
+    above = scene.render(cfg(*view(0, 80, 0, 0, -35)))
+    assert top.mean() < grey(above).mean()
+
+
+def forward_far(cam):
+    """A point on the plane's height far ahead of the camera (the horizon's row)."""
+    f = cam.forward if hasattr(cam, "forward") else None
+    yaw = np.radians(cam.yaw) if hasattr(cam, "yaw") else 0.0
+    if f is not None:
+        d = np.array([f[0], 0.0, f[2]])
+        d /= np.linalg.norm(d)
+    else:
+        d = np.array([np.sin(yaw), 0.0, -np.cos(yaw)])
+    p = cam.position + d * 1.0e5
+    p[1] = 0.0
+    return p - cam.position
+
+
+# ---------------------------------------------------------------- GPU: no popping, no shimmer
+@pytest.mark.parametrize("boundary", [2.0, 4.0, 8.0, 16.0, 32.0])
+def test_no_popping_when_a_level_resnaps(scene, boundary):
+    """Crossing ``boundary`` (where level log2(boundary) - 1 and all inside it re-snap) changes
+    the picture no more than any other equal move nearby."""
+    def at(x):
+        return scene.render(cfg(*view(x, 13, 0, 90, -14))).astype(float)
+
+    xs = [boundary + d for d in (-0.05, -0.03, -0.01, 0.01, 0.03, 0.05)]
+    frames = [at(x) for x in xs]
+    steps = [np.abs(a - b).mean() for a, b in zip(frames, frames[1:], strict=False)]
+    across, others = steps[2], steps[:2] + steps[3:]
+    assert across <= 1.5 * max(others) + 0.05, steps
+
+
+def test_the_far_sea_does_not_shimmer(scene):
+    """Between t and t + 1/60 s the far third of the visible sea changes no more than the near
+    third (the band limit fades what the far cells and pixels cannot carry)."""
+    c = cfg("background.enabled=false", "render.time=20")
+    a = scene.render(c).astype(float)
+    b = scene.render(dataclasses.replace(c, render=dataclasses.replace(c.render, time=20 + 1 / 60))).astype(float)
+    cam = Camera.from_config(c.camera)
+    horizon = int(np.ceil(cam.project(cam.position + forward_far(cam), W, H)[1])) + 2
+    rows = np.arange(horizon, H)
+    third = len(rows) // 3
+    diff = np.abs(a - b)[..., :3].mean(axis=(1, 2))
+    far, near = diff[rows[:third]].mean(), diff[rows[-third:]].mean()
+    assert near > 0  # it does move
+    assert far <= near, (far, near)
+
+
+# ---------------------------------------------------------------- GPU: objects meet the clouds
+def test_a_pillar_250_m_away_stands_in_visible_cloud(ctx):
+    """In every column of a pillar 250 m away, the lowest pillar pixel has cloud (not fog)
+    within 2 px below it."""
+    base = cfg(*view(0, 13, 0, 0, -3))
+    pillar = WorldObject(kind="cylinder", position=(0.0, -20.0, -250.0), size=(16.0, 50.0, 16.0), color=(0.8, 0.4, 0.2))
+    with_pillar = dataclasses.replace(base, objects=(pillar,))
+    imgs = []
+    for c in (base, with_pillar):
+        s = Scene.open(ctx, c)
+        try:
+            imgs.append(s.render(c).astype(int))
+        finally:
+            s.close()
+    plain, pil = imgs
+    obj = np.abs(pil - plain)[..., :3].max(axis=2) > 12
+    cols = np.nonzero(obj.sum(axis=0) >= 3)[0]
+    assert len(cols) >= 5
+    fog = np.round(255 * srgb_to_linear(base.fog.color) ** (1 / 2.2))  # about the sRGB fog colour
+    fog = np.array(base.fog.color) * 255
+    bad = []
+    for x in cols:
+        lowest = np.nonzero(obj[:, x])[0].max()
+        below = plain[lowest + 1 : lowest + 3, x, :3]
+        if not (np.abs(below - fog).max(axis=1) > 6).any():
+            bad.append(x)
+    assert not bad, f"fog, not cloud, under the pillar in columns {bad}"
