@@ -10,12 +10,14 @@ layout(location = 0) in vec2 e_plane;
 layout(location = 1) in vec2 e_bend;
 layout(location = 2) in float e_occlusion;
 layout(location = 3) in vec2 e_fog;
+layout(location = 4) in vec3 e_first;
+layout(location = 5) in float e_pixel;
 layout(location = 0) out vec4 color;
 
 void main() {
     vec2 bend = e_bend;
     float occ = e_occlusion;
-    if (PIXEL_NOISE) layer_shading(vec3(e_plane.x, frame.plane_height, e_plane.y), bend, occ);
+    if (PIXEL_NOISE) layer_shading(vec3(e_plane.x, frame.plane_height, e_plane.y), e_first, e_pixel, bend, occ);
     vec3 n = bent_normal(bend);
     if (gl_FrontFacing) n.y = -n.y;  // seen from below: the underside, lit from beneath
     color = vec4(sea_light(n, occ, e_fog), 1.0);

@@ -11,6 +11,8 @@ layout(location = 0) out vec2 e_plane;
 layout(location = 1) out vec2 e_bend;
 layout(location = 2) out float e_occlusion;
 layout(location = 3) out vec2 e_fog;
+layout(location = 4) out vec3 e_first;
+layout(location = 5) out float e_pixel;
 
 void corner(vec2 c, float morphs, out vec2 m, out float cell) {
     float alpha = morph_alpha(c, 1.0, morphs);
@@ -32,7 +34,8 @@ void main() {
     vec2 plane = mix(mix(m01.xy, m01.zw, uv.x), mix(m23.zw, m23.xy, uv.x), uv.y);
     float cell = mix(mix(size.x, size.y, uv.x), mix(size.w, size.z, uv.x), uv.y);
     vec3 p = vec3(plane.x, frame.plane_height, plane.y);
-    sea_point(p, cell, e_bend, e_occlusion);
+    sea_point(p, cell, e_bend, e_occlusion, e_first);
+    e_pixel = 0.0;
     e_plane = plane;
     e_fog = sea_fog(p);
     gl_Position = frame.view_proj * vec4(p, 1.0);

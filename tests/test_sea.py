@@ -65,8 +65,6 @@ def test_every_level_sits_on_the_next_ones_grid_and_its_hole_fits(x):
     for level in range(1, 8):
         cell = 2.0**level
         variant = ring_variant(origins[level], origins[level - 1], cell)
-        idx = ring.indices[sum(len(f) for f in ()) :]  # the lists of all variants
-        del idx
         # the cells of this variant and the inner square, both in world metres
         first = ring.block_first[variant][0]
         last = ring.block_first[variant][-1] + ring.block_count[variant][-1]
@@ -92,19 +90,27 @@ def test_level_count_grows_with_the_log_of_the_radius():
     assert counts[0] == 1  # far_radius == radius: the 1 m plane alone
     assert counts == sorted(counts) and counts[-1] - counts[1] == 3  # 8x the radius: 3 more levels
     half = plane_half(32)
-    for r, n in zip((1000, 4000, 8000), counts[1:], strict=False):
+    for r, n in zip((1000, 2000, 4000, 8000), counts[1:], strict=True):
         assert (half - 2) * 2 ** (n - 1) >= 0.92 * r  # the last level holds the rim fade
 
 
 # ---------------------------------------------------------------- GPU: coverage from any height
-def test_from_80_m_looking_down_the_frame_is_cloud_to_its_top(scene):
-    img = scene.render(cfg(*view(0, 80, 0, 0, -35)))
+@pytest.fixture(scope="module")
+def hd(ctx):
+    """The capture's default size (the band limit depends on the pixel footprint)."""
+    s = Scene.open(ctx, cfg("render.width=1280", "render.height=720"))
+    yield s
+    s.close()
+
+
+def test_from_80_m_looking_down_the_frame_is_cloud_to_its_top(hd):
+    img = hd.render(cfg("render.width=1280", "render.height=720", *view(0, 80, 0, 0, -35)))
     assert textured_blocks(img) >= 0.9
 
 
-def test_from_300_m_the_lower_half_is_cloud(scene):
-    img = scene.render(cfg(*view(0, 300, 0, 0, -20)))
-    assert textured_blocks(img, slice(H // 2, H)) >= 0.9
+def test_from_300_m_the_lower_half_is_cloud(hd):
+    img = hd.render(cfg("render.width=1280", "render.height=720", *view(0, 300, 0, 0, -20)))
+    assert textured_blocks(img, slice(360, 720)) >= 0.9
 
 
 @pytest.mark.parametrize("height", [30, 100, 300])

@@ -67,7 +67,7 @@ class CloudConfig:
     fade_start: float = param(0.70, 0.0, 1.0, unit="x far_radius", doc="where the sea starts fading into the fog", uniform="fade_start")
     fade_end: float = param(0.92, 0.0, 1.0, unit="x far_radius", doc="where the sea has faded into the fog (at least fade_start)",
                             uniform="fade_end")
-    band_px: float = param(4.0, 0.25, 64.0, unit="px",
+    band_px: float = param(2.0, 0.25, 64.0, unit="px",
                            doc="a noise layer fades to its mean where its features project below this, or where a level's cells "
                                "are too coarse to carry them (no shimmer far away)",
                            uniform="band_px")

@@ -58,7 +58,7 @@ layout(std140, set = 0, binding = 0) uniform Frame {
     float fog_falloff;          // fog density height scale above the plane (m; 0: uniform)
     float beyond_cell;          // cell size the band limit assumes beyond the last level (m)
     float level_count;          // sea levels drawn, the 1 m plane included
-    float pad1;
+    float pixel_level;          // first ring lit per pixel from the first layer (the one inside blends into it)
     float pad2;
 } frame;
 // generated:end

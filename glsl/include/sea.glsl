@@ -45,7 +45,8 @@ float band_weight(float feature, float dist, float cell) {
 // ``bend`` and ``occlusion`` are what the shading takes from the vertex (with PIXEL_NOISE, all
 // but the first layer's: the fragment shader adds that one, see layer_shading).
 // One layer of sea_point (and the frame's state it carries along the chain).
-void sea_layer(int i, inout vec3 p, float cell, float dist, inout vec3 local_normal, inout vec2 bend, inout float occlusion) {
+void sea_layer(int i, inout vec3 p, float cell, float dist, inout vec3 local_normal, inout vec2 bend, inout float occlusion,
+               inout vec3 first) {
     vec4 layer = frame.layers[i];
     float w = band_weight(layer.w, dist, cell);
     vec3 uvw = p * 0.01 * frame.tiling * layer.x + frame.time * frame.scroll;
@@ -55,38 +56,46 @@ void sea_layer(int i, inout vec3 p, float cell, float dist, inout vec3 local_nor
     float inv_tile = 1.0 / layer.x;
     vec2 b = s.gb * (layer.z * inv_tile * w);
     local_normal.xy += b;
-    if (!(PIXEL_NOISE && i == 0)) {
+    float occ = pow(max(mix(frame.noise_mean, s.r, w), 1e-4), inv_tile);
+    if (PIXEL_NOISE && i == 0) {
+        first = vec3(b, occ);  // the fragment shader blends it with its own lookup
+    } else {
         bend += b;
-        occlusion *= pow(max(mix(frame.noise_mean, s.r, w), 1e-4), inv_tile);
+        occlusion *= occ;
     }
     vec3 normal = normalize(T * local_normal.x + B * local_normal.y + N * local_normal.z);
     p += normal * ((s.r - frame.noise_mean) * w * layer.y * inv_tile);
 }
 
-void sea_point(inout vec3 p, float cell, out vec2 bend, out float occlusion) {
+// With PIXEL_NOISE, ``first`` gets the first layer's bend and occlusion factor, and ``bend`` and
+// ``occlusion`` hold the others only.
+void sea_point(inout vec3 p, float cell, out vec2 bend, out float occlusion, out vec3 first) {
     vec3 local_normal = vec3(0.0, 0.0, 1.0);
+    first = vec3(0.0, 0.0, 1.0);
     bend = vec2(0.0);
     occlusion = 1.0;
     float dist = distance(p, frame.camera_pos);
     // unrolled by hand: LLVM does not unroll a loop body this size, and llvmpipe (Mesa 22.3)
     // leaks native memory on every draw of a vertex-stage loop it cannot unroll
     // (tests/test_memory.py); LAYER_COUNT is a specialisation constant, so the guards fold away
-    sea_layer(0, p, cell, dist, local_normal, bend, occlusion);
-    if (LAYER_COUNT > 1) sea_layer(1, p, cell, dist, local_normal, bend, occlusion);
-    if (LAYER_COUNT > 2) sea_layer(2, p, cell, dist, local_normal, bend, occlusion);
-    if (LAYER_COUNT > 3) sea_layer(3, p, cell, dist, local_normal, bend, occlusion);
+    sea_layer(0, p, cell, dist, local_normal, bend, occlusion, first);
+    if (LAYER_COUNT > 1) sea_layer(1, p, cell, dist, local_normal, bend, occlusion, first);
+    if (LAYER_COUNT > 2) sea_layer(2, p, cell, dist, local_normal, bend, occlusion, first);
+    if (LAYER_COUNT > 3) sea_layer(3, p, cell, dist, local_normal, bend, occlusion, first);
 }
 
 // The first layer's share of the shading at the undisplaced point ``p``, band-limited by the
 // pixel footprint only (the far rings' fragments; the first layer's taps are at ``p`` itself,
-// so this is exactly what a vertex there would have added).
-void layer_shading(vec3 p, inout vec2 bend, inout float occlusion) {
+// so this is exactly what a vertex there would have added), blended with the vertices' (``first``)
+// by ``k``: 0 where the ring inside is lit per vertex, 1 from the pixel level out, so the light
+// is continuous where a re-snap hands cells from one level to the next.
+void layer_shading(vec3 p, vec3 first, float k, inout vec2 bend, inout float occlusion) {
     vec4 layer = frame.layers[0];
     float w = band_px_weight(layer.w, distance(p, frame.camera_pos));
     vec3 s = textureLod(noise_volume, p * 0.01 * frame.tiling * layer.x + frame.time * frame.scroll, 0.0).rgb;
     float inv_tile = 1.0 / layer.x;
-    bend += s.gb * (layer.z * inv_tile * w);
-    occlusion *= pow(max(mix(frame.noise_mean, s.r, w), 1e-4), inv_tile);
+    bend += mix(first.xy, s.gb * (layer.z * inv_tile * w), k);
+    occlusion *= mix(first.z, pow(max(mix(frame.noise_mean, s.r, w), 1e-4), inv_tile), k);
 }
 
 vec3 bent_normal(vec2 bend) {
@@ -95,11 +104,14 @@ vec3 bent_normal(vec2 bend) {
 
 // A level's grid point ``g`` (world x, z) -> the displaced point; ``plane`` the undisplaced
 // (morphed) x, z; the shading's bend and occlusion.
-vec3 sea_vertex(vec2 g, float cell, float morphs, out vec2 plane, out vec2 bend, out float occlusion) {
+// ``level``: the level's number; ``pixel`` gets the blend of layer_shading.
+vec3 sea_vertex(vec2 g, float cell, float morphs, float level, out vec2 plane, out vec2 bend, out float occlusion,
+                out vec3 first, out float pixel) {
     float alpha = morph_alpha(g, cell, morphs);
     plane = morph(g, cell, alpha);
     vec3 p = vec3(plane.x, frame.plane_height, plane.y);
-    sea_point(p, cell * exp2(alpha), bend, occlusion);
+    sea_point(p, cell * exp2(alpha), bend, occlusion, first);
+    pixel = level >= frame.pixel_level ? 1.0 : (level >= frame.pixel_level - 1.0 ? alpha : 0.0);
     return p;
 }
 

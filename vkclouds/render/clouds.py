@@ -87,7 +87,7 @@ def pixel_level(feature: float) -> int:
     m apart; glsl/include/sea.glsl's band_weight) without a visible loss: beyond its inner edge
     the first layer's normal and occlusion are looked up per pixel, inside the vertices carry
     it whole, so the light is continuous across that edge."""
-    level = 1
+    level = 2
     while 2.0**level < 0.9 * feature:  # a cell of 0.9 features still carries 99.6 % of it
         level += 1
     return level
@@ -245,6 +245,7 @@ class CloudRenderer(GpuObject):
         if origin is None:  # tests force another origin to show that it does not change the picture
             origin = snap_origin(camera.position[0], camera.position[2])
         u = frame_uniforms(cfg, camera, origin, self.volume.means[0], self.max_level, width, height, self.spread)
+        u["pixel_level"] = pixel_level(float(u["layers"][0, 3]))
         planes = frustum_planes(camera.view_projection(width / height))
         bound = displacement_bound(c, self.spread)
         fade_end = c.fade_end * c.far_radius
@@ -273,7 +274,7 @@ class CloudRenderer(GpuObject):
             s.tri_indices.write(patch_indices(far_idx, self.mesh))
         fog = tuple(float(x) for x in srgb_to_linear(cfg.fog.color))
         bg = cfg.background.count if cfg.background.enabled else 0
-        return Frame(slot, camera, origin, u, len(near_idx), draws, len(far_idx), rings, pixel_level(float(u["layers"][0, 3])),
+        return Frame(slot, camera, origin, u, len(near_idx), draws, len(far_idx), rings, int(u["pixel_level"]),
                      fog, flat, background_count=bg)
 
     def record(self, cmd, frame: Frame) -> None:
@@ -296,7 +297,8 @@ class CloudRenderer(GpuObject):
             bind_index_buffer(cmd, self.ring_ibuf)
             bound = None
             for first, count, level in frame.rings:
-                pipe = self.far_ring_pipe if level >= frame.pixel_level else self.ring_pipe
+                # the ring inside the pixel level blends into its light over its morph band
+                pipe = self.far_ring_pipe if level >= frame.pixel_level - 1 else self.ring_pipe
                 if pipe is not bound:
                     pipe.bind(cmd, s.set)
                     bound = pipe

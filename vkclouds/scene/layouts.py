@@ -83,7 +83,7 @@ FRAME_MEMBERS = (
     Member("fog_falloff", "float", doc="fog density height scale above the plane (m; 0: uniform)"),
     Member("beyond_cell", "float", doc="cell size the band limit assumes beyond the last level (m)"),
     Member("level_count", "float", doc="sea levels drawn, the 1 m plane included"),
-    Member("pad1", "float"),
+    Member("pixel_level", "float", doc="first ring lit per pixel from the first layer (the one inside blends into it)"),
     Member("pad2", "float"),
 )
 
