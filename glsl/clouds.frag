@@ -19,6 +19,8 @@ void main() {
     float occ = e_occlusion;
     if (PIXEL_NOISE) layer_shading(vec3(e_plane.x, frame.plane_height, e_plane.y), e_first, e_pixel, bend, occ);
     vec3 n = bent_normal(bend);
-    if (gl_FrontFacing) n.y = -n.y;  // seen from below: the underside, lit from beneath
+    // seen from below (a back face; a front face where the camera's axes are mirrored): the
+    // underside, lit from beneath
+    if (gl_FrontFacing != (frame.mirrored > 0.5)) n.y = -n.y;
     color = vec4(sea_light(n, occ, e_fog), 1.0);
 }

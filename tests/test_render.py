@@ -58,7 +58,9 @@ def _silhouette(img):
 
 
 def test_displacement_makes_the_horizon_bumpy(scene):
-    view = ["camera.position=0,3,0", "camera.look_at=none", "camera.yaw=0", "camera.pitch=-1"]
+    # the 1 m plane alone (far_radius = radius), so that its rim, 32 m away, is the horizon: the
+    # far sea is flat by design (its band limit)
+    view = ["camera.position=0,3,0", "camera.look_at=none", "camera.yaw=0", "camera.pitch=-1", "clouds.far_radius=32"]
     rows_flat, rough_flat = _silhouette(scene.render(cfg(*MASK, *view, "clouds.displacement=0")))
     rows_bumpy, rough_bumpy = _silhouette(scene.render(cfg(*MASK, *view)))
     assert np.all(rows_flat < H) and np.all(rows_bumpy < H)  # the plane is in view in every column
@@ -137,9 +139,13 @@ def test_lod_falls_as_the_camera_rises_and_stays_within_the_limit(ctx, scene):
             # fractional-odd spacing rounds a level up to the next odd integer: at most L + 2 points a side
             assert r["tess_eval_invocations"] <= near * (max_level + 2) ** 2
         # the clamp is what bounds it: every patch wants more than 2, so each gets level 2 -> 3
-        # (odd) -> 4 x 4 points
-        scene.render(cfg(*look, "camera.position=0,6,0", "clouds.edge_px=1", "clouds.max_level=2"), stats=stats)
+        # (odd) -> 4 x 4 points (the 1 m plane alone: with rings, edges that have morphed onto
+        # the 2 m grid get level 1, and fewer points)
+        alone = cfg(*look, "camera.position=0,6,0", "clouds.edge_px=1", "clouds.max_level=2", "clouds.far_radius=32")
+        scene.render(alone, stats=stats)
         assert stats.results()["tess_eval_invocations"] == scene.last_frame.near * 16
+        scene.render(apply_overrides(alone, ["clouds.far_radius=4000"]), stats=stats)
+        assert stats.results()["tess_eval_invocations"] < scene.last_frame.near * 16
     finally:
         stats.close()
 
@@ -203,7 +209,8 @@ def test_capture_cli_writes_the_png(tmp_path):
     (["--camera", "1,2"], ["--camera must be three comma-separated finite numbers"]),
     (["--camera", "a,b,c"], ["--camera must be three comma-separated finite numbers"]),
     (["--set", "clouds.displacment=3"], ["unknown key 'clouds.displacment'", "did you mean clouds.displacement"]),
-    (["--set", "clouds.radius=1"], ["clouds.radius must be a number from 2 to 400"]),
+    (["--set", "clouds.radius=1"], ["clouds.radius must be a number from 10 to 400"]),
+    (["--set", "clouds.far_radius=20"], ["clouds.far_radius must be a number from 32 (clouds.radius) to 1e+05"]),
     (["--yaw", "10", "--look-at", "0,0,-1"], ["either --look-at or --yaw/--pitch"]),
 ])
 def test_capture_bad_input(tmp_path, args, contains):
@@ -224,18 +231,25 @@ def test_capture_unwritable_path(tmp_path):
 def test_bench_render_json_is_consistent(ctx):
     import json
 
-    proc = run_cli("bench", "render", "--sizes", "160x90", "--msaa", "1,4", "--cameras", "default,worst", "--frames", "2",
+    proc = run_cli("bench", "render", "--sizes", "160x90", "--msaa", "1,4", "--cameras", "default,worst,high,level", "--frames", "2",
                    "--warmup", "1", "--no-command", "--json")
     assert proc.returncode == 0, proc.stderr
     r = json.loads(proc.stdout)
-    assert r["device"].startswith(ctx.device_name) and len(r["entries"]) == 4
+    assert r["device"].startswith(ctx.device_name) and len(r["entries"]) == 8
+    for e in r["entries"]:
+        if e["camera"] == "default":  # the rings against the plane alone, 1 km against 8 km
+            assert abs(e["rings_ratio"] - e["frame_ms"] / e["rings_off_ms"]) < 1e-9
+            assert abs(e["radius_ratio"] - e["radius_8km_ms"] / e["radius_1km_ms"]) < 1e-9
+            assert e["ring_cells"] > 0
+        else:
+            assert "rings_ratio" not in e
     for e in r["entries"]:
         for k in ("width", "height", "msaa", "camera", "fps", "frame_ms", "flat_ratio", "empty_pass_ms", "tess_eval_invocations", "primitives"):
             assert k in e, k
         assert abs(e["flat_ratio"] - e["frame_ms"] / e["flat_ms"]) < 1e-9
         assert abs(e["fps"] - 1000.0 / e["wall_ms"]) < 1e-6 * e["fps"]
         assert e["frame_ms"] > 0 and e["primitives"] > 0
-    assert {(e["msaa"], e["camera"]) for e in r["entries"]} == {(1, "default"), (1, "worst"), (4, "default"), (4, "worst")}
+    assert {(e["msaa"], e["camera"]) for e in r["entries"]} == {(m, c) for m in (1, 4) for c in ("default", "worst", "high", "level")}
     bad = run_cli("bench", "render", "--sizes", "160by90")
     assert_one_line_error(bad, 2, ["--sizes wants WIDTHxHEIGHT"])
 

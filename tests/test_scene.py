@@ -54,18 +54,18 @@ def test_frustum_planes_and_box_test():
     assert boxes_visible(planes, (edge - 2)[None], (edge + 2)[None])[0]
 
 
-def test_snap_rounds_to_nearest_metre():
-    assert snap_origin(0.49, -0.49) == (0, 0)
-    assert snap_origin(0.51, -0.51) == (1, -1)
-    assert snap_origin(0.5, -0.5) == (1, 0)  # half rounds up, both signs
-    assert snap_origin(2.5, 3.5) == (3, 4)  # not banker's rounding
+def test_snap_goes_down_to_twice_the_cell_size():
+    assert snap_origin(1.99, -0.01) == (0, -2)  # level 0 (1 m cells): multiples of 2 m, rounded down
+    assert snap_origin(2.0, -2.0) == (2, -2)
+    assert snap_origin(7.9, 8.1, level=2) == (0, 8)  # level 2 (4 m cells): multiples of 8 m
+    assert snap_origin(-0.5, 100.0, level=3) == (-16, 96)
 
 
-def test_plane_mesh_is_round_unit_patches_in_chunks():
-    mesh = build_plane(20.0, chunk=4)
+def test_plane_mesh_is_a_square_of_unit_patches_in_chunks():
+    mesh = build_plane(19.0, chunk=4)  # rounded up to an even half side: 20 m
     mins = mesh.patch_min
-    assert abs(mesh.patches - math.pi * 400) < 0.03 * math.pi * 400
-    assert np.all(np.hypot(mins[:, 0] + 0.5, mins[:, 1] + 0.5) <= 20.0)
+    assert mesh.patches == 40 * 40
+    assert mins.min() == -20 and mins.max() == 19
     c = mesh.corners.reshape(-1, 4, 2)
     np.testing.assert_array_equal(c[:, 2] - c[:, 0], np.ones((mesh.patches, 2)))  # 1 x 1 m
     assert mesh.chunk_count.sum() == mesh.patches and np.all(mesh.chunk_count <= 16)

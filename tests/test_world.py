@@ -18,9 +18,10 @@ from vkclouds.scene.layouts import srgb_to_linear
 
 W, H = 320, 180
 PILLAR = WorldObject("box", (0.0, -40.0, -150.0), (12.0, 90.0, 12.0), (1.0, 0.15, 0.15))
-# level view at a red pillar 150 m away, far beyond the mesh; no distance fog, no background
+# level view at a red pillar 150 m away, far beyond the drawn sea (60 m: the 1 m plane and one
+# ring); no distance fog, no background
 PILLAR_VIEW = ["camera.position=0,40,0", "camera.look_at=0,0,-150", "fog.start=5000", "fog.end=6000", "background.enabled=false",
-               f"render.width={W}", f"render.height={H}", "render.msaa=1"]
+               f"render.width={W}", f"render.height={H}", "render.msaa=1", "clouds.far_radius=60"]
 
 
 def pillar_cfg(*sets):
@@ -54,12 +55,12 @@ def test_pillar_beyond_the_mesh_sinks_into_the_estimated_clouds(ctx):
     below = int(np.ceil(row_of(cfg, surface - cfg.fog.band - 1.0)))  # fully under the band
     above = int(np.floor(row_of(cfg, surface + 4.0)))  # well above the surface
     top = int(np.ceil(row_of(cfg, 40.0)))  # inside the pillar, under its top (50 m)
-    # down to where the mesh (radius 60 m, faded out by 55 m) could rise in front of the pillar
+    # down to where the sea (far radius 60 m, faded out by 55 m) could rise in front of the pillar
     from vkclouds.scene.layouts import displacement_bound
 
     c = cfg.clouds
     spread = max(mean - volume.min(), volume.max() - mean)
-    rim = int(np.floor(row_of(cfg, c.height + displacement_bound(c, spread), -c.fade_end * c.radius)))
+    rim = int(np.floor(row_of(cfg, c.height + displacement_bound(c, spread), -c.fade_end * c.far_radius)))
     assert top < above < below < rim - 3
     # under the estimated surface: the solid fog colour, within 2/255
     assert np.abs(col[below:rim] - fog).max() <= 2, (surface, col[below:rim][:5])
@@ -78,9 +79,8 @@ def _disappears(img):
 
 
 def test_fog_agrees_with_the_real_clouds(ctx):
-    """The same view with the mesh reaching past the pillar (radius 260 m: the pillar at 150 m is
-    inside the fade start, 182 m, so the estimate is off there and the real clouds hide it) and
-    with the default 60 m mesh (the estimate hides it). The tolerance: the estimate is taken at one
+    """The same view with the sea reaching past the pillar (far radius 4 km: the estimate is off
+    there and the real clouds hide it) and with a 60 m sea (the estimate hides it). The tolerance: the estimate is taken at one
     point, the pillar's face, and is the vertical part of the displacement only; the mesh in front
     moves along tilted normals and hides the pillar from its nearest crest along the line of
     sight. Both differ by at most the displacement bound (the measured spread times the layers'
@@ -89,7 +89,7 @@ def test_fog_agrees_with_the_real_clouds(ctx):
 
     near = pillar_cfg()
     img_fog, volume, mean = render(ctx, near)
-    far = pillar_cfg("clouds.radius=260")
+    far = pillar_cfg("clouds.far_radius=4000")
     img_mesh, _, _ = render(ctx, far)
     a, b = _disappears(img_fog), _disappears(img_mesh)
     spread = max(mean - volume.min(), volume.max() - mean)
@@ -141,9 +141,12 @@ def test_background_transmission_is_brighter_at_thin_edges_towards_the_sun(ctx):
     assert towards_edge - away_edge > towards_core - away_core
 
 
-def test_the_plane_rim_is_invisible(ctx):
+def test_the_sea_rim_is_invisible(ctx):
+    """Where the last level fades out (a 60 m sea here, so that its rim is in view) nothing but
+    the fog colour shows."""
     w, h = 640, 360
-    cfg = replace(apply_overrides(Config(), [f"render.width={w}", f"render.height={h}", "render.msaa=1", "background.enabled=false"]), objects=())
+    cfg = replace(apply_overrides(Config(), [f"render.width={w}", f"render.height={h}", "render.msaa=1", "background.enabled=false",
+                                             "clouds.far_radius=60"]), objects=())
     img, volume, mean = render(ctx, cfg)
     from vkclouds.scene.layouts import displacement_bound
 
@@ -151,7 +154,7 @@ def test_the_plane_rim_is_invisible(ctx):
     spread = max(mean - volume.min(), volume.max() - mean)
     c = cfg.clouds
     # rows between the highest the faded-out rim can reach and the sky's fog band just below the horizon
-    rim_top = cam.project(np.array([0.0, c.height + displacement_bound(c, spread), -c.fade_end * c.radius]), w, h)[1]
+    rim_top = cam.project(np.array([0.0, c.height + displacement_bound(c, spread), -c.fade_end * c.far_radius]), w, h)[1]
     horizon = cam.project(cam.pos + np.array([0.0, -0.03, -1.0]) * 1000, w, h)[1]
     rows = slice(int(np.ceil(horizon)) + 1, int(np.floor(rim_top)))
     assert rows.stop - rows.start >= 5

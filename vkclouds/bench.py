@@ -188,7 +188,26 @@ RENDER_CAMERAS = {
     "default": [],
     # grazing: just above the cloud tops, looking level across the whole plane to its rim
     "worst": ["camera.position=0,2.5,0", "camera.look_at=none", "camera.yaw=0", "camera.pitch=-2"],
+    # the endless sea from high above, looking down, and from inside the layer, looking level
+    "high": ["camera.position=0,80,0", "camera.look_at=none", "camera.yaw=0", "camera.pitch=-35"],
+    "level": ["camera.position=0,3,0", "camera.look_at=none", "camera.yaw=30", "camera.pitch=0"],
 }
+# the sea's cost against its radius: the frame at 1 km and 8 km (with the far plane beyond it)
+RADIUS_SETS = {1000: ["clouds.far_radius=1000"], 8000: ["clouds.far_radius=8000", "camera.far=8000"]}
+
+
+def _frame_times(scene, cfg, frames: int, warmup: int, queries) -> tuple[float, float]:
+    """Median GPU and wall ms of ``frames`` frames of ``cfg`` after ``warmup``."""
+    gpu, wall = [], []
+    for i in range(warmup + frames):
+        t0 = time.perf_counter()
+        frame = scene.prepare(cfg)
+        scene.submit(frame, queries=queries)
+        w = time.perf_counter() - t0
+        if i >= warmup:
+            gpu.append(queries.seconds())
+            wall.append(w)
+    return _median(gpu) * 1e3, _median(wall) * 1e3
 
 
 def bench_render(ctx, *, sizes=((1280, 720), (1920, 1080)), msaas=(1, 4), cameras=("default", "worst"),
@@ -226,13 +245,24 @@ def bench_render(ctx, *, sizes=((1280, 720), (1920, 1080)), msaas=(1, 4), camera
                         st = stats.results()
                         gpu, wall = _median(times[False][0]), _median(times[False][1])
                         flat_gpu, flat_wall = _median(times[True][0]), _median(times[True][1])
+                        extra = {}
+                        if cam == "default":
+                            # the rings off (far_radius = radius: the 1 m plane alone), and the
+                            # sea at 1 km against 8 km, in the same run
+                            off = apply_overrides(cfg, [f"clouds.far_radius={cfg.clouds.radius}"]).validate()
+                            off_gpu, off_wall = _frame_times(scene, off, frames, warmup, queries)
+                            by_radius = {r: _frame_times(scene, apply_overrides(cfg, sets).validate(), frames, warmup, queries)
+                                         for r, sets in RADIUS_SETS.items()}
+                            extra = {"rings_off_ms": off_gpu, "rings_off_wall_ms": off_wall, "rings_ratio": gpu * 1e3 / off_gpu,
+                                     "radius_1km_ms": by_radius[1000][0], "radius_8km_ms": by_radius[8000][0],
+                                     "radius_ratio": by_radius[8000][0] / by_radius[1000][0]}
                         entries.append({
                             "width": w, "height": h, "msaa": msaa, "camera": cam,
                             "fps": 1.0 / wall, "frame_ms": gpu * 1e3, "wall_ms": wall * 1e3,
                             "flat_ms": flat_gpu * 1e3, "flat_wall_ms": flat_wall * 1e3, "flat_ratio": gpu / flat_gpu,
                             "tess_eval_invocations": st["tess_eval_invocations"], "primitives": st["clipping_invocations"],
-                            "tessellated_patches": frame.near, "far_patches": frame.far, "frames": frames,
-                            "empty_pass_ms": empty,
+                            "tessellated_patches": frame.near, "far_patches": frame.far, "ring_cells": frame.ring_cells,
+                            "frames": frames, "empty_pass_ms": empty, **extra,
                         })
                 finally:
                     scene.close()
@@ -289,6 +319,11 @@ def format_render_table(r: dict) -> str:
             f"{e['flat_ms']:>8.2f} {e['flat_ratio']:>6.2f} {e.get('empty_pass_ms', float('nan')):>8.3f} {e['tess_eval_invocations']:>8} {e['primitives']:>7} "
             f"{e['tessellated_patches']:>8}/{e['far_patches']:<8}"
         )
+    for e in r["entries"]:
+        if "rings_ratio" in e:
+            lines.append(f"{e['width']}x{e['height']} msaa {e['msaa']} default: rings off {e['rings_off_ms']:.2f} ms, "
+                         f"rings_ratio {e['rings_ratio']:.2f}; far_radius 1 km {e['radius_1km_ms']:.2f} ms, "
+                         f"8 km {e['radius_8km_ms']:.2f} ms (ratio {e['radius_ratio']:.2f})")
     if "capture_command_s" in r:
         lines.append(f"whole `vkclouds capture` (1280x720, 4x MSAA, warm noise cache): {r['capture_command_s']:.3f} s (median of 3)")
     return "\n".join(lines)

@@ -514,7 +514,8 @@ def build_parser() -> argparse.ArgumentParser:
                                     "same run, of the flat untessellated plane; pipeline statistics; the whole capture command.")
     b.add_argument("--sizes", default="1280x720,1920x1080", help="WIDTHxHEIGHT list (default 1280x720,1920x1080)")
     b.add_argument("--msaa", default="1,4", help="sample counts (default 1,4)")
-    b.add_argument("--cameras", default="default,worst", help="default (the capture view) and/or worst (grazing, across the plane)")
+    b.add_argument("--cameras", default="default,worst", help="any of default (the capture view), worst (grazing, across the sea), high (from 80 m, "
+                   "looking down), level (from 3 m, looking level)")
     b.add_argument("--frames", type=number(1, 100000, integer=True), default=30, help="measured frames per configuration (default 30)")
     b.add_argument("--warmup", type=number(0, 10000, integer=True), default=5, help="frames before measuring (default 5)")
     b.add_argument("--no-command", action="store_true", help="skip timing the whole `vkclouds capture` command")

@@ -84,7 +84,7 @@ FRAME_MEMBERS = (
     Member("beyond_cell", "float", doc="cell size the band limit assumes beyond the last level (m)"),
     Member("level_count", "float", doc="sea levels drawn, the 1 m plane included"),
     Member("pixel_level", "float", doc="first ring lit per pixel from the first layer (the one inside blends into it)"),
-    Member("pad2", "float"),
+    Member("mirrored", "float", doc="1: the camera's axes are left-handed (cube-map faces), front faces are the sea's top"),
 )
 
 _STD140 = {"float": (4, 4, ()), "vec2": (8, 8, (2,)), "vec3": (16, 12, (3,)), "vec4": (16, 16, (4,)), "mat4": (16, 64, (4, 4))}
@@ -185,6 +185,8 @@ def frame_uniforms(cfg, camera: Camera, origin, noise_mean: float, max_level: fl
     u["plane_height"] = c.height
     u["plane_half"] = half
     u["band_px"] = c.band_px
+    r, up, f = camera.basis()
+    u["mirrored"] = 1.0 if np.dot(np.cross(r, up), f) > 0 else 0.0
     u["fog_falloff"] = fog.falloff
     u["screen_size"] = (w, h)
     u["focal_px"] = camera.focal_px(h)
