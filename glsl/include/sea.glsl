@@ -87,8 +87,8 @@ void sea_point(inout vec3 p, float cell, out vec2 bend, out float occlusion, out
 // The first layer's share of the shading at the undisplaced point ``p``, band-limited by the
 // pixel footprint only (the far rings' fragments; the first layer's taps are at ``p`` itself,
 // so this is exactly what a vertex there would have added), blended with the vertices' (``first``)
-// by ``k``: 0 where the ring inside is lit per vertex, 1 from the pixel level out, so the light
-// is continuous where a re-snap hands cells from one level to the next.
+// by ``k``: 0 on the pixel level's inner edge, like the level inside it, 1 once its cells have
+// grown too coarse, so the light is continuous where a re-snap hands cells over.
 void layer_shading(vec3 p, vec3 first, float k, inout vec2 bend, inout float occlusion) {
     vec4 layer = frame.layers[0];
     float w = band_px_weight(layer.w, distance(p, frame.camera_pos));
@@ -111,7 +111,9 @@ vec3 sea_vertex(vec2 g, float cell, float morphs, float level, out vec2 plane, o
     plane = morph(g, cell, alpha);
     vec3 p = vec3(plane.x, frame.plane_height, plane.y);
     sea_point(p, cell * exp2(alpha), bend, occlusion, first);
-    pixel = level >= frame.pixel_level ? 1.0 : (level >= frame.pixel_level - 1.0 ? alpha : 0.0);
+    // the pixel level hands over from the vertices' light to its own over the first half of its
+    // morph band (where its cells still carry most of the first layer); beyond it, all its own
+    pixel = level > frame.pixel_level ? 1.0 : (level == frame.pixel_level ? smoothstep(0.0, 0.5, alpha) : 0.0);
     return p;
 }
 

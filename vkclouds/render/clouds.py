@@ -20,7 +20,7 @@ from vkclouds.gpu.memory import index_buffer, uniform_buffer, vertex_buffer, vol
 from vkclouds.gpu.pipelines import PipelineLayout
 from vkclouds.noise.volume import sea_texels
 from vkclouds.scene.camera import Camera, frustum_planes
-from vkclouds.scene.layouts import FRAME_DTYPE, displacement_bound, frame_uniforms, srgb_to_linear
+from vkclouds.scene.layouts import FRAME_DTYPE, displacement_bound, fogged_test, frame_uniforms, srgb_to_linear
 from vkclouds.scene.objects import object_vertices
 from vkclouds.scene.plane import (
     PlaneMesh,
@@ -253,10 +253,12 @@ class CloudRenderer(GpuObject):
         rings = []
         if not flat:
             levels = u["rings"][: int(u["level_count"])]
+            fogged = fogged_test(cfg, camera.position)
             for level in range(1, len(levels)):
                 cell = float(levels[level, 2])
                 variant = ring_variant(levels[level, :2], levels[level - 1, :2], cell)
-                for first, count in self.ring.draws(variant, levels[level, :2], cell, planes, c.height, bound, camera.position, fade_end):
+                for first, count in self.ring.draws(variant, levels[level, :2], cell, planes, c.height, bound, camera.position, fade_end,
+                                                    fogged):
                     rings.append((first, count, level))
         s.ubo.write(u)
         levels = edge_levels(self.mesh.patch_min[visible], origin, c.height, camera.position, camera.focal_px(height), c.edge_px)
@@ -297,8 +299,7 @@ class CloudRenderer(GpuObject):
             bind_index_buffer(cmd, self.ring_ibuf)
             bound = None
             for first, count, level in frame.rings:
-                # the ring inside the pixel level blends into its light over its morph band
-                pipe = self.far_ring_pipe if level >= frame.pixel_level - 1 else self.ring_pipe
+                pipe = self.far_ring_pipe if level >= frame.pixel_level else self.ring_pipe
                 if pipe is not bound:
                     pipe.bind(cmd, s.set)
                     bound = pipe

@@ -83,7 +83,7 @@ FRAME_MEMBERS = (
     Member("fog_falloff", "float", doc="fog density height scale above the plane (m; 0: uniform)"),
     Member("beyond_cell", "float", doc="cell size the band limit assumes beyond the last level (m)"),
     Member("level_count", "float", doc="sea levels drawn, the 1 m plane included"),
-    Member("pixel_level", "float", doc="first ring lit per pixel from the first layer (the one inside blends into it)"),
+    Member("pixel_level", "float", doc="first ring lit per pixel from the first layer (blending in over its morph band)"),
     Member("mirrored", "float", doc="1: the camera's axes are left-handed (cube-map faces), front faces are the sea's top"),
 )
 
@@ -148,6 +148,31 @@ def displacement_bound(clouds, spread: float = 1.0) -> float:
     """Largest distance a vertex can move: per layer |d - mean| <= spread (the volume's measured
     largest deviation from its mean, at most 1) times displacement * weight / tiling."""
     return float(sum(clouds.displacement * layer.weight / layer.tiling for layer in clouds.layers) * spread)
+
+
+def haze(fog, plane_height: float, y0: float, y1) -> np.ndarray:
+    """glsl/include/fog.glsl's haze(): the mean fog density between heights y0 and y1, relative
+    to the plane height's."""
+    y1 = np.asarray(y1, np.float64)
+    if fog.falloff <= 0:
+        return np.ones_like(y1)
+    a = np.clip((y0 - plane_height) / fog.falloff, -20.0, 80.0)
+    b = np.clip((y1 - plane_height) / fog.falloff, -20.0, 80.0)
+    dy = b - a
+    with np.errstate(divide="ignore", invalid="ignore"):
+        mean = np.where(np.abs(dy) < 1e-3, np.exp(-a) * (1 - 0.5 * dy), (np.exp(-a) - np.exp(-b)) / np.where(dy == 0, 1, dy))
+    return mean
+
+
+def fogged_test(cfg, eye):
+    """``fogged(distance, top)``: True where everything ``distance`` m or more from ``eye`` and at
+    most ``top`` m high is in solid fog (the thinnest haze on the way is that towards the top)."""
+    fog, h = cfg.fog, cfg.clouds.height
+
+    def fogged(distance, top):
+        return np.asarray(distance) * haze(fog, h, eye[1], top) >= fog.end
+
+    return fogged
 
 
 def feature_size(cfg, layer) -> float:

@@ -35,7 +35,7 @@ def morph_band(half: int) -> tuple[float, float]:
     """Chebyshev distances (cells) over which a level morphs into the next one's grid. A level's
     inner edge lies within H/2 + 1 cells of the camera, its outer edge beyond H - 2 (the camera
     is up to two cells off its centre): the band sits between, with half a cell to spare."""
-    return half / 2 + 1.5, half - 2.5
+    return max(half / 2 + 1.5, half - 10.0), half - 2.5
 
 
 def level_count(radius: float, far_radius: float, fade_end: float) -> int:
@@ -75,9 +75,11 @@ class RingMesh:
     block_hi: list  # per variant: (blocks, 2) max cell corner
 
     def draws(self, variant: int, origin, cell: float, planes: np.ndarray, height: float, bound: float,
-              eye, fade_end: float) -> list[tuple[int, int]]:
+              eye, fade_end: float, fogged=None) -> list[tuple[int, int]]:
         """(first index, index count) runs of the blocks of this ring whose box, grown by the
-        displacement bound and the morph's slide, meets the frustum within the fade radius."""
+        displacement bound and the morph's slide, meets the frustum within the fade radius and
+        is not wholly in solid fog (``fogged(distance, top height)``, where the sky below the
+        horizon is the same fog colour)."""
         lo = self.block_lo[variant] * cell + np.asarray(origin)
         hi = self.block_hi[variant] * cell + np.asarray(origin)
         n = len(lo)
@@ -85,7 +87,12 @@ class RingMesh:
         bhi = np.stack([hi[:, 0] + bound, np.full(n, height + bound), hi[:, 1] + bound], 1)
         keep = boxes_visible(planes, blo, bhi)
         nearest = np.clip(np.array([eye[0], eye[2]]), lo - cell, hi)
-        keep &= np.hypot(nearest[:, 0] - eye[0], nearest[:, 1] - eye[2]) <= fade_end + bound
+        across = np.hypot(nearest[:, 0] - eye[0], nearest[:, 1] - eye[2])
+        keep &= across <= fade_end + bound
+        if fogged is not None:
+            top = height + bound
+            dy = np.maximum(np.maximum(height - bound - eye[1], eye[1] - top), 0.0)
+            keep &= ~fogged(np.hypot(across, dy), top)
         first, count = self.block_first[variant][keep], self.block_count[variant][keep]
         runs: list[tuple[int, int]] = []
         for f, c in zip(first.tolist(), count.tolist(), strict=True):
