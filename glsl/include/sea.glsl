@@ -32,10 +32,17 @@ float band_px_weight(float feature, float dist) {
     return smoothstep(frame.band_px, 2.0 * frame.band_px, px);
 }
 
-// ... and on a level whose cells are ``cell`` metres: a feature a cell is the least it can carry
-// (the normals and occlusion are the vertices' too, so they fade with it: no aliasing).
+// ... and on a level whose cells are ``cell`` metres: a feature a cell is the least the geometry
+// can carry;
 float band_weight(float feature, float dist, float cell) {
     return min(band_px_weight(feature, dist), smoothstep(0.5, 1.0, feature / cell));
+}
+
+// ... and the light the vertices pass on wants two cells a feature: their normal bend is
+// interpolated linearly across a cell, and a feature a cell shades as facets. (The first layer
+// keeps band_weight: from the pixel level out the fragments take it over, see layer_shading.)
+float shade_weight(float feature, float dist, float cell) {
+    return min(band_px_weight(feature, dist), smoothstep(1.0, 2.0, feature / cell));
 }
 
 // The noise is looked up in world space and scrolled through time, so it moves *through* the
@@ -54,9 +61,11 @@ void sea_layer(int i, inout vec3 p, float cell, float dist, inout vec3 local_nor
     // vkclouds/noise/volume.py), so one tap a layer instead of three
     vec3 s = textureLod(noise_volume, uvw, 0.0).rgb;
     float inv_tile = 1.0 / layer.x;
-    vec2 b = s.gb * (layer.z * inv_tile * w);
-    local_normal.xy += b;
-    float occ = pow(max(mix(frame.noise_mean, s.r, w), 1e-4), inv_tile);
+    vec2 b = s.gb * (layer.z * inv_tile);
+    local_normal.xy += b * w;
+    float ws = i == 0 ? w : shade_weight(layer.w, dist, cell);
+    b *= ws;
+    float occ = pow(max(mix(frame.noise_mean, s.r, ws), 1e-4), inv_tile);
     if (PIXEL_NOISE && i == 0) {
         first = vec3(b, occ);  // the fragment shader blends it with its own lookup
     } else {
