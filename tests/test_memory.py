@@ -31,17 +31,19 @@ def small_cfg(**render):
 
 def test_soak_2000_frames_rss_flat(ctx):
     """2,000 animated frames through the capture path (draws of every pipeline: tessellated, far,
-    objects, sky, background): after warm-up RSS grows by less than 1 MB. The leak this guards
-    against was 370 KB a frame."""
+    rings, objects, sky, background), after a warm-up of 1,000: RSS grows by less than 1 MB
+    (0.5 KB a frame). The leaks this guards against were 250 to 370 KB a frame. (The allocator and
+    llvmpipe's bins reach a high-water mark of about 1.5 MB at this size within the first 2,000
+    frames or so and stay there: measured flat from 2,000 to 6,000 frames, validation on.)"""
     from vkclouds.capture import Scene
 
     cfg = small_cfg()
     scene = Scene.open(ctx, cfg)
     try:
         frame_cfg = [replace(cfg, render=replace(cfg.render, time=i / 30)) for i in range(60)]
-        for i in range(100):
+        for i in range(1000):
             scene.render(frame_cfg[i % 60])
-        assert scene.last_frame.near and scene.last_frame.far  # both displaced paths are drawn
+        assert scene.last_frame.near and scene.last_frame.far and scene.last_frame.rings  # every displaced path
         gc.collect()
         before = rss_mb()
         samples = []
@@ -56,7 +58,6 @@ def test_soak_2000_frames_rss_flat(ctx):
     assert growth < 1.0, f"RSS grew {growth:.2f} MB over 2000 frames (samples {np.round(samples, 2).tolist()})"
 
 
-# ---------------------------------------------------------------- create / release each GPU object type
 # In the manner of wgpu-py's tests_mem: make and close each kind of object many times; after
 # each round the live-object counts are back where they were, and RSS does not creep.
 def _factories(ctx):
@@ -137,7 +138,7 @@ def _factories(ctx):
 
 
 PIPELINE_KINDS = {"compute pipeline", "tessellation pipeline"}
-DRIVER_JIT_MB_PER_PIPELINE = 2.5
+DRIVER_JIT_MB_PER_PIPELINE = 3.5
 
 
 def test_every_gpu_object_type_is_released(ctx):
@@ -167,8 +168,8 @@ def test_every_gpu_object_type_is_released(ctx):
             allowed = 2.0
             if pipelines and ctx.is_cpu:
                 # llvmpipe (Mesa 22.3) keeps about 0.4 MB of JIT code per shader stage after
-                # vkDestroyPipeline (measured: sky 0.45, tessellation 1.9, noise 4.2 MB a pipeline;
-                # malloc_trim gives nothing back). vkclouds builds pipelines at start-up, once per
+                # vkDestroyPipeline (measured: sky 0.45, noise 4.2 MB a pipeline, tessellation 1.9
+                # MB before the sea's shaders and 3.1 MB with them; malloc_trim gives nothing back). vkclouds builds pipelines at start-up, once per
                 # layer count and on the viewer's F and R keys, never per frame.
                 allowed += rounds * DRIVER_JIT_MB_PER_PIPELINE
             assert growth < allowed, f"{name}: RSS grew {growth:.2f} MB over {rounds} create/close rounds (allowed {allowed:.1f})"

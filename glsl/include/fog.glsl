@@ -32,22 +32,30 @@ float cloud_surface(vec2 xz) {
 // Mean haze density between the camera and ``p``, relative to the plane height's: the density is
 // exp(-(y - plane_height) / falloff), integrated along the segment in closed form.
 float haze(vec3 p) {
-    // no early return: glslang makes one a one-trip loop, and llvmpipe (Mesa 22.3) leaks native
-    // memory on every draw of a vertex-stage loop it does not unroll (tests/test_memory.py)
+    // no early return and no branch: glslang makes an early return a one-trip loop, and llvmpipe
+    // (Mesa 22.3) leaks native memory on every draw of a vertex-stage shader with control flow it
+    // does not flatten (tests/test_memory.py)
     float falloff = max(frame.fog_falloff, 1e-6);
     float y0 = clamp((frame.camera_pos.y - frame.plane_height) / falloff, -20.0, 80.0);
     float y1 = clamp((p.y - frame.plane_height) / falloff, -20.0, 80.0);
     float dy = y1 - y0;
     float e0 = exp(-y0);
-    float mean = abs(dy) < 1e-3 ? e0 * (1.0 - 0.5 * dy) : (e0 - exp(-y1)) / dy;
-    return frame.fog_falloff > 0.0 ? mean : 1.0;
+    float flat_ray = float(abs(dy) < 1e-3);
+    float mean = mix((e0 - exp(-y1)) / mix(dy, 1.0, flat_ray), e0 * (1.0 - 0.5 * dy), flat_ray);
+    return mix(1.0, mean, float(frame.fog_falloff > 0.0));
 }
 
 // ``beyond_mesh``: a literal at each call. The cloud sea passes false (inside its radius the
 // estimate's weight is 0 and its own rim fade takes over), so its shader does not carry the
 // noise taps at all: on llvmpipe an `if` never skips work, every fragment would pay for them.
+// The fog over the haze between the camera and ``world_pos`` (branch-free: the vertex stages'
+// part).
+float fog_distance(vec3 world_pos) {
+    return smoothstep(frame.fog_start, frame.fog_end, distance(world_pos, frame.camera_pos) * haze(world_pos));
+}
+
 float fog_amount(vec3 world_pos, bool beyond_mesh) {
-    float f = smoothstep(frame.fog_start, frame.fog_end, distance(world_pos, frame.camera_pos) * haze(world_pos));
+    float f = fog_distance(world_pos);
     if (beyond_mesh && frame.fog_clouds > 0.5) {
         // 0 inside the sea, 1 where it has faded out: the estimate takes over from it
         float beyond = smoothstep(frame.fade_start, frame.fade_end, distance(world_pos.xz, frame.camera_pos.xz));

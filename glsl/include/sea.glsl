@@ -63,15 +63,18 @@ void sea_layer(int i, inout vec3 p, float cell, float dist, inout vec3 local_nor
     float inv_tile = 1.0 / layer.x;
     vec2 b = s.gb * (layer.z * inv_tile);
     local_normal.xy += b * w;
-    float ws = i == 0 ? w : shade_weight(layer.w, dist, cell);
+    // no branches in the vertex stages: llvmpipe (Mesa 22.3) leaks native memory on every draw
+    // of a vertex-stage shader with control flow it does not flatten (tests/test_memory.py)
+    float is_first = float(i == 0);
+    float ws = mix(shade_weight(layer.w, dist, cell), w, is_first);
     b *= ws;
     float occ = pow(max(mix(frame.noise_mean, s.r, ws), 1e-4), inv_tile);
-    if (PIXEL_NOISE && i == 0) {
-        first = vec3(b, occ);  // the fragment shader blends it with its own lookup
-    } else {
-        bend += b;
-        occlusion *= occ;
-    }
+    // with PIXEL_NOISE the first layer's share goes to ``first``: the fragment shader blends it
+    // with its own lookup
+    float apart = float(PIXEL_NOISE) * is_first;
+    first = mix(first, vec3(b, occ), apart);
+    bend += b * (1.0 - apart);
+    occlusion *= mix(occ, 1.0, apart);
     vec3 normal = normalize(T * local_normal.x + B * local_normal.y + N * local_normal.z);
     p += normal * ((s.r - frame.noise_mean) * w * layer.y * inv_tile);
 }
@@ -122,7 +125,9 @@ vec3 sea_vertex(vec2 g, float cell, float morphs, float level, out vec2 plane, o
     sea_point(p, cell * exp2(alpha), bend, occlusion, first);
     // the pixel level hands over from the vertices' light to its own over the first half of its
     // morph band (where its cells still carry most of the first layer); beyond it, all its own
-    pixel = level > frame.pixel_level ? 1.0 : (level == frame.pixel_level ? smoothstep(0.0, 0.5, alpha) : 0.0);
+    float beyond = step(frame.pixel_level + 0.5, level);
+    float at = step(frame.pixel_level - 0.5, level) - beyond;
+    pixel = beyond + at * smoothstep(0.0, 0.5, alpha);
     return p;
 }
 

@@ -11,7 +11,7 @@
 // and fog.glsl's estimate takes over)
 vec2 sea_fog(vec3 p) {
     float rim = smoothstep(frame.fade_start, frame.fade_end, distance(p.xz, frame.camera_pos.xz));
-    return vec2(fog_amount(p, false), rim);
+    return vec2(fog_distance(p), rim);
 }
 
 vec3 sea_light(vec3 n, float occ, vec2 fog) {
