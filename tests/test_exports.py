@@ -144,6 +144,29 @@ def test_slice_atlas_and_sidecar(tmp_path):
     assert atlas_grid(128) == (12, 11)
 
 
+def test_16_bit_rgba_atlas_reads_back_with_openimageio(tmp_path):
+    """A multi-channel float volume is a 16-bit RGBA atlas (pypng); OpenImageIO, an independent
+    reader, finds every slice's texels in it to 16-bit precision, alpha 1 past the channels."""
+    oiio = pytest.importorskip("OpenImageIO")
+    out = tmp_path / "a.png"
+    proc = run_cli("noise", "-o", out, "--size", "16", "--cells", "2,4", "--supersample", "1", "--format", "rgba16f")
+    assert proc.returncode == 0, proc.stderr
+    inp = oiio.ImageInput.open(str(out))
+    assert inp is not None, oiio.geterror()
+    spec = inp.spec()
+    assert (spec.width, spec.height, spec.nchannels, str(spec.format)) == (64, 64, 4, "uint16")
+    img = inp.read_image(format="uint16")
+    inp.close()
+    vol = _volume("rgba16f", cells=(2, 4)).astype(np.float64)[..., :2]  # the numpy reference, stored as half
+    for z in range(16):
+        r, c = divmod(z, 4)
+        tile = img[r * 16 : (r + 1) * 16, c * 16 : (c + 1) * 16].astype(np.float64) / 65535
+        assert np.abs(tile[..., :2] - vol[z]).max() < 2e-3, z  # GPU vs reference, half -> 16 bits
+        assert np.all(tile[..., 2] == 0.0)
+        assert np.all(tile[..., 3] == 1.0)
+    assert json.loads((tmp_path / "a.json").read_text())["bits"] == 16
+
+
 def test_raw_bytes_and_sidecar(tmp_path):
     out = tmp_path / "n.raw"
     proc = run_cli("noise", "-o", out, "--size", "16", "--cells", "2,4", "--supersample", "1", "--format", "rgba16f")

@@ -172,13 +172,13 @@ def atlas_grid(n: int) -> tuple[int, int]:
 
 def atlas_image(data: np.ndarray, fmt: str) -> np.ndarray:
     """All z-slices in a columns x rows grid, row-major from the top-left (slice z at row
-    z // columns, column z % columns): 8-bit grey or RGBA for unorm formats; 16-bit grey for a
-    one-channel float volume (Pillow has no 16-bit RGBA PNG), 8-bit RGBA for the others."""
+    z // columns, column z % columns): 8-bit grey or RGBA for the unorm formats, 16-bit grey or
+    RGBA for the float ones."""
     arr = data if data.ndim == 4 else data[..., None]
     n, chans = arr.shape[0], arr.shape[-1]
     columns, rows = atlas_grid(n)
     f = to_float(arr)
-    sixteen = FORMAT_CODES[fmt][3] and chans == 1
+    sixteen = FORMAT_CODES[fmt][3]
     if sixteen:
         px = np.clip(np.floor(f * 65535.0 + 0.5), 0, 65535).astype(np.uint16)
     else:

@@ -195,16 +195,31 @@ def write_npy(path, array: np.ndarray) -> None:
             np.save(f, np.ascontiguousarray(array))
 
 
+def write_png16(path, arr: np.ndarray) -> None:
+    """uint16 [H, W, 3 or 4] as a 16-bit RGB(A) PNG, with pypng (Pillow writes 16-bit grey only)."""
+    import png
+
+    h, w, c = arr.shape
+    rows = np.ascontiguousarray(arr, ">u2").reshape(h, w * c)  # PNG samples are big-endian
+    writer = png.Writer(w, h, greyscale=False, alpha=c == 4, bitdepth=16, compression=6)
+    with atomic_path(path, "still") as tmp, open(tmp, "wb") as f:
+        writer.write_packed(f, (row.tobytes() for row in rows))
+
+
 def write_image(path, rgb: np.ndarray) -> None:
-    """Write uint8 [H, W] (grey), [H, W, 3] or [H, W, 4] (or uint16 [H, W] as 16-bit PNG/TIFF) in the
-    format the extension names (.png, .jpg/.jpeg, .webp, .tif/.tiff), with Pillow."""
+    """Write uint8 [H, W] (grey), [H, W, 3] or [H, W, 4] (or uint16: 16-bit grey PNG/TIFF, 16-bit
+    RGB(A) PNG) in the format the extension names (.png, .jpg/.jpeg, .webp, .tif/.tiff), with
+    Pillow (16-bit colour PNG with pypng)."""
     from PIL import Image
 
     arr = np.ascontiguousarray(rgb)
     fmt = STILL_FORMATS.get(Path(os.fspath(path)).suffix.lower())
+    if arr.dtype == np.uint16 and arr.ndim == 3 and arr.shape[2] in (3, 4) and fmt == "PNG":
+        write_png16(path, arr)
+        return
     sixteen = arr.dtype == np.uint16 and arr.ndim == 2 and fmt in ("PNG", "TIFF")  # 16-bit grey (noise atlases)
     if arr.dtype != np.uint8 and not sixteen:
-        raise OutputError(f"cannot write {path}: images are written from uint8 pixels (or 16-bit grey PNG/TIFF), got {arr.dtype}")
+        raise OutputError(f"cannot write {path}: images are written from uint8 pixels (or 16-bit PNG/TIFF), got {arr.dtype}")
     if fmt is None:
         check_writable(path, "still")  # raises the one-line error naming the formats
     if fmt == "EXR":  # half-float, linear light (the sRGB pixels decoded)
