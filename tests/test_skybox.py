@@ -94,7 +94,10 @@ def test_panorama_wraps_and_matches_a_direct_capture(tmp_path):
     (["--cubemap", "-o", "s.png"], "--cubemap writes a .ktx2 cube map or six images"),
     (["--cubemap", "-o", "s_{face}.bmp"], "'.bmp' is not a format"),
     (["--panorama", "-o", "s.ktx2"], "'.ktx2' is not a format"),
-    (["--cubemap", "-o", "s.ktx2", "--frames", "3"], "animated cube maps are not supported yet"),
+    (["--cubemap", "-o", "s.ktx2", "--frames", "3"], "put the frame number in the name, like sky_{face}_%04d.png or sky_%04d.ktx2"),
+    (["--cubemap", "-o", "s_{face}.png", "--frames", "3"], "put the frame number in the name"),
+    (["--cubemap", "-o", "s_{face}_%d_%d.png", "--frames", "3"], "it must hold one %d"),
+    (["--cubemap", "-o", "s_%04d.ktx2", "--frames", "0"], "must be an integer from 1 to 100000"),
     (["--panorama", "-o", "s.png", "--frames", "3"], "cannot write an animation"),
 ])
 def test_skybox_bad_input(tmp_path, args, contains):
@@ -112,3 +115,30 @@ def test_animated_panorama(tmp_path):
     frames = list(iio.imiter(out))
     assert len(frames) == 4 and frames[0].shape == (64, 128, 3)
     assert np.abs(frames[0].astype(int) - frames[-1].astype(int)).mean() > 0.2  # the clouds move
+
+
+def test_animated_cube_map(tmp_path, faces):
+    """One cube map a frame: six images by a {face} and frame pattern, or a KTX2 cube a frame.
+    Frame i is the still cube map at t = render.time + i / fps, and the clouds move."""
+    from PIL import Image
+
+    proc = run_cli("capture", "--cubemap", "-o", tmp_path / "s_{face}_%02d.png", "--width", SIZE, "--msaa", "1",
+                   "--time", "2", "--frames", "3", "--fps", "2")
+    assert proc.returncode == 0 and "3 cube maps of 6 faces" in proc.stdout, proc.stderr
+    names = sorted(p.name for p in tmp_path.iterdir() if p.suffix == ".png")
+    assert names == sorted(f"s_{n}_{i:02d}.png" for n, *_ in CUBE_FACES for i in range(3))
+    first = [np.asarray(Image.open(tmp_path / f"s_{n}_00.png")).astype(int) for n, *_ in CUBE_FACES]
+    for a, b in zip(first, faces, strict=True):
+        assert np.array_equal(a, b)  # frame 0 is the still at t = 2
+    last = [np.asarray(Image.open(tmp_path / f"s_{n}_02.png")).astype(int) for n, *_ in CUBE_FACES]
+    assert np.mean([np.abs(a - b).mean() for a, b in zip(first, last, strict=True)]) > 0.2  # t = 3: moved
+    proc = run_cli("capture", "--cubemap", "-o", tmp_path / "k_{frame}.ktx2", "--width", SIZE, "--msaa", "1",
+                   "--time", "2", "--frames", "2", "--fps", "2")
+    assert proc.returncode == 0, proc.stderr
+    for i in range(2):
+        raw = (tmp_path / f"k_{i}.ktx2").read_bytes()
+        assert struct.unpack_from("<9I", raw, 12)[6] == 6  # faceCount
+    raw = (tmp_path / "k_0.ktx2").read_bytes()
+    offset, length, _ = struct.unpack_from("<3Q", raw, 80)
+    data = np.frombuffer(raw, np.uint8, length, offset).reshape(6, SIZE, SIZE, 4)
+    assert all(np.array_equal(data[i, ..., :3], faces[i]) for i in range(6))

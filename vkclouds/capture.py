@@ -107,16 +107,22 @@ def still(ctx, cfg, path: str, *, use_cache: bool = True) -> None:
     write_image(path, image[..., :3])
 
 
-def animation_writer(cfg, path: str, frames: int, fps: float):
-    """The writer for ``frames`` frames at ``fps`` into ``path``, every check done up front."""
+def check_animation(cfg, frames: int, fps: float) -> None:
+    """ConfigError unless ``frames`` frames at ``fps`` from render.time are a valid animation."""
     from vkclouds.errors import ConfigError
-    from vkclouds.writers import AnimationWriter
 
     if not 1 <= frames <= MAX_FRAMES:
         raise ConfigError(f"an animation needs 1 to {MAX_FRAMES} frames (--duration x --fps, or --frames), got {frames}")
     last = cfg.render.time + (frames - 1) / fps
     if not -1e6 <= last <= 1e6:
         raise ConfigError(f"the last frame's time {last:g} s is beyond render.time's range (-1e6 to 1e6)")
+
+
+def animation_writer(cfg, path: str, frames: int, fps: float):
+    """The writer for ``frames`` frames at ``fps`` into ``path``, every check done up front."""
+    from vkclouds.writers import AnimationWriter
+
+    check_animation(cfg, frames, fps)
     return AnimationWriter(path, fps, frames, (cfg.render.width, cfg.render.height))
 
 
@@ -284,17 +290,34 @@ def panorama_from_cube(faces: list[np.ndarray], width: int) -> np.ndarray:
     return np.clip(c + 0.5, 0, 255).astype(np.uint8)
 
 
-def check_skybox_target(path: str, cubemap: bool, panorama: bool) -> None:
+CUBE_NAMES = ("px", "nx", "py", "ny", "pz", "nz")
+
+
+def check_skybox_target(path: str, cubemap: bool, panorama: bool, frames: int | None = None) -> None:
+    """Every check of a skybox's target before any GPU work; ``frames``: an animated cube map,
+    one cube map a frame (six images each by a {face} pattern, or one .ktx2), the frame number
+    in the name."""
     from pathlib import Path
 
     from vkclouds.errors import ConfigError
-    from vkclouds.writers import check_writable
+    from vkclouds.writers import check_sequence_pattern, check_writable, is_sequence_pattern
 
     if cubemap and panorama:
         raise ConfigError("give either --cubemap or --panorama, not both")
+    if cubemap and frames is not None:
+        ktx2 = Path(path).suffix.lower() == ".ktx2"
+        if "{face}" not in path and not ktx2:
+            raise ConfigError(f"--cubemap writes a .ktx2 cube map or six images named by a {{face}} pattern like sky_{{face}}_%04d.png, got {path!r}")
+        rest = path.replace("{face}", "px")
+        if not is_sequence_pattern(rest):
+            raise ConfigError(f"an animated cube map is one cube map a frame: put the frame number in the name, like "
+                              f"sky_{{face}}_%04d.png or sky_%04d.ktx2, got {path!r}")
+        for name in CUBE_NAMES if "{face}" in path else ("",):
+            check_sequence_pattern(path.replace("{face}", name), frames, None if ktx2 else "still")
+        return
     if cubemap:
         if "{face}" in path:
-            for name in ("px", "nx", "py", "ny", "pz", "nz"):
+            for name in CUBE_NAMES:
                 check_writable(path.replace("{face}", name), "still")
         elif Path(path).suffix.lower() == ".ktx2":
             check_writable(path)
@@ -304,23 +327,51 @@ def check_skybox_target(path: str, cubemap: bool, panorama: bool) -> None:
         check_writable(path, "still")
 
 
-def skybox(ctx, cfg, path: str, *, cubemap: bool, size: int, use_cache: bool = True) -> list[str]:
-    """Write a cube map (``size`` per face) or an equirectangular panorama (``size`` wide); the
-    files written."""
+def write_cube(path: str, faces) -> list[str]:
+    """One cube map: six images by the {face} pattern of ``path``, or one KTX2 cube map."""
     from vkclouds import __version__
     from vkclouds.exports import encode_ktx2_cube
     from vkclouds.writers import write_bytes, write_image
 
+    if "{face}" in path:
+        written = []
+        for name, img in faces:
+            write_image(path.replace("{face}", name), img)
+            written.append(path.replace("{face}", name))
+        return written
+    write_bytes(path, encode_ktx2_cube([img for _, img in faces], f"vkclouds {__version__}"))
+    return [path]
+
+
+def cube_animation(ctx, cfg, path: str, frames: int, fps: float, size: int, *, use_cache: bool = True) -> int:
+    """An animated cube map: for frame i (t = render.time + i / fps) the cube map at ``path``
+    with the frame number filled in (six images or a KTX2 each); returns the files written."""
+    from vkclouds.progress import progress
+    from vkclouds.writers import sequence_path
+
+    face_cfg = replace(cfg, render=replace(cfg.render, width=size, height=size)).validate(ctx.limits.maxImageDimension2D)
+    scene = Scene.open(ctx, face_cfg, use_cache=use_cache)
+    written = 0
+    try:
+        for i in progress(range(frames), total=frames, desc="cube maps", unit="frame"):
+            t_cfg = replace(face_cfg, render=replace(face_cfg.render, time=cfg.render.time + i / fps))
+            faces = cube_faces(ctx, t_cfg, size, scene=scene)
+            # the frame number first ({face} is no frame field), then the face
+            target = path.replace("{face}", "\0FACE\0")
+            target = sequence_path(target, i).replace("\0FACE\0", "{face}")
+            written += len(write_cube(target, faces))
+    finally:
+        scene.close()
+    return written
+
+
+def skybox(ctx, cfg, path: str, *, cubemap: bool, size: int, use_cache: bool = True) -> list[str]:
+    """Write a cube map (``size`` per face) or an equirectangular panorama (``size`` wide); the
+    files written."""
+    from vkclouds.writers import write_image
+
     if cubemap:
-        faces = cube_faces(ctx, cfg, size, use_cache=use_cache)
-        if "{face}" in path:
-            written = []
-            for name, img in faces:
-                write_image(path.replace("{face}", name), img)
-                written.append(path.replace("{face}", name))
-            return written
-        write_bytes(path, encode_ktx2_cube([img for _, img in faces], f"vkclouds {__version__}"))
-        return [path]
+        return write_cube(path, cube_faces(ctx, cfg, size, use_cache=use_cache))
     faces = cube_faces(ctx, cfg, max(16, size // 4), use_cache=use_cache)
     write_image(path, panorama_from_cube([img for _, img in faces], size))
     return [path]

@@ -241,10 +241,21 @@ def cmd_capture(args) -> int:
             capture.panorama_animation(ctx, cfg, writer, frames, args.fps, w, use_cache=not args.no_cache)
         print(f"{args.output}: {frames} panorama frames of {w}x{w // 2} at {args.fps:g} fps ({writer.kind}), {time.perf_counter() - t0:.2f} s")
         return 0
+    if args.cubemap and (args.duration is not None or args.frames is not None) and args.shard is None:
+        if args.duration is not None and args.frames is not None:
+            raise ConfigError("give either --duration or --frames, not both")
+        frames = args.frames if args.frames is not None else int(round(args.duration * args.fps))
+        capture.check_animation(cfg, frames, args.fps)
+        capture.check_skybox_target(args.output, True, args.panorama, frames)
+        size = cfg.render.width
+        with _context(args) as ctx:
+            n = capture.cube_animation(ctx, cfg, args.output, frames, args.fps, size, use_cache=not args.no_cache)
+        print(f"{args.output}: {frames} cube maps of 6 faces of {size}x{size} at {args.fps:g} fps, t = {cfg.render.time:g} .. "
+              f"{cfg.render.time + (frames - 1) / args.fps:g} s, {time.perf_counter() - t0:.2f} s ({n} file(s))")
+        return 0
     if args.cubemap or args.panorama:
-        if args.duration is not None or args.frames is not None or args.shard is not None:
-            raise ConfigError("--cubemap writes one cube map (animated cube maps are not supported yet; --panorama takes --frames)"
-                              if args.cubemap else "--shard does not apply to skyboxes")
+        if args.shard is not None:
+            raise ConfigError("--shard does not apply to skyboxes")
         capture.check_skybox_target(args.output, args.cubemap, args.panorama)
         with _context(args) as ctx:
             written = capture.skybox(ctx, cfg, args.output, cubemap=args.cubemap, size=cfg.render.width, use_cache=not args.no_cache)

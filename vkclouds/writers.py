@@ -294,10 +294,10 @@ def sequence_path(pattern: str, i: int) -> str:
     return pattern.format(frame=i) if "{" in pattern else pattern % i
 
 
-def check_sequence_pattern(pattern: str, frames: int = 1) -> None:
+def check_sequence_pattern(pattern: str, frames: int = 1, kind: str | None = "still") -> None:
     """OutputError unless ``pattern`` holds exactly one frame number ({frame}, {frame:04d} or
-    %04d, nothing else to fill in), names a still format and gives writable names for frame 0
-    and for the last frame."""
+    %04d, nothing else to fill in), names a ``kind`` format (still by default; None: any) and
+    gives writable names for frame 0 and for the last frame."""
     text = str(pattern)
     bad = f"bad sequence pattern {text!r}: "
     if "{" in text:
@@ -319,8 +319,8 @@ def check_sequence_pattern(pattern: str, frames: int = 1) -> None:
         names = [text % i for i in (0, 1)]
     if names[0] == names[1]:
         raise OutputError(bad + "the frame number does not change the file name")
-    check_writable(names[0], "still")
-    check_writable(sequence_path(text, max(0, frames - 1)), "still")
+    check_writable(names[0], kind)
+    check_writable(sequence_path(text, max(0, frames - 1)), kind)
 
 
 # ---------------------------------------------------------------- animations
