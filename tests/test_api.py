@@ -68,6 +68,29 @@ def test_presets_params_and_errors():
         vkclouds.nonesuch  # noqa: B018
 
 
+def test_the_cli_renders_through_the_api(tmp_path, monkeypatch, capsys):
+    """`vkclouds capture` stills and animations are vkclouds.api.Renderer frames, and a bad
+    parameter is the same ConfigError, word for word, from either."""
+    from vkclouds import api
+    from vkclouds.cli import main
+
+    times = []
+    original = api.Renderer.render_config
+    monkeypatch.setattr(api.Renderer, "render_config", lambda self, cfg: times.append(cfg.render.time) or original(self, cfg))
+    small = ["--width", "32", "--height", "18", "--msaa", "1"]
+    assert main(["capture", "-o", str(tmp_path / "a.png"), *small, "--time", "1.5"]) == 0
+    assert times == [1.5]
+    times.clear()
+    assert main(["capture", "-o", str(tmp_path / "f_%02d.png"), *small, "--frames", "3", "--fps", "2"]) == 0
+    assert times == [0.0, 0.5, 1.0]
+    capsys.readouterr()
+    assert main(["capture", "-o", str(tmp_path / "b.png"), *small, "--set", "clouds.displacment=3"]) == 2
+    said = capsys.readouterr().err.strip()
+    with pytest.raises(ConfigError) as err:
+        vkclouds.render(width=32, height=18, overrides={"clouds.displacment": "3"})
+    assert "did you mean clouds.displacement" in str(err.value) and str(err.value) in said, (said, str(err.value))
+
+
 def test_the_readme_example_runs():
     from conftest import ROOT
 

@@ -1,6 +1,6 @@
-"""The Python API: arrays, not files. The CLI's capture and noise jobs are built on the same
-pieces (vkclouds.capture.Scene, vkclouds.noise.volume.generate), and errors are the CLI's
-error classes (vkclouds.errors: ConfigError for a bad parameter, NoVulkanDriver, ...).
+"""The Python API: arrays, not files. `vkclouds capture` renders its stills and animations
+through ``Renderer`` (vkclouds/cli.py); errors are the CLI's error classes (vkclouds.errors:
+ConfigError for a bad parameter, NoVulkanDriver, ...).
 
     import vkclouds
     img = vkclouds.render(width=640, height=360, time=2.0, overrides={"clouds.displacement": 10})
@@ -70,17 +70,21 @@ class Renderer:
 
     def __init__(self, *, preset=None, overrides: dict | None = None, width: int | None = None, height: int | None = None,
                  msaa: int | None = None, camera=None, look_at=None, yaw=None, pitch=None, gpu: str | None = None,
-                 validation: bool | None = None, use_cache: bool = True):
+                 validation: bool | None = None, use_cache: bool = True, ctx=None):
+        """``preset``: a built-in name, a TOML path or a Config; ``ctx``: an open
+        vkclouds.gpu.Context to render on (its owner closes it), else one of our own."""
         from vkclouds.capture import Scene
         from vkclouds.gpu import Context
 
         self.cfg = _config(preset, overrides, width, height, msaa, None, camera, look_at, yaw, pitch)
-        self.ctx = Context(validation=validation, gpu=gpu)
+        self._own_ctx = ctx is None
+        self.ctx = Context(validation=validation, gpu=gpu) if ctx is None else ctx
         try:
             self.cfg = self.cfg.validate(self.ctx.limits.maxImageDimension2D)
             self.scene = Scene.open(self.ctx, self.cfg, use_cache=use_cache)
         except BaseException:
-            self.ctx.close(check=False)
+            if self._own_ctx:
+                self.ctx.close(check=False)
             raise
 
     @property
@@ -91,6 +95,10 @@ class Renderer:
                overrides: dict | None = None) -> np.ndarray:
         """One frame as an (height, width, 4) uint8 sRGB array."""
         cfg = _config(self.cfg, overrides, None, None, None, time, camera, look_at, yaw, pitch)
+        return self.render_config(cfg)
+
+    def render_config(self, cfg) -> np.ndarray:
+        """One frame of a whole Config (of this Renderer's size, msaa, radius, noise and objects)."""
         fixed = (cfg.render.width, cfg.render.height, cfg.render.msaa, cfg.clouds.radius, cfg.clouds.chunk, cfg.noise, cfg.objects)
         if fixed != (self.cfg.render.width, self.cfg.render.height, self.cfg.render.msaa, self.cfg.clouds.radius, self.cfg.clouds.chunk,
                      self.cfg.noise, self.cfg.objects):
@@ -102,7 +110,8 @@ class Renderer:
             self.scene.close()
             self.scene = None
         if getattr(self, "ctx", None) is not None:
-            self.ctx.close()
+            if self._own_ctx:
+                self.ctx.close()
             self.ctx = None
 
     def __enter__(self):
@@ -115,7 +124,8 @@ class Renderer:
             if self.scene is not None:
                 self.scene.close()
                 self.scene = None
-            self.ctx.close(check=False)
+            if self._own_ctx and self.ctx is not None:
+                self.ctx.close(check=False)
             self.ctx = None
 
 

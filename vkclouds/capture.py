@@ -95,15 +95,13 @@ def check_still_target(path: str) -> None:
 
 
 def still(ctx, cfg, path: str, *, use_cache: bool = True) -> None:
-    """Render ``cfg`` once and write it to ``path`` (format from the extension)."""
+    """Render ``cfg`` once (vkclouds.api.Renderer) and write it to ``path`` (format from the
+    extension)."""
+    from vkclouds.api import Renderer
     from vkclouds.writers import write_image
 
-    cfg = cfg.validate(ctx.limits.maxImageDimension2D)
-    scene = Scene.open(ctx, cfg, use_cache=use_cache)
-    try:
-        image = scene.render()
-    finally:
-        scene.close()
+    with Renderer(preset=cfg, ctx=ctx, use_cache=use_cache) as r:
+        image = r.render_config(r.cfg)
     write_image(path, image[..., :3])
 
 
@@ -128,21 +126,16 @@ def animation_writer(cfg, path: str, frames: int, fps: float):
 
 def animation(ctx, cfg, writer, frames: int, fps: float, *, use_cache: bool = True, indices=None) -> int:
     """Frames at t = render.time + i / fps into ``writer`` (GIF, video or image sequence), for i
-    in ``indices`` (default: all); returns how many were rendered."""
-    cfg = cfg.validate(ctx.limits.maxImageDimension2D)
+    in ``indices`` (default: all), rendered by one vkclouds.api.Renderer; returns how many."""
+    from vkclouds.api import Renderer
+    from vkclouds.progress import progress
+
     todo = list(range(frames) if indices is None else indices)
     if not todo:
         return 0
-    from vkclouds.progress import progress
-
-    scene = Scene.open(ctx, cfg, use_cache=use_cache)
-    try:
-        with writer:
-            for i in progress(todo, total=len(todo), desc="frames", unit="frame"):
-                frame_cfg = replace(cfg, render=replace(cfg.render, time=cfg.render.time + i / fps))
-                writer.add(scene.render(frame_cfg)[..., :3], index=i)
-    finally:
-        scene.close()
+    with Renderer(preset=cfg, ctx=ctx, use_cache=use_cache) as r, writer:
+        for i in progress(todo, total=len(todo), desc="frames", unit="frame"):
+            writer.add(r.render(time=cfg.render.time + i / fps)[..., :3], index=i)
     return len(todo)
 
 
