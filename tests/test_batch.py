@@ -6,6 +6,7 @@ from __future__ import annotations
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 from conftest import assert_one_line_error, run_cli
 
@@ -107,3 +108,30 @@ def test_progress_bars_only_on_a_terminal(tmp_path):
     assert "frames:" not in quiet and "it/s" not in quiet and "frame/s" not in quiet
     piped = run_cli("capture", "-o", tmp_path / "h_%03d.png", "--frames", "6", *SMALL)
     assert piped.returncode == 0 and piped.stderr == "" and "frame/s" not in piped.stdout
+
+
+def test_a_big_volume_shows_its_progress_in_slabs(tmp_path):
+    """A volume of 2^28 sub-samples or more is dispatched in z slabs under a progress bar on a
+    terminal (and in one dispatch otherwise); the slabs make the same texels as one dispatch."""
+    out, piped = tmp_path / "big.npy", tmp_path / "piped.npy"
+    args = ["noise", "--size", "256", "--supersample", "4", "--cells", "4", "--no-cache"]  # 256^3 x 64 = 2^30
+    shown = _on_a_terminal([*args, "-o", out], tmp_path)
+    assert "noise:" in shown and "slab" in shown, shown
+    assert run_cli(*args, "-o", piped).returncode == 0
+    a, b = np.load(out), np.load(piped)
+    assert a.shape == (256, 256, 256) and np.array_equal(a, b)
+
+
+def test_slabs_cover_the_dispatch_once(ctx):
+    from vkclouds.noise.params import NoiseParams
+    from vkclouds.noise.volume import NoiseGenerator, slabs
+
+    gen = NoiseGenerator(ctx, NoiseParams(size=40, cells=(2,), supersample=1))
+    try:
+        gz = gen.groups()[2]
+        for parts in (1, 3, 7, 32, 1000):
+            runs = slabs(gen, parts)
+            assert runs[0][0] == 0 and sum(c for _, c in runs) == gz
+            assert all(a + c == b for (a, c), (b, _) in zip(runs, runs[1:], strict=False))
+    finally:
+        gen.close()

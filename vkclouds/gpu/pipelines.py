@@ -183,7 +183,10 @@ class ComputePipeline(_Pipeline):
     """``ComputePipeline(ctx, 'noise.comp', [Binding(0, 'storage_image')], push_size=32, spec={0: 64})``."""
 
     def __init__(self, ctx, shader: str | bytes, bindings: list[Binding] = (), *, push_size: int = 0,
-                 spec: dict | None = None, max_sets: int = 4, layout: PipelineLayout | None = None, label: str | None = None):
+                 spec: dict | None = None, max_sets: int = 4, layout: PipelineLayout | None = None, label: str | None = None,
+                 dispatch_base: bool = False):
+        """``dispatch_base``: the pipeline may be dispatched in parts (``dispatch(base=...)``,
+        vkCmdDispatchBase, Vulkan 1.1 core)."""
         self.bind_point = vk.VK_PIPELINE_BIND_POINT_COMPUTE
         self._setup(ctx, label or (shader if isinstance(shader, str) else "a compute shader"), layout)
         try:
@@ -196,7 +199,8 @@ class ComputePipeline(_Pipeline):
             stage = vk.VkPipelineShaderStageCreateInfo(
                 stage=vk.VK_SHADER_STAGE_COMPUTE_BIT, module=module.handle, pName=entry, pSpecializationInfo=spec_info
             )
-            info = vk.VkComputePipelineCreateInfo(stage=stage, layout=self.layout.layout)
+            flags = 0x10 if dispatch_base else 0  # VK_PIPELINE_CREATE_DISPATCH_BASE_BIT (1.1 core; the vulkan package maps the name to None)
+            info = vk.VkComputePipelineCreateInfo(flags=flags, stage=stage, layout=self.layout.layout)
             handles = call(vk.vkCreateComputePipelines, ctx.device, None, 1, [info], None, what=f"creating the compute pipeline {self.label}")
             del keep, entry
             self._finish(handles[0])
@@ -204,11 +208,16 @@ class ComputePipeline(_Pipeline):
             self.close()
             raise
 
-    def dispatch(self, cmd, groups: tuple[int, int, int], descriptor_set=None, push: bytes | None = None) -> None:
+    def dispatch(self, cmd, groups: tuple[int, int, int], descriptor_set=None, push: bytes | None = None,
+                 base: tuple[int, int, int] | None = None) -> None:
+        """``groups`` workgroups (from workgroup ``base``: a pipeline made with dispatch_base)."""
         self.bind(cmd, descriptor_set)
         if push is not None:
             self.layout.push(cmd, push)
-        vk.vkCmdDispatch(cmd.handle, *groups)
+        if base is None:
+            vk.vkCmdDispatch(cmd.handle, *groups)
+        else:
+            vk.vkCmdDispatchBase(cmd.handle, *base, *groups)
 
 
 @dataclass

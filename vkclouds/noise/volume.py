@@ -61,7 +61,8 @@ class NoiseGenerator(GpuObject):
         t0 = time.perf_counter()
         super().__init__(ctx, "the noise generator")
         try:
-            self.pipeline = self.keep(ComputePipeline(ctx, SHADER, [Binding(0, "storage_image")], push_size=PUSH.size, spec=spec, max_sets=1))
+            self.pipeline = self.keep(ComputePipeline(ctx, SHADER, [Binding(0, "storage_image")], push_size=PUSH.size, spec=spec, max_sets=1,
+                                                      dispatch_base=True))
         except BaseException:
             self.close()
             raise
@@ -74,21 +75,29 @@ class NoiseGenerator(GpuObject):
         lx, ly, lz = self.local
         return (-(-n // lx), -(-n // ly), -(-n // lz))
 
-    def record(self, cmd: CommandBuffer, image, params: NoiseParams | None = None, queries: TimestampQueries | None = None) -> None:
-        """Record the dispatch that fills ``image`` and leaves it ready for sampling."""
+    def record(self, cmd: CommandBuffer, image, params: NoiseParams | None = None, queries: TimestampQueries | None = None,
+               slab: tuple[int, int] | None = None) -> None:
+        """Record the dispatch that fills ``image`` and leaves it ready for sampling; or, with
+        ``slab`` (first z workgroup, count), that part of it (the image goes to GENERAL before
+        the first slab and to SHADER_READ_ONLY after the last: slabs write disjoint texels)."""
         self.alive()
         p = params or self.params
         if self.bound is not image:
             self.set.write_image(0, image)
             self.bound = image
-        transition(cmd, image, "VK_IMAGE_LAYOUT_GENERAL")
-        if queries is not None:
-            queries.reset(cmd)
-            queries.write(cmd, 0)
-        self.pipeline.dispatch(cmd, self.groups(), self.set, push_constants(p))
-        if queries is not None:
-            queries.write(cmd, 1)
-        transition(cmd, image, "VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL")
+        gx, gy, gz = self.groups()
+        first, count = (0, gz) if slab is None else slab
+        last = first + count == gz
+        if first == 0:
+            transition(cmd, image, "VK_IMAGE_LAYOUT_GENERAL")
+            if queries is not None:  # the timestamps span all the slabs (one queue, one timebase)
+                queries.reset(cmd)
+                queries.write(cmd, 0)
+        self.pipeline.dispatch(cmd, (gx, gy, count), self.set, push_constants(p), base=None if slab is None else (0, 0, first))
+        if last:
+            if queries is not None:
+                queries.write(cmd, 1)
+            transition(cmd, image, "VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL")
 
 class NoiseVolume(GpuObject):
     """The generated volume: GPU image + sampler for the renderer (it owns both), the stored
@@ -120,6 +129,27 @@ def channel_means(data: np.ndarray) -> tuple[float, ...]:
     return tuple(float(f[..., c].mean(dtype=np.float64)) for c in range(f.shape[-1]))
 
 
+PROGRESS_SAMPLES = 1 << 28  # sub-samples (voxels x supersample^3) from which a volume shows a progress bar
+
+
+def slabs(gen: NoiseGenerator, parts: int = 32) -> list[tuple[int, int]]:
+    """(first z workgroup, count) runs that split the dispatch into about ``parts`` slabs."""
+    gz = gen.groups()[2]
+    step = max(1, -(-gz // parts))
+    return [(z, min(step, gz - z)) for z in range(0, gz, step)]
+
+
+def progress_slabs(gen: NoiseGenerator):
+    """The slabs to dispatch under a progress bar: for a big volume on a terminal (not --quiet);
+    None: one dispatch."""
+    from vkclouds.progress import enabled, progress
+
+    if gen.params.subsamples < PROGRESS_SAMPLES or not enabled():
+        return None
+    parts = slabs(gen)
+    return progress(parts, total=len(parts), desc="noise", unit="slab")
+
+
 def generate(ctx, params: NoiseParams, *, use_cache: bool = True) -> NoiseVolume:
     """Generate (or fetch from the cache) the volume for ``params`` on ``ctx``'s device."""
     p = params.validate(ctx.limits.maxImageDimension3D)
@@ -143,12 +173,14 @@ def generate(ctx, params: NoiseParams, *, use_cache: bool = True) -> NoiseVolume
             cmd = CommandBuffer(ctx)
             try:
                 t0 = time.perf_counter()
-                cmd.begin()
-                gen.record(cmd, image, p, queries)
-                cmd.end()
-                cmd.submit_and_wait("the noise dispatch")
-                timings["wall_s"] = time.perf_counter() - t0
+                # a big volume on a terminal: in z slabs, a progress bar step each
+                for slab in progress_slabs(gen) or [None]:
+                    cmd.begin()
+                    gen.record(cmd, image, p, queries, slab=slab)
+                    cmd.end()
+                    cmd.submit_and_wait("the noise dispatch")
                 timings["gpu_s"] = queries.seconds()
+                timings["wall_s"] = time.perf_counter() - t0
             finally:
                 cmd.close()
                 queries.close()
