@@ -196,12 +196,13 @@ def write_npy(path, array: np.ndarray) -> None:
 
 
 def write_png16(path, arr: np.ndarray) -> None:
-    """uint16 [H, W, 3 or 4] as a 16-bit RGB(A) PNG, with pypng (Pillow writes 16-bit grey only)."""
+    """uint16 [H, W, 3 or 4] as a 16-bit RGB(A) PNG, with pypng (Pillow writes 16-bit grey only).
+    zlib level 1: on a 128^3 RGBA atlas level 6 took 4.5 s for a file 0.2 % smaller."""
     import png
 
     h, w, c = arr.shape
     rows = np.ascontiguousarray(arr, ">u2").reshape(h, w * c)  # PNG samples are big-endian
-    writer = png.Writer(w, h, greyscale=False, alpha=c == 4, bitdepth=16, compression=6)
+    writer = png.Writer(w, h, greyscale=False, alpha=c == 4, bitdepth=16, compression=1)
     with atomic_path(path, "still") as tmp, open(tmp, "wb") as f:
         writer.write_packed(f, (row.tobytes() for row in rows))
 
