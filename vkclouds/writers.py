@@ -197,7 +197,7 @@ def write_npy(path, array: np.ndarray) -> None:
 
 def write_png16(path, arr: np.ndarray) -> None:
     """uint16 [H, W, 3 or 4] as a 16-bit RGB(A) PNG, with pypng (Pillow writes 16-bit grey only).
-    zlib level 1: on a 128^3 RGBA atlas level 6 took 4.5 s for a file 0.2 % smaller."""
+    zlib level 1: on a 128^3 RGBA atlas level 6 took 4 s for a file 0.2 % smaller."""
     import png
 
     h, w, c = arr.shape
