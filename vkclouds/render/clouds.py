@@ -19,7 +19,7 @@ from vkclouds.gpu.commands import bind_index_buffer, bind_vertex_buffer, draw, d
 from vkclouds.gpu.memory import index_buffer, uniform_buffer, vertex_buffer, volume_image
 from vkclouds.gpu.pipelines import PipelineLayout
 from vkclouds.noise.volume import sea_texels
-from vkclouds.scene.camera import Camera, frustum_planes
+from vkclouds.scene.camera import Camera
 from vkclouds.scene.layouts import FRAME_DTYPE, displacement_bound, fogged_test, frame_uniforms, srgb_to_linear
 from vkclouds.scene.objects import object_vertices
 from vkclouds.scene.plane import (
@@ -246,20 +246,16 @@ class CloudRenderer(GpuObject):
             origin = snap_origin(camera.position[0], camera.position[2])
         u = frame_uniforms(cfg, camera, origin, self.volume.means[0], self.max_level, width, height, self.spread)
         u["pixel_level"] = pixel_level(float(u["layers"][0, 3]))
-        planes = frustum_planes(camera.view_projection(width / height))
+        planes = u["frustum"].astype(np.float64)  # frustum_planes of this frame's view-projection
         bound = displacement_bound(c, self.spread)
         fade_end = c.fade_end * c.far_radius
         visible = self.mesh.visible_patches(planes, origin, c.height, bound, eye=camera.position, fade_end=fade_end)
         rings = []
         if not flat:
             levels = u["rings"][: int(u["level_count"])]
-            fogged = fogged_test(cfg, camera.position)
-            for level in range(1, len(levels)):
-                cell = float(levels[level, 2])
-                variant = ring_variant(levels[level, :2], levels[level - 1, :2], cell)
-                for first, count in self.ring.draws(variant, levels[level, :2], cell, planes, c.height, bound, camera.position, fade_end,
-                                                    fogged):
-                    rings.append((first, count, level))
+            todo = [(level, ring_variant(levels[level, :2], levels[level - 1, :2], float(levels[level, 2])), levels[level, :2],
+                     float(levels[level, 2])) for level in range(1, len(levels))]
+            rings = self.ring.draws(todo, planes, c.height, bound, camera.position, fade_end, fogged_test(cfg, camera.position))
         s.ubo.write(u)
         levels = edge_levels(self.mesh.patch_min[visible], origin, c.height, camera.position, camera.focal_px(height), c.edge_px)
         if flat:

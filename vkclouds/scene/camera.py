@@ -25,6 +25,10 @@ def yaw_pitch(forward) -> tuple[float, float]:
     return math.degrees(math.atan2(f[0], -f[2])), math.degrees(math.asin(max(-1.0, min(1.0, f[1]))))
 
 
+def _cross(a, b) -> np.ndarray:
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]], np.float64)
+
+
 @dataclass(frozen=True)
 class Camera:
     position: tuple[float, float, float]
@@ -56,13 +60,14 @@ class Camera:
         return direction(self.yaw, self.pitch)
 
     def basis(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(right, up, forward); the scene is rendered with it every frame, so no np.cross (its
+        overhead is 30 us a call)."""
         if self.axes is not None:
             return tuple(np.asarray(a, np.float64) for a in self.axes)
         f = self.forward
-        r = np.cross(f, UP)
-        r /= np.linalg.norm(r)
-        u = np.cross(r, f)
-        return r, u, f
+        r = _cross(f, UP)
+        r /= math.sqrt(float(r @ r))
+        return r, _cross(r, f), f
 
     def view(self) -> np.ndarray:
         r, u, f = self.basis()
@@ -114,9 +119,10 @@ def frustum_planes(view_proj: np.ndarray) -> np.ndarray:
 def boxes_visible(planes: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     """Which axis-aligned boxes (M, 3) x (M, 3) are not entirely outside any plane."""
     n = planes[:, :3]
-    # the box corner farthest along each plane normal
-    pv = np.where(n[None, :, :] >= 0, hi[:, None, :], lo[:, None, :])
-    dist = np.einsum("mpk,pk->mp", pv, n) + planes[None, :, 3]
+    lo, hi = np.asarray(lo, np.float64), np.asarray(hi, np.float64)
+    # the signed distance of the box corner farthest along each plane normal: centre . n plus
+    # half-extent . |n| (two small matrix products, no (M, 6, 3) temporary)
+    dist = (lo + hi) @ (0.5 * n.T) + (hi - lo) @ (0.5 * np.abs(n).T) + planes[:, 3]
     return np.all(dist >= 0, axis=1)
 
 

@@ -211,7 +211,8 @@ def frame_uniforms(cfg, camera: Camera, origin, noise_mean: float, max_level: fl
     u["plane_half"] = half
     u["band_px"] = c.band_px
     r, up, f = camera.basis()
-    u["mirrored"] = 1.0 if np.dot(np.cross(r, up), f) > 0 else 0.0
+    handed = (r[1] * up[2] - r[2] * up[1]) * f[0] + (r[2] * up[0] - r[0] * up[2]) * f[1] + (r[0] * up[1] - r[1] * up[0]) * f[2]
+    u["mirrored"] = 1.0 if handed > 0 else 0.0  # (r x up) . f: cube-map faces are left-handed
     u["fog_falloff"] = fog.falloff
     u["screen_size"] = (w, h)
     u["focal_px"] = camera.focal_px(h)

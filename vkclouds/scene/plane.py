@@ -74,33 +74,42 @@ class RingMesh:
     block_lo: list  # per variant: (blocks, 2) min cell corner
     block_hi: list  # per variant: (blocks, 2) max cell corner
 
-    def draws(self, variant: int, origin, cell: float, planes: np.ndarray, height: float, bound: float,
-              eye, fade_end: float, fogged=None) -> list[tuple[int, int]]:
-        """(first index, index count) runs of the blocks of this ring whose box, grown by the
+    def draws(self, rings, planes: np.ndarray, height: float, bound: float, eye, fade_end: float,
+              fogged=None) -> list[tuple[int, int, int]]:
+        """(first index, index count, level) runs of the rings' blocks whose box, grown by the
         displacement bound and the morph's slide, meets the frustum within the fade radius and
         is not wholly in solid fog (``fogged(distance, top height)``, where the sky below the
-        horizon is the same fog colour)."""
-        lo = self.block_lo[variant] * cell + np.asarray(origin)
-        hi = self.block_hi[variant] * cell + np.asarray(origin)
+        horizon is the same fog colour). ``rings``: (level, variant, origin, cell) of each ring;
+        all of them are tested at once (numpy per call, not per ring)."""
+        if not rings:
+            return []
+        level = np.concatenate([np.full(len(self.block_lo[v]), lv) for lv, v, _, _ in rings])
+        cell = np.concatenate([np.full(len(self.block_lo[v]), c, np.float64) for _, v, _, c in rings])[:, None]
+        origin = np.concatenate([np.broadcast_to(np.asarray(o, np.float64), (len(self.block_lo[v]), 2)) for _, v, o, _ in rings])
+        lo = np.concatenate([self.block_lo[v] for _, v, _, _ in rings]) * cell + origin
+        hi = np.concatenate([self.block_hi[v] for _, v, _, _ in rings]) * cell + origin
+        first = np.concatenate([self.block_first[v] for _, v, _, _ in rings])
+        count = np.concatenate([self.block_count[v] for _, v, _, _ in rings])
         n = len(lo)
-        blo = np.stack([lo[:, 0] - cell - bound, np.full(n, height - bound), lo[:, 1] - cell - bound], 1)
+        blo = np.stack([lo[:, 0] - cell[:, 0] - bound, np.full(n, height - bound), lo[:, 1] - cell[:, 0] - bound], 1)
         bhi = np.stack([hi[:, 0] + bound, np.full(n, height + bound), hi[:, 1] + bound], 1)
         keep = boxes_visible(planes, blo, bhi)
-        nearest = np.clip(np.array([eye[0], eye[2]]), lo - cell, hi)
-        across = np.hypot(nearest[:, 0] - eye[0], nearest[:, 1] - eye[2])
+        e = np.array([eye[0], eye[2]])
+        nearest = np.clip(e, lo - cell, hi)
+        across = np.hypot(nearest[:, 0] - e[0], nearest[:, 1] - e[1])
         keep &= across <= fade_end + bound
         if fogged is not None:
             top = height + bound
-            dy = np.maximum(np.maximum(height - bound - eye[1], eye[1] - top), 0.0)
+            dy = max(height - bound - eye[1], eye[1] - top, 0.0)
             keep &= ~fogged(np.hypot(across, dy), top)
-        first, count = self.block_first[variant][keep], self.block_count[variant][keep]
-        runs: list[tuple[int, int]] = []
-        for f, c in zip(first.tolist(), count.tolist(), strict=True):
-            if runs and runs[-1][0] + runs[-1][1] == f:
-                runs[-1] = (runs[-1][0], runs[-1][1] + c)
-            else:
-                runs.append((f, c))
-        return runs
+        level, first, count = level[keep], first[keep], count[keep]
+        if not len(first):
+            return []
+        # merge blocks that follow each other in the index list (same ring, same variant)
+        starts = np.concatenate([[True], (first[1:] != first[:-1] + count[:-1]) | (level[1:] != level[:-1])])
+        idx = np.nonzero(starts)[0]
+        totals = np.add.reduceat(count, idx)
+        return list(zip(first[idx].tolist(), totals.tolist(), level[idx].tolist(), strict=True))
 
 
 def build_ring(half: int, block: int = RING_BLOCK) -> RingMesh:
