@@ -9,11 +9,16 @@ layout(location = 1) in vec3 o_normal;
 layout(location = 2) in vec3 o_albedo;
 layout(location = 0) out vec4 color;
 
+// The fog's estimate of the clouds beyond the drawn sea costs llvmpipe about 5 ms a frame over
+// the default scene's objects: the renderer takes the pipeline without it (false) while no
+// object reaches past the rim fade's start (vkclouds/render/clouds.py).
+layout(constant_id = 2) const bool FOG_BEYOND = true;
+
 void main() {
     vec3 n = normalize(o_normal);
     float wrap = frame.wrap * 0.5;
     float diffuse = clamp((dot(n, frame.sun_dir) + wrap) / (1.0 + wrap), 0.0, 1.0);
     vec3 ambient = mix(frame.bounce_ambient, frame.sky_ambient, n.y * 0.5 + 0.5) * frame.ambient;
     vec3 lit = o_albedo * (frame.sun_color * diffuse + ambient);
-    color = vec4(apply_fog(lit, o_world, true), 1.0);
+    color = vec4(apply_fog(lit, o_world, FOG_BEYOND), 1.0);
 }

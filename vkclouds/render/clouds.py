@@ -10,6 +10,7 @@ instance), the world objects, then the sky where nothing is and the background c
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -52,6 +53,7 @@ TESS_VERTICES_PER_DRAW = 60000
 FAR_MARGIN = 0.9
 LAYER_COUNT_ID = 0  # constant_id of LAYER_COUNT in glsl/include/frame.glsl
 PIXEL_NOISE_ID = 1  # constant_id of PIXEL_NOISE: the far rings look the first layer up per pixel
+FOG_BEYOND_ID = 2  # constant_id of FOG_BEYOND in glsl/objects.frag: the estimate beyond the drawn sea
 CORNER_INPUT = dict(vertex_bindings=((0, 8),), vertex_attributes=((0, 0, "VK_FORMAT_R32G32_SFLOAT", 0),))
 
 
@@ -72,6 +74,7 @@ class Frame:
     flat: bool = False  # indices prepared for the flat baseline instead
     background: bool = True  # draw the background clouds (tests turn them off to compare)
     background_count: int = 0  # billboards to draw (from the config, not read back from the uniforms)
+    objects_beyond: bool = True  # some object reaches past the rim fade's start: the fog's estimate is needed
 
     @property
     def patches(self) -> int:
@@ -117,7 +120,7 @@ class CloudRenderer(GpuObject):
         self.volume, self.samples = volume, samples
         self.max_level = float(ctx.limits.maxTessellationGenerationLevel)
         self.spread = volume.spread(0)
-        self.clouds = self.far = self.ring_pipe = self.far_ring_pipe = self.sky = self.solid = self.background = None
+        self.clouds = self.far = self.ring_pipe = self.far_ring_pipe = self.sky = self.solid = self.solid_near = self.background = None
         self._by_layers: dict[int, tuple] = {}
         try:
             # the first channel with its tangent and binormal differences, one tap a layer
@@ -130,6 +133,10 @@ class CloudRenderer(GpuObject):
             verts = object_vertices(self.objects)
             self.object_count = len(verts)
             self.object_vbuf = self.keep(vertex_buffer(ctx, verts, "the world objects")) if len(verts) else None
+            # each object's centre across and the radius of a circle around it (for the choice of
+            # the object pipeline with or without the estimate beyond the drawn sea)
+            self.object_reach = np.array([[o.position[0], o.position[2], 0.5 * math.hypot(o.size[0], o.size[2] if o.kind == "box" else o.size[0])]
+                                          for o in self.objects], np.float64).reshape(-1, 3)
             self.corner_vbuf = self.keep(vertex_buffer(ctx, self.mesh.lattice, "the cloud-plane corner lattice"))
             self.ring: RingMesh = build_ring(plane_half(radius))
             self.ring_vbuf = self.keep(vertex_buffer(ctx, self.ring.lattice, "the ring lattice"))
@@ -146,7 +153,7 @@ class CloudRenderer(GpuObject):
             self.layer_count = layers
             # pipelines of other layer counts (the count is a specialisation constant, see
             # glsl/include/frame.glsl), kept so the viewer's 5/6 keys switch without a wait
-            self.clouds, self.far, self.ring_pipe, self.far_ring_pipe, self.sky, self.solid, self.background = self._pipelines(wireframe)
+            self.clouds, self.far, self.ring_pipe, self.far_ring_pipe, self.sky, self.solid, self.solid_near, self.background = self._pipelines(wireframe)
             self.flat = None
         except BaseException:
             self.close()
@@ -170,8 +177,10 @@ class CloudRenderer(GpuObject):
                                          layout=self.layout, spec={**spec, PIXEL_NOISE_ID: True}, label="the far-ring pipeline"))
             made.append(GraphicsPipeline(ctx, SKY_STAGES, rp, GraphicsState(samples=n, depth_write=False, depth_compare="VK_COMPARE_OP_LESS_OR_EQUAL"),
                                          layout=self.layout, spec=spec, label="the sky pipeline"))
-            made.append(GraphicsPipeline(ctx, OBJECT_STAGES, rp, GraphicsState(samples=n, polygon_mode=mode, cull_mode="VK_CULL_MODE_NONE", **OBJECT_INPUT),
-                                         layout=self.layout, spec=spec, label="the world-object pipeline"))
+            objects = GraphicsState(samples=n, polygon_mode=mode, cull_mode="VK_CULL_MODE_NONE", **OBJECT_INPUT)
+            made.append(GraphicsPipeline(ctx, OBJECT_STAGES, rp, objects, layout=self.layout, spec=spec, label="the world-object pipeline"))
+            made.append(GraphicsPipeline(ctx, OBJECT_STAGES, rp, objects, layout=self.layout, spec={**spec, FOG_BEYOND_ID: False},
+                                         label="the near world-object pipeline"))
             made.append(GraphicsPipeline(ctx, BACKGROUND_STAGES, rp,
                                          GraphicsState(samples=n, depth_write=False, depth_compare="VK_COMPARE_OP_LESS_OR_EQUAL", blend=True),
                                          layout=self.layout, spec=spec, label="the background-cloud pipeline"))
@@ -182,7 +191,7 @@ class CloudRenderer(GpuObject):
         return tuple(self.keep(p) for p in made)
 
     def _current(self) -> tuple:
-        return (self.clouds, self.far, self.ring_pipe, self.far_ring_pipe, self.sky, self.solid, self.background)
+        return (self.clouds, self.far, self.ring_pipe, self.far_ring_pipe, self.sky, self.solid, self.solid_near, self.background)
 
     def _drop_cached(self) -> None:
         cached = getattr(self, "_by_layers", {})
@@ -194,7 +203,7 @@ class CloudRenderer(GpuObject):
         """Install ``new`` for the current layer count; every other pipeline set is dropped (they
         were built with the old shaders or fill mode)."""
         old = self._current()
-        self.clouds, self.far, self.ring_pipe, self.far_ring_pipe, self.sky, self.solid, self.background = new
+        self.clouds, self.far, self.ring_pipe, self.far_ring_pipe, self.sky, self.solid, self.solid_near, self.background = new
         for p in old:
             p.close()
         self._drop_cached()
@@ -207,7 +216,7 @@ class CloudRenderer(GpuObject):
             return
         new = self._by_layers.pop(layers, None) or self._pipelines(self.wireframe, layers)
         self._by_layers[self.layer_count] = self._current()
-        self.clouds, self.far, self.ring_pipe, self.far_ring_pipe, self.sky, self.solid, self.background = new
+        self.clouds, self.far, self.ring_pipe, self.far_ring_pipe, self.sky, self.solid, self.solid_near, self.background = new
         self.layer_count = layers
 
     def set_wireframe(self, on: bool) -> None:
@@ -272,8 +281,11 @@ class CloudRenderer(GpuObject):
             s.tri_indices.write(patch_indices(far_idx, self.mesh))
         fog = tuple(float(x) for x in srgb_to_linear(cfg.fog.color))
         bg = cfg.background.count if cfg.background.enabled else 0
+        reach = self.object_reach
+        beyond = bool(len(reach)) and bool(np.any(np.hypot(reach[:, 0] - camera.position[0], reach[:, 1] - camera.position[2]) + reach[:, 2]
+                                                  >= c.fade_start * c.far_radius))
         return Frame(slot, camera, origin, u, len(near_idx), draws, len(far_idx), rings, int(u["pixel_level"]),
-                     fog, flat, background_count=bg)
+                     fog, flat, background_count=bg, objects_beyond=beyond)
 
     def record(self, cmd, frame: Frame) -> None:
         """Inside a render pass: the tessellated patches, the far patches (or, for a frame prepared
@@ -301,7 +313,7 @@ class CloudRenderer(GpuObject):
                     bound = pipe
                 draw_indexed(cmd, count, first, instance=level)
         if self.object_vbuf is not None:
-            self.solid.bind(cmd, s.set)
+            (self.solid if frame.objects_beyond else self.solid_near).bind(cmd, s.set)
             bind_vertex_buffer(cmd, self.object_vbuf)
             draw(cmd, self.object_count)
         self.sky.bind(cmd, s.set)
@@ -313,7 +325,7 @@ class CloudRenderer(GpuObject):
             draw(cmd, 6 * count)
 
     def _before_close(self) -> None:
-        self.clouds = self.far = self.ring_pipe = self.far_ring_pipe = self.sky = self.solid = self.background = None
+        self.clouds = self.far = self.ring_pipe = self.far_ring_pipe = self.sky = self.solid = self.solid_near = self.background = None
         self._by_layers = {}
 
 
