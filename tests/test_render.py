@@ -248,6 +248,7 @@ def test_bench_render_json_is_consistent(ctx):
             assert k in e, k
         assert abs(e["flat_ratio"] - e["frame_ms"] / e["flat_ms"]) < 1e-9
         assert abs(e["fps"] - 1000.0 / e["wall_ms"]) < 1e-6 * e["fps"]
+        assert 0 < e["cpu_ms"] < e["wall_ms"]  # the CPU's part, without the wait for the GPU
         assert e["frame_ms"] > 0 and e["primitives"] > 0
     assert {(e["msaa"], e["camera"]) for e in r["entries"]} == {(m, c) for m in (1, 4) for c in ("default", "worst", "high", "level")}
     bad = run_cli("bench", "render", "--sizes", "160by90")

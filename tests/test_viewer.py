@@ -163,7 +163,7 @@ def test_screenshot_matches_capture(display, tmp_path):
     proc = start_viewer(display, "--frames", "5", "--paused", "--time", "3", "--width", "320", "--height", "180", "--screenshot", shot,
                         "--stats")
     m, out, _ = finish(proc)
-    assert re.search(r"median frame [\d.]+ ms = [\d.]+ fps over 3 frames \(wait [\d.]+ ms, acquire", out), out  # the first two left out
+    assert re.search(r"median frame [\d.]+ ms = [\d.]+ fps over 3 frames \(wait [\d.]+ ms, acquire .*, cpu [\d.]+ ms\)", out), out  # the first two left out
     assert int(m[7]) == 5 and (int(m[8]), int(m[9])) == (320, 180) and "1x MSAA" in out  # MSAA 1 by default on lavapipe
     proc = run_cli("capture", "-o", cap, "--time", "3", "--width", "320", "--height", "180", "--msaa", "1")
     assert proc.returncode == 0, proc.stderr

@@ -231,15 +231,19 @@ def bench_render(ctx, *, sizes=((1280, 720), (1920, 1080)), msaas=(1, 4), camera
                     for cam in cameras:
                         cfg = apply_overrides(sized, RENDER_CAMERAS[cam]).validate()
                         times = {False: ([], []), True: ([], [])}
+                        cpu = []
                         for i in range(warmup + frames):
                             for flat in (False, True):
                                 t0 = time.perf_counter()
                                 frame = scene.prepare(cfg, flat=flat)
+                                prepared = time.perf_counter() - t0
                                 scene.submit(frame, queries=queries)
                                 wall = time.perf_counter() - t0
                                 if i >= warmup:
                                     times[flat][0].append(queries.seconds())
                                     times[flat][1].append(wall)
+                                    if not flat:  # the CPU's part: culling, uniforms, recording, the submission
+                                        cpu.append(prepared + scene.last_cpu_s)
                         frame = scene.prepare(cfg)
                         scene.submit(frame, stats=stats)
                         st = stats.results()
@@ -258,7 +262,7 @@ def bench_render(ctx, *, sizes=((1280, 720), (1920, 1080)), msaas=(1, 4), camera
                                      "radius_ratio": by_radius[8000][0] / by_radius[1000][0]}
                         entries.append({
                             "width": w, "height": h, "msaa": msaa, "camera": cam,
-                            "fps": 1.0 / wall, "frame_ms": gpu * 1e3, "wall_ms": wall * 1e3,
+                            "fps": 1.0 / wall, "frame_ms": gpu * 1e3, "wall_ms": wall * 1e3, "cpu_ms": _median(cpu) * 1e3,
                             "flat_ms": flat_gpu * 1e3, "flat_wall_ms": flat_wall * 1e3, "flat_ratio": gpu / flat_gpu,
                             "tess_eval_invocations": st["tess_eval_invocations"], "primitives": st["clipping_invocations"],
                             "tessellated_patches": frame.near, "far_patches": frame.far, "ring_cells": frame.ring_cells,
@@ -310,12 +314,12 @@ def capture_command_time(repeats: int = 3) -> float:
 
 
 def format_render_table(r: dict) -> str:
-    head = (f"{'size':>10} {'msaa':>4} {'camera':>8} {'fps':>6} {'frame ms':>9} {'wall ms':>8} {'flat ms':>8} {'ratio':>6} "
+    head = (f"{'size':>10} {'msaa':>4} {'camera':>8} {'fps':>6} {'frame ms':>9} {'wall ms':>8} {'cpu ms':>7} {'flat ms':>8} {'ratio':>6} "
             f"{'empty ms':>8} {'TES inv':>8} {'prims':>7} {'tess/far patches':>17}")
     lines = [f"device: {r['device']} ({r['driver']})", head]
     for e in r["entries"]:
         lines.append(
-            f"{e['width']:>5}x{e['height']:<4} {e['msaa']:>4} {e['camera']:>8} {e['fps']:>6.1f} {e['frame_ms']:>9.2f} {e['wall_ms']:>8.2f} "
+            f"{e['width']:>5}x{e['height']:<4} {e['msaa']:>4} {e['camera']:>8} {e['fps']:>6.1f} {e['frame_ms']:>9.2f} {e['wall_ms']:>8.2f} {e['cpu_ms']:>7.2f} "
             f"{e['flat_ms']:>8.2f} {e['flat_ratio']:>6.2f} {e.get('empty_pass_ms', float('nan')):>8.3f} {e['tess_eval_invocations']:>8} {e['primitives']:>7} "
             f"{e['tessellated_patches']:>8}/{e['far_patches']:<8}"
         )

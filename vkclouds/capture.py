@@ -5,6 +5,7 @@ vkclouds.writers, atomically)."""
 from __future__ import annotations
 
 import logging
+import time
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -59,6 +60,9 @@ class Scene:
         return self.renderer.prepare(cfg, Camera.from_config(cfg.camera), self.target.width, self.target.height, flat=flat, origin=origin)
 
     def submit(self, frame, *, stats=None, queries=None) -> None:
+        """Record and submit ``frame``, then wait for it; ``last_cpu_s`` is the CPU's part
+        (recording and the submission, not the wait)."""
+        t0 = time.perf_counter()
         cmd = self.cmd
         cmd.begin()
         if queries is not None:
@@ -68,7 +72,9 @@ class Scene:
         if queries is not None:
             queries.write(cmd, 1)
         cmd.end()
-        cmd.submit_and_wait("a cloud frame")
+        cmd.submit("a cloud frame")
+        self.last_cpu_s = time.perf_counter() - t0
+        cmd.wait_done("a cloud frame")
 
     def close(self) -> None:
         for name in ("cmd", "renderer", "target", "volume"):

@@ -70,7 +70,9 @@ class Viewer:
         self.want_wire = None
         self.primitives = 0
         # seconds per frame, for --stats
-        self.spent = {k: deque(maxlen=STATS_FRAMES) for k in ("wait", "acquire", "record", "present")}
+        # cpu: everything the CPU does for a frame but wait (input and fly, culling, uniforms,
+        # recording, the submission); acquire and present are the driver's and may wait too
+        self.spent = {k: deque(maxlen=STATS_FRAMES) for k in ("wait", "acquire", "record", "present", "cpu")}
 
     # ------------------------------------------------------------------ config edits from keys
     def camera(self) -> Camera:
@@ -256,7 +258,8 @@ class Viewer:
             if not sc.present(rendered[slot]):
                 sc.rebuild(*glfw.get_framebuffer_size(window))
             t_end = time.perf_counter()
-            for key, dt_ in (("wait", t_acq - t_wait), ("acquire", t_rec - t_acq), ("record", t_pre - t_rec), ("present", t_end - t_pre)):
+            for key, dt_ in (("wait", t_acq - t_wait), ("acquire", t_rec - t_acq), ("record", t_pre - t_rec), ("present", t_end - t_pre),
+                             ("cpu", (t_wait - now) + (t_pre - t_rec))):
                 self.spent[key].append(dt_)
             n += 1
             spent = time.perf_counter() - now

@@ -68,30 +68,37 @@ class Buffer(GpuObject):
                 raise
             self.handle = self.own("VkBuffer", req_buf, lambda h: vk.vkDestroyBuffer(dev, h, None))
             call(vk.vkBindBufferMemory, dev, self.handle, self.memory, 0, what=f"binding memory for {what}")
+            self._view = None
+            if memory == HOST:
+                # mapped once for its lifetime (coherent memory: no flush), unmapped before the
+                # memory is freed: a frame's uniforms and index lists are a plain numpy copy
+                mapped = call(vk.vkMapMemory, dev, self.memory, 0, self.size, 0, what=f"mapping {what}")
+                self._view = np.frombuffer(mapped, dtype=np.uint8, count=self.size)
+                self.own("mapping", self.memory, self._unmap)  # LIFO: unmapped before buffer and memory go
         except BaseException:
             self.close()
             raise
+
+    def _unmap(self, memory) -> None:
+        self._view = None
+        vk.vkUnmapMemory(self.ctx.device, memory)
+
+    def _host_view(self) -> np.ndarray:
+        if self._view is None:
+            raise DeviceLimitError(f"{self.what} is device-local: it has no host mapping")
+        return self._view
 
     def write(self, data, offset: int = 0) -> None:
         self.alive()
         raw = np.ascontiguousarray(data).view(np.uint8).reshape(-1)
         if offset + raw.nbytes > self.size:
             raise DeviceLimitError(f"{self.what}: write of {raw.nbytes} bytes at {offset} overflows {self.size}")
-        mapped = call(vk.vkMapMemory, self.ctx.device, self.memory, offset, raw.nbytes, 0, what=f"mapping {self.what}")
-        try:
-            np.frombuffer(mapped, dtype=np.uint8)[:] = raw
-        finally:
-            vk.vkUnmapMemory(self.ctx.device, self.memory)
+        self._host_view()[offset:offset + raw.nbytes] = raw
 
     def read(self, dtype=np.uint8, offset: int = 0, nbytes: int | None = None) -> np.ndarray:
         self.alive()
         nbytes = self.size - offset if nbytes is None else nbytes
-        mapped = call(vk.vkMapMemory, self.ctx.device, self.memory, offset, nbytes, 0, what=f"mapping {self.what}")
-        try:
-            out = np.frombuffer(mapped, dtype=np.uint8).copy()  # copy before unmapping: it is a view
-        finally:
-            vk.vkUnmapMemory(self.ctx.device, self.memory)
-        return out.view(dtype)
+        return self._host_view()[offset:offset + nbytes].copy().view(dtype)
 
 
 def _allocate(owner: GpuObject, size: int, mtype: int, what: str):
