@@ -164,13 +164,22 @@ def haze(fog, plane_height: float, y0: float, y1) -> np.ndarray:
     return mean
 
 
+FOG_CULL = 0.98  # the fog amount from which the sea is not drawn: within 0.6/255 of the fog-coloured sky there
+
+
 def fogged_test(cfg, eye):
     """``fogged(distance, top)``: True where everything ``distance`` m or more from ``eye`` and at
-    most ``top`` m high is in solid fog (the thinnest haze on the way is that towards the top)."""
+    most ``top`` m high is at least FOG_CULL fogged (the thinnest haze on the way is that towards
+    the top), so that the fog-coloured sky below the horizon can show instead."""
     fog, h = cfg.fog, cfg.clouds.height
+    # smoothstep(start, end, x) >= FOG_CULL from x = start + t (end - start), 3t^2 - 2t^3 = FOG_CULL
+    t = 0.5
+    for _ in range(40):
+        t -= (3 * t * t - 2 * t**3 - FOG_CULL) / (6 * t - 6 * t * t)
+    limit = fog.start + t * (fog.end - fog.start)
 
     def fogged(distance, top):
-        return np.asarray(distance) * haze(fog, h, eye[1], top) >= fog.end
+        return np.asarray(distance) * haze(fog, h, eye[1], top) >= limit
 
     return fogged
 
