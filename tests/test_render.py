@@ -84,9 +84,10 @@ def test_time_moves_the_clouds(scene):
 def test_no_popping_when_the_origin_snaps(scene):
     base = ["camera.look_at=none", "camera.yaw=10", "camera.pitch=-20"]
     a = scene.render(cfg(*base, "camera.position=0.3,13,0"), origin=(0, 0))
-    b = scene.render(cfg(*base, "camera.position=0.3,13,0"), origin=(1, 0))
-    # the same world, drawn from planes whose origins differ by a metre: the same interior (the
-    # bottom third, well inside the radius; only the rim's fade follows the origin)
+    b = scene.render(cfg(*base, "camera.position=0.3,13,0"), origin=(2, 0))
+    # the same world, drawn from 1 m levels whose origins differ by one snap step (2 m; the ring
+    # around it keeps its origin, so its hole moves by one of its cells): the same interior (the
+    # bottom third, well inside the level)
     inner = (slice(2 * H // 3, H), slice(0, W))
     assert np.abs(a[inner].astype(int) - b[inner].astype(int)).max() <= 2
 

@@ -149,10 +149,10 @@ def build_ring(half: int, block: int = RING_BLOCK) -> RingMesh:
 
 def ring_variant(origin, inner_origin, cell: float) -> int:
     """Which of the four index lists: where the hole (level l - 1's square) sits in the ring."""
-    dx = int(round((inner_origin[0] - origin[0]) / cell))
-    dz = int(round((inner_origin[1] - origin[1]) / cell))
-    assert dx in (0, 1) and dz in (0, 1), (origin, inner_origin, cell)
-    return 2 * dz + dx
+    fx, fz = (inner_origin[0] - origin[0]) / cell, (inner_origin[1] - origin[1]) / cell
+    if fx not in (0.0, 1.0) or fz not in (0.0, 1.0):
+        raise ValueError(f"the level inside the ring at {tuple(origin)} ({cell:g} m cells) is off its grid: {tuple(inner_origin)}")
+    return int(2 * fz + fx)
 
 
 @dataclass
