@@ -85,17 +85,6 @@ class Frame:
         return sum(count for _, count, _ in self.rings) // 6
 
 
-def pixel_level(feature: float) -> int:
-    """The first ring whose cells are too coarse to carry the first layer's features (``feature``
-    m apart; glsl/include/sea.glsl's band_weight) without a visible loss: beyond its inner edge
-    the first layer's normal and occlusion are looked up per pixel, inside the vertices carry
-    it whole, so the light is continuous across that edge."""
-    level = 2
-    while 2.0**level < 0.9 * feature:  # a cell of 0.9 features still carries 99.6 % of it
-        level += 1
-    return level
-
-
 class _Slot:
     """Per-frame-in-flight resources: uniforms, index lists (tessellated and flat), descriptor set."""
 
@@ -254,7 +243,6 @@ class CloudRenderer(GpuObject):
         if origin is None:  # tests force another origin to show that it does not change the picture
             origin = snap_origin(camera.position[0], camera.position[2])
         u = frame_uniforms(cfg, camera, origin, self.volume.means[0], self.max_level, width, height, self.spread)
-        u["pixel_level"] = pixel_level(float(u["layers"][0, 3]))
         planes = u["frustum"].astype(np.float64)  # frustum_planes of this frame's view-projection
         bound = displacement_bound(c, self.spread)
         fade_end = c.fade_end * c.far_radius

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from vkclouds.scene.camera import Camera, frustum_planes
-from vkclouds.scene.plane import level_count, level_origins, morph_band, plane_half
+from vkclouds.scene.plane import level_count, level_origins, morph_band, pixel_level, plane_half
 
 MAX_LAYERS = 4
 MAX_LEVELS = 16  # the 1 m plane and up to 15 rings (clouds.far_radius / clouds.radius <= 2^14)
@@ -212,6 +212,7 @@ def frame_uniforms(cfg, camera: Camera, origin, noise_mean: float, max_level: fl
     for i in range(levels):
         u["rings"][i] = (*origins[i], 2.0**i, 1.0 if i < levels - 1 else 0.0)
     u["level_count"] = levels
+    u["pixel_level"] = pixel_level(feature_size(cfg, c.layers[0]))
     u["beyond_cell"] = 2.0**levels
     half = plane_half(c.radius)
     u["morph_start"], u["morph_end"] = morph_band(half)
