@@ -12,7 +12,6 @@ import pytest
 from vkclouds.capture import Scene
 from vkclouds.config import Config, WorldObject, apply_overrides
 from vkclouds.scene.camera import Camera
-from vkclouds.scene.layouts import srgb_to_linear
 from vkclouds.scene.plane import build_ring, level_count, level_origins, morph_band, plane_half, ring_variant
 
 W, H = 640, 360
@@ -129,7 +128,7 @@ def test_from_below_the_layer_the_underside_is_a_ceiling(scene, cam):
     img = scene.render(cfg(*cam)).astype(float)
     g = grey(img)
     cam_ = Camera.from_config(cfg(*cam).camera)
-    horizon = cam_.project(cam_.position + np.array([0.0, 0.0, -1.0e6]) * 0 + forward_far(cam_), W, H)[1]
+    horizon = cam_.project(cam_.position + forward_far(cam_), W, H)[1]
     if cam[-1].endswith("=-30"):
         assert g.std() < 0.02  # haze below, no sea
         return
@@ -140,17 +139,12 @@ def test_from_below_the_layer_the_underside_is_a_ceiling(scene, cam):
 
 
 def forward_far(cam):
-    """A point on the plane's height far ahead of the camera (the horizon's row)."""
-    f = cam.forward if hasattr(cam, "forward") else None
-    yaw = np.radians(cam.yaw) if hasattr(cam, "yaw") else 0.0
-    if f is not None:
-        d = np.array([f[0], 0.0, f[2]])
-        d /= np.linalg.norm(d)
-    else:
-        d = np.array([np.sin(yaw), 0.0, -np.cos(yaw)])
-    p = cam.position + d * 1.0e5
+    """From the camera to a point at the plane's height far ahead (the horizon's row)."""
+    f = cam.forward
+    d = np.array([f[0], 0.0, f[2]]) / np.hypot(f[0], f[2])
+    p = np.asarray(cam.position, np.float64) + d * 1.0e5
     p[1] = 0.0
-    return p - cam.position
+    return p - np.asarray(cam.position, np.float64)
 
 
 # ---------------------------------------------------------------- GPU: no popping, no shimmer
@@ -202,8 +196,7 @@ def test_a_pillar_250_m_away_stands_in_visible_cloud(ctx):
     obj = np.abs(pil - plain)[..., :3].max(axis=2) > 12
     cols = np.nonzero(obj.sum(axis=0) >= 3)[0]
     assert len(cols) >= 5
-    fog = np.round(255 * srgb_to_linear(base.fog.color) ** (1 / 2.2))  # about the sRGB fog colour
-    fog = np.array(base.fog.color) * 255
+    fog = np.array(base.fog.color) * 255  # the sRGB fog colour
     bad = []
     for x in cols:
         lowest = np.nonzero(obj[:, x])[0].max()
