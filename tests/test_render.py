@@ -144,7 +144,10 @@ def test_lod_falls_as_the_camera_rises_and_stays_within_the_limit(ctx, scene):
         # the 2 m grid get level 1, and fewer points)
         alone = cfg(*look, "camera.position=0,6,0", "clouds.edge_px=1", "clouds.max_level=2", "clouds.far_radius=32")
         scene.render(alone, stats=stats)
-        assert stats.results()["tess_eval_invocations"] == scene.last_frame.near * 16
+        tes, near = stats.results()["tess_eval_invocations"], scene.last_frame.near
+        # 16 points for every patch the control shader keeps (the culling pass keeps a few more,
+        # with a little slack against rounding; the control shader culls those to level 0)
+        assert tes % 16 == 0 and 0.99 * near * 16 <= tes <= near * 16, (tes, near)
         scene.render(apply_overrides(alone, ["clouds.far_radius=4000"]), stats=stats)
         assert stats.results()["tess_eval_invocations"] < scene.last_frame.near * 16
     finally:

@@ -11,7 +11,7 @@ from vkclouds.config import Config, apply_overrides
 from vkclouds.errors import ConfigError
 from vkclouds.scene.camera import Camera, boxes_visible, frustum_planes
 from vkclouds.scene.layouts import FRAME_DTYPE, FRAME_OFFSETS, displacement_bound
-from vkclouds.scene.plane import batches, build_plane, edge_levels, patch_indices, snap_origin, tess_vertex_bound
+from vkclouds.scene.plane import build_plane, edge_levels, snap_origin, tess_vertex_bound
 
 
 def test_projection_follows_vulkan_conventions():
@@ -71,8 +71,7 @@ def test_plane_mesh_is_a_square_of_unit_patches_in_chunks():
     assert mesh.chunk_count.sum() == mesh.patches and np.all(mesh.chunk_count <= 16)
     # the lattice indices reproduce the corners
     np.testing.assert_array_equal(mesh.lattice[mesh.corner_index].reshape(-1, 2), mesh.corners)
-    tri = patch_indices(np.array([0, 5]), mesh)
-    assert tri.dtype == np.uint32 and len(tri) == 12
+    assert mesh.corner_index.dtype == np.uint32 and mesh.corner_index.shape == (mesh.patches, 4)
 
 
 def test_far_patches_have_level_one_on_every_edge():
@@ -153,11 +152,7 @@ def test_set_overrides_and_errors():
         apply_overrides(Config(), ["render.msaa=2"]).validate()
 
 
-def test_tessellated_draws_stay_under_the_vertex_budget():
+def test_tessellated_vertex_bound_of_a_patch():
     levels = np.array([[1, 1, 1, 1], [64, 3, 3, 3], [4.2, 1, 1, 1], [100, 1, 1, 1]], float)
     bound = tess_vertex_bound(levels, 64.0)
     assert list(bound) == [9, 67**2, 49, 67**2]  # levels 1, 65 (odd), 5, clamped 65
-    runs = batches(np.array([30, 30, 30, 50, 10, 90]), 100)
-    assert runs == [(0, 3), (3, 2), (5, 1)]
-    assert batches(np.array([150.0]), 100) == [(0, 1)]  # one item over budget still gets a draw
-    assert batches(np.array([]), 100) == []

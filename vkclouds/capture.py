@@ -11,6 +11,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from vkclouds.gpu import CommandBuffer
+from vkclouds.gpu.commands import RecordedCommands
 from vkclouds.gpu.targets import OffscreenTarget
 from vkclouds.noise.volume import generate
 from vkclouds.render.clouds import CloudRenderer, record_frame
@@ -28,11 +29,12 @@ class Scene:
     volume: object = None
     target: object = None
     renderer: object = None
-    cmd: object = None
+    cmd: object = None  # for one-off work (benchmarks' empty pass)
+    frames: object = None  # RecordedCommands of the frames
     last_frame: object = None
 
     @classmethod
-    def open(cls, ctx, cfg, *, use_cache: bool = True, wireframe: bool = False) -> Scene:
+    def open(cls, ctx, cfg, *, use_cache: bool = True, wireframe: bool = False, draw_path: str | None = None) -> Scene:
         cfg = cfg.validate(ctx.limits.maxImageDimension2D)
         s = cls(ctx, cfg)
         try:
@@ -41,43 +43,51 @@ class Scene:
             s.target = OffscreenTarget(ctx, r.width, r.height, samples=r.msaa)
             s.renderer = CloudRenderer(ctx, s.volume, s.target.render_pass, r.msaa, radius=cfg.clouds.radius,
                                        chunk=cfg.clouds.chunk, wireframe=wireframe, objects=cfg.objects,
-                                       layers=len(cfg.clouds.layers))
+                                       layers=len(cfg.clouds.layers), draw_path=draw_path)
             s.cmd = CommandBuffer(ctx)
+            s.frames = RecordedCommands(ctx, "the scene's frame commands")
         except BaseException:
             s.close()
             raise
         return s
 
-    def render(self, cfg=None, *, stats=None, flat: bool = False, queries=None, origin=None) -> np.ndarray:
-        """Render one frame with ``cfg`` (same size, sample count and plane radius) -> uint8 [H, W, 4]."""
+    def render(self, cfg=None, *, stats=None, flat: bool = False, queries=None, origin=None, keep_all: bool = False) -> np.ndarray:
+        """Render one frame with ``cfg`` (same size, sample count and plane radius) -> uint8 [H, W, 4];
+        ``keep_all``: without culling (every patch and ring block drawn)."""
         cfg = (cfg or self.cfg).validate(self.ctx.limits.maxImageDimension2D)
-        frame = self.prepare(cfg, flat=flat, origin=origin)
+        frame = self.prepare(cfg, flat=flat, origin=origin, keep_all=keep_all)
         self.submit(frame, stats=stats, queries=queries)
         self.last_frame = frame
         return self.target.readback()
 
-    def prepare(self, cfg, flat: bool = False, origin=None):
-        return self.renderer.prepare(cfg, Camera.from_config(cfg.camera), self.target.width, self.target.height, flat=flat, origin=origin)
+    def prepare(self, cfg, flat: bool = False, origin=None, keep_all: bool = False):
+        return self.renderer.prepare(cfg, Camera.from_config(cfg.camera), self.target.width, self.target.height, flat=flat, origin=origin,
+                                     keep_all=keep_all)
 
     def submit(self, frame, *, stats=None, queries=None) -> None:
-        """Record and submit ``frame``, then wait for it; ``last_cpu_s`` is the CPU's part
-        (recording and the submission, not the wait)."""
+        """Submit ``frame`` (recording it only when its commands differ from the last ones: see
+        CloudRenderer.record_key), then wait for it; ``last_cpu_s`` is the CPU's part (any
+        recording and the submission, not the wait)."""
         t0 = time.perf_counter()
-        cmd = self.cmd
-        cmd.begin()
-        if queries is not None:
-            queries.reset(cmd)
-            queries.write(cmd, 0, stage="top")
-        record_frame(cmd, self.target, self.renderer, frame, stats=stats)
-        if queries is not None:
-            queries.write(cmd, 1)
-        cmd.end()
+
+        def record(cmd):
+            if queries is not None:
+                queries.reset(cmd)
+                queries.write(cmd, 0, stage="top")
+            record_frame(cmd, self.target, self.renderer, frame, stats=stats)
+            if queries is not None:
+                queries.write(cmd, 1)
+
+        # one buffer for the sea and one for the flat baseline, so a benchmark that interleaves
+        # them records each once
+        place = (frame.flat, stats is not None, queries is not None)
+        cmd = self.frames.get(place, (self.renderer.record_key(frame), id(stats), id(queries)), record)
         cmd.submit("a cloud frame")
         self.last_cpu_s = time.perf_counter() - t0
         cmd.wait_done("a cloud frame")
 
     def close(self) -> None:
-        for name in ("cmd", "renderer", "target", "volume"):
+        for name in ("frames", "cmd", "renderer", "target", "volume"):
             obj = getattr(self, name)
             if obj is not None:
                 obj.close()

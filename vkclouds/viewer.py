@@ -171,8 +171,8 @@ class Viewer:
             glfw.terminate()
 
     def _run_window(self, glfw) -> dict:
-        from vkclouds.gpu import CommandBuffer, Context
-        from vkclouds.gpu.commands import PipelineStatistics
+        from vkclouds.gpu import Context
+        from vkclouds.gpu.commands import PipelineStatistics, RecordedCommands
         from vkclouds.gpu.context import RENDER
         from vkclouds.gpu.swapchain import Semaphore, Swapchain, create_surface
         from vkclouds.noise.volume import generate
@@ -200,7 +200,7 @@ class Viewer:
                 renderer = CloudRenderer(ctx, volume, sc.render_pass, self.msaa, radius=self.cfg.clouds.radius,
                                          chunk=self.cfg.clouds.chunk, slots=2, objects=self.cfg.objects,
                                          layers=len(self.cfg.clouds.layers))
-                cmds = [CommandBuffer(ctx) for _ in range(2)]
+                cmds = RecordedCommands(ctx, "the window's frame commands")
                 acquired = [Semaphore(ctx) for _ in range(2)]
                 rendered = [Semaphore(ctx) for _ in range(2)]
                 stats = [PipelineStatistics(ctx) if "pipelineStatisticsQuery" in ctx.features else None for _ in range(2)]
@@ -216,6 +216,7 @@ class Viewer:
 
     def _loop(self, glfw, window, ctx, sc, renderer, cmds, acquired, rendered, stats, record_frame) -> dict:
         n = 0
+        by_slot = [None, None]  # the command buffer each slot submitted last
         last = time.perf_counter()
         title_at = last
         period = 1.0 / self.fps_cap if self.fps_cap > 0 else 0.0
@@ -232,10 +233,10 @@ class Viewer:
             if not self.paused:
                 self.time += dt
             slot = n % 2
-            cmd = cmds[slot]
             t_wait = time.perf_counter()
-            if cmd.submitted:
-                cmd.wait_done("a window frame")
+            previous = by_slot[slot]
+            if previous is not None and previous.submitted:
+                previous.wait_done("a window frame")
                 if stats[slot] is not None:
                     self.primitives = stats[slot].results()["clipping_invocations"]
             if self.want_wire is not None or self.want_reload or self.want_screenshot:
@@ -250,10 +251,12 @@ class Viewer:
             t_rec = time.perf_counter()
             cfg = self.frame_cfg(sc.width, sc.height)
             frame = renderer.prepare(cfg, self.camera(), sc.width, sc.height, slot=slot)
-            cmd.begin()
-            record_frame(cmd, sc, renderer, frame, stats=stats[slot])
-            cmd.end()
+            # one command buffer per slot and swapchain image, recorded again only when what it
+            # draws changes (pipelines, settings, a resize): a frame is the uniforms and a submit
+            key = (renderer.record_key(frame), sc.builds, id(stats[slot]))
+            cmd = cmds.get((slot, sc.index), key, lambda c, f=frame, st=stats[slot]: record_frame(c, sc, renderer, f, stats=st))
             cmd.submit("a window frame", wait=acquired[slot], signal=rendered[slot])
+            by_slot[slot] = cmd
             t_pre = time.perf_counter()
             if not sc.present(rendered[slot]):
                 sc.rebuild(*glfw.get_framebuffer_size(window))
@@ -275,8 +278,7 @@ class Viewer:
                 title_at = now
             if self.max_frames and n >= self.max_frames:
                 break
-        for c in cmds:
-            c.wait_done("a window frame")
+        cmds.wait_all()
         times = list(self.frame_times)[2:] or list(self.frame_times)
         med = statistics.median(times) if times else float("nan")
         return {"frames": n, "stats_frames": len(times), "median_frame_s": med, "fps": 1 / med if times else 0.0, "width": sc.width, "height": sc.height,

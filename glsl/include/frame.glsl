@@ -51,7 +51,7 @@ layout(std140, set = 0, binding = 0) uniform Frame {
     float bg_silver;
     float bg_azimuth;           // radians
     float bg_seed;              // 0 .. 1023
-    float pad0;
+    float fog_cull;             // the sea is culled where distance x haze reaches this (m): FOG_CULL fogged
     float morph_start;          // a level morphs into the next from this Chebyshev distance (cells)
     float morph_end;            // ... to this one, where it is the next level's grid
     float band_px;              // a layer fades out where its features project below this (px)
@@ -60,6 +60,7 @@ layout(std140, set = 0, binding = 0) uniform Frame {
     float level_count;          // sea levels drawn, the 1 m plane included
     float pixel_level;          // first ring lit per pixel from the first layer (blending in over its morph band)
     float mirrored;             // 1: the camera's axes are left-handed (cube-map faces), front faces are the sea's top
+    float fog_cull_from;        // m across: fog culls no nearer (infinite with background clouds: a fogged sea hides them)
 } frame;
 // generated:end
 

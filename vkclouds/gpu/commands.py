@@ -54,6 +54,9 @@ class CommandBuffer(GpuObject):
             raise
         self._keepalive: list = []  # cffi objects (push-constant data...) that must outlive recording
         self.submitted = False  # set by every submit, cleared after the fence wait
+        # what the recorded commands depend on, set by a caller that resubmits them unchanged
+        # while it holds (vkclouds/render/clouds.py's record_key); every begin() clears it
+        self.recorded = None
 
     def keep_alive(self, obj):
         """Keep ``obj`` alive until the next ``begin()`` (cffi memory used by recorded commands)."""
@@ -64,6 +67,7 @@ class CommandBuffer(GpuObject):
         self.alive()
         vk.vkResetCommandBuffer(self.handle, 0)
         self._keepalive.clear()
+        self.recorded = None
         flags = vk.VK_COMMAND_BUFFER_USAGE_ONE_TIME_SUBMIT_BIT if one_time else 0
         call(vk.vkBeginCommandBuffer, self.handle, vk.VkCommandBufferBeginInfo(flags=flags), what="beginning a command buffer")
 
@@ -283,3 +287,58 @@ def bind_index_buffer(cmd: CommandBuffer, buffer) -> None:
 def draw_indexed(cmd: CommandBuffer, index_count: int, first_index: int = 0, instance: int = 0) -> None:
     """One instance, numbered ``instance`` (gl_InstanceIndex: the rings' level)."""
     vk.vkCmdDrawIndexed(cmd.handle, index_count, 1, first_index, 0, instance)
+
+
+INDIRECT_STRIDE = 20  # sizeof(VkDrawIndexedIndirectCommand)
+
+
+def draw_indexed_indirect(cmd: CommandBuffer, buffer, offset: int, draw_count: int) -> None:
+    """``draw_count`` commands from ``buffer`` at ``offset`` (more than one: multiDrawIndirect)."""
+    vk.vkCmdDrawIndexedIndirect(cmd.handle, buffer.handle, offset, draw_count, INDIRECT_STRIDE)
+
+
+def draw_indexed_indirect_count(cmd: CommandBuffer, buffer, offset: int, count_buffer, count_offset: int, max_draws: int) -> None:
+    """As many commands as the uint at ``count_offset`` says, at most ``max_draws`` (Vulkan 1.2's
+    drawIndirectCount)."""
+    vk.vkCmdDrawIndexedIndirectCount(cmd.handle, buffer.handle, offset, count_buffer.handle, count_offset, max_draws, INDIRECT_STRIDE)
+
+
+def compute_to_draw_barrier(cmd: CommandBuffer) -> None:
+    """What a compute pass wrote becomes the draws' indirect commands, indices and vertices."""
+    barrier = vk.VkMemoryBarrier(srcAccessMask=vk.VK_ACCESS_SHADER_WRITE_BIT,
+                                 dstAccessMask=vk.VK_ACCESS_INDIRECT_COMMAND_READ_BIT | vk.VK_ACCESS_INDEX_READ_BIT)
+    vk.vkCmdPipelineBarrier(cmd.handle, vk.VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT,
+                            vk.VK_PIPELINE_STAGE_DRAW_INDIRECT_BIT | vk.VK_PIPELINE_STAGE_VERTEX_INPUT_BIT, 0, 1, [barrier], 0, None, 0, None)
+
+
+def copy_buffer(cmd: CommandBuffer, src, dst, nbytes: int) -> None:
+    vk.vkCmdCopyBuffer(cmd.handle, src.handle, dst.handle, 1, [vk.VkBufferCopy(srcOffset=0, dstOffset=0, size=nbytes)])
+
+
+class RecordedCommands(GpuObject):
+    """Command buffers recorded once and resubmitted: one per ``place`` (a frame slot, or a slot
+    and a swapchain image), recorded again only when the key of what it would record changes."""
+
+    def __init__(self, ctx, label: str = "recorded frame commands"):
+        super().__init__(ctx, label)
+        self.buffers: dict = {}
+        self.recordings = 0  # how many times any of them was recorded (tests, benchmarks)
+
+    def get(self, place, key, record) -> CommandBuffer:
+        """The buffer for ``place``, done with its last submission, holding what ``record(cmd)``
+        records for ``key`` (recorded now if it holds something else)."""
+        cb = self.buffers.get(place)
+        if cb is None:
+            cb = self.buffers[place] = self.keep(CommandBuffer(self.ctx, f"{self.label} {place}"))
+        cb.wait_done("a frame's earlier submission")
+        if cb.recorded != key:
+            cb.begin(one_time=False)
+            record(cb)
+            cb.end()
+            cb.recorded = key
+            self.recordings += 1
+        return cb
+
+    def wait_all(self) -> None:
+        for cb in self.buffers.values():
+            cb.wait_done("a frame")

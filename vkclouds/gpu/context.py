@@ -60,7 +60,29 @@ RENDER = noise_requirements("r16f") | Requirements("render", ("tessellationShade
 COMMANDS = {"capture": RENDER, "view": RENDER, "bench render": RENDER, "noise": noise_requirements("r16f"),
             "bench noise": noise_requirements("r8"), "check-shaders": ANY}
 # enabled wherever the device has them (the required ones are the caller's Requirements)
-OPTIONAL_FEATURES = ("tessellationShader", "geometryShader", "shaderStorageImageWriteWithoutFormat", "fillModeNonSolid", "pipelineStatisticsQuery", "sampleRateShading", "samplerAnisotropy")
+OPTIONAL_FEATURES = ("tessellationShader", "geometryShader", "shaderStorageImageWriteWithoutFormat", "fillModeNonSolid", "pipelineStatisticsQuery",
+                     "sampleRateShading", "samplerAnisotropy", "multiDrawIndirect")
+# How the renderer issues the draws its culling pass writes (vkclouds/render/clouds.py), best first:
+# vkCmdDrawIndexedIndirectCount (Vulkan 1.2's drawIndirectCount), one vkCmdDrawIndexedIndirect of
+# every slot (multiDrawIndirect; unused slots draw nothing), or one such call a slot.
+DRAW_PATHS = {"count": "indirect count", "multi": "multi-draw indirect, fixed slots", "single": "one indirect draw a slot"}
+
+
+def draw_path_for(features) -> str:
+    if "drawIndirectCount" in features:
+        return "count"
+    return "multi" if "multiDrawIndirect" in features else "single"
+
+
+def _indirect_count_supported(pd) -> bool:
+    """Vulkan 1.2's drawIndirectCount (VkPhysicalDeviceVulkan12Features)."""
+    try:
+        f12 = vk.VkPhysicalDeviceVulkan12Features()
+        f2 = vk.VkPhysicalDeviceFeatures2(pNext=f12)
+        vk.vkGetPhysicalDeviceFeatures2(pd, f2)
+        return bool(f12.drawIndirectCount)
+    except Exception:  # a 1.0 driver without the query: take the fallback
+        return False
 # The bindings leave the Vulkan 1.1 names of these two bits as None; values from the spec.
 FORMAT_FEATURE_TRANSFER_SRC = 0x4000
 FORMAT_FEATURE_TRANSFER_DST = 0x8000
@@ -91,6 +113,7 @@ class DeviceReport:
     handle: object = None
     queue_family: int | None = None
     commands: dict[str, list[str]] = field(default_factory=dict)  # command -> what it lacks for it ([] = can run)
+    draw_path: str = "single"  # how the renderer draws on it (DRAW_PATHS)
 
     @property
     def usable(self) -> bool:
@@ -108,7 +131,7 @@ class DeviceReport:
         runs = [c for c, lack in self.commands.items() if not lack]
         cannot = [f"{c} ({'; '.join(lack)})" for c, lack in self.commands.items() if lack]
         text = "runs " + (", ".join(runs) if runs else "nothing")
-        return text + (f"; cannot run {', '.join(cannot)}" if cannot else "")
+        return text + (f"; cannot run {', '.join(cannot)}" if cannot else "") + f"; draws: {DRAW_PATHS[self.draw_path]}"
 
 
 # The vulkan package keeps one Python callback for all messengers; route messages to every
@@ -305,8 +328,12 @@ class Context:
         for f in OPTIONAL_FEATURES:
             if getattr(feats_avail, f):
                 enable[f] = True
-        self.features = frozenset(enable)
         features = vk.VkPhysicalDeviceFeatures(**enable)
+        # drawIndirectCount (a Vulkan 1.2 feature) wherever the device has it
+        f12 = vk.VkPhysicalDeviceVulkan12Features(drawIndirectCount=True) if _indirect_count_supported(self.physical_device) else None
+        if f12 is not None:
+            enable["drawIndirectCount"] = True
+        self.features = frozenset(enable)
         priorities = ffi.new("float[]", [1.0])
         qinfo = vk.VkDeviceQueueCreateInfo(queueFamilyIndex=self.queue_family, queueCount=1, pQueuePriorities=priorities)
         exts = list(device_exts)
@@ -316,6 +343,7 @@ class Context:
             enabledExtensionCount=len(exts),
             ppEnabledExtensionNames=exts or None,
             pEnabledFeatures=features,
+            pNext=f12,
         )
         self.device = call(vk.vkCreateDevice, self.physical_device, info, None, what=f"creating the logical device on {self.device_name}")
         dev = self.device
@@ -403,6 +431,8 @@ def survey_devices(instance, requirements: Requirements = RENDER, device_exts=()
             base.append("no graphics+compute queue")
         rep.reasons = base + _lacks(pd, props, feats, requirements)
         rep.commands = {cmd: base + _lacks(pd, props, feats, req) for cmd, req in COMMANDS.items()}
+        rep.draw_path = draw_path_for(({"drawIndirectCount"} if _indirect_count_supported(pd) else set())
+                                      | ({"multiDrawIndirect"} if feats.multiDrawIndirect else set()))
         if device_exts:
             avail = {e.extensionName for e in _enumerate(vk.vkEnumerateDeviceExtensionProperties, pd, None)}
             for e in device_exts:

@@ -100,6 +100,20 @@ class Buffer(GpuObject):
         nbytes = self.size - offset if nbytes is None else nbytes
         return self._host_view()[offset:offset + nbytes].copy().view(dtype)
 
+    def readback(self, dtype=np.uint8) -> np.ndarray:
+        """The whole buffer, host-visible or not (a device-local one through a staging copy)."""
+        if self._view is not None:
+            return self.read(dtype)
+        from vkclouds.gpu.commands import copy_buffer
+
+        staging = Buffer(self.ctx, self.size, vk.VK_BUFFER_USAGE_TRANSFER_DST_BIT, HOST, f"readback of {self.what}")
+        try:
+            with one_time_commands(self.ctx, f"reading back {self.what}") as cmd:
+                copy_buffer(cmd, self, staging, self.size)
+            return staging.read(dtype)
+        finally:
+            staging.close()
+
 
 def _allocate(owner: GpuObject, size: int, mtype: int, what: str):
     """Device memory owned by ``owner`` (freed after everything it registers later)."""
@@ -313,6 +327,33 @@ def volume_image(ctx, size: int, short_format: str, what: str = "the noise volum
 def storage_buffer(ctx, nbytes: int, what: str = "a storage buffer") -> Buffer:
     """A device-local storage buffer (compute output that stays on the GPU)."""
     return Buffer(ctx, nbytes, vk.VK_BUFFER_USAGE_STORAGE_BUFFER_BIT, DEVICE, what)
+
+
+def culled_buffer(ctx, nbytes: int, usage: int, memory: str, what: str) -> Buffer:
+    """Written by the culling pass (storage) and read by the draws as ``usage`` (indirect
+    commands, indices); TRANSFER_SRC so tests can read it back."""
+    return Buffer(ctx, nbytes, vk.VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | vk.VK_BUFFER_USAGE_TRANSFER_SRC_BIT | usage, memory, what)
+
+
+def storage_input(ctx, data: np.ndarray, what: str) -> Buffer:
+    """A device-local storage buffer holding ``data`` (static tables a compute pass reads),
+    uploaded once through a staging buffer."""
+    from vkclouds.gpu.commands import copy_buffer
+
+    raw = np.ascontiguousarray(data).view(np.uint8).reshape(-1)
+    buf = Buffer(ctx, max(16, raw.nbytes), vk.VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | vk.VK_BUFFER_USAGE_TRANSFER_DST_BIT, DEVICE, what)
+    try:
+        staging = Buffer(ctx, buf.size, vk.VK_BUFFER_USAGE_TRANSFER_SRC_BIT, HOST, f"staging for {what}")
+        try:
+            staging.write(raw)
+            with one_time_commands(ctx, f"uploading {what}") as cmd:
+                copy_buffer(cmd, staging, buf, buf.size)
+        finally:
+            staging.close()
+    except BaseException:
+        buf.close()
+        raise
+    return buf
 
 
 def uniform_buffer(ctx, nbytes: int, what: str = "a uniform buffer") -> Buffer:

@@ -150,6 +150,7 @@ class Swapchain(GpuObject):
         self.transform = caps.currentTransform
         old = self.gen
         self.gen = self.keep(_Images(self, width, height, old.handle if old is not None else None))
+        self.builds = getattr(self, "builds", 0) + 1  # commands recorded for older framebuffers are stale
         if old is not None:
             old.close()  # its swapchain was retired by the new one
         log.debug("swapchain %dx%d, %d images, %s, %s", width, height, len(self.gen.images), self.format_name, self.present_mode_name)

@@ -1,41 +1,41 @@
 """The cloud renderer and ``record_frame``, the one draw path of capture, benchmark and viewer.
 
-Per frame the CPU snaps every sea level's origin to the camera (vkclouds/scene/plane.py), culls
-the 1 m level's patches against the frustum and the rim fade (chunks first, then patches: on
-lavapipe the control shader costs about 2 us a patch even for a patch it culls), sorts them
-nearest first, culls the rings' blocks, writes the uniforms and the index list, and records: the
-tessellated 1 m level, its far patches as triangles, the rings (one lattice, the level as the
-instance), the world objects, then the sky where nothing is and the background clouds.
+A frame is GPU-driven: the CPU fills the slot's uniforms (the levels' snapped origins, the
+camera, the config) and submits. The command buffer runs the culling pass first (glsl/cull.comp:
+every 1 m patch and ring block against the frustum, the rim fade and the fog, the tessellated or
+far path per patch, written as indirect draws and their counts), then the render pass draws from
+those commands: the tessellated 1 m level, its far patches as triangles, the rings (one lattice,
+the level as the instance), the world objects, then the sky where nothing is and the background
+clouds. What a command buffer records depends only on the slot, the pipelines and a few settings
+(``CloudRenderer.record_key``), so callers record it once and resubmit it while the key holds.
 """
 
 from __future__ import annotations
 
 import math
+import struct
 from dataclasses import dataclass
 
 import numpy as np
 
-from vkclouds.gpu import Binding, GpuObject, GraphicsPipeline, GraphicsState
-from vkclouds.gpu.commands import bind_index_buffer, bind_vertex_buffer, draw, draw_indexed
-from vkclouds.gpu.memory import index_buffer, uniform_buffer, vertex_buffer, volume_image
+from vkclouds.gpu import Binding, ComputePipeline, GpuObject, GraphicsPipeline, GraphicsState
+from vkclouds.gpu.commands import (
+    INDIRECT_STRIDE,
+    bind_index_buffer,
+    bind_vertex_buffer,
+    compute_to_draw_barrier,
+    draw,
+    draw_indexed_indirect,
+    draw_indexed_indirect_count,
+)
+from vkclouds.gpu.context import draw_path_for
+from vkclouds.gpu.memory import DEVICE, HOST, culled_buffer, index_buffer, storage_input, uniform_buffer, vertex_buffer, volume_image
 from vkclouds.gpu.pipelines import PipelineLayout
 from vkclouds.noise.volume import sea_texels
 from vkclouds.scene.camera import Camera
-from vkclouds.scene.layouts import FRAME_DTYPE, displacement_bound, fogged_test, frame_uniforms, srgb_to_linear
+from vkclouds.scene.layouts import FRAME_DTYPE, MAX_LEVELS, frame_uniforms, srgb_to_linear
 from vkclouds.scene.objects import object_vertices
-from vkclouds.scene.plane import (
-    PlaneMesh,
-    RingMesh,
-    batches,
-    build_plane,
-    build_ring,
-    edge_levels,
-    patch_indices,
-    plane_half,
-    ring_variant,
-    snap_origin,
-    tess_vertex_bound,
-)
+from vkclouds.scene.plane import PlaneMesh, RingMesh, block_table, build_plane, build_ring, patch_table, plane_half, snap_origin
 
 CLOUD_STAGES = {"vert": "clouds.vert", "tesc": "clouds.tesc", "tese": "clouds.tese", "frag": "clouds.frag"}
 FLAT_STAGES = {"vert": "clouds_flat.vert", "frag": "clouds.frag"}
@@ -57,46 +57,91 @@ FOG_BEYOND_ID = 2  # constant_id of FOG_BEYOND in glsl/objects.frag: the estimat
 CORNER_INPUT = dict(vertex_bindings=((0, 8),), vertex_attributes=((0, 0, "VK_FORMAT_R32G32_SFLOAT", 0),))
 
 
+CULL_SHADER = "cull.comp"
+CULL_GROUP_ID = 3  # constant_id of glsl/cull.comp's workgroup size: 256 on a GPU, 32 on a CPU device
+FLAT_FLAG, KEEP_ALL_FLAG = 1, 2  # glsl/cull.comp's push-constant flags
+COUNTS_BYTES = 16  # the Draws buffer's four counts, before its commands
+
+
 @dataclass
 class Frame:
-    """What one recorded frame draws: its resource slot, the uniforms and the visible patches."""
+    """What one frame draws: its resource slot, the uniforms, and the settings its recorded
+    commands depend on. What the culling pass chose is known once the GPU is done with the frame
+    (``near``, ``far``, ``rings``: read back from the slot until it is reused)."""
 
     slot: int
     camera: Camera
     origin: tuple[int, int]
     uniforms: np.ndarray
-    near: int  # visible patches that are tessellated, nearest first
-    near_draws: list  # (first, count) runs of them, each within TESS_VERTICES_PER_DRAW
-    far: int  # visible patches at level 1 everywhere, drawn as displaced triangles
-    rings: list  # (first index, index count, level) draws of the rings' visible blocks
+    level_count: int  # sea levels, the 1 m plane included
     pixel_level: int  # the first ring drawn with the first layer's shading per pixel
     clear_rgb: tuple[float, float, float]
-    flat: bool = False  # indices prepared for the flat baseline instead
+    flat: bool = False  # the flat baseline instead of the sea (benchmarks)
+    keep_all: bool = False  # no culling: every patch and ring block drawn (tests compare)
     background: bool = True  # draw the background clouds (tests turn them off to compare)
     background_count: int = 0  # billboards to draw (from the config, not read back from the uniforms)
     objects_beyond: bool = True  # some object reaches past the rim fade's start: the fog's estimate is needed
+    renderer: object = None
+
+    def culled(self) -> Culled:
+        return self.renderer.culled(self.slot)
+
+    @property
+    def near(self) -> int:
+        return self.culled().near
+
+    @property
+    def far(self) -> int:
+        return self.culled().far
+
+    @property
+    def rings(self) -> list:
+        return self.culled().rings
 
     @property
     def patches(self) -> int:
-        return self.near + self.far
+        c = self.culled()
+        return c.near + c.far
 
     @property
     def ring_cells(self) -> int:
         return sum(count for _, count, _ in self.rings) // 6
 
 
+@dataclass
+class Culled:
+    """What the culling pass wrote for a slot, read back (tests, benchmark)."""
+
+    near: int  # tessellated patches
+    near_draws: list  # (first, count) of each tessellated draw
+    near_ids: np.ndarray  # their control points, in draw order
+    far: int  # patches drawn as two triangles
+    far_corners: np.ndarray  # (far, 6) their lattice indices
+    rings: list  # (first index, index count, level) of each ring draw, per-vertex-lit ones first
+
+
 class _Slot:
-    """Per-frame-in-flight resources: uniforms, index lists (tessellated and flat), descriptor set."""
+    """Per-frame-in-flight resources: uniforms, the culling pass's outputs (indirect commands and
+    counts, index lists), and the descriptor sets of the draws and of the culling pass."""
 
     def __init__(self, renderer, i: int):
         ctx, n = renderer.ctx, renderer.mesh.patches
         self.ubo = renderer.keep(uniform_buffer(ctx, FRAME_DTYPE.itemsize, f"the frame uniforms ({i})"))
-        self.indices = renderer.keep(index_buffer(ctx, n, f"the tessellated patches ({i})"))
-        self.tri_indices = renderer.keep(index_buffer(ctx, n * 6, f"the far / flat patch triangles ({i})"))
+        indirect = 256  # VK_BUFFER_USAGE_INDIRECT_BUFFER_BIT
+        self.draws = renderer.keep(culled_buffer(ctx, COUNTS_BYTES + INDIRECT_STRIDE * renderer.command_slots, indirect, HOST,
+                                                 f"the indirect draws ({i})"))
+        # the tessellated patches' control points, then the far patches' triangles
+        # (and the culling pass's per-patch scratch: 8 uints a patch in all)
+        self.indices = renderer.keep(culled_buffer(ctx, 4 * 8 * n, 64, DEVICE, f"the culled index lists ({i})"))  # INDEX_BUFFER_BIT
         self.set = renderer.layout.allocate_set()
         self.set.write_buffer(0, self.ubo)
         self.set.write_image(1, renderer.sea_image, renderer.volume.sampler)
-        self.visible = np.zeros(0, np.int64)
+        self.cull_set = renderer.cull.layout.allocate_set()
+        self.cull_set.write_buffer(0, self.ubo)
+        self.cull_set.write_buffer(2, renderer.patch_buf)
+        self.cull_set.write_buffer(3, renderer.block_buf)
+        self.cull_set.write_buffer(4, self.draws)
+        self.cull_set.write_buffer(5, self.indices)
 
 
 class CloudRenderer(GpuObject):
@@ -104,12 +149,22 @@ class CloudRenderer(GpuObject):
     them (GpuObject.keep), the noise volume stays its caller's."""
 
     def __init__(self, ctx, volume, render_pass, samples: int, *, radius: float, chunk: int,
-                 wireframe: bool = False, slots: int = 1, objects=(), layers: int = 2):
+                 wireframe: bool = False, slots: int = 1, objects=(), layers: int = 2, draw_path: str | None = None):
+        """``draw_path``: force "count", "multi" or "single" (vkclouds.gpu.context.DRAW_PATHS;
+        by default the best the device has)."""
+        path = draw_path or draw_path_for(ctx.features)
+        if path not in ("count", "multi", "single"):
+            raise ValueError(f"unknown draw path {draw_path!r}")
+        if (path == "count" and "drawIndirectCount" not in ctx.features) or (path == "multi" and "multiDrawIndirect" not in ctx.features):
+            raise ValueError(f"{ctx.device_name} cannot take the {path!r} draw path")
         super().__init__(ctx, "the cloud renderer")
+        self.draw_path = path
         self.volume, self.samples = volume, samples
         self.max_level = float(ctx.limits.maxTessellationGenerationLevel)
         self.spread = volume.spread(0)
+        self.generation = 0  # counts pipeline changes: recorded command buffers of an older one are stale
         self.clouds = self.far = self.ring_pipe = self.far_ring_pipe = self.sky = self.solid = self.solid_near = self.background = None
+        self.cull = None
         self._by_layers: dict[int, tuple] = {}
         try:
             # the first channel with its tangent and binormal differences, one tap a layer
@@ -136,6 +191,19 @@ class CloudRenderer(GpuObject):
                 Binding(1, "sampled_image", ("vert", "tese", "frag")),
             ]
             self.layout = self.keep(PipelineLayout(ctx, bindings, 0, (), slots, "the cloud pipelines"))
+            # the culling pass: its static tables, its draw-slot regions, its pipeline
+            self.patch_buf = self.keep(storage_input(ctx, patch_table(self.mesh), "the culling pass's patches"))
+            blocks, self.block_max = block_table(self.ring)
+            self.block_buf = self.keep(storage_input(ctx, blocks, "the culling pass's ring blocks"))
+            top = 2 * math.ceil((self.max_level - 1) / 2) + 1  # the largest patch: fractional-odd level, + 2 points a side
+            largest = (top + 2) ** 2
+            self.budget = TESS_VERTICES_PER_DRAW - largest
+            self.near_max = math.ceil(self.mesh.patches * largest / self.budget) + 1
+            self.ring_max = (MAX_LEVELS - 1) * self.block_max
+            self.command_slots = self.near_max + 1 + 2 * self.ring_max
+            cull_bindings = [Binding(0, "uniform_buffer", ("comp",))] + [Binding(i, "storage_buffer", ("comp",)) for i in (2, 3, 4, 5)]
+            self.cull = self.keep(ComputePipeline(ctx, CULL_SHADER, cull_bindings, push_size=24, max_sets=slots,
+                                                  spec={CULL_GROUP_ID: 32 if ctx.is_cpu else 256}, label="the culling pass"))
             self.slots = [_Slot(self, i) for i in range(slots)]
             self.render_pass = render_pass
             self.wireframe = wireframe
@@ -193,6 +261,7 @@ class CloudRenderer(GpuObject):
         were built with the old shaders or fill mode)."""
         old = self._current()
         self.clouds, self.far, self.ring_pipe, self.far_ring_pipe, self.sky, self.solid, self.solid_near, self.background = new
+        self.generation += 1
         for p in old:
             p.close()
         self._drop_cached()
@@ -207,6 +276,7 @@ class CloudRenderer(GpuObject):
         self._by_layers[self.layer_count] = self._current()
         self.clouds, self.far, self.ring_pipe, self.far_ring_pipe, self.sky, self.solid, self.solid_near, self.background = new
         self.layer_count = layers
+        self.generation += 1
 
     def set_wireframe(self, on: bool) -> None:
         """Wireframe (fillModeNonSolid) or filled; the caller makes sure the GPU is idle."""
@@ -221,85 +291,90 @@ class CloudRenderer(GpuObject):
         if self.flat is not None:
             old = self.flat
             self.flat = self.keep(self._flat_pipeline())
+            self.generation += 1
             old.close()
 
     def ensure_flat(self) -> None:
         """The untessellated baseline pipeline (benchmarks), made on first use."""
         if self.flat is None:
             self.flat = self.keep(self._flat_pipeline())
+            self.generation += 1
 
     def _flat_pipeline(self):
         state = GraphicsState(samples=self.samples, **CORNER_INPUT)
         return GraphicsPipeline(self.ctx, FLAT_STAGES, self.render_pass, state, layout=self.layout, label="the flat-plane pipeline")
 
     def prepare(self, cfg, camera: Camera, width: int, height: int, slot: int = 0, flat: bool = False,
-                origin: tuple[int, int] | None = None) -> Frame:
-        """CPU side of a frame: snap the levels' origins, cull patches (nearest first) and ring
-        blocks, upload the uniforms and the index list into ``slot`` (which the GPU must be done
-        with)."""
+                origin: tuple[int, int] | None = None, keep_all: bool = False) -> Frame:
+        """CPU side of a frame: the uniforms into ``slot`` (which the GPU must be done with); the
+        culling and LOD are the GPU's (record_cull). ``keep_all`` turns culling off."""
         c = cfg.clouds
-        s = self.slots[slot]
         self.set_layers(len(c.layers))
+        if flat:
+            self.ensure_flat()
         if origin is None:  # tests force another origin to show that it does not change the picture
             origin = snap_origin(camera.position[0], camera.position[2])
         u = frame_uniforms(cfg, camera, origin, self.volume.means[0], self.max_level, width, height, self.spread)
-        planes = u["frustum"].astype(np.float64)  # frustum_planes of this frame's view-projection
-        bound = displacement_bound(c, self.spread)
-        fade_end = c.fade_end * c.far_radius
-        visible = self.mesh.visible_patches(planes, origin, c.height, bound, eye=camera.position, fade_end=fade_end)
-        rings = []
-        if not flat:
-            levels = u["rings"][: int(u["level_count"])]
-            todo = [(level, ring_variant(levels[level, :2], levels[level - 1, :2], float(levels[level, 2])), levels[level, :2],
-                     float(levels[level, 2])) for level in range(1, len(levels))]
-            rings = self.ring.draws(todo, planes, c.height, bound, camera.position, fade_end, fogged_test(cfg, camera.position))
-        s.ubo.write(u)
-        levels = edge_levels(self.mesh.patch_min[visible], origin, c.height, camera.position, camera.focal_px(height), c.edge_px)
-        if flat:
-            self.ensure_flat()
-            far = np.ones(len(visible), bool)
-        else:
-            # level 1 on every edge, with a margin so the GPU's rounding clamps it to exactly 1 too
-            far = levels.max(axis=1) < FAR_MARGIN
-        near_idx, far_idx = visible[~far], visible[far]
-        draws = batches(tess_vertex_bound(levels[~far], min(c.max_level, self.max_level)), TESS_VERTICES_PER_DRAW)
-        if len(near_idx):
-            s.indices.write(patch_indices(near_idx))
-        if len(far_idx):
-            s.tri_indices.write(patch_indices(far_idx, self.mesh))
+        self.slots[slot].ubo.write(u)
         fog = tuple(float(x) for x in srgb_to_linear(cfg.fog.color))
         bg = cfg.background.count if cfg.background.enabled else 0
         reach = self.object_reach
         beyond = bool(len(reach)) and bool(np.any(np.hypot(reach[:, 0] - camera.position[0], reach[:, 1] - camera.position[2]) + reach[:, 2]
                                                   >= c.fade_start * c.far_radius))
-        return Frame(slot, camera, origin, u, len(near_idx), draws, len(far_idx), rings, int(u["pixel_level"]),
-                     fog, flat, background_count=bg, objects_beyond=beyond)
+        return Frame(slot, camera, origin, u, int(u["level_count"]), int(u["pixel_level"]), fog, flat, keep_all,
+                     background_count=bg, objects_beyond=beyond, renderer=self)
+
+    def record_key(self, frame: Frame) -> tuple:
+        """Everything the commands recorded for ``frame`` depend on: while it holds, a command
+        buffer recorded for an earlier frame draws this one (only the uniforms differ)."""
+        return (self.generation, frame.slot, frame.level_count, frame.pixel_level, frame.clear_rgb, frame.flat, frame.keep_all,
+                frame.background_count if frame.background else 0, frame.objects_beyond)
+
+    def record_cull(self, cmd, frame: Frame) -> None:
+        """Outside a render pass: the culling pass into the slot's draws and index lists."""
+        s = self.slots[frame.slot]
+        flags = (FLAT_FLAG if frame.flat else 0) | (KEEP_ALL_FLAG if frame.keep_all else 0)
+        push = struct.pack("<6I", self.mesh.patches, flags, self.near_max, self.ring_max, self.budget, self.block_max)
+        self.cull.dispatch(cmd, (1, 1, 1), s.cull_set, push=push)
+        compute_to_draw_barrier(cmd)
+
+    def _indirect(self, cmd, s: _Slot, region: int, count_index: int, slots: int) -> None:
+        """The draws of one command region: as many as the culling pass counted, or every slot."""
+        if slots <= 0:
+            return
+        offset = COUNTS_BYTES + INDIRECT_STRIDE * region
+        if self.draw_path == "count":
+            draw_indexed_indirect_count(cmd, s.draws, offset, s.draws, 4 * count_index, slots)
+        elif self.draw_path == "multi":
+            draw_indexed_indirect(cmd, s.draws, offset, slots)
+        else:
+            for i in range(slots):
+                draw_indexed_indirect(cmd, s.draws, offset + INDIRECT_STRIDE * i, 1)
 
     def record(self, cmd, frame: Frame) -> None:
         """Inside a render pass: the tessellated patches, the far patches (or, for a frame prepared
-        with ``flat=True``, the flat baseline instead of both), then the sky where nothing is."""
+        with ``flat=True``, the flat baseline instead of both), the rings, the objects, then the
+        sky where nothing is and the background clouds."""
         s = self.slots[frame.slot]
-        if frame.near:
+        if not frame.flat:
             self.clouds.bind(cmd, s.set)
             bind_vertex_buffer(cmd, self.vbuf)
             bind_index_buffer(cmd, s.indices)
-            for first, count in frame.near_draws:
-                draw_indexed(cmd, count, first)
-        if frame.far:
-            (self.flat if frame.flat else self.far).bind(cmd, s.set)
-            bind_vertex_buffer(cmd, self.corner_vbuf)
-            bind_index_buffer(cmd, s.tri_indices)
-            draw_indexed(cmd, frame.far * 6)
-        if frame.rings:
+            self._indirect(cmd, s, 0, 0, self.near_max)
+        (self.flat if frame.flat else self.far).bind(cmd, s.set)
+        bind_vertex_buffer(cmd, self.corner_vbuf)
+        bind_index_buffer(cmd, s.indices)
+        self._indirect(cmd, s, self.near_max, 1, 1)
+        levels = 1 if frame.flat else frame.level_count
+        split = min(max(frame.pixel_level, 1), max(levels, 1))
+        if levels > 1:
             bind_vertex_buffer(cmd, self.ring_vbuf)
             bind_index_buffer(cmd, self.ring_ibuf)
-            bound = None
-            for first, count, level in frame.rings:
-                pipe = self.far_ring_pipe if level >= frame.pixel_level else self.ring_pipe
-                if pipe is not bound:
+            for pipe, region, count_index, n in ((self.ring_pipe, self.near_max + 1, 2, split - 1),
+                                                 (self.far_ring_pipe, self.near_max + 1 + self.ring_max, 3, levels - split)):
+                if n > 0:
                     pipe.bind(cmd, s.set)
-                    bound = pipe
-                draw_indexed(cmd, count, first, instance=level)
+                    self._indirect(cmd, s, region, count_index, n * self.block_max)
         if self.object_vbuf is not None:
             (self.solid if frame.objects_beyond else self.solid_near).bind(cmd, s.set)
             bind_vertex_buffer(cmd, self.object_vbuf)
@@ -312,13 +387,31 @@ class CloudRenderer(GpuObject):
             self.background.bind(cmd, s.set)
             draw(cmd, 6 * count)
 
+    def culled(self, slot: int = 0) -> Culled:
+        """What the culling pass wrote into ``slot`` (after the GPU is done with its frame)."""
+        s = self.slots[slot]
+        raw = s.draws.read(np.uint32)
+        counts, cmds = raw[:4], raw[COUNTS_BYTES // 4:].reshape(-1, 5)
+        idx = s.indices.readback(np.uint32)
+        n = self.mesh.patches
+        near_cmds = cmds[: counts[0]]
+        near_draws = [(int(c[2]), int(c[0])) for c in near_cmds if c[0]]
+        near = int(near_cmds[:, 0].sum())
+        far = int(cmds[self.near_max, 0]) // 6 if counts[1] else 0
+        rings = []
+        for region, count in ((self.near_max + 1, counts[2]), (self.near_max + 1 + self.ring_max, counts[3])):
+            rings += [(int(c[2]), int(c[0]), int(c[4])) for c in cmds[region:region + count]]
+        return Culled(near, near_draws, idx[:near].copy(), far, idx[n:n + 6 * far].reshape(-1, 6).copy(), rings)
+
     def _before_close(self) -> None:
         self.clouds = self.far = self.ring_pipe = self.far_ring_pipe = self.sky = self.solid = self.solid_near = self.background = None
         self._by_layers = {}
 
 
 def record_frame(cmd, target, renderer: CloudRenderer, frame: Frame, *, stats=None) -> None:
-    """Record one whole frame into ``target`` (offscreen or swapchain image): the one draw path."""
+    """Record one whole frame into ``target`` (offscreen or swapchain image): the one draw path.
+    The culling pass runs first, outside the render pass."""
+    renderer.record_cull(cmd, frame)
     if stats is not None:
         stats.reset(cmd)
     target.begin(cmd, (*frame.clear_rgb, 1.0))

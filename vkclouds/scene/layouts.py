@@ -76,7 +76,7 @@ FRAME_MEMBERS = (
     Member("bg_silver", "float"),
     Member("bg_azimuth", "float", doc="radians"),
     Member("bg_seed", "float", doc="0 .. 1023"),
-    Member("pad0", "float"),
+    Member("fog_cull", "float", doc="the sea is culled where distance x haze reaches this (m): FOG_CULL fogged"),
     Member("morph_start", "float", doc="a level morphs into the next from this Chebyshev distance (cells)"),
     Member("morph_end", "float", doc="... to this one, where it is the next level's grid"),
     Member("band_px", "float", doc="a layer fades out where its features project below this (px)"),
@@ -85,6 +85,7 @@ FRAME_MEMBERS = (
     Member("level_count", "float", doc="sea levels drawn, the 1 m plane included"),
     Member("pixel_level", "float", doc="first ring lit per pixel from the first layer (blending in over its morph band)"),
     Member("mirrored", "float", doc="1: the camera's axes are left-handed (cube-map faces), front faces are the sea's top"),
+    Member("fog_cull_from", "float", doc="m across: fog culls no nearer (infinite with background clouds: a fogged sea hides them)"),
 )
 
 _STD140 = {"float": (4, 4, ()), "vec2": (8, 8, (2,)), "vec3": (16, 12, (3,)), "vec4": (16, 16, (4,)), "mat4": (16, 64, (4, 4))}
@@ -111,7 +112,7 @@ def std140_layout(members) -> tuple[np.dtype, dict[str, int]]:
 
 
 FRAME_DTYPE, FRAME_OFFSETS = std140_layout(FRAME_MEMBERS)
-assert FRAME_DTYPE.itemsize == 848, FRAME_DTYPE.itemsize  # a guard: a new member changes it on purpose
+assert FRAME_DTYPE.itemsize == 864, FRAME_DTYPE.itemsize  # a guard: a new member changes it on purpose
 
 GLSL_BEGIN = "// generated:begin (FRAME_MEMBERS in vkclouds/scene/layouts.py; tools/compile_shaders.py writes it)\n"
 GLSL_END = "// generated:end\n"
@@ -167,19 +168,43 @@ def haze(fog, plane_height: float, y0: float, y1) -> np.ndarray:
 FOG_CULL = 0.98  # the fog amount from which the sea is not drawn: within 0.6/255 of the fog-coloured sky there
 
 
-def fogged_test(cfg, eye):
-    """``fogged(distance, top)``: True where everything ``distance`` m or more from ``eye`` and at
-    most ``top`` m high is at least FOG_CULL fogged (the thinnest haze on the way is that towards
-    the top), so that the fog-coloured sky below the horizon can show instead."""
-    fog, h = cfg.fog, cfg.clouds.height
-    # smoothstep(start, end, x) >= FOG_CULL from x = start + t (end - start), 3t^2 - 2t^3 = FOG_CULL
+def _smoothstep_inverse(y: float) -> float:
     t = 0.5
     for _ in range(40):
-        t -= (3 * t * t - 2 * t**3 - FOG_CULL) / (6 * t - 6 * t * t)
-    limit = fog.start + t * (fog.end - fog.start)
+        t -= (3 * t * t - 2 * t**3 - y) / (6 * t - 6 * t * t)
+    return t
 
-    def fogged(distance, top):
-        return np.asarray(distance) * haze(fog, h, eye[1], top) >= limit
+
+_FOG_CULL_T = _smoothstep_inverse(FOG_CULL)
+
+
+def fog_cull_distance(fog) -> float:
+    """The fogged distance (distance x haze) from which the fog is at least FOG_CULL:
+    smoothstep(start, end, x) >= FOG_CULL from x = start + t (end - start), 3t^2 - 2t^3 = FOG_CULL."""
+    return float(fog.start + _FOG_CULL_T * (fog.end - fog.start))
+
+
+def fog_cull_from(cfg) -> float:
+    """How far across the fog may cull the sea: nowhere (infinity) while the background clouds
+    are on. They are drawn just in front of the far plane (glsl/background.vert), so any drawn
+    sea hides them, however fogged; where it is culled their bottoms would show instead."""
+    bg = cfg.background
+    return 1e30 if bg.enabled and bg.count else 0.0
+
+
+def fogged_test(cfg, eye):
+    """``fogged(across, dy, top)``: True where everything ``across`` m or more from ``eye``
+    (``dy`` below or above it) and at most ``top`` m high is at least FOG_CULL fogged (the
+    thinnest haze on the way is that towards the top), so that the fog-coloured sky below the
+    horizon can show instead. Only from above the sea's ``top`` (from below, the sea's far
+    underside lies above the horizon, where the sky is not the fog colour), and never nearer than
+    fog_cull_from."""
+    fog, h = cfg.fog, cfg.clouds.height
+    limit, start = fog_cull_distance(fog), fog_cull_from(cfg)
+
+    def fogged(across, dy, top):
+        across = np.asarray(across)
+        return (np.hypot(across, dy) * haze(fog, h, eye[1], top) >= limit) & (across >= start) & (eye[1] >= top)
 
     return fogged
 
@@ -245,6 +270,8 @@ def frame_uniforms(cfg, camera: Camera, origin, noise_mean: float, max_level: fl
     u["fog_color"] = srgb_to_linear(fog.color)
     u["fog_start"], u["fog_end"], u["fog_band"] = fog.start, fog.end, fog.band
     u["fog_clouds"] = 1.0 if fog.clouds else 0.0
+    u["fog_cull"] = fog_cull_distance(fog)
+    u["fog_cull_from"] = fog_cull_from(cfg)
     u["sky_zenith"] = srgb_to_linear(lt.sky_zenith)
     u["sky_horizon"] = srgb_to_linear(lt.sky_horizon)
     bg = cfg.background

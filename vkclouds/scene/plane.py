@@ -89,7 +89,7 @@ class RingMesh:
               fogged=None) -> list[tuple[int, int, int]]:
         """(first index, index count, level) runs of the rings' blocks whose box, grown by the
         displacement bound and the morph's slide, meets the frustum within the fade radius and
-        is not wholly in solid fog (``fogged(distance, top height)``, where the sky below the
+        is not wholly in solid fog (``fogged(across, dy, top height)``, where the sky below the
         horizon is the same fog colour). ``rings``: (level, variant, origin, cell) of each ring;
         all of them are tested at once (numpy per call, not per ring)."""
         if not rings:
@@ -112,7 +112,7 @@ class RingMesh:
         if fogged is not None:
             top = height + bound
             dy = max(height - bound - eye[1], eye[1] - top, 0.0)
-            keep &= ~fogged(np.hypot(across, dy), top)
+            keep &= ~fogged(across, dy, top)
         level, first, count = level[keep], first[keep], count[keep]
         if not len(first):
             return []
@@ -241,27 +241,6 @@ def tess_vertex_bound(levels: np.ndarray, max_level: float) -> np.ndarray:
     return (n + 2) ** 2
 
 
-def batches(cost: np.ndarray, budget: float) -> list[tuple[int, int]]:
-    """Split a sequence into consecutive (first, count) runs whose summed cost stays within budget
-    (greedy; an item over budget on its own still gets a run)."""
-    csum = np.concatenate([[0.0], np.cumsum(cost, dtype=np.float64)])
-    out, first, n = [], 0, len(cost)
-    while first < n:
-        end = int(np.searchsorted(csum, csum[first] + budget, side="right")) - 1
-        end = min(max(end, first + 1), n)
-        out.append((first, end - first))
-        first = end
-    return out
-
-
-def patch_indices(patches: np.ndarray, mesh: PlaneMesh | None = None) -> np.ndarray:
-    """uint32 indices drawing ``patches``: into ``patch_min`` (one control point a patch), or,
-    given the mesh, into its ``lattice`` as two triangles a patch."""
-    if mesh is None:
-        return np.ascontiguousarray(patches.astype(np.uint32))
-    return np.ascontiguousarray(mesh.corner_index[patches][:, [0, 1, 2, 0, 2, 3]].reshape(-1))
-
-
 def build_plane(radius: float, chunk: int = 8) -> PlaneMesh:
     """Level 0: the square of 1 m patches, plane_half(radius) m from its origin each way."""
     r = plane_half(radius)
@@ -282,3 +261,42 @@ def build_plane(radius: float, chunk: int = 8) -> PlaneMesh:
     corner_index = inverse.reshape(-1, 4).astype(np.uint32)
     return PlaneMesh(np.ascontiguousarray(corners), starts, counts, lo, hi, float(radius),
                      np.ascontiguousarray(lattice.astype(np.float32)), corner_index)
+
+
+# --------------------------------------------------------------- the GPU culling pass's tables
+# glsl/cull.comp reads these (std430): a patch is its min corner, its control point and its four
+# lattice corners; a block is its cell box, first index and index count, per hole variant.
+PATCH_DTYPE = np.dtype({"names": ["lo", "id", "pad", "corners"], "formats": [(np.float32, 2), np.uint32, np.uint32, (np.uint32, 4)],
+                        "offsets": [0, 8, 12, 16], "itemsize": 32})
+BLOCK_DTYPE = np.dtype({"names": ["box", "first", "count", "pad"], "formats": [(np.float32, 4), np.uint32, np.uint32, (np.uint32, 2)],
+                        "offsets": [0, 16, 20, 24], "itemsize": 32})
+
+
+def draw_order(mesh: PlaneMesh) -> np.ndarray:
+    """The 1 m level's patches nearest the middle of the camera's snap cell first (the camera is
+    within 2 m of the origin on each axis): the order the culling pass keeps, so the tessellated
+    patches reach the depth test roughly front to back without a per-frame sort."""
+    centre = mesh.patch_min.astype(np.float64) + 0.5 - 1.0
+    return np.argsort(np.hypot(centre[:, 0], centre[:, 1]), kind="stable")
+
+
+def patch_table(mesh: PlaneMesh) -> np.ndarray:
+    order = draw_order(mesh)
+    out = np.zeros(len(order), PATCH_DTYPE)
+    out["lo"] = mesh.patch_min[order]
+    out["id"] = order
+    out["corners"] = mesh.corner_index[order]
+    return out
+
+
+def block_table(ring: RingMesh) -> tuple[np.ndarray, int]:
+    """The Blocks buffer (two uvec4 headers, variant firsts and counts, then the blocks of the
+    four hole variants one after another) and the largest variant's block count."""
+    counts = [len(f) for f in ring.block_first]
+    firsts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    blocks = np.zeros(sum(counts), BLOCK_DTYPE)
+    blocks["box"] = np.concatenate([np.concatenate([lo, hi], 1) for lo, hi in zip(ring.block_lo, ring.block_hi, strict=True)])
+    blocks["first"] = np.concatenate(ring.block_first)
+    blocks["count"] = np.concatenate(ring.block_count)
+    head = np.concatenate([firsts, counts]).astype(np.uint32)
+    return np.concatenate([head.view(np.uint8), blocks.view(np.uint8)]), max(counts)

@@ -1,0 +1,308 @@
+#version 450
+// The sea's culling and LOD, once a frame before the render pass (vkclouds/render/clouds.py): one
+// workgroup walks the 1 m level's patches, nearest the level's centre first, and every ring's
+// blocks, and writes the frame's draws as VkDrawIndexedIndirectCommands with their counts.
+// - A patch or block is kept where its box, grown by the displacement bound and the morph's
+//   slide, meets the frustum within the rim fade; a ring block also where it is not wholly in
+//   fog (the fog-coloured sky shows there). The numpy reference of these tests is
+//   vkclouds/scene/plane.py (PlaneMesh.visible_patches, RingMesh.draws, edge_levels).
+// - A kept patch whose every edge would get tessellation level 1 goes to the far list (two
+//   triangles a patch); the others are tessellated, split into draws whose tessellated vertex
+//   bound stays under llvmpipe's 65,536 a draw.
+// - Ring blocks that follow each other in a ring's index list merge into one draw; rings lit per
+//   vertex and per pixel go to two command regions (two pipelines).
+// The compaction is an exclusive scan in shared memory, so the lists keep their order and the
+// frame is the same every time (no atomic order). Regions of the Draws buffer (commands):
+//   [0, near_max) tessellated draws | near_max: the far patches | ring_max lit per vertex |
+//   ring_max lit per pixel; counts[0..3] the number of each, for vkCmdDrawIndexedIndirectCount.
+// A device without drawIndirectCount draws every slot: unused ones are zeroed, and draw nothing.
+#extension GL_GOOGLE_include_directive : require
+#include "frame.glsl"
+#include "haze.glsl"
+
+// Invocations (a specialisation constant): 256 on a GPU; on llvmpipe, which runs a workgroup on
+// one core and pays per invocation at every barrier, 32 (vkclouds/render/clouds.py picks).
+layout(constant_id = 3) const uint GROUP = 256;
+layout(local_size_x_id = 3) in;
+
+struct Patch {
+    vec2 lo;        // min corner, level-local metres
+    uint id;        // its control point in the tessellated pipeline's vertex buffer
+    uint pad;
+    uvec4 corners;  // its corners in the far pipeline's lattice
+};
+layout(std430, set = 0, binding = 2) readonly buffer Patches { Patch patches[]; };
+
+struct Block {
+    vec4 box;  // min i, j and max i, j of its cells, in the ring's own cells
+    uint first;
+    uint count;
+    uint pad0;
+    uint pad1;
+};
+layout(std430, set = 0, binding = 3) readonly buffer Blocks {
+    uvec4 variant_first;  // first block of each hole variant
+    uvec4 variant_count;
+    Block blocks[];
+};
+
+struct Command {
+    uint index_count;
+    uint instance_count;
+    uint first_index;
+    int vertex_offset;
+    uint first_instance;
+};
+layout(std430, set = 0, binding = 4) buffer Draws {
+    uint counts[4];
+    Command commands[];
+};
+// the tessellated patches' control points [0, n), the far patches' triangles [n, 7n), and each
+// patch's choice between the two passes of cull_patches [7n, 8n)
+layout(std430, set = 0, binding = 5) buffer Indices { uint indices[]; };
+
+layout(push_constant) uniform Push {
+    uint patch_count;
+    uint flags;      // FLAT: every kept patch as triangles, no rings (the benchmark's baseline); KEEP_ALL: no frustum or fog culling
+    uint near_max;   // tessellated draw slots
+    uint ring_max;   // slots of each ring region
+    uint budget;     // a tessellated draw ends once its vertex bound passes this
+    uint block_max;  // blocks of the largest hole variant
+} pc;
+
+const uint FLAT = 1u;
+const uint KEEP_ALL = 2u;
+const float FAR_MARGIN = 0.9;  // FAR_MARGIN of vkclouds/render/clouds.py
+const float SLACK = 0.05;      // m: float32 rounding never culls what the float64 reference keeps
+
+shared uvec4 scan_buf[2][GROUP];
+
+// Exclusive prefix sum of ``v`` over the workgroup (Hillis-Steele), and the total.
+uvec4 exclusive_scan(uvec4 v, out uvec4 total) {
+    uint i = gl_LocalInvocationIndex;
+    scan_buf[0][i] = v;
+    barrier();
+    uint src = 0u;
+    for (uint off = 1u; off < GROUP; off <<= 1u) {
+        uvec4 x = scan_buf[src][i];
+        if (i >= off) x += scan_buf[src][i - off];
+        scan_buf[1u - src][i] = x;
+        src = 1u - src;
+        barrier();
+    }
+    uvec4 inclusive = scan_buf[src][i];
+    total = scan_buf[src][GROUP - 1u];
+    barrier();
+    return inclusive - v;
+}
+
+bool box_visible(vec3 lo, vec3 hi) {
+    for (int i = 0; i < 6; ++i) {
+        vec4 p = frame.frustum[i];
+        if (dot(p.xyz, mix(lo, hi, step(0.0, p.xyz))) + p.w < 0.0) return false;
+    }
+    return true;
+}
+
+// ``keep_all``: only the sea's extent (the rim fade's circle), no frustum or fog culling.
+bool patch_visible(vec2 lo, bool keep_all) {
+    float g = frame.displacement_bound + SLACK;
+    vec2 nearest = clamp(frame.camera_pos.xz, lo - 1.0, lo + 1.0);
+    if (distance(nearest, frame.camera_pos.xz) > frame.fade_end + g) return false;
+    return keep_all || box_visible(vec3(lo.x - 1.0 - g, frame.plane_height - g, lo.y - 1.0 - g), vec3(lo.x + 1.0 + g, frame.plane_height + g, lo.y + 1.0 + g));
+}
+
+// The largest raw tessellation level of the patch's four edges (clouds.tesc before the morph).
+float top_edge_level(vec2 lo) {
+    vec2 mids[4] = vec2[4](lo + vec2(0.5, 0.0), lo + vec2(1.0, 0.5), lo + vec2(0.5, 1.0), lo + vec2(0.0, 0.5));
+    float top = 0.0;
+    for (int i = 0; i < 4; ++i) {
+        float d = max(distance(vec3(mids[i].x, frame.plane_height, mids[i].y), frame.camera_pos), 1e-3);
+        top = max(top, frame.focal_px / d / frame.edge_px);
+    }
+    return top;
+}
+
+// Points the tessellator makes at most (fractional-odd spacing rounds up to the next odd n).
+uint vertex_bound(float top) {
+    float n = 2.0 * ceil((clamp(top, 1.0, frame.max_level) - 1.0) / 2.0) + 1.0;
+    return uint(n + 2.0) * uint(n + 2.0);
+}
+
+// Whether patch ``k`` (in draw order) is drawn, tessellated (near) or as two triangles (far),
+// and the tessellated vertices it may make.
+void choose(uint k, bool flat_plane, bool keep_all, out uint near, out uint far, out uint cost) {
+    vec2 lo = patches[k].lo + frame.plane_origin;
+    near = 0u;
+    far = 0u;
+    cost = 0u;
+    if (patch_visible(lo, keep_all)) {
+        float top = top_edge_level(lo);
+        far = (flat_plane || top < FAR_MARGIN) ? 1u : 0u;
+        near = 1u - far;
+        cost = near * vertex_bound(top);
+    }
+}
+
+// Each invocation takes a run of consecutive patches: it counts them, one scan gives every run
+// its place, then it writes them (llvmpipe pays for every barrier, so there is one scan, not
+// one a tile).
+void cull_patches(bool flat_plane, bool keep_all) {
+    uint t = gl_LocalInvocationIndex;
+    uint per = (pc.patch_count + GROUP - 1u) / GROUP;
+    uint k0 = min(t * per, pc.patch_count), k1 = min(k0 + per, pc.patch_count);
+    uint near, far, cost;
+    uint scratch = 7u * pc.patch_count;
+    uvec4 sum = uvec4(0u);
+    for (uint k = k0; k < k1; ++k) {
+        choose(k, flat_plane, keep_all, near, far, cost);
+        sum += uvec4(near, far, cost, 0u);
+        indices[scratch + k] = cost | (far << 30u) | (near << 31u);  // cost < 2^30
+    }
+    uvec4 total;
+    uvec4 before = exclusive_scan(sum, total);
+    uint slot = before.x, far_slot = before.y, e = before.z;
+    uint open_draw = 0u, pending = 0u;
+    for (uint k = k0; k < k1; ++k) {
+        uint choice = indices[scratch + k];  // this invocation's own write: no barrier needed
+        near = choice >> 31u;
+        far = (choice >> 30u) & 1u;
+        cost = choice & 0x3fffffffu;
+        if (near == 1u) {
+            indices[slot] = patches[k].id;
+            uint d = e / pc.budget;
+            if (d != open_draw && pending > 0u) {
+                atomicAdd(commands[open_draw].index_count, pending);
+                pending = 0u;
+            }
+            open_draw = d;
+            pending += 1u;
+            if (slot == 0u) commands[0].instance_count = 1u;
+            // this patch's vertices cross a draw boundary: the next patch starts a draw
+            uint d_next = (e + cost) / pc.budget;
+            if (d_next > d && d_next < pc.near_max) {
+                commands[d_next].first_index = slot + 1u;
+                commands[d_next].instance_count = 1u;
+            }
+            slot += 1u;
+            e += cost;
+        }
+        if (far == 1u) {
+            uint at = pc.patch_count + 6u * far_slot;
+            uvec4 c = patches[k].corners;
+            indices[at] = c.x;
+            indices[at + 1u] = c.y;
+            indices[at + 2u] = c.z;
+            indices[at + 3u] = c.x;
+            indices[at + 4u] = c.z;
+            indices[at + 5u] = c.w;
+            far_slot += 1u;
+        }
+    }
+    if (pending > 0u) atomicAdd(commands[open_draw].index_count, pending);
+    if (t == 0u) {
+        counts[0] = (total.z + pc.budget - 1u) / pc.budget;
+        counts[1] = total.y > 0u ? 1u : 0u;
+        commands[pc.near_max] = Command(6u * total.y, 1u, pc.patch_count, 0, 0u);
+    }
+}
+
+uint variant(uint level) {
+    vec2 d = (frame.rings[level - 1u].xy - frame.rings[level].xy) / frame.rings[level].z;
+    return uint(round(2.0 * d.y + d.x));
+}
+
+bool block_visible(Block b, uint level, bool keep_all) {
+    vec4 ring = frame.rings[level];
+    vec2 lo = b.box.xy * ring.z + ring.xy, hi = b.box.zw * ring.z + ring.xy;
+    float g = frame.displacement_bound + SLACK;
+    vec2 eye = frame.camera_pos.xz;
+    float across = distance(clamp(eye, lo - ring.z, hi), eye);
+    if (across > frame.fade_end + g) return false;
+    if (keep_all) return true;
+    float top = frame.plane_height + frame.displacement_bound;
+    float dy = max(max(frame.plane_height - frame.displacement_bound - frame.camera_pos.y, frame.camera_pos.y - top), 0.0);
+    // wholly in fog from here (the thinnest haze on the way is that towards the top), seen from
+    // above (below the horizon, where the sky is the fog colour), with slack (fogged_test in
+    // vkclouds/scene/layouts.py)
+    bool fogged = length(vec2(across, dy)) * haze(vec3(0.0, top, 0.0)) >= frame.fog_cull * 1.001 + SLACK;
+    if (fogged && across >= frame.fog_cull_from + SLACK && frame.camera_pos.y >= top + SLACK) return false;
+    return box_visible(vec3(lo.x - ring.z - g, frame.plane_height - g, lo.y - ring.z - g), vec3(hi.x + g, frame.plane_height + g, hi.y + g));
+}
+
+// Ring item ``i``: block i % block_max of level 1 + i / block_max (false past its variant's blocks).
+bool item_visible(uint i, bool keep_all) {
+    uint level = 1u + i / pc.block_max, b = i % pc.block_max;
+    uint v = variant(level);
+    return b < variant_count[v] && block_visible(blocks[variant_first[v] + b], level, keep_all);
+}
+
+// The rings' blocks, levels below ``split`` (lit per vertex) into the first ring region, the
+// others into the second; a run of consecutive drawn blocks of one ring is one draw. Each
+// invocation takes consecutive items, as cull_patches does.
+void cull_rings(uint levels, uint split, bool keep_all) {
+    uint t = gl_LocalInvocationIndex;
+    uint items = levels > 1u ? (levels - 1u) * pc.block_max : 0u;
+    uint per = (items + GROUP - 1u) / GROUP;
+    uint i0 = min(t * per, items), i1 = min(i0 + per, items);
+    bool before_first = i0 > 0u && i0 < items && i0 % pc.block_max != 0u && item_visible(i0 - 1u, keep_all);
+    bool prev = before_first;
+    uvec4 starts = uvec4(0u);
+    for (uint i = i0; i < i1; ++i) {
+        bool vis = item_visible(i, keep_all);
+        bool start = vis && (i % pc.block_max == 0u || !prev);
+        uint level = 1u + i / pc.block_max;
+        starts += start ? (level < split ? uvec4(1u, 0u, 0u, 0u) : uvec4(0u, 1u, 0u, 0u)) : uvec4(0u);
+        prev = vis;
+    }
+    uvec4 total;
+    uvec4 before = exclusive_scan(starts, total);
+    // the run an item belongs to: the last one started at or before it
+    uint run_a = before.x + pc.near_max, run_b = before.y + pc.near_max + pc.ring_max;
+    uint open_run = 0u, pending = 0u;
+    prev = before_first;
+    for (uint i = i0; i < i1; ++i) {
+        bool vis = item_visible(i, keep_all);
+        uint level = 1u + i / pc.block_max;
+        if (vis) {
+            bool start = i % pc.block_max == 0u || !prev;
+            bool lit_per_vertex = level < split;
+            if (start) {
+                if (lit_per_vertex) run_a += 1u; else run_b += 1u;
+            }
+            uint run = lit_per_vertex ? run_a : run_b;  // a command index: region start + run - 1 + 1
+            Block blk = blocks[variant_first[variant(level)] + i % pc.block_max];
+            if (run != open_run && pending > 0u) {
+                atomicAdd(commands[open_run].index_count, pending);
+                pending = 0u;
+            }
+            open_run = run;
+            pending += blk.count;
+            if (start) {  // the count is the run's blocks' sum (zeroed above, only ever added to)
+                commands[run].instance_count = 1u;
+                commands[run].first_index = blk.first;
+                commands[run].first_instance = level;
+            }
+        }
+        prev = vis;
+    }
+    if (pending > 0u) atomicAdd(commands[open_run].index_count, pending);
+    if (t == 0u) {
+        counts[2] = total.x;
+        counts[3] = total.y;
+    }
+}
+
+void main() {
+    uint t = gl_LocalInvocationIndex;
+    bool flat_plane = (pc.flags & FLAT) != 0u, keep_all = (pc.flags & KEEP_ALL) != 0u;
+    // every slot zeroed first: a device without drawIndirectCount draws them all
+    uint slots = pc.near_max + 1u + 2u * pc.ring_max;
+    for (uint c = t; c < slots; c += GROUP) commands[c] = Command(0u, 0u, 0u, 0, 0u);
+    memoryBarrierBuffer();
+    barrier();
+    cull_patches(flat_plane, keep_all);
+    uint levels = flat_plane ? 1u : uint(frame.level_count);
+    uint split = clamp(uint(frame.pixel_level), 1u, max(levels, 1u));
+    cull_rings(levels, split, keep_all);
+}
