@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from conftest import run_cli
+
 from vkclouds.capture import Scene
 from vkclouds.config import Config, apply_overrides
 from vkclouds.render.clouds import FAR_MARGIN, TESS_VERTICES_PER_DRAW
