@@ -77,6 +77,13 @@ const float SLACK = 0.05;      // m: float32 rounding never culls what the float
 
 shared uvec4 scan_buf[2][GROUP];
 
+// The frame's values the tests use, copied once: read from the uniform block inside the loops,
+// llvmpipe loads them again after every store to a storage buffer (it cannot rule out aliasing).
+vec4 planes[6];
+vec3 eye;
+vec2 origin;
+float plane_y, bound, fade_end, focal_px, edge_px, max_level;
+
 // Exclusive prefix sum of ``v`` over the workgroup (Hillis-Steele), and the total.
 uvec4 exclusive_scan(uvec4 v, out uvec4 total) {
     uint i = gl_LocalInvocationIndex;
@@ -98,7 +105,7 @@ uvec4 exclusive_scan(uvec4 v, out uvec4 total) {
 
 bool box_visible(vec3 lo, vec3 hi) {
     for (int i = 0; i < 6; ++i) {
-        vec4 p = frame.frustum[i];
+        vec4 p = planes[i];
         if (dot(p.xyz, mix(lo, hi, step(0.0, p.xyz))) + p.w < 0.0) return false;
     }
     return true;
@@ -106,10 +113,10 @@ bool box_visible(vec3 lo, vec3 hi) {
 
 // ``keep_all``: only the sea's extent (the rim fade's circle), no frustum or fog culling.
 bool patch_visible(vec2 lo, bool keep_all) {
-    float g = frame.displacement_bound + SLACK;
-    vec2 nearest = clamp(frame.camera_pos.xz, lo - 1.0, lo + 1.0);
-    if (distance(nearest, frame.camera_pos.xz) > frame.fade_end + g) return false;
-    return keep_all || box_visible(vec3(lo.x - 1.0 - g, frame.plane_height - g, lo.y - 1.0 - g), vec3(lo.x + 1.0 + g, frame.plane_height + g, lo.y + 1.0 + g));
+    float g = bound + SLACK;
+    vec2 nearest = clamp(eye.xz, lo - 1.0, lo + 1.0);
+    if (distance(nearest, eye.xz) > fade_end + g) return false;
+    return keep_all || box_visible(vec3(lo.x - 1.0 - g, plane_y - g, lo.y - 1.0 - g), vec3(lo.x + 1.0 + g, plane_y + g, lo.y + 1.0 + g));
 }
 
 // The largest raw tessellation level of the patch's four edges (clouds.tesc before the morph).
@@ -117,22 +124,22 @@ float top_edge_level(vec2 lo) {
     vec2 mids[4] = vec2[4](lo + vec2(0.5, 0.0), lo + vec2(1.0, 0.5), lo + vec2(0.5, 1.0), lo + vec2(0.0, 0.5));
     float top = 0.0;
     for (int i = 0; i < 4; ++i) {
-        float d = max(distance(vec3(mids[i].x, frame.plane_height, mids[i].y), frame.camera_pos), 1e-3);
-        top = max(top, frame.focal_px / d / frame.edge_px);
+        float d = max(distance(vec3(mids[i].x, plane_y, mids[i].y), eye), 1e-3);
+        top = max(top, focal_px / d / edge_px);
     }
     return top;
 }
 
 // Points the tessellator makes at most (fractional-odd spacing rounds up to the next odd n).
 uint vertex_bound(float top) {
-    float n = 2.0 * ceil((clamp(top, 1.0, frame.max_level) - 1.0) / 2.0) + 1.0;
+    float n = 2.0 * ceil((clamp(top, 1.0, max_level) - 1.0) / 2.0) + 1.0;
     return uint(n + 2.0) * uint(n + 2.0);
 }
 
 // Whether patch ``k`` (in draw order) is drawn, tessellated (near) or as two triangles (far),
 // and the tessellated vertices it may make.
 void choose(uint k, bool flat_plane, bool keep_all, out uint near, out uint far, out uint cost) {
-    vec2 lo = patches[k].lo + frame.plane_origin;
+    vec2 lo = patches[k].lo + origin;
     near = 0u;
     far = 0u;
     cost = 0u;
@@ -215,19 +222,22 @@ uint variant(uint level) {
 bool block_visible(Block b, uint level, bool keep_all) {
     vec4 ring = frame.rings[level];
     vec2 lo = b.box.xy * ring.z + ring.xy, hi = b.box.zw * ring.z + ring.xy;
-    float g = frame.displacement_bound + SLACK;
-    vec2 eye = frame.camera_pos.xz;
-    float across = distance(clamp(eye, lo - ring.z, hi), eye);
-    if (across > frame.fade_end + g) return false;
+    float g = bound + SLACK;
+    vec2 e = eye.xz;
+    float across = distance(clamp(e, lo - ring.z, hi), e);
+    if (across > fade_end + g) return false;
     if (keep_all) return true;
-    float top = frame.plane_height + frame.displacement_bound;
-    float dy = max(max(frame.plane_height - frame.displacement_bound - frame.camera_pos.y, frame.camera_pos.y - top), 0.0);
+    float top = plane_y + bound;
+    float dy = max(max(plane_y - bound - eye.y, eye.y - top), 0.0);
     // wholly in fog from here (the thinnest haze on the way is that towards the top), seen from
-    // above (below the horizon, where the sky is the fog colour), with slack (fogged_test in
+    // above (below the horizon, where the sky is the fog colour), and below the background
+    // clouds' bottoms (any drawn sea hides them), with slack (fogged_test in
     // vkclouds/scene/layouts.py)
+    vec2 farthest = max(abs(e - (lo - ring.z - g)), abs(hi + g - e));
     bool fogged = length(vec2(across, dy)) * haze(vec3(0.0, top, 0.0)) >= frame.fog_cull * 1.001 + SLACK;
-    if (fogged && across >= frame.fog_cull_from + SLACK && frame.camera_pos.y >= top + SLACK) return false;
-    return box_visible(vec3(lo.x - ring.z - g, frame.plane_height - g, lo.y - ring.z - g), vec3(hi.x + g, frame.plane_height + g, hi.y + g));
+    bool below_background = (top - eye.y) / max(length(farthest), 1e-6) < frame.fog_cull_slope - 1e-4;
+    if (fogged && below_background && eye.y >= top + SLACK) return false;
+    return box_visible(vec3(lo.x - ring.z - g, plane_y - g, lo.y - ring.z - g), vec3(hi.x + g, plane_y + g, hi.y + g));
 }
 
 // Ring item ``i``: block i % block_max of level 1 + i / block_max (false past its variant's blocks).
@@ -295,6 +305,15 @@ void cull_rings(uint levels, uint split, bool keep_all) {
 
 void main() {
     uint t = gl_LocalInvocationIndex;
+    planes = frame.frustum;
+    eye = frame.camera_pos;
+    origin = frame.plane_origin;
+    plane_y = frame.plane_height;
+    bound = frame.displacement_bound;
+    fade_end = frame.fade_end;
+    focal_px = frame.focal_px;
+    edge_px = frame.edge_px;
+    max_level = frame.max_level;
     bool flat_plane = (pc.flags & FLAT) != 0u, keep_all = (pc.flags & KEEP_ALL) != 0u;
     // every slot zeroed first: a device without drawIndirectCount draws them all
     uint slots = pc.near_max + 1u + 2u * pc.ring_max;

@@ -60,7 +60,7 @@ layout(std140, set = 0, binding = 0) uniform Frame {
     float level_count;          // sea levels drawn, the 1 m plane included
     float pixel_level;          // first ring lit per pixel from the first layer (blending in over its morph band)
     float mirrored;             // 1: the camera's axes are left-handed (cube-map faces), front faces are the sea's top
-    float fog_cull_from;        // m across: fog culls no nearer (infinite with background clouds: a fogged sea hides them)
+    float fog_cull_slope;       // fog culls only sea wholly below this slope from the eye (the background clouds' bottoms)
 } frame;
 // generated:end
 

@@ -85,7 +85,7 @@ FRAME_MEMBERS = (
     Member("level_count", "float", doc="sea levels drawn, the 1 m plane included"),
     Member("pixel_level", "float", doc="first ring lit per pixel from the first layer (blending in over its morph band)"),
     Member("mirrored", "float", doc="1: the camera's axes are left-handed (cube-map faces), front faces are the sea's top"),
-    Member("fog_cull_from", "float", doc="m across: fog culls no nearer (infinite with background clouds: a fogged sea hides them)"),
+    Member("fog_cull_slope", "float", doc="fog culls only sea wholly below this slope from the eye (the background clouds' bottoms)"),
 )
 
 _STD140 = {"float": (4, 4, ()), "vec2": (8, 8, (2,)), "vec3": (16, 12, (3,)), "vec4": (16, 16, (4,)), "mat4": (16, 64, (4, 4))}
@@ -184,27 +184,35 @@ def fog_cull_distance(fog) -> float:
     return float(fog.start + _FOG_CULL_T * (fog.end - fog.start))
 
 
-def fog_cull_from(cfg) -> float:
-    """How far across the fog may cull the sea: nowhere (infinity) while the background clouds
-    are on. They are drawn just in front of the far plane (glsl/background.vert), so any drawn
-    sea hides them, however fogged; where it is culled their bottoms would show instead."""
+def fog_cull_slope(cfg, eye) -> float:
+    """The fog may cull only sea that lies wholly below this slope (height over distance across,
+    from the eye): below the bottoms of the background clouds. They are drawn just in front of
+    the far plane (glsl/background.vert), so any drawn sea hides them, however fogged; where it
+    were culled, their bottoms would show instead. (+inf without background clouds.)"""
     bg = cfg.background
-    return 1e30 if bg.enabled and bg.count else 0.0
+    if not (bg.enabled and bg.count):
+        return 1e30
+    # a billboard's bottom edge: background.height above the plane, 0.85 to 1.15 x
+    # background.distance away, up to 0.65 x 1.3 x background.size to either side
+    rise = cfg.clouds.height + bg.height - eye[1]
+    return rise / (0.85 * bg.distance) if rise < 0 else rise / math.hypot(1.15 * bg.distance, 0.65 * bg.size)
 
 
 def fogged_test(cfg, eye):
-    """``fogged(across, dy, top)``: True where everything ``across`` m or more from ``eye``
-    (``dy`` below or above it) and at most ``top`` m high is at least FOG_CULL fogged (the
-    thinnest haze on the way is that towards the top), so that the fog-coloured sky below the
-    horizon can show instead. Only from above the sea's ``top`` (from below, the sea's far
-    underside lies above the horizon, where the sky is not the fog colour), and never nearer than
-    fog_cull_from."""
+    """``fogged(across, farthest, bottom, top)``: True for a piece of sea from ``across`` to
+    ``farthest`` m from ``eye`` across, between heights ``bottom`` and ``top``, that is at
+    least FOG_CULL fogged everywhere (the thinnest haze on the way is that towards the top), so
+    that the fog-coloured sky below the horizon can show instead. Only from above the sea (from
+    below, its far underside lies above the horizon, where the sky is not the fog colour), and
+    only below the background clouds (fog_cull_slope)."""
     fog, h = cfg.fog, cfg.clouds.height
-    limit, start = fog_cull_distance(fog), fog_cull_from(cfg)
+    limit, slope = fog_cull_distance(fog), fog_cull_slope(cfg, eye)
 
-    def fogged(across, dy, top):
-        across = np.asarray(across)
-        return (np.hypot(across, dy) * haze(fog, h, eye[1], top) >= limit) & (across >= start) & (eye[1] >= top)
+    def fogged(across, farthest, bottom, top):
+        across, farthest = np.asarray(across), np.asarray(farthest)
+        dy = max(bottom - eye[1], eye[1] - top, 0.0)
+        thick = np.hypot(across, dy) * haze(fog, h, eye[1], top) >= limit
+        return thick & (eye[1] >= top) & ((top - eye[1]) / np.maximum(farthest, 1e-9) < slope)
 
     return fogged
 
@@ -271,7 +279,7 @@ def frame_uniforms(cfg, camera: Camera, origin, noise_mean: float, max_level: fl
     u["fog_start"], u["fog_end"], u["fog_band"] = fog.start, fog.end, fog.band
     u["fog_clouds"] = 1.0 if fog.clouds else 0.0
     u["fog_cull"] = fog_cull_distance(fog)
-    u["fog_cull_from"] = fog_cull_from(cfg)
+    u["fog_cull_slope"] = fog_cull_slope(cfg, camera.position)
     u["sky_zenith"] = srgb_to_linear(lt.sky_zenith)
     u["sky_horizon"] = srgb_to_linear(lt.sky_horizon)
     bg = cfg.background

@@ -89,7 +89,7 @@ class RingMesh:
               fogged=None) -> list[tuple[int, int, int]]:
         """(first index, index count, level) runs of the rings' blocks whose box, grown by the
         displacement bound and the morph's slide, meets the frustum within the fade radius and
-        is not wholly in solid fog (``fogged(across, dy, top height)``, where the sky below the
+        is not wholly in solid fog (``fogged(across, farthest across, bottom, top)``, where the sky below the
         horizon is the same fog colour). ``rings``: (level, variant, origin, cell) of each ring;
         all of them are tested at once (numpy per call, not per ring)."""
         if not rings:
@@ -110,9 +110,8 @@ class RingMesh:
         across = np.hypot(nearest[:, 0] - e[0], nearest[:, 1] - e[1])
         keep &= across <= fade_end + bound
         if fogged is not None:
-            top = height + bound
-            dy = max(height - bound - eye[1], eye[1] - top, 0.0)
-            keep &= ~fogged(across, dy, top)
+            farthest = np.maximum(np.abs(e - (lo - cell - bound)), np.abs(hi + bound - e))
+            keep &= ~fogged(across, np.hypot(farthest[:, 0], farthest[:, 1]), height - bound, height + bound)
         level, first, count = level[keep], first[keep], count[keep]
         if not len(first):
             return []
