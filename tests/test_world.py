@@ -122,7 +122,9 @@ def _edge_brightness(ctx, sun_azimuth):
             f"light.sun_azimuth={sun_azimuth}", "clouds.radius=20", "clouds.displacement=0"]
     cfg = apply_overrides(Config(), sets)
     img, _, _ = render(ctx, cfg)
-    off, _, _ = render(ctx, apply_overrides(cfg, ["background.enabled=false"]))
+    # the same frame with an empty billboard (with none, the fog would cull the far sea, which a
+    # billboard's bottom hides: a different sea behind it)
+    off, _, _ = render(ctx, apply_overrides(cfg, ["background.coverage=0"]))
     cloud = np.any(np.abs(img - off) > 3, axis=2)
     interior = cloud.copy()
     for dy, dx in ((1, 0), (-1, 0), (0, 1), (0, -1), (2, 0), (-2, 0), (0, 2), (0, -2)):

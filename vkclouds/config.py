@@ -63,7 +63,7 @@ class CloudConfig:
     edge_px: float = param(36.0, 1.0, 1000.0, unit="px", doc="tessellation target: projected edge length", uniform="edge_px")
     max_level: float = param(64.0, 1.0, 64.0, doc="tessellation level cap (also the device's maxTessellationGenerationLevel)",
                              uniform="max_level")
-    chunk: int = param(8, 1, 64, unit="m", doc="side of the CPU-culled chunks of the plane")
+    chunk: int = param(8, 1, 64, unit="m", doc="side of the chunks the plane's numpy culling reference tests first (the GPU culls each patch; no effect on the picture)")
     fade_start: float = param(0.70, 0.0, 1.0, unit="x far_radius", doc="where the sea starts fading into the fog", uniform="fade_start")
     fade_end: float = param(0.92, 0.0, 1.0, unit="x far_radius", doc="where the sea has faded into the fog (at least fade_start)",
                             uniform="fade_end")
