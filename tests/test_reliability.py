@@ -445,7 +445,8 @@ def test_check_shaders_refuses_fifos_and_reads_binary(tmp_path):
     binary.parent.mkdir()
     binary.write_bytes(b"#version 450\nvoid main() { \xff\xfe }\n")
     proc = run_cli("check-shaders", binary.parent, "--no-device")
-    assert proc.returncode == 1 and f"{binary}:2: error:" in proc.stdout and "Traceback" not in proc.stderr + proc.stdout
+    assert proc.returncode == 1 and f"{binary}:2:15: error: not UTF-8 text: byte 0xff" in proc.stdout, proc.stdout
+    assert "Traceback" not in proc.stderr + proc.stdout
 
 
 def test_include_cycle_is_bounded(tmp_path, monkeypatch):

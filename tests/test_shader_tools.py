@@ -118,7 +118,8 @@ def test_driver_rejects_what_compiles(tmp_path):
     diags = data["files"][0]["diagnostics"]
     assert diags and diags[0]["step"] == "driver" and "validation" in diags[0]["message"]
     assert "maxComputeSharedMemorySize" in diags[0]["message"] and "The Vulkan spec states" not in diags[0]["message"]
-    assert proc.stderr == ""
+    # nothing on stderr but the summary line (it follows the JSON document, on stderr)
+    assert proc.stderr.splitlines() == [data["summary"]] and data["summary"].startswith("check-shaders: FAIL")
     proc = run_cli("check-shaders", "--no-device", src)
     assert proc.returncode == 0, proc.stdout  # compiles and validates; only the device knows
 

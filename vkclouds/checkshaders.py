@@ -1,113 +1,501 @@
-"""`vkclouds check-shaders`: the shader-validation step users run in their CI. Each GLSL file
-is compiled with glslangValidator, its SPIR-V run through spirv-val and, where a Vulkan device is
-present, made into a shader module (and a compute pipeline) with validation layers on, because a
-driver can reject SPIR-V that compiles. Results are per file, as ``path:line: error: message``
-diagnostics (vkclouds/shadertools.py) or one JSON object."""
+"""`vkclouds check-shaders`: the shader-validation step users run in their CI and pre-commit
+hooks.
+
+- Every stage glslang knows (``NAME.STAGE`` or ``NAME.STAGE.glsl``, ``--stage`` for other
+  names) is compiled with glslangValidator and its SPIR-V run through spirv-val, both for the
+  chosen ``--target-env``. Include files (.glsl, .h, .inc) are checked where they are included.
+- Files of one folder with the same stem form a program (cube.vert + cube.frag): the outputs of
+  each stage are matched against the inputs of the next (location, type, a missing output).
+- Where a Vulkan device is present, each module is made into a shader module (and a compute
+  pipeline) with validation layers on, because a driver can reject SPIR-V that compiles.
+- Variants: a config file (check-shaders.toml, or [tool.vkclouds.check-shaders] in
+  pyproject.toml) holds include dirs, defines and per-glob matrices of defines; every
+  combination is checked and each diagnostic names its variant.
+- Files are checked in parallel (``-j``), results come out in a stable order, and each result is
+  kept in a content-addressed cache (source, every file it includes, defines, target env, tool
+  versions, device), so a re-run with nothing changed takes well under a second.
+
+Output formats (vkclouds/shaderreport.py): text, json, github, sarif, junit."""
 
 from __future__ import annotations
 
+import base64
+import hashlib
+import itertools
 import json
+import os
 import tempfile
+import tomllib
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
+from fnmatch import fnmatch
 from pathlib import Path
 
 from vkclouds.errors import ConfigError, VkcloudsError
-from vkclouds.shadertools import Diagnostic, check_input_file, compile_glsl, find_sources, spirv_val, stage_of
+from vkclouds.shadertools import (
+    GRAPHICS_STAGES,
+    MESH_STAGES,
+    RAY_STAGES,
+    STAGES,
+    TARGET_ENV,
+    TARGET_ENVS,
+    Diagnostic,
+    check_input_file,
+    compile_glsl,
+    is_include,
+    program_stem,
+    run_tool,
+    scan_includes,
+    spirv_val,
+    stage_of,
+    tool,
+)
+
+CHECKER_VERSION = "2"  # part of every cache key: a change to what a check does invalidates them
+EXIT_OK, EXIT_ERRORS, EXIT_USAGE = 0, 1, 2
+CONFIG_KEYS = {"include", "defines", "target-env", "variants"}
+# graphics programs run their stages in this order; a mesh program is task -> mesh -> frag
+PIPELINE_ORDER = ("task", "mesh", *GRAPHICS_STAGES)
 
 
 @dataclass
-class FileResult:
+class CheckConfig:
+    """Settings from check-shaders.toml or pyproject.toml; paths and globs relative to ``root``."""
+
+    root: Path | None = None
+    source: str | None = None  # the file it came from
+    include_dirs: list = field(default_factory=list)
+    defines: list = field(default_factory=list)
+    target_env: str | None = None
+    variants: list = field(default_factory=list)  # (glob, {NAME: [values]})
+
+
+def _define_list(value, where: str) -> list[str]:
+    if isinstance(value, dict):
+        return [f"{k}={_text(v)}" for k, v in value.items()]
+    if isinstance(value, list) and all(isinstance(v, str) for v in value):
+        return list(value)
+    raise ConfigError(f"{where}: defines must be a list of NAME[=VALUE] strings or a table NAME = value")
+
+
+def _text(v) -> str:
+    if isinstance(v, bool):
+        return "1" if v else "0"
+    if isinstance(v, int | float | str):
+        return str(v)
+    raise ConfigError(f"a define's value must be a string, number or boolean, got {v!r}")
+
+
+def load_config(path: str | Path | None = None, cwd: Path | None = None) -> CheckConfig:
+    """The config at ``path``, else check-shaders.toml or pyproject.toml's
+    [tool.vkclouds.check-shaders] in ``cwd``; an empty one if there is none."""
+    cwd = Path(cwd or Path.cwd())
+    candidates = [Path(path)] if path else [cwd / "check-shaders.toml", cwd / "pyproject.toml"]
+    for cand in candidates:
+        if not cand.is_file():
+            if path:
+                raise ConfigError(f"check-shaders: config file {cand} does not exist")
+            continue
+        try:
+            data = tomllib.loads(cand.read_bytes().decode("utf-8"))
+        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+            raise ConfigError(f"check-shaders: {cand} is not valid TOML: {exc}") from None
+        if cand.name == "pyproject.toml":
+            data = data.get("tool", {}).get("vkclouds", {}).get("check-shaders")
+            if data is None:
+                if path:
+                    raise ConfigError(f"check-shaders: {cand} has no [tool.vkclouds.check-shaders] table")
+                continue
+        return _parse_config(data, cand)
+    return CheckConfig()
+
+
+def _parse_config(data: dict, source: Path) -> CheckConfig:
+    where = str(source)
+    unknown = set(data) - CONFIG_KEYS
+    if unknown:
+        raise ConfigError(f"{where}: unknown check-shaders setting {sorted(unknown)[0]!r} (known: {', '.join(sorted(CONFIG_KEYS))})")
+    cfg = CheckConfig(root=source.parent.resolve(), source=where)
+    inc = data.get("include", [])
+    if not (isinstance(inc, list) and all(isinstance(x, str) for x in inc)):
+        raise ConfigError(f"{where}: include must be a list of folders")
+    cfg.include_dirs = [str(cfg.root / x) for x in inc]
+    cfg.defines = _define_list(data.get("defines", []), where)
+    env = data.get("target-env")
+    if env is not None and env not in TARGET_ENVS:
+        raise ConfigError(f"{where}: target-env must be one of {', '.join(TARGET_ENVS)}, got {env!r}")
+    cfg.target_env = env
+    variants = data.get("variants", {})
+    if not isinstance(variants, dict):
+        raise ConfigError(f"{where}: variants must be a table of glob = {{NAME = [values]}}")
+    for glob, matrix in variants.items():
+        if not isinstance(matrix, dict) or not all(isinstance(v, list) and v for v in matrix.values()):
+            raise ConfigError(f"{where}: variants.{glob!r} must be a table of NAME = [value, ...] (non-empty lists)")
+        cfg.variants.append((glob, {k: [_text(x) for x in v] for k, v in matrix.items()}))
+    return cfg
+
+
+def _matches(rel: str, glob: str) -> bool:
+    return fnmatch(rel, glob) or (glob.startswith("**/") and fnmatch(rel, glob[3:]))
+
+
+def variants_for(cfg: CheckConfig, path: Path) -> list[tuple]:
+    """Every combination of the matrices whose glob matches ``path``: tuples of (NAME, value)."""
+    try:
+        rel = path.resolve().relative_to(cfg.root).as_posix() if cfg.root else path.as_posix()
+    except ValueError:
+        rel = path.as_posix()
+    matrix: dict[str, list] = {}
+    for glob, m in cfg.variants:
+        if _matches(rel, glob):
+            matrix.update(m)
+    if not matrix:
+        return [()]
+    names = list(matrix)
+    return [tuple(zip(names, combo, strict=True)) for combo in itertools.product(*(matrix[n] for n in names))]
+
+
+def variant_label(variant: tuple) -> str:
+    return " ".join(f"{n}={v}" for n, v in variant)
+
+
+@dataclass
+class Discovery:
+    shaders: list  # (path, stage)
+    includes: list  # include files, checked where included
+    other: list  # files that are neither
+
+
+def discover(paths, stage: str | None = None) -> Discovery:
+    """The stage files to check under ``paths``; ConfigError for a path that is missing or
+    unreadable, or a file named on the command line whose stage is unknown."""
+    found = Discovery([], [], [])
+    for p in map(Path, paths):
+        if not p.exists():
+            raise ConfigError(f"check-shaders: {p} does not exist")
+        if p.is_dir():
+            for f in sorted(x for x in p.rglob("*") if x.is_file() and not any(part.startswith(".") for part in x.relative_to(p).parts)):
+                s = stage_of(f)
+                if s:
+                    found.shaders.append((f, s))
+                elif is_include(f):
+                    found.includes.append(f)
+                else:
+                    found.other.append(f)
+            continue
+        why = check_input_file(p)
+        if why:
+            raise ConfigError(f"check-shaders: cannot read {p}: {why}")
+        s = stage or stage_of(p)
+        if not s:
+            hint = " (an include file is checked where it is included)" if is_include(p) else ""
+            raise ConfigError(f"check-shaders: cannot tell the stage of {p}{hint}; name it NAME.STAGE or NAME.STAGE.glsl, "
+                              f"or give --stage ({' '.join(STAGES)})")
+        found.shaders.append((p, s))
+    if not found.shaders:
+        raise ConfigError(f"check-shaders: no GLSL shaders ({' '.join('.' + s for s in STAGES)}) under {' '.join(map(str, paths))}")
+    return found
+
+
+@dataclass
+class Job:
     path: Path
-    diagnostics: list[Diagnostic]
+    stage: str
+    variant: tuple
+    defines: list
+    include_dirs: list
+    key: str = ""
+    diagnostics: list = field(default_factory=list)
+    spirv: bytes | None = None
+    cached: bool = False
+    not_checked: str | None = None  # why the device did not check it
 
     @property
     def ok(self) -> bool:
         return not any(d.severity == "error" for d in self.diagnostics)
 
+    @property
+    def label(self) -> str:
+        return variant_label(self.variant)
+
 
 @dataclass
 class Report:
-    files: list[FileResult] = field(default_factory=list)
-    device: str | None = None  # the device the driver checks ran on
-    note: str | None = None  # why they did not run, if they did not
+    jobs: list = field(default_factory=list)
+    programs: int = 0  # programs of two or more stages linked
+    includes: int = 0
+    other: int = 0
+    device: str | None = None
+    note: str | None = None
+    cached: int = 0
+    target_env: str = TARGET_ENV
 
     @property
-    def failed(self) -> list[FileResult]:
-        return [f for f in self.files if not f.ok]
+    def failed(self) -> list:
+        return [j for j in self.jobs if not j.ok]
 
-    def as_json(self) -> str:
-        return json.dumps({
-            "passed": len(self.files) - len(self.failed), "failed": len(self.failed), "device": self.device, "note": self.note,
-            "files": [{"path": str(f.path), "ok": f.ok, "diagnostics": [d.as_dict() for d in f.diagnostics]} for f in self.files],
-        }, indent=2)
+    @property
+    def diagnostics(self) -> list:
+        return [d for j in self.jobs for d in j.diagnostics]
 
-    def lines(self) -> list[str]:
-        """The diagnostics, then the summary line."""
-        out = [str(d) for f in self.files for d in f.diagnostics]
-        where = f", driver checks on {self.device}" if self.device else ""
+    def summary(self) -> str:
+        files = len({j.path for j in self.jobs})
+        unit = "shader(s)" if len(self.jobs) == files else f"shader variant(s) of {files} file(s)"
+        parts = []
+        if self.programs:
+            parts.append(f"{self.programs} program(s) linked")
+        parts.append(f"driver checks on {self.device}" if self.device else "no driver checks")
+        not_checked = sum(1 for j in self.jobs if j.not_checked)
+        if not_checked:
+            parts.append(f"{not_checked} not checked on this device")
+        skipped = []
+        if self.includes:
+            skipped.append(f"{self.includes} include file(s) (.glsl .h .inc: checked where included)")
+        if self.other:
+            skipped.append(f"{self.other} other file(s) (not shaders)")
+        if skipped:
+            parts.append("skipped " + " and ".join(skipped))
+        if self.cached:
+            parts.append(f"{self.cached} from the cache")
+        tail = "; ".join(parts)
         if self.failed:
-            out.append(f"check-shaders: FAIL, {len(self.failed)} of {len(self.files)} shader(s) have errors{where}")
-        else:
-            out.append(f"check-shaders: OK, all {len(self.files)} shader(s) compile and validate{where}")
-        return out
+            return f"check-shaders: FAIL, {len(self.failed)} of {len(self.jobs)} {unit} have errors ({self.target_env}; {tail})"
+        return f"check-shaders: OK, all {len(self.jobs)} {unit} compile, validate and link ({self.target_env}; {tail})"
 
 
-def sources_of(paths) -> list[Path]:
-    """The GLSL stage files to check under ``paths``; ConfigError for a path that is missing or
-    not a readable file, a file of unknown stage, or nothing to check."""
-    for p in paths:
-        if not Path(p).exists():
-            raise ConfigError(f"check-shaders: {p} does not exist")
-        why = check_input_file(Path(p)) if not Path(p).is_dir() else None
-        if why:
-            raise ConfigError(f"check-shaders: cannot read {p}: {why}")
-    sources = find_sources(paths)
-    bad_ext = [s for s in sources if not stage_of(s)]
-    if bad_ext:
-        raise ConfigError(f"check-shaders: cannot tell the stage of {bad_ext[0]} (use .vert .tesc .tese .geom .frag .comp)")
-    if not sources:
-        raise ConfigError(f"check-shaders: no GLSL shaders (.vert .tesc .tese .geom .frag .comp) under {' '.join(map(str, paths))}")
-    return sources
+# ------------------------------------------------------------------------------------ cache
+def cache_root() -> Path:
+    from vkclouds.noise.cache import cache_dir
+
+    return cache_dir() / "check-shaders"
 
 
-def check_shaders(paths, *, include_dirs=(), defines=(), use_device: bool = True, gpu: str | None = None) -> Report:
-    sources = sources_of(paths)
-    report = Report()
+def tool_versions() -> str:
+    """glslangValidator's and spirv-val's versions (part of every cache key)."""
+    out = []
+    for name in ("glslangValidator", "spirv-val"):
+        run = run_tool([tool(name), "--version"], timeout_s=20)
+        out.append(f"{name}: {run.output.strip()}")
+    return "\n".join(out)
+
+
+def job_key(job: Job, env: str, tools: str, device: str) -> str:
+    h = hashlib.sha256()
+    for part in (CHECKER_VERSION, tools, env, device, job.stage, "\0".join(job.defines), "\0".join(map(str, job.include_dirs))):
+        h.update(part.encode() + b"\1")
+    h.update(job.path.read_bytes())
+    for f in scan_includes(job.path, job.include_dirs).files:
+        h.update(str(f).encode() + b"\1")
+        try:
+            h.update(f.read_bytes())
+        except OSError:
+            h.update(b"<unreadable>")
+    return h.hexdigest()
+
+
+def _cache_get(root: Path, key: str) -> dict | None:
+    try:
+        return json.loads((root / key[:2] / f"{key}.json").read_text())
+    except (OSError, ValueError):
+        return None
+
+
+def _cache_put(root: Path, key: str, job: Job) -> None:
+    d = root / key[:2]
+    try:
+        d.mkdir(parents=True, exist_ok=True)
+        entry = {"diagnostics": [x.as_dict() for x in job.diagnostics], "not_checked": job.not_checked,
+                 "spirv": base64.b64encode(job.spirv).decode() if job.spirv else None}
+        fd, tmp = tempfile.mkstemp(dir=d, prefix=".tmp-")
+        with os.fdopen(fd, "w") as f:
+            json.dump(entry, f)
+        os.replace(tmp, d / f"{key}.json")
+    except OSError:  # a read-only cache only costs the next run its speed
+        pass
+
+
+# ------------------------------------------------------------------------------------ checks
+def _utf8_problem(data: bytes) -> tuple[int, int, str] | None:
+    try:
+        data.decode("utf-8")
+        return None
+    except UnicodeDecodeError as exc:
+        line = data.count(b"\n", 0, exc.start) + 1
+        col = exc.start - (data.rfind(b"\n", 0, exc.start) + 1) + 1
+        return line, col, f"not UTF-8 text: byte 0x{data[exc.start]:02x} at line {line}, column {col}"
+
+
+def _compile_job(job: Job, env: str, tmp: Path, index: int) -> None:
+    """glslangValidator and spirv-val for one file and variant (runs in a worker thread)."""
+    src, label = job.path, job.label
+    tag = f"[{label}] " if label else ""
+
+    def diag(line, msg, step, col=0):
+        return Diagnostic(str(src), line, "error", f"{tag}{msg}", step, col)
+
+    try:
+        data = src.read_bytes()
+    except OSError as exc:
+        job.diagnostics = [diag(1, f"cannot read it: {exc.strerror or exc}", "check")]
+        return
+    bad = _utf8_problem(data)
+    if bad:
+        job.diagnostics = [diag(bad[0], bad[2], "check", bad[1])]
+        return
+    inc = scan_includes(src, job.include_dirs)
+    if inc.cycle:
+        chain, where, line = inc.cycle
+        names = " -> ".join(p.name for p in chain)
+        job.diagnostics = [Diagnostic(str(where), line, "error", f"{tag}#include cycle: {names}", "check")]
+        return
+    spv = tmp / f"{index}.spv"
+    diags = compile_glsl(src, spv, include_dirs=job.include_dirs, defines=job.defines, target_env=env, stage=job.stage)
+    errors = [d for d in diags if d.severity == "error"]
+    if len(errors) > 1:  # glslang's follow-on "Missing entry point" adds nothing
+        diags = [d for d in diags if "Missing entry point" not in d.message]
+    if not errors:
+        diags += spirv_val(spv, str(src), env)
+    if label:
+        for d in diags:
+            d.message = f"{tag}{d.message}"
+    job.diagnostics = diags
+    if not any(d.severity == "error" for d in diags) and spv.exists():
+        job.spirv = spv.read_bytes()
+
+
+# stages whose modules need device features beyond what check-shaders enables
+_NEEDS = {**{s: "ray-tracing pipelines (VK_KHR_ray_tracing_pipeline)" for s in RAY_STAGES},
+          **{s: "mesh shaders (VK_EXT_mesh_shader)" for s in MESH_STAGES}}
+
+
+def _device_job(job: Job, ctx) -> None:
+    from vkclouds.gpu.check import driver_check
+
+    if job.stage in _NEEDS:
+        job.not_checked = f"not checked on this device: check-shaders does not enable {_NEEDS[job.stage]}"
+        return
+    tag = f"[{job.label}] " if job.label else ""
+    job.diagnostics += [Diagnostic(str(job.path), 1, "error", f"{tag}{msg}", "driver") for msg in driver_check(ctx, job.spirv, str(job.path))]
+
+
+def _input_line(path: Path, name: str) -> int:
+    """The line declaring input ``name`` (1 if it cannot be found)."""
+    import re
+
+    try:
+        text = path.read_text("utf-8", "replace")
+    except OSError:
+        return 1
+    m = re.search(rf"\bin\b[^;{{}}]*?\b{re.escape(name)}\b\s*(\[[^\]]*\]\s*)?;", text)
+    return text.count("\n", 0, m.start()) + 1 if m else 1
+
+
+def link_programs(jobs: list) -> int:
+    """Match each stage's outputs against the next stage's inputs, per program (same folder and
+    stem) and variant; errors go to the consuming stage's job. Returns the programs linked."""
+    from vkclouds.spirv_reflect import interface
+
+    by_program: dict[tuple, dict[str, dict[tuple, Job]]] = {}
+    for j in jobs:
+        if j.stage in PIPELINE_ORDER:
+            by_program.setdefault((j.path.parent.resolve(), program_stem(j.path)), {}).setdefault(j.stage, {})[j.variant] = j
+    groups = []
+    for stage_jobs in by_program.values():
+        # a variant of one stage links with the same variant of the others, or their only one
+        for v in dict.fromkeys(v for per in stage_jobs.values() for v in per):
+            pick = {s: per.get(v) or (next(iter(per.values())) if len(per) == 1 else None) for s, per in stage_jobs.items()}
+            groups.append({s: j for s, j in pick.items() if j is not None})
+    linked = 0
+    for stages in groups:
+        order = [s for s in PIPELINE_ORDER if s in stages]
+        if len(order) < 2:
+            continue
+        linked += 1
+        if not all(stages[s].spirv for s in order):
+            continue  # a stage that does not compile has its own errors
+        faces = {s: interface(stages[s].spirv) for s in order}
+        for prev, nxt in itertools.pairwise(order):
+            if prev == "task":
+                continue  # task -> mesh passes a payload, not locations
+            outs = {(v.location, v.component): v for v in faces[prev][2]}
+            consumer = stages[nxt]
+            tag = f"[{consumer.label}] " if consumer.label else ""
+            for v in faces[nxt][1]:
+                o = outs.get((v.location, v.component))
+                line = _input_line(consumer.path, v.name)
+                where = stages[prev].path.name
+                if o is None:
+                    msg = f"{tag}input '{v.name}' (location {v.location}) has no matching output in {where}"
+                elif o.type != v.type:
+                    msg = f"{tag}input '{v.name}' (location {v.location}) is {v.type} but {where} writes {o.type} ('{o.name}')"
+                else:
+                    continue
+                d = Diagnostic(str(consumer.path), line, "error", msg, "link")
+                if d not in consumer.diagnostics:  # a stage shared by several variants links once a variant
+                    consumer.diagnostics.append(d)
+    return linked
+
+
+def check_shaders(paths, *, include_dirs=(), defines=(), use_device: bool = True, gpu: str | None = None, stage: str | None = None,
+                  target_env: str | None = None, jobs: int | None = None, use_cache: bool = True, config: CheckConfig | None = None,
+                  progress: bool = True) -> Report:
+    cfg = config or CheckConfig()
+    env = target_env or cfg.target_env or TARGET_ENV
+    if env not in TARGET_ENVS:
+        raise ConfigError(f"check-shaders: --target-env must be one of {', '.join(TARGET_ENVS)}, got {env!r}")
+    if stage is not None and stage not in STAGES:
+        raise ConfigError(f"check-shaders: --stage must be one of {' '.join(STAGES)}, got {stage!r}")
+    found = discover(paths, stage)
+    report = Report(includes=len(found.includes), other=len(found.other), target_env=env)
+    work: list[Job] = []
+    for path, st in found.shaders:
+        incs = [*map(str, include_dirs), *cfg.include_dirs, str(path.parent / "include")]
+        for v in variants_for(cfg, path):
+            work.append(Job(path, st, v, [*cfg.defines, *defines, *(f"{n}={val}" for n, val in v)], incs))
     ctx = None
+    device_id = "no device"
     if use_device:
         from vkclouds.gpu import Context
         from vkclouds.gpu.context import ANY
 
         try:
-            # any Vulkan 1.2 device will do (none of the renderer's needs); validation always on
             ctx = Context(validation=True, gpu=gpu, requirements=ANY)
             ctx.log_validation = False  # reported per file instead
             report.device = ctx.device_name
+            device_id = f"{ctx.device_name} {ctx.report.driver} {ctx.report.api_version}"
         except VkcloudsError as exc:
             report.note = f"driver checks skipped: {exc}"
     try:
+        tools = tool_versions()
+        root = cache_root() if use_cache else None
+        todo = []
+        for j in work:
+            j.key = job_key(j, env, tools, device_id)
+            hit = _cache_get(root, j.key) if root else None
+            if hit is not None:
+                j.diagnostics = [Diagnostic(**d) for d in hit["diagnostics"]]
+                j.spirv = base64.b64decode(hit["spirv"]) if hit.get("spirv") else None
+                j.not_checked = hit.get("not_checked")
+                j.cached = True
+            else:
+                todo.append(j)
+        report.cached = len(work) - len(todo)
         with tempfile.TemporaryDirectory(prefix="vkclouds-check-") as tmp:
-            from vkclouds.progress import progress
+            workers = max(1, jobs or os.cpu_count() or 1)
+            from vkclouds.progress import progress as bar
 
-            for i, src in progress(list(enumerate(sources)), total=len(sources), desc="shaders", unit="file"):
-                report.files.append(FileResult(src, _check_one(src, Path(tmp) / f"{i}.spv", [*include_dirs, src.parent / "include"],
-                                                               defines, ctx)))
+            with ThreadPoolExecutor(max_workers=workers) as pool:
+                futures = [pool.submit(_compile_job, j, env, Path(tmp), i) for i, j in enumerate(todo)]
+                for f in (bar(futures, total=len(futures), desc="shaders", unit="file") if progress else futures):
+                    f.result()
+        for j in todo:
+            if ctx is not None and j.ok and j.spirv:
+                _device_job(j, ctx)
+            if root:
+                _cache_put(root, j.key, j)
     finally:
         if ctx is not None:
             ctx.close(check=False)
+    report.programs = link_programs(work)
+    report.jobs = work
     return report
-
-
-def _check_one(src: Path, spv: Path, include_dirs, defines, ctx) -> list[Diagnostic]:
-    from vkclouds.gpu.check import driver_check
-
-    diags = compile_glsl(src, spv, include_dirs=include_dirs, defines=defines)
-    errors = [d for d in diags if d.severity == "error"]
-    if len(errors) > 1:  # glslang's follow-on "Missing entry point" adds nothing
-        diags = [d for d in diags if "Missing entry point" not in d.message]
-    if not errors:
-        diags += spirv_val(spv, str(src))
-        errors = [d for d in diags if d.severity == "error"]
-    if not errors and ctx is not None:
-        diags += [Diagnostic(str(src), 1, "error", msg, "driver") for msg in driver_check(ctx, spv.read_bytes(), str(src))]
-    return diags

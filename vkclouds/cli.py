@@ -173,17 +173,24 @@ def cmd_presets(args) -> int:
 
 
 def cmd_check_shaders(args) -> int:
-    from vkclouds.checkshaders import check_shaders
+    from vkclouds.checkshaders import EXIT_ERRORS, EXIT_OK, check_shaders, load_config
+    from vkclouds.shaderreport import WRITERS
 
-    report = check_shaders(args.paths, include_dirs=args.include, defines=args.define, use_device=not args.no_device, gpu=args.gpu)
-    if args.json:
-        print(report.as_json())
-    else:
+    report = check_shaders(args.paths, include_dirs=args.include, defines=args.define, use_device=not args.no_device, gpu=args.gpu,
+                           stage=args.stage, target_env=args.target_env, jobs=args.jobs, use_cache=not args.no_cache,
+                           config=load_config(args.config), progress=args.format == "text")
+    fmt = "json" if args.json else args.format
+    status = EXIT_ERRORS if report.failed else EXIT_OK
+    try:
         if report.note:
             _stderr(f"check-shaders: {report.note}")
-        for line in report.lines():
-            print(line)
-    return 1 if report.failed else 0
+        sys.stdout.write(WRITERS[fmt](report))
+        # the summary comes last: on stdout after text and annotations, on stderr after a document
+        print(report.summary(), file=sys.stdout if fmt in ("text", "github") else sys.stderr, flush=True)
+    except BrokenPipeError:  # `check-shaders ... | head`: the reader has gone; end quietly
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    return status
 
 
 def _vec3(text: str, what: str) -> tuple[float, float, float]:
@@ -497,13 +504,26 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--stats", action="store_true", help="print the median frame rate on exit")
     p.set_defaults(func=cmd_view, no_cache=False)
 
-    p = sub.add_parser("check-shaders", parents=[common], help="compile and validate GLSL shaders (for CI)",
-                       description="Compile GLSL (stage from the extension), run spirv-val, and create the shader module "
-                                   "(and compute pipeline) on a Vulkan device with validation on. Prints path:line: error: message.")
+    from vkclouds.shadertools import STAGES, TARGET_ENVS
+
+    p = sub.add_parser("check-shaders", parents=[common], help="compile, validate and link GLSL shaders (for CI)",
+                       formatter_class=argparse.RawDescriptionHelpFormatter,
+                       description="Compile GLSL of every stage (NAME.STAGE or NAME.STAGE.glsl), run spirv-val, link the stages of "
+                                   "each program (same folder and stem), and create the shader modules (and compute pipelines) on a "
+                                   "Vulkan device with validation on. Settings and variant matrices: check-shaders.toml or "
+                                   "[tool.vkclouds.check-shaders] in pyproject.toml.",
+                       epilog="exit status: 0 every shader passed; 1 a shader has errors; 2 bad usage, a missing tool or "
+                              "an unreadable path")
     p.add_argument("paths", nargs="+", help="GLSL files or folders")
-    p.add_argument("-I", dest="include", action="append", default=[], metavar="DIR", help="include directory (repeatable)")
-    p.add_argument("-D", dest="define", action="append", default=[], metavar="NAME[=VALUE]", help="preprocessor macro (repeatable)")
-    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("-I", dest="include", action="append", default=[], metavar="DIR", help="include directory (repeatable; adds to the config's)")
+    p.add_argument("-D", dest="define", action="append", default=[], metavar="NAME[=VALUE]", help="preprocessor macro (repeatable; adds to the config's)")
+    p.add_argument("--stage", choices=STAGES, metavar="STAGE", help=f"the stage of files named otherwise ({' '.join(STAGES)})")
+    p.add_argument("--target-env", choices=TARGET_ENVS, default=None, help="Vulkan version for glslang and spirv-val (default vulkan1.2)")
+    p.add_argument("-j", "--jobs", type=number(1, 1024, integer=True), default=None, metavar="N", help="parallel checks (default: all cores)")
+    p.add_argument("--format", choices=("text", "json", "github", "sarif", "junit"), default="text", help="output format (default text)")
+    p.add_argument("--json", action="store_true", help="the same as --format json")
+    p.add_argument("--config", metavar="FILE", help="a check-shaders.toml or pyproject.toml (default: the one in the current folder)")
+    p.add_argument("--no-cache", action="store_true", help="check everything again, and store nothing")
     p.add_argument("--no-device", action="store_true", help="skip the driver checks")
     p.set_defaults(func=cmd_check_shaders)
 

@@ -15,7 +15,13 @@ from pathlib import Path
 
 from vkclouds.errors import ToolMissing
 
-STAGES = ("vert", "tesc", "tese", "geom", "frag", "comp")
+# every stage glslang knows, by file extension (glslangValidator's -S names)
+GRAPHICS_STAGES = ("vert", "tesc", "tese", "geom", "frag")
+MESH_STAGES = ("task", "mesh")
+RAY_STAGES = ("rgen", "rint", "rahit", "rchit", "rmiss", "rcall")
+STAGES = (*GRAPHICS_STAGES, "comp", *MESH_STAGES, *RAY_STAGES)
+INCLUDE_EXTS = (".glsl", ".h", ".inc", ".glslh", ".hlsli")  # included by others, not checked alone
+TARGET_ENVS = ("vulkan1.0", "vulkan1.1", "vulkan1.2", "vulkan1.3")
 TARGET_ENV = "vulkan1.2"
 _GLSLANG_MSG = re.compile(r"^(?P<sev>ERROR|WARNING): (?P<file>.+?):(?P<line>\d+): (?P<msg>.*)$")
 _GLSLANG_NOLINE = re.compile(r"^(?P<sev>ERROR|WARNING): (?P<msg>.*)$")
@@ -27,10 +33,12 @@ class Diagnostic:
     line: int
     severity: str  # "error" or "warning"
     message: str
-    step: str  # compile | spirv-val | driver | check
+    step: str  # compile | spirv-val | link | driver | check
+    column: int = 0  # 0: glslang gave none
 
     def __str__(self) -> str:
-        return f"{self.path}:{self.line}: {self.severity}: {self.message}"
+        where = f"{self.line}:{self.column}" if self.column else f"{self.line}"
+        return f"{self.path}:{where}: {self.severity}: {self.message}"
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -94,13 +102,32 @@ def tool(name: str) -> str:
 
 
 def stage_of(path: Path) -> str | None:
+    """The stage of ``NAME.STAGE`` or ``NAME.STAGE.glsl`` (None for anything else)."""
     ext = path.suffix.lstrip(".")
-    return ext if ext in STAGES else None
+    if ext in STAGES:
+        return ext
+    if ext == "glsl":
+        inner = Path(path.stem).suffix.lstrip(".")
+        return inner if inner in STAGES else None
+    return None
 
 
-def compile_glsl(src: Path, out: Path, include_dirs=(), defines=()) -> list[Diagnostic]:
+def program_stem(path: Path) -> str:
+    """``cube`` for cube.vert and cube.vert.glsl: files of one folder with the same stem form one
+    program."""
+    name = path.name
+    if name.endswith(".glsl"):
+        name = name[:-5]
+    return name.rsplit(".", 1)[0]
+
+
+def is_include(path: Path) -> bool:
+    return path.suffix in INCLUDE_EXTS and stage_of(path) is None
+
+
+def compile_glsl(src: Path, out: Path, include_dirs=(), defines=(), target_env: str = TARGET_ENV, stage: str | None = None) -> list[Diagnostic]:
     """Compile one GLSL file; return its diagnostics (empty = success, ``out`` written)."""
-    cmd = [tool("glslangValidator"), "-V", "--target-env", TARGET_ENV, "-S", stage_of(src) or "", "-o", str(out)]
+    cmd = [tool("glslangValidator"), "-V", "--target-env", target_env, "-S", stage or stage_of(src) or "", "-o", str(out)]
     for inc in include_dirs:
         cmd.append(f"-I{inc}")
     for d in defines:
@@ -142,8 +169,8 @@ def _parse_glslang(text: str, src: Path) -> list[Diagnostic]:
     return diags
 
 
-def spirv_val(spv: Path, label: str) -> list[Diagnostic]:
-    run = run_tool([tool("spirv-val"), "--target-env", TARGET_ENV, str(spv)])
+def spirv_val(spv: Path, label: str, target_env: str = TARGET_ENV) -> list[Diagnostic]:
+    run = run_tool([tool("spirv-val"), "--target-env", target_env, str(spv)])
     if run.returncode == 0:
         return []
     text = run.failure or " ".join(run.output.split())
@@ -177,3 +204,57 @@ def compile_tree(glsl_dir: Path, out_dir: Path) -> list[Diagnostic]:
                 diags += spirv_val(tmp_out, str(src))
                 shutil.copyfile(tmp_out, target)
     return diags
+
+
+_INCLUDE = re.compile(rb'^[ \t]*#[ \t]*include[ \t]*[<"]([^>"\r\n]+)[>"]', re.M)
+
+
+@dataclass
+class Includes:
+    """What a source includes, transitively: the files found (resolved), the first cycle (the
+    chain of files, and the including file and line that closes it) and the first include not
+    found (file, line, name)."""
+
+    files: list
+    cycle: tuple | None = None  # (chain of paths, path, line)
+    missing: tuple | None = None  # (path, line, name)
+
+
+def scan_includes(src: Path, include_dirs=()) -> Includes:
+    """Follow ``#include`` lines as glslang's GL_GOOGLE_include_directive does (the including
+    file's folder first, then ``include_dirs``), without the preprocessor: an include inside an
+    ``#if`` counts too (a cache key that covers too much only costs a re-check)."""
+    seen: dict[Path, None] = {}
+    out = Includes([])
+
+    def resolve(name: str, here: Path) -> Path | None:
+        for base in (here.parent, *map(Path, include_dirs)):
+            cand = base / name
+            if cand.is_file():
+                return cand.resolve()
+        return None
+
+    def walk(path: Path, chain: list) -> None:
+        try:
+            data = path.read_bytes()
+        except OSError:
+            return
+        for m in _INCLUDE.finditer(data):
+            name = m.group(1).decode("utf-8", "replace").strip()
+            line = data.count(b"\n", 0, m.start()) + 1
+            found = resolve(name, path)
+            if found is None:
+                if out.missing is None:
+                    out.missing = (path, line, name)
+                continue
+            if found in chain:
+                if out.cycle is None:
+                    out.cycle = ([*chain[chain.index(found):], found], path, line)
+                continue
+            if found not in seen:
+                seen[found] = None
+                walk(found, [*chain, found])
+
+    walk(src, [src.resolve()])
+    out.files = list(seen)
+    return out

@@ -101,3 +101,119 @@ def _descriptor_type(t: tuple, sc: int, type_decos: dict) -> str:
             return "INPUT_ATTACHMENT"
         return "STORAGE_IMAGE" if sampled == 2 else "SAMPLED_IMAGE"
     return "UNIFORM_BUFFER"
+
+
+# ---------------------------------------------------------------- stage interfaces
+_OP_NAME, _OP_MEMBER_DECORATE = 5, 72
+_OP_TYPE_INT, _OP_TYPE_FLOAT, _OP_TYPE_VECTOR, _OP_TYPE_MATRIX, _OP_TYPE_BOOL = 21, 22, 23, 24, 20
+_DEC_LOCATION, _DEC_COMPONENT, _DEC_BUILTIN, _DEC_PATCH = 30, 31, 11, 15
+_SC_INPUT, _SC_OUTPUT = 1, 3
+# stages whose per-vertex inputs (and, for tesc and mesh, outputs) are arrays over vertices
+_ARRAYED_IN = {"tesc", "tese", "geom"}
+_ARRAYED_OUT = {"tesc", "mesh"}
+EXECUTION_MODEL_NAMES = {**EXECUTION_MODELS, 5267: "task", 5268: "mesh", 5364: "task", 5365: "mesh",
+                         5313: "rgen", 5314: "rint", 5315: "rahit", 5316: "rchit", 5317: "rmiss", 5318: "rcall"}
+
+
+@dataclass
+class Variable:
+    name: str
+    location: int
+    component: int
+    type: str  # GLSL-like: float, vec3, ivec2, mat4, float[2], struct
+    patch: bool = False
+
+
+def interface(code: bytes) -> tuple[str | None, list[Variable], list[Variable]]:
+    """The entry point's stage and its user-defined inputs and outputs (built-ins left out;
+    the per-vertex array of arrayed stages stripped)."""
+    words = struct.unpack(f"<{len(code) // 4}I", code)
+    types: dict[int, tuple] = {}
+    consts: dict[int, int] = {}
+    names: dict[int, str] = {}
+    decos: dict[int, dict[int, int]] = {}
+    member_builtin: set[int] = set()
+    variables: list[tuple[int, int, int]] = []
+    stage = None
+    i = 5
+    while i < len(words):
+        count, op = words[i] >> 16, words[i] & 0xFFFF
+        if count == 0:
+            break
+        args = words[i + 1 : i + count]
+        if op == _OP_ENTRY_POINT and stage is None:
+            stage = EXECUTION_MODEL_NAMES.get(args[0])
+        elif op == _OP_NAME:
+            raw = struct.pack(f"<{len(args) - 1}I", *args[1:])
+            names[args[0]] = raw.split(b"\0", 1)[0].decode("utf-8", "replace")
+        elif op == _OP_DECORATE:
+            decos.setdefault(args[0], {})[args[1]] = args[2] if len(args) > 2 else 1
+        elif op == _OP_MEMBER_DECORATE and len(args) > 2 and args[2] == _DEC_BUILTIN:
+            member_builtin.add(args[0])
+        elif op == _OP_CONSTANT and len(args) >= 3:
+            consts[args[1]] = args[2]
+        elif op == _OP_TYPE_BOOL:
+            types[args[0]] = ("bool",)
+        elif op == _OP_TYPE_INT:
+            types[args[0]] = ("int", args[1], args[2])
+        elif op == _OP_TYPE_FLOAT:
+            types[args[0]] = ("float", args[1])
+        elif op in (_OP_TYPE_VECTOR, _OP_TYPE_MATRIX):
+            types[args[0]] = ("vector" if op == _OP_TYPE_VECTOR else "matrix", args[1], args[2])
+        elif op == _OP_TYPE_ARRAY:
+            types[args[0]] = ("array", args[1], args[2])
+        elif op == _OP_TYPE_RUNTIME_ARRAY:
+            types[args[0]] = ("runtime_array", args[1])
+        elif op == _OP_TYPE_STRUCT:
+            types[args[0]] = ("struct", *args[1:])
+        elif op == _OP_TYPE_POINTER:
+            types[args[0]] = ("pointer", args[1], args[2])
+        elif op == _OP_VARIABLE:
+            variables.append((args[0], args[1], args[2]))
+        i += count
+
+    def spell(tid: int) -> str:
+        t = types.get(tid, ("?",))
+        if t[0] == "float":
+            return "float" if t[1] == 32 else f"float{t[1]}"
+        if t[0] == "int":
+            base = ("int" if t[2] else "uint") + ("" if t[1] == 32 else str(t[1]))
+            return base
+        if t[0] == "bool":
+            return "bool"
+        if t[0] == "vector":
+            base = spell(t[1])
+            prefix = {"float": "", "int": "i", "uint": "u", "bool": "b", "float64": "d"}.get(base, base + "_")
+            return f"{prefix}vec{t[2]}"
+        if t[0] == "matrix":
+            col = types.get(t[1], ("?", 0, 0))
+            return f"mat{t[2]}" if col[2] == t[2] else f"mat{t[2]}x{col[2]}"
+        if t[0] == "array":
+            return f"{spell(t[1])}[{consts.get(t[2], '?')}]"
+        if t[0] == "runtime_array":
+            return f"{spell(t[1])}[]"
+        if t[0] == "struct":
+            return "struct{" + ", ".join(spell(m) for m in t[1:]) + "}"
+        return "?"
+
+    ins: list[Variable] = []
+    outs: list[Variable] = []
+    for ptr, vid, sc in variables:
+        if sc not in (_SC_INPUT, _SC_OUTPUT):
+            continue
+        d = decos.get(vid, {})
+        pointee = types.get(ptr, ("?", 0, 0))[2] if types.get(ptr, ("?",))[0] == "pointer" else None
+        if _DEC_BUILTIN in d or pointee is None:
+            continue
+        tid = pointee
+        patch = _DEC_PATCH in d
+        arrayed = (sc == _SC_INPUT and stage in _ARRAYED_IN) or (sc == _SC_OUTPUT and stage in _ARRAYED_OUT)
+        if arrayed and not patch and types.get(tid, ("?",))[0] in ("array", "runtime_array"):
+            tid = types[tid][1]
+        if types.get(tid, ("?",))[0] == "struct" and tid in member_builtin:
+            continue  # gl_PerVertex
+        if _DEC_LOCATION not in d:
+            continue
+        var = Variable(names.get(vid, f"%{vid}"), d[_DEC_LOCATION], d.get(_DEC_COMPONENT, 0), spell(tid), patch)
+        (ins if sc == _SC_INPUT else outs).append(var)
+    return stage, ins, outs

@@ -1,0 +1,113 @@
+"""`vkclouds check-shaders` output in the formats CI systems read: text (``path:line:col:
+severity: message``), json, GitHub workflow commands, SARIF 2.1.0 (GitHub code scanning) and
+JUnit XML (one testcase per file and variant). Each function returns the whole document; the
+summary line is the caller's to print last."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from xml.etree import ElementTree as ET
+
+from vkclouds import __version__
+
+FORMATS = ("text", "json", "github", "sarif", "junit")
+RULES = {
+    "compile": "GLSL does not compile (glslangValidator)",
+    "spirv-val": "SPIR-V does not validate (spirv-val)",
+    "link": "stage interfaces do not match",
+    "driver": "the Vulkan driver or validation layer rejects it",
+    "check": "the file cannot be checked (unreadable, not UTF-8, an #include cycle)",
+}
+
+
+def text(report) -> str:
+    return "".join(f"{d}\n" for d in report.diagnostics)
+
+
+def as_json(report) -> str:
+    files = [{"path": str(j.path), "stage": j.stage, "variant": j.label, "ok": j.ok, "cached": j.cached, "not_checked": j.not_checked,
+              "diagnostics": [d.as_dict() for d in j.diagnostics]} for j in report.jobs]
+    return json.dumps({"ok": not report.failed, "checked": len(report.jobs), "passed": len(report.jobs) - len(report.failed),
+                       "failed": len(report.failed), "device": report.device,
+                       "note": report.note, "target_env": report.target_env, "programs_linked": report.programs,
+                       "skipped_includes": report.includes, "skipped_other": report.other, "cached": report.cached,
+                       "summary": report.summary(), "files": files}, indent=2) + "\n"
+
+
+def _escape_data(s: str) -> str:
+    return s.replace("%", "%25").replace("\r", "%0D").replace("\n", "%0A")
+
+
+def _escape_property(s: str) -> str:
+    return _escape_data(s).replace(":", "%3A").replace(",", "%2C")
+
+
+def github(report) -> str:
+    """Workflow commands: each diagnostic becomes an annotation on its file and line."""
+    out = []
+    for d in report.diagnostics:
+        kind = "error" if d.severity == "error" else "warning"
+        props = [f"file={_escape_property(d.path)}", f"line={d.line}"]
+        if d.column:
+            props.append(f"col={d.column}")
+        props.append(f"title={_escape_property('check-shaders ' + d.step)}")
+        out.append(f"::{kind} {','.join(props)}::{_escape_data(d.message)}\n")
+    return "".join(out)
+
+
+def _uri(path: str) -> str:
+    p = Path(path)
+    try:
+        return p.resolve().relative_to(Path.cwd().resolve()).as_posix()
+    except ValueError:
+        return p.resolve().as_uri()
+
+
+def sarif(report) -> str:
+    """SARIF 2.1.0: one run, a rule per check step, a result per diagnostic; paths relative to
+    the working directory (the repository root in CI) under %SRCROOT%."""
+    results = []
+    for d in report.diagnostics:
+        region = {"startLine": max(1, d.line)}
+        if d.column:
+            region["startColumn"] = d.column
+        results.append({
+            "ruleId": d.step, "level": "error" if d.severity == "error" else "warning", "message": {"text": d.message},
+            "locations": [{"physicalLocation": {"artifactLocation": {"uri": _uri(d.path), "uriBaseId": "%SRCROOT%"}, "region": region}}],
+        })
+    log = {
+        "$schema": "https://json.schemastore.org/sarif-2.1.0.json",
+        "version": "2.1.0",
+        "runs": [{
+            "tool": {"driver": {"name": "vkclouds check-shaders", "version": __version__,
+                                "rules": [{"id": k, "shortDescription": {"text": v}} for k, v in RULES.items()]}},
+            "originalUriBaseIds": {"%SRCROOT%": {"uri": Path.cwd().resolve().as_uri() + "/"}},
+            "invocations": [{"executionSuccessful": True}],
+            "results": results,
+        }],
+    }
+    return json.dumps(log, indent=2) + "\n"
+
+
+def junit(report) -> str:
+    """JUnit XML: a testsuite of one testcase per file and variant, failed by its errors."""
+    suite = ET.Element("testsuite", name="check-shaders", tests=str(len(report.jobs)), failures=str(len(report.failed)), errors="0",
+                       skipped=str(sum(1 for j in report.jobs if j.not_checked and j.ok)))
+    for j in report.jobs:
+        name = j.path.name + (f" [{j.label}]" if j.label else "")
+        case = ET.SubElement(suite, "testcase", classname=os.path.dirname(str(j.path)).replace(os.sep, ".") or ".", name=name)
+        errors = [d for d in j.diagnostics if d.severity == "error"]
+        if errors:
+            f = ET.SubElement(case, "failure", message=errors[0].message, type=errors[0].step)
+            f.text = "\n".join(str(d) for d in j.diagnostics)
+        elif j.not_checked:
+            ET.SubElement(case, "system-out").text = j.not_checked
+    root = ET.Element("testsuites", name="vkclouds check-shaders", tests=suite.get("tests"), failures=suite.get("failures"))
+    root.append(suite)
+    ET.indent(root)
+    return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
+
+
+WRITERS = {"text": text, "json": as_json, "github": github, "sarif": sarif, "junit": junit}
