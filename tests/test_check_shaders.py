@@ -1,0 +1,273 @@
+"""`vkclouds check-shaders` for real shader trees (vkclouds/checkshaders.py, vkclouds/shaderreport.py):
+every stage, linked stage interfaces, variants from a config file, the cache, the CI formats,
+closed pipes and include cycles. Most runs skip the device (--no-device) to stay fast; the
+device checks have their own tests in tests/test_shader_tools.py."""
+
+from __future__ import annotations
+
+import json
+import re
+import subprocess
+import sys
+import time
+from xml.etree import ElementTree as ET
+
+import pytest
+from conftest import run_cli
+
+# a minimal valid body per stage; PLANT marks where a test plants an error (line 3 of the body)
+HEAD = {
+    "vert": "#version 450\nvoid main() {\n    gl_Position = vec4(0.0);\n",
+    "tesc": "#version 450\nlayout(vertices = 3) out;\nvoid main() {\n",
+    "tese": "#version 450\nlayout(triangles) in;\nvoid main() {\n",
+    "geom": "#version 450\nlayout(points) in;\nlayout(points, max_vertices = 1) out;\nvoid main() {\n",
+    "frag": "#version 450\nlayout(location = 0) out vec4 c;\nvoid main() {\n    c = vec4(1.0);\n",
+    "comp": "#version 450\nlayout(local_size_x = 1) in;\nvoid main() {\n",
+    "task": "#version 460\n#extension GL_EXT_mesh_shader : require\nlayout(local_size_x = 1) in;\nvoid main() {\n"
+            "    EmitMeshTasksEXT(1, 1, 1);\n",
+    "mesh": "#version 460\n#extension GL_EXT_mesh_shader : require\nlayout(local_size_x = 1) in;\n"
+            "layout(triangles, max_vertices = 3, max_primitives = 1) out;\nvoid main() {\n    SetMeshOutputsEXT(3, 1);\n",
+    **{s: "#version 460\n#extension GL_EXT_ray_tracing : require\nvoid main() {\n" for s in ("rgen", "rint", "rahit", "rchit", "rmiss", "rcall")},
+}
+PLANTED = "    float planted = not_declared_anywhere;\n"
+
+
+def shader(stage: str, error: bool = False) -> tuple[str, int]:
+    """Source of a ``stage`` shader, and the line of its planted error."""
+    head = HEAD[stage]
+    line = head.count("\n") + 1
+    return head + (PLANTED if error else "") + "}\n", line
+
+
+def check(*args, cwd=None):
+    return run_cli("check-shaders", "--no-device", *map(str, args), cwd=cwd)
+
+
+def test_every_stage_is_checked_and_a_planted_error_found(tmp_path):
+    good, bad = tmp_path / "good", tmp_path / "bad"
+    good.mkdir()
+    bad.mkdir()
+    lines = {}
+    for stage in HEAD:
+        (good / f"ok.{stage}").write_text(shader(stage)[0])
+        text, lines[stage] = shader(stage, error=True)
+        # both spellings: NAME.STAGE and NAME.STAGE.glsl
+        (bad / (f"e_{stage}.{stage}" if stage < "m" else f"e_{stage}.{stage}.glsl")).write_text(text)
+    (good / "common.glsl").write_text("// an include file\n")
+    (good / "notes.txt").write_text("not a shader\n")
+    proc = check("--format", "json", good)
+    data = json.loads(proc.stdout)
+    assert proc.returncode == 0, proc.stdout
+    assert sorted(f["stage"] for f in data["files"]) == sorted(HEAD)
+    assert data["skipped_includes"] == 1 and data["skipped_other"] == 1
+    assert "skipped 1 include file(s)" in proc.stderr and "1 other file(s)" in proc.stderr
+    proc = check(bad)
+    assert proc.returncode == 1
+    out = proc.stdout.splitlines()
+    for stage, line in lines.items():
+        name = f"e_{stage}.{stage}" if stage < "m" else f"e_{stage}.{stage}.glsl"
+        assert any(ln.startswith(f"{bad / name}:{line}: error: ") and "not_declared_anywhere" in ln for ln in out), (stage, proc.stdout)
+    assert out[-1].startswith(f"check-shaders: FAIL, {len(HEAD)} of {len(HEAD)} shader(s)")  # the summary comes last
+
+
+def test_stage_flag_and_a_named_include_file(tmp_path):
+    src = tmp_path / "kernel.cs"
+    src.write_text(shader("comp")[0])
+    proc = check(src)
+    assert proc.returncode == 2 and "cannot tell the stage" in proc.stderr and "--stage" in proc.stderr
+    assert check("--stage", "comp", src).returncode == 0
+    inc = tmp_path / "lib.glsl"
+    inc.write_text("float f() { return 1.0; }\n")
+    proc = check(inc)
+    assert proc.returncode == 2 and "include file" in proc.stderr
+
+
+def test_target_env_reaches_glslang_and_spirv_val(tmp_path):
+    # ray tracing needs SPIR-V 1.4: not available under Vulkan 1.0
+    src = tmp_path / "r.rgen"
+    src.write_text(shader("rgen")[0])
+    assert check("--target-env", "vulkan1.2", src).returncode == 0
+    proc = check("--target-env", "vulkan1.0", src)
+    assert proc.returncode == 1 and f"{src}:" in proc.stdout and "vulkan1.0" in proc.stdout.splitlines()[-1]
+
+
+VERT = """#version 450
+layout(location = 0) out vec3 colour;
+layout(location = 1) out vec2 uv;
+void main() {
+    colour = vec3(1.0);
+    uv = vec2(0.0);
+    gl_Position = vec4(0.0);
+}
+"""
+FRAG = """#version 450
+layout(location = 0) in vec4 colour;
+layout(location = 1) in vec2 uv;
+layout(location = 2) in float fade;
+layout(location = 0) out vec4 c;
+void main() {
+    c = colour * uv.x * fade;
+}
+"""
+
+
+def test_linked_stages_report_interface_mismatches_at_the_input(tmp_path):
+    (tmp_path / "cube.vert").write_text(VERT)
+    frag = tmp_path / "cube.frag"
+    frag.write_text(FRAG)
+    proc = check(tmp_path)
+    assert proc.returncode == 1
+    out = proc.stdout.splitlines()
+    assert any(ln.startswith(f"{frag}:2: error: ") and "'colour'" in ln and "vec4" in ln and "vec3" in ln for ln in out), proc.stdout
+    assert any(ln.startswith(f"{frag}:4: error: ") and "'fade'" in ln and "no matching output" in ln for ln in out), proc.stdout
+    assert not any("'uv'" in ln for ln in out)  # the one that matches
+    assert "1 program(s) linked" in out[-1]
+    # alone, each stage is fine: it is the pair that fails
+    other = tmp_path / "other"
+    other.mkdir()
+    (other / "solo.frag").write_text(FRAG)
+    assert check(other).returncode == 0
+
+
+CONFIG = """
+[tool.vkclouds.check-shaders]
+include = ["lib"]
+defines = ["BASE=1"]
+
+[tool.vkclouds.check-shaders.variants."shaders/*.frag"]
+QUALITY = [0, 1, 2]
+SHADOWS = ["ON", "OFF"]
+"""
+VARIANT_FRAG = """#version 450
+#extension GL_GOOGLE_include_directive : require
+#include "common.glsl"
+#define ON 1
+#define OFF 0
+layout(location = 0) out vec4 c;
+void main() {
+#if QUALITY == 2 && SHADOWS == ON
+    c = vec4(broken_only_here);
+#else
+    c = vec4(scale() * float(BASE));
+#endif
+}
+"""
+
+
+def test_a_variant_that_fails_under_one_define_only(tmp_path):
+    (tmp_path / "pyproject.toml").write_text(CONFIG)
+    (tmp_path / "lib").mkdir()
+    (tmp_path / "lib" / "common.glsl").write_text("float scale() { return 0.5; }\n")
+    (tmp_path / "shaders").mkdir()
+    src = tmp_path / "shaders" / "lit.frag"
+    src.write_text(VARIANT_FRAG)
+    line = VARIANT_FRAG.splitlines().index("    c = vec4(broken_only_here);") + 1
+    proc = check("--format", "json", "shaders", cwd=tmp_path)
+    data = json.loads(proc.stdout)
+    assert proc.returncode == 1
+    assert len(data["files"]) == 6  # 3 x 2 variants
+    failed = [f for f in data["files"] if not f["ok"]]
+    assert [f["variant"] for f in failed] == ["QUALITY=2 SHADOWS=ON"]
+    msg = failed[0]["diagnostics"][0]
+    assert msg["line"] == line and "[QUALITY=2 SHADOWS=ON]" in msg["message"] and "broken_only_here" in msg["message"]
+    # -D adds to the config's defines: BASE is defined there, a -D can break every variant
+    proc = check("-D", "BASE=undefined_thing", "shaders", cwd=tmp_path)
+    assert proc.returncode == 1 and "FAIL, 6 of 6 shader variant(s)" in proc.stdout
+
+
+def test_the_cache_rechecks_exactly_the_users_of_a_changed_include(tmp_path, monkeypatch):
+    monkeypatch.setenv("VKCLOUDS_CACHE_DIR", str(tmp_path / "cache"))
+    tree = tmp_path / "src"
+    (tree / "include").mkdir(parents=True)
+    (tree / "include" / "a.glsl").write_text("float fa() { return 1.0; }\n")
+    (tree / "include" / "b.glsl").write_text("float fb() { return 2.0; }\n")
+    for name, inc in (("one", "a"), ("two", "a"), ("three", "b")):
+        (tree / f"{name}.frag").write_text('#version 450\n#extension GL_GOOGLE_include_directive : require\n'
+                                           f'#include "{inc}.glsl"\nlayout(location = 0) out vec4 c;\nvoid main() {{ c = vec4(f{inc}()); }}\n')
+    first = json.loads(check("--format", "json", tree).stdout)
+    assert first["ok"] and first["cached"] == 0
+    t0 = time.perf_counter()
+    warm = check("--format", "json", tree)
+    elapsed = time.perf_counter() - t0
+    data = json.loads(warm.stdout)
+    assert data["cached"] == 3 and elapsed < 3.0  # the benchmark holds it to 1 s; a test only to "far less than cold"
+    # a.glsl changes: exactly one.frag and two.frag are checked again, and the new error is found
+    (tree / "include" / "a.glsl").write_text("float fa() { return undefined_now; }\n")
+    again = json.loads(check("--format", "json", tree).stdout)
+    by_name = {f["path"].rsplit("/", 1)[-1]: f for f in again["files"]}
+    assert not by_name["one.frag"]["cached"] and not by_name["two.frag"]["cached"] and by_name["three.frag"]["cached"]
+    assert not by_name["one.frag"]["ok"] and by_name["three.frag"]["ok"]
+    assert any("a.glsl" in d["path"] and "undefined_now" in d["message"] for d in by_name["one.frag"]["diagnostics"])
+    # --no-cache checks everything and stores nothing new
+    fresh = json.loads(check("--format", "json", "--no-cache", tree).stdout)
+    assert fresh["cached"] == 0
+
+
+def test_include_cycles_are_errors_naming_the_cycle(tmp_path):
+    (tmp_path / "a.glsl").write_text('#include "b.glsl"\n')
+    (tmp_path / "b.glsl").write_text('#include "a.glsl"\n')
+    main = tmp_path / "m.frag"
+    main.write_text('#version 450\n#extension GL_GOOGLE_include_directive : require\n#include "a.glsl"\nvoid main() {}\n')
+    t0 = time.perf_counter()
+    proc = check(main)
+    assert time.perf_counter() - t0 < 20
+    assert proc.returncode == 1
+    assert f"{tmp_path / 'b.glsl'}:1: error: #include cycle: a.glsl -> b.glsl -> a.glsl" in proc.stdout, proc.stdout
+
+
+def broken_tree(tmp_path):
+    (tmp_path / "good.comp").write_text(shader("comp")[0])
+    (tmp_path / "bad.frag").write_text(shader("frag", error=True)[0])
+    return tmp_path
+
+
+def test_json_github_sarif_and_junit_parse_back(tmp_path):
+    tree = broken_tree(tmp_path)
+    bad_line = shader("frag", error=True)[1]
+    data = json.loads(check("--format", "json", tree).stdout)
+    assert data["failed"] == 1 and data["passed"] == 1
+    gh = check("--format", "github", tree)
+    ann = [ln for ln in gh.stdout.splitlines() if ln.startswith("::")]
+    m = re.fullmatch(r"::error file=([^,]+),line=(\d+),title=check-shaders compile::(.*)", ann[0])
+    assert m is not None, ann
+    assert m.group(1) == str(tree / "bad.frag") and int(m.group(2)) == bad_line and "not_declared_anywhere" in m.group(3)
+    assert gh.stdout.splitlines()[-1].startswith("check-shaders: FAIL")  # the summary last
+    proc = check("--format", "sarif", tree, cwd=tmp_path)
+    log = json.loads(proc.stdout)
+    assert log["version"] == "2.1.0" and log["$schema"].endswith("sarif-2.1.0.json")
+    run = log["runs"][0]
+    assert run["tool"]["driver"]["name"] == "vkclouds check-shaders"
+    rule_ids = {r["id"] for r in run["tool"]["driver"]["rules"]}
+    res = run["results"]
+    assert res and all(r["ruleId"] in rule_ids and r["level"] in ("error", "warning") for r in res)
+    loc = res[0]["locations"][0]["physicalLocation"]
+    assert loc["artifactLocation"] == {"uri": "bad.frag", "uriBaseId": "%SRCROOT%"} and loc["region"]["startLine"] == bad_line
+    assert run["originalUriBaseIds"]["%SRCROOT%"]["uri"].startswith("file://")
+    assert proc.stderr.strip().splitlines()[-1].startswith("check-shaders: FAIL")
+    junit = ET.fromstring(check("--format", "junit", tree).stdout)
+    suite = junit.find("testsuite")
+    cases = suite.findall("testcase")
+    assert int(suite.get("tests")) == 2 == len(cases) and int(suite.get("failures")) == 1
+    failed = [c for c in cases if c.find("failure") is not None]
+    assert [c.get("name") for c in failed] == ["bad.frag"] and "not_declared_anywhere" in failed[0].find("failure").text
+
+
+def test_a_closed_pipe_ends_quietly(tmp_path):
+    for i in range(400):  # a JSON document far larger than a pipe's buffer
+        (tmp_path / f"s{i:03}.comp").write_text(shader("comp")[0])
+    proc = subprocess.Popen([sys.executable, "-m", "vkclouds", "check-shaders", "--no-device", "--format", "json", str(tmp_path)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc.stdout.read(100)
+    proc.stdout.close()  # what `| head -c 100` does
+    err = proc.stderr.read().decode()
+    assert proc.wait(timeout=120) in (0, 1)
+    assert "Error" not in err and "Traceback" not in err, err
+
+
+@pytest.mark.parametrize("jobs", ["1", "3"])
+def test_output_order_is_stable_whatever_the_parallelism(tmp_path, jobs):
+    for i in range(12):
+        (tmp_path / f"f{i:02}.frag").write_text(shader("frag", error=i % 3 == 0)[0])
+    proc = check("-j", jobs, "--no-cache", tmp_path)
+    paths = [ln.split(":", 1)[0] for ln in proc.stdout.splitlines()[:-1]]
+    assert paths == sorted(paths) and len(set(paths)) == 4
