@@ -331,3 +331,57 @@ def format_render_table(r: dict) -> str:
     if "capture_command_s" in r:
         lines.append(f"whole `vkclouds capture` (1280x720, 4x MSAA, warm noise cache): {r['capture_command_s']:.3f} s (median of 3)")
     return "\n".join(lines)
+
+
+def bench_check_shaders(folder, *, jobs: int | None = None, repeats: int = 3, device: bool = True) -> dict:
+    """`vkclouds check-shaders` on ``folder`` (whole commands, new processes) against a plain
+    parallel ``glslangValidator -V`` loop over the same stage files on the same cores, in the same
+    run: cold without the device, cold with it, and warm (nothing changed, from the cache)."""
+    import os
+    import subprocess
+    import sys
+    import tempfile
+    from concurrent.futures import ThreadPoolExecutor
+    from pathlib import Path
+
+    from vkclouds.checkshaders import discover
+    from vkclouds.shadertools import TARGET_ENV, tool
+
+    found = discover([folder])
+    workers = jobs or os.cpu_count() or 1
+    glslang = tool("glslangValidator")
+
+    def baseline() -> float:
+        with tempfile.TemporaryDirectory() as tmp:
+            def one(item):
+                i, (path, stage) = item
+                subprocess.run([glslang, "-V", "--target-env", TARGET_ENV, "-S", stage, f"-I{path.parent / 'include'}", "-o",
+                                str(Path(tmp) / f"{i}.spv"), str(path)], capture_output=True)
+            t0 = time.perf_counter()
+            with ThreadPoolExecutor(max_workers=workers) as pool:
+                list(pool.map(one, enumerate(found.shaders)))
+            return time.perf_counter() - t0
+
+    def command(*flags, cache: str) -> float:
+        env = dict(os.environ, VKCLOUDS_CACHE_DIR=cache)
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, "-m", "vkclouds", "check-shaders", "-j", str(workers), *flags, str(folder)], capture_output=True, env=env)
+        return time.perf_counter() - t0
+
+    runs: dict[str, list[float]] = {"glslang_loop_s": [], "cold_no_device_s": [], "cold_device_s": [], "warm_s": []}
+    with tempfile.TemporaryDirectory() as cache:
+        for _ in range(repeats):  # interleaved, so the machine's state is shared
+            runs["glslang_loop_s"].append(baseline())
+            runs["cold_no_device_s"].append(command("--no-cache", "--no-device", cache=cache))
+            if device:
+                runs["cold_device_s"].append(command("--no-cache", cache=cache))
+        command(*(() if device else ("--no-device",)), cache=cache)  # fill the cache
+        for _ in range(repeats):
+            runs["warm_s"].append(command(*(() if device else ("--no-device",)), cache=cache))
+    out = {k: _median(v) for k, v in runs.items() if v}
+    n = len(found.shaders)
+    out.update({"files": n, "jobs": workers, "repeats": repeats, "includes_skipped": len(found.includes),
+                "per_file_ms": out["cold_no_device_s"] / n * 1e3, "no_device_ratio": out["cold_no_device_s"] / out["glslang_loop_s"]})
+    if device:
+        out["device_ratio"] = out["cold_device_s"] / out["glslang_loop_s"]
+    return out

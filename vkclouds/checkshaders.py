@@ -209,6 +209,7 @@ class Job:
     spirv: bytes | None = None
     cached: bool = False
     not_checked: str | None = None  # why the device did not check it
+    includes: object = None  # scan_includes(), once the cache key is made
 
     @property
     def ok(self) -> bool:
@@ -284,7 +285,8 @@ def job_key(job: Job, env: str, tools: str, device: str) -> str:
     for part in (CHECKER_VERSION, tools, env, device, job.stage, "\0".join(job.defines), "\0".join(map(str, job.include_dirs))):
         h.update(part.encode() + b"\1")
     h.update(job.path.read_bytes())
-    for f in scan_includes(job.path, job.include_dirs).files:
+    job.includes = scan_includes(job.path, job.include_dirs)
+    for f in job.includes.files:
         h.update(str(f).encode() + b"\1")
         try:
             h.update(f.read_bytes())
@@ -342,7 +344,7 @@ def _compile_job(job: Job, env: str, tmp: Path, index: int) -> None:
     if bad:
         job.diagnostics = [diag(bad[0], bad[2], "check", bad[1])]
         return
-    inc = scan_includes(src, job.include_dirs)
+    inc = job.includes or scan_includes(src, job.include_dirs)
     if inc.cycle:
         chain, where, line = inc.cycle
         names = " -> ".join(p.name for p in chain)

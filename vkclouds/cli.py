@@ -350,6 +350,22 @@ def cmd_bench_render(args) -> int:
     return 0
 
 
+def cmd_bench_check_shaders(args) -> int:
+    from vkclouds.bench import bench_check_shaders
+
+    r = bench_check_shaders(args.folder, jobs=args.jobs, repeats=args.repeats, device=not args.no_device)
+    if args.json:
+        print(json.dumps(r, indent=2))
+    else:
+        print(f"{r['files']} shaders, -j {r['jobs']}, medians of {r['repeats']}:")
+        print(f"  glslangValidator -V loop   {r['glslang_loop_s']:.2f} s")
+        print(f"  cold, --no-device          {r['cold_no_device_s']:.2f} s  ({r['no_device_ratio']:.2f}x the loop, {r['per_file_ms']:.1f} ms a file)")
+        if "cold_device_s" in r:
+            print(f"  cold, device checks        {r['cold_device_s']:.2f} s  ({r['device_ratio']:.2f}x the loop)")
+        print(f"  warm (nothing changed)     {r['warm_s']:.2f} s")
+    return 0
+
+
 def cmd_bench(args) -> int:
     from vkclouds.bench import bench_noise, format_table
     from vkclouds.noise.params import NoiseParams
@@ -553,6 +569,15 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--preset", metavar="NAME|FILE", help="the scene to measure (default: the default preset)")
     b.add_argument("--json", action="store_true", help="print one JSON object")
     b.set_defaults(func=cmd_bench_render)
+    b = bsub.add_parser("check-shaders", parents=[common], help="check-shaders against a parallel glslangValidator loop",
+                        description="Whole `vkclouds check-shaders` runs on FOLDER (cold without and with the device, warm) "
+                                    "against a parallel glslangValidator -V loop over the same files, interleaved; medians.")
+    b.add_argument("folder", help="a folder of shaders")
+    b.add_argument("-j", "--jobs", type=number(1, 1024, integer=True), default=None, metavar="N", help="parallel jobs (default: all cores)")
+    b.add_argument("--repeats", type=number(1, 100, integer=True), default=3)
+    b.add_argument("--no-device", action="store_true", help="skip the runs with device checks")
+    b.add_argument("--json", action="store_true", help="print one JSON object")
+    b.set_defaults(func=cmd_bench_check_shaders)
     return ap
 
 

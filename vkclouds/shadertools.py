@@ -48,12 +48,6 @@ TOOL_TIMEOUT_S = 60.0  # one glslangValidator or spirv-val run; big shaders take
 TOOL_MEMORY = 1 << 30  # address-space limit of a tool run: an #include cycle without guards grows without end
 
 
-def _limit_memory() -> None:  # runs in the child, before exec
-    import resource
-
-    resource.setrlimit(resource.RLIMIT_AS, (TOOL_MEMORY, TOOL_MEMORY))
-
-
 @dataclass
 class ToolRun:
     returncode: int
@@ -63,13 +57,25 @@ class ToolRun:
 
 def run_tool(cmd: list[str], timeout_s: float = TOOL_TIMEOUT_S) -> ToolRun:
     """Run an external tool with a time and memory bound; never raises for what the tool does."""
+    # the memory limit is set on the child right after it starts (resource.prlimit) rather than
+    # in a preexec_fn, which would rule out posix_spawn: a fork of this process per tool run costs
+    # a check-shaders run of hundreds of files more than the checks themselves
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL)
     try:
-        proc = subprocess.run(cmd, capture_output=True, timeout=timeout_s, stdin=subprocess.DEVNULL, preexec_fn=_limit_memory)
-    except subprocess.TimeoutExpired as exc:
-        out = (exc.stdout or b"") + (exc.stderr or b"")
+        import resource
+
+        resource.prlimit(proc.pid, resource.RLIMIT_AS, (TOOL_MEMORY, TOOL_MEMORY))
+    except (OSError, ValueError):  # it has already exited, or the platform has no prlimit
+        pass
+    try:
+        stdout, stderr = proc.communicate(timeout=timeout_s)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        stdout, stderr = proc.communicate()
+        out = (stdout or b"") + (stderr or b"")
         return ToolRun(-1, out.decode("utf-8", "replace"),
                        f"{Path(cmd[0]).name} did not finish within {timeout_s:.0f} s (an #include cycle without include guards?)")
-    out = (proc.stdout + proc.stderr).decode("utf-8", "replace")
+    out = (stdout + stderr).decode("utf-8", "replace")
     failure = None
     if proc.returncode < 0 or "bad_alloc" in out or "out of memory" in out.lower():
         failure = (f"{Path(cmd[0]).name} ran out of memory or crashed (exit {proc.returncode}; "
