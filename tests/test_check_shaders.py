@@ -271,3 +271,56 @@ def test_output_order_is_stable_whatever_the_parallelism(tmp_path, jobs):
     proc = check("-j", jobs, "--no-cache", tmp_path)
     paths = [ln.split(":", 1)[0] for ln in proc.stdout.splitlines()[:-1]]
     assert paths == sorted(paths) and len(set(paths)) == 4
+
+
+PIPE_VERT = """#version 450
+layout(location = 0) in vec3 pos;
+layout(location = 1) in ivec2 id;
+layout(location = 0) out vec4 col;
+layout(set = 1, binding = 0) uniform U { mat4 m; } u;
+void main() { col = vec4(id, 0, 1); gl_Position = u.m * vec4(pos, 1.0); }
+"""
+PIPE_FRAG = """#version 450
+layout(location = 0) in vec4 col;
+layout(location = 0) out vec4 o;
+layout(location = 2) out uvec4 ids;
+layout(set = 0, binding = 1) uniform sampler2D tex;
+layout(push_constant) uniform P { float k; } pc;
+void main() { o = col * texture(tex, vec2(0.5)) * pc.k; ids = uvec4(1); }
+"""
+
+
+def test_a_program_becomes_a_graphics_pipeline_on_the_device(ctx, tmp_path):
+    """Two sets, a sampler, push constants, integer inputs and outputs, a gap in the outputs: a
+    real pipeline with a reflected layout and a render pass is made and accepted. A push
+    constant block larger than the device allows compiles, validates, links and makes shader
+    modules; only the pipeline shows the problem."""
+    good = tmp_path / "good"
+    good.mkdir()
+    (good / "p.vert").write_text(PIPE_VERT)
+    (good / "p.frag").write_text(PIPE_FRAG)
+    proc = run_cli("check-shaders", "--no-cache", good)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert f"driver checks on {ctx.device_name}" in proc.stdout
+    bad = tmp_path / "bad"
+    bad.mkdir()
+    n = ctx.limits.maxPushConstantsSize // 16 + 8
+    (bad / "big.vert").write_text(f"#version 450\nlayout(push_constant) uniform P {{ vec4 v[{n}]; }} pc;\n"
+                                  "void main() { gl_Position = pc.v[gl_VertexIndex]; }\n")
+    (bad / "big.frag").write_text("#version 450\nlayout(location = 0) out vec4 o;\nvoid main() { o = vec4(1.0); }\n")
+    proc = run_cli("check-shaders", "--no-cache", bad)
+    assert proc.returncode == 1
+    line = next(ln for ln in proc.stdout.splitlines() if ln.startswith(f"{bad / 'big.vert'}:1: error: the pipeline big.vert+big.frag: "))
+    assert "Push constant" in line or "push constant" in line
+    assert check(bad).returncode == 0  # without the device nothing can tell
+
+
+def test_mesh_and_ray_tracing_stages_are_reported_not_checked_on_the_device(tmp_path):
+    (tmp_path / "m.mesh").write_text(shader("mesh")[0])
+    (tmp_path / "r.rgen").write_text(shader("rgen")[0])
+    proc = run_cli("check-shaders", "--no-cache", "--format", "json", tmp_path)
+    data = json.loads(proc.stdout)
+    assert proc.returncode == 0
+    if data["device"]:
+        assert all(f["not_checked"] and f["not_checked"].startswith("not checked on this device") for f in data["files"])
+        assert "2 not checked on this device" in data["summary"]

@@ -303,11 +303,14 @@ def _cache_get(root: Path, key: str) -> dict | None:
 
 
 def _cache_put(root: Path, key: str, job: Job) -> None:
+    _cache_put_raw(root, key, {"diagnostics": [x.as_dict() for x in job.diagnostics], "not_checked": job.not_checked,
+                               "spirv": base64.b64encode(job.spirv).decode() if job.spirv else None})
+
+
+def _cache_put_raw(root: Path, key: str, entry: dict) -> None:
     d = root / key[:2]
     try:
         d.mkdir(parents=True, exist_ok=True)
-        entry = {"diagnostics": [x.as_dict() for x in job.diagnostics], "not_checked": job.not_checked,
-                 "spirv": base64.b64encode(job.spirv).decode() if job.spirv else None}
         fd, tmp = tempfile.mkstemp(dir=d, prefix=".tmp-")
         with os.fdopen(fd, "w") as f:
             json.dump(entry, f)
@@ -392,9 +395,10 @@ def _input_line(path: Path, name: str) -> int:
     return text.count("\n", 0, m.start()) + 1 if m else 1
 
 
-def link_programs(jobs: list) -> int:
+def link_programs(jobs: list) -> list[dict]:
     """Match each stage's outputs against the next stage's inputs, per program (same folder and
-    stem) and variant; errors go to the consuming stage's job. Returns the programs linked."""
+    stem) and variant; errors go to the consuming stage's job. Returns the programs linked (stage
+    -> job)."""
     from vkclouds.spirv_reflect import interface
 
     by_program: dict[tuple, dict[str, dict[tuple, Job]]] = {}
@@ -407,12 +411,12 @@ def link_programs(jobs: list) -> int:
         for v in dict.fromkeys(v for per in stage_jobs.values() for v in per):
             pick = {s: per.get(v) or (next(iter(per.values())) if len(per) == 1 else None) for s, per in stage_jobs.items()}
             groups.append({s: j for s, j in pick.items() if j is not None})
-    linked = 0
+    linked = []
     for stages in groups:
         order = [s for s in PIPELINE_ORDER if s in stages]
         if len(order) < 2:
             continue
-        linked += 1
+        linked.append(stages)
         if not all(stages[s].spirv for s in order):
             continue  # a stage that does not compile has its own errors
         faces = {s: interface(stages[s].spirv) for s in order}
@@ -495,9 +499,39 @@ def check_shaders(paths, *, include_dirs=(), defines=(), use_device: bool = True
                 _device_job(j, ctx)
             if root:
                 _cache_put(root, j.key, j)
+        programs = link_programs(work)
+        report.programs = len(programs)
+        if use_device:
+            for prog in programs:
+                _device_program(prog, ctx, root)
     finally:
         if ctx is not None:
             ctx.close(check=False)
-    report.programs = link_programs(work)
     report.jobs = work
     return report
+
+
+def _device_program(stages: dict, ctx, root: Path | None) -> None:
+    """A graphics program (vert ... frag) whose stages compiled and linked becomes a real
+    pipeline on the device; its problems go to the vertex stage's job. Cached like a file."""
+    from vkclouds.gpu.check import program_check
+
+    if "vert" not in stages or "frag" not in stages or not all(j.ok and j.spirv for j in stages.values()):
+        return
+    first = stages["vert"]
+    names = "+".join(stages[s].path.name for s in GRAPHICS_STAGES if s in stages)
+    tag = f"[{first.label}] " if first.label else ""
+    key = hashlib.sha256(("program\1" + "\1".join(stages[s].key for s in sorted(stages))).encode()).hexdigest()
+    hit = _cache_get(root, key) if root else None
+    if hit is not None:
+        problems = hit["problems"]
+    elif ctx is None:
+        return
+    else:
+        problems = program_check(ctx, {s: j.spirv for s, j in stages.items()}, names)
+        if root:
+            _cache_put_raw(root, key, {"problems": problems})
+    for msg in problems:
+        d = Diagnostic(str(first.path), 1, "error", f"{tag}the pipeline {names}: {msg}", "driver")
+        if d not in first.diagnostics:
+            first.diagnostics.append(d)

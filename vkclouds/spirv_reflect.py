@@ -217,3 +217,23 @@ def interface(code: bytes) -> tuple[str | None, list[Variable], list[Variable]]:
         var = Variable(names.get(vid, f"%{vid}"), d[_DEC_LOCATION], d.get(_DEC_COMPONENT, 0), spell(tid), patch)
         (ins if sc == _SC_INPUT else outs).append(var)
     return stage, ins, outs
+
+
+_OP_EXECUTION_MODE = 16
+MODE_OUTPUT_VERTICES = 26
+MODE_INPUT_POINTS, MODE_INPUT_LINES, MODE_INPUT_LINES_ADJ, MODE_TRIANGLES, MODE_INPUT_TRIANGLES_ADJ = 19, 20, 21, 22, 23
+
+
+def execution_modes(code: bytes) -> dict[int, list[int]]:
+    """The entry point's execution modes: mode -> its operands."""
+    words = struct.unpack(f"<{len(code) // 4}I", code)
+    out: dict[int, list[int]] = {}
+    i = 5
+    while i < len(words):
+        count, op = words[i] >> 16, words[i] & 0xFFFF
+        if count == 0:
+            break
+        if op == _OP_EXECUTION_MODE:
+            out[words[i + 2]] = list(words[i + 3 : i + count])
+        i += count
+    return out

@@ -65,3 +65,140 @@ def _compute_pipeline(owner, module, refl) -> None:
     stage = vk.VkPipelineShaderStageCreateInfo(stage=vk.VK_SHADER_STAGE_COMPUTE_BIT, module=module, pName=entry)
     cinfo = vk.VkComputePipelineCreateInfo(stage=stage, layout=pl)
     owner.own("VkPipeline", vk.vkCreateComputePipelines(dev, None, 1, [cinfo], None)[0], lambda h: vk.vkDestroyPipeline(dev, h, None))
+
+
+_STAGE_BITS = {"vert": "VERTEX", "tesc": "TESSELLATION_CONTROL", "tese": "TESSELLATION_EVALUATION", "geom": "GEOMETRY", "frag": "FRAGMENT"}
+_BASE_FORMAT = {"float": "SFLOAT", "int": "SINT", "uint": "UINT"}
+_CHANNELS = ("R32", "R32G32", "R32G32B32", "R32G32B32A32")
+
+
+def _format(type_name: str, default: str = "VK_FORMAT_R32G32B32A32_SFLOAT") -> str:
+    """A 32-bit format for an interface type: float/vecN, int/ivecN, uint/uvecN."""
+    import re
+
+    m = re.fullmatch(r"(i|u)?vec([234])|(float|int|uint)", type_name)
+    if not m:
+        return default
+    if m.group(3):
+        return f"VK_FORMAT_R32_{_BASE_FORMAT[m.group(3)]}"
+    base = {"i": "SINT", "u": "UINT", None: "SFLOAT"}[m.group(1)]
+    return f"VK_FORMAT_{_CHANNELS[int(m.group(2)) - 1]}_{base}"
+
+
+def program_check(ctx, modules: dict[str, bytes], label: str) -> list[str]:
+    """Problems the device or the validation layer reports when ``modules`` (stage -> SPIR-V of
+    one program: vert, optional tesc + tese and geom, frag) become one graphics pipeline: a
+    layout reflected from all stages, vertex inputs from the vertex shader's, a render pass with
+    a colour attachment per fragment output. Everything made is destroyed before it returns."""
+    from vkclouds.spirv_reflect import (
+        MODE_INPUT_LINES,
+        MODE_INPUT_LINES_ADJ,
+        MODE_INPUT_POINTS,
+        MODE_INPUT_TRIANGLES_ADJ,
+        MODE_OUTPUT_VERTICES,
+        execution_modes,
+        interface,
+    )
+
+    before = len(ctx.validation_messages)
+    problems: list[str] = []
+    owner = GpuObject(ctx, f"the pipeline check of {label}")
+    dev = ctx.device
+    keep = []
+    try:
+        order = [s for s in ("vert", "tesc", "tese", "geom", "frag") if s in modules]
+        bits = {s: getattr(vk, f"VK_SHADER_STAGE_{_STAGE_BITS[s]}_BIT") for s in order}
+        sets: dict[int, dict[int, list]] = {}
+        push = 0
+        stage_infos = []
+        entry = ffi.new("char[]", b"main")
+        for s in order:
+            code = modules[s]
+            info = vk.VkShaderModuleCreateInfo(codeSize=len(code), pCode=code)
+            module = owner.own("VkShaderModule", vk.vkCreateShaderModule(dev, info, None), lambda h: vk.vkDestroyShaderModule(dev, h, None))
+            stage_infos.append(vk.VkPipelineShaderStageCreateInfo(stage=bits[s], module=module, pName=entry))
+            refl = reflect(code)
+            for set_, b, kind, n in refl.bindings:
+                slot = sets.setdefault(set_, {}).setdefault(b, [kind, n, 0])
+                slot[2] |= bits[s]
+            if refl.push_constants:
+                push |= bits[s]
+        layouts = []
+        for s in range(max(sets) + 1 if sets else 0):
+            binds = [vk.VkDescriptorSetLayoutBinding(binding=b, descriptorType=getattr(vk, f"VK_DESCRIPTOR_TYPE_{kind}"), descriptorCount=n,
+                                                     stageFlags=flags)
+                     for b, (kind, n, flags) in sorted(sets.get(s, {}).items())]
+            linfo = vk.VkDescriptorSetLayoutCreateInfo(bindingCount=len(binds), pBindings=binds or None)
+            layouts.append(owner.own("VkDescriptorSetLayout", vk.vkCreateDescriptorSetLayout(dev, linfo, None),
+                                     lambda h: vk.vkDestroyDescriptorSetLayout(dev, h, None)))
+        ranges = [vk.VkPushConstantRange(stageFlags=push, offset=0, size=ctx.limits.maxPushConstantsSize)] if push else []
+        pinfo = vk.VkPipelineLayoutCreateInfo(setLayoutCount=len(layouts), pSetLayouts=layouts or None,
+                                              pushConstantRangeCount=len(ranges), pPushConstantRanges=ranges or None)
+        layout = owner.own("VkPipelineLayout", vk.vkCreatePipelineLayout(dev, pinfo, None), lambda h: vk.vkDestroyPipelineLayout(dev, h, None))
+        # the render pass: a colour attachment at each fragment output's location
+        outs = interface(modules["frag"])[2] if "frag" in modules else []
+        count = max((v.location for v in outs), default=-1) + 1
+        by_loc = {v.location: v for v in outs}
+        attachments, refs = [], []
+        for loc in range(count):
+            if loc not in by_loc:
+                refs.append(vk.VkAttachmentReference(attachment=vk.VK_ATTACHMENT_UNUSED, layout=vk.VK_IMAGE_LAYOUT_UNDEFINED))
+                continue
+            refs.append(vk.VkAttachmentReference(attachment=len(attachments), layout=vk.VK_IMAGE_LAYOUT_COLOR_ATTACHMENT_OPTIMAL))
+            attachments.append(vk.VkAttachmentDescription(
+                format=getattr(vk, _format(by_loc[loc].type)), samples=vk.VK_SAMPLE_COUNT_1_BIT, loadOp=vk.VK_ATTACHMENT_LOAD_OP_DONT_CARE,
+                storeOp=vk.VK_ATTACHMENT_STORE_OP_STORE, stencilLoadOp=vk.VK_ATTACHMENT_LOAD_OP_DONT_CARE,
+                stencilStoreOp=vk.VK_ATTACHMENT_STORE_OP_DONT_CARE, initialLayout=vk.VK_IMAGE_LAYOUT_UNDEFINED,
+                finalLayout=vk.VK_IMAGE_LAYOUT_COLOR_ATTACHMENT_OPTIMAL))
+        subpass = vk.VkSubpassDescription(pipelineBindPoint=vk.VK_PIPELINE_BIND_POINT_GRAPHICS, colorAttachmentCount=len(refs),
+                                          pColorAttachments=refs or None)
+        rinfo = vk.VkRenderPassCreateInfo(attachmentCount=len(attachments), pAttachments=attachments or None, subpassCount=1,
+                                          pSubpasses=[subpass])
+        render_pass = owner.own("VkRenderPass", vk.vkCreateRenderPass(dev, rinfo, None), lambda h: vk.vkDestroyRenderPass(dev, h, None))
+        # vertex input: one binding, the vertex shader's inputs one after another
+        attrs, offset = [], 0
+        for v in sorted(interface(modules["vert"])[1], key=lambda v: (v.location, v.component)):
+            attrs.append(vk.VkVertexInputAttributeDescription(location=v.location, binding=0, format=getattr(vk, _format(v.type)), offset=offset))
+            offset += 16
+        vbind = [vk.VkVertexInputBindingDescription(binding=0, stride=max(offset, 16), inputRate=vk.VK_VERTEX_INPUT_RATE_VERTEX)] if attrs else []
+        vertex_input = vk.VkPipelineVertexInputStateCreateInfo(vertexBindingDescriptionCount=len(vbind), pVertexBindingDescriptions=vbind or None,
+                                                               vertexAttributeDescriptionCount=len(attrs), pVertexAttributeDescriptions=attrs or None)
+        tess = "tesc" in modules and "tese" in modules
+        topology = vk.VK_PRIMITIVE_TOPOLOGY_TRIANGLE_LIST
+        if tess:
+            topology = vk.VK_PRIMITIVE_TOPOLOGY_PATCH_LIST
+        elif "geom" in modules:
+            modes = execution_modes(modules["geom"])
+            topology = next((t for m, t in ((MODE_INPUT_POINTS, vk.VK_PRIMITIVE_TOPOLOGY_POINT_LIST), (MODE_INPUT_LINES, vk.VK_PRIMITIVE_TOPOLOGY_LINE_LIST),
+                                            (MODE_INPUT_LINES_ADJ, vk.VK_PRIMITIVE_TOPOLOGY_LINE_LIST_WITH_ADJACENCY),
+                                            (MODE_INPUT_TRIANGLES_ADJ, vk.VK_PRIMITIVE_TOPOLOGY_TRIANGLE_LIST_WITH_ADJACENCY)) if m in modes), topology)
+        control_points = execution_modes(modules["tesc"]).get(MODE_OUTPUT_VERTICES, [3])[0] if tess else 0
+        input_assembly = vk.VkPipelineInputAssemblyStateCreateInfo(topology=topology)
+        tess_state = vk.VkPipelineTessellationStateCreateInfo(patchControlPoints=max(1, control_points)) if tess else None
+        viewport = vk.VkPipelineViewportStateCreateInfo(viewportCount=1, scissorCount=1)
+        raster = vk.VkPipelineRasterizationStateCreateInfo(polygonMode=vk.VK_POLYGON_MODE_FILL, cullMode=vk.VK_CULL_MODE_NONE,
+                                                           frontFace=vk.VK_FRONT_FACE_COUNTER_CLOCKWISE, lineWidth=1.0)
+        multisample = vk.VkPipelineMultisampleStateCreateInfo(rasterizationSamples=vk.VK_SAMPLE_COUNT_1_BIT)
+        mask = vk.VK_COLOR_COMPONENT_R_BIT | vk.VK_COLOR_COMPONENT_G_BIT | vk.VK_COLOR_COMPONENT_B_BIT | vk.VK_COLOR_COMPONENT_A_BIT
+        blends = [vk.VkPipelineColorBlendAttachmentState(colorWriteMask=mask) for _ in refs]
+        blend = vk.VkPipelineColorBlendStateCreateInfo(attachmentCount=len(blends), pAttachments=blends or None)
+        dyn_states = [vk.VK_DYNAMIC_STATE_VIEWPORT, vk.VK_DYNAMIC_STATE_SCISSOR]
+        dynamic = vk.VkPipelineDynamicStateCreateInfo(dynamicStateCount=len(dyn_states), pDynamicStates=dyn_states)
+        keep += [stage_infos, attachments, refs, attrs, vbind, blends, dyn_states, entry]
+        info = vk.VkGraphicsPipelineCreateInfo(
+            stageCount=len(stage_infos), pStages=stage_infos, pVertexInputState=vertex_input, pInputAssemblyState=input_assembly,
+            pTessellationState=tess_state, pViewportState=viewport, pRasterizationState=raster, pMultisampleState=multisample,
+            pColorBlendState=blend, pDynamicState=dynamic, layout=layout, renderPass=render_pass, subpass=0)
+        owner.own("VkPipeline", vk.vkCreateGraphicsPipelines(dev, None, 1, [info], None)[0], lambda h: vk.vkDestroyPipeline(dev, h, None))
+    except (vk.VkError, vk.VkException) as exc:
+        problems.append(f"the driver rejected the pipeline: {vk_error_name(exc)}")
+    except VkcloudsError as exc:
+        problems.append(str(exc))
+    finally:
+        owner.close()
+        del keep
+    for level, msg in ctx.validation_messages[before:]:
+        text = " ".join(msg.split()).split(" The Vulkan spec states:")[0]
+        problems.append(f"validation {level}: {text}")
+    del ctx.validation_messages[before:]
+    return problems
