@@ -324,3 +324,25 @@ def test_mesh_and_ray_tracing_stages_are_reported_not_checked_on_the_device(tmp_
     if data["device"]:
         assert all(f["not_checked"] and f["not_checked"].startswith("not checked on this device") for f in data["files"])
         assert "2 not checked on this device" in data["summary"]
+
+
+def test_the_pre_commit_hook_manifest_runs_check_shaders(tmp_path):
+    import shlex
+
+    import yaml
+
+    from conftest import ROOT
+
+    hooks = yaml.safe_load((ROOT / ".pre-commit-hooks.yaml").read_text())
+    hook = next(h for h in hooks if h["id"] == "check-shaders")
+    assert {"id", "name", "entry", "language"} <= set(hook) and hook["language"] == "python"
+    for stage in HEAD:  # every stage's files trigger it, and include files (a changed include re-checks its users)
+        assert re.search(hook["files"], f"shaders/x.{stage}")
+    assert re.search(hook["files"], "shaders/include/common.glsl") and not re.search(hook["files"], "README.md")
+    # what pre-commit runs: the entry and the args, in the repository's root
+    (tmp_path / "shaders").mkdir()
+    (tmp_path / "shaders" / "bad.frag").write_text(shader("frag", error=True)[0])
+    argv = shlex.split(hook["entry"])
+    assert argv[:2] == ["vkclouds", "check-shaders"]
+    proc = run_cli(*argv[1:], "--no-device", *hook.get("args", []), cwd=tmp_path)
+    assert proc.returncode == 1 and "bad.frag" in proc.stdout
