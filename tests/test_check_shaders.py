@@ -330,7 +330,6 @@ def test_the_pre_commit_hook_manifest_runs_check_shaders(tmp_path):
     import shlex
 
     import yaml
-
     from conftest import ROOT
 
     hooks = yaml.safe_load((ROOT / ".pre-commit-hooks.yaml").read_text())
