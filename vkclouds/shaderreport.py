@@ -66,29 +66,24 @@ def _uri(path: str) -> str:
 
 
 def sarif(report) -> str:
-    """SARIF 2.1.0: one run, a rule per check step, a result per diagnostic; paths relative to
+    """SARIF 2.1.0, built with Microsoft's SARIF object model (sarif-om, generated from the
+    official schema): one run, a rule per check step, a result per diagnostic; paths relative to
     the working directory (the repository root in CI) under %SRCROOT%."""
+    import sarif_om as om
+    from jschema_to_python.to_json import to_json
+
     results = []
     for d in report.diagnostics:
-        region = {"startLine": max(1, d.line)}
-        if d.column:
-            region["startColumn"] = d.column
-        results.append({
-            "ruleId": d.step, "level": "error" if d.severity == "error" else "warning", "message": {"text": d.message},
-            "locations": [{"physicalLocation": {"artifactLocation": {"uri": _uri(d.path), "uriBaseId": "%SRCROOT%"}, "region": region}}],
-        })
-    log = {
-        "$schema": "https://json.schemastore.org/sarif-2.1.0.json",
-        "version": "2.1.0",
-        "runs": [{
-            "tool": {"driver": {"name": "vkclouds check-shaders", "version": __version__,
-                                "rules": [{"id": k, "shortDescription": {"text": v}} for k, v in RULES.items()]}},
-            "originalUriBaseIds": {"%SRCROOT%": {"uri": Path.cwd().resolve().as_uri() + "/"}},
-            "invocations": [{"executionSuccessful": True}],
-            "results": results,
-        }],
-    }
-    return json.dumps(log, indent=2) + "\n"
+        region = om.Region(start_line=max(1, d.line), start_column=d.column or None)
+        where = om.PhysicalLocation(artifact_location=om.ArtifactLocation(uri=_uri(d.path), uri_base_id="%SRCROOT%"), region=region)
+        results.append(om.Result(rule_id=d.step, level="error" if d.severity == "error" else "warning", message=om.Message(text=d.message),
+                                 locations=[om.Location(physical_location=where)]))
+    rules = [om.ReportingDescriptor(id=k, short_description=om.MultiformatMessageString(text=v)) for k, v in RULES.items()]
+    run = om.Run(tool=om.Tool(driver=om.ToolComponent(name="vkclouds check-shaders", version=__version__, rules=rules)),
+                 original_uri_base_ids={"%SRCROOT%": om.ArtifactLocation(uri=Path.cwd().resolve().as_uri() + "/")},
+                 invocations=[om.Invocation(execution_successful=True)], results=results)
+    log = om.SarifLog(version="2.1.0", schema_uri="https://json.schemastore.org/sarif-2.1.0.json", runs=[run])
+    return to_json(log) + "\n"
 
 
 def junit(report) -> str:
