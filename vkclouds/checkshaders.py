@@ -368,16 +368,19 @@ def _compile_job(job: Job, env: str, tmp: Path, index: int) -> None:
         job.spirv = spv.read_bytes()
 
 
-# stages whose modules need device features beyond what check-shaders enables
-_NEEDS = {**{s: "ray-tracing pipelines (VK_KHR_ray_tracing_pipeline)" for s in RAY_STAGES},
-          **{s: "mesh shaders (VK_EXT_mesh_shader)" for s in MESH_STAGES}}
+# stages whose modules need a device extension (queried; check-shaders makes no pipelines of them)
+_NEEDS = {**{s: "VK_KHR_ray_tracing_pipeline" for s in RAY_STAGES}, **{s: "VK_EXT_mesh_shader" for s in MESH_STAGES}}
 
 
 def _device_job(job: Job, ctx) -> None:
     from vkclouds.gpu.check import driver_check
 
     if job.stage in _NEEDS:
-        job.not_checked = f"not checked on this device: check-shaders does not enable {_NEEDS[job.stage]}"
+        ext = _NEEDS[job.stage]
+        if ext not in ctx.device_extensions():
+            job.not_checked = f"not checked on this device: {ctx.device_name} has no {ext}"
+        else:
+            job.not_checked = f"not checked on this device: check-shaders does not build {ext} pipelines yet"
         return
     tag = f"[{job.label}] " if job.label else ""
     job.diagnostics += [Diagnostic(str(job.path), 1, "error", f"{tag}{msg}", "driver") for msg in driver_check(ctx, job.spirv, str(job.path))]
