@@ -345,3 +345,15 @@ def test_the_pre_commit_hook_manifest_runs_check_shaders(tmp_path):
     assert argv[:2] == ["vkclouds", "check-shaders"]
     proc = run_cli(*argv[1:], "--no-device", *hook.get("args", []), cwd=tmp_path)
     assert proc.returncode == 1 and "bad.frag" in proc.stdout
+
+
+def test_check_shaders_toml_and_a_broken_config(tmp_path):
+    (tmp_path / "check-shaders.toml").write_text('[variants."*.comp"]\nWIDE = [0, 1]\n')
+    (tmp_path / "k.comp").write_text("#version 450\nlayout(local_size_x = 1) in;\nvoid main() {\n#if WIDE\n    wide_only;\n#endif\n}\n")
+    data = json.loads(check("--format", "json", "k.comp", cwd=tmp_path).stdout)
+    assert [(f["variant"], f["ok"]) for f in data["files"]] == [("WIDE=0", True), ("WIDE=1", False)]
+    (tmp_path / "check-shaders.toml").write_text("colour = 1\n")
+    proc = check("k.comp", cwd=tmp_path)
+    assert proc.returncode == 2 and proc.stdout == ""
+    assert proc.stderr.strip().splitlines() == [f"vkclouds: error: {tmp_path / 'check-shaders.toml'}: unknown check-shaders setting 'colour' "
+                                                "(known: defines, include, target-env, variants)"]

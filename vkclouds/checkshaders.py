@@ -100,7 +100,7 @@ def load_config(path: str | Path | None = None, cwd: Path | None = None) -> Chec
             data = tomllib.loads(cand.read_bytes().decode("utf-8"))
         except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
             raise ConfigError(f"check-shaders: {cand} is not valid TOML: {exc}") from None
-        if cand.name == "pyproject.toml":
+        if cand.name == "pyproject.toml" or "tool" in data:  # a pyproject.toml-style file: its table
             data = data.get("tool", {}).get("vkclouds", {}).get("check-shaders")
             if data is None:
                 if path:
