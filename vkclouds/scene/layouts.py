@@ -4,6 +4,7 @@ camera, by member name (pure numpy; no Vulkan)."""
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -225,40 +226,53 @@ def feature_size(cfg, layer) -> float:
 
 def frame_uniforms(cfg, camera: Camera, origin, noise_mean: float, max_level: float,
                    width: int | None = None, height: int | None = None, spread: float = 1.0) -> np.ndarray:
-    """The Frame block for one frame, by member name (FRAME_MEMBERS)."""
-    c, lt, fog = cfg.clouds, cfg.light, cfg.fog
+    """The Frame block for one frame, by member name (FRAME_MEMBERS): what the config alone
+    decides comes from a small cache (config_uniforms), the camera's part is filled per frame."""
     w = width or cfg.render.width
     h = height or cfg.render.height
+    u = config_uniforms(cfg.clouds, cfg.light, cfg.fog, cfg.background, cfg.noise.cells[0], float(noise_mean), float(max_level),
+                        float(spread)).copy()
     vp = camera.view_projection(w / h)
-    u = np.zeros((), FRAME_DTYPE)
     u["view_proj"] = vp.T  # GLSL is column-major
     u["inv_view_proj"] = np.linalg.inv(vp).T
     u["frustum"] = frustum_planes(vp)
-    for i, layer in enumerate(c.layers):
-        u["layers"][i] = (layer.tiling, c.displacement * layer.weight, c.bump, feature_size(cfg, layer))
     u["camera_pos"] = camera.position
     u["time"] = cfg.render.time
-    levels = level_count(c.radius, c.far_radius, c.fade_end)
+    levels = int(u["level_count"])
     origins = level_origins(camera.position[0], camera.position[2], levels)
     if origin is not None:
         origins[0] = origin
-    for i in range(levels):
-        u["rings"][i] = (*origins[i], 2.0**i, 1.0 if i < levels - 1 else 0.0)
-    u["level_count"] = levels
-    u["pixel_level"] = pixel_level(feature_size(cfg, c.layers[0]))
-    u["beyond_cell"] = 2.0**levels
-    half = plane_half(c.radius)
-    u["morph_start"], u["morph_end"] = morph_band(half)
+    u["rings"][:levels, :2] = origins
     u["plane_origin"] = origins[0]
-    u["plane_height"] = c.height
-    u["plane_half"] = half
-    u["band_px"] = c.band_px
     r, up, f = camera.basis()
     handed = (r[1] * up[2] - r[2] * up[1]) * f[0] + (r[2] * up[0] - r[0] * up[2]) * f[1] + (r[0] * up[1] - r[1] * up[0]) * f[2]
     u["mirrored"] = 1.0 if handed > 0 else 0.0  # (r x up) . f: cube-map faces are left-handed
-    u["fog_falloff"] = fog.falloff
     u["screen_size"] = (w, h)
     u["focal_px"] = camera.focal_px(h)
+    u["fog_cull_slope"] = fog_cull_slope(cfg, camera.position)
+    return u
+
+
+@functools.lru_cache(maxsize=32)
+def config_uniforms(c, lt, fog, bg, cells: int, noise_mean: float, max_level: float, spread: float) -> np.ndarray:
+    """The members the config decides (the sections are frozen, hashable dataclasses); a frame
+    copies this and adds the camera's (frame_uniforms)."""
+    u = np.zeros((), FRAME_DTYPE)
+    across = max(c.tiling[0], c.tiling[2])
+    for i, layer in enumerate(c.layers):
+        u["layers"][i] = (layer.tiling, c.displacement * layer.weight, c.bump, 100.0 / (across * layer.tiling * cells))
+    levels = level_count(c.radius, c.far_radius, c.fade_end)
+    for i in range(levels):
+        u["rings"][i] = (0.0, 0.0, 2.0**i, 1.0 if i < levels - 1 else 0.0)
+    u["level_count"] = levels
+    u["pixel_level"] = pixel_level(100.0 / (across * c.layers[0].tiling * cells))
+    u["beyond_cell"] = 2.0**levels
+    half = plane_half(c.radius)
+    u["morph_start"], u["morph_end"] = morph_band(half)
+    u["plane_height"] = c.height
+    u["plane_half"] = half
+    u["band_px"] = c.band_px
+    u["fog_falloff"] = fog.falloff
     u["edge_px"] = c.edge_px
     u["max_level"] = min(c.max_level, max_level)
     u["displacement_bound"] = displacement_bound(c, spread)
@@ -279,14 +293,13 @@ def frame_uniforms(cfg, camera: Camera, origin, noise_mean: float, max_level: fl
     u["fog_start"], u["fog_end"], u["fog_band"] = fog.start, fog.end, fog.band
     u["fog_clouds"] = 1.0 if fog.clouds else 0.0
     u["fog_cull"] = fog_cull_distance(fog)
-    u["fog_cull_slope"] = fog_cull_slope(cfg, camera.position)
     u["sky_zenith"] = srgb_to_linear(lt.sky_zenith)
     u["sky_horizon"] = srgb_to_linear(lt.sky_horizon)
-    bg = cfg.background
     u["bg_distance"], u["bg_height"], u["bg_size"] = bg.distance, bg.height, bg.size
     u["bg_count"] = bg.count if bg.enabled else 0
     u["bg_coverage"], u["bg_transmission"], u["bg_phase_g"], u["bg_silver"] = bg.coverage, bg.transmission, bg.phase_g, bg.silver
     u["bg_azimuth"] = math.radians(bg.azimuth)
     u["bg_seed"] = bg.seed % 1024
     u["bg_color"] = srgb_to_linear(bg.color)
+    u.setflags(write=False)
     return u
