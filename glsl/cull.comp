@@ -77,7 +77,7 @@ const float SLACK = 0.05;      // m: float32 rounding never culls what the float
 
 shared uvec4 scan_buf[2][GROUP];
 
-// The frame's values the tests use, copied once: read from the uniform block inside the loops,
+// The frame's values the culling tests use, copied once: read from the uniform block inside the loops,
 // llvmpipe loads them again after every store to a storage buffer (it cannot rule out aliasing).
 vec4 planes[6];
 vec3 eye;

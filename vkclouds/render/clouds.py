@@ -343,10 +343,13 @@ class CloudRenderer(GpuObject):
         if slots <= 0:
             return
         offset = COUNTS_BYTES + INDIRECT_STRIDE * region
+        limit = int(self.ctx.limits.maxDrawIndirectCount)  # 1 without multiDrawIndirect, >= 65,535 with it
         if self.draw_path == "count":
-            draw_indexed_indirect_count(cmd, s.draws, offset, s.draws, 4 * count_index, slots)
+            # (a region holds at most one run of blocks in two, far below the limit of any device)
+            draw_indexed_indirect_count(cmd, s.draws, offset, s.draws, 4 * count_index, min(slots, limit))
         elif self.draw_path == "multi":
-            draw_indexed_indirect(cmd, s.draws, offset, slots)
+            for first in range(0, slots, limit):
+                draw_indexed_indirect(cmd, s.draws, offset + INDIRECT_STRIDE * first, min(limit, slots - first))
         else:
             for i in range(slots):
                 draw_indexed_indirect(cmd, s.draws, offset + INDIRECT_STRIDE * i, 1)
