@@ -5,6 +5,8 @@ barriers, timestamp and pipeline-statistics queries."""
 from __future__ import annotations
 
 import contextlib
+import signal
+import threading
 
 from vkclouds.errors import VulkanError
 from vkclouds.gpu._vk import GpuObject, call, ffi, vk, vk_error_name
@@ -34,6 +36,32 @@ class Fence(GpuObject):
     def reset(self) -> None:
         self.alive()
         vk.vkResetFences(self.ctx.device, 1, [self.handle])
+
+
+@contextlib.contextmanager
+def _signals_held():
+    """SIGINT and SIGTERM held for the block: their Python handlers (which raise) run once it
+    ends. (Blocking the signals in this thread would not do: another thread of the process, a
+    driver's worker, can take a process-wide signal, and Python runs the handler here anyway.)"""
+    if threading.current_thread() is not threading.main_thread():
+        yield  # handlers run in the main thread only
+        return
+    caught: list = []
+    previous = {}
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        previous[sig] = signal.getsignal(sig)
+        signal.signal(sig, lambda signum, frame: caught.append((signum, frame)))
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+        for signum, frame in caught[:1]:
+            handler = previous[signum]
+            if callable(handler):
+                handler(signum, frame)
+            elif handler == signal.SIG_DFL:
+                signal.raise_signal(signum)
 
 
 class CommandBuffer(GpuObject):
@@ -93,9 +121,13 @@ class CommandBuffer(GpuObject):
             kw.update(signalSemaphoreCount=1, pSignalSemaphores=signals)
             keep.append(signals)
         info = vk.VkSubmitInfo(commandBufferCount=1, pCommandBuffers=cmds, **kw)
-        call(vk.vkQueueSubmit, self.ctx.queue, 1, [info], self.fence.handle, what=f"submitting {what}")
+        # SIGINT/SIGTERM wait until the flag says the buffer is pending: their handler raises
+        # right after a C call returns, and a close() that found the flag unset would free a
+        # buffer (and fence) still in use
+        with _signals_held():
+            call(vk.vkQueueSubmit, self.ctx.queue, 1, [info], self.fence.handle, what=f"submitting {what}")
+            self.submitted = True
         del keep
-        self.submitted = True
 
     def wait_done(self, what: str = "a GPU submission") -> None:
         """Wait for the last submit (if it is still pending)."""
