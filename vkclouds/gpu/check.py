@@ -28,39 +28,50 @@ def driver_check(ctx, code: bytes, label: str) -> list[str]:
         problems.append(str(exc))
     finally:
         owner.close()
+    return problems + _validation_problems(ctx, before)
+
+
+def _validation_problems(ctx, before: int) -> list[str]:
+    """The validation layer's messages since ``before``, one line each, taken off the context
+    (reported per file, not as a context failure)."""
+    out = []
     for level, msg in ctx.validation_messages[before:]:
         text = " ".join(msg.split()).split(" The Vulkan spec states:")[0]
-        problems.append(f"validation {level}: {text}")
-    del ctx.validation_messages[before:]  # reported here, per file, not as a context failure
-    return problems
+        out.append(f"validation {level}: {text}")
+    del ctx.validation_messages[before:]
+    return out
 
 
-def _compute_pipeline(owner, module, refl) -> None:
-    ctx = owner.ctx
-    dev = ctx.device
-    sets: dict[int, list] = {}
-    for s, b, kind, n in refl.bindings:
-        sets.setdefault(s, []).append(
-            vk.VkDescriptorSetLayoutBinding(
-                binding=b, descriptorType=getattr(vk, f"VK_DESCRIPTOR_TYPE_{kind}"), descriptorCount=n,
-                stageFlags=vk.VK_SHADER_STAGE_COMPUTE_BIT,
-            )
-        )
+def _reflected_layout(owner, sets: dict, push_stages: int):
+    """A pipeline layout from reflected bindings, ``sets[set][binding] = [kind, count, stage
+    flags]`` (a set with no bindings stays empty), with a push-constant range of the device's
+    largest size for ``push_stages`` (0: none)."""
+    ctx, dev = owner.ctx, owner.ctx.device
     layouts = []
     for s in range(max(sets) + 1 if sets else 0):
-        binds = sets.get(s, [])
+        binds = [vk.VkDescriptorSetLayoutBinding(binding=b, descriptorType=getattr(vk, f"VK_DESCRIPTOR_TYPE_{kind}"), descriptorCount=n,
+                                                 stageFlags=flags)
+                 for b, (kind, n, flags) in sorted(sets.get(s, {}).items())]
         linfo = vk.VkDescriptorSetLayoutCreateInfo(bindingCount=len(binds), pBindings=binds or None)
         layouts.append(owner.own("VkDescriptorSetLayout", vk.vkCreateDescriptorSetLayout(dev, linfo, None),
                                  lambda h: vk.vkDestroyDescriptorSetLayout(dev, h, None)))
-    ranges = (
-        [vk.VkPushConstantRange(stageFlags=vk.VK_SHADER_STAGE_COMPUTE_BIT, offset=0, size=ctx.limits.maxPushConstantsSize)]
-        if refl.push_constants
-        else []
-    )
-    pinfo = vk.VkPipelineLayoutCreateInfo(
-        setLayoutCount=len(layouts), pSetLayouts=layouts or None, pushConstantRangeCount=len(ranges), pPushConstantRanges=ranges or None
-    )
-    pl = owner.own("VkPipelineLayout", vk.vkCreatePipelineLayout(dev, pinfo, None), lambda h: vk.vkDestroyPipelineLayout(dev, h, None))
+    ranges = [vk.VkPushConstantRange(stageFlags=push_stages, offset=0, size=ctx.limits.maxPushConstantsSize)] if push_stages else []
+    pinfo = vk.VkPipelineLayoutCreateInfo(setLayoutCount=len(layouts), pSetLayouts=layouts or None,
+                                          pushConstantRangeCount=len(ranges), pPushConstantRanges=ranges or None)
+    return owner.own("VkPipelineLayout", vk.vkCreatePipelineLayout(dev, pinfo, None), lambda h: vk.vkDestroyPipelineLayout(dev, h, None))
+
+
+def _add_bindings(sets: dict, refl, stage_bit: int) -> None:
+    """Merge one module's reflected bindings into ``sets`` (for _reflected_layout)."""
+    for set_, b, kind, n in refl.bindings:
+        sets.setdefault(set_, {}).setdefault(b, [kind, n, 0])[2] |= stage_bit
+
+
+def _compute_pipeline(owner, module, refl) -> None:
+    dev = owner.ctx.device
+    sets: dict[int, dict] = {}
+    _add_bindings(sets, refl, vk.VK_SHADER_STAGE_COMPUTE_BIT)
+    pl = _reflected_layout(owner, sets, vk.VK_SHADER_STAGE_COMPUTE_BIT if refl.push_constants else 0)
     entry = ffi.new("char[]", b"main")
     stage = vk.VkPipelineShaderStageCreateInfo(stage=vk.VK_SHADER_STAGE_COMPUTE_BIT, module=module, pName=entry)
     cinfo = vk.VkComputePipelineCreateInfo(stage=stage, layout=pl)
@@ -118,23 +129,10 @@ def program_check(ctx, modules: dict[str, bytes], label: str) -> list[str]:
             module = owner.own("VkShaderModule", vk.vkCreateShaderModule(dev, info, None), lambda h: vk.vkDestroyShaderModule(dev, h, None))
             stage_infos.append(vk.VkPipelineShaderStageCreateInfo(stage=bits[s], module=module, pName=entry))
             refl = reflect(code)
-            for set_, b, kind, n in refl.bindings:
-                slot = sets.setdefault(set_, {}).setdefault(b, [kind, n, 0])
-                slot[2] |= bits[s]
+            _add_bindings(sets, refl, bits[s])
             if refl.push_constants:
                 push |= bits[s]
-        layouts = []
-        for s in range(max(sets) + 1 if sets else 0):
-            binds = [vk.VkDescriptorSetLayoutBinding(binding=b, descriptorType=getattr(vk, f"VK_DESCRIPTOR_TYPE_{kind}"), descriptorCount=n,
-                                                     stageFlags=flags)
-                     for b, (kind, n, flags) in sorted(sets.get(s, {}).items())]
-            linfo = vk.VkDescriptorSetLayoutCreateInfo(bindingCount=len(binds), pBindings=binds or None)
-            layouts.append(owner.own("VkDescriptorSetLayout", vk.vkCreateDescriptorSetLayout(dev, linfo, None),
-                                     lambda h: vk.vkDestroyDescriptorSetLayout(dev, h, None)))
-        ranges = [vk.VkPushConstantRange(stageFlags=push, offset=0, size=ctx.limits.maxPushConstantsSize)] if push else []
-        pinfo = vk.VkPipelineLayoutCreateInfo(setLayoutCount=len(layouts), pSetLayouts=layouts or None,
-                                              pushConstantRangeCount=len(ranges), pPushConstantRanges=ranges or None)
-        layout = owner.own("VkPipelineLayout", vk.vkCreatePipelineLayout(dev, pinfo, None), lambda h: vk.vkDestroyPipelineLayout(dev, h, None))
+        layout = _reflected_layout(owner, sets, push)
         # the render pass: a colour attachment at each fragment output's location
         outs = interface(modules["frag"])[2] if "frag" in modules else []
         count = max((v.location for v in outs), default=-1) + 1
@@ -197,8 +195,4 @@ def program_check(ctx, modules: dict[str, bytes], label: str) -> list[str]:
     finally:
         owner.close()
         del keep
-    for level, msg in ctx.validation_messages[before:]:
-        text = " ".join(msg.split()).split(" The Vulkan spec states:")[0]
-        problems.append(f"validation {level}: {text}")
-    del ctx.validation_messages[before:]
-    return problems
+    return problems + _validation_problems(ctx, before)
