@@ -24,19 +24,25 @@ class Reflection:
     push_constants: bool = False
 
 
-def reflect(code: bytes) -> Reflection:
+def _instructions(code: bytes):
+    """(opcode, operand words) of each instruction after the 5-word header."""
     words = struct.unpack(f"<{len(code) // 4}I", code)
+    i = 5
+    while i < len(words):
+        count, op = words[i] >> 16, words[i] & 0xFFFF
+        if count == 0:
+            break
+        yield op, words[i + 1 : i + count]
+        i += count
+
+
+def reflect(code: bytes) -> Reflection:
     types: dict[int, tuple] = {}
     consts: dict[int, int] = {}
     decos: dict[int, dict[int, int]] = {}
     variables: list[tuple[int, int, int]] = []  # (pointer type, id, storage class)
     out = Reflection()
-    i = 5
-    while i < len(words):
-        count, op = words[i] >> 16, words[i] & 0xFFFF
-        args = words[i + 1 : i + count]
-        if count == 0:
-            break
+    for op, args in _instructions(code):
         if op == _OP_ENTRY_POINT and out.stage is None:
             out.stage = EXECUTION_MODELS.get(args[0])
         elif op == _OP_DECORATE:
@@ -61,7 +67,6 @@ def reflect(code: bytes) -> Reflection:
             types[args[0]] = ("pointer", args[1], args[2])
         elif op == _OP_VARIABLE:
             variables.append((args[0], args[1], args[2]))
-        i += count
     for ptr_type, vid, sc in variables:
         if sc == _SC_PUSH:
             out.push_constants = True
@@ -127,7 +132,6 @@ class Variable:
 def interface(code: bytes) -> tuple[str | None, list[Variable], list[Variable]]:
     """The entry point's stage and its user-defined inputs and outputs (built-ins left out;
     the per-vertex array of arrayed stages stripped)."""
-    words = struct.unpack(f"<{len(code) // 4}I", code)
     types: dict[int, tuple] = {}
     consts: dict[int, int] = {}
     names: dict[int, str] = {}
@@ -135,12 +139,7 @@ def interface(code: bytes) -> tuple[str | None, list[Variable], list[Variable]]:
     member_builtin: set[int] = set()
     variables: list[tuple[int, int, int]] = []
     stage = None
-    i = 5
-    while i < len(words):
-        count, op = words[i] >> 16, words[i] & 0xFFFF
-        if count == 0:
-            break
-        args = words[i + 1 : i + count]
+    for op, args in _instructions(code):
         if op == _OP_ENTRY_POINT and stage is None:
             stage = EXECUTION_MODEL_NAMES.get(args[0])
         elif op == _OP_NAME:
@@ -170,7 +169,6 @@ def interface(code: bytes) -> tuple[str | None, list[Variable], list[Variable]]:
             types[args[0]] = ("pointer", args[1], args[2])
         elif op == _OP_VARIABLE:
             variables.append((args[0], args[1], args[2]))
-        i += count
 
     def spell(tid: int) -> str:
         t = types.get(tid, ("?",))
@@ -226,14 +224,4 @@ MODE_INPUT_POINTS, MODE_INPUT_LINES, MODE_INPUT_LINES_ADJ, MODE_TRIANGLES, MODE_
 
 def execution_modes(code: bytes) -> dict[int, list[int]]:
     """The entry point's execution modes: mode -> its operands."""
-    words = struct.unpack(f"<{len(code) // 4}I", code)
-    out: dict[int, list[int]] = {}
-    i = 5
-    while i < len(words):
-        count, op = words[i] >> 16, words[i] & 0xFFFF
-        if count == 0:
-            break
-        if op == _OP_EXECUTION_MODE:
-            out[words[i + 2]] = list(words[i + 3 : i + count])
-        i += count
-    return out
+    return {args[1]: list(args[2:]) for op, args in _instructions(code) if op == _OP_EXECUTION_MODE}
