@@ -431,7 +431,6 @@ def link_programs(jobs: list) -> list[dict]:
             tag = f"[{consumer.label}] " if consumer.label else ""
             for v in faces[nxt][1]:
                 o = outs.get((v.location, v.component))
-                line = _input_line(consumer.path, v.name)
                 where = stages[prev].path.name
                 if o is None:
                     msg = f"{tag}input '{v.name}' (location {v.location}) has no matching output in {where}"
@@ -439,7 +438,7 @@ def link_programs(jobs: list) -> list[dict]:
                     msg = f"{tag}input '{v.name}' (location {v.location}) is {v.type} but {where} writes {o.type} ('{o.name}')"
                 else:
                     continue
-                d = Diagnostic(str(consumer.path), line, "error", msg, "link")
+                d = Diagnostic(str(consumer.path), _input_line(consumer.path, v.name), "error", msg, "link")
                 if d not in consumer.diagnostics:  # a stage shared by several variants links once a variant
                     consumer.diagnostics.append(d)
     return linked

@@ -358,9 +358,12 @@ class Context:
         log.info("using %s (%s, Vulkan %s)", self.device_name, self.report.driver, self.report.api_version)
 
     # ------------------------------------------------------------------ helpers
-    def device_extensions(self) -> set[str]:
-        """Every extension the physical device offers (not only those enabled)."""
-        return {e.extensionName for e in _enumerate(vk.vkEnumerateDeviceExtensionProperties, self.physical_device, None)}
+    def device_extensions(self) -> frozenset[str]:
+        """Every extension the physical device offers (not only those enabled); asked once."""
+        if getattr(self, "_device_extensions", None) is None:
+            self._device_extensions = frozenset(
+                e.extensionName for e in _enumerate(vk.vkEnumerateDeviceExtensionProperties, self.physical_device, None))
+        return self._device_extensions
 
     def wait_idle(self) -> None:
         call(vk.vkDeviceWaitIdle, self.device, what="waiting for the device to go idle")

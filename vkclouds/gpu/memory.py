@@ -329,9 +329,11 @@ def storage_buffer(ctx, nbytes: int, what: str = "a storage buffer") -> Buffer:
     return Buffer(ctx, nbytes, vk.VK_BUFFER_USAGE_STORAGE_BUFFER_BIT, DEVICE, what)
 
 
-def culled_buffer(ctx, nbytes: int, usage: int, memory: str, what: str) -> Buffer:
-    """Written by the culling pass (storage) and read by the draws as ``usage`` (indirect
-    commands, indices); TRANSFER_SRC so tests can read it back."""
+def culled_buffer(ctx, nbytes: int, use: str, what: str) -> Buffer:
+    """Written by the culling pass (storage) and read by the draws: ``use`` "indirect" (the
+    commands and counts, host-visible so they can be read back cheaply) or "index" (the index
+    lists, device-local); TRANSFER_SRC so tests can read it back."""
+    usage, memory = {"indirect": (vk.VK_BUFFER_USAGE_INDIRECT_BUFFER_BIT, HOST), "index": (vk.VK_BUFFER_USAGE_INDEX_BUFFER_BIT, DEVICE)}[use]
     return Buffer(ctx, nbytes, vk.VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | vk.VK_BUFFER_USAGE_TRANSFER_SRC_BIT | usage, memory, what)
 
 

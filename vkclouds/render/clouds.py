@@ -29,7 +29,7 @@ from vkclouds.gpu.commands import (
     draw_indexed_indirect_count,
 )
 from vkclouds.gpu.context import draw_path_for
-from vkclouds.gpu.memory import DEVICE, HOST, culled_buffer, index_buffer, storage_input, uniform_buffer, vertex_buffer, volume_image
+from vkclouds.gpu.memory import culled_buffer, index_buffer, storage_input, uniform_buffer, vertex_buffer, volume_image
 from vkclouds.gpu.pipelines import PipelineLayout
 from vkclouds.noise.volume import sea_texels
 from vkclouds.scene.camera import Camera
@@ -83,25 +83,22 @@ class Frame:
     objects_beyond: bool = True  # some object reaches past the rim fade's start: the fog's estimate is needed
     renderer: object = None
 
-    def culled(self) -> Culled:
-        return self.renderer.culled(self.slot)
+    def culled(self, lists: bool = True) -> Culled:
+        """``lists=False``: the counts and draws only (the host-visible Draws buffer), without
+        the copy of the device-local index lists."""
+        return self.renderer.culled(self.slot, lists)
 
     @property
     def near(self) -> int:
-        return self.culled().near
+        return self.culled(False).near
 
     @property
     def far(self) -> int:
-        return self.culled().far
+        return self.culled(False).far
 
     @property
     def rings(self) -> list:
-        return self.culled().rings
-
-    @property
-    def patches(self) -> int:
-        c = self.culled()
-        return c.near + c.far
+        return self.culled(False).rings
 
     @property
     def ring_cells(self) -> int:
@@ -127,12 +124,11 @@ class _Slot:
     def __init__(self, renderer, i: int):
         ctx, n = renderer.ctx, renderer.mesh.patches
         self.ubo = renderer.keep(uniform_buffer(ctx, FRAME_DTYPE.itemsize, f"the frame uniforms ({i})"))
-        indirect = 256  # VK_BUFFER_USAGE_INDIRECT_BUFFER_BIT
-        self.draws = renderer.keep(culled_buffer(ctx, COUNTS_BYTES + INDIRECT_STRIDE * renderer.command_slots, indirect, HOST,
+        self.draws = renderer.keep(culled_buffer(ctx, COUNTS_BYTES + INDIRECT_STRIDE * renderer.command_slots, "indirect",
                                                  f"the indirect draws ({i})"))
         # the tessellated patches' control points, then the far patches' triangles
         # (and the culling pass's per-patch scratch: 8 uints a patch in all)
-        self.indices = renderer.keep(culled_buffer(ctx, 4 * 8 * n, 64, DEVICE, f"the culled index lists ({i})"))  # INDEX_BUFFER_BIT
+        self.indices = renderer.keep(culled_buffer(ctx, 4 * 8 * n, "index", f"the culled index lists ({i})"))
         self.set = renderer.layout.allocate_set()
         self.set.write_buffer(0, self.ubo)
         self.set.write_image(1, renderer.sea_image, renderer.volume.sampler)
@@ -390,12 +386,12 @@ class CloudRenderer(GpuObject):
             self.background.bind(cmd, s.set)
             draw(cmd, 6 * count)
 
-    def culled(self, slot: int = 0) -> Culled:
-        """What the culling pass wrote into ``slot`` (after the GPU is done with its frame)."""
+    def culled(self, slot: int = 0, lists: bool = True) -> Culled:
+        """What the culling pass wrote into ``slot`` (after the GPU is done with its frame);
+        ``lists=False`` leaves the index lists out (empty arrays) and reads no device memory."""
         s = self.slots[slot]
         raw = s.draws.read(np.uint32)
         counts, cmds = raw[:4], raw[COUNTS_BYTES // 4:].reshape(-1, 5)
-        idx = s.indices.readback(np.uint32)
         n = self.mesh.patches
         near_cmds = cmds[: counts[0]]
         near_draws = [(int(c[2]), int(c[0])) for c in near_cmds if c[0]]
@@ -404,6 +400,9 @@ class CloudRenderer(GpuObject):
         rings = []
         for region, count in ((self.near_max + 1, counts[2]), (self.near_max + 1 + self.ring_max, counts[3])):
             rings += [(int(c[2]), int(c[0]), int(c[4])) for c in cmds[region:region + count]]
+        if not lists:
+            return Culled(near, near_draws, np.zeros(0, np.uint32), far, np.zeros((0, 6), np.uint32), rings)
+        idx = s.indices.readback(np.uint32)
         return Culled(near, near_draws, idx[:near].copy(), far, idx[n:n + 6 * far].reshape(-1, 6).copy(), rings)
 
     def _before_close(self) -> None:
