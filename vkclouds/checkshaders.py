@@ -52,7 +52,7 @@ from vkclouds.shadertools import (
 )
 
 CHECKER_VERSION = "2"  # part of every cache key: a change to what a check does invalidates them
-EXIT_OK, EXIT_ERRORS, EXIT_USAGE = 0, 1, 2
+EXIT_OK, EXIT_ERRORS = 0, 1  # (2, bad usage, is every VkcloudsError's exit status in vkclouds/cli.py)
 CONFIG_KEYS = {"include", "defines", "target-env", "variants"}
 # graphics programs run their stages in this order; a mesh program is task -> mesh -> frag
 PIPELINE_ORDER = ("task", "mesh", *GRAPHICS_STAGES)

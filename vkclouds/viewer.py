@@ -70,7 +70,7 @@ class Viewer:
         self.want_wire = None
         self.primitives = 0
         # seconds per frame, for --stats
-        # cpu: everything the CPU does for a frame but wait (input and fly, culling, uniforms,
+        # cpu: everything the CPU does for a frame but wait (input and fly, uniforms, any
         # recording, the submission); acquire and present are the driver's and may wait too
         self.spent = {k: deque(maxlen=STATS_FRAMES) for k in ("wait", "acquire", "record", "present", "cpu")}
 
