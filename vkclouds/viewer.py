@@ -65,6 +65,7 @@ class Viewer:
         self.frame_times: deque[float] = deque(maxlen=STATS_FRAMES)
         self.resized = False
         self.drag = None
+        self.cursor = None  # the pointer at the last motion event (window coordinates)
         self.want_screenshot = False
         self.want_reload = False
         self.want_wire = None
@@ -131,9 +132,14 @@ class Viewer:
         import glfw
 
         if button == glfw.MOUSE_BUTTON_RIGHT:
-            self.drag = glfw.get_cursor_pos(window) if action == glfw.PRESS else None
+            # the press's position is the last motion event's, not the pointer's now: a slow
+            # frame hands over the press and the drag's motion in one poll, and the pointer has
+            # already moved on by then
+            where = self.cursor if self.cursor is not None else glfw.get_cursor_pos(window)
+            self.drag = where if action == glfw.PRESS else None
 
     def on_cursor(self, window, x, y) -> None:
+        self.cursor = (x, y)
         if self.drag is not None:
             dx, dy = x - self.drag[0], y - self.drag[1]
             self.drag = (x, y)
