@@ -310,20 +310,137 @@ def test_a_program_becomes_a_graphics_pipeline_on_the_device(ctx, tmp_path):
     (bad / "big.frag").write_text("#version 450\nlayout(location = 0) out vec4 o;\nvoid main() { o = vec4(1.0); }\n")
     proc = run_cli("check-shaders", "--no-cache", bad)
     assert proc.returncode == 1
-    line = next(ln for ln in proc.stdout.splitlines() if ln.startswith(f"{bad / 'big.vert'}:1: error: the pipeline big.vert+big.frag: "))
+    line = next(ln for ln in proc.stdout.splitlines() if ln.startswith(f"{bad / 'big.vert'}:1: error: the graphics pipeline big.vert+big.frag: "))
     assert "Push constant" in line or "push constant" in line
     assert check(bad).returncode == 0  # without the device nothing can tell
 
 
-def test_mesh_and_ray_tracing_stages_are_reported_not_checked_on_the_device(tmp_path):
-    (tmp_path / "m.mesh").write_text(shader("mesh")[0])
-    (tmp_path / "r.rgen").write_text(shader("rgen")[0])
-    proc = run_cli("check-shaders", "--no-cache", "--format", "json", tmp_path)
+MESH_TASK = """#version 460
+#extension GL_EXT_mesh_shader : require
+layout(local_size_x = 1) in;
+struct Payload { uint base; };
+taskPayloadSharedEXT Payload p;
+void main() {
+    p.base = gl_WorkGroupID.x;
+    EmitMeshTasksEXT(1, 1, 1);
+}
+"""
+MESH_MESH = """#version 460
+#extension GL_EXT_mesh_shader : require
+layout(local_size_x = 1) in;
+layout(triangles, max_vertices = 3, max_primitives = 1) out;
+struct Payload { uint base; };
+taskPayloadSharedEXT Payload p;
+layout(set = 0, binding = 0) uniform U { vec4 shift; } u;
+layout(location = 0) out vec3 colour[];
+void main() {
+    SetMeshOutputsEXT(3, 1);
+    gl_MeshVerticesEXT[0].gl_Position = vec4(-1, -1, 0, 1) + u.shift;
+    gl_MeshVerticesEXT[1].gl_Position = vec4(3, -1, 0, 1);
+    gl_MeshVerticesEXT[2].gl_Position = vec4(-1, 3, 0, 1);
+    colour[0] = vec3(p.base);
+    colour[1] = vec3(1.0);
+    colour[2] = vec3(0.0);
+    gl_PrimitiveTriangleIndicesEXT[0] = uvec3(0, 1, 2);
+}
+"""
+MESH_FRAG = """#version 460
+layout(location = 0) in vec3 colour;
+layout(set = 0, binding = 0) %s;
+layout(location = 0) out vec4 c;
+void main() { c = vec4(colour, 1.0) * s.k; }
+"""
+RAYGEN = """#version 460
+#extension GL_EXT_ray_tracing : require
+layout(set = 0, binding = 0) uniform accelerationStructureEXT scene;
+layout(set = 0, binding = 1, rgba8) uniform image2D img;
+layout(location = 0) rayPayloadEXT vec3 hit;
+void main() {
+    traceRayEXT(scene, gl_RayFlagsOpaqueEXT, 0xff, 0, 0, 0, vec3(0.0), 0.0, vec3(0.0, 0.0, 1.0), 100.0, 0);
+    imageStore(img, ivec2(gl_LaunchIDEXT.xy), vec4(hit, 1.0));
+}
+"""
+MISS = """#version 460
+#extension GL_EXT_ray_tracing : require
+layout(location = 0) rayPayloadInEXT vec3 hit;
+void main() { hit = vec3(0.2, 0.3, 0.8); }
+"""
+CLOSEST_HIT = """#version 460
+#extension GL_EXT_ray_tracing : require
+layout(location = 0) rayPayloadInEXT vec3 hit;
+%s
+hitAttributeEXT vec2 bary;
+void main() { hit = vec3(1.0 - bary.x - bary.y, bary) * %s; }
+"""
+# the same binding as the other stage's (good), or a storage buffer where it has a uniform
+# buffer / a storage image: each module alone is fine, only the pipeline shows the conflict
+SAME_UNIFORM = "uniform S { float k; } s"
+CLASHING_BUFFER = "buffer S { float k; } s"
+
+
+def _mesh_and_ray_tracing_tree(root, clash: bool) -> None:
+    mesh, ray = root / "mesh", root / "ray"
+    mesh.mkdir(parents=True)
+    ray.mkdir()
+    (mesh / "m.task").write_text(MESH_TASK)
+    (mesh / "m.mesh").write_text(MESH_MESH)
+    (mesh / "m.frag").write_text(MESH_FRAG % (CLASHING_BUFFER if clash else SAME_UNIFORM))
+    (mesh / "alone.mesh").write_text(MESH_MESH.replace("colour[0] = vec3(p.base);", "colour[0] = vec3(0.5);"))
+    # samples name ray-tracing shaders by role: the folder is the program
+    (ray / "raygen.rgen").write_text(RAYGEN)
+    (ray / "miss.rmiss").write_text(MISS)
+    # the raygen has its storage image at binding 1
+    (ray / "closesthit.rchit").write_text(CLOSEST_HIT % ((f"layout(set = 0, binding = 1) {CLASHING_BUFFER};", "s.k") if clash else ("", "1.0")))
+
+
+def test_mesh_and_ray_tracing_programs_become_pipelines_where_the_device_has_them(tmp_path):
+    """On a device with VK_EXT_mesh_shader / VK_KHR_ray_tracing_pipeline, check-shaders builds
+    a mesh pipeline (task + mesh + frag, and a mesh shader alone) and a ray-tracing pipeline
+    (the folder's raygen, miss and closest-hit shaders) with validation on, so a binding the
+    stages disagree on is an error; elsewhere each file says it was not checked on the device."""
+    good, bad = tmp_path / "good", tmp_path / "bad"
+    _mesh_and_ray_tracing_tree(good, clash=False)
+    _mesh_and_ray_tracing_tree(bad, clash=True)
+    assert check(good).returncode == 0 and check(bad).returncode == 0  # glslang, spirv-val and the linker see nothing
+    proc = run_cli("check-shaders", "--no-cache", "--format", "json", good)
     data = json.loads(proc.stdout)
-    assert proc.returncode == 0
-    if data["device"]:
-        assert all(f["not_checked"] and f["not_checked"].startswith("not checked on this device") for f in data["files"])
-        assert "2 not checked on this device" in data["summary"]
+    if not data["device"]:
+        pytest.skip(f"no device for the driver checks: {data['note']}")
+    by_name = {f["path"].rsplit("/", 1)[1]: f for f in data["files"]}
+    for kind, names, ext in (("graphics", ("m.task", "m.mesh", "m.frag"), "VK_EXT_mesh_shader"),
+                             ("ray tracing", ("raygen.rgen", "closesthit.rchit", "miss.rmiss"), "VK_KHR_ray_tracing_pipeline")):
+        stages = [n for n in names if not n.endswith(".frag")]
+        if all(by_name[n]["not_checked"] for n in stages):
+            assert proc.returncode == 0, proc.stdout + proc.stderr
+            for n in stages:
+                assert re.fullmatch(rf"not checked on this device: .+ has (no|the features of) {ext}", by_name[n]["not_checked"])
+            continue
+        assert not any(by_name[n]["not_checked"] or by_name[n]["diagnostics"] for n in names), proc.stdout
+        bad_proc = run_cli("check-shaders", "--no-cache", "--format", "json", bad)
+        bad_data = json.loads(bad_proc.stdout)
+        assert bad_proc.returncode == 1
+        first = next(f for f in bad_data["files"] if f["path"].endswith(names[0]))
+        msgs = [d["message"] for d in first["diagnostics"] if d["step"] == "driver"]
+        assert any(m.startswith(f"the {kind} pipeline {'+'.join(names)}: validation") and "binding" in m.lower() for m in msgs), msgs
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    if not by_name["alone.mesh"]["not_checked"]:
+        assert data["pipelines_built"] >= 2  # the mesh shader alone is a pipeline too
+
+
+def test_ray_tracing_programs_are_the_folders_ray_tracing_shaders(tmp_path):
+    from vkclouds.checkshaders import Job, ray_tracing_groups
+
+    rt, hits_only = tmp_path / "rt", tmp_path / "hits"
+    rt.mkdir()
+    hits_only.mkdir()
+    names = ["shadow.rmiss", "closesthit.rchit", "miss.rmiss", "raygen.rgen", "sphere.rint", "sphere.rchit", "call.rcall"]
+    jobs = [Job(rt / n, n.split(".")[1], (), [], []) for n in names]
+    jobs += [Job(hits_only / "lonely.rchit", "rchit", (), [], [])]
+    jobs += [Job(rt / v, "vert", (), [], []) for v in ("x.vert",)]
+    groups = ray_tracing_groups(jobs)
+    assert len(groups) == 1  # the folder without a ray-generation shader makes none
+    assert [j.path.name for j in groups[0]] == ["raygen.rgen", "sphere.rint", "closesthit.rchit", "sphere.rchit", "miss.rmiss",
+                                                "shadow.rmiss", "call.rcall"]
 
 
 def test_the_pre_commit_hook_manifest_runs_check_shaders(tmp_path):

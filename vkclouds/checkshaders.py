@@ -224,6 +224,7 @@ class Job:
 class Report:
     jobs: list = field(default_factory=list)
     programs: int = 0  # programs of two or more stages linked
+    pipelines: int = 0  # pipelines built on the device (or their results taken from the cache)
     includes: int = 0
     other: int = 0
     device: str | None = None
@@ -246,6 +247,8 @@ class Report:
         if self.programs:
             parts.append(f"{self.programs} program(s) linked")
         parts.append(f"driver checks on {self.device}" if self.device else "no driver checks")
+        if self.pipelines:
+            parts.append(f"{self.pipelines} pipeline(s) built")
         not_checked = sum(1 for j in self.jobs if j.not_checked)
         if not_checked:
             parts.append(f"{not_checked} not checked on this device")
@@ -368,19 +371,18 @@ def _compile_job(job: Job, env: str, tmp: Path, index: int) -> None:
         job.spirv = spv.read_bytes()
 
 
-# stages whose modules need a device extension (queried; check-shaders makes no pipelines of them)
+# stages whose modules and pipelines need a device extension (vkclouds/gpu/context.py enables it
+# for check-shaders wherever the device has it)
 _NEEDS = {**{s: "VK_KHR_ray_tracing_pipeline" for s in RAY_STAGES}, **{s: "VK_EXT_mesh_shader" for s in MESH_STAGES}}
 
 
 def _device_job(job: Job, ctx) -> None:
     from vkclouds.gpu.check import driver_check
 
-    if job.stage in _NEEDS:
-        ext = _NEEDS[job.stage]
-        if ext not in ctx.device_extensions():
-            job.not_checked = f"not checked on this device: {ctx.device_name} has no {ext}"
-        else:
-            job.not_checked = f"not checked on this device: check-shaders does not build {ext} pipelines yet"
+    ext = _NEEDS.get(job.stage)
+    if ext and ext not in ctx.shader_extensions:
+        lacks = "the features of" if ext in ctx.device_extensions() else "no"
+        job.not_checked = f"not checked on this device: {ctx.device_name} has {lacks} {ext}"
         return
     tag = f"[{job.label}] " if job.label else ""
     job.diagnostics += [Diagnostic(str(job.path), 1, "error", f"{tag}{msg}", "driver") for msg in driver_check(ctx, job.spirv, str(job.path))]
@@ -467,7 +469,7 @@ def check_shaders(paths, *, include_dirs=(), defines=(), use_device: bool = True
         from vkclouds.gpu.context import ANY
 
         try:
-            ctx = Context(validation=True, gpu=gpu, requirements=ANY)
+            ctx = Context(validation=True, gpu=gpu, requirements=ANY, every_feature=True)
             ctx.log_validation = False  # reported per file instead
             report.device = ctx.device_name
             device_id = f"{ctx.device_name} {ctx.report.driver} {ctx.report.api_version}"
@@ -504,8 +506,7 @@ def check_shaders(paths, *, include_dirs=(), defines=(), use_device: bool = True
         programs = link_programs(work)
         report.programs = len(programs)
         if use_device:
-            for prog in programs:
-                _device_program(prog, ctx, root)
+            report.pipelines = _device_pipelines(work, programs, ctx, root)
     finally:
         if ctx is not None:
             ctx.close(check=False)
@@ -513,27 +514,58 @@ def check_shaders(paths, *, include_dirs=(), defines=(), use_device: bool = True
     return report
 
 
-def _device_program(stages: dict, ctx, root: Path | None) -> None:
-    """A graphics program (vert ... frag) whose stages compiled and linked becomes a real
-    pipeline on the device; its problems go to the vertex stage's job. Cached like a file."""
-    from vkclouds.gpu.check import program_check
+def ray_tracing_groups(jobs: list) -> list[list]:
+    """The ray-tracing pipelines check-shaders builds: per folder and variant, every ray-tracing
+    shader of the folder (ray generation, miss and callable shaders one group each, the hit
+    shaders of one stem one hit group), where the folder has a ray-generation shader. Samples
+    name them by role (raygen.rgen, miss.rmiss, closesthit.rchit), so the folder is the program."""
+    by_folder: dict[Path, dict[Path, dict[tuple, Job]]] = {}
+    for j in jobs:
+        if j.stage in RAY_STAGES:
+            by_folder.setdefault(j.path.parent.resolve(), {}).setdefault(j.path, {})[j.variant] = j
+    groups = []
+    for files in by_folder.values():
+        for v in dict.fromkeys(v for per in files.values() for v in per):
+            pick = [per.get(v) or (next(iter(per.values())) if len(per) == 1 else None) for per in files.values()]
+            group = sorted((j for j in pick if j is not None), key=lambda j: (RAY_STAGES.index(j.stage), j.path.name))
+            if any(j.stage == "rgen" for j in group):
+                groups.append(group)
+    return groups
 
-    if "vert" not in stages or "frag" not in stages or not all(j.ok and j.spirv for j in stages.values()):
-        return
-    first = stages["vert"]
-    names = "+".join(stages[s].path.name for s in GRAPHICS_STAGES if s in stages)
-    tag = f"[{first.label}] " if first.label else ""
-    key = hashlib.sha256(("program\1" + "\1".join(stages[s].key for s in sorted(stages))).encode()).hexdigest()
-    hit = _cache_get(root, key) if root else None
-    if hit is not None:
-        problems = hit["problems"]
-    elif ctx is None:
-        return
-    else:
-        problems = program_check(ctx, {s: j.spirv for s, j in stages.items()}, names)
-        if root:
+
+def _device_pipelines(work: list, programs: list[dict], ctx, root: Path | None) -> int:
+    """Every program whose stages compiled and linked becomes a real pipeline on the device:
+    graphics (vert ... frag), mesh (task, mesh, frag; a mesh shader alone too) and ray tracing
+    (ray_tracing_groups). Problems go to the first stage's job; results are cached like a file's.
+    Returns how many pipelines were checked."""
+    from vkclouds.gpu.check import program_check, ray_tracing_check
+
+    in_program = {id(j) for p in programs for j in p.values()}
+    todo = [("graphics", [p[s] for s in PIPELINE_ORDER if s in p]) for p in programs if ("vert" in p and "frag" in p) or "mesh" in p]
+    todo += [("graphics", [j]) for j in work if j.stage == "mesh" and id(j) not in in_program]
+    todo += [("ray tracing", g) for g in ray_tracing_groups(work)]
+    checked = 0
+    for kind, stages in todo:
+        if not all(j.ok and j.spirv and not j.not_checked for j in stages):
+            continue  # a stage with errors has them already; one the device cannot run says so
+        first = stages[0]
+        names = "+".join(j.path.name for j in stages)
+        tag = f"[{first.label}] " if first.label else ""
+        key = hashlib.sha256((f"{kind} program\1" + "\1".join(sorted(j.key for j in stages))).encode()).hexdigest()
+        hit = _cache_get(root, key) if root else None
+        if hit is not None:
+            problems = hit["problems"]
+        elif ctx is None:
+            continue
+        elif kind == "graphics":
+            problems = program_check(ctx, {j.stage: j.spirv for j in stages}, names)
+        else:
+            problems = ray_tracing_check(ctx, [(j.stage, program_stem(j.path), j.spirv) for j in stages], names)
+        if hit is None and root:
             _cache_put_raw(root, key, {"problems": problems})
-    for msg in problems:
-        d = Diagnostic(str(first.path), 1, "error", f"{tag}the pipeline {names}: {msg}", "driver")
-        if d not in first.diagnostics:
-            first.diagnostics.append(d)
+        checked += 1
+        for msg in problems:
+            d = Diagnostic(str(first.path), 1, "error", f"{tag}the {kind} pipeline {names}: {msg}", "driver")
+            if d not in first.diagnostics:
+                first.diagnostics.append(d)
+    return checked

@@ -31,7 +31,7 @@ def as_json(report) -> str:
               "diagnostics": [d.as_dict() for d in j.diagnostics]} for j in report.jobs]
     return json.dumps({"ok": not report.failed, "checked": len(report.jobs), "passed": len(report.jobs) - len(report.failed),
                        "failed": len(report.failed), "device": report.device,
-                       "note": report.note, "target_env": report.target_env, "programs_linked": report.programs,
+                       "note": report.note, "target_env": report.target_env, "programs_linked": report.programs, "pipelines_built": report.pipelines,
                        "skipped_includes": report.includes, "skipped_other": report.other, "cached": report.cached,
                        "summary": report.summary(), "files": files}, indent=2) + "\n"
 

@@ -78,7 +78,33 @@ def _compute_pipeline(owner, module, refl) -> None:
     owner.own("VkPipeline", vk.vkCreateComputePipelines(dev, None, 1, [cinfo], None)[0], lambda h: vk.vkDestroyPipeline(dev, h, None))
 
 
-_STAGE_BITS = {"vert": "VERTEX", "tesc": "TESSELLATION_CONTROL", "tese": "TESSELLATION_EVALUATION", "geom": "GEOMETRY", "frag": "FRAGMENT"}
+_STAGE_BITS = {"vert": "VERTEX", "tesc": "TESSELLATION_CONTROL", "tese": "TESSELLATION_EVALUATION", "geom": "GEOMETRY", "frag": "FRAGMENT",
+               "task": "TASK_BIT_EXT", "mesh": "MESH_BIT_EXT", "rgen": "RAYGEN_BIT_KHR", "rmiss": "MISS_BIT_KHR", "rcall": "CALLABLE_BIT_KHR",
+               "rchit": "CLOSEST_HIT_BIT_KHR", "rahit": "ANY_HIT_BIT_KHR", "rint": "INTERSECTION_BIT_KHR"}
+GRAPHICS_ORDER = ("task", "mesh", "vert", "tesc", "tese", "geom", "frag")
+
+
+def stage_bit(stage: str) -> int:
+    name = _STAGE_BITS[stage]
+    return getattr(vk, f"VK_SHADER_STAGE_{name}" if name.endswith(("_EXT", "_KHR")) else f"VK_SHADER_STAGE_{name}_BIT")
+
+
+def _modules(owner, codes: list[bytes]) -> list:
+    dev = owner.ctx.device
+    return [owner.own("VkShaderModule", vk.vkCreateShaderModule(dev, vk.VkShaderModuleCreateInfo(codeSize=len(c), pCode=c), None),
+                      lambda h: vk.vkDestroyShaderModule(dev, h, None)) for c in codes]
+
+
+def _layout_of(owner, staged: list[tuple[str, bytes]]):
+    """A pipeline layout reflected from every (stage, SPIR-V) of one pipeline."""
+    sets: dict[int, dict[int, list]] = {}
+    push = 0
+    for st, code in staged:
+        refl = reflect(code)
+        _add_bindings(sets, refl, stage_bit(st))
+        if refl.push_constants:
+            push |= stage_bit(st)
+    return _reflected_layout(owner, sets, push)
 _BASE_FORMAT = {"float": "SFLOAT", "int": "SINT", "uint": "UINT"}
 _CHANNELS = ("R32", "R32G32", "R32G32B32", "R32G32B32A32")
 
@@ -98,9 +124,10 @@ def _format(type_name: str, default: str = "VK_FORMAT_R32G32B32A32_SFLOAT") -> s
 
 def program_check(ctx, modules: dict[str, bytes], label: str) -> list[str]:
     """Problems the device or the validation layer reports when ``modules`` (stage -> SPIR-V of
-    one program: vert, optional tesc + tese and geom, frag) become one graphics pipeline: a
-    layout reflected from all stages, vertex inputs from the vertex shader's, a render pass with
-    a colour attachment per fragment output. Everything made is destroyed before it returns."""
+    one program: vert, optional tesc + tese and geom, frag; or optional task, mesh, optional
+    frag) become one graphics pipeline: a layout reflected from all stages, vertex inputs from
+    the vertex shader's, a render pass with a colour attachment per fragment output. Everything
+    made is destroyed before it returns."""
     from vkclouds.spirv_reflect import (
         MODE_INPUT_LINES,
         MODE_INPUT_LINES_ADJ,
@@ -117,22 +144,12 @@ def program_check(ctx, modules: dict[str, bytes], label: str) -> list[str]:
     dev = ctx.device
     keep = []
     try:
-        order = [s for s in ("vert", "tesc", "tese", "geom", "frag") if s in modules]
-        bits = {s: getattr(vk, f"VK_SHADER_STAGE_{_STAGE_BITS[s]}_BIT") for s in order}
-        sets: dict[int, dict[int, list]] = {}
-        push = 0
-        stage_infos = []
+        order = [s for s in GRAPHICS_ORDER if s in modules]
         entry = ffi.new("char[]", b"main")
-        for s in order:
-            code = modules[s]
-            info = vk.VkShaderModuleCreateInfo(codeSize=len(code), pCode=code)
-            module = owner.own("VkShaderModule", vk.vkCreateShaderModule(dev, info, None), lambda h: vk.vkDestroyShaderModule(dev, h, None))
-            stage_infos.append(vk.VkPipelineShaderStageCreateInfo(stage=bits[s], module=module, pName=entry))
-            refl = reflect(code)
-            _add_bindings(sets, refl, bits[s])
-            if refl.push_constants:
-                push |= bits[s]
-        layout = _reflected_layout(owner, sets, push)
+        stage_infos = [vk.VkPipelineShaderStageCreateInfo(stage=stage_bit(s), module=m, pName=entry)
+                       for s, m in zip(order, _modules(owner, [modules[s] for s in order]), strict=True)]
+        layout = _layout_of(owner, [(s, modules[s]) for s in order])
+        mesh = "mesh" in modules
         # the render pass: a colour attachment at each fragment output's location
         outs = interface(modules["frag"])[2] if "frag" in modules else []
         count = max((v.location for v in outs), default=-1) + 1
@@ -155,7 +172,7 @@ def program_check(ctx, modules: dict[str, bytes], label: str) -> list[str]:
         render_pass = owner.own("VkRenderPass", vk.vkCreateRenderPass(dev, rinfo, None), lambda h: vk.vkDestroyRenderPass(dev, h, None))
         # vertex input: one binding, the vertex shader's inputs one after another
         attrs, offset = [], 0
-        for v in sorted(interface(modules["vert"])[1], key=lambda v: (v.location, v.component)):
+        for v in sorted(interface(modules["vert"])[1] if not mesh else [], key=lambda v: (v.location, v.component)):
             attrs.append(vk.VkVertexInputAttributeDescription(location=v.location, binding=0, format=getattr(vk, _format(v.type)), offset=offset))
             offset += 16
         vbind = [vk.VkVertexInputBindingDescription(binding=0, stride=max(offset, 16), inputRate=vk.VK_VERTEX_INPUT_RATE_VERTEX)] if attrs else []
@@ -184,10 +201,65 @@ def program_check(ctx, modules: dict[str, bytes], label: str) -> list[str]:
         dynamic = vk.VkPipelineDynamicStateCreateInfo(dynamicStateCount=len(dyn_states), pDynamicStates=dyn_states)
         keep += [stage_infos, attachments, refs, attrs, vbind, blends, dyn_states, entry]
         info = vk.VkGraphicsPipelineCreateInfo(
-            stageCount=len(stage_infos), pStages=stage_infos, pVertexInputState=vertex_input, pInputAssemblyState=input_assembly,
+            stageCount=len(stage_infos), pStages=stage_infos, pVertexInputState=None if mesh else vertex_input,
+            pInputAssemblyState=None if mesh else input_assembly,
             pTessellationState=tess_state, pViewportState=viewport, pRasterizationState=raster, pMultisampleState=multisample,
             pColorBlendState=blend, pDynamicState=dynamic, layout=layout, renderPass=render_pass, subpass=0)
         owner.own("VkPipeline", vk.vkCreateGraphicsPipelines(dev, None, 1, [info], None)[0], lambda h: vk.vkDestroyPipeline(dev, h, None))
+    except (vk.VkError, vk.VkException) as exc:
+        problems.append(f"the driver rejected the pipeline: {vk_error_name(exc)}")
+    except VkcloudsError as exc:
+        problems.append(str(exc))
+    finally:
+        owner.close()
+        del keep
+    return problems + _validation_problems(ctx, before)
+
+
+HIT_STAGES = ("rchit", "rahit", "rint")
+# The bindings' VK_STRUCTURE_TYPE_RAY_TRACING_{PIPELINE,SHADER_GROUP}_CREATE_INFO_KHR are wrong
+# (1000347015/16, counted from VK_KHR_ray_tracing_pipeline's number); the registry has them
+# under VK_KHR_acceleration_structure's: 1000150015 and 1000150016.
+RT_PIPELINE_CREATE_INFO = 1000150015
+RT_SHADER_GROUP_CREATE_INFO = 1000150016
+
+
+def ray_tracing_check(ctx, shaders: list[tuple[str, str, bytes]], label: str) -> list[str]:
+    """Problems the device or the validation layer reports when ``shaders`` ((stage, group name,
+    SPIR-V), at least one rgen) become one ray-tracing pipeline: each rgen, rmiss and rcall a
+    general group, the rchit/rahit/rint shaders of one group name one hit group (procedural when
+    it has an rint), a layout reflected from all of them, a recursion depth of 1. Needs a
+    context with VK_KHR_ray_tracing_pipeline enabled."""
+    before = len(ctx.validation_messages)
+    problems: list[str] = []
+    owner = GpuObject(ctx, f"the ray-tracing pipeline check of {label}")
+    dev = ctx.device
+    keep = []
+    try:
+        entry = ffi.new("char[]", b"main")
+        mods = _modules(owner, [code for _, _, code in shaders])
+        stages = [vk.VkPipelineShaderStageCreateInfo(stage=stage_bit(st), module=m, pName=entry) for (st, _, _), m in zip(shaders, mods, strict=True)]
+        unused = vk.VK_SHADER_UNUSED_KHR
+        groups, hits = [], {}
+        for i, (st, name, _) in enumerate(shaders):
+            if st in HIT_STAGES:
+                hits.setdefault(name, {})[st] = i
+            else:
+                groups.append(vk.VkRayTracingShaderGroupCreateInfoKHR(
+                    sType=RT_SHADER_GROUP_CREATE_INFO, type=vk.VK_RAY_TRACING_SHADER_GROUP_TYPE_GENERAL_KHR, generalShader=i, closestHitShader=unused,
+                    anyHitShader=unused, intersectionShader=unused))
+        for found in hits.values():
+            kind = "PROCEDURAL" if "rint" in found else "TRIANGLES"
+            groups.append(vk.VkRayTracingShaderGroupCreateInfoKHR(
+                sType=RT_SHADER_GROUP_CREATE_INFO, type=getattr(vk, f"VK_RAY_TRACING_SHADER_GROUP_TYPE_{kind}_HIT_GROUP_KHR"), generalShader=unused,
+                closestHitShader=found.get("rchit", unused), anyHitShader=found.get("rahit", unused),
+                intersectionShader=found.get("rint", unused)))
+        layout = _layout_of(owner, [(st, code) for st, _, code in shaders])
+        keep += [stages, groups, entry]
+        info = vk.VkRayTracingPipelineCreateInfoKHR(sType=RT_PIPELINE_CREATE_INFO, stageCount=len(stages), pStages=stages, groupCount=len(groups), pGroups=groups,
+                                                    maxPipelineRayRecursionDepth=1, layout=layout)
+        create = vk.vkGetDeviceProcAddr(dev, "vkCreateRayTracingPipelinesKHR")
+        owner.own("VkPipeline", create(dev, None, None, 1, [info], None)[0], lambda h: vk.vkDestroyPipeline(dev, h, None))
     except (vk.VkError, vk.VkException) as exc:
         problems.append(f"the driver rejected the pipeline: {vk_error_name(exc)}")
     except VkcloudsError as exc:

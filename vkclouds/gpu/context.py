@@ -74,6 +74,59 @@ def draw_path_for(features) -> str:
     return "multi" if "multiDrawIndirect" in features else "single"
 
 
+# Shader extensions a check-shaders context enables where the device offers them (with the
+# extensions they depend on), and the one feature struct and members each needs: the mesh/task and
+# ray-tracing pipelines of `vkclouds check-shaders` (vkclouds/gpu/check.py).
+SHADER_EXTENSIONS = {
+    "VK_EXT_mesh_shader": ((), "VkPhysicalDeviceMeshShaderFeaturesEXT", ("taskShader", "meshShader")),
+    "VK_KHR_acceleration_structure": (("VK_KHR_deferred_host_operations",), "VkPhysicalDeviceAccelerationStructureFeaturesKHR",
+                                      ("accelerationStructure",)),
+    "VK_KHR_ray_tracing_pipeline": (("VK_KHR_acceleration_structure",), "VkPhysicalDeviceRayTracingPipelineFeaturesKHR",
+                                    ("rayTracingPipeline", "rayTraversalPrimitiveCulling")),
+    "VK_KHR_ray_query": (("VK_KHR_acceleration_structure",), "VkPhysicalDeviceRayQueryFeaturesKHR", ("rayQuery",)),
+}
+
+
+def _fields(struct: str) -> list[str]:
+    return [n for n, _ in ffi.typeof(struct).fields if n not in ("sType", "pNext")]
+
+
+def _chain(structs: list) -> None:
+    for a, b in zip(structs, structs[1:], strict=False):
+        a.pNext = ffi.addressof(b)
+    structs[-1].pNext = ffi.NULL
+
+
+def _every_feature(pd, offered: frozenset[str]):
+    """The Vulkan 1.1/1.2 feature structs with every feature the device has, followed by one
+    struct for each of SHADER_EXTENSIONS that the device offers, has the features for and whose
+    dependencies are met. Returns (pNext chain or None, structs to keep alive, extensions to
+    enable, feature names enabled)."""
+    def offered_with_deps(ext: str) -> bool:
+        return ext in offered and all(offered_with_deps(d) for d in SHADER_EXTENSIONS.get(ext, ((),))[0])
+
+    exts = [e for e in SHADER_EXTENSIONS if offered_with_deps(e)]
+    f11, f12 = vk.VkPhysicalDeviceVulkan11Features(), vk.VkPhysicalDeviceVulkan12Features()
+    asked = {e: getattr(vk, SHADER_EXTENSIONS[e][1])() for e in exts}
+    _chain([f11, f12, *asked.values()])
+    try:
+        vk.vkGetPhysicalDeviceFeatures2(pd, vk.VkPhysicalDeviceFeatures2(pNext=f11))
+    except Exception:  # a driver without the query: the core features alone
+        return None, [], [], []
+    has = {e: {m: True for m in SHADER_EXTENSIONS[e][2] if getattr(asked[e], m)} for e in exts}
+    on: list[str] = []
+    for e in exts:  # dependencies come first in SHADER_EXTENSIONS
+        if has[e] and all(d in on for d in SHADER_EXTENSIONS[e][0] if d in SHADER_EXTENSIONS):
+            on.append(e)
+    # an extension's struct carries only the members named (others need further extensions)
+    structs = [f11, f12, *(getattr(vk, SHADER_EXTENSIONS[e][1])(**has[e]) for e in on)]
+    _chain(structs)
+    names = [f for f in _fields("VkPhysicalDeviceVulkan11Features") if getattr(f11, f)]
+    names += [f for f in _fields("VkPhysicalDeviceVulkan12Features") if getattr(f12, f)] + [m for e in on for m in has[e]]
+    deps = [d for e in on for d in SHADER_EXTENSIONS[e][0] if d not in SHADER_EXTENSIONS]
+    return f11, structs, [*dict.fromkeys(deps), *on], names
+
+
 def _indirect_count_supported(pd) -> bool:
     """Vulkan 1.2's drawIndirectCount (VkPhysicalDeviceVulkan12Features)."""
     try:
@@ -164,6 +217,7 @@ class Context:
         device_extensions: tuple[str, ...] = (),
         app_name: str = "vkclouds",
         requirements: Requirements = RENDER,
+        every_feature: bool = False,
     ):
         self.vk = require_vulkan()
         self.validation = validation_requested(validation)
@@ -172,6 +226,8 @@ class Context:
         self._children: list = []  # resources, closed LIFO before our own handles
         self._own: list[tuple[str, object]] = []  # (kind, destroy thunk) LIFO
         self._closed = False
+        self.every_feature = every_feature
+        self.shader_extensions: frozenset[str] = frozenset()
         self.instance = None
         self.device = None
         try:
@@ -328,24 +384,34 @@ class Context:
         for f in OPTIONAL_FEATURES:
             if getattr(feats_avail, f):
                 enable[f] = True
-        features = vk.VkPhysicalDeviceFeatures(**enable)
-        # drawIndirectCount (a Vulkan 1.2 feature) wherever the device has it
-        f12 = vk.VkPhysicalDeviceVulkan12Features(drawIndirectCount=True) if _indirect_count_supported(self.physical_device) else None
-        if f12 is not None:
-            enable["drawIndirectCount"] = True
+        exts = list(device_exts)
+        keep = None
+        if self.every_feature:
+            # check-shaders judges a shader by what the device can do, not by what the renderer uses
+            chain, keep, shader_exts, names = _every_feature(self.physical_device, self.device_extensions())
+            features = feats_avail
+            exts += [e for e in shader_exts if e not in exts]
+            self.shader_extensions = frozenset(shader_exts)
+            enable.update(dict.fromkeys([f for f in _fields("VkPhysicalDeviceFeatures") if getattr(feats_avail, f)] + names, True))
+        else:
+            features = vk.VkPhysicalDeviceFeatures(**enable)
+            # drawIndirectCount (a Vulkan 1.2 feature) wherever the device has it
+            chain = vk.VkPhysicalDeviceVulkan12Features(drawIndirectCount=True) if _indirect_count_supported(self.physical_device) else None
+            if chain is not None:
+                enable["drawIndirectCount"] = True
         self.features = frozenset(enable)
         priorities = ffi.new("float[]", [1.0])
         qinfo = vk.VkDeviceQueueCreateInfo(queueFamilyIndex=self.queue_family, queueCount=1, pQueuePriorities=priorities)
-        exts = list(device_exts)
         info = vk.VkDeviceCreateInfo(
             queueCreateInfoCount=1,
             pQueueCreateInfos=[qinfo],
             enabledExtensionCount=len(exts),
             ppEnabledExtensionNames=exts or None,
             pEnabledFeatures=features,
-            pNext=f12,
+            pNext=chain,
         )
         self.device = call(vk.vkCreateDevice, self.physical_device, info, None, what=f"creating the logical device on {self.device_name}")
+        del keep  # the feature structs the chain points at, alive until the device is made
         dev = self.device
         self._own_handle("VkDevice", lambda: vk.vkDestroyDevice(dev, None))
         self.queue = vk.vkGetDeviceQueue(dev, self.queue_family, 0)
