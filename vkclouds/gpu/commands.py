@@ -38,6 +38,13 @@ class Fence(GpuObject):
         vk.vkResetFences(self.ctx.device, 1, [self.handle])
 
 
+try:  # the C module: `signal`'s enum wrapping costs 45 us a submission
+    import _signal as _sig
+except ImportError:  # pragma: no cover - another Python
+    _sig = signal
+_HELD = (int(signal.SIGINT), int(signal.SIGTERM))
+
+
 @contextlib.contextmanager
 def _signals_held():
     """SIGINT and SIGTERM held for the block: their Python handlers (which raise) run once it
@@ -48,14 +55,14 @@ def _signals_held():
         return
     caught: list = []
     previous = {}
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        previous[sig] = signal.getsignal(sig)
-        signal.signal(sig, lambda signum, frame: caught.append((signum, frame)))
+    for sig in _HELD:
+        previous[sig] = _sig.getsignal(sig)
+        _sig.signal(sig, lambda signum, frame: caught.append((signum, frame)))
     try:
         yield
     finally:
         for sig, handler in previous.items():
-            signal.signal(sig, handler)
+            _sig.signal(sig, handler)
         for signum, frame in caught[:1]:
             handler = previous[signum]
             if callable(handler):
@@ -82,6 +89,7 @@ class CommandBuffer(GpuObject):
             raise
         self._keepalive: list = []  # cffi objects (push-constant data...) that must outlive recording
         self.submitted = False  # set by every submit, cleared after the fence wait
+        self._plain = None  # (command buffer array, VkSubmitInfo[1]) of a submission without semaphores
         # what the recorded commands depend on, set by a caller that resubmits them unchanged
         # while it holds (vkclouds/render/clouds.py's record_key); every begin() clears it
         self.recorded = None
@@ -108,6 +116,15 @@ class CommandBuffer(GpuObject):
         signalling a semaphore (the viewer's acquire and present); ``wait_done()`` waits for it."""
         self.alive()
         self.fence.reset()
+        if wait is None and signal is None:
+            # a frame's plain submission: the same VkSubmitInfo every time
+            if self._plain is None:
+                cmds = ffi.new("VkCommandBuffer[]", [self.handle])
+                self._plain = (cmds, ffi.new("VkSubmitInfo[1]", [vk.VkSubmitInfo(commandBufferCount=1, pCommandBuffers=cmds)]))
+            with _signals_held():
+                call(vk.vkQueueSubmit, self.ctx.queue, 1, self._plain[1], self.fence.handle, what=f"submitting {what}")
+                self.submitted = True
+            return
         cmds = ffi.new("VkCommandBuffer[]", [self.handle])
         kw = {}
         keep = []

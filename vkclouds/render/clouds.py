@@ -12,6 +12,7 @@ clouds. What a command buffer records depends only on the slot, the pipelines an
 
 from __future__ import annotations
 
+import functools
 import math
 import struct
 from dataclasses import dataclass
@@ -138,6 +139,12 @@ class _Slot:
         self.cull_set.write_buffer(3, renderer.block_buf)
         self.cull_set.write_buffer(4, self.draws)
         self.cull_set.write_buffer(5, self.indices)
+
+
+@functools.lru_cache(maxsize=8)
+def _clear_rgb(srgb: tuple) -> tuple:
+    """The clear colour for a fog colour (linear; part of the record key)."""
+    return tuple(float(x) for x in srgb_to_linear(srgb))
 
 
 class CloudRenderer(GpuObject):
@@ -312,7 +319,7 @@ class CloudRenderer(GpuObject):
             origin = snap_origin(camera.position[0], camera.position[2])
         u = frame_uniforms(cfg, camera, origin, self.volume.means[0], self.max_level, width, height, self.spread)
         self.slots[slot].ubo.write(u)
-        fog = tuple(float(x) for x in srgb_to_linear(cfg.fog.color))
+        fog = _clear_rgb(tuple(cfg.fog.color))
         bg = cfg.background.count if cfg.background.enabled else 0
         reach = self.object_reach
         beyond = bool(len(reach)) and bool(np.any(np.hypot(reach[:, 0] - camera.position[0], reach[:, 1] - camera.position[2]) + reach[:, 2]

@@ -6,6 +6,7 @@ positive pitch looks up. Matrices are row-major here and go to GLSL transposed (
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -29,6 +30,11 @@ def _cross(a, b) -> np.ndarray:
     return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]], np.float64)
 
 
+@functools.lru_cache(maxsize=8)
+def _from_config(cls, cam):
+    return cls._from_config(cam)
+
+
 @dataclass(frozen=True)
 class Camera:
     position: tuple[float, float, float]
@@ -43,6 +49,13 @@ class Camera:
 
     @classmethod
     def from_config(cls, cam) -> Camera:
+        try:
+            return _from_config(cls, cam)
+        except TypeError:  # an unhashable stand-in for the camera section
+            return _from_config.__wrapped__(cls, cam)
+
+    @classmethod
+    def _from_config(cls, cam) -> Camera:
         if cam.look_at is not None:
             yaw, pitch = yaw_pitch(np.subtract(cam.look_at, cam.position))
         else:

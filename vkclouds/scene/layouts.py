@@ -226,18 +226,33 @@ def feature_size(cfg, layer) -> float:
 
 def frame_uniforms(cfg, camera: Camera, origin, noise_mean: float, max_level: float,
                    width: int | None = None, height: int | None = None, spread: float = 1.0) -> np.ndarray:
-    """The Frame block for one frame, by member name (FRAME_MEMBERS): what the config alone
-    decides comes from a small cache (config_uniforms), the camera's part is filled per frame."""
+    """The Frame block for one frame, by member name (FRAME_MEMBERS). Everything but the time
+    comes from a small cache keyed on the config's sections, the camera and the size
+    (still_uniforms): a capture's animation, or a viewer whose camera rests, fills one member."""
     w = width or cfg.render.width
     h = height or cfg.render.height
-    u = config_uniforms(cfg.clouds, cfg.light, cfg.fog, cfg.background, cfg.noise.cells[0], float(noise_mean), float(max_level),
-                        float(spread)).copy()
+    args = (cfg.clouds, cfg.light, cfg.fog, cfg.background, cfg.noise.cells[0], float(noise_mean), float(max_level), float(spread),
+            camera, w, h, None if origin is None else (int(origin[0]), int(origin[1])))
+    try:
+        still = still_uniforms(*args)
+    except TypeError:  # an unhashable camera (explicit numpy axes): no cache
+        still = still_uniforms.__wrapped__(*args)
+    # copied as bytes: numpy copies a structured scalar field by field, six times slower
+    u = still.reshape(1).view(np.uint8).copy().view(FRAME_DTYPE).reshape(())
+    u["time"] = cfg.render.time
+    return u
+
+
+@functools.lru_cache(maxsize=8)
+def still_uniforms(c, lt, fog, bg, cells: int, noise_mean: float, max_level: float, spread: float, camera: Camera, w: int, h: int,
+                   origin) -> np.ndarray:
+    """frame_uniforms without the time: the config's part (config_uniforms) and the camera's."""
+    u = config_uniforms(c, lt, fog, bg, cells, noise_mean, max_level, spread).copy()
     vp = camera.view_projection(w / h)
     u["view_proj"] = vp.T  # GLSL is column-major
     u["inv_view_proj"] = np.linalg.inv(vp).T
     u["frustum"] = frustum_planes(vp)
     u["camera_pos"] = camera.position
-    u["time"] = cfg.render.time
     levels = int(u["level_count"])
     origins = level_origins(camera.position[0], camera.position[2], levels)
     if origin is not None:
@@ -249,8 +264,18 @@ def frame_uniforms(cfg, camera: Camera, origin, noise_mean: float, max_level: fl
     u["mirrored"] = 1.0 if handed > 0 else 0.0  # (r x up) . f: cube-map faces are left-handed
     u["screen_size"] = (w, h)
     u["focal_px"] = camera.focal_px(h)
-    u["fog_cull_slope"] = fog_cull_slope(cfg, camera.position)
+    u["fog_cull_slope"] = fog_cull_slope(_Sections(c, fog, bg), camera.position)
+    u.flags.writeable = False  # shared by the frames that copy it
     return u
+
+
+@dataclass(frozen=True)
+class _Sections:
+    """The config sections fog_cull_slope reads, for a caller that has them apart."""
+
+    clouds: object
+    fog: object
+    background: object
 
 
 @functools.lru_cache(maxsize=32)
