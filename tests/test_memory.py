@@ -70,7 +70,7 @@ def _factories(ctx):
     from vkclouds.gpu.targets import OffscreenTarget
     from vkclouds.noise.params import NoiseParams
     from vkclouds.noise.volume import generate
-    from vkclouds.render.clouds import CLOUD_STAGES, CORNER_INPUT
+    from vkclouds.render.clouds import CLOUD_BINDINGS, CLOUD_STAGES, CORNER_INPUT
 
     target = OffscreenTarget(ctx, 32, 32, samples=4)
     data = np.arange(4096, dtype=np.float32)
@@ -130,8 +130,7 @@ def _factories(ctx):
         "compute pipeline": lambda: ComputePipeline(ctx, "fma.comp", [Binding(0, "storage_buffer")], push_size=8, spec={0: 64, 1: 16}),
         "tessellation pipeline": lambda: GraphicsPipeline(
             ctx, CLOUD_STAGES, target.render_pass, GraphicsState(patch_control_points=1, samples=4, **CORNER_INPUT),
-            [Binding(0, "uniform_buffer", ("vert", "tesc", "tese", "frag")), Binding(1, "sampled_image", ("vert", "tese", "frag"))],
-            spec={0: 3}),
+            list(CLOUD_BINDINGS), spec={0: 3}),
         "offscreen target + readback": readback_target,
         "noise volume (generated)": lambda: generate(ctx, NoiseParams(size=16, cells=(2,), supersample=1), use_cache=False),
     }

@@ -204,3 +204,81 @@ def test_a_pillar_250_m_away_stands_in_visible_cloud(ctx):
         if not (np.abs(below - fog).max(axis=1) > 6).any():
             bad.append(x)
     assert not bad, f"fog, not cloud, under the pillar in columns {bad}"
+
+
+# ---------------------------------------------------------------- the far sea's cheaper fragments
+def test_the_faces_no_ray_meets_first_are_culled_only_outside_the_layer():
+    from vkclouds.render.clouds import sea_faces
+
+    # the top side is the back face of the pipelines' winding; mirrored axes swap it
+    assert sea_faces(13.0, 0.0, 9.6, False) == "VK_CULL_MODE_FRONT_BIT"
+    assert sea_faces(13.0, 0.0, 9.6, True) == "VK_CULL_MODE_BACK_BIT"
+    assert sea_faces(-50.0, 0.0, 9.6, False) == "VK_CULL_MODE_BACK_BIT"
+    assert sea_faces(-50.0, 0.0, 9.6, True) == "VK_CULL_MODE_FRONT_BIT"
+    for y in (9.6, 3.0, 0.0, -9.6):  # inside the band the displacement can reach: nothing
+        assert sea_faces(y, 0.0, 9.6, False) is None
+    assert sea_faces(105.0, 100.0, 9.6, False) is None  # relative to the plane's height
+    assert sea_faces(110.0, 100.0, 9.6, False) == "VK_CULL_MODE_FRONT_BIT"
+
+
+@pytest.mark.parametrize("cam", [None, view(0, 80, 0, 0, -35), view(0, -50, 0, 40, 10), view(0, 3, 0, 30, 0)],
+                         ids=["default", "high", "below", "inside"])
+def test_culling_the_hidden_faces_keeps_the_picture(ctx, cam):
+    """With the faces culled that no ray from the camera meets first, the picture is the
+    unculled one but for single pixels where the displacement along the normal folds the
+    surface over (they showed the fold's underside)."""
+    from vkclouds.presets import load_preset
+
+    c = apply_overrides(load_preset(None), [*SIZE, *(cam or [])]).validate()
+    s = Scene.open(ctx, c)
+    try:
+        culled = s.render(c).astype(int)
+        faces = s.last_frame.faces
+        s.renderer.face_culling = False
+        plain = s.render(c).astype(int)
+        assert s.last_frame.faces is None
+    finally:
+        s.close()
+    y = c.camera.position[1]
+    assert (faces is None) == (abs(y) <= 9.7 and cam is not None and y == 3)
+    differ = np.abs(culled - plain)[..., :3].max(axis=2) > 8
+    assert differ.mean() <= 5e-4, f"{differ.sum()} pixels differ"
+
+
+def test_each_rings_blocks_are_drawn_nearest_the_camera_first():
+    """Blocks (and the cells within them) go out from the ring's middle, so that the depth test
+    rejects what a nearer hill hides before it is lit; those a view sees stay runs."""
+    h = plane_half(32.0)
+    ring = build_ring(h)
+    for v in range(4):
+        # each block's place in the ring's 8 x 8-cell grid, about the ring's middle
+        centre = np.floor((ring.block_lo[v] + h) / 8.0) * 8.0 + 4.0 - h
+        square = np.max(np.abs(centre), axis=1)
+        assert (np.diff(square) >= 0).all()  # never back to an inner square of blocks
+        cells = ring.indices[ring.block_first[v][0]:ring.block_first[v][0] + ring.block_count[v][0]].reshape(-1, 6)[:, 0]
+        lat = ring.lattice[cells] + 0.5
+        r = np.max(np.abs(lat), axis=1)
+        assert (np.diff(r) >= 0).all()  # within a block too
+
+
+def test_the_noise_plane_is_the_volume_at_the_sea(ctx):
+    """glsl/sea_slice.comp's slice is the trilinear sample of the sea's noise at the plane's
+    height and the frame's time (so a bilinear sample of it is the volume's there)."""
+    from vkclouds.noise.volume import sea_texels
+
+    c = cfg("render.time=7.3", "clouds.height=2.5")
+    s = Scene.open(ctx, c)
+    try:
+        s.render(c)
+        got = s.renderer.slots[0].slice.readback().astype(np.float64)
+        tex = sea_texels(s.volume).astype(np.float64)  # [z, y, x, 4]
+    finally:
+        s.close()
+    n = tex.shape[1]
+    layer = c.clouds.layers[0]
+    v = (c.clouds.height * 0.01 * c.clouds.tiling[1] * layer.tiling + c.render.time * c.clouds.scroll[1]) * n - 0.5
+    y0 = int(np.floor(v)) % n
+    t = v - np.floor(v)
+    want = (1 - t) * tex[:, y0] + t * tex[:, (y0 + 1) % n]  # [z, x, 4]
+    assert got.shape == want.shape
+    assert np.abs(got - want).max() < 2e-3  # half-float storage

@@ -196,18 +196,20 @@ RENDER_CAMERAS = {
 RADIUS_SETS = {1000: ["clouds.far_radius=1000"], 8000: ["clouds.far_radius=8000", "camera.far=8000"]}
 
 
-def _frame_times(scene, cfg, frames: int, warmup: int, queries) -> tuple[float, float]:
-    """Median GPU and wall ms of ``frames`` frames of ``cfg`` after ``warmup``."""
-    gpu, wall = [], []
+def _frame_times(scene, cfgs, frames: int, warmup: int, queries) -> list[tuple[float, float]]:
+    """Median GPU and wall ms of ``frames`` frames of each of ``cfgs`` after ``warmup``, frame
+    by frame in turn (so that the machine's drift falls on all of them alike)."""
+    times = [([], []) for _ in cfgs]
     for i in range(warmup + frames):
-        t0 = time.perf_counter()
-        frame = scene.prepare(cfg)
-        scene.submit(frame, queries=queries)
-        w = time.perf_counter() - t0
-        if i >= warmup:
-            gpu.append(queries.seconds())
-            wall.append(w)
-    return _median(gpu) * 1e3, _median(wall) * 1e3
+        for cfg, (gpu, wall) in zip(cfgs, times, strict=True):
+            t0 = time.perf_counter()
+            frame = scene.prepare(cfg)
+            scene.submit(frame, queries=queries)
+            w = time.perf_counter() - t0
+            if i >= warmup:
+                gpu.append(queries.seconds())
+                wall.append(w)
+    return [(_median(g) * 1e3, _median(w) * 1e3) for g, w in times]
 
 
 def bench_render(ctx, *, sizes=((1280, 720), (1920, 1080)), msaas=(1, 4), cameras=("default", "worst"),
@@ -230,19 +232,25 @@ def bench_render(ctx, *, sizes=((1280, 720), (1920, 1080)), msaas=(1, 4), camera
                 try:
                     for cam in cameras:
                         cfg = apply_overrides(sized, RENDER_CAMERAS[cam]).validate()
-                        times = {False: ([], []), True: ([], [])}
+                        # the sea, the flat baseline and (default camera) the sea without its
+                        # rings (far_radius = radius: the 1 m plane alone), frame by frame
+                        runs = [(False, cfg, False), (True, cfg, True)]
+                        if cam == "default":
+                            off = apply_overrides(cfg, [f"clouds.far_radius={cfg.clouds.radius}"]).validate()
+                            runs.append(("rings off", off, False))
+                        times = {key: ([], []) for key, _, _ in runs}
                         cpu = []
                         for i in range(warmup + frames):
-                            for flat in (False, True):
+                            for key, run_cfg, flat in runs:
                                 t0 = time.perf_counter()
-                                frame = scene.prepare(cfg, flat=flat)
+                                frame = scene.prepare(run_cfg, flat=flat)
                                 prepared = time.perf_counter() - t0
                                 scene.submit(frame, queries=queries)
                                 wall = time.perf_counter() - t0
                                 if i >= warmup:
-                                    times[flat][0].append(queries.seconds())
-                                    times[flat][1].append(wall)
-                                    if not flat:  # the CPU's part: culling, uniforms, recording, the submission
+                                    times[key][0].append(queries.seconds())
+                                    times[key][1].append(wall)
+                                    if key is False:  # the CPU's part: culling, uniforms, recording, the submission
                                         cpu.append(prepared + scene.last_cpu_s)
                         frame = scene.prepare(cfg)
                         scene.submit(frame, stats=stats)
@@ -251,12 +259,10 @@ def bench_render(ctx, *, sizes=((1280, 720), (1920, 1080)), msaas=(1, 4), camera
                         flat_gpu, flat_wall = _median(times[True][0]), _median(times[True][1])
                         extra = {}
                         if cam == "default":
-                            # the rings off (far_radius = radius: the 1 m plane alone), and the
-                            # sea at 1 km against 8 km, in the same run
-                            off = apply_overrides(cfg, [f"clouds.far_radius={cfg.clouds.radius}"]).validate()
-                            off_gpu, off_wall = _frame_times(scene, off, frames, warmup, queries)
-                            by_radius = {r: _frame_times(scene, apply_overrides(cfg, sets).validate(), frames, warmup, queries)
-                                         for r, sets in RADIUS_SETS.items()}
+                            # and the sea at 1 km against 8 km, in the same run
+                            off_gpu, off_wall = _median(times["rings off"][0]) * 1e3, _median(times["rings off"][1]) * 1e3
+                            by_radius = dict(zip(RADIUS_SETS, _frame_times(scene, [apply_overrides(cfg, sets).validate() for sets in RADIUS_SETS.values()],
+                                                                           frames, warmup, queries), strict=True))
                             extra = {"rings_off_ms": off_gpu, "rings_off_wall_ms": off_wall, "rings_ratio": gpu * 1e3 / off_gpu,
                                      "radius_1km_ms": by_radius[1000][0], "radius_8km_ms": by_radius[8000][0],
                                      "radius_ratio": by_radius[8000][0] / by_radius[1000][0]}

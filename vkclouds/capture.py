@@ -78,9 +78,9 @@ class Scene:
             if queries is not None:
                 queries.write(cmd, 1)
 
-        # one buffer for the sea and one for the flat baseline, so a benchmark that interleaves
-        # them records each once
-        place = (frame.flat, stats is not None, queries is not None)
+        # one buffer for the sea, one for the flat baseline and one for each level count, so a
+        # benchmark that interleaves them (vkclouds/bench.py) records each once
+        place = (frame.flat, frame.level_count, stats is not None, queries is not None)
         cmd = self.frames.get(place, (self.renderer.record_key(frame), id(stats), id(queries)), record)
         cmd.submit("a cloud frame")
         self.last_cpu_s = time.perf_counter() - t0

@@ -101,10 +101,20 @@ void sea_point(inout vec3 p, float cell, out vec2 bend, out float occlusion, out
 // so this is exactly what a vertex there would have added), blended with the vertices' (``first``)
 // by ``k``: 0 on the pixel level's inner edge, like the level inside it, 1 once its cells have
 // grown too coarse, so the light is continuous where a re-snap hands cells over.
+// The first layer's plane of the volume, baked each frame by glsl/sea_slice.comp (the far rings'
+// fragments only).
+layout(set = 0, binding = 2) uniform sampler2D sea_slice;
+
 void layer_shading(vec3 p, vec3 first, float k, inout vec2 bend, inout float occlusion) {
     vec4 layer = frame.layers[0];
     float w = band_px_weight(layer.w, distance(p, frame.camera_pos));
-    vec3 s = textureLod(noise_volume, p * 0.01 * frame.tiling * layer.x + frame.time * frame.scroll, 0.0).rgb;
+    // where the vertices' share is all (k = 0: the pixel level's inner part) or the layer has
+    // faded out (w = 0), the lookup changes nothing: (the mean, no bend) gives the same light,
+    // and the fragments skip it (a fragment-stage branch; the vertex stages have none)
+    vec3 s = vec3(frame.noise_mean, 0.0, 0.0);
+    // p is on the plane, so the volume's trilinear sample there is the slice's bilinear one
+    vec3 uvw = p * 0.01 * frame.tiling * layer.x + frame.time * frame.scroll;
+    if (k * w > 0.0) s = textureLod(sea_slice, uvw.xz, 0.0).rgb;
     float inv_tile = 1.0 / layer.x;
     bend += mix(first.xy, s.gb * (layer.z * inv_tile * w), k);
     occlusion *= mix(first.z, pow(max(mix(frame.noise_mean, s.r, w), 1e-4), inv_tile), k);

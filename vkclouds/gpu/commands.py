@@ -353,11 +353,14 @@ def draw_indexed_indirect_count(cmd: CommandBuffer, buffer, offset: int, count_b
 
 
 def compute_to_draw_barrier(cmd: CommandBuffer) -> None:
-    """What a compute pass wrote becomes the draws' indirect commands, indices and vertices."""
+    """What the frame's compute passes wrote becomes the draws' indirect commands, indices and
+    vertices, and what their fragment shaders sample (an image kept in the GENERAL layout)."""
     barrier = vk.VkMemoryBarrier(srcAccessMask=vk.VK_ACCESS_SHADER_WRITE_BIT,
-                                 dstAccessMask=vk.VK_ACCESS_INDIRECT_COMMAND_READ_BIT | vk.VK_ACCESS_INDEX_READ_BIT)
+                                 dstAccessMask=vk.VK_ACCESS_INDIRECT_COMMAND_READ_BIT | vk.VK_ACCESS_INDEX_READ_BIT
+                                 | vk.VK_ACCESS_SHADER_READ_BIT)
     vk.vkCmdPipelineBarrier(cmd.handle, vk.VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT,
-                            vk.VK_PIPELINE_STAGE_DRAW_INDIRECT_BIT | vk.VK_PIPELINE_STAGE_VERTEX_INPUT_BIT, 0, 1, [barrier], 0, None, 0, None)
+                            vk.VK_PIPELINE_STAGE_DRAW_INDIRECT_BIT | vk.VK_PIPELINE_STAGE_VERTEX_INPUT_BIT
+                            | vk.VK_PIPELINE_STAGE_FRAGMENT_SHADER_BIT, 0, 1, [barrier], 0, None, 0, None)
 
 
 def copy_buffer(cmd: CommandBuffer, src, dst, nbytes: int) -> None:

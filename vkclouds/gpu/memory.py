@@ -311,6 +311,20 @@ class Sampler(GpuObject):
             raise
 
 
+def compute_image(ctx, width: int, height: int, fmt: str, what: str) -> Image:
+    """A 2D image a compute pass writes (storage) and draws sample, kept in the GENERAL layout
+    for both, so a frame's commands need a memory barrier between them and no transition."""
+    usage = vk.VK_IMAGE_USAGE_STORAGE_BIT | vk.VK_IMAGE_USAGE_SAMPLED_BIT | vk.VK_IMAGE_USAGE_TRANSFER_SRC_BIT  # (read back by tests)
+    image = Image(ctx, (width, height, 1), fmt, usage, what=what, dim=2)
+    try:
+        with one_time_commands(ctx, f"preparing {what}") as cmd:
+            transition(cmd, image, "VK_IMAGE_LAYOUT_GENERAL")
+    except BaseException:
+        image.close()
+        raise
+    return image
+
+
 def volume_image(ctx, size: int, short_format: str, what: str = "the noise volume") -> Image:
     """A size^3 3D image a compute shader writes (storage) and the renderer samples."""
     from vkclouds.gpu.context import VOLUME_FORMATS

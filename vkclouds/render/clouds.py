@@ -30,7 +30,7 @@ from vkclouds.gpu.commands import (
     draw_indexed_indirect_count,
 )
 from vkclouds.gpu.context import draw_path_for
-from vkclouds.gpu.memory import culled_buffer, index_buffer, storage_input, uniform_buffer, vertex_buffer, volume_image
+from vkclouds.gpu.memory import compute_image, culled_buffer, index_buffer, storage_input, uniform_buffer, vertex_buffer, volume_image
 from vkclouds.gpu.pipelines import PipelineLayout
 from vkclouds.noise.volume import sea_texels
 from vkclouds.scene.camera import Camera
@@ -45,6 +45,20 @@ RING_STAGES = {"vert": "clouds_ring.vert", "frag": "clouds.frag"}
 SKY_STAGES = {"vert": "sky.vert", "frag": "sky.frag"}
 OBJECT_STAGES = {"vert": "objects.vert", "frag": "objects.frag"}
 BACKGROUND_STAGES = {"vert": "background.vert", "frag": "background.frag"}
+ALL_STAGES = (CLOUD_STAGES, FLAT_STAGES, FAR_STAGES, RING_STAGES, SKY_STAGES, OBJECT_STAGES, BACKGROUND_STAGES)
+
+
+def _code_of(stages: dict[str, str], code: dict[str, bytes]) -> dict[str, bytes]:
+    return {stage: code[name] for stage, name in stages.items()}
+
+
+def load_stage_code() -> dict[str, bytes]:
+    """The SPIR-V of every graphics stage the renderer uses, read once: pipelines built later
+    (another layer count, a culling side) use the same code as those built with it, whatever
+    spirv/ holds by then (a reload reads it again)."""
+    from vkclouds.gpu.shaders import load_spirv
+
+    return {name: load_spirv(name) for stages in ALL_STAGES for name in stages.values()}
 OBJECT_INPUT = dict(vertex_bindings=((0, 36),), vertex_attributes=(
     (0, 0, "VK_FORMAT_R32G32B32_SFLOAT", 0), (1, 0, "VK_FORMAT_R32G32B32_SFLOAT", 12), (2, 0, "VK_FORMAT_R32G32B32_SFLOAT", 24)))
 # llvmpipe (Mesa 22.3) silently drops tessellated output past 65,536 vertices in one draw
@@ -59,6 +73,14 @@ CORNER_INPUT = dict(vertex_bindings=((0, 8),), vertex_attributes=((0, 0, "VK_FOR
 
 
 CULL_SHADER = "cull.comp"
+SLICE_SHADER = "sea_slice.comp"  # the first layer's plane of the noise, for the far rings' fragments
+SLICE_GROUP = 8  # its workgroups' side
+# the cloud pipelines' descriptors (glsl/include/frame.glsl, glsl/include/sea.glsl)
+CLOUD_BINDINGS = (
+    Binding(0, "uniform_buffer", ("vert", "tesc", "tese", "frag")),
+    Binding(1, "sampled_image", ("vert", "tese", "frag")),
+    Binding(2, "sampled_image", ("frag",)),  # the slot's noise plane (glsl/sea_slice.comp)
+)
 CULL_GROUP_ID = 3  # constant_id of glsl/cull.comp's workgroup size: 256 on a GPU, 32 on a CPU device
 FLAT_FLAG, KEEP_ALL_FLAG = 1, 2  # glsl/cull.comp's push-constant flags
 COUNTS_BYTES = 16  # the Draws buffer's four counts, before its commands
@@ -82,6 +104,7 @@ class Frame:
     background: bool = True  # draw the background clouds (tests turn them off to compare)
     background_count: int = 0  # billboards to draw (from the config, not read back from the uniforms)
     objects_beyond: bool = True  # some object reaches past the rim fade's start: the fog's estimate is needed
+    faces: str | None = None  # the sea's faces culled (a VkCullModeFlagBits name; None: none), see sea_faces
     renderer: object = None
 
     def culled(self, lists: bool = True) -> Culled:
@@ -130,15 +153,37 @@ class _Slot:
         # the tessellated patches' control points, then the far patches' triangles
         # (and the culling pass's per-patch scratch: 8 uints a patch in all)
         self.indices = renderer.keep(culled_buffer(ctx, 4 * 8 * n, "index", f"the culled index lists ({i})"))
+        n = renderer.sea_image.extent
+        self.slice = renderer.keep(compute_image(ctx, n[0], n[2], "VK_FORMAT_R16G16B16A16_SFLOAT", f"the sea's noise plane ({i})"))
         self.set = renderer.layout.allocate_set()
         self.set.write_buffer(0, self.ubo)
         self.set.write_image(1, renderer.sea_image, renderer.volume.sampler)
+        self.set.write_image(2, self.slice, renderer.volume.sampler, layout="VK_IMAGE_LAYOUT_GENERAL")
+        self.slice_set = renderer.slice_pass.layout.allocate_set()
+        self.slice_set.write_buffer(0, self.ubo)
+        self.slice_set.write_image(1, renderer.sea_image, renderer.volume.sampler)
+        self.slice_set.write_image(2, self.slice)
         self.cull_set = renderer.cull.layout.allocate_set()
         self.cull_set.write_buffer(0, self.ubo)
         self.cull_set.write_buffer(2, renderer.patch_buf)
         self.cull_set.write_buffer(3, renderer.block_buf)
         self.cull_set.write_buffer(4, self.draws)
         self.cull_set.write_buffer(5, self.indices)
+
+
+def sea_faces(eye_y: float, plane_height: float, bound: float, mirrored: bool) -> str | None:
+    """The sea's faces that no view ray from the eye can meet first, to be culled: from above
+    every point the displacement can reach (``bound`` m either side of the plane), a ray meets
+    the surface's top side first, so the other side's faces go (and from below, the top side's).
+    The top side is the back face in the pipelines' winding (glsl/clouds.frag lights a front
+    face as the underside), the other way round where the camera's axes are mirrored. Between
+    the two, inside the layer, nothing is culled. It halves the sea's triangles from above on
+    grazing views, and the faces it drops showed only as single dark pixels where the
+    displacement along the normal folds the surface over."""
+    if abs(eye_y - plane_height) <= bound:
+        return None
+    above = eye_y > plane_height
+    return "VK_CULL_MODE_FRONT_BIT" if above != mirrored else "VK_CULL_MODE_BACK_BIT"
 
 
 @functools.lru_cache(maxsize=8)
@@ -152,9 +197,11 @@ class CloudRenderer(GpuObject):
     them (GpuObject.keep), the noise volume stays its caller's."""
 
     def __init__(self, ctx, volume, render_pass, samples: int, *, radius: float, chunk: int,
-                 wireframe: bool = False, slots: int = 1, objects=(), layers: int = 2, draw_path: str | None = None):
+                 wireframe: bool = False, slots: int = 1, objects=(), layers: int = 2, draw_path: str | None = None,
+                 face_culling: bool = True):
         """``draw_path``: force "count", "multi" or "single" (vkclouds.gpu.context.DRAW_PATHS;
-        by default the best the device has)."""
+        by default the best the device has). ``face_culling``: cull the sea's faces no ray can
+        meet first (sea_faces; tests turn it off to compare)."""
         path = draw_path or draw_path_for(ctx.features)
         if path not in ("count", "multi", "single"):
             raise ValueError(f"unknown draw path {draw_path!r}")
@@ -167,8 +214,10 @@ class CloudRenderer(GpuObject):
         self.spread = volume.spread(0)
         self.generation = 0  # counts pipeline changes: recorded command buffers of an older one are stale
         self.clouds = self.far = self.ring_pipe = self.far_ring_pipe = self.sky = self.solid = self.solid_near = self.background = None
-        self.cull = None
+        self.cull = self.slice_pass = None
         self._by_layers: dict[int, tuple] = {}
+        self.face_culling = face_culling
+        self._culled: dict[tuple[int, str], tuple] = {}  # (layers, cull mode) -> the sea's four pipelines, built on first use
         try:
             # the first channel with its tangent and binormal differences, one tap a layer
             texels = sea_texels(volume)
@@ -189,11 +238,7 @@ class CloudRenderer(GpuObject):
             self.ring_vbuf = self.keep(vertex_buffer(ctx, self.ring.lattice, "the ring lattice"))
             self.ring_ibuf = self.keep(index_buffer(ctx, len(self.ring.indices), "the ring cells"))
             self.ring_ibuf.write(self.ring.indices)
-            bindings = [
-                Binding(0, "uniform_buffer", ("vert", "tesc", "tese", "frag")),
-                Binding(1, "sampled_image", ("vert", "tese", "frag")),
-            ]
-            self.layout = self.keep(PipelineLayout(ctx, bindings, 0, (), slots, "the cloud pipelines"))
+            self.layout = self.keep(PipelineLayout(ctx, list(CLOUD_BINDINGS), 0, (), slots, "the cloud pipelines"))
             # the culling pass: its static tables, its draw-slot regions, its pipeline
             self.patch_buf = self.keep(storage_input(ctx, patch_table(self.mesh), "the culling pass's patches"))
             blocks, self.block_max = block_table(self.ring)
@@ -207,41 +252,66 @@ class CloudRenderer(GpuObject):
             cull_bindings = [Binding(0, "uniform_buffer", ("comp",))] + [Binding(i, "storage_buffer", ("comp",)) for i in (2, 3, 4, 5)]
             self.cull = self.keep(ComputePipeline(ctx, CULL_SHADER, cull_bindings, push_size=24, max_sets=slots,
                                                   spec={CULL_GROUP_ID: 32 if ctx.is_cpu else 256}, label="the culling pass"))
+            self.slice_pass = self.keep(ComputePipeline(ctx, SLICE_SHADER, [Binding(0, "uniform_buffer", ("comp",)), Binding(1, "sampled_image", ("comp",)),
+                                                                           Binding(2, "storage_image", ("comp",))],
+                                                        max_sets=slots, label="the noise-plane pass"))
             self.slots = [_Slot(self, i) for i in range(slots)]
             self.render_pass = render_pass
             self.wireframe = wireframe
             self.layer_count = layers
             # pipelines of other layer counts (the count is a specialisation constant, see
             # glsl/include/frame.glsl), kept so the viewer's 5/6 keys switch without a wait
+            self._code = load_stage_code()
             self.clouds, self.far, self.ring_pipe, self.far_ring_pipe, self.sky, self.solid, self.solid_near, self.background = self._pipelines(wireframe)
             self.flat = None
         except BaseException:
             self.close()
             raise
 
-    def _pipelines(self, wireframe: bool, layers: int | None = None):
-        """The cloud-plane (tessellated), far-patch, sky, object and background pipelines, from
-        the SPIR-V on disk, specialised for ``layers`` noise layers."""
+    def _sea_pipelines(self, wireframe: bool, layers: int | None = None, faces: str | None = None, code: dict | None = None) -> list:
+        """The sea's pipelines for ``layers`` noise layers: the tessellated 1 m patches, far
+        patches and rings lit per vertex and per pixel, or, culling ``faces``, the last three
+        (the tessellated patches are never culled: see sea_faces); the caller keeps them."""
         ctx, rp, n = self.ctx, self.render_pass, self.samples
         spec = {LAYER_COUNT_ID: int(self.layer_count if layers is None else layers)}
         mode = "VK_POLYGON_MODE_LINE" if wireframe and "fillModeNonSolid" in ctx.features else "VK_POLYGON_MODE_FILL"
+        state = {"samples": n, "polygon_mode": mode, "cull_mode": faces or "VK_CULL_MODE_NONE", **CORNER_INPUT}
+        code = code or self._code
+        CLOUD, FAR, RING = (_code_of(st, code) for st in (CLOUD_STAGES, FAR_STAGES, RING_STAGES))
         made = []
         try:
-            made.append(GraphicsPipeline(ctx, CLOUD_STAGES, rp, GraphicsState(patch_control_points=1, samples=n, polygon_mode=mode, **CORNER_INPUT),
-                                         layout=self.layout, spec=spec, label="the cloud-plane pipeline"))
-            made.append(GraphicsPipeline(ctx, FAR_STAGES, rp, GraphicsState(samples=n, polygon_mode=mode, **CORNER_INPUT),
-                                         layout=self.layout, spec=spec, label="the far cloud-plane pipeline"))
-            made.append(GraphicsPipeline(ctx, RING_STAGES, rp, GraphicsState(samples=n, polygon_mode=mode, **CORNER_INPUT),
-                                         layout=self.layout, spec=spec, label="the ring pipeline"))
-            made.append(GraphicsPipeline(ctx, RING_STAGES, rp, GraphicsState(samples=n, polygon_mode=mode, **CORNER_INPUT),
-                                         layout=self.layout, spec={**spec, PIXEL_NOISE_ID: True}, label="the far-ring pipeline"))
-            made.append(GraphicsPipeline(ctx, SKY_STAGES, rp, GraphicsState(samples=n, depth_write=False, depth_compare="VK_COMPARE_OP_LESS_OR_EQUAL"),
+            if faces is None:
+                made.append(GraphicsPipeline(ctx, CLOUD, rp, GraphicsState(patch_control_points=1, **state),
+                                             layout=self.layout, spec=spec, label="the cloud-plane pipeline"))
+            made.append(GraphicsPipeline(ctx, FAR, rp, GraphicsState(**state), layout=self.layout, spec=spec,
+                                         label="the far cloud-plane pipeline"))
+            made.append(GraphicsPipeline(ctx, RING, rp, GraphicsState(**state), layout=self.layout, spec=spec, label="the ring pipeline"))
+            made.append(GraphicsPipeline(ctx, RING, rp, GraphicsState(**state), layout=self.layout, spec={**spec, PIXEL_NOISE_ID: True},
+                                         label="the far-ring pipeline"))
+        except BaseException:
+            for p in made:
+                p.close()
+            raise
+        return made
+
+    def _pipelines(self, wireframe: bool, layers: int | None = None, code: dict | None = None):
+        """The sea's pipelines without face culling (_sea_pipelines), then the sky, object and
+        background pipelines, from ``code`` (the renderer's SPIR-V, load_stage_code),
+        specialised for ``layers`` noise layers."""
+        ctx, rp, n = self.ctx, self.render_pass, self.samples
+        code = code or self._code
+        spec = {LAYER_COUNT_ID: int(self.layer_count if layers is None else layers)}
+        mode = "VK_POLYGON_MODE_LINE" if wireframe and "fillModeNonSolid" in ctx.features else "VK_POLYGON_MODE_FILL"
+        SKY, OBJECT, BACKGROUND = (_code_of(st, code) for st in (SKY_STAGES, OBJECT_STAGES, BACKGROUND_STAGES))
+        made = self._sea_pipelines(wireframe, layers, code=code)
+        try:
+            made.append(GraphicsPipeline(ctx, SKY, rp, GraphicsState(samples=n, depth_write=False, depth_compare="VK_COMPARE_OP_LESS_OR_EQUAL"),
                                          layout=self.layout, spec=spec, label="the sky pipeline"))
             objects = GraphicsState(samples=n, polygon_mode=mode, cull_mode="VK_CULL_MODE_NONE", **OBJECT_INPUT)
-            made.append(GraphicsPipeline(ctx, OBJECT_STAGES, rp, objects, layout=self.layout, spec=spec, label="the world-object pipeline"))
-            made.append(GraphicsPipeline(ctx, OBJECT_STAGES, rp, objects, layout=self.layout, spec={**spec, FOG_BEYOND_ID: False},
+            made.append(GraphicsPipeline(ctx, OBJECT, rp, objects, layout=self.layout, spec=spec, label="the world-object pipeline"))
+            made.append(GraphicsPipeline(ctx, OBJECT, rp, objects, layout=self.layout, spec={**spec, FOG_BEYOND_ID: False},
                                          label="the near world-object pipeline"))
-            made.append(GraphicsPipeline(ctx, BACKGROUND_STAGES, rp,
+            made.append(GraphicsPipeline(ctx, BACKGROUND, rp,
                                          GraphicsState(samples=n, depth_write=False, depth_compare="VK_COMPARE_OP_LESS_OR_EQUAL", blend=True),
                                          layout=self.layout, spec=spec, label="the background-cloud pipeline"))
         except BaseException:
@@ -254,10 +324,21 @@ class CloudRenderer(GpuObject):
         return (self.clouds, self.far, self.ring_pipe, self.far_ring_pipe, self.sky, self.solid, self.solid_near, self.background)
 
     def _drop_cached(self) -> None:
-        cached = getattr(self, "_by_layers", {})
-        while cached:
-            for p in cached.popitem()[1]:
-                p.close()
+        for cached in (getattr(self, "_by_layers", {}), getattr(self, "_culled", {})):
+            while cached:
+                for p in cached.popitem()[1]:
+                    p.close()
+
+    def sea(self, frame: Frame) -> tuple:
+        """The sea's four pipelines for ``frame``: the tessellated one, and the far-patch and ring
+        ones culling its faces (sea_faces), built on first use and kept for this layer count,
+        fill mode and shaders, or the unculled ones."""
+        if frame.faces is None:
+            return self.clouds, self.far, self.ring_pipe, self.far_ring_pipe
+        key = (self.layer_count, frame.faces)
+        if key not in self._culled:
+            self._culled[key] = tuple(self.keep(p) for p in self._sea_pipelines(self.wireframe, self.layer_count, frame.faces))
+        return (self.clouds, *self._culled[key])
 
     def _swap(self, new) -> None:
         """Install ``new`` for the current layer count; every other pipeline set is dropped (they
@@ -290,7 +371,9 @@ class CloudRenderer(GpuObject):
     def reload(self) -> None:
         """Rebuild the pipelines from spirv/ (after tools/compile_shaders.py); on any error the old
         ones stay and the error propagates. The caller makes sure the GPU is idle."""
-        self._swap(self._pipelines(self.wireframe))
+        code = load_stage_code()
+        self._swap(self._pipelines(self.wireframe, code=code))
+        self._code = code
         if self.flat is not None:
             old = self.flat
             self.flat = self.keep(self._flat_pipeline())
@@ -305,7 +388,8 @@ class CloudRenderer(GpuObject):
 
     def _flat_pipeline(self):
         state = GraphicsState(samples=self.samples, **CORNER_INPUT)
-        return GraphicsPipeline(self.ctx, FLAT_STAGES, self.render_pass, state, layout=self.layout, label="the flat-plane pipeline")
+        return GraphicsPipeline(self.ctx, _code_of(FLAT_STAGES, self._code), self.render_pass, state, layout=self.layout,
+                                label="the flat-plane pipeline")
 
     def prepare(self, cfg, camera: Camera, width: int, height: int, slot: int = 0, flat: bool = False,
                 origin: tuple[int, int] | None = None, keep_all: bool = False) -> Frame:
@@ -324,14 +408,16 @@ class CloudRenderer(GpuObject):
         reach = self.object_reach
         beyond = bool(len(reach)) and bool(np.any(np.hypot(reach[:, 0] - camera.position[0], reach[:, 1] - camera.position[2]) + reach[:, 2]
                                                   >= c.fade_start * c.far_radius))
+        faces = (sea_faces(camera.position[1], c.height, float(u["displacement_bound"]), bool(u["mirrored"] > 0.5))
+                 if self.face_culling and not flat else None)
         return Frame(slot, camera, origin, u, int(u["level_count"]), int(u["pixel_level"]), fog, flat, keep_all,
-                     background_count=bg, objects_beyond=beyond, renderer=self)
+                     background_count=bg, objects_beyond=beyond, faces=faces, renderer=self)
 
     def record_key(self, frame: Frame) -> tuple:
         """Everything the commands recorded for ``frame`` depend on: while it holds, a command
         buffer recorded for an earlier frame draws this one (only the uniforms differ)."""
         return (self.generation, frame.slot, frame.level_count, frame.pixel_level, frame.clear_rgb, frame.flat, frame.keep_all,
-                frame.background_count if frame.background else 0, frame.objects_beyond)
+                frame.background_count if frame.background else 0, frame.objects_beyond, frame.faces)
 
     def record_cull(self, cmd, frame: Frame) -> None:
         """Outside a render pass: the culling pass into the slot's draws and index lists."""
@@ -339,6 +425,9 @@ class CloudRenderer(GpuObject):
         flags = (FLAT_FLAG if frame.flat else 0) | (KEEP_ALL_FLAG if frame.keep_all else 0)
         push = struct.pack("<6I", self.mesh.patches, flags, self.near_max, self.ring_max, self.budget, self.block_max)
         self.cull.dispatch(cmd, (1, 1, 1), s.cull_set, push=push)
+        if not frame.flat and frame.level_count > max(frame.pixel_level, 1):  # rings lit per pixel: they sample the slice
+            w, _, d = self.sea_image.extent
+            self.slice_pass.dispatch(cmd, (-(-w // SLICE_GROUP), -(-d // SLICE_GROUP), 1), s.slice_set)
         compute_to_draw_barrier(cmd)
 
     def _indirect(self, cmd, s: _Slot, region: int, count_index: int, slots: int) -> None:
@@ -362,12 +451,13 @@ class CloudRenderer(GpuObject):
         with ``flat=True``, the flat baseline instead of both), the rings, the objects, then the
         sky where nothing is and the background clouds."""
         s = self.slots[frame.slot]
+        clouds, far, ring_pipe, far_ring_pipe = self.sea(frame)
         if not frame.flat:
-            self.clouds.bind(cmd, s.set)
+            clouds.bind(cmd, s.set)
             bind_vertex_buffer(cmd, self.vbuf)
             bind_index_buffer(cmd, s.indices)
             self._indirect(cmd, s, 0, 0, self.near_max)
-        (self.flat if frame.flat else self.far).bind(cmd, s.set)
+        (self.flat if frame.flat else far).bind(cmd, s.set)
         bind_vertex_buffer(cmd, self.corner_vbuf)
         bind_index_buffer(cmd, s.indices)
         self._indirect(cmd, s, self.near_max, 1, 1)
@@ -376,8 +466,8 @@ class CloudRenderer(GpuObject):
         if levels > 1:
             bind_vertex_buffer(cmd, self.ring_vbuf)
             bind_index_buffer(cmd, self.ring_ibuf)
-            for pipe, region, count_index, n in ((self.ring_pipe, self.near_max + 1, 2, split - 1),
-                                                 (self.far_ring_pipe, self.near_max + 1 + self.ring_max, 3, levels - split)):
+            for pipe, region, count_index, n in ((ring_pipe, self.near_max + 1, 2, split - 1),
+                                                 (far_ring_pipe, self.near_max + 1 + self.ring_max, 3, levels - split)):
                 if n > 0:
                     pipe.bind(cmd, s.set)
                     self._indirect(cmd, s, region, count_index, n * self.block_max)
@@ -415,6 +505,7 @@ class CloudRenderer(GpuObject):
     def _before_close(self) -> None:
         self.clouds = self.far = self.ring_pipe = self.far_ring_pipe = self.sky = self.solid = self.solid_near = self.background = None
         self._by_layers = {}
+        self._culled = {}
 
 
 def record_frame(cmd, target, renderer: CloudRenderer, frame: Frame, *, stats=None) -> None:

@@ -138,7 +138,13 @@ def build_ring(half: int, block: int = RING_BLOCK) -> RingMesh:
         hole = (i >= dx - h // 2) & (i < dx + h // 2) & (j >= dz - h // 2) & (j < dz + h // 2)
         ci, cj = i[~hole], j[~hole]
         bi, bj = np.floor_divide(ci + h, block), np.floor_divide(cj + h, block)
-        order = np.lexsort((ci, cj, bi, bj))
+        # nearest the ring's centre (the camera) first, so the depth test rejects what a nearer
+        # hill hides before it is shaded: blocks by the square they lie on, then by angle (the
+        # blocks a view sees stay runs of consecutive ones), cells within a block likewise
+        bx, bz = (bi + 0.5) * block - h, (bj + 0.5) * block - h
+        cx, cz = ci + 0.5, cj + 0.5
+        order = np.lexsort((np.arctan2(cz, cx), np.maximum(np.abs(cx), np.abs(cz)), bi, bj,
+                            np.arctan2(bz, bx), np.maximum(np.abs(bx), np.abs(bz))))
         ci, cj, bi, bj = ci[order], cj[order], bi[order], bj[order]
         # corners (0,0) (1,0) (1,1) (0,1), triangles (0,1,2) (0,2,3): the 1 m level's diagonal,
         # so a fully morphed fine cell is the coarse cell's triangle or a degenerate one
