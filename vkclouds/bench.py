@@ -255,6 +255,8 @@ def bench_render(ctx, *, sizes=((1280, 720), (1920, 1080)), msaas=(1, 4), camera
                         frame = scene.prepare(cfg)
                         scene.submit(frame, stats=stats)
                         st = stats.results()
+                        # what the culling pass chose for this frame, read before other frames reuse the slot
+                        chosen = {"tessellated_patches": frame.near, "far_patches": frame.far, "ring_cells": frame.ring_cells}
                         gpu, wall = _median(times[False][0]), _median(times[False][1])
                         flat_gpu, flat_wall = _median(times[True][0]), _median(times[True][1])
                         extra = {}
@@ -271,8 +273,7 @@ def bench_render(ctx, *, sizes=((1280, 720), (1920, 1080)), msaas=(1, 4), camera
                             "fps": 1.0 / wall, "frame_ms": gpu * 1e3, "wall_ms": wall * 1e3, "cpu_ms": _median(cpu) * 1e3,
                             "flat_ms": flat_gpu * 1e3, "flat_wall_ms": flat_wall * 1e3, "flat_ratio": gpu / flat_gpu,
                             "tess_eval_invocations": st["tess_eval_invocations"], "primitives": st["clipping_invocations"],
-                            "tessellated_patches": frame.near, "far_patches": frame.far, "ring_cells": frame.ring_cells,
-                            "frames": frames, "empty_pass_ms": empty, **extra,
+                            **chosen, "frames": frames, "empty_pass_ms": empty, **extra,
                         })
                 finally:
                     scene.close()
