@@ -110,7 +110,8 @@ void layer_shading(vec3 p, vec3 first, float k, inout vec2 bend, inout float occ
     float w = band_px_weight(layer.w, distance(p, frame.camera_pos));
     // where the vertices' share is all (k = 0: the pixel level's inner part) or the layer has
     // faded out (w = 0), the lookup changes nothing: (the mean, no bend) gives the same light,
-    // and the fragments skip it (a fragment-stage branch; the vertex stages have none)
+    // so a GPU's fragments skip it there (a fragment-stage branch; the vertex stages have none,
+    // and lavapipe runs it masked)
     vec3 s = vec3(frame.noise_mean, 0.0, 0.0);
     // p is on the plane, so the volume's trilinear sample there is the slice's bilinear one
     vec3 uvw = p * 0.01 * frame.tiling * layer.x + frame.time * frame.scroll;
