@@ -4,31 +4,41 @@ driver can reject SPIR-V that glslang and spirv-val accepted."""
 
 from __future__ import annotations
 
+import contextlib
+
 from vkclouds.errors import VkcloudsError
 from vkclouds.gpu._vk import GpuObject, ffi, vk, vk_error_name
 from vkclouds.spirv_reflect import reflect
 
 
-def driver_check(ctx, code: bytes, label: str) -> list[str]:
-    """Problems the device or the validation layer reports for this module (empty = fine). What
-    it makes is owned by one throw-away GpuObject and destroyed before it returns."""
+@contextlib.contextmanager
+def _checking(ctx, label: str, problems: list[str], rejected: str):
+    """What a check makes is owned by one throw-away GpuObject, destroyed when the block ends; a
+    Vulkan error becomes ``rejected: ERROR`` in ``problems``, a VkcloudsError its message, and the
+    validation layer's messages of the block follow."""
     before = len(ctx.validation_messages)
-    problems: list[str] = []
-    owner = GpuObject(ctx, f"the driver check of {label}")
-    dev = ctx.device
+    owner = GpuObject(ctx, label)
     try:
-        info = vk.VkShaderModuleCreateInfo(codeSize=len(code), pCode=code)
-        module = owner.own("VkShaderModule", vk.vkCreateShaderModule(dev, info, None), lambda h: vk.vkDestroyShaderModule(dev, h, None))
-        refl = reflect(code)
-        if refl.stage == "comp":
-            _compute_pipeline(owner, module, refl)
+        yield owner
     except (vk.VkError, vk.VkException) as exc:
-        problems.append(f"the driver rejected it: {vk_error_name(exc)}")
+        problems.append(f"{rejected}: {vk_error_name(exc)}")
     except VkcloudsError as exc:
         problems.append(str(exc))
     finally:
         owner.close()
-    return problems + _validation_problems(ctx, before)
+    problems += _validation_problems(ctx, before)
+
+
+def driver_check(ctx, code: bytes, label: str) -> list[str]:
+    """Problems the device or the validation layer reports for this module (empty = fine). What
+    it makes is owned by one throw-away GpuObject and destroyed before it returns."""
+    problems: list[str] = []
+    with _checking(ctx, f"the driver check of {label}", problems, "the driver rejected it") as owner:
+        (module,) = _modules(owner, [code])
+        refl = reflect(code)
+        if refl.stage == "comp":
+            _compute_pipeline(owner, module, refl)
+    return problems
 
 
 def _validation_problems(ctx, before: int) -> list[str]:
@@ -138,12 +148,9 @@ def program_check(ctx, modules: dict[str, bytes], label: str) -> list[str]:
         interface,
     )
 
-    before = len(ctx.validation_messages)
     problems: list[str] = []
-    owner = GpuObject(ctx, f"the pipeline check of {label}")
     dev = ctx.device
-    keep = []
-    try:
+    with _checking(ctx, f"the pipeline check of {label}", problems, "the driver rejected the pipeline") as owner:
         order = [s for s in GRAPHICS_ORDER if s in modules]
         entry = ffi.new("char[]", b"main")
         stage_infos = [vk.VkPipelineShaderStageCreateInfo(stage=stage_bit(s), module=m, pName=entry)
@@ -199,21 +206,14 @@ def program_check(ctx, modules: dict[str, bytes], label: str) -> list[str]:
         blend = vk.VkPipelineColorBlendStateCreateInfo(attachmentCount=len(blends), pAttachments=blends or None)
         dyn_states = [vk.VK_DYNAMIC_STATE_VIEWPORT, vk.VK_DYNAMIC_STATE_SCISSOR]
         dynamic = vk.VkPipelineDynamicStateCreateInfo(dynamicStateCount=len(dyn_states), pDynamicStates=dyn_states)
-        keep += [stage_infos, attachments, refs, attrs, vbind, blends, dyn_states, entry]
         info = vk.VkGraphicsPipelineCreateInfo(
             stageCount=len(stage_infos), pStages=stage_infos, pVertexInputState=None if mesh else vertex_input,
             pInputAssemblyState=None if mesh else input_assembly,
             pTessellationState=tess_state, pViewportState=viewport, pRasterizationState=raster, pMultisampleState=multisample,
             pColorBlendState=blend, pDynamicState=dynamic, layout=layout, renderPass=render_pass, subpass=0)
+        # (the structs above, and what they point at, stay bound to locals until this call)
         owner.own("VkPipeline", vk.vkCreateGraphicsPipelines(dev, None, 1, [info], None)[0], lambda h: vk.vkDestroyPipeline(dev, h, None))
-    except (vk.VkError, vk.VkException) as exc:
-        problems.append(f"the driver rejected the pipeline: {vk_error_name(exc)}")
-    except VkcloudsError as exc:
-        problems.append(str(exc))
-    finally:
-        owner.close()
-        del keep
-    return problems + _validation_problems(ctx, before)
+    return problems
 
 
 HIT_STAGES = ("rchit", "rahit", "rint")
@@ -230,12 +230,9 @@ def ray_tracing_check(ctx, shaders: list[tuple[str, str, bytes]], label: str) ->
     general group, the rchit/rahit/rint shaders of one group name one hit group (procedural when
     it has an rint), a layout reflected from all of them, a recursion depth of 1. Needs a
     context with VK_KHR_ray_tracing_pipeline enabled."""
-    before = len(ctx.validation_messages)
     problems: list[str] = []
-    owner = GpuObject(ctx, f"the ray-tracing pipeline check of {label}")
     dev = ctx.device
-    keep = []
-    try:
+    with _checking(ctx, f"the ray-tracing pipeline check of {label}", problems, "the driver rejected the pipeline") as owner:
         entry = ffi.new("char[]", b"main")
         mods = _modules(owner, [code for _, _, code in shaders])
         stages = [vk.VkPipelineShaderStageCreateInfo(stage=stage_bit(st), module=m, pName=entry) for (st, _, _), m in zip(shaders, mods, strict=True)]
@@ -255,16 +252,8 @@ def ray_tracing_check(ctx, shaders: list[tuple[str, str, bytes]], label: str) ->
                 closestHitShader=found.get("rchit", unused), anyHitShader=found.get("rahit", unused),
                 intersectionShader=found.get("rint", unused)))
         layout = _layout_of(owner, [(st, code) for st, _, code in shaders])
-        keep += [stages, groups, entry]
         info = vk.VkRayTracingPipelineCreateInfoKHR(sType=RT_PIPELINE_CREATE_INFO, stageCount=len(stages), pStages=stages, groupCount=len(groups), pGroups=groups,
                                                     maxPipelineRayRecursionDepth=1, layout=layout)
         create = vk.vkGetDeviceProcAddr(dev, "vkCreateRayTracingPipelinesKHR")
         owner.own("VkPipeline", create(dev, None, None, 1, [info], None)[0], lambda h: vk.vkDestroyPipeline(dev, h, None))
-    except (vk.VkError, vk.VkException) as exc:
-        problems.append(f"the driver rejected the pipeline: {vk_error_name(exc)}")
-    except VkcloudsError as exc:
-        problems.append(str(exc))
-    finally:
-        owner.close()
-        del keep
-    return problems + _validation_problems(ctx, before)
+    return problems
