@@ -217,7 +217,7 @@ class CloudRenderer(GpuObject):
         self.cull = self.slice_pass = None
         self._by_layers: dict[int, tuple] = {}
         self.face_culling = face_culling
-        self._culled: dict[tuple[int, str], tuple] = {}  # (layers, cull mode) -> the sea's four pipelines, built on first use
+        self._culled: dict[tuple[int, str], tuple] = {}  # (layers, cull mode) -> the far-patch and ring pipelines culling those faces, built on first use
         try:
             # the first channel with its tangent and binormal differences, one tap a layer
             texels = sea_texels(volume)
