@@ -310,7 +310,7 @@ def test_full_disk_leaves_nothing_and_fails(small_disk):
 
 
 # ---------------------------------------------------------------- signals and stale temp files
-@pytest.mark.parametrize("sig,status", [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
+@pytest.mark.parametrize("sig,status", [(signal.SIGTERM, 143), (signal.SIGINT, 130), (signal.SIGHUP, 129)])
 def test_signal_during_a_video_removes_the_temp_file(tmp_path, sig, status):
     out = tmp_path / "a.mp4"
     proc = subprocess.Popen([sys.executable, "-m", "vkclouds", "capture", "-o", str(out), "--frames", "100000", *SMALL],
@@ -322,7 +322,8 @@ def test_signal_during_a_video_removes_the_temp_file(tmp_path, sig, status):
     proc.send_signal(sig)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == status, err
-    assert [ln for ln in err.splitlines() if ln.strip()] == [f"vkclouds: {'terminated' if sig == signal.SIGTERM else 'interrupted'}"]
+    word = {signal.SIGTERM: "terminated", signal.SIGINT: "interrupted", signal.SIGHUP: "hung up"}[sig]
+    assert [ln for ln in err.splitlines() if ln.strip()] == [f"vkclouds: {word}"]
     assert [p.name for p in tmp_path.iterdir() if p.name != "cache"] == []
 
 
@@ -337,7 +338,8 @@ def test_stale_temp_files_are_swept(tmp_path):
     for p in (old, older_style, foreign):
         os.utime(p, (hour_ago, hour_ago))
     assert run_cli("capture", "-o", tmp_path / "c.png", *SMALL).returncode == 0
-    assert sorted(p.name for p in tmp_path.iterdir() if p.name != "cache") == sorted([fresh.name, foreign.name, "c.png"])
+    # only our own marker is swept: a `.NAME.XXXXXXXX.tmp` may be another program's
+    assert sorted(p.name for p in tmp_path.iterdir() if p.name != "cache") == sorted([fresh.name, foreign.name, older_style.name, "c.png"])
 
 
 # ---------------------------------------------------------------- the noise cache verifies everything

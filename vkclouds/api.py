@@ -11,11 +11,12 @@ ConfigError for a bad parameter, NoVulkanDriver, ...).
 
 from __future__ import annotations
 
+import contextlib
 from dataclasses import replace
 
 import numpy as np
 
-from vkclouds.errors import ConfigError
+from vkclouds.errors import ConfigError, RendererClosed
 
 __all__ = ["Renderer", "render", "noise", "list_presets", "load_preset", "params"]
 
@@ -66,7 +67,12 @@ def _config(preset, overrides, width, height, msaa, time, camera, look_at, yaw, 
 class Renderer:
     """One Vulkan context, noise volume and renderer for many frames of one size and sample
     count. ``render()`` takes per-frame time, camera and overrides (a changed noise, size or
-    plane radius needs a new Renderer)."""
+    plane radius needs a new Renderer).
+
+    Thread-safe: ``render()``, ``render_config()`` and ``close()`` may be called from any thread.
+    Frames are rendered one at a time (a lock of the Vulkan context, shared by every Renderer
+    on that context), so two threads get the right pixels each but no speed-up; ``close()``
+    waits for a frame in progress. Any use after ``close()`` raises RendererClosed."""
 
     def __init__(self, *, preset=None, overrides: dict | None = None, width: int | None = None, height: int | None = None,
                  msaa: int | None = None, camera=None, look_at=None, yaw=None, pitch=None, gpu: str | None = None,
@@ -78,7 +84,9 @@ class Renderer:
 
         self.cfg = _config(preset, overrides, width, height, msaa, None, camera, look_at, yaw, pitch)
         self._own_ctx = ctx is None
+        self.scene = None
         self.ctx = Context(validation=validation, gpu=gpu) if ctx is None else ctx
+        self._lock = self.ctx.lock
         try:
             self.cfg = self.cfg.validate(self.ctx.limits.maxImageDimension2D)
             self.scene = Scene.open(self.ctx, self.cfg, use_cache=use_cache)
@@ -89,16 +97,28 @@ class Renderer:
 
     @property
     def device(self) -> str:
-        return self.ctx.device_name
+        with self._lock:
+            return self._open().ctx.device_name
+
+    def _open(self) -> Renderer:
+        if self.scene is None:
+            raise RendererClosed("this vkclouds.Renderer is closed: make a new one (or render inside its with block)")
+        return self
 
     def render(self, time: float | None = None, *, camera=None, look_at=None, yaw=None, pitch=None,
                overrides: dict | None = None) -> np.ndarray:
         """One frame as an (height, width, 4) uint8 sRGB array."""
-        cfg = _config(self.cfg, overrides, None, None, None, time, camera, look_at, yaw, pitch)
-        return self.render_config(cfg)
+        with self._lock:
+            cfg = _config(self._open().cfg, overrides, None, None, None, time, camera, look_at, yaw, pitch)
+            return self.render_config(cfg)
 
     def render_config(self, cfg) -> np.ndarray:
         """One frame of a whole Config (of this Renderer's size, msaa, radius, noise and objects)."""
+        with self._lock:
+            self._open()
+            return self._render_config(cfg)
+
+    def _render_config(self, cfg) -> np.ndarray:
         fixed = (cfg.render.width, cfg.render.height, cfg.render.msaa, cfg.clouds.radius, cfg.clouds.chunk, cfg.noise, cfg.objects)
         if fixed != (self.cfg.render.width, self.cfg.render.height, self.cfg.render.msaa, self.cfg.clouds.radius, self.cfg.clouds.chunk,
                      self.cfg.noise, self.cfg.objects):
@@ -106,27 +126,26 @@ class Renderer:
         return self.scene.render(cfg).copy()
 
     def close(self) -> None:
-        if getattr(self, "scene", None) is not None:
-            self.scene.close()
-            self.scene = None
-        if getattr(self, "ctx", None) is not None:
-            if self._own_ctx:
-                self.ctx.close()
-            self.ctx = None
+        """Free the GPU resources (and the context, if this Renderer made it); idempotent. Waits
+        for a frame another thread is rendering."""
+        self._close(check=True)
+
+    def _close(self, check: bool) -> None:
+        lock = getattr(self, "_lock", None)
+        with lock if lock is not None else contextlib.nullcontext():
+            if getattr(self, "scene", None) is not None:
+                self.scene.close()
+                self.scene = None
+            if getattr(self, "ctx", None) is not None:
+                if self._own_ctx:
+                    self.ctx.close(check=check)
+                self.ctx = None
 
     def __enter__(self):
         return self
 
     def __exit__(self, exc_type, exc, tb):
-        if exc_type is None:
-            self.close()
-        else:  # keep the original error; still free everything
-            if self.scene is not None:
-                self.scene.close()
-                self.scene = None
-            if self._own_ctx and self.ctx is not None:
-                self.ctx.close(check=False)
-            self.ctx = None
+        self._close(check=exc_type is None)  # after an error, keep the original one; still free everything
 
 
 def render(*, width: int = 1280, height: int = 720, time: float = 0.0, msaa: int | None = None, preset=None,

@@ -192,48 +192,61 @@ def parse_shard(text: str | None, count: int | None = None, env=None) -> tuple[i
     return i, n
 
 
-def shard_frames(frames: int, shard: tuple[int, int] | None, pattern: str | None = None) -> tuple[list[int], int]:
+def shard_frames(frames: int, shard: tuple[int, int] | None, pattern: str | None = None,
+                 size: tuple[int, int] | None = None) -> tuple[list[int], int]:
     """The global frame numbers this shard renders (every N-th, from its index: shards take
-    equal shares of any stretch of the animation) less those whose image is already complete
-    (so a shard resumes); and how many were skipped."""
-    from vkclouds.writers import complete_image, sequence_path
+    equal shares of any stretch of the animation) less those whose image is already complete at
+    ``size`` (so a shard resumes); and how many were skipped. A frame's name that is a FIFO, a
+    device or a folder is an OutputError (it would block or could never be replaced)."""
+    from vkclouds.errors import OutputError
+    from vkclouds.writers import complete_image, regular_file_problem, sequence_path
 
     mine = list(range(frames)) if shard is None else list(range(shard[0], frames, shard[1]))
     if pattern is None:
         return mine, 0
-    todo = [i for i in mine if not complete_image(sequence_path(pattern, i))]
+    todo = []
+    for i in mine:
+        path = sequence_path(pattern, i)
+        what = regular_file_problem(path)
+        if what is not None:
+            raise OutputError(f"cannot write frame {i} to {path}: it is {what}; remove it or choose another pattern")
+        if not complete_image(path, size):
+            todo.append(i)
     return todo, len(mine) - len(todo)
 
 
-def encode(pattern: str, output: str, fps: float) -> int:
-    """Join the image sequence ``pattern`` (frames 0, 1, ... until the first missing one) into a
-    GIF or video at ``fps``; returns the frame count."""
-    import os
-
+def encode(pattern: str, output: str, fps: float, allow_gaps: bool = False) -> int:
+    """Join the image sequence ``pattern`` (every frame from 0 to the highest number found) into a
+    GIF or video at ``fps``; returns the frame count. A missing frame is a ConfigError naming it,
+    unless ``allow_gaps`` (then the frames there are are joined in order)."""
     from vkclouds.errors import ConfigError
-    from vkclouds.writers import AnimationWriter, check_sequence_pattern, is_sequence_pattern, read_image, sequence_path
+    from vkclouds.writers import AnimationWriter, check_sequence_pattern, is_sequence_pattern, read_image, sequence_frames, sequence_path
 
     if not is_sequence_pattern(pattern):
         raise ConfigError(f"encode wants a sequence pattern with the frame number, like f_%04d.png, got {pattern!r}")
-    check_sequence_pattern(pattern)
-    frames = 0
-    while os.path.exists(sequence_path(pattern, frames)):
-        frames += 1
-    if frames == 0:
+    check_sequence_pattern(pattern, writable=False)  # an input: its folder may be read-only
+    numbers = sequence_frames(pattern)
+    if not numbers:
         raise ConfigError(f"encode: no frames: {sequence_path(pattern, 0)} does not exist")
-    first = read_image(sequence_path(pattern, 0))
-    writer = AnimationWriter(output, fps, frames, (first.shape[1], first.shape[0]))
+    missing = sorted(set(range(numbers[-1] + 1)) - set(numbers))
+    if missing and not allow_gaps:
+        names = ", ".join(sequence_path(pattern, i) for i in missing[:3]) + (f" and {len(missing) - 3} more" if len(missing) > 3 else "")
+        raise ConfigError(f"encode: {len(missing)} of frames 0..{numbers[-1]} missing ({names}): render them "
+                          f"(a sharded or resumed capture fills them in) or pass --allow-gaps")
+    paths = [sequence_path(pattern, i) for i in numbers]
+    first = read_image(paths[0])
+    writer = AnimationWriter(output, fps, len(paths), (first.shape[1], first.shape[0]))
     if writer.kind == "sequence":
         raise ConfigError(f"encode writes a .gif or a video, not another sequence: {output}")
     from vkclouds.progress import progress
 
     with writer:
-        for i in progress(range(frames), total=frames, desc="encoding", unit="frame"):
-            img = first if i == 0 else read_image(sequence_path(pattern, i))
+        for i, path in enumerate(progress(paths, total=len(paths), desc="encoding", unit="frame")):
+            img = first if i == 0 else read_image(path)
             if img.shape != first.shape:
-                raise ConfigError(f"encode: {sequence_path(pattern, i)} is {img.shape[1]}x{img.shape[0]}, frame 0 is {first.shape[1]}x{first.shape[0]}")
+                raise ConfigError(f"encode: {path} is {img.shape[1]}x{img.shape[0]}, {paths[0]} is {first.shape[1]}x{first.shape[0]}")
             writer.add(img)
-    return frames
+    return len(paths)
 
 
 # ---------------------------------------------------------------- skyboxes

@@ -20,9 +20,12 @@ Output formats (vkclouds/shaderreport.py): text, json, github, sarif, junit."""
 from __future__ import annotations
 
 import base64
+import binascii
+import contextlib
 import hashlib
 import itertools
 import json
+import math
 import os
 import tempfile
 import tomllib
@@ -48,9 +51,12 @@ from vkclouds.shadertools import (
     scan_includes,
     spirv_val,
     stage_of,
+    stop_tools,
     tool,
+    tools_may_run,
 )
 
+MAX_VARIANTS = 4096  # combinations of one file's variants matrix (each is a glslangValidator run)
 CHECKER_VERSION = "2"  # part of every cache key: a change to what a check does invalidates them
 EXIT_OK, EXIT_ERRORS = 0, 1  # (2, bad usage, is every VkcloudsError's exit status in vkclouds/cli.py)
 CONFIG_KEYS = {"include", "defines", "target-env", "variants"}
@@ -152,6 +158,11 @@ def variants_for(cfg: CheckConfig, path: Path) -> list[tuple]:
     if not matrix:
         return [()]
     names = list(matrix)
+    count = math.prod(len(matrix[n]) for n in names)
+    if count > MAX_VARIANTS:
+        sizes = " x ".join(f"{len(matrix[n])} ({n})" for n in names)
+        raise ConfigError(f"check-shaders: the variants matrix for {rel} has {count:,} combinations ({sizes}); "
+                          f"at most {MAX_VARIANTS:,} are checked: split it, or name fewer values")
     return [tuple(zip(names, combo, strict=True)) for combo in itertools.product(*(matrix[n] for n in names))]
 
 
@@ -210,6 +221,8 @@ class Job:
     cached: bool = False
     not_checked: str | None = None  # why the device did not check it
     includes: object = None  # scan_includes(), once the cache key is made
+    compiled: bool = False  # glslangValidator and spirv-val have run
+    finished: bool = False  # every check of this file and variant is done (an interrupted run reports these)
 
     @property
     def ok(self) -> bool:
@@ -231,6 +244,7 @@ class Report:
     note: str | None = None
     cached: int = 0
     target_env: str = TARGET_ENV
+    unfinished: int = 0  # files (and variants) an interrupted run did not get to
 
     @property
     def failed(self) -> list:
@@ -262,6 +276,9 @@ class Report:
         if self.cached:
             parts.append(f"{self.cached} from the cache")
         tail = "; ".join(parts)
+        if self.unfinished:
+            return (f"check-shaders: INTERRUPTED after {len(self.jobs)} {unit}, {len(self.failed)} with errors; "
+                    f"{self.unfinished} not checked ({self.target_env}; {tail})")
         if self.failed:
             return f"check-shaders: FAIL, {len(self.failed)} of {len(self.jobs)} {unit} have errors ({self.target_env}; {tail})"
         return f"check-shaders: OK, all {len(self.jobs)} {unit} compile, validate and link ({self.target_env}; {tail})"
@@ -287,7 +304,10 @@ def job_key(job: Job, env: str, tools: str, device: str) -> str:
     h = hashlib.sha256()
     for part in (CHECKER_VERSION, tools, env, device, job.stage, "\0".join(job.defines), "\0".join(map(str, job.include_dirs))):
         h.update(part.encode() + b"\1")
-    h.update(job.path.read_bytes())
+    try:
+        h.update(job.path.read_bytes())
+    except OSError:
+        return ""  # unreadable now: _compile_job reports it, and nothing is cached for it
     job.includes = scan_includes(job.path, job.include_dirs)
     for f in job.includes.files:
         h.update(str(f).encode() + b"\1")
@@ -298,10 +318,28 @@ def job_key(job: Job, env: str, tools: str, device: str) -> str:
     return h.hexdigest()
 
 
-def _cache_get(root: Path, key: str) -> dict | None:
+def _cache_get(root: Path, key: str, kind: str = "job") -> dict | None:
+    """A cache entry, verified: a file's (diagnostics, SPIR-V, not_checked) or a program's
+    (problems); None for a miss or an entry that is damaged (it is then written anew)."""
+    if not key:
+        return None
     try:
-        return json.loads((root / key[:2] / f"{key}.json").read_text())
-    except (OSError, ValueError):
+        entry = json.loads((root / key[:2] / f"{key}.json").read_text())
+        if kind == "program":
+            if not (isinstance(entry["problems"], list) and all(isinstance(p, str) for p in entry["problems"])):
+                return None
+            return entry
+        entry["diagnostics"] = [Diagnostic(**d) for d in entry["diagnostics"]]
+        if not all(isinstance(d.path, str) and isinstance(d.line, int) and isinstance(d.message, str) for d in entry["diagnostics"]):
+            return None
+        spirv = entry.get("spirv")
+        entry["spirv"] = base64.b64decode(spirv, validate=True) if spirv else None
+        if entry["spirv"] is not None and entry["spirv"][:4] != b"\x03\x02\x23\x07":  # SPIR-V's magic number
+            return None
+        if not isinstance(entry.get("not_checked"), str | None):
+            return None
+        return entry
+    except (OSError, ValueError, KeyError, TypeError, AttributeError, binascii.Error):
         return None
 
 
@@ -315,11 +353,15 @@ def _cache_put_raw(root: Path, key: str, entry: dict) -> None:
     try:
         d.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(dir=d, prefix=".tmp-")
+    except OSError:  # a read-only cache only costs the next run its speed
+        return
+    try:
         with os.fdopen(fd, "w") as f:
             json.dump(entry, f)
         os.replace(tmp, d / f"{key}.json")
-    except OSError:  # a read-only cache only costs the next run its speed
-        pass
+    except OSError:  # a full disk: no half entry, no temp file left
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
 
 
 # ------------------------------------------------------------------------------------ checks
@@ -476,42 +518,77 @@ def check_shaders(paths, *, include_dirs=(), defines=(), use_device: bool = True
         except VkcloudsError as exc:
             report.note = f"driver checks skipped: {exc}"
     try:
-        tools = tool_versions()
-        root = cache_root() if use_cache else None
-        todo = []
+        _run_checks(report, work, env, ctx, device_id, jobs, use_cache, use_device, progress)
+    except BaseException as exc:
+        if isinstance(exc, Exception):
+            raise
+        # Ctrl-C or SIGTERM: what was finished is reported (the CLI prints it, then exits 130/143)
         for j in work:
-            j.key = job_key(j, env, tools, device_id)
-            hit = _cache_get(root, j.key) if root else None
-            if hit is not None:
-                j.diagnostics = [Diagnostic(**d) for d in hit["diagnostics"]]
-                j.spirv = base64.b64decode(hit["spirv"]) if hit.get("spirv") else None
-                j.not_checked = hit.get("not_checked")
-                j.cached = True
-            else:
-                todo.append(j)
-        report.cached = len(work) - len(todo)
-        with tempfile.TemporaryDirectory(prefix="vkclouds-check-") as tmp:
-            workers = max(1, jobs or os.cpu_count() or 1)
-            from vkclouds.progress import progress as bar
-
-            with ThreadPoolExecutor(max_workers=workers) as pool:
-                futures = [pool.submit(_compile_job, j, env, Path(tmp), i) for i, j in enumerate(todo)]
-                for f in (bar(futures, total=len(futures), desc="shaders", unit="file") if progress else futures):
-                    f.result()
-        for j in todo:
-            if ctx is not None and j.ok and j.spirv:
-                _device_job(j, ctx)
-            if root:
-                _cache_put(root, j.key, j)
-        programs = link_programs(work)
-        report.programs = len(programs)
-        if use_device:
-            report.pipelines = _device_pipelines(work, programs, ctx, root)
+            if j.compiled and not j.finished and j.ok:
+                j.not_checked = "not checked on the device: the run was stopped first"
+        done = [j for j in work if j.finished or j.compiled]
+        report.jobs, report.unfinished = done, len(work) - len(done)
+        exc.report = report
+        raise
     finally:
         if ctx is not None:
             ctx.close(check=False)
     report.jobs = work
     return report
+
+
+def _run_checks(report: Report, work: list, env: str, ctx, device_id: str, jobs: int | None, use_cache: bool, use_device: bool,
+                progress: bool) -> None:
+    """Compile (in parallel), check on the device, link and build pipelines; fills ``report`` and
+    each job of ``work``, whose ``finished`` says how far an interrupted run got."""
+    tools = tool_versions()
+    root = cache_root() if use_cache else None
+    todo = []
+    for j in work:
+        j.key = job_key(j, env, tools, device_id)
+        hit = _cache_get(root, j.key) if root else None
+        if hit is not None:
+            j.diagnostics, j.spirv = hit["diagnostics"], hit["spirv"]
+            j.not_checked = hit.get("not_checked")
+            j.cached = j.finished = True
+        else:
+            todo.append(j)
+    report.cached = len(work) - len(todo)
+    with tempfile.TemporaryDirectory(prefix="vkclouds-check-") as tmp:
+        workers = max(1, jobs or os.cpu_count() or 1)
+        from vkclouds.progress import progress as bar
+
+        def compile_one(j: Job, i: int) -> None:
+            _compile_job(j, env, Path(tmp), i)
+            j.compiled = True
+            j.finished = ctx is None  # with a device, it is finished once the device has seen it
+
+        pool = ThreadPoolExecutor(max_workers=workers)
+        tools_may_run()
+        try:
+            futures = [pool.submit(compile_one, j, i) for i, j in enumerate(todo)]
+            for f in (bar(futures, total=len(futures), desc="shaders", unit="file") if progress else futures):
+                f.result()
+            pool.shutdown()
+        except BaseException:
+            # Ctrl-C, SIGTERM or a bug: drop the queue and kill the tool runs in flight, so the
+            # workers end now rather than after every queued file
+            pool.shutdown(wait=False, cancel_futures=True)
+            stop_tools()
+            pool.shutdown(wait=True)
+            raise
+        finally:
+            tools_may_run()
+    for j in todo:
+        if ctx is not None and j.ok and j.spirv:
+            _device_job(j, ctx)
+        j.finished = True
+        if root and j.key:
+            _cache_put(root, j.key, j)
+    programs = link_programs(work)
+    report.programs = len(programs)
+    if use_device:
+        report.pipelines = _device_pipelines(work, programs, ctx, root)
 
 
 def ray_tracing_groups(jobs: list) -> list[list]:
@@ -552,7 +629,7 @@ def _device_pipelines(work: list, programs: list[dict], ctx, root: Path | None) 
         names = "+".join(j.path.name for j in stages)
         tag = f"[{first.label}] " if first.label else ""
         key = hashlib.sha256((f"{kind} program\1" + "\1".join(sorted(j.key for j in stages))).encode()).hexdigest()
-        hit = _cache_get(root, key) if root else None
+        hit = _cache_get(root, key, "program") if root else None
         if hit is not None:
             problems = hit["problems"]
         elif ctx is None:

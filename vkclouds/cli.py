@@ -174,13 +174,25 @@ def cmd_presets(args) -> int:
 
 def cmd_check_shaders(args) -> int:
     from vkclouds.checkshaders import EXIT_ERRORS, EXIT_OK, check_shaders, load_config
+
+    fmt = "json" if args.json else args.format
+    try:
+        report = check_shaders(args.paths, include_dirs=args.include, defines=args.define, use_device=not args.no_device, gpu=args.gpu,
+                               stage=args.stage, target_env=args.target_env, jobs=args.jobs, use_cache=not args.no_cache,
+                               config=load_config(args.config), progress=args.format == "text")
+    except (KeyboardInterrupt, Terminated) as exc:  # stopped: what was finished, then exit 130/143 (main)
+        partial = getattr(exc, "report", None)
+        if partial is not None:
+            _write_report(partial, fmt)
+        raise
+    status = EXIT_ERRORS if report.failed else EXIT_OK
+    _write_report(report, fmt)
+    return status
+
+
+def _write_report(report, fmt: str) -> None:
     from vkclouds.shaderreport import WRITERS
 
-    report = check_shaders(args.paths, include_dirs=args.include, defines=args.define, use_device=not args.no_device, gpu=args.gpu,
-                           stage=args.stage, target_env=args.target_env, jobs=args.jobs, use_cache=not args.no_cache,
-                           config=load_config(args.config), progress=args.format == "text")
-    fmt = "json" if args.json else args.format
-    status = EXIT_ERRORS if report.failed else EXIT_OK
     try:
         if report.note:
             _stderr(f"check-shaders: {report.note}")
@@ -190,7 +202,6 @@ def cmd_check_shaders(args) -> int:
     except BrokenPipeError:  # `check-shaders ... | head`: the reader has gone; end quietly
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
-    return status
 
 
 def _vec3(text: str, what: str) -> tuple[float, float, float]:
@@ -279,11 +290,13 @@ def cmd_capture(args) -> int:
         if shard is not None and writer.kind != "sequence":
             raise ConfigError(f"a sharded render writes an image sequence (like f_%04d.png), not {writer.kind}; "
                               f"join the frames with vkclouds encode afterwards")
-        todo, skipped = capture.shard_frames(frames, shard, args.output if writer.kind == "sequence" else None)
+        todo, skipped = capture.shard_frames(frames, shard, args.output if writer.kind == "sequence" else None,
+                                             (cfg.render.width, cfg.render.height))
         with _context(args) as ctx:
             done = capture.animation(ctx, cfg, writer, frames, args.fps, use_cache=not args.no_cache, indices=todo)
         r = cfg.render
-        share = f", shard {shard[0]}/{shard[1]}: rendered {done}, {skipped} already complete" if shard or skipped else ""
+        share = f", shard {shard[0]}/{shard[1]}" if shard else ""
+        share += f": rendered {done}, {skipped} already complete" if shard or skipped else ""
         print(f"{args.output}: {frames} frames at {args.fps:g} fps ({writer.kind}){share}, {r.width}x{r.height}, {r.msaa}x MSAA, "
               f"t = {r.time:g} .. {r.time + (frames - 1) / args.fps:g} s, {time.perf_counter() - t0:.2f} s")
         return 0
@@ -301,7 +314,7 @@ def cmd_encode(args) -> int:
     from vkclouds import capture
 
     t0 = time.perf_counter()
-    frames = capture.encode(args.pattern, args.output, args.fps)
+    frames = capture.encode(args.pattern, args.output, args.fps, allow_gaps=args.allow_gaps)
     print(f"{args.output}: {frames} frames of {args.pattern} at {args.fps:g} fps, {time.perf_counter() - t0:.2f} s")
     return 0
 
@@ -506,6 +519,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("pattern", help="the sequence, like f_%%04d.png or f_{frame:04d}.png")
     p.add_argument("-o", "--output", required=True, metavar="PATH", help=".gif, .mp4, .webm, .mkv or .mov")
     p.add_argument("--fps", type=number(0, 240, lo_open=True), default=30.0, help="frames per second (default 30)")
+    p.add_argument("--allow-gaps", action="store_true", help="join the frames there are when some are missing (default: refuse, naming them)")
     p.set_defaults(func=cmd_encode)
 
     p = sub.add_parser("view", parents=[common], help="open the interactive viewer window",
@@ -582,12 +596,20 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 class Terminated(BaseException):
-    """SIGTERM, raised in the main thread so that every ``finally`` (temp files, ffmpeg, GPU
-    objects) runs as for Ctrl-C."""
+    """SIGTERM (or SIGHUP: the terminal went away), raised in the main thread so that every
+    ``finally`` (temp files, ffmpeg, GPU objects) runs as for Ctrl-C; exit 128 + the signal."""
+
+    def __init__(self, signum: int = signal.SIGTERM):
+        super().__init__(signum)
+        self.status = 128 + int(signum)
+        self.word = "hung up" if signum == signal.SIGHUP else "terminated"
 
 
 def _on_sigterm(signum, frame):
-    raise Terminated()
+    raise Terminated(signum)
+
+
+_STOP_SIGNALS = (signal.SIGTERM, signal.SIGHUP)
 
 
 def _stderr(line: str) -> None:
@@ -612,7 +634,11 @@ def main(argv=None) -> int:
 
     set_quiet(args.quiet)
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.WARNING, format="vkclouds: %(levelname)s: %(message)s")
-    previous = signal.signal(signal.SIGTERM, _on_sigterm) if threading.current_thread() is threading.main_thread() else None
+    previous = {}
+    if threading.current_thread() is threading.main_thread():
+        for sig in _STOP_SIGNALS:
+            if signal.getsignal(sig) != signal.SIG_IGN:  # nohup's SIGHUP stays ignored
+                previous[sig] = signal.signal(sig, _on_sigterm)
     try:
         return args.func(args)
     except VkcloudsError as exc:
@@ -621,9 +647,9 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         _stderr("vkclouds: interrupted")
         return 130
-    except Terminated:
-        _stderr("vkclouds: terminated")
-        return 143
+    except Terminated as exc:
+        _stderr(f"vkclouds: {exc.word}")
+        return exc.status
     except BrokenPipeError:
         # the reader went away (`vkclouds ... | head`): not an error of ours; keep Python from
         # complaining again when it flushes stdout at exit
@@ -636,5 +662,5 @@ def main(argv=None) -> int:
         _stderr(f"vkclouds: internal error: {type(exc).__name__}: {exc} (run with -v for the traceback)")
         return 1
     finally:
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)

@@ -39,6 +39,10 @@ class UsageError(ConfigError):
     """The command line itself is wrong (unknown option, missing argument, bad number)."""
 
 
+class RendererClosed(VkcloudsError):
+    """A vkclouds.Renderer was used after close() (or after its ``with`` block)."""
+
+
 class OutputError(VkcloudsError):
     """A file could not be written (unwritable path, full disk...)."""
 

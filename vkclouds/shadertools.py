@@ -6,10 +6,12 @@ validation step users run in their CI). It runs the external tools; it never imp
 
 from __future__ import annotations
 
+import contextlib
 import re
 import shutil
 import subprocess
 import tempfile
+import threading
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -55,12 +57,50 @@ class ToolRun:
     failure: str | None = None  # why the run did not finish normally, in words
 
 
+class ToolsStopped(Exception):
+    """stop_tools() was called: a run in a worker thread ends at once (check-shaders on Ctrl-C)."""
+
+
+_RUNNING: set[subprocess.Popen] = set()
+_RUNNING_LOCK = threading.Lock()
+_STOPPING = threading.Event()
+
+
+def stop_tools() -> None:
+    """Kill every tool run in progress and refuse new ones until tools_may_run(): what an
+    interrupted check-shaders does so that its worker threads end within a second."""
+    with _RUNNING_LOCK:
+        _STOPPING.set()
+        for proc in _RUNNING:
+            with contextlib.suppress(OSError):
+                proc.kill()
+
+
+def tools_may_run() -> None:
+    _STOPPING.clear()
+
+
 def run_tool(cmd: list[str], timeout_s: float = TOOL_TIMEOUT_S) -> ToolRun:
-    """Run an external tool with a time and memory bound; never raises for what the tool does."""
+    """Run an external tool with a time and memory bound; never raises for what the tool does
+    (ToolsStopped once stop_tools() is called)."""
     # the memory limit is set on the child right after it starts (resource.prlimit) rather than
     # in a preexec_fn, which would rule out posix_spawn: a fork of this process per tool run costs
     # a check-shaders run of hundreds of files more than the checks themselves
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL)
+    with _RUNNING_LOCK:
+        if _STOPPING.is_set():
+            raise ToolsStopped()
+        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL)
+        _RUNNING.add(proc)
+    try:
+        return _wait_tool(proc, cmd, timeout_s)
+    finally:
+        with _RUNNING_LOCK:
+            _RUNNING.discard(proc)
+        if _STOPPING.is_set():
+            raise ToolsStopped()
+
+
+def _wait_tool(proc: subprocess.Popen, cmd: list[str], timeout_s: float) -> ToolRun:
     try:
         import resource
 

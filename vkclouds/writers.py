@@ -36,7 +36,7 @@ KIND_WORDS = {"still": "an image", "animation": "an animation", "noise": "a nois
 
 # .NAME.XXXXXXXX.vkclouds-tmp: ours alone; (.NAME.XXXXXXXX.tmp[.ext] is what earlier versions left)
 TEMP_SUFFIX = ".vkclouds-tmp"
-_TEMP_RE = re.compile(r"^\..*\.[A-Za-z0-9_]{8}(\.vkclouds-tmp|\.tmp(\.[A-Za-z0-9]{1,5})?)$")
+_TEMP_RE = re.compile(r"^\..*\.[A-Za-z0-9_]{8}\.vkclouds-tmp$")  # ours alone: other programs' temp files are theirs
 STALE_AFTER_S = 3600.0
 _swept: set[str] = set()
 _FILE_KINDS = ((stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"), (stat.S_ISFIFO, "a FIFO"),
@@ -295,10 +295,39 @@ def sequence_path(pattern: str, i: int) -> str:
     return pattern.format(frame=i) if "{" in pattern else pattern % i
 
 
-def check_sequence_pattern(pattern: str, frames: int = 1, kind: str | None = "still") -> None:
+def sequence_frames(pattern: str) -> list[int]:
+    """The frame numbers whose files exist for ``pattern`` (a checked sequence pattern), sorted:
+    the folder is listed once and each name that fits the pattern is parsed back."""
+    text = str(pattern)
+    folder, name = os.path.split(text)
+    if "{" in name:
+        parts = [re.escape(lit) + ("" if field is None else r"(\d+)") for lit, field, _, _ in string.Formatter().parse(name)]
+    else:
+        parts = [r"(\d+)" if _PERCENT_RE.fullmatch(tok) else re.escape(tok.replace("%%", "%"))
+                 for tok in re.split(r"(%%|%0?\d{0,2}d)", name) if tok]
+    rx = re.compile("".join(parts) + "$")
+    try:
+        names = os.listdir(folder or ".")
+    except OSError as exc:
+        raise OutputError(f"cannot list {folder or '.'} for {text}: {exc.strerror or exc}") from None
+    found = set()
+    for n in names:
+        m = rx.match(n)
+        if m and sequence_path(text, int(m.group(1))) == os.path.join(folder, n):
+            found.add(int(m.group(1)))
+    return sorted(found)
+
+
+def _decimal(text: str) -> int | None:
+    text = text.strip()
+    return int(text) if text.isascii() and text.isdigit() else None
+
+
+def check_sequence_pattern(pattern: str, frames: int = 1, kind: str | None = "still", writable: bool = True) -> None:
     """OutputError unless ``pattern`` holds exactly one frame number ({frame}, {frame:04d} or
-    %04d, nothing else to fill in), names a ``kind`` format (still by default; None: any) and
-    gives writable names for frame 0 and for the last frame."""
+    %04d, nothing else to fill in), names a ``kind`` format (still by default; None: any) and,
+    with ``writable`` (an output, not an input), gives writable names for frame 0 and for the
+    last frame."""
     text = str(pattern)
     bad = f"bad sequence pattern {text!r}: "
     if "{" in text:
@@ -312,6 +341,10 @@ def check_sequence_pattern(pattern: str, frames: int = 1, kind: str | None = "st
             names = [text.format(frame=i) for i in (0, 1)]
         except (ValueError, TypeError, KeyError, IndexError) as exc:
             raise OutputError(bad + f"{exc} (use {{frame}} or {{frame:04d}})") from None
+        _, spec, conv = fields[0]
+        field = "{frame" + (f"!{conv}" if conv else "") + (f":{spec}" if spec else "") + "}"
+        if not all(_decimal(field.format(frame=i)) == i for i in (0, 1, 10, 12345)):
+            raise OutputError(bad + "the {frame} field must write the frame's number in digits (use {frame} or {frame:04d})")
     else:
         convs = _PERCENT_RE.findall(text.replace("%%", ""))
         rest = _PERCENT_RE.sub("", text.replace("%%", ""))
@@ -320,12 +353,18 @@ def check_sequence_pattern(pattern: str, frames: int = 1, kind: str | None = "st
         names = [text % i for i in (0, 1)]
     if names[0] == names[1]:
         raise OutputError(bad + "the frame number does not change the file name")
+    if not writable:
+        if kind is not None and Path(names[0]).suffix.lower() not in KIND_EXTENSIONS[kind]:
+            raise OutputError(bad + f"frames are {', '.join(KIND_EXTENSIONS[kind])} images")
+        return
     check_writable(names[0], kind)
     check_writable(sequence_path(text, max(0, frames - 1)), kind)
 
 
 # ---------------------------------------------------------------- animations
 GIF_MEMORY_LIMIT = 2 << 30  # a GIF is encoded from all its frames at once
+GIF_MAX_FPS = 50.0  # delays are whole centiseconds; browsers play 0 and 1 cs at 10 fps
+GIF_MIN_FPS = 100.0 / 65535  # the longest delay a GIF can store
 
 
 def ffmpeg_exe() -> str:
@@ -429,6 +468,10 @@ class AnimationWriter:
         else:
             check_writable(self.path, "animation")
             self.kind = "gif" if self.ext == ".gif" else "video"
+        if self.kind == "gif" and not GIF_MIN_FPS <= fps <= GIF_MAX_FPS:
+            raise OutputError(f"cannot write {self.path} at {fps:g} fps: a GIF stores each frame's delay in hundredths of a second, "
+                              f"from 2 (browsers play shorter delays at 10 fps) to 65535, so {GIF_MIN_FPS:.4f} to {GIF_MAX_FPS:g} fps; "
+                              f"use a video (.mp4, .webm) or a sequence")
         if self.kind == "gif" and size is not None:
             need = frames * size[0] * size[1] * 4
             if need > GIF_MEMORY_LIMIT:
@@ -479,27 +522,84 @@ class AnimationWriter:
 
             imgs = [Image.fromarray(f) for f in self.frames]
             with atomic_path(self.path, "animation") as tmp:
-                imgs[0].save(tmp, format="GIF", save_all=True, append_images=imgs[1:], duration=int(round(1000 / self.fps)), loop=0)
+                imgs[0].save(tmp, format="GIF", save_all=True, append_images=imgs[1:], duration=10 * max(2, round(100 / self.fps)), loop=0)
             self.written.append(self.path)
         return False
 
 
-def complete_image(path: str) -> bool:
-    """True if ``path`` is a whole image file (writes are atomic, so a file that exists and
-    decodes is complete): what a resumed shard skips."""
+def regular_file_problem(path: str) -> str | None:
+    """Why ``path`` is no file an image can be read from without blocking (a FIFO, a device, a
+    socket, a folder), or None for a regular file or a name that does not exist."""
+    try:
+        mode = os.stat(path).st_mode
+    except OSError:
+        return None
+    return _not_regular(mode)
+
+
+def _png_stream_complete(path: str) -> bool:
+    """True if the PNG's IDAT stream inflates completely (zlib checks its Adler-32, which Pillow
+    stops short of: a PNG with corrupt data but valid chunk CRCs can decode to garbage)."""
+    import struct
+    import zlib
+
+    inflate = zlib.decompressobj()
+    with open(path, "rb") as f:
+        if f.read(8) != b"\x89PNG\r\n\x1a\n":
+            return False
+        while True:
+            head = f.read(8)
+            if len(head) < 8:
+                return False
+            length, kind = struct.unpack(">I4s", head)
+            data = f.read(length)
+            f.read(4)  # the CRC: Image.verify() has checked it
+            if kind == b"IDAT":
+                try:
+                    inflate.decompress(data, 0)
+                except zlib.error:
+                    return False
+            elif kind == b"IEND":
+                return inflate.eof
+
+
+def complete_image(path: str, size: tuple[int, int] | None = None) -> bool:
+    """True if ``path`` is a whole image file of the format its extension names and, given
+    ``size`` (width, height), of that size: it decodes to the last pixel (PNG's zlib stream to its
+    checksum). What a resumed sequence skips: anything else (another size, a truncated JPEG, a
+    PNG with corrupt data) is rendered again. A FIFO, a device or a folder is not read."""
     from PIL import Image
 
+    if regular_file_problem(path) is not None or not os.path.exists(path):
+        return False
+    fmt = STILL_FORMATS.get(Path(path).suffix.lower())
+    if fmt == "EXR":
+        try:
+            import OpenEXR
+
+            with OpenEXR.File(str(path)) as f:
+                pixels = next(iter(f.channels().values())).pixels
+            return size is None or (pixels.shape[1], pixels.shape[0]) == tuple(size)
+        except Exception:  # OpenEXR raises plain exceptions for a damaged file
+            return False
     try:
         with Image.open(path) as img:
+            if img.format != fmt or (size is not None and img.size != tuple(size)):
+                return False
             img.verify()
-        return True
-    except (OSError, ValueError, SyntaxError):
+        with Image.open(path) as img:
+            img.load()
+    except (OSError, ValueError, SyntaxError, Image.DecompressionBombError):
         return False
+    return fmt != "PNG" or _png_stream_complete(path)
 
 
 def read_image(path: str) -> np.ndarray:
     from PIL import Image
 
+    what = regular_file_problem(path)
+    if what is not None:
+        raise OutputError(f"cannot read {path}: it is {what}, not an image file")
     try:
         with Image.open(path) as img:
             return np.asarray(img.convert("RGB"))

@@ -42,12 +42,12 @@ try:  # the C module: `signal`'s enum wrapping costs 45 us a submission
     import _signal as _sig
 except ImportError:  # pragma: no cover - another Python
     _sig = signal
-_HELD = (int(signal.SIGINT), int(signal.SIGTERM))
+_HELD = (int(signal.SIGINT), int(signal.SIGTERM), int(signal.SIGHUP))
 
 
 @contextlib.contextmanager
 def _signals_held():
-    """SIGINT and SIGTERM held for the block: their Python handlers (which raise) run once it
+    """SIGINT, SIGTERM and SIGHUP held for the block: their Python handlers (which raise) run once it
     ends. (Blocking the signals in this thread would not do: another thread of the process, a
     driver's worker, can take a process-wide signal, and Python runs the handler here anyway.)"""
     if threading.current_thread() is not threading.main_thread():

@@ -226,6 +226,9 @@ class Context:
         self._children: list = []  # resources, closed LIFO before our own handles
         self._own: list[tuple[str, object]] = []  # (kind, destroy thunk) LIFO
         self._closed = False
+        # One queue, one command pool: whatever records or submits on this context from more than
+        # one thread (vkclouds.api.Renderer) holds this lock for the whole frame.
+        self.lock = threading.RLock()
         self.every_feature = every_feature
         self.shader_extensions: frozenset[str] = frozenset()
         self.instance = None

@@ -1,0 +1,297 @@
+"""Reliability, third round: resumed sequences that trust only whole frames, encode's gaps,
+a Renderer shared by threads, check-shaders stopping when told, damaged caches."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import struct
+import subprocess
+import sys
+import threading
+import time
+import zlib
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import assert_one_line_error, run_cli
+from PIL import Image
+
+S = ["--width", "32", "--height", "18", "--msaa", "1"]
+
+
+def _default_sigint():
+    signal.signal(signal.SIGINT, signal.SIG_DFL)  # a CI runner's background job may ignore SIGINT; Python then would too
+
+
+# ---------------------------------------------------------------- sequences: re-runs, FIFOs, frames that are not whole
+def test_rerunning_a_sequence_skips_its_frames_and_says_so(tmp_path):
+    pattern = str(tmp_path / "f_%04d.png")
+    first = run_cli("capture", "-o", pattern, "--frames", "3", *S)
+    assert first.returncode == 0, first.stderr
+    stamps = [os.stat(tmp_path / f"f_{i:04d}.png").st_mtime_ns for i in range(3)]
+    again = run_cli("capture", "-o", pattern, "--frames", "3", *S)
+    assert again.returncode == 0, again.stderr
+    assert "rendered 0, 3 already complete" in again.stdout and "shard" not in again.stdout, again.stdout
+    assert [os.stat(tmp_path / f"f_{i:04d}.png").st_mtime_ns for i in range(3)] == stamps
+
+
+@pytest.mark.parametrize("command", ["capture", "shard", "encode"])
+def test_a_fifo_where_a_frame_should_be_is_refused_not_read(tmp_path, command):
+    pattern = str(tmp_path / "e_%04d.png")
+    for i in (0, 1):
+        Image.new("RGB", (32, 18)).save(tmp_path / f"e_{i:04d}.png")
+    os.mkfifo(tmp_path / "e_0002.png")
+    args = {"capture": ["capture", "-o", pattern, "--frames", "3", *S],
+            "shard": ["capture", "-o", pattern, "--frames", "3", "--shard", "0/2", *S],
+            "encode": ["encode", pattern, "-o", str(tmp_path / "e.mp4")]}[command]
+    proc = subprocess.run([sys.executable, "-m", "vkclouds", *args], capture_output=True, text=True, timeout=120)
+    assert_one_line_error(proc, contains=("e_0002.png", "a FIFO"))
+    assert not (tmp_path / "e.mp4").exists()
+
+
+def _png_with_corrupt_data(src: Path, dst: Path) -> None:
+    """``src`` with bytes of its IDAT stream changed and every chunk CRC recomputed."""
+    raw = bytearray(src.read_bytes())
+    pos, out = 8, bytearray(raw[:8])
+    while pos < len(raw):
+        length, kind = struct.unpack(">I4s", raw[pos:pos + 8])
+        data = bytearray(raw[pos + 8:pos + 8 + length])
+        if kind == b"IDAT":
+            data[len(data) // 2] ^= 0x55
+            data[-5] ^= 0x01  # the Adler-32 too
+        out += struct.pack(">I4s", length, kind) + data + struct.pack(">I", zlib.crc32(kind + data) & 0xFFFFFFFF)
+        pos += 12 + length
+    dst.write_bytes(bytes(out))
+
+
+def test_resume_counts_only_frames_that_decode_whole_at_the_jobs_size(tmp_path):
+    from vkclouds.writers import complete_image
+
+    rng = np.random.default_rng(1)
+    pixels = rng.integers(0, 255, (18, 32, 3), dtype=np.uint8)
+    good = tmp_path / "good.png"
+    Image.fromarray(pixels).save(good)
+    assert complete_image(str(good), (32, 18))
+    Image.fromarray(pixels).save(tmp_path / "other.png")
+    assert not complete_image(str(tmp_path / "other.png"), (64, 36)), "a frame of another size"
+    _png_with_corrupt_data(good, tmp_path / "corrupt.png")
+    with Image.open(tmp_path / "corrupt.png") as img:
+        img.verify()  # the chunk CRCs hold: Pillow alone would call it whole
+    assert not complete_image(str(tmp_path / "corrupt.png"), (32, 18))
+    Image.fromarray(pixels).save(tmp_path / "whole.jpg", quality=95)
+    data = (tmp_path / "whole.jpg").read_bytes()
+    (tmp_path / "cut.jpg").write_bytes(data[: len(data) * 2 // 3])
+    assert complete_image(str(tmp_path / "whole.jpg"), (32, 18))
+    assert not complete_image(str(tmp_path / "cut.jpg"), (32, 18)), "a truncated JPEG"
+    Image.fromarray(pixels).save(tmp_path / "jpeg_named.png", format="JPEG")
+    assert not complete_image(str(tmp_path / "jpeg_named.png"), (32, 18)), "a JPEG named .png"
+
+    pattern = str(tmp_path / "r_%04d.png")
+    Image.new("RGB", (64, 36)).save(tmp_path / "r_0000.png")  # an earlier job's frame, another size
+    _png_with_corrupt_data(good, tmp_path / "r_0001.png")
+    proc = run_cli("capture", "-o", pattern, "--frames", "3", *S)
+    assert proc.returncode == 0, proc.stderr
+    assert "already complete" not in proc.stdout, proc.stdout
+    for i in range(3):
+        assert complete_image(str(tmp_path / f"r_{i:04d}.png"), (32, 18))
+
+
+# ---------------------------------------------------------------- encode
+def _frames(folder: Path, numbers, size=(32, 18)) -> str:
+    for i in numbers:
+        Image.new("RGB", size, (10 * i, 80, 160)).save(folder / f"f_{i:04d}.png")
+    return str(folder / "f_%04d.png")
+
+
+def test_encode_names_a_gap_and_refuses_unless_allowed(tmp_path):
+    pattern = _frames(tmp_path, [0, 1, 2, 3, 5, 6, 7])
+    proc = run_cli("encode", pattern, "-o", tmp_path / "v.gif", "--fps", "10")
+    assert_one_line_error(proc, contains=("1 of frames 0..7 missing", "f_0004.png", "--allow-gaps"))
+    assert not (tmp_path / "v.gif").exists()
+    proc = run_cli("encode", pattern, "-o", tmp_path / "v.gif", "--fps", "10", "--allow-gaps")
+    assert proc.returncode == 0, proc.stderr
+    with Image.open(tmp_path / "v.gif") as gif:
+        assert gif.n_frames == 7
+
+
+def test_encode_reads_frames_from_a_read_only_folder(tmp_path):
+    src = tmp_path / "in"
+    src.mkdir()
+    pattern = _frames(src, range(4))
+    os.chmod(src, 0o555)
+    try:
+        if os.access(src, os.W_OK) and os.geteuid() != 0:
+            pytest.skip("cannot make a read-only folder here")
+        proc = run_cli("encode", pattern, "-o", tmp_path / "v.gif", "--fps", "10")
+    finally:
+        os.chmod(src, 0o755)
+    assert proc.returncode == 0, proc.stderr
+    with Image.open(tmp_path / "v.gif") as gif:
+        assert gif.n_frames == 4
+
+
+@pytest.mark.parametrize("fps", ["60", "0.001"])
+def test_a_gif_refuses_frame_rates_its_delays_cannot_hold(tmp_path, fps):
+    pattern = _frames(tmp_path, range(2))
+    proc = run_cli("encode", pattern, "-o", tmp_path / "v.gif", "--fps", fps)
+    assert_one_line_error(proc, contains=("hundredths of a second", "to 50 fps"))
+    proc = run_cli("capture", "-o", tmp_path / "c.gif", "--frames", "2", "--fps", fps, *S)
+    assert_one_line_error(proc, contains=("hundredths of a second",))
+    assert sorted(p.name for p in tmp_path.iterdir() if p.suffix == ".gif") == []
+
+
+def test_a_gif_at_50_fps_stores_two_hundredths(tmp_path):
+    pattern = _frames(tmp_path, range(3))
+    assert run_cli("encode", pattern, "-o", tmp_path / "v.gif", "--fps", "50").returncode == 0
+    with Image.open(tmp_path / "v.gif") as gif:
+        assert gif.info["duration"] == 20
+
+
+@pytest.mark.parametrize("pattern", ["f_{frame:c}.png", "f_{frame:x}.png", "f_{frame:b}.png"])
+def test_a_frame_field_that_does_not_write_the_number_is_refused(tmp_path, pattern):
+    proc = run_cli("capture", "-o", tmp_path / pattern, "--frames", "2", *S)
+    assert_one_line_error(proc, contains=("bad sequence pattern", "digits"))
+
+
+# ---------------------------------------------------------------- a Renderer shared by threads
+def test_one_renderer_from_two_threads_gives_each_frame_its_own_pixels(ctx):
+    import vkclouds
+    from vkclouds.api import Renderer
+
+    times = [i * 0.37 for i in range(12)]
+    with Renderer(ctx=ctx, width=32, height=18, msaa=1) as r:
+        want = {t: r.render(time=t) for t in times}
+        assert len({w.tobytes() for w in want.values()}) == len(times), "frames at different times differ"
+        got: dict[float, list] = {t: [] for t in times}
+        errors = []
+
+        def worker(ts):
+            try:
+                for t in ts:
+                    got[t].append(r.render(time=t))
+            except BaseException as exc:  # noqa: BLE001 (reported below)
+                errors.append(exc)
+
+        threads = [threading.Thread(target=worker, args=(times,)), threading.Thread(target=worker, args=(times[::-1],))]
+        for th in threads:
+            th.start()
+        for th in threads:
+            th.join(120)
+        assert not errors, errors
+        for t in times:
+            assert len(got[t]) == 2 and all(np.array_equal(g, want[t]) for g in got[t]), t
+    assert isinstance(vkclouds.Renderer, type)
+
+
+def test_close_while_another_thread_renders_waits_then_refuses(ctx):
+    from vkclouds.api import Renderer
+    from vkclouds.errors import RendererClosed
+
+    r = Renderer(ctx=ctx, width=32, height=18, msaa=1)
+    rendered, outcome = [], []
+    started = threading.Event()
+
+    def worker():
+        try:
+            while True:
+                rendered.append(r.render(time=len(rendered) * 0.1))
+                started.set()
+        except RendererClosed as exc:
+            outcome.append(str(exc))
+        except BaseException as exc:  # noqa: BLE001 (reported below)
+            outcome.append(exc)
+            started.set()
+
+    th = threading.Thread(target=worker)
+    th.start()
+    assert started.wait(60)
+    r.close()
+    th.join(60)
+    assert not th.is_alive()
+    assert len(outcome) == 1 and isinstance(outcome[0], str) and "closed" in outcome[0], outcome
+    assert all(f.shape == (18, 32, 4) for f in rendered)
+    with pytest.raises(RendererClosed, match="closed"):
+        r.render()
+    r.close()  # idempotent
+
+
+# ---------------------------------------------------------------- check-shaders stops when told
+def _many_shaders(folder: Path, n: int) -> Path:
+    folder.mkdir()
+    for i in range(n):
+        (folder / f"s{i}.frag").write_text(f"#version 450\nlayout(location = 0) out vec4 c;\nvoid main() {{ c = vec4({i}.0); }}\n")
+    return folder
+
+
+@pytest.mark.parametrize("sig,status,word", [(signal.SIGTERM, 143, "terminated"), (signal.SIGINT, 130, "interrupted"),
+                                             (signal.SIGHUP, 129, "hung up")])
+def test_check_shaders_stops_within_a_second_and_reports_what_it_had(tmp_path, sig, status, word):
+    tree = _many_shaders(tmp_path / "tree", 400)
+    proc = subprocess.Popen([sys.executable, "-m", "vkclouds", "check-shaders", "--no-cache", "--no-device", "-j", "2",
+                             "--format", "json", str(tree)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=_default_sigint)
+    time.sleep(3.0)
+    assert proc.poll() is None, proc.communicate()
+    t0 = time.perf_counter()
+    proc.send_signal(sig)
+    out, err = proc.communicate(timeout=60)
+    took = time.perf_counter() - t0
+    assert proc.returncode == status, err
+    assert took < 1.0, took
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert lines[-1] == f"vkclouds: {word}", err
+    assert lines[0].startswith("check-shaders: INTERRUPTED after "), err
+    report = json.loads(out)
+    assert 0 < len(report["files"]) < 400, len(report["files"])
+    leftover = subprocess.run(["pgrep", "-f", str(tree)], capture_output=True, text=True).stdout.split()
+    assert leftover == [], "a glslangValidator of the run is still running"
+
+
+def test_check_shaders_reports_an_unreadable_file_and_goes_on(tmp_path):
+    tree = _many_shaders(tmp_path / "tree", 3)
+    (tree / "bad.frag").symlink_to("/proc/self/mem")  # any read of it is an I/O error, even for root
+    proc = run_cli("check-shaders", "--no-device", str(tree))
+    assert proc.returncode == 1, proc.stderr
+    assert "bad.frag:1: error: cannot read it" in proc.stdout, proc.stdout
+    assert "FAIL, 1 of 4 shader(s)" in proc.stdout, proc.stdout
+
+
+def test_check_shaders_treats_a_damaged_cache_entry_as_a_miss(tmp_path):
+    tree = _many_shaders(tmp_path / "tree", 2)
+    cache = tmp_path / "cache"
+    env = {"VKCLOUDS_CACHE_DIR": str(cache)}
+    assert run_cli("check-shaders", "--no-device", str(tree), env=env).returncode == 0
+    entries = sorted(cache.rglob("*.json"))
+    assert len(entries) == 2
+    entries[0].write_text("{}")
+    entries[1].write_text(json.dumps({"diagnostics": [], "spirv": "not base64!", "not_checked": None}))
+    for _ in range(2):  # the damaged entries are written anew
+        proc = run_cli("check-shaders", "--no-device", str(tree), env=env)
+        assert proc.returncode == 0 and "OK, all 2 shader(s)" in proc.stdout, (proc.stdout, proc.stderr)
+    assert "from the cache" in proc.stdout
+    assert not list(cache.rglob(".tmp-*"))
+
+
+def test_check_shaders_refuses_a_huge_variants_matrix_before_materialising_it(tmp_path):
+    tree = _many_shaders(tmp_path / "tree", 1)
+    values = ", ".join(str(i) for i in range(100))
+    cfg = tmp_path / "cs.toml"
+    cfg.write_text('[variants."*.frag"]\n' + "".join(f"V{k} = [{values}]\n" for k in range(4)))
+    t0 = time.perf_counter()
+    proc = run_cli("check-shaders", "--no-device", "--config", cfg, str(tree))
+    assert time.perf_counter() - t0 < 20
+    assert_one_line_error(proc, contains=("100,000,000 combinations", "at most 4,096"))
+
+
+# ---------------------------------------------------------------- the temp-file sweep is ours alone
+def test_the_sweep_leaves_other_programs_temp_files(tmp_path):
+    theirs = tmp_path / ".report.docx.Ab3dE5g7.tmp"
+    ours = tmp_path / ".c.png.0a1b2c3d.vkclouds-tmp"
+    for p in (theirs, ours):
+        p.write_bytes(b"x")
+        os.utime(p, (time.time() - 7200, time.time() - 7200))
+    assert run_cli("capture", "-o", tmp_path / "c.png", *S).returncode == 0
+    assert theirs.exists() and not ours.exists()
