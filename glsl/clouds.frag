@@ -1,23 +1,27 @@
 #version 450
-// Cloud sea fragments: the light of glsl/include/sea_shade.glsl from the vertices' normal bend
-// and occlusion (and, in the far rings' pipeline, the first layer's looked up here), mirrored
-// for the underside where the camera looks at the sea from below.
+// Cloud sea fragments: the light of glsl/include/sea_shade.glsl from the normal bend and the
+// occlusion at the plane point where the fragment's view ray meets the finest surface
+// (lit_point, sea_shading: the same for every level of the sea), mirrored for the underside
+// where the camera looks at the sea from below.
 #extension GL_GOOGLE_include_directive : require
 #include "frame.glsl"
 #include "sea_shade.glsl"
 
-layout(location = 0) in vec2 e_plane;
-layout(location = 1) in vec2 e_bend;
-layout(location = 2) in float e_occlusion;
-layout(location = 3) in vec2 e_fog;
-layout(location = 4) in vec3 e_first;
-layout(location = 5) in float e_pixel;
+layout(location = 0) in vec3 e_plane;  // the plane point (x, z) and the drawn height above it
+layout(location = 1) in vec2 e_fog;
+layout(location = 2) in vec4 e_weights;  // the layers' weights in the light (sea.glsl), from the vertices
 layout(location = 0) out vec4 color;
 
+// The rings' pipeline (vkclouds/render/clouds.py): their cells leave out the layers they are too
+// coarse to carry, so their fragments light the point where the view ray meets the finest
+// surface (lit_point); the 1 m level carries every layer, and its fragments light their own point.
+layout(constant_id = 1) const bool PARALLAX = false;
+
 void main() {
-    vec2 bend = e_bend;
-    float occ = e_occlusion;
-    if (PIXEL_NOISE) layer_shading(vec3(e_plane.x, frame.plane_height, e_plane.y), e_first, e_pixel, bend, occ);
+    vec2 bend;
+    float occ;
+    vec2 xz = PARALLAX ? lit_point(e_plane.xy, e_plane.z, e_weights) : e_plane.xy;
+    sea_shading(xz, e_weights, bend, occ);
     vec3 n = bent_normal(bend);
     // seen from below (a back face; a front face where the camera's axes are mirrored): the
     // underside, lit from beneath

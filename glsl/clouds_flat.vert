@@ -1,24 +1,18 @@
 #version 450
-// The untessellated baseline: the 1 m level as flat triangles, shaded by clouds.frag.
+// The untessellated baseline: the 1 m level as flat triangles, lit by clouds.frag like the sea.
 #extension GL_GOOGLE_include_directive : require
 #include "frame.glsl"
 #include "sea_shade.glsl"
 
 layout(location = 0) in vec2 corner;
-layout(location = 0) out vec2 e_plane;
-layout(location = 1) out vec2 e_bend;
-layout(location = 2) out float e_occlusion;
-layout(location = 3) out vec2 e_fog;
-layout(location = 4) out vec3 e_first;
-layout(location = 5) out float e_pixel;
+layout(location = 0) out vec3 e_plane;  // the plane point (x, z) and the height above it
+layout(location = 1) out vec2 e_fog;
+layout(location = 2) out vec4 e_weights;  // the layers' weights in the light (sea.glsl)
 
 void main() {
     vec3 p = vec3(corner.x + frame.plane_origin.x, frame.plane_height, corner.y + frame.plane_origin.y);
-    e_plane = p.xz;
-    e_bend = vec2(0.0);
-    e_occlusion = 1.0;
-    e_first = vec3(0.0, 0.0, 1.0);
-    e_pixel = 0.0;
+    e_plane = vec3(p.xz, 0.0);
+    e_weights = light_weights(p.xz, coverage_at(p.xz));
     e_fog = sea_fog(p);
     gl_Position = frame.view_proj * vec4(p, 1.0);
 }

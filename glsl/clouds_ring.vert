@@ -7,17 +7,15 @@
 #include "sea_shade.glsl"
 
 layout(location = 0) in vec2 lattice;
-layout(location = 0) out vec2 e_plane;
-layout(location = 1) out vec2 e_bend;
-layout(location = 2) out float e_occlusion;
-layout(location = 3) out vec2 e_fog;
-layout(location = 4) out vec3 e_first;
-layout(location = 5) out float e_pixel;
+layout(location = 0) out vec3 e_plane;  // the plane point (x, z) and the height above it
+layout(location = 1) out vec2 e_fog;
+layout(location = 2) out vec4 e_weights;  // the layers' weights in the light (sea.glsl)
 
 void main() {
+    vec2 plane;
     vec4 level = frame.rings[gl_InstanceIndex];
-    vec3 p = sea_vertex(level.xy + lattice * level.z, level.z, level.w, float(gl_InstanceIndex), e_plane, e_bend, e_occlusion,
-                        e_first, e_pixel);
+    vec3 p = sea_vertex(level.xy + lattice * level.z, level.z, level.w, plane, e_weights);
+    e_plane = vec3(plane, p.y - frame.plane_height);
     e_fog = sea_fog(p);
     gl_Position = frame.view_proj * vec4(p, 1.0);
 }

@@ -9,12 +9,13 @@
 // - A kept patch whose every edge would get tessellation level 1 goes to the far list (two
 //   triangles a patch); the others are tessellated, split into draws whose tessellated vertex
 //   bound stays under llvmpipe's 65,536 a draw.
-// - Ring blocks that follow each other in a ring's index list merge into one draw; rings lit per
-//   vertex and per pixel go to two command regions (two pipelines).
+// - Ring blocks that follow each other in a ring's index list merge into one draw, into the first
+//   of two command regions (rings below ``split``; the renderer passes every level, so the
+//   second region stays empty).
 // The compaction is an exclusive scan in shared memory, so the lists keep their order and the
 // frame is the same every time (no atomic order). Regions of the Draws buffer (commands):
-//   [0, near_max) tessellated draws | near_max: the far patches | ring_max lit per vertex |
-//   ring_max lit per pixel; counts[0..3] the number of each, for vkCmdDrawIndexedIndirectCount.
+//   [0, near_max) tessellated draws | near_max: the far patches | ring_max rings below split |
+//   ring_max the others; counts[0..3] the number of each, for vkCmdDrawIndexedIndirectCount.
 // A device without drawIndirectCount draws every slot: unused ones are zeroed, and draw nothing.
 #extension GL_GOOGLE_include_directive : require
 #include "frame.glsl"
@@ -247,7 +248,7 @@ bool item_visible(uint i, bool keep_all) {
     return b < variant_count[v] && block_visible(blocks[variant_first[v] + b], level, keep_all);
 }
 
-// The rings' blocks, levels below ``split`` (lit per vertex) into the first ring region, the
+// The rings' blocks, levels below ``split`` into the first ring region, the
 // others into the second; a run of consecutive drawn blocks of one ring is one draw. Each
 // invocation takes consecutive items, as cull_patches does.
 void cull_rings(uint levels, uint split, bool keep_all) {
@@ -276,11 +277,11 @@ void cull_rings(uint levels, uint split, bool keep_all) {
         uint level = 1u + i / pc.block_max;
         if (vis) {
             bool start = i % pc.block_max == 0u || !prev;
-            bool lit_per_vertex = level < split;
+            bool first_region = level < split;
             if (start) {
-                if (lit_per_vertex) run_a += 1u; else run_b += 1u;
+                if (first_region) run_a += 1u; else run_b += 1u;
             }
-            uint run = lit_per_vertex ? run_a : run_b;  // a command index: region start + run - 1 + 1
+            uint run = first_region ? run_a : run_b;  // a command index: region start + run - 1 + 1
             Block blk = blocks[variant_first[variant(level)] + i % pc.block_max];
             if (run != open_run && pending > 0u) {
                 atomicAdd(commands[open_run].index_count, pending);
@@ -322,6 +323,8 @@ void main() {
     barrier();
     cull_patches(flat_plane, keep_all);
     uint levels = flat_plane ? 1u : uint(frame.level_count);
-    uint split = clamp(uint(frame.pixel_level), 1u, max(levels, 1u));
+    // every ring is lit alike now (per pixel, glsl/include/sea.glsl): all go to the first ring
+    // region and the second stays empty
+    uint split = max(levels, 1u);
     cull_rings(levels, split, keep_all);
 }

@@ -1,26 +1,33 @@
 #version 450
-// The first layer's plane of the sea's noise, once a frame before the render pass
-// (vkclouds/render/clouds.py): the far rings' fragments look the first layer up at the
-// undisplaced plane (layer_shading in glsl/include/sea.glsl), where the volume coordinate along
-// y is the same for every point. A trilinear sample there is a bilinear sample of this slice
-// (the two y layers around that coordinate, blended), so the fragments take 4 texels instead of
-// 8: on lavapipe the lookup is the dearest part of the far rings' light.
+// The sea's planes of the noise, once a frame before the render pass (vkclouds/render/clouds.py):
+// every layer, and the coverage field, is looked up on the undisplaced plane (glsl/include/sea.glsl),
+// where the volume coordinate along y is the same for every point. A trilinear sample there is
+// a bilinear sample of that plane (the two y layers around the coordinate, blended), so the
+// vertices and fragments take 4 texels of a plane instead of 8 of the volume. Array layer k of
+// the image holds noise layer k (0..3), layer 4 the coverage field.
 #extension GL_GOOGLE_include_directive : require
 #include "frame.glsl"
 
 layout(local_size_x = 8, local_size_y = 8) in;
-layout(set = 0, binding = 2, rgba16f) uniform writeonly image2D slice;
+const float COVERAGE_PLANE = 0.37;  // the volume's plane the coverage field is cut from (any fixed one)
+layout(set = 0, binding = 2, rgba16f) uniform writeonly image2DArray slices;
+layout(set = 0, binding = 3) uniform writeonly image2DArray heights;  // r16f: the first channel alone
 
 void main() {
     ivec3 size = textureSize(noise_volume, 0);
-    ivec2 xz = ivec2(gl_GlobalInvocationID.xy);
-    if (xz.x >= size.x || xz.y >= size.z) return;
-    // layer_shading's coordinate along y, in texels from the first texel's centre
-    float v = (frame.plane_height * 0.01 * frame.tiling.y * frame.layers[0].x + frame.time * frame.scroll.y) * float(size.y) - 0.5;
+    ivec3 id = ivec3(gl_GlobalInvocationID);
+    if (id.x >= size.x || id.y >= size.z) return;
+    // the plane's coordinate along y, in texels from the first texel's centre: a layer's at the
+    // plane height and the frame's time, the coverage's a fixed one of its own
+    float along = id.z < 4 ? frame.plane_height * 0.01 * frame.tiling.y * frame.layers[min(id.z, 3)].x + frame.time * frame.scroll.y
+                           : COVERAGE_PLANE;
+    float v = along * float(size.y) - 0.5;
     float below = floor(v);
     int y0 = int(mod(below, float(size.y)));
     int y1 = (y0 + 1) % size.y;
-    vec4 a = texelFetch(noise_volume, ivec3(xz.x, y0, xz.y), 0);
-    vec4 b = texelFetch(noise_volume, ivec3(xz.x, y1, xz.y), 0);
-    imageStore(slice, xz, mix(a, b, v - below));
+    vec4 a = texelFetch(noise_volume, ivec3(id.x, y0, id.y), 0);
+    vec4 b = texelFetch(noise_volume, ivec3(id.x, y1, id.y), 0);
+    vec4 plane = mix(a, b, v - below);
+    imageStore(slices, id, plane);
+    imageStore(heights, id, plane.rrrr);
 }

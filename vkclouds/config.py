@@ -50,7 +50,7 @@ class CloudConfig:
                               doc="the sea reaches this far: rings of doubling cell size beyond clouds.radius (equal to it: no rings)",
                               uniform="rings")
     height: float = param(0.0, -1e4, 1e4, unit="m", doc="plane height (world y)", uniform="plane_height")
-    displacement: float = param(16.0, 0.0, 100.0, unit="m", doc="displacement along the bent normals (the seed's _Displacement)",
+    displacement: float = param(16.0, 0.0, 100.0, unit="m", doc="how far the noise moves the surface up and down (the seed's _Displacement)",
                                 uniform="layers[i].y")
     bump: float = param(16.0, 0.0, 100.0, doc="how far the noise bends the normals (the seed's _BumpIntensity)", uniform="layers[i].z")
     tiling: Vec3 = param((1.6, 1.6, 1.6), 1e-3, 1000.0, unit="1/100 m", doc="noise periods per 100 m (the seed's _Tiling1)",
@@ -60,6 +60,17 @@ class CloudConfig:
     layers: tuple[Layer, ...] = param((Layer(1.0, 1.0), Layer(2.7, 0.55)), kind="layers",
                                       doc="1 to 4 noise layers, tiling:weight each (a specialisation constant: the count)",
                                       uniform="layers")
+    rotation: float = param(23.0, -360.0, 360.0, unit="deg", doc="the first noise layer's turn against the world's axes (no period along x or z)",
+                            uniform="layer_warp")
+    twist: float = param(47.0, -360.0, 360.0, unit="deg",
+                         doc="each further layer turned this much more than the one before, and offset, so no two layers' periods line up",
+                         uniform="layer_warp")
+    coverage: float = param(0.7, 0.0, 1.0, doc="how far the coverage field calms the sea in its clearings (0: no coverage field)",
+                            uniform="coverage")
+    coverage_scale: float = param(2400.0, 50.0, 1e5, unit="m", doc="period of the coverage field (its clearings are about a sixth of it across)",
+                                  uniform="coverage")
+    clearings: float = param(0.3, 0.0, 1.0, doc="how much of the coverage field's range opens into clearings (0: none, 1: most of the sea)",
+                             uniform="coverage")
     edge_px: float = param(36.0, 1.0, 1000.0, unit="px", doc="tessellation target: projected edge length", uniform="edge_px")
     max_level: float = param(64.0, 1.0, 64.0, doc="tessellation level cap (also the device's maxTessellationGenerationLevel)",
                              uniform="max_level")

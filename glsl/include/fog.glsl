@@ -10,24 +10,11 @@
 #include "sea.glsl"
 #include "haze.glsl"
 
-// Height of the displaced cloud surface above (x, z): the vertical part of sea.glsl's push, with
-// the geometry's band limit as if a level of frame.beyond_cell went on there.
-void surface_layer(int i, inout vec3 p, float dist) {
-    vec4 layer = frame.layers[i];
-    vec3 uvw = p * 0.01 * frame.tiling * layer.x + frame.time * frame.scroll;
-    float d = textureLod(noise_volume, uvw, 0.0).r;
-    p.y += (d - frame.noise_mean) * band_weight(layer.w, dist, frame.beyond_cell) * layer.y / layer.x;
-}
-
+// Height of the displaced cloud surface at (x, z): sea.glsl's, with the geometry's band limit as
+// if a level of frame.beyond_cell went on there.
 float cloud_surface(vec2 xz) {
-    vec3 p = vec3(xz.x, frame.plane_height, xz.y);
-    float dist = distance(p, frame.camera_pos);
-    // unrolled by hand, as sea_point is
-    surface_layer(0, p, dist);
-    if (LAYER_COUNT > 1) surface_layer(1, p, dist);
-    if (LAYER_COUNT > 2) surface_layer(2, p, dist);
-    if (LAYER_COUNT > 3) surface_layer(3, p, dist);
-    return p.y;
+    float dist = distance(vec3(xz.x, frame.plane_height, xz.y), frame.camera_pos);
+    return frame.plane_height + sea_height(xz, dist, frame.beyond_cell, coverage_at(xz));
 }
 
 // ``beyond_mesh``: a literal at each call. The cloud sea passes false (inside its radius the

@@ -9,6 +9,8 @@ layout(std140, set = 0, binding = 0) uniform Frame {
     mat4 inv_view_proj;         // clip -> world
     vec4 frustum[6];            // world-space planes (xyz normal inward, w distance)
     vec4 layers[4];             // per noise layer: tiling factor, displacement x weight (m), bump, feature size (m)
+    vec4 layer_warp[5];         // per noise layer, then the coverage field: cos, sin of its rotation, its offset (u, v)
+    vec4 coverage;              // the coverage field: 1 / period (1/m), amount, clearing edge, softness (glsl/include/sea.glsl)
     vec4 rings[16];             // per sea level (0: the 1 m plane): x, z origin (m), cell size (m), 1 if it morphs
     vec3 camera_pos;            // m
     float time;                 // s
@@ -58,7 +60,6 @@ layout(std140, set = 0, binding = 0) uniform Frame {
     float fog_falloff;          // fog density height scale above the plane (m; 0: uniform)
     float beyond_cell;          // cell size the band limit assumes beyond the last level (m)
     float level_count;          // sea levels drawn, the 1 m plane included
-    float pixel_level;          // first ring lit per pixel from the first layer (blending in over its morph band)
     float mirrored;             // 1: the camera's axes are left-handed (cube-map faces), front faces are the sea's top
     float fog_cull_slope;       // fog culls only sea wholly below this slope from the eye (the background clouds' bottoms)
 } frame;
@@ -72,10 +73,5 @@ layout(set = 0, binding = 1) uniform sampler3D noise_volume;
 // loop it cannot unroll. The renderer builds its pipelines per layer count
 // (vkclouds/render/clouds.py); a test measures RSS over thousands of frames (tests/test_memory.py).
 layout(constant_id = 0) const int LAYER_COUNT = 2;
-
-// The far rings' pipeline (vkclouds/render/clouds.py): there the cells are too coarse to carry
-// the first layer's features, so its normal and occlusion are looked up per pixel instead of
-// per vertex (clouds.frag); everywhere else false, and the fragment shader has no noise tap.
-layout(constant_id = 1) const bool PIXEL_NOISE = false;
 
 #endif

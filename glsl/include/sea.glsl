@@ -1,16 +1,35 @@
-// The cloud sea's surface, shared by every stage that draws or estimates it (the tessellated
-// 1 m level, its far triangles, the rings and the fog's estimate beyond the mesh), so that a point shared by two draws moves identically in both.
+// The cloud sea's surface, shared by every stage that draws, lights or estimates it (the
+// tessellated 1 m level, its far triangles, the rings, their fragments and the fog's estimate
+// beyond the mesh), so that a point shared by two draws moves identically in both and every
+// level is lit by the same function of the point on the plane:
+// - a height field: each layer moves the plane point straight up or down by its noise, so the
+//   surface is a graph over the plane and cannot fold over itself at any tessellation; the
+//   puffy look comes from the light, whose normal the noise bends as in the seed's displaceStuff;
+// - the light is the fragments' own, from the point on the plane they cover, band-limited by
+//   their footprint alone: it does not depend on the level, its cells or its tessellation;
 // - morph: a level's grid point slides onto the next level's grid with its Chebyshev distance
 //   from the camera (vkclouds/scene/plane.py says why the band closes every seam);
-// - band limit: a layer fades to the volume's mean where its features project below
-//   frame.band_px pixels, or (for geometry) where the level's cells are too coarse to carry them;
-// - the seed's displaceStuff, summed over the layers.
+// - band limit: for the geometry a layer fades to the volume's mean where its features project
+//   below frame.band_px pixels or where the level's cells are too coarse to carry them;
+// - no repetition: every layer is looked up rotated and offset (frame.layer_warp), so no
+//   period of one lines up with another's or with the axes, and a coverage field kilometres
+//   across calms the sea into clearings and back.
+// The layers' noise is read from per-frame planes of the volume (glsl/sea_slice.comp): the
+// lookup point is always on the plane, where a trilinear sample is a bilinear one of a plane.
 #ifndef VKCLOUDS_SEA_GLSL
 #define VKCLOUDS_SEA_GLSL
 
 const vec3 T = vec3(1.0, 0.0, 0.0);   // world tangent of the plane
 const vec3 B = vec3(0.0, 0.0, -1.0);  // world binormal (T x B = N)
 const vec3 N = vec3(0.0, 1.0, 0.0);
+
+// The frame's planes of the noise, one array layer each: the layers 0..3, then the coverage field
+// (SEA_SLICES in vkclouds/render/clouds.py); r: the noise, g, b: its differences along the
+// tangent and binormal.
+layout(set = 0, binding = 2) uniform sampler2DArray sea_slices;
+// ... and their first channel alone: what the heights need, at a quarter of the filtering
+layout(set = 0, binding = 3) uniform sampler2DArray sea_heights;
+const int COVERAGE_SLICE = 4;
 
 // 0 inside the band, 1 where the level is the next one's grid; ``morphs`` is 0 for the last level.
 float morph_alpha(vec2 g, float cell, float morphs) {
@@ -33,92 +52,126 @@ float band_px_weight(float feature, float dist) {
 }
 
 // ... and on a level whose cells are ``cell`` metres: a feature a cell is the least the geometry
-// can carry;
+// can carry.
 float band_weight(float feature, float dist, float cell) {
     return min(band_px_weight(feature, dist), smoothstep(0.5, 1.0, feature / cell));
 }
 
-// ... and the light the vertices pass on wants two cells a feature: their normal bend is
-// interpolated linearly across a cell, and a feature a cell shades as facets. (The first layer
-// keeps band_weight: from the pixel level out the fragments take it over, see layer_shading.)
-float shade_weight(float feature, float dist, float cell) {
-    return min(band_px_weight(feature, dist), smoothstep(1.0, 2.0, feature / cell));
+// Slice ``i``'s coordinate of the plane point ``xz``: scaled by the layer's tiling, rotated and
+// offset by its warp (cos, sin, offset), scrolled through time.
+vec2 slice_uv(int i, vec2 xz, vec2 scale) {
+    vec4 warp = frame.layer_warp[i];
+    vec2 q = xz * scale;
+    return vec2(warp.x * q.x - warp.y * q.y, warp.y * q.x + warp.x * q.y) + warp.zw;
 }
 
-// The noise is looked up in world space and scrolled through time, so it moves *through* the
-// surface; taps along the tangent and binormal bend the tangent-space normal; occlusion darkens
-// the crevices; the point is pushed in by the volume's measured mean and out by the sample,
-// along the new normal. ``p`` is the undisplaced point on the plane, on a level of ``cell`` m;
-// ``bend`` and ``occlusion`` are what the shading takes from the vertex (with PIXEL_NOISE, all
-// but the first layer's: the fragment shader adds that one, see layer_shading).
-// One layer of sea_point (and the frame's state it carries along the chain).
-void sea_layer(int i, inout vec3 p, float cell, float dist, inout vec3 local_normal, inout vec2 bend, inout float occlusion,
-               inout vec3 first) {
+vec3 slice_tap(int i, vec2 uv) {
+    return textureLod(sea_slices, vec3(uv, float(i)), 0.0).rgb;
+}
+
+vec2 layer_uv(int i, vec2 xz) {
+    return slice_uv(i, xz, 0.01 * frame.tiling.xz * frame.layers[i].x) + frame.time * frame.scroll.xz;
+}
+
+vec3 layer_tap(int i, vec2 xz) {
+    return slice_tap(i, layer_uv(i, xz));
+}
+
+float height_tap(int i, vec2 uv) {
+    return textureLod(sea_heights, vec3(uv, float(i)), 0.0).r;
+}
+
+// How much of the layers' relief the coverage field leaves at ``xz``: 1 on open sea, down to
+// 1 - frame.coverage.y in the clearings (frame.coverage: 1 / period, amount, edge, softness).
+float coverage_at(vec2 xz) {
+    float v = height_tap(COVERAGE_SLICE, slice_uv(COVERAGE_SLICE, xz, frame.coverage.xx));
+    float t = 0.5 + 0.5 * (v - frame.noise_mean) / max(frame.noise_spread, 1e-4);
+    return 1.0 - frame.coverage.y * (1.0 - smoothstep(frame.coverage.z - frame.coverage.w, frame.coverage.z + frame.coverage.w, t));
+}
+
+// A layer's share of the coverage: the first layer (the big puffs) flattens fully in a
+// clearing, the finer ones keep half their ripples.
+float layer_coverage(int i, float cover) {
+    return mix(cover, 0.5 + 0.5 * cover, float(i > 0));
+}
+
+// The height the layers move the plane point ``xz`` (``dist`` m from the camera, on a level of
+// ``cell`` m): the seed's push in by the volume's mean and out by the sample, straight up.
+float layer_height(int i, vec2 xz, float dist, float cell, float cover) {
     vec4 layer = frame.layers[i];
-    float w = band_weight(layer.w, dist, cell);
-    vec3 uvw = p * 0.01 * frame.tiling * layer.x + frame.time * frame.scroll;
-    // r: the noise; g, b: its differences to the taps 0.05 along T and B (sea_texels in
-    // vkclouds/noise/volume.py), so one tap a layer instead of three
-    vec3 s = textureLod(noise_volume, uvw, 0.0).rgb;
-    float inv_tile = 1.0 / layer.x;
-    vec2 b = s.gb * (layer.z * inv_tile);
-    local_normal.xy += b * w;
-    // no branches in the vertex stages: llvmpipe (Mesa 22.3) leaks native memory on every draw
-    // of a vertex-stage shader with control flow it does not flatten (tests/test_memory.py)
-    float is_first = float(i == 0);
-    float ws = mix(shade_weight(layer.w, dist, cell), w, is_first);
-    b *= ws;
-    float occ = pow(max(mix(frame.noise_mean, s.r, ws), 1e-4), inv_tile);
-    // with PIXEL_NOISE the first layer's share goes to ``first``: the fragment shader blends it
-    // with its own lookup
-    float apart = float(PIXEL_NOISE) * is_first;
-    first = mix(first, vec3(b, occ), apart);
-    bend += b * (1.0 - apart);
-    occlusion *= mix(occ, 1.0, apart);
-    vec3 normal = normalize(T * local_normal.x + B * local_normal.y + N * local_normal.z);
-    p += normal * ((s.r - frame.noise_mean) * w * layer.y * inv_tile);
+    float s = height_tap(i, layer_uv(i, xz));
+    return (s - frame.noise_mean) * band_weight(layer.w, dist, cell) * layer_coverage(i, cover) * layer.y / layer.x;
 }
 
-// With PIXEL_NOISE, ``first`` gets the first layer's bend and occlusion factor, and ``bend`` and
-// ``occlusion`` hold the others only.
-void sea_point(inout vec3 p, float cell, out vec2 bend, out float occlusion, out vec3 first) {
-    vec3 local_normal = vec3(0.0, 0.0, 1.0);
-    first = vec3(0.0, 0.0, 1.0);
+float sea_height(vec2 xz, float dist, float cell, float cover) {
+    // unrolled by hand: llvmpipe (Mesa 22.3) leaks native memory on every draw of a vertex-stage
+    // loop it cannot unroll (tests/test_memory.py); LAYER_COUNT is a specialisation constant, so
+    // the guards fold away
+    float h = layer_height(0, xz, dist, cell, cover);
+    if (LAYER_COUNT > 1) h += layer_height(1, xz, dist, cell, cover);
+    if (LAYER_COUNT > 2) h += layer_height(2, xz, dist, cell, cover);
+    if (LAYER_COUNT > 3) h += layer_height(3, xz, dist, cell, cover);
+    return h;
+}
+
+// The layers' weights in the light at a vertex (the fragments take them interpolated: they vary
+// over many cells): the pixel footprint's band limit and the coverage's share, per layer.
+vec4 light_weights(vec2 xz, float cover) {
+    float dist = distance(vec3(xz.x, frame.plane_height, xz.y), frame.camera_pos);
+    vec4 w = vec4(0.0);
+    for (int i = 0; i < 4; ++i) {  // (a constant trip count: unrolled)
+        w[i] = band_px_weight(frame.layers[i].w, dist) * layer_coverage(i, cover);
+    }
+    return w;
+}
+
+// One layer's share of the reference height: the height a 1 m level gives it (the finest
+// geometry the sea has: its cells carry features of a metre and more).
+float reference_layer(int i, vec2 xz, float w) {
+    vec4 layer = frame.layers[i];
+    return (height_tap(i, layer_uv(i, xz)) - frame.noise_mean) * min(w, smoothstep(0.5, 1.0, layer.w)) * layer.y / layer.x;
+}
+
+// The plane point a fragment lights: where its view ray meets the reference surface rather than
+// the level's coarser one (one step along the ray from the drawn point, at height ``height``
+// above the plane point ``xz``). A coarse level leaves out the layers its cells cannot carry;
+// without this step, the light of every pixel would slide by their height's parallax, and a
+// level boundary would show as a change of texture.
+vec2 lit_point(vec2 xz, float height, vec4 w) {
+    float ref = reference_layer(0, xz, w.x);
+    if (LAYER_COUNT > 1) ref += reference_layer(1, xz, w.y);
+    if (LAYER_COUNT > 2) ref += reference_layer(2, xz, w.z);
+    if (LAYER_COUNT > 3) ref += reference_layer(3, xz, w.w);
+    vec3 d = vec3(xz.x, frame.plane_height + height, xz.y) - frame.camera_pos;
+    // grazing rays: at most as far as a 1-in-3 slope would take them
+    float dy = (d.y < 0.0 ? -1.0 : 1.0) * max(abs(d.y), 0.33 * length(d));
+    return xz + d.xz * ((ref - height) / dy);
+}
+
+// One layer's share of the light at the plane point ``xz``, with weight ``w``: its taps'
+// differences along the layer's own (rotated) tangent and binormal bend the normal, turned back
+// to the world's axes; occlusion darkens the crevices (summed as logarithms: one exp2 for all).
+void layer_light(int i, vec2 xz, float w, inout vec2 bend, inout float log_occlusion) {
+    vec4 layer = frame.layers[i];
+    vec4 warp = frame.layer_warp[i];
+    vec3 s = layer_tap(i, xz);
+    float inv_tile = 1.0 / layer.x;
+    // (g, b) are along the slice's axes, rotated by the warp against the world's: back by its transpose
+    vec2 b = vec2(warp.x * s.g - warp.y * s.b, warp.y * s.g + warp.x * s.b);
+    bend += b * (layer.z * inv_tile * w);
+    log_occlusion += log2(max(mix(frame.noise_mean, s.r, w), 1e-4)) * inv_tile;
+}
+
+// The light's normal bend and occlusion at the plane point ``xz`` (the fragments'; the same for
+// every level), the layers weighted by ``w`` (light_weights).
+void sea_shading(vec2 xz, vec4 w, out vec2 bend, out float occlusion) {
     bend = vec2(0.0);
-    occlusion = 1.0;
-    float dist = distance(p, frame.camera_pos);
-    // unrolled by hand: LLVM does not unroll a loop body this size, and llvmpipe (Mesa 22.3)
-    // leaks native memory on every draw of a vertex-stage loop it cannot unroll
-    // (tests/test_memory.py); LAYER_COUNT is a specialisation constant, so the guards fold away
-    sea_layer(0, p, cell, dist, local_normal, bend, occlusion, first);
-    if (LAYER_COUNT > 1) sea_layer(1, p, cell, dist, local_normal, bend, occlusion, first);
-    if (LAYER_COUNT > 2) sea_layer(2, p, cell, dist, local_normal, bend, occlusion, first);
-    if (LAYER_COUNT > 3) sea_layer(3, p, cell, dist, local_normal, bend, occlusion, first);
-}
-
-// The first layer's share of the shading at the undisplaced point ``p``, band-limited by the
-// pixel footprint only (the far rings' fragments; the first layer's taps are at ``p`` itself,
-// so this is exactly what a vertex there would have added), blended with the vertices' (``first``)
-// by ``k``: 0 on the pixel level's inner edge, like the level inside it, 1 once its cells have
-// grown too coarse, so the light is continuous where a re-snap hands cells over.
-// The first layer's plane of the volume, baked each frame by glsl/sea_slice.comp (the far rings'
-// fragments only).
-layout(set = 0, binding = 2) uniform sampler2D sea_slice;
-
-void layer_shading(vec3 p, vec3 first, float k, inout vec2 bend, inout float occlusion) {
-    vec4 layer = frame.layers[0];
-    float w = band_px_weight(layer.w, distance(p, frame.camera_pos));
-    // where the vertices' share is all (k = 0: the pixel level's inner part) or the layer has
-    // faded out (w = 0), the lookup changes nothing: (the mean, no bend) gives the same light,
-    // so a GPU's fragments skip it there (a fragment-stage branch; the vertex stages have none,
-    // and lavapipe runs it masked)
-    vec3 s = vec3(frame.noise_mean, 0.0, 0.0);
-    // p is on the plane, so the volume's trilinear sample there is the slice's bilinear one
-    vec3 uvw = p * 0.01 * frame.tiling * layer.x + frame.time * frame.scroll;
-    if (k * w > 0.0) s = textureLod(sea_slice, uvw.xz, 0.0).rgb;
-    float inv_tile = 1.0 / layer.x;
-    bend += mix(first.xy, s.gb * (layer.z * inv_tile * w), k);
-    occlusion *= mix(first.z, pow(max(mix(frame.noise_mean, s.r, w), 1e-4), inv_tile), k);
+    float log_occ = 0.0;
+    layer_light(0, xz, w.x, bend, log_occ);
+    if (LAYER_COUNT > 1) layer_light(1, xz, w.y, bend, log_occ);
+    if (LAYER_COUNT > 2) layer_light(2, xz, w.z, bend, log_occ);
+    if (LAYER_COUNT > 3) layer_light(3, xz, w.w, bend, log_occ);
+    occlusion = exp2(log_occ);
 }
 
 vec3 bent_normal(vec2 bend) {
@@ -126,20 +179,15 @@ vec3 bent_normal(vec2 bend) {
 }
 
 // A level's grid point ``g`` (world x, z) -> the displaced point; ``plane`` the undisplaced
-// (morphed) x, z; the shading's bend and occlusion.
-// ``level``: the level's number; ``pixel`` gets the blend of layer_shading.
-vec3 sea_vertex(vec2 g, float cell, float morphs, float level, out vec2 plane, out vec2 bend, out float occlusion,
-                out vec3 first, out float pixel) {
+// (morphed) x, z the fragments light; ``weights`` the layers' in the light (light_weights).
+vec3 sea_vertex(vec2 g, float cell, float morphs, out vec2 plane, out vec4 weights) {
     float alpha = morph_alpha(g, cell, morphs);
     plane = morph(g, cell, alpha);
-    vec3 p = vec3(plane.x, frame.plane_height, plane.y);
-    sea_point(p, cell * exp2(alpha), bend, occlusion, first);
-    // the pixel level hands over from the vertices' light to its own over the first half of its
-    // morph band (where its cells still carry most of the first layer); beyond it, all its own
-    float beyond = step(frame.pixel_level + 0.5, level);
-    float at = step(frame.pixel_level - 0.5, level) - beyond;
-    pixel = beyond + at * smoothstep(0.0, 0.5, alpha);
-    return p;
+    float cover = coverage_at(plane);
+    weights = light_weights(plane, cover);
+    float dist = distance(vec3(plane.x, frame.plane_height, plane.y), frame.camera_pos);
+    return vec3(plane.x, frame.plane_height + sea_height(plane, dist, cell * exp2(alpha), cover), plane.y);
 }
+
 
 #endif

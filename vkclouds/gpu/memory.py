@@ -124,7 +124,8 @@ def _allocate(owner: GpuObject, size: int, mtype: int, what: str):
 
 
 class Image(GpuObject):
-    """A device-local 2D or 3D image with one view; tracks its layout for barriers."""
+    """A device-local 2D or 3D image (or a 2D array of ``layers`` layers) with one view; tracks
+    its layout for barriers."""
 
     def __init__(
         self,
@@ -136,8 +137,10 @@ class Image(GpuObject):
         samples: int = 1,
         what: str = "an image",
         dim: int | None = None,
+        layers: int = 1,
     ):
-        self.ctx, self.what = ctx, what  # (set before the limits check; GpuObject registers below)
+        self.ctx, self.what = ctx, what
+        self.layers = int(layers)  # (set before the limits check; GpuObject registers below)
         self.handle = self.memory = self.view = None
         w, h, d = (int(x) for x in extent)
         self.extent = (w, h, d)
@@ -157,7 +160,7 @@ class Image(GpuObject):
             format=self.format,
             extent=vk.VkExtent3D(width=w, height=h, depth=d),
             mipLevels=1,
-            arrayLayers=1,
+            arrayLayers=self.layers,
             samples=samples,
             tiling=vk.VK_IMAGE_TILING_OPTIMAL,
             usage=usage,
@@ -179,7 +182,8 @@ class Image(GpuObject):
             call(vk.vkBindImageMemory, dev, self.handle, self.memory, 0, what=f"binding memory for {what}")
             vinfo = vk.VkImageViewCreateInfo(
                 image=self.handle,
-                viewType=vk.VK_IMAGE_VIEW_TYPE_3D if self.dim == 3 else vk.VK_IMAGE_VIEW_TYPE_2D,
+                viewType=vk.VK_IMAGE_VIEW_TYPE_3D if self.dim == 3 else
+                vk.VK_IMAGE_VIEW_TYPE_2D_ARRAY if self.layers > 1 else vk.VK_IMAGE_VIEW_TYPE_2D,
                 format=self.format,
                 subresourceRange=self.subresource_range(),
             )
@@ -191,7 +195,7 @@ class Image(GpuObject):
 
     def size_str(self) -> str:
         w, h, d = self.extent
-        return f"{w}x{h}x{d}" if self.dim == 3 else f"{w}x{h}"
+        return f"{w}x{h}x{d}" if self.dim == 3 else f"{w}x{h}" + (f", {self.layers} layers" if self.layers > 1 else "")
 
     def _check_limits(self, usage: int) -> None:
         ctx, lim = self.ctx, self.ctx.limits
@@ -216,7 +220,9 @@ class Image(GpuObject):
             )
         if not props.sampleCounts & self.samples:
             raise DeviceLimitError(f"{self.what}: {self.samples}x MSAA is not supported for {self.format_name} on {ctx.device_name}")
-        nbytes = w * h * d * self.texel_size * self.samples
+        if self.layers > props.maxArrayLayers:
+            raise DeviceLimitError(f"{self.what}: {self.layers} layers exceed maxArrayLayers {props.maxArrayLayers} of {ctx.device_name}")
+        nbytes = w * h * d * self.layers * self.texel_size * self.samples
         if nbytes > props.maxResourceSize:
             raise DeviceLimitError(f"{self.what}: {_mib(nbytes)} exceeds maxResourceSize {_mib(props.maxResourceSize)} of {ctx.device_name}")
         mtype = ctx.memory_type(0xFFFFFFFF, vk.VK_MEMORY_PROPERTY_DEVICE_LOCAL_BIT, self.what)
@@ -225,7 +231,7 @@ class Image(GpuObject):
 
     def subresource_range(self, aspect: int | None = None):
         return vk.VkImageSubresourceRange(
-            aspectMask=self.aspect if aspect is None else aspect, baseMipLevel=0, levelCount=1, baseArrayLayer=0, layerCount=1
+            aspectMask=self.aspect if aspect is None else aspect, baseMipLevel=0, levelCount=1, baseArrayLayer=0, layerCount=self.layers
         )
 
     def _row_pitch(self) -> int:
@@ -240,15 +246,17 @@ class Image(GpuObject):
             bufferOffset=0,
             bufferRowLength=pitch // self.texel_size,
             bufferImageHeight=h,
-            imageSubresource=vk.VkImageSubresourceLayers(aspectMask=self.aspect, mipLevel=0, baseArrayLayer=0, layerCount=1),
+            imageSubresource=vk.VkImageSubresourceLayers(aspectMask=self.aspect, mipLevel=0, baseArrayLayer=0, layerCount=self.layers),
             imageOffset=vk.VkOffset3D(x=0, y=0, z=0),
             imageExtent=vk.VkExtent3D(width=w, height=h, depth=d),
         )
 
     def upload(self, array: np.ndarray, final_layout: str = "VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL") -> None:
-        """Copy ``array`` ([z, y, x(, c)] of this format's dtype) into the image."""
+        """Copy ``array`` ([z, y, x(, c)] of this format's dtype; [layer, y, x(, c)] for an array)
+        into the image."""
         self.alive()
         w, h, d = self.extent
+        d *= self.layers  # layers follow each other in the buffer like depth slices
         arr = np.asarray(array, dtype=self.dtype).reshape(d, h, w, self.components)
         pitch = self._row_pitch()
         staged = np.zeros((d, h, pitch), np.uint8)
@@ -265,11 +273,13 @@ class Image(GpuObject):
             staging.close()
 
     def readback(self, final_layout: str | None = None) -> np.ndarray:
-        """The image as numpy ``[z, y, x, c]`` (3D) or ``[y, x, c]`` (2D), padding rows stripped."""
+        """The image as numpy ``[z, y, x, c]`` (3D), ``[layer, y, x, c]`` (an array) or ``[y, x, c]``
+        (2D), padding rows stripped."""
         self.alive()
         if self.samples != 1:
             raise DeviceLimitError(f"{self.what}: a multisampled image must be resolved before readback")
         w, h, d = self.extent
+        d *= self.layers
         pitch = self._row_pitch()
         staging = Buffer(self.ctx, pitch * h * d, vk.VK_BUFFER_USAGE_TRANSFER_DST_BIT, HOST, f"readback of {self.what}")
         try:
@@ -283,7 +293,7 @@ class Image(GpuObject):
         finally:
             staging.close()
         out = np.ascontiguousarray(raw).view(self.dtype).reshape(d, h, w, self.components)
-        return out if self.dim == 3 else out[0]
+        return out if self.dim == 3 or self.layers > 1 else out[0]
 
 
 class Sampler(GpuObject):
@@ -311,11 +321,12 @@ class Sampler(GpuObject):
             raise
 
 
-def compute_image(ctx, width: int, height: int, fmt: str, what: str) -> Image:
-    """A 2D image a compute pass writes (storage) and draws sample, kept in the GENERAL layout
-    for both, so a frame's commands need a memory barrier between them and no transition."""
+def compute_image(ctx, width: int, height: int, fmt: str, what: str, layers: int = 1) -> Image:
+    """A 2D image (an array of ``layers``) a compute pass writes (storage) and draws sample, kept
+    in the GENERAL layout for both, so a frame's commands need a memory barrier between them and
+    no transition."""
     usage = vk.VK_IMAGE_USAGE_STORAGE_BIT | vk.VK_IMAGE_USAGE_SAMPLED_BIT | vk.VK_IMAGE_USAGE_TRANSFER_SRC_BIT  # (read back by tests)
-    image = Image(ctx, (width, height, 1), fmt, usage, what=what, dim=2)
+    image = Image(ctx, (width, height, 1), fmt, usage, what=what, dim=2, layers=layers)
     try:
         with one_time_commands(ctx, f"preparing {what}") as cmd:
             transition(cmd, image, "VK_IMAGE_LAYOUT_GENERAL")

@@ -67,19 +67,21 @@ OBJECT_INPUT = dict(vertex_bindings=((0, 36),), vertex_attributes=(
 TESS_VERTICES_PER_DRAW = 60000
 FAR_MARGIN = 0.9
 LAYER_COUNT_ID = 0  # constant_id of LAYER_COUNT in glsl/include/frame.glsl
-PIXEL_NOISE_ID = 1  # constant_id of PIXEL_NOISE: the far rings look the first layer up per pixel
+PARALLAX_ID = 1  # constant_id of PARALLAX in glsl/clouds.frag: the rings light where the ray meets the finest surface
 FOG_BEYOND_ID = 2  # constant_id of FOG_BEYOND in glsl/objects.frag: the estimate beyond the drawn sea
 CORNER_INPUT = dict(vertex_bindings=((0, 8),), vertex_attributes=((0, 0, "VK_FORMAT_R32G32_SFLOAT", 0),))
 
 
 CULL_SHADER = "cull.comp"
-SLICE_SHADER = "sea_slice.comp"  # the first layer's plane of the noise, for the far rings' fragments
+SLICE_SHADER = "sea_slice.comp"  # the layers' and the coverage's planes of the noise, every frame
 SLICE_GROUP = 8  # its workgroups' side
+SEA_SLICES = 5  # depth slices of a slot's noise planes: the 4 layers, then the coverage (glsl/include/sea.glsl)
 # the cloud pipelines' descriptors (glsl/include/frame.glsl, glsl/include/sea.glsl)
 CLOUD_BINDINGS = (
     Binding(0, "uniform_buffer", ("vert", "tesc", "tese", "frag")),
     Binding(1, "sampled_image", ("vert", "tese", "frag")),
-    Binding(2, "sampled_image", ("frag",)),  # the slot's noise plane (glsl/sea_slice.comp)
+    Binding(2, "sampled_image", ("vert", "tese", "frag")),  # the slot's noise planes (glsl/sea_slice.comp)
+    Binding(3, "sampled_image", ("vert", "tese", "frag")),  # ... their first channel alone (the heights)
 )
 CULL_GROUP_ID = 3  # constant_id of glsl/cull.comp's workgroup size: 256 on a GPU, 32 on a CPU device
 FLAT_FLAG, KEEP_ALL_FLAG = 1, 2  # glsl/cull.comp's push-constant flags
@@ -97,7 +99,6 @@ class Frame:
     origin: tuple[int, int]
     uniforms: np.ndarray
     level_count: int  # sea levels, the 1 m plane included
-    pixel_level: int  # the first ring drawn with the first layer's shading per pixel
     clear_rgb: tuple[float, float, float]
     flat: bool = False  # the flat baseline instead of the sea (benchmarks)
     keep_all: bool = False  # no culling: every patch and ring block drawn (tests compare)
@@ -138,7 +139,7 @@ class Culled:
     near_ids: np.ndarray  # their control points, in draw order
     far: int  # patches drawn as two triangles
     far_corners: np.ndarray  # (far, 6) their lattice indices
-    rings: list  # (first index, index count, level) of each ring draw, per-vertex-lit ones first
+    rings: list  # (first index, index count, level) of each ring draw
 
 
 class _Slot:
@@ -154,15 +155,20 @@ class _Slot:
         # (and the culling pass's per-patch scratch: 8 uints a patch in all)
         self.indices = renderer.keep(culled_buffer(ctx, 4 * 8 * n, "index", f"the culled index lists ({i})"))
         n = renderer.sea_image.extent
-        self.slice = renderer.keep(compute_image(ctx, n[0], n[2], "VK_FORMAT_R16G16B16A16_SFLOAT", f"the sea's noise plane ({i})"))
+        self.slice = renderer.keep(compute_image(ctx, n[0], n[2], "VK_FORMAT_R16G16B16A16_SFLOAT", f"the sea's noise planes ({i})",
+                                                 layers=SEA_SLICES))
+        self.heights = renderer.keep(compute_image(ctx, n[0], n[2], "VK_FORMAT_R16_SFLOAT", f"the sea's height planes ({i})",
+                                                   layers=SEA_SLICES))
         self.set = renderer.layout.allocate_set()
         self.set.write_buffer(0, self.ubo)
         self.set.write_image(1, renderer.sea_image, renderer.volume.sampler)
         self.set.write_image(2, self.slice, renderer.volume.sampler, layout="VK_IMAGE_LAYOUT_GENERAL")
+        self.set.write_image(3, self.heights, renderer.volume.sampler, layout="VK_IMAGE_LAYOUT_GENERAL")
         self.slice_set = renderer.slice_pass.layout.allocate_set()
         self.slice_set.write_buffer(0, self.ubo)
         self.slice_set.write_image(1, renderer.sea_image, renderer.volume.sampler)
         self.slice_set.write_image(2, self.slice)
+        self.slice_set.write_image(3, self.heights)
         self.cull_set = renderer.cull.layout.allocate_set()
         self.cull_set.write_buffer(0, self.ubo)
         self.cull_set.write_buffer(2, renderer.patch_buf)
@@ -213,7 +219,7 @@ class CloudRenderer(GpuObject):
         self.max_level = float(ctx.limits.maxTessellationGenerationLevel)
         self.spread = volume.spread(0)
         self.generation = 0  # counts pipeline changes: recorded command buffers of an older one are stale
-        self.clouds = self.far = self.ring_pipe = self.far_ring_pipe = self.sky = self.solid = self.solid_near = self.background = None
+        self.clouds = self.far = self.ring_pipe = self.sky = self.solid = self.solid_near = self.background = None
         self.cull = self.slice_pass = None
         self._by_layers: dict[int, tuple] = {}
         self.face_culling = face_culling
@@ -253,7 +259,7 @@ class CloudRenderer(GpuObject):
             self.cull = self.keep(ComputePipeline(ctx, CULL_SHADER, cull_bindings, push_size=24, max_sets=slots,
                                                   spec={CULL_GROUP_ID: 32 if ctx.is_cpu else 256}, label="the culling pass"))
             self.slice_pass = self.keep(ComputePipeline(ctx, SLICE_SHADER, [Binding(0, "uniform_buffer", ("comp",)), Binding(1, "sampled_image", ("comp",)),
-                                                                           Binding(2, "storage_image", ("comp",))],
+                                                                           Binding(2, "storage_image", ("comp",)), Binding(3, "storage_image", ("comp",))],
                                                         max_sets=slots, label="the noise-plane pass"))
             self.slots = [_Slot(self, i) for i in range(slots)]
             self.render_pass = render_pass
@@ -262,7 +268,7 @@ class CloudRenderer(GpuObject):
             # pipelines of other layer counts (the count is a specialisation constant, see
             # glsl/include/frame.glsl), kept so the viewer's 5/6 keys switch without a wait
             self._code = load_stage_code()
-            self.clouds, self.far, self.ring_pipe, self.far_ring_pipe, self.sky, self.solid, self.solid_near, self.background = self._pipelines(wireframe)
+            self.clouds, self.far, self.ring_pipe, self.sky, self.solid, self.solid_near, self.background = self._pipelines(wireframe)
             self.flat = None
         except BaseException:
             self.close()
@@ -270,8 +276,7 @@ class CloudRenderer(GpuObject):
 
     def _sea_pipelines(self, wireframe: bool, layers: int | None = None, faces: str | None = None, code: dict | None = None) -> list:
         """The sea's pipelines for ``layers`` noise layers: the tessellated 1 m patches, far
-        patches and rings lit per vertex and per pixel, or, culling ``faces``, the last three
-        (the tessellated patches are never culled: see sea_faces); the caller keeps them."""
+        patches and rings, culling ``faces`` (sea_faces; None: none); the caller keeps them."""
         ctx, rp, n = self.ctx, self.render_pass, self.samples
         spec = {LAYER_COUNT_ID: int(self.layer_count if layers is None else layers)}
         mode = "VK_POLYGON_MODE_LINE" if wireframe and "fillModeNonSolid" in ctx.features else "VK_POLYGON_MODE_FILL"
@@ -280,14 +285,12 @@ class CloudRenderer(GpuObject):
         CLOUD, FAR, RING = (_code_of(st, code) for st in (CLOUD_STAGES, FAR_STAGES, RING_STAGES))
         made = []
         try:
-            if faces is None:
-                made.append(GraphicsPipeline(ctx, CLOUD, rp, GraphicsState(patch_control_points=1, **state),
-                                             layout=self.layout, spec=spec, label="the cloud-plane pipeline"))
+            made.append(GraphicsPipeline(ctx, CLOUD, rp, GraphicsState(patch_control_points=1, **state),
+                                         layout=self.layout, spec=spec, label="the cloud-plane pipeline"))
             made.append(GraphicsPipeline(ctx, FAR, rp, GraphicsState(**state), layout=self.layout, spec=spec,
                                          label="the far cloud-plane pipeline"))
-            made.append(GraphicsPipeline(ctx, RING, rp, GraphicsState(**state), layout=self.layout, spec=spec, label="the ring pipeline"))
-            made.append(GraphicsPipeline(ctx, RING, rp, GraphicsState(**state), layout=self.layout, spec={**spec, PIXEL_NOISE_ID: True},
-                                         label="the far-ring pipeline"))
+            made.append(GraphicsPipeline(ctx, RING, rp, GraphicsState(**state), layout=self.layout, spec={**spec, PARALLAX_ID: True},
+                                         label="the ring pipeline"))
         except BaseException:
             for p in made:
                 p.close()
@@ -321,7 +324,7 @@ class CloudRenderer(GpuObject):
         return tuple(self.keep(p) for p in made)
 
     def _current(self) -> tuple:
-        return (self.clouds, self.far, self.ring_pipe, self.far_ring_pipe, self.sky, self.solid, self.solid_near, self.background)
+        return (self.clouds, self.far, self.ring_pipe, self.sky, self.solid, self.solid_near, self.background)
 
     def _drop_cached(self) -> None:
         for cached in (getattr(self, "_by_layers", {}), getattr(self, "_culled", {})):
@@ -330,21 +333,21 @@ class CloudRenderer(GpuObject):
                     p.close()
 
     def sea(self, frame: Frame) -> tuple:
-        """The sea's four pipelines for ``frame``: the tessellated one, and the far-patch and ring
-        ones culling its faces (sea_faces), built on first use and kept for this layer count,
-        fill mode and shaders, or the unculled ones."""
+        """The sea's three pipelines for ``frame`` (tessellated, far patches, rings) culling its
+        faces (sea_faces), built on first use and kept for this layer count, fill mode and
+        shaders, or the unculled ones."""
         if frame.faces is None:
-            return self.clouds, self.far, self.ring_pipe, self.far_ring_pipe
+            return self.clouds, self.far, self.ring_pipe
         key = (self.layer_count, frame.faces)
         if key not in self._culled:
             self._culled[key] = tuple(self.keep(p) for p in self._sea_pipelines(self.wireframe, self.layer_count, frame.faces))
-        return (self.clouds, *self._culled[key])
+        return self._culled[key]
 
     def _swap(self, new) -> None:
         """Install ``new`` for the current layer count; every other pipeline set is dropped (they
         were built with the old shaders or fill mode)."""
         old = self._current()
-        self.clouds, self.far, self.ring_pipe, self.far_ring_pipe, self.sky, self.solid, self.solid_near, self.background = new
+        self.clouds, self.far, self.ring_pipe, self.sky, self.solid, self.solid_near, self.background = new
         self.generation += 1
         for p in old:
             p.close()
@@ -358,7 +361,7 @@ class CloudRenderer(GpuObject):
             return
         new = self._by_layers.pop(layers, None) or self._pipelines(self.wireframe, layers)
         self._by_layers[self.layer_count] = self._current()
-        self.clouds, self.far, self.ring_pipe, self.far_ring_pipe, self.sky, self.solid, self.solid_near, self.background = new
+        self.clouds, self.far, self.ring_pipe, self.sky, self.solid, self.solid_near, self.background = new
         self.layer_count = layers
         self.generation += 1
 
@@ -410,13 +413,13 @@ class CloudRenderer(GpuObject):
                                                   >= c.fade_start * c.far_radius))
         faces = (sea_faces(camera.position[1], c.height, float(u["displacement_bound"]), bool(u["mirrored"] > 0.5))
                  if self.face_culling and not flat else None)
-        return Frame(slot, camera, origin, u, int(u["level_count"]), int(u["pixel_level"]), fog, flat, keep_all,
+        return Frame(slot, camera, origin, u, int(u["level_count"]), fog, flat, keep_all,
                      background_count=bg, objects_beyond=beyond, faces=faces, renderer=self)
 
     def record_key(self, frame: Frame) -> tuple:
         """Everything the commands recorded for ``frame`` depend on: while it holds, a command
         buffer recorded for an earlier frame draws this one (only the uniforms differ)."""
-        return (self.generation, frame.slot, frame.level_count, frame.pixel_level, frame.clear_rgb, frame.flat, frame.keep_all,
+        return (self.generation, frame.slot, frame.level_count, frame.clear_rgb, frame.flat, frame.keep_all,
                 frame.background_count if frame.background else 0, frame.objects_beyond, frame.faces)
 
     def record_cull(self, cmd, frame: Frame) -> None:
@@ -425,9 +428,8 @@ class CloudRenderer(GpuObject):
         flags = (FLAT_FLAG if frame.flat else 0) | (KEEP_ALL_FLAG if frame.keep_all else 0)
         push = struct.pack("<6I", self.mesh.patches, flags, self.near_max, self.ring_max, self.budget, self.block_max)
         self.cull.dispatch(cmd, (1, 1, 1), s.cull_set, push=push)
-        if not frame.flat and frame.level_count > max(frame.pixel_level, 1):  # rings lit per pixel: they sample the slice
-            w, _, d = self.sea_image.extent
-            self.slice_pass.dispatch(cmd, (-(-w // SLICE_GROUP), -(-d // SLICE_GROUP), 1), s.slice_set)
+        w, _, d = self.sea_image.extent  # every draw of the sea (the flat baseline too) samples the planes
+        self.slice_pass.dispatch(cmd, (-(-w // SLICE_GROUP), -(-d // SLICE_GROUP), SEA_SLICES), s.slice_set)
         compute_to_draw_barrier(cmd)
 
     def _indirect(self, cmd, s: _Slot, region: int, count_index: int, slots: int) -> None:
@@ -451,7 +453,7 @@ class CloudRenderer(GpuObject):
         with ``flat=True``, the flat baseline instead of both), the rings, the objects, then the
         sky where nothing is and the background clouds."""
         s = self.slots[frame.slot]
-        clouds, far, ring_pipe, far_ring_pipe = self.sea(frame)
+        clouds, far, ring_pipe = self.sea(frame)
         if not frame.flat:
             clouds.bind(cmd, s.set)
             bind_vertex_buffer(cmd, self.vbuf)
@@ -462,15 +464,11 @@ class CloudRenderer(GpuObject):
         bind_index_buffer(cmd, s.indices)
         self._indirect(cmd, s, self.near_max, 1, 1)
         levels = 1 if frame.flat else frame.level_count
-        split = min(max(frame.pixel_level, 1), max(levels, 1))
-        if levels > 1:
+        if levels > 1:  # (every ring in the culling pass's first ring region: glsl/cull.comp)
             bind_vertex_buffer(cmd, self.ring_vbuf)
             bind_index_buffer(cmd, self.ring_ibuf)
-            for pipe, region, count_index, n in ((ring_pipe, self.near_max + 1, 2, split - 1),
-                                                 (far_ring_pipe, self.near_max + 1 + self.ring_max, 3, levels - split)):
-                if n > 0:
-                    pipe.bind(cmd, s.set)
-                    self._indirect(cmd, s, region, count_index, n * self.block_max)
+            ring_pipe.bind(cmd, s.set)
+            self._indirect(cmd, s, self.near_max + 1, 2, (levels - 1) * self.block_max)
         if self.object_vbuf is not None:
             (self.solid if frame.objects_beyond else self.solid_near).bind(cmd, s.set)
             bind_vertex_buffer(cmd, self.object_vbuf)
@@ -503,7 +501,7 @@ class CloudRenderer(GpuObject):
         return Culled(near, near_draws, idx[:near].copy(), far, idx[n:n + 6 * far].reshape(-1, 6).copy(), rings)
 
     def _before_close(self) -> None:
-        self.clouds = self.far = self.ring_pipe = self.far_ring_pipe = self.sky = self.solid = self.solid_near = self.background = None
+        self.clouds = self.far = self.ring_pipe = self.sky = self.solid = self.solid_near = self.background = None
         self._by_layers = {}
         self._culled = {}
 

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from vkclouds.scene.camera import Camera, frustum_planes
-from vkclouds.scene.plane import level_count, level_origins, morph_band, pixel_level, plane_half
+from vkclouds.scene.plane import level_count, level_origins, morph_band, plane_half
 
 MAX_LAYERS = 4
 MAX_LEVELS = 16  # the 1 m plane and up to 15 rings (clouds.far_radius / clouds.radius <= 2^14)
@@ -35,6 +35,8 @@ FRAME_MEMBERS = (
     Member("inv_view_proj", "mat4", doc="clip -> world"),
     Member("frustum", "vec4", 6, "world-space planes (xyz normal inward, w distance)"),
     Member("layers", "vec4", MAX_LAYERS, "per noise layer: tiling factor, displacement x weight (m), bump, feature size (m)"),
+    Member("layer_warp", "vec4", MAX_LAYERS + 1, "per noise layer, then the coverage field: cos, sin of its rotation, its offset (u, v)"),
+    Member("coverage", "vec4", doc="the coverage field: 1 / period (1/m), amount, clearing edge, softness (glsl/include/sea.glsl)"),
     Member("rings", "vec4", MAX_LEVELS, "per sea level (0: the 1 m plane): x, z origin (m), cell size (m), 1 if it morphs"),
     Member("camera_pos", "vec3", doc="m"),
     Member("time", "float", doc="s"),
@@ -84,7 +86,6 @@ FRAME_MEMBERS = (
     Member("fog_falloff", "float", doc="fog density height scale above the plane (m; 0: uniform)"),
     Member("beyond_cell", "float", doc="cell size the band limit assumes beyond the last level (m)"),
     Member("level_count", "float", doc="sea levels drawn, the 1 m plane included"),
-    Member("pixel_level", "float", doc="first ring lit per pixel from the first layer (blending in over its morph band)"),
     Member("mirrored", "float", doc="1: the camera's axes are left-handed (cube-map faces), front faces are the sea's top"),
     Member("fog_cull_slope", "float", doc="fog culls only sea wholly below this slope from the eye (the background clouds' bottoms)"),
 )
@@ -113,7 +114,7 @@ def std140_layout(members) -> tuple[np.dtype, dict[str, int]]:
 
 
 FRAME_DTYPE, FRAME_OFFSETS = std140_layout(FRAME_MEMBERS)
-assert FRAME_DTYPE.itemsize == 864, FRAME_DTYPE.itemsize  # a guard: a new member changes it on purpose
+assert FRAME_DTYPE.itemsize == 944, FRAME_DTYPE.itemsize  # a guard: a new member changes it on purpose
 
 GLSL_BEGIN = "// generated:begin (FRAME_MEMBERS in vkclouds/scene/layouts.py; tools/compile_shaders.py writes it)\n"
 GLSL_END = "// generated:end\n"
@@ -290,7 +291,10 @@ def config_uniforms(c, lt, fog, bg, cells: int, noise_mean: float, max_level: fl
     for i in range(levels):
         u["rings"][i] = (0.0, 0.0, 2.0**i, 1.0 if i < levels - 1 else 0.0)
     u["level_count"] = levels
-    u["pixel_level"] = pixel_level(100.0 / (across * c.layers[0].tiling * cells))
+    for i in range(MAX_LAYERS + 1):  # the layers', then the coverage field's, turn and offset
+        turn = math.radians(c.rotation + c.twist * i)
+        u["layer_warp"][i] = (math.cos(turn), math.sin(turn), (0.618034 * i) % 1.0, (0.414214 * i) % 1.0)
+    u["coverage"] = (1.0 / c.coverage_scale, c.coverage, c.clearings, 0.12)
     u["beyond_cell"] = 2.0**levels
     half = plane_half(c.radius)
     u["morph_start"], u["morph_end"] = morph_band(half)

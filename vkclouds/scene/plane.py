@@ -50,17 +50,6 @@ def level_count(radius: float, far_radius: float, fade_end: float) -> int:
     return n
 
 
-def pixel_level(feature: float) -> int:
-    """The first ring whose cells are too coarse to carry the first layer's features (``feature``
-    m apart; glsl/include/sea.glsl's band_weight) without a visible loss: beyond its inner edge
-    the first layer's normal and occlusion are looked up per pixel, inside the vertices carry
-    it whole, so the light is continuous across that edge."""
-    level = 2
-    while 2.0**level < 0.9 * feature:  # a cell of 0.9 features still carries 99.6 % of it
-        level += 1
-    return level
-
-
 def snap_origin(x: float, z: float, level: int = 0) -> tuple[float, float]:
     """Level ``level``'s origin: x and z snapped down to twice its cell size (2^(level + 1) m)."""
     step = 2.0 ** (level + 1)
