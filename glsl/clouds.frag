@@ -12,9 +12,10 @@ layout(location = 1) in vec2 e_fog;
 layout(location = 2) in vec4 e_weights;  // the layers' weights in the light (sea.glsl), from the vertices
 layout(location = 0) out vec4 color;
 
-// The rings' pipeline (vkclouds/render/clouds.py): their cells leave out the layers they are too
-// coarse to carry, so their fragments light the point where the view ray meets the finest
-// surface (lit_point); the 1 m level carries every layer, and its fragments light their own point.
+// The far patches' and the rings' pipelines (vkclouds/render/clouds.py): their triangles, or
+// their cells, leave out detail of the layers, so their fragments light the point where the view
+// ray meets the finest surface (lit_point); the tessellated patches carry it all, and their
+// fragments light their own point.
 layout(constant_id = 1) const bool PARALLAX = false;
 
 void main() {

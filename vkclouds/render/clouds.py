@@ -67,7 +67,7 @@ OBJECT_INPUT = dict(vertex_bindings=((0, 36),), vertex_attributes=(
 TESS_VERTICES_PER_DRAW = 60000
 FAR_MARGIN = 0.9
 LAYER_COUNT_ID = 0  # constant_id of LAYER_COUNT in glsl/include/frame.glsl
-PARALLAX_ID = 1  # constant_id of PARALLAX in glsl/clouds.frag: the rings light where the ray meets the finest surface
+PARALLAX_ID = 1  # constant_id of PARALLAX in glsl/clouds.frag: far patches and rings light where the ray meets the finest surface
 FOG_BEYOND_ID = 2  # constant_id of FOG_BEYOND in glsl/objects.frag: the estimate beyond the drawn sea
 CORNER_INPUT = dict(vertex_bindings=((0, 8),), vertex_attributes=((0, 0, "VK_FORMAT_R32G32_SFLOAT", 0),))
 
@@ -287,7 +287,7 @@ class CloudRenderer(GpuObject):
         try:
             made.append(GraphicsPipeline(ctx, CLOUD, rp, GraphicsState(patch_control_points=1, **state),
                                          layout=self.layout, spec=spec, label="the cloud-plane pipeline"))
-            made.append(GraphicsPipeline(ctx, FAR, rp, GraphicsState(**state), layout=self.layout, spec=spec,
+            made.append(GraphicsPipeline(ctx, FAR, rp, GraphicsState(**state), layout=self.layout, spec={**spec, PARALLAX_ID: True},
                                          label="the far cloud-plane pipeline"))
             made.append(GraphicsPipeline(ctx, RING, rp, GraphicsState(**state), layout=self.layout, spec={**spec, PARALLAX_ID: True},
                                          label="the ring pipeline"))
@@ -449,11 +449,16 @@ class CloudRenderer(GpuObject):
                 draw_indexed_indirect(cmd, s.draws, offset + INDIRECT_STRIDE * i, 1)
 
     def record(self, cmd, frame: Frame) -> None:
-        """Inside a render pass: the tessellated patches, the far patches (or, for a frame prepared
-        with ``flat=True``, the flat baseline instead of both), the rings, the objects, then the
-        sky where nothing is and the background clouds."""
+        """Inside a render pass: the objects (first, so the depth test spares the sea's dear
+        fragments behind them), the tessellated patches, the far patches (or, for a frame prepared
+        with ``flat=True``, the flat baseline instead of both), the rings, then the sky where
+        nothing is and the background clouds."""
         s = self.slots[frame.slot]
         clouds, far, ring_pipe = self.sea(frame)
+        if self.object_vbuf is not None:
+            (self.solid if frame.objects_beyond else self.solid_near).bind(cmd, s.set)
+            bind_vertex_buffer(cmd, self.object_vbuf)
+            draw(cmd, self.object_count)
         if not frame.flat:
             clouds.bind(cmd, s.set)
             bind_vertex_buffer(cmd, self.vbuf)
@@ -469,10 +474,6 @@ class CloudRenderer(GpuObject):
             bind_index_buffer(cmd, self.ring_ibuf)
             ring_pipe.bind(cmd, s.set)
             self._indirect(cmd, s, self.near_max + 1, 2, (levels - 1) * self.block_max)
-        if self.object_vbuf is not None:
-            (self.solid if frame.objects_beyond else self.solid_near).bind(cmd, s.set)
-            bind_vertex_buffer(cmd, self.object_vbuf)
-            draw(cmd, self.object_count)
         self.sky.bind(cmd, s.set)
         draw(cmd, 3)
         count = frame.background_count if frame.background else 0
