@@ -163,8 +163,11 @@ def test_no_popping_when_a_level_resnaps(scene, boundary):
 
 
 def test_the_far_sea_does_not_shimmer(scene):
-    """Between t and t + 1/60 s the far third of the visible sea changes no more than the near
-    third (the band limit fades what the far cells and pixels cannot carry)."""
+    """Between t and t + 1/60 s the far third of the visible sea moves no more than the near
+    third: its change per unit of its own contrast (|dI/dt| over |grad I|, the apparent motion
+    in pixels) is no larger. The far sea is finer in pixels, so it changes more pixels as it
+    evolves; what shimmer adds is change its detail does not explain (a pattern that jumps
+    between frames), which the band limit must fade out."""
     c = cfg("background.enabled=false", "render.time=20")
     a = scene.render(c).astype(float)
     b = scene.render(dataclasses.replace(c, render=dataclasses.replace(c.render, time=20 + 1 / 60))).astype(float)
@@ -172,9 +175,15 @@ def test_the_far_sea_does_not_shimmer(scene):
     horizon = int(np.ceil(cam.project(cam.position + forward_far(cam), W, H)[1])) + 2
     rows = np.arange(horizon, H)
     third = len(rows) // 3
-    diff = np.abs(a - b)[..., :3].mean(axis=(1, 2))
-    far, near = diff[rows[:third]].mean(), diff[rows[-third:]].mean()
-    assert near > 0  # it does move
+    change = np.abs(a - b)[..., :3].mean(axis=2)
+    gy, gx = np.gradient(a[..., :3].mean(axis=2))
+    contrast = np.hypot(gx, gy)
+
+    def motion(r):
+        return change[r].mean() / contrast[r].mean()
+
+    far, near = motion(rows[:third]), motion(rows[-third:])
+    assert change[rows[-third:]].mean() > 0  # it does move
     assert far <= near, (far, near)
 
 
@@ -261,24 +270,36 @@ def test_each_rings_blocks_are_drawn_nearest_the_camera_first():
         assert (np.diff(r) >= 0).all()  # within a block too
 
 
-def test_the_noise_plane_is_the_volume_at_the_sea(ctx):
-    """glsl/sea_slice.comp's slice is the trilinear sample of the sea's noise at the plane's
-    height and the frame's time (so a bilinear sample of it is the volume's there)."""
+def test_the_noise_planes_are_the_volume_at_the_sea(ctx):
+    """glsl/sea_slice.comp's planes: array layer k is the trilinear sample of the sea's noise at
+    the plane height and the frame's time for noise layer k (so a bilinear sample of it is the
+    volume's there), layer 4 the coverage field's fixed plane; the height planes hold their
+    first channel."""
     from vkclouds.noise.volume import sea_texels
+    from vkclouds.render.clouds import SEA_SLICES
 
     c = cfg("render.time=7.3", "clouds.height=2.5")
     s = Scene.open(ctx, c)
     try:
         s.render(c)
         got = s.renderer.slots[0].slice.readback().astype(np.float64)
+        heights = s.renderer.slots[0].heights.readback().astype(np.float64)
         tex = sea_texels(s.volume).astype(np.float64)  # [z, y, x, 4]
     finally:
         s.close()
     n = tex.shape[1]
-    layer = c.clouds.layers[0]
-    v = (c.clouds.height * 0.01 * c.clouds.tiling[1] * layer.tiling + c.render.time * c.clouds.scroll[1]) * n - 0.5
-    y0 = int(np.floor(v)) % n
-    t = v - np.floor(v)
-    want = (1 - t) * tex[:, y0] + t * tex[:, (y0 + 1) % n]  # [z, x, 4]
-    assert got.shape == want.shape
-    assert np.abs(got - want).max() < 2e-3  # half-float storage
+    assert got.shape == (SEA_SLICES, n, n, 4) and heights.shape == (SEA_SLICES, n, n, 1)
+
+    def plane(along):
+        v = along * n - 0.5
+        y0 = int(np.floor(v)) % n
+        t = v - np.floor(v)
+        return (1 - t) * tex[:, y0] + t * tex[:, (y0 + 1) % n]  # [z, x, 4]
+
+    for k, layer in enumerate(c.clouds.layers):
+        want = plane(c.clouds.height * 0.01 * c.clouds.tiling[1] * layer.tiling + c.render.time * c.clouds.scroll[1])
+        assert np.abs(got[k] - want).max() < 2e-3, k  # half-float storage
+        assert np.abs(heights[k, ..., 0] - want[..., 0]).max() < 2e-3, k
+    assert np.abs(got[4] - plane(0.37)).max() < 2e-3  # the coverage field (COVERAGE_PLANE)
+
+

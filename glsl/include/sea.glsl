@@ -45,16 +45,18 @@ vec2 morph(vec2 g, float cell, float alpha) {
     return g - odd * cell * alpha;
 }
 
-// The weight of a layer with features ``feature`` metres apart, ``dist`` metres from the camera.
-float band_px_weight(float feature, float dist) {
+// The weight of a layer with features ``feature`` metres apart, ``dist`` metres from the camera,
+// fading out from ``lo`` x frame.band_px pixels to half that.
+float band_px_weight(float feature, float dist, float lo) {
     float px = feature * frame.focal_px / max(dist, 1e-3);
-    return smoothstep(frame.band_px, 2.0 * frame.band_px, px);
+    return smoothstep(lo * frame.band_px, 2.0 * lo * frame.band_px, px);
 }
 
-// ... and on a level whose cells are ``cell`` metres: a feature a cell is the least the geometry
-// can carry.
+// ... and on a level whose cells are ``cell`` metres: two cells a feature are the least the
+// geometry carries (at fewer, its heights alias into angular facets that the per-pixel light
+// would show up; the light's lit_point makes up for what a level leaves out).
 float band_weight(float feature, float dist, float cell) {
-    return min(band_px_weight(feature, dist), smoothstep(0.5, 1.0, feature / cell));
+    return min(band_px_weight(feature, dist, 1.0), smoothstep(1.0, 2.0, feature / cell));
 }
 
 // Slice ``i``'s coordinate of the plane point ``xz``: scaled by the layer's tiling, rotated and
@@ -114,22 +116,26 @@ float sea_height(vec2 xz, float dist, float cell, float cover) {
     return h;
 }
 
+// The light's band limit, in frame.band_px: its normal bend is the noise's slope, which aliases
+// sooner than the height, so it fades out at twice the pixels.
+const float LIGHT_BAND = 1.0;
+
 // The layers' weights in the light at a vertex (the fragments take them interpolated: they vary
 // over many cells): the pixel footprint's band limit and the coverage's share, per layer.
 vec4 light_weights(vec2 xz, float cover) {
     float dist = distance(vec3(xz.x, frame.plane_height, xz.y), frame.camera_pos);
     vec4 w = vec4(0.0);
     for (int i = 0; i < 4; ++i) {  // (a constant trip count: unrolled)
-        w[i] = band_px_weight(frame.layers[i].w, dist) * layer_coverage(i, cover);
+        w[i] = band_px_weight(frame.layers[i].w, dist, LIGHT_BAND) * layer_coverage(i, cover);
     }
     return w;
 }
 
 // One layer's share of the reference height: the height a 1 m level gives it (the finest
-// geometry the sea has: its cells carry features of a metre and more).
+// geometry the sea has: its cells carry features of two metres and more).
 float reference_layer(int i, vec2 xz, float w) {
     vec4 layer = frame.layers[i];
-    return (height_tap(i, layer_uv(i, xz)) - frame.noise_mean) * min(w, smoothstep(0.5, 1.0, layer.w)) * layer.y / layer.x;
+    return (height_tap(i, layer_uv(i, xz)) - frame.noise_mean) * min(w, smoothstep(1.0, 2.0, layer.w)) * layer.y / layer.x;
 }
 
 // The plane point a fragment lights: where its view ray meets the reference surface rather than
