@@ -56,7 +56,7 @@ float band_px_weight(float feature, float dist, float lo) {
 // geometry carries (at fewer, its heights alias into angular facets that the per-pixel light
 // would show up; the light's lit_point makes up for what a level leaves out).
 float band_weight(float feature, float dist, float cell) {
-    return min(band_px_weight(feature, dist, 1.0), smoothstep(1.0, 2.0, feature / cell));
+    return min(band_px_weight(feature, dist, 1.0), smoothstep(1.5, 3.0, feature / cell));
 }
 
 // Slice ``i``'s coordinate of the plane point ``xz``: scaled by the layer's tiling, rotated and
@@ -123,10 +123,16 @@ const float LIGHT_BAND = 1.0;
 // The layers' weights in the light at a vertex (the fragments take them interpolated: they vary
 // over many cells): the pixel footprint's band limit and the coverage's share, per layer.
 vec4 light_weights(vec2 xz, float cover) {
-    float dist = distance(vec3(xz.x, frame.plane_height, xz.y), frame.camera_pos);
+    vec3 d = vec3(xz.x, frame.plane_height, xz.y) - frame.camera_pos;
+    float dist = length(d);
+    // the footprint along the view: a grazing ray sees the plane foreshortened by the cosine of
+    // its angle to the plane's normal, and the texture there would alias into moire lines
+    // (its square root: the geometric mean of the footprints along and across the view, which
+    // keeps texture to the horizon and no moire)
+    float along = dist / sqrt(max(abs(d.y) / max(dist, 1e-3), 0.0025));
     vec4 w = vec4(0.0);
     for (int i = 0; i < 4; ++i) {  // (a constant trip count: unrolled)
-        w[i] = band_px_weight(frame.layers[i].w, dist, LIGHT_BAND) * layer_coverage(i, cover);
+        w[i] = band_px_weight(frame.layers[i].w, along, LIGHT_BAND) * layer_coverage(i, cover);
     }
     return w;
 }
@@ -135,7 +141,7 @@ vec4 light_weights(vec2 xz, float cover) {
 // geometry the sea has: its cells carry features of two metres and more).
 float reference_layer(int i, vec2 xz, float w) {
     vec4 layer = frame.layers[i];
-    return (height_tap(i, layer_uv(i, xz)) - frame.noise_mean) * min(w, smoothstep(1.0, 2.0, layer.w)) * layer.y / layer.x;
+    return (height_tap(i, layer_uv(i, xz)) - frame.noise_mean) * min(w, smoothstep(1.5, 3.0, layer.w)) * layer.y / layer.x;
 }
 
 // The plane point a fragment lights: where its view ray meets the reference surface rather than
@@ -149,8 +155,9 @@ vec2 lit_point(vec2 xz, float height, vec4 w) {
     if (LAYER_COUNT > 2) ref += reference_layer(2, xz, w.z);
     if (LAYER_COUNT > 3) ref += reference_layer(3, xz, w.w);
     vec3 d = vec3(xz.x, frame.plane_height + height, xz.y) - frame.camera_pos;
-    // grazing rays: at most as far as a 1-in-3 slope would take them
-    float dy = (d.y < 0.0 ? -1.0 : 1.0) * max(abs(d.y), 0.33 * length(d));
+    // grazing rays: no further than a ray 53 degrees from the normal would go (beyond, the step
+    // would stretch the light by more than the relief's slope and fold it into caustic lines)
+    float dy = (d.y < 0.0 ? -1.0 : 1.0) * max(abs(d.y), 0.6 * length(d));
     return xz + d.xz * ((ref - height) / dy);
 }
 
