@@ -8,6 +8,7 @@ import math
 
 import numpy as np
 import pytest
+
 from vkclouds.capture import Scene
 from vkclouds.config import Config, apply_overrides
 from vkclouds.scene.layouts import frame_uniforms
