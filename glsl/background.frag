@@ -4,6 +4,7 @@
 // (Henyey-Greenstein forward scattering), silver edges when back-lit.
 #extension GL_GOOGLE_include_directive : require
 #include "frame.glsl"
+#include "aov.glsl"
 
 layout(location = 0) in vec2 b_uv;
 layout(location = 1) in flat int b_index;
@@ -36,6 +37,11 @@ void main() {
     float alpha = smoothstep(0.35, 0.45, shape) * smoothstep(1.0, 0.82, max(abs(b_uv.x), abs(b_uv.y)));  // never a cut edge
     float thick = smoothstep(0.35, 0.9, shape);  // 0 at the edges, 1 deep inside
     if (alpha <= 0.0) discard;
+    if (AOV == AOV_MASK) {  // blended over the sky's nothing: its coverage in g
+        color = vec4(0.0, 1.0, 0.0, alpha);
+        return;
+    }
+    if (AOV != 0) discard;  // no depth or normal of their own: pushed to the far plane, they stand for the sky
     vec3 v = normalize(b_dir);
     float cos_theta = dot(v, frame.sun_dir);
     vec3 ambient = frame.sky_ambient * frame.ambient * (0.8 + 0.3 * b_uv.y);

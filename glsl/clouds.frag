@@ -6,6 +6,7 @@
 #extension GL_GOOGLE_include_directive : require
 #include "frame.glsl"
 #include "sea_shade.glsl"
+#include "aov.glsl"
 
 layout(location = 0) in vec3 e_plane;  // the plane point (x, z) and the drawn height above it
 layout(location = 1) in vec2 e_fog;
@@ -19,6 +20,14 @@ layout(location = 0) out vec4 color;
 layout(constant_id = 1) const bool PARALLAX = false;
 
 void main() {
+    if (AOV != 0) {
+        // the drawn point; the top side of the surface is a back face (a front face where the
+        // camera's axes are mirrored), so an underside seen gets the normal away from the camera
+        vec3 p = vec3(e_plane.x, frame.plane_height + e_plane.z, e_plane.y);
+        bool top = gl_FrontFacing == (frame.mirrored > 0.5);
+        color = aov_value(p, top ? facing_normal(p) : -facing_normal(p), vec4(1.0, 0.0, 0.0, 0.0));
+        return;
+    }
     vec2 bend;
     float occ;
     vec2 xz = PARALLAX ? lit_point(e_plane.xy, e_plane.z, e_weights) : e_plane.xy;

@@ -3,6 +3,7 @@
 #extension GL_GOOGLE_include_directive : require
 #include "frame.glsl"
 #include "fog.glsl"
+#include "aov.glsl"
 
 layout(location = 0) in vec3 o_world;
 layout(location = 1) in vec3 o_normal;
@@ -16,6 +17,11 @@ layout(constant_id = 2) const bool FOG_BEYOND = true;
 
 void main() {
     vec3 n = normalize(o_normal);
+    if (AOV != 0) {  // the face's normal, on the side its outward shading normal is
+        vec3 f = facing_normal(o_world);
+        color = aov_value(o_world, dot(f, n) < 0.0 ? -f : f, vec4(0.0, 0.0, 1.0, 0.0));
+        return;
+    }
     float wrap = frame.wrap * 0.5;
     float diffuse = clamp((dot(n, frame.sun_dir) + wrap) / (1.0 + wrap), 0.0, 1.0);
     vec3 ambient = mix(frame.bounce_ambient, frame.sky_ambient, n.y * 0.5 + 0.5) * frame.ambient;

@@ -3,11 +3,16 @@
 // in the same direction the clouds are lit from.
 #extension GL_GOOGLE_include_directive : require
 #include "frame.glsl"
+#include "aov.glsl"
 
 layout(location = 0) in vec3 ray;
 layout(location = 0) out vec4 color;
 
 void main() {
+    if (AOV != 0) {
+        color = aov_nothing();
+        return;
+    }
     vec3 dir = normalize(ray);
     float up = dir.y;
     vec3 sky = mix(frame.sky_horizon, frame.sky_zenith, pow(clamp(up, 1e-6, 1.0), 0.55));

@@ -106,17 +106,26 @@ class Renderer:
         return self
 
     def render(self, time: float | None = None, *, camera=None, look_at=None, yaw=None, pitch=None,
-               overrides: dict | None = None) -> np.ndarray:
-        """One frame as an (height, width, 4) uint8 sRGB array."""
+               overrides: dict | None = None, aovs=()):
+        """One frame as an (height, width, 4) uint8 sRGB array; with ``aovs`` (any of "depth",
+        "normal", "mask"), a dict of it ("beauty") and those render passes as float32 arrays:
+        depth [H, W] in metres along the camera's axis (inf: sky), normal [H, W, 3] the
+        geometric world normal, mask [H, W, 4] the coverage of sea, background clouds, objects
+        and sky."""
         with self._lock:
             cfg = _config(self._open().cfg, overrides, None, None, None, time, camera, look_at, yaw, pitch)
-            return self.render_config(cfg)
+            return self.render_config(cfg, aovs=aovs)
 
-    def render_config(self, cfg) -> np.ndarray:
-        """One frame of a whole Config (of this Renderer's size, msaa, radius, noise and objects)."""
+    def render_config(self, cfg, aovs=()):
+        """One frame of a whole Config (of this Renderer's size, msaa, radius, noise and objects);
+        ``aovs`` as for render()."""
+        names = aov_names(aovs)
         with self._lock:
             self._open()
-            return self._render_config(cfg)
+            image = self._render_config(cfg)
+            if not names:
+                return image
+            return {"beauty": image, **self.scene.render_aovs(cfg, names)}
 
     def _render_config(self, cfg) -> np.ndarray:
         fixed = (cfg.render.width, cfg.render.height, cfg.render.msaa, cfg.clouds.radius, cfg.clouds.chunk, cfg.noise, cfg.objects)
@@ -150,12 +159,29 @@ class Renderer:
 
 def render(*, width: int = 1280, height: int = 720, time: float = 0.0, msaa: int | None = None, preset=None,
            overrides: dict | None = None, camera=None, look_at=None, yaw=None, pitch=None, gpu: str | None = None,
-           validation: bool | None = None) -> np.ndarray:
+           validation: bool | None = None, aovs=()):
     """One frame of the scene as an (height, width, 4) uint8 sRGB array (what `vkclouds capture`
-    writes, plus alpha)."""
+    writes, plus alpha); with ``aovs``, a dict of it and the render passes (Renderer.render)."""
     with Renderer(preset=preset, overrides=overrides, width=width, height=height, msaa=msaa, camera=camera, look_at=look_at,
                   yaw=yaw, pitch=pitch, gpu=gpu, validation=validation) as r:
-        return r.render(time)
+        return r.render(time, aovs=aovs)
+
+
+AOV_NAMES = ("depth", "normal", "mask")
+
+
+def aov_names(aovs) -> tuple[str, ...]:
+    """``aovs`` (names, or one comma-separated string) checked: ConfigError for an unknown one."""
+    if isinstance(aovs, str):
+        aovs = [a.strip() for a in aovs.split(",") if a.strip()]
+    try:
+        names = tuple(dict.fromkeys(aovs))
+    except TypeError:
+        raise ConfigError(f"aovs must be names from {', '.join(AOV_NAMES)}, got {aovs!r}") from None
+    for n in names:
+        if n not in AOV_NAMES:
+            raise ConfigError(f"unknown AOV {n!r}: choose from {', '.join(AOV_NAMES)}")
+    return names
 
 
 def noise(size: int = 128, cells=8, supersample: int = 5, seed: int = 0, format: str = "auto", mapping: str = "cos",

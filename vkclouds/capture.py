@@ -14,7 +14,7 @@ from vkclouds.gpu import CommandBuffer
 from vkclouds.gpu.commands import RecordedCommands
 from vkclouds.gpu.targets import OffscreenTarget
 from vkclouds.noise.volume import generate
-from vkclouds.render.clouds import CloudRenderer, record_frame
+from vkclouds.render.clouds import AOVS, CloudRenderer, record_frame
 from vkclouds.scene.camera import Camera
 
 log = logging.getLogger("vkclouds.capture")
@@ -32,6 +32,9 @@ class Scene:
     cmd: object = None  # for one-off work (benchmarks' empty pass)
     frames: object = None  # RecordedCommands of the frames
     last_frame: object = None
+    aov_target: object = None  # the AOV passes' float target and renderers, made on first use
+    aov_renderers: dict | None = None
+    aov_frames: object = None
 
     @classmethod
     def open(cls, ctx, cfg, *, use_cache: bool = True, wireframe: bool = False, draw_path: str | None = None) -> Scene:
@@ -86,7 +89,50 @@ class Scene:
         self.last_cpu_s = time.perf_counter() - t0
         cmd.wait_done("a cloud frame")
 
+    def render_aovs(self, cfg, names) -> dict[str, np.ndarray]:
+        """The AOVs ``names`` (of AOVS) of the frame ``cfg``, each from a pass of its own into a
+        float target (one sample: data, not pictures, are not antialiased): ``depth`` [H, W]
+        linear metres along the camera's axis (+inf: sky), ``normal`` [H, W, 3] the geometric
+        world normal (0 where nothing is), ``mask`` [H, W, 4] the coverage of the sea, the
+        background clouds, the objects and the sky (summing to 1)."""
+        cfg = (cfg or self.cfg).validate(self.ctx.limits.maxImageDimension2D)
+        if self.aov_target is None:
+            r = self.cfg.render
+            self.aov_renderers = {}
+            self.aov_target = OffscreenTarget(self.ctx, r.width, r.height, samples=1, color_format="VK_FORMAT_R32G32B32A32_SFLOAT")
+            self.aov_frames = RecordedCommands(self.ctx, "the scene's AOV commands")
+        out = {}
+        for name in names:
+            mode = AOVS[name]
+            if mode not in self.aov_renderers:
+                self.aov_renderers[mode] = CloudRenderer(self.ctx, self.volume, self.aov_target.render_pass, 1, radius=self.cfg.clouds.radius,
+                                                         chunk=self.cfg.clouds.chunk, objects=self.cfg.objects,
+                                                         layers=len(self.cfg.clouds.layers), aov=mode)
+            renderer = self.aov_renderers[mode]
+            frame = renderer.prepare(cfg, Camera.from_config(cfg.camera), self.aov_target.width, self.aov_target.height)
+            cmd = self.aov_frames.get(mode, renderer.record_key(frame), lambda c, r=renderer, f=frame: record_frame(c, self.aov_target, r, f))
+            cmd.submit("an AOV pass")
+            cmd.wait_done("an AOV pass")
+            px = self.aov_target.color.readback()
+            if name == "depth":
+                out[name] = np.ascontiguousarray(px[..., 0])
+            elif name == "normal":
+                out[name] = np.ascontiguousarray(px[..., :3])
+            else:
+                rgb = np.clip(px[..., :3], 0.0, 1.0)
+                out[name] = np.concatenate([rgb, np.clip(1.0 - rgb.sum(axis=2, keepdims=True), 0.0, 1.0)], axis=2)
+        return out
+
     def close(self) -> None:
+        if self.aov_frames is not None:
+            self.aov_frames.close()
+            self.aov_frames = None
+        for r in (self.aov_renderers or {}).values():
+            r.close()
+        self.aov_renderers = None
+        if self.aov_target is not None:
+            self.aov_target.close()
+            self.aov_target = None
         for name in ("frames", "cmd", "renderer", "target", "volume"):
             obj = getattr(self, name)
             if obj is not None:
@@ -110,15 +156,18 @@ def check_still_target(path: str) -> None:
     check_writable(path, "still")
 
 
-def still(ctx, cfg, path: str, *, use_cache: bool = True) -> None:
+def still(ctx, cfg, path: str, *, use_cache: bool = True, aovs=()) -> None:
     """Render ``cfg`` once (vkclouds.api.Renderer) and write it to ``path`` (format from the
-    extension)."""
+    extension); with ``aovs``, the beauty and those render passes into one multi-layer EXR."""
     from vkclouds.api import Renderer
-    from vkclouds.writers import write_image
+    from vkclouds.writers import write_aov_exr, write_image
 
     with Renderer(preset=cfg, ctx=ctx, use_cache=use_cache) as r:
-        image = r.render_config(r.cfg)
-    write_image(path, image[..., :3])
+        out = r.render_config(r.cfg, aovs=aovs)
+    if aovs:
+        write_aov_exr(path, out.pop("beauty"), out)
+    else:
+        write_image(path, out[..., :3])
 
 
 def check_animation(cfg, frames: int, fps: float) -> None:

@@ -248,6 +248,17 @@ def cmd_capture(args) -> int:
 
     cfg = config_from_args(args)
     t0 = time.perf_counter()
+    aovs = ()
+    if args.aov is not None:
+        from vkclouds.api import aov_names
+
+        aovs = aov_names(args.aov)
+        if not aovs:
+            raise ConfigError("--aov wants a list of render passes: depth,normal,mask (any of them)")
+        if args.cubemap or args.panorama or args.duration is not None or args.frames is not None:
+            raise ConfigError("--aov writes the render passes of a still: no --cubemap, --panorama, --frames or --duration")
+        if not args.output.lower().endswith(".exr"):
+            raise ConfigError(f"--aov writes one multi-layer OpenEXR: give -o NAME.exr, got {args.output!r}")
     if args.panorama and not args.cubemap and (args.duration is not None or args.frames is not None):
         if args.duration is not None and args.frames is not None:
             raise ConfigError("give either --duration or --frames, not both")
@@ -304,9 +315,10 @@ def cmd_capture(args) -> int:
         raise ConfigError("--shard splits an animation: give --frames N or --duration SECONDS and an image sequence pattern")
     capture.check_still_target(args.output)
     with _context(args) as ctx:
-        capture.still(ctx, cfg, args.output, use_cache=not args.no_cache)
+        capture.still(ctx, cfg, args.output, use_cache=not args.no_cache, aovs=aovs)
     r = cfg.render
-    print(f"{args.output}: {r.width}x{r.height}, {r.msaa}x MSAA, t = {r.time:g} s, {time.perf_counter() - t0:.2f} s")
+    passes = f" with {', '.join(aovs)}" if aovs else ""
+    print(f"{args.output}: {r.width}x{r.height}, {r.msaa}x MSAA{passes}, t = {r.time:g} s, {time.perf_counter() - t0:.2f} s")
     return 0
 
 
@@ -507,6 +519,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-cache", action="store_true", help="regenerate the noise volume")
     p.add_argument("--cubemap", action="store_true", help="a skybox: six 90-degree faces of --width x --width from the camera "
                                                           "(-o sky.ktx2, or sky_{face}.png for px nx py ny pz nz)")
+    p.add_argument("--aov", metavar="LIST", help="render passes for compositing into one multi-layer .exr: any of depth,normal,mask "
+                   "(linear depth in m, the geometric world normal, the sea/background/objects/sky mask)")
     p.add_argument("--panorama", action="store_true", help="a skybox: an equirectangular --width x --width/2 panorama")
     p.add_argument("--shard", metavar="I/N", help="render only frames i with i %% N == I (0-based) of an image sequence, skipping "
                                                   "complete ones (default: from SLURM_ARRAY_TASK_ID or JOB_COMPLETION_INDEX)")

@@ -450,6 +450,28 @@ class _Ffmpeg:
             self.proc.stdin.close()
 
 
+def write_aov_exr(path, beauty: np.ndarray, aovs: dict[str, np.ndarray]) -> None:
+    """One multi-layer OpenEXR (the channel names compositors read: R, G, B for the beauty in
+    linear light, half float; ``depth.Z`` float; ``normal.X/Y/Z`` half; ``mask.sea``,
+    ``mask.background``, ``mask.objects``, ``mask.sky`` half), written atomically."""
+    import OpenEXR
+
+    lin = srgb_decode(np.asarray(beauty[..., :3], np.float32) / 255.0)
+    channels = {"RGB": np.ascontiguousarray(lin.astype(np.float16))}
+    if "depth" in aovs:
+        channels["depth.Z"] = np.ascontiguousarray(aovs["depth"].astype(np.float32))
+    if "normal" in aovs:
+        for i, axis in enumerate("XYZ"):
+            channels[f"normal.{axis}"] = np.ascontiguousarray(aovs["normal"][..., i].astype(np.float16))
+    if "mask" in aovs:
+        for i, part in enumerate(("sea", "background", "objects", "sky")):
+            channels[f"mask.{part}"] = np.ascontiguousarray(aovs["mask"][..., i].astype(np.float16))
+    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
+    with atomic_path(path, "still") as tmp:
+        with OpenEXR.File(header, channels) as f:
+            f.write(str(tmp))
+
+
 class AnimationWriter:
     """Frames to an animated GIF (Pillow), a video (the bundled ffmpeg) or an image sequence.
     The GIF and the video are written to a temp file and renamed only when complete and

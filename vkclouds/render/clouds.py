@@ -69,6 +69,8 @@ FAR_MARGIN = 0.9
 LAYER_COUNT_ID = 0  # constant_id of LAYER_COUNT in glsl/include/frame.glsl
 PARALLAX_ID = 1  # constant_id of PARALLAX in glsl/clouds.frag: far patches and rings light where the ray meets the finest surface
 FOG_BEYOND_ID = 2  # constant_id of FOG_BEYOND in glsl/objects.frag: the estimate beyond the drawn sea
+AOV_ID = 4  # constant_id of AOV in glsl/include/aov.glsl: the quantity a render pass writes
+AOVS = {"depth": 1, "normal": 2, "mask": 3}  # ... by name (0: the beauty)
 CORNER_INPUT = dict(vertex_bindings=((0, 8),), vertex_attributes=((0, 0, "VK_FORMAT_R32G32_SFLOAT", 0),))
 
 
@@ -204,10 +206,11 @@ class CloudRenderer(GpuObject):
 
     def __init__(self, ctx, volume, render_pass, samples: int, *, radius: float, chunk: int,
                  wireframe: bool = False, slots: int = 1, objects=(), layers: int = 2, draw_path: str | None = None,
-                 face_culling: bool = True):
+                 face_culling: bool = True, aov: int = 0):
         """``draw_path``: force "count", "multi" or "single" (vkclouds.gpu.context.DRAW_PATHS;
         by default the best the device has). ``face_culling``: cull the sea's faces no ray can
-        meet first (sea_faces; tests turn it off to compare)."""
+        meet first (sea_faces; tests turn it off to compare). ``aov``: pipelines that write one
+        of AOVS instead of the beauty (into a float target)."""
         path = draw_path or draw_path_for(ctx.features)
         if path not in ("count", "multi", "single"):
             raise ValueError(f"unknown draw path {draw_path!r}")
@@ -215,6 +218,7 @@ class CloudRenderer(GpuObject):
             raise ValueError(f"{ctx.device_name} cannot take the {path!r} draw path")
         super().__init__(ctx, "the cloud renderer")
         self.draw_path = path
+        self.aov = int(aov)
         self.volume, self.samples = volume, samples
         self.max_level = float(ctx.limits.maxTessellationGenerationLevel)
         self.spread = volume.spread(0)
@@ -278,7 +282,7 @@ class CloudRenderer(GpuObject):
         """The sea's pipelines for ``layers`` noise layers: the tessellated 1 m patches, far
         patches and rings, culling ``faces`` (sea_faces; None: none); the caller keeps them."""
         ctx, rp, n = self.ctx, self.render_pass, self.samples
-        spec = {LAYER_COUNT_ID: int(self.layer_count if layers is None else layers)}
+        spec = {LAYER_COUNT_ID: int(self.layer_count if layers is None else layers), AOV_ID: self.aov}
         mode = "VK_POLYGON_MODE_LINE" if wireframe and "fillModeNonSolid" in ctx.features else "VK_POLYGON_MODE_FILL"
         state = {"samples": n, "polygon_mode": mode, "cull_mode": faces or "VK_CULL_MODE_NONE", **CORNER_INPUT}
         code = code or self._code
@@ -303,7 +307,7 @@ class CloudRenderer(GpuObject):
         specialised for ``layers`` noise layers."""
         ctx, rp, n = self.ctx, self.render_pass, self.samples
         code = code or self._code
-        spec = {LAYER_COUNT_ID: int(self.layer_count if layers is None else layers)}
+        spec = {LAYER_COUNT_ID: int(self.layer_count if layers is None else layers), AOV_ID: self.aov}
         mode = "VK_POLYGON_MODE_LINE" if wireframe and "fillModeNonSolid" in ctx.features else "VK_POLYGON_MODE_FILL"
         SKY, OBJECT, BACKGROUND = (_code_of(st, code) for st in (SKY_STAGES, OBJECT_STAGES, BACKGROUND_STAGES))
         made = self._sea_pipelines(wireframe, layers, code=code)
