@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 from conftest import assert_one_line_error, run_cli
+
 from vkclouds.capture import Scene
 from vkclouds.config import Config, apply_overrides
 from vkclouds.presets import load_preset
