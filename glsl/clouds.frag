@@ -11,6 +11,7 @@
 layout(location = 0) in vec3 e_plane;  // the plane point (x, z) and the drawn height above it
 layout(location = 1) in vec2 e_fog;
 layout(location = 2) in vec4 e_weights;  // the layers' weights in the light (sea.glsl), from the vertices
+layout(location = 3) in vec4 e_left;  // ... and in the relief the level leaves out
 layout(location = 0) out vec4 color;
 
 // The far patches' and the rings' pipelines (vkclouds/render/clouds.py): their triangles, or
@@ -30,7 +31,7 @@ void main() {
     }
     vec2 bend;
     float occ;
-    vec2 xz = PARALLAX ? lit_point(e_plane.xy, e_plane.z, e_weights) : e_plane.xy;
+    vec2 xz = PARALLAX ? lit_point(e_plane.xy, e_plane.z, e_left) : e_plane.xy;
     sea_shading(xz, e_weights, bend, occ);
     vec3 n = bent_normal(bend);
     // seen from below (a back face; a front face where the camera's axes are mirrored): the

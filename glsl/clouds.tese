@@ -10,6 +10,7 @@ layout(location = 0) in vec3 c_world[];
 layout(location = 0) out vec3 e_plane;  // the plane point (x, z) and the height above it
 layout(location = 1) out vec2 e_fog;
 layout(location = 2) out vec4 e_weights;  // the layers' weights in the light (sea.glsl)
+layout(location = 3) out vec4 e_left;  // ... and in the relief this level leaves out (none: it is lit at its own point)
 
 void corner(vec2 c, float morphs, out vec2 m, out float cell) {
     float alpha = morph_alpha(c, 1.0, morphs);
@@ -33,6 +34,7 @@ void main() {
     float dist = distance(vec3(plane.x, frame.plane_height, plane.y), frame.camera_pos);
     float cover = coverage_at(plane);
     e_weights = light_weights(plane, cover);
+    e_left = vec4(0.0);
     vec3 p = vec3(plane.x, frame.plane_height + sea_height(plane, dist, cell, cover), plane.y);
     e_plane = vec3(plane, p.y - frame.plane_height);
     e_fog = sea_fog(p);

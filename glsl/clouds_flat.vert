@@ -8,11 +8,14 @@ layout(location = 0) in vec2 corner;
 layout(location = 0) out vec3 e_plane;  // the plane point (x, z) and the height above it
 layout(location = 1) out vec2 e_fog;
 layout(location = 2) out vec4 e_weights;  // the layers' weights in the light (sea.glsl)
+layout(location = 3) out vec4 e_left;  // ... and in the relief this level leaves out (all of it: flat)
 
 void main() {
     vec3 p = vec3(corner.x + frame.plane_origin.x, frame.plane_height, corner.y + frame.plane_origin.y);
     e_plane = vec3(p.xz, 0.0);
-    e_weights = light_weights(p.xz, coverage_at(p.xz));
+    float cover = coverage_at(p.xz);
+    e_weights = light_weights(p.xz, cover);
+    e_left = left_out_weights(p.xz, 1e6, cover, e_weights);
     e_fog = sea_fog(p);
     gl_Position = frame.view_proj * vec4(p, 1.0);
 }

@@ -421,7 +421,7 @@ def add_scene_args(p, *, msaa_default, msaa_help: str, time_help: str) -> None:
     p.add_argument("--pitch", type=number(-89.9, 89.9), help="degrees, negative looks down")
     p.add_argument("--fov", type=number(5, 150), help="vertical field of view in degrees (default 60)")
     p.add_argument("--seed", type=number(0, 2**64 - 1, integer=True), help="noise seed")
-    p.add_argument("--preset", metavar="NAME|FILE", help="built-in preset (default, sunset, overcast) or a TOML file")
+    p.add_argument("--preset", metavar="NAME|FILE", help="built-in preset (default, sunset, overcast, clearings) or a TOML file")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="any render parameter, e.g. clouds.displacement=4 (repeatable)")
 

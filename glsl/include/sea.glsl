@@ -137,28 +137,41 @@ vec4 light_weights(vec2 xz, float cover) {
     return w;
 }
 
-// One layer's share of the reference height: the height a 1 m level gives it (the finest
-// geometry the sea has: its cells carry features of two metres and more).
-float reference_layer(int i, vec2 xz, float w) {
-    vec4 layer = frame.layers[i];
-    return (height_tap(i, layer_uv(i, xz)) - frame.noise_mean) * min(w, smoothstep(1.5, 3.0, layer.w)) * layer.y / layer.x;
+// What a level of ``cell`` m leaves out of each layer's relief, against the finest geometry the
+// sea has (a 1 m level: it carries features of 1.5 m and more) as far as the light shows it
+// (``light``, light_weights): the weights of the heights the fragments add back (lit_point).
+vec4 left_out_weights(vec2 xz, float cell, float cover, vec4 light) {
+    float dist = distance(vec3(xz.x, frame.plane_height, xz.y), frame.camera_pos);
+    vec4 w = vec4(0.0);
+    for (int i = 0; i < 4; ++i) {  // (a constant trip count: unrolled)
+        float f = frame.layers[i].w;
+        w[i] = min(light[i], smoothstep(1.5, 3.0, f)) - band_weight(f, dist, cell) * layer_coverage(i, cover);
+    }
+    return w;
 }
 
-// The plane point a fragment lights: where its view ray meets the reference surface rather than
+float left_out_layer(int i, vec2 xz, float w) {
+    vec4 layer = frame.layers[i];
+    return (height_tap(i, layer_uv(i, xz)) - frame.noise_mean) * w * layer.y / layer.x;
+}
+
+// The plane point a fragment lights: where its view ray meets the finest surface rather than
 // the level's coarser one (one step along the ray from the drawn point, at height ``height``
-// above the plane point ``xz``). A coarse level leaves out the layers its cells cannot carry;
-// without this step, the light of every pixel would slide by their height's parallax, and a
-// level boundary would show as a change of texture.
-vec2 lit_point(vec2 xz, float height, vec4 w) {
-    float ref = reference_layer(0, xz, w.x);
-    if (LAYER_COUNT > 1) ref += reference_layer(1, xz, w.y);
-    if (LAYER_COUNT > 2) ref += reference_layer(2, xz, w.z);
-    if (LAYER_COUNT > 3) ref += reference_layer(3, xz, w.w);
+// above the plane point ``xz``, by the relief the level left out: ``left``, left_out_weights).
+// Without it the light of every pixel would slide by that relief's parallax, and a level
+// boundary would show as a change of texture. (Only the layers left out, never the drawn
+// triangles' own error: that one follows the level's grid, and would warp the light into
+// moire lines along it.)
+vec2 lit_point(vec2 xz, float height, vec4 left) {
+    float missing = left_out_layer(0, xz, left.x);
+    if (LAYER_COUNT > 1) missing += left_out_layer(1, xz, left.y);
+    if (LAYER_COUNT > 2) missing += left_out_layer(2, xz, left.z);
+    if (LAYER_COUNT > 3) missing += left_out_layer(3, xz, left.w);
     vec3 d = vec3(xz.x, frame.plane_height + height, xz.y) - frame.camera_pos;
     // grazing rays: no further than a ray 53 degrees from the normal would go (beyond, the step
     // would stretch the light by more than the relief's slope and fold it into caustic lines)
     float dy = (d.y < 0.0 ? -1.0 : 1.0) * max(abs(d.y), 0.6 * length(d));
-    return xz + d.xz * ((ref - height) / dy);
+    return xz + d.xz * (missing / dy);
 }
 
 // One layer's share of the light at the plane point ``xz``, with weight ``w``: its taps'
@@ -196,12 +209,14 @@ vec3 bent_normal(vec2 bend) {
 }
 
 // A level's grid point ``g`` (world x, z) -> the displaced point; ``plane`` the undisplaced
-// (morphed) x, z the fragments light; ``weights`` the layers' in the light (light_weights).
-vec3 sea_vertex(vec2 g, float cell, float morphs, out vec2 plane, out vec4 weights) {
+// (morphed) x, z the fragments light; ``weights`` the layers' in the light (light_weights),
+// ``left`` what the level leaves out of their relief (left_out_weights).
+vec3 sea_vertex(vec2 g, float cell, float morphs, out vec2 plane, out vec4 weights, out vec4 left) {
     float alpha = morph_alpha(g, cell, morphs);
     plane = morph(g, cell, alpha);
     float cover = coverage_at(plane);
     weights = light_weights(plane, cover);
+    left = left_out_weights(plane, cell * exp2(alpha), cover, weights);
     float dist = distance(vec3(plane.x, frame.plane_height, plane.y), frame.camera_pos);
     return vec3(plane.x, frame.plane_height + sea_height(plane, dist, cell * exp2(alpha), cover), plane.y);
 }

@@ -14,7 +14,7 @@ from vkclouds.errors import ConfigError
 from vkclouds.schema import closest, coerce_table
 
 HERE = Path(__file__).resolve().parent
-BUILTIN = ("default", "sunset", "overcast")
+BUILTIN = ("default", "sunset", "overcast", "clearings")
 TOP_KEYS = ("description", "objects", *SECTIONS)
 
 
