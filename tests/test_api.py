@@ -76,7 +76,7 @@ def test_the_cli_renders_through_the_api(tmp_path, monkeypatch, capsys):
 
     times = []
     original = api.Renderer.render_config
-    monkeypatch.setattr(api.Renderer, "render_config", lambda self, cfg: times.append(cfg.render.time) or original(self, cfg))
+    monkeypatch.setattr(api.Renderer, "render_config", lambda self, cfg, aovs=(): times.append(cfg.render.time) or original(self, cfg, aovs))
     small = ["--width", "32", "--height", "18", "--msaa", "1"]
     assert main(["capture", "-o", str(tmp_path / "a.png"), *small, "--time", "1.5"]) == 0
     assert times == [1.5]
