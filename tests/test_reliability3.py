@@ -295,3 +295,57 @@ def test_the_sweep_leaves_other_programs_temp_files(tmp_path):
         os.utime(p, (time.time() - 7200, time.time() - 7200))
     assert run_cli("capture", "-o", tmp_path / "c.png", *S).returncode == 0
     assert theirs.exists() and not ours.exists()
+
+
+# ---------------------------------------------------------------- full disks, replaced files
+@pytest.fixture
+def tiny_disk(tmp_path):
+    """A 32 KB tmpfs (root only; skipped where it cannot be mounted)."""
+    mnt = tmp_path / "tiny"
+    mnt.mkdir()
+    if os.geteuid() != 0 or subprocess.run(["mount", "-t", "tmpfs", "-o", "size=32k", "tmpfs", str(mnt)], capture_output=True).returncode:
+        pytest.skip("needs root and tmpfs to fill a disk")
+    yield mnt
+    subprocess.run(["umount", str(mnt)], check=False)
+
+
+BIG = ["--width", "256", "--height", "256", "--msaa", "1"]
+
+
+@pytest.mark.parametrize("args", [["capture", "-o", "{d}/a.exr", *BIG], ["capture", "-o", "{d}/a.tif", *BIG],
+                                  ["capture", "--aov", "depth,mask", "-o", "{d}/b.exr", *BIG],
+                                  ["capture", "--panorama", "-o", "{d}/p.exr", "--width", "512", "--msaa", "1"],
+                                  ["noise", "-o", "{d}/n.exr", "--size", "64"]])
+def test_a_full_disk_is_one_line_and_leaves_nothing(tiny_disk, args):
+    """EXR (stills, render passes, panoramas, noise atlases) and TIFF on a full disk: the usual
+    one line, exit 2, no libtiff lines, nothing left."""
+    proc = run_cli(*[a.format(d=tiny_disk) for a in args])
+    assert_one_line_error(proc, 2, ["No space left on device"])
+    assert "TIFF" not in proc.stderr and "internal error" not in proc.stderr
+    assert list(tiny_disk.iterdir()) == []
+
+
+def test_a_replaced_file_keeps_its_mode(tmp_path):
+    out = tmp_path / "c.png"
+    out.write_bytes(b"old")
+    os.chmod(out, 0o444)
+    assert run_cli("capture", "-o", out, *S).returncode == 0
+    assert (out.stat().st_mode & 0o777) == 0o444
+    with Image.open(out) as img:
+        assert img.size == (32, 18)
+
+
+def test_a_bad_validation_setting_is_named(tmp_path):
+    proc = run_cli("capture", "-o", tmp_path / "c.png", *S, env={"VKCLOUDS_VALIDATION": "banana"})
+    assert_one_line_error(proc, contains=("VKCLOUDS_VALIDATION='banana'",))
+
+
+def test_a_usage_error_names_the_program_once():
+    proc = run_cli("capture", "--width", "oops", "-o", "x.png")
+    line = assert_one_line_error(proc)
+    assert line.count("vkclouds") == 2 and line.startswith("vkclouds: error: capture: "), line  # (and "see 'vkclouds capture --help'")
+
+
+def test_view_without_a_reachable_display_is_one_line():
+    proc = run_cli("view", "--frames", "1", env={"DISPLAY": ":97", "WAYLAND_DISPLAY": ""})
+    assert_one_line_error(proc, contains=("no display",))

@@ -431,7 +431,9 @@ class Parser(argparse.ArgumentParser):
     pointing to ``--help``, instead of a usage block."""
 
     def error(self, message: str):
-        raise UsageError(f"{self.prog}: {message} (see '{self.prog} --help')")
+        # the line starts "vkclouds: error: " (main); a subcommand's name follows once
+        where = self.prog.removeprefix("vkclouds").strip()
+        raise UsageError(f"{where + ': ' if where else ''}{message} (see '{self.prog} --help')")
 
 
 # A value that starts with '-' and is a number or a list of numbers: -11,300,5 or -35 or -.5

@@ -169,8 +169,15 @@ class Viewer:
 
         if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
             raise NoDisplay("no display: DISPLAY is not set, so no window can open (vkclouds capture renders without one)")
-        if not glfw.init():
-            raise NoDisplay("no display: GLFW could not open a connection to the window system (vkclouds capture renders without one)")
+        # GLFW reports a failed connection as a Python warning too: the one line below says it
+        reporting, glfw.ERROR_REPORTING = glfw.ERROR_REPORTING, "ignore"
+        try:
+            ok = glfw.init()
+        finally:
+            glfw.ERROR_REPORTING = reporting
+        if not ok:
+            display = os.environ.get("WAYLAND_DISPLAY") or os.environ.get("DISPLAY")
+            raise NoDisplay(f"no display: GLFW could not open {display!r} (vkclouds capture renders without one)")
         try:
             return self._run_window(glfw)
         finally:

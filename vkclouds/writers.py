@@ -159,21 +159,68 @@ def atomic_path(path: str | os.PathLike, kind: str | None = None):
         with open(tmp, "rb+") as f:
             os.fsync(f.fileno())
         try:  # checked again: something may have appeared there while we rendered
-            what = _not_regular(os.stat(target).st_mode)
+            st = os.stat(target)
+            what = _not_regular(st.st_mode)
+            os.chmod(tmp, stat.S_IMODE(st.st_mode))  # a replaced file keeps its mode (a 0444 one stays read-only)
         except FileNotFoundError:
             what = None
         if what:
             raise OutputError(f"cannot write {path}: it is {what}, not a regular file (vkclouds never replaces one)")
         os.replace(tmp, target)
-    except OSError as exc:
-        first = str(exc.strerror or exc).strip().splitlines()[0]
-        if exc.errno is None and _disk_full(folder):  # numpy's short write says only "N requested and M written"
-            first = f"No space left on device ({first})"
+        _fsync_folder(folder)  # the rename itself survives a power cut
+    except (OSError, RuntimeError) as exc:
+        # (OpenEXR raises RuntimeError for a failed write, with the OS's reason in its words)
+        text = str(exc.strerror or exc) if isinstance(exc, OSError) else str(exc)
+        first = text.strip().splitlines()[0] if text.strip() else type(exc).__name__
+        if (getattr(exc, "errno", None) is None or isinstance(exc, RuntimeError)) and _disk_full(folder):
+            # numpy's short write says only "N requested and M written"; OpenEXR names the temp file
+            first = "No space left on device" if "No space left" in first else f"No space left on device ({first})"
+        elif isinstance(exc, RuntimeError):
+            first = first.replace(str(tmp), str(path))
         raise OutputError(f"cannot write {path}: {first}") from None
     finally:
         with contextlib.suppress(OSError):
             if os.path.lexists(tmp):
                 os.unlink(tmp)
+
+
+def _fsync_folder(folder: Path) -> None:
+    with contextlib.suppress(OSError):
+        fd = os.open(folder, os.O_RDONLY | os.O_DIRECTORY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+
+
+@contextlib.contextmanager
+def _quiet_c_stderr():
+    """C libraries' own error lines (libtiff's "TIFFAppendToStrip: Write error ...") held back
+    while one file is encoded: the failure they describe becomes our one line instead; what they
+    said is logged at debug level."""
+    try:
+        sink = tempfile.TemporaryFile()
+    except OSError:
+        yield
+        return
+    try:
+        saved = os.dup(2)
+    except OSError:
+        sink.close()
+        yield
+        return
+    try:
+        os.dup2(sink.fileno(), 2)
+        yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+        with contextlib.suppress(OSError):
+            sink.seek(0)
+            said = sink.read().decode("utf-8", "replace").strip()
+            if said:
+                log.debug("while writing: %s", said)
+        sink.close()
 
 
 def _disk_full(folder: Path) -> bool:
@@ -232,7 +279,7 @@ def write_image(path, rgb: np.ndarray) -> None:
     if fmt == "JPEG" and img.mode == "RGBA":
         img = img.convert("RGB")
     options = {"PNG": {}, "JPEG": {"quality": 95}, "WEBP": {"quality": 95, "method": 4}, "TIFF": {"compression": "tiff_deflate"}}[fmt]
-    with atomic_path(path, "still") as tmp:
+    with atomic_path(path, "still") as tmp, _quiet_c_stderr():
         img.save(tmp, format=fmt, **options)
 
 
@@ -256,7 +303,7 @@ def write_exr(path, values: np.ndarray) -> None:
         channels = {"RGBA"[i]: np.ascontiguousarray(v[..., i]) for i in range(v.shape[2])}
     header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
     with atomic_path(path) as tmp:
-        with OpenEXR.File(header, channels) as f:
+        with OpenEXR.File(header, channels) as f, _quiet_c_stderr():
             f.write(str(tmp))
 
 
@@ -468,7 +515,7 @@ def write_aov_exr(path, beauty: np.ndarray, aovs: dict[str, np.ndarray]) -> None
             channels[f"mask.{part}"] = np.ascontiguousarray(aovs["mask"][..., i].astype(np.float16))
     header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
     with atomic_path(path, "still") as tmp:
-        with OpenEXR.File(header, channels) as f:
+        with OpenEXR.File(header, channels) as f, _quiet_c_stderr():
             f.write(str(tmp))
 
 

@@ -142,11 +142,21 @@ FORMAT_FEATURE_TRANSFER_DST = 0x8000
 _TYPE_RANK = {"DISCRETE_GPU": 4, "INTEGRATED_GPU": 3, "VIRTUAL_GPU": 2, "OTHER": 1, "CPU": 0}
 
 
+VALIDATION_ON = ("1", "true", "yes", "on", "strict")
+VALIDATION_OFF = ("", "0", "false", "no", "off")
+
+
 def validation_requested(flag: bool | None = None) -> bool:
-    """``--validation`` wins; otherwise VKCLOUDS_VALIDATION=1 turns the layer on."""
+    """``--validation`` wins; otherwise VKCLOUDS_VALIDATION=1 turns the layer on (and a value
+    that is neither on nor off is a ConfigError, not silently off)."""
     if flag is not None:
         return flag
-    return os.environ.get("VKCLOUDS_VALIDATION", "").strip().lower() in ("1", "true", "yes", "on", "strict")
+    value = os.environ.get("VKCLOUDS_VALIDATION", "").strip().lower()
+    if value not in VALIDATION_ON + VALIDATION_OFF:
+        from vkclouds.errors import ConfigError
+
+        raise ConfigError(f"VKCLOUDS_VALIDATION={value!r}: use 1 (or true, yes, on) to turn the validation layer on, 0 (false, no, off) or nothing for off")
+    return value in VALIDATION_ON
 
 
 def version_str(v: int) -> str:
