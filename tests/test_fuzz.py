@@ -166,3 +166,82 @@ def test_number_type_edges(lo, hi, integer):
         with pytest.raises(argparse.ArgumentTypeError):
             parse(bad)
     assert parse(str(lo)) == lo and parse(str(hi)) == hi
+
+
+# ---------------------------------------------------------------- the Python API's arguments
+ANY = st.one_of(st.none(), st.booleans(), st.integers(-(2**64), 2**64), st.floats(allow_nan=True, allow_infinity=True), st.text(max_size=8),
+                st.lists(st.one_of(st.floats(-1e7, 1e7), st.integers(-100, 100), st.text(max_size=3)), max_size=4),
+                st.dictionaries(st.one_of(st.text(max_size=12), st.integers()), st.one_of(st.floats(), st.text(max_size=6)), max_size=2),
+                st.sampled_from(["default", "sunset", "nope", "1,2,3", "clouds.displacement"]))
+API_ARGS = st.fixed_dictionaries({}, optional={name: ANY for name in ("width", "height", "msaa", "time", "camera", "look_at", "yaw",
+                                                                     "pitch", "preset", "overrides")})
+
+
+@FUZZ
+@given(args=API_ARGS)
+def test_api_arguments_give_a_config_or_the_packages_error(args):
+    """Any value for any argument of vkclouds.render / Renderer: a valid config, or the
+    package's own error (never a raw ValueError, TypeError or AttributeError)."""
+    from vkclouds.api import _config
+    from vkclouds.errors import VkcloudsError
+
+    a = dict(args)
+    try:
+        cfg = _config(a.get("preset"), a.get("overrides"), a.get("width"), a.get("height"), a.get("msaa"), a.get("time"),
+                      a.get("camera"), a.get("look_at"), a.get("yaw"), a.get("pitch"))
+    except VkcloudsError as exc:
+        assert str(exc) and "\n" not in str(exc)
+        return
+    assert_finite(cfg)
+
+
+@settings(max_examples=25, deadline=None, database=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+@given(args=st.fixed_dictionaries({}, optional={"time": ANY, "camera": ANY, "yaw": ANY, "pitch": ANY, "overrides": ANY}))
+def test_a_renderer_renders_or_raises_the_packages_error(ctx, args):
+    """... and through a Renderer's render(): an image of its size, or the package's error."""
+    import vkclouds
+    from vkclouds.errors import VkcloudsError
+
+    with vkclouds.Renderer(ctx=ctx, width=16, height=9, msaa=1) as r:
+        try:
+            img = r.render(**args)
+        except VkcloudsError as exc:
+            assert str(exc) and "\n" not in str(exc)
+            return
+    assert img.shape == (9, 16, 4)
+
+
+# ---------------------------------------------------------------- sequence patterns
+PATTERN = st.one_of(st.text(alphabet="f_%d{}:0123456789.xcs!rab/ ", min_size=1, max_size=16).map(lambda t: t + ".png"),
+                    st.sampled_from(["f_%04d.png", "f_{frame}.png", "f_{frame:04d}.png", "f_%d_%d.png", "f_{frame:c}.png", "f_{frame:x}.png",
+                                     "f_{}.png", "f_{frame}{frame}.png", "f_%%_%03d.png", "f_{{x}}_{frame:>6}.png", "f_%s.png", "f.png"]))
+
+
+@FUZZ
+@given(pattern=PATTERN)
+def test_sequence_patterns_are_checked_or_refused(tmp_path_factory, pattern):
+    """Any pattern: refused with the package's error, or one that names a distinct file for
+    every frame, whose number it writes in digits (and that sequence_frames reads back)."""
+    import os
+
+    from vkclouds.errors import VkcloudsError
+    from vkclouds.writers import check_sequence_pattern, is_sequence_pattern, sequence_frames, sequence_path
+
+    folder = tmp_path_factory.mktemp("seq")
+    full = str(folder / pattern)
+    try:
+        if not is_sequence_pattern(full):
+            return
+        check_sequence_pattern(full, 20)
+    except VkcloudsError as exc:
+        assert str(exc) and "\n" not in str(exc)
+        return
+    names = [sequence_path(full, i) for i in (0, 1, 7, 10, 19)]
+    assert len(set(names)) == len(names)
+    for n in names:
+        assert os.path.dirname(n) == os.path.dirname(full) or "/" in pattern
+    for i, n in zip((0, 1, 7, 10, 19), names, strict=True):
+        if os.path.dirname(n) == str(folder):
+            open(n, "w").close()
+    if all(os.path.dirname(n) == str(folder) for n in names):
+        assert sequence_frames(full) == [0, 1, 7, 10, 19]

@@ -12,6 +12,9 @@ ConfigError for a bad parameter, NoVulkanDriver, ...).
 from __future__ import annotations
 
 import contextlib
+import numbers
+import os
+from collections.abc import Mapping
 from dataclasses import replace
 
 import numpy as np
@@ -42,26 +45,69 @@ def params() -> list[dict]:
     return schema_rows()
 
 
-def _config(preset, overrides, width, height, msaa, time, camera, look_at, yaw, pitch):
-    from vkclouds.config import set_value
+def _integer(name: str, v) -> int:
+    """An integer argument: int or numpy integer (not bool, not a float)."""
+    if isinstance(v, bool) or not isinstance(v, numbers.Integral):
+        raise ConfigError(f"{name} must be an integer, got {v!r}")
+    return int(v)
 
-    cfg = load_preset(preset) if not hasattr(preset, "clouds") else preset
+
+def _number(name: str, v) -> float:
+    """A real argument: int, float or numpy number (not bool, not text)."""
+    if isinstance(v, bool) or not isinstance(v, numbers.Real):
+        raise ConfigError(f"{name} must be a number, got {v!r}")
+    return float(v)
+
+
+def _point(name: str, v) -> tuple[float, float, float]:
+    """Three numbers (a tuple, list or numpy array)."""
+    if isinstance(v, str | bytes) or not hasattr(v, "__len__") or len(v) != 3:
+        raise ConfigError(f"{name} must be three numbers (x, y, z), got {v!r}")
+    return tuple(_number(name, x) for x in v)
+
+
+def _config(preset, overrides, width, height, msaa, time, camera, look_at, yaw, pitch):
+    from vkclouds.config import Config, set_value
+
+    if isinstance(preset, Config):
+        cfg = preset
+    elif preset is None or isinstance(preset, str | os.PathLike):
+        cfg = load_preset(None if preset is None else os.fspath(preset))
+    else:
+        raise ConfigError(f"preset must be a built-in preset's name, a TOML file's path or a Config, got {preset!r}")
+    if overrides is not None and not isinstance(overrides, Mapping):
+        raise ConfigError(f"overrides must be a dict of key: value, like {{'clouds.displacement': 10}}, got {overrides!r}")
     for key, value in (overrides or {}).items():
+        if not isinstance(key, str):
+            raise ConfigError(f"overrides: a key is a parameter's name, like 'clouds.displacement', got {key!r}")
+        if isinstance(value, np.generic):
+            value = value.item()
+        elif isinstance(value, np.ndarray):
+            value = value.tolist()
         cfg = set_value(cfg, key, value, text=isinstance(value, str))
     render_cfg = cfg.render
-    for name, v in (("width", width), ("height", height), ("msaa", msaa), ("time", time)):
+    for name, v in (("width", width), ("height", height), ("msaa", msaa)):
         if v is not None:
-            render_cfg = replace(render_cfg, **{name: v})
+            render_cfg = replace(render_cfg, **{name: _integer(name, v)})
+    if time is not None:
+        render_cfg = replace(render_cfg, time=_number("time", time))
     cam = cfg.camera
     if camera is not None:
-        cam = replace(cam, position=tuple(float(x) for x in camera))
+        cam = replace(cam, position=_point("camera", camera))
     if look_at is not None and (yaw is not None or pitch is not None):
         raise ConfigError("give either look_at or yaw/pitch, not both")
     if look_at is not None:
-        cam = replace(cam, look_at=tuple(float(x) for x in look_at))
+        cam = replace(cam, look_at=_point("look_at", look_at))
     if yaw is not None or pitch is not None:
-        cam = replace(cam, look_at=None, yaw=float(yaw if yaw is not None else cam.yaw), pitch=float(pitch if pitch is not None else cam.pitch))
+        cam = replace(cam, look_at=None, yaw=_number("yaw", yaw) if yaw is not None else cam.yaw,
+                      pitch=_number("pitch", pitch) if pitch is not None else cam.pitch)
     return replace(cfg, render=render_cfg, camera=cam).validate()
+
+
+def _gpu(gpu):
+    if gpu is not None and not isinstance(gpu, str):
+        raise ConfigError(f"gpu must be (part of) a device's name, like 'NVIDIA' or 'llvmpipe', got {gpu!r}")
+    return gpu
 
 
 class Renderer:
@@ -85,7 +131,7 @@ class Renderer:
         self.cfg = _config(preset, overrides, width, height, msaa, None, camera, look_at, yaw, pitch)
         self._own_ctx = ctx is None
         self.scene = None
-        self.ctx = Context(validation=validation, gpu=gpu) if ctx is None else ctx
+        self.ctx = Context(validation=validation, gpu=_gpu(gpu)) if ctx is None else ctx
         self._lock = self.ctx.lock
         try:
             self.cfg = self.cfg.validate(self.ctx.limits.maxImageDimension2D)
@@ -195,7 +241,7 @@ def noise(size: int = 128, cells=8, supersample: int = 5, seed: int = 0, format:
     from vkclouds.noise.volume import generate
 
     p = NoiseParams(size=size, cells=cells, supersample=supersample, seed=seed, format=format, mapping=mapping, invert=invert).validate()
-    with Context(validation=validation, gpu=gpu, requirements=noise_requirements(p.stored)) as ctx:
+    with Context(validation=validation, gpu=_gpu(gpu), requirements=noise_requirements(p.stored)) as ctx:
         vol = generate(ctx, p, use_cache=use_cache)
         data = vol.data
         vol.close()

@@ -348,9 +348,9 @@ def sequence_frames(pattern: str) -> list[int]:
     text = str(pattern)
     folder, name = os.path.split(text)
     if "{" in name:
-        parts = [re.escape(lit) + ("" if field is None else r"(\d+)") for lit, field, _, _ in string.Formatter().parse(name)]
-    else:
-        parts = [r"(\d+)" if _PERCENT_RE.fullmatch(tok) else re.escape(tok.replace("%%", "%"))
+        parts = [re.escape(lit) + ("" if field is None else r"\s*(\d+)") for lit, field, _, _ in string.Formatter().parse(name)]
+    else:  # (a width without a 0 pads with spaces)
+        parts = [r"\s*(\d+)" if _PERCENT_RE.fullmatch(tok) else re.escape(tok.replace("%%", "%"))
                  for tok in re.split(r"(%%|%0?\d{0,2}d)", name) if tok]
     rx = re.compile("".join(parts) + "$")
     try:
