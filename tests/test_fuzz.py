@@ -240,7 +240,7 @@ def test_sequence_patterns_are_checked_or_refused(tmp_path_factory, pattern):
     assert len(set(names)) == len(names)
     for n in names:
         assert os.path.dirname(n) == os.path.dirname(full) or "/" in pattern
-    for i, n in zip((0, 1, 7, 10, 19), names, strict=True):
+    for n in names:
         if os.path.dirname(n) == str(folder):
             open(n, "w").close()
     if all(os.path.dirname(n) == str(folder) for n in names):
