@@ -41,14 +41,33 @@ def test_three_shards_equal_the_unsharded_sequence(tmp_path):
 
 def test_shards_from_batch_systems(tmp_path):
     env = {"SLURM_ARRAY_TASK_ID": "3", "SLURM_ARRAY_TASK_MIN": "1", "SLURM_ARRAY_TASK_COUNT": "2"}  # --array=1-2: task 3?
-    assert_one_line_error(run_cli("capture", "-o", tmp_path / "f_%03d.png", "--frames", "4", *SMALL, env=env), 2, ["shard 2/2 from the Slurm"])
+    assert_one_line_error(run_cli("capture", "-o", tmp_path / "f_%03d.png", "--frames", "4", *SMALL, "--shard", "auto", env=env), 2,
+                          ["shard 2/2 from the Slurm"])
     env = {"SLURM_ARRAY_TASK_ID": "2", "SLURM_ARRAY_TASK_MIN": "1", "SLURM_ARRAY_TASK_COUNT": "2"}
-    proc = run_cli("capture", "-o", tmp_path / "f_%03d.png", "--frames", "4", *SMALL, env=env)
+    proc = run_cli("capture", "-o", tmp_path / "f_%03d.png", "--frames", "4", *SMALL, "--shard", "auto", env=env)
     assert proc.returncode == 0 and _seq(tmp_path) == ["f_001.png", "f_003.png"]
     proc = run_cli("capture", "-o", tmp_path / "g_%03d.png", "--frames", "4", *SMALL, "--shard-count", "2", env={"JOB_COMPLETION_INDEX": "0"})
     assert proc.returncode == 0 and [n for n in _seq(tmp_path) if n.startswith("g_")] == ["g_000.png", "g_002.png"]
-    assert_one_line_error(run_cli("capture", "-o", tmp_path / "h_%03d.png", "--frames", "4", *SMALL, env={"JOB_COMPLETION_INDEX": "0"}), 2,
-                          ["--shard-count"])
+    # the batch system's variables alone shard nothing (a task may render a whole animation of
+    # its own), with a note on stderr; a GIF there is fine
+    proc = run_cli("capture", "-o", tmp_path / "h_%03d.png", "--frames", "4", *SMALL, env={"JOB_COMPLETION_INDEX": "0"})
+    assert proc.returncode == 0 and [n for n in _seq(tmp_path) if n.startswith("h_")] == [f"h_{i:03d}.png" for i in range(4)]
+    assert "--shard auto" in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+    assert run_cli("capture", "-o", tmp_path / "a.gif", "--frames", "2", *SMALL, env=env).returncode == 0
+    # --shard-count without the Indexed Job's index is an error, not a whole render
+    assert_one_line_error(run_cli("capture", "-o", tmp_path / "k_%03d.png", "--frames", "4", *SMALL, "--shard-count", "2"), 2,
+                          ["JOB_COMPLETION_INDEX", "not set"])
+    assert_one_line_error(run_cli("capture", "-o", tmp_path / "k_%03d.png", "--frames", "4", *SMALL, "--shard", "auto"), 2,
+                          ["--shard auto", "neither is set"])
+
+
+def test_a_panorama_sequence_takes_its_shard(tmp_path):
+    pattern = tmp_path / "p_%02d.png"
+    proc = run_cli("capture", "--panorama", "-o", pattern, "--width", "64", "--frames", "4", "--msaa", "1", "--shard", "1/2")
+    assert proc.returncode == 0, proc.stderr
+    assert _seq(tmp_path) == ["p_01.png", "p_03.png"]
+    assert_one_line_error(run_cli("capture", "--panorama", "-o", tmp_path / "p.mp4", "--width", "64", "--frames", "4", "--shard", "1/2"), 2,
+                          ["a sharded render writes an image sequence"])
 
 
 @pytest.mark.parametrize("args,contains", [

@@ -205,15 +205,19 @@ def animation(ctx, cfg, writer, frames: int, fps: float, *, use_cache: bool = Tr
 
 
 def parse_shard(text: str | None, count: int | None = None, env=None) -> tuple[int, int] | None:
-    """(index, count) from ``--shard I/N`` (0-based I), or from a batch system: Slurm array jobs
-    (SLURM_ARRAY_TASK_ID, less SLURM_ARRAY_TASK_MIN, of SLURM_ARRAY_TASK_COUNT) or Kubernetes
-    Indexed Jobs (JOB_COMPLETION_INDEX, with ``count`` from --shard-count); None: no sharding."""
+    """(index, count) from ``--shard I/N`` (0-based I), or, with ``--shard auto`` (or
+    --shard-count), from a batch system: Slurm array jobs (SLURM_ARRAY_TASK_ID, less
+    SLURM_ARRAY_TASK_MIN, of SLURM_ARRAY_TASK_COUNT) or Kubernetes Indexed Jobs
+    (JOB_COMPLETION_INDEX, with ``count`` from --shard-count); None: no sharding. The batch
+    system's variables alone never shard: a job that renders one animation a task is common."""
     import os
 
     from vkclouds.errors import ConfigError
 
     env = os.environ if env is None else env
-    if text is not None:
+    if text is None and count is None:
+        return None
+    if text is not None and text.strip().lower() != "auto":
         try:
             i, n = (int(x) for x in text.split("/"))
         except ValueError:
@@ -234,8 +238,12 @@ def parse_shard(text: str | None, count: int | None = None, env=None) -> tuple[i
         except ValueError:
             raise ConfigError("JOB_COMPLETION_INDEX is not an integer") from None
         where = "the Indexed Job (JOB_COMPLETION_INDEX of --shard-count)"
+    elif count is not None:
+        raise ConfigError("--shard-count N takes this task's index from JOB_COMPLETION_INDEX (a Kubernetes Indexed Job), "
+                          "which is not set; give --shard I/N instead")
     else:
-        return None
+        raise ConfigError("--shard auto takes the share from a Slurm array (SLURM_ARRAY_TASK_ID, SLURM_ARRAY_TASK_COUNT) or a "
+                          "Kubernetes Indexed Job (JOB_COMPLETION_INDEX with --shard-count), and neither is set")
     if not (n >= 1 and 0 <= i < n):
         raise ConfigError(f"shard {i}/{n} from {where}: the index must be from 0 to count - 1 and the count at least 1")
     return i, n
@@ -321,21 +329,26 @@ def cube_faces(ctx, cfg, size: int, *, use_cache: bool = True, scene=None) -> li
             scene.close()
 
 
-def panorama_animation(ctx, cfg, writer, frames: int, fps: float, width: int, *, use_cache: bool = True) -> None:
-    """An animated equirectangular panorama: frames at t = render.time + i / fps into ``writer``."""
+def panorama_animation(ctx, cfg, writer, frames: int, fps: float, width: int, *, use_cache: bool = True, indices=None) -> int:
+    """An animated equirectangular panorama: frames at t = render.time + i / fps into ``writer``,
+    for i in ``indices`` (default: all; a shard's share of a sequence); returns how many."""
     from vkclouds.progress import progress
 
+    todo = list(range(frames) if indices is None else indices)
+    if not todo:
+        return 0
     size = max(16, width // 4)
     face_cfg = replace(cfg, render=replace(cfg.render, width=size, height=size)).validate(ctx.limits.maxImageDimension2D)
     scene = Scene.open(ctx, face_cfg, use_cache=use_cache)
     try:
         with writer:
-            for i in progress(range(frames), total=frames, desc="frames", unit="frame"):
+            for i in progress(todo, total=len(todo), desc="frames", unit="frame"):
                 t_cfg = replace(face_cfg, render=replace(face_cfg.render, time=cfg.render.time + i / fps))
                 faces = cube_faces(ctx, t_cfg, size, scene=scene)
                 writer.add(panorama_from_cube([img for _, img in faces], width), index=i)
     finally:
         scene.close()
+    return len(todo)
 
 
 def panorama_from_cube(faces: list[np.ndarray], width: int) -> np.ndarray:

@@ -266,9 +266,13 @@ def cmd_capture(args) -> int:
         w = cfg.render.width
         anim = replace(cfg, render=replace(cfg.render, height=max(1, w // 2)))
         writer = capture.animation_writer(anim, args.output, frames, args.fps)
+        shard, todo, skipped = _shard_of(args, writer, frames, (w, max(1, w // 2)))
         with _context(args) as ctx:
-            capture.panorama_animation(ctx, cfg, writer, frames, args.fps, w, use_cache=not args.no_cache)
-        print(f"{args.output}: {frames} panorama frames of {w}x{w // 2} at {args.fps:g} fps ({writer.kind}), {time.perf_counter() - t0:.2f} s")
+            done = capture.panorama_animation(ctx, cfg, writer, frames, args.fps, w, use_cache=not args.no_cache, indices=todo)
+        share = f", shard {shard[0]}/{shard[1]}" if shard else ""
+        share += f": rendered {done}, {skipped} already complete" if shard or skipped else ""
+        print(f"{args.output}: {frames} panorama frames of {w}x{w // 2} at {args.fps:g} fps ({writer.kind}){share}, "
+              f"{time.perf_counter() - t0:.2f} s")
         return 0
     if args.cubemap and (args.duration is not None or args.frames is not None) and args.shard is None:
         if args.duration is not None and args.frames is not None:
@@ -297,12 +301,7 @@ def cmd_capture(args) -> int:
             raise ConfigError("give either --duration or --frames, not both")
         frames = args.frames if args.frames is not None else int(round(args.duration * args.fps))
         writer = capture.animation_writer(cfg, args.output, frames, args.fps)  # checks the target before any GPU work
-        shard = capture.parse_shard(args.shard, args.shard_count)
-        if shard is not None and writer.kind != "sequence":
-            raise ConfigError(f"a sharded render writes an image sequence (like f_%04d.png), not {writer.kind}; "
-                              f"join the frames with vkclouds encode afterwards")
-        todo, skipped = capture.shard_frames(frames, shard, args.output if writer.kind == "sequence" else None,
-                                             (cfg.render.width, cfg.render.height))
+        shard, todo, skipped = _shard_of(args, writer, frames, (cfg.render.width, cfg.render.height))
         with _context(args) as ctx:
             done = capture.animation(ctx, cfg, writer, frames, args.fps, use_cache=not args.no_cache, indices=todo)
         r = cfg.render
@@ -320,6 +319,28 @@ def cmd_capture(args) -> int:
     passes = f" with {', '.join(aovs)}" if aovs else ""
     print(f"{args.output}: {r.width}x{r.height}, {r.msaa}x MSAA{passes}, t = {r.time:g} s, {time.perf_counter() - t0:.2f} s")
     return 0
+
+
+_BATCH_VARIABLES = ("SLURM_ARRAY_TASK_ID", "JOB_COMPLETION_INDEX")
+
+
+def _shard_of(args, writer, frames: int, size: tuple[int, int]):
+    """(shard, frames to render, frames skipped as complete) of an animation into ``writer``:
+    the share --shard or --shard-count names (only an image sequence shards), less the frames a
+    sequence already has whole."""
+    from vkclouds import capture
+
+    shard = capture.parse_shard(args.shard, args.shard_count)
+    if shard is not None and writer.kind != "sequence":
+        raise ConfigError(f"a sharded render writes an image sequence (like f_%04d.png), not {writer.kind}; "
+                          f"join the frames with vkclouds encode afterwards")
+    if shard is None and writer.kind == "sequence":
+        batch = [v for v in _BATCH_VARIABLES if os.environ.get(v, "") != ""]
+        if batch:
+            _stderr(f"vkclouds: note: {batch[0]} is set but nothing shards this render: every frame is rendered here "
+                    f"(give --shard auto to render this task's share)")
+    todo, skipped = capture.shard_frames(frames, shard, args.output if writer.kind == "sequence" else None, size)
+    return shard, todo, skipped
 
 
 def cmd_encode(args) -> int:
@@ -524,8 +545,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--aov", metavar="LIST", help="render passes for compositing into one multi-layer .exr: any of depth,normal,mask "
                    "(linear depth in m, the geometric world normal, the sea/background/objects/sky mask)")
     p.add_argument("--panorama", action="store_true", help="a skybox: an equirectangular --width x --width/2 panorama")
-    p.add_argument("--shard", metavar="I/N", help="render only frames i with i %% N == I (0-based) of an image sequence, skipping "
-                                                  "complete ones (default: from SLURM_ARRAY_TASK_ID or JOB_COMPLETION_INDEX)")
+    p.add_argument("--shard", metavar="I/N|auto", help="render only frames i with i %% N == I (0-based) of an image sequence, skipping "
+                                                       "complete ones; auto: this task's share of a Slurm array or Indexed Job")
     p.add_argument("--shard-count", type=number(1, 10**6, integer=True), metavar="N",
                    help="the number of shards of a Kubernetes Indexed Job (with JOB_COMPLETION_INDEX)")
     p.set_defaults(func=cmd_capture)
