@@ -479,11 +479,19 @@ def test_check_shaders_into_a_closed_pipe(tmp_path):
     assert "Error" not in proc.stderr and "Traceback" not in proc.stderr, proc.stderr
 
 
-def test_broken_driver_manifest_is_named(tmp_path):
+@pytest.mark.parametrize("variable", ["VK_ICD_FILENAMES", "VK_DRIVER_FILES"])
+@pytest.mark.parametrize("command", [["devices"], ["capture", "-o", "{d}/c.png", "--width", "8", "--height", "8"]])
+def test_a_manifest_that_is_not_json_is_named(tmp_path, variable, command):
+    """(through either variable, and for a capture too, where the loader fails before the
+    instance with VK_ERROR_OUT_OF_HOST_MEMORY)"""
     bad = tmp_path / "icd.json"
     bad.write_text("garbage{")
-    assert_one_line_error(run_cli("devices", env={"VK_ICD_FILENAMES": str(bad)}), 2,
-                          ["no usable Vulkan driver", f"{bad} is not valid JSON", "VK_ICD_FILENAMES"])
+    proc = run_cli(*[c.format(d=tmp_path) for c in command], env={variable: str(bad)})
+    assert_one_line_error(proc, 2, ["no usable Vulkan driver", f"{bad} is not valid JSON", variable])
+    assert not (tmp_path / "c.png").exists()
+
+
+def test_broken_driver_manifest_is_named(tmp_path):
     lib = tmp_path / "lib.json"
     lib.write_text(json.dumps({"file_format_version": "1.0.0", "ICD": {"library_path": "/nonexistent/libvk.so", "api_version": "1.3.0"}}))
     assert_one_line_error(run_cli("capture", "-o", tmp_path / "c.png", env={"VK_ICD_FILENAMES": str(lib)}), 2,

@@ -465,6 +465,11 @@ def _enumerate(fn, *args):
     try:
         return fn(*args)
     except (vk.VkError, vk.VkException) as exc:
+        # the loader reads the driver manifests here already: a broken one (not JSON) makes it
+        # answer VK_ERROR_OUT_OF_HOST_MEMORY, so name the manifest when one is at fault
+        problem = icd_problem()
+        if problem:
+            raise NoVulkanDriver(f"no usable Vulkan driver: {problem} ({fn.__name__}: {vk_error_name(exc)}); {INSTALL_HINT}") from exc
         if isinstance(exc, vk.VkErrorIncompatibleDriver):
             raise NoVulkanDriver(f"no Vulkan driver found; {INSTALL_HINT}") from exc
         raise VulkanError(f"{fn.__name__} failed with {vk_error_name(exc)}") from exc
