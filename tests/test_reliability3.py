@@ -349,3 +349,53 @@ def test_a_usage_error_names_the_program_once():
 def test_view_without_a_reachable_display_is_one_line():
     proc = run_cli("view", "--frames", "1", env={"DISPLAY": ":97", "WAYLAND_DISPLAY": ""})
     assert_one_line_error(proc, contains=("no display",))
+
+
+# ---------------------------------------------------------------- the low ones
+@pytest.mark.parametrize("args,contains", [
+    (["--panorama", "--width", "1", "-o", "{d}/p.png"], "--width must be at least 2"),
+    (["--panorama", "-o", "{d}/p_{{face}}.png", "--width", "64"], "{face} names a cube map's six"),
+    (["--cubemap", "-o", "{d}/c_%04d.ktx2", "--width", "16"], "holds a frame number"),
+    (["--cubemap", "-o", "{d}/c_{{face}}_{{frame}}.png", "--width", "16"], "holds a frame number"),
+])
+def test_skybox_names_that_cannot_mean_what_they_say(tmp_path, args, contains):
+    proc = run_cli("capture", *[a.format(d=tmp_path) for a in args])
+    assert_one_line_error(proc, contains=(contains,))
+    assert [p.name for p in tmp_path.iterdir() if p.name != "cache"] == []
+
+
+@pytest.mark.parametrize("define", ["=1", "A B=1", "1A=2", ""])
+def test_check_shaders_refuses_a_define_without_a_name(tmp_path, define):
+    tree = _many_shaders(tmp_path / "tree", 1)
+    assert_one_line_error(run_cli("check-shaders", "--no-device", "-D", define, tree), contains=("a macro's name",))
+
+
+def test_check_shaders_names_odd_files_on_one_line_and_links_that_lead_nowhere(tmp_path):
+    tree = _many_shaders(tmp_path / "tree", 1)
+    bad = "#version 450\nvoid main() { x = 1; }\n"
+    (tree / "new\nline.frag").write_text(bad)
+    (tree / "a b#%.frag").write_text(bad)
+    (tree / "dangling.frag").symlink_to(tmp_path / "nowhere")
+    (tree / "loop1.frag").symlink_to(tree / "loop2.frag")
+    (tree / "loop2.frag").symlink_to(tree / "loop1.frag")
+    proc = run_cli("check-shaders", "--no-device", tree)
+    assert proc.returncode == 1
+    lines = proc.stdout.split("\n")  # (not splitlines: it would split at the other line breaks Unicode has)
+    assert any(ln.endswith("new\\nline.frag:2: error: 'x' : undeclared identifier") for ln in lines), lines
+    assert any(ln.endswith("a b#%.frag:2: error: 'x' : undeclared identifier") for ln in lines), lines
+    assert "skipped 3 symbolic link(s) that lead nowhere or in a loop" in proc.stderr
+    sarif = run_cli("check-shaders", "--no-device", "--format", "sarif", tree, cwd=tmp_path)
+    uris = {loc["physicalLocation"]["artifactLocation"]["uri"] for run in json.loads(sarif.stdout)["runs"] for r in run["results"]
+            for loc in r["locations"]}
+    assert "tree/a%20b%23%25.frag" in uris and "tree/new%0Aline.frag" in uris, uris
+
+
+def test_an_error_in_an_included_file_names_the_shader(tmp_path):
+    tree = tmp_path / "tree"
+    (tree / "include").mkdir(parents=True)
+    (tree / "include" / "common.glsl").write_text("float f() { return y; }\n")
+    (tree / "cyc.frag").write_text('#version 450\n#extension GL_GOOGLE_include_directive : require\n#include "common.glsl"\n'
+                                   "layout(location = 0) out vec4 c;\nvoid main() { c = vec4(f()); }\n")
+    proc = run_cli("check-shaders", "--no-device", tree)
+    assert proc.returncode == 1
+    assert "common.glsl:1: error: 'y' : undeclared identifier (in a file included from cyc.frag)" in proc.stdout, proc.stdout

@@ -388,6 +388,10 @@ def check_skybox_target(path: str, cubemap: bool, panorama: bool, frames: int | 
 
     if cubemap and panorama:
         raise ConfigError("give either --cubemap or --panorama, not both")
+    if panorama and "{face}" in path:
+        raise ConfigError(f"a panorama is one image: {{face}} names a cube map's six (use --cubemap), got {path!r}")
+    if frames is None and (is_sequence_pattern(path.replace("{face}", "px"))):
+        raise ConfigError(f"{path!r} holds a frame number: an animated skybox takes --frames N or --duration SECONDS")
     if cubemap and frames is not None:
         ktx2 = Path(path).suffix.lower() == ".ktx2"
         if "{face}" not in path and not ktx2:

@@ -27,6 +27,7 @@ import itertools
 import json
 import math
 import os
+import re
 import tempfile
 import tomllib
 from concurrent.futures import ThreadPoolExecutor
@@ -57,7 +58,7 @@ from vkclouds.shadertools import (
 )
 
 MAX_VARIANTS = 4096  # combinations of one file's variants matrix (each is a glslangValidator run)
-CHECKER_VERSION = "2"  # part of every cache key: a change to what a check does invalidates them
+CHECKER_VERSION = "3"  # part of every cache key: a change to what a check does invalidates them
 EXIT_OK, EXIT_ERRORS = 0, 1  # (2, bad usage, is every VkcloudsError's exit status in vkclouds/cli.py)
 CONFIG_KEYS = {"include", "defines", "target-env", "variants"}
 # graphics programs run their stages in this order; a mesh program is task -> mesh -> frag
@@ -76,11 +77,23 @@ class CheckConfig:
     variants: list = field(default_factory=list)  # (glob, {NAME: [values]})
 
 
+_MACRO_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*$")
+
+
+def check_define(text: str, where: str = "-D") -> str:
+    """``NAME`` or ``NAME=VALUE`` with NAME a C identifier (what glslangValidator's -D takes
+    without a confusing error about the first line of every file)."""
+    name = text.split("=", 1)[0]
+    if not _MACRO_NAME.match(name):
+        raise ConfigError(f"check-shaders: {where} {text!r}: a macro's name is a letter or _ then letters, digits or _ (NAME or NAME=VALUE)")
+    return text
+
+
 def _define_list(value, where: str) -> list[str]:
     if isinstance(value, dict):
-        return [f"{k}={_text(v)}" for k, v in value.items()]
+        return [check_define(f"{k}={_text(v)}", where) for k, v in value.items()]
     if isinstance(value, list) and all(isinstance(v, str) for v in value):
-        return list(value)
+        return [check_define(v, where) for v in value]
     raise ConfigError(f"{where}: defines must be a list of NAME[=VALUE] strings or a table NAME = value")
 
 
@@ -175,6 +188,7 @@ class Discovery:
     shaders: list  # (path, stage)
     includes: list  # include files, checked where included
     other: list  # files that are neither
+    broken: list = field(default_factory=list)  # symbolic links that lead nowhere (or in a loop)
 
 
 def discover(paths, stage: str | None = None) -> Discovery:
@@ -185,7 +199,9 @@ def discover(paths, stage: str | None = None) -> Discovery:
         if not p.exists():
             raise ConfigError(f"check-shaders: {p} does not exist")
         if p.is_dir():
-            for f in sorted(x for x in p.rglob("*") if x.is_file() and not any(part.startswith(".") for part in x.relative_to(p).parts)):
+            entries = sorted(x for x in p.rglob("*") if not any(part.startswith(".") for part in x.relative_to(p).parts))
+            found.broken += [x for x in entries if x.is_symlink() and not x.exists()]
+            for f in (x for x in entries if x.is_file()):
                 s = stage_of(f)
                 if s:
                     found.shaders.append((f, s))
@@ -245,6 +261,7 @@ class Report:
     cached: int = 0
     target_env: str = TARGET_ENV
     unfinished: int = 0  # files (and variants) an interrupted run did not get to
+    link_note: str | None = None  # broken symbolic links skipped
 
     @property
     def failed(self) -> list:
@@ -302,7 +319,9 @@ def tool_versions() -> str:
 
 def job_key(job: Job, env: str, tools: str, device: str) -> str:
     h = hashlib.sha256()
-    for part in (CHECKER_VERSION, tools, env, device, job.stage, "\0".join(job.defines), "\0".join(map(str, job.include_dirs))):
+    # the path too: diagnostics name it, so two files of the same text need entries of their own
+    for part in (CHECKER_VERSION, tools, env, device, job.stage, "\0".join(job.defines), "\0".join(map(str, job.include_dirs)),
+                 str(job.path.resolve())):
         h.update(part.encode() + b"\1")
     try:
         h.update(job.path.read_bytes())
@@ -497,8 +516,13 @@ def check_shaders(paths, *, include_dirs=(), defines=(), use_device: bool = True
         raise ConfigError(f"check-shaders: --target-env must be one of {', '.join(TARGET_ENVS)}, got {env!r}")
     if stage is not None and stage not in STAGES:
         raise ConfigError(f"check-shaders: --stage must be one of {' '.join(STAGES)}, got {stage!r}")
+    for d in defines:
+        check_define(d)
     found = discover(paths, stage)
     report = Report(includes=len(found.includes), other=len(found.other), target_env=env)
+    if found.broken:
+        names = ", ".join(str(b) for b in found.broken[:3]) + (f" and {len(found.broken) - 3} more" if len(found.broken) > 3 else "")
+        report.link_note = f"skipped {len(found.broken)} symbolic link(s) that lead nowhere or in a loop: {names}"
     work: list[Job] = []
     for path, st in found.shaders:
         incs = [*map(str, include_dirs), *cfg.include_dirs, str(path.parent / "include")]

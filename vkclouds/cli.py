@@ -194,8 +194,9 @@ def _write_report(report, fmt: str) -> None:
     from vkclouds.shaderreport import WRITERS
 
     try:
-        if report.note:
-            _stderr(f"check-shaders: {report.note}")
+        for note in (report.note, report.link_note):
+            if note:
+                _stderr(f"check-shaders: {note}")
         sys.stdout.write(WRITERS[fmt](report))
         # the summary comes last: on stdout after text and annotations, on stderr after a document
         print(report.summary(), file=sys.stdout if fmt in ("text", "github") else sys.stderr, flush=True)
@@ -248,6 +249,8 @@ def cmd_capture(args) -> int:
 
     cfg = config_from_args(args)
     t0 = time.perf_counter()
+    if args.panorama and not args.cubemap and cfg.render.width < 2:
+        raise ConfigError(f"a panorama is --width x --width/2: --width must be at least 2, got {cfg.render.width}")
     aovs = ()
     if args.aov is not None:
         from vkclouds.api import aov_names

@@ -58,9 +58,12 @@ def github(report) -> str:
 
 
 def _uri(path: str) -> str:
+    """A relative URI reference (percent-encoded: a space, # or % in a name stays a name)."""
+    from urllib.parse import quote
+
     p = Path(path)
     try:
-        return p.resolve().relative_to(Path.cwd().resolve()).as_posix()
+        return quote(p.resolve().relative_to(Path.cwd().resolve()).as_posix())
     except ValueError:
         return p.resolve().as_uri()
 

@@ -29,6 +29,14 @@ _GLSLANG_MSG = re.compile(r"^(?P<sev>ERROR|WARNING): (?P<file>.+?):(?P<line>\d+)
 _GLSLANG_NOLINE = re.compile(r"^(?P<sev>ERROR|WARNING): (?P<msg>.*)$")
 
 
+def printable(text: str) -> str:
+    """``text`` with control characters escaped (a file named with a newline stays on the
+    diagnostic's one line)."""
+    if text.isprintable():
+        return text
+    return "".join(c if c.isprintable() else c.encode("unicode_escape").decode("ascii") for c in text)
+
+
 @dataclass
 class Diagnostic:
     path: str
@@ -40,7 +48,7 @@ class Diagnostic:
 
     def __str__(self) -> str:
         where = f"{self.line}:{self.column}" if self.column else f"{self.line}"
-        return f"{self.path}:{where}: {self.severity}: {self.message}"
+        return f"{printable(self.path)}:{where}: {self.severity}: {printable(self.message)}"
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -184,7 +192,10 @@ def compile_glsl(src: Path, out: Path, include_dirs=(), defines=(), target_env: 
         return [Diagnostic(str(src), 1, "error", f"cannot read it: {why}", "compile")]
     run = run_tool(cmd)
     if run.failure:
-        diags = [Diagnostic(str(src), 1, "error", run.failure, "compile")]
+        failure = run.failure
+        if not _has_include(src):  # the hint fits only a file that includes others
+            failure = failure.replace(" (an #include cycle without include guards?)", "").replace("; an #include cycle without include guards?", "")
+        diags = [Diagnostic(str(src), 1, "error", failure, "compile")]
     else:
         diags = _parse_glslang(run.output, src)
     if run.returncode != 0 and not any(d.severity == "error" for d in diags):
@@ -195,21 +206,35 @@ def compile_glsl(src: Path, out: Path, include_dirs=(), defines=(), target_env: 
     return diags
 
 
+def _has_include(src: Path) -> bool:
+    try:
+        with open(src, "rb") as f:
+            return any(b"#include" in chunk for chunk in iter(lambda: f.read(1 << 20), b""))
+    except OSError:
+        return True
+
+
 def _parse_glslang(text: str, src: Path) -> list[Diagnostic]:
     diags = []
+    name = str(src)
+    if not name.isprintable():  # a name with a line break would split glslang's lines
+        text = text.replace(name, "\0")
     for raw in text.splitlines():
         line = raw.strip()
         m = _GLSLANG_MSG.match(line)
         if m:
             file = m["file"]
             # glslang names the main file as given and included files by their resolved path
-            path = str(src) if Path(file).name == src.name and not Path(file).is_absolute() else file
-            diags.append(Diagnostic(path, int(m["line"]), m["sev"].lower(), m["msg"].strip(), "compile"))
+            main = file in ("\0", name) or (Path(file).name == src.name and not Path(file).is_absolute())
+            msg = m["msg"].strip()
+            if not main:  # as compilers do: the shader the included file was checked for
+                msg = f"{msg} (in a file included from {printable(src.name)})"
+            diags.append(Diagnostic(name if main else file, int(m["line"]), m["sev"].lower(), msg, "compile"))
             continue
         m = _GLSLANG_NOLINE.match(line)
         if m and "compilation errors" not in m["msg"] and "compilation terminated" not in m["msg"]:
             msg = m["msg"].strip()
-            if msg.startswith(str(src)) or not msg:
+            if msg.startswith((name, "\0")) or not msg:
                 continue
             diags.append(Diagnostic(str(src), 1, m["sev"].lower(), msg, "compile"))
     return diags
