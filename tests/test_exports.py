@@ -133,14 +133,14 @@ def test_slice_atlas_and_sidecar(tmp_path):
     for z in range(16):
         r, c = divmod(z, 4)
         assert np.array_equal(img[r * 16 : (r + 1) * 16, c * 16 : (c + 1) * 16], vol[z]), z
-    side = json.loads((tmp_path / "atlas.json").read_text())
+    side = json.loads((tmp_path / "atlas.png.json").read_text())
     assert side["grid"] == {"columns": 4, "rows": 4, "tile": [16, 16]} and side["format"] == "r8" and side["cells"] == [2]
     assert side["slice_order"].startswith("row-major from the top-left") and len(side["channel_means"]) == 1
     # a one-channel float volume is a 16-bit grey atlas
     out16 = tmp_path / "a16.png"
     assert run_cli("noise", "-o", out16, *SMALL).returncode == 0
     img16 = np.asarray(Image.open(out16))
-    assert img16.dtype in (np.uint16, np.int32) and img16.max() > 255 and json.loads((tmp_path / "a16.json").read_text())["bits"] == 16
+    assert img16.dtype in (np.uint16, np.int32) and img16.max() > 255 and json.loads((tmp_path / "a16.png.json").read_text())["bits"] == 16
     assert atlas_grid(128) == (12, 11)
 
 
@@ -164,14 +164,14 @@ def test_16_bit_rgba_atlas_reads_back_with_openimageio(tmp_path):
         assert np.abs(tile[..., :2] - vol[z]).max() < 2e-3, z  # GPU vs reference, half -> 16 bits
         assert np.all(tile[..., 2] == 0.0)
         assert np.all(tile[..., 3] == 1.0)
-    assert json.loads((tmp_path / "a.json").read_text())["bits"] == 16
+    assert json.loads((tmp_path / "a.png.json").read_text())["bits"] == 16
 
 
 def test_raw_bytes_and_sidecar(tmp_path):
     out = tmp_path / "n.raw"
     proc = run_cli("noise", "-o", out, "--size", "16", "--cells", "2,4", "--supersample", "1", "--format", "rgba16f")
     assert proc.returncode == 0, proc.stderr
-    side = json.loads((tmp_path / "n.json").read_text())
+    side = json.loads((tmp_path / "n.raw.json").read_text())
     assert side["channels"] == 4 and side["format"] == "rgba16f" and side["layout"].startswith("[z][y][x][channel]")
     data = np.frombuffer(out.read_bytes(), np.float16).reshape(16, 16, 16, 4)
     ref = reference_volume(NoiseParams(size=16, cells=(2, 4), supersample=1, format="rgba16f"))
@@ -224,7 +224,7 @@ def test_exr_atlas_reads_back_with_openexr(tmp_path):
     for z in (0, 5, 15):
         row, col = divmod(z, 4)
         assert np.abs(r[row * 16 : (row + 1) * 16, col * 16 : (col + 1) * 16] - ref[z, :, :, 0]).max() < 1e-3
-    assert json.loads((tmp_path / "atlas.json").read_text())["sample"] == "half float"
+    assert json.loads((tmp_path / "atlas.exr.json").read_text())["sample"] == "half float"
 
 
 def test_exr_stills_and_panoramas_are_linear_half_floats(tmp_path):

@@ -399,3 +399,57 @@ def test_an_error_in_an_included_file_names_the_shader(tmp_path):
     proc = run_cli("check-shaders", "--no-device", tree)
     assert proc.returncode == 1
     assert "common.glsl:1: error: 'y' : undeclared identifier (in a file included from cyc.frag)" in proc.stdout, proc.stdout
+
+
+# ---------------------------------------------------------------- multi-file outputs: all or nothing
+def test_an_atlas_is_not_left_without_its_sidecar(tmp_path):
+    """The sidecar cannot be written (a folder is where it should go): no atlas either, and an
+    old sidecar of another export is not overwritten or orphaned."""
+    (tmp_path / "w.raw.json").mkdir()
+    proc = run_cli("noise", "-o", tmp_path / "w.raw", "--size", "16", "--supersample", "1")
+    assert_one_line_error(proc, 2, ["w.raw.json"])
+    assert not (tmp_path / "w.raw").exists()
+    # two exports of one name, two sidecars
+    assert run_cli("noise", "-o", tmp_path / "w.png", "--size", "16", "--supersample", "1").returncode == 0
+    assert run_cli("noise", "-o", tmp_path / "w.exr", "--size", "16", "--supersample", "1").returncode == 0
+    assert json.loads((tmp_path / "w.png.json").read_text())["bits"] in (8, 16)
+    assert json.loads((tmp_path / "w.exr.json").read_text())["sample"] == "half float"
+
+
+def test_a_preview_is_never_the_volume_itself(tmp_path):
+    for preview in ("w.png", "w.png.json"):
+        proc = run_cli("noise", "-o", tmp_path / "w.png", "--size", "16", "--supersample", "1", "--preview", preview, cwd=tmp_path)
+        assert_one_line_error(proc, 2, ["--preview", "another name"])
+    assert [p.name for p in tmp_path.iterdir() if p.name != "cache"] == []
+
+
+def test_a_cube_map_is_six_faces_or_none(tiny_disk):
+    proc = run_cli("capture", "--cubemap", "-o", tiny_disk / "sky_{face}.png", "--width", "64", "--msaa", "1")
+    assert_one_line_error(proc, 2, ["No space left on device"])
+    assert list(tiny_disk.iterdir()) == []
+
+
+def test_sigterm_during_a_cube_map_leaves_no_faces(tmp_path):
+    """(the faces are written one by one: a SIGTERM between two leaves none of them)"""
+    import vkclouds.writers as w
+
+    written = []
+    real = w.write_image
+
+    def slow(path, img):
+        real(path, img)
+        written.append(path)
+        if len(written) == 3:
+            raise KeyboardInterrupt  # what SIGTERM/Ctrl-C become in the CLI
+
+    from vkclouds import capture
+
+    faces = [(name, np.zeros((4, 4, 3), np.uint8)) for name in capture.CUBE_NAMES]
+    w.write_image = slow
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            capture.write_cube(str(tmp_path / "sky_{face}.png"), faces)
+    finally:
+        w.write_image = real
+    assert [p.name for p in tmp_path.iterdir() if p.name != "cache"] == []
+    assert capture.write_cube(str(tmp_path / "sky_{face}.png"), faces) and len(list(tmp_path.glob("sky_*.png"))) == 6

@@ -422,10 +422,13 @@ def write_cube(path: str, faces) -> list[str]:
     from vkclouds.writers import write_bytes, write_image
 
     if "{face}" in path:
+        from vkclouds.writers import atomic_group
+
         written = []
-        for name, img in faces:
-            write_image(path.replace("{face}", name), img)
-            written.append(path.replace("{face}", name))
+        with atomic_group():  # all six faces or none (a full disk, SIGTERM)
+            for name, img in faces:
+                write_image(path.replace("{face}", name), img)
+                written.append(path.replace("{face}", name))
         return written
     write_bytes(path, encode_ktx2_cube([img for _, img in faces], f"vkclouds {__version__}"))
     return [path]

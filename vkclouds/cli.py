@@ -108,9 +108,9 @@ def noise_params_from_args(args):
 
 
 def cmd_noise(args) -> int:
-    from vkclouds.exports import check_target, write_volume
+    from vkclouds.exports import check_target, sidecar_path, write_volume
     from vkclouds.noise.params import to_float
-    from vkclouds.writers import noise_preview, write_image
+    from vkclouds.writers import atomic_group, noise_preview, write_image
 
     params = noise_params_from_args(args).validate()
     check_target(args.output, args.mips)
@@ -118,6 +118,9 @@ def cmd_noise(args) -> int:
         raise ConfigError("--float applies to .npy; for float texels in other containers use --format r32f or rgba32f")
     if args.preview:
         check_output_path(args.preview, "still")
+        same = {os.path.realpath(args.output), os.path.realpath(sidecar_path(args.output))}
+        if os.path.realpath(args.preview) in same:
+            raise ConfigError(f"--preview {args.preview} is the volume's own file ({args.output} or its sidecar): give the preview another name")
     t0 = time.perf_counter()
     from vkclouds.gpu.context import noise_requirements
     from vkclouds.noise.volume import generate
@@ -129,9 +132,10 @@ def cmd_noise(args) -> int:
         timings = vol.timings
         from_cache = vol.from_cache
         vol.close()
-    notes = write_volume(args.output, data, params, means, mips=args.mips, as_float=args.float)
-    if args.preview:
-        write_image(args.preview, noise_preview(to_float(data)))
+    with atomic_group():  # the volume, its sidecar and the preview land together or not at all
+        notes = write_volume(args.output, data, params, means, mips=args.mips, as_float=args.float)
+        if args.preview:
+            write_image(args.preview, noise_preview(to_float(data)))
     total = time.perf_counter() - t0
     n, s = params.size, params.supersample
     how = "from the cache" if from_cache else f"generated in {timings['gpu_s'] * 1e3:.1f} ms GPU ({timings['wall_s'] * 1e3:.1f} ms wall)"

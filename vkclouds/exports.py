@@ -244,13 +244,26 @@ def check_target(path: str, mips: bool) -> str:
         raise OutputError(f"cannot write mips to {path}: {ext} holds one level; use .ktx2 or .dds for a mip chain")
     check_writable(path, "noise")
     if ext in (".png", ".exr", ".raw"):
-        check_writable(str(Path(path).with_suffix(".json")))
+        check_writable(sidecar_path(path))
     return ext
+
+
+def sidecar_path(path: str) -> str:
+    """An atlas's or raw volume's sidecar: the container's own name plus .json (w.png.json,
+    w.raw.json), so one export never overwrites another's."""
+    return str(path) + ".json"
 
 
 def write_volume(path: str, data: np.ndarray, params, means, *, mips: bool = False, as_float: bool = False) -> list[str]:
     """Write the volume to ``path`` in the container its extension names; returns what was
     written (and lines to print: the engines' import settings for an atlas)."""
+    from vkclouds.writers import atomic_group
+
+    with atomic_group():  # the container and its sidecar land together or not at all
+        return _write_volume(path, data, params, means, mips=mips, as_float=as_float)
+
+
+def _write_volume(path: str, data: np.ndarray, params, means, *, mips: bool, as_float: bool) -> list[str]:
     from vkclouds import __version__
     from vkclouds.writers import write_bytes, write_exr, write_image, write_npy
 
@@ -270,7 +283,7 @@ def write_volume(path: str, data: np.ndarray, params, means, *, mips: bool = Fal
         levels = mip_chain(data, fmt, mips)
         write_bytes(path, encode_dds(levels, fmt))
         return [f"{len(levels)} level(s)"]
-    side = str(Path(path).with_suffix(".json"))
+    side = sidecar_path(path)
     if ext == ".exr":  # the atlas as half floats, one channel per volume channel
         write_exr(path, atlas_values(data))
         info = sidecar(params, means, "atlas", {"bits": 16, "sample": "half float"})

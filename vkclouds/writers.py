@@ -9,6 +9,7 @@ through Pillow; H.264/VP9 video through the ffmpeg that imageio-ffmpeg ships) li
 from __future__ import annotations
 
 import contextlib
+import contextvars
 import errno
 import logging
 import os
@@ -143,10 +144,73 @@ def _temp_in(folder: Path, name: str) -> Path:
     raise OSError(errno.EEXIST, "no free temp file name")
 
 
+_GROUP: contextvars.ContextVar[list | None] = contextvars.ContextVar("vkclouds_atomic_group", default=None)
+
+
+def _checked_for_replace(tmp: Path, target: Path, path) -> None:
+    """Before a rename over ``target``: refuse a non-regular file there (something may have
+    appeared while we rendered), and give the temp file the mode of the file it replaces (a
+    0444 one stays read-only)."""
+    try:
+        st = os.stat(target)
+    except FileNotFoundError:
+        return
+    what = _not_regular(st.st_mode)
+    if what:
+        raise OutputError(f"cannot write {path}: it is {what}, not a regular file (vkclouds never replaces one)")
+    os.chmod(tmp, stat.S_IMODE(st.st_mode))
+
+
+def _write_error(exc, path, tmp, folder: Path) -> OutputError:
+    # (OpenEXR raises RuntimeError for a failed write, with the OS's reason in its words)
+    text = str(exc.strerror or exc) if isinstance(exc, OSError) else str(exc)
+    first = text.strip().splitlines()[0] if text.strip() else type(exc).__name__
+    if (getattr(exc, "errno", None) is None or isinstance(exc, RuntimeError)) and _disk_full(folder):
+        # numpy's short write says only "N requested and M written"; OpenEXR names the temp file
+        first = "No space left on device" if "No space left" in first else f"No space left on device ({first})"
+    elif isinstance(exc, RuntimeError) and tmp is not None:
+        first = first.replace(str(tmp), str(path))
+    return OutputError(f"cannot write {path}: {first}")
+
+
+@contextlib.contextmanager
+def atomic_group():
+    """Files written inside the block (through atomic_path: every writer here) are renamed over
+    their targets together once the block succeeds, and all removed if anything in it fails: an
+    atlas and its sidecar, a cube map's six faces, a volume and its preview are all there or
+    none is."""
+    if _GROUP.get() is not None:  # nested: the outer group decides
+        yield
+        return
+    pending: list = []  # (tmp, target, path) in the order written
+    token = _GROUP.set(pending)
+    try:
+        yield
+        current = None
+        try:
+            for tmp, target, path in pending:
+                current = (tmp, path, target.parent)
+                _checked_for_replace(tmp, target, path)
+            for tmp, target, path in pending:
+                current = (tmp, path, target.parent)
+                os.replace(tmp, target)
+        except (OSError, RuntimeError) as exc:
+            raise _write_error(exc, current[1], current[0], current[2]) from None
+        for folder in dict.fromkeys(target.parent for _, target, _ in pending):
+            _fsync_folder(folder)
+    finally:
+        _GROUP.reset(token)
+        for tmp, _, _ in pending:
+            with contextlib.suppress(OSError):
+                if os.path.lexists(tmp):
+                    os.unlink(tmp)
+
+
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike, kind: str | None = None):
-    """Yield a temp path beside ``path``; on success it is fsynced and renamed over ``path``,
-    on any failure (or SIGTERM/SIGINT, which the CLI turns into exceptions) removed."""
+    """Yield a temp path beside ``path``; on success it is fsynced and renamed over ``path``
+    (inside an atomic_group: once the whole group has succeeded), on any failure (or
+    SIGTERM/SIGINT, which the CLI turns into exceptions) removed."""
     target = check_writable(path, kind)
     folder = target.parent if str(target.parent) else Path(".")
     sweep_stale_temps(folder)
@@ -154,34 +218,28 @@ def atomic_path(path: str | os.PathLike, kind: str | None = None):
         tmp = _temp_in(folder, target.name)
     except OSError as exc:
         raise OutputError(f"cannot write {path}: {exc.strerror or exc}") from None
+    group = _GROUP.get()
+    handed = False
     try:
         yield tmp
         with open(tmp, "rb+") as f:
             os.fsync(f.fileno())
-        try:  # checked again: something may have appeared there while we rendered
-            st = os.stat(target)
-            what = _not_regular(st.st_mode)
-            os.chmod(tmp, stat.S_IMODE(st.st_mode))  # a replaced file keeps its mode (a 0444 one stays read-only)
-        except FileNotFoundError:
-            what = None
-        if what:
-            raise OutputError(f"cannot write {path}: it is {what}, not a regular file (vkclouds never replaces one)")
+        if group is not None:
+            if any(t == target for _, t, _ in group):
+                raise OutputError(f"cannot write {path} twice in one output (two of its files have the same name)")
+            group.append((tmp, target, path))
+            handed = True
+            return
+        _checked_for_replace(tmp, target, path)
         os.replace(tmp, target)
         _fsync_folder(folder)  # the rename itself survives a power cut
     except (OSError, RuntimeError) as exc:
-        # (OpenEXR raises RuntimeError for a failed write, with the OS's reason in its words)
-        text = str(exc.strerror or exc) if isinstance(exc, OSError) else str(exc)
-        first = text.strip().splitlines()[0] if text.strip() else type(exc).__name__
-        if (getattr(exc, "errno", None) is None or isinstance(exc, RuntimeError)) and _disk_full(folder):
-            # numpy's short write says only "N requested and M written"; OpenEXR names the temp file
-            first = "No space left on device" if "No space left" in first else f"No space left on device ({first})"
-        elif isinstance(exc, RuntimeError):
-            first = first.replace(str(tmp), str(path))
-        raise OutputError(f"cannot write {path}: {first}") from None
+        raise _write_error(exc, path, tmp, folder) from None
     finally:
-        with contextlib.suppress(OSError):
-            if os.path.lexists(tmp):
-                os.unlink(tmp)
+        if not handed:
+            with contextlib.suppress(OSError):
+                if os.path.lexists(tmp):
+                    os.unlink(tmp)
 
 
 def _fsync_folder(folder: Path) -> None:
