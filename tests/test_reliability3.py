@@ -417,7 +417,7 @@ def test_an_atlas_is_not_left_without_its_sidecar(tmp_path):
 
 
 def test_a_preview_is_never_the_volume_itself(tmp_path):
-    for preview in ("w.png", "w.png.json"):
+    for preview in ("w.png", "./w.png"):
         proc = run_cli("noise", "-o", tmp_path / "w.png", "--size", "16", "--supersample", "1", "--preview", preview, cwd=tmp_path)
         assert_one_line_error(proc, 2, ["--preview", "another name"])
     assert [p.name for p in tmp_path.iterdir() if p.name != "cache"] == []
