@@ -453,3 +453,34 @@ def test_sigterm_during_a_cube_map_leaves_no_faces(tmp_path):
         w.write_image = real
     assert [p.name for p in tmp_path.iterdir() if p.name != "cache"] == []
     assert capture.write_cube(str(tmp_path / "sky_{face}.png"), faces) and len(list(tmp_path.glob("sky_*.png"))) == 6
+
+
+# ---------------------------------------------------------------- memory, estimated up front
+@pytest.mark.parametrize("args,what", [(["--panorama", "--width", "16384"], "a 16384x8192 panorama needs about"),
+                                       (["--cubemap", "--width", "16384"], "a cube map of 6 faces of 16384x16384 needs about")])
+def test_a_skybox_the_host_cannot_hold_is_refused_with_the_figure(tmp_path, args, what):
+    from vkclouds import hostmem
+
+    need = hostmem.BASE + (hostmem.panorama_bytes(16384) if "--panorama" in args else hostmem.cube_bytes(16384))
+    have = hostmem.available_bytes()
+    if have is None or have >= need:
+        pytest.skip(f"this host has {have} bytes available, enough for the largest skybox ({need})")
+    t0 = time.perf_counter()
+    proc = run_cli("capture", *args, "-o", tmp_path / ("s.ktx2" if "--cubemap" in args else "s.png"))
+    assert_one_line_error(proc, 2, [what, "GB of memory at its peak", "available", "smaller --width"])
+    assert time.perf_counter() - t0 < 20  # before any work
+    assert [p.name for p in tmp_path.iterdir() if p.name != "cache"] == []
+
+
+def test_the_estimates_follow_the_measured_peaks():
+    from vkclouds import hostmem
+    from vkclouds.errors import DeviceLimitError
+
+    # measured on lavapipe (RSS over the process's start): 4096-wide panorama +1.76 GB, 2048-wide
+    # cube map +0.33 GB, a 256^3 r16f export with mips +0.13 GB; the estimates are above each
+    assert 1.76e9 < hostmem.panorama_bytes(4096) < 2.5e9
+    assert 0.33e9 < hostmem.cube_bytes(2048) < 0.5e9
+    assert 0.13e9 < hostmem.volume_bytes(256, 2, True) < 0.4e9
+    hostmem.check_fits(hostmem.panorama_bytes(4096), "a panorama", "smaller", available=8 << 30)
+    with pytest.raises(DeviceLimitError, match=r"needs about 2\.2 GB of memory at its peak and this machine has 2\.0 GB available: smaller"):
+        hostmem.check_fits(hostmem.panorama_bytes(4096), "a panorama", "smaller", available=2 << 30)

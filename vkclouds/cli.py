@@ -114,6 +114,11 @@ def cmd_noise(args) -> int:
 
     params = noise_params_from_args(args).validate()
     check_target(args.output, args.mips)
+    from vkclouds import hostmem
+
+    texel = params.channels * (4 if args.float else params.dtype(0).itemsize)
+    hostmem.check_fits(hostmem.volume_bytes(params.size, max(texel, 1), args.mips or args.output.lower().endswith((".png", ".exr"))),
+                       f"a {params.size}^3 volume export", "give a smaller --size (or leave out --mips)")
     if args.float and not args.output.lower().endswith(".npy"):
         raise ConfigError("--float applies to .npy; for float texels in other containers use --format r32f or rgba32f")
     if args.preview:
@@ -255,6 +260,14 @@ def cmd_capture(args) -> int:
     t0 = time.perf_counter()
     if args.panorama and not args.cubemap and cfg.render.width < 2:
         raise ConfigError(f"a panorama is --width x --width/2: --width must be at least 2, got {cfg.render.width}")
+    if args.cubemap or args.panorama:
+        from vkclouds import hostmem
+
+        w = cfg.render.width
+        if args.panorama and not args.cubemap:
+            hostmem.check_fits(hostmem.panorama_bytes(w), f"a {w}x{w // 2} panorama", "give a smaller --width")
+        else:
+            hostmem.check_fits(hostmem.cube_bytes(w), f"a cube map of 6 faces of {w}x{w}", "give a smaller --width")
     aovs = ()
     if args.aov is not None:
         from vkclouds.api import aov_names
