@@ -5,8 +5,6 @@ start, per pixel or voxel, on lavapipe), with a margin."""
 
 from __future__ import annotations
 
-import os
-
 from vkclouds.errors import DeviceLimitError
 
 BASE = 300 << 20  # the process itself, the driver and the noise volume's cache
