@@ -484,3 +484,51 @@ def test_the_estimates_follow_the_measured_peaks():
     hostmem.check_fits(hostmem.panorama_bytes(4096), "a panorama", "smaller", available=8 << 30)
     with pytest.raises(DeviceLimitError, match=r"needs about 2\.2 GB of memory at its peak and this machine has 2\.0 GB available: smaller"):
         hostmem.check_fits(hostmem.panorama_bytes(4096), "a panorama", "smaller", available=2 << 30)
+
+
+# ---------------------------------------------------------------- the Python API's errors, as the probe tried them
+@pytest.mark.parametrize("kwargs,contains", [({"camera": "abc"}, "camera must be three numbers"), ({"yaw": "x"}, "yaw must be a number"),
+                                             ({"preset": 123}, "preset must be"), ({"overrides": {5: 1}}, "a key is a parameter's name"),
+                                             ({"gpu": 5}, "gpu must be"), ({"width": 32.5}, "width must be an integer")])
+def test_the_apis_wrong_types_are_its_own_errors(kwargs, contains):
+    import vkclouds
+    from vkclouds.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=contains):
+        vkclouds.render(**{"width": 16, "height": 9, "msaa": 1, **kwargs})
+
+
+def test_numpy_numbers_are_numbers(ctx):
+    from vkclouds.api import Renderer
+
+    with Renderer(ctx=ctx, width=np.int64(16), height=np.int32(9), msaa=np.int8(1)) as r:
+        img = r.render(time=np.float32(1.5), camera=np.array([0.0, 20.0, 0.0]), yaw=np.float64(10), pitch=np.int16(-20),
+                       overrides={"clouds.displacement": np.float32(8)})
+    assert img.shape == (9, 16, 4)
+
+
+def test_the_include_cycle_hint_only_where_there_are_includes(tmp_path, monkeypatch):
+    from vkclouds import shadertools
+    from vkclouds.shadertools import ToolRun
+
+    src = tmp_path / "big.frag"
+    src.write_text("#version 450\nvoid main() {}\n")
+    monkeypatch.setattr(shadertools, "run_tool", lambda cmd, timeout_s=60: ToolRun(-1, "", "glslangValidator did not finish within 60 s "
+                                                                                     "(an #include cycle without include guards?)"))
+    (d,) = shadertools.compile_glsl(src, tmp_path / "o.spv")
+    assert d.message == "glslangValidator did not finish within 60 s"
+    src.write_text('#version 450\n#include "a.glsl"\nvoid main() {}\n')
+    (d,) = shadertools.compile_glsl(src, tmp_path / "o.spv")
+    assert "an #include cycle" in d.message
+
+
+def test_the_check_shaders_cache_leaves_no_temp_file_on_a_full_disk(tiny_disk, tmp_path):
+    from vkclouds import checkshaders
+
+    filler = tiny_disk / "filler"
+    with open(filler, "wb", buffering=0) as f:  # fill the disk
+        with pytest.raises(OSError):
+            while True:
+                f.write(b"x" * 4096)
+    checkshaders._cache_put_raw(tiny_disk / "cache", "ab" + "0" * 62, {"problems": ["x" * 100000]})
+    assert [p.name for p in tiny_disk.rglob("*") if p.name.startswith(".tmp-")] == []
