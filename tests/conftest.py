@@ -69,3 +69,14 @@ def assert_one_line_error(proc, status=2, contains=()):
     for c in contains:
         assert c in lines[0], (c, lines[0])
     return lines[0]
+
+
+def small_tmpfs(tmp_path, size: str):
+    """A tmpfs of ``size`` (like "200k") under ``tmp_path``, unmounted when the test ends: a disk
+    to fill (root only; the test is skipped where it cannot be mounted)."""
+    mnt = tmp_path / f"disk-{size}"
+    mnt.mkdir()
+    if os.geteuid() != 0 or subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(mnt)], capture_output=True).returncode:
+        pytest.skip("needs root and tmpfs to fill a disk")
+    yield mnt
+    subprocess.run(["umount", str(mnt)], check=False)

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import ROOT, assert_one_line_error, run_cli
+from conftest import ROOT, assert_one_line_error, run_cli, small_tmpfs
 
 SMALL = ["--width", "48", "--height", "27", "--msaa", "1"]
 
@@ -290,13 +290,8 @@ def test_failed_video_encode_is_an_error(tmp_path, fake_ffmpeg, mode, contains):
 
 @pytest.fixture
 def small_disk(tmp_path):
-    """A 200 KB tmpfs (root only; skipped where it cannot be mounted)."""
-    mnt = tmp_path / "small"
-    mnt.mkdir()
-    if os.geteuid() != 0 or subprocess.run(["mount", "-t", "tmpfs", "-o", "size=200k", "tmpfs", str(mnt)], capture_output=True).returncode:
-        pytest.skip("needs root and tmpfs to fill a disk")
-    yield mnt
-    subprocess.run(["umount", str(mnt)], check=False)
+    """A 200 KB tmpfs."""
+    yield from small_tmpfs(tmp_path, "200k")
 
 
 def test_full_disk_leaves_nothing_and_fails(small_disk):

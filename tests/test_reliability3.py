@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import assert_one_line_error, run_cli
+from conftest import assert_one_line_error, run_cli, small_tmpfs
 from PIL import Image
 
 S = ["--width", "32", "--height", "18", "--msaa", "1"]
@@ -300,13 +300,8 @@ def test_the_sweep_leaves_other_programs_temp_files(tmp_path):
 # ---------------------------------------------------------------- full disks, replaced files
 @pytest.fixture
 def tiny_disk(tmp_path):
-    """A 32 KB tmpfs (root only; skipped where it cannot be mounted)."""
-    mnt = tmp_path / "tiny"
-    mnt.mkdir()
-    if os.geteuid() != 0 or subprocess.run(["mount", "-t", "tmpfs", "-o", "size=32k", "tmpfs", str(mnt)], capture_output=True).returncode:
-        pytest.skip("needs root and tmpfs to fill a disk")
-    yield mnt
-    subprocess.run(["umount", str(mnt)], check=False)
+    """A 32 KB tmpfs."""
+    yield from small_tmpfs(tmp_path, "32k")
 
 
 BIG = ["--width", "256", "--height", "256", "--msaa", "1"]
