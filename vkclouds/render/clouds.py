@@ -186,8 +186,8 @@ def sea_faces(eye_y: float, plane_height: float, bound: float, mirrored: bool) -
     The top side is the back face in the pipelines' winding (glsl/clouds.frag lights a front
     face as the underside), the other way round where the camera's axes are mirrored. Between
     the two, inside the layer, nothing is culled. It halves the sea's triangles from above on
-    grazing views, and the faces it drops showed only as single dark pixels where the
-    displacement along the normal folds the surface over."""
+    grazing views; the surface is a height field (glsl/include/sea.glsl), so no face it drops
+    could have shown (the tessellated patches are culled too, their winding the same)."""
     if abs(eye_y - plane_height) <= bound:
         return None
     above = eye_y > plane_height
