@@ -100,3 +100,41 @@ def test_the_readme_example_runs():
     exec(compile(block, "README.md", "exec"), scope)  # noqa: S102 - our own documentation
     assert scope["img"].shape == (180, 320, 4) and len(scope["frames"]) == 4 and scope["vol"].shape == (32, 32, 32, 2)
     assert scope["cfg"].fog.end > 0
+
+
+PRESET_RENDER = """[render]
+width = 96
+height = 54
+msaa = 1
+time = 2.5
+
+[camera]
+position = [3.0, 40.0, 2.0]
+look_at = [0.0, 0.0, -60.0]
+fov = 50.0
+"""
+
+
+def test_a_presets_render_and_camera_reach_the_picture(tmp_path):
+    """capture --preset and vkclouds.render(preset=...): every [render] and [camera] key of the
+    preset holds unless a flag or an argument is given (the CLI's flags and the API's arguments
+    have no defaults of their own)."""
+    from PIL import Image
+
+    preset = tmp_path / "p.toml"
+    preset.write_text(PRESET_RENDER)
+    api = vkclouds.render(preset=str(preset))
+    assert api.shape == (54, 96, 4)
+    from vkclouds.config import Config
+
+    explicit = vkclouds.render(preset=Config(), width=96, height=54, msaa=1, time=2.5, camera=(3, 40, 2), look_at=(0, 0, -60),
+                               overrides={"camera.fov": 50})  # (a preset file starts from the schema's defaults)
+    assert np.array_equal(api, explicit)
+    assert not np.array_equal(api, vkclouds.render(preset=str(preset), time=0.0))  # the time is the preset's
+    out = tmp_path / "c.png"
+    proc = run_cli("capture", "--preset", preset, "-o", out)
+    assert proc.returncode == 0, proc.stderr
+    assert "96x54, 1x MSAA, t = 2.5 s" in proc.stdout
+    assert np.array_equal(np.asarray(Image.open(out)), api[..., :3])
+    proc = run_cli("capture", "--preset", preset, "-o", out, "--height", "40", "--time", "1")
+    assert proc.returncode == 0 and "96x40, 1x MSAA, t = 1 s" in proc.stdout, proc.stdout

@@ -257,3 +257,34 @@ def test_no_usable_device_is_the_device_report(display):
     proc = subprocess.run([sys.executable, "-m", "vkclouds", "view", "--frames", "1"], env=env, capture_output=True, text=True, timeout=60)
     line = assert_one_line_error(proc, 2, ["nonesuch", "(devices: "])
     assert "Traceback" not in line
+
+
+PRESET_RENDER = """[render]
+width = 320
+height = 180
+msaa = 1
+time = 2.5
+
+[camera]
+position = [3.0, 40.0, 2.0]
+yaw = 20.0
+pitch = -30.0
+look_at = "none"
+fov = 50.0
+"""
+
+
+def test_a_presets_render_and_camera_reach_the_window(display, tmp_path):
+    """view --preset: the preset's [render] (size, samples, time) and [camera] hold unless a flag
+    is given (no flag has a default of its own)."""
+    preset = tmp_path / "p.toml"
+    preset.write_text(PRESET_RENDER)
+    proc = start_viewer(display, "--preset", preset, "--frames", "3", "--paused")
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 0, err
+    assert "3 frames at 320x180, 1x MSAA" in out and "time 2.500" in out, out
+    assert "camera 3.000,40.000,2.000 yaw 20.00 pitch -30.00" in out, out
+    proc = start_viewer(display, "--preset", preset, "--frames", "2", "--paused", "--width", "200", "--time", "1")
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 0, err
+    assert "2 frames at 200x180, 1x MSAA" in out and "time 1.000" in out, out

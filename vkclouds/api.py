@@ -203,11 +203,12 @@ class Renderer:
         self._close(check=exc_type is None)  # after an error, keep the original one; still free everything
 
 
-def render(*, width: int = 1280, height: int = 720, time: float = 0.0, msaa: int | None = None, preset=None,
+def render(*, width: int | None = None, height: int | None = None, time: float | None = None, msaa: int | None = None, preset=None,
            overrides: dict | None = None, camera=None, look_at=None, yaw=None, pitch=None, gpu: str | None = None,
            validation: bool | None = None, aovs=()):
     """One frame of the scene as an (height, width, 4) uint8 sRGB array (what `vkclouds capture`
-    writes, plus alpha); with ``aovs``, a dict of it and the render passes (Renderer.render)."""
+    writes, plus alpha); with ``aovs``, a dict of it and the render passes (Renderer.render).
+    Size, samples and time left out are the preset's (1280x720, 4x MSAA, t = 0 by default)."""
     with Renderer(preset=preset, overrides=overrides, width=width, height=height, msaa=msaa, camera=camera, look_at=look_at,
                   yaw=yaw, pitch=pitch, gpu=gpu, validation=validation) as r:
         return r.render(time, aovs=aovs)

@@ -244,7 +244,8 @@ def config_from_args(args):
                       pitch=args.pitch if args.pitch is not None else cam.pitch)
     if args.fov is not None:
         cam = replace(cam, fov=args.fov)
-    ren = replace(ren, width=args.width, height=args.height, time=args.time, msaa=args.msaa or ren.msaa)
+    given = {"width": args.width, "height": args.height, "time": args.time, "msaa": args.msaa}
+    ren = replace(ren, **{k: v for k, v in given.items() if v is not None})
     cfg = replace(cfg, camera=cam, render=ren)
     if args.seed is not None:
         cfg = replace(cfg, noise=replace(cfg.noise, seed=args.seed))
@@ -378,7 +379,10 @@ def cmd_view(args) -> int:
     cfg = config_from_args(args)
     if args.screenshot:
         check_output_path(args.screenshot, "still")
-    viewer = Viewer(cfg, vsync=not args.no_vsync, msaa=args.msaa, fps_cap=args.fps_cap, frames=args.frames,
+    from vkclouds.presets import preset_sets
+
+    msaa = args.msaa or (cfg.render.msaa if preset_sets(args.preset, "render.msaa") else None)
+    viewer = Viewer(cfg, vsync=not args.no_vsync, msaa=msaa, fps_cap=args.fps_cap, frames=args.frames,
                     screenshot=args.screenshot, paused=args.paused, validation=True if args.validation else None, gpu=args.gpu)
     result = viewer.run()
     x, y, z = result["camera"]
@@ -452,10 +456,11 @@ def cmd_bench(args) -> int:
 # ---------------------------------------------------------------- parser
 def add_scene_args(p, *, msaa_default, msaa_help: str, time_help: str) -> None:
     """The flags `capture` and `view` share: size, samples, time, camera, seed, preset, --set."""
-    p.add_argument("--width", type=number(1, 65536, integer=True), default=1280)
-    p.add_argument("--height", type=number(1, 65536, integer=True), default=720)
+    # no defaults of their own: a preset's [render] values hold unless a flag is given
+    p.add_argument("--width", type=number(1, 65536, integer=True), default=None, help="image width (default: the preset's, 1280)")
+    p.add_argument("--height", type=number(1, 65536, integer=True), default=None, help="image height (default: the preset's, 720)")
     p.add_argument("--msaa", type=int, choices=[1, 4], default=msaa_default, help=msaa_help)
-    p.add_argument("--time", type=number(-1e6, 1e6), default=0.0, help=time_help)
+    p.add_argument("--time", type=number(-1e6, 1e6), default=None, help=time_help)
     p.add_argument("--camera", metavar="X,Y,Z", help="camera position (default 0,13,0)")
     p.add_argument("--look-at", metavar="X,Y,Z", help="point the camera looks at (default 0,3,-45)")
     p.add_argument("--yaw", type=number(-3600, 3600), help="degrees, 0 looks down -z, positive turns right (instead of --look-at)")
@@ -554,7 +559,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("capture", parents=[common], help="render the clouds offscreen to a PNG",
                        description="Render the cloud scene offscreen (no window needed) and write a PNG.")
     p.add_argument("-o", "--output", required=True, metavar="PNG")
-    add_scene_args(p, msaa_default=4, msaa_help="samples per pixel (default 4)", time_help="animation time in seconds (of the first frame)")
+    add_scene_args(p, msaa_default=None, msaa_help="samples per pixel (default: the preset's, 4)",
+                   time_help="animation time in seconds (of the first frame; default: the preset's, 0)")
     p.add_argument("--duration", type=number(0, 1e5, lo_open=True), help="an animation of this many seconds: -o ends in .gif, .mp4, .webm, .mkv, .mov or is "
                                                    "a pattern like clouds_%%04d.png")
     p.add_argument("--frames", type=number(1, 100000, integer=True), help="an animation of this many frames (instead of --duration)")

@@ -31,7 +31,25 @@ def describe() -> list[tuple[str, str]]:
 
 
 def load_preset(spec: str | None) -> Config:
-    """``default``/``sunset``/``overcast`` or a path to a TOML file -> a validated Config."""
+    """``default``/``sunset``/``overcast``/``clearings`` or a path to a TOML file -> a validated Config."""
+    data, label = _read(spec)
+    cfg = apply_dict(Config(), data, label)
+    try:
+        return cfg.validate()
+    except ConfigError as exc:
+        raise ConfigError(f"preset {label}: {exc}") from None
+
+
+def preset_sets(spec: str | None, key: str) -> bool:
+    """Whether the preset names ``key`` (like ``render.msaa``) itself, rather than leaving it
+    to the default (the viewer's sample count follows the device unless a preset says)."""
+    data, _ = _read(spec)
+    top, _, rest = key.partition(".")
+    section = data.get(top)
+    return isinstance(section, dict) and rest in section
+
+
+def _read(spec: str | None) -> tuple[dict, str]:
     spec = spec or "default"
     if spec in BUILTIN:
         path, label = builtin_path(spec), spec
@@ -44,16 +62,11 @@ def load_preset(spec: str | None) -> Config:
             hint = f"; did you mean {close[0]}?" if close else ""
             raise ConfigError(f"preset {spec!r} is neither a built-in ({', '.join(BUILTIN)}) nor a file{hint}")
     try:
-        data = tomllib.loads(path.read_text())
+        return tomllib.loads(path.read_text()), label
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"preset {label}: not valid TOML: {exc}") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise ConfigError(f"preset {label}: cannot read it: {exc}") from None
-    cfg = apply_dict(Config(), data, label)
-    try:
-        return cfg.validate()
-    except ConfigError as exc:
-        raise ConfigError(f"preset {label}: {exc}") from None
 
 
 def apply_dict(cfg: Config, data: dict, label: str) -> Config:
