@@ -214,11 +214,16 @@ class Viewer:
                                          chunk=self.cfg.clouds.chunk, slots=2, objects=self.cfg.objects,
                                          layers=len(self.cfg.clouds.layers))
                 cmds = RecordedCommands(ctx, "the window's frame commands")
-                acquired = [Semaphore(ctx) for _ in range(2)]
-                rendered = [Semaphore(ctx) for _ in range(2)]
+                acquired = [Semaphore(ctx) for _ in range(2)]  # per frame slot
+                # per swapchain image, made as images first come: present waits on a semaphore no
+                # other frame can signal while the swapchain holds that image (the spec's rule
+                # behind VUID-vkQueueSubmit-pSignalSemaphores-00067; a rebuild waits for the
+                # device, so they outlive it)
+                rendered: dict[int, Semaphore] = {}
                 stats = [PipelineStatistics(ctx) if "pipelineStatisticsQuery" in ctx.features else None for _ in range(2)]
                 log.info("window %dx%d, %s, %dx MSAA, present mode %s", sc.width, sc.height, sc.format_name, self.msaa, sc.present_mode_name)
-                result = self._loop(glfw, window, ctx, sc, renderer, cmds, acquired, rendered, stats, record_frame)
+                result = self._loop(glfw, window, ctx, sc, renderer, cmds, acquired, rendered, stats, record_frame,
+                                    lambda: Semaphore(ctx))
                 ctx.check_validation()
                 if self.screenshot_path:
                     self.save_screenshot(ctx, sc, renderer, self.screenshot_path)
@@ -227,7 +232,7 @@ class Viewer:
         finally:
             glfw.destroy_window(window)
 
-    def _loop(self, glfw, window, ctx, sc, renderer, cmds, acquired, rendered, stats, record_frame) -> dict:
+    def _loop(self, glfw, window, ctx, sc, renderer, cmds, acquired, rendered, stats, record_frame, new_semaphore) -> dict:
         n = 0
         by_slot = [None, None]  # the command buffer each slot submitted last
         last = time.perf_counter()
@@ -268,10 +273,13 @@ class Viewer:
             # draws changes (pipelines, settings, a resize): a frame is the uniforms and a submit
             key = (renderer.record_key(frame), sc.builds, id(stats[slot]))
             cmd = cmds.get((slot, sc.index), key, lambda c, f=frame, st=stats[slot]: record_frame(c, sc, renderer, f, stats=st))
-            cmd.submit("a window frame", wait=acquired[slot], signal=rendered[slot])
+            if sc.index not in rendered:
+                rendered[sc.index] = new_semaphore()
+            done = rendered[sc.index]
+            cmd.submit("a window frame", wait=acquired[slot], signal=done)
             by_slot[slot] = cmd
             t_pre = time.perf_counter()
-            if not sc.present(rendered[slot]):
+            if not sc.present(done):
                 sc.rebuild(*glfw.get_framebuffer_size(window))
             t_end = time.perf_counter()
             for key, dt_ in (("wait", t_acq - t_wait), ("acquire", t_rec - t_acq), ("record", t_pre - t_rec), ("present", t_end - t_pre),
