@@ -138,3 +138,19 @@ def test_a_presets_render_and_camera_reach_the_picture(tmp_path):
     assert np.array_equal(np.asarray(Image.open(out)), api[..., :3])
     proc = run_cli("capture", "--preset", preset, "-o", out, "--height", "40", "--time", "1")
     assert proc.returncode == 0 and "96x40, 1x MSAA, t = 1 s" in proc.stdout, proc.stdout
+
+
+def test_the_package_shows_its_api_and_errors():
+    """dir(vkclouds) lists the API and the error family (help() and completion see them), and
+    the package says it is typed (py.typed) and carries its licence."""
+    from pathlib import Path
+
+    shown = dir(vkclouds)
+    for name in ("render", "noise", "Renderer", "load_preset", "list_presets", "params", "VkcloudsError", "ConfigError", "RendererClosed",
+                 "NoVulkanDriver", "OutputError"):
+        assert name in shown, name
+        assert getattr(vkclouds, name) is not None
+    assert issubclass(vkclouds.RendererClosed, vkclouds.VkcloudsError)
+    assert (Path(vkclouds.__file__).parent / "py.typed").exists()
+    root = Path(__file__).resolve().parent.parent
+    assert "MIT License" in (root / "LICENSE").read_text()
