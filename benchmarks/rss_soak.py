@@ -35,8 +35,12 @@ def rss_kb(pid: int) -> int | None:
 
 def start_xvfb():
     r, w = os.pipe()
-    proc = subprocess.Popen(["Xvfb", "-displayfd", str(w), "-screen", "0", "1280x800x24", "-nolisten", "tcp"],
-                            pass_fds=(w,), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        ["Xvfb", "-displayfd", str(w), "-screen", "0", "1280x800x24", "-nolisten", "tcp"],
+        pass_fds=(w,),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     os.close(w)
     buf = b""
     deadline = time.time() + 20
@@ -70,8 +74,22 @@ def main() -> int:
         xvfb, env["DISPLAY"] = start_xvfb()
         cmd = [*exe, "view", "--frames", str(args.frames), "--fps-cap", "0", "--width", w, "--height", h, "--msaa", str(args.msaa), "--stats"]
     else:
-        cmd = [*exe, "capture", "-o", os.path.join(tmp, "soak.mp4"), "--frames", str(args.frames), "--fps", "30",
-               "--width", w, "--height", h, "--msaa", str(args.msaa)]
+        cmd = [
+            *exe,
+            "capture",
+            "-o",
+            os.path.join(tmp, "soak.mp4"),
+            "--frames",
+            str(args.frames),
+            "--fps",
+            "30",
+            "--width",
+            w,
+            "--height",
+            h,
+            "--msaa",
+            str(args.msaa),
+        ]
     t0 = time.time()
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     samples = []
@@ -88,12 +106,22 @@ def main() -> int:
         sys.exit(f"rss_soak: {' '.join(cmd)} exited {proc.returncode}: {err.strip()}")
     ref = next((kb for t, kb in samples if t >= args.warmup), samples[0][1])
     end = samples[-1][1]
-    print(json.dumps({
-        "command": " ".join(cmd[2:]), "frames": args.frames, "seconds": round(time.time() - t0, 1),
-        "rss_after_warmup_mb": round(ref / 1024, 1), "rss_end_mb": round(end / 1024, 1),
-        "growth_mb": round((end - ref) / 1024, 2), "rss_max_mb": round(max(kb for _, kb in samples) / 1024, 1),
-        "stdout": out.strip().splitlines()[-2:], "samples_mb": [(t, round(kb / 1024, 1)) for t, kb in samples[::20]],
-    }, indent=1))
+    print(
+        json.dumps(
+            {
+                "command": " ".join(cmd[2:]),
+                "frames": args.frames,
+                "seconds": round(time.time() - t0, 1),
+                "rss_after_warmup_mb": round(ref / 1024, 1),
+                "rss_end_mb": round(end / 1024, 1),
+                "growth_mb": round((end - ref) / 1024, 2),
+                "rss_max_mb": round(max(kb for _, kb in samples) / 1024, 1),
+                "stdout": out.strip().splitlines()[-2:],
+                "samples_mb": [(t, round(kb / 1024, 1)) for t, kb in samples[::20]],
+            },
+            indent=1,
+        )
+    )
     return 0
 
 

@@ -14,11 +14,11 @@ layout(location = 2) in vec4 e_weights;  // the layers' weights in the light (se
 layout(location = 3) in vec4 e_left;  // ... and in the relief the level leaves out
 layout(location = 0) out vec4 color;
 
-// The far patches' and the rings' pipelines (vkclouds/render/clouds.py): their triangles, or
+// The far patches' and the rings' pipelines (vkclouds/renderer/clouds.py): their triangles, or
 // their cells, leave out detail of the layers, so their fragments light the point where the view
 // ray meets the finest surface (lit_point); the tessellated patches carry it all, and their
 // fragments light their own point.
-layout(constant_id = 1) const bool PARALLAX = false;
+layout(constant_id = PARALLAX_ID) const bool PARALLAX = false;
 
 void main() {
     if (AOV != 0) {

@@ -1,5 +1,5 @@
 #version 450
-// The sea's culling and LOD, once a frame before the render pass (vkclouds/render/clouds.py): one
+// The sea's culling and LOD, once a frame before the render pass (vkclouds/renderer/clouds.py): one
 // workgroup walks the 1 m level's patches, nearest the level's centre first, and every ring's
 // blocks, and writes the frame's draws as VkDrawIndexedIndirectCommands with their counts.
 // - A patch or block is kept where its box, grown by the displacement bound and the morph's
@@ -20,60 +20,31 @@
 #extension GL_GOOGLE_include_directive : require
 #include "frame.glsl"
 #include "haze.glsl"
+#include "cull_contract.glsl"
 
 // Invocations (a specialisation constant): 256 on a GPU; on llvmpipe, which runs a workgroup on
-// one core and pays per invocation at every barrier, 32 (vkclouds/render/clouds.py picks).
-layout(constant_id = 3) const uint GROUP = 256;
-layout(local_size_x_id = 3) in;
+// one core and pays per invocation at every barrier, 32 (vkclouds/renderer/clouds.py picks).
+layout(constant_id = GROUP_ID) const uint GROUP = 256;
+layout(local_size_x_id = GROUP_ID) in;
 
-struct Patch {
-    vec2 lo;        // min corner, level-local metres
-    uint id;        // its control point in the tessellated pipeline's vertex buffer
-    uint pad;
-    uvec4 corners;  // its corners in the far pipeline's lattice
-};
 layout(std430, set = 0, binding = 2) readonly buffer Patches { Patch patches[]; };
 
-struct Block {
-    vec4 box;  // min i, j and max i, j of its cells, in the ring's own cells
-    uint first;
-    uint count;
-    uint pad0;
-    uint pad1;
-};
 layout(std430, set = 0, binding = 3) readonly buffer Blocks {
     uvec4 variant_first;  // first block of each hole variant
     uvec4 variant_count;
     Block blocks[];
 };
 
-struct Command {
-    uint index_count;
-    uint instance_count;
-    uint first_index;
-    int vertex_offset;
-    uint first_instance;
-};
 layout(std430, set = 0, binding = 4) buffer Draws {
-    uint counts[4];
+    uint counts[COUNTS];
     Command commands[];
 };
 // the tessellated patches' control points [0, n), the far patches' triangles [n, 7n), and each
 // patch's choice between the two passes of cull_patches [7n, 8n)
 layout(std430, set = 0, binding = 5) buffer Indices { uint indices[]; };
 
-layout(push_constant) uniform Push {
-    uint patch_count;
-    uint flags;      // FLAT: every kept patch as triangles, no rings (the benchmark's baseline); KEEP_ALL: no frustum or fog culling
-    uint near_max;   // tessellated draw slots
-    uint ring_max;   // slots of each ring region
-    uint budget;     // a tessellated draw ends once its vertex bound passes this
-    uint block_max;  // blocks of the largest hole variant
-} pc;
+layout(push_constant) uniform Push { CullPush pc; };  // (glsl/include/cull_contract.glsl)
 
-const uint FLAT = 1u;
-const uint KEEP_ALL = 2u;
-const float FAR_MARGIN = 0.9;  // FAR_MARGIN of vkclouds/render/clouds.py
 const float SLACK = 0.05;      // m: float32 rounding never culls what the float64 reference keeps
 
 shared uvec4 scan_buf[2][GROUP];

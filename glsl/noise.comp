@@ -12,20 +12,17 @@
 #extension GL_GOOGLE_include_directive : require
 #extension GL_EXT_control_flow_attributes : require
 #include "hash.glsl"
+#include "noise_contract.glsl"
 
 layout(local_size_x_id = 0, local_size_y_id = 1, local_size_z_id = 2) in;
-layout(constant_id = 3) const int S = 5;          // sub-samples per axis
-layout(constant_id = 4) const int CHANNELS = 1;   // 1..4
-layout(constant_id = 5) const int MAPPING = 0;    // 0: cos(d), 1: 1 - d
-layout(constant_id = 6) const bool INVERT = false;
+layout(constant_id = SUBSAMPLES_ID) const int S = 5;          // sub-samples per axis
+layout(constant_id = CHANNELS_ID) const int CHANNELS = 1;   // 1..4
+layout(constant_id = MAPPING_ID) const int MAPPING = 0;    // 0: cos(d), 1: 1 - d
+layout(constant_id = INVERT_ID) const bool INVERT = false;
 
 layout(set = 0, binding = 0) uniform writeonly image3D volume;
 
-layout(push_constant) uniform Params {
-    ivec4 origin;      // xyz: voxel offset of the generated domain (tiling tests); w: size N
-    ivec4 cells;       // cell count (period) per channel
-    uvec4 key[4];      // per-channel hash key (from the seed), xyz used
-} pc;
+layout(push_constant) uniform Params { NoisePush pc; };  // (glsl/include/noise_contract.glsl)
 
 const int SS = S * S * S;
 

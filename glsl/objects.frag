@@ -12,8 +12,8 @@ layout(location = 0) out vec4 color;
 
 // The fog's estimate of the clouds beyond the drawn sea costs llvmpipe about 5 ms a frame over
 // the default scene's objects: the renderer takes the pipeline without it (false) while no
-// object reaches past the rim fade's start (vkclouds/render/clouds.py).
-layout(constant_id = 2) const bool FOG_BEYOND = true;
+// object reaches past the rim fade's start (vkclouds/renderer/clouds.py).
+layout(constant_id = FOG_BEYOND_ID) const bool FOG_BEYOND = true;
 
 void main() {
     vec3 n = normalize(o_normal);

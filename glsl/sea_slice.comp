@@ -1,5 +1,5 @@
 #version 450
-// The sea's planes of the noise, once a frame before the render pass (vkclouds/render/clouds.py):
+// The sea's planes of the noise, once a frame before the render pass (vkclouds/renderer/clouds.py):
 // every layer, and the coverage field, is looked up on the undisplaced plane (glsl/include/sea.glsl),
 // where the volume coordinate along y is the same for every point. A trilinear sample there is
 // a bilinear sample of that plane (the two y layers around the coordinate, blended), so the
@@ -8,7 +8,7 @@
 #extension GL_GOOGLE_include_directive : require
 #include "frame.glsl"
 
-layout(local_size_x = 8, local_size_y = 8) in;
+layout(local_size_x = SLICE_GROUP, local_size_y = SLICE_GROUP) in;
 const float COVERAGE_PLANE = 0.37;  // the volume's plane the coverage field is cut from (any fixed one)
 layout(set = 0, binding = 2, rgba16f) uniform writeonly image2DArray slices;
 layout(set = 0, binding = 3) uniform writeonly image2DArray heights;  // r16f: the first channel alone

@@ -1,8 +1,16 @@
 """Test fixtures: one GPU context for the session with strict validation; a test that makes
-the validation layer say anything (warning or error) fails."""
+the validation layer say anything (warning or error) fails.
+
+Tiers (markers, pyproject.toml): every test is marked from what it does, read from its source,
+its fixtures' and the helpers of its module it calls: ``gpu`` (a Vulkan device), ``cli`` (the
+command in a subprocess), ``soak`` (thousands of frames: marked by hand), or else ``unit``, which
+must need no device (a unit test that opens a Vulkan context fails) and runs in under a minute:
+``pytest -m unit``. README's test command runs them all.
+"""
 
 from __future__ import annotations
 
+import inspect
 import os
 import subprocess
 import sys
@@ -14,6 +22,60 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 os.environ.setdefault("XDG_RUNTIME_DIR", tempfile.mkdtemp(prefix="vkclouds-xdg-"))
 os.environ["VKCLOUDS_VALIDATION"] = "1"  # subprocesses too: the CLI exits 3 on any message
+
+
+GPU_HINTS = ("Context(", "Renderer(", "vkclouds.render(", "vkclouds.noise(", "Scene.open(", "Viewer(", "generate(")
+CLI_HINTS = ("run_cli(", "run_without(", "cli.main(", "main([", "subprocess.")
+
+
+def _sources(item) -> str:
+    """The test's source, its fixtures' and that of every function of its module it reaches."""
+    module = item.module
+    seen, todo, out = set(), [getattr(item, "function", None)], []
+    for defs in item._fixtureinfo.name2fixturedefs.values():
+        todo += [d.func for d in defs]
+    while todo:
+        fn = todo.pop()
+        fn = getattr(fn, "__wrapped__", fn)
+        if fn is None or id(fn) in seen or not inspect.isfunction(fn):
+            continue
+        seen.add(id(fn))
+        try:
+            out.append(inspect.getsource(fn))
+        except (OSError, TypeError):
+            continue
+        if fn.__module__ == module.__name__:
+            todo += [getattr(module, n, None) for n in fn.__code__.co_names]
+    return "\n".join(out)
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        if item.get_closest_marker("soak"):
+            item.add_marker(pytest.mark.gpu)
+            continue
+        src = _sources(item)
+        tiers = [t for t in ("gpu", "cli") if item.get_closest_marker(t)]  # marked by hand
+        if "gpu" not in tiers and ("ctx" in item.fixturenames or any(h in src for h in GPU_HINTS)):
+            tiers.append("gpu")
+        if "cli" not in tiers and any(h in src for h in CLI_HINTS):
+            tiers.append("cli")
+        for tier in tiers or ["unit"]:
+            if not item.get_closest_marker(tier):
+                item.add_marker(getattr(pytest.mark, tier))
+
+
+@pytest.fixture(autouse=True)
+def unit_needs_no_device(request, monkeypatch):
+    """A ``unit`` test that opens a Vulkan context is in the wrong tier."""
+    if request.node.get_closest_marker("unit"):
+        from vkclouds.gpu import context
+
+        def refuse(*args, **kwargs):
+            raise AssertionError("a unit test opened a Vulkan context: its tier is gpu (tests/conftest.py)")
+
+        monkeypatch.setattr(context.Context, "__init__", refuse)
+    yield
 
 
 @pytest.fixture(scope="session")

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 from conftest import assert_one_line_error, run_cli
 
-from vkclouds.capture import Scene
 from vkclouds.config import Config, apply_overrides
 from vkclouds.presets import load_preset
+from vkclouds.renderer.scene import Scene
 from vkclouds.scene.camera import Camera
 
 W, H = 320, 180
@@ -132,16 +132,16 @@ def test_the_python_api_returns_the_passes():
 def test_capture_writes_one_multi_layer_exr(tmp_path):
     oiio = pytest.importorskip("OpenImageIO")
     out = tmp_path / "frame.exr"
-    proc = run_cli("capture", "--aov", "depth,normal,mask", "-o", out, "--width", 96, "--height", 54, "--msaa", 1,
-                   "--camera", "0,100,0", "--pitch", "-89.9")
+    proc = run_cli(
+        "capture", "--aov", "depth,normal,mask", "-o", out, "--width", 96, "--height", 54, "--msaa", 1, "--camera", "0,100,0", "--pitch", "-89.9"
+    )
     assert proc.returncode == 0, proc.stderr
     assert "with depth, normal, mask" in proc.stdout
     img = oiio.ImageInput.open(str(out))
     spec = img.spec()
     names = list(spec.channelnames)
     assert names[:3] == ["R", "G", "B"]
-    assert set(names) == {"R", "G", "B", "depth.Z", "normal.X", "normal.Y", "normal.Z", "mask.sea", "mask.background",
-                          "mask.objects", "mask.sky"}
+    assert set(names) == {"R", "G", "B", "depth.Z", "normal.X", "normal.Y", "normal.Z", "mask.sea", "mask.background", "mask.objects", "mask.sky"}
     px = img.read_image(format="float")
     img.close()
     ch = {n: px[..., i] for i, n in enumerate(names)}
@@ -159,13 +159,16 @@ def test_capture_writes_one_multi_layer_exr(tmp_path):
     assert np.abs(lin - ch["R"]).max() < 0.01
 
 
-@pytest.mark.parametrize("args,contains", [
-    (["--aov", "depth", "-o", "{d}/f.png"], "give -o NAME.exr"),
-    (["--aov", "depth,fog", "-o", "{d}/f.exr"], "unknown AOV 'fog'"),
-    (["--aov", ",", "-o", "{d}/f.exr"], "--aov wants a list"),
-    (["--aov", "depth", "--frames", "3", "-o", "{d}/f.exr"], "--aov writes the render passes of a still"),
-    (["--aov", "mask", "--cubemap", "-o", "{d}/f.exr"], "--aov writes the render passes of a still"),
-])
+@pytest.mark.parametrize(
+    "args,contains",
+    [
+        (["--aov", "depth", "-o", "{d}/f.png"], "give -o NAME.exr"),
+        (["--aov", "depth,fog", "-o", "{d}/f.exr"], "unknown AOV 'fog'"),
+        (["--aov", ",", "-o", "{d}/f.exr"], "--aov wants a list"),
+        (["--aov", "depth", "--frames", "3", "-o", "{d}/f.exr"], "--aov writes the render passes of a still"),
+        (["--aov", "mask", "--cubemap", "-o", "{d}/f.exr"], "--aov writes the render passes of a still"),
+    ],
+)
 def test_bad_aov_requests(tmp_path, args, contains):
     proc = run_cli("capture", *[a.format(d=tmp_path) for a in args], "--width", 32, "--height", 18)
     assert_one_line_error(proc, contains=(contains,))

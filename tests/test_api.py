@@ -17,8 +17,23 @@ def test_render_equals_capture(tmp_path):
     img = vkclouds.render(width=96, height=54, msaa=1, time=2.5, overrides={"clouds.displacement": 10.0, "light.sun_elevation": "20"})
     assert img.shape == (54, 96, 4) and img.dtype == np.uint8 and (img[..., 3] == 255).all()
     out = tmp_path / "c.png"
-    proc = run_cli("capture", "-o", out, "--width", "96", "--height", "54", "--msaa", "1", "--time", "2.5",
-                   "--set", "clouds.displacement=10", "--set", "light.sun_elevation=20")
+    proc = run_cli(
+        "capture",
+        "-o",
+        out,
+        "--width",
+        "96",
+        "--height",
+        "54",
+        "--msaa",
+        "1",
+        "--time",
+        "2.5",
+        "--set",
+        "clouds.displacement=10",
+        "--set",
+        "light.sun_elevation=20",
+    )
     assert proc.returncode == 0, proc.stderr
     assert np.array_equal(np.asarray(Image.open(out)), img[..., :3])
 
@@ -47,7 +62,7 @@ def test_noise_equals_the_cli(tmp_path):
     assert np.array_equal(np.load(out), vol)
     one = vkclouds.noise(size=16, cells=4, supersample=1, as_float=True)
     assert one.shape == (16, 16, 16) and one.dtype == np.float32
-    from vkclouds.noise.params import NoiseParams  # the subpackage stays a package
+    from vkclouds.worley.params import NoiseParams  # the subpackage stays a package
 
     assert NoiseParams().stored == "r16f"
 
@@ -91,6 +106,7 @@ def test_the_cli_renders_through_the_api(tmp_path, monkeypatch, capsys):
     assert "did you mean clouds.displacement" in str(err.value) and str(err.value) in said, (said, str(err.value))
 
 
+@pytest.mark.gpu
 def test_the_readme_example_runs():
     from conftest import ROOT
 
@@ -127,8 +143,9 @@ def test_a_presets_render_and_camera_reach_the_picture(tmp_path):
     assert api.shape == (54, 96, 4)
     from vkclouds.config import Config
 
-    explicit = vkclouds.render(preset=Config(), width=96, height=54, msaa=1, time=2.5, camera=(3, 40, 2), look_at=(0, 0, -60),
-                               overrides={"camera.fov": 50})  # (a preset file starts from the schema's defaults)
+    explicit = vkclouds.render(
+        preset=Config(), width=96, height=54, msaa=1, time=2.5, camera=(3, 40, 2), look_at=(0, 0, -60), overrides={"camera.fov": 50}
+    )  # (a preset file starts from the schema's defaults)
     assert np.array_equal(api, explicit)
     assert not np.array_equal(api, vkclouds.render(preset=str(preset), time=0.0))  # the time is the preset's
     out = tmp_path / "c.png"
@@ -146,11 +163,43 @@ def test_the_package_shows_its_api_and_errors():
     from pathlib import Path
 
     shown = dir(vkclouds)
-    for name in ("render", "noise", "Renderer", "load_preset", "list_presets", "params", "VkcloudsError", "ConfigError", "RendererClosed",
-                 "NoVulkanDriver", "OutputError"):
+    for name in (
+        "render",
+        "noise",
+        "Renderer",
+        "load_preset",
+        "list_presets",
+        "params",
+        "VkcloudsError",
+        "ConfigError",
+        "RendererClosed",
+        "NoVulkanDriver",
+        "OutputError",
+    ):
         assert name in shown, name
         assert getattr(vkclouds, name) is not None
     assert issubclass(vkclouds.RendererClosed, vkclouds.VkcloudsError)
     assert (Path(vkclouds.__file__).parent / "py.typed").exists()
     root = Path(__file__).resolve().parent.parent
     assert "MIT License" in (root / "LICENSE").read_text()
+
+
+def test_cube_faces_equal_the_cli_cubemap(tmp_path):
+    """Renderer.cube_faces: the six faces `capture --cubemap` writes (the job is built on it), in
+    Vulkan's order; a Renderer that is not square is refused with a one-line ConfigError."""
+    from PIL import Image
+
+    proc = run_cli("capture", "--cubemap", "-o", tmp_path / "sky_{face}.png", "--width", 24, "--msaa", 1, "--time", 1.5)
+    assert proc.returncode == 0, proc.stderr
+    with vkclouds.Renderer(width=24, height=24, msaa=1) as r:
+        faces = r.cube_faces(time=1.5)
+        with pytest.raises(ConfigError, match="fixed per Renderer"):
+            r.cube_faces(overrides={"clouds.radius": 40})
+    assert list(faces) == ["px", "nx", "py", "ny", "pz", "nz"]
+    for name, img in faces.items():
+        assert img.shape == (24, 24, 4) and img.dtype == np.uint8
+        assert np.array_equal(img[..., :3], np.asarray(Image.open(tmp_path / f"sky_{name}.png"))), name
+    assert not np.array_equal(faces["py"], faces["ny"])  # up is sky, down is the sea
+    with vkclouds.Renderer(width=32, height=18, msaa=1) as r, pytest.raises(ConfigError, match="square") as e:
+        r.cube_faces()
+    assert "\n" not in str(e.value)

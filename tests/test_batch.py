@@ -22,8 +22,15 @@ def test_three_shards_equal_the_unsharded_sequence(tmp_path):
     whole.mkdir()
     parts.mkdir()
     assert run_cli("capture", "-o", whole / "f_%03d.png", "--frames", "8", *SMALL).returncode == 0
-    procs = [subprocess.Popen([sys.executable, "-m", "vkclouds", "capture", "-o", str(parts / "f_%03d.png"), "--frames", "8", *SMALL,
-                               "--shard", f"{i}/3"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for i in range(3)]
+    procs = [
+        subprocess.Popen(
+            [sys.executable, "-m", "vkclouds", "capture", "-o", str(parts / "f_%03d.png"), "--frames", "8", *SMALL, "--shard", f"{i}/3"],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        for i in range(3)
+    ]
     outs = [p.communicate(timeout=300) for p in procs]
     assert all(p.returncode == 0 for p in procs), outs
     assert "shard 0/3: rendered 3" in outs[0][0] and "shard 2/3: rendered 2" in outs[2][0]
@@ -41,8 +48,9 @@ def test_three_shards_equal_the_unsharded_sequence(tmp_path):
 
 def test_shards_from_batch_systems(tmp_path):
     env = {"SLURM_ARRAY_TASK_ID": "3", "SLURM_ARRAY_TASK_MIN": "1", "SLURM_ARRAY_TASK_COUNT": "2"}  # --array=1-2: task 3?
-    assert_one_line_error(run_cli("capture", "-o", tmp_path / "f_%03d.png", "--frames", "4", *SMALL, "--shard", "auto", env=env), 2,
-                          ["shard 2/2 from the Slurm"])
+    assert_one_line_error(
+        run_cli("capture", "-o", tmp_path / "f_%03d.png", "--frames", "4", *SMALL, "--shard", "auto", env=env), 2, ["shard 2/2 from the Slurm"]
+    )
     env = {"SLURM_ARRAY_TASK_ID": "2", "SLURM_ARRAY_TASK_MIN": "1", "SLURM_ARRAY_TASK_COUNT": "2"}
     proc = run_cli("capture", "-o", tmp_path / "f_%03d.png", "--frames", "4", *SMALL, "--shard", "auto", env=env)
     assert proc.returncode == 0 and _seq(tmp_path) == ["f_001.png", "f_003.png"]
@@ -55,10 +63,12 @@ def test_shards_from_batch_systems(tmp_path):
     assert "--shard auto" in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
     assert run_cli("capture", "-o", tmp_path / "a.gif", "--frames", "2", *SMALL, env=env).returncode == 0
     # --shard-count without the Indexed Job's index is an error, not a whole render
-    assert_one_line_error(run_cli("capture", "-o", tmp_path / "k_%03d.png", "--frames", "4", *SMALL, "--shard-count", "2"), 2,
-                          ["JOB_COMPLETION_INDEX", "not set"])
-    assert_one_line_error(run_cli("capture", "-o", tmp_path / "k_%03d.png", "--frames", "4", *SMALL, "--shard", "auto"), 2,
-                          ["--shard auto", "neither is set"])
+    assert_one_line_error(
+        run_cli("capture", "-o", tmp_path / "k_%03d.png", "--frames", "4", *SMALL, "--shard-count", "2"), 2, ["JOB_COMPLETION_INDEX", "not set"]
+    )
+    assert_one_line_error(
+        run_cli("capture", "-o", tmp_path / "k_%03d.png", "--frames", "4", *SMALL, "--shard", "auto"), 2, ["--shard auto", "neither is set"]
+    )
 
 
 def test_a_panorama_sequence_takes_its_shard(tmp_path):
@@ -66,17 +76,23 @@ def test_a_panorama_sequence_takes_its_shard(tmp_path):
     proc = run_cli("capture", "--panorama", "-o", pattern, "--width", "64", "--frames", "4", "--msaa", "1", "--shard", "1/2")
     assert proc.returncode == 0, proc.stderr
     assert _seq(tmp_path) == ["p_01.png", "p_03.png"]
-    assert_one_line_error(run_cli("capture", "--panorama", "-o", tmp_path / "p.mp4", "--width", "64", "--frames", "4", "--shard", "1/2"), 2,
-                          ["a sharded render writes an image sequence"])
+    assert_one_line_error(
+        run_cli("capture", "--panorama", "-o", tmp_path / "p.mp4", "--width", "64", "--frames", "4", "--shard", "1/2"),
+        2,
+        ["a sharded render writes an image sequence"],
+    )
 
 
-@pytest.mark.parametrize("args,contains", [
-    (["-o", "f_%03d.png", "--frames", "4", "--shard", "3/2"], "shard 3/2 from --shard"),
-    (["-o", "f_%03d.png", "--frames", "4", "--shard", "0/0"], "shard 0/0"),
-    (["-o", "f_%03d.png", "--frames", "4", "--shard", "x"], "--shard wants I/N"),
-    (["-o", "a.mp4", "--frames", "4", "--shard", "0/2"], "a sharded render writes an image sequence"),
-    (["-o", "c.png", "--shard", "0/2"], "--shard splits an animation"),
-])
+@pytest.mark.parametrize(
+    "args,contains",
+    [
+        (["-o", "f_%03d.png", "--frames", "4", "--shard", "3/2"], "shard 3/2 from --shard"),
+        (["-o", "f_%03d.png", "--frames", "4", "--shard", "0/0"], "shard 0/0"),
+        (["-o", "f_%03d.png", "--frames", "4", "--shard", "x"], "--shard wants I/N"),
+        (["-o", "a.mp4", "--frames", "4", "--shard", "0/2"], "a sharded render writes an image sequence"),
+        (["-o", "c.png", "--shard", "0/2"], "--shard splits an animation"),
+    ],
+)
 def test_bad_shards(tmp_path, args, contains):
     args = [str(tmp_path / a) if "." in a and not a[0].isdigit() else a for a in args]
     assert_one_line_error(run_cli("capture", *args, *SMALL), 2, [contains])
@@ -142,8 +158,8 @@ def test_a_big_volume_shows_its_progress_in_slabs(tmp_path):
 
 
 def test_slabs_cover_the_dispatch_once(ctx):
-    from vkclouds.noise.params import NoiseParams
-    from vkclouds.noise.volume import NoiseGenerator, slabs
+    from vkclouds.worley.params import NoiseParams
+    from vkclouds.worley.volume import NoiseGenerator, slabs
 
     gen = NoiseGenerator(ctx, NoiseParams(size=40, cells=(2,), supersample=1))
     try:

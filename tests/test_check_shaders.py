@@ -1,4 +1,4 @@
-"""`vkclouds check-shaders` for real shader trees (vkclouds/checkshaders.py, vkclouds/shaderreport.py):
+"""`vkclouds check-shaders` for real shader trees (vkclouds/shadercheck/check.py, vkclouds/shadercheck/report.py):
 every stage, linked stage interfaces, variants from a config file, the cache, the CI formats,
 closed pipes and include cycles. Most runs skip the device (--no-device) to stay fast; the
 device checks have their own tests in tests/test_shader_tools.py."""
@@ -23,10 +23,9 @@ HEAD = {
     "geom": "#version 450\nlayout(points) in;\nlayout(points, max_vertices = 1) out;\nvoid main() {\n",
     "frag": "#version 450\nlayout(location = 0) out vec4 c;\nvoid main() {\n    c = vec4(1.0);\n",
     "comp": "#version 450\nlayout(local_size_x = 1) in;\nvoid main() {\n",
-    "task": "#version 460\n#extension GL_EXT_mesh_shader : require\nlayout(local_size_x = 1) in;\nvoid main() {\n"
-            "    EmitMeshTasksEXT(1, 1, 1);\n",
+    "task": "#version 460\n#extension GL_EXT_mesh_shader : require\nlayout(local_size_x = 1) in;\nvoid main() {\n    EmitMeshTasksEXT(1, 1, 1);\n",
     "mesh": "#version 460\n#extension GL_EXT_mesh_shader : require\nlayout(local_size_x = 1) in;\n"
-            "layout(triangles, max_vertices = 3, max_primitives = 1) out;\nvoid main() {\n    SetMeshOutputsEXT(3, 1);\n",
+    "layout(triangles, max_vertices = 3, max_primitives = 1) out;\nvoid main() {\n    SetMeshOutputsEXT(3, 1);\n",
     **{s: "#version 460\n#extension GL_EXT_ray_tracing : require\nvoid main() {\n" for s in ("rgen", "rint", "rahit", "rchit", "rmiss", "rcall")},
 }
 PLANTED = "    float planted = not_declared_anywhere;\n"
@@ -182,8 +181,10 @@ def test_the_cache_rechecks_exactly_the_users_of_a_changed_include(tmp_path, mon
     (tree / "include" / "a.glsl").write_text("float fa() { return 1.0; }\n")
     (tree / "include" / "b.glsl").write_text("float fb() { return 2.0; }\n")
     for name, inc in (("one", "a"), ("two", "a"), ("three", "b")):
-        (tree / f"{name}.frag").write_text('#version 450\n#extension GL_GOOGLE_include_directive : require\n'
-                                           f'#include "{inc}.glsl"\nlayout(location = 0) out vec4 c;\nvoid main() {{ c = vec4(f{inc}()); }}\n')
+        (tree / f"{name}.frag").write_text(
+            "#version 450\n#extension GL_GOOGLE_include_directive : require\n"
+            f'#include "{inc}.glsl"\nlayout(location = 0) out vec4 c;\nvoid main() {{ c = vec4(f{inc}()); }}\n'
+        )
     first = json.loads(check("--format", "json", tree).stdout)
     assert first["ok"] and first["cached"] == 0
     t0 = time.perf_counter()
@@ -255,8 +256,11 @@ def test_json_github_sarif_and_junit_parse_back(tmp_path):
 def test_a_closed_pipe_ends_quietly(tmp_path):
     for i in range(400):  # a JSON document far larger than a pipe's buffer
         (tmp_path / f"s{i:03}.comp").write_text(shader("comp")[0])
-    proc = subprocess.Popen([sys.executable, "-m", "vkclouds", "check-shaders", "--no-device", "--format", "json", str(tmp_path)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "vkclouds", "check-shaders", "--no-device", "--format", "json", str(tmp_path)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
     proc.stdout.read(100)
     proc.stdout.close()  # what `| head -c 100` does
     err = proc.stderr.read().decode()
@@ -305,8 +309,9 @@ def test_a_program_becomes_a_graphics_pipeline_on_the_device(ctx, tmp_path):
     bad = tmp_path / "bad"
     bad.mkdir()
     n = ctx.limits.maxPushConstantsSize // 16 + 8
-    (bad / "big.vert").write_text(f"#version 450\nlayout(push_constant) uniform P {{ vec4 v[{n}]; }} pc;\n"
-                                  "void main() { gl_Position = pc.v[gl_VertexIndex]; }\n")
+    (bad / "big.vert").write_text(
+        f"#version 450\nlayout(push_constant) uniform P {{ vec4 v[{n}]; }} pc;\nvoid main() {{ gl_Position = pc.v[gl_VertexIndex]; }}\n"
+    )
     (bad / "big.frag").write_text("#version 450\nlayout(location = 0) out vec4 o;\nvoid main() { o = vec4(1.0); }\n")
     proc = run_cli("check-shaders", "--no-cache", bad)
     assert proc.returncode == 1
@@ -407,8 +412,10 @@ def test_mesh_and_ray_tracing_programs_become_pipelines_where_the_device_has_the
     if not data["device"]:
         pytest.skip(f"no device for the driver checks: {data['note']}")
     by_name = {f["path"].rsplit("/", 1)[1]: f for f in data["files"]}
-    for kind, names, ext in (("graphics", ("m.task", "m.mesh", "m.frag"), "VK_EXT_mesh_shader"),
-                             ("ray tracing", ("raygen.rgen", "closesthit.rchit", "miss.rmiss"), "VK_KHR_ray_tracing_pipeline")):
+    for kind, names, ext in (
+        ("graphics", ("m.task", "m.mesh", "m.frag"), "VK_EXT_mesh_shader"),
+        ("ray tracing", ("raygen.rgen", "closesthit.rchit", "miss.rmiss"), "VK_KHR_ray_tracing_pipeline"),
+    ):
         stages = [n for n in names if not n.endswith(".frag")]
         if all(by_name[n]["not_checked"] for n in stages):
             assert proc.returncode == 0, proc.stdout + proc.stderr
@@ -428,7 +435,7 @@ def test_mesh_and_ray_tracing_programs_become_pipelines_where_the_device_has_the
 
 
 def test_ray_tracing_programs_are_the_folders_ray_tracing_shaders(tmp_path):
-    from vkclouds.checkshaders import Job, ray_tracing_groups
+    from vkclouds.shadercheck.check import Job, ray_tracing_groups
 
     rt, hits_only = tmp_path / "rt", tmp_path / "hits"
     rt.mkdir()
@@ -439,8 +446,15 @@ def test_ray_tracing_programs_are_the_folders_ray_tracing_shaders(tmp_path):
     jobs += [Job(rt / v, "vert", (), [], []) for v in ("x.vert",)]
     groups = ray_tracing_groups(jobs)
     assert len(groups) == 1  # the folder without a ray-generation shader makes none
-    assert [j.path.name for j in groups[0]] == ["raygen.rgen", "sphere.rint", "closesthit.rchit", "sphere.rchit", "miss.rmiss",
-                                                "shadow.rmiss", "call.rcall"]
+    assert [j.path.name for j in groups[0]] == [
+        "raygen.rgen",
+        "sphere.rint",
+        "closesthit.rchit",
+        "sphere.rchit",
+        "miss.rmiss",
+        "shadow.rmiss",
+        "call.rcall",
+    ]
 
 
 def test_the_pre_commit_hook_manifest_runs_check_shaders(tmp_path):
@@ -472,5 +486,6 @@ def test_check_shaders_toml_and_a_broken_config(tmp_path):
     (tmp_path / "check-shaders.toml").write_text("colour = 1\n")
     proc = check("k.comp", cwd=tmp_path)
     assert proc.returncode == 2 and proc.stdout == ""
-    assert proc.stderr.strip().splitlines() == [f"vkclouds: error: {tmp_path / 'check-shaders.toml'}: unknown check-shaders setting 'colour' "
-                                                "(known: defines, include, target-env, variants)"]
+    assert proc.stderr.strip().splitlines() == [
+        f"vkclouds: error: {tmp_path / 'check-shaders.toml'}: unknown check-shaders setting 'colour' (known: defines, include, target-env, variants)"
+    ]

@@ -38,16 +38,19 @@ def test_verbose_logs_the_device_choice(tmp_path):
     assert "vkclouds: DEBUG: device [0] " in proc.stderr and "<- chosen" in proc.stderr
 
 
-@pytest.mark.parametrize("args,contains", [
-    (["--size", "3"], ["--size", "from 4 to 65536"]),
-    (["--cells", "x,8"], ["--cells", "comma-separated"]),
-    (["--cells", "0"], ["noise.cells", "from 1 to size/2"]),
-    (["--supersample", "9"], ["--supersample", "1 to 8"]),
-    (["--cells", "4,8", "--format", "r8"], ["noise.format r8 holds 1 channel"]),
-    (["--seed", "-1"], ["--seed", "from 0 to 18446744073709551615"]),
-    (["--size", "nan"], ["--size", "an integer is needed"]),
-    (["--size", "64", "--cells", "40"], ["noise.cells", "from 1 to size/2"]),
-])
+@pytest.mark.parametrize(
+    "args,contains",
+    [
+        (["--size", "3"], ["--size", "from 4 to 65536"]),
+        (["--cells", "x,8"], ["--cells", "comma-separated"]),
+        (["--cells", "0"], ["noise.cells", "from 1 to size/2"]),
+        (["--supersample", "9"], ["--supersample", "1 to 8"]),
+        (["--cells", "4,8", "--format", "r8"], ["noise.format r8 holds 1 channel"]),
+        (["--seed", "-1"], ["--seed", "from 0 to 18446744073709551615"]),
+        (["--size", "nan"], ["--size", "an integer is needed"]),
+        (["--size", "64", "--cells", "40"], ["noise.cells", "from 1 to size/2"]),
+    ],
+)
 def test_bad_noise_parameters_one_line(tmp_path, args, contains):
     out = tmp_path / "n.npy"
     assert_one_line_error(run_cli("noise", "-o", out, *args), 2, contains)

@@ -1,4 +1,4 @@
-"""GPU-driven frames (glsl/cull.comp, vkclouds/render/clouds.py): the culling pass keeps every
+"""GPU-driven frames (glsl/cull.comp, vkclouds/renderer/clouds.py): the culling pass keeps every
 patch and ring block the numpy reference keeps (vkclouds/scene/plane.py), picks the same
 tessellated or far path, keeps its draws under the tessellator's vertex limit, and a frame
 drawn with culling off looks the same; the fallback draw paths render the same picture; a
@@ -10,9 +10,10 @@ import numpy as np
 import pytest
 from conftest import run_cli
 
-from vkclouds.capture import Scene
 from vkclouds.config import Config, apply_overrides
-from vkclouds.render.clouds import FAR_MARGIN, TESS_VERTICES_PER_DRAW
+from vkclouds.renderer.clouds import TESS_VERTICES_PER_DRAW
+from vkclouds.scene.contracts import FAR_MARGIN
+from vkclouds.renderer.scene import Scene
 from vkclouds.scene.layouts import displacement_bound, fogged_test
 from vkclouds.scene.plane import edge_levels, ring_variant, tess_vertex_bound
 
@@ -58,10 +59,11 @@ def reference(scene, c):
     fade_end = c.clouds.fade_end * c.clouds.far_radius
     visible = r.mesh.visible_patches(planes, frame.origin, c.clouds.height, bound, eye=eye, fade_end=fade_end)
     levels = edge_levels(r.mesh.patch_min[visible], frame.origin, c.clouds.height, eye, float(u["focal_px"]), c.clouds.edge_px)
-    far = levels.max(axis=1) < FAR_MARGIN
+    far = levels.max(axis=1) < FAR_MARGIN.value
     rings = u["rings"][: frame.level_count]
-    todo = [(lv, ring_variant(rings[lv, :2], rings[lv - 1, :2], float(rings[lv, 2])), rings[lv, :2], float(rings[lv, 2]))
-            for lv in range(1, len(rings))]
+    todo = [
+        (lv, ring_variant(rings[lv, :2], rings[lv - 1, :2], float(rings[lv, 2])), rings[lv, :2], float(rings[lv, 2])) for lv in range(1, len(rings))
+    ]
     draws = r.ring.draws(todo, planes, c.clouds.height, bound, eye, fade_end, fogged_test(c, eye))
     return visible, levels, far, draws
 
@@ -89,7 +91,7 @@ def test_culling_pass_keeps_what_the_reference_keeps(scene, name):
     assert len(kept) <= len(visible) * 1.03 + 20, (len(kept), len(visible))
     assert len(kept) < scene.renderer.mesh.patches or name == "down"
     # the same tessellated / far choice, except where a level is within rounding of the margin
-    clear = np.abs(levels.max(axis=1) - FAR_MARGIN) > 1e-4
+    clear = np.abs(levels.max(axis=1) - FAR_MARGIN.value) > 1e-4
     ref_near = set(visible[~far & clear].tolist())
     ref_far = set(visible[far & clear].tolist())
     assert ref_near <= near_ids and ref_far <= far_ids
@@ -103,10 +105,13 @@ def test_culling_pass_keeps_what_the_reference_keeps(scene, name):
         planes = scene.last_frame.uniforms["frustum"].astype(np.float64)
         r, frame = scene.renderer, scene.last_frame
         rings = frame.uniforms["rings"][: frame.level_count]
-        todo = [(lv, ring_variant(rings[lv, :2], rings[lv - 1, :2], float(rings[lv, 2])), rings[lv, :2], float(rings[lv, 2]))
-                for lv in range(1, len(rings))]
-        unfogged = r.ring.draws(todo, planes, c.clouds.height, displacement_bound(c.clouds, r.spread), frame.camera.position,
-                                c.clouds.fade_end * c.clouds.far_radius)
+        todo = [
+            (lv, ring_variant(rings[lv, :2], rings[lv - 1, :2], float(rings[lv, 2])), rings[lv, :2], float(rings[lv, 2]))
+            for lv in range(1, len(rings))
+        ]
+        unfogged = r.ring.draws(
+            todo, planes, c.clouds.height, displacement_bound(c.clouds, r.spread), frame.camera.position, c.clouds.fade_end * c.clouds.far_radius
+        )
         assert len(cells(unfogged)) > 1.5 * len(have)
 
 
@@ -116,13 +121,19 @@ def test_tessellated_draws_stay_under_the_vertex_limit(scene):
     scene.render(c)
     got, frame = scene.last_frame.culled(), scene.last_frame
     assert len(got.near_draws) >= 2, got.near_draws
-    levels = edge_levels(scene.renderer.mesh.patch_min[got.near_ids], frame.origin, c.clouds.height, frame.camera.position,
-                         float(frame.uniforms["focal_px"]), c.clouds.edge_px)
+    levels = edge_levels(
+        scene.renderer.mesh.patch_min[got.near_ids],
+        frame.origin,
+        c.clouds.height,
+        frame.camera.position,
+        float(frame.uniforms["focal_px"]),
+        c.clouds.edge_px,
+    )
     bound = tess_vertex_bound(levels, float(frame.uniforms["max_level"]))
     at = 0
     for first, count in got.near_draws:  # consecutive runs covering the whole list
         assert first == at
-        assert bound[first:first + count].sum() <= TESS_VERTICES_PER_DRAW
+        assert bound[first : first + count].sum() <= TESS_VERTICES_PER_DRAW
         at += count
     assert at == got.near
 
@@ -200,7 +211,7 @@ def test_devices_says_which_draw_path():
 
 
 def test_an_unavailable_draw_path_is_refused(ctx):
-    from vkclouds.render.clouds import CloudRenderer
+    from vkclouds.renderer.clouds import CloudRenderer
 
     with pytest.raises(ValueError, match="unknown draw path"):
-        CloudRenderer(ctx, None, None, 1, radius=10, chunk=8, draw_path="sideways")
+        CloudRenderer(ctx, None, None, 1, radius=10, draw_path="sideways")

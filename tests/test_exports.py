@@ -12,8 +12,8 @@ import pytest
 from conftest import assert_one_line_error, run_cli
 
 from vkclouds.exports import FORMAT_CODES, KTX2_IDENTIFIER, atlas_grid, mip_chain, texels
-from vkclouds.noise.params import FORMATS, NoiseParams, to_float, to_stored
-from vkclouds.noise.reference import reference_volume
+from vkclouds.worley.params import FORMATS, NoiseParams, to_float, to_stored
+from vkclouds.worley.reference import reference_volume
 
 SMALL = ["--size", "16", "--cells", "2", "--supersample", "1"]
 
@@ -99,8 +99,9 @@ def test_ktx2_3d_texture_fields(tmp_path, fmt, cells):
     assert list(entries) == ["KTXorientation", "KTXwriter"] and entries["KTXorientation"] == "rdi" and entries["KTXwriter"].startswith("vkclouds ")
 
 
-@pytest.mark.parametrize("fmt,cells,dxgi", [("r8", "2", 61), ("rgba8", "2,4", 28), ("r16f", "2", 54), ("rgba16f", "2,4", 10),
-                                            ("r32f", "2", 41), ("rgba32f", "2", 2)])
+@pytest.mark.parametrize(
+    "fmt,cells,dxgi", [("r8", "2", 61), ("rgba8", "2,4", 28), ("r16f", "2", 54), ("rgba16f", "2,4", 10), ("r32f", "2", 41), ("rgba32f", "2", 2)]
+)
 def test_dds_volume_fields(tmp_path, fmt, cells, dxgi):
     out = tmp_path / "n.dds"
     proc = run_cli("noise", "-o", out, "--size", "16", "--cells", cells, "--supersample", "1", "--format", fmt, "--mips")
@@ -179,13 +180,16 @@ def test_raw_bytes_and_sidecar(tmp_path):
     assert texels(data, "rgba16f").shape == (16, 16, 16, 4)
 
 
-@pytest.mark.parametrize("args,contains", [
-    (["-o", "n.vtf"], "'.vtf' is not a container vkclouds writes"),
-    (["-o", "n"], "no extension to tell the container"),
-    (["-o", "n.png", "--mips"], ".png holds one level"),
-    (["-o", "n.npy", "--mips"], ".npy holds one level"),
-    (["-o", "n.ktx2", "--float"], "--float applies to .npy"),
-])
+@pytest.mark.parametrize(
+    "args,contains",
+    [
+        (["-o", "n.vtf"], "'.vtf' is not a container vkclouds writes"),
+        (["-o", "n"], "no extension to tell the container"),
+        (["-o", "n.png", "--mips"], ".png holds one level"),
+        (["-o", "n.npy", "--mips"], ".npy holds one level"),
+        (["-o", "n.ktx2", "--float"], "--float applies to .npy"),
+    ],
+)
 def test_export_bad_input(tmp_path, args, contains):
     args = [str(tmp_path / a) if a.startswith("n") else a for a in args]
     assert_one_line_error(run_cli("noise", *args, *SMALL), 2, [contains])

@@ -24,12 +24,56 @@ NUMBER_TEXT = st.one_of(
     SPECIAL,
     st.floats(allow_nan=True, allow_infinity=True).map(repr),
     st.integers(min_value=-(2**70), max_value=2**70).map(str),
-    st.sampled_from(["nan", "-nan", "inf", "-inf", "Infinity", "1e30", "-1e30", "1e-320", "0", "-0", "+5", "1_000", " 3 ", "0x10",
-                     "", " ", "1,2", "1,2,3", "1,2,3,4", "nan,0,0", "inf,1,1", "1e30,13,0", "a,b,c", "1:1", "1:1,2.7:0.55", "0:1",
-                     "nan:1", "1:inf", ":", "1:2:3", "none", "true", "false", "on", "yes", "r8", "rgba16f", "cos", "linear"]),
+    st.sampled_from(
+        [
+            "nan",
+            "-nan",
+            "inf",
+            "-inf",
+            "Infinity",
+            "1e30",
+            "-1e30",
+            "1e-320",
+            "0",
+            "-0",
+            "+5",
+            "1_000",
+            " 3 ",
+            "0x10",
+            "",
+            " ",
+            "1,2",
+            "1,2,3",
+            "1,2,3,4",
+            "nan,0,0",
+            "inf,1,1",
+            "1e30,13,0",
+            "a,b,c",
+            "1:1",
+            "1:1,2.7:0.55",
+            "0:1",
+            "nan:1",
+            "1:inf",
+            ":",
+            "1:2:3",
+            "none",
+            "true",
+            "false",
+            "on",
+            "yes",
+            "r8",
+            "rgba16f",
+            "cos",
+            "linear",
+        ]
+    ),
 )
-VALUE_TEXT = st.one_of(NUMBER_TEXT, st.lists(st.one_of(SPECIAL, NUMBER_TEXT), min_size=1, max_size=5).map(",".join),
-                       st.lists(st.one_of(SPECIAL, NUMBER_TEXT), min_size=3, max_size=3).map(",".join), st.text(max_size=20))
+VALUE_TEXT = st.one_of(
+    NUMBER_TEXT,
+    st.lists(st.one_of(SPECIAL, NUMBER_TEXT), min_size=1, max_size=5).map(",".join),
+    st.lists(st.one_of(SPECIAL, NUMBER_TEXT), min_size=3, max_size=3).map(",".join),
+    st.text(max_size=20),
+)
 
 
 def assert_finite(cfg: Config) -> None:
@@ -74,12 +118,22 @@ def test_set_without_structure(text):
         pass
 
 
-TOML_SCALAR = st.one_of(st.sampled_from([math.nan, math.inf, -math.inf, 1e30, -1e30, 0.0, -1.0]), st.floats(allow_nan=True, allow_infinity=True), st.integers(min_value=-(2**64), max_value=2**64), st.booleans(),
-                        st.text(max_size=8), st.sampled_from(["box", "cylinder", "sphere", "none", "r16f", "cos"]))
-TOML_VALUE = st.recursive(TOML_SCALAR, lambda inner: st.one_of(st.lists(inner, max_size=5),
-                                                               st.dictionaries(st.sampled_from(["tiling", "weight", "kind", "position",
-                                                                                                "size", "color", "x"]), inner, max_size=4)),
-                          max_leaves=12)
+TOML_SCALAR = st.one_of(
+    st.sampled_from([math.nan, math.inf, -math.inf, 1e30, -1e30, 0.0, -1.0]),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.integers(min_value=-(2**64), max_value=2**64),
+    st.booleans(),
+    st.text(max_size=8),
+    st.sampled_from(["box", "cylinder", "sphere", "none", "r16f", "cos"]),
+)
+TOML_VALUE = st.recursive(
+    TOML_SCALAR,
+    lambda inner: st.one_of(
+        st.lists(inner, max_size=5),
+        st.dictionaries(st.sampled_from(["tiling", "weight", "kind", "position", "size", "color", "x"]), inner, max_size=4),
+    ),
+    max_leaves=12,
+)
 
 
 def _section_keys(sec):
@@ -127,15 +181,27 @@ def test_preset_files_of_any_text(tmp_path_factory, text):
 
 
 FLAG_VALUES = {
-    "--camera": VALUE_TEXT, "--look-at": VALUE_TEXT, "--yaw": NUMBER_TEXT, "--pitch": NUMBER_TEXT, "--fov": NUMBER_TEXT,
-    "--time": NUMBER_TEXT, "--width": NUMBER_TEXT, "--height": NUMBER_TEXT, "--seed": NUMBER_TEXT, "--msaa": NUMBER_TEXT,
-    "--fps": NUMBER_TEXT, "--duration": NUMBER_TEXT, "--frames": NUMBER_TEXT,
+    "--camera": VALUE_TEXT,
+    "--look-at": VALUE_TEXT,
+    "--yaw": NUMBER_TEXT,
+    "--pitch": NUMBER_TEXT,
+    "--fov": NUMBER_TEXT,
+    "--time": NUMBER_TEXT,
+    "--width": NUMBER_TEXT,
+    "--height": NUMBER_TEXT,
+    "--seed": NUMBER_TEXT,
+    "--msaa": NUMBER_TEXT,
+    "--fps": NUMBER_TEXT,
+    "--duration": NUMBER_TEXT,
+    "--frames": NUMBER_TEXT,
 }
 
 
 @FUZZ
-@given(flags=st.lists(st.sampled_from(sorted(FLAG_VALUES)).flatmap(lambda f: st.tuples(st.just(f), FLAG_VALUES[f])), min_size=1, max_size=4),
-       spaced=st.booleans())
+@given(
+    flags=st.lists(st.sampled_from(sorted(FLAG_VALUES)).flatmap(lambda f: st.tuples(st.just(f), FLAG_VALUES[f])), min_size=1, max_size=4),
+    spaced=st.booleans(),
+)
 def test_cli_number_flags_give_a_config_or_a_config_error(flags, spaced):
     from vkclouds.cli import build_parser, config_from_args, join_negative_values
 
@@ -169,12 +235,19 @@ def test_number_type_edges(lo, hi, integer):
 
 
 # ---------------------------------------------------------------- the Python API's arguments
-ANY = st.one_of(st.none(), st.booleans(), st.integers(-(2**64), 2**64), st.floats(allow_nan=True, allow_infinity=True), st.text(max_size=8),
-                st.lists(st.one_of(st.floats(-1e7, 1e7), st.integers(-100, 100), st.text(max_size=3)), max_size=4),
-                st.dictionaries(st.one_of(st.text(max_size=12), st.integers()), st.one_of(st.floats(), st.text(max_size=6)), max_size=2),
-                st.sampled_from(["default", "sunset", "nope", "1,2,3", "clouds.displacement"]))
-API_ARGS = st.fixed_dictionaries({}, optional={name: ANY for name in ("width", "height", "msaa", "time", "camera", "look_at", "yaw",
-                                                                     "pitch", "preset", "overrides")})
+ANY = st.one_of(
+    st.none(),
+    st.booleans(),
+    st.integers(-(2**64), 2**64),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.text(max_size=8),
+    st.lists(st.one_of(st.floats(-1e7, 1e7), st.integers(-100, 100), st.text(max_size=3)), max_size=4),
+    st.dictionaries(st.one_of(st.text(max_size=12), st.integers()), st.one_of(st.floats(), st.text(max_size=6)), max_size=2),
+    st.sampled_from(["default", "sunset", "nope", "1,2,3", "clouds.displacement"]),
+)
+API_ARGS = st.fixed_dictionaries(
+    {}, optional={name: ANY for name in ("width", "height", "msaa", "time", "camera", "look_at", "yaw", "pitch", "preset", "overrides")}
+)
 
 
 @FUZZ
@@ -187,8 +260,18 @@ def test_api_arguments_give_a_config_or_the_packages_error(args):
 
     a = dict(args)
     try:
-        cfg = _config(a.get("preset"), a.get("overrides"), a.get("width"), a.get("height"), a.get("msaa"), a.get("time"),
-                      a.get("camera"), a.get("look_at"), a.get("yaw"), a.get("pitch"))
+        cfg = _config(
+            a.get("preset"),
+            a.get("overrides"),
+            a.get("width"),
+            a.get("height"),
+            a.get("msaa"),
+            a.get("time"),
+            a.get("camera"),
+            a.get("look_at"),
+            a.get("yaw"),
+            a.get("pitch"),
+        )
     except VkcloudsError as exc:
         assert str(exc) and "\n" not in str(exc)
         return
@@ -212,9 +295,25 @@ def test_a_renderer_renders_or_raises_the_packages_error(ctx, args):
 
 
 # ---------------------------------------------------------------- sequence patterns
-PATTERN = st.one_of(st.text(alphabet="f_%d{}:0123456789.xcs!rab/ ", min_size=1, max_size=16).map(lambda t: t + ".png"),
-                    st.sampled_from(["f_%04d.png", "f_{frame}.png", "f_{frame:04d}.png", "f_%d_%d.png", "f_{frame:c}.png", "f_{frame:x}.png",
-                                     "f_{}.png", "f_{frame}{frame}.png", "f_%%_%03d.png", "f_{{x}}_{frame:>6}.png", "f_%s.png", "f.png"]))
+PATTERN = st.one_of(
+    st.text(alphabet="f_%d{}:0123456789.xcs!rab/ ", min_size=1, max_size=16).map(lambda t: t + ".png"),
+    st.sampled_from(
+        [
+            "f_%04d.png",
+            "f_{frame}.png",
+            "f_{frame:04d}.png",
+            "f_%d_%d.png",
+            "f_{frame:c}.png",
+            "f_{frame:x}.png",
+            "f_{}.png",
+            "f_{frame}{frame}.png",
+            "f_%%_%03d.png",
+            "f_{{x}}_{frame:>6}.png",
+            "f_%s.png",
+            "f.png",
+        ]
+    ),
+)
 
 
 @FUZZ

@@ -86,19 +86,22 @@ def test_image_beyond_device_limit_is_refused_before_allocating(ctx, tmp_path):
     assert_one_line_error(proc, 2, ["noise.size", str(lim)])
 
 
-@pytest.mark.parametrize("fmt,dtype,comps", [
-    ("VK_FORMAT_R8_UNORM", np.uint8, 1),
-    ("VK_FORMAT_R8G8B8A8_UNORM", np.uint8, 4),
-    ("VK_FORMAT_R16G16B16A16_SFLOAT", np.float16, 4),
-    ("VK_FORMAT_R32_SFLOAT", np.float32, 1),
-])
+@pytest.mark.parametrize(
+    "fmt,dtype,comps",
+    [
+        ("VK_FORMAT_R8_UNORM", np.uint8, 1),
+        ("VK_FORMAT_R8G8B8A8_UNORM", np.uint8, 4),
+        ("VK_FORMAT_R16G16B16A16_SFLOAT", np.float16, 4),
+        ("VK_FORMAT_R32_SFLOAT", np.float32, 1),
+    ],
+)
 def test_upload_readback_roundtrip_with_row_padding(ctx, fmt, dtype, comps):
     rng = np.random.default_rng(1)
     # odd widths, so that rows need padding to the copy pitch
     for extent, dim in (((13, 7, 1), 2), ((5, 3, 6), 3)):
         w, h, d = extent
         shape = (d, h, w, comps)
-        data = (rng.integers(0, 255, shape).astype(dtype) if dtype == np.uint8 else rng.random(shape).astype(dtype))
+        data = rng.integers(0, 255, shape).astype(dtype) if dtype == np.uint8 else rng.random(shape).astype(dtype)
         img = Image(ctx, extent, fmt, _usage_transfer(), what="roundtrip", dim=dim)
         try:
             assert img._row_pitch() >= w * img.texel_size and img._row_pitch() % img.texel_size == 0
@@ -134,7 +137,7 @@ def test_failed_vulkan_call_names_the_call_and_the_object():
 
 
 def _compile_test_shaders(tmp_path):
-    from vkclouds.shadertools import compile_glsl
+    from vkclouds.shadercheck.tools import compile_glsl
 
     out = {}
     for stage in ("vert", "tesc", "tese", "frag"):
@@ -157,8 +160,14 @@ def test_tessellation_pipeline_renders_a_patch(ctx, tmp_path, samples):
 
     stages = _compile_test_shaders(tmp_path)
     target = OffscreenTarget(ctx, 64, 48, samples=samples)
-    state = GraphicsState(patch_control_points=4, samples=samples, depth_test=False, depth_write=False,
-                          vertex_bindings=((0, 8),), vertex_attributes=((0, 0, "VK_FORMAT_R32G32_SFLOAT", 0),))
+    state = GraphicsState(
+        patch_control_points=4,
+        samples=samples,
+        depth_test=False,
+        depth_write=False,
+        vertex_bindings=((0, 8),),
+        vertex_attributes=((0, 0, "VK_FORMAT_R32G32_SFLOAT", 0),),
+    )
     pipe = GraphicsPipeline(ctx, stages, target.render_pass, state, push_size=4, push_stages=("tesc",), label="the test quad")
     corners = np.array([[-0.5, -0.5], [0.5, -0.5], [0.5, 0.5], [-0.5, 0.5]], np.float32)
     vbuf = Buf(ctx, corners.nbytes, vk.VK_BUFFER_USAGE_VERTEX_BUFFER_BIT, HOST, "test vertices")

@@ -9,8 +9,8 @@ import math
 import numpy as np
 import pytest
 
-from vkclouds.capture import Scene
 from vkclouds.config import Config, apply_overrides
+from vkclouds.renderer.scene import Scene
 from vkclouds.scene.layouts import frame_uniforms
 from vkclouds.scene.plane import plane_half
 
@@ -66,8 +66,11 @@ def from_above(ctx):
     """Straight down from 300 m and 600 m, 640x640: the default sea and the 1 m level everywhere."""
     out = {}
     for height in (300, 600):
-        out[height] = (render(ctx, cfg(*down(height), w=640, h=640)), render(ctx, cfg(*down(height), "clouds.radius=400", w=640, h=640)),
-                       cfg(*down(height), w=640, h=640))
+        out[height] = (
+            render(ctx, cfg(*down(height), w=640, h=640)),
+            render(ctx, cfg(*down(height), "clouds.radius=400", w=640, h=640)),
+            cfg(*down(height), w=640, h=640),
+        )
     return out
 
 
@@ -91,8 +94,7 @@ def _boundary_pairs(c, size: int, block: int = 32):
         ox, oz, cell = u["rings"][k][:3]
         cx, cz = ox - eye[0], oz - eye[2]  # the level's centre, relative to the camera
         r = half * cell
-        edges.append(((cx - r) / m_per_px + size / 2, (cx + r) / m_per_px + size / 2, (cz - r) / m_per_px + size / 2,
-                      (cz + r) / m_per_px + size / 2))
+        edges.append(((cx - r) / m_per_px + size / 2, (cx + r) / m_per_px + size / 2, (cz - r) / m_per_px + size / 2, (cz + r) / m_per_px + size / 2))
     n = size // block
     pairs = []
     for i in range(n):

@@ -8,6 +8,7 @@ import gc
 from dataclasses import replace
 
 import numpy as np
+import pytest
 
 from vkclouds.config import Layer
 
@@ -25,17 +26,17 @@ def small_cfg(**render):
 
     cfg = load_preset("default")
     # a fine edge target, so that this small frame still has tessellated patches near the camera
-    return replace(cfg, clouds=replace(cfg.clouds, edge_px=3.0),
-                   render=replace(cfg.render, width=96, height=54, msaa=1, **render)).validate()
+    return replace(cfg, clouds=replace(cfg.clouds, edge_px=3.0), render=replace(cfg.render, width=96, height=54, msaa=1, **render)).validate()
 
 
+@pytest.mark.soak
 def test_soak_2000_frames_rss_flat(ctx):
     """2,000 animated frames through the capture path (draws of every pipeline: tessellated, far,
     rings, objects, sky, background), after a warm-up of 1,000: RSS grows by less than 1 MB
     (0.5 KB a frame). The leaks this guards against were 250 to 370 KB a frame. (The allocator and
     llvmpipe's bins reach a high-water mark of about 1.5 MB at this size within the first 2,000
     frames or so and stay there: measured flat from 2,000 to 6,000 frames, validation on.)"""
-    from vkclouds.capture import Scene
+    from vkclouds.renderer.scene import Scene
 
     cfg = small_cfg()
     scene = Scene.open(ctx, cfg)
@@ -68,9 +69,9 @@ def _factories(ctx):
     from vkclouds.gpu.shaders import ShaderModule, load_spirv
     from vkclouds.gpu.swapchain import Semaphore
     from vkclouds.gpu.targets import OffscreenTarget
-    from vkclouds.noise.params import NoiseParams
-    from vkclouds.noise.volume import generate
-    from vkclouds.render.clouds import CLOUD_BINDINGS, CLOUD_STAGES, CORNER_INPUT
+    from vkclouds.renderer.clouds import CLOUD_BINDINGS, CLOUD_STAGES, CORNER_INPUT
+    from vkclouds.worley.params import NoiseParams
+    from vkclouds.worley.volume import generate
 
     target = OffscreenTarget(ctx, 32, 32, samples=4)
     data = np.arange(4096, dtype=np.float32)
@@ -129,8 +130,8 @@ def _factories(ctx):
         "layout + descriptor sets": descriptor_sets,
         "compute pipeline": lambda: ComputePipeline(ctx, "fma.comp", [Binding(0, "storage_buffer")], push_size=8, spec={0: 64, 1: 16}),
         "tessellation pipeline": lambda: GraphicsPipeline(
-            ctx, CLOUD_STAGES, target.render_pass, GraphicsState(patch_control_points=1, samples=4, **CORNER_INPUT),
-            list(CLOUD_BINDINGS), spec={0: 3}),
+            ctx, CLOUD_STAGES, target.render_pass, GraphicsState(patch_control_points=1, samples=4, **CORNER_INPUT), list(CLOUD_BINDINGS), spec={0: 3}
+        ),
         "offscreen target + readback": readback_target,
         "noise volume (generated)": lambda: generate(ctx, NoiseParams(size=16, cells=(2,), supersample=1), use_cache=False),
     }
@@ -195,11 +196,12 @@ def test_contexts_are_released():
     assert rss_mb() - before < 4.0, f"RSS grew {rss_mb() - before:.2f} MB over 15 contexts"
 
 
+@pytest.mark.soak
 def test_layer_switches_do_not_leak(ctx):
     """The layer count is a specialisation constant: switching it swaps pipeline sets (kept per
     count), renders with each, and neither the object counts nor RSS grow over many switches."""
-    from vkclouds.capture import Scene
     from vkclouds.gpu import live_objects
+    from vkclouds.renderer.scene import Scene
 
     cfg = small_cfg()
     per_count = [replace(cfg, clouds=replace(cfg.clouds, layers=tuple(Layer(1.0 + i, 0.5) for i in range(n)))) for n in (1, 2, 3, 4)]

@@ -3,17 +3,18 @@
 from __future__ import annotations
 
 import json
+import subprocess
 
 import numpy as np
 import pytest
-from conftest import assert_one_line_error, run_cli
+from conftest import ROOT, assert_one_line_error, run_cli
 
 from vkclouds.errors import ConfigError
 from vkclouds.gpu import live_objects
-from vkclouds.noise import cache
-from vkclouds.noise.params import NoiseParams, to_stored
-from vkclouds.noise.reference import reference_volume
-from vkclouds.noise.volume import generate
+from vkclouds.worley import cache
+from vkclouds.worley.params import NoiseParams, to_stored
+from vkclouds.worley.reference import reference_volume
+from vkclouds.worley.volume import generate
 
 
 def gpu_volume(ctx, p, use_cache=False):
@@ -59,8 +60,8 @@ def test_stored_formats_match_reference(ctx, fmt):
 def test_default_volume_matches_reference_at_sampled_voxels(ctx):
     """The real default (128^3, 8 cells, 5^3 sub-samples): random voxels equal the reference maths
     (the whole reference volume takes minutes, so 64 voxels are checked point by point)."""
-    from vkclouds.noise.params import channel_key
-    from vkclouds.noise.reference import f1
+    from vkclouds.worley.params import channel_key
+    from vkclouds.worley.reference import f1
 
     data, means, _ = gpu_volume(ctx, NoiseParams(format="r32f"))
     assert data.shape == (128, 128, 128, 1)
@@ -101,20 +102,23 @@ def test_seed_reproducible_and_distinct(ctx):
         assert v.min() > 0 and v.max() <= 255 and v.std() > 5
 
 
-@pytest.mark.parametrize("kwargs,message", [
-    ({"size": 3}, "noise.size must be an integer from 4 to"),
-    ({"size": 5000}, "noise.size must be an integer from 4 to 4096"),
-    ({"cells": ()}, "give 1 to 4 cell counts"),
-    ({"cells": (1, 2, 3, 4, 5)}, "give 1 to 4 cell counts"),
-    ({"size": 16, "cells": (9,)}, "from 1 to size/2 = 8"),
-    ({"cells": (0,)}, "from 1 to size/2"),
-    ({"supersample": 0}, "noise.supersample must be an integer from 1 to 8"),
-    ({"supersample": 9}, "noise.supersample must be an integer from 1 to 8"),
-    ({"seed": -1}, "noise.seed must be an integer from 0 to 18446744073709551615"),
-    ({"mapping": "sin"}, "noise.mapping must be cos or linear"),
-    ({"format": "bc7"}, "noise.format must be one of"),
-    ({"cells": (4, 8), "format": "r16f"}, "holds 1 channel but 2 cell counts"),
-])
+@pytest.mark.parametrize(
+    "kwargs,message",
+    [
+        ({"size": 3}, "noise.size must be an integer from 4 to"),
+        ({"size": 5000}, "noise.size must be an integer from 4 to 4096"),
+        ({"cells": ()}, "give 1 to 4 cell counts"),
+        ({"cells": (1, 2, 3, 4, 5)}, "give 1 to 4 cell counts"),
+        ({"size": 16, "cells": (9,)}, "from 1 to size/2 = 8"),
+        ({"cells": (0,)}, "from 1 to size/2"),
+        ({"supersample": 0}, "noise.supersample must be an integer from 1 to 8"),
+        ({"supersample": 9}, "noise.supersample must be an integer from 1 to 8"),
+        ({"seed": -1}, "noise.seed must be an integer from 0 to 18446744073709551615"),
+        ({"mapping": "sin"}, "noise.mapping must be cos or linear"),
+        ({"format": "bc7"}, "noise.format must be one of"),
+        ({"cells": (4, 8), "format": "r16f"}, "holds 1 channel but 2 cell counts"),
+    ],
+)
 def test_invalid_parameters_refused_before_any_allocation(ctx, kwargs, message):
     before = live_objects()
     with pytest.raises(ConfigError, match=message.replace("^", r"\^")):
@@ -128,7 +132,7 @@ def test_cache_reuses_and_rejects_corrupt_files(ctx):
     assert not hit
     again, means2, hit = gpu_volume(ctx, p, use_cache=True)
     assert hit and again.tobytes() == first.tobytes() and means2 == means
-    from vkclouds.noise.volume import shader_digest
+    from vkclouds.worley.volume import shader_digest
 
     path = cache.cache_path(p.cache_key(shader_digest()))
     raw = bytearray(path.read_bytes())
@@ -174,8 +178,9 @@ def test_noise_cli_writes_npy_and_preview(tmp_path):
 
 
 def test_bench_json_is_consistent():
-    proc = run_cli("bench", "noise", "--size", "16", "--cells", "4", "--supersample", "2", "--repeats", "3",
-                   "--numpy-seconds", "0.3", "--no-command", "--json")
+    proc = run_cli(
+        "bench", "noise", "--size", "16", "--cells", "4", "--supersample", "2", "--repeats", "3", "--numpy-seconds", "0.3", "--no-command", "--json"
+    )
     assert proc.returncode == 0, proc.stderr
     r = json.loads(proc.stdout)
     for k in ("dispatch_s", "subsamples_per_s", "numpy_ratio", "fma_fraction", "fma_per_s"):
@@ -184,6 +189,14 @@ def test_bench_json_is_consistent():
     assert abs(r["subsamples_per_s"] - r["subsamples"] / r["dispatch_s"]) < 1e-6 * r["subsamples_per_s"]
     assert abs(r["numpy_ratio"] - r["subsamples_per_s"] / r["numpy_subsamples_per_s"]) < 1e-6 * r["numpy_ratio"]
     assert abs(r["fma_fraction"] - r["subsamples_per_s"] / r["fma_per_s"]) < 1e-9
+    # what was measured, on what: the commit of this checkout, the command, the host
+    if (ROOT / ".git").exists():
+        head = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()
+        assert r["commit"].split("-")[0] == head
+    else:
+        assert r["commit"] is None  # not a checkout: no commit to name
+    assert r["command"].startswith("vkclouds bench noise --size 16")
+    assert "cores" in r["host"] and r["date"].endswith("Z")
 
 
 def test_unknown_bench_target_is_usage_error():

@@ -112,8 +112,10 @@ BAD_FLAGS = [
     (["bench", "noise", "--repeats", "0"], "argument --repeats: must be an integer from 1"),
     (["bench", "noise", "--numpy-seconds", "nan"], "argument --numpy-seconds"),
     (["bench", "noise", "--local-size", "0,1,1"], "--local-size must be three positive integers"),
-    (["bench", "noise", "--local-size", "4096,1,1", "--size", "8", "--cells", "2", "--supersample", "1", "--numpy-seconds", "0",
-      "--no-command"], "workgroup size 4096x1x1 is beyond"),
+    (
+        ["bench", "noise", "--local-size", "4096,1,1", "--size", "8", "--cells", "2", "--supersample", "1", "--numpy-seconds", "0", "--no-command"],
+        "workgroup size 4096x1x1 is beyond",
+    ),
     (["bench", "render", "--warmup", "-5"], "argument --warmup: must be an integer from 0"),
     (["bench", "render", "--frames", "0"], "argument --frames"),
 ]
@@ -127,13 +129,16 @@ def test_bad_flags_of_every_command(tmp_path, args, contains):
 
 
 # ---------------------------------------------------------------- usage errors and negative values
-@pytest.mark.parametrize("args,contains", [
-    (["capture"], "the following arguments are required: -o/--output"),
-    (["capture", "-o", "x.png", "--bogus"], "unrecognized arguments: --bogus"),
-    (["capture", "-o", "x.png", "--msaa", "3"], "argument --msaa: invalid choice"),
-    (["frobnicate"], "invalid choice: 'frobnicate'"),
-    ([], "the following arguments are required: COMMAND"),
-])
+@pytest.mark.parametrize(
+    "args,contains",
+    [
+        (["capture"], "the following arguments are required: -o/--output"),
+        (["capture", "-o", "x.png", "--bogus"], "unrecognized arguments: --bogus"),
+        (["capture", "-o", "x.png", "--msaa", "3"], "argument --msaa: invalid choice"),
+        (["frobnicate"], "invalid choice: 'frobnicate'"),
+        ([], "the following arguments are required: COMMAND"),
+    ],
+)
 def test_usage_errors_are_one_line_with_help_pointer(args, contains):
     line = assert_one_line_error(run_cli(*args), 2, [contains])
     assert "--help'" in line
@@ -160,7 +165,14 @@ def test_join_negative_values_only_touches_option_values():
 
     p = build_parser()
     assert join_negative_values(p, ["capture", "-o", "x.png", "--camera", "-1,2,3", "--pitch", "-35", "--set", "clouds.height=-3"]) == [
-        "capture", "-o", "x.png", "--camera=-1,2,3", "--pitch=-35", "--set", "clouds.height=-3"]
+        "capture",
+        "-o",
+        "x.png",
+        "--camera=-1,2,3",
+        "--pitch=-35",
+        "--set",
+        "clouds.height=-3",
+    ]
     assert join_negative_values(p, ["capture", "--paused", "-v"]) == ["capture", "--paused", "-v"]
 
 
@@ -179,16 +191,19 @@ def test_still_formats_follow_the_extension(tmp_path):
     no_temp_files(tmp_path)
 
 
-@pytest.mark.parametrize("target,contains", [
-    ("c.bmp", "'.bmp' is not a format vkclouds writes; use .png, .jpg"),
-    ("noext", "the name has no extension"),
-    ("c.gif", "is an animation target: give --frames"),
-    ("c.mp4", "is an animation target"),
-    ("c_%04d.png", "is an animation target"),
-    ("-", "cannot write to standard output"),
-    ("x" * 300 + ".png", "the file name is too long for the filesystem"),
-    ("missing/c.png", "folder"),
-])
+@pytest.mark.parametrize(
+    "target,contains",
+    [
+        ("c.bmp", "'.bmp' is not a format vkclouds writes; use .png, .jpg"),
+        ("noext", "the name has no extension"),
+        ("c.gif", "is an animation target: give --frames"),
+        ("c.mp4", "is an animation target"),
+        ("c_%04d.png", "is an animation target"),
+        ("-", "cannot write to standard output"),
+        ("x" * 300 + ".png", "the file name is too long for the filesystem"),
+        ("missing/c.png", "folder"),
+    ],
+)
 def test_bad_still_targets_refused_before_rendering(tmp_path, target, contains):
     t0 = time.perf_counter()
     proc = run_cli("capture", "-o", target if target == "-" else tmp_path / target, *SMALL)
@@ -199,25 +214,29 @@ def test_bad_still_targets_refused_before_rendering(tmp_path, target, contains):
 
 def test_other_commands_check_extensions(tmp_path):
     assert_one_line_error(run_cli("noise", "-o", tmp_path / "n.txt", "--size", "8", "--cells", "2"), 2, ["'.txt' is not a container", ".npy"])
-    assert_one_line_error(run_cli("noise", "-o", tmp_path / "n.npy", "--size", "8", "--cells", "2", "--preview", tmp_path / "p.svg"), 2,
-                          ["'.svg' is not a format"])
+    assert_one_line_error(
+        run_cli("noise", "-o", tmp_path / "n.npy", "--size", "8", "--cells", "2", "--preview", tmp_path / "p.svg"), 2, ["'.svg' is not a format"]
+    )
     assert_one_line_error(run_cli("view", "--screenshot", tmp_path / "s.bmp", env={"DISPLAY": ""}), 2, ["'.bmp' is not a format"])
     assert_one_line_error(run_cli("capture", "-o", tmp_path / "a.bmp", "--frames", "2", *SMALL), 2, ["'.bmp' is not a format", ".gif"])
     assert not list(tmp_path.iterdir())
 
 
-@pytest.mark.parametrize("pattern,contains", [
-    ("f_{frame:q}.png", "bad sequence pattern"),
-    ("f_{other}_{frame}.png", "no other {field}"),
-    ("f_{frame}_{frame}.png", "no other {field}"),
-    ("f_{0}.png", "no other {field}"),
-    ("f_{frame.real.x}.png", "bad sequence pattern"),
-    ("f_{frame.png", "bad sequence pattern"),
-    ("f_%d_%d.png", "one %d"),
-    ("f_%s.png", "one %d"),
-    ("f_%04d.bmp", "'.bmp' is not a format"),
-    ("f_{frame:0>4}.txt", "'.txt' is not a format"),
-])
+@pytest.mark.parametrize(
+    "pattern,contains",
+    [
+        ("f_{frame:q}.png", "bad sequence pattern"),
+        ("f_{other}_{frame}.png", "no other {field}"),
+        ("f_{frame}_{frame}.png", "no other {field}"),
+        ("f_{0}.png", "no other {field}"),
+        ("f_{frame.real.x}.png", "bad sequence pattern"),
+        ("f_{frame.png", "bad sequence pattern"),
+        ("f_%d_%d.png", "one %d"),
+        ("f_%s.png", "one %d"),
+        ("f_%04d.bmp", "'.bmp' is not a format"),
+        ("f_{frame:0>4}.txt", "'.txt' is not a format"),
+    ],
+)
 def test_sequence_patterns_checked_up_front(tmp_path, pattern, contains):
     assert_one_line_error(run_cli("capture", "-o", tmp_path / pattern, "--frames", "3", *SMALL), 2, [contains])
     assert not list(tmp_path.iterdir())
@@ -238,8 +257,11 @@ def test_device_nodes_and_fifos_are_never_replaced(tmp_path):
     fifo = tmp_path / "fifo.png"
     os.mkfifo(fifo)
     for target in (link, fifo):
-        assert_one_line_error(subprocess.run([sys.executable, "-m", "vkclouds", "capture", "-o", str(target), *SMALL], capture_output=True,
-                                             text=True, timeout=60), 2, ["not a regular file"])
+        assert_one_line_error(
+            subprocess.run([sys.executable, "-m", "vkclouds", "capture", "-o", str(target), *SMALL], capture_output=True, text=True, timeout=60),
+            2,
+            ["not a regular file"],
+        )
     assert stat.S_ISCHR(os.stat("/dev/null").st_mode)
     assert stat.S_ISFIFO(os.lstat(fifo).st_mode) and link.is_symlink()
     npy_fifo = tmp_path / "fifo.npy"
@@ -269,8 +291,10 @@ def fake_ffmpeg(tmp_path):
         if mode == "fails":
             body = 'head -c 1000 >/dev/null; echo "av_interleaved_write_frame(): No space left on device" >&2; exit 1'
         else:
-            body = ('case "$*" in *-progress*) echo "moov atom not found" >&2; exit 1;; esac\n'
-                    'cat >/dev/null; for a; do last="$a"; done; printf junk > "$last"; exit 0')
+            body = (
+                'case "$*" in *-progress*) echo "moov atom not found" >&2; exit 1;; esac\n'
+                'cat >/dev/null; for a; do last="$a"; done; printf junk > "$last"; exit 0'
+            )
         exe.write_text(f"#!/bin/sh\n{body}\n")
         exe.chmod(0o755)
         return {"IMAGEIO_FFMPEG_EXE": str(exe)}
@@ -278,8 +302,9 @@ def fake_ffmpeg(tmp_path):
     return make
 
 
-@pytest.mark.parametrize("mode,contains", [("fails", "ffmpeg failed (exit 1): av_interleaved_write_frame(): No space left on device"),
-                                           ("broken", "ffmpeg cannot read")])
+@pytest.mark.parametrize(
+    "mode,contains", [("fails", "ffmpeg failed (exit 1): av_interleaved_write_frame(): No space left on device"), ("broken", "ffmpeg cannot read")]
+)
 def test_failed_video_encode_is_an_error(tmp_path, fake_ffmpeg, mode, contains):
     out = tmp_path / "out" / "a.mp4"
     out.parent.mkdir()
@@ -295,9 +320,11 @@ def small_disk(tmp_path):
 
 
 def test_full_disk_leaves_nothing_and_fails(small_disk):
-    for args, contains in ((["-o", small_disk / "a.mp4", "--frames", "120", "--width", "640", "--height", "360"], "No space left on device"),
-                           (["-o", small_disk / "a.gif", "--frames", "20", "--width", "320", "--height", "180"], "No space left on device"),
-                           (["-o", small_disk / "a.png", "--width", "1280", "--height", "720"], "No space left on device")):
+    for args, contains in (
+        (["-o", small_disk / "a.mp4", "--frames", "120", "--width", "640", "--height", "360"], "No space left on device"),
+        (["-o", small_disk / "a.gif", "--frames", "20", "--width", "320", "--height", "180"], "No space left on device"),
+        (["-o", small_disk / "a.png", "--width", "1280", "--height", "720"], "No space left on device"),
+    ):
         assert_one_line_error(run_cli("capture", *args, "--msaa", "1"), 2, [contains])
         assert not list(small_disk.iterdir())
     assert_one_line_error(run_cli("noise", "-o", small_disk / "n.npy", "--size", "64"), 2, ["No space left on device"])
@@ -308,8 +335,12 @@ def test_full_disk_leaves_nothing_and_fails(small_disk):
 @pytest.mark.parametrize("sig,status", [(signal.SIGTERM, 143), (signal.SIGINT, 130), (signal.SIGHUP, 129)])
 def test_signal_during_a_video_removes_the_temp_file(tmp_path, sig, status):
     out = tmp_path / "a.mp4"
-    proc = subprocess.Popen([sys.executable, "-m", "vkclouds", "capture", "-o", str(out), "--frames", "100000", *SMALL],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "vkclouds", "capture", "-o", str(out), "--frames", "100000", *SMALL],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     deadline = time.time() + 60
     while time.time() < deadline and not any(p.name.endswith(".vkclouds-tmp") and p.stat().st_size > 0 for p in tmp_path.iterdir()):
         time.sleep(0.1)
@@ -349,7 +380,7 @@ def _resign(raw: bytes, edit) -> bytes:
     checks can catch what it does."""
     import hashlib
 
-    from vkclouds.noise.cache import MAGIC
+    from vkclouds.worley.cache import MAGIC
 
     hlen = int.from_bytes(raw[len(MAGIC) : len(MAGIC) + 8], "little")
     start = len(MAGIC) + 40
@@ -404,8 +435,9 @@ def test_stale_temp_files_are_swept_from_the_cache(tmp_path):
     stale.write_bytes(b"x" * 1000)
     old = time.time() - 7200
     os.utime(stale, (old, old))
-    proc = run_cli("noise", "-o", tmp_path / "a.npy", "--size", "16", "--cells", "4", "--supersample", "1",
-                   env={"VKCLOUDS_CACHE_DIR": str(tmp_path / "cache")})
+    proc = run_cli(
+        "noise", "-o", tmp_path / "a.npy", "--size", "16", "--cells", "4", "--supersample", "1", env={"VKCLOUDS_CACHE_DIR": str(tmp_path / "cache")}
+    )
     assert proc.returncode == 0, proc.stderr
     assert not stale.exists() and len(list(noise.glob("*.vkn"))) == 1
 
@@ -413,8 +445,12 @@ def test_stale_temp_files_are_swept_from_the_cache(tmp_path):
 def test_fifo_preset_is_refused(tmp_path):
     fifo = tmp_path / "p.toml"
     os.mkfifo(fifo)
-    proc = subprocess.run([sys.executable, "-m", "vkclouds", "capture", "-o", str(tmp_path / "c.png"), "--preset", str(fifo)],
-                          capture_output=True, text=True, timeout=60)
+    proc = subprocess.run(
+        [sys.executable, "-m", "vkclouds", "capture", "-o", str(tmp_path / "c.png"), "--preset", str(fifo)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert_one_line_error(proc, 2, ["not a regular file"])
 
 
@@ -435,8 +471,7 @@ def test_fifo_in_place_of_the_cache_file_does_not_hang(tmp_path):
 def test_check_shaders_refuses_fifos_and_reads_binary(tmp_path):
     fifo = tmp_path / "x.frag"
     os.mkfifo(fifo)
-    proc = subprocess.run([sys.executable, "-m", "vkclouds", "check-shaders", str(fifo), "--no-device"], capture_output=True, text=True,
-                          timeout=60)
+    proc = subprocess.run([sys.executable, "-m", "vkclouds", "check-shaders", str(fifo), "--no-device"], capture_output=True, text=True, timeout=60)
     assert_one_line_error(proc, 2, ["not a regular file"])
     binary = tmp_path / "bin" / "b.frag"
     binary.parent.mkdir()
@@ -447,7 +482,7 @@ def test_check_shaders_refuses_fifos_and_reads_binary(tmp_path):
 
 
 def test_include_cycle_is_bounded(tmp_path, monkeypatch):
-    from vkclouds import shadertools
+    from vkclouds.shadercheck import tools as shadertools
 
     monkeypatch.setattr(shadertools, "TOOL_MEMORY", 256 << 20)
     (tmp_path / "a.glsl").write_text('#include "b.glsl"\n')
@@ -461,7 +496,7 @@ def test_include_cycle_is_bounded(tmp_path, monkeypatch):
 
 
 def test_tool_timeout_is_reported():
-    from vkclouds import shadertools
+    from vkclouds.shadercheck import tools as shadertools
 
     t0 = time.perf_counter()
     run = shadertools.run_tool(["sleep", "5"], timeout_s=0.5)
@@ -469,8 +504,13 @@ def test_tool_timeout_is_reported():
 
 
 def test_check_shaders_into_a_closed_pipe(tmp_path):
-    proc = subprocess.run(f"{sys.executable} -m vkclouds check-shaders {ROOT / 'glsl'} --no-device --json | head -c 10 >/dev/null",
-                          shell=True, capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        f"{sys.executable} -m vkclouds check-shaders {ROOT / 'glsl'} --no-device --json | head -c 10 >/dev/null",
+        shell=True,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert "Error" not in proc.stderr and "Traceback" not in proc.stderr, proc.stderr
 
 
@@ -489,6 +529,7 @@ def test_a_manifest_that_is_not_json_is_named(tmp_path, variable, command):
 def test_broken_driver_manifest_is_named(tmp_path):
     lib = tmp_path / "lib.json"
     lib.write_text(json.dumps({"file_format_version": "1.0.0", "ICD": {"library_path": "/nonexistent/libvk.so", "api_version": "1.3.0"}}))
-    assert_one_line_error(run_cli("capture", "-o", tmp_path / "c.png", env={"VK_ICD_FILENAMES": str(lib)}), 2,
-                          ["/nonexistent/libvk.so that does not exist"])
+    assert_one_line_error(
+        run_cli("capture", "-o", tmp_path / "c.png", env={"VK_ICD_FILENAMES": str(lib)}), 2, ["/nonexistent/libvk.so that does not exist"]
+    )
     assert not (tmp_path / "c.png").exists()

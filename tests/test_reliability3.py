@@ -44,9 +44,11 @@ def test_a_fifo_where_a_frame_should_be_is_refused_not_read(tmp_path, command):
     for i in (0, 1):
         Image.new("RGB", (32, 18)).save(tmp_path / f"e_{i:04d}.png")
     os.mkfifo(tmp_path / "e_0002.png")
-    args = {"capture": ["capture", "-o", pattern, "--frames", "3", *S],
-            "shard": ["capture", "-o", pattern, "--frames", "3", "--shard", "0/2", *S],
-            "encode": ["encode", pattern, "-o", str(tmp_path / "e.mp4")]}[command]
+    args = {
+        "capture": ["capture", "-o", pattern, "--frames", "3", *S],
+        "shard": ["capture", "-o", pattern, "--frames", "3", "--shard", "0/2", *S],
+        "encode": ["encode", pattern, "-o", str(tmp_path / "e.mp4")],
+    }[command]
     proc = subprocess.run([sys.executable, "-m", "vkclouds", *args], capture_output=True, text=True, timeout=120)
     assert_one_line_error(proc, contains=("e_0002.png", "a FIFO"))
     assert not (tmp_path / "e.mp4").exists()
@@ -57,8 +59,8 @@ def _png_with_corrupt_data(src: Path, dst: Path) -> None:
     raw = bytearray(src.read_bytes())
     pos, out = 8, bytearray(raw[:8])
     while pos < len(raw):
-        length, kind = struct.unpack(">I4s", raw[pos:pos + 8])
-        data = bytearray(raw[pos + 8:pos + 8 + length])
+        length, kind = struct.unpack(">I4s", raw[pos : pos + 8])
+        data = bytearray(raw[pos + 8 : pos + 8 + length])
         if kind == b"IDAT":
             data[len(data) // 2] ^= 0x55
             data[-5] ^= 0x01  # the Adler-32 too
@@ -226,13 +228,18 @@ def _many_shaders(folder: Path, n: int) -> Path:
     return folder
 
 
-@pytest.mark.parametrize("sig,status,word", [(signal.SIGTERM, 143, "terminated"), (signal.SIGINT, 130, "interrupted"),
-                                             (signal.SIGHUP, 129, "hung up")])
+@pytest.mark.parametrize(
+    "sig,status,word", [(signal.SIGTERM, 143, "terminated"), (signal.SIGINT, 130, "interrupted"), (signal.SIGHUP, 129, "hung up")]
+)
 def test_check_shaders_stops_within_a_second_and_reports_what_it_had(tmp_path, sig, status, word):
     tree = _many_shaders(tmp_path / "tree", 400)
-    proc = subprocess.Popen([sys.executable, "-m", "vkclouds", "check-shaders", "--no-cache", "--no-device", "-j", "2",
-                             "--format", "json", str(tree)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            preexec_fn=_default_sigint)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "vkclouds", "check-shaders", "--no-cache", "--no-device", "-j", "2", "--format", "json", str(tree)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=_default_sigint,
+    )
     time.sleep(3.0)
     assert proc.poll() is None, proc.communicate()
     t0 = time.perf_counter()
@@ -307,10 +314,16 @@ def tiny_disk(tmp_path):
 BIG = ["--width", "256", "--height", "256", "--msaa", "1"]
 
 
-@pytest.mark.parametrize("args", [["capture", "-o", "{d}/a.exr", *BIG], ["capture", "-o", "{d}/a.tif", *BIG],
-                                  ["capture", "--aov", "depth,mask", "-o", "{d}/b.exr", *BIG],
-                                  ["capture", "--panorama", "-o", "{d}/p.exr", "--width", "512", "--msaa", "1"],
-                                  ["noise", "-o", "{d}/n.exr", "--size", "64"]])
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["capture", "-o", "{d}/a.exr", *BIG],
+        ["capture", "-o", "{d}/a.tif", *BIG],
+        ["capture", "--aov", "depth,mask", "-o", "{d}/b.exr", *BIG],
+        ["capture", "--panorama", "-o", "{d}/p.exr", "--width", "512", "--msaa", "1"],
+        ["noise", "-o", "{d}/n.exr", "--size", "64"],
+    ],
+)
 def test_a_full_disk_is_one_line_and_leaves_nothing(tiny_disk, args):
     """EXR (stills, render passes, panoramas, noise atlases) and TIFF on a full disk: the usual
     one line, exit 2, no libtiff lines, nothing left."""
@@ -347,12 +360,15 @@ def test_view_without_a_reachable_display_is_one_line():
 
 
 # ---------------------------------------------------------------- the low ones
-@pytest.mark.parametrize("args,contains", [
-    (["--panorama", "--width", "1", "-o", "{d}/p.png"], "--width must be at least 2"),
-    (["--panorama", "-o", "{d}/p_{{face}}.png", "--width", "64"], "{face} names a cube map's six"),
-    (["--cubemap", "-o", "{d}/c_%04d.ktx2", "--width", "16"], "holds a frame number"),
-    (["--cubemap", "-o", "{d}/c_{{face}}_{{frame}}.png", "--width", "16"], "holds a frame number"),
-])
+@pytest.mark.parametrize(
+    "args,contains",
+    [
+        (["--panorama", "--width", "1", "-o", "{d}/p.png"], "--width must be at least 2"),
+        (["--panorama", "-o", "{d}/p_{{face}}.png", "--width", "64"], "{face} names a cube map's six"),
+        (["--cubemap", "-o", "{d}/c_%04d.ktx2", "--width", "16"], "holds a frame number"),
+        (["--cubemap", "-o", "{d}/c_{{face}}_{{frame}}.png", "--width", "16"], "holds a frame number"),
+    ],
+)
 def test_skybox_names_that_cannot_mean_what_they_say(tmp_path, args, contains):
     proc = run_cli("capture", *[a.format(d=tmp_path) for a in args])
     assert_one_line_error(proc, contains=(contains,))
@@ -380,8 +396,12 @@ def test_check_shaders_names_odd_files_on_one_line_and_links_that_lead_nowhere(t
     assert any(ln.endswith("a b#%.frag:2: error: 'x' : undeclared identifier") for ln in lines), lines
     assert "skipped 3 symbolic link(s) that lead nowhere or in a loop" in proc.stderr
     sarif = run_cli("check-shaders", "--no-device", "--format", "sarif", tree, cwd=tmp_path)
-    uris = {loc["physicalLocation"]["artifactLocation"]["uri"] for run in json.loads(sarif.stdout)["runs"] for r in run["results"]
-            for loc in r["locations"]}
+    uris = {
+        loc["physicalLocation"]["artifactLocation"]["uri"]
+        for run in json.loads(sarif.stdout)["runs"]
+        for r in run["results"]
+        for loc in r["locations"]
+    }
     assert "tree/a%20b%23%25.frag" in uris and "tree/new%0Aline.frag" in uris, uris
 
 
@@ -389,8 +409,10 @@ def test_an_error_in_an_included_file_names_the_shader(tmp_path):
     tree = tmp_path / "tree"
     (tree / "include").mkdir(parents=True)
     (tree / "include" / "common.glsl").write_text("float f() { return y; }\n")
-    (tree / "cyc.frag").write_text('#version 450\n#extension GL_GOOGLE_include_directive : require\n#include "common.glsl"\n'
-                                   "layout(location = 0) out vec4 c;\nvoid main() { c = vec4(f()); }\n")
+    (tree / "cyc.frag").write_text(
+        '#version 450\n#extension GL_GOOGLE_include_directive : require\n#include "common.glsl"\n'
+        "layout(location = 0) out vec4 c;\nvoid main() { c = vec4(f()); }\n"
+    )
     proc = run_cli("check-shaders", "--no-device", tree)
     assert proc.returncode == 1
     assert "common.glsl:1: error: 'y' : undeclared identifier (in a file included from cyc.frag)" in proc.stdout, proc.stdout
@@ -424,12 +446,12 @@ def test_a_cube_map_is_six_faces_or_none(tiny_disk):
     assert list(tiny_disk.iterdir()) == []
 
 
-def test_sigterm_during_a_cube_map_leaves_no_faces(tmp_path):
+def test_sigterm_during_a_cube_map_leaves_no_faces(tmp_path, monkeypatch):
     """(the faces are written one by one: a SIGTERM between two leaves none of them)"""
-    import vkclouds.writers as w
+    from vkclouds import jobs as capture
 
     written = []
-    real = w.write_image
+    real = capture.write_image
 
     def slow(path, img):
         real(path, img)
@@ -437,22 +459,22 @@ def test_sigterm_during_a_cube_map_leaves_no_faces(tmp_path):
         if len(written) == 3:
             raise KeyboardInterrupt  # what SIGTERM/Ctrl-C become in the CLI
 
-    from vkclouds import capture
-
     faces = [(name, np.zeros((4, 4, 3), np.uint8)) for name in capture.CUBE_NAMES]
-    w.write_image = slow
-    try:
-        with pytest.raises(KeyboardInterrupt):
-            capture.write_cube(str(tmp_path / "sky_{face}.png"), faces)
-    finally:
-        w.write_image = real
+    monkeypatch.setattr(capture, "write_image", slow)  # the job's own name for it
+    with pytest.raises(KeyboardInterrupt):
+        capture.write_cube(str(tmp_path / "sky_{face}.png"), faces)
     assert [p.name for p in tmp_path.iterdir() if p.name != "cache"] == []
     assert capture.write_cube(str(tmp_path / "sky_{face}.png"), faces) and len(list(tmp_path.glob("sky_*.png"))) == 6
 
 
 # ---------------------------------------------------------------- memory, estimated up front
-@pytest.mark.parametrize("args,what", [(["--panorama", "--width", "16384"], "a 16384x8192 panorama needs about"),
-                                       (["--cubemap", "--width", "16384"], "a cube map of 6 faces of 16384x16384 needs about")])
+@pytest.mark.parametrize(
+    "args,what",
+    [
+        (["--panorama", "--width", "16384"], "a 16384x8192 panorama needs about"),
+        (["--cubemap", "--width", "16384"], "a cube map of 6 faces of 16384x16384 needs about"),
+    ],
+)
 def test_a_skybox_the_host_cannot_hold_is_refused_with_the_figure(tmp_path, args, what):
     from vkclouds import hostmem
 
@@ -482,9 +504,17 @@ def test_the_estimates_follow_the_measured_peaks():
 
 
 # ---------------------------------------------------------------- the Python API's errors, as the probe tried them
-@pytest.mark.parametrize("kwargs,contains", [({"camera": "abc"}, "camera must be three numbers"), ({"yaw": "x"}, "yaw must be a number"),
-                                             ({"preset": 123}, "preset must be"), ({"overrides": {5: 1}}, "a key is a parameter's name"),
-                                             ({"gpu": 5}, "gpu must be"), ({"width": 32.5}, "width must be an integer")])
+@pytest.mark.parametrize(
+    "kwargs,contains",
+    [
+        ({"camera": "abc"}, "camera must be three numbers"),
+        ({"yaw": "x"}, "yaw must be a number"),
+        ({"preset": 123}, "preset must be"),
+        ({"overrides": {5: 1}}, "a key is a parameter's name"),
+        ({"gpu": 5}, "gpu must be"),
+        ({"width": 32.5}, "width must be an integer"),
+    ],
+)
 def test_the_apis_wrong_types_are_its_own_errors(kwargs, contains):
     import vkclouds
     from vkclouds.errors import ConfigError
@@ -497,19 +527,27 @@ def test_numpy_numbers_are_numbers(ctx):
     from vkclouds.api import Renderer
 
     with Renderer(ctx=ctx, width=np.int64(16), height=np.int32(9), msaa=np.int8(1)) as r:
-        img = r.render(time=np.float32(1.5), camera=np.array([0.0, 20.0, 0.0]), yaw=np.float64(10), pitch=np.int16(-20),
-                       overrides={"clouds.displacement": np.float32(8)})
+        img = r.render(
+            time=np.float32(1.5),
+            camera=np.array([0.0, 20.0, 0.0]),
+            yaw=np.float64(10),
+            pitch=np.int16(-20),
+            overrides={"clouds.displacement": np.float32(8)},
+        )
     assert img.shape == (9, 16, 4)
 
 
 def test_the_include_cycle_hint_only_where_there_are_includes(tmp_path, monkeypatch):
-    from vkclouds import shadertools
-    from vkclouds.shadertools import ToolRun
+    from vkclouds.shadercheck import tools as shadertools
+    from vkclouds.shadercheck.tools import ToolRun
 
     src = tmp_path / "big.frag"
     src.write_text("#version 450\nvoid main() {}\n")
-    monkeypatch.setattr(shadertools, "run_tool", lambda cmd, timeout_s=60: ToolRun(-1, "", "glslangValidator did not finish within 60 s "
-                                                                                     "(an #include cycle without include guards?)"))
+    monkeypatch.setattr(
+        shadertools,
+        "run_tool",
+        lambda cmd, timeout_s=60: ToolRun(-1, "", "glslangValidator did not finish within 60 s (an #include cycle without include guards?)"),
+    )
     (d,) = shadertools.compile_glsl(src, tmp_path / "o.spv")
     assert d.message == "glslangValidator did not finish within 60 s"
     src.write_text('#version 450\n#include "a.glsl"\nvoid main() {}\n')
@@ -518,7 +556,7 @@ def test_the_include_cycle_hint_only_where_there_are_includes(tmp_path, monkeypa
 
 
 def test_the_check_shaders_cache_leaves_no_temp_file_on_a_full_disk(tiny_disk, tmp_path):
-    from vkclouds import checkshaders
+    from vkclouds.shadercheck import check as checkshaders
 
     filler = tiny_disk / "filler"
     with open(filler, "wb", buffering=0) as f:  # fill the disk

@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 from conftest import ROOT, assert_one_line_error, lavapipe_only, run_cli
 
-from vkclouds.capture import Scene
 from vkclouds.config import Config, apply_overrides
 from vkclouds.gpu import live_objects
 from vkclouds.gpu.commands import PipelineStatistics
+from vkclouds.renderer.scene import Scene
 
 W, H = 320, 180
 SMALL = [f"render.width={W}", f"render.height={H}", "render.msaa=1"]
@@ -197,8 +197,25 @@ def test_scene_close_frees_everything(ctx):
 
 def test_capture_cli_writes_the_png(tmp_path):
     out = tmp_path / "c.png"
-    proc = run_cli("capture", "-o", out, "--width", "160", "--height", "90", "--time", "2", "--camera", "0,12,0", "--look-at", "0,4,-40",
-                   "--set", "clouds.displacement=12", "--msaa", "4")
+    proc = run_cli(
+        "capture",
+        "-o",
+        out,
+        "--width",
+        "160",
+        "--height",
+        "90",
+        "--time",
+        "2",
+        "--camera",
+        "0,12,0",
+        "--look-at",
+        "0,4,-40",
+        "--set",
+        "clouds.displacement=12",
+        "--msaa",
+        "4",
+    )
     assert proc.returncode == 0, proc.stderr
     from PIL import Image
 
@@ -207,16 +224,19 @@ def test_capture_cli_writes_the_png(tmp_path):
     assert not list(tmp_path.glob(".*tmp"))
 
 
-@pytest.mark.parametrize("args,contains", [
-    (["--width", "0"], ["argument --width: must be an integer from 1 to"]),
-    (["--set", "render.height=20000"], ["render.height must be an integer from 1 to", "maxImageDimension2D"]),
-    (["--camera", "1,2"], ["--camera must be three comma-separated finite numbers"]),
-    (["--camera", "a,b,c"], ["--camera must be three comma-separated finite numbers"]),
-    (["--set", "clouds.displacment=3"], ["unknown key 'clouds.displacment'", "did you mean clouds.displacement"]),
-    (["--set", "clouds.radius=1"], ["clouds.radius must be a number from 10 to 400"]),
-    (["--set", "clouds.far_radius=20"], ["clouds.far_radius must be a number from 32 (clouds.radius) to 1e+05"]),
-    (["--yaw", "10", "--look-at", "0,0,-1"], ["either --look-at or --yaw/--pitch"]),
-])
+@pytest.mark.parametrize(
+    "args,contains",
+    [
+        (["--width", "0"], ["argument --width: must be an integer from 1 to"]),
+        (["--set", "render.height=20000"], ["render.height must be an integer from 1 to", "maxImageDimension2D"]),
+        (["--camera", "1,2"], ["--camera must be three comma-separated finite numbers"]),
+        (["--camera", "a,b,c"], ["--camera must be three comma-separated finite numbers"]),
+        (["--set", "clouds.displacment=3"], ["unknown key 'clouds.displacment'", "did you mean clouds.displacement"]),
+        (["--set", "clouds.radius=1"], ["clouds.radius must be a number from 10 to 400"]),
+        (["--set", "clouds.far_radius=20"], ["clouds.far_radius must be a number from 32 (clouds.radius) to 1e+05"]),
+        (["--yaw", "10", "--look-at", "0,0,-1"], ["either --look-at or --yaw/--pitch"]),
+    ],
+)
 def test_capture_bad_input(tmp_path, args, contains):
     out = tmp_path / "c.png"
     assert_one_line_error(run_cli("capture", "-o", out, *args), 2, contains)
@@ -235,8 +255,22 @@ def test_capture_unwritable_path(tmp_path):
 def test_bench_render_json_is_consistent(ctx):
     import json
 
-    proc = run_cli("bench", "render", "--sizes", "160x90", "--msaa", "1,4", "--cameras", "default,worst,high,level", "--frames", "2",
-                   "--warmup", "1", "--no-command", "--json")
+    proc = run_cli(
+        "bench",
+        "render",
+        "--sizes",
+        "160x90",
+        "--msaa",
+        "1,4",
+        "--cameras",
+        "default,worst,high,level",
+        "--frames",
+        "2",
+        "--warmup",
+        "1",
+        "--no-command",
+        "--json",
+    )
     assert proc.returncode == 0, proc.stderr
     r = json.loads(proc.stdout)
     assert r["device"].startswith(ctx.device_name) and len(r["entries"]) == 8
@@ -291,12 +325,15 @@ def test_capture_animations(tmp_path):
     assert not list(tmp_path.glob(".*tmp*"))
 
 
-@pytest.mark.parametrize("args,contains", [
-    (["-o", "a.bmp", "--frames", "2"], ["cannot write an animation to", ".gif"]),
-    (["-o", "a.gif", "--frames", "0"], ["--frames: must be an integer from 1 to 100000"]),
-    (["-o", "a.gif", "--frames", "2", "--fps", "0"], ["--fps: must be a number above 0"]),
-    (["-o", "a.gif", "--duration", "1e5", "--fps", "240"], ["1 to 100000 frames"]),
-])
+@pytest.mark.parametrize(
+    "args,contains",
+    [
+        (["-o", "a.bmp", "--frames", "2"], ["cannot write an animation to", ".gif"]),
+        (["-o", "a.gif", "--frames", "0"], ["--frames: must be an integer from 1 to 100000"]),
+        (["-o", "a.gif", "--frames", "2", "--fps", "0"], ["--fps: must be a number above 0"]),
+        (["-o", "a.gif", "--duration", "1e5", "--fps", "240"], ["1 to 100000 frames"]),
+    ],
+)
 def test_capture_animation_bad_input(tmp_path, args, contains):
     args = [str(tmp_path / a) if a.startswith("a.") else a for a in args]
     assert_one_line_error(run_cli("capture", *args, "--width", "32", "--height", "18"), 2, contains)

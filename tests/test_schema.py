@@ -71,11 +71,15 @@ def test_set_and_presets_parse_the_same_way(tmp_path):
     from vkclouds.presets import load_preset
 
     preset = tmp_path / "p.toml"
-    preset.write_text("[clouds]\nlayers = [{tiling = 1.0, weight = 1.0}, {tiling = 3.0, weight = 0.4}]\nscroll = [0.0, 0.02, 0.0]\n"
-                      "[noise]\ncells = [4, 8]\n[camera]\nlook_at = 'none'\nyaw = 30.0\n[render]\nmsaa = 1\n")
+    preset.write_text(
+        "[clouds]\nlayers = [{tiling = 1.0, weight = 1.0}, {tiling = 3.0, weight = 0.4}]\nscroll = [0.0, 0.02, 0.0]\n"
+        "[noise]\ncells = [4, 8]\n[camera]\nlook_at = 'none'\nyaw = 30.0\n[render]\nmsaa = 1\n"
+    )
     a = load_preset(str(preset))
-    b = apply_overrides(load_preset("default"), ["clouds.layers=1:1,3:0.4", "clouds.scroll=0,0.02,0", "noise.cells=4,8",
-                                                 "camera.look_at=none", "camera.yaw=30", "render.msaa=1"])
+    b = apply_overrides(
+        load_preset("default"),
+        ["clouds.layers=1:1,3:0.4", "clouds.scroll=0,0.02,0", "noise.cells=4,8", "camera.look_at=none", "camera.yaw=30", "render.msaa=1"],
+    )
     for sec in ("clouds", "noise", "camera", "render"):
         assert getattr(a, sec) == getattr(b, sec), sec
 
@@ -83,7 +87,7 @@ def test_set_and_presets_parse_the_same_way(tmp_path):
 def test_one_noise_format_rule():
     """The CLI, presets and the renderer give the same stored format for the same cells."""
     from vkclouds.cli import build_parser, noise_params_from_args
-    from vkclouds.noise.params import NoiseParams, default_format
+    from vkclouds.worley.params import NoiseParams, default_format
 
     for cells, want in (("8", "r16f"), ("4,8", "rgba16f")):
         args = build_parser().parse_args(["noise", "-o", "n.npy", "--cells", cells])
@@ -113,3 +117,24 @@ def test_schema_rows_name_their_uniform_members():
     for row in schema_rows():
         if row["uniform"]:
             assert row["uniform"].split("[")[0] in members, row
+
+
+def test_a_removed_key_says_why(tmp_path):
+    """clouds.chunk never changed the picture and is gone: --set, a preset and the API say so
+    in one line rather than suggesting a near name."""
+    from vkclouds.config import Config, apply_overrides, set_value
+    from vkclouds.errors import ConfigError
+    from vkclouds.presets import load_preset
+
+    preset = tmp_path / "old.toml"
+    preset.write_text("[clouds]\nchunk = 8\n")
+    for attempt in (
+        lambda: apply_overrides(Config(), ["clouds.chunk=4"]),
+        lambda: set_value(Config(), "clouds.chunk", 4, text=False),
+        lambda: load_preset(str(preset)),
+    ):
+        with pytest.raises(ConfigError, match="'clouds.chunk' was removed: it never changed the picture") as e:
+            attempt()
+        assert "\n" not in str(e.value) and "did you mean" not in str(e.value)
+    with pytest.raises(ConfigError, match="did you mean clouds.displacement"):
+        apply_overrides(Config(), ["clouds.displacment=4"])

@@ -9,16 +9,23 @@ import dataclasses
 import numpy as np
 import pytest
 
-from vkclouds.capture import Scene
 from vkclouds.config import Config, WorldObject, apply_overrides
+from vkclouds.renderer.scene import Scene
 from vkclouds.scene.camera import Camera
 from vkclouds.scene.plane import build_ring, level_count, level_origins, morph_band, plane_half, ring_variant
 
 W, H = 640, 360
 SIZE = [f"render.width={W}", f"render.height={H}", "render.msaa=1"]
 # red clouds, no fog, no rim fade, no background: a cloud pixel is red, anything else is sky
-MASK = ["light.albedo=1,0,0", "fog.start=20000", "fog.end=30000", "clouds.fade_start=1", "clouds.fade_end=1",
-        "light.sun_azimuth=180", "background.enabled=false"]
+MASK = [
+    "light.albedo=1,0,0",
+    "fog.start=20000",
+    "fog.end=30000",
+    "clouds.fade_start=1",
+    "clouds.fade_end=1",
+    "light.sun_azimuth=180",
+    "background.enabled=false",
+]
 
 
 def cfg(*sets):
@@ -120,8 +127,7 @@ def test_no_cracks_looking_straight_down(scene, height):
     assert scene.last_frame.rings  # rings in view, not only the 1 m plane
 
 
-@pytest.mark.parametrize("cam", [view(0, -50, 0, 0, 10), view(0, -50, 0, 40, 0), view(0, -50, 0, 0, -30)],
-                         ids=["up", "level", "down"])
+@pytest.mark.parametrize("cam", [view(0, -50, 0, 0, 10), view(0, -50, 0, 40, 0), view(0, -50, 0, 0, -30)], ids=["up", "level", "down"])
 def test_from_below_the_layer_the_underside_is_a_ceiling(scene, cam):
     """From 50 m below, the sea is a cloud ceiling above the horizon, darker than from above
     (lit from beneath), and looking down there is nothing but haze."""
@@ -152,6 +158,7 @@ def forward_far(cam):
 def test_no_popping_when_a_level_resnaps(scene, boundary):
     """Crossing ``boundary`` (where level log2(boundary) - 1 and all inside it re-snap) changes
     the picture no more than any other equal move nearby."""
+
     def at(x):
         return scene.render(cfg(*view(x, 13, 0, 90, -14))).astype(float)
 
@@ -217,7 +224,7 @@ def test_a_pillar_250_m_away_stands_in_visible_cloud(ctx):
 
 # ---------------------------------------------------------------- the far sea's cheaper fragments
 def test_the_faces_no_ray_meets_first_are_culled_only_outside_the_layer():
-    from vkclouds.render.clouds import sea_faces
+    from vkclouds.renderer.clouds import sea_faces
 
     # the top side is the back face of the pipelines' winding; mirrored axes swap it
     assert sea_faces(13.0, 0.0, 9.6, False) == "VK_CULL_MODE_FRONT_BIT"
@@ -230,8 +237,9 @@ def test_the_faces_no_ray_meets_first_are_culled_only_outside_the_layer():
     assert sea_faces(110.0, 100.0, 9.6, False) == "VK_CULL_MODE_FRONT_BIT"
 
 
-@pytest.mark.parametrize("cam", [None, view(0, 80, 0, 0, -35), view(0, -50, 0, 40, 10), view(0, 3, 0, 30, 0)],
-                         ids=["default", "high", "below", "inside"])
+@pytest.mark.parametrize(
+    "cam", [None, view(0, 80, 0, 0, -35), view(0, -50, 0, 40, 10), view(0, 3, 0, 30, 0)], ids=["default", "high", "below", "inside"]
+)
 def test_culling_the_hidden_faces_keeps_the_picture(ctx, cam):
     """With the faces culled that no ray from the camera meets first, the picture is the
     unculled one but for single pixels where the displacement along the normal folds the
@@ -264,7 +272,7 @@ def test_each_rings_blocks_are_drawn_nearest_the_camera_first():
         centre = np.floor((ring.block_lo[v] + h) / 8.0) * 8.0 + 4.0 - h
         square = np.max(np.abs(centre), axis=1)
         assert (np.diff(square) >= 0).all()  # never back to an inner square of blocks
-        cells = ring.indices[ring.block_first[v][0]:ring.block_first[v][0] + ring.block_count[v][0]].reshape(-1, 6)[:, 0]
+        cells = ring.indices[ring.block_first[v][0] : ring.block_first[v][0] + ring.block_count[v][0]].reshape(-1, 6)[:, 0]
         lat = ring.lattice[cells] + 0.5
         r = np.max(np.abs(lat), axis=1)
         assert (np.diff(r) >= 0).all()  # within a block too
@@ -275,8 +283,8 @@ def test_the_noise_planes_are_the_volume_at_the_sea(ctx):
     the plane height and the frame's time for noise layer k (so a bilinear sample of it is the
     volume's there), layer 4 the coverage field's fixed plane; the height planes hold their
     first channel."""
-    from vkclouds.noise.volume import sea_texels
-    from vkclouds.render.clouds import SEA_SLICES
+    from vkclouds.scene.contracts import SEA_SLICES
+    from vkclouds.worley.volume import sea_texels
 
     c = cfg("render.time=7.3", "clouds.height=2.5")
     s = Scene.open(ctx, c)
@@ -288,7 +296,7 @@ def test_the_noise_planes_are_the_volume_at_the_sea(ctx):
     finally:
         s.close()
     n = tex.shape[1]
-    assert got.shape == (SEA_SLICES, n, n, 4) and heights.shape == (SEA_SLICES, n, n, 1)
+    assert got.shape == (SEA_SLICES.value, n, n, 4) and heights.shape == (SEA_SLICES.value, n, n, 1)
 
     def plane(along):
         v = along * n - 0.5
@@ -301,5 +309,3 @@ def test_the_noise_planes_are_the_volume_at_the_sea(ctx):
         assert np.abs(got[k] - want).max() < 2e-3, k  # half-float storage
         assert np.abs(heights[k, ..., 0] - want[..., 0]).max() < 2e-3, k
     assert np.abs(got[4] - plane(0.37)).max() < 2e-3  # the coverage field (COVERAGE_PLANE)
-
-

@@ -17,8 +17,11 @@ def _tree(tmp_path):
 
 
 def _check(glsl, spirv):
-    return subprocess.run([sys.executable, str(ROOT / "tools" / "compile_shaders.py"), "--check", "--glsl", str(glsl), "--spirv", str(spirv)],
-                          capture_output=True, text=True)
+    return subprocess.run(
+        [sys.executable, str(ROOT / "tools" / "compile_shaders.py"), "--check", "--glsl", str(glsl), "--spirv", str(spirv)],
+        capture_output=True,
+        text=True,
+    )
 
 
 def test_committed_spirv_is_in_sync():
@@ -44,8 +47,9 @@ def test_compile_is_deterministic_and_writes_every_module(tmp_path):
     glsl, _ = _tree(tmp_path)
     out1, out2 = tmp_path / "a", tmp_path / "b"
     for out in (out1, out2):
-        proc = subprocess.run([sys.executable, str(ROOT / "tools" / "compile_shaders.py"), "--glsl", str(glsl), "--spirv", str(out)],
-                              capture_output=True, text=True)
+        proc = subprocess.run(
+            [sys.executable, str(ROOT / "tools" / "compile_shaders.py"), "--glsl", str(glsl), "--spirv", str(out)], capture_output=True, text=True
+        )
         assert proc.returncode == 0, proc.stderr
     names = sorted(p.name for p in out1.glob("*.spv"))
     assert names == sorted(f"{p.name}.spv" for p in glsl.iterdir() if p.is_file())
@@ -87,8 +91,10 @@ def test_syntax_error_reported_with_file_and_line(tmp_path):
 
 def test_missing_include_is_an_error_at_the_include_line(tmp_path):
     src = tmp_path / "inc.frag"
-    src.write_text('#version 450\n#extension GL_GOOGLE_include_directive : require\n#include "nope.glsl"\n'
-                   "layout(location = 0) out vec4 c;\nvoid main() { c = vec4(1.0); }\n")
+    src.write_text(
+        '#version 450\n#extension GL_GOOGLE_include_directive : require\n#include "nope.glsl"\n'
+        "layout(location = 0) out vec4 c;\nvoid main() { c = vec4(1.0); }\n"
+    )
     proc = run_cli("check-shaders", src)
     assert proc.returncode == 1
     assert any(ln.startswith(f"{src}:3: error: ") and "nope.glsl" in ln for ln in proc.stdout.splitlines()), proc.stdout
@@ -98,8 +104,10 @@ def test_include_dirs_and_defines(tmp_path):
     (tmp_path / "lib").mkdir()
     (tmp_path / "lib" / "k.glsl").write_text("const float K = 2.0;\n")
     src = tmp_path / "d.frag"
-    src.write_text('#version 450\n#extension GL_GOOGLE_include_directive : require\n#include "k.glsl"\n'
-                   "layout(location = 0) out vec4 c;\nvoid main() { c = vec4(K * SCALE); }\n")
+    src.write_text(
+        '#version 450\n#extension GL_GOOGLE_include_directive : require\n#include "k.glsl"\n'
+        "layout(location = 0) out vec4 c;\nvoid main() { c = vec4(K * SCALE); }\n"
+    )
     assert run_cli("check-shaders", src).returncode == 1  # neither include dir nor macro
     proc = run_cli("check-shaders", "-I", tmp_path / "lib", "-D", "SCALE=0.5", src)
     assert proc.returncode == 0, proc.stdout
@@ -109,9 +117,11 @@ def test_driver_rejects_what_compiles(tmp_path):
     """A compute shader using more shared memory than the device has passes glslang and
     spirv-val, but creating its module/pipeline with validation on reports it."""
     src = tmp_path / "huge.comp"
-    src.write_text("#version 450\nlayout(local_size_x = 64) in;\nshared float big[1048576];\n"
-                   "layout(set = 0, binding = 0) buffer B { float v[]; } b;\n"
-                   "void main() { big[gl_LocalInvocationID.x] = 1.0; barrier(); b.v[gl_GlobalInvocationID.x] = big[0]; }\n")
+    src.write_text(
+        "#version 450\nlayout(local_size_x = 64) in;\nshared float big[1048576];\n"
+        "layout(set = 0, binding = 0) buffer B { float v[]; } b;\n"
+        "void main() { big[gl_LocalInvocationID.x] = 1.0; barrier(); b.v[gl_GlobalInvocationID.x] = big[0]; }\n"
+    )
     proc = run_cli("check-shaders", "--json", src)
     data = json.loads(proc.stdout)
     assert proc.returncode == 1, proc.stdout

@@ -31,8 +31,12 @@ def _border_mismatch(faces) -> float:
     k = (np.arange(SIZE) + 0.5) / SIZE
     for i, (_, r, u, f) in enumerate(CUBE_FACES):
         r, u, f = (np.asarray(v, float) for v in (r, u, f))
-        for s, t, s_out, t_out in ((np.zeros(SIZE) + 0.5 / SIZE, k, -0.5 / SIZE, k), (np.ones(SIZE) - 0.5 / SIZE, k, 1 + 0.5 / SIZE, k),
-                                   (k, np.zeros(SIZE) + 0.5 / SIZE, k, -0.5 / SIZE), (k, np.ones(SIZE) - 0.5 / SIZE, k, 1 + 0.5 / SIZE)):
+        for s, t, s_out, t_out in (
+            (np.zeros(SIZE) + 0.5 / SIZE, k, -0.5 / SIZE, k),
+            (np.ones(SIZE) - 0.5 / SIZE, k, 1 + 0.5 / SIZE, k),
+            (k, np.zeros(SIZE) + 0.5 / SIZE, k, -0.5 / SIZE),
+            (k, np.ones(SIZE) - 0.5 / SIZE, k, 1 + 0.5 / SIZE),
+        ):
             so = np.broadcast_to(s_out, k.shape)
             to = np.broadcast_to(t_out, k.shape)
             d = f + (2 * so[:, None] - 1) * r - (2 * to[:, None] - 1) * u
@@ -76,8 +80,12 @@ def test_panorama_wraps_and_matches_a_direct_capture(tmp_path):
     wrap = np.abs(pano[:, 0] - pano[:, -1]).mean()
     assert wrap < 4.0 and wrap * 4 < np.abs(pano[:, 0] - pano[:, 256]).mean()
     # the view straight down -z at 90 degrees, rendered directly, against the panorama's middle
-    assert run_cli("capture", "-o", direct_path, "--width", 128, "--height", 128, "--msaa", "1", "--time", "2", "--yaw", "0",
-                   "--pitch", "0", "--fov", "90").returncode == 0
+    assert (
+        run_cli(
+            "capture", "-o", direct_path, "--width", 128, "--height", 128, "--msaa", "1", "--time", "2", "--yaw", "0", "--pitch", "0", "--fov", "90"
+        ).returncode
+        == 0
+    )
     direct = np.asarray(Image.open(direct_path)).astype(int)
     ys, xs = np.mgrid[96:160, 224:288]  # panorama pixels within +-22 degrees of the view axis
     lon = ((xs + 0.5) / 512 * 2 - 1) * np.pi
@@ -89,17 +97,20 @@ def test_panorama_wraps_and_matches_a_direct_capture(tmp_path):
     assert diff < 6.0, diff
 
 
-@pytest.mark.parametrize("args,contains", [
-    (["--cubemap", "--panorama", "-o", "s.png"], "either --cubemap or --panorama"),
-    (["--cubemap", "-o", "s.png"], "--cubemap writes a .ktx2 cube map or six images"),
-    (["--cubemap", "-o", "s_{face}.bmp"], "'.bmp' is not a format"),
-    (["--panorama", "-o", "s.ktx2"], "'.ktx2' is not a format"),
-    (["--cubemap", "-o", "s.ktx2", "--frames", "3"], "put the frame number in the name, like sky_{face}_%04d.png or sky_%04d.ktx2"),
-    (["--cubemap", "-o", "s_{face}.png", "--frames", "3"], "put the frame number in the name"),
-    (["--cubemap", "-o", "s_{face}_%d_%d.png", "--frames", "3"], "it must hold one %d"),
-    (["--cubemap", "-o", "s_%04d.ktx2", "--frames", "0"], "must be an integer from 1 to 100000"),
-    (["--panorama", "-o", "s.png", "--frames", "3"], "cannot write an animation"),
-])
+@pytest.mark.parametrize(
+    "args,contains",
+    [
+        (["--cubemap", "--panorama", "-o", "s.png"], "either --cubemap or --panorama"),
+        (["--cubemap", "-o", "s.png"], "--cubemap writes a .ktx2 cube map or six images"),
+        (["--cubemap", "-o", "s_{face}.bmp"], "'.bmp' is not a format"),
+        (["--panorama", "-o", "s.ktx2"], "'.ktx2' is not a format"),
+        (["--cubemap", "-o", "s.ktx2", "--frames", "3"], "put the frame number in the name, like sky_{face}_%04d.png or sky_%04d.ktx2"),
+        (["--cubemap", "-o", "s_{face}.png", "--frames", "3"], "put the frame number in the name"),
+        (["--cubemap", "-o", "s_{face}_%d_%d.png", "--frames", "3"], "it must hold one %d"),
+        (["--cubemap", "-o", "s_%04d.ktx2", "--frames", "0"], "must be an integer from 1 to 100000"),
+        (["--panorama", "-o", "s.png", "--frames", "3"], "cannot write an animation"),
+    ],
+)
 def test_skybox_bad_input(tmp_path, args, contains):
     args = [str(tmp_path / a) if a.startswith("s") and "." in a else a for a in args]
     assert_one_line_error(run_cli("capture", *args, "--width", "32", "--msaa", "1"), 2, [contains])
@@ -122,8 +133,9 @@ def test_animated_cube_map(tmp_path, faces):
     Frame i is the still cube map at t = render.time + i / fps, and the clouds move."""
     from PIL import Image
 
-    proc = run_cli("capture", "--cubemap", "-o", tmp_path / "s_{face}_%02d.png", "--width", SIZE, "--msaa", "1",
-                   "--time", "2", "--frames", "3", "--fps", "2")
+    proc = run_cli(
+        "capture", "--cubemap", "-o", tmp_path / "s_{face}_%02d.png", "--width", SIZE, "--msaa", "1", "--time", "2", "--frames", "3", "--fps", "2"
+    )
     assert proc.returncode == 0 and "3 cube maps of 6 faces" in proc.stdout, proc.stderr
     names = sorted(p.name for p in tmp_path.iterdir() if p.suffix == ".png")
     assert names == sorted(f"s_{n}_{i:02d}.png" for n, *_ in CUBE_FACES for i in range(3))
@@ -132,8 +144,9 @@ def test_animated_cube_map(tmp_path, faces):
         assert np.array_equal(a, b)  # frame 0 is the still at t = 2
     last = [np.asarray(Image.open(tmp_path / f"s_{n}_02.png")).astype(int) for n, *_ in CUBE_FACES]
     assert np.mean([np.abs(a - b).mean() for a, b in zip(first, last, strict=True)]) > 0.2  # t = 3: moved
-    proc = run_cli("capture", "--cubemap", "-o", tmp_path / "k_{frame}.ktx2", "--width", SIZE, "--msaa", "1",
-                   "--time", "2", "--frames", "2", "--fps", "2")
+    proc = run_cli(
+        "capture", "--cubemap", "-o", tmp_path / "k_{frame}.ktx2", "--width", SIZE, "--msaa", "1", "--time", "2", "--frames", "2", "--fps", "2"
+    )
     assert proc.returncode == 0, proc.stderr
     for i in range(2):
         raw = (tmp_path / f"k_{i}.ktx2").read_bytes()

@@ -23,8 +23,12 @@ CAMERA = re.compile(r"camera (-?[\d.]+),(-?[\d.]+),(-?[\d.]+) yaw (-?[\d.]+) pit
 def display():
     """A private Xvfb on a free display number (-displayfd writes it once the server is ready)."""
     r, w = os.pipe()
-    proc = subprocess.Popen(["Xvfb", "-displayfd", str(w), "-screen", "0", "1280x800x24", "-nolisten", "tcp"],
-                            pass_fds=(w,), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        ["Xvfb", "-displayfd", str(w), "-screen", "0", "1280x800x24", "-nolisten", "tcp"],
+        pass_fds=(w,),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     os.close(w)
     buf = b""
     deadline = time.time() + 20
@@ -45,14 +49,16 @@ def display():
 
 
 def xdo(display, *args, check=True):
-    return subprocess.run(["xdotool", *map(str, args)], env={**os.environ, "DISPLAY": display}, capture_output=True, text=True,
-                          check=check, timeout=30)
+    return subprocess.run(
+        ["xdotool", *map(str, args)], env={**os.environ, "DISPLAY": display}, capture_output=True, text=True, check=check, timeout=30
+    )
 
 
 def start_viewer(display, *args):
     env = {**os.environ, "DISPLAY": display}
-    return subprocess.Popen([sys.executable, "-m", "vkclouds", "view", *map(str, args)], env=env, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+    return subprocess.Popen(
+        [sys.executable, "-m", "vkclouds", "view", *map(str, args)], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
 
 
 TITLE = re.compile(r"fps, .* (\d+)x(\d+), camera (-?[\d.]+),(-?[\d.]+),(-?[\d.]+) yaw (-?[\d.]+) pitch (-?[\d.]+)")
@@ -93,8 +99,9 @@ def wait_title(display, wid, what: str, pred, proc=None):
 
 def window_id(display, proc, timeout=30.0):
     # this viewer's window (by process id), never a window some earlier test left
-    out = wait_until("the viewer window", lambda: xdo(display, "search", "--pid", proc.pid, "--name", "^vkclouds",
-                                                      check=False).stdout.split(), timeout, proc)
+    out = wait_until(
+        "the viewer window", lambda: xdo(display, "search", "--pid", proc.pid, "--name", "^vkclouds", check=False).stdout.split(), timeout, proc
+    )
     wid = out[0]
     wait_title(display, wid, "the first frames", lambda *v: True, proc)  # it presents frames
     return wid
@@ -160,10 +167,11 @@ def load(path):
 
 def test_screenshot_matches_capture(display, tmp_path):
     shot, cap = tmp_path / "view.png", tmp_path / "cap.png"
-    proc = start_viewer(display, "--frames", "5", "--paused", "--time", "3", "--width", "320", "--height", "180", "--screenshot", shot,
-                        "--stats")
+    proc = start_viewer(display, "--frames", "5", "--paused", "--time", "3", "--width", "320", "--height", "180", "--screenshot", shot, "--stats")
     m, out, _ = finish(proc)
-    assert re.search(r"median frame [\d.]+ ms = [\d.]+ fps over 3 frames \(wait [\d.]+ ms, acquire .*, cpu [\d.]+ ms\)", out), out  # the first two left out
+    assert re.search(r"median frame [\d.]+ ms = [\d.]+ fps over 3 frames \(wait [\d.]+ ms, acquire .*, cpu [\d.]+ ms\)", out), (
+        out
+    )  # the first two left out
     assert int(m[7]) == 5 and (int(m[8]), int(m[9])) == (320, 180) and "1x MSAA" in out  # MSAA 1 by default on lavapipe
     proc = run_cli("capture", "-o", cap, "--time", "3", "--width", "320", "--height", "180", "--msaa", "1")
     assert proc.returncode == 0, proc.stderr
@@ -193,8 +201,25 @@ def test_keys_move_and_turn_the_camera(display, tmp_path):
     assert yaw > 5.0 and abs(pitch + 12.53) < 0.5, out  # dragging right turns right
     # and the screenshot is the capture from the reported camera
     cap = tmp_path / "cap.png"
-    proc = run_cli("capture", "-o", cap, "--width", "320", "--height", "180", "--msaa", "1", "--time", m[6],
-                   "--camera", f"{x},{y},{z}", "--yaw", yaw, "--pitch", pitch)
+    proc = run_cli(
+        "capture",
+        "-o",
+        cap,
+        "--width",
+        "320",
+        "--height",
+        "180",
+        "--msaa",
+        "1",
+        "--time",
+        m[6],
+        "--camera",
+        f"{x},{y},{z}",
+        "--yaw",
+        yaw,
+        "--pitch",
+        pitch,
+    )
     assert proc.returncode == 0, proc.stderr
     assert np.abs(load(shot) - load(cap)).mean() < 1.5
     start = tmp_path / "start.png"
@@ -225,8 +250,14 @@ def test_tuning_keys_wireframe_screenshot_and_reload(display, tmp_path):
     spirv = tmp_path / "spirv"
     shutil.copytree(os.path.join(os.path.dirname(__file__), "..", "spirv"), spirv)
     env = {**os.environ, "DISPLAY": display, "VKCLOUDS_SPIRV_DIR": str(spirv)}
-    proc = subprocess.Popen([sys.executable, "-m", "vkclouds", "view", "--width", "320", "--height", "180"], env=env, cwd=tmp_path,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "vkclouds", "view", "--width", "320", "--height", "180"],
+        env=env,
+        cwd=tmp_path,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     output = Output(proc)
     wid = window_id(display, proc)
     pointer_into(display, wid, 100, 100, proc)

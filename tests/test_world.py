@@ -8,20 +8,29 @@ import numpy as np
 import pytest
 from conftest import assert_one_line_error, run_cli
 
-from vkclouds.capture import Scene
+from vkclouds.colour import srgb_to_linear
 from vkclouds.config import Config, WorldObject, apply_overrides
-from vkclouds.noise.params import to_float
 from vkclouds.presets import BUILTIN, load_preset
+from vkclouds.renderer.scene import Scene
 from vkclouds.scene.camera import Camera
 from vkclouds.scene.fog import cloud_surface
-from vkclouds.scene.layouts import srgb_to_linear
+from vkclouds.worley.params import to_float
 
 W, H = 320, 180
 PILLAR = WorldObject("box", (0.0, -40.0, -150.0), (12.0, 90.0, 12.0), (1.0, 0.15, 0.15))
 # level view at a red pillar 150 m away, far beyond the drawn sea (60 m: the 1 m plane and one
 # ring); no distance fog, no background
-PILLAR_VIEW = ["camera.position=0,40,0", "camera.look_at=0,0,-150", "fog.start=5000", "fog.end=6000", "background.enabled=false",
-               f"render.width={W}", f"render.height={H}", "render.msaa=1", "clouds.far_radius=60"]
+PILLAR_VIEW = [
+    "camera.position=0,40,0",
+    "camera.look_at=0,0,-150",
+    "fog.start=5000",
+    "fog.end=6000",
+    "background.enabled=false",
+    f"render.width={W}",
+    f"render.height={H}",
+    "render.msaa=1",
+    "clouds.far_radius=60",
+]
 
 
 def pillar_cfg(*sets):
@@ -116,10 +125,24 @@ def test_background_clouds_never_cover_the_world_but_show_in_the_sky(ctx):
 
 
 def _edge_brightness(ctx, sun_azimuth):
-    sets = [f"render.width={W}", f"render.height={H}", "render.msaa=1", "camera.position=0,10,0", "camera.look_at=0,40,-500",
-            "background.count=1", "background.azimuth=0", "background.distance=500", "background.height=0",
-            "light.sky_zenith=0,0,0", "light.sky_horizon=0,0,0", "fog.color=0,0,0", "light.sun_elevation=22",
-            f"light.sun_azimuth={sun_azimuth}", "clouds.radius=20", "clouds.displacement=0"]
+    sets = [
+        f"render.width={W}",
+        f"render.height={H}",
+        "render.msaa=1",
+        "camera.position=0,10,0",
+        "camera.look_at=0,40,-500",
+        "background.count=1",
+        "background.azimuth=0",
+        "background.distance=500",
+        "background.height=0",
+        "light.sky_zenith=0,0,0",
+        "light.sky_horizon=0,0,0",
+        "fog.color=0,0,0",
+        "light.sun_elevation=22",
+        f"light.sun_azimuth={sun_azimuth}",
+        "clouds.radius=20",
+        "clouds.displacement=0",
+    ]
     cfg = apply_overrides(Config(), sets)
     img, _, _ = render(ctx, cfg)
     # the same frame with an empty billboard (with none, the fog would cull the far sea, which a
@@ -147,8 +170,10 @@ def test_the_sea_rim_is_invisible(ctx):
     """Where the last level fades out (a 60 m sea here, so that its rim is in view) nothing but
     the fog colour shows."""
     w, h = 640, 360
-    cfg = replace(apply_overrides(Config(), [f"render.width={w}", f"render.height={h}", "render.msaa=1", "background.enabled=false",
-                                             "clouds.far_radius=60"]), objects=())
+    cfg = replace(
+        apply_overrides(Config(), [f"render.width={w}", f"render.height={h}", "render.msaa=1", "background.enabled=false", "clouds.far_radius=60"]),
+        objects=(),
+    )
     img, volume, mean = render(ctx, cfg)
     from vkclouds.scene.layouts import displacement_bound
 
@@ -184,16 +209,19 @@ def test_presets_command_lists_them():
     assert [ln.split()[0] for ln in lines] == list(BUILTIN) and all(len(ln.split()) > 3 for ln in lines)
 
 
-@pytest.mark.parametrize("text,contains", [
-    ("[clouds]\ndisplacment = 3\n", ["preset", "unknown key 'clouds.displacment'", "did you mean clouds.displacement"]),
-    ("[cloud]\ndisplacement = 3\n", ["unknown key 'cloud'", "did you mean clouds"]),
-    ("[light]\nsun_elevation = 'high'\n", ["light.sun_elevation must be a number", "str"]),
-    ("[light]\nsun_elevation = 120\n", ["light.sun_elevation must be a number from -90 to 90", "120"]),
-    ("[camera]\nposition = [1, 2]\n", ["camera.position must be a list of 3 numbers"]),
-    ("[[objects]]\nkind = 'pyramid'\n", ["objects[0].kind must be one of box, cylinder, sphere"]),
-    ("[[objects]]\nkind = 'box'\ncolour = [1, 0, 0]\n", ["unknown key 'objects[0].colour'", "did you mean color"]),
-    ("[clouds\n", ["not valid TOML"]),
-])
+@pytest.mark.parametrize(
+    "text,contains",
+    [
+        ("[clouds]\ndisplacment = 3\n", ["preset", "unknown key 'clouds.displacment'", "did you mean clouds.displacement"]),
+        ("[cloud]\ndisplacement = 3\n", ["unknown key 'cloud'", "did you mean clouds"]),
+        ("[light]\nsun_elevation = 'high'\n", ["light.sun_elevation must be a number", "str"]),
+        ("[light]\nsun_elevation = 120\n", ["light.sun_elevation must be a number from -90 to 90", "120"]),
+        ("[camera]\nposition = [1, 2]\n", ["camera.position must be a list of 3 numbers"]),
+        ("[[objects]]\nkind = 'pyramid'\n", ["objects[0].kind must be one of box, cylinder, sphere"]),
+        ("[[objects]]\nkind = 'box'\ncolour = [1, 0, 0]\n", ["unknown key 'objects[0].colour'", "did you mean color"]),
+        ("[clouds\n", ["not valid TOML"]),
+    ],
+)
 def test_bad_presets_are_one_line(tmp_path, text, contains):
     p = tmp_path / "bad.toml"
     p.write_text(text)
@@ -203,8 +231,7 @@ def test_bad_presets_are_one_line(tmp_path, text, contains):
 
 
 def test_unknown_preset_name(tmp_path):
-    assert_one_line_error(run_cli("capture", "--preset", "sunsett", "-o", tmp_path / "x.png"), 2,
-                          ["neither a built-in", "did you mean sunset"])
+    assert_one_line_error(run_cli("capture", "--preset", "sunsett", "-o", tmp_path / "x.png"), 2, ["neither a built-in", "did you mean sunset"])
 
 
 def test_set_overrides_a_preset_and_presets_drive_noise(tmp_path):
@@ -223,8 +250,9 @@ def test_set_overrides_a_preset_and_presets_drive_noise(tmp_path):
 def test_world_object_meshes():
     from vkclouds.scene.objects import object_vertices
 
-    v = object_vertices([WorldObject("box", (1, 2, 3), (2, 4, 6)), WorldObject("cylinder", (0, 0, 0), (2, 5, 0)),
-                         WorldObject("sphere", (0, 10, 0), (4, 0, 0))])
+    v = object_vertices(
+        [WorldObject("box", (1, 2, 3), (2, 4, 6)), WorldObject("cylinder", (0, 0, 0), (2, 5, 0)), WorldObject("sphere", (0, 10, 0), (4, 0, 0))]
+    )
     box, cyl, sph = v[:36], v[36 : 36 + 32 * 12], v[36 + 32 * 12 :]
     np.testing.assert_allclose(box["position"].min(0), [0, 2, 0], atol=1e-6)
     np.testing.assert_allclose(box["position"].max(0), [2, 6, 6], atol=1e-6)

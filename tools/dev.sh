@@ -32,7 +32,7 @@ setup() {
     want=$(sha256sum pyproject.toml | cut -d' ' -f1)
     if [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
         .venv/bin/python -m pip install -q --upgrade pip >&2
-        .venv/bin/python -m pip install -q -e '.[test]' >&2
+        .venv/bin/python -m pip install -q -e '.[all,test]' >&2
         echo "$want" >"$stamp"
     fi
     # lavapipe warns without a runtime dir

@@ -19,29 +19,32 @@ from dataclasses import replace
 
 import numpy as np
 
+from vkclouds.config import Config, schema_rows, set_value
 from vkclouds.errors import ConfigError, RendererClosed
+from vkclouds.gpu import Context
+from vkclouds.gpu.context import noise_requirements
+from vkclouds.presets import describe
+from vkclouds.presets import load_preset as _load
+from vkclouds.renderer.scene import Scene
+from vkclouds.scene.camera import Camera, face_cameras
+from vkclouds.worley.params import NoiseParams, to_float
+from vkclouds.worley.volume import generate
 
 __all__ = ["Renderer", "render", "noise", "list_presets", "load_preset", "params"]
 
 
 def list_presets() -> dict[str, str]:
     """The built-in presets: name -> description."""
-    from vkclouds.presets import describe
-
     return dict(describe())
 
 
 def load_preset(name_or_path: str | None = None):
     """A validated Config (frozen dataclasses: cfg.clouds.displacement, cfg.objects, ...)."""
-    from vkclouds.presets import load_preset as _load
-
     return _load(name_or_path)
 
 
 def params() -> list[dict]:
     """Every parameter: key, type, default, range, unit, doc (as `vkclouds params --json`)."""
-    from vkclouds.config import schema_rows
-
     return schema_rows()
 
 
@@ -67,8 +70,6 @@ def _point(name: str, v) -> tuple[float, float, float]:
 
 
 def _config(preset, overrides, width, height, msaa, time, camera, look_at, yaw, pitch):
-    from vkclouds.config import Config, set_value
-
     if isinstance(preset, Config):
         cfg = preset
     elif preset is None or isinstance(preset, str | os.PathLike):
@@ -99,8 +100,12 @@ def _config(preset, overrides, width, height, msaa, time, camera, look_at, yaw, 
     if look_at is not None:
         cam = replace(cam, look_at=_point("look_at", look_at))
     if yaw is not None or pitch is not None:
-        cam = replace(cam, look_at=None, yaw=_number("yaw", yaw) if yaw is not None else cam.yaw,
-                      pitch=_number("pitch", pitch) if pitch is not None else cam.pitch)
+        cam = replace(
+            cam,
+            look_at=None,
+            yaw=_number("yaw", yaw) if yaw is not None else cam.yaw,
+            pitch=_number("pitch", pitch) if pitch is not None else cam.pitch,
+        )
     return replace(cfg, render=render_cfg, camera=cam).validate()
 
 
@@ -120,14 +125,25 @@ class Renderer:
     on that context), so two threads get the right pixels each but no speed-up; ``close()``
     waits for a frame in progress. Any use after ``close()`` raises RendererClosed."""
 
-    def __init__(self, *, preset=None, overrides: dict | None = None, width: int | None = None, height: int | None = None,
-                 msaa: int | None = None, camera=None, look_at=None, yaw=None, pitch=None, gpu: str | None = None,
-                 validation: bool | None = None, use_cache: bool = True, ctx=None):
+    def __init__(
+        self,
+        *,
+        preset=None,
+        overrides: dict | None = None,
+        width: int | None = None,
+        height: int | None = None,
+        msaa: int | None = None,
+        camera=None,
+        look_at=None,
+        yaw=None,
+        pitch=None,
+        gpu: str | None = None,
+        validation: bool | None = None,
+        use_cache: bool = True,
+        ctx=None,
+    ):
         """``preset``: a built-in name, a TOML path or a Config; ``ctx``: an open
         vkclouds.gpu.Context to render on (its owner closes it), else one of our own."""
-        from vkclouds.capture import Scene
-        from vkclouds.gpu import Context
-
         self.cfg = _config(preset, overrides, width, height, msaa, None, camera, look_at, yaw, pitch)
         self._own_ctx = ctx is None
         self.scene = None
@@ -151,8 +167,7 @@ class Renderer:
             raise RendererClosed("this vkclouds.Renderer is closed: make a new one (or render inside its with block)")
         return self
 
-    def render(self, time: float | None = None, *, camera=None, look_at=None, yaw=None, pitch=None,
-               overrides: dict | None = None, aovs=()):
+    def render(self, time: float | None = None, *, camera=None, look_at=None, yaw=None, pitch=None, overrides: dict | None = None, aovs=()):
         """One frame as an (height, width, 4) uint8 sRGB array; with ``aovs`` (any of "depth",
         "normal", "mask"), a dict of it ("beauty") and those render passes as float32 arrays:
         depth [H, W] in metres along the camera's axis (inf: sky), normal [H, W, 3] the
@@ -173,11 +188,34 @@ class Renderer:
                 return image
             return {"beauty": image, **self.scene.render_aovs(cfg, names)}
 
+    def cube_faces(self, time: float | None = None, *, camera=None, overrides: dict | None = None) -> dict[str, np.ndarray]:
+        """The scene from the camera's position as the six 90-degree faces of a cube map, +X -X
+        +Y -Y +Z -Z named px nx py ny pz nz (in that order), each (size, size, 4) uint8 sRGB; the
+        Renderer must be square (width == height: the face size)."""
+        with self._lock:
+            cfg = _config(self._open().cfg, overrides, None, None, None, time, camera, None, None, None)
+            if cfg.render.width != cfg.render.height:
+                raise ConfigError(
+                    f"cube faces are square: make the Renderer with width == height (the face size), not {cfg.render.width}x{cfg.render.height}"
+                )
+            self._check_fixed(cfg)
+            eye = Camera.from_config(cfg.camera)
+            return {name: self.scene.render_view(cfg, cam).copy() for name, cam in face_cameras(eye.position, eye.near, eye.far)}
+
+    def _check_fixed(self, cfg) -> None:
+        fixed = (cfg.render.width, cfg.render.height, cfg.render.msaa, cfg.clouds.radius, cfg.noise, cfg.objects)
+        if fixed != (
+            self.cfg.render.width,
+            self.cfg.render.height,
+            self.cfg.render.msaa,
+            self.cfg.clouds.radius,
+            self.cfg.noise,
+            self.cfg.objects,
+        ):
+            raise ConfigError("size, msaa, clouds.radius, noise and objects are fixed per Renderer; make a new one")
+
     def _render_config(self, cfg) -> np.ndarray:
-        fixed = (cfg.render.width, cfg.render.height, cfg.render.msaa, cfg.clouds.radius, cfg.clouds.chunk, cfg.noise, cfg.objects)
-        if fixed != (self.cfg.render.width, self.cfg.render.height, self.cfg.render.msaa, self.cfg.clouds.radius, self.cfg.clouds.chunk,
-                     self.cfg.noise, self.cfg.objects):
-            raise ConfigError("size, msaa, clouds.radius, clouds.chunk, noise and objects are fixed per Renderer; make a new one")
+        self._check_fixed(cfg)
         return self.scene.render(cfg).copy()
 
     def close(self) -> None:
@@ -203,14 +241,38 @@ class Renderer:
         self._close(check=exc_type is None)  # after an error, keep the original one; still free everything
 
 
-def render(*, width: int | None = None, height: int | None = None, time: float | None = None, msaa: int | None = None, preset=None,
-           overrides: dict | None = None, camera=None, look_at=None, yaw=None, pitch=None, gpu: str | None = None,
-           validation: bool | None = None, aovs=()):
+def render(
+    *,
+    width: int | None = None,
+    height: int | None = None,
+    time: float | None = None,
+    msaa: int | None = None,
+    preset=None,
+    overrides: dict | None = None,
+    camera=None,
+    look_at=None,
+    yaw=None,
+    pitch=None,
+    gpu: str | None = None,
+    validation: bool | None = None,
+    aovs=(),
+):
     """One frame of the scene as an (height, width, 4) uint8 sRGB array (what `vkclouds capture`
     writes, plus alpha); with ``aovs``, a dict of it and the render passes (Renderer.render).
     Size, samples and time left out are the preset's (1280x720, 4x MSAA, t = 0 by default)."""
-    with Renderer(preset=preset, overrides=overrides, width=width, height=height, msaa=msaa, camera=camera, look_at=look_at,
-                  yaw=yaw, pitch=pitch, gpu=gpu, validation=validation) as r:
+    with Renderer(
+        preset=preset,
+        overrides=overrides,
+        width=width,
+        height=height,
+        msaa=msaa,
+        camera=camera,
+        look_at=look_at,
+        yaw=yaw,
+        pitch=pitch,
+        gpu=gpu,
+        validation=validation,
+    ) as r:
         return r.render(time, aovs=aovs)
 
 
@@ -231,16 +293,22 @@ def aov_names(aovs) -> tuple[str, ...]:
     return names
 
 
-def noise(size: int = 128, cells=8, supersample: int = 5, seed: int = 0, format: str = "auto", mapping: str = "cos",
-          invert: bool = False, *, gpu: str | None = None, validation: bool | None = None, use_cache: bool = True,
-          as_float: bool = False) -> np.ndarray:
+def noise(
+    size: int = 128,
+    cells=8,
+    supersample: int = 5,
+    seed: int = 0,
+    format: str = "auto",
+    mapping: str = "cos",
+    invert: bool = False,
+    *,
+    gpu: str | None = None,
+    validation: bool | None = None,
+    use_cache: bool = True,
+    as_float: bool = False,
+) -> np.ndarray:
     """The tileable Worley volume: the stored texels (float32 with ``as_float``), [z, y, x] for
     one channel, [z, y, x, channel] for several, exactly what `vkclouds noise -o v.npy` stores."""
-    from vkclouds.gpu import Context
-    from vkclouds.gpu.context import noise_requirements
-    from vkclouds.noise.params import NoiseParams, to_float
-    from vkclouds.noise.volume import generate
-
     p = NoiseParams(size=size, cells=cells, supersample=supersample, seed=seed, format=format, mapping=mapping, invert=invert).validate()
     with Context(validation=validation, gpu=_gpu(gpu), requirements=noise_requirements(p.stored)) as ctx:
         vol = generate(ctx, p, use_cache=use_cache)

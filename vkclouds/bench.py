@@ -3,21 +3,65 @@ and an FMA micro-benchmark), medians of repeated runs. Documented in benchmarks/
 
 from __future__ import annotations
 
+import datetime
 import os
+import platform
 import statistics
+import struct
 import subprocess
 import sys
 import tempfile
 import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
 
+from vkclouds._version import __version__
+from vkclouds.config import Config, apply_overrides
 from vkclouds.gpu import Binding, CommandBuffer, ComputePipeline, TimestampQueries, volume_image
+from vkclouds.gpu.commands import PipelineStatistics
 from vkclouds.gpu.memory import storage_buffer
-from vkclouds.noise.params import NoiseParams
-from vkclouds.noise.reference import reference_volume
-from vkclouds.noise.volume import NoiseGenerator
+from vkclouds.renderer.scene import Scene
+from vkclouds.shadercheck.check import discover
+from vkclouds.shadercheck.tools import TARGET_ENV, tool
+from vkclouds.worley.params import NoiseParams
+from vkclouds.worley.reference import reference_volume
+from vkclouds.worley.volume import NoiseGenerator
 
 FMA_ITER = 2048
 FMA_CHAINS = 8
+
+
+def provenance(argv=None) -> dict:
+    """What a result was measured on and with: the commit of the source tree (with "-dirty" when
+    it has changes; None outside a git checkout), the package version, the command, the host's
+    processor and cores, and the date (UTC). Every `vkclouds bench ... --json` carries it."""
+    root = Path(__file__).resolve().parent.parent
+    commit = None
+    try:
+        head = subprocess.run(["git", "-C", str(root), "rev-parse", "--short", "HEAD"], capture_output=True, text=True, timeout=10)
+        if head.returncode == 0 and (root / ".git").exists():
+            dirty = subprocess.run(
+                ["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no", "--", "vkclouds", "glsl", "spirv"],
+                capture_output=True,
+                text=True,
+                timeout=10,
+            )
+            commit = head.stdout.strip() + ("-dirty" if dirty.stdout.strip() else "")
+    except (OSError, subprocess.SubprocessError):
+        pass
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as f:
+            cpu = next((ln.split(":", 1)[1].strip() for ln in f if ln.startswith("model name")), cpu)
+    except OSError:
+        pass
+    return {
+        "commit": commit,
+        "version": __version__,
+        "command": " ".join(["vkclouds", *(sys.argv[1:] if argv is None else argv)]),
+        "host": f"{cpu}, {os.cpu_count()} logical cores",
+        "date": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
+    }
 
 
 def _median(xs):
@@ -53,8 +97,6 @@ def noise_dispatch(ctx, params: NoiseParams, repeats: int, local_size=None) -> d
 
 def fma_rate(ctx, repeats: int, min_seconds: float = 0.05) -> dict:
     """FMA/s of the micro-benchmark shader (median), sized to run at least ``min_seconds``."""
-    import struct
-
     pipe = ComputePipeline(ctx, "fma.comp", [Binding(0, "storage_buffer")], push_size=8, spec={0: 64, 1: FMA_ITER}, max_sets=1)
     dset = pipe.layout.allocate_set()
     queries = TimestampQueries(ctx, 2)
@@ -97,8 +139,9 @@ def numpy_rate(params: NoiseParams, seconds: float) -> dict:
     s = params.supersample
 
     def run(n):
-        p = NoiseParams(size=n, cells=tuple(min(c, n // 2) for c in params.cells), supersample=s, seed=params.seed,
-                        mapping=params.mapping, format=params.format)
+        p = NoiseParams(
+            size=n, cells=tuple(min(c, n // 2) for c in params.cells), supersample=s, seed=params.seed, mapping=params.mapping, format=params.format
+        )
         t0 = time.perf_counter()
         reference_volume(p)
         return time.perf_counter() - t0, n**3 * s**3
@@ -117,8 +160,21 @@ def command_time(params: NoiseParams, repeats: int = 3) -> float:
     times = []
     with tempfile.TemporaryDirectory() as tmp:
         out = os.path.join(tmp, "bench.npy")
-        cmd = [sys.executable, "-m", "vkclouds", "noise", "-o", out, "--no-cache", "--size", str(params.size),
-               "--cells", ",".join(map(str, params.cells)), "--supersample", str(params.supersample)]
+        cmd = [
+            sys.executable,
+            "-m",
+            "vkclouds",
+            "noise",
+            "-o",
+            out,
+            "--no-cache",
+            "--size",
+            str(params.size),
+            "--cells",
+            ",".join(map(str, params.cells)),
+            "--supersample",
+            str(params.supersample),
+        ]
         env = dict(os.environ)
         env.pop("VKCLOUDS_VALIDATION", None)
         for _ in range(repeats):
@@ -128,8 +184,7 @@ def command_time(params: NoiseParams, repeats: int = 3) -> float:
     return _median(times)
 
 
-def bench_noise(ctx, params: NoiseParams, repeats: int = 5, numpy_seconds: float = 10.0, whole_command: bool = True,
-                local_size=None) -> dict:
+def bench_noise(ctx, params: NoiseParams, repeats: int = 5, numpy_seconds: float = 10.0, whole_command: bool = True, local_size=None) -> dict:
     d = noise_dispatch(ctx, params, repeats, local_size)
     dispatch_s = _median(d["gpu_s"])
     wall_s = _median(d["wall_s"])
@@ -212,14 +267,19 @@ def _frame_times(scene, cfgs, frames: int, warmup: int, queries) -> list[tuple[f
     return [(_median(g) * 1e3, _median(w) * 1e3) for g, w in times]
 
 
-def bench_render(ctx, *, sizes=((1280, 720), (1920, 1080)), msaas=(1, 4), cameras=("default", "worst"),
-                 frames: int = 30, warmup: int = 5, whole_command: bool = True, base=None) -> dict:
+def bench_render(
+    ctx,
+    *,
+    sizes=((1280, 720), (1920, 1080)),
+    msaas=(1, 4),
+    cameras=("default", "worst"),
+    frames: int = 30,
+    warmup: int = 5,
+    whole_command: bool = True,
+    base=None,
+) -> dict:
     """Frame times of the cloud scene against the flat, untessellated plane, interleaved frame by
     frame in the same run (medians), with the pipeline statistics of one frame."""
-    from vkclouds.capture import Scene
-    from vkclouds.config import Config, apply_overrides
-    from vkclouds.gpu.commands import PipelineStatistics
-
     entries = []
     queries = TimestampQueries(ctx, 2)
     stats = PipelineStatistics(ctx)
@@ -263,18 +323,44 @@ def bench_render(ctx, *, sizes=((1280, 720), (1920, 1080)), msaas=(1, 4), camera
                         if cam == "default":
                             # and the sea at 1 km against 8 km, in the same run
                             off_gpu, off_wall = _median(times["rings off"][0]) * 1e3, _median(times["rings off"][1]) * 1e3
-                            by_radius = dict(zip(RADIUS_SETS, _frame_times(scene, [apply_overrides(cfg, sets).validate() for sets in RADIUS_SETS.values()],
-                                                                           frames, warmup, queries), strict=True))
-                            extra = {"rings_off_ms": off_gpu, "rings_off_wall_ms": off_wall, "rings_ratio": gpu * 1e3 / off_gpu,
-                                     "radius_1km_ms": by_radius[1000][0], "radius_8km_ms": by_radius[8000][0],
-                                     "radius_ratio": by_radius[8000][0] / by_radius[1000][0]}
-                        entries.append({
-                            "width": w, "height": h, "msaa": msaa, "camera": cam,
-                            "fps": 1.0 / wall, "frame_ms": gpu * 1e3, "wall_ms": wall * 1e3, "cpu_ms": _median(cpu) * 1e3,
-                            "flat_ms": flat_gpu * 1e3, "flat_wall_ms": flat_wall * 1e3, "flat_ratio": gpu / flat_gpu,
-                            "tess_eval_invocations": st["tess_eval_invocations"], "primitives": st["clipping_invocations"],
-                            **chosen, "frames": frames, "empty_pass_ms": empty, **extra,
-                        })
+                            by_radius = dict(
+                                zip(
+                                    RADIUS_SETS,
+                                    _frame_times(
+                                        scene, [apply_overrides(cfg, sets).validate() for sets in RADIUS_SETS.values()], frames, warmup, queries
+                                    ),
+                                    strict=True,
+                                )
+                            )
+                            extra = {
+                                "rings_off_ms": off_gpu,
+                                "rings_off_wall_ms": off_wall,
+                                "rings_ratio": gpu * 1e3 / off_gpu,
+                                "radius_1km_ms": by_radius[1000][0],
+                                "radius_8km_ms": by_radius[8000][0],
+                                "radius_ratio": by_radius[8000][0] / by_radius[1000][0],
+                            }
+                        entries.append(
+                            {
+                                "width": w,
+                                "height": h,
+                                "msaa": msaa,
+                                "camera": cam,
+                                "fps": 1.0 / wall,
+                                "frame_ms": gpu * 1e3,
+                                "wall_ms": wall * 1e3,
+                                "cpu_ms": _median(cpu) * 1e3,
+                                "flat_ms": flat_gpu * 1e3,
+                                "flat_wall_ms": flat_wall * 1e3,
+                                "flat_ratio": gpu / flat_gpu,
+                                "tess_eval_invocations": st["tess_eval_invocations"],
+                                "primitives": st["clipping_invocations"],
+                                **chosen,
+                                "frames": frames,
+                                "empty_pass_ms": empty,
+                                **extra,
+                            }
+                        )
                 finally:
                     scene.close()
     finally:
@@ -321,8 +407,10 @@ def capture_command_time(repeats: int = 3) -> float:
 
 
 def format_render_table(r: dict) -> str:
-    head = (f"{'size':>10} {'msaa':>4} {'camera':>8} {'fps':>6} {'frame ms':>9} {'wall ms':>8} {'cpu ms':>7} {'flat ms':>8} {'ratio':>6} "
-            f"{'empty ms':>8} {'TES inv':>8} {'prims':>7} {'tess/far patches':>17}")
+    head = (
+        f"{'size':>10} {'msaa':>4} {'camera':>8} {'fps':>6} {'frame ms':>9} {'wall ms':>8} {'cpu ms':>7} {'flat ms':>8} {'ratio':>6} "
+        f"{'empty ms':>8} {'TES inv':>8} {'prims':>7} {'tess/far patches':>17}"
+    )
     lines = [f"device: {r['device']} ({r['driver']})", head]
     for e in r["entries"]:
         lines.append(
@@ -332,9 +420,11 @@ def format_render_table(r: dict) -> str:
         )
     for e in r["entries"]:
         if "rings_ratio" in e:
-            lines.append(f"{e['width']}x{e['height']} msaa {e['msaa']} default: rings off {e['rings_off_ms']:.2f} ms, "
-                         f"rings_ratio {e['rings_ratio']:.2f}; far_radius 1 km {e['radius_1km_ms']:.2f} ms, "
-                         f"8 km {e['radius_8km_ms']:.2f} ms (ratio {e['radius_ratio']:.2f})")
+            lines.append(
+                f"{e['width']}x{e['height']} msaa {e['msaa']} default: rings off {e['rings_off_ms']:.2f} ms, "
+                f"rings_ratio {e['rings_ratio']:.2f}; far_radius 1 km {e['radius_1km_ms']:.2f} ms, "
+                f"8 km {e['radius_8km_ms']:.2f} ms (ratio {e['radius_ratio']:.2f})"
+            )
     if "capture_command_s" in r:
         lines.append(f"whole `vkclouds capture` (1280x720, 4x MSAA, warm noise cache): {r['capture_command_s']:.3f} s (median of 3)")
     return "\n".join(lines)
@@ -344,26 +434,31 @@ def bench_check_shaders(folder, *, jobs: int | None = None, repeats: int = 3, de
     """`vkclouds check-shaders` on ``folder`` (whole commands, new processes) against a plain
     parallel ``glslangValidator -V`` loop over the same stage files on the same cores, in the same
     run: cold without the device, cold with it, and warm (nothing changed, from the cache)."""
-    import os
-    import subprocess
-    import sys
-    import tempfile
-    from concurrent.futures import ThreadPoolExecutor
-    from pathlib import Path
-
-    from vkclouds.checkshaders import discover
-    from vkclouds.shadertools import TARGET_ENV, tool
-
     found = discover([folder])
     workers = jobs or os.cpu_count() or 1
     glslang = tool("glslangValidator")
 
     def baseline() -> float:
         with tempfile.TemporaryDirectory() as tmp:
+
             def one(item):
                 i, (path, stage) = item
-                subprocess.run([glslang, "-V", "--target-env", TARGET_ENV, "-S", stage, f"-I{path.parent / 'include'}", "-o",
-                                str(Path(tmp) / f"{i}.spv"), str(path)], capture_output=True)
+                subprocess.run(
+                    [
+                        glslang,
+                        "-V",
+                        "--target-env",
+                        TARGET_ENV,
+                        "-S",
+                        stage,
+                        f"-I{path.parent / 'include'}",
+                        "-o",
+                        str(Path(tmp) / f"{i}.spv"),
+                        str(path),
+                    ],
+                    capture_output=True,
+                )
+
             t0 = time.perf_counter()
             with ThreadPoolExecutor(max_workers=workers) as pool:
                 list(pool.map(one, enumerate(found.shaders)))
@@ -387,8 +482,16 @@ def bench_check_shaders(folder, *, jobs: int | None = None, repeats: int = 3, de
             runs["warm_s"].append(command(*(() if device else ("--no-device",)), cache=cache))
     out = {k: _median(v) for k, v in runs.items() if v}
     n = len(found.shaders)
-    out.update({"files": n, "jobs": workers, "repeats": repeats, "includes_skipped": len(found.includes),
-                "per_file_ms": out["cold_no_device_s"] / n * 1e3, "no_device_ratio": out["cold_no_device_s"] / out["glslang_loop_s"]})
+    out.update(
+        {
+            "files": n,
+            "jobs": workers,
+            "repeats": repeats,
+            "includes_skipped": len(found.includes),
+            "per_file_ms": out["cold_no_device_s"] / n * 1e3,
+            "no_device_ratio": out["cold_no_device_s"] / out["glslang_loop_s"],
+        }
+    )
     if device:
         out["device_ratio"] = out["cold_device_s"] / out["glslang_loop_s"]
     return out

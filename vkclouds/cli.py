@@ -1,6 +1,6 @@
 """`vkclouds` command line: capture | view | noise | params | presets | devices | check-shaders |
-bench. Each command parses its arguments and calls a module (capture, viewer, checkshaders,
-bench, noise.volume); output paths are checked before any GPU work.
+bench. Each command parses its arguments and calls a module (jobs, viewer, shadercheck,
+bench, worley.volume); output paths are checked before any GPU work.
 
 Every vkclouds error becomes one stderr line and exit status 2 (3 for validation messages
 under strict validation); a bug prints one line too, with the traceback only under -v.
@@ -19,9 +19,27 @@ import signal
 import sys
 import threading
 import time
+from dataclasses import replace
 
-from vkclouds import __version__
+from vkclouds import hostmem, jobs
+from vkclouds._version import __version__
+from vkclouds.api import aov_names
+from vkclouds.bench import RENDER_CAMERAS, bench_check_shaders, bench_noise, bench_render, format_render_table, format_table, provenance
+from vkclouds.config import apply_overrides, params_markdown, schema_rows
 from vkclouds.errors import ConfigError, UsageError, VkcloudsError
+from vkclouds.exports import check_target, sidecar_path, write_volume
+from vkclouds.extras import need
+from vkclouds.gpu import Context, list_devices
+from vkclouds.gpu.context import RENDER, noise_requirements
+from vkclouds.presets import describe, load_preset, preset_sets
+from vkclouds.progress import set_quiet
+from vkclouds.shadercheck.check import EXIT_ERRORS, EXIT_OK, check_shaders, load_config
+from vkclouds.shadercheck.report import WRITERS
+from vkclouds.shadercheck.tools import STAGES, TARGET_ENVS
+from vkclouds.viewer import Viewer
+from vkclouds.worley.params import NoiseParams, to_float
+from vkclouds.worley.volume import generate
+from vkclouds.writers import atomic_group, check_writable, noise_preview, write_image
 
 log = logging.getLogger("vkclouds")
 
@@ -56,24 +74,17 @@ def number(lo: float, hi: float, *, integer: bool = False, lo_open: bool = False
 
 def check_output_path(path: str, kind: str | None = None) -> None:
     """Refuse an output before doing any GPU work: see vkclouds.writers.check_writable."""
-    from vkclouds.writers import check_writable
-
     check_writable(path, kind)
 
 
 def _context(args, requirements=None, **kw):
     """The Vulkan context for a command; ``requirements`` (vkclouds.gpu.context) say what the
     command needs of the device (default: rendering)."""
-    from vkclouds.gpu import Context
-    from vkclouds.gpu.context import RENDER
-
     return Context(validation=True if args.validation else None, gpu=args.gpu, requirements=requirements or RENDER, **kw)
 
 
 # ---------------------------------------------------------------- commands
 def cmd_devices(args) -> int:
-    from vkclouds.gpu import list_devices
-
     reports = list_devices()  # usable: any Vulkan 1.2 device with a graphics+compute queue
     usable = [r for r in reports if r.usable]
     wanted = args.gpu or os.environ.get("VKCLOUDS_GPU")
@@ -91,34 +102,31 @@ def cmd_devices(args) -> int:
 def noise_params_from_args(args):
     """Flags given on the command line win; the rest come from the preset's [noise] section, or
     the defaults (one channel of 8 cells; the format follows noise.params.default_format)."""
-    from dataclasses import replace
-
-    from vkclouds.noise.params import NoiseParams
-
     base = NoiseParams()
     if args.preset:
-        from vkclouds.presets import load_preset
-
         base = load_preset(args.preset).noise
     given = {
-        "size": args.size, "supersample": args.supersample, "seed": args.seed, "mapping": args.mapping, "format": args.format,
-        "cells": _int_list(args.cells, "--cells") if args.cells is not None else None, "invert": True if args.invert else None,
+        "size": args.size,
+        "supersample": args.supersample,
+        "seed": args.seed,
+        "mapping": args.mapping,
+        "format": args.format,
+        "cells": _int_list(args.cells, "--cells") if args.cells is not None else None,
+        "invert": True if args.invert else None,
     }
     return replace(base, **{k: v for k, v in given.items() if v is not None})
 
 
 def cmd_noise(args) -> int:
-    from vkclouds.exports import check_target, sidecar_path, write_volume
-    from vkclouds.noise.params import to_float
-    from vkclouds.writers import atomic_group, noise_preview, write_image
-
     params = noise_params_from_args(args).validate()
     check_target(args.output, args.mips)
-    from vkclouds import hostmem
 
     texel = params.channels * (4 if args.float else params.dtype(0).itemsize)
-    hostmem.check_fits(hostmem.volume_bytes(params.size, max(texel, 1), args.mips or args.output.lower().endswith((".png", ".exr"))),
-                       f"a {params.size}^3 volume export", "give a smaller --size (or leave out --mips)")
+    hostmem.check_fits(
+        hostmem.volume_bytes(params.size, max(texel, 1), args.mips or args.output.lower().endswith((".png", ".exr"))),
+        f"a {params.size}^3 volume export",
+        "give a smaller --size (or leave out --mips)",
+    )
     if args.float and not args.output.lower().endswith(".npy"):
         raise ConfigError("--float applies to .npy; for float texels in other containers use --format r32f or rgba32f")
     if args.preview:
@@ -127,8 +135,6 @@ def cmd_noise(args) -> int:
         if os.path.realpath(args.preview) in same:
             raise ConfigError(f"--preview {args.preview} is the volume's own file ({args.output} or its sidecar): give the preview another name")
     t0 = time.perf_counter()
-    from vkclouds.gpu.context import noise_requirements
-    from vkclouds.noise.volume import generate
 
     with _context(args, noise_requirements(params.stored)) as ctx:
         vol = generate(ctx, params, use_cache=not args.no_cache)
@@ -157,8 +163,6 @@ def cmd_noise(args) -> int:
 
 
 def cmd_params(args) -> int:
-    from vkclouds.config import params_markdown, schema_rows
-
     rows = schema_rows()
     if args.json:
         print(json.dumps(rows, indent=1))
@@ -174,21 +178,30 @@ def cmd_params(args) -> int:
 
 
 def cmd_presets(args) -> int:
-    from vkclouds.presets import describe
-
     for name, text in describe():
         print(f"{name:<10} {text}")
     return 0
 
 
 def cmd_check_shaders(args) -> int:
-    from vkclouds.checkshaders import EXIT_ERRORS, EXIT_OK, check_shaders, load_config
-
     fmt = "json" if args.json else args.format
+    if fmt == "sarif":  # before any compiling: the report's libraries are an extra
+        need("sarif_om", "check-shaders --format sarif")
+        need("jschema_to_python.to_json", "check-shaders --format sarif")
     try:
-        report = check_shaders(args.paths, include_dirs=args.include, defines=args.define, use_device=not args.no_device, gpu=args.gpu,
-                               stage=args.stage, target_env=args.target_env, jobs=args.jobs, use_cache=not args.no_cache,
-                               config=load_config(args.config), progress=args.format == "text")
+        report = check_shaders(
+            args.paths,
+            include_dirs=args.include,
+            defines=args.define,
+            use_device=not args.no_device,
+            gpu=args.gpu,
+            stage=args.stage,
+            target_env=args.target_env,
+            jobs=args.jobs,
+            use_cache=not args.no_cache,
+            config=load_config(args.config),
+            progress=args.format == "text",
+        )
     except (KeyboardInterrupt, Terminated) as exc:  # stopped: what was finished, then exit 130/143 (main)
         partial = getattr(exc, "report", None)
         if partial is not None:
@@ -200,8 +213,6 @@ def cmd_check_shaders(args) -> int:
 
 
 def _write_report(report, fmt: str) -> None:
-    from vkclouds.shaderreport import WRITERS
-
     try:
         for note in (report.note, report.link_note):
             if note:
@@ -226,11 +237,6 @@ def _vec3(text: str, what: str) -> tuple[float, float, float]:
 
 def config_from_args(args):
     """The render config from the defaults, the camera/size flags and --set overrides."""
-    from dataclasses import replace
-
-    from vkclouds.config import apply_overrides
-    from vkclouds.presets import load_preset
-
     cfg = load_preset(args.preset)
     cam, ren = cfg.camera, cfg.render
     if args.camera:
@@ -240,8 +246,7 @@ def config_from_args(args):
     if args.yaw is not None or args.pitch is not None:
         if args.look_at:
             raise ConfigError("give either --look-at or --yaw/--pitch, not both")
-        cam = replace(cam, look_at=None, yaw=args.yaw if args.yaw is not None else cam.yaw,
-                      pitch=args.pitch if args.pitch is not None else cam.pitch)
+        cam = replace(cam, look_at=None, yaw=args.yaw if args.yaw is not None else cam.yaw, pitch=args.pitch if args.pitch is not None else cam.pitch)
     if args.fov is not None:
         cam = replace(cam, fov=args.fov)
     given = {"width": args.width, "height": args.height, "time": args.time, "msaa": args.msaa}
@@ -253,17 +258,11 @@ def config_from_args(args):
 
 
 def cmd_capture(args) -> int:
-    from dataclasses import replace
-
-    from vkclouds import capture
-
     cfg = config_from_args(args)
     t0 = time.perf_counter()
     if args.panorama and not args.cubemap and cfg.render.width < 2:
         raise ConfigError(f"a panorama is --width x --width/2: --width must be at least 2, got {cfg.render.width}")
     if args.cubemap or args.panorama:
-        from vkclouds import hostmem
-
         w = cfg.render.width
         if args.panorama and not args.cubemap:
             hostmem.check_fits(hostmem.panorama_bytes(w), f"a {w}x{w // 2} panorama", "give a smaller --width")
@@ -271,8 +270,6 @@ def cmd_capture(args) -> int:
             hostmem.check_fits(hostmem.cube_bytes(w), f"a cube map of 6 faces of {w}x{w}", "give a smaller --width")
     aovs = ()
     if args.aov is not None:
-        from vkclouds.api import aov_names
-
         aovs = aov_names(args.aov)
         if not aovs:
             raise ConfigError("--aov wants a list of render passes: depth,normal,mask (any of them)")
@@ -286,56 +283,62 @@ def cmd_capture(args) -> int:
         frames = args.frames if args.frames is not None else int(round(args.duration * args.fps))
         w = cfg.render.width
         anim = replace(cfg, render=replace(cfg.render, height=max(1, w // 2)))
-        writer = capture.animation_writer(anim, args.output, frames, args.fps)
+        writer = jobs.animation_writer(anim, args.output, frames, args.fps)
         shard, todo, skipped = _shard_of(args, writer, frames, (w, max(1, w // 2)))
         with _context(args) as ctx:
-            done = capture.panorama_animation(ctx, cfg, writer, frames, args.fps, w, use_cache=not args.no_cache, indices=todo)
+            done = jobs.panorama_animation(ctx, cfg, writer, frames, args.fps, w, use_cache=not args.no_cache, indices=todo)
         share = f", shard {shard[0]}/{shard[1]}" if shard else ""
         share += f": rendered {done}, {skipped} already complete" if shard or skipped else ""
-        print(f"{args.output}: {frames} panorama frames of {w}x{w // 2} at {args.fps:g} fps ({writer.kind}){share}, "
-              f"{time.perf_counter() - t0:.2f} s")
+        print(f"{args.output}: {frames} panorama frames of {w}x{w // 2} at {args.fps:g} fps ({writer.kind}){share}, {time.perf_counter() - t0:.2f} s")
         return 0
     if args.cubemap and (args.duration is not None or args.frames is not None) and args.shard is None:
         if args.duration is not None and args.frames is not None:
             raise ConfigError("give either --duration or --frames, not both")
         frames = args.frames if args.frames is not None else int(round(args.duration * args.fps))
-        capture.check_animation(cfg, frames, args.fps)
-        capture.check_skybox_target(args.output, True, args.panorama, frames)
+        jobs.check_animation(cfg, frames, args.fps)
+        jobs.check_skybox_target(args.output, True, args.panorama, frames)
         size = cfg.render.width
         with _context(args) as ctx:
-            n = capture.cube_animation(ctx, cfg, args.output, frames, args.fps, size, use_cache=not args.no_cache)
-        print(f"{args.output}: {frames} cube maps of 6 faces of {size}x{size} at {args.fps:g} fps, t = {cfg.render.time:g} .. "
-              f"{cfg.render.time + (frames - 1) / args.fps:g} s, {time.perf_counter() - t0:.2f} s ({n} file(s))")
+            n = jobs.cube_animation(ctx, cfg, args.output, frames, args.fps, size, use_cache=not args.no_cache)
+        print(
+            f"{args.output}: {frames} cube maps of 6 faces of {size}x{size} at {args.fps:g} fps, t = {cfg.render.time:g} .. "
+            f"{cfg.render.time + (frames - 1) / args.fps:g} s, {time.perf_counter() - t0:.2f} s ({n} file(s))"
+        )
         return 0
     if args.cubemap or args.panorama:
         if args.shard is not None:
             raise ConfigError("--shard does not apply to skyboxes")
-        capture.check_skybox_target(args.output, args.cubemap, args.panorama)
+        jobs.check_skybox_target(args.output, args.cubemap, args.panorama)
         with _context(args) as ctx:
-            written = capture.skybox(ctx, cfg, args.output, cubemap=args.cubemap, size=cfg.render.width, use_cache=not args.no_cache)
-        what = f"cube map, 6 faces of {cfg.render.width}x{cfg.render.width}" if args.cubemap else \
-            f"equirectangular panorama {cfg.render.width}x{cfg.render.width // 2}"
+            written = jobs.skybox(ctx, cfg, args.output, cubemap=args.cubemap, size=cfg.render.width, use_cache=not args.no_cache)
+        what = (
+            f"cube map, 6 faces of {cfg.render.width}x{cfg.render.width}"
+            if args.cubemap
+            else f"equirectangular panorama {cfg.render.width}x{cfg.render.width // 2}"
+        )
         print(f"{args.output}: {what}, t = {cfg.render.time:g} s, {time.perf_counter() - t0:.2f} s ({len(written)} file(s))")
         return 0
     if args.duration is not None or args.frames is not None:
         if args.duration is not None and args.frames is not None:
             raise ConfigError("give either --duration or --frames, not both")
         frames = args.frames if args.frames is not None else int(round(args.duration * args.fps))
-        writer = capture.animation_writer(cfg, args.output, frames, args.fps)  # checks the target before any GPU work
+        writer = jobs.animation_writer(cfg, args.output, frames, args.fps)  # checks the target before any GPU work
         shard, todo, skipped = _shard_of(args, writer, frames, (cfg.render.width, cfg.render.height))
         with _context(args) as ctx:
-            done = capture.animation(ctx, cfg, writer, frames, args.fps, use_cache=not args.no_cache, indices=todo)
+            done = jobs.animation(ctx, cfg, writer, frames, args.fps, use_cache=not args.no_cache, indices=todo)
         r = cfg.render
         share = f", shard {shard[0]}/{shard[1]}" if shard else ""
         share += f": rendered {done}, {skipped} already complete" if shard or skipped else ""
-        print(f"{args.output}: {frames} frames at {args.fps:g} fps ({writer.kind}){share}, {r.width}x{r.height}, {r.msaa}x MSAA, "
-              f"t = {r.time:g} .. {r.time + (frames - 1) / args.fps:g} s, {time.perf_counter() - t0:.2f} s")
+        print(
+            f"{args.output}: {frames} frames at {args.fps:g} fps ({writer.kind}){share}, {r.width}x{r.height}, {r.msaa}x MSAA, "
+            f"t = {r.time:g} .. {r.time + (frames - 1) / args.fps:g} s, {time.perf_counter() - t0:.2f} s"
+        )
         return 0
     if args.shard is not None:
         raise ConfigError("--shard splits an animation: give --frames N or --duration SECONDS and an image sequence pattern")
-    capture.check_still_target(args.output)
+    jobs.check_still_target(args.output)
     with _context(args) as ctx:
-        capture.still(ctx, cfg, args.output, use_cache=not args.no_cache, aovs=aovs)
+        jobs.still(ctx, cfg, args.output, use_cache=not args.no_cache, aovs=aovs)
     r = cfg.render
     passes = f" with {', '.join(aovs)}" if aovs else ""
     print(f"{args.output}: {r.width}x{r.height}, {r.msaa}x MSAA{passes}, t = {r.time:g} s, {time.perf_counter() - t0:.2f} s")
@@ -349,45 +352,53 @@ def _shard_of(args, writer, frames: int, size: tuple[int, int]):
     """(shard, frames to render, frames skipped as complete) of an animation into ``writer``:
     the share --shard or --shard-count names (only an image sequence shards), less the frames a
     sequence already has whole."""
-    from vkclouds import capture
-
-    shard = capture.parse_shard(args.shard, args.shard_count)
+    shard = jobs.parse_shard(args.shard, args.shard_count)
     if shard is not None and writer.kind != "sequence":
-        raise ConfigError(f"a sharded render writes an image sequence (like f_%04d.png), not {writer.kind}; "
-                          f"join the frames with vkclouds encode afterwards")
+        raise ConfigError(
+            f"a sharded render writes an image sequence (like f_%04d.png), not {writer.kind}; join the frames with vkclouds encode afterwards"
+        )
     if shard is None and writer.kind == "sequence":
         batch = [v for v in _BATCH_VARIABLES if os.environ.get(v, "") != ""]
         if batch:
-            _stderr(f"vkclouds: note: {batch[0]} is set but nothing shards this render: every frame is rendered here "
-                    f"(give --shard auto to render this task's share)")
-    todo, skipped = capture.shard_frames(frames, shard, args.output if writer.kind == "sequence" else None, size)
+            _stderr(
+                f"vkclouds: note: {batch[0]} is set but nothing shards this render: every frame is rendered here "
+                f"(give --shard auto to render this task's share)"
+            )
+    todo, skipped = jobs.shard_frames(frames, shard, args.output if writer.kind == "sequence" else None, size)
     return shard, todo, skipped
 
 
 def cmd_encode(args) -> int:
-    from vkclouds import capture
-
     t0 = time.perf_counter()
-    frames = capture.encode(args.pattern, args.output, args.fps, allow_gaps=args.allow_gaps)
+    frames = jobs.encode(args.pattern, args.output, args.fps, allow_gaps=args.allow_gaps)
     print(f"{args.output}: {frames} frames of {args.pattern} at {args.fps:g} fps, {time.perf_counter() - t0:.2f} s")
     return 0
 
 
 def cmd_view(args) -> int:
-    from vkclouds.viewer import Viewer
-
+    need("glfw", "the viewer")  # before any GPU work: the window library is an extra
     cfg = config_from_args(args)
     if args.screenshot:
         check_output_path(args.screenshot, "still")
-    from vkclouds.presets import preset_sets
 
     msaa = args.msaa or (cfg.render.msaa if preset_sets(args.preset, "render.msaa") else None)
-    viewer = Viewer(cfg, vsync=not args.no_vsync, msaa=msaa, fps_cap=args.fps_cap, frames=args.frames,
-                    screenshot=args.screenshot, paused=args.paused, validation=True if args.validation else None, gpu=args.gpu)
+    viewer = Viewer(
+        cfg,
+        vsync=not args.no_vsync,
+        msaa=msaa,
+        fps_cap=args.fps_cap,
+        frames=args.frames,
+        screenshot=args.screenshot,
+        paused=args.paused,
+        validation=True if args.validation else None,
+        gpu=args.gpu,
+    )
     result = viewer.run()
     x, y, z = result["camera"]
-    print(f"camera {x:.3f},{y:.3f},{z:.3f} yaw {result['yaw']:.2f} pitch {result['pitch']:.2f} time {result['time']:.3f}; "
-          f"{result['frames']} frames at {result['width']}x{result['height']}, {result['msaa']}x MSAA, {result['present_mode']}")
+    print(
+        f"camera {x:.3f},{y:.3f},{z:.3f} yaw {result['yaw']:.2f} pitch {result['pitch']:.2f} time {result['time']:.3f}; "
+        f"{result['frames']} frames at {result['width']}x{result['height']}, {result['msaa']}x MSAA, {result['present_mode']}"
+    )
     if args.stats:
         parts = ", ".join(f"{k} {v:.2f} ms" for k, v in result.get("spent_ms", {}).items())
         print(f"median frame {result['median_frame_s'] * 1e3:.2f} ms = {result['fps']:.1f} fps over {result['stats_frames']} frames ({parts})")
@@ -395,8 +406,6 @@ def cmd_view(args) -> int:
 
 
 def cmd_bench_render(args) -> int:
-    from vkclouds.bench import RENDER_CAMERAS, bench_render, format_render_table
-
     sizes = []
     for item in args.sizes.split(","):
         try:
@@ -412,20 +421,24 @@ def cmd_bench_render(args) -> int:
         if c not in RENDER_CAMERAS:
             raise ConfigError(f"--cameras: unknown camera {c!r} (known: {', '.join(RENDER_CAMERAS)})")
     with _context(args) as ctx:
-        from vkclouds.presets import load_preset
-
-        result = bench_render(ctx, sizes=sizes, msaas=msaas, cameras=cameras, frames=args.frames, warmup=args.warmup,
-                              whole_command=not args.no_command, base=load_preset(args.preset))
-    print(json.dumps(result, indent=2) if args.json else format_render_table(result))
+        result = bench_render(
+            ctx,
+            sizes=sizes,
+            msaas=msaas,
+            cameras=cameras,
+            frames=args.frames,
+            warmup=args.warmup,
+            whole_command=not args.no_command,
+            base=load_preset(args.preset),
+        )
+    print(json.dumps({**provenance(), **result}, indent=2) if args.json else format_render_table(result))
     return 0
 
 
 def cmd_bench_check_shaders(args) -> int:
-    from vkclouds.bench import bench_check_shaders
-
     r = bench_check_shaders(args.folder, jobs=args.jobs, repeats=args.repeats, device=not args.no_device)
     if args.json:
-        print(json.dumps(r, indent=2))
+        print(json.dumps({**provenance(), **r}, indent=2))
     else:
         print(f"{r['files']} shaders, -j {r['jobs']}, medians of {r['repeats']}:")
         print(f"  glslangValidator -V loop   {r['glslang_loop_s']:.2f} s")
@@ -437,19 +450,14 @@ def cmd_bench_check_shaders(args) -> int:
 
 
 def cmd_bench(args) -> int:
-    from vkclouds.bench import bench_noise, format_table
-    from vkclouds.noise.params import NoiseParams
-
     params = NoiseParams(size=args.size, cells=_int_list(args.cells, "--cells"), supersample=args.supersample).validate()
     local = _int_list(args.local_size, "--local-size") if args.local_size else None
     if local is not None and (len(local) != 3 or min(local) < 1):
         raise ConfigError(f"--local-size must be three positive integers like 64,1,1, got {args.local_size!r}")
-    from vkclouds.gpu.context import noise_requirements
 
     with _context(args, noise_requirements(params.stored)) as ctx:
-        result = bench_noise(ctx, params, repeats=args.repeats, numpy_seconds=args.numpy_seconds, whole_command=not args.no_command,
-                             local_size=local)
-    print(json.dumps(result, indent=2) if args.json else format_table(result))
+        result = bench_noise(ctx, params, repeats=args.repeats, numpy_seconds=args.numpy_seconds, whole_command=not args.no_command, local_size=local)
+    print(json.dumps({**provenance(), **result}, indent=2) if args.json else format_table(result))
     return 0
 
 
@@ -468,8 +476,7 @@ def add_scene_args(p, *, msaa_default, msaa_help: str, time_help: str) -> None:
     p.add_argument("--fov", type=number(5, 150), help="vertical field of view in degrees (default 60)")
     p.add_argument("--seed", type=number(0, 2**64 - 1, integer=True), help="noise seed")
     p.add_argument("--preset", metavar="NAME|FILE", help="built-in preset (default, sunset, overcast, clearings) or a TOML file")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="any render parameter, e.g. clouds.displacement=4 (repeatable)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="any render parameter, e.g. clouds.displacement=4 (repeatable)")
 
 
 class Parser(argparse.ArgumentParser):
@@ -513,82 +520,149 @@ def join_negative_values(parser: argparse.ArgumentParser, argv: list[str]) -> li
 def build_parser() -> argparse.ArgumentParser:
     common = Parser(add_help=False)
     common.add_argument("-v", "--verbose", action="store_true", default=argparse.SUPPRESS, help="debug logging")
-    common.add_argument("--validation", action="store_true", default=argparse.SUPPRESS,
-                        help="enable the Vulkan validation layer (also VKCLOUDS_VALIDATION=1); any message fails the command")
+    common.add_argument(
+        "--validation",
+        action="store_true",
+        default=argparse.SUPPRESS,
+        help="enable the Vulkan validation layer (also VKCLOUDS_VALIDATION=1); any message fails the command",
+    )
     common.add_argument("--gpu", metavar="NAME", default=argparse.SUPPRESS, help="pick the device whose name contains NAME (also VKCLOUDS_GPU)")
-    common.add_argument("-q", "--quiet", action="store_true", default=argparse.SUPPRESS,
-                        help="no progress bars (they show only on a terminal anyway; also VKCLOUDS_QUIET=1)")
+    common.add_argument(
+        "-q",
+        "--quiet",
+        action="store_true",
+        default=argparse.SUPPRESS,
+        help="no progress bars (they show only on a terminal anyway; also VKCLOUDS_QUIET=1)",
+    )
 
     ap = Parser(prog="vkclouds", description="Stylised, animated Vulkan cloud backgrounds.", parents=[common])
     ap.add_argument("--version", action="version", version=f"vkclouds {__version__}")
     sub = ap.add_subparsers(dest="command", metavar="COMMAND", required=True)
 
-    p = sub.add_parser("devices", parents=[common], help="list Vulkan devices and whether each is usable",
-                       description="One line per physical device: name, driver, Vulkan version, usable or why not.")
+    p = sub.add_parser(
+        "devices",
+        parents=[common],
+        help="list Vulkan devices and whether each is usable",
+        description="One line per physical device: name, driver, Vulkan version, usable or why not.",
+    )
     p.set_defaults(func=cmd_devices)
 
-    p = sub.add_parser("noise", parents=[common], help="generate the tileable 3D Worley noise volume",
-                       description="Generate the tileable Worley volume on the GPU and write it as .npy ([z, y, x(, channel)]).")
-    p.add_argument("-o", "--output", required=True, metavar="PATH",
-                   help="output: .npy, .ktx2 or .dds (3D textures), .png (slice atlas + .json), .raw (+ .json)")
+    p = sub.add_parser(
+        "noise",
+        parents=[common],
+        help="generate the tileable 3D Worley noise volume",
+        description="Generate the tileable Worley volume on the GPU and write it as .npy ([z, y, x(, channel)]).",
+    )
+    p.add_argument(
+        "-o", "--output", required=True, metavar="PATH", help="output: .npy, .ktx2 or .dds (3D textures), .png (slice atlas + .json), .raw (+ .json)"
+    )
     p.add_argument("--mips", action="store_true", help="a full mip chain (.ktx2, .dds); every level tiles")
     p.add_argument("--size", type=number(4, 65536, integer=True), default=None, help="voxels per axis (default 128)")
     p.add_argument("--cells", default=None, help="cell count (tiling period) per channel: 8, or 4,8,16,32 for 4 octaves")
-    p.add_argument("--supersample", type=number(1, 8, integer=True), default=None, help="sub-samples per axis per voxel, 1-8 (default 5: 125 a voxel)")
+    p.add_argument(
+        "--supersample", type=number(1, 8, integer=True), default=None, help="sub-samples per axis per voxel, 1-8 (default 5: 125 a voxel)"
+    )
     p.add_argument("--seed", type=number(0, 2**64 - 1, integer=True), default=None)
     p.add_argument("--mapping", choices=["cos", "linear"], default=None, help="cos(d) round gradient (default) or 1 - d")
     p.add_argument("--invert", action="store_true", help="store 1 - value")
-    p.add_argument("--format", choices=["auto", "r8", "rgba8", "r16f", "rgba16f", "r32f", "rgba32f"], default=None,
-                   help="stored format (default auto: r16f for one channel, rgba16f for several)")
+    p.add_argument(
+        "--format",
+        choices=["auto", "r8", "rgba8", "r16f", "rgba16f", "r32f", "rgba32f"],
+        default=None,
+        help="stored format (default auto: r16f for one channel, rgba16f for several)",
+    )
     p.add_argument("--float", action="store_true", help="write float32 values instead of the stored format")
     p.add_argument("--preview", metavar="PNG", help="also write a PNG of a few slices side by side")
     p.add_argument("--no-cache", action="store_true", help="regenerate even if a cached volume matches")
     p.add_argument("--preset", metavar="NAME|FILE", help="take the parameters not given here from a preset's [noise] section")
     p.set_defaults(func=cmd_noise)
 
-    p = sub.add_parser("params", parents=[common], help="list every parameter: key, type, default, range, unit and doc",
-                       description="Every key that --set and presets take, with its type, default, range, unit and what it does.")
+    p = sub.add_parser(
+        "params",
+        parents=[common],
+        help="list every parameter: key, type, default, range, unit and doc",
+        description="Every key that --set and presets take, with its type, default, range, unit and what it does.",
+    )
     p.add_argument("--json", action="store_true", help="print one JSON list")
     p.add_argument("--markdown", action="store_true", help="print the README's table")
     p.set_defaults(func=cmd_params)
 
-    p = sub.add_parser("presets", parents=[common], help="list the built-in presets",
-                       description="One line per built-in preset; --preset also takes a TOML file (see README).")
+    p = sub.add_parser(
+        "presets",
+        parents=[common],
+        help="list the built-in presets",
+        description="One line per built-in preset; --preset also takes a TOML file (see README).",
+    )
     p.set_defaults(func=cmd_presets)
 
-    p = sub.add_parser("capture", parents=[common], help="render the clouds offscreen to a PNG",
-                       description="Render the cloud scene offscreen (no window needed) and write a PNG.")
+    p = sub.add_parser(
+        "capture",
+        parents=[common],
+        help="render the clouds offscreen to a PNG",
+        description="Render the cloud scene offscreen (no window needed) and write a PNG.",
+    )
     p.add_argument("-o", "--output", required=True, metavar="PNG")
-    add_scene_args(p, msaa_default=None, msaa_help="samples per pixel (default: the preset's, 4)",
-                   time_help="animation time in seconds (of the first frame; default: the preset's, 0)")
-    p.add_argument("--duration", type=number(0, 1e5, lo_open=True), help="an animation of this many seconds: -o ends in .gif, .mp4, .webm, .mkv, .mov or is "
-                                                   "a pattern like clouds_%%04d.png")
+    add_scene_args(
+        p,
+        msaa_default=None,
+        msaa_help="samples per pixel (default: the preset's, 4)",
+        time_help="animation time in seconds (of the first frame; default: the preset's, 0)",
+    )
+    p.add_argument(
+        "--duration",
+        type=number(0, 1e5, lo_open=True),
+        help="an animation of this many seconds: -o ends in .gif, .mp4, .webm, .mkv, .mov or is a pattern like clouds_%%04d.png",
+    )
     p.add_argument("--frames", type=number(1, 100000, integer=True), help="an animation of this many frames (instead of --duration)")
     p.add_argument("--fps", type=number(0, 240, lo_open=True), default=30.0, help="frames per second of an animation (default 30)")
     p.add_argument("--no-cache", action="store_true", help="regenerate the noise volume")
-    p.add_argument("--cubemap", action="store_true", help="a skybox: six 90-degree faces of --width x --width from the camera "
-                                                          "(-o sky.ktx2, or sky_{face}.png for px nx py ny pz nz)")
-    p.add_argument("--aov", metavar="LIST", help="render passes for compositing into one multi-layer .exr: any of depth,normal,mask "
-                   "(linear depth in m, the geometric world normal, the sea/background/objects/sky mask)")
+    p.add_argument(
+        "--cubemap",
+        action="store_true",
+        help="a skybox: six 90-degree faces of --width x --width from the camera (-o sky.ktx2, or sky_{face}.png for px nx py ny pz nz)",
+    )
+    p.add_argument(
+        "--aov",
+        metavar="LIST",
+        help="render passes for compositing into one multi-layer .exr: any of depth,normal,mask "
+        "(linear depth in m, the geometric world normal, the sea/background/objects/sky mask)",
+    )
     p.add_argument("--panorama", action="store_true", help="a skybox: an equirectangular --width x --width/2 panorama")
-    p.add_argument("--shard", metavar="I/N|auto", help="render only frames i with i %% N == I (0-based) of an image sequence, skipping "
-                                                       "complete ones; auto: this task's share of a Slurm array or Indexed Job")
-    p.add_argument("--shard-count", type=number(1, 10**6, integer=True), metavar="N",
-                   help="the number of shards of a Kubernetes Indexed Job (with JOB_COMPLETION_INDEX)")
+    p.add_argument(
+        "--shard",
+        metavar="I/N|auto",
+        help="render only frames i with i %% N == I (0-based) of an image sequence, skipping "
+        "complete ones; auto: this task's share of a Slurm array or Indexed Job",
+    )
+    p.add_argument(
+        "--shard-count",
+        type=number(1, 10**6, integer=True),
+        metavar="N",
+        help="the number of shards of a Kubernetes Indexed Job (with JOB_COMPLETION_INDEX)",
+    )
     p.set_defaults(func=cmd_capture)
 
-    p = sub.add_parser("encode", parents=[common], help="join an image sequence into a GIF or video",
-                       description="Join frames 0, 1, ... of an image sequence (e.g. the shards of a batch render) into a GIF or video.")
+    p = sub.add_parser(
+        "encode",
+        parents=[common],
+        help="join an image sequence into a GIF or video",
+        description="Join frames 0, 1, ... of an image sequence (e.g. the shards of a batch render) into a GIF or video.",
+    )
     p.add_argument("pattern", help="the sequence, like f_%%04d.png or f_{frame:04d}.png")
     p.add_argument("-o", "--output", required=True, metavar="PATH", help=".gif, .mp4, .webm, .mkv or .mov")
     p.add_argument("--fps", type=number(0, 240, lo_open=True), default=30.0, help="frames per second (default 30)")
     p.add_argument("--allow-gaps", action="store_true", help="join the frames there are when some are missing (default: refuse, naming them)")
     p.set_defaults(func=cmd_encode)
 
-    p = sub.add_parser("view", parents=[common], help="open the interactive viewer window",
-                       description="A window with a fly camera and live tuning (press H in it for the keys).")
-    add_scene_args(p, msaa_default=None, msaa_help="samples per pixel (default 1 on lavapipe, 4 on a GPU)",
-                   time_help="animation time to start at, in seconds")
+    p = sub.add_parser(
+        "view",
+        parents=[common],
+        help="open the interactive viewer window",
+        description="A window with a fly camera and live tuning (press H in it for the keys).",
+    )
+    add_scene_args(
+        p, msaa_default=None, msaa_help="samples per pixel (default 1 on lavapipe, 4 on a GPU)", time_help="animation time to start at, in seconds"
+    )
     p.add_argument("--paused", action="store_true", help="start with time paused")
     p.add_argument("--no-vsync", action="store_true", help="MAILBOX or IMMEDIATE presentation instead of FIFO")
     p.add_argument("--fps-cap", type=number(0, 1000), default=60.0, help="frame-rate cap (default 60; 0: none)")
@@ -597,19 +671,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--stats", action="store_true", help="print the median frame rate on exit")
     p.set_defaults(func=cmd_view, no_cache=False)
 
-    from vkclouds.shadertools import STAGES, TARGET_ENVS
-
-    p = sub.add_parser("check-shaders", parents=[common], help="compile, validate and link GLSL shaders (for CI)",
-                       formatter_class=argparse.RawDescriptionHelpFormatter,
-                       description="Compile GLSL of every stage (NAME.STAGE or NAME.STAGE.glsl), run spirv-val, link the stages of "
-                                   "each program (same folder and stem), and create the shader modules (and compute pipelines) on a "
-                                   "Vulkan device with validation on. Settings and variant matrices: check-shaders.toml or "
-                                   "[tool.vkclouds.check-shaders] in pyproject.toml.",
-                       epilog="exit status: 0 every shader passed; 1 a shader has errors; 2 bad usage, a missing tool or "
-                              "an unreadable path")
+    p = sub.add_parser(
+        "check-shaders",
+        parents=[common],
+        help="compile, validate and link GLSL shaders (for CI)",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        description="Compile GLSL of every stage (NAME.STAGE or NAME.STAGE.glsl), run spirv-val, link the stages of "
+        "each program (same folder and stem), and create the shader modules (and compute pipelines) on a "
+        "Vulkan device with validation on. Settings and variant matrices: check-shaders.toml or "
+        "[tool.vkclouds.check-shaders] in pyproject.toml.",
+        epilog="exit status: 0 every shader passed; 1 a shader has errors; 2 bad usage, a missing tool or an unreadable path",
+    )
     p.add_argument("paths", nargs="+", help="GLSL files or folders")
     p.add_argument("-I", dest="include", action="append", default=[], metavar="DIR", help="include directory (repeatable; adds to the config's)")
-    p.add_argument("-D", dest="define", action="append", default=[], metavar="NAME[=VALUE]", help="preprocessor macro (repeatable; adds to the config's)")
+    p.add_argument(
+        "-D", dest="define", action="append", default=[], metavar="NAME[=VALUE]", help="preprocessor macro (repeatable; adds to the config's)"
+    )
     p.add_argument("--stage", choices=STAGES, metavar="STAGE", help=f"the stage of files named otherwise ({' '.join(STAGES)})")
     p.add_argument("--target-env", choices=TARGET_ENVS, default=None, help="Vulkan version for glslang and spirv-val (default vulkan1.2)")
     p.add_argument("-j", "--jobs", type=number(1, 1024, integer=True), default=None, metavar="N", help="parallel checks (default: all cores)")
@@ -622,8 +699,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("bench", parents=[common], help="benchmarks (noise)", description="Benchmarks; see benchmarks/README.md.")
     bsub = p.add_subparsers(dest="what", metavar="WHAT", required=True)
-    b = bsub.add_parser("noise", parents=[common], help="noise dispatch vs numpy reference and FMA peak",
-                        description="Median noise dispatch time, sub-samples/s, numpy reference ratio and FMA fraction.")
+    b = bsub.add_parser(
+        "noise",
+        parents=[common],
+        help="noise dispatch vs numpy reference and FMA peak",
+        description="Median noise dispatch time, sub-samples/s, numpy reference ratio and FMA fraction.",
+    )
     b.add_argument("--size", type=number(4, 65536, integer=True), default=128)
     b.add_argument("--cells", default="8")
     b.add_argument("--supersample", type=number(1, 8, integer=True), default=5)
@@ -633,22 +714,33 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--local-size", metavar="X,Y,Z", help="workgroup size of the noise shader (default 64,1,1)")
     b.add_argument("--json", action="store_true", help="print one JSON object")
     b.set_defaults(func=cmd_bench)
-    b = bsub.add_parser("render", parents=[common], help="frame times of the cloud scene vs a flat plane",
-                        description="Median frame times (GPU timestamps and wall) of the cloud scene and, interleaved in the "
-                                    "same run, of the flat untessellated plane; pipeline statistics; the whole capture command.")
+    b = bsub.add_parser(
+        "render",
+        parents=[common],
+        help="frame times of the cloud scene vs a flat plane",
+        description="Median frame times (GPU timestamps and wall) of the cloud scene and, interleaved in the "
+        "same run, of the flat untessellated plane; pipeline statistics; the whole capture command.",
+    )
     b.add_argument("--sizes", default="1280x720,1920x1080", help="WIDTHxHEIGHT list (default 1280x720,1920x1080)")
     b.add_argument("--msaa", default="1,4", help="sample counts (default 1,4)")
-    b.add_argument("--cameras", default="default,worst", help="any of default (the capture view), worst (grazing, across the sea), high (from 80 m, "
-                   "looking down), level (from 3 m, looking level)")
+    b.add_argument(
+        "--cameras",
+        default="default,worst",
+        help="any of default (the capture view), worst (grazing, across the sea), high (from 80 m, looking down), level (from 3 m, looking level)",
+    )
     b.add_argument("--frames", type=number(1, 100000, integer=True), default=30, help="measured frames per configuration (default 30)")
     b.add_argument("--warmup", type=number(0, 10000, integer=True), default=5, help="frames before measuring (default 5)")
     b.add_argument("--no-command", action="store_true", help="skip timing the whole `vkclouds capture` command")
     b.add_argument("--preset", metavar="NAME|FILE", help="the scene to measure (default: the default preset)")
     b.add_argument("--json", action="store_true", help="print one JSON object")
     b.set_defaults(func=cmd_bench_render)
-    b = bsub.add_parser("check-shaders", parents=[common], help="check-shaders against a parallel glslangValidator loop",
-                        description="Whole `vkclouds check-shaders` runs on FOLDER (cold without and with the device, warm) "
-                                    "against a parallel glslangValidator -V loop over the same files, interleaved; medians.")
+    b = bsub.add_parser(
+        "check-shaders",
+        parents=[common],
+        help="check-shaders against a parallel glslangValidator loop",
+        description="Whole `vkclouds check-shaders` runs on FOLDER (cold without and with the device, warm) "
+        "against a parallel glslangValidator -V loop over the same files, interleaved; medians.",
+    )
     b.add_argument("folder", help="a folder of shaders")
     b.add_argument("-j", "--jobs", type=number(1, 1024, integer=True), default=None, metavar="N", help="parallel jobs (default: all cores)")
     b.add_argument("--repeats", type=number(1, 100, integer=True), default=3)
@@ -693,7 +785,6 @@ def main(argv=None) -> int:
     for name, default in (("verbose", False), ("validation", False), ("gpu", None), ("quiet", False)):
         if not hasattr(args, name):
             setattr(args, name, default)
-    from vkclouds.progress import set_quiet
 
     set_quiet(args.quiet)
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.WARNING, format="vkclouds: %(levelname)s: %(message)s")

@@ -12,8 +12,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 
 from vkclouds.errors import ConfigError
-from vkclouds.noise.params import NoiseParams, default_format
-from vkclouds.schema import Spec, check, check_dataclass, closest, coerce_text, coerce_toml, fmt_num, param, range_text, specs
+from vkclouds.schema import Spec, check, check_dataclass, coerce_text, coerce_toml, fmt_num, param, range_text, specs, unknown_key
+from vkclouds.worley.params import NoiseParams, default_format
 
 Vec3 = tuple[float, float, float]
 
@@ -29,8 +29,9 @@ class Layer:
 @dataclass(frozen=True)
 class CameraConfig:
     position: Vec3 = param((0.0, 13.0, 0.0), -1e6, 1e6, unit="m", doc="camera position", uniform="camera_pos")
-    look_at: Vec3 | None = param((0.0, 3.0, -45.0), -1e6, 1e6, kind="optvec3", unit="m",
-                                 doc="point the camera looks at; none: use camera.yaw and camera.pitch")
+    look_at: Vec3 | None = param(
+        (0.0, 3.0, -45.0), -1e6, 1e6, kind="optvec3", unit="m", doc="point the camera looks at; none: use camera.yaw and camera.pitch"
+    )
     yaw: float = param(0.0, -3600.0, 3600.0, unit="deg", doc="heading: 0 looks down -z, positive turns right (without look_at)")
     pitch: float = param(-12.0, -89.9, 89.9, unit="deg", doc="negative looks down (without look_at)")
     fov: float = param(60.0, 5.0, 150.0, unit="deg", doc="vertical field of view")
@@ -42,46 +43,67 @@ class CameraConfig:
 class CloudConfig:
     ITEM = {"layers": Layer}
 
-    radius: float = param(32.0, 10.0, 400.0, unit="m",
-                          doc="half side of the tessellated square of 1 x 1 m patches around the camera (rounded up to even); "
-                              "each ring beyond it is as many of its own, doubled, cells across",
-                          uniform="plane_half")
-    far_radius: float = param(4000.0, 10.0, 1e5, unit="m",
-                              doc="the sea reaches this far: rings of doubling cell size beyond clouds.radius (equal to it: no rings)",
-                              uniform="rings")
+    radius: float = param(
+        32.0,
+        10.0,
+        400.0,
+        unit="m",
+        doc="half side of the tessellated square of 1 x 1 m patches around the camera (rounded up to even); "
+        "each ring beyond it is as many of its own, doubled, cells across",
+        uniform="plane_half",
+    )
+    far_radius: float = param(
+        4000.0,
+        10.0,
+        1e5,
+        unit="m",
+        doc="the sea reaches this far: rings of doubling cell size beyond clouds.radius (equal to it: no rings)",
+        uniform="rings",
+    )
     height: float = param(0.0, -1e4, 1e4, unit="m", doc="plane height (world y)", uniform="plane_height")
-    displacement: float = param(16.0, 0.0, 100.0, unit="m", doc="how far the noise moves the surface up and down (the seed's _Displacement)",
-                                uniform="layers[i].y")
+    displacement: float = param(
+        16.0, 0.0, 100.0, unit="m", doc="how far the noise moves the surface up and down (the seed's _Displacement)", uniform="layers[i].y"
+    )
     bump: float = param(16.0, 0.0, 100.0, doc="how far the noise bends the normals (the seed's _BumpIntensity)", uniform="layers[i].z")
-    tiling: Vec3 = param((1.6, 1.6, 1.6), 1e-3, 1000.0, unit="1/100 m", doc="noise periods per 100 m (the seed's _Tiling1)",
-                         uniform="tiling")
-    scroll: Vec3 = param((0.004, 0.010, 0.002), -10.0, 10.0, unit="1/s", doc="noise scroll per second (the seed's _Tiling2)",
-                         uniform="scroll")
-    layers: tuple[Layer, ...] = param((Layer(1.0, 1.0), Layer(2.7, 0.55)), kind="layers",
-                                      doc="1 to 4 noise layers, tiling:weight each (a specialisation constant: the count)",
-                                      uniform="layers")
-    rotation: float = param(23.0, -360.0, 360.0, unit="deg", doc="the first noise layer's turn against the world's axes (no period along x or z)",
-                            uniform="layer_warp")
-    twist: float = param(47.0, -360.0, 360.0, unit="deg",
-                         doc="each further layer turned this much more than the one before, and offset, so no two layers' periods line up",
-                         uniform="layer_warp")
-    coverage: float = param(0.7, 0.0, 1.0, doc="how far the coverage field calms the sea in its clearings (0: no coverage field)",
-                            uniform="coverage")
-    coverage_scale: float = param(2400.0, 50.0, 1e5, unit="m", doc="period of the coverage field (its clearings are about a sixth of it across)",
-                                  uniform="coverage")
-    clearings: float = param(0.3, 0.0, 1.0, doc="how much of the coverage field's range opens into clearings (0: none, 1: most of the sea)",
-                             uniform="coverage")
+    tiling: Vec3 = param((1.6, 1.6, 1.6), 1e-3, 1000.0, unit="1/100 m", doc="noise periods per 100 m (the seed's _Tiling1)", uniform="tiling")
+    scroll: Vec3 = param((0.004, 0.010, 0.002), -10.0, 10.0, unit="1/s", doc="noise scroll per second (the seed's _Tiling2)", uniform="scroll")
+    layers: tuple[Layer, ...] = param(
+        (Layer(1.0, 1.0), Layer(2.7, 0.55)),
+        kind="layers",
+        doc="1 to 4 noise layers, tiling:weight each (a specialisation constant: the count)",
+        uniform="layers",
+    )
+    rotation: float = param(
+        23.0, -360.0, 360.0, unit="deg", doc="the first noise layer's turn against the world's axes (no period along x or z)", uniform="layer_warp"
+    )
+    twist: float = param(
+        47.0,
+        -360.0,
+        360.0,
+        unit="deg",
+        doc="each further layer turned this much more than the one before, and offset, so no two layers' periods line up",
+        uniform="layer_warp",
+    )
+    coverage: float = param(0.7, 0.0, 1.0, doc="how far the coverage field calms the sea in its clearings (0: no coverage field)", uniform="coverage")
+    coverage_scale: float = param(
+        2400.0, 50.0, 1e5, unit="m", doc="period of the coverage field (its clearings are about a sixth of it across)", uniform="coverage"
+    )
+    clearings: float = param(
+        0.3, 0.0, 1.0, doc="how much of the coverage field's range opens into clearings (0: none, 1: most of the sea)", uniform="coverage"
+    )
     edge_px: float = param(36.0, 1.0, 1000.0, unit="px", doc="tessellation target: projected edge length", uniform="edge_px")
-    max_level: float = param(64.0, 1.0, 64.0, doc="tessellation level cap (also the device's maxTessellationGenerationLevel)",
-                             uniform="max_level")
-    chunk: int = param(8, 1, 64, unit="m", doc="side of the chunks the plane's numpy culling reference tests first (the GPU culls each patch; no effect on the picture)")
+    max_level: float = param(64.0, 1.0, 64.0, doc="tessellation level cap (also the device's maxTessellationGenerationLevel)", uniform="max_level")
     fade_start: float = param(0.70, 0.0, 1.0, unit="x far_radius", doc="where the sea starts fading into the fog", uniform="fade_start")
-    fade_end: float = param(0.92, 0.0, 1.0, unit="x far_radius", doc="where the sea has faded into the fog (at least fade_start)",
-                            uniform="fade_end")
-    band_px: float = param(2.0, 0.25, 64.0, unit="px",
-                           doc="a noise layer fades to its mean where its features project below this, or where a level's cells "
-                               "are too coarse to carry them (no shimmer far away)",
-                           uniform="band_px")
+    fade_end: float = param(0.92, 0.0, 1.0, unit="x far_radius", doc="where the sea has faded into the fog (at least fade_start)", uniform="fade_end")
+    band_px: float = param(
+        2.0,
+        0.25,
+        64.0,
+        unit="px",
+        doc="a noise layer fades to its mean where its features project below this, or where a level's cells "
+        "are too coarse to carry them (no shimmer far away)",
+        uniform="band_px",
+    )
 
 
 @dataclass(frozen=True)
@@ -93,8 +115,7 @@ class LightConfig:
     wrap: float = param(0.6, 0.0, 1.0, doc="wrapped diffuse: 0 Lambert, 1 half-Lambert", uniform="wrap")
     albedo: Vec3 = param((1.0, 1.0, 1.0), kind="color", doc="cloud albedo (sRGB)", uniform="albedo")
     sky_ambient: Vec3 = param((0.62, 0.76, 0.98), kind="color", doc="ambient light from above (sRGB)", uniform="sky_ambient")
-    bounce_ambient: Vec3 = param((0.78, 0.74, 0.86), kind="color", doc="ambient light from below, cloud bounce (sRGB)",
-                                 uniform="bounce_ambient")
+    bounce_ambient: Vec3 = param((0.78, 0.74, 0.86), kind="color", doc="ambient light from below, cloud bounce (sRGB)", uniform="bounce_ambient")
     ambient: float = param(0.42, 0.0, 10.0, doc="ambient strength", uniform="ambient")
     sky_zenith: Vec3 = param((0.20, 0.45, 0.90), kind="color", doc="sky colour overhead (sRGB)", uniform="sky_zenith")
     sky_horizon: Vec3 = param((0.70, 0.84, 0.98), kind="color", doc="sky colour at the horizon (sRGB)", uniform="sky_horizon")
@@ -105,14 +126,17 @@ class FogConfig:
     color: Vec3 = param((0.84, 0.90, 0.98), kind="color", doc="the solid fog colour (sRGB)", uniform="fog_color")
     start: float = param(25.0, 0.0, 1e5, unit="m", doc="fog starts this far from the camera", uniform="fog_start")
     end: float = param(900.0, 1e-3, 1e6, unit="m", doc="fog is solid this far from the camera (beyond start)", uniform="fog_end")
-    band: float = param(3.0, 0.01, 100.0, unit="m", doc="world geometry fades to fog over this band below the cloud surface",
-                        uniform="fog_band")
-    clouds: bool = param(True, doc="estimate the cloud surface beyond the mesh from the noise (glsl/include/fog.glsl)",
-                         uniform="fog_clouds")
-    falloff: float = param(150.0, 0.0, 1e5, unit="m",
-                           doc="the haze thins with height above the cloud plane over this scale, so the sea stays visible from "
-                               "high above (0: the same density at every height)",
-                           uniform="fog_falloff")
+    band: float = param(3.0, 0.01, 100.0, unit="m", doc="world geometry fades to fog over this band below the cloud surface", uniform="fog_band")
+    clouds: bool = param(True, doc="estimate the cloud surface beyond the mesh from the noise (glsl/include/fog.glsl)", uniform="fog_clouds")
+    falloff: float = param(
+        150.0,
+        0.0,
+        1e5,
+        unit="m",
+        doc="the haze thins with height above the cloud plane over this scale, so the sea stays visible from "
+        "high above (0: the same density at every height)",
+        uniform="fog_falloff",
+    )
 
 
 @dataclass(frozen=True)
@@ -121,12 +145,10 @@ class BackgroundConfig:
 
     enabled: bool = param(True, doc="draw the background clouds", uniform="bg_count")
     count: int = param(12, 0, 64, doc="billboards on the ring", uniform="bg_count")
-    distance: float = param(900.0, 50.0, 1e6, unit="m", doc="ring radius around the camera (at most 0.95 x camera.far)",
-                            uniform="bg_distance")
+    distance: float = param(900.0, 50.0, 1e6, unit="m", doc="ring radius around the camera (at most 0.95 x camera.far)", uniform="bg_distance")
     height: float = param(-40.0, -1000.0, 5000.0, unit="m", doc="base height relative to the plane", uniform="bg_height")
     size: float = param(260.0, 1.0, 5000.0, unit="m", doc="billboard width (height is half of it)", uniform="bg_size")
-    azimuth: float = param(0.0, -3600.0, 3600.0, unit="deg", doc="where the first one stands (0 = -z), the rest evenly around",
-                           uniform="bg_azimuth")
+    azimuth: float = param(0.0, -3600.0, 3600.0, unit="deg", doc="where the first one stands (0 = -z), the rest evenly around", uniform="bg_azimuth")
     seed: int = param(1, 0, 2**31 - 1, doc="shape seed", uniform="bg_seed")
     coverage: float = param(0.55, 0.0, 1.0, doc="how much of each billboard is cloud", uniform="bg_coverage")
     color: Vec3 = param((0.97, 0.97, 1.0), kind="color", doc="background cloud colour (sRGB)", uniform="bg_color")
@@ -156,15 +178,21 @@ MAX_OBJECTS = 256
 @dataclass(frozen=True)
 class RenderConfig:
     width: int = param(1280, 1, 65536, unit="px", doc="image width (also at most the device's maxImageDimension2D)", uniform="screen_size")
-    height: int = param(720, 1, 65536, unit="px", doc="image height (also at most the device's maxImageDimension2D)",
-                        uniform="screen_size")
+    height: int = param(720, 1, 65536, unit="px", doc="image height (also at most the device's maxImageDimension2D)", uniform="screen_size")
     msaa: int = param(4, choices=(1, 4), unit="samples", doc="samples per pixel")
     time: float = param(0.0, -1e6, 1e6, unit="s", doc="animation time", uniform="time")
 
 
 SECTIONS = ("noise", "clouds", "light", "fog", "camera", "render", "background")
-SECTION_TYPES = {"noise": NoiseParams, "clouds": CloudConfig, "light": LightConfig, "fog": FogConfig, "camera": CameraConfig,
-                 "render": RenderConfig, "background": BackgroundConfig}
+SECTION_TYPES = {
+    "noise": NoiseParams,
+    "clouds": CloudConfig,
+    "light": LightConfig,
+    "fog": FogConfig,
+    "camera": CameraConfig,
+    "render": RenderConfig,
+    "background": BackgroundConfig,
+}
 
 
 @dataclass(frozen=True)
@@ -269,8 +297,17 @@ def schema_rows() -> list[dict]:
     rows = []
     for key, spec, default in schema():
         kind = {"optvec3": "vec3 or none", "color": "sRGB vec3", "cells": "int list", "layers": "tiling:weight list"}.get(spec.kind, spec.kind)
-        rows.append({"key": key, "type": kind, "default": show_default(spec, default), "range": range_text(spec),
-                     "unit": spec.unit, "doc": spec.doc, "uniform": spec.uniform})
+        rows.append(
+            {
+                "key": key,
+                "type": kind,
+                "default": show_default(spec, default),
+                "range": range_text(spec),
+                "unit": spec.unit,
+                "doc": spec.doc,
+                "uniform": spec.uniform,
+            }
+        )
     return rows
 
 
@@ -300,7 +337,7 @@ def set_value(cfg: Config, key: str, raw, *, text: bool) -> Config:
     checked against the schema (ConfigError naming the key; an unknown key gets the closest)."""
     keys = all_keys()
     if key not in keys:
-        raise ConfigError(f"unknown key {key!r}{closest(key, keys)}")
+        raise ConfigError(unknown_key(key, keys))
     sec, name = key.split(".", 1)
     group = getattr(cfg, sec)
     spec = spec_of(key)
@@ -322,10 +359,21 @@ def apply_overrides(cfg: Config, items: list[str]) -> Config:
         key, value = item.split("=", 1)
         key = key.strip()
         if key not in all_keys():
-            raise ConfigError(f"--set: unknown key {key!r}{closest(key, all_keys())}")
+            raise ConfigError(f"--set: {unknown_key(key, all_keys())}")
         cfg = set_value(cfg, key, value, text=True)
     return cfg
 
 
-__all__ = ["Config", "Layer", "WorldObject", "apply_overrides", "set_value", "schema", "schema_rows", "params_markdown",
-           "default_format", "OBJECT_KINDS", "SECTIONS"]
+__all__ = [
+    "Config",
+    "Layer",
+    "WorldObject",
+    "apply_overrides",
+    "set_value",
+    "schema",
+    "schema_rows",
+    "params_markdown",
+    "default_format",
+    "OBJECT_KINDS",
+    "SECTIONS",
+]

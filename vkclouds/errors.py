@@ -51,6 +51,11 @@ class ToolMissing(VkcloudsError):
     """An external build tool (glslangValidator, spirv-val) is not installed."""
 
 
+class ExtraMissing(VkcloudsError):
+    """An optional dependency of the feature asked for is not installed (vkclouds/extras.py
+    names the extra: pip install 'vkclouds[viewer]')."""
+
+
 class ValidationFailure(VkcloudsError):
     """Validation layers reported errors or warnings while strict validation was on."""
 

@@ -13,8 +13,10 @@ from pathlib import Path
 
 import numpy as np
 
+from vkclouds._version import __version__
 from vkclouds.errors import OutputError
-from vkclouds.noise.params import FORMATS, to_float, to_stored
+from vkclouds.worley.params import FORMATS, to_float, to_stored
+from vkclouds.writers import atomic_group, check_writable, write_bytes, write_exr, write_image, write_npy
 
 NOISE_CONTAINERS = (".npy", ".ktx2", ".dds", ".png", ".exr", ".raw")
 WITH_LEVELS = (".ktx2", ".dds")
@@ -62,11 +64,10 @@ def _align(n: int, a: int) -> int:
 
 
 # ---------------------------------------------------------------- KTX 2.0
-def _dfd(fmt: str) -> bytes:
-    """The Data Format Descriptor: one basic block (RGBSDA, BT.709 primaries, linear), one sample
-    per channel; unorm samples span 0..255, float samples are flagged FLOAT|SIGNED with -1..1."""
-    _, _, bits, is_float = FORMAT_CODES[fmt]
-    comps = FORMATS[fmt][0]
+def _dfd(comps: int, bits: int, is_float: bool, srgb: bool = False) -> bytes:
+    """The Data Format Descriptor: one basic block (RGBSDA, BT.709 primaries, a linear or sRGB
+    transfer), one sample per channel; unorm samples span 0..2^bits - 1, float samples are flagged
+    FLOAT|SIGNED with -1..1; with the sRGB transfer, alpha is flagged LINEAR."""
     channel_ids = [0, 1, 2, 15][:comps]  # R, G, B, A
     texel = comps * bits // 8
     samples = b""
@@ -74,10 +75,11 @@ def _dfd(fmt: str) -> bytes:
         if is_float:
             qualifiers, lower, upper = 0x80 | 0x40, 0xBF800000, 0x3F800000
         else:
-            qualifiers, lower, upper = 0, 0, (1 << bits) - 1
+            qualifiers, lower, upper = 0x10 if srgb and cid == 15 else 0, 0, (1 << bits) - 1
         samples += struct.pack("<HBB4BII", i * bits, bits - 1, cid | qualifiers, 0, 0, 0, 0, lower, upper)
     block_size = 24 + len(samples)
-    block = struct.pack("<IHH4B4B8B", 0, 2, block_size, 1, 1, 1, 0, 0, 0, 0, 0, texel, 0, 0, 0, 0, 0, 0, 0) + samples
+    transfer = 2 if srgb else 1
+    block = struct.pack("<IHH4B4B8B", 0, 2, block_size, 1, 1, transfer, 0, 0, 0, 0, 0, texel, 0, 0, 0, 0, 0, 0, 0) + samples
     return struct.pack("<I", 4 + len(block)) + block
 
 
@@ -90,35 +92,50 @@ def _kvd(pairs: list[tuple[str, str]]) -> bytes:
     return out
 
 
-def encode_ktx2(levels: list[np.ndarray], fmt: str, writer: str) -> bytes:
-    vk_format, _, bits, _ = FORMAT_CODES[fmt]
-    n = levels[0].shape[0]
-    texel = levels[0].dtype.itemsize * levels[0].shape[-1]
+def _ktx2(
+    vk_format: int,
+    type_size: int,
+    extent: tuple[int, int, int],
+    faces: int,
+    levels: list[bytes],
+    texel: int,
+    dfd: bytes,
+    orientation: str,
+    writer: str,
+) -> bytes:
+    """The one KTX 2.0 container: ``levels`` (largest first, each with its ``faces`` faces in a
+    row) stored smallest first, each aligned to lcm(texel size, 4); no supercompression."""
     count = len(levels)
     header_size = 80 + 24 * count
-    dfd = _dfd(fmt)
-    kvd = _kvd([("KTXorientation", "rdi"), ("KTXwriter", writer)])
+    kvd = _kvd([("KTXorientation", orientation), ("KTXwriter", writer)])
     dfd_offset = header_size
     kvd_offset = dfd_offset + len(dfd)
-    data_start = kvd_offset + len(kvd)
     align = math.lcm(texel, 4)
-    # data: smallest level first, each level aligned to lcm(texel size, 4)
     offsets = [0] * count
-    pos = data_start
+    pos = kvd_offset + len(kvd)
     blobs = []
     for i in reversed(range(count)):
         start = _align(pos, align)
         blobs.append(b"\0" * (start - pos))
-        raw = levels[i].tobytes()
         offsets[i] = start
-        blobs.append(raw)
-        pos = start + len(raw)
-    head = KTX2_IDENTIFIER + struct.pack("<9I", vk_format, bits // 8, n, n, n, 0, 1, count, 0)
+        blobs.append(levels[i])
+        pos = start + len(levels[i])
+    width, height, depth = extent
+    head = KTX2_IDENTIFIER + struct.pack("<9I", vk_format, type_size, width, height, depth, 0, faces, count, 0)
     index = struct.pack("<4I2Q", dfd_offset, len(dfd), kvd_offset, len(kvd), 0, 0)
-    level_index = b"".join(struct.pack("<3Q", offsets[i], levels[i].nbytes, levels[i].nbytes) for i in range(count))
+    level_index = b"".join(struct.pack("<3Q", offsets[i], len(levels[i]), len(levels[i])) for i in range(count))
     out = head + index + level_index
     assert len(out) == header_size
     return out + dfd + kvd + b"".join(blobs)
+
+
+def encode_ktx2(levels: list[np.ndarray], fmt: str, writer: str) -> bytes:
+    """A KTX 2.0 3D texture of the volume's mip ``levels`` (largest first) in ``fmt``."""
+    vk_format, _, bits, is_float = FORMAT_CODES[fmt]
+    n = levels[0].shape[0]
+    comps = levels[0].shape[-1]
+    dfd = _dfd(FORMATS[fmt][0], bits, is_float)
+    return _ktx2(vk_format, bits // 8, (n, n, n), 1, [lv.tobytes() for lv in levels], levels[0].dtype.itemsize * comps, dfd, "rdi", writer)
 
 
 def encode_ktx2_cube(faces: list[np.ndarray], writer: str) -> bytes:
@@ -130,20 +147,8 @@ def encode_ktx2_cube(faces: list[np.ndarray], writer: str) -> bytes:
         a = np.full(f.shape[:2] + (4,), 255, np.uint8)
         a[..., : f.shape[2]] = f[..., :4]
         rgba.append(a)
-    # DFD: RGBSDA, BT709, sRGB transfer; alpha is linear (KHR_DF_SAMPLE_DATATYPE_LINEAR)
-    samples = b"".join(struct.pack("<HBB4BII", i * 8, 7, cid | (0x10 if cid == 15 else 0), 0, 0, 0, 0, 0, 255)
-                       for i, cid in enumerate((0, 1, 2, 15)))
-    block = struct.pack("<IHH4B4B8B", 0, 2, 24 + len(samples), 1, 1, 2, 0, 0, 0, 0, 0, 4, 0, 0, 0, 0, 0, 0, 0) + samples
-    dfd = struct.pack("<I", 4 + len(block)) + block
-    kvd = _kvd([("KTXorientation", "rd"), ("KTXwriter", writer)])
-    header_size = 80 + 24
-    data_start = header_size + len(dfd) + len(kvd)
-    start = _align(data_start, 4)
     data = b"".join(f.tobytes() for f in rgba)
-    head = KTX2_IDENTIFIER + struct.pack("<9I", 43, 1, size, size, 0, 0, 6, 1, 0)
-    index = struct.pack("<4I2Q", header_size, len(dfd), header_size + len(dfd), len(kvd), 0, 0)
-    level = struct.pack("<3Q", start, len(data), len(data))
-    return head + index + level + dfd + kvd + b"\0" * (start - data_start) + data
+    return _ktx2(43, 1, (size, size, 0), 6, [data], 4, _dfd(4, 8, False, srgb=True), "rd", writer)
 
 
 # ---------------------------------------------------------------- DDS
@@ -191,7 +196,7 @@ def atlas_image(data: np.ndarray, fmt: str) -> np.ndarray:
     out = np.zeros((rows * n, columns * n) + px.shape[3:] if chans > 1 else (rows * n, columns * n), px.dtype)
     for z in range(n):
         r, c = divmod(z, columns)
-        out[r * n:(r + 1) * n, c * n:(c + 1) * n] = px[z] if chans > 1 else px[z, :, :, 0]
+        out[r * n : (r + 1) * n, c * n : (c + 1) * n] = px[z] if chans > 1 else px[z, :, :, 0]
     return out
 
 
@@ -203,7 +208,7 @@ def atlas_values(data: np.ndarray) -> np.ndarray:
     out = np.zeros((rows * n, columns * n, chans), np.float32)
     for z in range(n):
         r, c = divmod(z, columns)
-        out[r * n:(r + 1) * n, c * n:(c + 1) * n] = arr[z]
+        out[r * n : (r + 1) * n, c * n : (c + 1) * n] = arr[z]
     return out[..., 0] if chans == 1 else out
 
 
@@ -211,8 +216,15 @@ def sidecar(params, means, kind: str, extra: dict | None = None) -> dict:
     n = params.size
     columns, rows = atlas_grid(n)
     info = {
-        "generator": "vkclouds", "container": kind, "size": [n, n, n], "cells": list(params.cells), "seed": params.seed,
-        "supersample": params.supersample, "mapping": params.mapping, "invert": params.invert, "format": params.stored,
+        "generator": "vkclouds",
+        "container": kind,
+        "size": [n, n, n],
+        "cells": list(params.cells),
+        "seed": params.seed,
+        "supersample": params.supersample,
+        "mapping": params.mapping,
+        "invert": params.invert,
+        "format": params.stored,
         "channel_means": [float(m) for m in means],
         "tiling": f"tiles every {n} voxels on every axis ({', '.join(map(str, params.cells))} cells per channel)",
         "layout": "[z][y][x][channel], x fastest",
@@ -226,15 +238,15 @@ def sidecar(params, means, kind: str, extra: dict | None = None) -> dict:
 
 def import_settings(n: int) -> list[str]:
     columns, rows = atlas_grid(n)
-    return [f"Unity: Texture Shape 3D, Columns {columns}, Rows {rows}",
-            f"Unreal: Volume Texture from the atlas, Tile Size X {n}, Tile Size Y {n}",
-            f"Godot: import as Texture3D, Slices Horizontal {columns}, Vertical {rows}"]
+    return [
+        f"Unity: Texture Shape 3D, Columns {columns}, Rows {rows}",
+        f"Unreal: Volume Texture from the atlas, Tile Size X {n}, Tile Size Y {n}",
+        f"Godot: import as Texture3D, Slices Horizontal {columns}, Vertical {rows}",
+    ]
 
 
 def check_target(path: str, mips: bool) -> str:
     """The container of ``path`` (its extension), or OutputError before any GPU work."""
-    from vkclouds.writers import check_writable
-
     check_writable(path)  # a folder, a device node, a missing folder: said first
     ext = Path(path).suffix.lower()
     if ext not in NOISE_CONTAINERS:
@@ -257,16 +269,11 @@ def sidecar_path(path: str) -> str:
 def write_volume(path: str, data: np.ndarray, params, means, *, mips: bool = False, as_float: bool = False) -> list[str]:
     """Write the volume to ``path`` in the container its extension names; returns what was
     written (and lines to print: the engines' import settings for an atlas)."""
-    from vkclouds.writers import atomic_group
-
     with atomic_group():  # the container and its sidecar land together or not at all
         return _write_volume(path, data, params, means, mips=mips, as_float=as_float)
 
 
 def _write_volume(path: str, data: np.ndarray, params, means, *, mips: bool, as_float: bool) -> list[str]:
-    from vkclouds import __version__
-    from vkclouds.writers import write_bytes, write_exr, write_image, write_npy
-
     ext = check_target(path, mips)
     fmt = params.stored
     if ext == ".npy":

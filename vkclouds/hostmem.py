@@ -45,8 +45,7 @@ def check_fits(need: int, what: str, hint: str, available: int | None = None) ->
     """DeviceLimitError unless ``need`` bytes fit in what the host has left."""
     have = available_bytes() if available is None else available
     if have is not None and BASE + need > have:
-        raise DeviceLimitError(f"{what} needs about {_gb(BASE + need)} of memory at its peak and this machine has {_gb(have)} "
-                               f"available: {hint}")
+        raise DeviceLimitError(f"{what} needs about {_gb(BASE + need)} of memory at its peak and this machine has {_gb(have)} available: {hint}")
 
 
 def panorama_bytes(width: int) -> int:

@@ -4,7 +4,10 @@ stderr is not a TTY (pipes, CI logs) or with ``--quiet`` (``VKCLOUDS_QUIET=1``).
 from __future__ import annotations
 
 import os
+import shutil
 import sys
+
+from tqdm import tqdm
 
 _quiet = False
 
@@ -27,12 +30,8 @@ def progress(iterable, *, total: int | None = None, desc: str = "", unit: str = 
     """``iterable`` wrapped in a tqdm bar on a terminal, else unchanged."""
     if not enabled():
         return iterable
-    import shutil
-
-    from tqdm import tqdm
 
     # a terminal that reports no size (a bare pty) would hide the bar (tqdm hides bars past nrows):
     # 80 x 24 then
     size = shutil.get_terminal_size(fallback=(80, 24))
-    return tqdm(iterable, total=total, desc=desc, unit=unit, leave=False, ncols=size.columns or 80, nrows=size.lines or 24,
-                file=sys.stderr)
+    return tqdm(iterable, total=total, desc=desc, unit=unit, leave=False, ncols=size.columns or 80, nrows=size.lines or 24, file=sys.stderr)

@@ -29,8 +29,9 @@ class Spec:
     tunable: bool = True  # settable with --set and from presets
 
 
-def param(default, lo=None, hi=None, *, doc: str, kind: str | None = None, choices=None, unit: str = "",
-          uniform: str | None = None, tunable: bool = True):
+def param(
+    default, lo=None, hi=None, *, doc: str, kind: str | None = None, choices=None, unit: str = "", uniform: str | None = None, tunable: bool = True
+):
     """A dataclass field carrying its Spec. The kind follows the default unless given."""
     if kind is None:
         if isinstance(default, bool):
@@ -189,9 +190,16 @@ def coerce_text(key: str, spec: Spec, text: str, item_cls=None):
             return tuple(out)
     except (ValueError, TypeError):
         pass
-    kinds = {"bool": "true or false", "int": "integer", "float": "number", "vec3": "3 comma-separated numbers",
-             "color": "3 comma-separated numbers", "optvec3": "3 comma-separated numbers (or none)",
-             "cells": "comma-separated integers", "layers": "list of tiling:weight pairs like 1:1,2.7:0.55"}
+    kinds = {
+        "bool": "true or false",
+        "int": "integer",
+        "float": "number",
+        "vec3": "3 comma-separated numbers",
+        "color": "3 comma-separated numbers",
+        "optvec3": "3 comma-separated numbers (or none)",
+        "cells": "comma-separated integers",
+        "layers": "list of tiling:weight pairs like 1:1,2.7:0.55",
+    }
     raise ConfigError(f"--set {key}: {text!r} is not a valid {kinds.get(k, k)}")
 
 
@@ -236,6 +244,18 @@ def coerce_toml(key: str, spec: Spec, v, item_cls=None):
     raise ConfigError(f"{key} cannot be set")
 
 
+# keys that existed once: a preset or --set that still names one is told why it went
+REMOVED = {"clouds.chunk": "it never changed the picture (the GPU culls each patch); delete it"}
+
+
+def unknown_key(key: str, options, name: str | None = None, cutoff: float = 0.4) -> str:
+    """The ConfigError text for an unknown ``key``: why it was removed, or the valid one closest
+    to ``name`` (default: the key) among ``options``."""
+    if key in REMOVED:
+        return f"{key!r} was removed: {REMOVED[key]}"
+    return f"unknown key {key!r}{closest(name or key, options, cutoff)}"
+
+
 def coerce_table(path: str, cls, table):
     """A schema dataclass ``cls`` from a TOML table: unknown keys get the closest valid one."""
     if not isinstance(table, dict):
@@ -244,7 +264,7 @@ def coerce_table(path: str, cls, table):
     values = {}
     for name, v in table.items():
         if name not in known:
-            raise ConfigError(f"unknown key '{path}.{name}'{closest(name, list(known), 0.5)}")
+            raise ConfigError(unknown_key(f"{path}.{name}", list(known), name, 0.5))
         spec, _ = known[name]
         values[name] = coerce_toml(f"{path}.{name}", spec, v, getattr(cls, "ITEM", {}).get(name))
     return cls(**values)

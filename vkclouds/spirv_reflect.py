@@ -116,8 +116,19 @@ _SC_INPUT, _SC_OUTPUT = 1, 3
 # stages whose per-vertex inputs (and, for tesc and mesh, outputs) are arrays over vertices
 _ARRAYED_IN = {"tesc", "tese", "geom"}
 _ARRAYED_OUT = {"tesc", "mesh"}
-EXECUTION_MODEL_NAMES = {**EXECUTION_MODELS, 5267: "task", 5268: "mesh", 5364: "task", 5365: "mesh",
-                         5313: "rgen", 5314: "rint", 5315: "rahit", 5316: "rchit", 5317: "rmiss", 5318: "rcall"}
+EXECUTION_MODEL_NAMES = {
+    **EXECUTION_MODELS,
+    5267: "task",
+    5268: "mesh",
+    5364: "task",
+    5365: "mesh",
+    5313: "rgen",
+    5314: "rint",
+    5315: "rahit",
+    5316: "rchit",
+    5317: "rmiss",
+    5318: "rcall",
+}
 
 
 @dataclass

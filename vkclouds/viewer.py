@@ -19,8 +19,17 @@ import numpy as np
 
 from vkclouds.config import Layer, tuning_limits, tuning_limits_of
 from vkclouds.errors import VkcloudsError
+from vkclouds.extras import need
+from vkclouds.gpu import CommandBuffer, Context
+from vkclouds.gpu.commands import PipelineStatistics, RecordedCommands
+from vkclouds.gpu.context import RENDER
+from vkclouds.gpu.swapchain import Semaphore, Swapchain, create_surface
+from vkclouds.gpu.targets import OffscreenTarget
+from vkclouds.renderer.clouds import CloudRenderer, record_frame
 from vkclouds.scene.camera import Camera
 from vkclouds.scene.layouts import MAX_LAYERS
+from vkclouds.worley.volume import generate
+from vkclouds.writers import write_image
 
 log = logging.getLogger("vkclouds.viewer")
 
@@ -49,10 +58,22 @@ def _clamp(key: str, v: float) -> float:
 
 STATS_FRAMES = 4096  # --stats: medians over the last this many frames
 
+
 class Viewer:
-    def __init__(self, cfg, *, vsync: bool = True, msaa: int | None = None, fps_cap: float = 60.0, frames: int = 0,
-                 screenshot: str | None = None, paused: bool = False, validation: bool | None = None, gpu: str | None = None,
-                 title: str = "vkclouds"):
+    def __init__(
+        self,
+        cfg,
+        *,
+        vsync: bool = True,
+        msaa: int | None = None,
+        fps_cap: float = 60.0,
+        frames: int = 0,
+        screenshot: str | None = None,
+        paused: bool = False,
+        validation: bool | None = None,
+        gpu: str | None = None,
+        title: str = "vkclouds",
+    ):
         self.cfg = cfg
         self.vsync, self.msaa_arg, self.fps_cap, self.max_frames = vsync, msaa, fps_cap, frames
         self.screenshot_path, self.paused = screenshot, paused
@@ -88,8 +109,7 @@ class Viewer:
         self.cfg = replace(self.cfg, clouds=replace(self.cfg.clouds, **kw))
 
     def on_key(self, window, key, scancode, action, mods) -> None:
-        import glfw
-
+        glfw = need("glfw", "the viewer")
         if action != glfw.PRESS:
             return
         c = self.cfg.clouds
@@ -125,12 +145,13 @@ class Viewer:
             print(HELP, flush=True)
         if key in (glfw.KEY_1, glfw.KEY_2, glfw.KEY_3, glfw.KEY_4, glfw.KEY_5, glfw.KEY_6, glfw.KEY_7, glfw.KEY_8):
             c = self.cfg.clouds
-            print(f"displacement {c.displacement:g} m, scroll x{c.scroll[1] / 0.010:.2f}, {len(c.layers)} layer(s), "
-                  f"edge target {c.edge_px:.1f} px", flush=True)
+            print(
+                f"displacement {c.displacement:g} m, scroll x{c.scroll[1] / 0.010:.2f}, {len(c.layers)} layer(s), edge target {c.edge_px:.1f} px",
+                flush=True,
+            )
 
     def on_mouse_button(self, window, button, action, mods) -> None:
-        import glfw
-
+        glfw = need("glfw", "the viewer")
         if button == glfw.MOUSE_BUTTON_RIGHT:
             # the press's position is the last motion event's, not the pointer's now: a slow
             # frame hands over the press and the drag's motion in one poll, and the pointer has
@@ -147,7 +168,7 @@ class Viewer:
             self.pitch = max(-89.0, min(89.0, self.pitch - dy * LOOK_SPEED))
 
     def fly(self, window, dt: float) -> None:
-        import glfw
+        glfw = need("glfw", "the viewer")
 
         def down(k):
             return glfw.get_key(window, k) == glfw.PRESS
@@ -165,8 +186,7 @@ class Viewer:
 
     # ------------------------------------------------------------------ main loop
     def run(self) -> dict:
-        import glfw
-
+        glfw = need("glfw", "the viewer")
         if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
             raise NoDisplay("no display: DISPLAY is not set, so no window can open (vkclouds capture renders without one)")
         # GLFW reports a failed connection as a Python warning too: the one line below says it
@@ -184,13 +204,6 @@ class Viewer:
             glfw.terminate()
 
     def _run_window(self, glfw) -> dict:
-        from vkclouds.gpu import Context
-        from vkclouds.gpu.commands import PipelineStatistics, RecordedCommands
-        from vkclouds.gpu.context import RENDER
-        from vkclouds.gpu.swapchain import Semaphore, Swapchain, create_surface
-        from vkclouds.noise.volume import generate
-        from vkclouds.render.clouds import CloudRenderer, record_frame
-
         r = self.cfg.render
         glfw.window_hint(glfw.CLIENT_API, glfw.NO_API)
         glfw.window_hint(glfw.RESIZABLE, True)
@@ -203,16 +216,24 @@ class Viewer:
         glfw.set_framebuffer_size_callback(window, lambda *_: setattr(self, "resized", True))
         exts = tuple(glfw.get_required_instance_extensions() or ())
         try:
-            with Context(validation=self.validation, gpu=self.gpu, instance_extensions=exts, device_extensions=("VK_KHR_swapchain",),
-                         requirements=RENDER) as ctx:
+            with Context(
+                validation=self.validation, gpu=self.gpu, instance_extensions=exts, device_extensions=("VK_KHR_swapchain",), requirements=RENDER
+            ) as ctx:
                 self.msaa = self.msaa_arg or (1 if ctx.is_cpu else 4)
                 surface = create_surface(ctx, window)
                 fbw, fbh = glfw.get_framebuffer_size(window)
                 sc = Swapchain(ctx, surface, fbw, fbh, vsync=self.vsync, samples=self.msaa)
                 volume = generate(ctx, self.cfg.noise)
-                renderer = CloudRenderer(ctx, volume, sc.render_pass, self.msaa, radius=self.cfg.clouds.radius,
-                                         chunk=self.cfg.clouds.chunk, slots=2, objects=self.cfg.objects,
-                                         layers=len(self.cfg.clouds.layers))
+                renderer = CloudRenderer(
+                    ctx,
+                    volume,
+                    sc.render_pass,
+                    self.msaa,
+                    radius=self.cfg.clouds.radius,
+                    slots=2,
+                    objects=self.cfg.objects,
+                    layers=len(self.cfg.clouds.layers),
+                )
                 cmds = RecordedCommands(ctx, "the window's frame commands")
                 acquired = [Semaphore(ctx) for _ in range(2)]  # per frame slot
                 # per swapchain image, made as images first come: present waits on a semaphore no
@@ -222,8 +243,7 @@ class Viewer:
                 rendered: dict[int, Semaphore] = {}
                 stats = [PipelineStatistics(ctx) if "pipelineStatisticsQuery" in ctx.features else None for _ in range(2)]
                 log.info("window %dx%d, %s, %dx MSAA, present mode %s", sc.width, sc.height, sc.format_name, self.msaa, sc.present_mode_name)
-                result = self._loop(glfw, window, ctx, sc, renderer, cmds, acquired, rendered, stats, record_frame,
-                                    lambda: Semaphore(ctx))
+                result = self._loop(glfw, window, ctx, sc, renderer, cmds, acquired, rendered, stats, record_frame, lambda: Semaphore(ctx))
                 ctx.check_validation()
                 if self.screenshot_path:
                     self.save_screenshot(ctx, sc, renderer, self.screenshot_path)
@@ -282,8 +302,13 @@ class Viewer:
             if not sc.present(done):
                 sc.rebuild(*glfw.get_framebuffer_size(window))
             t_end = time.perf_counter()
-            for key, dt_ in (("wait", t_acq - t_wait), ("acquire", t_rec - t_acq), ("record", t_pre - t_rec), ("present", t_end - t_pre),
-                             ("cpu", (t_wait - now) + (t_pre - t_rec))):
+            for key, dt_ in (
+                ("wait", t_acq - t_wait),
+                ("acquire", t_rec - t_acq),
+                ("record", t_pre - t_rec),
+                ("present", t_end - t_pre),
+                ("cpu", (t_wait - now) + (t_pre - t_rec)),
+            ):
                 self.spent[key].append(dt_)
             n += 1
             spent = time.perf_counter() - now
@@ -294,18 +319,32 @@ class Viewer:
                 ft = statistics.median(list(self.frame_times)[-30:])
                 x, y, z = (float(v) for v in self.pos)
                 # the camera in the title: what to pass to `vkclouds capture --camera/--yaw/--pitch`
-                glfw.set_window_title(window, f"{self.title} - {1 / ft:.1f} fps, {ft * 1e3:.1f} ms, {self.primitives:,} triangles, "
-                                              f"{sc.width}x{sc.height}, camera {x:.1f},{y:.1f},{z:.1f} yaw {self.yaw:.1f} pitch {self.pitch:.1f}")
+                glfw.set_window_title(
+                    window,
+                    f"{self.title} - {1 / ft:.1f} fps, {ft * 1e3:.1f} ms, {self.primitives:,} triangles, "
+                    f"{sc.width}x{sc.height}, camera {x:.1f},{y:.1f},{z:.1f} yaw {self.yaw:.1f} pitch {self.pitch:.1f}",
+                )
                 title_at = now
             if self.max_frames and n >= self.max_frames:
                 break
         cmds.wait_all()
         times = list(self.frame_times)[2:] or list(self.frame_times)
         med = statistics.median(times) if times else float("nan")
-        return {"frames": n, "stats_frames": len(times), "median_frame_s": med, "fps": 1 / med if times else 0.0, "width": sc.width, "height": sc.height,
-                "msaa": self.msaa, "present_mode": sc.present_mode_name, "camera": tuple(float(x) for x in self.pos),
-                "yaw": self.yaw, "pitch": self.pitch, "time": self.time,
-                "spent_ms": {k: 1e3 * statistics.median(list(v)[2:] or v) for k, v in self.spent.items() if v}}
+        return {
+            "frames": n,
+            "stats_frames": len(times),
+            "median_frame_s": med,
+            "fps": 1 / med if times else 0.0,
+            "width": sc.width,
+            "height": sc.height,
+            "msaa": self.msaa,
+            "present_mode": sc.present_mode_name,
+            "camera": tuple(float(x) for x in self.pos),
+            "yaw": self.yaw,
+            "pitch": self.pitch,
+            "time": self.time,
+            "spent_ms": {k: 1e3 * statistics.median(list(v)[2:] or v) for k, v in self.spent.items() if v},
+        }
 
     def _handle_requests(self, ctx, sc, renderer) -> None:
         ctx.wait_idle()
@@ -330,11 +369,6 @@ class Viewer:
     def save_screenshot(self, ctx, sc, renderer, path: str) -> None:
         """Render the current view offscreen through the same draw path (so the pixels are those of
         `vkclouds capture` with this camera, time, size and MSAA) and write it as PNG."""
-        from vkclouds.gpu import CommandBuffer
-        from vkclouds.gpu.targets import OffscreenTarget
-        from vkclouds.render.clouds import record_frame
-        from vkclouds.writers import write_image
-
         ctx.wait_idle()
         target = OffscreenTarget(ctx, sc.width, sc.height, samples=self.msaa, color_format=sc.format_name)
         cmd = CommandBuffer(ctx)

@@ -17,14 +17,20 @@ import re
 import secrets
 import stat
 import string
+import struct
 import subprocess
 import tempfile
 import time
+import zlib
 from pathlib import Path
 
 import numpy as np
+import png
+from PIL import Image
 
+from vkclouds.colour import srgb_to_linear
 from vkclouds.errors import OutputError
+from vkclouds.extras import need
 
 log = logging.getLogger("vkclouds.writers")
 
@@ -40,8 +46,7 @@ TEMP_SUFFIX = ".vkclouds-tmp"
 _TEMP_RE = re.compile(r"^\..*\.[A-Za-z0-9_]{8}\.vkclouds-tmp$")  # ours alone: other programs' temp files are theirs
 STALE_AFTER_S = 3600.0
 _swept: set[str] = set()
-_FILE_KINDS = ((stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"), (stat.S_ISFIFO, "a FIFO"),
-               (stat.S_ISSOCK, "a socket"))
+_FILE_KINDS = ((stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"), (stat.S_ISFIFO, "a FIFO"), (stat.S_ISSOCK, "a socket"))
 
 
 def _not_regular(mode: int) -> str | None:
@@ -65,8 +70,10 @@ def check_writable(path: str | os.PathLike, kind: str | None = None) -> Path:
     unwritable folder, a name too long for the filesystem."""
     text = os.fspath(path)
     if text in ("-", ""):
-        raise OutputError(f"cannot write to {'standard output' if text == '-' else 'an empty path'}: give a file name like "
-                          f"{'clouds.png' if kind != 'noise' else 'worley.npy'}")
+        raise OutputError(
+            f"cannot write to {'standard output' if text == '-' else 'an empty path'}: give a file name like "
+            f"{'clouds.png' if kind != 'noise' else 'worley.npy'}"
+        )
     target = Path(os.path.realpath(text)) if os.path.islink(text) else Path(text)
     folder = target.parent if str(target.parent) else Path(".")
     try:
@@ -303,8 +310,6 @@ def write_npy(path, array: np.ndarray) -> None:
 def write_png16(path, arr: np.ndarray) -> None:
     """uint16 [H, W, 3 or 4] as a 16-bit RGB(A) PNG, with pypng (Pillow writes 16-bit grey only).
     zlib level 1: on a 128^3 RGBA atlas level 6 took 4 s for a file 0.2 % smaller."""
-    import png
-
     h, w, c = arr.shape
     rows = np.ascontiguousarray(arr, ">u2").reshape(h, w * c)  # PNG samples are big-endian
     writer = png.Writer(w, h, greyscale=False, alpha=c == 4, bitdepth=16, compression=1)
@@ -316,8 +321,6 @@ def write_image(path, rgb: np.ndarray) -> None:
     """Write uint8 [H, W] (grey), [H, W, 3] or [H, W, 4] (or uint16: 16-bit grey PNG/TIFF, 16-bit
     RGB(A) PNG) in the format the extension names (.png, .jpg/.jpeg, .webp, .tif/.tiff), with
     Pillow (16-bit colour PNG with pypng)."""
-    from PIL import Image
-
     arr = np.ascontiguousarray(rgb)
     fmt = STILL_FORMATS.get(Path(os.fspath(path)).suffix.lower())
     if arr.dtype == np.uint16 and arr.ndim == 3 and arr.shape[2] in (3, 4) and fmt == "PNG":
@@ -330,7 +333,7 @@ def write_image(path, rgb: np.ndarray) -> None:
         check_writable(path, "still")  # raises the one-line error naming the formats
     if fmt == "EXR":  # half-float, linear light (the sRGB pixels decoded)
         rgb = arr[..., :3] if arr.ndim == 3 else arr
-        lin = srgb_decode(rgb.astype(np.float32) / (65535.0 if rgb.dtype == np.uint16 else 255.0))
+        lin = srgb_to_linear(rgb.astype(np.float32) / (65535.0 if rgb.dtype == np.uint16 else 255.0), np.float32)
         write_exr(path, lin)
         return
     img = Image.fromarray(arr)
@@ -339,12 +342,6 @@ def write_image(path, rgb: np.ndarray) -> None:
     options = {"PNG": {}, "JPEG": {"quality": 95}, "WEBP": {"quality": 95, "method": 4}, "TIFF": {"compression": "tiff_deflate"}}[fmt]
     with atomic_path(path, "still") as tmp, _quiet_c_stderr():
         img.save(tmp, format=fmt, **options)
-
-
-
-
-def srgb_decode(c: np.ndarray) -> np.ndarray:
-    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4).astype(np.float32)
 
 
 def write_exr(path, values: np.ndarray) -> None:
@@ -408,8 +405,9 @@ def sequence_frames(pattern: str) -> list[int]:
     if "{" in name:
         parts = [re.escape(lit) + ("" if field is None else r"\s*(\d+)") for lit, field, _, _ in string.Formatter().parse(name)]
     else:  # (a width without a 0 pads with spaces)
-        parts = [r"\s*(\d+)" if _PERCENT_RE.fullmatch(tok) else re.escape(tok.replace("%%", "%"))
-                 for tok in re.split(r"(%%|%0?\d{0,2}d)", name) if tok]
+        parts = [
+            r"\s*(\d+)" if _PERCENT_RE.fullmatch(tok) else re.escape(tok.replace("%%", "%")) for tok in re.split(r"(%%|%0?\d{0,2}d)", name) if tok
+        ]
     rx = re.compile("".join(parts) + "$")
     try:
         names = os.listdir(folder or ".")
@@ -473,12 +471,11 @@ GIF_MIN_FPS = 100.0 / 65535  # the longest delay a GIF can store
 
 
 def ffmpeg_exe() -> str:
+    imageio_ffmpeg = need("imageio_ffmpeg", "writing a video")
     try:
-        import imageio_ffmpeg
-
         return imageio_ffmpeg.get_ffmpeg_exe()
     except Exception as exc:  # noqa: BLE001 - any failure to find it is the same for the user
-        raise OutputError(f"cannot write a video: no ffmpeg ({exc}); pip install imageio-ffmpeg") from None
+        raise OutputError(f"cannot write a video: no ffmpeg ({exc}); pip install 'vkclouds[video]'") from None
 
 
 def video_frame_count(path: str, timeout_s: float = 600.0) -> int:
@@ -507,12 +504,38 @@ class _Ffmpeg:
     def __init__(self, out: Path, ext: str, fps: float, size: tuple[int, int]):
         self.out, self.size, self.frames = out, size, 0
         w, h = size
-        codec = ["-c:v", "libvpx-vp9", "-b:v", "0", "-crf", "24", "-row-mt", "1"] if ext == ".webm" else \
-                ["-c:v", "libx264", "-crf", "12", "-preset", "medium"]
+        codec = (
+            ["-c:v", "libvpx-vp9", "-b:v", "0", "-crf", "24", "-row-mt", "1"]
+            if ext == ".webm"
+            else ["-c:v", "libx264", "-crf", "12", "-preset", "medium"]
+        )
         muxer = {".mp4": "mp4", ".mov": "mov", ".mkv": "matroska", ".webm": "webm"}[ext]
-        self.cmd = [ffmpeg_exe(), "-nostdin", "-y", "-v", "error", "-f", "rawvideo", "-pix_fmt", "rgb24", "-s", f"{w}x{h}",
-                    "-r", f"{fps:g}", "-i", "pipe:0", "-an", "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2", *codec,
-                    "-pix_fmt", "yuv420p", "-f", muxer, str(out)]
+        self.cmd = [
+            ffmpeg_exe(),
+            "-nostdin",
+            "-y",
+            "-v",
+            "error",
+            "-f",
+            "rawvideo",
+            "-pix_fmt",
+            "rgb24",
+            "-s",
+            f"{w}x{h}",
+            "-r",
+            f"{fps:g}",
+            "-i",
+            "pipe:0",
+            "-an",
+            "-vf",
+            "pad=ceil(iw/2)*2:ceil(ih/2)*2",
+            *codec,
+            "-pix_fmt",
+            "yuv420p",
+            "-f",
+            muxer,
+            str(out),
+        ]
         self.log = tempfile.TemporaryFile()
         self.proc = subprocess.Popen(self.cmd, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=self.log)
 
@@ -561,7 +584,7 @@ def write_aov_exr(path, beauty: np.ndarray, aovs: dict[str, np.ndarray]) -> None
     ``mask.background``, ``mask.objects``, ``mask.sky`` half), written atomically."""
     import OpenEXR
 
-    lin = srgb_decode(np.asarray(beauty[..., :3], np.float32) / 255.0)
+    lin = srgb_to_linear(np.asarray(beauty[..., :3], np.float32) / 255.0, np.float32)
     channels = {"RGB": np.ascontiguousarray(lin.astype(np.float16))}
     if "depth" in aovs:
         channels["depth.Z"] = np.ascontiguousarray(aovs["depth"].astype(np.float32))
@@ -596,14 +619,18 @@ class AnimationWriter:
             check_writable(self.path, "animation")
             self.kind = "gif" if self.ext == ".gif" else "video"
         if self.kind == "gif" and not GIF_MIN_FPS <= fps <= GIF_MAX_FPS:
-            raise OutputError(f"cannot write {self.path} at {fps:g} fps: a GIF stores each frame's delay in hundredths of a second, "
-                              f"from 2 (browsers play shorter delays at 10 fps) to 65535, so {GIF_MIN_FPS:.4f} to {GIF_MAX_FPS:g} fps; "
-                              f"use a video (.mp4, .webm) or a sequence")
+            raise OutputError(
+                f"cannot write {self.path} at {fps:g} fps: a GIF stores each frame's delay in hundredths of a second, "
+                f"from 2 (browsers play shorter delays at 10 fps) to 65535, so {GIF_MIN_FPS:.4f} to {GIF_MAX_FPS:g} fps; "
+                f"use a video (.mp4, .webm) or a sequence"
+            )
         if self.kind == "gif" and size is not None:
             need = frames * size[0] * size[1] * 4
             if need > GIF_MEMORY_LIMIT:
-                raise OutputError(f"cannot write {self.path}: a GIF is encoded from all its frames at once, and {frames} frames of "
-                                  f"{size[0]}x{size[1]} need {need / 2**30:.1f} GiB; use .mp4 or .webm, a PNG sequence, or fewer frames")
+                raise OutputError(
+                    f"cannot write {self.path}: a GIF is encoded from all its frames at once, and {frames} frames of "
+                    f"{size[0]}x{size[1]} need {need / 2**30:.1f} GiB; use .mp4 or .webm, a PNG sequence, or fewer frames"
+                )
         if self.kind == "video":
             ffmpeg_exe()
 
@@ -645,8 +672,6 @@ class AnimationWriter:
                 self.written.append(self.path)
             return result
         if self.kind == "gif" and exc_type is None and self.frames:
-            from PIL import Image
-
             imgs = [Image.fromarray(f) for f in self.frames]
             with atomic_path(self.path, "animation") as tmp:
                 imgs[0].save(tmp, format="GIF", save_all=True, append_images=imgs[1:], duration=10 * max(2, round(100 / self.fps)), loop=0)
@@ -667,9 +692,6 @@ def regular_file_problem(path: str) -> str | None:
 def _png_stream_complete(path: str) -> bool:
     """True if the PNG's IDAT stream inflates completely (zlib checks its Adler-32, which Pillow
     stops short of: a PNG with corrupt data but valid chunk CRCs can decode to garbage)."""
-    import struct
-    import zlib
-
     inflate = zlib.decompressobj()
     with open(path, "rb") as f:
         if f.read(8) != b"\x89PNG\r\n\x1a\n":
@@ -695,8 +717,6 @@ def complete_image(path: str, size: tuple[int, int] | None = None) -> bool:
     ``size`` (width, height), of that size: it decodes to the last pixel (PNG's zlib stream to its
     checksum). What a resumed sequence skips: anything else (another size, a truncated JPEG, a
     PNG with corrupt data) is rendered again. A FIFO, a device or a folder is not read."""
-    from PIL import Image
-
     if regular_file_problem(path) is not None or not os.path.exists(path):
         return False
     fmt = STILL_FORMATS.get(Path(path).suffix.lower())
@@ -722,8 +742,6 @@ def complete_image(path: str, size: tuple[int, int] | None = None) -> bool:
 
 
 def read_image(path: str) -> np.ndarray:
-    from PIL import Image
-
     what = regular_file_problem(path)
     if what is not None:
         raise OutputError(f"cannot read {path}: it is {what}, not an image file")

@@ -1,4 +1,4 @@
-// Render passes for compositors (AOVs: vkclouds/render/clouds.py, vkclouds/capture.py): the same
+// Render passes for compositors (AOVs: vkclouds/renderer/clouds.py, vkclouds/renderer/scene.py): the same
 // pipelines, specialised to write one quantity instead of the beauty, into a float target.
 // AOV 1: linear depth in metres along the camera's axis (+inf where nothing is); 2: the
 // geometric world normal, the triangle's own side (not turned towards the camera for a back
@@ -6,7 +6,7 @@
 #ifndef VKCLOUDS_AOV_GLSL
 #define VKCLOUDS_AOV_GLSL
 
-layout(constant_id = 4) const int AOV = 0;
+layout(constant_id = AOV_ID) const int AOV = 0;
 const int AOV_DEPTH = 1;
 const int AOV_NORMAL = 2;
 const int AOV_MASK = 3;

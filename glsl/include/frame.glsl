@@ -3,6 +3,8 @@
 #ifndef VKCLOUDS_FRAME_GLSL
 #define VKCLOUDS_FRAME_GLSL
 
+#include "cloud_contract.glsl"
+
 // generated:begin (FRAME_MEMBERS in vkclouds/scene/layouts.py; tools/compile_shaders.py writes it)
 layout(std140, set = 0, binding = 0) uniform Frame {
     mat4 view_proj;             // world -> clip
@@ -71,7 +73,7 @@ layout(set = 0, binding = 1) uniform sampler3D noise_volume;
 // layer loop has a compile-time trip count and is fully unrolled: llvmpipe (Mesa 22.3) leaks a
 // few hundred KB of native memory on every draw of a vertex or tessellation shader that runs a
 // loop it cannot unroll. The renderer builds its pipelines per layer count
-// (vkclouds/render/clouds.py); a test measures RSS over thousands of frames (tests/test_memory.py).
-layout(constant_id = 0) const int LAYER_COUNT = 2;
+// (vkclouds/renderer/clouds.py); a test measures RSS over thousands of frames (tests/test_memory.py).
+layout(constant_id = LAYER_COUNT_ID) const int LAYER_COUNT = 2;
 
 #endif

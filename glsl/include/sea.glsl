@@ -24,12 +24,11 @@ const vec3 B = vec3(0.0, 0.0, -1.0);  // world binormal (T x B = N)
 const vec3 N = vec3(0.0, 1.0, 0.0);
 
 // The frame's planes of the noise, one array layer each: the layers 0..3, then the coverage field
-// (SEA_SLICES in vkclouds/render/clouds.py); r: the noise, g, b: its differences along the
+// (SEA_SLICES, glsl/include/cloud_contract.glsl); r: the noise, g, b: its differences along the
 // tangent and binormal.
 layout(set = 0, binding = 2) uniform sampler2DArray sea_slices;
 // ... and their first channel alone: what the heights need, at a quarter of the filtering
 layout(set = 0, binding = 3) uniform sampler2DArray sea_heights;
-const int COVERAGE_SLICE = 4;
 
 // 0 inside the band, 1 where the level is the next one's grid; ``morphs`` is 0 for the last level.
 float morph_alpha(vec2 g, float cell, float morphs) {

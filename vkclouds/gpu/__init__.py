@@ -7,7 +7,21 @@ from vkclouds.gpu.memory import Buffer, Image, Sampler, volume_image
 from vkclouds.gpu.pipelines import Binding, ComputePipeline, GraphicsPipeline, GraphicsState
 
 __all__ = [
-    "Binding", "Buffer", "GpuObject", "live_bytes", "CommandBuffer", "ComputePipeline", "Context", "GraphicsPipeline", "GraphicsState",
-    "Image", "Sampler", "TimestampQueries", "list_devices", "live_objects", "one_time_commands", "transition",
+    "Binding",
+    "Buffer",
+    "GpuObject",
+    "live_bytes",
+    "CommandBuffer",
+    "ComputePipeline",
+    "Context",
+    "GraphicsPipeline",
+    "GraphicsState",
+    "Image",
+    "Sampler",
+    "TimestampQueries",
+    "list_devices",
+    "live_objects",
+    "one_time_commands",
+    "transition",
     "volume_image",
 ]

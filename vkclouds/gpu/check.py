@@ -5,10 +5,20 @@ driver can reject SPIR-V that glslang and spirv-val accepted."""
 from __future__ import annotations
 
 import contextlib
+import re
 
 from vkclouds.errors import VkcloudsError
 from vkclouds.gpu._vk import GpuObject, ffi, vk, vk_error_name
-from vkclouds.spirv_reflect import reflect
+from vkclouds.spirv_reflect import (
+    MODE_INPUT_LINES,
+    MODE_INPUT_LINES_ADJ,
+    MODE_INPUT_POINTS,
+    MODE_INPUT_TRIANGLES_ADJ,
+    MODE_OUTPUT_VERTICES,
+    execution_modes,
+    interface,
+    reflect,
+)
 
 
 @contextlib.contextmanager
@@ -59,15 +69,20 @@ def _reflected_layout(owner, sets: dict, push_stages: int):
     ctx, dev = owner.ctx, owner.ctx.device
     layouts = []
     for s in range(max(sets) + 1 if sets else 0):
-        binds = [vk.VkDescriptorSetLayoutBinding(binding=b, descriptorType=getattr(vk, f"VK_DESCRIPTOR_TYPE_{kind}"), descriptorCount=n,
-                                                 stageFlags=flags)
-                 for b, (kind, n, flags) in sorted(sets.get(s, {}).items())]
+        binds = [
+            vk.VkDescriptorSetLayoutBinding(binding=b, descriptorType=getattr(vk, f"VK_DESCRIPTOR_TYPE_{kind}"), descriptorCount=n, stageFlags=flags)
+            for b, (kind, n, flags) in sorted(sets.get(s, {}).items())
+        ]
         linfo = vk.VkDescriptorSetLayoutCreateInfo(bindingCount=len(binds), pBindings=binds or None)
-        layouts.append(owner.own("VkDescriptorSetLayout", vk.vkCreateDescriptorSetLayout(dev, linfo, None),
-                                 lambda h: vk.vkDestroyDescriptorSetLayout(dev, h, None)))
+        layouts.append(
+            owner.own(
+                "VkDescriptorSetLayout", vk.vkCreateDescriptorSetLayout(dev, linfo, None), lambda h: vk.vkDestroyDescriptorSetLayout(dev, h, None)
+            )
+        )
     ranges = [vk.VkPushConstantRange(stageFlags=push_stages, offset=0, size=ctx.limits.maxPushConstantsSize)] if push_stages else []
-    pinfo = vk.VkPipelineLayoutCreateInfo(setLayoutCount=len(layouts), pSetLayouts=layouts or None,
-                                          pushConstantRangeCount=len(ranges), pPushConstantRanges=ranges or None)
+    pinfo = vk.VkPipelineLayoutCreateInfo(
+        setLayoutCount=len(layouts), pSetLayouts=layouts or None, pushConstantRangeCount=len(ranges), pPushConstantRanges=ranges or None
+    )
     return owner.own("VkPipelineLayout", vk.vkCreatePipelineLayout(dev, pinfo, None), lambda h: vk.vkDestroyPipelineLayout(dev, h, None))
 
 
@@ -88,9 +103,21 @@ def _compute_pipeline(owner, module, refl) -> None:
     owner.own("VkPipeline", vk.vkCreateComputePipelines(dev, None, 1, [cinfo], None)[0], lambda h: vk.vkDestroyPipeline(dev, h, None))
 
 
-_STAGE_BITS = {"vert": "VERTEX", "tesc": "TESSELLATION_CONTROL", "tese": "TESSELLATION_EVALUATION", "geom": "GEOMETRY", "frag": "FRAGMENT",
-               "task": "TASK_BIT_EXT", "mesh": "MESH_BIT_EXT", "rgen": "RAYGEN_BIT_KHR", "rmiss": "MISS_BIT_KHR", "rcall": "CALLABLE_BIT_KHR",
-               "rchit": "CLOSEST_HIT_BIT_KHR", "rahit": "ANY_HIT_BIT_KHR", "rint": "INTERSECTION_BIT_KHR"}
+_STAGE_BITS = {
+    "vert": "VERTEX",
+    "tesc": "TESSELLATION_CONTROL",
+    "tese": "TESSELLATION_EVALUATION",
+    "geom": "GEOMETRY",
+    "frag": "FRAGMENT",
+    "task": "TASK_BIT_EXT",
+    "mesh": "MESH_BIT_EXT",
+    "rgen": "RAYGEN_BIT_KHR",
+    "rmiss": "MISS_BIT_KHR",
+    "rcall": "CALLABLE_BIT_KHR",
+    "rchit": "CLOSEST_HIT_BIT_KHR",
+    "rahit": "ANY_HIT_BIT_KHR",
+    "rint": "INTERSECTION_BIT_KHR",
+}
 GRAPHICS_ORDER = ("task", "mesh", "vert", "tesc", "tese", "geom", "frag")
 
 
@@ -101,8 +128,14 @@ def stage_bit(stage: str) -> int:
 
 def _modules(owner, codes: list[bytes]) -> list:
     dev = owner.ctx.device
-    return [owner.own("VkShaderModule", vk.vkCreateShaderModule(dev, vk.VkShaderModuleCreateInfo(codeSize=len(c), pCode=c), None),
-                      lambda h: vk.vkDestroyShaderModule(dev, h, None)) for c in codes]
+    return [
+        owner.own(
+            "VkShaderModule",
+            vk.vkCreateShaderModule(dev, vk.VkShaderModuleCreateInfo(codeSize=len(c), pCode=c), None),
+            lambda h: vk.vkDestroyShaderModule(dev, h, None),
+        )
+        for c in codes
+    ]
 
 
 def _layout_of(owner, staged: list[tuple[str, bytes]]):
@@ -115,14 +148,14 @@ def _layout_of(owner, staged: list[tuple[str, bytes]]):
         if refl.push_constants:
             push |= stage_bit(st)
     return _reflected_layout(owner, sets, push)
+
+
 _BASE_FORMAT = {"float": "SFLOAT", "int": "SINT", "uint": "UINT"}
 _CHANNELS = ("R32", "R32G32", "R32G32B32", "R32G32B32A32")
 
 
 def _format(type_name: str, default: str = "VK_FORMAT_R32G32B32A32_SFLOAT") -> str:
     """A 32-bit format for an interface type: float/vecN, int/ivecN, uint/uvecN."""
-    import re
-
     m = re.fullmatch(r"(i|u)?vec([234])|(float|int|uint)", type_name)
     if not m:
         return default
@@ -138,23 +171,15 @@ def program_check(ctx, modules: dict[str, bytes], label: str) -> list[str]:
     frag) become one graphics pipeline: a layout reflected from all stages, vertex inputs from
     the vertex shader's, a render pass with a colour attachment per fragment output. Everything
     made is destroyed before it returns."""
-    from vkclouds.spirv_reflect import (
-        MODE_INPUT_LINES,
-        MODE_INPUT_LINES_ADJ,
-        MODE_INPUT_POINTS,
-        MODE_INPUT_TRIANGLES_ADJ,
-        MODE_OUTPUT_VERTICES,
-        execution_modes,
-        interface,
-    )
-
     problems: list[str] = []
     dev = ctx.device
     with _checking(ctx, f"the pipeline check of {label}", problems, "the driver rejected the pipeline") as owner:
         order = [s for s in GRAPHICS_ORDER if s in modules]
         entry = ffi.new("char[]", b"main")
-        stage_infos = [vk.VkPipelineShaderStageCreateInfo(stage=stage_bit(s), module=m, pName=entry)
-                       for s, m in zip(order, _modules(owner, [modules[s] for s in order]), strict=True)]
+        stage_infos = [
+            vk.VkPipelineShaderStageCreateInfo(stage=stage_bit(s), module=m, pName=entry)
+            for s, m in zip(order, _modules(owner, [modules[s] for s in order]), strict=True)
+        ]
         layout = _layout_of(owner, [(s, modules[s]) for s in order])
         mesh = "mesh" in modules
         # the render pass: a colour attachment at each fragment output's location
@@ -167,15 +192,22 @@ def program_check(ctx, modules: dict[str, bytes], label: str) -> list[str]:
                 refs.append(vk.VkAttachmentReference(attachment=vk.VK_ATTACHMENT_UNUSED, layout=vk.VK_IMAGE_LAYOUT_UNDEFINED))
                 continue
             refs.append(vk.VkAttachmentReference(attachment=len(attachments), layout=vk.VK_IMAGE_LAYOUT_COLOR_ATTACHMENT_OPTIMAL))
-            attachments.append(vk.VkAttachmentDescription(
-                format=getattr(vk, _format(by_loc[loc].type)), samples=vk.VK_SAMPLE_COUNT_1_BIT, loadOp=vk.VK_ATTACHMENT_LOAD_OP_DONT_CARE,
-                storeOp=vk.VK_ATTACHMENT_STORE_OP_STORE, stencilLoadOp=vk.VK_ATTACHMENT_LOAD_OP_DONT_CARE,
-                stencilStoreOp=vk.VK_ATTACHMENT_STORE_OP_DONT_CARE, initialLayout=vk.VK_IMAGE_LAYOUT_UNDEFINED,
-                finalLayout=vk.VK_IMAGE_LAYOUT_COLOR_ATTACHMENT_OPTIMAL))
-        subpass = vk.VkSubpassDescription(pipelineBindPoint=vk.VK_PIPELINE_BIND_POINT_GRAPHICS, colorAttachmentCount=len(refs),
-                                          pColorAttachments=refs or None)
-        rinfo = vk.VkRenderPassCreateInfo(attachmentCount=len(attachments), pAttachments=attachments or None, subpassCount=1,
-                                          pSubpasses=[subpass])
+            attachments.append(
+                vk.VkAttachmentDescription(
+                    format=getattr(vk, _format(by_loc[loc].type)),
+                    samples=vk.VK_SAMPLE_COUNT_1_BIT,
+                    loadOp=vk.VK_ATTACHMENT_LOAD_OP_DONT_CARE,
+                    storeOp=vk.VK_ATTACHMENT_STORE_OP_STORE,
+                    stencilLoadOp=vk.VK_ATTACHMENT_LOAD_OP_DONT_CARE,
+                    stencilStoreOp=vk.VK_ATTACHMENT_STORE_OP_DONT_CARE,
+                    initialLayout=vk.VK_IMAGE_LAYOUT_UNDEFINED,
+                    finalLayout=vk.VK_IMAGE_LAYOUT_COLOR_ATTACHMENT_OPTIMAL,
+                )
+            )
+        subpass = vk.VkSubpassDescription(
+            pipelineBindPoint=vk.VK_PIPELINE_BIND_POINT_GRAPHICS, colorAttachmentCount=len(refs), pColorAttachments=refs or None
+        )
+        rinfo = vk.VkRenderPassCreateInfo(attachmentCount=len(attachments), pAttachments=attachments or None, subpassCount=1, pSubpasses=[subpass])
         render_pass = owner.own("VkRenderPass", vk.vkCreateRenderPass(dev, rinfo, None), lambda h: vk.vkDestroyRenderPass(dev, h, None))
         # vertex input: one binding, the vertex shader's inputs one after another
         attrs, offset = [], 0
@@ -183,23 +215,38 @@ def program_check(ctx, modules: dict[str, bytes], label: str) -> list[str]:
             attrs.append(vk.VkVertexInputAttributeDescription(location=v.location, binding=0, format=getattr(vk, _format(v.type)), offset=offset))
             offset += 16
         vbind = [vk.VkVertexInputBindingDescription(binding=0, stride=max(offset, 16), inputRate=vk.VK_VERTEX_INPUT_RATE_VERTEX)] if attrs else []
-        vertex_input = vk.VkPipelineVertexInputStateCreateInfo(vertexBindingDescriptionCount=len(vbind), pVertexBindingDescriptions=vbind or None,
-                                                               vertexAttributeDescriptionCount=len(attrs), pVertexAttributeDescriptions=attrs or None)
+        vertex_input = vk.VkPipelineVertexInputStateCreateInfo(
+            vertexBindingDescriptionCount=len(vbind),
+            pVertexBindingDescriptions=vbind or None,
+            vertexAttributeDescriptionCount=len(attrs),
+            pVertexAttributeDescriptions=attrs or None,
+        )
         tess = "tesc" in modules and "tese" in modules
         topology = vk.VK_PRIMITIVE_TOPOLOGY_TRIANGLE_LIST
         if tess:
             topology = vk.VK_PRIMITIVE_TOPOLOGY_PATCH_LIST
         elif "geom" in modules:
             modes = execution_modes(modules["geom"])
-            topology = next((t for m, t in ((MODE_INPUT_POINTS, vk.VK_PRIMITIVE_TOPOLOGY_POINT_LIST), (MODE_INPUT_LINES, vk.VK_PRIMITIVE_TOPOLOGY_LINE_LIST),
-                                            (MODE_INPUT_LINES_ADJ, vk.VK_PRIMITIVE_TOPOLOGY_LINE_LIST_WITH_ADJACENCY),
-                                            (MODE_INPUT_TRIANGLES_ADJ, vk.VK_PRIMITIVE_TOPOLOGY_TRIANGLE_LIST_WITH_ADJACENCY)) if m in modes), topology)
+            topology = next(
+                (
+                    t
+                    for m, t in (
+                        (MODE_INPUT_POINTS, vk.VK_PRIMITIVE_TOPOLOGY_POINT_LIST),
+                        (MODE_INPUT_LINES, vk.VK_PRIMITIVE_TOPOLOGY_LINE_LIST),
+                        (MODE_INPUT_LINES_ADJ, vk.VK_PRIMITIVE_TOPOLOGY_LINE_LIST_WITH_ADJACENCY),
+                        (MODE_INPUT_TRIANGLES_ADJ, vk.VK_PRIMITIVE_TOPOLOGY_TRIANGLE_LIST_WITH_ADJACENCY),
+                    )
+                    if m in modes
+                ),
+                topology,
+            )
         control_points = execution_modes(modules["tesc"]).get(MODE_OUTPUT_VERTICES, [3])[0] if tess else 0
         input_assembly = vk.VkPipelineInputAssemblyStateCreateInfo(topology=topology)
         tess_state = vk.VkPipelineTessellationStateCreateInfo(patchControlPoints=max(1, control_points)) if tess else None
         viewport = vk.VkPipelineViewportStateCreateInfo(viewportCount=1, scissorCount=1)
-        raster = vk.VkPipelineRasterizationStateCreateInfo(polygonMode=vk.VK_POLYGON_MODE_FILL, cullMode=vk.VK_CULL_MODE_NONE,
-                                                           frontFace=vk.VK_FRONT_FACE_COUNTER_CLOCKWISE, lineWidth=1.0)
+        raster = vk.VkPipelineRasterizationStateCreateInfo(
+            polygonMode=vk.VK_POLYGON_MODE_FILL, cullMode=vk.VK_CULL_MODE_NONE, frontFace=vk.VK_FRONT_FACE_COUNTER_CLOCKWISE, lineWidth=1.0
+        )
         multisample = vk.VkPipelineMultisampleStateCreateInfo(rasterizationSamples=vk.VK_SAMPLE_COUNT_1_BIT)
         mask = vk.VK_COLOR_COMPONENT_R_BIT | vk.VK_COLOR_COMPONENT_G_BIT | vk.VK_COLOR_COMPONENT_B_BIT | vk.VK_COLOR_COMPONENT_A_BIT
         blends = [vk.VkPipelineColorBlendAttachmentState(colorWriteMask=mask) for _ in refs]
@@ -207,10 +254,20 @@ def program_check(ctx, modules: dict[str, bytes], label: str) -> list[str]:
         dyn_states = [vk.VK_DYNAMIC_STATE_VIEWPORT, vk.VK_DYNAMIC_STATE_SCISSOR]
         dynamic = vk.VkPipelineDynamicStateCreateInfo(dynamicStateCount=len(dyn_states), pDynamicStates=dyn_states)
         info = vk.VkGraphicsPipelineCreateInfo(
-            stageCount=len(stage_infos), pStages=stage_infos, pVertexInputState=None if mesh else vertex_input,
+            stageCount=len(stage_infos),
+            pStages=stage_infos,
+            pVertexInputState=None if mesh else vertex_input,
             pInputAssemblyState=None if mesh else input_assembly,
-            pTessellationState=tess_state, pViewportState=viewport, pRasterizationState=raster, pMultisampleState=multisample,
-            pColorBlendState=blend, pDynamicState=dynamic, layout=layout, renderPass=render_pass, subpass=0)
+            pTessellationState=tess_state,
+            pViewportState=viewport,
+            pRasterizationState=raster,
+            pMultisampleState=multisample,
+            pColorBlendState=blend,
+            pDynamicState=dynamic,
+            layout=layout,
+            renderPass=render_pass,
+            subpass=0,
+        )
         # (the structs above, and what they point at, stay bound to locals until this call)
         owner.own("VkPipeline", vk.vkCreateGraphicsPipelines(dev, None, 1, [info], None)[0], lambda h: vk.vkDestroyPipeline(dev, h, None))
     return problems
@@ -242,18 +299,38 @@ def ray_tracing_check(ctx, shaders: list[tuple[str, str, bytes]], label: str) ->
             if st in HIT_STAGES:
                 hits.setdefault(name, {})[st] = i
             else:
-                groups.append(vk.VkRayTracingShaderGroupCreateInfoKHR(
-                    sType=RT_SHADER_GROUP_CREATE_INFO, type=vk.VK_RAY_TRACING_SHADER_GROUP_TYPE_GENERAL_KHR, generalShader=i, closestHitShader=unused,
-                    anyHitShader=unused, intersectionShader=unused))
+                groups.append(
+                    vk.VkRayTracingShaderGroupCreateInfoKHR(
+                        sType=RT_SHADER_GROUP_CREATE_INFO,
+                        type=vk.VK_RAY_TRACING_SHADER_GROUP_TYPE_GENERAL_KHR,
+                        generalShader=i,
+                        closestHitShader=unused,
+                        anyHitShader=unused,
+                        intersectionShader=unused,
+                    )
+                )
         for found in hits.values():
             kind = "PROCEDURAL" if "rint" in found else "TRIANGLES"
-            groups.append(vk.VkRayTracingShaderGroupCreateInfoKHR(
-                sType=RT_SHADER_GROUP_CREATE_INFO, type=getattr(vk, f"VK_RAY_TRACING_SHADER_GROUP_TYPE_{kind}_HIT_GROUP_KHR"), generalShader=unused,
-                closestHitShader=found.get("rchit", unused), anyHitShader=found.get("rahit", unused),
-                intersectionShader=found.get("rint", unused)))
+            groups.append(
+                vk.VkRayTracingShaderGroupCreateInfoKHR(
+                    sType=RT_SHADER_GROUP_CREATE_INFO,
+                    type=getattr(vk, f"VK_RAY_TRACING_SHADER_GROUP_TYPE_{kind}_HIT_GROUP_KHR"),
+                    generalShader=unused,
+                    closestHitShader=found.get("rchit", unused),
+                    anyHitShader=found.get("rahit", unused),
+                    intersectionShader=found.get("rint", unused),
+                )
+            )
         layout = _layout_of(owner, [(st, code) for st, _, code in shaders])
-        info = vk.VkRayTracingPipelineCreateInfoKHR(sType=RT_PIPELINE_CREATE_INFO, stageCount=len(stages), pStages=stages, groupCount=len(groups), pGroups=groups,
-                                                    maxPipelineRayRecursionDepth=1, layout=layout)
+        info = vk.VkRayTracingPipelineCreateInfoKHR(
+            sType=RT_PIPELINE_CREATE_INFO,
+            stageCount=len(stages),
+            pStages=stages,
+            groupCount=len(groups),
+            pGroups=groups,
+            maxPipelineRayRecursionDepth=1,
+            layout=layout,
+        )
         create = vk.vkGetDeviceProcAddr(dev, "vkCreateRayTracingPipelinesKHR")
         owner.own("VkPipeline", create(dev, None, None, 1, [info], None)[0], lambda h: vk.vkDestroyPipeline(dev, h, None))
     return problems

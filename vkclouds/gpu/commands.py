@@ -8,7 +8,7 @@ import contextlib
 import signal
 import threading
 
-from vkclouds.errors import VulkanError
+from vkclouds.errors import DeviceUnsuitable, VulkanError
 from vkclouds.gpu._vk import GpuObject, call, ffi, vk, vk_error_name
 
 FENCE_TIMEOUT_NS = 120 * 10**9  # lavapipe is slow, but two minutes means something is stuck
@@ -21,8 +21,7 @@ class Fence(GpuObject):
         super().__init__(ctx, "a fence")
         info = vk.VkFenceCreateInfo(flags=vk.VK_FENCE_CREATE_SIGNALED_BIT if signaled else 0)
         dev = ctx.device
-        self.handle = self.own("VkFence", call(vk.vkCreateFence, dev, info, None, what="creating a fence"),
-                               lambda h: vk.vkDestroyFence(dev, h, None))
+        self.handle = self.own("VkFence", call(vk.vkCreateFence, dev, info, None, what="creating a fence"), lambda h: vk.vkDestroyFence(dev, h, None))
 
     def wait(self, what: str, timeout_ns: int = FENCE_TIMEOUT_NS) -> None:
         self.alive()
@@ -76,13 +75,14 @@ class CommandBuffer(GpuObject):
 
     def __init__(self, ctx, label: str = "a command buffer"):
         super().__init__(ctx, label)
-        info = vk.VkCommandBufferAllocateInfo(
-            commandPool=ctx.command_pool, level=vk.VK_COMMAND_BUFFER_LEVEL_PRIMARY, commandBufferCount=1
-        )
+        info = vk.VkCommandBufferAllocateInfo(commandPool=ctx.command_pool, level=vk.VK_COMMAND_BUFFER_LEVEL_PRIMARY, commandBufferCount=1)
         dev, pool = ctx.device, ctx.command_pool
         try:
-            self.handle = self.own("VkCommandBuffer", call(vk.vkAllocateCommandBuffers, dev, info, what="allocating a command buffer")[0],
-                                   lambda h: vk.vkFreeCommandBuffers(dev, pool, 1, [h]))
+            self.handle = self.own(
+                "VkCommandBuffer",
+                call(vk.vkAllocateCommandBuffers, dev, info, what="allocating a command buffer")[0],
+                lambda h: vk.vkFreeCommandBuffers(dev, pool, 1, [h]),
+            )
             self.fence = self.keep(Fence(ctx))
         except BaseException:
             self.close()
@@ -91,7 +91,7 @@ class CommandBuffer(GpuObject):
         self.submitted = False  # set by every submit, cleared after the fence wait
         self._plain = None  # (command buffer array, VkSubmitInfo[1]) of a submission without semaphores
         # what the recorded commands depend on, set by a caller that resubmits them unchanged
-        # while it holds (vkclouds/render/clouds.py's record_key); every begin() clears it
+        # while it holds (vkclouds/renderer/clouds.py's record_key); every begin() clears it
         self.recorded = None
 
     def keep_alive(self, obj):
@@ -239,14 +239,15 @@ class TimestampQueries(GpuObject):
         fam = vk.vkGetPhysicalDeviceQueueFamilyProperties(ctx.physical_device)[ctx.queue_family]
         self.valid_bits = fam.timestampValidBits
         if self.valid_bits == 0 or not ctx.limits.timestampComputeAndGraphics:
-            from vkclouds.errors import DeviceUnsuitable
-
             raise DeviceUnsuitable(f"{ctx.device_name} has no timestamp queries on its queue")
         info = vk.VkQueryPoolCreateInfo(queryType=vk.VK_QUERY_TYPE_TIMESTAMP, queryCount=count)
         super().__init__(ctx, "a timestamp query pool")
         dev = ctx.device
-        self.handle = self.own("VkQueryPool", call(vk.vkCreateQueryPool, dev, info, None, what="creating a timestamp query pool"),
-                               lambda h: vk.vkDestroyQueryPool(dev, h, None))
+        self.handle = self.own(
+            "VkQueryPool",
+            call(vk.vkCreateQueryPool, dev, info, None, what="creating a timestamp query pool"),
+            lambda h: vk.vkDestroyQueryPool(dev, h, None),
+        )
 
     def reset(self, cmd: CommandBuffer) -> None:
         vk.vkCmdResetQueryPool(cmd.handle, self.handle, 0, self.count)
@@ -260,7 +261,13 @@ class TimestampQueries(GpuObject):
         data = ffi.new("uint64_t[]", self.count)
         call(
             vk.vkGetQueryPoolResults,
-            self.ctx.device, self.handle, 0, self.count, self.count * 8, data, 8,
+            self.ctx.device,
+            self.handle,
+            0,
+            self.count,
+            self.count * 8,
+            data,
+            8,
             vk.VK_QUERY_RESULT_64_BIT | vk.VK_QUERY_RESULT_WAIT_BIT,
             what="reading timestamp queries",
         )
@@ -270,7 +277,6 @@ class TimestampQueries(GpuObject):
     def seconds(self, a: int = 0, b: int = 1) -> float:
         t = self.ticks()
         return (t[b] - t[a]) * self.period_ns * 1e-9
-
 
 
 def bind_vertex_buffer(cmd: CommandBuffer, buffer, binding: int = 0) -> None:
@@ -285,10 +291,7 @@ class PipelineStatistics(GpuObject):
     """Tessellation-evaluation invocations, control patches and clipping invocations (the
     primitives reaching the clipper) of what is recorded between ``begin`` and ``end``."""
 
-
     def __init__(self, ctx):
-        from vkclouds.errors import DeviceUnsuitable
-
         if "pipelineStatisticsQuery" not in ctx.features:
             raise DeviceUnsuitable(f"{ctx.device_name} has no pipeline statistics queries")
         self.ctx = ctx
@@ -302,8 +305,11 @@ class PipelineStatistics(GpuObject):
         info = vk.VkQueryPoolCreateInfo(queryType=vk.VK_QUERY_TYPE_PIPELINE_STATISTICS, queryCount=1, pipelineStatistics=self.flags)
         super().__init__(ctx, "a pipeline-statistics query pool")
         dev = ctx.device
-        self.handle = self.own("VkQueryPool", call(vk.vkCreateQueryPool, dev, info, None, what="creating a pipeline-statistics query pool"),
-                               lambda h: vk.vkDestroyQueryPool(dev, h, None))
+        self.handle = self.own(
+            "VkQueryPool",
+            call(vk.vkCreateQueryPool, dev, info, None, what="creating a pipeline-statistics query pool"),
+            lambda h: vk.vkDestroyQueryPool(dev, h, None),
+        )
 
     def reset(self, cmd: CommandBuffer) -> None:
         vk.vkCmdResetQueryPool(cmd.handle, self.handle, 0, 1)
@@ -316,17 +322,28 @@ class PipelineStatistics(GpuObject):
 
     def results(self) -> dict[str, int]:
         data = ffi.new("uint64_t[]", 4)
-        call(vk.vkGetQueryPoolResults, self.ctx.device, self.handle, 0, 1, 32, data, 32,
-             vk.VK_QUERY_RESULT_64_BIT | vk.VK_QUERY_RESULT_WAIT_BIT, what="reading pipeline statistics")
+        call(
+            vk.vkGetQueryPoolResults,
+            self.ctx.device,
+            self.handle,
+            0,
+            1,
+            32,
+            data,
+            32,
+            vk.VK_QUERY_RESULT_64_BIT | vk.VK_QUERY_RESULT_WAIT_BIT,
+            what="reading pipeline statistics",
+        )
         # Vulkan returns the enabled statistics in order of increasing bit value
-        by_bit = sorted([
-            (vk.VK_QUERY_PIPELINE_STATISTIC_CLIPPING_INVOCATIONS_BIT, "clipping_invocations"),
-            (vk.VK_QUERY_PIPELINE_STATISTIC_FRAGMENT_SHADER_INVOCATIONS_BIT, "fragment_invocations"),
-            (vk.VK_QUERY_PIPELINE_STATISTIC_TESSELLATION_CONTROL_SHADER_PATCHES_BIT, "tess_control_patches"),
-            (vk.VK_QUERY_PIPELINE_STATISTIC_TESSELLATION_EVALUATION_SHADER_INVOCATIONS_BIT, "tess_eval_invocations"),
-        ])
+        by_bit = sorted(
+            [
+                (vk.VK_QUERY_PIPELINE_STATISTIC_CLIPPING_INVOCATIONS_BIT, "clipping_invocations"),
+                (vk.VK_QUERY_PIPELINE_STATISTIC_FRAGMENT_SHADER_INVOCATIONS_BIT, "fragment_invocations"),
+                (vk.VK_QUERY_PIPELINE_STATISTIC_TESSELLATION_CONTROL_SHADER_PATCHES_BIT, "tess_control_patches"),
+                (vk.VK_QUERY_PIPELINE_STATISTIC_TESSELLATION_EVALUATION_SHADER_INVOCATIONS_BIT, "tess_eval_invocations"),
+            ]
+        )
         return {name: int(data[i]) for i, (_, name) in enumerate(by_bit)}
-
 
 
 def bind_index_buffer(cmd: CommandBuffer, buffer) -> None:
@@ -355,12 +372,22 @@ def draw_indexed_indirect_count(cmd: CommandBuffer, buffer, offset: int, count_b
 def compute_to_draw_barrier(cmd: CommandBuffer) -> None:
     """What the frame's compute passes wrote becomes the draws' indirect commands, indices and
     vertices, and what their fragment shaders sample (an image kept in the GENERAL layout)."""
-    barrier = vk.VkMemoryBarrier(srcAccessMask=vk.VK_ACCESS_SHADER_WRITE_BIT,
-                                 dstAccessMask=vk.VK_ACCESS_INDIRECT_COMMAND_READ_BIT | vk.VK_ACCESS_INDEX_READ_BIT
-                                 | vk.VK_ACCESS_SHADER_READ_BIT)
-    vk.vkCmdPipelineBarrier(cmd.handle, vk.VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT,
-                            vk.VK_PIPELINE_STAGE_DRAW_INDIRECT_BIT | vk.VK_PIPELINE_STAGE_VERTEX_INPUT_BIT
-                            | vk.VK_PIPELINE_STAGE_FRAGMENT_SHADER_BIT, 0, 1, [barrier], 0, None, 0, None)
+    barrier = vk.VkMemoryBarrier(
+        srcAccessMask=vk.VK_ACCESS_SHADER_WRITE_BIT,
+        dstAccessMask=vk.VK_ACCESS_INDIRECT_COMMAND_READ_BIT | vk.VK_ACCESS_INDEX_READ_BIT | vk.VK_ACCESS_SHADER_READ_BIT,
+    )
+    vk.vkCmdPipelineBarrier(
+        cmd.handle,
+        vk.VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT,
+        vk.VK_PIPELINE_STAGE_DRAW_INDIRECT_BIT | vk.VK_PIPELINE_STAGE_VERTEX_INPUT_BIT | vk.VK_PIPELINE_STAGE_FRAGMENT_SHADER_BIT,
+        0,
+        1,
+        [barrier],
+        0,
+        None,
+        0,
+        None,
+    )
 
 
 def copy_buffer(cmd: CommandBuffer, src, dst, nbytes: int) -> None:

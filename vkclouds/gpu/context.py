@@ -7,12 +7,13 @@ destroyed in reverse order of creation by ``close()`` (idempotent), also on exce
 
 from __future__ import annotations
 
+import json
 import logging
 import os
 import threading
 from dataclasses import dataclass, field
 
-from vkclouds.errors import DeviceUnsuitable, NoVulkanDriver, ValidationFailure, VulkanError
+from vkclouds.errors import ConfigError, DeviceUnsuitable, NoVulkanDriver, ValidationFailure, VulkanError
 from vkclouds.gpu._vk import INSTALL_HINT, call, ffi, require_vulkan, track, untrack, vk, vk_error_name
 
 log = logging.getLogger("vkclouds.gpu")
@@ -42,8 +43,11 @@ class Requirements:
     volume_formats: tuple[str, ...] = ()
 
     def __or__(self, other: Requirements) -> Requirements:
-        return Requirements(f"{self.name}+{other.name}", tuple(dict.fromkeys(self.features + other.features)),
-                            tuple(dict.fromkeys(self.volume_formats + other.volume_formats)))
+        return Requirements(
+            f"{self.name}+{other.name}",
+            tuple(dict.fromkeys(self.features + other.features)),
+            tuple(dict.fromkeys(self.volume_formats + other.volume_formats)),
+        )
 
 
 ANY = Requirements("any")  # check-shaders, devices: any Vulkan 1.2 device with graphics+compute
@@ -57,12 +61,26 @@ def noise_requirements(volume_format: str) -> Requirements:
 # the renderer draws a tessellated plane over the default half-float volume
 RENDER = noise_requirements("r16f") | Requirements("render", ("tessellationShader",))
 # `vkclouds devices` says which commands a device can run
-COMMANDS = {"capture": RENDER, "view": RENDER, "bench render": RENDER, "noise": noise_requirements("r16f"),
-            "bench noise": noise_requirements("r8"), "check-shaders": ANY}
+COMMANDS = {
+    "capture": RENDER,
+    "view": RENDER,
+    "bench render": RENDER,
+    "noise": noise_requirements("r16f"),
+    "bench noise": noise_requirements("r8"),
+    "check-shaders": ANY,
+}
 # enabled wherever the device has them (the required ones are the caller's Requirements)
-OPTIONAL_FEATURES = ("tessellationShader", "geometryShader", "shaderStorageImageWriteWithoutFormat", "fillModeNonSolid", "pipelineStatisticsQuery",
-                     "sampleRateShading", "samplerAnisotropy", "multiDrawIndirect")
-# How the renderer issues the draws its culling pass writes (vkclouds/render/clouds.py), best first:
+OPTIONAL_FEATURES = (
+    "tessellationShader",
+    "geometryShader",
+    "shaderStorageImageWriteWithoutFormat",
+    "fillModeNonSolid",
+    "pipelineStatisticsQuery",
+    "sampleRateShading",
+    "samplerAnisotropy",
+    "multiDrawIndirect",
+)
+# How the renderer issues the draws its culling pass writes (vkclouds/renderer/clouds.py), best first:
 # vkCmdDrawIndexedIndirectCount (Vulkan 1.2's drawIndirectCount), one vkCmdDrawIndexedIndirect of
 # every slot (multiDrawIndirect; unused slots draw nothing), or one such call a slot.
 DRAW_PATHS = {"count": "indirect count", "multi": "multi-draw indirect, fixed slots", "single": "one indirect draw a slot"}
@@ -79,10 +97,16 @@ def draw_path_for(features) -> str:
 # ray-tracing pipelines of `vkclouds check-shaders` (vkclouds/gpu/check.py).
 SHADER_EXTENSIONS = {
     "VK_EXT_mesh_shader": ((), "VkPhysicalDeviceMeshShaderFeaturesEXT", ("taskShader", "meshShader")),
-    "VK_KHR_acceleration_structure": (("VK_KHR_deferred_host_operations",), "VkPhysicalDeviceAccelerationStructureFeaturesKHR",
-                                      ("accelerationStructure",)),
-    "VK_KHR_ray_tracing_pipeline": (("VK_KHR_acceleration_structure",), "VkPhysicalDeviceRayTracingPipelineFeaturesKHR",
-                                    ("rayTracingPipeline", "rayTraversalPrimitiveCulling")),
+    "VK_KHR_acceleration_structure": (
+        ("VK_KHR_deferred_host_operations",),
+        "VkPhysicalDeviceAccelerationStructureFeaturesKHR",
+        ("accelerationStructure",),
+    ),
+    "VK_KHR_ray_tracing_pipeline": (
+        ("VK_KHR_acceleration_structure",),
+        "VkPhysicalDeviceRayTracingPipelineFeaturesKHR",
+        ("rayTracingPipeline", "rayTraversalPrimitiveCulling"),
+    ),
     "VK_KHR_ray_query": (("VK_KHR_acceleration_structure",), "VkPhysicalDeviceRayQueryFeaturesKHR", ("rayQuery",)),
 }
 
@@ -102,6 +126,7 @@ def _every_feature(pd, offered: frozenset[str]):
     struct for each of SHADER_EXTENSIONS that the device offers, has the features for and whose
     dependencies are met. Returns (pNext chain or None, structs to keep alive, extensions to
     enable, feature names enabled)."""
+
     def offered_with_deps(ext: str) -> bool:
         return ext in offered and all(offered_with_deps(d) for d in SHADER_EXTENSIONS.get(ext, ((),))[0])
 
@@ -136,6 +161,8 @@ def _indirect_count_supported(pd) -> bool:
         return bool(f12.drawIndirectCount)
     except Exception:  # a 1.0 driver without the query: take the fallback
         return False
+
+
 # The bindings leave the Vulkan 1.1 names of these two bits as None; values from the spec.
 FORMAT_FEATURE_TRANSFER_SRC = 0x4000
 FORMAT_FEATURE_TRANSFER_DST = 0x8000
@@ -153,9 +180,9 @@ def validation_requested(flag: bool | None = None) -> bool:
         return flag
     value = os.environ.get("VKCLOUDS_VALIDATION", "").strip().lower()
     if value not in VALIDATION_ON + VALIDATION_OFF:
-        from vkclouds.errors import ConfigError
-
-        raise ConfigError(f"VKCLOUDS_VALIDATION={value!r}: use 1 (or true, yes, on) to turn the validation layer on, 0 (false, no, off) or nothing for off")
+        raise ConfigError(
+            f"VKCLOUDS_VALIDATION={value!r}: use 1 (or true, yes, on) to turn the validation layer on, 0 (false, no, off) or nothing for off"
+        )
     return value in VALIDATION_ON
 
 
@@ -294,9 +321,7 @@ class Context:
         """Raise ValidationFailure if the validation layer reported anything (strict mode)."""
         if self.validation_messages:
             first = self.validation_messages[0][1].replace("\n", " ")
-            raise ValidationFailure(
-                f"validation layer reported {len(self.validation_messages)} message(s); first: {first[:400]}"
-            )
+            raise ValidationFailure(f"validation layer reported {len(self.validation_messages)} message(s); first: {first[:400]}")
 
     def __enter__(self):
         return self
@@ -318,10 +343,7 @@ class Context:
         layers, exts = [], list(extra_exts)
         if self.validation:
             if VALIDATION_LAYER not in layers_avail:
-                raise NoVulkanDriver(
-                    f"validation was requested but {VALIDATION_LAYER} is not installed; "
-                    "apt-get install vulkan-validationlayers"
-                )
+                raise NoVulkanDriver(f"validation was requested but {VALIDATION_LAYER} is not installed; apt-get install vulkan-validationlayers")
             layers.append(VALIDATION_LAYER)
             exts.append(vk.VK_EXT_DEBUG_UTILS_EXTENSION_NAME)
         missing = [e for e in exts if e not in exts_avail and e != vk.VK_EXT_DEBUG_UTILS_EXTENSION_NAME]
@@ -354,8 +376,7 @@ class Context:
             create = vk.vkGetInstanceProcAddr(inst, "vkCreateDebugUtilsMessengerEXT")
             destroy = vk.vkGetInstanceProcAddr(inst, "vkDestroyDebugUtilsMessengerEXT")
             minfo = vk.VkDebugUtilsMessengerCreateInfoEXT(
-                messageSeverity=vk.VK_DEBUG_UTILS_MESSAGE_SEVERITY_WARNING_BIT_EXT
-                | vk.VK_DEBUG_UTILS_MESSAGE_SEVERITY_ERROR_BIT_EXT,
+                messageSeverity=vk.VK_DEBUG_UTILS_MESSAGE_SEVERITY_WARNING_BIT_EXT | vk.VK_DEBUG_UTILS_MESSAGE_SEVERITY_ERROR_BIT_EXT,
                 messageType=vk.VK_DEBUG_UTILS_MESSAGE_TYPE_GENERAL_BIT_EXT
                 | vk.VK_DEBUG_UTILS_MESSAGE_TYPE_VALIDATION_BIT_EXT
                 | vk.VK_DEBUG_UTILS_MESSAGE_TYPE_PERFORMANCE_BIT_EXT,
@@ -428,9 +449,7 @@ class Context:
         dev = self.device
         self._own_handle("VkDevice", lambda: vk.vkDestroyDevice(dev, None))
         self.queue = vk.vkGetDeviceQueue(dev, self.queue_family, 0)
-        pinfo = vk.VkCommandPoolCreateInfo(
-            flags=vk.VK_COMMAND_POOL_CREATE_RESET_COMMAND_BUFFER_BIT, queueFamilyIndex=self.queue_family
-        )
+        pinfo = vk.VkCommandPoolCreateInfo(flags=vk.VK_COMMAND_POOL_CREATE_RESET_COMMAND_BUFFER_BIT, queueFamilyIndex=self.queue_family)
         self.command_pool = call(vk.vkCreateCommandPool, dev, pinfo, None, what="creating the command pool")
         pool = self.command_pool
         self._own_handle("VkCommandPool", lambda: vk.vkDestroyCommandPool(dev, pool, None))
@@ -441,7 +460,8 @@ class Context:
         """Every extension the physical device offers (not only those enabled); asked once."""
         if getattr(self, "_device_extensions", None) is None:
             self._device_extensions = frozenset(
-                e.extensionName for e in _enumerate(vk.vkEnumerateDeviceExtensionProperties, self.physical_device, None))
+                e.extensionName for e in _enumerate(vk.vkEnumerateDeviceExtensionProperties, self.physical_device, None)
+            )
         return self._device_extensions
 
     def wait_idle(self) -> None:
@@ -458,7 +478,6 @@ class Context:
     def heap_size(self, type_index: int) -> int:
         mp = self.memory_properties
         return mp.memoryHeaps[mp.memoryTypes[type_index].heapIndex].size
-
 
 
 def _enumerate(fn, *args):
@@ -478,12 +497,7 @@ def _enumerate(fn, *args):
 def _lacks(pd, props, feats, req: Requirements) -> list[str]:
     """What ``pd`` lacks for ``req`` (features, volume formats)."""
     out = [f"no {f}" for f in req.features if not getattr(feats, f)]
-    need = (
-        vk.VK_FORMAT_FEATURE_STORAGE_IMAGE_BIT
-        | vk.VK_FORMAT_FEATURE_SAMPLED_IMAGE_BIT
-        | FORMAT_FEATURE_TRANSFER_SRC
-        | FORMAT_FEATURE_TRANSFER_DST
-    )
+    need = vk.VK_FORMAT_FEATURE_STORAGE_IMAGE_BIT | vk.VK_FORMAT_FEATURE_SAMPLED_IMAGE_BIT | FORMAT_FEATURE_TRANSFER_SRC | FORMAT_FEATURE_TRANSFER_DST
     for short in req.volume_formats:
         have = vk.vkGetPhysicalDeviceFormatProperties(pd, getattr(vk, VOLUME_FORMATS[short])).optimalTilingFeatures
         if have & need != need:
@@ -522,8 +536,9 @@ def survey_devices(instance, requirements: Requirements = RENDER, device_exts=()
             base.append("no graphics+compute queue")
         rep.reasons = base + _lacks(pd, props, feats, requirements)
         rep.commands = {cmd: base + _lacks(pd, props, feats, req) for cmd, req in COMMANDS.items()}
-        rep.draw_path = draw_path_for(({"drawIndirectCount"} if _indirect_count_supported(pd) else set())
-                                      | ({"multiDrawIndirect"} if feats.multiDrawIndirect else set()))
+        rep.draw_path = draw_path_for(
+            ({"drawIndirectCount"} if _indirect_count_supported(pd) else set()) | ({"multiDrawIndirect"} if feats.multiDrawIndirect else set())
+        )
         if device_exts:
             avail = {e.extensionName for e in _enumerate(vk.vkEnumerateDeviceExtensionProperties, pd, None)}
             for e in device_exts:
@@ -546,8 +561,6 @@ ICD_DIRS = ("/etc/vulkan/icd.d", "/usr/local/share/vulkan/icd.d", "/usr/share/vu
 def icd_problem() -> str | None:
     """What is wrong with the Vulkan driver manifests (ICD JSON files) the loader reads, if
     anything: unreadable, not JSON, no library_path, a library that does not exist."""
-    import json
-
     env = os.environ.get("VK_DRIVER_FILES") or os.environ.get("VK_ICD_FILENAMES")
     if env:
         where = "VK_DRIVER_FILES" if os.environ.get("VK_DRIVER_FILES") else "VK_ICD_FILENAMES"

@@ -9,7 +9,8 @@ import numpy as np
 
 from vkclouds.errors import DeviceLimitError
 from vkclouds.gpu._vk import GpuObject, call, vk
-from vkclouds.gpu.commands import one_time_commands, transition
+from vkclouds.gpu.commands import copy_buffer, one_time_commands, transition
+from vkclouds.gpu.context import VOLUME_FORMATS
 
 # format name -> (numpy dtype, components); the texel size follows.
 FORMAT_INFO = {
@@ -93,18 +94,17 @@ class Buffer(GpuObject):
         raw = np.ascontiguousarray(data).view(np.uint8).reshape(-1)
         if offset + raw.nbytes > self.size:
             raise DeviceLimitError(f"{self.what}: write of {raw.nbytes} bytes at {offset} overflows {self.size}")
-        self._host_view()[offset:offset + raw.nbytes] = raw
+        self._host_view()[offset : offset + raw.nbytes] = raw
 
     def read(self, dtype=np.uint8, offset: int = 0, nbytes: int | None = None) -> np.ndarray:
         self.alive()
         nbytes = self.size - offset if nbytes is None else nbytes
-        return self._host_view()[offset:offset + nbytes].copy().view(dtype)
+        return self._host_view()[offset : offset + nbytes].copy().view(dtype)
 
     def readback(self, dtype=np.uint8) -> np.ndarray:
         """The whole buffer, host-visible or not (a device-local one through a staging copy)."""
         if self._view is not None:
             return self.read(dtype)
-        from vkclouds.gpu.commands import copy_buffer
 
         staging = Buffer(self.ctx, self.size, vk.VK_BUFFER_USAGE_TRANSFER_DST_BIT, HOST, f"readback of {self.what}")
         try:
@@ -182,8 +182,11 @@ class Image(GpuObject):
             call(vk.vkBindImageMemory, dev, self.handle, self.memory, 0, what=f"binding memory for {what}")
             vinfo = vk.VkImageViewCreateInfo(
                 image=self.handle,
-                viewType=vk.VK_IMAGE_VIEW_TYPE_3D if self.dim == 3 else
-                vk.VK_IMAGE_VIEW_TYPE_2D_ARRAY if self.layers > 1 else vk.VK_IMAGE_VIEW_TYPE_2D,
+                viewType=vk.VK_IMAGE_VIEW_TYPE_3D
+                if self.dim == 3
+                else vk.VK_IMAGE_VIEW_TYPE_2D_ARRAY
+                if self.layers > 1
+                else vk.VK_IMAGE_VIEW_TYPE_2D,
                 format=self.format,
                 subresourceRange=self.subresource_range(),
             )
@@ -208,11 +211,11 @@ class Image(GpuObject):
             raise DeviceLimitError(f"{self.what}: size {self.size_str()} exceeds {capname} {cap} of {ctx.device_name}")
         itype = vk.VK_IMAGE_TYPE_3D if self.dim == 3 else vk.VK_IMAGE_TYPE_2D
         try:
-            props = vk.vkGetPhysicalDeviceImageFormatProperties(
-                ctx.physical_device, self.format, itype, vk.VK_IMAGE_TILING_OPTIMAL, usage, 0
-            )
+            props = vk.vkGetPhysicalDeviceImageFormatProperties(ctx.physical_device, self.format, itype, vk.VK_IMAGE_TILING_OPTIMAL, usage, 0)
         except vk.VkErrorFormatNotSupported:
-            raise DeviceLimitError(f"{self.what}: {self.format_name} {self.dim}D images with this usage are not supported by {ctx.device_name}") from None
+            raise DeviceLimitError(
+                f"{self.what}: {self.format_name} {self.dim}D images with this usage are not supported by {ctx.device_name}"
+            ) from None
         me = props.maxExtent
         if w > me.width or h > me.height or d > me.depth:
             raise DeviceLimitError(
@@ -314,8 +317,9 @@ class Sampler(GpuObject):
         )
         dev = ctx.device
         try:
-            self.handle = self.own("VkSampler", call(vk.vkCreateSampler, dev, info, None, what="creating a sampler"),
-                                   lambda h: vk.vkDestroySampler(dev, h, None))
+            self.handle = self.own(
+                "VkSampler", call(vk.vkCreateSampler, dev, info, None, what="creating a sampler"), lambda h: vk.vkDestroySampler(dev, h, None)
+            )
         except BaseException:
             self.close()
             raise
@@ -338,14 +342,7 @@ def compute_image(ctx, width: int, height: int, fmt: str, what: str, layers: int
 
 def volume_image(ctx, size: int, short_format: str, what: str = "the noise volume") -> Image:
     """A size^3 3D image a compute shader writes (storage) and the renderer samples."""
-    from vkclouds.gpu.context import VOLUME_FORMATS
-
-    usage = (
-        vk.VK_IMAGE_USAGE_STORAGE_BIT
-        | vk.VK_IMAGE_USAGE_SAMPLED_BIT
-        | vk.VK_IMAGE_USAGE_TRANSFER_SRC_BIT
-        | vk.VK_IMAGE_USAGE_TRANSFER_DST_BIT
-    )
+    usage = vk.VK_IMAGE_USAGE_STORAGE_BIT | vk.VK_IMAGE_USAGE_SAMPLED_BIT | vk.VK_IMAGE_USAGE_TRANSFER_SRC_BIT | vk.VK_IMAGE_USAGE_TRANSFER_DST_BIT
     return Image(ctx, (size, size, size), VOLUME_FORMATS[short_format], usage, what=what, dim=3)
 
 
@@ -365,8 +362,6 @@ def culled_buffer(ctx, nbytes: int, use: str, what: str) -> Buffer:
 def storage_input(ctx, data: np.ndarray, what: str) -> Buffer:
     """A device-local storage buffer holding ``data`` (static tables a compute pass reads),
     uploaded once through a staging buffer."""
-    from vkclouds.gpu.commands import copy_buffer
-
     raw = np.ascontiguousarray(data).view(np.uint8).reshape(-1)
     buf = Buffer(ctx, max(16, raw.nbytes), vk.VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | vk.VK_BUFFER_USAGE_TRANSFER_DST_BIT, DEVICE, what)
     try:

@@ -85,9 +85,11 @@ class PipelineLayout(GpuObject):
                 for b in self.bindings
             ]
             linfo = vk.VkDescriptorSetLayoutCreateInfo(bindingCount=len(lb), pBindings=lb or None)
-            self.set_layout = self.own("VkDescriptorSetLayout", call(vk.vkCreateDescriptorSetLayout, dev, linfo, None,
-                                                                     what=f"creating the descriptor layout of {what}"),
-                                       lambda h: vk.vkDestroyDescriptorSetLayout(dev, h, None))
+            self.set_layout = self.own(
+                "VkDescriptorSetLayout",
+                call(vk.vkCreateDescriptorSetLayout, dev, linfo, None, what=f"creating the descriptor layout of {what}"),
+                lambda h: vk.vkDestroyDescriptorSetLayout(dev, h, None),
+            )
             ranges = [vk.VkPushConstantRange(stageFlags=self.push_stage_mask, offset=0, size=push_size)] if push_size else []
             if push_size > ctx.limits.maxPushConstantsSize:
                 raise VulkanError(f"{what}: {push_size} bytes of push constants exceed maxPushConstantsSize {ctx.limits.maxPushConstantsSize}")
@@ -95,9 +97,11 @@ class PipelineLayout(GpuObject):
             pinfo = vk.VkPipelineLayoutCreateInfo(
                 setLayoutCount=1, pSetLayouts=set_layouts, pushConstantRangeCount=len(ranges), pPushConstantRanges=ranges or None
             )
-            self.layout = self.own("VkPipelineLayout", call(vk.vkCreatePipelineLayout, dev, pinfo, None,
-                                                            what=f"creating the pipeline layout of {what}"),
-                                   lambda h: vk.vkDestroyPipelineLayout(dev, h, None))
+            self.layout = self.own(
+                "VkPipelineLayout",
+                call(vk.vkCreatePipelineLayout, dev, pinfo, None, what=f"creating the pipeline layout of {what}"),
+                lambda h: vk.vkDestroyPipelineLayout(dev, h, None),
+            )
             if self.bindings:
                 counts: dict[str, int] = {}
                 for b in self.bindings:
@@ -107,9 +111,11 @@ class PipelineLayout(GpuObject):
                     flags=vk.VK_DESCRIPTOR_POOL_CREATE_FREE_DESCRIPTOR_SET_BIT, maxSets=max_sets, poolSizeCount=len(sizes), pPoolSizes=sizes
                 )
                 # the pool frees its sets when it goes
-                self.pool = self.own("VkDescriptorPool", call(vk.vkCreateDescriptorPool, dev, dinfo, None,
-                                                              what=f"creating the descriptor pool of {what}"),
-                                     lambda h: vk.vkDestroyDescriptorPool(dev, h, None))
+                self.pool = self.own(
+                    "VkDescriptorPool",
+                    call(vk.vkCreateDescriptorPool, dev, dinfo, None, what=f"creating the descriptor pool of {what}"),
+                    lambda h: vk.vkDestroyDescriptorPool(dev, h, None),
+                )
         except BaseException:
             self.close()
             raise
@@ -182,9 +188,19 @@ class _Pipeline(GpuObject):
 class ComputePipeline(_Pipeline):
     """``ComputePipeline(ctx, 'noise.comp', [Binding(0, 'storage_image')], push_size=32, spec={0: 64})``."""
 
-    def __init__(self, ctx, shader: str | bytes, bindings: list[Binding] = (), *, push_size: int = 0,
-                 spec: dict | None = None, max_sets: int = 4, layout: PipelineLayout | None = None, label: str | None = None,
-                 dispatch_base: bool = False):
+    def __init__(
+        self,
+        ctx,
+        shader: str | bytes,
+        bindings: list[Binding] = (),
+        *,
+        push_size: int = 0,
+        spec: dict | None = None,
+        max_sets: int = 4,
+        layout: PipelineLayout | None = None,
+        label: str | None = None,
+        dispatch_base: bool = False,
+    ):
         """``dispatch_base``: the pipeline may be dispatched in parts (``dispatch(base=...)``,
         vkCmdDispatchBase, Vulkan 1.1 core)."""
         self.bind_point = vk.VK_PIPELINE_BIND_POINT_COMPUTE
@@ -208,8 +224,9 @@ class ComputePipeline(_Pipeline):
             self.close()
             raise
 
-    def dispatch(self, cmd, groups: tuple[int, int, int], descriptor_set=None, push: bytes | None = None,
-                 base: tuple[int, int, int] | None = None) -> None:
+    def dispatch(
+        self, cmd, groups: tuple[int, int, int], descriptor_set=None, push: bytes | None = None, base: tuple[int, int, int] | None = None
+    ) -> None:
         """``groups`` workgroups (from workgroup ``base``: a pipeline made with dispatch_base)."""
         self.bind(cmd, descriptor_set)
         if push is not None:
@@ -243,9 +260,21 @@ class GraphicsPipeline(_Pipeline):
     """Graphics pipeline from ``stages={'vert': 'clouds.vert', 'tesc': ..., 'tese': ..., 'frag': ...}``
     (SPIR-V names or bytes) for one subpass of ``render_pass``."""
 
-    def __init__(self, ctx, stages: dict[str, str | bytes], render_pass, state: GraphicsState,
-                 bindings: list[Binding] = (), *, push_size: int = 0, push_stages: tuple[str, ...] = ("vert",),
-                 spec: dict | None = None, max_sets: int = 4, layout: PipelineLayout | None = None, label: str = "a graphics pipeline"):
+    def __init__(
+        self,
+        ctx,
+        stages: dict[str, str | bytes],
+        render_pass,
+        state: GraphicsState,
+        bindings: list[Binding] = (),
+        *,
+        push_size: int = 0,
+        push_stages: tuple[str, ...] = ("vert",),
+        spec: dict | None = None,
+        max_sets: int = 4,
+        layout: PipelineLayout | None = None,
+        label: str = "a graphics pipeline",
+    ):
         self.bind_point = vk.VK_PIPELINE_BIND_POINT_GRAPHICS
         self._setup(ctx, label, layout)
         tess = "tesc" in stages or "tese" in stages
@@ -276,16 +305,20 @@ class GraphicsPipeline(_Pipeline):
                 for loc, b, f, o in state.vertex_attributes
             ]
             vertex_input = vk.VkPipelineVertexInputStateCreateInfo(
-                vertexBindingDescriptionCount=len(vb), pVertexBindingDescriptions=vb or None,
-                vertexAttributeDescriptionCount=len(va), pVertexAttributeDescriptions=va or None,
+                vertexBindingDescriptionCount=len(vb),
+                pVertexBindingDescriptions=vb or None,
+                vertexAttributeDescriptionCount=len(va),
+                pVertexAttributeDescriptions=va or None,
             )
             topology = "VK_PRIMITIVE_TOPOLOGY_PATCH_LIST" if tess else state.topology
             input_assembly = vk.VkPipelineInputAssemblyStateCreateInfo(topology=getattr(vk, topology))
             tess_state = vk.VkPipelineTessellationStateCreateInfo(patchControlPoints=state.patch_control_points) if tess else None
             viewport = vk.VkPipelineViewportStateCreateInfo(viewportCount=1, scissorCount=1)
             raster = vk.VkPipelineRasterizationStateCreateInfo(
-                polygonMode=getattr(vk, state.polygon_mode), cullMode=getattr(vk, state.cull_mode),
-                frontFace=getattr(vk, state.front_face), lineWidth=1.0,
+                polygonMode=getattr(vk, state.polygon_mode),
+                cullMode=getattr(vk, state.cull_mode),
+                frontFace=getattr(vk, state.front_face),
+                lineWidth=1.0,
             )
             multisample = vk.VkPipelineMultisampleStateCreateInfo(rasterizationSamples=state.samples)
             depth = vk.VkPipelineDepthStencilStateCreateInfo(
@@ -295,20 +328,33 @@ class GraphicsPipeline(_Pipeline):
             attach = [
                 vk.VkPipelineColorBlendAttachmentState(
                     blendEnable=state.blend,
-                    srcColorBlendFactor=vk.VK_BLEND_FACTOR_SRC_ALPHA, dstColorBlendFactor=vk.VK_BLEND_FACTOR_ONE_MINUS_SRC_ALPHA,
+                    srcColorBlendFactor=vk.VK_BLEND_FACTOR_SRC_ALPHA,
+                    dstColorBlendFactor=vk.VK_BLEND_FACTOR_ONE_MINUS_SRC_ALPHA,
                     colorBlendOp=vk.VK_BLEND_OP_ADD,
-                    srcAlphaBlendFactor=vk.VK_BLEND_FACTOR_ONE, dstAlphaBlendFactor=vk.VK_BLEND_FACTOR_ONE_MINUS_SRC_ALPHA,
-                    alphaBlendOp=vk.VK_BLEND_OP_ADD, colorWriteMask=mask,
+                    srcAlphaBlendFactor=vk.VK_BLEND_FACTOR_ONE,
+                    dstAlphaBlendFactor=vk.VK_BLEND_FACTOR_ONE_MINUS_SRC_ALPHA,
+                    alphaBlendOp=vk.VK_BLEND_OP_ADD,
+                    colorWriteMask=mask,
                 )
             ]
             blend = vk.VkPipelineColorBlendStateCreateInfo(attachmentCount=1, pAttachments=attach)
             dyn_states = [vk.VK_DYNAMIC_STATE_VIEWPORT, vk.VK_DYNAMIC_STATE_SCISSOR]
             dynamic = vk.VkPipelineDynamicStateCreateInfo(dynamicStateCount=len(dyn_states), pDynamicStates=dyn_states)
             info = vk.VkGraphicsPipelineCreateInfo(
-                stageCount=len(stage_infos), pStages=stage_infos, pVertexInputState=vertex_input,
-                pInputAssemblyState=input_assembly, pTessellationState=tess_state, pViewportState=viewport,
-                pRasterizationState=raster, pMultisampleState=multisample, pDepthStencilState=depth,
-                pColorBlendState=blend, pDynamicState=dynamic, layout=self.layout.layout, renderPass=render_pass, subpass=0,
+                stageCount=len(stage_infos),
+                pStages=stage_infos,
+                pVertexInputState=vertex_input,
+                pInputAssemblyState=input_assembly,
+                pTessellationState=tess_state,
+                pViewportState=viewport,
+                pRasterizationState=raster,
+                pMultisampleState=multisample,
+                pDepthStencilState=depth,
+                pColorBlendState=blend,
+                pDynamicState=dynamic,
+                layout=self.layout.layout,
+                renderPass=render_pass,
+                subpass=0,
             )
             handles = call(vk.vkCreateGraphicsPipelines, ctx.device, None, 1, [info], None, what=f"creating {label}")
             del keep, entry

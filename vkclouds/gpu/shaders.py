@@ -52,5 +52,8 @@ class ShaderModule(GpuObject):
         self._code = code  # the create info points into this buffer
         info = vk.VkShaderModuleCreateInfo(codeSize=len(code), pCode=code)
         dev = ctx.device
-        self.handle = self.own("VkShaderModule", call(vk.vkCreateShaderModule, dev, info, None, what=f"creating the shader module {label}"),
-                               lambda h: vk.vkDestroyShaderModule(dev, h, None))
+        self.handle = self.own(
+            "VkShaderModule",
+            call(vk.vkCreateShaderModule, dev, info, None, what=f"creating the shader module {label}"),
+            lambda h: vk.vkDestroyShaderModule(dev, h, None),
+        )

@@ -8,6 +8,7 @@ from __future__ import annotations
 import logging
 
 from vkclouds.errors import DeviceUnsuitable, VulkanError
+from vkclouds.extras import need
 from vkclouds.gpu._vk import GpuObject, call, ffi, vk
 from vkclouds.gpu.memory import Image
 from vkclouds.gpu.targets import DEPTH_FORMAT, begin_pass, make_framebuffer, make_render_pass
@@ -18,8 +19,7 @@ PREFERRED_FORMATS = ("VK_FORMAT_B8G8R8A8_SRGB", "VK_FORMAT_R8G8B8A8_SRGB")
 
 def create_surface(ctx, window) -> object:
     """A VkSurfaceKHR for a GLFW window, owned by the context (destroyed before the instance)."""
-    import glfw
-
+    glfw = need("glfw", "the viewer")
     ptr = ffi.new("VkSurfaceKHR*")
     res = glfw.create_window_surface(ctx.instance, window, None, ptr)
     if res != 0:
@@ -43,33 +43,65 @@ class _Images(GpuObject):
         ctx, dev = sc.ctx, sc.ctx.device
         count = sc.image_count
         info = vk.VkSwapchainCreateInfoKHR(
-            surface=sc.surface, minImageCount=count, imageFormat=sc.format, imageColorSpace=vk.VK_COLOR_SPACE_SRGB_NONLINEAR_KHR,
-            imageExtent=vk.VkExtent2D(width=width, height=height), imageArrayLayers=1,
-            imageUsage=vk.VK_IMAGE_USAGE_COLOR_ATTACHMENT_BIT, imageSharingMode=vk.VK_SHARING_MODE_EXCLUSIVE,
-            preTransform=sc.transform, compositeAlpha=vk.VK_COMPOSITE_ALPHA_OPAQUE_BIT_KHR,
-            presentMode=sc.present_mode, clipped=vk.VK_TRUE, oldSwapchain=old,
+            surface=sc.surface,
+            minImageCount=count,
+            imageFormat=sc.format,
+            imageColorSpace=vk.VK_COLOR_SPACE_SRGB_NONLINEAR_KHR,
+            imageExtent=vk.VkExtent2D(width=width, height=height),
+            imageArrayLayers=1,
+            imageUsage=vk.VK_IMAGE_USAGE_COLOR_ATTACHMENT_BIT,
+            imageSharingMode=vk.VK_SHARING_MODE_EXCLUSIVE,
+            preTransform=sc.transform,
+            compositeAlpha=vk.VK_COMPOSITE_ALPHA_OPAQUE_BIT_KHR,
+            presentMode=sc.present_mode,
+            clipped=vk.VK_TRUE,
+            oldSwapchain=old,
         )
         destroy = sc._destroy
         try:
-            self.handle = self.own("VkSwapchainKHR", call(sc._create, dev, info, None, what=f"creating a {width}x{height} swapchain"),
-                                   lambda h: destroy(dev, h, None))
+            self.handle = self.own(
+                "VkSwapchainKHR", call(sc._create, dev, info, None, what=f"creating a {width}x{height} swapchain"), lambda h: destroy(dev, h, None)
+            )
             self.images = list(sc._images(dev, self.handle))
-            self.depth = self.keep(Image(ctx, (width, height, 1), DEPTH_FORMAT, vk.VK_IMAGE_USAGE_DEPTH_STENCIL_ATTACHMENT_BIT,
-                                         samples=sc.samples, what="the window depth buffer", dim=2))
+            self.depth = self.keep(
+                Image(
+                    ctx,
+                    (width, height, 1),
+                    DEPTH_FORMAT,
+                    vk.VK_IMAGE_USAGE_DEPTH_STENCIL_ATTACHMENT_BIT,
+                    samples=sc.samples,
+                    what="the window depth buffer",
+                    dim=2,
+                )
+            )
             self.msaa = None
             if sc.samples > 1:
-                self.msaa = self.keep(Image(ctx, (width, height, 1), sc.format_name,
-                                            vk.VK_IMAGE_USAGE_COLOR_ATTACHMENT_BIT | vk.VK_IMAGE_USAGE_TRANSIENT_ATTACHMENT_BIT,
-                                            samples=sc.samples, what="the window MSAA colour", dim=2))
+                self.msaa = self.keep(
+                    Image(
+                        ctx,
+                        (width, height, 1),
+                        sc.format_name,
+                        vk.VK_IMAGE_USAGE_COLOR_ATTACHMENT_BIT | vk.VK_IMAGE_USAGE_TRANSIENT_ATTACHMENT_BIT,
+                        samples=sc.samples,
+                        what="the window MSAA colour",
+                        dim=2,
+                    )
+                )
             self.framebuffers = []
             for img in self.images:
                 vinfo = vk.VkImageViewCreateInfo(
-                    image=img, viewType=vk.VK_IMAGE_VIEW_TYPE_2D, format=sc.format,
-                    subresourceRange=vk.VkImageSubresourceRange(aspectMask=vk.VK_IMAGE_ASPECT_COLOR_BIT, baseMipLevel=0, levelCount=1,
-                                                                baseArrayLayer=0, layerCount=1),
+                    image=img,
+                    viewType=vk.VK_IMAGE_VIEW_TYPE_2D,
+                    format=sc.format,
+                    subresourceRange=vk.VkImageSubresourceRange(
+                        aspectMask=vk.VK_IMAGE_ASPECT_COLOR_BIT, baseMipLevel=0, levelCount=1, baseArrayLayer=0, layerCount=1
+                    ),
                 )
-                view = self.own("VkImageView", call(vk.vkCreateImageView, dev, vinfo, None, what="creating a swapchain image view"),
-                                lambda v: vk.vkDestroyImageView(dev, v, None))
+                view = self.own(
+                    "VkImageView",
+                    call(vk.vkCreateImageView, dev, vinfo, None, what="creating a swapchain image view"),
+                    lambda v: vk.vkDestroyImageView(dev, v, None),
+                )
                 attach = [self.msaa.view, self.depth.view, view] if sc.samples > 1 else [view, self.depth.view]
                 self.framebuffers.append(make_framebuffer(self, sc.render_pass, attach, width, height))
         except BaseException:
@@ -111,10 +143,14 @@ class Swapchain(GpuObject):
         if vsync:
             self.present_mode = vk.VK_PRESENT_MODE_FIFO_KHR
         else:
-            self.present_mode = next((m for m in (vk.VK_PRESENT_MODE_MAILBOX_KHR, vk.VK_PRESENT_MODE_IMMEDIATE_KHR) if m in modes),
-                                     vk.VK_PRESENT_MODE_FIFO_KHR)
-        self.present_mode_name = {vk.VK_PRESENT_MODE_FIFO_KHR: "FIFO", vk.VK_PRESENT_MODE_MAILBOX_KHR: "MAILBOX",
-                                  vk.VK_PRESENT_MODE_IMMEDIATE_KHR: "IMMEDIATE"}.get(self.present_mode, str(self.present_mode))
+            self.present_mode = next(
+                (m for m in (vk.VK_PRESENT_MODE_MAILBOX_KHR, vk.VK_PRESENT_MODE_IMMEDIATE_KHR) if m in modes), vk.VK_PRESENT_MODE_FIFO_KHR
+            )
+        self.present_mode_name = {
+            vk.VK_PRESENT_MODE_FIFO_KHR: "FIFO",
+            vk.VK_PRESENT_MODE_MAILBOX_KHR: "MAILBOX",
+            vk.VK_PRESENT_MODE_IMMEDIATE_KHR: "IMMEDIATE",
+        }.get(self.present_mode, str(self.present_mode))
         self.render_pass = make_render_pass(self, self.format_name, samples, vk.VK_IMAGE_LAYOUT_PRESENT_SRC_KHR)
         self.gen = None
         self.index = 0
@@ -182,8 +218,17 @@ class Swapchain(GpuObject):
         sems = ffi.new("VkSemaphore[]", [semaphore.handle])
         swaps = ffi.new("VkSwapchainKHR[]", [self.handle])
         idx = ffi.new("uint32_t[]", [self.index])
-        info = ffi.new("VkPresentInfoKHR*", {"sType": vk.VK_STRUCTURE_TYPE_PRESENT_INFO_KHR, "waitSemaphoreCount": 1,
-                                              "pWaitSemaphores": sems, "swapchainCount": 1, "pSwapchains": swaps, "pImageIndices": idx})
+        info = ffi.new(
+            "VkPresentInfoKHR*",
+            {
+                "sType": vk.VK_STRUCTURE_TYPE_PRESENT_INFO_KHR,
+                "waitSemaphoreCount": 1,
+                "pWaitSemaphores": sems,
+                "swapchainCount": 1,
+                "pSwapchains": swaps,
+                "pImageIndices": idx,
+            },
+        )
         res = self._present(self.ctx.queue, info)
         if res in (vk.VK_ERROR_OUT_OF_DATE_KHR, vk.VK_SUBOPTIMAL_KHR):
             return False
@@ -210,5 +255,8 @@ class Semaphore(GpuObject):
     def __init__(self, ctx):
         super().__init__(ctx, "a semaphore")
         dev = ctx.device
-        self.handle = self.own("VkSemaphore", call(vk.vkCreateSemaphore, dev, vk.VkSemaphoreCreateInfo(), None, what="creating a semaphore"),
-                               lambda h: vk.vkDestroySemaphore(dev, h, None))
+        self.handle = self.own(
+            "VkSemaphore",
+            call(vk.vkCreateSemaphore, dev, vk.VkSemaphoreCreateInfo(), None, what="creating a semaphore"),
+            lambda h: vk.vkDestroySemaphore(dev, h, None),
+        )

@@ -22,11 +22,28 @@ class OffscreenTarget(GpuObject):
             # The resolved/single-sample image is the one read back.
             self.color = self.keep(Image(ctx, (self.width, self.height, 1), color_format, usage_out, what="the colour target", dim=2))
             if self.samples > 1:
-                self.msaa = self.keep(Image(ctx, (self.width, self.height, 1), color_format,
-                                            vk.VK_IMAGE_USAGE_COLOR_ATTACHMENT_BIT | vk.VK_IMAGE_USAGE_TRANSIENT_ATTACHMENT_BIT,
-                                            samples=self.samples, what="the MSAA colour target", dim=2))
-            self.depth = self.keep(Image(ctx, (self.width, self.height, 1), DEPTH_FORMAT, vk.VK_IMAGE_USAGE_DEPTH_STENCIL_ATTACHMENT_BIT,
-                                         samples=self.samples, what="the depth target", dim=2))
+                self.msaa = self.keep(
+                    Image(
+                        ctx,
+                        (self.width, self.height, 1),
+                        color_format,
+                        vk.VK_IMAGE_USAGE_COLOR_ATTACHMENT_BIT | vk.VK_IMAGE_USAGE_TRANSIENT_ATTACHMENT_BIT,
+                        samples=self.samples,
+                        what="the MSAA colour target",
+                        dim=2,
+                    )
+                )
+            self.depth = self.keep(
+                Image(
+                    ctx,
+                    (self.width, self.height, 1),
+                    DEPTH_FORMAT,
+                    vk.VK_IMAGE_USAGE_DEPTH_STENCIL_ATTACHMENT_BIT,
+                    samples=self.samples,
+                    what="the depth target",
+                    dim=2,
+                )
+            )
             self.render_pass = make_render_pass(self, color_format, self.samples, vk.VK_IMAGE_LAYOUT_TRANSFER_SRC_OPTIMAL)
             views = [self.msaa.view if self.samples > 1 else self.color.view, self.depth.view] + ([self.color.view] if self.samples > 1 else [])
             self.framebuffer = make_framebuffer(self, self.render_pass, views, self.width, self.height)
@@ -75,44 +92,63 @@ def make_render_pass(owner: GpuObject, color_format: str, samples: int, final_la
     ms = samples > 1
     attachments = [
         vk.VkAttachmentDescription(
-            format=fmt, samples=samples, loadOp=vk.VK_ATTACHMENT_LOAD_OP_CLEAR,
+            format=fmt,
+            samples=samples,
+            loadOp=vk.VK_ATTACHMENT_LOAD_OP_CLEAR,
             storeOp=vk.VK_ATTACHMENT_STORE_OP_DONT_CARE if ms else vk.VK_ATTACHMENT_STORE_OP_STORE,
-            stencilLoadOp=vk.VK_ATTACHMENT_LOAD_OP_DONT_CARE, stencilStoreOp=vk.VK_ATTACHMENT_STORE_OP_DONT_CARE,
+            stencilLoadOp=vk.VK_ATTACHMENT_LOAD_OP_DONT_CARE,
+            stencilStoreOp=vk.VK_ATTACHMENT_STORE_OP_DONT_CARE,
             initialLayout=vk.VK_IMAGE_LAYOUT_UNDEFINED,
             finalLayout=vk.VK_IMAGE_LAYOUT_COLOR_ATTACHMENT_OPTIMAL if ms else final_layout,
         ),
         vk.VkAttachmentDescription(
-            format=getattr(vk, DEPTH_FORMAT), samples=samples, loadOp=vk.VK_ATTACHMENT_LOAD_OP_CLEAR,
-            storeOp=vk.VK_ATTACHMENT_STORE_OP_DONT_CARE, stencilLoadOp=vk.VK_ATTACHMENT_LOAD_OP_DONT_CARE,
-            stencilStoreOp=vk.VK_ATTACHMENT_STORE_OP_DONT_CARE, initialLayout=vk.VK_IMAGE_LAYOUT_UNDEFINED,
+            format=getattr(vk, DEPTH_FORMAT),
+            samples=samples,
+            loadOp=vk.VK_ATTACHMENT_LOAD_OP_CLEAR,
+            storeOp=vk.VK_ATTACHMENT_STORE_OP_DONT_CARE,
+            stencilLoadOp=vk.VK_ATTACHMENT_LOAD_OP_DONT_CARE,
+            stencilStoreOp=vk.VK_ATTACHMENT_STORE_OP_DONT_CARE,
+            initialLayout=vk.VK_IMAGE_LAYOUT_UNDEFINED,
             finalLayout=vk.VK_IMAGE_LAYOUT_DEPTH_STENCIL_ATTACHMENT_OPTIMAL,
         ),
     ]
     if ms:
         attachments.append(
             vk.VkAttachmentDescription(
-                format=fmt, samples=1, loadOp=vk.VK_ATTACHMENT_LOAD_OP_DONT_CARE, storeOp=vk.VK_ATTACHMENT_STORE_OP_STORE,
-                stencilLoadOp=vk.VK_ATTACHMENT_LOAD_OP_DONT_CARE, stencilStoreOp=vk.VK_ATTACHMENT_STORE_OP_DONT_CARE,
-                initialLayout=vk.VK_IMAGE_LAYOUT_UNDEFINED, finalLayout=final_layout,
+                format=fmt,
+                samples=1,
+                loadOp=vk.VK_ATTACHMENT_LOAD_OP_DONT_CARE,
+                storeOp=vk.VK_ATTACHMENT_STORE_OP_STORE,
+                stencilLoadOp=vk.VK_ATTACHMENT_LOAD_OP_DONT_CARE,
+                stencilStoreOp=vk.VK_ATTACHMENT_STORE_OP_DONT_CARE,
+                initialLayout=vk.VK_IMAGE_LAYOUT_UNDEFINED,
+                finalLayout=final_layout,
             )
         )
     color_ref = [vk.VkAttachmentReference(attachment=0, layout=vk.VK_IMAGE_LAYOUT_COLOR_ATTACHMENT_OPTIMAL)]
     depth_ref = vk.VkAttachmentReference(attachment=1, layout=vk.VK_IMAGE_LAYOUT_DEPTH_STENCIL_ATTACHMENT_OPTIMAL)
     resolve_ref = [vk.VkAttachmentReference(attachment=2, layout=vk.VK_IMAGE_LAYOUT_COLOR_ATTACHMENT_OPTIMAL)] if ms else None
     subpass = vk.VkSubpassDescription(
-        pipelineBindPoint=vk.VK_PIPELINE_BIND_POINT_GRAPHICS, colorAttachmentCount=1, pColorAttachments=color_ref,
-        pResolveAttachments=resolve_ref, pDepthStencilAttachment=depth_ref,
+        pipelineBindPoint=vk.VK_PIPELINE_BIND_POINT_GRAPHICS,
+        colorAttachmentCount=1,
+        pColorAttachments=color_ref,
+        pResolveAttachments=resolve_ref,
+        pDepthStencilAttachment=depth_ref,
     )
     deps = [
         vk.VkSubpassDependency(
-            srcSubpass=0, dstSubpass=vk.VK_SUBPASS_EXTERNAL,
+            srcSubpass=0,
+            dstSubpass=vk.VK_SUBPASS_EXTERNAL,
             srcStageMask=vk.VK_PIPELINE_STAGE_COLOR_ATTACHMENT_OUTPUT_BIT,
             dstStageMask=vk.VK_PIPELINE_STAGE_TRANSFER_BIT | vk.VK_PIPELINE_STAGE_BOTTOM_OF_PIPE_BIT,
-            srcAccessMask=vk.VK_ACCESS_COLOR_ATTACHMENT_WRITE_BIT, dstAccessMask=vk.VK_ACCESS_TRANSFER_READ_BIT,
+            srcAccessMask=vk.VK_ACCESS_COLOR_ATTACHMENT_WRITE_BIT,
+            dstAccessMask=vk.VK_ACCESS_TRANSFER_READ_BIT,
         ),
         vk.VkSubpassDependency(
-            srcSubpass=vk.VK_SUBPASS_EXTERNAL, dstSubpass=0,
-            srcStageMask=vk.VK_PIPELINE_STAGE_TRANSFER_BIT | vk.VK_PIPELINE_STAGE_COLOR_ATTACHMENT_OUTPUT_BIT
+            srcSubpass=vk.VK_SUBPASS_EXTERNAL,
+            dstSubpass=0,
+            srcStageMask=vk.VK_PIPELINE_STAGE_TRANSFER_BIT
+            | vk.VK_PIPELINE_STAGE_COLOR_ATTACHMENT_OUTPUT_BIT
             | vk.VK_PIPELINE_STAGE_LATE_FRAGMENT_TESTS_BIT,
             dstStageMask=vk.VK_PIPELINE_STAGE_COLOR_ATTACHMENT_OUTPUT_BIT | vk.VK_PIPELINE_STAGE_EARLY_FRAGMENT_TESTS_BIT,
             srcAccessMask=vk.VK_ACCESS_TRANSFER_READ_BIT | vk.VK_ACCESS_DEPTH_STENCIL_ATTACHMENT_WRITE_BIT,
@@ -121,8 +157,12 @@ def make_render_pass(owner: GpuObject, color_format: str, samples: int, final_la
     ]
     subpasses = [subpass]
     info = vk.VkRenderPassCreateInfo(
-        attachmentCount=len(attachments), pAttachments=attachments, subpassCount=1, pSubpasses=subpasses,
-        dependencyCount=len(deps), pDependencies=deps,
+        attachmentCount=len(attachments),
+        pAttachments=attachments,
+        subpassCount=1,
+        pSubpasses=subpasses,
+        dependencyCount=len(deps),
+        pDependencies=deps,
     )
     dev = owner.ctx.device
     rp = call(vk.vkCreateRenderPass, dev, info, None, what="creating a render pass")
@@ -130,9 +170,7 @@ def make_render_pass(owner: GpuObject, color_format: str, samples: int, final_la
 
 
 def make_framebuffer(owner: GpuObject, render_pass, views: list, width: int, height: int):
-    finfo = vk.VkFramebufferCreateInfo(
-        renderPass=render_pass, attachmentCount=len(views), pAttachments=views, width=width, height=height, layers=1
-    )
+    finfo = vk.VkFramebufferCreateInfo(renderPass=render_pass, attachmentCount=len(views), pAttachments=views, width=width, height=height, layers=1)
     dev = owner.ctx.device
     fb = call(vk.vkCreateFramebuffer, dev, finfo, None, what=f"creating a {width}x{height} framebuffer")
     return owner.own("VkFramebuffer", fb, lambda h: vk.vkDestroyFramebuffer(dev, h, None))

@@ -85,23 +85,27 @@ class Camera:
     def view(self) -> np.ndarray:
         r, u, f = self.basis()
         p = self.pos
-        return np.array([
-            [r[0], r[1], r[2], -r @ p],
-            [u[0], u[1], u[2], -u @ p],
-            [-f[0], -f[1], -f[2], f @ p],
-            [0.0, 0.0, 0.0, 1.0],
-        ])
+        return np.array(
+            [
+                [r[0], r[1], r[2], -r @ p],
+                [u[0], u[1], u[2], -u @ p],
+                [-f[0], -f[1], -f[2], f @ p],
+                [0.0, 0.0, 0.0, 1.0],
+            ]
+        )
 
     def projection(self, aspect: float) -> np.ndarray:
         """Vulkan clip space: x right, y down, depth 0 at near and 1 at far."""
         t = 1.0 / math.tan(math.radians(self.fov) / 2)
         n, fa = self.near, self.far
-        return np.array([
-            [t / aspect, 0.0, 0.0, 0.0],
-            [0.0, -t, 0.0, 0.0],
-            [0.0, 0.0, fa / (n - fa), n * fa / (n - fa)],
-            [0.0, 0.0, -1.0, 0.0],
-        ])
+        return np.array(
+            [
+                [t / aspect, 0.0, 0.0, 0.0],
+                [0.0, -t, 0.0, 0.0],
+                [0.0, 0.0, fa / (n - fa), n * fa / (n - fa)],
+                [0.0, 0.0, -1.0, 0.0],
+            ]
+        )
 
     def view_projection(self, aspect: float) -> np.ndarray:
         return self.projection(aspect) @ self.view()
@@ -154,8 +158,7 @@ CUBE_FACES = (
 
 def face_cameras(position, near: float, far: float) -> list[tuple[str, Camera]]:
     """Six 90-degree cameras at ``position``, one per cube face."""
-    return [(name, Camera(tuple(float(x) for x in position), 0.0, 0.0, 90.0, near, far, axes=(r, u, f)))
-            for name, r, u, f in CUBE_FACES]
+    return [(name, Camera(tuple(float(x) for x in position), 0.0, 0.0, 90.0, near, far, axes=(r, u, f))) for name, r, u, f in CUBE_FACES]
 
 
 def cube_lookup(dirs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

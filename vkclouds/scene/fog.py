@@ -6,6 +6,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from vkclouds.scene.camera import Camera
+from vkclouds.scene.layouts import feature_size
+from vkclouds.scene.plane import level_count
+
 
 def sample_repeat_trilinear(volume: np.ndarray, uvw: np.ndarray) -> np.ndarray:
     """``volume`` float [z, y, x]; ``uvw`` (..., 3) in texture units (x, y, z), wrapped."""
@@ -40,10 +44,6 @@ def band_weight(cfg, feature: float, dist, focal_px: float, cell: float):
 def cloud_surface(cfg, volume: np.ndarray, mean: float, x, z, time: float | None = None) -> np.ndarray:
     """Estimated height of the displaced cloud surface above world (x, z), seen from
     cfg.camera at cfg.render's size (the band limit depends on both)."""
-    from vkclouds.scene.camera import Camera
-    from vkclouds.scene.layouts import feature_size
-    from vkclouds.scene.plane import level_count
-
     c = cfg.clouds
     t = cfg.render.time if time is None else time
     cam = Camera.from_config(cfg.camera)

@@ -10,6 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from vkclouds.colour import srgb_to_linear
 from vkclouds.scene.camera import Camera, frustum_planes
 from vkclouds.scene.plane import level_count, level_origins, morph_band, plane_half
 
@@ -137,11 +138,6 @@ def with_frame_block(text: str) -> str:
     return head + frame_glsl_block() + tail
 
 
-def srgb_to_linear(c) -> np.ndarray:
-    c = np.asarray(c, np.float64)
-    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
-
-
 def sun_direction(elevation_deg: float, azimuth_deg: float) -> np.ndarray:
     e, a = math.radians(elevation_deg), math.radians(azimuth_deg)
     return np.array([math.sin(a) * math.cos(e), math.sin(e), -math.cos(a) * math.cos(e)])
@@ -225,15 +221,28 @@ def feature_size(cfg, layer) -> float:
     return 100.0 / (max(cfg.clouds.tiling[0], cfg.clouds.tiling[2]) * layer.tiling * cfg.noise.cells[0])
 
 
-def frame_uniforms(cfg, camera: Camera, origin, noise_mean: float, max_level: float,
-                   width: int | None = None, height: int | None = None, spread: float = 1.0) -> np.ndarray:
+def frame_uniforms(
+    cfg, camera: Camera, origin, noise_mean: float, max_level: float, width: int | None = None, height: int | None = None, spread: float = 1.0
+) -> np.ndarray:
     """The Frame block for one frame, by member name (FRAME_MEMBERS). Everything but the time
     comes from a small cache keyed on the config's sections, the camera and the size
     (still_uniforms): a capture's animation, or a viewer whose camera rests, fills one member."""
     w = width or cfg.render.width
     h = height or cfg.render.height
-    args = (cfg.clouds, cfg.light, cfg.fog, cfg.background, cfg.noise.cells[0], float(noise_mean), float(max_level), float(spread),
-            camera, w, h, None if origin is None else (int(origin[0]), int(origin[1])))
+    args = (
+        cfg.clouds,
+        cfg.light,
+        cfg.fog,
+        cfg.background,
+        cfg.noise.cells[0],
+        float(noise_mean),
+        float(max_level),
+        float(spread),
+        camera,
+        w,
+        h,
+        None if origin is None else (int(origin[0]), int(origin[1])),
+    )
     try:
         still = still_uniforms(*args)
     except TypeError:  # an unhashable camera (explicit numpy axes): no cache
@@ -245,8 +254,9 @@ def frame_uniforms(cfg, camera: Camera, origin, noise_mean: float, max_level: fl
 
 
 @functools.lru_cache(maxsize=8)
-def still_uniforms(c, lt, fog, bg, cells: int, noise_mean: float, max_level: float, spread: float, camera: Camera, w: int, h: int,
-                   origin) -> np.ndarray:
+def still_uniforms(
+    c, lt, fog, bg, cells: int, noise_mean: float, max_level: float, spread: float, camera: Camera, w: int, h: int, origin
+) -> np.ndarray:
     """frame_uniforms without the time: the config's part (config_uniforms) and the camera's."""
     u = config_uniforms(c, lt, fog, bg, cells, noise_mean, max_level, spread).copy()
     vp = camera.view_projection(w / h)

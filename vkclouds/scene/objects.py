@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-from vkclouds.scene.layouts import srgb_to_linear
+from vkclouds.colour import srgb_to_linear
 
 VERTEX_DTYPE = np.dtype([("position", np.float32, 3), ("normal", np.float32, 3), ("color", np.float32, 3)])
 assert VERTEX_DTYPE.itemsize == 36

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from vkclouds.scene.camera import boxes_visible
+from vkclouds.scene.contracts import BLOCK, PATCH
 
 RING_BLOCK = 8  # cells a side of the blocks a ring is culled in
 
@@ -74,8 +75,7 @@ class RingMesh:
     block_lo: list  # per variant: (blocks, 2) min cell corner
     block_hi: list  # per variant: (blocks, 2) max cell corner
 
-    def draws(self, rings, planes: np.ndarray, height: float, bound: float, eye, fade_end: float,
-              fogged=None) -> list[tuple[int, int, int]]:
+    def draws(self, rings, planes: np.ndarray, height: float, bound: float, eye, fade_end: float, fogged=None) -> list[tuple[int, int, int]]:
         """(first index, index count, level) runs of the rings' blocks whose box, grown by the
         displacement bound and the morph's slide, meets the frustum within the fade radius and
         is not wholly in solid fog (``fogged(across, farthest across, bottom, top)``, where the sky below the
@@ -132,8 +132,7 @@ def build_ring(half: int, block: int = RING_BLOCK) -> RingMesh:
         # blocks a view sees stay runs of consecutive ones), cells within a block likewise
         bx, bz = (bi + 0.5) * block - h, (bj + 0.5) * block - h
         cx, cz = ci + 0.5, cj + 0.5
-        order = np.lexsort((np.arctan2(cz, cx), np.maximum(np.abs(cx), np.abs(cz)), bi, bj,
-                            np.arctan2(bz, bx), np.maximum(np.abs(bx), np.abs(bz))))
+        order = np.lexsort((np.arctan2(cz, cx), np.maximum(np.abs(cx), np.abs(cz)), bi, bj, np.arctan2(bz, bx), np.maximum(np.abs(bx), np.abs(bz))))
         ci, cj, bi, bj = ci[order], cj[order], bi[order], bj[order]
         # corners (0,0) (1,0) (1,1) (0,1), triangles (0,1,2) (0,2,3): the 1 m level's diagonal,
         # so a fully morphed fine cell is the coarse cell's triangle or a degenerate one
@@ -148,8 +147,9 @@ def build_ring(half: int, block: int = RING_BLOCK) -> RingMesh:
         his.append(np.stack([np.maximum.reduceat(ci, starts), np.maximum.reduceat(cj, starts)], 1).astype(np.float64) + 1)
         indices.append(idx)
         offset += len(idx)
-    return RingMesh(h, np.ascontiguousarray(lattice.astype(np.float32)), np.ascontiguousarray(np.concatenate(indices).astype(np.uint32)),
-                    firsts, counts, los, his)
+    return RingMesh(
+        h, np.ascontiguousarray(lattice.astype(np.float32)), np.ascontiguousarray(np.concatenate(indices).astype(np.uint32)), firsts, counts, los, his
+    )
 
 
 def ring_variant(origin, inner_origin, cell: float) -> int:
@@ -179,8 +179,9 @@ class PlaneMesh:
     def patches(self) -> int:
         return len(self.corners) // 4
 
-    def visible_patches(self, planes: np.ndarray, origin: tuple[int, int], height: float, bound: float,
-                        eye=None, fade_end: float | None = None) -> np.ndarray:
+    def visible_patches(
+        self, planes: np.ndarray, origin: tuple[int, int], height: float, bound: float, eye=None, fade_end: float | None = None
+    ) -> np.ndarray:
         """Indices of the patches whose box, grown by the displacement bound, meets the frustum
         and lies within ``fade_end`` metres of the origin (beyond it the plane is pure fog
         colour, which the sky draws too), nearest to ``eye`` first so that depth testing rejects
@@ -253,17 +254,16 @@ def build_plane(radius: float, chunk: int = 8) -> PlaneMesh:
     hi = np.stack([np.maximum.reduceat(i, starts), np.maximum.reduceat(j, starts)], 1).astype(np.float64) + 1
     lattice, inverse = np.unique(corners, axis=0, return_inverse=True)
     corner_index = inverse.reshape(-1, 4).astype(np.uint32)
-    return PlaneMesh(np.ascontiguousarray(corners), starts, counts, lo, hi, float(radius),
-                     np.ascontiguousarray(lattice.astype(np.float32)), corner_index)
+    return PlaneMesh(
+        np.ascontiguousarray(corners), starts, counts, lo, hi, float(radius), np.ascontiguousarray(lattice.astype(np.float32)), corner_index
+    )
 
 
 # --------------------------------------------------------------- the GPU culling pass's tables
 # glsl/cull.comp reads these (std430): a patch is its min corner, its control point and its four
 # lattice corners; a block is its cell box, first index and index count, per hole variant.
-PATCH_DTYPE = np.dtype({"names": ["lo", "id", "pad", "corners"], "formats": [(np.float32, 2), np.uint32, np.uint32, (np.uint32, 4)],
-                        "offsets": [0, 8, 12, 16], "itemsize": 32})
-BLOCK_DTYPE = np.dtype({"names": ["box", "first", "count", "pad"], "formats": [(np.float32, 4), np.uint32, np.uint32, (np.uint32, 2)],
-                        "offsets": [0, 16, 20, 24], "itemsize": 32})
+PATCH_DTYPE = PATCH.dtype  # glsl/cull.comp's Patches and Blocks (vkclouds/scene/contracts.py)
+BLOCK_DTYPE = BLOCK.dtype
 
 
 def draw_order(mesh: PlaneMesh) -> np.ndarray:

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from vkclouds.noise.params import NoiseParams, _pcg3d, channel_key
+from vkclouds.worley.params import NoiseParams, _pcg3d, channel_key
 
 
 def features(cells: np.ndarray, period: int, key) -> np.ndarray:

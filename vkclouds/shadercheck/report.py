@@ -8,9 +8,11 @@ from __future__ import annotations
 import json
 import os
 from pathlib import Path
+from urllib.parse import quote
 from xml.etree import ElementTree as ET
 
-from vkclouds import __version__
+from vkclouds._version import __version__
+from vkclouds.extras import need
 
 FORMATS = ("text", "json", "github", "sarif", "junit")
 RULES = {
@@ -27,13 +29,40 @@ def text(report) -> str:
 
 
 def as_json(report) -> str:
-    files = [{"path": str(j.path), "stage": j.stage, "variant": j.label, "ok": j.ok, "cached": j.cached, "not_checked": j.not_checked,
-              "diagnostics": [d.as_dict() for d in j.diagnostics]} for j in report.jobs]
-    return json.dumps({"ok": not report.failed, "checked": len(report.jobs), "passed": len(report.jobs) - len(report.failed),
-                       "failed": len(report.failed), "device": report.device,
-                       "note": report.note, "target_env": report.target_env, "programs_linked": report.programs, "pipelines_built": report.pipelines,
-                       "skipped_includes": report.includes, "skipped_other": report.other, "cached": report.cached,
-                       "summary": report.summary(), "files": files}, indent=2) + "\n"
+    files = [
+        {
+            "path": str(j.path),
+            "stage": j.stage,
+            "variant": j.label,
+            "ok": j.ok,
+            "cached": j.cached,
+            "not_checked": j.not_checked,
+            "diagnostics": [d.as_dict() for d in j.diagnostics],
+        }
+        for j in report.jobs
+    ]
+    return (
+        json.dumps(
+            {
+                "ok": not report.failed,
+                "checked": len(report.jobs),
+                "passed": len(report.jobs) - len(report.failed),
+                "failed": len(report.failed),
+                "device": report.device,
+                "note": report.note,
+                "target_env": report.target_env,
+                "programs_linked": report.programs,
+                "pipelines_built": report.pipelines,
+                "skipped_includes": report.includes,
+                "skipped_other": report.other,
+                "cached": report.cached,
+                "summary": report.summary(),
+                "files": files,
+            },
+            indent=2,
+        )
+        + "\n"
+    )
 
 
 def _escape_data(s: str) -> str:
@@ -59,8 +88,6 @@ def github(report) -> str:
 
 def _uri(path: str) -> str:
     """A relative URI reference (percent-encoded: a space, # or % in a name stays a name)."""
-    from urllib.parse import quote
-
     p = Path(path)
     try:
         return quote(p.resolve().relative_to(Path.cwd().resolve()).as_posix())
@@ -72,27 +99,42 @@ def sarif(report) -> str:
     """SARIF 2.1.0, built with Microsoft's SARIF object model (sarif-om, generated from the
     official schema): one run, a rule per check step, a result per diagnostic; paths relative to
     the working directory (the repository root in CI) under %SRCROOT%."""
-    import sarif_om as om
-    from jschema_to_python.to_json import to_json
+    om = need("sarif_om", "check-shaders --format sarif")
+    to_json = need("jschema_to_python.to_json", "check-shaders --format sarif").to_json
 
     results = []
     for d in report.diagnostics:
         region = om.Region(start_line=max(1, d.line), start_column=d.column or None)
         where = om.PhysicalLocation(artifact_location=om.ArtifactLocation(uri=_uri(d.path), uri_base_id="%SRCROOT%"), region=region)
-        results.append(om.Result(rule_id=d.step, level="error" if d.severity == "error" else "warning", message=om.Message(text=d.message),
-                                 locations=[om.Location(physical_location=where)]))
+        results.append(
+            om.Result(
+                rule_id=d.step,
+                level="error" if d.severity == "error" else "warning",
+                message=om.Message(text=d.message),
+                locations=[om.Location(physical_location=where)],
+            )
+        )
     rules = [om.ReportingDescriptor(id=k, short_description=om.MultiformatMessageString(text=v)) for k, v in RULES.items()]
-    run = om.Run(tool=om.Tool(driver=om.ToolComponent(name="vkclouds check-shaders", version=__version__, rules=rules)),
-                 original_uri_base_ids={"%SRCROOT%": om.ArtifactLocation(uri=Path.cwd().resolve().as_uri() + "/")},
-                 invocations=[om.Invocation(execution_successful=True)], results=results)
+    run = om.Run(
+        tool=om.Tool(driver=om.ToolComponent(name="vkclouds check-shaders", version=__version__, rules=rules)),
+        original_uri_base_ids={"%SRCROOT%": om.ArtifactLocation(uri=Path.cwd().resolve().as_uri() + "/")},
+        invocations=[om.Invocation(execution_successful=True)],
+        results=results,
+    )
     log = om.SarifLog(version="2.1.0", schema_uri="https://json.schemastore.org/sarif-2.1.0.json", runs=[run])
     return to_json(log) + "\n"
 
 
 def junit(report) -> str:
     """JUnit XML: a testsuite of one testcase per file and variant, failed by its errors."""
-    suite = ET.Element("testsuite", name="check-shaders", tests=str(len(report.jobs)), failures=str(len(report.failed)), errors="0",
-                       skipped=str(sum(1 for j in report.jobs if j.not_checked and j.ok)))
+    suite = ET.Element(
+        "testsuite",
+        name="check-shaders",
+        tests=str(len(report.jobs)),
+        failures=str(len(report.failed)),
+        errors="0",
+        skipped=str(sum(1 for j in report.jobs if j.not_checked and j.ok)),
+    )
     for j in report.jobs:
         name = j.path.name + (f" [{j.label}]" if j.label else "")
         case = ET.SubElement(suite, "testcase", classname=os.path.dirname(str(j.path)).replace(os.sep, ".") or ".", name=name)

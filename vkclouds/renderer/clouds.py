@@ -14,11 +14,11 @@ from __future__ import annotations
 
 import functools
 import math
-import struct
 from dataclasses import dataclass
 
 import numpy as np
 
+from vkclouds.colour import srgb_to_linear
 from vkclouds.gpu import Binding, ComputePipeline, GpuObject, GraphicsPipeline, GraphicsState
 from vkclouds.gpu.commands import (
     INDIRECT_STRIDE,
@@ -32,11 +32,25 @@ from vkclouds.gpu.commands import (
 from vkclouds.gpu.context import draw_path_for
 from vkclouds.gpu.memory import compute_image, culled_buffer, index_buffer, storage_input, uniform_buffer, vertex_buffer, volume_image
 from vkclouds.gpu.pipelines import PipelineLayout
-from vkclouds.noise.volume import sea_texels
+from vkclouds.gpu.shaders import load_spirv
 from vkclouds.scene.camera import Camera
-from vkclouds.scene.layouts import FRAME_DTYPE, MAX_LEVELS, frame_uniforms, srgb_to_linear
+from vkclouds.scene.contracts import (
+    AOV,
+    COUNTS,
+    CULL_GROUP,
+    CULL_PUSH,
+    FLAT,
+    FOG_BEYOND,
+    KEEP_ALL,
+    LAYER_COUNT,
+    PARALLAX,
+    SEA_SLICES,
+    SLICE_GROUP,
+)
+from vkclouds.scene.layouts import FRAME_DTYPE, MAX_LEVELS, frame_uniforms
 from vkclouds.scene.objects import object_vertices
 from vkclouds.scene.plane import PlaneMesh, RingMesh, block_table, build_plane, build_ring, patch_table, plane_half, snap_origin
+from vkclouds.worley.volume import sea_texels
 
 CLOUD_STAGES = {"vert": "clouds.vert", "tesc": "clouds.tesc", "tese": "clouds.tese", "frag": "clouds.frag"}
 FLAT_STAGES = {"vert": "clouds_flat.vert", "frag": "clouds.frag"}
@@ -56,28 +70,22 @@ def load_stage_code() -> dict[str, bytes]:
     """The SPIR-V of every graphics stage the renderer uses, read once: pipelines built later
     (another layer count, a culling side) use the same code as those built with it, whatever
     spirv/ holds by then (a reload reads it again)."""
-    from vkclouds.gpu.shaders import load_spirv
-
     return {name: load_spirv(name) for stages in ALL_STAGES for name in stages.values()}
-OBJECT_INPUT = dict(vertex_bindings=((0, 36),), vertex_attributes=(
-    (0, 0, "VK_FORMAT_R32G32B32_SFLOAT", 0), (1, 0, "VK_FORMAT_R32G32B32_SFLOAT", 12), (2, 0, "VK_FORMAT_R32G32B32_SFLOAT", 24)))
+
+
+OBJECT_INPUT = dict(
+    vertex_bindings=((0, 36),),
+    vertex_attributes=((0, 0, "VK_FORMAT_R32G32B32_SFLOAT", 0), (1, 0, "VK_FORMAT_R32G32B32_SFLOAT", 12), (2, 0, "VK_FORMAT_R32G32B32_SFLOAT", 24)),
+)
 # llvmpipe (Mesa 22.3) silently drops tessellated output past 65,536 vertices in one draw
 # (16-bit element indices after the tessellator): split the tessellated patches into draws whose
 # vertex bound stays under that.
 TESS_VERTICES_PER_DRAW = 60000
-FAR_MARGIN = 0.9
-LAYER_COUNT_ID = 0  # constant_id of LAYER_COUNT in glsl/include/frame.glsl
-PARALLAX_ID = 1  # constant_id of PARALLAX in glsl/clouds.frag: far patches and rings light where the ray meets the finest surface
-FOG_BEYOND_ID = 2  # constant_id of FOG_BEYOND in glsl/objects.frag: the estimate beyond the drawn sea
-AOV_ID = 4  # constant_id of AOV in glsl/include/aov.glsl: the quantity a render pass writes
-AOVS = {"depth": 1, "normal": 2, "mask": 3}  # ... by name (0: the beauty)
 CORNER_INPUT = dict(vertex_bindings=((0, 8),), vertex_attributes=((0, 0, "VK_FORMAT_R32G32_SFLOAT", 0),))
 
 
 CULL_SHADER = "cull.comp"
 SLICE_SHADER = "sea_slice.comp"  # the layers' and the coverage's planes of the noise, every frame
-SLICE_GROUP = 8  # its workgroups' side
-SEA_SLICES = 5  # depth slices of a slot's noise planes: the 4 layers, then the coverage (glsl/include/sea.glsl)
 # the cloud pipelines' descriptors (glsl/include/frame.glsl, glsl/include/sea.glsl)
 CLOUD_BINDINGS = (
     Binding(0, "uniform_buffer", ("vert", "tesc", "tese", "frag")),
@@ -85,9 +93,7 @@ CLOUD_BINDINGS = (
     Binding(2, "sampled_image", ("vert", "tese", "frag")),  # the slot's noise planes (glsl/sea_slice.comp)
     Binding(3, "sampled_image", ("vert", "tese", "frag")),  # ... their first channel alone (the heights)
 )
-CULL_GROUP_ID = 3  # constant_id of glsl/cull.comp's workgroup size: 256 on a GPU, 32 on a CPU device
-FLAT_FLAG, KEEP_ALL_FLAG = 1, 2  # glsl/cull.comp's push-constant flags
-COUNTS_BYTES = 16  # the Draws buffer's four counts, before its commands
+COUNTS_BYTES = 4 * COUNTS.value  # the Draws buffer's counts, before its commands
 
 
 @dataclass
@@ -151,16 +157,19 @@ class _Slot:
     def __init__(self, renderer, i: int):
         ctx, n = renderer.ctx, renderer.mesh.patches
         self.ubo = renderer.keep(uniform_buffer(ctx, FRAME_DTYPE.itemsize, f"the frame uniforms ({i})"))
-        self.draws = renderer.keep(culled_buffer(ctx, COUNTS_BYTES + INDIRECT_STRIDE * renderer.command_slots, "indirect",
-                                                 f"the indirect draws ({i})"))
+        self.draws = renderer.keep(
+            culled_buffer(ctx, COUNTS_BYTES + INDIRECT_STRIDE * renderer.command_slots, "indirect", f"the indirect draws ({i})")
+        )
         # the tessellated patches' control points, then the far patches' triangles
         # (and the culling pass's per-patch scratch: 8 uints a patch in all)
         self.indices = renderer.keep(culled_buffer(ctx, 4 * 8 * n, "index", f"the culled index lists ({i})"))
         n = renderer.sea_image.extent
-        self.slice = renderer.keep(compute_image(ctx, n[0], n[2], "VK_FORMAT_R16G16B16A16_SFLOAT", f"the sea's noise planes ({i})",
-                                                 layers=SEA_SLICES))
-        self.heights = renderer.keep(compute_image(ctx, n[0], n[2], "VK_FORMAT_R16_SFLOAT", f"the sea's height planes ({i})",
-                                                   layers=SEA_SLICES))
+        self.slice = renderer.keep(
+            compute_image(ctx, n[0], n[2], "VK_FORMAT_R16G16B16A16_SFLOAT", f"the sea's noise planes ({i})", layers=SEA_SLICES.value)
+        )
+        self.heights = renderer.keep(
+            compute_image(ctx, n[0], n[2], "VK_FORMAT_R16_SFLOAT", f"the sea's height planes ({i})", layers=SEA_SLICES.value)
+        )
         self.set = renderer.layout.allocate_set()
         self.set.write_buffer(0, self.ubo)
         self.set.write_image(1, renderer.sea_image, renderer.volume.sampler)
@@ -204,9 +213,22 @@ class CloudRenderer(GpuObject):
     """Pipelines, plane mesh and per-frame slots for one render pass / sample count; it owns all of
     them (GpuObject.keep), the noise volume stays its caller's."""
 
-    def __init__(self, ctx, volume, render_pass, samples: int, *, radius: float, chunk: int,
-                 wireframe: bool = False, slots: int = 1, objects=(), layers: int = 2, draw_path: str | None = None,
-                 face_culling: bool = True, aov: int = 0):
+    def __init__(
+        self,
+        ctx,
+        volume,
+        render_pass,
+        samples: int,
+        *,
+        radius: float,
+        wireframe: bool = False,
+        slots: int = 1,
+        objects=(),
+        layers: int = 2,
+        draw_path: str | None = None,
+        face_culling: bool = True,
+        aov: int = 0,
+    ):
         """``draw_path``: force "count", "multi" or "single" (vkclouds.gpu.context.DRAW_PATHS;
         by default the best the device has). ``face_culling``: cull the sea's faces no ray can
         meet first (sea_faces; tests turn it off to compare). ``aov``: pipelines that write one
@@ -227,13 +249,15 @@ class CloudRenderer(GpuObject):
         self.cull = self.slice_pass = None
         self._by_layers: dict[int, tuple] = {}
         self.face_culling = face_culling
-        self._culled: dict[tuple[int, str], tuple] = {}  # (layers, cull mode) -> the far-patch and ring pipelines culling those faces, built on first use
+        self._culled: dict[
+            tuple[int, str], tuple
+        ] = {}  # (layers, cull mode) -> the far-patch and ring pipelines culling those faces, built on first use
         try:
             # the first channel with its tangent and binormal differences, one tap a layer
             texels = sea_texels(volume)
             self.sea_image = self.keep(volume_image(ctx, texels.shape[0], "rgba16f", "the sea's noise and tangent differences"))
             self.sea_image.upload(texels)
-            self.mesh: PlaneMesh = build_plane(radius, chunk)
+            self.mesh: PlaneMesh = build_plane(radius)
             self.vbuf = self.keep(vertex_buffer(ctx, self.mesh.patch_min, "the cloud-plane patches"))
             self.objects = tuple(objects)
             verts = object_vertices(self.objects)
@@ -241,8 +265,10 @@ class CloudRenderer(GpuObject):
             self.object_vbuf = self.keep(vertex_buffer(ctx, verts, "the world objects")) if len(verts) else None
             # each object's centre across and the radius of a circle around it (for the choice of
             # the object pipeline with or without the estimate beyond the drawn sea)
-            self.object_reach = np.array([[o.position[0], o.position[2], 0.5 * math.hypot(o.size[0], o.size[2] if o.kind == "box" else o.size[0])]
-                                          for o in self.objects], np.float64).reshape(-1, 3)
+            self.object_reach = np.array(
+                [[o.position[0], o.position[2], 0.5 * math.hypot(o.size[0], o.size[2] if o.kind == "box" else o.size[0])] for o in self.objects],
+                np.float64,
+            ).reshape(-1, 3)
             self.corner_vbuf = self.keep(vertex_buffer(ctx, self.mesh.lattice, "the cloud-plane corner lattice"))
             self.ring: RingMesh = build_ring(plane_half(radius))
             self.ring_vbuf = self.keep(vertex_buffer(ctx, self.ring.lattice, "the ring lattice"))
@@ -260,11 +286,31 @@ class CloudRenderer(GpuObject):
             self.ring_max = (MAX_LEVELS - 1) * self.block_max
             self.command_slots = self.near_max + 1 + 2 * self.ring_max
             cull_bindings = [Binding(0, "uniform_buffer", ("comp",))] + [Binding(i, "storage_buffer", ("comp",)) for i in (2, 3, 4, 5)]
-            self.cull = self.keep(ComputePipeline(ctx, CULL_SHADER, cull_bindings, push_size=24, max_sets=slots,
-                                                  spec={CULL_GROUP_ID: 32 if ctx.is_cpu else 256}, label="the culling pass"))
-            self.slice_pass = self.keep(ComputePipeline(ctx, SLICE_SHADER, [Binding(0, "uniform_buffer", ("comp",)), Binding(1, "sampled_image", ("comp",)),
-                                                                           Binding(2, "storage_image", ("comp",)), Binding(3, "storage_image", ("comp",))],
-                                                        max_sets=slots, label="the noise-plane pass"))
+            self.cull = self.keep(
+                ComputePipeline(
+                    ctx,
+                    CULL_SHADER,
+                    cull_bindings,
+                    push_size=24,
+                    max_sets=slots,
+                    spec={CULL_GROUP.id: 32 if ctx.is_cpu else 256},
+                    label="the culling pass",
+                )
+            )
+            self.slice_pass = self.keep(
+                ComputePipeline(
+                    ctx,
+                    SLICE_SHADER,
+                    [
+                        Binding(0, "uniform_buffer", ("comp",)),
+                        Binding(1, "sampled_image", ("comp",)),
+                        Binding(2, "storage_image", ("comp",)),
+                        Binding(3, "storage_image", ("comp",)),
+                    ],
+                    max_sets=slots,
+                    label="the noise-plane pass",
+                )
+            )
             self.slots = [_Slot(self, i) for i in range(slots)]
             self.render_pass = render_pass
             self.wireframe = wireframe
@@ -282,19 +328,28 @@ class CloudRenderer(GpuObject):
         """The sea's pipelines for ``layers`` noise layers: the tessellated 1 m patches, far
         patches and rings, culling ``faces`` (sea_faces; None: none); the caller keeps them."""
         ctx, rp, n = self.ctx, self.render_pass, self.samples
-        spec = {LAYER_COUNT_ID: int(self.layer_count if layers is None else layers), AOV_ID: self.aov}
+        spec = {LAYER_COUNT.id: int(self.layer_count if layers is None else layers), AOV.id: self.aov}
         mode = "VK_POLYGON_MODE_LINE" if wireframe and "fillModeNonSolid" in ctx.features else "VK_POLYGON_MODE_FILL"
         state = {"samples": n, "polygon_mode": mode, "cull_mode": faces or "VK_CULL_MODE_NONE", **CORNER_INPUT}
         code = code or self._code
         CLOUD, FAR, RING = (_code_of(st, code) for st in (CLOUD_STAGES, FAR_STAGES, RING_STAGES))
         made = []
         try:
-            made.append(GraphicsPipeline(ctx, CLOUD, rp, GraphicsState(patch_control_points=1, **state),
-                                         layout=self.layout, spec=spec, label="the cloud-plane pipeline"))
-            made.append(GraphicsPipeline(ctx, FAR, rp, GraphicsState(**state), layout=self.layout, spec={**spec, PARALLAX_ID: True},
-                                         label="the far cloud-plane pipeline"))
-            made.append(GraphicsPipeline(ctx, RING, rp, GraphicsState(**state), layout=self.layout, spec={**spec, PARALLAX_ID: True},
-                                         label="the ring pipeline"))
+            made.append(
+                GraphicsPipeline(
+                    ctx, CLOUD, rp, GraphicsState(patch_control_points=1, **state), layout=self.layout, spec=spec, label="the cloud-plane pipeline"
+                )
+            )
+            made.append(
+                GraphicsPipeline(
+                    ctx, FAR, rp, GraphicsState(**state), layout=self.layout, spec={**spec, PARALLAX.id: True}, label="the far cloud-plane pipeline"
+                )
+            )
+            made.append(
+                GraphicsPipeline(
+                    ctx, RING, rp, GraphicsState(**state), layout=self.layout, spec={**spec, PARALLAX.id: True}, label="the ring pipeline"
+                )
+            )
         except BaseException:
             for p in made:
                 p.close()
@@ -307,20 +362,40 @@ class CloudRenderer(GpuObject):
         specialised for ``layers`` noise layers."""
         ctx, rp, n = self.ctx, self.render_pass, self.samples
         code = code or self._code
-        spec = {LAYER_COUNT_ID: int(self.layer_count if layers is None else layers), AOV_ID: self.aov}
+        spec = {LAYER_COUNT.id: int(self.layer_count if layers is None else layers), AOV.id: self.aov}
         mode = "VK_POLYGON_MODE_LINE" if wireframe and "fillModeNonSolid" in ctx.features else "VK_POLYGON_MODE_FILL"
         SKY, OBJECT, BACKGROUND = (_code_of(st, code) for st in (SKY_STAGES, OBJECT_STAGES, BACKGROUND_STAGES))
         made = self._sea_pipelines(wireframe, layers, code=code)
         try:
-            made.append(GraphicsPipeline(ctx, SKY, rp, GraphicsState(samples=n, depth_write=False, depth_compare="VK_COMPARE_OP_LESS_OR_EQUAL"),
-                                         layout=self.layout, spec=spec, label="the sky pipeline"))
+            made.append(
+                GraphicsPipeline(
+                    ctx,
+                    SKY,
+                    rp,
+                    GraphicsState(samples=n, depth_write=False, depth_compare="VK_COMPARE_OP_LESS_OR_EQUAL"),
+                    layout=self.layout,
+                    spec=spec,
+                    label="the sky pipeline",
+                )
+            )
             objects = GraphicsState(samples=n, polygon_mode=mode, cull_mode="VK_CULL_MODE_NONE", **OBJECT_INPUT)
             made.append(GraphicsPipeline(ctx, OBJECT, rp, objects, layout=self.layout, spec=spec, label="the world-object pipeline"))
-            made.append(GraphicsPipeline(ctx, OBJECT, rp, objects, layout=self.layout, spec={**spec, FOG_BEYOND_ID: False},
-                                         label="the near world-object pipeline"))
-            made.append(GraphicsPipeline(ctx, BACKGROUND, rp,
-                                         GraphicsState(samples=n, depth_write=False, depth_compare="VK_COMPARE_OP_LESS_OR_EQUAL", blend=True),
-                                         layout=self.layout, spec=spec, label="the background-cloud pipeline"))
+            made.append(
+                GraphicsPipeline(
+                    ctx, OBJECT, rp, objects, layout=self.layout, spec={**spec, FOG_BEYOND.id: False}, label="the near world-object pipeline"
+                )
+            )
+            made.append(
+                GraphicsPipeline(
+                    ctx,
+                    BACKGROUND,
+                    rp,
+                    GraphicsState(samples=n, depth_write=False, depth_compare="VK_COMPARE_OP_LESS_OR_EQUAL", blend=True),
+                    layout=self.layout,
+                    spec=spec,
+                    label="the background-cloud pipeline",
+                )
+            )
         except BaseException:
             for p in made:
                 p.close()
@@ -395,11 +470,21 @@ class CloudRenderer(GpuObject):
 
     def _flat_pipeline(self):
         state = GraphicsState(samples=self.samples, **CORNER_INPUT)
-        return GraphicsPipeline(self.ctx, _code_of(FLAT_STAGES, self._code), self.render_pass, state, layout=self.layout,
-                                label="the flat-plane pipeline")
+        return GraphicsPipeline(
+            self.ctx, _code_of(FLAT_STAGES, self._code), self.render_pass, state, layout=self.layout, label="the flat-plane pipeline"
+        )
 
-    def prepare(self, cfg, camera: Camera, width: int, height: int, slot: int = 0, flat: bool = False,
-                origin: tuple[int, int] | None = None, keep_all: bool = False) -> Frame:
+    def prepare(
+        self,
+        cfg,
+        camera: Camera,
+        width: int,
+        height: int,
+        slot: int = 0,
+        flat: bool = False,
+        origin: tuple[int, int] | None = None,
+        keep_all: bool = False,
+    ) -> Frame:
         """CPU side of a frame: the uniforms into ``slot`` (which the GPU must be done with); the
         culling and LOD are the GPU's (record_cull). ``keep_all`` turns culling off."""
         c = cfg.clouds
@@ -413,27 +498,52 @@ class CloudRenderer(GpuObject):
         fog = _clear_rgb(tuple(cfg.fog.color))
         bg = cfg.background.count if cfg.background.enabled else 0
         reach = self.object_reach
-        beyond = bool(len(reach)) and bool(np.any(np.hypot(reach[:, 0] - camera.position[0], reach[:, 1] - camera.position[2]) + reach[:, 2]
-                                                  >= c.fade_start * c.far_radius))
-        faces = (sea_faces(camera.position[1], c.height, float(u["displacement_bound"]), bool(u["mirrored"] > 0.5))
-                 if self.face_culling and not flat else None)
-        return Frame(slot, camera, origin, u, int(u["level_count"]), fog, flat, keep_all,
-                     background_count=bg, objects_beyond=beyond, faces=faces, renderer=self)
+        beyond = bool(len(reach)) and bool(
+            np.any(np.hypot(reach[:, 0] - camera.position[0], reach[:, 1] - camera.position[2]) + reach[:, 2] >= c.fade_start * c.far_radius)
+        )
+        faces = (
+            sea_faces(camera.position[1], c.height, float(u["displacement_bound"]), bool(u["mirrored"] > 0.5))
+            if self.face_culling and not flat
+            else None
+        )
+        return Frame(
+            slot,
+            camera,
+            origin,
+            u,
+            int(u["level_count"]),
+            fog,
+            flat,
+            keep_all,
+            background_count=bg,
+            objects_beyond=beyond,
+            faces=faces,
+            renderer=self,
+        )
 
     def record_key(self, frame: Frame) -> tuple:
         """Everything the commands recorded for ``frame`` depend on: while it holds, a command
         buffer recorded for an earlier frame draws this one (only the uniforms differ)."""
-        return (self.generation, frame.slot, frame.level_count, frame.clear_rgb, frame.flat, frame.keep_all,
-                frame.background_count if frame.background else 0, frame.objects_beyond, frame.faces)
+        return (
+            self.generation,
+            frame.slot,
+            frame.level_count,
+            frame.clear_rgb,
+            frame.flat,
+            frame.keep_all,
+            frame.background_count if frame.background else 0,
+            frame.objects_beyond,
+            frame.faces,
+        )
 
     def record_cull(self, cmd, frame: Frame) -> None:
         """Outside a render pass: the culling pass into the slot's draws and index lists."""
         s = self.slots[frame.slot]
-        flags = (FLAT_FLAG if frame.flat else 0) | (KEEP_ALL_FLAG if frame.keep_all else 0)
-        push = struct.pack("<6I", self.mesh.patches, flags, self.near_max, self.ring_max, self.budget, self.block_max)
+        flags = (FLAT.value if frame.flat else 0) | (KEEP_ALL.value if frame.keep_all else 0)
+        push = np.array((self.mesh.patches, flags, self.near_max, self.ring_max, self.budget, self.block_max), CULL_PUSH.dtype).tobytes()
         self.cull.dispatch(cmd, (1, 1, 1), s.cull_set, push=push)
         w, _, d = self.sea_image.extent  # every draw of the sea (the flat baseline too) samples the planes
-        self.slice_pass.dispatch(cmd, (-(-w // SLICE_GROUP), -(-d // SLICE_GROUP), SEA_SLICES), s.slice_set)
+        self.slice_pass.dispatch(cmd, (-(-w // SLICE_GROUP.value), -(-d // SLICE_GROUP.value), SEA_SLICES.value), s.slice_set)
         compute_to_draw_barrier(cmd)
 
     def _indirect(self, cmd, s: _Slot, region: int, count_index: int, slots: int) -> None:
@@ -491,7 +601,7 @@ class CloudRenderer(GpuObject):
         ``lists=False`` leaves the index lists out (empty arrays) and reads no device memory."""
         s = self.slots[slot]
         raw = s.draws.read(np.uint32)
-        counts, cmds = raw[:4], raw[COUNTS_BYTES // 4:].reshape(-1, 5)
+        counts, cmds = raw[: COUNTS.value], raw[COUNTS.value :].reshape(-1, 5)
         n = self.mesh.patches
         near_cmds = cmds[: counts[0]]
         near_draws = [(int(c[2]), int(c[0])) for c in near_cmds if c[0]]
@@ -499,11 +609,11 @@ class CloudRenderer(GpuObject):
         far = int(cmds[self.near_max, 0]) // 6 if counts[1] else 0
         rings = []
         for region, count in ((self.near_max + 1, counts[2]), (self.near_max + 1 + self.ring_max, counts[3])):
-            rings += [(int(c[2]), int(c[0]), int(c[4])) for c in cmds[region:region + count]]
+            rings += [(int(c[2]), int(c[0]), int(c[4])) for c in cmds[region : region + count]]
         if not lists:
             return Culled(near, near_draws, np.zeros(0, np.uint32), far, np.zeros((0, 6), np.uint32), rings)
         idx = s.indices.readback(np.uint32)
-        return Culled(near, near_draws, idx[:near].copy(), far, idx[n:n + 6 * far].reshape(-1, 6).copy(), rings)
+        return Culled(near, near_draws, idx[:near].copy(), far, idx[n : n + 6 * far].reshape(-1, 6).copy(), rings)
 
     def _before_close(self) -> None:
         self.clouds = self.far = self.ring_pipe = self.sky = self.solid = self.solid_near = self.background = None

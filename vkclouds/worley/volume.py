@@ -7,7 +7,6 @@ from __future__ import annotations
 import hashlib
 import logging
 import math
-import struct
 import time
 
 import numpy as np
@@ -15,13 +14,14 @@ import numpy as np
 from vkclouds.errors import DeviceLimitError
 from vkclouds.gpu import Binding, CommandBuffer, ComputePipeline, GpuObject, Sampler, TimestampQueries, transition, volume_image
 from vkclouds.gpu.shaders import load_spirv
-from vkclouds.noise import cache
-from vkclouds.noise.params import MAPPINGS, NoiseParams, channel_key, to_float
+from vkclouds.progress import enabled, progress
+from vkclouds.scene.contracts import CHANNELS, INVERT, MAPPING, NOISE_PUSH, SUBSAMPLES
+from vkclouds.worley import cache
+from vkclouds.worley.params import MAPPINGS, NoiseParams, channel_key, channel_means, to_float
 
-log = logging.getLogger("vkclouds.noise")
+log = logging.getLogger("vkclouds.worley")
 SHADER = "noise.comp"
-PUSH = struct.Struct("<4i4i16I")  # mirrors Params in glsl/noise.comp (96 bytes)
-assert PUSH.size == 96
+PUSH = NOISE_PUSH.dtype  # glsl/noise.comp's push constants (vkclouds/scene/contracts.py)
 
 
 def workgroup_size(ctx) -> tuple[int, int, int]:
@@ -35,7 +35,8 @@ def push_constants(p: NoiseParams) -> bytes:
     keys = []
     for ch in range(4):
         keys += list(channel_key(p.seed, ch)) + [0]
-    return PUSH.pack(*p.origin, p.size, *cells, *keys)
+    key = np.array(keys, np.uint32).reshape(4, 4)
+    return np.array(((*p.origin, p.size), cells, key), PUSH).tobytes()
 
 
 def shader_digest() -> str:
@@ -52,17 +53,25 @@ class NoiseGenerator(GpuObject):
         lim = ctx.limits
         most = tuple(int(lim.maxComputeWorkGroupSize[i]) for i in range(3))
         if any(a > b for a, b in zip(self.local, most, strict=True)) or math.prod(self.local) > lim.maxComputeWorkGroupInvocations:
-            raise DeviceLimitError(f"workgroup size {'x'.join(map(str, self.local))} is beyond {ctx.device_name}'s limits "
-                                   f"(at most {'x'.join(map(str, most))} and {lim.maxComputeWorkGroupInvocations} invocations a group)")
+            raise DeviceLimitError(
+                f"workgroup size {'x'.join(map(str, self.local))} is beyond {ctx.device_name}'s limits "
+                f"(at most {'x'.join(map(str, most))} and {lim.maxComputeWorkGroupInvocations} invocations a group)"
+            )
         spec = {
-            0: self.local[0], 1: self.local[1], 2: self.local[2],
-            3: params.supersample, 4: params.channels, 5: MAPPINGS.index(params.mapping), 6: bool(params.invert),
+            0: self.local[0],
+            1: self.local[1],
+            2: self.local[2],
+            SUBSAMPLES.id: params.supersample,
+            CHANNELS.id: params.channels,
+            MAPPING.id: MAPPINGS.index(params.mapping),
+            INVERT.id: bool(params.invert),
         }
         t0 = time.perf_counter()
         super().__init__(ctx, "the noise generator")
         try:
-            self.pipeline = self.keep(ComputePipeline(ctx, SHADER, [Binding(0, "storage_image")], push_size=PUSH.size, spec=spec, max_sets=1,
-                                                      dispatch_base=True))
+            self.pipeline = self.keep(
+                ComputePipeline(ctx, SHADER, [Binding(0, "storage_image")], push_size=PUSH.itemsize, spec=spec, max_sets=1, dispatch_base=True)
+            )
         except BaseException:
             self.close()
             raise
@@ -75,8 +84,14 @@ class NoiseGenerator(GpuObject):
         lx, ly, lz = self.local
         return (-(-n // lx), -(-n // ly), -(-n // lz))
 
-    def record(self, cmd: CommandBuffer, image, params: NoiseParams | None = None, queries: TimestampQueries | None = None,
-               slab: tuple[int, int] | None = None) -> None:
+    def record(
+        self,
+        cmd: CommandBuffer,
+        image,
+        params: NoiseParams | None = None,
+        queries: TimestampQueries | None = None,
+        slab: tuple[int, int] | None = None,
+    ) -> None:
         """Record the dispatch that fills ``image`` and leaves it ready for sampling; or, with
         ``slab`` (first z workgroup, count), that part of it (the image goes to GENERAL before
         the first slab and to SHADER_READ_ONLY after the last: slabs write disjoint texels)."""
@@ -99,12 +114,12 @@ class NoiseGenerator(GpuObject):
                 queries.write(cmd, 1)
             transition(cmd, image, "VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL")
 
+
 class NoiseVolume(GpuObject):
     """The generated volume: GPU image + sampler for the renderer (it owns both), the stored
     texels and the channel means."""
 
-    def __init__(self, ctx, params: NoiseParams, image, sampler, data: np.ndarray, means, *, from_cache: bool = False,
-                 timings: dict | None = None):
+    def __init__(self, ctx, params: NoiseParams, image, sampler, data: np.ndarray, means, *, from_cache: bool = False, timings: dict | None = None):
         super().__init__(ctx, "the noise volume")
         self.params = params
         self.image, self.sampler = self.keep(image), self.keep(sampler)
@@ -123,12 +138,6 @@ class NoiseVolume(GpuObject):
         return float(max(m - f.min(), f.max() - m))
 
 
-
-def channel_means(data: np.ndarray) -> tuple[float, ...]:
-    f = to_float(data)
-    return tuple(float(f[..., c].mean(dtype=np.float64)) for c in range(f.shape[-1]))
-
-
 PROGRESS_SAMPLES = 1 << 28  # sub-samples (voxels x supersample^3) from which a volume shows a progress bar
 
 
@@ -142,8 +151,6 @@ def slabs(gen: NoiseGenerator, parts: int = 32) -> list[tuple[int, int]]:
 def progress_slabs(gen: NoiseGenerator):
     """The slabs to dispatch under a progress bar: for a big volume on a terminal (not --quiet);
     None: one dispatch."""
-    from vkclouds.progress import enabled, progress
-
     if gen.params.subsamples < PROGRESS_SAMPLES or not enabled():
         return None
     parts = slabs(gen)

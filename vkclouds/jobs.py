@@ -1,143 +1,40 @@
-"""Offscreen capture: a Scene (noise volume, offscreen target, renderer) rendering frames to
-numpy, and the still and animation jobs of `vkclouds capture` (files written through
-vkclouds.writers, atomically)."""
+"""The jobs of `vkclouds capture` and `vkclouds encode`, built on the Python API
+(vkclouds/api.py): stills, animations, their shards, encoding a sequence, cube maps and
+panoramas. Files are written through vkclouds.writers, atomically."""
 
 from __future__ import annotations
 
 import logging
-import time
-from dataclasses import dataclass, replace
+import os
+from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 
-from vkclouds.gpu import CommandBuffer
-from vkclouds.gpu.commands import RecordedCommands
-from vkclouds.gpu.targets import OffscreenTarget
-from vkclouds.noise.volume import generate
-from vkclouds.render.clouds import AOVS, CloudRenderer, record_frame
-from vkclouds.scene.camera import Camera
+from vkclouds._version import __version__
+from vkclouds.api import Renderer
+from vkclouds.errors import ConfigError, OutputError
+from vkclouds.exports import encode_ktx2_cube
+from vkclouds.progress import progress
+from vkclouds.scene.camera import cube_lookup
+from vkclouds.writers import (
+    ANIMATION_EXTENSIONS,
+    AnimationWriter,
+    atomic_group,
+    check_sequence_pattern,
+    check_writable,
+    complete_image,
+    is_sequence_pattern,
+    read_image,
+    regular_file_problem,
+    sequence_frames,
+    sequence_path,
+    write_aov_exr,
+    write_bytes,
+    write_image,
+)
 
-log = logging.getLogger("vkclouds.capture")
-
-
-@dataclass
-class Scene:
-    """A renderer bound to a target size and sample count; reusable for many frames."""
-
-    ctx: object
-    cfg: object
-    volume: object = None
-    target: object = None
-    renderer: object = None
-    cmd: object = None  # for one-off work (benchmarks' empty pass)
-    frames: object = None  # RecordedCommands of the frames
-    last_frame: object = None
-    aov_target: object = None  # the AOV passes' float target and renderers, made on first use
-    aov_renderers: dict | None = None
-    aov_frames: object = None
-
-    @classmethod
-    def open(cls, ctx, cfg, *, use_cache: bool = True, wireframe: bool = False, draw_path: str | None = None) -> Scene:
-        cfg = cfg.validate(ctx.limits.maxImageDimension2D)
-        s = cls(ctx, cfg)
-        try:
-            s.volume = generate(ctx, cfg.noise, use_cache=use_cache)
-            r = cfg.render
-            s.target = OffscreenTarget(ctx, r.width, r.height, samples=r.msaa)
-            s.renderer = CloudRenderer(ctx, s.volume, s.target.render_pass, r.msaa, radius=cfg.clouds.radius,
-                                       chunk=cfg.clouds.chunk, wireframe=wireframe, objects=cfg.objects,
-                                       layers=len(cfg.clouds.layers), draw_path=draw_path)
-            s.cmd = CommandBuffer(ctx)
-            s.frames = RecordedCommands(ctx, "the scene's frame commands")
-        except BaseException:
-            s.close()
-            raise
-        return s
-
-    def render(self, cfg=None, *, stats=None, flat: bool = False, queries=None, origin=None, keep_all: bool = False) -> np.ndarray:
-        """Render one frame with ``cfg`` (same size, sample count and plane radius) -> uint8 [H, W, 4];
-        ``keep_all``: without culling (every patch and ring block drawn)."""
-        cfg = (cfg or self.cfg).validate(self.ctx.limits.maxImageDimension2D)
-        frame = self.prepare(cfg, flat=flat, origin=origin, keep_all=keep_all)
-        self.submit(frame, stats=stats, queries=queries)
-        self.last_frame = frame
-        return self.target.readback()
-
-    def prepare(self, cfg, flat: bool = False, origin=None, keep_all: bool = False):
-        return self.renderer.prepare(cfg, Camera.from_config(cfg.camera), self.target.width, self.target.height, flat=flat, origin=origin,
-                                     keep_all=keep_all)
-
-    def submit(self, frame, *, stats=None, queries=None) -> None:
-        """Submit ``frame`` (recording it only when its commands differ from the last ones: see
-        CloudRenderer.record_key), then wait for it; ``last_cpu_s`` is the CPU's part (any
-        recording and the submission, not the wait)."""
-        t0 = time.perf_counter()
-
-        def record(cmd):
-            if queries is not None:
-                queries.reset(cmd)
-                queries.write(cmd, 0, stage="top")
-            record_frame(cmd, self.target, self.renderer, frame, stats=stats)
-            if queries is not None:
-                queries.write(cmd, 1)
-
-        # one buffer for the sea, one for the flat baseline and one for each level count, so a
-        # benchmark that interleaves them (vkclouds/bench.py) records each once
-        place = (frame.flat, frame.level_count, stats is not None, queries is not None)
-        cmd = self.frames.get(place, (self.renderer.record_key(frame), id(stats), id(queries)), record)
-        cmd.submit("a cloud frame")
-        self.last_cpu_s = time.perf_counter() - t0
-        cmd.wait_done("a cloud frame")
-
-    def render_aovs(self, cfg, names) -> dict[str, np.ndarray]:
-        """The AOVs ``names`` (of AOVS) of the frame ``cfg``, each from a pass of its own into a
-        float target (one sample: data, not pictures, are not antialiased): ``depth`` [H, W]
-        linear metres along the camera's axis (+inf: sky), ``normal`` [H, W, 3] the geometric
-        world normal (0 where nothing is), ``mask`` [H, W, 4] the coverage of the sea, the
-        background clouds, the objects and the sky (summing to 1)."""
-        cfg = (cfg or self.cfg).validate(self.ctx.limits.maxImageDimension2D)
-        if self.aov_target is None:
-            r = self.cfg.render
-            self.aov_renderers = {}
-            self.aov_target = OffscreenTarget(self.ctx, r.width, r.height, samples=1, color_format="VK_FORMAT_R32G32B32A32_SFLOAT")
-            self.aov_frames = RecordedCommands(self.ctx, "the scene's AOV commands")
-        out = {}
-        for name in names:
-            mode = AOVS[name]
-            if mode not in self.aov_renderers:
-                self.aov_renderers[mode] = CloudRenderer(self.ctx, self.volume, self.aov_target.render_pass, 1, radius=self.cfg.clouds.radius,
-                                                         chunk=self.cfg.clouds.chunk, objects=self.cfg.objects,
-                                                         layers=len(self.cfg.clouds.layers), aov=mode)
-            renderer = self.aov_renderers[mode]
-            frame = renderer.prepare(cfg, Camera.from_config(cfg.camera), self.aov_target.width, self.aov_target.height)
-            cmd = self.aov_frames.get(mode, renderer.record_key(frame), lambda c, r=renderer, f=frame: record_frame(c, self.aov_target, r, f))
-            cmd.submit("an AOV pass")
-            cmd.wait_done("an AOV pass")
-            px = self.aov_target.color.readback()
-            if name == "depth":
-                out[name] = np.ascontiguousarray(px[..., 0])
-            elif name == "normal":
-                out[name] = np.ascontiguousarray(px[..., :3])
-            else:
-                rgb = np.clip(px[..., :3], 0.0, 1.0)
-                out[name] = np.concatenate([rgb, np.clip(1.0 - rgb.sum(axis=2, keepdims=True), 0.0, 1.0)], axis=2)
-        return out
-
-    def close(self) -> None:
-        if self.aov_frames is not None:
-            self.aov_frames.close()
-            self.aov_frames = None
-        for r in (self.aov_renderers or {}).values():
-            r.close()
-        self.aov_renderers = None
-        if self.aov_target is not None:
-            self.aov_target.close()
-            self.aov_target = None
-        for name in ("frames", "cmd", "renderer", "target", "volume"):
-            obj = getattr(self, name)
-            if obj is not None:
-                obj.close()
-                setattr(self, name, None)
+log = logging.getLogger("vkclouds.jobs")
 
 
 MAX_FRAMES = 100000  # frames in one animation
@@ -146,11 +43,6 @@ MAX_FRAMES = 100000  # frames in one animation
 def check_still_target(path: str) -> None:
     """OutputError before any GPU work unless ``path`` can take a still (an animation target gets
     a pointer to --frames/--duration)."""
-    from pathlib import Path
-
-    from vkclouds.errors import ConfigError
-    from vkclouds.writers import ANIMATION_EXTENSIONS, check_writable, is_sequence_pattern
-
     if is_sequence_pattern(path) or Path(path).suffix.lower() in ANIMATION_EXTENSIONS:
         raise ConfigError(f"{path} is an animation target: give --frames N or --duration SECONDS (a still is .png, .jpg, .webp or .tif)")
     check_writable(path, "still")
@@ -159,9 +51,6 @@ def check_still_target(path: str) -> None:
 def still(ctx, cfg, path: str, *, use_cache: bool = True, aovs=()) -> None:
     """Render ``cfg`` once (vkclouds.api.Renderer) and write it to ``path`` (format from the
     extension); with ``aovs``, the beauty and those render passes into one multi-layer EXR."""
-    from vkclouds.api import Renderer
-    from vkclouds.writers import write_aov_exr, write_image
-
     with Renderer(preset=cfg, ctx=ctx, use_cache=use_cache) as r:
         out = r.render_config(r.cfg, aovs=aovs)
     if aovs:
@@ -172,8 +61,6 @@ def still(ctx, cfg, path: str, *, use_cache: bool = True, aovs=()) -> None:
 
 def check_animation(cfg, frames: int, fps: float) -> None:
     """ConfigError unless ``frames`` frames at ``fps`` from render.time are a valid animation."""
-    from vkclouds.errors import ConfigError
-
     if not 1 <= frames <= MAX_FRAMES:
         raise ConfigError(f"an animation needs 1 to {MAX_FRAMES} frames (--duration x --fps, or --frames), got {frames}")
     last = cfg.render.time + (frames - 1) / fps
@@ -183,8 +70,6 @@ def check_animation(cfg, frames: int, fps: float) -> None:
 
 def animation_writer(cfg, path: str, frames: int, fps: float):
     """The writer for ``frames`` frames at ``fps`` into ``path``, every check done up front."""
-    from vkclouds.writers import AnimationWriter
-
     check_animation(cfg, frames, fps)
     return AnimationWriter(path, fps, frames, (cfg.render.width, cfg.render.height))
 
@@ -192,9 +77,6 @@ def animation_writer(cfg, path: str, frames: int, fps: float):
 def animation(ctx, cfg, writer, frames: int, fps: float, *, use_cache: bool = True, indices=None) -> int:
     """Frames at t = render.time + i / fps into ``writer`` (GIF, video or image sequence), for i
     in ``indices`` (default: all), rendered by one vkclouds.api.Renderer; returns how many."""
-    from vkclouds.api import Renderer
-    from vkclouds.progress import progress
-
     todo = list(range(frames) if indices is None else indices)
     if not todo:
         return 0
@@ -210,10 +92,6 @@ def parse_shard(text: str | None, count: int | None = None, env=None) -> tuple[i
     SLURM_ARRAY_TASK_MIN, of SLURM_ARRAY_TASK_COUNT) or Kubernetes Indexed Jobs
     (JOB_COMPLETION_INDEX, with ``count`` from --shard-count); None: no sharding. The batch
     system's variables alone never shard: a job that renders one animation a task is common."""
-    import os
-
-    from vkclouds.errors import ConfigError
-
     env = os.environ if env is None else env
     if text is None and count is None:
         return None
@@ -239,25 +117,26 @@ def parse_shard(text: str | None, count: int | None = None, env=None) -> tuple[i
             raise ConfigError("JOB_COMPLETION_INDEX is not an integer") from None
         where = "the Indexed Job (JOB_COMPLETION_INDEX of --shard-count)"
     elif count is not None:
-        raise ConfigError("--shard-count N takes this task's index from JOB_COMPLETION_INDEX (a Kubernetes Indexed Job), "
-                          "which is not set; give --shard I/N instead")
+        raise ConfigError(
+            "--shard-count N takes this task's index from JOB_COMPLETION_INDEX (a Kubernetes Indexed Job), which is not set; give --shard I/N instead"
+        )
     else:
-        raise ConfigError("--shard auto takes the share from a Slurm array (SLURM_ARRAY_TASK_ID, SLURM_ARRAY_TASK_COUNT) or a "
-                          "Kubernetes Indexed Job (JOB_COMPLETION_INDEX with --shard-count), and neither is set")
+        raise ConfigError(
+            "--shard auto takes the share from a Slurm array (SLURM_ARRAY_TASK_ID, SLURM_ARRAY_TASK_COUNT) or a "
+            "Kubernetes Indexed Job (JOB_COMPLETION_INDEX with --shard-count), and neither is set"
+        )
     if not (n >= 1 and 0 <= i < n):
         raise ConfigError(f"shard {i}/{n} from {where}: the index must be from 0 to count - 1 and the count at least 1")
     return i, n
 
 
-def shard_frames(frames: int, shard: tuple[int, int] | None, pattern: str | None = None,
-                 size: tuple[int, int] | None = None) -> tuple[list[int], int]:
+def shard_frames(
+    frames: int, shard: tuple[int, int] | None, pattern: str | None = None, size: tuple[int, int] | None = None
+) -> tuple[list[int], int]:
     """The global frame numbers this shard renders (every N-th, from its index: shards take
     equal shares of any stretch of the animation) less those whose image is already complete at
     ``size`` (so a shard resumes); and how many were skipped. A frame's name that is a FIFO, a
     device or a folder is an OutputError (it would block or could never be replaced)."""
-    from vkclouds.errors import OutputError
-    from vkclouds.writers import complete_image, regular_file_problem, sequence_path
-
     mine = list(range(frames)) if shard is None else list(range(shard[0], frames, shard[1]))
     if pattern is None:
         return mine, 0
@@ -276,9 +155,6 @@ def encode(pattern: str, output: str, fps: float, allow_gaps: bool = False) -> i
     """Join the image sequence ``pattern`` (every frame from 0 to the highest number found) into a
     GIF or video at ``fps``; returns the frame count. A missing frame is a ConfigError naming it,
     unless ``allow_gaps`` (then the frames there are are joined in order)."""
-    from vkclouds.errors import ConfigError
-    from vkclouds.writers import AnimationWriter, check_sequence_pattern, is_sequence_pattern, read_image, sequence_frames, sequence_path
-
     if not is_sequence_pattern(pattern):
         raise ConfigError(f"encode wants a sequence pattern with the frame number, like f_%04d.png, got {pattern!r}")
     check_sequence_pattern(pattern, writable=False)  # an input: its folder may be read-only
@@ -288,14 +164,15 @@ def encode(pattern: str, output: str, fps: float, allow_gaps: bool = False) -> i
     missing = sorted(set(range(numbers[-1] + 1)) - set(numbers))
     if missing and not allow_gaps:
         names = ", ".join(sequence_path(pattern, i) for i in missing[:3]) + (f" and {len(missing) - 3} more" if len(missing) > 3 else "")
-        raise ConfigError(f"encode: {len(missing)} of frames 0..{numbers[-1]} missing ({names}): render them "
-                          f"(a sharded or resumed capture fills them in) or pass --allow-gaps")
+        raise ConfigError(
+            f"encode: {len(missing)} of frames 0..{numbers[-1]} missing ({names}): render them "
+            f"(a sharded or resumed capture fills them in) or pass --allow-gaps"
+        )
     paths = [sequence_path(pattern, i) for i in numbers]
     first = read_image(paths[0])
     writer = AnimationWriter(output, fps, len(paths), (first.shape[1], first.shape[0]))
     if writer.kind == "sequence":
         raise ConfigError(f"encode writes a .gif or a video, not another sequence: {output}")
-    from vkclouds.progress import progress
 
     with writer:
         for i, path in enumerate(progress(paths, total=len(paths), desc="encoding", unit="frame")):
@@ -307,55 +184,32 @@ def encode(pattern: str, output: str, fps: float, allow_gaps: bool = False) -> i
 
 
 # ---------------------------------------------------------------- skyboxes
-def cube_faces(ctx, cfg, size: int, *, use_cache: bool = True, scene=None) -> list[tuple[str, np.ndarray]]:
-    """The scene from the camera position as six 90-degree square faces (+X -X +Y -Y +Z -Z,
-    named px nx py ny pz nz), each (size, size, 3) uint8 sRGB (on ``scene`` if given: one
-    opened at size x size, reused for the frames of an animation)."""
-    from vkclouds.scene.camera import face_cameras
+def square(ctx, cfg, size: int):
+    """``cfg`` at ``size`` x ``size`` (a skybox's faces), validated for the device."""
+    return replace(cfg, render=replace(cfg.render, width=size, height=size)).validate(ctx.limits.maxImageDimension2D)
 
-    cfg = replace(cfg, render=replace(cfg.render, width=size, height=size)).validate(ctx.limits.maxImageDimension2D)
-    own = scene is None
-    scene = Scene.open(ctx, cfg, use_cache=use_cache) if own else scene
-    try:
-        out = []
-        eye = Camera.from_config(cfg.camera)
-        for name, cam in face_cameras(eye.position, eye.near, eye.far):
-            frame = scene.renderer.prepare(cfg, cam, size, size)
-            scene.submit(frame)
-            out.append((name, scene.target.readback()[..., :3].copy()))
-        return out
-    finally:
-        if own:
-            scene.close()
+
+def cube_faces(renderer, time: float | None = None) -> list[tuple[str, np.ndarray]]:
+    """The six faces (vkclouds.api.Renderer.cube_faces) at ``time``, each (size, size, 3) uint8 sRGB."""
+    return [(name, img[..., :3]) for name, img in renderer.cube_faces(time).items()]
 
 
 def panorama_animation(ctx, cfg, writer, frames: int, fps: float, width: int, *, use_cache: bool = True, indices=None) -> int:
     """An animated equirectangular panorama: frames at t = render.time + i / fps into ``writer``,
     for i in ``indices`` (default: all; a shard's share of a sequence); returns how many."""
-    from vkclouds.progress import progress
-
     todo = list(range(frames) if indices is None else indices)
     if not todo:
         return 0
-    size = max(16, width // 4)
-    face_cfg = replace(cfg, render=replace(cfg.render, width=size, height=size)).validate(ctx.limits.maxImageDimension2D)
-    scene = Scene.open(ctx, face_cfg, use_cache=use_cache)
-    try:
-        with writer:
-            for i in progress(todo, total=len(todo), desc="frames", unit="frame"):
-                t_cfg = replace(face_cfg, render=replace(face_cfg.render, time=cfg.render.time + i / fps))
-                faces = cube_faces(ctx, t_cfg, size, scene=scene)
-                writer.add(panorama_from_cube([img for _, img in faces], width), index=i)
-    finally:
-        scene.close()
+    with Renderer(preset=square(ctx, cfg, max(16, width // 4)), ctx=ctx, use_cache=use_cache) as r, writer:
+        for i in progress(todo, total=len(todo), desc="frames", unit="frame"):
+            faces = cube_faces(r, cfg.render.time + i / fps)
+            writer.add(panorama_from_cube([img for _, img in faces], width), index=i)
     return len(todo)
 
 
 def panorama_from_cube(faces: list[np.ndarray], width: int) -> np.ndarray:
     """An equirectangular (width x width/2) panorama sampled bilinearly from the cube faces:
     longitude 0 (the centre column) looks down -z, +90 degrees (right) +x; the top row is up."""
-    from vkclouds.scene.camera import cube_lookup
-
     h = width // 2
     lon = ((np.arange(width) + 0.5) / width * 2 - 1) * np.pi
     lat = (0.5 - (np.arange(h) + 0.5) / h) * np.pi
@@ -369,8 +223,12 @@ def panorama_from_cube(faces: list[np.ndarray], width: int) -> np.ndarray:
     x0, y0 = np.floor(x).astype(int), np.floor(y).astype(int)
     x1, y1 = np.minimum(x0 + 1, size - 1), np.minimum(y0 + 1, size - 1)
     fx, fy = (x - x0)[..., None], (y - y0)[..., None]
-    c = (cube[face, y0, x0] * (1 - fx) * (1 - fy) + cube[face, y0, x1] * fx * (1 - fy)
-         + cube[face, y1, x0] * (1 - fx) * fy + cube[face, y1, x1] * fx * fy)
+    c = (
+        cube[face, y0, x0] * (1 - fx) * (1 - fy)
+        + cube[face, y0, x1] * fx * (1 - fy)
+        + cube[face, y1, x0] * (1 - fx) * fy
+        + cube[face, y1, x1] * fx * fy
+    )
     return np.clip(c + 0.5, 0, 255).astype(np.uint8)
 
 
@@ -381,11 +239,6 @@ def check_skybox_target(path: str, cubemap: bool, panorama: bool, frames: int | 
     """Every check of a skybox's target before any GPU work; ``frames``: an animated cube map,
     one cube map a frame (six images each by a {face} pattern, or one .ktx2), the frame number
     in the name."""
-    from pathlib import Path
-
-    from vkclouds.errors import ConfigError
-    from vkclouds.writers import check_sequence_pattern, check_writable, is_sequence_pattern
-
     if cubemap and panorama:
         raise ConfigError("give either --cubemap or --panorama, not both")
     if panorama and "{face}" in path:
@@ -398,8 +251,10 @@ def check_skybox_target(path: str, cubemap: bool, panorama: bool, frames: int | 
             raise ConfigError(f"--cubemap writes a .ktx2 cube map or six images named by a {{face}} pattern like sky_{{face}}_%04d.png, got {path!r}")
         rest = path.replace("{face}", "px")
         if not is_sequence_pattern(rest):
-            raise ConfigError(f"an animated cube map is one cube map a frame: put the frame number in the name, like "
-                              f"sky_{{face}}_%04d.png or sky_%04d.ktx2, got {path!r}")
+            raise ConfigError(
+                f"an animated cube map is one cube map a frame: put the frame number in the name, like "
+                f"sky_{{face}}_%04d.png or sky_%04d.ktx2, got {path!r}"
+            )
         for name in CUBE_NAMES if "{face}" in path else ("",):
             check_sequence_pattern(path.replace("{face}", name), frames, None if ktx2 else "still")
         return
@@ -417,13 +272,7 @@ def check_skybox_target(path: str, cubemap: bool, panorama: bool, frames: int | 
 
 def write_cube(path: str, faces) -> list[str]:
     """One cube map: six images by the {face} pattern of ``path``, or one KTX2 cube map."""
-    from vkclouds import __version__
-    from vkclouds.exports import encode_ktx2_cube
-    from vkclouds.writers import write_bytes, write_image
-
     if "{face}" in path:
-        from vkclouds.writers import atomic_group
-
         written = []
         with atomic_group():  # all six faces or none (a full disk, SIGTERM)
             for name, img in faces:
@@ -437,32 +286,24 @@ def write_cube(path: str, faces) -> list[str]:
 def cube_animation(ctx, cfg, path: str, frames: int, fps: float, size: int, *, use_cache: bool = True) -> int:
     """An animated cube map: for frame i (t = render.time + i / fps) the cube map at ``path``
     with the frame number filled in (six images or a KTX2 each); returns the files written."""
-    from vkclouds.progress import progress
-    from vkclouds.writers import sequence_path
-
-    face_cfg = replace(cfg, render=replace(cfg.render, width=size, height=size)).validate(ctx.limits.maxImageDimension2D)
-    scene = Scene.open(ctx, face_cfg, use_cache=use_cache)
     written = 0
-    try:
+    with Renderer(preset=square(ctx, cfg, size), ctx=ctx, use_cache=use_cache) as r:
         for i in progress(range(frames), total=frames, desc="cube maps", unit="frame"):
-            t_cfg = replace(face_cfg, render=replace(face_cfg.render, time=cfg.render.time + i / fps))
-            faces = cube_faces(ctx, t_cfg, size, scene=scene)
+            faces = cube_faces(r, cfg.render.time + i / fps)
             # the frame number first ({face} is no frame field), then the face
             target = path.replace("{face}", "\0FACE\0")
             target = sequence_path(target, i).replace("\0FACE\0", "{face}")
             written += len(write_cube(target, faces))
-    finally:
-        scene.close()
     return written
 
 
 def skybox(ctx, cfg, path: str, *, cubemap: bool, size: int, use_cache: bool = True) -> list[str]:
     """Write a cube map (``size`` per face) or an equirectangular panorama (``size`` wide); the
     files written."""
-    from vkclouds.writers import write_image
-
+    face = size if cubemap else max(16, size // 4)
+    with Renderer(preset=square(ctx, cfg, face), ctx=ctx, use_cache=use_cache) as r:
+        faces = cube_faces(r)
     if cubemap:
-        return write_cube(path, cube_faces(ctx, cfg, size, use_cache=use_cache))
-    faces = cube_faces(ctx, cfg, max(16, size // 4), use_cache=use_cache)
+        return write_cube(path, faces)
     write_image(path, panorama_from_cube([img for _, img in faces], size))
     return [path]

@@ -33,8 +33,9 @@ def default_format(channels: int) -> str:
 @dataclass(frozen=True)
 class NoiseParams:
     size: int = param(128, 4, 65536, unit="voxels", doc="voxels per axis of the tileable volume (also at most the device's maxImageDimension3D)")
-    cells: tuple[int, ...] = param((8,), kind="cells", unit="cells",
-                                   doc="cell count per axis (the tiling period), 1 to size/2, per channel: 8, or 4,8,16,32 for octaves")
+    cells: tuple[int, ...] = param(
+        (8,), kind="cells", unit="cells", doc="cell count per axis (the tiling period), 1 to size/2, per channel: 8, or 4,8,16,32 for octaves"
+    )
     supersample: int = param(5, 1, MAX_SUPERSAMPLE, unit="per axis", doc="sub-samples per axis per voxel (5: 125 a voxel)")
     seed: int = param(0, 0, 2**64 - 1, doc="hash seed of the feature points")
     mapping: str = param("cos", choices=MAPPINGS, doc="cos(d) round gradient, or linear 1 - d")
@@ -129,3 +130,9 @@ def to_float(stored: np.ndarray) -> np.ndarray:
     if stored.dtype == np.uint8:
         return stored.astype(np.float32) / 255.0
     return stored.astype(np.float32)
+
+
+def channel_means(data: np.ndarray) -> tuple[float, ...]:
+    """The mean of each channel of stored texels ([..., channel]), as floats."""
+    f = to_float(data)
+    return tuple(float(f[..., c].mean(dtype=np.float64)) for c in range(f.shape[-1]))

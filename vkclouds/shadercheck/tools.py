@@ -7,8 +7,11 @@ validation step users run in their CI). It runs the external tools; it never imp
 from __future__ import annotations
 
 import contextlib
+import os
 import re
+import resource
 import shutil
+import stat
 import subprocess
 import tempfile
 import threading
@@ -110,8 +113,6 @@ def run_tool(cmd: list[str], timeout_s: float = TOOL_TIMEOUT_S) -> ToolRun:
 
 def _wait_tool(proc: subprocess.Popen, cmd: list[str], timeout_s: float) -> ToolRun:
     try:
-        import resource
-
         resource.prlimit(proc.pid, resource.RLIMIT_AS, (TOOL_MEMORY, TOOL_MEMORY))
     except (OSError, ValueError):  # it has already exited, or the platform has no prlimit
         pass
@@ -121,21 +122,20 @@ def _wait_tool(proc: subprocess.Popen, cmd: list[str], timeout_s: float) -> Tool
         proc.kill()
         stdout, stderr = proc.communicate()
         out = (stdout or b"") + (stderr or b"")
-        return ToolRun(-1, out.decode("utf-8", "replace"),
-                       f"{Path(cmd[0]).name} did not finish within {timeout_s:.0f} s (an #include cycle without include guards?)")
+        return ToolRun(
+            -1,
+            out.decode("utf-8", "replace"),
+            f"{Path(cmd[0]).name} did not finish within {timeout_s:.0f} s (an #include cycle without include guards?)",
+        )
     out = (stdout + stderr).decode("utf-8", "replace")
     failure = None
     if proc.returncode < 0 or "bad_alloc" in out or "out of memory" in out.lower():
-        failure = (f"{Path(cmd[0]).name} ran out of memory or crashed (exit {proc.returncode}; "
-                   f"an #include cycle without include guards?)")
+        failure = f"{Path(cmd[0]).name} ran out of memory or crashed (exit {proc.returncode}; an #include cycle without include guards?)"
     return ToolRun(proc.returncode, out, failure)
 
 
 def check_input_file(path: Path) -> str | None:
     """Why ``path`` cannot be read as a shader source (None if it can): a FIFO would block."""
-    import os
-    import stat
-
     try:
         st = os.stat(path)
     except OSError as exc:
@@ -320,7 +320,7 @@ def scan_includes(src: Path, include_dirs=()) -> Includes:
                 continue
             if found in chain:
                 if out.cycle is None:
-                    out.cycle = ([*chain[chain.index(found):], found], path, line)
+                    out.cycle = ([*chain[chain.index(found) :], found], path, line)
                 continue
             if found not in seen:
                 seen[found] = None

@@ -19,10 +19,12 @@ import stat
 from pathlib import Path
 
 import numpy as np
+from platformdirs import user_cache_dir
 
+from vkclouds.worley.params import channel_means
 from vkclouds.writers import sweep_stale_temps, write_bytes
 
-log = logging.getLogger("vkclouds.noise")
+log = logging.getLogger("vkclouds.worley")
 MAGIC = b"VKCNOISE2\n"
 VERSION = 2
 MAX_HEADER = 1 << 16
@@ -36,7 +38,6 @@ def cache_dir() -> Path:
     env = os.environ.get("VKCLOUDS_CACHE_DIR")
     if env:
         return Path(env) / "noise"
-    from platformdirs import user_cache_dir
 
     return Path(user_cache_dir("vkclouds")) / "noise"
 
@@ -103,8 +104,6 @@ def _read_regular(path: Path) -> bytes | None:
 
 def decode(raw: bytes, key: str, shape, dtype, params) -> tuple[np.ndarray, tuple[float, ...]]:
     """(data, means) from a cache file's bytes, or CacheInvalid saying what did not check out."""
-    from vkclouds.noise.volume import channel_means
-
     if not raw.startswith(MAGIC):
         raise CacheInvalid("bad magic")
     start = len(MAGIC) + 8 + 32
@@ -124,8 +123,12 @@ def decode(raw: bytes, key: str, shape, dtype, params) -> tuple[np.ndarray, tupl
         raise CacheInvalid("header is not an object")
     want_dtype = np.dtype(dtype)
     expected = {
-        "version": VERSION, "key": key, "shape": list(shape), "dtype": want_dtype.str,
-        "payload_bytes": int(np.prod(shape)) * want_dtype.itemsize, "params": _jsonable(params.identity()),
+        "version": VERSION,
+        "key": key,
+        "shape": list(shape),
+        "dtype": want_dtype.str,
+        "payload_bytes": int(np.prod(shape)) * want_dtype.itemsize,
+        "params": _jsonable(params.identity()),
     }
     for name, value in expected.items():
         if header.get(name) != value:
@@ -137,8 +140,7 @@ def decode(raw: bytes, key: str, shape, dtype, params) -> tuple[np.ndarray, tupl
         raise CacheInvalid("payload checksum mismatch")
     data = np.frombuffer(payload, dtype=want_dtype).reshape(shape).copy()
     means = header.get("means")
-    if (not isinstance(means, list) or len(means) != shape[-1]
-            or not all(isinstance(m, float) and math.isfinite(m) for m in means)):
+    if not isinstance(means, list) or len(means) != shape[-1] or not all(isinstance(m, float) and math.isfinite(m) for m in means):
         raise CacheInvalid(f"means {means!r} are not {shape[-1]} finite numbers")
     actual = channel_means(data)
     if any(abs(a - m) > 1e-6 for a, m in zip(actual, means, strict=True)):

@@ -15,7 +15,7 @@ hooks.
   kept in a content-addressed cache (source, every file it includes, defines, target env, tool
   versions, device), so a re-run with nothing changed takes well under a second.
 
-Output formats (vkclouds/shaderreport.py): text, json, github, sarif, junit."""
+Output formats (vkclouds/shadercheck/report.py): text, json, github, sarif, junit."""
 
 from __future__ import annotations
 
@@ -36,7 +36,11 @@ from fnmatch import fnmatch
 from pathlib import Path
 
 from vkclouds.errors import ConfigError, VkcloudsError
-from vkclouds.shadertools import (
+from vkclouds.gpu import Context
+from vkclouds.gpu.check import driver_check, program_check, ray_tracing_check
+from vkclouds.gpu.context import ANY
+from vkclouds.progress import progress as bar
+from vkclouds.shadercheck.tools import (
     GRAPHICS_STAGES,
     MESH_STAGES,
     RAY_STAGES,
@@ -56,6 +60,8 @@ from vkclouds.shadertools import (
     tool,
     tools_may_run,
 )
+from vkclouds.spirv_reflect import interface
+from vkclouds.worley.cache import cache_dir
 
 MAX_VARIANTS = 4096  # combinations of one file's variants matrix (each is a glslangValidator run)
 CHECKER_VERSION = "3"  # part of every cache key: a change to what a check does invalidates them
@@ -174,8 +180,10 @@ def variants_for(cfg: CheckConfig, path: Path) -> list[tuple]:
     count = math.prod(len(matrix[n]) for n in names)
     if count > MAX_VARIANTS:
         sizes = " x ".join(f"{len(matrix[n])} ({n})" for n in names)
-        raise ConfigError(f"check-shaders: the variants matrix for {rel} has {count:,} combinations ({sizes}); "
-                          f"at most {MAX_VARIANTS:,} are checked: split it, or name fewer values")
+        raise ConfigError(
+            f"check-shaders: the variants matrix for {rel} has {count:,} combinations ({sizes}); "
+            f"at most {MAX_VARIANTS:,} are checked: split it, or name fewer values"
+        )
     return [tuple(zip(names, combo, strict=True)) for combo in itertools.product(*(matrix[n] for n in names))]
 
 
@@ -216,8 +224,9 @@ def discover(paths, stage: str | None = None) -> Discovery:
         s = stage or stage_of(p)
         if not s:
             hint = " (an include file is checked where it is included)" if is_include(p) else ""
-            raise ConfigError(f"check-shaders: cannot tell the stage of {p}{hint}; name it NAME.STAGE or NAME.STAGE.glsl, "
-                              f"or give --stage ({' '.join(STAGES)})")
+            raise ConfigError(
+                f"check-shaders: cannot tell the stage of {p}{hint}; name it NAME.STAGE or NAME.STAGE.glsl, or give --stage ({' '.join(STAGES)})"
+            )
         found.shaders.append((p, s))
     if not found.shaders:
         raise ConfigError(f"check-shaders: no GLSL shaders ({' '.join('.' + s for s in STAGES)}) under {' '.join(map(str, paths))}")
@@ -294,8 +303,10 @@ class Report:
             parts.append(f"{self.cached} from the cache")
         tail = "; ".join(parts)
         if self.unfinished:
-            return (f"check-shaders: INTERRUPTED after {len(self.jobs)} {unit}, {len(self.failed)} with errors; "
-                    f"{self.unfinished} not checked ({self.target_env}; {tail})")
+            return (
+                f"check-shaders: INTERRUPTED after {len(self.jobs)} {unit}, {len(self.failed)} with errors; "
+                f"{self.unfinished} not checked ({self.target_env}; {tail})"
+            )
         if self.failed:
             return f"check-shaders: FAIL, {len(self.failed)} of {len(self.jobs)} {unit} have errors ({self.target_env}; {tail})"
         return f"check-shaders: OK, all {len(self.jobs)} {unit} compile, validate and link ({self.target_env}; {tail})"
@@ -303,8 +314,6 @@ class Report:
 
 # ------------------------------------------------------------------------------------ cache
 def cache_root() -> Path:
-    from vkclouds.noise.cache import cache_dir
-
     return cache_dir() / "check-shaders"
 
 
@@ -320,8 +329,16 @@ def tool_versions() -> str:
 def job_key(job: Job, env: str, tools: str, device: str) -> str:
     h = hashlib.sha256()
     # the path too: diagnostics name it, so two files of the same text need entries of their own
-    for part in (CHECKER_VERSION, tools, env, device, job.stage, "\0".join(job.defines), "\0".join(map(str, job.include_dirs)),
-                 str(job.path.resolve())):
+    for part in (
+        CHECKER_VERSION,
+        tools,
+        env,
+        device,
+        job.stage,
+        "\0".join(job.defines),
+        "\0".join(map(str, job.include_dirs)),
+        str(job.path.resolve()),
+    ):
         h.update(part.encode() + b"\1")
     try:
         h.update(job.path.read_bytes())
@@ -363,8 +380,15 @@ def _cache_get(root: Path, key: str, kind: str = "job") -> dict | None:
 
 
 def _cache_put(root: Path, key: str, job: Job) -> None:
-    _cache_put_raw(root, key, {"diagnostics": [x.as_dict() for x in job.diagnostics], "not_checked": job.not_checked,
-                               "spirv": base64.b64encode(job.spirv).decode() if job.spirv else None})
+    _cache_put_raw(
+        root,
+        key,
+        {
+            "diagnostics": [x.as_dict() for x in job.diagnostics],
+            "not_checked": job.not_checked,
+            "spirv": base64.b64encode(job.spirv).decode() if job.spirv else None,
+        },
+    )
 
 
 def _cache_put_raw(root: Path, key: str, entry: dict) -> None:
@@ -438,8 +462,6 @@ _NEEDS = {**{s: "VK_KHR_ray_tracing_pipeline" for s in RAY_STAGES}, **{s: "VK_EX
 
 
 def _device_job(job: Job, ctx) -> None:
-    from vkclouds.gpu.check import driver_check
-
     ext = _NEEDS.get(job.stage)
     if ext and ext not in ctx.shader_extensions:
         lacks = "the features of" if ext in ctx.device_extensions() else "no"
@@ -451,8 +473,6 @@ def _device_job(job: Job, ctx) -> None:
 
 def _input_line(path: Path, name: str) -> int:
     """The line declaring input ``name`` (1 if it cannot be found)."""
-    import re
-
     try:
         text = path.read_text("utf-8", "replace")
     except OSError:
@@ -465,8 +485,6 @@ def link_programs(jobs: list) -> list[dict]:
     """Match each stage's outputs against the next stage's inputs, per program (same folder and
     stem) and variant; errors go to the consuming stage's job. Returns the programs linked (stage
     -> job)."""
-    from vkclouds.spirv_reflect import interface
-
     by_program: dict[tuple, dict[str, dict[tuple, Job]]] = {}
     for j in jobs:
         if j.stage in PIPELINE_ORDER:
@@ -507,9 +525,20 @@ def link_programs(jobs: list) -> list[dict]:
     return linked
 
 
-def check_shaders(paths, *, include_dirs=(), defines=(), use_device: bool = True, gpu: str | None = None, stage: str | None = None,
-                  target_env: str | None = None, jobs: int | None = None, use_cache: bool = True, config: CheckConfig | None = None,
-                  progress: bool = True) -> Report:
+def check_shaders(
+    paths,
+    *,
+    include_dirs=(),
+    defines=(),
+    use_device: bool = True,
+    gpu: str | None = None,
+    stage: str | None = None,
+    target_env: str | None = None,
+    jobs: int | None = None,
+    use_cache: bool = True,
+    config: CheckConfig | None = None,
+    progress: bool = True,
+) -> Report:
     cfg = config or CheckConfig()
     env = target_env or cfg.target_env or TARGET_ENV
     if env not in TARGET_ENVS:
@@ -531,9 +560,6 @@ def check_shaders(paths, *, include_dirs=(), defines=(), use_device: bool = True
     ctx = None
     device_id = "no device"
     if use_device:
-        from vkclouds.gpu import Context
-        from vkclouds.gpu.context import ANY
-
         try:
             ctx = Context(validation=True, gpu=gpu, requirements=ANY, every_feature=True)
             ctx.log_validation = False  # reported per file instead
@@ -561,8 +587,9 @@ def check_shaders(paths, *, include_dirs=(), defines=(), use_device: bool = True
     return report
 
 
-def _run_checks(report: Report, work: list, env: str, ctx, device_id: str, jobs: int | None, use_cache: bool, use_device: bool,
-                progress: bool) -> None:
+def _run_checks(
+    report: Report, work: list, env: str, ctx, device_id: str, jobs: int | None, use_cache: bool, use_device: bool, progress: bool
+) -> None:
     """Compile (in parallel), check on the device, link and build pipelines; fills ``report`` and
     each job of ``work``, whose ``finished`` says how far an interrupted run got."""
     tools = tool_versions()
@@ -580,7 +607,6 @@ def _run_checks(report: Report, work: list, env: str, ctx, device_id: str, jobs:
     report.cached = len(work) - len(todo)
     with tempfile.TemporaryDirectory(prefix="vkclouds-check-") as tmp:
         workers = max(1, jobs or os.cpu_count() or 1)
-        from vkclouds.progress import progress as bar
 
         def compile_one(j: Job, i: int) -> None:
             _compile_job(j, env, Path(tmp), i)
@@ -591,7 +617,7 @@ def _run_checks(report: Report, work: list, env: str, ctx, device_id: str, jobs:
         tools_may_run()
         try:
             futures = [pool.submit(compile_one, j, i) for i, j in enumerate(todo)]
-            for f in (bar(futures, total=len(futures), desc="shaders", unit="file") if progress else futures):
+            for f in bar(futures, total=len(futures), desc="shaders", unit="file") if progress else futures:
                 f.result()
             pool.shutdown()
         except BaseException:
@@ -639,8 +665,6 @@ def _device_pipelines(work: list, programs: list[dict], ctx, root: Path | None) 
     graphics (vert ... frag), mesh (task, mesh, frag; a mesh shader alone too) and ray tracing
     (ray_tracing_groups). Problems go to the first stage's job; results are cached like a file's.
     Returns how many pipelines were checked."""
-    from vkclouds.gpu.check import program_check, ray_tracing_check
-
     in_program = {id(j) for p in programs for j in p.values()}
     todo = [("graphics", [p[s] for s in PIPELINE_ORDER if s in p]) for p in programs if ("vert" in p and "frag" in p) or "mesh" in p]
     todo += [("graphics", [j]) for j in work if j.stage == "mesh" and id(j) not in in_program]

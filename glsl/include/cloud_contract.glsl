@@ -1,0 +1,19 @@
+// Generated from vkclouds/scene/contracts.py by tools/compile_shaders.py: edit it there.
+#ifndef VKCLOUDS_CLOUD_CONTRACT_GLSL
+#define VKCLOUDS_CLOUD_CONTRACT_GLSL
+
+#define LAYER_COUNT_ID 0  // noise layers of the sea, 1..4 (glsl/include/frame.glsl)
+
+#define PARALLAX_ID 1  // far patches and rings light where the view ray meets the finest surface (glsl/clouds.frag)
+
+#define FOG_BEYOND_ID 2  // the objects' fog uses the estimate beyond the drawn sea (glsl/objects.frag)
+
+#define AOV_ID 4  // the quantity a render pass writes, 0: the beauty (glsl/include/aov.glsl)
+
+const int SEA_SLICES = 5;  // array layers of a slot's noise planes: the 4 layers, then the coverage
+
+const int COVERAGE_SLICE = 4;  // the coverage field's layer
+
+const uint SLICE_GROUP = 8u;  // glsl/sea_slice.comp's workgroups' side
+
+#endif

@@ -1,0 +1,34 @@
+"""The optional dependencies, each behind an extra of the package (pyproject.toml): a missing
+one is a one-line ExtraMissing naming the extra to install, raised when the feature that needs it
+is asked for (before any GPU work), never an ImportError traceback.
+
+    pip install 'vkclouds[viewer]'   # glfw: `vkclouds view`
+    pip install 'vkclouds[video]'    # imageio-ffmpeg: .mp4 / .webm / .mkv / .mov captures and encode
+    pip install 'vkclouds[sarif]'    # sarif-om, jschema-to-python: check-shaders --format sarif
+    pip install 'vkclouds[all]'      # all three
+"""
+
+from __future__ import annotations
+
+import importlib
+
+from vkclouds.errors import ExtraMissing
+
+# module -> (its distribution on PyPI, the extra that installs it)
+EXTRAS = {
+    "glfw": ("glfw", "viewer"),
+    "imageio_ffmpeg": ("imageio-ffmpeg", "video"),
+    "sarif_om": ("sarif-om", "sarif"),
+    "jschema_to_python": ("jschema-to-python", "sarif"),
+}
+
+
+def need(module: str, purpose: str):
+    """Import ``module`` (a key of EXTRAS, or a submodule of one) for ``purpose`` ("the viewer"),
+    or raise ExtraMissing with the pip command that installs it."""
+    top = module.split(".")[0]
+    dist, extra = EXTRAS[top]
+    try:
+        return importlib.import_module(module)
+    except ImportError:
+        raise ExtraMissing(f"{purpose} needs {dist}, which is not installed: pip install 'vkclouds[{extra}]'") from None

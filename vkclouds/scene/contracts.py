@@ -1,0 +1,183 @@
+"""The host-GPU contracts besides the Frame block (vkclouds/scene/layouts.py), each declared once
+here: the std430 structs and push-constant blocks the host fills (their numpy dtypes come from
+the same declaration), the constants both sides use, and the specialisation-constant ids.
+
+tools/compile_shaders.py writes the GLSL of each contract into its include (CONTRACT_FILES), and
+``--check`` (CI) fails when an include differs from what this module generates, so the shaders
+and the host cannot drift apart. Edit here, then run tools/compile_shaders.py.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+# GLSL type -> (numpy scalar, components, std430 alignment in bytes)
+_TYPES = {
+    "uint": (np.uint32, 1, 4),
+    "int": (np.int32, 1, 4),
+    "float": (np.float32, 1, 4),
+    "vec2": (np.float32, 2, 8),
+    "vec4": (np.float32, 4, 16),
+    "ivec4": (np.int32, 4, 16),
+    "uvec4": (np.uint32, 4, 16),
+}
+
+
+@dataclass(frozen=True)
+class Field:
+    type: str
+    name: str
+    doc: str = ""
+    count: int = 1  # an array of ``count`` (vec4-aligned types only: std430 strides them by their size)
+
+
+@dataclass(frozen=True)
+class Struct:
+    name: str
+    fields: tuple[Field, ...]
+    doc: str
+
+    @property
+    def dtype(self) -> np.dtype:
+        """The std430 layout as a numpy dtype (what the host writes into the buffer)."""
+        names, formats, offsets, pos, align = [], [], [], 0, 4
+        for f in self.fields:
+            scalar, comps, a = _TYPES[f.type]
+            if f.count > 1 and a != 16:
+                raise ValueError(f"{self.name}.{f.name}: arrays of {f.type} are not declared here")
+            pos = -(-pos // a) * a
+            names.append(f.name)
+            shape = tuple(s for s in (f.count, comps) if s > 1)
+            formats.append((scalar, shape) if shape else scalar)
+            offsets.append(pos)
+            pos += np.dtype(scalar).itemsize * comps * f.count
+            align = max(align, a)
+        return np.dtype({"names": names, "formats": formats, "offsets": offsets, "itemsize": -(-pos // align) * align})
+
+    def glsl(self) -> str:
+        lines = [f"// {self.doc}", f"struct {self.name} {{"]
+        for f in self.fields:
+            decl = f"    {f.type} {f.name}{f'[{f.count}]' if f.count > 1 else ''};"
+            lines.append(f"{decl:<24}// {f.doc}" if f.doc else decl)
+        return "\n".join([*lines, "};"])
+
+
+@dataclass(frozen=True)
+class Constant:
+    type: str
+    name: str
+    value: float | int
+    doc: str
+
+    def glsl(self) -> str:
+        v = f"{self.value}u" if self.type == "uint" else repr(float(self.value)) if self.type == "float" else str(self.value)
+        return f"const {self.type} {self.name} = {v};  // {self.doc}"
+
+
+@dataclass(frozen=True)
+class SpecId:
+    name: str  # the GLSL constant's name; the macro is NAME_ID
+    id: int
+    doc: str
+
+    def glsl(self) -> str:
+        return f"#define {self.name}_ID {self.id}  // {self.doc}"
+
+
+# ---------------------------------------------------------------- the culling pass (glsl/cull.comp)
+PATCH = Struct(
+    "Patch",
+    (
+        Field("vec2", "lo", "min corner, level-local metres"),
+        Field("uint", "id", "its control point in the tessellated pipeline's vertex buffer"),
+        Field("uint", "pad"),
+        Field("uvec4", "corners", "its corners in the far pipeline's lattice"),
+    ),
+    "a patch of the 1 m level, nearest the level's centre first (vkclouds/scene/plane.py: patch_table)",
+)
+BLOCK = Struct(
+    "Block",
+    (
+        Field("vec4", "box", "min i, j and max i, j of its cells, in the ring's own cells"),
+        Field("uint", "first", "its first index in the ring's index list"),
+        Field("uint", "count", "its indices"),
+        Field("uint", "pad0"),
+        Field("uint", "pad1"),
+    ),
+    "a block of a ring's cells, culled as one (vkclouds/scene/plane.py: block_table)",
+)
+COMMAND = Struct(
+    "Command",
+    (
+        Field("uint", "index_count"),
+        Field("uint", "instance_count"),
+        Field("uint", "first_index"),
+        Field("int", "vertex_offset"),
+        Field("uint", "first_instance"),
+    ),
+    "VkDrawIndexedIndirectCommand",
+)
+CULL_PUSH = Struct(
+    "CullPush",
+    (
+        Field("uint", "patch_count", "patches of the 1 m level"),
+        Field("uint", "flags", "FLAT: every kept patch as triangles, no rings (the benchmark's baseline); KEEP_ALL: no culling"),
+        Field("uint", "near_max", "tessellated draw slots"),
+        Field("uint", "ring_max", "slots of each ring region"),
+        Field("uint", "budget", "a tessellated draw ends once its vertex bound passes this"),
+        Field("uint", "block_max", "blocks of the largest hole variant"),
+    ),
+    "the culling pass's push constants",
+)
+FLAT = Constant("uint", "FLAT", 1, "CullPush.flags: the flat baseline")
+KEEP_ALL = Constant("uint", "KEEP_ALL", 2, "CullPush.flags: no frustum or fog culling")
+FAR_MARGIN = Constant("float", "FAR_MARGIN", 0.9, "a patch whose edges' largest tessellation level is below this is drawn as two triangles")
+COUNTS = Constant("uint", "COUNTS", 4, "the Draws buffer's counts, before its commands")
+CULL_GROUP = SpecId("GROUP", 3, "the culling pass's workgroup size: 256 on a GPU, 32 on a CPU device")
+
+# ---------------------------------------------------------------- the noise volume (glsl/noise.comp)
+NOISE_PUSH = Struct(
+    "NoisePush",
+    (
+        Field("ivec4", "origin", "xyz: voxel offset of the generated domain (tiling tests); w: size N"),
+        Field("ivec4", "cells", "cell count (period) per channel"),
+        Field("uvec4", "key", "per-channel hash key (from the seed), xyz used", 4),
+    ),
+    "the noise generator's push constants (vkclouds/worley/volume.py)",
+)
+SUBSAMPLES = SpecId("SUBSAMPLES", 3, "sub-samples per axis (ids 0..2: the workgroup size)")
+CHANNELS = SpecId("CHANNELS", 4, "1..4")
+MAPPING = SpecId("MAPPING", 5, "0: cos(d), 1: 1 - d")
+INVERT = SpecId("INVERT", 6, "1 - value")
+NOISE_SPECS = (SUBSAMPLES, CHANNELS, MAPPING, INVERT)
+
+# ---------------------------------------------------------------- the cloud pipelines (glsl/clouds.*, objects, sky, background)
+LAYER_COUNT = SpecId("LAYER_COUNT", 0, "noise layers of the sea, 1..4 (glsl/include/frame.glsl)")
+PARALLAX = SpecId("PARALLAX", 1, "far patches and rings light where the view ray meets the finest surface (glsl/clouds.frag)")
+FOG_BEYOND = SpecId("FOG_BEYOND", 2, "the objects' fog uses the estimate beyond the drawn sea (glsl/objects.frag)")
+AOV = SpecId("AOV", 4, "the quantity a render pass writes, 0: the beauty (glsl/include/aov.glsl)")
+CLOUD_SPECS = (LAYER_COUNT, PARALLAX, FOG_BEYOND, AOV)
+SEA_SLICES = Constant("int", "SEA_SLICES", 5, "array layers of a slot's noise planes: the 4 layers, then the coverage")
+COVERAGE_SLICE = Constant("int", "COVERAGE_SLICE", 4, "the coverage field's layer")
+SLICE_GROUP = Constant("uint", "SLICE_GROUP", 8, "glsl/sea_slice.comp's workgroups' side")
+
+AOVS = {"depth": 1, "normal": 2, "mask": 3}  # AOV's values by name (0: the beauty)
+
+# include file (under glsl/include/) -> what it declares, in order
+CONTRACT_FILES = {
+    "cull_contract.glsl": (PATCH, BLOCK, COMMAND, CULL_PUSH, FLAT, KEEP_ALL, FAR_MARGIN, COUNTS, CULL_GROUP),
+    "noise_contract.glsl": (NOISE_PUSH, *NOISE_SPECS),
+    "cloud_contract.glsl": (*CLOUD_SPECS, SEA_SLICES, COVERAGE_SLICE, SLICE_GROUP),
+}
+
+
+def contract_glsl(name: str) -> str:
+    """The whole text of the generated include ``name`` (a key of CONTRACT_FILES)."""
+    guard = "VKCLOUDS_" + name.upper().replace(".", "_")
+    body = "\n\n".join(item.glsl() for item in CONTRACT_FILES[name])
+    return (
+        f"// Generated from vkclouds/scene/contracts.py by tools/compile_shaders.py: edit it there.\n"
+        f"#ifndef {guard}\n#define {guard}\n\n{body}\n\n#endif\n"
+    )
