@@ -203,3 +203,25 @@ def test_cube_faces_equal_the_cli_cubemap(tmp_path):
     with vkclouds.Renderer(width=32, height=18, msaa=1) as r, pytest.raises(ConfigError, match="square") as e:
         r.cube_faces()
     assert "\n" not in str(e.value)
+
+
+def test_a_config_is_validated_once(monkeypatch):
+    """The API resolves a config through the CLI's boundary (config.resolve) and passes the
+    validated config down: Renderer, Scene and the frame check only the device's limit again."""
+    import vkclouds.config as config
+
+    calls = []
+    real = config.check_dataclass
+
+    def counting(path, obj):
+        calls.append((path, id(obj)))
+        return real(path, obj)
+
+    monkeypatch.setattr(config, "check_dataclass", counting)
+    img = vkclouds.render(width=32, height=18, msaa=1, time=1.0, overrides={"clouds.displacement": 9.0})
+    assert img.shape == (18, 32, 4)
+    assert len(calls) == len(set(calls)), f"a section was checked again: {calls}"
+    # clouds: the preset's when it loads, then the one the override made, and never again
+    assert [p for p, _ in calls].count("clouds") == 2 and [p for p, _ in calls].count("light") == 1
+    with pytest.raises(ConfigError, match="render.width must be an integer from 1 to"):  # the device's limit still holds
+        config.resolve(config.Config(), width=999999).validate(4096)

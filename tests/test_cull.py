@@ -12,8 +12,8 @@ from conftest import run_cli
 
 from vkclouds.config import Config, apply_overrides
 from vkclouds.renderer.clouds import TESS_VERTICES_PER_DRAW
-from vkclouds.scene.contracts import FAR_MARGIN
 from vkclouds.renderer.scene import Scene
+from vkclouds.scene.contracts import FAR_MARGIN
 from vkclouds.scene.layouts import displacement_bound, fogged_test
 from vkclouds.scene.plane import edge_levels, ring_variant, tess_vertex_bound
 

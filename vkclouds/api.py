@@ -15,11 +15,10 @@ import contextlib
 import numbers
 import os
 from collections.abc import Mapping
-from dataclasses import replace
 
 import numpy as np
 
-from vkclouds.config import Config, schema_rows, set_value
+from vkclouds.config import Config, resolve, schema_rows
 from vkclouds.errors import ConfigError, RendererClosed
 from vkclouds.gpu import Context
 from vkclouds.gpu.context import noise_requirements
@@ -70,6 +69,8 @@ def _point(name: str, v) -> tuple[float, float, float]:
 
 
 def _config(preset, overrides, width, height, msaa, time, camera, look_at, yaw, pitch):
+    """The arguments checked as Python values, then the config through the CLI's boundary
+    (config.resolve: the preset's values where an argument is None, overrides last, validated once)."""
     if isinstance(preset, Config):
         cfg = preset
     elif preset is None or isinstance(preset, str | os.PathLike):
@@ -78,6 +79,7 @@ def _config(preset, overrides, width, height, msaa, time, camera, look_at, yaw, 
         raise ConfigError(f"preset must be a built-in preset's name, a TOML file's path or a Config, got {preset!r}")
     if overrides is not None and not isinstance(overrides, Mapping):
         raise ConfigError(f"overrides must be a dict of key: value, like {{'clouds.displacement': 10}}, got {overrides!r}")
+    items = []
     for key, value in (overrides or {}).items():
         if not isinstance(key, str):
             raise ConfigError(f"overrides: a key is a parameter's name, like 'clouds.displacement', got {key!r}")
@@ -85,28 +87,19 @@ def _config(preset, overrides, width, height, msaa, time, camera, look_at, yaw, 
             value = value.item()
         elif isinstance(value, np.ndarray):
             value = value.tolist()
-        cfg = set_value(cfg, key, value, text=isinstance(value, str))
-    render_cfg = cfg.render
-    for name, v in (("width", width), ("height", height), ("msaa", msaa)):
-        if v is not None:
-            render_cfg = replace(render_cfg, **{name: _integer(name, v)})
-    if time is not None:
-        render_cfg = replace(render_cfg, time=_number("time", time))
-    cam = cfg.camera
-    if camera is not None:
-        cam = replace(cam, position=_point("camera", camera))
-    if look_at is not None and (yaw is not None or pitch is not None):
-        raise ConfigError("give either look_at or yaw/pitch, not both")
-    if look_at is not None:
-        cam = replace(cam, look_at=_point("look_at", look_at))
-    if yaw is not None or pitch is not None:
-        cam = replace(
-            cam,
-            look_at=None,
-            yaw=_number("yaw", yaw) if yaw is not None else cam.yaw,
-            pitch=_number("pitch", pitch) if pitch is not None else cam.pitch,
-        )
-    return replace(cfg, render=render_cfg, camera=cam).validate()
+        items.append((key, value, isinstance(value, str)))
+    return resolve(
+        cfg,
+        overrides=items,
+        width=None if width is None else _integer("width", width),
+        height=None if height is None else _integer("height", height),
+        msaa=None if msaa is None else _integer("msaa", msaa),
+        time=None if time is None else _number("time", time),
+        position=None if camera is None else _point("camera", camera),
+        look_at=None if look_at is None else _point("look_at", look_at),
+        yaw=None if yaw is None else _number("yaw", yaw),
+        pitch=None if pitch is None else _number("pitch", pitch),
+    )
 
 
 def _gpu(gpu):

@@ -25,7 +25,7 @@ from vkclouds import hostmem, jobs
 from vkclouds._version import __version__
 from vkclouds.api import aov_names
 from vkclouds.bench import RENDER_CAMERAS, bench_check_shaders, bench_noise, bench_render, format_render_table, format_table, provenance
-from vkclouds.config import apply_overrides, params_markdown, schema_rows
+from vkclouds.config import params_markdown, resolve, schema_rows, set_items
 from vkclouds.errors import ConfigError, UsageError, VkcloudsError
 from vkclouds.exports import check_target, sidecar_path, write_volume
 from vkclouds.extras import need
@@ -236,25 +236,24 @@ def _vec3(text: str, what: str) -> tuple[float, float, float]:
 
 
 def config_from_args(args):
-    """The render config from the defaults, the camera/size flags and --set overrides."""
-    cfg = load_preset(args.preset)
-    cam, ren = cfg.camera, cfg.render
-    if args.camera:
-        cam = replace(cam, position=_vec3(args.camera, "--camera"))
-    if args.look_at:
-        cam = replace(cam, look_at=_vec3(args.look_at, "--look-at"))
-    if args.yaw is not None or args.pitch is not None:
-        if args.look_at:
-            raise ConfigError("give either --look-at or --yaw/--pitch, not both")
-        cam = replace(cam, look_at=None, yaw=args.yaw if args.yaw is not None else cam.yaw, pitch=args.pitch if args.pitch is not None else cam.pitch)
-    if args.fov is not None:
-        cam = replace(cam, fov=args.fov)
-    given = {"width": args.width, "height": args.height, "time": args.time, "msaa": args.msaa}
-    ren = replace(ren, **{k: v for k, v in given.items() if v is not None})
-    cfg = replace(cfg, camera=cam, render=ren)
-    if args.seed is not None:
-        cfg = replace(cfg, noise=replace(cfg.noise, seed=args.seed))
-    return apply_overrides(cfg, args.set).validate()
+    """The render config: the preset's, with the flags given (none has a default of its own) and
+    --set overrides, through the boundary the API uses too (config.resolve)."""
+    if args.look_at and (args.yaw is not None or args.pitch is not None):
+        raise ConfigError("give either --look-at or --yaw/--pitch, not both")
+    return resolve(
+        load_preset(args.preset),
+        overrides=set_items(args.set),
+        width=args.width,
+        height=args.height,
+        msaa=args.msaa,
+        time=args.time,
+        position=_vec3(args.camera, "--camera") if args.camera else None,
+        look_at=_vec3(args.look_at, "--look-at") if args.look_at else None,
+        yaw=args.yaw,
+        pitch=args.pitch,
+        fov=args.fov,
+        seed=args.seed,
+    )
 
 
 def cmd_capture(args) -> int:

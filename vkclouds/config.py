@@ -208,24 +208,36 @@ class Config:
 
     def validate(self, max_dimension: int | None = None) -> Config:
         """ConfigError naming the first bad field: its type, finiteness and range from the schema,
-        then the rules that tie fields together and the device's image limit."""
-        self.noise.validate()
-        for sec in SECTIONS[1:]:
-            check_dataclass(sec, getattr(self, sec))
-        if not isinstance(self.objects, tuple) or len(self.objects) > MAX_OBJECTS:
-            raise ConfigError(f"objects: at most {MAX_OBJECTS}, got {len(self.objects)}")
-        for i, o in enumerate(self.objects):
-            if not isinstance(o, WorldObject):
-                raise ConfigError(f"objects[{i}] must be a world object, got {o!r}")
-            check_dataclass(f"objects[{i}]", o)
-        for rule in CROSS_RULES:
-            rule(self)
+        then the rules that tie fields together and the device's image limit. A Config is frozen,
+        so what it passed once holds: a validated config passed down is checked once (only the
+        device's limit, which depends on the caller, every time)."""
+        if not self.__dict__.get("_checked"):
+            self.noise.validate()
+            for sec in SECTIONS[1:]:
+                _check_once(sec, getattr(self, sec))
+            if not isinstance(self.objects, tuple) or len(self.objects) > MAX_OBJECTS:
+                raise ConfigError(f"objects: at most {MAX_OBJECTS}, got {len(self.objects)}")
+            for i, o in enumerate(self.objects):
+                if not isinstance(o, WorldObject):
+                    raise ConfigError(f"objects[{i}] must be a world object, got {o!r}")
+                _check_once(f"objects[{i}]", o)
+            for rule in CROSS_RULES:
+                rule(self)
+            object.__setattr__(self, "_checked", True)
         limit = max_dimension or 16384
         for name in ("width", "height"):
             v = getattr(self.render, name)
             if v > limit:
                 raise ConfigError(f"render.{name} must be an integer from 1 to {limit} (maxImageDimension2D), got {v!r}")
         return self
+
+
+def _check_once(path: str, section) -> None:
+    """The schema's checks of one frozen section, once: configs made from a checked one by
+    dataclasses.replace share its unchanged sections, which need no second look."""
+    if not section.__dict__.get("_checked"):
+        check_dataclass(path, section)
+        object.__setattr__(section, "_checked", True)
 
 
 def _layers_count(cfg: Config) -> None:
@@ -349,6 +361,60 @@ def set_value(cfg: Config, key: str, raw, *, text: bool) -> Config:
     except (TypeError, ValueError) as exc:
         raise ConfigError(f"{key}: {exc}") from None
     return replace(cfg, **{sec: group})
+
+
+def resolve(
+    cfg: Config,
+    *,
+    overrides=(),
+    width=None,
+    height=None,
+    msaa=None,
+    time=None,
+    position=None,
+    look_at=None,
+    yaw=None,
+    pitch=None,
+    fov=None,
+    seed=None,
+) -> Config:
+    """The one config boundary of the CLI and the API: a preset's config (``cfg``) with the values
+    a caller gave (None: the preset's), then ``overrides`` ((key, value, text) triples: --set's
+    text or the API's typed values) in order, validated once. A camera given look_at drops
+    yaw/pitch and the other way round."""
+    cam, ren = cfg.camera, cfg.render
+    if position is not None:
+        cam = replace(cam, position=tuple(position))
+    if look_at is not None and (yaw is not None or pitch is not None):
+        raise ConfigError("give either look_at (--look-at) or yaw/pitch, not both")
+    if look_at is not None:
+        cam = replace(cam, look_at=tuple(look_at))
+    if yaw is not None or pitch is not None:
+        cam = replace(cam, look_at=None, yaw=cam.yaw if yaw is None else yaw, pitch=cam.pitch if pitch is None else pitch)
+    if fov is not None:
+        cam = replace(cam, fov=fov)
+    given = {"width": width, "height": height, "msaa": msaa, "time": time}
+    ren = replace(ren, **{k: v for k, v in given.items() if v is not None})
+    cfg = replace(cfg, camera=cam, render=ren)
+    if seed is not None:
+        cfg = replace(cfg, noise=replace(cfg.noise, seed=seed))
+    for key, value, text in overrides:
+        cfg = set_value(cfg, key, value, text=text)
+    return cfg.validate()
+
+
+def set_items(items: list[str]) -> list[tuple[str, str, bool]]:
+    """--set KEY=VALUE items as resolve()'s overrides (ConfigError for a malformed or unknown one)."""
+    out = []
+    for item in items:
+        if "=" not in item:
+            raise ConfigError(f"--set wants key=value (e.g. clouds.displacement=4), got {item!r}")
+        key, value = item.split("=", 1)
+        key = key.strip()
+        if key not in all_keys():
+            raise ConfigError(f"--set: {unknown_key(key, all_keys())}")
+        out.append((key, value, True))
+    return out
 
 
 def apply_overrides(cfg: Config, items: list[str]) -> Config:

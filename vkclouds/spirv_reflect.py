@@ -22,6 +22,9 @@ class Reflection:
     stage: str | None = None
     bindings: list[tuple[int, int, str, int]] = field(default_factory=list)  # (set, binding, type, count)
     push_constants: bool = False
+    # (set, binding) of the bindings the entry point uses; None before SPIR-V 1.4, whose entry
+    # points list only their inputs and outputs
+    used: set[tuple[int, int]] | None = None
 
 
 def _instructions(code: bytes):
@@ -42,9 +45,16 @@ def reflect(code: bytes) -> Reflection:
     decos: dict[int, dict[int, int]] = {}
     variables: list[tuple[int, int, int]] = []  # (pointer type, id, storage class)
     out = Reflection()
+    interface: set[int] = set()
+    version = struct.unpack_from("<I", code, 4)[0] if len(code) >= 8 else 0
     for op, args in _instructions(code):
         if op == _OP_ENTRY_POINT and out.stage is None:
             out.stage = EXECUTION_MODELS.get(args[0])
+            # the name is a nul-terminated string packed into words; the interface ids follow
+            i = 2
+            while i < len(args) and all(args[i] >> (8 * k) & 0xFF for k in range(4)):
+                i += 1
+            interface = set(args[i + 1 :])
         elif op == _OP_DECORATE:
             decos.setdefault(args[0], {})[args[1]] = args[2] if len(args) > 2 else 1
         elif op == _OP_CONSTANT and len(args) >= 3:
@@ -83,7 +93,16 @@ def reflect(code: bytes) -> Reflection:
             t = types.get(t[1], ("?",))
         kind = _descriptor_type(t, sc, decos.get(types[ptr_type][2], {}))
         out.bindings.append((d.get(_DEC_SET, 0), d[_DEC_BINDING], kind, n))
+    if version >= 0x00010400:
+        out.used = {(s, b) for (ptr, vid, sc), (s, b, _, _) in zip(_bound(variables, decos), out.bindings, strict=True) if vid in interface}
     return out
+
+
+def _bound(variables, decos):
+    """The variables reflect() records as bindings, in its order."""
+    for ptr_type, vid, sc in variables:
+        if sc in (_SC_UNIFORM_CONSTANT, _SC_UNIFORM, _SC_STORAGE_BUFFER) and _DEC_BINDING in decos.get(vid, {}):
+            yield ptr_type, vid, sc
 
 
 def _descriptor_type(t: tuple, sc: int, type_decos: dict) -> str:
@@ -230,7 +249,7 @@ def interface(code: bytes) -> tuple[str | None, list[Variable], list[Variable]]:
 
 _OP_EXECUTION_MODE = 16
 MODE_OUTPUT_VERTICES = 26
-MODE_INPUT_POINTS, MODE_INPUT_LINES, MODE_INPUT_LINES_ADJ, MODE_TRIANGLES, MODE_INPUT_TRIANGLES_ADJ = 19, 20, 21, 22, 23
+MODE_INPUT_POINTS, MODE_INPUT_LINES, MODE_INPUT_LINES_ADJ, MODE_INPUT_TRIANGLES_ADJ = 19, 20, 21, 23
 
 
 def execution_modes(code: bytes) -> dict[int, list[int]]:

@@ -350,12 +350,7 @@ def bind_index_buffer(cmd: CommandBuffer, buffer) -> None:
     vk.vkCmdBindIndexBuffer(cmd.handle, buffer.handle, 0, vk.VK_INDEX_TYPE_UINT32)
 
 
-def draw_indexed(cmd: CommandBuffer, index_count: int, first_index: int = 0, instance: int = 0) -> None:
-    """One instance, numbered ``instance`` (gl_InstanceIndex: the rings' level)."""
-    vk.vkCmdDrawIndexed(cmd.handle, index_count, 1, first_index, 0, instance)
-
-
-INDIRECT_STRIDE = 20  # sizeof(VkDrawIndexedIndirectCommand)
+INDIRECT_STRIDE = ffi.sizeof("VkDrawIndexedIndirectCommand")  # 20 bytes; glsl/cull.comp writes them (Command, vkclouds/scene/contracts.py)
 
 
 def draw_indexed_indirect(cmd: CommandBuffer, buffer, offset: int, draw_count: int) -> None:

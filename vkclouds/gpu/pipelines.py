@@ -10,9 +10,10 @@ from __future__ import annotations
 import struct
 from dataclasses import dataclass
 
-from vkclouds.errors import VulkanError
+from vkclouds.errors import ShaderError, VulkanError
 from vkclouds.gpu._vk import GpuObject, call, ffi, vk
 from vkclouds.gpu.shaders import ShaderModule, load_spirv
+from vkclouds.spirv_reflect import reflect
 
 DESCRIPTOR_TYPES = {
     "storage_image": "VK_DESCRIPTOR_TYPE_STORAGE_IMAGE",
@@ -37,6 +38,35 @@ class Binding:
     binding: int
     kind: str
     stages: tuple[str, ...] = ("comp",)
+
+
+# spirv_reflect's descriptor types -> Binding kinds
+_REFLECTED_KINDS = {
+    "STORAGE_IMAGE": "storage_image",
+    "COMBINED_IMAGE_SAMPLER": "sampled_image",
+    "STORAGE_BUFFER": "storage_buffer",
+    "UNIFORM_BUFFER": "uniform_buffer",
+}
+
+
+def reflected_bindings(modules: dict[str, bytes]) -> list[Binding]:
+    """Set 0's descriptor bindings as the SPIR-V ``modules`` (name -> code) use them, each with the
+    stages that use it: the layout comes from the shaders, never a copy by hand. A binding two
+    modules declare as different types is a ShaderError naming both."""
+    seen: dict[int, tuple[str, set[str], str]] = {}
+    for name, code in modules.items():
+        r = reflect(code)
+        for dset, binding, kind, count in r.bindings:
+            if r.used is not None and (dset, binding) not in r.used:
+                continue  # declared by an include, never read: not part of this stage's layout
+            if dset != 0 or count != 1 or kind not in _REFLECTED_KINDS:
+                raise ShaderError(f"{name}: set {dset} binding {binding} ({kind} x {count}) is not a layout this renderer builds")
+            kind = _REFLECTED_KINDS[kind]
+            if binding in seen and seen[binding][0] != kind:
+                raise ShaderError(f"binding {binding} is a {seen[binding][0]} in {seen[binding][2]} but a {kind} in {name}")
+            seen.setdefault(binding, (kind, set(), name))[1].add(r.stage)
+    order = tuple(STAGE_BITS)
+    return [Binding(b, kind, tuple(s for s in order if s in stages)) for b, (kind, stages, _) in sorted(seen.items())]
 
 
 def _stage_mask(stages) -> int:

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from vkclouds.colour import srgb_to_linear
-from vkclouds.gpu import Binding, ComputePipeline, GpuObject, GraphicsPipeline, GraphicsState
+from vkclouds.gpu import ComputePipeline, GpuObject, GraphicsPipeline, GraphicsState
 from vkclouds.gpu.commands import (
     INDIRECT_STRIDE,
     bind_index_buffer,
@@ -31,7 +31,7 @@ from vkclouds.gpu.commands import (
 )
 from vkclouds.gpu.context import draw_path_for
 from vkclouds.gpu.memory import compute_image, culled_buffer, index_buffer, storage_input, uniform_buffer, vertex_buffer, volume_image
-from vkclouds.gpu.pipelines import PipelineLayout
+from vkclouds.gpu.pipelines import PipelineLayout, reflected_bindings
 from vkclouds.gpu.shaders import load_spirv
 from vkclouds.scene.camera import Camera
 from vkclouds.scene.contracts import (
@@ -86,13 +86,6 @@ CORNER_INPUT = dict(vertex_bindings=((0, 8),), vertex_attributes=((0, 0, "VK_FOR
 
 CULL_SHADER = "cull.comp"
 SLICE_SHADER = "sea_slice.comp"  # the layers' and the coverage's planes of the noise, every frame
-# the cloud pipelines' descriptors (glsl/include/frame.glsl, glsl/include/sea.glsl)
-CLOUD_BINDINGS = (
-    Binding(0, "uniform_buffer", ("vert", "tesc", "tese", "frag")),
-    Binding(1, "sampled_image", ("vert", "tese", "frag")),
-    Binding(2, "sampled_image", ("vert", "tese", "frag")),  # the slot's noise planes (glsl/sea_slice.comp)
-    Binding(3, "sampled_image", ("vert", "tese", "frag")),  # ... their first channel alone (the heights)
-)
 COUNTS_BYTES = 4 * COUNTS.value  # the Draws buffer's counts, before its commands
 
 
@@ -182,6 +175,7 @@ class _Slot:
         self.slice_set.write_image(3, self.heights)
         self.cull_set = renderer.cull.layout.allocate_set()
         self.cull_set.write_buffer(0, self.ubo)
+        self.cull_set.write_image(1, renderer.sea_image, renderer.volume.sampler)  # (frame.glsl declares it: the layout is reflected)
         self.cull_set.write_buffer(2, renderer.patch_buf)
         self.cull_set.write_buffer(3, renderer.block_buf)
         self.cull_set.write_buffer(4, self.draws)
@@ -274,7 +268,9 @@ class CloudRenderer(GpuObject):
             self.ring_vbuf = self.keep(vertex_buffer(ctx, self.ring.lattice, "the ring lattice"))
             self.ring_ibuf = self.keep(index_buffer(ctx, len(self.ring.indices), "the ring cells"))
             self.ring_ibuf.write(self.ring.indices)
-            self.layout = self.keep(PipelineLayout(ctx, list(CLOUD_BINDINGS), 0, (), slots, "the cloud pipelines"))
+            # every cloud pipeline's descriptors, as their shaders declare them
+            self._code = load_stage_code()
+            self.layout = self.keep(PipelineLayout(ctx, reflected_bindings(self._code), 0, (), slots, "the cloud pipelines"))
             # the culling pass: its static tables, its draw-slot regions, its pipeline
             self.patch_buf = self.keep(storage_input(ctx, patch_table(self.mesh), "the culling pass's patches"))
             blocks, self.block_max = block_table(self.ring)
@@ -285,28 +281,24 @@ class CloudRenderer(GpuObject):
             self.near_max = math.ceil(self.mesh.patches * largest / self.budget) + 1
             self.ring_max = (MAX_LEVELS - 1) * self.block_max
             self.command_slots = self.near_max + 1 + 2 * self.ring_max
-            cull_bindings = [Binding(0, "uniform_buffer", ("comp",))] + [Binding(i, "storage_buffer", ("comp",)) for i in (2, 3, 4, 5)]
+            cull_code = load_spirv(CULL_SHADER)
             self.cull = self.keep(
                 ComputePipeline(
                     ctx,
-                    CULL_SHADER,
-                    cull_bindings,
-                    push_size=24,
+                    cull_code,
+                    reflected_bindings({CULL_SHADER: cull_code}),
+                    push_size=CULL_PUSH.dtype.itemsize,
                     max_sets=slots,
                     spec={CULL_GROUP.id: 32 if ctx.is_cpu else 256},
                     label="the culling pass",
                 )
             )
+            slice_code = load_spirv(SLICE_SHADER)
             self.slice_pass = self.keep(
                 ComputePipeline(
                     ctx,
-                    SLICE_SHADER,
-                    [
-                        Binding(0, "uniform_buffer", ("comp",)),
-                        Binding(1, "sampled_image", ("comp",)),
-                        Binding(2, "storage_image", ("comp",)),
-                        Binding(3, "storage_image", ("comp",)),
-                    ],
+                    slice_code,
+                    reflected_bindings({SLICE_SHADER: slice_code}),
                     max_sets=slots,
                     label="the noise-plane pass",
                 )
@@ -317,7 +309,6 @@ class CloudRenderer(GpuObject):
             self.layer_count = layers
             # pipelines of other layer counts (the count is a specialisation constant, see
             # glsl/include/frame.glsl), kept so the viewer's 5/6 keys switch without a wait
-            self._code = load_stage_code()
             self.clouds, self.far, self.ring_pipe, self.sky, self.solid, self.solid_near, self.background = self._pipelines(wireframe)
             self.flat = None
         except BaseException:

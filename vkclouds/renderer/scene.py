@@ -14,8 +14,8 @@ from vkclouds.gpu import CommandBuffer
 from vkclouds.gpu.commands import RecordedCommands
 from vkclouds.gpu.targets import OffscreenTarget
 from vkclouds.renderer.clouds import CloudRenderer, record_frame
-from vkclouds.scene.contracts import AOVS
 from vkclouds.scene.camera import Camera
+from vkclouds.scene.contracts import AOVS
 from vkclouds.worley.volume import generate
 
 log = logging.getLogger("vkclouds.renderer")

@@ -12,7 +12,8 @@ import time
 import numpy as np
 
 from vkclouds.errors import DeviceLimitError
-from vkclouds.gpu import Binding, CommandBuffer, ComputePipeline, GpuObject, Sampler, TimestampQueries, transition, volume_image
+from vkclouds.gpu import CommandBuffer, ComputePipeline, GpuObject, Sampler, TimestampQueries, transition, volume_image
+from vkclouds.gpu.pipelines import reflected_bindings
 from vkclouds.gpu.shaders import load_spirv
 from vkclouds.progress import enabled, progress
 from vkclouds.scene.contracts import CHANNELS, INVERT, MAPPING, NOISE_PUSH, SUBSAMPLES
@@ -70,7 +71,9 @@ class NoiseGenerator(GpuObject):
         super().__init__(ctx, "the noise generator")
         try:
             self.pipeline = self.keep(
-                ComputePipeline(ctx, SHADER, [Binding(0, "storage_image")], push_size=PUSH.itemsize, spec=spec, max_sets=1, dispatch_base=True)
+                ComputePipeline(
+                    ctx, SHADER, reflected_bindings({SHADER: load_spirv(SHADER)}), push_size=PUSH.itemsize, spec=spec, max_sets=1, dispatch_base=True
+                )
             )
         except BaseException:
             self.close()

@@ -1,0 +1,119 @@
+"""One declaration per host-GPU contract (vkclouds/scene/contracts.py): the generated includes
+are what the declarations say, and the committed SPIR-V agrees with the numpy dtypes the host
+fills: push-constant member offsets and sizes, specialisation-constant ids, descriptor layouts."""
+
+from __future__ import annotations
+
+import struct
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from vkclouds.errors import ShaderError
+from vkclouds.gpu.pipelines import Binding, reflected_bindings
+from vkclouds.scene import contracts as c
+from vkclouds.spirv_reflect import _instructions
+
+ROOT = Path(__file__).resolve().parent.parent
+SPIRV = ROOT / "spirv"
+_OP_NAME, _OP_MEMBER_NAME, _OP_DECORATE, _OP_MEMBER_DECORATE = 5, 6, 71, 72
+_OP_TYPE_STRUCT, _OP_TYPE_POINTER, _OP_VARIABLE = 30, 32, 59
+_DEC_SPEC_ID, _DEC_OFFSET = 1, 35
+
+
+def _string(words) -> str:
+    raw = b"".join(struct.pack("<I", w) for w in words)
+    return raw.split(b"\0", 1)[0].decode()
+
+
+def _module(name: str):
+    """names, member offsets, spec ids and the push-constant block's struct of a committed module."""
+    names, offsets, spec, structs, pointers, push = {}, {}, {}, {}, {}, None
+    for op, args in _instructions((SPIRV / name).read_bytes()):
+        if op == _OP_NAME:
+            names[args[0]] = _string(args[1:])
+        elif op == _OP_DECORATE and args[1] == _DEC_SPEC_ID:
+            spec[args[0]] = args[2]
+        elif op == _OP_MEMBER_DECORATE and args[2] == _DEC_OFFSET:
+            offsets.setdefault(args[0], {})[args[1]] = args[3]
+        elif op == _OP_TYPE_STRUCT:
+            structs[args[0]] = list(args[1:])
+        elif op == _OP_TYPE_POINTER:
+            pointers[args[0]] = args[2]
+        elif op == _OP_VARIABLE and args[2] == 9:  # PushConstant
+            push = pointers[args[0]]
+    return names, offsets, spec, structs, push
+
+
+def test_the_includes_are_generated():
+    for name in c.CONTRACT_FILES:
+        assert (ROOT / "glsl" / "include" / name).read_text() == c.contract_glsl(name), f"{name}: run tools/compile_shaders.py"
+
+
+def test_std430_dtypes():
+    assert c.PATCH.dtype.itemsize == 32 and c.PATCH.dtype.fields["corners"][1] == 16
+    assert c.BLOCK.dtype.itemsize == 32 and c.BLOCK.dtype.fields["first"][1] == 16
+    assert c.CULL_PUSH.dtype.itemsize == 24
+    assert c.NOISE_PUSH.dtype.itemsize == 96 and c.NOISE_PUSH.dtype.fields["key"][0].shape == (4, 4)
+    from vulkan import ffi
+
+    assert c.COMMAND.dtype.itemsize == ffi.sizeof("VkDrawIndexedIndirectCommand")
+
+
+@pytest.mark.parametrize("module, struct_", [("cull.comp.spv", c.CULL_PUSH), ("noise.comp.spv", c.NOISE_PUSH)])
+def test_push_constants_match_the_dtype(module, struct_):
+    """The block holds one member of the contract's struct: its members' offsets in the SPIR-V are
+    the dtype's, so the bytes the host packs land where the shader reads them."""
+    names, offsets, _, structs, push = _module(module)
+    (inner,) = structs[push]
+    assert names[inner] == struct_.name
+    dt = struct_.dtype
+    assert [offsets[inner][i] for i in range(len(structs[inner]))] == [dt.fields[n][1] for n in dt.names]
+
+
+@pytest.mark.parametrize("module", sorted(p.name for p in SPIRV.glob("*.spv") if p.name != "fma.comp.spv"))
+def test_spec_constant_ids_match(module):
+    """Every specialisation constant a module declares has the id the contract gives its name."""
+    declared = {s.name: s.id for s in (*c.CLOUD_SPECS, *c.NOISE_SPECS, c.CULL_GROUP)} | {"S": c.SUBSAMPLES.id}  # noise.comp's name for it
+    names, _, spec, _, _ = _module(module)
+    named = {names[t]: sid for t, sid in spec.items() if t in names}
+    assert named, f"{module} declares no named specialisation constant"
+    for name, sid in named.items():
+        assert declared.get(name) == sid, (module, name, sid)
+
+
+def test_descriptor_layouts_come_from_reflection():
+    from vkclouds.gpu.shaders import load_spirv
+    from vkclouds.renderer.clouds import load_stage_code
+
+    cloud = reflected_bindings(load_stage_code())
+    assert [(b.binding, b.kind) for b in cloud] == [(0, "uniform_buffer"), (1, "sampled_image"), (2, "sampled_image"), (3, "sampled_image")]
+    assert "frag" in cloud[0].stages and "vert" in cloud[2].stages
+    cull = reflected_bindings({"cull.comp": load_spirv("cull.comp")})
+    assert [b.kind for b in cull if b.binding >= 2] == ["storage_buffer"] * 4
+    assert reflected_bindings({"noise.comp": load_spirv("noise.comp")}) == [Binding(0, "storage_image", ("comp",))]
+
+
+def test_conflicting_bindings_name_both_modules(tmp_path):
+    """A binding one stage declares as a uniform buffer and another as a sampler: one error,
+    both modules named, before any driver call."""
+    import subprocess
+
+    (tmp_path / "a.vert").write_text("#version 450\nlayout(set=0, binding=0) uniform U { vec4 v; } u;\nvoid main() { gl_Position = u.v; }\n")
+    (tmp_path / "a.frag").write_text(
+        "#version 450\nlayout(set=0, binding=0) uniform sampler2D t;\nlayout(location=0) out vec4 o;\nvoid main() { o = texture(t, vec2(0.5)); }\n"
+    )
+    code = {}
+    for stage in ("vert", "frag"):
+        out = tmp_path / f"a.{stage}.spv"
+        subprocess.run(["glslangValidator", "-V", "-o", str(out), str(tmp_path / f"a.{stage}")], check=True, capture_output=True)
+        code[f"a.{stage}"] = out.read_bytes()
+    with pytest.raises(ShaderError, match="binding 0 is a uniform_buffer in a.vert but a sampled_image in a.frag"):
+        reflected_bindings(code)
+
+
+def test_the_push_bytes_are_the_dtype():
+    """The culling pass's push constants as the renderer packs them, field by field."""
+    raw = np.array((7, 2, 5, 9, 1000, 33), c.CULL_PUSH.dtype).tobytes()
+    assert struct.unpack("<6I", raw) == (7, 2, 5, 9, 1000, 33)
