@@ -86,3 +86,49 @@ def test_every_subpackage_and_data_file_is_packaged():
     assert found <= listed, found - listed
     assert cfg["package-dir"]["vkclouds._spirv"] == "spirv"
     assert "*.toml" in cfg["package-data"]["vkclouds.presets"] and "*.spv" in cfg["package-data"]["vkclouds._spirv"]
+
+
+def test_scene_flags_come_from_the_schema():
+    """capture's and view's scene flags: no default of their own (None: the preset's value holds),
+    the schema's ranges and choices, the parameter they set named in their help."""
+    from vkclouds.cli import SCENE_FLAGS, build_parser
+    from vkclouds.config import spec_of
+    from vkclouds.errors import UsageError
+
+    parser = build_parser()
+    for command in (["capture", "-o", "x.png"], ["view"]):
+        args = parser.parse_args(command)
+        for flag in SCENE_FLAGS:
+            assert getattr(args, flag.lstrip("-").replace("-", "_")) is None, flag
+    for flag, key in SCENE_FLAGS.items():
+        spec = spec_of(key)
+        action = next(a for a in parser._subparsers._group_actions[0].choices["capture"]._actions if flag in a.option_strings)
+        assert key in action.help and spec.doc.split(";")[0] in action.help
+        if spec.choices:
+            assert action.choices == list(spec.choices)
+        elif spec.kind in ("int", "float"):
+            too_big = str(int(spec.hi) + 1 if spec.kind == "int" else spec.hi * 1.01 + 1)
+            with pytest.raises(UsageError, match=f"{flag}: .*must be"):
+                parser.parse_args(["capture", "-o", "x.png", flag, too_big])
+
+
+def test_the_signal_policy_is_the_cli_s(monkeypatch):
+    """gpu/ wraps a submission in whatever guard its client installs (none by default); the CLI
+    installs the jobs' one, under which a SIGINT raised mid-submission lands once it is made."""
+    import os
+    import signal
+
+    from vkclouds import cli, jobs
+    from vkclouds.gpu import commands
+
+    monkeypatch.setattr(commands, "_submit_guard", commands._submit_guard)
+    commands.guard_submissions(None)
+    assert commands._submit_guard is not jobs.signals_held
+    assert cli.main(["presets"]) == 0
+    assert commands._submit_guard is jobs.signals_held
+    order = []
+    with pytest.raises(KeyboardInterrupt):
+        with jobs.signals_held():
+            os.kill(os.getpid(), signal.SIGINT)
+            order.append("the submission went on")
+    assert order == ["the submission went on"]

@@ -272,13 +272,15 @@ def test_requirements_come_from_the_caller():
     """A device is refused only for what the caller needs: here a feature llvmpipe lacks
     (sparseBinding) refuses it for that caller, while check-shaders' ANY takes it; `devices`
     says per command what a device can run."""
-    from vkclouds.gpu.context import ANY, Requirements, list_devices
+    from vkclouds.cli import COMMANDS
+    from vkclouds.gpu.context import list_devices
+    from vkclouds.gpu.selection import ANY, Requirements
 
     with pytest.raises(DeviceUnsuitable, match="no Vulkan device can run sparse: .*no sparseBinding"):
         Context(validation=True, requirements=Requirements("sparse", ("sparseBinding",)))
     with Context(validation=True, requirements=ANY) as c:
         assert c.requirements is ANY
-    reports = list_devices()
+    reports = list_devices(ANY, COMMANDS)
     assert all(set(r.commands) == {"capture", "view", "bench render", "noise", "bench noise", "check-shaders"} for r in reports)
     assert all(r.commands["check-shaders"] == [] for r in reports if r.usable)
     proc = run_cli("devices")

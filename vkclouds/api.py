@@ -21,7 +21,7 @@ import numpy as np
 from vkclouds.config import Config, resolve, schema_rows
 from vkclouds.errors import ConfigError, RendererClosed
 from vkclouds.gpu import Context
-from vkclouds.gpu.context import noise_requirements
+from vkclouds.gpu.selection import noise_requirements
 from vkclouds.presets import describe
 from vkclouds.presets import load_preset as _load
 from vkclouds.renderer.scene import Scene

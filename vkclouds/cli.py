@@ -25,14 +25,16 @@ from vkclouds import hostmem, jobs
 from vkclouds._version import __version__
 from vkclouds.api import aov_names
 from vkclouds.bench import RENDER_CAMERAS, bench_check_shaders, bench_noise, bench_render, format_render_table, format_table, provenance
-from vkclouds.config import params_markdown, resolve, schema_rows, set_items
+from vkclouds.config import params_markdown, resolve, schema, schema_rows, set_items
 from vkclouds.errors import ConfigError, UsageError, VkcloudsError
 from vkclouds.exports import check_target, sidecar_path, write_volume
 from vkclouds.extras import need
 from vkclouds.gpu import Context, list_devices
-from vkclouds.gpu.context import RENDER, noise_requirements
+from vkclouds.gpu.commands import guard_submissions
+from vkclouds.gpu.selection import ANY, RENDER, choose, noise_requirements
 from vkclouds.presets import describe, load_preset, preset_sets
 from vkclouds.progress import set_quiet
+from vkclouds.schema import fmt_num
 from vkclouds.shadercheck.check import EXIT_ERRORS, EXIT_OK, check_shaders, load_config
 from vkclouds.shadercheck.report import WRITERS
 from vkclouds.shadercheck.tools import STAGES, TARGET_ENVS
@@ -84,14 +86,33 @@ def _context(args, requirements=None, **kw):
 
 
 # ---------------------------------------------------------------- commands
+# what each command needs of a device: `vkclouds devices` says which a device can run, and each
+# command opens its context with its own (no command refuses a device for another's needs)
+COMMANDS = {
+    "capture": RENDER,
+    "view": RENDER,
+    "bench render": RENDER,
+    "noise": noise_requirements("r16f"),
+    "bench noise": noise_requirements("r8"),
+    "check-shaders": ANY,
+}
+
+
 def cmd_devices(args) -> int:
-    reports = list_devices()  # usable: any Vulkan 1.2 device with a graphics+compute queue
+    reports = list_devices(ANY, COMMANDS)  # usable: any Vulkan 1.2 device with a graphics+compute queue
     usable = [r for r in reports if r.usable]
     wanted = args.gpu or os.environ.get("VKCLOUDS_GPU")
-    pool = [r for r in usable if not wanted or wanted.lower() in r.name.lower()]
-    # the device the renderer would pick: the best that can render, else the best of any
-    renders = [r for r in pool if not r.commands.get("capture")]
-    chosen = max(renders or pool, key=lambda r: (r.rank, -r.index)) if pool else None
+    # the device capture would pick (Context's rule, gpu.selection.choose), else the one
+    # check-shaders would
+    chosen = None
+    for command in ("capture", "check-shaders"):
+        candidates = [replace(r, reasons=r.commands[command]) for r in reports]
+        try:
+            pick = choose(candidates, command, wanted)
+        except VkcloudsError:
+            continue
+        chosen = reports[candidates.index(pick)]
+        break
     for r in reports:
         print(r.line() + ("  <- chosen" if r is chosen else ""))
         if r.usable:
@@ -461,19 +482,42 @@ def cmd_bench(args) -> int:
 
 
 # ---------------------------------------------------------------- parser
-def add_scene_args(p, *, msaa_default, msaa_help: str, time_help: str) -> None:
-    """The flags `capture` and `view` share: size, samples, time, camera, seed, preset, --set."""
-    # no defaults of their own: a preset's [render] values hold unless a flag is given
-    p.add_argument("--width", type=number(1, 65536, integer=True), default=None, help="image width (default: the preset's, 1280)")
-    p.add_argument("--height", type=number(1, 65536, integer=True), default=None, help="image height (default: the preset's, 720)")
-    p.add_argument("--msaa", type=int, choices=[1, 4], default=msaa_default, help=msaa_help)
-    p.add_argument("--time", type=number(-1e6, 1e6), default=None, help=time_help)
-    p.add_argument("--camera", metavar="X,Y,Z", help="camera position (default 0,13,0)")
-    p.add_argument("--look-at", metavar="X,Y,Z", help="point the camera looks at (default 0,3,-45)")
-    p.add_argument("--yaw", type=number(-3600, 3600), help="degrees, 0 looks down -z, positive turns right (instead of --look-at)")
-    p.add_argument("--pitch", type=number(-89.9, 89.9), help="degrees, negative looks down")
-    p.add_argument("--fov", type=number(5, 150), help="vertical field of view in degrees (default 60)")
-    p.add_argument("--seed", type=number(0, 2**64 - 1, integer=True), help="noise seed")
+# The scene flags of `capture` and `view`, each the parameter it sets: its type, range, choices and
+# help come from the schema (vkclouds/config.py), and it has no default of its own, so a preset's
+# value holds unless the flag is given (config.resolve applies what was given).
+SCENE_FLAGS = {
+    "--width": "render.width",
+    "--height": "render.height",
+    "--msaa": "render.msaa",
+    "--time": "render.time",
+    "--camera": "camera.position",
+    "--look-at": "camera.look_at",
+    "--yaw": "camera.yaw",
+    "--pitch": "camera.pitch",
+    "--fov": "camera.fov",
+    "--seed": "noise.seed",
+}
+
+
+def add_scene_args(p, *, notes: dict[str, str] | None = None) -> None:
+    """The flags `capture` and `view` share (SCENE_FLAGS, then preset and --set); ``notes``: a
+    command's own words after a flag's help (what the value means there)."""
+    specs = {key: (spec, default) for key, spec, default in schema()}
+    for flag, key in SCENE_FLAGS.items():
+        spec, default = specs[key]
+        if spec.kind in ("vec3", "optvec3"):
+            kw = {"metavar": "X,Y,Z"}
+            shown = ",".join(fmt_num(x) for x in default)
+        elif spec.choices:
+            kw = {"type": int if spec.kind == "int" else str, "choices": list(spec.choices)}
+            shown = str(default)
+        else:
+            kw = {"type": number(spec.lo, spec.hi, integer=spec.kind == "int")}
+            shown = fmt_num(default)
+        unit = f" ({spec.unit})" if spec.unit and spec.unit not in ("px", "samples") else ""
+        extra = f"; {notes[flag]}" if notes and flag in notes else ""
+        help_ = f"{spec.doc}{unit}{extra} (default: the preset's {key}; {shown} where a preset leaves it out)"
+        p.add_argument(flag, default=None, help=help_.replace("%", "%%"), **kw)
     p.add_argument("--preset", metavar="NAME|FILE", help="built-in preset (default, sunset, overcast, clearings) or a TOML file")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="any render parameter, e.g. clouds.displacement=4 (repeatable)")
 
@@ -601,12 +645,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Render the cloud scene offscreen (no window needed) and write a PNG.",
     )
     p.add_argument("-o", "--output", required=True, metavar="PNG")
-    add_scene_args(
-        p,
-        msaa_default=None,
-        msaa_help="samples per pixel (default: the preset's, 4)",
-        time_help="animation time in seconds (of the first frame; default: the preset's, 0)",
-    )
+    add_scene_args(p, notes={"--time": "of the first frame of an animation"})
     p.add_argument(
         "--duration",
         type=number(0, 1e5, lo_open=True),
@@ -659,9 +698,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="open the interactive viewer window",
         description="A window with a fly camera and live tuning (press H in it for the keys).",
     )
-    add_scene_args(
-        p, msaa_default=None, msaa_help="samples per pixel (default 1 on lavapipe, 4 on a GPU)", time_help="animation time to start at, in seconds"
-    )
+    add_scene_args(p, notes={"--time": "where the viewer starts", "--msaa": "without a preset that sets it, 1 on lavapipe and 4 on a GPU"})
     p.add_argument("--paused", action="store_true", help="start with time paused")
     p.add_argument("--no-vsync", action="store_true", help="MAILBOX or IMMEDIATE presentation instead of FIFO")
     p.add_argument("--fps-cap", type=number(0, 1000), default=60.0, help="frame-rate cap (default 60; 0: none)")
@@ -786,6 +823,7 @@ def main(argv=None) -> int:
             setattr(args, name, default)
 
     set_quiet(args.quiet)
+    guard_submissions(jobs.signals_held)  # a signal lands between submissions, never inside one
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.WARNING, format="vkclouds: %(levelname)s: %(message)s")
     previous = {}
     if threading.current_thread() is threading.main_thread():

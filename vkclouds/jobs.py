@@ -4,8 +4,11 @@ panoramas. Files are written through vkclouds.writers, atomically."""
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
+import signal
+import threading
 from dataclasses import replace
 from pathlib import Path
 
@@ -35,6 +38,40 @@ from vkclouds.writers import (
 )
 
 log = logging.getLogger("vkclouds.jobs")
+
+
+# ---------------------------------------------------------------- the signal policy of the jobs
+try:  # the C module: `signal`'s enum wrapping costs 45 us a submission
+    import _signal as _sig
+except ImportError:  # pragma: no cover - another Python
+    _sig = signal
+_HELD = (int(signal.SIGINT), int(signal.SIGTERM), int(signal.SIGHUP))
+
+
+@contextlib.contextmanager
+def signals_held():
+    """SIGINT, SIGTERM and SIGHUP held for the block: their Python handlers (which raise) run once it
+    ends. The CLI runs every GPU submission inside it (gpu.commands.guard_submissions). (Blocking the signals in this thread would not do: another thread of the process, a
+    driver's worker, can take a process-wide signal, and Python runs the handler here anyway.)"""
+    if threading.current_thread() is not threading.main_thread():
+        yield  # handlers run in the main thread only
+        return
+    caught: list = []
+    previous = {}
+    for sig in _HELD:
+        previous[sig] = _sig.getsignal(sig)
+        _sig.signal(sig, lambda signum, frame: caught.append((signum, frame)))
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            _sig.signal(sig, handler)
+        for signum, frame in caught[:1]:
+            handler = previous[signum]
+            if callable(handler):
+                handler(signum, frame)
+            elif handler == signal.SIG_DFL:
+                signal.raise_signal(signum)
 
 
 MAX_FRAMES = 100000  # frames in one animation

@@ -22,7 +22,7 @@ from vkclouds.errors import VkcloudsError
 from vkclouds.extras import need
 from vkclouds.gpu import CommandBuffer, Context
 from vkclouds.gpu.commands import PipelineStatistics, RecordedCommands
-from vkclouds.gpu.context import RENDER
+from vkclouds.gpu.selection import RENDER
 from vkclouds.gpu.swapchain import Semaphore, Swapchain, create_surface
 from vkclouds.gpu.targets import OffscreenTarget
 from vkclouds.renderer.clouds import CloudRenderer, record_frame

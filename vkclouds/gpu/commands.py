@@ -5,8 +5,6 @@ barriers, timestamp and pipeline-statistics queries."""
 from __future__ import annotations
 
 import contextlib
-import signal
-import threading
 
 from vkclouds.errors import DeviceUnsuitable, VulkanError
 from vkclouds.gpu._vk import GpuObject, call, ffi, vk, vk_error_name
@@ -37,37 +35,17 @@ class Fence(GpuObject):
         vk.vkResetFences(self.ctx.device, 1, [self.handle])
 
 
-try:  # the C module: `signal`'s enum wrapping costs 45 us a submission
-    import _signal as _sig
-except ImportError:  # pragma: no cover - another Python
-    _sig = signal
-_HELD = (int(signal.SIGINT), int(signal.SIGTERM), int(signal.SIGHUP))
+# What every submission runs inside: nothing by default. A client that turns signals into
+# exceptions (the CLI: SIGINT, SIGTERM, SIGHUP) installs a guard that holds them until the
+# submission has been made (vkclouds/jobs.py: signals_held), so a signal never leaves a
+# command buffer half submitted; the policy is the client's, not this layer's.
+_submit_guard = contextlib.nullcontext
 
 
-@contextlib.contextmanager
-def _signals_held():
-    """SIGINT, SIGTERM and SIGHUP held for the block: their Python handlers (which raise) run once it
-    ends. (Blocking the signals in this thread would not do: another thread of the process, a
-    driver's worker, can take a process-wide signal, and Python runs the handler here anyway.)"""
-    if threading.current_thread() is not threading.main_thread():
-        yield  # handlers run in the main thread only
-        return
-    caught: list = []
-    previous = {}
-    for sig in _HELD:
-        previous[sig] = _sig.getsignal(sig)
-        _sig.signal(sig, lambda signum, frame: caught.append((signum, frame)))
-    try:
-        yield
-    finally:
-        for sig, handler in previous.items():
-            _sig.signal(sig, handler)
-        for signum, frame in caught[:1]:
-            handler = previous[signum]
-            if callable(handler):
-                handler(signum, frame)
-            elif handler == signal.SIG_DFL:
-                signal.raise_signal(signum)
+def guard_submissions(factory) -> None:
+    """Run every later submission inside ``factory()`` (a context manager); None: no guard."""
+    global _submit_guard
+    _submit_guard = factory or contextlib.nullcontext
 
 
 class CommandBuffer(GpuObject):
@@ -121,7 +99,7 @@ class CommandBuffer(GpuObject):
             if self._plain is None:
                 cmds = ffi.new("VkCommandBuffer[]", [self.handle])
                 self._plain = (cmds, ffi.new("VkSubmitInfo[1]", [vk.VkSubmitInfo(commandBufferCount=1, pCommandBuffers=cmds)]))
-            with _signals_held():
+            with _submit_guard():
                 call(vk.vkQueueSubmit, self.ctx.queue, 1, self._plain[1], self.fence.handle, what=f"submitting {what}")
                 self.submitted = True
             return
@@ -141,7 +119,7 @@ class CommandBuffer(GpuObject):
         # SIGINT/SIGTERM wait until the flag says the buffer is pending: their handler raises
         # right after a C call returns, and a close() that found the flag unset would free a
         # buffer (and fence) still in use
-        with _signals_held():
+        with _submit_guard():
             call(vk.vkQueueSubmit, self.ctx.queue, 1, [info], self.fence.handle, what=f"submitting {what}")
             self.submitted = True
         del keep

@@ -11,85 +11,27 @@ import json
 import logging
 import os
 import threading
-from dataclasses import dataclass, field
+from dataclasses import replace
 
-from vkclouds.errors import ConfigError, DeviceUnsuitable, NoVulkanDriver, ValidationFailure, VulkanError
+from vkclouds.errors import ConfigError, NoVulkanDriver, ValidationFailure, VulkanError
 from vkclouds.gpu._vk import INSTALL_HINT, call, ffi, require_vulkan, track, untrack, vk, vk_error_name
+from vkclouds.gpu.selection import (
+    ANY,
+    API_VERSION,
+    RENDER,
+    DeviceReport,
+    Requirements,
+    choose,
+    enabled_features,
+    gather,
+    struct_fields,
+    survey,
+)
 
 log = logging.getLogger("vkclouds.gpu")
 
 VALIDATION_LAYER = "VK_LAYER_KHRONOS_validation"
-API_VERSION = (1, 2, 0)
-
-# Formats the noise volume is stored in; the device must be able to write them from a compute
-# shader (storage image) and filter them in the renderer (sampled, linear) as 3D images.
-VOLUME_FORMATS = {
-    "r8": "VK_FORMAT_R8_UNORM",
-    "rgba8": "VK_FORMAT_R8G8B8A8_UNORM",
-    "r16f": "VK_FORMAT_R16_SFLOAT",
-    "rgba16f": "VK_FORMAT_R16G16B16A16_SFLOAT",
-    "r32f": "VK_FORMAT_R32_SFLOAT",
-    "rgba32f": "VK_FORMAT_R32G32B32A32_SFLOAT",
-}
-
-
-@dataclass(frozen=True)
-class Requirements:
-    """What a caller needs of a device: features to enable and volume formats it must be able to
-    write from a compute shader and sample (on top of Vulkan 1.2 and a graphics+compute queue)."""
-
-    name: str
-    features: tuple[str, ...] = ()
-    volume_formats: tuple[str, ...] = ()
-
-    def __or__(self, other: Requirements) -> Requirements:
-        return Requirements(
-            f"{self.name}+{other.name}",
-            tuple(dict.fromkeys(self.features + other.features)),
-            tuple(dict.fromkeys(self.volume_formats + other.volume_formats)),
-        )
-
-
-ANY = Requirements("any")  # check-shaders, devices: any Vulkan 1.2 device with graphics+compute
-NOISE_REQUIREMENTS = Requirements("noise", ("shaderStorageImageWriteWithoutFormat",))
-
-
-def noise_requirements(volume_format: str) -> Requirements:
-    return Requirements(f"noise ({volume_format})", NOISE_REQUIREMENTS.features, (volume_format,))
-
-
-# the renderer draws a tessellated plane over the default half-float volume
-RENDER = noise_requirements("r16f") | Requirements("render", ("tessellationShader",))
-# `vkclouds devices` says which commands a device can run
-COMMANDS = {
-    "capture": RENDER,
-    "view": RENDER,
-    "bench render": RENDER,
-    "noise": noise_requirements("r16f"),
-    "bench noise": noise_requirements("r8"),
-    "check-shaders": ANY,
-}
-# enabled wherever the device has them (the required ones are the caller's Requirements)
-OPTIONAL_FEATURES = (
-    "tessellationShader",
-    "geometryShader",
-    "shaderStorageImageWriteWithoutFormat",
-    "fillModeNonSolid",
-    "pipelineStatisticsQuery",
-    "sampleRateShading",
-    "samplerAnisotropy",
-    "multiDrawIndirect",
-)
-# How the renderer issues the draws its culling pass writes (vkclouds/renderer/clouds.py), best first:
-# vkCmdDrawIndexedIndirectCount (Vulkan 1.2's drawIndirectCount), one vkCmdDrawIndexedIndirect of
-# every slot (multiDrawIndirect; unused slots draw nothing), or one such call a slot.
-DRAW_PATHS = {"count": "indirect count", "multi": "multi-draw indirect, fixed slots", "single": "one indirect draw a slot"}
-
-
-def draw_path_for(features) -> str:
-    if "drawIndirectCount" in features:
-        return "count"
-    return "multi" if "multiDrawIndirect" in features else "single"
+__all__ = ["Context", "list_devices", "DeviceReport", "validation_requested"]
 
 
 # Shader extensions a check-shaders context enables where the device offers them (with the
@@ -109,10 +51,6 @@ SHADER_EXTENSIONS = {
     ),
     "VK_KHR_ray_query": (("VK_KHR_acceleration_structure",), "VkPhysicalDeviceRayQueryFeaturesKHR", ("rayQuery",)),
 }
-
-
-def _fields(struct: str) -> list[str]:
-    return [n for n, _ in ffi.typeof(struct).fields if n not in ("sType", "pNext")]
 
 
 def _chain(structs: list) -> None:
@@ -146,27 +84,10 @@ def _every_feature(pd, offered: frozenset[str]):
     # an extension's struct carries only the members named (others need further extensions)
     structs = [f11, f12, *(getattr(vk, SHADER_EXTENSIONS[e][1])(**has[e]) for e in on)]
     _chain(structs)
-    names = [f for f in _fields("VkPhysicalDeviceVulkan11Features") if getattr(f11, f)]
-    names += [f for f in _fields("VkPhysicalDeviceVulkan12Features") if getattr(f12, f)] + [m for e in on for m in has[e]]
+    names = [f for f in struct_fields("VkPhysicalDeviceVulkan11Features") if getattr(f11, f)]
+    names += [f for f in struct_fields("VkPhysicalDeviceVulkan12Features") if getattr(f12, f)] + [m for e in on for m in has[e]]
     deps = [d for e in on for d in SHADER_EXTENSIONS[e][0] if d not in SHADER_EXTENSIONS]
     return f11, structs, [*dict.fromkeys(deps), *on], names
-
-
-def _indirect_count_supported(pd) -> bool:
-    """Vulkan 1.2's drawIndirectCount (VkPhysicalDeviceVulkan12Features)."""
-    try:
-        f12 = vk.VkPhysicalDeviceVulkan12Features()
-        f2 = vk.VkPhysicalDeviceFeatures2(pNext=f12)
-        vk.vkGetPhysicalDeviceFeatures2(pd, f2)
-        return bool(f12.drawIndirectCount)
-    except Exception:  # a 1.0 driver without the query: take the fallback
-        return False
-
-
-# The bindings leave the Vulkan 1.1 names of these two bits as None; values from the spec.
-FORMAT_FEATURE_TRANSFER_SRC = 0x4000
-FORMAT_FEATURE_TRANSFER_DST = 0x8000
-_TYPE_RANK = {"DISCRETE_GPU": 4, "INTEGRATED_GPU": 3, "VIRTUAL_GPU": 2, "OTHER": 1, "CPU": 0}
 
 
 VALIDATION_ON = ("1", "true", "yes", "on", "strict")
@@ -184,44 +105,6 @@ def validation_requested(flag: bool | None = None) -> bool:
             f"VKCLOUDS_VALIDATION={value!r}: use 1 (or true, yes, on) to turn the validation layer on, 0 (false, no, off) or nothing for off"
         )
     return value in VALIDATION_ON
-
-
-def version_str(v: int) -> str:
-    return f"{v >> 22}.{(v >> 12) & 0x3FF}.{v & 0xFFF}"
-
-
-@dataclass
-class DeviceReport:
-    """One physical device as `vkclouds devices` shows it."""
-
-    index: int
-    name: str
-    type: str
-    driver: str
-    api_version: str
-    reasons: list[str] = field(default_factory=list)  # why it cannot meet the caller's requirements
-    handle: object = None
-    queue_family: int | None = None
-    commands: dict[str, list[str]] = field(default_factory=dict)  # command -> what it lacks for it ([] = can run)
-    draw_path: str = "single"  # how the renderer draws on it (DRAW_PATHS)
-
-    @property
-    def usable(self) -> bool:
-        return not self.reasons
-
-    @property
-    def rank(self) -> int:
-        return _TYPE_RANK.get(self.type, 1)
-
-    def line(self) -> str:
-        status = "usable" if self.usable else "not usable: " + "; ".join(self.reasons)
-        return f"[{self.index}] {self.name} ({self.type.lower().replace('_', ' ')}, driver {self.driver}, Vulkan {self.api_version}): {status}"
-
-    def commands_line(self) -> str:
-        runs = [c for c, lack in self.commands.items() if not lack]
-        cannot = [f"{c} ({'; '.join(lack)})" for c, lack in self.commands.items() if lack]
-        text = "runs " + (", ".join(runs) if runs else "nothing")
-        return text + (f"; cannot run {', '.join(cannot)}" if cannot else "") + f"; draws: {DRAW_PATHS[self.draw_path]}"
 
 
 # The vulkan package keeps one Python callback for all messengers; route messages to every
@@ -387,20 +270,9 @@ class Context:
 
     # ------------------------------------------------------------------ devices
     def _pick_device(self, wanted: str | None, device_exts) -> None:
-        reports = survey_devices(self.instance, self.requirements, device_exts)
-        if not reports:
-            raise NoVulkanDriver(f"Vulkan found no physical device; {INSTALL_HINT}")
-        pool = reports
-        if wanted:
-            pool = [r for r in reports if wanted.lower() in r.name.lower()]
-            if not pool:
-                names = ", ".join(r.name for r in reports)
-                raise DeviceUnsuitable(f"no Vulkan device matches --gpu {wanted!r} (devices: {names})")
-        usable = [r for r in pool if r.usable]
-        if not usable:
-            raise DeviceUnsuitable(f"no Vulkan device can run {self.requirements.name}: " + " | ".join(r.line() for r in pool))
-        # Prefer a real GPU; lavapipe (a CPU device) is the fallback. Stable for equal ranks.
-        best = max(usable, key=lambda r: (r.rank, -r.index))
+        req = replace(self.requirements, extensions=tuple(dict.fromkeys(self.requirements.extensions + tuple(device_exts))))
+        reports = survey(gather(self.instance, _enumerate), req)
+        best = choose(reports, req.name, wanted)
         for r in reports:
             log.debug("device %s%s", r.line(), "  <- chosen" if r is best else "")
         self.report = best
@@ -413,26 +285,28 @@ class Context:
         self.is_cpu = best.type == "CPU"
 
     def _create_device(self, device_exts) -> None:
-        feats_avail = vk.vkGetPhysicalDeviceFeatures(self.physical_device)
-        enable = {f: True for f in self.requirements.features}
-        for f in OPTIONAL_FEATURES:
-            if getattr(feats_avail, f):
-                enable[f] = True
+        facts = self.report.facts
+        on = enabled_features(facts, self.requirements)
         exts = list(device_exts)
         keep = None
         if self.every_feature:
             # check-shaders judges a shader by what the device can do, not by what the renderer uses
             chain, keep, shader_exts, names = _every_feature(self.physical_device, self.device_extensions())
-            features = feats_avail
+            features = vk.vkGetPhysicalDeviceFeatures(self.physical_device)
             exts += [e for e in shader_exts if e not in exts]
             self.shader_extensions = frozenset(shader_exts)
-            enable.update(dict.fromkeys([f for f in _fields("VkPhysicalDeviceFeatures") if getattr(feats_avail, f)] + names, True))
+            enable = dict.fromkeys([*on, *(f for f in struct_fields("VkPhysicalDeviceFeatures") if getattr(features, f)), *names], True)
         else:
-            features = vk.VkPhysicalDeviceFeatures(**enable)
-            # drawIndirectCount (a Vulkan 1.2 feature) wherever the device has it
-            chain = vk.VkPhysicalDeviceVulkan12Features(drawIndirectCount=True) if _indirect_count_supported(self.physical_device) else None
-            if chain is not None:
-                enable["drawIndirectCount"] = True
+            exts += [e for e in self.requirements.optional_extensions if e in facts.extensions and e not in exts]
+            enable = dict.fromkeys(on, True)
+            core = set(struct_fields("VkPhysicalDeviceFeatures"))
+            features = vk.VkPhysicalDeviceFeatures(**{f: True for f in on if f in core})
+            f11 = {f: True for f in on if f in set(struct_fields("VkPhysicalDeviceVulkan11Features"))}
+            f12 = {f: True for f in on if f in set(struct_fields("VkPhysicalDeviceVulkan12Features"))}
+            structs = ([vk.VkPhysicalDeviceVulkan11Features(**f11)] if f11 else []) + ([vk.VkPhysicalDeviceVulkan12Features(**f12)] if f12 else [])
+            if structs:
+                _chain(structs)
+            chain, keep = (structs[0] if structs else None), structs
         self.features = frozenset(enable)
         priorities = ffi.new("float[]", [1.0])
         qinfo = vk.VkDeviceQueueCreateInfo(queueFamilyIndex=self.queue_family, queueCount=1, pQueuePriorities=priorities)
@@ -494,67 +368,6 @@ def _enumerate(fn, *args):
         raise VulkanError(f"{fn.__name__} failed with {vk_error_name(exc)}") from exc
 
 
-def _lacks(pd, props, feats, req: Requirements) -> list[str]:
-    """What ``pd`` lacks for ``req`` (features, volume formats)."""
-    out = [f"no {f}" for f in req.features if not getattr(feats, f)]
-    need = vk.VK_FORMAT_FEATURE_STORAGE_IMAGE_BIT | vk.VK_FORMAT_FEATURE_SAMPLED_IMAGE_BIT | FORMAT_FEATURE_TRANSFER_SRC | FORMAT_FEATURE_TRANSFER_DST
-    for short in req.volume_formats:
-        have = vk.vkGetPhysicalDeviceFormatProperties(pd, getattr(vk, VOLUME_FORMATS[short])).optimalTilingFeatures
-        if have & need != need:
-            out.append(f"{short} not usable as a storage+sampled image")
-    return out
-
-
-def survey_devices(instance, requirements: Requirements = RENDER, device_exts=()) -> list[DeviceReport]:
-    """Every physical device with the reasons it cannot meet ``requirements`` (empty = usable)
-    and, per vkclouds command, what it lacks for that command."""
-    devices = _enumerate(vk.vkEnumeratePhysicalDevices, instance)
-    reports = []
-    for i, pd in enumerate(devices):
-        props = vk.vkGetPhysicalDeviceProperties(pd)
-        dtype = _device_type(props.deviceType)
-        driver = "?"
-        try:
-            drv = vk.VkPhysicalDeviceDriverProperties()
-            p2 = vk.VkPhysicalDeviceProperties2(pNext=drv)
-            vk.vkGetPhysicalDeviceProperties2(pd, p2)
-            driver = f"{ffi.string(drv.driverName).decode()} {ffi.string(drv.driverInfo).decode()}".strip()
-        except Exception:  # very old drivers: keep the '?'
-            pass
-        rep = DeviceReport(i, props.deviceName, dtype, driver, version_str(props.apiVersion), handle=pd)
-        if props.apiVersion < vk.VK_MAKE_VERSION(*API_VERSION):
-            rep.reasons.append(f"Vulkan {rep.api_version} < 1.2")
-        feats = vk.vkGetPhysicalDeviceFeatures(pd)
-        base = list(rep.reasons)
-        families = vk.vkGetPhysicalDeviceQueueFamilyProperties(pd)
-        want = vk.VK_QUEUE_GRAPHICS_BIT | vk.VK_QUEUE_COMPUTE_BIT
-        for qi, fam in enumerate(families):
-            if fam.queueFlags & want == want and fam.queueCount > 0:
-                rep.queue_family = qi
-                break
-        else:
-            base.append("no graphics+compute queue")
-        rep.reasons = base + _lacks(pd, props, feats, requirements)
-        rep.commands = {cmd: base + _lacks(pd, props, feats, req) for cmd, req in COMMANDS.items()}
-        rep.draw_path = draw_path_for(
-            ({"drawIndirectCount"} if _indirect_count_supported(pd) else set()) | ({"multiDrawIndirect"} if feats.multiDrawIndirect else set())
-        )
-        if device_exts:
-            avail = {e.extensionName for e in _enumerate(vk.vkEnumerateDeviceExtensionProperties, pd, None)}
-            for e in device_exts:
-                if e not in avail:
-                    rep.reasons.append(f"no {e}")
-        reports.append(rep)
-    return reports
-
-
-def _device_type(t: int) -> str:
-    for name in ("DISCRETE_GPU", "INTEGRATED_GPU", "VIRTUAL_GPU", "CPU"):
-        if t == getattr(vk, f"VK_PHYSICAL_DEVICE_TYPE_{name}"):
-            return name
-    return "OTHER"
-
-
 ICD_DIRS = ("/etc/vulkan/icd.d", "/usr/local/share/vulkan/icd.d", "/usr/share/vulkan/icd.d")
 
 
@@ -602,8 +415,9 @@ def instance_failure(exc) -> Exception:
     return VulkanError(f"vkCreateInstance failed with {code} while creating the Vulkan 1.2 instance")
 
 
-def list_devices(requirements: Requirements = ANY) -> list[DeviceReport]:
-    """Reports for `vkclouds devices`, with a throw-away instance (no validation)."""
+def list_devices(requirements: Requirements = ANY, commands: dict[str, Requirements] | None = None) -> list[DeviceReport]:
+    """Reports for `vkclouds devices` (per command of ``commands``, what a device lacks for it),
+    with a throw-away instance (no validation)."""
     require_vulkan()
     app_info = vk.VkApplicationInfo(pApplicationName="vkclouds", apiVersion=vk.VK_MAKE_VERSION(*API_VERSION))
     info = vk.VkInstanceCreateInfo(pApplicationInfo=app_info)
@@ -613,7 +427,7 @@ def list_devices(requirements: Requirements = ANY) -> list[DeviceReport]:
         raise instance_failure(exc) from exc
     track("VkInstance")
     try:
-        reports = survey_devices(inst, requirements)
+        reports = survey(gather(inst, _enumerate), requirements, commands)
     finally:
         vk.vkDestroyInstance(inst, None)
         untrack("VkInstance")

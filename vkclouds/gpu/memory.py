@@ -10,7 +10,7 @@ import numpy as np
 from vkclouds.errors import DeviceLimitError
 from vkclouds.gpu._vk import GpuObject, call, vk
 from vkclouds.gpu.commands import copy_buffer, one_time_commands, transition
-from vkclouds.gpu.context import VOLUME_FORMATS
+from vkclouds.gpu.selection import VOLUME_FORMATS
 
 # format name -> (numpy dtype, components); the texel size follows.
 FORMAT_INFO = {

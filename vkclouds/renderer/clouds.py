@@ -29,9 +29,9 @@ from vkclouds.gpu.commands import (
     draw_indexed_indirect,
     draw_indexed_indirect_count,
 )
-from vkclouds.gpu.context import draw_path_for
 from vkclouds.gpu.memory import compute_image, culled_buffer, index_buffer, storage_input, uniform_buffer, vertex_buffer, volume_image
 from vkclouds.gpu.pipelines import PipelineLayout, reflected_bindings
+from vkclouds.gpu.selection import draw_path_for
 from vkclouds.gpu.shaders import load_spirv
 from vkclouds.scene.camera import Camera
 from vkclouds.scene.contracts import (

@@ -38,7 +38,7 @@ from pathlib import Path
 from vkclouds.errors import ConfigError, VkcloudsError
 from vkclouds.gpu import Context
 from vkclouds.gpu.check import driver_check, program_check, ray_tracing_check
-from vkclouds.gpu.context import ANY
+from vkclouds.gpu.selection import ANY
 from vkclouds.progress import progress as bar
 from vkclouds.shadercheck.tools import (
     GRAPHICS_STAGES,
