@@ -286,3 +286,24 @@ def test_requirements_come_from_the_caller():
     proc = run_cli("devices")
     lines = proc.stdout.splitlines()
     assert any(ln.startswith("    runs ") and "check-shaders" in ln for ln in lines), proc.stdout
+
+
+def test_frame_ring_slots_and_recording(ctx):
+    """gpu/frames.py: slots come round in turn, a slot waits for what it submitted last, and a
+    place's commands are recorded once while their key holds."""
+    from vkclouds.gpu.commands import compute_to_draw_barrier
+    from vkclouds.gpu.frames import FrameRing
+
+    ring = FrameRing(ctx, 2, "test frames")
+    try:
+        seen = []
+        for _ in range(6):
+            slot, waited = ring.next_slot()
+            seen.append((slot, waited))
+            cmd = ring.record(("frame", slot), "same key", compute_to_draw_barrier)
+            assert ring.submit(slot, cmd, "a test frame") is None  # offscreen: no render-done semaphore
+        ring.wait_all()
+        assert seen == [(0, False), (1, False), (0, True), (1, True), (0, True), (1, True)]
+        assert ring.recordings == 2 and ring.count == 6 and ring.acquired == []
+    finally:
+        ring.close()

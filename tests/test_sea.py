@@ -290,8 +290,8 @@ def test_the_noise_planes_are_the_volume_at_the_sea(ctx):
     s = Scene.open(ctx, c)
     try:
         s.render(c)
-        got = s.renderer.slots[0].slice.readback().astype(np.float64)
-        heights = s.renderer.slots[0].heights.readback().astype(np.float64)
+        got = s.renderer.slices.slices[0].readback().astype(np.float64)
+        heights = s.renderer.slices.heights[0].readback().astype(np.float64)
         tex = sea_texels(s.volume).astype(np.float64)  # [z, y, x, 4]
     finally:
         s.close()

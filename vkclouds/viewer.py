@@ -21,9 +21,10 @@ from vkclouds.config import Layer, tuning_limits, tuning_limits_of
 from vkclouds.errors import VkcloudsError
 from vkclouds.extras import need
 from vkclouds.gpu import CommandBuffer, Context
-from vkclouds.gpu.commands import PipelineStatistics, RecordedCommands
+from vkclouds.gpu.commands import PipelineStatistics
+from vkclouds.gpu.frames import FrameRing
 from vkclouds.gpu.selection import RENDER
-from vkclouds.gpu.swapchain import Semaphore, Swapchain, create_surface
+from vkclouds.gpu.swapchain import Swapchain, create_surface
 from vkclouds.gpu.targets import OffscreenTarget
 from vkclouds.renderer.clouds import CloudRenderer, record_frame
 from vkclouds.scene.camera import Camera
@@ -234,16 +235,12 @@ class Viewer:
                     objects=self.cfg.objects,
                     layers=len(self.cfg.clouds.layers),
                 )
-                cmds = RecordedCommands(ctx, "the window's frame commands")
-                acquired = [Semaphore(ctx) for _ in range(2)]  # per frame slot
-                # per swapchain image, made as images first come: present waits on a semaphore no
-                # other frame can signal while the swapchain holds that image (the spec's rule
-                # behind VUID-vkQueueSubmit-pSignalSemaphores-00067; a rebuild waits for the
-                # device, so they outlive it)
-                rendered: dict[int, Semaphore] = {}
+                # two frames in flight: per slot a command buffer and an acquire semaphore, per
+                # swapchain image the render-done semaphore present waits on (gpu/frames.py)
+                ring = FrameRing(ctx, 2, "the window's frame commands", present=True)
                 stats = [PipelineStatistics(ctx) if "pipelineStatisticsQuery" in ctx.features else None for _ in range(2)]
                 log.info("window %dx%d, %s, %dx MSAA, present mode %s", sc.width, sc.height, sc.format_name, self.msaa, sc.present_mode_name)
-                result = self._loop(glfw, window, ctx, sc, renderer, cmds, acquired, rendered, stats, record_frame, lambda: Semaphore(ctx))
+                result = self._loop(glfw, window, ctx, sc, renderer, ring, stats, record_frame)
                 ctx.check_validation()
                 if self.screenshot_path:
                     self.save_screenshot(ctx, sc, renderer, self.screenshot_path)
@@ -252,9 +249,8 @@ class Viewer:
         finally:
             glfw.destroy_window(window)
 
-    def _loop(self, glfw, window, ctx, sc, renderer, cmds, acquired, rendered, stats, record_frame, new_semaphore) -> dict:
+    def _loop(self, glfw, window, ctx, sc, renderer, ring, stats, record_frame) -> dict:
         n = 0
-        by_slot = [None, None]  # the command buffer each slot submitted last
         last = time.perf_counter()
         title_at = last
         period = 1.0 / self.fps_cap if self.fps_cap > 0 else 0.0
@@ -270,20 +266,17 @@ class Viewer:
             self.fly(window, dt)
             if not self.paused:
                 self.time += dt
-            slot = n % 2
             t_wait = time.perf_counter()
-            previous = by_slot[slot]
-            if previous is not None and previous.submitted:
-                previous.wait_done("a window frame")
-                if stats[slot] is not None:
-                    self.primitives = stats[slot].results()["clipping_invocations"]
+            slot, waited = ring.next_slot()
+            if waited and stats[slot] is not None:
+                self.primitives = stats[slot].results()["clipping_invocations"]
             if self.want_wire is not None or self.want_reload or self.want_screenshot:
                 self._handle_requests(ctx, sc, renderer)
             if self.resized or (fbw, fbh) != (sc.width, sc.height):
                 sc.rebuild(fbw, fbh)
                 self.resized = False
             t_acq = time.perf_counter()
-            if not sc.acquire(acquired[slot]):
+            if not sc.acquire(ring.acquired[slot]):
                 sc.rebuild(fbw, fbh)
                 continue
             t_rec = time.perf_counter()
@@ -292,12 +285,8 @@ class Viewer:
             # one command buffer per slot and swapchain image, recorded again only when what it
             # draws changes (pipelines, settings, a resize): a frame is the uniforms and a submit
             key = (renderer.record_key(frame), sc.builds, id(stats[slot]))
-            cmd = cmds.get((slot, sc.index), key, lambda c, f=frame, st=stats[slot]: record_frame(c, sc, renderer, f, stats=st))
-            if sc.index not in rendered:
-                rendered[sc.index] = new_semaphore()
-            done = rendered[sc.index]
-            cmd.submit("a window frame", wait=acquired[slot], signal=done)
-            by_slot[slot] = cmd
+            cmd = ring.record((slot, sc.index), key, lambda c, f=frame, st=stats[slot]: record_frame(c, sc, renderer, f, stats=st))
+            done = ring.submit(slot, cmd, "a window frame", image=sc.index)
             t_pre = time.perf_counter()
             if not sc.present(done):
                 sc.rebuild(*glfw.get_framebuffer_size(window))
@@ -327,7 +316,7 @@ class Viewer:
                 title_at = now
             if self.max_frames and n >= self.max_frames:
                 break
-        cmds.wait_all()
+        ring.wait_all()
         times = list(self.frame_times)[2:] or list(self.frame_times)
         med = statistics.median(times) if times else float("nan")
         return {

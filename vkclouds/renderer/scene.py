@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from vkclouds.gpu import CommandBuffer
-from vkclouds.gpu.commands import RecordedCommands
+from vkclouds.gpu.frames import FrameRing
 from vkclouds.gpu.targets import OffscreenTarget
 from vkclouds.renderer.clouds import CloudRenderer, record_frame
 from vkclouds.scene.camera import Camera
@@ -31,7 +31,7 @@ class Scene:
     target: object = None
     renderer: object = None
     cmd: object = None  # for one-off work (benchmarks' empty pass)
-    frames: object = None  # RecordedCommands of the frames
+    frames: object = None  # the FrameRing of the frames (one slot: each is waited for)
     last_frame: object = None
     aov_target: object = None  # the AOV passes' float target and renderers, made on first use
     aov_renderers: dict | None = None
@@ -57,7 +57,7 @@ class Scene:
                 draw_path=draw_path,
             )
             s.cmd = CommandBuffer(ctx)
-            s.frames = RecordedCommands(ctx, "the scene's frame commands")
+            s.frames = FrameRing(ctx, 1, "the scene's frame commands")
         except BaseException:
             s.close()
             raise
@@ -100,8 +100,8 @@ class Scene:
         # one buffer for the sea, one for the flat baseline and one for each level count, so a
         # benchmark that interleaves them (vkclouds/bench.py) records each once
         place = (frame.flat, frame.level_count, stats is not None, queries is not None)
-        cmd = self.frames.get(place, (self.renderer.record_key(frame), id(stats), id(queries)), record)
-        cmd.submit("a cloud frame")
+        cmd = self.frames.record(place, (self.renderer.record_key(frame), id(stats), id(queries)), record)
+        self.frames.submit(0, cmd, "a cloud frame")
         self.last_cpu_s = time.perf_counter() - t0
         cmd.wait_done("a cloud frame")
 
@@ -116,7 +116,7 @@ class Scene:
             r = self.cfg.render
             self.aov_renderers = {}
             self.aov_target = OffscreenTarget(self.ctx, r.width, r.height, samples=1, color_format="VK_FORMAT_R32G32B32A32_SFLOAT")
-            self.aov_frames = RecordedCommands(self.ctx, "the scene's AOV commands")
+            self.aov_frames = FrameRing(self.ctx, 1, "the scene's AOV commands")
         out = {}
         for name in names:
             mode = AOVS[name]
@@ -133,8 +133,8 @@ class Scene:
                 )
             renderer = self.aov_renderers[mode]
             frame = renderer.prepare(cfg, Camera.from_config(cfg.camera), self.aov_target.width, self.aov_target.height)
-            cmd = self.aov_frames.get(mode, renderer.record_key(frame), lambda c, r=renderer, f=frame: record_frame(c, self.aov_target, r, f))
-            cmd.submit("an AOV pass")
+            cmd = self.aov_frames.record(mode, renderer.record_key(frame), lambda c, r=renderer, f=frame: record_frame(c, self.aov_target, r, f))
+            self.aov_frames.submit(0, cmd, "an AOV pass")
             cmd.wait_done("an AOV pass")
             px = self.aov_target.color.readback()
             if name == "depth":

@@ -1,0 +1,238 @@
+"""The passes of a frame, each the owner of its resources and the recorder of its commands
+(renderer/clouds.py: record_frame lists them in order):
+
+- compute, before the render pass: ``CullPass`` (glsl/cull.comp: what is drawn, as indirect
+  draws and index lists) and ``SlicePass`` (glsl/sea_slice.comp: the frame's planes of the noise);
+- in the render pass: ``ObjectsPass`` (first, so the depth test spares the sea's dear fragments
+  behind them), ``SeaPass`` (the tessellated 1 m patches, the far patches or the flat baseline,
+  the rings), ``SkyPass`` (where nothing is) and ``BackgroundPass`` (blended over the sky).
+
+Per-frame-in-flight resources live with the pass that writes them, one entry a slot; the draw
+passes read the frame's descriptor set and pipelines from the ``Frame`` (renderer/clouds.py).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from vkclouds.gpu import ComputePipeline, GpuObject
+from vkclouds.gpu.commands import INDIRECT_STRIDE, bind_index_buffer, bind_vertex_buffer, draw, draw_indexed_indirect, draw_indexed_indirect_count
+from vkclouds.gpu.memory import compute_image, culled_buffer, index_buffer, storage_input, vertex_buffer
+from vkclouds.gpu.pipelines import reflected_bindings
+from vkclouds.gpu.shaders import load_spirv
+from vkclouds.scene.contracts import COUNTS, CULL_GROUP, CULL_PUSH, FLAT, KEEP_ALL, SEA_SLICES, SLICE_GROUP
+from vkclouds.scene.layouts import MAX_LEVELS
+from vkclouds.scene.objects import object_vertices
+from vkclouds.scene.plane import block_table, patch_table
+
+CULL_SHADER = "cull.comp"
+SLICE_SHADER = "sea_slice.comp"  # the layers' and the coverage's planes of the noise, every frame
+COUNTS_BYTES = 4 * COUNTS.value  # the Draws buffer's counts, before its commands
+# llvmpipe (Mesa 22.3) silently drops tessellated output past 65,536 vertices in one draw
+# (16-bit element indices after the tessellator): split the tessellated patches into draws whose
+# vertex bound stays under that.
+TESS_VERTICES_PER_DRAW = 60000
+
+
+class CullPass(GpuObject):
+    """The culling pass: its static tables (the 1 m level's patches, the rings' blocks), its
+    draw-slot regions and, per slot, the Draws buffer and index lists it writes."""
+
+    def __init__(self, ctx, mesh, ring, ubos, sea_image, sampler, max_level: float, draw_path: str):
+        super().__init__(ctx, "the culling pass")
+        self.mesh, self.draw_path = mesh, draw_path
+        try:
+            self.patch_buf = self.keep(storage_input(ctx, patch_table(mesh), "the culling pass's patches"))
+            blocks, self.block_max = block_table(ring)
+            self.block_buf = self.keep(storage_input(ctx, blocks, "the culling pass's ring blocks"))
+            top = 2 * math.ceil((max_level - 1) / 2) + 1  # the largest patch: fractional-odd level, + 2 points a side
+            largest = (top + 2) ** 2
+            self.budget = TESS_VERTICES_PER_DRAW - largest
+            self.near_max = math.ceil(mesh.patches * largest / self.budget) + 1
+            self.ring_max = (MAX_LEVELS - 1) * self.block_max
+            self.command_slots = self.near_max + 1 + 2 * self.ring_max
+            code = load_spirv(CULL_SHADER)
+            self.pipeline = self.keep(
+                ComputePipeline(
+                    ctx,
+                    code,
+                    reflected_bindings({CULL_SHADER: code}),
+                    push_size=CULL_PUSH.dtype.itemsize,
+                    max_sets=len(ubos),
+                    spec={CULL_GROUP.id: 32 if ctx.is_cpu else 256},
+                    label="the culling pass",
+                )
+            )
+            self.draws, self.indices, self.sets = [], [], []
+            for i, ubo in enumerate(ubos):
+                draws = self.keep(culled_buffer(ctx, COUNTS_BYTES + INDIRECT_STRIDE * self.command_slots, "indirect", f"the indirect draws ({i})"))
+                # the tessellated patches' control points, then the far patches' triangles
+                # (and the culling pass's per-patch scratch: 8 uints a patch in all)
+                indices = self.keep(culled_buffer(ctx, 4 * 8 * mesh.patches, "index", f"the culled index lists ({i})"))
+                s = self.pipeline.layout.allocate_set()
+                s.write_buffer(0, ubo)
+                s.write_image(1, sea_image, sampler)  # (frame.glsl declares it: the layout is reflected)
+                s.write_buffer(2, self.patch_buf)
+                s.write_buffer(3, self.block_buf)
+                s.write_buffer(4, draws)
+                s.write_buffer(5, indices)
+                self.draws.append(draws)
+                self.indices.append(indices)
+                self.sets.append(s)
+        except BaseException:
+            self.close()
+            raise
+
+    def record(self, cmd, frame) -> None:
+        flags = (FLAT.value if frame.flat else 0) | (KEEP_ALL.value if frame.keep_all else 0)
+        push = np.array((self.mesh.patches, flags, self.near_max, self.ring_max, self.budget, self.block_max), CULL_PUSH.dtype).tobytes()
+        self.pipeline.dispatch(cmd, (1, 1, 1), self.sets[frame.slot], push=push)
+
+    def indirect(self, cmd, slot: int, region: int, count_index: int, slots: int) -> None:
+        """The draws of one command region: as many as the pass counted, or every slot."""
+        if slots <= 0:
+            return
+        buf = self.draws[slot]
+        offset = COUNTS_BYTES + INDIRECT_STRIDE * region
+        limit = int(self.ctx.limits.maxDrawIndirectCount)  # 1 without multiDrawIndirect, >= 65,535 with it
+        if self.draw_path == "count":
+            # (a region holds at most one run of blocks in two, far below the limit of any device)
+            draw_indexed_indirect_count(cmd, buf, offset, buf, 4 * count_index, min(slots, limit))
+        elif self.draw_path == "multi":
+            for first in range(0, slots, limit):
+                draw_indexed_indirect(cmd, buf, offset + INDIRECT_STRIDE * first, min(limit, slots - first))
+        else:
+            for i in range(slots):
+                draw_indexed_indirect(cmd, buf, offset + INDIRECT_STRIDE * i, 1)
+
+    def read(self, slot: int, lists: bool = True) -> tuple:
+        """(counts, commands, index lists or None) the pass wrote into ``slot`` (once the GPU is done)."""
+        raw = self.draws[slot].read(np.uint32)
+        counts, cmds = raw[: COUNTS.value], raw[COUNTS.value :].reshape(-1, 5)
+        return counts, cmds, self.indices[slot].readback(np.uint32) if lists else None
+
+
+class SlicePass(GpuObject):
+    """The noise-plane pass: per slot, the frame's planes of every layer and of the coverage field
+    (RGBA16F: the noise and its differences; R16F: the heights alone), which the draws sample."""
+
+    def __init__(self, ctx, ubos, sea_image, sampler):
+        super().__init__(ctx, "the noise-plane pass")
+        self.extent = sea_image.extent
+        try:
+            code = load_spirv(SLICE_SHADER)
+            self.pipeline = self.keep(
+                ComputePipeline(ctx, code, reflected_bindings({SLICE_SHADER: code}), max_sets=len(ubos), label="the noise-plane pass")
+            )
+            self.slices, self.heights, self.sets = [], [], []
+            w, _, d = self.extent
+            for i, ubo in enumerate(ubos):
+                planes = self.keep(
+                    compute_image(ctx, w, d, "VK_FORMAT_R16G16B16A16_SFLOAT", f"the sea's noise planes ({i})", layers=SEA_SLICES.value)
+                )
+                heights = self.keep(compute_image(ctx, w, d, "VK_FORMAT_R16_SFLOAT", f"the sea's height planes ({i})", layers=SEA_SLICES.value))
+                s = self.pipeline.layout.allocate_set()
+                s.write_buffer(0, ubo)
+                s.write_image(1, sea_image, sampler)
+                s.write_image(2, planes)
+                s.write_image(3, heights)
+                self.slices.append(planes)
+                self.heights.append(heights)
+                self.sets.append(s)
+        except BaseException:
+            self.close()
+            raise
+
+    def record(self, cmd, frame) -> None:
+        w, _, d = self.extent  # every draw of the sea (the flat baseline too) samples the planes
+        self.pipeline.dispatch(cmd, (-(-w // SLICE_GROUP.value), -(-d // SLICE_GROUP.value), SEA_SLICES.value), self.sets[frame.slot])
+
+
+class ObjectsPass(GpuObject):
+    """The world objects: one vertex buffer of every object's triangles."""
+
+    def __init__(self, ctx, objects):
+        super().__init__(ctx, "the world objects")
+        self.objects = tuple(objects)
+        verts = object_vertices(self.objects)
+        self.count = len(verts)
+        self.vbuf = self.keep(vertex_buffer(ctx, verts, "the world objects")) if len(verts) else None
+        # each object's centre across and the radius of a circle around it (for the choice of
+        # the object pipeline with or without the estimate beyond the drawn sea)
+        self.reach = np.array(
+            [[o.position[0], o.position[2], 0.5 * math.hypot(o.size[0], o.size[2] if o.kind == "box" else o.size[0])] for o in self.objects],
+            np.float64,
+        ).reshape(-1, 3)
+
+    def beyond(self, camera, clouds) -> bool:
+        """Whether some object reaches past the rim fade's start (the fog's estimate is needed)."""
+        r = self.reach
+        return bool(len(r)) and bool(
+            np.any(np.hypot(r[:, 0] - camera.position[0], r[:, 1] - camera.position[2]) + r[:, 2] >= clouds.fade_start * clouds.far_radius)
+        )
+
+    def record(self, cmd, frame) -> None:
+        if self.vbuf is None:
+            return
+        world = frame.pipelines.world
+        (world.objects if frame.objects_beyond else world.objects_near).bind(cmd, frame.set)
+        bind_vertex_buffer(cmd, self.vbuf)
+        draw(cmd, self.count)
+
+
+class SeaPass(GpuObject):
+    """The sea: the tessellated 1 m patches, the far patches (or the flat baseline), the rings, all
+    drawn from the culling pass's indirect commands."""
+
+    def __init__(self, ctx, mesh, ring, cull: CullPass):
+        super().__init__(ctx, "the sea")
+        self.cull = cull
+        try:
+            self.vbuf = self.keep(vertex_buffer(ctx, mesh.patch_min, "the cloud-plane patches"))
+            self.corner_vbuf = self.keep(vertex_buffer(ctx, mesh.lattice, "the cloud-plane corner lattice"))
+            self.ring_vbuf = self.keep(vertex_buffer(ctx, ring.lattice, "the ring lattice"))
+            self.ring_ibuf = self.keep(index_buffer(ctx, len(ring.indices), "the ring cells"))
+            self.ring_ibuf.write(ring.indices)
+        except BaseException:
+            self.close()
+            raise
+
+    def record(self, cmd, frame) -> None:
+        c, sea, dset = self.cull, frame.pipelines.sea, frame.set
+        indices = c.indices[frame.slot]
+        if not frame.flat:
+            sea.tessellated.bind(cmd, dset)
+            bind_vertex_buffer(cmd, self.vbuf)
+            bind_index_buffer(cmd, indices)
+            c.indirect(cmd, frame.slot, 0, 0, c.near_max)
+        (frame.pipelines.flat if frame.flat else sea.far).bind(cmd, dset)
+        bind_vertex_buffer(cmd, self.corner_vbuf)
+        bind_index_buffer(cmd, indices)
+        c.indirect(cmd, frame.slot, c.near_max, 1, 1)
+        levels = 1 if frame.flat else frame.level_count
+        if levels > 1:  # (every ring in the culling pass's first ring region: glsl/cull.comp)
+            bind_vertex_buffer(cmd, self.ring_vbuf)
+            bind_index_buffer(cmd, self.ring_ibuf)
+            sea.ring.bind(cmd, dset)
+            c.indirect(cmd, frame.slot, c.near_max + 1, 2, (levels - 1) * c.block_max)
+
+
+class SkyPass:
+    """The sky, where nothing was drawn (one full-screen triangle at the far plane)."""
+
+    def record(self, cmd, frame) -> None:
+        frame.pipelines.world.sky.bind(cmd, frame.set)
+        draw(cmd, 3)
+
+
+class BackgroundPass:
+    """The background clouds: after the sky, blended over it, depth-tested against the world,
+    never in front of it (two triangles a billboard)."""
+
+    def record(self, cmd, frame) -> None:
+        count = frame.background_count if frame.background else 0
+        if count:
+            frame.pipelines.world.background.bind(cmd, frame.set)
+            draw(cmd, 6 * count)

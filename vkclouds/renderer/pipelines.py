@@ -1,0 +1,210 @@
+"""The renderer's graphics pipelines as named sets with a keyed cache, instead of tuples.
+
+A frame draws with two sets: the sea's (``SeaPipelines``: the tessellated 1 m patches, the far
+patches, the rings), which depend on the layer count, the fill mode and the faces culled
+(renderer/clouds.py: sea_faces), and the world's (``WorldPipelines``: the sky, the world objects
+with and without the fog's estimate beyond the sea, the background clouds), which depend on the
+layer count and the fill mode. ``PipelineCache`` builds each on first use and keeps it, so the
+viewer's layer and wireframe keys switch without a wait, and a shader reload replaces them all.
+A set is compared by identity: a recorded command buffer whose key holds the sets it drew with is
+stale once the cache hands out new ones (renderer/clouds.py: RecordKey).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+
+from vkclouds.gpu import GpuObject, GraphicsPipeline, GraphicsState
+from vkclouds.gpu.shaders import load_spirv
+from vkclouds.scene.contracts import AOV, FOG_BEYOND, LAYER_COUNT, PARALLAX
+
+CLOUD_STAGES = {"vert": "clouds.vert", "tesc": "clouds.tesc", "tese": "clouds.tese", "frag": "clouds.frag"}
+FLAT_STAGES = {"vert": "clouds_flat.vert", "frag": "clouds.frag"}
+FAR_STAGES = {"vert": "clouds_far.vert", "frag": "clouds.frag"}
+RING_STAGES = {"vert": "clouds_ring.vert", "frag": "clouds.frag"}
+SKY_STAGES = {"vert": "sky.vert", "frag": "sky.frag"}
+OBJECT_STAGES = {"vert": "objects.vert", "frag": "objects.frag"}
+BACKGROUND_STAGES = {"vert": "background.vert", "frag": "background.frag"}
+ALL_STAGES = (CLOUD_STAGES, FLAT_STAGES, FAR_STAGES, RING_STAGES, SKY_STAGES, OBJECT_STAGES, BACKGROUND_STAGES)
+
+OBJECT_INPUT = dict(
+    vertex_bindings=((0, 36),),
+    vertex_attributes=((0, 0, "VK_FORMAT_R32G32B32_SFLOAT", 0), (1, 0, "VK_FORMAT_R32G32B32_SFLOAT", 12), (2, 0, "VK_FORMAT_R32G32B32_SFLOAT", 24)),
+)
+CORNER_INPUT = dict(vertex_bindings=((0, 8),), vertex_attributes=((0, 0, "VK_FORMAT_R32G32_SFLOAT", 0),))
+
+
+def load_stage_code() -> dict[str, bytes]:
+    """The SPIR-V of every graphics stage the renderer uses, read once: pipelines built later
+    (another layer count, a culling side) use the same code as those built with it, whatever
+    spirv/ holds by then (a reload reads it again)."""
+    return {name: load_spirv(name) for stages in ALL_STAGES for name in stages.values()}
+
+
+def code_of(stages: dict[str, str], code: dict[str, bytes]) -> dict[str, bytes]:
+    return {stage: code[name] for stage, name in stages.items()}
+
+
+@dataclass(frozen=True)
+class SeaKey:
+    layers: int
+    wireframe: bool
+    faces: str | None  # a VkCullModeFlagBits name, None: no culling
+
+
+@dataclass(frozen=True)
+class WorldKey:
+    layers: int
+    wireframe: bool
+
+
+@dataclass(eq=False)
+class SeaPipelines:
+    tessellated: GraphicsPipeline
+    far: GraphicsPipeline
+    ring: GraphicsPipeline
+
+
+@dataclass(eq=False)
+class WorldPipelines:
+    sky: GraphicsPipeline
+    objects: GraphicsPipeline  # with the fog's estimate beyond the drawn sea
+    objects_near: GraphicsPipeline  # without it (every object within the rim fade's start)
+    background: GraphicsPipeline
+
+
+def _members(pset) -> list:
+    return [getattr(pset, f.name) for f in fields(pset)]
+
+
+class PipelineCache(GpuObject):
+    """Every graphics pipeline of one renderer (render pass, sample count, layout, AOV), by key."""
+
+    def __init__(self, ctx, render_pass, samples: int, layout, aov: int = 0):
+        super().__init__(ctx, "the renderer's pipelines")
+        self.render_pass, self.samples, self.layout, self.aov = render_pass, samples, layout, int(aov)
+        self.code = load_stage_code()
+        self._sets: dict = {}
+        self._flat = None
+
+    # ------------------------------------------------------------------ lookups
+    def sea(self, key: SeaKey) -> SeaPipelines:
+        if key not in self._sets:
+            self._sets[key] = self._adopt(self._build_sea(key, self.code))
+        return self._sets[key]
+
+    def world(self, key: WorldKey) -> WorldPipelines:
+        if key not in self._sets:
+            self._sets[key] = self._adopt(self._build_world(key, self.code))
+        return self._sets[key]
+
+    def flat(self) -> GraphicsPipeline:
+        """The untessellated baseline (benchmarks), made on first use."""
+        if self._flat is None:
+            self._flat = self.keep(self._build_flat(self.code))
+        return self._flat
+
+    def reload(self) -> None:
+        """Every set built so far, built again from spirv/ (after tools/compile_shaders.py); on
+        any error the old ones stay and the error propagates. The caller makes sure the GPU is idle."""
+        code = load_stage_code()
+        built: dict = {}
+        flat = None
+        try:
+            for key in self._sets:
+                built[key] = self._build_sea(key, code) if isinstance(key, SeaKey) else self._build_world(key, code)
+            if self._flat is not None:
+                flat = self._build_flat(code)
+        except BaseException:
+            for pset in built.values():
+                for p in _members(pset):
+                    p.close()
+            if flat is not None:
+                flat.close()
+            raise
+        self.drop()
+        self.code = code
+        self._sets = {key: self._adopt(pset) for key, pset in built.items()}
+        self._flat = self.keep(flat) if flat is not None else None
+
+    def drop(self, keep=None) -> None:
+        """Close every set (but the keys ``keep`` names; the caller makes sure the GPU is idle)."""
+        for key in [k for k in self._sets if keep is None or not keep(k)]:
+            for p in _members(self._sets.pop(key)):
+                p.close()
+        if keep is None and self._flat is not None:
+            self._flat.close()
+            self._flat = None
+
+    # ------------------------------------------------------------------ building
+    def _adopt(self, pset):
+        for p in _members(pset):
+            self.keep(p)
+        return pset
+
+    def _spec(self, layers: int) -> dict:
+        return {LAYER_COUNT.id: int(layers), AOV.id: self.aov}
+
+    def _mode(self, wireframe: bool) -> str:
+        return "VK_POLYGON_MODE_LINE" if wireframe and "fillModeNonSolid" in self.ctx.features else "VK_POLYGON_MODE_FILL"
+
+    def _build(self, builders: list) -> list:
+        made = []
+        try:
+            for build in builders:
+                made.append(build())
+        except BaseException:
+            for p in made:
+                p.close()
+            raise
+        return made
+
+    def _build_sea(self, key: SeaKey, code) -> SeaPipelines:
+        ctx, rp, lay = self.ctx, self.render_pass, self.layout
+        spec = self._spec(key.layers)
+        state = {"samples": self.samples, "polygon_mode": self._mode(key.wireframe), "cull_mode": key.faces or "VK_CULL_MODE_NONE", **CORNER_INPUT}
+        tess, far, ring = (code_of(st, code) for st in (CLOUD_STAGES, FAR_STAGES, RING_STAGES))
+        return SeaPipelines(
+            *self._build(
+                [
+                    lambda: GraphicsPipeline(
+                        ctx, tess, rp, GraphicsState(patch_control_points=1, **state), layout=lay, spec=spec, label="the cloud-plane pipeline"
+                    ),
+                    lambda: GraphicsPipeline(
+                        ctx, far, rp, GraphicsState(**state), layout=lay, spec={**spec, PARALLAX.id: True}, label="the far cloud-plane pipeline"
+                    ),
+                    lambda: GraphicsPipeline(
+                        ctx, ring, rp, GraphicsState(**state), layout=lay, spec={**spec, PARALLAX.id: True}, label="the ring pipeline"
+                    ),
+                ]
+            )
+        )
+
+    def _build_world(self, key: WorldKey, code) -> WorldPipelines:
+        ctx, rp, lay, n = self.ctx, self.render_pass, self.layout, self.samples
+        spec = self._spec(key.layers)
+        sky, obj, bg = (code_of(st, code) for st in (SKY_STAGES, OBJECT_STAGES, BACKGROUND_STAGES))
+        objects = GraphicsState(samples=n, polygon_mode=self._mode(key.wireframe), cull_mode="VK_CULL_MODE_NONE", **OBJECT_INPUT)
+        behind = {"depth_write": False, "depth_compare": "VK_COMPARE_OP_LESS_OR_EQUAL"}
+        return WorldPipelines(
+            *self._build(
+                [
+                    lambda: GraphicsPipeline(ctx, sky, rp, GraphicsState(samples=n, **behind), layout=lay, spec=spec, label="the sky pipeline"),
+                    lambda: GraphicsPipeline(ctx, obj, rp, objects, layout=lay, spec=spec, label="the world-object pipeline"),
+                    lambda: GraphicsPipeline(
+                        ctx, obj, rp, objects, layout=lay, spec={**spec, FOG_BEYOND.id: False}, label="the near world-object pipeline"
+                    ),
+                    lambda: GraphicsPipeline(
+                        ctx, bg, rp, GraphicsState(samples=n, blend=True, **behind), layout=lay, spec=spec, label="the background-cloud pipeline"
+                    ),
+                ]
+            )
+        )
+
+    def _build_flat(self, code) -> GraphicsPipeline:
+        state = GraphicsState(samples=self.samples, **CORNER_INPUT)
+        return GraphicsPipeline(self.ctx, code_of(FLAT_STAGES, code), self.render_pass, state, layout=self.layout, label="the flat-plane pipeline")
+
+    def _before_close(self) -> None:
+        self._sets = {}
+        self._flat = None
