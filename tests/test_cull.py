@@ -9,13 +9,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from conftest import run_cli
+from oracles import edge_levels, fogged_test, ring_draws, ring_variant, tess_vertex_bound, visible_patches
 
 from vkclouds.config import Config, apply_overrides
 from vkclouds.renderer.clouds import TESS_VERTICES_PER_DRAW
 from vkclouds.renderer.scene import Scene
 from vkclouds.scene.contracts import FAR_MARGIN
-from vkclouds.scene.layouts import displacement_bound, fogged_test
-from vkclouds.scene.plane import edge_levels, ring_variant, tess_vertex_bound
+from vkclouds.scene.layouts import displacement_bound
 
 W, H = 480, 270
 SIZE = [f"render.width={W}", f"render.height={H}", "render.msaa=1"]
@@ -57,14 +57,14 @@ def reference(scene, c):
     planes = u["frustum"].astype(np.float64)
     bound = displacement_bound(c.clouds, r.spread)
     fade_end = c.clouds.fade_end * c.clouds.far_radius
-    visible = r.mesh.visible_patches(planes, frame.origin, c.clouds.height, bound, eye=eye, fade_end=fade_end)
+    visible = visible_patches(r.mesh, planes, frame.origin, c.clouds.height, bound, eye=eye, fade_end=fade_end)
     levels = edge_levels(r.mesh.patch_min[visible], frame.origin, c.clouds.height, eye, float(u["focal_px"]), c.clouds.edge_px)
     far = levels.max(axis=1) < FAR_MARGIN.value
     rings = u["rings"][: frame.level_count]
     todo = [
         (lv, ring_variant(rings[lv, :2], rings[lv - 1, :2], float(rings[lv, 2])), rings[lv, :2], float(rings[lv, 2])) for lv in range(1, len(rings))
     ]
-    draws = r.ring.draws(todo, planes, c.clouds.height, bound, eye, fade_end, fogged_test(c, eye))
+    draws = ring_draws(r.ring, todo, planes, c.clouds.height, bound, eye, fade_end, fogged_test(c, eye))
     return visible, levels, far, draws
 
 
@@ -109,8 +109,14 @@ def test_culling_pass_keeps_what_the_reference_keeps(scene, name):
             (lv, ring_variant(rings[lv, :2], rings[lv - 1, :2], float(rings[lv, 2])), rings[lv, :2], float(rings[lv, 2]))
             for lv in range(1, len(rings))
         ]
-        unfogged = r.ring.draws(
-            todo, planes, c.clouds.height, displacement_bound(c.clouds, r.spread), frame.camera.position, c.clouds.fade_end * c.clouds.far_radius
+        unfogged = ring_draws(
+            r.ring,
+            todo,
+            planes,
+            c.clouds.height,
+            displacement_bound(c.clouds, r.spread),
+            frame.camera.position,
+            c.clouds.fade_end * c.clouds.far_radius,
         )
         assert len(cells(unfogged)) > 1.5 * len(have)
 

@@ -6,12 +6,13 @@ import math
 
 import numpy as np
 import pytest
+from oracles import edge_levels, tess_vertex_bound
 
 from vkclouds.config import Config, apply_overrides
 from vkclouds.errors import ConfigError
 from vkclouds.scene.camera import Camera, boxes_visible, frustum_planes
 from vkclouds.scene.layouts import FRAME_DTYPE, FRAME_OFFSETS, displacement_bound
-from vkclouds.scene.plane import build_plane, edge_levels, snap_origin, tess_vertex_bound
+from vkclouds.scene.plane import build_plane, snap_origin
 
 
 def test_projection_follows_vulkan_conventions():

@@ -8,11 +8,12 @@ import dataclasses
 
 import numpy as np
 import pytest
+from oracles import ring_variant
 
 from vkclouds.config import Config, WorldObject, apply_overrides
 from vkclouds.renderer.scene import Scene
 from vkclouds.scene.camera import Camera
-from vkclouds.scene.plane import build_ring, level_count, level_origins, morph_band, plane_half, ring_variant
+from vkclouds.scene.plane import build_ring, level_count, level_origins, morph_band, plane_half
 
 W, H = 640, 360
 SIZE = [f"render.width={W}", f"render.height={H}", "render.msaa=1"]

@@ -7,13 +7,13 @@ from dataclasses import replace
 import numpy as np
 import pytest
 from conftest import assert_one_line_error, run_cli
+from oracles import cloud_surface
 
 from vkclouds.colour import srgb_to_linear
 from vkclouds.config import Config, WorldObject, apply_overrides
 from vkclouds.presets import BUILTIN, load_preset
 from vkclouds.renderer.scene import Scene
 from vkclouds.scene.camera import Camera
-from vkclouds.scene.fog import cloud_surface
 from vkclouds.worley.params import to_float
 
 W, H = 320, 180

@@ -196,25 +196,6 @@ def fog_cull_slope(cfg, eye) -> float:
     return rise / (0.85 * bg.distance) if rise < 0 else rise / math.hypot(1.15 * bg.distance, 0.65 * bg.size)
 
 
-def fogged_test(cfg, eye):
-    """``fogged(across, farthest, bottom, top)``: True for a piece of sea from ``across`` to
-    ``farthest`` m from ``eye`` across, between heights ``bottom`` and ``top``, that is at
-    least FOG_CULL fogged everywhere (the thinnest haze on the way is that towards the top), so
-    that the fog-coloured sky below the horizon can show instead. Only from above the sea (from
-    below, its far underside lies above the horizon, where the sky is not the fog colour), and
-    only below the background clouds (fog_cull_slope)."""
-    fog, h = cfg.fog, cfg.clouds.height
-    limit, slope = fog_cull_distance(fog), fog_cull_slope(cfg, eye)
-
-    def fogged(across, farthest, bottom, top):
-        across, farthest = np.asarray(across), np.asarray(farthest)
-        dy = max(bottom - eye[1], eye[1] - top, 0.0)
-        thick = np.hypot(across, dy) * haze(fog, h, eye[1], top) >= limit
-        return thick & (eye[1] >= top) & ((top - eye[1]) / np.maximum(farthest, 1e-9) < slope)
-
-    return fogged
-
-
 def feature_size(cfg, layer) -> float:
     """Metres between the layer's Worley features across the plane (its finest axis): what the
     band limit compares with a pixel's footprint and a level's cell size."""

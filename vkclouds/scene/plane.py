@@ -21,7 +21,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vkclouds.scene.camera import boxes_visible
 from vkclouds.scene.contracts import BLOCK, PATCH
 
 RING_BLOCK = 8  # cells a side of the blocks a ring is culled in
@@ -75,41 +74,6 @@ class RingMesh:
     block_lo: list  # per variant: (blocks, 2) min cell corner
     block_hi: list  # per variant: (blocks, 2) max cell corner
 
-    def draws(self, rings, planes: np.ndarray, height: float, bound: float, eye, fade_end: float, fogged=None) -> list[tuple[int, int, int]]:
-        """(first index, index count, level) runs of the rings' blocks whose box, grown by the
-        displacement bound and the morph's slide, meets the frustum within the fade radius and
-        is not wholly in solid fog (``fogged(across, farthest across, bottom, top)``, where the sky below the
-        horizon is the same fog colour). ``rings``: (level, variant, origin, cell) of each ring;
-        all of them are tested at once (numpy per call, not per ring)."""
-        if not rings:
-            return []
-        level = np.concatenate([np.full(len(self.block_lo[v]), lv) for lv, v, _, _ in rings])
-        cell = np.concatenate([np.full(len(self.block_lo[v]), c, np.float64) for _, v, _, c in rings])[:, None]
-        origin = np.concatenate([np.broadcast_to(np.asarray(o, np.float64), (len(self.block_lo[v]), 2)) for _, v, o, _ in rings])
-        lo = np.concatenate([self.block_lo[v] for _, v, _, _ in rings]) * cell + origin
-        hi = np.concatenate([self.block_hi[v] for _, v, _, _ in rings]) * cell + origin
-        first = np.concatenate([self.block_first[v] for _, v, _, _ in rings])
-        count = np.concatenate([self.block_count[v] for _, v, _, _ in rings])
-        n = len(lo)
-        blo = np.stack([lo[:, 0] - cell[:, 0] - bound, np.full(n, height - bound), lo[:, 1] - cell[:, 0] - bound], 1)
-        bhi = np.stack([hi[:, 0] + bound, np.full(n, height + bound), hi[:, 1] + bound], 1)
-        keep = boxes_visible(planes, blo, bhi)
-        e = np.array([eye[0], eye[2]])
-        nearest = np.clip(e, lo - cell, hi)
-        across = np.hypot(nearest[:, 0] - e[0], nearest[:, 1] - e[1])
-        keep &= across <= fade_end + bound
-        if fogged is not None:
-            farthest = np.maximum(np.abs(e - (lo - cell - bound)), np.abs(hi + bound - e))
-            keep &= ~fogged(across, np.hypot(farthest[:, 0], farthest[:, 1]), height - bound, height + bound)
-        level, first, count = level[keep], first[keep], count[keep]
-        if not len(first):
-            return []
-        # merge blocks that follow each other in the index list (same ring, same variant)
-        starts = np.concatenate([[True], (first[1:] != first[:-1] + count[:-1]) | (level[1:] != level[:-1])])
-        idx = np.nonzero(starts)[0]
-        totals = np.add.reduceat(count, idx)
-        return list(zip(first[idx].tolist(), totals.tolist(), level[idx].tolist(), strict=True))
-
 
 def build_ring(half: int, block: int = RING_BLOCK) -> RingMesh:
     h, side = half, 2 * half + 1
@@ -152,14 +116,6 @@ def build_ring(half: int, block: int = RING_BLOCK) -> RingMesh:
     )
 
 
-def ring_variant(origin, inner_origin, cell: float) -> int:
-    """Which of the four index lists: where the hole (level l - 1's square) sits in the ring."""
-    fx, fz = (inner_origin[0] - origin[0]) / cell, (inner_origin[1] - origin[1]) / cell
-    if fx not in (0.0, 1.0) or fz not in (0.0, 1.0):
-        raise ValueError(f"the level inside the ring at {tuple(origin)} ({cell:g} m cells) is off its grid: {tuple(inner_origin)}")
-    return int(2 * fz + fx)
-
-
 @dataclass
 class PlaneMesh:
     """Patch corners in plane-local metres, 4 vertices a patch, patches ordered by chunk; and the
@@ -179,61 +135,10 @@ class PlaneMesh:
     def patches(self) -> int:
         return len(self.corners) // 4
 
-    def visible_patches(
-        self, planes: np.ndarray, origin: tuple[int, int], height: float, bound: float, eye=None, fade_end: float | None = None
-    ) -> np.ndarray:
-        """Indices of the patches whose box, grown by the displacement bound, meets the frustum
-        and lies within ``fade_end`` metres of the origin (beyond it the plane is pure fog
-        colour, which the sky draws too), nearest to ``eye`` first so that depth testing rejects
-        what lies behind. Chunks are tested first, then the patches of the chunks that pass."""
-        ox, oz = origin
-        # boxes grown by the displacement bound, and by a cell on the low side (the morph's slide)
-        lo = np.stack([self.chunk_lo[:, 0] + ox - 1 - bound, np.full(len(self.chunk_lo), height - bound), self.chunk_lo[:, 1] + oz - 1 - bound], 1)
-        hi = np.stack([self.chunk_hi[:, 0] + ox + bound, np.full(len(self.chunk_hi), height + bound), self.chunk_hi[:, 1] + oz + bound], 1)
-        chunks = np.nonzero(boxes_visible(planes, lo, hi))[0]
-        if not len(chunks):
-            return np.zeros(0, np.int64)
-        counts = self.chunk_count[chunks]
-        run_start = np.repeat(self.chunk_first[chunks] - (np.cumsum(counts) - counts), counts)
-        idx = run_start + np.arange(counts.sum())  # every patch of the kept chunks
-        plo = self.patch_min[idx]
-        lo = np.stack([plo[:, 0] + ox - 1 - bound, np.full(len(idx), height - bound), plo[:, 1] + oz - 1 - bound], 1)
-        hi = lo + np.array([2 + 2 * bound, 2 * bound, 2 + 2 * bound])
-        keep = boxes_visible(planes, lo, hi)
-        if fade_end is not None and eye is not None:
-            # the patch point nearest the camera, across (the rim fade is a circle around it)
-            e = np.array([eye[0] - ox, eye[2] - oz])
-            nearest = np.clip(e, plo - 1, plo + 1)
-            keep &= np.linalg.norm(nearest - e, axis=1) <= fade_end + bound
-        idx = idx[keep]
-        if eye is not None and len(idx):
-            centre = self.patch_min[idx] + 0.5 + np.array([ox, oz])
-            d = np.hypot(centre[:, 0] - eye[0], centre[:, 1] - eye[2])
-            idx = idx[np.argsort(d, kind="stable")]
-        return idx
-
     @property
     def patch_min(self) -> np.ndarray:
         """The min corner of each patch (the one control point the tessellated pipeline takes)."""
         return np.ascontiguousarray(self.corners[0::4])
-
-
-def edge_levels(patch_min: np.ndarray, origin: tuple[int, int], height: float, eye, focal_px: float, edge_px: float) -> np.ndarray:
-    """Raw (unclamped) tessellation level of each patch's 4 edges, the formula of glsl/clouds.tesc
-    (before the morph: the shader's levels are at most these)."""
-    x = patch_min[:, 0].astype(np.float64) + origin[0]
-    z = patch_min[:, 1].astype(np.float64) + origin[1]
-    mids = np.stack([np.stack([x + 0.5, z], 1), np.stack([x + 1, z + 0.5], 1), np.stack([x + 0.5, z + 1], 1), np.stack([x, z + 0.5], 1)], 1)
-    d = np.sqrt((mids[..., 0] - eye[0]) ** 2 + (height - eye[1]) ** 2 + (mids[..., 1] - eye[2]) ** 2)
-    return focal_px / np.maximum(d, 1e-3) / edge_px
-
-
-def tess_vertex_bound(levels: np.ndarray, max_level: float) -> np.ndarray:
-    """An upper bound on the vertices the tessellator makes for each patch from its edge levels
-    (fractional-odd spacing rounds a level up to the next odd integer n: at most (n + 2)^2)."""
-    top = np.clip(levels.max(axis=1), 1.0, max_level)
-    n = 2 * np.ceil((top - 1) / 2) + 1
-    return (n + 2) ** 2
 
 
 def build_plane(radius: float, chunk: int = 8) -> PlaneMesh:

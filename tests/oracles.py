@@ -1,0 +1,177 @@
+"""The numpy references the GPU's passes are held to (the package itself runs on the GPU alone):
+the culling pass's (glsl/cull.comp: which patches and ring blocks are drawn, their tessellation
+levels and vertex bounds, the fog test) and the fog's cloud-surface estimate (glsl/include/fog.glsl)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from vkclouds.scene.camera import Camera, boxes_visible
+from vkclouds.scene.layouts import feature_size, fog_cull_distance, fog_cull_slope, haze
+from vkclouds.scene.plane import level_count
+
+
+# ---------------------------------------------------------------- the culling pass (glsl/cull.comp)
+def visible_patches(
+    mesh, planes: np.ndarray, origin: tuple[int, int], height: float, bound: float, eye=None, fade_end: float | None = None
+) -> np.ndarray:
+    """Indices of the patches whose box, grown by the displacement bound, meets the frustum
+    and lies within ``fade_end`` metres of the origin (beyond it the plane is pure fog
+    colour, which the sky draws too), nearest to ``eye`` first so that depth testing rejects
+    what lies behind. Chunks are tested first, then the patches of the chunks that pass."""
+    ox, oz = origin
+    # boxes grown by the displacement bound, and by a cell on the low side (the morph's slide)
+    lo = np.stack([mesh.chunk_lo[:, 0] + ox - 1 - bound, np.full(len(mesh.chunk_lo), height - bound), mesh.chunk_lo[:, 1] + oz - 1 - bound], 1)
+    hi = np.stack([mesh.chunk_hi[:, 0] + ox + bound, np.full(len(mesh.chunk_hi), height + bound), mesh.chunk_hi[:, 1] + oz + bound], 1)
+    chunks = np.nonzero(boxes_visible(planes, lo, hi))[0]
+    if not len(chunks):
+        return np.zeros(0, np.int64)
+    counts = mesh.chunk_count[chunks]
+    run_start = np.repeat(mesh.chunk_first[chunks] - (np.cumsum(counts) - counts), counts)
+    idx = run_start + np.arange(counts.sum())  # every patch of the kept chunks
+    plo = mesh.patch_min[idx]
+    lo = np.stack([plo[:, 0] + ox - 1 - bound, np.full(len(idx), height - bound), plo[:, 1] + oz - 1 - bound], 1)
+    hi = lo + np.array([2 + 2 * bound, 2 * bound, 2 + 2 * bound])
+    keep = boxes_visible(planes, lo, hi)
+    if fade_end is not None and eye is not None:
+        # the patch point nearest the camera, across (the rim fade is a circle around it)
+        e = np.array([eye[0] - ox, eye[2] - oz])
+        nearest = np.clip(e, plo - 1, plo + 1)
+        keep &= np.linalg.norm(nearest - e, axis=1) <= fade_end + bound
+    idx = idx[keep]
+    if eye is not None and len(idx):
+        centre = mesh.patch_min[idx] + 0.5 + np.array([ox, oz])
+        d = np.hypot(centre[:, 0] - eye[0], centre[:, 1] - eye[2])
+        idx = idx[np.argsort(d, kind="stable")]
+    return idx
+
+
+def ring_draws(ring, rings, planes: np.ndarray, height: float, bound: float, eye, fade_end: float, fogged=None) -> list[tuple[int, int, int]]:
+    """(first index, index count, level) runs of the rings' blocks whose box, grown by the
+    displacement bound and the morph's slide, meets the frustum within the fade radius and
+    is not wholly in solid fog (``fogged(across, farthest across, bottom, top)``, where the sky below the
+    horizon is the same fog colour). ``rings``: (level, variant, origin, cell) of each ring;
+    all of them are tested at once (numpy per call, not per ring)."""
+    if not rings:
+        return []
+    level = np.concatenate([np.full(len(ring.block_lo[v]), lv) for lv, v, _, _ in rings])
+    cell = np.concatenate([np.full(len(ring.block_lo[v]), c, np.float64) for _, v, _, c in rings])[:, None]
+    origin = np.concatenate([np.broadcast_to(np.asarray(o, np.float64), (len(ring.block_lo[v]), 2)) for _, v, o, _ in rings])
+    lo = np.concatenate([ring.block_lo[v] for _, v, _, _ in rings]) * cell + origin
+    hi = np.concatenate([ring.block_hi[v] for _, v, _, _ in rings]) * cell + origin
+    first = np.concatenate([ring.block_first[v] for _, v, _, _ in rings])
+    count = np.concatenate([ring.block_count[v] for _, v, _, _ in rings])
+    n = len(lo)
+    blo = np.stack([lo[:, 0] - cell[:, 0] - bound, np.full(n, height - bound), lo[:, 1] - cell[:, 0] - bound], 1)
+    bhi = np.stack([hi[:, 0] + bound, np.full(n, height + bound), hi[:, 1] + bound], 1)
+    keep = boxes_visible(planes, blo, bhi)
+    e = np.array([eye[0], eye[2]])
+    nearest = np.clip(e, lo - cell, hi)
+    across = np.hypot(nearest[:, 0] - e[0], nearest[:, 1] - e[1])
+    keep &= across <= fade_end + bound
+    if fogged is not None:
+        farthest = np.maximum(np.abs(e - (lo - cell - bound)), np.abs(hi + bound - e))
+        keep &= ~fogged(across, np.hypot(farthest[:, 0], farthest[:, 1]), height - bound, height + bound)
+    level, first, count = level[keep], first[keep], count[keep]
+    if not len(first):
+        return []
+    # merge blocks that follow each other in the index list (same ring, same variant)
+    starts = np.concatenate([[True], (first[1:] != first[:-1] + count[:-1]) | (level[1:] != level[:-1])])
+    idx = np.nonzero(starts)[0]
+    totals = np.add.reduceat(count, idx)
+    return list(zip(first[idx].tolist(), totals.tolist(), level[idx].tolist(), strict=True))
+
+
+def ring_variant(origin, inner_origin, cell: float) -> int:
+    """Which of the four index lists: where the hole (level l - 1's square) sits in the ring."""
+    fx, fz = (inner_origin[0] - origin[0]) / cell, (inner_origin[1] - origin[1]) / cell
+    if fx not in (0.0, 1.0) or fz not in (0.0, 1.0):
+        raise ValueError(f"the level inside the ring at {tuple(origin)} ({cell:g} m cells) is off its grid: {tuple(inner_origin)}")
+    return int(2 * fz + fx)
+
+
+def edge_levels(patch_min: np.ndarray, origin: tuple[int, int], height: float, eye, focal_px: float, edge_px: float) -> np.ndarray:
+    """Raw (unclamped) tessellation level of each patch's 4 edges, the formula of glsl/clouds.tesc
+    (before the morph: the shader's levels are at most these)."""
+    x = patch_min[:, 0].astype(np.float64) + origin[0]
+    z = patch_min[:, 1].astype(np.float64) + origin[1]
+    mids = np.stack([np.stack([x + 0.5, z], 1), np.stack([x + 1, z + 0.5], 1), np.stack([x + 0.5, z + 1], 1), np.stack([x, z + 0.5], 1)], 1)
+    d = np.sqrt((mids[..., 0] - eye[0]) ** 2 + (height - eye[1]) ** 2 + (mids[..., 1] - eye[2]) ** 2)
+    return focal_px / np.maximum(d, 1e-3) / edge_px
+
+
+def tess_vertex_bound(levels: np.ndarray, max_level: float) -> np.ndarray:
+    """An upper bound on the vertices the tessellator makes for each patch from its edge levels
+    (fractional-odd spacing rounds a level up to the next odd integer n: at most (n + 2)^2)."""
+    top = np.clip(levels.max(axis=1), 1.0, max_level)
+    n = 2 * np.ceil((top - 1) / 2) + 1
+    return (n + 2) ** 2
+
+
+def fogged_test(cfg, eye):
+    """``fogged(across, farthest, bottom, top)``: True for a piece of sea from ``across`` to
+    ``farthest`` m from ``eye`` across, between heights ``bottom`` and ``top``, that is at
+    least FOG_CULL fogged everywhere (the thinnest haze on the way is that towards the top), so
+    that the fog-coloured sky below the horizon can show instead. Only from above the sea (from
+    below, its far underside lies above the horizon, where the sky is not the fog colour), and
+    only below the background clouds (fog_cull_slope)."""
+    fog, h = cfg.fog, cfg.clouds.height
+    limit, slope = fog_cull_distance(fog), fog_cull_slope(cfg, eye)
+
+    def fogged(across, farthest, bottom, top):
+        across, farthest = np.asarray(across), np.asarray(farthest)
+        dy = max(bottom - eye[1], eye[1] - top, 0.0)
+        thick = np.hypot(across, dy) * haze(fog, h, eye[1], top) >= limit
+        return thick & (eye[1] >= top) & ((top - eye[1]) / np.maximum(farthest, 1e-9) < slope)
+
+    return fogged
+
+
+# ---------------------------------------------------------------- the fog's cloud-surface estimate (glsl/include/fog.glsl)
+def sample_repeat_trilinear(volume: np.ndarray, uvw: np.ndarray) -> np.ndarray:
+    """``volume`` float [z, y, x]; ``uvw`` (..., 3) in texture units (x, y, z), wrapped."""
+    n = np.array(volume.shape[::-1], np.float64)  # x, y, z sizes
+    t = np.asarray(uvw, np.float64) * n - 0.5
+    i0 = np.floor(t).astype(np.int64)
+    f = t - i0
+    out = 0.0
+    for dz in (0, 1):
+        for dy in (0, 1):
+            for dx in (0, 1):
+                ix = (i0[..., 0] + dx) % volume.shape[2]
+                iy = (i0[..., 1] + dy) % volume.shape[1]
+                iz = (i0[..., 2] + dz) % volume.shape[0]
+                w = (f[..., 0] if dx else 1 - f[..., 0]) * (f[..., 1] if dy else 1 - f[..., 1]) * (f[..., 2] if dz else 1 - f[..., 2])
+                out = out + w * volume[iz, iy, ix]
+    return out
+
+
+def smoothstep(e0, e1, x):
+    t = np.clip((np.asarray(x, np.float64) - e0) / (e1 - e0), 0.0, 1.0)
+    return t * t * (3 - 2 * t)
+
+
+def band_weight(cfg, feature: float, dist, focal_px: float, cell: float):
+    """sea.glsl's band_weight: the pixel footprint's and the cells' limits, the smaller."""
+    px = feature * focal_px / np.maximum(dist, 1e-3)
+    b = cfg.clouds.band_px
+    return np.minimum(smoothstep(b, 2 * b, px), smoothstep(0.5, 1.0, feature / cell))
+
+
+def cloud_surface(cfg, volume: np.ndarray, mean: float, x, z, time: float | None = None) -> np.ndarray:
+    """Estimated height of the displaced cloud surface above world (x, z), seen from
+    cfg.camera at cfg.render's size (the band limit depends on both)."""
+    c = cfg.clouds
+    t = cfg.render.time if time is None else time
+    cam = Camera.from_config(cfg.camera)
+    focal = cam.focal_px(cfg.render.height)
+    beyond = 2.0 ** level_count(c.radius, c.far_radius, c.fade_end)
+    x, z = np.broadcast_arrays(np.asarray(x, np.float64), np.asarray(z, np.float64))
+    p = np.stack([x, np.full(x.shape, c.height), z], -1)
+    dist = np.linalg.norm(p - np.asarray(cam.position), axis=-1)
+    for layer in c.layers:
+        uvw = p * 0.01 * np.asarray(c.tiling) * layer.tiling + t * np.asarray(c.scroll)
+        d = sample_repeat_trilinear(volume, uvw)
+        w = band_weight(cfg, feature_size(cfg, layer), dist, focal, beyond)
+        p[..., 1] += (d - mean) * w * c.displacement * layer.weight / layer.tiling
+    return p[..., 1]
