@@ -21,6 +21,9 @@ import sys
 import tempfile
 import time
 
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+from vkclouds.bench import provenance  # noqa: E402
+
 
 def rss_kb(pid: int) -> int | None:
     try:
@@ -109,7 +112,8 @@ def main() -> int:
     print(
         json.dumps(
             {
-                "command": " ".join(cmd[2:]),
+                **provenance(program="python benchmarks/rss_soak.py"),  # the commit measured, the host, the date
+                "measured": " ".join(cmd[2:]),
                 "frames": args.frames,
                 "seconds": round(time.time() - t0, 1),
                 "rss_after_warmup_mb": round(ref / 1024, 1),

@@ -19,8 +19,7 @@ void main() {
     if (id.x >= size.x || id.y >= size.z) return;
     // the plane's coordinate along y, in texels from the first texel's centre: a layer's at the
     // plane height and the frame's time, the coverage's a fixed one of its own
-    float along = id.z < 4 ? frame.plane_height * 0.01 * frame.tiling.y * frame.layers[min(id.z, 3)].x + frame.time * frame.scroll.y
-                           : COVERAGE_PLANE;
+    float along = id.z < 4 ? noise_coord(min(id.z, 3), vec3(0.0, frame.plane_height, 0.0)).y : COVERAGE_PLANE;
     float v = along * float(size.y) - 0.5;
     float below = floor(v);
     int y0 = int(mod(below, float(size.y)));

@@ -31,7 +31,7 @@ FMA_ITER = 2048
 FMA_CHAINS = 8
 
 
-def provenance(argv=None) -> dict:
+def provenance(argv=None, program: str = "vkclouds") -> dict:
     """What a result was measured on and with: the commit of the source tree (with "-dirty" when
     it has changes; None outside a git checkout), the package version, the command, the host's
     processor and cores, and the date (UTC). Every `vkclouds bench ... --json` carries it."""
@@ -58,7 +58,7 @@ def provenance(argv=None) -> dict:
     return {
         "commit": commit,
         "version": __version__,
-        "command": " ".join(["vkclouds", *(sys.argv[1:] if argv is None else argv)]),
+        "command": " ".join([program, *(sys.argv[1:] if argv is None else argv)]),
         "host": f"{cpu}, {os.cpu_count()} logical cores",
         "date": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
     }

@@ -76,4 +76,16 @@ layout(set = 0, binding = 1) uniform sampler3D noise_volume;
 // (vkclouds/renderer/clouds.py); a test measures RSS over thousands of frames (tests/test_memory.py).
 layout(constant_id = LAYER_COUNT_ID) const int LAYER_COUNT = 2;
 
+// The world-to-noise mapping, the one place it is written: noise layer ``i``'s volume coordinate
+// of the world point ``p`` (in volume periods): scaled by the tiling and the layer's factor,
+// turned and offset across by the layer's warp, scrolled through time. The sea's lookups
+// (glsl/include/sea.glsl) take its x and z, the noise-plane pass (glsl/sea_slice.comp) its y.
+vec3 noise_coord(int i, vec3 p) {
+    vec4 warp = frame.layer_warp[i];
+    float k = frame.layers[i].x;
+    vec2 q = p.xz * (0.01 * frame.tiling.xz * k);
+    float y = p.y * 0.01 * frame.tiling.y * k;
+    return vec3(warp.x * q.x - warp.y * q.y + warp.z, y, warp.y * q.x + warp.x * q.y + warp.w) + frame.time * frame.scroll;
+}
+
 #endif

@@ -71,7 +71,7 @@ vec3 slice_tap(int i, vec2 uv) {
 }
 
 vec2 layer_uv(int i, vec2 xz) {
-    return slice_uv(i, xz, 0.01 * frame.tiling.xz * frame.layers[i].x) + frame.time * frame.scroll.xz;
+    return noise_coord(i, vec3(xz.x, 0.0, xz.y)).xz;
 }
 
 vec3 layer_tap(int i, vec2 xz) {
