@@ -1,6 +1,8 @@
 """Driver-side shader checks for `vkclouds check-shaders`: create the shader module (and, for
 compute, a pipeline with a layout reflected from the SPIR-V) with validation on, because a
-driver can reject SPIR-V that glslang and spirv-val accepted."""
+driver can reject SPIR-V that glslang and spirv-val accepted. The modules, layouts and pipelines
+are the renderer's own builders (gpu/shaders.py, gpu/pipelines.py, gpu/targets.py), with the
+shapes a shader asks for; only the ray-tracing pipeline is made here."""
 
 from __future__ import annotations
 
@@ -9,6 +11,9 @@ import re
 
 from vkclouds.errors import VkcloudsError
 from vkclouds.gpu._vk import GpuObject, ffi, vk, vk_error_name
+from vkclouds.gpu.pipelines import GRAPHICS_STAGES, ComputePipeline, GraphicsPipeline, GraphicsState, ReflectedLayout, stage_bit
+from vkclouds.gpu.shaders import ShaderModule
+from vkclouds.gpu.targets import color_render_pass
 from vkclouds.spirv_reflect import (
     MODE_INPUT_LINES,
     MODE_INPUT_LINES_ADJ,
@@ -33,21 +38,23 @@ def _checking(ctx, label: str, problems: list[str], rejected: str):
     except (vk.VkError, vk.VkException) as exc:
         problems.append(f"{rejected}: {vk_error_name(exc)}")
     except VkcloudsError as exc:
-        problems.append(str(exc))
+        cause = exc.__cause__
+        problems.append(f"{rejected}: {vk_error_name(cause)}" if isinstance(cause, vk.VkError | vk.VkException) else str(exc))
     finally:
         owner.close()
     problems += _validation_problems(ctx, before)
 
 
 def driver_check(ctx, code: bytes, label: str) -> list[str]:
-    """Problems the device or the validation layer reports for this module (empty = fine). What
-    it makes is owned by one throw-away GpuObject and destroyed before it returns."""
+    """Problems the device or the validation layer reports for this module (empty = fine): the
+    shader module, and for compute a pipeline with a layout reflected from it (gpu/pipelines.py).
+    What it makes is owned by one throw-away GpuObject and destroyed before it returns."""
     problems: list[str] = []
     with _checking(ctx, f"the driver check of {label}", problems, "the driver rejected it") as owner:
-        (module,) = _modules(owner, [code])
-        refl = reflect(code)
-        if refl.stage == "comp":
-            _compute_pipeline(owner, module, refl)
+        owner.keep(ShaderModule(ctx, code, label))
+        if reflect(code).stage == "comp":
+            layout = owner.keep(ReflectedLayout(ctx, [("comp", code)], label))
+            owner.keep(ComputePipeline(ctx, code, layout=layout, label=label))
     return problems
 
 
@@ -62,92 +69,8 @@ def _validation_problems(ctx, before: int) -> list[str]:
     return out
 
 
-def _reflected_layout(owner, sets: dict, push_stages: int):
-    """A pipeline layout from reflected bindings, ``sets[set][binding] = [kind, count, stage
-    flags]`` (a set with no bindings stays empty), with a push-constant range of the device's
-    largest size for ``push_stages`` (0: none)."""
-    ctx, dev = owner.ctx, owner.ctx.device
-    layouts = []
-    for s in range(max(sets) + 1 if sets else 0):
-        binds = [
-            vk.VkDescriptorSetLayoutBinding(binding=b, descriptorType=getattr(vk, f"VK_DESCRIPTOR_TYPE_{kind}"), descriptorCount=n, stageFlags=flags)
-            for b, (kind, n, flags) in sorted(sets.get(s, {}).items())
-        ]
-        linfo = vk.VkDescriptorSetLayoutCreateInfo(bindingCount=len(binds), pBindings=binds or None)
-        layouts.append(
-            owner.own(
-                "VkDescriptorSetLayout", vk.vkCreateDescriptorSetLayout(dev, linfo, None), lambda h: vk.vkDestroyDescriptorSetLayout(dev, h, None)
-            )
-        )
-    ranges = [vk.VkPushConstantRange(stageFlags=push_stages, offset=0, size=ctx.limits.maxPushConstantsSize)] if push_stages else []
-    pinfo = vk.VkPipelineLayoutCreateInfo(
-        setLayoutCount=len(layouts), pSetLayouts=layouts or None, pushConstantRangeCount=len(ranges), pPushConstantRanges=ranges or None
-    )
-    return owner.own("VkPipelineLayout", vk.vkCreatePipelineLayout(dev, pinfo, None), lambda h: vk.vkDestroyPipelineLayout(dev, h, None))
-
-
-def _add_bindings(sets: dict, refl, stage_bit: int) -> None:
-    """Merge one module's reflected bindings into ``sets`` (for _reflected_layout)."""
-    for set_, b, kind, n in refl.bindings:
-        sets.setdefault(set_, {}).setdefault(b, [kind, n, 0])[2] |= stage_bit
-
-
-def _compute_pipeline(owner, module, refl) -> None:
-    dev = owner.ctx.device
-    sets: dict[int, dict] = {}
-    _add_bindings(sets, refl, vk.VK_SHADER_STAGE_COMPUTE_BIT)
-    pl = _reflected_layout(owner, sets, vk.VK_SHADER_STAGE_COMPUTE_BIT if refl.push_constants else 0)
-    entry = ffi.new("char[]", b"main")
-    stage = vk.VkPipelineShaderStageCreateInfo(stage=vk.VK_SHADER_STAGE_COMPUTE_BIT, module=module, pName=entry)
-    cinfo = vk.VkComputePipelineCreateInfo(stage=stage, layout=pl)
-    owner.own("VkPipeline", vk.vkCreateComputePipelines(dev, None, 1, [cinfo], None)[0], lambda h: vk.vkDestroyPipeline(dev, h, None))
-
-
-_STAGE_BITS = {
-    "vert": "VERTEX",
-    "tesc": "TESSELLATION_CONTROL",
-    "tese": "TESSELLATION_EVALUATION",
-    "geom": "GEOMETRY",
-    "frag": "FRAGMENT",
-    "task": "TASK_BIT_EXT",
-    "mesh": "MESH_BIT_EXT",
-    "rgen": "RAYGEN_BIT_KHR",
-    "rmiss": "MISS_BIT_KHR",
-    "rcall": "CALLABLE_BIT_KHR",
-    "rchit": "CLOSEST_HIT_BIT_KHR",
-    "rahit": "ANY_HIT_BIT_KHR",
-    "rint": "INTERSECTION_BIT_KHR",
-}
-GRAPHICS_ORDER = ("task", "mesh", "vert", "tesc", "tese", "geom", "frag")
-
-
-def stage_bit(stage: str) -> int:
-    name = _STAGE_BITS[stage]
-    return getattr(vk, f"VK_SHADER_STAGE_{name}" if name.endswith(("_EXT", "_KHR")) else f"VK_SHADER_STAGE_{name}_BIT")
-
-
 def _modules(owner, codes: list[bytes]) -> list:
-    dev = owner.ctx.device
-    return [
-        owner.own(
-            "VkShaderModule",
-            vk.vkCreateShaderModule(dev, vk.VkShaderModuleCreateInfo(codeSize=len(c), pCode=c), None),
-            lambda h: vk.vkDestroyShaderModule(dev, h, None),
-        )
-        for c in codes
-    ]
-
-
-def _layout_of(owner, staged: list[tuple[str, bytes]]):
-    """A pipeline layout reflected from every (stage, SPIR-V) of one pipeline."""
-    sets: dict[int, dict[int, list]] = {}
-    push = 0
-    for st, code in staged:
-        refl = reflect(code)
-        _add_bindings(sets, refl, stage_bit(st))
-        if refl.push_constants:
-            push |= stage_bit(st)
-    return _reflected_layout(owner, sets, push)
+    return [owner.keep(ShaderModule(owner.ctx, c, owner.label)).handle for c in codes]
 
 
 _BASE_FORMAT = {"float": "SFLOAT", "int": "SINT", "uint": "UINT"}
@@ -168,108 +91,51 @@ def _format(type_name: str, default: str = "VK_FORMAT_R32G32B32A32_SFLOAT") -> s
 def program_check(ctx, modules: dict[str, bytes], label: str) -> list[str]:
     """Problems the device or the validation layer reports when ``modules`` (stage -> SPIR-V of
     one program: vert, optional tesc + tese and geom, frag; or optional task, mesh, optional
-    frag) become one graphics pipeline: a layout reflected from all stages, vertex inputs from
-    the vertex shader's, a render pass with a colour attachment per fragment output. Everything
-    made is destroyed before it returns."""
+    frag) become one graphics pipeline (gpu/pipelines.py): a layout reflected from all stages,
+    vertex inputs from the vertex shader's, a render pass with a colour attachment at each
+    fragment output's location (gpu/targets.py). Everything made is destroyed before it returns."""
     problems: list[str] = []
-    dev = ctx.device
     with _checking(ctx, f"the pipeline check of {label}", problems, "the driver rejected the pipeline") as owner:
-        order = [s for s in GRAPHICS_ORDER if s in modules]
-        entry = ffi.new("char[]", b"main")
-        stage_infos = [
-            vk.VkPipelineShaderStageCreateInfo(stage=stage_bit(s), module=m, pName=entry)
-            for s, m in zip(order, _modules(owner, [modules[s] for s in order]), strict=True)
-        ]
-        layout = _layout_of(owner, [(s, modules[s]) for s in order])
+        order = [s for s in GRAPHICS_STAGES if s in modules]
+        layout = owner.keep(ReflectedLayout(ctx, [(s, modules[s]) for s in order], label))
         mesh = "mesh" in modules
         # the render pass: a colour attachment at each fragment output's location
         outs = interface(modules["frag"])[2] if "frag" in modules else []
         count = max((v.location for v in outs), default=-1) + 1
         by_loc = {v.location: v for v in outs}
-        attachments, refs = [], []
-        for loc in range(count):
-            if loc not in by_loc:
-                refs.append(vk.VkAttachmentReference(attachment=vk.VK_ATTACHMENT_UNUSED, layout=vk.VK_IMAGE_LAYOUT_UNDEFINED))
-                continue
-            refs.append(vk.VkAttachmentReference(attachment=len(attachments), layout=vk.VK_IMAGE_LAYOUT_COLOR_ATTACHMENT_OPTIMAL))
-            attachments.append(
-                vk.VkAttachmentDescription(
-                    format=getattr(vk, _format(by_loc[loc].type)),
-                    samples=vk.VK_SAMPLE_COUNT_1_BIT,
-                    loadOp=vk.VK_ATTACHMENT_LOAD_OP_DONT_CARE,
-                    storeOp=vk.VK_ATTACHMENT_STORE_OP_STORE,
-                    stencilLoadOp=vk.VK_ATTACHMENT_LOAD_OP_DONT_CARE,
-                    stencilStoreOp=vk.VK_ATTACHMENT_STORE_OP_DONT_CARE,
-                    initialLayout=vk.VK_IMAGE_LAYOUT_UNDEFINED,
-                    finalLayout=vk.VK_IMAGE_LAYOUT_COLOR_ATTACHMENT_OPTIMAL,
-                )
-            )
-        subpass = vk.VkSubpassDescription(
-            pipelineBindPoint=vk.VK_PIPELINE_BIND_POINT_GRAPHICS, colorAttachmentCount=len(refs), pColorAttachments=refs or None
-        )
-        rinfo = vk.VkRenderPassCreateInfo(attachmentCount=len(attachments), pAttachments=attachments or None, subpassCount=1, pSubpasses=[subpass])
-        render_pass = owner.own("VkRenderPass", vk.vkCreateRenderPass(dev, rinfo, None), lambda h: vk.vkDestroyRenderPass(dev, h, None))
+        render_pass = color_render_pass(owner, [_format(by_loc[loc].type) if loc in by_loc else None for loc in range(count)])
         # vertex input: one binding, the vertex shader's inputs one after another
         attrs, offset = [], 0
         for v in sorted(interface(modules["vert"])[1] if not mesh else [], key=lambda v: (v.location, v.component)):
-            attrs.append(vk.VkVertexInputAttributeDescription(location=v.location, binding=0, format=getattr(vk, _format(v.type)), offset=offset))
+            attrs.append((v.location, 0, _format(v.type), offset))
             offset += 16
-        vbind = [vk.VkVertexInputBindingDescription(binding=0, stride=max(offset, 16), inputRate=vk.VK_VERTEX_INPUT_RATE_VERTEX)] if attrs else []
-        vertex_input = vk.VkPipelineVertexInputStateCreateInfo(
-            vertexBindingDescriptionCount=len(vbind),
-            pVertexBindingDescriptions=vbind or None,
-            vertexAttributeDescriptionCount=len(attrs),
-            pVertexAttributeDescriptions=attrs or None,
-        )
         tess = "tesc" in modules and "tese" in modules
-        topology = vk.VK_PRIMITIVE_TOPOLOGY_TRIANGLE_LIST
-        if tess:
-            topology = vk.VK_PRIMITIVE_TOPOLOGY_PATCH_LIST
-        elif "geom" in modules:
+        topology = "VK_PRIMITIVE_TOPOLOGY_TRIANGLE_LIST"
+        if not tess and "geom" in modules:
             modes = execution_modes(modules["geom"])
             topology = next(
                 (
                     t
                     for m, t in (
-                        (MODE_INPUT_POINTS, vk.VK_PRIMITIVE_TOPOLOGY_POINT_LIST),
-                        (MODE_INPUT_LINES, vk.VK_PRIMITIVE_TOPOLOGY_LINE_LIST),
-                        (MODE_INPUT_LINES_ADJ, vk.VK_PRIMITIVE_TOPOLOGY_LINE_LIST_WITH_ADJACENCY),
-                        (MODE_INPUT_TRIANGLES_ADJ, vk.VK_PRIMITIVE_TOPOLOGY_TRIANGLE_LIST_WITH_ADJACENCY),
+                        (MODE_INPUT_POINTS, "VK_PRIMITIVE_TOPOLOGY_POINT_LIST"),
+                        (MODE_INPUT_LINES, "VK_PRIMITIVE_TOPOLOGY_LINE_LIST"),
+                        (MODE_INPUT_LINES_ADJ, "VK_PRIMITIVE_TOPOLOGY_LINE_LIST_WITH_ADJACENCY"),
+                        (MODE_INPUT_TRIANGLES_ADJ, "VK_PRIMITIVE_TOPOLOGY_TRIANGLE_LIST_WITH_ADJACENCY"),
                     )
                     if m in modes
                 ),
                 topology,
             )
         control_points = execution_modes(modules["tesc"]).get(MODE_OUTPUT_VERTICES, [3])[0] if tess else 0
-        input_assembly = vk.VkPipelineInputAssemblyStateCreateInfo(topology=topology)
-        tess_state = vk.VkPipelineTessellationStateCreateInfo(patchControlPoints=max(1, control_points)) if tess else None
-        viewport = vk.VkPipelineViewportStateCreateInfo(viewportCount=1, scissorCount=1)
-        raster = vk.VkPipelineRasterizationStateCreateInfo(
-            polygonMode=vk.VK_POLYGON_MODE_FILL, cullMode=vk.VK_CULL_MODE_NONE, frontFace=vk.VK_FRONT_FACE_COUNTER_CLOCKWISE, lineWidth=1.0
+        state = GraphicsState(
+            topology=topology,
+            patch_control_points=max(1, control_points) if tess else 0,
+            vertex_bindings=((0, max(offset, 16)),) if attrs else (),
+            vertex_attributes=tuple(attrs),
+            color_attachments=count,
+            depth_stencil=False,
         )
-        multisample = vk.VkPipelineMultisampleStateCreateInfo(rasterizationSamples=vk.VK_SAMPLE_COUNT_1_BIT)
-        mask = vk.VK_COLOR_COMPONENT_R_BIT | vk.VK_COLOR_COMPONENT_G_BIT | vk.VK_COLOR_COMPONENT_B_BIT | vk.VK_COLOR_COMPONENT_A_BIT
-        blends = [vk.VkPipelineColorBlendAttachmentState(colorWriteMask=mask) for _ in refs]
-        blend = vk.VkPipelineColorBlendStateCreateInfo(attachmentCount=len(blends), pAttachments=blends or None)
-        dyn_states = [vk.VK_DYNAMIC_STATE_VIEWPORT, vk.VK_DYNAMIC_STATE_SCISSOR]
-        dynamic = vk.VkPipelineDynamicStateCreateInfo(dynamicStateCount=len(dyn_states), pDynamicStates=dyn_states)
-        info = vk.VkGraphicsPipelineCreateInfo(
-            stageCount=len(stage_infos),
-            pStages=stage_infos,
-            pVertexInputState=None if mesh else vertex_input,
-            pInputAssemblyState=None if mesh else input_assembly,
-            pTessellationState=tess_state,
-            pViewportState=viewport,
-            pRasterizationState=raster,
-            pMultisampleState=multisample,
-            pColorBlendState=blend,
-            pDynamicState=dynamic,
-            layout=layout,
-            renderPass=render_pass,
-            subpass=0,
-        )
-        # (the structs above, and what they point at, stay bound to locals until this call)
-        owner.own("VkPipeline", vk.vkCreateGraphicsPipelines(dev, None, 1, [info], None)[0], lambda h: vk.vkDestroyPipeline(dev, h, None))
+        owner.keep(GraphicsPipeline(ctx, {s: modules[s] for s in order}, render_pass, state, layout=layout, label=f"the pipeline {label}"))
     return problems
 
 
@@ -321,7 +187,7 @@ def ray_tracing_check(ctx, shaders: list[tuple[str, str, bytes]], label: str) ->
                     intersectionShader=found.get("rint", unused),
                 )
             )
-        layout = _layout_of(owner, [(st, code) for st, _, code in shaders])
+        layout = owner.keep(ReflectedLayout(ctx, [(st, code) for st, _, code in shaders], label)).layout
         info = vk.VkRayTracingPipelineCreateInfoKHR(
             sType=RT_PIPELINE_CREATE_INFO,
             stageCount=len(stages),

@@ -22,13 +22,26 @@ DESCRIPTOR_TYPES = {
     "uniform_buffer": "VK_DESCRIPTOR_TYPE_UNIFORM_BUFFER",
 }
 STAGE_BITS = {
+    "task": "VK_SHADER_STAGE_TASK_BIT_EXT",
+    "mesh": "VK_SHADER_STAGE_MESH_BIT_EXT",
     "vert": "VK_SHADER_STAGE_VERTEX_BIT",
     "tesc": "VK_SHADER_STAGE_TESSELLATION_CONTROL_BIT",
     "tese": "VK_SHADER_STAGE_TESSELLATION_EVALUATION_BIT",
     "geom": "VK_SHADER_STAGE_GEOMETRY_BIT",
     "frag": "VK_SHADER_STAGE_FRAGMENT_BIT",
     "comp": "VK_SHADER_STAGE_COMPUTE_BIT",
+    "rgen": "VK_SHADER_STAGE_RAYGEN_BIT_KHR",
+    "rmiss": "VK_SHADER_STAGE_MISS_BIT_KHR",
+    "rcall": "VK_SHADER_STAGE_CALLABLE_BIT_KHR",
+    "rchit": "VK_SHADER_STAGE_CLOSEST_HIT_BIT_KHR",
+    "rahit": "VK_SHADER_STAGE_ANY_HIT_BIT_KHR",
+    "rint": "VK_SHADER_STAGE_INTERSECTION_BIT_KHR",
 }
+GRAPHICS_STAGES = ("task", "mesh", "vert", "tesc", "tese", "geom", "frag")  # in pipeline order
+
+
+def stage_bit(stage: str) -> int:
+    return getattr(vk, STAGE_BITS[stage])
 
 
 @dataclass(frozen=True)
@@ -67,6 +80,56 @@ def reflected_bindings(modules: dict[str, bytes]) -> list[Binding]:
             seen.setdefault(binding, (kind, set(), name))[1].add(r.stage)
     order = tuple(STAGE_BITS)
     return [Binding(b, kind, tuple(s for s in order if s in stages)) for b, (kind, stages, _) in sorted(seen.items())]
+
+
+class ReflectedLayout(GpuObject):
+    """A pipeline layout of any shape, reflected from the SPIR-V of one pipeline's stages
+    (``staged``: (stage, code) pairs): every set and binding they declare, of any descriptor
+    type and count, with the stages that declare it, and a push-constant range of the device's
+    largest size for the stages with push constants. It allocates no sets (check-shaders builds
+    pipelines to see whether the driver takes them, never to draw)."""
+
+    def __init__(self, ctx, staged: list[tuple[str, bytes]], what: str):
+        super().__init__(ctx, f"the layout of {what}")
+        sets: dict[int, dict[int, list]] = {}
+        push = 0
+        for stage, code in staged:
+            r = reflect(code)
+            for dset, b, kind, n in r.bindings:
+                sets.setdefault(dset, {}).setdefault(b, [kind, n, 0])[2] |= stage_bit(stage)
+            if r.push_constants:
+                push |= stage_bit(stage)
+        dev = ctx.device
+        try:
+            self.set_layouts = []
+            for dset in range(max(sets) + 1 if sets else 0):
+                binds = [
+                    vk.VkDescriptorSetLayoutBinding(
+                        binding=b, descriptorType=getattr(vk, f"VK_DESCRIPTOR_TYPE_{kind}"), descriptorCount=n, stageFlags=flags
+                    )
+                    for b, (kind, n, flags) in sorted(sets.get(dset, {}).items())
+                ]
+                linfo = vk.VkDescriptorSetLayoutCreateInfo(bindingCount=len(binds), pBindings=binds or None)
+                self.set_layouts.append(
+                    self.own(
+                        "VkDescriptorSetLayout",
+                        call(vk.vkCreateDescriptorSetLayout, dev, linfo, None, what=f"creating a descriptor layout of {what}"),
+                        lambda h: vk.vkDestroyDescriptorSetLayout(dev, h, None),
+                    )
+                )
+            ranges = [vk.VkPushConstantRange(stageFlags=push, offset=0, size=ctx.limits.maxPushConstantsSize)] if push else []
+            layouts = list(self.set_layouts)
+            pinfo = vk.VkPipelineLayoutCreateInfo(
+                setLayoutCount=len(layouts), pSetLayouts=layouts or None, pushConstantRangeCount=len(ranges), pPushConstantRanges=ranges or None
+            )
+            self.layout = self.own(
+                "VkPipelineLayout",
+                call(vk.vkCreatePipelineLayout, dev, pinfo, None, what=f"creating the pipeline layout of {what}"),
+                lambda h: vk.vkDestroyPipelineLayout(dev, h, None),
+            )
+        except BaseException:
+            self.close()
+            raise
 
 
 def _stage_mask(stages) -> int:
@@ -284,6 +347,8 @@ class GraphicsState:
     # vertex input: [(binding, stride)], [(location, binding, VK_FORMAT_..., offset)]
     vertex_bindings: tuple = ()
     vertex_attributes: tuple = ()
+    color_attachments: int = 1  # of the subpass (VK_ATTACHMENT_UNUSED ones included)
+    depth_stencil: bool = True  # False: the subpass has no depth attachment (no depth-stencil state)
 
 
 class GraphicsPipeline(_Pipeline):
@@ -318,16 +383,15 @@ class GraphicsPipeline(_Pipeline):
             spec_info, keep = _spec_info(spec)
             entry = ffi.new("char[]", b"main")
             stage_infos = []
-            for name in ("vert", "tesc", "tese", "geom", "frag"):
+            mesh = "mesh" in stages
+            for name in GRAPHICS_STAGES:
                 if name not in stages:
                     continue
                 src = stages[name]
                 code = load_spirv(src) if isinstance(src, str) else src
                 module = self.keep(ShaderModule(ctx, code, src if isinstance(src, str) else f"{label} ({name})"))
                 stage_infos.append(
-                    vk.VkPipelineShaderStageCreateInfo(
-                        stage=getattr(vk, STAGE_BITS[name]), module=module.handle, pName=entry, pSpecializationInfo=spec_info
-                    )
+                    vk.VkPipelineShaderStageCreateInfo(stage=stage_bit(name), module=module.handle, pName=entry, pSpecializationInfo=spec_info)
                 )
             vb = [vk.VkVertexInputBindingDescription(binding=b, stride=s, inputRate=vk.VK_VERTEX_INPUT_RATE_VERTEX) for b, s in state.vertex_bindings]
             va = [
@@ -366,20 +430,21 @@ class GraphicsPipeline(_Pipeline):
                     alphaBlendOp=vk.VK_BLEND_OP_ADD,
                     colorWriteMask=mask,
                 )
+                for _ in range(state.color_attachments)
             ]
-            blend = vk.VkPipelineColorBlendStateCreateInfo(attachmentCount=1, pAttachments=attach)
+            blend = vk.VkPipelineColorBlendStateCreateInfo(attachmentCount=len(attach), pAttachments=attach or None)
             dyn_states = [vk.VK_DYNAMIC_STATE_VIEWPORT, vk.VK_DYNAMIC_STATE_SCISSOR]
             dynamic = vk.VkPipelineDynamicStateCreateInfo(dynamicStateCount=len(dyn_states), pDynamicStates=dyn_states)
             info = vk.VkGraphicsPipelineCreateInfo(
                 stageCount=len(stage_infos),
                 pStages=stage_infos,
-                pVertexInputState=vertex_input,
-                pInputAssemblyState=input_assembly,
+                pVertexInputState=None if mesh else vertex_input,
+                pInputAssemblyState=None if mesh else input_assembly,
                 pTessellationState=tess_state,
                 pViewportState=viewport,
                 pRasterizationState=raster,
                 pMultisampleState=multisample,
-                pDepthStencilState=depth,
+                pDepthStencilState=depth if state.depth_stencil else None,
                 pColorBlendState=blend,
                 pDynamicState=dynamic,
                 layout=self.layout.layout,

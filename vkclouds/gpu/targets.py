@@ -83,6 +83,38 @@ def begin_pass(cmd, render_pass, framebuffer, width: int, height: int, samples: 
     vk.vkCmdSetScissor(cmd.handle, 0, 1, [area])
 
 
+def color_render_pass(owner: GpuObject, formats: list[str | None]):
+    """A render pass of one subpass with a colour attachment of each of ``formats`` at its
+    location (None: VK_ATTACHMENT_UNUSED there), no depth, one sample: the shape of a fragment
+    shader's outputs (check-shaders builds a program's pipeline for it); owned by ``owner``."""
+    attachments, refs = [], []
+    for fmt in formats:
+        if fmt is None:
+            refs.append(vk.VkAttachmentReference(attachment=vk.VK_ATTACHMENT_UNUSED, layout=vk.VK_IMAGE_LAYOUT_UNDEFINED))
+            continue
+        refs.append(vk.VkAttachmentReference(attachment=len(attachments), layout=vk.VK_IMAGE_LAYOUT_COLOR_ATTACHMENT_OPTIMAL))
+        attachments.append(
+            vk.VkAttachmentDescription(
+                format=getattr(vk, fmt),
+                samples=vk.VK_SAMPLE_COUNT_1_BIT,
+                loadOp=vk.VK_ATTACHMENT_LOAD_OP_DONT_CARE,
+                storeOp=vk.VK_ATTACHMENT_STORE_OP_STORE,
+                stencilLoadOp=vk.VK_ATTACHMENT_LOAD_OP_DONT_CARE,
+                stencilStoreOp=vk.VK_ATTACHMENT_STORE_OP_DONT_CARE,
+                initialLayout=vk.VK_IMAGE_LAYOUT_UNDEFINED,
+                finalLayout=vk.VK_IMAGE_LAYOUT_COLOR_ATTACHMENT_OPTIMAL,
+            )
+        )
+    subpass = vk.VkSubpassDescription(
+        pipelineBindPoint=vk.VK_PIPELINE_BIND_POINT_GRAPHICS, colorAttachmentCount=len(refs), pColorAttachments=refs or None
+    )
+    info = vk.VkRenderPassCreateInfo(attachmentCount=len(attachments), pAttachments=attachments or None, subpassCount=1, pSubpasses=[subpass])
+    dev = owner.ctx.device
+    return owner.own(
+        "VkRenderPass", call(vk.vkCreateRenderPass, dev, info, None, what="creating a render pass"), lambda h: vk.vkDestroyRenderPass(dev, h, None)
+    )
+
+
 def make_render_pass(owner: GpuObject, color_format: str, samples: int, final_layout: int):
     """Colour (+ MSAA resolve) + depth render pass; the colour ends in ``final_layout`` (for the
     readback copy, or for presentation). The subpass dependencies are the same for both, so an
