@@ -138,3 +138,12 @@ def test_a_removed_key_says_why(tmp_path):
         assert "\n" not in str(e.value) and "did you mean" not in str(e.value)
     with pytest.raises(ConfigError, match="did you mean clouds.displacement"):
         apply_overrides(Config(), ["clouds.displacment=4"])
+
+
+def test_a_declared_kind_is_checked():
+    """A parameter declared with a kind the parser does not know fails where it is declared."""
+    from vkclouds.schema import KINDS, param
+
+    with pytest.raises(TypeError, match="unknown kind 'flaot'"):
+        param(1.0, kind="flaot", doc="x")
+    assert {spec.kind for _, spec, _ in schema()} <= set(KINDS)

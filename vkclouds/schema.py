@@ -46,6 +46,8 @@ def param(
             kind = "vec3"
         else:
             raise TypeError(f"param(): give kind= for default {default!r}")
+    if kind not in KINDS:  # a declaration's typo fails at import, not when a value is parsed
+        raise TypeError(f"param(): unknown kind {kind!r} (one of {', '.join(KINDS)})")
     if kind == "color":
         lo, hi = 0.0, 1.0
     spec = Spec(kind, lo, hi, tuple(choices) if choices is not None else None, unit, doc, uniform, tunable)
