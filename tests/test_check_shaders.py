@@ -489,3 +489,17 @@ def test_check_shaders_toml_and_a_broken_config(tmp_path):
     assert proc.stderr.strip().splitlines() == [
         f"vkclouds: error: {tmp_path / 'check-shaders.toml'}: unknown check-shaders setting 'colour' (known: defines, include, target-env, variants)"
     ]
+
+
+def test_a_binding_of_two_types_is_one_diagnostic(tmp_path):
+    """A uniform buffer in the .vert and a sampler in the .frag at the same set and binding: the
+    layout would hold only one of them and the driver crashed building the pipeline (SIGBUS, no
+    output). It is one diagnostic naming both stages, found from reflection before the driver."""
+    (tmp_path / "a.vert").write_text("#version 450\nlayout(set=0, binding=0) uniform U { vec4 v; } u;\nvoid main() { gl_Position = u.v; }\n")
+    (tmp_path / "a.frag").write_text(
+        "#version 450\nlayout(set=0, binding=0) uniform sampler2D t;\nlayout(location=0) out vec4 o;\nvoid main() { o = texture(t, vec2(0.5)); }\n"
+    )
+    proc = run_cli("check-shaders", tmp_path, "--no-cache")
+    assert proc.returncode == 1, (proc.returncode, proc.stdout, proc.stderr)
+    assert "set 0 binding 0 is a uniform buffer in the vert stage but a combined image sampler in the frag stage" in proc.stdout
+    assert "a.vert+a.frag" in proc.stdout and "Traceback" not in proc.stderr

@@ -82,20 +82,33 @@ def reflected_bindings(modules: dict[str, bytes]) -> list[Binding]:
     return [Binding(b, kind, tuple(s for s in order if s in stages)) for b, (kind, stages, _) in sorted(seen.items())]
 
 
+def _spell(kind: str, count: int) -> str:
+    name = kind.lower().replace("_", " ")
+    return f"an array of {count} of {name}" if count != 1 else f"a {name}"
+
+
 class ReflectedLayout(GpuObject):
     """A pipeline layout of any shape, reflected from the SPIR-V of one pipeline's stages
     (``staged``: (stage, code) pairs): every set and binding they declare, of any descriptor
     type and count, with the stages that declare it, and a push-constant range of the device's
     largest size for the stages with push constants. It allocates no sets (check-shaders builds
-    pipelines to see whether the driver takes them, never to draw)."""
+    pipelines to see whether the driver takes them, never to draw). A binding two stages declare
+    as different types (or counts) is a ShaderError naming both, before any driver call."""
 
     def __init__(self, ctx, staged: list[tuple[str, bytes]], what: str):
         super().__init__(ctx, f"the layout of {what}")
         sets: dict[int, dict[int, list]] = {}
+        first: dict[tuple[int, int], tuple[str, int, str]] = {}  # the stage that declared each binding first
         push = 0
         for stage, code in staged:
             r = reflect(code)
             for dset, b, kind, n in r.bindings:
+                seen = first.setdefault((dset, b), (kind, n, stage))
+                if (seen[0], seen[1]) != (kind, n):
+                    # one binding, two types: a layout of either would crash the driver on the other stage
+                    raise ShaderError(
+                        f"set {dset} binding {b} is {_spell(seen[0], seen[1])} in the {seen[2]} stage but {_spell(kind, n)} in the {stage} stage"
+                    )
                 sets.setdefault(dset, {}).setdefault(b, [kind, n, 0])[2] |= stage_bit(stage)
             if r.push_constants:
                 push |= stage_bit(stage)
