@@ -503,3 +503,22 @@ def test_a_binding_of_two_types_is_one_diagnostic(tmp_path):
     assert proc.returncode == 1, (proc.returncode, proc.stdout, proc.stderr)
     assert "set 0 binding 0 is a uniform buffer in the vert stage but a combined image sampler in the frag stage" in proc.stdout
     assert "a.vert+a.frag" in proc.stdout and "Traceback" not in proc.stderr
+
+
+def test_validation_warnings_are_warnings(tmp_path):
+    """A vertex output no fragment input reads: the layer's performance warning. Off by default
+    (it says what could run faster, not that the program is wrong); with --performance-warnings
+    a warning that passes; with --werror too, a failure."""
+    (tmp_path / "w.vert").write_text(
+        "#version 450\nlayout(location=0) out vec4 a;\nlayout(location=1) out vec4 b;\nvoid main() { a = vec4(1); b = vec4(2); gl_Position = vec4(0); }\n"
+    )
+    (tmp_path / "w.frag").write_text("#version 450\nlayout(location=0) in vec4 a;\nlayout(location=0) out vec4 o;\nvoid main() { o = a; }\n")
+    plain = run_cli("check-shaders", tmp_path, "--no-cache")
+    assert plain.returncode == 0 and "OutputNotConsumed" not in plain.stdout, plain.stdout
+    perf = run_cli("check-shaders", tmp_path, "--no-cache", "--performance-warnings")
+    assert perf.returncode == 0 and re.search(r"w\.vert:1: warning: .*OutputNotConsumed", perf.stdout), perf.stdout
+    strict = run_cli("check-shaders", tmp_path, "--no-cache", "--performance-warnings", "--werror")
+    assert strict.returncode == 1 and re.search(r"w\.vert:1: error: .*OutputNotConsumed", strict.stdout), strict.stdout
+    # the cache keeps the runs apart: a warm default run does not replay the warning
+    again = run_cli("check-shaders", tmp_path)
+    assert again.returncode == 0 and "OutputNotConsumed" not in again.stdout

@@ -222,6 +222,8 @@ def cmd_check_shaders(args) -> int:
             use_cache=not args.no_cache,
             config=load_config(args.config),
             progress=args.format == "text",
+            werror=args.werror,
+            performance=args.performance_warnings,
         )
     except (KeyboardInterrupt, Terminated) as exc:  # stopped: what was finished, then exit 130/143 (main)
         partial = getattr(exc, "report", None)
@@ -731,6 +733,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--config", metavar="FILE", help="a check-shaders.toml or pyproject.toml (default: the one in the current folder)")
     p.add_argument("--no-cache", action="store_true", help="check everything again, and store nothing")
     p.add_argument("--no-device", action="store_true", help="skip the driver checks")
+    p.add_argument("--werror", action="store_true", help="the validation layer's warnings fail a file too (by default they are warnings)")
+    p.add_argument("--performance-warnings", action="store_true", help="report the validation layer's performance warnings too (off by default)")
     p.set_defaults(func=cmd_check_shaders)
 
     p = sub.add_parser("bench", parents=[common], help="benchmarks (noise)", description="Benchmarks; see benchmarks/README.md.")

@@ -138,6 +138,7 @@ class Context:
         app_name: str = "vkclouds",
         requirements: Requirements = RENDER,
         every_feature: bool = False,
+        performance_warnings: bool = True,
     ):
         self.vk = require_vulkan()
         self.validation = validation_requested(validation)
@@ -150,6 +151,7 @@ class Context:
         # one thread (vkclouds.api.Renderer) holds this lock for the whole frame.
         self.lock = threading.RLock()
         self.every_feature = every_feature
+        self.performance_warnings = performance_warnings  # the layer's performance messages too (off: validation only)
         self.shader_extensions: frozenset[str] = frozenset()
         self.instance = None
         self.device = None
@@ -262,7 +264,7 @@ class Context:
                 messageSeverity=vk.VK_DEBUG_UTILS_MESSAGE_SEVERITY_WARNING_BIT_EXT | vk.VK_DEBUG_UTILS_MESSAGE_SEVERITY_ERROR_BIT_EXT,
                 messageType=vk.VK_DEBUG_UTILS_MESSAGE_TYPE_GENERAL_BIT_EXT
                 | vk.VK_DEBUG_UTILS_MESSAGE_TYPE_VALIDATION_BIT_EXT
-                | vk.VK_DEBUG_UTILS_MESSAGE_TYPE_PERFORMANCE_BIT_EXT,
+                | (vk.VK_DEBUG_UTILS_MESSAGE_TYPE_PERFORMANCE_BIT_EXT if self.performance_warnings else 0),
                 pfnUserCallback=_debug_callback,
             )
             messenger = call(create, inst, minfo, None, what="creating the validation messenger")

@@ -461,14 +461,16 @@ def _compile_job(job: Job, env: str, tmp: Path, index: int) -> None:
 _NEEDS = {**{s: "VK_KHR_ray_tracing_pipeline" for s in RAY_STAGES}, **{s: "VK_EXT_mesh_shader" for s in MESH_STAGES}}
 
 
-def _device_job(job: Job, ctx) -> None:
+def _device_job(job: Job, ctx, werror: bool = False) -> None:
     ext = _NEEDS.get(job.stage)
     if ext and ext not in ctx.shader_extensions:
         lacks = "the features of" if ext in ctx.device_extensions() else "no"
         job.not_checked = f"not checked on this device: {ctx.device_name} has {lacks} {ext}"
         return
     tag = f"[{job.label}] " if job.label else ""
-    job.diagnostics += [Diagnostic(str(job.path), 1, "error", f"{tag}{msg}", "driver") for msg in driver_check(ctx, job.spirv, str(job.path))]
+    job.diagnostics += [
+        Diagnostic(str(job.path), 1, driver_severity(msg, werror), f"{tag}{msg}", "driver") for msg in driver_check(ctx, job.spirv, str(job.path))
+    ]
 
 
 def _input_line(path: Path, name: str) -> int:
@@ -525,6 +527,11 @@ def link_programs(jobs: list) -> list[dict]:
     return linked
 
 
+def driver_severity(msg: str, werror: bool) -> str:
+    """A driver check's problem is an error, but for the validation layer's warnings (``werror``: errors too)."""
+    return "warning" if msg.startswith("validation warning:") and not werror else "error"
+
+
 def check_shaders(
     paths,
     *,
@@ -538,7 +545,12 @@ def check_shaders(
     use_cache: bool = True,
     config: CheckConfig | None = None,
     progress: bool = True,
+    werror: bool = False,
+    performance: bool = False,
 ) -> Report:
+    """``werror``: the validation layer's warnings fail a file too (by default they are warnings);
+    ``performance``: the layer's performance warnings too (off by default: they say what could
+    run faster, never that a shader is wrong)."""
     cfg = config or CheckConfig()
     env = target_env or cfg.target_env or TARGET_ENV
     if env not in TARGET_ENVS:
@@ -561,14 +573,19 @@ def check_shaders(
     device_id = "no device"
     if use_device:
         try:
-            ctx = Context(validation=True, gpu=gpu, requirements=ANY, every_feature=True)
+            ctx = Context(validation=True, gpu=gpu, requirements=ANY, every_feature=True, performance_warnings=performance)
             ctx.log_validation = False  # reported per file instead
             report.device = ctx.device_name
-            device_id = f"{ctx.device_name} {ctx.report.driver} {ctx.report.api_version}"
+            # (performance messages in or out, warnings as errors or not: a cached result holds what this run asked for)
+            device_id = (
+                f"{ctx.device_name} {ctx.report.driver} {ctx.report.api_version}"
+                + (" +performance" if performance else "")
+                + (" werror" if werror else "")
+            )
         except VkcloudsError as exc:
             report.note = f"driver checks skipped: {exc}"
     try:
-        _run_checks(report, work, env, ctx, device_id, jobs, use_cache, use_device, progress)
+        _run_checks(report, work, env, ctx, device_id, jobs, use_cache, use_device, progress, werror)
     except BaseException as exc:
         if isinstance(exc, Exception):
             raise
@@ -588,7 +605,16 @@ def check_shaders(
 
 
 def _run_checks(
-    report: Report, work: list, env: str, ctx, device_id: str, jobs: int | None, use_cache: bool, use_device: bool, progress: bool
+    report: Report,
+    work: list,
+    env: str,
+    ctx,
+    device_id: str,
+    jobs: int | None,
+    use_cache: bool,
+    use_device: bool,
+    progress: bool,
+    werror: bool = False,
 ) -> None:
     """Compile (in parallel), check on the device, link and build pipelines; fills ``report`` and
     each job of ``work``, whose ``finished`` says how far an interrupted run got."""
@@ -631,14 +657,14 @@ def _run_checks(
             tools_may_run()
     for j in todo:
         if ctx is not None and j.ok and j.spirv:
-            _device_job(j, ctx)
+            _device_job(j, ctx, werror)
         j.finished = True
         if root and j.key:
             _cache_put(root, j.key, j)
     programs = link_programs(work)
     report.programs = len(programs)
     if use_device:
-        report.pipelines = _device_pipelines(work, programs, ctx, root)
+        report.pipelines = _device_pipelines(work, programs, ctx, root, werror)
 
 
 def ray_tracing_groups(jobs: list) -> list[list]:
@@ -660,7 +686,7 @@ def ray_tracing_groups(jobs: list) -> list[list]:
     return groups
 
 
-def _device_pipelines(work: list, programs: list[dict], ctx, root: Path | None) -> int:
+def _device_pipelines(work: list, programs: list[dict], ctx, root: Path | None, werror: bool = False) -> int:
     """Every program whose stages compiled and linked becomes a real pipeline on the device:
     graphics (vert ... frag), mesh (task, mesh, frag; a mesh shader alone too) and ray tracing
     (ray_tracing_groups). Problems go to the first stage's job; results are cached like a file's.
@@ -690,7 +716,7 @@ def _device_pipelines(work: list, programs: list[dict], ctx, root: Path | None) 
             _cache_put_raw(root, key, {"problems": problems})
         checked += 1
         for msg in problems:
-            d = Diagnostic(str(first.path), 1, "error", f"{tag}the {kind} pipeline {names}: {msg}", "driver")
+            d = Diagnostic(str(first.path), 1, driver_severity(msg, werror), f"{tag}the {kind} pipeline {names}: {msg}", "driver")
             if d not in first.diagnostics:
                 first.diagnostics.append(d)
     return checked
