@@ -522,3 +522,25 @@ def test_validation_warnings_are_warnings(tmp_path):
     # the cache keeps the runs apart: a warm default run does not replay the warning
     again = run_cli("check-shaders", tmp_path)
     assert again.returncode == 0 and "OutputNotConsumed" not in again.stdout
+
+
+def test_junit_skipped_cases_carry_skipped_elements(tmp_path):
+    """A file the device cannot check (a mesh shader where there is no VK_EXT_mesh_shader) is a
+    <skipped/> test case, so that the suite's skipped="N" counts real elements."""
+    (tmp_path / "m.mesh").write_text(
+        "#version 450\n#extension GL_EXT_mesh_shader : require\nlayout(local_size_x = 1) in;\n"
+        "layout(triangles, max_vertices = 3, max_primitives = 1) out;\n"
+        "void main() { SetMeshOutputsEXT(3, 1); gl_MeshVerticesEXT[0].gl_Position = vec4(0.0);\n"
+        "gl_MeshVerticesEXT[1].gl_Position = vec4(1.0, 0.0, 0.0, 1.0); gl_MeshVerticesEXT[2].gl_Position = vec4(0.0, 1.0, 0.0, 1.0);\n"
+        "gl_PrimitiveTriangleIndicesEXT[0] = uvec3(0, 1, 2); }\n"
+    )
+    (tmp_path / "c.comp").write_text("#version 450\nlayout(local_size_x = 1) in;\nvoid main() {}\n")
+    proc = run_cli("check-shaders", tmp_path, "--no-cache", "--format", "junit")
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    suite = ET.fromstring(proc.stdout).find("testsuite")
+    cases = suite.findall("testcase")
+    skipped = [c for c in cases if c.find("skipped") is not None]
+    assert int(suite.get("skipped")) == len(skipped) and len(cases) == 2
+    for c in skipped:
+        assert c.find("skipped").get("message").startswith("not checked on this device")
+    assert all(c.get("name") != "c.comp" for c in skipped)

@@ -126,7 +126,8 @@ def sarif(report) -> str:
 
 
 def junit(report) -> str:
-    """JUnit XML: a testsuite of one testcase per file and variant, failed by its errors."""
+    """JUnit XML: a testsuite of one testcase per file and variant, failed by its errors, skipped
+    (``<skipped message=...>``) where the device could not check it."""
     suite = ET.Element(
         "testsuite",
         name="check-shaders",
@@ -143,7 +144,8 @@ def junit(report) -> str:
             f = ET.SubElement(case, "failure", message=errors[0].message, type=errors[0].step)
             f.text = "\n".join(str(d) for d in j.diagnostics)
         elif j.not_checked:
-            ET.SubElement(case, "system-out").text = j.not_checked
+            # counted in the suite's skipped="N": each such case carries its <skipped/> (JUnit's schema)
+            ET.SubElement(case, "skipped", message=j.not_checked)
     root = ET.Element("testsuites", name="vkclouds check-shaders", tests=suite.get("tests"), failures=suite.get("failures"))
     root.append(suite)
     ET.indent(root)
