@@ -544,3 +544,20 @@ def test_junit_skipped_cases_carry_skipped_elements(tmp_path):
     for c in skipped:
         assert c.find("skipped").get("message").startswith("not checked on this device")
     assert all(c.get("name") != "c.comp" for c in skipped)
+
+
+def test_github_annotations_are_capped_per_file():
+    """GitHub shows a limited number of annotations a step: a file gets at most 10, errors first,
+    and one more saying how many it has beyond them; another file keeps its own."""
+    from types import SimpleNamespace
+
+    from vkclouds.shadercheck.report import GITHUB_PER_FILE, github
+    from vkclouds.shadercheck.tools import Diagnostic
+
+    many = [Diagnostic("a.frag", i + 1, "warning" if i < 5 else "error", f"problem {i}", "compile") for i in range(15)]
+    other = [Diagnostic("b.vert", 3, "error", "the other file's", "compile")]
+    lines = github(SimpleNamespace(diagnostics=many + other)).splitlines()
+    mine = [ln for ln in lines if "file=a.frag" in ln]
+    assert len(mine) == GITHUB_PER_FILE + 1 and all(ln.startswith("::error") for ln in mine[:10])
+    assert "5 more diagnostic(s) (0 error(s)) in this file" in mine[-1] and mine[-1].startswith("::warning")
+    assert [ln for ln in lines if "file=b.vert" in ln] == ["::error file=b.vert,line=3,title=check-shaders compile::the other file's"]

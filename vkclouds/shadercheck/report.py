@@ -73,16 +73,32 @@ def _escape_property(s: str) -> str:
     return _escape_data(s).replace(":", "%3A").replace(",", "%2C")
 
 
+GITHUB_PER_FILE = 10  # annotations a file gets; GitHub shows only so many a step, so a broken file must not hide the others
+
+
 def github(report) -> str:
-    """Workflow commands: each diagnostic becomes an annotation on its file and line."""
+    """Workflow commands: each diagnostic becomes an annotation on its file and line, errors
+    first, at most GITHUB_PER_FILE a file; a file with more gets one more annotation saying how
+    many more (the text format, or --format json, has them all)."""
     out = []
+    by_file: dict[str, list] = {}
     for d in report.diagnostics:
-        kind = "error" if d.severity == "error" else "warning"
-        props = [f"file={_escape_property(d.path)}", f"line={d.line}"]
-        if d.column:
-            props.append(f"col={d.column}")
-        props.append(f"title={_escape_property('check-shaders ' + d.step)}")
-        out.append(f"::{kind} {','.join(props)}::{_escape_data(d.message)}\n")
+        by_file.setdefault(d.path, []).append(d)
+    for path, diags in by_file.items():
+        diags = sorted(diags, key=lambda d: d.severity != "error")  # stable: errors first, each in its order
+        for d in diags[:GITHUB_PER_FILE]:
+            kind = "error" if d.severity == "error" else "warning"
+            props = [f"file={_escape_property(d.path)}", f"line={d.line}"]
+            if d.column:
+                props.append(f"col={d.column}")
+            props.append(f"title={_escape_property('check-shaders ' + d.step)}")
+            out.append(f"::{kind} {','.join(props)}::{_escape_data(d.message)}\n")
+        rest = diags[GITHUB_PER_FILE:]
+        if rest:
+            errors = sum(1 for d in rest if d.severity == "error")
+            kind = "error" if errors else "warning"
+            what = f"{len(rest)} more diagnostic(s) ({errors} error(s)) in this file: see the job's log or --format json"
+            out.append(f"::{kind} file={_escape_property(path)},line=1,title={_escape_property('check-shaders')}::{_escape_data(what)}\n")
     return "".join(out)
 
 
