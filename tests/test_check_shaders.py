@@ -561,3 +561,26 @@ def test_github_annotations_are_capped_per_file():
     assert len(mine) == GITHUB_PER_FILE + 1 and all(ln.startswith("::error") for ln in mine[:10])
     assert "5 more diagnostic(s) (0 error(s)) in this file" in mine[-1] and mine[-1].startswith("::warning")
     assert [ln for ln in lines if "file=b.vert" in ln] == ["::error file=b.vert,line=3,title=check-shaders compile::the other file's"]
+
+
+def test_an_output_array_takes_a_location_an_element(tmp_path):
+    """out ivec4 ids[2] writes locations 0 and 1, as integers: the check's render pass has two
+    integer colour attachments (one float attachment for the array made the layer warn of a type
+    mismatch and an output no attachment takes, on a correct program)."""
+    (tmp_path / "g.vert").write_text("#version 450\nvoid main() { gl_Position = vec4(0.0); }\n")
+    (tmp_path / "g.frag").write_text("#version 450\nlayout(location = 0) out ivec4 ids[2];\nvoid main() { ids[0] = ivec4(1); ids[1] = ivec4(2); }\n")
+    proc = run_cli("check-shaders", tmp_path, "--no-cache", "--werror")
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "1 pipeline(s) built" in proc.stdout and "Mismatch" not in proc.stdout
+
+
+def test_layer_messages_carry_no_handles():
+    from vkclouds.gpu.check import without_handles
+
+    raw = (
+        "[ VUID-x ] Object 0: handle = 0x70000000007, type = VK_OBJECT_TYPE_SHADER_MODULE; | MessageID = 0x609a13b | "
+        "member:13 offset:4 is out of range in VkPipelineLayout 0x55aa3c0d1e20"
+    )
+    text = without_handles(raw)
+    assert "0x70000000007" not in text and "0x55aa3c0d1e20" not in text
+    assert "VK_OBJECT_TYPE_SHADER_MODULE;" in text and text.endswith("in VkPipelineLayout") and "MessageID = 0x609a13b" in text

@@ -58,13 +58,23 @@ def driver_check(ctx, code: bytes, label: str) -> list[str]:
     return problems
 
 
+_OBJECT = re.compile(r"Object \d+: handle = 0x[0-9a-fA-F]+, (?:name = [^;]*?, )?type = (VK_OBJECT_TYPE_\w+);")
+_HANDLE = re.compile(r"\b(Vk[A-Z]\w+) 0x[0-9a-fA-F]+\b")
+
+
+def without_handles(text: str) -> str:
+    """A layer message without the handles and pointers that change every run (the object's type
+    stays): the same problem reads the same each time, and a cached one stays true."""
+    return _HANDLE.sub(r"\1", _OBJECT.sub(r"\1;", text))
+
+
 def _validation_problems(ctx, before: int) -> list[str]:
     """The validation layer's messages since ``before``, one line each, taken off the context
     (reported per file, not as a context failure)."""
     out = []
     for level, msg in ctx.validation_messages[before:]:
         text = " ".join(msg.split()).split(" The Vulkan spec states:")[0]
-        out.append(f"validation {level}: {text}")
+        out.append(f"validation {level}: {without_handles(text)}")
     del ctx.validation_messages[before:]
     return out
 
@@ -75,6 +85,14 @@ def _modules(owner, codes: list[bytes]) -> list:
 
 _BASE_FORMAT = {"float": "SFLOAT", "int": "SINT", "uint": "UINT"}
 _CHANNELS = ("R32", "R32G32", "R32G32B32", "R32G32B32A32")
+
+
+def _locations(v) -> list[tuple[int, str]]:
+    """(location, element type) of each location an interface variable takes."""
+    m = re.fullmatch(r"(.+)\[(\d+)\]", v.type)
+    if m:
+        return [(v.location + i, m.group(1)) for i in range(int(m.group(2)))]
+    return [(v.location, v.type)]
 
 
 def _format(type_name: str, default: str = "VK_FORMAT_R32G32B32A32_SFLOAT") -> str:
@@ -100,10 +118,10 @@ def program_check(ctx, modules: dict[str, bytes], label: str) -> list[str]:
         layout = owner.keep(ReflectedLayout(ctx, [(s, modules[s]) for s in order], label))
         mesh = "mesh" in modules
         # the render pass: a colour attachment at each fragment output's location
-        outs = interface(modules["frag"])[2] if "frag" in modules else []
-        count = max((v.location for v in outs), default=-1) + 1
-        by_loc = {v.location: v for v in outs}
-        render_pass = color_render_pass(owner, [_format(by_loc[loc].type) if loc in by_loc else None for loc in range(count)])
+        # (an array of outputs takes one location an element: out vec4 gbuffer[2] is two attachments)
+        by_loc = dict(slot for v in (interface(modules["frag"])[2] if "frag" in modules else []) for slot in _locations(v))
+        count = max(by_loc, default=-1) + 1
+        render_pass = color_render_pass(owner, [_format(by_loc[loc]) if loc in by_loc else None for loc in range(count)])
         # vertex input: one binding, the vertex shader's inputs one after another
         attrs, offset = [], 0
         for v in sorted(interface(modules["vert"])[1] if not mesh else [], key=lambda v: (v.location, v.component)):
