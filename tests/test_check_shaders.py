@@ -316,7 +316,7 @@ def test_a_program_becomes_a_graphics_pipeline_on_the_device(ctx, tmp_path):
     proc = run_cli("check-shaders", "--no-cache", bad)
     assert proc.returncode == 1
     line = next(ln for ln in proc.stdout.splitlines() if ln.startswith(f"{bad / 'big.vert'}:1: error: the graphics pipeline big.vert+big.frag: "))
-    assert "Push constant" in line or "push constant" in line
+    assert "push-constant block `P` of the vert stage is" in line and f"allows {ctx.limits.maxPushConstantsSize}" in line
     assert check(bad).returncode == 0  # without the device nothing can tell
 
 
@@ -584,3 +584,30 @@ def test_layer_messages_carry_no_handles():
     text = without_handles(raw)
     assert "0x70000000007" not in text and "0x55aa3c0d1e20" not in text
     assert "VK_OBJECT_TYPE_SHADER_MODULE;" in text and text.endswith("in VkPipelineLayout") and "MessageID = 0x609a13b" in text
+
+
+def test_a_push_constant_block_over_the_limit_says_so_plainly(tmp_path):
+    """A push-constant block larger than the device's maxPushConstantsSize: one plain line with
+    the block's name, its size and the device's limit, not a layer message about member offsets."""
+    (tmp_path / "big.comp").write_text(
+        "#version 450\nlayout(local_size_x = 1) in;\n"
+        "layout(push_constant) uniform CullData { vec4 planes[6]; float weights[300]; } pc;\n"
+        "layout(std430, set = 0, binding = 0) buffer Out { float v[]; } o;\n"
+        "void main() { o.v[0] = pc.planes[5].w + pc.weights[299]; }\n"
+    )
+    proc = run_cli("check-shaders", tmp_path, "--no-cache")
+    assert proc.returncode == 1
+    assert re.search(r"big\.comp:1: error: the push-constant block `CullData` of the comp stage is 1296 bytes; .* allows \d+$", proc.stdout, re.M), (
+        proc.stdout
+    )
+    assert "offset" not in proc.stdout and "0x" not in proc.stdout
+
+
+def test_push_constant_block_sizes_from_reflection():
+    from vkclouds.gpu.shaders import load_spirv
+    from vkclouds.scene.contracts import CULL_PUSH, NOISE_PUSH
+    from vkclouds.spirv_reflect import push_constant_block
+
+    assert push_constant_block(load_spirv("cull.comp")) == ("Push", CULL_PUSH.dtype.itemsize)
+    assert push_constant_block(load_spirv("noise.comp")) == ("Params", NOISE_PUSH.dtype.itemsize)
+    assert push_constant_block(load_spirv("clouds.frag")) is None

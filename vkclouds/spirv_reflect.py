@@ -255,3 +255,66 @@ MODE_INPUT_POINTS, MODE_INPUT_LINES, MODE_INPUT_LINES_ADJ, MODE_INPUT_TRIANGLES_
 def execution_modes(code: bytes) -> dict[int, list[int]]:
     """The entry point's execution modes: mode -> its operands."""
     return {args[1]: list(args[2:]) for op, args in _instructions(code) if op == _OP_EXECUTION_MODE}
+
+
+# ---------------------------------------------------------------- the push-constant block's size
+_DEC_ARRAY_STRIDE, _DEC_MATRIX_STRIDE, _DEC_OFFSET = 6, 7, 35
+
+
+def push_constant_block(code: bytes) -> tuple[str, int] | None:
+    """The push-constant block's type name and size in bytes (its last member's offset plus that
+    member's size, from the Offset, ArrayStride and MatrixStride decorations), or None."""
+    types: dict[int, tuple] = {}
+    consts: dict[int, int] = {}
+    names: dict[int, str] = {}
+    decos: dict[int, dict[int, int]] = {}
+    member: dict[tuple[int, int], dict[int, int]] = {}
+    push_ptr = None
+    for op, args in _instructions(code):
+        if op == _OP_NAME:
+            names[args[0]] = struct.pack(f"<{len(args) - 1}I", *args[1:]).split(b"\0", 1)[0].decode("utf-8", "replace")
+        elif op == _OP_DECORATE:
+            decos.setdefault(args[0], {})[args[1]] = args[2] if len(args) > 2 else 1
+        elif op == _OP_MEMBER_DECORATE and len(args) > 3:
+            member.setdefault((args[0], args[1]), {})[args[2]] = args[3]
+        elif op == _OP_CONSTANT and len(args) >= 3:
+            consts[args[1]] = args[2]
+        elif op in (_OP_TYPE_INT, _OP_TYPE_FLOAT):
+            types[args[0]] = ("scalar", args[1] // 8)
+        elif op == _OP_TYPE_BOOL:
+            types[args[0]] = ("scalar", 4)
+        elif op in (_OP_TYPE_VECTOR, _OP_TYPE_MATRIX):
+            types[args[0]] = ("vector" if op == _OP_TYPE_VECTOR else "matrix", args[1], args[2])
+        elif op == _OP_TYPE_ARRAY:
+            types[args[0]] = ("array", args[1], args[2])
+        elif op == _OP_TYPE_RUNTIME_ARRAY:
+            types[args[0]] = ("runtime_array", args[1])
+        elif op == _OP_TYPE_STRUCT:
+            types[args[0]] = ("struct", *args[1:])
+        elif op == _OP_TYPE_POINTER:
+            types[args[0]] = ("pointer", args[1], args[2])
+        elif op == _OP_VARIABLE and args[2] == _SC_PUSH:
+            push_ptr = args[0]
+    if push_ptr is None:
+        return None
+
+    def size(tid: int, matrix_stride: int = 0) -> int:
+        t = types.get(tid, ("scalar", 4))
+        if t[0] == "scalar":
+            return t[1]
+        if t[0] == "vector":
+            return t[2] * size(t[1])
+        if t[0] == "matrix":
+            return t[2] * (matrix_stride or size(t[1]))
+        if t[0] == "array":
+            return consts.get(t[2], 1) * decos.get(tid, {}).get(_DEC_ARRAY_STRIDE, size(t[1]))
+        if t[0] == "struct":
+            end = 0
+            for i, m in enumerate(t[1:]):
+                d = member.get((tid, i), {})
+                end = max(end, d.get(_DEC_OFFSET, end) + size(m, d.get(_DEC_MATRIX_STRIDE, 0)))
+            return end
+        return 0
+
+    block = types[push_ptr][2]
+    return names.get(block, "push constants"), size(block)

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from vkclouds.errors import ShaderError, VulkanError
 from vkclouds.gpu._vk import GpuObject, call, ffi, vk
 from vkclouds.gpu.shaders import ShaderModule, load_spirv
-from vkclouds.spirv_reflect import reflect
+from vkclouds.spirv_reflect import push_constant_block, reflect
 
 DESCRIPTOR_TYPES = {
     "storage_image": "VK_DESCRIPTOR_TYPE_STORAGE_IMAGE",
@@ -112,6 +112,10 @@ class ReflectedLayout(GpuObject):
                 sets.setdefault(dset, {}).setdefault(b, [kind, n, 0])[2] |= stage_bit(stage)
             if r.push_constants:
                 push |= stage_bit(stage)
+                name, nbytes = push_constant_block(code) or ("push constants", 0)
+                limit = ctx.limits.maxPushConstantsSize
+                if nbytes > limit:
+                    raise ShaderError(f"the push-constant block `{name}` of the {stage} stage is {nbytes} bytes; {ctx.device_name} allows {limit}")
         dev = ctx.device
         try:
             self.set_layouts = []
