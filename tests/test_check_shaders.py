@@ -611,3 +611,30 @@ def test_push_constant_block_sizes_from_reflection():
     assert push_constant_block(load_spirv("cull.comp")) == ("Push", CULL_PUSH.dtype.itemsize)
     assert push_constant_block(load_spirv("noise.comp")) == ("Params", NOISE_PUSH.dtype.itemsize)
     assert push_constant_block(load_spirv("clouds.frag")) is None
+
+
+def test_subpass_inputs_get_input_attachments(tmp_path):
+    """A fragment shader reading subpassInput and usubpassInput: the check's render pass has an
+    input attachment at each index, of the element type (without them: a false
+    VUID-VkGraphicsPipelineCreateInfo-renderPass-06038 on a correct deferred-shading program)."""
+    (tmp_path / "s.vert").write_text("#version 450\nvoid main() { gl_Position = vec4(0.0); }\n")
+    (tmp_path / "s.frag").write_text(
+        "#version 450\nlayout(input_attachment_index = 0, set = 0, binding = 0) uniform subpassInput inColor;\n"
+        "layout(input_attachment_index = 1, set = 0, binding = 1) uniform usubpassInput inIds;\n"
+        "layout(location = 0) out vec4 o;\nvoid main() { o = subpassLoad(inColor) + vec4(subpassLoad(inIds)); }\n"
+    )
+    proc = run_cli("check-shaders", tmp_path, "--no-cache", "--werror")
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "1 pipeline(s) built" in proc.stdout
+
+
+def test_input_attachments_from_reflection(tmp_path):
+    from vkclouds.spirv_reflect import input_attachments
+
+    src = tmp_path / "a.frag"
+    src.write_text(
+        "#version 450\nlayout(input_attachment_index = 2, set = 0, binding = 0) uniform isubpassInput g[2];\n"
+        "layout(location = 0) out vec4 o;\nvoid main() { o = vec4(subpassLoad(g[0]) + subpassLoad(g[1])); }\n"
+    )
+    subprocess.run(["glslangValidator", "-V", "-o", str(tmp_path / "a.spv"), str(src)], check=True, capture_output=True)
+    assert input_attachments((tmp_path / "a.spv").read_bytes()) == {2: "int", 3: "int"}

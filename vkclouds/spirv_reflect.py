@@ -318,3 +318,46 @@ def push_constant_block(code: bytes) -> tuple[str, int] | None:
 
     block = types[push_ptr][2]
     return names.get(block, "push constants"), size(block)
+
+
+_DEC_INPUT_ATTACHMENT_INDEX = 43
+
+
+def input_attachments(code: bytes) -> dict[int, str]:
+    """The input attachments a fragment shader reads (subpassInput): index -> its element type
+    ("float", "int" or "uint")."""
+    types: dict[int, tuple] = {}
+    decos: dict[int, dict[int, int]] = {}
+    consts: dict[int, int] = {}
+    variables = []
+    for op, args in _instructions(code):
+        if op == _OP_CONSTANT and len(args) >= 3:
+            consts[args[1]] = args[2]
+        elif op == _OP_DECORATE:
+            decos.setdefault(args[0], {})[args[1]] = args[2] if len(args) > 2 else 1
+        elif op == _OP_TYPE_INT:
+            types[args[0]] = ("int" if args[2] else "uint",)
+        elif op == _OP_TYPE_FLOAT:
+            types[args[0]] = ("float",)
+        elif op == _OP_TYPE_IMAGE:
+            types[args[0]] = ("image", args[1], args[2])  # sampled type, dim
+        elif op == _OP_TYPE_ARRAY:
+            types[args[0]] = ("array", args[1], args[2])
+        elif op == _OP_TYPE_POINTER:
+            types[args[0]] = ("pointer", args[1], args[2])
+        elif op == _OP_VARIABLE:
+            variables.append((args[0], args[1]))
+    out = {}
+    for ptr, vid in variables:
+        index = decos.get(vid, {}).get(_DEC_INPUT_ATTACHMENT_INDEX)
+        if index is None or ptr not in types:
+            continue
+        t = types.get(types[ptr][2], ())
+        count = 1
+        if t and t[0] == "array":  # subpassInput x[N]: N consecutive indices
+            count = consts.get(t[2], 1)
+            t = types.get(t[1], ())
+        if t and t[0] == "image" and t[2] == 6:
+            for k in range(count):
+                out[index + k] = types.get(t[1], ("float",))[0]
+    return out

@@ -21,6 +21,7 @@ from vkclouds.spirv_reflect import (
     MODE_INPUT_TRIANGLES_ADJ,
     MODE_OUTPUT_VERTICES,
     execution_modes,
+    input_attachments,
     interface,
     reflect,
 )
@@ -121,7 +122,10 @@ def program_check(ctx, modules: dict[str, bytes], label: str) -> list[str]:
         # (an array of outputs takes one location an element: out vec4 gbuffer[2] is two attachments)
         by_loc = dict(slot for v in (interface(modules["frag"])[2] if "frag" in modules else []) for slot in _locations(v))
         count = max(by_loc, default=-1) + 1
-        render_pass = color_render_pass(owner, [_format(by_loc[loc]) if loc in by_loc else None for loc in range(count)])
+        # and an input attachment at each subpassInput's index, of its element type
+        ins = input_attachments(modules["frag"]) if "frag" in modules else {}
+        inputs = [_format({"float": "vec4", "int": "ivec4", "uint": "uvec4"}[ins[i]]) if i in ins else None for i in range(max(ins, default=-1) + 1)]
+        render_pass = color_render_pass(owner, [_format(by_loc[loc]) if loc in by_loc else None for loc in range(count)], inputs)
         # vertex input: one binding, the vertex shader's inputs one after another
         attrs, offset = [], 0
         for v in sorted(interface(modules["vert"])[1] if not mesh else [], key=lambda v: (v.location, v.component)):

@@ -83,11 +83,12 @@ def begin_pass(cmd, render_pass, framebuffer, width: int, height: int, samples: 
     vk.vkCmdSetScissor(cmd.handle, 0, 1, [area])
 
 
-def color_render_pass(owner: GpuObject, formats: list[str | None]):
+def color_render_pass(owner: GpuObject, formats: list[str | None], inputs: list[str | None] = ()):
     """A render pass of one subpass with a colour attachment of each of ``formats`` at its
-    location (None: VK_ATTACHMENT_UNUSED there), no depth, one sample: the shape of a fragment
-    shader's outputs (check-shaders builds a program's pipeline for it); owned by ``owner``."""
-    attachments, refs = [], []
+    location and an input attachment of each of ``inputs`` at its input attachment index (None:
+    VK_ATTACHMENT_UNUSED there), no depth, one sample: the shape of a fragment shader's outputs
+    and subpass inputs (check-shaders builds a program's pipeline for it); owned by ``owner``."""
+    attachments, refs, in_refs = [], [], []
     for fmt in formats:
         if fmt is None:
             refs.append(vk.VkAttachmentReference(attachment=vk.VK_ATTACHMENT_UNUSED, layout=vk.VK_IMAGE_LAYOUT_UNDEFINED))
@@ -105,8 +106,29 @@ def color_render_pass(owner: GpuObject, formats: list[str | None]):
                 finalLayout=vk.VK_IMAGE_LAYOUT_COLOR_ATTACHMENT_OPTIMAL,
             )
         )
+    for fmt in inputs:
+        if fmt is None:
+            in_refs.append(vk.VkAttachmentReference(attachment=vk.VK_ATTACHMENT_UNUSED, layout=vk.VK_IMAGE_LAYOUT_UNDEFINED))
+            continue
+        in_refs.append(vk.VkAttachmentReference(attachment=len(attachments), layout=vk.VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL))
+        attachments.append(
+            vk.VkAttachmentDescription(
+                format=getattr(vk, fmt),
+                samples=vk.VK_SAMPLE_COUNT_1_BIT,
+                loadOp=vk.VK_ATTACHMENT_LOAD_OP_LOAD,
+                storeOp=vk.VK_ATTACHMENT_STORE_OP_DONT_CARE,
+                stencilLoadOp=vk.VK_ATTACHMENT_LOAD_OP_DONT_CARE,
+                stencilStoreOp=vk.VK_ATTACHMENT_STORE_OP_DONT_CARE,
+                initialLayout=vk.VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL,
+                finalLayout=vk.VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL,
+            )
+        )
     subpass = vk.VkSubpassDescription(
-        pipelineBindPoint=vk.VK_PIPELINE_BIND_POINT_GRAPHICS, colorAttachmentCount=len(refs), pColorAttachments=refs or None
+        pipelineBindPoint=vk.VK_PIPELINE_BIND_POINT_GRAPHICS,
+        colorAttachmentCount=len(refs),
+        pColorAttachments=refs or None,
+        inputAttachmentCount=len(in_refs),
+        pInputAttachments=in_refs or None,
     )
     info = vk.VkRenderPassCreateInfo(attachmentCount=len(attachments), pAttachments=attachments or None, subpassCount=1, pSubpasses=[subpass])
     dev = owner.ctx.device
