@@ -638,3 +638,30 @@ def test_input_attachments_from_reflection(tmp_path):
     )
     subprocess.run(["glslangValidator", "-V", "-o", str(tmp_path / "a.spv"), str(src)], check=True, capture_output=True)
     assert input_attachments((tmp_path / "a.spv").read_bytes()) == {2: "int", 3: "int"}
+
+
+def test_programs_beyond_stems(tmp_path):
+    """--list-programs: a folder whose vert and frag have different stems is one program (its lone
+    chain); one with two vertex shaders for one fragment shader stays unlinked (the summary counts
+    the files in no program); a mesh and a vertex program sharing a stem are two, each with the
+    stem's fragment shader, never a mesh stage chained into a vertex stage."""
+    vert = "#version 450\nlayout(location=0) out vec4 c;\nvoid main() { c = vec4(1); gl_Position = vec4(0.0); }\n"
+    frag = "#version 450\nlayout(location=0) in vec4 c;\nlayout(location=0) out vec4 o;\nvoid main() { o = c; }\n"
+    lone, ambiguous, both = tmp_path / "lone", tmp_path / "ambiguous", tmp_path / "both"
+    for d in (lone, ambiguous, both):
+        d.mkdir()
+    (lone / "vert_shader.vert").write_text(vert)
+    (lone / "frag_shader.frag").write_text(frag)
+    (ambiguous / "x.vert").write_text(vert)
+    (ambiguous / "y.vert").write_text(vert)
+    (ambiguous / "z.frag").write_text(frag)
+    for name in ("p.task", "p.mesh", "p.vert", "p.frag"):
+        (both / name).write_text("#version 450\nvoid main() {}\n")  # (listing compiles nothing)
+    proc = run_cli("check-shaders", tmp_path, "--list-programs")
+    assert proc.returncode == 0, proc.stderr
+    listed = sorted(proc.stdout.splitlines())
+    assert listed == sorted(
+        [f"{lone}/vert_shader.vert + {lone}/frag_shader.frag", f"{both}/p.task + {both}/p.mesh + {both}/p.frag", f"{both}/p.vert + {both}/p.frag"]
+    )
+    run = run_cli("check-shaders", lone, ambiguous, "--no-cache")
+    assert run.returncode == 0 and "1 program(s) linked" in run.stdout and "3 stage file(s) in no program" in run.stdout, run.stdout

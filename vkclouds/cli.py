@@ -35,7 +35,7 @@ from vkclouds.gpu.selection import ANY, RENDER, choose, noise_requirements
 from vkclouds.presets import describe, load_preset, preset_sets
 from vkclouds.progress import set_quiet
 from vkclouds.schema import fmt_num
-from vkclouds.shadercheck.check import EXIT_ERRORS, EXIT_OK, check_shaders, load_config
+from vkclouds.shadercheck.check import EXIT_ERRORS, EXIT_OK, check_shaders, list_programs, load_config
 from vkclouds.shadercheck.report import WRITERS
 from vkclouds.shadercheck.tools import STAGES, TARGET_ENVS
 from vkclouds.viewer import Viewer
@@ -206,6 +206,10 @@ def cmd_presets(args) -> int:
 
 def cmd_check_shaders(args) -> int:
     fmt = "json" if args.json else args.format
+    if args.list_programs:  # the grouping used, and nothing compiled
+        for files in list_programs(args.paths, stage=args.stage):
+            print(" + ".join(files))
+        return EXIT_OK
     if fmt == "sarif":  # before any compiling: the report's libraries are an extra
         need("sarif_om", "check-shaders --format sarif")
         need("jschema_to_python.to_json", "check-shaders --format sarif")
@@ -733,6 +737,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--config", metavar="FILE", help="a check-shaders.toml or pyproject.toml (default: the one in the current folder)")
     p.add_argument("--no-cache", action="store_true", help="check everything again, and store nothing")
     p.add_argument("--no-device", action="store_true", help="skip the driver checks")
+    p.add_argument("--list-programs", action="store_true", help="print the programs the stage files form (what is linked and built) and stop")
     p.add_argument("--werror", action="store_true", help="the validation layer's warnings fail a file too (by default they are warnings)")
     p.add_argument("--performance-warnings", action="store_true", help="report the validation layer's performance warnings too (off by default)")
     p.set_defaults(func=cmd_check_shaders)

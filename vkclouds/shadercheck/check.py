@@ -271,6 +271,7 @@ class Report:
     target_env: str = TARGET_ENV
     unfinished: int = 0  # files (and variants) an interrupted run did not get to
     link_note: str | None = None  # broken symbolic links skipped
+    alone: int = 0  # graphics-stage files in no program (checked alone: no linking, no pipeline)
 
     @property
     def failed(self) -> list:
@@ -289,6 +290,8 @@ class Report:
         parts.append(f"driver checks on {self.device}" if self.device else "no driver checks")
         if self.pipelines:
             parts.append(f"{self.pipelines} pipeline(s) built")
+        if self.alone:
+            parts.append(f"{self.alone} stage file(s) in no program")
         not_checked = sum(1 for j in self.jobs if j.not_checked)
         if not_checked:
             parts.append(f"{not_checked} not checked on this device")
@@ -483,16 +486,53 @@ def _input_line(path: Path, name: str) -> int:
     return text.count("\n", 0, m.start()) + 1 if m else 1
 
 
+MESH_STAGES = ("task", "mesh")
+VERTEX_STAGES = ("vert", "tesc", "tese", "geom")
+
+
+def program_groups(jobs: list) -> list[dict[str, dict[tuple, Job]]]:
+    """The programs of the stage files, each stage -> variant -> job: the files of one folder and
+    stem; a mesh program (task, mesh) and a vertex one sharing a stem are two programs, each with
+    the stem's fragment shader, never one chaining a mesh stage into a vertex stage; and, in a
+    folder whose files no stem groups (vert_shader.vert, frag_shader.frag), its lone chain: at
+    most one file of each stage, a vertex or mesh stage and a fragment shader among them."""
+    by_stem: dict[tuple, dict[str, dict[tuple, Job]]] = {}
+    for j in jobs:
+        if j.stage in PIPELINE_ORDER:
+            by_stem.setdefault((j.path.parent.resolve(), program_stem(j.path)), {}).setdefault(j.stage, {})[j.variant] = j
+    groups = []
+    leftovers: dict[Path, list[dict]] = {}
+    for (folder, _), stages in by_stem.items():
+        if len(stages) < 2:
+            leftovers.setdefault(folder, []).append(stages)
+            continue
+        mesh = {s: v for s, v in stages.items() if s in MESH_STAGES}
+        vertex = {s: v for s, v in stages.items() if s in VERTEX_STAGES}
+        frag = {s: v for s, v in stages.items() if s == "frag"}
+        if mesh and vertex:
+            groups += [{**mesh, **frag}, {**vertex, **frag}]
+        else:
+            groups.append(stages)
+    for singles in leftovers.values():
+        merged: dict[str, dict] = {}
+        for stages in singles:
+            for st, per in stages.items():
+                merged.setdefault(st, []).append(per)
+        chain = {st: pers[0] for st, pers in merged.items() if st in PIPELINE_ORDER}
+        one_each = all(len(pers) == 1 for pers in merged.values())
+        starts = "vert" in chain or "mesh" in chain
+        if one_each and starts and "frag" in chain and not ({"vert"} <= set(chain) and set(chain) & set(MESH_STAGES)):
+            if ("tesc" in chain) == ("tese" in chain):
+                groups.append(chain)
+    return groups
+
+
 def link_programs(jobs: list) -> list[dict]:
     """Match each stage's outputs against the next stage's inputs, per program (same folder and
     stem) and variant; errors go to the consuming stage's job. Returns the programs linked (stage
     -> job)."""
-    by_program: dict[tuple, dict[str, dict[tuple, Job]]] = {}
-    for j in jobs:
-        if j.stage in PIPELINE_ORDER:
-            by_program.setdefault((j.path.parent.resolve(), program_stem(j.path)), {}).setdefault(j.stage, {})[j.variant] = j
     groups = []
-    for stage_jobs in by_program.values():
+    for stage_jobs in program_groups(jobs):
         # a variant of one stage links with the same variant of the others, or their only one
         for v in dict.fromkeys(v for per in stage_jobs.values() for v in per):
             pick = {s: per.get(v) or (next(iter(per.values())) if len(per) == 1 else None) for s, per in stage_jobs.items()}
@@ -525,6 +565,20 @@ def link_programs(jobs: list) -> list[dict]:
                 if d not in consumer.diagnostics:  # a stage shared by several variants links once a variant
                     consumer.diagnostics.append(d)
     return linked
+
+
+def list_programs(paths, *, stage: str | None = None, config=None) -> list[list[str]]:
+    """The programs check-shaders would link and build, as lists of their stage files (in
+    pipeline order), without compiling anything: what `check-shaders --list-programs` prints."""
+    del config  # (the grouping does not depend on the config's defines or include dirs)
+    found = discover(paths, stage)
+    jobs = [Job(path, st, (), [], []) for path, st in found.shaders]  # (variants link alike: one is enough here)
+    out = []
+    for stages in program_groups(jobs):
+        files = [str(next(iter(stages[s].values())).path) for s in PIPELINE_ORDER if s in stages]
+        if len(files) > 1:
+            out.append(files)
+    return out
 
 
 def driver_severity(msg: str, werror: bool) -> str:
@@ -663,6 +717,8 @@ def _run_checks(
             _cache_put(root, j.key, j)
     programs = link_programs(work)
     report.programs = len(programs)
+    in_program = {id(j) for stages in programs for j in stages.values()}
+    report.alone = len({j.path for j in work if j.stage in PIPELINE_ORDER and id(j) not in in_program})
     if use_device:
         report.pipelines = _device_pipelines(work, programs, ctx, root, werror)
 
