@@ -665,3 +665,20 @@ def test_programs_beyond_stems(tmp_path):
     )
     run = run_cli("check-shaders", lone, ambiguous, "--no-cache")
     assert run.returncode == 0 and "1 program(s) linked" in run.stdout and "3 stage file(s) in no program" in run.stdout, run.stdout
+
+
+def test_vulkan13_modules_get_a_vulkan13_device(tmp_path, ctx):
+    """--target-env vulkan1.3 modules (SPIR-V 1.6: LocalSizeId, maintenance4 core) are checked on a
+    Vulkan 1.3 instance and device with its 1.3 features, where the driver has them; a 1.2-only
+    device skips the driver checks with a note saying why, rather than failing every module."""
+    (tmp_path / "k.comp").write_text(
+        "#version 450\nlayout(local_size_x_id = 0) in;\nlayout(std430, binding = 0) buffer B { float v[]; } b;\n"
+        "void main() { b.v[gl_GlobalInvocationID.x] = 1.0; }\n"
+    )
+    proc = run_cli("check-shaders", tmp_path, "--no-cache", "--target-env", "vulkan1.3")
+    major, minor = (int(x) for x in ctx.report.api_version.split(".")[:2])
+    if (major, minor) >= (1, 3):
+        assert proc.returncode == 0 and "driver checks on" in proc.stdout, proc.stdout + proc.stderr
+        assert "maintenance4" not in proc.stdout
+    else:
+        assert proc.returncode == 0 and "Vulkan 1.3" in proc.stderr, proc.stdout + proc.stderr

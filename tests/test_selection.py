@@ -83,3 +83,12 @@ def test_optional_features_enabled_where_offered():
     assert enabled_features(bare, RENDER) == {"tessellationShader", "shaderStorageImageWriteWithoutFormat"}
     assert draw_path_for(enabled_features(bare, RENDER)) == "single"
     assert draw_path_for({"multiDrawIndirect"}) == "multi" and draw_path_for(enabled_features(GPU, RENDER)) == "count"
+
+
+def test_a_caller_may_need_a_newer_vulkan():
+    from dataclasses import replace
+
+    need13 = replace(ANY, name="Vulkan 1.3 modules", api_version=(1, 3, 0))
+    assert lacks(GPU, need13) == ["Vulkan 1.2.0 < 1.3"]
+    assert lacks(device(0, "New", "DISCRETE_GPU", api=vk_make_version(1, 3, 250)), need13) == []
+    assert (need13 | RENDER).api_version == (1, 3, 0)

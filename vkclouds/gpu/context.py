@@ -59,7 +59,7 @@ def _chain(structs: list) -> None:
     structs[-1].pNext = ffi.NULL
 
 
-def _every_feature(pd, offered: frozenset[str]):
+def _every_feature(pd, offered: frozenset[str], api_version=API_VERSION):
     """The Vulkan 1.1/1.2 feature structs with every feature the device has, followed by one
     struct for each of SHADER_EXTENSIONS that the device offers, has the features for and whose
     dependencies are met. Returns (pNext chain or None, structs to keep alive, extensions to
@@ -70,8 +70,9 @@ def _every_feature(pd, offered: frozenset[str]):
 
     exts = [e for e in SHADER_EXTENSIONS if offered_with_deps(e)]
     f11, f12 = vk.VkPhysicalDeviceVulkan11Features(), vk.VkPhysicalDeviceVulkan12Features()
+    core = [f11, f12] + ([vk.VkPhysicalDeviceVulkan13Features()] if tuple(api_version) >= (1, 3, 0) else [])
     asked = {e: getattr(vk, SHADER_EXTENSIONS[e][1])() for e in exts}
-    _chain([f11, f12, *asked.values()])
+    _chain([*core, *asked.values()])
     try:
         vk.vkGetPhysicalDeviceFeatures2(pd, vk.VkPhysicalDeviceFeatures2(pNext=f11))
     except Exception:  # a driver without the query: the core features alone
@@ -82,10 +83,12 @@ def _every_feature(pd, offered: frozenset[str]):
         if has[e] and all(d in on for d in SHADER_EXTENSIONS[e][0] if d in SHADER_EXTENSIONS):
             on.append(e)
     # an extension's struct carries only the members named (others need further extensions)
-    structs = [f11, f12, *(getattr(vk, SHADER_EXTENSIONS[e][1])(**has[e]) for e in on)]
+    structs = [*core, *(getattr(vk, SHADER_EXTENSIONS[e][1])(**has[e]) for e in on)]
     _chain(structs)
     names = [f for f in struct_fields("VkPhysicalDeviceVulkan11Features") if getattr(f11, f)]
     names += [f for f in struct_fields("VkPhysicalDeviceVulkan12Features") if getattr(f12, f)] + [m for e in on for m in has[e]]
+    if len(core) > 2:
+        names += [f for f in struct_fields("VkPhysicalDeviceVulkan13Features") if getattr(core[2], f)]
     deps = [d for e in on for d in SHADER_EXTENSIONS[e][0] if d not in SHADER_EXTENSIONS]
     return f11, structs, [*dict.fromkeys(deps), *on], names
 
@@ -139,6 +142,7 @@ class Context:
         requirements: Requirements = RENDER,
         every_feature: bool = False,
         performance_warnings: bool = True,
+        api_version: tuple[int, int, int] | None = None,
     ):
         self.vk = require_vulkan()
         self.validation = validation_requested(validation)
@@ -151,6 +155,7 @@ class Context:
         # one thread (vkclouds.api.Renderer) holds this lock for the whole frame.
         self.lock = threading.RLock()
         self.every_feature = every_feature
+        self.api_version = tuple(api_version or API_VERSION)  # the instance's and the device's (check-shaders: 1.3 for vulkan1.3 modules)
         self.performance_warnings = performance_warnings  # the layer's performance messages too (off: validation only)
         self.shader_extensions: frozenset[str] = frozenset()
         self.instance = None
@@ -239,7 +244,7 @@ class Context:
             applicationVersion=vk.VK_MAKE_VERSION(0, 1, 0),
             pEngineName="vkclouds",
             engineVersion=vk.VK_MAKE_VERSION(0, 1, 0),
-            apiVersion=vk.VK_MAKE_VERSION(*API_VERSION),
+            apiVersion=vk.VK_MAKE_VERSION(*self.api_version),
         )
         info = vk.VkInstanceCreateInfo(
             pApplicationInfo=app_info,
@@ -293,7 +298,7 @@ class Context:
         keep = None
         if self.every_feature:
             # check-shaders judges a shader by what the device can do, not by what the renderer uses
-            chain, keep, shader_exts, names = _every_feature(self.physical_device, self.device_extensions())
+            chain, keep, shader_exts, names = _every_feature(self.physical_device, self.device_extensions(), self.api_version)
             features = vk.vkGetPhysicalDeviceFeatures(self.physical_device)
             exts += [e for e in shader_exts if e not in exts]
             self.shader_extensions = frozenset(shader_exts)

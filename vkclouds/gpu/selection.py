@@ -48,6 +48,7 @@ class Requirements:
     extensions: tuple[str, ...] = ()
     optional_features: tuple[str, ...] = ()
     optional_extensions: tuple[str, ...] = ()
+    api_version: tuple[int, int, int] = API_VERSION  # the Vulkan version the device must have
 
     def __or__(self, other: Requirements) -> Requirements:
         def both(a, b):
@@ -60,6 +61,7 @@ class Requirements:
             both(self.extensions, other.extensions),
             both(self.optional_features, other.optional_features),
             both(self.optional_extensions, other.optional_extensions),
+            max(self.api_version, other.api_version),
         )
 
 
@@ -163,8 +165,8 @@ class DeviceReport:
 def lacks(facts: DeviceFacts, req: Requirements) -> list[str]:
     """Why ``facts`` cannot meet ``req`` (empty: it can), in the order a user fixes them."""
     out = []
-    if facts.api_version < vk_make_version(*API_VERSION):
-        out.append(f"Vulkan {version_str(facts.api_version)} < 1.2")
+    if facts.api_version < vk_make_version(*req.api_version):
+        out.append(f"Vulkan {version_str(facts.api_version)} < {req.api_version[0]}.{req.api_version[1]}")
     if facts.queue_family is None:
         out.append("no graphics+compute queue")
     out += [f"no {f}" for f in req.features if f not in facts.features]

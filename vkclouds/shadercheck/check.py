@@ -31,7 +31,7 @@ import re
 import tempfile
 import tomllib
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from fnmatch import fnmatch
 from pathlib import Path
 
@@ -627,7 +627,10 @@ def check_shaders(
     device_id = "no device"
     if use_device:
         try:
-            ctx = Context(validation=True, gpu=gpu, requirements=ANY, every_feature=True, performance_warnings=performance)
+            # a vulkan1.3 module needs a Vulkan 1.3 instance and device (and the features 1.3 modules use)
+            api = (1, 3, 0) if env == "vulkan1.3" else (1, 2, 0)
+            need = replace(ANY, name=f"Vulkan {api[0]}.{api[1]} modules", api_version=api)
+            ctx = Context(validation=True, gpu=gpu, requirements=need, every_feature=True, performance_warnings=performance, api_version=api)
             ctx.log_validation = False  # reported per file instead
             report.device = ctx.device_name
             # (performance messages in or out, warnings as errors or not: a cached result holds what this run asked for)
