@@ -403,29 +403,27 @@ def resolve(
     return cfg.validate()
 
 
+def parse_set_item(item: str) -> tuple[str, str]:
+    """One ``--set KEY=VALUE`` item as (key, text) (ConfigError for a malformed or unknown one)."""
+    if "=" not in item:
+        raise ConfigError(f"--set wants key=value (e.g. clouds.displacement=4), got {item!r}")
+    key, value = item.split("=", 1)
+    key = key.strip()
+    keys = all_keys()
+    if key not in keys:
+        raise ConfigError(f"--set: {unknown_key(key, keys)}")
+    return key, value
+
+
 def set_items(items: list[str]) -> list[tuple[str, str, bool]]:
-    """--set KEY=VALUE items as resolve()'s overrides (ConfigError for a malformed or unknown one)."""
-    out = []
-    for item in items:
-        if "=" not in item:
-            raise ConfigError(f"--set wants key=value (e.g. clouds.displacement=4), got {item!r}")
-        key, value = item.split("=", 1)
-        key = key.strip()
-        if key not in all_keys():
-            raise ConfigError(f"--set: {unknown_key(key, all_keys())}")
-        out.append((key, value, True))
-    return out
+    """--set KEY=VALUE items as resolve()'s overrides."""
+    return [(*parse_set_item(item), True) for item in items]
 
 
 def apply_overrides(cfg: Config, items: list[str]) -> Config:
     """What ``--set KEY=VALUE`` does, for each item in order."""
     for item in items:
-        if "=" not in item:
-            raise ConfigError(f"--set wants key=value (e.g. clouds.displacement=4), got {item!r}")
-        key, value = item.split("=", 1)
-        key = key.strip()
-        if key not in all_keys():
-            raise ConfigError(f"--set: {unknown_key(key, all_keys())}")
+        key, value = parse_set_item(item)
         cfg = set_value(cfg, key, value, text=True)
     return cfg
 

@@ -257,107 +257,102 @@ def execution_modes(code: bytes) -> dict[int, list[int]]:
     return {args[1]: list(args[2:]) for op, args in _instructions(code) if op == _OP_EXECUTION_MODE}
 
 
-# ---------------------------------------------------------------- the push-constant block's size
-_DEC_ARRAY_STRIDE, _DEC_MATRIX_STRIDE, _DEC_OFFSET = 6, 7, 35
+# ---------------------------------------------------------------- push constants and input attachments
+_DEC_ARRAY_STRIDE, _DEC_MATRIX_STRIDE, _DEC_OFFSET, _DEC_INPUT_ATTACHMENT_INDEX = 6, 7, 35, 43
+_TYPE_OPS = (
+    _OP_TYPE_BOOL,
+    _OP_TYPE_INT,
+    _OP_TYPE_FLOAT,
+    _OP_TYPE_VECTOR,
+    _OP_TYPE_MATRIX,
+    _OP_TYPE_IMAGE,
+    _OP_TYPE_ARRAY,
+    _OP_TYPE_RUNTIME_ARRAY,
+    _OP_TYPE_STRUCT,
+    _OP_TYPE_POINTER,
+)
+
+
+@dataclass
+class _Tables:
+    """One pass over a module: its types (id -> (opcode, operands after the id)), constants,
+    names, decorations, member decorations and global variables (pointer type, id, storage class)."""
+
+    types: dict = field(default_factory=dict)
+    consts: dict = field(default_factory=dict)
+    names: dict = field(default_factory=dict)
+    decos: dict = field(default_factory=dict)
+    member: dict = field(default_factory=dict)
+    variables: list = field(default_factory=list)
+
+
+def _tables(code: bytes) -> _Tables:
+    t = _Tables()
+    for op, args in _instructions(code):
+        if op == _OP_NAME:
+            t.names[args[0]] = struct.pack(f"<{len(args) - 1}I", *args[1:]).split(b"\0", 1)[0].decode("utf-8", "replace")
+        elif op == _OP_DECORATE:
+            t.decos.setdefault(args[0], {})[args[1]] = args[2] if len(args) > 2 else 1
+        elif op == _OP_MEMBER_DECORATE and len(args) > 3:
+            t.member.setdefault((args[0], args[1]), {})[args[2]] = args[3]
+        elif op == _OP_CONSTANT and len(args) >= 3:
+            t.consts[args[1]] = args[2]
+        elif op in _TYPE_OPS:
+            t.types[args[0]] = (op, *args[1:])
+        elif op == _OP_VARIABLE:
+            t.variables.append((args[0], args[1], args[2]))
+    return t
 
 
 def push_constant_block(code: bytes) -> tuple[str, int] | None:
     """The push-constant block's type name and size in bytes (its last member's offset plus that
     member's size, from the Offset, ArrayStride and MatrixStride decorations), or None."""
-    types: dict[int, tuple] = {}
-    consts: dict[int, int] = {}
-    names: dict[int, str] = {}
-    decos: dict[int, dict[int, int]] = {}
-    member: dict[tuple[int, int], dict[int, int]] = {}
-    push_ptr = None
-    for op, args in _instructions(code):
-        if op == _OP_NAME:
-            names[args[0]] = struct.pack(f"<{len(args) - 1}I", *args[1:]).split(b"\0", 1)[0].decode("utf-8", "replace")
-        elif op == _OP_DECORATE:
-            decos.setdefault(args[0], {})[args[1]] = args[2] if len(args) > 2 else 1
-        elif op == _OP_MEMBER_DECORATE and len(args) > 3:
-            member.setdefault((args[0], args[1]), {})[args[2]] = args[3]
-        elif op == _OP_CONSTANT and len(args) >= 3:
-            consts[args[1]] = args[2]
-        elif op in (_OP_TYPE_INT, _OP_TYPE_FLOAT):
-            types[args[0]] = ("scalar", args[1] // 8)
-        elif op == _OP_TYPE_BOOL:
-            types[args[0]] = ("scalar", 4)
-        elif op in (_OP_TYPE_VECTOR, _OP_TYPE_MATRIX):
-            types[args[0]] = ("vector" if op == _OP_TYPE_VECTOR else "matrix", args[1], args[2])
-        elif op == _OP_TYPE_ARRAY:
-            types[args[0]] = ("array", args[1], args[2])
-        elif op == _OP_TYPE_RUNTIME_ARRAY:
-            types[args[0]] = ("runtime_array", args[1])
-        elif op == _OP_TYPE_STRUCT:
-            types[args[0]] = ("struct", *args[1:])
-        elif op == _OP_TYPE_POINTER:
-            types[args[0]] = ("pointer", args[1], args[2])
-        elif op == _OP_VARIABLE and args[2] == _SC_PUSH:
-            push_ptr = args[0]
+    t = _tables(code)
+    push_ptr = next((ptr for ptr, _, sc in t.variables if sc == _SC_PUSH), None)
     if push_ptr is None:
         return None
 
     def size(tid: int, matrix_stride: int = 0) -> int:
-        t = types.get(tid, ("scalar", 4))
-        if t[0] == "scalar":
-            return t[1]
-        if t[0] == "vector":
-            return t[2] * size(t[1])
-        if t[0] == "matrix":
-            return t[2] * (matrix_stride or size(t[1]))
-        if t[0] == "array":
-            return consts.get(t[2], 1) * decos.get(tid, {}).get(_DEC_ARRAY_STRIDE, size(t[1]))
-        if t[0] == "struct":
+        op, *a = t.types.get(tid, (_OP_TYPE_BOOL,))
+        if op in (_OP_TYPE_INT, _OP_TYPE_FLOAT):
+            return a[0] // 8
+        if op == _OP_TYPE_BOOL:
+            return 4
+        if op == _OP_TYPE_VECTOR:
+            return a[1] * size(a[0])
+        if op == _OP_TYPE_MATRIX:
+            return a[1] * (matrix_stride or size(a[0]))
+        if op == _OP_TYPE_ARRAY:
+            return t.consts.get(a[1], 1) * t.decos.get(tid, {}).get(_DEC_ARRAY_STRIDE, size(a[0]))
+        if op == _OP_TYPE_STRUCT:
             end = 0
-            for i, m in enumerate(t[1:]):
-                d = member.get((tid, i), {})
+            for i, m in enumerate(a):
+                d = t.member.get((tid, i), {})
                 end = max(end, d.get(_DEC_OFFSET, end) + size(m, d.get(_DEC_MATRIX_STRIDE, 0)))
             return end
         return 0
 
-    block = types[push_ptr][2]
-    return names.get(block, "push constants"), size(block)
-
-
-_DEC_INPUT_ATTACHMENT_INDEX = 43
+    block = t.types[push_ptr][2]  # (OpTypePointer: storage class, pointee)
+    return t.names.get(block, "push constants"), size(block)
 
 
 def input_attachments(code: bytes) -> dict[int, str]:
     """The input attachments a fragment shader reads (subpassInput): index -> its element type
     ("float", "int" or "uint")."""
-    types: dict[int, tuple] = {}
-    decos: dict[int, dict[int, int]] = {}
-    consts: dict[int, int] = {}
-    variables = []
-    for op, args in _instructions(code):
-        if op == _OP_CONSTANT and len(args) >= 3:
-            consts[args[1]] = args[2]
-        elif op == _OP_DECORATE:
-            decos.setdefault(args[0], {})[args[1]] = args[2] if len(args) > 2 else 1
-        elif op == _OP_TYPE_INT:
-            types[args[0]] = ("int" if args[2] else "uint",)
-        elif op == _OP_TYPE_FLOAT:
-            types[args[0]] = ("float",)
-        elif op == _OP_TYPE_IMAGE:
-            types[args[0]] = ("image", args[1], args[2])  # sampled type, dim
-        elif op == _OP_TYPE_ARRAY:
-            types[args[0]] = ("array", args[1], args[2])
-        elif op == _OP_TYPE_POINTER:
-            types[args[0]] = ("pointer", args[1], args[2])
-        elif op == _OP_VARIABLE:
-            variables.append((args[0], args[1]))
+    t = _tables(code)
     out = {}
-    for ptr, vid in variables:
-        index = decos.get(vid, {}).get(_DEC_INPUT_ATTACHMENT_INDEX)
-        if index is None or ptr not in types:
+    for ptr, vid, _ in t.variables:
+        index = t.decos.get(vid, {}).get(_DEC_INPUT_ATTACHMENT_INDEX)
+        if index is None or ptr not in t.types:
             continue
-        t = types.get(types[ptr][2], ())
+        ty = t.types.get(t.types[ptr][2], (None,))
         count = 1
-        if t and t[0] == "array":  # subpassInput x[N]: N consecutive indices
-            count = consts.get(t[2], 1)
-            t = types.get(t[1], ())
-        if t and t[0] == "image" and t[2] == 6:
+        if ty[0] == _OP_TYPE_ARRAY:  # subpassInput x[N]: N consecutive indices
+            count = t.consts.get(ty[2], 1)
+            ty = t.types.get(ty[1], (None,))
+        if ty[0] == _OP_TYPE_IMAGE and ty[2] == 6:  # Dim SubpassData
+            sampled = t.types.get(ty[1], (_OP_TYPE_FLOAT,))
+            kind = "float" if sampled[0] == _OP_TYPE_FLOAT else ("int" if sampled[2] else "uint")
             for k in range(count):
-                out[index + k] = types.get(t[1], ("float",))[0]
+                out[index + k] = kind
     return out

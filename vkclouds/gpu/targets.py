@@ -88,41 +88,44 @@ def color_render_pass(owner: GpuObject, formats: list[str | None], inputs: list[
     location and an input attachment of each of ``inputs`` at its input attachment index (None:
     VK_ATTACHMENT_UNUSED there), no depth, one sample: the shape of a fragment shader's outputs
     and subpass inputs (check-shaders builds a program's pipeline for it); owned by ``owner``."""
-    attachments, refs, in_refs = [], [], []
-    for fmt in formats:
-        if fmt is None:
-            refs.append(vk.VkAttachmentReference(attachment=vk.VK_ATTACHMENT_UNUSED, layout=vk.VK_IMAGE_LAYOUT_UNDEFINED))
-            continue
-        refs.append(vk.VkAttachmentReference(attachment=len(attachments), layout=vk.VK_IMAGE_LAYOUT_COLOR_ATTACHMENT_OPTIMAL))
-        attachments.append(
-            vk.VkAttachmentDescription(
-                format=getattr(vk, fmt),
-                samples=vk.VK_SAMPLE_COUNT_1_BIT,
-                loadOp=vk.VK_ATTACHMENT_LOAD_OP_DONT_CARE,
-                storeOp=vk.VK_ATTACHMENT_STORE_OP_STORE,
-                stencilLoadOp=vk.VK_ATTACHMENT_LOAD_OP_DONT_CARE,
-                stencilStoreOp=vk.VK_ATTACHMENT_STORE_OP_DONT_CARE,
-                initialLayout=vk.VK_IMAGE_LAYOUT_UNDEFINED,
-                finalLayout=vk.VK_IMAGE_LAYOUT_COLOR_ATTACHMENT_OPTIMAL,
+    attachments: list = []
+
+    def references(fmts, layout: int, load: int, store: int, initial: int) -> list:
+        """An attachment of each format (one sample, no stencil) used in ``layout``, and the subpass's references to them."""
+        refs = []
+        for fmt in fmts:
+            if fmt is None:
+                refs.append(vk.VkAttachmentReference(attachment=vk.VK_ATTACHMENT_UNUSED, layout=vk.VK_IMAGE_LAYOUT_UNDEFINED))
+                continue
+            refs.append(vk.VkAttachmentReference(attachment=len(attachments), layout=layout))
+            attachments.append(
+                vk.VkAttachmentDescription(
+                    format=getattr(vk, fmt),
+                    samples=vk.VK_SAMPLE_COUNT_1_BIT,
+                    loadOp=load,
+                    storeOp=store,
+                    stencilLoadOp=vk.VK_ATTACHMENT_LOAD_OP_DONT_CARE,
+                    stencilStoreOp=vk.VK_ATTACHMENT_STORE_OP_DONT_CARE,
+                    initialLayout=initial,
+                    finalLayout=layout,
+                )
             )
-        )
-    for fmt in inputs:
-        if fmt is None:
-            in_refs.append(vk.VkAttachmentReference(attachment=vk.VK_ATTACHMENT_UNUSED, layout=vk.VK_IMAGE_LAYOUT_UNDEFINED))
-            continue
-        in_refs.append(vk.VkAttachmentReference(attachment=len(attachments), layout=vk.VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL))
-        attachments.append(
-            vk.VkAttachmentDescription(
-                format=getattr(vk, fmt),
-                samples=vk.VK_SAMPLE_COUNT_1_BIT,
-                loadOp=vk.VK_ATTACHMENT_LOAD_OP_LOAD,
-                storeOp=vk.VK_ATTACHMENT_STORE_OP_DONT_CARE,
-                stencilLoadOp=vk.VK_ATTACHMENT_LOAD_OP_DONT_CARE,
-                stencilStoreOp=vk.VK_ATTACHMENT_STORE_OP_DONT_CARE,
-                initialLayout=vk.VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL,
-                finalLayout=vk.VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL,
-            )
-        )
+        return refs
+
+    refs = references(
+        formats,
+        vk.VK_IMAGE_LAYOUT_COLOR_ATTACHMENT_OPTIMAL,
+        vk.VK_ATTACHMENT_LOAD_OP_DONT_CARE,
+        vk.VK_ATTACHMENT_STORE_OP_STORE,
+        vk.VK_IMAGE_LAYOUT_UNDEFINED,
+    )
+    in_refs = references(
+        inputs,
+        vk.VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL,
+        vk.VK_ATTACHMENT_LOAD_OP_LOAD,
+        vk.VK_ATTACHMENT_STORE_OP_DONT_CARE,
+        vk.VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL,
+    )
     subpass = vk.VkSubpassDescription(
         pipelineBindPoint=vk.VK_PIPELINE_BIND_POINT_GRAPHICS,
         colorAttachmentCount=len(refs),

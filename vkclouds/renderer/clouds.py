@@ -220,7 +220,7 @@ class CloudRenderer(GpuObject):
                 s.write_image(2, self.slices.slices[i], sampler, layout="VK_IMAGE_LAYOUT_GENERAL")
                 s.write_image(3, self.slices.heights[i], sampler, layout="VK_IMAGE_LAYOUT_GENERAL")
                 self.sets.append(s)
-            self.pipelines = self.keep(PipelineCache(ctx, render_pass, samples, self.layout, aov))
+            self.pipelines = self.keep(PipelineCache(ctx, render_pass, samples, self.layout, aov, code))
             # the sets a first frame draws with, built now (a later layer count or culling side on first use)
             self.pipelines.sea(SeaKey(layers, wireframe, None))
             self.pipelines.world(WorldKey(layers, wireframe))

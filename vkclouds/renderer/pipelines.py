@@ -80,10 +80,11 @@ def _members(pset) -> list:
 class PipelineCache(GpuObject):
     """Every graphics pipeline of one renderer (render pass, sample count, layout, AOV), by key."""
 
-    def __init__(self, ctx, render_pass, samples: int, layout, aov: int = 0):
+    def __init__(self, ctx, render_pass, samples: int, layout, aov: int = 0, code: dict[str, bytes] | None = None):
+        """``code``: the stages' SPIR-V (load_stage_code), if the caller has read it already."""
         super().__init__(ctx, "the renderer's pipelines")
         self.render_pass, self.samples, self.layout, self.aov = render_pass, samples, layout, int(aov)
-        self.code = load_stage_code()
+        self.code = code or load_stage_code()
         self._sets: dict = {}
         self._flat = None
 

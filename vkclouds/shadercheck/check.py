@@ -567,10 +567,10 @@ def link_programs(jobs: list) -> list[dict]:
     return linked
 
 
-def list_programs(paths, *, stage: str | None = None, config=None) -> list[list[str]]:
+def list_programs(paths, *, stage: str | None = None) -> list[list[str]]:
     """The programs check-shaders would link and build, as lists of their stage files (in
     pipeline order), without compiling anything: what `check-shaders --list-programs` prints."""
-    del config  # (the grouping does not depend on the config's defines or include dirs)
+    # (the grouping does not depend on the config's defines or include dirs)
     found = discover(paths, stage)
     jobs = [Job(path, st, (), [], []) for path, st in found.shaders]  # (variants link alike: one is enough here)
     out = []
