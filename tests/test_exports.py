@@ -142,7 +142,47 @@ def test_slice_atlas_and_sidecar(tmp_path):
     assert run_cli("noise", "-o", out16, *SMALL).returncode == 0
     img16 = np.asarray(Image.open(out16))
     assert img16.dtype in (np.uint16, np.int32) and img16.max() > 255 and json.loads((tmp_path / "a16.png.json").read_text())["bits"] == 16
-    assert atlas_grid(128) == (12, 11)
+
+
+@pytest.mark.parametrize("n,grid", [(128, (16, 8)), (32, (8, 4)), (36, (6, 6)), (64, (8, 8)), (96, (12, 8)), (17, (17, 1)), (4, (2, 2))])
+def test_atlas_grid_is_exactly_the_slice_count(n, grid):
+    """Engines take depth = columns x rows: an empty cell would be a black slice."""
+    assert atlas_grid(n) == grid
+    columns, rows = atlas_grid(n)
+    assert columns * rows == n and columns >= rows
+    best = min((abs(n // r - r), r) for r in range(1, n + 1) if n % r == 0 and n // r >= r)
+    assert rows == best[1]  # the factor pair closest to square
+
+
+def test_atlas_reads_back_as_an_engine_does_and_still_tiles(tmp_path):
+    """32 slices (not a square count): the engine's reading (depth = columns x rows cells,
+    row-major) gives back exactly the volume, which tiles in z (no black slice appended)."""
+    from PIL import Image
+
+    out = tmp_path / "a.png"
+    proc = run_cli("noise", "-o", out, "--size", "32", "--cells", "4", "--supersample", "1", "--format", "r8")
+    assert proc.returncode == 0, proc.stderr
+    side = json.loads((tmp_path / "a.png.json").read_text())
+    columns, rows = side["grid"]["columns"], side["grid"]["rows"]
+    assert (columns, rows) == (8, 4) and f"Columns {columns}, Rows {rows}" in proc.stdout
+    img = np.asarray(Image.open(out))
+    assert img.shape == (rows * 32, columns * 32)
+    vol = np.stack([img[(z // columns) * 32 : (z // columns + 1) * 32, (z % columns) * 32 : (z % columns + 1) * 32] for z in range(columns * rows)])
+    ref = to_stored(reference_volume(NoiseParams(size=32, cells=(4,), supersample=1, format="r8")), "r8")[..., 0]
+    assert np.abs(vol.astype(int) - ref.astype(int)).max() <= 1
+    wrap = np.abs(vol[-1].astype(float) - vol[0].astype(float)).mean()  # the z seam
+    inner = np.mean([np.abs(vol[z + 1].astype(float) - vol[z].astype(float)).mean() for z in range(31)])
+    assert wrap < 2 * inner
+    # the settings that matter, named
+    for words in ("sRGB (Color Texture) off", "Max Size 256", "Compression None", "sRGB off", "Compress Mode Lossless"):
+        assert words in proc.stdout, words
+
+
+def test_16_bit_png_atlas_points_godot_at_exr(tmp_path):
+    proc = run_cli("noise", "-o", tmp_path / "a.png", *SMALL)
+    assert proc.returncode == 0 and "write the atlas as .exr for Godot" in proc.stdout, proc.stderr
+    proc = run_cli("noise", "-o", tmp_path / "b.png", *SMALL, "--format", "r8")
+    assert proc.returncode == 0 and ".exr for Godot" not in proc.stdout
 
 
 def test_16_bit_rgba_atlas_reads_back_with_openimageio(tmp_path):
@@ -174,6 +214,7 @@ def test_raw_bytes_and_sidecar(tmp_path):
     assert proc.returncode == 0, proc.stderr
     side = json.loads((tmp_path / "n.raw.json").read_text())
     assert side["channels"] == 4 and side["format"] == "rgba16f" and side["layout"].startswith("[z][y][x][channel]")
+    assert side["byte_order"] == "little-endian" and side["bytes_per_channel"] == 2
     data = np.frombuffer(out.read_bytes(), np.float16).reshape(16, 16, 16, 4)
     ref = reference_volume(NoiseParams(size=16, cells=(2, 4), supersample=1, format="rgba16f"))
     assert np.abs(data[..., :2].astype(np.float32) - ref).max() < 1e-3 and not data[..., 2:].any()

@@ -600,10 +600,15 @@ def build_parser() -> argparse.ArgumentParser:
         "noise",
         parents=[common],
         help="generate the tileable 3D Worley noise volume",
-        description="Generate the tileable Worley volume on the GPU and write it as .npy ([z, y, x(, channel)]).",
+        description="Generate the tileable Worley volume on the GPU and write it as .npy ([z, y, x(, channel)]), "
+        "a KTX2 or DDS 3D texture, a PNG or EXR slice atlas, or raw bytes.",
     )
     p.add_argument(
-        "-o", "--output", required=True, metavar="PATH", help="output: .npy, .ktx2 or .dds (3D textures), .png (slice atlas + .json), .raw (+ .json)"
+        "-o",
+        "--output",
+        required=True,
+        metavar="PATH",
+        help="output: .npy, .ktx2 or .dds (3D textures), .png or .exr (slice atlas + .json; .exr keeps half floats), .raw (little-endian, + .json)",
     )
     p.add_argument("--mips", action="store_true", help="a full mip chain (.ktx2, .dds); every level tiles")
     p.add_argument("--size", type=number(4, 65536, integer=True), default=None, help="voxels per axis (default 128)")

@@ -171,8 +171,15 @@ def encode_dds(levels: list[np.ndarray], fmt: str) -> bytes:
 
 # ---------------------------------------------------------------- atlas and raw
 def atlas_grid(n: int) -> tuple[int, int]:
-    columns = math.ceil(math.sqrt(n))
-    return columns, math.ceil(n / columns)
+    """(columns, rows) with columns x rows exactly ``n``: the factor pair closest to square, the
+    wider side across (128 -> 16 x 8, 32 -> 8 x 4, 36 -> 6 x 6; a prime is one strip). Unity
+    (columns x rows), Godot (horizontal x vertical) and Unreal (from the tile size) all take the
+    depth to be the grid's cell count, so a grid with empty cells adds black slices and breaks
+    tiling in z."""
+    rows = math.isqrt(n)
+    while n % rows:
+        rows -= 1
+    return n // rows, rows
 
 
 def atlas_image(data: np.ndarray, fmt: str) -> np.ndarray:
@@ -236,13 +243,24 @@ def sidecar(params, means, kind: str, extra: dict | None = None) -> dict:
     return info
 
 
-def import_settings(n: int) -> list[str]:
+def import_settings(n: int, ext: str = ".png", bits: int = 8) -> list[str]:
+    """The import options that matter, per engine: the atlas is data (linear, uncompressed or
+    single-channel BC4, alpha not premultiplied or derived), at full size."""
     columns, rows = atlas_grid(n)
-    return [
-        f"Unity: Texture Shape 3D, Columns {columns}, Rows {rows}",
-        f"Unreal: Volume Texture from the atlas, Tile Size X {n}, Tile Size Y {n}",
-        f"Godot: import as Texture3D, Slices Horizontal {columns}, Vertical {rows}",
+    width = columns * n
+    unity_max = 1 << max(width - 1, 1).bit_length()
+    lines = [
+        f"Unity: Texture Shape 3D, Columns {columns}, Rows {rows}; sRGB (Color Texture) off, "
+        f"Alpha Source None (Input Texture Alpha for RGBA), Alpha Is Transparency off, Max Size {unity_max} or more, "
+        "Compression None (or BC4 for one channel), Generate Mip Maps off, Wrap Mode Repeat",
+        f"Unreal: Volume Texture from the atlas, Tile Size X {n}, Tile Size Y {n}; sRGB off, "
+        "Compression Settings Grayscale or Uncompressed (or Alpha for one channel as BC4), Mip Gen Settings NoMipmaps, Never Stream",
+        f"Godot: import as Texture3D, Slices Horizontal {columns}, Vertical {rows}; Compress Mode Lossless, Mipmaps off, "
+        "Detect 3D off, Normal Map Disabled, Fix Alpha Border off",
     ]
+    if ext == ".png" and bits == 16:
+        lines.append("Godot reads 16-bit PNGs as 8 bits: write the atlas as .exr for Godot (its EXR import keeps half floats)")
+    return lines
 
 
 def check_target(path: str, mips: bool) -> str:
@@ -295,13 +313,15 @@ def _write_volume(path: str, data: np.ndarray, params, means, *, mips: bool, as_
         write_exr(path, atlas_values(data))
         info = sidecar(params, means, "atlas", {"bits": 16, "sample": "half float"})
         write_bytes(side, (json.dumps(info, indent=1) + "\n").encode())
-        return [f"sidecar {side}", *import_settings(params.size)]
+        return [f"sidecar {side}", *import_settings(params.size, ext, 16)]
     if ext == ".png":
         img = atlas_image(data, fmt)
         write_image(path, img)
-        info = sidecar(params, means, "atlas", {"bits": 16 if img.dtype == np.uint16 else 8})
+        bits = 16 if img.dtype == np.uint16 else 8
+        info = sidecar(params, means, "atlas", {"bits": bits})
         write_bytes(side, (json.dumps(info, indent=1) + "\n").encode())
-        return [f"sidecar {side}", *import_settings(params.size)]
+        return [f"sidecar {side}", *import_settings(params.size, ext, bits)]
     write_bytes(path, texels(data, fmt).tobytes())
-    write_bytes(side, (json.dumps(sidecar(params, means, "raw", {"channels": FORMATS[fmt][0]}), indent=1) + "\n").encode())
+    extra = {"channels": FORMATS[fmt][0], "bytes_per_channel": FORMAT_CODES[fmt][2] // 8, "byte_order": "little-endian"}
+    write_bytes(side, (json.dumps(sidecar(params, means, "raw", extra), indent=1) + "\n").encode())
     return [f"sidecar {side}"]
