@@ -53,5 +53,5 @@ void main() {
     vec3 c = lit + through + silver;
     // their bases melt into the horizon haze
     c = mix(frame.fog_color, c, smoothstep(-1.0, 0.1, b_uv.y) * 0.75 + 0.25);
-    color = vec4(c, alpha);
+    color = vec4(c * frame.exposure, alpha);
 }

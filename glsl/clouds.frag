@@ -37,5 +37,5 @@ void main() {
     // seen from below (a back face; a front face where the camera's axes are mirrored): the
     // underside, lit from beneath
     if (gl_FrontFacing != (frame.mirrored > 0.5)) n.y = -n.y;
-    color = vec4(sea_light(n, occ, e_fog), 1.0);
+    color = vec4(sea_light(n, occ, e_fog) * frame.exposure, 1.0);
 }

@@ -26,5 +26,5 @@ void main() {
     float diffuse = clamp((dot(n, frame.sun_dir) + wrap) / (1.0 + wrap), 0.0, 1.0);
     vec3 ambient = mix(frame.bounce_ambient, frame.sky_ambient, n.y * 0.5 + 0.5) * frame.ambient;
     vec3 lit = o_albedo * (frame.sun_color * diffuse + ambient);
-    color = vec4(apply_fog(lit, o_world, FOG_BEYOND), 1.0);
+    color = vec4(apply_fog(lit, o_world, FOG_BEYOND) * frame.exposure, 1.0);
 }

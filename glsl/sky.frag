@@ -25,5 +25,10 @@ void main() {
     float s12 = s3 * s3;
     s12 *= s12;
     sky += frame.sun_color * (exp(900.0 * (s - 1.0)) * 6.0 + s12 * 0.12);
-    color = vec4(sky, 1.0);
+    // the disc itself, for HDR targets: inside the glow's core, which an 8-bit target already
+    // clips to white, so only float targets see it; a soft rim (a tenth of the radius) keeps it
+    // from aliasing
+    float rim = 1.0 - (1.0 - frame.sun_disc) * 1.21;  // cos of 1.1 radii, by cos x ~ 1 - x^2 / 2
+    sky += frame.sun_color * frame.sun_radiance * smoothstep(rim, frame.sun_disc, s);
+    color = vec4(sky * frame.exposure, 1.0);
 }

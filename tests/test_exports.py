@@ -272,7 +272,9 @@ def test_exr_atlas_reads_back_with_openexr(tmp_path):
     assert json.loads((tmp_path / "atlas.exr.json").read_text())["sample"] == "half float"
 
 
-def test_exr_stills_and_panoramas_are_linear_half_floats(tmp_path):
+def test_exr_stills_are_hdr_and_agree_with_the_8_bit_picture(tmp_path):
+    """An .exr still is rendered to a float target: linear light, half float, agreeing with the
+    PNG of the same frame wherever the PNG is not clipped (within a step of its 8 bits)."""
     import OpenEXR
     from PIL import Image
 
@@ -283,8 +285,87 @@ def test_exr_stills_and_panoramas_are_linear_half_floats(tmp_path):
         lin = f.channels()["RGB"].pixels.astype(np.float32)
     srgb = np.asarray(Image.open(png)).astype(np.float32) / 255
     expect = np.where(srgb <= 0.04045, srgb / 12.92, ((srgb + 0.055) / 1.055) ** 2.4)
-    assert lin.shape == (27, 48, 3) and np.abs(lin - expect).max() < 2e-3
-    pano = tmp_path / "p.exr"
-    assert run_cli("capture", "--panorama", "-o", pano, "--width", "128", "--msaa", "1").returncode == 0
-    with OpenEXR.File(str(pano)) as f:
-        assert f.channels()["RGB"].pixels.shape == (64, 128, 3)
+    step = np.where(srgb <= 0.04045, 1 / 255 / 12.92, 2.4 / 1.055 * ((srgb + 0.055) / 1.055) ** 1.4 / 255)  # d(linear) per 8-bit step
+    unclipped = lin.max(axis=2, keepdims=True) < 0.95
+    assert lin.shape == (27, 48, 3) and unclipped.mean() > 0.5
+    assert np.all((np.abs(lin - expect) <= step + 1e-4) | ~unclipped)
+
+
+@pytest.fixture(scope="module")
+def hdr_panorama(tmp_path_factory):
+    import OpenEXR
+
+    d = tmp_path_factory.mktemp("hdr")
+    assert run_cli("capture", "--panorama", "-o", d / "p.exr", "--width", "256", "--msaa", "1").returncode == 0
+    with OpenEXR.File(str(d / "p.exr")) as f:
+        return d, f.channels()["RGB"].pixels.astype(np.float32)
+
+
+def test_hdr_panorama_holds_the_sun_unclipped(hdr_panorama):
+    """The sun's disc is far above 1.0 and at least 20x the sky's mean, where the sun is (the
+    default light: elevation 30, azimuth -60 from -z, to the left of the panorama's centre)."""
+    _, pano = hdr_panorama
+    assert pano.shape == (128, 256, 3) and pano.max() > 1.0
+    lum = pano.mean(axis=2)
+    sun = lum > 100
+    rows, cols = np.nonzero(sun)
+    assert sun.any() and lum[sun].mean() > 20 * lum[:64].mean()
+    lon = ((cols.mean() + 0.5) / 256 * 2 - 1) * 180
+    lat = (0.5 - (rows.mean() + 0.5) / 128) * 180
+    assert abs(lon + 60) < 3 and abs(lat - 30) < 3, (lon, lat)
+
+
+def test_radiance_hdr_reads_back_with_openimageio(tmp_path, hdr_panorama):
+    """.hdr (Radiance RGBE, run-length scanlines) of the same panorama: OpenImageIO, an
+    independent reader, finds the EXR's values within RGBE's 8-bit mantissa."""
+    oiio = pytest.importorskip("OpenImageIO")
+    _, pano = hdr_panorama
+    out = tmp_path / "p.hdr"
+    assert run_cli("capture", "--panorama", "-o", out, "--width", "256", "--msaa", "1").returncode == 0
+    inp = oiio.ImageInput.open(str(out))
+    assert inp is not None, oiio.geterror()
+    img = inp.read_image(format="float")
+    inp.close()
+    assert img.shape == pano.shape
+    top = pano.max(axis=2, keepdims=True)
+    assert np.all(np.abs(img - pano) <= top / 128 + 2e-3 * top + 1e-6)
+    assert img.max() > 1000
+
+
+def test_rgbe_encoding_round_trips():
+    from vkclouds.writers import radiance_bytes, rgbe
+
+    rng = np.random.default_rng(1)
+    v = rng.uniform(0, 1, (3, 9, 3)) * 10.0 ** rng.uniform(-4, 4, (3, 9, 1))
+    px = rgbe(v).astype(np.float64)
+    back = np.where(px[..., 3:] > 0, (px[..., :3] + 0.5) / 256 * 2.0 ** (px[..., 3:] - 128), 0)
+    assert np.all(np.abs(back - v) <= v.max(axis=2, keepdims=True) / 256 + 1e-12)
+    assert rgbe(np.array([[[0.0, -1.0, np.nan]]])).tolist() == [[[0, 0, 0, 0]]]
+    raw = radiance_bytes(v)
+    head, body = raw.split(b"\n\n", 1)
+    assert head.startswith(b"#?RADIANCE") and b"FORMAT=32-bit_rle_rgbe" in head and body.startswith(b"-Y 3 +X 9\n")
+
+
+def test_exposure_scales_every_colour(tmp_path):
+    """light.exposure is in stops: +1 doubles every linear value of an HDR render."""
+    import vkclouds
+
+    base = vkclouds.render(width=32, height=18, msaa=1, hdr=True)
+    brighter = vkclouds.render(width=32, height=18, msaa=1, hdr=True, overrides={"light.exposure": 1})
+    assert base.dtype == np.float32 and base.shape == (18, 32, 4)
+    assert np.allclose(brighter[..., :3], 2 * base[..., :3], rtol=2e-3, atol=1e-4)
+
+
+@pytest.mark.parametrize(
+    "args,contains",
+    [
+        (["--aov", "depth", "-o", "x.hdr"], "--aov writes one multi-layer OpenEXR"),
+        (["--frames", "3", "-o", "x.hdr"], "x.hdr"),
+        (["--convention", "three", "-o", "x.png"], "give --cubemap or --panorama"),
+        (["--panorama", "--convention", "babylon", "-o", "x.png"], "three"),
+    ],
+)
+def test_hdr_and_convention_bad_input(tmp_path, args, contains):
+    args = [str(tmp_path / a) if a.startswith("x.") else a for a in args]
+    assert_one_line_error(run_cli("capture", *args, "--width", "16", "--height", "16"), 2, [contains])
+    assert not [p for p in tmp_path.iterdir() if p.name != "cache"]

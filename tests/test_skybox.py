@@ -155,3 +155,96 @@ def test_animated_cube_map(tmp_path, faces):
     offset, length, _ = struct.unpack_from("<3Q", raw, 80)
     data = np.frombuffer(raw, np.uint8, length, offset).reshape(6, SIZE, SIZE, 4)
     assert all(np.array_equal(data[i, ..., :3], faces[i]) for i in range(6))
+
+
+# ---------------------------------------------------------------- engine conventions
+# Each engine's own lookup maths, written from its documentation and shader sources (not from
+# vkclouds/scene/skybox.py): where does that engine look for our sun?
+SUN = (30.0, -60.0)  # the default light: elevation, azimuth from -z, positive right
+
+
+def _sun_ours():
+    el, az = np.radians(SUN)
+    return np.array([np.sin(az) * np.cos(el), np.sin(el), -np.cos(az) * np.cos(el)])
+
+
+def _engine_dir(engine, d):
+    """Our world's direction ``d`` in the engine's own world coordinates."""
+    x, y, z = d
+    return {
+        "vulkan": (x, y, z),
+        "three": (x, y, z),  # right-handed, y up, -z ahead: ours
+        "godot": (x, y, z),  # likewise
+        "unity": (x, y, -z),  # left-handed, +z ahead
+        "unreal": (-z, x, y),  # left-handed: X ahead, Y right, Z up
+    }[engine]
+
+
+def _cube_lookup_vector(engine, e):
+    if engine == "three":  # envmap_fragment: textureCube(envMap, vec3(flipEnvMap * r.x, r.yz)), flipEnvMap -1 for a CubeTexture
+        return (-e[0], e[1], e[2])
+    return e  # texCUBE / TextureCubeSample / texture(samplerCube) with the world vector
+
+
+def _gl_face(r):
+    """OpenGL 4.6 table 8.19 (D3D's is the same): face index (+X -X +Y -Y +Z -Z), s, t."""
+    rx, ry, rz = r
+    ax = np.abs(r)
+    if ax[0] >= ax[1] and ax[0] >= ax[2]:
+        f, sc, tc, ma = (0, -rz, -ry, ax[0]) if rx >= 0 else (1, rz, -ry, ax[0])
+    elif ax[1] >= ax[2]:
+        f, sc, tc, ma = (2, rx, rz, ax[1]) if ry >= 0 else (3, rx, -rz, ax[1])
+    else:
+        f, sc, tc, ma = (4, rx, -ry, ax[2]) if rz >= 0 else (5, -rx, -ry, ax[2])
+    return f, (sc / ma + 1) / 2, (tc / ma + 1) / 2
+
+
+def _panorama_uv(engine, e):
+    """(u across from the left, v down from the top row) where the engine's panorama lookup
+    samples the direction ``e`` (the engine's world)."""
+    x, y, z = e
+    if engine == "three":  # common.glsl equirectUv; textures flipY: v = 1 is the top row
+        return np.arctan2(z, x) / (2 * np.pi) + 0.5, 1 - (np.arcsin(y) / np.pi + 0.5)
+    if engine == "unity":  # Skybox/Panoramic ToRadialCoords: float2(0.5, 1.0) - (atan2(z, x), acos(y)) / (2pi, pi); v = 1 top
+        return 0.5 - np.arctan2(z, x) / (2 * np.pi), np.arccos(y) / np.pi
+    if engine == "unreal":  # long-lat import: cube vector with y and z swapped, then (1 + atan2(X, -Z) / pi) / 2, acos(Y) / pi
+        w = (x, z, y)
+        return (1 + np.arctan2(w[0], -w[2]) / np.pi) / 2, np.arccos(w[1]) / np.pi
+    if engine == "godot":  # sky.glsl: (atan(x, -z) wrapped to 0..2pi, acos(y)) / (2pi, pi)
+        return (np.arctan2(x, -z) % (2 * np.pi)) / (2 * np.pi), np.arccos(y) / np.pi
+    return 0.5 + np.arctan2(x, -z) / (2 * np.pi), np.arccos(y) / np.pi  # ours: -z in the middle, +x right
+
+
+ENGINES = ("vulkan", "three", "unity", "unreal", "godot")
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+def test_cube_faces_put_the_sun_where_each_engine_looks(tmp_path, engine):
+    import OpenEXR
+
+    n = 64
+    proc = run_cli("capture", "--cubemap", "-o", tmp_path / "s_{face}.exr", "--width", n, "--msaa", "1", "--convention", engine)
+    assert proc.returncode == 0, proc.stderr
+    faces = []
+    for name, *_ in CUBE_FACES:
+        with OpenEXR.File(str(tmp_path / f"s_{name}.exr")) as f:
+            faces.append(f.channels()["RGB"].pixels.astype(np.float32).mean(axis=2))
+    f, s, t = _gl_face(np.asarray(_cube_lookup_vector(engine, _engine_dir(engine, _sun_ours()))))
+    got = int(np.argmax([fc.max() for fc in faces]))
+    row, col = np.unravel_index(np.argmax(faces[got]), (n, n))
+    assert got == f, (engine, got, f)
+    assert abs(col + 0.5 - s * n) < 1.5 and abs(row + 0.5 - t * n) < 1.5, (engine, row, col, s * n, t * n)
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+def test_panoramas_put_the_sun_where_each_engine_looks(tmp_path, engine):
+    import OpenEXR
+
+    w = 256
+    proc = run_cli("capture", "--panorama", "-o", tmp_path / "p.exr", "--width", w, "--msaa", "1", "--convention", engine)
+    assert proc.returncode == 0, proc.stderr
+    with OpenEXR.File(str(tmp_path / "p.exr")) as f:
+        lum = f.channels()["RGB"].pixels.astype(np.float32).mean(axis=2)
+    u, v = _panorama_uv(engine, np.asarray(_engine_dir(engine, _sun_ours())))
+    row, col = np.unravel_index(np.argmax(lum), lum.shape)
+    assert abs(col + 0.5 - u * w) < 1.5 and abs(row + 0.5 - v * w / 2) < 1.5, (engine, row, col, u * w, v * w / 2)

@@ -1,12 +1,12 @@
 """vkclouds: stylised, animated cloud backgrounds rendered with Vulkan (the "Lucky Bioms: Clouds" technique).
 
 The Python API (vkclouds/api.py) at the top level: ``vkclouds.render(...)`` and
-``vkclouds.noise(...)`` return arrays, ``vkclouds.Renderer`` renders many frames on one context,
+``vkclouds.noise(...)`` and ``vkclouds.skybox(...)`` return arrays, ``vkclouds.Renderer`` renders many frames on one context,
 and the error family (vkclouds/errors.py) lets a caller ``except vkclouds.ConfigError``.
 """
 
 from vkclouds._version import __version__
-from vkclouds.api import Renderer, list_presets, load_preset, noise, params, render
+from vkclouds.api import Renderer, list_presets, load_preset, noise, params, render, skybox
 from vkclouds.errors import (
     ConfigError,
     DeviceLimitError,
@@ -27,6 +27,7 @@ __all__ = [
     "__version__",
     "render",
     "noise",
+    "skybox",
     "Renderer",
     "list_presets",
     "load_preset",

@@ -26,6 +26,8 @@ from vkclouds.presets import describe
 from vkclouds.presets import load_preset as _load
 from vkclouds.renderer.scene import Scene
 from vkclouds.scene.camera import Camera, face_cameras
+from vkclouds.scene.skybox import convention as check_convention
+from vkclouds.scene.skybox import engine_faces, panorama
 from vkclouds.worley.params import NoiseParams, to_float
 from vkclouds.worley.volume import generate
 
@@ -134,9 +136,15 @@ class Renderer:
         validation: bool | None = None,
         use_cache: bool = True,
         ctx=None,
+        hdr: bool = False,
     ):
         """``preset``: a built-in name, a TOML path or a Config; ``ctx``: an open
-        vkclouds.gpu.Context to render on (its owner closes it), else one of our own."""
+        vkclouds.gpu.Context to render on (its owner closes it), else one of our own; ``hdr``:
+        render to a float target, and return float32 linear-light RGBA, unclipped (the sun's disc
+        at thousands), instead of 8-bit sRGB."""
+        if not isinstance(hdr, bool):
+            raise ConfigError(f"hdr must be True or False, got {hdr!r}")
+        self.hdr = hdr
         self.cfg = _config(preset, overrides, width, height, msaa, None, camera, look_at, yaw, pitch)
         self._own_ctx = ctx is None
         self.scene = None
@@ -144,7 +152,7 @@ class Renderer:
         self._lock = self.ctx.lock
         try:
             self.cfg = self.cfg.validate(self.ctx.limits.maxImageDimension2D)
-            self.scene = Scene.open(self.ctx, self.cfg, use_cache=use_cache)
+            self.scene = Scene.open(self.ctx, self.cfg, use_cache=use_cache, hdr=hdr)
         except BaseException:
             if self._own_ctx:
                 self.ctx.close(check=False)
@@ -161,7 +169,8 @@ class Renderer:
         return self
 
     def render(self, time: float | None = None, *, camera=None, look_at=None, yaw=None, pitch=None, overrides: dict | None = None, aovs=()):
-        """One frame as an (height, width, 4) uint8 sRGB array; with ``aovs`` (any of "depth",
+        """One frame as an (height, width, 4) uint8 sRGB array (float32 linear light for an
+        ``hdr`` Renderer); with ``aovs`` (any of "depth",
         "normal", "mask"), a dict of it ("beauty") and those render passes as float32 arrays:
         depth [H, W] in metres along the camera's axis (inf: sky), normal [H, W, 3] the
         geometric world normal, mask [H, W, 4] the coverage of sea, background clouds, objects
@@ -183,8 +192,9 @@ class Renderer:
 
     def cube_faces(self, time: float | None = None, *, camera=None, overrides: dict | None = None) -> dict[str, np.ndarray]:
         """The scene from the camera's position as the six 90-degree faces of a cube map, +X -X
-        +Y -Y +Z -Z named px nx py ny pz nz (in that order), each (size, size, 4) uint8 sRGB; the
-        Renderer must be square (width == height: the face size)."""
+        +Y -Y +Z -Z named px nx py ny pz nz (in that order), each (size, size, 4) uint8 sRGB
+        (float32 linear for an ``hdr`` Renderer); the Renderer must be square (width == height:
+        the face size)."""
         with self._lock:
             cfg = _config(self._open().cfg, overrides, None, None, None, time, camera, None, None, None)
             if cfg.render.width != cfg.render.height:
@@ -193,7 +203,7 @@ class Renderer:
                 )
             self._check_fixed(cfg)
             eye = Camera.from_config(cfg.camera)
-            return {name: self.scene.render_view(cfg, cam).copy() for name, cam in face_cameras(eye.position, eye.near, eye.far)}
+            return {name: self._pixels(self.scene.render_view(cfg, cam)) for name, cam in face_cameras(eye.position, eye.near, eye.far)}
 
     def _check_fixed(self, cfg) -> None:
         fixed = (cfg.render.width, cfg.render.height, cfg.render.msaa, cfg.clouds.radius, cfg.noise, cfg.objects)
@@ -209,7 +219,11 @@ class Renderer:
 
     def _render_config(self, cfg) -> np.ndarray:
         self._check_fixed(cfg)
-        return self.scene.render(cfg).copy()
+        return self._pixels(self.scene.render(cfg))
+
+    def _pixels(self, px: np.ndarray) -> np.ndarray:
+        """A copy of the target's pixels: float32 for an HDR target (float16 there)."""
+        return px.astype(np.float32) if self.hdr else px.copy()
 
     def close(self) -> None:
         """Free the GPU resources (and the context, if this Renderer made it); idempotent. Waits
@@ -249,9 +263,11 @@ def render(
     gpu: str | None = None,
     validation: bool | None = None,
     aovs=(),
+    hdr: bool = False,
 ):
     """One frame of the scene as an (height, width, 4) uint8 sRGB array (what `vkclouds capture`
-    writes, plus alpha); with ``aovs``, a dict of it and the render passes (Renderer.render).
+    writes, plus alpha), or with ``hdr`` float32 linear light, unclipped (what `capture -o
+    x.exr` writes); with ``aovs``, a dict of it and the render passes (Renderer.render).
     Size, samples and time left out are the preset's (1280x720, 4x MSAA, t = 0 by default)."""
     with Renderer(
         preset=preset,
@@ -265,8 +281,41 @@ def render(
         pitch=pitch,
         gpu=gpu,
         validation=validation,
+        hdr=hdr,
     ) as r:
         return r.render(time, aovs=aovs)
+
+
+def skybox(
+    kind: str = "panorama",
+    *,
+    size: int = 2048,
+    time: float | None = None,
+    preset=None,
+    overrides: dict | None = None,
+    camera=None,
+    convention: str = "vulkan",
+    hdr: bool = False,
+    gpu: str | None = None,
+    validation: bool | None = None,
+):
+    """The scene from the camera's position as a skybox, what `vkclouds capture --cubemap` or
+    `--panorama` writes: ``kind="cube"`` gives a dict of the six (size, size, 3) faces px nx py
+    ny pz nz, ``"panorama"`` one (size / 2, size, 3) equirectangular image, arranged as the
+    engine ``convention`` samples them (vkclouds.scene.skybox.CONVENTIONS); uint8 sRGB, or
+    float32 linear light, unclipped, with ``hdr``."""
+    if kind not in ("cube", "panorama"):
+        raise ConfigError(f"skybox kind must be 'cube' or 'panorama', got {kind!r}")
+    check_convention(convention)  # an unknown one is refused before any GPU work
+    size = _integer("size", size)
+    if size < (1 if kind == "cube" else 2):
+        raise ConfigError(f"size must be at least {1 if kind == 'cube' else 2}, got {size}")
+    face = size if kind == "cube" else max(16, size // 4)
+    with Renderer(preset=preset, overrides=overrides, width=face, height=face, camera=camera, gpu=gpu, validation=validation, hdr=hdr) as r:
+        faces = [img[..., :3] for img in r.cube_faces(time).values()]
+    if kind == "cube":
+        return dict(zip(("px", "nx", "py", "ny", "pz", "nz"), engine_faces(faces, convention), strict=True))
+    return panorama(faces, size, convention)
 
 
 AOV_NAMES = ("depth", "normal", "mask")

@@ -34,6 +34,7 @@ from vkclouds.gpu.commands import guard_submissions
 from vkclouds.gpu.selection import ANY, RENDER, choose, noise_requirements
 from vkclouds.presets import describe, load_preset, preset_sets
 from vkclouds.progress import set_quiet
+from vkclouds.scene.skybox import CONVENTIONS
 from vkclouds.schema import fmt_num
 from vkclouds.shadercheck.check import EXIT_ERRORS, EXIT_OK, check_shaders, list_programs, load_config
 from vkclouds.shadercheck.report import WRITERS
@@ -294,6 +295,8 @@ def cmd_capture(args) -> int:
             hostmem.check_fits(hostmem.panorama_bytes(w), f"a {w}x{w // 2} panorama", "give a smaller --width")
         else:
             hostmem.check_fits(hostmem.cube_bytes(w), f"a cube map of 6 faces of {w}x{w}", "give a smaller --width")
+    if args.convention != "vulkan" and not (args.cubemap or args.panorama):
+        raise ConfigError(f"--convention {args.convention} arranges a skybox: give --cubemap or --panorama")
     aovs = ()
     if args.aov is not None:
         aovs = aov_names(args.aov)
@@ -312,7 +315,9 @@ def cmd_capture(args) -> int:
         writer = jobs.animation_writer(anim, args.output, frames, args.fps)
         shard, todo, skipped = _shard_of(args, writer, frames, (w, max(1, w // 2)))
         with _context(args) as ctx:
-            done = jobs.panorama_animation(ctx, cfg, writer, frames, args.fps, w, use_cache=not args.no_cache, indices=todo)
+            done = jobs.panorama_animation(
+                ctx, cfg, writer, frames, args.fps, w, use_cache=not args.no_cache, indices=todo, convention=args.convention
+            )
         share = f", shard {shard[0]}/{shard[1]}" if shard else ""
         share += f": rendered {done}, {skipped} already complete" if shard or skipped else ""
         print(f"{args.output}: {frames} panorama frames of {w}x{w // 2} at {args.fps:g} fps ({writer.kind}){share}, {time.perf_counter() - t0:.2f} s")
@@ -325,7 +330,7 @@ def cmd_capture(args) -> int:
         jobs.check_skybox_target(args.output, True, args.panorama, frames)
         size = cfg.render.width
         with _context(args) as ctx:
-            n = jobs.cube_animation(ctx, cfg, args.output, frames, args.fps, size, use_cache=not args.no_cache)
+            n = jobs.cube_animation(ctx, cfg, args.output, frames, args.fps, size, use_cache=not args.no_cache, convention=args.convention)
         print(
             f"{args.output}: {frames} cube maps of 6 faces of {size}x{size} at {args.fps:g} fps, t = {cfg.render.time:g} .. "
             f"{cfg.render.time + (frames - 1) / args.fps:g} s, {time.perf_counter() - t0:.2f} s ({n} file(s))"
@@ -336,7 +341,9 @@ def cmd_capture(args) -> int:
             raise ConfigError("--shard does not apply to skyboxes")
         jobs.check_skybox_target(args.output, args.cubemap, args.panorama)
         with _context(args) as ctx:
-            written = jobs.skybox(ctx, cfg, args.output, cubemap=args.cubemap, size=cfg.render.width, use_cache=not args.no_cache)
+            written = jobs.skybox(
+                ctx, cfg, args.output, cubemap=args.cubemap, size=cfg.render.width, use_cache=not args.no_cache, convention=args.convention
+            )
         what = (
             f"cube map, 6 faces of {cfg.render.width}x{cfg.render.width}"
             if args.cubemap
@@ -677,6 +684,12 @@ def build_parser() -> argparse.ArgumentParser:
         "(linear depth in m, the geometric world normal, the sea/background/objects/sky mask)",
     )
     p.add_argument("--panorama", action="store_true", help="a skybox: an equirectangular --width x --width/2 panorama")
+    p.add_argument(
+        "--convention",
+        choices=list(CONVENTIONS),
+        default="vulkan",
+        help="arrange a skybox as an engine samples it: cube faces mirrored or turned, the panorama's centre (README: Engine conventions)",
+    )
     p.add_argument(
         "--shard",
         metavar="I/N|auto",

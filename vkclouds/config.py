@@ -119,6 +119,22 @@ class LightConfig:
     ambient: float = param(0.42, 0.0, 10.0, doc="ambient strength", uniform="ambient")
     sky_zenith: Vec3 = param((0.20, 0.45, 0.90), kind="color", doc="sky colour overhead (sRGB)", uniform="sky_zenith")
     sky_horizon: Vec3 = param((0.70, 0.84, 0.98), kind="color", doc="sky colour at the horizon (sRGB)", uniform="sky_horizon")
+    exposure: float = param(
+        0.0,
+        -20.0,
+        20.0,
+        unit="EV",
+        doc="exposure compensation in stops: every colour is scaled by 2^exposure (HDR and 8-bit outputs)",
+        uniform="exposure",
+    )
+    sun_radiance: float = param(
+        5000.0,
+        0.0,
+        60000.0,
+        doc="radiance of the sun's disc in units of the sun's colour x intensity: HDR outputs hold it, 8-bit ones clip it to white",
+        uniform="sun_radiance",
+    )
+    sun_size: float = param(1.0, 0.05, 20.0, unit="deg", doc="angular diameter of the sun's disc", uniform="sun_disc")
 
 
 @dataclass(frozen=True)

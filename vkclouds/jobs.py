@@ -19,7 +19,7 @@ from vkclouds.api import Renderer
 from vkclouds.errors import ConfigError, OutputError
 from vkclouds.exports import encode_ktx2_cube
 from vkclouds.progress import progress
-from vkclouds.scene.camera import cube_lookup
+from vkclouds.scene.skybox import engine_faces, panorama
 from vkclouds.writers import (
     ANIMATION_EXTENSIONS,
     AnimationWriter,
@@ -27,6 +27,7 @@ from vkclouds.writers import (
     check_sequence_pattern,
     check_writable,
     complete_image,
+    is_hdr_path,
     is_sequence_pattern,
     read_image,
     regular_file_problem,
@@ -87,8 +88,9 @@ def check_still_target(path: str) -> None:
 
 def still(ctx, cfg, path: str, *, use_cache: bool = True, aovs=()) -> None:
     """Render ``cfg`` once (vkclouds.api.Renderer) and write it to ``path`` (format from the
-    extension); with ``aovs``, the beauty and those render passes into one multi-layer EXR."""
-    with Renderer(preset=cfg, ctx=ctx, use_cache=use_cache) as r:
+    extension: .exr and .hdr from an HDR render, linear and unclipped); with ``aovs``, the beauty
+    and those render passes into one multi-layer EXR."""
+    with Renderer(preset=cfg, ctx=ctx, use_cache=use_cache, hdr=is_hdr_path(path)) as r:
         out = r.render_config(r.cfg, aovs=aovs)
     if aovs:
         write_aov_exr(path, out.pop("beauty"), out)
@@ -117,7 +119,8 @@ def animation(ctx, cfg, writer, frames: int, fps: float, *, use_cache: bool = Tr
     todo = list(range(frames) if indices is None else indices)
     if not todo:
         return 0
-    with Renderer(preset=cfg, ctx=ctx, use_cache=use_cache) as r, writer:
+    hdr = writer.kind == "sequence" and is_hdr_path(writer.path)  # an .exr or .hdr sequence
+    with Renderer(preset=cfg, ctx=ctx, use_cache=use_cache, hdr=hdr) as r, writer:
         for i in progress(todo, total=len(todo), desc="frames", unit="frame"):
             writer.add(r.render(time=cfg.render.time + i / fps)[..., :3], index=i)
     return len(todo)
@@ -226,47 +229,27 @@ def square(ctx, cfg, size: int):
     return replace(cfg, render=replace(cfg.render, width=size, height=size)).validate(ctx.limits.maxImageDimension2D)
 
 
-def cube_faces(renderer, time: float | None = None) -> list[tuple[str, np.ndarray]]:
-    """The six faces (vkclouds.api.Renderer.cube_faces) at ``time``, each (size, size, 3) uint8 sRGB."""
-    return [(name, img[..., :3]) for name, img in renderer.cube_faces(time).items()]
+def cube_faces(renderer, time: float | None = None, convention: str = "vulkan") -> list[tuple[str, np.ndarray]]:
+    """The six faces (vkclouds.api.Renderer.cube_faces) at ``time``, each (size, size, 3) uint8
+    sRGB (float32 linear from an HDR Renderer), arranged as engine ``convention`` samples them."""
+    faces = [img[..., :3] for img in renderer.cube_faces(time).values()]
+    return list(zip(CUBE_NAMES, engine_faces(faces, convention), strict=True))
 
 
-def panorama_animation(ctx, cfg, writer, frames: int, fps: float, width: int, *, use_cache: bool = True, indices=None) -> int:
+def panorama_animation(
+    ctx, cfg, writer, frames: int, fps: float, width: int, *, use_cache: bool = True, indices=None, convention: str = "vulkan"
+) -> int:
     """An animated equirectangular panorama: frames at t = render.time + i / fps into ``writer``,
     for i in ``indices`` (default: all; a shard's share of a sequence); returns how many."""
     todo = list(range(frames) if indices is None else indices)
     if not todo:
         return 0
-    with Renderer(preset=square(ctx, cfg, max(16, width // 4)), ctx=ctx, use_cache=use_cache) as r, writer:
+    hdr = writer.kind == "sequence" and is_hdr_path(writer.path)
+    with Renderer(preset=square(ctx, cfg, max(16, width // 4)), ctx=ctx, use_cache=use_cache, hdr=hdr) as r, writer:
         for i in progress(todo, total=len(todo), desc="frames", unit="frame"):
             faces = cube_faces(r, cfg.render.time + i / fps)
-            writer.add(panorama_from_cube([img for _, img in faces], width), index=i)
+            writer.add(panorama([img for _, img in faces], width, convention), index=i)
     return len(todo)
-
-
-def panorama_from_cube(faces: list[np.ndarray], width: int) -> np.ndarray:
-    """An equirectangular (width x width/2) panorama sampled bilinearly from the cube faces:
-    longitude 0 (the centre column) looks down -z, +90 degrees (right) +x; the top row is up."""
-    h = width // 2
-    lon = ((np.arange(width) + 0.5) / width * 2 - 1) * np.pi
-    lat = (0.5 - (np.arange(h) + 0.5) / h) * np.pi
-    lon, lat = np.meshgrid(lon, lat)
-    d = np.stack([np.sin(lon) * np.cos(lat), np.sin(lat), -np.cos(lon) * np.cos(lat)], axis=-1)
-    face, s, t = cube_lookup(d)
-    size = faces[0].shape[0]
-    cube = np.stack([f.astype(np.float32) for f in faces])
-    x = np.clip(s * size - 0.5, 0, size - 1)
-    y = np.clip(t * size - 0.5, 0, size - 1)
-    x0, y0 = np.floor(x).astype(int), np.floor(y).astype(int)
-    x1, y1 = np.minimum(x0 + 1, size - 1), np.minimum(y0 + 1, size - 1)
-    fx, fy = (x - x0)[..., None], (y - y0)[..., None]
-    c = (
-        cube[face, y0, x0] * (1 - fx) * (1 - fy)
-        + cube[face, y0, x1] * fx * (1 - fy)
-        + cube[face, y1, x0] * (1 - fx) * fy
-        + cube[face, y1, x1] * fx * fy
-    )
-    return np.clip(c + 0.5, 0, 255).astype(np.uint8)
 
 
 CUBE_NAMES = ("px", "nx", "py", "ny", "pz", "nz")
@@ -320,13 +303,13 @@ def write_cube(path: str, faces) -> list[str]:
     return [path]
 
 
-def cube_animation(ctx, cfg, path: str, frames: int, fps: float, size: int, *, use_cache: bool = True) -> int:
+def cube_animation(ctx, cfg, path: str, frames: int, fps: float, size: int, *, use_cache: bool = True, convention: str = "vulkan") -> int:
     """An animated cube map: for frame i (t = render.time + i / fps) the cube map at ``path``
     with the frame number filled in (six images or a KTX2 each); returns the files written."""
     written = 0
-    with Renderer(preset=square(ctx, cfg, size), ctx=ctx, use_cache=use_cache) as r:
+    with Renderer(preset=square(ctx, cfg, size), ctx=ctx, use_cache=use_cache, hdr=is_hdr_path(path)) as r:
         for i in progress(range(frames), total=frames, desc="cube maps", unit="frame"):
-            faces = cube_faces(r, cfg.render.time + i / fps)
+            faces = cube_faces(r, cfg.render.time + i / fps, convention)
             # the frame number first ({face} is no frame field), then the face
             target = path.replace("{face}", "\0FACE\0")
             target = sequence_path(target, i).replace("\0FACE\0", "{face}")
@@ -334,13 +317,13 @@ def cube_animation(ctx, cfg, path: str, frames: int, fps: float, size: int, *, u
     return written
 
 
-def skybox(ctx, cfg, path: str, *, cubemap: bool, size: int, use_cache: bool = True) -> list[str]:
-    """Write a cube map (``size`` per face) or an equirectangular panorama (``size`` wide); the
-    files written."""
+def skybox(ctx, cfg, path: str, *, cubemap: bool, size: int, use_cache: bool = True, convention: str = "vulkan") -> list[str]:
+    """Write a cube map (``size`` per face) or an equirectangular panorama (``size`` wide) in an
+    engine's ``convention``; .exr and .hdr from an HDR render. The files written."""
     face = size if cubemap else max(16, size // 4)
-    with Renderer(preset=square(ctx, cfg, face), ctx=ctx, use_cache=use_cache) as r:
-        faces = cube_faces(r)
+    with Renderer(preset=square(ctx, cfg, face), ctx=ctx, use_cache=use_cache, hdr=is_hdr_path(path)) as r:
+        faces = cube_faces(r, convention=convention if cubemap else "vulkan")
     if cubemap:
         return write_cube(path, faces)
-    write_image(path, panorama_from_cube([img for _, img in faces], size))
+    write_image(path, panorama([img for _, img in faces], size, convention))
     return [path]

@@ -28,13 +28,15 @@ import numpy as np
 import png
 from PIL import Image
 
+from vkclouds._version import __version__
 from vkclouds.colour import srgb_to_linear
 from vkclouds.errors import OutputError
 from vkclouds.extras import need
 
 log = logging.getLogger("vkclouds.writers")
 
-STILL_FORMATS = {".png": "PNG", ".jpg": "JPEG", ".jpeg": "JPEG", ".webp": "WEBP", ".tif": "TIFF", ".tiff": "TIFF", ".exr": "EXR"}
+STILL_FORMATS = {".png": "PNG", ".jpg": "JPEG", ".jpeg": "JPEG", ".webp": "WEBP", ".tif": "TIFF", ".tiff": "TIFF", ".exr": "EXR", ".hdr": "HDR"}
+HDR_FORMATS = ("EXR", "HDR")  # stills rendered to a float target: linear light, unclipped
 VIDEO_EXTENSIONS = (".mp4", ".webm", ".mkv", ".mov")
 ANIMATION_EXTENSIONS = (".gif", *VIDEO_EXTENSIONS)
 NOISE_EXTENSIONS = (".npy", ".ktx2", ".dds", ".png", ".exr", ".raw")  # vkclouds/exports.py NOISE_CONTAINERS
@@ -317,12 +319,27 @@ def write_png16(path, arr: np.ndarray) -> None:
         writer.write_packed(f, (row.tobytes() for row in rows))
 
 
+def is_hdr_path(path) -> bool:
+    """Whether ``path`` (a file, a sequence pattern or a {face} pattern) names an HDR format:
+    .exr or .hdr, which take linear float pixels from an HDR render."""
+    return STILL_FORMATS.get(Path(os.fspath(path)).suffix.lower()) in HDR_FORMATS
+
+
 def write_image(path, rgb: np.ndarray) -> None:
     """Write uint8 [H, W] (grey), [H, W, 3] or [H, W, 4] (or uint16: 16-bit grey PNG/TIFF, 16-bit
     RGB(A) PNG) in the format the extension names (.png, .jpg/.jpeg, .webp, .tif/.tiff), with
-    Pillow (16-bit colour PNG with pypng)."""
+    Pillow (16-bit colour PNG with pypng); float [H, W, 3 or 4] linear light (an HDR render) to
+    .exr (half float) or .hdr (Radiance RGBE), unclipped."""
     arr = np.ascontiguousarray(rgb)
     fmt = STILL_FORMATS.get(Path(os.fspath(path)).suffix.lower())
+    if arr.dtype.kind == "f":
+        if fmt not in HDR_FORMATS:
+            raise OutputError(f"cannot write {path}: linear float pixels (an HDR render) go to .exr or .hdr")
+        lin = arr[..., :3] if arr.ndim == 3 else arr
+        write_exr(path, lin) if fmt == "EXR" else write_radiance(path, lin)
+        return
+    if fmt == "HDR":
+        raise OutputError(f"cannot write {path}: a Radiance .hdr holds an HDR render; this job makes 8-bit pictures (use .exr or .png)")
     if arr.dtype == np.uint16 and arr.ndim == 3 and arr.shape[2] in (3, 4) and fmt == "PNG":
         write_png16(path, arr)
         return
@@ -342,6 +359,47 @@ def write_image(path, rgb: np.ndarray) -> None:
     options = {"PNG": {}, "JPEG": {"quality": 95}, "WEBP": {"quality": 95, "method": 4}, "TIFF": {"compression": "tiff_deflate"}}[fmt]
     with atomic_path(path, "still") as tmp, _quiet_c_stderr():
         img.save(tmp, format=fmt, **options)
+
+
+def rgbe(rgb: np.ndarray) -> np.ndarray:
+    """float [H, W, 3] linear -> uint8 [H, W, 4] Radiance RGBE (Ward's shared-exponent pixels:
+    mantissas m / 256 * 2^(e - 128); negative and NaN values as 0, the largest finite float kept)."""
+    v = np.nan_to_num(np.asarray(rgb, np.float64), nan=0.0, posinf=np.finfo(np.float32).max)
+    v = np.maximum(v, 0.0)
+    top = v.max(axis=-1)
+    mant, exp = np.frexp(top)  # top = mant * 2^exp, mant in [0.5, 1)
+    scale = np.divide(mant * 256.0, top, out=np.zeros_like(top), where=top > 0)
+    out = np.zeros(v.shape[:-1] + (4,), np.uint8)
+    lit = top >= 1e-32
+    out[..., :3] = np.where(lit[..., None], np.minimum(np.floor(v * scale[..., None]), 255), 0).astype(np.uint8)
+    out[..., 3] = np.where(lit, exp + 128, 0).astype(np.uint8)
+    return out
+
+
+def radiance_bytes(rgb: np.ndarray) -> bytes:
+    """A Radiance picture (.hdr): the header, then each scanline top-down in the adaptive
+    run-length form (per channel, literal runs of up to 128 bytes), or flat for widths the
+    run-length form cannot hold (under 8, over 32767)."""
+    px = rgbe(rgb)
+    h, w = px.shape[:2]
+    head = f"#?RADIANCE\n# vkclouds {__version__}, linear light\nFORMAT=32-bit_rle_rgbe\n\n-Y {h} +X {w}\n".encode()
+    if not 8 <= w <= 0x7FFF:
+        return head + px.tobytes()
+    starts = range(0, w, 128)
+    marker = bytes((2, 2, w >> 8, w & 0xFF))
+    lines = []
+    for row in px:
+        parts = [marker]
+        for c in range(4):
+            chan = row[:, c].tobytes()
+            parts.extend(bytes((min(128, w - i),)) + chan[i : i + 128] for i in starts)
+        lines.append(b"".join(parts))
+    return head + b"".join(lines)
+
+
+def write_radiance(path, rgb: np.ndarray) -> None:
+    with atomic_path(path, "still") as tmp:
+        tmp.write_bytes(radiance_bytes(rgb))
 
 
 def write_exr(path, values: np.ndarray) -> None:
@@ -580,11 +638,15 @@ class _Ffmpeg:
 
 def write_aov_exr(path, beauty: np.ndarray, aovs: dict[str, np.ndarray]) -> None:
     """One multi-layer OpenEXR (the channel names compositors read: R, G, B for the beauty in
-    linear light, half float; ``depth.Z`` float; ``normal.X/Y/Z`` half; ``mask.sea``,
-    ``mask.background``, ``mask.objects``, ``mask.sky`` half), written atomically."""
+    linear light, half float, unclipped from an HDR render (or decoded from 8-bit sRGB);
+    ``depth.Z`` float; ``normal.X/Y/Z`` half; ``mask.sea``, ``mask.background``,
+    ``mask.objects``, ``mask.sky`` half), written atomically."""
     import OpenEXR
 
-    lin = srgb_to_linear(np.asarray(beauty[..., :3], np.float32) / 255.0, np.float32)
+    if beauty.dtype.kind == "f":
+        lin = np.asarray(beauty[..., :3], np.float32)
+    else:
+        lin = srgb_to_linear(np.asarray(beauty[..., :3], np.float32) / 255.0, np.float32)
     channels = {"RGB": np.ascontiguousarray(lin.astype(np.float16))}
     if "depth" in aovs:
         channels["depth.Z"] = np.ascontiguousarray(aovs["depth"].astype(np.float32))

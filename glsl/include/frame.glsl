@@ -64,6 +64,9 @@ layout(std140, set = 0, binding = 0) uniform Frame {
     float level_count;          // sea levels drawn, the 1 m plane included
     float mirrored;             // 1: the camera's axes are left-handed (cube-map faces), front faces are the sea's top
     float fog_cull_slope;       // fog culls only sea wholly below this slope from the eye (the background clouds' bottoms)
+    float exposure;             // 2^light.exposure: every colour output is scaled by it
+    float sun_radiance;         // the sun disc's radiance over sun_color
+    float sun_disc;             // cos of the sun disc's angular radius
 } frame;
 // generated:end
 

@@ -6,6 +6,7 @@ from vkclouds.gpu._vk import GpuObject, call, vk
 from vkclouds.gpu.memory import Image
 
 COLOR_FORMAT = "VK_FORMAT_R8G8B8A8_SRGB"
+HDR_FORMAT = "VK_FORMAT_R16G16B16A16_SFLOAT"  # linear light, unclipped (the sun disc at thousands)
 DEPTH_FORMAT = "VK_FORMAT_D32_SFLOAT"
 
 
@@ -60,7 +61,8 @@ class OffscreenTarget(GpuObject):
         self.color.layout = "VK_IMAGE_LAYOUT_TRANSFER_SRC_OPTIMAL"
 
     def readback(self):
-        """The resolved colour as uint8 ``[height, width, 4]`` (sRGB-encoded, as a PNG stores it)."""
+        """The resolved colour as uint8 ``[height, width, 4]`` (sRGB-encoded, as a PNG stores it),
+        or float16 linear light for an HDR_FORMAT target."""
         self.alive()
         return self.color.readback()
 

@@ -12,7 +12,7 @@ import numpy as np
 
 from vkclouds.gpu import CommandBuffer
 from vkclouds.gpu.frames import FrameRing
-from vkclouds.gpu.targets import OffscreenTarget
+from vkclouds.gpu.targets import COLOR_FORMAT, HDR_FORMAT, OffscreenTarget
 from vkclouds.renderer.clouds import CloudRenderer, record_frame
 from vkclouds.scene.camera import Camera
 from vkclouds.scene.contracts import AOVS
@@ -36,15 +36,16 @@ class Scene:
     aov_target: object = None  # the AOV passes' float target and renderers, made on first use
     aov_renderers: dict | None = None
     aov_frames: object = None
+    hdr: bool = False  # a float target: frames are linear light, unclipped
 
     @classmethod
-    def open(cls, ctx, cfg, *, use_cache: bool = True, wireframe: bool = False, draw_path: str | None = None) -> Scene:
+    def open(cls, ctx, cfg, *, use_cache: bool = True, wireframe: bool = False, draw_path: str | None = None, hdr: bool = False) -> Scene:
         cfg = cfg.validate(ctx.limits.maxImageDimension2D)
-        s = cls(ctx, cfg)
+        s = cls(ctx, cfg, hdr=hdr)
         try:
             s.volume = generate(ctx, cfg.noise, use_cache=use_cache)
             r = cfg.render
-            s.target = OffscreenTarget(ctx, r.width, r.height, samples=r.msaa)
+            s.target = OffscreenTarget(ctx, r.width, r.height, samples=r.msaa, color_format=HDR_FORMAT if hdr else COLOR_FORMAT)
             s.renderer = CloudRenderer(
                 ctx,
                 s.volume,
@@ -64,7 +65,8 @@ class Scene:
         return s
 
     def render(self, cfg=None, *, stats=None, flat: bool = False, queries=None, origin=None, keep_all: bool = False) -> np.ndarray:
-        """Render one frame with ``cfg`` (same size, sample count and plane radius) -> uint8 [H, W, 4];
+        """Render one frame with ``cfg`` (same size, sample count and plane radius) -> uint8 [H, W, 4]
+        sRGB (float16 linear for an HDR scene);
         ``keep_all``: without culling (every patch and ring block drawn)."""
         cfg = (cfg or self.cfg).validate(self.ctx.limits.maxImageDimension2D)
         frame = self.prepare(cfg, flat=flat, origin=origin, keep_all=keep_all)

@@ -89,6 +89,9 @@ FRAME_MEMBERS = (
     Member("level_count", "float", doc="sea levels drawn, the 1 m plane included"),
     Member("mirrored", "float", doc="1: the camera's axes are left-handed (cube-map faces), front faces are the sea's top"),
     Member("fog_cull_slope", "float", doc="fog culls only sea wholly below this slope from the eye (the background clouds' bottoms)"),
+    Member("exposure", "float", doc="2^light.exposure: every colour output is scaled by it"),
+    Member("sun_radiance", "float", doc="the sun disc's radiance over sun_color"),
+    Member("sun_disc", "float", doc="cos of the sun disc's angular radius"),
 )
 
 _STD140 = {"float": (4, 4, ()), "vec2": (8, 8, (2,)), "vec3": (16, 12, (3,)), "vec4": (16, 16, (4,)), "mat4": (16, 64, (4, 4))}
@@ -115,7 +118,7 @@ def std140_layout(members) -> tuple[np.dtype, dict[str, int]]:
 
 
 FRAME_DTYPE, FRAME_OFFSETS = std140_layout(FRAME_MEMBERS)
-assert FRAME_DTYPE.itemsize == 944, FRAME_DTYPE.itemsize  # a guard: a new member changes it on purpose
+assert FRAME_DTYPE.itemsize == 960, FRAME_DTYPE.itemsize  # a guard: a new member changes it on purpose
 
 GLSL_BEGIN = "// generated:begin (FRAME_MEMBERS in vkclouds/scene/layouts.py; tools/compile_shaders.py writes it)\n"
 GLSL_END = "// generated:end\n"
@@ -315,6 +318,9 @@ def config_uniforms(c, lt, fog, bg, cells: int, noise_mean: float, max_level: fl
     u["fog_cull"] = fog_cull_distance(fog)
     u["sky_zenith"] = srgb_to_linear(lt.sky_zenith)
     u["sky_horizon"] = srgb_to_linear(lt.sky_horizon)
+    u["exposure"] = 2.0**lt.exposure
+    u["sun_radiance"] = lt.sun_radiance
+    u["sun_disc"] = math.cos(math.radians(lt.sun_size / 2))
     u["bg_distance"], u["bg_height"], u["bg_size"] = bg.distance, bg.height, bg.size
     u["bg_count"] = bg.count if bg.enabled else 0
     u["bg_coverage"], u["bg_transmission"], u["bg_phase_g"], u["bg_silver"] = bg.coverage, bg.transmission, bg.phase_g, bg.silver
