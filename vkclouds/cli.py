@@ -27,7 +27,7 @@ from vkclouds.api import aov_names
 from vkclouds.bench import RENDER_CAMERAS, bench_check_shaders, bench_noise, bench_render, format_render_table, format_table, provenance
 from vkclouds.config import params_markdown, resolve, schema, schema_rows, set_items
 from vkclouds.errors import ConfigError, UsageError, VkcloudsError
-from vkclouds.exports import check_target, sidecar_path, write_volume
+from vkclouds.exports import check_compress, check_target, parse_compress, sidecar_path, write_volume
 from vkclouds.extras import need
 from vkclouds.gpu import Context, list_devices
 from vkclouds.gpu.commands import guard_submissions
@@ -141,7 +141,8 @@ def noise_params_from_args(args):
 
 def cmd_noise(args) -> int:
     params = noise_params_from_args(args).validate()
-    check_target(args.output, args.mips)
+    compress = parse_compress(args.compress)
+    check_target(args.output, args.mips, compress, params.stored)
 
     texel = params.channels * (4 if args.float else params.dtype(0).itemsize)
     hostmem.check_fits(
@@ -166,7 +167,7 @@ def cmd_noise(args) -> int:
         from_cache = vol.from_cache
         vol.close()
     with atomic_group():  # the volume, its sidecar and the preview land together or not at all
-        notes = write_volume(args.output, data, params, means, mips=args.mips, as_float=args.float)
+        notes = write_volume(args.output, data, params, means, mips=args.mips, as_float=args.float, compress=compress)
         if args.preview:
             write_image(args.preview, noise_preview(to_float(data)))
     total = time.perf_counter() - t0
@@ -295,6 +296,14 @@ def cmd_capture(args) -> int:
             hostmem.check_fits(hostmem.panorama_bytes(w), f"a {w}x{w // 2} panorama", "give a smaller --width")
         else:
             hostmem.check_fits(hostmem.cube_bytes(w), f"a cube map of 6 faces of {w}x{w}", "give a smaller --width")
+    compress = parse_compress(args.compress)
+    if (compress or args.mips) and not args.cubemap:
+        raise ConfigError(f"{'--compress' if compress else '--mips'} applies to cube maps: give --cubemap -o sky.ktx2 or sky.dds")
+    if args.cubemap and (compress or args.mips):
+        ext = os.path.splitext(args.output)[1].lower()
+        if "{face}" in args.output or ext not in (".ktx2", ".dds"):
+            raise ConfigError(f"{'--compress' if compress else '--mips'} goes into one .ktx2 or .dds cube map, not {args.output!r}")
+        check_compress(args.output, ext, compress, None)
     if args.convention != "vulkan" and not (args.cubemap or args.panorama):
         raise ConfigError(f"--convention {args.convention} arranges a skybox: give --cubemap or --panorama")
     aovs = ()
@@ -330,7 +339,18 @@ def cmd_capture(args) -> int:
         jobs.check_skybox_target(args.output, True, args.panorama, frames)
         size = cfg.render.width
         with _context(args) as ctx:
-            n = jobs.cube_animation(ctx, cfg, args.output, frames, args.fps, size, use_cache=not args.no_cache, convention=args.convention)
+            n = jobs.cube_animation(
+                ctx,
+                cfg,
+                args.output,
+                frames,
+                args.fps,
+                size,
+                use_cache=not args.no_cache,
+                convention=args.convention,
+                mips=args.mips,
+                compress=compress,
+            )
         print(
             f"{args.output}: {frames} cube maps of 6 faces of {size}x{size} at {args.fps:g} fps, t = {cfg.render.time:g} .. "
             f"{cfg.render.time + (frames - 1) / args.fps:g} s, {time.perf_counter() - t0:.2f} s ({n} file(s))"
@@ -342,7 +362,15 @@ def cmd_capture(args) -> int:
         jobs.check_skybox_target(args.output, args.cubemap, args.panorama)
         with _context(args) as ctx:
             written = jobs.skybox(
-                ctx, cfg, args.output, cubemap=args.cubemap, size=cfg.render.width, use_cache=not args.no_cache, convention=args.convention
+                ctx,
+                cfg,
+                args.output,
+                cubemap=args.cubemap,
+                size=cfg.render.width,
+                use_cache=not args.no_cache,
+                convention=args.convention,
+                mips=args.mips,
+                compress=compress,
             )
         what = (
             f"cube map, 6 faces of {cfg.render.width}x{cfg.render.width}"
@@ -618,6 +646,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="output: .npy, .ktx2 or .dds (3D textures), .png or .exr (slice atlas + .json; .exr keeps half floats), .raw (little-endian, + .json)",
     )
     p.add_argument("--mips", action="store_true", help="a full mip chain (.ktx2, .dds); every level tiles")
+    p.add_argument(
+        "--compress",
+        metavar="LIST",
+        help="zstd (KTX2 supercompression), bc4 (one channel: --format r8) or bc7 (--format rgba8) blocks for .ktx2 and .dds; comma-combined, e.g. bc4,zstd",
+    )
     p.add_argument("--size", type=number(4, 65536, integer=True), default=None, help="voxels per axis (default 128)")
     p.add_argument("--cells", default=None, help="cell count (tiling period) per channel: 8, or 4,8,16,32 for 4 octaves")
     p.add_argument(
@@ -684,6 +717,10 @@ def build_parser() -> argparse.ArgumentParser:
         "(linear depth in m, the geometric world normal, the sea/background/objects/sky mask)",
     )
     p.add_argument("--panorama", action="store_true", help="a skybox: an equirectangular --width x --width/2 panorama")
+    p.add_argument("--mips", action="store_true", help="a cube map's mip chain (.ktx2, .dds), filtered in linear light")
+    p.add_argument(
+        "--compress", metavar="LIST", help="a .ktx2 or .dds cube map as bc7 blocks and/or (KTX2) zstd supercompression: bc7, zstd or bc7,zstd"
+    )
     p.add_argument(
         "--convention",
         choices=list(CONVENTIONS),

@@ -14,7 +14,9 @@ from pathlib import Path
 import numpy as np
 
 from vkclouds._version import __version__
-from vkclouds.errors import OutputError
+from vkclouds.colour import linear_to_srgb_u8, srgb_to_linear
+from vkclouds.errors import ConfigError, OutputError
+from vkclouds.extras import need
 from vkclouds.worley.params import FORMATS, to_float, to_stored
 from vkclouds.writers import atomic_group, check_writable, write_bytes, write_exr, write_image, write_npy
 
@@ -30,6 +32,14 @@ FORMAT_CODES = {
     "r32f": (100, 41, 32, True),  # VK_FORMAT_R32_SFLOAT, DXGI_FORMAT_R32_FLOAT
     "rgba32f": (109, 2, 32, True),  # VK_FORMAT_R32G32B32A32_SFLOAT, DXGI_FORMAT_R32G32B32A32_FLOAT
 }
+# block codecs: bytes a 4x4 block, VkFormat (unorm, srgb), DXGI_FORMAT (unorm, srgb), the KDFS
+# colour model (KHR_DF_MODEL_BC4 / _BC7), the channels it holds
+BLOCK_CODECS = {
+    "bc4": (8, (139, None), (80, None), 131, 1),  # VK_FORMAT_BC4_UNORM_BLOCK, DXGI_FORMAT_BC4_UNORM
+    "bc7": (16, (145, 146), (98, 99), 134, 4),  # VK_FORMAT_BC7_UNORM/SRGB_BLOCK, DXGI_FORMAT_BC7_UNORM(_SRGB)
+}
+COMPRESSIONS = ("zstd", *BLOCK_CODECS)
+ZSTD_LEVEL = 19
 KTX2_IDENTIFIER = bytes([0xAB, 0x4B, 0x54, 0x58, 0x20, 0x32, 0x30, 0xBB, 0x0D, 0x0A, 0x1A, 0x0A])
 
 
@@ -63,7 +73,95 @@ def _align(n: int, a: int) -> int:
     return -(-n // a) * a
 
 
+# ---------------------------------------------------------------- compression
+def parse_compress(text: str | None) -> tuple[str, ...]:
+    """``--compress`` (``zstd``, ``bc4``, ``bc7``, comma-combined: ``bc7,zstd``) as a tuple, block
+    codec first; ConfigError for an unknown name or two block codecs."""
+    if not text:
+        return ()
+    names = tuple(dict.fromkeys(n.strip().lower() for n in str(text).split(",") if n.strip()))
+    for n in names:
+        if n not in COMPRESSIONS:
+            raise ConfigError(f"unknown compression {n!r}: choose from {', '.join(COMPRESSIONS)} (comma-combined, e.g. bc7,zstd)")
+    blocks = [n for n in names if n in BLOCK_CODECS]
+    if len(blocks) > 1:
+        raise ConfigError(f"one block codec at a time: {' and '.join(blocks)} (BC4 holds one channel, BC7 four)")
+    return (*blocks, *(n for n in names if n == "zstd"))
+
+
+def block_codec(compress: tuple[str, ...]) -> str | None:
+    return next((n for n in compress if n in BLOCK_CODECS), None)
+
+
+def check_compress(path: str, ext: str, compress: tuple[str, ...], fmt: str | None, what: str = "volume") -> None:
+    """ConfigError before any GPU work unless ``compress`` suits the container ``ext`` and the
+    stored format ``fmt`` (None: a cube map's 8-bit sRGB faces)."""
+    if not compress:
+        return
+    if block_codec(compress):
+        need("etcpak", "BC4 and BC7 blocks")
+    if "zstd" in compress:
+        need("zstandard", "zstd supercompression")
+    if ext not in (".ktx2", ".dds"):
+        raise ConfigError(f"--compress applies to .ktx2 and .dds, not {ext or 'a name without an extension'} ({path})")
+    if "zstd" in compress and ext != ".ktx2":
+        raise ConfigError(f"zstd supercompression is KTX2's: write {Path(path).with_suffix('.ktx2').name}, or drop zstd for .dds")
+    codec = block_codec(compress)
+    if codec is None:
+        return
+    if fmt is None:  # a cube map: RGBA 8-bit sRGB faces
+        if codec == "bc4":
+            raise ConfigError("BC4 holds one channel: a cube map's colour faces take bc7")
+        return
+    comps, (_, _, bits, is_float) = FORMATS[fmt][0], FORMAT_CODES[fmt]
+    want = "r8" if codec == "bc4" else "rgba8"
+    if is_float or bits != 8:
+        raise ConfigError(f"{codec.upper()} encodes 8-bit unorm texels, and --format {fmt} is float: use --format {want} with --compress {codec}")
+    if comps != BLOCK_CODECS[codec][4]:
+        raise ConfigError(f"{codec.upper()} holds {BLOCK_CODECS[codec][4]} channel(s), and --format {fmt} has {comps}: use --format {want}")
+
+
+def encode_blocks(image: np.ndarray, codec: str) -> bytes:
+    """One uint8 image [h, w, C] as 4x4 blocks (etcpak), rows of blocks top-down; an edge that
+    is not a multiple of 4 (the last mips) is padded by repeating its last texel."""
+    etcpak = need("etcpak", "BC4 and BC7 blocks")
+    h, w = image.shape[:2]
+    rgba = np.zeros((h, w, 4), np.uint8)
+    rgba[..., 3] = 255
+    rgba[..., : image.shape[2]] = image
+    ph, pw = -h % 4, -w % 4
+    if ph or pw:
+        rgba = np.pad(rgba, ((0, ph), (0, pw), (0, 0)), mode="edge")
+    data = np.ascontiguousarray(rgba).tobytes()
+    if codec == "bc4":
+        return etcpak.compress_bc4(data, w + pw, h + ph)
+    params = etcpak.BC7CompressBlockParams()
+    params.init_linear_weights()  # data, not a photograph: every channel weighs the same
+    params.m_uber_level = 1
+    return etcpak.compress_bc7(data, w + pw, h + ph, params)
+
+
+def block_level(level: np.ndarray, codec: str) -> bytes:
+    """A level [z, y, x, C] (or [y, x, C]) as blocks, slice by slice (blocks are 4x4x1)."""
+    slices = level if level.ndim == 4 else level[None]
+    return b"".join(encode_blocks(sl, codec) for sl in slices)
+
+
+def zstd_compress(data: bytes) -> bytes:
+    zstandard = need("zstandard", "zstd supercompression")
+    return zstandard.ZstdCompressor(level=ZSTD_LEVEL).compress(data)
+
+
 # ---------------------------------------------------------------- KTX 2.0
+def _dfd_blocks(codec: str, srgb: bool) -> bytes:
+    """The Data Format Descriptor of a BC format: one basic block of the codec's colour model,
+    4x4x1 texel blocks, one sample spanning the whole block (KDFS 1.3, section 5.6)."""
+    size, _, _, model, _ = BLOCK_CODECS[codec]
+    sample = struct.pack("<HBB4BII", 0, size * 8 - 1, 0, 0, 0, 0, 0, 0, 0xFFFFFFFF)
+    block = struct.pack("<IHH4B4B8B", 0, 2, 24 + len(sample), model, 1, 2 if srgb else 1, 0, 3, 3, 0, 0, size, 0, 0, 0, 0, 0, 0, 0) + sample
+    return struct.pack("<I", 4 + len(block)) + block
+
+
 def _dfd(comps: int, bits: int, is_float: bool, srgb: bool = False) -> bytes:
     """The Data Format Descriptor: one basic block (RGBSDA, BT.709 primaries, a linear or sRGB
     transfer), one sample per channel; unorm samples span 0..2^bits - 1, float samples are flagged
@@ -102,15 +200,20 @@ def _ktx2(
     dfd: bytes,
     orientation: str,
     writer: str,
+    zstd: bool = False,
 ) -> bytes:
     """The one KTX 2.0 container: ``levels`` (largest first, each with its ``faces`` faces in a
-    row) stored smallest first, each aligned to lcm(texel size, 4); no supercompression."""
+    row) stored smallest first, each aligned to lcm(texel or block size, 4); with ``zstd``, each
+    level Zstandard-supercompressed (supercompressionScheme 2) and stored unaligned."""
     count = len(levels)
+    sizes = [len(lv) for lv in levels]
+    if zstd:
+        levels = [zstd_compress(lv) for lv in levels]
     header_size = 80 + 24 * count
     kvd = _kvd([("KTXorientation", orientation), ("KTXwriter", writer)])
     dfd_offset = header_size
     kvd_offset = dfd_offset + len(dfd)
-    align = math.lcm(texel, 4)
+    align = 1 if zstd else math.lcm(texel, 4)
     offsets = [0] * count
     pos = kvd_offset + len(kvd)
     blobs = []
@@ -121,52 +224,127 @@ def _ktx2(
         blobs.append(levels[i])
         pos = start + len(levels[i])
     width, height, depth = extent
-    head = KTX2_IDENTIFIER + struct.pack("<9I", vk_format, type_size, width, height, depth, 0, faces, count, 0)
+    head = KTX2_IDENTIFIER + struct.pack("<9I", vk_format, type_size, width, height, depth, 0, faces, count, 2 if zstd else 0)
     index = struct.pack("<4I2Q", dfd_offset, len(dfd), kvd_offset, len(kvd), 0, 0)
-    level_index = b"".join(struct.pack("<3Q", offsets[i], len(levels[i]), len(levels[i])) for i in range(count))
+    level_index = b"".join(struct.pack("<3Q", offsets[i], len(levels[i]), sizes[i]) for i in range(count))
     out = head + index + level_index
     assert len(out) == header_size
     return out + dfd + kvd + b"".join(blobs)
 
 
-def encode_ktx2(levels: list[np.ndarray], fmt: str, writer: str) -> bytes:
-    """A KTX 2.0 3D texture of the volume's mip ``levels`` (largest first) in ``fmt``."""
+def encode_ktx2(levels: list[np.ndarray], fmt: str, writer: str, compress: tuple[str, ...] = ()) -> bytes:
+    """A KTX 2.0 3D texture of the volume's mip ``levels`` (largest first) in ``fmt``, or with
+    ``compress`` in a BC format (each z-slice 4x4 blocks) and/or Zstd-supercompressed."""
     vk_format, _, bits, is_float = FORMAT_CODES[fmt]
     n = levels[0].shape[0]
     comps = levels[0].shape[-1]
+    codec = block_codec(compress)
+    zstd = "zstd" in compress
+    if codec:
+        size, (vk_unorm, _), _, _, _ = BLOCK_CODECS[codec]
+        data = [block_level(lv, codec) for lv in levels]
+        return _ktx2(vk_unorm, 1, (n, n, n), 1, data, size, _dfd_blocks(codec, False), "rdi", writer, zstd)
     dfd = _dfd(FORMATS[fmt][0], bits, is_float)
-    return _ktx2(vk_format, bits // 8, (n, n, n), 1, [lv.tobytes() for lv in levels], levels[0].dtype.itemsize * comps, dfd, "rdi", writer)
+    return _ktx2(vk_format, bits // 8, (n, n, n), 1, [lv.tobytes() for lv in levels], levels[0].dtype.itemsize * comps, dfd, "rdi", writer, zstd)
 
 
-def encode_ktx2_cube(faces: list[np.ndarray], writer: str) -> bytes:
-    """A KTX 2.0 cube map (faceCount 6, pixelDepth 0) of six square RGB(A) uint8 sRGB faces in
-    the +X -X +Y -Y +Z -Z order, as VK_FORMAT_R8G8B8A8_SRGB (one level)."""
-    size = faces[0].shape[0]
-    rgba = []
+def cube_rgba(faces: list[np.ndarray]) -> list[np.ndarray]:
+    """Six RGB(A) uint8 faces as RGBA (alpha 255 where they have none)."""
+    out = []
     for f in faces:
         a = np.full(f.shape[:2] + (4,), 255, np.uint8)
         a[..., : f.shape[2]] = f[..., :4]
-        rgba.append(a)
-    data = b"".join(f.tobytes() for f in rgba)
-    return _ktx2(43, 1, (size, size, 0), 6, [data], 4, _dfd(4, 8, False, srgb=True), "rd", writer)
+        out.append(a)
+    return out
+
+
+def cube_mips(faces: list[np.ndarray], mips: bool) -> list[list[np.ndarray]]:
+    """Levels of six RGBA sRGB uint8 faces, largest first: with ``mips``, each face 2x2
+    box-filtered in linear light (sRGB decoded, averaged, encoded; alpha as data) while its size
+    stays even."""
+    levels = [cube_rgba(faces)]
+    if not mips:
+        return levels
+    lin = [np.concatenate([srgb_to_linear(f[..., :3] / 255.0), f[..., 3:] / 255.0], axis=2) for f in levels[0]]
+    while lin[0].shape[0] % 2 == 0 and lin[0].shape[0] > 1:
+        n = lin[0].shape[0] // 2
+        lin = [f.reshape(n, 2, n, 2, 4).mean(axis=(1, 3)) for f in lin]
+        levels.append(
+            [np.concatenate([linear_to_srgb_u8(f[..., :3]), np.clip(np.floor(f[..., 3:] * 255 + 0.5), 0, 255).astype(np.uint8)], axis=2) for f in lin]
+        )
+    return levels
+
+
+def encode_ktx2_cube(faces: list[np.ndarray], writer: str, *, mips: bool = False, compress: tuple[str, ...] = ()) -> bytes:
+    """A KTX 2.0 cube map (faceCount 6, pixelDepth 0) of six square RGB(A) uint8 sRGB faces in
+    the +X -X +Y -Y +Z -Z order, as VK_FORMAT_R8G8B8A8_SRGB or (``compress`` bc7)
+    VK_FORMAT_BC7_SRGB_BLOCK, with ``mips`` its mip chain, Zstd-supercompressed with zstd."""
+    size = faces[0].shape[0]
+    levels = cube_mips(faces, mips)
+    zstd = "zstd" in compress
+    if block_codec(compress) == "bc7":
+        data = [b"".join(encode_blocks(f, "bc7") for f in lv) for lv in levels]
+        return _ktx2(146, 1, (size, size, 0), 6, data, 16, _dfd_blocks("bc7", True), "rd", writer, zstd)
+    data = [b"".join(f.tobytes() for f in lv) for lv in levels]
+    return _ktx2(43, 1, (size, size, 0), 6, data, 4, _dfd(4, 8, False, srgb=True), "rd", writer, zstd)
+
+
+def encode_dds_cube(faces: list[np.ndarray], *, mips: bool = False, compress: tuple[str, ...] = ()) -> bytes:
+    """A DDS cube map (DDSCAPS2_CUBEMAP with all six faces, the DX10 header's TEXTURECUBE flag)
+    of six RGB(A) uint8 sRGB faces, DXGI_FORMAT_R8G8B8A8_UNORM_SRGB or (bc7) BC7_UNORM_SRGB;
+    face by face, each face's levels largest first."""
+    size = faces[0].shape[0]
+    levels = cube_mips(faces, mips)
+    bc7 = block_codec(compress) == "bc7"
+    if bc7:
+        images = [[encode_blocks(lv[f], "bc7") for lv in levels] for f in range(6)]
+        pitch, dxgi = max(1, -(-size // 4)) * max(1, -(-size // 4)) * 16, 99
+    else:
+        images = [[lv[f].tobytes() for lv in levels] for f in range(6)]
+        pitch, dxgi = size * 4, 29
+    mipped = len(levels) > 1
+    flags = (
+        0x1 | 0x2 | 0x4 | 0x1000 | (0x80000 if bc7 else 0x8) | (0x20000 if mipped else 0)
+    )  # CAPS HEIGHT WIDTH PIXELFORMAT LINEARSIZE|PITCH [MIPMAPCOUNT]
+    caps = 0x1000 | 0x8 | (0x400000 if mipped else 0)  # TEXTURE, COMPLEX, [MIPMAP]
+    caps2 = 0x200 | 0xFC00  # CUBEMAP and its six faces
+    pixel_format = struct.pack("<8I", 32, 0x4, int.from_bytes(b"DX10", "little"), 0, 0, 0, 0, 0)
+    header = struct.pack("<7I", 124, flags, size, size, pitch, 0, len(levels)) + b"\0" * 44 + pixel_format
+    header += struct.pack("<5I", caps, caps2, 0, 0, 0)
+    dx10 = struct.pack("<5I", dxgi, 3, 0x4, 1, 0)  # TEXTURE2D, RESOURCE_MISC_TEXTURECUBE, one cube
+    return b"DDS " + header + dx10 + b"".join(b"".join(face) for face in images)
 
 
 # ---------------------------------------------------------------- DDS
-def encode_dds(levels: list[np.ndarray], fmt: str) -> bytes:
-    """DDS_HEADER + DDS_HEADER_DXT10 for a 3D texture, largest level first."""
+def encode_dds(levels: list[np.ndarray], fmt: str, compress: tuple[str, ...] = ()) -> bytes:
+    """DDS_HEADER + DDS_HEADER_DXT10 for a 3D texture, largest level first; with a block codec
+    in ``compress``, each z-slice as 4x4 blocks (pitchOrLinearSize: one top-level slice's bytes,
+    as DirectXTex writes it)."""
     _, dxgi, _, _ = FORMAT_CODES[fmt]
     n = levels[0].shape[0]
     texel = levels[0].dtype.itemsize * levels[0].shape[-1]
     mipped = len(levels) > 1
+    codec = block_codec(compress)
+    if codec:
+        size, _, (dxgi, _), _, _ = BLOCK_CODECS[codec]
+        data = [block_level(lv, codec) for lv in levels]
+        blocks = -(-n // 4)
+        flags = 0x1 | 0x2 | 0x4 | 0x80000 | 0x1000 | 0x800000 | (0x20000 if mipped else 0)  # ... LINEARSIZE ... DEPTH
+        return _dds_volume(flags, n, blocks * blocks * size, dxgi, len(levels), data)
     flags = 0x1 | 0x2 | 0x4 | 0x8 | 0x1000 | 0x800000 | (0x20000 if mipped else 0)  # CAPS HEIGHT WIDTH PITCH PIXELFORMAT DEPTH [MIPMAPCOUNT]
+    return _dds_volume(flags, n, n * texel, dxgi, len(levels), [level.tobytes() for level in levels])
+
+
+def _dds_volume(flags: int, n: int, pitch: int, dxgi: int, count: int, data: list[bytes]) -> bytes:
+    mipped = count > 1
     caps = 0x1000 | 0x8 | (0x400000 if mipped else 0)  # TEXTURE, COMPLEX (volumes too), [MIPMAP]
     caps2 = 0x200000  # VOLUME
     pixel_format = struct.pack("<8I", 32, 0x4, int.from_bytes(b"DX10", "little"), 0, 0, 0, 0, 0)
-    header = struct.pack("<7I", 124, flags, n, n, n * texel, n, len(levels)) + b"\0" * 44 + pixel_format
+    header = struct.pack("<7I", 124, flags, n, n, pitch, n, count) + b"\0" * 44 + pixel_format
     header += struct.pack("<5I", caps, caps2, 0, 0, 0)
     assert len(header) == 124
     dx10 = struct.pack("<5I", dxgi, 4, 0, 1, 0)  # TEXTURE3D, arraySize 1
-    return b"DDS " + header + dx10 + b"".join(level.tobytes() for level in levels)
+    return b"DDS " + header + dx10 + b"".join(data)
 
 
 # ---------------------------------------------------------------- atlas and raw
@@ -263,7 +441,7 @@ def import_settings(n: int, ext: str = ".png", bits: int = 8) -> list[str]:
     return lines
 
 
-def check_target(path: str, mips: bool) -> str:
+def check_target(path: str, mips: bool, compress: tuple[str, ...] = (), fmt: str | None = None) -> str:
     """The container of ``path`` (its extension), or OutputError before any GPU work."""
     check_writable(path)  # a folder, a device node, a missing folder: said first
     ext = Path(path).suffix.lower()
@@ -273,6 +451,7 @@ def check_target(path: str, mips: bool) -> str:
     if mips and ext not in WITH_LEVELS:
         raise OutputError(f"cannot write mips to {path}: {ext} holds one level; use .ktx2 or .dds for a mip chain")
     check_writable(path, "noise")
+    check_compress(path, ext, compress, fmt)
     if ext in (".png", ".exr", ".raw"):
         check_writable(sidecar_path(path))
     return ext
@@ -284,15 +463,17 @@ def sidecar_path(path: str) -> str:
     return str(path) + ".json"
 
 
-def write_volume(path: str, data: np.ndarray, params, means, *, mips: bool = False, as_float: bool = False) -> list[str]:
+def write_volume(
+    path: str, data: np.ndarray, params, means, *, mips: bool = False, as_float: bool = False, compress: tuple[str, ...] = ()
+) -> list[str]:
     """Write the volume to ``path`` in the container its extension names; returns what was
     written (and lines to print: the engines' import settings for an atlas)."""
     with atomic_group():  # the container and its sidecar land together or not at all
-        return _write_volume(path, data, params, means, mips=mips, as_float=as_float)
+        return _write_volume(path, data, params, means, mips=mips, as_float=as_float, compress=compress)
 
 
-def _write_volume(path: str, data: np.ndarray, params, means, *, mips: bool, as_float: bool) -> list[str]:
-    ext = check_target(path, mips)
+def _write_volume(path: str, data: np.ndarray, params, means, *, mips: bool, as_float: bool, compress: tuple[str, ...]) -> list[str]:
+    ext = check_target(path, mips, compress, params.stored)
     fmt = params.stored
     if ext == ".npy":
         out = to_float(data) if as_float else data
@@ -302,12 +483,12 @@ def _write_volume(path: str, data: np.ndarray, params, means, *, mips: bool, as_
         raise OutputError(f"cannot write {path}: --float applies to .npy; pick --format r32f or rgba32f for float texels")
     if ext == ".ktx2":
         levels = mip_chain(data, fmt, mips)
-        write_bytes(path, encode_ktx2(levels, fmt, f"vkclouds {__version__}"))
-        return [f"{len(levels)} level(s)"]
+        write_bytes(path, encode_ktx2(levels, fmt, f"vkclouds {__version__}", compress))
+        return [f"{len(levels)} level(s)" + (f", {'+'.join(compress)}" if compress else "")]
     if ext == ".dds":
         levels = mip_chain(data, fmt, mips)
-        write_bytes(path, encode_dds(levels, fmt))
-        return [f"{len(levels)} level(s)"]
+        write_bytes(path, encode_dds(levels, fmt, compress))
+        return [f"{len(levels)} level(s)" + (f", {'+'.join(compress)}" if compress else "")]
     side = sidecar_path(path)
     if ext == ".exr":  # the atlas as half floats, one channel per volume channel
         write_exr(path, atlas_values(data))

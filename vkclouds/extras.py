@@ -5,7 +5,8 @@ is asked for (before any GPU work), never an ImportError traceback.
     pip install 'vkclouds[viewer]'   # glfw: `vkclouds view`
     pip install 'vkclouds[video]'    # imageio-ffmpeg: .mp4 / .webm / .mkv / .mov captures and encode
     pip install 'vkclouds[sarif]'    # sarif-om, jschema-to-python: check-shaders --format sarif
-    pip install 'vkclouds[all]'      # all three
+    pip install 'vkclouds[compress]' # etcpak, zstandard: --compress bc4|bc7|zstd for KTX2 and DDS
+    pip install 'vkclouds[all]'      # all four
 """
 
 from __future__ import annotations
@@ -20,6 +21,8 @@ EXTRAS = {
     "imageio_ffmpeg": ("imageio-ffmpeg", "video"),
     "sarif_om": ("sarif-om", "sarif"),
     "jschema_to_python": ("jschema-to-python", "sarif"),
+    "etcpak": ("etcpak", "compress"),
+    "zstandard": ("zstandard", "compress"),
 }
 
 

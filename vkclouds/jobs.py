@@ -17,7 +17,7 @@ import numpy as np
 from vkclouds._version import __version__
 from vkclouds.api import Renderer
 from vkclouds.errors import ConfigError, OutputError
-from vkclouds.exports import encode_ktx2_cube
+from vkclouds.exports import encode_dds_cube, encode_ktx2_cube
 from vkclouds.progress import progress
 from vkclouds.scene.skybox import engine_faces, panorama
 from vkclouds.writers import (
@@ -266,9 +266,11 @@ def check_skybox_target(path: str, cubemap: bool, panorama: bool, frames: int | 
     if frames is None and (is_sequence_pattern(path.replace("{face}", "px"))):
         raise ConfigError(f"{path!r} holds a frame number: an animated skybox takes --frames N or --duration SECONDS")
     if cubemap and frames is not None:
-        ktx2 = Path(path).suffix.lower() == ".ktx2"
+        ktx2 = Path(path).suffix.lower() in (".ktx2", ".dds")
         if "{face}" not in path and not ktx2:
-            raise ConfigError(f"--cubemap writes a .ktx2 cube map or six images named by a {{face}} pattern like sky_{{face}}_%04d.png, got {path!r}")
+            raise ConfigError(
+                f"--cubemap writes a .ktx2 or .dds cube map or six images named by a {{face}} pattern like sky_{{face}}_%04d.png, got {path!r}"
+            )
         rest = path.replace("{face}", "px")
         if not is_sequence_pattern(rest):
             raise ConfigError(
@@ -282,16 +284,19 @@ def check_skybox_target(path: str, cubemap: bool, panorama: bool, frames: int | 
         if "{face}" in path:
             for name in CUBE_NAMES:
                 check_writable(path.replace("{face}", name), "still")
-        elif Path(path).suffix.lower() == ".ktx2":
+        elif Path(path).suffix.lower() in (".ktx2", ".dds"):
             check_writable(path)
         else:
-            raise ConfigError(f"--cubemap writes a .ktx2 cube map or six images named by a {{face}} pattern like sky_{{face}}.png, got {path!r}")
+            raise ConfigError(
+                f"--cubemap writes a .ktx2 or .dds cube map or six images named by a {{face}} pattern like sky_{{face}}.png, got {path!r}"
+            )
     else:
         check_writable(path, "still")
 
 
-def write_cube(path: str, faces) -> list[str]:
-    """One cube map: six images by the {face} pattern of ``path``, or one KTX2 cube map."""
+def write_cube(path: str, faces, *, mips: bool = False, compress: tuple[str, ...] = ()) -> list[str]:
+    """One cube map: six images by the {face} pattern of ``path``, or one KTX2 or DDS cube map
+    (with ``mips``, its mip chain; ``compress``: bc7 blocks, KTX2's zstd)."""
     if "{face}" in path:
         written = []
         with atomic_group():  # all six faces or none (a full disk, SIGTERM)
@@ -299,11 +304,27 @@ def write_cube(path: str, faces) -> list[str]:
                 write_image(path.replace("{face}", name), img)
                 written.append(path.replace("{face}", name))
         return written
-    write_bytes(path, encode_ktx2_cube([img for _, img in faces], f"vkclouds {__version__}"))
+    images = [img for _, img in faces]
+    if Path(path).suffix.lower() == ".dds":
+        write_bytes(path, encode_dds_cube(images, mips=mips, compress=compress))
+    else:
+        write_bytes(path, encode_ktx2_cube(images, f"vkclouds {__version__}", mips=mips, compress=compress))
     return [path]
 
 
-def cube_animation(ctx, cfg, path: str, frames: int, fps: float, size: int, *, use_cache: bool = True, convention: str = "vulkan") -> int:
+def cube_animation(
+    ctx,
+    cfg,
+    path: str,
+    frames: int,
+    fps: float,
+    size: int,
+    *,
+    use_cache: bool = True,
+    convention: str = "vulkan",
+    mips: bool = False,
+    compress: tuple[str, ...] = (),
+) -> int:
     """An animated cube map: for frame i (t = render.time + i / fps) the cube map at ``path``
     with the frame number filled in (six images or a KTX2 each); returns the files written."""
     written = 0
@@ -313,17 +334,28 @@ def cube_animation(ctx, cfg, path: str, frames: int, fps: float, size: int, *, u
             # the frame number first ({face} is no frame field), then the face
             target = path.replace("{face}", "\0FACE\0")
             target = sequence_path(target, i).replace("\0FACE\0", "{face}")
-            written += len(write_cube(target, faces))
+            written += len(write_cube(target, faces, mips=mips, compress=compress))
     return written
 
 
-def skybox(ctx, cfg, path: str, *, cubemap: bool, size: int, use_cache: bool = True, convention: str = "vulkan") -> list[str]:
+def skybox(
+    ctx,
+    cfg,
+    path: str,
+    *,
+    cubemap: bool,
+    size: int,
+    use_cache: bool = True,
+    convention: str = "vulkan",
+    mips: bool = False,
+    compress: tuple[str, ...] = (),
+) -> list[str]:
     """Write a cube map (``size`` per face) or an equirectangular panorama (``size`` wide) in an
     engine's ``convention``; .exr and .hdr from an HDR render. The files written."""
     face = size if cubemap else max(16, size // 4)
     with Renderer(preset=square(ctx, cfg, face), ctx=ctx, use_cache=use_cache, hdr=is_hdr_path(path)) as r:
         faces = cube_faces(r, convention=convention if cubemap else "vulkan")
     if cubemap:
-        return write_cube(path, faces)
+        return write_cube(path, faces, mips=mips, compress=compress)
     write_image(path, panorama([img for _, img in faces], size, convention))
     return [path]
