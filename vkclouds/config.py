@@ -135,6 +135,25 @@ class LightConfig:
         uniform="sun_radiance",
     )
     sun_size: float = param(1.0, 0.05, 20.0, unit="deg", doc="angular diameter of the sun's disc", uniform="sun_disc")
+    time_of_day: float = param(
+        -1.0,
+        -1.0,
+        1e6,
+        unit="h",
+        doc="-1: off (the light, fog and background as given); else the hour drives the sun (and the moon at night) "
+        "and the colours through the [[day]] keys (vkclouds/scene/daylight.py)",
+        uniform="sun_dir",
+    )
+    day_speed: float = param(
+        0.0, -1000.0, 1000.0, unit="h/s", doc="hours of the day cycle per second of render.time (animates time_of_day)", uniform="sun_dir"
+    )
+    latitude: float = param(45.0, -89.0, 89.0, unit="deg", doc="where on Earth the day is: the sun's path with time_of_day", uniform="sun_dir")
+    declination: float = param(
+        0.0, -23.44, 23.44, unit="deg", doc="the sun's declination (0: an equinox, 23.44: midsummer in the north)", uniform="sun_dir"
+    )
+    north: float = param(
+        180.0, -3600.0, 3600.0, unit="deg", doc="the azimuth of north (from -z, positive right): 180 puts the noon sun ahead", uniform="sun_dir"
+    )
 
 
 @dataclass(frozen=True)
@@ -192,6 +211,86 @@ MAX_OBJECTS = 256
 
 
 @dataclass(frozen=True)
+class DayKey:
+    """One colour key of the day cycle ([[day]] in a preset): at ``hour``, these colours; between
+    keys they blend linearly in linear light, round the clock. ``sun_*`` are the moon's at night
+    (while the sun is below the horizon the light comes from the moon, opposite the sun)."""
+
+    hour: float = param(12.0, 0.0, 24.0, unit="h", doc="the hour of the key")
+    sun_color: Vec3 = param((1.0, 0.96, 0.88), kind="color", doc="sun (or moon) colour (sRGB)")
+    sun_intensity: float = param(0.85, 0.0, 100.0, doc="sun (or moon) strength")
+    sun_radiance: float = param(5000.0, 0.0, 60000.0, doc="the disc's radiance over its colour x intensity")
+    sky_zenith: Vec3 = param((0.20, 0.45, 0.90), kind="color", doc="sky colour overhead (sRGB)")
+    sky_horizon: Vec3 = param((0.70, 0.84, 0.98), kind="color", doc="sky colour at the horizon (sRGB)")
+    sky_ambient: Vec3 = param((0.62, 0.76, 0.98), kind="color", doc="ambient light from above (sRGB)")
+    bounce_ambient: Vec3 = param((0.78, 0.74, 0.86), kind="color", doc="ambient light from below (sRGB)")
+    ambient: float = param(0.42, 0.0, 10.0, doc="ambient strength")
+    albedo: Vec3 = param((1.0, 1.0, 1.0), kind="color", doc="cloud albedo (sRGB)")
+    fog_color: Vec3 = param((0.84, 0.90, 0.98), kind="color", doc="fog colour (sRGB)")
+    bg_color: Vec3 = param((0.97, 0.97, 1.0), kind="color", doc="background cloud colour (sRGB)")
+
+
+def _night(hour):
+    return DayKey(
+        hour,
+        (0.66, 0.74, 1.0),
+        0.16,
+        60.0,
+        (0.015, 0.025, 0.07),
+        (0.06, 0.08, 0.16),
+        (0.22, 0.27, 0.48),
+        (0.16, 0.18, 0.30),
+        0.2,
+        (0.86, 0.9, 1.0),
+        (0.07, 0.09, 0.17),
+        (0.30, 0.34, 0.48),
+    )
+
+
+def _day(hour):
+    return DayKey(hour)
+
+
+# night, dawn, day, dusk, night: the default keys a preset's [[day]] replaces
+DEFAULT_DAY = (
+    _night(0.0),
+    _night(4.75),
+    DayKey(
+        6.25,
+        (1.0, 0.62, 0.40),
+        0.95,
+        3000.0,
+        (0.30, 0.36, 0.62),
+        (0.98, 0.70, 0.55),
+        (0.60, 0.56, 0.78),
+        (0.85, 0.62, 0.60),
+        0.42,
+        (1.0, 0.95, 0.93),
+        (0.92, 0.72, 0.66),
+        (1.0, 0.84, 0.76),
+    ),
+    _day(9.0),
+    _day(15.0),
+    DayKey(
+        17.75,
+        (1.0, 0.62, 0.36),
+        1.05,
+        3000.0,
+        (0.22, 0.24, 0.52),
+        (0.98, 0.62, 0.46),
+        (0.56, 0.50, 0.78),
+        (0.82, 0.55, 0.58),
+        0.45,
+        (1.0, 0.93, 0.92),
+        (0.93, 0.63, 0.55),
+        (1.0, 0.80, 0.72),
+    ),
+    _night(19.25),
+)
+MAX_DAY_KEYS = 64
+
+
+@dataclass(frozen=True)
 class RenderConfig:
     width: int = param(1280, 1, 65536, unit="px", doc="image width (also at most the device's maxImageDimension2D)", uniform="screen_size")
     height: int = param(720, 1, 65536, unit="px", doc="image height (also at most the device's maxImageDimension2D)", uniform="screen_size")
@@ -221,6 +320,7 @@ class Config:
     render: RenderConfig = field(default_factory=RenderConfig)
     background: BackgroundConfig = field(default_factory=BackgroundConfig)
     objects: tuple[WorldObject, ...] = ()
+    day: tuple[DayKey, ...] = DEFAULT_DAY
 
     def validate(self, max_dimension: int | None = None) -> Config:
         """ConfigError naming the first bad field: its type, finiteness and range from the schema,
@@ -237,6 +337,17 @@ class Config:
                 if not isinstance(o, WorldObject):
                     raise ConfigError(f"objects[{i}] must be a world object, got {o!r}")
                 _check_once(f"objects[{i}]", o)
+            if not isinstance(self.day, tuple) or not 1 <= len(self.day) <= MAX_DAY_KEYS:
+                raise ConfigError(
+                    f"day: 1 to {MAX_DAY_KEYS} keys ([[day]] tables), got {len(self.day) if isinstance(self.day, tuple) else self.day!r}"
+                )
+            for i, k in enumerate(self.day):
+                if not isinstance(k, DayKey):
+                    raise ConfigError(f"day[{i}] must be a day key, got {k!r}")
+                _check_once(f"day[{i}]", k)
+            hours = sorted(k.hour % 24.0 for k in self.day)
+            if len(set(hours)) != len(hours):
+                raise ConfigError(f"day: two keys at the same hour ({', '.join(f'{h:g}' for h in hours)}); 0 and 24 are the same hour")
             for rule in CROSS_RULES:
                 rule(self)
             object.__setattr__(self, "_checked", True)

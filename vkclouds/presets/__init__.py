@@ -1,5 +1,5 @@
 """Presets: TOML files holding any part of the configuration (built-in: default, sunset,
-overcast; or any file). Every key is checked: an unknown key, a wrong type or an out-of-range
+overcast, clearings, dawn, dusk, night; or any file). Every key is checked: an unknown key, a wrong type or an out-of-range
 value is one ConfigError line naming the key path, the problem and the closest valid key."""
 
 from __future__ import annotations
@@ -9,13 +9,13 @@ import tomllib
 from dataclasses import replace
 from pathlib import Path
 
-from vkclouds.config import SECTIONS, Config, WorldObject, set_value
+from vkclouds.config import SECTIONS, Config, DayKey, WorldObject, set_value
 from vkclouds.errors import ConfigError
 from vkclouds.schema import closest, coerce_table
 
 HERE = Path(__file__).resolve().parent
-BUILTIN = ("default", "sunset", "overcast", "clearings")
-TOP_KEYS = ("description", "objects", *SECTIONS)
+BUILTIN = ("default", "sunset", "overcast", "clearings", "dawn", "dusk", "night")
+TOP_KEYS = ("description", "objects", "day", *SECTIONS)
 
 
 def builtin_path(name: str) -> Path:
@@ -31,7 +31,7 @@ def describe() -> list[tuple[str, str]]:
 
 
 def load_preset(spec: str | None) -> Config:
-    """``default``/``sunset``/``overcast``/``clearings`` or a path to a TOML file -> a validated Config."""
+    """A built-in name (BUILTIN) or a path to a TOML file -> a validated Config."""
     data, label = _read(spec)
     cfg = apply_dict(Config(), data, label)
     try:
@@ -90,6 +90,11 @@ def _apply(cfg: Config, data: dict) -> Config:
             if not isinstance(value, list):
                 raise ConfigError(f"objects must be a list of tables ([[objects]]), got {type(value).__name__}")
             cfg = replace(cfg, objects=tuple(coerce_table(f"objects[{i}]", WorldObject, o) for i, o in enumerate(value)))
+            continue
+        if top == "day":
+            if not isinstance(value, list):
+                raise ConfigError(f"day must be a list of tables ([[day]] colour keys), got {type(value).__name__}")
+            cfg = replace(cfg, day=tuple(coerce_table(f"day[{i}]", DayKey, k) for i, k in enumerate(value)))
             continue
         if not isinstance(value, dict):
             raise ConfigError(f"{top} must be a table ([{top}]), got {type(value).__name__}")

@@ -12,6 +12,7 @@ import numpy as np
 
 from vkclouds.colour import srgb_to_linear
 from vkclouds.scene.camera import Camera, frustum_planes
+from vkclouds.scene.daylight import daylit
 from vkclouds.scene.plane import level_count, level_origins, morph_band, plane_half
 
 MAX_LAYERS = 4
@@ -210,7 +211,9 @@ def frame_uniforms(
 ) -> np.ndarray:
     """The Frame block for one frame, by member name (FRAME_MEMBERS). Everything but the time
     comes from a small cache keyed on the config's sections, the camera and the size
-    (still_uniforms): a capture's animation, or a viewer whose camera rests, fills one member."""
+    (still_uniforms): a capture's animation, or a viewer whose camera rests, fills one member.
+    With light.time_of_day on, the light, fog and background are the hour's (scene/daylight.py)."""
+    cfg = daylit(cfg)
     w = width or cfg.render.width
     h = height or cfg.render.height
     args = (
