@@ -16,7 +16,7 @@ from vkclouds.errors import ExtraMissing
 from vkclouds.extras import EXTRAS, need
 
 ROOT = Path(__file__).resolve().parent.parent
-OPTIONAL = ("glfw", "imageio_ffmpeg", "sarif_om", "jschema_to_python", "etcpak", "zstandard")
+OPTIONAL = ("glfw", "imageio_ffmpeg", "sarif_om", "jschema_to_python", "etcpak", "zstandard", "PyOpenColorIO")
 
 
 def run_without(modules, *args):
@@ -40,7 +40,7 @@ def test_the_extras_match_pyproject():
     for dist, extra in EXTRAS.values():
         assert dist not in base, f"{dist} is in the base install"
         assert any(req.startswith(dist) for req in extras[extra]), (dist, extra)
-    assert extras["all"] == ["vkclouds[viewer,video,sarif,compress]"]
+    assert extras["all"] == ["vkclouds[viewer,video,sarif,compress,ocio]"]
 
 
 def test_the_base_install_renders_without_them(tmp_path):
@@ -65,8 +65,9 @@ def test_the_base_install_renders_without_them(tmp_path):
         (("jschema_to_python",), ("check-shaders", "glsl/fma.comp", "--format", "sarif", "--no-device", "--no-cache"), "sarif"),
         (("etcpak",), ("noise", "-o", "{tmp}/a.ktx2", "--size", 16, "--format", "r8", "--compress", "bc4"), "compress"),
         (("zstandard",), ("capture", "--cubemap", "-o", "{tmp}/a.ktx2", "--width", 16, "--compress", "zstd"), "compress"),
+        (("PyOpenColorIO",), ("capture", "-o", "{tmp}/a.png", "--width", 16, "--height", 16, "--view", "Un-tone-mapped"), "ocio"),
     ],
-    ids=["view", "video", "encode", "sarif-om", "jschema", "etcpak", "zstandard"],
+    ids=["view", "video", "encode", "sarif-om", "jschema", "etcpak", "zstandard", "ocio"],
 )
 def test_a_missing_extra_is_one_line(tmp_path, missing, args, extra):
     from PIL import Image

@@ -101,7 +101,7 @@ def test_panorama_wraps_and_matches_a_direct_capture(tmp_path):
     "args,contains",
     [
         (["--cubemap", "--panorama", "-o", "s.png"], "either --cubemap or --panorama"),
-        (["--cubemap", "-o", "s.png"], "--cubemap writes a .ktx2 cube map or six images"),
+        (["--cubemap", "-o", "s.png"], "--cubemap writes a .ktx2 or .dds cube map or six images"),
         (["--cubemap", "-o", "s_{face}.bmp"], "'.bmp' is not a format"),
         (["--panorama", "-o", "s.ktx2"], "'.ktx2' is not a format"),
         (["--cubemap", "-o", "s.ktx2", "--frames", "3"], "put the frame number in the name, like sky_{face}_%04d.png or sky_%04d.ktx2"),

@@ -19,6 +19,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from vkclouds.config import Config, resolve, schema_rows
+from vkclouds.display import resolve_view
 from vkclouds.errors import ConfigError, RendererClosed
 from vkclouds.gpu import Context
 from vkclouds.gpu.selection import noise_requirements
@@ -152,7 +153,10 @@ class Renderer:
         self._lock = self.ctx.lock
         try:
             self.cfg = self.cfg.validate(self.ctx.limits.maxImageDimension2D)
-            self.scene = Scene.open(self.ctx, self.cfg, use_cache=use_cache, hdr=hdr)
+            r = self.cfg.render
+            view = None if hdr else resolve_view(r.view, r.display, r.ocio_config)
+            self.view = view  # the OpenColorIO display/view 8-bit frames go through (None: sRGB)
+            self.scene = Scene.open(self.ctx, self.cfg, use_cache=use_cache, hdr=hdr, lut=None if view is None else view.bake())
         except BaseException:
             if self._own_ctx:
                 self.ctx.close(check=False)
@@ -206,16 +210,14 @@ class Renderer:
             return {name: self._pixels(self.scene.render_view(cfg, cam)) for name, cam in face_cameras(eye.position, eye.near, eye.far)}
 
     def _check_fixed(self, cfg) -> None:
-        fixed = (cfg.render.width, cfg.render.height, cfg.render.msaa, cfg.clouds.radius, cfg.noise, cfg.objects)
-        if fixed != (
-            self.cfg.render.width,
-            self.cfg.render.height,
-            self.cfg.render.msaa,
-            self.cfg.clouds.radius,
-            self.cfg.noise,
-            self.cfg.objects,
-        ):
-            raise ConfigError("size, msaa, clouds.radius, noise and objects are fixed per Renderer; make a new one")
+        def fixed(c):
+            r = c.render
+            return (r.width, r.height, r.msaa, r.view, r.display, r.ocio_config, c.clouds.radius, c.noise, c.objects)
+
+        if fixed(cfg) != fixed(self.cfg):
+            raise ConfigError(
+                "size, msaa, the view (render.view, display, ocio_config), clouds.radius, noise and objects are fixed per Renderer; make a new one"
+            )
 
     def _render_config(self, cfg) -> np.ndarray:
         self._check_fixed(cfg)

@@ -26,6 +26,7 @@ from vkclouds._version import __version__
 from vkclouds.api import aov_names
 from vkclouds.bench import RENDER_CAMERAS, bench_check_shaders, bench_noise, bench_render, format_render_table, format_table, provenance
 from vkclouds.config import params_markdown, resolve, schema, schema_rows, set_items
+from vkclouds.display import resolve_view
 from vkclouds.errors import ConfigError, UsageError, VkcloudsError
 from vkclouds.exports import check_compress, check_target, parse_compress, sidecar_path, write_volume
 from vkclouds.extras import need
@@ -42,7 +43,7 @@ from vkclouds.shadercheck.tools import STAGES, TARGET_ENVS
 from vkclouds.viewer import Viewer
 from vkclouds.worley.params import NoiseParams, to_float
 from vkclouds.worley.volume import generate
-from vkclouds.writers import atomic_group, check_writable, noise_preview, write_image
+from vkclouds.writers import atomic_group, check_writable, is_hdr_path, noise_preview, write_image
 
 log = logging.getLogger("vkclouds")
 
@@ -269,9 +270,12 @@ def config_from_args(args):
     --set overrides, through the boundary the API uses too (config.resolve)."""
     if args.look_at and (args.yaw is not None or args.pitch is not None):
         raise ConfigError("give either --look-at or --yaw/--pitch, not both")
+    named = [
+        (SCENE_FLAGS[f"--{a.replace('_', '-')}"], v, False) for a in ("view", "display", "ocio_config") if (v := getattr(args, a, None)) is not None
+    ]
     return resolve(
         load_preset(args.preset),
-        overrides=set_items(args.set),
+        overrides=named + set_items(args.set),
         width=args.width,
         height=args.height,
         msaa=args.msaa,
@@ -288,6 +292,7 @@ def config_from_args(args):
 def cmd_capture(args) -> int:
     cfg = config_from_args(args)
     t0 = time.perf_counter()
+    view = resolve_view(cfg.render.view, cfg.render.display, cfg.render.ocio_config)  # a bad view or config: said before any work
     if args.panorama and not args.cubemap and cfg.render.width < 2:
         raise ConfigError(f"a panorama is --width x --width/2: --width must be at least 2, got {cfg.render.width}")
     if args.cubemap or args.panorama:
@@ -402,7 +407,8 @@ def cmd_capture(args) -> int:
         jobs.still(ctx, cfg, args.output, use_cache=not args.no_cache, aovs=aovs)
     r = cfg.render
     passes = f" with {', '.join(aovs)}" if aovs else ""
-    print(f"{args.output}: {r.width}x{r.height}, {r.msaa}x MSAA{passes}, t = {r.time:g} s, {time.perf_counter() - t0:.2f} s")
+    shown = f", view {view.label}" if view is not None and not is_hdr_path(args.output) else ""
+    print(f"{args.output}: {r.width}x{r.height}, {r.msaa}x MSAA{passes}{shown}, t = {r.time:g} s, {time.perf_counter() - t0:.2f} s")
     return 0
 
 
@@ -537,6 +543,9 @@ SCENE_FLAGS = {
     "--pitch": "camera.pitch",
     "--fov": "camera.fov",
     "--seed": "noise.seed",
+    "--view": "render.view",
+    "--display": "render.display",
+    "--ocio-config": "render.ocio_config",
 }
 
 
@@ -552,6 +561,9 @@ def add_scene_args(p, *, notes: dict[str, str] | None = None) -> None:
         elif spec.choices:
             kw = {"type": int if spec.kind == "int" else str, "choices": list(spec.choices)}
             shown = str(default)
+        elif spec.kind == "str":
+            kw = {"metavar": "NAME" if flag != "--ocio-config" else "FILE"}
+            shown = repr(default)
         else:
             kw = {"type": number(spec.lo, spec.hi, integer=spec.kind == "int")}
             shown = fmt_num(default)

@@ -296,6 +296,13 @@ class RenderConfig:
     height: int = param(720, 1, 65536, unit="px", doc="image height (also at most the device's maxImageDimension2D)", uniform="screen_size")
     msaa: int = param(4, choices=(1, 4), unit="samples", doc="samples per pixel")
     time: float = param(0.0, -1e6, 1e6, unit="s", doc="animation time", uniform="time")
+    view: str = param(
+        "",
+        doc="an OpenColorIO view for 8-bit outputs, e.g. 'ACES 2.0 - SDR 100 nits (Rec.709)' (empty: standard sRGB, no transform; "
+        "vkclouds/display.py)",
+    )
+    display: str = param("", doc="the OpenColorIO display of render.view (empty: the config's default display)")
+    ocio_config: str = param("", doc="an OpenColorIO config file for render.view (empty: $OCIO, else OCIO's built-in CG config)")
 
 
 SECTIONS = ("noise", "clouds", "light", "fog", "camera", "render", "background")

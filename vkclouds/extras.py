@@ -6,7 +6,8 @@ is asked for (before any GPU work), never an ImportError traceback.
     pip install 'vkclouds[video]'    # imageio-ffmpeg: .mp4 / .webm / .mkv / .mov captures and encode
     pip install 'vkclouds[sarif]'    # sarif-om, jschema-to-python: check-shaders --format sarif
     pip install 'vkclouds[compress]' # etcpak, zstandard: --compress bc4|bc7|zstd for KTX2 and DDS
-    pip install 'vkclouds[all]'      # all four
+    pip install 'vkclouds[ocio]'     # opencolorio: --view, OpenColorIO display transforms
+    pip install 'vkclouds[all]'      # all of them
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ EXTRAS = {
     "jschema_to_python": ("jschema-to-python", "sarif"),
     "etcpak": ("etcpak", "compress"),
     "zstandard": ("zstandard", "compress"),
+    "PyOpenColorIO": ("opencolorio", "ocio"),
 }
 
 

@@ -13,12 +13,16 @@ DEPTH_FORMAT = "VK_FORMAT_D32_SFLOAT"
 class OffscreenTarget(GpuObject):
     """Renders into an sRGB colour image; with ``samples > 1`` the MSAA colour is resolved into it."""
 
-    def __init__(self, ctx, width: int, height: int, *, samples: int = 1, color_format: str = COLOR_FORMAT):
+    def __init__(self, ctx, width: int, height: int, *, samples: int = 1, color_format: str = COLOR_FORMAT, sampled: bool = False):
+        """``sampled``: the resolved colour is also read by a later pass (the display pass) and
+        can be uploaded to."""
         super().__init__(ctx, f"the {width}x{height} offscreen target")
         self.width, self.height, self.samples = int(width), int(height), int(samples)
         self.render_pass = self.framebuffer = None
         self.msaa = None
         usage_out = vk.VK_IMAGE_USAGE_COLOR_ATTACHMENT_BIT | vk.VK_IMAGE_USAGE_TRANSFER_SRC_BIT
+        if sampled:
+            usage_out |= vk.VK_IMAGE_USAGE_SAMPLED_BIT | vk.VK_IMAGE_USAGE_TRANSFER_DST_BIT
         try:
             # The resolved/single-sample image is the one read back.
             self.color = self.keep(Image(ctx, (self.width, self.height, 1), color_format, usage_out, what="the colour target", dim=2))

@@ -14,6 +14,7 @@ from vkclouds.gpu import CommandBuffer
 from vkclouds.gpu.frames import FrameRing
 from vkclouds.gpu.targets import COLOR_FORMAT, HDR_FORMAT, OffscreenTarget
 from vkclouds.renderer.clouds import CloudRenderer, record_frame
+from vkclouds.renderer.display import DisplayPass
 from vkclouds.scene.camera import Camera
 from vkclouds.scene.contracts import AOVS
 from vkclouds.worley.volume import generate
@@ -37,15 +38,23 @@ class Scene:
     aov_renderers: dict | None = None
     aov_frames: object = None
     hdr: bool = False  # a float target: frames are linear light, unclipped
+    display: object = None  # the display pass (an OpenColorIO view's LUT), or None: sRGB
 
     @classmethod
-    def open(cls, ctx, cfg, *, use_cache: bool = True, wireframe: bool = False, draw_path: str | None = None, hdr: bool = False) -> Scene:
+    def open(cls, ctx, cfg, *, use_cache: bool = True, wireframe: bool = False, draw_path: str | None = None, hdr: bool = False, lut=None) -> Scene:
+        """``hdr``: frames as float16 linear light; ``lut``: a display/view transform's 3D LUT
+        (vkclouds/display.py): frames rendered linear, then through it into 8 bits."""
         cfg = cfg.validate(ctx.limits.maxImageDimension2D)
         s = cls(ctx, cfg, hdr=hdr)
         try:
             s.volume = generate(ctx, cfg.noise, use_cache=use_cache)
             r = cfg.render
-            s.target = OffscreenTarget(ctx, r.width, r.height, samples=r.msaa, color_format=HDR_FORMAT if hdr else COLOR_FORMAT)
+            linear = hdr or lut is not None
+            s.target = OffscreenTarget(
+                ctx, r.width, r.height, samples=r.msaa, color_format=HDR_FORMAT if linear else COLOR_FORMAT, sampled=lut is not None
+            )
+            if lut is not None:
+                s.display = DisplayPass(ctx, s.target, lut)
             s.renderer = CloudRenderer(
                 ctx,
                 s.volume,
@@ -72,13 +81,17 @@ class Scene:
         frame = self.prepare(cfg, flat=flat, origin=origin, keep_all=keep_all)
         self.submit(frame, stats=stats, queries=queries)
         self.last_frame = frame
-        return self.target.readback()
+        return self.readback()
+
+    def readback(self) -> np.ndarray:
+        """The last frame: through the display pass where there is one."""
+        return self.display.readback() if self.display is not None else self.target.readback()
 
     def render_view(self, cfg, camera) -> np.ndarray:
         """One frame of ``cfg`` seen by ``camera`` (a scene.camera.Camera: a skybox's face, say)
         instead of the config's own -> uint8 [H, W, 4], the target's memory (copy it to keep it)."""
         self.submit(self.renderer.prepare(cfg, camera, self.target.width, self.target.height))
-        return self.target.readback()
+        return self.readback()
 
     def prepare(self, cfg, flat: bool = False, origin=None, keep_all: bool = False):
         return self.renderer.prepare(
@@ -96,6 +109,8 @@ class Scene:
                 queries.reset(cmd)
                 queries.write(cmd, 0, stage="top")
             record_frame(cmd, self.target, self.renderer, frame, stats=stats)
+            if self.display is not None:
+                self.display.record(cmd)
             if queries is not None:
                 queries.write(cmd, 1)
 
@@ -158,7 +173,7 @@ class Scene:
         if self.aov_target is not None:
             self.aov_target.close()
             self.aov_target = None
-        for name in ("frames", "cmd", "renderer", "target", "volume"):
+        for name in ("frames", "cmd", "display", "renderer", "target", "volume"):
             obj = getattr(self, name)
             if obj is not None:
                 obj.close()
