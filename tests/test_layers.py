@@ -19,6 +19,7 @@ RANKS = {
     "vkclouds.extras": 0,
     "vkclouds.schema": 1,
     "vkclouds.colour": 1,
+    "vkclouds.display": 1,
     "vkclouds.progress": 1,
     "vkclouds.hostmem": 1,
     "vkclouds.writers": 1,

@@ -180,6 +180,24 @@ def test_screenshot_matches_capture(display, tmp_path):
     assert np.abs(a - b).mean() < 0.5 and np.abs(a - b).max() <= 8
 
 
+def test_an_ocio_view_in_the_window_and_its_screenshot(display, tmp_path):
+    """With --view the window draws into a half-float target and presents through the display
+    pass (a UNORM swapchain); the screenshot is the capture with the same view."""
+    pytest.importorskip("PyOpenColorIO")
+    view = "ACES 2.0 - SDR 100 nits (Rec.709)"
+    shot, cap, plain = tmp_path / "view.png", tmp_path / "cap.png", tmp_path / "plain.png"
+    proc = start_viewer(
+        display, "--frames", "5", "--paused", "--time", "3", "--width", "320", "--height", "180", "--screenshot", shot, "--view", view
+    )
+    finish(proc)
+    for out, extra in ((cap, ["--view", view]), (plain, [])):
+        proc = run_cli("capture", "-o", out, "--time", "3", "--width", "320", "--height", "180", "--msaa", "1", *extra)
+        assert proc.returncode == 0, proc.stderr
+    a, b, c = load(shot), load(cap), load(plain)
+    assert np.abs(a - b).mean() < 0.5 and np.abs(a - b).max() <= 8
+    assert np.abs(a - c).mean() > 5  # and it is not the sRGB picture
+
+
 def test_keys_move_and_turn_the_camera(display, tmp_path):
     shot = tmp_path / "moved.png"
     proc = start_viewer(display, "--paused", "--time", "2", "--width", "320", "--height", "180", "--screenshot", shot)

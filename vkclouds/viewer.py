@@ -18,15 +18,17 @@ from dataclasses import replace
 import numpy as np
 
 from vkclouds.config import Layer, tuning_limits, tuning_limits_of
+from vkclouds.display import resolve_view
 from vkclouds.errors import VkcloudsError
 from vkclouds.extras import need
 from vkclouds.gpu import CommandBuffer, Context
 from vkclouds.gpu.commands import PipelineStatistics
 from vkclouds.gpu.frames import FrameRing
 from vkclouds.gpu.selection import RENDER
-from vkclouds.gpu.swapchain import Swapchain, create_surface
-from vkclouds.gpu.targets import OffscreenTarget
+from vkclouds.gpu.swapchain import PRESENT_SRC, Swapchain, create_surface
+from vkclouds.gpu.targets import HDR_FORMAT, OffscreenTarget
 from vkclouds.renderer.clouds import CloudRenderer, record_frame
+from vkclouds.renderer.display import DisplayLut, DisplayPass
 from vkclouds.scene.camera import Camera
 from vkclouds.scene.layouts import MAX_LAYERS
 from vkclouds.worley.volume import generate
@@ -188,6 +190,8 @@ class Viewer:
     # ------------------------------------------------------------------ main loop
     def run(self) -> dict:
         glfw = need("glfw", "the viewer")
+        r = self.cfg.render
+        self.view = resolve_view(r.view, r.display, r.ocio_config)  # a bad view: said before any window opens
         if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
             raise NoDisplay("no display: DISPLAY is not set, so no window can open (vkclouds capture renders without one)")
         # GLFW reports a failed connection as a Python warning too: the one line below says it
@@ -223,7 +227,9 @@ class Viewer:
                 self.msaa = self.msaa_arg or (1 if ctx.is_cpu else 4)
                 surface = create_surface(ctx, window)
                 fbw, fbh = glfw.get_framebuffer_size(window)
-                sc = Swapchain(ctx, surface, fbw, fbh, vsync=self.vsync, samples=self.msaa)
+                sc = Swapchain(ctx, surface, fbw, fbh, vsync=self.vsync, samples=self.msaa, linear=self.view is not None)
+                self.display_lut = DisplayLut(ctx, self.view.bake()) if self.view is not None else None
+                self.display, self.display_build = None, None
                 volume = generate(ctx, self.cfg.noise)
                 renderer = CloudRenderer(
                     ctx,
@@ -245,6 +251,9 @@ class Viewer:
                 if self.screenshot_path:
                     self.save_screenshot(ctx, sc, renderer, self.screenshot_path)
                 ctx.wait_idle()
+                for obj in (self.display, self.display_lut):
+                    if obj is not None:
+                        obj.close()
                 return result
         finally:
             glfw.destroy_window(window)
@@ -285,7 +294,14 @@ class Viewer:
             # one command buffer per slot and swapchain image, recorded again only when what it
             # draws changes (pipelines, settings, a resize): a frame is the uniforms and a submit
             key = (renderer.record_key(frame), sc.builds, id(stats[slot]))
-            cmd = ring.record((slot, sc.index), key, lambda c, f=frame, st=stats[slot]: record_frame(c, sc, renderer, f, stats=st))
+            display = self._display_pass(ctx, sc)
+
+            def record(c, f=frame, st=stats[slot], disp=display, image=sc.index):
+                record_frame(c, sc, renderer, f, stats=st)
+                if disp is not None:  # an OpenColorIO view: the half-float frame through its LUT into the image
+                    disp.record(c, image)
+
+            cmd = ring.record((slot, sc.index), key, record)
             done = ring.submit(slot, cmd, "a window frame", image=sc.index)
             t_pre = time.perf_counter()
             if not sc.present(done):
@@ -335,6 +351,20 @@ class Viewer:
             "spent_ms": {k: 1e3 * statistics.median(list(v)[2:] or v) for k, v in self.spent.items() if v},
         }
 
+    def _display_pass(self, ctx, sc):
+        """The display pass over this generation of the swapchain (None without a view)."""
+        if self.display_lut is None:
+            return None
+        if self.display_build != sc.builds:
+            if self.display is not None:
+                ctx.wait_idle()
+                self.display.close()
+            self.display = DisplayPass(
+                ctx, sc.gen.linear, self.display_lut, outputs=sc.gen.views, output_format=sc.format_name, final_layout=PRESENT_SRC
+            )
+            self.display_build = sc.builds
+        return self.display
+
     def _handle_requests(self, ctx, sc, renderer) -> None:
         ctx.wait_idle()
         if self.want_wire is not None:
@@ -359,20 +389,25 @@ class Viewer:
         """Render the current view offscreen through the same draw path (so the pixels are those of
         `vkclouds capture` with this camera, time, size and MSAA) and write it as PNG."""
         ctx.wait_idle()
-        target = OffscreenTarget(ctx, sc.width, sc.height, samples=self.msaa, color_format=sc.format_name)
+        linear = self.display_lut is not None
+        fmt = HDR_FORMAT if linear else sc.format_name
+        target = OffscreenTarget(ctx, sc.width, sc.height, samples=self.msaa, color_format=fmt, sampled=linear)
+        display = target.keep(DisplayPass(ctx, target, self.display_lut)) if linear else None
         cmd = CommandBuffer(ctx)
         try:
             cfg = self.frame_cfg(sc.width, sc.height)
             frame = renderer.prepare(cfg, self.camera(), sc.width, sc.height, slot=0)
             cmd.begin()
             record_frame(cmd, target, renderer, frame)
+            if display is not None:
+                display.record(cmd)
             cmd.end()
             cmd.submit_and_wait("the screenshot")
-            img = target.readback()[..., :3]
+            img = (display.readback() if display is not None else target.readback())[..., :3]
         finally:
             cmd.close()
             target.close()
-        if sc.format_name.startswith("VK_FORMAT_B8G8R8A8"):
+        if not linear and sc.format_name.startswith("VK_FORMAT_B8G8R8A8"):
             img = img[..., ::-1]
         write_image(path, np.ascontiguousarray(img))
         print(f"screenshot: {path}", flush=True)

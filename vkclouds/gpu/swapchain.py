@@ -11,10 +11,13 @@ from vkclouds.errors import DeviceUnsuitable, VulkanError
 from vkclouds.extras import need
 from vkclouds.gpu._vk import GpuObject, call, ffi, vk
 from vkclouds.gpu.memory import Image
-from vkclouds.gpu.targets import DEPTH_FORMAT, begin_pass, make_framebuffer, make_render_pass
+from vkclouds.gpu.targets import DEPTH_FORMAT, HDR_FORMAT, OffscreenTarget, begin_pass, make_framebuffer, make_render_pass
 
 log = logging.getLogger("vkclouds.gpu")
 PREFERRED_FORMATS = ("VK_FORMAT_B8G8R8A8_SRGB", "VK_FORMAT_R8G8B8A8_SRGB")
+# a linear swapchain (an OpenColorIO view): the display pass writes display-encoded values as they are
+UNORM_FORMATS = ("VK_FORMAT_B8G8R8A8_UNORM", "VK_FORMAT_R8G8B8A8_UNORM")
+PRESENT_SRC = vk.VK_IMAGE_LAYOUT_PRESENT_SRC_KHR  # where a pass into a swapchain image leaves it
 
 
 def create_surface(ctx, window) -> object:
@@ -63,6 +66,27 @@ class _Images(GpuObject):
                 "VkSwapchainKHR", call(sc._create, dev, info, None, what=f"creating a {width}x{height} swapchain"), lambda h: destroy(dev, h, None)
             )
             self.images = list(sc._images(dev, self.handle))
+            self.views, self.framebuffers, self.linear = [], [], None
+            for img in self.images:
+                vinfo = vk.VkImageViewCreateInfo(
+                    image=img,
+                    viewType=vk.VK_IMAGE_VIEW_TYPE_2D,
+                    format=sc.format,
+                    subresourceRange=vk.VkImageSubresourceRange(
+                        aspectMask=vk.VK_IMAGE_ASPECT_COLOR_BIT, baseMipLevel=0, levelCount=1, baseArrayLayer=0, layerCount=1
+                    ),
+                )
+                view = self.own(
+                    "VkImageView",
+                    call(vk.vkCreateImageView, dev, vinfo, None, what="creating a swapchain image view"),
+                    lambda v: vk.vkDestroyImageView(dev, v, None),
+                )
+                self.views.append(view)
+            if sc.linear:
+                # the frame is drawn into a half-float target; the display pass (vkclouds/renderer/
+                # display.py) writes its transform into the swapchain images, over framebuffers of its own
+                self.linear = self.keep(OffscreenTarget(ctx, width, height, samples=sc.samples, color_format=HDR_FORMAT, sampled=True))
+                return
             self.depth = self.keep(
                 Image(
                     ctx,
@@ -87,21 +111,7 @@ class _Images(GpuObject):
                         dim=2,
                     )
                 )
-            self.framebuffers = []
-            for img in self.images:
-                vinfo = vk.VkImageViewCreateInfo(
-                    image=img,
-                    viewType=vk.VK_IMAGE_VIEW_TYPE_2D,
-                    format=sc.format,
-                    subresourceRange=vk.VkImageSubresourceRange(
-                        aspectMask=vk.VK_IMAGE_ASPECT_COLOR_BIT, baseMipLevel=0, levelCount=1, baseArrayLayer=0, layerCount=1
-                    ),
-                )
-                view = self.own(
-                    "VkImageView",
-                    call(vk.vkCreateImageView, dev, vinfo, None, what="creating a swapchain image view"),
-                    lambda v: vk.vkDestroyImageView(dev, v, None),
-                )
+            for view in self.views:
                 attach = [self.msaa.view, self.depth.view, view] if sc.samples > 1 else [view, self.depth.view]
                 self.framebuffers.append(make_framebuffer(self, sc.render_pass, attach, width, height))
         except BaseException:
@@ -110,9 +120,13 @@ class _Images(GpuObject):
 
 
 class Swapchain(GpuObject):
-    def __init__(self, ctx, surface, width: int, height: int, *, vsync: bool = True, samples: int = 1):
+    """The window's swapchain. ``linear``: an 8-bit UNORM swapchain whose frames are drawn into a
+    half-float target of each generation's size (``gen.linear``; begin/end draw there) and
+    written into the images by a display pass (an OpenColorIO view)."""
+
+    def __init__(self, ctx, surface, width: int, height: int, *, vsync: bool = True, samples: int = 1, linear: bool = False):
         super().__init__(ctx, "the window swapchain")
-        self.surface, self.samples, self.vsync = surface, samples, vsync
+        self.surface, self.samples, self.vsync, self.linear = surface, samples, vsync, linear
         gi = lambda n: vk.vkGetInstanceProcAddr(ctx.instance, n)  # noqa: E731
         gd = lambda n: vk.vkGetDeviceProcAddr(ctx.device, n)  # noqa: E731
         self._support = gi("vkGetPhysicalDeviceSurfaceSupportKHR")
@@ -130,14 +144,15 @@ class Swapchain(GpuObject):
         if not self._support(ctx.physical_device, ctx.queue_family, surface):
             raise DeviceUnsuitable(f"{ctx.device_name} cannot present to this window from queue family {ctx.queue_family}")
         fmts = self._formats(ctx.physical_device, surface)
+        wanted = UNORM_FORMATS if linear else PREFERRED_FORMATS
         by_name = {}
         for f in fmts:
-            for name in PREFERRED_FORMATS:
+            for name in wanted:
                 if f.format == getattr(vk, name) and f.colorSpace == vk.VK_COLOR_SPACE_SRGB_NONLINEAR_KHR:
                     by_name[name] = f
         if not by_name:
-            raise DeviceUnsuitable(f"the window surface offers no sRGB 8-bit format on {ctx.device_name}")
-        self.format_name = next(n for n in PREFERRED_FORMATS if n in by_name)
+            raise DeviceUnsuitable(f"the window surface offers no {'UNORM' if linear else 'sRGB'} 8-bit format on {ctx.device_name}")
+        self.format_name = next(n for n in wanted if n in by_name)
         self.format = getattr(vk, self.format_name)
         modes = list(self._modes(ctx.physical_device, surface))
         if vsync:
@@ -151,7 +166,10 @@ class Swapchain(GpuObject):
             vk.VK_PRESENT_MODE_MAILBOX_KHR: "MAILBOX",
             vk.VK_PRESENT_MODE_IMMEDIATE_KHR: "IMMEDIATE",
         }.get(self.present_mode, str(self.present_mode))
-        self.render_pass = make_render_pass(self, self.format_name, samples, vk.VK_IMAGE_LAYOUT_PRESENT_SRC_KHR)
+        if linear:  # the renderer's pipelines are built for the half-float target's pass
+            self.render_pass = make_render_pass(self, HDR_FORMAT, samples, vk.VK_IMAGE_LAYOUT_TRANSFER_SRC_OPTIMAL)
+        else:
+            self.render_pass = make_render_pass(self, self.format_name, samples, vk.VK_IMAGE_LAYOUT_PRESENT_SRC_KHR)
         self.gen = None
         self.index = 0
         try:
@@ -238,9 +256,15 @@ class Swapchain(GpuObject):
 
     def begin(self, cmd, clear_rgba) -> None:
         self.alive()
+        if self.linear:
+            self.gen.linear.begin(cmd, clear_rgba)
+            return
         begin_pass(cmd, self.render_pass, self.gen.framebuffers[self.index], self.width, self.height, self.samples, clear_rgba)
 
     def end(self, cmd) -> None:
+        if self.linear:
+            self.gen.linear.end(cmd)
+            return
         vk.vkCmdEndRenderPass(cmd.handle)
 
 

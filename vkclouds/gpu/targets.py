@@ -89,14 +89,16 @@ def begin_pass(cmd, render_pass, framebuffer, width: int, height: int, samples: 
     vk.vkCmdSetScissor(cmd.handle, 0, 1, [area])
 
 
-def color_render_pass(owner: GpuObject, formats: list[str | None], inputs: list[str | None] = ()):
+def color_render_pass(owner: GpuObject, formats: list[str | None], inputs: list[str | None] = (), final_layout: int | None = None):
     """A render pass of one subpass with a colour attachment of each of ``formats`` at its
     location and an input attachment of each of ``inputs`` at its input attachment index (None:
     VK_ATTACHMENT_UNUSED there), no depth, one sample: the shape of a fragment shader's outputs
-    and subpass inputs (check-shaders builds a program's pipeline for it); owned by ``owner``."""
+    and subpass inputs (check-shaders builds a program's pipeline for it); owned by ``owner``.
+    ``final_layout``: where the colour attachments end (default: COLOR_ATTACHMENT_OPTIMAL; a
+    window's display pass ends in PRESENT_SRC)."""
     attachments: list = []
 
-    def references(fmts, layout: int, load: int, store: int, initial: int) -> list:
+    def references(fmts, layout: int, load: int, store: int, initial: int, final: int | None = None) -> list:
         """An attachment of each format (one sample, no stencil) used in ``layout``, and the subpass's references to them."""
         refs = []
         for fmt in fmts:
@@ -113,7 +115,7 @@ def color_render_pass(owner: GpuObject, formats: list[str | None], inputs: list[
                     stencilLoadOp=vk.VK_ATTACHMENT_LOAD_OP_DONT_CARE,
                     stencilStoreOp=vk.VK_ATTACHMENT_STORE_OP_DONT_CARE,
                     initialLayout=initial,
-                    finalLayout=layout,
+                    finalLayout=layout if final is None else final,
                 )
             )
         return refs
@@ -124,6 +126,7 @@ def color_render_pass(owner: GpuObject, formats: list[str | None], inputs: list[
         vk.VK_ATTACHMENT_LOAD_OP_DONT_CARE,
         vk.VK_ATTACHMENT_STORE_OP_STORE,
         vk.VK_IMAGE_LAYOUT_UNDEFINED,
+        final_layout,
     )
     in_refs = references(
         inputs,
@@ -139,7 +142,34 @@ def color_render_pass(owner: GpuObject, formats: list[str | None], inputs: list[
         inputAttachmentCount=len(in_refs),
         pInputAttachments=in_refs or None,
     )
-    info = vk.VkRenderPassCreateInfo(attachmentCount=len(attachments), pAttachments=attachments or None, subpassCount=1, pSubpasses=[subpass])
+    # the colour writes wait for what came before at the colour output stage (a swapchain image's
+    # acquire semaphore is waited on there), and a transfer after the pass sees them
+    deps = [
+        vk.VkSubpassDependency(
+            srcSubpass=vk.VK_SUBPASS_EXTERNAL,
+            dstSubpass=0,
+            srcStageMask=vk.VK_PIPELINE_STAGE_COLOR_ATTACHMENT_OUTPUT_BIT,
+            dstStageMask=vk.VK_PIPELINE_STAGE_COLOR_ATTACHMENT_OUTPUT_BIT,
+            srcAccessMask=0,
+            dstAccessMask=vk.VK_ACCESS_COLOR_ATTACHMENT_WRITE_BIT,
+        ),
+        vk.VkSubpassDependency(
+            srcSubpass=0,
+            dstSubpass=vk.VK_SUBPASS_EXTERNAL,
+            srcStageMask=vk.VK_PIPELINE_STAGE_COLOR_ATTACHMENT_OUTPUT_BIT,
+            dstStageMask=vk.VK_PIPELINE_STAGE_TRANSFER_BIT | vk.VK_PIPELINE_STAGE_BOTTOM_OF_PIPE_BIT,
+            srcAccessMask=vk.VK_ACCESS_COLOR_ATTACHMENT_WRITE_BIT,
+            dstAccessMask=vk.VK_ACCESS_TRANSFER_READ_BIT,
+        ),
+    ]
+    info = vk.VkRenderPassCreateInfo(
+        attachmentCount=len(attachments),
+        pAttachments=attachments or None,
+        subpassCount=1,
+        pSubpasses=[subpass],
+        dependencyCount=len(deps),
+        pDependencies=deps,
+    )
     dev = owner.ctx.device
     return owner.own(
         "VkRenderPass", call(vk.vkCreateRenderPass, dev, info, None, what="creating a render pass"), lambda h: vk.vkDestroyRenderPass(dev, h, None)

@@ -20,34 +20,53 @@ LUT_FORMAT = "VK_FORMAT_R16G16B16A16_SFLOAT"
 STAGES = {"vert": "display.vert", "frag": "display.frag"}
 
 
-class DisplayPass(GpuObject):
-    """Owns the LUT (a 3D image), its sampler, the 8-bit output, its render pass, framebuffer and
-    pipeline; ``record`` turns ``source`` (an OffscreenTarget made ``sampled``) into ``output``."""
+class DisplayLut(GpuObject):
+    """A display/view transform's LUT on the GPU: the 3D image and its trilinear sampler (kept
+    across the display passes a window makes as it is resized)."""
 
-    def __init__(self, ctx, source, lut: np.ndarray):
-        super().__init__(ctx, "the display pass")
-        self.source = source
-        w, h = source.width, source.height
+    def __init__(self, ctx, lut: np.ndarray):
+        super().__init__(ctx, "the display LUT")
         try:
             n = lut.shape[0]
-            self.lut = self.keep(
+            self.image = self.keep(
                 Image(ctx, (n, n, n), LUT_FORMAT, vk.VK_IMAGE_USAGE_SAMPLED_BIT | vk.VK_IMAGE_USAGE_TRANSFER_DST_BIT, what="the display LUT", dim=3)
             )
-            self.lut.upload(lut)
-            self.lut_sampler = self.keep(Sampler(ctx, repeat=False, linear=True))
+            self.image.upload(lut)
+            self.sampler = self.keep(Sampler(ctx, repeat=False, linear=True))
+        except BaseException:
+            self.close()
+            raise
+
+
+class DisplayPass(GpuObject):
+    """Owns the display pass's render pass, framebuffers and pipeline (and, offscreen, its 8-bit
+    output); ``record`` turns ``source`` (an OffscreenTarget made ``sampled``) into the output.
+    ``lut``: a DisplayLut, or the LUT array (uploaded into a DisplayLut of this pass's own);
+    ``outputs``: a window's swapchain image views of ``output_format``, ending in
+    ``final_layout`` (PRESENT_SRC), instead of an image of our own."""
+
+    def __init__(self, ctx, source, lut, *, outputs=None, output_format: str = DISPLAY_FORMAT, final_layout: int | None = None):
+        super().__init__(ctx, "the display pass")
+        self.source = source
+        self.output = None
+        w, h = source.width, source.height
+        try:
+            self.lut = lut if isinstance(lut, DisplayLut) else self.keep(DisplayLut(ctx, lut))
             self.texel_sampler = self.keep(Sampler(ctx, repeat=False, linear=False))
-            self.output = self.keep(
-                Image(
-                    ctx,
-                    (w, h, 1),
-                    DISPLAY_FORMAT,
-                    vk.VK_IMAGE_USAGE_COLOR_ATTACHMENT_BIT | vk.VK_IMAGE_USAGE_TRANSFER_SRC_BIT,
-                    what="the display output",
-                    dim=2,
+            if outputs is None:
+                self.output = self.keep(
+                    Image(
+                        ctx,
+                        (w, h, 1),
+                        output_format,
+                        vk.VK_IMAGE_USAGE_COLOR_ATTACHMENT_BIT | vk.VK_IMAGE_USAGE_TRANSFER_SRC_BIT,
+                        what="the display output",
+                        dim=2,
+                    )
                 )
-            )
-            self.render_pass = color_render_pass(self, [DISPLAY_FORMAT])
-            self.framebuffer = make_framebuffer(self, self.render_pass, [self.output.view], w, h)
+                outputs = [self.output.view]
+            self.render_pass = color_render_pass(self, [output_format], final_layout=final_layout)
+            self.framebuffers = [make_framebuffer(self, self.render_pass, [view], w, h) for view in outputs]
             code = {name: load_spirv(src) for name, src in STAGES.items()}
             state = GraphicsState(depth_test=False, depth_write=False, depth_stencil=False)
             self.pipeline = self.keep(
@@ -63,20 +82,22 @@ class DisplayPass(GpuObject):
             )
             self.set = self.pipeline.layout.allocate_set()
             self.set.write_image(0, source.color, self.texel_sampler, layout="VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL")
-            self.set.write_image(1, self.lut, self.lut_sampler)
+            self.set.write_image(1, self.lut.image, self.lut.sampler)
         except BaseException:
             self.close()
             raise
 
-    def record(self, cmd) -> None:
-        """After the frame's render pass: its resolved colour -> the display transform -> output."""
+    def record(self, cmd, index: int = 0) -> None:
+        """After the frame's render pass: its resolved colour -> the display transform -> output
+        ``index`` (a window's swapchain image)."""
         self.alive()
         transition(cmd, self.source.color, "VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL")
-        begin_pass(cmd, self.render_pass, self.framebuffer, self.source.width, self.source.height, 1, (0.0, 0.0, 0.0, 1.0))
+        begin_pass(cmd, self.render_pass, self.framebuffers[index], self.source.width, self.source.height, 1, (0.0, 0.0, 0.0, 1.0))
         self.pipeline.bind(cmd, self.set)
         draw(cmd, 3)
         vk.vkCmdEndRenderPass(cmd.handle)
-        self.output.layout = "VK_IMAGE_LAYOUT_COLOR_ATTACHMENT_OPTIMAL"
+        if self.output is not None:
+            self.output.layout = "VK_IMAGE_LAYOUT_COLOR_ATTACHMENT_OPTIMAL"
 
     def readback(self) -> np.ndarray:
         """The display-encoded frame, uint8 [height, width, 4]."""
