@@ -248,3 +248,27 @@ def test_panoramas_put_the_sun_where_each_engine_looks(tmp_path, engine):
     u, v = _panorama_uv(engine, np.asarray(_engine_dir(engine, _sun_ours())))
     row, col = np.unravel_index(np.argmax(lum), lum.shape)
     assert abs(col + 0.5 - u * w) < 1.5 and abs(row + 0.5 - v * w / 2) < 1.5, (engine, row, col, u * w, v * w / 2)
+
+
+def test_the_python_api_skybox(tmp_path):
+    """vkclouds.skybox: the cube faces capture --cubemap writes, and an HDR panorama as float32
+    with the sun unclipped where the engine's convention puts it."""
+    from PIL import Image
+
+    import vkclouds
+
+    assert run_cli("capture", "--cubemap", "-o", tmp_path / "s_{face}.png", "--width", 16, "--msaa", 1, "--convention", "unity").returncode == 0
+    faces = vkclouds.skybox("cube", size=16, overrides={"render.msaa": 1}, convention="unity")
+    assert list(faces) == ["px", "nx", "py", "ny", "pz", "nz"]
+    for name, img in faces.items():
+        assert img.shape == (16, 16, 3) and img.dtype == np.uint8
+        assert np.array_equal(img, np.asarray(Image.open(tmp_path / f"s_{name}.png"))), name
+    pano = vkclouds.skybox("panorama", size=512, hdr=True, overrides={"render.msaa": 1}, convention="three")
+    assert pano.shape == (256, 512, 3) and pano.dtype == np.float32 and pano.max() > 100
+    _, col = np.unravel_index(pano.mean(axis=2).argmax(), pano.shape[:2])
+    u, _ = _panorama_uv("three", np.asarray(_engine_dir("three", _sun_ours())))
+    assert abs(col + 0.5 - u * 512) < 2
+    with pytest.raises(vkclouds.ConfigError, match="unknown convention 'babylon': choose from vulkan, three"):
+        vkclouds.skybox("cube", size=16, convention="babylon")
+    with pytest.raises(vkclouds.ConfigError, match="'cube' or 'panorama'"):
+        vkclouds.skybox("sphere")
