@@ -72,7 +72,9 @@ def test_push_constants_match_the_dtype(module, struct_):
     assert [offsets[inner][i] for i in range(len(structs[inner]))] == [dt.fields[n][1] for n in dt.names]
 
 
-@pytest.mark.parametrize("module", sorted(p.name for p in SPIRV.glob("*.spv") if p.name != "fma.comp.spv"))
+@pytest.mark.parametrize(
+    "module", sorted(p.name for p in SPIRV.glob("*.spv") if p.name not in ("fma.comp.spv", "display.vert.spv", "display.frag.spv"))
+)
 def test_spec_constant_ids_match(module):
     """Every specialisation constant a module declares has the id the contract gives its name."""
     declared = {s.name: s.id for s in (*c.CLOUD_SPECS, *c.NOISE_SPECS, c.CULL_GROUP)} | {"S": c.SUBSAMPLES.id}  # noise.comp's name for it

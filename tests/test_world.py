@@ -194,7 +194,7 @@ def test_every_builtin_preset_renders(ctx, name, tmp_path):
     cfg = apply_overrides(load_preset(name), [f"render.width={W}", f"render.height={H}", "render.msaa=1"])
     img, _, _ = render(ctx, cfg)
     lum = img.astype(float) @ [0.2126, 0.7152, 0.0722]
-    assert lum.std() > 8 and 40 < lum.mean() < 250
+    assert lum.std() > 8 and (15 if name == "night" else 40) < lum.mean() < 250  # a moonlit night is dark
     assert lum[-H // 3 :].std() > 4  # shaded clouds in the lower third
     # the CLI takes it too
     out = tmp_path / f"{name}.png"

@@ -325,6 +325,16 @@ class Sampler(GpuObject):
             raise
 
 
+def sampled_image(ctx, extent: tuple[int, int, int], fmt: str, what: str) -> Image:
+    """A 2D or 3D image shaders sample, filled by upload (a LUT)."""
+    return Image(ctx, extent, fmt, vk.VK_IMAGE_USAGE_SAMPLED_BIT | vk.VK_IMAGE_USAGE_TRANSFER_DST_BIT, what=what, dim=3 if extent[2] > 1 else 2)
+
+
+def output_image(ctx, width: int, height: int, fmt: str, what: str) -> Image:
+    """A single-sample 2D colour attachment that is read back."""
+    return Image(ctx, (width, height, 1), fmt, vk.VK_IMAGE_USAGE_COLOR_ATTACHMENT_BIT | vk.VK_IMAGE_USAGE_TRANSFER_SRC_BIT, what=what, dim=2)
+
+
 def compute_image(ctx, width: int, height: int, fmt: str, what: str, layers: int = 1) -> Image:
     """A 2D image (an array of ``layers``) a compute pass writes (storage) and draws sample, kept
     in the GENERAL layout for both, so a frame's commands need a memory barrier between them and

@@ -89,6 +89,10 @@ def begin_pass(cmd, render_pass, framebuffer, width: int, height: int, samples: 
     vk.vkCmdSetScissor(cmd.handle, 0, 1, [area])
 
 
+def end_pass(cmd) -> None:
+    vk.vkCmdEndRenderPass(cmd.handle)
+
+
 def color_render_pass(owner: GpuObject, formats: list[str | None], inputs: list[str | None] = (), final_layout: int | None = None):
     """A render pass of one subpass with a colour attachment of each of ``formats`` at its
     location and an input attachment of each of ``inputs`` at its input attachment index (None:

@@ -8,12 +8,11 @@ from __future__ import annotations
 import numpy as np
 
 from vkclouds.gpu import GpuObject
-from vkclouds.gpu._vk import vk
 from vkclouds.gpu.commands import draw, transition
-from vkclouds.gpu.memory import Image, Sampler
+from vkclouds.gpu.memory import Sampler, output_image, sampled_image
 from vkclouds.gpu.pipelines import GraphicsPipeline, GraphicsState, reflected_bindings
 from vkclouds.gpu.shaders import load_spirv
-from vkclouds.gpu.targets import begin_pass, color_render_pass, make_framebuffer
+from vkclouds.gpu.targets import begin_pass, color_render_pass, end_pass, make_framebuffer
 
 DISPLAY_FORMAT = "VK_FORMAT_R8G8B8A8_UNORM"  # the LUT's output is display-encoded already
 LUT_FORMAT = "VK_FORMAT_R16G16B16A16_SFLOAT"
@@ -28,9 +27,7 @@ class DisplayLut(GpuObject):
         super().__init__(ctx, "the display LUT")
         try:
             n = lut.shape[0]
-            self.image = self.keep(
-                Image(ctx, (n, n, n), LUT_FORMAT, vk.VK_IMAGE_USAGE_SAMPLED_BIT | vk.VK_IMAGE_USAGE_TRANSFER_DST_BIT, what="the display LUT", dim=3)
-            )
+            self.image = self.keep(sampled_image(ctx, (n, n, n), LUT_FORMAT, "the display LUT"))
             self.image.upload(lut)
             self.sampler = self.keep(Sampler(ctx, repeat=False, linear=True))
         except BaseException:
@@ -54,16 +51,7 @@ class DisplayPass(GpuObject):
             self.lut = lut if isinstance(lut, DisplayLut) else self.keep(DisplayLut(ctx, lut))
             self.texel_sampler = self.keep(Sampler(ctx, repeat=False, linear=False))
             if outputs is None:
-                self.output = self.keep(
-                    Image(
-                        ctx,
-                        (w, h, 1),
-                        output_format,
-                        vk.VK_IMAGE_USAGE_COLOR_ATTACHMENT_BIT | vk.VK_IMAGE_USAGE_TRANSFER_SRC_BIT,
-                        what="the display output",
-                        dim=2,
-                    )
-                )
+                self.output = self.keep(output_image(ctx, w, h, output_format, "the display output"))
                 outputs = [self.output.view]
             self.render_pass = color_render_pass(self, [output_format], final_layout=final_layout)
             self.framebuffers = [make_framebuffer(self, self.render_pass, [view], w, h) for view in outputs]
@@ -95,7 +83,7 @@ class DisplayPass(GpuObject):
         begin_pass(cmd, self.render_pass, self.framebuffers[index], self.source.width, self.source.height, 1, (0.0, 0.0, 0.0, 1.0))
         self.pipeline.bind(cmd, self.set)
         draw(cmd, 3)
-        vk.vkCmdEndRenderPass(cmd.handle)
+        end_pass(cmd)
         if self.output is not None:
             self.output.layout = "VK_IMAGE_LAYOUT_COLOR_ATTACHMENT_OPTIMAL"
 
