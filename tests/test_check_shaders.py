@@ -10,6 +10,7 @@ import re
 import subprocess
 import sys
 import time
+from pathlib import Path
 from xml.etree import ElementTree as ET
 
 import pytest
@@ -682,3 +683,26 @@ def test_vulkan13_modules_get_a_vulkan13_device(tmp_path, ctx):
         assert "maintenance4" not in proc.stdout
     else:
         assert proc.returncode == 0 and "Vulkan 1.3" in proc.stderr, proc.stdout + proc.stderr
+
+
+def test_a_driver_crash_is_one_diagnostic_and_the_run_goes_on(tmp_path):
+    """The driver checks run in a child process: when the driver dies on one check (here a
+    SIGBUS on demand, VKCLOUDS_CHECK_CRASH_ON, on a's vertex module), that check gets one
+    diagnostic naming the signal, and a fresh child checks the rest: b's program still meets
+    the device, whose limit its push constants break."""
+    for stem in ("a", "b"):
+        (tmp_path / stem).mkdir()
+        (tmp_path / stem / f"{stem}.vert").write_text(shader("vert")[0])
+    (tmp_path / "a" / "a.frag").write_text(shader("frag")[0])
+    (tmp_path / "b" / "b.frag").write_text(
+        "#version 450\nlayout(push_constant) uniform Big { float w[300]; } pc;\n"
+        "layout(location = 0) out vec4 c;\nvoid main() { c = vec4(pc.w[299]); }\n"
+    )
+    proc = run_cli("check-shaders", tmp_path, "--no-cache", "--format", "json", env={"VKCLOUDS_CHECK_CRASH_ON": "a.vert"})
+    assert proc.returncode == 1, (proc.returncode, proc.stdout[-2000:], proc.stderr[-2000:])
+    files = {Path(f["path"]).name: f for f in json.loads(proc.stdout)["files"]}
+    crashed = [d["message"] for d in files["a.vert"]["diagnostics"]]
+    assert crashed == [f"the driver crashed (SIGBUS) creating the shader module {tmp_path / 'a' / 'a.vert'}"], crashed
+    later = " ".join(d["message"] for f in ("b.vert", "b.frag") for d in files[f]["diagnostics"])
+    assert "push-constant block `Big`" in later, files  # found by the new child, after the crash
+    assert files["a.frag"]["ok"] and "Traceback" not in proc.stderr

@@ -31,15 +31,13 @@ import re
 import tempfile
 import tomllib
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from fnmatch import fnmatch
 from pathlib import Path
 
 from vkclouds.errors import ConfigError, VkcloudsError
-from vkclouds.gpu import Context
-from vkclouds.gpu.check import driver_check, program_check, ray_tracing_check
-from vkclouds.gpu.selection import ANY
 from vkclouds.progress import progress as bar
+from vkclouds.shadercheck.driver import DriverProcess
 from vkclouds.shadercheck.tools import (
     GRAPHICS_STAGES,
     MESH_STAGES,
@@ -464,15 +462,15 @@ def _compile_job(job: Job, env: str, tmp: Path, index: int) -> None:
 _NEEDS = {**{s: "VK_KHR_ray_tracing_pipeline" for s in RAY_STAGES}, **{s: "VK_EXT_mesh_shader" for s in MESH_STAGES}}
 
 
-def _device_job(job: Job, ctx, werror: bool = False) -> None:
+def _device_job(job: Job, dev, werror: bool = False) -> None:
     ext = _NEEDS.get(job.stage)
-    if ext and ext not in ctx.shader_extensions:
-        lacks = "the features of" if ext in ctx.device_extensions() else "no"
-        job.not_checked = f"not checked on this device: {ctx.device_name} has {lacks} {ext}"
+    if ext and ext not in dev.shader_extensions:
+        lacks = "the features of" if ext in dev.device_extensions else "no"
+        job.not_checked = f"not checked on this device: {dev.device_name} has {lacks} {ext}"
         return
     tag = f"[{job.label}] " if job.label else ""
     job.diagnostics += [
-        Diagnostic(str(job.path), 1, driver_severity(msg, werror), f"{tag}{msg}", "driver") for msg in driver_check(ctx, job.spirv, str(job.path))
+        Diagnostic(str(job.path), 1, driver_severity(msg, werror), f"{tag}{msg}", "driver") for msg in dev.check("module", job.spirv, str(job.path))
     ]
 
 
@@ -623,22 +621,16 @@ def check_shaders(
         incs = [*map(str, include_dirs), *cfg.include_dirs, str(path.parent / "include")]
         for v in variants_for(cfg, path):
             work.append(Job(path, st, v, [*cfg.defines, *defines, *(f"{n}={val}" for n, val in v)], incs))
-    ctx = None
+    ctx = None  # the device, in a child process (shadercheck/driver.py): a driver crash ends a check, not the run
     device_id = "no device"
     if use_device:
         try:
             # a vulkan1.3 module needs a Vulkan 1.3 instance and device (and the features 1.3 modules use)
             api = (1, 3, 0) if env == "vulkan1.3" else (1, 2, 0)
-            need = replace(ANY, name=f"Vulkan {api[0]}.{api[1]} modules", api_version=api)
-            ctx = Context(validation=True, gpu=gpu, requirements=need, every_feature=True, performance_warnings=performance, api_version=api)
-            ctx.log_validation = False  # reported per file instead
+            ctx = DriverProcess(gpu=gpu, api_version=api, performance=performance)
             report.device = ctx.device_name
             # (performance messages in or out, warnings as errors or not: a cached result holds what this run asked for)
-            device_id = (
-                f"{ctx.device_name} {ctx.report.driver} {ctx.report.api_version}"
-                + (" +performance" if performance else "")
-                + (" werror" if werror else "")
-            )
+            device_id = f"{ctx.device_name} {ctx.driver} {ctx.api_version}" + (" +performance" if performance else "") + (" werror" if werror else "")
         except VkcloudsError as exc:
             report.note = f"driver checks skipped: {exc}"
     try:
@@ -656,7 +648,7 @@ def check_shaders(
         raise
     finally:
         if ctx is not None:
-            ctx.close(check=False)
+            ctx.close()
     report.jobs = work
     return report
 
@@ -768,14 +760,17 @@ def _device_pipelines(work: list, programs: list[dict], ctx, root: Path | None, 
         elif ctx is None:
             continue
         elif kind == "graphics":
-            problems = program_check(ctx, {j.stage: j.spirv for j in stages}, names)
+            problems = ctx.check("graphics", {j.stage: j.spirv for j in stages}, names)
         else:
-            problems = ray_tracing_check(ctx, [(j.stage, program_stem(j.path), j.spirv) for j in stages], names)
-        if hit is None and root:
+            problems = ctx.check("ray tracing", [(j.stage, program_stem(j.path), j.spirv) for j in stages], names)
+        if hit is None and root and not any(p.startswith("the driver did not answer") for p in problems):
             _cache_put_raw(root, key, {"problems": problems})
         checked += 1
         for msg in problems:
-            d = Diagnostic(str(first.path), 1, driver_severity(msg, werror), f"{tag}the {kind} pipeline {names}: {msg}", "driver")
+            own = msg.startswith(("the driver crashed", "the driver did not answer"))  # they name the pipeline themselves
+            d = Diagnostic(
+                str(first.path), 1, driver_severity(msg, werror), f"{tag}{msg}" if own else f"{tag}the {kind} pipeline {names}: {msg}", "driver"
+            )
             if d not in first.diagnostics:
                 first.diagnostics.append(d)
     return checked
