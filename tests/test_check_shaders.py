@@ -706,3 +706,73 @@ def test_a_driver_crash_is_one_diagnostic_and_the_run_goes_on(tmp_path):
     later = " ".join(d["message"] for f in ("b.vert", "b.frag") for d in files[f]["diagnostics"])
     assert "push-constant block `Big`" in later, files  # found by the new child, after the crash
     assert files["a.frag"]["ok"] and "Traceback" not in proc.stderr
+
+
+def test_a_cycle_through_include_guards_is_no_cycle(tmp_path):
+    """a.glsl and b.glsl include each other behind include guards (#ifndef/#define, #pragma
+    once): the preprocessor ends the cycle, so the shader compiles; without guards it is an error."""
+    (tmp_path / "a.glsl").write_text('// shared\n#ifndef A_GLSL\n#define A_GLSL\n#include "b.glsl"\nfloat a() { return 1.0; }\n#endif\n')
+    (tmp_path / "b.glsl").write_text('#pragma once\n#include "a.glsl"\nfloat b() { return 2.0; }\n')
+    main = tmp_path / "m.frag"
+    main.write_text(
+        '#version 450\n#extension GL_GOOGLE_include_directive : require\n#include "a.glsl"\n'
+        "layout(location = 0) out vec4 c;\nvoid main() { c = vec4(a() + b()); }\n"
+    )
+    proc = check(main, "--no-cache")
+    assert proc.returncode == 0, proc.stdout
+    (tmp_path / "b.glsl").write_text('#include "a.glsl"\nfloat b() { return 2.0; }\n')  # b unguarded, a still guarded: fine
+    assert check(main, "--no-cache").returncode == 0
+    (tmp_path / "a.glsl").write_text('#include "b.glsl"\nfloat a() { return 1.0; }\n')  # neither guarded: a cycle
+    proc = check(main, "--no-cache")
+    assert proc.returncode == 1 and "#include cycle: a.glsl -> b.glsl -> a.glsl" in proc.stdout, proc.stdout
+
+
+def test_a_variant_can_leave_a_macro_undefined(tmp_path):
+    """false in a variants matrix leaves the macro undefined (-U), even over a config define."""
+    (tmp_path / "check-shaders.toml").write_text('defines = ["FOG=1"]\n[variants]\n"*.frag" = { FOG = ["2", false] }\n')
+    (tmp_path / "f.frag").write_text(
+        "#version 450\nlayout(location = 0) out vec4 c;\nvoid main() {\n#ifdef FOG\n    c = vec4(fog_only_here);\n#else\n    c = vec4(1.0);\n#endif\n}\n"
+    )
+    proc = check("--format", "json", "--no-cache", "f.frag", cwd=tmp_path)
+    files = json.loads(proc.stdout)["files"]
+    assert {f["variant"]: f["ok"] for f in files} == {"FOG=2": False, "FOG undefined": True}, files
+
+
+SCALAR = (
+    "#version 450\n#extension GL_EXT_scalar_block_layout : require\nlayout(location = 0) out vec4 c;\n"
+    "layout(scalar, set = 0, binding = 0) uniform U { vec3 a; vec3 b; } u;\nvoid main() { c = vec4(u.a + u.b, 1.0); }\n"
+)
+
+
+def test_spirv_val_flags_follow_the_source_and_the_config(tmp_path):
+    """layout(scalar) under GL_EXT_scalar_block_layout passes spirv-val with --scalar-block-layout,
+    which the shader's extension asks for; a config that names the flags itself is taken at its word."""
+    (tmp_path / "s.frag").write_text(SCALAR)
+    assert check("s.frag", "--no-cache", cwd=tmp_path).returncode == 0
+    (tmp_path / "check-shaders.toml").write_text("spirv-val = []\n")
+    proc = check("s.frag", "--no-cache", cwd=tmp_path)
+    assert proc.returncode == 1 and "spirv-val" in proc.stdout and "layout" in proc.stdout.lower(), proc.stdout
+    (tmp_path / "check-shaders.toml").write_text('spirv-val = ["--scalar-block-layout"]\n')
+    assert check("s.frag", "--no-cache", cwd=tmp_path).returncode == 0
+    (tmp_path / "check-shaders.toml").write_text('spirv-val = ["--make-it-pass"]\n')
+    proc = check("s.frag", cwd=tmp_path)
+    assert proc.returncode == 2 and "spirv-val must be a list of spirv-val layout flags" in proc.stderr
+
+
+def test_a_depfile_for_build_systems(tmp_path):
+    (tmp_path / "inc").mkdir()
+    (tmp_path / "inc" / "my lib.glsl").write_text("float f() { return 1.0; }\n")
+    (tmp_path / "m.frag").write_text(
+        '#version 450\n#extension GL_GOOGLE_include_directive : require\n#include "my lib.glsl"\n'
+        "layout(location = 0) out vec4 c;\nvoid main() { c = vec4(f()); }\n"
+    )
+    (tmp_path / "check-shaders.toml").write_text('include = ["inc"]\n')
+    proc = check("m.frag", "--depfile", "out/shaders.d", cwd=tmp_path)
+    assert proc.returncode == 2 and "out" in proc.stderr  # its folder must exist: said before any work
+    (tmp_path / "out").mkdir()
+    assert check("m.frag", "--depfile", "out/shaders.d", cwd=tmp_path).returncode == 0
+    text = (tmp_path / "out" / "shaders.d").read_text()
+    target, deps = text.split(": ", 1)
+    assert target == "out/shaders"
+    names = [d.strip().replace("\\ ", " ") for d in re.split(r"(?<!\\) ", deps) if d.strip() not in ("", "\\")]
+    assert "m.frag" in names[0] and any(n.endswith("inc/my lib.glsl") for n in names) and any(n.endswith("check-shaders.toml") for n in names)

@@ -37,13 +37,13 @@ from vkclouds.presets import describe, load_preset, preset_sets
 from vkclouds.progress import set_quiet
 from vkclouds.scene.skybox import CONVENTIONS
 from vkclouds.schema import fmt_num
-from vkclouds.shadercheck.check import EXIT_ERRORS, EXIT_OK, check_shaders, list_programs, load_config
+from vkclouds.shadercheck.check import EXIT_ERRORS, EXIT_OK, check_shaders, depfile_text, list_programs, load_config
 from vkclouds.shadercheck.report import WRITERS
 from vkclouds.shadercheck.tools import STAGES, TARGET_ENVS
 from vkclouds.viewer import Viewer
 from vkclouds.worley.params import NoiseParams, to_float
 from vkclouds.worley.volume import generate
-from vkclouds.writers import atomic_group, check_writable, is_hdr_path, noise_preview, write_image
+from vkclouds.writers import atomic_group, check_writable, is_hdr_path, noise_preview, write_bytes, write_image
 
 log = logging.getLogger("vkclouds")
 
@@ -216,6 +216,9 @@ def cmd_check_shaders(args) -> int:
     if fmt == "sarif":  # before any compiling: the report's libraries are an extra
         need("sarif_om", "check-shaders --format sarif")
         need("jschema_to_python.to_json", "check-shaders --format sarif")
+    if args.depfile:
+        check_writable(args.depfile)
+    cfg = load_config(args.config)
     try:
         report = check_shaders(
             args.paths,
@@ -227,7 +230,7 @@ def cmd_check_shaders(args) -> int:
             target_env=args.target_env,
             jobs=args.jobs,
             use_cache=not args.no_cache,
-            config=load_config(args.config),
+            config=cfg,
             progress=args.format == "text",
             werror=args.werror,
             performance=args.performance_warnings,
@@ -238,6 +241,9 @@ def cmd_check_shaders(args) -> int:
             _write_report(partial, fmt)
         raise
     status = EXIT_ERRORS if report.failed else EXIT_OK
+    if args.depfile:  # for build systems: re-run when a shader, an include or the config changes
+        target = args.depfile_target or (args.depfile[:-2] if args.depfile.endswith(".d") else args.depfile + ".stamp")
+        write_bytes(args.depfile, depfile_text(report, target, cfg).encode())
     _write_report(report, fmt)
     return status
 
@@ -807,6 +813,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--list-programs", action="store_true", help="print the programs the stage files form (what is linked and built) and stop")
     p.add_argument("--werror", action="store_true", help="the validation layer's warnings fail a file too (by default they are warnings)")
     p.add_argument("--performance-warnings", action="store_true", help="report the validation layer's performance warnings too (off by default)")
+    p.add_argument(
+        "--depfile",
+        metavar="FILE",
+        help="write a Makefile-style depfile: the target (FILE without .d) depends on every shader, include and the config",
+    )
+    p.add_argument("--depfile-target", metavar="NAME", help="the target the depfile names (default: FILE without its .d)")
     p.set_defaults(func=cmd_check_shaders)
 
     p = sub.add_parser("bench", parents=[common], help="benchmarks (noise)", description="Benchmarks; see benchmarks/README.md.")

@@ -45,10 +45,12 @@ from vkclouds.shadercheck.tools import (
     STAGES,
     TARGET_ENV,
     TARGET_ENVS,
+    VAL_FLAGS,
     Diagnostic,
     check_input_file,
     compile_glsl,
     is_include,
+    layout_flags,
     program_stem,
     run_tool,
     scan_includes,
@@ -62,9 +64,9 @@ from vkclouds.spirv_reflect import interface
 from vkclouds.worley.cache import cache_dir
 
 MAX_VARIANTS = 4096  # combinations of one file's variants matrix (each is a glslangValidator run)
-CHECKER_VERSION = "3"  # part of every cache key: a change to what a check does invalidates them
+CHECKER_VERSION = "4"  # part of every cache key: a change to what a check does invalidates them
 EXIT_OK, EXIT_ERRORS = 0, 1  # (2, bad usage, is every VkcloudsError's exit status in vkclouds/cli.py)
-CONFIG_KEYS = {"include", "defines", "target-env", "variants"}
+CONFIG_KEYS = {"include", "defines", "target-env", "variants", "spirv-val"}
 # graphics programs run their stages in this order; a mesh program is task -> mesh -> frag
 PIPELINE_ORDER = ("task", "mesh", *GRAPHICS_STAGES)
 
@@ -78,7 +80,8 @@ class CheckConfig:
     include_dirs: list = field(default_factory=list)
     defines: list = field(default_factory=list)
     target_env: str | None = None
-    variants: list = field(default_factory=list)  # (glob, {NAME: [values]})
+    variants: list = field(default_factory=list)  # (glob, {NAME: [values]}); a value None: NAME undefined
+    spirv_val: list | None = None  # spirv-val's layout flags (None: inferred per file from its source)
 
 
 _MACRO_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*$")
@@ -154,7 +157,13 @@ def _parse_config(data: dict, source: Path) -> CheckConfig:
     for glob, matrix in variants.items():
         if not isinstance(matrix, dict) or not all(isinstance(v, list) and v for v in matrix.values()):
             raise ConfigError(f"{where}: variants.{glob!r} must be a table of NAME = [value, ...] (non-empty lists)")
-        cfg.variants.append((glob, {k: [_text(x) for x in v] for k, v in matrix.items()}))
+        # false: the variant leaves NAME undefined (#ifdef switches, like Unity's "_" keyword)
+        cfg.variants.append((glob, {k: [None if x is False else _text(x) for x in v] for k, v in matrix.items()}))
+    flags = data.get("spirv-val")
+    if flags is not None:
+        if not (isinstance(flags, list) and all(isinstance(f, str) and f in VAL_FLAGS for f in flags)):
+            raise ConfigError(f"{where}: spirv-val must be a list of spirv-val layout flags from {', '.join(VAL_FLAGS)}, got {flags!r}")
+        cfg.spirv_val = list(flags)
     return cfg
 
 
@@ -186,7 +195,12 @@ def variants_for(cfg: CheckConfig, path: Path) -> list[tuple]:
 
 
 def variant_label(variant: tuple) -> str:
-    return " ".join(f"{n}={v}" for n, v in variant)
+    return " ".join(f"{n} undefined" if v is None else f"{n}={v}" for n, v in variant)
+
+
+def variant_defines(variant: tuple) -> list[str]:
+    """The -D (NAME=VALUE) and -U ("!NAME") items of a variant."""
+    return [f"!{n}" if v is None else f"{n}={v}" for n, v in variant]
 
 
 @dataclass
@@ -246,6 +260,7 @@ class Job:
     includes: object = None  # scan_includes(), once the cache key is made
     compiled: bool = False  # glslangValidator and spirv-val have run
     finished: bool = False  # every check of this file and variant is done (an interrupted run reports these)
+    val_flags: list | None = None  # spirv-val's layout flags from the config (None: inferred from the source)
 
     @property
     def ok(self) -> bool:
@@ -338,6 +353,7 @@ def job_key(job: Job, env: str, tools: str, device: str) -> str:
         job.stage,
         "\0".join(job.defines),
         "\0".join(map(str, job.include_dirs)),
+        "\0".join(job.val_flags) if job.val_flags is not None else "inferred",
         str(job.path.resolve()),
     ):
         h.update(part.encode() + b"\1")
@@ -448,7 +464,14 @@ def _compile_job(job: Job, env: str, tmp: Path, index: int) -> None:
     if len(errors) > 1:  # glslang's follow-on "Missing entry point" adds nothing
         diags = [d for d in diags if "Missing entry point" not in d.message]
     if not errors:
-        diags += spirv_val(spv, str(src), env)
+        flags = job.val_flags
+        if flags is None:
+            texts = [data]
+            for f in inc.files:
+                with contextlib.suppress(OSError):
+                    texts.append(f.read_bytes())
+            flags = layout_flags(texts)
+        diags += spirv_val(spv, str(src), env, flags)
     if label:
         for d in diags:
             d.message = f"{tag}{d.message}"
@@ -579,6 +602,22 @@ def list_programs(paths, *, stage: str | None = None) -> list[list[str]]:
     return out
 
 
+def depfile_text(report, target: str, config: CheckConfig | None = None) -> str:
+    """A Makefile-style depfile (what ninja's ``depfile =`` and make's ``-include`` read):
+    ``target`` depends on every shader checked, every file they include and the config."""
+
+    def esc(p) -> str:
+        return str(p).replace("\\", "\\\\").replace(" ", "\\ ").replace("#", "\\#").replace("$", "$$")
+
+    deps = dict.fromkeys(str(j.path) for j in report.jobs)
+    for j in report.jobs:
+        for f in j.includes.files if j.includes is not None else scan_includes(j.path, j.include_dirs).files:
+            deps[str(f)] = None
+    if config is not None and config.source:
+        deps[config.source] = None
+    return f"{esc(target)}: " + " \\\n  ".join(esc(d) for d in deps) + "\n"
+
+
 def driver_severity(msg: str, werror: bool) -> str:
     """A driver check's problem is an error, but for the validation layer's warnings (``werror``: errors too)."""
     return "warning" if msg.startswith("validation warning:") and not werror else "error"
@@ -620,7 +659,7 @@ def check_shaders(
     for path, st in found.shaders:
         incs = [*map(str, include_dirs), *cfg.include_dirs, str(path.parent / "include")]
         for v in variants_for(cfg, path):
-            work.append(Job(path, st, v, [*cfg.defines, *defines, *(f"{n}={val}" for n, val in v)], incs))
+            work.append(Job(path, st, v, [*cfg.defines, *defines, *variant_defines(v)], incs, val_flags=cfg.spirv_val))
     ctx = None  # the device, in a child process (shadercheck/driver.py): a driver crash ends a check, not the run
     device_id = "no device"
     if use_device:

@@ -185,7 +185,7 @@ def compile_glsl(src: Path, out: Path, include_dirs=(), defines=(), target_env: 
     for inc in include_dirs:
         cmd.append(f"-I{inc}")
     for d in defines:
-        cmd.append(f"-D{d}")
+        cmd.append(f"-U{d[1:]}" if d.startswith("!") else f"-D{d}")  # "!NAME": a variant that leaves NAME undefined
     cmd.append(str(src))
     why = check_input_file(src)
     if why:
@@ -240,8 +240,28 @@ def _parse_glslang(text: str, src: Path) -> list[Diagnostic]:
     return diags
 
 
-def spirv_val(spv: Path, label: str, target_env: str = TARGET_ENV) -> list[Diagnostic]:
-    run = run_tool([tool("spirv-val"), "--target-env", target_env, str(spv)])
+# spirv-val's layout flags, and what in a shader's source asks for each (the device features they
+# stand for: scalarBlockLayout, uniformBufferStandardLayout; relaxed block layout is Vulkan 1.1's)
+LAYOUT_FLAGS = {
+    "--scalar-block-layout": re.compile(rb"GL_EXT_scalar_block_layout"),
+    "--uniform-buffer-standard-layout": re.compile(rb"layout\s*\([^)]*\bstd430\b[^)]*\)\s*uniform\b"),
+}
+VAL_FLAGS = (
+    "--scalar-block-layout",
+    "--uniform-buffer-standard-layout",
+    "--relax-block-layout",
+    "--skip-block-layout",
+    "--workgroup-scalar-block-layout",
+)
+
+
+def layout_flags(texts) -> list[str]:
+    """The spirv-val flags the sources (a file and what it includes) ask for."""
+    return [flag for flag, pat in LAYOUT_FLAGS.items() if any(pat.search(t) for t in texts)]
+
+
+def spirv_val(spv: Path, label: str, target_env: str = TARGET_ENV, flags=()) -> list[Diagnostic]:
+    run = run_tool([tool("spirv-val"), "--target-env", target_env, *flags, str(spv)])
     if run.returncode == 0:
         return []
     text = run.failure or " ".join(run.output.split())
@@ -278,6 +298,15 @@ def compile_tree(glsl_dir: Path, out_dir: Path) -> list[Diagnostic]:
 
 
 _INCLUDE = re.compile(rb'^[ \t]*#[ \t]*include[ \t]*[<"]([^>"\r\n]+)[>"]', re.M)
+_BLANK = rb"(?:\s|//[^\n]*\n|/\*.*?\*/)*"
+# an include guard the preprocessor honours: #pragma once, or the file opening with #ifndef X / #define X
+_GUARD = re.compile(rb"\A" + _BLANK + rb"#[ \t]*(?:pragma[ \t]+once\b|ifndef[ \t]+(\w+)[ \t]*\r?\n" + _BLANK + rb"#[ \t]*define[ \t]+\1\b)", re.S)
+
+
+def guarded(data: bytes) -> bool:
+    """Whether a file's text is wrapped in an include guard (or says #pragma once): including it
+    again, even from itself, expands to nothing, so a cycle through it ends there."""
+    return _GUARD.match(data) is not None
 
 
 @dataclass
@@ -293,8 +322,9 @@ class Includes:
 
 def scan_includes(src: Path, include_dirs=()) -> Includes:
     """Follow ``#include`` lines as glslang's GL_GOOGLE_include_directive does (the including
-    file's folder first, then ``include_dirs``), without the preprocessor: an include inside an
-    ``#if`` counts too (a cache key that covers too much only costs a re-check)."""
+    file's folder first, then ``include_dirs``): an include inside an ``#if`` counts too (a cache
+    key that covers too much only costs a re-check), and a cycle is one only where the file it
+    returns to has no include guard (guarded()), as the preprocessor would find."""
     seen: dict[Path, None] = {}
     out = Includes([])
 
@@ -305,9 +335,11 @@ def scan_includes(src: Path, include_dirs=()) -> Includes:
                 return cand.resolve()
         return None
 
+    texts: dict[Path, bytes] = {}
+
     def walk(path: Path, chain: list) -> None:
         try:
-            data = path.read_bytes()
+            data = texts[path] = path.read_bytes()
         except OSError:
             return
         for m in _INCLUDE.finditer(data):
@@ -319,7 +351,8 @@ def scan_includes(src: Path, include_dirs=()) -> Includes:
                     out.missing = (path, line, name)
                 continue
             if found in chain:
-                if out.cycle is None:
+                # a guarded file expands to nothing the second time: the preprocessor ends the cycle
+                if out.cycle is None and not guarded(texts.get(found, b"")):
                     out.cycle = ([*chain[chain.index(found) :], found], path, line)
                 continue
             if found not in seen:
