@@ -776,3 +776,60 @@ def test_a_depfile_for_build_systems(tmp_path):
     assert target == "out/shaders"
     names = [d.strip().replace("\\ ", " ") for d in re.split(r"(?<!\\) ", deps) if d.strip() not in ("", "\\")]
     assert "m.frag" in names[0] and any(n.endswith("inc/my lib.glsl") for n in names) and any(n.endswith("check-shaders.toml") for n in names)
+
+
+BARY_VERT = "#version 450\nlayout(location = 0) out vec4 col;\nvoid main() { col = vec4(1.0); gl_Position = vec4(0.0); }\n"
+BARY_FRAG = (
+    "#version 450\n#extension GL_EXT_fragment_shader_barycentric : require\n"
+    "layout(location = 0) pervertexEXT in vec4 col[];\nlayout(location = 0) out vec4 c;\n"
+    "void main() { c = col[0] * gl_BaryCoordEXT.x + col[1] * gl_BaryCoordEXT.y + col[2] * gl_BaryCoordEXT.z; }\n"
+)
+
+
+def test_what_a_shader_asks_for_is_judged_against_the_device(tmp_path):
+    """A barycentric fragment shader (SPIR-V capability FragmentBarycentricKHR): where the device
+    has the feature it is checked, where it lacks it the file is 'not checked on this device:
+    ... lacks fragmentShaderBarycentric' (a note, never an error, a JUnit <skipped/>), the same
+    alone and in its folder; its pervertexEXT input links with the vertex output."""
+    (tmp_path / "p.vert").write_text(BARY_VERT)
+    (tmp_path / "p.frag").write_text(BARY_FRAG)
+    verdicts = []
+    for target in (tmp_path, tmp_path / "p.frag"):
+        proc = run_cli("check-shaders", target, "--no-cache", "--format", "json")
+        assert proc.returncode == 0, proc.stdout
+        files = {Path(f["path"]).name: f for f in json.loads(proc.stdout)["files"]}
+        verdicts.append(files["p.frag"]["not_checked"])
+        assert all(not f["diagnostics"] for f in files.values()), files  # no link error, no driver error
+    assert verdicts[0] == verdicts[1]
+    device = json.loads(proc.stdout)["device"]
+    if "llvmpipe" in device:  # lavapipe has no barycentrics
+        assert "lacks fragmentShaderBarycentric (VK_KHR_fragment_shader_barycentric) for FragmentBarycentricKHR" in verdicts[0]
+        junit = run_cli("check-shaders", tmp_path, "--no-cache", "--format", "junit").stdout
+        case = [c for c in ET.fromstring(junit).iter("testcase") if "p.frag" in c.get("name", "")][0]
+        assert case.find("skipped") is not None and "fragmentShaderBarycentric" in case.find("skipped").get("message", "")
+
+
+def test_the_capability_table_names_real_features():
+    """Every feature the table names is a member of a Vulkan feature struct (a typo would make
+    a shader 'not checked' on every device)."""
+    import vulkan as vk
+
+    from vkclouds.shadercheck.needs import CAPABILITIES
+
+    members = set()
+    for struct_name in (
+        "VkPhysicalDeviceFeatures",
+        "VkPhysicalDeviceVulkan11Features",
+        "VkPhysicalDeviceVulkan12Features",
+        "VkPhysicalDeviceVulkan13Features",
+        "VkPhysicalDeviceRayQueryFeaturesKHR",
+        "VkPhysicalDeviceRayTracingPipelineFeaturesKHR",
+        "VkPhysicalDeviceMeshShaderFeaturesEXT",
+        "VkPhysicalDeviceFragmentShaderBarycentricFeaturesKHR",
+        "VkPhysicalDeviceFragmentShadingRateFeaturesKHR",
+        "VkPhysicalDeviceShaderClockFeaturesKHR",
+        "VkPhysicalDeviceFragmentShaderInterlockFeaturesEXT",
+    ):
+        members |= {f for f, _ in vk.ffi.typeof(struct_name).fields}
+    for cap, (name, allow, _) in CAPABILITIES.items():
+        assert all(f in members for f in allow), (cap, name, allow)

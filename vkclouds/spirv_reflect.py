@@ -131,6 +131,7 @@ def _descriptor_type(t: tuple, sc: int, type_decos: dict) -> str:
 _OP_NAME, _OP_MEMBER_DECORATE = 5, 72
 _OP_TYPE_INT, _OP_TYPE_FLOAT, _OP_TYPE_VECTOR, _OP_TYPE_MATRIX, _OP_TYPE_BOOL = 21, 22, 23, 24, 20
 _DEC_LOCATION, _DEC_COMPONENT, _DEC_BUILTIN, _DEC_PATCH = 30, 31, 11, 15
+_DEC_PER_VERTEX = 5285  # PerVertexKHR: a fragment input of every vertex of the primitive (pervertexEXT), an array of 3
 _SC_INPUT, _SC_OUTPUT = 1, 3
 # stages whose per-vertex inputs (and, for tesc and mesh, outputs) are arrays over vertices
 _ARRAYED_IN = {"tesc", "tese", "geom"}
@@ -161,7 +162,7 @@ class Variable:
 
 def interface(code: bytes) -> tuple[str | None, list[Variable], list[Variable]]:
     """The entry point's stage and its user-defined inputs and outputs (built-ins left out;
-    the per-vertex array of arrayed stages stripped)."""
+    the per-vertex array of arrayed stages, and of pervertexEXT fragment inputs, stripped)."""
     types: dict[int, tuple] = {}
     consts: dict[int, int] = {}
     names: dict[int, str] = {}
@@ -235,7 +236,7 @@ def interface(code: bytes) -> tuple[str | None, list[Variable], list[Variable]]:
             continue
         tid = pointee
         patch = _DEC_PATCH in d
-        arrayed = (sc == _SC_INPUT and stage in _ARRAYED_IN) or (sc == _SC_OUTPUT and stage in _ARRAYED_OUT)
+        arrayed = (sc == _SC_INPUT and (stage in _ARRAYED_IN or _DEC_PER_VERTEX in d)) or (sc == _SC_OUTPUT and stage in _ARRAYED_OUT)
         if arrayed and not patch and types.get(tid, ("?",))[0] in ("array", "runtime_array"):
             tid = types[tid][1]
         if types.get(tid, ("?",))[0] == "struct" and tid in member_builtin:
@@ -356,3 +357,19 @@ def input_attachments(code: bytes) -> dict[int, str]:
             for k in range(count):
                 out[index + k] = kind
     return out
+
+
+# ---------------------------------------------------------------- what a module asks of the device
+_OP_EXTENSION, _OP_CAPABILITY = 10, 17
+
+
+def capabilities(code: bytes) -> tuple[list[int], list[str]]:
+    """The module's OpCapability operands and OpExtension names, in order."""
+    caps: list[int] = []
+    exts: list[str] = []
+    for op, args in _instructions(code):
+        if op == _OP_CAPABILITY and args:
+            caps.append(args[0])
+        elif op == _OP_EXTENSION and args:
+            exts.append(struct.pack(f"<{len(args)}I", *args).split(b"\0", 1)[0].decode("utf-8", "replace"))
+    return caps, exts

@@ -50,7 +50,21 @@ SHADER_EXTENSIONS = {
         ("rayTracingPipeline", "rayTraversalPrimitiveCulling"),
     ),
     "VK_KHR_ray_query": (("VK_KHR_acceleration_structure",), "VkPhysicalDeviceRayQueryFeaturesKHR", ("rayQuery",)),
+    "VK_KHR_fragment_shader_barycentric": ((), "VkPhysicalDeviceFragmentShaderBarycentricFeaturesKHR", ("fragmentShaderBarycentric",)),
+    "VK_KHR_fragment_shading_rate": (
+        (),
+        "VkPhysicalDeviceFragmentShadingRateFeaturesKHR",
+        ("pipelineFragmentShadingRate", "primitiveFragmentShadingRate", "attachmentFragmentShadingRate"),
+    ),
+    "VK_KHR_shader_clock": ((), "VkPhysicalDeviceShaderClockFeaturesKHR", ("shaderSubgroupClock", "shaderDeviceClock")),
+    "VK_EXT_fragment_shader_interlock": (
+        (),
+        "VkPhysicalDeviceFragmentShaderInterlockFeaturesEXT",
+        ("fragmentShaderSampleInterlock", "fragmentShaderPixelInterlock", "fragmentShaderShadingRateInterlock"),
+    ),
 }
+# shader extensions without features of their own: enabled wherever the device offers them
+FEATURELESS_EXTENSIONS = ("VK_KHR_shader_non_semantic_info",)
 
 
 def _chain(structs: list) -> None:
@@ -90,7 +104,8 @@ def _every_feature(pd, offered: frozenset[str], api_version=API_VERSION):
     if len(core) > 2:
         names += [f for f in struct_fields("VkPhysicalDeviceVulkan13Features") if getattr(core[2], f)]
     deps = [d for e in on for d in SHADER_EXTENSIONS[e][0] if d not in SHADER_EXTENSIONS]
-    return f11, structs, [*dict.fromkeys(deps), *on], names
+    plain = [e for e in FEATURELESS_EXTENSIONS if e in offered]
+    return f11, structs, [*dict.fromkeys(deps), *on, *plain], names
 
 
 VALIDATION_ON = ("1", "true", "yes", "on", "strict")

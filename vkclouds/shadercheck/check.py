@@ -38,6 +38,7 @@ from pathlib import Path
 from vkclouds.errors import ConfigError, VkcloudsError
 from vkclouds.progress import progress as bar
 from vkclouds.shadercheck.driver import DriverProcess
+from vkclouds.shadercheck.needs import unmet
 from vkclouds.shadercheck.tools import (
     GRAPHICS_STAGES,
     MESH_STAGES,
@@ -490,6 +491,10 @@ def _device_job(job: Job, dev, werror: bool = False) -> None:
     if ext and ext not in dev.shader_extensions:
         lacks = "the features of" if ext in dev.device_extensions else "no"
         job.not_checked = f"not checked on this device: {dev.device_name} has {lacks} {ext}"
+        return
+    missing = unmet(job.spirv, dev.features, dev.device_extensions | dev.shader_extensions, dev.api)
+    if missing:  # the module's own verdict: the same alone or in its folder
+        job.not_checked = f"not checked on this device: {dev.device_name} lacks " + "; ".join(missing)
         return
     tag = f"[{job.label}] " if job.label else ""
     job.diagnostics += [

@@ -70,6 +70,8 @@ class DriverProcess:
         self.device_name, self.driver, self.api_version = hello["device_name"], hello["driver"], hello["api_version"]
         self.shader_extensions = set(hello["shader_extensions"])
         self.device_extensions = set(hello["device_extensions"])
+        self.features = set(hello["features"])  # every feature enabled on the child's device
+        self.api = tuple(hello["api"])
 
     def _start(self) -> dict:
         code = "from vkclouds.shadercheck.driver import serve; serve()"
@@ -147,6 +149,8 @@ def serve() -> None:
             "api_version": ctx.report.api_version,
             "shader_extensions": sorted(ctx.shader_extensions),
             "device_extensions": sorted(ctx.device_extensions()),
+            "features": sorted(ctx.features),
+            "api": list(ctx.api_version),
         },
     )
     crash_on = os.environ.get("VKCLOUDS_CHECK_CRASH_ON")
