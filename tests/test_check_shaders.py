@@ -833,3 +833,37 @@ def test_the_capability_table_names_real_features():
         members |= {f for f, _ in vk.ffi.typeof(struct_name).fields}
     for cap, (name, allow, _) in CAPABILITIES.items():
         assert all(f in members for f in allow), (cap, name, allow)
+
+
+def test_programs_named_in_the_config(tmp_path):
+    """[programs] in check-shaders.toml: a tessellation program of files with other stems
+    (base.vert, displacement.tesc/.tese, base.frag: a false link error by stems alone), globs
+    allowed; a glob that matches nothing, or two files of one stage, is one line naming it."""
+    vert = "#version 450\nlayout(location=0) out vec3 p;\nvoid main() { p = vec3(0); gl_Position = vec4(0.0); }\n"
+    tesc = (
+        "#version 450\nlayout(vertices = 3) out;\nlayout(location=0) in vec3 p[];\nlayout(location=0) out vec3 q[];\n"
+        "void main() { q[gl_InvocationID] = p[gl_InvocationID]; gl_TessLevelInner[0] = 1.0;\n"
+        "gl_TessLevelOuter[0] = 1.0; gl_TessLevelOuter[1] = 1.0; gl_TessLevelOuter[2] = 1.0; }\n"
+    )
+    tese = (
+        "#version 450\nlayout(triangles) in;\nlayout(location=0) in vec3 q[];\nlayout(location=0) out vec4 c;\n"
+        "void main() { c = vec4(q[0], 1.0); gl_Position = vec4(gl_TessCoord, 1.0); }\n"
+    )
+    frag = "#version 450\nlayout(location=0) in vec4 c;\nlayout(location=0) out vec4 o;\nvoid main() { o = c; }\n"
+    (tmp_path / "shaders").mkdir()
+    for name, text in (("base.vert", vert), ("displacement.tesc", tesc), ("displacement.tese", tese), ("base.frag", frag)):
+        (tmp_path / "shaders" / name).write_text(text)
+    proc = run_cli("check-shaders", "shaders", "--no-cache", cwd=tmp_path)  # by stems: base.vert -> base.frag, p vs c
+    assert proc.returncode == 1 and "but base.vert writes vec3" in proc.stdout, proc.stdout
+    (tmp_path / "check-shaders.toml").write_text('[programs]\nterrain = ["shaders/base.vert", "shaders/displacement.*", "base.frag"]\n')
+    listed = run_cli("check-shaders", "shaders", "--list-programs", cwd=tmp_path).stdout.splitlines()
+    assert listed == ["shaders/base.vert + shaders/displacement.tesc + shaders/displacement.tese + shaders/base.frag"], listed
+    proc = run_cli("check-shaders", "shaders", "--no-cache", cwd=tmp_path)
+    assert proc.returncode == 0 and "1 program(s) linked" in proc.stdout and "1 pipeline(s) built" in proc.stdout, proc.stdout
+    (tmp_path / "check-shaders.toml").write_text('[programs]\nterrain = ["shaders/base.vert", "shaders/missing.tesc"]\n')
+    bad = run_cli("check-shaders", "shaders", "--no-cache", cwd=tmp_path)
+    assert bad.returncode == 2 and "programs.terrain: 'shaders/missing.tesc' matches no stage file" in bad.stderr, bad.stderr
+    (tmp_path / "shaders" / "other.vert").write_text(vert)
+    (tmp_path / "check-shaders.toml").write_text('[programs]\nterrain = ["shaders/*.vert", "base.frag"]\n')
+    bad = run_cli("check-shaders", "shaders", "--no-cache", cwd=tmp_path)
+    assert bad.returncode == 2 and "programs.terrain has two vert stages" in bad.stderr, bad.stderr

@@ -210,7 +210,7 @@ def cmd_presets(args) -> int:
 def cmd_check_shaders(args) -> int:
     fmt = "json" if args.json else args.format
     if args.list_programs:  # the grouping used, and nothing compiled
-        for files in list_programs(args.paths, stage=args.stage):
+        for files in list_programs(args.paths, stage=args.stage, config=load_config(args.config)):
             print(" + ".join(files))
         return EXIT_OK
     if fmt == "sarif":  # before any compiling: the report's libraries are an extra

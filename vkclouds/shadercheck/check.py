@@ -67,7 +67,7 @@ from vkclouds.worley.cache import cache_dir
 MAX_VARIANTS = 4096  # combinations of one file's variants matrix (each is a glslangValidator run)
 CHECKER_VERSION = "4"  # part of every cache key: a change to what a check does invalidates them
 EXIT_OK, EXIT_ERRORS = 0, 1  # (2, bad usage, is every VkcloudsError's exit status in vkclouds/cli.py)
-CONFIG_KEYS = {"include", "defines", "target-env", "variants", "spirv-val"}
+CONFIG_KEYS = {"include", "defines", "target-env", "variants", "spirv-val", "programs"}
 # graphics programs run their stages in this order; a mesh program is task -> mesh -> frag
 PIPELINE_ORDER = ("task", "mesh", *GRAPHICS_STAGES)
 
@@ -83,6 +83,7 @@ class CheckConfig:
     target_env: str | None = None
     variants: list = field(default_factory=list)  # (glob, {NAME: [values]}); a value None: NAME undefined
     spirv_val: list | None = None  # spirv-val's layout flags (None: inferred per file from its source)
+    programs: list = field(default_factory=list)  # (name, [file globs]): programs named in the config
 
 
 _MACRO_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*$")
@@ -165,6 +166,10 @@ def _parse_config(data: dict, source: Path) -> CheckConfig:
         if not (isinstance(flags, list) and all(isinstance(f, str) and f in VAL_FLAGS for f in flags)):
             raise ConfigError(f"{where}: spirv-val must be a list of spirv-val layout flags from {', '.join(VAL_FLAGS)}, got {flags!r}")
         cfg.spirv_val = list(flags)
+    programs = data.get("programs", {})
+    if not isinstance(programs, dict) or not all(isinstance(v, list) and v and all(isinstance(x, str) for x in v) for v in programs.values()):
+        raise ConfigError(f'{where}: programs must be a table of name = ["a.vert", "b.tesc", ..., "a.frag"] (file globs)')
+    cfg.programs = [(name, list(files)) for name, files in programs.items()]
     return cfg
 
 
@@ -516,17 +521,49 @@ MESH_STAGES = ("task", "mesh")
 VERTEX_STAGES = ("vert", "tesc", "tese", "geom")
 
 
-def program_groups(jobs: list) -> list[dict[str, dict[tuple, Job]]]:
-    """The programs of the stage files, each stage -> variant -> job: the files of one folder and
-    stem; a mesh program (task, mesh) and a vertex one sharing a stem are two programs, each with
-    the stem's fragment shader, never one chaining a mesh stage into a vertex stage; and, in a
-    folder whose files no stem groups (vert_shader.vert, frag_shader.frag), its lone chain: at
-    most one file of each stage, a vertex or mesh stage and a fragment shader among them."""
+def named_programs(cfg: CheckConfig | None, jobs: list) -> list[dict[str, dict[tuple, Job]]]:
+    """The config's [programs], each stage -> variant -> job: every file glob (relative to the
+    config's folder, or a file name) must match stage files, and a program holds one file a
+    stage; ConfigError naming the program otherwise."""
+    out = []
+    for name, globs in cfg.programs if cfg else ():
+        stages: dict[str, dict[tuple, Job]] = {}
+        paths: dict[str, Path] = {}
+        for glob in globs:
+            hits = [j for j in jobs if j.stage in PIPELINE_ORDER and _program_match(cfg, j.path, glob)]
+            if not hits:
+                raise ConfigError(f"{cfg.source}: programs.{name}: {glob!r} matches no stage file checked")
+            for j in hits:
+                if j.stage in paths and paths[j.stage] != j.path:
+                    raise ConfigError(f"{cfg.source}: programs.{name} has two {j.stage} stages: {paths[j.stage].name} and {j.path.name}")
+                paths[j.stage] = j.path
+                stages.setdefault(j.stage, {})[j.variant] = j
+        out.append(stages)
+    return out
+
+
+def _program_match(cfg: CheckConfig, path: Path, glob: str) -> bool:
+    try:
+        rel = path.resolve().relative_to(cfg.root).as_posix() if cfg.root else path.as_posix()
+    except ValueError:
+        rel = path.as_posix()
+    return _matches(rel, glob) or fnmatch(path.name, glob)
+
+
+def program_groups(jobs: list, cfg: CheckConfig | None = None) -> list[dict[str, dict[tuple, Job]]]:
+    """The programs of the stage files, each stage -> variant -> job: those the config names
+    ([programs]), then, for the files they leave out, the files of one folder and stem; a mesh
+    program (task, mesh) and a vertex one sharing a stem are two programs, each with the stem's
+    fragment shader, never one chaining a mesh stage into a vertex stage; and, in a folder whose
+    files no stem groups (vert_shader.vert, frag_shader.frag), its lone chain: at most one file
+    of each stage, a vertex or mesh stage and a fragment shader among them."""
+    named = named_programs(cfg, jobs)
+    claimed = {j.path for stages in named for per in stages.values() for j in per.values()}
     by_stem: dict[tuple, dict[str, dict[tuple, Job]]] = {}
     for j in jobs:
-        if j.stage in PIPELINE_ORDER:
+        if j.stage in PIPELINE_ORDER and j.path not in claimed:
             by_stem.setdefault((j.path.parent.resolve(), program_stem(j.path)), {}).setdefault(j.stage, {})[j.variant] = j
-    groups = []
+    groups = list(named)
     leftovers: dict[Path, list[dict]] = {}
     for (folder, _), stages in by_stem.items():
         if len(stages) < 2:
@@ -553,12 +590,12 @@ def program_groups(jobs: list) -> list[dict[str, dict[tuple, Job]]]:
     return groups
 
 
-def link_programs(jobs: list) -> list[dict]:
+def link_programs(jobs: list, cfg: CheckConfig | None = None) -> list[dict]:
     """Match each stage's outputs against the next stage's inputs, per program (same folder and
     stem) and variant; errors go to the consuming stage's job. Returns the programs linked (stage
     -> job)."""
     groups = []
-    for stage_jobs in program_groups(jobs):
+    for stage_jobs in program_groups(jobs, cfg):
         # a variant of one stage links with the same variant of the others, or their only one
         for v in dict.fromkeys(v for per in stage_jobs.values() for v in per):
             pick = {s: per.get(v) or (next(iter(per.values())) if len(per) == 1 else None) for s, per in stage_jobs.items()}
@@ -593,14 +630,14 @@ def link_programs(jobs: list) -> list[dict]:
     return linked
 
 
-def list_programs(paths, *, stage: str | None = None) -> list[list[str]]:
+def list_programs(paths, *, stage: str | None = None, config: CheckConfig | None = None) -> list[list[str]]:
     """The programs check-shaders would link and build, as lists of their stage files (in
     pipeline order), without compiling anything: what `check-shaders --list-programs` prints."""
     # (the grouping does not depend on the config's defines or include dirs)
     found = discover(paths, stage)
     jobs = [Job(path, st, (), [], []) for path, st in found.shaders]  # (variants link alike: one is enough here)
     out = []
-    for stages in program_groups(jobs):
+    for stages in program_groups(jobs, config):
         files = [str(next(iter(stages[s].values())).path) for s in PIPELINE_ORDER if s in stages]
         if len(files) > 1:
             out.append(files)
@@ -665,6 +702,7 @@ def check_shaders(
         incs = [*map(str, include_dirs), *cfg.include_dirs, str(path.parent / "include")]
         for v in variants_for(cfg, path):
             work.append(Job(path, st, v, [*cfg.defines, *defines, *variant_defines(v)], incs, val_flags=cfg.spirv_val))
+    named_programs(cfg, work)  # a [programs] entry that matches nothing: said before any work
     ctx = None  # the device, in a child process (shadercheck/driver.py): a driver crash ends a check, not the run
     device_id = "no device"
     if use_device:
@@ -678,7 +716,7 @@ def check_shaders(
         except VkcloudsError as exc:
             report.note = f"driver checks skipped: {exc}"
     try:
-        _run_checks(report, work, env, ctx, device_id, jobs, use_cache, use_device, progress, werror)
+        _run_checks(report, work, env, ctx, device_id, jobs, use_cache, use_device, progress, werror, cfg)
     except BaseException as exc:
         if isinstance(exc, Exception):
             raise
@@ -708,6 +746,7 @@ def _run_checks(
     use_device: bool,
     progress: bool,
     werror: bool = False,
+    cfg: CheckConfig | None = None,
 ) -> None:
     """Compile (in parallel), check on the device, link and build pipelines; fills ``report`` and
     each job of ``work``, whose ``finished`` says how far an interrupted run got."""
@@ -754,7 +793,7 @@ def _run_checks(
         j.finished = True
         if root and j.key:
             _cache_put(root, j.key, j)
-    programs = link_programs(work)
+    programs = link_programs(work, cfg)
     report.programs = len(programs)
     in_program = {id(j) for stages in programs for j in stages.values()}
     report.alone = len({j.path for j in work if j.stage in PIPELINE_ORDER and id(j) not in in_program})
