@@ -867,3 +867,29 @@ def test_programs_named_in_the_config(tmp_path):
     (tmp_path / "check-shaders.toml").write_text('[programs]\nterrain = ["shaders/*.vert", "base.frag"]\n')
     bad = run_cli("check-shaders", "shaders", "--no-cache", cwd=tmp_path)
     assert bad.returncode == 2 and "programs.terrain has two vert stages" in bad.stderr, bad.stderr
+
+
+INCLUDER = '#version 450\n#include "lib.glsl"\nlayout(location = 0) out vec4 c;\nvoid main() {\n    c = vec4(f() + nope);\n}\n'
+
+
+def test_the_front_end_is_configured_like_the_build(tmp_path):
+    """As glslc, #include works without the shader asking for GL_GOOGLE_include_directive (line
+    numbers and file names stay the original's); include-directive = false turns that off; a
+    preamble prepends what a build system defines, the lines keeping their numbers."""
+    (tmp_path / "lib.glsl").write_text("float f() { return 1.0; }\n")
+    (tmp_path / "m.frag").write_text(INCLUDER)
+    proc = check("m.frag", "--no-cache", cwd=tmp_path)
+    assert proc.returncode == 1 and proc.stdout.splitlines()[0] == "m.frag:5: error: 'nope' : undeclared identifier", proc.stdout
+    assert "compilation terminated" not in proc.stdout and "GL_GOOGLE" not in proc.stdout  # no follow-on noise
+    (tmp_path / "check-shaders.toml").write_text('preamble = "const float nope = 2.0;"\n')
+    assert check("m.frag", "--no-cache", cwd=tmp_path).returncode == 0
+    (tmp_path / "check-shaders.toml").write_text("include-directive = false\n")
+    proc = check("m.frag", "--no-cache", cwd=tmp_path)
+    assert proc.returncode == 1 and "m.frag:2: error: '#include' : required extension not requested: GL_GOOGLE_include_directive" in proc.stdout
+    (tmp_path / "check-shaders.toml").write_text("include-directive = 1\n")
+    assert "include-directive must be true or false" in check("m.frag", cwd=tmp_path).stderr
+    # an error inside the included file still names it and the shader it was checked for
+    (tmp_path / "check-shaders.toml").unlink()
+    (tmp_path / "lib.glsl").write_text("float f( { return 1.0; }\n")
+    out = check("m.frag", "--no-cache", cwd=tmp_path).stdout
+    assert out.startswith("lib.glsl:1: error:") and "(in a file included from m.frag)" in out, out

@@ -67,7 +67,7 @@ from vkclouds.worley.cache import cache_dir
 MAX_VARIANTS = 4096  # combinations of one file's variants matrix (each is a glslangValidator run)
 CHECKER_VERSION = "4"  # part of every cache key: a change to what a check does invalidates them
 EXIT_OK, EXIT_ERRORS = 0, 1  # (2, bad usage, is every VkcloudsError's exit status in vkclouds/cli.py)
-CONFIG_KEYS = {"include", "defines", "target-env", "variants", "spirv-val", "programs"}
+CONFIG_KEYS = {"include", "defines", "target-env", "variants", "spirv-val", "programs", "include-directive", "preamble"}
 # graphics programs run their stages in this order; a mesh program is task -> mesh -> frag
 PIPELINE_ORDER = ("task", "mesh", *GRAPHICS_STAGES)
 
@@ -84,6 +84,8 @@ class CheckConfig:
     variants: list = field(default_factory=list)  # (glob, {NAME: [values]}); a value None: NAME undefined
     spirv_val: list | None = None  # spirv-val's layout flags (None: inferred per file from its source)
     programs: list = field(default_factory=list)  # (name, [file globs]): programs named in the config
+    include_directive: bool = True  # GL_GOOGLE_include_directive on for files that #include (as glslc)
+    preamble: str = ""  # lines every file gets after its #version (a build system's prepended defines)
 
 
 _MACRO_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*$")
@@ -170,6 +172,14 @@ def _parse_config(data: dict, source: Path) -> CheckConfig:
     if not isinstance(programs, dict) or not all(isinstance(v, list) and v and all(isinstance(x, str) for x in v) for v in programs.values()):
         raise ConfigError(f'{where}: programs must be a table of name = ["a.vert", "b.tesc", ..., "a.frag"] (file globs)')
     cfg.programs = [(name, list(files)) for name, files in programs.items()]
+    inc_dir = data.get("include-directive", True)
+    if not isinstance(inc_dir, bool):
+        raise ConfigError(f"{where}: include-directive must be true or false, got {inc_dir!r}")
+    cfg.include_directive = inc_dir
+    pre = data.get("preamble", "")
+    if not isinstance(pre, str):
+        raise ConfigError(f"{where}: preamble must be a string of GLSL lines, got {pre!r}")
+    cfg.preamble = pre
     return cfg
 
 
@@ -267,6 +277,7 @@ class Job:
     compiled: bool = False  # glslangValidator and spirv-val have run
     finished: bool = False  # every check of this file and variant is done (an interrupted run reports these)
     val_flags: list | None = None  # spirv-val's layout flags from the config (None: inferred from the source)
+    front_end: tuple = (True, "")  # (include-directive, preamble) from the config
 
     @property
     def ok(self) -> bool:
@@ -360,6 +371,7 @@ def job_key(job: Job, env: str, tools: str, device: str) -> str:
         "\0".join(job.defines),
         "\0".join(map(str, job.include_dirs)),
         "\0".join(job.val_flags) if job.val_flags is not None else "inferred",
+        f"include-directive={job.front_end[0]}\0{job.front_end[1]}",
         str(job.path.resolve()),
     ):
         h.update(part.encode() + b"\1")
@@ -465,10 +477,19 @@ def _compile_job(job: Job, env: str, tmp: Path, index: int) -> None:
         job.diagnostics = [Diagnostic(str(where), line, "error", f"{tag}#include cycle: {names}", "check")]
         return
     spv = tmp / f"{index}.spv"
-    diags = compile_glsl(src, spv, include_dirs=job.include_dirs, defines=job.defines, target_env=env, stage=job.stage)
+    diags = compile_glsl(
+        src,
+        spv,
+        include_dirs=job.include_dirs,
+        defines=job.defines,
+        target_env=env,
+        stage=job.stage,
+        include_directive=job.front_end[0],
+        preamble=job.front_end[1],
+    )
     errors = [d for d in diags if d.severity == "error"]
-    if len(errors) > 1:  # glslang's follow-on "Missing entry point" adds nothing
-        diags = [d for d in diags if "Missing entry point" not in d.message]
+    if len(errors) > 1:  # glslang's follow-on noise ("Missing entry point", "compilation terminated") adds nothing
+        diags = [d for d in diags if "Missing entry point" not in d.message and d.message.strip() != "'' : compilation terminated"]
     if not errors:
         flags = job.val_flags
         if flags is None:
@@ -701,7 +722,17 @@ def check_shaders(
     for path, st in found.shaders:
         incs = [*map(str, include_dirs), *cfg.include_dirs, str(path.parent / "include")]
         for v in variants_for(cfg, path):
-            work.append(Job(path, st, v, [*cfg.defines, *defines, *variant_defines(v)], incs, val_flags=cfg.spirv_val))
+            work.append(
+                Job(
+                    path,
+                    st,
+                    v,
+                    [*cfg.defines, *defines, *variant_defines(v)],
+                    incs,
+                    val_flags=cfg.spirv_val,
+                    front_end=(cfg.include_directive, cfg.preamble),
+                )
+            )
     named_programs(cfg, work)  # a [programs] entry that matches nothing: said before any work
     ctx = None  # the device, in a child process (shadercheck/driver.py): a driver crash ends a check, not the run
     device_id = "no device"

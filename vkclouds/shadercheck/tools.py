@@ -179,17 +179,59 @@ def is_include(path: Path) -> bool:
     return path.suffix in INCLUDE_EXTS and stage_of(path) is None
 
 
-def compile_glsl(src: Path, out: Path, include_dirs=(), defines=(), target_env: str = TARGET_ENV, stage: str | None = None) -> list[Diagnostic]:
-    """Compile one GLSL file; return its diagnostics (empty = success, ``out`` written)."""
-    cmd = [tool("glslangValidator"), "-V", "--target-env", target_env, "-S", stage or stage_of(src) or "", "-o", str(out)]
-    for inc in include_dirs:
-        cmd.append(f"-I{inc}")
-    for d in defines:
-        cmd.append(f"-U{d[1:]}" if d.startswith("!") else f"-D{d}")  # "!NAME": a variant that leaves NAME undefined
-    cmd.append(str(src))
+_VERSION_LINE = re.compile(rb"^[ \t]*#[ \t]*version\b[^\n]*\n", re.M)
+INCLUDE_EXTENSION = b"GL_GOOGLE_include_directive"
+
+
+def front_end_text(data: bytes, include_directive: bool, preamble: str) -> bytes | None:
+    """The source as the project's build front end sees it, or None where that is the file as it
+    is: with ``include_directive`` (glslc's behaviour) GL_GOOGLE_include_directive enabled for a
+    file that includes without asking for it, and ``preamble`` (lines a build system prepends),
+    both after the #version line, followed by a #line that keeps every original line's number."""
+    needs_ext = include_directive and b"#include" in data and INCLUDE_EXTENSION not in data
+    if not needs_ext and not preamble:
+        return None
+    m = _VERSION_LINE.search(data)
+    pos = m.end() if m else 0
+    after = data.count(b"\n", 0, pos) + 1  # the number of the first line after #version
+    inject = b"#extension GL_GOOGLE_include_directive : enable\n" if needs_ext else b""
+    if preamble:
+        inject += preamble.encode() + (b"" if preamble.endswith("\n") else b"\n")
+    return data[:pos] + inject + f"#line {after}\n".encode() + data[pos:]
+
+
+def compile_glsl(
+    src: Path,
+    out: Path,
+    include_dirs=(),
+    defines=(),
+    target_env: str = TARGET_ENV,
+    stage: str | None = None,
+    *,
+    include_directive: bool = True,
+    preamble: str = "",
+) -> list[Diagnostic]:
+    """Compile one GLSL file; return its diagnostics (empty = success, ``out`` written). The
+    front end follows front_end_text(): the text it changes is compiled from a copy beside
+    ``out`` (its folder first among the include dirs), diagnostics mapped back to ``src``."""
     why = check_input_file(src)
     if why:
         return [Diagnostic(str(src), 1, "error", f"cannot read it: {why}", "compile")]
+    compiled, dirs = src, list(include_dirs)
+    try:
+        text = front_end_text(src.read_bytes(), include_directive, preamble)
+    except OSError as exc:
+        return [Diagnostic(str(src), 1, "error", f"cannot read it: {exc.strerror or exc}", "compile")]
+    if text is not None:
+        compiled = out.with_name(f"{out.stem}-{src.name}")
+        compiled.write_bytes(text)
+        dirs = [str(src.parent), *dirs]  # the copy's includes resolve as the original's
+    cmd = [tool("glslangValidator"), "-V", "--target-env", target_env, "-S", stage or stage_of(src) or "", "-o", str(out)]
+    for inc in dirs:
+        cmd.append(f"-I{inc}")
+    for d in defines:
+        cmd.append(f"-U{d[1:]}" if d.startswith("!") else f"-D{d}")  # "!NAME": a variant that leaves NAME undefined
+    cmd.append(str(compiled))
     run = run_tool(cmd)
     if run.failure:
         failure = run.failure
@@ -197,12 +239,20 @@ def compile_glsl(src: Path, out: Path, include_dirs=(), defines=(), target_env: 
             failure = failure.replace(" (an #include cycle without include guards?)", "").replace("; an #include cycle without include guards?", "")
         diags = [Diagnostic(str(src), 1, "error", failure, "compile")]
     else:
-        diags = _parse_glslang(run.output, src)
+        diags = _parse_glslang(run.output, compiled)
+        for d in diags:
+            if d.path == str(compiled):
+                d.path = str(src)
+            elif not os.path.isabs(d.path):
+                d.path = os.path.normpath(d.path)  # an include found through the copy's -I of src's folder
+            d.message = d.message.replace(f"included from {printable(compiled.name)}", f"included from {printable(src.name)}")
     if run.returncode != 0 and not any(d.severity == "error" for d in diags):
-        text = run.output.strip().splitlines()
-        diags.append(Diagnostic(str(src), 1, "error", text[-1] if text else f"glslangValidator exit {run.returncode}", "compile"))
+        text_lines = run.output.strip().splitlines()
+        diags.append(Diagnostic(str(src), 1, "error", text_lines[-1] if text_lines else f"glslangValidator exit {run.returncode}", "compile"))
     if run.returncode != 0 and out.exists():
         out.unlink()
+    if compiled is not src:
+        compiled.unlink(missing_ok=True)
     return diags
 
 
