@@ -837,8 +837,8 @@ def test_the_capability_table_names_real_features():
 
 def test_programs_named_in_the_config(tmp_path):
     """[programs] in check-shaders.toml: a tessellation program of files with other stems
-    (base.vert, displacement.tesc/.tese, base.frag: a false link error by stems alone), globs
-    allowed; a glob that matches nothing, or two files of one stage, is one line naming it."""
+    (base.vert, displacement.tesc/.tese, base.frag, with a second .tesc the default grouping
+    cannot place: a false link error by stems alone), globs allowed; a glob that matches nothing, or two files of one stage, is one line naming it."""
     vert = "#version 450\nlayout(location=0) out vec3 p;\nvoid main() { p = vec3(0); gl_Position = vec4(0.0); }\n"
     tesc = (
         "#version 450\nlayout(vertices = 3) out;\nlayout(location=0) in vec3 p[];\nlayout(location=0) out vec3 q[];\n"
@@ -853,6 +853,7 @@ def test_programs_named_in_the_config(tmp_path):
     (tmp_path / "shaders").mkdir()
     for name, text in (("base.vert", vert), ("displacement.tesc", tesc), ("displacement.tese", tese), ("base.frag", frag)):
         (tmp_path / "shaders" / name).write_text(text)
+    (tmp_path / "shaders" / "extra.tesc").write_text(tesc)  # two tessellation control stages: the default cannot choose
     proc = run_cli("check-shaders", "shaders", "--no-cache", cwd=tmp_path)  # by stems: base.vert -> base.frag, p vs c
     assert proc.returncode == 1 and "but base.vert writes vec3" in proc.stdout, proc.stdout
     (tmp_path / "check-shaders.toml").write_text('[programs]\nterrain = ["shaders/base.vert", "shaders/displacement.*", "base.frag"]\n')
@@ -893,3 +894,25 @@ def test_the_front_end_is_configured_like_the_build(tmp_path):
     (tmp_path / "lib.glsl").write_text("float f( { return 1.0; }\n")
     out = check("m.frag", "--no-cache", cwd=tmp_path).stdout
     assert out.startswith("lib.glsl:1: error:") and "(in a file included from m.frag)" in out, out
+
+
+def test_middle_stages_of_another_stem_join_the_vertex_program(tmp_path):
+    """base.vert + displacement.tesc/.tese + base.frag, and scene.vert + multiview.geom +
+    scene.frag (as real sample trees name them): one program each by default, no false link error."""
+    vert = "#version 450\nlayout(location=0) out vec3 p;\nvoid main() { p = vec3(0); gl_Position = vec4(0.0); }\n"
+    geom = (
+        "#version 450\nlayout(triangles) in;\nlayout(triangle_strip, max_vertices = 3) out;\n"
+        "layout(location=0) in vec3 p[];\nlayout(location=0) out vec4 c;\n"
+        "void main() { for (int i = 0; i < 3; i++) { c = vec4(p[i], 1.0); gl_Position = gl_in[i].gl_Position; EmitVertex(); } }\n"
+    )
+    frag = "#version 450\nlayout(location=0) in vec4 c;\nlayout(location=0) out vec4 o;\nvoid main() { o = c; }\n"
+    (tmp_path / "scene.vert").write_text(vert)
+    (tmp_path / "multiview.geom").write_text(geom)
+    (tmp_path / "scene.frag").write_text(frag)
+    listed = run_cli("check-shaders", tmp_path, "--list-programs").stdout.splitlines()
+    assert listed == [f"{tmp_path}/scene.vert + {tmp_path}/multiview.geom + {tmp_path}/scene.frag"], listed
+    proc = run_cli("check-shaders", tmp_path, "--no-cache")
+    assert proc.returncode == 0 and "1 pipeline(s) built" in proc.stdout, proc.stdout
+    (tmp_path / "other.vert").write_text(vert)  # two vertex programs: which one the geometry stage joins is unknown
+    listed = run_cli("check-shaders", tmp_path, "--list-programs").stdout.splitlines()
+    assert not any("multiview.geom" in line for line in listed), listed

@@ -540,6 +540,7 @@ def _input_line(path: Path, name: str) -> int:
 
 MESH_STAGES = ("task", "mesh")
 VERTEX_STAGES = ("vert", "tesc", "tese", "geom")
+MIDDLE_STAGES = ("tesc", "tese", "geom")  # between a vertex shader and the fragment shader
 
 
 def named_programs(cfg: CheckConfig | None, jobs: list) -> list[dict[str, dict[tuple, Job]]]:
@@ -577,7 +578,8 @@ def program_groups(jobs: list, cfg: CheckConfig | None = None) -> list[dict[str,
     program (task, mesh) and a vertex one sharing a stem are two programs, each with the stem's
     fragment shader, never one chaining a mesh stage into a vertex stage; and, in a folder whose
     files no stem groups (vert_shader.vert, frag_shader.frag), its lone chain: at most one file
-    of each stage, a vertex or mesh stage and a fragment shader among them."""
+    of each stage, a vertex or mesh stage and a fragment shader among them. Stems of middle stages
+    alone (tessellation, geometry) join the folder's one vertex program."""
     named = named_programs(cfg, jobs)
     claimed = {j.path for stages in named for per in stages.values() for j in per.values()}
     by_stem: dict[tuple, dict[str, dict[tuple, Job]]] = {}
@@ -585,6 +587,24 @@ def program_groups(jobs: list, cfg: CheckConfig | None = None) -> list[dict[str,
         if j.stage in PIPELINE_ORDER and j.path not in claimed:
             by_stem.setdefault((j.path.parent.resolve(), program_stem(j.path)), {}).setdefault(j.stage, {})[j.variant] = j
     groups = list(named)
+    # stems of middle stages alone (displacement.tesc + .tese, multiview.geom) join their folder's
+    # one vertex program, where there is exactly one and it lacks those stages (base.vert ... base.frag)
+    middle = set(MIDDLE_STAGES)
+    for folder in {f for f, _ in by_stem}:
+        stems = {k: v for k, v in by_stem.items() if k[0] == folder}
+        mids = [k for k, v in stems.items() if set(v) <= middle]
+        vertex = [k for k, v in stems.items() if "vert" in v]
+        if not mids or len(vertex) != 1:
+            continue
+        joined: dict[str, dict] = {}
+        for k in mids:
+            for st, per in stems[k].items():
+                joined.setdefault(st, []).append(per)
+        target = by_stem[vertex[0]]
+        if all(len(p) == 1 for p in joined.values()) and ("tesc" in joined) == ("tese" in joined) and not set(joined) & set(target):
+            target.update({st: p[0] for st, p in joined.items()})
+            for k in mids:
+                del by_stem[k]
     leftovers: dict[Path, list[dict]] = {}
     for (folder, _), stages in by_stem.items():
         if len(stages) < 2:
