@@ -916,3 +916,24 @@ def test_middle_stages_of_another_stem_join_the_vertex_program(tmp_path):
     (tmp_path / "other.vert").write_text(vert)  # two vertex programs: which one the geometry stage joins is unknown
     listed = run_cli("check-shaders", tmp_path, "--list-programs").stdout.splitlines()
     assert not any("multiview.geom" in line for line in listed), listed
+
+
+def test_interface_blocks_link_member_by_member(tmp_path):
+    """An output block and separate inputs (or the other way) match location by location, each
+    member at its own; a member of the wrong type is named."""
+    (tmp_path / "b.vert").write_text(
+        "#version 450\nlayout(location = 0) out Shading { vec3 normal; vec2 uv; } o;\n"
+        "void main() { o.normal = vec3(0); o.uv = vec2(0); gl_Position = vec4(0.0); }\n"
+    )
+    (tmp_path / "b.frag").write_text(
+        "#version 450\nlayout(location = 0) in vec3 normal;\nlayout(location = 1) in vec2 uv;\n"
+        "layout(location = 0) out vec4 c;\nvoid main() { c = vec4(normal, uv.x); }\n"
+    )
+    proc = check(tmp_path, "--no-cache")
+    assert proc.returncode == 0, proc.stdout
+    (tmp_path / "b.frag").write_text(
+        "#version 450\nlayout(location = 0) in vec3 normal;\nlayout(location = 1) in vec3 uv;\n"
+        "layout(location = 0) out vec4 c;\nvoid main() { c = vec4(normal + uv, 1.0); }\n"
+    )
+    proc = check(tmp_path, "--no-cache")
+    assert proc.returncode == 1 and "input 'uv' (location 1) is vec3 but b.vert writes vec2 ('Shading.uv')" in proc.stdout, proc.stdout

@@ -128,7 +128,7 @@ def _descriptor_type(t: tuple, sc: int, type_decos: dict) -> str:
 
 
 # ---------------------------------------------------------------- stage interfaces
-_OP_NAME, _OP_MEMBER_DECORATE = 5, 72
+_OP_NAME, _OP_MEMBER_DECORATE, _OP_MEMBER_NAME = 5, 72, 6
 _OP_TYPE_INT, _OP_TYPE_FLOAT, _OP_TYPE_VECTOR, _OP_TYPE_MATRIX, _OP_TYPE_BOOL = 21, 22, 23, 24, 20
 _DEC_LOCATION, _DEC_COMPONENT, _DEC_BUILTIN, _DEC_PATCH = 30, 31, 11, 15
 _DEC_PER_VERTEX = 5285  # PerVertexKHR: a fragment input of every vertex of the primitive (pervertexEXT), an array of 3
@@ -168,6 +168,8 @@ def interface(code: bytes) -> tuple[str | None, list[Variable], list[Variable]]:
     names: dict[int, str] = {}
     decos: dict[int, dict[int, int]] = {}
     member_builtin: set[int] = set()
+    member_names: dict[tuple[int, int], str] = {}
+    member_locations: dict[tuple[int, int], int] = {}
     variables: list[tuple[int, int, int]] = []
     stage = None
     for op, args in _instructions(code):
@@ -176,10 +178,15 @@ def interface(code: bytes) -> tuple[str | None, list[Variable], list[Variable]]:
         elif op == _OP_NAME:
             raw = struct.pack(f"<{len(args) - 1}I", *args[1:])
             names[args[0]] = raw.split(b"\0", 1)[0].decode("utf-8", "replace")
+        elif op == _OP_MEMBER_NAME and len(args) > 2:
+            raw = struct.pack(f"<{len(args) - 2}I", *args[2:])
+            member_names[(args[0], args[1])] = raw.split(b"\0", 1)[0].decode("utf-8", "replace")
         elif op == _OP_DECORATE:
             decos.setdefault(args[0], {})[args[1]] = args[2] if len(args) > 2 else 1
         elif op == _OP_MEMBER_DECORATE and len(args) > 2 and args[2] == _DEC_BUILTIN:
             member_builtin.add(args[0])
+        elif op == _OP_MEMBER_DECORATE and len(args) > 3 and args[2] == _DEC_LOCATION:
+            member_locations[(args[0], args[1])] = args[3]
         elif op == _OP_CONSTANT and len(args) >= 3:
             consts[args[1]] = args[2]
         elif op == _OP_TYPE_BOOL:
@@ -225,6 +232,19 @@ def interface(code: bytes) -> tuple[str | None, list[Variable], list[Variable]]:
             return "struct{" + ", ".join(spell(m) for m in t[1:]) + "}"
         return "?"
 
+    def slots(tid: int) -> int:
+        """Locations a value of the type takes (64-bit three- and four-component vectors two)."""
+        t = types.get(tid, ("?",))
+        if t[0] == "vector":
+            return 2 if types.get(t[1], ("?", 32))[1] == 64 and t[2] > 2 else 1
+        if t[0] == "matrix":
+            return t[2] * slots(t[1])
+        if t[0] == "array":
+            return consts.get(t[2], 1) * slots(t[1])
+        if t[0] == "struct":
+            return sum(slots(m) for m in t[1:])
+        return 1
+
     ins: list[Variable] = []
     outs: list[Variable] = []
     for ptr, vid, sc in variables:
@@ -241,9 +261,21 @@ def interface(code: bytes) -> tuple[str | None, list[Variable], list[Variable]]:
             tid = types[tid][1]
         if types.get(tid, ("?",))[0] == "struct" and tid in member_builtin:
             continue  # gl_PerVertex
+        t = types.get(tid, ("?",))
+        name = names.get(vid, f"%{vid}")
+        if t[0] == "struct":  # an interface block: its members, each at its own location (as linking matches them)
+            loc = d.get(_DEC_LOCATION)
+            for i, member in enumerate(t[1:]):
+                loc = member_locations.get((tid, i), loc)
+                if loc is None:
+                    break
+                label = f"{names.get(tid) or name}.{member_names.get((tid, i), i)}"
+                (ins if sc == _SC_INPUT else outs).append(Variable(label, loc, 0, spell(member), patch))
+                loc += slots(member)
+            continue
         if _DEC_LOCATION not in d:
             continue
-        var = Variable(names.get(vid, f"%{vid}"), d[_DEC_LOCATION], d.get(_DEC_COMPONENT, 0), spell(tid), patch)
+        var = Variable(name, d[_DEC_LOCATION], d.get(_DEC_COMPONENT, 0), spell(tid), patch)
         (ins if sc == _SC_INPUT else outs).append(var)
     return stage, ins, outs
 
