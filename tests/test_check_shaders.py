@@ -937,3 +937,21 @@ def test_interface_blocks_link_member_by_member(tmp_path):
     )
     proc = check(tmp_path, "--no-cache")
     assert proc.returncode == 1 and "input 'uv' (location 1) is vec3 but b.vert writes vec2 ('Shading.uv')" in proc.stdout, proc.stdout
+
+
+def test_more_descriptors_than_a_stage_may_have_is_judged_by_update_after_bind(tmp_path):
+    """A bindless array of 225 textures (as Vulkan-Samples' multi_draw_indirect has): beyond the
+    ordinary per-stage limits, the layout is made update-after-bind where the device can, and
+    where it cannot the program is 'not checked on this device', never a validation error."""
+    (tmp_path / "m.vert").write_text(shader("vert")[0])
+    (tmp_path / "m.frag").write_text(
+        "#version 450\nlayout(set = 0, binding = 1) uniform sampler2D textures[225];\nlayout(location = 0) out vec4 c;\n"
+        "void main() { c = texture(textures[224], vec2(0.5)); }\n"
+    )
+    proc = run_cli("check-shaders", tmp_path, "--no-cache", "--format", "json")
+    assert proc.returncode == 0, proc.stdout
+    data = json.loads(proc.stdout)
+    files = {Path(f["path"]).name: f for f in data["files"]}
+    assert not files["m.frag"]["diagnostics"] and not files["m.vert"]["diagnostics"]
+    if "llvmpipe" in data["device"]:  # lavapipe: 32 samplers a stage, no update-after-bind
+        assert "uses 225 descriptors against maxPerStageDescriptorSamplers 32" in files["m.frag"]["not_checked"]

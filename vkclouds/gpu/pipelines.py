@@ -10,7 +10,7 @@ from __future__ import annotations
 import struct
 from dataclasses import dataclass
 
-from vkclouds.errors import ShaderError, VulkanError
+from vkclouds.errors import DeviceUnsuitable, ShaderError, VulkanError
 from vkclouds.gpu._vk import GpuObject, call, ffi, vk
 from vkclouds.gpu.shaders import ShaderModule, load_spirv
 from vkclouds.spirv_reflect import push_constant_block, reflect
@@ -87,6 +87,49 @@ def _spell(kind: str, count: int) -> str:
     return f"an array of {count} of {name}" if count != 1 else f"a {name}"
 
 
+# descriptor type -> the feature that lets a binding of it be updated after bind
+UAB_FEATURES = {
+    "SAMPLER": "descriptorBindingSampledImageUpdateAfterBind",
+    "COMBINED_IMAGE_SAMPLER": "descriptorBindingSampledImageUpdateAfterBind",
+    "SAMPLED_IMAGE": "descriptorBindingSampledImageUpdateAfterBind",
+    "STORAGE_IMAGE": "descriptorBindingStorageImageUpdateAfterBind",
+    "UNIFORM_TEXEL_BUFFER": "descriptorBindingUniformTexelBufferUpdateAfterBind",
+    "STORAGE_TEXEL_BUFFER": "descriptorBindingStorageTexelBufferUpdateAfterBind",
+    "UNIFORM_BUFFER": "descriptorBindingUniformBufferUpdateAfterBind",
+    "STORAGE_BUFFER": "descriptorBindingStorageBufferUpdateAfterBind",
+}
+# per-stage limit -> the descriptor types it counts
+_STAGE_LIMITS = {
+    "maxPerStageDescriptorSamplers": ("SAMPLER", "COMBINED_IMAGE_SAMPLER"),
+    "maxPerStageDescriptorSampledImages": ("SAMPLED_IMAGE", "COMBINED_IMAGE_SAMPLER", "UNIFORM_TEXEL_BUFFER"),
+    "maxPerStageDescriptorStorageImages": ("STORAGE_IMAGE", "STORAGE_TEXEL_BUFFER"),
+    "maxPerStageDescriptorUniformBuffers": ("UNIFORM_BUFFER",),
+    "maxPerStageDescriptorStorageBuffers": ("STORAGE_BUFFER",),
+    "maxPerStageDescriptorInputAttachments": ("INPUT_ATTACHMENT",),
+}
+
+
+def _kinds(sets: dict) -> set[str]:
+    return {kind for binds in sets.values() for kind, _, _ in binds.values()}
+
+
+def _over_ordinary_limits(ctx, sets: dict) -> str:
+    """What a stage uses beyond the device's per-stage descriptor limits ('' when nothing)."""
+    for limit, kinds in _STAGE_LIMITS.items():
+        per_stage: dict[int, int] = {}
+        for binds in sets.values():
+            for kind, n, flags in binds.values():
+                if kind in kinds:
+                    bit = 1
+                    while bit <= flags:
+                        if flags & bit:
+                            per_stage[bit] = per_stage.get(bit, 0) + n
+                        bit <<= 1
+        if per_stage and max(per_stage.values()) > getattr(ctx.limits, limit):
+            return f"a stage uses {max(per_stage.values())} descriptors against {limit} {getattr(ctx.limits, limit)}"
+    return ""
+
+
 class ReflectedLayout(GpuObject):
     """A pipeline layout of any shape, reflected from the SPIR-V of one pipeline's stages
     (``staged``: (stage, code) pairs): every set and binding they declare, of any descriptor
@@ -117,16 +160,34 @@ class ReflectedLayout(GpuObject):
                 if nbytes > limit:
                     raise ShaderError(f"the push-constant block `{name}` of the {stage} stage is {nbytes} bytes; {ctx.device_name} allows {limit}")
         dev = ctx.device
+        # more descriptors in a stage than the device's ordinary limits allow (a bindless texture
+        # array, say) is what update-after-bind layouts are for: such a shader is judged by those
+        # limits, with the layouts flagged, wherever the device has the features
+        over = _over_ordinary_limits(ctx, sets)
+        self.update_after_bind = bool(over) and any(UAB_FEATURES.get(k) in ctx.features for k in _kinds(sets))
+        if over and not self.update_after_bind:
+            raise DeviceUnsuitable(f"not checked on this device: {over}, and {ctx.device_name} has no update-after-bind descriptors for more")
         try:
             self.set_layouts = []
             for dset in range(max(sets) + 1 if sets else 0):
+                items = sorted(sets.get(dset, {}).items())
                 binds = [
                     vk.VkDescriptorSetLayoutBinding(
                         binding=b, descriptorType=getattr(vk, f"VK_DESCRIPTOR_TYPE_{kind}"), descriptorCount=n, stageFlags=flags
                     )
-                    for b, (kind, n, flags) in sorted(sets.get(dset, {}).items())
+                    for b, (kind, n, flags) in items
                 ]
-                linfo = vk.VkDescriptorSetLayoutCreateInfo(bindingCount=len(binds), pBindings=binds or None)
+                uab = [vk.VK_DESCRIPTOR_BINDING_UPDATE_AFTER_BIND_BIT if UAB_FEATURES.get(kind) in ctx.features else 0 for _, (kind, _, _) in items]
+                if self.update_after_bind and any(uab):
+                    flags_info = vk.VkDescriptorSetLayoutBindingFlagsCreateInfo(bindingCount=len(uab), pBindingFlags=uab)
+                    linfo = vk.VkDescriptorSetLayoutCreateInfo(
+                        pNext=flags_info,
+                        flags=vk.VK_DESCRIPTOR_SET_LAYOUT_CREATE_UPDATE_AFTER_BIND_POOL_BIT,
+                        bindingCount=len(binds),
+                        pBindings=binds or None,
+                    )
+                else:
+                    linfo = vk.VkDescriptorSetLayoutCreateInfo(bindingCount=len(binds), pBindings=binds or None)
                 self.set_layouts.append(
                     self.own(
                         "VkDescriptorSetLayout",

@@ -523,9 +523,11 @@ def _device_job(job: Job, dev, werror: bool = False) -> None:
         job.not_checked = f"not checked on this device: {dev.device_name} lacks " + "; ".join(missing)
         return
     tag = f"[{job.label}] " if job.label else ""
-    job.diagnostics += [
-        Diagnostic(str(job.path), 1, driver_severity(msg, werror), f"{tag}{msg}", "driver") for msg in dev.check("module", job.spirv, str(job.path))
-    ]
+    for msg in dev.check("module", job.spirv, str(job.path)):
+        if msg.startswith("not checked on this device"):  # a limit of the device the shader needs more than
+            job.not_checked = msg
+        else:
+            job.diagnostics.append(Diagnostic(str(job.path), 1, driver_severity(msg, werror), f"{tag}{msg}", "driver"))
 
 
 def _input_line(path: Path, name: str) -> int:
@@ -901,6 +903,10 @@ def _device_pipelines(work: list, programs: list[dict], ctx, root: Path | None, 
             _cache_put_raw(root, key, {"problems": problems})
         checked += 1
         for msg in problems:
+            if msg.startswith("not checked on this device"):  # a device limit the shader needs more than: a note
+                for j in stages:
+                    j.not_checked = j.not_checked or f"{msg} (the {kind} pipeline {names})"
+                continue
             own = msg.startswith(("the driver crashed", "the driver did not answer"))  # they name the pipeline themselves
             d = Diagnostic(
                 str(first.path), 1, driver_severity(msg, werror), f"{tag}{msg}" if own else f"{tag}the {kind} pipeline {names}: {msg}", "driver"
