@@ -955,3 +955,18 @@ def test_more_descriptors_than_a_stage_may_have_is_judged_by_update_after_bind(t
     assert not files["m.frag"]["diagnostics"] and not files["m.vert"]["diagnostics"]
     if "llvmpipe" in data["device"]:  # lavapipe: 32 samplers a stage, no update-after-bind
         assert "uses 225 descriptors against maxPerStageDescriptorSamplers 32" in files["m.frag"]["not_checked"]
+
+
+def test_sarif_paths_follow_the_source_root(tmp_path):
+    """--source-root: SARIF artifact URIs relative to it, percent-encoded, under %SRCROOT%."""
+    pytest.importorskip("sarif_om")
+    sub = tmp_path / "my shaders"
+    sub.mkdir()
+    (sub / "bad #1.frag").write_text(shader("frag", error=True)[0])
+    proc = run_cli("check-shaders", "--no-device", "--format", "sarif", "--source-root", tmp_path, sub)
+    log = json.loads(proc.stdout)
+    loc = log["runs"][0]["results"][0]["locations"][0]["physicalLocation"]["artifactLocation"]
+    assert loc == {"uri": "my%20shaders/bad%20%231.frag", "uriBaseId": "%SRCROOT%"}, loc
+    assert log["runs"][0]["originalUriBaseIds"]["%SRCROOT%"]["uri"] == tmp_path.resolve().as_uri() + "/"
+    bad = run_cli("check-shaders", "--no-device", "--format", "sarif", "--source-root", tmp_path / "nowhere", sub)
+    assert bad.returncode == 2 and "--source-root" in bad.stderr and "not a folder" in bad.stderr

@@ -218,6 +218,8 @@ def cmd_check_shaders(args) -> int:
         need("jschema_to_python.to_json", "check-shaders --format sarif")
     if args.depfile:
         check_writable(args.depfile)
+    if args.source_root is not None and not os.path.isdir(args.source_root):
+        raise ConfigError(f"check-shaders: --source-root {args.source_root}: not a folder")
     cfg = load_config(args.config)
     try:
         report = check_shaders(
@@ -241,6 +243,7 @@ def cmd_check_shaders(args) -> int:
             _write_report(partial, fmt)
         raise
     status = EXIT_ERRORS if report.failed else EXIT_OK
+    report.source_root = args.source_root
     if args.depfile:  # for build systems: re-run when a shader, an include or the config changes
         target = args.depfile_target or (args.depfile[:-2] if args.depfile.endswith(".d") else args.depfile + ".stamp")
         write_bytes(args.depfile, depfile_text(report, target, cfg).encode())
@@ -819,6 +822,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="write a Makefile-style depfile: the target (FILE without .d) depends on every shader, include and the config",
     )
     p.add_argument("--depfile-target", metavar="NAME", help="the target the depfile names (default: FILE without its .d)")
+    p.add_argument("--source-root", metavar="DIR", help="SARIF paths relative to this folder (default: the working directory)")
     p.set_defaults(func=cmd_check_shaders)
 
     p = sub.add_parser("bench", parents=[common], help="benchmarks (noise)", description="Benchmarks; see benchmarks/README.md.")

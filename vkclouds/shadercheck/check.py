@@ -298,6 +298,7 @@ class Report:
     device: str | None = None
     note: str | None = None
     cached: int = 0
+    source_root: str | None = None  # SARIF paths are relative to it (None: the working directory)
     target_env: str = TARGET_ENV
     unfinished: int = 0  # files (and variants) an interrupted run did not get to
     link_note: str | None = None  # broken symbolic links skipped

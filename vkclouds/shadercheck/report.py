@@ -102,11 +102,12 @@ def github(report) -> str:
     return "".join(out)
 
 
-def _uri(path: str) -> str:
-    """A relative URI reference (percent-encoded: a space, # or % in a name stays a name)."""
+def _uri(path: str, root: Path) -> str:
+    """A URI reference relative to ``root`` (percent-encoded: a space, # or % in a name stays a
+    name), or an absolute file URI for a file outside it."""
     p = Path(path)
     try:
-        return quote(p.resolve().relative_to(Path.cwd().resolve()).as_posix())
+        return quote(p.resolve().relative_to(root).as_posix())
     except ValueError:
         return p.resolve().as_uri()
 
@@ -114,14 +115,16 @@ def _uri(path: str) -> str:
 def sarif(report) -> str:
     """SARIF 2.1.0, built with Microsoft's SARIF object model (sarif-om, generated from the
     official schema): one run, a rule per check step, a result per diagnostic; paths relative to
-    the working directory (the repository root in CI) under %SRCROOT%."""
+    the report's ``source_root`` (--source-root; default the working directory, the repository
+    root in CI) under %SRCROOT%."""
     om = need("sarif_om", "check-shaders --format sarif")
     to_json = need("jschema_to_python.to_json", "check-shaders --format sarif").to_json
 
+    root = Path(getattr(report, "source_root", None) or Path.cwd()).resolve()
     results = []
     for d in report.diagnostics:
         region = om.Region(start_line=max(1, d.line), start_column=d.column or None)
-        where = om.PhysicalLocation(artifact_location=om.ArtifactLocation(uri=_uri(d.path), uri_base_id="%SRCROOT%"), region=region)
+        where = om.PhysicalLocation(artifact_location=om.ArtifactLocation(uri=_uri(d.path, root), uri_base_id="%SRCROOT%"), region=region)
         results.append(
             om.Result(
                 rule_id=d.step,
@@ -133,7 +136,7 @@ def sarif(report) -> str:
     rules = [om.ReportingDescriptor(id=k, short_description=om.MultiformatMessageString(text=v)) for k, v in RULES.items()]
     run = om.Run(
         tool=om.Tool(driver=om.ToolComponent(name="vkclouds check-shaders", version=__version__, rules=rules)),
-        original_uri_base_ids={"%SRCROOT%": om.ArtifactLocation(uri=Path.cwd().resolve().as_uri() + "/")},
+        original_uri_base_ids={"%SRCROOT%": om.ArtifactLocation(uri=root.as_uri() + "/")},
         invocations=[om.Invocation(execution_successful=True)],
         results=results,
     )
