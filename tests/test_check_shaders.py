@@ -970,3 +970,62 @@ def test_sarif_paths_follow_the_source_root(tmp_path):
     assert log["runs"][0]["originalUriBaseIds"]["%SRCROOT%"]["uri"] == tmp_path.resolve().as_uri() + "/"
     bad = run_cli("check-shaders", "--no-device", "--format", "sarif", "--source-root", tmp_path / "nowhere", sub)
     assert bad.returncode == 2 and "--source-root" in bad.stderr and "not a folder" in bad.stderr
+
+
+def test_a_pipeline_message_is_blamed_on_the_stage_it_names():
+    from types import SimpleNamespace
+
+    from vkclouds.shadercheck.check import blamed_stage
+
+    vert, frag = SimpleNamespace(stage="vert"), SimpleNamespace(stage="frag")
+    assert blamed_stage("Shader Stage VK_SHADER_STAGE_FRAGMENT_BIT exceeds component limit", [vert, frag]) is frag
+    assert blamed_stage("vkCreateGraphicsPipelines(): pCreateInfos[0].pStages[1] is invalid", [vert, frag]) is frag
+    assert blamed_stage("pStages[0].module uses an unsupported capability", [vert, frag]) is vert
+    assert blamed_stage("the render pass has no attachment 1", [vert, frag]) is None
+
+
+def _diag_set(proc):
+    return sorted((Path(d["path"]).name, d["line"], d["severity"]) for f in json.loads(proc.stdout)["files"] for d in f["diagnostics"])
+
+
+def test_the_cmeel_toolchain_compiles_in_process_like_glslangvalidator(tmp_path):
+    """--toolchain cmeel (glslang 13 as a library): the same verdicts and lines as the system
+    glslangValidator on every stage with and without a planted error, an include found through
+    the callbacks, -D and -U; and extensions newer than Debian's glslang compile."""
+    from vkclouds.shadercheck.toolchain import prefix
+
+    if prefix() is None:
+        pytest.skip("the toolchain extra is not installed")
+    for st in ("vert", "frag", "comp", "geom", "tesc", "tese"):
+        (tmp_path / f"ok_{st}.{st}").write_text(shader(st)[0])
+        (tmp_path / f"bad_{st}.{st}").write_text(shader(st, error=True)[0])
+    (tmp_path / "lib.glsl").write_text("float f() { return VALUE; }\n")
+    (tmp_path / "inc.frag").write_text(
+        '#version 450\n#extension GL_GOOGLE_include_directive : require\n#include "lib.glsl"\n'
+        "layout(location = 0) out vec4 c;\nvoid main() {\n#ifdef GONE\n    c = vec4(gone);\n#else\n    c = vec4(f());\n#endif\n}\n"
+    )
+    (tmp_path / "check-shaders.toml").write_text('defines = ["VALUE=2.0", "GONE"]\n[variants]\n"inc.frag" = { GONE = [false] }\n')
+    runs = [check("--format", "json", "--no-cache", "--toolchain", chain, ".", cwd=tmp_path) for chain in ("system", "cmeel")]
+    assert [r.returncode for r in runs] == [1, 1], [r.stderr for r in runs]
+    system, cmeel = (_diag_set(r) for r in runs)
+    assert system == cmeel and len(system) == 6, (system, cmeel)
+    assert {name for name, _, _ in cmeel} == {f"bad_{st}.{st}" for st in ("vert", "frag", "comp", "geom", "tesc", "tese")}
+    newer = tmp_path / "newer"
+    newer.mkdir()
+    (newer / "hit.rchit").write_text(
+        "#version 460\n#extension GL_EXT_ray_tracing : require\n#extension GL_EXT_ray_tracing_position_fetch : require\n"
+        "layout(location = 0) rayPayloadInEXT vec3 payload;\nvoid main() { payload = gl_HitTriangleVertexPositionsEXT[0]; }\n"
+    )
+    assert check("newer", "--no-cache", "--toolchain", "system", cwd=tmp_path).returncode == 1  # glslang 11 lacks it
+    assert check("newer", "--no-cache", "--toolchain", "cmeel", cwd=tmp_path).returncode == 0
+
+
+def test_a_missing_toolchain_extra_is_one_line(tmp_path, monkeypatch):
+    from vkclouds.errors import ExtraMissing
+    from vkclouds.shadercheck import check as check_module
+    from vkclouds.shadercheck import toolchain
+
+    monkeypatch.setattr(toolchain, "prefix", lambda: None)
+    (tmp_path / "a.frag").write_text(shader("frag")[0])
+    with pytest.raises(ExtraMissing, match=r"pip install 'vkclouds\[toolchain\]'"):
+        check_module.check_shaders([tmp_path], use_device=False, use_cache=False, toolchain="cmeel", progress=False)

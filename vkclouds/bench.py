@@ -6,6 +6,7 @@ from __future__ import annotations
 import datetime
 import os
 import platform
+import resource
 import statistics
 import struct
 import subprocess
@@ -430,10 +431,16 @@ def format_render_table(r: dict) -> str:
     return "\n".join(lines)
 
 
-def bench_check_shaders(folder, *, jobs: int | None = None, repeats: int = 3, device: bool = True) -> dict:
+def _children_cpu() -> float:
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
+def bench_check_shaders(folder, *, jobs: int | None = None, repeats: int = 3, device: bool = True, toolchains=("system",)) -> dict:
     """`vkclouds check-shaders` on ``folder`` (whole commands, new processes) against a plain
     parallel ``glslangValidator -V`` loop over the same stage files on the same cores, in the same
-    run: cold without the device, cold with it, and warm (nothing changed, from the cache)."""
+    run: cold without the device (with each of ``toolchains``), cold with it, and warm (nothing
+    changed, from the cache); wall time, and the CPU time (user + system) of every process."""
     found = discover([folder])
     workers = jobs or os.cpu_count() or 1
     glslang = tool("glslangValidator")
@@ -459,28 +466,43 @@ def bench_check_shaders(folder, *, jobs: int | None = None, repeats: int = 3, de
                     capture_output=True,
                 )
 
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), _children_cpu()
             with ThreadPoolExecutor(max_workers=workers) as pool:
                 list(pool.map(one, enumerate(found.shaders)))
+            cpu["glslang_loop_cpu_s"].append(_children_cpu() - c0)
             return time.perf_counter() - t0
 
-    def command(*flags, cache: str) -> float:
+    def command(*flags, cache: str, cpu_key: str | None = None) -> float:
         env = dict(os.environ, VKCLOUDS_CACHE_DIR=cache)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), _children_cpu()
         subprocess.run([sys.executable, "-m", "vkclouds", "check-shaders", "-j", str(workers), *flags, str(folder)], capture_output=True, env=env)
+        if cpu_key:
+            cpu[cpu_key].append(_children_cpu() - c0)
         return time.perf_counter() - t0
 
     runs: dict[str, list[float]] = {"glslang_loop_s": [], "cold_no_device_s": [], "cold_device_s": [], "warm_s": []}
+    cpu: dict[str, list[float]] = {"glslang_loop_cpu_s": []}
+    for chain in toolchains:
+        cpu[f"cold_no_device_{chain}_cpu_s"] = []
+        runs.setdefault(f"cold_no_device_{chain}_s", [])
     with tempfile.TemporaryDirectory() as cache:
         for _ in range(repeats):  # interleaved, so the machine's state is shared
             runs["glslang_loop_s"].append(baseline())
-            runs["cold_no_device_s"].append(command("--no-cache", "--no-device", cache=cache))
+            for chain in toolchains:
+                key = f"cold_no_device_{chain}"
+                t = command("--no-cache", "--no-device", "--toolchain", chain, cache=cache, cpu_key=f"{key}_cpu_s")
+                runs[f"{key}_s"].append(t)
+                if chain == toolchains[0]:
+                    runs["cold_no_device_s"].append(t)
             if device:
                 runs["cold_device_s"].append(command("--no-cache", cache=cache))
         command(*(() if device else ("--no-device",)), cache=cache)  # fill the cache
         for _ in range(repeats):
             runs["warm_s"].append(command(*(() if device else ("--no-device",)), cache=cache))
     out = {k: _median(v) for k, v in runs.items() if v}
+    out.update({k: _median(v) for k, v in cpu.items() if v})
+    for chain in toolchains:
+        out[f"{chain}_cpu_ratio"] = out[f"cold_no_device_{chain}_cpu_s"] / out["glslang_loop_cpu_s"]
     n = len(found.shaders)
     out.update(
         {

@@ -236,6 +236,7 @@ def cmd_check_shaders(args) -> int:
             progress=args.format == "text",
             werror=args.werror,
             performance=args.performance_warnings,
+            toolchain=args.toolchain,
         )
     except (KeyboardInterrupt, Terminated) as exc:  # stopped: what was finished, then exit 130/143 (main)
         partial = getattr(exc, "report", None)
@@ -512,7 +513,11 @@ def cmd_bench_render(args) -> int:
 
 
 def cmd_bench_check_shaders(args) -> int:
-    r = bench_check_shaders(args.folder, jobs=args.jobs, repeats=args.repeats, device=not args.no_device)
+    chains = tuple(dict.fromkeys(c.strip() for c in args.toolchains.split(",") if c.strip()))
+    for c in chains:
+        if c not in ("system", "cmeel"):
+            raise ConfigError(f"bench check-shaders: --toolchains takes system and cmeel, got {c!r}")
+    r = bench_check_shaders(args.folder, jobs=args.jobs, repeats=args.repeats, device=not args.no_device, toolchains=chains)
     if args.json:
         print(json.dumps({**provenance(), **r}, indent=2))
     else:
@@ -522,6 +527,10 @@ def cmd_bench_check_shaders(args) -> int:
         if "cold_device_s" in r:
             print(f"  cold, device checks        {r['cold_device_s']:.2f} s  ({r['device_ratio']:.2f}x the loop)")
         print(f"  warm (nothing changed)     {r['warm_s']:.2f} s")
+        print(f"  CPU: the loop {r['glslang_loop_cpu_s']:.2f} s", end="")
+        for c in chains:
+            print(f"; --no-device --toolchain {c} {r[f'cold_no_device_{c}_cpu_s']:.2f} s ({r[f'{c}_cpu_ratio']:.2f}x)", end="")
+        print()
     return 0
 
 
@@ -823,6 +832,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--depfile-target", metavar="NAME", help="the target the depfile names (default: FILE without its .d)")
     p.add_argument("--source-root", metavar="DIR", help="SARIF paths relative to this folder (default: the working directory)")
+    p.add_argument(
+        "--toolchain",
+        choices=["system", "cmeel"],
+        default=None,
+        help="system: glslangValidator and spirv-val on PATH (default); cmeel: glslang 13 in process and SPIRV-Tools 2025.5 (the toolchain extra)",
+    )
     p.set_defaults(func=cmd_check_shaders)
 
     p = sub.add_parser("bench", parents=[common], help="benchmarks (noise)", description="Benchmarks; see benchmarks/README.md.")
@@ -873,6 +888,9 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("-j", "--jobs", type=number(1, 1024, integer=True), default=None, metavar="N", help="parallel jobs (default: all cores)")
     b.add_argument("--repeats", type=number(1, 100, integer=True), default=3)
     b.add_argument("--no-device", action="store_true", help="skip the runs with device checks")
+    b.add_argument(
+        "--toolchains", default="system", metavar="LIST", help="the toolchains of the cold --no-device runs: system, cmeel or system,cmeel"
+    )
     b.add_argument("--json", action="store_true", help="print one JSON object")
     b.set_defaults(func=cmd_bench_check_shaders)
     return ap

@@ -39,6 +39,7 @@ from vkclouds.errors import ConfigError, VkcloudsError
 from vkclouds.progress import progress as bar
 from vkclouds.shadercheck.driver import DriverProcess
 from vkclouds.shadercheck.needs import unmet
+from vkclouds.shadercheck.toolchain import version as toolchain_version
 from vkclouds.shadercheck.tools import (
     GRAPHICS_STAGES,
     MESH_STAGES,
@@ -67,7 +68,8 @@ from vkclouds.worley.cache import cache_dir
 MAX_VARIANTS = 4096  # combinations of one file's variants matrix (each is a glslangValidator run)
 CHECKER_VERSION = "4"  # part of every cache key: a change to what a check does invalidates them
 EXIT_OK, EXIT_ERRORS = 0, 1  # (2, bad usage, is every VkcloudsError's exit status in vkclouds/cli.py)
-CONFIG_KEYS = {"include", "defines", "target-env", "variants", "spirv-val", "programs", "include-directive", "preamble"}
+CONFIG_KEYS = {"include", "defines", "target-env", "variants", "spirv-val", "programs", "include-directive", "preamble", "toolchain"}
+TOOLCHAINS = ("system", "cmeel")
 # graphics programs run their stages in this order; a mesh program is task -> mesh -> frag
 PIPELINE_ORDER = ("task", "mesh", *GRAPHICS_STAGES)
 
@@ -86,6 +88,7 @@ class CheckConfig:
     programs: list = field(default_factory=list)  # (name, [file globs]): programs named in the config
     include_directive: bool = True  # GL_GOOGLE_include_directive on for files that #include (as glslc)
     preamble: str = ""  # lines every file gets after its #version (a build system's prepended defines)
+    toolchain: str | None = None  # system (glslangValidator, spirv-val on PATH) or cmeel (the toolchain extra)
 
 
 _MACRO_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*$")
@@ -180,6 +183,10 @@ def _parse_config(data: dict, source: Path) -> CheckConfig:
     if not isinstance(pre, str):
         raise ConfigError(f"{where}: preamble must be a string of GLSL lines, got {pre!r}")
     cfg.preamble = pre
+    chain = data.get("toolchain")
+    if chain is not None and chain not in TOOLCHAINS:
+        raise ConfigError(f"{where}: toolchain must be one of {', '.join(TOOLCHAINS)}, got {chain!r}")
+    cfg.toolchain = chain
     return cfg
 
 
@@ -278,6 +285,7 @@ class Job:
     finished: bool = False  # every check of this file and variant is done (an interrupted run reports these)
     val_flags: list | None = None  # spirv-val's layout flags from the config (None: inferred from the source)
     front_end: tuple = (True, "")  # (include-directive, preamble) from the config
+    toolchain: str = "system"
 
     @property
     def ok(self) -> bool:
@@ -351,8 +359,10 @@ def cache_root() -> Path:
     return cache_dir() / "check-shaders"
 
 
-def tool_versions() -> str:
+def tool_versions(toolchain: str = "system") -> str:
     """glslangValidator's and spirv-val's versions (part of every cache key)."""
+    if toolchain == "cmeel":
+        return toolchain_version()
     out = []
     for name in ("glslangValidator", "spirv-val"):
         run = run_tool([tool(name), "--version"], timeout_s=20)
@@ -487,6 +497,7 @@ def _compile_job(job: Job, env: str, tmp: Path, index: int) -> None:
         stage=job.stage,
         include_directive=job.front_end[0],
         preamble=job.front_end[1],
+        toolchain=job.toolchain,
     )
     errors = [d for d in diags if d.severity == "error"]
     if len(errors) > 1:  # glslang's follow-on noise ("Missing entry point", "compilation terminated") adds nothing
@@ -499,7 +510,7 @@ def _compile_job(job: Job, env: str, tmp: Path, index: int) -> None:
                 with contextlib.suppress(OSError):
                     texts.append(f.read_bytes())
             flags = layout_flags(texts)
-        diags += spirv_val(spv, str(src), env, flags)
+        diags += spirv_val(spv, str(src), env, flags, job.toolchain)
     if label:
         for d in diags:
             d.message = f"{tag}{d.message}"
@@ -724,12 +735,18 @@ def check_shaders(
     progress: bool = True,
     werror: bool = False,
     performance: bool = False,
+    toolchain: str | None = None,
 ) -> Report:
     """``werror``: the validation layer's warnings fail a file too (by default they are warnings);
     ``performance``: the layer's performance warnings too (off by default: they say what could
     run faster, never that a shader is wrong)."""
     cfg = config or CheckConfig()
     env = target_env or cfg.target_env or TARGET_ENV
+    chain = toolchain or cfg.toolchain or "system"
+    if chain not in TOOLCHAINS:
+        raise ConfigError(f"check-shaders: --toolchain must be one of {', '.join(TOOLCHAINS)}, got {chain!r}")
+    if chain == "cmeel":
+        toolchain_version()  # not installed: the extra's one line, before any work
     if env not in TARGET_ENVS:
         raise ConfigError(f"check-shaders: --target-env must be one of {', '.join(TARGET_ENVS)}, got {env!r}")
     if stage is not None and stage not in STAGES:
@@ -754,6 +771,7 @@ def check_shaders(
                     incs,
                     val_flags=cfg.spirv_val,
                     front_end=(cfg.include_directive, cfg.preamble),
+                    toolchain=chain,
                 )
             )
     named_programs(cfg, work)  # a [programs] entry that matches nothing: said before any work
@@ -804,7 +822,7 @@ def _run_checks(
 ) -> None:
     """Compile (in parallel), check on the device, link and build pipelines; fills ``report`` and
     each job of ``work``, whose ``finished`` says how far an interrupted run got."""
-    tools = tool_versions()
+    tools = tool_versions(work[0].toolchain if work else "system")
     root = cache_root() if use_cache else None
     todo = []
     for j in work:
@@ -853,6 +871,38 @@ def _run_checks(
     report.alone = len({j.path for j in work if j.stage in PIPELINE_ORDER and id(j) not in in_program})
     if use_device:
         report.pipelines = _device_pipelines(work, programs, ctx, root, werror)
+
+
+_STAGE_BITS = {
+    "VERTEX": "vert",
+    "TESSELLATION_CONTROL": "tesc",
+    "TESSELLATION_EVALUATION": "tese",
+    "GEOMETRY": "geom",
+    "FRAGMENT": "frag",
+    "COMPUTE": "comp",
+    "TASK_EXT": "task",
+    "MESH_EXT": "mesh",
+    "RAYGEN_KHR": "rgen",
+    "ANY_HIT_KHR": "rahit",
+    "CLOSEST_HIT_KHR": "rchit",
+    "MISS_KHR": "rmiss",
+    "INTERSECTION_KHR": "rint",
+    "CALLABLE_KHR": "rcall",
+}
+_STAGE_BIT = re.compile(r"VK_SHADER_STAGE_([A-Z_]+?)_BIT")
+_P_STAGES = re.compile(r"pStages\[(\d+)\]")
+
+
+def blamed_stage(msg: str, stages: list):
+    """The stage a pipeline's message is about, where it names one (VK_SHADER_STAGE_FRAGMENT_BIT,
+    pStages[1]); None when it names none (the first stage then carries it)."""
+    m = _STAGE_BIT.search(msg)
+    if m and m.group(1) in _STAGE_BITS:
+        return next((j for j in stages if j.stage == _STAGE_BITS[m.group(1)]), None)
+    m = _P_STAGES.search(msg)
+    if m and int(m.group(1)) < len(stages):
+        return stages[int(m.group(1))]
+    return None
 
 
 def ray_tracing_groups(jobs: list) -> list[list]:
@@ -909,9 +959,10 @@ def _device_pipelines(work: list, programs: list[dict], ctx, root: Path | None, 
                     j.not_checked = j.not_checked or f"{msg} (the {kind} pipeline {names})"
                 continue
             own = msg.startswith(("the driver crashed", "the driver did not answer"))  # they name the pipeline themselves
+            blamed = blamed_stage(msg, stages) or first  # the stage the message names, else the first
             d = Diagnostic(
-                str(first.path), 1, driver_severity(msg, werror), f"{tag}{msg}" if own else f"{tag}the {kind} pipeline {names}: {msg}", "driver"
+                str(blamed.path), 1, driver_severity(msg, werror), f"{tag}{msg}" if own else f"{tag}the {kind} pipeline {names}: {msg}", "driver"
             )
-            if d not in first.diagnostics:
-                first.diagnostics.append(d)
+            if d not in blamed.diagnostics:
+                blamed.diagnostics.append(d)
     return checked

@@ -19,6 +19,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from vkclouds.errors import ToolMissing
+from vkclouds.shadercheck.toolchain import Glslang, spirv_val_command
 
 # every stage glslang knows, by file extension (glslangValidator's -S names)
 GRAPHICS_STAGES = ("vert", "tesc", "tese", "geom", "frag")
@@ -91,7 +92,7 @@ def tools_may_run() -> None:
     _STOPPING.clear()
 
 
-def run_tool(cmd: list[str], timeout_s: float = TOOL_TIMEOUT_S) -> ToolRun:
+def run_tool(cmd: list[str], timeout_s: float = TOOL_TIMEOUT_S, env: dict | None = None) -> ToolRun:
     """Run an external tool with a time and memory bound; never raises for what the tool does
     (ToolsStopped once stop_tools() is called)."""
     # the memory limit is set on the child right after it starts (resource.prlimit) rather than
@@ -100,7 +101,7 @@ def run_tool(cmd: list[str], timeout_s: float = TOOL_TIMEOUT_S) -> ToolRun:
     with _RUNNING_LOCK:
         if _STOPPING.is_set():
             raise ToolsStopped()
-        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL)
+        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL, env=env)
         _RUNNING.add(proc)
     try:
         return _wait_tool(proc, cmd, timeout_s)
@@ -210,18 +211,23 @@ def compile_glsl(
     *,
     include_directive: bool = True,
     preamble: str = "",
+    toolchain: str = "system",
 ) -> list[Diagnostic]:
     """Compile one GLSL file; return its diagnostics (empty = success, ``out`` written). The
     front end follows front_end_text(): the text it changes is compiled from a copy beside
-    ``out`` (its folder first among the include dirs), diagnostics mapped back to ``src``."""
+    ``out`` (its folder first among the include dirs), diagnostics mapped back to ``src``;
+    ``toolchain`` "cmeel" compiles with glslang 13 in this process (shadercheck/toolchain.py)."""
     why = check_input_file(src)
     if why:
         return [Diagnostic(str(src), 1, "error", f"cannot read it: {why}", "compile")]
     compiled, dirs = src, list(include_dirs)
     try:
-        text = front_end_text(src.read_bytes(), include_directive, preamble)
+        data = src.read_bytes()
+        text = front_end_text(data, include_directive, preamble)
     except OSError as exc:
         return [Diagnostic(str(src), 1, "error", f"cannot read it: {exc.strerror or exc}", "compile")]
+    if toolchain == "cmeel":
+        return _compile_in_process(src, out, text if text is not None else data, dirs, defines, target_env, stage or stage_of(src) or "")
     if text is not None:
         compiled = out.with_name(f"{out.stem}-{src.name}")
         compiled.write_bytes(text)
@@ -253,6 +259,25 @@ def compile_glsl(
         out.unlink()
     if compiled is not src:
         compiled.unlink(missing_ok=True)
+    return diags
+
+
+def _compile_in_process(src: Path, out: Path, code: bytes, include_dirs, defines, target_env: str, stage: str) -> list[Diagnostic]:
+    """glslang as a library: -D NAME=VALUE / -U NAME as the preamble glslangValidator makes of them."""
+    lines = []
+    for d in defines:
+        if d.startswith("!"):
+            lines.append(f"#undef {d[1:]}\n")
+        else:
+            name, _, value = d.partition("=")
+            lines.append(f"#define {name} {value}\n" if value else f"#define {name}\n")
+    spirv, log = Glslang.get().compile(code, str(src), stage, target_env, include_dirs, "".join(lines))
+    diags = _parse_glslang(log, src)
+    if spirv is None and not any(d.severity == "error" for d in diags):
+        tail = log.strip().splitlines()
+        diags.append(Diagnostic(str(src), 1, "error", tail[-1] if tail else "glslang failed", "compile"))
+    if spirv is not None and not any(d.severity == "error" for d in diags):
+        out.write_bytes(spirv)
     return diags
 
 
@@ -310,8 +335,9 @@ def layout_flags(texts) -> list[str]:
     return [flag for flag, pat in LAYOUT_FLAGS.items() if any(pat.search(t) for t in texts)]
 
 
-def spirv_val(spv: Path, label: str, target_env: str = TARGET_ENV, flags=()) -> list[Diagnostic]:
-    run = run_tool([tool("spirv-val"), "--target-env", target_env, *flags, str(spv)])
+def spirv_val(spv: Path, label: str, target_env: str = TARGET_ENV, flags=(), toolchain: str = "system") -> list[Diagnostic]:
+    exe, env = spirv_val_command() if toolchain == "cmeel" else (tool("spirv-val"), None)
+    run = run_tool([exe, "--target-env", target_env, *flags, str(spv)], env=env)
     if run.returncode == 0:
         return []
     text = run.failure or " ".join(run.output.split())
