@@ -1029,3 +1029,25 @@ def test_a_missing_toolchain_extra_is_one_line(tmp_path, monkeypatch):
     (tmp_path / "a.frag").write_text(shader("frag")[0])
     with pytest.raises(ExtraMissing, match=r"pip install 'vkclouds\[toolchain\]'"):
         check_module.check_shaders([tmp_path], use_device=False, use_cache=False, toolchain="cmeel", progress=False)
+
+
+def test_spirv_val_findings_point_at_the_glsl_line(tmp_path):
+    """spirv-val counts instructions; check-shaders maps the instruction back to GLSL: through the
+    OpLine debug info in force there (modules are compiled with -g), or the declaration of the
+    name its disassembly shows (a block's layout: the line declaring the block)."""
+    from vkclouds.shadercheck.tools import _spirv_words, spirv_line
+
+    (tmp_path / "s.frag").write_text(SCALAR.replace("layout(scalar", "\n\nlayout(scalar"))  # the block on line 6
+    (tmp_path / "check-shaders.toml").write_text("spirv-val = []\n")
+    proc = check("s.frag", "--no-cache", cwd=tmp_path)
+    assert proc.returncode == 1 and proc.stdout.startswith("s.frag:6: error: spirv-val:"), proc.stdout
+    src = tmp_path / "t.frag"
+    src.write_text(
+        "#version 450\nlayout(set=0, binding=0) uniform sampler2D t;\nlayout(location = 0) out vec4 c;\n"
+        "void main() {\n    vec4 a = vec4(1.0);\n    c = texture(t, a.xy) * a;\n}\n"
+    )
+    out = tmp_path / "t.spv"
+    subprocess.run(["glslangValidator", "-V", "-g", "-o", str(out), str(src)], check=True, capture_output=True)
+    code = out.read_bytes()
+    sample = next(i for i, (op, _) in enumerate(_spirv_words(code), start=1) if op == 87)  # OpImageSampleImplicitLod
+    assert spirv_line(code, sample, "", None, str(src)) == (str(src), 6)

@@ -66,7 +66,7 @@ from vkclouds.spirv_reflect import interface
 from vkclouds.worley.cache import cache_dir
 
 MAX_VARIANTS = 4096  # combinations of one file's variants matrix (each is a glslangValidator run)
-CHECKER_VERSION = "4"  # part of every cache key: a change to what a check does invalidates them
+CHECKER_VERSION = "5"  # part of every cache key: a change to what a check does invalidates them
 EXIT_OK, EXIT_ERRORS = 0, 1  # (2, bad usage, is every VkcloudsError's exit status in vkclouds/cli.py)
 CONFIG_KEYS = {"include", "defines", "target-env", "variants", "spirv-val", "programs", "include-directive", "preamble", "toolchain"}
 TOOLCHAINS = ("system", "cmeel")
@@ -510,7 +510,7 @@ def _compile_job(job: Job, env: str, tmp: Path, index: int) -> None:
                 with contextlib.suppress(OSError):
                     texts.append(f.read_bytes())
             flags = layout_flags(texts)
-        diags += spirv_val(spv, str(src), env, flags, job.toolchain)
+        diags += spirv_val(spv, str(src), env, flags, job.toolchain, data)
     if label:
         for d in diags:
             d.message = f"{tag}{d.message}"

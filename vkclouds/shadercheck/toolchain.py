@@ -32,7 +32,7 @@ ENVS = {
     "vulkan1.3": ((1 << 22) | (3 << 12), (1 << 16) | (6 << 8)),
 }
 _SOURCE_GLSL, _CLIENT_VULKAN, _TARGET_SPV, _NO_PROFILE = 1, 1, 1, 1
-_MESSAGES = (1 << 3) | (1 << 4)  # GLSLANG_MSG_SPV_RULES_BIT | GLSLANG_MSG_VULKAN_RULES_BIT: what -V sets
+_MESSAGES = (1 << 3) | (1 << 4) | (1 << 10)  # SPV_RULES | VULKAN_RULES (what -V sets) | DEBUG_INFO (what -g sets)
 
 
 def prefix() -> Path | None:
@@ -194,7 +194,7 @@ class Glslang:
                     program = gl.glslang_program_create()
                     gl.glslang_program_add_shader(program, shader)
                     if gl.glslang_program_link(program, _MESSAGES):
-                        opts = _SpvOptions(disable_optimizer=True)
+                        opts = _SpvOptions(disable_optimizer=True, generate_debug_info=True)  # OpLine, as -g
                         spv.glslang_program_SPIRV_generate_with_options(program, STAGE_IDS[stage], C.byref(opts))
                         n = spv.glslang_program_SPIRV_get_size(program)
                         out = C.string_at(spv.glslang_program_SPIRV_get_ptr(program), 4 * n)

@@ -12,6 +12,7 @@ import re
 import resource
 import shutil
 import stat
+import struct
 import subprocess
 import tempfile
 import threading
@@ -212,6 +213,7 @@ def compile_glsl(
     include_directive: bool = True,
     preamble: str = "",
     toolchain: str = "system",
+    debug_info: bool = True,
 ) -> list[Diagnostic]:
     """Compile one GLSL file; return its diagnostics (empty = success, ``out`` written). The
     front end follows front_end_text(): the text it changes is compiled from a copy beside
@@ -232,7 +234,18 @@ def compile_glsl(
         compiled = out.with_name(f"{out.stem}-{src.name}")
         compiled.write_bytes(text)
         dirs = [str(src.parent), *dirs]  # the copy's includes resolve as the original's
-    cmd = [tool("glslangValidator"), "-V", "--target-env", target_env, "-S", stage or stage_of(src) or "", "-o", str(out)]
+    # -g: OpLine debug info, so spirv-val's and the driver's findings map back to GLSL lines
+    cmd = [
+        tool("glslangValidator"),
+        "-V",
+        *(["-g"] if debug_info else []),
+        "--target-env",
+        target_env,
+        "-S",
+        stage or stage_of(src) or "",
+        "-o",
+        str(out),
+    ]
     for inc in dirs:
         cmd.append(f"-I{inc}")
     for d in defines:
@@ -335,14 +348,78 @@ def layout_flags(texts) -> list[str]:
     return [flag for flag, pat in LAYOUT_FLAGS.items() if any(pat.search(t) for t in texts)]
 
 
-def spirv_val(spv: Path, label: str, target_env: str = TARGET_ENV, flags=(), toolchain: str = "system") -> list[Diagnostic]:
+def spirv_val(
+    spv: Path, label: str, target_env: str = TARGET_ENV, flags=(), toolchain: str = "system", source: bytes | None = None
+) -> list[Diagnostic]:
+    """spirv-val's verdict on ``spv`` (compiled from ``label``, whose text is ``source``), at the
+    GLSL line it concerns where that can be found (spirv_line())."""
     exe, env = spirv_val_command() if toolchain == "cmeel" else (tool("spirv-val"), None)
     run = run_tool([exe, "--target-env", target_env, *flags, str(spv)], env=env)
     if run.returncode == 0:
         return []
-    text = run.failure or " ".join(run.output.split())
+    raw = run.failure or run.output
+    m = re.match(r"\s*error: line (\d+): ", raw)
+    path, line = label, 1
+    if m and not run.failure:
+        try:
+            found = spirv_line(spv.read_bytes(), int(m.group(1)), raw, source, label)
+        except (OSError, ValueError):
+            found = None
+        if found:
+            path, line = found
+    text = " ".join(raw.split())
     text = re.sub(r"^error: line \d+: ", "", text)
-    return [Diagnostic(label, 1, "error", f"spirv-val: {text}", "spirv-val")]
+    return [Diagnostic(path, line, "error", f"spirv-val: {text}", "spirv-val")]
+
+
+_OP_STRING, _OP_LINE, _OP_NO_LINE, _OP_FUNCTION_END, _OP_NAME = 7, 8, 317, 56, 5
+
+
+def spirv_line(code: bytes, index: int, message: str, source: bytes | None, label: str) -> tuple[str, int] | None:
+    """(file, line) of the GLSL behind instruction ``index`` (1-based, as spirv-val counts them):
+    the OpLine in force there (a module compiled with debug info), else the line of the source
+    that declares the name spirv-val's disassembly of the instruction shows (``%U = OpTypeStruct``:
+    the block ``U``); None where neither is found."""
+    strings: dict[int, str] = {}
+    names: dict[int, str] = {}
+    current = None
+    for i, (op, args) in enumerate(_spirv_words(code), start=1):
+        if op == _OP_STRING and args:
+            strings[args[0]] = _spirv_text(args[1:])
+        elif op == _OP_NAME and args:
+            names[args[0]] = _spirv_text(args[1:])
+        elif op == _OP_LINE and len(args) >= 2:
+            current = (args[0], args[1])
+        elif op in (_OP_NO_LINE, _OP_FUNCTION_END):
+            current = None
+        if i == index:
+            if current is not None:
+                file = strings.get(current[0], label)
+                return (label if Path(file).name == Path(label).name else file), current[1]
+            break
+    shown = re.search(r"%([A-Za-z_][A-Za-z0-9_]*)\s*=", message) or re.search(r"%([A-Za-z_][A-Za-z0-9_]*)", message.split("\n", 1)[-1])
+    if shown and source:
+        name = shown.group(1)
+        for n, text in enumerate(source.decode("utf-8", "replace").splitlines(), start=1):
+            code_part = text.split("//", 1)[0]
+            if re.search(rf"\b{re.escape(name)}\b", code_part) and not code_part.lstrip().startswith("#"):
+                return label, n
+    return None
+
+
+def _spirv_words(code: bytes):
+    words = struct.unpack(f"<{len(code) // 4}I", code[: len(code) // 4 * 4])
+    i = 5
+    while i < len(words):
+        count, op = words[i] >> 16, words[i] & 0xFFFF
+        if count == 0:
+            break
+        yield op, words[i + 1 : i + count]
+        i += count
+
+
+def _spirv_text(words) -> str:
+    return struct.pack(f"<{len(words)}I", *words).split(b"\0", 1)[0].decode("utf-8", "replace")
 
 
 def find_sources(paths, recursive: bool = True) -> list[Path]:
@@ -365,7 +442,7 @@ def compile_tree(glsl_dir: Path, out_dir: Path) -> list[Diagnostic]:
         target = out_dir / f"{src.name}.spv"
         with tempfile.TemporaryDirectory() as tmp:
             tmp_out = Path(tmp) / target.name
-            d = compile_glsl(src, tmp_out, include_dirs=[glsl_dir / "include"])
+            d = compile_glsl(src, tmp_out, include_dirs=[glsl_dir / "include"], debug_info=False)  # the package's SPIR-V: no debug info
             diags += d
             if not any(x.severity == "error" for x in d):
                 diags += spirv_val(tmp_out, str(src))
