@@ -1051,3 +1051,19 @@ def test_spirv_val_findings_point_at_the_glsl_line(tmp_path):
     code = out.read_bytes()
     sample = next(i for i, (op, _) in enumerate(_spirv_words(code), start=1) if op == 87)  # OpImageSampleImplicitLod
     assert spirv_line(code, sample, "", None, str(src)) == (str(src), 6)
+
+
+def test_identical_files_share_a_cache_entry_each_under_its_name(tmp_path, monkeypatch):
+    """Cached diagnostics are stored without the file's path and labelled with the file that
+    asks: a warm run reports two identical broken files each under its own name."""
+    cache = tmp_path / "cache"
+    env = {"VKCLOUDS_CACHE_DIR": str(cache)}
+    (tmp_path / "t").mkdir()
+    for name in ("one.frag", "two.frag"):
+        (tmp_path / "t" / name).write_text(shader("frag", error=True)[0])
+    runs = [run_cli("check-shaders", "--no-device", "--format", "json", tmp_path / "t", env=env) for _ in range(2)]
+    for proc in runs:
+        files = json.loads(proc.stdout)["files"]
+        assert sorted(Path(d["path"]).name for f in files for d in f["diagnostics"] if d["severity"] == "error") == ["one.frag", "two.frag"], files
+    assert json.loads(runs[1].stdout)["cached"] == 2
+    assert len(list(cache.rglob("*.json"))) == 1  # one entry for the two

@@ -31,7 +31,7 @@ import re
 import tempfile
 import tomllib
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from fnmatch import fnmatch
 from pathlib import Path
 
@@ -53,6 +53,7 @@ from vkclouds.shadercheck.tools import (
     compile_glsl,
     is_include,
     layout_flags,
+    printable,
     program_stem,
     run_tool,
     scan_includes,
@@ -372,7 +373,8 @@ def tool_versions(toolchain: str = "system") -> str:
 
 def job_key(job: Job, env: str, tools: str, device: str) -> str:
     h = hashlib.sha256()
-    # the path too: diagnostics name it, so two files of the same text need entries of their own
+    # not the file's own path: entries store its diagnostics without it (_portable) and are
+    # labelled with the file that asks (_relabelled), so identical files share one, each under its name
     for part in (
         CHECKER_VERSION,
         tools,
@@ -383,7 +385,7 @@ def job_key(job: Job, env: str, tools: str, device: str) -> str:
         "\0".join(map(str, job.include_dirs)),
         "\0".join(job.val_flags) if job.val_flags is not None else "inferred",
         f"include-directive={job.front_end[0]}\0{job.front_end[1]}",
-        str(job.path.resolve()),
+        str(job.path.resolve().parent),  # includes resolve from the file's folder
     ):
         h.update(part.encode() + b"\1")
     try:
@@ -425,13 +427,34 @@ def _cache_get(root: Path, key: str, kind: str = "job") -> dict | None:
         return None
 
 
+SELF = "\0SELF\0"  # a cached diagnostic's own file, whichever file it is read for
+
+
+def _portable(d: Diagnostic, job: Job) -> dict:
+    """A diagnostic as the cache stores it: the job's own path and name replaced by SELF."""
+    out = d.as_dict()
+    own = str(job.path)
+    out["path"] = SELF if d.path == own else d.path
+    out["message"] = d.message.replace(own, SELF).replace(f"included from {printable(job.path.name)}", f"included from {SELF}")
+    return out
+
+
+def _relabelled(d: Diagnostic, job: Job) -> Diagnostic:
+    own = str(job.path)
+    return replace(
+        d,
+        path=own if d.path == SELF else d.path,
+        message=d.message.replace(f"included from {SELF}", f"included from {printable(job.path.name)}").replace(SELF, own),
+    )
+
+
 def _cache_put(root: Path, key: str, job: Job) -> None:
     _cache_put_raw(
         root,
         key,
         {
-            "diagnostics": [x.as_dict() for x in job.diagnostics],
-            "not_checked": job.not_checked,
+            "diagnostics": [_portable(x, job) for x in job.diagnostics],
+            "not_checked": job.not_checked.replace(str(job.path), SELF) if job.not_checked else None,
             "spirv": base64.b64encode(job.spirv).decode() if job.spirv else None,
         },
     )
@@ -829,8 +852,8 @@ def _run_checks(
         j.key = job_key(j, env, tools, device_id)
         hit = _cache_get(root, j.key) if root else None
         if hit is not None:
-            j.diagnostics, j.spirv = hit["diagnostics"], hit["spirv"]
-            j.not_checked = hit.get("not_checked")
+            j.diagnostics, j.spirv = [_relabelled(d, j) for d in hit["diagnostics"]], hit["spirv"]
+            j.not_checked = hit["not_checked"].replace(SELF, str(j.path)) if hit.get("not_checked") else None
             j.cached = j.finished = True
         else:
             todo.append(j)
@@ -940,7 +963,8 @@ def _device_pipelines(work: list, programs: list[dict], ctx, root: Path | None, 
         first = stages[0]
         names = "+".join(j.path.name for j in stages)
         tag = f"[{first.label}] " if first.label else ""
-        key = hashlib.sha256((f"{kind} program\1" + "\1".join(sorted(j.key for j in stages))).encode()).hexdigest()
+        # the stages' names too: a program's messages name its files
+        key = hashlib.sha256((f"{kind} program\1{names}\1" + "\1".join(sorted(j.key for j in stages))).encode()).hexdigest()
         hit = _cache_get(root, key, "program") if root else None
         if hit is not None:
             problems = hit["problems"]
