@@ -488,7 +488,7 @@ def test_check_shaders_toml_and_a_broken_config(tmp_path):
     proc = check("k.comp", cwd=tmp_path)
     assert proc.returncode == 2 and proc.stdout == ""
     assert proc.stderr.strip().splitlines() == [
-        f"vkclouds: error: {tmp_path / 'check-shaders.toml'}: unknown check-shaders setting 'colour' (known: defines, include, include-directive, preamble, programs, spirv-val, target-env, variants)"
+        f"vkclouds: error: {tmp_path / 'check-shaders.toml'}: unknown check-shaders setting 'colour' (known: defines, include, include-directive, preamble, programs, spirv-val, target-env, toolchain, variants)"
     ]
 
 
