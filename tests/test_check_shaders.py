@@ -1067,3 +1067,21 @@ def test_identical_files_share_a_cache_entry_each_under_its_name(tmp_path, monke
         assert sorted(Path(d["path"]).name for f in files for d in f["diagnostics"] if d["severity"] == "error") == ["one.frag", "two.frag"], files
     assert json.loads(runs[1].stdout)["cached"] == 2
     assert len(list(cache.rglob("*.json"))) == 1  # one entry for the two
+
+
+def test_a_driver_message_points_at_the_glsl_line(tmp_path):
+    """A layer message quoting spirv-val (an instruction count and its disassembly) maps to the
+    GLSL line like spirv-val's own findings; one naming nothing stays on line 1."""
+    from vkclouds.shadercheck.check import Job, driver_line
+
+    src = tmp_path / "s.frag"
+    src.write_text(SCALAR.replace("layout(scalar", "\n\nlayout(scalar"))
+    out = tmp_path / "s.spv"
+    subprocess.run(["glslangValidator", "-V", "-g", "-o", str(out), str(src)], check=True, capture_output=True)
+    from vkclouds.shadercheck.tools import _spirv_words
+
+    job = Job(src, "frag", (), [], [], spirv=out.read_bytes())
+    index = next(i for i, (op, _) in enumerate(_spirv_words(job.spirv), start=1) if op == 30)  # OpTypeStruct
+    msg = f"Validation Error: [ VUID-VkShaderModuleCreateInfo-pCode-08737 ] line {index}: ... improperly straddling vector\\n  %U = OpTypeStruct %v3float"
+    assert driver_line(job, msg) == (str(src), 6)
+    assert driver_line(job, "the driver rejected it: VK_ERROR_UNKNOWN") == (str(src), 1)

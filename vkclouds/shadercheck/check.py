@@ -57,6 +57,7 @@ from vkclouds.shadercheck.tools import (
     program_stem,
     run_tool,
     scan_includes,
+    spirv_line,
     spirv_val,
     stage_of,
     stop_tools,
@@ -562,7 +563,24 @@ def _device_job(job: Job, dev, werror: bool = False) -> None:
         if msg.startswith("not checked on this device"):  # a limit of the device the shader needs more than
             job.not_checked = msg
         else:
-            job.diagnostics.append(Diagnostic(str(job.path), 1, driver_severity(msg, werror), f"{tag}{msg}", "driver"))
+            path, line = driver_line(job, msg)
+            job.diagnostics.append(Diagnostic(path, line, driver_severity(msg, werror), f"{tag}{msg}", "driver"))
+
+
+def driver_line(job: Job, msg: str) -> tuple[str, int]:
+    """Where in the GLSL a driver's or the layer's message about ``job``'s module points: the
+    instruction it counts ("line N", from spirv-val inside the layer) or the name its
+    disassembly shows (spirv_line()); else line 1 of the file."""
+    m = re.search(r"\bline (\d+):", msg)
+    if job.spirv and (m or "%" in msg):
+        try:
+            source = job.path.read_bytes()
+        except OSError:
+            source = None
+        found = spirv_line(job.spirv, int(m.group(1)) if m else 0, msg, source, str(job.path))
+        if found:
+            return found
+    return str(job.path), 1
 
 
 def _input_line(path: Path, name: str) -> int:
@@ -984,9 +1002,8 @@ def _device_pipelines(work: list, programs: list[dict], ctx, root: Path | None, 
                 continue
             own = msg.startswith(("the driver crashed", "the driver did not answer"))  # they name the pipeline themselves
             blamed = blamed_stage(msg, stages) or first  # the stage the message names, else the first
-            d = Diagnostic(
-                str(blamed.path), 1, driver_severity(msg, werror), f"{tag}{msg}" if own else f"{tag}the {kind} pipeline {names}: {msg}", "driver"
-            )
+            path, line = driver_line(blamed, msg) if blamed is not first or "%" in msg else (str(blamed.path), 1)
+            d = Diagnostic(path, line, driver_severity(msg, werror), f"{tag}{msg}" if own else f"{tag}the {kind} pipeline {names}: {msg}", "driver")
             if d not in blamed.diagnostics:
                 blamed.diagnostics.append(d)
     return checked
