@@ -1085,3 +1085,16 @@ def test_a_driver_message_points_at_the_glsl_line(tmp_path):
     msg = f"Validation Error: [ VUID-VkShaderModuleCreateInfo-pCode-08737 ] line {index}: ... improperly straddling vector\\n  %U = OpTypeStruct %v3float"
     assert driver_line(job, msg) == (str(src), 6)
     assert driver_line(job, "the driver rejected it: VK_ERROR_UNKNOWN") == (str(src), 1)
+
+
+def test_a_glsl_extension_that_needs_a_feature_is_judged_by_it(tmp_path):
+    """GL_EXT_scalar_block_layout leaves no capability in the module, only its
+    OpSourceExtension: a device without scalarBlockLayout cannot run it (not checked there)."""
+    from vkclouds.shadercheck.needs import unmet
+
+    src, out = tmp_path / "s.frag", tmp_path / "s.spv"
+    src.write_text(SCALAR)
+    subprocess.run(["glslangValidator", "-V", "-o", str(out), str(src)], check=True, capture_output=True)
+    code = out.read_bytes()
+    assert unmet(code, set(), set(), (1, 2)) == ["scalarBlockLayout for GL_EXT_scalar_block_layout"]
+    assert unmet(code, {"scalarBlockLayout"}, set(), (1, 2)) == []

@@ -392,16 +392,17 @@ def input_attachments(code: bytes) -> dict[int, str]:
 
 
 # ---------------------------------------------------------------- what a module asks of the device
-_OP_EXTENSION, _OP_CAPABILITY = 10, 17
+_OP_SOURCE_EXTENSION, _OP_EXTENSION, _OP_CAPABILITY = 4, 10, 17
 
 
 def capabilities(code: bytes) -> tuple[list[int], list[str]]:
-    """The module's OpCapability operands and OpExtension names, in order."""
+    """The module's OpCapability operands and OpExtension names, in order, followed among the
+    extensions by its OpSourceExtension names (the GLSL extensions it enabled, as "GL_...")."""
     caps: list[int] = []
     exts: list[str] = []
     for op, args in _instructions(code):
         if op == _OP_CAPABILITY and args:
             caps.append(args[0])
-        elif op == _OP_EXTENSION and args:
+        elif op in (_OP_EXTENSION, _OP_SOURCE_EXTENSION) and args:
             exts.append(struct.pack(f"<{len(args)}I", *args).split(b"\0", 1)[0].decode("utf-8", "replace"))
     return caps, exts

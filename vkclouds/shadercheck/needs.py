@@ -77,6 +77,10 @@ CAPABILITIES = {
 EXTENSIONS = {
     "SPV_KHR_non_semantic_info": ("VK_KHR_shader_non_semantic_info", (1, 3)),
 }
+# GLSL extensions (OpSourceExtension) whose SPIR-V declares nothing of its own but needs a feature
+SOURCE_EXTENSIONS = {
+    "GL_EXT_scalar_block_layout": ("scalarBlockLayout",),
+}
 
 
 def unmet(code: bytes, features, extensions, api_version: tuple) -> list[str]:
@@ -94,6 +98,8 @@ def unmet(code: bytes, features, extensions, api_version: tuple) -> list[str]:
         what = " or ".join(allow) + (f" ({ext})" if ext else "") + f" for {name}"
         out.append(what)
     for e in dict.fromkeys(exts):
+        if e in SOURCE_EXTENSIONS and not any(f in features for f in SOURCE_EXTENSIONS[e]):
+            out.append(" or ".join(SOURCE_EXTENSIONS[e]) + f" for {e}")
         if e in EXTENSIONS:
             dev_ext, core = EXTENSIONS[e]
             if dev_ext not in extensions and tuple(api_version[:2]) < core:
