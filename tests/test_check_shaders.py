@@ -1098,3 +1098,12 @@ def test_a_glsl_extension_that_needs_a_feature_is_judged_by_it(tmp_path):
     code = out.read_bytes()
     assert unmet(code, set(), set(), (1, 2)) == ["scalarBlockLayout for GL_EXT_scalar_block_layout"]
     assert unmet(code, {"scalarBlockLayout"}, set(), (1, 2)) == []
+
+
+def test_glslang_columns_are_kept_where_it_gives_them(tmp_path):
+    from vkclouds.shadercheck.tools import _parse_glslang
+
+    src = tmp_path / "a.frag"
+    log = f"ERROR: {src}:7:13: 'nope' : undeclared identifier\nERROR: {src}:8: 'x' : no column here\n"
+    d = _parse_glslang(log, src)
+    assert [(x.line, x.column) for x in d] == [(7, 13), (8, 0)] and str(d[0]).startswith(f"{src}:7:13: error:")

@@ -525,7 +525,13 @@ def _compile_job(job: Job, env: str, tmp: Path, index: int) -> None:
     )
     errors = [d for d in diags if d.severity == "error"]
     if len(errors) > 1:  # glslang's follow-on noise ("Missing entry point", "compilation terminated") adds nothing
-        diags = [d for d in diags if "Missing entry point" not in d.message and d.message.strip() != "'' : compilation terminated"]
+        diags = [
+            d
+            for d in diags
+            if "Missing entry point" not in d.message
+            and d.message.strip() != "'' : compilation terminated"
+            and "'#extension' : extra tokens -- expected newline" not in d.message  # after "extension not supported"
+        ]
     if not errors:
         flags = job.val_flags
         if flags is None:

@@ -30,7 +30,8 @@ STAGES = (*GRAPHICS_STAGES, "comp", *MESH_STAGES, *RAY_STAGES)
 INCLUDE_EXTS = (".glsl", ".h", ".inc", ".glslh", ".hlsli")  # included by others, not checked alone
 TARGET_ENVS = ("vulkan1.0", "vulkan1.1", "vulkan1.2", "vulkan1.3")
 TARGET_ENV = "vulkan1.2"
-_GLSLANG_MSG = re.compile(r"^(?P<sev>ERROR|WARNING): (?P<file>.+?):(?P<line>\d+): (?P<msg>.*)$")
+# (glslang 14 and later add the column with --error-column: file:line:column:)
+_GLSLANG_MSG = re.compile(r"^(?P<sev>ERROR|WARNING): (?P<file>.+?):(?P<line>\d+):(?:(?P<col>\d+):)? (?P<msg>.*)$")
 _GLSLANG_NOLINE = re.compile(r"^(?P<sev>ERROR|WARNING): (?P<msg>.*)$")
 
 
@@ -317,7 +318,7 @@ def _parse_glslang(text: str, src: Path) -> list[Diagnostic]:
             msg = m["msg"].strip()
             if not main:  # as compilers do: the shader the included file was checked for
                 msg = f"{msg} (in a file included from {printable(src.name)})"
-            diags.append(Diagnostic(name if main else file, int(m["line"]), m["sev"].lower(), msg, "compile"))
+            diags.append(Diagnostic(name if main else file, int(m["line"]), m["sev"].lower(), msg, "compile", int(m["col"] or 0)))
             continue
         m = _GLSLANG_NOLINE.match(line)
         if m and "compilation errors" not in m["msg"] and "compilation terminated" not in m["msg"]:
