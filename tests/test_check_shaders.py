@@ -1107,3 +1107,13 @@ def test_glslang_columns_are_kept_where_it_gives_them(tmp_path):
     log = f"ERROR: {src}:7:13: 'nope' : undeclared identifier\nERROR: {src}:8: 'x' : no column here\n"
     d = _parse_glslang(log, src)
     assert [(x.line, x.column) for x in d] == [(7, 13), (8, 0)] and str(d[0]).startswith(f"{src}:7:13: error:")
+
+
+def test_no_device_to_be_had_marks_every_file_not_checked(tmp_path):
+    """Where the device asked for cannot be had (here --gpu naming none; a vulkan1.3 run on a
+    Vulkan 1.2 driver is the same), the run says why once and each file is 'not checked'."""
+    (tmp_path / "a.frag").write_text(shader("frag")[0])
+    proc = run_cli("check-shaders", tmp_path, "--no-cache", "--gpu", "no-such-gpu-anywhere", "--format", "json")
+    assert proc.returncode == 0 and "driver checks skipped" in proc.stderr, proc.stderr
+    (only,) = json.loads(proc.stdout)["files"]
+    assert only["not_checked"].startswith("not checked on this device:") and "no-such-gpu-anywhere" in only["not_checked"]

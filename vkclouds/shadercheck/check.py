@@ -822,6 +822,7 @@ def check_shaders(
                 )
             )
     named_programs(cfg, work)  # a [programs] entry that matches nothing: said before any work
+    unchecked = None  # why no file meets a device, where the device asked for cannot be had
     ctx = None  # the device, in a child process (shadercheck/driver.py): a driver crash ends a check, not the run
     device_id = "no device"
     if use_device:
@@ -834,6 +835,7 @@ def check_shaders(
             device_id = f"{ctx.device_name} {ctx.driver} {ctx.api_version}" + (" +performance" if performance else "") + (" werror" if werror else "")
         except VkcloudsError as exc:
             report.note = f"driver checks skipped: {exc}"
+            unchecked = f"not checked on this device: {exc}"
     try:
         _run_checks(report, work, env, ctx, device_id, jobs, use_cache, use_device, progress, werror, cfg)
     except BaseException as exc:
@@ -850,6 +852,10 @@ def check_shaders(
     finally:
         if ctx is not None:
             ctx.close()
+    if unchecked:  # (a vulkan1.3 run on a driver without Vulkan 1.3, say): each file says so
+        for j in work:
+            if j.ok and j.spirv and not j.not_checked:
+                j.not_checked = unchecked
     report.jobs = work
     return report
 
