@@ -33,7 +33,7 @@ from vkclouds.extras import need
 from vkclouds.gpu import Context, list_devices
 from vkclouds.gpu.commands import guard_submissions
 from vkclouds.gpu.selection import ANY, RENDER, choose, noise_requirements
-from vkclouds.presets import describe, load_preset, preset_sets
+from vkclouds.presets import BUILTIN, describe, load_preset, preset_sets
 from vkclouds.progress import set_quiet
 from vkclouds.scene.skybox import CONVENTIONS
 from vkclouds.schema import fmt_num
@@ -589,7 +589,7 @@ def add_scene_args(p, *, notes: dict[str, str] | None = None) -> None:
         extra = f"; {notes[flag]}" if notes and flag in notes else ""
         help_ = f"{spec.doc}{unit}{extra} (default: the preset's {key}; {shown} where a preset leaves it out)"
         p.add_argument(flag, default=None, help=help_.replace("%", "%%"), **kw)
-    p.add_argument("--preset", metavar="NAME|FILE", help="built-in preset (default, sunset, overcast, clearings) or a TOML file")
+    p.add_argument("--preset", metavar="NAME|FILE", help=f"built-in preset ({', '.join(BUILTIN)}) or a TOML file")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="any render parameter, e.g. clouds.displacement=4 (repeatable)")
 
 
