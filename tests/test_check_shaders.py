@@ -1035,7 +1035,8 @@ def test_spirv_val_findings_point_at_the_glsl_line(tmp_path):
     """spirv-val counts instructions; check-shaders maps the instruction back to GLSL: through the
     OpLine debug info in force there (modules are compiled with -g), or the declaration of the
     name its disassembly shows (a block's layout: the line declaring the block)."""
-    from vkclouds.shadercheck.tools import _spirv_words, spirv_line
+    from vkclouds.shadercheck.tools import spirv_line
+    from vkclouds.spirv_reflect import instructions
 
     (tmp_path / "s.frag").write_text(SCALAR.replace("layout(scalar", "\n\nlayout(scalar"))  # the block on line 6
     (tmp_path / "check-shaders.toml").write_text("spirv-val = []\n")
@@ -1049,7 +1050,7 @@ def test_spirv_val_findings_point_at_the_glsl_line(tmp_path):
     out = tmp_path / "t.spv"
     subprocess.run(["glslangValidator", "-V", "-g", "-o", str(out), str(src)], check=True, capture_output=True)
     code = out.read_bytes()
-    sample = next(i for i, (op, _) in enumerate(_spirv_words(code), start=1) if op == 87)  # OpImageSampleImplicitLod
+    sample = next(i for i, (op, _) in enumerate(instructions(code), start=1) if op == 87)  # OpImageSampleImplicitLod
     assert spirv_line(code, sample, "", None, str(src)) == (str(src), 6)
 
 
@@ -1078,10 +1079,10 @@ def test_a_driver_message_points_at_the_glsl_line(tmp_path):
     src.write_text(SCALAR.replace("layout(scalar", "\n\nlayout(scalar"))
     out = tmp_path / "s.spv"
     subprocess.run(["glslangValidator", "-V", "-g", "-o", str(out), str(src)], check=True, capture_output=True)
-    from vkclouds.shadercheck.tools import _spirv_words
+    from vkclouds.spirv_reflect import instructions
 
     job = Job(src, "frag", (), [], [], spirv=out.read_bytes())
-    index = next(i for i, (op, _) in enumerate(_spirv_words(job.spirv), start=1) if op == 30)  # OpTypeStruct
+    index = next(i for i, (op, _) in enumerate(instructions(job.spirv), start=1) if op == 30)  # OpTypeStruct
     msg = f"Validation Error: [ VUID-VkShaderModuleCreateInfo-pCode-08737 ] line {index}: ... improperly straddling vector\\n  %U = OpTypeStruct %v3float"
     assert driver_line(job, msg) == (str(src), 6)
     assert driver_line(job, "the driver rejected it: VK_ERROR_UNKNOWN") == (str(src), 1)

@@ -13,7 +13,7 @@ import pytest
 from vkclouds.errors import ShaderError
 from vkclouds.gpu.pipelines import Binding, reflected_bindings
 from vkclouds.scene import contracts as c
-from vkclouds.spirv_reflect import _instructions
+from vkclouds.spirv_reflect import instructions
 
 ROOT = Path(__file__).resolve().parent.parent
 SPIRV = ROOT / "spirv"
@@ -30,7 +30,7 @@ def _string(words) -> str:
 def _module(name: str):
     """names, member offsets, spec ids and the push-constant block's struct of a committed module."""
     names, offsets, spec, structs, pointers, push = {}, {}, {}, {}, {}, None
-    for op, args in _instructions((SPIRV / name).read_bytes()):
+    for op, args in instructions((SPIRV / name).read_bytes()):
         if op == _OP_NAME:
             names[args[0]] = _string(args[1:])
         elif op == _OP_DECORATE and args[1] == _DEC_SPEC_ID:

@@ -27,9 +27,10 @@ class Reflection:
     used: set[tuple[int, int]] | None = None
 
 
-def _instructions(code: bytes):
-    """(opcode, operand words) of each instruction after the 5-word header."""
-    words = struct.unpack(f"<{len(code) // 4}I", code)
+def instructions(code: bytes):
+    """(opcode, operand words) of each instruction after the 5-word header, in order (spirv-val
+    counts them from 1)."""
+    words = struct.unpack(f"<{len(code) // 4}I", code[: len(code) // 4 * 4])
     i = 5
     while i < len(words):
         count, op = words[i] >> 16, words[i] & 0xFFFF
@@ -47,7 +48,7 @@ def reflect(code: bytes) -> Reflection:
     out = Reflection()
     interface: set[int] = set()
     version = struct.unpack_from("<I", code, 4)[0] if len(code) >= 8 else 0
-    for op, args in _instructions(code):
+    for op, args in instructions(code):
         if op == _OP_ENTRY_POINT and out.stage is None:
             out.stage = EXECUTION_MODELS.get(args[0])
             # the name is a nul-terminated string packed into words; the interface ids follow
@@ -172,7 +173,7 @@ def interface(code: bytes) -> tuple[str | None, list[Variable], list[Variable]]:
     member_locations: dict[tuple[int, int], int] = {}
     variables: list[tuple[int, int, int]] = []
     stage = None
-    for op, args in _instructions(code):
+    for op, args in instructions(code):
         if op == _OP_ENTRY_POINT and stage is None:
             stage = EXECUTION_MODEL_NAMES.get(args[0])
         elif op == _OP_NAME:
@@ -287,7 +288,7 @@ MODE_INPUT_POINTS, MODE_INPUT_LINES, MODE_INPUT_LINES_ADJ, MODE_INPUT_TRIANGLES_
 
 def execution_modes(code: bytes) -> dict[int, list[int]]:
     """The entry point's execution modes: mode -> its operands."""
-    return {args[1]: list(args[2:]) for op, args in _instructions(code) if op == _OP_EXECUTION_MODE}
+    return {args[1]: list(args[2:]) for op, args in instructions(code) if op == _OP_EXECUTION_MODE}
 
 
 # ---------------------------------------------------------------- push constants and input attachments
@@ -321,7 +322,7 @@ class _Tables:
 
 def _tables(code: bytes) -> _Tables:
     t = _Tables()
-    for op, args in _instructions(code):
+    for op, args in instructions(code):
         if op == _OP_NAME:
             t.names[args[0]] = struct.pack(f"<{len(args) - 1}I", *args[1:]).split(b"\0", 1)[0].decode("utf-8", "replace")
         elif op == _OP_DECORATE:
@@ -400,7 +401,7 @@ def capabilities(code: bytes) -> tuple[list[int], list[str]]:
     extensions by its OpSourceExtension names (the GLSL extensions it enabled, as "GL_...")."""
     caps: list[int] = []
     exts: list[str] = []
-    for op, args in _instructions(code):
+    for op, args in instructions(code):
         if op == _OP_CAPABILITY and args:
             caps.append(args[0])
         elif op in (_OP_EXTENSION, _OP_SOURCE_EXTENSION) and args:

@@ -89,6 +89,18 @@ def begin_pass(cmd, render_pass, framebuffer, width: int, height: int, samples: 
     vk.vkCmdSetScissor(cmd.handle, 0, 1, [area])
 
 
+def _written_to_transfer():
+    """A render pass's colour writes made visible to a transfer after it (the readback)."""
+    return vk.VkSubpassDependency(
+        srcSubpass=0,
+        dstSubpass=vk.VK_SUBPASS_EXTERNAL,
+        srcStageMask=vk.VK_PIPELINE_STAGE_COLOR_ATTACHMENT_OUTPUT_BIT,
+        dstStageMask=vk.VK_PIPELINE_STAGE_TRANSFER_BIT | vk.VK_PIPELINE_STAGE_BOTTOM_OF_PIPE_BIT,
+        srcAccessMask=vk.VK_ACCESS_COLOR_ATTACHMENT_WRITE_BIT,
+        dstAccessMask=vk.VK_ACCESS_TRANSFER_READ_BIT,
+    )
+
+
 def end_pass(cmd) -> None:
     vk.vkCmdEndRenderPass(cmd.handle)
 
@@ -157,14 +169,7 @@ def color_render_pass(owner: GpuObject, formats: list[str | None], inputs: list[
             srcAccessMask=0,
             dstAccessMask=vk.VK_ACCESS_COLOR_ATTACHMENT_WRITE_BIT,
         ),
-        vk.VkSubpassDependency(
-            srcSubpass=0,
-            dstSubpass=vk.VK_SUBPASS_EXTERNAL,
-            srcStageMask=vk.VK_PIPELINE_STAGE_COLOR_ATTACHMENT_OUTPUT_BIT,
-            dstStageMask=vk.VK_PIPELINE_STAGE_TRANSFER_BIT | vk.VK_PIPELINE_STAGE_BOTTOM_OF_PIPE_BIT,
-            srcAccessMask=vk.VK_ACCESS_COLOR_ATTACHMENT_WRITE_BIT,
-            dstAccessMask=vk.VK_ACCESS_TRANSFER_READ_BIT,
-        ),
+        _written_to_transfer(),
     ]
     info = vk.VkRenderPassCreateInfo(
         attachmentCount=len(attachments),
@@ -233,14 +238,7 @@ def make_render_pass(owner: GpuObject, color_format: str, samples: int, final_la
         pDepthStencilAttachment=depth_ref,
     )
     deps = [
-        vk.VkSubpassDependency(
-            srcSubpass=0,
-            dstSubpass=vk.VK_SUBPASS_EXTERNAL,
-            srcStageMask=vk.VK_PIPELINE_STAGE_COLOR_ATTACHMENT_OUTPUT_BIT,
-            dstStageMask=vk.VK_PIPELINE_STAGE_TRANSFER_BIT | vk.VK_PIPELINE_STAGE_BOTTOM_OF_PIPE_BIT,
-            srcAccessMask=vk.VK_ACCESS_COLOR_ATTACHMENT_WRITE_BIT,
-            dstAccessMask=vk.VK_ACCESS_TRANSFER_READ_BIT,
-        ),
+        _written_to_transfer(),
         vk.VkSubpassDependency(
             srcSubpass=vk.VK_SUBPASS_EXTERNAL,
             dstSubpass=0,

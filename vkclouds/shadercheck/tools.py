@@ -21,6 +21,7 @@ from pathlib import Path
 
 from vkclouds.errors import ToolMissing
 from vkclouds.shadercheck.toolchain import Glslang, spirv_val_command
+from vkclouds.spirv_reflect import instructions
 
 # every stage glslang knows, by file extension (glslangValidator's -S names)
 GRAPHICS_STAGES = ("vert", "tesc", "tese", "geom", "frag")
@@ -384,7 +385,7 @@ def spirv_line(code: bytes, index: int, message: str, source: bytes | None, labe
     strings: dict[int, str] = {}
     names: dict[int, str] = {}
     current = None
-    for i, (op, args) in enumerate(_spirv_words(code), start=1):
+    for i, (op, args) in enumerate(instructions(code), start=1):
         if op == _OP_STRING and args:
             strings[args[0]] = _spirv_text(args[1:])
         elif op == _OP_NAME and args:
@@ -406,17 +407,6 @@ def spirv_line(code: bytes, index: int, message: str, source: bytes | None, labe
             if re.search(rf"\b{re.escape(name)}\b", code_part) and not code_part.lstrip().startswith("#"):
                 return label, n
     return None
-
-
-def _spirv_words(code: bytes):
-    words = struct.unpack(f"<{len(code) // 4}I", code[: len(code) // 4 * 4])
-    i = 5
-    while i < len(words):
-        count, op = words[i] >> 16, words[i] & 0xFFFF
-        if count == 0:
-            break
-        yield op, words[i + 1 : i + count]
-        i += count
 
 
 def _spirv_text(words) -> str:
