@@ -212,3 +212,49 @@ def test_compression_bad_input(tmp_path, args, contains):
     args = [str(tmp_path / a) if a.startswith("n.") or a.startswith("n_") else a for a in args]
     assert_one_line_error(run_cli(*args, "--width" if args[0] == "capture" else "--size", "16"), 2, [contains])
     assert not [p for p in tmp_path.iterdir() if p.name != "cache"]
+
+
+def test_hdr_cube_maps_in_ktx2_and_dds(tmp_path):
+    """--hdr: a KTX2 (R16G16B16A16_SFLOAT, float DFD) or DDS (R16G16B16A16_FLOAT) cube map whose
+    faces are exactly the .exr faces of the same render, the sun unclipped; mips in linear light."""
+    import OpenEXR
+
+    assert run_cli("capture", "--cubemap", "-o", tmp_path / "s_{face}.exr", "--width", 32, "--msaa", "1").returncode == 0
+    exr = []
+    for name, *_ in CUBE_FACES:
+        with OpenEXR.File(str(tmp_path / f"s_{name}.exr")) as f:
+            exr.append(f.channels()["RGB"].pixels)
+    k, d = tmp_path / "sky.ktx2", tmp_path / "sky.dds"
+    for out in (k, d):
+        proc = run_cli("capture", "--cubemap", "--hdr", "--mips", "-o", out, "--width", 32, "--msaa", "1")
+        assert proc.returncode == 0, proc.stderr
+    raw = k.read_bytes()
+    h = _ktx2(raw)
+    assert (h["vkFormat"], h["typeSize"], h["faceCount"], h["levelCount"]) == (97, 2, 6, 6)
+    assert struct.unpack_from("<4B", raw, h["dfdOffset"] + 12) == (1, 1, 1, 0)  # RGBSDA, BT709, linear
+    lv0 = np.frombuffer(_levels(raw, h)[0], np.float16).reshape(6, 32, 32, 4)
+    for i in range(6):
+        assert np.array_equal(lv0[i, ..., :3], exr[i]) and np.all(lv0[i, ..., 3] == 1)
+    assert lv0.max() > 1  # unclipped (the glow; the 1-degree disc falls between 32-pixel faces' texels)
+    lv1 = np.frombuffer(_levels(raw, h)[1], np.float16).reshape(6, 16, 16, 4).astype(np.float64)
+    box = lv0.astype(np.float64).reshape(6, 16, 2, 16, 2, 4).mean(axis=(2, 4))
+    assert np.allclose(lv1, box, rtol=2e-3, atol=1e-4)
+    draw = d.read_bytes()
+    assert struct.unpack_from("<5I", draw, 128) == (10, 3, 0x4, 1, 0)  # R16G16B16A16_FLOAT, TEXTURE2D, TEXTURECUBE
+    assert struct.unpack_from("<7I", draw, 4)[4] == 32 * 8  # pitch: 8 bytes a texel
+    first = np.frombuffer(draw, np.float16, 32 * 32 * 4, 148).reshape(32, 32, 4)
+    assert np.array_equal(first[..., :3], exr[0])
+
+
+@pytest.mark.parametrize(
+    "args,contains",
+    [
+        (["--hdr", "-o", "n.png"], "--hdr applies to cube maps"),
+        (["--cubemap", "--hdr", "-o", "n_{face}.png"], "six .exr faces are HDR already"),
+        (["--cubemap", "--hdr", "--compress", "bc7", "-o", "n.ktx2"], "an HDR cube map stays half float"),
+    ],
+)
+def test_hdr_cube_map_bad_input(tmp_path, args, contains):
+    args = [str(tmp_path / a) if a.startswith(("n.", "n_")) else a for a in args]
+    assert_one_line_error(run_cli("capture", *args, "--width", "16"), 2, [contains])
+    assert not [p for p in tmp_path.iterdir() if p.name != "cache"]

@@ -312,13 +312,14 @@ def cmd_capture(args) -> int:
         else:
             hostmem.check_fits(hostmem.cube_bytes(w), f"a cube map of 6 faces of {w}x{w}", "give a smaller --width")
     compress = parse_compress(args.compress)
-    if (compress or args.mips) and not args.cubemap:
-        raise ConfigError(f"{'--compress' if compress else '--mips'} applies to cube maps: give --cubemap -o sky.ktx2 or sky.dds")
-    if args.cubemap and (compress or args.mips):
+    flag = "--compress" if compress else "--mips" if args.mips else "--hdr"
+    if (compress or args.mips or args.hdr) and not args.cubemap:
+        raise ConfigError(f"{flag} applies to cube maps: give --cubemap -o sky.ktx2 or sky.dds (stills, panoramas: .exr or .hdr are HDR)")
+    if args.cubemap and (compress or args.mips or args.hdr):
         ext = os.path.splitext(args.output)[1].lower()
         if "{face}" in args.output or ext not in (".ktx2", ".dds"):
-            raise ConfigError(f"{'--compress' if compress else '--mips'} goes into one .ktx2 or .dds cube map, not {args.output!r}")
-        check_compress(args.output, ext, compress, None)
+            raise ConfigError(f"{flag} goes into one .ktx2 or .dds cube map, not {args.output!r} (six .exr faces are HDR already)")
+        check_compress(args.output, ext, compress, "hdr" if args.hdr else None)
     if args.convention != "vulkan" and not (args.cubemap or args.panorama):
         raise ConfigError(f"--convention {args.convention} arranges a skybox: give --cubemap or --panorama")
     aovs = ()
@@ -365,6 +366,7 @@ def cmd_capture(args) -> int:
                 convention=args.convention,
                 mips=args.mips,
                 compress=compress,
+                hdr=args.hdr,
             )
         print(
             f"{args.output}: {frames} cube maps of 6 faces of {size}x{size} at {args.fps:g} fps, t = {cfg.render.time:g} .. "
@@ -386,6 +388,7 @@ def cmd_capture(args) -> int:
                 convention=args.convention,
                 mips=args.mips,
                 compress=compress,
+                hdr=args.hdr,
             )
         what = (
             f"cube map, 6 faces of {cfg.render.width}x{cfg.render.width}"
@@ -748,6 +751,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--panorama", action="store_true", help="a skybox: an equirectangular --width x --width/2 panorama")
     p.add_argument("--mips", action="store_true", help="a cube map's mip chain (.ktx2, .dds), filtered in linear light")
+    p.add_argument("--hdr", action="store_true", help="a .ktx2 or .dds cube map of half floats, linear and unclipped (R16G16B16A16)")
     p.add_argument(
         "--compress", metavar="LIST", help="a .ktx2 or .dds cube map as bc7 blocks and/or (KTX2) zstd supercompression: bc7, zstd or bc7,zstd"
     )

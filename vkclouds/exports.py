@@ -109,9 +109,11 @@ def check_compress(path: str, ext: str, compress: tuple[str, ...], fmt: str | No
     codec = block_codec(compress)
     if codec is None:
         return
-    if fmt is None:  # a cube map: RGBA 8-bit sRGB faces
+    if fmt in (None, "hdr"):  # a cube map: RGBA 8-bit sRGB faces, or half floats with --hdr
         if codec == "bc4":
             raise ConfigError("BC4 holds one channel: a cube map's colour faces take bc7")
+        if codec and fmt == "hdr":
+            raise ConfigError(f"{codec.upper()} encodes 8-bit texels: an HDR cube map stays half float (zstd still applies to .ktx2)")
         return
     comps, (_, _, bits, is_float) = FORMATS[fmt][0], FORMAT_CODES[fmt]
     want = "r8" if codec == "bc4" else "rgba8"
@@ -259,9 +261,21 @@ def cube_rgba(faces: list[np.ndarray]) -> list[np.ndarray]:
 
 
 def cube_mips(faces: list[np.ndarray], mips: bool) -> list[list[np.ndarray]]:
-    """Levels of six RGBA sRGB uint8 faces, largest first: with ``mips``, each face 2x2
-    box-filtered in linear light (sRGB decoded, averaged, encoded; alpha as data) while its size
-    stays even."""
+    """Levels of six RGBA sRGB uint8 faces (or float linear faces: HDR, as float16), largest
+    first: with ``mips``, each face 2x2 box-filtered in linear light (sRGB decoded, averaged,
+    encoded; alpha as data) while its size stays even."""
+    if faces[0].dtype.kind == "f":
+        lin = []
+        for f in faces:
+            a = np.ones(f.shape[:2] + (4,), np.float64)
+            a[..., : f.shape[2]] = f[..., :4]
+            lin.append(a)
+        levels = [[x.astype(np.float16) for x in lin]]
+        while mips and lin[0].shape[0] % 2 == 0 and lin[0].shape[0] > 1:
+            n = lin[0].shape[0] // 2
+            lin = [f.reshape(n, 2, n, 2, 4).mean(axis=(1, 3)) for f in lin]
+            levels.append([x.astype(np.float16) for x in lin])
+        return levels
     levels = [cube_rgba(faces)]
     if not mips:
         return levels
@@ -278,10 +292,14 @@ def cube_mips(faces: list[np.ndarray], mips: bool) -> list[list[np.ndarray]]:
 def encode_ktx2_cube(faces: list[np.ndarray], writer: str, *, mips: bool = False, compress: tuple[str, ...] = ()) -> bytes:
     """A KTX 2.0 cube map (faceCount 6, pixelDepth 0) of six square RGB(A) uint8 sRGB faces in
     the +X -X +Y -Y +Z -Z order, as VK_FORMAT_R8G8B8A8_SRGB or (``compress`` bc7)
-    VK_FORMAT_BC7_SRGB_BLOCK, with ``mips`` its mip chain, Zstd-supercompressed with zstd."""
+    VK_FORMAT_BC7_SRGB_BLOCK, or of float faces (an HDR render) as R16G16B16A16_SFLOAT, linear;
+    with ``mips`` its mip chain, Zstd-supercompressed with zstd."""
     size = faces[0].shape[0]
     levels = cube_mips(faces, mips)
     zstd = "zstd" in compress
+    if levels[0][0].dtype == np.float16:
+        data = [b"".join(f.tobytes() for f in lv) for lv in levels]
+        return _ktx2(97, 2, (size, size, 0), 6, data, 8, _dfd(4, 16, True), "rd", writer, zstd)
     if block_codec(compress) == "bc7":
         data = [b"".join(encode_blocks(f, "bc7") for f in lv) for lv in levels]
         return _ktx2(146, 1, (size, size, 0), 6, data, 16, _dfd_blocks("bc7", True), "rd", writer, zstd)
@@ -291,12 +309,15 @@ def encode_ktx2_cube(faces: list[np.ndarray], writer: str, *, mips: bool = False
 
 def encode_dds_cube(faces: list[np.ndarray], *, mips: bool = False, compress: tuple[str, ...] = ()) -> bytes:
     """A DDS cube map (DDSCAPS2_CUBEMAP with all six faces, the DX10 header's TEXTURECUBE flag)
-    of six RGB(A) uint8 sRGB faces, DXGI_FORMAT_R8G8B8A8_UNORM_SRGB or (bc7) BC7_UNORM_SRGB;
-    face by face, each face's levels largest first."""
+    of six RGB(A) uint8 sRGB faces, DXGI_FORMAT_R8G8B8A8_UNORM_SRGB or (bc7) BC7_UNORM_SRGB, or
+    of float faces (HDR) as R16G16B16A16_FLOAT; face by face, each face's levels largest first."""
     size = faces[0].shape[0]
     levels = cube_mips(faces, mips)
     bc7 = block_codec(compress) == "bc7"
-    if bc7:
+    if levels[0][0].dtype == np.float16:
+        images = [[lv[f].tobytes() for lv in levels] for f in range(6)]
+        pitch, dxgi = size * 8, 10
+    elif bc7:
         images = [[encode_blocks(lv[f], "bc7") for lv in levels] for f in range(6)]
         pitch, dxgi = max(1, -(-size // 4)) * max(1, -(-size // 4)) * 16, 99
     else:

@@ -324,11 +324,12 @@ def cube_animation(
     convention: str = "vulkan",
     mips: bool = False,
     compress: tuple[str, ...] = (),
+    hdr: bool = False,
 ) -> int:
     """An animated cube map: for frame i (t = render.time + i / fps) the cube map at ``path``
     with the frame number filled in (six images or a KTX2 each); returns the files written."""
     written = 0
-    with Renderer(preset=square(ctx, cfg, size), ctx=ctx, use_cache=use_cache, hdr=is_hdr_path(path)) as r:
+    with Renderer(preset=square(ctx, cfg, size), ctx=ctx, use_cache=use_cache, hdr=hdr or is_hdr_path(path)) as r:
         for i in progress(range(frames), total=frames, desc="cube maps", unit="frame"):
             faces = cube_faces(r, cfg.render.time + i / fps, convention)
             # the frame number first ({face} is no frame field), then the face
@@ -349,11 +350,12 @@ def skybox(
     convention: str = "vulkan",
     mips: bool = False,
     compress: tuple[str, ...] = (),
+    hdr: bool = False,
 ) -> list[str]:
     """Write a cube map (``size`` per face) or an equirectangular panorama (``size`` wide) in an
     engine's ``convention``; .exr and .hdr from an HDR render. The files written."""
     face = size if cubemap else max(16, size // 4)
-    with Renderer(preset=square(ctx, cfg, face), ctx=ctx, use_cache=use_cache, hdr=is_hdr_path(path)) as r:
+    with Renderer(preset=square(ctx, cfg, face), ctx=ctx, use_cache=use_cache, hdr=hdr or is_hdr_path(path)) as r:
         faces = cube_faces(r, convention=convention if cubemap else "vulkan")
     if cubemap:
         return write_cube(path, faces, mips=mips, compress=compress)
