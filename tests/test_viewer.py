@@ -337,3 +337,41 @@ def test_a_presets_render_and_camera_reach_the_window(display, tmp_path):
     out, err = proc.communicate(timeout=120)
     assert proc.returncode == 0, err
     assert "2 frames at 200x180, 1x MSAA" in out and "time 1.000" in out, out
+
+
+def test_save_preset_round_trips_to_capture(display, tmp_path):
+    """view --save-preset writes the state on exit; `capture --preset` of it is the viewer's
+    screenshot (the tuned parameter, the camera moved by a key, the time, the sample count)."""
+    shot, preset, cap = tmp_path / "view.png", tmp_path / "saved.toml", tmp_path / "cap.png"
+    proc = start_viewer(
+        display,
+        "--frames",
+        "4",
+        "--paused",
+        "--time",
+        "2.5",
+        "--width",
+        "240",
+        "--height",
+        "135",
+        "--set",
+        "clouds.displacement=9",
+        "--camera",
+        "3,20,5",
+        "--yaw",
+        "25",
+        "--pitch",
+        "-20",
+        "--screenshot",
+        shot,
+        "--save-preset",
+        preset,
+    )
+    finish(proc)
+    text = preset.read_text()
+    assert "displacement = 9.0" in text and "time = 2.5" in text
+    proc = run_cli("capture", "--preset", preset, "-o", cap)
+    assert proc.returncode == 0, proc.stderr
+    a, b = load(shot), load(cap)
+    assert a.shape == b.shape == (135, 240, 3)
+    assert np.abs(a - b).mean() < 0.5 and np.abs(a - b).max() <= 8

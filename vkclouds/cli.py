@@ -33,7 +33,7 @@ from vkclouds.extras import need
 from vkclouds.gpu import Context, list_devices
 from vkclouds.gpu.commands import guard_submissions
 from vkclouds.gpu.selection import ANY, RENDER, choose, noise_requirements
-from vkclouds.presets import BUILTIN, describe, load_preset, preset_sets
+from vkclouds.presets import BUILTIN, describe, load_preset, preset_sets, preset_text
 from vkclouds.progress import set_quiet
 from vkclouds.scene.skybox import CONVENTIONS
 from vkclouds.schema import fmt_num
@@ -460,6 +460,8 @@ def cmd_view(args) -> int:
     cfg = config_from_args(args)
     if args.screenshot:
         check_output_path(args.screenshot, "still")
+    if args.save_preset:
+        check_writable(args.save_preset)
 
     msaa = args.msaa or (cfg.render.msaa if preset_sets(args.preset, "render.msaa") else None)
     viewer = Viewer(
@@ -474,6 +476,9 @@ def cmd_view(args) -> int:
         gpu=args.gpu,
     )
     result = viewer.run()
+    if args.save_preset:  # the state on exit, as a preset `capture --preset` renders the same
+        write_bytes(args.save_preset, preset_text(viewer.state(result["width"], result["height"]), "saved from vkclouds view").encode())
+        print(f"preset: {args.save_preset}", flush=True)
     x, y, z = result["camera"]
     print(
         f"camera {x:.3f},{y:.3f},{z:.3f} yaw {result['yaw']:.2f} pitch {result['pitch']:.2f} time {result['time']:.3f}; "
@@ -799,6 +804,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--fps-cap", type=number(0, 1000), default=60.0, help="frame-rate cap (default 60; 0: none)")
     p.add_argument("--frames", type=number(0, 10**9, integer=True), default=0, help="quit after N frames (default: when closed)")
     p.add_argument("--screenshot", metavar="PNG", help="save the last frame's view as PNG on exit")
+    p.add_argument(
+        "--save-preset", metavar="FILE", help="write the state on exit (camera, time, tuned parameters) as a TOML preset for capture --preset"
+    )
     p.add_argument("--stats", action="store_true", help="print the median frame rate on exit")
     p.set_defaults(func=cmd_view, no_cache=False)
 

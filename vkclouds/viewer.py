@@ -108,6 +108,12 @@ class Viewer:
         cam = replace(self.cfg.camera, position=tuple(float(x) for x in self.pos), look_at=None, yaw=self.yaw, pitch=self.pitch)
         return replace(self.cfg, camera=cam, render=replace(self.cfg.render, width=width, height=height, time=self.time))
 
+    def state(self, width: int, height: int):
+        """The viewer's current state as a whole config: what it shows at ``width`` x ``height``
+        (camera, time, tuned parameters, the sample count it draws with): `view --save-preset`."""
+        cfg = self.frame_cfg(width, height)
+        return replace(cfg, render=replace(cfg.render, msaa=self.msaa or cfg.render.msaa))
+
     def _clouds(self, **kw) -> None:
         self.cfg = replace(self.cfg, clouds=replace(self.cfg.clouds, **kw))
 

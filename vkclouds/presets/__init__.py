@@ -4,14 +4,17 @@ value is one ConfigError line naming the key path, the problem and the closest v
 
 from __future__ import annotations
 
+import dataclasses
 import difflib
 import tomllib
 from dataclasses import replace
 from pathlib import Path
 
-from vkclouds.config import SECTIONS, Config, DayKey, WorldObject, set_value
+import tomli_w
+
+from vkclouds.config import DEFAULT_DAY, SECTIONS, Config, DayKey, WorldObject, set_value
 from vkclouds.errors import ConfigError
-from vkclouds.schema import closest, coerce_table
+from vkclouds.schema import closest, coerce_table, specs
 
 HERE = Path(__file__).resolve().parent
 BUILTIN = ("default", "sunset", "overcast", "clearings", "dawn", "dusk", "night")
@@ -101,3 +104,33 @@ def _apply(cfg: Config, data: dict) -> Config:
         for key, v in value.items():
             cfg = set_value(cfg, f"{top}.{key}", v, text=False)
     return cfg
+
+
+def _toml_value(v):
+    if isinstance(v, tuple):
+        return [_toml_value(x) for x in v]
+    if dataclasses.is_dataclass(v):
+        return {name: _toml_value(getattr(v, name)) for name, _, _ in specs(v)}
+    return v
+
+
+def preset_text(cfg: Config, description: str = "") -> str:
+    """``cfg`` as a TOML preset that load_preset() reads back to the same config: every
+    parameter that differs from the default, the camera always, the objects and day keys where
+    they are not the defaults."""
+    base = Config()
+    data: dict = {"description": description} if description else {}
+    for sec in SECTIONS:
+        group, default = getattr(cfg, sec), getattr(base, sec)
+        table = {}
+        for name, _, _ in specs(group):
+            v = getattr(group, name)
+            if sec == "camera" or v != getattr(default, name):
+                table[name] = "none" if v is None else _toml_value(v)
+        if table:
+            data[sec] = table
+    if cfg.objects:
+        data["objects"] = [_toml_value(o) for o in cfg.objects]
+    if cfg.day != DEFAULT_DAY:
+        data["day"] = [_toml_value(k) for k in cfg.day]
+    return tomli_w.dumps(data)
