@@ -327,13 +327,8 @@ def encode_dds_cube(faces: list[np.ndarray], *, mips: bool = False, compress: tu
     flags = (
         0x1 | 0x2 | 0x4 | 0x1000 | (0x80000 if bc7 else 0x8) | (0x20000 if mipped else 0)
     )  # CAPS HEIGHT WIDTH PIXELFORMAT LINEARSIZE|PITCH [MIPMAPCOUNT]
-    caps = 0x1000 | 0x8 | (0x400000 if mipped else 0)  # TEXTURE, COMPLEX, [MIPMAP]
-    caps2 = 0x200 | 0xFC00  # CUBEMAP and its six faces
-    pixel_format = struct.pack("<8I", 32, 0x4, int.from_bytes(b"DX10", "little"), 0, 0, 0, 0, 0)
-    header = struct.pack("<7I", 124, flags, size, size, pitch, 0, len(levels)) + b"\0" * 44 + pixel_format
-    header += struct.pack("<5I", caps, caps2, 0, 0, 0)
-    dx10 = struct.pack("<5I", dxgi, 3, 0x4, 1, 0)  # TEXTURE2D, RESOURCE_MISC_TEXTURECUBE, one cube
-    return b"DDS " + header + dx10 + b"".join(b"".join(face) for face in images)
+    # CUBEMAP and its six faces; TEXTURE2D, RESOURCE_MISC_TEXTURECUBE
+    return _dds(flags, size, 0, pitch, len(levels), 0x200 | 0xFC00, 3, 0x4, dxgi, [b"".join(face) for face in images])
 
 
 # ---------------------------------------------------------------- DDS
@@ -351,20 +346,20 @@ def encode_dds(levels: list[np.ndarray], fmt: str, compress: tuple[str, ...] = (
         data = [block_level(lv, codec) for lv in levels]
         blocks = -(-n // 4)
         flags = 0x1 | 0x2 | 0x4 | 0x80000 | 0x1000 | 0x800000 | (0x20000 if mipped else 0)  # ... LINEARSIZE ... DEPTH
-        return _dds_volume(flags, n, blocks * blocks * size, dxgi, len(levels), data)
+        return _dds(flags, n, n, blocks * blocks * size, len(levels), 0x200000, 4, 0, dxgi, data)  # VOLUME, TEXTURE3D
     flags = 0x1 | 0x2 | 0x4 | 0x8 | 0x1000 | 0x800000 | (0x20000 if mipped else 0)  # CAPS HEIGHT WIDTH PITCH PIXELFORMAT DEPTH [MIPMAPCOUNT]
-    return _dds_volume(flags, n, n * texel, dxgi, len(levels), [level.tobytes() for level in levels])
+    return _dds(flags, n, n, n * texel, len(levels), 0x200000, 4, 0, dxgi, [level.tobytes() for level in levels])  # VOLUME, TEXTURE3D
 
 
-def _dds_volume(flags: int, n: int, pitch: int, dxgi: int, count: int, data: list[bytes]) -> bytes:
-    mipped = count > 1
-    caps = 0x1000 | 0x8 | (0x400000 if mipped else 0)  # TEXTURE, COMPLEX (volumes too), [MIPMAP]
-    caps2 = 0x200000  # VOLUME
+def _dds(flags: int, size: int, depth: int, pitch: int, count: int, caps2: int, dimension: int, misc: int, dxgi: int, data: list[bytes]) -> bytes:
+    """DDS_HEADER (square ``size``, ``count`` levels) + DDS_HEADER_DXT10 (``dimension``,
+    ``misc`` flags, one array element) + ``data``, largest level first."""
+    caps = 0x1000 | 0x8 | (0x400000 if count > 1 else 0)  # TEXTURE, COMPLEX (volumes and cube maps), [MIPMAP]
     pixel_format = struct.pack("<8I", 32, 0x4, int.from_bytes(b"DX10", "little"), 0, 0, 0, 0, 0)
-    header = struct.pack("<7I", 124, flags, n, n, pitch, n, count) + b"\0" * 44 + pixel_format
+    header = struct.pack("<7I", 124, flags, size, size, pitch, depth, count) + b"\0" * 44 + pixel_format
     header += struct.pack("<5I", caps, caps2, 0, 0, 0)
     assert len(header) == 124
-    dx10 = struct.pack("<5I", dxgi, 4, 0, 1, 0)  # TEXTURE3D, arraySize 1
+    dx10 = struct.pack("<5I", dxgi, dimension, misc, 1, 0)
     return b"DDS " + header + dx10 + b"".join(data)
 
 
