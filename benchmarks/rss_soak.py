@@ -4,6 +4,8 @@
 
     python benchmarks/rss_soak.py view --frames 10000          # the viewer, on a private Xvfb
     python benchmarks/rss_soak.py capture --frames 10000       # an mp4 animation
+    python benchmarks/rss_soak.py view --frames 5000 --view 'ACES 2.0 - SDR 100 nits (Rec.709)' \
+        --set light.time_of_day=6 --set light.day_speed=1          # the display pass and the day cycle
 
 Prints one JSON object: the samples, RSS after warm-up (the first ``--warmup`` seconds), at the
 end, the growth between them and the largest RSS seen. See benchmarks/README.md.
@@ -67,6 +69,8 @@ def main() -> int:
     ap.add_argument("--size", default="640x360", help="WIDTHxHEIGHT (default 640x360)")
     ap.add_argument("--msaa", type=int, default=1)
     ap.add_argument("--warmup", type=float, default=15.0, help="seconds before the reference sample (default 15)")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="passed on to the command (repeatable)")
+    ap.add_argument("--view", help="an OpenColorIO view, passed on (the display pass)")
     args = ap.parse_args()
     w, h = args.size.split("x")
     exe = [sys.executable, "-m", "vkclouds"]
@@ -93,6 +97,10 @@ def main() -> int:
             "--msaa",
             str(args.msaa),
         ]
+    for item in args.set:
+        cmd += ["--set", item]
+    if args.view:
+        cmd += ["--view", args.view]
     t0 = time.time()
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     samples = []
