@@ -192,19 +192,33 @@ class BackgroundConfig:
     silver: float = param(1.6, 0.0, 10.0, doc="extra brightness of back-lit edges", uniform="bg_silver")
 
 
-OBJECT_KINDS = ("box", "cylinder", "sphere")
+OBJECT_KINDS = ("box", "cylinder", "sphere", "puff", "island", "torus", "mesh")
+MATERIALS = ("solid", "cloud")
 
 
 @dataclass(frozen=True)
 class WorldObject:
-    """A simple mesh placed in the world: box (size = x, y, z extents), cylinder (size = diameter,
-    height, unused) or sphere (size = diameter, unused, unused); position is the bottom centre
-    (the centre for a sphere)."""
+    """A mesh placed in the world: a box (size = x, y, z extents), cylinder (size = diameter,
+    height, unused), sphere (size = diameter, unused, unused), one of the cloud shapes puff,
+    island and torus (size = x, y, z extents of the unit shape), or a glTF/OBJ file (kind =
+    "mesh", path); position is the bottom centre (the centre for a sphere and a torus, the file's
+    origin for a mesh). Any kind is then scaled, rotated and moved, and drawn ``solid`` (its
+    colour, lit) or as ``cloud`` (displaced and lit like the sea: vkclouds/scene/meshes.py)."""
 
-    kind: str = param("box", choices=OBJECT_KINDS, doc="box, cylinder or sphere")
-    position: Vec3 = param((0.0, 0.0, 0.0), -1e6, 1e6, unit="m", doc="bottom centre (a sphere's centre)")
-    size: Vec3 = param((1.0, 1.0, 1.0), 0.01, 10000.0, unit="m", doc="box: x, y, z; cylinder: diameter, height; sphere: diameter")
-    color: Vec3 = param((0.8, 0.8, 0.8), kind="color", doc="colour (sRGB)")
+    kind: str = param("box", choices=OBJECT_KINDS, doc="box, cylinder, sphere, puff, island, torus, or mesh (a glTF/OBJ file)")
+    position: Vec3 = param((0.0, 0.0, 0.0), -1e6, 1e6, unit="m", doc="bottom centre (a sphere's and a torus's centre, a mesh's origin)")
+    size: Vec3 = param(
+        (1.0, 1.0, 1.0), 0.01, 10000.0, unit="m", doc="box, puff, island, torus: x, y, z; cylinder: diameter, height; sphere: diameter"
+    )
+    color: Vec3 = param((0.8, 0.8, 0.8), kind="color", doc="colour (sRGB) of a solid object")
+    path: str = param("", doc="kind = mesh: the .glb, .gltf or .obj file (relative to the preset file)")
+    rotation: Vec3 = param((0.0, 0.0, 0.0), -3600.0, 3600.0, unit="deg", doc="rotation about x, then y, then z")
+    scale: Vec3 = param((1.0, 1.0, 1.0), -1e4, 1e4, doc="scale along x, y, z (after size; negative mirrors)")
+    material: str = param("solid", choices=MATERIALS, doc="solid: its colour, lit; cloud: displaced and lit like the cloud sea")
+    normals: str = param(
+        "welded", choices=("welded", "mesh"), doc="the cloud material's displacement frame: welded by position (seamless) or the file's own normals"
+    )
+    displacement: float = param(1.0, 0.0, 10.0, doc="the cloud material's share of clouds.displacement")
 
 
 MAX_OBJECTS = 256
@@ -406,7 +420,30 @@ def _background(cfg: Config) -> None:
         raise ConfigError(f"background.distance must be a number from 50 to {fmt_num(far)} (0.95 x camera.far), got {cfg.background.distance!r}")
 
 
-CROSS_RULES = (_layers_count, _fade, _clip, _fog, _background)
+def _meshes(cfg: Config) -> None:
+    """Every mesh object names a file that can be read, its scale is not flat, and all meshes
+    together stay within the triangle budget (read from the files' headers: nothing is loaded)."""
+    from pathlib import Path
+
+    from vkclouds.scene.meshes import MAX_TRIANGLES, check_mesh_file
+
+    left = MAX_TRIANGLES
+    for i, o in enumerate(cfg.objects):
+        if min(abs(v) for v in o.scale) < 1e-4:
+            raise ConfigError(f"objects[{i}].scale must not be 0 along any axis, got {list(o.scale)}")
+        if o.kind != "mesh":
+            if o.path:
+                raise ConfigError(f'objects[{i}].path is for kind = "mesh", not {o.kind!r}')
+            continue
+        if not o.path:
+            raise ConfigError(f'objects[{i}]: kind = "mesh" needs a path (a .glb, .gltf or .obj file)')
+        try:
+            left -= check_mesh_file(Path(o.path), left)
+        except ConfigError as exc:
+            raise ConfigError(f"objects[{i}]: {exc}") from None
+
+
+CROSS_RULES = (_layers_count, _fade, _clip, _fog, _background, _meshes)
 
 
 # ---------------------------------------------------------------- the schema as a table

@@ -16,4 +16,12 @@ const int COVERAGE_SLICE = 4;  // the coverage field's layer
 
 const uint SLICE_GROUP = 8u;  // glsl/sea_slice.comp's workgroups' side
 
+const float TANGENT_STEP = 0.05;  // the noise volume's g, b: differences one this many periods along u and -w (vkclouds/worley/volume.py)
+
+const uint BAKE_GROUP = 64u;  // glsl/mesh_bake.comp's workgroup size
+
+const float MESH_MAX_LEVEL = 8.0;  // a cloud mesh's tessellation cap (its triangles are split beforehand: vkclouds/scene/meshes.py)
+
+const int MESH_STRIDE = 7;  // floats a cloud-mesh vertex: position, smooth normal, displacement share
+
 #endif

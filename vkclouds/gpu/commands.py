@@ -265,6 +265,10 @@ def draw(cmd: CommandBuffer, vertex_count: int, first_vertex: int = 0) -> None:
     vk.vkCmdDraw(cmd.handle, vertex_count, 1, first_vertex, 0)
 
 
+def draw_indexed(cmd: CommandBuffer, index_count: int, first_index: int = 0) -> None:
+    vk.vkCmdDrawIndexed(cmd.handle, index_count, 1, first_index, 0, 0)
+
+
 class PipelineStatistics(GpuObject):
     """Tessellation-evaluation invocations, control patches and clipping invocations (the
     primitives reaching the clipper) of what is recorded between ``begin`` and ``end``."""

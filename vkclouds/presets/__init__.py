@@ -36,7 +36,8 @@ def describe() -> list[tuple[str, str]]:
 def load_preset(spec: str | None) -> Config:
     """A built-in name (BUILTIN) or a path to a TOML file -> a validated Config."""
     data, label = _read(spec)
-    cfg = apply_dict(Config(), data, label)
+    base = HERE if (spec or "default") in BUILTIN else Path(spec).resolve().parent
+    cfg = apply_dict(Config(), data, label, base)
     try:
         return cfg.validate()
     except ConfigError as exc:
@@ -72,16 +73,17 @@ def _read(spec: str | None) -> tuple[dict, str]:
         raise ConfigError(f"preset {label}: cannot read it: {exc}") from None
 
 
-def apply_dict(cfg: Config, data: dict, label: str) -> Config:
+def apply_dict(cfg: Config, data: dict, label: str, base: Path | None = None) -> Config:
     """``cfg`` with a parsed TOML preset applied: the same schema parser as ``--set``
-    (vkclouds.config.set_value), each error prefixed with the preset's name."""
+    (vkclouds.config.set_value), each error prefixed with the preset's name. A mesh object's
+    relative ``path`` is taken from ``base`` (the preset file's folder)."""
     try:
-        return _apply(cfg, data)
+        return _apply(cfg, data, base)
     except ConfigError as exc:
         raise ConfigError(f"preset {label}: {exc}") from None
 
 
-def _apply(cfg: Config, data: dict) -> Config:
+def _apply(cfg: Config, data: dict, base: Path | None = None) -> Config:
     if not isinstance(data, dict):
         raise ConfigError(f"a preset is a table of sections, got {type(data).__name__}")
     for top, value in data.items():
@@ -92,7 +94,10 @@ def _apply(cfg: Config, data: dict) -> Config:
         if top == "objects":
             if not isinstance(value, list):
                 raise ConfigError(f"objects must be a list of tables ([[objects]]), got {type(value).__name__}")
-            cfg = replace(cfg, objects=tuple(coerce_table(f"objects[{i}]", WorldObject, o) for i, o in enumerate(value)))
+            objects = tuple(coerce_table(f"objects[{i}]", WorldObject, o) for i, o in enumerate(value))
+            if base is not None:
+                objects = tuple(replace(o, path=str(base / o.path)) if o.path and not Path(o.path).is_absolute() else o for o in objects)
+            cfg = replace(cfg, objects=objects)
             continue
         if top == "day":
             if not isinstance(value, list):

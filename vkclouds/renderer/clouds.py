@@ -223,7 +223,7 @@ class CloudRenderer(GpuObject):
             self.pipelines = self.keep(PipelineCache(ctx, render_pass, samples, self.layout, aov, code))
             # the sets a first frame draws with, built now (a later layer count or culling side on first use)
             self.pipelines.sea(SeaKey(layers, wireframe, None))
-            self.pipelines.world(WorldKey(layers, wireframe))
+            self.pipelines.world(WorldKey(layers, wireframe, self.objects.has_clouds))
         except BaseException:
             self.close()
             raise
@@ -256,7 +256,7 @@ class CloudRenderer(GpuObject):
 
     def frame_pipelines(self, faces: str | None, flat: bool) -> FramePipelines:
         sea = self.pipelines.sea(SeaKey(self.layer_count, self.wireframe, faces))
-        world = self.pipelines.world(WorldKey(self.layer_count, self.wireframe))
+        world = self.pipelines.world(WorldKey(self.layer_count, self.wireframe, self.objects.has_clouds))
         return FramePipelines(sea, world, self.pipelines.flat() if flat else None)
 
     def prepare(

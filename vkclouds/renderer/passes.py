@@ -18,13 +18,21 @@ import math
 import numpy as np
 
 from vkclouds.gpu import ComputePipeline, GpuObject
-from vkclouds.gpu.commands import INDIRECT_STRIDE, bind_index_buffer, bind_vertex_buffer, draw, draw_indexed_indirect, draw_indexed_indirect_count
+from vkclouds.gpu.commands import (
+    INDIRECT_STRIDE,
+    bind_index_buffer,
+    bind_vertex_buffer,
+    draw,
+    draw_indexed,
+    draw_indexed_indirect,
+    draw_indexed_indirect_count,
+)
 from vkclouds.gpu.memory import compute_image, culled_buffer, index_buffer, storage_input, vertex_buffer
 from vkclouds.gpu.pipelines import reflected_bindings
 from vkclouds.gpu.shaders import load_spirv
 from vkclouds.scene.contracts import COUNTS, CULL_GROUP, CULL_PUSH, FLAT, KEEP_ALL, SEA_SLICES, SLICE_GROUP
 from vkclouds.scene.layouts import MAX_LEVELS
-from vkclouds.scene.objects import object_vertices
+from vkclouds.scene.objects import cloud_vertices, object_reach, object_vertices
 from vkclouds.scene.plane import block_table, patch_table
 
 CULL_SHADER = "cull.comp"
@@ -151,20 +159,38 @@ class SlicePass(GpuObject):
 
 
 class ObjectsPass(GpuObject):
-    """The world objects: one vertex buffer of every object's triangles."""
+    """The world objects: one vertex buffer of every solid object's triangles, and the
+    cloud-material meshes (welded: vkclouds/scene/meshes.py) as indexed tessellation patches."""
+
+    # llvmpipe (Mesa 22.3) drops tessellated output past 65,536 vertices in one draw (as the
+    # sea's patches: TESS_VERTICES_PER_DRAW): a cloud mesh's patches are drawn in runs of this
+    # many, each patch at most MESH_MAX_LEVEL on every edge (at most 64 vertices: 45 inside)
+    PATCHES_PER_DRAW = 1024
 
     def __init__(self, ctx, objects):
         super().__init__(ctx, "the world objects")
         self.objects = tuple(objects)
         verts = object_vertices(self.objects)
         self.count = len(verts)
-        self.vbuf = self.keep(vertex_buffer(ctx, verts, "the world objects")) if len(verts) else None
+        cloud, indices = cloud_vertices(self.objects)
+        self.cloud_indices = len(indices)
+        try:
+            self.vbuf = self.keep(vertex_buffer(ctx, verts, "the world objects")) if len(verts) else None
+            self.cloud_vbuf = self.keep(vertex_buffer(ctx, cloud, "the cloud meshes")) if len(indices) else None
+            self.cloud_ibuf = None
+            if len(indices):
+                self.cloud_ibuf = self.keep(index_buffer(ctx, len(indices), "the cloud meshes' triangles"))
+                self.cloud_ibuf.write(indices)
+        except BaseException:
+            self.close()
+            raise
         # each object's centre across and the radius of a circle around it (for the choice of
         # the object pipeline with or without the estimate beyond the drawn sea)
-        self.reach = np.array(
-            [[o.position[0], o.position[2], 0.5 * math.hypot(o.size[0], o.size[2] if o.kind == "box" else o.size[0])] for o in self.objects],
-            np.float64,
-        ).reshape(-1, 3)
+        self.reach = object_reach(self.objects)
+
+    @property
+    def has_clouds(self) -> bool:
+        return self.cloud_ibuf is not None
 
     def beyond(self, camera, clouds) -> bool:
         """Whether some object reaches past the rim fade's start (the fog's estimate is needed)."""
@@ -174,12 +200,18 @@ class ObjectsPass(GpuObject):
         )
 
     def record(self, cmd, frame) -> None:
-        if self.vbuf is None:
-            return
         world = frame.pipelines.world
-        (world.objects if frame.objects_beyond else world.objects_near).bind(cmd, frame.set)
-        bind_vertex_buffer(cmd, self.vbuf)
-        draw(cmd, self.count)
+        if self.vbuf is not None:
+            (world.objects if frame.objects_beyond else world.objects_near).bind(cmd, frame.set)
+            bind_vertex_buffer(cmd, self.vbuf)
+            draw(cmd, self.count)
+        if self.cloud_ibuf is not None:
+            (world.cloud_mesh if frame.objects_beyond else world.cloud_mesh_near).bind(cmd, frame.set)
+            bind_vertex_buffer(cmd, self.cloud_vbuf)
+            bind_index_buffer(cmd, self.cloud_ibuf)
+            run = 3 * self.PATCHES_PER_DRAW
+            for first in range(0, self.cloud_indices, run):
+                draw_indexed(cmd, min(run, self.cloud_indices - first), first)
 
 
 class SeaPass(GpuObject):

@@ -25,13 +25,18 @@ RING_STAGES = {"vert": "clouds_ring.vert", "frag": "clouds.frag"}
 SKY_STAGES = {"vert": "sky.vert", "frag": "sky.frag"}
 OBJECT_STAGES = {"vert": "objects.vert", "frag": "objects.frag"}
 BACKGROUND_STAGES = {"vert": "background.vert", "frag": "background.frag"}
-ALL_STAGES = (CLOUD_STAGES, FLAT_STAGES, FAR_STAGES, RING_STAGES, SKY_STAGES, OBJECT_STAGES, BACKGROUND_STAGES)
+CLOUD_MESH_STAGES = {"vert": "cloud_mesh.vert", "tesc": "cloud_mesh.tesc", "tese": "cloud_mesh.tese", "frag": "cloud_mesh.frag"}
+ALL_STAGES = (CLOUD_STAGES, FLAT_STAGES, FAR_STAGES, RING_STAGES, SKY_STAGES, OBJECT_STAGES, BACKGROUND_STAGES, CLOUD_MESH_STAGES)
 
 OBJECT_INPUT = dict(
     vertex_bindings=((0, 36),),
     vertex_attributes=((0, 0, "VK_FORMAT_R32G32B32_SFLOAT", 0), (1, 0, "VK_FORMAT_R32G32B32_SFLOAT", 12), (2, 0, "VK_FORMAT_R32G32B32_SFLOAT", 24)),
 )
 CORNER_INPUT = dict(vertex_bindings=((0, 8),), vertex_attributes=((0, 0, "VK_FORMAT_R32G32_SFLOAT", 0),))
+CLOUD_MESH_INPUT = dict(  # vkclouds/scene/objects.py: CLOUD_DTYPE
+    vertex_bindings=((0, 28),),
+    vertex_attributes=((0, 0, "VK_FORMAT_R32G32B32_SFLOAT", 0), (1, 0, "VK_FORMAT_R32G32B32_SFLOAT", 12), (2, 0, "VK_FORMAT_R32_SFLOAT", 24)),
+)
 
 
 def load_stage_code() -> dict[str, bytes]:
@@ -56,6 +61,7 @@ class SeaKey:
 class WorldKey:
     layers: int
     wireframe: bool
+    meshes: bool = False  # some object has the cloud material: its tessellated pipelines too
 
 
 @dataclass(eq=False)
@@ -71,10 +77,12 @@ class WorldPipelines:
     objects: GraphicsPipeline  # with the fog's estimate beyond the drawn sea
     objects_near: GraphicsPipeline  # without it (every object within the rim fade's start)
     background: GraphicsPipeline
+    cloud_mesh: GraphicsPipeline | None = None  # cloud-material meshes, with the estimate beyond (WorldKey.meshes)
+    cloud_mesh_near: GraphicsPipeline | None = None  # ... and without it
 
 
 def _members(pset) -> list:
-    return [getattr(pset, f.name) for f in fields(pset)]
+    return [p for p in (getattr(pset, f.name) for f in fields(pset)) if p is not None]
 
 
 class PipelineCache(GpuObject):
@@ -184,9 +192,18 @@ class PipelineCache(GpuObject):
     def _build_world(self, key: WorldKey, code) -> WorldPipelines:
         ctx, rp, lay, n = self.ctx, self.render_pass, self.layout, self.samples
         spec = self._spec(key.layers)
-        sky, obj, bg = (code_of(st, code) for st in (SKY_STAGES, OBJECT_STAGES, BACKGROUND_STAGES))
+        sky, obj, bg, cm = (code_of(st, code) for st in (SKY_STAGES, OBJECT_STAGES, BACKGROUND_STAGES, CLOUD_MESH_STAGES))
         objects = GraphicsState(samples=n, polygon_mode=self._mode(key.wireframe), cull_mode="VK_CULL_MODE_NONE", **OBJECT_INPUT)
+        meshes = GraphicsState(
+            samples=n, polygon_mode=self._mode(key.wireframe), cull_mode="VK_CULL_MODE_NONE", patch_control_points=3, **CLOUD_MESH_INPUT
+        )
         behind = {"depth_write": False, "depth_compare": "VK_COMPARE_OP_LESS_OR_EQUAL"}
+        mesh_builders = []
+        if key.meshes:
+            mesh_builders = [
+                lambda: GraphicsPipeline(ctx, cm, rp, meshes, layout=lay, spec=spec, label="the cloud-mesh pipeline"),
+                lambda: GraphicsPipeline(ctx, cm, rp, meshes, layout=lay, spec={**spec, FOG_BEYOND.id: False}, label="the near cloud-mesh pipeline"),
+            ]
         return WorldPipelines(
             *self._build(
                 [
@@ -198,6 +215,7 @@ class PipelineCache(GpuObject):
                     lambda: GraphicsPipeline(
                         ctx, bg, rp, GraphicsState(samples=n, blend=True, **behind), layout=lay, spec=spec, label="the background-cloud pipeline"
                     ),
+                    *mesh_builders,
                 ]
             )
         )

@@ -162,6 +162,14 @@ CLOUD_SPECS = (LAYER_COUNT, PARALLAX, FOG_BEYOND, AOV)
 SEA_SLICES = Constant("int", "SEA_SLICES", 5, "array layers of a slot's noise planes: the 4 layers, then the coverage")
 COVERAGE_SLICE = Constant("int", "COVERAGE_SLICE", 4, "the coverage field's layer")
 SLICE_GROUP = Constant("uint", "SLICE_GROUP", 8, "glsl/sea_slice.comp's workgroups' side")
+TANGENT = Constant(
+    "float", "TANGENT_STEP", 0.05, "the noise volume's g, b: differences one this many periods along u and -w (vkclouds/worley/volume.py)"
+)
+BAKE_GROUP = Constant("uint", "BAKE_GROUP", 64, "glsl/mesh_bake.comp's workgroup size")
+MESH_MAX_LEVEL = Constant(
+    "float", "MESH_MAX_LEVEL", 8.0, "a cloud mesh's tessellation cap (its triangles are split beforehand: vkclouds/scene/meshes.py)"
+)
+MESH_STRIDE = Constant("int", "MESH_STRIDE", 7, "floats a cloud-mesh vertex: position, smooth normal, displacement share")
 
 AOVS = {"depth": 1, "normal": 2, "mask": 3}  # AOV's values by name (0: the beauty)
 
@@ -169,7 +177,7 @@ AOVS = {"depth": 1, "normal": 2, "mask": 3}  # AOV's values by name (0: the beau
 CONTRACT_FILES = {
     "cull_contract.glsl": (PATCH, BLOCK, COMMAND, CULL_PUSH, FLAT, KEEP_ALL, FAR_MARGIN, COUNTS, CULL_GROUP),
     "noise_contract.glsl": (NOISE_PUSH, *NOISE_SPECS),
-    "cloud_contract.glsl": (*CLOUD_SPECS, SEA_SLICES, COVERAGE_SLICE, SLICE_GROUP),
+    "cloud_contract.glsl": (*CLOUD_SPECS, SEA_SLICES, COVERAGE_SLICE, SLICE_GROUP, TANGENT, BAKE_GROUP, MESH_MAX_LEVEL, MESH_STRIDE),
 }
 
 

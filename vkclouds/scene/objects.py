@@ -1,13 +1,18 @@
-"""World-object meshes made in numpy: boxes, cylinders and spheres as flat arrays of
-(position, normal, colour) vertices, three per triangle, in world space."""
+"""World objects as GPU vertex arrays, in world space: the solid ones as flat arrays of
+(position, normal, colour) vertices, three per triangle (boxes, cylinders and spheres made in
+numpy; the cloud shapes and mesh files from vkclouds/scene/meshes.py); the cloud-material ones
+welded (``cloud_vertices``: position, smooth normal, displacement share, and triangle indices)."""
 
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 
 from vkclouds.colour import srgb_to_linear
+from vkclouds.errors import ConfigError
+from vkclouds.scene.meshes import Mesh, builtin_mesh, load_mesh_file, placed, smooth_normals, split_long_edges, weld
 
 VERTEX_DTYPE = np.dtype([("position", np.float32, 3), ("normal", np.float32, 3), ("color", np.float32, 3)])
 assert VERTEX_DTYPE.itemsize == 36
@@ -62,23 +67,112 @@ def _sphere(rings=16, segments=32):
 _UNIT = {"box": _box, "cylinder": _cylinder, "sphere": _sphere}
 
 
+PRIMITIVES = ("box", "cylinder", "sphere")
+CLOUD_DTYPE = np.dtype([("position", np.float32, 3), ("normal", np.float32, 3), ("share", np.float32)])
+assert CLOUD_DTYPE.itemsize == 28
+
+
+def _primitive(o) -> tuple[np.ndarray, np.ndarray]:
+    """A box, cylinder or sphere: world positions and normals, three a triangle."""
+    unit = _UNIT[o.kind]()
+    pos = np.array([p for p, _ in unit], np.float64)
+    nrm = np.array([n for _, n in unit], np.float64)
+    sx, sy, sz = o.size
+    if o.kind == "cylinder":
+        sz = sx
+    elif o.kind == "sphere":
+        sy = sz = sx
+    scale = np.array([sx, sy, sz])
+    n = nrm / scale  # normals transform by the inverse scale
+    pos, n = pos * scale, n / np.linalg.norm(n, axis=1, keepdims=True)
+    if _moved(o):
+        m = placed(Mesh(pos, np.arange(len(pos)).reshape(-1, 3), n), o.scale, o.rotation, (0.0, 0.0, 0.0))
+        pos, n = m.positions[m.faces.reshape(-1)], m.normals[m.faces.reshape(-1)]
+    return pos + np.asarray(o.position), n
+
+
+def _moved(o) -> bool:
+    return tuple(o.scale) != (1.0, 1.0, 1.0) or tuple(o.rotation) != (0.0, 0.0, 0.0)
+
+
+def object_mesh(o) -> Mesh:
+    """Any world object as an indexed mesh in world space (a primitive's triangles unshared)."""
+    if o.kind in PRIMITIVES:
+        pos, n = _primitive(o)
+        return Mesh(pos, np.arange(len(pos), dtype=np.int64).reshape(-1, 3), n)
+    if o.kind == "mesh":
+        unit = load_mesh_file(Path(o.path))
+        size = (1.0, 1.0, 1.0)
+    else:
+        unit, size = builtin_mesh(o.kind), o.size
+    sized = placed(unit, size, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    return placed(sized, o.scale, o.rotation, o.position)
+
+
 def object_vertices(objects) -> np.ndarray:
-    """All objects as one VERTEX_DTYPE array (may be empty)."""
+    """The solid objects as one VERTEX_DTYPE array (may be empty)."""
     chunks = []
     for o in objects:
-        unit = _UNIT[o.kind]()
-        pos = np.array([p for p, _ in unit], np.float64)
-        nrm = np.array([n for _, n in unit], np.float64)
-        sx, sy, sz = o.size
-        if o.kind == "cylinder":
-            sz = sx
-        elif o.kind == "sphere":
-            sy = sz = sx
-        scale = np.array([sx, sy, sz])
+        if o.material != "solid":
+            continue
+        if o.kind in PRIMITIVES:
+            pos, n = _primitive(o)
+        else:
+            m = object_mesh(o)
+            if o.normals == "mesh" and m.normals is not None:
+                normals = m.normals
+            else:  # smooth over the welded surface (the file's splits stay hard only where asked)
+                w = weld(m)
+                normals = w.normals[w.source]
+            idx = m.faces.reshape(-1)
+            pos, n = m.positions[idx], normals[idx]
         v = np.zeros(len(pos), VERTEX_DTYPE)
-        v["position"] = pos * scale + np.asarray(o.position)
-        n = nrm / scale  # normals transform by the inverse scale
-        v["normal"] = n / np.linalg.norm(n, axis=1, keepdims=True)
+        v["position"] = pos
+        v["normal"] = n
         v["color"] = srgb_to_linear(o.color)
         chunks.append(v)
     return np.concatenate(chunks) if chunks else np.zeros(0, VERTEX_DTYPE)
+
+
+def cloud_vertices(objects) -> tuple[np.ndarray, np.ndarray]:
+    """The cloud-material objects as one CLOUD_DTYPE vertex array and its uint32 triangle
+    indices (both may be empty): welded by position, unless an object asks for its file's own
+    normals (``normals = "mesh"``: its copies of a point then move apart where those differ)."""
+    verts, faces, base = [], [], 0
+    for i, o in enumerate(objects):
+        if o.material != "cloud":
+            continue
+        m = object_mesh(o)
+        if o.normals == "mesh":
+            if m.normals is None:
+                raise ConfigError(f'objects[{i}]: normals = "mesh" but {o.path or o.kind} has no normals of its own; use "welded"')
+            pos, nrm, tri = m.positions, m.normals, m.faces
+        else:
+            w = weld(m)
+            # edges short enough for the tessellation's cap to carry the noise close up (1/24 of
+            # the object's size), splitting at most up to 64 times the triangles
+            size = float(np.linalg.norm(np.ptp(w.positions, axis=0)))
+            pos, tri = split_long_edges(w.positions, w.faces, size / 24.0, max(64 * len(w.faces), 20000))
+            nrm = smooth_normals(pos, tri)
+        v = np.zeros(len(pos), CLOUD_DTYPE)
+        v["position"], v["normal"], v["share"] = pos, nrm, o.displacement
+        verts.append(v)
+        faces.append(tri + base)
+        base += len(pos)
+    if not verts:
+        return np.zeros(0, CLOUD_DTYPE), np.zeros(0, np.uint32)
+    return np.concatenate(verts), np.concatenate(faces).astype(np.uint32).reshape(-1)
+
+
+def object_reach(objects) -> np.ndarray:
+    """[n, 3]: each object's centre across (x, z) and the radius of a circle around it."""
+    out = []
+    for o in objects:
+        if o.kind in ("box", "cylinder", "sphere") and not _moved(o):
+            out.append([o.position[0], o.position[2], 0.5 * math.hypot(o.size[0], o.size[2] if o.kind == "box" else o.size[0])])
+            continue
+        p = object_mesh(o).positions
+        lo, hi = p.min(axis=0), p.max(axis=0)
+        c = 0.5 * (lo + hi)
+        out.append([c[0], c[2], float(np.max(np.hypot(p[:, 0] - c[0], p[:, 2] - c[2])))])
+    return np.array(out, np.float64).reshape(-1, 3)

@@ -16,7 +16,7 @@ from vkclouds.gpu import CommandBuffer, ComputePipeline, GpuObject, Sampler, Tim
 from vkclouds.gpu.pipelines import reflected_bindings
 from vkclouds.gpu.shaders import load_spirv
 from vkclouds.progress import enabled, progress
-from vkclouds.scene.contracts import CHANNELS, INVERT, MAPPING, NOISE_PUSH, SUBSAMPLES
+from vkclouds.scene.contracts import CHANNELS, INVERT, MAPPING, NOISE_PUSH, SUBSAMPLES, TANGENT
 from vkclouds.worley import cache
 from vkclouds.worley.params import MAPPINGS, NoiseParams, channel_key, channel_means, to_float
 
@@ -208,7 +208,7 @@ def generate(ctx, params: NoiseParams, *, use_cache: bool = True) -> NoiseVolume
     return NoiseVolume(ctx, p, image, sampler, data, tuple(means), from_cache=hit is not None, timings=timings)
 
 
-TANGENT_STEP = 0.05  # the seed's tap offset along the tangent and binormal, in texture periods
+TANGENT_STEP = TANGENT.value  # the seed's tap offset along the tangent and binormal, in texture periods
 
 
 def shift_along(d: np.ndarray, axis: int, shift: float) -> np.ndarray:

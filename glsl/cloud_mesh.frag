@@ -1,0 +1,65 @@
+#version 450
+// Cloud meshes' fragments: the sea's light (glsl/include/sea_shade.glsl) with a normal bent by
+// the noise's gradient over the welded surface and the layers' occlusion, both at the point the
+// fragment was moved from; near the sea's surface they blend into the sea's own, so a puff
+// sitting in the sea has no seam at its waterline; then the objects' fog.
+#extension GL_GOOGLE_include_directive : require
+#include "frame.glsl"
+#include "sea_shade.glsl"
+#include "mesh.glsl"
+#include "aov.glsl"
+
+layout(location = 0) in vec3 e_world;
+layout(location = 1) in vec3 e_base;
+layout(location = 2) in vec3 e_normal;
+layout(location = 0) out vec4 color;
+
+layout(constant_id = FOG_BEYOND_ID) const bool FOG_BEYOND = true;
+
+// One layer's share of the light at the welded point ``p`` with normal ``n``, weight ``w``: the
+// volume's differences along u and -w (g, b: the sea's) and one more tap along y give the
+// noise's gradient, whose part along the surface bends the normal; occlusion as the sea's.
+void mesh_layer_light(int i, vec3 p, vec3 n, float w, inout vec3 bend, inout float log_occ) {
+    vec4 layer = frame.layers[i];
+    vec4 warp = frame.layer_warp[i];
+    vec3 c = noise_coord(i, p);
+    vec3 s = textureLod(noise_volume, c, 0.0).rgb;
+    float up = textureLod(noise_volume, c + vec3(0.0, TANGENT_STEP * frame.tiling.y / frame.tiling.x, 0.0), 0.0).r;
+    vec2 b = vec2(warp.x * s.g - warp.y * s.b, warp.y * s.g + warp.x * s.b);
+    vec3 v = T * b.x + B * b.y + N * (s.r - up);  // minus the gradient, times the step
+    bend += (v - dot(v, n) * n) * (layer.z / layer.x * w);
+    float x = max(mix(frame.noise_mean, s.r, w), 1e-4);
+    log_occ += 2.0 * (x - 1.0) / (x + 1.0) / layer.x;
+}
+
+void main() {
+    vec3 n = normalize(e_normal);
+    vec3 to_eye = frame.camera_pos - e_world;
+    if (AOV != 0) {  // the face's normal, on the side of the welded surface's outward normal
+        vec3 f = facing_normal(e_world);
+        color = aov_value(e_world, dot(f, n) < 0.0 ? -f : f, vec4(0.0, 0.0, 1.0, 0.0));
+        return;
+    }
+    if (dot(n, to_eye) < 0.0) n = -n;  // an open mesh seen from inside
+    float dist = length(to_eye);
+    vec3 bend = vec3(0.0);
+    float log_occ = 0.0;
+    mesh_layer_light(0, e_base, n, band_px_weight(frame.layers[0].w, dist, LIGHT_BAND), bend, log_occ);
+    if (LAYER_COUNT > 1) mesh_layer_light(1, e_base, n, band_px_weight(frame.layers[1].w, dist, LIGHT_BAND), bend, log_occ);
+    if (LAYER_COUNT > 2) mesh_layer_light(2, e_base, n, band_px_weight(frame.layers[2].w, dist, LIGHT_BAND), bend, log_occ);
+    if (LAYER_COUNT > 3) mesh_layer_light(3, e_base, n, band_px_weight(frame.layers[3].w, dist, LIGHT_BAND), bend, log_occ);
+    vec3 lit_n = normalize(n + bend);
+    float occ = exp(log_occ);
+    // within frame.fog_band above the sea's surface, the sea's own light takes over
+    vec2 xz = e_world.xz;
+    float cover = coverage_at(xz);
+    float surface = frame.plane_height + sea_height(xz, dist, 1.0, cover);
+    float sea = 1.0 - smoothstep(0.0, max(frame.fog_band, 1e-3), e_world.y - surface);
+    vec2 sea_bend;
+    float sea_occ;
+    sea_shading(xz, light_weights(xz, cover), sea_bend, sea_occ);
+    lit_n = normalize(mix(lit_n, bent_normal(sea_bend), sea));
+    occ = mix(occ, sea_occ, sea);
+    vec3 lit = sea_light(lit_n, occ, vec2(0.0));
+    color = vec4(apply_fog(lit, e_world, FOG_BEYOND) * frame.exposure, 1.0);
+}

@@ -1,0 +1,301 @@
+"""Meshes for world objects: glTF 2.0 and OBJ files (read with trimesh), the built-in cloud
+shapes (puff, island, torus), placing them in the world, and welding them for the cloud material.
+
+The cloud material displaces a mesh along a normal by the noise (glsl/include/mesh.glsl). A
+mesh's own vertices are split wherever its UVs, normals or hard edges are: displacing each copy
+along its own normal would tear the surface open there (the write-up's "splits the mesh on
+texture seams"). ``weld`` merges every vertex that shares a position into one, with one smooth
+normal (the area-weighted normals of the faces around it), so all copies of a point move
+identically; the frame the light's bend uses is derived from that normal and world axes, never
+from UVs (glsl/cloud_mesh.frag). Welding needs no manifold: an edge shared by three faces, or a
+vertex where two sheets touch, is welded all the same.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import struct
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+
+from vkclouds.errors import ConfigError
+
+MESH_SUFFIXES = (".glb", ".gltf", ".obj")
+# triangles of every mesh object of a scene together, before tessellation: a mesh is drawn as one
+# tessellation patch a triangle, and its index and vertex buffers stay well inside any device's
+# allocation limits
+MAX_TRIANGLES = 2_000_000
+
+
+@dataclass(frozen=True)
+class Mesh:
+    """Triangles in the object's own space: ``positions`` [n, 3] float64, ``faces`` [m, 3]
+    int64 and the file's own ``normals`` [n, 3] (None where it has none)."""
+
+    positions: np.ndarray
+    faces: np.ndarray
+    normals: np.ndarray | None
+
+
+@dataclass(frozen=True)
+class Welded:
+    """A mesh welded by position: unique ``positions`` [n, 3], their smooth ``normals`` [n, 3],
+    ``faces`` [m, 3] into them (degenerate triangles dropped), and ``source`` [k] mapping each
+    vertex of the mesh before welding to its welded vertex."""
+
+    positions: np.ndarray
+    normals: np.ndarray
+    faces: np.ndarray
+    source: np.ndarray
+
+
+# ---------------------------------------------------------------------------------- files
+
+
+def count_triangles(path: Path) -> int:
+    """The triangles a mesh file holds, read from its header (glTF) or by counting its face
+    lines (OBJ), without loading it: a file too large is refused before any of it is parsed."""
+    suffix = path.suffix.lower()
+    try:
+        if suffix == ".obj":
+            return _obj_triangles(path)
+        doc = _gltf_json(path)
+    except OSError as exc:
+        raise ConfigError(f"mesh {path}: cannot read it: {exc.strerror or exc}") from None
+    except (ValueError, UnicodeDecodeError, struct.error) as exc:
+        raise ConfigError(f"mesh {path}: not a valid {suffix[1:]} file: {exc}") from None
+    accessors = doc.get("accessors", [])
+    total = 0
+    try:
+        for mesh in doc.get("meshes", []):
+            for prim in mesh.get("primitives", []):
+                mode = prim.get("mode", 4)
+                if mode not in (4, 5, 6):
+                    continue
+                if "indices" in prim:
+                    n = int(accessors[prim["indices"]]["count"])
+                else:
+                    n = int(accessors[prim["attributes"]["POSITION"]]["count"])
+                total += n // 3 if mode == 4 else max(n - 2, 0)
+    except (KeyError, IndexError, TypeError, ValueError) as exc:
+        raise ConfigError(f"mesh {path}: not a valid glTF file: a primitive names a missing accessor ({exc})") from None
+    return total
+
+
+def _gltf_json(path: Path) -> dict:
+    with path.open("rb") as f:
+        head = f.read(20)
+        if path.suffix.lower() == ".glb" or head[:4] == b"glTF":
+            if len(head) < 20 or head[:4] != b"glTF":
+                raise ValueError("no glTF binary header")
+            length, kind = struct.unpack("<I4s", head[12:20])
+            if kind != b"JSON":
+                raise ValueError("the first chunk is not JSON")
+            doc = json.loads(f.read(length))
+        else:
+            doc = json.loads(head + f.read())
+    if not isinstance(doc, dict):
+        raise ValueError("the JSON is not an object")
+    return doc
+
+
+def _obj_triangles(path: Path) -> int:
+    total = 0
+    with path.open("rb") as f:
+        for line in f:
+            if line.startswith(b"f ") or line.startswith(b"f\t"):
+                total += max(len(line.split()) - 3, 0)
+    return total
+
+
+def check_mesh_file(path: Path, budget: int = MAX_TRIANGLES) -> int:
+    """ConfigError unless ``path`` is a readable glTF/OBJ file of at most ``budget`` triangles;
+    returns its triangle count."""
+    if path.suffix.lower() not in MESH_SUFFIXES:
+        raise ConfigError(f"mesh {path}: not a mesh file this reads ({', '.join(MESH_SUFFIXES)})")
+    if not path.is_file():
+        raise ConfigError(f"mesh {path}: no such file" if not path.exists() else f"mesh {path}: not a regular file")
+    n = count_triangles(path)
+    if n > budget:
+        raise ConfigError(f"mesh {path}: {n:,} triangles, more than the {budget:,} a scene's meshes may hold together")
+    return n
+
+
+def load_mesh_file(path: Path) -> Mesh:
+    """A glTF 2.0 or OBJ file as one mesh (a glTF scene's nodes placed by their transforms)."""
+    key = path.resolve()
+    st = key.stat()
+    return _load(str(key), st.st_mtime_ns, st.st_size)
+
+
+@lru_cache(maxsize=16)
+def _load(path: str, _mtime: int, _size: int) -> Mesh:
+    import trimesh  # a base dependency; imported here, it costs nothing to scenes without meshes
+
+    p = Path(path)
+    check_mesh_file(p)
+    try:
+        # process=False: keep the file's vertices as they are (welding is ours, by position)
+        loaded = trimesh.load(path, force="mesh", process=False)
+    except Exception as exc:  # trimesh raises many kinds for a broken file
+        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise ConfigError(f"mesh {p}: not a valid {p.suffix[1:]} file: {msg}") from None
+    faces = np.asarray(getattr(loaded, "faces", np.zeros((0, 3))), np.int64).reshape(-1, 3)
+    positions = np.asarray(getattr(loaded, "vertices", np.zeros((0, 3))), np.float64).reshape(-1, 3)
+    if not len(faces):
+        raise ConfigError(f"mesh {p}: it holds no triangles")
+    # the file's own normals, where it has them (trimesh keeps them in its cache, as its own
+    # glTF exporter reads them; asking for vertex_normals otherwise would compute some)
+    own = getattr(getattr(loaded, "_cache", None), "cache", {}).get("vertex_normals")
+    normals = None if own is None else np.asarray(own, np.float64).reshape(-1, 3)
+    return checked(Mesh(positions, faces, normals), f"mesh {p}")
+
+
+def checked(mesh: Mesh, label: str) -> Mesh:
+    """ConfigError for a mesh no renderer can draw: NaN or infinite vertices, indices outside
+    its vertices, or no triangles."""
+    if not len(mesh.faces):
+        raise ConfigError(f"{label}: it holds no triangles")
+    bad = ~np.isfinite(mesh.positions).all(axis=1)
+    if bad.any():
+        raise ConfigError(f"{label}: {int(bad.sum())} vertices are not finite numbers (NaN or infinite), the first is vertex {int(np.argmax(bad))}")
+    if mesh.faces.min() < 0 or mesh.faces.max() >= len(mesh.positions):
+        raise ConfigError(f"{label}: a triangle indexes a vertex it does not have")
+    return mesh
+
+
+# ------------------------------------------------------------------------- built-in shapes
+
+
+def _icosphere(subdivisions: int) -> tuple[np.ndarray, np.ndarray]:
+    import trimesh
+
+    m = trimesh.creation.icosphere(subdivisions=subdivisions)
+    return np.asarray(m.vertices, np.float64), np.asarray(m.faces, np.int64)
+
+
+@lru_cache(maxsize=8)
+def builtin_mesh(kind: str) -> Mesh:
+    """The unit shapes: ``puff`` (a cloud blob one unit across, flattened underneath), ``island``
+    (a flat-bottomed bank one unit across and half a unit high), ``torus`` (one unit across, a
+    tube 0.3 units thick); every one with its base (the torus: its centre) at the origin."""
+    import trimesh
+
+    if kind == "puff":
+        v, f = _icosphere(3)
+        v = v * 0.5
+        v[:, 1] = np.maximum(v[:, 1], -0.3) + 0.3  # a flat underside, sitting on y = 0
+        return Mesh(v, f, None)
+    if kind == "island":
+        v, f = _icosphere(4)
+        v = v * np.array([0.5, 0.5, 0.5])
+        v[:, 1] = np.maximum(v[:, 1], -0.1) + 0.1  # a flat bottom: the bank's base
+        return Mesh(v, f, None)
+    if kind == "torus":
+        m = trimesh.creation.torus(major_radius=0.35, minor_radius=0.15, major_sections=64, minor_sections=24)
+        return Mesh(np.asarray(m.vertices, np.float64), np.asarray(m.faces, np.int64), None)
+    raise ValueError(kind)
+
+
+# ----------------------------------------------------------------------------- placement
+
+
+def rotation_matrix(degrees) -> np.ndarray:
+    """Rotation about x, then y, then z (world axes), by ``degrees``."""
+    ax, ay, az = (math.radians(float(a)) for a in degrees)
+    cx, sx, cy, sy, cz, sz = math.cos(ax), math.sin(ax), math.cos(ay), math.sin(ay), math.cos(az), math.sin(az)
+    rx = np.array([[1, 0, 0], [0, cx, -sx], [0, sx, cx]])
+    ry = np.array([[cy, 0, sy], [0, 1, 0], [-sy, 0, cy]])
+    rz = np.array([[cz, -sz, 0], [sz, cz, 0], [0, 0, 1]])
+    return rz @ ry @ rx
+
+
+def placed(mesh: Mesh, scale, rotation, position) -> Mesh:
+    """``mesh`` scaled, rotated (degrees about x, y, z) and moved into the world; its normals
+    by the inverse transpose. A mirroring scale (an odd count of negative factors) turns the
+    triangles round, so they keep facing outwards."""
+    s = np.asarray(scale, np.float64)
+    r = rotation_matrix(rotation)
+    pos = (mesh.positions * s) @ r.T + np.asarray(position, np.float64)
+    normals = None
+    if mesh.normals is not None:
+        n = (mesh.normals / s) @ r.T
+        normals = n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-30)
+    faces = mesh.faces if np.prod(np.sign(s)) > 0 else mesh.faces[:, ::-1]
+    return Mesh(pos, faces, normals)
+
+
+# ---------------------------------------------------------------------------------- welding
+
+
+def weld(mesh: Mesh) -> Welded:
+    """Merge the vertices that share a position (within a millionth of the mesh's size, so a
+    file's float round trips weld too) and give each one smooth normal."""
+    p = mesh.positions
+    extent = float(np.max(np.ptp(p, axis=0))) if len(p) else 1.0
+    q = np.round(p / max(extent * 1e-6, 1e-12)).astype(np.int64)
+    _, first, source = np.unique(q, axis=0, return_index=True, return_inverse=True)
+    source = source.reshape(-1)
+    positions = p[first]
+    faces = source[mesh.faces]
+    keep = (faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 0] != faces[:, 2])
+    faces = faces[keep]
+    normals = smooth_normals(positions, faces)
+    return Welded(positions, normals, faces, source)
+
+
+def split_long_edges(positions: np.ndarray, faces: np.ndarray, max_edge: float, max_faces: int) -> tuple[np.ndarray, np.ndarray]:
+    """Split every triangle into four at its edges' midpoints until no edge is longer than
+    ``max_edge`` or the next round would pass ``max_faces`` triangles. A midpoint is one vertex
+    for both triangles of its edge (found by the edge's sorted ends), so a welded mesh stays
+    welded, and the surface keeps its shape (its triangles are flat)."""
+    p, f = positions, faces
+    while len(f):
+        e = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
+        longest = float(np.max(np.linalg.norm(p[e[:, 0]] - p[e[:, 1]], axis=1)))
+        if longest <= max_edge or 4 * len(f) > max_faces:
+            break
+        key = np.sort(e, axis=1)
+        unique, inverse = np.unique(key, axis=0, return_inverse=True)
+        mids = 0.5 * (p[unique[:, 0]] + p[unique[:, 1]])
+        m = inverse.reshape(3, -1) + len(p)  # the midpoints of edges (0 1), (1 2), (2 0)
+        a, b, c = f[:, 0], f[:, 1], f[:, 2]
+        ab, bc, ca = m[0], m[1], m[2]
+        f = np.concatenate([np.stack([a, ab, ca], 1), np.stack([ab, b, bc], 1), np.stack([ca, bc, c], 1), np.stack([ab, bc, ca], 1)])
+        p = np.concatenate([p, mids])
+    return p, f
+
+
+def smooth_normals(positions: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Area-weighted face normals summed at each vertex; a vertex whose faces cancel (a sheet
+    folded back on itself) takes the normal of its largest face."""
+    a, b, c = (positions[faces[:, i]] for i in range(3))
+    fn = np.cross(b - a, c - a)  # twice the area, along the face's normal
+    n = np.zeros_like(positions)
+    for i in range(3):
+        np.add.at(n, faces[:, i], fn)
+    length = np.linalg.norm(n, axis=1)
+    weak = length < 1e-12 * max(float(np.max(np.linalg.norm(fn, axis=1))) if len(fn) else 1.0, 1e-300)
+    if weak.any():
+        order = np.argsort(np.linalg.norm(fn, axis=1))  # smallest first: the largest face is written last
+        best = np.zeros(len(positions), np.int64)
+        for i in range(3):
+            best[faces[order, i]] = order
+        n[weak] = fn[best[weak]]
+        length = np.linalg.norm(n, axis=1)
+    return n / np.maximum(length, 1e-30)[:, None]
+
+
+def is_watertight(faces: np.ndarray) -> bool:
+    """Every edge shared by exactly two triangles, in opposite directions."""
+    e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    directed = e[:, 0].astype(np.int64) * (int(e.max()) + 1) + e[:, 1]
+    if len(np.unique(directed)) != len(directed):
+        return False
+    undirected = np.sort(e, axis=1)
+    _, counts = np.unique(undirected, axis=0, return_counts=True)
+    return bool(np.all(counts == 2))
