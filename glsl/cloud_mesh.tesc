@@ -10,13 +10,13 @@
 layout(vertices = 3) out;
 layout(location = 0) in vec3 v_world[];
 layout(location = 1) in vec3 v_normal[];
-layout(location = 2) in float v_share[];
+layout(location = 2) in vec2 v_share[];  // share, spacing
 layout(location = 0) out vec3 c_world[];
 layout(location = 1) out vec3 c_normal[];
-layout(location = 2) out float c_share[];
+layout(location = 2) out vec2 c_share[];
 
 bool culled() {
-    float g = frame.displacement_bound * v_share[0];
+    float g = frame.displacement_bound * v_share[0].x;
     vec3 lo = min(min(v_world[0], v_world[1]), v_world[2]) - g;
     vec3 hi = max(max(v_world[0], v_world[1]), v_world[2]) + g;
     for (int i = 0; i < 6; ++i) {

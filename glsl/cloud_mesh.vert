@@ -3,10 +3,10 @@
 // triangle, passed through to the tessellation control.
 layout(location = 0) in vec3 position;
 layout(location = 1) in vec3 normal;  // the welded smooth normal: the displacement's direction
-layout(location = 2) in float share;  // the object's share of clouds.displacement
+layout(location = 2) in vec2 share;  // the object's share of clouds.displacement, the vertex's edge spacing (m)
 layout(location = 0) out vec3 v_world;
 layout(location = 1) out vec3 v_normal;
-layout(location = 2) out float v_share;
+layout(location = 2) out vec2 v_share;
 
 void main() {
     v_world = position;

@@ -73,7 +73,8 @@ def test_push_constants_match_the_dtype(module, struct_):
 
 
 @pytest.mark.parametrize(
-    "module", sorted(p.name for p in SPIRV.glob("*.spv") if p.name not in ("fma.comp.spv", "display.vert.spv", "display.frag.spv", "cloud_mesh.vert.spv"))
+    "module",
+    sorted(p.name for p in SPIRV.glob("*.spv") if p.name not in ("fma.comp.spv", "display.vert.spv", "display.frag.spv", "cloud_mesh.vert.spv")),
 )
 def test_spec_constant_ids_match(module):
     """Every specialisation constant a module declares has the id the contract gives its name."""

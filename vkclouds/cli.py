@@ -455,6 +455,36 @@ def cmd_encode(args) -> int:
     return 0
 
 
+def cmd_bake_mesh(args) -> int:
+    from vkclouds import bake
+
+    cfg = resolve(load_preset(args.preset), overrides=set_items(args.set)).validate()
+    if args.frames < 1:
+        raise ConfigError(f"--frames must be at least 1, got {args.frames}")
+    if args.sequence and args.frames < 2:
+        raise ConfigError("--sequence numbers one file a frame: give --frames 2 or more")
+    if os.path.splitext(args.output)[1].lower() != ".glb":
+        raise ConfigError(f"bake-mesh writes binary glTF: give an output ending in .glb, got {args.output}")
+    need("pygltflib", "bake-mesh")
+    t0 = time.perf_counter()
+    scale = _vec3(args.scale, "--scale") if "," in args.scale else (float(number(-1e4, 1e4)(args.scale)),) * 3
+    prepared = bake.prepare(bake.source_mesh(args.mesh, scale), args.edge)
+    times = [args.time + k / args.fps for k in range(args.frames)]
+    ctx = _context(args)
+    try:
+        baked = bake.bake(prepared, cfg, times, share=args.displacement, ctx=ctx, use_cache=not getattr(args, "no_cache", False))
+    finally:
+        ctx.close()
+    names = bake.write_baked(baked, args.output, sequence=args.sequence)
+    what = f"{len(baked.faces):,} triangles, {len(baked.positions[0]):,} vertices, edges up to {baked.edge:.3g} m"
+    frames = f", {args.frames} frames" + (" as morph targets" if not args.sequence and args.frames > 1 else "") if args.frames > 1 else ""
+    shut = "watertight" if baked.watertight else "not watertight (as its input)"
+    print(
+        f"{names[0] if len(names) == 1 else names[0] + ' .. ' + names[-1]}: {what}, {shut}{frames}, t = {args.time:g} s, {time.perf_counter() - t0:.2f} s"
+    )
+    return 0
+
+
 def cmd_view(args) -> int:
     need("glfw", "the viewer")  # before any GPU work: the window library is an extra
     cfg = config_from_args(args)
@@ -791,6 +821,27 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--fps", type=number(0, 240, lo_open=True), default=30.0, help="frames per second (default 30)")
     p.add_argument("--allow-gaps", action="store_true", help="join the frames there are when some are missing (default: refuse, naming them)")
     p.set_defaults(func=cmd_encode)
+
+    p = sub.add_parser(
+        "bake-mesh",
+        parents=[common],
+        help="bake the cloud material into a mesh (glTF) for engines",
+        description="Displace a mesh (a .glb, .gltf or .obj file, or a built-in shape: puff, island, torus) by the cloud "
+        "material as the renderer draws it, and write it as binary glTF with its normals and occlusion (vertex colour); "
+        "several frames as morph targets or a sequence.",
+    )
+    p.add_argument("mesh", metavar="IN", help="a .glb, .gltf or .obj file, or puff, island or torus (20 m across at scale 1)")
+    p.add_argument("-o", "--output", required=True, metavar="OUT.glb", help="the baked mesh (with --sequence: a pattern like puff_%%04d.glb)")
+    p.add_argument("--time", type=number(-1e6, 1e6), default=0.0, help="the time of the (first) frame, s (default 0)")
+    p.add_argument("--frames", type=number(1, 10000, integer=True), default=1, help="frames to bake, 1 / --fps apart (default 1)")
+    p.add_argument("--fps", type=number(0, 240, lo_open=True), default=24.0, help="frames per second of an animation (default 24)")
+    p.add_argument("--sequence", action="store_true", help="one .glb a frame instead of morph targets")
+    p.add_argument("--edge", type=number(0, 1e4, lo_open=True), default=0.25, help="split triangles until no edge is longer, m (default 0.25)")
+    p.add_argument("--scale", default="1", metavar="S|X,Y,Z", help="scale the mesh (default 1)")
+    p.add_argument("--displacement", type=number(0, 10), default=1.0, help="share of clouds.displacement (default 1)")
+    p.add_argument("--preset", metavar="NAME|FILE", help="the noise, layers and scroll to bake with (default: the default preset)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="any render parameter, e.g. clouds.displacement=4 (repeatable)")
+    p.set_defaults(func=cmd_bake_mesh, no_cache=False)
 
     p = sub.add_parser(
         "view",

@@ -25,6 +25,7 @@ EXTRAS = {
     "etcpak": ("etcpak", "compress"),
     "zstandard": ("zstandard", "compress"),
     "PyOpenColorIO": ("opencolorio", "ocio"),
+    "pygltflib": ("pygltflib", "bake"),
 }
 
 

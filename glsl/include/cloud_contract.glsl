@@ -22,6 +22,6 @@ const uint BAKE_GROUP = 64u;  // glsl/mesh_bake.comp's workgroup size
 
 const float MESH_MAX_LEVEL = 8.0;  // a cloud mesh's tessellation cap (its triangles are split beforehand: vkclouds/scene/meshes.py)
 
-const int MESH_STRIDE = 7;  // floats a cloud-mesh vertex: position, smooth normal, displacement share
+const int MESH_STRIDE = 8;  // floats a cloud-mesh vertex: position, smooth normal, displacement share, edge spacing
 
 #endif

@@ -88,9 +88,11 @@ float mesh_edge_level(vec3 a, vec3 b) {
     return clamp(ceil(px / frame.edge_px), 1.0, min(frame.max_level, MESH_MAX_LEVEL));
 }
 
-// Metres a patch edge is about, ``dist`` m from the camera (the band limit's cells).
-float mesh_cell(float dist) {
-    return frame.edge_px * max(dist, 1e-3) / frame.focal_px;
+// Metres the tessellated edges are about at a point ``dist`` m from the camera whose mesh edges
+// are ``spacing`` m (the band limit's cells): frame.edge_px on screen, but no longer than the
+// mesh's own edges (level 1) and no shorter than MESH_MAX_LEVEL splits of them.
+float mesh_cell(float dist, float spacing) {
+    return clamp(frame.edge_px * max(dist, 1e-3) / frame.focal_px, spacing / MESH_MAX_LEVEL, spacing);
 }
 
 #endif

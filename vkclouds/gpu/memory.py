@@ -369,6 +369,11 @@ def culled_buffer(ctx, nbytes: int, use: str, what: str) -> Buffer:
     return Buffer(ctx, nbytes, vk.VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | vk.VK_BUFFER_USAGE_TRANSFER_SRC_BIT | usage, memory, what)
 
 
+def storage_output(ctx, nbytes: int, what: str) -> Buffer:
+    """A host-visible storage buffer a compute pass writes and the host reads back."""
+    return Buffer(ctx, max(16, int(nbytes)), vk.VK_BUFFER_USAGE_STORAGE_BUFFER_BIT, HOST, what)
+
+
 def storage_input(ctx, data: np.ndarray, what: str) -> Buffer:
     """A device-local storage buffer holding ``data`` (static tables a compute pass reads),
     uploaded once through a staging buffer."""

@@ -34,8 +34,8 @@ OBJECT_INPUT = dict(
 )
 CORNER_INPUT = dict(vertex_bindings=((0, 8),), vertex_attributes=((0, 0, "VK_FORMAT_R32G32_SFLOAT", 0),))
 CLOUD_MESH_INPUT = dict(  # vkclouds/scene/objects.py: CLOUD_DTYPE
-    vertex_bindings=((0, 28),),
-    vertex_attributes=((0, 0, "VK_FORMAT_R32G32B32_SFLOAT", 0), (1, 0, "VK_FORMAT_R32G32B32_SFLOAT", 12), (2, 0, "VK_FORMAT_R32_SFLOAT", 24)),
+    vertex_bindings=((0, 32),),
+    vertex_attributes=((0, 0, "VK_FORMAT_R32G32B32_SFLOAT", 0), (1, 0, "VK_FORMAT_R32G32B32_SFLOAT", 12), (2, 0, "VK_FORMAT_R32G32_SFLOAT", 24)),
 )
 
 

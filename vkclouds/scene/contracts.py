@@ -169,7 +169,7 @@ BAKE_GROUP = Constant("uint", "BAKE_GROUP", 64, "glsl/mesh_bake.comp's workgroup
 MESH_MAX_LEVEL = Constant(
     "float", "MESH_MAX_LEVEL", 8.0, "a cloud mesh's tessellation cap (its triangles are split beforehand: vkclouds/scene/meshes.py)"
 )
-MESH_STRIDE = Constant("int", "MESH_STRIDE", 7, "floats a cloud-mesh vertex: position, smooth normal, displacement share")
+MESH_STRIDE = Constant("int", "MESH_STRIDE", 8, "floats a cloud-mesh vertex: position, smooth normal, displacement share, edge spacing")
 
 AOVS = {"depth": 1, "normal": 2, "mask": 3}  # AOV's values by name (0: the beauty)
 

@@ -270,6 +270,20 @@ def split_long_edges(positions: np.ndarray, faces: np.ndarray, max_edge: float, 
     return p, f
 
 
+def vertex_spacing(positions: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """[n]: the mean length of each vertex's edges (the distance its geometry carries detail at:
+    glsl/include/mesh.glsl's band limit); 0 for a vertex no triangle uses."""
+    e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    e = np.unique(np.sort(e, axis=1), axis=0)
+    length = np.linalg.norm(positions[e[:, 0]] - positions[e[:, 1]], axis=1)
+    total = np.zeros(len(positions))
+    count = np.zeros(len(positions))
+    for i in range(2):
+        np.add.at(total, e[:, i], length)
+        np.add.at(count, e[:, i], 1.0)
+    return total / np.maximum(count, 1.0)
+
+
 def smooth_normals(positions: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """Area-weighted face normals summed at each vertex; a vertex whose faces cancel (a sheet
     folded back on itself) takes the normal of its largest face."""

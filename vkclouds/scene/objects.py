@@ -12,7 +12,7 @@ import numpy as np
 
 from vkclouds.colour import srgb_to_linear
 from vkclouds.errors import ConfigError
-from vkclouds.scene.meshes import Mesh, builtin_mesh, load_mesh_file, placed, smooth_normals, split_long_edges, weld
+from vkclouds.scene.meshes import Mesh, builtin_mesh, load_mesh_file, placed, smooth_normals, split_long_edges, vertex_spacing, weld
 
 VERTEX_DTYPE = np.dtype([("position", np.float32, 3), ("normal", np.float32, 3), ("color", np.float32, 3)])
 assert VERTEX_DTYPE.itemsize == 36
@@ -68,8 +68,8 @@ _UNIT = {"box": _box, "cylinder": _cylinder, "sphere": _sphere}
 
 
 PRIMITIVES = ("box", "cylinder", "sphere")
-CLOUD_DTYPE = np.dtype([("position", np.float32, 3), ("normal", np.float32, 3), ("share", np.float32)])
-assert CLOUD_DTYPE.itemsize == 28
+CLOUD_DTYPE = np.dtype([("position", np.float32, 3), ("normal", np.float32, 3), ("share", np.float32), ("spacing", np.float32)])
+assert CLOUD_DTYPE.itemsize == 32
 
 
 def _primitive(o) -> tuple[np.ndarray, np.ndarray]:
@@ -155,7 +155,7 @@ def cloud_vertices(objects) -> tuple[np.ndarray, np.ndarray]:
             pos, tri = split_long_edges(w.positions, w.faces, size / 24.0, max(64 * len(w.faces), 20000))
             nrm = smooth_normals(pos, tri)
         v = np.zeros(len(pos), CLOUD_DTYPE)
-        v["position"], v["normal"], v["share"] = pos, nrm, o.displacement
+        v["position"], v["normal"], v["share"], v["spacing"] = pos, nrm, o.displacement, vertex_spacing(pos, tri)
         verts.append(v)
         faces.append(tri + base)
         base += len(pos)

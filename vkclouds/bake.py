@@ -1,0 +1,217 @@
+"""``vkclouds bake-mesh``: a mesh with the cloud material baked in, for engines that do not run
+these shaders. The mesh is welded (vkclouds/scene/meshes.py), its triangles split until no edge
+is longer than ``edge`` metres, and every point displaced on the GPU by the function the
+tessellated pipeline draws with (glsl/include/mesh.glsl, through glsl/mesh_bake.comp). Written as
+glTF 2.0: positions, the displaced surface's smooth normals, the layers' occlusion as vertex
+colour; several frames as morph targets (one a frame after the first, with a step animation of
+their weights) or as a numbered sequence of files."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from vkclouds.errors import ConfigError
+from vkclouds.extras import need
+from vkclouds.scene.contracts import MESH_STRIDE
+from vkclouds.scene.meshes import (
+    MAX_TRIANGLES,
+    Mesh,
+    builtin_mesh,
+    check_mesh_file,
+    is_watertight,
+    load_mesh_file,
+    placed,
+    smooth_normals,
+    split_long_edges,
+    vertex_spacing,
+    weld,
+)
+from vkclouds.writers import atomic_group, atomic_path, check_writable
+
+BUILTIN_SHAPES = ("puff", "island", "torus")
+BUILTIN_SIZE = 20.0  # metres across a built-in shape is baked at (they are one unit across)
+MAX_BAKE_TRIANGLES = 4_000_000
+
+
+@dataclass(frozen=True)
+class Prepared:
+    """The welded, split mesh the bake displaces."""
+
+    positions: np.ndarray
+    normals: np.ndarray
+    faces: np.ndarray
+    watertight: bool  # the input, welded
+    edge: float  # its longest edge after splitting (m)
+
+
+@dataclass(frozen=True)
+class Baked:
+    positions: list  # [n, 3] float32 a frame
+    normals: list
+    occlusion: list  # [n] float32 a frame
+    faces: np.ndarray  # [m, 3] uint32
+    times: list
+    watertight: bool
+    edge: float
+
+
+def source_mesh(source: str, scale) -> Mesh:
+    """A built-in shape's name or a mesh file, scaled (a built-in is BUILTIN_SIZE m across at scale 1)."""
+    if source in BUILTIN_SHAPES:
+        mesh = builtin_mesh(source)
+        s = np.asarray(scale, np.float64) * BUILTIN_SIZE
+    else:
+        path = Path(source)
+        check_mesh_file(path, MAX_TRIANGLES)
+        mesh = load_mesh_file(path)
+        s = np.asarray(scale, np.float64)
+    return placed(mesh, s, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+
+
+def prepare(mesh: Mesh, edge: float) -> Prepared:
+    if not edge > 0:
+        raise ConfigError(f"--edge must be a positive length in metres, got {edge!r}")
+    w = weld(mesh)
+    pos, faces = split_long_edges(w.positions, w.faces, edge, MAX_BAKE_TRIANGLES)
+    e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    longest = float(np.max(np.linalg.norm(pos[e[:, 0]] - pos[e[:, 1]], axis=1)))
+    return Prepared(pos, smooth_normals(pos, faces), faces, is_watertight(w.faces), longest)
+
+
+def bake(prepared: Prepared, cfg, times, *, share: float = 1.0, ctx=None, use_cache: bool = True) -> Baked:
+    """Displace ``prepared`` at each of ``times`` with ``cfg``'s noise, layers and scroll."""
+    from vkclouds.gpu import Context
+    from vkclouds.renderer.bake import MeshBakePass
+    from vkclouds.renderer.scene import Scene
+    from vkclouds.scene.camera import Camera
+
+    points = np.zeros((len(prepared.positions), MESH_STRIDE.value), np.float32)
+    points[:, 0:3] = prepared.positions
+    points[:, 3:6] = prepared.normals
+    points[:, 6] = share
+    points[:, 7] = vertex_spacing(prepared.positions, prepared.faces)
+    # a small target: only the renderer's noise volume and uniforms are used
+    small = replace(cfg, render=replace(cfg.render, width=16, height=16, msaa=1), objects=())
+    own = ctx is None
+    ctx = Context() if own else ctx
+    scene = None
+    try:
+        scene = Scene.open(ctx, small, use_cache=use_cache)
+        pass_ = MeshBakePass(ctx, scene.renderer, len(cfg.clouds.layers))
+        try:
+            camera = Camera.from_config(small.camera)
+            out_p, out_n, out_o = [], [], []
+            for t in times:
+                frame_cfg = replace(small, render=replace(small.render, time=float(t)))
+                res = pass_.run(frame_cfg, camera, points)
+                p = res[:, :3].astype(np.float32)
+                out_p.append(p)
+                out_n.append(smooth_normals(p.astype(np.float64), prepared.faces).astype(np.float32))
+                out_o.append(res[:, 3].astype(np.float32))
+        finally:
+            pass_.close()
+    finally:
+        if scene is not None:
+            scene.close()
+        if own:
+            ctx.close()
+    return Baked(out_p, out_n, out_o, prepared.faces.astype(np.uint32), list(times), prepared.watertight, prepared.edge)
+
+
+# ------------------------------------------------------------------------------ glTF out
+
+
+def _accessor(g, pg, blob: bytearray, data: np.ndarray, kind: str, target: int | None, with_bounds: bool = False) -> int:
+    comp = {np.dtype(np.float32): pg.FLOAT, np.dtype(np.uint32): pg.UNSIGNED_INT}[data.dtype]
+    while len(blob) % 4:
+        blob.append(0)
+    offset = len(blob)
+    raw = np.ascontiguousarray(data).tobytes()
+    blob.extend(raw)
+    g.bufferViews.append(pg.BufferView(buffer=0, byteOffset=offset, byteLength=len(raw), target=target))
+    acc = pg.Accessor(bufferView=len(g.bufferViews) - 1, componentType=comp, count=int(data.shape[0]), type=kind)
+    if with_bounds:
+        acc.min = [float(v) for v in np.atleast_1d(data.min(axis=0))]
+        acc.max = [float(v) for v in np.atleast_1d(data.max(axis=0))]
+    g.accessors.append(acc)
+    return len(g.accessors) - 1
+
+
+def gltf_bytes(baked: Baked, frames: slice | None = None, name: str = "clouds") -> bytes:
+    """A .glb of ``baked``: its first frame (of ``frames``) as the mesh, the others as morph
+    targets with a step animation of their weights."""
+    pg = need("pygltflib", "bake-mesh")
+    idx = list(range(len(baked.positions)))[frames or slice(None)]
+    g = pg.GLTF2(asset=pg.Asset(version="2.0", generator="vkclouds bake-mesh"))
+    blob = bytearray()
+    first = idx[0]
+    col = np.repeat(baked.occlusion[first][:, None], 4, axis=1)
+    col[:, 3] = 1.0
+    attrs = pg.Attributes(
+        POSITION=_accessor(g, pg, blob, baked.positions[first], pg.VEC3, pg.ARRAY_BUFFER, True),
+        NORMAL=_accessor(g, pg, blob, baked.normals[first], pg.VEC3, pg.ARRAY_BUFFER),
+        COLOR_0=_accessor(g, pg, blob, np.ascontiguousarray(col, np.float32), pg.VEC4, pg.ARRAY_BUFFER),
+    )
+    indices = _accessor(g, pg, blob, baked.faces.reshape(-1), pg.SCALAR, pg.ELEMENT_ARRAY_BUFFER)
+    targets = []
+    for k in idx[1:]:
+        dp = (baked.positions[k] - baked.positions[first]).astype(np.float32)
+        dn = (baked.normals[k] - baked.normals[first]).astype(np.float32)
+        targets.append(
+            pg.Attributes(
+                POSITION=_accessor(g, pg, blob, dp, pg.VEC3, pg.ARRAY_BUFFER, True), NORMAL=_accessor(g, pg, blob, dn, pg.VEC3, pg.ARRAY_BUFFER)
+            )
+        )
+    prim = pg.Primitive(attributes=attrs, indices=indices, mode=pg.TRIANGLES, targets=targets or None)
+    mesh = pg.Mesh(name=name, primitives=[prim])
+    if targets:
+        mesh.weights = [0.0] * len(targets)
+        mesh.extras = {"targetNames": [f"t={baked.times[k]:g}" for k in idx[1:]]}
+    g.meshes.append(mesh)
+    g.nodes.append(pg.Node(mesh=0, name=name))
+    g.scenes.append(pg.Scene(nodes=[0]))
+    g.scene = 0
+    if targets:
+        t0 = baked.times[first]
+        times = np.array([baked.times[k] - t0 for k in idx], np.float32)
+        weights = np.zeros((len(idx), len(targets)), np.float32)
+        for row in range(1, len(idx)):
+            weights[row, row - 1] = 1.0
+        inp = _accessor(g, pg, blob, times, pg.SCALAR, None, True)
+        out = _accessor(g, pg, blob, weights.reshape(-1), pg.SCALAR, None)
+        g.animations.append(
+            pg.Animation(
+                name="clouds",
+                samplers=[pg.AnimationSampler(input=inp, output=out, interpolation="STEP")],
+                channels=[pg.AnimationChannel(sampler=0, target=pg.AnimationChannelTarget(node=0, path="weights"))],
+            )
+        )
+    while len(blob) % 4:
+        blob.append(0)
+    g.buffers.append(pg.Buffer(byteLength=len(blob)))
+    g.set_binary_blob(bytes(blob))
+    return b"".join(g.save_to_bytes())
+
+
+def write_baked(baked: Baked, out: str, sequence: bool = False) -> list[str]:
+    """``out`` (.glb): every frame in one file (morph targets), or with ``sequence`` one file a
+    frame (``out`` a pattern such as ``puff_%04d.glb``, or ``out``'s stem numbered so)."""
+    from vkclouds.writers import is_sequence_pattern, sequence_path
+
+    if Path(out).suffix.lower() != ".glb":
+        raise ConfigError(f"bake-mesh writes binary glTF: give an output ending in .glb, got {out}")
+    if not sequence:
+        check_writable(out)
+        with atomic_path(out) as tmp:
+            tmp.write_bytes(gltf_bytes(baked))
+        return [out]
+    pattern = out if is_sequence_pattern(out) else str(Path(out).with_name(Path(out).stem.replace("%", "%%") + "_%04d.glb"))
+    names = [sequence_path(pattern, i) for i in range(len(baked.positions))]
+    with atomic_group():
+        for i, name in enumerate(names):
+            with atomic_path(name) as tmp:
+                tmp.write_bytes(gltf_bytes(baked, slice(i, i + 1)))
+    return names
