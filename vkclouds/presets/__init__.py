@@ -1,5 +1,5 @@
 """Presets: TOML files holding any part of the configuration (built-in: default, sunset,
-overcast, clearings, dawn, dusk, night; or any file). Every key is checked: an unknown key, a wrong type or an out-of-range
+overcast, clearings, dawn, dusk, night, islands; or any file). Every key is checked: an unknown key, a wrong type or an out-of-range
 value is one ConfigError line naming the key path, the problem and the closest valid key."""
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from vkclouds.errors import ConfigError
 from vkclouds.schema import closest, coerce_table, specs
 
 HERE = Path(__file__).resolve().parent
-BUILTIN = ("default", "sunset", "overcast", "clearings", "dawn", "dusk", "night")
+BUILTIN = ("default", "sunset", "overcast", "clearings", "dawn", "dusk", "night", "islands")
 TOP_KEYS = ("description", "objects", "day", *SECTIONS)
 
 

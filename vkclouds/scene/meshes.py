@@ -180,13 +180,13 @@ def _icosphere(subdivisions: int) -> tuple[np.ndarray, np.ndarray]:
 
 @lru_cache(maxsize=8)
 def builtin_mesh(kind: str) -> Mesh:
-    """The unit shapes: ``puff`` (a cloud blob one unit across, flattened underneath), ``island``
+    """The unit shapes: ``puff`` (a cloud blob one unit across, flattened underneath; 5,120 triangles), ``island``
     (a flat-bottomed bank one unit across and half a unit high), ``torus`` (one unit across, a
     tube 0.3 units thick); every one with its base (the torus: its centre) at the origin."""
     import trimesh
 
     if kind == "puff":
-        v, f = _icosphere(3)
+        v, f = _icosphere(4)  # 5,120 triangles
         v = v * 0.5
         v[:, 1] = np.maximum(v[:, 1], -0.3) + 0.3  # a flat underside, sitting on y = 0
         return Mesh(v, f, None)
