@@ -35,9 +35,12 @@ void mesh_layer_light(int i, vec3 p, vec3 n, float w, inout vec3 bend, inout flo
 void main() {
     vec3 n = normalize(e_normal);
     vec3 to_eye = frame.camera_pos - e_world;
-    if (AOV != 0) {  // the face's normal, on the side of the welded surface's outward normal
+    if (AOV != 0) {
+        // the face's normal on its outward side (the mesh's triangles wind counter-clockwise seen
+        // from outside, as glTF's): the inside seen through a crack faces away from the camera
         vec3 f = facing_normal(e_world);
-        color = aov_value(e_world, dot(f, n) < 0.0 ? -f : f, vec4(0.0, 0.0, 1.0, 0.0));
+        bool outside = gl_FrontFacing == (frame.mirrored > 0.5);
+        color = aov_value(e_world, outside ? f : -f, vec4(0.0, 0.0, 1.0, 0.0));
         return;
     }
     if (dot(n, to_eye) < 0.0) n = -n;  // an open mesh seen from inside

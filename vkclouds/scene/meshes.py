@@ -120,6 +120,8 @@ def check_mesh_file(path: Path, budget: int = MAX_TRIANGLES) -> int:
     if not path.is_file():
         raise ConfigError(f"mesh {path}: no such file" if not path.exists() else f"mesh {path}: not a regular file")
     n = count_triangles(path)
+    if n == 0:
+        raise ConfigError(f"mesh {path}: it holds no triangles")
     if n > budget:
         raise ConfigError(f"mesh {path}: {n:,} triangles, more than the {budget:,} a scene's meshes may hold together")
     return n
@@ -140,19 +142,40 @@ def _load(path: str, _mtime: int, _size: int) -> Mesh:
     check_mesh_file(p)
     try:
         # process=False: keep the file's vertices as they are (welding is ours, by position)
-        loaded = trimesh.load(path, force="mesh", process=False)
+        loaded = trimesh.load(path, process=False)
+        parts = _scene_parts(loaded) if isinstance(loaded, trimesh.Scene) else [(loaded, np.eye(4))]
     except Exception as exc:  # trimesh raises many kinds for a broken file
         msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise ConfigError(f"mesh {p}: not a valid {p.suffix[1:]} file: {msg}") from None
-    faces = np.asarray(getattr(loaded, "faces", np.zeros((0, 3))), np.int64).reshape(-1, 3)
-    positions = np.asarray(getattr(loaded, "vertices", np.zeros((0, 3))), np.float64).reshape(-1, 3)
-    if not len(faces):
+    parts = [(m, t) for m, t in parts if isinstance(m, trimesh.Trimesh) and len(m.faces)]
+    if not parts:
         raise ConfigError(f"mesh {p}: it holds no triangles")
-    # the file's own normals, where it has them (trimesh keeps them in its cache, as its own
-    # glTF exporter reads them; asking for vertex_normals otherwise would compute some)
-    own = getattr(getattr(loaded, "_cache", None), "cache", {}).get("vertex_normals")
-    normals = None if own is None else np.asarray(own, np.float64).reshape(-1, 3)
-    return checked(Mesh(positions, faces, normals), f"mesh {p}")
+    positions, faces, normals, base = [], [], [], 0
+    for m, t in parts:
+        linear = np.asarray(t, np.float64)[:3, :3]
+        v = np.asarray(m.vertices, np.float64).reshape(-1, 3) @ linear.T + np.asarray(t, np.float64)[:3, 3]
+        f = np.asarray(m.faces, np.int64).reshape(-1, 3)
+        positions.append(v)
+        faces.append((f if np.linalg.det(linear) >= 0 else f[:, ::-1]) + base)
+        base += len(v)
+        # the file's own normals, where it has them (trimesh keeps them in its cache, as its own
+        # glTF exporter reads them; asking for vertex_normals otherwise would compute some)
+        own = getattr(getattr(m, "_cache", None), "cache", {}).get("vertex_normals")
+        if own is not None:
+            own = np.asarray(own, np.float64).reshape(-1, 3) @ np.linalg.inv(linear)
+            own = own / np.maximum(np.linalg.norm(own, axis=1, keepdims=True), 1e-30)
+        normals.append(own)
+    own_normals = None if any(n is None for n in normals) else np.concatenate(normals)
+    return checked(Mesh(np.concatenate(positions), np.concatenate(faces), own_normals), f"mesh {p}")
+
+
+def _scene_parts(scene) -> list:
+    """(geometry, its world transform) for every node of a trimesh Scene that holds one."""
+    out = []
+    for node in scene.graph.nodes_geometry:
+        transform, name = scene.graph[node]
+        out.append((scene.geometry[name], transform))
+    return out
 
 
 def checked(mesh: Mesh, label: str) -> Mesh:
@@ -234,7 +257,7 @@ def placed(mesh: Mesh, scale, rotation, position) -> Mesh:
 
 def weld(mesh: Mesh) -> Welded:
     """Merge the vertices that share a position (within a millionth of the mesh's size, so a
-    file's float round trips weld too) and give each one smooth normal."""
+    file's float round trips weld too) and give each one smooth normal (angle-weighted)."""
     p = mesh.positions
     extent = float(np.max(np.ptp(p, axis=0))) if len(p) else 1.0
     q = np.round(p / max(extent * 1e-6, 1e-12)).astype(np.int64)
@@ -248,12 +271,15 @@ def weld(mesh: Mesh) -> Welded:
     return Welded(positions, normals, faces, source)
 
 
-def split_long_edges(positions: np.ndarray, faces: np.ndarray, max_edge: float, max_faces: int) -> tuple[np.ndarray, np.ndarray]:
+def split_long_edges(
+    positions: np.ndarray, faces: np.ndarray, max_edge: float, max_faces: int, normals: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray] | tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Split every triangle into four at its edges' midpoints until no edge is longer than
     ``max_edge`` or the next round would pass ``max_faces`` triangles. A midpoint is one vertex
     for both triangles of its edge (found by the edge's sorted ends), so a welded mesh stays
-    welded, and the surface keeps its shape (its triangles are flat)."""
-    p, f = positions, faces
+    welded, and the surface keeps its shape (its triangles are flat). With ``normals``, they are
+    split too (a midpoint's: its ends' mean, normalised) and returned third."""
+    p, f, n = positions, faces, normals
     while len(f):
         e = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
         longest = float(np.max(np.linalg.norm(p[e[:, 0]] - p[e[:, 1]], axis=1)))
@@ -267,7 +293,10 @@ def split_long_edges(positions: np.ndarray, faces: np.ndarray, max_edge: float, 
         ab, bc, ca = m[0], m[1], m[2]
         f = np.concatenate([np.stack([a, ab, ca], 1), np.stack([ab, b, bc], 1), np.stack([ca, bc, c], 1), np.stack([ab, bc, ca], 1)])
         p = np.concatenate([p, mids])
-    return p, f
+        if n is not None:
+            mn = n[unique[:, 0]] + n[unique[:, 1]]
+            n = np.concatenate([n, mn / np.maximum(np.linalg.norm(mn, axis=1, keepdims=True), 1e-30)])
+    return (p, f) if normals is None else (p, f, n)
 
 
 def vertex_spacing(positions: np.ndarray, faces: np.ndarray) -> np.ndarray:
@@ -285,21 +314,25 @@ def vertex_spacing(positions: np.ndarray, faces: np.ndarray) -> np.ndarray:
 
 
 def smooth_normals(positions: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """Area-weighted face normals summed at each vertex; a vertex whose faces cancel (a sheet
-    folded back on itself) takes the normal of its largest face."""
+    """Each vertex's normal: its faces' normals weighted by the angle they make at it (so it does
+    not depend on how a face was split into triangles: a cube's corner gets its diagonal); a
+    vertex whose faces cancel (a sheet folded back on itself) takes the normal of its largest face."""
     a, b, c = (positions[faces[:, i]] for i in range(3))
     fn = np.cross(b - a, c - a)  # twice the area, along the face's normal
+    unit = fn / np.maximum(np.linalg.norm(fn, axis=1, keepdims=True), 1e-300)
     n = np.zeros_like(positions)
-    for i in range(3):
-        np.add.at(n, faces[:, i], fn)
+    for i, (p, q, r) in enumerate(((a, b, c), (b, c, a), (c, a, b))):
+        u, v = q - p, r - p
+        cos = np.einsum("ij,ij->i", u, v) / np.maximum(np.linalg.norm(u, axis=1) * np.linalg.norm(v, axis=1), 1e-300)
+        np.add.at(n, faces[:, i], unit * np.arccos(np.clip(cos, -1.0, 1.0))[:, None])
     length = np.linalg.norm(n, axis=1)
-    weak = length < 1e-12 * max(float(np.max(np.linalg.norm(fn, axis=1))) if len(fn) else 1.0, 1e-300)
+    weak = length < 1e-9
     if weak.any():
         order = np.argsort(np.linalg.norm(fn, axis=1))  # smallest first: the largest face is written last
         best = np.zeros(len(positions), np.int64)
         for i in range(3):
             best[faces[order, i]] = order
-        n[weak] = fn[best[weak]]
+        n[weak] = unit[best[weak]]
         length = np.linalg.norm(n, axis=1)
     return n / np.maximum(length, 1e-30)[:, None]
 

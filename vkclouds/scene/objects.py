@@ -143,16 +143,17 @@ def cloud_vertices(objects) -> tuple[np.ndarray, np.ndarray]:
         if o.material != "cloud":
             continue
         m = object_mesh(o)
-        if o.normals == "mesh":
-            if m.normals is None:
-                raise ConfigError(f'objects[{i}]: normals = "mesh" but {o.path or o.kind} has no normals of its own; use "welded"')
-            pos, nrm, tri = m.positions, m.normals, m.faces
+        if o.normals == "mesh" and m.normals is None:
+            raise ConfigError(f'objects[{i}]: normals = "mesh" but {o.path or o.kind} has no normals of its own; use "welded"')
+        w = weld(m)
+        # edges short enough for the tessellation's cap to carry the noise close up (1/24 of
+        # the object's size), splitting at most up to 64 times the triangles
+        size = float(np.linalg.norm(np.ptp(w.positions, axis=0)))
+        budget = max(64 * len(w.faces), 20000)
+        if o.normals == "mesh":  # the file's vertices and normals as they are
+            pos, tri, nrm = split_long_edges(m.positions, m.faces, size / 24.0, budget, m.normals)
         else:
-            w = weld(m)
-            # edges short enough for the tessellation's cap to carry the noise close up (1/24 of
-            # the object's size), splitting at most up to 64 times the triangles
-            size = float(np.linalg.norm(np.ptp(w.positions, axis=0)))
-            pos, tri = split_long_edges(w.positions, w.faces, size / 24.0, max(64 * len(w.faces), 20000))
+            pos, tri = split_long_edges(w.positions, w.faces, size / 24.0, budget)
             nrm = smooth_normals(pos, tri)
         v = np.zeros(len(pos), CLOUD_DTYPE)
         v["position"], v["normal"], v["share"], v["spacing"] = pos, nrm, o.displacement, vertex_spacing(pos, tri)

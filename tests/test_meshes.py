@@ -1,0 +1,493 @@
+"""World meshes: glTF/OBJ files and the cloud shapes as objects, the cloud material on them
+(welded, so no seam opens), the sea meeting them, culling, the bake for engines, bad input."""
+
+from __future__ import annotations
+
+import json
+import math
+import struct
+
+import numpy as np
+import pytest
+from conftest import assert_one_line_error, run_cli
+
+from vkclouds.config import Config, WorldObject, apply_overrides
+from vkclouds.errors import ConfigError
+from vkclouds.gpu.commands import PipelineStatistics
+from vkclouds.renderer.scene import Scene
+from vkclouds.scene.camera import Camera
+from vkclouds.scene.meshes import MAX_TRIANGLES, Mesh, count_triangles, is_watertight, load_mesh_file, weld
+
+W, H = 160, 120
+HIGH = 120.0  # objects float this far above the sea: behind them is sky
+
+
+# ------------------------------------------------------------------ meshes with seams
+
+
+def split_cube() -> Mesh:
+    """A unit cube as files have it: 24 vertices, each face with its own normals (and UVs):
+    every corner is three copies of one position."""
+    pos, nrm, faces = [], [], []
+    for axis in range(3):
+        for sign in (-1.0, 1.0):
+            n = np.zeros(3)
+            n[axis] = sign
+            u, v = np.roll(n, 1) if sign > 0 else np.roll(n, 2), np.roll(n, 2) if sign > 0 else np.roll(n, 1)
+            u, v = np.abs(u), np.abs(v)
+            base = len(pos)
+            for a, b in ((-1, -1), (1, -1), (1, 1), (-1, 1)):
+                pos.append(0.5 * (n + a * u + b * v))
+                nrm.append(n)
+            quad = [base, base + 1, base + 2, base + 3]
+            tri = [(quad[0], quad[1], quad[2]), (quad[0], quad[2], quad[3])]
+            if np.dot(np.cross(u, v), n) < 0:
+                tri = [t[::-1] for t in tri]
+            faces += tri
+    return Mesh(np.array(pos), np.array(faces), np.array(nrm))
+
+
+def seamed_sphere(rings: int = 12, segments: int = 24) -> Mesh:
+    """A UV sphere as exporters write it: the seam column repeated (u = 0 and u = 1) and one pole
+    vertex a segment, normals from the centre."""
+    pos, faces = [], []
+    for i in range(rings + 1):
+        for j in range(segments + 1):
+            th, ph = math.pi * i / rings, 2 * math.pi * (j % segments) / segments
+            pos.append([0.5 * math.sin(th) * math.cos(ph), 0.5 * math.cos(th), 0.5 * math.sin(th) * math.sin(ph)])
+
+    def at(i, j):
+        return i * (segments + 1) + j
+
+    for i in range(rings):
+        for j in range(segments):
+            a, b, c, d = at(i, j), at(i + 1, j), at(i + 1, j + 1), at(i, j + 1)
+            if i > 0:
+                faces.append((a, d, c))
+            if i < rings - 1:
+                faces.append((a, c, b))
+    p = np.array(pos)
+    f = np.array(faces)
+    # outward winding
+    cen = p[f].mean(axis=1)
+    nrm_f = np.cross(p[f[:, 1]] - p[f[:, 0]], p[f[:, 2]] - p[f[:, 0]])
+    flip = np.einsum("ij,ij->i", nrm_f, cen) < 0
+    f[flip] = f[flip][:, ::-1]
+    return Mesh(p, f, p / np.linalg.norm(p, axis=1, keepdims=True))
+
+
+def write_glb(path, mesh: Mesh) -> None:
+    import trimesh
+
+    m = trimesh.Trimesh(mesh.positions, mesh.faces, vertex_normals=mesh.normals, process=False)
+    path.write_bytes(m.export(file_type="glb"))
+
+
+def scene_cfg(objects, *sets, w=W, h=H):
+    base = Config(objects=tuple(objects))
+    return apply_overrides(base, [f"render.width={w}", f"render.height={h}", "render.msaa=1", "background.enabled=false", *sets]).validate()
+
+
+def cameras_around(centre, size):
+    """12 cameras: 4 azimuths (and a little above and below) at 3 distances, each looking at ``centre``."""
+    out = []
+    for k, dist in enumerate((1.6 * size, 3.5 * size, 9.0 * size)):
+        for a in range(4):
+            az = math.radians(90 * a + 30 * k)
+            y = centre[1] + (0.35 if a % 2 else -0.35) * dist
+            out.append(((centre[0] + dist * math.sin(az), y, centre[2] + dist * math.cos(az)), centre))
+    return out
+
+
+def enclosed_background(obj: np.ndarray) -> int:
+    """Pixels that are not the object but that the object surrounds (flooded from the border
+    over non-object pixels, 4-connected): light through a crack."""
+    free = ~obj
+    reach = np.zeros_like(free)
+    reach[0, :], reach[-1, :], reach[:, 0], reach[:, -1] = free[0, :], free[-1, :], free[:, 0], free[:, -1]
+    while True:
+        grown = reach.copy()
+        grown[1:] |= reach[:-1]
+        grown[:-1] |= reach[1:]
+        grown[:, 1:] |= reach[:, :-1]
+        grown[:, :-1] |= reach[:, 1:]
+        grown &= free
+        if np.array_equal(grown, reach):
+            return int((free & ~reach).sum())
+        reach = grown
+
+
+def view_rays(c) -> np.ndarray:
+    cam = Camera.from_config(c.camera)
+    r, up, f = (np.asarray(v, np.float64) for v in cam.basis())
+    focal = cam.focal_px(c.render.height)
+    xs = np.arange(c.render.width) + 0.5 - c.render.width / 2
+    ys = np.arange(c.render.height) + 0.5 - c.render.height / 2
+    d = f[None, None] * focal + xs[None, :, None] * r[None, None] - ys[:, None, None] * up[None, None]
+    return d / np.linalg.norm(d, axis=2, keepdims=True)
+
+
+def seam_leaks(ctx, obj: WorldObject, size: float, centre=None) -> list[tuple[int, int, int]]:
+    """For each of 12 cameras: (object pixels, pixels whose surface faces away from the camera,
+    enclosed background pixels). On a closed surface seen from outside, a pixel facing away is
+    the inside seen through a crack (or a fold), and background it encloses is sky through one."""
+    centre = np.asarray(obj.position if centre is None else centre, np.float64)
+    out = []
+    first = scene_cfg([obj], f"camera.position={centre[0]},{centre[1]},{centre[2] + 3 * size}", f"camera.look_at={centre[0]},{centre[1]},{centre[2]}")
+    s = Scene.open(ctx, first)
+    try:
+        for eye, at in cameras_around(centre, size):
+            c = apply_overrides(first, [f"camera.position={eye[0]},{eye[1]},{eye[2]}", f"camera.look_at={at[0]},{at[1]},{at[2]}"]).validate()
+            a = s.render_aovs(c, ("normal", "mask"))
+            mine = a["mask"][..., 2] > 0.5
+            facing = np.einsum("hwc,hwc->hw", a["normal"], view_rays(c))  # > 0: facing away
+            out.append((int(mine.sum()), int((mine & (facing > 1e-3)).sum()), enclosed_background(mine)))
+    finally:
+        s.close()
+    return out
+
+
+def placed_file_object(tmp_path, name, mesh, **kw) -> WorldObject:
+    path = tmp_path / name
+    write_glb(path, mesh)
+    return WorldObject(kind="mesh", path=str(path), material="cloud", **kw)
+
+
+# ------------------------------------------------------------------ loading and welding
+
+
+def test_files_load_with_their_seams_and_weld_by_position(tmp_path):
+    import trimesh
+
+    cube, sphere = split_cube(), seamed_sphere()
+    write_glb(tmp_path / "cube.glb", cube)
+    trimesh.Trimesh(sphere.positions, sphere.faces, process=False).export(tmp_path / "sphere.obj")
+    c = load_mesh_file(tmp_path / "cube.glb")
+    s = load_mesh_file(tmp_path / "sphere.obj")
+    assert len(c.positions) == 24 and len(c.faces) == 12  # as the file has them: nothing merged on load
+    assert count_triangles(tmp_path / "cube.glb") == 12 and count_triangles(tmp_path / "sphere.obj") == len(sphere.faces)
+    wc, ws = weld(c), weld(s)
+    assert len(wc.positions) == 8 and len(wc.faces) == 12 and is_watertight(wc.faces)
+    # the seam column and the poles' copies are one vertex each
+    assert len(ws.positions) == 12 * 24 - 24 + 2 and is_watertight(ws.faces)
+    # every copy of a corner maps to one welded vertex with one normal: the corner's diagonal
+    for v in range(8):
+        copies = np.nonzero(wc.source == v)[0]
+        assert len(copies) == 3
+        assert np.allclose(wc.normals[v], np.sign(wc.positions[v]) / math.sqrt(3), atol=1e-9)
+
+
+def test_a_non_manifold_mesh_welds_all_the_same():
+    # three triangles on one edge, and a vertex two fans share
+    p = np.array([[0, 0, 0], [1, 0, 0], [0.5, 1, 0], [0.5, -1, 0], [0.5, 0, 1], [0, 0, 0]], float)
+    f = np.array([[0, 1, 2], [1, 0, 3], [5, 1, 4]])
+    w = weld(Mesh(p, f, None))
+    assert len(w.positions) == 5 and len(w.faces) == 3 and not is_watertight(w.faces)
+    assert np.all(np.isfinite(w.normals)) and np.allclose(np.linalg.norm(w.normals, axis=1), 1.0)
+
+
+# ------------------------------------------------------------------ seamless displacement
+
+
+@pytest.mark.parametrize("shape", ["cube", "sphere"])
+def test_no_seam_opens_from_twelve_cameras(ctx, tmp_path, shape):
+    """A cube with split normals and a UV-seamed sphere, displaced by the cloud material: from
+    12 cameras around each (three distances), no sky shows through any seam, and on the sphere
+    no pixel shows the inside. The same cube displaced along its file's own normals (normals =
+    "mesh") gapes along its edges: sky through them, and the inside seen more than three times
+    as often. (The welded cube's few pixels facing away are folds, not gaps: displacing towards
+    the inside of a sharp convex edge along its fanned normals turns a sliver over.)"""
+    size = 14.0
+    mesh = split_cube() if shape == "cube" else seamed_sphere()
+    kw = dict(position=(0.0, HIGH, 0.0), scale=(size, size, size), displacement=0.35)
+    welded = seam_leaks(ctx, placed_file_object(tmp_path, f"{shape}.glb", mesh, **kw), size)
+    for i, (n, away, holes) in enumerate(welded):
+        assert n > 80, (i, welded)
+        assert holes == 0, (i, welded)
+        if shape == "sphere":
+            assert away == 0, (i, welded)
+    if shape == "cube":  # the control: split along the faces' own normals, the edges gape
+        split = seam_leaks(ctx, placed_file_object(tmp_path, "split.glb", mesh, normals="mesh", **kw), size)
+        assert sum(h for _, _, h in split) > 0, split
+        assert sum(a for _, a, _ in split) > 3 * sum(a for _, a, _ in welded), (split, welded)
+
+
+def test_a_box_of_the_cloud_material_is_displaced_and_closed(ctx):
+    obj = WorldObject(kind="box", position=(0.0, HIGH - 6.0, 0.0), size=(12.0, 12.0, 12.0), material="cloud", displacement=0.35)
+    leaks = seam_leaks(ctx, obj, 12.0, centre=(0.0, HIGH, 0.0))
+    assert all(n > 80 and h == 0 for n, _, h in leaks), leaks
+
+
+def test_the_cloud_material_moves_the_surface_and_solid_does_not(ctx):
+    """The depth of a cloud puff differs from the undisplaced (solid) one by the displacement;
+    its silhouette grows and shrinks with it."""
+    look = ["camera.position=0,120,40", "camera.look_at=0,120,0"]
+    depths, masks = {}, {}
+    for material in ("solid", "cloud"):
+        o = WorldObject(kind="puff", position=(0.0, HIGH - 8.0, 0.0), size=(20.0, 20.0, 20.0), material=material)
+        c = scene_cfg([o], *look)
+        s = Scene.open(ctx, c)
+        try:
+            a = s.render_aovs(c, ("depth", "mask"))
+            depths[material], masks[material] = a["depth"], a["mask"][..., 2] > 0.5
+        finally:
+            s.close()
+    both = masks["solid"] & masks["cloud"]
+    moved = np.abs(depths["solid"][both] - depths["cloud"][both])
+    assert np.median(moved) > 0.3 and moved.max() < 20.0, (np.median(moved), moved.max())
+    assert (masks["solid"] != masks["cloud"]).sum() > 0.02 * masks["solid"].sum()  # the silhouette moved
+
+
+# ------------------------------------------------------------------ the sea meets them
+
+
+def test_a_puff_in_the_sea_blends_into_it_at_its_waterline(ctx):
+    """Where a puff sinks into the sea, the colour steps across the boundary between their
+    pixels; with the blend band (fog.band) it is far smaller than without it."""
+    o = WorldObject(kind="puff", position=(0.0, -6.0, -40.0), size=(30.0, 22.0, 30.0), material="cloud")
+    steps = {}
+    for band in (0.01, 6.0):
+        c = scene_cfg([o], "camera.position=0,10,0", "camera.look_at=0,4,-40", f"fog.band={band}", w=320, h=240)
+        s = Scene.open(ctx, c)
+        try:
+            img = s.render(c)[..., :3].astype(float)
+            mask = s.render_aovs(c, ("mask",))["mask"]
+        finally:
+            s.close()
+        obj, sea = mask[..., 2] > 0.99, mask[..., 0] > 0.99
+        # vertical neighbours, one of the puff and one of the sea: the waterline
+        a, b = obj[:-1] & sea[1:], sea[:-1] & obj[1:]
+        diff = np.concatenate([np.abs(img[:-1][a] - img[1:][a]).mean(1), np.abs(img[:-1][b] - img[1:][b]).mean(1)])
+        assert len(diff) > 40, len(diff)
+        steps[band] = float(np.median(diff))
+    assert steps[6.0] < 0.6 * steps[0.01], steps
+
+
+def test_patches_outside_the_view_are_culled_before_tessellation(ctx):
+    """A cloud mesh behind the camera adds no tessellation-evaluation invocations; the same mesh
+    in view adds many."""
+    look = ["camera.position=0,20,0", "camera.look_at=0,10,-50"]
+    stats = PipelineStatistics(ctx)
+    counts = {}
+    try:
+        for where, z in (("none", None), ("behind", 60.0), ("ahead", -50.0)):
+            objects = [] if z is None else [WorldObject(kind="puff", position=(0.0, 0.0, z), size=(20.0, 16.0, 20.0), material="cloud")]
+            c = scene_cfg(objects, *look)
+            s = Scene.open(ctx, c)
+            try:
+                s.render(c, stats=stats)
+                counts[where] = stats.results()["tess_eval_invocations"]
+            finally:
+                s.close()
+    finally:
+        stats.close()
+    assert counts["behind"] == counts["none"], counts
+    assert counts["ahead"] > counts["none"] + 5000, counts
+
+
+def test_the_islands_preset_draws_its_puffs_over_the_sea(ctx):
+    from vkclouds.presets import load_preset
+
+    base = load_preset("islands")
+    clouds = [o for o in base.objects if o.material == "cloud"]
+    assert sum(o.kind == "puff" for o in clouds) == 20 and any(o.kind == "island" for o in clouds)
+    c = apply_overrides(base, ["render.width=320", "render.height=180", "render.msaa=1"]).validate()
+    s = Scene.open(ctx, c)
+    try:
+        mask = s.render_aovs(c, ("mask",))["mask"]
+    finally:
+        s.close()
+    assert 0.05 < (mask[..., 2] > 0.5).mean() < 0.5 and (mask[..., 0] > 0.5).mean() > 0.2
+
+
+# ------------------------------------------------------------------ the bake
+
+
+def reference_displacement(points, normals, share, spacing, u, texels, layers):
+    """glsl/include/mesh.glsl's displacement, in numpy (float64): an exact trilinear filter of
+    the volume's first channel at each layer's coordinate."""
+    sz, sy, sx = texels.shape
+    size = np.array([sx, sy, sz], np.float64)
+    h = np.zeros(len(points))
+    tiling, scroll = np.asarray(u["tiling"], np.float64), np.asarray(u["scroll"], np.float64)
+    for i in range(layers):
+        layer, warp = np.asarray(u["layers"][i], np.float64), np.asarray(u["layer_warp"][i], np.float64)
+        k = layer[0]
+        q = points[:, [0, 2]] * (0.01 * tiling[[0, 2]] * k)
+        y = points[:, 1] * 0.01 * tiling[1] * k
+        c = np.stack([warp[0] * q[:, 0] - warp[1] * q[:, 1] + warp[2], y, warp[1] * q[:, 0] + warp[0] * q[:, 1] + warp[3]], 1)
+        c = c + float(u["time"]) * scroll
+        t = (c - np.floor(c)) * size - 0.5
+        lo = np.floor(t)
+        f = t - lo
+        i0 = (lo.astype(np.int64) + size.astype(np.int64)) % size.astype(np.int64)
+        i1 = (i0 + 1) % size.astype(np.int64)
+        val = np.zeros(len(points))
+        for dx in (0, 1):
+            for dy in (0, 1):
+                for dz in (0, 1):
+                    ix = i1[:, 0] if dx else i0[:, 0]
+                    iy = i1[:, 1] if dy else i0[:, 1]
+                    iz = i1[:, 2] if dz else i0[:, 2]
+                    wgt = (f[:, 0] if dx else 1 - f[:, 0]) * (f[:, 1] if dy else 1 - f[:, 1]) * (f[:, 2] if dz else 1 - f[:, 2])
+                    val += wgt * texels[iz, iy, ix]
+        ratio = layer[3] / np.maximum(spacing, 1e-6)
+        x = np.clip((ratio - 1.5) / 1.5, 0, 1)
+        weight = x * x * (3 - 2 * x)
+        h += (val - float(u["noise_mean"])) * weight * layer[1] / layer[0]
+    return points + normals * (h * share)[:, None]
+
+
+def test_the_bake_is_the_gpu_displacement_and_loads_in_engines_libraries(ctx, tmp_path):
+    import pygltflib
+    import trimesh
+
+    from vkclouds import bake
+    from vkclouds.presets import load_preset
+    from vkclouds.scene.layouts import frame_uniforms
+    from vkclouds.scene.meshes import vertex_spacing
+    from vkclouds.worley.volume import generate, sea_texels
+
+    cfg = load_preset("default")
+    prepared = bake.prepare(bake.source_mesh("puff", (1.0, 1.0, 1.0)), 0.5)
+    baked = bake.bake(prepared, cfg, [0.0, 1.5], share=0.8, ctx=ctx)
+    out = tmp_path / "puff.glb"
+    bake.write_baked(baked, str(out))
+    # the reference, from the same volume and frame uniforms
+    volume = generate(ctx, cfg.noise)
+    texels = sea_texels(volume)[..., 0].astype(np.float32).astype(np.float64)
+    small = apply_overrides(cfg, ["render.width=16", "render.height=16", "render.msaa=1"]).validate()
+    spacing = vertex_spacing(prepared.positions, prepared.faces)
+    for k, t in enumerate((0.0, 1.5)):
+        frame_cfg = apply_overrides(small, [f"render.time={t}"]).validate()
+        u = frame_uniforms(
+            frame_cfg,
+            Camera.from_config(frame_cfg.camera),
+            (0, 0),
+            volume.means[0],
+            float(ctx.limits.maxTessellationGenerationLevel),
+            16,
+            16,
+            volume.spread(0),
+        )
+        want = reference_displacement(
+            prepared.positions.astype(np.float32).astype(np.float64),
+            prepared.normals.astype(np.float32).astype(np.float64),
+            0.8,
+            spacing.astype(np.float32),
+            u,
+            texels,
+            len(cfg.clouds.layers),
+        )
+        err = np.abs(baked.positions[k] - want).max()
+        assert err < 1e-4, err
+        assert np.abs(baked.positions[k] - prepared.positions).max() > 1.0  # it did move
+    assert np.abs(baked.positions[1] - baked.positions[0]).max() > 0.05  # and moves with time
+    # the file: trimesh and pygltflib read it, it is closed as its input was
+    m = trimesh.load(out, force="mesh")
+    assert m.is_watertight and len(m.faces) == len(prepared.faces)
+    assert np.abs(np.asarray(m.vertices) - baked.positions[0]).max() < 1e-5 or np.allclose(
+        np.sort(np.asarray(m.vertices), 0), np.sort(baked.positions[0], 0), atol=1e-5
+    )
+    g = pygltflib.GLTF2().load(str(out))
+    prim = g.meshes[0].primitives[0]
+    assert prim.attributes.NORMAL is not None and prim.attributes.COLOR_0 is not None and len(prim.targets) == 1
+    assert g.animations[0].channels[0].target.path == "weights"
+    occ = baked.occlusion[0]
+    assert 0.2 < occ.min() < occ.max() <= 1.0
+
+
+def test_bake_mesh_cli_writes_a_sequence_and_says_what_an_open_mesh_is(tmp_path):
+    import trimesh
+
+    box = trimesh.creation.box()
+    lid = box.face_normals[:, 1] > 0.5
+    trimesh.Trimesh(box.vertices, box.faces[~lid], process=False).export(tmp_path / "open.obj")  # an open box: no lid
+    proc = run_cli("bake-mesh", str(tmp_path / "open.obj"), "-o", str(tmp_path / "open.glb"), "--scale", "10", "--edge", "1")
+    assert proc.returncode == 0, proc.stderr
+    assert "not watertight (as its input)" in proc.stdout
+    proc = run_cli("bake-mesh", "torus", "-o", str(tmp_path / "t_%02d.glb"), "--frames", "3", "--sequence", "--edge", "1")
+    assert proc.returncode == 0, proc.stderr
+    assert sorted(p.name for p in tmp_path.glob("t_*.glb")) == ["t_00.glb", "t_01.glb", "t_02.glb"]
+    assert "watertight" in proc.stdout and "not watertight" not in proc.stdout
+
+
+# ------------------------------------------------------------------ bad input
+
+
+def preset_with(tmp_path, obj: str) -> str:
+    path = tmp_path / "scene.toml"
+    path.write_text(f'[[objects]]\nkind = "mesh"\nmaterial = "cloud"\n{obj}\n')
+    return str(path)
+
+
+def huge_glb(path, triangles: int) -> None:
+    doc = {
+        "asset": {"version": "2.0"},
+        "buffers": [{"byteLength": 12}],
+        "bufferViews": [{"buffer": 0, "byteLength": 12}],
+        "accessors": [
+            {"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3"},
+            {"bufferView": 0, "componentType": 5125, "count": 3 * triangles, "type": "SCALAR"},
+        ],
+        "meshes": [{"primitives": [{"attributes": {"POSITION": 0}, "indices": 1}]}],
+    }
+    js = json.dumps(doc).encode()
+    js += b" " * (-len(js) % 4)
+    binary = b"\0" * 12
+    body = struct.pack("<I4s", len(js), b"JSON") + js + struct.pack("<I4s", len(binary), b"BIN\0") + binary
+    path.write_bytes(struct.pack("<4sII", b"glTF", 2, 12 + len(body)) + body)
+
+
+@pytest.mark.parametrize(
+    "case, contains",
+    [
+        ("missing", ("missing.glb", "no such file")),
+        ("garbage", ("broken.glb", "not a valid glb")),
+        ("empty", ("points.obj", "no triangles")),
+        ("nan", ("nan.obj", "not finite")),
+        ("huge", ("huge.glb", "10,000,000 triangles", f"{MAX_TRIANGLES:,}")),
+        ("suffix", ("mesh.stl", ".glb, .gltf, .obj")),
+    ],
+)
+def test_bad_meshes_are_one_line_and_exit_2(tmp_path, case, contains):
+    name = {"missing": "missing.glb", "garbage": "broken.glb", "empty": "points.obj", "nan": "nan.obj", "huge": "huge.glb", "suffix": "mesh.stl"}[
+        case
+    ]
+    path = tmp_path / name
+    if case == "garbage":
+        path.write_bytes(b"this is not a mesh" * 10)
+    elif case == "empty":
+        path.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\n")
+    elif case == "nan":
+        path.write_text("v 0 0 0\nv nan 0 0\nv 0 1 0\nf 1 2 3\n")
+    elif case == "huge":
+        huge_glb(path, 10_000_000)
+    elif case == "suffix":
+        path.write_text("solid x\nendsolid x\n")
+    preset = preset_with(tmp_path, f'path = "{name}"')
+    proc = run_cli("capture", "--preset", preset, "--width", "32", "--height", "32", "-o", str(tmp_path / "out.png"))
+    assert_one_line_error(proc, 2, contains=contains)
+    assert not (tmp_path / "out.png").exists()
+
+
+def test_mesh_keys_are_checked(tmp_path):
+    with pytest.raises(ConfigError, match=r"objects\[0\]: kind = \"mesh\" needs a path"):
+        Config(objects=(WorldObject(kind="mesh"),)).validate()
+    with pytest.raises(ConfigError, match=r"objects\[0\]\.path is for kind = \"mesh\""):
+        Config(objects=(WorldObject(kind="puff", path="x.glb"),)).validate()
+    with pytest.raises(ConfigError, match=r"objects\[0\]\.scale must not be 0"):
+        Config(objects=(WorldObject(kind="puff", scale=(1.0, 0.0, 1.0)),)).validate()
+    with pytest.raises(ConfigError, match=r"objects\[0\]\.material"):
+        Config(objects=(WorldObject(kind="puff", material="glass"),)).validate()
+
+
+def test_a_relative_mesh_path_is_read_beside_the_preset(tmp_path):
+    from vkclouds.presets import load_preset
+
+    (tmp_path / "models").mkdir()
+    write_glb(tmp_path / "models" / "cube.glb", split_cube())
+    preset = tmp_path / "scene.toml"
+    preset.write_text('[[objects]]\nkind = "mesh"\npath = "models/cube.glb"\nmaterial = "cloud"\n')
+    cfg = load_preset(str(preset))
+    assert cfg.objects[0].path == str(tmp_path / "models" / "cube.glb")
