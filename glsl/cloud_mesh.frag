@@ -2,7 +2,8 @@
 // Cloud meshes' fragments: the sea's light (glsl/include/sea_shade.glsl) with a normal bent by
 // the noise's gradient over the welded surface and the layers' occlusion, both at the point the
 // fragment was moved from; near the sea's surface they blend into the sea's own, so a puff
-// sitting in the sea has no seam at its waterline; then the objects' fog.
+// sitting in the sea has no seam at its waterline; then the objects' fog (those two from the
+// vertices: glsl/include/mesh_shade.glsl).
 #extension GL_GOOGLE_include_directive : require
 #include "frame.glsl"
 #include "sea_shade.glsl"
@@ -12,21 +13,21 @@
 layout(location = 0) in vec3 e_world;
 layout(location = 1) in vec3 e_base;
 layout(location = 2) in vec3 e_normal;
+layout(location = 3) in vec4 e_sea;
+layout(location = 4) in vec2 e_blend;
 layout(location = 0) out vec4 color;
 
-layout(constant_id = FOG_BEYOND_ID) const bool FOG_BEYOND = true;
-
 // One layer's share of the light at the welded point ``p`` with normal ``n``, weight ``w``: the
-// volume's differences along u and -w (g, b: the sea's) and one more tap along y give the
-// noise's gradient, whose part along the surface bends the normal; occlusion as the sea's.
+// volume's differences along u, -w (g, b: the sea's) and v (a; one TANGENT_STEP of the volume
+// there, rescaled to the world step of the others) give the noise's gradient, whose part along
+// the surface bends the normal; occlusion as the sea's. One tap a layer.
 void mesh_layer_light(int i, vec3 p, vec3 n, float w, inout vec3 bend, inout float log_occ) {
     vec4 layer = frame.layers[i];
     vec4 warp = frame.layer_warp[i];
     vec3 c = noise_coord(i, p);
-    vec3 s = textureLod(noise_volume, c, 0.0).rgb;
-    float up = textureLod(noise_volume, c + vec3(0.0, TANGENT_STEP * frame.tiling.y / frame.tiling.x, 0.0), 0.0).r;
+    vec4 s = textureLod(noise_volume, c, 0.0);
     vec2 b = vec2(warp.x * s.g - warp.y * s.b, warp.y * s.g + warp.x * s.b);
-    vec3 v = T * b.x + B * b.y + N * (s.r - up);  // minus the gradient, times the step
+    vec3 v = T * b.x + B * b.y + N * (s.a * frame.tiling.y / frame.tiling.x);  // minus the gradient, times the step
     bend += (v - dot(v, n) * n) * (layer.z / layer.x * w);
     float x = max(mix(frame.noise_mean, s.r, w), 1e-4);
     log_occ += 2.0 * (x - 1.0) / (x + 1.0) / layer.x;
@@ -39,7 +40,7 @@ void main() {
         // the face's normal on its outward side (the mesh's triangles wind counter-clockwise seen
         // from outside, as glTF's): the inside seen through a crack faces away from the camera
         vec3 f = facing_normal(e_world);
-        bool outside = gl_FrontFacing == (frame.mirrored > 0.5);
+        bool outside = gl_FrontFacing != (frame.mirrored > 0.5);
         color = aov_value(e_world, outside ? f : -f, vec4(0.0, 0.0, 1.0, 0.0));
         return;
     }
@@ -54,15 +55,8 @@ void main() {
     vec3 lit_n = normalize(n + bend);
     float occ = exp(log_occ);
     // within frame.fog_band above the sea's surface, the sea's own light takes over
-    vec2 xz = e_world.xz;
-    float cover = coverage_at(xz);
-    float surface = frame.plane_height + sea_height(xz, dist, 1.0, cover);
-    float sea = 1.0 - smoothstep(0.0, max(frame.fog_band, 1e-3), e_world.y - surface);
-    vec2 sea_bend;
-    float sea_occ;
-    sea_shading(xz, light_weights(xz, cover), sea_bend, sea_occ);
-    lit_n = normalize(mix(lit_n, bent_normal(sea_bend), sea));
-    occ = mix(occ, sea_occ, sea);
+    lit_n = normalize(mix(lit_n, normalize(e_sea.xyz), e_blend.x));
+    occ = mix(occ, e_sea.w, e_blend.x);
     vec3 lit = sea_light(lit_n, occ, vec2(0.0));
-    color = vec4(apply_fog(lit, e_world, FOG_BEYOND) * frame.exposure, 1.0);
+    color = vec4(mix(lit, frame.fog_color, e_blend.y) * frame.exposure, 1.0);
 }

@@ -5,14 +5,17 @@
 #extension GL_GOOGLE_include_directive : require
 #include "frame.glsl"
 #include "mesh.glsl"
+#include "mesh_shade.glsl"
 
-layout(triangles, equal_spacing, ccw) in;
+layout(triangles, equal_spacing, cw) in;  // (cw: the direct path's winding, its patches' own, in Vulkan's tessellation domain)
 layout(location = 0) in vec3 c_world[];
 layout(location = 1) in vec3 c_normal[];
 layout(location = 2) in vec2 c_share[];  // share, spacing
 layout(location = 0) out vec3 e_world;  // the displaced point
 layout(location = 1) out vec3 e_base;  // the welded surface's point it was moved from
-layout(location = 2) out vec3 e_normal;  // the welded normal there
+layout(location = 2) out vec3 e_normal;
+layout(location = 3) out vec4 e_sea;  // the sea's light normal and occlusion here (mesh_shade.glsl)
+layout(location = 4) out vec2 e_blend;  // the sea's share of the light, the fog  // the welded normal there
 
 void main() {
     vec3 c = gl_TessCoord;
@@ -38,5 +41,6 @@ void main() {
     e_world = q;
     e_base = p;
     e_normal = n;
+    mesh_surroundings(q, e_sea, e_blend);
     gl_Position = frame.view_proj * vec4(q, 1.0);
 }

@@ -68,7 +68,7 @@ def test_noise_equals_the_cli(tmp_path):
 
 
 def test_presets_params_and_errors():
-    assert list(vkclouds.list_presets()) == ["default", "sunset", "overcast", "clearings", "dawn", "dusk", "night"]
+    assert list(vkclouds.list_presets()) == ["default", "sunset", "overcast", "clearings", "dawn", "dusk", "night", "islands"]
     cfg = vkclouds.load_preset("sunset")
     assert cfg.light.sun_elevation < vkclouds.load_preset("default").light.sun_elevation
     keys = [p["key"] for p in vkclouds.params()]

@@ -265,8 +265,8 @@ def test_a_puff_in_the_sea_blends_into_it_at_its_waterline(ctx):
 
 def test_patches_outside_the_view_are_culled_before_tessellation(ctx):
     """A cloud mesh behind the camera adds no tessellation-evaluation invocations; the same mesh
-    in view adds many."""
-    look = ["camera.position=0,20,0", "camera.look_at=0,10,-50"]
+    in view adds many (a 1-pixel edge target: the finest level, tessellated)."""
+    look = ["camera.position=0,20,0", "camera.look_at=0,10,-50", "clouds.edge_px=1"]
     stats = PipelineStatistics(ctx)
     counts = {}
     try:
@@ -283,6 +283,27 @@ def test_patches_outside_the_view_are_culled_before_tessellation(ctx):
         stats.close()
     assert counts["behind"] == counts["none"], counts
     assert counts["ahead"] > counts["none"] + 5000, counts
+
+
+def test_far_objects_take_coarser_levels_untessellated(ctx):
+    """The level of detail falls with distance: the nearest puff is drawn finest, the farthest
+    from a coarse level, untessellated; its triangles project to at most clouds.edge_px."""
+    objects = [WorldObject(kind="puff", position=(0.0, 0.0, -z), size=(16.0, 12.0, 16.0), material="cloud") for z in (30.0, 120.0, 600.0)]
+    c = scene_cfg(objects, "camera.position=0,10,0", "camera.look_at=0,5,-60", "camera.far=3000", w=320, h=180)
+    s = Scene.open(ctx, c)
+    try:
+        frame = s.prepare(c)
+        parts = s.renderer.objects.cloud_parts
+    finally:
+        s.close()
+    chosen = {i: (k, t) for i, k, t in frame.mesh_tessellated}
+    assert [i for i, _, _ in frame.mesh_tessellated] == [0, 1, 2]  # nearest first
+    assert chosen[0][0] < chosen[2][0] and not chosen[2][1]
+    assert parts[2].lods[chosen[2][0]][1] < parts[2].lods[0][1] / 8  # far fewer triangles
+    u = frame.uniforms
+    longest = parts[2].lods[chosen[2][0]][2]
+    near = math.dist(parts[2].centre, c.camera.position) - parts[2].radius
+    assert longest * float(u["focal_px"]) / near <= float(u["edge_px"]) + 1e-6
 
 
 def test_the_islands_preset_draws_its_puffs_over_the_sea(ctx):

@@ -14,6 +14,7 @@ import sys
 import tempfile
 import time
 from concurrent.futures import ThreadPoolExecutor
+from dataclasses import replace
 from pathlib import Path
 
 from vkclouds._version import __version__
@@ -255,9 +256,14 @@ RADIUS_SETS = {1000: ["clouds.far_radius=1000"], 8000: ["clouds.far_radius=8000"
 def _frame_times(scene, cfgs, frames: int, warmup: int, queries) -> list[tuple[float, float]]:
     """Median GPU and wall ms of ``frames`` frames of each of ``cfgs`` after ``warmup``, frame
     by frame in turn (so that the machine's drift falls on all of them alike)."""
-    times = [([], []) for _ in cfgs]
+    return _scene_times([(scene, cfg) for cfg in cfgs], frames, warmup, queries)
+
+
+def _scene_times(runs, frames: int, warmup: int, queries) -> list[tuple[float, float]]:
+    """_frame_times of (scene, cfg) pairs: frames of several scenes (other objects) in turn."""
+    times = [([], []) for _ in runs]
     for i in range(warmup + frames):
-        for cfg, (gpu, wall) in zip(cfgs, times, strict=True):
+        for (scene, cfg), (gpu, wall) in zip(runs, times, strict=True):
             t0 = time.perf_counter()
             frame = scene.prepare(cfg)
             scene.submit(frame, queries=queries)
@@ -289,8 +295,12 @@ def bench_render(
             for msaa in msaas:
                 sized = apply_overrides(base or Config(), [f"render.width={w}", f"render.height={h}", f"render.msaa={msaa}"])
                 scene = Scene.open(ctx, sized)
+                # a preset with cloud-material meshes: the same frames without them, in turn
+                bare = None
                 empty = empty_pass_ms(scene, queries, frames)
                 try:
+                    if any(o.material == "cloud" for o in sized.objects):
+                        bare = Scene.open(ctx, replace(sized, objects=tuple(o for o in sized.objects if o.material != "cloud")))
                     for cam in cameras:
                         cfg = apply_overrides(sized, RENDER_CAMERAS[cam]).validate()
                         # the sea, the flat baseline and (default camera) the sea without its
@@ -341,6 +351,14 @@ def bench_render(
                                 "radius_8km_ms": by_radius[8000][0],
                                 "radius_ratio": by_radius[8000][0] / by_radius[1000][0],
                             }
+                        if bare is not None:
+                            (with_ms, _), (off_ms, off_wall) = _scene_times([(scene, cfg), (bare, cfg)], frames, warmup, queries)
+                            extra |= {
+                                "meshes_ms": with_ms,
+                                "meshes_off_ms": off_ms,
+                                "meshes_off_wall_ms": off_wall,
+                                "mesh_cost": with_ms / off_ms - 1.0,
+                            }
                         entries.append(
                             {
                                 "width": w,
@@ -364,6 +382,8 @@ def bench_render(
                         )
                 finally:
                     scene.close()
+                    if bare is not None:
+                        bare.close()
     finally:
         stats.close()
         queries.close()
@@ -425,6 +445,12 @@ def format_render_table(r: dict) -> str:
                 f"{e['width']}x{e['height']} msaa {e['msaa']} default: rings off {e['rings_off_ms']:.2f} ms, "
                 f"rings_ratio {e['rings_ratio']:.2f}; far_radius 1 km {e['radius_1km_ms']:.2f} ms, "
                 f"8 km {e['radius_8km_ms']:.2f} ms (ratio {e['radius_ratio']:.2f})"
+            )
+    for e in r["entries"]:
+        if "mesh_cost" in e:
+            lines.append(
+                f"{e['width']}x{e['height']} msaa {e['msaa']} {e['camera']}: cloud meshes {e['meshes_ms']:.2f} ms against "
+                f"{e['meshes_off_ms']:.2f} ms without them (mesh_cost {100 * e['mesh_cost']:+.1f}%)"
             )
     if "capture_command_s" in r:
         lines.append(f"whole `vkclouds capture` (1280x720, 4x MSAA, warm noise cache): {r['capture_command_s']:.3f} s (median of 3)")

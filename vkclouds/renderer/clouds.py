@@ -77,6 +77,7 @@ class RecordKey:
     keep_all: bool
     background_count: int
     objects_beyond: bool
+    mesh_tessellated: tuple
 
 
 @dataclass
@@ -96,6 +97,7 @@ class Frame:
     background: bool = True  # draw the background clouds (tests turn them off to compare)
     background_count: int = 0  # billboards to draw (from the config, not read back from the uniforms)
     objects_beyond: bool = True  # some object reaches past the rim fade's start: the fog's estimate is needed
+    mesh_tessellated: tuple = ()  # the cloud-material objects, nearest first: (object, level of detail, tessellated): ObjectsPass.tessellated
     faces: str | None = None  # the sea's faces culled (a VkCullModeFlagBits name; None: none), see sea_faces
     renderer: object = None
     pipelines: FramePipelines | None = None  # the sets it draws with (chosen by prepare)
@@ -223,7 +225,7 @@ class CloudRenderer(GpuObject):
             self.pipelines = self.keep(PipelineCache(ctx, render_pass, samples, self.layout, aov, code))
             # the sets a first frame draws with, built now (a later layer count or culling side on first use)
             self.pipelines.sea(SeaKey(layers, wireframe, None))
-            self.pipelines.world(WorldKey(layers, wireframe, self.objects.has_clouds))
+            self.pipelines.world(WorldKey(layers, wireframe, self.objects.has_clouds, self.objects.mesh_faces(False)))
         except BaseException:
             self.close()
             raise
@@ -254,9 +256,9 @@ class CloudRenderer(GpuObject):
         ones stay and the error propagates. The caller makes sure the GPU is idle."""
         self.pipelines.reload()
 
-    def frame_pipelines(self, faces: str | None, flat: bool) -> FramePipelines:
+    def frame_pipelines(self, faces: str | None, flat: bool, mirrored: bool = False) -> FramePipelines:
         sea = self.pipelines.sea(SeaKey(self.layer_count, self.wireframe, faces))
-        world = self.pipelines.world(WorldKey(self.layer_count, self.wireframe, self.objects.has_clouds))
+        world = self.pipelines.world(WorldKey(self.layer_count, self.wireframe, self.objects.has_clouds, self.objects.mesh_faces(mirrored)))
         return FramePipelines(sea, world, self.pipelines.flat() if flat else None)
 
     def prepare(
@@ -294,9 +296,10 @@ class CloudRenderer(GpuObject):
             keep_all,
             background_count=cfg.background.count if cfg.background.enabled else 0,
             objects_beyond=self.objects.beyond(camera, c),
+            mesh_tessellated=self.objects.tessellated(u),
             faces=faces,
             renderer=self,
-            pipelines=self.frame_pipelines(faces, flat),
+            pipelines=self.frame_pipelines(faces, flat, bool(u["mirrored"] > 0.5)),
             set=self.sets[slot],
         )
 
@@ -310,6 +313,7 @@ class CloudRenderer(GpuObject):
             frame.keep_all,
             frame.background_count if frame.background else 0,
             frame.objects_beyond,
+            frame.mesh_tessellated,
         )
 
     def culled(self, slot: int = 0, lists: bool = True) -> Culled:

@@ -172,7 +172,8 @@ class ObjectsPass(GpuObject):
         self.objects = tuple(objects)
         verts = object_vertices(self.objects)
         self.count = len(verts)
-        cloud, indices = cloud_vertices(self.objects)
+        cloud, indices, self.cloud_parts = cloud_vertices(self.objects)
+        self.cloud_closed = all(p.closed for p in self.cloud_parts)
         self.cloud_indices = len(indices)
         try:
             self.vbuf = self.keep(vertex_buffer(ctx, verts, "the world objects")) if len(verts) else None
@@ -192,6 +193,30 @@ class ObjectsPass(GpuObject):
     def has_clouds(self) -> bool:
         return self.cloud_ibuf is not None
 
+    def mesh_faces(self, mirrored: bool) -> str | None:
+        """The cloud meshes' faces to cull: their insides, where every one is closed (welded
+        watertight: its inside is never seen), none otherwise. Their triangles wind
+        counter-clockwise seen from outside, which the projection's flip of y makes Vulkan's
+        back faces, unless the camera's axes are mirrored (cube-map faces)."""
+        if not self.has_clouds or not self.cloud_closed:
+            return None
+        return "VK_CULL_MODE_FRONT_BIT" if mirrored else "VK_CULL_MODE_BACK_BIT"
+
+    def tessellated(self, uniforms) -> tuple[tuple[int, int, bool], ...]:
+        """The cloud-material objects to draw from this camera, nearest first (so the depth test
+        spares the fragments of those behind): (object, level of detail, tessellated). The
+        level is the coarsest whose longest edge projects to at most clouds.edge_px at the
+        nearest point of a sphere around the object, drawn untessellated (each welded vertex
+        displaced once); where even the finest is longer, the finest, tessellated."""
+        eye = np.asarray(uniforms["camera_pos"], np.float64)
+        scale = float(uniforms["focal_px"]) / max(float(uniforms["edge_px"]), 1e-6)
+        out = []
+        for i, part in enumerate(self.cloud_parts):
+            near = max(float(np.linalg.norm(np.asarray(part.centre) - eye)) - part.radius, 1e-3)
+            fits = [k for k, (_, _, longest) in enumerate(part.lods) if longest * scale / near <= 1.0]
+            out.append((near, i, *((fits[-1], False) if fits else (0, True))))
+        return tuple((i, k, t) for _, i, k, t in sorted(out))
+
     def beyond(self, camera, clouds) -> bool:
         """Whether some object reaches past the rim fade's start (the fog's estimate is needed)."""
         r = self.reach
@@ -205,13 +230,34 @@ class ObjectsPass(GpuObject):
             (world.objects if frame.objects_beyond else world.objects_near).bind(cmd, frame.set)
             bind_vertex_buffer(cmd, self.vbuf)
             draw(cmd, self.count)
-        if self.cloud_ibuf is not None:
-            (world.cloud_mesh if frame.objects_beyond else world.cloud_mesh_near).bind(cmd, frame.set)
-            bind_vertex_buffer(cmd, self.cloud_vbuf)
-            bind_index_buffer(cmd, self.cloud_ibuf)
-            run = 3 * self.PATCHES_PER_DRAW
-            for first in range(0, self.cloud_indices, run):
-                draw_indexed(cmd, min(run, self.cloud_indices - first), first)
+        if self.cloud_ibuf is None:
+            return
+        bind_vertex_buffer(cmd, self.cloud_vbuf)
+        bind_index_buffer(cmd, self.cloud_ibuf)
+        chosen = frame.mesh_tessellated or tuple((i, 0, True) for i in range(len(self.cloud_parts)))
+        for tessellated in (True, False):  # the near ones are the tessellated ones
+            runs = _runs([self.cloud_parts[i].lods[k][:2] for i, k, t in chosen if t == tessellated])
+            if not runs:
+                continue
+            if tessellated:
+                (world.cloud_mesh if frame.objects_beyond else world.cloud_mesh_near).bind(cmd, frame.set)
+            else:
+                (world.direct_mesh if frame.objects_beyond else world.direct_mesh_near).bind(cmd, frame.set)
+            step = 3 * self.PATCHES_PER_DRAW if tessellated else 1 << 30
+            for first, count in runs:
+                for start in range(first, first + count, step):
+                    draw_indexed(cmd, min(step, first + count - start), start)
+
+
+def _runs(ranges: list[tuple[int, int]]) -> list[tuple[int, int]]:
+    """(first, count) ranges with the adjacent ones merged."""
+    out: list[list[int]] = []
+    for first, count in ranges:
+        if out and out[-1][0] + out[-1][1] == first:
+            out[-1][1] += count
+        else:
+            out.append([first, count])
+    return [(a, b) for a, b in out]
 
 
 class SeaPass(GpuObject):

@@ -26,7 +26,8 @@ SKY_STAGES = {"vert": "sky.vert", "frag": "sky.frag"}
 OBJECT_STAGES = {"vert": "objects.vert", "frag": "objects.frag"}
 BACKGROUND_STAGES = {"vert": "background.vert", "frag": "background.frag"}
 CLOUD_MESH_STAGES = {"vert": "cloud_mesh.vert", "tesc": "cloud_mesh.tesc", "tese": "cloud_mesh.tese", "frag": "cloud_mesh.frag"}
-ALL_STAGES = (CLOUD_STAGES, FLAT_STAGES, FAR_STAGES, RING_STAGES, SKY_STAGES, OBJECT_STAGES, BACKGROUND_STAGES, CLOUD_MESH_STAGES)
+DIRECT_MESH_STAGES = {"vert": "cloud_mesh_direct.vert", "frag": "cloud_mesh.frag"}
+ALL_STAGES = (CLOUD_STAGES, FLAT_STAGES, FAR_STAGES, RING_STAGES, SKY_STAGES, OBJECT_STAGES, BACKGROUND_STAGES, CLOUD_MESH_STAGES, DIRECT_MESH_STAGES)
 
 OBJECT_INPUT = dict(
     vertex_bindings=((0, 36),),
@@ -62,6 +63,7 @@ class WorldKey:
     layers: int
     wireframe: bool
     meshes: bool = False  # some object has the cloud material: its tessellated pipelines too
+    mesh_faces: str | None = None  # the cloud meshes' faces culled (a VkCullModeFlagBits name; None: none)
 
 
 @dataclass(eq=False)
@@ -79,6 +81,8 @@ class WorldPipelines:
     background: GraphicsPipeline
     cloud_mesh: GraphicsPipeline | None = None  # cloud-material meshes, with the estimate beyond (WorldKey.meshes)
     cloud_mesh_near: GraphicsPipeline | None = None  # ... and without it
+    direct_mesh: GraphicsPipeline | None = None  # ... untessellated (every edge at level 1), with the estimate
+    direct_mesh_near: GraphicsPipeline | None = None  # ... and without it
 
 
 def _members(pset) -> list:
@@ -192,17 +196,21 @@ class PipelineCache(GpuObject):
     def _build_world(self, key: WorldKey, code) -> WorldPipelines:
         ctx, rp, lay, n = self.ctx, self.render_pass, self.layout, self.samples
         spec = self._spec(key.layers)
-        sky, obj, bg, cm = (code_of(st, code) for st in (SKY_STAGES, OBJECT_STAGES, BACKGROUND_STAGES, CLOUD_MESH_STAGES))
+        sky, obj, bg, cm, dm = (code_of(st, code) for st in (SKY_STAGES, OBJECT_STAGES, BACKGROUND_STAGES, CLOUD_MESH_STAGES, DIRECT_MESH_STAGES))
         objects = GraphicsState(samples=n, polygon_mode=self._mode(key.wireframe), cull_mode="VK_CULL_MODE_NONE", **OBJECT_INPUT)
-        meshes = GraphicsState(
-            samples=n, polygon_mode=self._mode(key.wireframe), cull_mode="VK_CULL_MODE_NONE", patch_control_points=3, **CLOUD_MESH_INPUT
-        )
+        faces = key.mesh_faces or "VK_CULL_MODE_NONE"
+        meshes = GraphicsState(samples=n, polygon_mode=self._mode(key.wireframe), cull_mode=faces, patch_control_points=3, **CLOUD_MESH_INPUT)
+        direct = GraphicsState(samples=n, polygon_mode=self._mode(key.wireframe), cull_mode=faces, **CLOUD_MESH_INPUT)
         behind = {"depth_write": False, "depth_compare": "VK_COMPARE_OP_LESS_OR_EQUAL"}
         mesh_builders = []
         if key.meshes:
             mesh_builders = [
                 lambda: GraphicsPipeline(ctx, cm, rp, meshes, layout=lay, spec=spec, label="the cloud-mesh pipeline"),
                 lambda: GraphicsPipeline(ctx, cm, rp, meshes, layout=lay, spec={**spec, FOG_BEYOND.id: False}, label="the near cloud-mesh pipeline"),
+                lambda: GraphicsPipeline(ctx, dm, rp, direct, layout=lay, spec=spec, label="the direct cloud-mesh pipeline"),
+                lambda: GraphicsPipeline(
+                    ctx, dm, rp, direct, layout=lay, spec={**spec, FOG_BEYOND.id: False}, label="the near direct cloud-mesh pipeline"
+                ),
             ]
         return WorldPipelines(
             *self._build(

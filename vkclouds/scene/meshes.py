@@ -299,6 +299,24 @@ def split_long_edges(
     return (p, f) if normals is None else (p, f, n)
 
 
+def clustered(positions: np.ndarray, faces: np.ndarray, cell: float) -> tuple[np.ndarray, np.ndarray]:
+    """A coarser version of a welded mesh: its vertices merged within cells of ``cell`` metres
+    (each cluster at its members' mean), the triangles that collapse dropped. One indexed mesh,
+    so it has no seams of its own (vkclouds/scene/objects.py: the cloud material's far levels)."""
+    key = np.floor(positions / cell).astype(np.int64)
+    _, inverse = np.unique(key, axis=0, return_inverse=True)
+    inverse = inverse.reshape(-1)
+    count = np.bincount(inverse).astype(np.float64)
+    p = np.stack([np.bincount(inverse, positions[:, i]) for i in range(3)], 1) / count[:, None]
+    f = inverse[faces]
+    f = f[(f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 0] != f[:, 2])]
+    if len(f):
+        _, keep = np.unique(np.sort(f, axis=1), axis=0, return_index=True)
+        f = f[np.sort(keep)]
+    used, f = np.unique(f, return_inverse=True)
+    return p[used], f.reshape(-1, 3)
+
+
 def vertex_spacing(positions: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """[n]: the mean length of each vertex's edges (the distance its geometry carries detail at:
     glsl/include/mesh.glsl's band limit); 0 for a vertex no triangle uses."""

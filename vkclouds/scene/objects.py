@@ -6,13 +6,25 @@ welded (``cloud_vertices``: position, smooth normal, displacement share, and tri
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from vkclouds.colour import srgb_to_linear
 from vkclouds.errors import ConfigError
-from vkclouds.scene.meshes import Mesh, builtin_mesh, load_mesh_file, placed, smooth_normals, split_long_edges, vertex_spacing, weld
+from vkclouds.scene.meshes import (
+    Mesh,
+    builtin_mesh,
+    clustered,
+    is_watertight,
+    load_mesh_file,
+    placed,
+    smooth_normals,
+    split_long_edges,
+    vertex_spacing,
+    weld,
+)
 
 VERTEX_DTYPE = np.dtype([("position", np.float32, 3), ("normal", np.float32, 3), ("color", np.float32, 3)])
 assert VERTEX_DTYPE.itemsize == 36
@@ -134,11 +146,50 @@ def object_vertices(objects) -> np.ndarray:
     return np.concatenate(chunks) if chunks else np.zeros(0, VERTEX_DTYPE)
 
 
-def cloud_vertices(objects) -> tuple[np.ndarray, np.ndarray]:
-    """The cloud-material objects as one CLOUD_DTYPE vertex array and its uint32 triangle
-    indices (both may be empty): welded by position, unless an object asks for its file's own
-    normals (``normals = "mesh"``: its copies of a point then move apart where those differ)."""
-    verts, faces, base = [], [], 0
+@dataclass(frozen=True)
+class CloudPart:
+    """One cloud-material object in the shared buffers: each of its levels of detail (finest
+    first) as (first index, index count, longest edge in metres), and a sphere around it (what
+    the choice of level and of the tessellated or the direct path needs)."""
+
+    lods: tuple[tuple[int, int, float], ...]
+    centre: tuple[float, float, float]
+    radius: float
+    closed: bool  # welded, watertight: its inside is never seen
+
+
+MIN_LOD_TRIANGLES = 60  # the coarsest level of detail made
+
+
+def _cloud_levels(w, o, i) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """(positions, triangles, normals) of one object's levels of detail, finest first: the welded
+    mesh with its long edges split (1/24 of the object's size: close up the tessellation's cap
+    still carries the noise), then coarser ones of it, each merging vertices within twice the
+    last one's spacing (welded meshes of their own, so none opens a seam)."""
+    size = float(np.linalg.norm(np.ptp(w.positions, axis=0)))
+    budget = max(64 * len(w.faces), 20000)
+    if o.normals == "mesh":  # the file's vertices and normals as they are: one level
+        m = object_mesh(o)
+        pos, tri, nrm = split_long_edges(m.positions, m.faces, size / 24.0, budget, m.normals)
+        return [(pos, tri, nrm)]
+    pos, tri = split_long_edges(w.positions, w.faces, size / 24.0, budget)
+    levels = [(pos, tri, smooth_normals(pos, tri))]
+    cell = 2.0 * float(np.mean(vertex_spacing(pos, tri)))
+    while len(levels[-1][1]) > 4 * MIN_LOD_TRIANGLES and cell < size:
+        p, f = clustered(levels[-1][0], levels[-1][1], cell)
+        if len(f) < MIN_LOD_TRIANGLES:
+            break
+        levels.append((p, f, smooth_normals(p, f)))
+        cell *= 2.0
+    return levels
+
+
+def cloud_vertices(objects) -> tuple[np.ndarray, np.ndarray, list[CloudPart]]:
+    """The cloud-material objects as one CLOUD_DTYPE vertex array, its uint32 triangle indices
+    (both may be empty) and each object's CloudPart: welded by position, unless an object asks
+    for its file's own normals (``normals = "mesh"``: its copies of a point then move apart where
+    those differ), each with its levels of detail."""
+    verts, faces, parts, base, first = [], [], [], 0, 0
     for i, o in enumerate(objects):
         if o.material != "cloud":
             continue
@@ -146,23 +197,23 @@ def cloud_vertices(objects) -> tuple[np.ndarray, np.ndarray]:
         if o.normals == "mesh" and m.normals is None:
             raise ConfigError(f'objects[{i}]: normals = "mesh" but {o.path or o.kind} has no normals of its own; use "welded"')
         w = weld(m)
-        # edges short enough for the tessellation's cap to carry the noise close up (1/24 of
-        # the object's size), splitting at most up to 64 times the triangles
-        size = float(np.linalg.norm(np.ptp(w.positions, axis=0)))
-        budget = max(64 * len(w.faces), 20000)
-        if o.normals == "mesh":  # the file's vertices and normals as they are
-            pos, tri, nrm = split_long_edges(m.positions, m.faces, size / 24.0, budget, m.normals)
-        else:
-            pos, tri = split_long_edges(w.positions, w.faces, size / 24.0, budget)
-            nrm = smooth_normals(pos, tri)
-        v = np.zeros(len(pos), CLOUD_DTYPE)
-        v["position"], v["normal"], v["share"], v["spacing"] = pos, nrm, o.displacement, vertex_spacing(pos, tri)
-        verts.append(v)
-        faces.append(tri + base)
-        base += len(pos)
+        lods = []
+        for pos, tri, nrm in _cloud_levels(w, o, i):
+            v = np.zeros(len(pos), CLOUD_DTYPE)
+            v["position"], v["normal"], v["share"], v["spacing"] = pos, nrm, o.displacement, vertex_spacing(pos, tri)
+            verts.append(v)
+            faces.append(tri + base)
+            base += len(pos)
+            e = np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]])
+            lods.append((first, 3 * len(tri), float(np.max(np.linalg.norm(pos[e[:, 0]] - pos[e[:, 1]], axis=1)))))
+            first += 3 * len(tri)
+        p = w.positions
+        centre = 0.5 * (p.min(axis=0) + p.max(axis=0))
+        closed = o.normals != "mesh" and is_watertight(w.faces)
+        parts.append(CloudPart(tuple(lods), tuple(float(c) for c in centre), float(np.max(np.linalg.norm(p - centre, axis=1))), closed))
     if not verts:
-        return np.zeros(0, CLOUD_DTYPE), np.zeros(0, np.uint32)
-    return np.concatenate(verts), np.concatenate(faces).astype(np.uint32).reshape(-1)
+        return np.zeros(0, CLOUD_DTYPE), np.zeros(0, np.uint32), []
+    return np.concatenate(verts), np.concatenate(faces).astype(np.uint32).reshape(-1), parts
 
 
 def object_reach(objects) -> np.ndarray:

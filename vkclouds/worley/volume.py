@@ -221,8 +221,9 @@ def shift_along(d: np.ndarray, axis: int, shift: float) -> np.ndarray:
 
 def sea_texels(volume: NoiseVolume) -> np.ndarray:
     """[z, y, x, 4] float16 the sea samples once a layer instead of three times: the first
-    channel, and its differences to the taps one TANGENT_STEP along the tangent (+u) and the
-    binormal (-w) (glsl/include/sea.glsl). Filtering is linear, so a trilinear sample of these
+    channel, and its differences to the taps one TANGENT_STEP along the tangent (+u), the
+    binormal (-w) (glsl/include/sea.glsl) and up (+v: glsl/cloud_mesh.frag, whose surfaces face
+    every way). Filtering is linear, so a trilinear sample of these
     differences is the difference of the samples, up to one more linear filter of the far tap."""
     d = to_float(volume.data[..., 0]).astype(np.float32)
     step = TANGENT_STEP * d.shape[2]
@@ -230,4 +231,5 @@ def sea_texels(volume: NoiseVolume) -> np.ndarray:
     out[..., 0] = d
     out[..., 1] = d - shift_along(d, 2, step)
     out[..., 2] = d - shift_along(d, 0, -step)
+    out[..., 3] = d - shift_along(d, 1, TANGENT_STEP * d.shape[1])  # along +v: the cloud meshes' third axis
     return out
