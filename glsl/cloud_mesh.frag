@@ -2,12 +2,13 @@
 // Cloud meshes' fragments: the sea's light (glsl/include/sea_shade.glsl) with a normal bent by
 // the noise's gradient over the welded surface and the layers' occlusion, both at the point the
 // fragment was moved from; near the sea's surface they blend into the sea's own, so a puff
-// sitting in the sea has no seam at its waterline; then the objects' fog (those two from the
-// vertices: glsl/include/mesh_shade.glsl).
+// sitting in the sea has no seam at its waterline; then the objects' fog. Those two, and the
+// first layer's light, come from the vertices (glsl/include/mesh_shade.glsl).
 #extension GL_GOOGLE_include_directive : require
 #include "frame.glsl"
 #include "sea_shade.glsl"
 #include "mesh.glsl"
+#include "mesh_shade.glsl"
 #include "aov.glsl"
 
 layout(location = 0) in vec3 e_world;
@@ -15,23 +16,8 @@ layout(location = 1) in vec3 e_base;
 layout(location = 2) in vec3 e_normal;
 layout(location = 3) in vec4 e_sea;
 layout(location = 4) in vec2 e_blend;
+layout(location = 5) in vec4 e_light;  // the first layer's bend and log occlusion
 layout(location = 0) out vec4 color;
-
-// One layer's share of the light at the welded point ``p`` with normal ``n``, weight ``w``: the
-// volume's differences along u, -w (g, b: the sea's) and v (a; one TANGENT_STEP of the volume
-// there, rescaled to the world step of the others) give the noise's gradient, whose part along
-// the surface bends the normal; occlusion as the sea's. One tap a layer.
-void mesh_layer_light(int i, vec3 p, vec3 n, float w, inout vec3 bend, inout float log_occ) {
-    vec4 layer = frame.layers[i];
-    vec4 warp = frame.layer_warp[i];
-    vec3 c = noise_coord(i, p);
-    vec4 s = textureLod(noise_volume, c, 0.0);
-    vec2 b = vec2(warp.x * s.g - warp.y * s.b, warp.y * s.g + warp.x * s.b);
-    vec3 v = T * b.x + B * b.y + N * (s.a * frame.tiling.y / frame.tiling.x);  // minus the gradient, times the step
-    bend += (v - dot(v, n) * n) * (layer.z / layer.x * w);
-    float x = max(mix(frame.noise_mean, s.r, w), 1e-4);
-    log_occ += 2.0 * (x - 1.0) / (x + 1.0) / layer.x;
-}
 
 void main() {
     vec3 n = normalize(e_normal);
@@ -46,12 +32,13 @@ void main() {
     }
     if (dot(n, to_eye) < 0.0) n = -n;  // an open mesh seen from inside
     float dist = length(to_eye);
-    vec3 bend = vec3(0.0);
-    float log_occ = 0.0;
-    mesh_layer_light(0, e_base, n, band_px_weight(frame.layers[0].w, dist, LIGHT_BAND), bend, log_occ);
-    if (LAYER_COUNT > 1) mesh_layer_light(1, e_base, n, band_px_weight(frame.layers[1].w, dist, LIGHT_BAND), bend, log_occ);
-    if (LAYER_COUNT > 2) mesh_layer_light(2, e_base, n, band_px_weight(frame.layers[2].w, dist, LIGHT_BAND), bend, log_occ);
-    if (LAYER_COUNT > 3) mesh_layer_light(3, e_base, n, band_px_weight(frame.layers[3].w, dist, LIGHT_BAND), bend, log_occ);
+    // the first layer (the big puffs) from the vertices (mesh_shade.glsl), the finer ones here
+    // (unless VERTEX_LIGHT: all from the vertices)
+    vec3 bend = e_light.xyz;
+    float log_occ = e_light.w;
+    if (!VERTEX_LIGHT && LAYER_COUNT > 1) mesh_layer_light(1, e_base, n, band_px_weight(frame.layers[1].w, dist, LIGHT_BAND), bend, log_occ);
+    if (!VERTEX_LIGHT && LAYER_COUNT > 2) mesh_layer_light(2, e_base, n, band_px_weight(frame.layers[2].w, dist, LIGHT_BAND), bend, log_occ);
+    if (!VERTEX_LIGHT && LAYER_COUNT > 3) mesh_layer_light(3, e_base, n, band_px_weight(frame.layers[3].w, dist, LIGHT_BAND), bend, log_occ);
     vec3 lit_n = normalize(n + bend);
     float occ = exp(log_occ);
     // within frame.fog_band above the sea's surface, the sea's own light takes over

@@ -16,6 +16,7 @@ layout(location = 1) out vec3 e_base;
 layout(location = 2) out vec3 e_normal;
 layout(location = 3) out vec4 e_sea;  // the sea's light normal and occlusion here (mesh_shade.glsl)
 layout(location = 4) out vec2 e_blend;  // the sea's share of the light, the fog
+layout(location = 5) out vec4 e_light;  // the first layer's bend and log occlusion (mesh_shade.glsl)
 
 void main() {
     vec3 n = normalize(normal);
@@ -25,5 +26,6 @@ void main() {
     e_base = position;
     e_normal = n;
     mesh_surroundings(q, e_sea, e_blend);
+    e_light = mesh_vertex_light(e_base, e_normal, distance(q, frame.camera_pos));
     gl_Position = frame.view_proj * vec4(q, 1.0);
 }

@@ -10,6 +10,8 @@
 
 #define AOV_ID 4  // the quantity a render pass writes, 0: the beauty (glsl/include/aov.glsl)
 
+#define VERTEX_LIGHT_ID 5  // a cloud mesh whose triangles are a few pixels: every layer's light from the vertices (glsl/include/mesh_shade.glsl)
+
 const int SEA_SLICES = 5;  // array layers of a slot's noise planes: the 4 layers, then the coverage
 
 const int COVERAGE_SLICE = 4;  // the coverage field's layer

@@ -40,7 +40,7 @@ float noise_exact(vec3 c) {
 // pixels its features project to and the edges that carry them.
 float mesh_band(float feature, float dist, float cell) {
     float px = feature * frame.focal_px / max(dist, 1e-3);
-    return min(smoothstep(frame.band_px, 2.0 * frame.band_px, px), smoothstep(1.5, 3.0, feature / max(cell, 1e-6)));
+    return min(smoothstep(frame.band_px, 2.0 * frame.band_px, px), smoothstep(1.0, 2.0, feature / max(cell, 1e-6)));
 }
 
 float mesh_layer(int i, vec3 p, float dist, float cell) {

@@ -9,6 +9,41 @@
 // The objects' fog estimate beyond the drawn sea (glsl/objects.frag says why it is a constant).
 layout(constant_id = FOG_BEYOND_ID) const bool FOG_BEYOND = true;
 
+// One layer's share of the light at the welded point ``p`` with normal ``n``, weight ``w``: the
+// volume's differences along u, -w (g, b: the sea's) and v (a; one TANGENT_STEP of the volume
+// there, rescaled to the world step of the others) give the noise's gradient, whose part along
+// the surface bends the normal; occlusion as the sea's. One tap a layer.
+void mesh_layer_light(int i, vec3 p, vec3 n, float w, inout vec3 bend, inout float log_occ) {
+    vec4 layer = frame.layers[i];
+    vec4 warp = frame.layer_warp[i];
+    vec3 c = noise_coord(i, p);
+    vec4 s = textureLod(noise_volume, c, 0.0);
+    vec2 b = vec2(warp.x * s.g - warp.y * s.b, warp.y * s.g + warp.x * s.b);
+    vec3 v = T * b.x + B * b.y + N * (s.a * frame.tiling.y / frame.tiling.x);  // minus the gradient, times the step
+    bend += (v - dot(v, n) * n) * (layer.z / layer.x * w);
+    float x = max(mix(frame.noise_mean, s.r, w), 1e-4);
+    log_occ += 2.0 * (x - 1.0) / (x + 1.0) / layer.x;
+}
+
+// A mesh drawn in triangles of a few pixels (vkclouds/renderer/passes.py chooses it per object):
+// every layer's light from the vertices, which there is the light of every few pixels.
+layout(constant_id = VERTEX_LIGHT_ID) const bool VERTEX_LIGHT = false;
+
+// The bend and log occlusion at the welded point ``p`` with normal ``n`` from a vertex: the first
+// layer's (its features are at least three edges across wherever the geometry carries them: the
+// level of detail's choice, so they interpolate smoothly), and with VERTEX_LIGHT every layer's.
+vec4 mesh_vertex_light(vec3 p, vec3 n, float dist) {
+    vec3 bend = vec3(0.0);
+    float log_occ = 0.0;
+    mesh_layer_light(0, p, n, band_px_weight(frame.layers[0].w, dist, LIGHT_BAND), bend, log_occ);
+    if (VERTEX_LIGHT) {
+        if (LAYER_COUNT > 1) mesh_layer_light(1, p, n, band_px_weight(frame.layers[1].w, dist, LIGHT_BAND), bend, log_occ);
+        if (LAYER_COUNT > 2) mesh_layer_light(2, p, n, band_px_weight(frame.layers[2].w, dist, LIGHT_BAND), bend, log_occ);
+        if (LAYER_COUNT > 3) mesh_layer_light(3, p, n, band_px_weight(frame.layers[3].w, dist, LIGHT_BAND), bend, log_occ);
+    }
+    return vec4(bend, log_occ);
+}
+
 // At the displaced point ``q``: ``sea`` the sea's light normal there (xyz) and its occlusion (w);
 // ``blend`` how far the sea's light takes over (x: 1 at the sea's surface, 0 from frame.fog_band
 // above it, so a puff sitting in the sea has no seam at its waterline) and the fog (y).

@@ -97,7 +97,7 @@ class Frame:
     background: bool = True  # draw the background clouds (tests turn them off to compare)
     background_count: int = 0  # billboards to draw (from the config, not read back from the uniforms)
     objects_beyond: bool = True  # some object reaches past the rim fade's start: the fog's estimate is needed
-    mesh_tessellated: tuple = ()  # the cloud-material objects, nearest first: (object, level of detail, tessellated): ObjectsPass.tessellated
+    mesh_tessellated: tuple = ()  # the cloud-material objects, nearest first: (object, level of detail, path): ObjectsPass.tessellated
     faces: str | None = None  # the sea's faces culled (a VkCullModeFlagBits name; None: none), see sea_faces
     renderer: object = None
     pipelines: FramePipelines | None = None  # the sets it draws with (chosen by prepare)

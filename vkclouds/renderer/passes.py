@@ -166,6 +166,9 @@ class ObjectsPass(GpuObject):
     # sea's patches: TESS_VERTICES_PER_DRAW): a cloud mesh's patches are drawn in runs of this
     # many, each patch at most MESH_MAX_LEVEL on every edge (at most 64 vertices: 45 inside)
     PATCHES_PER_DRAW = 1024
+    # a level of detail whose mean edge projects to at most this many pixels is lit from its
+    # vertices (llvmpipe shades such small triangles in whole 4 x 4 blocks, several times a pixel)
+    VERTEX_LIGHT_PX = 12.0
 
     def __init__(self, ctx, objects):
         super().__init__(ctx, "the world objects")
@@ -202,20 +205,34 @@ class ObjectsPass(GpuObject):
             return None
         return "VK_CULL_MODE_FRONT_BIT" if mirrored else "VK_CULL_MODE_BACK_BIT"
 
-    def tessellated(self, uniforms) -> tuple[tuple[int, int, bool], ...]:
+    def tessellated(self, uniforms) -> tuple[tuple[int, int, str], ...]:
         """The cloud-material objects to draw from this camera, nearest first (so the depth test
-        spares the fragments of those behind): (object, level of detail, tessellated). The
+        spares the fragments of those behind): (object, level of detail, path). The
         level is the coarsest whose longest edge projects to at most clouds.edge_px at the
-        nearest point of a sphere around the object, drawn untessellated (each welded vertex
-        displaced once); where even the finest is longer, the finest, tessellated."""
+        nearest point of a sphere around the object and whose edges still carry the first
+        layer's features (three edges a feature: the band limit's full weight, and the first
+        layer's light interpolates from the vertices) unless those project below the band limit
+        (where no level carries them, the finest short enough); it is drawn untessellated (each
+        welded vertex displaced once: path "direct", or "vertex" where its edges project to at
+        most VERTEX_LIGHT_PX, lit from its vertices). Where even the finest level's edges are too
+        long on screen, the finest, "tessellated"."""
         eye = np.asarray(uniforms["camera_pos"], np.float64)
-        scale = float(uniforms["focal_px"]) / max(float(uniforms["edge_px"]), 1e-6)
+        focal, band = float(uniforms["focal_px"]), float(uniforms["band_px"])
+        scale = focal / max(float(uniforms["edge_px"]), 1e-6)
+        feature = float(uniforms["layers"][0][3])
         out = []
         for i, part in enumerate(self.cloud_parts):
             near = max(float(np.linalg.norm(np.asarray(part.centre) - eye)) - part.radius, 1e-3)
-            fits = [k for k, (_, _, longest) in enumerate(part.lods) if longest * scale / near <= 1.0]
-            out.append((near, i, *((fits[-1], False) if fits else (0, True))))
-        return tuple((i, k, t) for _, i, k, t in sorted(out))
+            tiny = feature * focal / near <= 2.0 * band
+            short = [k for k, (_, _, longest, _) in enumerate(part.lods) if longest * scale / near <= 1.0]
+            carried = [k for k in short if tiny or 2.0 * part.lods[k][3] <= feature]
+            if not short:
+                out.append((near, i, 0, "tessellated"))
+                continue
+            k = carried[-1] if carried else short[0]
+            small = part.lods[k][3] * focal / near <= self.VERTEX_LIGHT_PX
+            out.append((near, i, k, "vertex" if small else "direct"))
+        return tuple((i, k, path) for _, i, k, path in sorted(out))
 
     def beyond(self, camera, clouds) -> bool:
         """Whether some object reaches past the rim fade's start (the fog's estimate is needed)."""
@@ -234,16 +251,18 @@ class ObjectsPass(GpuObject):
             return
         bind_vertex_buffer(cmd, self.cloud_vbuf)
         bind_index_buffer(cmd, self.cloud_ibuf)
-        chosen = frame.mesh_tessellated or tuple((i, 0, True) for i in range(len(self.cloud_parts)))
-        for tessellated in (True, False):  # the near ones are the tessellated ones
-            runs = _runs([self.cloud_parts[i].lods[k][:2] for i, k, t in chosen if t == tessellated])
+        chosen = frame.mesh_tessellated or tuple((i, 0, "tessellated") for i in range(len(self.cloud_parts)))
+        pipelines = {
+            "tessellated": (world.cloud_mesh, world.cloud_mesh_near),
+            "direct": (world.direct_mesh, world.direct_mesh_near),
+            "vertex": (world.vertex_lit_mesh, world.vertex_lit_mesh_near),
+        }
+        for path, (beyond, near) in pipelines.items():  # the near ones are the tessellated ones
+            runs = _runs([self.cloud_parts[i].lods[k][:2] for i, k, p in chosen if p == path])
             if not runs:
                 continue
-            if tessellated:
-                (world.cloud_mesh if frame.objects_beyond else world.cloud_mesh_near).bind(cmd, frame.set)
-            else:
-                (world.direct_mesh if frame.objects_beyond else world.direct_mesh_near).bind(cmd, frame.set)
-            step = 3 * self.PATCHES_PER_DRAW if tessellated else 1 << 30
+            (beyond if frame.objects_beyond else near).bind(cmd, frame.set)
+            step = 3 * self.PATCHES_PER_DRAW if path == "tessellated" else 1 << 30
             for first, count in runs:
                 for start in range(first, first + count, step):
                     draw_indexed(cmd, min(step, first + count - start), start)

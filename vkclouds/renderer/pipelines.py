@@ -16,7 +16,7 @@ from dataclasses import dataclass, fields
 
 from vkclouds.gpu import GpuObject, GraphicsPipeline, GraphicsState
 from vkclouds.gpu.shaders import load_spirv
-from vkclouds.scene.contracts import AOV, FOG_BEYOND, LAYER_COUNT, PARALLAX
+from vkclouds.scene.contracts import AOV, FOG_BEYOND, LAYER_COUNT, PARALLAX, VERTEX_LIGHT
 
 CLOUD_STAGES = {"vert": "clouds.vert", "tesc": "clouds.tesc", "tese": "clouds.tese", "frag": "clouds.frag"}
 FLAT_STAGES = {"vert": "clouds_flat.vert", "frag": "clouds.frag"}
@@ -83,6 +83,8 @@ class WorldPipelines:
     cloud_mesh_near: GraphicsPipeline | None = None  # ... and without it
     direct_mesh: GraphicsPipeline | None = None  # ... untessellated (every edge at level 1), with the estimate
     direct_mesh_near: GraphicsPipeline | None = None  # ... and without it
+    vertex_lit_mesh: GraphicsPipeline | None = None  # ... lit from its vertices (triangles of a few pixels), with the estimate
+    vertex_lit_mesh_near: GraphicsPipeline | None = None  # ... and without it
 
 
 def _members(pset) -> list:
@@ -210,6 +212,18 @@ class PipelineCache(GpuObject):
                 lambda: GraphicsPipeline(ctx, dm, rp, direct, layout=lay, spec=spec, label="the direct cloud-mesh pipeline"),
                 lambda: GraphicsPipeline(
                     ctx, dm, rp, direct, layout=lay, spec={**spec, FOG_BEYOND.id: False}, label="the near direct cloud-mesh pipeline"
+                ),
+                lambda: GraphicsPipeline(
+                    ctx, dm, rp, direct, layout=lay, spec={**spec, VERTEX_LIGHT.id: True}, label="the vertex-lit cloud-mesh pipeline"
+                ),
+                lambda: GraphicsPipeline(
+                    ctx,
+                    dm,
+                    rp,
+                    direct,
+                    layout=lay,
+                    spec={**spec, FOG_BEYOND.id: False, VERTEX_LIGHT.id: True},
+                    label="the near vertex-lit cloud-mesh pipeline",
                 ),
             ]
         return WorldPipelines(

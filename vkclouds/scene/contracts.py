@@ -158,7 +158,10 @@ LAYER_COUNT = SpecId("LAYER_COUNT", 0, "noise layers of the sea, 1..4 (glsl/incl
 PARALLAX = SpecId("PARALLAX", 1, "far patches and rings light where the view ray meets the finest surface (glsl/clouds.frag)")
 FOG_BEYOND = SpecId("FOG_BEYOND", 2, "the objects' fog uses the estimate beyond the drawn sea (glsl/objects.frag)")
 AOV = SpecId("AOV", 4, "the quantity a render pass writes, 0: the beauty (glsl/include/aov.glsl)")
-CLOUD_SPECS = (LAYER_COUNT, PARALLAX, FOG_BEYOND, AOV)
+VERTEX_LIGHT = SpecId(
+    "VERTEX_LIGHT", 5, "a cloud mesh whose triangles are a few pixels: every layer's light from the vertices (glsl/include/mesh_shade.glsl)"
+)
+CLOUD_SPECS = (LAYER_COUNT, PARALLAX, FOG_BEYOND, AOV, VERTEX_LIGHT)
 SEA_SLICES = Constant("int", "SEA_SLICES", 5, "array layers of a slot's noise planes: the 4 layers, then the coverage")
 COVERAGE_SLICE = Constant("int", "COVERAGE_SLICE", 4, "the coverage field's layer")
 SLICE_GROUP = Constant("uint", "SLICE_GROUP", 8, "glsl/sea_slice.comp's workgroups' side")

@@ -149,10 +149,10 @@ def object_vertices(objects) -> np.ndarray:
 @dataclass(frozen=True)
 class CloudPart:
     """One cloud-material object in the shared buffers: each of its levels of detail (finest
-    first) as (first index, index count, longest edge in metres), and a sphere around it (what
-    the choice of level and of the tessellated or the direct path needs)."""
+    first) as (first index, index count, longest edge, mean edge in metres), and a sphere around
+    it (what the choice of level and of the tessellated or the direct path needs)."""
 
-    lods: tuple[tuple[int, int, float], ...]
+    lods: tuple[tuple[int, int, float, float], ...]
     centre: tuple[float, float, float]
     radius: float
     closed: bool  # welded, watertight: its inside is never seen
@@ -174,13 +174,13 @@ def _cloud_levels(w, o, i) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
         return [(pos, tri, nrm)]
     pos, tri = split_long_edges(w.positions, w.faces, size / 24.0, budget)
     levels = [(pos, tri, smooth_normals(pos, tri))]
-    cell = 2.0 * float(np.mean(vertex_spacing(pos, tri)))
-    while len(levels[-1][1]) > 4 * MIN_LOD_TRIANGLES and cell < size:
+    cell = math.sqrt(2.0) * float(np.mean(vertex_spacing(pos, tri)))
+    while len(levels[-1][1]) > 2 * MIN_LOD_TRIANGLES and cell < size:
         p, f = clustered(levels[-1][0], levels[-1][1], cell)
         if len(f) < MIN_LOD_TRIANGLES:
             break
         levels.append((p, f, smooth_normals(p, f)))
-        cell *= 2.0
+        cell *= math.sqrt(2.0)
     return levels
 
 
@@ -200,12 +200,13 @@ def cloud_vertices(objects) -> tuple[np.ndarray, np.ndarray, list[CloudPart]]:
         lods = []
         for pos, tri, nrm in _cloud_levels(w, o, i):
             v = np.zeros(len(pos), CLOUD_DTYPE)
-            v["position"], v["normal"], v["share"], v["spacing"] = pos, nrm, o.displacement, vertex_spacing(pos, tri)
+            spacing = vertex_spacing(pos, tri)
+            v["position"], v["normal"], v["share"], v["spacing"] = pos, nrm, o.displacement, spacing
             verts.append(v)
             faces.append(tri + base)
             base += len(pos)
             e = np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]])
-            lods.append((first, 3 * len(tri), float(np.max(np.linalg.norm(pos[e[:, 0]] - pos[e[:, 1]], axis=1)))))
+            lods.append((first, 3 * len(tri), float(np.max(np.linalg.norm(pos[e[:, 0]] - pos[e[:, 1]], axis=1))), float(np.mean(spacing))))
             first += 3 * len(tri)
         p = w.positions
         centre = 0.5 * (p.min(axis=0) + p.max(axis=0))
