@@ -29,6 +29,7 @@ RANKS = {
     "vkclouds.worley.params": 2,
     "vkclouds.worley.reference": 2,
     "vkclouds.exports": 2,
+    "vkclouds.meshfiles": 2,
     "vkclouds.gpu": 3,
     "vkclouds.worley": 3,
     "vkclouds.scene": 3,
@@ -38,12 +39,13 @@ RANKS = {
     "vkclouds.jobs": 6,
     "vkclouds.viewer": 6,
     "vkclouds.bench": 6,
+    "vkclouds.bake": 6,
     "vkclouds.shadercheck": 6,
     "vkclouds.cli": 7,
     "vkclouds.__main__": 7,
 }
 # third-party modules a function may import on first use: optional extras and heavy codecs
-LAZY = {"glfw", "imageio", "imageio_ffmpeg", "sarif_om", "jschema_to_python", "OpenEXR", "Imath"}
+LAZY = {"glfw", "imageio", "imageio_ffmpeg", "sarif_om", "jschema_to_python", "OpenEXR", "Imath", "trimesh"}
 
 
 def _name(path: Path) -> str:

@@ -15,12 +15,15 @@ import numpy as np
 
 from vkclouds.errors import ConfigError
 from vkclouds.extras import need
+from vkclouds.gpu import Context
+from vkclouds.meshfiles import MAX_TRIANGLES, check_mesh_file
+from vkclouds.renderer.bake import MeshBakePass
+from vkclouds.renderer.scene import Scene
+from vkclouds.scene.camera import Camera
 from vkclouds.scene.contracts import MESH_STRIDE
 from vkclouds.scene.meshes import (
-    MAX_TRIANGLES,
     Mesh,
     builtin_mesh,
-    check_mesh_file,
     is_watertight,
     load_mesh_file,
     placed,
@@ -29,7 +32,7 @@ from vkclouds.scene.meshes import (
     vertex_spacing,
     weld,
 )
-from vkclouds.writers import atomic_group, atomic_path, check_writable
+from vkclouds.writers import atomic_group, atomic_path, check_writable, is_sequence_pattern, sequence_path
 
 BUILTIN_SHAPES = ("puff", "island", "torus")
 BUILTIN_SIZE = 20.0  # metres across a built-in shape is baked at (they are one unit across)
@@ -83,11 +86,6 @@ def prepare(mesh: Mesh, edge: float) -> Prepared:
 
 def bake(prepared: Prepared, cfg, times, *, share: float = 1.0, ctx=None, use_cache: bool = True) -> Baked:
     """Displace ``prepared`` at each of ``times`` with ``cfg``'s noise, layers and scroll."""
-    from vkclouds.gpu import Context
-    from vkclouds.renderer.bake import MeshBakePass
-    from vkclouds.renderer.scene import Scene
-    from vkclouds.scene.camera import Camera
-
     points = np.zeros((len(prepared.positions), MESH_STRIDE.value), np.float32)
     points[:, 0:3] = prepared.positions
     points[:, 3:6] = prepared.normals
@@ -199,8 +197,6 @@ def gltf_bytes(baked: Baked, frames: slice | None = None, name: str = "clouds") 
 def write_baked(baked: Baked, out: str, sequence: bool = False) -> list[str]:
     """``out`` (.glb): every frame in one file (morph targets), or with ``sequence`` one file a
     frame (``out`` a pattern such as ``puff_%04d.glb``, or ``out``'s stem numbered so)."""
-    from vkclouds.writers import is_sequence_pattern, sequence_path
-
     if Path(out).suffix.lower() != ".glb":
         raise ConfigError(f"bake-mesh writes binary glTF: give an output ending in .glb, got {out}")
     if not sequence:

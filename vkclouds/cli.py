@@ -21,7 +21,7 @@ import threading
 import time
 from dataclasses import replace
 
-from vkclouds import hostmem, jobs
+from vkclouds import bake, hostmem, jobs
 from vkclouds._version import __version__
 from vkclouds.api import aov_names
 from vkclouds.bench import RENDER_CAMERAS, bench_check_shaders, bench_noise, bench_render, format_render_table, format_table, provenance
@@ -456,8 +456,6 @@ def cmd_encode(args) -> int:
 
 
 def cmd_bake_mesh(args) -> int:
-    from vkclouds import bake
-
     cfg = resolve(load_preset(args.preset), overrides=set_items(args.set)).validate()
     if args.frames < 1:
         raise ConfigError(f"--frames must be at least 1, got {args.frames}")

@@ -10,8 +10,10 @@ fields together are in ``CROSS_RULES``.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from pathlib import Path
 
 from vkclouds.errors import ConfigError
+from vkclouds.meshfiles import MAX_TRIANGLES, check_mesh_file
 from vkclouds.schema import Spec, check, check_dataclass, coerce_text, coerce_toml, fmt_num, param, range_text, specs, unknown_key
 from vkclouds.worley.params import NoiseParams, default_format
 
@@ -423,10 +425,6 @@ def _background(cfg: Config) -> None:
 def _meshes(cfg: Config) -> None:
     """Every mesh object names a file that can be read, its scale is not flat, and all meshes
     together stay within the triangle budget (read from the files' headers: nothing is loaded)."""
-    from pathlib import Path
-
-    from vkclouds.scene.meshes import MAX_TRIANGLES, check_mesh_file
-
     left = MAX_TRIANGLES
     for i, o in enumerate(cfg.objects):
         if min(abs(v) for v in o.scale) < 1e-4:
