@@ -206,7 +206,8 @@ class ObjectsPass(GpuObject):
         return "VK_CULL_MODE_FRONT_BIT" if mirrored else "VK_CULL_MODE_BACK_BIT"
 
     def tessellated(self, uniforms) -> tuple[tuple[int, int, str], ...]:
-        """The cloud-material objects to draw from this camera, nearest first (so the depth test
+        """The cloud-material objects to draw from this camera (those whose sphere, grown by how
+        far the displacement moves them, meets the view), nearest first (so the depth test
         spares the fragments of those behind): (object, level of detail, path). The
         level is the coarsest whose longest edge projects to at most clouds.edge_px at the
         nearest point of a sphere around the object and whose edges still carry the first
@@ -217,11 +218,16 @@ class ObjectsPass(GpuObject):
         most VERTEX_LIGHT_PX, lit from its vertices). Where even the finest level's edges are too
         long on screen, the finest, "tessellated"."""
         eye = np.asarray(uniforms["camera_pos"], np.float64)
+        planes = np.asarray(uniforms["frustum"], np.float64)  # xyz inward normal, w distance
+        bound = float(uniforms["displacement_bound"])
         focal, band = float(uniforms["focal_px"]), float(uniforms["band_px"])
         scale = focal / max(float(uniforms["edge_px"]), 1e-6)
         feature = float(uniforms["layers"][0][3])
         out = []
         for i, part in enumerate(self.cloud_parts):
+            reach = part.radius + bound * part.share
+            if np.any(planes[:, :3] @ np.asarray(part.centre) + planes[:, 3] < -reach):
+                continue  # wholly outside the view, however far it is displaced: not drawn
             near = max(float(np.linalg.norm(np.asarray(part.centre) - eye)) - part.radius, 1e-3)
             tiny = feature * focal / near <= 2.0 * band
             short = [k for k, (_, _, longest, _) in enumerate(part.lods) if longest * scale / near <= 1.0]
@@ -251,7 +257,7 @@ class ObjectsPass(GpuObject):
             return
         bind_vertex_buffer(cmd, self.cloud_vbuf)
         bind_index_buffer(cmd, self.cloud_ibuf)
-        chosen = frame.mesh_tessellated or tuple((i, 0, "tessellated") for i in range(len(self.cloud_parts)))
+        chosen = frame.mesh_tessellated
         pipelines = {
             "tessellated": (world.cloud_mesh, world.cloud_mesh_near),
             "direct": (world.direct_mesh, world.direct_mesh_near),

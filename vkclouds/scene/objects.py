@@ -156,6 +156,7 @@ class CloudPart:
     centre: tuple[float, float, float]
     radius: float
     closed: bool  # welded, watertight: its inside is never seen
+    share: float  # its share of clouds.displacement
 
 
 MIN_LOD_TRIANGLES = 60  # the coarsest level of detail made
@@ -211,7 +212,9 @@ def cloud_vertices(objects) -> tuple[np.ndarray, np.ndarray, list[CloudPart]]:
         p = w.positions
         centre = 0.5 * (p.min(axis=0) + p.max(axis=0))
         closed = o.normals != "mesh" and is_watertight(w.faces)
-        parts.append(CloudPart(tuple(lods), tuple(float(c) for c in centre), float(np.max(np.linalg.norm(p - centre, axis=1))), closed))
+        parts.append(
+            CloudPart(tuple(lods), tuple(float(c) for c in centre), float(np.max(np.linalg.norm(p - centre, axis=1))), closed, float(o.displacement))
+        )
     if not verts:
         return np.zeros(0, CLOUD_DTYPE), np.zeros(0, np.uint32), []
     return np.concatenate(verts), np.concatenate(faces).astype(np.uint32).reshape(-1), parts
