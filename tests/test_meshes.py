@@ -213,6 +213,39 @@ def test_no_seam_opens_from_twelve_cameras(ctx, tmp_path, shape):
         assert sum(a for _, a, _ in split) > 3 * sum(a for _, a, _ in welded), (split, welded)
 
 
+def test_every_copy_of_a_seam_vertex_moves_to_the_same_point(ctx):
+    """The GPU's displacement (the bake's compute path, the function the tessellated and direct
+    pipelines draw with) of every copy of the split cube's corners and the seamed sphere's seam:
+    with the welded frame the largest gap between the copies of one point is exactly 0; along
+    the file's own normals the copies part."""
+    from vkclouds import bake
+    from vkclouds.presets import load_preset
+    from vkclouds.scene.meshes import placed, split_long_edges, vertex_spacing
+
+    cfg = load_preset("default")
+    for mesh in (split_cube(), seamed_sphere()):
+        m = placed(mesh, (14.0, 14.0, 14.0), (0.0, 0.0, 0.0), (3.0, 1.0, -2.0))
+        # split as the bake splits (copies stay copies: each face's edges are its own), so the
+        # edges carry the noise; then the copies of each point, and its welded frame
+        pos, tri, nrm = split_long_edges(m.positions, m.faces, 0.6, 10**6, m.normals)
+        m = Mesh(pos, tri, nrm)
+        w = weld(m)
+        spacing = vertex_spacing(w.positions, w.faces)[w.source]
+        gaps = {}
+        for frame in ("welded", "file"):
+            normals = w.normals[w.source] if frame == "welded" else m.normals
+            prepared = bake.Prepared(m.positions, normals, m.faces, False, 1.0, spacing)
+            moved = bake.bake(prepared, cfg, [1.25], ctx=ctx).positions[0].astype(np.float64)
+            gap = 0.0
+            for v in range(len(w.positions)):
+                copies = moved[w.source == v]
+                gap = max(gap, float(np.max(np.ptp(copies, axis=0))))
+            gaps[frame] = gap
+        assert gaps["welded"] == 0.0, gaps
+        if mesh.positions.shape[0] == 24:  # the cube: its edges' copies part
+            assert gaps["file"] > 0.1, gaps
+
+
 def test_a_box_of_the_cloud_material_is_displaced_and_closed(ctx):
     obj = WorldObject(kind="box", position=(0.0, HIGH - 6.0, 0.0), size=(12.0, 12.0, 12.0), material="cloud", displacement=0.35)
     leaks = seam_leaks(ctx, obj, 12.0, centre=(0.0, HIGH, 0.0))

@@ -48,6 +48,7 @@ class Prepared:
     faces: np.ndarray
     watertight: bool  # the input, welded
     edge: float  # its longest edge after splitting (m)
+    spacing: np.ndarray | None = None  # each vertex's edge spacing (m; None: from its triangles)
 
 
 @dataclass(frozen=True)
@@ -90,7 +91,7 @@ def bake(prepared: Prepared, cfg, times, *, share: float = 1.0, ctx=None, use_ca
     points[:, 0:3] = prepared.positions
     points[:, 3:6] = prepared.normals
     points[:, 6] = share
-    points[:, 7] = vertex_spacing(prepared.positions, prepared.faces)
+    points[:, 7] = vertex_spacing(prepared.positions, prepared.faces) if prepared.spacing is None else prepared.spacing
     # a small target: only the renderer's noise volume and uniforms are used
     small = replace(cfg, render=replace(cfg.render, width=16, height=16, msaa=1), objects=())
     own = ctx is None
