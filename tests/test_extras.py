@@ -40,7 +40,7 @@ def test_the_extras_match_pyproject():
     for dist, extra in EXTRAS.values():
         assert dist not in base, f"{dist} is in the base install"
         assert any(req.startswith(dist) for req in extras[extra]), (dist, extra)
-    assert extras["all"] == ["vkclouds[viewer,video,sarif,compress,ocio,toolchain,bake]"]
+    assert extras["all"] == ["vkclouds[viewer,video,sarif,compress,ocio,toolchain,bake,ui]"]
 
 
 def test_the_base_install_renders_without_them(tmp_path):

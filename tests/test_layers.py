@@ -38,6 +38,7 @@ RANKS = {
     "vkclouds": 5,  # the package root re-exports the API: nothing below the clients imports it
     "vkclouds.jobs": 6,
     "vkclouds.viewer": 6,
+    "vkclouds.inspector": 6,
     "vkclouds.bench": 6,
     "vkclouds.bake": 6,
     "vkclouds.shadercheck": 6,

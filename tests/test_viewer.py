@@ -54,10 +54,13 @@ def xdo(display, *args, check=True):
     )
 
 
-def start_viewer(display, *args):
-    env = {**os.environ, "DISPLAY": display}
+def start_viewer(display, *args, ui: bool = False, env=None):
+    """The viewer (without its panel unless ``ui``: the panel would take the pointer where these
+    tests drag the camera)."""
+    env = {**os.environ, "DISPLAY": display, **(env or {})}
+    flags = () if ui else ("--no-ui",)
     return subprocess.Popen(
-        [sys.executable, "-m", "vkclouds", "view", *map(str, args)], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+        [sys.executable, "-m", "vkclouds", "view", *flags, *map(str, args)], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
     )
 
 
@@ -375,3 +378,56 @@ def test_save_preset_round_trips_to_capture(display, tmp_path):
     a, b = load(shot), load(cap)
     assert a.shape == b.shape == (135, 240, 3)
     assert np.abs(a - b).mean() < 0.5 and np.abs(a - b).max() <= 8
+
+
+def ui_rects(path):
+    """What the inspector last wrote of its widgets (VKCLOUDS_UI_RECTS), or None."""
+    import json
+
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+
+
+def test_the_inspector_slider_changes_the_light_and_the_saved_preset_renders_it(display, tmp_path):
+    """Open the inspector's light section and click a quarter of the way along the sun
+    elevation slider: the saved preset holds that elevation, `capture --preset` of it is the
+    viewer's screenshot (which leaves the panel out), and it is another picture than the
+    default elevation's. Tab then hides the panel."""
+    shot, preset, cap, base = tmp_path / "view.png", tmp_path / "saved.toml", tmp_path / "cap.png", tmp_path / "base.png"
+    rects = tmp_path / "rects.json"
+    args = ("--paused", "--time", "2", "--width", "640", "--height", "400", "--screenshot", shot, "--save-preset", preset)
+    proc = start_viewer(display, *args, ui=True, env={"VKCLOUDS_UI_RECTS": str(rects)})
+    wid = window_id(display, proc)
+    header = wait_until("the light section's header", lambda: (ui_rects(rects) or {}).get("rects", {}).get("light"), proc=proc)
+    pointer_into(display, wid, int((header[0] + header[2]) / 2), int((header[1] + header[3]) / 2), proc)
+    xdo(display, "click", "--window", wid, 1)
+    slider = wait_until("the sun elevation slider", lambda: (ui_rects(rects) or {}).get("rects", {}).get("light.sun_elevation"), proc=proc)
+    x0, y0, x1, y1 = slider
+    pointer_into(display, wid, int(x0 + 0.25 * (x1 - x0)), int((y0 + y1) / 2), proc)
+    xdo(display, "click", "--window", wid, 1)
+    seen = ui_rects(rects)["frames"]
+    wait_until("frames after the click", lambda: ui_rects(rects)["frames"] >= seen + 10, proc=proc)
+    pointer_into(display, wid, 600, 380, proc)  # off the panel: the keys are the viewer's
+    xdo(display, "key", "--window", wid, "Tab")
+    wait_until("the panel hidden", lambda: ui_rects(rects)["visible"] is False, proc=proc)
+    xdo(display, "key", "--window", wid, "Escape")
+    finish(proc)
+    import tomllib
+
+    elevation = tomllib.loads(preset.read_text())["light"]["sun_elevation"]
+    assert -60.0 < elevation < -10.0, elevation  # a quarter of the item, which holds the label too: below the horizon
+    assert run_cli("capture", "--preset", preset, "-o", cap).returncode == 0
+    assert run_cli("capture", "--preset", preset, "--set", "light.sun_elevation=30", "-o", base).returncode == 0
+    a, b, c = load(shot), load(cap), load(base)
+    assert a.shape == b.shape == (400, 640, 3)
+    assert np.abs(a - b).mean() < 0.5 and np.abs(a - b).max() <= 8
+    assert np.abs(a - c).mean() > 5.0  # the slider changed the light
+
+
+def test_no_ui_starts_without_the_panel(display, tmp_path):
+    rects = tmp_path / "rects.json"
+    proc = start_viewer(display, "--frames", "12", "--paused", "--width", "160", "--height", "90", ui=False, env={"VKCLOUDS_UI_RECTS": str(rects)})
+    finish(proc)
+    assert not rects.exists()

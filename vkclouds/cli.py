@@ -502,6 +502,7 @@ def cmd_view(args) -> int:
         paused=args.paused,
         validation=True if args.validation else None,
         gpu=args.gpu,
+        ui=not args.no_ui,
     )
     result = viewer.run()
     if args.save_preset:  # the state on exit, as a preset `capture --preset` renders the same
@@ -857,6 +858,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--save-preset", metavar="FILE", help="write the state on exit (camera, time, tuned parameters) as a TOML preset for capture --preset"
     )
     p.add_argument("--stats", action="store_true", help="print the median frame rate on exit")
+    p.add_argument("--no-ui", action="store_true", help="start without the inspector panel (Tab shows and hides it)")
     p.set_defaults(func=cmd_view, no_cache=False)
 
     p = sub.add_parser(

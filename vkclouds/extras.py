@@ -26,6 +26,7 @@ EXTRAS = {
     "zstandard": ("zstandard", "compress"),
     "PyOpenColorIO": ("opencolorio", "ocio"),
     "pygltflib": ("pygltflib", "bake"),
+    "imgui_bundle": ("imgui-bundle", "ui"),
 }
 
 

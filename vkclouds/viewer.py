@@ -19,7 +19,7 @@ import numpy as np
 
 from vkclouds.config import Layer, tuning_limits, tuning_limits_of
 from vkclouds.display import resolve_view
-from vkclouds.errors import VkcloudsError
+from vkclouds.errors import ExtraMissing, VkcloudsError
 from vkclouds.extras import need
 from vkclouds.gpu import CommandBuffer, Context
 from vkclouds.gpu.commands import PipelineStatistics
@@ -27,8 +27,10 @@ from vkclouds.gpu.frames import FrameRing
 from vkclouds.gpu.selection import RENDER
 from vkclouds.gpu.swapchain import PRESENT_SRC, Swapchain, create_surface
 from vkclouds.gpu.targets import HDR_FORMAT, OffscreenTarget
+from vkclouds.inspector import Inspector
 from vkclouds.renderer.clouds import CloudRenderer, record_frame
 from vkclouds.renderer.display import DisplayLut, DisplayPass
+from vkclouds.renderer.ui import UiPass
 from vkclouds.scene.camera import Camera
 from vkclouds.scene.layouts import MAX_LAYERS
 from vkclouds.worley.volume import generate
@@ -43,7 +45,8 @@ HELP = """vkclouds viewer keys
   5 / 6       fewer / more layers                   7 / 8  coarser / finer tessellation
   F           wireframe                             Space  pause time
   P           save a screenshot PNG                 R      reload shaders from spirv/
-  H           this help                             Esc    quit"""
+  Tab         show / hide the inspector panel       H      this help
+  Esc         quit"""
 
 MOVE_SPEED = 8.0  # metres per second
 LOOK_SPEED = 0.15  # degrees per pixel of mouse drag
@@ -76,6 +79,7 @@ class Viewer:
         validation: bool | None = None,
         gpu: str | None = None,
         title: str = "vkclouds",
+        ui: bool = True,
     ):
         self.cfg = cfg
         self.vsync, self.msaa_arg, self.fps_cap, self.max_frames = vsync, msaa, fps_cap, frames
@@ -97,7 +101,10 @@ class Viewer:
         # seconds per frame, for --stats
         # cpu: everything the CPU does for a frame but wait (input and fly, uniforms, any
         # recording, the submission); acquire and present are the driver's and may wait too
-        self.spent = {k: deque(maxlen=STATS_FRAMES) for k in ("wait", "acquire", "record", "present", "cpu")}
+        self.spent = {k: deque(maxlen=STATS_FRAMES) for k in ("wait", "acquire", "record", "present", "cpu", "ui")}
+        self.ui_wanted = ui
+        self.inspector = None  # the panel (vkclouds/inspector.py), once the window is open
+        self.ui_pass, self.ui_build, self.atlas = None, None, None
 
     # ------------------------------------------------------------------ config edits from keys
     def camera(self) -> Camera:
@@ -117,9 +124,34 @@ class Viewer:
     def _clouds(self, **kw) -> None:
         self.cfg = replace(self.cfg, clouds=replace(self.cfg.clouds, **kw))
 
+    UI_KEYS = {
+        "KEY_TAB": "tab", "KEY_LEFT": "left_arrow", "KEY_RIGHT": "right_arrow", "KEY_UP": "up_arrow", "KEY_DOWN": "down_arrow",
+        "KEY_ENTER": "enter", "KEY_KP_ENTER": "keypad_enter", "KEY_BACKSPACE": "backspace", "KEY_DELETE": "delete",
+        "KEY_HOME": "home", "KEY_END": "end", "KEY_ESCAPE": "escape", "KEY_LEFT_CONTROL": "left_ctrl", "KEY_RIGHT_CONTROL": "right_ctrl",
+        "KEY_LEFT_SHIFT": "left_shift", "KEY_RIGHT_SHIFT": "right_shift", "KEY_A": "a", "KEY_C": "c", "KEY_V": "v", "KEY_X": "x", "KEY_Z": "z",
+    }  # fmt: skip
+
+    def on_char(self, window, codepoint) -> None:
+        if self.inspector is not None:
+            self.inspector.char(codepoint)
+
+    def on_scroll(self, window, dx, dy) -> None:
+        if self.inspector is not None:
+            self.inspector.scroll(dx, dy)
+
     def on_key(self, window, key, scancode, action, mods) -> None:
         glfw = need("glfw", "the viewer")
+        ins = self.inspector
+        if ins is not None and action in (glfw.PRESS, glfw.RELEASE):
+            for name, im_name in self.UI_KEYS.items():
+                if key == getattr(glfw, name):
+                    ins.key(im_name, action == glfw.PRESS)
+            if ins.wants_keyboard:
+                return  # typing into a field: the viewer's keys wait
         if action != glfw.PRESS:
+            return
+        if key == glfw.KEY_TAB and ins is not None:
+            ins.visible = not ins.visible
             return
         c = self.cfg.clouds
         if key == glfw.KEY_ESCAPE:
@@ -161,6 +193,10 @@ class Viewer:
 
     def on_mouse_button(self, window, button, action, mods) -> None:
         glfw = need("glfw", "the viewer")
+        if self.inspector is not None:
+            self.inspector.mouse_button(button, action == glfw.PRESS)
+            if self.inspector.wants_mouse and action == glfw.PRESS:
+                return  # a click on the panel is the panel's
         if button == glfw.MOUSE_BUTTON_RIGHT:
             # the press's position is the last motion event's, not the pointer's now: a slow
             # frame hands over the press and the drag's motion in one poll, and the pointer has
@@ -170,6 +206,8 @@ class Viewer:
 
     def on_cursor(self, window, x, y) -> None:
         self.cursor = (x, y)
+        if self.inspector is not None:
+            self.inspector.mouse_pos(x, y)
         if self.drag is not None:
             dx, dy = x - self.drag[0], y - self.drag[1]
             self.drag = (x, y)
@@ -224,6 +262,8 @@ class Viewer:
         glfw.set_key_callback(window, self.on_key)
         glfw.set_mouse_button_callback(window, self.on_mouse_button)
         glfw.set_cursor_pos_callback(window, self.on_cursor)
+        glfw.set_char_callback(window, self.on_char)
+        glfw.set_scroll_callback(window, self.on_scroll)
         glfw.set_framebuffer_size_callback(window, lambda *_: setattr(self, "resized", True))
         exts = tuple(glfw.get_required_instance_extensions() or ())
         try:
@@ -251,15 +291,22 @@ class Viewer:
                 # swapchain image the render-done semaphore present waits on (gpu/frames.py)
                 ring = FrameRing(ctx, 2, "the window's frame commands", present=True)
                 stats = [PipelineStatistics(ctx) if "pipelineStatisticsQuery" in ctx.features else None for _ in range(2)]
+                if self.ui_wanted:
+                    try:
+                        self.inspector = Inspector(sc.width, sc.height)
+                    except ExtraMissing as exc:  # the viewer runs on without its panel
+                        print(f"no inspector panel: {exc}", flush=True)
                 log.info("window %dx%d, %s, %dx MSAA, present mode %s", sc.width, sc.height, sc.format_name, self.msaa, sc.present_mode_name)
                 result = self._loop(glfw, window, ctx, sc, renderer, ring, stats, record_frame)
                 ctx.check_validation()
                 if self.screenshot_path:
                     self.save_screenshot(ctx, sc, renderer, self.screenshot_path)
                 ctx.wait_idle()
-                for obj in (self.display, self.display_lut):
+                for obj in (self.display, self.display_lut, self.ui_pass):
                     if obj is not None:
                         obj.close()
+                if self.inspector is not None:
+                    self.inspector.close()
                 return result
         finally:
             glfw.destroy_window(window)
@@ -295,6 +342,8 @@ class Viewer:
                 sc.rebuild(fbw, fbh)
                 continue
             t_rec = time.perf_counter()
+            ui_cmds = self._panel(ctx, sc, slot, dt)
+            t_ui = time.perf_counter()
             cfg = self.frame_cfg(sc.width, sc.height)
             frame = renderer.prepare(cfg, self.camera(), sc.width, sc.height, slot=slot)
             # one command buffer per slot and swapchain image, recorded again only when what it
@@ -308,7 +357,7 @@ class Viewer:
                     disp.record(c, image)
 
             cmd = ring.record((slot, sc.index), key, record)
-            done = ring.submit(slot, cmd, "a window frame", image=sc.index)
+            done = ring.submit(slot, cmd, "a window frame", image=sc.index, after=ui_cmds)
             t_pre = time.perf_counter()
             if not sc.present(done):
                 sc.rebuild(*glfw.get_framebuffer_size(window))
@@ -316,9 +365,10 @@ class Viewer:
             for key, dt_ in (
                 ("wait", t_acq - t_wait),
                 ("acquire", t_rec - t_acq),
-                ("record", t_pre - t_rec),
+                ("record", t_pre - t_ui),
                 ("present", t_end - t_pre),
                 ("cpu", (t_wait - now) + (t_pre - t_rec)),
+                *((("ui", t_ui - t_rec),) if self.inspector is not None else ()),
             ):
                 self.spent[key].append(dt_)
             n += 1
@@ -326,6 +376,9 @@ class Viewer:
             if period > spent:
                 time.sleep(period - spent)
             self.frame_times.append(time.perf_counter() - now)
+            if self.inspector is not None:
+                self.inspector.frame_ms.append(1e3 * self.frame_times[-1])
+                self.inspector.cpu_ms.append(1e3 * self.spent["cpu"][-1])
             if now - title_at > 0.5 and len(self.frame_times) > 1:
                 ft = statistics.median(list(self.frame_times)[-30:])
                 x, y, z = (float(v) for v in self.pos)
@@ -356,6 +409,29 @@ class Viewer:
             "time": self.time,
             "spent_ms": {k: 1e3 * statistics.median(list(v)[2:] or v) for k, v in self.spent.items() if v},
         }
+
+    def _panel(self, ctx, sc, slot: int, dt: float) -> list:
+        """The inspector's frame: its edits into the config, and its commands (none while hidden
+        or without a panel: then the frame is the scene's alone)."""
+        ins = self.inspector
+        if ins is None:
+            return []
+        self.cfg, draw = ins.frame(self.cfg, dt, sc.width, sc.height)
+        if not ins.visible:
+            return []
+        if self.ui_build != sc.builds:
+            if self.ui_pass is not None:
+                ctx.wait_idle()
+                self.ui_pass.close()
+            self.ui_pass = UiPass(ctx, sc.format_name, sc.gen.views, sc.width, sc.height, PRESENT_SRC)
+            self.ui_build = sc.builds
+            if self.atlas is not None:
+                self.ui_pass.upload_atlas(self.atlas)
+        if ins.atlas_pending is not None:
+            ctx.wait_idle()
+            self.atlas, ins.atlas_pending = ins.atlas_pending, None
+            self.ui_pass.upload_atlas(self.atlas)
+        return [self.ui_pass.record(slot, sc.index, draw)]
 
     def _display_pass(self, ctx, sc):
         """The display pass over this generation of the swapchain (None without a view)."""

@@ -89,12 +89,14 @@ class CommandBuffer(GpuObject):
         self.alive()
         call(vk.vkEndCommandBuffer, self.handle, what="ending a command buffer")
 
-    def submit(self, what: str = "a GPU submission", wait=None, signal=None, wait_stage: int | None = None) -> None:
+    def submit(self, what: str = "a GPU submission", wait=None, signal=None, wait_stage: int | None = None, after=()) -> None:
         """The one submission helper: submit with this buffer's fence, optionally waiting on and
-        signalling a semaphore (the viewer's acquire and present); ``wait_done()`` waits for it."""
+        signalling a semaphore (the viewer's acquire and present); ``wait_done()`` waits for it.
+        ``after``: command buffers run after this one in the same submission (the viewer's
+        panel), done when this one's fence says so."""
         self.alive()
         self.fence.reset()
-        if wait is None and signal is None:
+        if wait is None and signal is None and not after:
             # a frame's plain submission: the same VkSubmitInfo every time
             if self._plain is None:
                 cmds = ffi.new("VkCommandBuffer[]", [self.handle])
@@ -103,7 +105,7 @@ class CommandBuffer(GpuObject):
                 call(vk.vkQueueSubmit, self.ctx.queue, 1, self._plain[1], self.fence.handle, what=f"submitting {what}")
                 self.submitted = True
             return
-        cmds = ffi.new("VkCommandBuffer[]", [self.handle])
+        cmds = ffi.new("VkCommandBuffer[]", [self.handle, *(c.handle for c in after)])
         kw = {}
         keep = []
         if wait is not None:
@@ -115,13 +117,15 @@ class CommandBuffer(GpuObject):
             signals = [signal.handle]
             kw.update(signalSemaphoreCount=1, pSignalSemaphores=signals)
             keep.append(signals)
-        info = vk.VkSubmitInfo(commandBufferCount=1, pCommandBuffers=cmds, **kw)
+        info = vk.VkSubmitInfo(commandBufferCount=1 + len(after), pCommandBuffers=cmds, **kw)
         # SIGINT/SIGTERM wait until the flag says the buffer is pending: their handler raises
         # right after a C call returns, and a close() that found the flag unset would free a
         # buffer (and fence) still in use
         with _submit_guard():
             call(vk.vkQueueSubmit, self.ctx.queue, 1, [info], self.fence.handle, what=f"submitting {what}")
             self.submitted = True
+            for c in after:
+                c.submitted = False  # (its completion is this buffer's fence)
         del keep
 
     def wait_done(self, what: str = "a GPU submission") -> None:
@@ -265,8 +269,14 @@ def draw(cmd: CommandBuffer, vertex_count: int, first_vertex: int = 0) -> None:
     vk.vkCmdDraw(cmd.handle, vertex_count, 1, first_vertex, 0)
 
 
-def draw_indexed(cmd: CommandBuffer, index_count: int, first_index: int = 0) -> None:
-    vk.vkCmdDrawIndexed(cmd.handle, index_count, 1, first_index, 0, 0)
+def draw_indexed(cmd: CommandBuffer, index_count: int, first_index: int = 0, vertex_offset: int = 0) -> None:
+    vk.vkCmdDrawIndexed(cmd.handle, index_count, 1, first_index, vertex_offset, 0)
+
+
+def set_scissor(cmd: CommandBuffer, x: int, y: int, width: int, height: int) -> None:
+    vk.vkCmdSetScissor(
+        cmd.handle, 0, 1, [vk.VkRect2D(offset=vk.VkOffset2D(x=int(x), y=int(y)), extent=vk.VkExtent2D(width=int(width), height=int(height)))]
+    )
 
 
 class PipelineStatistics(GpuObject):
@@ -328,8 +338,8 @@ class PipelineStatistics(GpuObject):
         return {name: int(data[i]) for i, (_, name) in enumerate(by_bit)}
 
 
-def bind_index_buffer(cmd: CommandBuffer, buffer) -> None:
-    vk.vkCmdBindIndexBuffer(cmd.handle, buffer.handle, 0, vk.VK_INDEX_TYPE_UINT32)
+def bind_index_buffer(cmd: CommandBuffer, buffer, bits: int = 32) -> None:
+    vk.vkCmdBindIndexBuffer(cmd.handle, buffer.handle, 0, vk.VK_INDEX_TYPE_UINT32 if bits == 32 else vk.VK_INDEX_TYPE_UINT16)
 
 
 INDIRECT_STRIDE = ffi.sizeof("VkDrawIndexedIndirectCommand")  # 20 bytes; glsl/cull.comp writes them (Command, vkclouds/scene/contracts.py)

@@ -42,7 +42,7 @@ class FrameRing(GpuObject):
         """The command buffer of ``place`` holding what ``record(cmd)`` records for ``key``."""
         return self.commands.get(place, key, record)
 
-    def submit(self, slot: int, cmd: CommandBuffer, what: str, image: int | None = None):
+    def submit(self, slot: int, cmd: CommandBuffer, what: str, image: int | None = None, after=()):
         """Submit ``cmd`` as slot ``slot``'s frame; into swapchain image ``image`` it waits for the
         slot's acquire semaphore and signals the image's render-done semaphore, which it returns
         (for present). Offscreen (no image), the caller waits with ``cmd.wait_done()``."""
@@ -53,7 +53,7 @@ class FrameRing(GpuObject):
             if image not in self.rendered:
                 self.rendered[image] = self.keep(Semaphore(self.ctx))
             done = self.rendered[image]
-            cmd.submit(what, wait=self.acquired[slot], signal=done)
+            cmd.submit(what, wait=self.acquired[slot], signal=done, after=after)
         self.last[slot] = cmd
         self.count += 1
         return done

@@ -369,6 +369,12 @@ def culled_buffer(ctx, nbytes: int, use: str, what: str) -> Buffer:
     return Buffer(ctx, nbytes, vk.VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | vk.VK_BUFFER_USAGE_TRANSFER_SRC_BIT | usage, memory, what)
 
 
+def draw_buffer(ctx, nbytes: int, use: str, what: str) -> Buffer:
+    """A host-visible ``use`` ("vertex" or "index") buffer of ``nbytes``, rewritten per frame."""
+    usage = {"vertex": vk.VK_BUFFER_USAGE_VERTEX_BUFFER_BIT, "index": vk.VK_BUFFER_USAGE_INDEX_BUFFER_BIT}[use]
+    return Buffer(ctx, max(16, int(nbytes)), usage, HOST, what)
+
+
 def storage_output(ctx, nbytes: int, what: str) -> Buffer:
     """A host-visible storage buffer a compute pass writes and the host reads back."""
     return Buffer(ctx, max(16, int(nbytes)), vk.VK_BUFFER_USAGE_STORAGE_BUFFER_BIT, HOST, what)

@@ -105,13 +105,16 @@ def end_pass(cmd) -> None:
     vk.vkCmdEndRenderPass(cmd.handle)
 
 
-def color_render_pass(owner: GpuObject, formats: list[str | None], inputs: list[str | None] = (), final_layout: int | None = None):
+def color_render_pass(
+    owner: GpuObject, formats: list[str | None], inputs: list[str | None] = (), final_layout: int | None = None, load_from: int | None = None
+):
     """A render pass of one subpass with a colour attachment of each of ``formats`` at its
     location and an input attachment of each of ``inputs`` at its input attachment index (None:
     VK_ATTACHMENT_UNUSED there), no depth, one sample: the shape of a fragment shader's outputs
     and subpass inputs (check-shaders builds a program's pipeline for it); owned by ``owner``.
     ``final_layout``: where the colour attachments end (default: COLOR_ATTACHMENT_OPTIMAL; a
-    window's display pass ends in PRESENT_SRC)."""
+    window's display pass ends in PRESENT_SRC). ``load_from``: the colour is loaded, from this
+    layout (a pass drawn over a finished frame: the viewer's panel), instead of left undefined."""
     attachments: list = []
 
     def references(fmts, layout: int, load: int, store: int, initial: int, final: int | None = None) -> list:
@@ -139,9 +142,9 @@ def color_render_pass(owner: GpuObject, formats: list[str | None], inputs: list[
     refs = references(
         formats,
         vk.VK_IMAGE_LAYOUT_COLOR_ATTACHMENT_OPTIMAL,
-        vk.VK_ATTACHMENT_LOAD_OP_DONT_CARE,
+        vk.VK_ATTACHMENT_LOAD_OP_DONT_CARE if load_from is None else vk.VK_ATTACHMENT_LOAD_OP_LOAD,
         vk.VK_ATTACHMENT_STORE_OP_STORE,
-        vk.VK_IMAGE_LAYOUT_UNDEFINED,
+        vk.VK_IMAGE_LAYOUT_UNDEFINED if load_from is None else load_from,
         final_layout,
     )
     in_refs = references(

@@ -1,0 +1,225 @@
+"""The viewer's inspector: a Dear ImGui panel (imgui-bundle) generated from the schema
+(vkclouds/config.py): one section per table, a slider per number with its range and unit, a
+colour picker per sRGB colour, a combo per choice, a toggle per boolean, the doc line as a
+tooltip, a reset per parameter and per section; and the frame-time graph. ImGui only builds the
+draw lists here (its input fed from the viewer's GLFW callbacks); vkclouds/renderer/ui.py draws
+them. Every change is a new config through config.set_value, the parser `--set` uses."""
+
+from __future__ import annotations
+
+import ctypes
+import json
+import math
+import os
+from collections import deque
+from dataclasses import replace
+
+import numpy as np
+
+from vkclouds.config import Config, schema, set_value
+from vkclouds.errors import ConfigError, VkcloudsError
+from vkclouds.extras import need
+from vkclouds.renderer.ui import UiDraw
+from vkclouds.schema import fmt_num
+
+# the sections and parameters the panel edits live (the others need a new noise volume, mesh or
+# target: they are shown, greyed, with what changes them)
+LIVE_SECTIONS = ("clouds", "light", "fog", "camera", "background")
+NOT_LIVE = {"clouds.radius", "clouds.far_radius", "clouds.layers", "camera.position", "camera.look_at", "camera.yaw", "camera.pitch"}
+GRAPH_FRAMES = 240  # the frame-time graph: the last this many frames
+# a test hook: where the panel writes its widgets' rectangles (window pixels), for xdotool to aim at
+RECTS_ENV = "VKCLOUDS_UI_RECTS"
+
+
+class Inspector:
+    """ImGui's context and the panel; ``frame()`` builds one frame's draw data."""
+
+    def __init__(self, width: int, height: int):
+        self.imgui = need("imgui_bundle", "the viewer's inspector").imgui
+        im = self.imgui
+        self.context = im.create_context()
+        io = im.get_io()
+        io.set_ini_filename("")  # no imgui.ini beside the user's files
+        io.backend_flags |= im.BackendFlags_.renderer_has_textures.value
+        io.display_size = (float(width), float(height))
+        self.visible = True
+        self.error = ""
+        self.cpu_ms: deque[float] = deque(maxlen=GRAPH_FRAMES)
+        self.frame_ms: deque[float] = deque(maxlen=GRAPH_FRAMES)
+        self.atlas_pending: np.ndarray | None = None
+        self.rects: dict[str, tuple[float, float, float, float]] = {}  # widget -> screen rectangle (tests)
+        self.rows = [(k, spec, d) for k, spec, d in schema() if k.split(".")[0] in LIVE_SECTIONS]
+        self.frames = 0
+
+    # ------------------------------------------------------------------ input from GLFW
+    def mouse_pos(self, x: float, y: float) -> None:
+        self.imgui.get_io().add_mouse_pos_event(float(x), float(y))
+
+    def mouse_button(self, button: int, down: bool) -> None:
+        if 0 <= button < 5:
+            self.imgui.get_io().add_mouse_button_event(button, bool(down))
+
+    def scroll(self, dx: float, dy: float) -> None:
+        self.imgui.get_io().add_mouse_wheel_event(float(dx), float(dy))
+
+    def char(self, codepoint: int) -> None:
+        self.imgui.get_io().add_input_character(int(codepoint))
+
+    def key(self, name: str, down: bool) -> None:
+        key = getattr(self.imgui.Key, name, None)
+        if key is not None:
+            self.imgui.get_io().add_key_event(key, bool(down))
+
+    @property
+    def wants_mouse(self) -> bool:
+        return self.visible and self.imgui.get_io().want_capture_mouse
+
+    @property
+    def wants_keyboard(self) -> bool:
+        return self.visible and self.imgui.get_io().want_text_input
+
+    # ------------------------------------------------------------------ a frame
+    def frame(self, cfg: Config, dt: float, width: int, height: int) -> tuple[Config, UiDraw]:
+        """Build the panel for ``cfg``: the config its widgets leave (unchanged unless the user
+        moved one) and the draw data."""
+        im = self.imgui
+        io = im.get_io()
+        io.display_size = (float(width), float(height))
+        io.delta_time = max(float(dt), 1e-4)
+        im.new_frame()
+        new = cfg
+        if self.visible:
+            new = self._panel(cfg)
+        im.render()
+        self.frames += 1
+        path = os.environ.get(RECTS_ENV)
+        if path and self.frames % 5 == 0:
+            tmp = f"{path}.tmp"
+            with open(tmp, "w") as f:
+                json.dump({"frames": self.frames, "visible": self.visible, "rects": self.rects}, f)
+            os.replace(tmp, path)
+        return new, self._draw_data(width, height)
+
+    def _panel(self, cfg: Config) -> Config:
+        im = self.imgui
+        im.set_next_window_pos((8, 8), im.Cond_.first_use_ever.value)
+        im.set_next_window_size((380, 520), im.Cond_.first_use_ever.value)
+        im.begin("vkclouds")
+        self._graph()
+        if self.error:
+            im.text_colored((1.0, 0.45, 0.35, 1.0), self.error)
+        new = cfg
+        section = None
+        is_open = False
+        defaults = Config()
+        for key, spec, default in self.rows:
+            sec = key.split(".")[0]
+            if sec != section:
+                section = sec
+                is_open = im.collapsing_header(sec)
+                self.rects[sec] = (*im.get_item_rect_min(), *im.get_item_rect_max())
+                if is_open:
+                    im.same_line()
+                    if im.small_button(f"reset##{sec}"):
+                        new = replace(new, **{sec: getattr(defaults, sec)})
+            if not is_open:
+                continue
+            new = self._widget(new, key, spec, default)
+        im.end()
+        return new
+
+    def _graph(self) -> None:
+        im = self.imgui
+        if self.frame_ms:
+            frames = np.array(self.frame_ms, np.float32)
+            med = float(np.median(frames))
+            cpu = float(np.median(np.array(self.cpu_ms, np.float32))) if self.cpu_ms else 0.0
+            im.text(f"{1000.0 / med:.1f} fps   frame {med:.2f} ms   cpu {cpu:.2f} ms")
+            im.plot_lines("##frame ms", frames, graph_size=(360, 48), scale_min=0.0, scale_max=max(float(frames.max()) * 1.1, 1.0))
+
+    def _widget(self, cfg: Config, key: str, spec, default) -> Config:
+        im = self.imgui
+        value = getattr(getattr(cfg, key.split(".")[0]), key.split(".")[1])
+        label = f"{key.split('.')[1]}{f' ({spec.unit})' if spec.unit else ''}##{key}"
+        changed, new = False, value
+        live = key not in NOT_LIVE
+        if not live:
+            im.begin_disabled()
+        if spec.kind == "bool":
+            changed, new = im.checkbox(label, bool(value))
+        elif spec.choices:
+            names = [str(c) for c in spec.choices]
+            at = names.index(str(value)) if str(value) in names else 0
+            changed, at = im.combo(label, at, names)
+            new = spec.choices[at]
+        elif spec.kind == "color":
+            changed, rgb = im.color_edit3(label, list(value))
+            new = tuple(float(x) for x in rgb)
+        elif spec.kind == "float":
+            lo, hi = spec.lo, spec.hi
+            if lo is not None and hi is not None and math.isfinite(lo) and math.isfinite(hi) and hi - lo <= 1e4:
+                changed, new = im.slider_float(label, float(value), float(lo), float(hi), "%.3f")
+            else:
+                changed, new = im.drag_float(label, float(value), 0.1)
+        elif spec.kind == "int":
+            lo, hi = int(spec.lo), int(spec.hi)
+            if hi - lo <= 1e4:
+                changed, new = im.slider_int(label, int(value), lo, hi)
+            else:
+                changed, new = im.drag_int(label, int(value))
+        elif spec.kind == "vec3" and isinstance(value, tuple):
+            changed, v = im.drag_float3(label, list(value), 0.05)
+            new = tuple(float(x) for x in v)
+        else:
+            im.text(f"{key.split('.')[1]}: {value}")
+        self.rects[key] = (*im.get_item_rect_min(), *im.get_item_rect_max())
+        if im.is_item_hovered():
+            im.set_item_tooltip(spec.doc + ("" if live else " (changes in a new viewer: it needs a new mesh or volume)"))
+        if not live:
+            im.end_disabled()
+        if value != default and live:
+            im.same_line()
+            if im.small_button(f"x##{key}"):
+                changed, new = True, default
+        if changed and new != value:
+            try:
+                out = set_value(cfg, key, new, text=False)
+                self.error = ""
+                return out
+            except (ConfigError, VkcloudsError) as exc:
+                self.error = str(exc)
+        return cfg
+
+    def _draw_data(self, width: int, height: int) -> UiDraw:
+        im = self.imgui
+        dd = im.get_draw_data()
+        for tex in dd.textures:
+            if tex.status in (im.ImTextureStatus.want_create, im.ImTextureStatus.want_updates):
+                self.atlas_pending = np.array(tex.get_pixels_array(), np.uint8).reshape(tex.height, tex.width, 4)
+                tex.set_tex_id(1)
+                tex.set_status(im.ImTextureStatus.ok)
+            elif tex.status == im.ImTextureStatus.want_destroy:
+                tex.set_tex_id(0)
+                tex.set_status(im.ImTextureStatus.destroyed)
+        vertices, indices, commands = [], [], []
+        vbase = ibase = 0
+        for dl in dd.cmd_lists:
+            nv, ni = dl.vtx_buffer.size(), dl.idx_buffer.size()
+            vertices.append(ctypes.string_at(dl.vtx_buffer.data_address(), nv * 20))
+            indices.append(np.frombuffer(ctypes.string_at(dl.idx_buffer.data_address(), ni * 4), np.uint32))  # imgui-bundle's ImDrawIdx is 32 bits
+            for c in dl.cmd_buffer:
+                r = c.clip_rect
+                commands.append((r.x, r.y, r.z, r.w, c.elem_count, ibase + c.idx_offset, vbase + c.vtx_offset))
+            vbase += nv
+            ibase += ni
+        idx = np.concatenate(indices) if indices else np.zeros(0, np.uint32)
+        return UiDraw(b"".join(vertices), idx, commands, (float(width), float(height)))
+
+    def close(self) -> None:
+        if self.context is not None:
+            self.imgui.destroy_context(self.context)
+            self.context = None
+
+
+def format_value(v) -> str:
+    return ",".join(fmt_num(x) for x in v) if isinstance(v, tuple) else str(v)

@@ -1,0 +1,123 @@
+"""The viewer's panel pass: Dear ImGui's draw data (vkclouds/inspector.py makes it) drawn by our
+own pipeline (glsl/ui.vert, glsl/ui.frag) over a finished swapchain image, as the frame's last
+pass. The scene's passes are untouched: this one loads the presented image, draws ImGui's
+triangles with its scissor rectangles and font atlas, and hands the image back for presenting.
+Its commands are recorded every frame into a buffer of their own per slot, submitted after the
+scene's (whose recording is reused while nothing in the scene changes)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from vkclouds.gpu import CommandBuffer, GpuObject
+from vkclouds.gpu.commands import bind_index_buffer, bind_vertex_buffer, draw_indexed, set_scissor
+from vkclouds.gpu.memory import Sampler, draw_buffer, sampled_image
+from vkclouds.gpu.pipelines import GraphicsPipeline, GraphicsState, reflected_bindings
+from vkclouds.gpu.shaders import load_spirv
+from vkclouds.gpu.targets import begin_pass, color_render_pass, end_pass, make_framebuffer
+
+STAGES = {"vert": "ui.vert", "frag": "ui.frag"}
+ATLAS_FORMAT = "VK_FORMAT_R8G8B8A8_UNORM"
+VERTEX = dict(  # ImDrawVert: position, uv (floats), colour (4 bytes)
+    vertex_bindings=((0, 20),),
+    vertex_attributes=((0, 0, "VK_FORMAT_R32G32_SFLOAT", 0), (1, 0, "VK_FORMAT_R32G32_SFLOAT", 8), (2, 0, "VK_FORMAT_R8G8B8A8_UNORM", 16)),
+)
+
+
+@dataclass
+class UiDraw:
+    """One frame of the panel: ``vertices`` (bytes of ImDrawVert), ``indices`` (uint32), and
+    ``commands`` as (x0, y0, x1, y1 clip rectangle in pixels, index count, first index, vertex
+    offset), the display's ``size`` in pixels."""
+
+    vertices: bytes
+    indices: np.ndarray
+    commands: list
+    size: tuple[float, float]
+
+
+class UiPass(GpuObject):
+    """Owns the panel's render pass (loading ``views``, the swapchain's images, from and back to
+    ``layout``), its framebuffers, pipeline, font atlas and per-slot buffers and commands."""
+
+    def __init__(self, ctx, fmt: str, views: list, width: int, height: int, layout: int, slots: int = 2):
+        super().__init__(ctx, "the viewer's panel")
+        self.width, self.height = width, height
+        self.atlas = None
+        self.buffers: list = [None] * slots  # (vertex buffer, index buffer) a slot, grown as needed
+        try:
+            self.render_pass = color_render_pass(self, [fmt], final_layout=layout, load_from=layout)
+            self.framebuffers = [make_framebuffer(self, self.render_pass, [v], width, height) for v in views]
+            code = {name: load_spirv(src) for name, src in STAGES.items()}
+            state = GraphicsState(depth_test=False, depth_write=False, depth_stencil=False, blend=True, **VERTEX)
+            self.pipeline = self.keep(
+                GraphicsPipeline(
+                    ctx,
+                    code,
+                    self.render_pass,
+                    state,
+                    reflected_bindings({STAGES[k]: v for k, v in code.items()}),
+                    push_size=16,
+                    spec={0: "SRGB" in fmt},
+                    max_sets=1,
+                    label="the viewer's panel",
+                )
+            )
+            self.sampler = self.keep(Sampler(ctx, repeat=False, linear=True))
+            self.set = self.pipeline.layout.allocate_set()
+            self.commands = [self.keep(CommandBuffer(ctx)) for _ in range(slots)]
+        except BaseException:
+            self.close()
+            raise
+
+    def upload_atlas(self, pixels: np.ndarray) -> None:
+        """ImGui's font atlas, RGBA8 [height, width, 4] (the GPU must be idle)."""
+        h, w = pixels.shape[:2]
+        if self.atlas is None or self.atlas.extent[:2] != (w, h):
+            if self.atlas is not None:
+                self.atlas.close()
+            self.atlas = self.keep(sampled_image(self.ctx, (w, h, 1), ATLAS_FORMAT, "the panel's font atlas"))
+        self.atlas.upload(np.ascontiguousarray(pixels.reshape(1, h, w, 4)))
+        self.set.write_image(0, self.atlas, self.sampler)
+
+    def _buffers(self, slot: int, vbytes: int, ibytes: int):
+        have = self.buffers[slot]
+        if have is None or have[0].size < vbytes or have[1].size < ibytes:
+            if have is not None:
+                for b in have:
+                    b.close()
+            grow = (max(vbytes, 1 << 16) * 2, max(ibytes, 1 << 15) * 2)
+            have = (
+                self.keep(draw_buffer(self.ctx, grow[0], "vertex", "the panel's vertices")),
+                self.keep(draw_buffer(self.ctx, grow[1], "index", "the panel's indices")),
+            )
+            self.buffers[slot] = have
+        return have
+
+    def record(self, slot: int, image: int, ui: UiDraw) -> CommandBuffer:
+        """This frame's panel into swapchain image ``image``: slot ``slot``'s command buffer (the
+        GPU is done with that slot's last frame)."""
+        cmd = self.commands[slot]
+        cmd.begin()
+        begin_pass(cmd, self.render_pass, self.framebuffers[image], self.width, self.height, 1, (0.0, 0.0, 0.0, 0.0))
+        if ui.commands and self.atlas is not None:
+            vbuf, ibuf = self._buffers(slot, len(ui.vertices), ui.indices.nbytes)
+            vbuf.write(np.frombuffer(ui.vertices, np.uint8))
+            ibuf.write(ui.indices)
+            self.pipeline.bind(cmd, self.set)
+            sx, sy = 2.0 / ui.size[0], 2.0 / ui.size[1]
+            self.pipeline.layout.push(cmd, np.array([sx, sy, -1.0, -1.0], np.float32).tobytes())
+            bind_vertex_buffer(cmd, vbuf)
+            bind_index_buffer(cmd, ibuf)
+            for x0, y0, x1, y1, count, first, offset in ui.commands:
+                x0, y0 = max(int(x0), 0), max(int(y0), 0)
+                x1, y1 = min(int(x1 + 0.999), self.width), min(int(y1 + 0.999), self.height)
+                if x1 <= x0 or y1 <= y0:
+                    continue
+                set_scissor(cmd, x0, y0, x1 - x0, y1 - y0)
+                draw_indexed(cmd, count, first, offset)
+        end_pass(cmd)
+        cmd.end()
+        return cmd
