@@ -399,6 +399,7 @@ def test_the_inspector_slider_changes_the_light_and_the_saved_preset_renders_it(
     rects = tmp_path / "rects.json"
     args = ("--paused", "--time", "2", "--width", "640", "--height", "400", "--screenshot", shot, "--save-preset", preset)
     proc = start_viewer(display, *args, ui=True, env={"VKCLOUDS_UI_RECTS": str(rects)})
+    output = Output(proc)
     wid = window_id(display, proc)
     header = wait_until("the light section's header", lambda: (ui_rects(rects) or {}).get("rects", {}).get("light"), proc=proc)
     pointer_into(display, wid, int((header[0] + header[2]) / 2), int((header[1] + header[3]) / 2), proc)
@@ -409,20 +410,47 @@ def test_the_inspector_slider_changes_the_light_and_the_saved_preset_renders_it(
     xdo(display, "click", "--window", wid, 1)
     seen = ui_rects(rects)["frames"]
     wait_until("frames after the click", lambda: ui_rects(rects)["frames"] >= seen + 10, proc=proc)
+
+    def centre(name):
+        r = ui_rects(rects)["rects"][name]
+        return int((r[0] + r[2]) / 2), int((r[1] + r[3]) / 2)
+
+    # type a path into the panel's field and save the state there
+    panel_preset = tmp_path / "panel.toml"
+    pointer_into(display, wid, *centre("preset_path"), proc)
+    xdo(display, "click", "--window", wid, 1)
+    xdo(display, "key", "--window", wid, "ctrl+a")
+    xdo(display, "type", "--window", wid, "--delay", "20", str(panel_preset))
+    pointer_into(display, wid, *centre("save"), proc)
+    xdo(display, "click", "--window", wid, 1)
+    wait_until("the panel's preset", panel_preset.exists, proc=proc)
+    # and the equivalent capture command (on the clipboard, and printed)
+    pointer_into(display, wid, *centre("copy"), proc)
+    xdo(display, "click", "--window", wid, 1)
+    output.wait_for("vkclouds capture -o clouds.png")
     pointer_into(display, wid, 600, 380, proc)  # off the panel: the keys are the viewer's
     xdo(display, "key", "--window", wid, "Tab")
     wait_until("the panel hidden", lambda: ui_rects(rects)["visible"] is False, proc=proc)
     xdo(display, "key", "--window", wid, "Escape")
-    finish(proc)
+    finish(proc, output=output)
+    import shlex
     import tomllib
 
     elevation = tomllib.loads(preset.read_text())["light"]["sun_elevation"]
+    assert tomllib.loads(panel_preset.read_text())["light"]["sun_elevation"] == elevation
+    line = next(ln for ln in output.lines if ln.startswith("vkclouds capture"))
+    assert f"--set light.sun_elevation={elevation:g}"[:28] in line, line
+    command = tmp_path / "command.png"
+    words = shlex.split(line)[1:]
+    words[words.index("-o") + 1] = str(command)
+    assert run_cli(*words).returncode == 0
     assert -60.0 < elevation < -10.0, elevation  # a quarter of the item, which holds the label too: below the horizon
     assert run_cli("capture", "--preset", preset, "-o", cap).returncode == 0
     assert run_cli("capture", "--preset", preset, "--set", "light.sun_elevation=30", "-o", base).returncode == 0
-    a, b, c = load(shot), load(cap), load(base)
-    assert a.shape == b.shape == (400, 640, 3)
+    a, b, c, d = load(shot), load(cap), load(base), load(command)
+    assert a.shape == b.shape == d.shape == (400, 640, 3)
     assert np.abs(a - b).mean() < 0.5 and np.abs(a - b).max() <= 8
+    assert np.abs(a - d).mean() < 0.5 and np.abs(a - d).max() <= 8  # the copied command renders it too
     assert np.abs(a - c).mean() > 5.0  # the slider changed the light
 
 

@@ -19,6 +19,7 @@ import numpy as np
 from vkclouds.config import Config, schema, set_value
 from vkclouds.errors import ConfigError, VkcloudsError
 from vkclouds.extras import need
+from vkclouds.presets import BUILTIN
 from vkclouds.renderer.ui import UiDraw
 from vkclouds.schema import fmt_num
 
@@ -50,6 +51,9 @@ class Inspector:
         self.rects: dict[str, tuple[float, float, float, float]] = {}  # widget -> screen rectangle (tests)
         self.rows = [(k, spec, d) for k, spec, d in schema() if k.split(".")[0] in LIVE_SECTIONS]
         self.frames = 0
+        self.requests: list[tuple[str, str]] = []  # ("save", path), ("load", preset), ("copy", ""): the viewer's to do
+        self.preset_path = "vkclouds-preset.toml"
+        self.message = ""
 
     # ------------------------------------------------------------------ input from GLFW
     def mouse_pos(self, x: float, y: float) -> None:
@@ -106,8 +110,11 @@ class Inspector:
         im.set_next_window_size((380, 520), im.Cond_.first_use_ever.value)
         im.begin("vkclouds")
         self._graph()
+        self._presets()
         if self.error:
             im.text_colored((1.0, 0.45, 0.35, 1.0), self.error)
+        elif self.message:
+            im.text_colored((0.55, 0.85, 0.55, 1.0), self.message)
         new = cfg
         section = None
         is_open = False
@@ -127,6 +134,30 @@ class Inspector:
             new = self._widget(new, key, spec, default)
         im.end()
         return new
+
+    def _presets(self) -> None:
+        """Save the state as a preset, load a built-in or a file, copy the capture command."""
+        im = self.imgui
+        from_builtin = getattr(self, "_builtin", 0)
+        changed, self.preset_path = im.input_text("##preset path", self.preset_path)
+        self.rects["preset_path"] = (*im.get_item_rect_min(), *im.get_item_rect_max())
+        im.same_line()
+        if im.button("save"):
+            self.requests.append(("save", self.preset_path))
+        self.rects["save"] = (*im.get_item_rect_min(), *im.get_item_rect_max())
+        im.same_line()
+        if im.button("load"):
+            self.requests.append(("load", self.preset_path))
+        names = list(BUILTIN)
+        im.set_next_item_width(160)
+        changed, at = im.combo("##builtin", from_builtin, names)
+        self._builtin = at
+        im.same_line()
+        if im.button("load built-in"):
+            self.requests.append(("load", names[at]))
+        if im.button("copy capture command"):
+            self.requests.append(("copy", ""))
+        self.rects["copy"] = (*im.get_item_rect_min(), *im.get_item_rect_max())
 
     def _graph(self) -> None:
         im = self.imgui

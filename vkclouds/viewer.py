@@ -17,7 +17,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from vkclouds.config import Layer, tuning_limits, tuning_limits_of
+from vkclouds.config import Config, Layer, schema, tuning_limits, tuning_limits_of
 from vkclouds.display import resolve_view
 from vkclouds.errors import ExtraMissing, VkcloudsError
 from vkclouds.extras import need
@@ -28,13 +28,14 @@ from vkclouds.gpu.selection import RENDER
 from vkclouds.gpu.swapchain import PRESENT_SRC, Swapchain, create_surface
 from vkclouds.gpu.targets import HDR_FORMAT, OffscreenTarget
 from vkclouds.inspector import Inspector
+from vkclouds.presets import load_preset, preset_text
 from vkclouds.renderer.clouds import CloudRenderer, record_frame
 from vkclouds.renderer.display import DisplayLut, DisplayPass
 from vkclouds.renderer.ui import UiPass
 from vkclouds.scene.camera import Camera
 from vkclouds.scene.layouts import MAX_LAYERS
 from vkclouds.worley.volume import generate
-from vkclouds.writers import write_image
+from vkclouds.writers import write_bytes, write_image
 
 log = logging.getLogger("vkclouds.viewer")
 
@@ -142,10 +143,13 @@ class Viewer:
     def on_key(self, window, key, scancode, action, mods) -> None:
         glfw = need("glfw", "the viewer")
         ins = self.inspector
-        if ins is not None and action in (glfw.PRESS, glfw.RELEASE):
+        if ins is not None and action in (glfw.PRESS, glfw.RELEASE, glfw.REPEAT):
+            # the modifiers first, as ImGui wants them (ctrl+a selects a field's text)
+            ins.key("mod_ctrl", bool(mods & glfw.MOD_CONTROL))
+            ins.key("mod_shift", bool(mods & glfw.MOD_SHIFT))
             for name, im_name in self.UI_KEYS.items():
                 if key == getattr(glfw, name):
-                    ins.key(im_name, action == glfw.PRESS)
+                    ins.key(im_name, action != glfw.RELEASE)
             if ins.wants_keyboard:
                 return  # typing into a field: the viewer's keys wait
         if action != glfw.PRESS:
@@ -259,6 +263,7 @@ class Viewer:
         window = glfw.create_window(r.width, r.height, self.title, None, None)
         if not window:
             raise NoDisplay("no display: GLFW could not create a window (vkclouds capture renders without one)")
+        self.window = window
         glfw.set_key_callback(window, self.on_key)
         glfw.set_mouse_button_callback(window, self.on_mouse_button)
         glfw.set_cursor_pos_callback(window, self.on_cursor)
@@ -417,6 +422,8 @@ class Viewer:
         if ins is None:
             return []
         self.cfg, draw = ins.frame(self.cfg, dt, sc.width, sc.height)
+        while ins.requests:
+            self._panel_request(ctx, sc, *ins.requests.pop(0))
         if not ins.visible:
             return []
         if self.ui_build != sc.builds:
@@ -432,6 +439,35 @@ class Viewer:
             self.atlas, ins.atlas_pending = ins.atlas_pending, None
             self.ui_pass.upload_atlas(self.atlas)
         return [self.ui_pass.record(slot, sc.index, draw)]
+
+    def _panel_request(self, ctx, sc, what: str, arg: str) -> None:
+        """A button of the panel: save the state as a preset, load one (its look; the camera
+        and time too), or put the equivalent `vkclouds capture` line on the clipboard. An error
+        is the panel's message; the viewer keeps running."""
+        glfw = need("glfw", "the viewer")
+        ins = self.inspector
+        ins.error = ins.message = ""
+        try:
+            if what == "save":
+                write_bytes(arg, preset_text(self.state(sc.width, sc.height), "saved from the vkclouds viewer").encode())
+                ins.message = f"saved {arg}"
+            elif what == "load":
+                loaded = load_preset(arg)
+                keep = {s: getattr(loaded, s) for s in ("clouds", "light", "fog", "background")}
+                # what needs a new mesh or volume stays as the viewer has it
+                keep["clouds"] = replace(keep["clouds"], radius=self.cfg.clouds.radius, far_radius=self.cfg.clouds.far_radius)
+                self.cfg = replace(self.cfg, **keep).validate()
+                cam = Camera.from_config(loaded.camera)
+                self.pos, self.yaw, self.pitch = np.array(cam.position, np.float64), cam.yaw, cam.pitch
+                self.time = loaded.render.time
+                ins.message = f"loaded {arg}"
+            elif what == "copy":
+                line = capture_command(self.state(sc.width, sc.height))
+                glfw.set_clipboard_string(self.window, line)
+                ins.message = "copied: " + (line if len(line) < 60 else line[:57] + "...")
+                print(line, flush=True)
+        except VkcloudsError as exc:
+            ins.error = str(exc)
 
     def _display_pass(self, ctx, sc):
         """The display pass over this generation of the swapchain (None without a view)."""
@@ -495,4 +531,32 @@ class Viewer:
         print(f"screenshot: {path}", flush=True)
 
 
-__all__ = ["Viewer", "HELP", "NoDisplay"]
+def capture_command(cfg) -> str:
+    """The `vkclouds capture` line that renders ``cfg``: its size, sample count, time and camera
+    as flags, and every other live parameter that differs from the defaults as --set."""
+    base = Config()
+    c = cfg.camera
+    parts = [
+        "vkclouds capture -o clouds.png",
+        f"--width {cfg.render.width} --height {cfg.render.height} --msaa {cfg.render.msaa} --time {_exact(cfg.render.time)}",
+        f"--camera {','.join(_exact(v) for v in c.position)} --yaw {_exact(c.yaw)} --pitch {_exact(c.pitch)}",
+    ]
+    for key, _, _ in schema():
+        sec, name = key.split(".")
+        if sec in ("render", "camera", "noise") or name in ("layers",):
+            continue
+        v, d = getattr(getattr(cfg, sec), name), getattr(getattr(base, sec), name)
+        if v != d:
+            parts.append(f"--set {key}={','.join(_exact(x) for x in v) if isinstance(v, tuple) else _exact(v)}")
+    return " ".join(parts)
+
+
+def _exact(v) -> str:
+    """A value as the shortest text that reads back to the same number (the command renders
+    the viewer's pixels, not a rounded neighbour's)."""
+    if isinstance(v, float):
+        return repr(float(v)) if v != int(v) or abs(v) >= 1e15 else str(int(v))
+    return str(v).lower() if isinstance(v, bool) else str(v)
+
+
+__all__ = ["Viewer", "HELP", "NoDisplay", "capture_command"]
