@@ -516,6 +516,8 @@ def cmd_view(args) -> int:
     if args.stats:
         parts = ", ".join(f"{k} {v:.2f} ms" for k, v in result.get("spent_ms", {}).items())
         print(f"median frame {result['median_frame_s'] * 1e3:.2f} ms = {result['fps']:.1f} fps over {result['stats_frames']} frames ({parts})")
+        if result.get("gpu_ms"):
+            print("median GPU ms per pass: " + ", ".join(f"{k} {v:.2f}" for k, v in result["gpu_ms"].items()))
     return 0
 
 

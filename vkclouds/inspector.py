@@ -47,6 +47,7 @@ class Inspector:
         self.error = ""
         self.cpu_ms: deque[float] = deque(maxlen=GRAPH_FRAMES)
         self.frame_ms: deque[float] = deque(maxlen=GRAPH_FRAMES)
+        self.gpu_ms: dict[str, float] = {}  # the last frame's GPU ms per pass (the viewer's timestamps)
         self.atlas_pending: np.ndarray | None = None
         self.rects: dict[str, tuple[float, float, float, float]] = {}  # widget -> screen rectangle (tests)
         self.rows = [(k, spec, d) for k, spec, d in schema() if k.split(".")[0] in LIVE_SECTIONS]
@@ -96,13 +97,17 @@ class Inspector:
             new = self._panel(cfg)
         im.render()
         self.frames += 1
+        self.dump_rects()
+        return new, self._draw_data(width, height)
+
+    def dump_rects(self, force: bool = False) -> None:
+        """The test hook's file (RECTS_ENV), every fifth frame (or now)."""
         path = os.environ.get(RECTS_ENV)
-        if path and self.frames % 5 == 0:
+        if path and (force or self.frames % 5 == 0):
             tmp = f"{path}.tmp"
             with open(tmp, "w") as f:
                 json.dump({"frames": self.frames, "visible": self.visible, "rects": self.rects}, f)
             os.replace(tmp, path)
-        return new, self._draw_data(width, height)
 
     def _panel(self, cfg: Config) -> Config:
         im = self.imgui
@@ -167,6 +172,8 @@ class Inspector:
             cpu = float(np.median(np.array(self.cpu_ms, np.float32))) if self.cpu_ms else 0.0
             im.text(f"{1000.0 / med:.1f} fps   frame {med:.2f} ms   cpu {cpu:.2f} ms")
             im.plot_lines("##frame ms", frames, graph_size=(360, 48), scale_min=0.0, scale_max=max(float(frames.max()) * 1.1, 1.0))
+        if self.gpu_ms:
+            im.text("GPU ms  " + "  ".join(f"{k} {v:.2f}" for k, v in self.gpu_ms.items()))
 
     def _widget(self, cfg: Config, key: str, spec, default) -> Config:
         im = self.imgui

@@ -19,17 +19,17 @@ import numpy as np
 
 from vkclouds.config import Config, Layer, schema, tuning_limits, tuning_limits_of
 from vkclouds.display import resolve_view
-from vkclouds.errors import ExtraMissing, VkcloudsError
+from vkclouds.errors import DeviceUnsuitable, ExtraMissing, VkcloudsError
 from vkclouds.extras import need
 from vkclouds.gpu import CommandBuffer, Context
-from vkclouds.gpu.commands import PipelineStatistics
+from vkclouds.gpu.commands import PipelineStatistics, TimestampQueries
 from vkclouds.gpu.frames import FrameRing
 from vkclouds.gpu.selection import RENDER
 from vkclouds.gpu.swapchain import PRESENT_SRC, Swapchain, create_surface
 from vkclouds.gpu.targets import HDR_FORMAT, OffscreenTarget
 from vkclouds.inspector import Inspector
 from vkclouds.presets import load_preset, preset_text
-from vkclouds.renderer.clouds import CloudRenderer, record_frame
+from vkclouds.renderer.clouds import PASS_NAMES, CloudRenderer, record_frame
 from vkclouds.renderer.display import DisplayLut, DisplayPass
 from vkclouds.renderer.ui import UiPass
 from vkclouds.scene.camera import Camera
@@ -106,6 +106,10 @@ class Viewer:
         self.ui_wanted = ui
         self.inspector = None  # the panel (vkclouds/inspector.py), once the window is open
         self.ui_pass, self.ui_build, self.atlas = None, None, None
+        # GPU milliseconds per pass (timestamps around each; "ui" the panel's), the last frames
+        self.gpu_ms = {k: deque(maxlen=STATS_FRAMES) for k in (*PASS_NAMES, "ui")}
+        self.timestamps: list = []
+        self.stamped_ui = [False, False]  # whether a slot's last frame drew the panel (its last stamp)
 
     # ------------------------------------------------------------------ config edits from keys
     def camera(self) -> Camera:
@@ -156,6 +160,7 @@ class Viewer:
             return
         if key == glfw.KEY_TAB and ins is not None:
             ins.visible = not ins.visible
+            ins.dump_rects(force=True)
             return
         c = self.cfg.clouds
         if key == glfw.KEY_ESCAPE:
@@ -296,6 +301,10 @@ class Viewer:
                 # swapchain image the render-done semaphore present waits on (gpu/frames.py)
                 ring = FrameRing(ctx, 2, "the window's frame commands", present=True)
                 stats = [PipelineStatistics(ctx) if "pipelineStatisticsQuery" in ctx.features else None for _ in range(2)]
+                try:
+                    self.timestamps = [TimestampQueries(ctx, len(PASS_NAMES) + 2) for _ in range(2)]
+                except DeviceUnsuitable:
+                    self.timestamps = [None, None]
                 if self.ui_wanted:
                     try:
                         self.inspector = Inspector(sc.width, sc.height)
@@ -307,7 +316,7 @@ class Viewer:
                 if self.screenshot_path:
                     self.save_screenshot(ctx, sc, renderer, self.screenshot_path)
                 ctx.wait_idle()
-                for obj in (self.display, self.display_lut, self.ui_pass):
+                for obj in (self.display, self.display_lut, self.ui_pass, *self.timestamps):
                     if obj is not None:
                         obj.close()
                 if self.inspector is not None:
@@ -337,6 +346,11 @@ class Viewer:
             slot, waited = ring.next_slot()
             if waited and stats[slot] is not None:
                 self.primitives = stats[slot].results()["clipping_invocations"]
+            ts = self.timestamps[slot] if self.timestamps else None
+            if waited and ts is not None:
+                drew_ui = self.stamped_ui[slot]
+                for name, ms in zip((*PASS_NAMES, "ui"), ts.intervals_ms(len(PASS_NAMES) + 1 + drew_ui), strict=False):
+                    self.gpu_ms[name].append(ms)
             if self.want_wire is not None or self.want_reload or self.want_screenshot:
                 self._handle_requests(ctx, sc, renderer)
             if self.resized or (fbw, fbh) != (sc.width, sc.height):
@@ -347,17 +361,18 @@ class Viewer:
                 sc.rebuild(fbw, fbh)
                 continue
             t_rec = time.perf_counter()
-            ui_cmds = self._panel(ctx, sc, slot, dt)
+            ui_cmds = self._panel(ctx, sc, slot, dt, ts)
+            self.stamped_ui[slot] = bool(ui_cmds) and ts is not None
             t_ui = time.perf_counter()
             cfg = self.frame_cfg(sc.width, sc.height)
             frame = renderer.prepare(cfg, self.camera(), sc.width, sc.height, slot=slot)
             # one command buffer per slot and swapchain image, recorded again only when what it
             # draws changes (pipelines, settings, a resize): a frame is the uniforms and a submit
-            key = (renderer.record_key(frame), sc.builds, id(stats[slot]))
+            key = (renderer.record_key(frame), sc.builds, id(stats[slot]), id(ts))
             display = self._display_pass(ctx, sc)
 
-            def record(c, f=frame, st=stats[slot], disp=display, image=sc.index):
-                record_frame(c, sc, renderer, f, stats=st)
+            def record(c, f=frame, st=stats[slot], disp=display, image=sc.index, stamps=ts):
+                record_frame(c, sc, renderer, f, stats=st, timestamps=stamps)
                 if disp is not None:  # an OpenColorIO view: the half-float frame through its LUT into the image
                     disp.record(c, image)
 
@@ -413,14 +428,15 @@ class Viewer:
             "pitch": self.pitch,
             "time": self.time,
             "spent_ms": {k: 1e3 * statistics.median(list(v)[2:] or v) for k, v in self.spent.items() if v},
+            "gpu_ms": {k: statistics.median(list(v)[2:] or v) for k, v in self.gpu_ms.items() if v},
         }
 
-    def _panel(self, ctx, sc, slot: int, dt: float) -> list:
+    def _panel(self, ctx, sc, slot: int, dt: float, timestamps=None) -> list:
         """The inspector's frame: its edits into the config, and its commands (none while hidden
         or without a panel: then the frame is the scene's alone)."""
         ins = self.inspector
-        if ins is None:
-            return []
+        if ins is None or not ins.visible:
+            return []  # a hidden panel costs nothing: no ImGui frame, no pass
         self.cfg, draw = ins.frame(self.cfg, dt, sc.width, sc.height)
         while ins.requests:
             self._panel_request(ctx, sc, *ins.requests.pop(0))
@@ -438,7 +454,8 @@ class Viewer:
             ctx.wait_idle()
             self.atlas, ins.atlas_pending = ins.atlas_pending, None
             self.ui_pass.upload_atlas(self.atlas)
-        return [self.ui_pass.record(slot, sc.index, draw)]
+        ins.gpu_ms = {k: v[-1] for k, v in self.gpu_ms.items() if v}
+        return [self.ui_pass.record(slot, sc.index, draw, timestamps, len(PASS_NAMES) + 1)]
 
     def _panel_request(self, ctx, sc, what: str, arg: str) -> None:
         """A button of the panel: save the state as a preset, load one (its look; the camera

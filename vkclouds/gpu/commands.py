@@ -239,26 +239,33 @@ class TimestampQueries(GpuObject):
         bit = vk.VK_PIPELINE_STAGE_TOP_OF_PIPE_BIT if stage == "top" else vk.VK_PIPELINE_STAGE_BOTTOM_OF_PIPE_BIT
         vk.vkCmdWriteTimestamp(cmd.handle, bit, self.handle, index)
 
-    def ticks(self) -> list[int]:
-        data = ffi.new("uint64_t[]", self.count)
+    def ticks(self, count: int | None = None) -> list[int]:
+        """The first ``count`` (default: all) stamps, waiting for them."""
+        count = self.count if count is None else count
+        data = ffi.new("uint64_t[]", count)
         call(
             vk.vkGetQueryPoolResults,
             self.ctx.device,
             self.handle,
             0,
-            self.count,
-            self.count * 8,
+            count,
+            count * 8,
             data,
             8,
             vk.VK_QUERY_RESULT_64_BIT | vk.VK_QUERY_RESULT_WAIT_BIT,
             what="reading timestamp queries",
         )
         mask = (1 << self.valid_bits) - 1 if self.valid_bits < 64 else (1 << 64) - 1
-        return [int(data[i]) & mask for i in range(self.count)]
+        return [int(data[i]) & mask for i in range(count)]
 
     def seconds(self, a: int = 0, b: int = 1) -> float:
         t = self.ticks()
         return (t[b] - t[a]) * self.period_ns * 1e-9
+
+    def intervals_ms(self, count: int) -> list[float]:
+        """The milliseconds between consecutive stamps of the first ``count``."""
+        t = self.ticks(count)
+        return [(b - a) * self.period_ns * 1e-6 for a, b in zip(t, t[1:], strict=False)]
 
 
 def bind_vertex_buffer(cmd: CommandBuffer, buffer, binding: int = 0) -> None:

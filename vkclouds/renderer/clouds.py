@@ -334,13 +334,24 @@ class CloudRenderer(GpuObject):
         return Culled(near, near_draws, idx[:near].copy(), far, idx[n : n + 6 * far].reshape(-1, 6).copy(), rings)
 
 
-def record_frame(cmd, target, renderer: CloudRenderer, frame: Frame, *, stats=None) -> None:
+PASS_NAMES = ("cull", "slices", "objects", "sea", "sky", "background")  # record_frame's passes, in order
+
+
+def record_frame(cmd, target, renderer: CloudRenderer, frame: Frame, *, stats=None, timestamps=None) -> None:
     """Record one whole frame into ``target`` (offscreen or swapchain image): the one draw path,
     as the list of its passes. The compute passes (culling, noise planes) run first, outside the
     render pass, and one barrier hands their output to the draw passes (objects, sea, sky,
-    background clouds)."""
+    background clouds). ``timestamps`` (a TimestampQueries of at least len(PASS_NAMES) + 1):
+    stamp 0 before the frame, stamp i + 1 after PASS_NAMES[i] (the viewer's per-pass times)."""
+    if timestamps is not None:
+        timestamps.reset(cmd)
+        timestamps.write(cmd, 0, "top")
+    stamp = 1
     for p in renderer.compute_passes:
         p.record(cmd, frame)
+        if timestamps is not None:
+            timestamps.write(cmd, stamp)
+        stamp += 1
     compute_to_draw_barrier(cmd)
     if stats is not None:
         stats.reset(cmd)
@@ -349,6 +360,9 @@ def record_frame(cmd, target, renderer: CloudRenderer, frame: Frame, *, stats=No
         stats.begin(cmd)
     for p in renderer.draw_passes:
         p.record(cmd, frame)
+        if timestamps is not None:
+            timestamps.write(cmd, stamp)
+        stamp += 1
     if stats is not None:
         stats.end(cmd)
     target.end(cmd)

@@ -96,9 +96,9 @@ class UiPass(GpuObject):
             self.buffers[slot] = have
         return have
 
-    def record(self, slot: int, image: int, ui: UiDraw) -> CommandBuffer:
+    def record(self, slot: int, image: int, ui: UiDraw, timestamps=None, stamp: int = 0) -> CommandBuffer:
         """This frame's panel into swapchain image ``image``: slot ``slot``'s command buffer (the
-        GPU is done with that slot's last frame)."""
+        GPU is done with that slot's last frame); with ``timestamps``, stamp ``stamp`` when done."""
         cmd = self.commands[slot]
         cmd.begin()
         begin_pass(cmd, self.render_pass, self.framebuffers[image], self.width, self.height, 1, (0.0, 0.0, 0.0, 0.0))
@@ -119,5 +119,7 @@ class UiPass(GpuObject):
                 set_scissor(cmd, x0, y0, x1 - x0, y1 - y0)
                 draw_indexed(cmd, count, first, offset)
         end_pass(cmd)
+        if timestamps is not None:
+            timestamps.write(cmd, stamp)
         cmd.end()
         return cmd
