@@ -454,8 +454,16 @@ def test_the_inspector_slider_changes_the_light_and_the_saved_preset_renders_it(
     assert np.abs(a - c).mean() > 5.0  # the slider changed the light
 
 
-def test_no_ui_starts_without_the_panel(display, tmp_path):
+def test_no_ui_starts_without_the_panel_and_stats_time_every_pass(display, tmp_path):
+    """--no-ui: no panel at all; --stats names the GPU time of every pass (timestamps), with the
+    panel's among them only when it is drawn."""
     rects = tmp_path / "rects.json"
-    proc = start_viewer(display, "--frames", "12", "--paused", "--width", "160", "--height", "90", ui=False, env={"VKCLOUDS_UI_RECTS": str(rects)})
-    finish(proc)
+    args = ("--frames", "12", "--paused", "--width", "160", "--height", "90", "--stats")
+    _, out, _ = finish(start_viewer(display, *args, ui=False, env={"VKCLOUDS_UI_RECTS": str(rects)}))
     assert not rects.exists()
+    line = next(ln for ln in out.splitlines() if ln.startswith("median GPU ms per pass"))
+    passes = dict(re.findall(r"(\w+) ([\d.]+)", line.split(":", 1)[1]))
+    assert set(passes) == {"cull", "slices", "objects", "sea", "sky", "background"} and sum(map(float, passes.values())) > 0
+    _, out, _ = finish(start_viewer(display, *args, ui=True))
+    line = next(ln for ln in out.splitlines() if ln.startswith("median GPU ms per pass"))
+    assert " ui " in line and ", ui " in line and "ui " in out.split("median frame")[1].split(")")[0]
