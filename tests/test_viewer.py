@@ -467,3 +467,37 @@ def test_no_ui_starts_without_the_panel_and_stats_time_every_pass(display, tmp_p
     _, out, _ = finish(start_viewer(display, *args, ui=True))
     line = next(ln for ln in out.splitlines() if ln.startswith("median GPU ms per pass"))
     assert " ui " in line and ", ui " in line and "ui " in out.split("median frame")[1].split(")")[0]
+
+
+def test_a_bookmark_added_in_the_panel_is_saved_with_the_preset(display, tmp_path):
+    """Open the bookmarks section, name the view, add it: the preset saved on exit holds it
+    with the viewer's camera and time, and `capture --bookmark` of it renders the screenshot."""
+    preset, shot, cap, rects = tmp_path / "saved.toml", tmp_path / "view.png", tmp_path / "cap.png", tmp_path / "rects.json"
+    args = ("--paused", "--time", "1.5", "--width", "480", "--height", "300", "--camera", "2,18,4", "--yaw", "15", "--pitch", "-20")
+    proc = start_viewer(display, *args, "--save-preset", preset, "--screenshot", shot, ui=True, env={"VKCLOUDS_UI_RECTS": str(rects)})
+    wid = window_id(display, proc)
+
+    def centre(name):
+        r = wait_until(name, lambda: (ui_rects(rects) or {}).get("rects", {}).get(name), proc=proc)
+        return int((r[0] + r[2]) / 2), int((r[1] + r[3]) / 2)
+
+    pointer_into(display, wid, *centre("bookmarks"), proc)
+    xdo(display, "click", "--window", wid, 1)
+    pointer_into(display, wid, *centre("bookmark_name"), proc)
+    xdo(display, "click", "--window", wid, 1)
+    xdo(display, "key", "--window", wid, "ctrl+a")
+    xdo(display, "type", "--window", wid, "--delay", "20", "ridge")
+    pointer_into(display, wid, *centre("add_bookmark"), proc)
+    xdo(display, "click", "--window", wid, 1)
+    centre("bookmark:ridge")  # listed in the panel
+    pointer_into(display, wid, 470, 290, proc)
+    xdo(display, "key", "--window", wid, "Escape")
+    finish(proc)
+    import tomllib
+
+    marks = tomllib.loads(preset.read_text())["bookmarks"]
+    assert [m["name"] for m in marks] == ["ridge"]
+    assert marks[0]["position"] == [2.0, 18.0, 4.0] and marks[0]["yaw"] == 15.0 and marks[0]["time"] == 1.5
+    assert run_cli("capture", "--preset", preset, "--bookmark", "ridge", "-o", cap).returncode == 0
+    a, b = load(shot), load(cap)
+    assert a.shape == b.shape and np.abs(a - b).mean() < 0.5

@@ -283,8 +283,11 @@ def config_from_args(args):
     named = [
         (SCENE_FLAGS[f"--{a.replace('_', '-')}"], v, False) for a in ("view", "display", "ocio_config") if (v := getattr(args, a, None)) is not None
     ]
+    base = load_preset(args.preset)
+    if getattr(args, "bookmark", None) is not None:
+        base = with_bookmark(base, args.bookmark)
     return resolve(
-        load_preset(args.preset),
+        base,
         overrides=named + set_items(args.set),
         width=args.width,
         height=args.height,
@@ -297,6 +300,16 @@ def config_from_args(args):
         fov=args.fov,
         seed=args.seed,
     )
+
+
+def with_bookmark(cfg, name: str):
+    """``cfg`` seen from its bookmark ``name`` (its camera and time; flags still override)."""
+    for b in cfg.bookmarks:
+        if b.name == name:
+            cam = replace(cfg.camera, position=b.position, look_at=None, yaw=b.yaw, pitch=b.pitch)
+            return replace(cfg, camera=cam, render=replace(cfg.render, time=b.time))
+    have = ", ".join(b.name for b in cfg.bookmarks) or "none"
+    raise ConfigError(f"--bookmark {name!r}: the preset has no such bookmark (it has: {have})")
 
 
 def cmd_capture(args) -> int:
@@ -629,6 +642,7 @@ def add_scene_args(p, *, notes: dict[str, str] | None = None) -> None:
         help_ = f"{spec.doc}{unit}{extra} (default: the preset's {key}; {shown} where a preset leaves it out)"
         p.add_argument(flag, default=None, help=help_.replace("%", "%%"), **kw)
     p.add_argument("--preset", metavar="NAME|FILE", help=f"built-in preset ({', '.join(BUILTIN)}) or a TOML file")
+    p.add_argument("--bookmark", metavar="NAME", help="the preset's bookmarked view NAME ([[bookmarks]]: its camera and time)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="any render parameter, e.g. clouds.displacement=4 (repeatable)")
 
 

@@ -227,6 +227,21 @@ MAX_OBJECTS = 256
 
 
 @dataclass(frozen=True)
+class Bookmark:
+    """A named view ([[bookmarks]] in a preset; the viewer's panel adds them, `capture
+    --bookmark NAME` renders one): the camera's position, heading and pitch, and the time."""
+
+    name: str = param("view", doc="its name (capture --bookmark NAME)")
+    position: Vec3 = param((0.0, 13.0, 0.0), -1e6, 1e6, unit="m", doc="camera position")
+    yaw: float = param(0.0, -3600.0, 3600.0, unit="deg", doc="heading: 0 looks down -z, positive turns right")
+    pitch: float = param(-12.0, -89.9, 89.9, unit="deg", doc="negative looks down")
+    time: float = param(0.0, -1e6, 1e6, unit="s", doc="the time of the view")
+
+
+MAX_BOOKMARKS = 64
+
+
+@dataclass(frozen=True)
 class DayKey:
     """One colour key of the day cycle ([[day]] in a preset): at ``hour``, these colours; between
     keys they blend linearly in linear light, round the clock. ``sun_*`` are the moon's at night
@@ -344,6 +359,7 @@ class Config:
     background: BackgroundConfig = field(default_factory=BackgroundConfig)
     objects: tuple[WorldObject, ...] = ()
     day: tuple[DayKey, ...] = DEFAULT_DAY
+    bookmarks: tuple[Bookmark, ...] = ()
 
     def validate(self, max_dimension: int | None = None) -> Config:
         """ConfigError naming the first bad field: its type, finiteness and range from the schema,
@@ -368,6 +384,16 @@ class Config:
                 if not isinstance(k, DayKey):
                     raise ConfigError(f"day[{i}] must be a day key, got {k!r}")
                 _check_once(f"day[{i}]", k)
+            if not isinstance(self.bookmarks, tuple) or len(self.bookmarks) > MAX_BOOKMARKS:
+                raise ConfigError(f"bookmarks: at most {MAX_BOOKMARKS}, got {len(self.bookmarks)}")
+            names = []
+            for i, b in enumerate(self.bookmarks):
+                if not isinstance(b, Bookmark):
+                    raise ConfigError(f"bookmarks[{i}] must be a bookmark, got {b!r}")
+                _check_once(f"bookmarks[{i}]", b)
+                if not b.name.strip() or b.name in names:
+                    raise ConfigError(f"bookmarks[{i}].name must be a name of its own, got {b.name!r}")
+                names.append(b.name)
             hours = sorted(k.hour % 24.0 for k in self.day)
             if len(set(hours)) != len(hours):
                 raise ConfigError(f"day: two keys at the same hour ({', '.join(f'{h:g}' for h in hours)}); 0 and 24 are the same hour")
@@ -601,6 +627,7 @@ __all__ = [
     "Config",
     "Layer",
     "WorldObject",
+    "Bookmark",
     "apply_overrides",
     "set_value",
     "schema",

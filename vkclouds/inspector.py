@@ -54,6 +54,7 @@ class Inspector:
         self.frames = 0
         self.requests: list[tuple[str, str]] = []  # ("save", path), ("load", preset), ("copy", ""): the viewer's to do
         self.preset_path = "vkclouds-preset.toml"
+        self.bookmark_name = "view 1"
         self.message = ""
 
     # ------------------------------------------------------------------ input from GLFW
@@ -120,6 +121,7 @@ class Inspector:
             im.text_colored((1.0, 0.45, 0.35, 1.0), self.error)
         elif self.message:
             im.text_colored((0.55, 0.85, 0.55, 1.0), self.message)
+        self._bookmarks(cfg)
         new = cfg
         section = None
         is_open = False
@@ -163,6 +165,28 @@ class Inspector:
         if im.button("copy capture command"):
             self.requests.append(("copy", ""))
         self.rects["copy"] = (*im.get_item_rect_min(), *im.get_item_rect_max())
+
+    def _bookmarks(self, cfg: Config) -> None:
+        """Named views: go to one, add the current view, drop one (requests for the viewer)."""
+        im = self.imgui
+        is_open = im.collapsing_header("bookmarks")
+        self.rects["bookmarks"] = (*im.get_item_rect_min(), *im.get_item_rect_max())
+        if not is_open:
+            return
+        for i, b in enumerate(cfg.bookmarks):
+            if im.button(f"{b.name}##go{i}"):
+                self.requests.append(("go", b.name))
+            self.rects[f"bookmark:{b.name}"] = (*im.get_item_rect_min(), *im.get_item_rect_max())
+            im.same_line()
+            if im.small_button(f"x##drop{i}"):
+                self.requests.append(("drop", b.name))
+        im.set_next_item_width(200)
+        _, self.bookmark_name = im.input_text("##bookmark name", self.bookmark_name)
+        self.rects["bookmark_name"] = (*im.get_item_rect_min(), *im.get_item_rect_max())
+        im.same_line()
+        if im.button("add this view"):
+            self.requests.append(("add", self.bookmark_name))
+        self.rects["add_bookmark"] = (*im.get_item_rect_min(), *im.get_item_rect_max())
 
     def _graph(self) -> None:
         im = self.imgui

@@ -17,9 +17,9 @@ from dataclasses import replace
 
 import numpy as np
 
-from vkclouds.config import Config, Layer, schema, tuning_limits, tuning_limits_of
+from vkclouds.config import Bookmark, Config, Layer, schema, tuning_limits, tuning_limits_of
 from vkclouds.display import resolve_view
-from vkclouds.errors import DeviceUnsuitable, ExtraMissing, VkcloudsError
+from vkclouds.errors import ConfigError, DeviceUnsuitable, ExtraMissing, VkcloudsError
 from vkclouds.extras import need
 from vkclouds.gpu import CommandBuffer, Context
 from vkclouds.gpu.commands import PipelineStatistics, TimestampQueries
@@ -225,6 +225,8 @@ class Viewer:
 
     def fly(self, window, dt: float) -> None:
         glfw = need("glfw", "the viewer")
+        if self.inspector is not None and self.inspector.wants_keyboard:
+            return  # typing into the panel: W, A, S, D are letters there
 
         def down(k):
             return glfw.get_key(window, k) == glfw.PRESS
@@ -478,6 +480,20 @@ class Viewer:
                 self.pos, self.yaw, self.pitch = np.array(cam.position, np.float64), cam.yaw, cam.pitch
                 self.time = loaded.render.time
                 ins.message = f"loaded {arg}"
+            elif what == "add":
+                name = arg.strip()
+                if not name:
+                    raise ConfigError("a bookmark needs a name")
+                mark = Bookmark(name, tuple(float(v) for v in self.pos), float(self.yaw), float(self.pitch), float(self.time))
+                kept = tuple(b for b in self.cfg.bookmarks if b.name != name)
+                self.cfg = replace(self.cfg, bookmarks=(*kept, mark)).validate()
+                ins.message = f"bookmarked {name}"
+            elif what == "drop":
+                self.cfg = replace(self.cfg, bookmarks=tuple(b for b in self.cfg.bookmarks if b.name != arg))
+            elif what == "go":
+                b = next(b for b in self.cfg.bookmarks if b.name == arg)
+                self.pos, self.yaw, self.pitch, self.time = np.array(b.position, np.float64), b.yaw, b.pitch, b.time
+                ins.message = f"at {arg}"
             elif what == "copy":
                 line = capture_command(self.state(sc.width, sc.height))
                 glfw.set_clipboard_string(self.window, line)

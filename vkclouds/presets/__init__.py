@@ -12,13 +12,13 @@ from pathlib import Path
 
 import tomli_w
 
-from vkclouds.config import DEFAULT_DAY, SECTIONS, Config, DayKey, WorldObject, set_value
+from vkclouds.config import DEFAULT_DAY, SECTIONS, Bookmark, Config, DayKey, WorldObject, set_value
 from vkclouds.errors import ConfigError
 from vkclouds.schema import closest, coerce_table, specs
 
 HERE = Path(__file__).resolve().parent
 BUILTIN = ("default", "sunset", "overcast", "clearings", "dawn", "dusk", "night", "islands")
-TOP_KEYS = ("description", "objects", "day", *SECTIONS)
+TOP_KEYS = ("description", "objects", "day", "bookmarks", *SECTIONS)
 
 
 def builtin_path(name: str) -> Path:
@@ -99,6 +99,11 @@ def _apply(cfg: Config, data: dict, base: Path | None = None) -> Config:
                 objects = tuple(replace(o, path=str(base / o.path)) if o.path and not Path(o.path).is_absolute() else o for o in objects)
             cfg = replace(cfg, objects=objects)
             continue
+        if top == "bookmarks":
+            if not isinstance(value, list):
+                raise ConfigError(f"bookmarks must be a list of tables ([[bookmarks]]), got {type(value).__name__}")
+            cfg = replace(cfg, bookmarks=tuple(coerce_table(f"bookmarks[{i}]", Bookmark, b) for i, b in enumerate(value)))
+            continue
         if top == "day":
             if not isinstance(value, list):
                 raise ConfigError(f"day must be a list of tables ([[day]] colour keys), got {type(value).__name__}")
@@ -121,8 +126,8 @@ def _toml_value(v):
 
 def preset_text(cfg: Config, description: str = "") -> str:
     """``cfg`` as a TOML preset that load_preset() reads back to the same config: every
-    parameter that differs from the default, the camera always, the objects and day keys where
-    they are not the defaults."""
+    parameter that differs from the default, the camera always, the objects, day keys and
+    bookmarks where they are not the defaults."""
     base = Config()
     data: dict = {"description": description} if description else {}
     for sec in SECTIONS:
@@ -138,4 +143,6 @@ def preset_text(cfg: Config, description: str = "") -> str:
         data["objects"] = [_toml_value(o) for o in cfg.objects]
     if cfg.day != DEFAULT_DAY:
         data["day"] = [_toml_value(k) for k in cfg.day]
+    if cfg.bookmarks:
+        data["bookmarks"] = [_toml_value(b) for b in cfg.bookmarks]
     return tomli_w.dumps(data)
