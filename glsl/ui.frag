@@ -1,8 +1,11 @@
 #version 450
 // The viewer's panel: ImGui's colour times its font atlas. ImGui's colours are sRGB-encoded; into
 // an sRGB swapchain image (which encodes what it is given) they are decoded first.
+#extension GL_GOOGLE_include_directive : require
+#include "ui_contract.glsl"
+
 layout(set = 0, binding = 0) uniform sampler2D atlas;
-layout(constant_id = 0) const bool SRGB_TARGET = true;
+layout(constant_id = SRGB_TARGET_ID) const bool SRGB_TARGET = true;
 layout(location = 0) in vec2 v_uv;
 layout(location = 1) in vec4 v_color;
 layout(location = 0) out vec4 color;

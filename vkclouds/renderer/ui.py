@@ -17,6 +17,7 @@ from vkclouds.gpu.memory import Sampler, draw_buffer, sampled_image
 from vkclouds.gpu.pipelines import GraphicsPipeline, GraphicsState, reflected_bindings
 from vkclouds.gpu.shaders import load_spirv
 from vkclouds.gpu.targets import begin_pass, color_render_pass, end_pass, make_framebuffer
+from vkclouds.scene.contracts import SRGB_TARGET
 
 STAGES = {"vert": "ui.vert", "frag": "ui.frag"}
 ATLAS_FORMAT = "VK_FORMAT_R8G8B8A8_UNORM"
@@ -60,7 +61,7 @@ class UiPass(GpuObject):
                     state,
                     reflected_bindings({STAGES[k]: v for k, v in code.items()}),
                     push_size=16,
-                    spec={0: "SRGB" in fmt},
+                    spec={SRGB_TARGET.id: "SRGB" in fmt},
                     max_sets=1,
                     label="the viewer's panel",
                 )

@@ -174,12 +174,17 @@ MESH_MAX_LEVEL = Constant(
 )
 MESH_STRIDE = Constant("int", "MESH_STRIDE", 8, "floats a cloud-mesh vertex: position, smooth normal, displacement share, edge spacing")
 
+# ---------------------------------------------------------------- the viewer's panel (glsl/ui.*)
+SRGB_TARGET = SpecId("SRGB_TARGET", 0, "the panel draws into an sRGB image: ImGui's colours are decoded first (glsl/ui.frag)")
+UI_SPECS = (SRGB_TARGET,)
+
 AOVS = {"depth": 1, "normal": 2, "mask": 3}  # AOV's values by name (0: the beauty)
 
 # include file (under glsl/include/) -> what it declares, in order
 CONTRACT_FILES = {
     "cull_contract.glsl": (PATCH, BLOCK, COMMAND, CULL_PUSH, FLAT, KEEP_ALL, FAR_MARGIN, COUNTS, CULL_GROUP),
     "noise_contract.glsl": (NOISE_PUSH, *NOISE_SPECS),
+    "ui_contract.glsl": UI_SPECS,
     "cloud_contract.glsl": (*CLOUD_SPECS, SEA_SLICES, COVERAGE_SLICE, SLICE_GROUP, TANGENT, BAKE_GROUP, MESH_MAX_LEVEL, MESH_STRIDE),
 }
 

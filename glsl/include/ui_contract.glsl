@@ -1,0 +1,7 @@
+// Generated from vkclouds/scene/contracts.py by tools/compile_shaders.py: edit it there.
+#ifndef VKCLOUDS_UI_CONTRACT_GLSL
+#define VKCLOUDS_UI_CONTRACT_GLSL
+
+#define SRGB_TARGET_ID 0  // the panel draws into an sRGB image: ImGui's colours are decoded first (glsl/ui.frag)
+
+#endif
