@@ -74,11 +74,17 @@ def test_push_constants_match_the_dtype(module, struct_):
 
 @pytest.mark.parametrize(
     "module",
-    sorted(p.name for p in SPIRV.glob("*.spv") if p.name not in ("fma.comp.spv", "display.vert.spv", "display.frag.spv", "cloud_mesh.vert.spv", "ui.vert.spv")),
+    sorted(
+        p.name
+        for p in SPIRV.glob("*.spv")
+        if p.name not in ("fma.comp.spv", "display.vert.spv", "display.frag.spv", "cloud_mesh.vert.spv", "ui.vert.spv")
+    ),
 )
 def test_spec_constant_ids_match(module):
     """Every specialisation constant a module declares has the id the contract gives its name."""
-    declared = {s.name: s.id for s in (*c.CLOUD_SPECS, *c.NOISE_SPECS, c.CULL_GROUP, *c.UI_SPECS)} | {"S": c.SUBSAMPLES.id}  # noise.comp's name for it
+    declared = {s.name: s.id for s in (*c.CLOUD_SPECS, *c.NOISE_SPECS, c.CULL_GROUP, *c.UI_SPECS)} | {
+        "S": c.SUBSAMPLES.id
+    }  # noise.comp's name for it
     names, _, spec, _, _ = _module(module)
     named = {names[t]: sid for t, sid in spec.items() if t in names}
     assert named, f"{module} declares no named specialisation constant"

@@ -501,3 +501,32 @@ def test_a_bookmark_added_in_the_panel_is_saved_with_the_preset(display, tmp_pat
     assert run_cli("capture", "--preset", preset, "--bookmark", "ridge", "-o", cap).returncode == 0
     a, b = load(shot), load(cap)
     assert a.shape == b.shape and np.abs(a - b).mean() < 0.5
+
+
+def test_a_noise_change_in_the_panel_rebuilds_the_volume(display, tmp_path):
+    """Toggling noise.invert in the panel builds a new noise volume and renderer while the viewer
+    runs; the saved preset has it and `capture --preset` of it is the viewer's screenshot."""
+    preset, shot, cap, rects = tmp_path / "saved.toml", tmp_path / "view.png", tmp_path / "cap.png", tmp_path / "rects.json"
+    args = ("--paused", "--time", "1", "--width", "640", "--height", "560", "--save-preset", preset, "--screenshot", shot)
+    proc = start_viewer(display, *args, ui=True, env={"VKCLOUDS_UI_RECTS": str(rects)})
+    output = Output(proc)
+    wid = window_id(display, proc)
+
+    def centre(name):
+        r = wait_until(name, lambda: (ui_rects(rects) or {}).get("rects", {}).get(name), proc=proc)
+        return int((r[0] + r[2]) / 2), int((r[1] + r[3]) / 2)
+
+    pointer_into(display, wid, *centre("noise"), proc)
+    xdo(display, "click", "--window", wid, 1)
+    x, y = centre("noise.invert")
+    r = ui_rects(rects)["rects"]["noise.invert"]
+    pointer_into(display, wid, int(r[0]) + 8, y, proc)  # the box, left of its label
+    xdo(display, "click", "--window", wid, 1)
+    output.wait_for("rebuilt the noise volume")
+    pointer_into(display, wid, 630, 550, proc)
+    xdo(display, "key", "--window", wid, "Escape")
+    finish(proc, output=output)
+    assert "invert = true" in preset.read_text()
+    assert run_cli("capture", "--preset", preset, "-o", cap).returncode == 0
+    a, b = load(shot), load(cap)
+    assert a.shape == b.shape and np.abs(a - b).mean() < 0.5

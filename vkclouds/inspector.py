@@ -23,10 +23,11 @@ from vkclouds.presets import BUILTIN
 from vkclouds.renderer.ui import UiDraw
 from vkclouds.schema import fmt_num
 
-# the sections and parameters the panel edits live (the others need a new noise volume, mesh or
-# target: they are shown, greyed, with what changes them)
-LIVE_SECTIONS = ("clouds", "light", "fog", "camera", "background")
-NOT_LIVE = {"clouds.radius", "clouds.far_radius", "clouds.layers", "camera.position", "camera.look_at", "camera.yaw", "camera.pitch"}
+# the sections the panel edits (a change to the noise or the sea's radius makes the viewer build
+# a new volume and renderer: vkclouds/viewer.py)
+LIVE_SECTIONS = ("clouds", "light", "fog", "camera", "background", "noise")
+# the camera is the viewer's to fly; the layer list is the number keys'
+NOT_LIVE = {"clouds.layers", "camera.position", "camera.look_at", "camera.yaw", "camera.pitch"}
 GRAPH_FRAMES = 240  # the frame-time graph: the last this many frames
 # a test hook: where the panel writes its widgets' rectangles (window pixels), for xdotool to aim at
 RECTS_ENV = "VKCLOUDS_UI_RECTS"
@@ -236,7 +237,7 @@ class Inspector:
             im.text(f"{key.split('.')[1]}: {value}")
         self.rects[key] = (*im.get_item_rect_min(), *im.get_item_rect_max())
         if im.is_item_hovered():
-            im.set_item_tooltip(spec.doc + ("" if live else " (changes in a new viewer: it needs a new mesh or volume)"))
+            im.set_item_tooltip(spec.doc + ("" if live else " (the camera is flown; the layer count is keys 5 and 6)"))
         if not live:
             im.end_disabled()
         if value != default and live:

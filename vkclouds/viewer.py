@@ -106,6 +106,8 @@ class Viewer:
         self.ui_wanted = ui
         self.inspector = None  # the panel (vkclouds/inspector.py), once the window is open
         self.ui_pass, self.ui_build, self.atlas = None, None, None
+        self.renderer = self.volume = None
+        self.built_for = None
         # GPU milliseconds per pass (timestamps around each; "ui" the panel's), the last frames
         self.gpu_ms = {k: deque(maxlen=STATS_FRAMES) for k in (*PASS_NAMES, "ui")}
         self.timestamps: list = []
@@ -288,17 +290,7 @@ class Viewer:
                 sc = Swapchain(ctx, surface, fbw, fbh, vsync=self.vsync, samples=self.msaa, linear=self.view is not None)
                 self.display_lut = DisplayLut(ctx, self.view.bake()) if self.view is not None else None
                 self.display, self.display_build = None, None
-                volume = generate(ctx, self.cfg.noise)
-                renderer = CloudRenderer(
-                    ctx,
-                    volume,
-                    sc.render_pass,
-                    self.msaa,
-                    radius=self.cfg.clouds.radius,
-                    slots=2,
-                    objects=self.cfg.objects,
-                    layers=len(self.cfg.clouds.layers),
-                )
+                renderer = self._build_renderer(ctx, sc)
                 # two frames in flight: per slot a command buffer and an acquire semaphore, per
                 # swapchain image the render-done semaphore present waits on (gpu/frames.py)
                 ring = FrameRing(ctx, 2, "the window's frame commands", present=True)
@@ -316,9 +308,9 @@ class Viewer:
                 result = self._loop(glfw, window, ctx, sc, renderer, ring, stats, record_frame)
                 ctx.check_validation()
                 if self.screenshot_path:
-                    self.save_screenshot(ctx, sc, renderer, self.screenshot_path)
+                    self.save_screenshot(ctx, sc, self.renderer, self.screenshot_path)
                 ctx.wait_idle()
-                for obj in (self.display, self.display_lut, self.ui_pass, *self.timestamps):
+                for obj in (self.display, self.display_lut, self.ui_pass, *self.timestamps, self.renderer, self.volume):
                     if obj is not None:
                         obj.close()
                 if self.inspector is not None:
@@ -326,6 +318,52 @@ class Viewer:
                 return result
         finally:
             glfw.destroy_window(window)
+
+    def _built(self) -> tuple:
+        """What the renderer was made for: the noise, the sea's mesh radius, the world objects."""
+        return (self.cfg.noise, self.cfg.clouds.radius, self.cfg.objects)
+
+    def _build_renderer(self, ctx, sc):
+        self.volume = generate(ctx, self.cfg.noise)
+        self.renderer = CloudRenderer(
+            ctx,
+            self.volume,
+            sc.render_pass,
+            self.msaa,
+            radius=self.cfg.clouds.radius,
+            slots=2,
+            objects=self.cfg.objects,
+            layers=len(self.cfg.clouds.layers),
+        )
+        self.built_for = self._built()
+        return self.renderer
+
+    def _rebuild_if_needed(self, ctx, sc, ring, renderer):
+        """A new noise volume and renderer once the panel changed what they were made from
+        (the frame in between waits for the rebuild, no longer)."""
+        if self._built() == self.built_for:
+            return renderer
+        t0 = time.perf_counter()
+        ring.wait_all()
+        ctx.wait_idle()
+        wire = renderer.wireframe
+        old_noise, old_radius, old_objects = self.built_for
+        renderer.close()
+        self.volume.close()
+        try:
+            renderer = self._build_renderer(ctx, sc)
+        except VkcloudsError as exc:  # a volume the device cannot hold, say: the panel says so, the old one comes back
+            if self.volume is not None and not self.volume.closed:
+                self.volume.close()
+            self.cfg = replace(self.cfg, noise=old_noise, clouds=replace(self.cfg.clouds, radius=old_radius), objects=old_objects)
+            renderer = self._build_renderer(ctx, sc)
+            if self.inspector is not None:
+                self.inspector.error = str(exc)
+            print(f"kept the old noise volume: {exc}", flush=True)
+        if wire:
+            renderer.set_wireframe(True)
+        print(f"rebuilt the noise volume and the sea in {time.perf_counter() - t0:.2f} s", flush=True)
+        return renderer
 
     def _loop(self, glfw, window, ctx, sc, renderer, ring, stats, record_frame) -> dict:
         n = 0
@@ -365,6 +403,7 @@ class Viewer:
             t_rec = time.perf_counter()
             ui_cmds = self._panel(ctx, sc, slot, dt, ts)
             self.stamped_ui[slot] = bool(ui_cmds) and ts is not None
+            renderer = self._rebuild_if_needed(ctx, sc, ring, renderer)
             t_ui = time.perf_counter()
             cfg = self.frame_cfg(sc.width, sc.height)
             frame = renderer.prepare(cfg, self.camera(), sc.width, sc.height, slot=slot)
@@ -373,8 +412,8 @@ class Viewer:
             key = (renderer.record_key(frame), sc.builds, id(stats[slot]), id(ts))
             display = self._display_pass(ctx, sc)
 
-            def record(c, f=frame, st=stats[slot], disp=display, image=sc.index, stamps=ts):
-                record_frame(c, sc, renderer, f, stats=st, timestamps=stamps)
+            def record(c, f=frame, st=stats[slot], disp=display, image=sc.index, stamps=ts, r=renderer):
+                record_frame(c, sc, r, f, stats=st, timestamps=stamps)
                 if disp is not None:  # an OpenColorIO view: the half-float frame through its LUT into the image
                     disp.record(c, image)
 
