@@ -530,3 +530,33 @@ def test_a_noise_change_in_the_panel_rebuilds_the_volume(display, tmp_path):
     assert run_cli("capture", "--preset", preset, "-o", cap).returncode == 0
     a, b = load(shot), load(cap)
     assert a.shape == b.shape and np.abs(a - b).mean() < 0.5
+
+
+def test_a_number_typed_into_a_slider_is_the_value(display, tmp_path):
+    """A double click turns a number's widget into a field: the number typed there is the
+    parameter's value in the preset saved on exit."""
+    preset, rects = tmp_path / "saved.toml", tmp_path / "rects.json"
+    args = ("--paused", "--width", "640", "--height", "560", "--save-preset", preset)
+    proc = start_viewer(display, *args, ui=True, env={"VKCLOUDS_UI_RECTS": str(rects)})
+    wid = window_id(display, proc)
+
+    def rect(name):
+        return wait_until(name, lambda: (ui_rects(rects) or {}).get("rects", {}).get(name), proc=proc)
+
+    r = rect("fog")
+    pointer_into(display, wid, int((r[0] + r[2]) / 2), int((r[1] + r[3]) / 2), proc)
+    xdo(display, "click", "--window", wid, 1)
+    r = rect("fog.start")
+    pointer_into(display, wid, int(r[0] + 40), int((r[1] + r[3]) / 2), proc)
+    xdo(display, "click", "--window", wid, "--repeat", 2, "--delay", 80, 1)
+    xdo(display, "key", "--window", wid, "ctrl+a")
+    xdo(display, "type", "--window", wid, "--delay", "20", "123.5")
+    xdo(display, "key", "--window", wid, "Return")
+    seen = ui_rects(rects)["frames"]
+    wait_until("frames after typing", lambda: ui_rects(rects)["frames"] >= seen + 10, proc=proc)
+    pointer_into(display, wid, 630, 550, proc)
+    xdo(display, "key", "--window", wid, "Escape")
+    finish(proc)
+    import tomllib
+
+    assert tomllib.loads(preset.read_text())["fog"]["start"] == 123.5

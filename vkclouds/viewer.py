@@ -150,9 +150,13 @@ class Viewer:
         glfw = need("glfw", "the viewer")
         ins = self.inspector
         if ins is not None and action in (glfw.PRESS, glfw.RELEASE, glfw.REPEAT):
-            # the modifiers first, as ImGui wants them (ctrl+a selects a field's text)
-            ins.key("mod_ctrl", bool(mods & glfw.MOD_CONTROL))
-            ins.key("mod_shift", bool(mods & glfw.MOD_SHIFT))
+            # the modifiers first, as ImGui wants them (ctrl+a selects a field's text, ctrl+click
+            # types into a slider); a modifier's own event carries the state before it
+            held = action != glfw.RELEASE
+            ctrl = held if key in (glfw.KEY_LEFT_CONTROL, glfw.KEY_RIGHT_CONTROL) else bool(mods & glfw.MOD_CONTROL)
+            shift = held if key in (glfw.KEY_LEFT_SHIFT, glfw.KEY_RIGHT_SHIFT) else bool(mods & glfw.MOD_SHIFT)
+            ins.key("mod_ctrl", ctrl)
+            ins.key("mod_shift", shift)
             for name, im_name in self.UI_KEYS.items():
                 if key == getattr(glfw, name):
                     ins.key(im_name, action != glfw.RELEASE)
