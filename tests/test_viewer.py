@@ -560,3 +560,15 @@ def test_a_number_typed_into_a_slider_is_the_value(display, tmp_path):
     import tomllib
 
     assert tomllib.loads(preset.read_text())["fog"]["start"] == 123.5
+
+
+def test_screenshot_ui_puts_the_panel_over_the_screenshot(display, tmp_path):
+    """--screenshot-ui: the panel is over the screenshot's top left, and the rest is the picture
+    `capture` renders; without it the panel is never in a screenshot."""
+    shot, cap = tmp_path / "view.png", tmp_path / "cap.png"
+    size = ("--width", "640", "--height", "400")
+    finish(start_viewer(display, "--frames", "8", "--paused", "--time", "1", *size, "--screenshot", shot, "--screenshot-ui", ui=True))
+    assert run_cli("capture", "--time", "1", *size, "--msaa", "1", "-o", cap).returncode == 0
+    a, b = load(shot), load(cap)
+    assert np.abs(a[20:300, 20:360] - b[20:300, 20:360]).mean() > 20  # the panel
+    assert np.abs(a[:, 420:] - b[:, 420:]).mean() < 0.5  # the sky and sea beside it

@@ -516,6 +516,7 @@ def cmd_view(args) -> int:
         validation=True if args.validation else None,
         gpu=args.gpu,
         ui=not args.no_ui,
+        screenshot_ui=args.screenshot_ui,
     )
     result = viewer.run()
     if args.save_preset:  # the state on exit, as a preset `capture --preset` renders the same
@@ -875,6 +876,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--stats", action="store_true", help="print the median frame rate on exit")
     p.add_argument("--no-ui", action="store_true", help="start without the inspector panel (Tab shows and hides it)")
+    p.add_argument(
+        "--screenshot-ui", action="store_true", help="screenshots include the panel, as the window shows it (by default they leave it out)"
+    )
     p.set_defaults(func=cmd_view, no_cache=False)
 
     p = sub.add_parser(

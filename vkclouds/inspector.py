@@ -198,7 +198,7 @@ class Inspector:
             im.text(f"{1000.0 / med:.1f} fps   frame {med:.2f} ms   cpu {cpu:.2f} ms")
             im.plot_lines("##frame ms", frames, graph_size=(360, 48), scale_min=0.0, scale_max=max(float(frames.max()) * 1.1, 1.0))
         if self.gpu_ms:
-            im.text("GPU ms  " + "  ".join(f"{k} {v:.2f}" for k, v in self.gpu_ms.items()))
+            im.text_wrapped("GPU ms  " + "  ".join(f"{k} {v:.2f}" for k, v in self.gpu_ms.items()))
 
     def _widget(self, cfg: Config, key: str, spec, default) -> Config:
         im = self.imgui

@@ -26,11 +26,11 @@ from vkclouds.gpu.commands import PipelineStatistics, TimestampQueries
 from vkclouds.gpu.frames import FrameRing
 from vkclouds.gpu.selection import RENDER
 from vkclouds.gpu.swapchain import PRESENT_SRC, Swapchain, create_surface
-from vkclouds.gpu.targets import HDR_FORMAT, OffscreenTarget
+from vkclouds.gpu.targets import HDR_FORMAT, OffscreenTarget, vk_layout
 from vkclouds.inspector import Inspector
 from vkclouds.presets import load_preset, preset_text
 from vkclouds.renderer.clouds import PASS_NAMES, CloudRenderer, record_frame
-from vkclouds.renderer.display import DisplayLut, DisplayPass
+from vkclouds.renderer.display import DISPLAY_FORMAT, DisplayLut, DisplayPass
 from vkclouds.renderer.ui import UiPass
 from vkclouds.scene.camera import Camera
 from vkclouds.scene.layouts import MAX_LAYERS
@@ -81,6 +81,7 @@ class Viewer:
         gpu: str | None = None,
         title: str = "vkclouds",
         ui: bool = True,
+        screenshot_ui: bool = False,
     ):
         self.cfg = cfg
         self.vsync, self.msaa_arg, self.fps_cap, self.max_frames = vsync, msaa, fps_cap, frames
@@ -104,6 +105,8 @@ class Viewer:
         # recording, the submission); acquire and present are the driver's and may wait too
         self.spent = {k: deque(maxlen=STATS_FRAMES) for k in ("wait", "acquire", "record", "present", "cpu", "ui")}
         self.ui_wanted = ui
+        self.screenshot_ui = screenshot_ui  # screenshots with the panel over them (as the window shows it)
+        self.last_draw = None  # the panel's last draw data
         self.inspector = None  # the panel (vkclouds/inspector.py), once the window is open
         self.ui_pass, self.ui_build, self.atlas = None, None, None
         self.renderer = self.volume = None
@@ -500,6 +503,7 @@ class Viewer:
             self.atlas, ins.atlas_pending = ins.atlas_pending, None
             self.ui_pass.upload_atlas(self.atlas)
         ins.gpu_ms = {k: v[-1] for k, v in self.gpu_ms.items() if v}
+        self.last_draw = draw
         return [self.ui_pass.record(slot, sc.index, draw, timestamps, len(PASS_NAMES) + 1)]
 
     def _panel_request(self, ctx, sc, what: str, arg: str) -> None:
@@ -597,6 +601,16 @@ class Viewer:
                 display.record(cmd)
             cmd.end()
             cmd.submit_and_wait("the screenshot")
+            if self.screenshot_ui and self.last_draw is not None and self.atlas is not None and self.inspector.visible:
+                # the panel over it, as the window shows it (--screenshot-ui)
+                out, fmt_ui, layout = (
+                    (display.output, DISPLAY_FORMAT, vk_layout("VK_IMAGE_LAYOUT_COLOR_ATTACHMENT_OPTIMAL"))
+                    if display is not None
+                    else (target.color, fmt, vk_layout("VK_IMAGE_LAYOUT_TRANSFER_SRC_OPTIMAL"))
+                )
+                panel = target.keep(UiPass(ctx, fmt_ui, [out.view], sc.width, sc.height, layout, slots=1))
+                panel.upload_atlas(self.atlas)
+                panel.record(0, 0, self.last_draw).submit_and_wait("the screenshot's panel")
             img = (display.readback() if display is not None else target.readback())[..., :3]
         finally:
             cmd.close()

@@ -105,6 +105,11 @@ def end_pass(cmd) -> None:
     vk.vkCmdEndRenderPass(cmd.handle)
 
 
+def vk_layout(name: str) -> int:
+    """A VkImageLayout by name (for passes of other layers that name the layout they end in)."""
+    return getattr(vk, name)
+
+
 def color_render_pass(
     owner: GpuObject, formats: list[str | None], inputs: list[str | None] = (), final_layout: int | None = None, load_from: int | None = None
 ):
