@@ -572,3 +572,32 @@ def test_screenshot_ui_puts_the_panel_over_the_screenshot(display, tmp_path):
     a, b = load(shot), load(cap)
     assert np.abs(a[20:300, 20:360] - b[20:300, 20:360]).mean() > 20  # the panel
     assert np.abs(a[:, 420:] - b[:, 420:]).mean() < 0.5  # the sky and sea beside it
+
+
+def test_layers_added_in_the_panel_are_drawn_and_saved(display, tmp_path):
+    """The clouds section's "add a layer": a third layer, drawn at once (the pipelines for three
+    layers), saved with the preset, and `capture --preset` renders the screenshot."""
+    preset, shot, cap, rects = tmp_path / "saved.toml", tmp_path / "view.png", tmp_path / "cap.png", tmp_path / "rects.json"
+    args = ("--paused", "--time", "1", "--width", "640", "--height", "700", "--save-preset", preset, "--screenshot", shot)
+    proc = start_viewer(display, *args, ui=True, env={"VKCLOUDS_UI_RECTS": str(rects)})
+    wid = window_id(display, proc)
+
+    def centre(name):
+        r = wait_until(name, lambda: (ui_rects(rects) or {}).get("rects", {}).get(name), proc=proc)
+        return int((r[0] + r[2]) / 2), int((r[1] + r[3]) / 2)
+
+    pointer_into(display, wid, *centre("clouds"), proc)
+    xdo(display, "click", "--window", wid, 1)
+    pointer_into(display, wid, *centre("clouds.layers.add"), proc)
+    xdo(display, "click", "--window", wid, 1)
+    centre("clouds.layers[2].tiling")
+    pointer_into(display, wid, 630, 690, proc)
+    xdo(display, "key", "--window", wid, "Escape")
+    finish(proc)
+    import tomllib
+
+    layers = tomllib.loads(preset.read_text())["clouds"]["layers"]
+    assert len(layers) == 3 and layers[2]["tiling"] > layers[1]["tiling"]
+    assert run_cli("capture", "--preset", preset, "-o", cap).returncode == 0
+    a, b = load(shot), load(cap)
+    assert a.shape == b.shape and np.abs(a - b).mean() < 0.5

@@ -16,18 +16,19 @@ from dataclasses import replace
 
 import numpy as np
 
-from vkclouds.config import Config, schema, set_value
+from vkclouds.config import Config, Layer, schema, set_value, tuning_limits_of
 from vkclouds.errors import ConfigError, VkcloudsError
 from vkclouds.extras import need
 from vkclouds.presets import BUILTIN
 from vkclouds.renderer.ui import UiDraw
+from vkclouds.scene.layouts import MAX_LAYERS
 from vkclouds.schema import fmt_num
 
 # the sections the panel edits (a change to the noise or the sea's radius makes the viewer build
 # a new volume and renderer: vkclouds/viewer.py)
 LIVE_SECTIONS = ("clouds", "light", "fog", "camera", "background", "noise")
 # the camera is the viewer's to fly; the layer list is the number keys'
-NOT_LIVE = {"clouds.layers", "camera.position", "camera.look_at", "camera.yaw", "camera.pitch"}
+NOT_LIVE = {"camera.position", "camera.look_at", "camera.yaw", "camera.pitch"}
 GRAPH_FRAMES = 240  # the frame-time graph: the last this many frames
 # a test hook: where the panel writes its widgets' rectangles (window pixels), for xdotool to aim at
 RECTS_ENV = "VKCLOUDS_UI_RECTS"
@@ -230,6 +231,8 @@ class Inspector:
                 changed, new = im.slider_int(label, int(value), lo, hi)
             else:
                 changed, new = im.drag_int(label, int(value))
+        elif spec.kind == "layers":
+            return self._layers(cfg, value, default)
         elif spec.kind == "vec3" and isinstance(value, tuple):
             changed, v = im.drag_float3(label, list(value), 0.05)
             new = tuple(float(x) for x in v)
@@ -247,6 +250,41 @@ class Inspector:
         if changed and new != value:
             try:
                 out = set_value(cfg, key, new, text=False)
+                self.error = ""
+                return out
+            except (ConfigError, VkcloudsError) as exc:
+                self.error = str(exc)
+        return cfg
+
+    def _layers(self, cfg: Config, layers: tuple, default: tuple) -> Config:
+        """The noise layers: a tiling and a weight each, one removed, one added (1 to 4; a new
+        count is the pipelines specialised for it, from the cache)."""
+        im = self.imgui
+        im.text("layers (tiling, weight)")
+        new = list(layers)
+        for i, layer in enumerate(layers):
+            lo, hi = tuning_limits_of(Layer, "tiling")
+            im.set_next_item_width(140)
+            changed_t, tiling = im.slider_float(f"##tiling{i}", float(layer.tiling), lo, min(hi, 16.0), "tiling %.2f")
+            self.rects[f"clouds.layers[{i}].tiling"] = (*im.get_item_rect_min(), *im.get_item_rect_max())
+            im.same_line()
+            lo, hi = tuning_limits_of(Layer, "weight")
+            im.set_next_item_width(140)
+            changed_w, weight = im.slider_float(f"##weight{i}", float(layer.weight), lo, min(hi, 2.0), "weight %.2f")
+            if changed_t or changed_w:
+                new[i] = Layer(float(tiling), float(weight))
+            if len(layers) > 1:
+                im.same_line()
+                if im.small_button(f"x##layer{i}"):
+                    new.pop(i)
+                    break
+        if len(new) < MAX_LAYERS and im.small_button("add a layer"):
+            last = new[-1]
+            new.append(Layer(min(64.0, last.tiling * 2.7), last.weight * 0.55))
+        self.rects["clouds.layers.add"] = (*im.get_item_rect_min(), *im.get_item_rect_max())
+        if tuple(new) != tuple(layers):
+            try:
+                out = replace(cfg, clouds=replace(cfg.clouds, layers=tuple(new))).validate()
                 self.error = ""
                 return out
             except (ConfigError, VkcloudsError) as exc:
