@@ -601,3 +601,41 @@ def test_layers_added_in_the_panel_are_drawn_and_saved(display, tmp_path):
     assert run_cli("capture", "--preset", preset, "-o", cap).returncode == 0
     a, b = load(shot), load(cap)
     assert a.shape == b.shape and np.abs(a - b).mean() < 0.5
+
+
+def test_the_mask_view_shows_the_render_pass_in_the_window(display, tmp_path):
+    """The panel's "view" combo set to mask: the window shows the mask pass (the sea red, the
+    sky black), read back from the X server; the depth view's sky is black and its sea grey."""
+    from PIL import ImageGrab
+
+    rects = tmp_path / "rects.json"
+    proc = start_viewer(display, "--paused", "--width", "640", "--height", "400", ui=True, env={"VKCLOUDS_UI_RECTS": str(rects)})
+    wid = window_id(display, proc)
+    seen = {}
+    for choice in ("mask", "depth"):
+        r = wait_until("the view combo", lambda: (ui_rects(rects) or {}).get("rects", {}).get("view"), proc=proc)
+        x, y = int(r[0] + 20), int((r[1] + r[3]) / 2)
+        pointer_into(display, wid, x, y, proc)
+        at = ui_rects(rects)["frames"]
+        wait_until("the pointer seen", lambda at=at: ui_rects(rects)["frames"] >= at + 6, proc=proc)
+        xdo(display, "click", "--window", wid, 1)
+        at = ui_rects(rects)["frames"]
+        wait_until("the popup open", lambda at=at: ui_rects(rects)["frames"] >= at + 6, proc=proc)
+        row = wait_until(f"the {choice} row", lambda c=choice: ui_rects(rects)["rects"].get(f"view:{c}"), proc=proc)
+        pointer_into(display, wid, int((row[0] + row[2]) / 2), int((row[1] + row[3]) / 2), proc)
+        at = ui_rects(rects)["frames"]
+        wait_until("the pointer on the row", lambda at=at: ui_rects(rects)["frames"] >= at + 6, proc=proc)
+        xdo(display, "click", "--window", wid, 1)
+        at = ui_rects(rects)["frames"]
+        wait_until("frames in the new view", lambda at=at: ui_rects(rects)["frames"] >= at + 10, proc=proc)
+        img = np.asarray(ImageGrab.grab(xdisplay=display).convert("RGB")).astype(int)[:400, :640]
+        seen[choice] = img
+    pointer_into(display, wid, 630, 390, proc)
+    xdo(display, "key", "--window", wid, "Escape")
+    finish(proc)
+    mask, depth = seen["mask"], seen["depth"]
+    sky, sea = (slice(5, 60), slice(450, 630)), (slice(300, 395), slice(450, 630))
+    assert mask[sky].max() < 10  # nothing there: every channel 0
+    assert mask[sea][..., 0].mean() > 200 and mask[sea][..., 1:].mean() < 20  # the sea: red
+    assert depth[sky].max() < 10 and 60 < depth[sea].mean() < 250  # grey falling with distance
+    assert np.abs(depth[sea][..., 0] - depth[sea][..., 2]).mean() < 3  # grey, not tinted

@@ -29,6 +29,7 @@ from vkclouds.schema import fmt_num
 LIVE_SECTIONS = ("clouds", "light", "fog", "camera", "background", "noise")
 # the camera is the viewer's to fly; the layer list is the number keys'
 NOT_LIVE = {"camera.position", "camera.look_at", "camera.yaw", "camera.pitch"}
+VIEWS = ("beauty", "depth", "normal", "mask")  # the window's views: the picture, or a render pass (AOV)
 GRAPH_FRAMES = 240  # the frame-time graph: the last this many frames
 # a test hook: where the panel writes its widgets' rectangles (window pixels), for xdotool to aim at
 RECTS_ENV = "VKCLOUDS_UI_RECTS"
@@ -57,6 +58,7 @@ class Inspector:
         self.requests: list[tuple[str, str]] = []  # ("save", path), ("load", preset), ("copy", ""): the viewer's to do
         self.preset_path = "vkclouds-preset.toml"
         self.bookmark_name = "view 1"
+        self.view = "beauty"  # what the window shows: the picture, or a render pass (VIEWS)
         self.message = ""
 
     # ------------------------------------------------------------------ input from GLFW
@@ -115,9 +117,19 @@ class Inspector:
     def _panel(self, cfg: Config) -> Config:
         im = self.imgui
         im.set_next_window_pos((8, 8), im.Cond_.first_use_ever.value)
-        im.set_next_window_size((380, 520), im.Cond_.first_use_ever.value)
+        height = float(im.get_io().display_size.y)
+        im.set_next_window_size((380, max(200.0, height - 16.0)), im.Cond_.first_use_ever.value)  # as tall as the window
         im.begin("vkclouds")
         self._graph()
+        im.set_next_item_width(160)
+        opened = im.begin_combo("view", self.view)
+        self.rects["view"] = (*im.get_item_rect_min(), *im.get_item_rect_max())
+        if opened:
+            for name in VIEWS:
+                if im.selectable(name, name == self.view)[0]:
+                    self.view = name
+                self.rects[f"view:{name}"] = (*im.get_item_rect_min(), *im.get_item_rect_max())
+            im.end_combo()
         self._presets()
         if self.error:
             im.text_colored((1.0, 0.45, 0.35, 1.0), self.error)
@@ -191,15 +203,21 @@ class Inspector:
         self.rects["add_bookmark"] = (*im.get_item_rect_min(), *im.get_item_rect_max())
 
     def _graph(self) -> None:
+        """fps, frame and CPU ms with their graph, and the GPU ms of each pass: always the same
+        lines, so the widgets below never move as numbers arrive."""
         im = self.imgui
-        if self.frame_ms:
-            frames = np.array(self.frame_ms, np.float32)
-            med = float(np.median(frames))
-            cpu = float(np.median(np.array(self.cpu_ms, np.float32))) if self.cpu_ms else 0.0
-            im.text(f"{1000.0 / med:.1f} fps   frame {med:.2f} ms   cpu {cpu:.2f} ms")
-            im.plot_lines("##frame ms", frames, graph_size=(360, 48), scale_min=0.0, scale_max=max(float(frames.max()) * 1.1, 1.0))
-        if self.gpu_ms:
-            im.text_wrapped("GPU ms  " + "  ".join(f"{k} {v:.2f}" for k, v in self.gpu_ms.items()))
+        frames = np.array(self.frame_ms or [0.0], np.float32)
+        med = float(np.median(frames))
+        cpu = float(np.median(np.array(self.cpu_ms, np.float32))) if self.cpu_ms else 0.0
+        im.text(f"{1000.0 / med if med > 0 else 0.0:.1f} fps   frame {med:.2f} ms   cpu {cpu:.2f} ms")
+        im.plot_lines("##frame ms", frames, graph_size=(360, 48), scale_min=0.0, scale_max=max(float(frames.max()) * 1.1, 1.0))
+        names = ("cull", "slices", "objects", "sea", "sky", "background", "ui")
+
+        def shown(k):
+            return f"{k} {self.gpu_ms[k]:.2f}" if k in self.gpu_ms else f"{k} -"
+
+        im.text("GPU ms  " + "  ".join(shown(k) for k in names[:3]))
+        im.text("        " + "  ".join(shown(k) for k in names[3:]))
 
     def _widget(self, cfg: Config, key: str, spec, default) -> Config:
         im = self.imgui

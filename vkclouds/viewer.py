@@ -29,6 +29,7 @@ from vkclouds.gpu.swapchain import PRESENT_SRC, Swapchain, create_surface
 from vkclouds.gpu.targets import HDR_FORMAT, OffscreenTarget, vk_layout
 from vkclouds.inspector import Inspector
 from vkclouds.presets import load_preset, preset_text
+from vkclouds.renderer.aov_view import AovView
 from vkclouds.renderer.clouds import PASS_NAMES, CloudRenderer, record_frame
 from vkclouds.renderer.display import DISPLAY_FORMAT, DisplayLut, DisplayPass
 from vkclouds.renderer.ui import UiPass
@@ -111,6 +112,7 @@ class Viewer:
         self.ui_pass, self.ui_build, self.atlas = None, None, None
         self.renderer = self.volume = None
         self.built_for = None
+        self.aov_view, self.aov_key = None, None  # the window's AOV view (the panel's "view" combo)
         # GPU milliseconds per pass (timestamps around each; "ui" the panel's), the last frames
         self.gpu_ms = {k: deque(maxlen=STATS_FRAMES) for k in (*PASS_NAMES, "ui")}
         self.timestamps: list = []
@@ -317,7 +319,7 @@ class Viewer:
                 if self.screenshot_path:
                     self.save_screenshot(ctx, sc, self.renderer, self.screenshot_path)
                 ctx.wait_idle()
-                for obj in (self.display, self.display_lut, self.ui_pass, *self.timestamps, self.renderer, self.volume):
+                for obj in (self.display, self.display_lut, self.ui_pass, self.aov_view, *self.timestamps, self.renderer, self.volume):
                     if obj is not None:
                         obj.close()
                 if self.inspector is not None:
@@ -355,6 +357,9 @@ class Viewer:
         ctx.wait_idle()
         wire = renderer.wireframe
         old_noise, old_radius, old_objects = self.built_for
+        if self.aov_view is not None:  # it draws with the old volume
+            self.aov_view.close()
+            self.aov_view = None
         renderer.close()
         self.volume.close()
         try:
@@ -413,16 +418,26 @@ class Viewer:
             renderer = self._rebuild_if_needed(ctx, sc, ring, renderer)
             t_ui = time.perf_counter()
             cfg = self.frame_cfg(sc.width, sc.height)
-            frame = renderer.prepare(cfg, self.camera(), sc.width, sc.height, slot=slot)
-            # one command buffer per slot and swapchain image, recorded again only when what it
-            # draws changes (pipelines, settings, a resize): a frame is the uniforms and a submit
-            key = (renderer.record_key(frame), sc.builds, id(stats[slot]), id(ts))
-            display = self._display_pass(ctx, sc)
+            mode = self.inspector.view if self.inspector is not None else "beauty"
+            if mode != "beauty":  # an AOV view: its values into a float target, shown as a picture
+                view = self._aov_view(ctx, sc, mode, renderer)
+                frame = view.renderer.prepare(cfg, self.camera(), sc.width, sc.height, slot=slot)
+                key = ("aov", mode, view.renderer.record_key(frame), sc.builds, id(ts))
 
-            def record(c, f=frame, st=stats[slot], disp=display, image=sc.index, stamps=ts, r=renderer):
-                record_frame(c, sc, r, f, stats=st, timestamps=stamps)
-                if disp is not None:  # an OpenColorIO view: the half-float frame through its LUT into the image
-                    disp.record(c, image)
+                def record(c, f=frame, v=view, image=sc.index, stamps=ts):
+                    record_frame(c, v.target, v.renderer, f, timestamps=stamps)
+                    v.record(c, image)
+            else:
+                frame = renderer.prepare(cfg, self.camera(), sc.width, sc.height, slot=slot)
+                # one command buffer per slot and swapchain image, recorded again only when what it
+                # draws changes (pipelines, settings, a resize): a frame is the uniforms and a submit
+                key = (renderer.record_key(frame), sc.builds, id(stats[slot]), id(ts))
+                display = self._display_pass(ctx, sc)
+
+                def record(c, f=frame, st=stats[slot], disp=display, image=sc.index, stamps=ts, r=renderer):
+                    record_frame(c, sc, r, f, stats=st, timestamps=stamps)
+                    if disp is not None:  # an OpenColorIO view: the half-float frame through its LUT into the image
+                        disp.record(c, image)
 
             cmd = ring.record((slot, sc.index), key, record)
             done = ring.submit(slot, cmd, "a window frame", image=sc.index, after=ui_cmds)
@@ -548,6 +563,20 @@ class Viewer:
                 print(line, flush=True)
         except VkcloudsError as exc:
             ins.error = str(exc)
+
+    def _aov_view(self, ctx, sc, mode: str, renderer):
+        """The AOV view ``mode`` for this swapchain generation and renderer (the others dropped)."""
+        key = (mode, sc.builds, id(renderer))
+        if self.aov_view is None or self.aov_key != key:
+            ctx.wait_idle()
+            if self.aov_view is not None:
+                self.aov_view.close()
+                self.aov_view = None
+            self.aov_view = AovView(
+                ctx, self.volume, self.cfg, mode, sc.format_name, sc.gen.views, sc.width, sc.height, PRESENT_SRC, renderer.wireframe
+            )
+            self.aov_key = key
+        return self.aov_view
 
     def _display_pass(self, ctx, sc):
         """The display pass over this generation of the swapchain (None without a view)."""
