@@ -639,3 +639,22 @@ def test_the_mask_view_shows_the_render_pass_in_the_window(display, tmp_path):
     assert mask[sea][..., 0].mean() > 200 and mask[sea][..., 1:].mean() < 20  # the sea: red
     assert depth[sky].max() < 10 and 60 < depth[sea].mean() < 250  # grey falling with distance
     assert np.abs(depth[sea][..., 0] - depth[sea][..., 2]).mean() < 3  # grey, not tinted
+
+
+def test_stats_compare_the_panel_open_and_closed_in_one_run(display, tmp_path):
+    """Tab halfway through one run: --stats prints the CPU and GPU medians of the frames with
+    the panel open and of those with it closed."""
+    rects = tmp_path / "rects.json"
+    proc = start_viewer(display, "--paused", "--width", "320", "--height", "200", "--stats", ui=True, env={"VKCLOUDS_UI_RECTS": str(rects)})
+    wid = window_id(display, proc)
+    at = wait_until("panel frames", lambda: (ui_rects(rects) or {}).get("frames", 0) >= 20, proc=proc)
+    pointer_into(display, wid, 310, 190, proc)
+    xdo(display, "key", "--window", wid, "Tab")
+    wait_until("the panel hidden", lambda: ui_rects(rects)["visible"] is False, proc=proc)
+    time.sleep(1.0)  # frames with it closed
+    xdo(display, "key", "--window", wid, "Escape")
+    _, out, _ = finish(proc)
+    assert at
+    found = {m[0]: m for m in re.findall(r"panel (open|closed): cpu ([\d.]+) ms, GPU frame ([\d.]+) ms over (\d+) frames", out)}
+    assert set(found) == {"open", "closed"}, out
+    assert all(int(m[3]) > 3 and float(m[2]) > 0 for m in found.values()), out

@@ -532,6 +532,9 @@ def cmd_view(args) -> int:
         print(f"median frame {result['median_frame_s'] * 1e3:.2f} ms = {result['fps']:.1f} fps over {result['stats_frames']} frames ({parts})")
         if result.get("gpu_ms"):
             print("median GPU ms per pass: " + ", ".join(f"{k} {v:.2f}" for k, v in result["gpu_ms"].items()))
+        for state, d in result.get("by_panel", {}).items():  # the panel's cost, open against closed, in one run
+            gpu = f", GPU frame {d['gpu'][0]:.2f} ms" if "gpu" in d else ""
+            print(f"panel {state}: cpu {d['cpu'][0]:.2f} ms{gpu} over {d['cpu'][1]} frames")
     return 0
 
 

@@ -117,6 +117,9 @@ class Viewer:
         self.gpu_ms = {k: deque(maxlen=STATS_FRAMES) for k in (*PASS_NAMES, "ui")}
         self.timestamps: list = []
         self.stamped_ui = [False, False]  # whether a slot's last frame drew the panel (its last stamp)
+        # per frame, by the panel's state then: the CPU's part and the GPU's whole frame (ms)
+        self.by_panel = {state: {"cpu": deque(maxlen=STATS_FRAMES), "gpu": deque(maxlen=STATS_FRAMES)} for state in ("open", "closed")}
+        self.panel_state = ["closed", "closed"]  # a slot's last frame's
 
     # ------------------------------------------------------------------ config edits from keys
     def camera(self) -> Camera:
@@ -401,8 +404,11 @@ class Viewer:
             ts = self.timestamps[slot] if self.timestamps else None
             if waited and ts is not None:
                 drew_ui = self.stamped_ui[slot]
-                for name, ms in zip((*PASS_NAMES, "ui"), ts.intervals_ms(len(PASS_NAMES) + 1 + drew_ui), strict=False):
+                intervals = ts.intervals_ms(len(PASS_NAMES) + 1 + drew_ui)
+                for name, ms in zip((*PASS_NAMES, "ui"), intervals, strict=False):
                     self.gpu_ms[name].append(ms)
+                if self.inspector is not None:
+                    self.by_panel[self.panel_state[slot]]["gpu"].append(sum(intervals))
             if self.want_wire is not None or self.want_reload or self.want_screenshot:
                 self._handle_requests(ctx, sc, renderer)
             if self.resized or (fbw, fbh) != (sc.width, sc.height):
@@ -415,6 +421,7 @@ class Viewer:
             t_rec = time.perf_counter()
             ui_cmds = self._panel(ctx, sc, slot, dt, ts)
             self.stamped_ui[slot] = bool(ui_cmds) and ts is not None
+            self.panel_state[slot] = "open" if ui_cmds else "closed"
             renderer = self._rebuild_if_needed(ctx, sc, ring, renderer)
             t_ui = time.perf_counter()
             cfg = self.frame_cfg(sc.width, sc.height)
@@ -445,6 +452,8 @@ class Viewer:
             if not sc.present(done):
                 sc.rebuild(*glfw.get_framebuffer_size(window))
             t_end = time.perf_counter()
+            if self.inspector is not None:
+                self.by_panel[self.panel_state[slot]]["cpu"].append(1e3 * ((t_wait - now) + (t_pre - t_rec)))
             for key, dt_ in (
                 ("wait", t_acq - t_wait),
                 ("acquire", t_rec - t_acq),
@@ -492,6 +501,7 @@ class Viewer:
             "time": self.time,
             "spent_ms": {k: 1e3 * statistics.median(list(v)[2:] or v) for k, v in self.spent.items() if v},
             "gpu_ms": {k: statistics.median(list(v)[2:] or v) for k, v in self.gpu_ms.items() if v},
+            "by_panel": {state: {k: (statistics.median(v), len(v)) for k, v in d.items() if v} for state, d in self.by_panel.items() if d["cpu"]},
         }
 
     def _panel(self, ctx, sc, slot: int, dt: float, timestamps=None) -> list:
