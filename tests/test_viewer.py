@@ -463,7 +463,7 @@ def test_no_ui_starts_without_the_panel_and_stats_time_every_pass(display, tmp_p
     assert not rects.exists()
     line = next(ln for ln in out.splitlines() if ln.startswith("median GPU ms per pass"))
     passes = dict(re.findall(r"(\w+) ([\d.]+)", line.split(":", 1)[1]))
-    assert set(passes) == {"cull", "slices", "objects", "sea", "sky", "background"} and sum(map(float, passes.values())) > 0
+    assert set(passes) == {"cull", "slices", "objects", "sea", "sky", "background", "finish"} and sum(map(float, passes.values())) > 0
     _, out, _ = finish(start_viewer(display, *args, ui=True))
     line = next(ln for ln in out.splitlines() if ln.startswith("median GPU ms per pass"))
     assert " ui " in line and ", ui " in line and "ui " in out.split("median frame")[1].split(")")[0]

@@ -211,13 +211,13 @@ class Inspector:
         cpu = float(np.median(np.array(self.cpu_ms, np.float32))) if self.cpu_ms else 0.0
         im.text(f"{1000.0 / med if med > 0 else 0.0:.1f} fps   frame {med:.2f} ms   cpu {cpu:.2f} ms")
         im.plot_lines("##frame ms", frames, graph_size=(360, 48), scale_min=0.0, scale_max=max(float(frames.max()) * 1.1, 1.0))
-        names = ("cull", "slices", "objects", "sea", "sky", "background", "ui")
+        names = ("cull", "slices", "objects", "sea", "sky", "background", "finish", "ui")
 
         def shown(k):
             return f"{k} {self.gpu_ms[k]:.2f}" if k in self.gpu_ms else f"{k} -"
 
-        im.text("GPU ms  " + "  ".join(shown(k) for k in names[:3]))
-        im.text("        " + "  ".join(shown(k) for k in names[3:]))
+        im.text("GPU ms  " + "  ".join(shown(k) for k in names[:4]))
+        im.text("        " + "  ".join(shown(k) for k in names[4:]))
 
     def _widget(self, cfg: Config, key: str, spec, default) -> Config:
         im = self.imgui

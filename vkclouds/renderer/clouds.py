@@ -334,7 +334,9 @@ class CloudRenderer(GpuObject):
         return Culled(near, near_draws, idx[:near].copy(), far, idx[n : n + 6 * far].reshape(-1, 6).copy(), rings)
 
 
-PASS_NAMES = ("cull", "slices", "objects", "sea", "sky", "background")  # record_frame's passes, in order
+# record_frame's passes, in order, and "finish": the render pass's end (its store and MSAA resolve;
+# a tiler or llvmpipe, which bins the draws, rasterises there)
+PASS_NAMES = ("cull", "slices", "objects", "sea", "sky", "background", "finish")
 
 
 def record_frame(cmd, target, renderer: CloudRenderer, frame: Frame, *, stats=None, timestamps=None) -> None:
@@ -366,3 +368,5 @@ def record_frame(cmd, target, renderer: CloudRenderer, frame: Frame, *, stats=No
     if stats is not None:
         stats.end(cmd)
     target.end(cmd)
+    if timestamps is not None:
+        timestamps.write(cmd, stamp)
