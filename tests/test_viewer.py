@@ -485,8 +485,8 @@ def test_a_bookmark_added_in_the_panel_is_saved_with_the_preset(display, tmp_pat
     xdo(display, "click", "--window", wid, 1)
     pointer_into(display, wid, *centre("bookmark_name"), proc)
     xdo(display, "click", "--window", wid, 1)
-    xdo(display, "key", "--window", wid, "ctrl+a")
-    xdo(display, "type", "--window", wid, "--delay", "20", "ridge")
+    xdo(display, "key", "--window", wid, "--delay", "30", *["BackSpace"] * 8)  # the field's "view 1" out
+    xdo(display, "type", "--window", wid, "--delay", "30", "ridge")
     pointer_into(display, wid, *centre("add_bookmark"), proc)
     xdo(display, "click", "--window", wid, 1)
     centre("bookmark:ridge")  # listed in the panel

@@ -8,6 +8,7 @@ import math
 import numpy as np
 
 from vkclouds.errors import DeviceLimitError
+from vkclouds.gpu import commands
 from vkclouds.gpu._vk import GpuObject, call, vk
 from vkclouds.gpu.commands import copy_buffer, one_time_commands, transition
 from vkclouds.gpu.selection import VOLUME_FORMATS
@@ -119,8 +120,11 @@ def _allocate(owner: GpuObject, size: int, mtype: int, what: str):
     """Device memory owned by ``owner`` (freed after everything it registers later)."""
     dev = owner.ctx.device
     info = vk.VkMemoryAllocateInfo(allocationSize=size, memoryTypeIndex=mtype)
-    mem = call(vk.vkAllocateMemory, dev, info, None, what=f"allocating {_mib(size)} for {what}")
-    return owner.own("VkDeviceMemory", mem, lambda m: vk.vkFreeMemory(dev, m, None), nbytes=int(size))
+    # inside the submissions' signal guard: a SIGTERM turned into an exception between the
+    # allocation and its owner would leak the memory (a capture's per-frame readback buffers)
+    with commands._submit_guard():
+        mem = call(vk.vkAllocateMemory, dev, info, None, what=f"allocating {_mib(size)} for {what}")
+        return owner.own("VkDeviceMemory", mem, lambda m: vk.vkFreeMemory(dev, m, None), nbytes=int(size))
 
 
 class Image(GpuObject):
