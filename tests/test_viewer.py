@@ -419,7 +419,7 @@ def test_the_inspector_slider_changes_the_light_and_the_saved_preset_renders_it(
     panel_preset = tmp_path / "panel.toml"
     pointer_into(display, wid, *centre("preset_path"), proc)
     xdo(display, "click", "--window", wid, 1)
-    xdo(display, "key", "--window", wid, "ctrl+a")
+    xdo(display, "key", "--window", wid, "--delay", "30", "End", *["BackSpace"] * 30)  # the field's default path out
     xdo(display, "type", "--window", wid, "--delay", "20", str(panel_preset))
     pointer_into(display, wid, *centre("save"), proc)
     xdo(display, "click", "--window", wid, 1)
@@ -485,7 +485,7 @@ def test_a_bookmark_added_in_the_panel_is_saved_with_the_preset(display, tmp_pat
     xdo(display, "click", "--window", wid, 1)
     pointer_into(display, wid, *centre("bookmark_name"), proc)
     xdo(display, "click", "--window", wid, 1)
-    xdo(display, "key", "--window", wid, "--delay", "30", *["BackSpace"] * 8)  # the field's "view 1" out
+    xdo(display, "key", "--window", wid, "--delay", "30", "End", *["BackSpace"] * 8)  # the field's "view 1" out
     xdo(display, "type", "--window", wid, "--delay", "30", "ridge")
     pointer_into(display, wid, *centre("add_bookmark"), proc)
     xdo(display, "click", "--window", wid, 1)
@@ -548,8 +548,7 @@ def test_a_number_typed_into_a_slider_is_the_value(display, tmp_path):
     xdo(display, "click", "--window", wid, 1)
     r = rect("fog.start")
     pointer_into(display, wid, int(r[0] + 40), int((r[1] + r[3]) / 2), proc)
-    xdo(display, "click", "--window", wid, "--repeat", 2, "--delay", 80, 1)
-    xdo(display, "key", "--window", wid, "ctrl+a")
+    xdo(display, "click", "--window", wid, "--repeat", 2, "--delay", 80, 1)  # the field opens with its text selected
     xdo(display, "type", "--window", wid, "--delay", "20", "123.5")
     xdo(display, "key", "--window", wid, "Return")
     seen = ui_rects(rects)["frames"]
