@@ -77,7 +77,7 @@ def test_push_constants_match_the_dtype(module, struct_):
     sorted(
         p.name
         for p in SPIRV.glob("*.spv")
-        if p.name not in ("fma.comp.spv", "display.vert.spv", "display.frag.spv", "cloud_mesh.vert.spv", "ui.vert.spv")
+        if p.name not in ("fma.comp.spv", "display.vert.spv", "display.frag.spv", "cloud_mesh.vert.spv", "ui.frag.spv")
     ),
 )
 def test_spec_constant_ids_match(module):

@@ -455,7 +455,7 @@ def test_the_inspector_slider_changes_the_light_and_the_saved_preset_renders_it(
 
 
 def test_no_ui_starts_without_the_panel_and_stats_time_every_pass(display, tmp_path):
-    """--no-ui: no panel at all; --stats names the GPU time of every pass (timestamps), with the
+    """--no-ui: no panel drawn; --stats names the GPU time of every pass (timestamps), with the
     panel's among them only when it is drawn."""
     rects = tmp_path / "rects.json"
     args = ("--frames", "12", "--paused", "--width", "160", "--height", "90", "--stats")
@@ -467,6 +467,51 @@ def test_no_ui_starts_without_the_panel_and_stats_time_every_pass(display, tmp_p
     _, out, _ = finish(start_viewer(display, *args, ui=True))
     line = next(ln for ln in out.splitlines() if ln.startswith("median GPU ms per pass"))
     assert " ui " in line and ", ui " in line and "ui " in out.split("median frame")[1].split(")")[0]
+
+
+def test_tab_shows_the_panel_that_no_ui_started_without(display, tmp_path):
+    """--no-ui starts with the panel hidden (no ImGui frame: the test hook writes nothing); Tab
+    shows it, and it builds frames from then on; Tab twice more and Escape still quits."""
+    rects = tmp_path / "rects.json"
+    proc = start_viewer(display, "--paused", "--width", "320", "--height", "200", ui=False, env={"VKCLOUDS_UI_RECTS": str(rects)})
+    wid = window_id(display, proc)
+    time.sleep(0.5)  # frames without it
+    assert ui_rects(rects) is None
+    pointer_into(display, wid, 310, 190, proc)
+    xdo(display, "key", "--window", wid, "Tab")
+    shown = wait_until("the panel's frames", lambda: (r := ui_rects(rects)) and r["visible"] and r["frames"] >= 10 and r, proc=proc)
+    assert "clouds" in shown["rects"] and shown["rects"]["clouds"][2] > shown["rects"]["clouds"][0]
+    # hidden and shown again: Tab is the viewer's, never ImGui's (which would take it to focus
+    # the preset path's field, and then Escape with it)
+    xdo(display, "key", "--window", wid, "Tab")
+    wait_until("the panel hidden", lambda: ui_rects(rects)["visible"] is False, proc=proc)
+    xdo(display, "key", "--window", wid, "Tab")
+    wait_until("the panel shown", lambda: ui_rects(rects)["visible"] is True, proc=proc)
+    time.sleep(0.5)
+    xdo(display, "key", "--window", wid, "Escape")
+    finish(proc)
+
+
+def test_without_imgui_bundle_the_viewer_says_so_once_and_runs(display, tmp_path):
+    """imgui-bundle missing (an import of it that fails): one line naming the extra, and the
+    window renders on without a panel; Tab says it again instead of showing one."""
+    fake = tmp_path / "site" / "imgui_bundle"
+    fake.mkdir(parents=True)
+    (fake / "__init__.py").write_text('raise ImportError("imgui_bundle hidden by a test")\n')
+    path = os.pathsep.join(p for p in (str(tmp_path / "site"), os.environ.get("PYTHONPATH", "")) if p)
+    proc = start_viewer(display, "--paused", "--width", "160", "--height", "90", "--stats", ui=True, env={"PYTHONPATH": path})
+    output = Output(proc)
+    wid = window_id(display, proc)
+    line = "no inspector panel: the viewer's inspector needs imgui-bundle, which is not installed: pip install 'vkclouds[ui]'"
+    output.wait_for(line)
+    pointer_into(display, wid, 150, 80, proc)
+    xdo(display, "key", "--window", wid, "Tab")
+    output.wait_for(line, count=2)
+    xdo(display, "key", "--window", wid, "Escape")
+    _, out, _ = finish(proc, output=output)
+    shown = [ln for ln in out.splitlines() if "imgui" in ln]
+    assert shown == [line, line], out  # one line each time, no traceback
+    assert "median GPU ms per pass" in out and ", ui " not in out  # it rendered, with no panel pass
 
 
 def test_a_bookmark_added_in_the_panel_is_saved_with_the_preset(display, tmp_path):
@@ -657,3 +702,6 @@ def test_stats_compare_the_panel_open_and_closed_in_one_run(display, tmp_path):
     found = {m[0]: m for m in re.findall(r"panel (open|closed): cpu ([\d.]+) ms, GPU frame ([\d.]+) ms over (\d+) frames", out)}
     assert set(found) == {"open", "closed"}, out
     assert all(int(m[3]) > 3 and float(m[2]) > 0 for m in found.values()), out
+    own = re.search(r"panel open: .* frames, the panel's pass ([\d.]+) ms", out)
+    assert own and 0 < float(own[1]) < float(found["open"][2]), out  # its own pass, a part of the open frame
+    assert "the panel's pass" not in out.split("panel closed")[1], out

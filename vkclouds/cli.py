@@ -534,7 +534,8 @@ def cmd_view(args) -> int:
             print("median GPU ms per pass: " + ", ".join(f"{k} {v:.2f}" for k, v in result["gpu_ms"].items()))
         for state, d in result.get("by_panel", {}).items():  # the panel's cost, open against closed, in one run
             gpu = f", GPU frame {d['gpu'][0]:.2f} ms" if "gpu" in d else ""
-            print(f"panel {state}: cpu {d['cpu'][0]:.2f} ms{gpu} over {d['cpu'][1]} frames")
+            own = f", the panel's pass {d['pass'][0]:.2f} ms" if "pass" in d else ""
+            print(f"panel {state}: cpu {d['cpu'][0]:.2f} ms{gpu} over {d['cpu'][1]} frames{own}")
     return 0
 
 

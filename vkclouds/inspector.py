@@ -11,6 +11,8 @@ import ctypes
 import json
 import math
 import os
+import statistics
+import time
 from collections import deque
 from dataclasses import replace
 
@@ -22,7 +24,6 @@ from vkclouds.extras import need
 from vkclouds.presets import BUILTIN
 from vkclouds.renderer.ui import UiDraw
 from vkclouds.scene.layouts import MAX_LAYERS
-from vkclouds.schema import fmt_num
 
 # the sections the panel edits (a change to the noise or the sea's radius makes the viewer build
 # a new volume and renderer: vkclouds/viewer.py)
@@ -31,6 +32,9 @@ LIVE_SECTIONS = ("clouds", "light", "fog", "camera", "background", "noise")
 NOT_LIVE = {"camera.position", "camera.look_at", "camera.yaw", "camera.pitch"}
 VIEWS = ("beauty", "depth", "normal", "mask")  # the window's views: the picture, or a render pass (AOV)
 GRAPH_FRAMES = 240  # the frame-time graph: the last this many frames
+PANEL_WIDTH = 380.0  # pixels
+TEXT_REFRESH_S = 0.25  # the graph's numbers are refreshed this often (and an idle panel built)
+QUIET_FRAMES = 4  # ImGui frames built after the last input event
 # a test hook: where the panel writes its widgets' rectangles (window pixels), for xdotool to aim at
 RECTS_ENV = "VKCLOUDS_UI_RECTS"
 
@@ -38,7 +42,7 @@ RECTS_ENV = "VKCLOUDS_UI_RECTS"
 class Inspector:
     """ImGui's context and the panel; ``frame()`` builds one frame's draw data."""
 
-    def __init__(self, width: int, height: int):
+    def __init__(self, width: int, height: int, visible: bool = True):
         self.imgui = need("imgui_bundle", "the viewer's inspector").imgui
         im = self.imgui
         self.context = im.create_context()
@@ -46,7 +50,7 @@ class Inspector:
         io.set_ini_filename("")  # no imgui.ini beside the user's files
         io.backend_flags |= im.BackendFlags_.renderer_has_textures.value
         io.display_size = (float(width), float(height))
-        self.visible = True
+        self.visible = visible
         self.error = ""
         self.cpu_ms: deque[float] = deque(maxlen=GRAPH_FRAMES)
         self.frame_ms: deque[float] = deque(maxlen=GRAPH_FRAMES)
@@ -60,25 +64,59 @@ class Inspector:
         self.bookmark_name = "view 1"
         self.view = "beauty"  # what the window shows: the picture, or a render pass (VIEWS)
         self.message = ""
+        self._lines: tuple[str, ...] | None = None  # the graph's text, refreshed every TEXT_REFRESH_S
+        self._lines_at = 0.0
+        self.builds = 0  # ImGui frames built (``frames`` counts the panel's frames, some drawn again)
+        self._draw: UiDraw | None = None  # the last frame's draw data
+        self._since = 0.0  # seconds since the last ImGui frame
+        self._quiet = 0  # frames since the last input event
+        self._active = False  # a widget was active (dragged, typed into) in the last ImGui frame
+        self._shown: tuple = ()  # what the last ImGui frame showed (config, messages, view, size)
+        self._held: set[str] = set()  # the keys ImGui was told are down (let go of when hidden)
 
     # ------------------------------------------------------------------ input from GLFW
+    # Events reach ImGui only while the panel shows: hidden, it builds no frames that would take
+    # them from its queue.
+    def show(self, visible: bool) -> None:
+        """Show or hide the panel. Hiding lets go of the buttons and keys ImGui holds, so a press
+        it saw and a release it did not never leave one held when the panel returns."""
+        if self.visible and not visible:
+            io = self.imgui.get_io()
+            for button in range(5):
+                io.add_mouse_button_event(button, False)
+            for name in self._held:
+                io.add_key_event(getattr(self.imgui.Key, name), False)
+            self._held.clear()
+        if visible and not self.visible:
+            self._quiet = 0  # a new ImGui frame first: the last one is as old as the time it was hidden
+        self.visible = visible
+
     def mouse_pos(self, x: float, y: float) -> None:
-        self.imgui.get_io().add_mouse_pos_event(float(x), float(y))
+        if self.visible:
+            self.imgui.get_io().add_mouse_pos_event(float(x), float(y))
+            self._quiet = 0
 
     def mouse_button(self, button: int, down: bool) -> None:
-        if 0 <= button < 5:
+        if self.visible and 0 <= button < 5:
             self.imgui.get_io().add_mouse_button_event(button, bool(down))
+            self._quiet = 0
 
     def scroll(self, dx: float, dy: float) -> None:
-        self.imgui.get_io().add_mouse_wheel_event(float(dx), float(dy))
+        if self.visible:
+            self.imgui.get_io().add_mouse_wheel_event(float(dx), float(dy))
+            self._quiet = 0
 
     def char(self, codepoint: int) -> None:
-        self.imgui.get_io().add_input_character(int(codepoint))
+        if self.visible:
+            self.imgui.get_io().add_input_character(int(codepoint))
+            self._quiet = 0
 
     def key(self, name: str, down: bool) -> None:
         key = getattr(self.imgui.Key, name, None)
-        if key is not None:
+        if self.visible and key is not None:
             self.imgui.get_io().add_key_event(key, bool(down))
+            (self._held.add if down else self._held.discard)(name)
+            self._quiet = 0
 
     @property
     def wants_mouse(self) -> bool:
@@ -90,20 +128,39 @@ class Inspector:
 
     # ------------------------------------------------------------------ a frame
     def frame(self, cfg: Config, dt: float, width: int, height: int) -> tuple[Config, UiDraw]:
-        """Build the panel for ``cfg``: the config its widgets leave (unchanged unless the user
-        moved one) and the draw data."""
+        """The panel for ``cfg``: the config its widgets leave (unchanged unless the user moved
+        one) and the draw data.
+
+        ImGui builds a new frame while there is input (and for QUIET_FRAMES frames after it, as
+        ImGui spreads queued events over frames), while a widget is active, when what it shows
+        changed (the config, a message, the size) and TEXT_REFRESH_S after the last build (its
+        numbers and graph). In between, the last frame's draw data is drawn again: an idle panel
+        costs its pass and no ImGui work, which on a CPU device would also take cores from the
+        rasteriser."""
+        self._since += dt
+        self.frames += 1
+        shown = (id(cfg), self.message, self.error, self.view, width, height)
+        if not (
+            self._draw is None or self._quiet < QUIET_FRAMES or self._active or shown != self._shown or self.requests or self._since >= TEXT_REFRESH_S
+        ):
+            self._quiet += 1
+            self.dump_rects()
+            return cfg, self._draw
+        self._quiet += 1
         im = self.imgui
         io = im.get_io()
         io.display_size = (float(width), float(height))
-        io.delta_time = max(float(dt), 1e-4)
+        io.delta_time = max(self._since, 1e-4)  # ImGui's clocks (double clicks, tooltips) see the time since its last frame
+        self._since = 0.0
         im.new_frame()
-        new = cfg
-        if self.visible:
-            new = self._panel(cfg)
+        new = self._panel(cfg)
+        self._active = im.is_any_item_active() or io.want_text_input
         im.render()
-        self.frames += 1
+        self.builds += 1
         self.dump_rects()
-        return new, self._draw_data(width, height)
+        self._draw = self._draw_data(width, height)
+        self._shown = (id(new), self.message, self.error, self.view, width, height)
+        return new, self._draw
 
     def dump_rects(self, force: bool = False) -> None:
         """The test hook's file (RECTS_ENV), every fifth frame (or now)."""
@@ -118,17 +175,19 @@ class Inspector:
         im = self.imgui
         im.set_next_window_pos((8, 8), im.Cond_.first_use_ever.value)
         height = float(im.get_io().display_size.y)
-        im.set_next_window_size((380, max(200.0, height - 16.0)), im.Cond_.first_use_ever.value)  # as tall as the window
-        im.begin("vkclouds")
+        # as tall as what it shows, up to the window's height (then it scrolls): the scene stays
+        # in view beside and below it, and the pass shades no more pixels than the panel needs
+        im.set_next_window_size_constraints((PANEL_WIDTH, 0.0), (PANEL_WIDTH, max(200.0, height - 16.0)))
+        im.begin("vkclouds", None, im.WindowFlags_.always_auto_resize.value)
         self._graph()
         im.set_next_item_width(160)
         opened = im.begin_combo("view", self.view)
-        self.rects["view"] = (*im.get_item_rect_min(), *im.get_item_rect_max())
+        self._rect("view")
         if opened:
             for name in VIEWS:
                 if im.selectable(name, name == self.view)[0]:
                     self.view = name
-                self.rects[f"view:{name}"] = (*im.get_item_rect_min(), *im.get_item_rect_max())
+                self._rect(f"view:{name}")
             im.end_combo()
         self._presets()
         if self.error:
@@ -145,7 +204,7 @@ class Inspector:
             if sec != section:
                 section = sec
                 is_open = im.collapsing_header(sec)
-                self.rects[sec] = (*im.get_item_rect_min(), *im.get_item_rect_max())
+                self._rect(sec)
                 if is_open:
                     im.same_line()
                     if im.small_button(f"reset##{sec}"):
@@ -156,16 +215,21 @@ class Inspector:
         im.end()
         return new
 
+    def _rect(self, name: str) -> None:
+        """The last widget's screen rectangle, for the test hook."""
+        im = self.imgui
+        self.rects[name] = (*im.get_item_rect_min(), *im.get_item_rect_max())
+
     def _presets(self) -> None:
         """Save the state as a preset, load a built-in or a file, copy the capture command."""
         im = self.imgui
         from_builtin = getattr(self, "_builtin", 0)
         changed, self.preset_path = im.input_text("##preset path", self.preset_path)
-        self.rects["preset_path"] = (*im.get_item_rect_min(), *im.get_item_rect_max())
+        self._rect("preset_path")
         im.same_line()
         if im.button("save"):
             self.requests.append(("save", self.preset_path))
-        self.rects["save"] = (*im.get_item_rect_min(), *im.get_item_rect_max())
+        self._rect("save")
         im.same_line()
         if im.button("load"):
             self.requests.append(("load", self.preset_path))
@@ -178,46 +242,56 @@ class Inspector:
             self.requests.append(("load", names[at]))
         if im.button("copy capture command"):
             self.requests.append(("copy", ""))
-        self.rects["copy"] = (*im.get_item_rect_min(), *im.get_item_rect_max())
+        self._rect("copy")
 
     def _bookmarks(self, cfg: Config) -> None:
         """Named views: go to one, add the current view, drop one (requests for the viewer)."""
         im = self.imgui
         is_open = im.collapsing_header("bookmarks")
-        self.rects["bookmarks"] = (*im.get_item_rect_min(), *im.get_item_rect_max())
+        self._rect("bookmarks")
         if not is_open:
             return
         for i, b in enumerate(cfg.bookmarks):
             if im.button(f"{b.name}##go{i}"):
                 self.requests.append(("go", b.name))
-            self.rects[f"bookmark:{b.name}"] = (*im.get_item_rect_min(), *im.get_item_rect_max())
+            self._rect(f"bookmark:{b.name}")
             im.same_line()
             if im.small_button(f"x##drop{i}"):
                 self.requests.append(("drop", b.name))
         im.set_next_item_width(200)
         _, self.bookmark_name = im.input_text("##bookmark name", self.bookmark_name)
-        self.rects["bookmark_name"] = (*im.get_item_rect_min(), *im.get_item_rect_max())
+        self._rect("bookmark_name")
         im.same_line()
         if im.button("add this view"):
             self.requests.append(("add", self.bookmark_name))
-        self.rects["add_bookmark"] = (*im.get_item_rect_min(), *im.get_item_rect_max())
+        self._rect("add_bookmark")
 
     def _graph(self) -> None:
         """fps, frame and CPU ms with their graph, and the GPU ms of each pass: always the same
-        lines, so the widgets below never move as numbers arrive."""
+        lines, so the widgets below never move as numbers arrive. The numbers are refreshed four
+        times a second (readable, and a median of the last frames costs less than once a frame)."""
         im = self.imgui
-        frames = np.array(self.frame_ms or [0.0], np.float32)
-        med = float(np.median(frames))
-        cpu = float(np.median(np.array(self.cpu_ms, np.float32))) if self.cpu_ms else 0.0
-        im.text(f"{1000.0 / med if med > 0 else 0.0:.1f} fps   frame {med:.2f} ms   cpu {cpu:.2f} ms")
+        frames = np.fromiter(self.frame_ms, np.float32, len(self.frame_ms)) if self.frame_ms else np.zeros(1, np.float32)
+        now = time.monotonic()
+        if self._lines is None or now - self._lines_at >= TEXT_REFRESH_S:
+            med = statistics.median(self.frame_ms) if self.frame_ms else 0.0
+            cpu = statistics.median(self.cpu_ms) if self.cpu_ms else 0.0
+            names = ("cull", "slices", "objects", "sea", "sky", "background", "finish", "ui")
+
+            def shown(k):
+                return f"{k} {self.gpu_ms[k]:.2f}" if k in self.gpu_ms else f"{k} -"
+
+            self._lines = (
+                f"{1000.0 / med if med > 0 else 0.0:.1f} fps   frame {med:.2f} ms   cpu {cpu:.2f} ms",
+                "GPU ms  " + "  ".join(shown(k) for k in names[:3]),
+                "        " + "  ".join(shown(k) for k in names[3:6]),
+                "        " + "  ".join(shown(k) for k in names[6:]),
+            )
+            self._lines_at = now
+        im.text(self._lines[0])
         im.plot_lines("##frame ms", frames, graph_size=(360, 48), scale_min=0.0, scale_max=max(float(frames.max()) * 1.1, 1.0))
-        names = ("cull", "slices", "objects", "sea", "sky", "background", "finish", "ui")
-
-        def shown(k):
-            return f"{k} {self.gpu_ms[k]:.2f}" if k in self.gpu_ms else f"{k} -"
-
-        im.text("GPU ms  " + "  ".join(shown(k) for k in names[:4]))
-        im.text("        " + "  ".join(shown(k) for k in names[4:]))
+        for line in self._lines[1:]:
+            im.text(line)
 
     def _widget(self, cfg: Config, key: str, spec, default) -> Config:
         im = self.imgui
@@ -256,7 +330,7 @@ class Inspector:
             new = tuple(float(x) for x in v)
         else:
             im.text(f"{key.split('.')[1]}: {value}")
-        self.rects[key] = (*im.get_item_rect_min(), *im.get_item_rect_max())
+        self._rect(key)
         if im.is_item_hovered():
             im.set_item_tooltip(spec.doc + ("" if live else " (the camera is flown; the layer count is keys 5 and 6)"))
         if not live:
@@ -284,7 +358,7 @@ class Inspector:
             lo, hi = tuning_limits_of(Layer, "tiling")
             im.set_next_item_width(140)
             changed_t, tiling = im.slider_float(f"##tiling{i}", float(layer.tiling), lo, min(hi, 16.0), "tiling %.2f")
-            self.rects[f"clouds.layers[{i}].tiling"] = (*im.get_item_rect_min(), *im.get_item_rect_max())
+            self._rect(f"clouds.layers[{i}].tiling")
             im.same_line()
             lo, hi = tuning_limits_of(Layer, "weight")
             im.set_next_item_width(140)
@@ -299,7 +373,7 @@ class Inspector:
         if len(new) < MAX_LAYERS and im.small_button("add a layer"):
             last = new[-1]
             new.append(Layer(min(64.0, last.tiling * 2.7), last.weight * 0.55))
-        self.rects["clouds.layers.add"] = (*im.get_item_rect_min(), *im.get_item_rect_max())
+        self._rect("clouds.layers.add")
         if tuple(new) != tuple(layers):
             try:
                 out = replace(cfg, clouds=replace(cfg.clouds, layers=tuple(new))).validate()
@@ -338,7 +412,3 @@ class Inspector:
         if self.context is not None:
             self.imgui.destroy_context(self.context)
             self.context = None
-
-
-def format_value(v) -> str:
-    return ",".join(fmt_num(x) for x in v) if isinstance(v, tuple) else str(v)

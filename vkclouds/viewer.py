@@ -109,6 +109,7 @@ class Viewer:
         self.screenshot_ui = screenshot_ui  # screenshots with the panel over them (as the window shows it)
         self.last_draw = None  # the panel's last draw data
         self.inspector = None  # the panel (vkclouds/inspector.py), once the window is open
+        self.no_panel = ""  # why there is none (its extra is missing): printed when Tab asks for it
         self.ui_pass, self.ui_build, self.atlas = None, None, None
         self.renderer = self.volume = None
         self.built_for = None
@@ -118,7 +119,7 @@ class Viewer:
         self.timestamps: list = []
         self.stamped_ui = [False, False]  # whether a slot's last frame drew the panel (its last stamp)
         # per frame, by the panel's state then: the CPU's part and the GPU's whole frame (ms)
-        self.by_panel = {state: {"cpu": deque(maxlen=STATS_FRAMES), "gpu": deque(maxlen=STATS_FRAMES)} for state in ("open", "closed")}
+        self.by_panel = {state: {k: deque(maxlen=STATS_FRAMES) for k in ("cpu", "gpu", "pass")} for state in ("open", "closed")}
         self.panel_state = ["closed", "closed"]  # a slot's last frame's
 
     # ------------------------------------------------------------------ config edits from keys
@@ -139,8 +140,9 @@ class Viewer:
     def _clouds(self, **kw) -> None:
         self.cfg = replace(self.cfg, clouds=replace(self.cfg.clouds, **kw))
 
+    # the keys ImGui's fields take (Tab is the viewer's: it shows and hides the panel)
     UI_KEYS = {
-        "KEY_TAB": "tab", "KEY_LEFT": "left_arrow", "KEY_RIGHT": "right_arrow", "KEY_UP": "up_arrow", "KEY_DOWN": "down_arrow",
+        "KEY_LEFT": "left_arrow", "KEY_RIGHT": "right_arrow", "KEY_UP": "up_arrow", "KEY_DOWN": "down_arrow",
         "KEY_ENTER": "enter", "KEY_KP_ENTER": "keypad_enter", "KEY_BACKSPACE": "backspace", "KEY_DELETE": "delete",
         "KEY_HOME": "home", "KEY_END": "end", "KEY_ESCAPE": "escape", "KEY_LEFT_CONTROL": "left_ctrl", "KEY_RIGHT_CONTROL": "right_ctrl",
         "KEY_LEFT_SHIFT": "left_shift", "KEY_RIGHT_SHIFT": "right_shift", "KEY_A": "a", "KEY_C": "c", "KEY_V": "v", "KEY_X": "x", "KEY_Z": "z",
@@ -172,9 +174,12 @@ class Viewer:
                 return  # typing into a field: the viewer's keys wait
         if action != glfw.PRESS:
             return
-        if key == glfw.KEY_TAB and ins is not None:
-            ins.visible = not ins.visible
-            ins.dump_rects(force=True)
+        if key == glfw.KEY_TAB:
+            if ins is not None:
+                ins.show(not ins.visible)
+                ins.dump_rects(force=True)
+            elif self.no_panel:
+                print(self.no_panel, flush=True)  # what Tab would show, and how to install it
             return
         c = self.cfg.clouds
         if key == glfw.KEY_ESCAPE:
@@ -311,11 +316,12 @@ class Viewer:
                     self.timestamps = [TimestampQueries(ctx, len(PASS_NAMES) + 2) for _ in range(2)]
                 except DeviceUnsuitable:
                     self.timestamps = [None, None]
-                if self.ui_wanted:
-                    try:
-                        self.inspector = Inspector(sc.width, sc.height)
-                    except ExtraMissing as exc:  # the viewer runs on without its panel
-                        print(f"no inspector panel: {exc}", flush=True)
+                try:  # (--no-ui: made hidden, Tab shows it)
+                    self.inspector = Inspector(sc.width, sc.height, visible=self.ui_wanted)
+                except ExtraMissing as exc:  # the viewer runs on without its panel
+                    self.no_panel = f"no inspector panel: {exc}"
+                    if self.ui_wanted:
+                        print(self.no_panel, flush=True)
                 log.info("window %dx%d, %s, %dx MSAA, present mode %s", sc.width, sc.height, sc.format_name, self.msaa, sc.present_mode_name)
                 result = self._loop(glfw, window, ctx, sc, renderer, ring, stats, record_frame)
                 ctx.check_validation()
@@ -409,6 +415,8 @@ class Viewer:
                     self.gpu_ms[name].append(ms)
                 if self.inspector is not None:
                     self.by_panel[self.panel_state[slot]]["gpu"].append(sum(intervals))
+                    if drew_ui:  # the panel's own pass, the last stamp's interval
+                        self.by_panel["open"]["pass"].append(intervals[-1])
             if self.want_wire is not None or self.want_reload or self.want_screenshot:
                 self._handle_requests(ctx, sc, renderer)
             if self.resized or (fbw, fbh) != (sc.width, sc.height):
@@ -460,7 +468,7 @@ class Viewer:
                 ("record", t_pre - t_ui),
                 ("present", t_end - t_pre),
                 ("cpu", (t_wait - now) + (t_pre - t_rec)),
-                *((("ui", t_ui - t_rec),) if self.inspector is not None else ()),
+                *((("ui", t_ui - t_rec),) if ui_cmds else ()),  # the panel's CPU time, on the frames that draw it
             ):
                 self.spent[key].append(dt_)
             n += 1
@@ -501,7 +509,10 @@ class Viewer:
             "time": self.time,
             "spent_ms": {k: 1e3 * statistics.median(list(v)[2:] or v) for k, v in self.spent.items() if v},
             "gpu_ms": {k: statistics.median(list(v)[2:] or v) for k, v in self.gpu_ms.items() if v},
-            "by_panel": {state: {k: (statistics.median(v), len(v)) for k, v in d.items() if v} for state, d in self.by_panel.items() if d["cpu"]},
+            # open against closed, once the panel has been open (not for a run it never showed in)
+            "by_panel": {state: {k: (statistics.median(v), len(v)) for k, v in d.items() if v} for state, d in self.by_panel.items() if d["cpu"]}
+            if self.by_panel["open"]["cpu"]
+            else {},
         }
 
     def _panel(self, ctx, sc, slot: int, dt: float, timestamps=None) -> list:

@@ -42,6 +42,18 @@ class Fence(GpuObject):
 _submit_guard = contextlib.nullcontext
 
 
+def _begin_info(flags: int):
+    info = ffi.new("VkCommandBufferBeginInfo *")
+    info.sType = vk.VK_STRUCTURE_TYPE_COMMAND_BUFFER_BEGIN_INFO
+    info.flags = flags
+    return info
+
+
+# vkBeginCommandBuffer's info, made once (one-time submit or not)
+_BEGIN_INFO = {True: _begin_info(vk.VK_COMMAND_BUFFER_USAGE_ONE_TIME_SUBMIT_BIT), False: _begin_info(0)}
+_ZERO_OFFSET = ffi.new("VkDeviceSize[1]", [0])
+
+
 def guard_submissions(factory) -> None:
     """Run every later submission inside ``factory()`` (a context manager); None: no guard."""
     global _submit_guard
@@ -82,8 +94,7 @@ class CommandBuffer(GpuObject):
         vk.vkResetCommandBuffer(self.handle, 0)
         self._keepalive.clear()
         self.recorded = None
-        flags = vk.VK_COMMAND_BUFFER_USAGE_ONE_TIME_SUBMIT_BIT if one_time else 0
-        call(vk.vkBeginCommandBuffer, self.handle, vk.VkCommandBufferBeginInfo(flags=flags), what="beginning a command buffer")
+        call(vk.vkBeginCommandBuffer, self.handle, _BEGIN_INFO[bool(one_time)], what="beginning a command buffer")
 
     def end(self) -> None:
         self.alive()
@@ -105,24 +116,31 @@ class CommandBuffer(GpuObject):
                 call(vk.vkQueueSubmit, self.ctx.queue, 1, self._plain[1], self.fence.handle, what=f"submitting {what}")
                 self.submitted = True
             return
+        # built with cffi directly: the bindings' struct constructors cost tens of microseconds
+        # each, and the viewer makes this one every frame
         cmds = ffi.new("VkCommandBuffer[]", [self.handle, *(c.handle for c in after)])
-        kw = {}
-        keep = []
+        info = ffi.new("VkSubmitInfo[1]")
+        info[0].sType = vk.VK_STRUCTURE_TYPE_SUBMIT_INFO
+        info[0].commandBufferCount = 1 + len(after)
+        info[0].pCommandBuffers = cmds
+        keep = [cmds]
         if wait is not None:
-            waits = [wait.handle]
-            stages = ffi.new("VkPipelineStageFlags[]", [wait_stage or vk.VK_PIPELINE_STAGE_COLOR_ATTACHMENT_OUTPUT_BIT])
-            kw.update(waitSemaphoreCount=1, pWaitSemaphores=waits, pWaitDstStageMask=stages)
+            waits = ffi.new("VkSemaphore[1]", [wait.handle])
+            stages = ffi.new("VkPipelineStageFlags[1]", [wait_stage or vk.VK_PIPELINE_STAGE_COLOR_ATTACHMENT_OUTPUT_BIT])
+            info[0].waitSemaphoreCount = 1
+            info[0].pWaitSemaphores = waits
+            info[0].pWaitDstStageMask = stages
             keep += [waits, stages]
         if signal is not None:
-            signals = [signal.handle]
-            kw.update(signalSemaphoreCount=1, pSignalSemaphores=signals)
+            signals = ffi.new("VkSemaphore[1]", [signal.handle])
+            info[0].signalSemaphoreCount = 1
+            info[0].pSignalSemaphores = signals
             keep.append(signals)
-        info = vk.VkSubmitInfo(commandBufferCount=1 + len(after), pCommandBuffers=cmds, **kw)
         # SIGINT/SIGTERM wait until the flag says the buffer is pending: their handler raises
         # right after a C call returns, and a close() that found the flag unset would free a
         # buffer (and fence) still in use
         with _submit_guard():
-            call(vk.vkQueueSubmit, self.ctx.queue, 1, [info], self.fence.handle, what=f"submitting {what}")
+            call(vk.vkQueueSubmit, self.ctx.queue, 1, info, self.fence.handle, what=f"submitting {what}")
             self.submitted = True
             for c in after:
                 c.submitted = False  # (its completion is this buffer's fence)
@@ -268,22 +286,26 @@ class TimestampQueries(GpuObject):
         return [(b - a) * self.period_ns * 1e-6 for a, b in zip(t, t[1:], strict=False)]
 
 
+# The commands recorded every frame (the viewer's panel) call the loader's entry points directly,
+# with cffi values: the bindings' wrappers and struct constructors cost tens of microseconds a call
+# on a slow host. The loader copies what these point to when the command is recorded.
+_lib = vk.lib
+
+
 def bind_vertex_buffer(cmd: CommandBuffer, buffer, binding: int = 0) -> None:
-    vk.vkCmdBindVertexBuffers(cmd.handle, binding, 1, [buffer.handle], [0])
+    _lib.vkCmdBindVertexBuffers(cmd.handle, binding, 1, ffi.new("VkBuffer[1]", [buffer.handle]), _ZERO_OFFSET)
 
 
 def draw(cmd: CommandBuffer, vertex_count: int, first_vertex: int = 0) -> None:
-    vk.vkCmdDraw(cmd.handle, vertex_count, 1, first_vertex, 0)
+    _lib.vkCmdDraw(cmd.handle, vertex_count, 1, first_vertex, 0)
 
 
 def draw_indexed(cmd: CommandBuffer, index_count: int, first_index: int = 0, vertex_offset: int = 0) -> None:
-    vk.vkCmdDrawIndexed(cmd.handle, index_count, 1, first_index, vertex_offset, 0)
+    _lib.vkCmdDrawIndexed(cmd.handle, index_count, 1, first_index, vertex_offset, 0)
 
 
 def set_scissor(cmd: CommandBuffer, x: int, y: int, width: int, height: int) -> None:
-    vk.vkCmdSetScissor(
-        cmd.handle, 0, 1, [vk.VkRect2D(offset=vk.VkOffset2D(x=int(x), y=int(y)), extent=vk.VkExtent2D(width=int(width), height=int(height)))]
-    )
+    _lib.vkCmdSetScissor(cmd.handle, 0, 1, ffi.new("VkRect2D *", ((int(x), int(y)), (int(width), int(height)))))
 
 
 class PipelineStatistics(GpuObject):
@@ -346,7 +368,7 @@ class PipelineStatistics(GpuObject):
 
 
 def bind_index_buffer(cmd: CommandBuffer, buffer, bits: int = 32) -> None:
-    vk.vkCmdBindIndexBuffer(cmd.handle, buffer.handle, 0, vk.VK_INDEX_TYPE_UINT32 if bits == 32 else vk.VK_INDEX_TYPE_UINT16)
+    _lib.vkCmdBindIndexBuffer(cmd.handle, buffer.handle, 0, vk.VK_INDEX_TYPE_UINT32 if bits == 32 else vk.VK_INDEX_TYPE_UINT16)
 
 
 INDIRECT_STRIDE = ffi.sizeof("VkDrawIndexedIndirectCommand")  # 20 bytes; glsl/cull.comp writes them (Command, vkclouds/scene/contracts.py)

@@ -300,7 +300,7 @@ class PipelineLayout(GpuObject):
         if len(data) != self.push_size:
             raise VulkanError(f"{self.what}: push constants are {len(data)} bytes, the layout says {self.push_size}")
         blob = cmd.keep_alive(ffi.new("char[]", bytes(data)))
-        vk.vkCmdPushConstants(cmd.handle, self.layout, self.push_stage_mask, 0, len(data), blob)
+        vk.lib.vkCmdPushConstants(cmd.handle, self.layout, self.push_stage_mask, 0, len(data), blob)
 
 
 class DescriptorSet:
@@ -351,9 +351,10 @@ class _Pipeline(GpuObject):
 
     def bind(self, cmd, descriptor_set: DescriptorSet | None = None) -> None:
         self.alive()
-        vk.vkCmdBindPipeline(cmd.handle, self.bind_point, self.handle)
+        vk.lib.vkCmdBindPipeline(cmd.handle, self.bind_point, self.handle)
         if descriptor_set is not None:
-            vk.vkCmdBindDescriptorSets(cmd.handle, self.bind_point, self.layout.layout, 0, 1, [descriptor_set.handle], 0, None)
+            sets = ffi.new("VkDescriptorSet[1]", [descriptor_set.handle])
+            vk.lib.vkCmdBindDescriptorSets(cmd.handle, self.bind_point, self.layout.layout, 0, 1, sets, 0, ffi.NULL)
 
 
 class ComputePipeline(_Pipeline):

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from vkclouds.gpu._vk import GpuObject, call, vk
+from vkclouds.gpu._vk import GpuObject, call, ffi, vk
 from vkclouds.gpu.memory import Image
 
 COLOR_FORMAT = "VK_FORMAT_R8G8B8A8_SRGB"
@@ -72,21 +72,27 @@ class OffscreenTarget(GpuObject):
 
 
 def begin_pass(cmd, render_pass, framebuffer, width: int, height: int, samples: int, clear_rgba) -> None:
-    """Begin ``render_pass`` clearing colour and depth, with a full viewport and scissor."""
-    clears = [
-        vk.VkClearValue(color=vk.VkClearColorValue(float32=list(clear_rgba))),
-        vk.VkClearValue(depthStencil=vk.VkClearDepthStencilValue(depth=1.0, stencil=0)),
-    ]
-    if samples > 1:
-        clears.append(clears[0])
-    area = vk.VkRect2D(offset=vk.VkOffset2D(x=0, y=0), extent=vk.VkExtent2D(width=width, height=height))
-    info = vk.VkRenderPassBeginInfo(
-        renderPass=render_pass, framebuffer=framebuffer, renderArea=area, clearValueCount=len(clears), pClearValues=clears
-    )
-    vk.vkCmdBeginRenderPass(cmd.handle, info, vk.VK_SUBPASS_CONTENTS_INLINE)
-    vp = vk.VkViewport(x=0.0, y=0.0, width=float(width), height=float(height), minDepth=0.0, maxDepth=1.0)
-    vk.vkCmdSetViewport(cmd.handle, 0, 1, [vp])
-    vk.vkCmdSetScissor(cmd.handle, 0, 1, [area])
+    """Begin ``render_pass`` clearing colour and depth, with a full viewport and scissor (built
+    with cffi directly: the bindings' struct constructors cost tens of microseconds each, and the
+    viewer's panel begins a pass every frame)."""
+    count = 3 if samples > 1 else 2
+    clears = ffi.new("VkClearValue[]", count)
+    colour = [float(c) for c in clear_rgba]
+    clears[0].color.float32 = colour
+    clears[1].depthStencil.depth = 1.0
+    if count == 3:
+        clears[2].color.float32 = colour
+    info = ffi.new("VkRenderPassBeginInfo *")
+    info.sType = vk.VK_STRUCTURE_TYPE_RENDER_PASS_BEGIN_INFO
+    info.renderPass = render_pass
+    info.framebuffer = framebuffer
+    info.renderArea.extent.width = width
+    info.renderArea.extent.height = height
+    info.clearValueCount = count
+    info.pClearValues = clears
+    vk.lib.vkCmdBeginRenderPass(cmd.handle, info, vk.VK_SUBPASS_CONTENTS_INLINE)
+    vk.lib.vkCmdSetViewport(cmd.handle, 0, 1, ffi.new("VkViewport *", (0.0, 0.0, float(width), float(height), 0.0, 1.0)))
+    vk.lib.vkCmdSetScissor(cmd.handle, 0, 1, ffi.addressof(info.renderArea))
 
 
 def _written_to_transfer():
@@ -102,7 +108,7 @@ def _written_to_transfer():
 
 
 def end_pass(cmd) -> None:
-    vk.vkCmdEndRenderPass(cmd.handle)
+    vk.lib.vkCmdEndRenderPass(cmd.handle)
 
 
 def vk_layout(name: str) -> int:

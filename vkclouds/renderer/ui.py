@@ -66,7 +66,7 @@ class UiPass(GpuObject):
                     label="the viewer's panel",
                 )
             )
-            self.sampler = self.keep(Sampler(ctx, repeat=False, linear=True))
+            self.sampler = self.keep(Sampler(ctx, repeat=False, linear=False))
             self.set = self.pipeline.layout.allocate_set()
             self.commands = [self.keep(CommandBuffer(ctx)) for _ in range(slots)]
         except BaseException:
