@@ -390,6 +390,12 @@ def ui_rects(path):
         return None
 
 
+def widget_centre(rects, name: str, proc) -> tuple[int, int]:
+    """The centre of the panel's widget ``name`` (window pixels), once the test hook has it."""
+    r = wait_until(name, lambda: (ui_rects(rects) or {}).get("rects", {}).get(name), proc=proc)
+    return int((r[0] + r[2]) / 2), int((r[1] + r[3]) / 2)
+
+
 def test_the_inspector_slider_changes_the_light_and_the_saved_preset_renders_it(display, tmp_path):
     """Open the inspector's light section and click a quarter of the way along the sun
     elevation slider: the saved preset holds that elevation, `capture --preset` of it is the
@@ -412,8 +418,7 @@ def test_the_inspector_slider_changes_the_light_and_the_saved_preset_renders_it(
     wait_until("frames after the click", lambda: ui_rects(rects)["frames"] >= seen + 10, proc=proc)
 
     def centre(name):
-        r = ui_rects(rects)["rects"][name]
-        return int((r[0] + r[2]) / 2), int((r[1] + r[3]) / 2)
+        return widget_centre(rects, name, proc)
 
     # type a path into the panel's field and save the state there
     panel_preset = tmp_path / "panel.toml"
@@ -523,8 +528,7 @@ def test_a_bookmark_added_in_the_panel_is_saved_with_the_preset(display, tmp_pat
     wid = window_id(display, proc)
 
     def centre(name):
-        r = wait_until(name, lambda: (ui_rects(rects) or {}).get("rects", {}).get(name), proc=proc)
-        return int((r[0] + r[2]) / 2), int((r[1] + r[3]) / 2)
+        return widget_centre(rects, name, proc)
 
     pointer_into(display, wid, *centre("bookmarks"), proc)
     xdo(display, "click", "--window", wid, 1)
@@ -558,8 +562,7 @@ def test_a_noise_change_in_the_panel_rebuilds_the_volume(display, tmp_path):
     wid = window_id(display, proc)
 
     def centre(name):
-        r = wait_until(name, lambda: (ui_rects(rects) or {}).get("rects", {}).get(name), proc=proc)
-        return int((r[0] + r[2]) / 2), int((r[1] + r[3]) / 2)
+        return widget_centre(rects, name, proc)
 
     pointer_into(display, wid, *centre("noise"), proc)
     xdo(display, "click", "--window", wid, 1)
@@ -627,8 +630,7 @@ def test_layers_added_in_the_panel_are_drawn_and_saved(display, tmp_path):
     wid = window_id(display, proc)
 
     def centre(name):
-        r = wait_until(name, lambda: (ui_rects(rects) or {}).get("rects", {}).get(name), proc=proc)
-        return int((r[0] + r[2]) / 2), int((r[1] + r[3]) / 2)
+        return widget_centre(rects, name, proc)
 
     pointer_into(display, wid, *centre("clouds"), proc)
     xdo(display, "click", "--window", wid, 1)

@@ -26,6 +26,7 @@ from vkclouds.scene.meshes import (
     builtin_mesh,
     is_watertight,
     load_mesh_file,
+    longest_edge,
     placed,
     smooth_normals,
     split_long_edges,
@@ -80,9 +81,7 @@ def prepare(mesh: Mesh, edge: float) -> Prepared:
         raise ConfigError(f"--edge must be a positive length in metres, got {edge!r}")
     w = weld(mesh)
     pos, faces = split_long_edges(w.positions, w.faces, edge, MAX_BAKE_TRIANGLES)
-    e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
-    longest = float(np.max(np.linalg.norm(pos[e[:, 0]] - pos[e[:, 1]], axis=1)))
-    return Prepared(pos, smooth_normals(pos, faces), faces, is_watertight(w.faces), longest)
+    return Prepared(pos, smooth_normals(pos, faces), faces, is_watertight(w.faces), longest_edge(pos, faces))
 
 
 def bake(prepared: Prepared, cfg, times, *, share: float = 1.0, ctx=None, use_cache: bool = True) -> Baked:

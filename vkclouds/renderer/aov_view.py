@@ -7,10 +7,9 @@ from __future__ import annotations
 from vkclouds.gpu import GpuObject
 from vkclouds.gpu.commands import draw, transition
 from vkclouds.gpu.memory import Sampler
-from vkclouds.gpu.pipelines import GraphicsPipeline, GraphicsState, reflected_bindings
-from vkclouds.gpu.shaders import load_spirv
-from vkclouds.gpu.targets import OffscreenTarget, begin_pass, color_render_pass, end_pass, make_framebuffer
+from vkclouds.gpu.targets import OffscreenTarget, begin_pass, end_pass
 from vkclouds.renderer.clouds import CloudRenderer
+from vkclouds.renderer.screen import screen_pass
 from vkclouds.scene.contracts import AOV, AOVS, SRGB_TARGET
 
 STAGES = {"vert": "display.vert", "frag": "aov_view.frag"}
@@ -40,21 +39,17 @@ class AovView(GpuObject):
                     wireframe=wireframe,
                 )
             )
-            self.render_pass = color_render_pass(self, [fmt], final_layout=layout)
-            self.framebuffers = [make_framebuffer(self, self.render_pass, [v], width, height) for v in views]
-            code = {k: load_spirv(src) for k, src in STAGES.items()}
             self.sampler = self.keep(Sampler(ctx, repeat=False, linear=False))
-            self.pipeline = self.keep(
-                GraphicsPipeline(
-                    ctx,
-                    code,
-                    self.render_pass,
-                    GraphicsState(depth_test=False, depth_write=False, depth_stencil=False),
-                    reflected_bindings({STAGES[k]: v for k, v in code.items()}),
-                    spec={SRGB_TARGET.id: "SRGB" in fmt, AOV.id: AOVS[name]},
-                    max_sets=1,
-                    label=f"the {name} view",
-                )
+            self.render_pass, self.framebuffers, self.pipeline = screen_pass(
+                self,
+                STAGES,
+                fmt,
+                views,
+                width,
+                height,
+                final_layout=layout,
+                spec={SRGB_TARGET.id: "SRGB" in fmt, AOV.id: AOVS[name]},
+                label=f"the {name} view",
             )
             self.set = self.pipeline.layout.allocate_set()
             self.set.write_image(0, self.target.color, self.sampler, layout="VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL")

@@ -10,9 +10,8 @@ import numpy as np
 from vkclouds.gpu import GpuObject
 from vkclouds.gpu.commands import draw, transition
 from vkclouds.gpu.memory import Sampler, output_image, sampled_image
-from vkclouds.gpu.pipelines import GraphicsPipeline, GraphicsState, reflected_bindings
-from vkclouds.gpu.shaders import load_spirv
-from vkclouds.gpu.targets import begin_pass, color_render_pass, end_pass, make_framebuffer
+from vkclouds.gpu.targets import begin_pass, end_pass
+from vkclouds.renderer.screen import screen_pass
 
 DISPLAY_FORMAT = "VK_FORMAT_R8G8B8A8_UNORM"  # the LUT's output is display-encoded already
 LUT_FORMAT = "VK_FORMAT_R16G16B16A16_SFLOAT"
@@ -53,20 +52,8 @@ class DisplayPass(GpuObject):
             if outputs is None:
                 self.output = self.keep(output_image(ctx, w, h, output_format, "the display output"))
                 outputs = [self.output.view]
-            self.render_pass = color_render_pass(self, [output_format], final_layout=final_layout)
-            self.framebuffers = [make_framebuffer(self, self.render_pass, [view], w, h) for view in outputs]
-            code = {name: load_spirv(src) for name, src in STAGES.items()}
-            state = GraphicsState(depth_test=False, depth_write=False, depth_stencil=False)
-            self.pipeline = self.keep(
-                GraphicsPipeline(
-                    ctx,
-                    code,
-                    self.render_pass,
-                    state,
-                    reflected_bindings({STAGES[k]: v for k, v in code.items()}),
-                    max_sets=1,
-                    label="the display pass",
-                )
+            self.render_pass, self.framebuffers, self.pipeline = screen_pass(
+                self, STAGES, output_format, outputs, w, h, final_layout=final_layout, label="the display pass"
             )
             self.set = self.pipeline.layout.allocate_set()
             self.set.write_image(0, source.color, self.texel_sampler, layout="VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL")

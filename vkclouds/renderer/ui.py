@@ -14,9 +14,9 @@ import numpy as np
 from vkclouds.gpu import CommandBuffer, GpuObject
 from vkclouds.gpu.commands import bind_index_buffer, bind_vertex_buffer, draw_indexed, set_scissor
 from vkclouds.gpu.memory import Sampler, draw_buffer, sampled_image
-from vkclouds.gpu.pipelines import GraphicsPipeline, GraphicsState, reflected_bindings
-from vkclouds.gpu.shaders import load_spirv
-from vkclouds.gpu.targets import begin_pass, color_render_pass, end_pass, make_framebuffer
+from vkclouds.gpu.pipelines import GraphicsState
+from vkclouds.gpu.targets import begin_pass, end_pass
+from vkclouds.renderer.screen import FLAT, screen_pass
 from vkclouds.scene.contracts import SRGB_TARGET
 
 STAGES = {"vert": "ui.vert", "frag": "ui.frag"}
@@ -49,23 +49,11 @@ class UiPass(GpuObject):
         self.atlas = None
         self.buffers: list = [None] * slots  # (vertex buffer, index buffer) a slot, grown as needed
         try:
-            self.render_pass = color_render_pass(self, [fmt], final_layout=layout, load_from=layout)
-            self.framebuffers = [make_framebuffer(self, self.render_pass, [v], width, height) for v in views]
-            code = {name: load_spirv(src) for name, src in STAGES.items()}
-            state = GraphicsState(depth_test=False, depth_write=False, depth_stencil=False, blend=True, **VERTEX)
-            self.pipeline = self.keep(
-                GraphicsPipeline(
-                    ctx,
-                    code,
-                    self.render_pass,
-                    state,
-                    reflected_bindings({STAGES[k]: v for k, v in code.items()}),
-                    push_size=16,
-                    spec={SRGB_TARGET.id: "SRGB" in fmt},
-                    max_sets=1,
-                    label="the viewer's panel",
-                )
-            )
+            state = GraphicsState(blend=True, **FLAT, **VERTEX)
+            self.render_pass, self.framebuffers, self.pipeline = screen_pass(
+                self, STAGES, fmt, views, width, height, final_layout=layout, load_from=layout, state=state, push_size=16,
+                spec={SRGB_TARGET.id: "SRGB" in fmt}, label="the viewer's panel",
+            )  # fmt: skip
             self.sampler = self.keep(Sampler(ctx, repeat=False, linear=False))
             self.set = self.pipeline.layout.allocate_set()
             self.commands = [self.keep(CommandBuffer(ctx)) for _ in range(slots)]

@@ -193,6 +193,18 @@ def weld(mesh: Mesh) -> Welded:
     return Welded(positions, normals, faces, source)
 
 
+def face_edges(faces: np.ndarray) -> np.ndarray:
+    """[3m, 2]: every triangle's edges (0 1), (1 2), (2 0), in that order, triangle by triangle
+    within each."""
+    return np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+
+
+def longest_edge(positions: np.ndarray, faces: np.ndarray) -> float:
+    """The length of the mesh's longest triangle edge."""
+    e = face_edges(faces)
+    return float(np.max(np.linalg.norm(positions[e[:, 0]] - positions[e[:, 1]], axis=1)))
+
+
 def split_long_edges(
     positions: np.ndarray, faces: np.ndarray, max_edge: float, max_faces: int, normals: np.ndarray | None = None
 ) -> tuple[np.ndarray, np.ndarray] | tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -203,7 +215,7 @@ def split_long_edges(
     split too (a midpoint's: its ends' mean, normalised) and returned third."""
     p, f, n = positions, faces, normals
     while len(f):
-        e = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
+        e = face_edges(f)
         longest = float(np.max(np.linalg.norm(p[e[:, 0]] - p[e[:, 1]], axis=1)))
         if longest <= max_edge or 4 * len(f) > max_faces:
             break
@@ -242,7 +254,7 @@ def clustered(positions: np.ndarray, faces: np.ndarray, cell: float) -> tuple[np
 def vertex_spacing(positions: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """[n]: the mean length of each vertex's edges (the distance its geometry carries detail at:
     glsl/include/mesh.glsl's band limit); 0 for a vertex no triangle uses."""
-    e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    e = face_edges(faces)
     e = np.unique(np.sort(e, axis=1), axis=0)
     length = np.linalg.norm(positions[e[:, 0]] - positions[e[:, 1]], axis=1)
     total = np.zeros(len(positions))
@@ -279,7 +291,7 @@ def smooth_normals(positions: np.ndarray, faces: np.ndarray) -> np.ndarray:
 
 def is_watertight(faces: np.ndarray) -> bool:
     """Every edge shared by exactly two triangles, in opposite directions."""
-    e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    e = face_edges(faces)
     directed = e[:, 0].astype(np.int64) * (int(e.max()) + 1) + e[:, 1]
     if len(np.unique(directed)) != len(directed):
         return False

@@ -19,6 +19,7 @@ from vkclouds.scene.meshes import (
     clustered,
     is_watertight,
     load_mesh_file,
+    longest_edge,
     placed,
     smooth_normals,
     split_long_edges,
@@ -162,15 +163,15 @@ class CloudPart:
 MIN_LOD_TRIANGLES = 60  # the coarsest level of detail made
 
 
-def _cloud_levels(w, o, i) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
-    """(positions, triangles, normals) of one object's levels of detail, finest first: the welded
-    mesh with its long edges split (1/24 of the object's size: close up the tessellation's cap
-    still carries the noise), then coarser ones of it, each merging vertices within twice the
-    last one's spacing (welded meshes of their own, so none opens a seam)."""
+def _cloud_levels(m: Mesh, w: Mesh, o) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """(positions, triangles, normals) of one object's levels of detail, finest first, from its
+    placed mesh ``m`` and that welded, ``w``: the welded mesh with its long edges split (1/24 of
+    the object's size: close up the tessellation's cap still carries the noise), then coarser
+    ones of it, each merging vertices within twice the last one's spacing (welded meshes of their
+    own, so none opens a seam)."""
     size = float(np.linalg.norm(np.ptp(w.positions, axis=0)))
     budget = max(64 * len(w.faces), 20000)
     if o.normals == "mesh":  # the file's vertices and normals as they are: one level
-        m = object_mesh(o)
         pos, tri, nrm = split_long_edges(m.positions, m.faces, size / 24.0, budget, m.normals)
         return [(pos, tri, nrm)]
     pos, tri = split_long_edges(w.positions, w.faces, size / 24.0, budget)
@@ -199,15 +200,14 @@ def cloud_vertices(objects) -> tuple[np.ndarray, np.ndarray, list[CloudPart]]:
             raise ConfigError(f'objects[{i}]: normals = "mesh" but {o.path or o.kind} has no normals of its own; use "welded"')
         w = weld(m)
         lods = []
-        for pos, tri, nrm in _cloud_levels(w, o, i):
+        for pos, tri, nrm in _cloud_levels(m, w, o):
             v = np.zeros(len(pos), CLOUD_DTYPE)
             spacing = vertex_spacing(pos, tri)
             v["position"], v["normal"], v["share"], v["spacing"] = pos, nrm, o.displacement, spacing
             verts.append(v)
             faces.append(tri + base)
             base += len(pos)
-            e = np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]])
-            lods.append((first, 3 * len(tri), float(np.max(np.linalg.norm(pos[e[:, 0]] - pos[e[:, 1]], axis=1))), float(np.mean(spacing))))
+            lods.append((first, 3 * len(tri), longest_edge(pos, tri), float(np.mean(spacing))))
             first += 3 * len(tri)
         p = w.positions
         centre = 0.5 * (p.min(axis=0) + p.max(axis=0))
