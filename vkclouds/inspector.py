@@ -71,7 +71,8 @@ class Inspector:
         self._since = 0.0  # seconds since the last ImGui frame
         self._quiet = 0  # frames since the last input event
         self._active = False  # a widget was active (dragged, typed into) in the last ImGui frame
-        self._shown: tuple = ()  # what the last ImGui frame showed (config, messages, view, size)
+        self._shown: tuple = ()  # what the last ImGui frame showed (messages, view, size) ...
+        self._shown_cfg: Config | None = None  # ... and of which config
         self._held: set[str] = set()  # the keys ImGui was told are down (let go of when hidden)
 
     # ------------------------------------------------------------------ input from GLFW
@@ -139,9 +140,15 @@ class Inspector:
         rasteriser."""
         self._since += dt
         self.frames += 1
-        shown = (id(cfg), self.message, self.error, self.view, width, height)
+        shown = (self.message, self.error, self.view, width, height)
         if not (
-            self._draw is None or self._quiet < QUIET_FRAMES or self._active or shown != self._shown or self.requests or self._since >= TEXT_REFRESH_S
+            self._draw is None
+            or self._quiet < QUIET_FRAMES
+            or self._active
+            or cfg is not self._shown_cfg  # (held, so a new config never has the old one's id)
+            or shown != self._shown
+            or self.requests
+            or self._since >= TEXT_REFRESH_S
         ):
             self._quiet += 1
             self.dump_rects()
@@ -159,7 +166,7 @@ class Inspector:
         self.builds += 1
         self.dump_rects()
         self._draw = self._draw_data(width, height)
-        self._shown = (id(new), self.message, self.error, self.view, width, height)
+        self._shown, self._shown_cfg = (self.message, self.error, self.view, width, height), new
         return new, self._draw
 
     def dump_rects(self, force: bool = False) -> None:
