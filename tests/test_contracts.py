@@ -61,6 +61,18 @@ def test_std430_dtypes():
     assert c.COMMAND.dtype.itemsize == ffi.sizeof("VkDrawIndexedIndirectCommand")
 
 
+def test_constants_written_out_are_the_bindings_values():
+    """Values the GPU layer spells as numbers, so that importing it never needs the loader."""
+    import vulkan as vk
+    from vulkan import ffi
+
+    from vkclouds.gpu.commands import INDIRECT_STRIDE
+    from vkclouds.gpu.swapchain import PRESENT_SRC
+
+    assert INDIRECT_STRIDE == ffi.sizeof("VkDrawIndexedIndirectCommand")
+    assert PRESENT_SRC == vk.VK_IMAGE_LAYOUT_PRESENT_SRC_KHR
+
+
 @pytest.mark.parametrize("module, struct_", [("cull.comp.spv", c.CULL_PUSH), ("noise.comp.spv", c.NOISE_PUSH)])
 def test_push_constants_match_the_dtype(module, struct_):
     """The block holds one member of the contract's struct: its members' offsets in the SPIR-V are

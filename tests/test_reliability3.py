@@ -565,3 +565,16 @@ def test_the_check_shaders_cache_leaves_no_temp_file_on_a_full_disk(tiny_disk, t
                 f.write(b"x" * 4096)
     checkshaders._cache_put_raw(tiny_disk / "cache", "ab" + "0" * 62, {"problems": ["x" * 100000]})
     assert [p.name for p in tiny_disk.rglob("*") if p.name.startswith(".tmp-")] == []
+
+
+@pytest.mark.parametrize("command", [("capture", "-o", "out.png"), ("noise", "-o", "n.npy"), ("bench", "render", "--frames", "2")])
+def test_without_the_vulkan_loader_a_command_says_so_in_one_line(tmp_path, command):
+    """The bindings fail to load libvulkan.so.1 (a `vulkan` that raises as theirs does, first on
+    the path): importing vkclouds must not touch them, and the command names what to install."""
+    fake = tmp_path / "site" / "vulkan"
+    fake.mkdir(parents=True)
+    (fake / "__init__.py").write_text("raise OSError(\"cannot load library 'libvulkan.so.1'\")\n")
+    path = os.pathsep.join(p for p in (str(tmp_path / "site"), os.environ.get("PYTHONPATH", "")) if p)
+    proc = run_cli(*command, env={"PYTHONPATH": path}, cwd=tmp_path)
+    assert_one_line_error(proc, contains=("libvulkan.so.1 not found", "apt-get install libvulkan1"))
+    assert not list(tmp_path.glob("out.png*")) and not list(tmp_path.glob("n.npy*"))

@@ -5,6 +5,7 @@ barriers, timestamp and pipeline-statistics queries."""
 from __future__ import annotations
 
 import contextlib
+import functools
 
 from vkclouds.errors import DeviceUnsuitable, VulkanError
 from vkclouds.gpu._vk import GpuObject, call, ffi, vk, vk_error_name
@@ -42,16 +43,14 @@ class Fence(GpuObject):
 _submit_guard = contextlib.nullcontext
 
 
-def _begin_info(flags: int):
+@functools.cache
+def _begin_info(one_time: bool):
+    """vkBeginCommandBuffer's info, made once for each kind (made on first use: without a
+    loader, importing this module must not touch the bindings)."""
     info = ffi.new("VkCommandBufferBeginInfo *")
     info.sType = vk.VK_STRUCTURE_TYPE_COMMAND_BUFFER_BEGIN_INFO
-    info.flags = flags
+    info.flags = vk.VK_COMMAND_BUFFER_USAGE_ONE_TIME_SUBMIT_BIT if one_time else 0
     return info
-
-
-# vkBeginCommandBuffer's info, made once (one-time submit or not)
-_BEGIN_INFO = {True: _begin_info(vk.VK_COMMAND_BUFFER_USAGE_ONE_TIME_SUBMIT_BIT), False: _begin_info(0)}
-_ZERO_OFFSET = ffi.new("VkDeviceSize[1]", [0])
 
 
 def guard_submissions(factory) -> None:
@@ -94,7 +93,7 @@ class CommandBuffer(GpuObject):
         vk.vkResetCommandBuffer(self.handle, 0)
         self._keepalive.clear()
         self.recorded = None
-        call(vk.vkBeginCommandBuffer, self.handle, _BEGIN_INFO[bool(one_time)], what="beginning a command buffer")
+        call(vk.vkBeginCommandBuffer, self.handle, _begin_info(bool(one_time)), what="beginning a command buffer")
 
     def end(self) -> None:
         self.alive()
@@ -289,23 +288,22 @@ class TimestampQueries(GpuObject):
 # The commands recorded every frame (the viewer's panel) call the loader's entry points directly,
 # with cffi values: the bindings' wrappers and struct constructors cost tens of microseconds a call
 # on a slow host. The loader copies what these point to when the command is recorded.
-_lib = vk.lib
 
 
 def bind_vertex_buffer(cmd: CommandBuffer, buffer, binding: int = 0) -> None:
-    _lib.vkCmdBindVertexBuffers(cmd.handle, binding, 1, ffi.new("VkBuffer[1]", [buffer.handle]), _ZERO_OFFSET)
+    vk.lib.vkCmdBindVertexBuffers(cmd.handle, binding, 1, ffi.new("VkBuffer[1]", [buffer.handle]), ffi.new("VkDeviceSize[1]", [0]))
 
 
 def draw(cmd: CommandBuffer, vertex_count: int, first_vertex: int = 0) -> None:
-    _lib.vkCmdDraw(cmd.handle, vertex_count, 1, first_vertex, 0)
+    vk.lib.vkCmdDraw(cmd.handle, vertex_count, 1, first_vertex, 0)
 
 
 def draw_indexed(cmd: CommandBuffer, index_count: int, first_index: int = 0, vertex_offset: int = 0) -> None:
-    _lib.vkCmdDrawIndexed(cmd.handle, index_count, 1, first_index, vertex_offset, 0)
+    vk.lib.vkCmdDrawIndexed(cmd.handle, index_count, 1, first_index, vertex_offset, 0)
 
 
 def set_scissor(cmd: CommandBuffer, x: int, y: int, width: int, height: int) -> None:
-    _lib.vkCmdSetScissor(cmd.handle, 0, 1, ffi.new("VkRect2D *", ((int(x), int(y)), (int(width), int(height)))))
+    vk.lib.vkCmdSetScissor(cmd.handle, 0, 1, ffi.new("VkRect2D *", ((int(x), int(y)), (int(width), int(height)))))
 
 
 class PipelineStatistics(GpuObject):
@@ -368,10 +366,10 @@ class PipelineStatistics(GpuObject):
 
 
 def bind_index_buffer(cmd: CommandBuffer, buffer, bits: int = 32) -> None:
-    _lib.vkCmdBindIndexBuffer(cmd.handle, buffer.handle, 0, vk.VK_INDEX_TYPE_UINT32 if bits == 32 else vk.VK_INDEX_TYPE_UINT16)
+    vk.lib.vkCmdBindIndexBuffer(cmd.handle, buffer.handle, 0, vk.VK_INDEX_TYPE_UINT32 if bits == 32 else vk.VK_INDEX_TYPE_UINT16)
 
 
-INDIRECT_STRIDE = ffi.sizeof("VkDrawIndexedIndirectCommand")  # 20 bytes; glsl/cull.comp writes them (Command, vkclouds/scene/contracts.py)
+INDIRECT_STRIDE = 20  # sizeof(VkDrawIndexedIndirectCommand), five uint32; glsl/cull.comp writes them (Command, vkclouds/scene/contracts.py)
 
 
 def draw_indexed_indirect(cmd: CommandBuffer, buffer, offset: int, draw_count: int) -> None:

@@ -17,7 +17,7 @@ log = logging.getLogger("vkclouds.gpu")
 PREFERRED_FORMATS = ("VK_FORMAT_B8G8R8A8_SRGB", "VK_FORMAT_R8G8B8A8_SRGB")
 # a linear swapchain (an OpenColorIO view): the display pass writes display-encoded values as they are
 UNORM_FORMATS = ("VK_FORMAT_B8G8R8A8_UNORM", "VK_FORMAT_R8G8B8A8_UNORM")
-PRESENT_SRC = vk.VK_IMAGE_LAYOUT_PRESENT_SRC_KHR  # where a pass into a swapchain image leaves it
+PRESENT_SRC = 1000001002  # VK_IMAGE_LAYOUT_PRESENT_SRC_KHR: where a pass into a swapchain image leaves it
 
 
 def create_surface(ctx, window) -> object:
