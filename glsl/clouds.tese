@@ -13,8 +13,8 @@ layout(location = 2) out vec4 e_weights;  // the layers' weights in the light (s
 layout(location = 3) out vec4 e_left;  // ... and in the relief this level leaves out (none: it is lit at its own point)
 
 void corner(vec2 c, float morphs, out vec2 m, out float cell) {
-    float alpha = morph_alpha(c, 1.0, morphs);
-    m = morph(c, 1.0, alpha);
+    float alpha;
+    m = morph(c, 1.0, morphs, alpha);
     cell = exp2(alpha);
 }
 

@@ -86,9 +86,12 @@ bool box_visible(vec3 lo, vec3 hi) {
 // ``keep_all``: only the sea's extent (the rim fade's circle), no frustum or fog culling.
 bool patch_visible(vec2 lo, bool keep_all) {
     float g = bound + SLACK;
-    vec2 nearest = clamp(eye.xz, lo - 1.0, lo + 1.0);
+    // the patch's square, grown on the low side by the morph's slide (a corner moves down by up
+    // to the first ring's cell less 1 m)
+    float slide = exp2(frame.rings[0].w) - 1.0;
+    vec2 nearest = clamp(eye.xz, lo - slide, lo + 1.0);
     if (distance(nearest, eye.xz) > fade_end + g) return false;
-    return keep_all || box_visible(vec3(lo.x - 1.0 - g, plane_y - g, lo.y - 1.0 - g), vec3(lo.x + 1.0 + g, plane_y + g, lo.y + 1.0 + g));
+    return keep_all || box_visible(vec3(lo.x - slide - g, plane_y - g, lo.y - slide - g), vec3(lo.x + 1.0 + g, plane_y + g, lo.y + 1.0 + g));
 }
 
 // The largest raw tessellation level of the patch's four edges (clouds.tesc before the morph).

@@ -8,20 +8,23 @@ import numpy as np
 
 from vkclouds.scene.camera import Camera, boxes_visible
 from vkclouds.scene.layouts import feature_size, fog_cull_distance, fog_cull_slope, haze
-from vkclouds.scene.plane import level_count
+from vkclouds.scene.plane import level_cell, level_count
 
 
 # ---------------------------------------------------------------- the culling pass (glsl/cull.comp)
 def visible_patches(
-    mesh, planes: np.ndarray, origin: tuple[int, int], height: float, bound: float, eye=None, fade_end: float | None = None
+    mesh, planes: np.ndarray, origin: tuple[int, int], height: float, bound: float, eye=None, fade_end: float | None = None, slide: float = 1.0
 ) -> np.ndarray:
     """Indices of the patches whose box, grown by the displacement bound, meets the frustum
     and lies within ``fade_end`` metres of the origin (beyond it the plane is pure fog
     colour, which the sky draws too), nearest to ``eye`` first so that depth testing rejects
-    what lies behind. Chunks are tested first, then the patches of the chunks that pass."""
+    what lies behind. Chunks are tested first, then the patches of the chunks that pass.
+    ``slide``: how far the morph moves a corner down (the first ring's cell less 1 m, 0 with
+    no rings)."""
     ox, oz = origin
-    # boxes grown by the displacement bound, and by a cell on the low side (the morph's slide)
-    lo = np.stack([mesh.chunk_lo[:, 0] + ox - 1 - bound, np.full(len(mesh.chunk_lo), height - bound), mesh.chunk_lo[:, 1] + oz - 1 - bound], 1)
+    # boxes grown by the displacement bound, and on the low side by the morph's slide
+    s = slide
+    lo = np.stack([mesh.chunk_lo[:, 0] + ox - s - bound, np.full(len(mesh.chunk_lo), height - bound), mesh.chunk_lo[:, 1] + oz - s - bound], 1)
     hi = np.stack([mesh.chunk_hi[:, 0] + ox + bound, np.full(len(mesh.chunk_hi), height + bound), mesh.chunk_hi[:, 1] + oz + bound], 1)
     chunks = np.nonzero(boxes_visible(planes, lo, hi))[0]
     if not len(chunks):
@@ -30,13 +33,13 @@ def visible_patches(
     run_start = np.repeat(mesh.chunk_first[chunks] - (np.cumsum(counts) - counts), counts)
     idx = run_start + np.arange(counts.sum())  # every patch of the kept chunks
     plo = mesh.patch_min[idx]
-    lo = np.stack([plo[:, 0] + ox - 1 - bound, np.full(len(idx), height - bound), plo[:, 1] + oz - 1 - bound], 1)
-    hi = lo + np.array([2 + 2 * bound, 2 * bound, 2 + 2 * bound])
+    lo = np.stack([plo[:, 0] + ox - s - bound, np.full(len(idx), height - bound), plo[:, 1] + oz - s - bound], 1)
+    hi = lo + np.array([1 + s + 2 * bound, 2 * bound, 1 + s + 2 * bound])
     keep = boxes_visible(planes, lo, hi)
     if fade_end is not None and eye is not None:
         # the patch point nearest the camera, across (the rim fade is a circle around it)
         e = np.array([eye[0] - ox, eye[2] - oz])
-        nearest = np.clip(e, plo - 1, plo + 1)
+        nearest = np.clip(e, plo - s, plo + 1)
         keep &= np.linalg.norm(nearest - e, axis=1) <= fade_end + bound
     idx = idx[keep]
     if eye is not None and len(idx):
@@ -165,7 +168,7 @@ def cloud_surface(cfg, volume: np.ndarray, mean: float, x, z, time: float | None
     t = cfg.render.time if time is None else time
     cam = Camera.from_config(cfg.camera)
     focal = cam.focal_px(cfg.render.height)
-    beyond = 2.0 ** level_count(c.radius, c.far_radius, c.fade_end)
+    beyond = level_cell(level_count(c.radius, c.far_radius, c.fade_end, c.ring_cell), c.ring_cell)
     x, z = np.broadcast_arrays(np.asarray(x, np.float64), np.asarray(z, np.float64))
     p = np.stack([x, np.full(x.shape, c.height), z], -1)
     dist = np.linalg.norm(p - np.asarray(cam.position), axis=-1)

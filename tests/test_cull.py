@@ -57,7 +57,8 @@ def reference(scene, c):
     planes = u["frustum"].astype(np.float64)
     bound = displacement_bound(c.clouds, r.spread)
     fade_end = c.clouds.fade_end * c.clouds.far_radius
-    visible = visible_patches(r.mesh, planes, frame.origin, c.clouds.height, bound, eye=eye, fade_end=fade_end)
+    slide = 2.0 ** float(u["rings"][0][3]) - 1.0
+    visible = visible_patches(r.mesh, planes, frame.origin, c.clouds.height, bound, eye=eye, fade_end=fade_end, slide=slide)
     levels = edge_levels(r.mesh.patch_min[visible], frame.origin, c.clouds.height, eye, float(u["focal_px"]), c.clouds.edge_px)
     far = levels.max(axis=1) < FAR_MARGIN.value
     rings = u["rings"][: frame.level_count]
@@ -119,6 +120,33 @@ def test_culling_pass_keeps_what_the_reference_keeps(scene, name):
             c.clouds.fade_end * c.clouds.far_radius,
         )
         assert len(cells(unfogged)) > 1.5 * len(have)
+
+
+@pytest.fixture(scope="module")
+def coarse(ctx):
+    s = Scene.open(ctx, cfg("clouds.ring_cell=4"))
+    yield s
+    s.close()
+
+
+@pytest.mark.parametrize("name", ["default", "high", "down", "moved", "below"])
+def test_with_4_m_rings_the_culling_pass_keeps_what_the_reference_keeps(coarse, name):
+    """The rings of clouds.ring_cell = 4 (a quarter of the cells, the plane sliding by up to 3 m
+    as it morphs by two doublings): the same agreement with the reference."""
+    c = cfg("clouds.ring_cell=4", *CAMERAS[name])
+    coarse.render(c)
+    got = coarse.last_frame.culled()
+    assert float(coarse.last_frame.uniforms["rings"][0][3]) == 2.0  # two doublings, 1 m to 4 m
+    visible, _, _, draws = reference(coarse, c)
+    by_corners = {tuple(v): i for i, v in enumerate(coarse.renderer.mesh.corner_index[:, [0, 1, 2, 0, 2, 3]].tolist())}
+    kept = set(got.near_ids.tolist()) | {by_corners[tuple(t)] for t in got.far_corners.tolist()}
+    assert not set(visible.tolist()) - kept
+    assert len(kept) <= len(visible) * 1.03 + 20, (len(kept), len(visible))
+    want, have = cells(draws), cells(got.rings)
+    assert want <= have, f"{len(want - have)} visible ring cells culled"
+    assert len(have) <= len(want) * 1.05 + 64
+    if name in ("default", "high"):
+        assert want
 
 
 def test_tessellated_draws_stay_under_the_vertex_limit(scene):

@@ -46,9 +46,12 @@ def mean_diff(a, b) -> float:
     return float(np.abs(a - b).mean())
 
 
-@pytest.fixture(scope="module")
-def scene(ctx):
-    s = Scene.open(ctx, cfg())
+@pytest.fixture(scope="module", params=[2, 4], ids=["2m-rings", "4m-rings"])
+def scene(ctx, request):
+    """The default sea, and the one of clouds.ring_cell = 4 (``scene.sets`` selects it)."""
+    sets = [f"clouds.ring_cell={request.param}"]
+    s = Scene.open(ctx, cfg(*sets))
+    s.sets = sets
     yield s
     s.close()
 
@@ -56,27 +59,28 @@ def scene(ctx):
 @pytest.mark.parametrize("camera", list(CAMERAS))
 def test_dense_tessellation_changes_nothing(scene, camera):
     """The default tessellation against one of 4 px edges: within 4/255 on average."""
-    a = scene.render(cfg(*CAMERAS[camera]))[..., :3].astype(np.float64)
-    b = scene.render(cfg(*CAMERAS[camera], "clouds.edge_px=4"))[..., :3].astype(np.float64)
+    a = scene.render(cfg(*scene.sets, *CAMERAS[camera]))[..., :3].astype(np.float64)
+    b = scene.render(cfg(*scene.sets, *CAMERAS[camera], "clouds.edge_px=4"))[..., :3].astype(np.float64)
     assert mean_diff(a, b) <= 4.0, (camera, mean_diff(a, b))
 
 
 @pytest.fixture(scope="module")
 def from_above(ctx):
-    """Straight down from 300 m and 600 m, 640x640: the default sea and the 1 m level everywhere."""
+    """Straight down from 300 m and 600 m, 640x640: the sea with each ring cell (2 m is the
+    default), and the 1 m level everywhere; by (ring cell, height)."""
     out = {}
     for height in (300, 600):
-        out[height] = (
-            render(ctx, cfg(*down(height), w=640, h=640)),
-            render(ctx, cfg(*down(height), "clouds.radius=400", w=640, h=640)),
-            cfg(*down(height), w=640, h=640),
-        )
+        fine = render(ctx, cfg(*down(height), "clouds.radius=400", w=640, h=640))
+        for ring_cell in (2, 4):
+            c = cfg(*down(height), f"clouds.ring_cell={ring_cell}", w=640, h=640)
+            out[ring_cell, height] = (render(ctx, c), fine, c)
     return out
 
 
+@pytest.mark.parametrize("ring_cell", [2, 4])
 @pytest.mark.parametrize("height", [300, 600])
-def test_the_rings_look_like_the_finest_level(from_above, height):
-    rings, fine, _ = from_above[height]
+def test_the_rings_look_like_the_finest_level(from_above, height, ring_cell):
+    rings, fine, _ = from_above[ring_cell, height]
     assert rings.std() > 3.0  # the sea has texture from up there (not all fog)
     assert mean_diff(rings, fine) <= 3.0, mean_diff(rings, fine)
 
@@ -85,15 +89,15 @@ def _boundary_pairs(c, size: int, block: int = 32):
     """Adjacent 32x32 blocks of a straight-down view, as (a, b, across): ``across`` when the edge
     of a sea level runs between their centres."""
     u = frame_uniforms(c, __import__("vkclouds.scene.camera", fromlist=["Camera"]).Camera.from_config(c.camera), None, 0.79, 64.0)
-    half = plane_half(c.clouds.radius)
+    half = plane_half(c.clouds.radius, c.clouds.ring_cell)
     levels = int(u["level_count"])
     eye = np.array(c.camera.position, np.float64)
     m_per_px = 2 * eye[1] * math.tan(math.radians(c.camera.fov / 2)) / size
     edges = []  # per level, its square's x and z extent in pixels
     for k in range(levels - 1):
-        ox, oz, cell = u["rings"][k][:3]
+        ox, oz = u["rings"][k][:2]
         cx, cz = ox - eye[0], oz - eye[2]  # the level's centre, relative to the camera
-        r = half * cell
+        r = half * 2**k  # level k reaches H 2^k m, whatever its cells
         edges.append(((cx - r) / m_per_px + size / 2, (cx + r) / m_per_px + size / 2, (cz - r) / m_per_px + size / 2, (cz + r) / m_per_px + size / 2))
     n = size // block
     pairs = []
@@ -112,14 +116,15 @@ def _boundary_pairs(c, size: int, block: int = 32):
     return pairs
 
 
+@pytest.mark.parametrize("ring_cell", [2, 4])
 @pytest.mark.parametrize("height", [300, 600])
-def test_no_ring_boundary_shows(from_above, height):
+def test_no_ring_boundary_shows(from_above, height, ring_cell):
     """The mean grey of 32x32 blocks differs across a level's edge no more than between any
     other neighbours (the straight-down view's screen is the plane, so each level's square is
     known in pixels): in the picture, within the spread of its texture, and in its difference
     from the finest level's picture, where the texture cancels and a step at an edge would
     stand out."""
-    rings, fine, c = from_above[height]
+    rings, fine, c = from_above[ring_cell, height]
     pairs = _boundary_pairs(c, 640)
 
     def steps(img):
@@ -154,7 +159,7 @@ def _underside_share(scene, c) -> float:
 def test_the_surface_never_folds_over(scene, edge_px):
     """From 25 m straight down, at any tessellation density, no pixel shows the surface's
     underside (the issue allows 1 %; a height field has none)."""
-    share = _underside_share(scene, cfg(*CAMERAS["down25"], f"clouds.edge_px={edge_px}"))
+    share = _underside_share(scene, cfg(*scene.sets, *CAMERAS["down25"], f"clouds.edge_px={edge_px}"))
     assert share <= 0.001, share
 
 
@@ -162,7 +167,7 @@ def test_no_period_of_the_noise_shows_from_600_m(from_above):
     """Straight down from 600 m, the grey image's normalised autocorrelation at one period of
     each layer, along x and along z, is at most 0.25 (the layers are turned and offset against
     each other and the axes)."""
-    rings, _, c = from_above[600]
+    rings, _, c = from_above[2, 600]
     grey = rings.mean(axis=2)
     x = grey - grey.mean()
     m_per_px = 2 * 600 * math.tan(math.radians(c.camera.fov / 2)) / 640

@@ -85,9 +85,9 @@ def test_no_popping_when_the_origin_snaps(scene):
     base = ["camera.look_at=none", "camera.yaw=10", "camera.pitch=-20"]
     a = scene.render(cfg(*base, "camera.position=0.3,13,0"), origin=(0, 0))
     b = scene.render(cfg(*base, "camera.position=0.3,13,0"), origin=(2, 0))
-    # the same world, drawn from 1 m levels whose origins differ by one snap step (2 m; the ring
-    # around it keeps its origin, so its hole moves by one of its cells): the same interior (the
-    # bottom third, well inside the level)
+    # the same world, drawn from 1 m levels whose origins differ by one snap step (2 m, the first
+    # ring's cell; the ring around it keeps its origin, so its hole moves by one of its cells):
+    # the same interior (the bottom third, well inside the level)
     inner = (slice(2 * H // 3, H), slice(0, W))
     assert np.abs(a[inner].astype(int) - b[inner].astype(int)).max() <= 2
 
@@ -121,6 +121,33 @@ def test_no_cracks_at_any_lod(scene, view, edge_px):
         assert f.near > 100 and f.far > 100  # the seam between the two paths is in view
     if edge_px == 400:
         assert f.near == 0  # level 1 everywhere
+
+
+@pytest.fixture(scope="module")
+def coarse(ctx):
+    s = Scene.open(ctx, cfg("clouds.ring_cell=4"))
+    yield s
+    s.close()
+
+
+@pytest.mark.parametrize("view", VIEWS, ids=["down", "across", "skew"])
+@pytest.mark.parametrize("edge_px", [2, 6, 400])
+def test_no_cracks_at_any_lod_with_4_m_rings(coarse, view, edge_px):
+    """The 1 m plane morphing by two doublings, onto the first ring's 4 m cells, at any
+    tessellation: no crack within it or at its edge."""
+    img = coarse.render(cfg("clouds.ring_cell=4", *MASK, "camera.look_at=none", *view, f"clouds.edge_px={edge_px}"))
+    holes = ~cloud_mask(img)
+    assert holes.sum() == 0, f"{holes.sum()} sky pixels inside the plane"
+
+
+def test_no_popping_when_the_origin_snaps_with_4_m_rings(coarse):
+    """With 4 m rings the 1 m plane's origin snaps in steps of 4 m: two origins one step apart
+    draw the same interior."""
+    base = ["clouds.ring_cell=4", "camera.look_at=none", "camera.yaw=10", "camera.pitch=-20", "camera.position=0.3,13,0"]
+    a = coarse.render(cfg(*base), origin=(0, 0))
+    b = coarse.render(cfg(*base), origin=(4, 0))
+    inner = (slice(2 * H // 3, H), slice(0, W))
+    assert np.abs(a[inner].astype(int) - b[inner].astype(int)).max() <= 2
 
 
 def test_lod_falls_as_the_camera_rises_and_stays_within_the_limit(ctx, scene):
@@ -279,8 +306,10 @@ def test_bench_render_json_is_consistent(ctx):
             assert abs(e["rings_ratio"] - e["frame_ms"] / e["rings_off_ms"]) < 1e-9
             assert abs(e["radius_ratio"] - e["radius_8km_ms"] / e["radius_1km_ms"]) < 1e-9
             assert e["ring_cells"] > 0
+            # and the rings of 4 m cells against their own plane alone
+            assert e["other_ring_cell"] == 4 and e["other_ring_cell_ms"] > 0 and e["other_rings_ratio"] > 0
         else:
-            assert "rings_ratio" not in e
+            assert "rings_ratio" not in e and "other_rings_ratio" not in e
     for e in r["entries"]:
         for k in ("width", "height", "msaa", "camera", "fps", "frame_ms", "flat_ratio", "empty_pass_ms", "tess_eval_invocations", "primitives"):
             assert k in e, k

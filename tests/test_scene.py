@@ -12,7 +12,7 @@ from vkclouds.config import Config, apply_overrides
 from vkclouds.errors import ConfigError
 from vkclouds.scene.camera import Camera, boxes_visible, frustum_planes
 from vkclouds.scene.layouts import FRAME_DTYPE, FRAME_OFFSETS, displacement_bound
-from vkclouds.scene.plane import build_plane, snap_origin
+from vkclouds.scene.plane import build_plane, plane_half, snap_origin
 
 
 def test_projection_follows_vulkan_conventions():
@@ -55,11 +55,20 @@ def test_frustum_planes_and_box_test():
     assert boxes_visible(planes, (edge - 2)[None], (edge + 2)[None])[0]
 
 
-def test_snap_goes_down_to_twice_the_cell_size():
+def test_snap_goes_down_to_the_next_levels_cell_size():
     assert snap_origin(1.99, -0.01) == (0, -2)  # level 0 (1 m cells): multiples of 2 m, rounded down
     assert snap_origin(2.0, -2.0) == (2, -2)
     assert snap_origin(7.9, 8.1, level=2) == (0, 8)  # level 2 (4 m cells): multiples of 8 m
     assert snap_origin(-0.5, 100.0, level=3) == (-16, 96)
+    # 4 m rings: the plane snaps to the first ring's 4 m, ring l (4 x 2^(l-1) m cells) to twice its cell
+    assert snap_origin(3.99, -0.01, ring_cell=4) == (0, -4)
+    assert snap_origin(7.9, 8.1, level=1, ring_cell=4) == (0, 8)
+    assert snap_origin(-0.5, 100.0, level=2, ring_cell=4) == (-16, 96)
+
+
+def test_the_plane_half_is_a_multiple_of_the_first_rings_cell():
+    assert [plane_half(r) for r in (10, 19, 32, 33)] == [10, 20, 32, 34]
+    assert [plane_half(r, 4) for r in (10, 19, 32, 33)] == [20, 20, 32, 36]  # and at least 20 m
 
 
 def test_plane_mesh_is_a_square_of_unit_patches_in_chunks():

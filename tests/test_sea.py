@@ -13,7 +13,7 @@ from oracles import ring_variant
 from vkclouds.config import Config, WorldObject, apply_overrides
 from vkclouds.renderer.scene import Scene
 from vkclouds.scene.camera import Camera
-from vkclouds.scene.plane import build_ring, level_count, level_origins, morph_band, plane_half
+from vkclouds.scene.plane import build_ring, level_cell, level_count, level_origins, morph_band, plane_half, ring_half
 
 W, H = 640, 360
 SIZE = [f"render.width={W}", f"render.height={H}", "render.msaa=1"]
@@ -37,9 +37,12 @@ def view(x, y, z, yaw, pitch):
     return [f"camera.position={x},{y},{z}", "camera.look_at=none", f"camera.yaw={yaw}", f"camera.pitch={pitch}"]
 
 
-@pytest.fixture(scope="module")
-def scene(ctx):
-    s = Scene.open(ctx, cfg())
+@pytest.fixture(scope="module", params=[2, 4], ids=["2m-rings", "4m-rings"])
+def scene(ctx, request):
+    """The default sea, and the one of clouds.ring_cell = 4 (a test's configs add ``scene.sets``)."""
+    sets = [f"clouds.ring_cell={request.param}"]
+    s = Scene.open(ctx, cfg(*sets))
+    s.sets = sets
     yield s
     s.close()
 
@@ -57,48 +60,63 @@ def textured_blocks(img, rows=slice(None)):
 
 
 # ---------------------------------------------------------------- CPU: the level layout
-@pytest.mark.parametrize("x", [0.0, 0.3, 1.99, 2.0, 5.5, -3.7, 1000.25, -777.5])
-def test_every_level_sits_on_the_next_ones_grid_and_its_hole_fits(x):
-    """A level's origin is on the next level's grid, the camera is within two cells of every
-    origin, and the hole of each ring is exactly the square of the level inside it."""
-    half = plane_half(32)
-    origins = level_origins(x, -x / 3, 8)
+@pytest.mark.parametrize("ring_cell", [2, 4])
+@pytest.mark.parametrize("x", [0.0, 0.3, 1.99, 2.0, 3.99, 4.0, 5.5, -3.7, 1000.25, -777.5])
+def test_every_level_sits_on_the_next_ones_grid_and_its_hole_fits(x, ring_cell):
+    """A level's origin is on the next level's grid, the camera is within the next level's cell
+    of every origin, and the hole of each ring is exactly the square of the level inside it:
+    level l reaches H 2^l m from its centre, whatever the rings' cells."""
+    half = plane_half(32, ring_cell)
+    assert half == 32
+    cells = [level_cell(lv, ring_cell) for lv in range(9)]
+    assert cells[:3] == [1.0, ring_cell, 2 * ring_cell] and all(b == 2 * a for a, b in zip(cells[1:], cells[2:], strict=False))
+    origins = level_origins(x, -x / 3, 8, ring_cell)
     for level in range(8):
-        cell = 2.0**level
-        assert np.all(np.mod(origins[level], 2 * cell) == 0)
+        step = cells[level + 1]
+        assert np.all(np.mod(origins[level], step) == 0)
         off = np.array([x, -x / 3]) - origins[level]
-        assert np.all((off >= 0) & (off < 2 * cell))
-    ring = build_ring(half)
+        assert np.all((off >= 0) & (off < step))
+    rh = ring_half(half, ring_cell)
+    assert rh == 2 * half // ring_cell and rh % 2 == 0
+    ring = build_ring(rh)
     for level in range(1, 8):
-        cell = 2.0**level
+        cell = cells[level]
+        assert rh * cell == half * 2**level  # the ring's extent
         variant = ring_variant(origins[level], origins[level - 1], cell)
         # the cells of this variant and the inner square, both in world metres
         first = ring.block_first[variant][0]
         last = ring.block_first[variant][-1] + ring.block_count[variant][-1]
         tris = ring.indices[first:last].reshape(-1, 6)
         corner = ring.lattice[tris[:, 0]] * cell + origins[level]
-        inner_lo = origins[level - 1] - half * cell / 2
-        inner_hi = origins[level - 1] + half * cell / 2
+        inner_lo = origins[level - 1] - half * 2 ** (level - 1)
+        inner_hi = origins[level - 1] + half * 2 ** (level - 1)
         inside = np.all((corner >= inner_lo) & (corner < inner_hi), axis=1)
         assert not inside.any()  # no cell of the ring covers the inner level
-        assert len(tris) == (2 * half) ** 2 - half**2  # and it has every other cell of its square
+        assert len(tris) == (2 * rh) ** 2 - rh**2  # and it has every other cell of its square
 
 
 def test_the_morph_band_lies_between_a_levels_edges():
     """The band over which a level becomes the next one's grid starts outside its hole (the
-    inner level's edge can be H/2 + 1 cells away) and ends inside its own edge (H - 2)."""
-    for half in (10, 16, 32, 64):
-        start, end = morph_band(half)
-        assert half / 2 + 1 < start < end < half - 2
+    inner level's edge can be h/2 + 1 cells away) and ends inside its own edge (h - 2), and is
+    a unit or more wide, for every ring the radii give (h = 10 is the smallest)."""
+    for radius in (10, 16, 19, 32, 64, 400):
+        for ring_cell in (2, 4):
+            h = ring_half(plane_half(radius, ring_cell), ring_cell)
+            start, end = morph_band(h)
+            assert h / 2 + 1 < start <= end - 1 < h - 3, (radius, ring_cell)
+            assert plane_half(radius, ring_cell) >= radius
 
 
-def test_level_count_grows_with_the_log_of_the_radius():
-    counts = [level_count(32, r, 0.92) for r in (32, 1000, 2000, 4000, 8000)]
+@pytest.mark.parametrize("ring_cell", [2, 4])
+def test_level_count_grows_with_the_log_of_the_radius(ring_cell):
+    counts = [level_count(32, r, 0.92, ring_cell) for r in (32, 1000, 2000, 4000, 8000)]
     assert counts[0] == 1  # far_radius == radius: the 1 m plane alone
     assert counts == sorted(counts) and counts[-1] - counts[1] == 3  # 8x the radius: 3 more levels
-    half = plane_half(32)
+    half = plane_half(32, ring_cell)
     for r, n in zip((1000, 2000, 4000, 8000), counts[1:], strict=True):
-        assert (half - 2) * 2 ** (n - 1) >= 0.92 * r  # the last level holds the rim fade
+        # the last level holds the rim fade with the camera two of its cells off its centre
+        assert half * 2 ** (n - 1) - 2 * level_cell(n - 1, ring_cell) >= 0.92 * r
+        assert half * 2 ** (n - 2) - 2 * level_cell(n - 2, ring_cell) < 0.92 * r  # and no more levels
 
 
 # ---------------------------------------------------------------- GPU: coverage from any height
@@ -122,7 +140,7 @@ def test_from_300_m_the_lower_half_is_cloud(hd):
 
 @pytest.mark.parametrize("height", [30, 100, 300])
 def test_no_cracks_looking_straight_down(scene, height):
-    img = scene.render(cfg(*MASK, *view(0.37, height, -0.61, 13, -89.9)))
+    img = scene.render(cfg(*scene.sets, *MASK, *view(0.37, height, -0.61, 13, -89.9)))
     holes = ~(img[..., 0].astype(int) > img[..., 2].astype(int) + 25)
     assert holes.sum() == 0, f"{holes.sum()} sky pixels inside the sea from {height} m"
     assert scene.last_frame.rings  # rings in view, not only the 1 m plane
@@ -132,7 +150,7 @@ def test_no_cracks_looking_straight_down(scene, height):
 def test_from_below_the_layer_the_underside_is_a_ceiling(scene, cam):
     """From 50 m below, the sea is a cloud ceiling above the horizon, darker than from above
     (lit from beneath), and looking down there is nothing but haze."""
-    img = scene.render(cfg(*cam)).astype(float)
+    img = scene.render(cfg(*scene.sets, *cam)).astype(float)
     g = grey(img)
     cam_ = Camera.from_config(cfg(*cam).camera)
     horizon = cam_.project(cam_.position + forward_far(cam_), W, H)[1]
@@ -141,7 +159,7 @@ def test_from_below_the_layer_the_underside_is_a_ceiling(scene, cam):
         return
     top = g[: max(int(horizon) - 20, 16)]
     assert textured_blocks(img, slice(0, max(int(horizon) - 20, 16))) >= 0.9
-    above = scene.render(cfg(*view(0, 80, 0, 0, -35)))
+    above = scene.render(cfg(*scene.sets, *view(0, 80, 0, 0, -35)))
     assert top.mean() < grey(above).mean()
 
 
@@ -155,13 +173,14 @@ def forward_far(cam):
 
 
 # ---------------------------------------------------------------- GPU: no popping, no shimmer
-@pytest.mark.parametrize("boundary", [2.0, 4.0, 8.0, 16.0, 32.0])
+@pytest.mark.parametrize("boundary", [2.0, 4.0, 8.0, 16.0, 32.0, 64.0])
 def test_no_popping_when_a_level_resnaps(scene, boundary):
-    """Crossing ``boundary`` (where level log2(boundary) - 1 and all inside it re-snap) changes
-    the picture no more than any other equal move nearby."""
+    """Crossing ``boundary`` (where the levels snapped to it and all inside them re-snap: with
+    2 m rings level log2(boundary) - 1, with 4 m ones log2(boundary) - 2) changes the picture no
+    more than any other equal move nearby."""
 
     def at(x):
-        return scene.render(cfg(*view(x, 13, 0, 90, -14))).astype(float)
+        return scene.render(cfg(*scene.sets, *view(x, 13, 0, 90, -14))).astype(float)
 
     xs = [boundary + d for d in (-0.05, -0.03, -0.01, 0.01, 0.03, 0.05)]
     frames = [at(x) for x in xs]
@@ -176,7 +195,7 @@ def test_the_far_sea_does_not_shimmer(scene):
     in pixels) is no larger. The far sea is finer in pixels, so it changes more pixels as it
     evolves; what shimmer adds is change its detail does not explain (a pattern that jumps
     between frames), which the band limit must fade out."""
-    c = cfg("background.enabled=false", "render.time=20")
+    c = cfg(*scene.sets, "background.enabled=false", "render.time=20")
     a = scene.render(c).astype(float)
     b = scene.render(dataclasses.replace(c, render=dataclasses.replace(c.render, time=20 + 1 / 60))).astype(float)
     cam = Camera.from_config(c.camera)

@@ -114,7 +114,7 @@ def _gpu(gpu):
 class Renderer:
     """One Vulkan context, noise volume and renderer for many frames of one size and sample
     count. ``render()`` takes per-frame time, camera and overrides (a changed noise, size or
-    plane radius needs a new Renderer).
+    plane radius or ring cell needs a new Renderer).
 
     Thread-safe: ``render()``, ``render_config()`` and ``close()`` may be called from any thread.
     Frames are rendered one at a time (a lock of the Vulkan context, shared by every Renderer
@@ -184,7 +184,7 @@ class Renderer:
             return self.render_config(cfg, aovs=aovs)
 
     def render_config(self, cfg, aovs=()):
-        """One frame of a whole Config (of this Renderer's size, msaa, radius, noise and objects);
+        """One frame of a whole Config (of this Renderer's size, msaa, radius, ring cell, noise and objects);
         ``aovs`` as for render()."""
         names = aov_names(aovs)
         with self._lock:
@@ -212,11 +212,12 @@ class Renderer:
     def _check_fixed(self, cfg) -> None:
         def fixed(c):
             r = c.render
-            return (r.width, r.height, r.msaa, r.view, r.display, r.ocio_config, c.clouds.radius, c.noise, c.objects)
+            return (r.width, r.height, r.msaa, r.view, r.display, r.ocio_config, c.clouds.radius, c.clouds.ring_cell, c.noise, c.objects)
 
         if fixed(cfg) != fixed(self.cfg):
             raise ConfigError(
-                "size, msaa, the view (render.view, display, ocio_config), clouds.radius, noise and objects are fixed per Renderer; make a new one"
+                "size, msaa, the view (render.view, display, ocio_config), clouds.radius, clouds.ring_cell, noise and objects are fixed "
+                "per Renderer; make a new one"
             )
 
     def _render_config(self, cfg) -> np.ndarray:

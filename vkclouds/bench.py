@@ -343,7 +343,21 @@ def bench_render(
                                     strict=True,
                                 )
                             )
+                            # the rings of the other clouds.ring_cell (a second scene: its own ring
+                            # mesh), against its own plane alone, frame by frame
+                            other = 4 if cfg.clouds.ring_cell == 2 else 2
+                            alt_cfg = apply_overrides(cfg, [f"clouds.ring_cell={other}"]).validate()
+                            alt = Scene.open(ctx, alt_cfg)
+                            try:
+                                alt_off = apply_overrides(alt_cfg, [f"clouds.far_radius={cfg.clouds.radius}"]).validate()
+                                (alt_ms, alt_wall), (alt_off_ms, _) = _scene_times([(alt, alt_cfg), (alt, alt_off)], frames, warmup, queries)
+                            finally:
+                                alt.close()
                             extra = {
+                                "other_ring_cell": other,
+                                "other_ring_cell_ms": alt_ms,
+                                "other_ring_cell_fps": 1e3 / alt_wall,
+                                "other_rings_ratio": alt_ms / alt_off_ms,
                                 "rings_off_ms": off_gpu,
                                 "rings_off_wall_ms": off_wall,
                                 "rings_ratio": gpu * 1e3 / off_gpu,
@@ -444,7 +458,8 @@ def format_render_table(r: dict) -> str:
             lines.append(
                 f"{e['width']}x{e['height']} msaa {e['msaa']} default: rings off {e['rings_off_ms']:.2f} ms, "
                 f"rings_ratio {e['rings_ratio']:.2f}; far_radius 1 km {e['radius_1km_ms']:.2f} ms, "
-                f"8 km {e['radius_8km_ms']:.2f} ms (ratio {e['radius_ratio']:.2f})"
+                f"8 km {e['radius_8km_ms']:.2f} ms (ratio {e['radius_ratio']:.2f}); clouds.ring_cell={e['other_ring_cell']}: "
+                f"{e['other_ring_cell_ms']:.2f} ms, {e['other_ring_cell_fps']:.1f} fps, rings_ratio {e['other_rings_ratio']:.2f}"
             )
     for e in r["entries"]:
         if "mesh_cost" in e:

@@ -50,9 +50,18 @@ class CloudConfig:
         10.0,
         400.0,
         unit="m",
-        doc="half side of the tessellated square of 1 x 1 m patches around the camera (rounded up to even); "
-        "each ring beyond it is as many of its own, doubled, cells across",
+        doc="half side of the tessellated square of 1 x 1 m patches around the camera (rounded up to a multiple of "
+        "clouds.ring_cell); each ring beyond it is twice as large, in cells of doubling size",
         uniform="plane_half",
+    )
+    ring_cell: int = param(
+        2,
+        choices=(2, 4),
+        unit="m",
+        doc="cell size of the first ring beyond clouds.radius, doubling ring by ring: 2 carries the relief as the 1 m "
+        "plane does; 4 draws a quarter of the rings' triangles (faster on CPU devices) and flattens the relief beyond "
+        "clouds.radius",
+        uniform="rings",
     )
     far_radius: float = param(
         4000.0,

@@ -338,8 +338,8 @@ class Viewer:
             glfw.destroy_window(window)
 
     def _built(self) -> tuple:
-        """What the renderer was made for: the noise, the sea's mesh radius, the world objects."""
-        return (self.cfg.noise, self.cfg.clouds.radius, self.cfg.objects)
+        """What the renderer was made for: the noise, the sea's mesh (radius, ring cell), the world objects."""
+        return (self.cfg.noise, (self.cfg.clouds.radius, self.cfg.clouds.ring_cell), self.cfg.objects)
 
     def _build_renderer(self, ctx, sc):
         self.volume = generate(ctx, self.cfg.noise)
@@ -349,6 +349,7 @@ class Viewer:
             sc.render_pass,
             self.msaa,
             radius=self.cfg.clouds.radius,
+            ring_cell=self.cfg.clouds.ring_cell,
             slots=2,
             objects=self.cfg.objects,
             layers=len(self.cfg.clouds.layers),
@@ -365,7 +366,7 @@ class Viewer:
         ring.wait_all()
         ctx.wait_idle()
         wire = renderer.wireframe
-        old_noise, old_radius, old_objects = self.built_for
+        old_noise, (old_radius, old_ring_cell), old_objects = self.built_for
         if self.aov_view is not None:  # it draws with the old volume
             self.aov_view.close()
             self.aov_view = None
@@ -376,7 +377,8 @@ class Viewer:
         except VkcloudsError as exc:  # a volume the device cannot hold, say: the panel says so, the old one comes back
             if self.volume is not None and not self.volume.closed:
                 self.volume.close()
-            self.cfg = replace(self.cfg, noise=old_noise, clouds=replace(self.cfg.clouds, radius=old_radius), objects=old_objects)
+            clouds = replace(self.cfg.clouds, radius=old_radius, ring_cell=old_ring_cell)
+            self.cfg = replace(self.cfg, noise=old_noise, clouds=clouds, objects=old_objects)
             renderer = self._build_renderer(ctx, sc)
             if self.inspector is not None:
                 self.inspector.error = str(exc)
@@ -557,7 +559,8 @@ class Viewer:
                 loaded = load_preset(arg)
                 keep = {s: getattr(loaded, s) for s in ("clouds", "light", "fog", "background")}
                 # what needs a new mesh or volume stays as the viewer has it
-                keep["clouds"] = replace(keep["clouds"], radius=self.cfg.clouds.radius, far_radius=self.cfg.clouds.far_radius)
+                c = self.cfg.clouds
+                keep["clouds"] = replace(keep["clouds"], radius=c.radius, ring_cell=c.ring_cell, far_radius=c.far_radius)
                 self.cfg = replace(self.cfg, **keep).validate()
                 cam = Camera.from_config(loaded.camera)
                 self.pos, self.yaw, self.pitch = np.array(cam.position, np.float64), cam.yaw, cam.pitch

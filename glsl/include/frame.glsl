@@ -13,12 +13,12 @@ layout(std140, set = 0, binding = 0) uniform Frame {
     vec4 layers[4];             // per noise layer: tiling factor, displacement x weight (m), bump, feature size (m)
     vec4 layer_warp[5];         // per noise layer, then the coverage field: cos, sin of its rotation, its offset (u, v)
     vec4 coverage;              // the coverage field: 1 / period (1/m), amount, clearing edge, softness (glsl/include/sea.glsl)
-    vec4 rings[16];             // per sea level (0: the 1 m plane): x, z origin (m), cell size (m), 1 if it morphs
+    vec4 rings[16];             // per sea level (0: the 1 m plane): x, z origin (m), cell size (m), doublings it morphs by
     vec3 camera_pos;            // m
     float time;                 // s
     vec2 plane_origin;          // x, z of the snapped 1 m level's origin (m)
     float plane_height;         // m
-    float plane_half;           // half side of every level in its own cells (clouds.radius, even)
+    float plane_half;           // half side of the 1 m plane (m; clouds.radius, a multiple of 4); a ring's is half this in its cells
     vec2 screen_size;           // px
     float focal_px;             // focal length in pixels
     float edge_px;              // tessellation target edge length (px)
@@ -56,7 +56,7 @@ layout(std140, set = 0, binding = 0) uniform Frame {
     float bg_azimuth;           // radians
     float bg_seed;              // 0 .. 1023
     float fog_cull;             // the sea is culled where distance x haze reaches this (m): FOG_CULL fogged
-    float morph_start;          // a level morphs into the next from this Chebyshev distance (cells)
+    float morph_start;          // a level morphs into the next from this Chebyshev distance (half the next level's cells)
     float morph_end;            // ... to this one, where it is the next level's grid
     float band_px;              // a layer fades out where its features project below this (px)
     float fog_falloff;          // fog density height scale above the plane (m; 0: uniform)

@@ -30,18 +30,37 @@ layout(set = 0, binding = 2) uniform sampler2DArray sea_slices;
 // ... and their first channel alone: what the heights need, at a quarter of the filtering
 layout(set = 0, binding = 3) uniform sampler2DArray sea_heights;
 
-// 0 inside the band, 1 where the level is the next one's grid; ``morphs`` is 0 for the last level.
-float morph_alpha(vec2 g, float cell, float morphs) {
+// How far the point ``p`` is into a level's morph band: 0 inside it, 1 where the level is the
+// next one's grid. The band is in half the next level's cells (vkclouds/scene/plane.py,
+// morph_band); ``steps``: the doublings from this level's ``cell`` to the next one's (1 for a ring
+// and for the 1 m plane before 2 m rings, 2 for the plane before 4 m ones, 0 for the last level).
+float morph_t(vec2 p, float cell, float steps) {
     vec2 e = frame.camera_pos.xz;
-    float d = max(abs(g.x - e.x), abs(g.y - e.y)) / cell;
-    return morphs * clamp((d - frame.morph_start) / (frame.morph_end - frame.morph_start), 0.0, 1.0);
+    float d = max(abs(p.x - e.x), abs(p.y - e.y)) / (0.5 * cell * exp2(steps));
+    return clamp((d - frame.morph_start) / (frame.morph_end - frame.morph_start), 0.0, 1.0);
 }
 
-// A grid point of the odd row or column slides down onto its even neighbour: fully morphed, the
-// fine cells are the coarse cell's two triangles and degenerate ones.
-vec2 morph(vec2 g, float cell, float alpha) {
+// A level's grid point ``g`` slid towards the next level's grid: a point of an odd row or column
+// slides down onto its even neighbour over the first half of the band; with two doublings, the
+// points of the odd rows and columns of that coarser grid then slide onto theirs over the second
+// half. ``alpha``: the doublings done (0 .. steps). Fully morphed, the fine cells are the coarse
+// cell's two triangles and degenerate ones. The second slide is taken at the point the first one
+// ends on, so that two points it has made one move as one (else the cell between them would turn
+// over); that no point of a later slide overtakes its lower neighbour needs a band of a unit or
+// more (plane_half).
+vec2 morph(vec2 g, float cell, float steps, out float alpha) {
     vec2 odd = mod(round(g / cell), 2.0);
-    return g - odd * cell * alpha;
+    vec2 even = g - odd * cell;
+    float first = clamp(steps * morph_t(g, cell, steps), 0.0, 1.0);
+    float second = clamp(steps * morph_t(even, cell, steps) - 1.0, 0.0, 1.0);
+    alpha = first + second;
+    return g - odd * cell * first - mod(round(even / (2.0 * cell)), 2.0) * (2.0 * cell) * second;
+}
+
+float morph_alpha(vec2 g, float cell, float steps) {
+    float alpha;
+    morph(g, cell, steps, alpha);
+    return alpha;
 }
 
 // The weight of a layer with features ``feature`` metres apart, ``dist`` metres from the camera,
@@ -211,8 +230,8 @@ vec3 bent_normal(vec2 bend) {
 // (morphed) x, z the fragments light; ``weights`` the layers' in the light (light_weights),
 // ``left`` what the level leaves out of their relief (left_out_weights).
 vec3 sea_vertex(vec2 g, float cell, float morphs, out vec2 plane, out vec4 weights, out vec4 left) {
-    float alpha = morph_alpha(g, cell, morphs);
-    plane = morph(g, cell, alpha);
+    float alpha;
+    plane = morph(g, cell, morphs, alpha);
     float cover = coverage_at(plane);
     weights = light_weights(plane, cover);
     left = left_out_weights(plane, cell * exp2(alpha), cover, weights);

@@ -32,6 +32,7 @@ class AovView(GpuObject):
                     self.target.render_pass,
                     1,
                     radius=cfg.clouds.radius,
+                    ring_cell=cfg.clouds.ring_cell,
                     slots=2,
                     objects=cfg.objects,
                     layers=len(cfg.clouds.layers),

@@ -37,7 +37,7 @@ from vkclouds.renderer.pipelines import (
 )
 from vkclouds.scene.camera import Camera
 from vkclouds.scene.layouts import FRAME_DTYPE, frame_uniforms
-from vkclouds.scene.plane import PlaneMesh, RingMesh, build_plane, build_ring, plane_half, snap_origin
+from vkclouds.scene.plane import PlaneMesh, RingMesh, build_plane, build_ring, plane_half, ring_half, snap_origin
 from vkclouds.worley.volume import sea_texels
 
 __all__ = [
@@ -171,6 +171,7 @@ class CloudRenderer(GpuObject):
         samples: int,
         *,
         radius: float,
+        ring_cell: int = 2,
         wireframe: bool = False,
         slots: int = 1,
         objects=(),
@@ -202,8 +203,8 @@ class CloudRenderer(GpuObject):
             texels = sea_texels(volume)
             self.sea_image = self.keep(volume_image(ctx, texels.shape[0], "rgba16f", "the sea's noise and tangent differences"))
             self.sea_image.upload(texels)
-            self.mesh: PlaneMesh = build_plane(radius)
-            self.ring: RingMesh = build_ring(plane_half(radius))
+            self.mesh: PlaneMesh = build_plane(radius, ring_cell)
+            self.ring: RingMesh = build_ring(ring_half(plane_half(radius, ring_cell), ring_cell))
             self.ubos = [self.keep(uniform_buffer(ctx, FRAME_DTYPE.itemsize, f"the frame uniforms ({i})")) for i in range(slots)]
             sampler = volume.sampler
             self.cull = self.keep(CullPass(ctx, self.mesh, self.ring, self.ubos, self.sea_image, sampler, self.max_level, path))
@@ -277,7 +278,7 @@ class CloudRenderer(GpuObject):
         c = cfg.clouds
         self.set_layers(len(c.layers))
         if origin is None:  # tests force another origin to show that it does not change the picture
-            origin = snap_origin(camera.position[0], camera.position[2])
+            origin = snap_origin(camera.position[0], camera.position[2], 0, self.mesh.ring_cell)
         u = frame_uniforms(cfg, camera, origin, self.volume.means[0], self.max_level, width, height, self.spread)
         self.ubos[slot].write(u)
         faces = (

@@ -61,6 +61,7 @@ class Scene:
                 s.target.render_pass,
                 r.msaa,
                 radius=cfg.clouds.radius,
+                ring_cell=cfg.clouds.ring_cell,
                 wireframe=wireframe,
                 objects=cfg.objects,
                 layers=len(cfg.clouds.layers),
@@ -74,7 +75,7 @@ class Scene:
         return s
 
     def render(self, cfg=None, *, stats=None, flat: bool = False, queries=None, origin=None, keep_all: bool = False) -> np.ndarray:
-        """Render one frame with ``cfg`` (same size, sample count and plane radius) -> uint8 [H, W, 4]
+        """Render one frame with ``cfg`` (same size, sample count, plane radius and ring cell) -> uint8 [H, W, 4]
         sRGB (float16 linear for an HDR scene);
         ``keep_all``: without culling (every patch and ring block drawn)."""
         cfg = (cfg or self.cfg).validate(self.ctx.limits.maxImageDimension2D)
@@ -144,6 +145,7 @@ class Scene:
                     self.aov_target.render_pass,
                     1,
                     radius=self.cfg.clouds.radius,
+                    ring_cell=self.cfg.clouds.ring_cell,
                     objects=self.cfg.objects,
                     layers=len(self.cfg.clouds.layers),
                     aov=mode,

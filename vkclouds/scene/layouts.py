@@ -13,7 +13,7 @@ import numpy as np
 from vkclouds.colour import srgb_to_linear
 from vkclouds.scene.camera import Camera, frustum_planes
 from vkclouds.scene.daylight import daylit
-from vkclouds.scene.plane import level_count, level_origins, morph_band, plane_half
+from vkclouds.scene.plane import level_cell, level_count, level_origins, morph_band, plane_half, ring_half
 
 MAX_LAYERS = 4
 MAX_LEVELS = 16  # the 1 m plane and up to 15 rings (clouds.far_radius / clouds.radius <= 2^14)
@@ -39,12 +39,12 @@ FRAME_MEMBERS = (
     Member("layers", "vec4", MAX_LAYERS, "per noise layer: tiling factor, displacement x weight (m), bump, feature size (m)"),
     Member("layer_warp", "vec4", MAX_LAYERS + 1, "per noise layer, then the coverage field: cos, sin of its rotation, its offset (u, v)"),
     Member("coverage", "vec4", doc="the coverage field: 1 / period (1/m), amount, clearing edge, softness (glsl/include/sea.glsl)"),
-    Member("rings", "vec4", MAX_LEVELS, "per sea level (0: the 1 m plane): x, z origin (m), cell size (m), 1 if it morphs"),
+    Member("rings", "vec4", MAX_LEVELS, "per sea level (0: the 1 m plane): x, z origin (m), cell size (m), doublings it morphs by"),
     Member("camera_pos", "vec3", doc="m"),
     Member("time", "float", doc="s"),
     Member("plane_origin", "vec2", doc="x, z of the snapped 1 m level's origin (m)"),
     Member("plane_height", "float", doc="m"),
-    Member("plane_half", "float", doc="half side of every level in its own cells (clouds.radius, even)"),
+    Member("plane_half", "float", doc="half side of the 1 m plane (m; clouds.radius, a multiple of 4); a ring's is half this in its cells"),
     Member("screen_size", "vec2", doc="px"),
     Member("focal_px", "float", doc="focal length in pixels"),
     Member("edge_px", "float", doc="tessellation target edge length (px)"),
@@ -82,7 +82,7 @@ FRAME_MEMBERS = (
     Member("bg_azimuth", "float", doc="radians"),
     Member("bg_seed", "float", doc="0 .. 1023"),
     Member("fog_cull", "float", doc="the sea is culled where distance x haze reaches this (m): FOG_CULL fogged"),
-    Member("morph_start", "float", doc="a level morphs into the next from this Chebyshev distance (cells)"),
+    Member("morph_start", "float", doc="a level morphs into the next from this Chebyshev distance (half the next level's cells)"),
     Member("morph_end", "float", doc="... to this one, where it is the next level's grid"),
     Member("band_px", "float", doc="a layer fades out where its features project below this (px)"),
     Member("fog_falloff", "float", doc="fog density height scale above the plane (m; 0: uniform)"),
@@ -252,7 +252,7 @@ def still_uniforms(
     u["frustum"] = frustum_planes(vp)
     u["camera_pos"] = camera.position
     levels = int(u["level_count"])
-    origins = level_origins(camera.position[0], camera.position[2], levels)
+    origins = level_origins(camera.position[0], camera.position[2], levels, c.ring_cell)
     if origin is not None:
         origins[0] = origin
     u["rings"][:levels, :2] = origins
@@ -284,17 +284,19 @@ def config_uniforms(c, lt, fog, bg, cells: int, noise_mean: float, max_level: fl
     across = max(c.tiling[0], c.tiling[2])
     for i, layer in enumerate(c.layers):
         u["layers"][i] = (layer.tiling, c.displacement * layer.weight, c.bump, 100.0 / (across * layer.tiling * cells))
-    levels = level_count(c.radius, c.far_radius, c.fade_end)
+    levels = level_count(c.radius, c.far_radius, c.fade_end, c.ring_cell)
     for i in range(levels):
-        u["rings"][i] = (0.0, 0.0, 2.0**i, 1.0 if i < levels - 1 else 0.0)
+        # the doublings to the next level's cell (the plane's to the first ring's, a ring's one; none for the last)
+        steps = 0.0 if i == levels - 1 else (math.log2(c.ring_cell) if i == 0 else 1.0)
+        u["rings"][i] = (0.0, 0.0, level_cell(i, c.ring_cell), steps)
     u["level_count"] = levels
     for i in range(MAX_LAYERS + 1):  # the layers', then the coverage field's, turn and offset
         turn = math.radians(c.rotation + c.twist * i)
         u["layer_warp"][i] = (math.cos(turn), math.sin(turn), (0.618034 * i) % 1.0, (0.414214 * i) % 1.0)
     u["coverage"] = (1.0 / c.coverage_scale, c.coverage, c.clearings, 0.12)
-    u["beyond_cell"] = 2.0**levels
-    half = plane_half(c.radius)
-    u["morph_start"], u["morph_end"] = morph_band(half)
+    u["beyond_cell"] = level_cell(levels, c.ring_cell)
+    half = plane_half(c.radius, c.ring_cell)
+    u["morph_start"], u["morph_end"] = morph_band(ring_half(half, c.ring_cell))
     u["plane_height"] = c.height
     u["plane_half"] = half
     u["band_px"] = c.band_px

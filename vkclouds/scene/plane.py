@@ -2,17 +2,25 @@
 CDLOD-style morphing):
 
 - level 0 is the tessellated square of 1 x 1 m patches, H m across from its centre (H =
-  ``clouds.radius`` rounded up to even), grouped into chunks the CPU culls;
-- level l >= 1 is a ring of 2^l m cells, H cells across from its centre, around the hole that
-  level l - 1 fills.
+  ``clouds.radius`` rounded up to a multiple of the origin's snap, plane_half), grouped into
+  chunks the CPU culls;
+- level l >= 1 is a ring of c 2^(l - 1) m cells (c = ``clouds.ring_cell``, 2 or 4 m), H 2^l m
+  across from its centre (H 2 / c of its cells), around the hole that level l - 1 fills.
 
-Each level's origin is the camera's x, z snapped *down* to twice its cell size, so it sits on the
-next level's grid and its hole is off the ring's centre by 0 or 1 of the ring's cells on each
-axis: four index lists per ring cover every case, and moving never changes a level's topology.
-Every vertex slides onto the next level's grid as its Chebyshev distance from the camera goes
-from ``morph_start`` to ``morph_end`` cells (glsl/include/sea.glsl); the camera is at most two
-cells off a level's centre, so a level has become the next one's grid wherever it meets it (no
-cracks) and wherever a re-snap hands its cells over (no popping)."""
+With 2 m the rings' cells grow with their distance as the 1 m plane's do at its edge, so every
+level carries the relief alike; 4 m gives each ring a quarter of the triangles (a CPU device such
+as llvmpipe shades whole 4 x 4 blocks, so a ring of small triangles costs more than its pixels)
+and leaves more of the relief to the light. The 1 m plane morphs by one doubling (2 m) or two
+(4 m) to the first ring's cells at its edge, each ring by one to the next.
+
+Each level's origin is the camera's x, z snapped *down* to the next level's cell size (level_cell),
+so it sits on the next level's grid and its hole is off the ring's centre by 0 or 1 of the ring's
+cells on each axis: four index lists per ring cover every case, and moving never changes a level's
+topology. Every vertex slides onto the next level's grid as its Chebyshev distance from the camera
+goes from ``morph_start`` to ``morph_end`` units of half the next level's cell (the plane's unit is
+c / 2, a ring's its own cell; glsl/include/sea.glsl); the camera is less than two such units off
+every level's centre, so a level has become the next one's grid wherever it meets it (no cracks)
+and wherever a re-snap hands its cells over (no popping)."""
 
 from __future__ import annotations
 
@@ -26,38 +34,55 @@ from vkclouds.scene.contracts import BLOCK, PATCH
 RING_BLOCK = 8  # cells a side of the blocks a ring is culled in
 
 
-def plane_half(radius: float) -> int:
-    """H: half the side of every level, in its own cells (clouds.radius rounded up to even)."""
-    return max(2, 2 * math.ceil(radius / 2 - 1e-9))
+def plane_half(radius: float, ring_cell: int = 2) -> int:
+    """H: the 1 m plane's half side in metres, clouds.radius rounded up to a multiple of the first
+    ring's cell (``ring_cell``, m), and at least 5 of them: a ring's half side, 2 H / ring_cell of
+    its cells, is even, and at least 10, which leaves a morph band of a unit or more (sea.glsl's
+    morph needs one where the plane morphs by two doublings)."""
+    return max(5 * ring_cell, ring_cell * math.ceil(radius / ring_cell - 1e-9))
 
 
-def morph_band(half: int) -> tuple[float, float]:
-    """Chebyshev distances (cells) over which a level morphs into the next one's grid. A level's
-    inner edge lies within H/2 + 1 cells of the camera, its outer edge beyond H - 2 (the camera
-    is up to two cells off its centre): the band sits between, with half a cell to spare."""
-    return max(half / 2 + 1.5, half - 10.0), half - 2.5
+def ring_half(half: int, ring_cell: int = 2) -> int:
+    """Half the side of every ring, in its own cells: ring l reaches H 2^l m."""
+    return 2 * half // ring_cell
 
 
-def level_count(radius: float, far_radius: float, fade_end: float) -> int:
+def level_cell(level: int, ring_cell: int = 2) -> float:
+    """Cell size of a level in metres: 1 for the plane, ring_cell 2^(level - 1) for ring ``level``."""
+    return 1.0 if level == 0 else float(ring_cell * 2 ** (level - 1))
+
+
+def morph_band(ring: int) -> tuple[float, float]:
+    """Chebyshev distances, in half the next level's cells, over which a level morphs into the
+    next one's grid (``ring``: ring_half, 10 or more). A ring's inner edge lies within h/2 + 1 of
+    its cells of the camera, its outer edge beyond h - 2 (the camera is up to two cells off its
+    centre): the band sits between, with half a cell to spare. In the plane's units (half the
+    first ring's cell) its edge lies beyond h - 2 too."""
+    return max(ring / 2 + 1.5, ring - 10.0), ring - 2.5
+
+
+def level_count(radius: float, far_radius: float, fade_end: float, ring_cell: int = 2) -> int:
     """Levels drawn, the 1 m plane included: enough for the outermost level to cover the rim
     fade's circle wherever the camera is in its snap cell (1 when far_radius <= radius)."""
-    half = plane_half(radius)
+    half = plane_half(radius, ring_cell)
     if far_radius <= radius:
         return 1
     n = 2
-    while (half - 2) * 2 ** (n - 1) < fade_end * far_radius:
+    # the last ring reaches H 2^(n-1) m from its centre, which is up to 2 of its cells
+    # (ring_cell 2^(n-1) m) off the camera
+    while (half - ring_cell) * 2 ** (n - 1) < fade_end * far_radius:
         n += 1
     return n
 
 
-def snap_origin(x: float, z: float, level: int = 0) -> tuple[float, float]:
-    """Level ``level``'s origin: x and z snapped down to twice its cell size (2^(level + 1) m)."""
-    step = 2.0 ** (level + 1)
+def snap_origin(x: float, z: float, level: int = 0, ring_cell: int = 2) -> tuple[float, float]:
+    """Level ``level``'s origin: x and z snapped down to the next level's cell size."""
+    step = level_cell(level + 1, ring_cell)
     return float(math.floor(x / step) * step), float(math.floor(z / step) * step)
 
 
-def level_origins(x: float, z: float, levels: int) -> np.ndarray:
-    return np.array([snap_origin(x, z, i) for i in range(levels)], np.float64)
+def level_origins(x: float, z: float, levels: int, ring_cell: int = 2) -> np.ndarray:
+    return np.array([snap_origin(x, z, i, ring_cell) for i in range(levels)], np.float64)
 
 
 @dataclass
@@ -128,6 +153,7 @@ class PlaneMesh:
     chunk_lo: np.ndarray  # (chunks, 2) local x, z min of the chunk's patches
     chunk_hi: np.ndarray  # (chunks, 2)
     radius: float
+    ring_cell: int = 2  # the first ring's cell (m): the origin snaps to it
     lattice: np.ndarray = None  # float32 (points, 2): distinct corner points
     corner_index: np.ndarray = None  # uint32 (patches, 4): corners of each patch in the lattice
 
@@ -141,9 +167,9 @@ class PlaneMesh:
         return np.ascontiguousarray(self.corners[0::4])
 
 
-def build_plane(radius: float, chunk: int = 8) -> PlaneMesh:
-    """Level 0: the square of 1 m patches, plane_half(radius) m from its origin each way."""
-    r = plane_half(radius)
+def build_plane(radius: float, ring_cell: int = 2, chunk: int = 8) -> PlaneMesh:
+    """Level 0: the square of 1 m patches, plane_half(radius, ring_cell) m from its origin each way."""
+    r = plane_half(radius, ring_cell)
     i, j = np.meshgrid(np.arange(-r, r), np.arange(-r, r), indexing="ij")
     i, j = i.ravel(), j.ravel()
     ci, cj = np.floor_divide(i, chunk), np.floor_divide(j, chunk)
@@ -160,7 +186,15 @@ def build_plane(radius: float, chunk: int = 8) -> PlaneMesh:
     lattice, inverse = np.unique(corners, axis=0, return_inverse=True)
     corner_index = inverse.reshape(-1, 4).astype(np.uint32)
     return PlaneMesh(
-        np.ascontiguousarray(corners), starts, counts, lo, hi, float(radius), np.ascontiguousarray(lattice.astype(np.float32)), corner_index
+        np.ascontiguousarray(corners),
+        starts,
+        counts,
+        lo,
+        hi,
+        float(radius),
+        ring_cell,
+        np.ascontiguousarray(lattice.astype(np.float32)),
+        corner_index,
     )
 
 
@@ -173,9 +207,10 @@ BLOCK_DTYPE = BLOCK.dtype
 
 def draw_order(mesh: PlaneMesh) -> np.ndarray:
     """The 1 m level's patches nearest the middle of the camera's snap cell first (the camera is
-    within 2 m of the origin on each axis): the order the culling pass keeps, so the tessellated
-    patches reach the depth test roughly front to back without a per-frame sort."""
-    centre = mesh.patch_min.astype(np.float64) + 0.5 - 1.0
+    within the first ring's cell of the origin on each axis): the order the culling pass keeps,
+    so the tessellated patches reach the depth test roughly front to back without a per-frame
+    sort."""
+    centre = mesh.patch_min.astype(np.float64) + 0.5 - mesh.ring_cell / 2
     return np.argsort(np.hypot(centre[:, 0], centre[:, 1]), kind="stable")
 
 
