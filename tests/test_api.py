@@ -50,6 +50,8 @@ def test_many_frames_on_one_renderer():
         assert np.abs(a.astype(int) - b.astype(int)).mean() > 0.5 and np.abs(a.astype(int) - moved.astype(int)).mean() > 5
         with pytest.raises(ConfigError, match="fixed per Renderer"):
             r.render(overrides={"clouds.radius": 30.0})
+        with pytest.raises(ConfigError, match="clouds.ring_cell"):
+            r.render(overrides={"clouds.ring_cell": 4})
     assert np.array_equal(a, vkclouds.render(width=64, height=36, msaa=1, time=0.0))
     assert live_objects() == before
 
