@@ -18,7 +18,7 @@ layout(std140, set = 0, binding = 0) uniform Frame {
     float time;                 // s
     vec2 plane_origin;          // x, z of the snapped 1 m level's origin (m)
     float plane_height;         // m
-    float plane_half;           // half side of the 1 m plane (m; clouds.radius, a multiple of 4); a ring's is half this in its cells
+    float plane_half;           // half side of the 1 m plane (m; clouds.radius up to a multiple of clouds.ring_cell)
     vec2 screen_size;           // px
     float focal_px;             // focal length in pixels
     float edge_px;              // tessellation target edge length (px)
