@@ -51,7 +51,7 @@ class CloudConfig:
         400.0,
         unit="m",
         doc="half side of the tessellated square of 1 x 1 m patches around the camera (rounded up to a multiple of "
-        "clouds.ring_cell); each ring beyond it is twice as large, in cells of doubling size",
+        "clouds.ring_cell, at least five of them); each ring beyond it is twice as large, in cells of doubling size",
         uniform="plane_half",
     )
     ring_cell: int = param(
