@@ -25,7 +25,7 @@ from vkclouds.presets import BUILTIN
 from vkclouds.renderer.ui import UiDraw
 from vkclouds.scene.layouts import MAX_LAYERS
 
-# the sections the panel edits (a change to the noise or the sea's radius makes the viewer build
+# the sections the panel edits (a change to the noise or the sea's mesh makes the viewer build
 # a new volume and renderer: vkclouds/viewer.py)
 LIVE_SECTIONS = ("clouds", "light", "fog", "camera", "background", "noise")
 # the camera is the viewer's to fly; the layer list is the number keys'
