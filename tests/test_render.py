@@ -10,6 +10,7 @@ import pytest
 from conftest import ROOT, assert_one_line_error, lavapipe_only, run_cli
 
 from vkclouds.config import Config, apply_overrides
+from vkclouds.errors import ConfigError
 from vkclouds.gpu import live_objects
 from vkclouds.gpu.commands import PipelineStatistics
 from vkclouds.renderer.scene import Scene
@@ -148,6 +149,16 @@ def test_no_popping_when_the_origin_snaps_with_4_m_rings(coarse):
     b = coarse.render(cfg(*base), origin=(4, 0))
     inner = (slice(2 * H // 3, H), slice(0, W))
     assert np.abs(a[inner].astype(int) - b[inner].astype(int)).max() <= 2
+
+
+def test_a_scene_refuses_a_config_of_another_sea_mesh(scene):
+    """The plane and ring meshes are the scene's: a frame whose radius rounds to another plane,
+    or whose ring cell differs, is a one-line error (its uniforms would draw cracks), and one
+    whose radius rounds to the same plane renders."""
+    for bad in ("clouds.ring_cell=4", "clouds.radius=40"):
+        with pytest.raises(ConfigError, match="fixed per renderer"):
+            scene.render(cfg(bad))
+    assert scene.render(cfg("clouds.radius=31")).shape == (H, W, 4)
 
 
 def test_lod_falls_as_the_camera_rises_and_stays_within_the_limit(ctx, scene):

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from vkclouds.colour import srgb_to_linear
+from vkclouds.errors import ConfigError
 from vkclouds.gpu import GpuObject
 from vkclouds.gpu.commands import compute_to_draw_barrier
 from vkclouds.gpu.memory import uniform_buffer, volume_image
@@ -38,6 +39,7 @@ from vkclouds.renderer.pipelines import (
 from vkclouds.scene.camera import Camera
 from vkclouds.scene.layouts import FRAME_DTYPE, frame_uniforms
 from vkclouds.scene.plane import PlaneMesh, RingMesh, build_plane, build_ring, plane_half, ring_half, snap_origin
+from vkclouds.schema import fmt_num
 from vkclouds.worley.volume import sea_texels
 
 __all__ = [
@@ -276,6 +278,13 @@ class CloudRenderer(GpuObject):
         """CPU side of a frame: the uniforms into ``slot`` (which the GPU must be done with); the
         culling and LOD are the GPU's (CullPass). ``keep_all`` turns culling off."""
         c = cfg.clouds
+        m = self.mesh
+        if c.ring_cell != m.ring_cell or plane_half(c.radius, c.ring_cell) != plane_half(m.radius, m.ring_cell):
+            # the uniforms would describe another mesh than the one drawn: cracks, not an error
+            raise ConfigError(
+                f"clouds.radius and clouds.ring_cell are fixed per renderer: it was made for {fmt_num(m.radius)} m and "
+                f"{m.ring_cell} m rings, not {fmt_num(c.radius)} m and {c.ring_cell} m; make a new one"
+            )
         self.set_layers(len(c.layers))
         if origin is None:  # tests force another origin to show that it does not change the picture
             origin = snap_origin(camera.position[0], camera.position[2], 0, self.mesh.ring_cell)
