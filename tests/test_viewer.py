@@ -66,6 +66,7 @@ def start_viewer(display, *args, ui: bool = False, env=None):
 
 TITLE = re.compile(r"fps, .* (\d+)x(\d+), camera (-?[\d.]+),(-?[\d.]+),(-?[\d.]+) yaw (-?[\d.]+) pitch (-?[\d.]+)")
 POLL_S = 0.05  # how often a condition is looked at (the waits end on conditions, not on time)
+SETTLE_S = 0.3  # after a pointer move (pointer_into)
 
 
 def wait_until(what: str, cond, timeout: float = 30.0, proc=None):
@@ -120,6 +121,10 @@ def pointer_into(display, wid, x, y, proc=None):
         return loc.get("window") == str(wid)
 
     wait_until("the pointer over the window", there, proc=proc)
+    # and give the viewer a frame or two to take the move before a click: on a loaded host it can
+    # get the move and a click in one frame, and then the panel's button misses the click (2 of 6
+    # runs of the layers test under two busy loops; none of 6 with this pause)
+    time.sleep(SETTLE_S)
 
 
 class Output:
