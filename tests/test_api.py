@@ -51,7 +51,7 @@ def test_many_frames_on_one_renderer():
         with pytest.raises(ConfigError, match="fixed per Renderer"):
             r.render(overrides={"clouds.radius": 30.0})
         with pytest.raises(ConfigError, match="clouds.ring_cell"):
-            r.render(overrides={"clouds.ring_cell": 4})
+            r.render(overrides={"clouds.ring_cell": 2})
     assert np.array_equal(a, vkclouds.render(width=64, height=36, msaa=1, time=0.0))
     assert live_objects() == before
 

@@ -124,19 +124,19 @@ def test_culling_pass_keeps_what_the_reference_keeps(scene, name):
 
 @pytest.fixture(scope="module")
 def coarse(ctx):
-    s = Scene.open(ctx, cfg("clouds.ring_cell=4"))
+    s = Scene.open(ctx, cfg("clouds.ring_cell=2"))
     yield s
     s.close()
 
 
 @pytest.mark.parametrize("name", ["default", "high", "down", "moved", "below"])
-def test_with_4_m_rings_the_culling_pass_keeps_what_the_reference_keeps(coarse, name):
-    """The rings of clouds.ring_cell = 4 (a quarter of the cells, the plane sliding by up to 3 m
-    as it morphs by two doublings): the same agreement with the reference."""
-    c = cfg("clouds.ring_cell=4", *CAMERAS[name])
+def test_with_2_m_rings_the_culling_pass_keeps_what_the_reference_keeps(coarse, name):
+    """The rings of clouds.ring_cell = 2 (the other ring cell: four times the cells, the plane
+    sliding by up to 1 m as it morphs by one doubling): the same agreement with the reference."""
+    c = cfg("clouds.ring_cell=2", *CAMERAS[name])
     coarse.render(c)
     got = coarse.last_frame.culled()
-    assert float(coarse.last_frame.uniforms["rings"][0][3]) == 2.0  # two doublings, 1 m to 4 m
+    assert float(coarse.last_frame.uniforms["rings"][0][3]) == 1.0  # one doubling, 1 m to 2 m
     visible, _, _, draws = reference(coarse, c)
     by_corners = {tuple(v): i for i, v in enumerate(coarse.renderer.mesh.corner_index[:, [0, 1, 2, 0, 2, 3]].tolist())}
     kept = set(got.near_ids.tolist()) | {by_corners[tuple(t)] for t in got.far_corners.tolist()}

@@ -48,7 +48,7 @@ def mean_diff(a, b) -> float:
 
 @pytest.fixture(scope="module", params=[2, 4], ids=["2m-rings", "4m-rings"])
 def scene(ctx, request):
-    """The default sea, and the one of clouds.ring_cell = 4 (``scene.sets`` selects it)."""
+    """The default sea (4 m rings), and the one of clouds.ring_cell = 2 (``scene.sets`` selects it)."""
     sets = [f"clouds.ring_cell={request.param}"]
     s = Scene.open(ctx, cfg(*sets))
     s.sets = sets

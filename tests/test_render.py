@@ -59,9 +59,9 @@ def _silhouette(img):
 
 
 def test_displacement_makes_the_horizon_bumpy(scene):
-    # the 1 m plane alone (far_radius = radius), so that its rim, 32 m away, is the horizon: the
+    # the 1 m plane alone (far_radius = radius), so that its rim, 48 m away, is the horizon: the
     # far sea is flat by design (its band limit)
-    view = ["camera.position=0,3,0", "camera.look_at=none", "camera.yaw=0", "camera.pitch=-1", "clouds.far_radius=32"]
+    view = ["camera.position=0,3,0", "camera.look_at=none", "camera.yaw=0", "camera.pitch=-1", "clouds.far_radius=48"]
     rows_flat, rough_flat = _silhouette(scene.render(cfg(*MASK, *view, "clouds.displacement=0")))
     rows_bumpy, rough_bumpy = _silhouette(scene.render(cfg(*MASK, *view)))
     assert np.all(rows_flat < H) and np.all(rows_bumpy < H)  # the plane is in view in every column
@@ -126,27 +126,27 @@ def test_no_cracks_at_any_lod(scene, view, edge_px):
 
 @pytest.fixture(scope="module")
 def coarse(ctx):
-    s = Scene.open(ctx, cfg("clouds.ring_cell=4"))
+    s = Scene.open(ctx, cfg("clouds.ring_cell=2"))
     yield s
     s.close()
 
 
 @pytest.mark.parametrize("view", VIEWS, ids=["down", "across", "skew"])
 @pytest.mark.parametrize("edge_px", [2, 6, 400])
-def test_no_cracks_at_any_lod_with_4_m_rings(coarse, view, edge_px):
-    """The 1 m plane morphing by two doublings, onto the first ring's 4 m cells, at any
-    tessellation: no crack within it or at its edge."""
-    img = coarse.render(cfg("clouds.ring_cell=4", *MASK, "camera.look_at=none", *view, f"clouds.edge_px={edge_px}"))
+def test_no_cracks_at_any_lod_with_2_m_rings(coarse, view, edge_px):
+    """The other ring cell: the 1 m plane morphing by one doubling, onto the first ring's 2 m
+    cells, at any tessellation: no crack within it or at its edge."""
+    img = coarse.render(cfg("clouds.ring_cell=2", *MASK, "camera.look_at=none", *view, f"clouds.edge_px={edge_px}"))
     holes = ~cloud_mask(img)
     assert holes.sum() == 0, f"{holes.sum()} sky pixels inside the plane"
 
 
-def test_no_popping_when_the_origin_snaps_with_4_m_rings(coarse):
-    """With 4 m rings the 1 m plane's origin snaps in steps of 4 m: two origins one step apart
+def test_no_popping_when_the_origin_snaps_with_2_m_rings(coarse):
+    """With 2 m rings the 1 m plane's origin snaps in steps of 2 m: two origins one step apart
     draw the same interior."""
-    base = ["clouds.ring_cell=4", "camera.look_at=none", "camera.yaw=10", "camera.pitch=-20", "camera.position=0.3,13,0"]
+    base = ["clouds.ring_cell=2", "camera.look_at=none", "camera.yaw=10", "camera.pitch=-20", "camera.position=0.3,13,0"]
     a = coarse.render(cfg(*base), origin=(0, 0))
-    b = coarse.render(cfg(*base), origin=(4, 0))
+    b = coarse.render(cfg(*base), origin=(2, 0))
     inner = (slice(2 * H // 3, H), slice(0, W))
     assert np.abs(a[inner].astype(int) - b[inner].astype(int)).max() <= 2
 
@@ -155,10 +155,10 @@ def test_a_scene_refuses_a_config_of_another_sea_mesh(scene):
     """The plane and ring meshes are the scene's: a frame whose radius rounds to another plane,
     or whose ring cell differs, is a one-line error (its uniforms would draw cracks), and one
     whose radius rounds to the same plane renders."""
-    for bad in ("clouds.ring_cell=4", "clouds.radius=40"):
+    for bad in ("clouds.ring_cell=2", "clouds.radius=40"):
         with pytest.raises(ConfigError, match="fixed per renderer"):
             scene.render(cfg(bad))
-    assert scene.render(cfg("clouds.radius=31")).shape == (H, W, 4)
+    assert scene.render(cfg("clouds.radius=45")).shape == (H, W, 4)
 
 
 def test_lod_falls_as_the_camera_rises_and_stays_within_the_limit(ctx, scene):
@@ -179,8 +179,8 @@ def test_lod_falls_as_the_camera_rises_and_stays_within_the_limit(ctx, scene):
             assert r["tess_eval_invocations"] <= near * (max_level + 2) ** 2
         # the clamp is what bounds it: every patch wants more than 2, so each gets level 2 -> 3
         # (odd) -> 4 x 4 points (the 1 m plane alone: with rings, edges that have morphed onto
-        # the 2 m grid get level 1, and fewer points)
-        alone = cfg(*look, "camera.position=0,6,0", "clouds.edge_px=1", "clouds.max_level=2", "clouds.far_radius=32")
+        # the first ring's grid get level 1, and fewer points)
+        alone = cfg(*look, "camera.position=0,6,0", "clouds.edge_px=1", "clouds.max_level=2", "clouds.far_radius=48")
         scene.render(alone, stats=stats)
         tes, near = stats.results()["tess_eval_invocations"], scene.last_frame.near
         # 16 points for every patch the control shader keeps (the culling pass keeps a few more,
@@ -271,7 +271,7 @@ def test_capture_cli_writes_the_png(tmp_path):
         (["--camera", "a,b,c"], ["--camera must be three comma-separated finite numbers"]),
         (["--set", "clouds.displacment=3"], ["unknown key 'clouds.displacment'", "did you mean clouds.displacement"]),
         (["--set", "clouds.radius=1"], ["clouds.radius must be a number from 10 to 400"]),
-        (["--set", "clouds.far_radius=20"], ["clouds.far_radius must be a number from 32 (clouds.radius) to 1e+05"]),
+        (["--set", "clouds.far_radius=20"], ["clouds.far_radius must be a number from 48 (clouds.radius) to 1e+05"]),
         (["--yaw", "10", "--look-at", "0,0,-1"], ["either --look-at or --yaw/--pitch"]),
     ],
 )
@@ -317,8 +317,8 @@ def test_bench_render_json_is_consistent(ctx):
             assert abs(e["rings_ratio"] - e["frame_ms"] / e["rings_off_ms"]) < 1e-9
             assert abs(e["radius_ratio"] - e["radius_8km_ms"] / e["radius_1km_ms"]) < 1e-9
             assert e["ring_cells"] > 0
-            # and the rings of 4 m cells against their own plane alone
-            assert e["other_ring_cell"] == 4 and e["other_ring_cell_ms"] > 0 and e["other_rings_ratio"] > 0
+            # and the rings of 2 m cells against their own plane alone
+            assert e["other_ring_cell"] == 2 and e["other_ring_cell_ms"] > 0 and e["other_rings_ratio"] > 0
         else:
             assert "rings_ratio" not in e and "other_rings_ratio" not in e
     for e in r["entries"]:

@@ -39,7 +39,7 @@ def view(x, y, z, yaw, pitch):
 
 @pytest.fixture(scope="module", params=[2, 4], ids=["2m-rings", "4m-rings"])
 def scene(ctx, request):
-    """The default sea, and the one of clouds.ring_cell = 4 (a test's configs add ``scene.sets``)."""
+    """The default sea (4 m rings), and the one of clouds.ring_cell = 2 (a test's configs add ``scene.sets``)."""
     sets = [f"clouds.ring_cell={request.param}"]
     s = Scene.open(ctx, cfg(*sets))
     s.sets = sets

@@ -189,13 +189,13 @@ def test_screenshot_matches_capture(display, tmp_path):
 
 
 def test_the_viewer_draws_the_ring_cell_it_is_given(display, tmp_path):
-    """--set clouds.ring_cell=4 reaches the viewer's sea mesh: its screenshot is the capture of
+    """--set clouds.ring_cell=2 reaches the viewer's sea mesh: its screenshot is the capture of
     the same, not the default's."""
     shot, cap, cap2 = tmp_path / "view.png", tmp_path / "cap.png", tmp_path / "cap2.png"
     size = ("--time", "3", "--width", "320", "--height", "180")
-    proc = start_viewer(display, "--frames", "3", "--paused", *size, "--screenshot", shot, "--set", "clouds.ring_cell=4")
+    proc = start_viewer(display, "--frames", "3", "--paused", *size, "--screenshot", shot, "--set", "clouds.ring_cell=2")
     finish(proc)
-    assert run_cli("capture", "-o", cap, *size, "--msaa", "1", "--set", "clouds.ring_cell=4").returncode == 0
+    assert run_cli("capture", "-o", cap, *size, "--msaa", "1", "--set", "clouds.ring_cell=2").returncode == 0
     assert run_cli("capture", "-o", cap2, *size, "--msaa", "1").returncode == 0
     a, b, c = load(shot), load(cap), load(cap2)
     assert np.abs(a - b).mean() < 0.5 and np.abs(a - b).max() <= 8

@@ -18,9 +18,13 @@ from vkclouds.worley.params import to_float
 
 W, H = 320, 180
 PILLAR = WorldObject("box", (0.0, -40.0, -150.0), (12.0, 90.0, 12.0), (1.0, 0.15, 0.15))
-# level view at a red pillar 150 m away, far beyond the drawn sea (60 m: the 1 m plane and one
-# ring); no distance fog, no background
+# level view at a red pillar 150 m away, far beyond the drawn sea (60 m: a 32 m plane and one
+# ring of 2 m cells, whose blocks the culling pass keeps to little beyond the fade; the coarser
+# blocks of the default 4 m cells reach 30 m further in the fog's colour, over the pillar's foot
+# that the test reads without the estimate); no distance fog, no background
 PILLAR_VIEW = [
+    "clouds.radius=32",
+    "clouds.ring_cell=2",
     "camera.position=0,40,0",
     "camera.look_at=0,0,-150",
     "fog.start=5000",

@@ -46,7 +46,7 @@ class CloudConfig:
     ITEM = {"layers": Layer}
 
     radius: float = param(
-        32.0,
+        48.0,
         10.0,
         400.0,
         unit="m",
@@ -55,12 +55,12 @@ class CloudConfig:
         uniform="plane_half",
     )
     ring_cell: int = param(
-        2,
+        4,
         choices=(2, 4),
         unit="m",
-        doc="cell size of the first ring beyond clouds.radius, doubling ring by ring: 2 carries the relief as the 1 m "
-        "plane does; 4 draws a quarter of the rings' triangles (faster on CPU devices) and flattens the relief beyond "
-        "clouds.radius",
+        doc="cell size of the first ring beyond clouds.radius, doubling ring by ring: 4 draws a quarter of the 2 m "
+        "rings' triangles and carries puffs of 8 m and more; 2 carries the relief as the 1 m plane does (for a GPU, "
+        "or a smaller clouds.radius)",
         uniform="rings",
     )
     far_radius: float = param(

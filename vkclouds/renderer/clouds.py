@@ -173,7 +173,7 @@ class CloudRenderer(GpuObject):
         samples: int,
         *,
         radius: float,
-        ring_cell: int = 2,
+        ring_cell: int = 4,
         wireframe: bool = False,
         slots: int = 1,
         objects=(),
