@@ -4,13 +4,13 @@ CDLOD-style morphing):
 - level 0 is the tessellated square of 1 x 1 m patches, H m across from its centre (H =
   ``clouds.radius`` rounded up to a multiple of the origin's snap, plane_half), grouped into
   chunks the CPU culls;
-- level l >= 1 is a ring of c 2^(l - 1) m cells (c = ``clouds.ring_cell``, 2 or 4 m), H 2^l m
+- level l >= 1 is a ring of c 2^(l - 1) m cells (c = ``clouds.ring_cell``, 4 or 2 m), H 2^l m
   across from its centre (H 2 / c of its cells), around the hole that level l - 1 fills.
 
-With 2 m the rings' cells grow with their distance as the 1 m plane's do at its edge, so every
-level carries the relief alike; 4 m gives each ring a quarter of the triangles (a CPU device such
-as llvmpipe shades whole 4 x 4 blocks, so a ring of small triangles costs more than its pixels)
-and leaves more of the relief to the light. The 1 m plane morphs by one doubling (2 m) or two
+4 m (the default, beside a 48 m plane) gives each ring a quarter of the triangles of 2 m (a CPU
+device such as llvmpipe shades whole 4 x 4 blocks, so a ring of small triangles costs more than
+its pixels) and leaves more of the relief to the light; with 2 m the rings' cells grow with their
+distance as the 1 m plane's do at its edge, so every level carries the relief alike. The 1 m plane morphs by one doubling (2 m) or two
 (4 m) to the first ring's cells at its edge, each ring by one to the next.
 
 Each level's origin is the camera's x, z snapped *down* to the next level's cell size (level_cell),
