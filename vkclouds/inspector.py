@@ -48,6 +48,9 @@ class Inspector:
         self.context = im.create_context()
         io = im.get_io()
         io.set_ini_filename("")  # no imgui.ini beside the user's files
+        # ImGui's default, relied on: events that come in one poll (a slow frame's move, press and
+        # release) are spread over the next frames, so a button under the move still gets the click
+        io.config_input_trickle_event_queue = True
         io.backend_flags |= im.BackendFlags_.renderer_has_textures.value
         io.display_size = (float(width), float(height))
         self.visible = visible
