@@ -121,9 +121,11 @@ def pointer_into(display, wid, x, y, proc=None):
         return loc.get("window") == str(wid)
 
     wait_until("the pointer over the window", there, proc=proc)
-    # and give the viewer a frame or two to take the move before a click: on a loaded host it can
-    # get the move and a click in one frame, and then the panel's button misses the click (2 of 6
-    # runs of the layers test under two busy loops; none of 6 with this pause)
+    # and give the viewer a frame or two to take the move before a click: ImGui spreads the
+    # events of one poll over the frames that follow (a move, then each press and release), and
+    # on a loaded host those frames are slow enough that a double click's two presses land
+    # further apart in ImGui's time than its double-click time (the slider test failed once in
+    # three runs of the viewer tests under two busy loops without this pause)
     time.sleep(SETTLE_S)
 
 
@@ -409,9 +411,23 @@ def ui_rects(path):
         return None
 
 
+def shown_rect(rects, name: str, proc, what: str = "") -> list:
+    """The panel's widget ``name`` (window pixels), once the test hook has it inside the panel as
+    drawn: a widget laid out below the panel's edge (a section opened a frame before) is clipped
+    until the panel grows to it a frame or two later, and a click there misses it (on a loaded
+    host the test saw the new rectangle before the panel had grown)."""
+
+    def inside():
+        got = (ui_rects(rects) or {}).get("rects", {})
+        w, panel = got.get(name), got.get("panel")
+        return w if w and panel and panel[1] <= w[1] and w[3] <= panel[3] else None
+
+    return wait_until(what or name, inside, proc=proc)
+
+
 def widget_centre(rects, name: str, proc) -> tuple[int, int]:
-    """The centre of the panel's widget ``name`` (window pixels), once the test hook has it."""
-    r = wait_until(name, lambda: (ui_rects(rects) or {}).get("rects", {}).get(name), proc=proc)
+    """The centre of the panel's widget ``name`` (window pixels), once it is shown (shown_rect)."""
+    r = shown_rect(rects, name, proc)
     return int((r[0] + r[2]) / 2), int((r[1] + r[3]) / 2)
 
 
@@ -426,10 +442,10 @@ def test_the_inspector_slider_changes_the_light_and_the_saved_preset_renders_it(
     proc = start_viewer(display, *args, ui=True, env={"VKCLOUDS_UI_RECTS": str(rects)})
     output = Output(proc)
     wid = window_id(display, proc)
-    header = wait_until("the light section's header", lambda: (ui_rects(rects) or {}).get("rects", {}).get("light"), proc=proc)
+    header = shown_rect(rects, "light", proc, "the light section's header")
     pointer_into(display, wid, int((header[0] + header[2]) / 2), int((header[1] + header[3]) / 2), proc)
     xdo(display, "click", "--window", wid, 1)
-    slider = wait_until("the sun elevation slider", lambda: (ui_rects(rects) or {}).get("rects", {}).get("light.sun_elevation"), proc=proc)
+    slider = shown_rect(rects, "light.sun_elevation", proc, "the sun elevation slider")
     x0, y0, x1, y1 = slider
     pointer_into(display, wid, int(x0 + 0.25 * (x1 - x0)), int((y0 + y1) / 2), proc)
     xdo(display, "click", "--window", wid, 1)
@@ -557,7 +573,8 @@ def test_a_bookmark_added_in_the_panel_is_saved_with_the_preset(display, tmp_pat
     xdo(display, "type", "--window", wid, "--delay", "30", "ridge")
     pointer_into(display, wid, *centre("add_bookmark"), proc)
     xdo(display, "click", "--window", wid, 1)
-    centre("bookmark:ridge")  # listed in the panel
+    # listed in the panel (perhaps below its edge: this window is short)
+    wait_until("the bookmark listed", lambda: (ui_rects(rects) or {}).get("rects", {}).get("bookmark:ridge"), proc=proc)
     pointer_into(display, wid, 470, 290, proc)
     xdo(display, "key", "--window", wid, "Escape")
     finish(proc)
@@ -608,7 +625,7 @@ def test_a_number_typed_into_a_slider_is_the_value(display, tmp_path):
     wid = window_id(display, proc)
 
     def rect(name):
-        return wait_until(name, lambda: (ui_rects(rects) or {}).get("rects", {}).get(name), proc=proc)
+        return shown_rect(rects, name, proc)
 
     r = rect("fog")
     pointer_into(display, wid, int((r[0] + r[2]) / 2), int((r[1] + r[3]) / 2), proc)
@@ -678,7 +695,7 @@ def test_the_mask_view_shows_the_render_pass_in_the_window(display, tmp_path):
     wid = window_id(display, proc)
     seen = {}
     for choice in ("mask", "depth"):
-        r = wait_until("the view combo", lambda: (ui_rects(rects) or {}).get("rects", {}).get("view"), proc=proc)
+        r = shown_rect(rects, "view", proc, "the view combo")
         x, y = int(r[0] + 20), int((r[1] + r[3]) / 2)
         pointer_into(display, wid, x, y, proc)
         at = ui_rects(rects)["frames"]

@@ -222,6 +222,10 @@ class Inspector:
             if not is_open:
                 continue
             new = self._widget(new, key, spec, default)
+        # the panel as drawn this frame: a widget laid out below its edge (in a section opened a
+        # frame before, which the panel grows to a frame or two later) is clipped, not clickable
+        (x, y), (w, h) = im.get_window_pos(), im.get_window_size()
+        self.rects["panel"] = (x, y, x + w, y + h)
         im.end()
         return new
 
