@@ -124,8 +124,8 @@ def pointer_into(display, wid, x, y, proc=None):
     # and give the viewer a frame or two to take the move before a click: ImGui spreads the
     # events of one poll over the frames that follow (a move, then each press and release), and
     # on a loaded host those frames are slow enough that a double click's two presses land
-    # further apart in ImGui's time than its double-click time (the slider test failed once in
-    # three runs of the viewer tests under two busy loops without this pause)
+    # further apart in ImGui's time than its double-click time (the double-click test failed in
+    # one of two runs of the viewer tests under two busy loops without this pause)
     time.sleep(SETTLE_S)
 
 
