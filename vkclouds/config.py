@@ -59,8 +59,9 @@ class CloudConfig:
         choices=(2, 4),
         unit="m",
         doc="cell size of the first ring beyond clouds.radius, doubling ring by ring: 4 draws a quarter of the 2 m "
-        "rings' triangles and carries puffs of 8 m and more; 2 carries the relief as the 1 m plane does (for a GPU, "
-        "or a smaller clouds.radius)",
+        "rings' triangles, and its first ring's geometry carries puffs 12 m apart and more (finer ones fade out "
+        "of it by 6 m, drawn by the light alone); 2 carries the relief as the 1 m plane does (for a GPU, or a "
+        "smaller clouds.radius)",
         uniform="rings",
     )
     far_radius: float = param(
