@@ -77,40 +77,36 @@ def test_hiding_lets_go_of_what_imgui_holds_and_ignores_input(ins):
     assert not ins.imgui.is_key_down(ins.imgui.Key.left_ctrl)
 
 
-def test_a_click_that_comes_with_the_pointers_move_presses_the_button():
+def test_a_click_that_comes_with_the_pointers_move_presses_the_button(ins):
     """A slow frame can hand the panel the pointer's move onto a button, its press and its release
     in one poll: ImGui spreads them over the next frames, and the button is pressed (here the
     clouds section's "add a layer": the config gains a layer)."""
-    ins = Inspector(W, 720)
-    try:
-        cfg = Config()
+    cfg = Config()
 
-        def step(n):
-            nonlocal cfg
-            for _ in range(n):
-                cfg = ins.frame(cfg, 0.2, W, 720)[0]
+    def step(n):
+        nonlocal cfg
+        for _ in range(n):
+            cfg = ins.frame(cfg, 0.2, W, 720)[0]  # tall enough for the clouds section
 
-        def centre(name):
-            x0, y0, x1, y1 = ins.rects[name]
-            return (x0 + x1) / 2, (y0 + y1) / 2
+    def centre(name):
+        x0, y0, x1, y1 = ins.rects[name]
+        return (x0 + x1) / 2, (y0 + y1) / 2
 
-        step(QUIET_FRAMES + 2)
-        ins.mouse_pos(*centre("clouds"))  # open the section, one event a frame
-        step(1)
-        ins.mouse_button(0, True)
-        step(1)
-        ins.mouse_button(0, False)
-        step(QUIET_FRAMES + 2)
-        assert "clouds.layers.add" in ins.rects and len(cfg.clouds.layers) == 2
-        ins.mouse_pos(*centre("clouds.layers.add"))  # move, press and release before one frame
-        ins.mouse_button(0, True)
-        ins.mouse_button(0, False)
-        step(QUIET_FRAMES + 2)
-        assert len(cfg.clouds.layers) == 3
-        ins.mouse_pos(5.0, 5.0)  # and a press and release off any button changes nothing
-        ins.mouse_button(0, True)
-        ins.mouse_button(0, False)
-        step(QUIET_FRAMES + 2)
-        assert len(cfg.clouds.layers) == 3
-    finally:
-        ins.close()
+    step(QUIET_FRAMES + 2)
+    ins.mouse_pos(*centre("clouds"))  # open the section, one event a frame
+    step(1)
+    ins.mouse_button(0, True)
+    step(1)
+    ins.mouse_button(0, False)
+    step(QUIET_FRAMES + 2)
+    assert "clouds.layers.add" in ins.rects and len(cfg.clouds.layers) == 2
+    ins.mouse_pos(*centre("clouds.layers.add"))  # move, press and release before one frame
+    ins.mouse_button(0, True)
+    ins.mouse_button(0, False)
+    step(QUIET_FRAMES + 2)
+    assert len(cfg.clouds.layers) == 3
+    ins.mouse_pos(5.0, 5.0)  # and a press and release off any button changes nothing
+    ins.mouse_button(0, True)
+    ins.mouse_button(0, False)
+    step(QUIET_FRAMES + 2)
+    assert len(cfg.clouds.layers) == 3
