@@ -307,3 +307,26 @@ def test_frame_ring_slots_and_recording(ctx):
         assert ring.recordings == 2 and ring.count == 6 and ring.acquired == []
     finally:
         ring.close()
+
+
+def test_sync_validation_reports_an_unsynchronised_write(ctx):
+    """Strict validation includes the layer's synchronization checks: two copies into one buffer
+    with no barrier between them are a WRITE_AFTER_WRITE hazard, and the layer says so. Without
+    VkValidationFeaturesEXT at instance creation the layer is silent about it."""
+    from vkclouds.gpu._vk import vk
+    from vkclouds.gpu.commands import copy_buffer, one_time_commands
+
+    assert vk.VK_EXT_VALIDATION_FEATURES_EXTENSION_NAME in ctx.instance_extensions
+    usage = vk.VK_BUFFER_USAGE_TRANSFER_SRC_BIT | vk.VK_BUFFER_USAGE_TRANSFER_DST_BIT
+    src, dst = Buffer(ctx, 256, usage, HOST, "src"), Buffer(ctx, 256, usage, HOST, "dst")
+    try:
+        before = len(ctx.validation_messages)
+        with one_time_commands(ctx, "two unsynchronised copies") as cmd:
+            copy_buffer(cmd, src, dst, 256)
+            copy_buffer(cmd, src, dst, 256)
+        got = ctx.validation_messages[before:]
+        del ctx.validation_messages[before:]  # expected: the strict fixture must not fail on them
+    finally:
+        src.close()
+        dst.close()
+    assert any("SYNC-HAZARD-WRITE-AFTER-WRITE" in msg for _, msg in got), got

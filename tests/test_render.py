@@ -378,3 +378,13 @@ def test_capture_animation_bad_input(tmp_path, args, contains):
     args = [str(tmp_path / a) if a.startswith("a.") else a for a in args]
     assert_one_line_error(run_cli("capture", *args, "--width", "32", "--height", "18"), 2, contains)
     assert not list(tmp_path.iterdir())
+
+
+def test_frames_have_no_sync_hazard(ctx, scene):
+    """The sea's noise slices (compute) are read by the vertex and tessellation stages: with
+    synchronization validation on, frame after frame on one scene gives no SYNC message (the
+    strict fixture fails on any; this names what it is about)."""
+    before = len(ctx.validation_messages)
+    for t in (0.0, 0.5, 1.0):
+        scene.render(cfg(f"render.time={t}"))
+    assert not [m for _, m in ctx.validation_messages[before:] if "SYNC-HAZARD" in m]

@@ -383,24 +383,41 @@ def draw_indexed_indirect_count(cmd: CommandBuffer, buffer, offset: int, count_b
     vk.vkCmdDrawIndexedIndirectCount(cmd.handle, buffer.handle, offset, count_buffer.handle, count_offset, max_draws, INDIRECT_STRIDE)
 
 
+# Every stage a draw pass reads the frame's compute output in: indirect commands, indices and
+# vertices, and images sampled by the vertex, tessellation and fragment shaders (the sea's noise
+# slices displace it in the vertex and tessellation-evaluation stages).
+DRAW_READ_STAGES = (
+    vk.VK_PIPELINE_STAGE_DRAW_INDIRECT_BIT
+    | vk.VK_PIPELINE_STAGE_VERTEX_INPUT_BIT
+    | vk.VK_PIPELINE_STAGE_VERTEX_SHADER_BIT
+    | vk.VK_PIPELINE_STAGE_TESSELLATION_CONTROL_SHADER_BIT
+    | vk.VK_PIPELINE_STAGE_TESSELLATION_EVALUATION_SHADER_BIT
+    | vk.VK_PIPELINE_STAGE_FRAGMENT_SHADER_BIT
+)
+
+
+def _memory_barrier(cmd: CommandBuffer, src_stages: int, dst_stages: int, src_access: int, dst_access: int) -> None:
+    barrier = vk.VkMemoryBarrier(srcAccessMask=src_access, dstAccessMask=dst_access)
+    vk.vkCmdPipelineBarrier(cmd.handle, src_stages, dst_stages, 0, 1, [barrier], 0, None, 0, None)
+
+
+def draw_to_compute_barrier(cmd: CommandBuffer) -> None:
+    """Before a frame's compute passes rewrite their outputs: the draws of the frame submitted
+    before (same buffers and images, same queue) have finished reading them (write after read:
+    an execution dependency is enough)."""
+    _memory_barrier(cmd, DRAW_READ_STAGES, vk.VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, 0, 0)
+
+
 def compute_to_draw_barrier(cmd: CommandBuffer) -> None:
     """What the frame's compute passes wrote becomes the draws' indirect commands, indices and
-    vertices, and what their fragment shaders sample (an image kept in the GENERAL layout)."""
-    barrier = vk.VkMemoryBarrier(
-        srcAccessMask=vk.VK_ACCESS_SHADER_WRITE_BIT,
-        dstAccessMask=vk.VK_ACCESS_INDIRECT_COMMAND_READ_BIT | vk.VK_ACCESS_INDEX_READ_BIT | vk.VK_ACCESS_SHADER_READ_BIT,
-    )
-    vk.vkCmdPipelineBarrier(
-        cmd.handle,
+    vertices, and what their vertex, tessellation and fragment shaders sample (an image kept in
+    the GENERAL layout)."""
+    _memory_barrier(
+        cmd,
         vk.VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT,
-        vk.VK_PIPELINE_STAGE_DRAW_INDIRECT_BIT | vk.VK_PIPELINE_STAGE_VERTEX_INPUT_BIT | vk.VK_PIPELINE_STAGE_FRAGMENT_SHADER_BIT,
-        0,
-        1,
-        [barrier],
-        0,
-        None,
-        0,
-        None,
+        DRAW_READ_STAGES,
+        vk.VK_ACCESS_SHADER_WRITE_BIT,
+        vk.VK_ACCESS_INDIRECT_COMMAND_READ_BIT | vk.VK_ACCESS_INDEX_READ_BIT | vk.VK_ACCESS_VERTEX_ATTRIBUTE_READ_BIT | vk.VK_ACCESS_SHADER_READ_BIT,
     )
 
 

@@ -251,7 +251,11 @@ class Context:
                 raise NoVulkanDriver(f"validation was requested but {VALIDATION_LAYER} is not installed; apt-get install vulkan-validationlayers")
             layers.append(VALIDATION_LAYER)
             exts.append(vk.VK_EXT_DEBUG_UTILS_EXTENSION_NAME)
-        missing = [e for e in exts if e not in exts_avail and e != vk.VK_EXT_DEBUG_UTILS_EXTENSION_NAME]
+            layer_exts = {p.extensionName for p in _enumerate(vk.vkEnumerateInstanceExtensionProperties, VALIDATION_LAYER)}
+            if vk.VK_EXT_VALIDATION_FEATURES_EXTENSION_NAME in layer_exts:
+                exts.append(vk.VK_EXT_VALIDATION_FEATURES_EXTENSION_NAME)
+        from_layer = (vk.VK_EXT_DEBUG_UTILS_EXTENSION_NAME, vk.VK_EXT_VALIDATION_FEATURES_EXTENSION_NAME)
+        missing = [e for e in exts if e not in exts_avail and e not in from_layer]
         if missing:
             raise NoVulkanDriver(f"Vulkan instance extension(s) {', '.join(missing)} not available")
         app_info = vk.VkApplicationInfo(
@@ -261,7 +265,17 @@ class Context:
             engineVersion=vk.VK_MAKE_VERSION(0, 1, 0),
             apiVersion=vk.VK_MAKE_VERSION(*self.api_version),
         )
+        # Synchronization validation with the layer: a hazard between passes (a compute write a
+        # later stage reads without a barrier) is a message like any other, so strict mode fails it.
+        # The struct is bound to a name: it must outlive vkCreateInstance.
+        features = None
+        if vk.VK_EXT_VALIDATION_FEATURES_EXTENSION_NAME in exts:
+            features = vk.VkValidationFeaturesEXT(
+                enabledValidationFeatureCount=1,
+                pEnabledValidationFeatures=[vk.VK_VALIDATION_FEATURE_ENABLE_SYNCHRONIZATION_VALIDATION_EXT],
+            )
         info = vk.VkInstanceCreateInfo(
+            pNext=features,
             pApplicationInfo=app_info,
             enabledLayerCount=len(layers),
             ppEnabledLayerNames=layers or None,

@@ -20,7 +20,7 @@ import numpy as np
 from vkclouds.colour import srgb_to_linear
 from vkclouds.errors import ConfigError
 from vkclouds.gpu import GpuObject
-from vkclouds.gpu.commands import compute_to_draw_barrier
+from vkclouds.gpu.commands import compute_to_draw_barrier, draw_to_compute_barrier
 from vkclouds.gpu.memory import uniform_buffer, volume_image
 from vkclouds.gpu.pipelines import PipelineLayout, reflected_bindings
 from vkclouds.gpu.selection import draw_path_for
@@ -359,6 +359,7 @@ def record_frame(cmd, target, renderer: CloudRenderer, frame: Frame, *, stats=No
         timestamps.reset(cmd)
         timestamps.write(cmd, 0, "top")
     stamp = 1
+    draw_to_compute_barrier(cmd)
     for p in renderer.compute_passes:
         p.record(cmd, frame)
         if timestamps is not None:
