@@ -1118,3 +1118,61 @@ def test_no_device_to_be_had_marks_every_file_not_checked(tmp_path):
     assert proc.returncode == 0 and "driver checks skipped" in proc.stderr, proc.stderr
     (only,) = json.loads(proc.stdout)["files"]
     assert only["not_checked"].startswith("not checked on this device:") and "no-such-gpu-anywhere" in only["not_checked"]
+
+
+def _include_tree(root: Path) -> None:
+    """Shaders whose includes cannot be had, each its own way, and one that compiles."""
+    (root / "inc" / "adir").mkdir(parents=True)
+    (root / "inc" / "latin.glsl").write_bytes(b"// caf\xe9\nconst float Y = 1.0;\n")
+    (root / "inc" / "abs.glsl").write_text("const float X = 1.0;\n")
+    head = "#version 450\n#extension GL_GOOGLE_include_directive : require\n"
+    tail = "layout(location = 0) out vec4 c;\nvoid main() { c = vec4(1.0); }\n"
+    for name, directive in {
+        "missing": '"missing.glsl"',
+        "folder": '"inc/adir"',
+        "angle": "<angle.glsl>",
+        "absolute": f'"{(root / "inc" / "abs.glsl").as_posix()}"',
+        "latin": '"inc/latin.glsl"',
+    }.items():
+        (root / f"{name}.frag").write_text(f"{head}#include {directive}\n{tail}")
+    (root / "fine.frag").write_text(shader("frag")[0])
+
+
+@pytest.mark.parametrize("toolchain", ["system", "cmeel"])
+def test_check_shaders_includes_that_cannot_be_had_are_diagnostics_under_both_toolchains(tmp_path, toolchain):
+    """A missing include, a folder, an <angle> include, an absolute path and a non-UTF-8
+    included file: each a file:line error saying why, exit 1 and the full report (the fine shader
+    checked too), the same under both toolchains; cmeel's glslang aborted the process on the
+    first four, glslangValidator on the folder."""
+    from vkclouds.shadercheck.toolchain import prefix
+
+    if toolchain == "cmeel" and prefix() is None:
+        pytest.skip("the toolchain extra is not installed")
+    _include_tree(tmp_path)
+    proc = check("--format", "json", "--no-cache", "--toolchain", toolchain, ".", cwd=tmp_path)
+    assert proc.returncode == 1, proc.stderr
+    files = {Path(f["path"]).name: f for f in json.loads(proc.stdout)["files"]}
+    assert set(files) == {"missing.frag", "folder.frag", "angle.frag", "absolute.frag", "latin.frag", "fine.frag"}
+    assert not files["fine.frag"]["diagnostics"]
+    got = {}
+    for name, f in files.items():
+        if name != "fine.frag":
+            (d,) = [d for d in f["diagnostics"] if d["severity"] == "error"]
+            got[name] = (Path(d["path"]).name, d["line"], d["message"])
+    assert got["missing.frag"][:2] == ("missing.frag", 3) and "missing.glsl (no such file in" in got["missing.frag"][2]
+    assert got["angle.frag"][:2] == ("angle.frag", 3) and "angle.glsl (no such file in" in got["angle.frag"][2]
+    assert got["folder.frag"][:2] == ("folder.frag", 3) and "is a folder, not a file" in got["folder.frag"][2]
+    assert got["absolute.frag"][:2] == ("absolute.frag", 3) and "an absolute path" in got["absolute.frag"][2]
+    assert got["latin.frag"][:2] == ("latin.glsl", 1) and "not UTF-8 text: byte 0xe9" in got["latin.frag"][2]
+    assert "terminate called" not in proc.stderr
+
+
+def test_check_shaders_include_diagnostics_agree_between_toolchains(tmp_path):
+    from vkclouds.shadercheck.toolchain import prefix
+
+    if prefix() is None:
+        pytest.skip("the toolchain extra is not installed")
+    _include_tree(tmp_path)
+    runs = [check("--format", "json", "--no-cache", "--toolchain", chain, ".", cwd=tmp_path) for chain in ("system", "cmeel")]
+    msgs = [sorted((Path(d["path"]).name, d["line"], d["message"]) for f in json.loads(r.stdout)["files"] for d in f["diagnostics"]) for r in runs]
+    assert msgs[0] == msgs[1]

@@ -511,6 +511,15 @@ def _compile_job(job: Job, env: str, tmp: Path, index: int) -> None:
         names = " -> ".join(p.name for p in chain)
         job.diagnostics = [Diagnostic(str(where), line, "error", f"{tag}#include cycle: {names}", "check")]
         return
+    for f in inc.files:  # an included file is held to the same rule as the file itself
+        try:
+            bad = _utf8_problem(f.read_bytes())
+        except OSError:
+            continue
+        if bad:
+            msg = f"{tag}{bad[2]} (included from {printable(src.name)})"
+            job.diagnostics = [Diagnostic(str(f), bad[0], "error", msg, "check", bad[1])]
+            return
     spv = tmp / f"{index}.spv"
     diags = compile_glsl(
         src,

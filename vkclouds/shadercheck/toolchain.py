@@ -6,7 +6,8 @@ glslangValidator run) is paid once per run instead of once per file.
 
 The library compiles what glslangValidator -V does: the same messages (SPIR-V and Vulkan rules),
 the same default resource limits, no optimizer, -D/-U as a preamble, #include through callbacks
-that search the including file's folder and then the include dirs. Its log names the main file
+that search the including file's folder and then the include dirs (tools.find_include(), the
+search glslangValidator makes). Its log names the main file
 by its string number ("0:"), which is mapped back to the file."""
 
 from __future__ import annotations
@@ -156,22 +157,22 @@ class Glslang:
 
     def compile(self, code: bytes, name: str, stage: str, target_env: str, include_dirs, preamble: str) -> tuple[bytes | None, str]:
         """(SPIR-V or None, glslang's log in glslangValidator's form, the main file called ``name``)."""
+        from vkclouds.shadercheck.tools import find_include  # (tools imports this module)
+
         results: list[_IncludeResult] = []  # alive until the shader is deleted
 
         def include(_ctx, header, includer, _depth):
+            # NULL for an include not found: glslang reports it on its line ("Could not process
+            # include directive"); a result with no name would abort the process instead.
             want = header.decode("utf-8", "surrogateescape")
-            base = Path(includer.decode("utf-8", "surrogateescape")).parent if includer else Path(name).parent
-            for d in (base, *map(Path, include_dirs)):
-                cand = d / want
-                if cand.is_file():
-                    try:
-                        body = cand.read_bytes()
-                    except OSError:
-                        break
-                    r = _IncludeResult(str(cand).encode("utf-8", "surrogateescape"), body, len(body))
-                    results.append(r)
-                    return C.addressof(r)
-            r = _IncludeResult(None, None, 0)
+            found, _ = find_include(want, Path(includer.decode("utf-8", "surrogateescape")) if includer else Path(name), include_dirs)
+            if found is None:
+                return None
+            try:
+                body = found.read_bytes()
+            except OSError:
+                return None
+            r = _IncludeResult(str(found).encode("utf-8", "surrogateescape"), body, len(body))
             results.append(r)
             return C.addressof(r)
 

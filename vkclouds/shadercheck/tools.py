@@ -231,7 +231,8 @@ def compile_glsl(
     except OSError as exc:
         return [Diagnostic(str(src), 1, "error", f"cannot read it: {exc.strerror or exc}", "compile")]
     if toolchain == "cmeel":
-        return _compile_in_process(src, out, text if text is not None else data, dirs, defines, target_env, stage or stage_of(src) or "")
+        diags = _compile_in_process(src, out, text if text is not None else data, dirs, defines, target_env, stage or stage_of(src) or "")
+        return explain_includes(diags, src, include_dirs)
     if text is not None:
         compiled = out.with_name(f"{out.stem}-{src.name}")
         compiled.write_bytes(text)
@@ -254,7 +255,12 @@ def compile_glsl(
         cmd.append(f"-U{d[1:]}" if d.startswith("!") else f"-D{d}")  # "!NAME": a variant that leaves NAME undefined
     cmd.append(str(compiled))
     run = run_tool(cmd)
-    if run.failure:
+    folder = scan_includes(src, include_dirs).folder if run.failure and _has_include(src) else None
+    if folder:  # glslangValidator opens a folder it is told to include, and aborts
+        where, line, name = folder
+        _, why = find_include(name, where, include_dirs)
+        diags = [Diagnostic(str(where), line, "error", f"'#include' : {_NOT_PROCESSED}{name} ({why})", "compile")]
+    elif run.failure:
         failure = run.failure
         if not _has_include(src):  # the hint fits only a file that includes others
             failure = failure.replace(" (an #include cycle without include guards?)", "").replace("; an #include cycle without include guards?", "")
@@ -267,6 +273,7 @@ def compile_glsl(
             elif not os.path.isabs(d.path):
                 d.path = os.path.normpath(d.path)  # an include found through the copy's -I of src's folder
             d.message = d.message.replace(f"included from {printable(compiled.name)}", f"included from {printable(src.name)}")
+    explain_includes(diags, src, include_dirs)
     if run.returncode != 0 and not any(d.severity == "error" for d in diags):
         text_lines = run.output.strip().splitlines()
         diags.append(Diagnostic(str(src), 1, "error", text_lines[-1] if text_lines else f"glslangValidator exit {run.returncode}", "compile"))
@@ -456,28 +463,60 @@ def guarded(data: bytes) -> bool:
 @dataclass
 class Includes:
     """What a source includes, transitively: the files found (resolved), the first cycle (the
-    chain of files, and the including file and line that closes it) and the first include not
-    found (file, line, name)."""
+    chain of files, and the including file and line that closes it), the first include not
+    found (file, line, name) and the first that names a folder (file, line, name)."""
 
     files: list
     cycle: tuple | None = None  # (chain of paths, path, line)
     missing: tuple | None = None  # (path, line, name)
+    folder: tuple | None = None  # (path, line, name)
+
+
+ABSOLUTE_INCLUDE = "an absolute path: glslang searches only the including file's folder and the include folders (-I)"
+
+
+def find_include(name: str, including: Path, include_dirs=()) -> tuple[Path | None, str]:
+    """Where an ``#include "name"`` (or ``<name>``) resolves, as glslangValidator resolves it and
+    as the in-process toolchain's callback does: the including file's folder, then the include
+    folders, in order; the first that holds the name wins, and a folder there stops the search
+    (glslangValidator would open it and crash). (file, "") or (None, why not)."""
+    if os.path.isabs(name):
+        return None, ABSOLUTE_INCLUDE
+    bases = (including.parent, *map(Path, include_dirs))
+    for base in bases:
+        cand = base / name
+        if cand.is_dir():
+            return None, f"{printable(str(cand))} is a folder, not a file"
+        if cand.is_file():
+            return cand, ""
+    return None, "no such file in " + ", ".join(printable(str(b)) for b in dict.fromkeys(bases))
+
+
+_NOT_PROCESSED = "Could not process include directive for header name: "
+
+
+def explain_includes(diags: list, src: Path, include_dirs=()) -> list:
+    """glslang says only "Could not process include directive for header name: X": add why (no
+    such file, a folder, an absolute path), found as find_include() finds it."""
+    for d in diags:
+        at = d.message.find(_NOT_PROCESSED)
+        if at < 0 or d.message.endswith(")"):
+            continue
+        name = d.message[at + len(_NOT_PROCESSED) :].strip()
+        including = Path(d.path) if d.path != str(src) else src
+        _, why = find_include(name, including, include_dirs)
+        if why:
+            d.message += f" ({why})"
+    return diags
 
 
 def scan_includes(src: Path, include_dirs=()) -> Includes:
-    """Follow ``#include`` lines as glslang's GL_GOOGLE_include_directive does (the including
-    file's folder first, then ``include_dirs``): an include inside an ``#if`` counts too (a cache
-    key that covers too much only costs a re-check), and a cycle is one only where the file it
-    returns to has no include guard (guarded()), as the preprocessor would find."""
+    """Follow ``#include`` lines as glslang's GL_GOOGLE_include_directive does (find_include()):
+    an include inside an ``#if`` counts too (a cache key that covers too much only costs a
+    re-check), and a cycle is one only where the file it returns to has no include guard
+    (guarded()), as the preprocessor would find."""
     seen: dict[Path, None] = {}
     out = Includes([])
-
-    def resolve(name: str, here: Path) -> Path | None:
-        for base in (here.parent, *map(Path, include_dirs)):
-            cand = base / name
-            if cand.is_file():
-                return cand.resolve()
-        return None
 
     texts: dict[Path, bytes] = {}
 
@@ -489,11 +528,14 @@ def scan_includes(src: Path, include_dirs=()) -> Includes:
         for m in _INCLUDE.finditer(data):
             name = m.group(1).decode("utf-8", "replace").strip()
             line = data.count(b"\n", 0, m.start()) + 1
-            found = resolve(name, path)
+            found, why = find_include(name, path, include_dirs)
             if found is None:
                 if out.missing is None:
                     out.missing = (path, line, name)
+                if out.folder is None and why.endswith("a folder, not a file"):
+                    out.folder = (path, line, name)
                 continue
+            found = found.resolve()
             if found in chain:
                 # a guarded file expands to nothing the second time: the preprocessor ends the cycle
                 if out.cycle is None and not guarded(texts.get(found, b"")):
