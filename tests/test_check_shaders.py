@@ -1176,3 +1176,24 @@ def test_check_shaders_include_diagnostics_agree_between_toolchains(tmp_path):
     runs = [check("--format", "json", "--no-cache", "--toolchain", chain, ".", cwd=tmp_path) for chain in ("system", "cmeel")]
     msgs = [sorted((Path(d["path"]).name, d["line"], d["message"]) for f in json.loads(r.stdout)["files"] for d in f["diagnostics"]) for r in runs]
     assert msgs[0] == msgs[1]
+
+
+@pytest.mark.parametrize("victim", ["ok/tri.frag", "ok/lib.glsl", "c.toml"])
+def test_check_shaders_depfile_never_overwrites_an_input(tmp_path, victim):
+    """--depfile naming a shader, an include or the config is refused in one line (exit 2), and
+    the file keeps its text; before, the depfile replaced it."""
+    from conftest import assert_one_line_error
+
+    (tmp_path / "ok").mkdir()
+    (tmp_path / "ok" / "lib.glsl").write_text("const float K = 1.0;\n")
+    (tmp_path / "ok" / "tri.frag").write_text(
+        '#version 450\n#extension GL_GOOGLE_include_directive : require\n#include "lib.glsl"\n'
+        "layout(location = 0) out vec4 c;\nvoid main() { c = vec4(K); }\n"
+    )
+    (tmp_path / "c.toml").write_text("defines = []\n")
+    before = (tmp_path / victim).read_bytes()
+    proc = check("ok", "--config", "c.toml", "--depfile", victim, cwd=tmp_path)
+    assert_one_line_error(proc, 2, [f"--depfile {victim} is"])
+    assert (tmp_path / victim).read_bytes() == before
+    proc = check("ok", "--config", "c.toml", "--depfile", "out.d", cwd=tmp_path)
+    assert proc.returncode == 0 and "ok/lib.glsl" in (tmp_path / "out.d").read_text()

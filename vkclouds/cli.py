@@ -37,9 +37,9 @@ from vkclouds.presets import BUILTIN, describe, load_preset, preset_sets, preset
 from vkclouds.progress import set_quiet
 from vkclouds.scene.skybox import CONVENTIONS
 from vkclouds.schema import fmt_num
-from vkclouds.shadercheck.check import EXIT_ERRORS, EXIT_OK, check_shaders, depfile_text, list_programs, load_config
+from vkclouds.shadercheck.check import EXIT_ERRORS, EXIT_OK, check_shaders, depfile_inputs, depfile_text, list_programs, load_config
 from vkclouds.shadercheck.report import WRITERS
-from vkclouds.shadercheck.tools import STAGES, TARGET_ENVS
+from vkclouds.shadercheck.tools import STAGES, TARGET_ENVS, printable
 from vkclouds.viewer import Viewer
 from vkclouds.worley.params import NoiseParams, to_float
 from vkclouds.worley.volume import generate
@@ -221,6 +221,8 @@ def cmd_check_shaders(args) -> int:
     if args.source_root is not None and not os.path.isdir(args.source_root):
         raise ConfigError(f"check-shaders: --source-root {args.source_root}: not a folder")
     cfg = load_config(args.config)
+    if args.depfile:  # the inputs named on the command line, before any work
+        _refuse_depfile_on_input(args.depfile, [p for p in args.paths if os.path.isfile(p)], [cfg.source] if cfg.source else [])
     try:
         report = check_shaders(
             args.paths,
@@ -247,9 +249,20 @@ def cmd_check_shaders(args) -> int:
     report.source_root = args.source_root
     if args.depfile:  # for build systems: re-run when a shader, an include or the config changes
         target = args.depfile_target or (args.depfile[:-2] if args.depfile.endswith(".d") else args.depfile + ".stamp")
-        write_bytes(args.depfile, depfile_text(report, target, cfg).encode())
+        text = depfile_text(report, target, cfg)
+        _refuse_depfile_on_input(args.depfile, depfile_inputs(report), [cfg.source] if cfg.source else [])
+        write_bytes(args.depfile, text.encode())
     _write_report(report, fmt)
     return status
+
+
+def _refuse_depfile_on_input(depfile: str, shaders, configs) -> None:
+    """A depfile written over a shader, an include or the config would destroy what it lists."""
+    here = os.path.realpath(depfile)
+    for kind, paths in (("a shader or include it checks", shaders), ("its config", configs)):
+        for p in paths:
+            if os.path.realpath(p) == here:
+                raise ConfigError(f"check-shaders: --depfile {printable(depfile)} is {kind}: give the depfile another name")
 
 
 def _write_report(report, fmt: str) -> None:

@@ -755,6 +755,15 @@ def list_programs(paths, *, stage: str | None = None, config: CheckConfig | None
     return out
 
 
+def depfile_inputs(report) -> list[str]:
+    """Every shader checked and every file they include, once each, in order."""
+    deps = dict.fromkeys(str(j.path) for j in report.jobs)
+    for j in report.jobs:
+        for f in j.includes.files if j.includes is not None else scan_includes(j.path, j.include_dirs).files:
+            deps[str(f)] = None
+    return list(deps)
+
+
 def depfile_text(report, target: str, config: CheckConfig | None = None) -> str:
     """A Makefile-style depfile (what ninja's ``depfile =`` and make's ``-include`` read):
     ``target`` depends on every shader checked, every file they include and the config."""
@@ -762,10 +771,7 @@ def depfile_text(report, target: str, config: CheckConfig | None = None) -> str:
     def esc(p) -> str:
         return str(p).replace("\\", "\\\\").replace(" ", "\\ ").replace("#", "\\#").replace("$", "$$")
 
-    deps = dict.fromkeys(str(j.path) for j in report.jobs)
-    for j in report.jobs:
-        for f in j.includes.files if j.includes is not None else scan_includes(j.path, j.include_dirs).files:
-            deps[str(f)] = None
+    deps = dict.fromkeys(depfile_inputs(report))
     if config is not None and config.source:
         deps[config.source] = None
     return f"{esc(target)}: " + " \\\n  ".join(esc(d) for d in deps) + "\n"
