@@ -1197,3 +1197,42 @@ def test_check_shaders_depfile_never_overwrites_an_input(tmp_path, victim):
     assert (tmp_path / victim).read_bytes() == before
     proc = check("ok", "--config", "c.toml", "--depfile", "out.d", cwd=tmp_path)
     assert proc.returncode == 0 and "ok/lib.glsl" in (tmp_path / "out.d").read_text()
+
+
+def test_check_shaders_never_serves_a_driver_crash_from_the_cache(tmp_path):
+    """A crash of the check child is checked again on the next run (not "from the cache"), and
+    once the driver stops crashing the shader passes; before, the crash was cached and served."""
+    (tmp_path / "a.vert").write_text(shader("vert")[0])
+    (tmp_path / "a.frag").write_text(shader("frag")[0])
+    crash = {"VKCLOUDS_CHECK_CRASH_ON": "a.vert"}
+    for _ in range(2):
+        proc = run_cli("check-shaders", tmp_path, "--format", "json", env=crash)
+        assert proc.returncode == 1, proc.stderr[-2000:]
+        files = {Path(f["path"]).name: f for f in json.loads(proc.stdout)["files"]}
+        assert [d["message"] for d in files["a.vert"]["diagnostics"]] == [
+            f"the driver crashed (SIGBUS) creating the shader module {tmp_path / 'a.vert'}"
+        ]
+        assert not files["a.vert"]["cached"], files["a.vert"]
+    proc = run_cli("check-shaders", tmp_path, "--format", "json")
+    assert proc.returncode == 0, proc.stdout[-2000:]
+    files = {Path(f["path"]).name: f for f in json.loads(proc.stdout)["files"]}
+    assert files["a.vert"]["ok"] and not files["a.vert"]["diagnostics"] and not files["a.vert"]["cached"]
+    assert files["a.frag"]["cached"]  # what did not crash is cached as before
+
+
+def test_check_shaders_retries_a_crash_once_and_warns_when_it_passes(tmp_path):
+    """A driver that crashes once on a check, then not: the retry in a fresh child passes, and the
+    check carries a warning naming the crash (an error under --werror); nothing of it is cached."""
+    (tmp_path / "a.vert").write_text(shader("vert")[0])
+    once = {"VKCLOUDS_CHECK_CRASH_ON": "a.vert", "VKCLOUDS_CHECK_CRASH_ONCE": str(tmp_path / "crashed")}
+    proc = run_cli("check-shaders", tmp_path, "--format", "json", env=once)
+    assert proc.returncode == 0, proc.stdout[-2000:]
+    (f,) = json.loads(proc.stdout)["files"]
+    assert [(d["severity"], d["message"]) for d in f["diagnostics"]] == [
+        ("warning", f"the driver crashed once (SIGBUS) creating the shader module {tmp_path / 'a.vert'}, then passed on a retry")
+    ]
+    (tmp_path / "crashed").unlink()
+    assert run_cli("check-shaders", tmp_path, "--werror", "--no-cache", env=once).returncode == 1
+    proc = run_cli("check-shaders", tmp_path, "--format", "json")
+    (f,) = json.loads(proc.stdout)["files"]
+    assert not f["cached"] and not f["diagnostics"]

@@ -37,7 +37,7 @@ from pathlib import Path
 
 from vkclouds.errors import ConfigError, VkcloudsError
 from vkclouds.progress import progress as bar
-from vkclouds.shadercheck.driver import DriverProcess
+from vkclouds.shadercheck.driver import CRASHED, HUNG, RETRIED, DriverProcess, unsettled
 from vkclouds.shadercheck.needs import unmet
 from vkclouds.shadercheck.toolchain import version as toolchain_version
 from vkclouds.shadercheck.tools import (
@@ -288,6 +288,7 @@ class Job:
     val_flags: list | None = None  # spirv-val's layout flags from the config (None: inferred from the source)
     front_end: tuple = (True, "")  # (include-directive, preamble) from the config
     toolchain: str = "system"
+    unsettled: bool = False  # the driver crashed or hung on it: not cached
 
     @property
     def ok(self) -> bool:
@@ -574,7 +575,9 @@ def _device_job(job: Job, dev, werror: bool = False) -> None:
         job.not_checked = f"not checked on this device: {dev.device_name} lacks " + "; ".join(missing)
         return
     tag = f"[{job.label}] " if job.label else ""
-    for msg in dev.check("module", job.spirv, str(job.path)):
+    problems = dev.check("module", job.spirv, str(job.path))
+    job.unsettled = unsettled(problems)
+    for msg in problems:
         if msg.startswith("not checked on this device"):  # a limit of the device the shader needs more than
             job.not_checked = msg
         else:
@@ -779,7 +782,7 @@ def depfile_text(report, target: str, config: CheckConfig | None = None) -> str:
 
 def driver_severity(msg: str, werror: bool) -> str:
     """A driver check's problem is an error, but for the validation layer's warnings (``werror``: errors too)."""
-    return "warning" if msg.startswith("validation warning:") and not werror else "error"
+    return "warning" if msg.startswith(("validation warning:", RETRIED)) and not werror else "error"
 
 
 def check_shaders(
@@ -931,7 +934,7 @@ def _run_checks(
         if ctx is not None and j.ok and j.spirv:
             _device_job(j, ctx, werror)
         j.finished = True
-        if root and j.key:
+        if root and j.key and not j.unsettled:  # a crash or a hang is checked again next run
             _cache_put(root, j.key, j)
     programs = link_programs(work, cfg)
     report.programs = len(programs)
@@ -1019,7 +1022,7 @@ def _device_pipelines(work: list, programs: list[dict], ctx, root: Path | None, 
             problems = ctx.check("graphics", {j.stage: j.spirv for j in stages}, names)
         else:
             problems = ctx.check("ray tracing", [(j.stage, program_stem(j.path), j.spirv) for j in stages], names)
-        if hit is None and root and not any(p.startswith("the driver did not answer") for p in problems):
+        if hit is None and root and not unsettled(problems):
             _cache_put_raw(root, key, {"problems": problems})
         checked += 1
         for msg in problems:
@@ -1027,7 +1030,7 @@ def _device_pipelines(work: list, programs: list[dict], ctx, root: Path | None, 
                 for j in stages:
                     j.not_checked = j.not_checked or f"{msg} (the {kind} pipeline {names})"
                 continue
-            own = msg.startswith(("the driver crashed", "the driver did not answer"))  # they name the pipeline themselves
+            own = msg.startswith((CRASHED, HUNG))  # they name the pipeline themselves
             blamed = blamed_stage(msg, stages) or first  # the stage the message names, else the first
             path, line = driver_line(blamed, msg) if blamed is not first or "%" in msg else (str(blamed.path), 1)
             d = Diagnostic(path, line, driver_severity(msg, werror), f"{tag}{msg}" if own else f"{tag}the {kind} pipeline {names}: {msg}", "driver")

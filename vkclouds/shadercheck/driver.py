@@ -2,13 +2,16 @@
 the driver (a SIGBUS or SIGSEGV inside vkCreateGraphicsPipelines) kills the child, not the run.
 The parent sends one check at a time and, when the child dies, reports that check as one
 diagnostic ("the driver crashed (SIGBUS) creating the pipeline a.vert+a.frag") and starts a
-fresh child for the next. A check that gets no answer in DRIVER_TIMEOUT_S is a hang: the child
-is killed and the check says so.
+fresh child for the next. A crashed check is tried once more in a fresh child first: a crash
+that does not come back is a warning ("crashed once ..., then passed on a retry"). A check that
+gets no answer in DRIVER_TIMEOUT_S is a hang: the child is killed and the check says so.
+Crashes and hangs are never cached (unsettled()): the next run checks again.
 
 The child is ``python -c 'from vkclouds.shadercheck.driver import serve; serve()'``; requests
 and answers are length-prefixed pickles over its stdin and stdout. For tests,
 $VKCLOUDS_CHECK_CRASH_ON makes the child kill itself with SIGBUS on the check whose label
-contains that text (a driver crash on demand)."""
+contains that text (a driver crash on demand); with $VKCLOUDS_CHECK_CRASH_ONCE naming a file
+that does not exist yet, only the first such check crashes (the child makes the file)."""
 
 from __future__ import annotations
 
@@ -25,6 +28,16 @@ from vkclouds.errors import VkcloudsError
 from vkclouds.gpu import Context
 from vkclouds.gpu.check import driver_check, program_check, ray_tracing_check
 from vkclouds.gpu.selection import ANY
+
+CRASHED = "the driver crashed"
+HUNG = "the driver did not answer"
+RETRIED = "the driver crashed once"  # a warning: the retry passed
+
+
+def unsettled(problems) -> bool:
+    """Whether a check's problems hold a crash or a hang, which must not be cached."""
+    return any(p.startswith((CRASHED, HUNG)) for p in problems)
+
 
 DRIVER_TIMEOUT_S = 120.0
 _WHAT = {"module": "creating the shader module", "graphics": "creating the pipeline", "ray tracing": "creating the ray-tracing pipeline"}
@@ -91,7 +104,18 @@ class DriverProcess:
 
     def check(self, kind: str, payload, label: str) -> list[str]:
         """One module (``kind`` "module", payload its SPIR-V), graphics pipeline ("graphics", stage
-        -> SPIR-V) or ray-tracing pipeline ("ray tracing", [(stage, group, SPIR-V)])."""
+        -> SPIR-V) or ray-tracing pipeline ("ray tracing", [(stage, group, SPIR-V)]); a crash is
+        tried once more in a fresh child."""
+        first = self._check_once(kind, payload, label)
+        if not first or not first[0].startswith(CRASHED):
+            return first
+        again = self._check_once(kind, payload, label)
+        if again and again[0].startswith(CRASHED):
+            return again
+        how = first[0][len(CRASHED) :].split(")", 1)[0] + ")"
+        return [f"{RETRIED}{how} {_WHAT[kind]} {label}, then passed on a retry", *again]
+
+    def _check_once(self, kind: str, payload, label: str) -> list[str]:
         if self.proc is None:
             self._start()
         try:
@@ -99,7 +123,7 @@ class DriverProcess:
             answer = _receive(self.proc.stdout.fileno(), DRIVER_TIMEOUT_S)
         except TimeoutError:
             self.close()
-            return [f"the driver did not answer in {DRIVER_TIMEOUT_S:g} s {_WHAT[kind]} {label} (a hang: the check was stopped)"]
+            return [f"{HUNG} in {DRIVER_TIMEOUT_S:g} s {_WHAT[kind]} {label} (a hang: the check was stopped)"]
         except (BrokenPipeError, OSError):
             answer = None
         if answer is None:  # the child died: the driver crashed on this check
@@ -107,7 +131,7 @@ class DriverProcess:
             self.proc = None
             self.crashes += 1
             how = signal.Signals(-rc).name if rc < 0 and -rc in signal.Signals._value2member_map_ else f"exit status {rc}"
-            return [f"the driver crashed ({how}) {_WHAT[kind]} {label}"]
+            return [f"{CRASHED} ({how}) {_WHAT[kind]} {label}"]
         return answer
 
     def close(self) -> None:
@@ -154,11 +178,14 @@ def serve() -> None:
         },
     )
     crash_on = os.environ.get("VKCLOUDS_CHECK_CRASH_ON")
+    crash_once = os.environ.get("VKCLOUDS_CHECK_CRASH_ONCE")
     checks = {"module": driver_check, "graphics": program_check, "ray tracing": ray_tracing_check}
     try:
         while (request := _receive(fd)) is not None:
             kind, payload, label = request
-            if crash_on and crash_on in label:
+            if crash_on and crash_on in label and not (crash_once and os.path.exists(crash_once)):
+                if crash_once:
+                    open(crash_once, "w").close()
                 os.kill(os.getpid(), signal.SIGBUS)
             _send(out, checks[kind](ctx, payload, label))
     finally:
