@@ -66,10 +66,15 @@ def test_constants_written_out_are_the_bindings_values():
     import vulkan as vk
     from vulkan import ffi
 
-    from vkclouds.gpu.commands import INDIRECT_STRIDE
+    from vkclouds.gpu.commands import DRAW_READ_STAGES, INDIRECT_STRIDE
     from vkclouds.gpu.swapchain import PRESENT_SRC
 
     assert INDIRECT_STRIDE == ffi.sizeof("VkDrawIndexedIndirectCommand")
+    stages = ("DRAW_INDIRECT", "VERTEX_INPUT", "VERTEX_SHADER", "TESSELLATION_CONTROL_SHADER", "TESSELLATION_EVALUATION_SHADER", "FRAGMENT_SHADER")
+    want = 0
+    for name in stages:
+        want |= getattr(vk, f"VK_PIPELINE_STAGE_{name}_BIT")
+    assert DRAW_READ_STAGES == want
     assert PRESENT_SRC == vk.VK_IMAGE_LAYOUT_PRESENT_SRC_KHR
 
 

@@ -386,14 +386,10 @@ def draw_indexed_indirect_count(cmd: CommandBuffer, buffer, offset: int, count_b
 # Every stage a draw pass reads the frame's compute output in: indirect commands, indices and
 # vertices, and images sampled by the vertex, tessellation and fragment shaders (the sea's noise
 # slices displace it in the vertex and tessellation-evaluation stages).
-DRAW_READ_STAGES = (
-    vk.VK_PIPELINE_STAGE_DRAW_INDIRECT_BIT
-    | vk.VK_PIPELINE_STAGE_VERTEX_INPUT_BIT
-    | vk.VK_PIPELINE_STAGE_VERTEX_SHADER_BIT
-    | vk.VK_PIPELINE_STAGE_TESSELLATION_CONTROL_SHADER_BIT
-    | vk.VK_PIPELINE_STAGE_TESSELLATION_EVALUATION_SHADER_BIT
-    | vk.VK_PIPELINE_STAGE_FRAGMENT_SHADER_BIT
-)
+# (DRAW_INDIRECT | VERTEX_INPUT | VERTEX_SHADER | TESSELLATION_CONTROL_SHADER |
+# TESSELLATION_EVALUATION_SHADER | FRAGMENT_SHADER; a number, so that importing this module never
+# needs the loader; tests/test_contracts.py checks it against the bindings)
+DRAW_READ_STAGES = 0x2 | 0x4 | 0x8 | 0x10 | 0x20 | 0x80
 
 
 def _memory_barrier(cmd: CommandBuffer, src_stages: int, dst_stages: int, src_access: int, dst_access: int) -> None:
