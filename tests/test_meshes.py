@@ -6,6 +6,8 @@ from __future__ import annotations
 import json
 import math
 import struct
+import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -546,3 +548,200 @@ def test_a_relative_mesh_path_is_read_beside_the_preset(tmp_path):
     preset.write_text('[[objects]]\nkind = "mesh"\npath = "models/cube.glb"\nmaterial = "cloud"\n')
     cfg = load_preset(str(preset))
     assert cfg.objects[0].path == str(tmp_path / "models" / "cube.glb")
+
+
+def instanced_glb(path, nodes: int, triangles: int = 5120) -> None:
+    """One mesh of ``triangles`` instanced by ``nodes`` nodes of the scene (children of one root)."""
+    doc = {
+        "asset": {"version": "2.0"},
+        "buffers": [{"byteLength": 12}],
+        "bufferViews": [{"buffer": 0, "byteLength": 12}],
+        "accessors": [
+            {"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3"},
+            {"bufferView": 0, "componentType": 5125, "count": 3 * triangles, "type": "SCALAR"},
+        ],
+        "meshes": [{"primitives": [{"attributes": {"POSITION": 0}, "indices": 1}]}],
+        "nodes": [{"children": list(range(1, nodes + 1))}] + [{"mesh": 0, "translation": [i, 0, 0]} for i in range(nodes)],
+        "scenes": [{"nodes": [0]}],
+        "scene": 0,
+    }
+    js = json.dumps(doc).encode()
+    js += b" " * (-len(js) % 4)
+    body = struct.pack("<I4s", len(js), b"JSON") + js + struct.pack("<I4s", 12, b"BIN\0") + b"\0" * 12
+    path.write_bytes(struct.pack("<4sII", b"glTF", 2, 12 + len(body)) + body)
+
+
+def test_meshes_triangle_budget_counts_every_instance(tmp_path):
+    """500 nodes instancing one 5,120-triangle mesh draw 2.56 M triangles: refused from the
+    header, before loading (it took 1.5 GB and a 65 s bake before), while 100 instances count
+    512,000; a node cycle is a broken file, not a hang."""
+    from vkclouds.meshfiles import check_mesh_file
+
+    instanced_glb(tmp_path / "many.glb", 500)
+    assert count_triangles(tmp_path / "many.glb") == 500 * 5120
+    with pytest.raises(ConfigError, match=r"2,560,000 triangles, more than the 2,000,000"):
+        check_mesh_file(tmp_path / "many.glb")
+    instanced_glb(tmp_path / "some.glb", 100)
+    assert count_triangles(tmp_path / "some.glb") == 512_000
+    t0 = time.perf_counter()
+    proc = run_cli("bake-mesh", str(tmp_path / "many.glb"), "-o", str(tmp_path / "out.glb"))
+    assert_one_line_error(proc, 2, ["many.glb", "2,560,000 triangles"])
+    assert time.perf_counter() - t0 < 20 and not (tmp_path / "out.glb").exists()
+    cycle = {
+        "asset": {"version": "2.0"},
+        "accessors": [{"componentType": 5126, "count": 3, "type": "VEC3"}],
+        "meshes": [{"primitives": [{"attributes": {"POSITION": 0}}]}],
+        "nodes": [{"children": [1]}, {"mesh": 0, "children": [0]}],  # 0 -> 1 -> 0
+        "scenes": [{"nodes": [0]}],
+    }
+    (tmp_path / "cycle.gltf").write_text(json.dumps(cycle))
+    with pytest.raises(ConfigError, match="cycle in the node tree"):
+        count_triangles(tmp_path / "cycle.gltf")
+
+
+@pytest.mark.parametrize(
+    "case, text",
+    [
+        ("welded", "v 0 0 0\nv 0 0 0\nv 0 0 0\nf 1 2 3\n"),  # every corner one point
+        ("zero", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 0 1 2\n"),  # index 0: no vertex
+        ("collinear", "v 0 0 0\nv 1 0 0\nv 2 0 0\nf 1 2 3\nf 3 2 1\n"),  # corners on a line
+    ],
+)
+@pytest.mark.parametrize("command", ["capture", "bake-mesh"])
+def test_meshes_whose_triangles_all_vanish_hold_no_triangles(tmp_path, case, text, command):
+    """Triangles that collapse when welded, or whose corners lie on a line: "holds no triangles",
+    exit 2, before any GPU work (before: IndexError, or NaN written after the GPU work)."""
+    (tmp_path / f"{case}.obj").write_text(text)
+    if command == "capture":
+        preset = preset_with(tmp_path, f'path = "{case}.obj"')
+        proc = run_cli("capture", "--preset", preset, "--width", "32", "--height", "32", "-o", str(tmp_path / "out.png"))
+    else:
+        proc = run_cli("bake-mesh", str(tmp_path / f"{case}.obj"), "-o", str(tmp_path / "out.glb"))
+    if case == "zero":  # trimesh reads index 0 of a one-based OBJ as no triangle, or as a vanished one
+        assert_one_line_error(proc, 2, [f"{case}.obj", "no triangles"])
+    else:
+        assert_one_line_error(proc, 2, [f"{case}.obj", "it holds no triangles", "no area"])
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith("out")]
+
+
+def test_meshes_vanishing_triangles_fail_the_api_before_the_gpu(tmp_path, monkeypatch):
+    import vkclouds
+    from vkclouds.gpu import context
+
+    (tmp_path / "flat.obj").write_text("v 0 0 0\nv 1 0 0\nv 2 0 0\nf 1 2 3\n")
+    monkeypatch.setattr(context.Context, "__init__", lambda *a, **k: pytest.fail("a Vulkan context was opened"))
+    with pytest.raises(ConfigError, match="it holds no triangles"):
+        vkclouds.render(preset=preset_with(tmp_path, 'path = "flat.obj"'), width=32, height=18)
+
+
+@pytest.mark.parametrize("scale", ["0", "0,1,1", "nan", "abc", "1e5", "1,2", "inf,1,1", "1e-5"])
+def test_bake_mesh_scale_is_one_rule_and_one_line(tmp_path, scale):
+    """--scale: one factor or three, each finite from 1e-4 to 1e4 in size; one message for both
+    forms (before: an internal ArgumentTypeError, or IndexError/NaN after the work for 0)."""
+    proc = run_cli("bake-mesh", "puff", f"--scale={scale}", "-o", str(tmp_path / "out.glb"))
+    assert_one_line_error(proc, 2, ["--scale must be one number or three", "from 1e-4 to 1e4", repr(scale)])
+
+
+@pytest.mark.parametrize(
+    "args, contains",
+    [
+        (["-o", "{missing}/nope/a.glb"], ["folder", "does not exist"]),
+        (["-o", "a{b}.glb", "--sequence", "--frames", "2"], ["bad sequence pattern", "{frame}"]),
+        (["-o", "d_%04d_%04d.glb", "--sequence", "--frames", "2"], ["bad sequence pattern", "one %d"]),
+        (["-o", "d_%s.glb", "--sequence", "--frames", "2"], ["bad sequence pattern", "one %d"]),
+        (["-o", "{missing}/nope/d_%04d.glb", "--sequence", "--frames", "2"], ["folder", "does not exist"]),
+    ],
+)
+def test_bake_mesh_checks_its_output_before_the_work(tmp_path, args, contains):
+    """The output's folder and the sequence pattern (capture's rules) are checked first: in well
+    under the bake's time, and no internal error (KeyError, TypeError) for a bad pattern."""
+    args = [a.replace("{missing}", str(tmp_path / "gone")) for a in args]
+    t0 = time.perf_counter()
+    proc = (
+        run_cli("bake-mesh", "puff", "--frames", "2", *args, cwd=tmp_path)
+        if "--frames" not in args
+        else run_cli("bake-mesh", "puff", *args, cwd=tmp_path)
+    )
+    assert_one_line_error(proc, 2, contains)
+    assert time.perf_counter() - t0 < 8
+    assert not list(tmp_path.glob("*.glb"))
+
+
+def test_bake_mesh_estimates_size_and_memory_before_the_work(tmp_path, monkeypatch):
+    """10,000 frames of the default puff would make a 9 GB .glb: refused first, with the number
+    of frames one file can hold; what the host cannot hold is refused with the figure."""
+    from vkclouds import bake as bake_module
+    from vkclouds import hostmem
+    from vkclouds.errors import DeviceLimitError, OutputError
+
+    t0 = time.perf_counter()
+    proc = run_cli("bake-mesh", "puff", "--frames", "10000", "-o", str(tmp_path / "f.glb"))
+    assert_one_line_error(proc, 2, ["10000 frames of 40,962 vertices", "past binary glTF's 4 GiB", "at most 4,3", "--sequence"])
+    assert time.perf_counter() - t0 < 20 and not (tmp_path / "f.glb").exists()
+    prepared = bake_module.prepare(bake_module.source_mesh("puff", (1.0, 1.0, 1.0)), 0.25)
+    with pytest.raises(OutputError):
+        bake_module.check_bake_size(prepared, 10_000, sequence=False)
+    bake_module.check_bake_size(prepared, 10_000, sequence=True)  # one file a frame: no container limit
+    monkeypatch.setattr(hostmem, "available_bytes", lambda: 1 << 30)
+    with pytest.raises(DeviceLimitError, match=r"baking 5000 frames of 40,962 vertices needs about .* GB of memory at its peak"):
+        bake_module.check_bake_size(prepared, 5000, sequence=True)
+
+
+def test_bake_mesh_estimates_follow_the_measured_sizes(ctx, tmp_path):
+    """glb_size() is the written file's length to within its JSON; the weights of the step
+    animation are sparse (8 bytes a key, not 4 x frames a key: they grew as frames squared)."""
+    import pygltflib
+
+    from vkclouds import bake as bake_module
+    from vkclouds.config import Config
+
+    prepared = bake_module.prepare(bake_module.source_mesh("torus", (1.0, 1.0, 1.0)), 2.0)
+    baked = bake_module.bake(prepared, Config(), [k / 30 for k in range(40)], ctx=ctx)
+    (name,) = bake_module.write_baked(baked, str(tmp_path / "t.glb"))
+    size = Path(name).stat().st_size
+    want = bake_module.glb_size(len(prepared.positions), len(prepared.faces), 40)
+    assert 0.97 * want < size <= want, (size, want)
+    g = pygltflib.GLTF2().load(name)
+    weights = g.accessors[g.animations[0].samplers[0].output]
+    assert weights.bufferView is None and weights.count == 40 * 39 and weights.sparse.count == 39
+    dense = np.zeros(40 * 39, np.float32)
+    blob = g.binary_blob()
+    iv, vv = g.bufferViews[weights.sparse.indices.bufferView], g.bufferViews[weights.sparse.values.bufferView]
+    at = np.frombuffer(blob[iv.byteOffset : iv.byteOffset + iv.byteLength], np.uint32)
+    dense[at] = np.frombuffer(blob[vv.byteOffset : vv.byteOffset + vv.byteLength], np.float32)
+    keys = dense.reshape(40, 39)
+    assert not keys[0].any() and all(keys[k, k - 1] == 1 and keys[k].sum() == 1 for k in range(1, 40))
+
+
+@pytest.mark.parametrize(
+    "text",
+    [
+        "v 0 0 0\nv 1 0 0\nv 0 1 0\n  f 1 2 3\n",  # an indented face line
+        "v 0 0 0\rv 1 0 0\rv 0 1 0\rf 1 2 3\r",  # classic Mac line ends
+        "v 0 0 0\r\nv 1 0 0\r\nv 0 1 0\r\n\tf 1 2 3\r\n",
+    ],
+)
+def test_meshes_obj_face_lines_count_indented_and_cr_only(tmp_path, text):
+    (tmp_path / "t.obj").write_bytes(text.encode())
+    assert count_triangles(tmp_path / "t.obj") == 1
+
+
+def test_meshes_a_one_line_obj_is_counted_in_bounded_memory(tmp_path):
+    """A 64 MB OBJ of one line (no face in it) is counted reading blocks, not the whole line: the
+    count's own memory stays within a few blocks (it took twice the file's size before)."""
+    import tracemalloc
+
+    path = tmp_path / "one.obj"
+    with path.open("wb") as f:
+        for _ in range(64):
+            f.write(b"v 0 0 0 " * (1 << 17))
+    long_face = tmp_path / "face.obj"
+    long_face.write_bytes(b"f" + b" 1" * 3_000_000 + b"\nf 1 2 3\n")
+    tracemalloc.start()
+    try:
+        assert count_triangles(path) == 0
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert peak < 16 << 20, peak
+    assert count_triangles(long_face) == 3_000_000 - 2 + 1

@@ -13,7 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-from vkclouds.errors import ConfigError
+from vkclouds import hostmem
+from vkclouds.errors import ConfigError, OutputError
 from vkclouds.extras import need
 from vkclouds.gpu import Context
 from vkclouds.meshfiles import MAX_TRIANGLES, check_mesh_file
@@ -33,7 +34,7 @@ from vkclouds.scene.meshes import (
     vertex_spacing,
     weld,
 )
-from vkclouds.writers import atomic_group, atomic_path, check_writable, is_sequence_pattern, sequence_path
+from vkclouds.writers import atomic_group, atomic_path, check_sequence_pattern, check_writable, is_sequence_pattern, sequence_path
 
 BUILTIN_SHAPES = ("puff", "island", "torus")
 BUILTIN_SIZE = 20.0  # metres across a built-in shape is baked at (they are one unit across)
@@ -122,19 +123,43 @@ def bake(prepared: Prepared, cfg, times, *, share: float = 1.0, ctx=None, use_ca
 # ------------------------------------------------------------------------------ glTF out
 
 
-def _accessor(g, pg, blob: bytearray, data: np.ndarray, kind: str, target: int | None, with_bounds: bool = False) -> int:
-    comp = {np.dtype(np.float32): pg.FLOAT, np.dtype(np.uint32): pg.UNSIGNED_INT}[data.dtype]
+def _view(g, pg, blob: bytearray, data: np.ndarray, target: int | None = None) -> int:
+    """``data`` appended to the binary chunk (4-byte aligned) as a buffer view; its index."""
     while len(blob) % 4:
         blob.append(0)
     offset = len(blob)
     raw = np.ascontiguousarray(data).tobytes()
     blob.extend(raw)
     g.bufferViews.append(pg.BufferView(buffer=0, byteOffset=offset, byteLength=len(raw), target=target))
-    acc = pg.Accessor(bufferView=len(g.bufferViews) - 1, componentType=comp, count=int(data.shape[0]), type=kind)
+    return len(g.bufferViews) - 1
+
+
+def _accessor(g, pg, blob: bytearray, data: np.ndarray, kind: str, target: int | None, with_bounds: bool = False) -> int:
+    comp = {np.dtype(np.float32): pg.FLOAT, np.dtype(np.uint32): pg.UNSIGNED_INT}[data.dtype]
+    acc = pg.Accessor(bufferView=_view(g, pg, blob, data, target), componentType=comp, count=int(data.shape[0]), type=kind)
     if with_bounds:
         acc.min = [float(v) for v in np.atleast_1d(data.min(axis=0))]
         acc.max = [float(v) for v in np.atleast_1d(data.max(axis=0))]
     g.accessors.append(acc)
+    return len(g.accessors) - 1
+
+
+def _step_weights(g, pg, blob: bytearray, keys: int) -> int:
+    """The weights of a step animation over ``keys`` frames (key 0 the mesh itself, key k
+    target k - 1 alone at weight 1): ``keys`` x (``keys`` - 1) numbers, all 0 but one a key, so a
+    sparse accessor (zeros, and the ones at their places) holds them in 8 bytes a key instead of
+    4 x (keys - 1)."""
+    targets = keys - 1
+    rows = np.arange(1, keys, dtype=np.uint32)
+    at = _view(g, pg, blob, rows * targets + (rows - 1))
+    ones = _view(g, pg, blob, np.ones(targets, np.float32))
+    sparse = pg.Sparse(
+        count=targets,
+        indices=pg.AccessorSparseIndices(bufferView=at, componentType=pg.UNSIGNED_INT),
+        values=pg.AccessorSparseValues(bufferView=ones),
+    )
+    # no buffer view (all zeros but the sparse ones), so no byteOffset either
+    g.accessors.append(pg.Accessor(byteOffset=None, componentType=pg.FLOAT, count=keys * targets, type=pg.SCALAR, sparse=sparse))
     return len(g.accessors) - 1
 
 
@@ -175,11 +200,8 @@ def gltf_bytes(baked: Baked, frames: slice | None = None, name: str = "clouds") 
     if targets:
         t0 = baked.times[first]
         times = np.array([baked.times[k] - t0 for k in idx], np.float32)
-        weights = np.zeros((len(idx), len(targets)), np.float32)
-        for row in range(1, len(idx)):
-            weights[row, row - 1] = 1.0
         inp = _accessor(g, pg, blob, times, pg.SCALAR, None, True)
-        out = _accessor(g, pg, blob, weights.reshape(-1), pg.SCALAR, None)
+        out = _step_weights(g, pg, blob, len(idx))
         g.animations.append(
             pg.Animation(
                 name="clouds",
@@ -194,18 +216,60 @@ def gltf_bytes(baked: Baked, frames: slice | None = None, name: str = "clouds") 
     return b"".join(g.save_to_bytes())
 
 
-def write_baked(baked: Baked, out: str, sequence: bool = False) -> list[str]:
-    """``out`` (.glb): every frame in one file (morph targets), or with ``sequence`` one file a
-    frame (``out`` a pattern such as ``puff_%04d.glb``, or ``out``'s stem numbered so)."""
+GLB_MAX_BYTES = 2**32 - 1  # a .glb's length is a uint32 of its header
+_GLB_PER_TARGET = 1024  # the JSON of a morph target: its accessors and buffer views (measured about 600 bytes)
+
+
+def glb_size(vertices: int, triangles: int, frames: int) -> int:
+    """The bytes of the .glb gltf_bytes() writes for ``frames`` frames (the mesh and a morph target
+    for each frame after the first), to within the JSON's length."""
+    base = vertices * (12 + 12 + 16) + triangles * 12 + 4096
+    return base + (frames - 1) * (vertices * 24 + _GLB_PER_TARGET + 12)
+
+
+def check_bake_size(prepared: Prepared, frames: int, sequence: bool) -> None:
+    """Before any GPU work: refuse a bake whose frames cannot be held in memory (hostmem) or
+    whose one .glb would pass the container's 4 GiB, with the figures."""
+    v, f = len(prepared.positions), len(prepared.faces)
+    if not sequence and frames > 1:
+        size = glb_size(v, f, frames)
+        if size > GLB_MAX_BYTES:
+            per = glb_size(v, f, 2) - glb_size(v, f, 1)
+            most = 1 + (GLB_MAX_BYTES - glb_size(v, f, 1)) // per
+            raise OutputError(
+                f"{frames} frames of {v:,} vertices as morph targets make a .glb of about {size / 2**30:.1f} GB, past binary glTF's 4 GiB: "
+                f"bake at most {most:,} frames into one file, or give --sequence (one file a frame)"
+            )
+    hostmem.check_fits(
+        hostmem.bake_bytes(v, frames, morph=not sequence and frames > 1),
+        f"baking {frames} frames of {v:,} vertices",
+        "bake fewer --frames, a coarser --edge, or --sequence" if not sequence else "bake fewer --frames or a coarser --edge",
+    )
+
+
+def output_names(out: str, sequence: bool, frames: int) -> list[str]:
+    """The files ``write_baked`` writes for ``frames`` frames, checked before any work: a .glb, a
+    folder that exists and can be written, and with ``sequence`` a pattern by capture's rules
+    (one frame field: ``{frame}``, ``{frame:04d}`` or ``%04d``; a plain name is numbered
+    ``NAME_%04d.glb``). OutputError or ConfigError otherwise."""
     if Path(out).suffix.lower() != ".glb":
         raise ConfigError(f"bake-mesh writes binary glTF: give an output ending in .glb, got {out}")
     if not sequence:
         check_writable(out)
-        with atomic_path(out) as tmp:
-            tmp.write_bytes(gltf_bytes(baked))
         return [out]
     pattern = out if is_sequence_pattern(out) else str(Path(out).with_name(Path(out).stem.replace("%", "%%") + "_%04d.glb"))
-    names = [sequence_path(pattern, i) for i in range(len(baked.positions))]
+    check_sequence_pattern(pattern, frames, kind=None)
+    return [sequence_path(pattern, i) for i in range(frames)]
+
+
+def write_baked(baked: Baked, out: str, sequence: bool = False) -> list[str]:
+    """``out`` (.glb): every frame in one file (morph targets), or with ``sequence`` one file a
+    frame (``out`` a pattern such as ``puff_%04d.glb``, or ``out``'s stem numbered so)."""
+    names = output_names(out, sequence, len(baked.positions))
+    if not sequence:
+        with atomic_path(out) as tmp:
+            tmp.write_bytes(gltf_bytes(baked))
+        return names
     with atomic_group():
         for i, name in enumerate(names):
             with atomic_path(name) as tmp:

@@ -288,6 +288,20 @@ def _vec3(text: str, what: str) -> tuple[float, float, float]:
     return vals
 
 
+def _bake_scale(text: str) -> tuple[float, float, float]:
+    """bake-mesh's --scale: one factor or three, each finite and from 1e-4 to 1e4 in size (a
+    factor of 0 flattens the mesh into no triangles; the objects' scale has the same floor)."""
+    try:
+        vals = tuple(float(x) for x in text.split(","))
+    except ValueError:
+        vals = ()
+    if len(vals) not in (1, 3) or not all(math.isfinite(v) and 1e-4 <= abs(v) <= 1e4 for v in vals):
+        raise ConfigError(
+            f"--scale must be one number or three comma-separated (X,Y,Z), each from 1e-4 to 1e4 in size (negative mirrors), got {printable(text)!r}"
+        )
+    return vals * 3 if len(vals) == 1 else vals
+
+
 def config_from_args(args):
     """The render config: the preset's, with the flags given (none has a default of its own) and
     --set overrides, through the boundary the API uses too (config.resolve)."""
@@ -487,12 +501,12 @@ def cmd_bake_mesh(args) -> int:
         raise ConfigError(f"--frames must be at least 1, got {args.frames}")
     if args.sequence and args.frames < 2:
         raise ConfigError("--sequence numbers one file a frame: give --frames 2 or more")
-    if os.path.splitext(args.output)[1].lower() != ".glb":
-        raise ConfigError(f"bake-mesh writes binary glTF: give an output ending in .glb, got {args.output}")
+    bake.output_names(args.output, args.sequence, args.frames)  # the path and the pattern, before any work
     need("pygltflib", "bake-mesh")
     t0 = time.perf_counter()
-    scale = _vec3(args.scale, "--scale") if "," in args.scale else (float(number(-1e4, 1e4)(args.scale)),) * 3
+    scale = _bake_scale(args.scale)
     prepared = bake.prepare(bake.source_mesh(args.mesh, scale), args.edge)
+    bake.check_bake_size(prepared, args.frames, args.sequence)
     times = [args.time + k / args.fps for k in range(args.frames)]
     ctx = _context(args)
     try:

@@ -460,7 +460,11 @@ def _background(cfg: Config) -> None:
 
 def _meshes(cfg: Config) -> None:
     """Every mesh object names a file that can be read, its scale is not flat, and all meshes
-    together stay within the triangle budget (read from the files' headers: nothing is loaded)."""
+    together stay within the triangle budget (read from the files' headers, before anything is
+    loaded); then each is loaded (once: the load is cached) and must hold a triangle with an
+    area, so a broken mesh is refused before any GPU work."""
+    from vkclouds.scene.meshes import load_mesh_file  # trimesh, only for scenes with meshes
+
     left = MAX_TRIANGLES
     for i, o in enumerate(cfg.objects):
         if min(abs(v) for v in o.scale) < 1e-4:
@@ -473,6 +477,7 @@ def _meshes(cfg: Config) -> None:
             raise ConfigError(f'objects[{i}]: kind = "mesh" needs a path (a .glb, .gltf or .obj file)')
         try:
             left -= check_mesh_file(Path(o.path), left)
+            load_mesh_file(Path(o.path))
         except ConfigError as exc:
             raise ConfigError(f"objects[{i}]: {exc}") from None
 

@@ -11,6 +11,8 @@ BASE = 300 << 20  # the process itself, the driver and the noise volume's cache
 PANORAMA_PER_PIXEL = 230  # bytes a panorama pixel at the peak (the lookup's float64 grids), measured 207-209
 CUBE_PER_PIXEL = 16  # bytes a face pixel (readback, faces, the KTX2 or PNG encoding), measured 13
 VOLUME_FACTOR = 3  # a volume export's peak, in volumes (the readback and one converted copy)
+BAKE_PER_VERTEX_FRAME = 32  # bytes a baked vertex a frame: positions, normals, occlusion (measured 29)
+MORPH_PER_VERTEX_FRAME = 140  # ... written as morph targets of one .glb (its chunk built and copied: measured 132)
 VOLUME_FACTOR_LEVELS = 8  # ... with a mip chain or an atlas (measured 4.2 at 256^3, 7.6 reported at 512^3)
 
 
@@ -59,3 +61,8 @@ def cube_bytes(size: int) -> int:
 
 def volume_bytes(size: int, texel_bytes: int, levels: bool) -> int:
     return size**3 * texel_bytes * (VOLUME_FACTOR_LEVELS if levels else VOLUME_FACTOR)
+
+
+def bake_bytes(vertices: int, frames: int, morph: bool) -> int:
+    """A bake-mesh run's peak over BASE: every frame held, and with ``morph`` the .glb built of them."""
+    return vertices * frames * (MORPH_PER_VERTEX_FRAME if morph else BAKE_PER_VERTEX_FRAME)

@@ -37,7 +37,7 @@ class Mesh:
 @dataclass(frozen=True)
 class Welded:
     """A mesh welded by position: unique ``positions`` [n, 3], their smooth ``normals`` [n, 3],
-    ``faces`` [m, 3] into them (degenerate triangles dropped), and ``source`` [k] mapping each
+    ``faces`` [m, 3] into them (degenerate triangles, of no area, dropped), and ``source`` [k] mapping each
     vertex of the mesh before welding to its welded vertex."""
 
     positions: np.ndarray
@@ -101,15 +101,21 @@ def _scene_parts(scene) -> list:
 
 
 def checked(mesh: Mesh, label: str) -> Mesh:
-    """ConfigError for a mesh no renderer can draw: NaN or infinite vertices, indices outside
-    its vertices, or no triangles."""
+    """ConfigError for a mesh no renderer can draw: NaN or infinite vertices (in float32, what
+    the GPU gets), indices outside its vertices, or no triangles: none at all, or none with an
+    area (every one collapses to a point or a line when welded)."""
     if not len(mesh.faces):
         raise ConfigError(f"{label}: it holds no triangles")
-    bad = ~np.isfinite(mesh.positions).all(axis=1)
+    with np.errstate(over="ignore", invalid="ignore"):
+        bad = ~np.isfinite(mesh.positions.astype(np.float32)).all(axis=1)
     if bad.any():
-        raise ConfigError(f"{label}: {int(bad.sum())} vertices are not finite numbers (NaN or infinite), the first is vertex {int(np.argmax(bad))}")
+        raise ConfigError(
+            f"{label}: {int(bad.sum())} vertices are not finite numbers in float32 (NaN, infinite or beyond 3.4e38), the first is vertex {int(np.argmax(bad))}"
+        )
     if mesh.faces.min() < 0 or mesh.faces.max() >= len(mesh.positions):
         raise ConfigError(f"{label}: a triangle indexes a vertex it does not have")
+    if not len(_welded(mesh)[1]):
+        raise ConfigError(f"{label}: it holds no triangles (all {len(mesh.faces):,} have no area: their corners meet or lie on a line)")
     return mesh
 
 
@@ -180,6 +186,12 @@ def placed(mesh: Mesh, scale, rotation, position) -> Mesh:
 def weld(mesh: Mesh) -> Welded:
     """Merge the vertices that share a position (within a millionth of the mesh's size, so a
     file's float round trips weld too) and give each one smooth normal (angle-weighted)."""
+    positions, faces, source = _welded(mesh)
+    return Welded(positions, smooth_normals(positions, faces), faces, source)
+
+
+def _welded(mesh: Mesh) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """weld()'s positions, faces and source, without the normals."""
     p = mesh.positions
     extent = float(np.max(np.ptp(p, axis=0))) if len(p) else 1.0
     q = np.round(p / max(extent * 1e-6, 1e-12)).astype(np.int64)
@@ -189,8 +201,10 @@ def weld(mesh: Mesh) -> Welded:
     faces = source[mesh.faces]
     keep = (faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 0] != faces[:, 2])
     faces = faces[keep]
-    normals = smooth_normals(positions, faces)
-    return Welded(positions, normals, faces, source)
+    # and those whose corners lie on a line: no area, no normal (a welded mesh has none of them)
+    a = positions[faces[:, 0]]
+    doubled = np.linalg.norm(np.cross(positions[faces[:, 1]] - a, positions[faces[:, 2]] - a), axis=1)
+    return positions, faces[doubled > (extent * 1e-6) ** 2], source
 
 
 def face_edges(faces: np.ndarray) -> np.ndarray:
