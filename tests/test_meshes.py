@@ -16,10 +16,10 @@ from conftest import assert_one_line_error, run_cli
 from vkclouds.config import Config, WorldObject, apply_overrides
 from vkclouds.errors import ConfigError
 from vkclouds.gpu.commands import PipelineStatistics
-from vkclouds.meshfiles import MAX_TRIANGLES, count_triangles
+from vkclouds.meshfiles import MAX_TRIANGLES, Mesh, count_triangles, load_mesh_file
 from vkclouds.renderer.scene import Scene
 from vkclouds.scene.camera import Camera
-from vkclouds.scene.meshes import Mesh, is_watertight, load_mesh_file, weld
+from vkclouds.scene.meshes import is_watertight, weld
 
 W, H = 160, 120
 HIGH = 120.0  # objects float this far above the sea: behind them is sky

@@ -17,7 +17,7 @@ from vkclouds import hostmem
 from vkclouds.errors import ConfigError, OutputError
 from vkclouds.extras import need
 from vkclouds.gpu import Context
-from vkclouds.meshfiles import MAX_TRIANGLES, check_mesh_file
+from vkclouds.meshfiles import MAX_TRIANGLES, check_mesh_file, load_mesh_file
 from vkclouds.renderer.bake import MeshBakePass
 from vkclouds.renderer.scene import Scene
 from vkclouds.scene.camera import Camera
@@ -26,7 +26,6 @@ from vkclouds.scene.meshes import (
     Mesh,
     builtin_mesh,
     is_watertight,
-    load_mesh_file,
     longest_edge,
     placed,
     smooth_normals,

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from vkclouds.errors import ConfigError
-from vkclouds.meshfiles import MAX_TRIANGLES, check_mesh_file
+from vkclouds.meshfiles import MAX_TRIANGLES, check_mesh_file, load_mesh_file
 from vkclouds.schema import Spec, check, check_dataclass, coerce_text, coerce_toml, fmt_num, param, range_text, specs, unknown_key
 from vkclouds.worley.params import NoiseParams, default_format
 
@@ -463,7 +463,6 @@ def _meshes(cfg: Config) -> None:
     together stay within the triangle budget (read from the files' headers, before anything is
     loaded); then each is loaded (once: the load is cached) and must hold a triangle with an
     area, so a broken mesh is refused before any GPU work."""
-    from vkclouds.scene.meshes import load_mesh_file  # trimesh, only for scenes with meshes
 
     left = MAX_TRIANGLES
     for i, o in enumerate(cfg.objects):

@@ -16,22 +16,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import lru_cache
-from pathlib import Path
 
 import numpy as np
 
-from vkclouds.errors import ConfigError
-from vkclouds.meshfiles import check_mesh_file
-
-
-@dataclass(frozen=True)
-class Mesh:
-    """Triangles in the object's own space: ``positions`` [n, 3] float64, ``faces`` [m, 3]
-    int64 and the file's own ``normals`` [n, 3] (None where it has none)."""
-
-    positions: np.ndarray
-    faces: np.ndarray
-    normals: np.ndarray | None
+from vkclouds.meshfiles import Mesh, welded_faces
 
 
 @dataclass(frozen=True)
@@ -44,79 +32,6 @@ class Welded:
     normals: np.ndarray
     faces: np.ndarray
     source: np.ndarray
-
-
-# ---------------------------------------------------------------------------------- files
-
-
-def load_mesh_file(path: Path) -> Mesh:
-    """A glTF 2.0 or OBJ file as one mesh (a glTF scene's nodes placed by their transforms)."""
-    key = path.resolve()
-    st = key.stat()
-    return _load(str(key), st.st_mtime_ns, st.st_size)
-
-
-@lru_cache(maxsize=16)
-def _load(path: str, _mtime: int, _size: int) -> Mesh:
-    import trimesh  # a base dependency; imported here, it costs nothing to scenes without meshes
-
-    p = Path(path)
-    check_mesh_file(p)
-    try:
-        # process=False: keep the file's vertices as they are (welding is ours, by position)
-        loaded = trimesh.load(path, process=False)
-        parts = _scene_parts(loaded) if isinstance(loaded, trimesh.Scene) else [(loaded, np.eye(4))]
-    except Exception as exc:  # trimesh raises many kinds for a broken file
-        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        raise ConfigError(f"mesh {p}: not a valid {p.suffix[1:]} file: {msg}") from None
-    parts = [(m, t) for m, t in parts if isinstance(m, trimesh.Trimesh) and len(m.faces)]
-    if not parts:
-        raise ConfigError(f"mesh {p}: it holds no triangles")
-    positions, faces, normals, base = [], [], [], 0
-    for m, t in parts:
-        linear = np.asarray(t, np.float64)[:3, :3]
-        v = np.asarray(m.vertices, np.float64).reshape(-1, 3) @ linear.T + np.asarray(t, np.float64)[:3, 3]
-        f = np.asarray(m.faces, np.int64).reshape(-1, 3)
-        positions.append(v)
-        faces.append((f if np.linalg.det(linear) >= 0 else f[:, ::-1]) + base)
-        base += len(v)
-        # the file's own normals, where it has them (trimesh keeps them in its cache, as its own
-        # glTF exporter reads them; asking for vertex_normals otherwise would compute some)
-        own = getattr(getattr(m, "_cache", None), "cache", {}).get("vertex_normals")
-        if own is not None:
-            own = np.asarray(own, np.float64).reshape(-1, 3) @ np.linalg.inv(linear)
-            own = own / np.maximum(np.linalg.norm(own, axis=1, keepdims=True), 1e-30)
-        normals.append(own)
-    own_normals = None if any(n is None for n in normals) else np.concatenate(normals)
-    return checked(Mesh(np.concatenate(positions), np.concatenate(faces), own_normals), f"mesh {p}")
-
-
-def _scene_parts(scene) -> list:
-    """(geometry, its world transform) for every node of a trimesh Scene that holds one."""
-    out = []
-    for node in scene.graph.nodes_geometry:
-        transform, name = scene.graph[node]
-        out.append((scene.geometry[name], transform))
-    return out
-
-
-def checked(mesh: Mesh, label: str) -> Mesh:
-    """ConfigError for a mesh no renderer can draw: NaN or infinite vertices (in float32, what
-    the GPU gets), indices outside its vertices, or no triangles: none at all, or none with an
-    area (every one collapses to a point or a line when welded)."""
-    if not len(mesh.faces):
-        raise ConfigError(f"{label}: it holds no triangles")
-    with np.errstate(over="ignore", invalid="ignore"):
-        bad = ~np.isfinite(mesh.positions.astype(np.float32)).all(axis=1)
-    if bad.any():
-        raise ConfigError(
-            f"{label}: {int(bad.sum())} vertices are not finite numbers in float32 (NaN, infinite or beyond 3.4e38), the first is vertex {int(np.argmax(bad))}"
-        )
-    if mesh.faces.min() < 0 or mesh.faces.max() >= len(mesh.positions):
-        raise ConfigError(f"{label}: a triangle indexes a vertex it does not have")
-    if not len(_welded(mesh)[1]):
-        raise ConfigError(f"{label}: it holds no triangles (all {len(mesh.faces):,} have no area: their corners meet or lie on a line)")
-    return mesh
 
 
 # ------------------------------------------------------------------------- built-in shapes
@@ -186,25 +101,8 @@ def placed(mesh: Mesh, scale, rotation, position) -> Mesh:
 def weld(mesh: Mesh) -> Welded:
     """Merge the vertices that share a position (within a millionth of the mesh's size, so a
     file's float round trips weld too) and give each one smooth normal (angle-weighted)."""
-    positions, faces, source = _welded(mesh)
+    positions, faces, source = welded_faces(mesh)
     return Welded(positions, smooth_normals(positions, faces), faces, source)
-
-
-def _welded(mesh: Mesh) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """weld()'s positions, faces and source, without the normals."""
-    p = mesh.positions
-    extent = float(np.max(np.ptp(p, axis=0))) if len(p) else 1.0
-    q = np.round(p / max(extent * 1e-6, 1e-12)).astype(np.int64)
-    _, first, source = np.unique(q, axis=0, return_index=True, return_inverse=True)
-    source = source.reshape(-1)
-    positions = p[first]
-    faces = source[mesh.faces]
-    keep = (faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 0] != faces[:, 2])
-    faces = faces[keep]
-    # and those whose corners lie on a line: no area, no normal (a welded mesh has none of them)
-    a = positions[faces[:, 0]]
-    doubled = np.linalg.norm(np.cross(positions[faces[:, 1]] - a, positions[faces[:, 2]] - a), axis=1)
-    return positions, faces[doubled > (extent * 1e-6) ** 2], source
 
 
 def face_edges(faces: np.ndarray) -> np.ndarray:

@@ -13,12 +13,12 @@ import numpy as np
 
 from vkclouds.colour import srgb_to_linear
 from vkclouds.errors import ConfigError
+from vkclouds.meshfiles import load_mesh_file
 from vkclouds.scene.meshes import (
     Mesh,
     builtin_mesh,
     clustered,
     is_watertight,
-    load_mesh_file,
     longest_edge,
     placed,
     smooth_normals,

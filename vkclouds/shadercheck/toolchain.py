@@ -6,8 +6,8 @@ glslangValidator run) is paid once per run instead of once per file.
 
 The library compiles what glslangValidator -V does: the same messages (SPIR-V and Vulkan rules),
 the same default resource limits, no optimizer, -D/-U as a preamble, #include through callbacks
-that search the including file's folder and then the include dirs (tools.find_include(), the
-search glslangValidator makes). Its log names the main file
+that search the including file's folder and then the include dirs (tools.find_include(), given
+to compile(): the search glslangValidator makes). Its log names the main file
 by its string number ("0:"), which is mapped back to the file."""
 
 from __future__ import annotations
@@ -155,10 +155,10 @@ class Glslang:
         spv.glslang_program_SPIRV_get_messages.restype = C.c_char_p
         gl.glslang_initialize_process()
 
-    def compile(self, code: bytes, name: str, stage: str, target_env: str, include_dirs, preamble: str) -> tuple[bytes | None, str]:
-        """(SPIR-V or None, glslang's log in glslangValidator's form, the main file called ``name``)."""
-        from vkclouds.shadercheck.tools import find_include  # (tools imports this module)
-
+    def compile(self, code: bytes, name: str, stage: str, target_env: str, include_dirs, preamble: str, find_include) -> tuple[bytes | None, str]:
+        """(SPIR-V or None, glslang's log in glslangValidator's form, the main file called ``name``);
+        ``find_include(name, including_file, include_dirs)`` -> (file or None, why) resolves an
+        #include (tools.find_include, the search glslangValidator makes)."""
         results: list[_IncludeResult] = []  # alive until the shader is deleted
 
         def include(_ctx, header, includer, _depth):

@@ -293,7 +293,7 @@ def _compile_in_process(src: Path, out: Path, code: bytes, include_dirs, defines
         else:
             name, _, value = d.partition("=")
             lines.append(f"#define {name} {value}\n" if value else f"#define {name}\n")
-    spirv, log = Glslang.get().compile(code, str(src), stage, target_env, include_dirs, "".join(lines))
+    spirv, log = Glslang.get().compile(code, str(src), stage, target_env, include_dirs, "".join(lines), find_include)
     diags = _parse_glslang(log, src)
     if spirv is None and not any(d.severity == "error" for d in diags):
         tail = log.strip().splitlines()
