@@ -173,15 +173,18 @@ def color_render_pass(
         pInputAttachments=in_refs or None,
     )
     # the colour writes wait for what came before at the colour output stage (a swapchain image's
-    # acquire semaphore is waited on there), and a transfer after the pass sees them
+    # acquire semaphore is waited on there), and a transfer after the pass sees them. A pass that
+    # loads the colour (the panel over a finished frame) reads what the pass before it wrote
+    # there: that write is made visible to the load and its layout transition. The dependency is
+    # the same with or without the load, so every pass of these formats stays compatible.
     deps = [
         vk.VkSubpassDependency(
             srcSubpass=vk.VK_SUBPASS_EXTERNAL,
             dstSubpass=0,
             srcStageMask=vk.VK_PIPELINE_STAGE_COLOR_ATTACHMENT_OUTPUT_BIT,
             dstStageMask=vk.VK_PIPELINE_STAGE_COLOR_ATTACHMENT_OUTPUT_BIT,
-            srcAccessMask=0,
-            dstAccessMask=vk.VK_ACCESS_COLOR_ATTACHMENT_WRITE_BIT,
+            srcAccessMask=vk.VK_ACCESS_COLOR_ATTACHMENT_WRITE_BIT,
+            dstAccessMask=vk.VK_ACCESS_COLOR_ATTACHMENT_READ_BIT | vk.VK_ACCESS_COLOR_ATTACHMENT_WRITE_BIT,
         ),
         _written_to_transfer(),
     ]
