@@ -745,3 +745,61 @@ def test_meshes_a_one_line_obj_is_counted_in_bounded_memory(tmp_path):
         tracemalloc.stop()
     assert peak < 16 << 20, peak
     assert count_triangles(long_face) == 3_000_000 - 2 + 1
+
+
+def _box_gltf(tmp_path, name: str, change) -> str:
+    import trimesh
+
+    trimesh.creation.box().export(tmp_path / "box.gltf")
+    doc = json.loads((tmp_path / "box.gltf").read_text())
+    change(doc)
+    (tmp_path / f"{name}.gltf").write_text(json.dumps(doc))
+    return f"{name}.gltf"
+
+
+@pytest.mark.parametrize(
+    "name, change, contains",
+    [
+        ("meshes_object", lambda d: d.__setitem__("meshes", {"a": 1}), '"meshes" is not an array'),
+        ("meshes_number", lambda d: d.__setitem__("meshes", [1]), "a mesh is not an object"),
+        ("primitive_number", lambda d: d["meshes"][0].__setitem__("primitives", [7]), "a primitive is not an object"),
+        (
+            "draco",
+            lambda d: d.__setitem__("extensionsRequired", ["KHR_draco_mesh_compression"]),
+            "requires KHR_draco_mesh_compression, which is not supported",
+        ),
+        (
+            "meshopt",
+            lambda d: d.__setitem__("extensionsRequired", ["EXT_meshopt_compression"]),
+            "requires EXT_meshopt_compression, which is not supported",
+        ),
+        ("flat_node", lambda d: d["nodes"][0].__setitem__("scale", [0, 1, 1]), "flattens its mesh"),
+        ("nan_matrix", lambda d: d["nodes"][0].__setitem__("matrix", [float("nan")] * 16), "not finite"),
+    ],
+)
+def test_meshes_odd_gltf_documents_are_one_line(tmp_path, name, change, contains):
+    """glTF documents of the wrong shape, required extensions that change the geometry, and
+    node transforms that flatten or are NaN: one line naming the problem, exit 2, and no
+    warnings of the loader on stderr (before: AttributeError, LinAlgError, or silently drawn)."""
+    path = _box_gltf(tmp_path, name, change)
+    proc = run_cli(
+        "capture", "--preset", preset_with(tmp_path, f'path = "{path}"'), "--width", "32", "--height", "18", "-o", str(tmp_path / "out.png")
+    )
+    assert_one_line_error(proc, 2, [path, contains])
+
+
+def test_meshes_json_nested_too_deeply_is_one_line(tmp_path):
+    (tmp_path / "deep.gltf").write_text("[" * 200_000 + "]" * 200_000)
+    proc = run_cli(
+        "capture", "--preset", preset_with(tmp_path, 'path = "deep.gltf"'), "--width", "32", "--height", "18", "-o", str(tmp_path / "out.png")
+    )
+    assert_one_line_error(proc, 2, ["deep.gltf", "nested too deeply"])
+
+
+@pytest.mark.parametrize("coordinate", ["1e300", "1e39", "-4e38"])
+def test_meshes_coordinates_beyond_float32_are_refused(tmp_path, coordinate):
+    (tmp_path / "far.obj").write_text(f"v 0 0 0\nv {coordinate} 0 0\nv 0 1 0\nf 1 2 3\n")
+    proc = run_cli(
+        "capture", "--preset", preset_with(tmp_path, 'path = "far.obj"'), "--width", "32", "--height", "18", "-o", str(tmp_path / "out.png")
+    )
+    assert_one_line_error(proc, 2, ["far.obj", "not finite numbers in float32"])

@@ -6,6 +6,7 @@ they hold. vkclouds/scene/meshes.py places, welds and shades them."""
 from __future__ import annotations
 
 import json
+import logging
 import re
 import struct
 from dataclasses import dataclass
@@ -26,6 +27,10 @@ MAX_TRIANGLES = 2_000_000
 # a glTF's JSON (the .gltf file, or a .glb's JSON chunk) read before anything is parsed: far more
 # than any real asset's scene description, and far less than the memory a hostile one could take
 MAX_GLTF_JSON = 64 << 20
+# required glTF extensions that change only how a mesh looks, not its geometry: a mesh that
+# requires any other (Draco or meshopt compression, GPU instancing, quantized attributes) is
+# refused by name rather than loaded wrong
+APPEARANCE_EXTENSIONS = ("KHR_materials_", "KHR_texture_", "KHR_lights_punctual", "EXT_texture_webp", "EXT_texture_avif")
 # an OBJ is read in blocks of this many bytes, so a file of one huge line is counted in bounded memory
 _OBJ_BLOCK = 1 << 20
 
@@ -45,6 +50,13 @@ def count_triangles(path: Path) -> int:
         raise ConfigError(f"mesh {path}: not a valid {suffix[1:]} file: its JSON is nested too deeply") from None
     except (ValueError, UnicodeDecodeError, struct.error) as exc:
         raise ConfigError(f"mesh {path}: not a valid {suffix[1:]} file: {exc}") from None
+    required = doc.get("extensionsRequired", [])
+    unsupported = [str(e) for e in (required if isinstance(required, list) else [required]) if not str(e).startswith(APPEARANCE_EXTENSIONS)]
+    if unsupported:
+        raise ConfigError(
+            f"mesh {path}: requires {', '.join(unsupported)}, which is not supported (its geometry must be read through it): "
+            "export it without mesh compression or instancing"
+        )
     try:
         per_mesh = [_mesh_triangles(mesh, doc.get("accessors", [])) for mesh in _list(doc, "meshes")]
         return _instanced(doc, per_mesh)
@@ -232,7 +244,9 @@ def _load(path: str, _mtime: int, _size: int) -> Mesh:
     p = Path(path)
     check_mesh_file(p)
     try:
-        # process=False: keep the file's vertices as they are (welding is ours, by position)
+        # process=False: keep the file's vertices as they are (welding is ours, by position);
+        # trimesh's own warnings stay out of the one-line error
+        logging.getLogger("trimesh").setLevel(logging.ERROR)
         loaded = trimesh.load(path, process=False)
         parts = _scene_parts(loaded) if isinstance(loaded, trimesh.Scene) else [(loaded, np.eye(4))]
     except Exception as exc:  # trimesh raises many kinds for a broken file
@@ -243,7 +257,11 @@ def _load(path: str, _mtime: int, _size: int) -> Mesh:
         raise ConfigError(f"mesh {p}: it holds no triangles")
     positions, faces, normals, base = [], [], [], 0
     for m, t in parts:
-        linear = np.asarray(t, np.float64)[:3, :3]
+        t = np.asarray(t, np.float64)
+        linear = t[:3, :3]
+        cols = np.linalg.norm(linear, axis=0) if np.isfinite(t).all() else np.zeros(3)
+        if not cols.all() or abs(np.linalg.det(linear)) < 1e-9 * float(np.prod(cols)):  # (scale-free: a tiny node is no flat one)
+            raise ConfigError(f"mesh {p}: a node's transform is not finite or flattens its mesh (a scale of 0 along an axis)")
         v = np.asarray(m.vertices, np.float64).reshape(-1, 3) @ linear.T + np.asarray(t, np.float64)[:3, 3]
         f = np.asarray(m.faces, np.int64).reshape(-1, 3)
         positions.append(v)
