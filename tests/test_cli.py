@@ -132,3 +132,64 @@ def test_the_signal_policy_is_the_cli_s(monkeypatch):
             os.kill(os.getpid(), signal.SIGINT)
             order.append("the submission went on")
     assert order == ["the submission went on"]
+
+
+def test_view_refuses_a_preset_path_that_is_not_toml_or_is_the_screenshot(tmp_path):
+    """--save-preset a.png --screenshot a.png would write the preset over the picture: refused
+    before any window opens, as is a preset name that is not .toml."""
+    proc = run_cli("view", "--save-preset", tmp_path / "a.png", "--screenshot", tmp_path / "a.png", "--frames", "1")
+    assert_one_line_error(proc, 2, ["--save-preset writes a TOML preset", "a.png"])
+    proc = run_cli("view", "--save-preset", tmp_path / "state.json", "--frames", "1")
+    assert_one_line_error(proc, 2, ["ending in .toml"])
+    assert not list(tmp_path.iterdir())
+
+
+def test_outputs_through_a_link_keep_their_container(tmp_path):
+    """An output that is a symlink is written through (as documented), but not over a file of
+    another container: a .glb linked to a .png is refused, and the .png keeps its bytes."""
+    (tmp_path / "pic.png").write_bytes(b"a picture")
+    (tmp_path / "mesh.glb").symlink_to(tmp_path / "pic.png")
+    proc = run_cli("bake-mesh", "puff", "-o", tmp_path / "mesh.glb")
+    assert_one_line_error(proc, 2, ["mesh.glb", "links to", "pic.png", ".glb data would replace that .png"])
+    (tmp_path / "still.jpg").symlink_to(tmp_path / "pic.png")
+    proc = run_cli("capture", "-o", tmp_path / "still.jpg", "--width", "16", "--height", "16")
+    assert_one_line_error(proc, 2, ["still.jpg", "links to"])
+    assert (tmp_path / "pic.png").read_bytes() == b"a picture"
+
+
+def test_set_values_are_echoed_short_and_escaped(tmp_path):
+    """A --set value of 100,000 characters is cut in the error line; a NUL in a mesh path is
+    escaped (it was echoed raw)."""
+    proc = run_cli("capture", "-o", tmp_path / "x.png", "--set", "light.sun_color=" + "x" * 100_000)
+    line = assert_one_line_error(proc, 2, ["light.sun_color", "characters left out"])
+    assert len(line) < 700
+    (tmp_path / "nul.toml").write_text('[[objects]]\nkind = "mesh"\npath = "a\\u0000b.obj"\n')
+    proc = run_cli("capture", "-o", tmp_path / "x.png", "--preset", tmp_path / "nul.toml")
+    assert "\0" not in proc.stderr
+    assert_one_line_error(proc, 2, ["a\\x00b.obj"])
+
+
+def test_presets_nested_thousands_deep_are_one_line(tmp_path):
+    (tmp_path / "deep.toml").write_text("[light]\nsun_color = " + "[" * 5000 + "1" + "]" * 5000 + "\n")
+    proc = run_cli("capture", "-o", tmp_path / "x.png", "--preset", tmp_path / "deep.toml")
+    assert_one_line_error(proc, 2, ["deep.toml", "nested too deeply"])
+
+
+@pytest.mark.parametrize("value", ["-0.5", "-0.001"])
+def test_time_of_day_is_off_or_an_hour(tmp_path, value):
+    """-1 is off and 0.. an hour; a value between is neither (it was taken as off)."""
+    proc = run_cli("capture", "-o", tmp_path / "x.png", "--set", f"light.time_of_day={value}")
+    assert_one_line_error(proc, 2, ["light.time_of_day must be -1 (off) or an hour from 0", value])
+
+
+def test_presets_yaw_and_pitch_without_look_at_are_the_camera(tmp_path):
+    """A preset's camera with yaw and pitch and no look_at turns the camera so (before, the
+    default look_at won and they were silently ignored); with a look_at too, the look_at wins, as
+    in presets that `view --save-preset` writes."""
+    from vkclouds.presets import load_preset, preset_text
+
+    (tmp_path / "turned.toml").write_text("[camera]\nyaw = 90.0\npitch = -5.0\n")
+    cam = load_preset(str(tmp_path / "turned.toml")).camera
+    assert cam.look_at is None and (cam.yaw, cam.pitch) == (90.0, -5.0)
+    (tmp_path / "saved.toml").write_text(preset_text(load_preset("default")))
+    assert load_preset(str(tmp_path / "saved.toml")).camera == load_preset("default").camera

@@ -130,17 +130,18 @@ def pointer_into(display, wid, x, y, proc=None):
 
 
 class Output:
-    """The viewer's stdout, read in a thread, so a test can wait for a line it prints."""
+    """The viewer's stdout (or ``stream`` "stderr"), read in a thread, so a test can wait for a
+    line it prints."""
 
-    def __init__(self, proc):
+    def __init__(self, proc, stream: str = "stdout"):
         import threading
 
-        self.proc, self.lines = proc, []
+        self.proc, self.lines, self.stream = proc, [], stream
         self.thread = threading.Thread(target=self._read, daemon=True)
         self.thread.start()
 
     def _read(self):
-        for line in self.proc.stdout:
+        for line in getattr(self.proc, self.stream):
             self.lines.append(line)
 
     def wait_for(self, text: str, count: int = 1):
@@ -157,9 +158,9 @@ def finish(proc, timeout=30, output: Output | None = None):
             out, err = proc.communicate(timeout=timeout)
         else:
             proc.wait(timeout=timeout)
-            err = proc.stderr.read()
+            other = (proc.stderr if output.stream == "stdout" else proc.stdout).read()
             output.thread.join(timeout)
-            out = output.text
+            out, err = (output.text, other) if output.stream == "stdout" else (other, output.text)
     except subprocess.TimeoutExpired:
         proc.kill()
         pytest.fail(f"the viewer did not exit within {timeout} s")
@@ -532,25 +533,41 @@ def test_tab_shows_the_panel_that_no_ui_started_without(display, tmp_path):
     finish(proc)
 
 
-def test_without_imgui_bundle_the_viewer_says_so_once_and_runs(display, tmp_path):
-    """imgui-bundle missing (an import of it that fails): one line naming the extra, and the
-    window renders on without a panel; Tab says it again instead of showing one."""
-    fake = tmp_path / "site" / "imgui_bundle"
-    fake.mkdir(parents=True)
-    (fake / "__init__.py").write_text('raise ImportError("imgui_bundle hidden by a test")\n')
+@pytest.mark.parametrize(
+    "fake, line",
+    [
+        (
+            'raise ModuleNotFoundError("No module named \'imgui_bundle\'", name="imgui_bundle")\n',
+            "vkclouds: note: no inspector panel: the viewer's inspector needs imgui-bundle, which is not installed: pip install 'vkclouds[ui]'",
+        ),
+        (
+            'raise OSError("libimgui.so: cannot open shared object file")\n',
+            "vkclouds: note: no inspector panel: the viewer's inspector needs imgui-bundle, which is installed but cannot be imported "
+            "(OSError: libimgui.so: cannot open shared object file): pip install --force-reinstall 'vkclouds[ui]'",
+        ),
+    ],
+    ids=["missing", "broken"],
+)
+def test_without_imgui_bundle_the_viewer_says_so_once_and_runs(display, tmp_path, fake, line):
+    """imgui-bundle missing, or installed but failing its import: one line on stderr naming the
+    extra (a notice, not the command's output; it went to stdout before, and a broken package
+    was an internal error), and the window renders on without a panel; Tab says it again
+    instead of showing one."""
+    fake_dir = tmp_path / "site" / "imgui_bundle"
+    fake_dir.mkdir(parents=True)
+    (fake_dir / "__init__.py").write_text(fake)
     path = os.pathsep.join(p for p in (str(tmp_path / "site"), os.environ.get("PYTHONPATH", "")) if p)
     proc = start_viewer(display, "--paused", "--width", "160", "--height", "90", "--stats", ui=True, env={"PYTHONPATH": path})
-    output = Output(proc)
+    output = Output(proc, "stderr")
     wid = window_id(display, proc)
-    line = "no inspector panel: the viewer's inspector needs imgui-bundle, which is not installed: pip install 'vkclouds[ui]'"
     output.wait_for(line)
     pointer_into(display, wid, 150, 80, proc)
     xdo(display, "key", "--window", wid, "Tab")
     output.wait_for(line, count=2)
     xdo(display, "key", "--window", wid, "Escape")
-    _, out, _ = finish(proc, output=output)
-    shown = [ln for ln in out.splitlines() if "imgui" in ln]
-    assert shown == [line, line], out  # one line each time, no traceback
+    _, out, err = finish(proc, output=output)
+    assert [ln for ln in err.splitlines() if "imgui" in ln] == [line, line], err  # one line each time, no traceback
+    assert "imgui" not in out and "Traceback" not in err
     assert "median GPU ms per pass" in out and ", ui " not in out  # it rendered, with no panel pass
 
 

@@ -529,7 +529,11 @@ def cmd_view(args) -> int:
     if args.screenshot:
         check_output_path(args.screenshot, "still")
     if args.save_preset:
+        if not args.save_preset.lower().endswith(".toml"):
+            raise ConfigError(f"--save-preset writes a TOML preset: give a name ending in .toml, got {printable(args.save_preset)}")
         check_writable(args.save_preset)
+        if args.screenshot and os.path.realpath(args.screenshot) == os.path.realpath(args.save_preset):
+            raise ConfigError(f"--save-preset and --screenshot name one file ({printable(args.save_preset)}): give them two names")
 
     msaa = args.msaa or (cfg.render.msaa if preset_sets(args.preset, "render.msaa") else None)
     viewer = Viewer(
@@ -1027,6 +1031,18 @@ def _on_sigterm(signum, frame):
 _STOP_SIGNALS = (signal.SIGTERM, signal.SIGHUP)
 
 
+ERROR_CHARS = 600  # an error line quotes what it was given; a longer one is cut there
+
+
+def _error_line(text: str) -> str:
+    """One line however odd its input: control characters (a NUL, a newline) escaped, and cut to
+    ERROR_CHARS characters (a --set value of 100,000 characters is not echoed whole)."""
+    text = printable(str(text))
+    if len(text) > ERROR_CHARS:
+        text = f"{text[: ERROR_CHARS - 100]} ... ({len(text) - ERROR_CHARS + 100:,} characters left out)"
+    return text
+
+
 def _stderr(line: str) -> None:
     try:
         print(line, file=sys.stderr, flush=True)
@@ -1040,7 +1056,7 @@ def main(argv=None) -> int:
     try:
         args = parser.parse_args(argv)
     except UsageError as exc:
-        _stderr(f"vkclouds: error: {exc}")
+        _stderr(_error_line(f"vkclouds: error: {exc}"))
         return exc.exit_status
     for name, default in (("verbose", False), ("validation", False), ("gpu", None), ("quiet", False)):
         if not hasattr(args, name):
@@ -1057,7 +1073,7 @@ def main(argv=None) -> int:
     try:
         return args.func(args)
     except VkcloudsError as exc:
-        _stderr(f"vkclouds: error: {exc}")
+        _stderr(_error_line(f"vkclouds: error: {exc}"))
         return exc.exit_status
     except KeyboardInterrupt:
         _stderr("vkclouds: interrupted")
@@ -1074,7 +1090,7 @@ def main(argv=None) -> int:
     except Exception as exc:  # a bug: still one line, the traceback with -v
         if args.verbose:
             raise
-        _stderr(f"vkclouds: internal error: {type(exc).__name__}: {exc} (run with -v for the traceback)")
+        _stderr(_error_line(f"vkclouds: internal error: {type(exc).__name__}: {exc}") + " (run with -v for the traceback)")
         return 1
     finally:
         for sig, handler in previous.items():

@@ -458,6 +458,12 @@ def _background(cfg: Config) -> None:
         raise ConfigError(f"background.distance must be a number from 50 to {fmt_num(far)} (0.95 x camera.far), got {cfg.background.distance!r}")
 
 
+def _time_of_day(cfg: Config) -> None:
+    t = cfg.light.time_of_day
+    if t != -1.0 and t < 0.0:  # -1 alone is "off": -0.5 is neither off nor an hour
+        raise ConfigError(f"light.time_of_day must be -1 (off) or an hour from 0 (24 and beyond: the days after), got {t!r}")
+
+
 def _meshes(cfg: Config) -> None:
     """Every mesh object names a file that can be read, its scale is not flat, and all meshes
     together stay within the triangle budget (read from the files' headers, before anything is
@@ -481,7 +487,7 @@ def _meshes(cfg: Config) -> None:
             raise ConfigError(f"objects[{i}]: {exc}") from None
 
 
-CROSS_RULES = (_layers_count, _fade, _clip, _fog, _background, _meshes)
+CROSS_RULES = (_layers_count, _fade, _clip, _fog, _background, _time_of_day, _meshes)
 
 
 # ---------------------------------------------------------------- the schema as a table

@@ -37,5 +37,14 @@ def need(module: str, purpose: str):
     dist, extra = EXTRAS[top]
     try:
         return importlib.import_module(module)
-    except ImportError:
-        raise ExtraMissing(f"{purpose} needs {dist}, which is not installed: pip install 'vkclouds[{extra}]'") from None
+    except ImportError as exc:
+        if exc.name is not None and exc.name.split(".")[0] == top:
+            raise ExtraMissing(f"{purpose} needs {dist}, which is not installed: pip install 'vkclouds[{extra}]'") from None
+        broken = exc  # the package is there, but something it imports is not
+    except Exception as exc:  # noqa: BLE001 - an installed package that fails its own import: any error
+        broken = exc
+    why = str(broken).splitlines()[0] if str(broken) else ""
+    raise ExtraMissing(
+        f"{purpose} needs {dist}, which is installed but cannot be imported ({type(broken).__name__}: {why}): "
+        f"pip install --force-reinstall 'vkclouds[{extra}]'"
+    ) from None

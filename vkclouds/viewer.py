@@ -11,6 +11,7 @@ from __future__ import annotations
 import logging
 import os
 import statistics
+import sys
 import time
 from collections import deque
 from dataclasses import replace
@@ -179,7 +180,7 @@ class Viewer:
                 ins.show(not ins.visible)
                 ins.dump_rects(force=True)
             elif self.no_panel:
-                print(self.no_panel, flush=True)  # what Tab would show, and how to install it
+                print(f"vkclouds: note: {self.no_panel}", file=sys.stderr, flush=True)  # what Tab would show, and how to install it
             return
         c = self.cfg.clouds
         if key == glfw.KEY_ESCAPE:
@@ -320,8 +321,8 @@ class Viewer:
                     self.inspector = Inspector(sc.width, sc.height, visible=self.ui_wanted)
                 except ExtraMissing as exc:  # the viewer runs on without its panel
                     self.no_panel = f"no inspector panel: {exc}"
-                    if self.ui_wanted:
-                        print(self.no_panel, flush=True)
+                    if self.ui_wanted:  # a notice, not the command's output
+                        print(f"vkclouds: note: {self.no_panel}", file=sys.stderr, flush=True)
                 log.info("window %dx%d, %s, %dx MSAA, present mode %s", sc.width, sc.height, sc.format_name, self.msaa, sc.present_mode_name)
                 result = self._loop(glfw, window, ctx, sc, renderer, ring, stats, record_frame)
                 ctx.check_validation()

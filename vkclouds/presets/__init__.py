@@ -37,7 +37,10 @@ def load_preset(spec: str | None) -> Config:
     """A built-in name (BUILTIN) or a path to a TOML file -> a validated Config."""
     data, label = _read(spec)
     base = HERE if (spec or "default") in BUILTIN else Path(spec).resolve().parent
-    cfg = apply_dict(Config(), data, label, base)
+    try:
+        cfg = apply_dict(Config(), data, label, base)
+    except RecursionError:  # a value nested thousands deep: no key takes one
+        raise ConfigError(f"preset {label}: a value is nested too deeply (arrays within arrays)") from None
     try:
         return cfg.validate()
     except ConfigError as exc:
@@ -67,6 +70,8 @@ def _read(spec: str | None) -> tuple[dict, str]:
             raise ConfigError(f"preset {spec!r} is neither a built-in ({', '.join(BUILTIN)}) nor a file{hint}")
     try:
         return tomllib.loads(path.read_text()), label
+    except RecursionError:
+        raise ConfigError(f"preset {label}: a value is nested too deeply (arrays within arrays)") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"preset {label}: not valid TOML: {exc}") from None
     except (OSError, UnicodeDecodeError) as exc:
@@ -111,6 +116,10 @@ def _apply(cfg: Config, data: dict, base: Path | None = None) -> Config:
             continue
         if not isinstance(value, dict):
             raise ConfigError(f"{top} must be a table ([{top}]), got {type(value).__name__}")
+        if top == "camera" and ("yaw" in value or "pitch" in value) and "look_at" not in value:
+            # a heading given without a point to look at is the heading to use: the default
+            # camera's look_at would win over it, silently (a table with both keeps its look_at)
+            cfg = replace(cfg, camera=replace(cfg.camera, look_at=None))
         for key, v in value.items():
             cfg = set_value(cfg, f"{top}.{key}", v, text=False)
     return cfg
