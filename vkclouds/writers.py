@@ -97,6 +97,9 @@ def check_writable(path: str | os.PathLike, kind: str | None = None) -> Path:
         what = _not_regular(st.st_mode)
         if what:
             raise OutputError(f"cannot write {text}: it is {what}, not a regular file (vkclouds never replaces one)")
+        if target != Path(text) and target.suffix.lower() != Path(text).suffix.lower():
+            # written through, as documented; but not over a file of another container
+            raise OutputError(f"cannot write {text}: it links to {target}, and {Path(text).suffix or 'this'} data would replace that {target.suffix or 'file'}")
     if kind is not None:
         ext = Path(text).suffix.lower()
         allowed = KIND_EXTENSIONS[kind]
