@@ -77,11 +77,6 @@ def check_writable(path: str | os.PathLike, kind: str | None = None) -> Path:
             f"{'clouds.png' if kind != 'noise' else 'worley.npy'}"
         )
     target = Path(os.path.realpath(text)) if os.path.islink(text) else Path(text)
-    if target != Path(text) and target.exists() and target.suffix.lower() != Path(text).suffix.lower():
-        # written through, as documented; but not over a file of another container
-        raise OutputError(
-            f"cannot write {text}: it links to {target}, and {Path(text).suffix or 'this'} data would replace that {target.suffix or 'file'}"
-        )
     folder = target.parent if str(target.parent) else Path(".")
     try:
         st = os.stat(target)
@@ -99,7 +94,9 @@ def check_writable(path: str | os.PathLike, kind: str | None = None) -> Path:
             raise OutputError(f"cannot write {text}: it is {what}, not a regular file (vkclouds never replaces one)")
         if target != Path(text) and target.suffix.lower() != Path(text).suffix.lower():
             # written through, as documented; but not over a file of another container
-            raise OutputError(f"cannot write {text}: it links to {target}, and {Path(text).suffix or 'this'} data would replace that {target.suffix or 'file'}")
+            raise OutputError(
+                f"cannot write {text}: it links to {target}, and {Path(text).suffix or 'this'} data would replace that {target.suffix or 'file'}"
+            )
     if kind is not None:
         ext = Path(text).suffix.lower()
         allowed = KIND_EXTENSIONS[kind]
