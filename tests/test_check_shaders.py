@@ -1236,3 +1236,33 @@ def test_check_shaders_retries_a_crash_once_and_warns_when_it_passes(tmp_path):
     proc = run_cli("check-shaders", tmp_path, "--format", "json")
     (f,) = json.loads(proc.stdout)["files"]
     assert not f["cached"] and not f["diagnostics"]
+
+
+def test_check_shaders_interrupted_in_a_driver_check_says_interrupted(tmp_path):
+    """SIGINT while the one shader is at the device (the driver check hangs on demand): the
+    summary says INTERRUPTED, not OK, the report is not ok, exit 130, and the shader is counted
+    as stopped, not as "not checked on this device"."""
+    import signal
+
+    (tmp_path / "a.frag").write_text(shader("frag")[0])
+    env = {**__import__("os").environ, "VKCLOUDS_CHECK_HANG_ON": "a.frag"}
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "vkclouds", "check-shaders", "--no-cache", "--format", "json", str(tmp_path)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
+    deadline = time.time() + 60
+    while time.time() < deadline and not (tmp_path / ".hanging").exists():
+        time.sleep(0.1)
+    assert (tmp_path / ".hanging").exists(), proc.communicate(timeout=5)
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    summary = [ln for ln in err.splitlines() if ln.startswith("check-shaders:")]
+    assert summary and summary[0].startswith("check-shaders: INTERRUPTED after 1 shader(s)"), err
+    assert "not checked on this device" not in summary[0] and "1 compiled but stopped before the driver checks" in summary[0]
+    report = json.loads(out)
+    assert report["interrupted"] and not report["ok"]

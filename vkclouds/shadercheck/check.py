@@ -299,6 +299,9 @@ class Job:
         return variant_label(self.variant)
 
 
+STOPPED = "not checked on the device: the run was stopped first"
+
+
 @dataclass
 class Report:
     jobs: list = field(default_factory=list)
@@ -312,6 +315,7 @@ class Report:
     source_root: str | None = None  # SARIF paths are relative to it (None: the working directory)
     target_env: str = TARGET_ENV
     unfinished: int = 0  # files (and variants) an interrupted run did not get to
+    interrupted: bool = False  # stopped by a signal (unfinished may be 0: stopped in a driver check)
     link_note: str | None = None  # broken symbolic links skipped
     alone: int = 0  # graphics-stage files in no program (checked alone: no linking, no pipeline)
 
@@ -334,9 +338,12 @@ class Report:
             parts.append(f"{self.pipelines} pipeline(s) built")
         if self.alone:
             parts.append(f"{self.alone} stage file(s) in no program")
-        not_checked = sum(1 for j in self.jobs if j.not_checked)
+        not_checked = sum(1 for j in self.jobs if j.not_checked and j.not_checked != STOPPED)
         if not_checked:
             parts.append(f"{not_checked} not checked on this device")
+        stopped = sum(1 for j in self.jobs if j.not_checked == STOPPED)
+        if stopped:
+            parts.append(f"{stopped} compiled but stopped before the driver checks")
         skipped = []
         if self.includes:
             skipped.append(f"{self.includes} include file(s) (.glsl .h .inc: checked where included)")
@@ -347,7 +354,7 @@ class Report:
         if self.cached:
             parts.append(f"{self.cached} from the cache")
         tail = "; ".join(parts)
-        if self.unfinished:
+        if self.unfinished or self.interrupted:
             return (
                 f"check-shaders: INTERRUPTED after {len(self.jobs)} {unit}, {len(self.failed)} with errors; "
                 f"{self.unfinished} not checked ({self.target_env}; {tail})"
@@ -862,9 +869,9 @@ def check_shaders(
         # Ctrl-C or SIGTERM: what was finished is reported (the CLI prints it, then exits 130/143)
         for j in work:
             if j.compiled and not j.finished and j.ok:
-                j.not_checked = "not checked on the device: the run was stopped first"
+                j.not_checked = STOPPED
         done = [j for j in work if j.finished or j.compiled]
-        report.jobs, report.unfinished = done, len(work) - len(done)
+        report.jobs, report.unfinished, report.interrupted = done, len(work) - len(done), True
         exc.report = report
         raise
     finally:

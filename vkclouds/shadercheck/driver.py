@@ -11,7 +11,8 @@ The child is ``python -c 'from vkclouds.shadercheck.driver import serve; serve()
 and answers are length-prefixed pickles over its stdin and stdout. For tests,
 $VKCLOUDS_CHECK_CRASH_ON makes the child kill itself with SIGBUS on the check whose label
 contains that text (a driver crash on demand); with $VKCLOUDS_CHECK_CRASH_ONCE naming a file
-that does not exist yet, only the first such check crashes (the child makes the file)."""
+that does not exist yet, only the first such check crashes (the child makes the file);
+$VKCLOUDS_CHECK_HANG_ON makes it hang on such a check, after writing .hanging beside the file."""
 
 from __future__ import annotations
 
@@ -22,6 +23,7 @@ import signal
 import struct
 import subprocess
 import sys
+import time
 from dataclasses import replace
 
 from vkclouds.errors import VkcloudsError
@@ -179,6 +181,7 @@ def serve() -> None:
     )
     crash_on = os.environ.get("VKCLOUDS_CHECK_CRASH_ON")
     crash_once = os.environ.get("VKCLOUDS_CHECK_CRASH_ONCE")
+    hang_on = os.environ.get("VKCLOUDS_CHECK_HANG_ON")
     checks = {"module": driver_check, "graphics": program_check, "ray tracing": ray_tracing_check}
     try:
         while (request := _receive(fd)) is not None:
@@ -187,6 +190,9 @@ def serve() -> None:
                 if crash_once:
                     open(crash_once, "w").close()
                 os.kill(os.getpid(), signal.SIGBUS)
+            if hang_on and hang_on in label:  # a hang on demand: says so beside the file, then sleeps
+                open(os.path.join(os.path.dirname(label), ".hanging"), "w").close()
+                time.sleep(DRIVER_TIMEOUT_S * 2)
             _send(out, checks[kind](ctx, payload, label))
     finally:
         ctx.close(check=False)

@@ -44,7 +44,8 @@ def as_json(report) -> str:
     return (
         json.dumps(
             {
-                "ok": not report.failed,
+                "ok": not report.failed and not report.interrupted,
+                "interrupted": report.interrupted,
                 "checked": len(report.jobs),
                 "passed": len(report.jobs) - len(report.failed),
                 "failed": len(report.failed),
