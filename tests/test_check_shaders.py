@@ -1266,3 +1266,41 @@ def test_check_shaders_interrupted_in_a_driver_check_says_interrupted(tmp_path):
     assert "not checked on this device" not in summary[0] and "1 compiled but stopped before the driver checks" in summary[0]
     report = json.loads(out)
     assert report["interrupted"] and not report["ok"]
+
+
+def test_check_shaders_variant_names_and_globs_are_checked(tmp_path):
+    """A variants matrix naming a macro that is no identifier is refused in one line (exit 2,
+    as -D is; it was a "-1:1: error" on every file), and a glob that matches no shader warns."""
+    from conftest import assert_one_line_error
+
+    (tmp_path / "a.frag").write_text(shader("frag")[0])
+    (tmp_path / "check-shaders.toml").write_text('[variants]\n"a.frag" = { "-1" = [0, 1] }\n')
+    assert_one_line_error(check(".", cwd=tmp_path), 2, ["variants.'a.frag'", "'-1' is no macro name"])
+    (tmp_path / "check-shaders.toml").write_text('[variants]\n"b*.frag" = { FOO = [0, 1] }\n"a.frag" = { BAR = [0, 1] }\n')
+    proc = check(".", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    warnings = [ln for ln in proc.stderr.splitlines() if "warning" in ln]
+    assert len(warnings) == 1 and "variants.'b*.frag'" in warnings[0] and "matches no shader checked" in warnings[0], proc.stderr
+    assert "a.frag" not in warnings[0].split("in ")[0]
+
+
+def test_check_shaders_ci_paths_are_relative_to_the_repository(tmp_path):
+    """Given absolute paths, --format github names files relative to the working folder (GitHub
+    places annotations by repository path); SARIF gives a file outside --source-root an absolute
+    file URI with no uriBaseId, and one inside a relative URI under %SRCROOT%."""
+    pytest.importorskip("sarif_om")
+    repo, other = tmp_path / "repo", tmp_path / "other"
+    (repo / "sh").mkdir(parents=True)
+    other.mkdir()
+    (other / "x.glsl").write_text("float bad = undefined_thing;\n")
+    (repo / "sh" / "a.frag").write_text(
+        '#version 450\n#extension GL_GOOGLE_include_directive : require\n#include "../../other/x.glsl"\n'
+        "layout(location = 0) out vec4 c;\nvoid main() { c = vec4(nope); }\n"
+    )
+    proc = check("--no-cache", "--format", "github", repo / "sh", cwd=repo)
+    files = sorted(re.findall(r"file=([^,]+),", proc.stdout))
+    assert files == [str(other / "x.glsl"), "sh/a.frag"], proc.stdout
+    proc = check("--no-cache", "--format", "sarif", "--source-root", ".", repo / "sh", cwd=repo)
+    where = [r["locations"][0]["physicalLocation"]["artifactLocation"] for r in json.loads(proc.stdout)["runs"][0]["results"]]
+    assert {"uri": "sh/a.frag", "uriBaseId": "%SRCROOT%"} in where, where
+    assert {"uri": (other / "x.glsl").as_uri()} in where, where

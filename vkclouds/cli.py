@@ -267,7 +267,7 @@ def _refuse_depfile_on_input(depfile: str, shaders, configs) -> None:
 
 def _write_report(report, fmt: str) -> None:
     try:
-        for note in (report.note, report.link_note):
+        for note in (report.note, report.link_note, report.config_note):
             if note:
                 _stderr(f"check-shaders: {note}")
         sys.stdout.write(WRITERS[fmt](report))

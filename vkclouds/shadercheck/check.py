@@ -166,6 +166,9 @@ def _parse_config(data: dict, source: Path) -> CheckConfig:
     for glob, matrix in variants.items():
         if not isinstance(matrix, dict) or not all(isinstance(v, list) and v for v in matrix.values()):
             raise ConfigError(f"{where}: variants.{glob!r} must be a table of NAME = [value, ...] (non-empty lists)")
+        for name in matrix:  # as -D is: a name glslang would read as something else is refused here
+            if not _MACRO_NAME.match(name):
+                raise ConfigError(f"{where}: variants.{glob!r}: {name!r} is no macro name (a letter or _ then letters, digits or _)")
         # false: the variant leaves NAME undefined (#ifdef switches, like Unity's "_" keyword)
         cfg.variants.append((glob, {k: [None if x is False else _text(x) for x in v] for k, v in matrix.items()}))
     flags = data.get("spirv-val")
@@ -196,12 +199,17 @@ def _matches(rel: str, glob: str) -> bool:
     return fnmatch(rel, glob) or (glob.startswith("**/") and fnmatch(rel, glob[3:]))
 
 
+def _relative(cfg: CheckConfig, path: Path) -> str:
+    """``path`` as the config's globs see it: relative to the config's folder where inside it."""
+    try:
+        return path.resolve().relative_to(cfg.root).as_posix() if cfg.root else path.as_posix()
+    except ValueError:
+        return path.as_posix()
+
+
 def variants_for(cfg: CheckConfig, path: Path) -> list[tuple]:
     """Every combination of the matrices whose glob matches ``path``: tuples of (NAME, value)."""
-    try:
-        rel = path.resolve().relative_to(cfg.root).as_posix() if cfg.root else path.as_posix()
-    except ValueError:
-        rel = path.as_posix()
+    rel = _relative(cfg, path)
     matrix: dict[str, list] = {}
     for glob, m in cfg.variants:
         if _matches(rel, glob):
@@ -317,6 +325,7 @@ class Report:
     unfinished: int = 0  # files (and variants) an interrupted run did not get to
     interrupted: bool = False  # stopped by a signal (unfinished may be 0: stopped in a driver check)
     link_note: str | None = None  # broken symbolic links skipped
+    config_note: str | None = None  # a config's variants glob that matches no file checked
     alone: int = 0  # graphics-stage files in no program (checked alone: no linking, no pipeline)
 
     @property
@@ -847,6 +856,9 @@ def check_shaders(
                 )
             )
     named_programs(cfg, work)  # a [programs] entry that matches nothing: said before any work
+    unused = [glob for glob, _ in cfg.variants if not any(_matches(_relative(cfg, p), glob) for p, _ in found.shaders)]
+    if unused:  # a glob that matches no file checked (a typo, a moved file): the matrix does nothing
+        report.config_note = "warning: " + "; ".join(f"variants.{g!r} in {cfg.source} matches no shader checked" for g in unused)
     unchecked = None  # why no file meets a device, where the device asked for cannot be had
     ctx = None  # the device, in a child process (shadercheck/driver.py): a driver crash ends a check, not the run
     device_id = "no device"

@@ -83,13 +83,14 @@ def github(report) -> str:
     many more (the text format, or --format json, has them all)."""
     out = []
     by_file: dict[str, list] = {}
-    for d in report.diagnostics:
-        by_file.setdefault(d.path, []).append(d)
+    root = _root(report)
+    for d in report.diagnostics:  # GitHub places an annotation by its path in the repository: the working folder
+        by_file.setdefault(_relative_path(d.path, root), []).append(d)
     for path, diags in by_file.items():
         diags = sorted(diags, key=lambda d: d.severity != "error")  # stable: errors first, each in its order
         for d in diags[:GITHUB_PER_FILE]:
             kind = "error" if d.severity == "error" else "warning"
-            props = [f"file={_escape_property(d.path)}", f"line={d.line}"]
+            props = [f"file={_escape_property(path)}", f"line={d.line}"]
             if d.column:
                 props.append(f"col={d.column}")
             props.append(f"title={_escape_property('check-shaders ' + d.step)}")
@@ -103,14 +104,35 @@ def github(report) -> str:
     return "".join(out)
 
 
-def _uri(path: str, root: Path) -> str:
-    """A URI reference relative to ``root`` (percent-encoded: a space, # or % in a name stays a
-    name), or an absolute file URI for a file outside it."""
-    p = Path(path)
-    try:
-        return quote(p.resolve().relative_to(root).as_posix())
-    except ValueError:
-        return p.resolve().as_uri()
+def _root(report) -> Path:
+    """The folder the CI formats' paths are relative to: --source-root, else the working folder."""
+    return Path(getattr(report, "source_root", None) or Path.cwd()).resolve()
+
+
+def _inside(path: str, root: Path) -> str | None:
+    """``path`` relative to ``root`` (posix), or None for a file outside it; "a/../b" taken as b."""
+    p = Path(os.path.normpath(os.path.abspath(path)))
+    for cand in (p, p.resolve()):  # as named, or through the links on its way
+        try:
+            return cand.relative_to(root).as_posix()
+        except ValueError:
+            continue
+    return None
+
+
+def _relative_path(path: str, root: Path) -> str:
+    """A path for an annotation: relative to ``root``, or absolute (normalised) outside it."""
+    rel = _inside(path, root)
+    return rel if rel is not None else os.path.normpath(os.path.abspath(path))
+
+
+def _uri(path: str, root: Path) -> tuple[str, str | None]:
+    """(a URI reference relative to ``root`` under %SRCROOT%, percent-encoded: a space, # or % in
+    a name stays a name; or an absolute file URI with no base id, for a file outside it)."""
+    rel = _inside(path, root)
+    if rel is not None:
+        return quote(rel), "%SRCROOT%"
+    return Path(os.path.normpath(os.path.abspath(path))).as_uri(), None
 
 
 def sarif(report) -> str:
@@ -121,11 +143,12 @@ def sarif(report) -> str:
     om = need("sarif_om", "check-shaders --format sarif")
     to_json = need("jschema_to_python.to_json", "check-shaders --format sarif").to_json
 
-    root = Path(getattr(report, "source_root", None) or Path.cwd()).resolve()
+    root = _root(report)
     results = []
     for d in report.diagnostics:
         region = om.Region(start_line=max(1, d.line), start_column=d.column or None)
-        where = om.PhysicalLocation(artifact_location=om.ArtifactLocation(uri=_uri(d.path, root), uri_base_id="%SRCROOT%"), region=region)
+        uri, base = _uri(d.path, root)
+        where = om.PhysicalLocation(artifact_location=om.ArtifactLocation(uri=uri, uri_base_id=base), region=region)
         results.append(
             om.Result(
                 rule_id=d.step,
