@@ -298,8 +298,8 @@ void main() { o = col * texture(tex, vec2(0.5)) * pc.k; ids = uvec4(1); }
 def test_a_program_becomes_a_graphics_pipeline_on_the_device(ctx, tmp_path):
     """Two sets, a sampler, push constants, integer inputs and outputs, a gap in the outputs: a
     real pipeline with a reflected layout and a render pass is made and accepted. A push
-    constant block larger than the device allows compiles, validates, links and makes shader
-    modules; only the pipeline shows the problem."""
+    constant block larger than the device allows compiles, validates and links; the device
+    check of its stage says so (once: its program is not built on top)."""
     good = tmp_path / "good"
     good.mkdir()
     (good / "p.vert").write_text(PIPE_VERT)
@@ -316,8 +316,9 @@ def test_a_program_becomes_a_graphics_pipeline_on_the_device(ctx, tmp_path):
     (bad / "big.frag").write_text("#version 450\nlayout(location = 0) out vec4 o;\nvoid main() { o = vec4(1.0); }\n")
     proc = run_cli("check-shaders", "--no-cache", bad)
     assert proc.returncode == 1
-    line = next(ln for ln in proc.stdout.splitlines() if ln.startswith(f"{bad / 'big.vert'}:1: error: the graphics pipeline big.vert+big.frag: "))
-    assert "push-constant block `P` of the vert stage is" in line and f"allows {ctx.limits.maxPushConstantsSize}" in line
+    (line,) = [ln for ln in proc.stdout.splitlines() if "push-constant block" in ln]
+    assert line.startswith(f"{bad / 'big.vert'}:1: error: the push-constant block `P` of the vert stage is"), proc.stdout
+    assert f"allows {ctx.limits.maxPushConstantsSize}" in line
     assert check(bad).returncode == 0  # without the device nothing can tell
 
 
@@ -1304,3 +1305,33 @@ def test_check_shaders_ci_paths_are_relative_to_the_repository(tmp_path):
     where = [r["locations"][0]["physicalLocation"]["artifactLocation"] for r in json.loads(proc.stdout)["runs"][0]["results"]]
     assert {"uri": "sh/a.frag", "uriBaseId": "%SRCROOT%"} in where, where
     assert {"uri": (other / "x.glsl").as_uri()} in where, where
+
+
+def test_check_shaders_a_lone_stage_is_held_to_the_push_constant_limit(tmp_path):
+    """A fragment shader alone (in no program) with a 16 KB push-constant block fails on the
+    device's limit, as it does inside a program (it passed alone before); in a program the
+    stage says it once."""
+    body = "#version 450\nlayout(push_constant) uniform Big { float w[4096]; } pc;\nlayout(location = 0) out vec4 c;\nvoid main() { c = vec4(pc.w[4095]); }\n"
+    (tmp_path / "lone").mkdir()
+    (tmp_path / "lone" / "big.frag").write_text(body)
+    proc = run_cli("check-shaders", tmp_path / "lone", "--no-cache")
+    assert proc.returncode == 1, proc.stdout
+    assert re.search(r"big\.frag:1: error: the push-constant block `Big` of the frag stage is 16384 bytes; .* allows \d+$", proc.stdout, re.M), (
+        proc.stdout
+    )
+    (tmp_path / "prog").mkdir()
+    (tmp_path / "prog" / "p.frag").write_text(body)
+    (tmp_path / "prog" / "p.vert").write_text(shader("vert")[0])
+    proc = run_cli("check-shaders", tmp_path / "prog", "--no-cache")
+    assert proc.returncode == 1 and proc.stdout.count("push-constant block `Big`") == 1, proc.stdout
+
+
+def test_check_shaders_a_pipeline_that_crashed_is_not_counted_built(tmp_path):
+    (tmp_path / "a.vert").write_text(shader("vert")[0])
+    (tmp_path / "a.frag").write_text(shader("frag")[0])
+    proc = run_cli("check-shaders", tmp_path, "--no-cache", env={"VKCLOUDS_CHECK_CRASH_ON": "a.vert+a.frag"})
+    assert proc.returncode == 1, proc.stdout
+    assert "the driver crashed (SIGBUS) creating the pipeline a.vert+a.frag" in proc.stdout
+    assert "pipeline(s) built" not in proc.stdout, proc.stdout
+    proc = run_cli("check-shaders", tmp_path, "--no-cache")
+    assert "1 pipeline(s) built" in proc.stdout, proc.stdout

@@ -23,6 +23,7 @@ from vkclouds.spirv_reflect import (
     execution_modes,
     input_attachments,
     interface,
+    push_constant_block,
     reflect,
 )
 
@@ -53,7 +54,15 @@ def driver_check(ctx, code: bytes, label: str) -> list[str]:
     problems: list[str] = []
     with _checking(ctx, f"the driver check of {label}", problems, "the driver rejected it") as owner:
         owner.keep(ShaderModule(ctx, code, label))
-        if reflect(code).stage == "comp":
+        r = reflect(code)
+        block = push_constant_block(code) if r.push_constants else None
+        if block and block[1] > ctx.limits.maxPushConstantsSize:  # a stage alone too: not only in a program's layout
+            stage = r.stage or "shader"
+            problems.append(
+                f"the push-constant block `{block[0]}` of the {stage} stage is {block[1]} bytes; {ctx.device_name} allows {ctx.limits.maxPushConstantsSize}"
+            )
+            return problems
+        if r.stage == "comp":
             layout = owner.keep(ReflectedLayout(ctx, [("comp", code)], label))
             owner.keep(ComputePipeline(ctx, code, layout=layout, label=label))
     return problems
