@@ -193,3 +193,36 @@ def test_presets_yaw_and_pitch_without_look_at_are_the_camera(tmp_path):
     assert cam.look_at is None and (cam.yaw, cam.pitch) == (90.0, -5.0)
     (tmp_path / "saved.toml").write_text(preset_text(load_preset("default")))
     assert load_preset(str(tmp_path / "saved.toml")).camera == load_preset("default").camera
+
+
+@pytest.mark.parametrize(
+    "args, hint",
+    [
+        (["--panorama", "--compress", "zstd"], "written uncompressed"),
+        (["--mips"], "one image of one level"),
+        (["--hdr"], ".exr or .hdr"),
+    ],
+)
+def test_skybox_flags_outside_cube_maps_give_their_own_hint(tmp_path, args, hint):
+    """--compress on a panorama or --mips on a still: the hint is about cube maps and that
+    flag, not the --hdr hint they all showed."""
+    proc = run_cli("capture", "-o", tmp_path / "p.png", "--width", "64", *args)
+    line = assert_one_line_error(proc, 2, [f"{args[-1] if args[-1].startswith('--') else args[-2]} applies to cube maps", hint])
+    if args[-1] != "--hdr":
+        assert ".exr or .hdr" not in line
+
+
+def test_presets_ocio_config_is_beside_the_preset(tmp_path, monkeypatch):
+    """A preset's relative render.ocio_config is read beside the preset (as mesh paths are),
+    not from the working folder; --ocio-config naming a folder says it is a folder."""
+    from vkclouds.presets import load_preset
+
+    (tmp_path / "looks").mkdir()
+    (tmp_path / "looks" / "scene.toml").write_text('[render]\nocio_config = "studio/config.ocio"\n')
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    assert load_preset(str(tmp_path / "looks" / "scene.toml")).render.ocio_config == str(tmp_path / "looks" / "studio" / "config.ocio")
+    pytest.importorskip("PyOpenColorIO")
+    proc = run_cli("capture", "-o", tmp_path / "x.png", "--view", "Raw", "--ocio-config", tmp_path / "looks")
+    assert_one_line_error(proc, 2, ["a folder, not a config file"])

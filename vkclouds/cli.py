@@ -354,7 +354,13 @@ def cmd_capture(args) -> int:
     compress = parse_compress(args.compress)
     flag = "--compress" if compress else "--mips" if args.mips else "--hdr"
     if (compress or args.mips or args.hdr) and not args.cubemap:
-        raise ConfigError(f"{flag} applies to cube maps: give --cubemap -o sky.ktx2 or sky.dds (stills, panoramas: .exr or .hdr are HDR)")
+        # the hint fits the flag: only --hdr has an answer outside cube maps (an HDR file format)
+        hint = {
+            "--hdr": "stills and panoramas are HDR as .exr or .hdr",
+            "--mips": "a still or a panorama is one image of one level",
+            "--compress": "stills and panoramas are written uncompressed (.png, .exr ...)",
+        }[flag]
+        raise ConfigError(f"{flag} applies to cube maps: give --cubemap -o sky.ktx2 or sky.dds ({hint})")
     if args.cubemap and (compress or args.mips or args.hdr):
         ext = os.path.splitext(args.output)[1].lower()
         if "{face}" in args.output or ext not in (".ktx2", ".dds"):

@@ -343,7 +343,9 @@ class RenderConfig:
         "vkclouds/display.py)",
     )
     display: str = param("", doc="the OpenColorIO display of render.view (empty: the config's default display)")
-    ocio_config: str = param("", doc="an OpenColorIO config file for render.view (empty: $OCIO, else OCIO's built-in CG config)")
+    ocio_config: str = param(
+        "", doc="an OpenColorIO config file for render.view (empty: $OCIO, else OCIO's built-in CG config; in a preset, relative to the preset file)"
+    )
 
 
 SECTIONS = ("noise", "clouds", "light", "fog", "camera", "render", "background")

@@ -90,6 +90,8 @@ def resolve_view(view: str, display: str = "", config: str = "") -> DisplayView 
     ocio = need("PyOpenColorIO", "--view (OpenColorIO display transforms)")
     source = config_source(config)
     if source != BUILTIN_CONFIG and not source.startswith("ocio://") and not os.path.isfile(source):
+        if os.path.isdir(source):
+            raise ConfigError(f"OCIO config {source}: a folder, not a config file (name its config.ocio)")
         raise ConfigError(f"OCIO config {source}: no such file")
     try:
         cfg = ocio.Config.CreateFromFile(source)

@@ -81,7 +81,8 @@ def _read(spec: str | None) -> tuple[dict, str]:
 def apply_dict(cfg: Config, data: dict, label: str, base: Path | None = None) -> Config:
     """``cfg`` with a parsed TOML preset applied: the same schema parser as ``--set``
     (vkclouds.config.set_value), each error prefixed with the preset's name. A mesh object's
-    relative ``path`` is taken from ``base`` (the preset file's folder)."""
+    relative ``path`` and a relative ``render.ocio_config`` are taken from ``base`` (the preset
+    file's folder)."""
     try:
         return _apply(cfg, data, base)
     except ConfigError as exc:
@@ -121,6 +122,8 @@ def _apply(cfg: Config, data: dict, base: Path | None = None) -> Config:
             # camera's look_at would win over it, silently (a table with both keeps its look_at)
             cfg = replace(cfg, camera=replace(cfg.camera, look_at=None))
         for key, v in value.items():
+            if (top, key) == ("render", "ocio_config") and isinstance(v, str) and v and base is not None and not v.startswith("ocio://"):
+                v = str(base / v)  # beside the preset, as a mesh's path is (an absolute path stays as it is)
             cfg = set_value(cfg, f"{top}.{key}", v, text=False)
     return cfg
 
