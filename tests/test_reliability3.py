@@ -578,3 +578,90 @@ def test_without_the_vulkan_loader_a_command_says_so_in_one_line(tmp_path, comma
     proc = run_cli(*command, env={"PYTHONPATH": path}, cwd=tmp_path)
     assert_one_line_error(proc, contains=("libvulkan.so.1 not found", "apt-get install libvulkan1"))
     assert not list(tmp_path.glob("out.png*")) and not list(tmp_path.glob("n.npy*"))
+
+
+# ---------------------------------------------------------------- held in the fourth probe: kept as tests
+def test_hdr_outputs_clamp_to_half_float_max(tmp_path):
+    """An exposure that pushes the picture past half float's range: the .exr holds 65504 at most,
+    never inf (an engine would bloom the whole frame from one inf texel)."""
+    import OpenEXR
+
+    proc = run_cli("capture", "-o", tmp_path / "hot.exr", "--width", "64", "--height", "36", "--set", "light.exposure=20")
+    assert proc.returncode == 0, proc.stderr
+    rgb = np.asarray(OpenEXR.File(str(tmp_path / "hot.exr")).channels()["RGB"].pixels)
+    assert rgb.dtype == np.float16 and np.isfinite(rgb).all()
+    assert float(rgb.max()) == 65504.0
+
+
+def test_two_writers_to_one_path_leave_one_whole_file(tmp_path):
+    """Two captures of different pictures to one path at once: the file is one of them whole
+    (atomic renames), and no temp file is left beside it."""
+    out = tmp_path / "one.png"
+    args = [sys.executable, "-m", "vkclouds", "capture", "-o", str(out), "--width", "96", "--height", "54"]
+    procs = [subprocess.Popen([*args, "--time", str(t)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for t in (0, 30)]
+    for p in procs:
+        _, err = p.communicate(timeout=120)
+        assert p.returncode == 0, err
+    with Image.open(out) as im:
+        im.load()
+        assert im.size == (96, 54)
+    assert sorted(p.name for p in tmp_path.iterdir() if p.name != "cache") == ["one.png"]
+
+
+def test_a_noise_cache_shared_by_processes_survives_one_killed(tmp_path):
+    """Three processes make the same noise volume into one cache, one of them SIGKILLed part way:
+    the other two finish, and a later run reads the cache to the same bytes as a run without it."""
+    env = {**os.environ, "VKCLOUDS_CACHE_DIR": str(tmp_path / "cache")}
+    args = ["noise", "--size", "256"]  # seconds of work on lavapipe: the kill lands in it
+    procs = [
+        subprocess.Popen(
+            [sys.executable, "-m", "vkclouds", *args, "-o", str(tmp_path / f"v{i}.npy")], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE
+        )
+        for i in range(3)
+    ]
+    time.sleep(2.0)
+    procs[0].kill()
+    for p in procs[1:]:
+        _, err = p.communicate(timeout=180)
+        assert p.returncode == 0, err
+    procs[0].communicate(timeout=30)
+    assert procs[0].returncode == -signal.SIGKILL
+    again = subprocess.run([sys.executable, "-m", "vkclouds", *args, "-o", str(tmp_path / "again.npy")], env=env, capture_output=True, timeout=120)
+    fresh = subprocess.run(
+        [sys.executable, "-m", "vkclouds", *args, "--no-cache", "-o", str(tmp_path / "fresh.npy")], env=env, capture_output=True, timeout=120
+    )
+    assert again.returncode == 0 and fresh.returncode == 0, (again.stderr, fresh.stderr)
+    assert np.array_equal(np.load(tmp_path / "again.npy"), np.load(tmp_path / "fresh.npy"))
+    assert np.array_equal(np.load(tmp_path / "v1.npy"), np.load(tmp_path / "fresh.npy"))
+
+
+@pytest.mark.parametrize("toolchain", ["system", "cmeel"])
+def test_check_shaders_takes_ten_thousand_includes(tmp_path, toolchain):
+    """A shader of 10,000 guarded includes compiles under both toolchains, in one run."""
+    from vkclouds.shadercheck.toolchain import prefix
+
+    if toolchain == "cmeel" and prefix() is None:
+        pytest.skip("the toolchain extra is not installed")
+    (tmp_path / "inc").mkdir()
+    lines = ["#version 450", "#extension GL_GOOGLE_include_directive : require"]
+    for i in range(10_000):
+        (tmp_path / "inc" / f"h{i}.glsl").write_text(f"#ifndef H{i}\n#define H{i}\nconst float k{i} = {i}.0;\n#endif\n")
+        lines.append(f'#include "inc/h{i}.glsl"')
+    (tmp_path / "many.frag").write_text("\n".join([*lines, "layout(location = 0) out vec4 c;", "void main() { c = vec4(k9999); }", ""]))
+    proc = run_cli("check-shaders", "--no-device", "--no-cache", "--toolchain", toolchain, tmp_path / "many.frag")
+    assert proc.returncode == 0, proc.stdout[-2000:]
+    assert "OK, all 1 shader(s)" in proc.stdout
+
+
+@pytest.mark.parametrize("name", ["cut.glb", "cut.gltf", "cut.obj"])
+def test_meshes_truncated_files_are_one_line(tmp_path, name):
+    """A mesh file cut in half (a download that stopped): one line, exit 2."""
+    import trimesh
+
+    whole = tmp_path / f"whole{Path(name).suffix}"
+    trimesh.creation.icosphere(subdivisions=3).export(whole)
+    data = whole.read_bytes()
+    (tmp_path / name).write_bytes(data[: len(data) // 2])
+    (tmp_path / "p.toml").write_text(f'[[objects]]\nkind = "mesh"\npath = "{name}"\n')
+    proc = run_cli("capture", "--preset", tmp_path / "p.toml", "--width", "32", "--height", "18", "-o", tmp_path / "out.png")
+    assert_one_line_error(proc, 2, [name])
