@@ -478,7 +478,10 @@ def preset_with(tmp_path, obj: str) -> str:
     return str(path)
 
 
-def huge_glb(path, triangles: int) -> None:
+def huge_glb(path, triangles: int, instances: int | None = None) -> None:
+    """A .glb whose header says it holds a mesh of ``triangles`` (its buffer holds next to
+    nothing: only the header is read before the budget refuses it); with ``instances``, that
+    mesh instanced by so many nodes of the scene (children of one root)."""
     doc = {
         "asset": {"version": "2.0"},
         "buffers": [{"byteLength": 12}],
@@ -489,6 +492,9 @@ def huge_glb(path, triangles: int) -> None:
         ],
         "meshes": [{"primitives": [{"attributes": {"POSITION": 0}, "indices": 1}]}],
     }
+    if instances is not None:
+        doc["nodes"] = [{"children": list(range(1, instances + 1))}] + [{"mesh": 0, "translation": [i, 0, 0]} for i in range(instances)]
+        doc["scenes"], doc["scene"] = [{"nodes": [0]}], 0
     js = json.dumps(doc).encode()
     js += b" " * (-len(js) % 4)
     binary = b"\0" * 12
@@ -551,24 +557,7 @@ def test_a_relative_mesh_path_is_read_beside_the_preset(tmp_path):
 
 
 def instanced_glb(path, nodes: int, triangles: int = 5120) -> None:
-    """One mesh of ``triangles`` instanced by ``nodes`` nodes of the scene (children of one root)."""
-    doc = {
-        "asset": {"version": "2.0"},
-        "buffers": [{"byteLength": 12}],
-        "bufferViews": [{"buffer": 0, "byteLength": 12}],
-        "accessors": [
-            {"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3"},
-            {"bufferView": 0, "componentType": 5125, "count": 3 * triangles, "type": "SCALAR"},
-        ],
-        "meshes": [{"primitives": [{"attributes": {"POSITION": 0}, "indices": 1}]}],
-        "nodes": [{"children": list(range(1, nodes + 1))}] + [{"mesh": 0, "translation": [i, 0, 0]} for i in range(nodes)],
-        "scenes": [{"nodes": [0]}],
-        "scene": 0,
-    }
-    js = json.dumps(doc).encode()
-    js += b" " * (-len(js) % 4)
-    body = struct.pack("<I4s", len(js), b"JSON") + js + struct.pack("<I4s", 12, b"BIN\0") + b"\0" * 12
-    path.write_bytes(struct.pack("<4sII", b"glTF", 2, 12 + len(body)) + body)
+    huge_glb(path, triangles, instances=nodes)
 
 
 def test_meshes_triangle_budget_counts_every_instance(tmp_path):

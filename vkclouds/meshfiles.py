@@ -126,32 +126,6 @@ def _gltf_json(path: Path) -> dict:
             length, kind = struct.unpack("<I4s", head[12:20])
             if kind != b"JSON":
                 raise ValueError("the first chunk is not JSON")
-            doc = json.loads(f.read(length))
-        else:
-            doc = json.loads(head + f.read())
-    if not isinstance(doc, dict):
-        raise ValueError("the JSON is not an object")
-    return doc
-
-
-def _obj_triangles(path: Path) -> int:
-    total = 0
-    with path.open("rb") as f:
-        for line in f:
-            if line.startswith(b"f ") or line.startswith(b"f\t"):
-                total += max(len(line.split()) - 3, 0)
-    return total
-
-
-def _gltf_json(path: Path) -> dict:
-    with path.open("rb") as f:
-        head = f.read(20)
-        if path.suffix.lower() == ".glb" or head[:4] == b"glTF":
-            if len(head) < 20 or head[:4] != b"glTF":
-                raise ValueError("no glTF binary header")
-            length, kind = struct.unpack("<I4s", head[12:20])
-            if kind != b"JSON":
-                raise ValueError("the first chunk is not JSON")
             if length > MAX_GLTF_JSON:
                 raise ValueError(f"its JSON chunk is {length:,} bytes, more than the {MAX_GLTF_JSON:,} this reads")
             doc = json.loads(f.read(length))
