@@ -1126,6 +1126,8 @@ def _include_tree(root: Path) -> None:
     (root / "inc" / "adir").mkdir(parents=True)
     (root / "inc" / "latin.glsl").write_bytes(b"// caf\xe9\nconst float Y = 1.0;\n")
     (root / "inc" / "abs.glsl").write_text("const float X = 1.0;\n")
+    (root / "include").mkdir()
+    (root / "include" / "angle.glsl").write_text("const float A = 1.0;\n")  # in an include folder: <angle.glsl> is still not searched
     head = "#version 450\n#extension GL_GOOGLE_include_directive : require\n"
     tail = "layout(location = 0) out vec4 c;\nvoid main() { c = vec4(1.0); }\n"
     for name, directive in {
@@ -1141,10 +1143,11 @@ def _include_tree(root: Path) -> None:
 
 @pytest.mark.parametrize("toolchain", ["system", "cmeel"])
 def test_check_shaders_includes_that_cannot_be_had_are_diagnostics_under_both_toolchains(tmp_path, toolchain):
-    """A missing include, a folder, an <angle> include, an absolute path and a non-UTF-8
-    included file: each a file:line error saying why, exit 1 and the full report (the fine shader
-    checked too), the same under both toolchains; cmeel's glslang aborted the process on the
-    first four, glslangValidator on the folder."""
+    """A missing include, a folder, an <angle> include (its file in an include folder), an
+    absolute path and a non-UTF-8 included file: each a file:line error saying why, exit 1 and
+    the full report (the fine shader checked too), the same under both toolchains; cmeel's glslang
+    aborted the process on the first four (or took the <angle> and absolute ones that
+    glslangValidator refuses), glslangValidator on the folder."""
     from vkclouds.shadercheck.toolchain import prefix
 
     if toolchain == "cmeel" and prefix() is None:
@@ -1161,7 +1164,7 @@ def test_check_shaders_includes_that_cannot_be_had_are_diagnostics_under_both_to
             (d,) = [d for d in f["diagnostics"] if d["severity"] == "error"]
             got[name] = (Path(d["path"]).name, d["line"], d["message"])
     assert got["missing.frag"][:2] == ("missing.frag", 3) and "missing.glsl (no such file in" in got["missing.frag"][2]
-    assert got["angle.frag"][:2] == ("angle.frag", 3) and "angle.glsl (no such file in" in got["angle.frag"][2]
+    assert got["angle.frag"][:2] == ("angle.frag", 3) and "angle.glsl (an <angle> include" in got["angle.frag"][2]
     assert got["folder.frag"][:2] == ("folder.frag", 3) and "is a folder, not a file" in got["folder.frag"][2]
     assert got["absolute.frag"][:2] == ("absolute.frag", 3) and "an absolute path" in got["absolute.frag"][2]
     assert got["latin.frag"][:2] == ("latin.glsl", 1) and "not UTF-8 text: byte 0xe9" in got["latin.frag"][2]

@@ -176,7 +176,8 @@ class Glslang:
             results.append(r)
             return C.addressof(r)
 
-        callbacks = _Callbacks(_INCLUDE(include), _INCLUDE(include), _FREE(lambda _c, _r: 0))
+        # <angle> includes resolve nowhere, as under glslangValidator (its includer has no search for them)
+        callbacks = _Callbacks(_INCLUDE(lambda *_: None), _INCLUDE(include), _FREE(lambda _c, _r: 0))
         client, spirv_version = ENVS[target_env]
         inp = _Input(_SOURCE_GLSL, STAGE_IDS[stage], _CLIENT_VULKAN, client, _TARGET_SPV, spirv_version, code, 100, _NO_PROFILE, 0, 0, _MESSAGES)
         inp.resource, inp.callbacks = self.resource, callbacks

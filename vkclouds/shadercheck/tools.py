@@ -448,7 +448,7 @@ def compile_tree(glsl_dir: Path, out_dir: Path) -> list[Diagnostic]:
     return diags
 
 
-_INCLUDE = re.compile(rb'^[ \t]*#[ \t]*include[ \t]*[<"]([^>"\r\n]+)[>"]', re.M)
+_INCLUDE = re.compile(rb'^[ \t]*#[ \t]*include[ \t]*([<"])([^>"\r\n]+)[>"]', re.M)
 _BLANK = rb"(?:\s|//[^\n]*\n|/\*.*?\*/)*"
 # an include guard the preprocessor honours: #pragma once, or the file opening with #ifndef X / #define X
 _GUARD = re.compile(rb"\A" + _BLANK + rb"#[ \t]*(?:pragma[ \t]+once\b|ifndef[ \t]+(\w+)[ \t]*\r?\n" + _BLANK + rb"#[ \t]*define[ \t]+\1\b)", re.S)
@@ -473,13 +473,17 @@ class Includes:
 
 
 ABSOLUTE_INCLUDE = "an absolute path: glslang searches only the including file's folder and the include folders (-I)"
+ANGLE_INCLUDE = "an <angle> include: glslangValidator searches no folder for those; write it in quotes"
 
 
-def find_include(name: str, including: Path, include_dirs=()) -> tuple[Path | None, str]:
-    """Where an ``#include "name"`` (or ``<name>``) resolves, as glslangValidator resolves it and
-    as the in-process toolchain's callback does: the including file's folder, then the include
-    folders, in order; the first that holds the name wins, and a folder there stops the search
-    (glslangValidator would open it and crash). (file, "") or (None, why not)."""
+def find_include(name: str, including: Path, include_dirs=(), angle: bool = False) -> tuple[Path | None, str]:
+    """Where an ``#include "name"`` resolves, as glslangValidator resolves it and as the
+    in-process toolchain's callback does: the including file's folder, then the include folders,
+    in order; the first that holds the name wins, and a folder there stops the search
+    (glslangValidator would open it and crash). An ``#include <name>`` (``angle``) resolves
+    nowhere: glslangValidator has no search for those. (file, "") or (None, why not)."""
+    if angle:
+        return None, ANGLE_INCLUDE
     if os.path.isabs(name):
         return None, ABSOLUTE_INCLUDE
     bases = (including.parent, *map(Path, include_dirs))
@@ -504,10 +508,23 @@ def explain_includes(diags: list, src: Path, include_dirs=()) -> list:
             continue
         name = d.message[at + len(_NOT_PROCESSED) :].strip()
         including = Path(d.path) if d.path != str(src) else src
-        _, why = find_include(name, including, include_dirs)
+        _, why = find_include(name, including, include_dirs, _angle_at(including, d.line, name))
         if why:
             d.message += f" ({why})"
     return diags
+
+
+def _angle_at(path: Path, line: int, name: str) -> bool:
+    """Whether line ``line`` of ``path`` includes ``name`` as ``<name>``."""
+    try:
+        with open(path, "rb") as f:
+            for i, text in enumerate(f, 1):
+                if i == line:
+                    m = _INCLUDE.match(text)
+                    return bool(m) and m.group(1) == b"<" and m.group(2).decode("utf-8", "replace").strip() == name
+    except OSError:
+        pass
+    return False
 
 
 def scan_includes(src: Path, include_dirs=()) -> Includes:
@@ -526,9 +543,9 @@ def scan_includes(src: Path, include_dirs=()) -> Includes:
         except OSError:
             return
         for m in _INCLUDE.finditer(data):
-            name = m.group(1).decode("utf-8", "replace").strip()
+            name = m.group(2).decode("utf-8", "replace").strip()
             line = data.count(b"\n", 0, m.start()) + 1
-            found, why = find_include(name, path, include_dirs)
+            found, why = find_include(name, path, include_dirs, m.group(1) == b"<")
             if found is None:
                 if out.missing is None:
                     out.missing = (path, line, name)
