@@ -249,9 +249,8 @@ def cmd_check_shaders(args) -> int:
     report.source_root = args.source_root
     if args.depfile:  # for build systems: re-run when a shader, an include or the config changes
         target = args.depfile_target or (args.depfile[:-2] if args.depfile.endswith(".d") else args.depfile + ".stamp")
-        text = depfile_text(report, target, cfg)
         _refuse_depfile_on_input(args.depfile, depfile_inputs(report), [cfg.source] if cfg.source else [])
-        write_bytes(args.depfile, text.encode())
+        write_bytes(args.depfile, depfile_text(report, target, cfg).encode())
     _write_report(report, fmt)
     return status
 

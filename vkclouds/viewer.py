@@ -180,7 +180,7 @@ class Viewer:
                 ins.show(not ins.visible)
                 ins.dump_rects(force=True)
             elif self.no_panel:
-                print(f"vkclouds: note: {self.no_panel}", file=sys.stderr, flush=True)  # what Tab would show, and how to install it
+                self._say_no_panel()  # what Tab would show, and how to install it
             return
         c = self.cfg.clouds
         if key == glfw.KEY_ESCAPE:
@@ -263,6 +263,10 @@ class Viewer:
             self.pos += move / n * MOVE_SPEED * fast * dt
 
     # ------------------------------------------------------------------ main loop
+    def _say_no_panel(self) -> None:
+        """Why there is no panel, and how to install it: a notice on stderr, not the command's output."""
+        print(f"vkclouds: note: {self.no_panel}", file=sys.stderr, flush=True)
+
     def run(self) -> dict:
         glfw = need("glfw", "the viewer")
         r = self.cfg.render
@@ -321,8 +325,8 @@ class Viewer:
                     self.inspector = Inspector(sc.width, sc.height, visible=self.ui_wanted)
                 except ExtraMissing as exc:  # the viewer runs on without its panel
                     self.no_panel = f"no inspector panel: {exc}"
-                    if self.ui_wanted:  # a notice, not the command's output
-                        print(f"vkclouds: note: {self.no_panel}", file=sys.stderr, flush=True)
+                    if self.ui_wanted:
+                        self._say_no_panel()
                 log.info("window %dx%d, %s, %dx MSAA, present mode %s", sc.width, sc.height, sc.format_name, self.msaa, sc.present_mode_name)
                 result = self._loop(glfw, window, ctx, sc, renderer, ring, stats, record_frame)
                 ctx.check_validation()

@@ -11,7 +11,7 @@ import re
 
 from vkclouds.errors import VkcloudsError
 from vkclouds.gpu._vk import GpuObject, ffi, vk, vk_error_name
-from vkclouds.gpu.pipelines import GRAPHICS_STAGES, ComputePipeline, GraphicsPipeline, GraphicsState, ReflectedLayout, stage_bit
+from vkclouds.gpu.pipelines import GRAPHICS_STAGES, ComputePipeline, GraphicsPipeline, GraphicsState, ReflectedLayout, check_push_constants, stage_bit
 from vkclouds.gpu.shaders import ShaderModule
 from vkclouds.gpu.targets import color_render_pass
 from vkclouds.spirv_reflect import (
@@ -23,7 +23,6 @@ from vkclouds.spirv_reflect import (
     execution_modes,
     input_attachments,
     interface,
-    push_constant_block,
     reflect,
 )
 
@@ -55,13 +54,8 @@ def driver_check(ctx, code: bytes, label: str) -> list[str]:
     with _checking(ctx, f"the driver check of {label}", problems, "the driver rejected it") as owner:
         owner.keep(ShaderModule(ctx, code, label))
         r = reflect(code)
-        block = push_constant_block(code) if r.push_constants else None
-        if block and block[1] > ctx.limits.maxPushConstantsSize:  # a stage alone too: not only in a program's layout
-            stage = r.stage or "shader"
-            problems.append(
-                f"the push-constant block `{block[0]}` of the {stage} stage is {block[1]} bytes; {ctx.device_name} allows {ctx.limits.maxPushConstantsSize}"
-            )
-            return problems
+        if r.push_constants:  # a stage alone too, not only in a program's layout
+            check_push_constants(ctx, r.stage or "shader", code)
         if r.stage == "comp":
             layout = owner.keep(ReflectedLayout(ctx, [("comp", code)], label))
             owner.keep(ComputePipeline(ctx, code, layout=layout, label=label))

@@ -130,6 +130,16 @@ def _over_ordinary_limits(ctx, sets: dict) -> str:
     return ""
 
 
+def check_push_constants(ctx, stage: str, code: bytes) -> None:
+    """ShaderError, in plain words, if the stage's push-constant block is larger than the
+    device's maxPushConstantsSize (a layout of it would fail, or a layer message would talk of
+    member offsets)."""
+    name, nbytes = push_constant_block(code) or ("push constants", 0)
+    limit = ctx.limits.maxPushConstantsSize
+    if nbytes > limit:
+        raise ShaderError(f"the push-constant block `{name}` of the {stage} stage is {nbytes} bytes; {ctx.device_name} allows {limit}")
+
+
 class ReflectedLayout(GpuObject):
     """A pipeline layout of any shape, reflected from the SPIR-V of one pipeline's stages
     (``staged``: (stage, code) pairs): every set and binding they declare, of any descriptor
@@ -155,10 +165,7 @@ class ReflectedLayout(GpuObject):
                 sets.setdefault(dset, {}).setdefault(b, [kind, n, 0])[2] |= stage_bit(stage)
             if r.push_constants:
                 push |= stage_bit(stage)
-                name, nbytes = push_constant_block(code) or ("push constants", 0)
-                limit = ctx.limits.maxPushConstantsSize
-                if nbytes > limit:
-                    raise ShaderError(f"the push-constant block `{name}` of the {stage} stage is {nbytes} bytes; {ctx.device_name} allows {limit}")
+                check_push_constants(ctx, stage, code)
         dev = ctx.device
         # more descriptors in a stage than the device's ordinary limits allow (a bindless texture
         # array, say) is what update-after-bind layouts are for: such a shader is judged by those

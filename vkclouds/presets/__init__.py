@@ -33,6 +33,9 @@ def describe() -> list[tuple[str, str]]:
     return out
 
 
+TOO_DEEP = "a value is nested too deeply (arrays within arrays)"  # a RecursionError, in TOML's parser or ours
+
+
 def load_preset(spec: str | None) -> Config:
     """A built-in name (BUILTIN) or a path to a TOML file -> a validated Config."""
     data, label = _read(spec)
@@ -40,7 +43,7 @@ def load_preset(spec: str | None) -> Config:
     try:
         cfg = apply_dict(Config(), data, label, base)
     except RecursionError:  # a value nested thousands deep: no key takes one
-        raise ConfigError(f"preset {label}: a value is nested too deeply (arrays within arrays)") from None
+        raise ConfigError(f"preset {label}: {TOO_DEEP}") from None
     try:
         return cfg.validate()
     except ConfigError as exc:
@@ -71,7 +74,7 @@ def _read(spec: str | None) -> tuple[dict, str]:
     try:
         return tomllib.loads(path.read_text()), label
     except RecursionError:
-        raise ConfigError(f"preset {label}: a value is nested too deeply (arrays within arrays)") from None
+        raise ConfigError(f"preset {label}: {TOO_DEEP}") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"preset {label}: not valid TOML: {exc}") from None
     except (OSError, UnicodeDecodeError) as exc:

@@ -37,7 +37,7 @@ from pathlib import Path
 
 from vkclouds.errors import ConfigError, VkcloudsError
 from vkclouds.progress import progress as bar
-from vkclouds.shadercheck.driver import CRASHED, HUNG, RETRIED, DriverProcess, unsettled
+from vkclouds.shadercheck.driver import CRASHED, HUNG, RETRIED, DriverProcess, never_ran, unsettled
 from vkclouds.shadercheck.needs import unmet
 from vkclouds.shadercheck.toolchain import version as toolchain_version
 from vkclouds.shadercheck.tools import (
@@ -601,10 +601,6 @@ def _device_job(job: Job, dev, werror: bool = False) -> None:
             job.diagnostics.append(Diagnostic(path, line, driver_severity(msg, werror), f"{tag}{msg}", "driver"))
 
 
-def stages_diags(stages) -> list:
-    return [d for j in stages for d in j.diagnostics]
-
-
 def driver_line(job: Job, msg: str) -> tuple[str, int]:
     """Where in the GLSL a driver's or the layer's message about ``job``'s module points: the
     instruction it counts ("line N", from spirv-val inside the layer) or the name its
@@ -1047,14 +1043,14 @@ def _device_pipelines(work: list, programs: list[dict], ctx, root: Path | None, 
             problems = ctx.check("ray tracing", [(j.stage, program_stem(j.path), j.spirv) for j in stages], names)
         if hit is None and root and not unsettled(problems):
             _cache_put_raw(root, key, {"problems": problems})
-        if not any(p.startswith((CRASHED, HUNG)) and not p.startswith(RETRIED) for p in problems):
+        if not never_ran(problems):
             checked += 1  # built (or refused by the driver); one that crashed or hung was not
         for msg in problems:
             if msg.startswith("not checked on this device"):  # a device limit the shader needs more than: a note
                 for j in stages:
                     j.not_checked = j.not_checked or f"{msg} (the {kind} pipeline {names})"
                 continue
-            if msg.startswith("the push-constant block") and any(msg in d.message for d in stages_diags(stages)):
+            if msg.startswith("the push-constant block") and any(msg in d.message for j in stages for d in j.diagnostics):
                 continue  # the stage's own module check said it already
             own = msg.startswith((CRASHED, HUNG))  # they name the pipeline themselves
             blamed = blamed_stage(msg, stages) or first  # the stage the message names, else the first

@@ -41,6 +41,11 @@ def unsettled(problems) -> bool:
     return any(p.startswith((CRASHED, HUNG)) for p in problems)
 
 
+def never_ran(problems) -> bool:
+    """Whether the check ended in a crash or a hang (not one that passed on its retry)."""
+    return any(p.startswith((CRASHED, HUNG)) and not p.startswith(RETRIED) for p in problems)
+
+
 DRIVER_TIMEOUT_S = 120.0
 _WHAT = {"module": "creating the shader module", "graphics": "creating the pipeline", "ray tracing": "creating the ray-tracing pipeline"}
 
