@@ -232,7 +232,7 @@ def compile_glsl(
         return [Diagnostic(str(src), 1, "error", f"cannot read it: {exc.strerror or exc}", "compile")]
     if toolchain == "cmeel":
         diags = _compile_in_process(src, out, text if text is not None else data, dirs, defines, target_env, stage or stage_of(src) or "")
-        return explain_includes(diags, src, include_dirs)
+        return explain_includes(diags, include_dirs)
     if text is not None:
         compiled = out.with_name(f"{out.stem}-{src.name}")
         compiled.write_bytes(text)
@@ -273,7 +273,7 @@ def compile_glsl(
             elif not os.path.isabs(d.path):
                 d.path = os.path.normpath(d.path)  # an include found through the copy's -I of src's folder
             d.message = d.message.replace(f"included from {printable(compiled.name)}", f"included from {printable(src.name)}")
-    explain_includes(diags, src, include_dirs)
+        explain_includes(diags, include_dirs)
     if run.returncode != 0 and not any(d.severity == "error" for d in diags):
         text_lines = run.output.strip().splitlines()
         diags.append(Diagnostic(str(src), 1, "error", text_lines[-1] if text_lines else f"glslangValidator exit {run.returncode}", "compile"))
@@ -499,15 +499,16 @@ def find_include(name: str, including: Path, include_dirs=(), angle: bool = Fals
 _NOT_PROCESSED = "Could not process include directive for header name: "
 
 
-def explain_includes(diags: list, src: Path, include_dirs=()) -> list:
+def explain_includes(diags: list, include_dirs=()) -> list:
     """glslang says only "Could not process include directive for header name: X": add why (no
-    such file, a folder, an absolute path), found as find_include() finds it."""
+    such file, a folder, an absolute path, an <angle> include), found as find_include() finds it
+    from the including file (the diagnostic's) and its line."""
     for d in diags:
         at = d.message.find(_NOT_PROCESSED)
-        if at < 0 or d.message.endswith(")"):
+        if at < 0:
             continue
         name = d.message[at + len(_NOT_PROCESSED) :].strip()
-        including = Path(d.path) if d.path != str(src) else src
+        including = Path(d.path)
         _, why = find_include(name, including, include_dirs, _angle_at(including, d.line, name))
         if why:
             d.message += f" ({why})"
