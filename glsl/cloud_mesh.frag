@@ -44,6 +44,6 @@ void main() {
     // within frame.fog_band above the sea's surface, the sea's own light takes over
     lit_n = normalize(mix(lit_n, normalize(e_sea.xyz), e_blend.x));
     occ = mix(occ, e_sea.w, e_blend.x);
-    vec3 lit = sea_light(lit_n, occ, vec2(0.0));
+    vec3 lit = sea_light(lit_n, occ, vec2(0.0), 1.0);
     color = vec4(mix(lit, frame.fog_color, e_blend.y) * frame.exposure, 1.0);
 }

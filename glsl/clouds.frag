@@ -12,6 +12,8 @@ layout(location = 0) in vec3 e_plane;  // the plane point (x, z) and the drawn h
 layout(location = 1) in vec2 e_fog;
 layout(location = 2) in vec4 e_weights;  // the layers' weights in the light (sea.glsl), from the vertices
 layout(location = 3) in vec4 e_left;  // ... and in the relief the level leaves out
+layout(location = 4) in vec2 e_fields;  // the formations' bend (sea.glsl: fields_out)
+layout(location = 5) in vec2 e_shade;  // the sun that reaches the formations, their valley occlusion
 layout(location = 0) out vec4 color;
 
 // The far patches' and the rings' pipelines (vkclouds/renderer/clouds.py): their triangles, or
@@ -33,9 +35,9 @@ void main() {
     float occ;
     vec2 xz = PARALLAX ? lit_point(e_plane.xy, e_plane.z, e_left) : e_plane.xy;
     sea_shading(xz, e_weights, bend, occ);
-    vec3 n = bent_normal(bend);
+    vec3 n = bent_normal(bend + e_fields);
     // seen from below (a back face; a front face where the camera's axes are mirrored): the
     // underside, lit from beneath
     if (gl_FrontFacing != (frame.mirrored > 0.5)) n.y = -n.y;
-    color = vec4(sea_light(n, occ, e_fog) * frame.exposure, 1.0);
+    color = vec4(sea_light(n, occ * e_shade.y, e_fog, e_shade.x) * frame.exposure, 1.0);
 }

@@ -11,6 +11,8 @@ layout(location = 0) out vec3 e_plane;  // the plane point (x, z) and the height
 layout(location = 1) out vec2 e_fog;
 layout(location = 2) out vec4 e_weights;  // the layers' weights in the light (sea.glsl)
 layout(location = 3) out vec4 e_left;  // ... and in the relief this level leaves out (none: it is lit at its own point)
+layout(location = 4) out vec2 e_fields;  // the formations' bend (sea.glsl: fields_out)
+layout(location = 5) out vec2 e_shade;  // the sun that reaches the formations, their valley occlusion
 
 void corner(vec2 c, float morphs, out vec2 m, out float cell) {
     float alpha;
@@ -32,10 +34,12 @@ void main() {
     vec2 plane = mix(mix(m01.xy, m01.zw, uv.x), mix(m23.zw, m23.xy, uv.x), uv.y);
     float cell = mix(mix(size.x, size.y, uv.x), mix(size.w, size.z, uv.x), uv.y);
     float dist = distance(vec3(plane.x, frame.plane_height, plane.y), frame.camera_pos);
-    float cover = coverage_at(plane);
-    e_weights = light_weights(plane, cover);
+    Fields f = fields_at(plane, true);
+    e_weights = light_weights(plane, f.cover);
     e_left = vec4(0.0);
-    vec3 p = vec3(plane.x, frame.plane_height + sea_height(plane, dist, cell, cover), plane.y);
+    e_fields = fields_out(f);
+    e_shade = f.shade;
+    vec3 p = vec3(plane.x, frame.plane_height + sea_height(plane, dist, cell, f), plane.y);
     e_plane = vec3(plane, p.y - frame.plane_height);
     e_fog = sea_fog(p);
     gl_Position = frame.view_proj * vec4(p, 1.0);

@@ -11,11 +11,16 @@ layout(location = 0) out vec3 e_plane;  // the plane point (x, z) and the height
 layout(location = 1) out vec2 e_fog;
 layout(location = 2) out vec4 e_weights;  // the layers' weights in the light (sea.glsl)
 layout(location = 3) out vec4 e_left;  // ... and in the relief this level leaves out
+layout(location = 4) out vec2 e_fields;  // the formations' bend (sea.glsl: fields_out)
+layout(location = 5) out vec2 e_shade;  // the sun that reaches the formations, their valley occlusion
 
 void main() {
     vec2 plane;
     vec4 level = frame.rings[gl_InstanceIndex];
-    vec3 p = sea_vertex(level.xy + lattice * level.z, level.z, level.w, plane, e_weights, e_left);
+    Fields f;
+    vec3 p = sea_vertex(level.xy + lattice * level.z, level.z, level.w, plane, e_weights, e_left, f);
+    e_fields = fields_out(f);
+    e_shade = f.shade;
     e_plane = vec3(plane, p.y - frame.plane_height);
     e_fog = sea_fog(p);
     gl_Position = frame.view_proj * vec4(p, 1.0);

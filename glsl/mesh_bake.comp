@@ -16,7 +16,7 @@ layout(push_constant) uniform BakePush {
 } pc;
 
 float layer_occlusion(int i, vec3 p) {
-    float x = max(noise_exact(noise_coord(i, p)), 1e-4);
+    float x = max(noise_tiled(i, noise_coord(i, p)), 1e-4);
     return 2.0 * (x - 1.0) / (x + 1.0) / frame.layers[i].x;
 }
 

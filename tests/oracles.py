@@ -1,12 +1,14 @@
 """The numpy references the GPU's passes are held to (the package itself runs on the GPU alone):
 the culling pass's (glsl/cull.comp: which patches and ring blocks are drawn, their tessellation
-levels and vertex bounds, the fog test) and the fog's cloud-surface estimate (glsl/include/fog.glsl)."""
+levels and vertex bounds, the fog test), the aperiodic lookup (glsl/include/tiles.glsl) and the
+fog's cloud-surface estimate (glsl/include/fog.glsl)."""
 
 from __future__ import annotations
 
 import numpy as np
 
 from vkclouds.scene.camera import Camera, boxes_visible
+from vkclouds.scene.contracts import TILE_SPACING
 from vkclouds.scene.layouts import feature_size, fog_cull_distance, fog_cull_slope, haze
 from vkclouds.scene.plane import level_cell, level_count
 
@@ -130,6 +132,73 @@ def fogged_test(cfg, eye):
     return fogged
 
 
+# ---------------------------------------------------------------- the aperiodic lookup (glsl/include/tiles.glsl)
+def pcg3d(v: np.ndarray) -> np.ndarray:
+    """glsl/include/hash.glsl's pcg3d on uint32 triples (..., 3)."""
+    v = np.asarray(v, np.uint32) * np.uint32(1664525) + np.uint32(1013904223)
+    x, y, z = (v[..., i].copy() for i in range(3))
+    for _ in range(2):
+        x += y * z
+        y += z * x
+        z += x * y
+        if _ == 0:
+            x ^= x >> np.uint32(16)
+            y ^= y >> np.uint32(16)
+            z ^= z >> np.uint32(16)
+    return np.stack([x, y, z], -1)
+
+
+def tiles_at(uv: np.ndarray):
+    """The lattice corners (..., 3, 2) of plane points ``uv`` (..., 2), their weights (..., 3)
+    and the blend's gain."""
+    q = np.asarray(uv, np.float64) / TILE_SPACING.value
+    b = q[..., 1] * 1.1547005
+    s = np.stack([q[..., 0] - 0.5 * b, b], -1)
+    cell = np.floor(s)
+    f = s - cell
+    c = cell.astype(np.int64)
+    low = (f[..., 0] + f[..., 1] < 1.0)[..., None, None]
+    ids_lo = np.stack([c, c + (1, 0), c + (0, 1)], -2)
+    ids_hi = np.stack([c + (1, 1), c + (0, 1), c + (1, 0)], -2)
+    ids = np.where(low, ids_lo, ids_hi)
+    bary_lo = np.stack([1 - f[..., 0] - f[..., 1], f[..., 0], f[..., 1]], -1)
+    bary_hi = np.stack([f[..., 0] + f[..., 1] - 1, 1 - f[..., 0], 1 - f[..., 1]], -1)
+    w = np.where(low[..., 0], bary_lo, bary_hi) ** 6
+    w = w / w.sum(-1, keepdims=True)
+    return ids, w, 1.0 / np.sqrt((w * w).sum(-1))
+
+
+def tile_warp(ids: np.ndarray, salt: int) -> np.ndarray:
+    """Each hexagon's (cos, sin, shift u, shift w) (..., 4)."""
+    key = np.concatenate([(ids.astype(np.int64) + 0x8000).astype(np.uint32), np.full(ids.shape[:-1] + (1,), salt, np.uint32)], -1)
+    r = (pcg3d(key) >> np.uint32(8)).astype(np.float64) / 16777216.0
+    r = r.astype(np.float32).astype(np.float64)
+    dx = r[..., 0] * 2 - 1
+    t = r[..., 0] * 61.0 + r[..., 2] * 17.0
+    dy = (t - np.floor(t)) * 2 - 1
+    n = np.sqrt(np.maximum(dx * dx + dy * dy, 1e-6))
+    return np.stack([dx / n, dy / n, r[..., 1], r[..., 2]], -1)
+
+
+def tiled(sample, uv: np.ndarray, salt: int, mean: float) -> np.ndarray:
+    """The aperiodic value at plane points ``uv`` (..., 2) of ``sample`` (a function of the
+    turned and shifted points, (..., 2) -> (...)), around ``mean``."""
+    ids, w, gain = tiles_at(uv)
+    total = np.zeros(w.shape[:-1])
+    for k in range(3):
+        warp = tile_warp(ids[..., k, :], salt)
+        at = np.stack(
+            [
+                warp[..., 0] * uv[..., 0] - warp[..., 1] * uv[..., 1] + warp[..., 2],
+                warp[..., 1] * uv[..., 0] + warp[..., 0] * uv[..., 1] + warp[..., 3],
+            ],
+            -1,
+        )
+        wk = np.where(w[..., k] > 1e-3, w[..., k], 0.0)
+        total = total + wk * (sample(at) - mean)
+    return mean + total * gain
+
+
 # ---------------------------------------------------------------- the fog's cloud-surface estimate (glsl/include/fog.glsl)
 def sample_repeat_trilinear(volume: np.ndarray, uvw: np.ndarray) -> np.ndarray:
     """``volume`` float [z, y, x]; ``uvw`` (..., 3) in texture units (x, y, z), wrapped."""
@@ -158,7 +227,26 @@ def band_weight(cfg, feature: float, dist, focal_px: float, cell: float):
     """sea.glsl's band_weight: the pixel footprint's and the cells' limits, the smaller."""
     px = feature * focal_px / np.maximum(dist, 1e-3)
     b = cfg.clouds.band_px
-    return np.minimum(smoothstep(b, 2 * b, px), smoothstep(0.5, 1.0, feature / cell))
+    return np.minimum(smoothstep(b, 2 * b, px), smoothstep(1.5, 3.0, feature / cell))
+
+
+def layer_warp(cfg, i: int) -> np.ndarray:
+    """vkclouds/scene/layouts.py's turn and offset of layer ``i`` (the coverage field: 4)."""
+    turn = np.radians(cfg.clouds.rotation + cfg.clouds.twist * i)
+    return np.array([np.cos(turn), np.sin(turn), (0.618034 * i) % 1.0, (0.414214 * i) % 1.0])
+
+
+def turned(warp: np.ndarray, q: np.ndarray) -> np.ndarray:
+    return np.stack([warp[0] * q[..., 0] - warp[1] * q[..., 1] + warp[2], warp[1] * q[..., 0] + warp[0] * q[..., 1] + warp[3]], -1)
+
+
+def coverage(cfg, volume: np.ndarray, mean: float, spread: float, xz: np.ndarray) -> np.ndarray:
+    """sea.glsl's coverage_at: the share of the layers' relief the coverage field leaves."""
+    c = cfg.clouds
+    uv = turned(layer_warp(cfg, 4), xz / c.coverage_scale)
+    v = tiled(lambda at: sample_repeat_trilinear(volume, np.stack([at[..., 0], np.full(at.shape[:-1], 0.37), at[..., 1]], -1)), uv, 4, mean)
+    t = 0.5 + 0.5 * (v - mean) / max(spread, 1e-4)
+    return 1.0 - c.coverage * (1.0 - smoothstep(c.clearings - 0.12, c.clearings + 0.12, t))
 
 
 def cloud_surface(cfg, volume: np.ndarray, mean: float, x, z, time: float | None = None) -> np.ndarray:
@@ -172,9 +260,14 @@ def cloud_surface(cfg, volume: np.ndarray, mean: float, x, z, time: float | None
     x, z = np.broadcast_arrays(np.asarray(x, np.float64), np.asarray(z, np.float64))
     p = np.stack([x, np.full(x.shape, c.height), z], -1)
     dist = np.linalg.norm(p - np.asarray(cam.position), axis=-1)
-    for layer in c.layers:
-        uvw = p * 0.01 * np.asarray(c.tiling) * layer.tiling + t * np.asarray(c.scroll)
-        d = sample_repeat_trilinear(volume, uvw)
+    spread = max(mean - volume.min(), volume.max() - mean)
+    cover = coverage(cfg, volume, mean, spread, p[..., [0, 2]])
+    for i, layer in enumerate(c.layers):
+        k = np.asarray(c.tiling) * 0.01 * layer.tiling
+        uv = turned(layer_warp(cfg, i), p[..., [0, 2]] * k[[0, 2]]) + t * np.asarray(c.scroll)[[0, 2]]
+        y = c.height * k[1] + t * c.scroll[1]
+        d = tiled(lambda at, y=y: sample_repeat_trilinear(volume, np.stack([at[..., 0], np.full(at.shape[:-1], y), at[..., 1]], -1)), uv, i, mean)
+        share = cover if i == 0 else 0.5 + 0.5 * cover
         w = band_weight(cfg, feature_size(cfg, layer), dist, focal, beyond)
-        p[..., 1] += (d - mean) * w * c.displacement * layer.weight / layer.tiling
+        p[..., 1] += (d - mean) * w * share * c.displacement * layer.weight / layer.tiling
     return p[..., 1]

@@ -30,6 +30,7 @@ RANKS = {
     "vkclouds.worley.reference": 2,
     "vkclouds.exports": 2,
     "vkclouds.meshfiles": 2,
+    "vkclouds.weather": 2,
     "vkclouds.gpu": 3,
     "vkclouds.worley": 3,
     "vkclouds.scene": 3,

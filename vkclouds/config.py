@@ -103,6 +103,45 @@ class CloudConfig:
     clearings: float = param(
         0.3, 0.0, 1.0, doc="how much of the coverage field's range opens into clearings (0: none, 1: most of the sea)", uniform="coverage"
     )
+    aperiodic: bool = param(
+        False,
+        doc="hex-tile every layer's and the coverage's lookup (each hexagon of the volume turned and shifted at random, "
+        "blended keeping the noise's mean and variance), so no period repeats in any direction from any height; "
+        "three taps a lookup (on lavapipe about half again the frame)",
+        uniform="fields",
+    )
+    formations: float = param(
+        0.0,
+        0.0,
+        500.0,
+        unit="m",
+        doc="how high the formations (heaps, valleys) rise and sink, the puffs riding on them (0: the seed's carpet)",
+        uniform="fields",
+    )
+    formation_scale: float = param(
+        1000.0, 50.0, 1e5, unit="m", doc="period of the formations' field (the heaps are about an eighth of it across)", uniform="fields"
+    )
+    weather_map: str = param(
+        "",
+        doc="a painted weather map (PNG, TIFF or EXR, 8 or 16 bit; grey, RGB or RGBA): red (or grey) where there are "
+        "clouds, green (or grey) how high the formations rise; empty: clouds everywhere (relative paths: from the preset's folder)",
+        uniform="weather",
+    )
+    weather_origin: tuple[float, float] = param(
+        (-2000.0, -2000.0),
+        -1e7,
+        1e7,
+        kind="vec2",
+        unit="m",
+        doc="world x, z of the weather map's first texel corner (its top left)",
+        uniform="weather",
+    )
+    weather_extent: tuple[float, float] = param(
+        (4000.0, 4000.0), 1.0, 1e7, kind="vec2", unit="m", doc="metres the weather map covers along x and z", uniform="weather"
+    )
+    weather_wrap: str = param(
+        "clamp", choices=("clamp", "tile"), doc="beyond the map: its edge texels go on (clamp) or it repeats (tile)", uniform="weather_wrap"
+    )
     edge_px: float = param(36.0, 1.0, 1000.0, unit="px", doc="tessellation target: projected edge length", uniform="edge_px")
     max_level: float = param(64.0, 1.0, 64.0, doc="tessellation level cap (also the device's maxTessellationGenerationLevel)", uniform="max_level")
     fade_start: float = param(0.70, 0.0, 1.0, unit="x far_radius", doc="where the sea starts fading into the fog", uniform="fade_start")
@@ -131,6 +170,20 @@ class LightConfig:
     ambient: float = param(0.42, 0.0, 10.0, doc="ambient strength", uniform="ambient")
     sky_zenith: Vec3 = param((0.20, 0.45, 0.90), kind="color", doc="sky colour overhead (sRGB)", uniform="sky_zenith")
     sky_horizon: Vec3 = param((0.70, 0.84, 0.98), kind="color", doc="sky colour at the horizon (sRGB)", uniform="sky_horizon")
+    shadows: float = param(
+        0.0,
+        0.0,
+        1.0,
+        doc="how dark the formations' shadows on each other are (a short march towards the sun over their heights; 0: none)",
+        uniform="shadows",
+    )
+    shadow_softness: float = param(
+        0.15,
+        0.01,
+        2.0,
+        doc="the shadows' penumbra: the slope above the sun's at which a heap stops shading (soft at larger values)",
+        uniform="shadows",
+    )
     exposure: float = param(
         0.0,
         -20.0,

@@ -14,7 +14,7 @@ from dataclasses import MISSING, dataclass, field, fields, is_dataclass
 from vkclouds.errors import ConfigError
 
 # kinds: float int bool str vec3 color (vec3 in 0..1, sRGB) optvec3 (vec3 or none) layers cells
-KINDS = ("float", "int", "bool", "str", "vec3", "color", "optvec3", "layers", "cells")
+KINDS = ("float", "int", "bool", "str", "vec2", "vec3", "color", "optvec3", "layers", "cells")
 
 
 @dataclass(frozen=True)
@@ -102,11 +102,12 @@ def check(key: str, spec: Spec, v) -> None:
     elif k == "float":
         if not _is_number(v) or not math.isfinite(v):
             raise ConfigError(f"{key} must be a finite number, got {v!r}")
-    elif k in ("vec3", "color", "optvec3"):
+    elif k in ("vec2", "vec3", "color", "optvec3"):
         if v is None and k == "optvec3":
             return
-        if not isinstance(v, tuple) or len(v) != 3 or not all(_is_number(x) for x in v):
-            raise ConfigError(f"{key} must be 3 numbers, got {v!r}")
+        n = 2 if k == "vec2" else 3
+        if not isinstance(v, tuple) or len(v) != n or not all(_is_number(x) for x in v):
+            raise ConfigError(f"{key} must be {n} numbers, got {v!r}")
         if not all(math.isfinite(x) for x in v):
             raise ConfigError(f"{key} must hold finite numbers, got {v!r}")
     elif k == "cells":
@@ -125,7 +126,7 @@ def check(key: str, spec: Spec, v) -> None:
     values = v if isinstance(v, tuple) else (v,)
     if all(spec.lo <= x <= spec.hi for x in values):
         return
-    if k in ("vec3", "color", "optvec3", "cells"):
+    if k in ("vec2", "vec3", "color", "optvec3", "cells"):
         srgb = " (sRGB)" if k == "color" else ""
         raise ConfigError(f"{key} components must be from {fmt_num(spec.lo)} to {fmt_num(spec.hi)}{srgb}, got {_show(v)}")
     noun = "an integer" if k == "int" else "a number"
@@ -175,9 +176,9 @@ def coerce_text(key: str, spec: Spec, text: str, item_cls=None):
             return t
         if k == "optvec3" and t.lower() == "none":
             return None
-        if k in ("vec3", "color", "optvec3"):
+        if k in ("vec2", "vec3", "color", "optvec3"):
             vals = tuple(float(x) for x in t.split(","))
-            if len(vals) != 3:
+            if len(vals) != (2 if k == "vec2" else 3):
                 raise ValueError
             return vals
         if k == "cells":
@@ -196,6 +197,7 @@ def coerce_text(key: str, spec: Spec, text: str, item_cls=None):
         "bool": "true or false",
         "int": "integer",
         "float": "number",
+        "vec2": "2 comma-separated numbers",
         "vec3": "3 comma-separated numbers",
         "color": "3 comma-separated numbers",
         "optvec3": "3 comma-separated numbers (or none)",
@@ -208,7 +210,7 @@ def coerce_text(key: str, spec: Spec, text: str, item_cls=None):
 def coerce_toml(key: str, spec: Spec, v, item_cls=None):
     """A TOML value for ``key``, type-checked by the spec's kind (ConfigError if it does not fit)."""
     k = spec.kind
-    if isinstance(v, tuple) and k in ("vec3", "color", "optvec3", "cells", "layers"):
+    if isinstance(v, tuple) and k in ("vec2", "vec3", "color", "optvec3", "cells", "layers"):
         v = list(v)  # Python callers (vkclouds.api) pass tuples where TOML has arrays
 
     def number(x, path, integer=False):
@@ -228,10 +230,11 @@ def coerce_toml(key: str, spec: Spec, v, item_cls=None):
         return v
     if k == "optvec3" and (v is False or v == "none"):
         return None
-    if k in ("vec3", "color", "optvec3"):
-        if not isinstance(v, list) or len(v) != 3:
+    if k in ("vec2", "vec3", "color", "optvec3"):
+        n = 2 if k == "vec2" else 3
+        if not isinstance(v, list) or len(v) != n:
             got = f"{len(v)}" if isinstance(v, list) else f"{type(v).__name__} {v!r}"
-            raise ConfigError(f"{key} must be a list of 3 numbers, got {got}")
+            raise ConfigError(f"{key} must be a list of {n} numbers, got {got}")
         return tuple(number(x, key) for x in v)
     if k == "cells":
         if isinstance(v, int) and not isinstance(v, bool):

@@ -14,7 +14,7 @@
 // if a level of frame.beyond_cell went on there.
 float cloud_surface(vec2 xz) {
     float dist = distance(vec3(xz.x, frame.plane_height, xz.y), frame.camera_pos);
-    return frame.plane_height + sea_height(xz, dist, frame.beyond_cell, coverage_at(xz));
+    return frame.plane_height + sea_height(xz, dist, frame.beyond_cell, fields_at(xz, false));
 }
 
 // ``beyond_mesh``: a literal at each call. The cloud sea passes false (inside its radius the

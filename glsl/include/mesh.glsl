@@ -2,7 +2,7 @@
 // tessellated pipeline (glsl/cloud_mesh.*) and the bake (glsl/mesh_bake.comp), so a baked mesh
 // is the drawn one:
 // - each layer moves a point along the welded smooth normal by its noise, sampled in the
-//   volume at the undisplaced world point (the seed's push in by the mean, out by the sample);
+//   volume at the undisplaced world point (aperiodic with clouds.aperiodic: noise_tiled; the seed's push in by the mean, out by the sample);
 // - every copy of a point (a UV seam, a split normal) is one welded vertex, and a point on a
 //   patch edge is computed from that edge's two ends in one order (mesh_edge_point), so the
 //   triangles on either side of an edge move its points identically: no crack can open;
@@ -11,6 +11,8 @@
 //   rounded to the device's sub-texel precision.
 #ifndef VKCLOUDS_MESH_GLSL
 #define VKCLOUDS_MESH_GLSL
+
+#include "tiles.glsl"
 
 // The first channel of the volume at volume coordinate ``c`` (periods), trilinear over texel
 // centres, repeating.
@@ -35,6 +37,21 @@ float noise_exact(vec3 c) {
     return y0 + (y1 - y0) * f.z;
 }
 
+// Noise layer ``i``'s first channel at its volume coordinate ``c`` (noise_coord): exact taps,
+// hex-tiled with clouds.aperiodic (glsl/include/tiles.glsl, in the volume's x, z: the sea's plane).
+float noise_tiled(int i, vec3 c) {
+    if (frame.fields.x <= 0.5) return noise_exact(c);
+    Tiles t = tiles_at(c.xz);
+    float sum = 0.0;
+    for (int k = 0; k < 3; ++k) {  // (a constant trip count: unrolled)
+        if (t.w[k] > TILE_SKIP) {
+            vec2 at = tile_uv(c.xz, tile_warp(t.id[k], uint(i)));
+            sum += t.w[k] * (noise_exact(vec3(at.x, c.y, at.y)) - frame.noise_mean);
+        }
+    }
+    return frame.noise_mean + sum * t.gain;
+}
+
 // A layer's weight in the displacement of a point ``dist`` m from the camera whose patch edges
 // are about ``cell`` m long: the sea's band limit (glsl/include/sea.glsl: band_weight), by the
 // pixels its features project to and the edges that carry them.
@@ -45,7 +62,7 @@ float mesh_band(float feature, float dist, float cell) {
 
 float mesh_layer(int i, vec3 p, float dist, float cell) {
     vec4 layer = frame.layers[i];
-    return (noise_exact(noise_coord(i, p)) - frame.noise_mean) * mesh_band(layer.w, dist, cell) * layer.y / layer.x;
+    return (noise_tiled(i, noise_coord(i, p)) - frame.noise_mean) * mesh_band(layer.w, dist, cell) * layer.y / layer.x;
 }
 
 // How far the layers move the welded point ``p`` along its normal, times the object's ``share``

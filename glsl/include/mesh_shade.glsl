@@ -9,15 +9,32 @@
 // The objects' fog estimate beyond the drawn sea (glsl/objects.frag says why it is a constant).
 layout(constant_id = FOG_BEYOND_ID) const bool FOG_BEYOND = true;
 
+// Noise layer ``i``'s four channels at its volume coordinate ``c``: the noise, its differences
+// along u, -w and v; hex-tiled with clouds.aperiodic as noise_tiled (the u, -w slopes turned back
+// from each hexagon's turn).
+vec4 volume_tap(int i, vec3 c) {
+    if (frame.fields.x <= 0.5) return textureLod(noise_volume, c, 0.0);
+    Tiles t = tiles_at(c.xz);
+    vec4 sum = vec4(0.0);
+    for (int k = 0; k < 3; ++k) {  // (a constant trip count: unrolled)
+        if (t.w[k] > TILE_SKIP) {
+            vec4 hex = tile_warp(t.id[k], uint(i));
+            vec2 at = tile_uv(c.xz, hex);
+            vec4 s = textureLod(noise_volume, vec3(at.x, c.y, at.y), 0.0);
+            sum += t.w[k] * vec4(s.r - frame.noise_mean, tile_slope(s.gb, hex), s.a);
+        }
+    }
+    return vec4(frame.noise_mean, 0.0, 0.0, 0.0) + sum * t.gain;
+}
+
 // One layer's share of the light at the welded point ``p`` with normal ``n``, weight ``w``: the
 // volume's differences along u, -w (g, b: the sea's) and v (a; one TANGENT_STEP of the volume
 // there, rescaled to the world step of the others) give the noise's gradient, whose part along
-// the surface bends the normal; occlusion as the sea's. One tap a layer.
+// the surface bends the normal; occlusion as the sea's.
 void mesh_layer_light(int i, vec3 p, vec3 n, float w, inout vec3 bend, inout float log_occ) {
     vec4 layer = frame.layers[i];
     vec4 warp = frame.layer_warp[i];
-    vec3 c = noise_coord(i, p);
-    vec4 s = textureLod(noise_volume, c, 0.0);
+    vec4 s = volume_tap(i, noise_coord(i, p));
     vec2 b = vec2(warp.x * s.g - warp.y * s.b, warp.y * s.g + warp.x * s.b);
     vec3 v = T * b.x + B * b.y + N * (s.a * frame.tiling.y / frame.tiling.x);  // minus the gradient, times the step
     bend += (v - dot(v, n) * n) * (layer.z / layer.x * w);
@@ -50,12 +67,12 @@ vec4 mesh_vertex_light(vec3 p, vec3 n, float dist) {
 void mesh_surroundings(vec3 q, out vec4 sea, out vec2 blend) {
     vec2 xz = q.xz;
     float dist = distance(q, frame.camera_pos);
-    float cover = coverage_at(xz);
-    float surface = frame.plane_height + sea_height(xz, dist, 1.0, cover);
+    Fields f = fields_at(xz, false);
+    float surface = frame.plane_height + sea_height(xz, dist, 1.0, f);
     vec2 bend;
     float occ;
-    sea_shading(xz, light_weights(xz, cover), bend, occ);
-    sea = vec4(bent_normal(bend), occ);
+    sea_shading(xz, light_weights(xz, f.cover), bend, occ);
+    sea = vec4(bent_normal(bend + f.form.yz), occ * f.shade.y);
     blend = vec2(1.0 - smoothstep(0.0, max(frame.fog_band, 1e-3), q.y - surface), fog_amount(q, FOG_BEYOND));
 }
 

@@ -19,6 +19,8 @@
 #ifndef VKCLOUDS_SEA_GLSL
 #define VKCLOUDS_SEA_GLSL
 
+#include "tiles.glsl"
+
 const vec3 T = vec3(1.0, 0.0, 0.0);   // world tangent of the plane
 const vec3 B = vec3(0.0, 0.0, -1.0);  // world binormal (T x B = N)
 const vec3 N = vec3(0.0, 1.0, 0.0);
@@ -85,8 +87,40 @@ vec2 slice_uv(int i, vec2 xz, vec2 scale) {
     return vec2(warp.x * q.x - warp.y * q.y, warp.y * q.x + warp.x * q.y) + warp.zw;
 }
 
+// Whether the layers and the coverage are looked up aperiodically (clouds.aperiodic).
+bool aperiodic() {
+    return frame.fields.x > 0.5;
+}
+
+// Slice ``i`` at its plane coordinate ``uv``: r the noise, g, b its differences along the plane's
+// u and -w; hex-tiled (glsl/include/tiles.glsl) with clouds.aperiodic, the slopes through the same
+// blend, turned back from each hexagon's turn.
 vec3 slice_tap(int i, vec2 uv) {
-    return textureLod(sea_slices, vec3(uv, float(i)), 0.0).rgb;
+    if (!aperiodic()) return textureLod(sea_slices, vec3(uv, float(i)), 0.0).rgb;
+    Tiles t = tiles_at(uv);
+    vec3 sum = vec3(0.0);
+    for (int k = 0; k < 3; ++k) {  // (a constant trip count: unrolled)
+        if (t.w[k] > TILE_SKIP) {
+            vec4 hex = tile_warp(t.id[k], uint(i));
+            vec3 s = textureLod(sea_slices, vec3(tile_uv(uv, hex), float(i)), 0.0).rgb;
+            sum += t.w[k] * vec3(s.r - frame.noise_mean, tile_slope(s.gb, hex));
+        }
+    }
+    return vec3(frame.noise_mean, 0.0, 0.0) + sum * t.gain;
+}
+
+// ... its noise alone, from the heights' plane (a quarter of the filtering).
+float height_tap(int i, vec2 uv) {
+    if (!aperiodic()) return textureLod(sea_heights, vec3(uv, float(i)), 0.0).r;
+    Tiles t = tiles_at(uv);
+    float sum = 0.0;
+    for (int k = 0; k < 3; ++k) {  // (a constant trip count: unrolled)
+        if (t.w[k] > TILE_SKIP) {
+            vec2 at = tile_uv(uv, tile_warp(t.id[k], uint(i)));
+            sum += t.w[k] * (textureLod(sea_heights, vec3(at, float(i)), 0.0).r - frame.noise_mean);
+        }
+    }
+    return frame.noise_mean + sum * t.gain;
 }
 
 vec2 layer_uv(int i, vec2 xz) {
@@ -97,16 +131,105 @@ vec3 layer_tap(int i, vec2 xz) {
     return slice_tap(i, layer_uv(i, xz));
 }
 
-float height_tap(int i, vec2 uv) {
-    return textureLod(sea_heights, vec3(uv, float(i)), 0.0).r;
+// The weather map at the plane point ``xz``: where there are clouds (x: the share of the relief
+// left) and how high the formations rise (y); 1, 1 without a map.
+layout(set = 0, binding = 6) uniform sampler2D weather_map;
+vec2 weather_at(vec2 xz) {
+    if (frame.weather.z <= 0.0) return vec2(1.0);
+    vec2 uv = (xz - frame.weather.xy) * frame.weather.zw;
+    // clamped: the edge texels' centres go on (the sampler repeats, for a tiled map)
+    vec2 half_texel = 0.5 / vec2(textureSize(weather_map, 0));
+    if (frame.weather_wrap < 0.5) uv = clamp(uv, half_texel, 1.0 - half_texel);
+    return textureLod(weather_map, uv, 0.0).rg;
+}
+
+// ---- The low fields: the coverage and the formations, both cut from the volume's
+// FIELD_PLANE (slice COVERAGE_SLICE) and hex-tiled (glsl/include/tiles.glsl: the coverage with
+// clouds.aperiodic), so they do not repeat; each hashes its own hexagons (its ``salt``). They vary over hundreds of metres, so the
+// sea's vertices take them and the fragments interpolate them.
+const uint COVERAGE_SALT = 4u;
+const uint FORMATION_SALT = 5u;
+
+// The low field's deviation from the volume's mean (x) and its differences along u, -w (y, z:
+// the volume's g, b) at its coordinate ``uv``, through the blend that keeps the variance.
+vec3 field_tap(uint salt, vec2 uv) {
+    if (salt == COVERAGE_SALT && !aperiodic()) {
+        vec3 s = textureLod(sea_slices, vec3(uv, float(COVERAGE_SLICE)), 0.0).rgb;
+        return vec3(s.r - frame.noise_mean, s.gb);
+    }
+    Tiles t = tiles_at(uv);
+    vec3 sum = vec3(0.0);
+    for (int k = 0; k < 3; ++k) {  // (a constant trip count: unrolled)
+        if (t.w[k] > TILE_SKIP) {
+            vec4 hex = tile_warp(t.id[k], salt);
+            vec3 s = textureLod(sea_slices, vec3(tile_uv(uv, hex), float(COVERAGE_SLICE)), 0.0).rgb;
+            sum += t.w[k] * vec3(s.r - frame.noise_mean, tile_slope(s.gb, hex));
+        }
+    }
+    return sum * t.gain;
 }
 
 // How much of the layers' relief the coverage field leaves at ``xz``: 1 on open sea, down to
 // 1 - frame.coverage.y in the clearings (frame.coverage: 1 / period, amount, edge, softness).
 float coverage_at(vec2 xz) {
-    float v = height_tap(COVERAGE_SLICE, slice_uv(COVERAGE_SLICE, xz, frame.coverage.xx));
-    float t = 0.5 + 0.5 * (v - frame.noise_mean) / max(frame.noise_spread, 1e-4);
-    return 1.0 - frame.coverage.y * (1.0 - smoothstep(frame.coverage.z - frame.coverage.w, frame.coverage.z + frame.coverage.w, t));
+    float v = field_tap(COVERAGE_SALT, slice_uv(COVERAGE_SLICE, xz, frame.coverage.xx)).x;
+    float t = 0.5 + 0.5 * v / max(frame.noise_spread, 1e-4);
+    return (1.0 - frame.coverage.y * (1.0 - smoothstep(frame.coverage.z - frame.coverage.w, frame.coverage.z + frame.coverage.w, t)));
+}
+
+// The formations at the plane point ``xz``: their height (x, m; at most frame.fields.w, scaled by
+// the weather map's height) and the normal bend of their slope (y, z), as sea_shading's.
+vec3 formation_at(vec2 xz) {
+    if (frame.fields.w <= 0.0) return vec3(0.0);
+    vec3 f = field_tap(FORMATION_SALT, xz * frame.fields.z + vec2(0.31, 0.77));
+    float x = f.x / max(frame.noise_spread, 1e-4);
+    float h = frame.fields.w * weather_at(xz).y;
+    float inside = abs(x) < 1.0 ? 1.0 : 0.0;
+    return vec3(h * clamp(x, -1.0, 1.0), f.yz * (h * inside * frame.fields.z / (max(frame.noise_spread, 1e-4) * TANGENT_STEP)));
+}
+
+const int SHADOW_STEPS = 6;  // the march's taps, each twice as far as the one before
+
+// How much sun reaches the formations at ``xz`` whose height is ``h``: the least margin, along
+// a march of growing steps towards the sun over the formations' heights, by which the ray to
+// the sun clears them (as a slope), softened over frame.shadows.y; 1 without shadows.
+float shadow_at(vec2 xz, float h) {
+    vec3 sun = frame.sun_dir;
+    float across = length(sun.xz);
+    if (frame.shadows.x <= 0.0 || frame.fields.w <= 0.0 || across < 1e-4) return 1.0;
+    vec2 d = sun.xz / across;
+    float rise = sun.y / across;
+    float margin = 1e9;
+    float t = frame.shadows.w * 0.25;
+    for (int k = 0; k < SHADOW_STEPS; ++k) {  // (a constant trip count: unrolled)
+        margin = min(margin, rise - (formation_at(xz + d * t).x - h) / t);
+        t *= 2.0;
+    }
+    float lit = smoothstep(-0.5 * frame.shadows.y, frame.shadows.y, margin);
+    return mix(1.0, lit, frame.shadows.x);
+}
+
+// The valleys' ambient occlusion at formation height ``h``.
+float valley_at(float h) {
+    return 1.0 - frame.shadows.z * (0.5 - 0.5 * h / max(frame.fields.w, 1e-4));
+}
+
+// What a sea vertex takes from the low fields: the coverage, the formations' height and bend,
+// and their shade (the sun that reaches them, their valley occlusion).
+struct Fields {
+    float cover;
+    float weather;  // the weather map's share of the relief (weather_at)
+    vec3 form;
+    vec2 shade;
+};
+
+Fields fields_at(vec2 xz, bool shaded) {
+    Fields f;
+    f.cover = coverage_at(xz);
+    f.weather = weather_at(xz).x;
+    f.form = formation_at(xz);
+    f.shade = vec2(shaded ? shadow_at(xz, f.form.x) : 1.0, valley_at(f.form.x));
+    return f;
 }
 
 // A layer's share of the coverage: the first layer (the big puffs) flattens fully in a
@@ -123,15 +246,17 @@ float layer_height(int i, vec2 xz, float dist, float cell, float cover) {
     return (s - frame.noise_mean) * band_weight(layer.w, dist, cell) * layer_coverage(i, cover) * layer.y / layer.x;
 }
 
-float sea_height(vec2 xz, float dist, float cell, float cover) {
+// ... and with the formations under them, ``f`` the point's low fields (fields_at): the height
+// above the plane of the plane point ``xz``.
+float sea_height(vec2 xz, float dist, float cell, Fields f) {
     // unrolled by hand: llvmpipe (Mesa 22.3) leaks native memory on every draw of a vertex-stage
     // loop it cannot unroll (tests/test_memory.py); LAYER_COUNT is a specialisation constant, so
     // the guards fold away
-    float h = layer_height(0, xz, dist, cell, cover);
-    if (LAYER_COUNT > 1) h += layer_height(1, xz, dist, cell, cover);
-    if (LAYER_COUNT > 2) h += layer_height(2, xz, dist, cell, cover);
-    if (LAYER_COUNT > 3) h += layer_height(3, xz, dist, cell, cover);
-    return h;
+    float h = layer_height(0, xz, dist, cell, f.cover);
+    if (LAYER_COUNT > 1) h += layer_height(1, xz, dist, cell, f.cover);
+    if (LAYER_COUNT > 2) h += layer_height(2, xz, dist, cell, f.cover);
+    if (LAYER_COUNT > 3) h += layer_height(3, xz, dist, cell, f.cover);
+    return h * f.weather + f.form.x * band_weight(frame.shadows.w, dist, cell);
 }
 
 // The light's band limit, in frame.band_px: its normal bend is the noise's slope, which aliases
@@ -152,7 +277,7 @@ vec4 light_weights(vec2 xz, float cover) {
     for (int i = 0; i < 4; ++i) {  // (a constant trip count: unrolled)
         w[i] = band_px_weight(frame.layers[i].w, along, LIGHT_BAND) * layer_coverage(i, cover);
     }
-    return w;
+    return w * weather_at(xz).x;  // none where the weather map has no clouds
 }
 
 // What a level of ``cell`` m leaves out of each layer's relief, against the finest geometry the
@@ -228,16 +353,20 @@ vec3 bent_normal(vec2 bend) {
 
 // A level's grid point ``g`` (world x, z) -> the displaced point; ``plane`` the undisplaced
 // (morphed) x, z the fragments light; ``weights`` the layers' in the light (light_weights),
-// ``left`` what the level leaves out of their relief (left_out_weights).
-vec3 sea_vertex(vec2 g, float cell, float morphs, out vec2 plane, out vec4 weights, out vec4 left) {
+// ``left`` what the level leaves out of their relief (left_out_weights), ``f`` the low fields.
+vec3 sea_vertex(vec2 g, float cell, float morphs, out vec2 plane, out vec4 weights, out vec4 left, out Fields f) {
     float alpha;
     plane = morph(g, cell, morphs, alpha);
-    float cover = coverage_at(plane);
-    weights = light_weights(plane, cover);
-    left = left_out_weights(plane, cell * exp2(alpha), cover, weights);
+    f = fields_at(plane, true);
+    weights = light_weights(plane, f.cover);
+    left = left_out_weights(plane, cell * exp2(alpha), f.cover, weights);
     float dist = distance(vec3(plane.x, frame.plane_height, plane.y), frame.camera_pos);
-    return vec3(plane.x, frame.plane_height + sea_height(plane, dist, cell * exp2(alpha), cover), plane.y);
+    return vec3(plane.x, frame.plane_height + sea_height(plane, dist, cell * exp2(alpha), f), plane.y);
 }
 
+// The low fields a sea vertex hands its fragments: the formations' bend (their shade is f.shade).
+vec2 fields_out(Fields f) {
+    return f.form.yz;
+}
 
 #endif

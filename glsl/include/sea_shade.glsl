@@ -14,13 +14,14 @@ vec2 sea_fog(vec3 p) {
     return vec2(fog_distance(p), rim);
 }
 
-vec3 sea_light(vec3 n, float occ, vec2 fog) {
+// ``sun``: the share of the sun that reaches the point (the formations' shadows: sea.glsl).
+vec3 sea_light(vec3 n, float occ, vec2 fog, float sun) {
     vec3 l = frame.sun_dir;
     float wrap = frame.wrap;
     float diffuse = clamp((dot(n, l) + wrap) / (1.0 + wrap), 0.0, 1.0);
     diffuse = smoothstep(0.0, 1.0, diffuse);  // a softer, toon-like falloff
     vec3 ambient = mix(frame.bounce_ambient, frame.sky_ambient, n.y * 0.5 + 0.5) * frame.ambient;
-    vec3 lit = frame.albedo * (frame.sun_color * diffuse * mix(0.55, 1.0, occ) + ambient * occ);
+    vec3 lit = frame.albedo * (frame.sun_color * (diffuse * sun) * mix(0.55, 1.0, occ) + ambient * occ);
     return mix(mix(lit, frame.fog_color, fog.x), frame.fog_color, fog.y);
 }
 

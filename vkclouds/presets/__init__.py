@@ -125,6 +125,8 @@ def _apply(cfg: Config, data: dict, base: Path | None = None) -> Config:
             # camera's look_at would win over it, silently (a table with both keeps its look_at)
             cfg = replace(cfg, camera=replace(cfg.camera, look_at=None))
         for key, v in value.items():
+            if (top, key) == ("clouds", "weather_map") and isinstance(v, str) and v and base is not None:
+                v = str(base / v)  # beside the preset (an absolute path stays as it is)
             if (top, key) == ("render", "ocio_config") and isinstance(v, str) and v and base is not None and not v.startswith("ocio://"):
                 v = str(base / v)  # beside the preset, as a mesh's path is (an absolute path stays as it is)
             cfg = set_value(cfg, f"{top}.{key}", v, text=False)

@@ -21,7 +21,7 @@ from vkclouds.colour import srgb_to_linear
 from vkclouds.errors import ConfigError
 from vkclouds.gpu import GpuObject
 from vkclouds.gpu.commands import compute_to_draw_barrier, draw_to_compute_barrier
-from vkclouds.gpu.memory import uniform_buffer, volume_image
+from vkclouds.gpu.memory import Sampler, sampled_image, uniform_buffer, volume_image
 from vkclouds.gpu.pipelines import PipelineLayout, reflected_bindings
 from vkclouds.gpu.selection import draw_path_for
 from vkclouds.renderer.passes import TESS_VERTICES_PER_DRAW, BackgroundPass, CullPass, ObjectsPass, SeaPass, SkyPass, SlicePass
@@ -40,6 +40,7 @@ from vkclouds.scene.camera import Camera
 from vkclouds.scene.layouts import FRAME_DTYPE, frame_uniforms
 from vkclouds.scene.plane import PlaneMesh, RingMesh, build_plane, build_ring, plane_half, ring_half, snap_origin
 from vkclouds.schema import fmt_num
+from vkclouds.weather import check_map, load_map, resolve
 from vkclouds.worley.volume import sea_texels
 
 __all__ = [
@@ -217,6 +218,11 @@ class CloudRenderer(GpuObject):
             # every draw's descriptors, as their shaders declare them; one set a slot
             code = load_stage_code()
             self.layout = self.keep(PipelineLayout(ctx, reflected_bindings(code), 0, (), slots, "the cloud pipelines"))
+            # the weather map: a white texel until a map is given (weather_at reads it only then)
+            self.weather_sampler = self.keep(Sampler(ctx, repeat=True, linear=True))
+            self.weather_image = None
+            self.weather_source = None  # what the map came from: (path, mtime, size) of a file, "array", or None
+            self.weather_array = None  # a map an API caller gave (it wins over clouds.weather_map)
             self.sets = []
             for i, ubo in enumerate(self.ubos):
                 s = self.layout.allocate_set()
@@ -225,6 +231,7 @@ class CloudRenderer(GpuObject):
                 s.write_image(2, self.slices.slices[i], sampler, layout="VK_IMAGE_LAYOUT_GENERAL")
                 s.write_image(3, self.slices.heights[i], sampler, layout="VK_IMAGE_LAYOUT_GENERAL")
                 self.sets.append(s)
+            self._upload_weather(np.ones((2, 2, 2), np.float32))
             self.pipelines = self.keep(PipelineCache(ctx, render_pass, samples, self.layout, aov, code))
             # the sets a first frame draws with, built now (a later layer count or culling side on first use)
             self.pipelines.sea(SeaKey(layers, wireframe, None))
@@ -241,6 +248,59 @@ class CloudRenderer(GpuObject):
     @property
     def draw_passes(self) -> tuple:
         return (self.objects, self.sea, self.sky, self.background)
+
+    def _upload_weather(self, texels: np.ndarray) -> None:
+        """Replace the weather map's image by ``texels`` (check_map's [rows, columns, 2]): the GPU
+        is idle first (a frame in flight may sample the old one)."""
+        h, w, _ = texels.shape
+        limit = int(self.ctx.limits.maxImageDimension2D)
+        if max(h, w) > limit:
+            raise ConfigError(f"clouds.weather_map: {w} x {h} texels is more than {self.ctx.device_name} holds ({limit} a side)")
+        rgba = np.ones((1, h, w, 4), np.float16)
+        rgba[0, ..., :2] = texels
+        image = sampled_image(self.ctx, (w, h, 1), "VK_FORMAT_R16G16B16A16_SFLOAT", "the weather map")
+        try:
+            image.upload(rgba)
+        except BaseException:
+            image.close()
+            raise
+        if self.weather_image is not None:
+            self.ctx.wait_idle()
+            self.release(self.weather_image)
+            self.weather_image.close()
+        self.weather_image = self.keep(image)
+        for s in self.sets:
+            s.write_image(6, image, self.weather_sampler)
+
+    def set_weather(self, texels) -> None:
+        """Draw with the weather map ``texels`` (a numpy array: check_map's shapes and types),
+        in place of clouds.weather_map's file; None goes back to the file."""
+        if texels is None:
+            self.weather_array = None
+            self.weather_source = None
+            return
+        self._upload_weather(check_map(texels, "the weather map"))
+        self.weather_array = True
+        self.weather_source = "array"
+
+    def _sync_weather(self, cfg) -> bool:
+        """Load clouds.weather_map when it names another file than the one loaded, or the file
+        changed on disk (the viewer sees a repainted map); whether a map is in use."""
+        if self.weather_array:
+            return True
+        path = cfg.clouds.weather_map
+        if not path:
+            return False
+        p = resolve(path)
+        try:
+            st = p.stat()
+            key = (str(p), st.st_mtime_ns, st.st_size)
+        except OSError:
+            key = (str(p), None, None)
+        if key != self.weather_source:
+            self._upload_weather(load_map(p))
+            self.weather_source = key
+        return True
 
     def set_layers(self, layers: int) -> None:
         """Draw with pipelines specialised for ``layers`` noise layers (built on first use and
@@ -289,6 +349,9 @@ class CloudRenderer(GpuObject):
         if origin is None:  # tests force another origin to show that it does not change the picture
             origin = snap_origin(camera.position[0], camera.position[2], 0, self.mesh.ring_cell)
         u = frame_uniforms(cfg, camera, origin, self.volume.means[0], self.max_level, width, height, self.spread)
+        if self._sync_weather(cfg) != bool(u["weather"][2] > 0):
+            u = u.copy()
+            u["weather"] = (*c.weather_origin, 1.0 / c.weather_extent[0], 1.0 / c.weather_extent[1]) if self.weather_array else 0.0
         self.ubos[slot].write(u)
         faces = (
             sea_faces(camera.position[1], c.height, float(u["displacement_bound"]), bool(u["mirrored"] > 0.5))

@@ -164,9 +164,15 @@ VERTEX_LIGHT = SpecId(
 CLOUD_SPECS = (LAYER_COUNT, PARALLAX, FOG_BEYOND, AOV, VERTEX_LIGHT)
 SEA_SLICES = Constant("int", "SEA_SLICES", 5, "array layers of a slot's noise planes: the 4 layers, then the coverage")
 COVERAGE_SLICE = Constant("int", "COVERAGE_SLICE", 4, "the coverage field's layer")
+FIELD_PLANE = Constant(
+    "float", "FIELD_PLANE", 0.37, "the volume's plane (v) the low fields are cut from: the coverage, the warp, the formations (any fixed one)"
+)
 SLICE_GROUP = Constant("uint", "SLICE_GROUP", 8, "glsl/sea_slice.comp's workgroups' side")
 TANGENT = Constant(
     "float", "TANGENT_STEP", 0.05, "the noise volume's g, b: differences one this many periods along u and -w (vkclouds/worley/volume.py)"
+)
+TILE_SPACING = Constant(
+    "float", "TILE_SPACING", 1.5, "periods between the hexagons of the aperiodic lookup (glsl/include/tiles.glsl, vkclouds/scene/tiles.py)"
 )
 BAKE_GROUP = Constant("uint", "BAKE_GROUP", 64, "glsl/mesh_bake.comp's workgroup size")
 MESH_MAX_LEVEL = Constant(
@@ -185,7 +191,18 @@ CONTRACT_FILES = {
     "cull_contract.glsl": (PATCH, BLOCK, COMMAND, CULL_PUSH, FLAT, KEEP_ALL, FAR_MARGIN, COUNTS, CULL_GROUP),
     "noise_contract.glsl": (NOISE_PUSH, *NOISE_SPECS),
     "ui_contract.glsl": UI_SPECS,
-    "cloud_contract.glsl": (*CLOUD_SPECS, SEA_SLICES, COVERAGE_SLICE, SLICE_GROUP, TANGENT, BAKE_GROUP, MESH_MAX_LEVEL, MESH_STRIDE),
+    "cloud_contract.glsl": (
+        *CLOUD_SPECS,
+        SEA_SLICES,
+        COVERAGE_SLICE,
+        FIELD_PLANE,
+        SLICE_GROUP,
+        TANGENT,
+        TILE_SPACING,
+        BAKE_GROUP,
+        MESH_MAX_LEVEL,
+        MESH_STRIDE,
+    ),
 }
 
 

@@ -39,6 +39,9 @@ FRAME_MEMBERS = (
     Member("layers", "vec4", MAX_LAYERS, "per noise layer: tiling factor, displacement x weight (m), bump, feature size (m)"),
     Member("layer_warp", "vec4", MAX_LAYERS + 1, "per noise layer, then the coverage field: cos, sin of its rotation, its offset (u, v)"),
     Member("coverage", "vec4", doc="the coverage field: 1 / period (1/m), amount, clearing edge, softness (glsl/include/sea.glsl)"),
+    Member("fields", "vec4", doc="1: the aperiodic lookup (clouds.aperiodic), 0; the formations: 1 / period (1/m), height (m)"),
+    Member("shadows", "vec4", doc="the formations' shadows: strength, softness (slope), valley occlusion; their feature size (m)"),
+    Member("weather", "vec4", doc="the weather map: x, z of its corner (m), 1 / its extent along x, z (1/m; 0: no map)"),
     Member("rings", "vec4", MAX_LEVELS, "per sea level (0: the 1 m plane): x, z origin (m), cell size (m), doublings it morphs by"),
     Member("camera_pos", "vec3", doc="m"),
     Member("time", "float", doc="s"),
@@ -93,6 +96,7 @@ FRAME_MEMBERS = (
     Member("exposure", "float", doc="2^light.exposure: every colour output is scaled by it"),
     Member("sun_radiance", "float", doc="the sun disc's radiance over sun_color"),
     Member("sun_disc", "float", doc="cos of the sun disc's angular radius"),
+    Member("weather_wrap", "float", doc="1: the weather map tiles the plane, 0: its edges go on beyond it"),
 )
 
 _STD140 = {"float": (4, 4, ()), "vec2": (8, 8, (2,)), "vec3": (16, 12, (3,)), "vec4": (16, 16, (4,)), "mat4": (16, 64, (4, 4))}
@@ -119,7 +123,7 @@ def std140_layout(members) -> tuple[np.dtype, dict[str, int]]:
 
 
 FRAME_DTYPE, FRAME_OFFSETS = std140_layout(FRAME_MEMBERS)
-assert FRAME_DTYPE.itemsize == 960, FRAME_DTYPE.itemsize  # a guard: a new member changes it on purpose
+assert FRAME_DTYPE.itemsize == 1008, FRAME_DTYPE.itemsize  # a guard: a new member changes it on purpose
 
 GLSL_BEGIN = "// generated:begin (FRAME_MEMBERS in vkclouds/scene/layouts.py; tools/compile_shaders.py writes it)\n"
 GLSL_END = "// generated:end\n"
@@ -149,8 +153,13 @@ def sun_direction(elevation_deg: float, azimuth_deg: float) -> np.ndarray:
 
 def displacement_bound(clouds, spread: float = 1.0) -> float:
     """Largest distance a vertex can move: per layer |d - mean| <= spread (the volume's measured
-    largest deviation from its mean, at most 1) times displacement * weight / tiling."""
-    return float(sum(clouds.displacement * layer.weight / layer.tiling for layer in clouds.layers) * spread)
+    largest deviation from its mean, at most 1) times displacement * weight / tiling, and the
+    formations' height (their field is clamped to it: glsl/include/sea.glsl)."""
+    return float(sum(clouds.displacement * layer.weight / layer.tiling for layer in clouds.layers) * spread + clouds.formations)
+
+
+# How much the formations' valleys darken (their ambient occlusion at the lowest)
+VALLEY_OCCLUSION = 0.6
 
 
 def haze(fog, plane_height: float, y0: float, y1) -> np.ndarray:
@@ -294,6 +303,11 @@ def config_uniforms(c, lt, fog, bg, cells: int, noise_mean: float, max_level: fl
         turn = math.radians(c.rotation + c.twist * i)
         u["layer_warp"][i] = (math.cos(turn), math.sin(turn), (0.618034 * i) % 1.0, (0.414214 * i) % 1.0)
     u["coverage"] = (1.0 / c.coverage_scale, c.coverage, c.clearings, 0.12)
+    u["fields"] = (1.0 if c.aperiodic else 0.0, 0.0, 1.0 / c.formation_scale, c.formations)
+    u["shadows"] = (lt.shadows, lt.shadow_softness, VALLEY_OCCLUSION if c.formations > 0 else 0.0, c.formation_scale / cells)
+    if c.weather_map:
+        u["weather"] = (c.weather_origin[0], c.weather_origin[1], 1.0 / c.weather_extent[0], 1.0 / c.weather_extent[1])
+    u["weather_wrap"] = 1.0 if c.weather_wrap == "tile" else 0.0
     u["beyond_cell"] = level_cell(levels, c.ring_cell)
     half = plane_half(c.radius, c.ring_cell)
     u["morph_start"], u["morph_end"] = morph_band(ring_half(half, c.ring_cell))

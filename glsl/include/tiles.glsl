@@ -1,0 +1,88 @@
+// The aperiodic lookup every consumer of the noise goes through (the sea's heights, light and
+// coverage, the formations, the fog's estimate beyond the mesh, the cloud material on meshes and
+// the bake): hex-tiling (the formations always; the layers and the coverage with
+// clouds.aperiodic, frame.fields.x). A layer's coordinate plane (its volume x, z) is cut into hexagons
+// around the points of a triangle lattice TILE_SPACING periods apart; each hexagon takes the
+// volume turned by its own random angle and shifted by its own random offset, and a point blends
+// the three hexagons around it (the barycentric weights of its lattice triangle, sharpened by
+// TILE_SHARPNESS). The blend keeps the noise's mean and variance: the taps' deviations from the
+// mean are summed with the weights and divided by the weights' root sum of squares (the
+// variance-preserving blend of histogram-preserving tiling). No period of the volume survives
+// in any direction: two points one period apart lie in different hexagons, turned and shifted
+// differently. The offsets depend on the point alone (the lattice moves with the layer's own
+// coordinate, scroll included), so the lookup is continuous in time, and every level of the sea
+// and every stage take the same taps at the same point.
+// tests/oracles.py holds the numpy reference of the weights and the taps.
+#ifndef VKCLOUDS_TILES_GLSL
+#define VKCLOUDS_TILES_GLSL
+
+#include "hash.glsl"
+
+// The lattice's points of a plane point ``uv`` (periods): the three corners of its triangle, the
+// weights (sharpened, summing to 1) and the blend's gain 1 / sqrt(sum of squared weights).
+struct Tiles {
+    ivec2 id[3];
+    vec3 w;
+    float gain;
+};
+
+Tiles tiles_at(vec2 uv) {
+    // skewed coordinates on the lattice basis (1, 0) and (1/2, sqrt(3)/2), in units of the spacing
+    vec2 q = uv * (1.0 / TILE_SPACING);
+    float b = q.y * 1.1547005;  // 2 / sqrt(3)
+    vec2 s = vec2(q.x - 0.5 * b, b);
+    vec2 cell = floor(s);
+    vec2 f = s - cell;
+    ivec2 c = ivec2(cell);
+    Tiles t;
+    vec3 bary;
+    if (f.x + f.y < 1.0) {
+        t.id[0] = c;
+        t.id[1] = c + ivec2(1, 0);
+        t.id[2] = c + ivec2(0, 1);
+        bary = vec3(1.0 - f.x - f.y, f.x, f.y);
+    } else {
+        t.id[0] = c + ivec2(1, 1);
+        t.id[1] = c + ivec2(0, 1);
+        t.id[2] = c + ivec2(1, 0);
+        bary = vec3(f.x + f.y - 1.0, 1.0 - f.x, 1.0 - f.y);
+    }
+    vec3 w = bary * bary;
+    w = w * w * w;  // bary^TILE_SHARPNESS (6)
+    w /= w.x + w.y + w.z;
+    t.w = w;
+    t.gain = inversesqrt(dot(w, w));
+    return t;
+}
+
+// Hexagon ``id``'s turn (cos, sin) and shift (periods) in the plane of lookup ``salt`` (each
+// layer, the coverage and the formations hash their own).
+vec4 tile_warp(ivec2 id, uint salt) {
+    uvec3 h = pcg3d(uvec3(uvec2(id) + 0x8000u, salt));
+    vec3 r = vec3(h >> 8u) * (1.0 / 16777216.0);
+    // the turn from a random point of the square, normalised (no trigonometry: llvmpipe's costs
+    // a tenth of a frame; the angles lean a little towards the diagonals, which the isotropic
+    // noise cannot show)
+    vec2 d = vec2(r.x, fract(r.x * 61.0 + r.z * 17.0)) * 2.0 - 1.0;
+    d *= inversesqrt(max(dot(d, d), 1e-6));
+    return vec4(d, r.y, r.z);
+}
+
+// The plane point ``uv`` as hexagon ``warp`` (tile_warp) reads it: turned about the lattice's
+// origin and shifted. (The pivot does not matter: the shift is uniform over a period.)
+vec2 tile_uv(vec2 uv, vec4 warp) {
+    return vec2(warp.x * uv.x - warp.y * uv.y, warp.y * uv.x + warp.x * uv.y) + warp.zw;
+}
+
+// A tap's differences along the plane's u and -w (the volume's g, b), taken in the turned
+// hexagon, back in the plane's axes: the gradient (g, -b) turned by the transpose.
+vec2 tile_slope(vec2 gb, vec4 warp) {
+    vec2 g = vec2(gb.x, -gb.y);
+    g = vec2(warp.x * g.x + warp.y * g.y, -warp.y * g.x + warp.x * g.y);
+    return vec2(g.x, -g.y);
+}
+
+// A weight below this takes no tap (most of a hexagon is its own lookup alone).
+const float TILE_SKIP = 1e-3;
+
+#endif
