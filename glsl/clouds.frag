@@ -12,7 +12,7 @@ layout(location = 0) in vec3 e_plane;  // the plane point (x, z) and the drawn h
 layout(location = 1) in vec2 e_fog;
 layout(location = 2) in vec4 e_weights;  // the layers' weights in the light (sea.glsl), from the vertices
 layout(location = 3) in vec4 e_left;  // ... and in the relief the level leaves out
-layout(location = 4) in vec2 e_fields;  // the formations' bend (sea.glsl: fields_out)
+layout(location = 4) in vec2 e_fields;  // the formations' bend (sea.glsl: formation_at)
 layout(location = 5) in vec2 e_shade;  // the sun that reaches the formations, their valley occlusion
 layout(location = 0) out vec4 color;
 

@@ -11,7 +11,7 @@ layout(location = 0) out vec3 e_plane;  // the plane point (x, z) and the height
 layout(location = 1) out vec2 e_fog;
 layout(location = 2) out vec4 e_weights;  // the layers' weights in the light (sea.glsl)
 layout(location = 3) out vec4 e_left;  // ... and in the relief this level leaves out (none: it is lit at its own point)
-layout(location = 4) out vec2 e_fields;  // the formations' bend (sea.glsl: fields_out)
+layout(location = 4) out vec2 e_fields;  // the formations' bend (sea.glsl: formation_at)
 layout(location = 5) out vec2 e_shade;  // the sun that reaches the formations, their valley occlusion
 
 void corner(vec2 c, float morphs, out vec2 m, out float cell) {
@@ -37,7 +37,7 @@ void main() {
     Fields f = fields_at(plane, true);
     e_weights = light_weights(plane, f.cover);
     e_left = vec4(0.0);
-    e_fields = fields_out(f);
+    e_fields = f.form.yz;
     e_shade = f.shade;
     vec3 p = vec3(plane.x, frame.plane_height + sea_height(plane, dist, cell, f), plane.y);
     e_plane = vec3(plane, p.y - frame.plane_height);

@@ -9,7 +9,7 @@ layout(location = 0) out vec3 e_plane;  // the plane point (x, z) and the height
 layout(location = 1) out vec2 e_fog;
 layout(location = 2) out vec4 e_weights;  // the layers' weights in the light (sea.glsl)
 layout(location = 3) out vec4 e_left;  // ... and in the relief this level leaves out (all of it: flat)
-layout(location = 4) out vec2 e_fields;  // the formations' bend (sea.glsl: fields_out)
+layout(location = 4) out vec2 e_fields;  // the formations' bend (sea.glsl: formation_at)
 layout(location = 5) out vec2 e_shade;  // the sun that reaches the formations, their valley occlusion
 
 void main() {
@@ -18,7 +18,7 @@ void main() {
     Fields f = fields_at(p.xz, true);
     e_weights = light_weights(p.xz, f.cover);
     e_left = left_out_weights(p.xz, 1e6, f.cover, e_weights);
-    e_fields = fields_out(f);
+    e_fields = f.form.yz;
     e_shade = f.shade;
     e_fog = sea_fog(p);
     gl_Position = frame.view_proj * vec4(p, 1.0);

@@ -180,9 +180,12 @@ def tile_warp(ids: np.ndarray, salt: int) -> np.ndarray:
     return np.stack([dx / n, dy / n, r[..., 1], r[..., 2]], -1)
 
 
-def tiled(sample, uv: np.ndarray, salt: int, mean: float) -> np.ndarray:
+def tiled(sample, uv: np.ndarray, salt: int, mean: float, on: bool = True) -> np.ndarray:
     """The aperiodic value at plane points ``uv`` (..., 2) of ``sample`` (a function of the
-    turned and shifted points, (..., 2) -> (...)), around ``mean``."""
+    turned and shifted points, (..., 2) -> (...)), around ``mean``; ``sample(uv)`` itself when
+    not ``on`` (clouds.aperiodic off)."""
+    if not on:
+        return sample(uv)
     ids, w, gain = tiles_at(uv)
     total = np.zeros(w.shape[:-1])
     for k in range(3):
@@ -244,7 +247,13 @@ def coverage(cfg, volume: np.ndarray, mean: float, spread: float, xz: np.ndarray
     """sea.glsl's coverage_at: the share of the layers' relief the coverage field leaves."""
     c = cfg.clouds
     uv = turned(layer_warp(cfg, 4), xz / c.coverage_scale)
-    v = tiled(lambda at: sample_repeat_trilinear(volume, np.stack([at[..., 0], np.full(at.shape[:-1], 0.37), at[..., 1]], -1)), uv, 4, mean)
+    v = tiled(
+        lambda at: sample_repeat_trilinear(volume, np.stack([at[..., 0], np.full(at.shape[:-1], 0.37), at[..., 1]], -1)),
+        uv,
+        4,
+        mean,
+        cfg.clouds.aperiodic,
+    )
     t = 0.5 + 0.5 * (v - mean) / max(spread, 1e-4)
     return 1.0 - c.coverage * (1.0 - smoothstep(c.clearings - 0.12, c.clearings + 0.12, t))
 
@@ -266,7 +275,13 @@ def cloud_surface(cfg, volume: np.ndarray, mean: float, x, z, time: float | None
         k = np.asarray(c.tiling) * 0.01 * layer.tiling
         uv = turned(layer_warp(cfg, i), p[..., [0, 2]] * k[[0, 2]]) + t * np.asarray(c.scroll)[[0, 2]]
         y = c.height * k[1] + t * c.scroll[1]
-        d = tiled(lambda at, y=y: sample_repeat_trilinear(volume, np.stack([at[..., 0], np.full(at.shape[:-1], y), at[..., 1]], -1)), uv, i, mean)
+        d = tiled(
+            lambda at, y=y: sample_repeat_trilinear(volume, np.stack([at[..., 0], np.full(at.shape[:-1], y), at[..., 1]], -1)),
+            uv,
+            i,
+            mean,
+            c.aperiodic,
+        )
         share = cover if i == 0 else 0.5 + 0.5 * cover
         w = band_weight(cfg, feature_size(cfg, layer), dist, focal, beyond)
         p[..., 1] += (d - mean) * w * share * c.displacement * layer.weight / layer.tiling

@@ -114,7 +114,13 @@ def test_descriptor_layouts_come_from_reflection():
     from vkclouds.renderer.clouds import load_stage_code
 
     cloud = reflected_bindings(load_stage_code())
-    assert [(b.binding, b.kind) for b in cloud] == [(0, "uniform_buffer"), (1, "sampled_image"), (2, "sampled_image"), (3, "sampled_image"), (6, "sampled_image")]
+    assert [(b.binding, b.kind) for b in cloud] == [
+        (0, "uniform_buffer"),
+        (1, "sampled_image"),
+        (2, "sampled_image"),
+        (3, "sampled_image"),
+        (6, "sampled_image"),
+    ]
     assert "frag" in cloud[0].stages and "vert" in cloud[2].stages
     cull = reflected_bindings({"cull.comp": load_spirv("cull.comp")})
     assert [b.kind for b in cull if b.binding >= 2] == ["storage_buffer"] * 4

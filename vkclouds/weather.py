@@ -23,11 +23,6 @@ MAX_SIDE = 8192  # texels along a side (the least maxImageDimension2D Vulkan all
 EXR_MAGIC = b"\x76\x2f\x31\x01"
 
 
-def resolve(path: str) -> Path:
-    """clouds.weather_map's path (a preset made a relative one its own folder's)."""
-    return Path(path).expanduser()
-
-
 def _read_exr(p: Path) -> np.ndarray:
     import OpenEXR
 
@@ -43,8 +38,6 @@ def _read_exr(p: Path) -> np.ndarray:
             if not picked:
                 picked = sorted(names)
             return np.stack([np.asarray(channels[n].pixels, np.float32) for n in picked], -1)
-    except ConfigError:
-        raise
     except Exception as e:  # the binding raises plain exceptions for a broken file
         raise ConfigError(f"clouds.weather_map: cannot read {p} as EXR: {str(e).splitlines()[0] if str(e) else type(e).__name__}") from None
 

@@ -16,13 +16,13 @@ const int SEA_SLICES = 5;  // array layers of a slot's noise planes: the 4 layer
 
 const int COVERAGE_SLICE = 4;  // the coverage field's layer
 
-const float FIELD_PLANE = 0.37;  // the volume's plane (v) the low fields are cut from: the coverage, the warp, the formations (any fixed one)
+const float FIELD_PLANE = 0.37;  // the volume's plane (v) the low fields are cut from: the coverage, the formations (any fixed one)
 
 const uint SLICE_GROUP = 8u;  // glsl/sea_slice.comp's workgroups' side
 
 const float TANGENT_STEP = 0.05;  // the noise volume's g, b: differences one this many periods along u and -w (vkclouds/worley/volume.py)
 
-const float TILE_SPACING = 1.5;  // periods between the hexagons of the aperiodic lookup (glsl/include/tiles.glsl, vkclouds/scene/tiles.py)
+const float TILE_SPACING = 1.5;  // periods between the hexagons of the aperiodic lookup (glsl/include/tiles.glsl, tests/oracles.py)
 
 const uint BAKE_GROUP = 64u;  // glsl/mesh_bake.comp's workgroup size
 

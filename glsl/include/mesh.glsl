@@ -2,7 +2,8 @@
 // tessellated pipeline (glsl/cloud_mesh.*) and the bake (glsl/mesh_bake.comp), so a baked mesh
 // is the drawn one:
 // - each layer moves a point along the welded smooth normal by its noise, sampled in the
-//   volume at the undisplaced world point (aperiodic with clouds.aperiodic: noise_tiled; the seed's push in by the mean, out by the sample);
+//   volume at the undisplaced world point (aperiodic with clouds.aperiodic: noise_tiled; the
+//   seed's push in by the mean, out by the sample);
 // - every copy of a point (a UV seam, a split normal) is one welded vertex, and a point on a
 //   patch edge is computed from that edge's two ends in one order (mesh_edge_point), so the
 //   triangles on either side of an edge move its points identically: no crack can open;

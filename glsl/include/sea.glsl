@@ -95,18 +95,23 @@ bool aperiodic() {
 // Slice ``i`` at its plane coordinate ``uv``: r the noise, g, b its differences along the plane's
 // u and -w; hex-tiled (glsl/include/tiles.glsl) with clouds.aperiodic, the slopes through the same
 // blend, turned back from each hexagon's turn.
-vec3 slice_tap(int i, vec2 uv) {
-    if (!aperiodic()) return textureLod(sea_slices, vec3(uv, float(i)), 0.0).rgb;
+// (hex_slice: slice ``i`` with ``salt``'s hexagons, its deviation from the mean and its slopes)
+vec3 hex_slice(int i, uint salt, vec2 uv) {
     Tiles t = tiles_at(uv);
     vec3 sum = vec3(0.0);
     for (int k = 0; k < 3; ++k) {  // (a constant trip count: unrolled)
         if (t.w[k] > TILE_SKIP) {
-            vec4 hex = tile_warp(t.id[k], uint(i));
+            vec4 hex = tile_warp(t.id[k], salt);
             vec3 s = textureLod(sea_slices, vec3(tile_uv(uv, hex), float(i)), 0.0).rgb;
             sum += t.w[k] * vec3(s.r - frame.noise_mean, tile_slope(s.gb, hex));
         }
     }
-    return vec3(frame.noise_mean, 0.0, 0.0) + sum * t.gain;
+    return sum * t.gain;
+}
+
+vec3 slice_tap(int i, vec2 uv) {
+    if (!aperiodic()) return textureLod(sea_slices, vec3(uv, float(i)), 0.0).rgb;
+    return vec3(frame.noise_mean, 0.0, 0.0) + hex_slice(i, uint(i), uv);
 }
 
 // ... its noise alone, from the heights' plane (a quarter of the filtering).
@@ -145,8 +150,9 @@ vec2 weather_at(vec2 xz) {
 
 // ---- The low fields: the coverage and the formations, both cut from the volume's
 // FIELD_PLANE (slice COVERAGE_SLICE) and hex-tiled (glsl/include/tiles.glsl: the coverage with
-// clouds.aperiodic), so they do not repeat; each hashes its own hexagons (its ``salt``). They vary over hundreds of metres, so the
-// sea's vertices take them and the fragments interpolate them.
+// clouds.aperiodic), so they do not repeat; each hashes its own hexagons (its ``salt``). They
+// vary over hundreds of metres, so the sea's vertices take them and the fragments interpolate
+// them.
 const uint COVERAGE_SALT = 4u;
 const uint FORMATION_SALT = 5u;
 
@@ -157,16 +163,7 @@ vec3 field_tap(uint salt, vec2 uv) {
         vec3 s = textureLod(sea_slices, vec3(uv, float(COVERAGE_SLICE)), 0.0).rgb;
         return vec3(s.r - frame.noise_mean, s.gb);
     }
-    Tiles t = tiles_at(uv);
-    vec3 sum = vec3(0.0);
-    for (int k = 0; k < 3; ++k) {  // (a constant trip count: unrolled)
-        if (t.w[k] > TILE_SKIP) {
-            vec4 hex = tile_warp(t.id[k], salt);
-            vec3 s = textureLod(sea_slices, vec3(tile_uv(uv, hex), float(COVERAGE_SLICE)), 0.0).rgb;
-            sum += t.w[k] * vec3(s.r - frame.noise_mean, tile_slope(s.gb, hex));
-        }
-    }
-    return sum * t.gain;
+    return hex_slice(COVERAGE_SLICE, salt, uv);
 }
 
 // How much of the layers' relief the coverage field leaves at ``xz``: 1 on open sea, down to
@@ -362,11 +359,6 @@ vec3 sea_vertex(vec2 g, float cell, float morphs, out vec2 plane, out vec4 weigh
     left = left_out_weights(plane, cell * exp2(alpha), f.cover, weights);
     float dist = distance(vec3(plane.x, frame.plane_height, plane.y), frame.camera_pos);
     return vec3(plane.x, frame.plane_height + sea_height(plane, dist, cell * exp2(alpha), f), plane.y);
-}
-
-// The low fields a sea vertex hands its fragments: the formations' bend (their shade is f.shade).
-vec2 fields_out(Fields f) {
-    return f.form.yz;
 }
 
 #endif

@@ -1,11 +1,11 @@
 // The aperiodic lookup every consumer of the noise goes through (the sea's heights, light and
 // coverage, the formations, the fog's estimate beyond the mesh, the cloud material on meshes and
 // the bake): hex-tiling (the formations always; the layers and the coverage with
-// clouds.aperiodic, frame.fields.x). A layer's coordinate plane (its volume x, z) is cut into hexagons
-// around the points of a triangle lattice TILE_SPACING periods apart; each hexagon takes the
+// clouds.aperiodic, frame.fields.x). A layer's coordinate plane (its volume x, z) is cut into
+// hexagons around the points of a triangle lattice TILE_SPACING periods apart; each hexagon takes the
 // volume turned by its own random angle and shifted by its own random offset, and a point blends
-// the three hexagons around it (the barycentric weights of its lattice triangle, sharpened by
-// TILE_SHARPNESS). The blend keeps the noise's mean and variance: the taps' deviations from the
+// the three hexagons around it (the barycentric weights of its lattice triangle, raised to the
+// 6th power and renormalised). The blend keeps the noise's mean and variance: the taps' deviations from the
 // mean are summed with the weights and divided by the weights' root sum of squares (the
 // variance-preserving blend of histogram-preserving tiling). No period of the volume survives
 // in any direction: two points one period apart lie in different hexagons, turned and shifted
@@ -48,7 +48,7 @@ Tiles tiles_at(vec2 uv) {
         bary = vec3(f.x + f.y - 1.0, 1.0 - f.x, 1.0 - f.y);
     }
     vec3 w = bary * bary;
-    w = w * w * w;  // bary^TILE_SHARPNESS (6)
+    w = w * w * w;  // bary^6
     w /= w.x + w.y + w.z;
     t.w = w;
     t.gain = inversesqrt(dot(w, w));

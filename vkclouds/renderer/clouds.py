@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -40,7 +41,7 @@ from vkclouds.scene.camera import Camera
 from vkclouds.scene.layouts import FRAME_DTYPE, frame_uniforms
 from vkclouds.scene.plane import PlaneMesh, RingMesh, build_plane, build_ring, plane_half, ring_half, snap_origin
 from vkclouds.schema import fmt_num
-from vkclouds.weather import check_map, load_map, resolve
+from vkclouds.weather import check_map, load_map
 from vkclouds.worley.volume import sea_texels
 
 __all__ = [
@@ -221,8 +222,9 @@ class CloudRenderer(GpuObject):
             # the weather map: a white texel until a map is given (weather_at reads it only then)
             self.weather_sampler = self.keep(Sampler(ctx, repeat=True, linear=True))
             self.weather_image = None
-            self.weather_source = None  # what the map came from: (path, mtime, size) of a file, "array", or None
-            self.weather_array = None  # a map an API caller gave (it wins over clouds.weather_map)
+            self.weather_source = (
+                None  # what the map came from: (path, mtime, size) of a file, "array" (an API caller's: it wins over clouds.weather_map), or None
+            )
             self.sets = []
             for i, ubo in enumerate(self.ubos):
                 s = self.layout.allocate_set()
@@ -276,22 +278,20 @@ class CloudRenderer(GpuObject):
         """Draw with the weather map ``texels`` (a numpy array: check_map's shapes and types),
         in place of clouds.weather_map's file; None goes back to the file."""
         if texels is None:
-            self.weather_array = None
             self.weather_source = None
             return
         self._upload_weather(check_map(texels, "the weather map"))
-        self.weather_array = True
         self.weather_source = "array"
 
     def _sync_weather(self, cfg) -> bool:
         """Load clouds.weather_map when it names another file than the one loaded, or the file
         changed on disk (the viewer sees a repainted map); whether a map is in use."""
-        if self.weather_array:
+        if self.weather_source == "array":
             return True
         path = cfg.clouds.weather_map
         if not path:
             return False
-        p = resolve(path)
+        p = Path(path).expanduser()
         try:
             st = p.stat()
             key = (str(p), st.st_mtime_ns, st.st_size)
@@ -351,7 +351,7 @@ class CloudRenderer(GpuObject):
         u = frame_uniforms(cfg, camera, origin, self.volume.means[0], self.max_level, width, height, self.spread)
         if self._sync_weather(cfg) != bool(u["weather"][2] > 0):
             u = u.copy()
-            u["weather"] = (*c.weather_origin, 1.0 / c.weather_extent[0], 1.0 / c.weather_extent[1]) if self.weather_array else 0.0
+            u["weather"] = (*c.weather_origin, 1.0 / c.weather_extent[0], 1.0 / c.weather_extent[1]) if self.weather_source == "array" else 0.0
         self.ubos[slot].write(u)
         faces = (
             sea_faces(camera.position[1], c.height, float(u["displacement_bound"]), bool(u["mirrored"] > 0.5))

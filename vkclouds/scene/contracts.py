@@ -165,14 +165,14 @@ CLOUD_SPECS = (LAYER_COUNT, PARALLAX, FOG_BEYOND, AOV, VERTEX_LIGHT)
 SEA_SLICES = Constant("int", "SEA_SLICES", 5, "array layers of a slot's noise planes: the 4 layers, then the coverage")
 COVERAGE_SLICE = Constant("int", "COVERAGE_SLICE", 4, "the coverage field's layer")
 FIELD_PLANE = Constant(
-    "float", "FIELD_PLANE", 0.37, "the volume's plane (v) the low fields are cut from: the coverage, the warp, the formations (any fixed one)"
+    "float", "FIELD_PLANE", 0.37, "the volume's plane (v) the low fields are cut from: the coverage, the formations (any fixed one)"
 )
 SLICE_GROUP = Constant("uint", "SLICE_GROUP", 8, "glsl/sea_slice.comp's workgroups' side")
 TANGENT = Constant(
     "float", "TANGENT_STEP", 0.05, "the noise volume's g, b: differences one this many periods along u and -w (vkclouds/worley/volume.py)"
 )
 TILE_SPACING = Constant(
-    "float", "TILE_SPACING", 1.5, "periods between the hexagons of the aperiodic lookup (glsl/include/tiles.glsl, vkclouds/scene/tiles.py)"
+    "float", "TILE_SPACING", 1.5, "periods between the hexagons of the aperiodic lookup (glsl/include/tiles.glsl, tests/oracles.py)"
 )
 BAKE_GROUP = Constant("uint", "BAKE_GROUP", 64, "glsl/mesh_bake.comp's workgroup size")
 MESH_MAX_LEVEL = Constant(
