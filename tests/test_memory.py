@@ -143,7 +143,7 @@ def _factories(ctx):
 
 
 PIPELINE_KINDS = {"compute pipeline", "tessellation pipeline"}
-DRIVER_JIT_MB_PER_PIPELINE = 4.5
+DRIVER_JIT_MB_PER_PIPELINE = 8.5
 
 
 def test_every_gpu_object_type_is_released(ctx):
@@ -174,7 +174,9 @@ def test_every_gpu_object_type_is_released(ctx):
             if pipelines and ctx.is_cpu:
                 # llvmpipe (Mesa 22.3) keeps about 0.4 MB of JIT code per shader stage after
                 # vkDestroyPipeline (measured: sky 0.45, noise 4.2 MB a pipeline, tessellation 1.9
-                # MB before the sea's shaders and 3.1 - 3.8 MB with them, by host; malloc_trim gives nothing back). vkclouds builds pipelines at start-up, once per
+                # MB before the sea's shaders, 3.1 - 4.3 MB with them, by host, and 7.6 MB since the
+                # cloudscape's code is in them, even specialised out: 11.1 with all of it on;
+                # malloc_trim gives nothing back). vkclouds builds pipelines at start-up, once per
                 # layer count and on the viewer's F and R keys, never per frame.
                 allowed += rounds * DRIVER_JIT_MB_PER_PIPELINE
             assert growth < allowed, f"{name}: RSS grew {growth:.2f} MB over {rounds} create/close rounds (allowed {allowed:.1f})"

@@ -98,7 +98,7 @@ def bake(prepared: Prepared, cfg, times, *, share: float = 1.0, ctx=None, use_ca
     scene = None
     try:
         scene = Scene.open(ctx, small, use_cache=use_cache)
-        pass_ = MeshBakePass(ctx, scene.renderer, len(cfg.clouds.layers))
+        pass_ = MeshBakePass(ctx, scene.renderer, len(cfg.clouds.layers), cfg.clouds.aperiodic)
         try:
             camera = Camera.from_config(small.camera)
             out_p, out_n, out_o = [], [], []

@@ -12,6 +12,8 @@
 
 #define VERTEX_LIGHT_ID 5  // a cloud mesh whose triangles are a few pixels: every layer's light from the vertices (glsl/include/mesh_shade.glsl)
 
+#define LOOK_ID 6  // what of the cloudscape is compiled in (vkclouds/scene/layouts.py, look_bits): 1 the aperiodic lookup, 2 the formations, 4 their shadows, 8 a weather map
+
 const int SEA_SLICES = 5;  // array layers of a slot's noise planes: the 4 layers, then the coverage
 
 const int COVERAGE_SLICE = 4;  // the coverage field's layer

@@ -40,17 +40,15 @@ float noise_exact(vec3 c) {
 
 // Noise layer ``i``'s first channel at its volume coordinate ``c`` (noise_coord): exact taps,
 // hex-tiled with clouds.aperiodic (glsl/include/tiles.glsl, in the volume's x, z: the sea's plane).
+float noise_one(int i, vec3 c, ivec2 id, float w) {
+    vec2 at = tile_uv(c.xz, tile_warp(id, uint(i)));
+    return w * (noise_exact(vec3(at.x, c.y, at.y)) - frame.noise_mean);
+}
+
 float noise_tiled(int i, vec3 c) {
-    if (frame.fields.x <= 0.5) return noise_exact(c);
-    Tiles t = tiles_at(c.xz);
-    float sum = 0.0;
-    for (int k = 0; k < 3; ++k) {  // (a constant trip count: unrolled)
-        if (t.w[k] > TILE_SKIP) {
-            vec2 at = tile_uv(c.xz, tile_warp(t.id[k], uint(i)));
-            sum += t.w[k] * (noise_exact(vec3(at.x, c.y, at.y)) - frame.noise_mean);
-        }
-    }
-    return frame.noise_mean + sum * t.gain;
+    if (!APERIODIC) return noise_exact(c);
+    Tiles t = tiles_at(c.xz);  // (the hexagons written out: glsl/include/sea.glsl, hex_slice, says why)
+    return frame.noise_mean + (noise_one(i, c, t.id0, t.w.x) + noise_one(i, c, t.id1, t.w.y) + noise_one(i, c, t.id2, t.w.z)) * t.gain;
 }
 
 // A layer's weight in the displacement of a point ``dist`` m from the camera whose patch edges

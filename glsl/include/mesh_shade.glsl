@@ -12,18 +12,17 @@ layout(constant_id = FOG_BEYOND_ID) const bool FOG_BEYOND = true;
 // Noise layer ``i``'s four channels at its volume coordinate ``c``: the noise, its differences
 // along u, -w and v; hex-tiled with clouds.aperiodic as noise_tiled (the u, -w slopes turned back
 // from each hexagon's turn).
+vec4 volume_one(int i, vec3 c, ivec2 id, float w) {
+    vec4 hex = tile_warp(id, uint(i));
+    vec2 at = tile_uv(c.xz, hex);
+    vec4 s = textureLod(noise_volume, vec3(at.x, c.y, at.y), 0.0);
+    return w * vec4(s.r - frame.noise_mean, tile_slope(s.gb, hex), s.a);
+}
+
 vec4 volume_tap(int i, vec3 c) {
-    if (frame.fields.x <= 0.5) return textureLod(noise_volume, c, 0.0);
-    Tiles t = tiles_at(c.xz);
-    vec4 sum = vec4(0.0);
-    for (int k = 0; k < 3; ++k) {  // (a constant trip count: unrolled)
-        if (t.w[k] > TILE_SKIP) {
-            vec4 hex = tile_warp(t.id[k], uint(i));
-            vec2 at = tile_uv(c.xz, hex);
-            vec4 s = textureLod(noise_volume, vec3(at.x, c.y, at.y), 0.0);
-            sum += t.w[k] * vec4(s.r - frame.noise_mean, tile_slope(s.gb, hex), s.a);
-        }
-    }
+    if (!APERIODIC) return textureLod(noise_volume, c, 0.0);
+    Tiles t = tiles_at(c.xz);  // (the hexagons written out: glsl/include/sea.glsl, hex_slice, says why)
+    vec4 sum = volume_one(i, c, t.id0, t.w.x) + volume_one(i, c, t.id1, t.w.y) + volume_one(i, c, t.id2, t.w.z);
     return vec4(frame.noise_mean, 0.0, 0.0, 0.0) + sum * t.gain;
 }
 

@@ -87,44 +87,38 @@ vec2 slice_uv(int i, vec2 xz, vec2 scale) {
     return vec2(warp.x * q.x - warp.y * q.y, warp.y * q.x + warp.x * q.y) + warp.zw;
 }
 
-// Whether the layers and the coverage are looked up aperiodically (clouds.aperiodic).
-bool aperiodic() {
-    return frame.fields.x > 0.5;
+// Slice ``i`` at its plane coordinate ``uv``: r the noise, g, b its differences along the plane's
+// u and -w; hex-tiled (glsl/include/tiles.glsl) with clouds.aperiodic (APERIODIC), the slopes through the same
+// blend, turned back from each hexagon's turn.
+// (hex_slice: slice ``i`` with ``salt``'s hexagons, its deviation from the mean and its slopes;
+// the three hexagons written out and tapped whatever their weight: glsl/include/tiles.glsl, LOOK)
+vec3 hex_slice_one(int i, uint salt, vec2 uv, ivec2 id, float w) {
+    vec4 hex = tile_warp(id, salt);
+    vec3 s = textureLod(sea_slices, vec3(tile_uv(uv, hex), float(i)), 0.0).rgb;
+    return w * vec3(s.r - frame.noise_mean, tile_slope(s.gb, hex));
 }
 
-// Slice ``i`` at its plane coordinate ``uv``: r the noise, g, b its differences along the plane's
-// u and -w; hex-tiled (glsl/include/tiles.glsl) with clouds.aperiodic, the slopes through the same
-// blend, turned back from each hexagon's turn.
-// (hex_slice: slice ``i`` with ``salt``'s hexagons, its deviation from the mean and its slopes)
 vec3 hex_slice(int i, uint salt, vec2 uv) {
     Tiles t = tiles_at(uv);
-    vec3 sum = vec3(0.0);
-    for (int k = 0; k < 3; ++k) {  // (a constant trip count: unrolled)
-        if (t.w[k] > TILE_SKIP) {
-            vec4 hex = tile_warp(t.id[k], salt);
-            vec3 s = textureLod(sea_slices, vec3(tile_uv(uv, hex), float(i)), 0.0).rgb;
-            sum += t.w[k] * vec3(s.r - frame.noise_mean, tile_slope(s.gb, hex));
-        }
-    }
+    vec3 sum = hex_slice_one(i, salt, uv, t.id0, t.w.x) + hex_slice_one(i, salt, uv, t.id1, t.w.y) + hex_slice_one(i, salt, uv, t.id2, t.w.z);
     return sum * t.gain;
 }
 
 vec3 slice_tap(int i, vec2 uv) {
-    if (!aperiodic()) return textureLod(sea_slices, vec3(uv, float(i)), 0.0).rgb;
+    if (!APERIODIC) return textureLod(sea_slices, vec3(uv, float(i)), 0.0).rgb;
     return vec3(frame.noise_mean, 0.0, 0.0) + hex_slice(i, uint(i), uv);
+}
+
+float height_one(int i, vec2 uv, ivec2 id, float w) {
+    vec2 at = tile_uv(uv, tile_warp(id, uint(i)));
+    return w * (textureLod(sea_heights, vec3(at, float(i)), 0.0).r - frame.noise_mean);
 }
 
 // ... its noise alone, from the heights' plane (a quarter of the filtering).
 float height_tap(int i, vec2 uv) {
-    if (!aperiodic()) return textureLod(sea_heights, vec3(uv, float(i)), 0.0).r;
+    if (!APERIODIC) return textureLod(sea_heights, vec3(uv, float(i)), 0.0).r;
     Tiles t = tiles_at(uv);
-    float sum = 0.0;
-    for (int k = 0; k < 3; ++k) {  // (a constant trip count: unrolled)
-        if (t.w[k] > TILE_SKIP) {
-            vec2 at = tile_uv(uv, tile_warp(t.id[k], uint(i)));
-            sum += t.w[k] * (textureLod(sea_heights, vec3(at, float(i)), 0.0).r - frame.noise_mean);
-        }
-    }
+    float sum = height_one(i, uv, t.id0, t.w.x) + height_one(i, uv, t.id1, t.w.y) + height_one(i, uv, t.id2, t.w.z);
     return frame.noise_mean + sum * t.gain;
 }
 
@@ -140,17 +134,17 @@ vec3 layer_tap(int i, vec2 xz) {
 // left) and how high the formations rise (y); 1, 1 without a map.
 layout(set = 0, binding = 6) uniform sampler2D weather_map;
 vec2 weather_at(vec2 xz) {
-    if (frame.weather.z <= 0.0) return vec2(1.0);
+    if (!WEATHER) return vec2(1.0);
     vec2 uv = (xz - frame.weather.xy) * frame.weather.zw;
     // clamped: the edge texels' centres go on (the sampler repeats, for a tiled map)
     vec2 half_texel = 0.5 / vec2(textureSize(weather_map, 0));
-    if (frame.weather_wrap < 0.5) uv = clamp(uv, half_texel, 1.0 - half_texel);
+    uv = mix(clamp(uv, half_texel, 1.0 - half_texel), uv, frame.weather_wrap);
     return textureLod(weather_map, uv, 0.0).rg;
 }
 
 // ---- The low fields: the coverage and the formations, both cut from the volume's
 // FIELD_PLANE (slice COVERAGE_SLICE) and hex-tiled (glsl/include/tiles.glsl: the coverage with
-// clouds.aperiodic), so they do not repeat; each hashes its own hexagons (its ``salt``). They
+// APERIODIC), so they do not repeat; each hashes its own hexagons (its ``salt``). They
 // vary over hundreds of metres, so the sea's vertices take them and the fragments interpolate
 // them.
 const uint COVERAGE_SALT = 4u;
@@ -159,17 +153,14 @@ const uint FORMATION_SALT = 5u;
 // The low field's deviation from the volume's mean (x) and its differences along u, -w (y, z:
 // the volume's g, b) at its coordinate ``uv``, through the blend that keeps the variance.
 vec3 field_tap(uint salt, vec2 uv) {
-    if (salt == COVERAGE_SALT && !aperiodic()) {
-        vec3 s = textureLod(sea_slices, vec3(uv, float(COVERAGE_SLICE)), 0.0).rgb;
-        return vec3(s.r - frame.noise_mean, s.gb);
-    }
     return hex_slice(COVERAGE_SLICE, salt, uv);
 }
 
 // How much of the layers' relief the coverage field leaves at ``xz``: 1 on open sea, down to
 // 1 - frame.coverage.y in the clearings (frame.coverage: 1 / period, amount, edge, softness).
 float coverage_at(vec2 xz) {
-    float v = field_tap(COVERAGE_SALT, slice_uv(COVERAGE_SLICE, xz, frame.coverage.xx)).x;
+    vec2 uv = slice_uv(COVERAGE_SLICE, xz, frame.coverage.xx);
+    float v = APERIODIC ? field_tap(COVERAGE_SALT, uv).x : height_tap(COVERAGE_SLICE, uv) - frame.noise_mean;
     float t = 0.5 + 0.5 * v / max(frame.noise_spread, 1e-4);
     return (1.0 - frame.coverage.y * (1.0 - smoothstep(frame.coverage.z - frame.coverage.w, frame.coverage.z + frame.coverage.w, t)));
 }
@@ -177,7 +168,7 @@ float coverage_at(vec2 xz) {
 // The formations at the plane point ``xz``: their height (x, m; at most frame.fields.w, scaled by
 // the weather map's height) and the normal bend of their slope (y, z), as sea_shading's.
 vec3 formation_at(vec2 xz) {
-    if (frame.fields.w <= 0.0) return vec3(0.0);
+    if (!FORMATIONS) return vec3(0.0);
     vec3 f = field_tap(FORMATION_SALT, xz * frame.fields.z + vec2(0.31, 0.77));
     float x = f.x / max(frame.noise_spread, 1e-4);
     float h = frame.fields.w * weather_at(xz).y;
@@ -185,23 +176,30 @@ vec3 formation_at(vec2 xz) {
     return vec3(h * clamp(x, -1.0, 1.0), f.yz * (h * inside * frame.fields.z / (max(frame.noise_spread, 1e-4) * TANGENT_STEP)));
 }
 
-const int SHADOW_STEPS = 6;  // the march's taps, each twice as far as the one before
+// How far (as a slope) the ray to the sun from height ``h`` at ``xz`` clears the formations ``t``
+// metres along ``d``.
+float shadow_margin(vec2 xz, vec2 d, float t, float rise, float h) {
+    return rise - (formation_at(xz + d * t).x - h) / t;
+}
 
-// How much sun reaches the formations at ``xz`` whose height is ``h``: the least margin, along
-// a march of growing steps towards the sun over the formations' heights, by which the ray to
-// the sun clears them (as a slope), softened over frame.shadows.y; 1 without shadows.
+// How much sun reaches the formations at ``xz`` whose height is ``h``: the least margin, along a
+// march of six steps (each twice the one before) towards the sun over the formations' heights,
+// by which the ray to the sun clears them (as a slope), softened over frame.shadows.y; 1 without
+// shadows.
 float shadow_at(vec2 xz, float h) {
+    if (!SHADOWS) return 1.0;
     vec3 sun = frame.sun_dir;
-    float across = length(sun.xz);
-    if (frame.shadows.x <= 0.0 || frame.fields.w <= 0.0 || across < 1e-4) return 1.0;
+    float across = max(length(sun.xz), 1e-4);  // (a sun overhead: any direction, and no heap reaches it)
     vec2 d = sun.xz / across;
     float rise = sun.y / across;
-    float margin = 1e9;
     float t = frame.shadows.w * 0.25;
-    for (int k = 0; k < SHADOW_STEPS; ++k) {  // (a constant trip count: unrolled)
-        margin = min(margin, rise - (formation_at(xz + d * t).x - h) / t);
-        t *= 2.0;
-    }
+    // (written out: glsl/include/tiles.glsl, LOOK, says why)
+    float margin = shadow_margin(xz, d, t, rise, h);
+    margin = min(margin, shadow_margin(xz, d, 2.0 * t, rise, h));
+    margin = min(margin, shadow_margin(xz, d, 4.0 * t, rise, h));
+    margin = min(margin, shadow_margin(xz, d, 8.0 * t, rise, h));
+    margin = min(margin, shadow_margin(xz, d, 16.0 * t, rise, h));
+    margin = min(margin, shadow_margin(xz, d, 32.0 * t, rise, h));
     float lit = smoothstep(-0.5 * frame.shadows.y, frame.shadows.y, margin);
     return mix(1.0, lit, frame.shadows.x);
 }

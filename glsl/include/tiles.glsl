@@ -1,7 +1,7 @@
 // The aperiodic lookup every consumer of the noise goes through (the sea's heights, light and
 // coverage, the formations, the fog's estimate beyond the mesh, the cloud material on meshes and
 // the bake): hex-tiling (the formations always; the layers and the coverage with
-// clouds.aperiodic, frame.fields.x). A layer's coordinate plane (its volume x, z) is cut into
+// clouds.aperiodic: APERIODIC). A layer's coordinate plane (its volume x, z) is cut into
 // hexagons around the points of a triangle lattice TILE_SPACING periods apart; each hexagon takes the
 // volume turned by its own random angle and shifted by its own random offset, and a point blends
 // the three hexagons around it (the barycentric weights of its lattice triangle, raised to the
@@ -18,10 +18,20 @@
 
 #include "hash.glsl"
 
+// What of the cloudscape the pipeline carries, a specialisation constant (as LAYER_COUNT, and for
+// the same reason: llvmpipe leaks native memory on every draw of a vertex or tessellation stage
+// that samples a texture under a branch it cannot fold, tests/test_memory.py), so a feature that is
+// off costs nothing and one that is on runs without branches (vkclouds/scene/layouts.py, look_bits).
+layout(constant_id = LOOK_ID) const int LOOK = 0;
+const bool APERIODIC = (LOOK & 1) != 0;  // clouds.aperiodic: the layers and the coverage hex-tiled
+const bool FORMATIONS = (LOOK & 2) != 0;  // clouds.formations > 0
+const bool SHADOWS = (LOOK & 4) != 0;  // ... and light.shadows > 0
+const bool WEATHER = (LOOK & 8) != 0;  // a weather map
+
 // The lattice's points of a plane point ``uv`` (periods): the three corners of its triangle, the
 // weights (sharpened, summing to 1) and the blend's gain 1 / sqrt(sum of squared weights).
 struct Tiles {
-    ivec2 id[3];
+    ivec2 id0, id1, id2;
     vec3 w;
     float gain;
 };
@@ -35,18 +45,12 @@ Tiles tiles_at(vec2 uv) {
     vec2 f = s - cell;
     ivec2 c = ivec2(cell);
     Tiles t;
-    vec3 bary;
-    if (f.x + f.y < 1.0) {
-        t.id[0] = c;
-        t.id[1] = c + ivec2(1, 0);
-        t.id[2] = c + ivec2(0, 1);
-        bary = vec3(1.0 - f.x - f.y, f.x, f.y);
-    } else {
-        t.id[0] = c + ivec2(1, 1);
-        t.id[1] = c + ivec2(0, 1);
-        t.id[2] = c + ivec2(1, 0);
-        bary = vec3(f.x + f.y - 1.0, 1.0 - f.x, 1.0 - f.y);
-    }
+    // the lower or the upper triangle of the skewed cell (selects, no branch)
+    bool lower = f.x + f.y < 1.0;
+    t.id0 = lower ? c : c + ivec2(1, 1);
+    t.id1 = lower ? c + ivec2(1, 0) : c + ivec2(0, 1);
+    t.id2 = lower ? c + ivec2(0, 1) : c + ivec2(1, 0);
+    vec3 bary = lower ? vec3(1.0 - f.x - f.y, f.x, f.y) : vec3(f.x + f.y - 1.0, 1.0 - f.x, 1.0 - f.y);
     vec3 w = bary * bary;
     w = w * w * w;  // bary^6
     w /= w.x + w.y + w.z;
@@ -82,7 +86,5 @@ vec2 tile_slope(vec2 gb, vec4 warp) {
     return vec2(g.x, -g.y);
 }
 
-// A weight below this takes no tap (most of a hexagon is its own lookup alone).
-const float TILE_SKIP = 1e-3;
 
 #endif

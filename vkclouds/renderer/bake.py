@@ -11,7 +11,7 @@ from vkclouds.gpu import ComputePipeline, GpuObject, one_time_commands
 from vkclouds.gpu.memory import storage_input, storage_output
 from vkclouds.gpu.pipelines import reflected_bindings
 from vkclouds.gpu.shaders import load_spirv
-from vkclouds.scene.contracts import BAKE_GROUP, LAYER_COUNT, MESH_STRIDE
+from vkclouds.scene.contracts import BAKE_GROUP, LAYER_COUNT, LOOK, MESH_STRIDE
 from vkclouds.scene.layouts import frame_uniforms
 
 BAKE_SHADER = "mesh_bake.comp"
@@ -22,7 +22,7 @@ class MeshBakePass(GpuObject):
     """Displaces points by ``renderer``'s noise volume (a CloudRenderer; its first frame slot's
     uniforms are rewritten, so no frame may be in flight)."""
 
-    def __init__(self, ctx, renderer, layers: int):
+    def __init__(self, ctx, renderer, layers: int, aperiodic: bool = False):
         super().__init__(ctx, "the mesh bake")
         self.renderer = renderer
         try:
@@ -33,7 +33,7 @@ class MeshBakePass(GpuObject):
                     code,
                     reflected_bindings({BAKE_SHADER: code}),
                     push_size=4,
-                    spec={LAYER_COUNT.id: int(layers)},
+                    spec={LAYER_COUNT.id: int(layers), LOOK.id: 1 if aperiodic else 0},  # (of LOOK, only the aperiodic lookup is the bake's)
                     max_sets=1,
                     label="the mesh bake",
                 )

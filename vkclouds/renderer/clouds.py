@@ -38,7 +38,7 @@ from vkclouds.renderer.pipelines import (
     load_stage_code,
 )
 from vkclouds.scene.camera import Camera
-from vkclouds.scene.layouts import FRAME_DTYPE, frame_uniforms
+from vkclouds.scene.layouts import FRAME_DTYPE, frame_uniforms, look_bits
 from vkclouds.scene.plane import PlaneMesh, RingMesh, build_plane, build_ring, plane_half, ring_half, snap_origin
 from vkclouds.schema import fmt_num
 from vkclouds.weather import check_map, load_map
@@ -201,6 +201,7 @@ class CloudRenderer(GpuObject):
         self.face_culling = face_culling
         self.wireframe = wireframe
         self.layer_count = layers
+        self.look = 0  # the LOOK specialisation constant of the last frame prepared (look_bits)
         self.render_pass = render_pass
         try:
             # the first channel with its tangent and binormal differences, one tap a layer
@@ -320,8 +321,10 @@ class CloudRenderer(GpuObject):
         self.pipelines.reload()
 
     def frame_pipelines(self, faces: str | None, flat: bool, mirrored: bool = False) -> FramePipelines:
-        sea = self.pipelines.sea(SeaKey(self.layer_count, self.wireframe, faces))
-        world = self.pipelines.world(WorldKey(self.layer_count, self.wireframe, self.objects.has_clouds, self.objects.mesh_faces(mirrored)))
+        sea = self.pipelines.sea(SeaKey(self.layer_count, self.wireframe, faces, self.look))
+        world = self.pipelines.world(
+            WorldKey(self.layer_count, self.wireframe, self.objects.has_clouds, self.objects.mesh_faces(mirrored), self.look)
+        )
         return FramePipelines(sea, world, self.pipelines.flat() if flat else None)
 
     def prepare(
@@ -349,9 +352,7 @@ class CloudRenderer(GpuObject):
         if origin is None:  # tests force another origin to show that it does not change the picture
             origin = snap_origin(camera.position[0], camera.position[2], 0, self.mesh.ring_cell)
         u = frame_uniforms(cfg, camera, origin, self.volume.means[0], self.max_level, width, height, self.spread)
-        if self._sync_weather(cfg) != bool(u["weather"][2] > 0):
-            u = u.copy()
-            u["weather"] = (*c.weather_origin, 1.0 / c.weather_extent[0], 1.0 / c.weather_extent[1]) if self.weather_source == "array" else 0.0
+        self.look = look_bits(c, cfg.light, self._sync_weather(cfg))
         self.ubos[slot].write(u)
         faces = (
             sea_faces(camera.position[1], c.height, float(u["displacement_bound"]), bool(u["mirrored"] > 0.5))

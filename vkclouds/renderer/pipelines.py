@@ -16,7 +16,7 @@ from dataclasses import dataclass, fields
 
 from vkclouds.gpu import GpuObject, GraphicsPipeline, GraphicsState
 from vkclouds.gpu.shaders import load_spirv
-from vkclouds.scene.contracts import AOV, FOG_BEYOND, LAYER_COUNT, PARALLAX, VERTEX_LIGHT
+from vkclouds.scene.contracts import AOV, FOG_BEYOND, LAYER_COUNT, LOOK, PARALLAX, VERTEX_LIGHT
 
 CLOUD_STAGES = {"vert": "clouds.vert", "tesc": "clouds.tesc", "tese": "clouds.tese", "frag": "clouds.frag"}
 FLAT_STAGES = {"vert": "clouds_flat.vert", "frag": "clouds.frag"}
@@ -56,6 +56,7 @@ class SeaKey:
     layers: int
     wireframe: bool
     faces: str | None  # a VkCullModeFlagBits name, None: no culling
+    look: int = 0  # the LOOK specialisation constant (vkclouds/scene/layouts.py, look_bits)
 
 
 @dataclass(frozen=True)
@@ -64,6 +65,7 @@ class WorldKey:
     wireframe: bool
     meshes: bool = False  # some object has the cloud material: its tessellated pipelines too
     mesh_faces: str | None = None  # the cloud meshes' faces culled (a VkCullModeFlagBits name; None: none)
+    look: int = 0  # the LOOK specialisation constant (vkclouds/scene/layouts.py, look_bits)
 
 
 @dataclass(eq=False)
@@ -157,8 +159,8 @@ class PipelineCache(GpuObject):
             self.keep(p)
         return pset
 
-    def _spec(self, layers: int) -> dict:
-        return {LAYER_COUNT.id: int(layers), AOV.id: self.aov}
+    def _spec(self, layers: int, look: int) -> dict:
+        return {LAYER_COUNT.id: int(layers), AOV.id: self.aov, LOOK.id: int(look)}
 
     def _mode(self, wireframe: bool) -> str:
         return "VK_POLYGON_MODE_LINE" if wireframe and "fillModeNonSolid" in self.ctx.features else "VK_POLYGON_MODE_FILL"
@@ -176,7 +178,7 @@ class PipelineCache(GpuObject):
 
     def _build_sea(self, key: SeaKey, code) -> SeaPipelines:
         ctx, rp, lay = self.ctx, self.render_pass, self.layout
-        spec = self._spec(key.layers)
+        spec = self._spec(key.layers, key.look)
         state = {"samples": self.samples, "polygon_mode": self._mode(key.wireframe), "cull_mode": key.faces or "VK_CULL_MODE_NONE", **CORNER_INPUT}
         tess, far, ring = (code_of(st, code) for st in (CLOUD_STAGES, FAR_STAGES, RING_STAGES))
         return SeaPipelines(
@@ -197,7 +199,7 @@ class PipelineCache(GpuObject):
 
     def _build_world(self, key: WorldKey, code) -> WorldPipelines:
         ctx, rp, lay, n = self.ctx, self.render_pass, self.layout, self.samples
-        spec = self._spec(key.layers)
+        spec = self._spec(key.layers, key.look)
         sky, obj, bg, cm, dm = (code_of(st, code) for st in (SKY_STAGES, OBJECT_STAGES, BACKGROUND_STAGES, CLOUD_MESH_STAGES, DIRECT_MESH_STAGES))
         objects = GraphicsState(samples=n, polygon_mode=self._mode(key.wireframe), cull_mode="VK_CULL_MODE_NONE", **OBJECT_INPUT)
         faces = key.mesh_faces or "VK_CULL_MODE_NONE"

@@ -161,7 +161,13 @@ AOV = SpecId("AOV", 4, "the quantity a render pass writes, 0: the beauty (glsl/i
 VERTEX_LIGHT = SpecId(
     "VERTEX_LIGHT", 5, "a cloud mesh whose triangles are a few pixels: every layer's light from the vertices (glsl/include/mesh_shade.glsl)"
 )
-CLOUD_SPECS = (LAYER_COUNT, PARALLAX, FOG_BEYOND, AOV, VERTEX_LIGHT)
+LOOK = SpecId(
+    "LOOK",
+    6,
+    "what of the cloudscape is compiled in (vkclouds/scene/layouts.py, look_bits): 1 the aperiodic lookup, 2 the formations, "
+    "4 their shadows, 8 a weather map",
+)
+CLOUD_SPECS = (LAYER_COUNT, PARALLAX, FOG_BEYOND, AOV, VERTEX_LIGHT, LOOK)
 SEA_SLICES = Constant("int", "SEA_SLICES", 5, "array layers of a slot's noise planes: the 4 layers, then the coverage")
 COVERAGE_SLICE = Constant("int", "COVERAGE_SLICE", 4, "the coverage field's layer")
 FIELD_PLANE = Constant(

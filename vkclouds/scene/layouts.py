@@ -39,9 +39,9 @@ FRAME_MEMBERS = (
     Member("layers", "vec4", MAX_LAYERS, "per noise layer: tiling factor, displacement x weight (m), bump, feature size (m)"),
     Member("layer_warp", "vec4", MAX_LAYERS + 1, "per noise layer, then the coverage field: cos, sin of its rotation, its offset (u, v)"),
     Member("coverage", "vec4", doc="the coverage field: 1 / period (1/m), amount, clearing edge, softness (glsl/include/sea.glsl)"),
-    Member("fields", "vec4", doc="1: the aperiodic lookup (clouds.aperiodic), 0; the formations: 1 / period (1/m), height (m)"),
+    Member("fields", "vec4", doc="0, 0; the formations: 1 / period (1/m), height (m)"),
     Member("shadows", "vec4", doc="the formations' shadows: strength, softness (slope), valley occlusion; their feature size (m)"),
-    Member("weather", "vec4", doc="the weather map: x, z of its corner (m), 1 / its extent along x, z (1/m; 0: no map)"),
+    Member("weather", "vec4", doc="the weather map: x, z of its corner (m), 1 / its extent along x, z (1/m)"),
     Member("rings", "vec4", MAX_LEVELS, "per sea level (0: the 1 m plane): x, z origin (m), cell size (m), doublings it morphs by"),
     Member("camera_pos", "vec3", doc="m"),
     Member("time", "float", doc="s"),
@@ -156,6 +156,13 @@ def displacement_bound(clouds, spread: float = 1.0) -> float:
     largest deviation from its mean, at most 1) times displacement * weight / tiling, and the
     formations' height (their field is clamped to it: glsl/include/sea.glsl)."""
     return float(sum(clouds.displacement * layer.weight / layer.tiling for layer in clouds.layers) * spread + clouds.formations)
+
+
+def look_bits(clouds, light, weather: bool) -> int:
+    """The LOOK specialisation constant (glsl/include/tiles.glsl): what of the cloudscape the
+    pipelines carry, so a feature that is off costs nothing. ``weather``: a map is in use."""
+    formations = clouds.formations > 0
+    return (1 if clouds.aperiodic else 0) | (2 if formations else 0) | (4 if formations and light.shadows > 0 else 0) | (8 if weather else 0)
 
 
 # How much the formations' valleys darken (their ambient occlusion at the lowest)
@@ -303,10 +310,9 @@ def config_uniforms(c, lt, fog, bg, cells: int, noise_mean: float, max_level: fl
         turn = math.radians(c.rotation + c.twist * i)
         u["layer_warp"][i] = (math.cos(turn), math.sin(turn), (0.618034 * i) % 1.0, (0.414214 * i) % 1.0)
     u["coverage"] = (1.0 / c.coverage_scale, c.coverage, c.clearings, 0.12)
-    u["fields"] = (1.0 if c.aperiodic else 0.0, 0.0, 1.0 / c.formation_scale, c.formations)
+    u["fields"] = (0.0, 0.0, 1.0 / c.formation_scale, c.formations)
     u["shadows"] = (lt.shadows, lt.shadow_softness, VALLEY_OCCLUSION if c.formations > 0 else 0.0, c.formation_scale / cells)
-    if c.weather_map:
-        u["weather"] = (c.weather_origin[0], c.weather_origin[1], 1.0 / c.weather_extent[0], 1.0 / c.weather_extent[1])
+    u["weather"] = (c.weather_origin[0], c.weather_origin[1], 1.0 / c.weather_extent[0], 1.0 / c.weather_extent[1])
     u["weather_wrap"] = 1.0 if c.weather_wrap == "tile" else 0.0
     u["beyond_cell"] = level_cell(levels, c.ring_cell)
     half = plane_half(c.radius, c.ring_cell)
