@@ -5,6 +5,7 @@
 // sitting in the sea has no seam at its waterline; then the objects' fog. Those two, and the
 // first layer's light, come from the vertices (glsl/include/mesh_shade.glsl).
 #extension GL_GOOGLE_include_directive : require
+#define TAPS_MAY_SKIP  // a fragment stage: the aperiodic lookup taps only the hexagons it needs (glsl/include/tiles.glsl)
 #include "frame.glsl"
 #include "sea_shade.glsl"
 #include "mesh.glsl"

@@ -4,6 +4,7 @@
 // (lit_point, sea_shading: the same for every level of the sea), mirrored for the underside
 // where the camera looks at the sea from below.
 #extension GL_GOOGLE_include_directive : require
+#define TAPS_MAY_SKIP  // a fragment stage: the aperiodic lookup taps only the hexagons it needs (glsl/include/tiles.glsl)
 #include "frame.glsl"
 #include "sea_shade.glsl"
 #include "aov.glsl"

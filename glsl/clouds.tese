@@ -35,7 +35,7 @@ void main() {
     float cell = mix(mix(size.x, size.y, uv.x), mix(size.w, size.z, uv.x), uv.y);
     float dist = distance(vec3(plane.x, frame.plane_height, plane.y), frame.camera_pos);
     Fields f = fields_at(plane, true);
-    e_weights = light_weights(plane, f.cover);
+    e_weights = light_weights(plane, f);
     e_left = vec4(0.0);
     e_fields = f.form.yz;
     e_shade = f.shade;

@@ -16,7 +16,7 @@ void main() {
     vec3 p = vec3(corner.x + frame.plane_origin.x, frame.plane_height, corner.y + frame.plane_origin.y);
     e_plane = vec3(p.xz, 0.0);
     Fields f = fields_at(p.xz, true);
-    e_weights = light_weights(p.xz, f.cover);
+    e_weights = light_weights(p.xz, f);
     e_left = left_out_weights(p.xz, 1e6, f.cover, e_weights);
     e_fields = f.form.yz;
     e_shade = f.shade;

@@ -1,6 +1,7 @@
 #version 450
 // World objects: lit by the same sun and ambient as the clouds, shaded by the same fog.
 #extension GL_GOOGLE_include_directive : require
+#define TAPS_MAY_SKIP  // a fragment stage: the aperiodic lookup taps only the hexagons it needs (glsl/include/tiles.glsl)
 #include "frame.glsl"
 #include "fog.glsl"
 #include "aov.glsl"

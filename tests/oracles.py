@@ -8,8 +8,8 @@ from __future__ import annotations
 import numpy as np
 
 from vkclouds.scene.camera import Camera, boxes_visible
-from vkclouds.scene.contracts import TILE_SPACING
-from vkclouds.scene.layouts import feature_size, fog_cull_distance, fog_cull_slope, haze
+from vkclouds.scene.contracts import TILE_CUT, TILE_SPACING
+from vkclouds.scene.layouts import VALLEY_CALM, feature_size, fog_cull_distance, fog_cull_slope, haze
 from vkclouds.scene.plane import level_cell, level_count
 
 
@@ -149,8 +149,8 @@ def pcg3d(v: np.ndarray) -> np.ndarray:
 
 
 def tiles_at(uv: np.ndarray):
-    """The lattice corners (..., 3, 2) of plane points ``uv`` (..., 2), their weights (..., 3)
-    and the blend's gain."""
+    """The lattice corners (..., 3, 2) of plane points ``uv`` (..., 2) and the blend's weights
+    (..., 3): the sharpened barycentric ones less the cut, over their root sum of squares."""
     q = np.asarray(uv, np.float64) / TILE_SPACING.value
     b = q[..., 1] * 1.1547005
     s = np.stack([q[..., 0] - 0.5 * b, b], -1)
@@ -164,20 +164,25 @@ def tiles_at(uv: np.ndarray):
     bary_lo = np.stack([1 - f[..., 0] - f[..., 1], f[..., 0], f[..., 1]], -1)
     bary_hi = np.stack([f[..., 0] + f[..., 1] - 1, 1 - f[..., 0], 1 - f[..., 1]], -1)
     w = np.where(low[..., 0], bary_lo, bary_hi) ** 6
-    w = w / w.sum(-1, keepdims=True)
-    return ids, w, 1.0 / np.sqrt((w * w).sum(-1))
+    w = np.maximum(w - TILE_CUT.value * w.sum(-1, keepdims=True), 0.0)
+    return ids, w / np.sqrt((w * w).sum(-1, keepdims=True))
 
 
 def tile_warp(ids: np.ndarray, salt: int) -> np.ndarray:
-    """Each hexagon's (cos, sin, shift u, shift w) (..., 4)."""
-    key = np.concatenate([(ids.astype(np.int64) + 0x8000).astype(np.uint32), np.full(ids.shape[:-1] + (1,), salt, np.uint32)], -1)
-    r = (pcg3d(key) >> np.uint32(8)).astype(np.float64) / 16777216.0
-    r = r.astype(np.float32).astype(np.float64)
-    dx = r[..., 0] * 2 - 1
-    t = r[..., 0] * 61.0 + r[..., 2] * 17.0
-    dy = (t - np.floor(t)) * 2 - 1
-    n = np.sqrt(np.maximum(dx * dx + dy * dy, 1e-6))
-    return np.stack([dx / n, dy / n, r[..., 1], r[..., 2]], -1)
+    """Each hexagon's (cos, sin, shift u, shift w) (..., 4): glsl/include/tiles.glsl's hash."""
+    u = ids.astype(np.int64).astype(np.uint32)
+    with np.errstate(over="ignore"):
+        h = (u[..., 0] * np.uint32(0x8DA6B343)) ^ (u[..., 1] * np.uint32(0xD8163841)) ^ np.uint32((salt * 0xCB1AB31F) & 0xFFFFFFFF)
+        h ^= h >> np.uint32(16)
+        h *= np.uint32(0x7FEB352D)
+        h ^= h >> np.uint32(15)
+        h *= np.uint32(0x846CA68B)
+        h ^= h >> np.uint32(16)
+    t = (h & 511).astype(np.float64) / 256.0 - 1.0
+    sign = np.where(h & 512, -1.0, 1.0)
+    d = np.stack([1 - t * t, 2 * t], -1) * (sign / (1 + t * t))[..., None]
+    shift = np.stack([(h >> np.uint32(10)) & 2047, (h >> np.uint32(21)) & 2047], -1) / 2048.0
+    return np.concatenate([d, shift], -1)
 
 
 def tiled(sample, uv: np.ndarray, salt: int, mean: float, on: bool = True) -> np.ndarray:
@@ -186,7 +191,7 @@ def tiled(sample, uv: np.ndarray, salt: int, mean: float, on: bool = True) -> np
     not ``on`` (clouds.aperiodic off)."""
     if not on:
         return sample(uv)
-    ids, w, gain = tiles_at(uv)
+    ids, w = tiles_at(uv)
     total = np.zeros(w.shape[:-1])
     for k in range(3):
         warp = tile_warp(ids[..., k, :], salt)
@@ -197,9 +202,8 @@ def tiled(sample, uv: np.ndarray, salt: int, mean: float, on: bool = True) -> np
             ],
             -1,
         )
-        wk = np.where(w[..., k] > 1e-3, w[..., k], 0.0)
-        total = total + wk * (sample(at) - mean)
-    return mean + total * gain
+        total = total + w[..., k] * (sample(at) - mean)
+    return mean + total
 
 
 # ---------------------------------------------------------------- the fog's cloud-surface estimate (glsl/include/fog.glsl)
@@ -258,6 +262,16 @@ def coverage(cfg, volume: np.ndarray, mean: float, spread: float, xz: np.ndarray
     return 1.0 - c.coverage * (1.0 - smoothstep(c.clearings - 0.12, c.clearings + 0.12, t))
 
 
+def formations(cfg, volume: np.ndarray, mean: float, spread: float, xz: np.ndarray) -> np.ndarray:
+    """sea.glsl's formation_at: the formations' height (m; 0 on the heaps, down to
+    -clouds.formations), hex-tiled always, without a weather map."""
+    c = cfg.clouds
+    uv = xz / c.formation_scale + np.array([0.31, 0.77])
+    d = tiled(lambda at: sample_repeat_trilinear(volume, np.stack([at[..., 0], np.full(at.shape[:-1], 0.37), at[..., 1]], -1)), uv, 5, mean) - mean
+    x = np.clip(d * 3.0 / max(spread, 1e-4), -1.0, 1.0)
+    return 0.5 * c.formations * (x * (1.5 - 0.5 * x * x) - 1.0)
+
+
 def cloud_surface(cfg, volume: np.ndarray, mean: float, x, z, time: float | None = None) -> np.ndarray:
     """Estimated height of the displaced cloud surface above world (x, z), seen from
     cfg.camera at cfg.render's size (the band limit depends on both)."""
@@ -285,4 +299,10 @@ def cloud_surface(cfg, volume: np.ndarray, mean: float, x, z, time: float | None
         share = cover if i == 0 else 0.5 + 0.5 * cover
         w = band_weight(cfg, feature_size(cfg, layer), dist, focal, beyond)
         p[..., 1] += (d - mean) * w * share * c.displacement * layer.weight / layer.tiling
-    return p[..., 1]
+    if c.formations <= 0:
+        return p[..., 1]
+    # the formations under the puffs, which calm down into their valleys
+    form = formations(cfg, volume, mean, spread, p[..., [0, 2]])
+    calm = 1.0 - VALLEY_CALM * (-form / c.formations)
+    feature = c.formation_scale / cfg.noise.cells[0]
+    return c.height + (p[..., 1] - c.height) * calm + form * band_weight(cfg, feature, dist, focal, beyond)

@@ -82,7 +82,7 @@ def test_no_period_shows_in_any_direction(ctx, height):
     over every lag vector 0.5 to 4 periods long of every layer that shows there, in every
     direction, the picture's normalised autocorrelation is at most 0.3. Each layer alone, and
     the default two together."""
-    base = [*down(height), *FAR_FOG, "clouds.aperiodic=true", "clouds.coverage=0"]
+    base = [*down(height), *FAR_FOG, "clouds.aperiodic=true", "clouds.coverage=0", "clouds.formations=0"]
     c = cfg(*base)
     checked = 0
     for layer in c.clouds.layers:
@@ -100,21 +100,65 @@ def test_no_period_shows_in_any_direction(ctx, height):
 def test_the_periodic_lookup_fails_the_same_measure(ctx):
     """The control: today's (turned, offset, periodic) lookup repeats at one period of the first
     layer, turned: the measure above sees it in every direction."""
-    c = cfg(*down(700), *FAR_FOG, "clouds.coverage=0")
+    c = cfg(*down(700), *FAR_FOG, "clouds.coverage=0", "clouds.formations=0")
     period = period_px(c, c.clouds.layers[0], 700)
     r, lag = autocorrelation_max(grey(ctx, c), 0.5 * period, 4 * period)
     assert r > 0.6, (r, lag)
 
 
-def blurred_share(img: np.ndarray, sigma_px: float) -> float:
-    """The standard deviation the picture keeps under a Gaussian blur of ``sigma_px``."""
+def blurred(img: np.ndarray, sigma_px: float) -> np.ndarray:
+    """``img`` less its mean under a Gaussian blur of ``sigma_px`` (periodic edges)."""
     h, w = img.shape
     fy = np.fft.fftfreq(h)[:, None]
     fx = np.fft.rfftfreq(w)[None, :]
     g = np.exp(-2 * (math.pi * sigma_px) ** 2 * (fx * fx + fy * fy))
-    b = np.fft.irfft2(np.fft.rfft2(img - img.mean()) * g, img.shape)
+    return np.fft.irfft2(np.fft.rfft2(img - img.mean()) * g, img.shape)
+
+
+def blurred_share(img: np.ndarray, sigma_px: float) -> float:
+    """The standard deviation the picture keeps under a Gaussian blur of ``sigma_px``."""
+    b = blurred(img, sigma_px)
     m = int(3 * sigma_px)
     return float(b[m:-m, m:-m].std() / img[m:-m, m:-m].std())
+
+
+def relief_envelope(img: np.ndarray, puff_px: float) -> np.ndarray:
+    """How much relief the picture shows around each pixel: the local contrast of the puffs
+    (the picture less its blur over a few puffs, squared, blurred over as much again), which the
+    coverage field's clearings calm; cropped off the blur's periodic edges."""
+    fine = img - img.mean() - blurred(img, 2 * puff_px)
+    env = np.sqrt(np.maximum(blurred(fine * fine, 2 * puff_px) + (fine * fine).mean(), 0.0))
+    m = int(6 * puff_px)
+    return env[m:-m, m:-m]
+
+
+COVERAGE_VIEW = [*down(700), *FAR_FOG, "clouds.formations=0", "clouds.coverage=1", "clouds.coverage_scale=150"]
+
+
+@pytest.mark.parametrize("aperiodic", [True, False])
+def test_the_coverage_field_does_not_repeat(ctx, aperiodic):
+    """The coverage field's clearings (here 150 m a period, so that a straight-down view from
+    700 m holds several) seen as the relief's envelope: over every lag vector of 0.5 periods and
+    more, in every direction, its normalised autocorrelation is at most 0.3 with
+    clouds.aperiodic; the periodic lookup (the control) repeats at its period."""
+    c = cfg(*COVERAGE_VIEW, f"clouds.aperiodic={str(aperiodic).lower()}")
+    period = period_px(c, c.clouds.layers[0], 700) * c.clouds.coverage_scale / (100.0 / c.clouds.tiling[0])
+    env = relief_envelope(grey(ctx, c), period_px(c, c.clouds.layers[0], 700) / 8)
+    r, lag = autocorrelation_max(env, 0.5 * period, env.shape[0] / 2)
+    if aperiodic:
+        assert r <= 0.3, (lag, r)  # (0.26 on lavapipe)
+    else:
+        assert r > 0.5, (lag, r)  # (0.63 on lavapipe)
+
+
+def test_formations_show_from_700_m(ctx):
+    """Straight down from 700 m with the defaults, the heaps and valleys show: the picture
+    blurred over 40 m keeps at least a quarter of its standard deviation; the seed's carpet
+    (clouds.formations = 0) keeps what its puffs leave, under a sixth."""
+    focal = N / (2 * math.tan(math.radians(Config().camera.fov) / 2))
+    sigma = 40.0 * focal / 700.0
+    assert blurred_share(grey(ctx, cfg(*down(700), *FAR_FOG)), sigma) >= 0.25
+    assert blurred_share(grey(ctx, cfg(*down(700), *FAR_FOG, "clouds.formations=0")), sigma) < 1 / 6
 
 
 def test_from_1500_m_the_sea_still_shows_clouds(ctx):
@@ -152,16 +196,20 @@ def test_a_weather_map_calms_where_it_is_black(ctx, tmp_path):
     assert relief(d[:, border - 48 : border - 16]) <= rough / 5
     assert relief(d[:, border + 16 : border + 48]) > rough / 2
     # the same map from the Python API (a numpy array)
-    from vkclouds.renderer.scene import Scene as S
+    from vkclouds.api import Renderer
 
-    c = cfg(*[x for x in sets if not x.startswith("clouds.weather_map")], f"clouds.weather_map={path}")
-    s = S.open(ctx, c)
-    try:
-        s.renderer.set_weather(a)
-        d2 = s.render(c)[..., :3].astype(np.float64).mean(axis=2)
-    finally:
-        s.close()
-    assert np.abs(d2 - d).max() <= 1.0
+    # (the default preset, objects and all; the array alone, no file, against the file)
+    overrides = dict(x.split("=", 1) for x in sets)
+    no_file = {k: v for k, v in overrides.items() if k != "clouds.weather_map"}
+    with Renderer(overrides=overrides, width=N, height=N, msaa=1) as r:
+        from_file = r.render()[..., :3].astype(np.float64)
+    with Renderer(overrides=no_file, width=N, height=N, msaa=1) as r:
+        r.set_weather(a)
+        from_array = r.render()[..., :3].astype(np.float64)
+        r.set_weather(None)  # back to no map: the relief everywhere
+        none = r.render()[..., :3].astype(np.float64)
+    assert np.abs(from_array - from_file).max() <= 1.0
+    assert np.abs(none - from_file).mean() > 5.0
 
 
 def test_shadows_darken_the_heaps_away_from_a_low_sun(ctx):

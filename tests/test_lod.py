@@ -22,7 +22,8 @@ CAMERAS = {
     "high": ["camera.position=0,80,0", "camera.look_at=none", "camera.yaw=0", "camera.pitch=-35"],
     # (beyond the issue's four: grazing across the sea, and looking up from below the layer)
     "grazing": ["camera.position=0,30,0", "camera.look_at=none", "camera.yaw=70", "camera.pitch=-3"],
-    "below": ["camera.position=0,-15,0", "camera.look_at=none", "camera.yaw=10", "camera.pitch=20"],
+    # (below the formations' deepest valleys: clouds.formations under the layers' relief)
+    "below": ["camera.position=0,-60,0", "camera.look_at=none", "camera.yaw=10", "camera.pitch=20"],
 }
 
 
@@ -46,10 +47,15 @@ def mean_diff(a, b) -> float:
     return float(np.abs(a - b).mean())
 
 
-@pytest.fixture(scope="module", params=[2, 4], ids=["2m-rings", "4m-rings"])
+# the whole cloudscape on: the aperiodic lookup and the shadows over the default formations
+LOOK = ["clouds.aperiodic=true", "light.shadows=0.75"]
+
+
+@pytest.fixture(scope="module", params=[2, 4, "look"], ids=["2m-rings", "4m-rings", "4m-rings-everything"])
 def scene(ctx, request):
-    """The default sea (4 m rings), and the one of clouds.ring_cell = 2 (``scene.sets`` selects it)."""
-    sets = [f"clouds.ring_cell={request.param}"]
+    """The default sea (4 m rings), the one of clouds.ring_cell = 2, and the default with the
+    whole cloudscape on (``scene.sets`` selects it)."""
+    sets = LOOK if request.param == "look" else [f"clouds.ring_cell={request.param}"]
     s = Scene.open(ctx, cfg(*sets))
     s.sets = sets
     yield s

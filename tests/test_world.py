@@ -23,6 +23,7 @@ PILLAR = WorldObject("box", (0.0, -40.0, -150.0), (12.0, 90.0, 12.0), (1.0, 0.15
 # blocks of the default 4 m cells reach 30 m further in the fog's colour, over the pillar's foot
 # that the test reads without the estimate); no distance fog, no background
 PILLAR_VIEW = [
+    "clouds.formations=0",  # (the carpet at the plane, so that the pillar's foot stays in view)
     "clouds.radius=32",
     "clouds.ring_cell=2",
     "camera.position=0,40,0",
@@ -185,7 +186,9 @@ def test_the_sea_rim_is_invisible(ctx):
     spread = max(mean - volume.min(), volume.max() - mean)
     c = cfg.clouds
     # rows between the highest the faded-out rim can reach and the sky's fog band just below the horizon
-    rim_top = cam.project(np.array([0.0, c.height + displacement_bound(c, spread), -c.fade_end * c.far_radius]), w, h)[1]
+    # (the formations only sink: the layers alone rise)
+    rise = displacement_bound(replace(c, formations=0.0), spread)
+    rim_top = cam.project(np.array([0.0, c.height + rise, -c.fade_end * c.far_radius]), w, h)[1]
     horizon = cam.project(cam.pos + np.array([0.0, -0.03, -1.0]) * 1000, w, h)[1]
     rows = slice(int(np.ceil(horizon)) + 1, int(np.floor(rim_top)))
     assert rows.stop - rows.start >= 5

@@ -183,6 +183,13 @@ class Renderer:
             cfg = _config(self._open().cfg, overrides, None, None, None, time, camera, look_at, yaw, pitch)
             return self.render_config(cfg, aovs=aovs)
 
+    def set_weather(self, texels) -> None:
+        """Paint the weather map from a numpy array instead of clouds.weather_map's file: float or
+        integer [h, w], [h, w, 3] or [h, w, 4] (red: where there are clouds, green: how deep the
+        valleys sink; 0 to 1, or the integer type's range), placed by clouds.weather_origin and
+        clouds.weather_extent. None goes back to the file. Bad arrays raise ConfigError."""
+        self._open().scene.renderer.set_weather(texels)
+
     def render_config(self, cfg, aovs=()):
         """One frame of a whole Config (of this Renderer's size, msaa, radius, ring cell, noise and objects);
         ``aovs`` as for render()."""

@@ -249,6 +249,15 @@ RENDER_CAMERAS = {
     "high": ["camera.position=0,80,0", "camera.look_at=none", "camera.yaw=0", "camera.pitch=-35"],
     "level": ["camera.position=0,3,0", "camera.look_at=none", "camera.yaw=30", "camera.pitch=0"],
 }
+# the cloudscape's looks (default camera), against the seed's carpet in the same run: the defaults
+# (formations), the defaults with shadows, and everything (the aperiodic lookup too)
+LOOKS = {
+    "carpet": ["clouds.formations=0"],
+    "formations": [],
+    "shadows": ["light.shadows=0.75"],
+    "aperiodic": ["clouds.aperiodic=true"],
+    "everything": ["clouds.aperiodic=true", "light.shadows=0.75"],
+}
 # the sea's cost against its radius: the frame at 1 km and 8 km (with the far plane beyond it)
 RADIUS_SETS = {1000: ["clouds.far_radius=1000"], 8000: ["clouds.far_radius=8000", "camera.far=8000"]}
 
@@ -353,7 +362,19 @@ def bench_render(
                                 (alt_ms, alt_wall), (alt_off_ms, _) = _scene_times([(alt, alt_cfg), (alt, alt_off)], frames, warmup, queries)
                             finally:
                                 alt.close()
+                            # the cloudscape's look against the seed's carpet (each its own
+                            # scene: the look is compiled into the pipelines), frame by frame
+                            looks = {name: apply_overrides(cfg, sets).validate() for name, sets in LOOKS.items()}
+                            scenes = {name: Scene.open(ctx, c) for name, c in looks.items()}
+                            try:
+                                by_look = dict(zip(LOOKS, _scene_times([(scenes[n], looks[n]) for n in LOOKS], frames, warmup, queries), strict=True))
+                            finally:
+                                for sc in scenes.values():
+                                    sc.close()
+                            carpet_ms = by_look["carpet"][0]
                             extra = {
+                                **{f"{name}_ms": ms for name, (ms, _) in by_look.items()},
+                                **{f"{name}_cost": by_look[name][0] / carpet_ms - 1.0 for name in LOOKS if name != "carpet"},
                                 "other_ring_cell": other,
                                 "other_ring_cell_ms": alt_ms,
                                 "other_ring_cell_fps": 1e3 / alt_wall,
@@ -461,6 +482,10 @@ def format_render_table(r: dict) -> str:
                 f"8 km {e['radius_8km_ms']:.2f} ms (ratio {e['radius_ratio']:.2f}); clouds.ring_cell={e['other_ring_cell']}: "
                 f"{e['other_ring_cell_ms']:.2f} ms, {e['other_ring_cell_fps']:.1f} fps, rings_ratio {e['other_rings_ratio']:.2f}"
             )
+    for e in r["entries"]:
+        if "carpet_ms" in e:
+            costs = ", ".join(f"{name} {e[name + '_ms']:.2f} ms ({100 * e[name + '_cost']:+.1f}%)" for name in LOOKS if name != "carpet")
+            lines.append(f"{e['width']}x{e['height']} msaa {e['msaa']} default, against the carpet's {e['carpet_ms']:.2f} ms: {costs}")
     for e in r["entries"]:
         if "mesh_cost" in e:
             lines.append(

@@ -107,24 +107,24 @@ class CloudConfig:
         False,
         doc="hex-tile every layer's and the coverage's lookup (each hexagon of the volume turned and shifted at random, "
         "blended keeping the noise's mean and variance), so no period repeats in any direction from any height; "
-        "three taps a lookup (on lavapipe about half again the frame)",
+        "up to three taps a lookup (off by default: on lavapipe it costs about two thirds of the frame, benchmarks/README.md)",
         uniform="fields",
     )
     formations: float = param(
-        0.0,
+        40.0,
         0.0,
         500.0,
         unit="m",
-        doc="how high the formations (heaps, valleys) rise and sink, the puffs riding on them (0: the seed's carpet)",
+        doc="how deep the formations' valleys sink below their heaps, the puffs riding on them (0: the seed's carpet)",
         uniform="fields",
     )
     formation_scale: float = param(
-        1000.0, 50.0, 1e5, unit="m", doc="period of the formations' field (the heaps are about an eighth of it across)", uniform="fields"
+        2500.0, 50.0, 1e5, unit="m", doc="period of the formations' field (the heaps are about an eighth of it across)", uniform="fields"
     )
     weather_map: str = param(
         "",
         doc="a painted weather map (PNG, TIFF or EXR, 8 or 16 bit; grey, RGB or RGBA): red (or grey) where there are "
-        "clouds, green (or grey) how high the formations rise; empty: clouds everywhere (relative paths: from the preset's folder)",
+        "clouds, green (or grey) how deep the formations' valleys sink; empty: clouds everywhere (relative paths: from the preset's folder)",
         uniform="weather",
     )
     weather_origin: tuple[float, float] = param(

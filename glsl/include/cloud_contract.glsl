@@ -26,6 +26,8 @@ const float TANGENT_STEP = 0.05;  // the noise volume's g, b: differences one th
 
 const float TILE_SPACING = 1.5;  // periods between the hexagons of the aperiodic lookup (glsl/include/tiles.glsl, tests/oracles.py)
 
+const float TILE_CUT = 0.05;  // the share of the blend a hexagon of the aperiodic lookup needs to be tapped: less gets none (glsl/include/tiles.glsl)
+
 const uint BAKE_GROUP = 64u;  // glsl/mesh_bake.comp's workgroup size
 
 const float MESH_MAX_LEVEL = 8.0;  // a cloud mesh's tessellation cap (its triangles are split beforehand: vkclouds/scene/meshes.py)

@@ -13,7 +13,7 @@ layout(std140, set = 0, binding = 0) uniform Frame {
     vec4 layers[4];             // per noise layer: tiling factor, displacement x weight (m), bump, feature size (m)
     vec4 layer_warp[5];         // per noise layer, then the coverage field: cos, sin of its rotation, its offset (u, v)
     vec4 coverage;              // the coverage field: 1 / period (1/m), amount, clearing edge, softness (glsl/include/sea.glsl)
-    vec4 fields;                // 0, 0; the formations: 1 / period (1/m), height (m)
+    vec4 fields;                // the formations: how far their valleys calm the puffs, 0, 1 / period (1/m), height (m)
     vec4 shadows;               // the formations' shadows: strength, softness (slope), valley occlusion; their feature size (m)
     vec4 weather;               // the weather map: x, z of its corner (m), 1 / its extent along x, z (1/m)
     vec4 rings[16];             // per sea level (0: the 1 m plane): x, z origin (m), cell size (m), doublings it morphs by

@@ -47,8 +47,8 @@ float noise_one(int i, vec3 c, ivec2 id, float w) {
 
 float noise_tiled(int i, vec3 c) {
     if (!APERIODIC) return noise_exact(c);
-    Tiles t = tiles_at(c.xz);  // (the hexagons written out: glsl/include/sea.glsl, hex_slice, says why)
-    return frame.noise_mean + (noise_one(i, c, t.id0, t.w.x) + noise_one(i, c, t.id1, t.w.y) + noise_one(i, c, t.id2, t.w.z)) * t.gain;
+    Tiles t = tiles_at(c.xz);  // (vertex, tessellation and compute stages: all three hexagons, tile_taps)
+    return frame.noise_mean + (noise_one(i, c, t.id0, t.w.x) + noise_one(i, c, t.id1, t.w.y) + noise_one(i, c, t.id2, t.w.z));
 }
 
 // A layer's weight in the displacement of a point ``dist`` m from the camera whose patch edges

@@ -19,11 +19,18 @@ vec4 volume_one(int i, vec3 c, ivec2 id, float w) {
     return w * vec4(s.r - frame.noise_mean, tile_slope(s.gb, hex), s.a);
 }
 
-vec4 volume_tap(int i, vec3 c) {
+// (``need``: the weight the caller gives it; the hexagons tile_taps says, glsl/include/tiles.glsl)
+vec4 volume_tap(int i, vec3 c, float need) {
     if (!APERIODIC) return textureLod(noise_volume, c, 0.0);
-    Tiles t = tiles_at(c.xz);  // (the hexagons written out: glsl/include/sea.glsl, hex_slice, says why)
+    Tiles t = tiles_at(c.xz);
+#ifdef TAPS_MAY_SKIP
+    vec4 sum = vec4(0.0);
+    int n = tile_taps(t, need);
+    for (int k = 0; k < n; ++k) sum += volume_one(i, c, tile_id(t, k), t.w[k]);
+#else
     vec4 sum = volume_one(i, c, t.id0, t.w.x) + volume_one(i, c, t.id1, t.w.y) + volume_one(i, c, t.id2, t.w.z);
-    return vec4(frame.noise_mean, 0.0, 0.0, 0.0) + sum * t.gain;
+#endif
+    return vec4(frame.noise_mean, 0.0, 0.0, 0.0) + sum;
 }
 
 // One layer's share of the light at the welded point ``p`` with normal ``n``, weight ``w``: the
@@ -33,7 +40,7 @@ vec4 volume_tap(int i, vec3 c) {
 void mesh_layer_light(int i, vec3 p, vec3 n, float w, inout vec3 bend, inout float log_occ) {
     vec4 layer = frame.layers[i];
     vec4 warp = frame.layer_warp[i];
-    vec4 s = volume_tap(i, noise_coord(i, p));
+    vec4 s = volume_tap(i, noise_coord(i, p), w);
     vec2 b = vec2(warp.x * s.g - warp.y * s.b, warp.y * s.g + warp.x * s.b);
     vec3 v = T * b.x + B * b.y + N * (s.a * frame.tiling.y / frame.tiling.x);  // minus the gradient, times the step
     bend += (v - dot(v, n) * n) * (layer.z / layer.x * w);
@@ -70,7 +77,7 @@ void mesh_surroundings(vec3 q, out vec4 sea, out vec2 blend) {
     float surface = frame.plane_height + sea_height(xz, dist, 1.0, f);
     vec2 bend;
     float occ;
-    sea_shading(xz, light_weights(xz, f.cover), bend, occ);
+    sea_shading(xz, light_weights(xz, f), bend, occ);
     sea = vec4(bent_normal(bend + f.form.yz), occ * f.shade.y);
     blend = vec2(1.0 - smoothstep(0.0, max(frame.fog_band, 1e-3), q.y - surface), fog_amount(q, FOG_BEYOND));
 }

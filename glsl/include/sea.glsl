@@ -90,23 +90,29 @@ vec2 slice_uv(int i, vec2 xz, vec2 scale) {
 // Slice ``i`` at its plane coordinate ``uv``: r the noise, g, b its differences along the plane's
 // u and -w; hex-tiled (glsl/include/tiles.glsl) with clouds.aperiodic (APERIODIC), the slopes through the same
 // blend, turned back from each hexagon's turn.
-// (hex_slice: slice ``i`` with ``salt``'s hexagons, its deviation from the mean and its slopes;
-// the three hexagons written out and tapped whatever their weight: glsl/include/tiles.glsl, LOOK)
+// (hex_slice: slice ``i`` with ``salt``'s hexagons, its deviation from the mean and its slopes,
+// for a caller that weighs it by ``need``: the hexagons tile_taps says, glsl/include/tiles.glsl)
 vec3 hex_slice_one(int i, uint salt, vec2 uv, ivec2 id, float w) {
     vec4 hex = tile_warp(id, salt);
     vec3 s = textureLod(sea_slices, vec3(tile_uv(uv, hex), float(i)), 0.0).rgb;
     return w * vec3(s.r - frame.noise_mean, tile_slope(s.gb, hex));
 }
 
-vec3 hex_slice(int i, uint salt, vec2 uv) {
+vec3 hex_slice(int i, uint salt, vec2 uv, float need) {
     Tiles t = tiles_at(uv);
+#ifdef TAPS_MAY_SKIP
+    vec3 sum = vec3(0.0);
+    int n = tile_taps(t, need);
+    for (int k = 0; k < n; ++k) sum += hex_slice_one(i, salt, uv, tile_id(t, k), t.w[k]);
+#else
     vec3 sum = hex_slice_one(i, salt, uv, t.id0, t.w.x) + hex_slice_one(i, salt, uv, t.id1, t.w.y) + hex_slice_one(i, salt, uv, t.id2, t.w.z);
-    return sum * t.gain;
+#endif
+    return sum;
 }
 
-vec3 slice_tap(int i, vec2 uv) {
+vec3 slice_tap(int i, vec2 uv, float need) {
     if (!APERIODIC) return textureLod(sea_slices, vec3(uv, float(i)), 0.0).rgb;
-    return vec3(frame.noise_mean, 0.0, 0.0) + hex_slice(i, uint(i), uv);
+    return vec3(frame.noise_mean, 0.0, 0.0) + hex_slice(i, uint(i), uv, need);
 }
 
 float height_one(int i, vec2 uv, ivec2 id, float w) {
@@ -115,19 +121,25 @@ float height_one(int i, vec2 uv, ivec2 id, float w) {
 }
 
 // ... its noise alone, from the heights' plane (a quarter of the filtering).
-float height_tap(int i, vec2 uv) {
+float height_tap(int i, vec2 uv, float need) {
     if (!APERIODIC) return textureLod(sea_heights, vec3(uv, float(i)), 0.0).r;
     Tiles t = tiles_at(uv);
+#ifdef TAPS_MAY_SKIP
+    float sum = 0.0;
+    int n = tile_taps(t, need);
+    for (int k = 0; k < n; ++k) sum += height_one(i, uv, tile_id(t, k), t.w[k]);
+#else
     float sum = height_one(i, uv, t.id0, t.w.x) + height_one(i, uv, t.id1, t.w.y) + height_one(i, uv, t.id2, t.w.z);
-    return frame.noise_mean + sum * t.gain;
+#endif
+    return frame.noise_mean + sum;
 }
 
 vec2 layer_uv(int i, vec2 xz) {
     return noise_coord(i, vec3(xz.x, 0.0, xz.y)).xz;
 }
 
-vec3 layer_tap(int i, vec2 xz) {
-    return slice_tap(i, layer_uv(i, xz));
+vec3 layer_tap(int i, vec2 xz, float need) {
+    return slice_tap(i, layer_uv(i, xz), need);
 }
 
 // The weather map at the plane point ``xz``: where there are clouds (x: the share of the relief
@@ -153,27 +165,31 @@ const uint FORMATION_SALT = 5u;
 // The low field's deviation from the volume's mean (x) and its differences along u, -w (y, z:
 // the volume's g, b) at its coordinate ``uv``, through the blend that keeps the variance.
 vec3 field_tap(uint salt, vec2 uv) {
-    return hex_slice(COVERAGE_SLICE, salt, uv);
+    return hex_slice(COVERAGE_SLICE, salt, uv, 1.0);
 }
 
 // How much of the layers' relief the coverage field leaves at ``xz``: 1 on open sea, down to
 // 1 - frame.coverage.y in the clearings (frame.coverage: 1 / period, amount, edge, softness).
 float coverage_at(vec2 xz) {
     vec2 uv = slice_uv(COVERAGE_SLICE, xz, frame.coverage.xx);
-    float v = APERIODIC ? field_tap(COVERAGE_SALT, uv).x : height_tap(COVERAGE_SLICE, uv) - frame.noise_mean;
+    float v = APERIODIC ? field_tap(COVERAGE_SALT, uv).x : height_tap(COVERAGE_SLICE, uv, 1.0) - frame.noise_mean;
     float t = 0.5 + 0.5 * v / max(frame.noise_spread, 1e-4);
     return (1.0 - frame.coverage.y * (1.0 - smoothstep(frame.coverage.z - frame.coverage.w, frame.coverage.z + frame.coverage.w, t)));
 }
 
-// The formations at the plane point ``xz``: their height (x, m; at most frame.fields.w, scaled by
-// the weather map's height) and the normal bend of their slope (y, z), as sea_shading's.
+// The formations at the plane point ``xz``: their height (x, m; 0 on the heaps, down to
+// -frame.fields.w, scaled by the weather map's height) and the normal bend of their slope (y, z), as sea_shading's.
 vec3 formation_at(vec2 xz) {
     if (!FORMATIONS) return vec3(0.0);
     vec3 f = field_tap(FORMATION_SALT, xz * frame.fields.z + vec2(0.31, 0.77));
-    float x = f.x / max(frame.noise_spread, 1e-4);
-    float h = frame.fields.w * weather_at(xz).y;
-    float inside = abs(x) < 1.0 ? 1.0 : 0.0;
-    return vec3(h * clamp(x, -1.0, 1.0), f.yz * (h * inside * frame.fields.z / (max(frame.noise_spread, 1e-4) * TANGENT_STEP)));
+    // the field's deviation, twice its largest (the volume's spread) to one, saturating smoothly
+    // (a cubic with no slope at +-1) into the tops of the heaps and the floors of the valleys
+    float gain = 3.0 / max(frame.noise_spread, 1e-4);
+    float x = clamp(f.x * gain, -1.0, 1.0);
+    // the heaps at the plane, the valleys sunk up to frame.fields.w below it (so no heap rises
+    // over a camera above the seed's carpet)
+    float h = 0.5 * frame.fields.w * weather_at(xz).y;
+    return vec3(h * (x * (1.5 - 0.5 * x * x) - 1.0), f.yz * (h * 1.5 * (1.0 - x * x) * gain * frame.fields.z / TANGENT_STEP));
 }
 
 // How far (as a slope) the ray to the sun from height ``h`` at ``xz`` clears the formations ``t``
@@ -204,16 +220,21 @@ float shadow_at(vec2 xz, float h) {
     return mix(1.0, lit, frame.shadows.x);
 }
 
+// How deep formation height ``h`` lies in a valley: 0 on the heaps, 1 at the bottom.
+float valley_depth(float h) {
+    return -h / max(frame.fields.w, 1e-4);
+}
+
 // The valleys' ambient occlusion at formation height ``h``.
 float valley_at(float h) {
-    return 1.0 - frame.shadows.z * (0.5 - 0.5 * h / max(frame.fields.w, 1e-4));
+    return 1.0 - frame.shadows.z * valley_depth(h);
 }
 
 // What a sea vertex takes from the low fields: the coverage, the formations' height and bend,
 // and their shade (the sun that reaches them, their valley occlusion).
 struct Fields {
     float cover;
-    float weather;  // the weather map's share of the relief (weather_at)
+    float weather;  // the share of the relief left: the weather map's (weather_at), less the valleys' calm
     vec3 form;
     vec2 shade;
 };
@@ -221,8 +242,9 @@ struct Fields {
 Fields fields_at(vec2 xz, bool shaded) {
     Fields f;
     f.cover = coverage_at(xz);
-    f.weather = weather_at(xz).x;
     f.form = formation_at(xz);
+    // the puffs calm down into the valleys (frame.fields.x), so the heaps stand out as a whole
+    f.weather = weather_at(xz).x * (1.0 - frame.fields.x * valley_depth(f.form.x));
     f.shade = vec2(shaded ? shadow_at(xz, f.form.x) : 1.0, valley_at(f.form.x));
     return f;
 }
@@ -237,8 +259,8 @@ float layer_coverage(int i, float cover) {
 // ``cell`` m): the seed's push in by the volume's mean and out by the sample, straight up.
 float layer_height(int i, vec2 xz, float dist, float cell, float cover) {
     vec4 layer = frame.layers[i];
-    float s = height_tap(i, layer_uv(i, xz));
-    return (s - frame.noise_mean) * band_weight(layer.w, dist, cell) * layer_coverage(i, cover) * layer.y / layer.x;
+    float w = band_weight(layer.w, dist, cell) * layer_coverage(i, cover);
+    return (height_tap(i, layer_uv(i, xz), w) - frame.noise_mean) * w * layer.y / layer.x;
 }
 
 // ... and with the formations under them, ``f`` the point's low fields (fields_at): the height
@@ -260,7 +282,7 @@ const float LIGHT_BAND = 1.0;
 
 // The layers' weights in the light at a vertex (the fragments take them interpolated: they vary
 // over many cells): the pixel footprint's band limit and the coverage's share, per layer.
-vec4 light_weights(vec2 xz, float cover) {
+vec4 light_weights(vec2 xz, Fields f) {
     vec3 d = vec3(xz.x, frame.plane_height, xz.y) - frame.camera_pos;
     float dist = length(d);
     // the footprint along the view: a grazing ray sees the plane foreshortened by the cosine of
@@ -270,9 +292,9 @@ vec4 light_weights(vec2 xz, float cover) {
     float along = dist / sqrt(max(abs(d.y) / max(dist, 1e-3), 0.0025));
     vec4 w = vec4(0.0);
     for (int i = 0; i < 4; ++i) {  // (a constant trip count: unrolled)
-        w[i] = band_px_weight(frame.layers[i].w, along, LIGHT_BAND) * layer_coverage(i, cover);
+        w[i] = band_px_weight(frame.layers[i].w, along, LIGHT_BAND) * layer_coverage(i, f.cover);
     }
-    return w * weather_at(xz).x;  // none where the weather map has no clouds
+    return w * f.weather;  // none where the weather map has no clouds
 }
 
 // What a level of ``cell`` m leaves out of each layer's relief, against the finest geometry the
@@ -290,7 +312,7 @@ vec4 left_out_weights(vec2 xz, float cell, float cover, vec4 light) {
 
 float left_out_layer(int i, vec2 xz, float w) {
     vec4 layer = frame.layers[i];
-    return (height_tap(i, layer_uv(i, xz)) - frame.noise_mean) * w * layer.y / layer.x;
+    return (height_tap(i, layer_uv(i, xz), w) - frame.noise_mean) * w * layer.y / layer.x;
 }
 
 // The plane point a fragment lights: where its view ray meets the finest surface rather than
@@ -319,7 +341,7 @@ vec2 lit_point(vec2 xz, float height, vec4 left) {
 void layer_light(int i, vec2 xz, float w, inout vec2 bend, inout float log_occlusion) {
     vec4 layer = frame.layers[i];
     vec4 warp = frame.layer_warp[i];
-    vec3 s = layer_tap(i, xz);
+    vec3 s = layer_tap(i, xz, w);
     float inv_tile = 1.0 / layer.x;
     // (g, b) are along the slice's axes, rotated by the warp against the world's: back by its transpose
     vec2 b = vec2(warp.x * s.g - warp.y * s.b, warp.y * s.g + warp.x * s.b);
@@ -353,7 +375,7 @@ vec3 sea_vertex(vec2 g, float cell, float morphs, out vec2 plane, out vec4 weigh
     float alpha;
     plane = morph(g, cell, morphs, alpha);
     f = fields_at(plane, true);
-    weights = light_weights(plane, f.cover);
+    weights = light_weights(plane, f);
     left = left_out_weights(plane, cell * exp2(alpha), f.cover, weights);
     float dist = distance(vec3(plane.x, frame.plane_height, plane.y), frame.camera_pos);
     return vec3(plane.x, frame.plane_height + sea_height(plane, dist, cell * exp2(alpha), f), plane.y);

@@ -29,12 +29,24 @@ const bool SHADOWS = (LOOK & 4) != 0;  // ... and light.shadows > 0
 const bool WEATHER = (LOOK & 8) != 0;  // a weather map
 
 // The lattice's points of a plane point ``uv`` (periods): the three corners of its triangle, the
-// weights (sharpened, summing to 1) and the blend's gain 1 / sqrt(sum of squared weights).
+// blend's weights (largest first; the sharpened barycentric weights over their root sum of squares,
+// so that the sum of the taps' deviations they weigh keeps the variance) and how many are not zero.
 struct Tiles {
     ivec2 id0, id1, id2;
     vec3 w;
-    float gain;
+    int n;
 };
+
+// (one compare-and-swap of the weights' order, by selects)
+void tile_order(inout float wa, inout ivec2 ia, inout float wb, inout ivec2 ib) {
+    bool swap = wb > wa;
+    float w = wa;
+    ivec2 i = ia;
+    wa = swap ? wb : wa;
+    ia = swap ? ib : ia;
+    wb = swap ? w : wb;
+    ib = swap ? i : ib;
+}
 
 Tiles tiles_at(vec2 uv) {
     // skewed coordinates on the lattice basis (1, 0) and (1/2, sqrt(3)/2), in units of the spacing
@@ -44,32 +56,60 @@ Tiles tiles_at(vec2 uv) {
     vec2 cell = floor(s);
     vec2 f = s - cell;
     ivec2 c = ivec2(cell);
-    Tiles t;
     // the lower or the upper triangle of the skewed cell (selects, no branch)
     bool lower = f.x + f.y < 1.0;
-    t.id0 = lower ? c : c + ivec2(1, 1);
-    t.id1 = lower ? c + ivec2(1, 0) : c + ivec2(0, 1);
-    t.id2 = lower ? c + ivec2(0, 1) : c + ivec2(1, 0);
+    ivec2 id0 = lower ? c : c + ivec2(1, 1);
+    ivec2 id1 = lower ? c + ivec2(1, 0) : c + ivec2(0, 1);
+    ivec2 id2 = lower ? c + ivec2(0, 1) : c + ivec2(1, 0);
     vec3 bary = lower ? vec3(1.0 - f.x - f.y, f.x, f.y) : vec3(f.x + f.y - 1.0, 1.0 - f.x, 1.0 - f.y);
     vec3 w = bary * bary;
     w = w * w * w;  // bary^6
-    w /= w.x + w.y + w.z;
+    // less the cut: a weight falls to exactly zero, continuously, where it would add less than
+    // TILE_CUT of the blend, and most points are inside one hexagon or between two
+    w = max(w - TILE_CUT * (w.x + w.y + w.z), 0.0);
+    w *= inversesqrt(dot(w, w));
+    tile_order(w.x, id0, w.y, id1);
+    tile_order(w.y, id1, w.z, id2);
+    tile_order(w.x, id0, w.y, id1);
+    Tiles t;
+    t.id0 = id0;
+    t.id1 = id1;
+    t.id2 = id2;
     t.w = w;
-    t.gain = inversesqrt(dot(w, w));
+    t.n = 1 + int(w.y > 0.0) + int(w.z > 0.0);
     return t;
 }
 
+// The ``k``th hexagon of ``t`` (0 .. 2), by selects.
+ivec2 tile_id(Tiles t, int k) {
+    return k == 0 ? t.id0 : (k == 1 ? t.id1 : t.id2);
+}
+
+// How many of ``t``'s hexagons a lookup taps, for a caller that weighs the result by ``need``.
+// A fragment stage (TAPS_MAY_SKIP, defined before the includes) taps those with a weight, and none
+// where ``need`` is zero: its taps are a loop of that many turns, which llvmpipe ends as soon as
+// every lane of a SIMD block is done (an ``if`` would run masked and save nothing). The vertex,
+// tessellation and compute stages always tap all three, unrolled (glsl/include/tiles.glsl, LOOK).
+int tile_taps(Tiles t, float need) {
+    return need != 0.0 ? t.n : 0;
+}
+
 // Hexagon ``id``'s turn (cos, sin) and shift (periods) in the plane of lookup ``salt`` (each
-// layer, the coverage and the formations hash their own).
+// layer, the coverage and the formations hash their own): one 32-bit integer hash (bit-exact on
+// every device), cut into the turn's 10 bits and 11 for each shift. The turn is the rational
+// point of the circle of tan(angle / 4), in either half (one division; llvmpipe's square roots and
+// trigonometry cost far more); its angles are not uniform, which the isotropic noise cannot show.
 vec4 tile_warp(ivec2 id, uint salt) {
-    uvec3 h = pcg3d(uvec3(uvec2(id) + 0x8000u, salt));
-    vec3 r = vec3(h >> 8u) * (1.0 / 16777216.0);
-    // the turn from a random point of the square, normalised (no trigonometry: llvmpipe's costs
-    // a tenth of a frame; the angles lean a little towards the diagonals, which the isotropic
-    // noise cannot show)
-    vec2 d = vec2(r.x, fract(r.x * 61.0 + r.z * 17.0)) * 2.0 - 1.0;
-    d *= inversesqrt(max(dot(d, d), 1e-6));
-    return vec4(d, r.y, r.z);
+    uint h = (uint(id.x) * 0x8da6b343u) ^ (uint(id.y) * 0xd8163841u) ^ (salt * 0xcb1ab31fu);
+    h ^= h >> 16u;
+    h *= 0x7feb352du;
+    h ^= h >> 15u;
+    h *= 0x846ca68bu;
+    h ^= h >> 16u;
+    float t = float(h & 511u) * (1.0 / 256.0) - 1.0;  // tan(angle / 4), -1 .. 1
+    float half_turn = (h & 512u) != 0u ? -1.0 : 1.0;
+    vec2 d = vec2(1.0 - t * t, 2.0 * t) * (half_turn / (1.0 + t * t));
+    return vec4(d, vec2(uvec2(h >> 10u, h >> 21u) & 2047u) * (1.0 / 2048.0));
 }
 
 // The plane point ``uv`` as hexagon ``warp`` (tile_warp) reads it: turned about the lattice's

@@ -180,6 +180,12 @@ TANGENT = Constant(
 TILE_SPACING = Constant(
     "float", "TILE_SPACING", 1.5, "periods between the hexagons of the aperiodic lookup (glsl/include/tiles.glsl, tests/oracles.py)"
 )
+TILE_CUT = Constant(
+    "float",
+    "TILE_CUT",
+    0.05,
+    "the share of the blend a hexagon of the aperiodic lookup needs to be tapped: less gets none (glsl/include/tiles.glsl)",
+)
 BAKE_GROUP = Constant("uint", "BAKE_GROUP", 64, "glsl/mesh_bake.comp's workgroup size")
 MESH_MAX_LEVEL = Constant(
     "float", "MESH_MAX_LEVEL", 8.0, "a cloud mesh's tessellation cap (its triangles are split beforehand: vkclouds/scene/meshes.py)"
@@ -205,6 +211,7 @@ CONTRACT_FILES = {
         SLICE_GROUP,
         TANGENT,
         TILE_SPACING,
+        TILE_CUT,
         BAKE_GROUP,
         MESH_MAX_LEVEL,
         MESH_STRIDE,

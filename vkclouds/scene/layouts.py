@@ -39,7 +39,7 @@ FRAME_MEMBERS = (
     Member("layers", "vec4", MAX_LAYERS, "per noise layer: tiling factor, displacement x weight (m), bump, feature size (m)"),
     Member("layer_warp", "vec4", MAX_LAYERS + 1, "per noise layer, then the coverage field: cos, sin of its rotation, its offset (u, v)"),
     Member("coverage", "vec4", doc="the coverage field: 1 / period (1/m), amount, clearing edge, softness (glsl/include/sea.glsl)"),
-    Member("fields", "vec4", doc="0, 0; the formations: 1 / period (1/m), height (m)"),
+    Member("fields", "vec4", doc="the formations: how far their valleys calm the puffs, 0, 1 / period (1/m), height (m)"),
     Member("shadows", "vec4", doc="the formations' shadows: strength, softness (slope), valley occlusion; their feature size (m)"),
     Member("weather", "vec4", doc="the weather map: x, z of its corner (m), 1 / its extent along x, z (1/m)"),
     Member("rings", "vec4", MAX_LEVELS, "per sea level (0: the 1 m plane): x, z origin (m), cell size (m), doublings it morphs by"),
@@ -165,8 +165,10 @@ def look_bits(clouds, light, weather: bool) -> int:
     return (1 if clouds.aperiodic else 0) | (2 if formations else 0) | (4 if formations and light.shadows > 0 else 0) | (8 if weather else 0)
 
 
-# How much the formations' valleys darken (their ambient occlusion at the lowest)
-VALLEY_OCCLUSION = 0.6
+# How much the formations' valleys darken (their ambient occlusion at the lowest), and how much
+# of the puffs' relief they calm there (so that the heaps stand out as a whole, glsl/include/sea.glsl)
+VALLEY_OCCLUSION = 0.85
+VALLEY_CALM = 0.5
 
 
 def haze(fog, plane_height: float, y0: float, y1) -> np.ndarray:
@@ -310,7 +312,7 @@ def config_uniforms(c, lt, fog, bg, cells: int, noise_mean: float, max_level: fl
         turn = math.radians(c.rotation + c.twist * i)
         u["layer_warp"][i] = (math.cos(turn), math.sin(turn), (0.618034 * i) % 1.0, (0.414214 * i) % 1.0)
     u["coverage"] = (1.0 / c.coverage_scale, c.coverage, c.clearings, 0.12)
-    u["fields"] = (0.0, 0.0, 1.0 / c.formation_scale, c.formations)
+    u["fields"] = (VALLEY_CALM if c.formations > 0 else 0.0, 0.0, 1.0 / c.formation_scale, c.formations)
     u["shadows"] = (lt.shadows, lt.shadow_softness, VALLEY_OCCLUSION if c.formations > 0 else 0.0, c.formation_scale / cells)
     u["weather"] = (c.weather_origin[0], c.weather_origin[1], 1.0 / c.weather_extent[0], 1.0 / c.weather_extent[1])
     u["weather_wrap"] = 1.0 if c.weather_wrap == "tile" else 0.0
