@@ -119,7 +119,10 @@ def test_from_below_the_sea_is_seen_from_behind(ctx):
 def test_the_python_api_returns_the_passes():
     import vkclouds
 
-    out = vkclouds.render(width=64, height=36, msaa=1, aovs=("depth", "mask"), camera=(0, 100, 0), yaw=0, pitch=-89.9)
+    # (the seed's carpet: the sea within its relief of the plane, 100 m below)
+    out = vkclouds.render(
+        width=64, height=36, msaa=1, aovs=("depth", "mask"), camera=(0, 100, 0), yaw=0, pitch=-89.9, overrides={"clouds.formations": 0}
+    )
     assert set(out) == {"beauty", "depth", "mask"}
     assert out["beauty"].shape == (36, 64, 4) and out["beauty"].dtype == np.uint8
     assert out["depth"].shape == (36, 64) and out["depth"].dtype == np.float32
@@ -133,7 +136,23 @@ def test_capture_writes_one_multi_layer_exr(tmp_path):
     oiio = pytest.importorskip("OpenImageIO")
     out = tmp_path / "frame.exr"
     proc = run_cli(
-        "capture", "--aov", "depth,normal,mask", "-o", out, "--width", 96, "--height", 54, "--msaa", 1, "--camera", "0,100,0", "--pitch", "-89.9"
+        "capture",
+        "--aov",
+        "depth,normal,mask",
+        "-o",
+        out,
+        "--width",
+        96,
+        "--height",
+        54,
+        "--msaa",
+        1,
+        "--camera",
+        "0,100,0",
+        "--pitch",
+        "-89.9",
+        "--set",
+        "clouds.formations=0",  # (the carpet: within its relief of the plane, 100 m below)
     )
     assert proc.returncode == 0, proc.stderr
     assert "with depth, normal, mask" in proc.stdout
@@ -151,7 +170,8 @@ def test_capture_writes_one_multi_layer_exr(tmp_path):
     assert np.all(ch["normal.Y"][sea] > 0)
     assert 0.2 < ch["R"].mean() < 1.0  # the beauty, in linear light
     png = tmp_path / "frame.png"
-    assert run_cli("capture", "-o", png, "--width", 96, "--height", 54, "--msaa", 1, "--camera", "0,100,0", "--pitch", "-89.9").returncode == 0
+    same = ("--width", 96, "--height", 54, "--msaa", 1, "--camera", "0,100,0", "--pitch", "-89.9", "--set", "clouds.formations=0")
+    assert run_cli("capture", "-o", png, *same).returncode == 0
     from PIL import Image
 
     srgb = np.asarray(Image.open(png), np.float64)[..., 0] / 255

@@ -18,7 +18,9 @@ from vkclouds.scene.contracts import FAR_MARGIN
 from vkclouds.scene.layouts import displacement_bound
 
 W, H = 480, 270
-SIZE = [f"render.width={W}", f"render.height={H}", "render.msaa=1"]
+# the seed's carpet: its boxes are a few metres deep, so that a view that keeps every patch is
+# the culling's fault (the formations' valleys deepen them: the "formations" camera)
+SIZE = [f"render.width={W}", f"render.height={H}", "render.msaa=1", "clouds.formations=0"]
 
 
 def cfg(*sets):
@@ -39,6 +41,8 @@ CAMERAS = {
     "moved": view(1234.5, 20, -987.25, 200, -15),
     # no background clouds and thick fog: the fog culls the far rings
     "foggy": ["background.enabled=false", "fog.end=400", *view(0, 40, 0, 10, -10)],
+    # the default formations (valleys 40 m deep) from a little higher
+    "formations": ["clouds.formations=40", *view(0, 60, 0, 30, -20)],
 }
 
 
@@ -90,7 +94,7 @@ def test_culling_pass_keeps_what_the_reference_keeps(scene, name):
     assert not missing, f"{len(missing)} visible patches culled"
     # a few more kept than the reference (float32 slack), not everything
     assert len(kept) <= len(visible) * 1.03 + 20, (len(kept), len(visible))
-    assert len(kept) < scene.renderer.mesh.patches or name == "down"
+    assert len(kept) < scene.renderer.mesh.patches or name in ("down", "formations")
     # the same tessellated / far choice, except where a level is within rounding of the margin
     clear = np.abs(levels.max(axis=1) - FAR_MARGIN.value) > 1e-4
     ref_near = set(visible[~far & clear].tolist())

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from dataclasses import replace
 
+import numpy as np
 import pytest
 
 pytest.importorskip("imgui_bundle")
@@ -110,3 +111,48 @@ def test_a_click_that_comes_with_the_pointers_move_presses_the_button(ins):
     ins.mouse_button(0, False)
     step(QUIET_FRAMES + 2)
     assert len(cfg.clouds.layers) == 3
+
+
+def test_a_weather_map_typed_into_the_panel_is_checked_then_taken(ins, tmp_path):
+    """The clouds section's weather_map field: a path typed and entered is taken when the file
+    is a weather map; a missing file is refused with its one-line message, the config unchanged."""
+    from PIL import Image
+
+    good = tmp_path / "map.png"
+    Image.fromarray(np.full((8, 8), 200, np.uint8)).save(good)
+    cfg = Config()
+    tall = 2400  # the whole clouds section in view
+
+    def step(n=QUIET_FRAMES + 2):
+        nonlocal cfg
+        for _ in range(n):
+            cfg = ins.frame(cfg, 0.2, W, tall)[0]
+
+    def click(name):
+        x0, y0, x1, y1 = ins.rects[name]
+        ins.mouse_pos((x0 + x1) / 2, (y0 + y1) / 2)
+        step(1)
+        ins.mouse_button(0, True)
+        step(1)
+        ins.mouse_button(0, False)
+        step()
+
+    def enter(text):
+        click("clouds.weather_map")  # (empty: a refused path is not kept)
+        for ch in text:
+            ins.char(ord(ch))
+            step(1)
+        ins.key("enter", True)
+        step(1)
+        ins.key("enter", False)
+        step()
+
+    step()
+    click("clouds")
+    assert "clouds.weather_map" in ins.rects
+    enter(str(tmp_path / "missing.png"))
+    assert cfg.clouds.weather_map == ""
+    assert "does not exist" in ins.error and "\n" not in ins.error
+    enter(str(good))
+    assert cfg.clouds.weather_map == str(good)
+    assert ins.error == ""

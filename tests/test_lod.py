@@ -80,6 +80,10 @@ def from_above(ctx):
         for ring_cell in (2, 4):
             c = cfg(*down(height), f"clouds.ring_cell={ring_cell}", w=640, h=640)
             out[ring_cell, height] = (render(ctx, c), fine, c)
+            # the seed's carpet too: texture without the formations' heaps, whose slopes change
+            # the mean grey from one block to the next wherever they fall
+            carpet = cfg(*down(height), f"clouds.ring_cell={ring_cell}", "clouds.formations=0", w=640, h=640)
+            out["carpet", ring_cell, height] = (render(ctx, carpet), carpet)
     return out
 
 
@@ -139,10 +143,11 @@ def test_no_ring_boundary_shows(from_above, height, ring_cell):
         elsewhere = [abs(blocks[a] - blocks[b]) for a, b, x in pairs if not x]
         return np.array(across), np.array(elsewhere)
 
-    across, elsewhere = steps(rings)
+    carpet, _ = from_above["carpet", ring_cell, height]
+    across, elsewhere = steps(carpet)
     assert len(across) >= 8 and len(elsewhere) > 100
     assert across.mean() <= 1.15 * elsewhere.mean(), (across.mean(), elsewhere.mean())
-    across, elsewhere = steps(rings - fine)
+    across, elsewhere = steps(rings - fine)  # (with the formations: the texture cancels)
     assert across.mean() <= elsewhere.mean() + 0.25, (across.mean(), elsewhere.mean())
     assert across.max() <= np.percentile(elsewhere, 99) + 0.5, (across.max(), np.percentile(elsewhere, 99))
 
@@ -187,7 +192,7 @@ def test_no_period_of_the_noise_shows_from_600_m(from_above):
 def test_without_the_turns_the_period_shows(ctx):
     """The same measure sees the repetition when the layers are not turned (so the test above
     can fail)."""
-    c = cfg(*down(600), "clouds.rotation=0", "clouds.twist=0", "clouds.coverage=0", w=640, h=640)
+    c = cfg(*down(600), "clouds.rotation=0", "clouds.twist=0", "clouds.coverage=0", "clouds.formations=0", w=640, h=640)
     grey = render(ctx, c).mean(axis=2)
     x = grey - grey.mean()
     m_per_px = 2 * 600 * math.tan(math.radians(c.camera.fov / 2)) / 640

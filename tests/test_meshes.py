@@ -88,7 +88,9 @@ def write_glb(path, mesh: Mesh) -> None:
 
 def scene_cfg(objects, *sets, w=W, h=H):
     base = Config(objects=tuple(objects))
-    return apply_overrides(base, [f"render.width={w}", f"render.height={h}", "render.msaa=1", "background.enabled=false", *sets]).validate()
+    # (the seed's carpet under the meshes: the sea at the plane where they stand)
+    sea = ["clouds.formations=0"]
+    return apply_overrides(base, [f"render.width={w}", f"render.height={h}", "render.msaa=1", "background.enabled=false", *sea, *sets]).validate()
 
 
 def cameras_around(centre, size):

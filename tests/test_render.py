@@ -61,7 +61,8 @@ def _silhouette(img):
 def test_displacement_makes_the_horizon_bumpy(scene):
     # the 1 m plane alone (far_radius = radius), so that its rim, 48 m away, is the horizon: the
     # far sea is flat by design (its band limit)
-    view = ["camera.position=0,3,0", "camera.look_at=none", "camera.yaw=0", "camera.pitch=-1", "clouds.far_radius=48"]
+    # (the seed's carpet: the formations would lift and sink the rim on their own)
+    view = ["camera.position=0,3,0", "camera.look_at=none", "camera.yaw=0", "camera.pitch=-1", "clouds.far_radius=48", "clouds.formations=0"]
     rows_flat, rough_flat = _silhouette(scene.render(cfg(*MASK, *view, "clouds.displacement=0")))
     rows_bumpy, rough_bumpy = _silhouette(scene.render(cfg(*MASK, *view)))
     assert np.all(rows_flat < H) and np.all(rows_bumpy < H)  # the plane is in view in every column

@@ -142,8 +142,9 @@ def test_frame_uniform_layout_matches_the_compiled_shaders(module):
 def test_displacement_bound_uses_the_measured_spread():
     c = Config().clouds
     full = displacement_bound(c)
-    assert full == pytest.approx(sum(c.displacement * lay.weight / lay.tiling for lay in c.layers))
-    assert displacement_bound(c, 0.3) == pytest.approx(0.3 * full)
+    layers = sum(c.displacement * lay.weight / lay.tiling for lay in c.layers)
+    assert full == pytest.approx(layers + c.formations)  # the formations' field is clamped to their depth
+    assert displacement_bound(c, 0.3) == pytest.approx(0.3 * layers + c.formations)
 
 
 def test_set_overrides_and_errors():

@@ -255,6 +255,10 @@ def test_the_faces_no_ray_meets_first_are_culled_only_outside_the_layer():
         assert sea_faces(y, 0.0, 9.6, False) is None
     assert sea_faces(105.0, 100.0, 9.6, False) is None  # relative to the plane's height
     assert sea_faces(110.0, 100.0, 9.6, False) == "VK_CULL_MODE_FRONT_BIT"
+    # the formations' valleys sink further: from 13 m above the layers' bound it is still above
+    assert sea_faces(13.0, 0.0, 9.6, False, 40.0) == "VK_CULL_MODE_FRONT_BIT"
+    assert sea_faces(-45.0, 0.0, 9.6, False, 40.0) is None
+    assert sea_faces(-50.0, 0.0, 9.6, False, 40.0) == "VK_CULL_MODE_BACK_BIT"
 
 
 @pytest.mark.parametrize(

@@ -24,12 +24,15 @@ from vkclouds.extras import need
 from vkclouds.presets import BUILTIN
 from vkclouds.renderer.ui import UiDraw
 from vkclouds.scene.layouts import MAX_LAYERS
+from vkclouds.weather import load_map
 
 # the sections the panel edits (a change to the noise or the sea's mesh makes the viewer build
 # a new volume and renderer: vkclouds/viewer.py)
 LIVE_SECTIONS = ("clouds", "light", "fog", "camera", "background", "noise")
 # the camera is the viewer's to fly; the layer list is the number keys'
 NOT_LIVE = {"camera.position", "camera.look_at", "camera.yaw", "camera.pitch"}
+# the keys that name a file, and the check a path typed into the panel passes before it is taken
+FILE_KEYS = {"clouds.weather_map": load_map}
 VIEWS = ("beauty", "depth", "normal", "mask")  # the window's views: the picture, or a render pass (AOV)
 GRAPH_FRAMES = 240  # the frame-time graph: the last this many frames
 PANEL_WIDTH = 380.0  # pixels
@@ -342,6 +345,18 @@ class Inspector:
         elif spec.kind == "vec3" and isinstance(value, tuple):
             changed, v = im.drag_float3(label, list(value), 0.05)
             new = tuple(float(x) for x in v)
+        elif spec.kind == "vec2" and isinstance(value, tuple):
+            changed, v = im.drag_float2(label, list(value), 1.0)
+            new = tuple(float(x) for x in v)
+        elif spec.kind == "str":
+            # a path (clouds.weather_map): taken on Enter, a file checked before the config takes it
+            changed, new = im.input_text(label, str(value), im.InputTextFlags_.enter_returns_true.value)
+            if changed and new and key in FILE_KEYS:
+                try:
+                    FILE_KEYS[key](new)
+                except (ConfigError, VkcloudsError) as exc:
+                    self.error = str(exc)
+                    changed = False
         else:
             im.text(f"{key.split('.')[1]}: {value}")
         self._rect(key)

@@ -225,9 +225,11 @@ float valley_depth(float h) {
     return -h / max(frame.fields.w, 1e-4);
 }
 
-// The valleys' ambient occlusion at formation height ``h``.
+// The valleys' ambient occlusion at formation height ``h``: none on the heaps, and most of it
+// near the bottom (the square of the depth), so the sea's slopes keep the carpet's brightness.
 float valley_at(float h) {
-    return 1.0 - frame.shadows.z * valley_depth(h);
+    float d = valley_depth(h);
+    return 1.0 - frame.shadows.z * d * d;
 }
 
 // What a sea vertex takes from the low fields: the coverage, the formations' height and bend,

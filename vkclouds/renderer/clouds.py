@@ -141,16 +141,17 @@ class Culled:
     rings: list  # (first index, index count, level) of each ring draw
 
 
-def sea_faces(eye_y: float, plane_height: float, bound: float, mirrored: bool) -> str | None:
+def sea_faces(eye_y: float, plane_height: float, bound: float, mirrored: bool, sink: float = 0.0) -> str | None:
     """The sea's faces that no view ray from the eye can meet first, to be culled: from above
-    every point the displacement can reach (``bound`` m either side of the plane), a ray meets
+    every point the displacement can reach (``bound`` m either side of the plane, and ``sink`` m
+    further down: the formations' valleys), a ray meets
     the surface's top side first, so the other side's faces go (and from below, the top side's).
     The top side is the back face in the pipelines' winding (glsl/clouds.frag lights a front
     face as the underside), the other way round where the camera's axes are mirrored. Between
     the two, inside the layer, nothing is culled. It halves the sea's triangles from above on
     grazing views; the surface is a height field (glsl/include/sea.glsl), so no face it drops
     could have shown (the tessellated patches are culled too, their winding the same)."""
-    if abs(eye_y - plane_height) <= bound:
+    if plane_height - bound - sink <= eye_y <= plane_height + bound:
         return None
     above = eye_y > plane_height
     return "VK_CULL_MODE_FRONT_BIT" if above != mirrored else "VK_CULL_MODE_BACK_BIT"
@@ -355,7 +356,8 @@ class CloudRenderer(GpuObject):
         self.look = look_bits(c, cfg.light, self._sync_weather(cfg))
         self.ubos[slot].write(u)
         faces = (
-            sea_faces(camera.position[1], c.height, float(u["displacement_bound"]), bool(u["mirrored"] > 0.5))
+            # (the formations only sink: the layers alone rise above the plane)
+            sea_faces(camera.position[1], c.height, float(u["displacement_bound"]) - c.formations, bool(u["mirrored"] > 0.5), c.formations)
             if self.face_culling and not flat
             else None
         )
