@@ -14,7 +14,7 @@ layout(location = 1) in vec2 e_fog;
 layout(location = 2) in vec4 e_weights;  // the layers' weights in the light (sea.glsl), from the vertices
 layout(location = 3) in vec4 e_left;  // ... and in the relief the level leaves out
 layout(location = 4) in vec2 e_fields;  // the formations' bend (sea.glsl: formation_at)
-layout(location = 5) in vec2 e_shade;  // the sun that reaches the formations, their valley occlusion
+layout(location = 5) in vec3 e_shade;  // the sun that reaches the formations, their valley occlusion, the share carried
 layout(location = 0) out vec4 color;
 
 // The far patches' and the rings' pipelines (vkclouds/renderer/clouds.py): their triangles, or
@@ -36,9 +36,11 @@ void main() {
     float occ;
     vec2 xz = PARALLAX ? lit_point(e_plane.xy, e_plane.z, e_left) : e_plane.xy;
     sea_shading(xz, e_weights, bend, occ);
-    vec3 n = bent_normal(bend + e_fields);
+    // (the tessellated patches' cells carry all of the formations' light)
+    vec3 form = PARALLAX ? formation_light(xz, e_fields, e_shade) : vec3(e_fields, e_shade.y);
+    vec3 n = bent_normal(bend + form.xy);
     // seen from below (a back face; a front face where the camera's axes are mirrored): the
     // underside, lit from beneath
     if (gl_FrontFacing != (frame.mirrored > 0.5)) n.y = -n.y;
-    color = vec4(sea_light(n, occ * e_shade.y, e_fog, e_shade.x) * frame.exposure, 1.0);
+    color = vec4(sea_light(n, occ * form.z, e_fog, e_shade.x) * frame.exposure, 1.0);
 }

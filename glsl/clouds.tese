@@ -12,7 +12,7 @@ layout(location = 1) out vec2 e_fog;
 layout(location = 2) out vec4 e_weights;  // the layers' weights in the light (sea.glsl)
 layout(location = 3) out vec4 e_left;  // ... and in the relief this level leaves out (none: it is lit at its own point)
 layout(location = 4) out vec2 e_fields;  // the formations' bend (sea.glsl: formation_at)
-layout(location = 5) out vec2 e_shade;  // the sun that reaches the formations, their valley occlusion
+layout(location = 5) out vec3 e_shade;  // the sun that reaches the formations, their valley occlusion, the share carried
 
 void corner(vec2 c, float morphs, out vec2 m, out float cell) {
     float alpha;
@@ -38,7 +38,7 @@ void main() {
     e_weights = light_weights(plane, f);
     e_left = vec4(0.0);
     e_fields = f.form.yz;
-    e_shade = f.shade;
+    e_shade = vec3(f.shade, f.carried);
     vec3 p = vec3(plane.x, frame.plane_height + sea_height(plane, dist, cell, f), plane.y);
     e_plane = vec3(plane, p.y - frame.plane_height);
     e_fog = sea_fog(p);

@@ -12,7 +12,7 @@ layout(location = 1) out vec2 e_fog;
 layout(location = 2) out vec4 e_weights;  // the layers' weights in the light (sea.glsl)
 layout(location = 3) out vec4 e_left;  // ... and in the relief this level leaves out
 layout(location = 4) out vec2 e_fields;  // the formations' bend (sea.glsl: formation_at)
-layout(location = 5) out vec2 e_shade;  // the sun that reaches the formations, their valley occlusion
+layout(location = 5) out vec3 e_shade;  // the sun that reaches the formations, their valley occlusion, the share carried
 
 void main() {
     vec2 plane;
@@ -20,7 +20,7 @@ void main() {
     Fields f;
     vec3 p = sea_vertex(level.xy + lattice * level.z, level.z, level.w, plane, e_weights, e_left, f);
     e_fields = f.form.yz;
-    e_shade = f.shade;
+    e_shade = vec3(f.shade, f.carried);
     e_plane = vec3(plane, p.y - frame.plane_height);
     e_fog = sea_fog(p);
     gl_Position = frame.view_proj * vec4(p, 1.0);

@@ -2,8 +2,10 @@
 // The sea's culling and LOD, once a frame before the render pass (vkclouds/renderer/clouds.py): one
 // workgroup walks the 1 m level's patches, nearest the level's centre first, and every ring's
 // blocks, and writes the frame's draws as VkDrawIndexedIndirectCommands with their counts.
-// - A patch or block is kept where its box, grown by the displacement bound and the morph's
-//   slide, meets the frustum within the rim fade; a ring block also where it is not wholly in
+// - A patch or block is kept where its box meets the frustum within the rim fade: the sea's
+//   vertical extent (the layers rise by ``rise`` and sink by as much, the formations' valleys
+//   sink to ``bound``; the vertices move straight up or down, a height field, so the box grows
+//   sideways only by the morph's slide and the slack); a ring block also where it is not wholly in
 //   fog (the fog-coloured sky shows there). The numpy reference of these tests is
 //   vkclouds/scene/plane.py (PlaneMesh.visible_patches, RingMesh.draws, edge_levels).
 // - A kept patch whose every edge would get tessellation level 1 goes to the far list (two
@@ -54,7 +56,7 @@ shared uvec4 scan_buf[2][GROUP];
 vec4 planes[6];
 vec3 eye;
 vec2 origin;
-float plane_y, bound, fade_end, focal_px, edge_px, max_level;
+float plane_y, bound, rise, fade_end, focal_px, edge_px, max_level;
 
 // Exclusive prefix sum of ``v`` over the workgroup (Hillis-Steele), and the total.
 uvec4 exclusive_scan(uvec4 v, out uvec4 total) {
@@ -85,13 +87,13 @@ bool box_visible(vec3 lo, vec3 hi) {
 
 // ``keep_all``: only the sea's extent (the rim fade's circle), no frustum or fog culling.
 bool patch_visible(vec2 lo, bool keep_all) {
-    float g = bound + SLACK;
+    float g = SLACK;
     // the patch's square, grown on the low side by the morph's slide (a corner moves down by up
     // to the first ring's cell less 1 m)
     float slide = exp2(frame.rings[0].w) - 1.0;
     vec2 nearest = clamp(eye.xz, lo - slide, lo + 1.0);
     if (distance(nearest, eye.xz) > fade_end + g) return false;
-    return keep_all || box_visible(vec3(lo.x - slide - g, plane_y - g, lo.y - slide - g), vec3(lo.x + 1.0 + g, plane_y + g, lo.y + 1.0 + g));
+    return keep_all || box_visible(vec3(lo.x - slide - g, plane_y - bound - g, lo.y - slide - g), vec3(lo.x + 1.0 + g, plane_y + rise + g, lo.y + 1.0 + g));
 }
 
 // The largest raw tessellation level of the patch's four edges (clouds.tesc before the morph).
@@ -197,12 +199,12 @@ uint variant(uint level) {
 bool block_visible(Block b, uint level, bool keep_all) {
     vec4 ring = frame.rings[level];
     vec2 lo = b.box.xy * ring.z + ring.xy, hi = b.box.zw * ring.z + ring.xy;
-    float g = bound + SLACK;
+    float g = SLACK;
     vec2 e = eye.xz;
     float across = distance(clamp(e, lo - ring.z, hi), e);
     if (across > fade_end + g) return false;
     if (keep_all) return true;
-    float top = plane_y + bound;
+    float top = plane_y + rise;
     float dy = max(max(plane_y - bound - eye.y, eye.y - top), 0.0);
     // wholly in fog from here (the thinnest haze on the way is that towards the top), seen from
     // above (below the horizon, where the sky is the fog colour), and below the background
@@ -212,7 +214,7 @@ bool block_visible(Block b, uint level, bool keep_all) {
     bool fogged = length(vec2(across, dy)) * haze(vec3(0.0, top, 0.0)) >= frame.fog_cull * 1.001 + SLACK;
     bool below_background = (top - eye.y) / max(length(farthest), 1e-6) < frame.fog_cull_slope - 1e-4;
     if (fogged && below_background && eye.y >= top + SLACK) return false;
-    return box_visible(vec3(lo.x - ring.z - g, plane_y - g, lo.y - ring.z - g), vec3(hi.x + g, plane_y + g, hi.y + g));
+    return box_visible(vec3(lo.x - ring.z - g, plane_y - bound - g, lo.y - ring.z - g), vec3(hi.x + g, top + g, hi.y + g));
 }
 
 // Ring item ``i``: block i % block_max of level 1 + i / block_max (false past its variant's blocks).
@@ -285,6 +287,7 @@ void main() {
     origin = frame.plane_origin;
     plane_y = frame.plane_height;
     bound = frame.displacement_bound;
+    rise = bound - frame.fields.w;  // (the formations only sink)
     fade_end = frame.fade_end;
     focal_px = frame.focal_px;
     edge_px = frame.edge_px;

@@ -15,19 +15,29 @@ from vkclouds.scene.plane import level_cell, level_count
 
 # ---------------------------------------------------------------- the culling pass (glsl/cull.comp)
 def visible_patches(
-    mesh, planes: np.ndarray, origin: tuple[int, int], height: float, bound: float, eye=None, fade_end: float | None = None, slide: float = 1.0
+    mesh,
+    planes: np.ndarray,
+    origin: tuple[int, int],
+    height: float,
+    bound: float,
+    eye=None,
+    fade_end: float | None = None,
+    slide: float = 1.0,
+    rise: float | None = None,
 ) -> np.ndarray:
-    """Indices of the patches whose box, grown by the displacement bound, meets the frustum
+    """Indices of the patches whose box (the sea's extent: from ``bound`` below the plane to
+    ``rise`` above it, ``bound`` without; a height field, so not grown sideways) meets the frustum
     and lies within ``fade_end`` metres of the origin (beyond it the plane is pure fog
     colour, which the sky draws too), nearest to ``eye`` first so that depth testing rejects
     what lies behind. Chunks are tested first, then the patches of the chunks that pass.
     ``slide``: how far the morph moves a corner down (the first ring's cell less 1 m, 0 with
     no rings)."""
     ox, oz = origin
-    # boxes grown by the displacement bound, and on the low side by the morph's slide
+    rise = bound if rise is None else rise
+    # boxes of the sea's vertical extent, grown on the low side by the morph's slide
     s = slide
-    lo = np.stack([mesh.chunk_lo[:, 0] + ox - s - bound, np.full(len(mesh.chunk_lo), height - bound), mesh.chunk_lo[:, 1] + oz - s - bound], 1)
-    hi = np.stack([mesh.chunk_hi[:, 0] + ox + bound, np.full(len(mesh.chunk_hi), height + bound), mesh.chunk_hi[:, 1] + oz + bound], 1)
+    lo = np.stack([mesh.chunk_lo[:, 0] + ox - s, np.full(len(mesh.chunk_lo), height - bound), mesh.chunk_lo[:, 1] + oz - s], 1)
+    hi = np.stack([mesh.chunk_hi[:, 0] + ox, np.full(len(mesh.chunk_hi), height + rise), mesh.chunk_hi[:, 1] + oz], 1)
     chunks = np.nonzero(boxes_visible(planes, lo, hi))[0]
     if not len(chunks):
         return np.zeros(0, np.int64)
@@ -35,14 +45,14 @@ def visible_patches(
     run_start = np.repeat(mesh.chunk_first[chunks] - (np.cumsum(counts) - counts), counts)
     idx = run_start + np.arange(counts.sum())  # every patch of the kept chunks
     plo = mesh.patch_min[idx]
-    lo = np.stack([plo[:, 0] + ox - s - bound, np.full(len(idx), height - bound), plo[:, 1] + oz - s - bound], 1)
-    hi = lo + np.array([1 + s + 2 * bound, 2 * bound, 1 + s + 2 * bound])
+    lo = np.stack([plo[:, 0] + ox - s, np.full(len(idx), height - bound), plo[:, 1] + oz - s], 1)
+    hi = lo + np.array([1 + s, bound + rise, 1 + s])
     keep = boxes_visible(planes, lo, hi)
     if fade_end is not None and eye is not None:
         # the patch point nearest the camera, across (the rim fade is a circle around it)
         e = np.array([eye[0] - ox, eye[2] - oz])
         nearest = np.clip(e, plo - s, plo + 1)
-        keep &= np.linalg.norm(nearest - e, axis=1) <= fade_end + bound
+        keep &= np.linalg.norm(nearest - e, axis=1) <= fade_end
     idx = idx[keep]
     if eye is not None and len(idx):
         centre = mesh.patch_min[idx] + 0.5 + np.array([ox, oz])
@@ -51,9 +61,11 @@ def visible_patches(
     return idx
 
 
-def ring_draws(ring, rings, planes: np.ndarray, height: float, bound: float, eye, fade_end: float, fogged=None) -> list[tuple[int, int, int]]:
-    """(first index, index count, level) runs of the rings' blocks whose box, grown by the
-    displacement bound and the morph's slide, meets the frustum within the fade radius and
+def ring_draws(
+    ring, rings, planes: np.ndarray, height: float, bound: float, eye, fade_end: float, fogged=None, rise: float | None = None
+) -> list[tuple[int, int, int]]:
+    """(first index, index count, level) runs of the rings' blocks whose box (the sea's extent,
+    visible_patches', grown by the morph's slide) meets the frustum within the fade radius and
     is not wholly in solid fog (``fogged(across, farthest across, bottom, top)``, where the sky below the
     horizon is the same fog colour). ``rings``: (level, variant, origin, cell) of each ring;
     all of them are tested at once (numpy per call, not per ring)."""
@@ -67,16 +79,17 @@ def ring_draws(ring, rings, planes: np.ndarray, height: float, bound: float, eye
     first = np.concatenate([ring.block_first[v] for _, v, _, _ in rings])
     count = np.concatenate([ring.block_count[v] for _, v, _, _ in rings])
     n = len(lo)
-    blo = np.stack([lo[:, 0] - cell[:, 0] - bound, np.full(n, height - bound), lo[:, 1] - cell[:, 0] - bound], 1)
-    bhi = np.stack([hi[:, 0] + bound, np.full(n, height + bound), hi[:, 1] + bound], 1)
+    rise = bound if rise is None else rise
+    blo = np.stack([lo[:, 0] - cell[:, 0], np.full(n, height - bound), lo[:, 1] - cell[:, 0]], 1)
+    bhi = np.stack([hi[:, 0], np.full(n, height + rise), hi[:, 1]], 1)
     keep = boxes_visible(planes, blo, bhi)
     e = np.array([eye[0], eye[2]])
     nearest = np.clip(e, lo - cell, hi)
     across = np.hypot(nearest[:, 0] - e[0], nearest[:, 1] - e[1])
-    keep &= across <= fade_end + bound
+    keep &= across <= fade_end
     if fogged is not None:
-        farthest = np.maximum(np.abs(e - (lo - cell - bound)), np.abs(hi + bound - e))
-        keep &= ~fogged(across, np.hypot(farthest[:, 0], farthest[:, 1]), height - bound, height + bound)
+        farthest = np.maximum(np.abs(e - (lo - cell)), np.abs(hi - e))
+        keep &= ~fogged(across, np.hypot(farthest[:, 0], farthest[:, 1]), height - bound, height + rise)
     level, first, count = level[keep], first[keep], count[keep]
     if not len(first):
         return []

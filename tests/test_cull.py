@@ -60,16 +60,17 @@ def reference(scene, c):
     u, eye = frame.uniforms, frame.camera.position
     planes = u["frustum"].astype(np.float64)
     bound = displacement_bound(c.clouds, r.spread)
+    rise = bound - c.clouds.formations  # (the formations only sink)
     fade_end = c.clouds.fade_end * c.clouds.far_radius
     slide = 2.0 ** float(u["rings"][0][3]) - 1.0
-    visible = visible_patches(r.mesh, planes, frame.origin, c.clouds.height, bound, eye=eye, fade_end=fade_end, slide=slide)
+    visible = visible_patches(r.mesh, planes, frame.origin, c.clouds.height, bound, eye=eye, fade_end=fade_end, slide=slide, rise=rise)
     levels = edge_levels(r.mesh.patch_min[visible], frame.origin, c.clouds.height, eye, float(u["focal_px"]), c.clouds.edge_px)
     far = levels.max(axis=1) < FAR_MARGIN.value
     rings = u["rings"][: frame.level_count]
     todo = [
         (lv, ring_variant(rings[lv, :2], rings[lv - 1, :2], float(rings[lv, 2])), rings[lv, :2], float(rings[lv, 2])) for lv in range(1, len(rings))
     ]
-    draws = ring_draws(r.ring, todo, planes, c.clouds.height, bound, eye, fade_end, fogged_test(c, eye))
+    draws = ring_draws(r.ring, todo, planes, c.clouds.height, bound, eye, fade_end, fogged_test(c, eye), rise=rise)
     return visible, levels, far, draws
 
 
@@ -94,7 +95,7 @@ def test_culling_pass_keeps_what_the_reference_keeps(scene, name):
     assert not missing, f"{len(missing)} visible patches culled"
     # a few more kept than the reference (float32 slack), not everything
     assert len(kept) <= len(visible) * 1.03 + 20, (len(kept), len(visible))
-    assert len(kept) < scene.renderer.mesh.patches or name in ("down", "formations")
+    assert len(kept) < scene.renderer.mesh.patches or name == "down"
     # the same tessellated / far choice, except where a level is within rounding of the margin
     clear = np.abs(levels.max(axis=1) - FAR_MARGIN.value) > 1e-4
     ref_near = set(visible[~far & clear].tolist())
@@ -122,6 +123,7 @@ def test_culling_pass_keeps_what_the_reference_keeps(scene, name):
             displacement_bound(c.clouds, r.spread),
             frame.camera.position,
             c.clouds.fade_end * c.clouds.far_radius,
+            rise=displacement_bound(c.clouds, r.spread) - c.clouds.formations,
         )
         assert len(cells(unfogged)) > 1.5 * len(have)
 

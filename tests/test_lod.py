@@ -84,13 +84,17 @@ def from_above(ctx):
             # the mean grey from one block to the next wherever they fall
             carpet = cfg(*down(height), f"clouds.ring_cell={ring_cell}", "clouds.formations=0", w=640, h=640)
             out["carpet", ring_cell, height] = (render(ctx, carpet), carpet)
+        # and the whole cloudscape on (the default 4 m rings)
+        fine = render(ctx, cfg(*down(height), *LOOK, "clouds.radius=400", w=640, h=640))
+        c = cfg(*down(height), *LOOK, w=640, h=640)
+        out["everything", height] = (render(ctx, c), fine, c)
     return out
 
 
-@pytest.mark.parametrize("ring_cell", [2, 4])
+@pytest.mark.parametrize("ring_cell", [2, 4, "everything"])
 @pytest.mark.parametrize("height", [300, 600])
 def test_the_rings_look_like_the_finest_level(from_above, height, ring_cell):
-    rings, fine, _ = from_above[ring_cell, height]
+    rings, fine, _ = from_above[(ring_cell, height) if ring_cell != "everything" else ("everything", height)]
     assert rings.std() > 3.0  # the sea has texture from up there (not all fog)
     assert mean_diff(rings, fine) <= 3.0, mean_diff(rings, fine)
 

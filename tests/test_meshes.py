@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import assert_one_line_error, run_cli
+from oracles import tiled
 
 from vkclouds.config import Config, WorldObject, apply_overrides
 from vkclouds.errors import ConfigError
@@ -362,11 +363,32 @@ def test_the_islands_preset_draws_its_puffs_over_the_sea(ctx):
 # ------------------------------------------------------------------ the bake
 
 
-def reference_displacement(points, normals, share, spacing, u, texels, layers):
-    """glsl/include/mesh.glsl's displacement, in numpy (float64): an exact trilinear filter of
-    the volume's first channel at each layer's coordinate."""
+def _trilinear(texels, c):
+    """glsl/include/mesh.glsl's noise_exact: the exact trilinear filter of ``texels`` [z, y, x]
+    at volume coordinates ``c`` (..., 3: x, y, z), wrapped."""
     sz, sy, sx = texels.shape
     size = np.array([sx, sy, sz], np.float64)
+    t = (c - np.floor(c)) * size - 0.5
+    lo = np.floor(t)
+    f = t - lo
+    i0 = (lo.astype(np.int64) + size.astype(np.int64)) % size.astype(np.int64)
+    i1 = (i0 + 1) % size.astype(np.int64)
+    val = np.zeros(c.shape[:-1])
+    for dx in (0, 1):
+        for dy in (0, 1):
+            for dz in (0, 1):
+                ix = i1[..., 0] if dx else i0[..., 0]
+                iy = i1[..., 1] if dy else i0[..., 1]
+                iz = i1[..., 2] if dz else i0[..., 2]
+                wgt = (f[..., 0] if dx else 1 - f[..., 0]) * (f[..., 1] if dy else 1 - f[..., 1]) * (f[..., 2] if dz else 1 - f[..., 2])
+                val += wgt * texels[iz, iy, ix]
+    return val
+
+
+def reference_displacement(points, normals, share, spacing, u, texels, layers, aperiodic=False):
+    """glsl/include/mesh.glsl's displacement, in numpy (float64): an exact trilinear filter of
+    the volume's first channel at each layer's coordinate, hex-tiled in its x, z with
+    ``aperiodic`` (tests/oracles.py: tiled)."""
     h = np.zeros(len(points))
     tiling, scroll = np.asarray(u["tiling"], np.float64), np.asarray(u["scroll"], np.float64)
     for i in range(layers):
@@ -376,20 +398,13 @@ def reference_displacement(points, normals, share, spacing, u, texels, layers):
         y = points[:, 1] * 0.01 * tiling[1] * k
         c = np.stack([warp[0] * q[:, 0] - warp[1] * q[:, 1] + warp[2], y, warp[1] * q[:, 0] + warp[0] * q[:, 1] + warp[3]], 1)
         c = c + float(u["time"]) * scroll
-        t = (c - np.floor(c)) * size - 0.5
-        lo = np.floor(t)
-        f = t - lo
-        i0 = (lo.astype(np.int64) + size.astype(np.int64)) % size.astype(np.int64)
-        i1 = (i0 + 1) % size.astype(np.int64)
-        val = np.zeros(len(points))
-        for dx in (0, 1):
-            for dy in (0, 1):
-                for dz in (0, 1):
-                    ix = i1[:, 0] if dx else i0[:, 0]
-                    iy = i1[:, 1] if dy else i0[:, 1]
-                    iz = i1[:, 2] if dz else i0[:, 2]
-                    wgt = (f[:, 0] if dx else 1 - f[:, 0]) * (f[:, 1] if dy else 1 - f[:, 1]) * (f[:, 2] if dz else 1 - f[:, 2])
-                    val += wgt * texels[iz, iy, ix]
+        val = tiled(
+            lambda at, c=c: _trilinear(texels, np.stack([at[..., 0], c[:, 1], at[..., 1]], -1)),
+            c[:, [0, 2]],
+            i,
+            float(u["noise_mean"]),
+            aperiodic,
+        )
         ratio = layer[3] / np.maximum(spacing, 1e-6)
         x = np.clip((ratio - 1.5) / 1.5, 0, 1)
         weight = x * x * (3 - 2 * x)
@@ -397,7 +412,8 @@ def reference_displacement(points, normals, share, spacing, u, texels, layers):
     return points + normals * (h * share)[:, None]
 
 
-def test_the_bake_is_the_gpu_displacement_and_loads_in_engines_libraries(ctx, tmp_path):
+@pytest.mark.parametrize("aperiodic", [False, True], ids=["periodic", "aperiodic"])
+def test_the_bake_is_the_gpu_displacement_and_loads_in_engines_libraries(ctx, tmp_path, aperiodic):
     import pygltflib
     import trimesh
 
@@ -407,7 +423,7 @@ def test_the_bake_is_the_gpu_displacement_and_loads_in_engines_libraries(ctx, tm
     from vkclouds.scene.meshes import vertex_spacing
     from vkclouds.worley.volume import generate, sea_texels
 
-    cfg = load_preset("default")
+    cfg = apply_overrides(load_preset("default"), [f"clouds.aperiodic={str(aperiodic).lower()}"]).validate()
     prepared = bake.prepare(bake.source_mesh("puff", (1.0, 1.0, 1.0)), 0.5)
     baked = bake.bake(prepared, cfg, [0.0, 1.5], share=0.8, ctx=ctx)
     out = tmp_path / "puff.glb"
@@ -437,9 +453,15 @@ def test_the_bake_is_the_gpu_displacement_and_loads_in_engines_libraries(ctx, tm
             u,
             texels,
             len(cfg.clouds.layers),
+            aperiodic,
         )
         err = np.abs(baked.positions[k] - want).max()
         assert err < 1e-4, err
+        if aperiodic:  # (and the hexagons do move it: not the periodic lookup)
+            periodic = reference_displacement(
+                prepared.positions.astype(np.float64), prepared.normals.astype(np.float64), 0.8, spacing.astype(np.float32), u, texels, 2
+            )
+            assert np.abs(periodic - want).max() > 0.05
         assert np.abs(baked.positions[k] - prepared.positions).max() > 1.0  # it did move
     assert np.abs(baked.positions[1] - baked.positions[0]).max() > 0.05  # and moves with time
     # the file: trimesh and pygltflib read it, it is closed as its input was

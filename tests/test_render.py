@@ -83,8 +83,9 @@ def test_time_moves_the_clouds(scene):
     assert diff(t0, t60) > 0  # but it does move
 
 
-def test_no_popping_when_the_origin_snaps(scene):
-    base = ["camera.look_at=none", "camera.yaw=10", "camera.pitch=-20"]
+@pytest.mark.parametrize("look", [[], ["clouds.aperiodic=true", "light.shadows=0.75"]], ids=["default", "everything"])
+def test_no_popping_when_the_origin_snaps(scene, look):
+    base = ["camera.look_at=none", "camera.yaw=10", "camera.pitch=-20", *look]
     a = scene.render(cfg(*base, "camera.position=0.3,13,0"), origin=(0, 0))
     b = scene.render(cfg(*base, "camera.position=0.3,13,0"), origin=(2, 0))
     # the same world, drawn from 1 m levels whose origins differ by one snap step (2 m, the first

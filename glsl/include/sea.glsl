@@ -177,11 +177,12 @@ float coverage_at(vec2 xz) {
     return (1.0 - frame.coverage.y * (1.0 - smoothstep(frame.coverage.z - frame.coverage.w, frame.coverage.z + frame.coverage.w, t)));
 }
 
-// The formations at the plane point ``xz``: their height (x, m; 0 on the heaps, down to
+// The formations at the plane point ``xz`` (``need``: the weight its caller gives them, for the
+// hexagons' taps, glsl/include/tiles.glsl: tile_taps): their height (x, m; 0 on the heaps, down to
 // -frame.fields.w, scaled by the weather map's height) and the normal bend of their slope (y, z), as sea_shading's.
-vec3 formation_at(vec2 xz) {
+vec3 formation_tap(vec2 xz, float need) {
     if (!FORMATIONS) return vec3(0.0);
-    vec3 f = field_tap(FORMATION_SALT, xz * frame.fields.z + vec2(0.31, 0.77));
+    vec3 f = hex_slice(COVERAGE_SLICE, FORMATION_SALT, xz * frame.fields.z + vec2(0.31, 0.77), need);
     // the field's deviation, twice its largest (the volume's spread) to one, saturating smoothly
     // (a cubic with no slope at +-1) into the tops of the heaps and the floors of the valleys
     float gain = 3.0 / max(frame.noise_spread, 1e-4);
@@ -190,6 +191,10 @@ vec3 formation_at(vec2 xz) {
     // over a camera above the seed's carpet)
     float h = 0.5 * frame.fields.w * weather_at(xz).y;
     return vec3(h * (x * (1.5 - 0.5 * x * x) - 1.0), f.yz * (h * 1.5 * (1.0 - x * x) * gain * frame.fields.z / TANGENT_STEP));
+}
+
+vec3 formation_at(vec2 xz) {
+    return formation_tap(xz, 1.0);
 }
 
 // How far (as a slope) the ray to the sun from height ``h`` at ``xz`` clears the formations ``t``
@@ -239,6 +244,7 @@ struct Fields {
     float weather;  // the share of the relief left: the weather map's (weather_at), less the valleys' calm
     vec3 form;
     vec2 shade;
+    float carried;  // how much of the formations' bend and shade the level's cells carry (sea_vertex)
 };
 
 Fields fields_at(vec2 xz, bool shaded) {
@@ -248,6 +254,7 @@ Fields fields_at(vec2 xz, bool shaded) {
     // the puffs calm down into the valleys (frame.fields.x), so the heaps stand out as a whole
     f.weather = weather_at(xz).x * (1.0 - frame.fields.x * valley_depth(f.form.x));
     f.shade = vec2(shaded ? shadow_at(xz, f.form.x) : 1.0, valley_at(f.form.x));
+    f.carried = 1.0;
     return f;
 }
 
@@ -366,6 +373,21 @@ void sea_shading(vec2 xz, vec4 w, out vec2 bend, out float occlusion) {
     occlusion = exp(log_occ);
 }
 
+// The formations' bend and valley occlusion at a fragment's plane point ``xz``: what its vertices
+// carried (``bend``, ``shade``: their sun, valley occlusion and share carried, sea_vertex) and
+// the rest from the fragment's own lookup, which only the fragments of coarse levels take.
+vec3 formation_light(vec2 xz, vec2 bend, vec3 shade) {
+    // (none where the vertices carried it all, within the interpolation's rounding: a loop of no
+    // turn, which llvmpipe skips for a whole SIMD block, where an ``if`` would run masked)
+    float need = clamp((1.0 - shade.z) * 1.001 - 0.001, 0.0, 1.0);
+    vec3 own = vec3(bend, shade.y);
+    for (int k = 0; k < (need > 0.0 ? 1 : 0); ++k) {
+        vec3 form = formation_tap(xz, need);
+        own = vec3(bend + form.yz * need, shade.y - need * (1.0 - valley_at(form.x)));
+    }
+    return own;
+}
+
 vec3 bent_normal(vec2 bend) {
     return normalize(T * bend.x + B * bend.y + N);
 }
@@ -380,7 +402,14 @@ vec3 sea_vertex(vec2 g, float cell, float morphs, out vec2 plane, out vec4 weigh
     weights = light_weights(plane, f);
     left = left_out_weights(plane, cell * exp2(alpha), f.cover, weights);
     float dist = distance(vec3(plane.x, frame.plane_height, plane.y), frame.camera_pos);
-    return vec3(plane.x, frame.plane_height + sea_height(plane, dist, cell * exp2(alpha), f), plane.y);
+    vec3 p = vec3(plane.x, frame.plane_height + sea_height(plane, dist, cell * exp2(alpha), f), plane.y);
+    // the formations' bend and valley the fragments interpolate: only on a level whose cells
+    // carry them (six a feature and more; at fewer, the interpolated slopes alias into triangular
+    // facets); the fragments take the rest themselves (formation_light)
+    f.carried = smoothstep(3.0, 6.0, frame.shadows.w / (cell * exp2(alpha)));
+    f.form.yz *= f.carried;
+    f.shade.y = mix(1.0, f.shade.y, f.carried);
+    return p;
 }
 
 #endif
