@@ -377,15 +377,13 @@ void sea_shading(vec2 xz, vec4 w, out vec2 bend, out float occlusion) {
 // carried (``bend``, ``shade``: their sun, valley occlusion and share carried, sea_vertex) and
 // the rest from the fragment's own lookup, which only the fragments of coarse levels take.
 vec3 formation_light(vec2 xz, vec2 bend, vec3 shade) {
-    // (none where the vertices carried it all, within the interpolation's rounding: a loop of no
-    // turn, which llvmpipe skips for a whole SIMD block, where an ``if`` would run masked)
+    // (where the vertices carried it all, within the interpolation's rounding, ``need`` is 0 and
+    // the lookup is one hexagon's, whose result goes unused: llvmpipe runs the first turn of the
+    // hexagons' loop for every SIMD block, and an ``if`` would run masked; about a tenth of the
+    // default frame on lavapipe, benchmarks/README.md)
     float need = clamp((1.0 - shade.z) * 1.001 - 0.001, 0.0, 1.0);
-    vec3 own = vec3(bend, shade.y);
-    for (int k = 0; k < (need > 0.0 ? 1 : 0); ++k) {
-        vec3 form = formation_tap(xz, need);
-        own = vec3(bend + form.yz * need, shade.y - need * (1.0 - valley_at(form.x)));
-    }
-    return own;
+    vec3 form = formation_tap(xz, need);
+    return vec3(bend + form.yz * need, shade.y - need * (1.0 - valley_at(form.x)));
 }
 
 vec3 bent_normal(vec2 bend) {

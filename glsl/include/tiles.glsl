@@ -88,8 +88,9 @@ ivec2 tile_id(Tiles t, int k) {
 // How many of ``t``'s hexagons a lookup taps, for a caller that weighs the result by ``need``.
 // A fragment stage (TAPS_MAY_SKIP, defined before the includes) taps those with a weight, and none
 // where ``need`` is zero: its taps are a loop of that many turns, which llvmpipe ends as soon as
-// every lane of a SIMD block is done (an ``if`` would run masked and save nothing). The vertex,
-// tessellation and compute stages always tap all three, unrolled (glsl/include/tiles.glsl, LOOK).
+// every lane of a SIMD block is done (an ``if`` would run masked and save nothing; the first turn
+// runs whatever, so a lookup of no weight still costs one hexagon there). The vertex,
+// tessellation and compute stages always tap all three, unrolled (LOOK, above).
 int tile_taps(Tiles t, float need) {
     return need != 0.0 ? t.n : 0;
 }
