@@ -135,25 +135,9 @@ def test_the_python_api_returns_the_passes():
 def test_capture_writes_one_multi_layer_exr(tmp_path):
     oiio = pytest.importorskip("OpenImageIO")
     out = tmp_path / "frame.exr"
-    proc = run_cli(
-        "capture",
-        "--aov",
-        "depth,normal,mask",
-        "-o",
-        out,
-        "--width",
-        96,
-        "--height",
-        54,
-        "--msaa",
-        1,
-        "--camera",
-        "0,100,0",
-        "--pitch",
-        "-89.9",
-        "--set",
-        "clouds.formations=0",  # (the carpet: within its relief of the plane, 100 m below)
-    )
+    # (the carpet: within its relief of the plane, 100 m below)
+    same = ("--width", 96, "--height", 54, "--msaa", 1, "--camera", "0,100,0", "--pitch", "-89.9", "--set", "clouds.formations=0")
+    proc = run_cli("capture", "--aov", "depth,normal,mask", "-o", out, *same)
     assert proc.returncode == 0, proc.stderr
     assert "with depth, normal, mask" in proc.stdout
     img = oiio.ImageInput.open(str(out))
@@ -170,7 +154,6 @@ def test_capture_writes_one_multi_layer_exr(tmp_path):
     assert np.all(ch["normal.Y"][sea] > 0)
     assert 0.2 < ch["R"].mean() < 1.0  # the beauty, in linear light
     png = tmp_path / "frame.png"
-    same = ("--width", 96, "--height", 54, "--msaa", 1, "--camera", "0,100,0", "--pitch", "-89.9", "--set", "clouds.formations=0")
     assert run_cli("capture", "-o", png, *same).returncode == 0
     from PIL import Image
 

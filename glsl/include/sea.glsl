@@ -164,15 +164,15 @@ const uint FORMATION_SALT = 5u;
 
 // The low field's deviation from the volume's mean (x) and its differences along u, -w (y, z:
 // the volume's g, b) at its coordinate ``uv``, through the blend that keeps the variance.
-vec3 field_tap(uint salt, vec2 uv) {
-    return hex_slice(COVERAGE_SLICE, salt, uv, 1.0);
+vec3 field_tap(uint salt, vec2 uv, float need) {
+    return hex_slice(COVERAGE_SLICE, salt, uv, need);
 }
 
 // How much of the layers' relief the coverage field leaves at ``xz``: 1 on open sea, down to
 // 1 - frame.coverage.y in the clearings (frame.coverage: 1 / period, amount, edge, softness).
 float coverage_at(vec2 xz) {
     vec2 uv = slice_uv(COVERAGE_SLICE, xz, frame.coverage.xx);
-    float v = APERIODIC ? field_tap(COVERAGE_SALT, uv).x : height_tap(COVERAGE_SLICE, uv, 1.0) - frame.noise_mean;
+    float v = APERIODIC ? field_tap(COVERAGE_SALT, uv, 1.0).x : height_tap(COVERAGE_SLICE, uv, 1.0) - frame.noise_mean;
     float t = 0.5 + 0.5 * v / max(frame.noise_spread, 1e-4);
     return (1.0 - frame.coverage.y * (1.0 - smoothstep(frame.coverage.z - frame.coverage.w, frame.coverage.z + frame.coverage.w, t)));
 }
@@ -182,8 +182,8 @@ float coverage_at(vec2 xz) {
 // -frame.fields.w, scaled by the weather map's height) and the normal bend of their slope (y, z), as sea_shading's.
 vec3 formation_tap(vec2 xz, float need) {
     if (!FORMATIONS) return vec3(0.0);
-    vec3 f = hex_slice(COVERAGE_SLICE, FORMATION_SALT, xz * frame.fields.z + vec2(0.31, 0.77), need);
-    // the field's deviation, twice its largest (the volume's spread) to one, saturating smoothly
+    vec3 f = field_tap(FORMATION_SALT, xz * frame.fields.z + vec2(0.31, 0.77), need);
+    // the field's deviation, a third of its largest (the volume's spread) to one, saturating smoothly
     // (a cubic with no slope at +-1) into the tops of the heaps and the floors of the valleys
     float gain = 3.0 / max(frame.noise_spread, 1e-4);
     float x = clamp(f.x * gain, -1.0, 1.0);
