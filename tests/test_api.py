@@ -64,7 +64,7 @@ def test_noise_equals_the_cli(tmp_path):
     assert np.array_equal(np.load(out), vol)
     one = vkclouds.noise(size=16, cells=4, supersample=1, as_float=True)
     assert one.shape == (16, 16, 16) and one.dtype == np.float32
-    from vkclouds.worley.params import NoiseParams  # the subpackage stays a package
+    from vkclouds.noise_params import NoiseParams  # the config layer's noise parameters
 
     assert NoiseParams().stored == "r16f"
 

@@ -158,7 +158,7 @@ def test_a_big_volume_shows_its_progress_in_slabs(tmp_path):
 
 
 def test_slabs_cover_the_dispatch_once(ctx):
-    from vkclouds.worley.params import NoiseParams
+    from vkclouds.noise_params import NoiseParams
     from vkclouds.worley.volume import NoiseGenerator, slabs
 
     gen = NoiseGenerator(ctx, NoiseParams(size=40, cells=(2,), supersample=1))

@@ -12,7 +12,7 @@ import pytest
 from conftest import assert_one_line_error, run_cli
 
 from vkclouds.exports import FORMAT_CODES, KTX2_IDENTIFIER, atlas_grid, mip_chain, texels
-from vkclouds.worley.params import FORMATS, NoiseParams, to_float, to_stored
+from vkclouds.noise_params import FORMATS, NoiseParams, to_float, to_stored
 from vkclouds.worley.reference import reference_volume
 
 SMALL = ["--size", "16", "--cells", "2", "--supersample", "1"]

@@ -272,7 +272,7 @@ def test_requirements_come_from_the_caller():
     """A device is refused only for what the caller needs: here a feature llvmpipe lacks
     (sparseBinding) refuses it for that caller, while check-shaders' ANY takes it; `devices`
     says per command what a device can run."""
-    from vkclouds.cli import COMMANDS
+    from vkclouds.jobs import COMMANDS
     from vkclouds.gpu.context import list_devices
     from vkclouds.gpu.selection import ANY, Requirements
 

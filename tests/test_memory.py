@@ -69,8 +69,8 @@ def _factories(ctx):
     from vkclouds.gpu.shaders import ShaderModule, load_spirv
     from vkclouds.gpu.swapchain import Semaphore
     from vkclouds.gpu.targets import OffscreenTarget
+    from vkclouds.noise_params import NoiseParams
     from vkclouds.renderer.clouds import CLOUD_STAGES, CORNER_INPUT, load_stage_code
-    from vkclouds.worley.params import NoiseParams
     from vkclouds.worley.volume import generate
 
     target = OffscreenTarget(ctx, 32, 32, samples=4)

@@ -11,8 +11,8 @@ from conftest import ROOT, assert_one_line_error, run_cli
 
 from vkclouds.errors import ConfigError
 from vkclouds.gpu import live_objects
+from vkclouds.noise_params import NoiseParams, to_stored
 from vkclouds.worley import cache
-from vkclouds.worley.params import NoiseParams, to_stored
 from vkclouds.worley.reference import reference_volume
 from vkclouds.worley.volume import generate
 
@@ -60,7 +60,7 @@ def test_stored_formats_match_reference(ctx, fmt):
 def test_default_volume_matches_reference_at_sampled_voxels(ctx):
     """The real default (128^3, 8 cells, 5^3 sub-samples): random voxels equal the reference maths
     (the whole reference volume takes minutes, so 64 voxels are checked point by point)."""
-    from vkclouds.worley.params import channel_key
+    from vkclouds.noise_params import channel_key
     from vkclouds.worley.reference import f1
 
     data, means, _ = gpu_volume(ctx, NoiseParams(format="r32f"))

@@ -87,7 +87,7 @@ def test_set_and_presets_parse_the_same_way(tmp_path):
 def test_one_noise_format_rule():
     """The CLI, presets and the renderer give the same stored format for the same cells."""
     from vkclouds.cli import build_parser, noise_params_from_args
-    from vkclouds.worley.params import NoiseParams, default_format
+    from vkclouds.noise_params import NoiseParams, default_format
 
     for cells, want in (("8", "r16f"), ("4,8", "rgba16f")):
         args = build_parser().parse_args(["noise", "-o", "n.npy", "--cells", cells])

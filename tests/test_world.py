@@ -11,10 +11,10 @@ from oracles import cloud_surface
 
 from vkclouds.colour import srgb_to_linear
 from vkclouds.config import Config, WorldObject, apply_overrides
+from vkclouds.noise_params import to_float
 from vkclouds.presets import BUILTIN, load_preset
 from vkclouds.renderer.scene import Scene
 from vkclouds.scene.camera import Camera
-from vkclouds.worley.params import to_float
 
 W, H = 320, 180
 PILLAR = WorldObject("box", (0.0, -40.0, -150.0), (12.0, 90.0, 12.0), (1.0, 0.15, 0.15))

@@ -23,13 +23,13 @@ from vkclouds.display import resolve_view
 from vkclouds.errors import ConfigError, RendererClosed
 from vkclouds.gpu import Context
 from vkclouds.gpu.selection import noise_requirements
+from vkclouds.noise_params import NoiseParams, to_float
 from vkclouds.presets import describe
 from vkclouds.presets import load_preset as _load
 from vkclouds.renderer.scene import Scene
 from vkclouds.scene.camera import Camera, face_cameras
 from vkclouds.scene.skybox import convention as check_convention
 from vkclouds.scene.skybox import engine_faces, panorama
-from vkclouds.worley.params import NoiseParams, to_float
 from vkclouds.worley.volume import generate
 
 __all__ = ["Renderer", "render", "noise", "list_presets", "load_preset", "params"]

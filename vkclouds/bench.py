@@ -22,10 +22,10 @@ from vkclouds.config import Config, apply_overrides
 from vkclouds.gpu import Binding, CommandBuffer, ComputePipeline, TimestampQueries, volume_image
 from vkclouds.gpu.commands import PipelineStatistics
 from vkclouds.gpu.memory import storage_buffer
+from vkclouds.noise_params import NoiseParams
 from vkclouds.renderer.scene import Scene
 from vkclouds.shadercheck.check import discover
 from vkclouds.shadercheck.tools import TARGET_ENV, tool
-from vkclouds.worley.params import NoiseParams
 from vkclouds.worley.reference import reference_volume
 from vkclouds.worley.volume import NoiseGenerator
 

@@ -30,9 +30,7 @@ from vkclouds.display import resolve_view
 from vkclouds.errors import ConfigError, UsageError, VkcloudsError
 from vkclouds.exports import check_compress, check_target, parse_compress, sidecar_path, write_volume
 from vkclouds.extras import need
-from vkclouds.gpu import Context, list_devices
-from vkclouds.gpu.commands import guard_submissions
-from vkclouds.gpu.selection import ANY, RENDER, choose, noise_requirements
+from vkclouds.noise_params import NoiseParams, to_float
 from vkclouds.presets import BUILTIN, describe, load_preset, preset_sets, preset_text
 from vkclouds.progress import set_quiet
 from vkclouds.scene.skybox import CONVENTIONS
@@ -41,8 +39,6 @@ from vkclouds.shadercheck.check import EXIT_ERRORS, EXIT_OK, check_shaders, depf
 from vkclouds.shadercheck.report import WRITERS
 from vkclouds.shadercheck.tools import STAGES, TARGET_ENVS, printable
 from vkclouds.viewer import Viewer
-from vkclouds.worley.params import NoiseParams, to_float
-from vkclouds.worley.volume import generate
 from vkclouds.writers import atomic_group, check_writable, is_hdr_path, noise_preview, write_bytes, write_image
 
 log = logging.getLogger("vkclouds")
@@ -81,44 +77,17 @@ def check_output_path(path: str, kind: str | None = None) -> None:
     check_writable(path, kind)
 
 
-def _context(args, requirements=None, **kw):
-    """The Vulkan context for a command; ``requirements`` (vkclouds.gpu.context) say what the
-    command needs of the device (default: rendering)."""
-    return Context(validation=True if args.validation else None, gpu=args.gpu, requirements=requirements or RENDER, **kw)
+def _context(args, noise_format: str | None = None, **kw):
+    """The Vulkan context for a command: one that renders, or one that generates a noise volume
+    of ``noise_format`` (jobs.open_context)."""
+    return jobs.open_context(True if args.validation else None, args.gpu, noise_format=noise_format, **kw)
 
 
 # ---------------------------------------------------------------- commands
-# what each command needs of a device: `vkclouds devices` says which a device can run, and each
-# command opens its context with its own (no command refuses a device for another's needs)
-COMMANDS = {
-    "capture": RENDER,
-    "view": RENDER,
-    "bench render": RENDER,
-    "noise": noise_requirements("r16f"),
-    "bench noise": noise_requirements("r8"),
-    "check-shaders": ANY,
-}
-
-
 def cmd_devices(args) -> int:
-    reports = list_devices(ANY, COMMANDS)  # usable: any Vulkan 1.2 device with a graphics+compute queue
-    usable = [r for r in reports if r.usable]
-    wanted = args.gpu or os.environ.get("VKCLOUDS_GPU")
-    # the device capture would pick (Context's rule, gpu.selection.choose), else the one
-    # check-shaders would
-    chosen = None
-    for command in ("capture", "check-shaders"):
-        candidates = [replace(r, reasons=r.commands[command]) for r in reports]
-        try:
-            pick = choose(candidates, command, wanted)
-        except VkcloudsError:
-            continue
-        chosen = reports[candidates.index(pick)]
-        break
-    for r in reports:
-        print(r.line() + ("  <- chosen" if r is chosen else ""))
-        if r.usable:
-            print(f"    {r.commands_line()}")
+    lines, usable = jobs.device_lines(args.gpu or os.environ.get("VKCLOUDS_GPU"))
+    for line in lines:
+        print(line)
     return 0 if usable else 2
 
 
@@ -160,13 +129,8 @@ def cmd_noise(args) -> int:
             raise ConfigError(f"--preview {args.preview} is the volume's own file ({args.output} or its sidecar): give the preview another name")
     t0 = time.perf_counter()
 
-    with _context(args, noise_requirements(params.stored)) as ctx:
-        vol = generate(ctx, params, use_cache=not args.no_cache)
-        data = vol.data
-        means = vol.means
-        timings = vol.timings
-        from_cache = vol.from_cache
-        vol.close()
+    with _context(args, params.stored) as ctx:
+        data, means, timings, from_cache = jobs.noise_volume(ctx, params, use_cache=not args.no_cache)
     with atomic_group():  # the volume, its sidecar and the preview land together or not at all
         notes = write_volume(args.output, data, params, means, mips=args.mips, as_float=args.float, compress=compress)
         if args.preview:
@@ -633,7 +597,7 @@ def cmd_bench(args) -> int:
     if local is not None and (len(local) != 3 or min(local) < 1):
         raise ConfigError(f"--local-size must be three positive integers like 64,1,1, got {args.local_size!r}")
 
-    with _context(args, noise_requirements(params.stored)) as ctx:
+    with _context(args, params.stored) as ctx:
         result = bench_noise(ctx, params, repeats=args.repeats, numpy_seconds=args.numpy_seconds, whole_command=not args.no_command, local_size=local)
     print(json.dumps({**provenance(), **result}, indent=2) if args.json else format_table(result))
     return 0
@@ -1068,7 +1032,7 @@ def main(argv=None) -> int:
             setattr(args, name, default)
 
     set_quiet(args.quiet)
-    guard_submissions(jobs.signals_held)  # a signal lands between submissions, never inside one
+    jobs.hold_signals_around_submissions()  # a signal lands between submissions, never inside one
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.WARNING, format="vkclouds: %(levelname)s: %(message)s")
     previous = {}
     if threading.current_thread() is threading.main_thread():

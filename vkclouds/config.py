@@ -14,8 +14,8 @@ from pathlib import Path
 
 from vkclouds.errors import ConfigError
 from vkclouds.meshfiles import MAX_TRIANGLES, check_mesh_file, load_mesh_file
+from vkclouds.noise_params import NoiseParams, default_format
 from vkclouds.schema import Spec, check, check_dataclass, coerce_text, coerce_toml, fmt_num, param, range_text, specs, unknown_key
-from vkclouds.worley.params import NoiseParams, default_format
 
 Vec3 = tuple[float, float, float]
 

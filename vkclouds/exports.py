@@ -17,7 +17,7 @@ from vkclouds._version import __version__
 from vkclouds.colour import linear_to_srgb_u8, srgb_to_linear
 from vkclouds.errors import ConfigError, OutputError
 from vkclouds.extras import need
-from vkclouds.worley.params import FORMATS, to_float, to_stored
+from vkclouds.noise_params import FORMATS, to_float, to_stored
 from vkclouds.writers import atomic_group, check_writable, write_bytes, write_exr, write_image, write_npy
 
 NOISE_CONTAINERS = (".npy", ".ktx2", ".dds", ".png", ".exr", ".raw")

@@ -1,6 +1,8 @@
-"""The jobs of `vkclouds capture` and `vkclouds encode`, built on the Python API
-(vkclouds/api.py): stills, animations, their shards, encoding a sequence, cube maps and
-panoramas. Files are written through vkclouds.writers, atomically."""
+"""The jobs of `vkclouds capture`, `noise`, `devices` and `encode`, built on the Python API
+(vkclouds/api.py): the device a command opens, the noise volume, stills, animations, their
+shards, encoding a sequence, cube maps and panoramas. Files are written through
+vkclouds.writers, atomically. The CLI maps its flags to these and imports no engine
+(tests/test_layers.py)."""
 
 from __future__ import annotations
 
@@ -16,10 +18,15 @@ import numpy as np
 
 from vkclouds._version import __version__
 from vkclouds.api import Renderer
-from vkclouds.errors import ConfigError, OutputError
+from vkclouds.errors import ConfigError, OutputError, VkcloudsError
 from vkclouds.exports import encode_dds_cube, encode_ktx2_cube
+from vkclouds.gpu import Context, list_devices
+from vkclouds.gpu.commands import guard_submissions
+from vkclouds.gpu.selection import ANY, RENDER, choose, noise_requirements
+from vkclouds.noise_params import NoiseParams
 from vkclouds.progress import progress
 from vkclouds.scene.skybox import engine_faces, panorama
+from vkclouds.worley.volume import generate
 from vkclouds.writers import (
     ANIMATION_EXTENSIONS,
     AnimationWriter,
@@ -76,6 +83,62 @@ def signals_held():
 
 
 MAX_FRAMES = 100000  # frames in one animation
+
+
+def hold_signals_around_submissions() -> None:
+    """Every GPU submission of this process inside signals_held: a signal lands between
+    submissions, never inside one (the CLI's policy, installed once at its start)."""
+    guard_submissions(signals_held)
+
+
+# ---------------------------------------------------------------- the device a command opens
+# what each command needs of a device: `vkclouds devices` says which a device can run, and each
+# command opens its context with its own (no command refuses a device for another's needs)
+COMMANDS = {
+    "capture": RENDER,
+    "view": RENDER,
+    "bench render": RENDER,
+    "noise": noise_requirements("r16f"),
+    "bench noise": noise_requirements("r8"),
+    "check-shaders": ANY,
+}
+
+
+def open_context(validation: bool | None = None, gpu: str | None = None, *, noise_format: str | None = None, **kw) -> Context:
+    """The Vulkan context of a command: one that renders, or with ``noise_format`` one that
+    generates a noise volume of that texel format (vkclouds.gpu.selection says what each needs)."""
+    return Context(validation=validation, gpu=gpu, requirements=noise_requirements(noise_format) if noise_format else RENDER, **kw)
+
+
+def device_lines(wanted: str | None = None) -> tuple[list[str], bool]:
+    """`vkclouds devices`: a line per Vulkan device (and the commands it can run, where usable),
+    the one capture would pick marked (else the one check-shaders would); and whether any is usable."""
+    reports = list_devices(ANY, COMMANDS)  # usable: any Vulkan 1.2 device with a graphics+compute queue
+    chosen = None
+    for command in ("capture", "check-shaders"):
+        candidates = [replace(r, reasons=r.commands[command]) for r in reports]
+        try:
+            pick = choose(candidates, command, wanted)
+        except VkcloudsError:
+            continue
+        chosen = reports[candidates.index(pick)]
+        break
+    lines = []
+    for r in reports:
+        lines.append(r.line() + ("  <- chosen" if r is chosen else ""))
+        if r.usable:
+            lines.append(f"    {r.commands_line()}")
+    return lines, any(r.usable for r in reports)
+
+
+def noise_volume(ctx, params: NoiseParams, *, use_cache: bool = True) -> tuple[np.ndarray, tuple, dict, bool]:
+    """`vkclouds noise`: the volume of ``params`` (generated, or from the cache): its stored
+    texels, channel means, timings (gpu_s, wall_s) and whether it came from the cache."""
+    vol = generate(ctx, params, use_cache=use_cache)
+    try:
+        return vol.data, vol.means, vol.timings, vol.from_cache
+    finally:
+        vol.close()
 
 
 def check_still_target(path: str) -> None:

@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 from platformdirs import user_cache_dir
 
-from vkclouds.worley.params import channel_means
+from vkclouds.noise_params import channel_means
 from vkclouds.writers import sweep_stale_temps, write_bytes
 
 log = logging.getLogger("vkclouds.worley")

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from vkclouds.worley.params import NoiseParams, _pcg3d, channel_key
+from vkclouds.noise_params import NoiseParams, _pcg3d, channel_key
 
 
 def features(cells: np.ndarray, period: int, key) -> np.ndarray:

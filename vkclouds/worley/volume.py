@@ -15,10 +15,10 @@ from vkclouds.errors import DeviceLimitError
 from vkclouds.gpu import CommandBuffer, ComputePipeline, GpuObject, Sampler, TimestampQueries, transition, volume_image
 from vkclouds.gpu.pipelines import reflected_bindings
 from vkclouds.gpu.shaders import load_spirv
+from vkclouds.noise_params import MAPPINGS, NoiseParams, channel_key, channel_means, to_float
 from vkclouds.progress import enabled, progress
 from vkclouds.scene.contracts import CHANNELS, INVERT, MAPPING, NOISE_PUSH, SUBSAMPLES, TANGENT
 from vkclouds.worley import cache
-from vkclouds.worley.params import MAPPINGS, NoiseParams, channel_key, channel_means, to_float
 
 log = logging.getLogger("vkclouds.worley")
 SHADER = "noise.comp"
