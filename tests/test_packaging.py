@@ -3,6 +3,7 @@ can be rebuilt and checked from it alone."""
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 import tarfile
@@ -35,3 +36,12 @@ def test_the_sdist_rebuilds_its_spirv(tmp_path):
     (unpacked,) = (tmp_path / "x").iterdir()
     check = subprocess.run([sys.executable, "tools/compile_shaders.py", "--check"], cwd=unpacked, capture_output=True, text=True)
     assert check.returncode == 0 and "OK" in check.stdout, check.stdout + check.stderr
+
+
+def test_every_benchmark_result_names_its_commit():
+    """A committed benchmark result says which code it measured: a commit of this repository."""
+    results = sorted((ROOT / "benchmarks" / "results").glob("*.json"))
+    assert results
+    for path in results:
+        commit = json.loads(path.read_text()).get("commit")
+        assert isinstance(commit, str) and len(commit.removesuffix("-dirty")) >= 7, f"{path.name} names no commit"
