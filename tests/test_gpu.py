@@ -272,9 +272,9 @@ def test_requirements_come_from_the_caller():
     """A device is refused only for what the caller needs: here a feature llvmpipe lacks
     (sparseBinding) refuses it for that caller, while check-shaders' ANY takes it; `devices`
     says per command what a device can run."""
-    from vkclouds.jobs import COMMANDS
     from vkclouds.gpu.context import list_devices
     from vkclouds.gpu.selection import ANY, Requirements
+    from vkclouds.jobs import COMMANDS
 
     with pytest.raises(DeviceUnsuitable, match="no Vulkan device can run sparse: .*no sparseBinding"):
         Context(validation=True, requirements=Requirements("sparse", ("sparseBinding",)))
