@@ -22,6 +22,7 @@ from vkclouds.config import Config, Layer, schema, set_value, tuning_limits_of
 from vkclouds.errors import ConfigError, VkcloudsError
 from vkclouds.extras import need
 from vkclouds.presets import BUILTIN
+from vkclouds.renderer.clouds import PASS_NAMES
 from vkclouds.renderer.ui import UiDraw
 from vkclouds.scene.layouts import MAX_LAYERS
 from vkclouds.weather import load_map
@@ -61,6 +62,7 @@ class Inspector:
         self.cpu_ms: deque[float] = deque(maxlen=GRAPH_FRAMES)
         self.frame_ms: deque[float] = deque(maxlen=GRAPH_FRAMES)
         self.gpu_ms: dict[str, float] = {}  # the last frame's GPU ms per pass (the viewer's timestamps)
+        self.pass_names: tuple[str, ...] = (*PASS_NAMES, "ui")  # the frame's steps the viewer times (Frame.steps), in order
         self.atlas_pending: np.ndarray | None = None
         self.rects: dict[str, tuple[float, float, float, float]] = {}  # widget -> screen rectangle (tests)
         self.rows = [(k, spec, d) for k, spec, d in schema() if k.split(".")[0] in LIVE_SECTIONS]
@@ -293,7 +295,7 @@ class Inspector:
         if self._lines is None or now - self._lines_at >= TEXT_REFRESH_S:
             med = statistics.median(self.frame_ms) if self.frame_ms else 0.0
             cpu = statistics.median(self.cpu_ms) if self.cpu_ms else 0.0
-            names = ("cull", "slices", "objects", "sea", "sky", "background", "finish", "ui")
+            names = self.pass_names  # (three rows of three: a tail and the panel's step included)
 
             def shown(k):
                 return f"{k} {self.gpu_ms[k]:.2f}" if k in self.gpu_ms else f"{k} -"

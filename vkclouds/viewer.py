@@ -115,10 +115,12 @@ class Viewer:
         self.renderer = self.volume = None
         self.built_for = None
         self.aov_view, self.aov_key = None, None  # the window's AOV view (the panel's "view" combo)
-        # GPU milliseconds per pass (timestamps around each; "ui" the panel's), the last frames
-        self.gpu_ms = {k: deque(maxlen=STATS_FRAMES) for k in (*PASS_NAMES, "ui")}
+        # GPU milliseconds per step of the frame (timestamps around each, named as the frame's
+        # steps: vkclouds/renderer/clouds.py, Frame.steps; "ui" the panel's), the last frames
+        self.gpu_ms: dict[str, deque] = {k: deque(maxlen=STATS_FRAMES) for k in PASS_NAMES}
         self.timestamps: list = []
-        self.stamped_ui = [False, False]  # whether a slot's last frame drew the panel (its last stamp)
+        self.stamped: list[tuple[str, ...]] = [(), ()]  # the names of the steps a slot's last frame stamped, in order
+        self.last_names: tuple[str, ...] = ()  # the last frame's steps
         # per frame, by the panel's state then: the CPU's part and the GPU's whole frame (ms)
         self.by_panel = {state: {k: deque(maxlen=STATS_FRAMES) for k in ("cpu", "gpu", "pass")} for state in ("open", "closed")}
         self.panel_state = ["closed", "closed"]  # a slot's last frame's
@@ -318,7 +320,8 @@ class Viewer:
                 ring = FrameRing(ctx, 2, "the window's frame commands", present=True)
                 stats = [PipelineStatistics(ctx) if "pipelineStatisticsQuery" in ctx.features else None for _ in range(2)]
                 try:
-                    self.timestamps = [TimestampQueries(ctx, len(PASS_NAMES) + 2) for _ in range(2)]
+                    # the first stamp, one after each of the renderer's steps, a tail's and the panel's
+                    self.timestamps = [TimestampQueries(ctx, 1 + len(PASS_NAMES) + 2) for _ in range(2)]
                 except DeviceUnsuitable:
                     self.timestamps = [None, None]
                 try:  # (--no-ui: made hidden, Tab shows it)
@@ -415,14 +418,14 @@ class Viewer:
             if waited and stats[slot] is not None:
                 self.primitives = stats[slot].results()["clipping_invocations"]
             ts = self.timestamps[slot] if self.timestamps else None
-            if waited and ts is not None:
-                drew_ui = self.stamped_ui[slot]
-                intervals = ts.intervals_ms(len(PASS_NAMES) + 1 + drew_ui)
-                for name, ms in zip((*PASS_NAMES, "ui"), intervals, strict=False):
-                    self.gpu_ms[name].append(ms)
+            if waited and ts is not None and self.stamped[slot]:
+                names = self.stamped[slot]
+                intervals = ts.intervals_ms(len(names) + 1)
+                for name, ms in zip(names, intervals, strict=True):
+                    self.gpu_ms.setdefault(name, deque(maxlen=STATS_FRAMES)).append(ms)
                 if self.inspector is not None:
                     self.by_panel[self.panel_state[slot]]["gpu"].append(sum(intervals))
-                    if drew_ui:  # the panel's own pass, the last stamp's interval
+                    if names[-1] == "ui":  # the panel's own pass, the last stamp's interval
                         self.by_panel["open"]["pass"].append(intervals[-1])
             if self.want_wire is not None or self.want_reload or self.want_screenshot:
                 self._handle_requests(ctx, sc, renderer)
@@ -434,33 +437,33 @@ class Viewer:
                 sc.rebuild(fbw, fbh)
                 continue
             t_rec = time.perf_counter()
-            ui_cmds = self._panel(ctx, sc, slot, dt, ts)
-            self.stamped_ui[slot] = bool(ui_cmds) and ts is not None
-            self.panel_state[slot] = "open" if ui_cmds else "closed"
+            draw = self._panel(ctx, sc, dt)
+            self.panel_state[slot] = "open" if draw is not None else "closed"
             renderer = self._rebuild_if_needed(ctx, sc, ring, renderer)
             t_ui = time.perf_counter()
             cfg = self.frame_cfg(sc.width, sc.height)
             mode = self.inspector.view if self.inspector is not None else "beauty"
+            ui = self.ui_pass if draw is not None else None  # the panel: the frame's last step, in its own commands
             if mode != "beauty":  # an AOV view: its values into a float target, shown as a picture
                 view = self._aov_view(ctx, sc, mode, renderer)
-                frame = view.renderer.prepare(cfg, self.camera(), sc.width, sc.height, slot=slot)
-                key = ("aov", mode, view.renderer.record_key(frame), sc.builds, id(ts))
-
-                def record(c, f=frame, v=view, image=sc.index, stamps=ts):
-                    record_frame(c, v.target, v.renderer, f, timestamps=stamps)
-                    v.record(c, image)
+                frame = view.renderer.prepare(cfg, self.camera(), sc.width, sc.height, slot=slot).with_tails(view, ui, image=sc.index)
+                target, st = view.target, None
             else:
-                frame = renderer.prepare(cfg, self.camera(), sc.width, sc.height, slot=slot)
-                # one command buffer per slot and swapchain image, recorded again only when what it
-                # draws changes (pipelines, settings, a resize): a frame is the uniforms and a submit
-                key = (renderer.record_key(frame), sc.builds, id(stats[slot]), id(ts))
-                display = self._display_pass(ctx, sc)
+                # an OpenColorIO view: the half-float frame through its LUT into the image
+                frame = renderer.prepare(cfg, self.camera(), sc.width, sc.height, slot=slot).with_tails(
+                    self._display_pass(ctx, sc), ui, image=sc.index
+                )
+                target, st = sc, stats[slot]
+            # one command buffer per slot and swapchain image, recorded again only when what it
+            # draws changes (pipelines, settings, a resize): a frame is the uniforms and a submit
+            key = (mode, frame.record_key(), sc.builds, id(st), id(ts))
 
-                def record(c, f=frame, st=stats[slot], disp=display, image=sc.index, stamps=ts, r=renderer):
-                    record_frame(c, sc, r, f, stats=st, timestamps=stamps)
-                    if disp is not None:  # an OpenColorIO view: the half-float frame through its LUT into the image
-                        disp.record(c, image)
+            def record(c, f=frame, t=target, s=st, stamps=ts):
+                record_frame(c, t, f, stats=s, timestamps=stamps)
 
+            ui_cmds = [self.ui_pass.record(slot, sc.index, draw, ts, frame.names.index("ui") + 1)] if ui is not None else []
+            self.stamped[slot] = frame.names if ts is not None else ()
+            self.last_names = frame.names
             cmd = ring.record((slot, sc.index), key, record)
             done = ring.submit(slot, cmd, "a window frame", image=sc.index, after=ui_cmds)
             t_pre = time.perf_counter()
@@ -522,17 +525,18 @@ class Viewer:
             else {},
         }
 
-    def _panel(self, ctx, sc, slot: int, dt: float, timestamps=None) -> list:
-        """The inspector's frame: its edits into the config, and its commands (none while hidden
-        or without a panel: then the frame is the scene's alone)."""
+    def _panel(self, ctx, sc, dt: float):
+        """The inspector's frame: its edits into the config, and its draw lists (None while
+        hidden or without a panel: then the frame is the scene's alone), which the loop records
+        as the frame's last step."""
         ins = self.inspector
         if ins is None or not ins.visible:
-            return []  # a hidden panel costs nothing: no ImGui frame, no pass
+            return None  # a hidden panel costs nothing: no ImGui frame, no pass
         self.cfg, draw = ins.frame(self.cfg, dt, sc.width, sc.height)
         while ins.requests:
             self._panel_request(ctx, sc, *ins.requests.pop(0))
         if not ins.visible:
-            return []
+            return None
         if self.ui_build != sc.builds:
             if self.ui_pass is not None:
                 ctx.wait_idle()
@@ -546,8 +550,9 @@ class Viewer:
             self.atlas, ins.atlas_pending = ins.atlas_pending, None
             self.ui_pass.upload_atlas(self.atlas)
         ins.gpu_ms = {k: v[-1] for k, v in self.gpu_ms.items() if v}
+        ins.pass_names = self.last_names or ins.pass_names  # the last frame's steps, as it was timed
         self.last_draw = draw
-        return [self.ui_pass.record(slot, sc.index, draw, timestamps, len(PASS_NAMES) + 1)]
+        return draw
 
     def _panel_request(self, ctx, sc, what: str, arg: str) -> None:
         """A button of the panel: save the state as a preset, load one (its look; the camera
@@ -652,11 +657,9 @@ class Viewer:
         cmd = CommandBuffer(ctx)
         try:
             cfg = self.frame_cfg(sc.width, sc.height)
-            frame = renderer.prepare(cfg, self.camera(), sc.width, sc.height, slot=0)
+            frame = renderer.prepare(cfg, self.camera(), sc.width, sc.height, slot=0).with_tails(display)
             cmd.begin()
-            record_frame(cmd, target, renderer, frame)
-            if display is not None:
-                display.record(cmd)
+            record_frame(cmd, target, frame)
             cmd.end()
             cmd.submit_and_wait("the screenshot")
             if self.screenshot_ui and self.last_draw is not None and self.atlas is not None and self.inspector.visible:

@@ -22,7 +22,7 @@ class AovView(GpuObject):
 
     def __init__(self, ctx, volume, cfg, name: str, fmt: str, views: list, width: int, height: int, layout: int, wireframe: bool = False):
         super().__init__(ctx, f"the {name} view")
-        self.name, self.width, self.height = name, width, height
+        self.aov, self.width, self.height = name, width, height
         try:
             self.target = self.keep(OffscreenTarget(ctx, width, height, samples=1, color_format=VALUES_FORMAT, sampled=True))
             self.renderer = self.keep(
@@ -58,9 +58,16 @@ class AovView(GpuObject):
             self.close()
             raise
 
-    def record(self, cmd, image: int) -> None:
+    # a frame's tail (vkclouds/renderer/clouds.py: Frame.with_tails), after its own renderer's steps
+    name, stage = "aov view", "tail"
+
+    def key(self, frame) -> tuple:
+        return (id(self), frame.image)
+
+    def record(self, cmd, frame) -> None:
         """After the AOV renderer's frame into the target: its values as a picture into swapchain
-        image ``image``."""
+        image ``frame.image``."""
+        image = frame.image
         transition(cmd, self.target.color, "VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL")
         begin_pass(cmd, self.render_pass, self.framebuffers[image], self.width, self.height, 1, (0.0, 0.0, 0.0, 1.0))
         self.pipeline.bind(cmd, self.set)

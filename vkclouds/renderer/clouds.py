@@ -6,14 +6,18 @@ pass: every 1 m patch and ring block against the frustum, the rim fade and the f
 indirect draws and their counts; the noise-plane pass), then the render pass's draw passes: the
 world objects, the sea (the tessellated 1 m level, its far patches as triangles, the rings: one
 lattice, the level as the instance), the sky where nothing is and the background clouds
-(renderer/passes.py). What a command buffer records depends only on its ``RecordKey`` (the slot,
-the pipeline sets, a few settings), so callers record it once and resubmit it while the key holds.
+(renderer/passes.py), and a client's tails after the render pass (the display's LUT, an AOV view).
+The frame is one declared list of these steps (FRAME_STEPS, then the tails: ``Frame.steps``):
+each names itself, says where it runs and what of the frame its commands depend on, and the
+pass names, the timestamps and the record key are read off that list. What a command buffer
+records depends only on its record key (``Frame.record_key``: each step's part), so callers
+record it once and resubmit it while the key holds.
 """
 
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -25,7 +29,16 @@ from vkclouds.gpu.commands import compute_to_draw_barrier, draw_to_compute_barri
 from vkclouds.gpu.memory import Sampler, sampled_image, uniform_buffer, volume_image
 from vkclouds.gpu.pipelines import PipelineLayout, reflected_bindings
 from vkclouds.gpu.selection import draw_path_for
-from vkclouds.renderer.passes import TESS_VERTICES_PER_DRAW, BackgroundPass, CullPass, ObjectsPass, SeaPass, SkyPass, SlicePass
+from vkclouds.renderer.passes import (
+    TESS_VERTICES_PER_DRAW,
+    BackgroundPass,
+    CullPass,
+    ObjectsPass,
+    RenderPassEnd,
+    SeaPass,
+    SkyPass,
+    SlicePass,
+)
 from vkclouds.renderer.pipelines import (
     CLOUD_STAGES,
     CORNER_INPUT,
@@ -46,8 +59,10 @@ from vkclouds.worley.volume import sea_texels
 
 __all__ = [
     "CloudRenderer",
+    "FRAME_STEPS",
     "Frame",
-    "RecordKey",
+    "PASS_NAMES",
+    "STAGES",
     "record_frame",
     "sea_faces",
     "load_stage_code",
@@ -67,21 +82,18 @@ class FramePipelines:
     flat: object = None
 
 
-@dataclass(frozen=True)
-class RecordKey:
-    """Everything the commands recorded for a frame depend on: while it holds, a command buffer
-    recorded for an earlier frame draws this one (only the uniforms differ). The pipeline sets
-    compare by identity, so a reload, a layer count or the fill mode makes a new key."""
-
-    slot: int
-    pipelines: FramePipelines
-    level_count: int
-    clear_rgb: tuple[float, float, float]
-    flat: bool
-    keep_all: bool
-    background_count: int
-    objects_beyond: bool
-    mesh_tessellated: tuple
+# The frame, as one declared list: the steps a CloudRenderer records, in this order. Each is an
+# object of renderer/passes.py with its ``name`` (the timestamps', the viewer's and the
+# inspector's), its ``stage`` (STAGES) and ``key(frame)``, what of the frame its commands depend
+# on; ``record(cmd, frame)`` records it. A client adds its tails after them (Frame.with_tails).
+FRAME_STEPS = (CullPass, SlicePass, ObjectsPass, SeaPass, SkyPass, BackgroundPass, RenderPassEnd)
+PASS_NAMES = tuple(step.name for step in FRAME_STEPS)
+# where a step runs, in the order a frame's steps must come: "compute" before the render pass (a
+# barrier before them waits for the last frame's draws, one after hands their output to the
+# draws), "draw" inside it, "end" its end (RenderPassEnd), "tail" after it in the frame's
+# commands (the display's LUT, an AOV view), "own" in commands of its own after the frame's (the
+# viewer's panel: a timestamp of the frame's queries, nothing recorded here)
+STAGES = ("compute", "draw", "end", "tail", "own")
 
 
 @dataclass
@@ -106,6 +118,25 @@ class Frame:
     renderer: object = None
     pipelines: FramePipelines | None = None  # the sets it draws with (chosen by prepare)
     set: object = None  # the slot's descriptor set of the draws
+    steps: tuple = field(default=())  # what record_frame records, in order: the renderer's steps (FRAME_STEPS), then the tails
+    image: int = 0  # the swapchain image a tail draws into (0: an offscreen target)
+
+    def with_tails(self, *tails, image: int = 0) -> Frame:
+        """This frame with ``tails`` (steps of stage "tail" or "own"; None left out) after its
+        steps, into swapchain image ``image``."""
+        return replace(self, steps=(*self.steps, *(t for t in tails if t is not None)), image=image)
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """Each step's name, in order: the timestamps' intervals (record_frame) name by them."""
+        return tuple(s.name for s in self.steps)
+
+    def record_key(self) -> tuple:
+        """Everything the commands recorded for this frame depend on, each step's part by its
+        name: while it holds, a command buffer recorded for an earlier frame draws this one (only
+        the uniforms differ). The pipeline sets compare by identity, so a reload, a layer count
+        or the fill mode makes a new key."""
+        return tuple((s.name, s.key(self)) for s in self.steps if s.stage != "own")
 
     def culled(self, lists: bool = True) -> Culled:
         """``lists=False``: the counts and draws only (the host-visible Draws buffer), without
@@ -244,14 +275,11 @@ class CloudRenderer(GpuObject):
             self.close()
             raise
 
-    # the passes in the order record_frame records them
-    @property
-    def compute_passes(self) -> tuple:
-        return (self.cull, self.slices)
-
-    @property
-    def draw_passes(self) -> tuple:
-        return (self.objects, self.sea, self.sky, self.background)
+    @functools.cached_property
+    def steps(self) -> tuple:
+        """The frame's steps, as FRAME_STEPS declares them: this renderer's passes in that order."""
+        mine = {type(p): p for p in (self.cull, self.slices, self.objects, self.sea, self.sky, self.background, RenderPassEnd())}
+        return tuple(mine[step] for step in FRAME_STEPS)
 
     def _upload_weather(self, texels: np.ndarray) -> None:
         """Replace the weather map's image by ``texels`` (check_map's [rows, columns, 2]): the GPU
@@ -377,19 +405,7 @@ class CloudRenderer(GpuObject):
             renderer=self,
             pipelines=self.frame_pipelines(faces, flat, bool(u["mirrored"] > 0.5)),
             set=self.sets[slot],
-        )
-
-    def record_key(self, frame: Frame) -> RecordKey:
-        return RecordKey(
-            frame.slot,
-            frame.pipelines,
-            frame.level_count,
-            frame.clear_rgb,
-            frame.flat,
-            frame.keep_all,
-            frame.background_count if frame.background else 0,
-            frame.objects_beyond,
-            frame.mesh_tessellated,
+            steps=self.steps,
         )
 
     def culled(self, slot: int = 0, lists: bool = True) -> Culled:
@@ -410,40 +426,37 @@ class CloudRenderer(GpuObject):
         return Culled(near, near_draws, idx[:near].copy(), far, idx[n : n + 6 * far].reshape(-1, 6).copy(), rings)
 
 
-# record_frame's passes, in order, and "finish": the render pass's end (its store and MSAA resolve;
-# a tiler or llvmpipe, which bins the draws, rasterises there)
-PASS_NAMES = ("cull", "slices", "objects", "sea", "sky", "background", "finish")
-
-
-def record_frame(cmd, target, renderer: CloudRenderer, frame: Frame, *, stats=None, timestamps=None) -> None:
+def record_frame(cmd, target, frame: Frame, *, stats=None, timestamps=None) -> None:
     """Record one whole frame into ``target`` (offscreen or swapchain image): the one draw path,
-    as the list of its passes. The compute passes (culling, noise planes) run first, outside the
-    render pass, and one barrier hands their output to the draw passes (objects, sea, sky,
-    background clouds). ``timestamps`` (a TimestampQueries of at least len(PASS_NAMES) + 1):
-    stamp 0 before the frame, stamp i + 1 after PASS_NAMES[i] (the viewer's per-pass times)."""
+    ``frame.steps`` in order. The compute steps (culling, noise planes) run first, outside the
+    render pass, and one barrier hands their output to the draw steps (objects, sea, sky,
+    background clouds); the render pass ends at "finish", and the tails follow. ``timestamps``
+    (a TimestampQueries of at least len(frame.steps) + 1): stamp 0 before the frame, stamp i + 1
+    after step i (the viewer's per-pass times; an "own" step's stamp is its own commands')."""
+    order = [STAGES.index(s.stage) for s in frame.steps]
+    if order != sorted(order) or order.count(STAGES.index("end")) != 1:
+        raise ValueError(f"a frame's steps go compute, draw, one end, tails: got {[s.stage for s in frame.steps]}")
     if timestamps is not None:
         timestamps.reset(cmd)
         timestamps.write(cmd, 0, "top")
-    stamp = 1
     draw_to_compute_barrier(cmd)
-    for p in renderer.compute_passes:
-        p.record(cmd, frame)
+    stage = "compute"
+    for i, step in enumerate(frame.steps):
+        if step.stage == "own":
+            break
+        if stage == "compute" and step.stage != "compute":
+            compute_to_draw_barrier(cmd)
+            if stats is not None:
+                stats.reset(cmd)
+            target.begin(cmd, (*frame.clear_rgb, 1.0))
+            if stats is not None:
+                stats.begin(cmd)
+        stage = step.stage
+        if stage == "end":
+            if stats is not None:
+                stats.end(cmd)
+            target.end(cmd)
+        else:
+            step.record(cmd, frame)
         if timestamps is not None:
-            timestamps.write(cmd, stamp)
-        stamp += 1
-    compute_to_draw_barrier(cmd)
-    if stats is not None:
-        stats.reset(cmd)
-    target.begin(cmd, (*frame.clear_rgb, 1.0))
-    if stats is not None:
-        stats.begin(cmd)
-    for p in renderer.draw_passes:
-        p.record(cmd, frame)
-        if timestamps is not None:
-            timestamps.write(cmd, stamp)
-        stamp += 1
-    if stats is not None:
-        stats.end(cmd)
-    target.end(cmd)
-    if timestamps is not None:
-        timestamps.write(cmd, stamp)
+            timestamps.write(cmd, i + 1)

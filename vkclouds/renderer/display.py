@@ -62,9 +62,16 @@ class DisplayPass(GpuObject):
             self.close()
             raise
 
-    def record(self, cmd, index: int = 0) -> None:
+    # a frame's tail (vkclouds/renderer/clouds.py: Frame.with_tails)
+    name, stage = "display", "tail"
+
+    def key(self, frame) -> tuple:
+        return (id(self), frame.image)
+
+    def record(self, cmd, frame=None) -> None:
         """After the frame's render pass: its resolved colour -> the display transform -> output
-        ``index`` (a window's swapchain image)."""
+        ``frame.image`` (a window's swapchain image; 0 offscreen, and without a frame)."""
+        index = frame.image if frame is not None else 0
         self.alive()
         transition(cmd, self.source.color, "VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL")
         begin_pass(cmd, self.render_pass, self.framebuffers[index], self.source.width, self.source.height, 1, (0.0, 0.0, 0.0, 1.0))

@@ -93,6 +93,11 @@ class CullPass(GpuObject):
             self.close()
             raise
 
+    name, stage = "cull", "compute"
+
+    def key(self, frame) -> tuple:
+        return (frame.slot, frame.flat, frame.keep_all)
+
     def record(self, cmd, frame) -> None:
         flags = (FLAT.value if frame.flat else 0) | (KEEP_ALL.value if frame.keep_all else 0)
         push = np.array((self.mesh.patches, flags, self.near_max, self.ring_max, self.budget, self.block_max), CULL_PUSH.dtype).tobytes()
@@ -152,6 +157,11 @@ class SlicePass(GpuObject):
         except BaseException:
             self.close()
             raise
+
+    name, stage = "slices", "compute"
+
+    def key(self, frame) -> tuple:
+        return (frame.slot,)
 
     def record(self, cmd, frame) -> None:
         w, _, d = self.extent  # every draw of the sea (the flat baseline too) samples the planes
@@ -247,6 +257,11 @@ class ObjectsPass(GpuObject):
             np.any(np.hypot(r[:, 0] - camera.position[0], r[:, 1] - camera.position[2]) + r[:, 2] >= clouds.fade_start * clouds.far_radius)
         )
 
+    name, stage = "objects", "draw"
+
+    def key(self, frame) -> tuple:
+        return (frame.slot, frame.pipelines.world, frame.objects_beyond, frame.mesh_tessellated)
+
     def record(self, cmd, frame) -> None:
         world = frame.pipelines.world
         if self.vbuf is not None:
@@ -302,6 +317,11 @@ class SeaPass(GpuObject):
             self.close()
             raise
 
+    name, stage = "sea", "draw"
+
+    def key(self, frame) -> tuple:
+        return (frame.slot, frame.flat, frame.pipelines.flat if frame.flat else frame.pipelines.sea, 1 if frame.flat else frame.level_count)
+
     def record(self, cmd, frame) -> None:
         c, sea, dset = self.cull, frame.pipelines.sea, frame.set
         indices = c.indices[frame.slot]
@@ -322,8 +342,26 @@ class SeaPass(GpuObject):
             c.indirect(cmd, frame.slot, c.near_max + 1, 2, (levels - 1) * c.block_max)
 
 
+class RenderPassEnd:
+    """The render pass's end: its store and MSAA resolve (a tiler or llvmpipe, which bins the
+    draws, rasterises there). Its begin's clear colour is its part of the record key."""
+
+    name, stage = "finish", "end"
+
+    def key(self, frame) -> tuple:
+        return (frame.clear_rgb,)
+
+    def record(self, cmd, frame) -> None:
+        pass  # (record_frame ends the render pass here)
+
+
 class SkyPass:
     """The sky, where nothing was drawn (one full-screen triangle at the far plane)."""
+
+    name, stage = "sky", "draw"
+
+    def key(self, frame) -> tuple:
+        return (frame.slot, frame.pipelines.world)
 
     def record(self, cmd, frame) -> None:
         frame.pipelines.world.sky.bind(cmd, frame.set)
@@ -333,6 +371,11 @@ class SkyPass:
 class BackgroundPass:
     """The background clouds: after the sky, blended over it, depth-tested against the world,
     never in front of it (two triangles a billboard)."""
+
+    name, stage = "background", "draw"
+
+    def key(self, frame) -> tuple:
+        return (frame.slot, frame.pipelines.world, frame.background_count if frame.background else 0)
 
     def record(self, cmd, frame) -> None:
         count = frame.background_count if frame.background else 0

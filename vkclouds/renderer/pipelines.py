@@ -7,7 +7,7 @@ with and without the fog's estimate beyond the sea, the background clouds), whic
 layer count and the fill mode. ``PipelineCache`` builds each on first use and keeps it, so the
 viewer's layer and wireframe keys switch without a wait, and a shader reload replaces them all.
 A set is compared by identity: a recorded command buffer whose key holds the sets it drew with is
-stale once the cache hands out new ones (renderer/clouds.py: RecordKey).
+stale once the cache hands out new ones (renderer/clouds.py: Frame.record_key).
 """
 
 from __future__ import annotations

@@ -101,24 +101,23 @@ class Scene:
 
     def submit(self, frame, *, stats=None, queries=None) -> None:
         """Submit ``frame`` (recording it only when its commands differ from the last ones: see
-        CloudRenderer.record_key), then wait for it; ``last_cpu_s`` is the CPU's part (any
+        Frame.record_key), then wait for it; ``last_cpu_s`` is the CPU's part (any
         recording and the submission, not the wait)."""
         t0 = time.perf_counter()
+        frame = frame.with_tails(self.display)  # an OpenColorIO view: the display's LUT last
 
         def record(cmd):
             if queries is not None:
                 queries.reset(cmd)
                 queries.write(cmd, 0, stage="top")
-            record_frame(cmd, self.target, self.renderer, frame, stats=stats)
-            if self.display is not None:
-                self.display.record(cmd)
+            record_frame(cmd, self.target, frame, stats=stats)
             if queries is not None:
                 queries.write(cmd, 1)
 
         # one buffer for the sea, one for the flat baseline and one for each level count, so a
         # benchmark that interleaves them (vkclouds/bench.py) records each once
         place = (frame.flat, frame.level_count, stats is not None, queries is not None)
-        cmd = self.frames.record(place, (self.renderer.record_key(frame), id(stats), id(queries)), record)
+        cmd = self.frames.record(place, (frame.record_key(), id(stats), id(queries)), record)
         self.frames.submit(0, cmd, "a cloud frame")
         self.last_cpu_s = time.perf_counter() - t0
         cmd.wait_done("a cloud frame")
@@ -152,7 +151,7 @@ class Scene:
                 )
             renderer = self.aov_renderers[mode]
             frame = renderer.prepare(cfg, Camera.from_config(cfg.camera), self.aov_target.width, self.aov_target.height)
-            cmd = self.aov_frames.record(mode, renderer.record_key(frame), lambda c, r=renderer, f=frame: record_frame(c, self.aov_target, r, f))
+            cmd = self.aov_frames.record(mode, frame.record_key(), lambda c, f=frame: record_frame(c, self.aov_target, f))
             self.aov_frames.submit(0, cmd, "an AOV pass")
             cmd.wait_done("an AOV pass")
             px = self.aov_target.color.readback()

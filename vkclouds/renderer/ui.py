@@ -85,6 +85,13 @@ class UiPass(GpuObject):
             self.buffers[slot] = have
         return have
 
+    # a frame's last step, in commands of its own (vkclouds/renderer/clouds.py: STAGES): named in
+    # the frame's list for its timestamp, recorded by the viewer with the panel's draw lists
+    name, stage = "ui", "own"
+
+    def key(self, frame) -> tuple:
+        return ()
+
     def record(self, slot: int, image: int, ui: UiDraw, timestamps=None, stamp: int = 0) -> CommandBuffer:
         """This frame's panel into swapchain image ``image``: slot ``slot``'s command buffer (the
         GPU is done with that slot's last frame); with ``timestamps``, stamp ``stamp`` when done."""
