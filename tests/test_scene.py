@@ -11,7 +11,7 @@ from oracles import edge_levels, tess_vertex_bound
 from vkclouds.config import Config, apply_overrides
 from vkclouds.errors import ConfigError
 from vkclouds.scene.camera import Camera, boxes_visible, frustum_planes
-from vkclouds.scene.layouts import FRAME_DTYPE, FRAME_OFFSETS, displacement_bound
+from vkclouds.scene.layouts import FRAME_DTYPE, FRAME_OFFSETS, displacement_bound, frame_params, frame_uniforms
 from vkclouds.scene.plane import build_plane, plane_half, snap_origin
 
 
@@ -167,3 +167,23 @@ def test_tessellated_vertex_bound_of_a_patch():
     levels = np.array([[1, 1, 1, 1], [64, 3, 3, 3], [4.2, 1, 1, 1], [100, 1, 1, 1]], float)
     bound = tess_vertex_bound(levels, 64.0)
     assert list(bound) == [9, 67**2, 49, 67**2]  # levels 1, 65 (odd), 5, clamped 65
+
+
+@pytest.mark.parametrize("mirrored", [False, True])
+def test_the_uniforms_are_filled_from_the_frames_decisions(mirrored):
+    """prepare decides first (layouts.frame_params: levels, displacement bound, mirrored axes,
+    focal length, frustum, the layers' feature sizes) and fills the uniforms from that; nothing
+    reads its decisions back out of the uniform array. A cube-map face's axes are mirrored."""
+    c = apply_overrides(Config(), ["clouds.far_radius=4000", "clouds.formations=30"]).validate()
+    axes = ((0.0, 0.0, -1.0), (0.0, 1.0, 0.0), (1.0, 0.0, 0.0)) if mirrored else None  # (+X's face: right is -z)
+    cam = Camera((3.0, 40.0, -7.0), 20.0, -10.0, fov=90.0 if mirrored else 60.0, axes=axes)
+    params = frame_params(c.clouds, c.noise.cells[0], cam, 320, 200, 0.7)
+    u = frame_uniforms(c, cam, None, 0.79, 64.0, 320, 200, 0.7, params)
+    assert params.mirrored is mirrored and float(u["mirrored"]) == float(mirrored)
+    assert int(u["level_count"]) == params.level_count > 1
+    assert float(u["displacement_bound"]) == pytest.approx(params.displacement_bound, rel=1e-6)
+    assert params.displacement_bound == pytest.approx(displacement_bound(c.clouds, 0.7))
+    assert float(u["focal_px"]) == pytest.approx(params.focal_px, rel=1e-6)
+    assert np.allclose(u["frustum"], np.array(params.frustum), rtol=1e-6, atol=1e-4)
+    assert np.allclose(u["layers"][: len(params.features), 3], params.features, rtol=1e-6)
+    assert frame_uniforms(c, cam, None, 0.79, 64.0, 320, 200, 0.7).tobytes() == u.tobytes()  # (the same decisions when not given)

@@ -51,7 +51,7 @@ from vkclouds.renderer.pipelines import (
     load_stage_code,
 )
 from vkclouds.scene.camera import Camera
-from vkclouds.scene.layouts import FRAME_DTYPE, frame_uniforms, look_bits
+from vkclouds.scene.layouts import FRAME_DTYPE, frame_params, frame_uniforms, look_bits
 from vkclouds.scene.plane import PlaneMesh, RingMesh, build_plane, build_ring, plane_half, ring_half, snap_origin
 from vkclouds.schema import fmt_num
 from vkclouds.weather import check_map, load_map
@@ -115,6 +115,7 @@ class Frame:
     objects_beyond: bool = True  # some object reaches past the rim fade's start: the fog's estimate is needed
     mesh_tessellated: tuple = ()  # the cloud-material objects, nearest first: (object, level of detail, path): ObjectsPass.tessellated
     faces: str | None = None  # the sea's faces culled (a VkCullModeFlagBits name; None: none), see sea_faces
+    params: object = None  # the frame's decisions its uniforms were filled from (scene/layouts.py: FrameParams)
     renderer: object = None
     pipelines: FramePipelines | None = None  # the sets it draws with (chosen by prepare)
     set: object = None  # the slot's descriptor set of the draws
@@ -380,12 +381,14 @@ class CloudRenderer(GpuObject):
         self.set_layers(len(c.layers))
         if origin is None:  # tests force another origin to show that it does not change the picture
             origin = snap_origin(camera.position[0], camera.position[2], 0, self.mesh.ring_cell)
-        u = frame_uniforms(cfg, camera, origin, self.volume.means[0], self.max_level, width, height, self.spread)
+        # the frame's decisions first, then the uniforms filled from them
+        params = frame_params(c, cfg.noise.cells[0], camera, width, height, self.spread)
+        u = frame_uniforms(cfg, camera, origin, self.volume.means[0], self.max_level, width, height, self.spread, params)
         self.look = look_bits(c, cfg.light, self._sync_weather(cfg))
         self.ubos[slot].write(u)
         faces = (
             # (the formations only sink: the layers alone rise above the plane)
-            sea_faces(camera.position[1], c.height, float(u["displacement_bound"]) - c.formations, bool(u["mirrored"] > 0.5), c.formations)
+            sea_faces(camera.position[1], c.height, params.displacement_bound - c.formations, params.mirrored, c.formations)
             if self.face_culling and not flat
             else None
         )
@@ -394,16 +397,17 @@ class CloudRenderer(GpuObject):
             camera,
             origin,
             u,
-            int(u["level_count"]),
+            params.level_count,
             _clear_rgb(tuple(cfg.fog.color)),
             flat,
             keep_all,
             background_count=cfg.background.count if cfg.background.enabled else 0,
             objects_beyond=self.objects.beyond(camera, c),
-            mesh_tessellated=self.objects.tessellated(u),
+            mesh_tessellated=self.objects.tessellated(camera, params, c),
             faces=faces,
+            params=params,
             renderer=self,
-            pipelines=self.frame_pipelines(faces, flat, bool(u["mirrored"] > 0.5)),
+            pipelines=self.frame_pipelines(faces, flat, params.mirrored),
             set=self.sets[slot],
             steps=self.steps,
         )

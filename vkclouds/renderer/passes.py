@@ -215,7 +215,7 @@ class ObjectsPass(GpuObject):
             return None
         return "VK_CULL_MODE_FRONT_BIT" if mirrored else "VK_CULL_MODE_BACK_BIT"
 
-    def tessellated(self, uniforms) -> tuple[tuple[int, int, str], ...]:
+    def tessellated(self, camera, params, clouds) -> tuple[tuple[int, int, str], ...]:
         """The cloud-material objects to draw from this camera (those whose sphere, grown by how
         far the displacement moves them, meets the view), nearest first (so the depth test
         spares the fragments of those behind): (object, level of detail, path). The
@@ -226,13 +226,14 @@ class ObjectsPass(GpuObject):
         (where no level carries them, the finest short enough); it is drawn untessellated (each
         welded vertex displaced once: path "direct", or "vertex" where its edges project to at
         most VERTEX_LIGHT_PX, lit from its vertices). Where even the finest level's edges are too
-        long on screen, the finest, "tessellated"."""
-        eye = np.asarray(uniforms["camera_pos"], np.float64)
-        planes = np.asarray(uniforms["frustum"], np.float64)  # xyz inward normal, w distance
-        bound = float(uniforms["displacement_bound"])
-        focal, band = float(uniforms["focal_px"]), float(uniforms["band_px"])
-        scale = focal / max(float(uniforms["edge_px"]), 1e-6)
-        feature = float(uniforms["layers"][0][3])
+        long on screen, the finest, "tessellated". ``params``: the frame's decisions
+        (scene/layouts.py: FrameParams), ``clouds`` the config's section."""
+        eye = np.asarray(camera.position, np.float64)
+        planes = np.asarray(params.frustum, np.float64)  # xyz inward normal, w distance
+        bound = params.displacement_bound
+        focal, band = params.focal_px, float(clouds.band_px)
+        scale = focal / max(float(clouds.edge_px), 1e-6)
+        feature = params.features[0]
         out = []
         for i, part in enumerate(self.cloud_parts):
             reach = part.radius + bound * part.share

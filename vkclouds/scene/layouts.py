@@ -158,6 +158,50 @@ def displacement_bound(clouds, spread: float = 1.0) -> float:
     return float(sum(clouds.displacement * layer.weight / layer.tiling for layer in clouds.layers) * spread + clouds.formations)
 
 
+@dataclass(frozen=True)
+class FrameParams:
+    """A frame's host-side decisions, made before its uniforms and written into them
+    (frame_uniforms): the renderer reads these, never the uniform array back."""
+
+    level_count: int  # sea levels drawn, the 1 m plane included
+    displacement_bound: float  # m: how far a vertex can move (the culling's and the culled faces' bound)
+    mirrored: bool  # the camera's axes are left-handed (a cube-map face): front faces are the sea's top
+    focal_px: float  # the focal length in pixels
+    frustum: tuple  # the six world-space planes (xyz the inward normal, w the distance)
+    features: tuple  # each layer's features' spacing (m)
+
+
+def layer_features(clouds, cells: int) -> tuple[float, ...]:
+    """Each layer's features' spacing (m): the volume's ``cells`` a period, the layer's tiling."""
+    across = max(clouds.tiling[0], clouds.tiling[2])
+    return tuple(100.0 / (across * layer.tiling * cells) for layer in clouds.layers)
+
+
+def frame_params(clouds, cells: int, camera: Camera, width: int, height: int, spread: float = 1.0) -> FrameParams:
+    """The decisions of a frame of ``clouds`` (the config's section; a volume of ``cells`` a
+    period and largest deviation ``spread``) seen by ``camera`` at ``width`` x ``height``."""
+    args = (clouds, int(cells), camera, int(width), int(height), float(spread))
+    try:
+        return _frame_params(*args)
+    except TypeError:  # an unhashable camera (explicit numpy axes): no cache
+        return _frame_params.__wrapped__(*args)
+
+
+@functools.lru_cache(maxsize=8)
+def _frame_params(clouds, cells: int, camera: Camera, width: int, height: int, spread: float) -> FrameParams:
+    r, up, f = camera.basis()
+    handed = (r[1] * up[2] - r[2] * up[1]) * f[0] + (r[2] * up[0] - r[0] * up[2]) * f[1] + (r[0] * up[1] - r[1] * up[0]) * f[2]
+    planes = frustum_planes(camera.view_projection(width / height))
+    return FrameParams(
+        level_count=level_count(clouds.radius, clouds.far_radius, clouds.fade_end, clouds.ring_cell),
+        displacement_bound=displacement_bound(clouds, spread),
+        mirrored=bool(handed > 0),  # (r x up) . f: cube-map faces are left-handed
+        focal_px=float(camera.focal_px(height)),
+        frustum=tuple(tuple(float(x) for x in plane) for plane in planes),
+        features=layer_features(clouds, cells),
+    )
+
+
 def look_bits(clouds, light, weather: bool) -> int:
     """The LOOK specialisation constant (glsl/include/tiles.glsl): what of the cloudscape the
     pipelines carry, so a feature that is off costs nothing. ``weather``: a map is in use."""
@@ -225,15 +269,25 @@ def feature_size(cfg, layer) -> float:
 
 
 def frame_uniforms(
-    cfg, camera: Camera, origin, noise_mean: float, max_level: float, width: int | None = None, height: int | None = None, spread: float = 1.0
+    cfg,
+    camera: Camera,
+    origin,
+    noise_mean: float,
+    max_level: float,
+    width: int | None = None,
+    height: int | None = None,
+    spread: float = 1.0,
+    params: FrameParams | None = None,
 ) -> np.ndarray:
-    """The Frame block for one frame, by member name (FRAME_MEMBERS). Everything but the time
+    """The Frame block for one frame, by member name (FRAME_MEMBERS), its decisions written from
+    ``params`` (frame_params; made here when not given). Everything but the time
     comes from a small cache keyed on the config's sections, the camera and the size
     (still_uniforms): a capture's animation, or a viewer whose camera rests, fills one member.
     With light.time_of_day on, the light, fog and background are the hour's (scene/daylight.py)."""
     cfg = daylit(cfg)
     w = width or cfg.render.width
     h = height or cfg.render.height
+    params = params or frame_params(cfg.clouds, cfg.noise.cells[0], camera, w, h, spread)
     args = (
         cfg.clouds,
         cfg.light,
@@ -247,6 +301,7 @@ def frame_uniforms(
         w,
         h,
         None if origin is None else (int(origin[0]), int(origin[1])),
+        params,
     )
     try:
         still = still_uniforms(*args)
@@ -260,26 +315,27 @@ def frame_uniforms(
 
 @functools.lru_cache(maxsize=8)
 def still_uniforms(
-    c, lt, fog, bg, cells: int, noise_mean: float, max_level: float, spread: float, camera: Camera, w: int, h: int, origin
+    c, lt, fog, bg, cells: int, noise_mean: float, max_level: float, spread: float, camera: Camera, w: int, h: int, origin, params: FrameParams
 ) -> np.ndarray:
-    """frame_uniforms without the time: the config's part (config_uniforms) and the camera's."""
+    """frame_uniforms without the time: the config's part (config_uniforms), the camera's, and
+    the frame's decisions (``params``)."""
     u = config_uniforms(c, lt, fog, bg, cells, noise_mean, max_level, spread).copy()
     vp = camera.view_projection(w / h)
     u["view_proj"] = vp.T  # GLSL is column-major
     u["inv_view_proj"] = np.linalg.inv(vp).T
-    u["frustum"] = frustum_planes(vp)
+    u["frustum"] = params.frustum
     u["camera_pos"] = camera.position
-    levels = int(u["level_count"])
+    u["level_count"] = params.level_count
+    u["displacement_bound"] = params.displacement_bound
+    levels = params.level_count
     origins = level_origins(camera.position[0], camera.position[2], levels, c.ring_cell)
     if origin is not None:
         origins[0] = origin
     u["rings"][:levels, :2] = origins
     u["plane_origin"] = origins[0]
-    r, up, f = camera.basis()
-    handed = (r[1] * up[2] - r[2] * up[1]) * f[0] + (r[2] * up[0] - r[0] * up[2]) * f[1] + (r[0] * up[1] - r[1] * up[0]) * f[2]
-    u["mirrored"] = 1.0 if handed > 0 else 0.0  # (r x up) . f: cube-map faces are left-handed
+    u["mirrored"] = 1.0 if params.mirrored else 0.0
     u["screen_size"] = (w, h)
-    u["focal_px"] = camera.focal_px(h)
+    u["focal_px"] = params.focal_px
     u["fog_cull_slope"] = fog_cull_slope(_Sections(c, fog, bg), camera.position)
     u.flags.writeable = False  # shared by the frames that copy it
     return u
@@ -299,15 +355,13 @@ def config_uniforms(c, lt, fog, bg, cells: int, noise_mean: float, max_level: fl
     """The members the config decides (the sections are frozen, hashable dataclasses); a frame
     copies this and adds the camera's (frame_uniforms)."""
     u = np.zeros((), FRAME_DTYPE)
-    across = max(c.tiling[0], c.tiling[2])
-    for i, layer in enumerate(c.layers):
-        u["layers"][i] = (layer.tiling, c.displacement * layer.weight, c.bump, 100.0 / (across * layer.tiling * cells))
+    for i, (layer, feature) in enumerate(zip(c.layers, layer_features(c, cells), strict=True)):
+        u["layers"][i] = (layer.tiling, c.displacement * layer.weight, c.bump, feature)
     levels = level_count(c.radius, c.far_radius, c.fade_end, c.ring_cell)
     for i in range(levels):
         # the doublings to the next level's cell (the plane's to the first ring's, a ring's one; none for the last)
         steps = 0.0 if i == levels - 1 else (math.log2(c.ring_cell) if i == 0 else 1.0)
         u["rings"][i] = (0.0, 0.0, level_cell(i, c.ring_cell), steps)
-    u["level_count"] = levels
     for i in range(MAX_LAYERS + 1):  # the layers', then the coverage field's, turn and offset
         turn = math.radians(c.rotation + c.twist * i)
         u["layer_warp"][i] = (math.cos(turn), math.sin(turn), (0.618034 * i) % 1.0, (0.414214 * i) % 1.0)
@@ -325,7 +379,6 @@ def config_uniforms(c, lt, fog, bg, cells: int, noise_mean: float, max_level: fl
     u["fog_falloff"] = fog.falloff
     u["edge_px"] = c.edge_px
     u["max_level"] = min(c.max_level, max_level)
-    u["displacement_bound"] = displacement_bound(c, spread)
     u["fade_start"] = c.fade_start * c.far_radius
     u["fade_end"] = c.fade_end * c.far_radius
     u["tiling"] = c.tiling
