@@ -41,91 +41,55 @@ def instructions(code: bytes):
 
 
 def reflect(code: bytes) -> Reflection:
-    types: dict[int, tuple] = {}
-    consts: dict[int, int] = {}
-    decos: dict[int, dict[int, int]] = {}
-    variables: list[tuple[int, int, int]] = []  # (pointer type, id, storage class)
-    out = Reflection()
-    interface: set[int] = set()
+    t = _tables(code)
+    out = Reflection(stage=EXECUTION_MODELS.get(t.model))
     version = struct.unpack_from("<I", code, 4)[0] if len(code) >= 8 else 0
-    for op, args in instructions(code):
-        if op == _OP_ENTRY_POINT and out.stage is None:
-            out.stage = EXECUTION_MODELS.get(args[0])
-            # the name is a nul-terminated string packed into words; the interface ids follow
-            i = 2
-            while i < len(args) and all(args[i] >> (8 * k) & 0xFF for k in range(4)):
-                i += 1
-            interface = set(args[i + 1 :])
-        elif op == _OP_DECORATE:
-            decos.setdefault(args[0], {})[args[1]] = args[2] if len(args) > 2 else 1
-        elif op == _OP_CONSTANT and len(args) >= 3:
-            consts[args[1]] = args[2]
-        elif op == _OP_TYPE_IMAGE:
-            types[args[0]] = ("image", args[2], args[6])  # dim, sampled
-        elif op == _OP_TYPE_SAMPLER:
-            types[args[0]] = ("sampler",)
-        elif op == _OP_TYPE_SAMPLED_IMAGE:
-            types[args[0]] = ("sampled_image",)
-        elif op == _OP_TYPE_ARRAY:
-            types[args[0]] = ("array", args[1], args[2])
-        elif op == _OP_TYPE_RUNTIME_ARRAY:
-            types[args[0]] = ("runtime_array", args[1])
-        elif op == _OP_TYPE_STRUCT:
-            types[args[0]] = ("struct",)
-        elif op == _OP_TYPE_ACCEL:
-            types[args[0]] = ("accel",)
-        elif op == _OP_TYPE_POINTER:
-            types[args[0]] = ("pointer", args[1], args[2])
-        elif op == _OP_VARIABLE:
-            variables.append((args[0], args[1], args[2]))
-    for ptr_type, vid, sc in variables:
+    used = set()
+    for ptr_type, vid, sc in t.variables:
         if sc == _SC_PUSH:
             out.push_constants = True
             continue
-        if sc not in (_SC_UNIFORM_CONSTANT, _SC_UNIFORM, _SC_STORAGE_BUFFER):
-            continue
-        d = decos.get(vid, {})
-        if _DEC_BINDING not in d:
-            continue
-        t = types.get(types[ptr_type][2], ("?",))
-        n = 1
-        while t[0] in ("array", "runtime_array"):
-            n *= consts.get(t[2], 1) if t[0] == "array" else 1
-            t = types.get(t[1], ("?",))
-        kind = _descriptor_type(t, sc, decos.get(types[ptr_type][2], {}))
-        out.bindings.append((d.get(_DEC_SET, 0), d[_DEC_BINDING], kind, n))
+        binding = _binding(t, ptr_type, vid, sc)
+        if binding is not None:
+            out.bindings.append(binding)
+            if vid in t.interface:
+                used.add(binding[:2])
     if version >= 0x00010400:
-        out.used = {(s, b) for (ptr, vid, sc), (s, b, _, _) in zip(_bound(variables, decos), out.bindings, strict=True) if vid in interface}
+        out.used = used
     return out
 
 
-def _bound(variables, decos):
-    """The variables reflect() records as bindings, in its order."""
-    for ptr_type, vid, sc in variables:
-        if sc in (_SC_UNIFORM_CONSTANT, _SC_UNIFORM, _SC_STORAGE_BUFFER) and _DEC_BINDING in decos.get(vid, {}):
-            yield ptr_type, vid, sc
+def _binding(t, ptr_type: int, vid: int, sc: int) -> tuple[int, int, str, int] | None:
+    """(set, binding, descriptor type, count) of a global variable, or None if it is no descriptor."""
+    d = t.decos.get(vid, {})
+    if sc not in (_SC_UNIFORM_CONSTANT, _SC_UNIFORM, _SC_STORAGE_BUFFER) or _DEC_BINDING not in d:
+        return None
+    pointee = t.types[ptr_type][2]  # (OpTypePointer: storage class, pointee)
+    ty = t.types.get(pointee, (None,))
+    n = 1
+    while ty[0] in (_OP_TYPE_ARRAY, _OP_TYPE_RUNTIME_ARRAY):
+        n *= t.consts.get(ty[2], 1) if ty[0] == _OP_TYPE_ARRAY else 1
+        ty = t.types.get(ty[1], (None,))
+    return d.get(_DEC_SET, 0), d[_DEC_BINDING], _descriptor_type(ty, sc, t.decos.get(pointee, {})), n
 
 
-def _descriptor_type(t: tuple, sc: int, type_decos: dict) -> str:
+def _descriptor_type(ty: tuple, sc: int, type_decos: dict) -> str:
+    """The descriptor type of a variable of storage class ``sc`` whose (array element) type is
+    ``ty`` (the tables' (opcode, operands)) and whose pointee is decorated ``type_decos``."""
     if sc == _SC_STORAGE_BUFFER:
         return "STORAGE_BUFFER"
     if sc == _SC_UNIFORM:
         return "STORAGE_BUFFER" if _DEC_BUFFER_BLOCK in type_decos else "UNIFORM_BUFFER"
-    kind = t[0]
-    if kind == "sampled_image":
-        return "COMBINED_IMAGE_SAMPLER"
-    if kind == "sampler":
-        return "SAMPLER"
-    if kind == "accel":
-        return "ACCELERATION_STRUCTURE_KHR"
-    if kind == "image":
-        dim, sampled = t[1], t[2]
+    if ty[0] == _OP_TYPE_IMAGE:
+        dim, sampled = ty[2], ty[6]
         if dim == 5:  # Buffer
             return "STORAGE_TEXEL_BUFFER" if sampled == 2 else "UNIFORM_TEXEL_BUFFER"
         if dim == 6:  # SubpassData
             return "INPUT_ATTACHMENT"
         return "STORAGE_IMAGE" if sampled == 2 else "SAMPLED_IMAGE"
-    return "UNIFORM_BUFFER"
+    return {_OP_TYPE_SAMPLED_IMAGE: "COMBINED_IMAGE_SAMPLER", _OP_TYPE_SAMPLER: "SAMPLER", _OP_TYPE_ACCEL: "ACCELERATION_STRUCTURE_KHR"}.get(
+        ty[0], "UNIFORM_BUFFER"
+    )
 
 
 # ---------------------------------------------------------------- stage interfaces
@@ -164,121 +128,82 @@ class Variable:
 def interface(code: bytes) -> tuple[str | None, list[Variable], list[Variable]]:
     """The entry point's stage and its user-defined inputs and outputs (built-ins left out;
     the per-vertex array of arrayed stages, and of pervertexEXT fragment inputs, stripped)."""
-    types: dict[int, tuple] = {}
-    consts: dict[int, int] = {}
-    names: dict[int, str] = {}
-    decos: dict[int, dict[int, int]] = {}
-    member_builtin: set[int] = set()
-    member_names: dict[tuple[int, int], str] = {}
-    member_locations: dict[tuple[int, int], int] = {}
-    variables: list[tuple[int, int, int]] = []
-    stage = None
-    for op, args in instructions(code):
-        if op == _OP_ENTRY_POINT and stage is None:
-            stage = EXECUTION_MODEL_NAMES.get(args[0])
-        elif op == _OP_NAME:
-            raw = struct.pack(f"<{len(args) - 1}I", *args[1:])
-            names[args[0]] = raw.split(b"\0", 1)[0].decode("utf-8", "replace")
-        elif op == _OP_MEMBER_NAME and len(args) > 2:
-            raw = struct.pack(f"<{len(args) - 2}I", *args[2:])
-            member_names[(args[0], args[1])] = raw.split(b"\0", 1)[0].decode("utf-8", "replace")
-        elif op == _OP_DECORATE:
-            decos.setdefault(args[0], {})[args[1]] = args[2] if len(args) > 2 else 1
-        elif op == _OP_MEMBER_DECORATE and len(args) > 2 and args[2] == _DEC_BUILTIN:
-            member_builtin.add(args[0])
-        elif op == _OP_MEMBER_DECORATE and len(args) > 3 and args[2] == _DEC_LOCATION:
-            member_locations[(args[0], args[1])] = args[3]
-        elif op == _OP_CONSTANT and len(args) >= 3:
-            consts[args[1]] = args[2]
-        elif op == _OP_TYPE_BOOL:
-            types[args[0]] = ("bool",)
-        elif op == _OP_TYPE_INT:
-            types[args[0]] = ("int", args[1], args[2])
-        elif op == _OP_TYPE_FLOAT:
-            types[args[0]] = ("float", args[1])
-        elif op in (_OP_TYPE_VECTOR, _OP_TYPE_MATRIX):
-            types[args[0]] = ("vector" if op == _OP_TYPE_VECTOR else "matrix", args[1], args[2])
-        elif op == _OP_TYPE_ARRAY:
-            types[args[0]] = ("array", args[1], args[2])
-        elif op == _OP_TYPE_RUNTIME_ARRAY:
-            types[args[0]] = ("runtime_array", args[1])
-        elif op == _OP_TYPE_STRUCT:
-            types[args[0]] = ("struct", *args[1:])
-        elif op == _OP_TYPE_POINTER:
-            types[args[0]] = ("pointer", args[1], args[2])
-        elif op == _OP_VARIABLE:
-            variables.append((args[0], args[1], args[2]))
-
-    def spell(tid: int) -> str:
-        t = types.get(tid, ("?",))
-        if t[0] == "float":
-            return "float" if t[1] == 32 else f"float{t[1]}"
-        if t[0] == "int":
-            base = ("int" if t[2] else "uint") + ("" if t[1] == 32 else str(t[1]))
-            return base
-        if t[0] == "bool":
-            return "bool"
-        if t[0] == "vector":
-            base = spell(t[1])
-            prefix = {"float": "", "int": "i", "uint": "u", "bool": "b", "float64": "d"}.get(base, base + "_")
-            return f"{prefix}vec{t[2]}"
-        if t[0] == "matrix":
-            col = types.get(t[1], ("?", 0, 0))
-            return f"mat{t[2]}" if col[2] == t[2] else f"mat{t[2]}x{col[2]}"
-        if t[0] == "array":
-            return f"{spell(t[1])}[{consts.get(t[2], '?')}]"
-        if t[0] == "runtime_array":
-            return f"{spell(t[1])}[]"
-        if t[0] == "struct":
-            return "struct{" + ", ".join(spell(m) for m in t[1:]) + "}"
-        return "?"
-
-    def slots(tid: int) -> int:
-        """Locations a value of the type takes (64-bit three- and four-component vectors two)."""
-        t = types.get(tid, ("?",))
-        if t[0] == "vector":
-            return 2 if types.get(t[1], ("?", 32))[1] == 64 and t[2] > 2 else 1
-        if t[0] == "matrix":
-            return t[2] * slots(t[1])
-        if t[0] == "array":
-            return consts.get(t[2], 1) * slots(t[1])
-        if t[0] == "struct":
-            return sum(slots(m) for m in t[1:])
-        return 1
-
+    t = _tables(code)
+    stage = EXECUTION_MODEL_NAMES.get(t.model)
     ins: list[Variable] = []
     outs: list[Variable] = []
-    for ptr, vid, sc in variables:
-        if sc not in (_SC_INPUT, _SC_OUTPUT):
-            continue
-        d = decos.get(vid, {})
-        pointee = types.get(ptr, ("?", 0, 0))[2] if types.get(ptr, ("?",))[0] == "pointer" else None
-        if _DEC_BUILTIN in d or pointee is None:
-            continue
-        tid = pointee
-        patch = _DEC_PATCH in d
-        arrayed = (sc == _SC_INPUT and (stage in _ARRAYED_IN or _DEC_PER_VERTEX in d)) or (sc == _SC_OUTPUT and stage in _ARRAYED_OUT)
-        if arrayed and not patch and types.get(tid, ("?",))[0] in ("array", "runtime_array"):
-            tid = types[tid][1]
-        if types.get(tid, ("?",))[0] == "struct" and tid in member_builtin:
-            continue  # gl_PerVertex
-        t = types.get(tid, ("?",))
-        name = names.get(vid, f"%{vid}")
-        if t[0] == "struct":  # an interface block: its members, each at its own location (as linking matches them)
-            loc = d.get(_DEC_LOCATION)
-            for i, member in enumerate(t[1:]):
-                loc = member_locations.get((tid, i), loc)
-                if loc is None:
-                    break
-                label = f"{names.get(tid) or name}.{member_names.get((tid, i), i)}"
-                (ins if sc == _SC_INPUT else outs).append(Variable(label, loc, 0, spell(member), patch))
-                loc += slots(member)
-            continue
-        if _DEC_LOCATION not in d:
-            continue
-        var = Variable(name, d[_DEC_LOCATION], d.get(_DEC_COMPONENT, 0), spell(tid), patch)
-        (ins if sc == _SC_INPUT else outs).append(var)
+    for ptr, vid, sc in t.variables:
+        if sc in (_SC_INPUT, _SC_OUTPUT):
+            (ins if sc == _SC_INPUT else outs).extend(_stage_variables(t, stage, ptr, vid, sc))
     return stage, ins, outs
+
+
+def _stage_variables(t, stage: str | None, ptr: int, vid: int, sc: int) -> list[Variable]:
+    """The user-defined variables one Input or Output variable holds: itself, or an interface
+    block's members, each at its own location (as linking matches them); none for a built-in."""
+    d = t.decos.get(vid, {})
+    pointer = t.types.get(ptr, (None,))
+    if _DEC_BUILTIN in d or pointer[0] != _OP_TYPE_POINTER:
+        return []
+    tid = pointer[2]
+    patch = _DEC_PATCH in d
+    arrayed = (sc == _SC_INPUT and (stage in _ARRAYED_IN or _DEC_PER_VERTEX in d)) or (sc == _SC_OUTPUT and stage in _ARRAYED_OUT)
+    if arrayed and not patch and t.types.get(tid, (None,))[0] in (_OP_TYPE_ARRAY, _OP_TYPE_RUNTIME_ARRAY):
+        tid = t.types[tid][1]
+    ty = t.types.get(tid, (None,))
+    name = t.names.get(vid, f"%{vid}")
+    if ty[0] != _OP_TYPE_STRUCT:
+        return [Variable(name, d[_DEC_LOCATION], d.get(_DEC_COMPONENT, 0), _spell(t, tid), patch)] if _DEC_LOCATION in d else []
+    if any(_DEC_BUILTIN in t.member.get((tid, i), {}) for i in range(len(ty) - 1)):
+        return []  # gl_PerVertex
+    out, loc = [], d.get(_DEC_LOCATION)
+    for i, member in enumerate(ty[1:]):
+        loc = t.member.get((tid, i), {}).get(_DEC_LOCATION, loc)
+        if loc is None:
+            break
+        out.append(Variable(f"{t.names.get(tid) or name}.{t.member_names.get((tid, i), i)}", loc, 0, _spell(t, member), patch))
+        loc += _slots(t, member)
+    return out
+
+
+_VECTOR_PREFIX = {"float": "", "int": "i", "uint": "u", "bool": "b", "float64": "d"}
+
+
+def _spell(t, tid: int) -> str:
+    """A type as GLSL spells it: float, vec3, ivec2, mat4, mat3x2, float[2], struct{...}."""
+    ty = t.types.get(tid, (None,))
+    op = ty[0]
+    if op == _OP_TYPE_FLOAT:
+        return "float" if ty[1] == 32 else f"float{ty[1]}"
+    if op == _OP_TYPE_INT:
+        return ("int" if ty[2] else "uint") + ("" if ty[1] == 32 else str(ty[1]))
+    if op == _OP_TYPE_VECTOR:
+        base = _spell(t, ty[1])
+        return f"{_VECTOR_PREFIX.get(base, base + '_')}vec{ty[2]}"
+    if op == _OP_TYPE_MATRIX:
+        col = t.types.get(ty[1], (None, 0, 0))
+        return f"mat{ty[2]}" if col[2] == ty[2] else f"mat{ty[2]}x{col[2]}"
+    if op == _OP_TYPE_ARRAY:
+        return f"{_spell(t, ty[1])}[{t.consts.get(ty[2], '?')}]"
+    if op == _OP_TYPE_RUNTIME_ARRAY:
+        return f"{_spell(t, ty[1])}[]"
+    if op == _OP_TYPE_STRUCT:
+        return "struct{" + ", ".join(_spell(t, m) for m in ty[1:]) + "}"
+    return {_OP_TYPE_BOOL: "bool"}.get(op, "?")
+
+
+def _slots(t, tid: int) -> int:
+    """Locations a value of the type takes (64-bit three- and four-component vectors two)."""
+    ty = t.types.get(tid, (None,))
+    if ty[0] == _OP_TYPE_VECTOR:
+        return 2 if t.types.get(ty[1], (None, 32))[1] == 64 and ty[2] > 2 else 1
+    if ty[0] == _OP_TYPE_MATRIX:
+        return ty[2] * _slots(t, ty[1])
+    if ty[0] == _OP_TYPE_ARRAY:
+        return t.consts.get(ty[2], 1) * _slots(t, ty[1])
+    if ty[0] == _OP_TYPE_STRUCT:
+        return sum(_slots(t, m) for m in ty[1:])
+    return 1
 
 
 _OP_EXECUTION_MODE = 16
@@ -294,6 +219,9 @@ def execution_modes(code: bytes) -> dict[int, list[int]]:
 # ---------------------------------------------------------------- push constants and input attachments
 _DEC_ARRAY_STRIDE, _DEC_MATRIX_STRIDE, _DEC_OFFSET, _DEC_INPUT_ATTACHMENT_INDEX = 6, 7, 35, 43
 _TYPE_OPS = (
+    _OP_TYPE_SAMPLER,
+    _OP_TYPE_SAMPLED_IMAGE,
+    _OP_TYPE_ACCEL,
     _OP_TYPE_BOOL,
     _OP_TYPE_INT,
     _OP_TYPE_FLOAT,
@@ -309,22 +237,46 @@ _TYPE_OPS = (
 
 @dataclass
 class _Tables:
-    """One pass over a module: its types (id -> (opcode, operands after the id)), constants,
-    names, decorations, member decorations and global variables (pointer type, id, storage class)."""
+    """One pass over a module: its first entry point's execution model and interface ids, its
+    types (id -> (opcode, operands after the id)), constants, names, member names, decorations,
+    member decorations and global variables (pointer type, id, storage class)."""
 
+    model: int | None = None
+    interface: set = field(default_factory=set)
     types: dict = field(default_factory=dict)
     consts: dict = field(default_factory=dict)
     names: dict = field(default_factory=dict)
+    member_names: dict = field(default_factory=dict)
     decos: dict = field(default_factory=dict)
     member: dict = field(default_factory=dict)
     variables: list = field(default_factory=list)
 
 
+def _string(words) -> str:
+    """A nul-terminated literal string packed into words."""
+    return struct.pack(f"<{len(words)}I", *words).split(b"\0", 1)[0].decode("utf-8", "replace")
+
+
+def _entry_point(t: _Tables, args) -> None:
+    if t.model is not None:
+        return
+    t.model = args[0]
+    # the name is a nul-terminated string packed into words; the interface ids follow
+    i = 2
+    while i < len(args) and all(args[i] >> (8 * k) & 0xFF for k in range(4)):
+        i += 1
+    t.interface = set(args[i + 1 :])
+
+
 def _tables(code: bytes) -> _Tables:
     t = _Tables()
     for op, args in instructions(code):
-        if op == _OP_NAME:
-            t.names[args[0]] = struct.pack(f"<{len(args) - 1}I", *args[1:]).split(b"\0", 1)[0].decode("utf-8", "replace")
+        if op == _OP_ENTRY_POINT:
+            _entry_point(t, args)
+        elif op == _OP_NAME:
+            t.names[args[0]] = _string(args[1:])
+        elif op == _OP_MEMBER_NAME and len(args) > 2:
+            t.member_names[(args[0], args[1])] = _string(args[2:])
         elif op == _OP_DECORATE:
             t.decos.setdefault(args[0], {})[args[1]] = args[2] if len(args) > 2 else 1
         elif op == _OP_MEMBER_DECORATE and len(args) > 3:
