@@ -435,33 +435,7 @@ class Config:
             self.noise.validate()
             for sec in SECTIONS[1:]:
                 _check_once(sec, getattr(self, sec))
-            if not isinstance(self.objects, tuple) or len(self.objects) > MAX_OBJECTS:
-                raise ConfigError(f"objects: at most {MAX_OBJECTS}, got {len(self.objects)}")
-            for i, o in enumerate(self.objects):
-                if not isinstance(o, WorldObject):
-                    raise ConfigError(f"objects[{i}] must be a world object, got {o!r}")
-                _check_once(f"objects[{i}]", o)
-            if not isinstance(self.day, tuple) or not 1 <= len(self.day) <= MAX_DAY_KEYS:
-                raise ConfigError(
-                    f"day: 1 to {MAX_DAY_KEYS} keys ([[day]] tables), got {len(self.day) if isinstance(self.day, tuple) else self.day!r}"
-                )
-            for i, k in enumerate(self.day):
-                if not isinstance(k, DayKey):
-                    raise ConfigError(f"day[{i}] must be a day key, got {k!r}")
-                _check_once(f"day[{i}]", k)
-            if not isinstance(self.bookmarks, tuple) or len(self.bookmarks) > MAX_BOOKMARKS:
-                raise ConfigError(f"bookmarks: at most {MAX_BOOKMARKS}, got {len(self.bookmarks)}")
-            names = []
-            for i, b in enumerate(self.bookmarks):
-                if not isinstance(b, Bookmark):
-                    raise ConfigError(f"bookmarks[{i}] must be a bookmark, got {b!r}")
-                _check_once(f"bookmarks[{i}]", b)
-                if not b.name.strip() or b.name in names:
-                    raise ConfigError(f"bookmarks[{i}].name must be a name of its own, got {b.name!r}")
-                names.append(b.name)
-            hours = sorted(k.hour % 24.0 for k in self.day)
-            if len(set(hours)) != len(hours):
-                raise ConfigError(f"day: two keys at the same hour ({', '.join(f'{h:g}' for h in hours)}); 0 and 24 are the same hour")
+            _check_items(self)
             for rule in CROSS_RULES:
                 rule(self)
             object.__setattr__(self, "_checked", True)
@@ -471,6 +445,33 @@ class Config:
             if v > limit:
                 raise ConfigError(f"render.{name} must be an integer from 1 to {limit} (maxImageDimension2D), got {v!r}")
         return self
+
+
+def _check_list(name: str, items, kind, what: str, lo: int, hi: int, count: str) -> None:
+    """A list section (objects, day keys, bookmarks): a tuple of ``lo`` to ``hi`` ``kind``
+    items, each checked once."""
+    if not isinstance(items, tuple) or not lo <= len(items) <= hi:
+        raise ConfigError(f"{name}: {count}, got {len(items) if isinstance(items, tuple) else items!r}")
+    for i, item in enumerate(items):
+        if not isinstance(item, kind):
+            raise ConfigError(f"{name}[{i}] must be {what}, got {item!r}")
+        _check_once(f"{name}[{i}]", item)
+
+
+def _check_items(cfg) -> None:
+    """The list sections: the world objects, the [[day]] keys (no two at one hour) and the
+    bookmarks (each a name of its own)."""
+    _check_list("objects", cfg.objects, WorldObject, "a world object", 0, MAX_OBJECTS, f"at most {MAX_OBJECTS}")
+    _check_list("day", cfg.day, DayKey, "a day key", 1, MAX_DAY_KEYS, f"1 to {MAX_DAY_KEYS} keys ([[day]] tables)")
+    _check_list("bookmarks", cfg.bookmarks, Bookmark, "a bookmark", 0, MAX_BOOKMARKS, f"at most {MAX_BOOKMARKS}")
+    names = []
+    for i, b in enumerate(cfg.bookmarks):
+        if not b.name.strip() or b.name in names:
+            raise ConfigError(f"bookmarks[{i}].name must be a name of its own, got {b.name!r}")
+        names.append(b.name)
+    hours = sorted(k.hour % 24.0 for k in cfg.day)
+    if len(set(hours)) != len(hours):
+        raise ConfigError(f"day: two keys at the same hour ({', '.join(f'{h:g}' for h in hours)}); 0 and 24 are the same hour")
 
 
 def _check_once(path: str, section) -> None:

@@ -87,34 +87,15 @@ def _is_number(x) -> bool:
 
 
 # ---------------------------------------------------------------- validation
+_VECTORS = ("vec2", "vec3", "color", "optvec3")
+
+
 def check(key: str, spec: Spec, v) -> None:
     """ConfigError naming ``key`` unless ``v`` has the spec's type, is finite and in range."""
     k = spec.kind
-    if k == "bool":
-        if not isinstance(v, bool):
-            raise ConfigError(f"{key} must be true or false, got {v!r}")
-    elif k == "str":
-        if not isinstance(v, str):
-            raise ConfigError(f"{key} must be a string, got {v!r}")
-    elif k == "int":
-        if not isinstance(v, int) or isinstance(v, bool):
-            raise ConfigError(f"{key} must be an integer, got {v!r}")
-    elif k == "float":
-        if not _is_number(v) or not math.isfinite(v):
-            raise ConfigError(f"{key} must be a finite number, got {v!r}")
-    elif k in ("vec2", "vec3", "color", "optvec3"):
-        if v is None and k == "optvec3":
-            return
-        n = 2 if k == "vec2" else 3
-        if not isinstance(v, tuple) or len(v) != n or not all(_is_number(x) for x in v):
-            raise ConfigError(f"{key} must be {n} numbers, got {v!r}")
-        if not all(math.isfinite(x) for x in v):
-            raise ConfigError(f"{key} must hold finite numbers, got {v!r}")
-    elif k == "cells":
-        if not isinstance(v, tuple) or not all(isinstance(x, int) and not isinstance(x, bool) for x in v):
-            raise ConfigError(f"{key} must be integers, got {v!r}")
-    elif k == "layers":
-        return  # each layer is a schema dataclass of its own: checked by check_dataclass
+    if k == "layers" or (v is None and k == "optvec3"):
+        return  # (each layer is a schema dataclass of its own: checked by check_dataclass)
+    _check_type(key, k, v)
     if spec.choices is not None:
         if v not in spec.choices:
             opts = [str(c) for c in spec.choices]
@@ -126,11 +107,36 @@ def check(key: str, spec: Spec, v) -> None:
     values = v if isinstance(v, tuple) else (v,)
     if all(spec.lo <= x <= spec.hi for x in values):
         return
-    if k in ("vec2", "vec3", "color", "optvec3", "cells"):
+    if k in (*_VECTORS, "cells"):
         srgb = " (sRGB)" if k == "color" else ""
         raise ConfigError(f"{key} components must be from {fmt_num(spec.lo)} to {fmt_num(spec.hi)}{srgb}, got {_show(v)}")
     noun = "an integer" if k == "int" else "a number"
     raise ConfigError(f"{key} must be {noun} from {fmt_num(spec.lo)} to {fmt_num(spec.hi)}, got {_show(v)}")
+
+
+def _is_int(x) -> bool:
+    return isinstance(x, int) and not isinstance(x, bool)
+
+
+def _check_type(key: str, k: str, v) -> None:
+    """ConfigError naming ``key`` unless ``v`` is of kind ``k`` (and finite)."""
+    simple = {
+        "bool": (lambda x: isinstance(x, bool), "true or false"),
+        "str": (lambda x: isinstance(x, str), "a string"),
+        "int": (_is_int, "an integer"),
+        "float": (lambda x: _is_number(x) and math.isfinite(x), "a finite number"),
+        "cells": (lambda x: isinstance(x, tuple) and all(_is_int(c) for c in x), "integers"),
+    }
+    if k in simple:
+        ok, what = simple[k]
+        if not ok(v):
+            raise ConfigError(f"{key} must be {what}, got {v!r}")
+    elif k in _VECTORS:
+        n = 2 if k == "vec2" else 3
+        if not isinstance(v, tuple) or len(v) != n or not all(_is_number(x) for x in v):
+            raise ConfigError(f"{key} must be {n} numbers, got {v!r}")
+        if not all(math.isfinite(x) for x in v):
+            raise ConfigError(f"{key} must hold finite numbers, got {v!r}")
 
 
 def check_dataclass(prefix: str, obj) -> None:
@@ -207,45 +213,50 @@ def coerce_text(key: str, spec: Spec, text: str, item_cls=None):
     raise ConfigError(f"--set {key}: {text!r} is not a valid {kinds.get(k, k)}")
 
 
+def _toml_number(x, path: str, integer: bool = False):
+    if not _is_number(x) or (integer and not isinstance(x, int)):
+        raise ConfigError(f"{path} must be {'an integer' if integer else 'a number'}, got {type(x).__name__} {x!r}")
+    return int(x) if integer else float(x)
+
+
+def _toml_list(key: str, k: str, v, item_cls):
+    """A TOML array for a vector, a cell list or the layers' tables."""
+    if k in _VECTORS:
+        n = 2 if k == "vec2" else 3
+        if not isinstance(v, list) or len(v) != n:
+            got = f"{len(v)}" if isinstance(v, list) else f"{type(v).__name__} {v!r}"
+            raise ConfigError(f"{key} must be a list of {n} numbers, got {got}")
+        return tuple(_toml_number(x, key) for x in v)
+    if k == "cells":
+        if _is_int(v):
+            return (v,)
+        if not isinstance(v, list):
+            raise ConfigError(f"{key} must be an integer or a list of integers, got {type(v).__name__} {v!r}")
+        return tuple(_toml_number(x, key, True) for x in v)
+    if not isinstance(v, list):
+        raise ConfigError(f"{key} must be a list of tables, got {type(v).__name__} {v!r}")
+    return tuple(item if isinstance(item, item_cls) else coerce_table(f"{key}[{i}]", item_cls, item) for i, item in enumerate(v))
+
+
 def coerce_toml(key: str, spec: Spec, v, item_cls=None):
     """A TOML value for ``key``, type-checked by the spec's kind (ConfigError if it does not fit)."""
     k = spec.kind
-    if isinstance(v, tuple) and k in ("vec2", "vec3", "color", "optvec3", "cells", "layers"):
+    if isinstance(v, tuple) and k in (*_VECTORS, "cells", "layers"):
         v = list(v)  # Python callers (vkclouds.api) pass tuples where TOML has arrays
-
-    def number(x, path, integer=False):
-        if not _is_number(x) or (integer and not isinstance(x, int)):
-            raise ConfigError(f"{path} must be {'an integer' if integer else 'a number'}, got {type(x).__name__} {x!r}")
-        return int(x) if integer else float(x)
-
     if k == "bool":
         if not isinstance(v, bool):
             raise ConfigError(f"{key} must be true or false, got {type(v).__name__} {v!r}")
         return v
     if k in ("int", "float"):
-        return number(v, key, k == "int")
+        return _toml_number(v, key, k == "int")
     if k == "str":
         if not isinstance(v, str):
             raise ConfigError(f"{key} must be a string, got {type(v).__name__} {v!r}")
         return v
     if k == "optvec3" and (v is False or v == "none"):
         return None
-    if k in ("vec2", "vec3", "color", "optvec3"):
-        n = 2 if k == "vec2" else 3
-        if not isinstance(v, list) or len(v) != n:
-            got = f"{len(v)}" if isinstance(v, list) else f"{type(v).__name__} {v!r}"
-            raise ConfigError(f"{key} must be a list of {n} numbers, got {got}")
-        return tuple(number(x, key) for x in v)
-    if k == "cells":
-        if isinstance(v, int) and not isinstance(v, bool):
-            return (v,)
-        if not isinstance(v, list):
-            raise ConfigError(f"{key} must be an integer or a list of integers, got {type(v).__name__} {v!r}")
-        return tuple(number(x, key, True) for x in v)
-    if k == "layers":
-        if not isinstance(v, list):
-            raise ConfigError(f"{key} must be a list of tables, got {type(v).__name__} {v!r}")
-        return tuple(item if isinstance(item, item_cls) else coerce_table(f"{key}[{i}]", item_cls, item) for i, item in enumerate(v))
+    if k in (*_VECTORS, "cells", "layers"):
+        return _toml_list(key, k, v, item_cls)
     raise ConfigError(f"{key} cannot be set")
 
 

@@ -92,6 +92,10 @@ def apply_dict(cfg: Config, data: dict, label: str, base: Path | None = None) ->
         raise ConfigError(f"preset {label}: {exc}") from None
 
 
+# the list sections of a preset: key -> (the dataclass of an item, what the tables are called)
+_LISTS = {"objects": (WorldObject, "[[objects]]"), "bookmarks": (Bookmark, "[[bookmarks]]"), "day": (DayKey, "[[day]] colour keys")}
+
+
 def _apply(cfg: Config, data: dict, base: Path | None = None) -> Config:
     if not isinstance(data, dict):
         raise ConfigError(f"a preset is a table of sections, got {type(data).__name__}")
@@ -100,36 +104,37 @@ def _apply(cfg: Config, data: dict, base: Path | None = None) -> Config:
             raise ConfigError(f"unknown key {top!r}{closest(top, TOP_KEYS, 0.5)}")
         if top == "description":
             continue
-        if top == "objects":
-            if not isinstance(value, list):
-                raise ConfigError(f"objects must be a list of tables ([[objects]]), got {type(value).__name__}")
-            objects = tuple(coerce_table(f"objects[{i}]", WorldObject, o) for i, o in enumerate(value))
-            if base is not None:
-                objects = tuple(replace(o, path=str(base / o.path)) if o.path and not Path(o.path).is_absolute() else o for o in objects)
-            cfg = replace(cfg, objects=objects)
-            continue
-        if top == "bookmarks":
-            if not isinstance(value, list):
-                raise ConfigError(f"bookmarks must be a list of tables ([[bookmarks]]), got {type(value).__name__}")
-            cfg = replace(cfg, bookmarks=tuple(coerce_table(f"bookmarks[{i}]", Bookmark, b) for i, b in enumerate(value)))
-            continue
-        if top == "day":
-            if not isinstance(value, list):
-                raise ConfigError(f"day must be a list of tables ([[day]] colour keys), got {type(value).__name__}")
-            cfg = replace(cfg, day=tuple(coerce_table(f"day[{i}]", DayKey, k) for i, k in enumerate(value)))
-            continue
-        if not isinstance(value, dict):
-            raise ConfigError(f"{top} must be a table ([{top}]), got {type(value).__name__}")
-        if top == "camera" and ("yaw" in value or "pitch" in value) and "look_at" not in value:
-            # a heading given without a point to look at is the heading to use: the default
-            # camera's look_at would win over it, silently (a table with both keeps its look_at)
-            cfg = replace(cfg, camera=replace(cfg.camera, look_at=None))
-        for key, v in value.items():
-            if (top, key) == ("clouds", "weather_map") and isinstance(v, str) and v and base is not None:
-                v = str(base / v)  # beside the preset (an absolute path stays as it is)
-            if (top, key) == ("render", "ocio_config") and isinstance(v, str) and v and base is not None and not v.startswith("ocio://"):
-                v = str(base / v)  # beside the preset, as a mesh's path is (an absolute path stays as it is)
-            cfg = set_value(cfg, f"{top}.{key}", v, text=False)
+        cfg = _apply_list(cfg, top, value, base) if top in _LISTS else _apply_section(cfg, top, value, base)
+    return cfg
+
+
+def _apply_list(cfg: Config, top: str, value, base: Path | None) -> Config:
+    """A list of tables ([[objects]], [[bookmarks]], [[day]]): a mesh's relative path is beside the preset."""
+    kind, what = _LISTS[top]
+    if not isinstance(value, list):
+        raise ConfigError(f"{top} must be a list of tables ({what}), got {type(value).__name__}")
+    items = tuple(coerce_table(f"{top}[{i}]", kind, o) for i, o in enumerate(value))
+    if top == "objects" and base is not None:
+        items = tuple(replace(o, path=str(base / o.path)) if o.path and not Path(o.path).is_absolute() else o for o in items)
+    return replace(cfg, **{top: items})
+
+
+def _apply_section(cfg: Config, top: str, value, base: Path | None) -> Config:
+    """A section's table ([clouds], [camera], ...): each key through set_value; a weather map's
+    and an OpenColorIO config's relative paths are beside the preset."""
+    if not isinstance(value, dict):
+        raise ConfigError(f"{top} must be a table ([{top}]), got {type(value).__name__}")
+    if top == "camera" and ("yaw" in value or "pitch" in value) and "look_at" not in value:
+        # a heading given without a point to look at is the heading to use: the default
+        # camera's look_at would win over it, silently (a table with both keeps its look_at)
+        cfg = replace(cfg, camera=replace(cfg.camera, look_at=None))
+    for key, v in value.items():
+        beside = isinstance(v, str) and v and base is not None
+        if (top, key) == ("clouds", "weather_map") and beside:
+            v = str(base / v)  # beside the preset (an absolute path stays as it is)
+        if (top, key) == ("render", "ocio_config") and beside and not v.startswith("ocio://"):
+            v = str(base / v)  # beside the preset, as a mesh's path is (an absolute path stays as it is)
+        cfg = set_value(cfg, f"{top}.{key}", v, text=False)
     return cfg
 
 

@@ -237,43 +237,8 @@ def compile_glsl(
         compiled = out.with_name(f"{out.stem}-{src.name}")
         compiled.write_bytes(text)
         dirs = [str(src.parent), *dirs]  # the copy's includes resolve as the original's
-    # -g: OpLine debug info, so spirv-val's and the driver's findings map back to GLSL lines
-    cmd = [
-        tool("glslangValidator"),
-        "-V",
-        *(["-g"] if debug_info else []),
-        "--target-env",
-        target_env,
-        "-S",
-        stage or stage_of(src) or "",
-        "-o",
-        str(out),
-    ]
-    for inc in dirs:
-        cmd.append(f"-I{inc}")
-    for d in defines:
-        cmd.append(f"-U{d[1:]}" if d.startswith("!") else f"-D{d}")  # "!NAME": a variant that leaves NAME undefined
-    cmd.append(str(compiled))
-    run = run_tool(cmd)
-    folder = scan_includes(src, include_dirs).folder if run.failure and _has_include(src) else None
-    if folder:  # glslangValidator opens a folder it is told to include, and aborts
-        where, line, name = folder
-        _, why = find_include(name, where, include_dirs)
-        diags = [Diagnostic(str(where), line, "error", f"'#include' : {_NOT_PROCESSED}{name} ({why})", "compile")]
-    elif run.failure:
-        failure = run.failure
-        if not _has_include(src):  # the hint fits only a file that includes others
-            failure = failure.replace(" (an #include cycle without include guards?)", "").replace("; an #include cycle without include guards?", "")
-        diags = [Diagnostic(str(src), 1, "error", failure, "compile")]
-    else:
-        diags = _parse_glslang(run.output, compiled)
-        for d in diags:
-            if d.path == str(compiled):
-                d.path = str(src)
-            elif not os.path.isabs(d.path):
-                d.path = os.path.normpath(d.path)  # an include found through the copy's -I of src's folder
-            d.message = d.message.replace(f"included from {printable(compiled.name)}", f"included from {printable(src.name)}")
-        explain_includes(diags, include_dirs)
+    run = run_tool(_glslang_command(compiled, out, dirs, defines, target_env, stage or stage_of(src) or "", debug_info))
+    diags = _glslang_diagnostics(run, src, compiled, include_dirs)
     if run.returncode != 0 and not any(d.severity == "error" for d in diags):
         text_lines = run.output.strip().splitlines()
         diags.append(Diagnostic(str(src), 1, "error", text_lines[-1] if text_lines else f"glslangValidator exit {run.returncode}", "compile"))
@@ -281,6 +246,40 @@ def compile_glsl(
         out.unlink()
     if compiled is not src:
         compiled.unlink(missing_ok=True)
+    return diags
+
+
+def _glslang_command(compiled: Path, out: Path, dirs, defines, target_env: str, stage: str, debug_info: bool) -> list[str]:
+    """glslangValidator's command line for one file."""
+    # -g: OpLine debug info, so spirv-val's and the driver's findings map back to GLSL lines
+    cmd = [tool("glslangValidator"), "-V", *(["-g"] if debug_info else []), "--target-env", target_env, "-S", stage, "-o", str(out)]
+    cmd += [f"-I{inc}" for inc in dirs]
+    cmd += [f"-U{d[1:]}" if d.startswith("!") else f"-D{d}" for d in defines]  # "!NAME": a variant that leaves NAME undefined
+    cmd.append(str(compiled))
+    return cmd
+
+
+def _glslang_diagnostics(run, src: Path, compiled: Path, include_dirs) -> list[Diagnostic]:
+    """What a glslangValidator run over ``compiled`` (``src``, or its front-end copy) says, in
+    ``src``'s terms."""
+    folder = scan_includes(src, include_dirs).folder if run.failure and _has_include(src) else None
+    if folder:  # glslangValidator opens a folder it is told to include, and aborts
+        where, line, name = folder
+        _, why = find_include(name, where, include_dirs)
+        return [Diagnostic(str(where), line, "error", f"'#include' : {_NOT_PROCESSED}{name} ({why})", "compile")]
+    if run.failure:
+        failure = run.failure
+        if not _has_include(src):  # the hint fits only a file that includes others
+            failure = failure.replace(" (an #include cycle without include guards?)", "").replace("; an #include cycle without include guards?", "")
+        return [Diagnostic(str(src), 1, "error", failure, "compile")]
+    diags = _parse_glslang(run.output, compiled)
+    for d in diags:
+        if d.path == str(compiled):
+            d.path = str(src)
+        elif not os.path.isabs(d.path):
+            d.path = os.path.normpath(d.path)  # an include found through the copy's -I of src's folder
+        d.message = d.message.replace(f"included from {printable(compiled.name)}", f"included from {printable(src.name)}")
+    explain_includes(diags, include_dirs)
     return diags
 
 
