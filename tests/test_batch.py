@@ -3,12 +3,19 @@ Kubernetes Indexed Job), resuming, and `vkclouds encode` joining the frames."""
 
 from __future__ import annotations
 
+import contextlib
 import subprocess
 import sys
 
 import numpy as np
 import pytest
 from conftest import assert_one_line_error, run_cli
+from PIL import Image
+
+from vkclouds.config import Config, apply_overrides
+from vkclouds.errors import ConfigError
+from vkclouds.jobs import CaptureRequest
+from vkclouds.renderer.scene import Scene
 
 SMALL = ["--width", "48", "--height", "27", "--msaa", "1", "--time", "1.5", "--fps", "12"]
 
@@ -170,3 +177,36 @@ def test_slabs_cover_the_dispatch_once(ctx):
             assert all(a + c == b for (a, c), (b, _) in zip(runs, runs[1:], strict=False))
     finally:
         gen.close()
+
+
+def test_a_capture_request_is_the_cli_s_job_from_python(ctx, tmp_path):
+    """jobs.CaptureRequest is what `vkclouds capture` maps its flags to: one validate() (every
+    combination checked before any GPU work, in the CLI's words) and one run(), which a Python
+    caller uses as the CLI does; the still it writes is the renderer's frame."""
+    cfg = apply_overrides(Config(), ["render.width=64", "render.height=40", "render.msaa=1"]).validate()
+    kinds = {
+        CaptureRequest(cfg, "a.png").kind: "still",
+        CaptureRequest(cfg, "a.mp4", frames=3).kind: "animation",
+        CaptureRequest(cfg, "a.exr", aov="depth").kind: "aov",
+        CaptureRequest(cfg, "a.ktx2", cubemap=True).kind: "cube",
+        CaptureRequest(cfg, "a.ktx2", cubemap=True, duration=1.0).kind: "cube animation",
+        CaptureRequest(cfg, "a.png", panorama=True, frames=2).kind: "panorama animation",
+    }
+    assert list(kinds) == list(kinds.values())
+    for request, message in (
+        (CaptureRequest(cfg, "a.png", mips=True), "--mips applies to cube maps"),
+        (CaptureRequest(cfg, "a.png", convention="unity"), "--convention unity arranges a skybox"),
+        (CaptureRequest(cfg, "a.png", aov="depth"), "--aov writes one multi-layer OpenEXR"),
+        (CaptureRequest(cfg, "a.mp4", frames=2, duration=1.0), "give either --duration or --frames, not both"),
+    ):
+        with pytest.raises(ConfigError, match=message):
+            request.validate().run(lambda: pytest.fail("a bad request opened a device"))
+    out = tmp_path / "still.png"
+    line = CaptureRequest(cfg, str(out)).validate().run(lambda: contextlib.nullcontext(ctx))
+    assert line.startswith(f"{out}: 64x40, 1x MSAA")
+    s = Scene.open(ctx, cfg)
+    try:
+        want = s.render(cfg)[..., :3]
+    finally:
+        s.close()
+    assert np.array_equal(np.asarray(Image.open(out).convert("RGB")), want)

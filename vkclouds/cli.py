@@ -23,12 +23,10 @@ from dataclasses import replace
 
 from vkclouds import bake, hostmem, jobs
 from vkclouds._version import __version__
-from vkclouds.api import aov_names
 from vkclouds.bench import RENDER_CAMERAS, bench_check_shaders, bench_noise, bench_render, format_render_table, format_table, provenance
 from vkclouds.config import params_markdown, resolve, schema, schema_rows, set_items
-from vkclouds.display import resolve_view
 from vkclouds.errors import ConfigError, UsageError, VkcloudsError
-from vkclouds.exports import check_compress, check_target, parse_compress, sidecar_path, write_volume
+from vkclouds.exports import check_target, parse_compress, sidecar_path, write_volume
 from vkclouds.extras import need
 from vkclouds.noise_params import NoiseParams, to_float
 from vkclouds.presets import BUILTIN, describe, load_preset, preset_sets, preset_text
@@ -39,7 +37,7 @@ from vkclouds.shadercheck.check import EXIT_ERRORS, EXIT_OK, check_shaders, depf
 from vkclouds.shadercheck.report import WRITERS
 from vkclouds.shadercheck.tools import STAGES, TARGET_ENVS, printable
 from vkclouds.viewer import Viewer
-from vkclouds.writers import atomic_group, check_writable, is_hdr_path, noise_preview, write_bytes, write_image
+from vkclouds.writers import atomic_group, check_writable, noise_preview, write_bytes, write_image
 
 log = logging.getLogger("vkclouds")
 
@@ -302,159 +300,30 @@ def with_bookmark(cfg, name: str):
     raise ConfigError(f"--bookmark {name!r}: the preset has no such bookmark (it has: {have})")
 
 
+def capture_request(args) -> jobs.CaptureRequest:
+    """`vkclouds capture`'s flags as the request they make (jobs.CaptureRequest checks them)."""
+    return jobs.CaptureRequest(
+        cfg=config_from_args(args),
+        output=args.output,
+        cubemap=args.cubemap,
+        panorama=args.panorama,
+        frames=args.frames,
+        duration=args.duration,
+        fps=args.fps,
+        shard=args.shard,
+        shard_count=args.shard_count,
+        compress=args.compress,
+        mips=args.mips,
+        hdr=args.hdr,
+        convention=args.convention,
+        aov=args.aov,
+        use_cache=not args.no_cache,
+    )
+
+
 def cmd_capture(args) -> int:
-    cfg = config_from_args(args)
-    t0 = time.perf_counter()
-    view = resolve_view(cfg.render.view, cfg.render.display, cfg.render.ocio_config)  # a bad view or config: said before any work
-    if args.panorama and not args.cubemap and cfg.render.width < 2:
-        raise ConfigError(f"a panorama is --width x --width/2: --width must be at least 2, got {cfg.render.width}")
-    if args.cubemap or args.panorama:
-        w = cfg.render.width
-        if args.panorama and not args.cubemap:
-            hostmem.check_fits(hostmem.panorama_bytes(w), f"a {w}x{w // 2} panorama", "give a smaller --width")
-        else:
-            hostmem.check_fits(hostmem.cube_bytes(w), f"a cube map of 6 faces of {w}x{w}", "give a smaller --width")
-    compress = parse_compress(args.compress)
-    flag = "--compress" if compress else "--mips" if args.mips else "--hdr"
-    if (compress or args.mips or args.hdr) and not args.cubemap:
-        # the hint fits the flag: only --hdr has an answer outside cube maps (an HDR file format)
-        hint = {
-            "--hdr": "stills and panoramas are HDR as .exr or .hdr",
-            "--mips": "a still or a panorama is one image of one level",
-            "--compress": "stills and panoramas are written uncompressed (.png, .exr ...)",
-        }[flag]
-        raise ConfigError(f"{flag} applies to cube maps: give --cubemap -o sky.ktx2 or sky.dds ({hint})")
-    if args.cubemap and (compress or args.mips or args.hdr):
-        ext = os.path.splitext(args.output)[1].lower()
-        if "{face}" in args.output or ext not in (".ktx2", ".dds"):
-            raise ConfigError(f"{flag} goes into one .ktx2 or .dds cube map, not {args.output!r} (six .exr faces are HDR already)")
-        check_compress(args.output, ext, compress, "hdr" if args.hdr else None)
-    if args.convention != "vulkan" and not (args.cubemap or args.panorama):
-        raise ConfigError(f"--convention {args.convention} arranges a skybox: give --cubemap or --panorama")
-    aovs = ()
-    if args.aov is not None:
-        aovs = aov_names(args.aov)
-        if not aovs:
-            raise ConfigError("--aov wants a list of render passes: depth,normal,mask (any of them)")
-        if args.cubemap or args.panorama or args.duration is not None or args.frames is not None:
-            raise ConfigError("--aov writes the render passes of a still: no --cubemap, --panorama, --frames or --duration")
-        if not args.output.lower().endswith(".exr"):
-            raise ConfigError(f"--aov writes one multi-layer OpenEXR: give -o NAME.exr, got {args.output!r}")
-    if args.panorama and not args.cubemap and (args.duration is not None or args.frames is not None):
-        if args.duration is not None and args.frames is not None:
-            raise ConfigError("give either --duration or --frames, not both")
-        frames = args.frames if args.frames is not None else int(round(args.duration * args.fps))
-        w = cfg.render.width
-        anim = replace(cfg, render=replace(cfg.render, height=max(1, w // 2)))
-        writer = jobs.animation_writer(anim, args.output, frames, args.fps)
-        shard, todo, skipped = _shard_of(args, writer, frames, (w, max(1, w // 2)))
-        with _context(args) as ctx:
-            done = jobs.panorama_animation(
-                ctx, cfg, writer, frames, args.fps, w, use_cache=not args.no_cache, indices=todo, convention=args.convention
-            )
-        share = f", shard {shard[0]}/{shard[1]}" if shard else ""
-        share += f": rendered {done}, {skipped} already complete" if shard or skipped else ""
-        print(f"{args.output}: {frames} panorama frames of {w}x{w // 2} at {args.fps:g} fps ({writer.kind}){share}, {time.perf_counter() - t0:.2f} s")
-        return 0
-    if args.cubemap and (args.duration is not None or args.frames is not None) and args.shard is None:
-        if args.duration is not None and args.frames is not None:
-            raise ConfigError("give either --duration or --frames, not both")
-        frames = args.frames if args.frames is not None else int(round(args.duration * args.fps))
-        jobs.check_animation(cfg, frames, args.fps)
-        jobs.check_skybox_target(args.output, True, args.panorama, frames)
-        size = cfg.render.width
-        with _context(args) as ctx:
-            n = jobs.cube_animation(
-                ctx,
-                cfg,
-                args.output,
-                frames,
-                args.fps,
-                size,
-                use_cache=not args.no_cache,
-                convention=args.convention,
-                mips=args.mips,
-                compress=compress,
-                hdr=args.hdr,
-            )
-        print(
-            f"{args.output}: {frames} cube maps of 6 faces of {size}x{size} at {args.fps:g} fps, t = {cfg.render.time:g} .. "
-            f"{cfg.render.time + (frames - 1) / args.fps:g} s, {time.perf_counter() - t0:.2f} s ({n} file(s))"
-        )
-        return 0
-    if args.cubemap or args.panorama:
-        if args.shard is not None:
-            raise ConfigError("--shard does not apply to skyboxes")
-        jobs.check_skybox_target(args.output, args.cubemap, args.panorama)
-        with _context(args) as ctx:
-            written = jobs.skybox(
-                ctx,
-                cfg,
-                args.output,
-                cubemap=args.cubemap,
-                size=cfg.render.width,
-                use_cache=not args.no_cache,
-                convention=args.convention,
-                mips=args.mips,
-                compress=compress,
-                hdr=args.hdr,
-            )
-        what = (
-            f"cube map, 6 faces of {cfg.render.width}x{cfg.render.width}"
-            if args.cubemap
-            else f"equirectangular panorama {cfg.render.width}x{cfg.render.width // 2}"
-        )
-        print(f"{args.output}: {what}, t = {cfg.render.time:g} s, {time.perf_counter() - t0:.2f} s ({len(written)} file(s))")
-        return 0
-    if args.duration is not None or args.frames is not None:
-        if args.duration is not None and args.frames is not None:
-            raise ConfigError("give either --duration or --frames, not both")
-        frames = args.frames if args.frames is not None else int(round(args.duration * args.fps))
-        writer = jobs.animation_writer(cfg, args.output, frames, args.fps)  # checks the target before any GPU work
-        shard, todo, skipped = _shard_of(args, writer, frames, (cfg.render.width, cfg.render.height))
-        with _context(args) as ctx:
-            done = jobs.animation(ctx, cfg, writer, frames, args.fps, use_cache=not args.no_cache, indices=todo)
-        r = cfg.render
-        share = f", shard {shard[0]}/{shard[1]}" if shard else ""
-        share += f": rendered {done}, {skipped} already complete" if shard or skipped else ""
-        print(
-            f"{args.output}: {frames} frames at {args.fps:g} fps ({writer.kind}){share}, {r.width}x{r.height}, {r.msaa}x MSAA, "
-            f"t = {r.time:g} .. {r.time + (frames - 1) / args.fps:g} s, {time.perf_counter() - t0:.2f} s"
-        )
-        return 0
-    if args.shard is not None:
-        raise ConfigError("--shard splits an animation: give --frames N or --duration SECONDS and an image sequence pattern")
-    jobs.check_still_target(args.output)
-    with _context(args) as ctx:
-        jobs.still(ctx, cfg, args.output, use_cache=not args.no_cache, aovs=aovs)
-    r = cfg.render
-    passes = f" with {', '.join(aovs)}" if aovs else ""
-    shown = f", view {view.label}" if view is not None and not is_hdr_path(args.output) else ""
-    print(f"{args.output}: {r.width}x{r.height}, {r.msaa}x MSAA{passes}{shown}, t = {r.time:g} s, {time.perf_counter() - t0:.2f} s")
+    print(capture_request(args).validate().run(lambda: _context(args), note=_stderr))
     return 0
-
-
-_BATCH_VARIABLES = ("SLURM_ARRAY_TASK_ID", "JOB_COMPLETION_INDEX")
-
-
-def _shard_of(args, writer, frames: int, size: tuple[int, int]):
-    """(shard, frames to render, frames skipped as complete) of an animation into ``writer``:
-    the share --shard or --shard-count names (only an image sequence shards), less the frames a
-    sequence already has whole."""
-    shard = jobs.parse_shard(args.shard, args.shard_count)
-    if shard is not None and writer.kind != "sequence":
-        raise ConfigError(
-            f"a sharded render writes an image sequence (like f_%04d.png), not {writer.kind}; join the frames with vkclouds encode afterwards"
-        )
-    if shard is None and writer.kind == "sequence":
-        batch = [v for v in _BATCH_VARIABLES if os.environ.get(v, "") != ""]
-        if batch:
-            _stderr(
-                f"vkclouds: note: {batch[0]} is set but nothing shards this render: every frame is rendered here "
-                f"(give --shard auto to render this task's share)"
-            )
-    todo, skipped = jobs.shard_frames(frames, shard, args.output if writer.kind == "sequence" else None, size)
-    return shard, todo, skipped
 
 
 def cmd_encode(args) -> int:

@@ -316,51 +316,12 @@ class Inspector:
         im = self.imgui
         value = getattr(getattr(cfg, key.split(".")[0]), key.split(".")[1])
         label = f"{key.split('.')[1]}{f' ({spec.unit})' if spec.unit else ''}##{key}"
-        changed, new = False, value
         live = key not in NOT_LIVE
+        if spec.kind == "layers":
+            return self._layers(cfg, value, default)
         if not live:
             im.begin_disabled()
-        if spec.kind == "bool":
-            changed, new = im.checkbox(label, bool(value))
-        elif spec.choices:
-            names = [str(c) for c in spec.choices]
-            at = names.index(str(value)) if str(value) in names else 0
-            changed, at = im.combo(label, at, names)
-            new = spec.choices[at]
-        elif spec.kind == "color":
-            changed, rgb = im.color_edit3(label, list(value))
-            new = tuple(float(x) for x in rgb)
-        elif spec.kind == "float":
-            lo, hi = spec.lo, spec.hi
-            if lo is not None and hi is not None and math.isfinite(lo) and math.isfinite(hi) and hi - lo <= 1e4:
-                changed, new = im.slider_float(label, float(value), float(lo), float(hi), "%.3f")
-            else:
-                changed, new = im.drag_float(label, float(value), 0.1)
-        elif spec.kind == "int":
-            lo, hi = int(spec.lo), int(spec.hi)
-            if hi - lo <= 1e4:
-                changed, new = im.slider_int(label, int(value), lo, hi)
-            else:
-                changed, new = im.drag_int(label, int(value))
-        elif spec.kind == "layers":
-            return self._layers(cfg, value, default)
-        elif spec.kind == "vec3" and isinstance(value, tuple):
-            changed, v = im.drag_float3(label, list(value), 0.05)
-            new = tuple(float(x) for x in v)
-        elif spec.kind == "vec2" and isinstance(value, tuple):
-            changed, v = im.drag_float2(label, list(value), 1.0)
-            new = tuple(float(x) for x in v)
-        elif spec.kind == "str":
-            # a path (clouds.weather_map): taken on Enter, a file checked before the config takes it
-            changed, new = im.input_text(label, str(value), im.InputTextFlags_.enter_returns_true.value)
-            if changed and new and key in FILE_KEYS:
-                try:
-                    FILE_KEYS[key](new)
-                except (ConfigError, VkcloudsError) as exc:
-                    self.error = str(exc)
-                    changed = False
-        else:
-            im.text(f"{key.split('.')[1]}: {value}")
+        changed, new = self._edit(key, spec, label, value)
         self._rect(key)
         if im.is_item_hovered():
             im.set_item_tooltip(spec.doc + ("" if live else " (the camera is flown; the layer count is keys 5 and 6)"))
@@ -378,6 +339,49 @@ class Inspector:
             except (ConfigError, VkcloudsError) as exc:
                 self.error = str(exc)
         return cfg
+
+    def _edit(self, key: str, spec, label: str, value):
+        """The widget of one parameter of ``spec``'s kind: (whether it changed, its new value)."""
+        im = self.imgui
+        if spec.kind == "bool":
+            return im.checkbox(label, bool(value))
+        if spec.choices:
+            names = [str(c) for c in spec.choices]
+            changed, at = im.combo(label, names.index(str(value)) if str(value) in names else 0, names)
+            return changed, spec.choices[at]
+        if spec.kind == "color":
+            changed, rgb = im.color_edit3(label, list(value))
+            return changed, tuple(float(x) for x in rgb)
+        if spec.kind in ("float", "int"):
+            return self._number(label, spec, value)
+        if spec.kind in ("vec3", "vec2") and isinstance(value, tuple):
+            drag = im.drag_float3 if spec.kind == "vec3" else im.drag_float2
+            changed, v = drag(label, list(value), 0.05 if spec.kind == "vec3" else 1.0)
+            return changed, tuple(float(x) for x in v)
+        if spec.kind == "str":
+            # a path (clouds.weather_map): taken on Enter, a file checked before the config takes it
+            changed, new = im.input_text(label, str(value), im.InputTextFlags_.enter_returns_true.value)
+            if changed and new and key in FILE_KEYS:
+                try:
+                    FILE_KEYS[key](new)
+                except (ConfigError, VkcloudsError) as exc:
+                    self.error = str(exc)
+                    changed = False
+            return changed, new
+        im.text(f"{key.split('.')[1]}: {value}")
+        return False, value
+
+    def _number(self, label: str, spec, value):
+        """A float or int parameter: a slider over its range, or a drag where the range is wide."""
+        im = self.imgui
+        lo, hi = spec.lo, spec.hi
+        if spec.kind == "int":
+            if int(hi) - int(lo) <= 1e4:
+                return im.slider_int(label, int(value), int(lo), int(hi))
+            return im.drag_int(label, int(value))
+        if lo is not None and hi is not None and math.isfinite(lo) and math.isfinite(hi) and hi - lo <= 1e4:
+            return im.slider_float(label, float(value), float(lo), float(hi), "%.3f")
+        return im.drag_float(label, float(value), 0.1)
 
     def _layers(self, cfg: Config, layers: tuple, default: tuple) -> Config:
         """The noise layers: a tiling and a weight each, one removed, one added (1 to 4; a new

@@ -11,15 +11,19 @@ import logging
 import os
 import signal
 import threading
-from dataclasses import replace
+import time
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
+from vkclouds import hostmem
 from vkclouds._version import __version__
-from vkclouds.api import Renderer
+from vkclouds.api import Renderer, aov_names
+from vkclouds.config import Config
+from vkclouds.display import resolve_view
 from vkclouds.errors import ConfigError, OutputError, VkcloudsError
-from vkclouds.exports import encode_dds_cube, encode_ktx2_cube
+from vkclouds.exports import check_compress, encode_dds_cube, encode_ktx2_cube, parse_compress
 from vkclouds.gpu import Context, list_devices
 from vkclouds.gpu.commands import guard_submissions
 from vkclouds.gpu.selection import ANY, RENDER, choose, noise_requirements
@@ -424,3 +428,235 @@ def skybox(
         return write_cube(path, faces, mips=mips, compress=compress)
     write_image(path, panorama([img for _, img in faces], size, convention))
     return [path]
+
+
+# ---------------------------------------------------------------- `vkclouds capture` as one request
+# the batch schedulers whose array index an animation could shard by (--shard auto)
+BATCH_VARIABLES = ("SLURM_ARRAY_TASK_ID", "JOB_COMPLETION_INDEX")
+
+
+@dataclass(frozen=True)
+class CaptureRequest:
+    """One capture: a still (or its render passes, ``aovs``), an animation (``frames`` or
+    ``duration`` at ``fps``, sharded by ``shard``/``shard_count``), a cube map or a panorama
+    (``cubemap``, ``panorama``; animated too), of ``cfg`` into ``output``. ``validate()`` checks
+    every combination before any GPU work; ``run()`` renders and writes, and returns the line
+    that says what was written. The CLI maps its flags to one; a Python caller builds the same."""
+
+    cfg: Config
+    output: str
+    cubemap: bool = False
+    panorama: bool = False
+    frames: int | None = None
+    duration: float | None = None
+    fps: float = 30.0
+    shard: str | None = None
+    shard_count: int | None = None
+    compress: str | None = None
+    mips: bool = False
+    hdr: bool = False
+    convention: str = "vulkan"
+    aov: str | None = None
+    use_cache: bool = True
+
+    @property
+    def animated(self) -> bool:
+        return self.duration is not None or self.frames is not None
+
+    @property
+    def kind(self) -> str:
+        """ "aov", "still", "animation", "cube", "cube animation", "panorama" or "panorama animation"."""
+        if self.aov is not None:
+            return "aov"
+        if self.panorama and not self.cubemap:
+            return "panorama animation" if self.animated else "panorama"
+        if self.cubemap:
+            return "cube animation" if self.animated and self.shard is None else "cube"
+        return "animation" if self.animated else "still"
+
+    def frame_count(self) -> int:
+        """The frames of an animation: ``frames``, or ``duration`` at ``fps`` (not both)."""
+        if self.duration is not None and self.frames is not None:
+            raise ConfigError("give either --duration or --frames, not both")
+        return self.frames if self.frames is not None else int(round(self.duration * self.fps))
+
+    @property
+    def compression(self) -> tuple[str, ...]:
+        return parse_compress(self.compress)
+
+    @property
+    def aovs(self) -> tuple[str, ...]:
+        return aov_names(self.aov) if self.aov is not None else ()
+
+    def validate(self) -> CaptureRequest:
+        """ConfigError (one line) for a combination that cannot be written, before any GPU
+        work: a view or OpenColorIO config, the memory a skybox needs, the cube-map-only flags,
+        --convention, --aov, the target of each kind."""
+        cfg = self.cfg
+        resolve_view(cfg.render.view, cfg.render.display, cfg.render.ocio_config)  # a bad view or config: said before any work
+        if self.panorama and not self.cubemap and cfg.render.width < 2:
+            raise ConfigError(f"a panorama is --width x --width/2: --width must be at least 2, got {cfg.render.width}")
+        if self.cubemap or self.panorama:
+            self._check_memory()
+        self._check_cube_flags()
+        if self.convention != "vulkan" and not (self.cubemap or self.panorama):
+            raise ConfigError(f"--convention {self.convention} arranges a skybox: give --cubemap or --panorama")
+        if self.aov is not None:
+            self._check_aovs()
+        return self
+
+    def _check_memory(self) -> None:
+        w = self.cfg.render.width
+        if self.panorama and not self.cubemap:
+            hostmem.check_fits(hostmem.panorama_bytes(w), f"a {w}x{w // 2} panorama", "give a smaller --width")
+        else:
+            hostmem.check_fits(hostmem.cube_bytes(w), f"a cube map of 6 faces of {w}x{w}", "give a smaller --width")
+
+    def _check_cube_flags(self) -> None:
+        compress = self.compression
+        flag = "--compress" if compress else "--mips" if self.mips else "--hdr"
+        if not (compress or self.mips or self.hdr):
+            return
+        if not self.cubemap:
+            # the hint fits the flag: only --hdr has an answer outside cube maps (an HDR file format)
+            hint = {
+                "--hdr": "stills and panoramas are HDR as .exr or .hdr",
+                "--mips": "a still or a panorama is one image of one level",
+                "--compress": "stills and panoramas are written uncompressed (.png, .exr ...)",
+            }[flag]
+            raise ConfigError(f"{flag} applies to cube maps: give --cubemap -o sky.ktx2 or sky.dds ({hint})")
+        ext = os.path.splitext(self.output)[1].lower()
+        if "{face}" in self.output or ext not in (".ktx2", ".dds"):
+            raise ConfigError(f"{flag} goes into one .ktx2 or .dds cube map, not {self.output!r} (six .exr faces are HDR already)")
+        check_compress(self.output, ext, compress, "hdr" if self.hdr else None)
+
+    def _check_aovs(self) -> None:
+        if not self.aovs:
+            raise ConfigError("--aov wants a list of render passes: depth,normal,mask (any of them)")
+        if self.cubemap or self.panorama or self.animated:
+            raise ConfigError("--aov writes the render passes of a still: no --cubemap, --panorama, --frames or --duration")
+        if not self.output.lower().endswith(".exr"):
+            raise ConfigError(f"--aov writes one multi-layer OpenEXR: give -o NAME.exr, got {self.output!r}")
+
+    def run(self, context, note=None) -> str:
+        """Render and write (``context``: makes the Vulkan context, a context manager; ``note``:
+        takes a line for the user, such as a batch scheduler's index that nothing shards by);
+        the line that says what was written."""
+        self.validate()
+        t0 = time.perf_counter()
+        kind = self.kind
+        if kind == "panorama animation":
+            return self._panorama_animation(context, note, t0)
+        if kind == "cube animation":
+            return self._cube_animation(context, t0)
+        if kind in ("cube", "panorama"):
+            return self._skybox(context, t0)
+        if kind == "animation":
+            return self._animation(context, note, t0)
+        if self.shard is not None:
+            raise ConfigError("--shard splits an animation: give --frames N or --duration SECONDS and an image sequence pattern")
+        return self._still(context, t0)
+
+    def _shard_of(self, writer, frames: int, size: tuple[int, int], note):
+        """(shard, frames to render, frames skipped as complete) of an animation into ``writer``:
+        the share shard or shard_count names (only an image sequence shards), less the frames a
+        sequence already has whole."""
+        shard = parse_shard(self.shard, self.shard_count)
+        if shard is not None and writer.kind != "sequence":
+            raise ConfigError(
+                f"a sharded render writes an image sequence (like f_%04d.png), not {writer.kind}; join the frames with vkclouds encode afterwards"
+            )
+        if shard is None and writer.kind == "sequence" and note is not None:
+            batch = [v for v in BATCH_VARIABLES if os.environ.get(v, "") != ""]
+            if batch:
+                note(
+                    f"vkclouds: note: {batch[0]} is set but nothing shards this render: every frame is rendered here "
+                    f"(give --shard auto to render this task's share)"
+                )
+        todo, skipped = shard_frames(frames, shard, self.output if writer.kind == "sequence" else None, size)
+        return shard, todo, skipped
+
+    @staticmethod
+    def _share(shard, done: int, skipped: int) -> str:
+        share = f", shard {shard[0]}/{shard[1]}" if shard else ""
+        return share + (f": rendered {done}, {skipped} already complete" if shard or skipped else "")
+
+    def _panorama_animation(self, context, note, t0: float) -> str:
+        cfg, frames = self.cfg, self.frame_count()
+        w = cfg.render.width
+        anim = replace(cfg, render=replace(cfg.render, height=max(1, w // 2)))
+        writer = animation_writer(anim, self.output, frames, self.fps)
+        shard, todo, skipped = self._shard_of(writer, frames, (w, max(1, w // 2)), note)
+        with context() as ctx:
+            done = panorama_animation(ctx, cfg, writer, frames, self.fps, w, use_cache=self.use_cache, indices=todo, convention=self.convention)
+        share = self._share(shard, done, skipped)
+        return f"{self.output}: {frames} panorama frames of {w}x{w // 2} at {self.fps:g} fps ({writer.kind}){share}, {time.perf_counter() - t0:.2f} s"
+
+    def _cube_animation(self, context, t0: float) -> str:
+        cfg, frames = self.cfg, self.frame_count()
+        check_animation(cfg, frames, self.fps)
+        check_skybox_target(self.output, True, self.panorama, frames)
+        size = cfg.render.width
+        with context() as ctx:
+            n = cube_animation(
+                ctx,
+                cfg,
+                self.output,
+                frames,
+                self.fps,
+                size,
+                use_cache=self.use_cache,
+                convention=self.convention,
+                mips=self.mips,
+                compress=self.compression,
+                hdr=self.hdr,
+            )
+        return (
+            f"{self.output}: {frames} cube maps of 6 faces of {size}x{size} at {self.fps:g} fps, t = {cfg.render.time:g} .. "
+            f"{cfg.render.time + (frames - 1) / self.fps:g} s, {time.perf_counter() - t0:.2f} s ({n} file(s))"
+        )
+
+    def _skybox(self, context, t0: float) -> str:
+        cfg = self.cfg
+        if self.shard is not None:
+            raise ConfigError("--shard does not apply to skyboxes")
+        check_skybox_target(self.output, self.cubemap, self.panorama)
+        with context() as ctx:
+            written = skybox(
+                ctx,
+                cfg,
+                self.output,
+                cubemap=self.cubemap,
+                size=cfg.render.width,
+                use_cache=self.use_cache,
+                convention=self.convention,
+                mips=self.mips,
+                compress=self.compression,
+                hdr=self.hdr,
+            )
+        w = cfg.render.width
+        what = f"cube map, 6 faces of {w}x{w}" if self.cubemap else f"equirectangular panorama {w}x{w // 2}"
+        return f"{self.output}: {what}, t = {cfg.render.time:g} s, {time.perf_counter() - t0:.2f} s ({len(written)} file(s))"
+
+    def _animation(self, context, note, t0: float) -> str:
+        cfg, frames = self.cfg, self.frame_count()
+        writer = animation_writer(cfg, self.output, frames, self.fps)  # checks the target before any GPU work
+        shard, todo, skipped = self._shard_of(writer, frames, (cfg.render.width, cfg.render.height), note)
+        with context() as ctx:
+            done = animation(ctx, cfg, writer, frames, self.fps, use_cache=self.use_cache, indices=todo)
+        r = cfg.render
+        return (
+            f"{self.output}: {frames} frames at {self.fps:g} fps ({writer.kind}){self._share(shard, done, skipped)}, {r.width}x{r.height}, "
+            f"{r.msaa}x MSAA, t = {r.time:g} .. {r.time + (frames - 1) / self.fps:g} s, {time.perf_counter() - t0:.2f} s"
+        )
+
+    def _still(self, context, t0: float) -> str:
+        cfg, aovs = self.cfg, self.aovs
+        check_still_target(self.output)
+        with context() as ctx:
+            still(ctx, cfg, self.output, use_cache=self.use_cache, aovs=aovs)
+        r = cfg.render
+        view = resolve_view(r.view, r.display, r.ocio_config)
+        passes = f" with {', '.join(aovs)}" if aovs else ""
+        shown = f", view {view.label}" if view is not None and not is_hdr_path(self.output) else ""
+        return f"{self.output}: {r.width}x{r.height}, {r.msaa}x MSAA{passes}{shown}, t = {r.time:g} s, {time.perf_counter() - t0:.2f} s"

@@ -162,19 +162,8 @@ class Viewer:
     def on_key(self, window, key, scancode, action, mods) -> None:
         glfw = need("glfw", "the viewer")
         ins = self.inspector
-        if ins is not None and action in (glfw.PRESS, glfw.RELEASE, glfw.REPEAT):
-            # the modifiers first, as ImGui wants them (ctrl+a selects a field's text, ctrl+click
-            # types into a slider); a modifier's own event carries the state before it
-            held = action != glfw.RELEASE
-            ctrl = held if key in (glfw.KEY_LEFT_CONTROL, glfw.KEY_RIGHT_CONTROL) else bool(mods & glfw.MOD_CONTROL)
-            shift = held if key in (glfw.KEY_LEFT_SHIFT, glfw.KEY_RIGHT_SHIFT) else bool(mods & glfw.MOD_SHIFT)
-            ins.key("mod_ctrl", ctrl)
-            ins.key("mod_shift", shift)
-            for name, im_name in self.UI_KEYS.items():
-                if key == getattr(glfw, name):
-                    ins.key(im_name, action != glfw.RELEASE)
-            if ins.wants_keyboard:
-                return  # typing into a field: the viewer's keys wait
+        if ins is not None and self._panel_takes_key(glfw, ins, key, action, mods):
+            return  # typing into a field: the viewer's keys wait
         if action != glfw.PRESS:
             return
         if key == glfw.KEY_TAB:
@@ -184,43 +173,70 @@ class Viewer:
             elif self.no_panel:
                 self._say_no_panel()  # what Tab would show, and how to install it
             return
-        c = self.cfg.clouds
         if key == glfw.KEY_ESCAPE:
             glfw.set_window_should_close(window, True)
-        elif key == glfw.KEY_SPACE:
-            self.paused = not self.paused
-        elif key == glfw.KEY_1:
-            self._clouds(displacement=_clamp("clouds.displacement", c.displacement - 1.0))
-        elif key == glfw.KEY_2:
-            self._clouds(displacement=_clamp("clouds.displacement", c.displacement + 1.0))
-        elif key == glfw.KEY_3:
-            self._clouds(scroll=tuple(_clamp("clouds.scroll", x * 0.8) for x in c.scroll))
-        elif key == glfw.KEY_4:
-            self._clouds(scroll=tuple(_clamp("clouds.scroll", x * 1.25) for x in c.scroll))
-        elif key == glfw.KEY_5 and len(c.layers) > 1:
-            self._clouds(layers=c.layers[:-1])
-        elif key == glfw.KEY_6 and len(c.layers) < MAX_LAYERS:
-            last = c.layers[-1]
-            lo, hi = tuning_limits_of(Layer, "tiling")
-            self._clouds(layers=(*c.layers, Layer(min(hi, last.tiling * 2.7), last.weight * 0.55)))
-        elif key == glfw.KEY_7:
-            self._clouds(edge_px=_clamp("clouds.edge_px", c.edge_px * 1.25))
-        elif key == glfw.KEY_8:
-            self._clouds(edge_px=_clamp("clouds.edge_px", c.edge_px * 0.8))
-        elif key == glfw.KEY_F:
-            self.want_wire = True
-        elif key == glfw.KEY_P:
-            self.want_screenshot = True
-        elif key == glfw.KEY_R:
-            self.want_reload = True
-        elif key == glfw.KEY_H:
-            print(HELP, flush=True)
-        if key in (glfw.KEY_1, glfw.KEY_2, glfw.KEY_3, glfw.KEY_4, glfw.KEY_5, glfw.KEY_6, glfw.KEY_7, glfw.KEY_8):
+        act = self._key_actions(glfw).get(key)
+        if act is not None:
+            act()
+        if key in self._tuning_keys(glfw):
             c = self.cfg.clouds
             print(
                 f"displacement {c.displacement:g} m, scroll x{c.scroll[1] / 0.010:.2f}, {len(c.layers)} layer(s), edge target {c.edge_px:.1f} px",
                 flush=True,
             )
+
+    def _panel_takes_key(self, glfw, ins, key, action, mods) -> bool:
+        """The key event for the panel: the modifiers first, as ImGui wants them (ctrl+a selects
+        a field's text, ctrl+click types into a slider; a modifier's own event carries the state
+        before it), then its keys; whether it takes the keyboard (typing into a field)."""
+        if action not in (glfw.PRESS, glfw.RELEASE, glfw.REPEAT):
+            return False
+        held = action != glfw.RELEASE
+        ctrl = held if key in (glfw.KEY_LEFT_CONTROL, glfw.KEY_RIGHT_CONTROL) else bool(mods & glfw.MOD_CONTROL)
+        shift = held if key in (glfw.KEY_LEFT_SHIFT, glfw.KEY_RIGHT_SHIFT) else bool(mods & glfw.MOD_SHIFT)
+        ins.key("mod_ctrl", ctrl)
+        ins.key("mod_shift", shift)
+        for name, im_name in self.UI_KEYS.items():
+            if key == getattr(glfw, name):
+                ins.key(im_name, held)
+        return bool(ins.wants_keyboard)
+
+    @staticmethod
+    def _tuning_keys(glfw) -> tuple:
+        return (glfw.KEY_1, glfw.KEY_2, glfw.KEY_3, glfw.KEY_4, glfw.KEY_5, glfw.KEY_6, glfw.KEY_7, glfw.KEY_8)
+
+    def _key_actions(self, glfw) -> dict:
+        """What each of the viewer's keys does (HELP lists them)."""
+        c = self.cfg.clouds
+
+        def set_flag(name):
+            return lambda: setattr(self, name, True)
+
+        def fewer_layers():
+            if len(c.layers) > 1:
+                self._clouds(layers=c.layers[:-1])
+
+        def more_layers():
+            if len(c.layers) < MAX_LAYERS:
+                last = c.layers[-1]
+                lo, hi = tuning_limits_of(Layer, "tiling")
+                self._clouds(layers=(*c.layers, Layer(min(hi, last.tiling * 2.7), last.weight * 0.55)))
+
+        return {
+            glfw.KEY_SPACE: lambda: setattr(self, "paused", not self.paused),
+            glfw.KEY_1: lambda: self._clouds(displacement=_clamp("clouds.displacement", c.displacement - 1.0)),
+            glfw.KEY_2: lambda: self._clouds(displacement=_clamp("clouds.displacement", c.displacement + 1.0)),
+            glfw.KEY_3: lambda: self._clouds(scroll=tuple(_clamp("clouds.scroll", x * 0.8) for x in c.scroll)),
+            glfw.KEY_4: lambda: self._clouds(scroll=tuple(_clamp("clouds.scroll", x * 1.25) for x in c.scroll)),
+            glfw.KEY_5: fewer_layers,
+            glfw.KEY_6: more_layers,
+            glfw.KEY_7: lambda: self._clouds(edge_px=_clamp("clouds.edge_px", c.edge_px * 1.25)),
+            glfw.KEY_8: lambda: self._clouds(edge_px=_clamp("clouds.edge_px", c.edge_px * 0.8)),
+            glfw.KEY_F: set_flag("want_wire"),
+            glfw.KEY_P: set_flag("want_screenshot"),
+            glfw.KEY_R: set_flag("want_reload"),
+            glfw.KEY_H: lambda: print(HELP, flush=True),
+        }
 
     def on_mouse_button(self, window, button, action, mods) -> None:
         glfw = need("glfw", "the viewer")
@@ -419,14 +435,7 @@ class Viewer:
                 self.primitives = stats[slot].results()["clipping_invocations"]
             ts = self.timestamps[slot] if self.timestamps else None
             if waited and ts is not None and self.stamped[slot]:
-                names = self.stamped[slot]
-                intervals = ts.intervals_ms(len(names) + 1)
-                for name, ms in zip(names, intervals, strict=True):
-                    self.gpu_ms.setdefault(name, deque(maxlen=STATS_FRAMES)).append(ms)
-                if self.inspector is not None:
-                    self.by_panel[self.panel_state[slot]]["gpu"].append(sum(intervals))
-                    if names[-1] == "ui":  # the panel's own pass, the last stamp's interval
-                        self.by_panel["open"]["pass"].append(intervals[-1])
+                self._read_timestamps(slot, ts)
             if self.want_wire is not None or self.want_reload or self.want_screenshot:
                 self._handle_requests(ctx, sc, renderer)
             if self.resized or (fbw, fbh) != (sc.width, sc.height):
@@ -441,63 +450,21 @@ class Viewer:
             self.panel_state[slot] = "open" if draw is not None else "closed"
             renderer = self._rebuild_if_needed(ctx, sc, ring, renderer)
             t_ui = time.perf_counter()
-            cfg = self.frame_cfg(sc.width, sc.height)
-            mode = self.inspector.view if self.inspector is not None else "beauty"
-            ui = self.ui_pass if draw is not None else None  # the panel: the frame's last step, in its own commands
-            if mode != "beauty":  # an AOV view: its values into a float target, shown as a picture
-                view = self._aov_view(ctx, sc, mode, renderer)
-                frame = view.renderer.prepare(cfg, self.camera(), sc.width, sc.height, slot=slot).with_tails(view, ui, image=sc.index)
-                target, st = view.target, None
-            else:
-                # an OpenColorIO view: the half-float frame through its LUT into the image
-                frame = renderer.prepare(cfg, self.camera(), sc.width, sc.height, slot=slot).with_tails(
-                    self._display_pass(ctx, sc), ui, image=sc.index
-                )
-                target, st = sc, stats[slot]
-            # one command buffer per slot and swapchain image, recorded again only when what it
-            # draws changes (pipelines, settings, a resize): a frame is the uniforms and a submit
-            key = (mode, frame.record_key(), sc.builds, id(st), id(ts))
-
-            def record(c, f=frame, t=target, s=st, stamps=ts):
-                record_frame(c, t, f, stats=s, timestamps=stamps)
-
-            ui_cmds = [self.ui_pass.record(slot, sc.index, draw, ts, frame.names.index("ui") + 1)] if ui is not None else []
-            self.stamped[slot] = frame.names if ts is not None else ()
-            self.last_names = frame.names
-            cmd = ring.record((slot, sc.index), key, record)
-            done = ring.submit(slot, cmd, "a window frame", image=sc.index, after=ui_cmds)
+            done = self._record_and_submit(ctx, sc, ring, renderer, slot, draw, stats[slot], ts, record_frame)
             t_pre = time.perf_counter()
             if not sc.present(done):
                 sc.rebuild(*glfw.get_framebuffer_size(window))
             t_end = time.perf_counter()
+            cpu = (t_wait - now) + (t_pre - t_rec)
             if self.inspector is not None:
-                self.by_panel[self.panel_state[slot]]["cpu"].append(1e3 * ((t_wait - now) + (t_pre - t_rec)))
-            for key, dt_ in (
-                ("wait", t_acq - t_wait),
-                ("acquire", t_rec - t_acq),
-                ("record", t_pre - t_ui),
-                ("present", t_end - t_pre),
-                ("cpu", (t_wait - now) + (t_pre - t_rec)),
-                *((("ui", t_ui - t_rec),) if ui_cmds else ()),  # the panel's CPU time, on the frames that draw it
-            ):
-                self.spent[key].append(dt_)
+                self.by_panel[self.panel_state[slot]]["cpu"].append(1e3 * cpu)
+            spent = {"wait": t_acq - t_wait, "acquire": t_rec - t_acq, "record": t_pre - t_ui, "present": t_end - t_pre, "cpu": cpu}
+            if draw is not None:
+                spent["ui"] = t_ui - t_rec  # the panel's CPU time, on the frames that draw it
+            self._account(spent, now, period)
             n += 1
-            spent = time.perf_counter() - now
-            if period > spent:
-                time.sleep(period - spent)
-            self.frame_times.append(time.perf_counter() - now)
-            if self.inspector is not None:
-                self.inspector.frame_ms.append(1e3 * self.frame_times[-1])
-                self.inspector.cpu_ms.append(1e3 * self.spent["cpu"][-1])
             if now - title_at > 0.5 and len(self.frame_times) > 1:
-                ft = statistics.median(list(self.frame_times)[-30:])
-                x, y, z = (float(v) for v in self.pos)
-                # the camera in the title: what to pass to `vkclouds capture --camera/--yaw/--pitch`
-                glfw.set_window_title(
-                    window,
-                    f"{self.title} - {1 / ft:.1f} fps, {ft * 1e3:.1f} ms, {self.primitives:,} triangles, "
-                    f"{sc.width}x{sc.height}, camera {x:.1f},{y:.1f},{z:.1f} yaw {self.yaw:.1f} pitch {self.pitch:.1f}",
-                )
+                self._title(glfw, window, sc)
                 title_at = now
             if self.max_frames and n >= self.max_frames:
                 break
@@ -524,6 +491,69 @@ class Viewer:
             if self.by_panel["open"]["cpu"]
             else {},
         }
+
+    def _read_timestamps(self, slot: int, ts) -> None:
+        """The GPU milliseconds of each step of the slot's last frame (its timestamps, named as
+        its steps were), and per panel state the whole frame's and the panel's own pass."""
+        names = self.stamped[slot]
+        intervals = ts.intervals_ms(len(names) + 1)
+        for name, ms in zip(names, intervals, strict=True):
+            self.gpu_ms.setdefault(name, deque(maxlen=STATS_FRAMES)).append(ms)
+        if self.inspector is not None:
+            self.by_panel[self.panel_state[slot]]["gpu"].append(sum(intervals))
+            if names[-1] == "ui":  # the panel's own pass, the last stamp's interval
+                self.by_panel["open"]["pass"].append(intervals[-1])
+
+    def _record_and_submit(self, ctx, sc, ring, renderer, slot: int, draw, stats, ts, record_frame):
+        """This frame: the scene (or an AOV view of it) with its tails and the panel's draw lists
+        ``draw`` (None: no panel), recorded where what it draws changed, and submitted; the
+        semaphore present waits on."""
+        cfg = self.frame_cfg(sc.width, sc.height)
+        mode = self.inspector.view if self.inspector is not None else "beauty"
+        ui = self.ui_pass if draw is not None else None  # the panel: the frame's last step, in its own commands
+        if mode != "beauty":  # an AOV view: its values into a float target, shown as a picture
+            view = self._aov_view(ctx, sc, mode, renderer)
+            frame = view.renderer.prepare(cfg, self.camera(), sc.width, sc.height, slot=slot).with_tails(view, ui, image=sc.index)
+            target, stats = view.target, None
+        else:
+            # an OpenColorIO view: the half-float frame through its LUT into the image
+            frame = renderer.prepare(cfg, self.camera(), sc.width, sc.height, slot=slot).with_tails(self._display_pass(ctx, sc), ui, image=sc.index)
+            target = sc
+        # one command buffer per slot and swapchain image, recorded again only when what it
+        # draws changes (pipelines, settings, a resize): a frame is the uniforms and a submit
+        key = (mode, frame.record_key(), sc.builds, id(stats), id(ts))
+
+        def record(c, f=frame, t=target, s=stats, stamps=ts):
+            record_frame(c, t, f, stats=s, timestamps=stamps)
+
+        ui_cmds = [self.ui_pass.record(slot, sc.index, draw, ts, frame.names.index("ui") + 1)] if ui is not None else []
+        self.stamped[slot] = frame.names if ts is not None else ()
+        self.last_names = frame.names
+        cmd = ring.record((slot, sc.index), key, record)
+        return ring.submit(slot, cmd, "a window frame", image=sc.index, after=ui_cmds)
+
+    def _account(self, spent: dict, now: float, period: float) -> None:
+        """A frame's CPU times (``spent``, s), then the frame cap's sleep, and the frame's time."""
+        for key, dt_ in spent.items():
+            self.spent[key].append(dt_)
+        left = period - (time.perf_counter() - now)
+        if left > 0:
+            time.sleep(left)
+        self.frame_times.append(time.perf_counter() - now)
+        if self.inspector is not None:
+            self.inspector.frame_ms.append(1e3 * self.frame_times[-1])
+            self.inspector.cpu_ms.append(1e3 * self.spent["cpu"][-1])
+
+    def _title(self, glfw, window, sc) -> None:
+        """The window's title: the frame rate, the triangles and the camera, which is what to pass
+        to `vkclouds capture --camera/--yaw/--pitch`."""
+        ft = statistics.median(list(self.frame_times)[-30:])
+        x, y, z = (float(v) for v in self.pos)
+        glfw.set_window_title(
+            window,
+            f"{self.title} - {1 / ft:.1f} fps, {ft * 1e3:.1f} ms, {self.primitives:,} triangles, "
+            f"{sc.width}x{sc.height}, camera {x:.1f},{y:.1f},{z:.1f} yaw {self.yaw:.1f} pitch {self.pitch:.1f}",
+        )
 
     def _panel(self, ctx, sc, dt: float):
         """The inspector's frame: its edits into the config, and its draw lists (None while

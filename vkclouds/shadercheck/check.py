@@ -675,9 +675,15 @@ def program_groups(jobs: list, cfg: CheckConfig | None = None) -> list[dict[str,
     for j in jobs:
         if j.stage in PIPELINE_ORDER and j.path not in claimed:
             by_stem.setdefault((j.path.parent.resolve(), program_stem(j.path)), {}).setdefault(j.stage, {})[j.variant] = j
-    groups = list(named)
-    # stems of middle stages alone (displacement.tesc + .tese, multiview.geom) join their folder's
-    # one vertex program, where there is exactly one and it lacks those stages (base.vert ... base.frag)
+    _join_middle_stems(by_stem)
+    groups, leftovers = _stem_programs(by_stem)
+    return [*named, *groups, *_lone_chains(leftovers)]
+
+
+def _join_middle_stems(by_stem: dict) -> None:
+    """Stems of middle stages alone (displacement.tesc + .tese, multiview.geom) join their
+    folder's one vertex program, where there is exactly one and it lacks those stages (base.vert
+    ... base.frag)."""
     middle = set(MIDDLE_STAGES)
     for folder in {f for f, _ in by_stem}:
         stems = {k: v for k, v in by_stem.items() if k[0] == folder}
@@ -685,7 +691,7 @@ def program_groups(jobs: list, cfg: CheckConfig | None = None) -> list[dict[str,
         vertex = [k for k, v in stems.items() if "vert" in v]
         if not mids or len(vertex) != 1:
             continue
-        joined: dict[str, dict] = {}
+        joined: dict[str, list] = {}
         for k in mids:
             for st, per in stems[k].items():
                 joined.setdefault(st, []).append(per)
@@ -694,6 +700,12 @@ def program_groups(jobs: list, cfg: CheckConfig | None = None) -> list[dict[str,
             target.update({st: p[0] for st, p in joined.items()})
             for k in mids:
                 del by_stem[k]
+
+
+def _stem_programs(by_stem: dict) -> tuple[list, dict]:
+    """The programs of the stems of two stages or more (a mesh and a vertex program sharing a
+    stem: two, each with the stem's fragment shader), and the folders' single-stage stems left."""
+    groups: list = []
     leftovers: dict[Path, list[dict]] = {}
     for (folder, _), stages in by_stem.items():
         if len(stages) < 2:
@@ -706,8 +718,15 @@ def program_groups(jobs: list, cfg: CheckConfig | None = None) -> list[dict[str,
             groups += [{**mesh, **frag}, {**vertex, **frag}]
         else:
             groups.append(stages)
+    return groups, leftovers
+
+
+def _lone_chains(leftovers: dict) -> list:
+    """In a folder whose files no stem groups, its lone chain: at most one file of each stage, a
+    vertex or mesh stage and a fragment shader among them (never both a vertex and a mesh stage)."""
+    out = []
     for singles in leftovers.values():
-        merged: dict[str, dict] = {}
+        merged: dict[str, list] = {}
         for stages in singles:
             for st, per in stages.items():
                 merged.setdefault(st, []).append(per)
@@ -716,8 +735,8 @@ def program_groups(jobs: list, cfg: CheckConfig | None = None) -> list[dict[str,
         starts = "vert" in chain or "mesh" in chain
         if one_each and starts and "frag" in chain and not ({"vert"} <= set(chain) and set(chain) & set(MESH_STAGES)):
             if ("tesc" in chain) == ("tese" in chain):
-                groups.append(chain)
-    return groups
+                out.append(chain)
+    return out
 
 
 def link_programs(jobs: list, cfg: CheckConfig | None = None) -> list[dict]:
@@ -824,16 +843,7 @@ def check_shaders(
     cfg = config or CheckConfig()
     env = target_env or cfg.target_env or TARGET_ENV
     chain = toolchain or cfg.toolchain or "system"
-    if chain not in TOOLCHAINS:
-        raise ConfigError(f"check-shaders: --toolchain must be one of {', '.join(TOOLCHAINS)}, got {chain!r}")
-    if chain == "cmeel":
-        toolchain_version()  # not installed: the extra's one line, before any work
-    if env not in TARGET_ENVS:
-        raise ConfigError(f"check-shaders: --target-env must be one of {', '.join(TARGET_ENVS)}, got {env!r}")
-    if stage is not None and stage not in STAGES:
-        raise ConfigError(f"check-shaders: --stage must be one of {' '.join(STAGES)}, got {stage!r}")
-    for d in defines:
-        check_define(d)
+    _check_options(env, chain, stage, defines)
     found = discover(paths, stage)
     report = Report(includes=len(found.includes), other=len(found.other), target_env=env)
     if found.broken:
@@ -859,20 +869,7 @@ def check_shaders(
     unused = [glob for glob, _ in cfg.variants if not any(_matches(_relative(cfg, p), glob) for p, _ in found.shaders)]
     if unused:  # a glob that matches no file checked (a typo, a moved file): the matrix does nothing
         report.config_note = "warning: " + "; ".join(f"variants.{g!r} in {cfg.source} matches no shader checked" for g in unused)
-    unchecked = None  # why no file meets a device, where the device asked for cannot be had
-    ctx = None  # the device, in a child process (shadercheck/driver.py): a driver crash ends a check, not the run
-    device_id = "no device"
-    if use_device:
-        try:
-            # a vulkan1.3 module needs a Vulkan 1.3 instance and device (and the features 1.3 modules use)
-            api = (1, 3, 0) if env == "vulkan1.3" else (1, 2, 0)
-            ctx = DriverProcess(gpu=gpu, api_version=api, performance=performance)
-            report.device = ctx.device_name
-            # (performance messages in or out, warnings as errors or not: a cached result holds what this run asked for)
-            device_id = f"{ctx.device_name} {ctx.driver} {ctx.api_version}" + (" +performance" if performance else "") + (" werror" if werror else "")
-        except VkcloudsError as exc:
-            report.note = f"driver checks skipped: {exc}"
-            unchecked = f"not checked on this device: {exc}"
+    ctx, device_id, unchecked = _open_device(report, env, gpu, performance, werror) if use_device else (None, "no device", None)
     try:
         _run_checks(report, work, env, ctx, device_id, jobs, use_cache, use_device, progress, werror, cfg)
     except BaseException as exc:
@@ -895,6 +892,37 @@ def check_shaders(
                 j.not_checked = unchecked
     report.jobs = work
     return report
+
+
+def _check_options(env: str, chain: str, stage: str | None, defines) -> None:
+    """One line for a bad toolchain, target environment, stage or -D, before any work."""
+    if chain not in TOOLCHAINS:
+        raise ConfigError(f"check-shaders: --toolchain must be one of {', '.join(TOOLCHAINS)}, got {chain!r}")
+    if chain == "cmeel":
+        toolchain_version()  # not installed: the extra's one line, before any work
+    if env not in TARGET_ENVS:
+        raise ConfigError(f"check-shaders: --target-env must be one of {', '.join(TARGET_ENVS)}, got {env!r}")
+    if stage is not None and stage not in STAGES:
+        raise ConfigError(f"check-shaders: --stage must be one of {' '.join(STAGES)}, got {stage!r}")
+    for d in defines:
+        check_define(d)
+
+
+def _open_device(report: Report, env: str, gpu, performance: bool, werror: bool):
+    """The device, in a child process (shadercheck/driver.py: a driver crash ends a check, not
+    the run): (it, the cache's name for it, None), or where it cannot be had (None, "no device",
+    why no file meets a device)."""
+    try:
+        # a vulkan1.3 module needs a Vulkan 1.3 instance and device (and the features 1.3 modules use)
+        api = (1, 3, 0) if env == "vulkan1.3" else (1, 2, 0)
+        ctx = DriverProcess(gpu=gpu, api_version=api, performance=performance)
+    except VkcloudsError as exc:
+        report.note = f"driver checks skipped: {exc}"
+        return None, "no device", f"not checked on this device: {exc}"
+    report.device = ctx.device_name
+    # (performance messages in or out, warnings as errors or not: a cached result holds what this run asked for)
+    device_id = f"{ctx.device_name} {ctx.driver} {ctx.api_version}" + (" +performance" if performance else "") + (" werror" if werror else "")
+    return ctx, device_id, None
 
 
 def _run_checks(
