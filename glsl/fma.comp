@@ -1,11 +1,14 @@
 #version 450
 // FMA throughput micro-benchmark: 8 independent fma chains per invocation, ITER steps each,
 // so the noise shader's rate can be stated against what this device's ALUs deliver.
+#extension GL_GOOGLE_include_directive : require
+#include "fma_contract.glsl"
+
 layout(local_size_x_id = 0) in;
 layout(constant_id = 1) const int ITER = 2048;
 
 layout(set = 0, binding = 0) writeonly buffer Sink { float v[]; } sink;
-layout(push_constant) uniform Params { float a; float b; } pc;
+layout(push_constant) uniform Push { FmaPush pc; };  // (glsl/include/fma_contract.glsl)
 
 void main() {
     float x = float(gl_GlobalInvocationID.x) * 1e-7;

@@ -12,10 +12,7 @@ layout(constant_id = SRGB_TARGET_ID) const bool SRGB_TARGET = true;
 layout(location = 0) in vec2 position;
 layout(location = 1) in vec2 uv;
 layout(location = 2) in vec4 color;  // R8G8B8A8_UNORM: ImGui's sRGB-encoded colour
-layout(push_constant) uniform Ui {
-    vec2 scale;
-    vec2 offset;
-} ui;
+layout(push_constant) uniform Push { UiPush ui; };  // (glsl/include/ui_contract.glsl)
 layout(location = 0) out vec2 v_uv;
 layout(location = 1) out vec4 v_color;
 

@@ -78,11 +78,17 @@ def test_constants_written_out_are_the_bindings_values():
     assert PRESENT_SRC == vk.VK_IMAGE_LAYOUT_PRESENT_SRC_KHR
 
 
-@pytest.mark.parametrize("module, struct_", [("cull.comp.spv", c.CULL_PUSH), ("noise.comp.spv", c.NOISE_PUSH)])
-def test_push_constants_match_the_dtype(module, struct_):
-    """The block holds one member of the contract's struct: its members' offsets in the SPIR-V are
-    the dtype's, so the bytes the host packs land where the shader reads them."""
+@pytest.mark.parametrize("module", sorted(p.name for p in SPIRV.glob("*.spv")))
+def test_push_constants_match_the_dtype(module):
+    """Every module with push constants declares them once, in contracts.PUSH_BLOCKS: the block
+    holds one member of the contract's struct, and its members' offsets in the SPIR-V are the
+    dtype's, so the bytes the host packs land where the shader reads them."""
     names, offsets, _, structs, push = _module(module)
+    if push is None:
+        assert module not in c.PUSH_BLOCKS, f"{module} has no push constants"
+        return
+    assert module in c.PUSH_BLOCKS, f"{module}'s push constants are declared nowhere: add them to contracts.PUSH_BLOCKS"
+    struct_ = c.PUSH_BLOCKS[module]
     (inner,) = structs[push]
     assert names[inner] == struct_.name
     dt = struct_.dtype

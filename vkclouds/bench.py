@@ -8,7 +8,6 @@ import os
 import platform
 import resource
 import statistics
-import struct
 import subprocess
 import sys
 import tempfile
@@ -17,6 +16,8 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
+
 from vkclouds._version import __version__
 from vkclouds.config import Config, apply_overrides
 from vkclouds.gpu import Binding, CommandBuffer, ComputePipeline, TimestampQueries, volume_image
@@ -24,6 +25,7 @@ from vkclouds.gpu.commands import PipelineStatistics
 from vkclouds.gpu.memory import storage_buffer
 from vkclouds.noise_params import NoiseParams
 from vkclouds.renderer.scene import Scene
+from vkclouds.scene.contracts import FMA_PUSH
 from vkclouds.shadercheck.check import discover
 from vkclouds.shadercheck.tools import TARGET_ENV, tool
 from vkclouds.worley.reference import reference_volume
@@ -99,11 +101,11 @@ def noise_dispatch(ctx, params: NoiseParams, repeats: int, local_size=None) -> d
 
 def fma_rate(ctx, repeats: int, min_seconds: float = 0.05) -> dict:
     """FMA/s of the micro-benchmark shader (median), sized to run at least ``min_seconds``."""
-    pipe = ComputePipeline(ctx, "fma.comp", [Binding(0, "storage_buffer")], push_size=8, spec={0: 64, 1: FMA_ITER}, max_sets=1)
+    pipe = ComputePipeline(ctx, "fma.comp", [Binding(0, "storage_buffer")], push_size=FMA_PUSH.dtype.itemsize, spec={0: 64, 1: FMA_ITER}, max_sets=1)
     dset = pipe.layout.allocate_set()
     queries = TimestampQueries(ctx, 2)
     cmd = CommandBuffer(ctx)
-    push = struct.pack("<ff", 0.9999, 0.0001)
+    push = np.array((0.9999, 0.0001), FMA_PUSH.dtype).tobytes()
     groups = 64
     sink = None
     try:

@@ -30,6 +30,11 @@ const float TILE_CUT = 0.05;  // the share of the blend a hexagon of the aperiod
 
 const uint BAKE_GROUP = 64u;  // glsl/mesh_bake.comp's workgroup size
 
+// the mesh bake's push constants (vkclouds/renderer/bake.py)
+struct BakePush {
+    uint count;         // welded points to bake
+};
+
 const float MESH_MAX_LEVEL = 8.0;  // a cloud mesh's tessellation cap (its triangles are split beforehand: vkclouds/scene/meshes.py)
 
 const int MESH_STRIDE = 8;  // floats a cloud-mesh vertex: position, smooth normal, displacement share, edge spacing

@@ -4,4 +4,10 @@
 
 #define SRGB_TARGET_ID 0  // the panel draws into an sRGB image: ImGui's colours are decoded first (glsl/ui.frag)
 
+// the panel's push constants (vkclouds/renderer/ui.py)
+struct UiPush {
+    vec2 scale;         // ImGui's pixels to clip space: 2 / the display size
+    vec2 offset;        // then this (-1, -1)
+};
+
 #endif

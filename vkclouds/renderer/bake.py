@@ -11,7 +11,7 @@ from vkclouds.gpu import ComputePipeline, GpuObject, one_time_commands
 from vkclouds.gpu.memory import storage_input, storage_output
 from vkclouds.gpu.pipelines import reflected_bindings
 from vkclouds.gpu.shaders import load_spirv
-from vkclouds.scene.contracts import BAKE_GROUP, LAYER_COUNT, LOOK, MESH_STRIDE
+from vkclouds.scene.contracts import BAKE_GROUP, BAKE_PUSH, LAYER_COUNT, LOOK, MESH_STRIDE
 from vkclouds.scene.layouts import frame_uniforms
 
 BAKE_SHADER = "mesh_bake.comp"
@@ -32,7 +32,7 @@ class MeshBakePass(GpuObject):
                     ctx,
                     code,
                     reflected_bindings({BAKE_SHADER: code}),
-                    push_size=4,
+                    push_size=BAKE_PUSH.dtype.itemsize,
                     spec={LAYER_COUNT.id: int(layers), LOOK.id: 1 if aperiodic else 0},  # (of LOOK, only the aperiodic lookup is the bake's)
                     max_sets=1,
                     label="the mesh bake",
@@ -62,7 +62,7 @@ class MeshBakePass(GpuObject):
                 try:
                     self.set.write_buffer(4, src)
                     self.set.write_buffer(5, dst)
-                    push = np.array([n], np.uint32).tobytes()
+                    push = np.array((n,), BAKE_PUSH.dtype).tobytes()
                     with one_time_commands(self.ctx, "baking a mesh") as cmd:
                         self.pipeline.dispatch(cmd, (-(-n // BAKE_GROUP.value), 1, 1), self.set, push)
                     out[first : first + n] = dst.read(np.float32)[: 4 * n].reshape(n, 4)

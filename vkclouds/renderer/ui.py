@@ -17,7 +17,7 @@ from vkclouds.gpu.memory import Sampler, draw_buffer, sampled_image
 from vkclouds.gpu.pipelines import GraphicsState
 from vkclouds.gpu.targets import begin_pass, end_pass
 from vkclouds.renderer.screen import FLAT, screen_pass
-from vkclouds.scene.contracts import SRGB_TARGET
+from vkclouds.scene.contracts import SRGB_TARGET, UI_PUSH
 
 STAGES = {"vert": "ui.vert", "frag": "ui.frag"}
 ATLAS_FORMAT = "VK_FORMAT_R8G8B8A8_UNORM"
@@ -51,7 +51,7 @@ class UiPass(GpuObject):
         try:
             state = GraphicsState(blend=True, **FLAT, **VERTEX)
             self.render_pass, self.framebuffers, self.pipeline = screen_pass(
-                self, STAGES, fmt, views, width, height, final_layout=layout, load_from=layout, state=state, push_size=16,
+                self, STAGES, fmt, views, width, height, final_layout=layout, load_from=layout, state=state, push_size=UI_PUSH.dtype.itemsize,
                 spec={SRGB_TARGET.id: "SRGB" in fmt}, label="the viewer's panel",
             )  # fmt: skip
             self.sampler = self.keep(Sampler(ctx, repeat=False, linear=False))
@@ -104,7 +104,7 @@ class UiPass(GpuObject):
             ibuf.write(ui.indices)
             self.pipeline.bind(cmd, self.set)
             sx, sy = 2.0 / ui.size[0], 2.0 / ui.size[1]
-            self.pipeline.layout.push(cmd, np.array([sx, sy, -1.0, -1.0], np.float32).tobytes())
+            self.pipeline.layout.push(cmd, np.array(((sx, sy), (-1.0, -1.0)), UI_PUSH.dtype).tobytes())
             bind_vertex_buffer(cmd, vbuf)
             bind_index_buffer(cmd, ibuf)
             for x0, y0, x1, y1, count, first, offset in ui.commands:

@@ -187,6 +187,7 @@ TILE_CUT = Constant(
     "the share of the blend a hexagon of the aperiodic lookup needs to be tapped: less gets none (glsl/include/tiles.glsl)",
 )
 BAKE_GROUP = Constant("uint", "BAKE_GROUP", 64, "glsl/mesh_bake.comp's workgroup size")
+BAKE_PUSH = Struct("BakePush", (Field("uint", "count", "welded points to bake"),), "the mesh bake's push constants (vkclouds/renderer/bake.py)")
 MESH_MAX_LEVEL = Constant(
     "float", "MESH_MAX_LEVEL", 8.0, "a cloud mesh's tessellation cap (its triangles are split beforehand: vkclouds/scene/meshes.py)"
 )
@@ -195,14 +196,31 @@ MESH_STRIDE = Constant("int", "MESH_STRIDE", 8, "floats a cloud-mesh vertex: pos
 # ---------------------------------------------------------------- the viewer's panel (glsl/ui.*)
 SRGB_TARGET = SpecId("SRGB_TARGET", 0, "the panel draws into an sRGB image: ImGui's colours are decoded first (glsl/ui.frag)")
 UI_SPECS = (SRGB_TARGET,)
+UI_PUSH = Struct(
+    "UiPush",
+    (Field("vec2", "scale", "ImGui's pixels to clip space: 2 / the display size"), Field("vec2", "offset", "then this (-1, -1)")),
+    "the panel's push constants (vkclouds/renderer/ui.py)",
+)
+# ---------------------------------------------------------------- the FMA micro-benchmark (glsl/fma.comp, vkclouds/bench.py)
+FMA_PUSH = Struct("FmaPush", (Field("float", "a", "x <- fma(x, a, b)"), Field("float", "b")), "the FMA benchmark's push constants")
 
 AOVS = {"depth": 1, "normal": 2, "mask": 3}  # AOV's values by name (0: the beauty)
+
+# every module with push constants -> the contract struct its block holds (tests/test_contracts.py)
+PUSH_BLOCKS = {
+    "cull.comp.spv": CULL_PUSH,
+    "noise.comp.spv": NOISE_PUSH,
+    "mesh_bake.comp.spv": BAKE_PUSH,
+    "ui.vert.spv": UI_PUSH,
+    "fma.comp.spv": FMA_PUSH,
+}
 
 # include file (under glsl/include/) -> what it declares, in order
 CONTRACT_FILES = {
     "cull_contract.glsl": (PATCH, BLOCK, COMMAND, CULL_PUSH, FLAT, KEEP_ALL, FAR_MARGIN, COUNTS, CULL_GROUP),
     "noise_contract.glsl": (NOISE_PUSH, *NOISE_SPECS),
-    "ui_contract.glsl": UI_SPECS,
+    "ui_contract.glsl": (*UI_SPECS, UI_PUSH),
+    "fma_contract.glsl": (FMA_PUSH,),
     "cloud_contract.glsl": (
         *CLOUD_SPECS,
         SEA_SLICES,
@@ -213,6 +231,7 @@ CONTRACT_FILES = {
         TILE_SPACING,
         TILE_CUT,
         BAKE_GROUP,
+        BAKE_PUSH,
         MESH_MAX_LEVEL,
         MESH_STRIDE,
     ),
