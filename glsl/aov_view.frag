@@ -18,9 +18,9 @@ vec3 decoded(vec3 c) {
 void main() {
     vec4 v = texelFetch(values, ivec2(gl_FragCoord.xy), 0);
     vec3 c;
-    if (AOV == 1) {
+    if (AOV == AOV_DEPTH) {
         c = isinf(v.r) ? vec3(0.0) : vec3(clamp(1.0 - log(1.0 + max(v.r, 0.0)) / log(1.0 + 8000.0), 0.0, 1.0));
-    } else if (AOV == 2) {
+    } else if (AOV == AOV_NORMAL) {
         c = dot(v.rgb, v.rgb) > 0.0 ? v.rgb * 0.5 + 0.5 : vec3(0.0);
     } else {
         c = clamp(v.rgb, 0.0, 1.0);

@@ -155,3 +155,47 @@ def test_the_push_bytes_are_the_dtype():
     """The culling pass's push constants as the renderer packs them, field by field."""
     raw = np.array((7, 2, 5, 9, 1000, 33), c.CULL_PUSH.dtype).tobytes()
     assert struct.unpack("<6I", raw) == (7, 2, 5, 9, 1000, 33)
+
+
+@pytest.mark.parametrize(
+    "module, layout",
+    [
+        ("objects.vert.spv", "OBJECT_INPUT"),
+        ("cloud_mesh.vert.spv", "CLOUD_MESH_INPUT"),
+        ("cloud_mesh_direct.vert.spv", "CLOUD_MESH_INPUT"),
+        ("clouds.vert.spv", "CORNER_INPUT"),
+        ("clouds_far.vert.spv", "CORNER_INPUT"),
+        ("clouds_ring.vert.spv", "CORNER_INPUT"),
+        ("clouds_flat.vert.spv", "CORNER_INPUT"),
+    ],
+)
+def test_the_vertex_inputs_are_the_dtypes_and_the_shaders(module, layout):
+    """Each pipeline's vertex input is derived from the numpy dtype its buffer holds
+    (renderer/pipelines.py: vertex_input), and is what the vertex shader reads: a location and a
+    vector of as many floats for each of its inputs, a stride of the dtype's size."""
+    from vkclouds.renderer import pipelines
+    from vkclouds.spirv_reflect import interface
+
+    spec = getattr(pipelines, layout)
+    _, ins, _ = interface((SPIRV / module).read_bytes())
+    width = {
+        "VK_FORMAT_R32_SFLOAT": "float",
+        "VK_FORMAT_R32G32_SFLOAT": "vec2",
+        "VK_FORMAT_R32G32B32_SFLOAT": "vec3",
+        "VK_FORMAT_R32G32B32A32_SFLOAT": "vec4",
+    }
+    assert sorted((loc, width[fmt]) for loc, _, fmt, _ in spec["vertex_attributes"]) == sorted((v.location, v.type) for v in ins)
+    ((_, stride),) = spec["vertex_bindings"]
+    ends = [off + 4 * {"float": 1, "vec2": 2, "vec3": 3, "vec4": 4}[width[fmt]] for _, _, fmt, off in spec["vertex_attributes"]]
+    assert max(ends) <= stride
+
+
+def test_a_vertex_input_refuses_what_is_no_float_vector():
+    """A group of fields that are not consecutive float32s is no vertex attribute."""
+    import numpy as np
+
+    from vkclouds.renderer.pipelines import vertex_input
+
+    with pytest.raises(ValueError, match="consecutive float32"):
+        vertex_input(np.dtype([("a", np.float32), ("b", np.int32)]), (("a", "b"),))
+    assert vertex_input(np.dtype([("p", np.float32, 3), ("w", np.float32)]))["vertex_attributes"][1] == (1, 0, "VK_FORMAT_R32_SFLOAT", 12)

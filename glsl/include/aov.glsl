@@ -6,10 +6,7 @@
 #ifndef VKCLOUDS_AOV_GLSL
 #define VKCLOUDS_AOV_GLSL
 
-layout(constant_id = AOV_ID) const int AOV = 0;
-const int AOV_DEPTH = 1;
-const int AOV_NORMAL = 2;
-const int AOV_MASK = 3;
+layout(constant_id = AOV_ID) const int AOV = 0;  // (its values AOV_DEPTH, AOV_NORMAL, AOV_MASK: glsl/include/cloud_contract.glsl)
 
 vec3 camera_forward() {
     vec4 a = frame.inv_view_proj * vec4(0.0, 0.0, 0.0, 1.0);

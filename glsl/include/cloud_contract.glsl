@@ -28,6 +28,12 @@ const float TILE_SPACING = 1.5;  // periods between the hexagons of the aperiodi
 
 const float TILE_CUT = 0.05;  // the share of the blend a hexagon of the aperiodic lookup needs to be tapped: less gets none (glsl/include/tiles.glsl)
 
+const int AOV_DEPTH = 1;  // AOV: linear depth in metres along the camera's axis (+inf where nothing is)
+
+const int AOV_NORMAL = 2;  // AOV: the geometric world normal, the triangle's own side
+
+const int AOV_MASK = 3;  // AOV: the sea in r, the background clouds in g, the objects in b
+
 const uint BAKE_GROUP = 64u;  // glsl/mesh_bake.comp's workgroup size
 
 // the mesh bake's push constants (vkclouds/renderer/bake.py)

@@ -14,9 +14,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass, fields
 
+import numpy as np
+
 from vkclouds.gpu import GpuObject, GraphicsPipeline, GraphicsState
 from vkclouds.gpu.shaders import load_spirv
 from vkclouds.scene.contracts import AOV, FOG_BEYOND, LAYER_COUNT, LOOK, PARALLAX, VERTEX_LIGHT
+from vkclouds.scene.objects import CLOUD_DTYPE, VERTEX_DTYPE
+from vkclouds.scene.plane import CORNER_DTYPE
 
 CLOUD_STAGES = {"vert": "clouds.vert", "tesc": "clouds.tesc", "tese": "clouds.tese", "frag": "clouds.frag"}
 FLAT_STAGES = {"vert": "clouds_flat.vert", "frag": "clouds.frag"}
@@ -29,15 +33,30 @@ CLOUD_MESH_STAGES = {"vert": "cloud_mesh.vert", "tesc": "cloud_mesh.tesc", "tese
 DIRECT_MESH_STAGES = {"vert": "cloud_mesh_direct.vert", "frag": "cloud_mesh.frag"}
 ALL_STAGES = (CLOUD_STAGES, FLAT_STAGES, FAR_STAGES, RING_STAGES, SKY_STAGES, OBJECT_STAGES, BACKGROUND_STAGES, CLOUD_MESH_STAGES, DIRECT_MESH_STAGES)
 
-OBJECT_INPUT = dict(
-    vertex_bindings=((0, 36),),
-    vertex_attributes=((0, 0, "VK_FORMAT_R32G32B32_SFLOAT", 0), (1, 0, "VK_FORMAT_R32G32B32_SFLOAT", 12), (2, 0, "VK_FORMAT_R32G32B32_SFLOAT", 24)),
-)
-CORNER_INPUT = dict(vertex_bindings=((0, 8),), vertex_attributes=((0, 0, "VK_FORMAT_R32G32_SFLOAT", 0),))
-CLOUD_MESH_INPUT = dict(  # vkclouds/scene/objects.py: CLOUD_DTYPE
-    vertex_bindings=((0, 32),),
-    vertex_attributes=((0, 0, "VK_FORMAT_R32G32B32_SFLOAT", 0), (1, 0, "VK_FORMAT_R32G32B32_SFLOAT", 12), (2, 0, "VK_FORMAT_R32G32_SFLOAT", 24)),
-)
+_FLOAT_FORMATS = {1: "VK_FORMAT_R32_SFLOAT", 2: "VK_FORMAT_R32G32_SFLOAT", 3: "VK_FORMAT_R32G32B32_SFLOAT", 4: "VK_FORMAT_R32G32B32A32_SFLOAT"}
+
+
+def vertex_input(dtype: np.dtype, attributes: tuple[tuple[str, ...], ...] | None = None) -> dict:
+    """A pipeline's vertex input (one binding) derived from the numpy ``dtype`` its buffer holds:
+    the stride, and location i for the i-th of ``attributes`` (a group of consecutive float32
+    fields read as one vector; default: each field its own), at its first field's offset."""
+    groups = attributes or tuple((name,) for name in dtype.names)
+    out = []
+    for location, group in enumerate(groups):
+        offset = dtype.fields[group[0]][1]
+        comps = 0
+        for name in group:
+            sub, at = dtype.fields[name][:2]
+            if sub.base != np.float32 or at != offset + 4 * comps:
+                raise ValueError(f"{name}: a vertex attribute is consecutive float32 fields")
+            comps += max(1, int(np.prod(sub.shape)))
+        out.append((location, 0, _FLOAT_FORMATS[comps], offset))
+    return dict(vertex_bindings=((0, dtype.itemsize),), vertex_attributes=tuple(out))
+
+
+OBJECT_INPUT = vertex_input(VERTEX_DTYPE)  # glsl/objects.vert: position, normal, albedo
+CORNER_INPUT = vertex_input(CORNER_DTYPE)  # the plane's patch corners and the rings' lattice
+CLOUD_MESH_INPUT = vertex_input(CLOUD_DTYPE, (("position",), ("normal",), ("share", "spacing")))  # glsl/cloud_mesh*.vert
 
 
 def load_stage_code() -> dict[str, bytes]:

@@ -204,7 +204,10 @@ UI_PUSH = Struct(
 # ---------------------------------------------------------------- the FMA micro-benchmark (glsl/fma.comp, vkclouds/bench.py)
 FMA_PUSH = Struct("FmaPush", (Field("float", "a", "x <- fma(x, a, b)"), Field("float", "b")), "the FMA benchmark's push constants")
 
-AOVS = {"depth": 1, "normal": 2, "mask": 3}  # AOV's values by name (0: the beauty)
+AOV_DEPTH = Constant("int", "AOV_DEPTH", 1, "AOV: linear depth in metres along the camera's axis (+inf where nothing is)")
+AOV_NORMAL = Constant("int", "AOV_NORMAL", 2, "AOV: the geometric world normal, the triangle's own side")
+AOV_MASK = Constant("int", "AOV_MASK", 3, "AOV: the sea in r, the background clouds in g, the objects in b")
+AOVS = {"depth": AOV_DEPTH.value, "normal": AOV_NORMAL.value, "mask": AOV_MASK.value}  # AOV's values by name (0: the beauty)
 
 # every module with push constants -> the contract struct its block holds (tests/test_contracts.py)
 PUSH_BLOCKS = {
@@ -230,6 +233,9 @@ CONTRACT_FILES = {
         TANGENT,
         TILE_SPACING,
         TILE_CUT,
+        AOV_DEPTH,
+        AOV_NORMAL,
+        AOV_MASK,
         BAKE_GROUP,
         BAKE_PUSH,
         MESH_MAX_LEVEL,

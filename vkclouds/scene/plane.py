@@ -201,6 +201,7 @@ def build_plane(radius: float, ring_cell: int = 2, chunk: int = 8) -> PlaneMesh:
 # --------------------------------------------------------------- the GPU culling pass's tables
 # glsl/cull.comp reads these (std430): a patch is its min corner, its control point and its four
 # lattice corners; a block is its cell box, first index and index count, per hole variant.
+CORNER_DTYPE = np.dtype([("corner", np.float32, 2)])  # a vertex of the plane's patches and of the rings' lattice (float32 x, z)
 PATCH_DTYPE = PATCH.dtype  # glsl/cull.comp's Patches and Blocks (vkclouds/scene/contracts.py)
 BLOCK_DTYPE = BLOCK.dtype
 
