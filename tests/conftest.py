@@ -4,8 +4,9 @@ the validation layer say anything (warning or error) fails.
 Tiers (markers, pyproject.toml): every test is marked from what it does, read from its source,
 its fixtures' and the helpers of its module it calls: ``gpu`` (a Vulkan device), ``cli`` (the
 command in a subprocess), ``soak`` (thousands of frames: marked by hand), or else ``unit``, which
-must need no device (a unit test that opens a Vulkan context fails) and runs in under a minute:
-``pytest -m unit``. README's test command runs them all.
+must need no device (a unit test that opens a Vulkan context fails) and runs in under 30 s on
+two cores: ``pytest -m unit`` (Hypothesis takes a tenth of its examples unless VKCLOUDS_FUZZ=full,
+which CI sets: tests/test_fuzz.py). README's test command runs them all.
 """
 
 from __future__ import annotations

@@ -6,6 +6,7 @@ config that validates holds only finite numbers."""
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import fields
 
 import pytest
@@ -15,7 +16,16 @@ from hypothesis import strategies as st
 from vkclouds.config import SECTIONS, Config, all_keys, apply_overrides
 from vkclouds.errors import ConfigError
 
-FUZZ = settings(max_examples=400, deadline=None, database=None, suppress_health_check=[HealthCheck.too_slow])
+# how many examples: the full profile in CI (.ci/run sets VKCLOUDS_FUZZ=full), a tenth for a
+# developer's run (`pytest -m unit`: the unit tier in under 30 s on two cores)
+FULL = os.environ.get("VKCLOUDS_FUZZ", "") == "full"
+
+
+def examples(full: int) -> int:
+    return full if FULL else max(10, full // 10)
+
+
+FUZZ = settings(max_examples=examples(400), deadline=None, database=None, suppress_health_check=[HealthCheck.too_slow])
 KEYS = all_keys(Config())
 
 # numbers as users (and typos) write them: edge values, NaN, inf, huge, negative zero, junk
@@ -167,7 +177,7 @@ def test_preset_tables_give_a_config_or_a_config_error(data):
     assert_finite(cfg)
 
 
-@settings(max_examples=150, deadline=None, database=None)
+@settings(max_examples=examples(150), deadline=None, database=None)
 @given(text=st.one_of(st.text(max_size=200), st.binary(max_size=200).map(lambda b: b.decode("latin-1"))))
 def test_preset_files_of_any_text(tmp_path_factory, text):
     from vkclouds.presets import load_preset
@@ -278,7 +288,7 @@ def test_api_arguments_give_a_config_or_the_packages_error(args):
     assert_finite(cfg)
 
 
-@settings(max_examples=25, deadline=None, database=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+@settings(max_examples=examples(25), deadline=None, database=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
 @given(args=st.fixed_dictionaries({}, optional={"time": ANY, "camera": ANY, "yaw": ANY, "pitch": ANY, "overrides": ANY}))
 def test_a_renderer_renders_or_raises_the_packages_error(ctx, args):
     """... and through a Renderer's render(): an image of its size, or the package's error."""

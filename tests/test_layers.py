@@ -8,6 +8,7 @@ violation in a copy of the tree and expect these checks to find it."""
 from __future__ import annotations
 
 import ast
+import functools
 import inspect
 import shutil
 import subprocess
@@ -103,11 +104,17 @@ def _absolute(me: str, is_package: bool, level: int, module: str | None) -> str:
     return ".".join(base + ([module] if module else []))
 
 
+@functools.lru_cache(maxsize=1024)
+def _parse(text: str) -> ast.Module:
+    """(the meta-tests' copies of the tree parse once: only the planted file is new text)"""
+    return ast.parse(text)
+
+
 def _imports(path: Path, package: Path = PACKAGE):
     """(imported module, line, at module level) for every import of ``path``: absolute and
     relative imports (a ``from`` import of a submodule names the submodule) and
     ``importlib.import_module`` / ``__import__`` calls with a literal name."""
-    tree = ast.parse(path.read_text())
+    tree = _parse(path.read_text())
     me = _name(path, package)
     is_package = path.name == "__init__.py"
     for node in ast.walk(tree):
