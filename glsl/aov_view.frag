@@ -6,7 +6,7 @@
 #include "ui_contract.glsl"
 #include "cloud_contract.glsl"
 
-layout(set = 0, binding = 0) uniform sampler2D values;
+layout(set = 0, binding = SOURCE_BINDING) uniform sampler2D values;
 layout(constant_id = SRGB_TARGET_ID) const bool SRGB_TARGET = true;
 layout(constant_id = AOV_ID) const int AOV = 1;
 layout(location = 0) out vec4 color;

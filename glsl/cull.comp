@@ -29,21 +29,21 @@
 layout(constant_id = GROUP_ID) const uint GROUP = 256;
 layout(local_size_x_id = GROUP_ID) in;
 
-layout(std430, set = 0, binding = 2) readonly buffer Patches { Patch patches[]; };
+layout(std430, set = 0, binding = PATCHES_BINDING) readonly buffer Patches { Patch patches[]; };
 
-layout(std430, set = 0, binding = 3) readonly buffer Blocks {
+layout(std430, set = 0, binding = BLOCKS_BINDING) readonly buffer Blocks {
     uvec4 variant_first;  // first block of each hole variant
     uvec4 variant_count;
     Block blocks[];
 };
 
-layout(std430, set = 0, binding = 4) buffer Draws {
+layout(std430, set = 0, binding = DRAWS_BINDING) buffer Draws {
     uint counts[COUNTS];
     Command commands[];
 };
 // the tessellated patches' control points [0, n), the far patches' triangles [n, 7n), and each
 // patch's choice between the two passes of cull_patches [7n, 8n)
-layout(std430, set = 0, binding = 5) buffer Indices { uint indices[]; };
+layout(std430, set = 0, binding = INDICES_BINDING) buffer Indices { uint indices[]; };
 
 layout(push_constant) uniform Push { CullPush pc; };  // (glsl/include/cull_contract.glsl)
 

@@ -4,9 +4,11 @@
 // output is already display-encoded). The LUT is indexed through the shaper of
 // vkclouds/display.py: ACEScct's log curve with its linear toe, moved so that 0 is the first
 // grid point and 222.86 the last.
+#extension GL_GOOGLE_include_directive : require
+#include "ui_contract.glsl"
 
-layout(set = 0, binding = 0) uniform sampler2D scene_linear;
-layout(set = 0, binding = 1) uniform sampler3D lut;
+layout(set = 0, binding = SOURCE_BINDING) uniform sampler2D scene_linear;
+layout(set = 0, binding = LUT_BINDING) uniform sampler3D lut;
 
 layout(location = 0) out vec4 color;
 

@@ -7,7 +7,7 @@
 layout(local_size_x_id = 0) in;
 layout(constant_id = 1) const int ITER = 2048;
 
-layout(set = 0, binding = 0) writeonly buffer Sink { float v[]; } sink;
+layout(set = 0, binding = SINK_BINDING) writeonly buffer Sink { float v[]; } sink;
 layout(push_constant) uniform Push { FmaPush pc; };  // (glsl/include/fma_contract.glsl)
 
 void main() {

@@ -9,8 +9,8 @@
 #include "mesh.glsl"
 
 layout(local_size_x = BAKE_GROUP) in;
-layout(std430, set = 0, binding = 4) readonly buffer Points { float points[]; };
-layout(std430, set = 0, binding = 5) writeonly buffer Baked { vec4 baked[]; };  // xyz: the displaced point, w: the occlusion
+layout(std430, set = 0, binding = POINTS_BINDING) readonly buffer Points { float points[]; };
+layout(std430, set = 0, binding = BAKED_BINDING) writeonly buffer Baked { vec4 baked[]; };  // xyz: the displaced point, w: the occlusion
 layout(push_constant) uniform Push { BakePush pc; };  // (glsl/include/cloud_contract.glsl)
 
 float layer_occlusion(int i, vec3 p) {

@@ -20,7 +20,7 @@ layout(constant_id = CHANNELS_ID) const int CHANNELS = 1;   // 1..4
 layout(constant_id = MAPPING_ID) const int MAPPING = 0;    // 0: cos(d), 1: 1 - d
 layout(constant_id = INVERT_ID) const bool INVERT = false;
 
-layout(set = 0, binding = 0) uniform writeonly image3D volume;
+layout(set = 0, binding = NOISE_OUT_BINDING) uniform writeonly image3D volume;
 
 layout(push_constant) uniform Params { NoisePush pc; };  // (glsl/include/noise_contract.glsl)
 

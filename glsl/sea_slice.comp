@@ -9,8 +9,8 @@
 #include "frame.glsl"
 
 layout(local_size_x = SLICE_GROUP, local_size_y = SLICE_GROUP) in;
-layout(set = 0, binding = 2, rgba16f) uniform writeonly image2DArray slices;
-layout(set = 0, binding = 3) uniform writeonly image2DArray heights;  // r16f: the first channel alone
+layout(set = 0, binding = PLANES_BINDING, rgba16f) uniform writeonly image2DArray slices;
+layout(set = 0, binding = HEIGHTS_BINDING) uniform writeonly image2DArray heights;  // r16f: the first channel alone
 
 void main() {
     ivec3 size = textureSize(noise_volume, 0);

@@ -199,3 +199,23 @@ def test_a_vertex_input_refuses_what_is_no_float_vector():
     with pytest.raises(ValueError, match="consecutive float32"):
         vertex_input(np.dtype([("a", np.float32), ("b", np.int32)]), (("a", "b"),))
     assert vertex_input(np.dtype([("p", np.float32, 3), ("w", np.float32)]))["vertex_attributes"][1] == (1, 0, "VK_FORMAT_R32_SFLOAT", 12)
+
+
+def test_bindings_are_declared_by_name():
+    """No shader writes a binding number: each is a NAME_BINDING of contracts.py (the host
+    writes its descriptors by the same names), and every binding a module declares is one of them."""
+    import re
+
+    from vkclouds.spirv_reflect import reflect
+
+    literal = re.compile(r"binding\s*=\s*\d")
+    for src in sorted((ROOT / "glsl").rglob("*")):
+        if src.is_file() and not src.name.endswith("_contract.glsl"):
+            assert not literal.search(src.read_text()), f"{src.name} writes a binding number: declare it in vkclouds/scene/contracts.py"
+    declared = {v.binding for v in vars(c).values() if isinstance(v, c.BindingId)}
+    for spv in sorted(SPIRV.glob("*.spv")):
+        for _, binding, _, _ in reflect(spv.read_bytes()).bindings:
+            assert binding in declared, (spv.name, binding)
+    host = ROOT / "vkclouds"
+    for py in sorted(host.rglob("*.py")):
+        assert not re.search(r"\.write_(image|buffer)\(\d", py.read_text()), f"{py.name} writes a descriptor by number"

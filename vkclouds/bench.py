@@ -25,7 +25,7 @@ from vkclouds.gpu.commands import PipelineStatistics
 from vkclouds.gpu.memory import storage_buffer
 from vkclouds.noise_params import NoiseParams
 from vkclouds.renderer.scene import Scene
-from vkclouds.scene.contracts import FMA_PUSH
+from vkclouds.scene.contracts import FMA_PUSH, SINK_BINDING
 from vkclouds.shadercheck.check import discover
 from vkclouds.shadercheck.tools import TARGET_ENV, tool
 from vkclouds.worley.reference import reference_volume
@@ -101,7 +101,9 @@ def noise_dispatch(ctx, params: NoiseParams, repeats: int, local_size=None) -> d
 
 def fma_rate(ctx, repeats: int, min_seconds: float = 0.05) -> dict:
     """FMA/s of the micro-benchmark shader (median), sized to run at least ``min_seconds``."""
-    pipe = ComputePipeline(ctx, "fma.comp", [Binding(0, "storage_buffer")], push_size=FMA_PUSH.dtype.itemsize, spec={0: 64, 1: FMA_ITER}, max_sets=1)
+    pipe = ComputePipeline(
+        ctx, "fma.comp", [Binding(SINK_BINDING.binding, "storage_buffer")], push_size=FMA_PUSH.dtype.itemsize, spec={0: 64, 1: FMA_ITER}, max_sets=1
+    )
     dset = pipe.layout.allocate_set()
     queries = TimestampQueries(ctx, 2)
     cmd = CommandBuffer(ctx)
@@ -113,7 +115,7 @@ def fma_rate(ctx, repeats: int, min_seconds: float = 0.05) -> dict:
             if sink is not None:
                 sink.close()
             sink = storage_buffer(ctx, groups * 64 * 4, "the FMA benchmark sink")
-            dset.write_buffer(0, sink)
+            dset.write_buffer(SINK_BINDING.binding, sink)
             times = []
             for _ in range(repeats if groups > 64 else 1):
                 cmd.begin()

@@ -41,6 +41,20 @@ struct BakePush {
     uint count;         // welded points to bake
 };
 
+#define FRAME_BINDING 0  // the Frame uniform block (glsl/include/frame.glsl)
+
+#define VOLUME_BINDING 1  // the sea's noise volume: the noise and its differences
+
+#define PLANES_BINDING 2  // the frame's planes of the noise (RGBA16F; the noise-plane pass writes them)
+
+#define HEIGHTS_BINDING 3  // ... their first channel alone (R16F)
+
+#define WEATHER_BINDING 6  // the weather map
+
+#define POINTS_BINDING 4  // the mesh bake's welded points
+
+#define BAKED_BINDING 5  // the mesh bake's output
+
 const float MESH_MAX_LEVEL = 8.0;  // a cloud mesh's tessellation cap (its triangles are split beforehand: vkclouds/scene/meshes.py)
 
 const int MESH_STRIDE = 8;  // floats a cloud-mesh vertex: position, smooth normal, displacement share, edge spacing

@@ -48,4 +48,12 @@ const uint COUNTS = 4u;  // the Draws buffer's counts, before its commands
 
 #define GROUP_ID 3  // the culling pass's workgroup size: 256 on a GPU, 32 on a CPU device
 
+#define PATCHES_BINDING 2  // the 1 m level's patches (Patch)
+
+#define BLOCKS_BINDING 3  // the rings' blocks (Block)
+
+#define DRAWS_BINDING 4  // the counts and indirect commands the culling pass writes
+
+#define INDICES_BINDING 5  // the culled index lists (and the pass's scratch)
+
 #endif

@@ -8,4 +8,6 @@ struct FmaPush {
     float b;
 };
 
+#define SINK_BINDING 0  // where the FMA chains' sums go (so none is dead code)
+
 #endif

@@ -6,7 +6,7 @@
 #include "cloud_contract.glsl"
 
 // generated:begin (FRAME_MEMBERS in vkclouds/scene/layouts.py; tools/compile_shaders.py writes it)
-layout(std140, set = 0, binding = 0) uniform Frame {
+layout(std140, set = 0, binding = FRAME_BINDING) uniform Frame {
     mat4 view_proj;             // world -> clip
     mat4 inv_view_proj;         // clip -> world
     vec4 frustum[6];            // world-space planes (xyz normal inward, w distance)
@@ -74,7 +74,7 @@ layout(std140, set = 0, binding = 0) uniform Frame {
 } frame;
 // generated:end
 
-layout(set = 0, binding = 1) uniform sampler3D noise_volume;
+layout(set = 0, binding = VOLUME_BINDING) uniform sampler3D noise_volume;
 
 // The number of noise layers, a specialisation constant (1..4) rather than a uniform, so every
 // layer loop has a compile-time trip count and is fully unrolled: llvmpipe (Mesa 22.3) leaks a

@@ -17,4 +17,6 @@ struct NoisePush {
 
 #define INVERT_ID 6  // 1 - value
 
+#define NOISE_OUT_BINDING 0  // the volume the generator writes (a storage image)
+
 #endif

@@ -28,9 +28,9 @@ const vec3 N = vec3(0.0, 1.0, 0.0);
 // The frame's planes of the noise, one array layer each: the layers 0..3, then the coverage field
 // (SEA_SLICES, glsl/include/cloud_contract.glsl); r: the noise, g, b: its differences along the
 // tangent and binormal.
-layout(set = 0, binding = 2) uniform sampler2DArray sea_slices;
+layout(set = 0, binding = PLANES_BINDING) uniform sampler2DArray sea_slices;
 // ... and their first channel alone: what the heights need, at a quarter of the filtering
-layout(set = 0, binding = 3) uniform sampler2DArray sea_heights;
+layout(set = 0, binding = HEIGHTS_BINDING) uniform sampler2DArray sea_heights;
 
 // How far the point ``p`` is into a level's morph band: 0 inside it, 1 where the level is the
 // next one's grid. The band is in half the next level's cells (vkclouds/scene/plane.py,
@@ -144,7 +144,7 @@ vec3 layer_tap(int i, vec2 xz, float need) {
 
 // The weather map at the plane point ``xz``: where there are clouds (x: the share of the relief
 // left) and how high the formations rise (y); 1, 1 without a map.
-layout(set = 0, binding = 6) uniform sampler2D weather_map;
+layout(set = 0, binding = WEATHER_BINDING) uniform sampler2D weather_map;
 vec2 weather_at(vec2 xz) {
     if (!WEATHER) return vec2(1.0);
     vec2 uv = (xz - frame.weather.xy) * frame.weather.zw;

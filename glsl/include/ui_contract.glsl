@@ -10,4 +10,8 @@ struct UiPush {
     vec2 offset;        // then this (-1, -1)
 };
 
+#define SOURCE_BINDING 0  // the picture a screen pass reads: the panel's atlas, the scene's linear frame, an AOV's values
+
+#define LUT_BINDING 1  // the display pass's 3D LUT (an OpenColorIO view, baked)
+
 #endif

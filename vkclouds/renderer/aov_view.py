@@ -10,7 +10,7 @@ from vkclouds.gpu.memory import Sampler
 from vkclouds.gpu.targets import OffscreenTarget, begin_pass, end_pass
 from vkclouds.renderer.clouds import CloudRenderer
 from vkclouds.renderer.screen import screen_pass
-from vkclouds.scene.contracts import AOV, AOVS, SRGB_TARGET
+from vkclouds.scene.contracts import AOV, AOVS, SOURCE_BINDING, SRGB_TARGET
 
 STAGES = {"vert": "display.vert", "frag": "aov_view.frag"}
 VALUES_FORMAT = "VK_FORMAT_R32G32B32A32_SFLOAT"
@@ -53,7 +53,7 @@ class AovView(GpuObject):
                 label=f"the {name} view",
             )
             self.set = self.pipeline.layout.allocate_set()
-            self.set.write_image(0, self.target.color, self.sampler, layout="VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL")
+            self.set.write_image(SOURCE_BINDING.binding, self.target.color, self.sampler, layout="VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL")
         except BaseException:
             self.close()
             raise

@@ -11,7 +11,17 @@ from vkclouds.gpu import ComputePipeline, GpuObject, one_time_commands
 from vkclouds.gpu.memory import storage_input, storage_output
 from vkclouds.gpu.pipelines import reflected_bindings
 from vkclouds.gpu.shaders import load_spirv
-from vkclouds.scene.contracts import BAKE_GROUP, BAKE_PUSH, LAYER_COUNT, LOOK, MESH_STRIDE
+from vkclouds.scene.contracts import (
+    BAKE_GROUP,
+    BAKE_PUSH,
+    BAKED_BINDING,
+    FRAME_BINDING,
+    LAYER_COUNT,
+    LOOK,
+    MESH_STRIDE,
+    POINTS_BINDING,
+    VOLUME_BINDING,
+)
 from vkclouds.scene.layouts import frame_uniforms
 
 BAKE_SHADER = "mesh_bake.comp"
@@ -39,8 +49,8 @@ class MeshBakePass(GpuObject):
                 )
             )
             self.set = self.pipeline.layout.allocate_set()
-            self.set.write_buffer(0, renderer.ubos[0])
-            self.set.write_image(1, renderer.sea_image, renderer.volume.sampler)
+            self.set.write_buffer(FRAME_BINDING.binding, renderer.ubos[0])
+            self.set.write_image(VOLUME_BINDING.binding, renderer.sea_image, renderer.volume.sampler)
         except BaseException:
             self.close()
             raise
@@ -60,8 +70,8 @@ class MeshBakePass(GpuObject):
             try:
                 dst = storage_output(self.ctx, 16 * n, "the baked points")
                 try:
-                    self.set.write_buffer(4, src)
-                    self.set.write_buffer(5, dst)
+                    self.set.write_buffer(POINTS_BINDING.binding, src)
+                    self.set.write_buffer(BAKED_BINDING.binding, dst)
                     push = np.array((n,), BAKE_PUSH.dtype).tobytes()
                     with one_time_commands(self.ctx, "baking a mesh") as cmd:
                         self.pipeline.dispatch(cmd, (-(-n // BAKE_GROUP.value), 1, 1), self.set, push)

@@ -51,6 +51,7 @@ from vkclouds.renderer.pipelines import (
     load_stage_code,
 )
 from vkclouds.scene.camera import Camera
+from vkclouds.scene.contracts import FRAME_BINDING, HEIGHTS_BINDING, PLANES_BINDING, VOLUME_BINDING, WEATHER_BINDING
 from vkclouds.scene.layouts import FRAME_DTYPE, frame_params, frame_uniforms, look_bits
 from vkclouds.scene.plane import PlaneMesh, RingMesh, build_plane, build_ring, plane_half, ring_half, snap_origin
 from vkclouds.schema import fmt_num
@@ -262,10 +263,10 @@ class CloudRenderer(GpuObject):
             self.sets = []
             for i, ubo in enumerate(self.ubos):
                 s = self.layout.allocate_set()
-                s.write_buffer(0, ubo)
-                s.write_image(1, self.sea_image, sampler)
-                s.write_image(2, self.slices.slices[i], sampler, layout="VK_IMAGE_LAYOUT_GENERAL")
-                s.write_image(3, self.slices.heights[i], sampler, layout="VK_IMAGE_LAYOUT_GENERAL")
+                s.write_buffer(FRAME_BINDING.binding, ubo)
+                s.write_image(VOLUME_BINDING.binding, self.sea_image, sampler)
+                s.write_image(PLANES_BINDING.binding, self.slices.slices[i], sampler, layout="VK_IMAGE_LAYOUT_GENERAL")
+                s.write_image(HEIGHTS_BINDING.binding, self.slices.heights[i], sampler, layout="VK_IMAGE_LAYOUT_GENERAL")
                 self.sets.append(s)
             self._upload_weather(np.ones((2, 2, 2), np.float32))
             self.pipelines = self.keep(PipelineCache(ctx, render_pass, samples, self.layout, aov, code))
@@ -303,7 +304,7 @@ class CloudRenderer(GpuObject):
             self.weather_image.close()
         self.weather_image = self.keep(image)
         for s in self.sets:
-            s.write_image(6, image, self.weather_sampler)
+            s.write_image(WEATHER_BINDING.binding, image, self.weather_sampler)
 
     def set_weather(self, texels) -> None:
         """Draw with the weather map ``texels`` (a numpy array: check_map's shapes and types),

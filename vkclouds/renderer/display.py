@@ -12,6 +12,7 @@ from vkclouds.gpu.commands import draw, transition
 from vkclouds.gpu.memory import Sampler, output_image, sampled_image
 from vkclouds.gpu.targets import begin_pass, end_pass
 from vkclouds.renderer.screen import screen_pass
+from vkclouds.scene.contracts import LUT_BINDING, SOURCE_BINDING
 
 DISPLAY_FORMAT = "VK_FORMAT_R8G8B8A8_UNORM"  # the LUT's output is display-encoded already
 LUT_FORMAT = "VK_FORMAT_R16G16B16A16_SFLOAT"
@@ -56,8 +57,8 @@ class DisplayPass(GpuObject):
                 self, STAGES, output_format, outputs, w, h, final_layout=final_layout, label="the display pass"
             )
             self.set = self.pipeline.layout.allocate_set()
-            self.set.write_image(0, source.color, self.texel_sampler, layout="VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL")
-            self.set.write_image(1, self.lut.image, self.lut.sampler)
+            self.set.write_image(SOURCE_BINDING.binding, source.color, self.texel_sampler, layout="VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL")
+            self.set.write_image(LUT_BINDING.binding, self.lut.image, self.lut.sampler)
         except BaseException:
             self.close()
             raise

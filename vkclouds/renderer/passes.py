@@ -30,7 +30,23 @@ from vkclouds.gpu.commands import (
 from vkclouds.gpu.memory import compute_image, culled_buffer, index_buffer, storage_input, vertex_buffer
 from vkclouds.gpu.pipelines import reflected_bindings
 from vkclouds.gpu.shaders import load_spirv
-from vkclouds.scene.contracts import COUNTS, CULL_GROUP, CULL_PUSH, FLAT, KEEP_ALL, SEA_SLICES, SLICE_GROUP
+from vkclouds.scene.contracts import (
+    BLOCKS_BINDING,
+    COUNTS,
+    CULL_GROUP,
+    CULL_PUSH,
+    DRAWS_BINDING,
+    FLAT,
+    FRAME_BINDING,
+    HEIGHTS_BINDING,
+    INDICES_BINDING,
+    KEEP_ALL,
+    PATCHES_BINDING,
+    PLANES_BINDING,
+    SEA_SLICES,
+    SLICE_GROUP,
+    VOLUME_BINDING,
+)
 from vkclouds.scene.layouts import MAX_LEVELS
 from vkclouds.scene.objects import cloud_vertices, object_reach, object_vertices
 from vkclouds.scene.plane import block_table, patch_table
@@ -80,12 +96,12 @@ class CullPass(GpuObject):
                 # (and the culling pass's per-patch scratch: 8 uints a patch in all)
                 indices = self.keep(culled_buffer(ctx, 4 * 8 * mesh.patches, "index", f"the culled index lists ({i})"))
                 s = self.pipeline.layout.allocate_set()
-                s.write_buffer(0, ubo)
-                s.write_image(1, sea_image, sampler)  # (frame.glsl declares it: the layout is reflected)
-                s.write_buffer(2, self.patch_buf)
-                s.write_buffer(3, self.block_buf)
-                s.write_buffer(4, draws)
-                s.write_buffer(5, indices)
+                s.write_buffer(FRAME_BINDING.binding, ubo)
+                s.write_image(VOLUME_BINDING.binding, sea_image, sampler)  # (frame.glsl declares it: the layout is reflected)
+                s.write_buffer(PATCHES_BINDING.binding, self.patch_buf)
+                s.write_buffer(BLOCKS_BINDING.binding, self.block_buf)
+                s.write_buffer(DRAWS_BINDING.binding, draws)
+                s.write_buffer(INDICES_BINDING.binding, indices)
                 self.draws.append(draws)
                 self.indices.append(indices)
                 self.sets.append(s)
@@ -147,10 +163,10 @@ class SlicePass(GpuObject):
                 )
                 heights = self.keep(compute_image(ctx, w, d, "VK_FORMAT_R16_SFLOAT", f"the sea's height planes ({i})", layers=SEA_SLICES.value))
                 s = self.pipeline.layout.allocate_set()
-                s.write_buffer(0, ubo)
-                s.write_image(1, sea_image, sampler)
-                s.write_image(2, planes)
-                s.write_image(3, heights)
+                s.write_buffer(FRAME_BINDING.binding, ubo)
+                s.write_image(VOLUME_BINDING.binding, sea_image, sampler)
+                s.write_image(PLANES_BINDING.binding, planes)
+                s.write_image(HEIGHTS_BINDING.binding, heights)
                 self.slices.append(planes)
                 self.heights.append(heights)
                 self.sets.append(s)

@@ -17,7 +17,7 @@ from vkclouds.gpu.memory import Sampler, draw_buffer, sampled_image
 from vkclouds.gpu.pipelines import GraphicsState
 from vkclouds.gpu.targets import begin_pass, end_pass
 from vkclouds.renderer.screen import FLAT, screen_pass
-from vkclouds.scene.contracts import SRGB_TARGET, UI_PUSH
+from vkclouds.scene.contracts import SOURCE_BINDING, SRGB_TARGET, UI_PUSH
 
 STAGES = {"vert": "ui.vert", "frag": "ui.frag"}
 ATLAS_FORMAT = "VK_FORMAT_R8G8B8A8_UNORM"
@@ -69,7 +69,7 @@ class UiPass(GpuObject):
                 self.atlas.close()
             self.atlas = self.keep(sampled_image(self.ctx, (w, h, 1), ATLAS_FORMAT, "the panel's font atlas"))
         self.atlas.upload(np.ascontiguousarray(pixels.reshape(1, h, w, 4)))
-        self.set.write_image(0, self.atlas, self.sampler)
+        self.set.write_image(SOURCE_BINDING.binding, self.atlas, self.sampler)
 
     def _buffers(self, slot: int, vbytes: int, ibytes: int):
         have = self.buffers[slot]

@@ -86,6 +86,19 @@ class SpecId:
         return f"#define {self.name}_ID {self.id}  // {self.doc}"
 
 
+@dataclass(frozen=True)
+class BindingId:
+    """A descriptor binding number of set 0, by name: the shaders' NAME_BINDING, the host's
+    ``.binding`` (the set layouts themselves are reflected from the SPIR-V)."""
+
+    name: str  # the macro is NAME_BINDING
+    binding: int
+    doc: str
+
+    def glsl(self) -> str:
+        return f"#define {self.name}_BINDING {self.binding}  // {self.doc}"
+
+
 # ---------------------------------------------------------------- the culling pass (glsl/cull.comp)
 PATCH = Struct(
     "Patch",
@@ -136,6 +149,11 @@ KEEP_ALL = Constant("uint", "KEEP_ALL", 2, "CullPush.flags: no frustum or fog cu
 FAR_MARGIN = Constant("float", "FAR_MARGIN", 0.9, "a patch whose edges' largest tessellation level is below this is drawn as two triangles")
 COUNTS = Constant("uint", "COUNTS", 4, "the Draws buffer's counts, before its commands")
 CULL_GROUP = SpecId("GROUP", 3, "the culling pass's workgroup size: 256 on a GPU, 32 on a CPU device")
+PATCHES_BINDING = BindingId("PATCHES", 2, "the 1 m level's patches (Patch)")
+BLOCKS_BINDING = BindingId("BLOCKS", 3, "the rings' blocks (Block)")
+DRAWS_BINDING = BindingId("DRAWS", 4, "the counts and indirect commands the culling pass writes")
+INDICES_BINDING = BindingId("INDICES", 5, "the culled index lists (and the pass's scratch)")
+CULL_BINDINGS = (PATCHES_BINDING, BLOCKS_BINDING, DRAWS_BINDING, INDICES_BINDING)
 
 # ---------------------------------------------------------------- the noise volume (glsl/noise.comp)
 NOISE_PUSH = Struct(
@@ -152,6 +170,7 @@ CHANNELS = SpecId("CHANNELS", 4, "1..4")
 MAPPING = SpecId("MAPPING", 5, "0: cos(d), 1: 1 - d")
 INVERT = SpecId("INVERT", 6, "1 - value")
 NOISE_SPECS = (SUBSAMPLES, CHANNELS, MAPPING, INVERT)
+NOISE_OUT_BINDING = BindingId("NOISE_OUT", 0, "the volume the generator writes (a storage image)")
 
 # ---------------------------------------------------------------- the cloud pipelines (glsl/clouds.*, objects, sky, background)
 LAYER_COUNT = SpecId("LAYER_COUNT", 0, "noise layers of the sea, 1..4 (glsl/include/frame.glsl)")
@@ -187,6 +206,15 @@ TILE_CUT = Constant(
     "the share of the blend a hexagon of the aperiodic lookup needs to be tapped: less gets none (glsl/include/tiles.glsl)",
 )
 BAKE_GROUP = Constant("uint", "BAKE_GROUP", 64, "glsl/mesh_bake.comp's workgroup size")
+# the set every cloud pipeline, the noise-plane pass, the culling pass and the bake share
+FRAME_BINDING = BindingId("FRAME", 0, "the Frame uniform block (glsl/include/frame.glsl)")
+VOLUME_BINDING = BindingId("VOLUME", 1, "the sea's noise volume: the noise and its differences")
+PLANES_BINDING = BindingId("PLANES", 2, "the frame's planes of the noise (RGBA16F; the noise-plane pass writes them)")
+HEIGHTS_BINDING = BindingId("HEIGHTS", 3, "... their first channel alone (R16F)")
+WEATHER_BINDING = BindingId("WEATHER", 6, "the weather map")
+POINTS_BINDING = BindingId("POINTS", 4, "the mesh bake's welded points")
+BAKED_BINDING = BindingId("BAKED", 5, "the mesh bake's output")
+CLOUD_BINDINGS = (FRAME_BINDING, VOLUME_BINDING, PLANES_BINDING, HEIGHTS_BINDING, WEATHER_BINDING, POINTS_BINDING, BAKED_BINDING)
 BAKE_PUSH = Struct("BakePush", (Field("uint", "count", "welded points to bake"),), "the mesh bake's push constants (vkclouds/renderer/bake.py)")
 MESH_MAX_LEVEL = Constant(
     "float", "MESH_MAX_LEVEL", 8.0, "a cloud mesh's tessellation cap (its triangles are split beforehand: vkclouds/scene/meshes.py)"
@@ -201,8 +229,12 @@ UI_PUSH = Struct(
     (Field("vec2", "scale", "ImGui's pixels to clip space: 2 / the display size"), Field("vec2", "offset", "then this (-1, -1)")),
     "the panel's push constants (vkclouds/renderer/ui.py)",
 )
+# the screen passes' own sets (the panel, the display pass, the AOV view)
+SOURCE_BINDING = BindingId("SOURCE", 0, "the picture a screen pass reads: the panel's atlas, the scene's linear frame, an AOV's values")
+LUT_BINDING = BindingId("LUT", 1, "the display pass's 3D LUT (an OpenColorIO view, baked)")
 # ---------------------------------------------------------------- the FMA micro-benchmark (glsl/fma.comp, vkclouds/bench.py)
 FMA_PUSH = Struct("FmaPush", (Field("float", "a", "x <- fma(x, a, b)"), Field("float", "b")), "the FMA benchmark's push constants")
+SINK_BINDING = BindingId("SINK", 0, "where the FMA chains' sums go (so none is dead code)")
 
 AOV_DEPTH = Constant("int", "AOV_DEPTH", 1, "AOV: linear depth in metres along the camera's axis (+inf where nothing is)")
 AOV_NORMAL = Constant("int", "AOV_NORMAL", 2, "AOV: the geometric world normal, the triangle's own side")
@@ -220,10 +252,10 @@ PUSH_BLOCKS = {
 
 # include file (under glsl/include/) -> what it declares, in order
 CONTRACT_FILES = {
-    "cull_contract.glsl": (PATCH, BLOCK, COMMAND, CULL_PUSH, FLAT, KEEP_ALL, FAR_MARGIN, COUNTS, CULL_GROUP),
-    "noise_contract.glsl": (NOISE_PUSH, *NOISE_SPECS),
-    "ui_contract.glsl": (*UI_SPECS, UI_PUSH),
-    "fma_contract.glsl": (FMA_PUSH,),
+    "cull_contract.glsl": (PATCH, BLOCK, COMMAND, CULL_PUSH, FLAT, KEEP_ALL, FAR_MARGIN, COUNTS, CULL_GROUP, *CULL_BINDINGS),
+    "noise_contract.glsl": (NOISE_PUSH, *NOISE_SPECS, NOISE_OUT_BINDING),
+    "ui_contract.glsl": (*UI_SPECS, UI_PUSH, SOURCE_BINDING, LUT_BINDING),
+    "fma_contract.glsl": (FMA_PUSH, SINK_BINDING),
     "cloud_contract.glsl": (
         *CLOUD_SPECS,
         SEA_SLICES,
@@ -238,6 +270,7 @@ CONTRACT_FILES = {
         AOV_MASK,
         BAKE_GROUP,
         BAKE_PUSH,
+        *CLOUD_BINDINGS,
         MESH_MAX_LEVEL,
         MESH_STRIDE,
     ),

@@ -131,7 +131,7 @@ GLSL_END = "// generated:end\n"
 
 def frame_glsl_block() -> str:
     """The Frame uniform block as GLSL, between the generated markers of glsl/include/frame.glsl."""
-    lines = [GLSL_BEGIN, "layout(std140, set = 0, binding = 0) uniform Frame {\n"]
+    lines = [GLSL_BEGIN, "layout(std140, set = 0, binding = FRAME_BINDING) uniform Frame {\n"]
     for m in FRAME_MEMBERS:
         decl = f"    {m.type} {m.name}{f'[{m.count}]' if m.count else ''};"
         lines.append(f"{decl:<32}// {m.doc}\n" if m.doc else decl + "\n")

@@ -17,7 +17,7 @@ from vkclouds.gpu.pipelines import reflected_bindings
 from vkclouds.gpu.shaders import load_spirv
 from vkclouds.noise_params import MAPPINGS, NoiseParams, channel_key, channel_means, to_float
 from vkclouds.progress import enabled, progress
-from vkclouds.scene.contracts import CHANNELS, INVERT, MAPPING, NOISE_PUSH, SUBSAMPLES, TANGENT
+from vkclouds.scene.contracts import CHANNELS, INVERT, MAPPING, NOISE_OUT_BINDING, NOISE_PUSH, SUBSAMPLES, TANGENT
 from vkclouds.worley import cache
 
 log = logging.getLogger("vkclouds.worley")
@@ -101,7 +101,7 @@ class NoiseGenerator(GpuObject):
         self.alive()
         p = params or self.params
         if self.bound is not image:
-            self.set.write_image(0, image)
+            self.set.write_image(NOISE_OUT_BINDING.binding, image)
             self.bound = image
         gx, gy, gz = self.groups()
         first, count = (0, gz) if slab is None else slab
