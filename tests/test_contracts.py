@@ -219,3 +219,18 @@ def test_bindings_are_declared_by_name():
     host = ROOT / "vkclouds"
     for py in sorted(host.rglob("*.py")):
         assert not re.search(r"\.write_(image|buffer)\(\d", py.read_text()), f"{py.name} writes a descriptor by number"
+
+
+def test_one_layout_format_for_both_rules():
+    """contracts.Struct lays out std430 (buffers, push constants) and std140 (the Frame block)
+    alike: a vec3 is 16-aligned in both, a block's size rounds to 16 under std140 alone."""
+    s = (c.Field("float", "a"), c.Field("vec3", "b"), c.Field("float", "d"))
+    for layout, size in (("std430", 32), ("std140", 32)):
+        dt = c.Struct("S", s, "", layout=layout).dtype
+        assert [dt.fields[n][1] for n in dt.names] == [0, 16, 28] and dt.itemsize == size
+    small = (c.Field("float", "a"), c.Field("float", "b"))
+    assert c.Struct("S", small, "").dtype.itemsize == 8
+    assert c.Struct("S", small, "", layout="std140").dtype.itemsize == 16
+    from vkclouds.scene.layouts import FRAME_BLOCK, FRAME_DTYPE
+
+    assert FRAME_BLOCK.layout == "std140" and FRAME_DTYPE == FRAME_BLOCK.dtype

@@ -13,15 +13,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
-# GLSL type -> (numpy scalar, components, std430 alignment in bytes)
+# GLSL type -> (numpy scalar, shape, alignment in bytes: std430's and std140's, which differ only
+# in arrays and structs, rounded up to 16 there)
 _TYPES = {
-    "uint": (np.uint32, 1, 4),
-    "int": (np.int32, 1, 4),
-    "float": (np.float32, 1, 4),
-    "vec2": (np.float32, 2, 8),
-    "vec4": (np.float32, 4, 16),
-    "ivec4": (np.int32, 4, 16),
-    "uvec4": (np.uint32, 4, 16),
+    "uint": (np.uint32, (), 4),
+    "int": (np.int32, (), 4),
+    "float": (np.float32, (), 4),
+    "vec2": (np.float32, (2,), 8),
+    "vec3": (np.float32, (3,), 16),
+    "vec4": (np.float32, (4,), 16),
+    "ivec4": (np.int32, (4,), 16),
+    "uvec4": (np.uint32, (4,), 16),
+    "mat4": (np.float32, (4, 4), 16),
 }
 
 
@@ -35,26 +38,37 @@ class Field:
 
 @dataclass(frozen=True)
 class Struct:
+    """A struct or a block the host fills, in one layout format for both rules: ``layout``
+    "std430" (storage buffers, push constants) or "std140" (uniform blocks: the Frame block,
+    vkclouds/scene/layouts.py)."""
+
     name: str
     fields: tuple[Field, ...]
     doc: str
+    layout: str = "std430"
 
     @property
     def dtype(self) -> np.dtype:
-        """The std430 layout as a numpy dtype (what the host writes into the buffer)."""
-        names, formats, offsets, pos, align = [], [], [], 0, 4
+        """The layout as a numpy dtype (what the host writes into the buffer). Arrays are of
+        16-byte aligned types only, so their stride is their element's size in both rules."""
+        names, formats, offsets, pos, align = [], [], [], 0, 16 if self.layout == "std140" else 4
         for f in self.fields:
-            scalar, comps, a = _TYPES[f.type]
+            scalar, shape, a = _TYPES[f.type]
             if f.count > 1 and a != 16:
                 raise ValueError(f"{self.name}.{f.name}: arrays of {f.type} are not declared here")
             pos = -(-pos // a) * a
             names.append(f.name)
-            shape = tuple(s for s in (f.count, comps) if s > 1)
-            formats.append((scalar, shape) if shape else scalar)
+            full = (f.count, *shape) if f.count > 1 else shape
+            formats.append((scalar, full) if full else scalar)
             offsets.append(pos)
-            pos += np.dtype(scalar).itemsize * comps * f.count
+            pos += np.dtype(scalar).itemsize * int(np.prod(shape, dtype=int)) * f.count
             align = max(align, a)
         return np.dtype({"names": names, "formats": formats, "offsets": offsets, "itemsize": -(-pos // align) * align})
+
+    @property
+    def offsets(self) -> dict[str, int]:
+        dt = self.dtype
+        return {name: dt.fields[name][1] for name in dt.names}
 
     def glsl(self) -> str:
         lines = [f"// {self.doc}", f"struct {self.name} {{"]

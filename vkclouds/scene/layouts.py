@@ -12,6 +12,7 @@ import numpy as np
 
 from vkclouds.colour import srgb_to_linear
 from vkclouds.scene.camera import Camera, frustum_planes
+from vkclouds.scene.contracts import Field, Struct
 from vkclouds.scene.daylight import daylit
 from vkclouds.scene.plane import level_cell, level_count, level_origins, morph_band, plane_half, ring_half
 
@@ -19,14 +20,9 @@ MAX_LAYERS = 4
 MAX_LEVELS = 16  # the 1 m plane and up to 15 rings (clouds.far_radius / clouds.radius <= 2^14)
 
 
-@dataclass(frozen=True)
-class Member:
+def Member(name: str, type: str, count: int = 0, doc: str = "") -> Field:
     """One member of the Frame uniform block: GLSL type, array length (0: none), what it holds."""
-
-    name: str
-    type: str
-    count: int = 0
-    doc: str = ""
+    return Field(type, name, doc, max(count, 1))
 
 
 # The Frame uniform block, declared once: glsl/include/frame.glsl is generated from this list
@@ -99,30 +95,9 @@ FRAME_MEMBERS = (
     Member("weather_wrap", "float", doc="1: the weather map tiles the plane, 0: its edges go on beyond it"),
 )
 
-_STD140 = {"float": (4, 4, ()), "vec2": (8, 8, (2,)), "vec3": (16, 12, (3,)), "vec4": (16, 16, (4,)), "mat4": (16, 64, (4, 4))}
-
-
-def std140_layout(members) -> tuple[np.dtype, dict[str, int]]:
-    """numpy dtype and offsets of a std140 block (arrays: a 16-byte stride per element)."""
-    names, formats, offsets = [], [], []
-    offset = 0
-    for m in members:
-        align, size, shape = _STD140[m.type]
-        if m.count:
-            if m.type not in ("vec4", "mat4"):
-                raise ValueError(f"{m.name}: only vec4/mat4 arrays are laid out here")
-            align, size, shape = 16, size * m.count, (m.count, *shape)
-        offset = (offset + align - 1) // align * align
-        names.append(m.name)
-        formats.append((np.float32, shape) if shape else np.float32)
-        offsets.append(offset)
-        offset += size
-    itemsize = (offset + 15) // 16 * 16
-    dtype = np.dtype({"names": names, "formats": formats, "offsets": offsets, "itemsize": itemsize})
-    return dtype, dict(zip(names, offsets, strict=True))
-
-
-FRAME_DTYPE, FRAME_OFFSETS = std140_layout(FRAME_MEMBERS)
+# the block in the one layout format of vkclouds/scene/contracts.py, by std140's rules
+FRAME_BLOCK = Struct("Frame", FRAME_MEMBERS, "the per-frame uniforms", layout="std140")
+FRAME_DTYPE, FRAME_OFFSETS = FRAME_BLOCK.dtype, FRAME_BLOCK.offsets
 assert FRAME_DTYPE.itemsize == 1008, FRAME_DTYPE.itemsize  # a guard: a new member changes it on purpose
 
 GLSL_BEGIN = "// generated:begin (FRAME_MEMBERS in vkclouds/scene/layouts.py; tools/compile_shaders.py writes it)\n"
@@ -133,7 +108,7 @@ def frame_glsl_block() -> str:
     """The Frame uniform block as GLSL, between the generated markers of glsl/include/frame.glsl."""
     lines = [GLSL_BEGIN, "layout(std140, set = 0, binding = FRAME_BINDING) uniform Frame {\n"]
     for m in FRAME_MEMBERS:
-        decl = f"    {m.type} {m.name}{f'[{m.count}]' if m.count else ''};"
+        decl = f"    {m.type} {m.name}{f'[{m.count}]' if m.count > 1 else ''};"
         lines.append(f"{decl:<32}// {m.doc}\n" if m.doc else decl + "\n")
     lines += ["} frame;\n", GLSL_END]
     return "".join(lines)
