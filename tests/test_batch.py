@@ -14,8 +14,10 @@ from PIL import Image
 
 from vkclouds.config import Config, apply_overrides
 from vkclouds.errors import ConfigError
-from vkclouds.jobs import CaptureRequest
+from vkclouds.jobs import BakeRequest, CaptureRequest, NoiseRequest
+from vkclouds.noise_params import NoiseParams, to_float
 from vkclouds.renderer.scene import Scene
+from vkclouds.worley.reference import reference_volume
 
 SMALL = ["--width", "48", "--height", "27", "--msaa", "1", "--time", "1.5", "--fps", "12"]
 
@@ -210,3 +212,23 @@ def test_a_capture_request_is_the_cli_s_job_from_python(ctx, tmp_path):
     finally:
         s.close()
     assert np.array_equal(np.asarray(Image.open(out).convert("RGB")), want)
+
+
+def test_the_noise_and_bake_requests_are_the_cli_s_jobs_from_python(ctx, tmp_path):
+    """jobs.NoiseRequest and jobs.BakeRequest check what `vkclouds noise` and `bake-mesh` check,
+    in the same words, before any GPU work; a noise request run in process writes the volume the
+    generator makes (its numpy reference's texels)."""
+    params = NoiseParams(size=16, cells=(4,), supersample=1)
+    for request, message in (
+        (NoiseRequest(params, str(tmp_path / "n.ktx2"), as_float=True), "--float applies to .npy"),
+        (NoiseRequest(params, str(tmp_path / "n.png"), preview=str(tmp_path / "n.png")), "is the volume's own file"),
+        (BakeRequest(Config(), "m.obj", str(tmp_path / "m.glb"), frames=0), "--frames must be at least 1"),
+        (BakeRequest(Config(), "m.obj", str(tmp_path / "m.glb"), frames=1, sequence=True), "--sequence numbers one file a frame"),
+    ):
+        with pytest.raises(ConfigError, match=message):
+            request.validate()
+    out = tmp_path / "n.npy"
+    lines = NoiseRequest(params, str(out), use_cache=False).validate().run(lambda fmt: contextlib.nullcontext(ctx))
+    assert lines[0].startswith(f"{out}: 16x16x16 r16f, cells 4")
+    got = to_float(np.load(out)).reshape(16, 16, 16)
+    assert np.abs(got - reference_volume(params)[..., 0]).max() < 2e-3

@@ -18,17 +18,15 @@ import re
 import signal
 import sys
 import threading
-import time
 from dataclasses import replace
 
-from vkclouds import bake, hostmem, jobs
+from vkclouds import jobs
 from vkclouds._version import __version__
 from vkclouds.bench import RENDER_CAMERAS, bench_check_shaders, bench_noise, bench_render, format_render_table, format_table, provenance
 from vkclouds.config import params_markdown, resolve, schema, schema_rows, set_items
 from vkclouds.errors import ConfigError, UsageError, VkcloudsError
-from vkclouds.exports import check_target, parse_compress, sidecar_path, write_volume
 from vkclouds.extras import need
-from vkclouds.noise_params import NoiseParams, to_float
+from vkclouds.noise_params import NoiseParams
 from vkclouds.presets import BUILTIN, describe, load_preset, preset_sets, preset_text
 from vkclouds.progress import set_quiet
 from vkclouds.scene.skybox import CONVENTIONS
@@ -37,7 +35,7 @@ from vkclouds.shadercheck.check import EXIT_ERRORS, EXIT_OK, check_shaders, depf
 from vkclouds.shadercheck.report import WRITERS
 from vkclouds.shadercheck.tools import STAGES, TARGET_ENVS, printable
 from vkclouds.viewer import Viewer
-from vkclouds.writers import atomic_group, check_writable, noise_preview, write_bytes, write_image
+from vkclouds.writers import check_writable, write_bytes
 
 log = logging.getLogger("vkclouds")
 
@@ -108,43 +106,17 @@ def noise_params_from_args(args):
 
 
 def cmd_noise(args) -> int:
-    params = noise_params_from_args(args).validate()
-    compress = parse_compress(args.compress)
-    check_target(args.output, args.mips, compress, params.stored)
-
-    texel = params.channels * (4 if args.float else params.dtype(0).itemsize)
-    hostmem.check_fits(
-        hostmem.volume_bytes(params.size, max(texel, 1), args.mips or args.output.lower().endswith((".png", ".exr"))),
-        f"a {params.size}^3 volume export",
-        "give a smaller --size (or leave out --mips)",
+    request = jobs.NoiseRequest(
+        noise_params_from_args(args),
+        args.output,
+        mips=args.mips,
+        as_float=args.float,
+        compress=args.compress,
+        preview=args.preview,
+        use_cache=not args.no_cache,
     )
-    if args.float and not args.output.lower().endswith(".npy"):
-        raise ConfigError("--float applies to .npy; for float texels in other containers use --format r32f or rgba32f")
-    if args.preview:
-        check_output_path(args.preview, "still")
-        same = {os.path.realpath(args.output), os.path.realpath(sidecar_path(args.output))}
-        if os.path.realpath(args.preview) in same:
-            raise ConfigError(f"--preview {args.preview} is the volume's own file ({args.output} or its sidecar): give the preview another name")
-    t0 = time.perf_counter()
-
-    with _context(args, params.stored) as ctx:
-        data, means, timings, from_cache = jobs.noise_volume(ctx, params, use_cache=not args.no_cache)
-    with atomic_group():  # the volume, its sidecar and the preview land together or not at all
-        notes = write_volume(args.output, data, params, means, mips=args.mips, as_float=args.float, compress=compress)
-        if args.preview:
-            write_image(args.preview, noise_preview(to_float(data)))
-    total = time.perf_counter() - t0
-    n, s = params.size, params.supersample
-    how = "from the cache" if from_cache else f"generated in {timings['gpu_s'] * 1e3:.1f} ms GPU ({timings['wall_s'] * 1e3:.1f} ms wall)"
-    print(
-        f"{args.output}: {n}x{n}x{n} {params.stored}{' as float32' if args.float else ''}, "
-        f"cells {','.join(map(str, params.cells))}, {s}^3 = {s**3} sub-samples a voxel ({params.subsamples:,} in all), "
-        f"{how}, {total:.2f} s total; channel means {', '.join(f'{m:.4f}' for m in means)}"
-    )
-    for line in notes:
-        print(f"  {line}")
-    if args.preview:
-        print(f"{args.preview}: preview of {4} z-slices per channel and a 2x2 tiling check")
+    for line in request.validate().run(lambda fmt: _context(args, fmt)):
+        print(line)
     return 0
 
 
@@ -327,37 +299,25 @@ def cmd_capture(args) -> int:
 
 
 def cmd_encode(args) -> int:
-    t0 = time.perf_counter()
-    frames = jobs.encode(args.pattern, args.output, args.fps, allow_gaps=args.allow_gaps)
-    print(f"{args.output}: {frames} frames of {args.pattern} at {args.fps:g} fps, {time.perf_counter() - t0:.2f} s")
+    print(jobs.EncodeRequest(args.pattern, args.output, args.fps, allow_gaps=args.allow_gaps).run())
     return 0
 
 
 def cmd_bake_mesh(args) -> int:
-    cfg = resolve(load_preset(args.preset), overrides=set_items(args.set)).validate()
-    if args.frames < 1:
-        raise ConfigError(f"--frames must be at least 1, got {args.frames}")
-    if args.sequence and args.frames < 2:
-        raise ConfigError("--sequence numbers one file a frame: give --frames 2 or more")
-    bake.output_names(args.output, args.sequence, args.frames)  # the path and the pattern, before any work
-    need("pygltflib", "bake-mesh")
-    t0 = time.perf_counter()
-    scale = _bake_scale(args.scale)
-    prepared = bake.prepare(bake.source_mesh(args.mesh, scale), args.edge)
-    bake.check_bake_size(prepared, args.frames, args.sequence)
-    times = [args.time + k / args.fps for k in range(args.frames)]
-    ctx = _context(args)
-    try:
-        baked = bake.bake(prepared, cfg, times, share=args.displacement, ctx=ctx, use_cache=not getattr(args, "no_cache", False))
-    finally:
-        ctx.close()
-    names = bake.write_baked(baked, args.output, sequence=args.sequence)
-    what = f"{len(baked.faces):,} triangles, {len(baked.positions[0]):,} vertices, edges up to {baked.edge:.3g} m"
-    frames = f", {args.frames} frames" + (" as morph targets" if not args.sequence and args.frames > 1 else "") if args.frames > 1 else ""
-    shut = "watertight" if baked.watertight else "not watertight (as its input)"
-    print(
-        f"{names[0] if len(names) == 1 else names[0] + ' .. ' + names[-1]}: {what}, {shut}{frames}, t = {args.time:g} s, {time.perf_counter() - t0:.2f} s"
+    request = jobs.BakeRequest(
+        resolve(load_preset(args.preset), overrides=set_items(args.set)).validate(),
+        args.mesh,
+        args.output,
+        frames=args.frames,
+        time=args.time,
+        fps=args.fps,
+        scale=_bake_scale(args.scale),
+        edge=args.edge,
+        displacement=args.displacement,
+        sequence=args.sequence,
+        use_cache=not getattr(args, "no_cache", False),
     )
+    print(request.validate().run(lambda: _context(args)))
     return 0
 
 

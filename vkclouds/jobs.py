@@ -17,17 +17,18 @@ from pathlib import Path
 
 import numpy as np
 
-from vkclouds import hostmem
+from vkclouds import bake, hostmem
 from vkclouds._version import __version__
 from vkclouds.api import Renderer, aov_names
 from vkclouds.config import Config
 from vkclouds.display import resolve_view
 from vkclouds.errors import ConfigError, OutputError, VkcloudsError
-from vkclouds.exports import check_compress, encode_dds_cube, encode_ktx2_cube, parse_compress
+from vkclouds.exports import check_compress, check_target, encode_dds_cube, encode_ktx2_cube, parse_compress, sidecar_path, write_volume
+from vkclouds.extras import need
 from vkclouds.gpu import Context, list_devices
 from vkclouds.gpu.commands import guard_submissions
 from vkclouds.gpu.selection import ANY, RENDER, choose, noise_requirements
-from vkclouds.noise_params import NoiseParams
+from vkclouds.noise_params import NoiseParams, to_float
 from vkclouds.progress import progress
 from vkclouds.scene.skybox import engine_faces, panorama
 from vkclouds.worley.volume import generate
@@ -40,6 +41,7 @@ from vkclouds.writers import (
     complete_image,
     is_hdr_path,
     is_sequence_pattern,
+    noise_preview,
     read_image,
     regular_file_problem,
     sequence_frames,
@@ -660,3 +662,127 @@ class CaptureRequest:
         passes = f" with {', '.join(aovs)}" if aovs else ""
         shown = f", view {view.label}" if view is not None and not is_hdr_path(self.output) else ""
         return f"{self.output}: {r.width}x{r.height}, {r.msaa}x MSAA{passes}{shown}, t = {r.time:g} s, {time.perf_counter() - t0:.2f} s"
+
+
+# ---------------------------------------------------------------- `vkclouds noise`, `encode`, `bake-mesh` as requests
+@dataclass(frozen=True)
+class NoiseRequest:
+    """One noise volume of ``params`` into ``output`` (its container from the suffix: .npy,
+    .ktx2, .dds, a slice atlas, raw), with ``mips``, as float32 (``as_float``, .npy), compressed
+    (``compress``) and a ``preview`` picture beside it. ``validate()`` before any GPU work;
+    ``run()`` generates (or takes the cache's), writes them together, and returns the lines
+    that say what was written."""
+
+    params: NoiseParams
+    output: str
+    mips: bool = False
+    as_float: bool = False
+    compress: str | None = None
+    preview: str | None = None
+    use_cache: bool = True
+
+    def validate(self) -> NoiseRequest:
+        params = self.params.validate()
+        check_target(self.output, self.mips, parse_compress(self.compress), params.stored)
+        texel = params.channels * (4 if self.as_float else params.dtype(0).itemsize)
+        hostmem.check_fits(
+            hostmem.volume_bytes(params.size, max(texel, 1), self.mips or self.output.lower().endswith((".png", ".exr"))),
+            f"a {params.size}^3 volume export",
+            "give a smaller --size (or leave out --mips)",
+        )
+        if self.as_float and not self.output.lower().endswith(".npy"):
+            raise ConfigError("--float applies to .npy; for float texels in other containers use --format r32f or rgba32f")
+        if self.preview:
+            check_writable(self.preview, "still")
+            same = {os.path.realpath(self.output), os.path.realpath(sidecar_path(self.output))}
+            if os.path.realpath(self.preview) in same:
+                raise ConfigError(f"--preview {self.preview} is the volume's own file ({self.output} or its sidecar): give the preview another name")
+        return self
+
+    def run(self, context) -> list[str]:
+        """``context``: makes the Vulkan context (a context manager) for a volume of the format
+        it is given: ``context(params.stored)``."""
+        self.validate()
+        params = self.params
+        t0 = time.perf_counter()
+        with context(params.stored) as ctx:
+            data, means, timings, from_cache = noise_volume(ctx, params, use_cache=self.use_cache)
+        with atomic_group():  # the volume, its sidecar and the preview land together or not at all
+            notes = write_volume(self.output, data, params, means, mips=self.mips, as_float=self.as_float, compress=parse_compress(self.compress))
+            if self.preview:
+                write_image(self.preview, noise_preview(to_float(data)))
+        total = time.perf_counter() - t0
+        n, s = params.size, params.supersample
+        how = "from the cache" if from_cache else f"generated in {timings['gpu_s'] * 1e3:.1f} ms GPU ({timings['wall_s'] * 1e3:.1f} ms wall)"
+        lines = [
+            f"{self.output}: {n}x{n}x{n} {params.stored}{' as float32' if self.as_float else ''}, "
+            f"cells {','.join(map(str, params.cells))}, {s}^3 = {s**3} sub-samples a voxel ({params.subsamples:,} in all), "
+            f"{how}, {total:.2f} s total; channel means {', '.join(f'{m:.4f}' for m in means)}",
+            *(f"  {line}" for line in notes),
+        ]
+        if self.preview:
+            lines.append(f"{self.preview}: preview of {4} z-slices per channel and a 2x2 tiling check")
+        return lines
+
+
+@dataclass(frozen=True)
+class EncodeRequest:
+    """An image sequence ``pattern`` encoded into the video or GIF ``output`` at ``fps``."""
+
+    pattern: str
+    output: str
+    fps: float = 30.0
+    allow_gaps: bool = False
+
+    def run(self) -> str:
+        t0 = time.perf_counter()
+        frames = encode(self.pattern, self.output, self.fps, allow_gaps=self.allow_gaps)
+        return f"{self.output}: {frames} frames of {self.pattern} at {self.fps:g} fps, {time.perf_counter() - t0:.2f} s"
+
+
+@dataclass(frozen=True)
+class BakeRequest:
+    """`vkclouds bake-mesh`: the mesh file ``mesh`` (scaled by ``scale``, split to edges of at
+    most ``edge`` m) displaced by the clouds of ``cfg`` at ``frames`` times from ``time`` at
+    ``fps`` (its share ``displacement`` of the sea's), written as glTF to ``output`` (one file
+    with morph targets, or a numbered ``sequence``)."""
+
+    cfg: Config
+    mesh: str
+    output: str
+    frames: int = 1
+    time: float = 0.0
+    fps: float = 30.0
+    scale: tuple = (1.0, 1.0, 1.0)
+    edge: float | None = None
+    displacement: float = 1.0
+    sequence: bool = False
+    use_cache: bool = True
+
+    def validate(self) -> BakeRequest:
+        if self.frames < 1:
+            raise ConfigError(f"--frames must be at least 1, got {self.frames}")
+        if self.sequence and self.frames < 2:
+            raise ConfigError("--sequence numbers one file a frame: give --frames 2 or more")
+        bake.output_names(self.output, self.sequence, self.frames)  # the path and the pattern, before any work
+        need("pygltflib", "bake-mesh")
+        return self
+
+    def run(self, context) -> str:
+        """``context``: makes the Vulkan context (closed here once the bake is done)."""
+        self.validate()
+        t0 = time.perf_counter()
+        prepared = bake.prepare(bake.source_mesh(self.mesh, self.scale), self.edge)
+        bake.check_bake_size(prepared, self.frames, self.sequence)
+        times = [self.time + k / self.fps for k in range(self.frames)]
+        ctx = context()
+        try:
+            baked = bake.bake(prepared, self.cfg, times, share=self.displacement, ctx=ctx, use_cache=self.use_cache)
+        finally:
+            ctx.close()
+        names = bake.write_baked(baked, self.output, sequence=self.sequence)
+        what = f"{len(baked.faces):,} triangles, {len(baked.positions[0]):,} vertices, edges up to {baked.edge:.3g} m"
+        frames = f", {self.frames} frames" + (" as morph targets" if not self.sequence and self.frames > 1 else "") if self.frames > 1 else ""
+        shut = "watertight" if baked.watertight else "not watertight (as its input)"
+        first = names[0] if len(names) == 1 else names[0] + " .. " + names[-1]
+        return f"{first}: {what}, {shut}{frames}, t = {self.time:g} s, {time.perf_counter() - t0:.2f} s"
