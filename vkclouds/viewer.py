@@ -68,6 +68,81 @@ def _clamp(key: str, v: float) -> float:
 STATS_FRAMES = 4096  # --stats: medians over the last this many frames
 
 
+class FrameStats:
+    """What the viewer measures of its frames, for --stats, the panel and the title (the last
+    STATS_FRAMES frames only: a viewer left running for hours must not grow): the frames' times,
+    the CPU's parts of each, the GPU's milliseconds per step of the frame (its timestamps, named
+    as the frame's steps were: vkclouds/renderer/clouds.py, Frame.steps; "ui" the panel's), and
+    per panel state (open, closed) the CPU's and the GPU's whole frame and the panel's own pass."""
+
+    def __init__(self):
+        self.frame_times: deque[float] = deque(maxlen=STATS_FRAMES)
+        # seconds per frame. cpu: everything the CPU does for a frame but wait (input and fly,
+        # uniforms, any recording, the submission); acquire and present are the driver's and may wait too
+        self.spent = {k: deque(maxlen=STATS_FRAMES) for k in ("wait", "acquire", "record", "present", "cpu", "ui")}
+        self.gpu_ms: dict[str, deque] = {k: deque(maxlen=STATS_FRAMES) for k in PASS_NAMES}
+        self.stamped: list[tuple[str, ...]] = [(), ()]  # the names of the steps a slot's last frame stamped, in order
+        self.last_names: tuple[str, ...] = ()  # the last frame's steps
+        self.by_panel = {state: {k: deque(maxlen=STATS_FRAMES) for k in ("cpu", "gpu", "pass")} for state in ("open", "closed")}
+        self.panel_state = ["closed", "closed"]  # a slot's last frame's
+        self.primitives = 0  # the triangles of the last frame read back (pipeline statistics)
+
+    def stamped_frame(self, slot: int, names: tuple[str, ...], timed: bool) -> None:
+        """The frame just recorded into ``slot``: its steps, as its timestamps will name them."""
+        self.stamped[slot] = names if timed else ()
+        self.last_names = names
+
+    def read_timestamps(self, slot: int, ts, with_panel: bool) -> None:
+        """The GPU milliseconds of each step of the slot's last frame (its timestamps, named as
+        its steps were), and with a panel, per its state the whole frame's and its own pass."""
+        names = self.stamped[slot]
+        if not names:
+            return
+        intervals = ts.intervals_ms(len(names) + 1)
+        for name, ms in zip(names, intervals, strict=True):
+            self.gpu_ms.setdefault(name, deque(maxlen=STATS_FRAMES)).append(ms)
+        if with_panel:
+            self.by_panel[self.panel_state[slot]]["gpu"].append(sum(intervals))
+            if names[-1] == "ui":  # the panel's own pass, the last stamp's interval
+                self.by_panel["open"]["pass"].append(intervals[-1])
+
+    def account(self, slot: int, spent: dict, now: float, period: float, inspector) -> None:
+        """A frame's CPU times (``spent``, s), then the frame cap's sleep, and the frame's time
+        (the panel's graph takes them too)."""
+        if inspector is not None:
+            self.by_panel[self.panel_state[slot]]["cpu"].append(1e3 * spent["cpu"])
+        for key, dt_ in spent.items():
+            self.spent[key].append(dt_)
+        left = period - (time.perf_counter() - now)
+        if left > 0:
+            time.sleep(left)
+        self.frame_times.append(time.perf_counter() - now)
+        if inspector is not None:
+            inspector.frame_ms.append(1e3 * self.frame_times[-1])
+            inspector.cpu_ms.append(1e3 * self.spent["cpu"][-1])
+
+    def recent_frame_s(self) -> float:
+        """The median of the last 30 frames' times (the title's)."""
+        return statistics.median(list(self.frame_times)[-30:])
+
+    def summary(self) -> dict:
+        """--stats: medians (the first two frames left out), per CPU part and per GPU step, and the
+        panel's cost open against closed once it has been open."""
+        times = list(self.frame_times)[2:] or list(self.frame_times)
+        med = statistics.median(times) if times else float("nan")
+        return {
+            "stats_frames": len(times),
+            "median_frame_s": med,
+            "fps": 1 / med if times else 0.0,
+            "spent_ms": {k: 1e3 * statistics.median(list(v)[2:] or v) for k, v in self.spent.items() if v},
+            "gpu_ms": {k: statistics.median(list(v)[2:] or v) for k, v in self.gpu_ms.items() if v},
+            # open against closed, once the panel has been open (not for a run it never showed in)
+            "by_panel": {state: {k: (statistics.median(v), len(v)) for k, v in d.items() if v} for state, d in self.by_panel.items() if d["cpu"]}
+            if self.by_panel["open"]["cpu"]
+            else {},
+        }
+
+
 class Viewer:
     def __init__(
         self,
@@ -93,19 +168,13 @@ class Viewer:
         self.pos = np.array(cam.position, np.float64)
         self.yaw, self.pitch = cam.yaw, cam.pitch
         self.time = cfg.render.time
-        # the last STATS_FRAMES frames only: a viewer left running for hours must not grow
-        self.frame_times: deque[float] = deque(maxlen=STATS_FRAMES)
+        self.stats = FrameStats()
         self.resized = False
         self.drag = None
         self.cursor = None  # the pointer at the last motion event (window coordinates)
         self.want_screenshot = False
         self.want_reload = False
         self.want_wire = None
-        self.primitives = 0
-        # seconds per frame, for --stats
-        # cpu: everything the CPU does for a frame but wait (input and fly, uniforms, any
-        # recording, the submission); acquire and present are the driver's and may wait too
-        self.spent = {k: deque(maxlen=STATS_FRAMES) for k in ("wait", "acquire", "record", "present", "cpu", "ui")}
         self.ui_wanted = ui
         self.screenshot_ui = screenshot_ui  # screenshots with the panel over them (as the window shows it)
         self.last_draw = None  # the panel's last draw data
@@ -115,15 +184,7 @@ class Viewer:
         self.renderer = self.volume = None
         self.built_for = None
         self.aov_view, self.aov_key = None, None  # the window's AOV view (the panel's "view" combo)
-        # GPU milliseconds per step of the frame (timestamps around each, named as the frame's
-        # steps: vkclouds/renderer/clouds.py, Frame.steps; "ui" the panel's), the last frames
-        self.gpu_ms: dict[str, deque] = {k: deque(maxlen=STATS_FRAMES) for k in PASS_NAMES}
-        self.timestamps: list = []
-        self.stamped: list[tuple[str, ...]] = [(), ()]  # the names of the steps a slot's last frame stamped, in order
-        self.last_names: tuple[str, ...] = ()  # the last frame's steps
-        # per frame, by the panel's state then: the CPU's part and the GPU's whole frame (ms)
-        self.by_panel = {state: {k: deque(maxlen=STATS_FRAMES) for k in ("cpu", "gpu", "pass")} for state in ("open", "closed")}
-        self.panel_state = ["closed", "closed"]  # a slot's last frame's
+        self.timestamps: list = []  # per slot, the frame's timestamp queries (None: the device has none)
 
     # ------------------------------------------------------------------ config edits from keys
     def camera(self) -> Camera:
@@ -432,10 +493,10 @@ class Viewer:
             t_wait = time.perf_counter()
             slot, waited = ring.next_slot()
             if waited and stats[slot] is not None:
-                self.primitives = stats[slot].results()["clipping_invocations"]
+                self.stats.primitives = stats[slot].results()["clipping_invocations"]
             ts = self.timestamps[slot] if self.timestamps else None
-            if waited and ts is not None and self.stamped[slot]:
-                self._read_timestamps(slot, ts)
+            if waited and ts is not None:
+                self.stats.read_timestamps(slot, ts, self.inspector is not None)
             if self.want_wire is not None or self.want_reload or self.want_screenshot:
                 self._handle_requests(ctx, sc, renderer)
             if self.resized or (fbw, fbh) != (sc.width, sc.height):
@@ -447,7 +508,7 @@ class Viewer:
                 continue
             t_rec = time.perf_counter()
             draw = self._panel(ctx, sc, dt)
-            self.panel_state[slot] = "open" if draw is not None else "closed"
+            self.stats.panel_state[slot] = "open" if draw is not None else "closed"
             renderer = self._rebuild_if_needed(ctx, sc, ring, renderer)
             t_ui = time.perf_counter()
             done = self._record_and_submit(ctx, sc, ring, renderer, slot, draw, stats[slot], ts, record_frame)
@@ -456,26 +517,19 @@ class Viewer:
                 sc.rebuild(*glfw.get_framebuffer_size(window))
             t_end = time.perf_counter()
             cpu = (t_wait - now) + (t_pre - t_rec)
-            if self.inspector is not None:
-                self.by_panel[self.panel_state[slot]]["cpu"].append(1e3 * cpu)
             spent = {"wait": t_acq - t_wait, "acquire": t_rec - t_acq, "record": t_pre - t_ui, "present": t_end - t_pre, "cpu": cpu}
             if draw is not None:
                 spent["ui"] = t_ui - t_rec  # the panel's CPU time, on the frames that draw it
-            self._account(spent, now, period)
+            self.stats.account(slot, spent, now, period, self.inspector)
             n += 1
-            if now - title_at > 0.5 and len(self.frame_times) > 1:
+            if now - title_at > 0.5 and len(self.stats.frame_times) > 1:
                 self._title(glfw, window, sc)
                 title_at = now
             if self.max_frames and n >= self.max_frames:
                 break
         ring.wait_all()
-        times = list(self.frame_times)[2:] or list(self.frame_times)
-        med = statistics.median(times) if times else float("nan")
         return {
             "frames": n,
-            "stats_frames": len(times),
-            "median_frame_s": med,
-            "fps": 1 / med if times else 0.0,
             "width": sc.width,
             "height": sc.height,
             "msaa": self.msaa,
@@ -484,25 +538,8 @@ class Viewer:
             "yaw": self.yaw,
             "pitch": self.pitch,
             "time": self.time,
-            "spent_ms": {k: 1e3 * statistics.median(list(v)[2:] or v) for k, v in self.spent.items() if v},
-            "gpu_ms": {k: statistics.median(list(v)[2:] or v) for k, v in self.gpu_ms.items() if v},
-            # open against closed, once the panel has been open (not for a run it never showed in)
-            "by_panel": {state: {k: (statistics.median(v), len(v)) for k, v in d.items() if v} for state, d in self.by_panel.items() if d["cpu"]}
-            if self.by_panel["open"]["cpu"]
-            else {},
+            **self.stats.summary(),
         }
-
-    def _read_timestamps(self, slot: int, ts) -> None:
-        """The GPU milliseconds of each step of the slot's last frame (its timestamps, named as
-        its steps were), and per panel state the whole frame's and the panel's own pass."""
-        names = self.stamped[slot]
-        intervals = ts.intervals_ms(len(names) + 1)
-        for name, ms in zip(names, intervals, strict=True):
-            self.gpu_ms.setdefault(name, deque(maxlen=STATS_FRAMES)).append(ms)
-        if self.inspector is not None:
-            self.by_panel[self.panel_state[slot]]["gpu"].append(sum(intervals))
-            if names[-1] == "ui":  # the panel's own pass, the last stamp's interval
-                self.by_panel["open"]["pass"].append(intervals[-1])
 
     def _record_and_submit(self, ctx, sc, ring, renderer, slot: int, draw, stats, ts, record_frame):
         """This frame: the scene (or an AOV view of it) with its tails and the panel's draw lists
@@ -527,31 +564,18 @@ class Viewer:
             record_frame(c, t, f, stats=s, timestamps=stamps)
 
         ui_cmds = [self.ui_pass.record(slot, sc.index, draw, ts, frame.names.index("ui") + 1)] if ui is not None else []
-        self.stamped[slot] = frame.names if ts is not None else ()
-        self.last_names = frame.names
+        self.stats.stamped_frame(slot, frame.names, ts is not None)
         cmd = ring.record((slot, sc.index), key, record)
         return ring.submit(slot, cmd, "a window frame", image=sc.index, after=ui_cmds)
-
-    def _account(self, spent: dict, now: float, period: float) -> None:
-        """A frame's CPU times (``spent``, s), then the frame cap's sleep, and the frame's time."""
-        for key, dt_ in spent.items():
-            self.spent[key].append(dt_)
-        left = period - (time.perf_counter() - now)
-        if left > 0:
-            time.sleep(left)
-        self.frame_times.append(time.perf_counter() - now)
-        if self.inspector is not None:
-            self.inspector.frame_ms.append(1e3 * self.frame_times[-1])
-            self.inspector.cpu_ms.append(1e3 * self.spent["cpu"][-1])
 
     def _title(self, glfw, window, sc) -> None:
         """The window's title: the frame rate, the triangles and the camera, which is what to pass
         to `vkclouds capture --camera/--yaw/--pitch`."""
-        ft = statistics.median(list(self.frame_times)[-30:])
+        ft = self.stats.recent_frame_s()
         x, y, z = (float(v) for v in self.pos)
         glfw.set_window_title(
             window,
-            f"{self.title} - {1 / ft:.1f} fps, {ft * 1e3:.1f} ms, {self.primitives:,} triangles, "
+            f"{self.title} - {1 / ft:.1f} fps, {ft * 1e3:.1f} ms, {self.stats.primitives:,} triangles, "
             f"{sc.width}x{sc.height}, camera {x:.1f},{y:.1f},{z:.1f} yaw {self.yaw:.1f} pitch {self.pitch:.1f}",
         )
 
@@ -579,8 +603,8 @@ class Viewer:
             ctx.wait_idle()
             self.atlas, ins.atlas_pending = ins.atlas_pending, None
             self.ui_pass.upload_atlas(self.atlas)
-        ins.gpu_ms = {k: v[-1] for k, v in self.gpu_ms.items() if v}
-        ins.pass_names = self.last_names or ins.pass_names  # the last frame's steps, as it was timed
+        ins.gpu_ms = {k: v[-1] for k, v in self.stats.gpu_ms.items() if v}
+        ins.pass_names = self.stats.last_names or ins.pass_names  # the last frame's steps, as it was timed
         self.last_draw = draw
         return draw
 
