@@ -68,6 +68,25 @@ def _clamp(key: str, v: float) -> float:
 STATS_FRAMES = 4096  # --stats: medians over the last this many frames
 
 
+class InputState:
+    """What the user drives: the flown camera (its position and heading), the time and whether it
+    runs, a right-button drag, the pointer, a resize, and what keys ask for between frames (a
+    screenshot, a shader reload, the fill mode), which the loop carries out."""
+
+    def __init__(self, cfg, paused: bool = False):
+        cam = Camera.from_config(cfg.camera)
+        self.pos = np.array(cam.position, np.float64)
+        self.yaw, self.pitch = cam.yaw, cam.pitch
+        self.time = cfg.render.time
+        self.paused = paused
+        self.drag = None  # where a right-button drag was last (window coordinates)
+        self.cursor = None  # the pointer at the last motion event (window coordinates)
+        self.resized = False
+        self.want_screenshot = False
+        self.want_reload = False
+        self.want_wire = None  # the fill mode asked for (None: no change)
+
+
 class FrameStats:
     """What the viewer measures of its frames, for --stats, the panel and the title (the last
     STATS_FRAMES frames only: a viewer left running for hours must not grow): the frames' times,
@@ -162,19 +181,10 @@ class Viewer:
     ):
         self.cfg = cfg
         self.vsync, self.msaa_arg, self.fps_cap, self.max_frames = vsync, msaa, fps_cap, frames
-        self.screenshot_path, self.paused = screenshot, paused
+        self.screenshot_path = screenshot
         self.validation, self.gpu, self.title = validation, gpu, title
-        cam = Camera.from_config(cfg.camera)
-        self.pos = np.array(cam.position, np.float64)
-        self.yaw, self.pitch = cam.yaw, cam.pitch
-        self.time = cfg.render.time
+        self.input = InputState(cfg, paused)
         self.stats = FrameStats()
-        self.resized = False
-        self.drag = None
-        self.cursor = None  # the pointer at the last motion event (window coordinates)
-        self.want_screenshot = False
-        self.want_reload = False
-        self.want_wire = None
         self.ui_wanted = ui
         self.screenshot_ui = screenshot_ui  # screenshots with the panel over them (as the window shows it)
         self.last_draw = None  # the panel's last draw data
@@ -189,11 +199,11 @@ class Viewer:
     # ------------------------------------------------------------------ config edits from keys
     def camera(self) -> Camera:
         c = self.cfg.camera
-        return Camera(tuple(float(x) for x in self.pos), self.yaw, self.pitch, c.fov, c.near, c.far)
+        return Camera(tuple(float(x) for x in self.input.pos), self.input.yaw, self.input.pitch, c.fov, c.near, c.far)
 
     def frame_cfg(self, width: int, height: int):
-        cam = replace(self.cfg.camera, position=tuple(float(x) for x in self.pos), look_at=None, yaw=self.yaw, pitch=self.pitch)
-        return replace(self.cfg, camera=cam, render=replace(self.cfg.render, width=width, height=height, time=self.time))
+        cam = replace(self.cfg.camera, position=tuple(float(x) for x in self.input.pos), look_at=None, yaw=self.input.yaw, pitch=self.input.pitch)
+        return replace(self.cfg, camera=cam, render=replace(self.cfg.render, width=width, height=height, time=self.input.time))
 
     def state(self, width: int, height: int):
         """The viewer's current state as a whole config: what it shows at ``width`` x ``height``
@@ -271,7 +281,7 @@ class Viewer:
         c = self.cfg.clouds
 
         def set_flag(name):
-            return lambda: setattr(self, name, True)
+            return lambda: setattr(self.input, name, True)
 
         def fewer_layers():
             if len(c.layers) > 1:
@@ -284,7 +294,7 @@ class Viewer:
                 self._clouds(layers=(*c.layers, Layer(min(hi, last.tiling * 2.7), last.weight * 0.55)))
 
         return {
-            glfw.KEY_SPACE: lambda: setattr(self, "paused", not self.paused),
+            glfw.KEY_SPACE: lambda: setattr(self.input, "paused", not self.input.paused),
             glfw.KEY_1: lambda: self._clouds(displacement=_clamp("clouds.displacement", c.displacement - 1.0)),
             glfw.KEY_2: lambda: self._clouds(displacement=_clamp("clouds.displacement", c.displacement + 1.0)),
             glfw.KEY_3: lambda: self._clouds(scroll=tuple(_clamp("clouds.scroll", x * 0.8) for x in c.scroll)),
@@ -309,18 +319,18 @@ class Viewer:
             # the press's position is the last motion event's, not the pointer's now: a slow
             # frame hands over the press and the drag's motion in one poll, and the pointer has
             # already moved on by then
-            where = self.cursor if self.cursor is not None else glfw.get_cursor_pos(window)
-            self.drag = where if action == glfw.PRESS else None
+            where = self.input.cursor if self.input.cursor is not None else glfw.get_cursor_pos(window)
+            self.input.drag = where if action == glfw.PRESS else None
 
     def on_cursor(self, window, x, y) -> None:
-        self.cursor = (x, y)
+        self.input.cursor = (x, y)
         if self.inspector is not None:
             self.inspector.mouse_pos(x, y)
-        if self.drag is not None:
-            dx, dy = x - self.drag[0], y - self.drag[1]
-            self.drag = (x, y)
-            self.yaw = (self.yaw + dx * LOOK_SPEED + 180.0) % 360.0 - 180.0
-            self.pitch = max(-89.0, min(89.0, self.pitch - dy * LOOK_SPEED))
+        if self.input.drag is not None:
+            dx, dy = x - self.input.drag[0], y - self.input.drag[1]
+            self.input.drag = (x, y)
+            self.input.yaw = (self.input.yaw + dx * LOOK_SPEED + 180.0) % 360.0 - 180.0
+            self.input.pitch = max(-89.0, min(89.0, self.input.pitch - dy * LOOK_SPEED))
 
     def fly(self, window, dt: float) -> None:
         glfw = need("glfw", "the viewer")
@@ -339,7 +349,7 @@ class Viewer:
         n = np.linalg.norm(move)
         if n > 0:
             fast = 4.0 if down(glfw.KEY_LEFT_SHIFT) or down(glfw.KEY_RIGHT_SHIFT) else 1.0
-            self.pos += move / n * MOVE_SPEED * fast * dt
+            self.input.pos += move / n * MOVE_SPEED * fast * dt
 
     # ------------------------------------------------------------------ main loop
     def _say_no_panel(self) -> None:
@@ -379,7 +389,7 @@ class Viewer:
         glfw.set_cursor_pos_callback(window, self.on_cursor)
         glfw.set_char_callback(window, self.on_char)
         glfw.set_scroll_callback(window, self.on_scroll)
-        glfw.set_framebuffer_size_callback(window, lambda *_: setattr(self, "resized", True))
+        glfw.set_framebuffer_size_callback(window, lambda *_: setattr(self.input, "resized", True))
         exts = tuple(glfw.get_required_instance_extensions() or ())
         try:
             with Context(
@@ -488,8 +498,8 @@ class Viewer:
             now = time.perf_counter()
             dt, last = now - last, now
             self.fly(window, dt)
-            if not self.paused:
-                self.time += dt
+            if not self.input.paused:
+                self.input.time += dt
             t_wait = time.perf_counter()
             slot, waited = ring.next_slot()
             if waited and stats[slot] is not None:
@@ -497,11 +507,11 @@ class Viewer:
             ts = self.timestamps[slot] if self.timestamps else None
             if waited and ts is not None:
                 self.stats.read_timestamps(slot, ts, self.inspector is not None)
-            if self.want_wire is not None or self.want_reload or self.want_screenshot:
+            if self.input.want_wire is not None or self.input.want_reload or self.input.want_screenshot:
                 self._handle_requests(ctx, sc, renderer)
-            if self.resized or (fbw, fbh) != (sc.width, sc.height):
+            if self.input.resized or (fbw, fbh) != (sc.width, sc.height):
                 sc.rebuild(fbw, fbh)
-                self.resized = False
+                self.input.resized = False
             t_acq = time.perf_counter()
             if not sc.acquire(ring.acquired[slot]):
                 sc.rebuild(fbw, fbh)
@@ -534,10 +544,10 @@ class Viewer:
             "height": sc.height,
             "msaa": self.msaa,
             "present_mode": sc.present_mode_name,
-            "camera": tuple(float(x) for x in self.pos),
-            "yaw": self.yaw,
-            "pitch": self.pitch,
-            "time": self.time,
+            "camera": tuple(float(x) for x in self.input.pos),
+            "yaw": self.input.yaw,
+            "pitch": self.input.pitch,
+            "time": self.input.time,
             **self.stats.summary(),
         }
 
@@ -572,11 +582,11 @@ class Viewer:
         """The window's title: the frame rate, the triangles and the camera, which is what to pass
         to `vkclouds capture --camera/--yaw/--pitch`."""
         ft = self.stats.recent_frame_s()
-        x, y, z = (float(v) for v in self.pos)
+        x, y, z = (float(v) for v in self.input.pos)
         glfw.set_window_title(
             window,
             f"{self.title} - {1 / ft:.1f} fps, {ft * 1e3:.1f} ms, {self.stats.primitives:,} triangles, "
-            f"{sc.width}x{sc.height}, camera {x:.1f},{y:.1f},{z:.1f} yaw {self.yaw:.1f} pitch {self.pitch:.1f}",
+            f"{sc.width}x{sc.height}, camera {x:.1f},{y:.1f},{z:.1f} yaw {self.input.yaw:.1f} pitch {self.input.pitch:.1f}",
         )
 
     def _panel(self, ctx, sc, dt: float):
@@ -627,14 +637,14 @@ class Viewer:
                 keep["clouds"] = replace(keep["clouds"], radius=c.radius, ring_cell=c.ring_cell, far_radius=c.far_radius)
                 self.cfg = replace(self.cfg, **keep).validate()
                 cam = Camera.from_config(loaded.camera)
-                self.pos, self.yaw, self.pitch = np.array(cam.position, np.float64), cam.yaw, cam.pitch
-                self.time = loaded.render.time
+                self.input.pos, self.input.yaw, self.input.pitch = np.array(cam.position, np.float64), cam.yaw, cam.pitch
+                self.input.time = loaded.render.time
                 ins.message = f"loaded {arg}"
             elif what == "add":
                 name = arg.strip()
                 if not name:
                     raise ConfigError("a bookmark needs a name")
-                mark = Bookmark(name, tuple(float(v) for v in self.pos), float(self.yaw), float(self.pitch), float(self.time))
+                mark = Bookmark(name, tuple(float(v) for v in self.input.pos), float(self.input.yaw), float(self.input.pitch), float(self.input.time))
                 kept = tuple(b for b in self.cfg.bookmarks if b.name != name)
                 self.cfg = replace(self.cfg, bookmarks=(*kept, mark)).validate()
                 ins.message = f"bookmarked {name}"
@@ -642,7 +652,7 @@ class Viewer:
                 self.cfg = replace(self.cfg, bookmarks=tuple(b for b in self.cfg.bookmarks if b.name != arg))
             elif what == "go":
                 b = next(b for b in self.cfg.bookmarks if b.name == arg)
-                self.pos, self.yaw, self.pitch, self.time = np.array(b.position, np.float64), b.yaw, b.pitch, b.time
+                self.input.pos, self.input.yaw, self.input.pitch, self.input.time = np.array(b.position, np.float64), b.yaw, b.pitch, b.time
                 ins.message = f"at {arg}"
             elif what == "copy":
                 line = capture_command(self.state(sc.width, sc.height))
@@ -682,21 +692,21 @@ class Viewer:
 
     def _handle_requests(self, ctx, sc, renderer) -> None:
         ctx.wait_idle()
-        if self.want_wire is not None:
+        if self.input.want_wire is not None:
             if "fillModeNonSolid" not in ctx.features:
                 print("wireframe needs fillModeNonSolid, which this device lacks", flush=True)
             else:
                 renderer.set_wireframe(not renderer.wireframe)
-            self.want_wire = None
-        if self.want_reload:
-            self.want_reload = False
+            self.input.want_wire = None
+        if self.input.want_reload:
+            self.input.want_reload = False
             try:
                 renderer.reload()
                 print("shaders reloaded from spirv/", flush=True)
             except VkcloudsError as exc:
                 print(f"shader reload failed, keeping the old pipelines: {exc}", flush=True)
-        if self.want_screenshot:
-            self.want_screenshot = False
+        if self.input.want_screenshot:
+            self.input.want_screenshot = False
             path = time.strftime("vkclouds-%Y%m%d-%H%M%S.png")
             self.save_screenshot(ctx, sc, renderer, path)
 
