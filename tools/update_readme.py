@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """Regenerate README.md's parameter table (between the params markers) from the schema in
-vkclouds/config.py; --check fails if it is stale (tests/test_schema.py runs the same check)."""
+vkclouds/config.py; --check fails if it is stale (tests/unit/test_schema.py runs the same check)."""
 
 from __future__ import annotations
 

@@ -862,7 +862,8 @@ def main(argv=None) -> int:
 
     set_quiet(args.quiet)
     jobs.hold_signals_around_submissions()  # a signal lands between submissions, never inside one
-    logging.basicConfig(level=logging.DEBUG if args.verbose else logging.WARNING, format="vkclouds: %(levelname)s: %(message)s")
+    # force: each run of main (the tests call it in process) logs to the sys.stderr of that run
+    logging.basicConfig(level=logging.DEBUG if args.verbose else logging.WARNING, format="vkclouds: %(levelname)s: %(message)s", force=True)
     previous = {}
     if threading.current_thread() is threading.main_thread():
         for sig in _STOP_SIGNALS:

@@ -2,7 +2,7 @@
 (vkclouds/api.py): the device a command opens, the noise volume, stills, animations, their
 shards, encoding a sequence, cube maps and panoramas. Files are written through
 vkclouds.writers, atomically. The CLI maps its flags to these and imports no engine
-(tests/test_layers.py)."""
+(tests/unit/test_layers.py)."""
 
 from __future__ import annotations
 

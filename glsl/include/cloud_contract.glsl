@@ -24,7 +24,7 @@ const uint SLICE_GROUP = 8u;  // glsl/sea_slice.comp's workgroups' side
 
 const float TANGENT_STEP = 0.05;  // the noise volume's g, b: differences one this many periods along u and -w (vkclouds/worley/volume.py)
 
-const float TILE_SPACING = 1.5;  // periods between the hexagons of the aperiodic lookup (glsl/include/tiles.glsl, tests/oracles.py)
+const float TILE_SPACING = 1.5;  // periods between the hexagons of the aperiodic lookup (glsl/include/tiles.glsl, tests/support/oracles.py)
 
 const float TILE_CUT = 0.05;  // the share of the blend a hexagon of the aperiodic lookup needs to be tapped: less gets none (glsl/include/tiles.glsl)
 

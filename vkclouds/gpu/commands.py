@@ -388,7 +388,7 @@ def draw_indexed_indirect_count(cmd: CommandBuffer, buffer, offset: int, count_b
 # slices displace it in the vertex and tessellation-evaluation stages).
 # (DRAW_INDIRECT | VERTEX_INPUT | VERTEX_SHADER | TESSELLATION_CONTROL_SHADER |
 # TESSELLATION_EVALUATION_SHADER | FRAGMENT_SHADER; a number, so that importing this module never
-# needs the loader; tests/test_contracts.py checks it against the bindings)
+# needs the loader; tests/unit/test_contracts.py checks it against the bindings)
 DRAW_READ_STAGES = 0x2 | 0x4 | 0x8 | 0x10 | 0x20 | 0x80
 
 

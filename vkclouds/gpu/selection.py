@@ -5,7 +5,7 @@ gathered once from Vulkan by ``gather``), why each falls short (``survey``: a re
 reasons, per caller and per command a client names), and the one rule that picks a device
 (``choose``), used by ``Context`` and by `vkclouds devices` alike.
 
-Everything but ``gather`` is plain data and rules: tests/test_selection.py runs them on fake
+Everything but ``gather`` is plain data and rules: tests/unit/test_selection.py runs them on fake
 devices, no driver needed. This module knows no command names: a client passes its own
 (vkclouds/cli.py's COMMANDS).
 """

@@ -211,7 +211,7 @@ TANGENT = Constant(
     "float", "TANGENT_STEP", 0.05, "the noise volume's g, b: differences one this many periods along u and -w (vkclouds/worley/volume.py)"
 )
 TILE_SPACING = Constant(
-    "float", "TILE_SPACING", 1.5, "periods between the hexagons of the aperiodic lookup (glsl/include/tiles.glsl, tests/oracles.py)"
+    "float", "TILE_SPACING", 1.5, "periods between the hexagons of the aperiodic lookup (glsl/include/tiles.glsl, tests/support/oracles.py)"
 )
 TILE_CUT = Constant(
     "float",
@@ -255,7 +255,7 @@ AOV_NORMAL = Constant("int", "AOV_NORMAL", 2, "AOV: the geometric world normal, 
 AOV_MASK = Constant("int", "AOV_MASK", 3, "AOV: the sea in r, the background clouds in g, the objects in b")
 AOVS = {"depth": AOV_DEPTH.value, "normal": AOV_NORMAL.value, "mask": AOV_MASK.value}  # AOV's values by name (0: the beauty)
 
-# every module with push constants -> the contract struct its block holds (tests/test_contracts.py)
+# every module with push constants -> the contract struct its block holds (tests/unit/test_contracts.py)
 PUSH_BLOCKS = {
     "cull.comp.spv": CULL_PUSH,
     "noise.comp.spv": NOISE_PUSH,

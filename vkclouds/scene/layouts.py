@@ -26,7 +26,7 @@ def Member(name: str, type: str, count: int = 0, doc: str = "") -> Field:
 
 
 # The Frame uniform block, declared once: glsl/include/frame.glsl is generated from this list
-# (tools/compile_shaders.py writes it; --check and tests/test_schema.py fail when it is stale),
+# (tools/compile_shaders.py writes it; --check and tests/unit/test_schema.py fail when it is stale),
 # and FRAME_DTYPE below mirrors it with std140 offsets.
 FRAME_MEMBERS = (
     Member("view_proj", "mat4", doc="world -> clip"),

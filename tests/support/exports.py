@@ -1,0 +1,26 @@
+"""Helpers of the export tests: a stored noise volume from the numpy reference, a KTX2 header read
+field by field."""
+
+from __future__ import annotations
+
+import struct
+
+import numpy as np
+
+from vkclouds.exports import KTX2_IDENTIFIER
+from vkclouds.noise_params import NoiseParams, to_stored
+from vkclouds.worley.reference import reference_volume
+
+
+def stored_volume(fmt: str, cells=(2,), n=16) -> np.ndarray:
+    p = NoiseParams(size=n, cells=cells, supersample=1, format=fmt)
+    return to_stored(reference_volume(p), p.stored)
+
+
+def ktx2_header(raw: bytes) -> dict:
+    assert raw[:12] == KTX2_IDENTIFIER
+    names = ("vkFormat", "typeSize", "pixelWidth", "pixelHeight", "pixelDepth", "layerCount", "faceCount", "levelCount", "supercompression")
+    h = dict(zip(names, struct.unpack_from("<9I", raw, 12), strict=True))
+    h["dfdOffset"], h["dfdLength"], h["kvdOffset"], h["kvdLength"], h["sgdOffset"], h["sgdLength"] = struct.unpack_from("<4I2Q", raw, 48)
+    h["levels"] = [struct.unpack_from("<3Q", raw, 80 + 24 * i) for i in range(h["levelCount"])]
+    return h
