@@ -317,15 +317,24 @@ def skybox(
     if kind not in ("cube", "panorama"):
         raise ConfigError(f"skybox kind must be 'cube' or 'panorama', got {kind!r}")
     check_convention(convention)  # an unknown one is refused before any GPU work
-    size = _integer("size", size)
-    if size < (1 if kind == "cube" else 2):
-        raise ConfigError(f"size must be at least {1 if kind == 'cube' else 2}, got {size}")
-    face = size if kind == "cube" else max(16, size // 4)
+    face = skybox_face(kind, _integer("size", size))
     with Renderer(preset=preset, overrides=overrides, width=face, height=face, camera=camera, gpu=gpu, validation=validation, hdr=hdr) as r:
         faces = [img[..., :3] for img in r.cube_faces(time).values()]
     if kind == "cube":
         return dict(zip(("px", "nx", "py", "ny", "pz", "nz"), engine_faces(faces, convention), strict=True))
     return panorama(faces, size, convention)
+
+
+def skybox_face(kind: str, size: int, name: str = "size") -> int:
+    """The side of the faces rendered for a skybox of ``size`` (a cube's face; a panorama's width,
+    ``size`` x ``size``/2, is sampled from faces of a quarter of it). ConfigError (naming the
+    caller's ``name`` for the size) for a size that cannot be written; `capture --cubemap` and
+    `--panorama` check theirs here too."""
+    least = 1 if kind == "cube" else 2
+    if size < least:
+        shape = f"a panorama is {name} x {name}/2: " if kind == "panorama" else ""
+        raise ConfigError(f"{shape}{name} must be at least {least}, got {size}")
+    return size if kind == "cube" else max(16, size // 4)
 
 
 AOV_NAMES = ("depth", "normal", "mask")

@@ -19,7 +19,7 @@ import numpy as np
 
 from vkclouds import bake, hostmem
 from vkclouds._version import __version__
-from vkclouds.api import Renderer, aov_names
+from vkclouds.api import Renderer, aov_names, skybox_face
 from vkclouds.config import Config
 from vkclouds.display import resolve_view
 from vkclouds.errors import ConfigError, OutputError, VkcloudsError
@@ -423,7 +423,7 @@ def skybox(
 ) -> list[str]:
     """Write a cube map (``size`` per face) or an equirectangular panorama (``size`` wide) in an
     engine's ``convention``; .exr and .hdr from an HDR render. The files written."""
-    face = size if cubemap else max(16, size // 4)
+    face = skybox_face("cube" if cubemap else "panorama", size)
     with Renderer(preset=square(ctx, cfg, face), ctx=ctx, use_cache=use_cache, hdr=hdr or is_hdr_path(path)) as r:
         faces = cube_faces(r, convention=convention if cubemap else "vulkan")
     if cubemap:
@@ -496,8 +496,8 @@ class CaptureRequest:
         --convention, --aov, the target of each kind."""
         cfg = self.cfg
         resolve_view(cfg.render.view, cfg.render.display, cfg.render.ocio_config)  # a bad view or config: said before any work
-        if self.panorama and not self.cubemap and cfg.render.width < 2:
-            raise ConfigError(f"a panorama is --width x --width/2: --width must be at least 2, got {cfg.render.width}")
+        if self.panorama or self.cubemap:
+            skybox_face("cube" if self.cubemap else "panorama", cfg.render.width, "--width")
         if self.cubemap or self.panorama:
             self._check_memory()
         self._check_cube_flags()
