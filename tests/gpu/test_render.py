@@ -24,9 +24,6 @@ SMALL = [f"render.width={W}", f"render.height={H}", "render.msaa=1"]
 MASK = ["light.albedo=1,0,0", "fog.start=20000", "fog.end=30000", "clouds.fade_start=1", "clouds.fade_end=1", "light.sun_azimuth=180"]
 
 
-GOLDEN = ROOT / "tests" / "goldens" / "default_640x360.png"
-
-
 ARTIFACTS = ROOT / "tests" / "_artifacts"
 
 
@@ -201,37 +198,52 @@ def test_lod_falls_as_the_camera_rises_and_stays_within_the_limit(ctx, scene):
         stats.close()
 
 
-def test_golden_default_scene(ctx):
-    """The default preset's full scene (at 640x360 to keep the test quick) against tests/goldens,
-    lavapipe only. Regenerate with VKCLOUDS_UPDATE_GOLDENS=1; on failure the diff is written to
-    tests/_artifacts."""
+# the golden scenes: the default preset at 640x360 from its own camera and from the cameras a user
+# judges the sea from (straight down from 600 m, grazing from 30 m, level inside the layer)
+GOLDEN_SCENES = {
+    "default": [],
+    "down_600m": ["camera.position=0,600,0", "camera.look_at=none", "camera.pitch=-89.9"],
+    "grazing_30m": ["camera.position=0,30,0", "camera.look_at=none", "camera.yaw=20", "camera.pitch=-8"],
+    "level_3m": ["camera.position=0,3,0", "camera.look_at=none", "camera.yaw=30", "camera.pitch=0"],
+}
+
+
+@pytest.mark.parametrize("name", list(GOLDEN_SCENES))
+def test_the_golden_scenes_look_the_same_on_this_device(ctx, name):
+    """Each golden scene rendered on whatever device runs the test, against the lavapipe goldens
+    in tests/goldens: mean difference at most 1/255 and the 99.9th percentile of each pixel's
+    largest channel difference at most 8/255 (a GPU's own rasterisation and precision at
+    silhouettes). Regenerate on lavapipe with VKCLOUDS_UPDATE_GOLDENS=1; on failure the picture
+    and its difference are written to tests/_artifacts."""
     from PIL import Image
 
     from vkclouds.presets import load_preset
 
-    lavapipe_only(ctx)
-    s = Scene.open(ctx, apply_overrides(load_preset("default"), ["render.width=640", "render.height=360"]))
+    path = ROOT / "tests" / "goldens" / f"{name}_640x360.png"
+    s = Scene.open(ctx, apply_overrides(load_preset("default"), ["render.width=640", "render.height=360", *GOLDEN_SCENES[name]]))
     try:
         img = s.render()[..., :3]
     finally:
         s.close()
-    if os.environ.get("VKCLOUDS_UPDATE_GOLDENS") == "1" or not GOLDEN.exists():
-        GOLDEN.parent.mkdir(exist_ok=True)
-        Image.fromarray(img).save(GOLDEN)
+    if os.environ.get("VKCLOUDS_UPDATE_GOLDENS") == "1" or not path.exists():
+        lavapipe_only(ctx)  # the goldens are lavapipe's
+        Image.fromarray(img).save(path)
         if os.environ.get("VKCLOUDS_UPDATE_GOLDENS") != "1":
-            pytest.fail(f"no golden image yet: wrote {GOLDEN}, check it and commit it")
-    golden = np.asarray(Image.open(GOLDEN))[..., :3]
+            pytest.fail(f"no golden image yet: wrote {path}, check it and commit it")
+    golden = np.asarray(Image.open(path))[..., :3]
     diff = np.abs(img.astype(int) - golden.astype(int))
-    ok = diff.mean() < 1.0 and np.percentile(diff.max(axis=2), 99.5) <= 12
-    if not ok:
+    mean, p999 = diff.mean(), np.percentile(diff.max(axis=2), 99.9)
+    if not (mean <= 1.0 and p999 <= 8):
         ARTIFACTS.mkdir(exist_ok=True)
-        Image.fromarray(img).save(ARTIFACTS / "default_actual.png")
-        Image.fromarray(np.clip(diff * 8, 0, 255).astype(np.uint8)).save(ARTIFACTS / "default_diff.png")
-    assert ok, f"golden mismatch: mean {diff.mean():.2f}, 99.5th percentile {np.percentile(diff.max(axis=2), 99.5)}; see {ARTIFACTS}"
-    # and the semantic checks behind it: sky above (clear of the pillars), shaded clouds below
-    sky = img[:40, 250:400].astype(int)
-    assert (sky[..., 2] > sky[..., 0] + 20).all()
-    assert (img[-60:, :, :3].astype(float) @ [0.2126, 0.7152, 0.0722]).std() > 10
+        Image.fromarray(img).save(ARTIFACTS / f"{name}_actual.png")
+        Image.fromarray(np.clip(diff * 8, 0, 255).astype(np.uint8)).save(ARTIFACTS / f"{name}_diff.png")
+    assert mean <= 1.0 and p999 <= 8, (
+        f"{name} on {ctx.device_name}: mean {mean:.3f}/255, 99.9th percentile {p999:.1f}/255 against lavapipe's; see {ARTIFACTS}"
+    )
+    if name == "default":  # and the semantic checks behind it: sky above (clear of the pillars), shaded clouds below
+        sky = img[:40, 250:400].astype(int)
+        assert (sky[..., 2] > sky[..., 0] + 20).all()
+        assert (img[-60:, :, :3].astype(float) @ [0.2126, 0.7152, 0.0722]).std() > 10
 
 
 def test_scene_close_frees_everything(ctx):
