@@ -26,7 +26,7 @@ from vkclouds.gpu.memory import storage_buffer
 from vkclouds.noise_params import NoiseParams
 from vkclouds.renderer.scene import Scene
 from vkclouds.scene.contracts import FMA_PUSH, SINK_BINDING
-from vkclouds.shadercheck.check import discover
+from vkclouds.shadercheck.check import discover, resolve_toolchain
 from vkclouds.shadercheck.tools import TARGET_ENV, tool
 from vkclouds.worley.reference import reference_volume
 from vkclouds.worley.volume import NoiseGenerator
@@ -506,11 +506,12 @@ def _children_cpu() -> float:
     return r.ru_utime + r.ru_stime
 
 
-def bench_check_shaders(folder, *, jobs: int | None = None, repeats: int = 3, device: bool = True, toolchains=("system",)) -> dict:
+def bench_check_shaders(folder, *, jobs: int | None = None, repeats: int = 3, device: bool = True, toolchains=("auto",)) -> dict:
     """`vkclouds check-shaders` on ``folder`` (whole commands, new processes) against a plain
     parallel ``glslangValidator -V`` loop over the same stage files on the same cores, in the same
     run: cold without the device (with each of ``toolchains``), cold with it, and warm (nothing
-    changed, from the cache); wall time, and the CPU time (user + system) of every process."""
+    changed, from the cache); wall time, and the CPU time (user + system) of every process. The
+    runs with the device and the warm ones take the default toolchain (auto, ``auto_toolchain``)."""
     found = discover([folder])
     workers = jobs or os.cpu_count() or 1
     glslang = tool("glslangValidator")
@@ -580,6 +581,7 @@ def bench_check_shaders(folder, *, jobs: int | None = None, repeats: int = 3, de
             "jobs": workers,
             "repeats": repeats,
             "includes_skipped": len(found.includes),
+            "auto_toolchain": resolve_toolchain("auto"),
             "per_file_ms": out["cold_no_device_s"] / n * 1e3,
             "no_device_ratio": out["cold_no_device_s"] / out["glslang_loop_s"],
         }

@@ -33,6 +33,7 @@ from vkclouds.scene.skybox import CONVENTIONS
 from vkclouds.schema import fmt_num
 from vkclouds.shadercheck.check import EXIT_ERRORS, EXIT_OK, check_shaders, depfile_inputs, depfile_text, list_programs, load_config
 from vkclouds.shadercheck.report import WRITERS
+from vkclouds.shadercheck.suggest import programs_block, suggest_programs
 from vkclouds.shadercheck.tools import STAGES, TARGET_ENVS, printable
 from vkclouds.viewer import Viewer
 from vkclouds.writers import check_writable, write_bytes
@@ -147,6 +148,8 @@ def cmd_check_shaders(args) -> int:
         for files in list_programs(args.paths, stage=args.stage, config=load_config(args.config)):
             print(" + ".join(files))
         return EXIT_OK
+    if args.suggest_programs:  # compiled and reflected, proposed as a block: nothing linked from it
+        return _suggest_programs(args)
     if fmt == "sarif":  # before any compiling: the report's libraries are an extra
         need("sarif_om", "check-shaders --format sarif")
         need("jschema_to_python.to_json", "check-shaders --format sarif")
@@ -187,6 +190,27 @@ def cmd_check_shaders(args) -> int:
         write_bytes(args.depfile, depfile_text(report, target, cfg).encode())
     _write_report(report, fmt)
     return status
+
+
+def _suggest_programs(args) -> int:
+    cfg = load_config(args.config)
+    s = suggest_programs(
+        args.paths,
+        config=cfg,
+        include_dirs=args.include,
+        defines=args.define,
+        stage=args.stage,
+        target_env=args.target_env,
+        jobs=args.jobs,
+        use_cache=not args.no_cache,
+        toolchain=args.toolchain,
+    )
+    print(programs_block(s, cfg), end="")
+    _stderr(
+        f"check-shaders: {len(s.chains)} chain(s) proposed, linked only once they are in [programs]; "
+        f"{len(s.alone)} stage file(s) in no program and no chain, {len(s.broken)} that do not compile"
+    )
+    return EXIT_OK
 
 
 def _refuse_depfile_on_input(depfile: str, shaders, configs) -> None:
@@ -401,8 +425,8 @@ def cmd_bench_render(args) -> int:
 def cmd_bench_check_shaders(args) -> int:
     chains = tuple(dict.fromkeys(c.strip() for c in args.toolchains.split(",") if c.strip()))
     for c in chains:
-        if c not in ("system", "cmeel"):
-            raise ConfigError(f"bench check-shaders: --toolchains takes system and cmeel, got {c!r}")
+        if c not in ("auto", "system", "cmeel"):
+            raise ConfigError(f"bench check-shaders: --toolchains takes auto, system and cmeel, got {c!r}")
     r = bench_check_shaders(args.folder, jobs=args.jobs, repeats=args.repeats, device=not args.no_device, toolchains=chains)
     if args.json:
         print(json.dumps({**provenance(), **r}, indent=2))
@@ -415,7 +439,8 @@ def cmd_bench_check_shaders(args) -> int:
         print(f"  warm (nothing changed)     {r['warm_s']:.2f} s")
         print(f"  CPU: the loop {r['glslang_loop_cpu_s']:.2f} s", end="")
         for c in chains:
-            print(f"; --no-device --toolchain {c} {r[f'cold_no_device_{c}_cpu_s']:.2f} s ({r[f'{c}_cpu_ratio']:.2f}x)", end="")
+            name = f"{c} ({r['auto_toolchain']})" if c == "auto" else c
+            print(f"; --no-device --toolchain {name} {r[f'cold_no_device_{c}_cpu_s']:.2f} s ({r[f'{c}_cpu_ratio']:.2f}x)", end="")
         print()
     return 0
 
@@ -739,6 +764,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-cache", action="store_true", help="check everything again, and store nothing")
     p.add_argument("--no-device", action="store_true", help="skip the driver checks")
     p.add_argument("--list-programs", action="store_true", help="print the programs the stage files form (what is linked and built) and stop")
+    p.add_argument(
+        "--suggest-programs",
+        action="store_true",
+        help="compile every stage file and print, as a [programs] block to paste, the chains whose outputs are exactly the next "
+        "stage's inputs, for the files in no program (nothing is linked from it)",
+    )
     p.add_argument("--werror", action="store_true", help="the validation layer's warnings fail a file too (by default they are warnings)")
     p.add_argument("--performance-warnings", action="store_true", help="report the validation layer's performance warnings too (off by default)")
     p.add_argument(
@@ -750,9 +781,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--source-root", metavar="DIR", help="SARIF paths relative to this folder (default: the working directory)")
     p.add_argument(
         "--toolchain",
-        choices=["system", "cmeel"],
+        choices=["auto", "system", "cmeel"],
         default=None,
-        help="system: glslangValidator and spirv-val on PATH (default); cmeel: glslang 13 in process and SPIRV-Tools 2025.5 (the toolchain extra)",
+        help="auto (default): cmeel where the toolchain extra is installed, else system; system: glslangValidator and spirv-val "
+        "on PATH; cmeel: glslang 13 in process and SPIRV-Tools 2023.5 (the toolchain extra); the summary line names the one that ran",
     )
     p.set_defaults(func=cmd_check_shaders)
 
@@ -805,7 +837,10 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--repeats", type=number(1, 100, integer=True), default=3)
     b.add_argument("--no-device", action="store_true", help="skip the runs with device checks")
     b.add_argument(
-        "--toolchains", default="system", metavar="LIST", help="the toolchains of the cold --no-device runs: system, cmeel or system,cmeel"
+        "--toolchains",
+        default="auto",
+        metavar="LIST",
+        help="the toolchains of the cold --no-device runs, comma-separated: auto (the default; the JSON says which it was), system, cmeel",
     )
     b.add_argument("--json", action="store_true", help="print one JSON object")
     b.set_defaults(func=cmd_bench_check_shaders)

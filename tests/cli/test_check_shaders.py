@@ -193,7 +193,7 @@ def test_include_cycles_are_errors_naming_the_cycle(tmp_path):
     proc = check(main)
     assert time.perf_counter() - t0 < 20
     assert proc.returncode == 1
-    assert f"{tmp_path / 'b.glsl'}:1: error: #include cycle: a.glsl -> b.glsl -> a.glsl" in proc.stdout, proc.stdout
+    assert f"{tmp_path / 'b.glsl'}:1: error: #include cycle: a.glsl -> b.glsl -> a.glsl (in a file included from m.frag)" in proc.stdout, proc.stdout
 
 
 def broken_tree(tmp_path):
@@ -918,6 +918,29 @@ def test_the_cmeel_toolchain_compiles_in_process_like_glslangvalidator(tmp_path)
     assert check("newer", "--no-cache", "--toolchain", "cmeel", cwd=tmp_path).returncode == 0
 
 
+def test_auto_is_the_default_toolchain_and_the_summary_names_the_one_that_ran(tmp_path, monkeypatch):
+    """With no --toolchain and no config, the library toolchain runs where its extra is installed
+    and the system's glslangValidator otherwise; the summary line says which, and both give the
+    same verdicts and lines on a planted-error tree."""
+    from vkclouds.shadercheck import toolchain
+
+    if toolchain.prefix() is None:
+        pytest.skip("the toolchain extra is not installed")
+    for st in ("vert", "frag", "comp"):
+        (tmp_path / f"ok_{st}.{st}").write_text(shader(st)[0])
+        (tmp_path / f"bad_{st}.{st}").write_text(shader(st, error=True)[0])
+    with_extra = check("--format", "json", "--no-cache", ".", cwd=tmp_path)
+    report = json.loads(with_extra.stdout)
+    assert report["toolchain"] == "cmeel" and "cmeel toolchain (glslang and SPIRV-Tools in process)" in report["summary"], report["summary"]
+    monkeypatch.setattr(toolchain, "prefix", lambda: None)  # as without the extra
+    without = check("--format", "json", "--no-cache", ".", cwd=tmp_path)
+    report = json.loads(without.stdout)
+    assert report["toolchain"] == "system" and "system toolchain (glslangValidator and spirv-val on PATH)" in report["summary"], report["summary"]
+    assert with_extra.returncode == without.returncode == 1
+    assert _diag_set(with_extra) == _diag_set(without) and len(_diag_set(without)) == 3
+    assert check("--no-cache", "--toolchain", "system", ".", cwd=tmp_path).stdout.strip().splitlines()[-1].count("system toolchain") == 1
+
+
 def test_a_missing_toolchain_extra_is_one_line(tmp_path, monkeypatch):
     from vkclouds.errors import ExtraMissing
     from vkclouds.shadercheck import check as check_module
@@ -1158,10 +1181,11 @@ def test_check_shaders_ci_paths_are_relative_to_the_repository(tmp_path):
         '#version 450\n#extension GL_GOOGLE_include_directive : require\n#include "../../other/x.glsl"\n'
         "layout(location = 0) out vec4 c;\nvoid main() { c = vec4(nope); }\n"
     )
-    proc = check("--no-cache", "--format", "github", repo / "sh", cwd=repo)
+    # (the system toolchain: glslang 11 goes on past the include's error to the shader's own; 13 stops there)
+    proc = check("--no-cache", "--toolchain", "system", "--format", "github", repo / "sh", cwd=repo)
     files = sorted(re.findall(r"file=([^,]+),", proc.stdout))
     assert files == [str(other / "x.glsl"), "sh/a.frag"], proc.stdout
-    proc = check("--no-cache", "--format", "sarif", "--source-root", ".", repo / "sh", cwd=repo)
+    proc = check("--no-cache", "--toolchain", "system", "--format", "sarif", "--source-root", ".", repo / "sh", cwd=repo)
     where = [r["locations"][0]["physicalLocation"]["artifactLocation"] for r in json.loads(proc.stdout)["runs"][0]["results"]]
     assert {"uri": "sh/a.frag", "uriBaseId": "%SRCROOT%"} in where, where
     assert {"uri": (other / "x.glsl").as_uri()} in where, where
@@ -1206,3 +1230,61 @@ def test_check_shaders_include_diagnostics_agree_between_toolchains(tmp_path):
     runs = [check("--format", "json", "--no-cache", "--toolchain", chain, ".", cwd=tmp_path) for chain in ("system", "cmeel")]
     msgs = [sorted((Path(d["path"]).name, d["line"], d["message"]) for f in json.loads(r.stdout)["files"] for d in f["diagnostics"]) for r in runs]
     assert msgs[0] == msgs[1]
+
+
+def test_suggest_programs_proposes_the_chains_whose_interfaces_match_exactly(tmp_path):
+    """--suggest-programs compiles every stage file and proposes, as a [programs] block, the chains
+    whose outputs are exactly the next stage's inputs (location, component, type, array length):
+    a pass-through vertex stage with each of the two fragment stages it feeds, a tessellated
+    chain; never a stage that reads another type or length; nothing linked until the block is
+    pasted, and then check-shaders links what it says."""
+    import tomllib
+
+    vs = "#version 450\nlayout(location = 0) out vec2 uv;\nvoid main() { uv = vec2(0.0); gl_Position = vec4(0.0); }\n"
+    fs = "#version 450\nlayout(location = 0) in vec2 uv;\nlayout(location = 0) out vec4 c;\nvoid main() { c = vec4(uv, 0.0, 1.0); }\n"
+    post = tmp_path / "post"
+    post.mkdir()
+    (post / "passthrough.vert").write_text(vs)
+    (post / "blur.frag").write_text(fs)
+    (post / "tonemap.frag").write_text(fs.replace("uv, 0.0", "uv.yx, 0.0"))
+    (post / "normals.frag").write_text(fs.replace("vec2 uv", "vec3 uv").replace("uv, 0.0", "uv.xy, 0.0"))  # another type
+    arr = "#version 450\nlayout(location = 1) out float w[2];\nvoid main() { w[0] = 0.0; w[1] = 1.0; gl_Position = vec4(0.0); }\n"
+    (post / "weights.vert").write_text(arr)
+    (post / "three.frag").write_text(
+        "#version 450\nlayout(location = 1) in float w[3];\nlayout(location = 0) out vec4 c;\nvoid main() { c = vec4(w[0] + w[2]); }\n"
+    )
+    terrain = tmp_path / "terrain"
+    terrain.mkdir()
+    (terrain / "ground.vert").write_text("#version 450\nlayout(location = 0) out vec3 p;\nvoid main() { p = vec3(0.0); gl_Position = vec4(0.0); }\n")
+    (terrain / "patch.tesc").write_text(
+        "#version 450\nlayout(vertices = 3) out;\nlayout(location = 0) in vec3 p[];\nlayout(location = 0) out vec3 q[];\n"
+        "void main() { q[gl_InvocationID] = p[gl_InvocationID]; gl_TessLevelInner[0] = 1.0; }\n"
+    )
+    (terrain / "surface.tese").write_text(
+        "#version 450\nlayout(triangles) in;\nlayout(location = 0) in vec3 q[];\nlayout(location = 0) out vec3 n;\n"
+        "void main() { n = q[0]; gl_Position = vec4(0.0); }\n"
+    )
+    lit = "#version 450\nlayout(location = 0) in vec3 n;\nlayout(location = 0) out vec4 c;\nvoid main() { c = vec4(n, 1.0); }\n"
+    (terrain / "lit.frag").write_text(lit)
+    (terrain / "wire.frag").write_text(lit.replace("vec4(n, 1.0)", "vec4(n.x)"))  # two fragment stages: no lone chain
+    before = check("--no-cache", ".", cwd=tmp_path)  # the stems link the tessellation stages to the one vertex stage alone
+    assert before.returncode == 0 and "1 program(s) linked" in before.stdout.splitlines()[-1] and "8 stage file(s) in no program" in before.stdout, (
+        before.stdout
+    )
+    proc = check("--suggest-programs", "--no-cache", ".", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    block = tomllib.loads(proc.stdout)["programs"]
+    assert sorted(block.values()) == [
+        ["post/passthrough.vert", "post/blur.frag"],
+        ["post/passthrough.vert", "post/tonemap.frag"],
+        ["terrain/ground.vert", "terrain/lit.frag"],  # the vertex stage's output is the fragment stages' input as well
+        ["terrain/ground.vert", "terrain/patch.tesc", "terrain/surface.tese", "terrain/lit.frag"],
+        ["terrain/ground.vert", "terrain/patch.tesc", "terrain/surface.tese", "terrain/wire.frag"],
+        ["terrain/ground.vert", "terrain/wire.frag"],
+    ], proc.stdout
+    for alone in ("post/normals.frag", "post/weights.vert", "post/three.frag"):
+        assert f"# {alone}: no stage's outputs match" in proc.stdout
+    assert proc.stderr.strip().splitlines()[-1].startswith("check-shaders: 6 chain(s) proposed, linked only once they are in [programs]")
+    (tmp_path / "check-shaders.toml").write_text(proc.stdout)  # pasted as it is
+    after = check("--no-cache", ".", cwd=tmp_path)
+    assert after.returncode == 0 and "6 program(s) linked" in after.stdout.splitlines()[-1], after.stdout

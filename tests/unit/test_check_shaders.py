@@ -5,6 +5,8 @@ device checks have their own tests in tests/cli/test_shader_tools.py."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 
 def test_ray_tracing_programs_are_the_folders_ray_tracing_shaders(tmp_path):
     from vkclouds.shadercheck.check import Job, ray_tracing_groups
@@ -113,3 +115,43 @@ def test_glslang_columns_are_kept_where_it_gives_them(tmp_path):
     log = f"ERROR: {src}:7:13: 'nope' : undeclared identifier\nERROR: {src}:8: 'x' : no column here\n"
     d = _parse_glslang(log, src)
     assert [(x.line, x.column) for x in d] == [(7, 13), (8, 0)] and str(d[0]).startswith(f"{src}:7:13: error:")
+
+
+VS_UV = "#version 450\nlayout(location = 0) out vec2 uv;\nvoid main() { uv = vec2(0.0); gl_Position = vec4(0.0); }\n"
+FS_UV = "#version 450\nlayout(location = 0) in vec2 uv;\nlayout(location = 0) out vec4 c;\nvoid main() { c = vec4(uv, 0.0, 1.0); }\n"
+
+
+def test_stems_that_differ_by_a_stage_word_are_one_program(tmp_path):
+    """vert_shader.vert and frag_shader.frag, foo_vs.vert and foo_ps.frag, foo.vs and foo.fs (short
+    suffixes, on files with a #version line: an F# lib.fs is no shader) are programs; where taking
+    the word out would give two files of one stage the same stem, each keeps its own."""
+    from vkclouds.shadercheck.check import discover, list_programs
+
+    tree = {
+        "rt/vert_shader.vert": VS_UV,
+        "rt/frag_shader.frag": FS_UV,
+        "rt/passthrough.vert": VS_UV,
+        "rt/post.frag": FS_UV,
+        "hlslish/foo_vs.vert": VS_UV,
+        "hlslish/foo_ps.frag": FS_UV,
+        "short/foo.vs": VS_UV,
+        "short/foo.fs.glsl": FS_UV,
+        "short/lib.fs": "let x = 1\n",
+        "both/foo.vert": VS_UV,
+        "both/foo_vs.vert": VS_UV,
+        "both/foo.frag": FS_UV,
+    }
+    for name, text in tree.items():
+        (tmp_path / name).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / name).write_text(text)
+    found = discover([tmp_path])
+    assert {p.name: st for p, st in found.shaders}["foo.vs"] == "vert" and {p.name: st for p, st in found.shaders}["foo.fs.glsl"] == "frag"
+    assert [p.name for p in found.other] == ["lib.fs"]
+    programs = {tuple(Path(f).relative_to(tmp_path).as_posix() for f in files) for files in list_programs([tmp_path])}
+    assert programs == {
+        ("rt/vert_shader.vert", "rt/frag_shader.frag"),
+        ("rt/passthrough.vert", "rt/post.frag"),  # the folder's lone chain, once the stage words pair the others
+        ("hlslish/foo_vs.vert", "hlslish/foo_ps.frag"),
+        ("short/foo.vs", "short/foo.fs.glsl"),
+        ("both/foo.vert", "both/foo.frag"),
+    }

@@ -60,6 +60,7 @@ from vkclouds.shadercheck.tools import (
     spirv_line,
     spirv_val,
     stage_of,
+    stage_word_stem,
     stop_tools,
     tool,
     tools_may_run,
@@ -71,7 +72,20 @@ MAX_VARIANTS = 4096  # combinations of one file's variants matrix (each is a gls
 CHECKER_VERSION = "5"  # part of every cache key: a change to what a check does invalidates them
 EXIT_OK, EXIT_ERRORS = 0, 1  # (2, bad usage, is every VkcloudsError's exit status in vkclouds/cli.py)
 CONFIG_KEYS = {"include", "defines", "target-env", "variants", "spirv-val", "programs", "include-directive", "preamble", "toolchain"}
-TOOLCHAINS = ("system", "cmeel")
+TOOLCHAINS = ("auto", "system", "cmeel")
+TOOLCHAIN_NAMES = {"system": "glslangValidator and spirv-val on PATH", "cmeel": "glslang and SPIRV-Tools in process"}
+
+
+def resolve_toolchain(chain: str) -> str:
+    """``auto`` (the default): the library toolchain where its extra is installed (many times
+    faster: no process a file), else the system's glslangValidator and spirv-val."""
+    if chain != "auto":
+        return chain
+    from vkclouds.shadercheck.toolchain import prefix
+
+    return "cmeel" if prefix() is not None else "system"
+
+
 # graphics programs run their stages in this order; a mesh program is task -> mesh -> frag
 PIPELINE_ORDER = ("task", "mesh", *GRAPHICS_STAGES)
 
@@ -90,7 +104,7 @@ class CheckConfig:
     programs: list = field(default_factory=list)  # (name, [file globs]): programs named in the config
     include_directive: bool = True  # GL_GOOGLE_include_directive on for files that #include (as glslc)
     preamble: str = ""  # lines every file gets after its #version (a build system's prepended defines)
-    toolchain: str | None = None  # system (glslangValidator, spirv-val on PATH) or cmeel (the toolchain extra)
+    toolchain: str | None = None  # auto (the default), system (glslangValidator, spirv-val on PATH) or cmeel (the toolchain extra)
 
 
 _MACRO_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*$")
@@ -327,6 +341,7 @@ class Report:
     link_note: str | None = None  # broken symbolic links skipped
     config_note: str | None = None  # a config's variants glob that matches no file checked
     alone: int = 0  # graphics-stage files in no program (checked alone: no linking, no pipeline)
+    toolchain: str | None = None  # the one that ran (system or cmeel), named in the summary
 
     @property
     def failed(self) -> list:
@@ -342,6 +357,8 @@ class Report:
         parts = []
         if self.programs:
             parts.append(f"{self.programs} program(s) linked")
+        if self.toolchain:
+            parts.append(f"{self.toolchain} toolchain ({TOOLCHAIN_NAMES[self.toolchain]})")
         parts.append(f"driver checks on {self.device}" if self.device else "no driver checks")
         if self.pipelines:
             parts.append(f"{self.pipelines} pipeline(s) built")
@@ -526,7 +543,9 @@ def _compile_job(job: Job, env: str, tmp: Path, index: int) -> None:
     if inc.cycle:
         chain, where, line = inc.cycle
         names = " -> ".join(p.name for p in chain)
-        job.diagnostics = [Diagnostic(str(where), line, "error", f"{tag}#include cycle: {names}", "check")]
+        # named at the shader checked too, as other errors in included files are
+        origin = f" (in a file included from {printable(src.name)})" if Path(where) != src else ""
+        job.diagnostics = [Diagnostic(str(where), line, "error", f"{tag}#include cycle: {names}{origin}", "check")]
         return
     for f in inc.files:  # an included file is held to the same rule as the file itself
         try:
@@ -663,7 +682,8 @@ def _program_match(cfg: CheckConfig, path: Path, glob: str) -> bool:
 
 def program_groups(jobs: list, cfg: CheckConfig | None = None) -> list[dict[str, dict[tuple, Job]]]:
     """The programs of the stage files, each stage -> variant -> job: those the config names
-    ([programs]), then, for the files they leave out, the files of one folder and stem; a mesh
+    ([programs]), then, for the files they leave out, the files of one folder and stem (less a
+    word naming the stage: _stems); a mesh
     program (task, mesh) and a vertex one sharing a stem are two programs, each with the stem's
     fragment shader, never one chaining a mesh stage into a vertex stage; and, in a folder whose
     files no stem groups (vert_shader.vert, frag_shader.frag), its lone chain: at most one file
@@ -671,13 +691,30 @@ def program_groups(jobs: list, cfg: CheckConfig | None = None) -> list[dict[str,
     alone (tessellation, geometry) join the folder's one vertex program."""
     named = named_programs(cfg, jobs)
     claimed = {j.path for stages in named for per in stages.values() for j in per.values()}
+    free = [j for j in jobs if j.stage in PIPELINE_ORDER and j.path not in claimed]
+    stems = _stems(free)
     by_stem: dict[tuple, dict[str, dict[tuple, Job]]] = {}
-    for j in jobs:
-        if j.stage in PIPELINE_ORDER and j.path not in claimed:
-            by_stem.setdefault((j.path.parent.resolve(), program_stem(j.path)), {}).setdefault(j.stage, {})[j.variant] = j
+    for j in free:
+        by_stem.setdefault((j.path.parent.resolve(), stems[j.path]), {}).setdefault(j.stage, {})[j.variant] = j
     _join_middle_stems(by_stem)
     groups, leftovers = _stem_programs(by_stem)
     return [*named, *groups, *_lone_chains(leftovers)]
+
+
+def _stems(jobs: list) -> dict[Path, str]:
+    """Each stage file's program stem: its name's, less a word naming its stage (stage_word_stem:
+    vert_shader.vert and frag_shader.frag are one program, as are foo_vs.vert and foo_ps.frag);
+    where that would give two files of one folder and stage the same stem, their own stems."""
+    plain = {j.path: program_stem(j.path) for j in jobs}
+    worded = {j.path: stage_word_stem(plain[j.path], j.stage) for j in jobs}
+    files: dict[tuple, set] = {}
+    for j in jobs:
+        files.setdefault((j.path.parent.resolve(), j.stage, worded[j.path]), set()).add(j.path)
+    for paths in files.values():
+        if len(paths) > 1:  # foo.vert and foo_vs.vert: both keep their own stems
+            for path in paths:
+                worded[path] = plain[path]
+    return worded
 
 
 def _join_middle_stems(by_stem: dict) -> None:
@@ -842,10 +879,10 @@ def check_shaders(
     run faster, never that a shader is wrong)."""
     cfg = config or CheckConfig()
     env = target_env or cfg.target_env or TARGET_ENV
-    chain = toolchain or cfg.toolchain or "system"
-    _check_options(env, chain, stage, defines)
+    _check_options(env, toolchain or cfg.toolchain or "auto", stage, defines)
+    chain = resolve_toolchain(toolchain or cfg.toolchain or "auto")
     found = discover(paths, stage)
-    report = Report(includes=len(found.includes), other=len(found.other), target_env=env)
+    report = Report(includes=len(found.includes), other=len(found.other), target_env=env, toolchain=chain)
     if found.broken:
         names = ", ".join(str(b) for b in found.broken[:3]) + (f" and {len(found.broken) - 3} more" if len(found.broken) > 3 else "")
         report.link_note = f"skipped {len(found.broken)} symbolic link(s) that lead nowhere or in a loop: {names}"

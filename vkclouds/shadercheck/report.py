@@ -52,6 +52,7 @@ def as_json(report) -> str:
                 "device": report.device,
                 "note": report.note,
                 "target_env": report.target_env,
+                "toolchain": report.toolchain,
                 "programs_linked": report.programs,
                 "pipelines_built": report.pipelines,
                 "skipped_includes": report.includes,

@@ -159,14 +159,41 @@ def tool(name: str) -> str:
     return path
 
 
+# the short suffixes engines give GLSL stages (foo.vs, foo.fs.glsl): a file with one is a shader
+# only where it has a #version line (a .fs may be F#, a .vs a Visual Studio file)
+STAGE_SUFFIXES = {"vs": "vert", "vsh": "vert", "fs": "frag", "fsh": "frag", "gs": "geom", "gsh": "geom", "tcs": "tesc", "tes": "tese"}
+
+# the words a stem may carry for its stage (vert_shader.vert, foo_vs.vert, foo_ps.frag): files of
+# one folder whose stems differ only by them form one program (stage_word_stem)
+STAGE_WORDS = {
+    "vert": {"vert", "vertex", "vs", "vsh"},
+    "frag": {"frag", "fragment", "fs", "fsh", "ps", "pixel"},
+    "geom": {"geom", "geometry", "gs"},
+    "tesc": {"tesc", "tcs", "hs", "hull", "control"},
+    "tese": {"tese", "tes", "ds", "domain", "eval", "evaluation"},
+    "task": {"task", "amp", "amplification", "as"},
+    "mesh": {"mesh", "ms"},
+}
+
+
+def _has_version_line(path: Path) -> bool:
+    try:
+        with open(path, "rb") as f:
+            return _VERSION_LINE.search(f.read(4096)) is not None
+    except OSError:
+        return False
+
+
 def stage_of(path: Path) -> str | None:
-    """The stage of ``NAME.STAGE`` or ``NAME.STAGE.glsl`` (None for anything else)."""
+    """The stage of ``NAME.STAGE`` or ``NAME.STAGE.glsl``, or of a short suffix (``NAME.vs``,
+    ``NAME.fs.glsl``: STAGE_SUFFIXES) on a file with a #version line; None for anything else."""
     ext = path.suffix.lstrip(".")
+    if ext == "glsl":
+        ext = Path(path.stem).suffix.lstrip(".")
     if ext in STAGES:
         return ext
-    if ext == "glsl":
-        inner = Path(path.stem).suffix.lstrip(".")
-        return inner if inner in STAGES else None
+    if ext.lower() in STAGE_SUFFIXES and _has_version_line(path):
+        return STAGE_SUFFIXES[ext.lower()]
     return None
 
 
@@ -177,6 +204,23 @@ def program_stem(path: Path) -> str:
     if name.endswith(".glsl"):
         name = name[:-5]
     return name.rsplit(".", 1)[0]
+
+
+_WORD_SPLIT = re.compile(r"([._-])")
+
+
+def stage_word_stem(stem: str, stage: str) -> str:
+    """``stem`` without the one word that names its file's ``stage`` (STAGE_WORDS), at its end or
+    else at its start: ``shader`` for vert_shader (a vertex stage) and frag_shader (a fragment
+    one), ``foo`` for foo_vs and foo_ps. The stem itself where no such word is there, or where it
+    is the whole stem."""
+    parts = _WORD_SPLIT.split(stem)  # words at the even places, separators between them
+    words = STAGE_WORDS.get(stage, set())
+    for at in (len(parts) - 1, 0):
+        if len(parts) > 1 and parts[at].lower() in words:
+            rest = parts[: at - 1] if at else parts[2:]
+            return "".join(rest)
+    return stem
 
 
 def is_include(path: Path) -> bool:
