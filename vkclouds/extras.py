@@ -27,6 +27,7 @@ EXTRAS = {
     "PyOpenColorIO": ("opencolorio", "ocio"),
     "pygltflib": ("pygltflib", "bake"),
     "imgui_bundle": ("imgui-bundle", "ui"),
+    "slangpy": ("slangpy", "slang"),  # (its compiler library is found, never imported: shadercheck/slang.py)
 }
 
 

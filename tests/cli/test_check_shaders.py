@@ -461,7 +461,7 @@ def test_check_shaders_toml_and_a_broken_config(tmp_path):
     proc = check("k.comp", cwd=tmp_path)
     assert proc.returncode == 2 and proc.stdout == ""
     assert proc.stderr.strip().splitlines() == [
-        f"vkclouds: error: {tmp_path / 'check-shaders.toml'}: unknown check-shaders setting 'colour' (known: defines, include, include-directive, preamble, programs, spirv-val, target-env, toolchain, variants)"
+        f"vkclouds: error: {tmp_path / 'check-shaders.toml'}: unknown check-shaders setting 'colour' (known: defines, include, include-directive, language, languages, preamble, programs, spirv-val, target-env, toolchain, variants)"
     ]
 
 
@@ -1288,3 +1288,95 @@ def test_suggest_programs_proposes_the_chains_whose_interfaces_match_exactly(tmp
     (tmp_path / "check-shaders.toml").write_text(proc.stdout)  # pasted as it is
     after = check("--no-cache", ".", cwd=tmp_path)
     assert after.returncode == 0 and "6 program(s) linked" in after.stdout.splitlines()[-1], after.stdout
+
+
+needs_slang = pytest.mark.skipif(
+    not __import__("vkclouds.shadercheck.slang", fromlist=["available"]).available(), reason="the slang extra is not installed"
+)
+
+HLSL_VS = """struct VSOut { float4 pos : SV_POSITION; [[vk::location(0)]] float2 uv : TEXCOORD0; };
+[[vk::binding(0, 0)]] cbuffer UBO { float4x4 mvp; };
+VSOut main(float3 p : POSITION, float2 uv : TEXCOORD0) { VSOut o; o.pos = mul(mvp, float4(p, 1.0)); o.uv = uv; return o; }
+"""
+HLSL_PS = """Texture2D colorMap : register(t1);
+SamplerState colorSampler : register(s1);
+float4 main([[vk::location(0)]] float2 uv : TEXCOORD0) : SV_TARGET { return colorMap.Sample(colorSampler, uv) * SCALE; }
+"""
+SLANG_TWO = """import palette;
+struct V { float4 pos : SV_Position; float2 uv; };
+[shader("vertex")]
+V vertexMain(uint id : SV_VertexID) { V v; v.uv = float2(id & 1, id >> 1); v.pos = float4(v.uv, 0.0, 1.0); return v; }
+[shader("fragment")]
+float4 fragmentMain(V v) : SV_Target { return float4(tint(v.uv), 1.0); }
+"""
+
+
+@needs_slang
+def test_hlsl_and_slang_are_compiled_linked_and_built_like_glsl(tmp_path):
+    """HLSL under GLSL stage suffixes (languages = {...} = "hlsl" in the config) with register()
+    and [[vk::binding]], a texture and a sampler at one binding (one combined image sampler
+    descriptor), and a Slang module with two entry points importing a module that has none: each
+    is compiled with the Slang compiler, linked across its stages and built as a pipeline on the
+    device; -D reaches it; an error is at its file and line, named by entry point."""
+    hlsl = tmp_path / "hlsl"
+    hlsl.mkdir()
+    (hlsl / "textured.vert").write_text(HLSL_VS)
+    (hlsl / "textured.frag").write_text(HLSL_PS)
+    (tmp_path / "sky.slang").write_text(SLANG_TWO)
+    (tmp_path / "palette.slang").write_text("module palette;\npublic float3 tint(float2 uv) { return float3(uv, 0.5); }\n")
+    (tmp_path / "check-shaders.toml").write_text('defines = ["SCALE=2.0"]\n[languages]\n"hlsl/**" = "hlsl"\n')
+    proc = cli("check-shaders", "--no-cache", "--format", "json", ".", cwd=tmp_path)
+    report = json.loads(proc.stdout)
+    assert proc.returncode == 0, proc.stdout
+    assert report["programs_linked"] == 2 and report["pipelines_built"] == 2, report["summary"]
+    assert "the Slang compiler for 3 HLSL/Slang file(s)" in report["summary"] and "skipped 1 include file(s)" in report["summary"]
+    assert sorted((Path(f["path"]).name, f["stage"]) for f in report["files"]) == [
+        ("sky.slang", "frag"),
+        ("sky.slang", "vert"),
+        ("textured.frag", "frag"),
+        ("textured.vert", "vert"),
+    ]
+    (tmp_path / "sky.slang").write_text(SLANG_TWO.replace("tint(v.uv)", "tint(v.uv) * undefined_thing"))
+    (tmp_path / "check-shaders.toml").write_text('[languages]\n"hlsl/**" = "hlsl"\n')  # no SCALE: the HLSL fails where it is used
+    proc = cli("check-shaders", "--no-cache", ".", cwd=tmp_path)
+    assert proc.returncode == 1
+    errors = [ln for ln in proc.stdout.splitlines() if ": error: " in ln]
+    assert any(ln.startswith("sky.slang:6:") and "[fragmentMain]" in ln and "undefined_thing" in ln for ln in errors), errors
+    assert any(ln.startswith("hlsl/textured.frag:3:") and "SCALE" in ln for ln in errors), errors
+    proc = cli("check-shaders", "--no-cache", "-D", "SCALE=1.0", "hlsl", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stdout
+
+
+@needs_slang
+def test_a_slang_compiler_crash_is_one_error_and_the_run_goes_on(tmp_path, monkeypatch):
+    """The compiler runs in a child process: where it crashes on a file, that file gets one error
+    naming the crash, the others are checked, and the crash is not cached."""
+    for name, blue in (("a", "0.0"), ("b", "1.0")):  # (two texts: identical files would share one cache entry)
+        (tmp_path / f"{name}.slang").write_text(SLANG_TWO.replace("import palette;\n", "").replace("tint(v.uv)", f"float3(v.uv, {blue})"))
+    monkeypatch.setenv("VKCLOUDS_SLANG_CRASH_ON", "a.slang")
+    proc = cli("check-shaders", "--no-device", ".", cwd=tmp_path)
+    assert proc.returncode == 1
+    errors = [ln for ln in proc.stdout.splitlines() if ": error: " in ln]
+    assert len(errors) == 2 and all(ln.startswith("a.slang:1: error: [") and "the Slang compiler crashed (SIGSEGV)" in ln for ln in errors), errors
+    assert "FAIL, 2 of 4 shader variant(s) of 2 file(s)" in proc.stdout.splitlines()[-1]
+    again = cli("check-shaders", "--no-device", ".", cwd=tmp_path)
+    assert "2 from the cache" in again.stdout.splitlines()[-1], again.stdout  # b's two entry points; a's crash is not kept
+
+
+def test_hlsl_and_slang_without_the_extra_are_one_note(tmp_path, monkeypatch):
+    """Without slangpy, .hlsl and .slang files are one note in the summary naming the extra; the
+    GLSL beside them is checked, and nothing crashes."""
+    from vkclouds.shadercheck import check as check_module
+
+    monkeypatch.setattr(check_module, "slang_available", lambda: False)
+    (tmp_path / "ok.frag").write_text(shader("frag")[0])
+    (tmp_path / "sky.slang").write_text(SLANG_TWO)
+    (tmp_path / "post_ps.hlsl").write_text(HLSL_PS)
+    proc = check("--no-cache", ".", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stdout
+    summary = proc.stdout.splitlines()[-1]
+    assert summary.startswith("check-shaders: OK, all 1 shader(s)"), summary
+    assert (
+        "2 HLSL/Slang file(s) not checked: HLSL and Slang need the Slang compiler, from slangpy, which is not installed: pip install 'vkclouds[slang]'"
+        in summary
+    )

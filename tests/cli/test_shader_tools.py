@@ -139,6 +139,6 @@ def test_bad_usage_exits_2(tmp_path):
     assert proc.returncode == 2 and "does not exist" in proc.stderr
     (tmp_path / "readme.txt").write_text("x")
     proc = cli("check-shaders", tmp_path)
-    assert proc.returncode == 2 and "no GLSL shaders" in proc.stderr
+    assert proc.returncode == 2 and "no shaders (.vert" in proc.stderr and ".hlsl .slang) under" in proc.stderr
     proc = cli("check-shaders")
     assert proc.returncode == 2

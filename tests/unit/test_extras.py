@@ -29,4 +29,4 @@ def test_the_extras_match_pyproject():
     for dist, extra in EXTRAS.values():
         assert dist not in base, f"{dist} is in the base install"
         assert any(req.startswith(dist) for req in extras[extra]), (dist, extra)
-    assert extras["all"] == ["vkclouds[viewer,video,sarif,compress,ocio,toolchain,bake,ui]"]
+    assert extras["all"] == ["vkclouds[viewer,video,sarif,compress,ocio,toolchain,bake,ui,slang]"]

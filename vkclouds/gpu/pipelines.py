@@ -140,6 +140,20 @@ def check_push_constants(ctx, stage: str, code: bytes) -> None:
         raise ShaderError(f"the push-constant block `{name}` of the {stage} stage is {nbytes} bytes; {ctx.device_name} allows {limit}")
 
 
+_IMAGE_AND_SAMPLER = {"SAMPLED_IMAGE", "SAMPLER", "COMBINED_IMAGE_SAMPLER"}
+
+
+def _combined(a: str, b: str) -> str | None:
+    """The one descriptor type of a binding two variables declare as ``a`` and ``b``: the same
+    type, or a combined image sampler where they are a sampled image and a sampler (HLSL's
+    ``Texture2D t : register(t1)`` and ``SamplerState s : register(s1)``, as DXC and Slang put
+    them at one binding, read one combined image sampler descriptor); None for types that
+    cannot share a binding."""
+    if a == b:
+        return a
+    return "COMBINED_IMAGE_SAMPLER" if {a, b} <= _IMAGE_AND_SAMPLER else None
+
+
 class ReflectedLayout(GpuObject):
     """A pipeline layout of any shape, reflected from the SPIR-V of one pipeline's stages
     (``staged``: (stage, code) pairs): every set and binding they declare, of any descriptor
@@ -157,12 +171,15 @@ class ReflectedLayout(GpuObject):
             r = reflect(code)
             for dset, b, kind, n in r.bindings:
                 seen = first.setdefault((dset, b), (kind, n, stage))
-                if (seen[0], seen[1]) != (kind, n):
+                both = _combined(seen[0], kind)
+                if both is None or seen[1] != n:
                     # one binding, two types: a layout of either would crash the driver on the other stage
                     raise ShaderError(
                         f"set {dset} binding {b} is {_spell(seen[0], seen[1])} in the {seen[2]} stage but {_spell(kind, n)} in the {stage} stage"
                     )
-                sets.setdefault(dset, {}).setdefault(b, [kind, n, 0])[2] |= stage_bit(stage)
+                entry = sets.setdefault(dset, {}).setdefault(b, [kind, n, 0])
+                entry[0] = both
+                entry[2] |= stage_bit(stage)
             if r.push_constants:
                 push |= stage_bit(stage)
                 check_push_constants(ctx, stage, code)

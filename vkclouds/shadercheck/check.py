@@ -37,8 +37,15 @@ from pathlib import Path
 
 from vkclouds.errors import ConfigError, VkcloudsError
 from vkclouds.progress import progress as bar
+from vkclouds.shadercheck import toolchain as toolchain_module
 from vkclouds.shadercheck.driver import CRASHED, HUNG, RETRIED, DriverProcess, never_ran, unsettled
 from vkclouds.shadercheck.needs import unmet
+from vkclouds.shadercheck.slang import LANGUAGES, compile_slang, entry_points, known_source_language, language_of
+from vkclouds.shadercheck.slang import NEED as SLANG_NEED
+from vkclouds.shadercheck.slang import available as slang_available
+from vkclouds.shadercheck.slang import close_children as close_slang
+from vkclouds.shadercheck.slang import unsettled as slang_unsettled
+from vkclouds.shadercheck.slang import version as slang_version
 from vkclouds.shadercheck.toolchain import version as toolchain_version
 from vkclouds.shadercheck.tools import (
     GRAPHICS_STAGES,
@@ -71,7 +78,19 @@ from vkclouds.worley.cache import cache_dir
 MAX_VARIANTS = 4096  # combinations of one file's variants matrix (each is a glslangValidator run)
 CHECKER_VERSION = "5"  # part of every cache key: a change to what a check does invalidates them
 EXIT_OK, EXIT_ERRORS = 0, 1  # (2, bad usage, is every VkcloudsError's exit status in vkclouds/cli.py)
-CONFIG_KEYS = {"include", "defines", "target-env", "variants", "spirv-val", "programs", "include-directive", "preamble", "toolchain"}
+CONFIG_KEYS = {
+    "include",
+    "defines",
+    "target-env",
+    "variants",
+    "spirv-val",
+    "programs",
+    "include-directive",
+    "preamble",
+    "toolchain",
+    "language",
+    "languages",
+}
 TOOLCHAINS = ("auto", "system", "cmeel")
 TOOLCHAIN_NAMES = {"system": "glslangValidator and spirv-val on PATH", "cmeel": "glslang and SPIRV-Tools in process"}
 
@@ -81,9 +100,7 @@ def resolve_toolchain(chain: str) -> str:
     faster: no process a file), else the system's glslangValidator and spirv-val."""
     if chain != "auto":
         return chain
-    from vkclouds.shadercheck.toolchain import prefix
-
-    return "cmeel" if prefix() is not None else "system"
+    return "cmeel" if toolchain_module.prefix() is not None else "system"
 
 
 # graphics programs run their stages in this order; a mesh program is task -> mesh -> frag
@@ -105,6 +122,8 @@ class CheckConfig:
     include_directive: bool = True  # GL_GOOGLE_include_directive on for files that #include (as glslc)
     preamble: str = ""  # lines every file gets after its #version (a build system's prepended defines)
     toolchain: str | None = None  # auto (the default), system (glslangValidator, spirv-val on PATH) or cmeel (the toolchain extra)
+    language: str | None = None  # the language of the files with GLSL stage suffixes (glsl; hlsl for SaschaWillems' shaders/hlsl)
+    languages: list = field(default_factory=list)  # (glob, language): the same, per folder or file
 
 
 _MACRO_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*$")
@@ -194,6 +213,7 @@ def _parse_config(data: dict, source: Path) -> CheckConfig:
     if not isinstance(programs, dict) or not all(isinstance(v, list) and v and all(isinstance(x, str) for x in v) for v in programs.values()):
         raise ConfigError(f'{where}: programs must be a table of name = ["a.vert", "b.tesc", ..., "a.frag"] (file globs)')
     cfg.programs = [(name, list(files)) for name, files in programs.items()]
+    _parse_languages(data, where, cfg)
     inc_dir = data.get("include-directive", True)
     if not isinstance(inc_dir, bool):
         raise ConfigError(f"{where}: include-directive must be true or false, got {inc_dir!r}")
@@ -207,6 +227,26 @@ def _parse_config(data: dict, source: Path) -> CheckConfig:
         raise ConfigError(f"{where}: toolchain must be one of {', '.join(TOOLCHAINS)}, got {chain!r}")
     cfg.toolchain = chain
     return cfg
+
+
+def configured_language(cfg: CheckConfig, path: Path) -> str | None:
+    """The language the config gives a file with a GLSL stage suffix: the last [languages] glob
+    that matches it, else ``language``."""
+    rel = _relative(cfg, path)
+    hits = [lang for glob, lang in cfg.languages if _matches(rel, glob) or fnmatch(path.name, glob)]
+    return hits[-1] if hits else cfg.language
+
+
+def _parse_languages(data: dict, where: str, cfg: CheckConfig) -> None:
+    language = data.get("language")
+    if language is not None and language not in LANGUAGES:
+        raise ConfigError(f"{where}: language must be one of {', '.join(LANGUAGES)}, got {language!r}")
+    cfg.language = language
+    languages = data.get("languages", {})
+    if not isinstance(languages, dict) or not all(v in LANGUAGES for v in languages.values()):
+        choices = " or ".join(f'"{x}"' for x in LANGUAGES)
+        raise ConfigError(f"{where}: languages must be a table of glob = {choices} (the files with GLSL stage suffixes it matches)")
+    cfg.languages = list(languages.items())
 
 
 def _matches(rel: str, glob: str) -> bool:
@@ -256,6 +296,31 @@ class Discovery:
     includes: list  # include files, checked where included
     other: list  # files that are neither
     broken: list = field(default_factory=list)  # symbolic links that lead nowhere (or in a loop)
+    entries: list = field(default_factory=list)  # each shader's entry point: None (GLSL's main), or an HLSL/Slang function
+
+    def add(self, path: Path, stage: str | None = None) -> None:
+        """A file found: its stages (an HLSL or Slang file, one an entry point: slang.py), or an
+        include (.hlsli, or an HLSL or Slang module without entry points), or other."""
+        if path.suffix.lower() in (".hlsl", ".slang"):
+            try:
+                text = path.read_bytes().decode("utf-8", "replace")
+            except OSError:
+                text = ""
+            found = entry_points(path, text, stage)
+            if not found:
+                self.includes.append(path)  # a module others import or include
+            for st, entry in found:
+                self.shaders.append((path, st))
+                self.entries.append(entry)
+            return
+        s = stage or stage_of(path)
+        if s:
+            self.shaders.append((path, s))
+            self.entries.append(None)
+        elif is_include(path):
+            self.includes.append(path)
+        else:
+            self.other.append(path)
 
 
 def discover(paths, stage: str | None = None) -> Discovery:
@@ -269,26 +334,22 @@ def discover(paths, stage: str | None = None) -> Discovery:
             entries = sorted(x for x in p.rglob("*") if not any(part.startswith(".") for part in x.relative_to(p).parts))
             found.broken += [x for x in entries if x.is_symlink() and not x.exists()]
             for f in (x for x in entries if x.is_file()):
-                s = stage_of(f)
-                if s:
-                    found.shaders.append((f, s))
-                elif is_include(f):
-                    found.includes.append(f)
-                else:
-                    found.other.append(f)
+                found.add(f)
             continue
         why = check_input_file(p)
         if why:
             raise ConfigError(f"check-shaders: cannot read {p}: {why}")
-        s = stage or stage_of(p)
-        if not s:
+        before = len(found.shaders)
+        found.add(p, stage)
+        if len(found.shaders) == before:
             hint = " (an include file is checked where it is included)" if is_include(p) else ""
+            if p.suffix.lower() in (".hlsl", ".slang"):
+                hint = ' (no [shader("...")] entry point, and no stage in its name: NAME.STAGE.hlsl, NAME_vs.hlsl ...)'
             raise ConfigError(
                 f"check-shaders: cannot tell the stage of {p}{hint}; name it NAME.STAGE or NAME.STAGE.glsl, or give --stage ({' '.join(STAGES)})"
             )
-        found.shaders.append((p, s))
     if not found.shaders:
-        raise ConfigError(f"check-shaders: no GLSL shaders ({' '.join('.' + s for s in STAGES)}) under {' '.join(map(str, paths))}")
+        raise ConfigError(f"check-shaders: no shaders ({' '.join('.' + s for s in STAGES)} .hlsl .slang) under {' '.join(map(str, paths))}")
     return found
 
 
@@ -311,6 +372,8 @@ class Job:
     front_end: tuple = (True, "")  # (include-directive, preamble) from the config
     toolchain: str = "system"
     unsettled: bool = False  # the driver crashed or hung on it: not cached
+    language: str = "glsl"  # or hlsl, slang: compiled by the Slang compiler (slang.py)
+    entry: str | None = None  # the HLSL or Slang entry point (None: GLSL's main)
 
     @property
     def ok(self) -> bool:
@@ -318,7 +381,12 @@ class Job:
 
     @property
     def label(self) -> str:
-        return variant_label(self.variant)
+        """What tells this job from the file's others: its entry point (where a file has several),
+        its variant."""
+        own = variant_label(self.variant)
+        if self.entry not in (None, "main"):
+            return f"{self.entry}, {own}" if own else self.entry
+        return own
 
 
 STOPPED = "not checked on the device: the run was stopped first"
@@ -341,6 +409,8 @@ class Report:
     link_note: str | None = None  # broken symbolic links skipped
     config_note: str | None = None  # a config's variants glob that matches no file checked
     alone: int = 0  # graphics-stage files in no program (checked alone: no linking, no pipeline)
+    slang_missing: int = 0  # HLSL and Slang files not checked: the slang extra is not installed
+    slang_files: int = 0  # HLSL and Slang files the Slang compiler compiled
     toolchain: str | None = None  # the one that ran (system or cmeel), named in the summary
 
     @property
@@ -359,6 +429,8 @@ class Report:
             parts.append(f"{self.programs} program(s) linked")
         if self.toolchain:
             parts.append(f"{self.toolchain} toolchain ({TOOLCHAIN_NAMES[self.toolchain]})")
+        if self.slang_files:
+            parts.append(f"the Slang compiler for {self.slang_files} HLSL/Slang file(s)")
         parts.append(f"driver checks on {self.device}" if self.device else "no driver checks")
         if self.pipelines:
             parts.append(f"{self.pipelines} pipeline(s) built")
@@ -379,6 +451,8 @@ class Report:
             parts.append("skipped " + " and ".join(skipped))
         if self.cached:
             parts.append(f"{self.cached} from the cache")
+        if self.slang_missing:
+            parts.append(f"{self.slang_missing} HLSL/Slang file(s) not checked: {SLANG_NEED}")
         tail = "; ".join(parts)
         if self.unfinished or self.interrupted:
             return (
@@ -416,6 +490,7 @@ def job_key(job: Job, env: str, tools: str, device: str) -> str:
         env,
         device,
         job.stage,
+        f"{job.language} {job.entry}",
         "\0".join(job.defines),
         "\0".join(map(str, job.include_dirs)),
         "\0".join(job.val_flags) if job.val_flags is not None else "inferred",
@@ -522,6 +597,24 @@ def _utf8_problem(data: bytes) -> tuple[int, int, str] | None:
         return line, col, f"not UTF-8 text: byte 0x{data[exc.start]:02x} at line {line}, column {col}"
 
 
+def _include_problem(inc, src: Path, tag: str) -> Diagnostic | None:
+    """An #include cycle, or an included file that is not UTF-8 text (held to the file's rule)."""
+    if inc.cycle:
+        chain, where, line = inc.cycle
+        names = " -> ".join(p.name for p in chain)
+        # named at the shader checked too, as other errors in included files are
+        origin = f" (in a file included from {printable(src.name)})" if Path(where) != src else ""
+        return Diagnostic(str(where), line, "error", f"{tag}#include cycle: {names}{origin}", "check")
+    for f in inc.files:
+        try:
+            bad = _utf8_problem(f.read_bytes())
+        except OSError:
+            continue
+        if bad:
+            return Diagnostic(str(f), bad[0], "error", f"{tag}{bad[2]} (included from {printable(src.name)})", "check", bad[1])
+    return None
+
+
 def _compile_job(job: Job, env: str, tmp: Path, index: int) -> None:
     """glslangValidator and spirv-val for one file and variant (runs in a worker thread)."""
     src, label = job.path, job.label
@@ -540,23 +633,14 @@ def _compile_job(job: Job, env: str, tmp: Path, index: int) -> None:
         job.diagnostics = [diag(bad[0], bad[2], "check", bad[1])]
         return
     inc = job.includes or scan_includes(src, job.include_dirs)
-    if inc.cycle:
-        chain, where, line = inc.cycle
-        names = " -> ".join(p.name for p in chain)
-        # named at the shader checked too, as other errors in included files are
-        origin = f" (in a file included from {printable(src.name)})" if Path(where) != src else ""
-        job.diagnostics = [Diagnostic(str(where), line, "error", f"{tag}#include cycle: {names}{origin}", "check")]
+    problem = _include_problem(inc, src, tag)
+    if problem:
+        job.diagnostics = [problem]
         return
-    for f in inc.files:  # an included file is held to the same rule as the file itself
-        try:
-            bad = _utf8_problem(f.read_bytes())
-        except OSError:
-            continue
-        if bad:
-            msg = f"{tag}{bad[2]} (included from {printable(src.name)})"
-            job.diagnostics = [Diagnostic(str(f), bad[0], "error", msg, "check", bad[1])]
-            return
     spv = tmp / f"{index}.spv"
+    if job.language != "glsl":
+        _compile_slang_job(job, env, spv, tag)
+        return
     diags = compile_glsl(
         src,
         spv,
@@ -592,6 +676,24 @@ def _compile_job(job: Job, env: str, tmp: Path, index: int) -> None:
     job.diagnostics = diags
     if not any(d.severity == "error" for d in diags) and spv.exists():
         job.spirv = spv.read_bytes()
+
+
+def _compile_slang_job(job: Job, env: str, spv: Path, tag: str) -> None:
+    """The Slang compiler and spirv-val for one HLSL or Slang entry point and variant."""
+    diags, code, _ = compile_slang(
+        job.path, job.stage, job.entry or "main", job.language, include_dirs=job.include_dirs, defines=job.defines, target_env=env, tag=tag
+    )
+    if code is not None:
+        code = known_source_language(code)
+        spv.write_bytes(code)
+        checked = spirv_val(spv, str(job.path), env, job.val_flags or [], job.toolchain, None)
+        for d in checked:
+            d.message = f"{tag}{d.message}"
+        diags += checked
+    job.diagnostics = diags
+    job.unsettled = job.unsettled or slang_unsettled(diags)
+    if code is not None and not any(d.severity == "error" for d in diags):
+        job.spirv = code
 
 
 # stages whose modules and pipelines need a device extension (vkclouds/gpu/context.py enables it
@@ -887,8 +989,9 @@ def check_shaders(
         names = ", ".join(str(b) for b in found.broken[:3]) + (f" and {len(found.broken) - 3} more" if len(found.broken) > 3 else "")
         report.link_note = f"skipped {len(found.broken)} symbolic link(s) that lead nowhere or in a loop: {names}"
     work: list[Job] = []
-    for path, st in found.shaders:
+    for (path, st), entry in zip(found.shaders, found.entries, strict=True):
         incs = [*map(str, include_dirs), *cfg.include_dirs, str(path.parent / "include")]
+        language = language_of(path, configured_language(cfg, path))
         for v in variants_for(cfg, path):
             work.append(
                 Job(
@@ -900,8 +1003,15 @@ def check_shaders(
                     val_flags=cfg.spirv_val,
                     front_end=(cfg.include_directive, cfg.preamble),
                     toolchain=chain,
+                    language=language,
+                    entry=entry if language != "glsl" else None,
                 )
             )
+    if any(j.language != "glsl" for j in work) and not slang_available():
+        # the Slang compiler is an extra: its files are one note, never a crash or a silent skip
+        report.slang_missing = len({j.path for j in work if j.language != "glsl"})
+        work = [j for j in work if j.language == "glsl"]
+    report.slang_files = len({j.path for j in work if j.language != "glsl"})
     named_programs(cfg, work)  # a [programs] entry that matches nothing: said before any work
     unused = [glob for glob, _ in cfg.variants if not any(_matches(_relative(cfg, p), glob) for p, _ in found.shaders)]
     if unused:  # a glob that matches no file checked (a typo, a moved file): the matrix does nothing
@@ -978,6 +1088,8 @@ def _run_checks(
     """Compile (in parallel), check on the device, link and build pipelines; fills ``report`` and
     each job of ``work``, whose ``finished`` says how far an interrupted run got."""
     tools = tool_versions(work[0].toolchain if work else "system")
+    if any(j.language != "glsl" for j in work):
+        tools += "\n" + slang_version()
     root = cache_root() if use_cache else None
     todo = []
     for j in work:
@@ -1010,10 +1122,12 @@ def _run_checks(
             # workers end now rather than after every queued file
             pool.shutdown(wait=False, cancel_futures=True)
             stop_tools()
+            close_slang()  # (a compile in flight ends with its child)
             pool.shutdown(wait=True)
             raise
         finally:
             tools_may_run()
+            close_slang()
     for j in todo:
         if ctx is not None and j.ok and j.spirv:
             _device_job(j, ctx, werror)

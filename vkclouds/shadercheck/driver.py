@@ -17,10 +17,7 @@ $VKCLOUDS_CHECK_HANG_ON makes it hang on such a check, after writing .hanging be
 from __future__ import annotations
 
 import os
-import pickle
-import select
 import signal
-import struct
 import subprocess
 import sys
 import time
@@ -30,6 +27,8 @@ from vkclouds.errors import VkcloudsError
 from vkclouds.gpu import Context
 from vkclouds.gpu.check import driver_check, program_check, ray_tracing_check
 from vkclouds.gpu.selection import ANY
+from vkclouds.shadercheck.ipc import receive as _receive
+from vkclouds.shadercheck.ipc import send as _send
 
 CRASHED = "the driver crashed"
 HUNG = "the driver did not answer"
@@ -48,33 +47,6 @@ def never_ran(problems) -> bool:
 
 DRIVER_TIMEOUT_S = 120.0
 _WHAT = {"module": "creating the shader module", "graphics": "creating the pipeline", "ray tracing": "creating the ray-tracing pipeline"}
-
-
-def _send(stream, obj) -> None:
-    data = pickle.dumps(obj, protocol=pickle.HIGHEST_PROTOCOL)
-    stream.write(struct.pack("<Q", len(data)) + data)
-    stream.flush()
-
-
-def _read_exact(fd: int, n: int, timeout: float | None) -> bytes | None:
-    """``n`` bytes from ``fd``, None at end of file; TimeoutError when nothing comes in ``timeout``."""
-    out = b""
-    while len(out) < n:
-        if timeout is not None and not select.select([fd], [], [], timeout)[0]:
-            raise TimeoutError
-        chunk = os.read(fd, n - len(out))
-        if not chunk:
-            return None
-        out += chunk
-    return out
-
-
-def _receive(fd: int, timeout: float | None = None):
-    head = _read_exact(fd, 8, timeout)
-    if head is None:
-        return None
-    body = _read_exact(fd, struct.unpack("<Q", head)[0], timeout)
-    return None if body is None else pickle.loads(body)
 
 
 class DriverProcess:
