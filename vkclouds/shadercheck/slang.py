@@ -330,9 +330,13 @@ def compile_slang(
     """One entry point of an HLSL or Slang file to SPIR-V: (diagnostics, module or None, the files
     it read)."""
     # (-lang applies to the input files after it)
-    args = ["-lang", language, str(src), "-target", "spirv", "-profile", PROFILES.get(target_env, "spirv_1_5")]
-    # (-o asks for the code, nothing is written; no -g: its NonSemantic debug info needs a device extension lavapipe lacks)
-    args += ["-entry", entry, "-stage", SLANG_STAGES[stage], "-o", str(src.with_suffix(".spv"))]
+    # (the SPIR-V version of the target environment; a stage that needs more capabilities than
+    # that profile names gets them, which Slang would warn of on every ray-tracing shader: E41012)
+    args = ["-lang", language, str(src), "-target", "spirv", "-profile", PROFILES.get(target_env, "spirv_1_5"), "-warnings-disable", "41012"]
+    # -g1: OpLine debug info, which maps spirv-val's findings back to the source lines (-g2 and
+    # more are NonSemantic instructions, which need a device extension lavapipe lacks); -o asks
+    # for the code, nothing is written
+    args += ["-entry", entry, "-stage", SLANG_STAGES[stage], "-g1", "-o", str(src.with_suffix(".spv"))]
     for d in include_dirs:
         args += ["-I", str(d)]
     for d in defines:
