@@ -287,6 +287,39 @@ def _scene_times(runs, frames: int, warmup: int, queries) -> list[tuple[float, f
     return [(_median(g) * 1e3, _median(w) * 1e3) for g, w in times]
 
 
+IN_FLIGHT = 2  # frames the benchmark keeps in flight for its wall time (as the viewer does)
+
+
+def in_flight_times(scene, cfg, frames: int, warmup: int) -> tuple[float, float]:
+    """Median GPU ms of ``frames`` frames of ``cfg`` after ``warmup``, and the median wall ms
+    between one submission and the next, with the scene's slots in flight (timestamps a slot,
+    read once its frame is done). The wall time a frame takes when the CPU prepares the next one
+    while the GPU draws the last."""
+    ring = scene.frames
+    queries = [TimestampQueries(scene.ctx, 2) for _ in range(ring.slots)]
+    try:
+        return _in_flight(scene, ring, cfg, frames, warmup, queries)
+    finally:
+        for q in queries:
+            q.close()
+
+
+def _in_flight(scene, ring, cfg, frames: int, warmup: int, queries) -> tuple[float, float]:
+    gpu, stamps = [], []
+    for i in range(warmup + frames):
+        slot, waited = ring.next_slot()  # the frame that last used this slot is done
+        if waited and i - ring.slots >= warmup:
+            gpu.append(queries[slot].seconds())
+        stamps.append(time.perf_counter())
+        scene.submit(scene.prepare(cfg, slot=slot), queries=queries[slot], wait=False)
+    stamps.append(time.perf_counter())
+    for k, slot in enumerate(ring.finish()):  # the last frames in flight, oldest first
+        if warmup + frames - ring.slots + k >= warmup:
+            gpu.append(queries[slot].seconds())
+    walls = [b - a for a, b in zip(stamps[warmup:-1], stamps[warmup + 1 :], strict=True)]
+    return _median(gpu) * 1e3, _median(walls) * 1e3
+
+
 def bench_render(
     ctx,
     *,
@@ -307,7 +340,7 @@ def bench_render(
         for w, h in sizes:
             for msaa in msaas:
                 sized = apply_overrides(base or Config(), [f"render.width={w}", f"render.height={h}", f"render.msaa={msaa}"])
-                scene = Scene.open(ctx, sized)
+                scene = Scene.open(ctx, sized, slots=IN_FLIGHT)
                 # a preset with cloud-material meshes: the same frames without them, in turn
                 bare = None
                 empty = empty_pass_ms(scene, queries, frames)
@@ -342,6 +375,10 @@ def bench_render(
                         # what the culling pass chose for this frame, read before other frames reuse the slot
                         chosen = {"tessellated_patches": frame.near, "far_patches": frame.far, "ring_cells": frame.ring_cells}
                         gpu, wall = _median(times[False][0]), _median(times[False][1])
+                        # and with two frames in flight: the wall time a frame takes when the CPU
+                        # prepares the next one while the GPU draws (what a game loop sees; on
+                        # lavapipe the two frames share the CPU's cores, and one at a time is faster)
+                        flight_gpu, flight_wall = in_flight_times(scene, cfg, frames, warmup)
                         flat_gpu, flat_wall = _median(times[True][0]), _median(times[True][1])
                         extra = {}
                         if cam == "default":
@@ -407,6 +444,11 @@ def bench_render(
                                 "fps": 1.0 / wall,
                                 "frame_ms": gpu * 1e3,
                                 "wall_ms": wall * 1e3,
+                                "in_flight": IN_FLIGHT,
+                                "in_flight_wall_ms": flight_wall,
+                                "in_flight_fps": 1e3 / flight_wall,
+                                "in_flight_frame_ms": flight_gpu,
+                                "wall_gpu_ratio": flight_wall / (gpu * 1e3),
                                 "cpu_ms": _median(cpu) * 1e3,
                                 "flat_ms": flat_gpu * 1e3,
                                 "flat_wall_ms": flat_wall * 1e3,

@@ -104,6 +104,13 @@ def test_bench_render_json_is_consistent(ctx):
         assert abs(e["fps"] - 1000.0 / e["wall_ms"]) < 1e-6 * e["fps"]
         assert 0 < e["cpu_ms"] < e["wall_ms"]  # the CPU's part, without the wait for the GPU
         assert e["frame_ms"] > 0 and e["primitives"] > 0
+        # the wall time with two frames in flight, against the GPU's time of a frame
+        assert (
+            e["in_flight"] == 2
+            and e["in_flight_frame_ms"] > 0
+            and abs(e["in_flight_fps"] - 1000.0 / e["in_flight_wall_ms"]) < 1e-6 * e["in_flight_fps"]
+        )
+        assert abs(e["wall_gpu_ratio"] - e["in_flight_wall_ms"] / e["frame_ms"]) < 1e-9
     assert {(e["msaa"], e["camera"]) for e in r["entries"]} == {(m, c) for m in (1, 4) for c in ("default", "worst", "high", "level")}
     bad = cli("bench", "render", "--sizes", "160by90")
     assert_one_line_error(bad, 2, ["--sizes wants WIDTHxHEIGHT"])

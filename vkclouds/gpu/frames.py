@@ -58,6 +58,17 @@ class FrameRing(GpuObject):
         self.count += 1
         return done
 
+    def finish(self) -> list[int]:
+        """Wait for every frame in flight, oldest first; the slots they were in, in that order."""
+        order = [(self.count + k) % self.slots for k in range(self.slots)]
+        done = []
+        for slot in order:
+            cmd = self.last[slot]
+            if cmd is not None and cmd.submitted:
+                cmd.wait_done("a frame in flight")
+                done.append(slot)
+        return done
+
     def wait_all(self) -> None:
         self.commands.wait_all()
 

@@ -32,7 +32,7 @@ class Scene:
     target: object = None
     renderer: object = None
     cmd: object = None  # for one-off work (benchmarks' empty pass)
-    frames: object = None  # the FrameRing of the frames (one slot: each is waited for)
+    frames: object = None  # the FrameRing of the frames (one slot, each waited for, unless opened with more)
     last_frame: object = None
     aov_target: object = None  # the AOV passes' float target and renderers, made on first use
     aov_renderers: dict | None = None
@@ -41,9 +41,12 @@ class Scene:
     display: object = None  # the display pass (an OpenColorIO view's LUT), or None: sRGB
 
     @classmethod
-    def open(cls, ctx, cfg, *, use_cache: bool = True, wireframe: bool = False, draw_path: str | None = None, hdr: bool = False, lut=None) -> Scene:
+    def open(
+        cls, ctx, cfg, *, use_cache: bool = True, wireframe: bool = False, draw_path: str | None = None, hdr: bool = False, lut=None, slots: int = 1
+    ) -> Scene:
         """``hdr``: frames as float16 linear light; ``lut``: a display/view transform's 3D LUT
-        (vkclouds/display.py): frames rendered linear, then through it into 8 bits."""
+        (vkclouds/display.py): frames rendered linear, then through it into 8 bits; ``slots``:
+        frames that may be in flight at once (``submit(wait=False)``: the benchmark's)."""
         cfg = cfg.validate(ctx.limits.maxImageDimension2D)
         s = cls(ctx, cfg, hdr=hdr)
         try:
@@ -66,9 +69,10 @@ class Scene:
                 objects=cfg.objects,
                 layers=len(cfg.clouds.layers),
                 draw_path=draw_path,
+                slots=slots,
             )
             s.cmd = CommandBuffer(ctx)
-            s.frames = FrameRing(ctx, 1, "the scene's frame commands")
+            s.frames = FrameRing(ctx, slots, "the scene's frame commands")
         except BaseException:
             s.close()
             raise
@@ -94,15 +98,18 @@ class Scene:
         self.submit(self.renderer.prepare(cfg, camera, self.target.width, self.target.height))
         return self.readback()
 
-    def prepare(self, cfg, flat: bool = False, origin=None, keep_all: bool = False):
+    def prepare(self, cfg, flat: bool = False, origin=None, keep_all: bool = False, slot: int = 0):
+        """The frame of ``cfg`` into ``slot`` (whose last frame the GPU must be done with:
+        ``frames.next_slot()`` says which and waits for it)."""
         return self.renderer.prepare(
-            cfg, Camera.from_config(cfg.camera), self.target.width, self.target.height, flat=flat, origin=origin, keep_all=keep_all
+            cfg, Camera.from_config(cfg.camera), self.target.width, self.target.height, slot=slot, flat=flat, origin=origin, keep_all=keep_all
         )
 
-    def submit(self, frame, *, stats=None, queries=None) -> None:
+    def submit(self, frame, *, stats=None, queries=None, wait: bool = True) -> None:
         """Submit ``frame`` (recording it only when its commands differ from the last ones: see
-        Frame.record_key), then wait for it; ``last_cpu_s`` is the CPU's part (any
-        recording and the submission, not the wait)."""
+        Frame.record_key), then wait for it unless ``wait`` is false (frames in flight: the
+        scene's FrameRing waits for a slot before it is reused); ``last_cpu_s`` is the CPU's part
+        (any recording and the submission, not the wait)."""
         t0 = time.perf_counter()
         frame = frame.with_tails(self.display)  # an OpenColorIO view: the display's LUT last
 
@@ -116,11 +123,12 @@ class Scene:
 
         # one buffer for the sea, one for the flat baseline and one for each level count, so a
         # benchmark that interleaves them (vkclouds/bench.py) records each once
-        place = (frame.flat, frame.level_count, stats is not None, queries is not None)
+        place = (frame.slot, frame.flat, frame.level_count, stats is not None, queries is not None)
         cmd = self.frames.record(place, (frame.record_key(), id(stats), id(queries)), record)
-        self.frames.submit(0, cmd, "a cloud frame")
+        self.frames.submit(frame.slot, cmd, "a cloud frame")
         self.last_cpu_s = time.perf_counter() - t0
-        cmd.wait_done("a cloud frame")
+        if wait:
+            cmd.wait_done("a cloud frame")
 
     def render_aovs(self, cfg, names) -> dict[str, np.ndarray]:
         """The AOVs ``names`` (of AOVS) of the frame ``cfg``, each from a pass of its own into a
