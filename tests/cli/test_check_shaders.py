@@ -1345,6 +1345,15 @@ def test_hlsl_and_slang_are_compiled_linked_and_built_like_glsl(tmp_path):
     assert any(ln.startswith("hlsl/textured.frag:3:") and "SCALE" in ln for ln in errors), errors
     proc = cli("check-shaders", "--no-cache", "-D", "SCALE=1.0", "hlsl", cwd=tmp_path)
     assert proc.returncode == 0, proc.stdout
+    # the cache: an imported module is part of the key (a change to it checks the importer again)
+    (tmp_path / "sky.slang").write_text(SLANG_TWO)
+    assert cli("check-shaders", "--no-device", "sky.slang", cwd=tmp_path).returncode == 0
+    warm = cli("check-shaders", "--no-device", "sky.slang", cwd=tmp_path)
+    assert "2 from the cache" in warm.stdout.splitlines()[-1], warm.stdout
+    (tmp_path / "palette.slang").write_text("module palette;\npublic float3 tint(float2 uv) { return float3(uv, gone); }\n")
+    cold = cli("check-shaders", "--no-device", "sky.slang", cwd=tmp_path)
+    assert cold.returncode == 1 and "from the cache" not in cold.stdout.splitlines()[-1], cold.stdout
+    assert any(ln.startswith("palette.slang:2:") and "gone" in ln for ln in cold.stdout.splitlines()), cold.stdout
 
 
 @needs_slang

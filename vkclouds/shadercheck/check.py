@@ -22,6 +22,7 @@ from __future__ import annotations
 import base64
 import binascii
 import contextlib
+import functools
 import hashlib
 import itertools
 import json
@@ -503,6 +504,8 @@ def job_key(job: Job, env: str, tools: str, device: str) -> str:
     except OSError:
         return ""  # unreadable now: _compile_job reports it, and nothing is cached for it
     job.includes = scan_includes(job.path, job.include_dirs)
+    if job.language == "slang":  # what `import` may read: the modules beside it and under its include folders
+        h.update(_slang_modules(job.path.resolve().parent, tuple(map(str, job.include_dirs))).encode())
     for f in job.includes.files:
         h.update(str(f).encode() + b"\1")
         try:
@@ -510,6 +513,31 @@ def job_key(job: Job, env: str, tools: str, device: str) -> str:
         except OSError:
             h.update(b"<unreadable>")
     return h.hexdigest()
+
+
+@functools.lru_cache(maxsize=256)
+def _slang_modules_cached(folders: tuple, stamp: tuple) -> str:
+    h = hashlib.sha256()
+    for folder in folders:
+        for f in sorted(Path(folder).rglob("*.slang")) if Path(folder).is_dir() else ():
+            h.update(str(f).encode() + b"\1")
+            with contextlib.suppress(OSError):
+                h.update(f.read_bytes())
+    return h.hexdigest()
+
+
+def _slang_modules(folder: Path, include_dirs: tuple) -> str:
+    """A digest of every Slang module a file in ``folder`` could import (its folder's and its
+    include folders' .slang files, with their contents): an imported module's change is a new
+    cache key. (Memoised on the files' names, sizes and times: once a folder and run.)"""
+    folders = (str(folder), *include_dirs)
+    stamp = []
+    for d in folders:
+        for f in sorted(Path(d).rglob("*.slang")) if Path(d).is_dir() else ():
+            with contextlib.suppress(OSError):
+                st = f.stat()
+                stamp.append((str(f), st.st_size, st.st_mtime_ns))
+    return _slang_modules_cached(folders, tuple(stamp))
 
 
 def _cache_get(root: Path, key: str, kind: str = "job") -> dict | None:

@@ -295,7 +295,12 @@ def _named(name: str, src: Path) -> str:
             return str(src)
     except OSError:
         pass
-    return str(p.resolve()) if p.exists() else str(p)
+    if p.is_absolute():  # beside the checked file or under its folder: spelled from it, as includes are
+        try:
+            return str(src.parent / p.resolve().relative_to(src.parent.resolve()))
+        except (OSError, ValueError):
+            return str(p)
+    return str(p)  # (relative: to the working folder, as the checked file is spelled)
 
 
 def parse_diagnostics(text: str, src: Path, tag: str = "") -> list[Diagnostic]:
@@ -346,6 +351,8 @@ def compile_slang(
     for d in parse_diagnostics(text, src, tag):  # (Slang says some twice)
         if d not in diags:
             diags.append(d)
+    if sum(d.severity == "error" for d in diags) > 1:  # its closing "compilation ceased" adds nothing
+        diags = [d for d in diags if not d.message.endswith("compilation ceased")]
     if not ok and not any(d.severity == "error" for d in diags):
         diags.append(Diagnostic(str(src), 1, "error", f"{tag}the Slang compiler failed with no message (entry point {entry!r}, {stage})", "compile"))
     return diags, code if ok else None, deps
