@@ -166,12 +166,25 @@ def _many_shaders(folder: Path, n: int) -> Path:
 
 
 @pytest.mark.parametrize(
-    "sig,status,word", [(signal.SIGTERM, 143, "terminated"), (signal.SIGINT, 130, "interrupted"), (signal.SIGHUP, 129, "hung up")]
+    "sig,status,word,chain",
+    [
+        (signal.SIGTERM, 143, "terminated", "system"),
+        (signal.SIGINT, 130, "interrupted", "system"),
+        (signal.SIGHUP, 129, "hung up", "system"),
+        (signal.SIGTERM, 143, "terminated", "cmeel"),
+    ],
 )
-def test_check_shaders_stops_within_a_second_and_reports_what_it_had(tmp_path, sig, status, word):
-    tree = _many_shaders(tmp_path / "tree", 400)
+def test_check_shaders_stops_within_a_second_and_reports_what_it_had(tmp_path, sig, status, word, chain):
+    """The system toolchain runs a glslangValidator a file, which the signal must not leave
+    running; the library one (the default where installed) compiles in threads of the process,
+    some 5 ms a file here: more files, so that the signal comes before the end."""
+    if chain == "cmeel" and __import__("vkclouds.shadercheck.toolchain", fromlist=["prefix"]).prefix() is None:
+        pytest.skip("the toolchain extra is not installed")
+    count = 400 if chain == "system" else 3000
+    tree = _many_shaders(tmp_path / "tree", count)
+    args = ["check-shaders", "--no-cache", "--no-device", "--toolchain", chain, "-j", "2", "--format", "json", str(tree)]
     proc = subprocess.Popen(
-        [sys.executable, "-m", "vkclouds", "check-shaders", "--no-cache", "--no-device", "-j", "2", "--format", "json", str(tree)],
+        [sys.executable, "-m", "vkclouds", *args],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -189,7 +202,7 @@ def test_check_shaders_stops_within_a_second_and_reports_what_it_had(tmp_path, s
     assert lines[-1] == f"vkclouds: {word}", err
     assert lines[0].startswith("check-shaders: INTERRUPTED after "), err
     report = json.loads(out)
-    assert 0 < len(report["files"]) < 400, len(report["files"])
+    assert 0 < len(report["files"]) < count, len(report["files"])
     leftover = subprocess.run(["pgrep", "-f", str(tree)], capture_output=True, text=True).stdout.split()
     assert leftover == [], "a glslangValidator of the run is still running"
 
