@@ -1389,3 +1389,19 @@ def test_hlsl_and_slang_without_the_extra_are_one_note(tmp_path, monkeypatch):
         "2 HLSL/Slang file(s) not checked: HLSL and Slang need the Slang compiler, from slangpy, which is not installed: pip install 'vkclouds[slang]'"
         in summary
     )
+
+
+@needs_slang
+def test_the_slang_compiler_processes_are_capped_whatever_j_says(tmp_path, monkeypatch):
+    """Each compiler process holds some 200 MB: -j 8 on many files starts MAX_CHILDREN of them at
+    most, and every file is checked."""
+    from vkclouds.shadercheck import slang
+
+    monkeypatch.setattr(slang, "MAX_CHILDREN", 2)
+    monkeypatch.setattr(slang, "_all", set())
+    monkeypatch.setattr(slang, "_idle", [])
+    for i in range(8):
+        (tmp_path / f"s{i}.slang").write_text(SLANG_TWO.replace("import palette;\n", "").replace("tint(v.uv)", f"float3(v.uv, {i}.0)"))
+    proc = cli("check-shaders", "--no-device", "--no-cache", "-j", "8", ".", cwd=tmp_path)
+    assert proc.returncode == 0 and "all 16 shader variant(s) of 8 file(s)" in proc.stdout, proc.stdout
+    assert 1 <= len(slang._all) <= 2

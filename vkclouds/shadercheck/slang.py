@@ -1,6 +1,6 @@
 """HLSL and Slang in check-shaders (the ``slang`` extra): the Slang compiler of the PyPI
 ``slangpy`` wheel (its ``libslang-compiler`` shared library), called through its C interface,
-one compile request a file and entry point, in a child process a compiling thread: the compiler
+one compile request a file and entry point, in child processes (MAX_CHILDREN at most): the compiler
 can crash on a file (slangpy 0.43.1 does on SaschaWillems' computecullandlod/cull.comp), and a
 crash then kills the child, not the run. The file gets one error naming the crash, and a fresh
 child takes the next request; a request with no answer in SLANG_TIMEOUT_S is killed likewise.
@@ -197,17 +197,19 @@ class SlangProcess:
     def compile(self, args: list[str]) -> tuple[bool, str, bytes | None, list[str]]:
         if self.proc is None or self.proc.poll() is not None:
             self._start()
+        proc = self.proc  # (close() from another thread may end it meanwhile: that reads as a crash)
         try:
-            send(self.proc.stdin, args)
-            answer = receive(self.proc.stdout.fileno(), SLANG_TIMEOUT_S)
+            send(proc.stdin, args)
+            answer = receive(proc.stdout.fileno(), SLANG_TIMEOUT_S)
         except TimeoutError:
             self.close()
             return False, f"error: the Slang compiler did not finish within {SLANG_TIMEOUT_S:.0f} s", None, []
-        except (BrokenPipeError, OSError):
+        except (OSError, ValueError):  # a pipe closed under it
             answer = None
         if answer is None:  # the child died on this request
-            status = self.proc.wait()
-            self.proc = None
+            status = proc.wait()
+            if self.proc is proc:
+                self.close()
             why = signal.Signals(-status).name if status < 0 and -status in signal.valid_signals() else f"exit {status}"
             return False, f"error: {CRASHED} ({why}) on this entry point: a fault of the compiler, not a verdict on the shader", None, []
         return answer
@@ -241,27 +243,47 @@ def serve() -> None:
         send(out, slang.compile(args))
 
 
-_children = threading.local()
+MAX_CHILDREN = 4  # compiler processes at most (each holds some 200 MB), whatever -j says
+_idle: list[SlangProcess] = []
 _all: set[SlangProcess] = set()
-_all_lock = threading.Lock()
+_pool_lock = threading.Condition()
 
 
-def _child() -> SlangProcess:
-    """This thread's compiler process (check-shaders compiles on a pool of threads)."""
-    child = getattr(_children, "one", None)
-    if child is None:
-        child = _children.one = SlangProcess()
-    with _all_lock:
+def _take() -> SlangProcess:
+    """An idle compiler process, a new one while fewer than MAX_CHILDREN exist, else the next
+    to be given back."""
+    with _pool_lock:
+        while not _idle and len(_all) >= MAX_CHILDREN:
+            _pool_lock.wait()
+        if _idle:
+            return _idle.pop()
+        child = SlangProcess()
         _all.add(child)
-    return child
+        return child
+
+
+def _give(child: SlangProcess) -> None:
+    with _pool_lock:
+        if child in _all:
+            _idle.append(child)
+        _pool_lock.notify()
+
+
+def _compile(args: list[str]) -> tuple[bool, str, bytes | None, list[str]]:
+    child = _take()
+    try:
+        return child.compile(args)
+    finally:
+        _give(child)
 
 
 def close_children() -> None:
-    """End every compiler process (at the end of a run; a later request starts one again)."""
-    with _all_lock:
-        for child in _all:
-            child.close()
-        _all.clear()
+    """End every compiler process (at the end of a run, or to stop the compiles in flight: each
+    answers as a crash); a later request starts them again."""
+    with _pool_lock:
+        children = list(_all)
+    for child in children:
+        child.close()
 
 
 def unsettled(diagnostics) -> bool:
@@ -270,11 +292,14 @@ def unsettled(diagnostics) -> bool:
 
 
 def version() -> str:
-    """The compiler's version (part of every cache key), from this thread's child."""
-    child = _child()
-    if not child.version:
-        child._start()
-    return child.version
+    """The compiler's version (part of every cache key)."""
+    child = _take()
+    try:
+        if not child.version:
+            child._start()
+        return child.version
+    finally:
+        _give(child)
 
 
 # error[E30015]: undefined identifier
@@ -346,7 +371,7 @@ def compile_slang(
         args += ["-I", str(d)]
     for d in defines:
         args.append(f"-D{d}")
-    ok, text, code, deps = _child().compile(args)
+    ok, text, code, deps = _compile(args)
     diags = []
     for d in parse_diagnostics(text, src, tag):  # (Slang says some twice)
         if d not in diags:
