@@ -385,6 +385,8 @@ def cmd_view(args) -> int:
         print(f"median frame {result['median_frame_s'] * 1e3:.2f} ms = {result['fps']:.1f} fps over {result['stats_frames']} frames ({parts})")
         if result.get("gpu_ms"):
             print("median GPU ms per pass: " + ", ".join(f"{k} {v:.2f}" for k, v in result["gpu_ms"].items()))
+            if result.get("gpu_ms_note"):
+                print(f"  ({result['gpu_ms_note']})")
         for state, d in result.get("by_panel", {}).items():  # the panel's cost, open against closed, in one run
             gpu = f", GPU frame {d['gpu'][0]:.2f} ms" if "gpu" in d else ""
             own = f", the panel's pass {d['pass'][0]:.2f} ms" if "pass" in d else ""

@@ -63,6 +63,7 @@ class Inspector:
         self.frame_ms: deque[float] = deque(maxlen=GRAPH_FRAMES)
         self.gpu_ms: dict[str, float] = {}  # the last frame's GPU ms per pass (the viewer's timestamps)
         self.pass_names: tuple[str, ...] = (*PASS_NAMES, "ui")  # the frame's steps the viewer times (Frame.steps), in order
+        self.gpu_ms_note: str | None = None  # why some steps have no time of their own on this device (FrameStats.unattributed)
         self.atlas_pending: np.ndarray | None = None
         self.rects: dict[str, tuple[float, float, float, float]] = {}  # widget -> screen rectangle (tests)
         self.rows = [(k, spec, d) for k, spec, d in schema() if k.split(".")[0] in LIVE_SECTIONS]
@@ -300,11 +301,14 @@ class Inspector:
             def shown(k):
                 return f"{k} {self.gpu_ms[k]:.2f}" if k in self.gpu_ms else f"{k} -"
 
+            rows = ["  ".join(shown(k) for k in names[at : at + 3]) for at in (0, 3, 6)]
+            if self.gpu_ms_note:  # (a binning device: the draws are one figure, and the panel says so)
+                rows[2] = (rows[2] + "  " if rows[2] else "") + "(the draws: one figure on this device)"
             self._lines = (
                 f"{1000.0 / med if med > 0 else 0.0:.1f} fps   frame {med:.2f} ms   cpu {cpu:.2f} ms",
-                "GPU ms  " + "  ".join(shown(k) for k in names[:3]),
-                "        " + "  ".join(shown(k) for k in names[3:6]),
-                "        " + "  ".join(shown(k) for k in names[6:]),
+                "GPU ms  " + rows[0],
+                "        " + rows[1],
+                "        " + rows[2],
             )
             self._lines_at = now
         im.text(self._lines[0])

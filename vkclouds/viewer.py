@@ -31,7 +31,7 @@ from vkclouds.gpu.targets import HDR_FORMAT, OffscreenTarget, vk_layout
 from vkclouds.inspector import Inspector
 from vkclouds.presets import load_preset, preset_text
 from vkclouds.renderer.aov_view import AovView
-from vkclouds.renderer.clouds import PASS_NAMES, CloudRenderer, record_frame
+from vkclouds.renderer.clouds import IN_RENDER_PASS, PASS_NAMES, RENDER_PASS, CloudRenderer, record_frame
 from vkclouds.renderer.display import DISPLAY_FORMAT, DisplayLut, DisplayPass
 from vkclouds.renderer.ui import UiPass
 from vkclouds.scene.camera import Camera
@@ -105,11 +105,32 @@ class FrameStats:
         self.by_panel = {state: {k: deque(maxlen=STATS_FRAMES) for k in ("cpu", "gpu", "pass")} for state in ("open", "closed")}
         self.panel_state = ["closed", "closed"]  # a slot's last frame's
         self.primitives = 0  # the triangles of the last frame read back (pipeline statistics)
+        # a device that rasterises a render pass's draws at its end (a CPU one: llvmpipe): its
+        # draw steps are one figure, the render pass's, and say why (``binned``, the device's name)
+        self.binned: str | None = None
+
+    def unattributed(self) -> str | None:
+        """What --stats and the panel say in place of the draw steps' own times, where a device
+        cannot give them."""
+        if not self.binned:
+            return None
+        return f"{', '.join(IN_RENDER_PASS)}: not timed one by one on {self.binned}, which rasterises a render pass's draws at its end; their sum is '{RENDER_PASS}'"
+
+    def _shown(self, names: tuple[str, ...]) -> tuple[str, ...]:
+        """The steps as the figures name them: on a binning device the render pass's steps as one."""
+        if not self.binned:
+            return names
+        out: list[str] = []
+        for n in names:
+            k = RENDER_PASS if n in IN_RENDER_PASS else n
+            if k not in out:
+                out.append(k)
+        return tuple(out)
 
     def stamped_frame(self, slot: int, names: tuple[str, ...], timed: bool) -> None:
         """The frame just recorded into ``slot``: its steps, as its timestamps will name them."""
         self.stamped[slot] = names if timed else ()
-        self.last_names = names
+        self.last_names = self._shown(names)
 
     def read_timestamps(self, slot: int, ts, with_panel: bool) -> None:
         """The GPU milliseconds of each step of the slot's last frame (its timestamps, named as
@@ -118,7 +139,11 @@ class FrameStats:
         if not names:
             return
         intervals = ts.intervals_ms(len(names) + 1)
+        merged: dict[str, float] = {}
         for name, ms in zip(names, intervals, strict=True):
+            key = RENDER_PASS if self.binned and name in IN_RENDER_PASS else name
+            merged[key] = merged.get(key, 0.0) + ms
+        for name, ms in merged.items():
             self.gpu_ms.setdefault(name, deque(maxlen=STATS_FRAMES)).append(ms)
         if with_panel:
             self.by_panel[self.panel_state[slot]]["gpu"].append(sum(intervals))
@@ -155,6 +180,7 @@ class FrameStats:
             "fps": 1 / med if times else 0.0,
             "spent_ms": {k: 1e3 * statistics.median(list(v)[2:] or v) for k, v in self.spent.items() if v},
             "gpu_ms": {k: statistics.median(list(v)[2:] or v) for k, v in self.gpu_ms.items() if v},
+            "gpu_ms_note": self.unattributed(),
             # open against closed, once the panel has been open (not for a run it never showed in)
             "by_panel": {state: {k: (statistics.median(v), len(v)) for k, v in d.items() if v} for state, d in self.by_panel.items() if d["cpu"]}
             if self.by_panel["open"]["cpu"]
@@ -396,6 +422,7 @@ class Viewer:
                 validation=self.validation, gpu=self.gpu, instance_extensions=exts, device_extensions=("VK_KHR_swapchain",), requirements=RENDER
             ) as ctx:
                 self.msaa = self.msaa_arg or (1 if ctx.is_cpu else 4)
+                self.stats.binned = ctx.device_name if ctx.is_cpu else None
                 surface = create_surface(ctx, window)
                 fbw, fbh = glfw.get_framebuffer_size(window)
                 sc = Swapchain(ctx, surface, fbw, fbh, vsync=self.vsync, samples=self.msaa, linear=self.view is not None)
@@ -615,6 +642,7 @@ class Viewer:
             self.ui_pass.upload_atlas(self.atlas)
         ins.gpu_ms = {k: v[-1] for k, v in self.stats.gpu_ms.items() if v}
         ins.pass_names = self.stats.last_names or ins.pass_names  # the last frame's steps, as it was timed
+        ins.gpu_ms_note = self.stats.unattributed()
         self.last_draw = draw
         return draw
 

@@ -501,16 +501,25 @@ def test_the_inspector_slider_changes_the_light_and_the_saved_preset_renders_it(
     assert np.abs(a - c).mean() > 5.0  # the slider changed the light
 
 
-def test_no_ui_starts_without_the_panel_and_stats_time_every_pass(display, tmp_path):
+def test_no_ui_starts_without_the_panel_and_stats_time_every_pass(display, tmp_path, ctx):
     """--no-ui: no panel drawn; --stats names the GPU time of every pass (timestamps), with the
-    panel's among them only when it is drawn."""
+    panel's among them only when it is drawn. On a device that rasterises a render pass's draws
+    at its end (llvmpipe), the draws are one figure, the render pass's, and --stats says why."""
     rects = tmp_path / "rects.json"
     args = ("--frames", "12", "--paused", "--width", "160", "--height", "90", "--stats")
     _, out, _ = finish(start_viewer(display, *args, ui=False, env={"VKCLOUDS_UI_RECTS": str(rects)}))
     assert not rects.exists()
-    line = next(ln for ln in out.splitlines() if ln.startswith("median GPU ms per pass"))
-    passes = dict(re.findall(r"(\w+) ([\d.]+)", line.split(":", 1)[1]))
-    assert set(passes) == {"cull", "slices", "objects", "sea", "sky", "background", "finish"} and sum(map(float, passes.values())) > 0
+    lines = out.splitlines()
+    at = next(i for i, ln in enumerate(lines) if ln.startswith("median GPU ms per pass"))
+    passes = dict(re.findall(r"(\w+(?: pass)?) ([\d.]+)", lines[at].split(":", 1)[1]))
+    if ctx.is_cpu:
+        assert set(passes) == {"cull", "slices", "render pass"} and float(passes["render pass"]) > 0, lines[at]
+        assert lines[at + 1].strip() == (
+            f"(objects, sea, sky, background, finish: not timed one by one on {ctx.device_name}, which rasterises a "
+            "render pass's draws at its end; their sum is 'render pass')"
+        ), lines[at + 1]
+    else:
+        assert set(passes) == {"cull", "slices", "objects", "sea", "sky", "background", "finish"} and sum(map(float, passes.values())) > 0
     _, out, _ = finish(start_viewer(display, *args, ui=True))
     line = next(ln for ln in out.splitlines() if ln.startswith("median GPU ms per pass"))
     assert " ui " in line and ", ui " in line and "ui " in out.split("median frame")[1].split(")")[0]

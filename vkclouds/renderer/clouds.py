@@ -63,6 +63,8 @@ __all__ = [
     "FRAME_STEPS",
     "Frame",
     "PASS_NAMES",
+    "IN_RENDER_PASS",
+    "RENDER_PASS",
     "STAGES",
     "record_frame",
     "sea_faces",
@@ -89,6 +91,11 @@ class FramePipelines:
 # on; ``record(cmd, frame)`` records it. A client adds its tails after them (Frame.with_tails).
 FRAME_STEPS = (CullPass, SlicePass, ObjectsPass, SeaPass, SkyPass, BackgroundPass, RenderPassEnd)
 PASS_NAMES = tuple(step.name for step in FRAME_STEPS)
+# the steps inside the render pass (its draws and its end): where a device rasterises a render
+# pass's draws at its end (llvmpipe bins them; a tiled GPU does alike), a timestamp between two
+# draws measures nothing of theirs, and only their sum is the render pass's time
+IN_RENDER_PASS = tuple(step.name for step in FRAME_STEPS if step.stage in ("draw", "end"))
+RENDER_PASS = "render pass"
 # where a step runs, in the order a frame's steps must come: "compute" before the render pass (a
 # barrier before them waits for the last frame's draws, one after hands their output to the
 # draws), "draw" inside it, "end" its end (RenderPassEnd), "tail" after it in the frame's
