@@ -163,19 +163,13 @@ def cmd_check_shaders(args) -> int:
     try:
         report = check_shaders(
             args.paths,
-            include_dirs=args.include,
-            defines=args.define,
+            **_compile_options(args),
             use_device=not args.no_device,
             gpu=args.gpu,
-            stage=args.stage,
-            target_env=args.target_env,
-            jobs=args.jobs,
-            use_cache=not args.no_cache,
             config=cfg,
             progress=args.format == "text",
             werror=args.werror,
             performance=args.performance_warnings,
-            toolchain=args.toolchain,
         )
     except (KeyboardInterrupt, Terminated) as exc:  # stopped: what was finished, then exit 130/143 (main)
         partial = getattr(exc, "report", None)
@@ -192,19 +186,22 @@ def cmd_check_shaders(args) -> int:
     return status
 
 
+def _compile_options(args) -> dict:
+    """What check-shaders' flags say of compiling, for a check and for --suggest-programs alike."""
+    return {
+        "include_dirs": args.include,
+        "defines": args.define,
+        "stage": args.stage,
+        "target_env": args.target_env,
+        "jobs": args.jobs,
+        "use_cache": not args.no_cache,
+        "toolchain": args.toolchain,
+    }
+
+
 def _suggest_programs(args) -> int:
     cfg = load_config(args.config)
-    s = suggest_programs(
-        args.paths,
-        config=cfg,
-        include_dirs=args.include,
-        defines=args.define,
-        stage=args.stage,
-        target_env=args.target_env,
-        jobs=args.jobs,
-        use_cache=not args.no_cache,
-        toolchain=args.toolchain,
-    )
+    s = suggest_programs(args.paths, config=cfg, **_compile_options(args))
     print(programs_block(s, cfg), end="")
     _stderr(
         f"check-shaders: {len(s.chains)} chain(s) proposed, linked only once they are in [programs]; "
