@@ -18,6 +18,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from vkclouds.colour import linear_to_srgb_u8
 from vkclouds.config import Config, resolve, schema_rows
 from vkclouds.display import resolve_view
 from vkclouds.errors import ConfigError, RendererClosed
@@ -318,11 +319,36 @@ def skybox(
         raise ConfigError(f"skybox kind must be 'cube' or 'panorama', got {kind!r}")
     check_convention(convention)  # an unknown one is refused before any GPU work
     face = skybox_face(kind, _integer("size", size))
-    with Renderer(preset=preset, overrides=overrides, width=face, height=face, camera=camera, gpu=gpu, validation=validation, hdr=hdr) as r:
+    linear = hdr or kind == "panorama"  # (a panorama is filtered in linear light: panorama_image)
+    with Renderer(preset=preset, overrides=overrides, width=face, height=face, camera=camera, gpu=gpu, validation=validation, hdr=linear) as r:
+        view = None if hdr else display_view(r.cfg)  # (a bad view: said before any frame)
         faces = [img[..., :3] for img in r.cube_faces(time).values()]
     if kind == "cube":
         return dict(zip(("px", "nx", "py", "ny", "pz", "nz"), engine_faces(faces, convention), strict=True))
-    return panorama(faces, size, convention)
+    return panorama_image(faces, size, convention, hdr=hdr, view=view)
+
+
+def display_view(cfg):
+    """The OpenColorIO display/view ``cfg``'s 8-bit outputs go through (None: sRGB)."""
+    r = cfg.render
+    return resolve_view(r.view, r.display, r.ocio_config)
+
+
+def encode_8bit(linear: np.ndarray, view=None) -> np.ndarray:
+    """Linear light -> 8 bits as vkclouds' 8-bit outputs are: sRGB, or ``view`` (an OpenColorIO
+    display/view: its CPU processor, which the GPU's LUT is held to within an 8-bit step)."""
+    if view is None:
+        return linear_to_srgb_u8(linear)
+    return np.floor(np.clip(view.apply(linear), 0.0, 1.0) * 255.0 + 0.5).astype(np.uint8)
+
+
+def panorama_image(faces: list[np.ndarray], width: int, convention: str = "vulkan", *, hdr: bool = False, view=None) -> np.ndarray:
+    """The equirectangular panorama of float (linear light) cube ``faces``: float32 with ``hdr``,
+    else filtered in linear light first and encoded after (encode_8bit), so that its 8 bits are
+    the HDR panorama's to within a step, high-contrast edges included (filtering 8-bit sRGB faces
+    darkens an edge's blend, by up to 33/255 against the sky)."""
+    pano = panorama(faces, width, convention)
+    return pano if hdr else encode_8bit(pano, view)
 
 
 def skybox_face(kind: str, size: int, name: str = "size") -> int:

@@ -19,7 +19,7 @@ import numpy as np
 
 from vkclouds import bake, hostmem
 from vkclouds._version import __version__
-from vkclouds.api import Renderer, aov_names, skybox_face
+from vkclouds.api import Renderer, aov_names, display_view, panorama_image, skybox_face
 from vkclouds.config import Config
 from vkclouds.display import resolve_view
 from vkclouds.errors import ConfigError, OutputError, VkcloudsError
@@ -30,7 +30,7 @@ from vkclouds.gpu.commands import guard_submissions
 from vkclouds.gpu.selection import ANY, RENDER, choose, noise_requirements
 from vkclouds.noise_params import NoiseParams, to_float
 from vkclouds.progress import progress
-from vkclouds.scene.skybox import engine_faces, panorama
+from vkclouds.scene.skybox import engine_faces
 from vkclouds.worley.volume import generate
 from vkclouds.writers import (
     ANIMATION_EXTENSIONS,
@@ -314,10 +314,12 @@ def panorama_animation(
     if not todo:
         return 0
     hdr = writer.kind == "sequence" and is_hdr_path(writer.path)
-    with Renderer(preset=square(ctx, cfg, max(16, width // 4)), ctx=ctx, use_cache=use_cache, hdr=hdr) as r, writer:
+    view = None if hdr else display_view(cfg)
+    # (rendered in linear light either way: an 8-bit panorama is filtered before it is encoded)
+    with Renderer(preset=square(ctx, cfg, max(16, width // 4)), ctx=ctx, use_cache=use_cache, hdr=True) as r, writer:
         for i in progress(todo, total=len(todo), desc="frames", unit="frame"):
             faces = cube_faces(r, cfg.render.time + i / fps)
-            writer.add(panorama([img for _, img in faces], width, convention), index=i)
+            writer.add(panorama_image([img for _, img in faces], width, convention, hdr=hdr, view=view), index=i)
     return len(todo)
 
 
@@ -424,11 +426,14 @@ def skybox(
     """Write a cube map (``size`` per face) or an equirectangular panorama (``size`` wide) in an
     engine's ``convention``; .exr and .hdr from an HDR render. The files written."""
     face = skybox_face("cube" if cubemap else "panorama", size)
-    with Renderer(preset=square(ctx, cfg, face), ctx=ctx, use_cache=use_cache, hdr=hdr or is_hdr_path(path)) as r:
+    hdr = hdr or is_hdr_path(path)
+    # (a panorama is rendered in linear light either way: filtered first, encoded after)
+    with Renderer(preset=square(ctx, cfg, face), ctx=ctx, use_cache=use_cache, hdr=hdr or not cubemap) as r:
         faces = cube_faces(r, convention=convention if cubemap else "vulkan")
     if cubemap:
         return write_cube(path, faces, mips=mips, compress=compress)
-    write_image(path, panorama([img for _, img in faces], size, convention))
+    view = None if hdr else display_view(cfg)
+    write_image(path, panorama_image([img for _, img in faces], size, convention, hdr=hdr, view=view))
     return [path]
 
 

@@ -272,3 +272,41 @@ def test_the_python_api_skybox(tmp_path):
         vkclouds.skybox("cube", size=16, convention="babylon")
     with pytest.raises(vkclouds.ConfigError, match="'cube' or 'panorama'"):
         vkclouds.skybox("sphere")
+
+
+@pytest.mark.parametrize("view", [None, "ACES 2.0 - SDR 100 nits (Rec.709)"])
+def test_an_8_bit_panorama_is_filtered_in_linear_light(tmp_path, view):
+    """The 8-bit panorama is the HDR one, filtered in linear light and encoded after (sRGB, or
+    the OpenColorIO view), not a bilinear filter of 8-bit sRGB faces: at every pixel, high-contrast
+    edges included, it is within one 8-bit step of the .exr's encoding; so are the Python API's
+    and an animated panorama's frames."""
+    import OpenEXR
+    from PIL import Image
+
+    from vkclouds.colour import linear_to_srgb_u8
+
+    if view is not None:
+        pytest.importorskip("PyOpenColorIO")
+    flags = ["--panorama", "--width", 256, "--msaa", 1, "--time", 3, "--set", "light.sun_elevation=8"]
+    flags += ["--view", view] if view else []
+    png, exr = tmp_path / "pano.png", tmp_path / "pano.exr"
+    for out in (png, exr):
+        assert cli("capture", *flags, "-o", out).returncode == 0
+    lin = np.asarray(OpenEXR.File(str(exr)).channels()["RGB"].pixels, np.float32)
+    if view is None:
+        want = linear_to_srgb_u8(lin).astype(int)
+    else:
+        from vkclouds.display import resolve_view
+
+        want = np.floor(np.clip(resolve_view(view).apply(lin), 0, 1) * 255 + 0.5).astype(int)
+    got = np.asarray(Image.open(png))[..., :3].astype(int)
+    assert got.shape == want.shape == (128, 256, 3)
+    assert np.abs(got - want).max() <= 1, np.abs(got - want).max()
+    if view is None:
+        import vkclouds
+
+        api = vkclouds.skybox("panorama", size=256, time=3, overrides={"light.sun_elevation": 8, "render.msaa": 1})
+        assert np.abs(api.astype(int) - want).max() <= 1
+        seq = tmp_path / "p_%02d.png"
+        assert cli("capture", *flags, "--frames", 1, "-o", seq).returncode == 0
+        assert np.abs(np.asarray(Image.open(tmp_path / "p_00.png"))[..., :3].astype(int) - want).max() <= 1
