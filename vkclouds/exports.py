@@ -137,10 +137,43 @@ def encode_blocks(image: np.ndarray, codec: str) -> bytes:
     data = np.ascontiguousarray(rgba).tobytes()
     if codec == "bc4":
         return etcpak.compress_bc4(data, w + pw, h + ph)
+    blocks = _bc7(etcpak, data, w + pw, h + ph)
+    if image.shape[2] < 4 or (image[..., 3] == 255).all():
+        blocks = _opaque_bc7(etcpak, data, w + pw, h + ph, blocks)
+    return blocks
+
+
+def _bc7(etcpak, data: bytes, w: int, h: int, modes: int | None = None) -> bytes:
     params = etcpak.BC7CompressBlockParams()
     params.init_linear_weights()  # data, not a photograph: every channel weighs the same
     params.m_uber_level = 1
-    return etcpak.compress_bc7(data, w + pw, h + ph, params)
+    if modes is not None:
+        params.m_mode_mask = modes
+    return etcpak.compress_bc7(data, w, h, params)
+
+
+# the BC7 modes whose alpha is 255 by construction (0-3: no alpha) or exactly (5: 8-bit alpha endpoints)
+_OPAQUE_MODES = (1 << 1) | (1 << 5)
+
+
+def _opaque_bc7(etcpak, data: bytes, w: int, h: int, blocks: bytes) -> bytes:
+    """BC7 blocks of an opaque image that decode opaque: bc7enc's mode 6 (RGBA, 7-bit endpoints
+    and a p-bit) often gives an opaque block alpha 254. Such a block is replaced by the image's
+    block in a mode that keeps 255 (_OPAQUE_MODES); a mode-6 block whose alpha endpoints both
+    decode to 255 is kept. The colour pays for mode 6's finer endpoints: the default scene's
+    32x32 faces go from 43.2-56.2 dB (with alpha 254) to 42.6-50.7, most on the smooth sky; a
+    128x128 face from 50.4 to 49.1."""
+    b = np.frombuffer(blocks, np.uint8).reshape(-1, 16)
+    lo = b[:, :8].copy().view("<u8")[:, 0]
+    hi = b[:, 8:].copy().view("<u8")[:, 0]
+    low_bit = lo & (~lo + np.uint64(1))  # the mode is the place of the first set bit
+    alpha = ((lo >> np.uint64(49)) & np.uint64(0x3FFF)) == np.uint64(0x3FFF)  # mode 6's A0 and A1: 127 each
+    pbits = ((lo >> np.uint64(63)) & np.uint64(1)) & (hi & np.uint64(1))  # ... with both p-bits set
+    keep = ((low_bit <= np.uint64(1 << 3)) & (low_bit != 0)) | ((low_bit == np.uint64(1 << 6)) & alpha & (pbits == 1))
+    if keep.all():
+        return blocks
+    opaque = np.frombuffer(_bc7(etcpak, data, w, h, _OPAQUE_MODES), np.uint8).reshape(-1, 16)
+    return np.where(keep[:, None], b, opaque).tobytes()
 
 
 def block_level(level: np.ndarray, codec: str) -> bytes:

@@ -194,8 +194,33 @@ def test_ktx2_bc7_zstd_cube_map(tmp_path, cube_png):
     for f in range(6):
         got = decode(levels[0][f * per : (f + 1) * per], 32, 32, "bc7")
         assert psnr(got[..., :3], cube_png[f][..., :3]) > 38, f
+        assert (got[..., 3] == 255).all(), (f, int((got[..., 3] != 255).sum()))  # opaque faces decode opaque
     got1 = decode(levels[1][: (16 // 4) ** 2 * 16], 16, 16, "bc7")
     assert psnr(got1[..., :3], _box_srgb(cube_png[0])) > 36
+    for lv, level in enumerate(levels):  # every mip level of every face
+        size = max(1, 32 >> lv)
+        n = (-(-size // 4)) ** 2 * 16
+        for f in range(6):
+            assert (decode(level[f * n : (f + 1) * n], size, size, "bc7")[..., 3] == 255).all(), (lv, f)
+
+
+def test_opaque_bc7_blocks_decode_opaque(cube_png):
+    """bc7enc's mode 6 gives many blocks of an opaque image alpha 254: those are encoded again
+    in modes that keep 255 (exports._opaque_bc7), the rest kept. The colour pays for mode 6's
+    finer endpoints, most on the smooth sky (56.2 -> 50.7 dB here), least on the clouds (43.2 ->
+    42.6): within 6 dB of the plain encoder's, and above 40."""
+    from vkclouds import exports
+
+    for face in cube_png:
+        rgb = np.ascontiguousarray(face[..., :3])
+        h, w = rgb.shape[:2]
+        plain = decode(exports._bc7(__import__("etcpak"), np.dstack([rgb, np.full((h, w), 255, np.uint8)]).tobytes(), w, h), w, h, "bc7")
+        fixed = decode(exports.encode_blocks(rgb, "bc7"), w, h, "bc7")
+        assert (plain[..., 3] != 255).any()  # what the plain encoder does (else this test shows nothing)
+        assert (fixed[..., 3] == 255).all()
+        assert psnr(fixed[..., :3], rgb) > max(40.0, psnr(plain[..., :3], rgb) - 6.0)
+    translucent = np.dstack([cube_png[0][..., :3], np.full(cube_png[0].shape[:2], 128, np.uint8)])
+    assert exports.encode_blocks(translucent, "bc7") == exports._bc7(__import__("etcpak"), translucent.tobytes(), 32, 32)  # not opaque: as it was
 
 
 @pytest.mark.parametrize(
