@@ -89,13 +89,22 @@ def test_buffer_write_read(ctx):
 
 
 def _compile_test_shaders(tmp_path):
-    from vkclouds.shadercheck.tools import compile_glsl
+    """The test's own shaders, compiled here: with the library toolchain where its extra is
+    installed (a GPU machine may have no glslang-tools), else glslangValidator."""
+    from vkclouds.shadercheck.check import resolve_toolchain
+    from vkclouds.shadercheck.tools import compile_glsl, tool
 
+    chain = resolve_toolchain("auto")
+    if chain == "system":
+        try:
+            tool("glslangValidator")
+        except Exception as exc:
+            pytest.skip(f"no compiler for the test's shaders: {exc}")
     out = {}
     for stage in ("vert", "tesc", "tese", "frag"):
         src = ROOT / "tests" / "shaders" / f"quad.{stage}"
         spv = tmp_path / f"quad.{stage}.spv"
-        assert not [d for d in compile_glsl(src, spv) if d.severity == "error"]
+        assert not [d for d in compile_glsl(src, spv, toolchain=chain) if d.severity == "error"]
         out[stage] = spv.read_bytes()
     return out
 

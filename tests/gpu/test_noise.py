@@ -102,7 +102,6 @@ def test_seed_reproducible_and_distinct(ctx):
     "kwargs,message",
     [
         ({"size": 3}, "noise.size must be an integer from 4 to"),
-        ({"size": 5000}, "noise.size must be an integer from 4 to 4096"),
         ({"cells": ()}, "give 1 to 4 cell counts"),
         ({"cells": (1, 2, 3, 4, 5)}, "give 1 to 4 cell counts"),
         ({"size": 16, "cells": (9,)}, "from 1 to size/2 = 8"),
@@ -119,6 +118,15 @@ def test_invalid_parameters_refused_before_any_allocation(ctx, kwargs, message):
     before = live_objects()
     with pytest.raises(ConfigError, match=message.replace("^", r"\^")):
         generate(ctx, NoiseParams(**kwargs))
+    assert live_objects() == before
+
+
+def test_a_size_beyond_the_devices_3d_limit_is_refused_before_any_allocation(ctx):
+    """The largest size is the device's maxImageDimension3D (4096 on lavapipe, 16384 on an H200)."""
+    limit = ctx.limits.maxImageDimension3D
+    before = live_objects()
+    with pytest.raises(ConfigError, match=rf"^noise.size must be an integer from 4 to {limit} \(maxImageDimension3D\), got {limit + 1}$"):
+        generate(ctx, NoiseParams(size=limit + 1))
     assert live_objects() == before
 
 
