@@ -1,12 +1,14 @@
 #version 450
-// Cloud sea fragments: the light of glsl/include/sea_shade.glsl from the normal bend and the
-// occlusion at the plane point where the fragment's view ray meets the finest surface
-// (lit_point, sea_shading: the same for every level of the sea), mirrored for the underside
-// where the camera looks at the sea from below.
+// Cloud sea fragments of the forward path (the AOVs, the flat baseline, a renderer without the
+// deferred path): the light of glsl/include/sea_pixel.glsl at the plane point where the
+// fragment's view ray meets the finest surface (lit_point, sea_shading: the same for every level
+// of the sea), mirrored for the underside where the camera looks at the sea from below. The
+// deferred path's geometry pass writes the same inputs into the surface buffer instead
+// (glsl/clouds_surface.frag), and glsl/sea_light.frag lights them once a pixel.
 #extension GL_GOOGLE_include_directive : require
 #define TAPS_MAY_SKIP  // a fragment stage: the aperiodic lookup taps only the hexagons it needs (glsl/include/tiles.glsl)
 #include "frame.glsl"
-#include "sea_shade.glsl"
+#include "sea_pixel.glsl"
 #include "aov.glsl"
 
 layout(location = 0) in vec3 e_plane;  // the plane point (x, z) and the drawn height above it
@@ -32,15 +34,8 @@ void main() {
         color = aov_value(p, top ? facing_normal(p) : -facing_normal(p), vec4(1.0, 0.0, 0.0, 0.0));
         return;
     }
-    vec2 bend;
-    float occ;
-    vec2 xz = PARALLAX ? lit_point(e_plane.xy, e_plane.z, e_left) : e_plane.xy;
-    sea_shading(xz, e_weights, bend, occ);
-    // (the tessellated patches' cells carry all of the formations' light)
-    vec3 form = PARALLAX ? formation_light(xz, e_fields, e_shade) : vec3(e_fields, e_shade.y);
-    vec3 n = bent_normal(bend + form.xy);
+    SeaFragment f = SeaFragment(e_plane, e_fog, e_weights, e_left, e_fields, e_shade);
     // seen from below (a back face; a front face where the camera's axes are mirrored): the
     // underside, lit from beneath
-    if (gl_FrontFacing != (frame.mirrored > 0.5)) n.y = -n.y;
-    color = vec4(sea_light(n, occ * form.z, e_fog, e_shade.x) * frame.exposure, 1.0);
+    color = vec4(sea_pixel(f, PARALLAX, gl_FrontFacing != (frame.mirrored > 0.5)), 1.0);
 }

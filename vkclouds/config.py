@@ -389,6 +389,13 @@ class RenderConfig:
     width: int = param(1280, 1, 65536, unit="px", doc="image width (also at most the device's maxImageDimension2D)", uniform="screen_size")
     height: int = param(720, 1, 65536, unit="px", doc="image height (also at most the device's maxImageDimension2D)", uniform="screen_size")
     msaa: int = param(4, choices=(1, 4), unit="samples", doc="samples per pixel")
+    shading: str = param(
+        "auto",
+        choices=("auto", "forward", "deferred"),
+        doc="how the sea is lit: 'deferred' writes its surface in the geometry pass and lights each pixel once in a pass of its own, "
+        "'forward' lights each fragment as it is drawn; the same picture (docs/ARCHITECTURE.md); 'auto': forward on a CPU device "
+        "(lavapipe, where it is the faster: benchmarks/README.md), deferred on a GPU",
+    )
     time: float = param(0.0, -1e6, 1e6, unit="s", doc="animation time", uniform="time")
     view: str = param(
         "",

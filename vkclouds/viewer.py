@@ -473,6 +473,7 @@ class Viewer:
             radius=self.cfg.clouds.radius,
             ring_cell=self.cfg.clouds.ring_cell,
             slots=2,
+            color_format=sc.color_format,
             objects=self.cfg.objects,
             layers=len(self.cfg.clouds.layers),
         )

@@ -55,6 +55,10 @@ struct BakePush {
 
 #define BAKED_BINDING 5  // the mesh bake's output
 
+#define SURFACE_BINDING 7  // the sea's surface buffer, first half (the geometry pass writes it, the light pass reads it: glsl/include/surface.glsl)
+
+#define SURFACE_MORE_BINDING 8  // ... its second half
+
 const float MESH_MAX_LEVEL = 8.0;  // a cloud mesh's tessellation cap (its triangles are split beforehand: vkclouds/scene/meshes.py)
 
 const int MESH_STRIDE = 8;  // floats a cloud-mesh vertex: position, smooth normal, displacement share, edge spacing

@@ -13,7 +13,7 @@ import pytest
 from vkclouds.config import Config, apply_overrides
 from vkclouds.gpu import TimestampQueries
 from vkclouds.gpu.commands import one_time_commands
-from vkclouds.renderer.clouds import FRAME_STEPS, PASS_NAMES, STAGES, record_frame
+from vkclouds.renderer.clouds import DEFERRED_STEPS, FRAME_STEPS, PASS_NAMES, STAGES, record_frame
 from vkclouds.renderer.scene import Scene
 
 
@@ -30,6 +30,9 @@ class Logged:
     def record(self, cmd, frame):
         self.log.append(self.name)
         self.step.record(cmd, frame)
+
+    def begin(self, cmd, target, frame):  # (an end step begins its render pass)
+        self.step.begin(cmd, target, frame)
 
 
 class Extra:
@@ -55,14 +58,20 @@ def scene(ctx):
     s.close()
 
 
-def test_the_frame_is_the_declared_list_and_everything_is_read_off_it(ctx, scene):
+@pytest.mark.parametrize("shading", ["forward", "deferred"])
+def test_the_frame_is_the_declared_list_and_everything_is_read_off_it(ctx, scene, shading):
     s, c = scene
+    c = apply_overrides(c, [f"render.shading={shading}"]).validate()
+    declared = FRAME_STEPS if shading == "forward" else DEFERRED_STEPS
+    names = tuple(t.name for t in declared)
     frame = s.prepare(c)
-    assert [type(step) for step in frame.steps] == list(FRAME_STEPS)
-    assert frame.names == PASS_NAMES == tuple(t.name for t in FRAME_STEPS)
-    assert [step.stage for step in frame.steps] == sorted((step.stage for step in frame.steps), key=STAGES.index)
+    assert frame.path == shading
+    assert [type(step) for step in frame.steps] == list(declared)
+    assert frame.names == names and set(names) <= set(PASS_NAMES)
+    ends = [step.name for step in frame.steps if step.stage == "end"]
+    assert ends == (["finish"] if shading == "forward" else ["geometry", "finish"])
     # the record key: each step's part, by its name
-    assert [name for name, _ in frame.record_key()] == list(PASS_NAMES)
+    assert [name for name, _ in frame.record_key()] == list(names)
     assert frame.record_key() == s.prepare(c).record_key()  # (the same frame: the same commands)
     other = s.prepare(apply_overrides(c, ["background.count=3"]).validate())
     changed = [a[0] for a, b in zip(frame.record_key(), other.record_key(), strict=True) if a != b]
@@ -82,7 +91,7 @@ def test_the_frame_is_the_declared_list_and_everything_is_read_off_it(ctx, scene
         intervals = queries.intervals_ms(len(extra.steps) + 1)
     finally:
         queries.close()
-    assert log == [name for name in extra.names if name != "finish"]  # ("finish" ends the render pass)
+    assert log == [name for name in extra.names if name not in ends]  # (an end step ends its render pass)
     assert len(intervals) == len(extra.names) and all(ms >= 0 for ms in intervals)
     # the frame it drew is the frame without the extra step
     with_extra = s.readback()[..., :3].astype(int)
@@ -115,7 +124,8 @@ def test_a_tail_joins_the_list(scene):
         def key(self, f):
             return ()
 
+    names = frame.names
     tailed = frame.with_tails(Tail(), None, Own(), image=2)
-    assert tailed.names == (*PASS_NAMES, "a tail", "ui")
+    assert tailed.names == (*names, "a tail", "ui")
     assert tailed.record_key() == (*frame.record_key(), ("a tail", (2,)))
-    assert frame.names == PASS_NAMES  # (the frame it came from is unchanged)
+    assert frame.names == names  # (the frame it came from is unchanged)

@@ -130,6 +130,8 @@ def test_descriptor_layouts_come_from_reflection():
         (2, "sampled_image"),
         (3, "sampled_image"),
         (6, "sampled_image"),
+        (7, "sampled_image"),  # the surface buffer (the deferred path's light pass)
+        (8, "sampled_image"),
     ]
     assert "frag" in cloud[0].stages and "vert" in cloud[2].stages
     cull = reflected_bindings({"cull.comp": load_spirv("cull.comp")})

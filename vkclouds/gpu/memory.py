@@ -24,6 +24,7 @@ FORMAT_INFO = {
     "VK_FORMAT_R16G16B16A16_SFLOAT": (np.float16, 4),
     "VK_FORMAT_R32_SFLOAT": (np.float32, 1),
     "VK_FORMAT_R32G32B32A32_SFLOAT": (np.float32, 4),
+    "VK_FORMAT_R32G32B32A32_UINT": (np.uint32, 4),
     "VK_FORMAT_D32_SFLOAT": (np.float32, 1),
 }
 

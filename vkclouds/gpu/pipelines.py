@@ -451,6 +451,7 @@ class GraphicsState:
     vertex_bindings: tuple = ()
     vertex_attributes: tuple = ()
     color_attachments: int = 1  # of the subpass (VK_ATTACHMENT_UNUSED ones included)
+    write_mask: tuple = ()  # per colour attachment, whether the pipeline writes it (empty: every one)
     depth_stencil: bool = True  # False: the subpass has no depth attachment (no depth-stencil state)
 
 
@@ -524,16 +525,16 @@ class GraphicsPipeline(_Pipeline):
             mask = vk.VK_COLOR_COMPONENT_R_BIT | vk.VK_COLOR_COMPONENT_G_BIT | vk.VK_COLOR_COMPONENT_B_BIT | vk.VK_COLOR_COMPONENT_A_BIT
             attach = [
                 vk.VkPipelineColorBlendAttachmentState(
-                    blendEnable=state.blend,
+                    blendEnable=state.blend and (not state.write_mask or state.write_mask[i]),
                     srcColorBlendFactor=vk.VK_BLEND_FACTOR_SRC_ALPHA,
                     dstColorBlendFactor=vk.VK_BLEND_FACTOR_ONE_MINUS_SRC_ALPHA,
                     colorBlendOp=vk.VK_BLEND_OP_ADD,
                     srcAlphaBlendFactor=vk.VK_BLEND_FACTOR_ONE,
                     dstAlphaBlendFactor=vk.VK_BLEND_FACTOR_ONE_MINUS_SRC_ALPHA,
                     alphaBlendOp=vk.VK_BLEND_OP_ADD,
-                    colorWriteMask=mask,
+                    colorWriteMask=mask if not state.write_mask or state.write_mask[i] else 0,
                 )
-                for _ in range(state.color_attachments)
+                for i in range(state.color_attachments)
             ]
             blend = vk.VkPipelineColorBlendStateCreateInfo(attachmentCount=len(attach), pAttachments=attach or None)
             dyn_states = [vk.VK_DYNAMIC_STATE_VIEWPORT, vk.VK_DYNAMIC_STATE_SCISSOR]

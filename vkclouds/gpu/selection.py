@@ -76,6 +76,7 @@ OPTIONAL_FEATURES = (
     "samplerAnisotropy",
     "multiDrawIndirect",
     "drawIndirectCount",
+    "independentBlend",  # the deferred path's geometry pass writes the colour or the surface buffer, not both (vkclouds/renderer/clouds.py)
 )
 ANY = Requirements("any", optional_features=OPTIONAL_FEATURES)  # check-shaders, devices: any Vulkan 1.2 device with graphics+compute
 

@@ -11,7 +11,7 @@ from vkclouds.errors import DeviceUnsuitable, VulkanError
 from vkclouds.extras import need
 from vkclouds.gpu._vk import GpuObject, call, ffi, vk
 from vkclouds.gpu.memory import Image
-from vkclouds.gpu.targets import DEPTH_FORMAT, HDR_FORMAT, OffscreenTarget, begin_pass, make_framebuffer, make_render_pass
+from vkclouds.gpu.targets import _SERIALS, DEPTH_FORMAT, HDR_FORMAT, OffscreenTarget, begin_pass, make_framebuffer, make_render_pass
 
 log = logging.getLogger("vkclouds.gpu")
 PREFERRED_FORMATS = ("VK_FORMAT_B8G8R8A8_SRGB", "VK_FORMAT_R8G8B8A8_SRGB")
@@ -43,6 +43,7 @@ class _Images(GpuObject):
     def __init__(self, sc, width: int, height: int, old=None):
         super().__init__(sc.ctx, f"the {width}x{height} swapchain")
         self.width, self.height = width, height
+        self.serial = next(_SERIALS)  # (SurfaceBuffer's framebuffers over its images are cached by it)
         ctx, dev = sc.ctx, sc.ctx.device
         count = sc.image_count
         info = vk.VkSwapchainCreateInfoKHR(
@@ -105,7 +106,7 @@ class _Images(GpuObject):
                         ctx,
                         (width, height, 1),
                         sc.format_name,
-                        vk.VK_IMAGE_USAGE_COLOR_ATTACHMENT_BIT | vk.VK_IMAGE_USAGE_TRANSIENT_ATTACHMENT_BIT,
+                        vk.VK_IMAGE_USAGE_COLOR_ATTACHMENT_BIT,  # (not transient: the deferred path's passes store and load it)
                         samples=sc.samples,
                         what="the window MSAA colour",
                         dim=2,
@@ -167,9 +168,13 @@ class Swapchain(GpuObject):
             vk.VK_PRESENT_MODE_IMMEDIATE_KHR: "IMMEDIATE",
         }.get(self.present_mode, str(self.present_mode))
         if linear:  # the renderer's pipelines are built for the half-float target's pass
+            self.color_format = HDR_FORMAT
             self.render_pass = make_render_pass(self, HDR_FORMAT, samples, vk.VK_IMAGE_LAYOUT_TRANSFER_SRC_OPTIMAL)
+            self.render_pass_load = None  # (the half-float target's own)
         else:
+            self.color_format = self.format_name
             self.render_pass = make_render_pass(self, self.format_name, samples, vk.VK_IMAGE_LAYOUT_PRESENT_SRC_KHR)
+            self.render_pass_load = make_render_pass(self, self.format_name, samples, vk.VK_IMAGE_LAYOUT_PRESENT_SRC_KHR, load=True)
         self.gen = None
         self.index = 0
         try:
@@ -254,12 +259,22 @@ class Swapchain(GpuObject):
             raise VulkanError(f"vkQueuePresentKHR failed with VkResult {res}")
         return not self.suboptimal
 
-    def begin(self, cmd, clear_rgba) -> None:
+    def begin(self, cmd, clear_rgba, load: bool = False) -> None:
+        """``load``: the colour the deferred path's geometry pass drew is loaded (OffscreenTarget.begin)."""
         self.alive()
         if self.linear:
-            self.gen.linear.begin(cmd, clear_rgba)
+            self.gen.linear.begin(cmd, clear_rgba, load)
             return
-        begin_pass(cmd, self.render_pass, self.gen.framebuffers[self.index], self.width, self.height, self.samples, clear_rgba)
+        rp = self.render_pass_load if load else self.render_pass
+        begin_pass(cmd, rp, self.gen.framebuffers[self.index], self.width, self.height, self.samples, clear_rgba)
+
+    def drawn_views(self) -> tuple:
+        """The current image's colour view drawn into and the depth view (OffscreenTarget.drawn_views)."""
+        if self.linear:
+            return self.gen.linear.drawn_views()
+        g = self.gen
+        colour = g.msaa.view if g.msaa is not None else g.views[self.index]
+        return (g.serial, self.index if g.msaa is None else 0), colour, g.depth.view
 
     def end(self, cmd) -> None:
         if self.linear:

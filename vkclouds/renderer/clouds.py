@@ -29,10 +29,13 @@ from vkclouds.gpu.commands import compute_to_draw_barrier, draw_to_compute_barri
 from vkclouds.gpu.memory import Sampler, sampled_image, uniform_buffer, volume_image
 from vkclouds.gpu.pipelines import PipelineLayout, reflected_bindings
 from vkclouds.gpu.selection import draw_path_for
+from vkclouds.gpu.targets import SURFACE_FORMAT, SurfaceBuffer, end_pass, surface_render_pass
 from vkclouds.renderer.passes import (
     TESS_VERTICES_PER_DRAW,
     BackgroundPass,
     CullPass,
+    GeometryEnd,
+    LightPass,
     ObjectsPass,
     RenderPassEnd,
     SeaPass,
@@ -43,6 +46,7 @@ from vkclouds.renderer.pipelines import (
     CLOUD_STAGES,
     CORNER_INPUT,
     OBJECT_INPUT,
+    PATHS,
     PipelineCache,
     SeaKey,
     SeaPipelines,
@@ -51,7 +55,15 @@ from vkclouds.renderer.pipelines import (
     load_stage_code,
 )
 from vkclouds.scene.camera import Camera
-from vkclouds.scene.contracts import FRAME_BINDING, HEIGHTS_BINDING, PLANES_BINDING, VOLUME_BINDING, WEATHER_BINDING
+from vkclouds.scene.contracts import (
+    FRAME_BINDING,
+    HEIGHTS_BINDING,
+    PLANES_BINDING,
+    SURFACE_BINDING,
+    SURFACE_MORE_BINDING,
+    VOLUME_BINDING,
+    WEATHER_BINDING,
+)
 from vkclouds.scene.layouts import FRAME_DTYPE, frame_params, frame_uniforms, look_bits
 from vkclouds.scene.plane import PlaneMesh, RingMesh, build_plane, build_ring, plane_half, ring_half, snap_origin
 from vkclouds.schema import fmt_num
@@ -61,7 +73,9 @@ from vkclouds.worley.volume import sea_texels
 __all__ = [
     "CloudRenderer",
     "FRAME_STEPS",
+    "DEFERRED_STEPS",
     "Frame",
+    "pass_figures",
     "PASS_NAMES",
     "IN_RENDER_PASS",
     "RENDER_PASS",
@@ -90,12 +104,40 @@ class FramePipelines:
 # inspector's), its ``stage`` (STAGES) and ``key(frame)``, what of the frame its commands depend
 # on; ``record(cmd, frame)`` records it. A client adds its tails after them (Frame.with_tails).
 FRAME_STEPS = (CullPass, SlicePass, ObjectsPass, SeaPass, SkyPass, BackgroundPass, RenderPassEnd)
-PASS_NAMES = tuple(step.name for step in FRAME_STEPS)
-# the steps inside the render pass (its draws and its end): where a device rasterises a render
+# ... on the deferred path (the default where the renderer has it: CloudRenderer's
+# ``color_format``): the draws in the geometry pass, then the light pass in the target's own
+DEFERRED_STEPS = (CullPass, SlicePass, ObjectsPass, SeaPass, SkyPass, BackgroundPass, GeometryEnd, LightPass, RenderPassEnd)
+PASS_NAMES = tuple(step.name for step in DEFERRED_STEPS)  # every step's name a frame of either path has
+# the steps inside a render pass (its draws and its end): where a device rasterises a render
 # pass's draws at its end (llvmpipe bins them; a tiled GPU does alike), a timestamp between two
 # draws measures nothing of theirs, and only their sum is the render pass's time
-IN_RENDER_PASS = tuple(step.name for step in FRAME_STEPS if step.stage in ("draw", "end"))
-RENDER_PASS = "render pass"
+IN_RENDER_PASS = tuple(dict.fromkeys(step.name for step in DEFERRED_STEPS if step.stage in ("draw", "end")))
+RENDER_PASS = RenderPassEnd.label
+_ENDS = {step.name: step for step in DEFERRED_STEPS if step.stage == "end"}
+
+
+def pass_figures(names) -> dict[str, str]:
+    """Where a device times only whole render passes: the figure each step of a frame's
+    ``names`` counts in. A render pass of one draw is that draw's (its end included: the light
+    pass); one of several draws is its end's label (the geometry pass, the forward path's render
+    pass); a step outside render passes is its own."""
+    out: dict[str, str] = {}
+    run: list[str] = []
+    for n in names:
+        if n in _ENDS:
+            figure = run[0] if len(run) == 1 else _ENDS[n].label
+            for k in (*run, n):
+                out[k] = figure
+            run = []
+        elif n in IN_RENDER_PASS:
+            run.append(n)
+        else:
+            out[n] = n
+    for k in run:
+        out[k] = k
+    return out
+
+
 # where a step runs, in the order a frame's steps must come: "compute" before the render pass (a
 # barrier before them waits for the last frame's draws, one after hands their output to the
 # draws), "draw" inside it, "end" its end (RenderPassEnd), "tail" after it in the frame's
@@ -129,6 +171,7 @@ class Frame:
     set: object = None  # the slot's descriptor set of the draws
     steps: tuple = field(default=())  # what record_frame records, in order: the renderer's steps (FRAME_STEPS), then the tails
     image: int = 0  # the swapchain image a tail draws into (0: an offscreen target)
+    path: str = "forward"  # how the sea is lit: renderer/pipelines.py, PATHS
 
     def with_tails(self, *tails, image: int = 0) -> Frame:
         """This frame with ``tails`` (steps of stage "tail" or "own"; None left out) after its
@@ -224,11 +267,15 @@ class CloudRenderer(GpuObject):
         draw_path: str | None = None,
         face_culling: bool = True,
         aov: int = 0,
+        color_format: str | None = None,
     ):
         """``draw_path``: force "count", "multi" or "single" (vkclouds.gpu.selection.DRAW_PATHS;
         by default the best the device has). ``face_culling``: cull the sea's faces no ray can
         meet first (sea_faces; tests turn it off to compare). ``aov``: pipelines that write one
-        of AOVS instead of the beauty (into a float target)."""
+        of AOVS instead of the beauty (into a float target). ``color_format``: the target's
+        colour format, for the deferred path (the sea lit once a pixel: DEFERRED_STEPS), which
+        the frames take by default; None (and an AOV renderer, or a device without the
+        independentBlend feature): the forward path only."""
         path = draw_path or draw_path_for(ctx.features)
         if path not in ("count", "multi", "single"):
             raise ValueError(f"unknown draw path {draw_path!r}")
@@ -244,7 +291,11 @@ class CloudRenderer(GpuObject):
         self.layer_count = layers
         self.look = 0  # the LOOK specialisation constant of the last frame prepared (look_bits)
         self.render_pass = render_pass
+        self.surface_pass = None
+        self.surface = None  # the surface buffer of the last target drawn into (surface_for)
         try:
+            if color_format is not None and not aov and "independentBlend" in ctx.features:
+                self.surface_pass = surface_render_pass(self, color_format, samples)
             # the first channel with its tangent and binormal differences, one tap a layer
             texels = sea_texels(volume)
             self.sea_image = self.keep(volume_image(ctx, texels.shape[0], "rgba16f", "the sea's noise and tangent differences"))
@@ -276,10 +327,19 @@ class CloudRenderer(GpuObject):
                 s.write_image(HEIGHTS_BINDING.binding, self.slices.heights[i], sampler, layout="VK_IMAGE_LAYOUT_GENERAL")
                 self.sets.append(s)
             self._upload_weather(np.ones((2, 2, 2), np.float32))
-            self.pipelines = self.keep(PipelineCache(ctx, render_pass, samples, self.layout, aov, code))
+            self.surface_sampler = self.keep(Sampler(ctx, repeat=False, linear=False))  # (texel fetches: no filter)
+            # every binding of a set is written before it is bound (lavapipe reads them all):
+            # the surface buffer's, until surface_for writes the target's, a texel of none
+            self.no_surface = self.keep(sampled_image(ctx, (1, 1, 1), SURFACE_FORMAT, "the surface buffer's placeholder"))
+            self.no_surface.upload(np.zeros((1, 1, 1, 4), np.uint32))
+            for s in self.sets:
+                for b in (SURFACE_BINDING, SURFACE_MORE_BINDING):
+                    s.write_image(b.binding, self.no_surface, self.surface_sampler)
+            self.pipelines = self.keep(PipelineCache(ctx, render_pass, samples, self.layout, aov, code, self.surface_pass))
             # the sets a first frame draws with, built now (a later layer count or culling side on first use)
-            self.pipelines.sea(SeaKey(layers, wireframe, None))
-            self.pipelines.world(WorldKey(layers, wireframe, self.objects.has_clouds, self.objects.mesh_faces(False)))
+            path = self.default_path(False)
+            self.pipelines.sea(SeaKey(layers, wireframe, None, path=path))
+            self.pipelines.world(WorldKey(layers, wireframe, self.objects.has_clouds, self.objects.mesh_faces(False), path=path))
         except BaseException:
             self.close()
             raise
@@ -287,8 +347,42 @@ class CloudRenderer(GpuObject):
     @functools.cached_property
     def steps(self) -> tuple:
         """The frame's steps, as FRAME_STEPS declares them: this renderer's passes in that order."""
-        mine = {type(p): p for p in (self.cull, self.slices, self.objects, self.sea, self.sky, self.background, RenderPassEnd())}
-        return tuple(mine[step] for step in FRAME_STEPS)
+        return tuple(self._mine[step] for step in FRAME_STEPS)
+
+    @functools.cached_property
+    def deferred_steps(self) -> tuple:
+        """... and as DEFERRED_STEPS declares them."""
+        return tuple(self._mine[step] for step in DEFERRED_STEPS)
+
+    @functools.cached_property
+    def _mine(self) -> dict:
+        passes = (self.cull, self.slices, self.objects, self.sea, self.sky, self.background, RenderPassEnd(), GeometryEnd(), LightPass())
+        return {type(p): p for p in passes}
+
+    def default_path(self, flat: bool, shading: str = "auto") -> str:
+        """How a frame lights the sea unless told: render.shading's choice (``shading``; "auto":
+        forward on a CPU device, deferred on a GPU) where this renderer can draw it (the flat
+        baseline is forward: its benchmark compares the forward sea with it)."""
+        if self.surface_pass is None or flat or shading == "forward" or (shading == "auto" and self.ctx.is_cpu):
+            return "forward"
+        return "deferred"
+
+    def surface_for(self, target) -> SurfaceBuffer:
+        """The surface buffer of ``target``'s size and sample count (made, and written into every
+        slot's descriptor set, when the last one does not fit: the GPU is waited for first)."""
+        if self.surface is not None and self.surface.fits(target):
+            return self.surface
+        self.ctx.wait_idle()
+        if self.surface is not None:
+            self.release(self.surface)
+            self.surface.close()
+            self.surface = None
+        self.surface = self.keep(SurfaceBuffer(self.ctx, self.surface_pass, target.width, target.height, target.samples))
+        read = "VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL"
+        for s in self.sets:
+            s.write_image(SURFACE_BINDING.binding, self.surface.images[0], self.surface_sampler, layout=read)
+            s.write_image(SURFACE_MORE_BINDING.binding, self.surface.images[1], self.surface_sampler, layout=read)
+        return self.surface
 
     def _upload_weather(self, texels: np.ndarray) -> None:
         """Replace the weather map's image by ``texels`` (check_map's [rows, columns, 2]): the GPU
@@ -358,10 +452,17 @@ class CloudRenderer(GpuObject):
         ones stay and the error propagates. The caller makes sure the GPU is idle."""
         self.pipelines.reload()
 
-    def frame_pipelines(self, faces: str | None, flat: bool, mirrored: bool = False) -> FramePipelines:
-        sea = self.pipelines.sea(SeaKey(self.layer_count, self.wireframe, faces, self.look))
+    def frame_pipelines(self, faces: str | None, flat: bool, mirrored: bool = False, path: str = "forward") -> FramePipelines:
+        sea = self.pipelines.sea(SeaKey(self.layer_count, self.wireframe, faces, self.look, path))
         world = self.pipelines.world(
-            WorldKey(self.layer_count, self.wireframe, self.objects.has_clouds, self.objects.mesh_faces(mirrored), self.look)
+            WorldKey(
+                self.layer_count,
+                self.wireframe,
+                self.objects.has_clouds,
+                self.objects.mesh_faces(mirrored),
+                self.look,
+                "forward" if path == "forward" else "deferred",
+            )
         )
         return FramePipelines(sea, world, self.pipelines.flat() if flat else None)
 
@@ -375,9 +476,14 @@ class CloudRenderer(GpuObject):
         flat: bool = False,
         origin: tuple[int, int] | None = None,
         keep_all: bool = False,
+        path: str | None = None,
     ) -> Frame:
         """CPU side of a frame: the uniforms into ``slot`` (which the GPU must be done with); the
-        culling and LOD are the GPU's (CullPass). ``keep_all`` turns culling off."""
+        culling and LOD are the GPU's (CullPass). ``keep_all`` turns culling off; ``path``: how the
+        sea is lit (renderer/pipelines.py: PATHS; default_path unless given)."""
+        path = path or self.default_path(flat, cfg.render.shading)
+        if path not in PATHS or (path != "forward" and (self.surface_pass is None or flat)):
+            raise ValueError(f"this renderer cannot draw a {path!r} frame" + (" of the flat baseline" if flat else ""))
         c = cfg.clouds
         m = self.mesh
         if c.ring_cell != m.ring_cell or plane_half(c.radius, c.ring_cell) != plane_half(m.radius, m.ring_cell):
@@ -415,9 +521,10 @@ class CloudRenderer(GpuObject):
             faces=faces,
             params=params,
             renderer=self,
-            pipelines=self.frame_pipelines(faces, flat, params.mirrored),
+            pipelines=self.frame_pipelines(faces, flat, params.mirrored, path),
             set=self.sets[slot],
-            steps=self.steps,
+            steps=self.steps if path == "forward" else self.deferred_steps,
+            path=path,
         )
 
     def culled(self, slot: int = 0, lists: bool = True) -> Culled:
@@ -441,33 +548,55 @@ class CloudRenderer(GpuObject):
 def record_frame(cmd, target, frame: Frame, *, stats=None, timestamps=None) -> None:
     """Record one whole frame into ``target`` (offscreen or swapchain image): the one draw path,
     ``frame.steps`` in order. The compute steps (culling, noise planes) run first, outside the
-    render pass, and one barrier hands their output to the draw steps (objects, sea, sky,
-    background clouds); the render pass ends at "finish", and the tails follow. ``timestamps``
-    (a TimestampQueries of at least len(frame.steps) + 1): stamp 0 before the frame, stamp i + 1
-    after step i (the viewer's per-pass times; an "own" step's stamp is its own commands')."""
-    order = [STAGES.index(s.stage) for s in frame.steps]
-    if order != sorted(order) or order.count(STAGES.index("end")) != 1:
-        raise ValueError(f"a frame's steps go compute, draw, one end, tails: got {[s.stage for s in frame.steps]}")
+    render passes, and one barrier hands their output to the draw steps (objects, sea, sky,
+    background clouds; on the deferred path the light after them); each run of draw steps is a
+    render pass that the end step after it begins and ends ("geometry", "finish"), and the tails
+    follow. ``timestamps`` (a TimestampQueries of at least len(frame.steps) + 1): stamp 0 before
+    the frame, stamp i + 1 after step i (the viewer's per-pass times; an "own" step's stamp is
+    its own commands'), an end step's once its render pass has ended. ``stats`` (pipeline
+    statistics) count the first render pass's draws (every draw of the sea and the world)."""
+    kinds = [s.stage for s in frame.steps]
+    ends = [i for i, k in enumerate(kinds) if k == "end"]
+    first = kinds.index("draw") if "draw" in kinds else -1
+    order = [STAGES.index(k) for k in kinds[ends[-1] + 1 :]] if ends else []
+    if (
+        not ends
+        or first < 0
+        or any(k != "compute" for k in kinds[:first])
+        or any(k not in ("draw", "end") for k in kinds[first : ends[-1] + 1])
+        or any(kinds[i - 1] != "draw" for i in ends)  # (every render pass draws something)
+        or order != sorted(order)
+        or any(o < STAGES.index("tail") for o in order)
+    ):
+        raise ValueError(f"a frame's steps go compute, draw, one end, tails: got {kinds}")
     if timestamps is not None:
         timestamps.reset(cmd)
         timestamps.write(cmd, 0, "top")
     draw_to_compute_barrier(cmd)
     stage = "compute"
+    counting = False
     for i, step in enumerate(frame.steps):
         if step.stage == "own":
             break
-        if stage == "compute" and step.stage != "compute":
-            compute_to_draw_barrier(cmd)
-            if stats is not None:
-                stats.reset(cmd)
-            target.begin(cmd, (*frame.clear_rgb, 1.0))
-            if stats is not None:
+        if stage in ("compute", "end") and step.stage == "draw":
+            if stage == "compute":
+                compute_to_draw_barrier(cmd)
+                if stats is not None:
+                    stats.reset(cmd)
+            # the render pass of this run of draws: its end step's
+            frame.steps[next(k for k in ends if k > i)].begin(cmd, target, frame)
+            if stats is not None and stage == "compute":
                 stats.begin(cmd)
+                counting = True
         stage = step.stage
         if stage == "end":
-            if stats is not None:
+            if counting:
                 stats.end(cmd)
-            target.end(cmd)
+                counting = False
+            if i == ends[-1]:
+                target.end(cmd)
+            else:
+                end_pass(cmd)
         else:
             step.record(cmd, frame)
         if timestamps is not None:

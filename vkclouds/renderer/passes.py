@@ -5,7 +5,10 @@
   draws and index lists) and ``SlicePass`` (glsl/sea_slice.comp: the frame's planes of the noise);
 - in the render pass: ``ObjectsPass`` (first, so the depth test spares the sea's dear fragments
   behind them), ``SeaPass`` (the tessellated 1 m patches, the far patches or the flat baseline,
-  the rings), ``SkyPass`` (where nothing is) and ``BackgroundPass`` (blended over the sky).
+  the rings), ``SkyPass`` (where nothing is) and ``BackgroundPass`` (blended over the sky);
+- on the deferred path these four draw in the geometry pass (``GeometryEnd``), the sea writing
+  the surface buffer instead of its light, and ``LightPass`` lights the sea once a pixel in the
+  target's render pass after it (``RenderPassEnd``).
 
 Per-frame-in-flight resources live with the pass that writes them, one entry a slot; the draw
 passes read the frame's descriptor set and pipelines from the ``Frame`` (renderer/clouds.py).
@@ -360,16 +363,56 @@ class SeaPass(GpuObject):
 
 
 class RenderPassEnd:
-    """The render pass's end: its store and MSAA resolve (a tiler or llvmpipe, which bins the
-    draws, rasterises there). Its begin's clear colour is its part of the record key."""
+    """The target's render pass's end: its store and MSAA resolve (a tiler or llvmpipe, which
+    bins the draws, rasterises there). Its begin's clear colour is its part of the record key;
+    on the deferred path it loads what the geometry pass drew instead (its draw: the light)."""
 
     name, stage = "finish", "end"
+    label = "render pass"  # the figure of its draws where a device cannot time them one by one
+
+    def key(self, frame) -> tuple:
+        return (frame.clear_rgb, frame.path)
+
+    def begin(self, cmd, target, frame) -> None:
+        target.begin(cmd, (*frame.clear_rgb, 1.0), load=frame.path != "forward")
+
+    def record(self, cmd, frame) -> None:
+        pass  # (record_frame ends the render pass here)
+
+
+class GeometryEnd:
+    """The deferred path's geometry pass's end (its begin: the surface buffer's framebuffer over
+    the target's colour and depth, cleared; vkclouds/gpu/targets.py: SurfaceBuffer): the world
+    objects, the sea's surface buffer, the sky and the background clouds are stored for the
+    light pass."""
+
+    name, stage = "geometry", "end"
+    label = "geometry pass"
 
     def key(self, frame) -> tuple:
         return (frame.clear_rgb,)
 
+    def begin(self, cmd, target, frame) -> None:
+        frame.renderer.surface_for(target).begin(cmd, target, (*frame.clear_rgb, 1.0))
+
     def record(self, cmd, frame) -> None:
         pass  # (record_frame ends the render pass here)
+
+
+class LightPass:
+    """The deferred path's light: one full-screen triangle in the target's render pass that
+    lights the sea once a pixel from the surface buffer, over the samples the sea covers
+    (glsl/include/sea_light.glsl). Nothing on the "depth" path (the benchmark's floor)."""
+
+    name, stage = "light", "draw"
+
+    def key(self, frame) -> tuple:
+        return (frame.slot, frame.pipelines.world, frame.path)
+
+    def record(self, cmd, frame) -> None:
+        if frame.path == "deferred":
+            frame.pipelines.world.light.bind(cmd, frame.set)
+            draw(cmd, 3)
 
 
 class SkyPass:

@@ -31,7 +31,28 @@ OBJECT_STAGES = {"vert": "objects.vert", "frag": "objects.frag"}
 BACKGROUND_STAGES = {"vert": "background.vert", "frag": "background.frag"}
 CLOUD_MESH_STAGES = {"vert": "cloud_mesh.vert", "tesc": "cloud_mesh.tesc", "tese": "cloud_mesh.tese", "frag": "cloud_mesh.frag"}
 DIRECT_MESH_STAGES = {"vert": "cloud_mesh_direct.vert", "frag": "cloud_mesh.frag"}
-ALL_STAGES = (CLOUD_STAGES, FLAT_STAGES, FAR_STAGES, RING_STAGES, SKY_STAGES, OBJECT_STAGES, BACKGROUND_STAGES, CLOUD_MESH_STAGES, DIRECT_MESH_STAGES)
+# the deferred path: the sea's geometry writes the surface buffer, the light pass lights it
+SURFACE_FRAG = "clouds_surface.frag"
+LIGHT_STAGES = {"vert": "display.vert", "frag": "sea_light.frag"}
+LIGHT_MS_STAGES = {"vert": "display.vert", "frag": "sea_light_ms.frag"}
+ALL_STAGES = (
+    CLOUD_STAGES,
+    FLAT_STAGES,
+    FAR_STAGES,
+    RING_STAGES,
+    SKY_STAGES,
+    OBJECT_STAGES,
+    BACKGROUND_STAGES,
+    CLOUD_MESH_STAGES,
+    DIRECT_MESH_STAGES,
+    {"frag": SURFACE_FRAG},
+    LIGHT_STAGES,
+    LIGHT_MS_STAGES,
+)
+# how a frame draws the sea: "forward" (each fragment lit: the AOVs, the flat baseline),
+# "deferred" (the geometry pass writes the surface buffer, the light pass lights each pixel
+# once), "depth" (the geometry alone, no fragment stage: the benchmark's floor, shade_once_ms)
+PATHS = ("forward", "deferred", "depth")
 
 _FLOAT_FORMATS = {1: "VK_FORMAT_R32_SFLOAT", 2: "VK_FORMAT_R32G32_SFLOAT", 3: "VK_FORMAT_R32G32B32_SFLOAT", 4: "VK_FORMAT_R32G32B32A32_SFLOAT"}
 
@@ -76,6 +97,7 @@ class SeaKey:
     wireframe: bool
     faces: str | None  # a VkCullModeFlagBits name, None: no culling
     look: int = 0  # the LOOK specialisation constant (vkclouds/scene/layouts.py, look_bits)
+    path: str = "forward"  # PATHS
 
 
 @dataclass(frozen=True)
@@ -85,6 +107,7 @@ class WorldKey:
     meshes: bool = False  # some object has the cloud material: its tessellated pipelines too
     mesh_faces: str | None = None  # the cloud meshes' faces culled (a VkCullModeFlagBits name; None: none)
     look: int = 0  # the LOOK specialisation constant (vkclouds/scene/layouts.py, look_bits)
+    path: str = "forward"  # PATHS ("depth" draws the world as "deferred" does)
 
 
 @dataclass(eq=False)
@@ -106,6 +129,7 @@ class WorldPipelines:
     direct_mesh_near: GraphicsPipeline | None = None  # ... and without it
     vertex_lit_mesh: GraphicsPipeline | None = None  # ... lit from its vertices (triangles of a few pixels), with the estimate
     vertex_lit_mesh_near: GraphicsPipeline | None = None  # ... and without it
+    light: GraphicsPipeline | None = None  # the deferred path's light pass (in the target's own render pass)
 
 
 def _members(pset) -> list:
@@ -115,10 +139,13 @@ def _members(pset) -> list:
 class PipelineCache(GpuObject):
     """Every graphics pipeline of one renderer (render pass, sample count, layout, AOV), by key."""
 
-    def __init__(self, ctx, render_pass, samples: int, layout, aov: int = 0, code: dict[str, bytes] | None = None):
-        """``code``: the stages' SPIR-V (load_stage_code), if the caller has read it already."""
+    def __init__(self, ctx, render_pass, samples: int, layout, aov: int = 0, code: dict[str, bytes] | None = None, surface_pass=None):
+        """``code``: the stages' SPIR-V (load_stage_code), if the caller has read it already;
+        ``surface_pass``: the deferred path's geometry pass (vkclouds/gpu/targets.py:
+        surface_render_pass), where the "deferred" and "depth" sets draw, or None (forward only)."""
         super().__init__(ctx, "the renderer's pipelines")
         self.render_pass, self.samples, self.layout, self.aov = render_pass, samples, layout, int(aov)
+        self.surface_pass = surface_pass
         self.code = code or load_stage_code()
         self._sets: dict = {}
         self._flat = None
@@ -195,11 +222,35 @@ class PipelineCache(GpuObject):
             raise
         return made
 
+    def _pass_of(self, path: str) -> tuple:
+        """The render pass a set of ``path`` draws in, and its colour attachments' state."""
+        if path == "forward":
+            return self.render_pass, {}
+        if self.surface_pass is None:
+            raise ValueError(f"this renderer has no deferred path (a {path!r} set)")
+        return self.surface_pass, {"color_attachments": 3}
+
     def _build_sea(self, key: SeaKey, code) -> SeaPipelines:
-        ctx, rp, lay = self.ctx, self.render_pass, self.layout
+        ctx, lay = self.ctx, self.layout
+        rp, attach = self._pass_of(key.path)
+        if key.path != "forward":  # the surface buffer only (or nothing: the depth alone)
+            attach = {**attach, "write_mask": (False, key.path == "deferred", key.path == "deferred")}
         spec = self._spec(key.layers, key.look)
-        state = {"samples": self.samples, "polygon_mode": self._mode(key.wireframe), "cull_mode": key.faces or "VK_CULL_MODE_NONE", **CORNER_INPUT}
-        tess, far, ring = (code_of(st, code) for st in (CLOUD_STAGES, FAR_STAGES, RING_STAGES))
+        state = {
+            "samples": self.samples,
+            "polygon_mode": self._mode(key.wireframe),
+            "cull_mode": key.faces or "VK_CULL_MODE_NONE",
+            **CORNER_INPUT,
+            **attach,
+        }
+
+        def staged(stages: dict) -> dict:
+            if key.path == "forward":
+                return stages
+            rest = {k: v for k, v in stages.items() if k != "frag"}
+            return {**rest, "frag": SURFACE_FRAG} if key.path == "deferred" else rest
+
+        tess, far, ring = (code_of(staged(st), code) for st in (CLOUD_STAGES, FAR_STAGES, RING_STAGES))
         return SeaPipelines(
             *self._build(
                 [
@@ -217,14 +268,24 @@ class PipelineCache(GpuObject):
         )
 
     def _build_world(self, key: WorldKey, code) -> WorldPipelines:
-        ctx, rp, lay, n = self.ctx, self.render_pass, self.layout, self.samples
+        ctx, lay, n = self.ctx, self.layout, self.samples
+        rp, attach = self._pass_of(key.path)
+        if key.path != "forward":  # the colour, not the surface buffer
+            attach = {**attach, "write_mask": (True, False, False)}
         spec = self._spec(key.layers, key.look)
         sky, obj, bg, cm, dm = (code_of(st, code) for st in (SKY_STAGES, OBJECT_STAGES, BACKGROUND_STAGES, CLOUD_MESH_STAGES, DIRECT_MESH_STAGES))
-        objects = GraphicsState(samples=n, polygon_mode=self._mode(key.wireframe), cull_mode="VK_CULL_MODE_NONE", **OBJECT_INPUT)
+        objects = GraphicsState(samples=n, polygon_mode=self._mode(key.wireframe), cull_mode="VK_CULL_MODE_NONE", **OBJECT_INPUT, **attach)
         faces = key.mesh_faces or "VK_CULL_MODE_NONE"
-        meshes = GraphicsState(samples=n, polygon_mode=self._mode(key.wireframe), cull_mode=faces, patch_control_points=3, **CLOUD_MESH_INPUT)
-        direct = GraphicsState(samples=n, polygon_mode=self._mode(key.wireframe), cull_mode=faces, **CLOUD_MESH_INPUT)
-        behind = {"depth_write": False, "depth_compare": "VK_COMPARE_OP_LESS_OR_EQUAL"}
+        meshes = GraphicsState(
+            samples=n, polygon_mode=self._mode(key.wireframe), cull_mode=faces, patch_control_points=3, **CLOUD_MESH_INPUT, **attach
+        )
+        direct = GraphicsState(samples=n, polygon_mode=self._mode(key.wireframe), cull_mode=faces, **CLOUD_MESH_INPUT, **attach)
+        behind = {"depth_write": False, "depth_compare": "VK_COMPARE_OP_LESS_OR_EQUAL", **attach}
+        light_builder = []
+        if key.path != "forward":
+            light = code_of(LIGHT_MS_STAGES if n > 1 else LIGHT_STAGES, code)
+            light_state = GraphicsState(samples=n, depth_test=False, depth_write=False)
+            light_builder = [lambda: GraphicsPipeline(ctx, light, self.render_pass, light_state, layout=lay, spec=spec, label="the sea's light pass")]
         mesh_builders = []
         if key.meshes:
             mesh_builders = [
@@ -247,21 +308,22 @@ class PipelineCache(GpuObject):
                     label="the near vertex-lit cloud-mesh pipeline",
                 ),
             ]
-        return WorldPipelines(
-            *self._build(
-                [
-                    lambda: GraphicsPipeline(ctx, sky, rp, GraphicsState(samples=n, **behind), layout=lay, spec=spec, label="the sky pipeline"),
-                    lambda: GraphicsPipeline(ctx, obj, rp, objects, layout=lay, spec=spec, label="the world-object pipeline"),
-                    lambda: GraphicsPipeline(
-                        ctx, obj, rp, objects, layout=lay, spec={**spec, FOG_BEYOND.id: False}, label="the near world-object pipeline"
-                    ),
-                    lambda: GraphicsPipeline(
-                        ctx, bg, rp, GraphicsState(samples=n, blend=True, **behind), layout=lay, spec=spec, label="the background-cloud pipeline"
-                    ),
-                    *mesh_builders,
-                ]
-            )
+        made = self._build(
+            [
+                lambda: GraphicsPipeline(ctx, sky, rp, GraphicsState(samples=n, **behind), layout=lay, spec=spec, label="the sky pipeline"),
+                lambda: GraphicsPipeline(ctx, obj, rp, objects, layout=lay, spec=spec, label="the world-object pipeline"),
+                lambda: GraphicsPipeline(
+                    ctx, obj, rp, objects, layout=lay, spec={**spec, FOG_BEYOND.id: False}, label="the near world-object pipeline"
+                ),
+                lambda: GraphicsPipeline(
+                    ctx, bg, rp, GraphicsState(samples=n, blend=True, **behind), layout=lay, spec=spec, label="the background-cloud pipeline"
+                ),
+                *mesh_builders,
+                *light_builder,
+            ]
         )
+        light_pipeline = made.pop() if light_builder else None
+        return WorldPipelines(*made, light=light_pipeline)
 
     def _build_flat(self, code) -> GraphicsPipeline:
         state = GraphicsState(samples=self.samples, **CORNER_INPUT)

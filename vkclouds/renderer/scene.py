@@ -42,20 +42,31 @@ class Scene:
 
     @classmethod
     def open(
-        cls, ctx, cfg, *, use_cache: bool = True, wireframe: bool = False, draw_path: str | None = None, hdr: bool = False, lut=None, slots: int = 1
+        cls,
+        ctx,
+        cfg,
+        *,
+        use_cache: bool = True,
+        wireframe: bool = False,
+        draw_path: str | None = None,
+        hdr: bool = False,
+        lut=None,
+        slots: int = 1,
+        deferred: bool = True,
     ) -> Scene:
         """``hdr``: frames as float16 linear light; ``lut``: a display/view transform's 3D LUT
         (vkclouds/display.py): frames rendered linear, then through it into 8 bits; ``slots``:
-        frames that may be in flight at once (``submit(wait=False)``: the benchmark's)."""
+        frames that may be in flight at once (``submit(wait=False)``: the benchmark's);
+        ``deferred``: the sea lit once a pixel (renderer/clouds.py: DEFERRED_STEPS), else each
+        fragment lit (the forward path: tests compare the two)."""
         cfg = cfg.validate(ctx.limits.maxImageDimension2D)
         s = cls(ctx, cfg, hdr=hdr)
         try:
             s.volume = generate(ctx, cfg.noise, use_cache=use_cache)
             r = cfg.render
             linear = hdr or lut is not None
-            s.target = OffscreenTarget(
-                ctx, r.width, r.height, samples=r.msaa, color_format=HDR_FORMAT if linear else COLOR_FORMAT, sampled=lut is not None
-            )
+            fmt = HDR_FORMAT if linear else COLOR_FORMAT
+            s.target = OffscreenTarget(ctx, r.width, r.height, samples=r.msaa, color_format=fmt, sampled=lut is not None)
             if lut is not None:
                 s.display = DisplayPass(ctx, s.target, lut)
             s.renderer = CloudRenderer(
@@ -70,6 +81,7 @@ class Scene:
                 layers=len(cfg.clouds.layers),
                 draw_path=draw_path,
                 slots=slots,
+                color_format=fmt if deferred else None,
             )
             s.cmd = CommandBuffer(ctx)
             s.frames = FrameRing(ctx, slots, "the scene's frame commands")
@@ -98,11 +110,20 @@ class Scene:
         self.submit(self.renderer.prepare(cfg, camera, self.target.width, self.target.height))
         return self.readback()
 
-    def prepare(self, cfg, flat: bool = False, origin=None, keep_all: bool = False, slot: int = 0):
+    def prepare(self, cfg, flat: bool = False, origin=None, keep_all: bool = False, slot: int = 0, path: str | None = None):
         """The frame of ``cfg`` into ``slot`` (whose last frame the GPU must be done with:
-        ``frames.next_slot()`` says which and waits for it)."""
+        ``frames.next_slot()`` says which and waits for it); ``path``: how the sea is lit
+        (renderer/pipelines.py: PATHS; the renderer's default unless given)."""
         return self.renderer.prepare(
-            cfg, Camera.from_config(cfg.camera), self.target.width, self.target.height, slot=slot, flat=flat, origin=origin, keep_all=keep_all
+            cfg,
+            Camera.from_config(cfg.camera),
+            self.target.width,
+            self.target.height,
+            slot=slot,
+            flat=flat,
+            origin=origin,
+            keep_all=keep_all,
+            path=path,
         )
 
     def submit(self, frame, *, stats=None, queries=None, wait: bool = True) -> None:
@@ -123,7 +144,7 @@ class Scene:
 
         # one buffer for the sea, one for the flat baseline and one for each level count, so a
         # benchmark that interleaves them (vkclouds/bench.py) records each once
-        place = (frame.slot, frame.flat, frame.level_count, stats is not None, queries is not None)
+        place = (frame.slot, frame.flat, frame.path, frame.level_count, stats is not None, queries is not None)
         cmd = self.frames.record(place, (frame.record_key(), id(stats), id(queries)), record)
         self.frames.submit(frame.slot, cmd, "a cloud frame")
         self.last_cpu_s = time.perf_counter() - t0

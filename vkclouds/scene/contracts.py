@@ -228,7 +228,21 @@ HEIGHTS_BINDING = BindingId("HEIGHTS", 3, "... their first channel alone (R16F)"
 WEATHER_BINDING = BindingId("WEATHER", 6, "the weather map")
 POINTS_BINDING = BindingId("POINTS", 4, "the mesh bake's welded points")
 BAKED_BINDING = BindingId("BAKED", 5, "the mesh bake's output")
-CLOUD_BINDINGS = (FRAME_BINDING, VOLUME_BINDING, PLANES_BINDING, HEIGHTS_BINDING, WEATHER_BINDING, POINTS_BINDING, BAKED_BINDING)
+SURFACE_BINDING = BindingId(
+    "SURFACE", 7, "the sea's surface buffer, first half (the geometry pass writes it, the light pass reads it: glsl/include/surface.glsl)"
+)
+SURFACE_MORE_BINDING = BindingId("SURFACE_MORE", 8, "... its second half")
+CLOUD_BINDINGS = (
+    FRAME_BINDING,
+    VOLUME_BINDING,
+    PLANES_BINDING,
+    HEIGHTS_BINDING,
+    WEATHER_BINDING,
+    POINTS_BINDING,
+    BAKED_BINDING,
+    SURFACE_BINDING,
+    SURFACE_MORE_BINDING,
+)
 BAKE_PUSH = Struct("BakePush", (Field("uint", "count", "welded points to bake"),), "the mesh bake's push constants (vkclouds/renderer/bake.py)")
 MESH_MAX_LEVEL = Constant(
     "float", "MESH_MAX_LEVEL", 8.0, "a cloud mesh's tessellation cap (its triangles are split beforehand: vkclouds/scene/meshes.py)"
