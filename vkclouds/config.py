@@ -392,9 +392,9 @@ class RenderConfig:
     shading: str = param(
         "auto",
         choices=("auto", "forward", "deferred"),
-        doc="how the sea is lit: 'deferred' writes its surface in the geometry pass and lights each pixel once in a pass of its own, "
-        "'forward' lights each fragment as it is drawn; the same picture (docs/ARCHITECTURE.md); 'auto': forward on a CPU device "
-        "(lavapipe, where it is the faster: benchmarks/README.md), deferred on a GPU",
+        doc="how the sea is lit: 'forward' lights each fragment as it is drawn; 'deferred' writes its surface in the geometry pass and "
+        "lights each pixel once in a pass of its own (the same picture, docs/ARCHITECTURE.md; slower on lavapipe: benchmarks/README.md); "
+        "'auto': forward",
     )
     time: float = param(0.0, -1e6, 1e6, unit="s", doc="animation time", uniform="time")
     view: str = param(

@@ -3,9 +3,9 @@
 // surface buffer (glsl/include/surface.glsl) and writing only the samples the sea covers
 // (gl_SampleMask), so the objects and the sky the geometry pass drew keep theirs.
 // With MSAA, a pixel's sea samples that hold one point (one fragment wrote them, or fragments of
-// neighbouring triangles, a fraction of a pixel apart) are lit once; samples that hold points
-// further apart (a puff's silhouette against the sea behind it) are lit each, and the pixel gets
-// their mean weighted by the samples each covers, as the resolve would average them.
+// neighbouring triangles, a fraction of a pixel apart) are lit once; where they hold two (a
+// puff's silhouette against the sea behind it) each is lit, and the pixel gets their mean
+// weighted by the samples each covers, as the resolve would average them.
 #ifndef VKCLOUDS_SEA_LIGHT_GLSL
 #define VKCLOUDS_SEA_LIGHT_GLSL
 
@@ -39,37 +39,49 @@ void main() {
         color = vec4(light_sample(SURFACE_FETCH(surface_a, 0), b0), 1.0);
         return;
     }
-    // (MSAA: up to 8 samples; the first sea sample of each distinct point is lit)
+    // (MSAA: render.msaa's 4 samples; loops of a constant count, unrolled, so that no array is
+    // indexed per pixel. Each sea sample's group is the first sea sample holding its point; each
+    // group is lit once, weighted by its samples.)
+    uvec4 a[4], b[4];
+    vec3 p[4];
+    bool sea[4];
     uint mask = 0u;
-    vec3 sum = vec3(0.0);
-    vec3 lit_at[8];
-    vec3 lit[8];
-    int groups = 0;
-    int covered = 0;
-    for (int s = 0; s < n && s < 8; ++s) {
-        uvec4 a = SURFACE_FETCH(surface_a, s), b = SURFACE_FETCH(surface_b, s);
-        if ((surface_flags(b) & SURFACE_SEA) == 0u) continue;
-        mask |= 1u << s;
-        covered += 1;
-        vec3 p = vec3(uintBitsToFloat(a.x), unpackHalf2x16(a.z).x, uintBitsToFloat(a.y));
-        // a fifth of the pixel's footprint there: one surface
-        float tol = 0.2 * distance(vec3(p.x, frame.plane_height + p.y, p.z), frame.camera_pos) / frame.focal_px;
-        int g = -1;
-        for (int k = 0; k < groups; ++k) {
-            vec3 d = abs(lit_at[k] - p);
-            if (max(d.x, max(d.y, d.z)) <= tol) g = k;
-        }
-        if (g < 0) {
-            lit_at[groups] = p;
-            lit[groups] = light_sample(a, b);
-            g = groups;
-            groups += 1;
-        }
-        sum += lit[g];
+    for (int s = 0; s < 4; ++s) {
+        a[s] = SURFACE_FETCH(surface_a, s);
+        b[s] = SURFACE_FETCH(surface_b, s);
+        sea[s] = s < n && (surface_flags(b[s]) & SURFACE_SEA) != 0u;
+        p[s] = vec3(uintBitsToFloat(a[s].x), unpackHalf2x16(a[s].z).x, uintBitsToFloat(a[s].y));
+        if (sea[s]) mask |= 1u << s;
     }
     if (mask == 0u) discard;
+    // the first sea sample's point (group A), and the first sea sample holding another (group
+    // B: a silhouette of the sea against itself); a sample of a third point goes to the nearer
+    // of the two (four samples hold three surfaces only where three meet in a pixel)
+    int ia = sea[0] ? 0 : sea[1] ? 1 : sea[2] ? 2 : 3;
+    vec3 pa = p[ia];
+    // a fifth of the pixel's footprint there: one surface
+    float tol = 0.2 * distance(vec3(pa.x, frame.plane_height + pa.y, pa.z), frame.camera_pos) / frame.focal_px;
+    int ib = -1;
+    float in_a = 0.0;
+    for (int s = 0; s < 4; ++s) {
+        vec3 d = abs(p[s] - pa);
+        bool near_a = max(d.x, max(d.y, d.z)) <= tol;
+        if (sea[s] && !near_a && ib < 0) ib = s;
+    }
+    vec3 pb = ib >= 0 ? p[ib] : pa;
+    for (int s = 0; s < 4; ++s) {
+        if (sea[s] && (ib < 0 || distance(p[s], pa) <= distance(p[s], pb))) in_a += 1.0;
+    }
+    uvec4 aa = ia == 0 ? a[0] : ia == 1 ? a[1] : ia == 2 ? a[2] : a[3];
+    uvec4 ba = ia == 0 ? b[0] : ia == 1 ? b[1] : ia == 2 ? b[2] : b[3];
+    vec3 sum = in_a * light_sample(aa, ba);
+    if (ib >= 0) {
+        uvec4 ab = ib == 1 ? a[1] : ib == 2 ? a[2] : a[3];
+        uvec4 bb = ib == 1 ? b[1] : ib == 2 ? b[2] : b[3];
+        sum += (float(bitCount(mask)) - in_a) * light_sample(ab, bb);
+    }
     gl_SampleMask[0] = int(mask);
-    color = vec4(sum / float(covered), 1.0);
+    color = vec4(sum / float(bitCount(mask)), 1.0);
 }
 
 #endif

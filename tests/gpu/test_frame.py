@@ -13,7 +13,7 @@ import pytest
 from vkclouds.config import Config, apply_overrides
 from vkclouds.gpu import TimestampQueries
 from vkclouds.gpu.commands import one_time_commands
-from vkclouds.renderer.clouds import DEFERRED_STEPS, FRAME_STEPS, PASS_NAMES, STAGES, record_frame
+from vkclouds.renderer.clouds import DEFERRED_STEPS, FRAME_STEPS, PASS_NAMES, record_frame
 from vkclouds.renderer.scene import Scene
 
 

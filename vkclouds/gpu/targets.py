@@ -224,9 +224,10 @@ def make_render_pass(owner: GpuObject, color_format: str, samples: int, final_la
     """Colour (+ MSAA resolve) + depth render pass; the colour ends in ``final_layout`` (for the
     readback copy, or for presentation). The subpass dependencies are the same for both, so an
     offscreen pass of the swapchain's format is compatible with the window's pipelines (the
-    viewer's screenshots). ``load``: the colour is loaded (from the colour-attachment layout the
-    deferred path's geometry pass leaves it in: surface_render_pass) and the depth left
-    undefined; a compatible pass, so the same framebuffers and pipelines serve both."""
+    viewer's screenshots). ``load``: the colour and the depth are loaded (from the layouts the
+    deferred path's geometry pass leaves them in: surface_render_pass; the background clouds
+    after the light test against the depth); a compatible pass, so the same framebuffers and
+    pipelines serve both."""
     fmt = getattr(vk, color_format)
     ms = samples > 1
     attachments = [
@@ -243,11 +244,11 @@ def make_render_pass(owner: GpuObject, color_format: str, samples: int, final_la
         vk.VkAttachmentDescription(
             format=getattr(vk, DEPTH_FORMAT),
             samples=samples,
-            loadOp=vk.VK_ATTACHMENT_LOAD_OP_DONT_CARE if load else vk.VK_ATTACHMENT_LOAD_OP_CLEAR,
+            loadOp=vk.VK_ATTACHMENT_LOAD_OP_LOAD if load else vk.VK_ATTACHMENT_LOAD_OP_CLEAR,
             storeOp=vk.VK_ATTACHMENT_STORE_OP_DONT_CARE,
             stencilLoadOp=vk.VK_ATTACHMENT_LOAD_OP_DONT_CARE,
             stencilStoreOp=vk.VK_ATTACHMENT_STORE_OP_DONT_CARE,
-            initialLayout=vk.VK_IMAGE_LAYOUT_UNDEFINED,
+            initialLayout=vk.VK_IMAGE_LAYOUT_DEPTH_STENCIL_ATTACHMENT_OPTIMAL if load else vk.VK_IMAGE_LAYOUT_UNDEFINED,
             finalLayout=vk.VK_IMAGE_LAYOUT_DEPTH_STENCIL_ATTACHMENT_OPTIMAL,
         ),
     ]
@@ -325,7 +326,7 @@ def surface_render_pass(owner: GpuObject, color_format: str, samples: int):
     read = vk.VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL
     attachments = [
         attachment(color_format, colour),
-        attachment(DEPTH_FORMAT, vk.VK_IMAGE_LAYOUT_DEPTH_STENCIL_ATTACHMENT_OPTIMAL, store=False),  # (the light pass tests none)
+        attachment(DEPTH_FORMAT, vk.VK_IMAGE_LAYOUT_DEPTH_STENCIL_ATTACHMENT_OPTIMAL),  # (the background clouds after the light test against it)
         attachment(SURFACE_FORMAT, read),
         attachment(SURFACE_FORMAT, read),
     ]

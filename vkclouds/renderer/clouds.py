@@ -104,9 +104,10 @@ class FramePipelines:
 # inspector's), its ``stage`` (STAGES) and ``key(frame)``, what of the frame its commands depend
 # on; ``record(cmd, frame)`` records it. A client adds its tails after them (Frame.with_tails).
 FRAME_STEPS = (CullPass, SlicePass, ObjectsPass, SeaPass, SkyPass, BackgroundPass, RenderPassEnd)
-# ... on the deferred path (the default where the renderer has it: CloudRenderer's
-# ``color_format``): the draws in the geometry pass, then the light pass in the target's own
-DEFERRED_STEPS = (CullPass, SlicePass, ObjectsPass, SeaPass, SkyPass, BackgroundPass, GeometryEnd, LightPass, RenderPassEnd)
+# ... on the deferred path (render.shading; CloudRenderer's ``color_format``): the draws in the
+# geometry pass, then the light pass in the target's own, and the background clouds blended over
+# the lit sea there
+DEFERRED_STEPS = (CullPass, SlicePass, ObjectsPass, SeaPass, SkyPass, GeometryEnd, LightPass, BackgroundPass, RenderPassEnd)
 PASS_NAMES = tuple(step.name for step in DEFERRED_STEPS)  # every step's name a frame of either path has
 # the steps inside a render pass (its draws and its end): where a device rasterises a render
 # pass's draws at its end (llvmpipe bins them; a tiled GPU does alike), a timestamp between two
@@ -361,9 +362,10 @@ class CloudRenderer(GpuObject):
 
     def default_path(self, flat: bool, shading: str = "auto") -> str:
         """How a frame lights the sea unless told: render.shading's choice (``shading``; "auto":
-        forward on a CPU device, deferred on a GPU) where this renderer can draw it (the flat
-        baseline is forward: its benchmark compares the forward sea with it)."""
-        if self.surface_pass is None or flat or shading == "forward" or (shading == "auto" and self.ctx.is_cpu):
+        forward, the faster on lavapipe, until a GPU's figures choose otherwise) where this
+        renderer can draw it (the flat baseline is forward: its benchmark compares the forward sea
+        with it)."""
+        if self.surface_pass is None or flat or shading != "deferred":
             return "forward"
         return "deferred"
 

@@ -6,9 +6,9 @@
 - in the render pass: ``ObjectsPass`` (first, so the depth test spares the sea's dear fragments
   behind them), ``SeaPass`` (the tessellated 1 m patches, the far patches or the flat baseline,
   the rings), ``SkyPass`` (where nothing is) and ``BackgroundPass`` (blended over the sky);
-- on the deferred path these four draw in the geometry pass (``GeometryEnd``), the sea writing
-  the surface buffer instead of its light, and ``LightPass`` lights the sea once a pixel in the
-  target's render pass after it (``RenderPassEnd``).
+- on the deferred path the first three draw in the geometry pass (``GeometryEnd``), the sea
+  writing the surface buffer instead of its light, and ``LightPass`` lights the sea once a pixel
+  in the target's render pass after it (``RenderPassEnd``), the background clouds after it.
 
 Per-frame-in-flight resources live with the pass that writes them, one entry a slot; the draw
 passes read the frame's descriptor set and pipelines from the ``Frame`` (renderer/clouds.py).
@@ -383,8 +383,7 @@ class RenderPassEnd:
 class GeometryEnd:
     """The deferred path's geometry pass's end (its begin: the surface buffer's framebuffer over
     the target's colour and depth, cleared; vkclouds/gpu/targets.py: SurfaceBuffer): the world
-    objects, the sea's surface buffer, the sky and the background clouds are stored for the
-    light pass."""
+    objects, the sea's surface buffer, the sky and the depth are stored for the light pass."""
 
     name, stage = "geometry", "end"
     label = "geometry pass"

@@ -315,8 +315,15 @@ class PipelineCache(GpuObject):
                 lambda: GraphicsPipeline(
                     ctx, obj, rp, objects, layout=lay, spec={**spec, FOG_BEYOND.id: False}, label="the near world-object pipeline"
                 ),
+                # (on the deferred path drawn after the light pass, blended over the lit sea: in the target's own pass)
                 lambda: GraphicsPipeline(
-                    ctx, bg, rp, GraphicsState(samples=n, blend=True, **behind), layout=lay, spec=spec, label="the background-cloud pipeline"
+                    ctx,
+                    bg,
+                    self.render_pass,
+                    GraphicsState(samples=n, blend=True, depth_write=False, depth_compare="VK_COMPARE_OP_LESS_OR_EQUAL"),
+                    layout=lay,
+                    spec=spec,
+                    label="the background-cloud pipeline",
                 ),
                 *mesh_builders,
                 *light_builder,
