@@ -14,6 +14,8 @@
 
 #define LOOK_ID 6  // what of the cloudscape is compiled in (vkclouds/scene/layouts.py, look_bits): 1 the aperiodic lookup, 2 the formations, 4 their shadows, 8 a weather map
 
+#define CLOUD_CLAMP_ID 7  // the light pass's target stores 0..1 (8-bit): each surface's light is clamped before a pixel's samples are averaged, as each sample's store would (glsl/include/sea_light.glsl)
+
 const int SEA_SLICES = 5;  // array layers of a slot's noise planes: the 4 layers, then the coverage
 
 const int COVERAGE_SLICE = 4;  // the coverage field's layer

@@ -3,9 +3,9 @@
 // surface buffer (glsl/include/surface.glsl) and writing only the samples the sea covers
 // (gl_SampleMask), so the objects and the sky the geometry pass drew keep theirs.
 // With MSAA, a pixel's sea samples that hold one point (one fragment wrote them, or fragments of
-// neighbouring triangles, a fraction of a pixel apart) are lit once; where they hold two (a
-// puff's silhouette against the sea behind it) each is lit, and the pixel gets their mean
-// weighted by the samples each covers, as the resolve would average them.
+// neighbouring triangles, a fraction of a pixel apart) are lit once; samples that hold points
+// further apart (a puff's silhouette against the sea behind it) are lit each, and the pixel gets
+// their mean weighted by the samples each covers, as the resolve would average them.
 #ifndef VKCLOUDS_SEA_LIGHT_GLSL
 #define VKCLOUDS_SEA_LIGHT_GLSL
 
@@ -25,9 +25,14 @@ layout(set = 0, binding = SURFACE_MORE_BINDING) uniform usampler2D surface_b;
 #define SURFACE_FETCH(img, s) texelFetch(img, ivec2(gl_FragCoord.xy), 0)
 #endif
 
+layout(constant_id = CLOUD_CLAMP_ID) const bool CLOUD_CLAMP = false;
+
 vec3 light_sample(uvec4 a, uvec4 b) {
     uint flags = surface_flags(b);
-    return sea_pixel(surface_unpack(a, b), (flags & SURFACE_PARALLAX) != 0u, (flags & SURFACE_UNDERSIDE) != 0u);
+    vec3 c = sea_pixel(surface_unpack(a, b), (flags & SURFACE_PARALLAX) != 0u, (flags & SURFACE_UNDERSIDE) != 0u);
+    // (an 8-bit target clamps each sample it stores: the surfaces of a pixel are clamped before
+    // their mean, as the forward path's samples are before the resolve)
+    return CLOUD_CLAMP ? clamp(c, 0.0, 1.0) : c;
 }
 
 void main() {
@@ -39,9 +44,10 @@ void main() {
         color = vec4(light_sample(SURFACE_FETCH(surface_a, 0), b0), 1.0);
         return;
     }
+#ifdef SURFACE_MS
     // (MSAA: render.msaa's 4 samples; loops of a constant count, unrolled, so that no array is
-    // indexed per pixel. Each sea sample's group is the first sea sample holding its point; each
-    // group is lit once, weighted by its samples.)
+    // indexed per pixel.) Each sea sample's group is the first sea sample holding its point;
+    // each group is lit once, weighted by its samples.
     uvec4 a[4], b[4];
     vec3 p[4];
     bool sea[4];
@@ -53,35 +59,53 @@ void main() {
         p[s] = vec3(uintBitsToFloat(a[s].x), unpackHalf2x16(a[s].z).x, uintBitsToFloat(a[s].y));
         if (sea[s]) mask |= 1u << s;
     }
+    int lead[4];
+    for (int u = 0; u < 4; ++u) {
+        // a fifth of the pixel's footprint there: one surface
+        float tol = 0.2 * distance(vec3(p[u].x, frame.plane_height + p[u].y, p[u].z), frame.camera_pos) / frame.focal_px;
+        lead[u] = -1;
+        for (int t = 0; t <= u; ++t) {
+            vec3 d = abs(p[t] - p[u]);
+            // (the group of the first sample near it: every lead is a leader, lead[t] == t)
+            if (lead[u] < 0 && sea[t] && sea[u] && max(d.x, max(d.y, d.z)) <= tol) lead[u] = t < u ? lead[t] : u;
+        }
+    }
+    // the k-th group's leader and its samples (a pixel without one: group 0's, weighed 0)
+    int groups = 0;
+    int leader[4];
+    float weight[4];
+    for (int k = 0; k < 4; ++k) {
+        leader[k] = 0;
+        weight[k] = 0.0;
+    }
+    for (int g = 0; g < 4; ++g) {
+        bool is_leader = sea[g] && lead[g] == g;
+        float count = 0.0;
+        for (int u = g; u < 4; ++u) count += lead[u] == g ? 1.0 : 0.0;
+        for (int k = 0; k < 4; ++k) {
+            if (is_leader && groups == k) {
+                leader[k] = g;
+                weight[k] = count;
+            }
+        }
+        if (is_leader) groups += 1;
+    }
+    for (int k = 1; k < 4; ++k) {
+        if (weight[k] == 0.0) leader[k] = leader[0];
+    }
+    vec3 sum = vec3(0.0);
+    for (int k = 0; k < 4; ++k) {
+        if (k < groups) {
+            int g = leader[k];
+            uvec4 ak = g == 0 ? a[0] : g == 1 ? a[1] : g == 2 ? a[2] : a[3];
+            uvec4 bk = g == 0 ? b[0] : g == 1 ? b[1] : g == 2 ? b[2] : b[3];
+            sum += weight[k] * light_sample(ak, bk);
+        }
+    }
     if (mask == 0u) discard;
-    // the first sea sample's point (group A), and the first sea sample holding another (group
-    // B: a silhouette of the sea against itself); a sample of a third point goes to the nearer
-    // of the two (four samples hold three surfaces only where three meet in a pixel)
-    int ia = sea[0] ? 0 : sea[1] ? 1 : sea[2] ? 2 : 3;
-    vec3 pa = p[ia];
-    // a fifth of the pixel's footprint there: one surface
-    float tol = 0.2 * distance(vec3(pa.x, frame.plane_height + pa.y, pa.z), frame.camera_pos) / frame.focal_px;
-    int ib = -1;
-    float in_a = 0.0;
-    for (int s = 0; s < 4; ++s) {
-        vec3 d = abs(p[s] - pa);
-        bool near_a = max(d.x, max(d.y, d.z)) <= tol;
-        if (sea[s] && !near_a && ib < 0) ib = s;
-    }
-    vec3 pb = ib >= 0 ? p[ib] : pa;
-    for (int s = 0; s < 4; ++s) {
-        if (sea[s] && (ib < 0 || distance(p[s], pa) <= distance(p[s], pb))) in_a += 1.0;
-    }
-    uvec4 aa = ia == 0 ? a[0] : ia == 1 ? a[1] : ia == 2 ? a[2] : a[3];
-    uvec4 ba = ia == 0 ? b[0] : ia == 1 ? b[1] : ia == 2 ? b[2] : b[3];
-    vec3 sum = in_a * light_sample(aa, ba);
-    if (ib >= 0) {
-        uvec4 ab = ib == 1 ? a[1] : ib == 2 ? a[2] : a[3];
-        uvec4 bb = ib == 1 ? b[1] : ib == 2 ? b[2] : b[3];
-        sum += (float(bitCount(mask)) - in_a) * light_sample(ab, bb);
-    }
     gl_SampleMask[0] = int(mask);
     color = vec4(sum / float(bitCount(mask)), 1.0);
+#endif
 }
 
 #endif

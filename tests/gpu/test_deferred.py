@@ -52,16 +52,53 @@ def test_the_deferred_path_draws_the_forward_picture(ctx, camera):
 
 
 @pytest.mark.parametrize("camera", ["default", "straight down from 600 m", "grazing from 30 m", "an island"])
-@pytest.mark.xfail(
-    reason="known (issue 36): with 4 samples a few silhouette pixels in ten thousand, where a pixel's samples hold two surfaces of the "
-    "sea, are lit wrong (up to black) on lavapipe: 99.9th percentile 5-11/255 at 160x96",
-    strict=False,
-)
 def test_the_deferred_path_with_msaa_keeps_the_edges(ctx, camera):
     """Four samples: the light pass writes only the sea's samples (the objects' and the sky's
-    keep theirs) and lights a silhouette's two surfaces each. (Known: a few silhouette pixels
-    in ten thousand differ by more, up to black; hence the 99.9th percentile's 8/255, the
-    golden scenes' limit across devices, not the one-sample test's 2/255.)"""
+    keep theirs) and lights each surface a pixel's samples hold (a silhouette's two) once,
+    clamped as each sample's store clamps it before the resolve. (A few pixels in ten thousand,
+    on silhouettes, differ by more: there the forward path lights a triangle's values
+    extrapolated to the pixel's centre, and the deferred path the values of a neighbour within
+    a fifth of a pixel.)"""
     forward, deferred = _pair(ctx, CAMERAS[camera], 4)
     diff = np.abs(forward - deferred)
-    assert diff.mean() <= 1.0 and np.percentile(diff, 99.9) <= 8.0, (diff.mean(), np.percentile(diff, 99.9), diff.max())
+    assert diff.mean() <= 1.0 and np.percentile(diff, 99.9) <= 4.0, (diff.mean(), np.percentile(diff, 99.9), diff.max())
+    assert (diff.max(axis=2) > 8).mean() <= 1e-3
+
+
+def _linear(img):
+    from vkclouds.colour import srgb_to_linear
+
+    return srgb_to_linear(img / 255.0)
+
+
+@pytest.mark.parametrize("camera", ["default", "grazing from 30 m", "an island"])
+def test_the_deferred_edges_are_no_worse_against_a_supersampled_reference(ctx, camera):
+    """At the edges (sea against sky, objects and itself: where the picture's depth jumps), the
+    deferred path's MSAA pixels are as near a 16-sample reference (one sample a pixel at four
+    times the width and height, averaged in linear light) as the forward path's."""
+    sets = CAMERAS[camera]
+    forward, deferred = _pair(ctx, sets, 4)
+    preset = sets[1] if sets[:1] == ["--preset"] else None
+    from vkclouds.api import load_preset
+
+    base = load_preset(preset) if preset else Config()
+    big = apply_overrides(base, ["render.width=640", "render.height=384", "render.msaa=1", *([] if preset else sets)]).validate()
+    s = Scene.open(ctx, big)
+    try:
+        ref_img = s.render(big)[..., :3].astype(np.float64)
+        depth = s.render_aovs(big, ("depth",))["depth"]
+    finally:
+        s.close()
+    ref = _linear(ref_img).reshape(96, 4, 160, 4, 3).mean(axis=(1, 3))
+    far = np.where(np.isfinite(depth), depth, 1e6).reshape(96, 4, 160, 4)
+    lo, hi = far.min(axis=(1, 3)), far.max(axis=(1, 3))
+    edges = hi > 1.5 * lo  # a pixel whose 16 samples see surfaces at depths half again apart
+    assert edges.sum() >= 20, "a view with edges"
+    from vkclouds.colour import linear_to_srgb
+
+    ref = linear_to_srgb(ref) * 255.0  # (8-bit levels, as the pictures are compared)
+    err_f = np.abs(forward - ref).max(axis=2)[edges]
+    err_d = np.abs(deferred - ref).max(axis=2)[edges]
+    worse = err_d - err_f
+    assert err_d.mean() <= err_f.mean() + 0.25, (err_d.mean(), err_f.mean())
+    assert np.percentile(worse, 99) <= 1.0, (np.percentile(worse, 99), worse.max(), edges.sum())

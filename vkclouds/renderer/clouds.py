@@ -336,7 +336,8 @@ class CloudRenderer(GpuObject):
             for s in self.sets:
                 for b in (SURFACE_BINDING, SURFACE_MORE_BINDING):
                     s.write_image(b.binding, self.no_surface, self.surface_sampler)
-            self.pipelines = self.keep(PipelineCache(ctx, render_pass, samples, self.layout, aov, code, self.surface_pass))
+            floats = color_format is not None and "FLOAT" in color_format
+            self.pipelines = self.keep(PipelineCache(ctx, render_pass, samples, self.layout, aov, code, self.surface_pass, floats))
             # the sets a first frame draws with, built now (a later layer count or culling side on first use)
             path = self.default_path(False)
             self.pipelines.sea(SeaKey(layers, wireframe, None, path=path))

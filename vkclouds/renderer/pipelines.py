@@ -18,7 +18,7 @@ import numpy as np
 
 from vkclouds.gpu import GpuObject, GraphicsPipeline, GraphicsState
 from vkclouds.gpu.shaders import load_spirv
-from vkclouds.scene.contracts import AOV, FOG_BEYOND, LAYER_COUNT, LOOK, PARALLAX, VERTEX_LIGHT
+from vkclouds.scene.contracts import AOV, CLOUD_CLAMP, FOG_BEYOND, LAYER_COUNT, LOOK, PARALLAX, VERTEX_LIGHT
 from vkclouds.scene.objects import CLOUD_DTYPE, VERTEX_DTYPE
 from vkclouds.scene.plane import CORNER_DTYPE
 
@@ -139,13 +139,24 @@ def _members(pset) -> list:
 class PipelineCache(GpuObject):
     """Every graphics pipeline of one renderer (render pass, sample count, layout, AOV), by key."""
 
-    def __init__(self, ctx, render_pass, samples: int, layout, aov: int = 0, code: dict[str, bytes] | None = None, surface_pass=None):
+    def __init__(
+        self,
+        ctx,
+        render_pass,
+        samples: int,
+        layout,
+        aov: int = 0,
+        code: dict[str, bytes] | None = None,
+        surface_pass=None,
+        float_target: bool = False,
+    ):
         """``code``: the stages' SPIR-V (load_stage_code), if the caller has read it already;
         ``surface_pass``: the deferred path's geometry pass (vkclouds/gpu/targets.py:
-        surface_render_pass), where the "deferred" and "depth" sets draw, or None (forward only)."""
+        surface_render_pass), where the "deferred" and "depth" sets draw, or None (forward only);
+        ``float_target``: the target's colour is a float format (the light pass clamps nothing)."""
         super().__init__(ctx, "the renderer's pipelines")
         self.render_pass, self.samples, self.layout, self.aov = render_pass, samples, layout, int(aov)
-        self.surface_pass = surface_pass
+        self.surface_pass, self.float_target = surface_pass, float_target
         self.code = code or load_stage_code()
         self._sets: dict = {}
         self._flat = None
@@ -285,7 +296,10 @@ class PipelineCache(GpuObject):
         if key.path != "forward":
             light = code_of(LIGHT_MS_STAGES if n > 1 else LIGHT_STAGES, code)
             light_state = GraphicsState(samples=n, depth_test=False, depth_write=False)
-            light_builder = [lambda: GraphicsPipeline(ctx, light, self.render_pass, light_state, layout=lay, spec=spec, label="the sea's light pass")]
+            light_spec = {**spec, CLOUD_CLAMP.id: not self.float_target}
+            light_builder = [
+                lambda: GraphicsPipeline(ctx, light, self.render_pass, light_state, layout=lay, spec=light_spec, label="the sea's light pass")
+            ]
         mesh_builders = []
         if key.meshes:
             mesh_builders = [

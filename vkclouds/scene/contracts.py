@@ -200,7 +200,13 @@ LOOK = SpecId(
     "what of the cloudscape is compiled in (vkclouds/scene/layouts.py, look_bits): 1 the aperiodic lookup, 2 the formations, "
     "4 their shadows, 8 a weather map",
 )
-CLOUD_SPECS = (LAYER_COUNT, PARALLAX, FOG_BEYOND, AOV, VERTEX_LIGHT, LOOK)
+CLOUD_CLAMP = SpecId(
+    "CLOUD_CLAMP",
+    7,
+    "the light pass's target stores 0..1 (8-bit): each surface's light is clamped before a pixel's samples are averaged, as each "
+    "sample's store would (glsl/include/sea_light.glsl)",
+)
+CLOUD_SPECS = (LAYER_COUNT, PARALLAX, FOG_BEYOND, AOV, VERTEX_LIGHT, LOOK, CLOUD_CLAMP)
 SEA_SLICES = Constant("int", "SEA_SLICES", 5, "array layers of a slot's noise planes: the 4 layers, then the coverage")
 COVERAGE_SLICE = Constant("int", "COVERAGE_SLICE", 4, "the coverage field's layer")
 FIELD_PLANE = Constant(
