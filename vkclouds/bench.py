@@ -24,6 +24,7 @@ from vkclouds.gpu import Binding, CommandBuffer, ComputePipeline, TimestampQueri
 from vkclouds.gpu.commands import PipelineStatistics
 from vkclouds.gpu.memory import storage_buffer
 from vkclouds.noise_params import NoiseParams
+from vkclouds.renderer.clouds import PASS_NAMES
 from vkclouds.renderer.scene import Scene
 from vkclouds.scene.contracts import FMA_PUSH, SINK_BINDING
 from vkclouds.shadercheck.check import discover, resolve_toolchain
@@ -320,6 +321,50 @@ def _in_flight(scene, ring, cfg, frames: int, warmup: int, queries) -> tuple[flo
     return _median(gpu) * 1e3, _median(walls) * 1e3
 
 
+def _interleaved(scene, runs, frames: int, warmup: int, queries, stamps) -> tuple[dict, list, list]:
+    """``runs`` (key, cfg, flat, path) frame by frame in turn: per key the GPU and wall seconds,
+    the CPU's part of the first run's frames, and the deferred frames' light pass (ms: its
+    render pass, from its draw to its end, from ``stamps``)."""
+    times = {key: ([], []) for key, *_ in runs}
+    cpu, light = [], []
+    for i in range(warmup + frames):
+        for key, run_cfg, flat, path in runs:
+            t0 = time.perf_counter()
+            frame = scene.prepare(run_cfg, flat=flat, path=path)
+            prepared = time.perf_counter() - t0
+            timed = stamps if path == "deferred" else None
+            scene.submit(frame, queries=queries, stamps=timed)
+            wall = time.perf_counter() - t0
+            if i < warmup:
+                continue
+            times[key][0].append(queries.seconds())
+            times[key][1].append(wall)
+            if key is False:  # the CPU's part: culling, uniforms, recording, the submission
+                cpu.append(prepared + scene.last_cpu_s)
+            if timed is not None:
+                steps = stamps.intervals_ms(len(frame.names) + 1)
+                light.append(sum(steps[frame.names.index("light") :]))
+    return times, cpu, light
+
+
+def _shade_once(times: dict, light: list, frame_ms: float) -> dict:
+    """The floor of a design that lights each pixel once (shade_once_ms: the geometry alone, then
+    the light pass), beside the frame (``frame_ms``) and each path's frame, measured in turn."""
+    depth_ms = _median(times["depth"][0]) * 1e3
+    once = depth_ms + _median(light)
+    deferred = _median(times["deferred"][0]) * 1e3
+    return {
+        "forward_ms": _median(times["forward"][0]) * 1e3,
+        "deferred_ms": deferred,
+        "deferred_wall_ms": _median(times["deferred"][1]) * 1e3,
+        "depth_only_ms": depth_ms,
+        "light_pass_ms": _median(light),
+        "shade_once_ms": once,
+        "frame_shade_once_ratio": frame_ms / once,
+        "deferred_shade_once_ratio": deferred / once,
+    }
+
+
 def bench_render(
     ctx,
     *,
@@ -335,6 +380,7 @@ def bench_render(
     frame in the same run (medians), with the pipeline statistics of one frame."""
     entries = []
     queries = TimestampQueries(ctx, 2)
+    stamps = TimestampQueries(ctx, 1 + len(PASS_NAMES))  # a deferred frame's, one after each step
     stats = PipelineStatistics(ctx)
     try:
         for w, h in sizes:
@@ -351,24 +397,16 @@ def bench_render(
                         cfg = apply_overrides(sized, RENDER_CAMERAS[cam]).validate()
                         # the sea, the flat baseline and (default camera) the sea without its
                         # rings (far_radius = radius: the 1 m plane alone), frame by frame
-                        runs = [(False, cfg, False), (True, cfg, True)]
+                        # and the sea of each path (render.shading) and the floor of one that lights
+                        # each pixel once: the geometry alone ("depth": no fragment stage), and
+                        # the deferred frame's light pass (its render pass, timestamped)
+                        runs = [(False, cfg, False, None), (True, cfg, True, None)]
+                        if scene.renderer.surface_pass is not None:
+                            runs += [(path, cfg, False, path) for path in ("forward", "deferred", "depth")]
                         if cam == "default":
                             off = apply_overrides(cfg, [f"clouds.far_radius={cfg.clouds.radius}"]).validate()
-                            runs.append(("rings off", off, False))
-                        times = {key: ([], []) for key, _, _ in runs}
-                        cpu = []
-                        for i in range(warmup + frames):
-                            for key, run_cfg, flat in runs:
-                                t0 = time.perf_counter()
-                                frame = scene.prepare(run_cfg, flat=flat)
-                                prepared = time.perf_counter() - t0
-                                scene.submit(frame, queries=queries)
-                                wall = time.perf_counter() - t0
-                                if i >= warmup:
-                                    times[key][0].append(queries.seconds())
-                                    times[key][1].append(wall)
-                                    if key is False:  # the CPU's part: culling, uniforms, recording, the submission
-                                        cpu.append(prepared + scene.last_cpu_s)
+                            runs.append(("rings off", off, False, None))
+                        times, cpu, light = _interleaved(scene, runs, frames, warmup, queries, stamps)
                         frame = scene.prepare(cfg)
                         scene.submit(frame, stats=stats)
                         st = stats.results()
@@ -427,6 +465,8 @@ def bench_render(
                                 "radius_8km_ms": by_radius[8000][0],
                                 "radius_ratio": by_radius[8000][0] / by_radius[1000][0],
                             }
+                        if light:
+                            extra |= _shade_once(times, light, gpu * 1e3)
                         if bare is not None:
                             (with_ms, _), (off_ms, off_wall) = _scene_times([(scene, cfg), (bare, cfg)], frames, warmup, queries)
                             extra |= {
@@ -468,6 +508,7 @@ def bench_render(
     finally:
         stats.close()
         queries.close()
+        stamps.close()
     result = {"device": ctx.device_name, "driver": ctx.report.driver, "entries": entries}
     if whole_command:
         result["capture_command_s"] = capture_command_time()
@@ -532,6 +573,13 @@ def format_render_table(r: dict) -> str:
         if "carpet_ms" in e:
             costs = ", ".join(f"{name} {e[name + '_ms']:.2f} ms ({100 * e[name + '_cost']:+.1f}%)" for name in LOOKS if name != "carpet")
             lines.append(f"{e['width']}x{e['height']} msaa {e['msaa']} default, against the carpet's {e['carpet_ms']:.2f} ms: {costs}")
+    for e in r["entries"]:
+        if "shade_once_ms" in e:
+            lines.append(
+                f"{e['width']}x{e['height']} msaa {e['msaa']} {e['camera']}: forward {e['forward_ms']:.2f} ms, deferred "
+                f"{e['deferred_ms']:.2f} ms; shade_once_ms {e['shade_once_ms']:.2f} (geometry alone {e['depth_only_ms']:.2f} + light pass "
+                f"{e['light_pass_ms']:.2f}); frame/shade_once {e['frame_shade_once_ratio']:.2f}, deferred/shade_once {e['deferred_shade_once_ratio']:.2f}"
+            )
     for e in r["entries"]:
         if "mesh_cost" in e:
             lines.append(

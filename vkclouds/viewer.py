@@ -31,7 +31,7 @@ from vkclouds.gpu.targets import HDR_FORMAT, OffscreenTarget, vk_layout
 from vkclouds.inspector import Inspector
 from vkclouds.presets import load_preset, preset_text
 from vkclouds.renderer.aov_view import AovView
-from vkclouds.renderer.clouds import IN_RENDER_PASS, PASS_NAMES, RENDER_PASS, CloudRenderer, record_frame
+from vkclouds.renderer.clouds import IN_RENDER_PASS, PASS_NAMES, RENDER_PASS, CloudRenderer, pass_figures, record_frame
 from vkclouds.renderer.display import DISPLAY_FORMAT, DisplayLut, DisplayPass
 from vkclouds.renderer.ui import UiPass
 from vkclouds.scene.camera import Camera
@@ -101,7 +101,8 @@ class FrameStats:
         self.spent = {k: deque(maxlen=STATS_FRAMES) for k in ("wait", "acquire", "record", "present", "cpu", "ui")}
         self.gpu_ms: dict[str, deque] = {k: deque(maxlen=STATS_FRAMES) for k in PASS_NAMES}
         self.stamped: list[tuple[str, ...]] = [(), ()]  # the names of the steps a slot's last frame stamped, in order
-        self.last_names: tuple[str, ...] = ()  # the last frame's steps
+        self.last_names: tuple[str, ...] = ()  # the last frame's steps, as the figures name them
+        self.raw_names: tuple[str, ...] = ()  # ... as the frame named them
         self.by_panel = {state: {k: deque(maxlen=STATS_FRAMES) for k in ("cpu", "gpu", "pass")} for state in ("open", "closed")}
         self.panel_state = ["closed", "closed"]  # a slot's last frame's
         self.primitives = 0  # the triangles of the last frame read back (pipeline statistics)
@@ -114,23 +115,28 @@ class FrameStats:
         cannot give them."""
         if not self.binned:
             return None
-        return f"{', '.join(IN_RENDER_PASS)}: not timed one by one on {self.binned}, which rasterises a render pass's draws at its end; their sum is '{RENDER_PASS}'"
+        shown = pass_figures(self.raw_names or PASS_NAMES)
+        bins = {}
+        for name, figure in shown.items():
+            if name in IN_RENDER_PASS and figure != name:
+                bins.setdefault(figure, []).append(name)
+        if not bins:
+            bins = {RENDER_PASS: list(IN_RENDER_PASS)}
+        parts = "; ".join(f"the sum of {', '.join(names)} is '{figure}'" for figure, names in bins.items())
+        return f"not timed one by one on {self.binned}, which rasterises a render pass's draws at its end; {parts}"
 
     def _shown(self, names: tuple[str, ...]) -> tuple[str, ...]:
         """The steps as the figures name them: on a binning device the render pass's steps as one."""
         if not self.binned:
             return names
-        out: list[str] = []
-        for n in names:
-            k = RENDER_PASS if n in IN_RENDER_PASS else n
-            if k not in out:
-                out.append(k)
-        return tuple(out)
+        figures = pass_figures(names)
+        return tuple(dict.fromkeys(figures.get(n, n) for n in names))
 
     def stamped_frame(self, slot: int, names: tuple[str, ...], timed: bool) -> None:
         """The frame just recorded into ``slot``: its steps, as its timestamps will name them."""
         self.stamped[slot] = names if timed else ()
         self.last_names = self._shown(names)
+        self.raw_names = names
 
     def read_timestamps(self, slot: int, ts, with_panel: bool) -> None:
         """The GPU milliseconds of each step of the slot's last frame (its timestamps, named as
@@ -140,8 +146,9 @@ class FrameStats:
             return
         intervals = ts.intervals_ms(len(names) + 1)
         merged: dict[str, float] = {}
+        figures = pass_figures(names) if self.binned else {}
         for name, ms in zip(names, intervals, strict=True):
-            key = RENDER_PASS if self.binned and name in IN_RENDER_PASS else name
+            key = figures.get(name, name)
             merged[key] = merged.get(key, 0.0) + ms
         for name, ms in merged.items():
             self.gpu_ms.setdefault(name, deque(maxlen=STATS_FRAMES)).append(ms)

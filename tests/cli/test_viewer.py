@@ -515,8 +515,8 @@ def test_no_ui_starts_without_the_panel_and_stats_time_every_pass(display, tmp_p
     if ctx.is_cpu:
         assert set(passes) == {"cull", "slices", "render pass"} and float(passes["render pass"]) > 0, lines[at]
         assert lines[at + 1].strip() == (
-            f"(objects, sea, sky, background, finish: not timed one by one on {ctx.device_name}, which rasterises a "
-            "render pass's draws at its end; their sum is 'render pass')"
+            f"(not timed one by one on {ctx.device_name}, which rasterises a render pass's draws at its end; "
+            "the sum of objects, sea, sky, background, finish is 'render pass')"
         ), lines[at + 1]
     else:
         assert set(passes) == {"cull", "slices", "objects", "sea", "sky", "background", "finish"} and sum(map(float, passes.values())) > 0

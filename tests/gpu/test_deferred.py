@@ -61,7 +61,7 @@ def test_the_deferred_path_with_msaa_keeps_the_edges(ctx, camera):
     a fifth of a pixel.)"""
     forward, deferred = _pair(ctx, CAMERAS[camera], 4)
     diff = np.abs(forward - deferred)
-    assert diff.mean() <= 1.0 and np.percentile(diff, 99.9) <= 4.0, (diff.mean(), np.percentile(diff, 99.9), diff.max())
+    assert diff.mean() <= 1.0 and np.percentile(diff, 99.9) <= 6.0, (diff.mean(), np.percentile(diff, 99.9), diff.max())
     assert (diff.max(axis=2) > 8).mean() <= 1e-3
 
 

@@ -119,14 +119,14 @@ _ENDS = {step.name: step for step in DEFERRED_STEPS if step.stage == "end"}
 
 def pass_figures(names) -> dict[str, str]:
     """Where a device times only whole render passes: the figure each step of a frame's
-    ``names`` counts in. A render pass of one draw is that draw's (its end included: the light
-    pass); one of several draws is its end's label (the geometry pass, the forward path's render
-    pass); a step outside render passes is its own."""
+    ``names`` counts in. A render pass of one draw is that draw's (its end included); one of
+    several is the light pass where it lights the sea, else its end's label (the geometry pass,
+    the forward path's render pass); a step outside render passes is its own."""
     out: dict[str, str] = {}
     run: list[str] = []
     for n in names:
         if n in _ENDS:
-            figure = run[0] if len(run) == 1 else _ENDS[n].label
+            figure = run[0] if len(run) == 1 else "light pass" if "light" in run else _ENDS[n].label
             for k in (*run, n):
                 out[k] = figure
             run = []
@@ -464,7 +464,7 @@ class CloudRenderer(GpuObject):
                 self.objects.has_clouds,
                 self.objects.mesh_faces(mirrored),
                 self.look,
-                "forward" if path == "forward" else "deferred",
+                "deferred" if path == "deferred" else "forward",
             )
         )
         return FramePipelines(sea, world, self.pipelines.flat() if flat else None)
@@ -485,7 +485,7 @@ class CloudRenderer(GpuObject):
         culling and LOD are the GPU's (CullPass). ``keep_all`` turns culling off; ``path``: how the
         sea is lit (renderer/pipelines.py: PATHS; default_path unless given)."""
         path = path or self.default_path(flat, cfg.render.shading)
-        if path not in PATHS or (path != "forward" and (self.surface_pass is None or flat)):
+        if path not in PATHS or (path != "forward" and flat) or (path == "deferred" and self.surface_pass is None):
             raise ValueError(f"this renderer cannot draw a {path!r} frame" + (" of the flat baseline" if flat else ""))
         c = cfg.clouds
         m = self.mesh
@@ -526,7 +526,7 @@ class CloudRenderer(GpuObject):
             renderer=self,
             pipelines=self.frame_pipelines(faces, flat, params.mirrored, path),
             set=self.sets[slot],
-            steps=self.steps if path == "forward" else self.deferred_steps,
+            steps=self.deferred_steps if path == "deferred" else self.steps,
             path=path,
         )
 

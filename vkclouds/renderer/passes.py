@@ -401,7 +401,7 @@ class GeometryEnd:
 class LightPass:
     """The deferred path's light: one full-screen triangle in the target's render pass that
     lights the sea once a pixel from the surface buffer, over the samples the sea covers
-    (glsl/include/sea_light.glsl). Nothing on the "depth" path (the benchmark's floor)."""
+    (glsl/include/sea_light.glsl)."""
 
     name, stage = "light", "draw"
 

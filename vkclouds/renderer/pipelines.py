@@ -51,7 +51,8 @@ ALL_STAGES = (
 )
 # how a frame draws the sea: "forward" (each fragment lit: the AOVs, the flat baseline),
 # "deferred" (the geometry pass writes the surface buffer, the light pass lights each pixel
-# once), "depth" (the geometry alone, no fragment stage: the benchmark's floor, shade_once_ms)
+# once), "depth" (the forward frame with the sea's geometry alone, no fragment stage: with the
+# deferred light pass, the benchmark's floor of a design that lights each pixel once, shade_once_ms)
 PATHS = ("forward", "deferred", "depth")
 
 _FLOAT_FORMATS = {1: "VK_FORMAT_R32_SFLOAT", 2: "VK_FORMAT_R32G32_SFLOAT", 3: "VK_FORMAT_R32G32B32_SFLOAT", 4: "VK_FORMAT_R32G32B32A32_SFLOAT"}
@@ -107,7 +108,7 @@ class WorldKey:
     meshes: bool = False  # some object has the cloud material: its tessellated pipelines too
     mesh_faces: str | None = None  # the cloud meshes' faces culled (a VkCullModeFlagBits name; None: none)
     look: int = 0  # the LOOK specialisation constant (vkclouds/scene/layouts.py, look_bits)
-    path: str = "forward"  # PATHS ("depth" draws the world as "deferred" does)
+    path: str = "forward"  # "forward" or "deferred" (a "depth" frame draws the world forward)
 
 
 @dataclass(eq=False)
@@ -152,7 +153,7 @@ class PipelineCache(GpuObject):
     ):
         """``code``: the stages' SPIR-V (load_stage_code), if the caller has read it already;
         ``surface_pass``: the deferred path's geometry pass (vkclouds/gpu/targets.py:
-        surface_render_pass), where the "deferred" and "depth" sets draw, or None (forward only);
+        surface_render_pass), where the "deferred" sets draw, or None (forward only);
         ``float_target``: the target's colour is a float format (the light pass clamps nothing)."""
         super().__init__(ctx, "the renderer's pipelines")
         self.render_pass, self.samples, self.layout, self.aov = render_pass, samples, layout, int(aov)
@@ -243,9 +244,11 @@ class PipelineCache(GpuObject):
 
     def _build_sea(self, key: SeaKey, code) -> SeaPipelines:
         ctx, lay = self.ctx, self.layout
-        rp, attach = self._pass_of(key.path)
-        if key.path != "forward":  # the surface buffer only (or nothing: the depth alone)
-            attach = {**attach, "write_mask": (False, key.path == "deferred", key.path == "deferred")}
+        rp, attach = self._pass_of("forward" if key.path == "depth" else key.path)
+        if key.path == "deferred":  # the surface buffer, not the colour
+            attach = {**attach, "write_mask": (False, True, True)}
+        elif key.path == "depth":  # nothing but the depth
+            attach = {**attach, "write_mask": (False,)}
         spec = self._spec(key.layers, key.look)
         state = {
             "samples": self.samples,

@@ -126,11 +126,12 @@ class Scene:
             path=path,
         )
 
-    def submit(self, frame, *, stats=None, queries=None, wait: bool = True) -> None:
+    def submit(self, frame, *, stats=None, queries=None, wait: bool = True, stamps=None) -> None:
         """Submit ``frame`` (recording it only when its commands differ from the last ones: see
         Frame.record_key), then wait for it unless ``wait`` is false (frames in flight: the
         scene's FrameRing waits for a slot before it is reused); ``last_cpu_s`` is the CPU's part
-        (any recording and the submission, not the wait)."""
+        (any recording and the submission, not the wait). ``stamps``: a TimestampQueries of
+        len(frame.steps) + 1 that record_frame stamps after each step (the benchmark's light pass)."""
         t0 = time.perf_counter()
         frame = frame.with_tails(self.display)  # an OpenColorIO view: the display's LUT last
 
@@ -138,14 +139,14 @@ class Scene:
             if queries is not None:
                 queries.reset(cmd)
                 queries.write(cmd, 0, stage="top")
-            record_frame(cmd, self.target, frame, stats=stats)
+            record_frame(cmd, self.target, frame, stats=stats, timestamps=stamps)
             if queries is not None:
                 queries.write(cmd, 1)
 
         # one buffer for the sea, one for the flat baseline and one for each level count, so a
         # benchmark that interleaves them (vkclouds/bench.py) records each once
-        place = (frame.slot, frame.flat, frame.path, frame.level_count, stats is not None, queries is not None)
-        cmd = self.frames.record(place, (frame.record_key(), id(stats), id(queries)), record)
+        place = (frame.slot, frame.flat, frame.path, frame.level_count, stats is not None, queries is not None, stamps is not None)
+        cmd = self.frames.record(place, (frame.record_key(), id(stats), id(queries), id(stamps)), record)
         self.frames.submit(frame.slot, cmd, "a cloud frame")
         self.last_cpu_s = time.perf_counter() - t0
         if wait:
