@@ -102,3 +102,27 @@ def test_the_deferred_edges_are_no_worse_against_a_supersampled_reference(ctx, c
     worse = err_d - err_f
     assert err_d.mean() <= err_f.mean() + 0.25, (err_d.mean(), err_f.mean())
     assert np.percentile(worse, 99) <= 1.0, (np.percentile(worse, 99), worse.max(), edges.sum())
+
+
+def test_a_skybox_face_is_the_same_on_either_path(ctx):
+    """A cube map's faces: a camera whose axes are mirrored (the sea's top is a front face
+    there) and a square view straight up, down and to the sides, from below the layer too."""
+    from vkclouds.scene.camera import Camera, face_cameras
+
+    for height in (12.0, -30.0):
+        c = apply_overrides(Config(), ["render.width=96", "render.height=96", "render.msaa=4", f"camera.position=0,{height},0"]).validate()
+        s = Scene.open(ctx, c)
+        try:
+            eye = Camera.from_config(c.camera)
+            pictures = {}
+            for shading in ("forward", "deferred"):
+                run = apply_overrides(c, [f"render.shading={shading}"]).validate()
+                pictures[shading] = {
+                    name: s.render_view(run, cam)[..., :3].astype(np.float64) for name, cam in face_cameras(eye.position, eye.near, eye.far)
+                }
+            for name in pictures["forward"]:
+                diff = np.abs(pictures["forward"][name] - pictures["deferred"][name])
+                assert diff.mean() <= 1.0 and np.percentile(diff, 99.9) <= 8.0, (height, name, diff.mean(), diff.max())
+            assert np.std(pictures["forward"]["ny"]) > 1.0  # (the sea is in the face looking down or up)
+        finally:
+            s.close()

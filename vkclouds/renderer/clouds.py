@@ -173,6 +173,7 @@ class Frame:
     steps: tuple = field(default=())  # what record_frame records, in order: the renderer's steps (FRAME_STEPS), then the tails
     image: int = 0  # the swapchain image a tail draws into (0: an offscreen target)
     path: str = "forward"  # how the sea is lit: renderer/pipelines.py, PATHS
+    surface_generation: int = 0  # the renderer's surface buffers so far (its descriptor sets were rewritten for each)
 
     def with_tails(self, *tails, image: int = 0) -> Frame:
         """This frame with ``tails`` (steps of stage "tail" or "own"; None left out) after its
@@ -293,7 +294,8 @@ class CloudRenderer(GpuObject):
         self.look = 0  # the LOOK specialisation constant of the last frame prepared (look_bits)
         self.render_pass = render_pass
         self.surface_pass = None
-        self.surface = None  # the surface buffer of the last target drawn into (surface_for)
+        self.surface = None  # the surface buffer of the last size a deferred frame was prepared for (_ensure_surface)
+        self.surface_generation = 0  # surface buffers made so far: a frame's record key holds it (the sets were rewritten)
         try:
             if color_format is not None and not aov and "independentBlend" in ctx.features:
                 self.surface_pass = surface_render_pass(self, color_format, samples)
@@ -371,21 +373,31 @@ class CloudRenderer(GpuObject):
         return "deferred"
 
     def surface_for(self, target) -> SurfaceBuffer:
-        """The surface buffer of ``target``'s size and sample count (made, and written into every
-        slot's descriptor set, when the last one does not fit: the GPU is waited for first)."""
-        if self.surface is not None and self.surface.fits(target):
-            return self.surface
-        self.ctx.wait_idle()
-        if self.surface is not None:
-            self.release(self.surface)
-            self.surface.close()
-            self.surface = None
-        self.surface = self.keep(SurfaceBuffer(self.ctx, self.surface_pass, target.width, target.height, target.samples))
-        read = "VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL"
-        for s in self.sets:
-            s.write_image(SURFACE_BINDING.binding, self.surface.images[0], self.surface_sampler, layout=read)
-            s.write_image(SURFACE_MORE_BINDING.binding, self.surface.images[1], self.surface_sampler, layout=read)
+        """The surface buffer a deferred frame into ``target`` draws with (prepare made it for
+        the frame's size)."""
+        if self.surface is None or not self.surface.fits(target):
+            raise ValueError(f"a deferred frame for {target.width}x{target.height} ({target.samples} samples) was not prepared for that size")
         return self.surface
+
+    def _ensure_surface(self, width: int, height: int) -> None:
+        """A surface buffer of ``width`` x ``height`` (made, and written into every slot's
+        descriptor set, where the last one has another size: the GPU is waited for first, and
+        every command buffer recorded before is stale: ``surface_generation`` is in every
+        frame's record key)."""
+        s = self.surface
+        if s is not None and (s.width, s.height) == (width, height):
+            return
+        self.ctx.wait_idle()
+        if s is not None:
+            self.release(s)
+            s.close()
+            self.surface = None
+        self.surface = self.keep(SurfaceBuffer(self.ctx, self.surface_pass, width, height, self.samples))
+        self.surface_generation += 1
+        read = "VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL"
+        for d in self.sets:
+            d.write_image(SURFACE_BINDING.binding, self.surface.images[0], self.surface_sampler, layout=read)
+            d.write_image(SURFACE_MORE_BINDING.binding, self.surface.images[1], self.surface_sampler, layout=read)
 
     def _upload_weather(self, texels: np.ndarray) -> None:
         """Replace the weather map's image by ``texels`` (check_map's [rows, columns, 2]): the GPU
@@ -487,6 +499,8 @@ class CloudRenderer(GpuObject):
         path = path or self.default_path(flat, cfg.render.shading)
         if path not in PATHS or (path != "forward" and flat) or (path == "deferred" and self.surface_pass is None):
             raise ValueError(f"this renderer cannot draw a {path!r} frame" + (" of the flat baseline" if flat else ""))
+        if path == "deferred":
+            self._ensure_surface(width, height)
         c = cfg.clouds
         m = self.mesh
         if c.ring_cell != m.ring_cell or plane_half(c.radius, c.ring_cell) != plane_half(m.radius, m.ring_cell):
@@ -528,6 +542,7 @@ class CloudRenderer(GpuObject):
             set=self.sets[slot],
             steps=self.deferred_steps if path == "deferred" else self.steps,
             path=path,
+            surface_generation=self.surface_generation,
         )
 
     def culled(self, slot: int = 0, lists: bool = True) -> Culled:

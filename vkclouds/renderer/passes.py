@@ -371,10 +371,11 @@ class RenderPassEnd:
     label = "render pass"  # the figure of its draws where a device cannot time them one by one
 
     def key(self, frame) -> tuple:
-        return (frame.clear_rgb, frame.path)
+        # (a new surface buffer rewrote the descriptor sets every command buffer bound)
+        return (frame.clear_rgb, frame.path, frame.surface_generation)
 
     def begin(self, cmd, target, frame) -> None:
-        target.begin(cmd, (*frame.clear_rgb, 1.0), load=frame.path != "forward")
+        target.begin(cmd, (*frame.clear_rgb, 1.0), load=frame.path == "deferred")
 
     def record(self, cmd, frame) -> None:
         pass  # (record_frame ends the render pass here)
