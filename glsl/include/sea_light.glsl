@@ -95,9 +95,7 @@ void main() {
     }
     vec3 sum = vec3(0.0);
     for (int k = 0; k < 4; ++k) {
-        // (a loop of one turn or none, not an ``if``: llvmpipe would run an ``if``'s body for
-        // every lane, masked; it ends a loop once every lane of its SIMD block is done)
-        for (int once = 0; once < (k < groups ? 1 : 0); ++once) {
+        if (k < groups) {
             int g = leader[k];
             uvec4 ak = g == 0 ? a[0] : g == 1 ? a[1] : g == 2 ? a[2] : a[3];
             uvec4 bk = g == 0 ? b[0] : g == 1 ? b[1] : g == 2 ? b[2] : b[3];

@@ -25,16 +25,10 @@ struct SeaFragment {
 vec3 sea_pixel(SeaFragment f, bool parallax, bool underside) {
     vec2 bend;
     float occ;
-    // (loops of one turn or none, not ``if``s: where ``parallax`` varies per pixel (the light
-    // pass), llvmpipe runs an ``if``'s body masked for every lane, but ends a loop as soon as
-    // every lane of its SIMD block is done; a specialisation constant folds either away)
-    int steps = parallax ? 1 : 0;
-    vec2 xz = f.plane.xy;
-    for (int k = 0; k < steps; ++k) xz = lit_point(f.plane.xy, f.plane.z, f.left);
+    vec2 xz = parallax ? lit_point(f.plane.xy, f.plane.z, f.left) : f.plane.xy;
     sea_shading(xz, f.weights, bend, occ);
     // (the tessellated patches' cells carry all of the formations' light)
-    vec3 form = vec3(f.fields, f.shade.y);
-    for (int k = 0; k < steps; ++k) form = formation_light(xz, f.fields, f.shade);
+    vec3 form = parallax ? formation_light(xz, f.fields, f.shade) : vec3(f.fields, f.shade.y);
     vec3 n = bent_normal(bend + form.xy);
     if (underside) n.y = -n.y;
     return sea_light(n, occ * form.z, f.fog, f.shade.x) * frame.exposure;
