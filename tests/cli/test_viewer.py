@@ -197,6 +197,28 @@ def test_screenshot_matches_capture(display, tmp_path):
     assert np.abs(a - b).mean() < 0.5 and np.abs(a - b).max() <= 8
 
 
+def test_the_viewer_draws_the_deferred_path_and_times_its_passes(display, tmp_path, ctx):
+    """render.shading=deferred in the window: the picture of the forward path, and --stats
+    times the geometry pass and the light pass each (on a device that times only whole render
+    passes, as two figures that say which steps they sum)."""
+    shots = {}
+    for shading in ("forward", "deferred"):
+        shots[shading] = tmp_path / f"{shading}.png"
+        args = ("--frames", "5", "--paused", "--time", "3", "--width", "320", "--height", "180", "--screenshot", shots[shading], "--stats")
+        _, out, _ = finish(start_viewer(display, *args, "--set", f"render.shading={shading}"))
+        if shading == "deferred":
+            line = next(ln for ln in out.splitlines() if ln.startswith("median GPU ms per pass"))
+            passes = dict(re.findall(r"(\w+(?: pass)?) ([\d.]+)", line.split(":", 1)[1]))
+            if ctx.is_cpu:
+                assert {"geometry pass", "light pass"} <= set(passes) and "render pass" not in passes, line
+                assert "the sum of light, background, finish is 'light pass'" in out, out
+            else:
+                assert {"geometry", "light"} <= set(passes), line
+    a, b = load(shots["forward"]), load(shots["deferred"])
+    assert a.shape == b.shape == (180, 320, 3)
+    assert np.abs(a - b).mean() < 0.5 and np.abs(a - b).max() <= 8
+
+
 def test_the_viewer_draws_the_ring_cell_it_is_given(display, tmp_path):
     """--set clouds.ring_cell=2 reaches the viewer's sea mesh: its screenshot is the capture of
     the same, not the default's."""
