@@ -5,7 +5,7 @@ is asked for (before any GPU work), never an ImportError traceback.
     pip install 'vkclouds[viewer]'   # glfw: `vkclouds view`
     pip install 'vkclouds[video]'    # imageio-ffmpeg: .mp4 / .webm / .mkv / .mov captures and encode
     pip install 'vkclouds[sarif]'    # sarif-om, jschema-to-python: check-shaders --format sarif
-    pip install 'vkclouds[compress]' # etcpak, zstandard: --compress bc4|bc7|zstd for KTX2 and DDS
+    pip install 'vkclouds[compress]' # etcpak, quicktex, zstandard: --compress bc4|bc7|zstd for KTX2 and DDS
     pip install 'vkclouds[ocio]'     # opencolorio: --view, OpenColorIO display transforms
     pip install 'vkclouds[all]'      # all of them
 """
@@ -23,6 +23,7 @@ EXTRAS = {
     "sarif_om": ("sarif-om", "sarif"),
     "jschema_to_python": ("jschema-to-python", "sarif"),
     "etcpak": ("etcpak", "compress"),
+    "quicktex": ("quicktex", "compress"),
     "zstandard": ("zstandard", "compress"),
     "PyOpenColorIO": ("opencolorio", "ocio"),
     "pygltflib": ("pygltflib", "bake"),

@@ -288,3 +288,19 @@ def test_hdr_cube_map_bad_input(tmp_path, args, contains):
     args = [str(tmp_path / a) if a.startswith(("n.", "n_")) else a for a in args]
     assert_one_line_error(cli("capture", *args, "--width", "16"), 2, [contains])
     assert not [p for p in tmp_path.iterdir() if p.name != "cache"]
+
+
+def test_bc4_is_encoded_as_well_as_an_encoder_made_for_it(tmp_path):
+    """A 64^3 volume's BC4 (the issue's measure): quicktex's BC4 encoder gives 44.7 dB and at
+    most 7/255 there, etcpak's 42.3 dB and 11/255. The export does at least as well as the
+    former on every slice together, and on the level's worst texel."""
+    n = 64
+    for name, extra in (("plain", []), ("bc4", ["--compress", "bc4"])):
+        assert cli("noise", "-o", tmp_path / f"{name}.ktx2", "--size", str(n), "--format", "r8", *extra).returncode == 0
+    plain_raw, bc4_raw = (tmp_path / "plain.ktx2").read_bytes(), (tmp_path / "bc4.ktx2").read_bytes()
+    want = np.frombuffer(_levels(plain_raw, ktx2_header(plain_raw))[0], np.uint8).reshape(n, n, n, 1)
+    data = _levels(bc4_raw, ktx2_header(bc4_raw))[0]
+    per = (n // 4) ** 2 * 8
+    got = np.stack([decode(data[z * per : (z + 1) * per], n, n, "bc4") for z in range(n)])
+    err = np.abs(got.astype(int) - want.astype(int))
+    assert psnr(got, want) >= 44.5 and err.max() <= 7, (psnr(got, want), err.max())
