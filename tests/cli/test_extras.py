@@ -10,7 +10,7 @@ import sys
 import pytest
 from support import ROOT, assert_one_line_error
 
-OPTIONAL = ("glfw", "imageio_ffmpeg", "sarif_om", "jschema_to_python", "etcpak", "zstandard", "PyOpenColorIO")
+OPTIONAL = ("glfw", "imageio_ffmpeg", "sarif_om", "jschema_to_python", "etcpak", "quicktex", "zstandard", "PyOpenColorIO")
 
 
 def run_without(modules, *args):
@@ -39,11 +39,12 @@ def test_the_base_install_renders_without_them(tmp_path):
         (("imageio_ffmpeg",), ("encode", "{tmp}/f_%04d.png", "-o", "{tmp}/a.webm"), "video"),
         (("sarif_om",), ("check-shaders", "glsl/fma.comp", "--format", "sarif", "--no-device", "--no-cache"), "sarif"),
         (("jschema_to_python",), ("check-shaders", "glsl/fma.comp", "--format", "sarif", "--no-device", "--no-cache"), "sarif"),
-        (("etcpak",), ("noise", "-o", "{tmp}/a.ktx2", "--size", 16, "--format", "r8", "--compress", "bc4"), "compress"),
+        (("etcpak",), ("noise", "-o", "{tmp}/a.ktx2", "--size", 16, "--format", "rgba8", "--compress", "bc7"), "compress"),
+        (("quicktex",), ("noise", "-o", "{tmp}/a.ktx2", "--size", 16, "--format", "r8", "--compress", "bc4"), "compress"),
         (("zstandard",), ("capture", "--cubemap", "-o", "{tmp}/a.ktx2", "--width", 16, "--compress", "zstd"), "compress"),
         (("PyOpenColorIO",), ("capture", "-o", "{tmp}/a.png", "--width", 16, "--height", 16, "--view", "Un-tone-mapped"), "ocio"),
     ],
-    ids=["view", "video", "encode", "sarif-om", "jschema", "etcpak", "zstandard", "ocio"],
+    ids=["view", "video", "encode", "sarif-om", "jschema", "etcpak", "quicktex", "zstandard", "ocio"],
 )
 def test_a_missing_extra_is_one_line(tmp_path, missing, args, extra):
     from PIL import Image
