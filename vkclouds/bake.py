@@ -4,7 +4,11 @@ is longer than ``edge`` metres, and every point displaced on the GPU by the func
 tessellated pipeline draws with (glsl/include/mesh.glsl, through glsl/mesh_bake.comp). Written as
 glTF 2.0: positions, the displaced surface's smooth normals, the layers' occlusion as vertex
 colour; several frames as morph targets (one a frame after the first, with a step animation of
-their weights) or as a numbered sequence of files."""
+their weights, positions, normals and occlusion) or as a numbered sequence of files.
+
+The animation of N frames at ``fps`` is N / fps long: its last key, at N / fps, holds frame N - 1,
+so a player that loops the clip (three.js's LoopRepeat, Blender's cyclic playback) shows every
+frame for 1 / fps and comes back to frame 0 after the last, not instead of it."""
 
 from __future__ import annotations
 
@@ -61,6 +65,11 @@ class Baked:
     times: list
     watertight: bool
     edge: float
+    frame_time: float = 0.0  # how long the last frame shows (s): 1 / fps (0: a single frame)
+
+    def duration(self) -> float:
+        """The animation's length: every frame shown for its time, the last one too."""
+        return float(self.times[-1] - self.times[0] + self.frame_time)
 
 
 def source_mesh(source: str, scale) -> Mesh:
@@ -84,8 +93,9 @@ def prepare(mesh: Mesh, edge: float) -> Prepared:
     return Prepared(pos, smooth_normals(pos, faces), faces, is_watertight(w.faces), longest_edge(pos, faces))
 
 
-def bake(prepared: Prepared, cfg, times, *, share: float = 1.0, ctx=None, use_cache: bool = True) -> Baked:
-    """Displace ``prepared`` at each of ``times`` with ``cfg``'s noise, layers and scroll."""
+def bake(prepared: Prepared, cfg, times, *, share: float = 1.0, ctx=None, use_cache: bool = True, frame_time: float | None = None) -> Baked:
+    """Displace ``prepared`` at each of ``times`` with ``cfg``'s noise, layers and scroll.
+    ``frame_time``: how long each frame shows (default: the mean spacing of ``times``)."""
     points = np.zeros((len(prepared.positions), MESH_STRIDE.value), np.float32)
     points[:, 0:3] = prepared.positions
     points[:, 3:6] = prepared.normals
@@ -116,7 +126,10 @@ def bake(prepared: Prepared, cfg, times, *, share: float = 1.0, ctx=None, use_ca
             scene.close()
         if own:
             ctx.close()
-    return Baked(out_p, out_n, out_o, prepared.faces.astype(np.uint32), list(times), prepared.watertight, prepared.edge)
+    times = [float(t) for t in times]
+    if frame_time is None:
+        frame_time = (times[-1] - times[0]) / (len(times) - 1) if len(times) > 1 else 0.0
+    return Baked(out_p, out_n, out_o, prepared.faces.astype(np.uint32), times, prepared.watertight, prepared.edge, float(frame_time))
 
 
 # ------------------------------------------------------------------------------ glTF out
@@ -143,48 +156,59 @@ def _accessor(g, pg, blob: bytearray, data: np.ndarray, kind: str, target: int |
     return len(g.accessors) - 1
 
 
-def _step_weights(g, pg, blob: bytearray, keys: int) -> int:
-    """The weights of a step animation over ``keys`` frames (key 0 the mesh itself, key k
-    target k - 1 alone at weight 1): ``keys`` x (``keys`` - 1) numbers, all 0 but one a key, so a
+def _step_weights(g, pg, blob: bytearray, frames: int) -> int:
+    """The weights of a step animation over ``frames`` frames and its end key (key 0 the mesh
+    itself, key k < ``frames`` target k - 1 alone at weight 1, the end key the last frame's
+    again): (``frames`` + 1) x (``frames`` - 1) numbers, all 0 but one a key after the first, so a
     sparse accessor (zeros, and the ones at their places) holds them in 8 bytes a key instead of
-    4 x (keys - 1)."""
-    targets = keys - 1
-    rows = np.arange(1, keys, dtype=np.uint32)
-    at = _view(g, pg, blob, rows * targets + (rows - 1))
-    ones = _view(g, pg, blob, np.ones(targets, np.float32))
+    4 x (frames - 1)."""
+    targets = frames - 1
+    rows = np.arange(1, frames + 1, dtype=np.uint32)
+    which = np.minimum(rows, targets) - 1  # the end key repeats the last target
+    at = _view(g, pg, blob, rows * targets + which)
+    ones = _view(g, pg, blob, np.ones(len(rows), np.float32))
     sparse = pg.Sparse(
-        count=targets,
+        count=len(rows),
         indices=pg.AccessorSparseIndices(bufferView=at, componentType=pg.UNSIGNED_INT),
         values=pg.AccessorSparseValues(bufferView=ones),
     )
     # no buffer view (all zeros but the sparse ones), so no byteOffset either
-    g.accessors.append(pg.Accessor(byteOffset=None, componentType=pg.FLOAT, count=keys * targets, type=pg.SCALAR, sparse=sparse))
+    g.accessors.append(pg.Accessor(byteOffset=None, componentType=pg.FLOAT, count=(frames + 1) * targets, type=pg.SCALAR, sparse=sparse))
     return len(g.accessors) - 1
 
 
 def gltf_bytes(baked: Baked, frames: slice | None = None, name: str = "clouds") -> bytes:
     """A .glb of ``baked``: its first frame (of ``frames``) as the mesh, the others as morph
-    targets with a step animation of their weights."""
+    targets (positions, normals, occlusion) with a step animation of their weights, ending a
+    frame's time after the last frame starts."""
     pg = need("pygltflib", "bake-mesh")
     idx = list(range(len(baked.positions)))[frames or slice(None)]
     g = pg.GLTF2(asset=pg.Asset(version="2.0", generator="vkclouds bake-mesh"))
     blob = bytearray()
     first = idx[0]
-    col = np.repeat(baked.occlusion[first][:, None], 4, axis=1)
-    col[:, 3] = 1.0
+
+    def colour(k: int) -> np.ndarray:  # occlusion as an opaque grey
+        col = np.repeat(baked.occlusion[k][:, None], 4, axis=1)
+        col[:, 3] = 1.0
+        return np.ascontiguousarray(col, np.float32)
+
+    col = colour(first)
     attrs = pg.Attributes(
         POSITION=_accessor(g, pg, blob, baked.positions[first], pg.VEC3, pg.ARRAY_BUFFER, True),
         NORMAL=_accessor(g, pg, blob, baked.normals[first], pg.VEC3, pg.ARRAY_BUFFER),
-        COLOR_0=_accessor(g, pg, blob, np.ascontiguousarray(col, np.float32), pg.VEC4, pg.ARRAY_BUFFER),
+        COLOR_0=_accessor(g, pg, blob, col, pg.VEC4, pg.ARRAY_BUFFER),
     )
     indices = _accessor(g, pg, blob, baked.faces.reshape(-1), pg.SCALAR, pg.ELEMENT_ARRAY_BUFFER)
     targets = []
     for k in idx[1:]:
         dp = (baked.positions[k] - baked.positions[first]).astype(np.float32)
         dn = (baked.normals[k] - baked.normals[first]).astype(np.float32)
+        dc = colour(k) - col  # morphed COLOR_0: three.js plays it; Blender's importer keeps frame 0's
         targets.append(
             pg.Attributes(
-                POSITION=_accessor(g, pg, blob, dp, pg.VEC3, pg.ARRAY_BUFFER, True), NORMAL=_accessor(g, pg, blob, dn, pg.VEC3, pg.ARRAY_BUFFER)
+                POSITION=_accessor(g, pg, blob, dp, pg.VEC3, pg.ARRAY_BUFFER, True),
+                NORMAL=_accessor(g, pg, blob, dn, pg.VEC3, pg.ARRAY_BUFFER),
+                COLOR_0=_accessor(g, pg, blob, dc, pg.VEC4, pg.ARRAY_BUFFER),
             )
         )
     prim = pg.Primitive(attributes=attrs, indices=indices, mode=pg.TRIANGLES, targets=targets or None)
@@ -198,7 +222,8 @@ def gltf_bytes(baked: Baked, frames: slice | None = None, name: str = "clouds") 
     g.scene = 0
     if targets:
         t0 = baked.times[first]
-        times = np.array([baked.times[k] - t0 for k in idx], np.float32)
+        step = baked.frame_time if baked.frame_time > 0 else (baked.times[idx[-1]] - t0) / (len(idx) - 1)
+        times = np.array([baked.times[k] - t0 for k in idx] + [baked.times[idx[-1]] - t0 + step], np.float32)
         inp = _accessor(g, pg, blob, times, pg.SCALAR, None, True)
         out = _step_weights(g, pg, blob, len(idx))
         g.animations.append(
@@ -221,9 +246,10 @@ _GLB_PER_TARGET = 1024  # the JSON of a morph target: its accessors and buffer v
 
 def glb_size(vertices: int, triangles: int, frames: int) -> int:
     """The bytes of the .glb gltf_bytes() writes for ``frames`` frames (the mesh and a morph target
-    for each frame after the first), to within the JSON's length."""
+    for each frame after the first: positions, normals, occlusion; a key of 8 bytes each), to
+    within the JSON's length."""
     base = vertices * (12 + 12 + 16) + triangles * 12 + 4096
-    return base + (frames - 1) * (vertices * 24 + _GLB_PER_TARGET + 12)
+    return base + 16 + (frames - 1) * (vertices * 40 + _GLB_PER_TARGET + 12)
 
 
 def check_bake_size(prepared: Prepared, frames: int, sequence: bool) -> None:

@@ -12,7 +12,7 @@ PANORAMA_PER_PIXEL = 230  # bytes a panorama pixel at the peak (the lookup's flo
 CUBE_PER_PIXEL = 16  # bytes a face pixel (readback, faces, the KTX2 or PNG encoding), measured 13
 VOLUME_FACTOR = 3  # a volume export's peak, in volumes (the readback and one converted copy)
 BAKE_PER_VERTEX_FRAME = 32  # bytes a baked vertex a frame: positions, normals, occlusion (measured 29)
-MORPH_PER_VERTEX_FRAME = 140  # ... written as morph targets of one .glb (its chunk built and copied: measured 132)
+MORPH_PER_VERTEX_FRAME = 210  # ... written as morph targets of one .glb with occlusion (its chunk built and copied: measured 192)
 VOLUME_FACTOR_LEVELS = 8  # ... with a mip chain or an atlas (measured 4.2 at 256^3, 7.6 reported at 512^3)
 
 

@@ -173,7 +173,7 @@ def test_bake_mesh_checks_its_output_before_the_work(tmp_path, args, contains):
 
 
 def test_bake_mesh_estimates_size_and_memory_before_the_work(tmp_path, monkeypatch):
-    """10,000 frames of the default puff would make a 9 GB .glb: refused first, with the number
+    """10,000 frames of the default puff would make a 15 GB .glb: refused first, with the number
     of frames one file can hold; what the host cannot hold is refused with the figure."""
     from vkclouds import bake as bake_module
     from vkclouds import hostmem
@@ -181,7 +181,7 @@ def test_bake_mesh_estimates_size_and_memory_before_the_work(tmp_path, monkeypat
 
     t0 = time.perf_counter()
     proc = cli("bake-mesh", "puff", "--frames", "10000", "-o", str(tmp_path / "f.glb"))
-    assert_one_line_error(proc, 2, ["10000 frames of 40,962 vertices", "past binary glTF's 4 GiB", "at most 4,3", "--sequence"])
+    assert_one_line_error(proc, 2, ["10000 frames of 40,962 vertices", "past binary glTF's 4 GiB", "at most 2,619", "--sequence"])
     assert time.perf_counter() - t0 < 20 and not (tmp_path / "f.glb").exists()
     prepared = bake_module.prepare(bake_module.source_mesh("puff", (1.0, 1.0, 1.0)), 0.25)
     with pytest.raises(OutputError):

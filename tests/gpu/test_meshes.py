@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from support.meshes import preset_with, seamed_sphere, split_cube, write_glb
+from support.meshes import gltf_accessor, played_frames, preset_with, seamed_sphere, split_cube, write_glb
 from support.oracles import tiled
 
 from vkclouds.config import Config, WorldObject, apply_overrides
@@ -400,11 +400,28 @@ def test_bake_mesh_estimates_follow_the_measured_sizes(ctx, tmp_path):
     assert 0.97 * want < size <= want, (size, want)
     g = pygltflib.GLTF2().load(name)
     weights = g.accessors[g.animations[0].samplers[0].output]
-    assert weights.bufferView is None and weights.count == 40 * 39 and weights.sparse.count == 39
-    dense = np.zeros(40 * 39, np.float32)
-    blob = g.binary_blob()
-    iv, vv = g.bufferViews[weights.sparse.indices.bufferView], g.bufferViews[weights.sparse.values.bufferView]
-    at = np.frombuffer(blob[iv.byteOffset : iv.byteOffset + iv.byteLength], np.uint32)
-    dense[at] = np.frombuffer(blob[vv.byteOffset : vv.byteOffset + vv.byteLength], np.float32)
-    keys = dense.reshape(40, 39)
+    assert weights.bufferView is None and weights.count == 41 * 39 and weights.sparse.count == 40
+    keys = gltf_accessor(g, g.binary_blob(), g.animations[0].samplers[0].output).reshape(41, 39)
     assert not keys[0].any() and all(keys[k, k - 1] == 1 and keys[k].sum() == 1 for k in range(1, 40))
+    assert keys[40, 38] == 1 and keys[40].sum() == 1  # the end key: the last frame again
+
+
+def test_a_looped_bake_plays_every_frame_with_its_occlusion(ctx, tmp_path):
+    """Played as three.js's LoopRepeat plays a clip (time modulo its length, STEP keys), N frames
+    at fps show each frame, the last one too, for 1 / fps, then frame 0 again: the clip is N / fps
+    long. The colour (occlusion) is morphed with the positions: each frame shows its own."""
+    from vkclouds import bake as bake_module
+    from vkclouds.config import Config
+
+    frames, fps = 6, 12.0
+    prepared = bake_module.prepare(bake_module.source_mesh("torus", (1.0, 1.0, 1.0)), 2.0)
+    baked = bake_module.bake(prepared, Config(), [5.0 + k / fps for k in range(frames)], ctx=ctx)
+    (name,) = bake_module.write_baked(baked, str(tmp_path / "loop.glb"))
+    played = played_frames(name, fps, frames)
+    assert played["interpolation"] == "STEP" and played["length"] == pytest.approx(frames / fps, abs=1e-6)
+    for k, (p, c) in enumerate(played["shown"]):
+        want = k % frames
+        assert np.abs(p - baked.positions[want]).max() < 1e-4, (k, want)
+        assert np.abs(c[:, :3] - baked.occlusion[want][:, None]).max() < 1e-5 and np.all(c[:, 3] == 1), (k, want)
+    occ = baked.occlusion
+    assert max(np.abs(occ[k] - occ[0]).max() for k in range(frames)) > 0.01  # the occlusion does change over the loop

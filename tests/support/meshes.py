@@ -72,3 +72,52 @@ def preset_with(tmp_path, obj: str) -> str:
     path = tmp_path / "scene.toml"
     path.write_text(f'[[objects]]\nkind = "mesh"\nmaterial = "cloud"\n{obj}\n')
     return str(path)
+
+
+def gltf_accessor(g, blob: bytes, index: int) -> np.ndarray:
+    """Accessor ``index`` of a loaded pygltflib document as numpy: float or uint32 data, dense or
+    sparse (zeros with the sparse values at their indices), one row an element."""
+    acc = g.accessors[index]
+    width = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4}[acc.type]
+    dtype = {5126: np.float32, 5125: np.uint32}[acc.componentType]
+
+    def view(i, dt, n):
+        return np.frombuffer(blob, dt, n, g.bufferViews[i].byteOffset or 0)
+
+    out = np.zeros(acc.count * width, dtype)
+    if acc.bufferView is not None:
+        out[:] = np.frombuffer(blob, dtype, acc.count * width, (g.bufferViews[acc.bufferView].byteOffset or 0) + (acc.byteOffset or 0))
+    if acc.sparse is not None:
+        at = view(acc.sparse.indices.bufferView, {5125: np.uint32, 5123: np.uint16}[acc.sparse.indices.componentType], acc.sparse.count)
+        vals = view(acc.sparse.values.bufferView, dtype, acc.sparse.count * width).reshape(-1, width)
+        out.reshape(-1, width)[at] = vals
+    return out.reshape(acc.count, width) if width > 1 else out
+
+
+def played_frames(path, fps: float, frames: int) -> dict:
+    """What a player looping a bake's .glb (three.js's LoopRepeat: time modulo the clip's length,
+    a STEP sampler holding each key until the next) shows at the middle of each frame's time over
+    two turns of the loop: the clip's length, and for each time the mesh's position and colour
+    (occlusion) with the animation's weights applied."""
+    import pygltflib
+
+    g = pygltflib.GLTF2().load(str(path))
+    blob = g.binary_blob()
+    prim = g.meshes[0].primitives[0]
+    sampler = g.animations[0].samplers[0]
+    keys = gltf_accessor(g, blob, sampler.input)
+    weights = gltf_accessor(g, blob, sampler.output).reshape(len(keys), -1)
+    length = float(keys.max())
+    base_p = gltf_accessor(g, blob, prim.attributes.POSITION)
+    base_c = gltf_accessor(g, blob, prim.attributes.COLOR_0)
+    targets = [t if isinstance(t, dict) else t.__dict__ for t in prim.targets]
+    dp = [gltf_accessor(g, blob, t["POSITION"]) for t in targets]
+    dc = [None if t.get("COLOR_0") is None else gltf_accessor(g, blob, t["COLOR_0"]) for t in targets]
+    shown = []
+    for k in range(2 * frames):
+        t = ((k + 0.5) / fps) % length
+        w = weights[np.searchsorted(keys, t, side="right") - 1]
+        p = base_p + sum(wi * d for wi, d in zip(w, dp, strict=True))
+        c = base_c + sum(wi * d for wi, d in zip(w, dc, strict=True) if d is not None)
+        shown.append((p, c))
+    return {"length": length, "interpolation": sampler.interpolation, "shown": shown}
