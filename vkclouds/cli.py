@@ -36,6 +36,7 @@ from vkclouds.shadercheck.report import WRITERS
 from vkclouds.shadercheck.suggest import programs_block, suggest_programs
 from vkclouds.shadercheck.tools import STAGES, TARGET_ENVS, printable
 from vkclouds.viewer import Viewer
+from vkclouds.volume_bake import parse_region
 from vkclouds.writers import check_writable, write_bytes
 
 log = logging.getLogger("vkclouds")
@@ -115,6 +116,7 @@ def cmd_noise(args) -> int:
         compress=args.compress,
         preview=args.preview,
         use_cache=not args.no_cache,
+        voxel=args.voxel,
     )
     for line in request.validate().run(lambda fmt: _context(args, fmt)):
         print(line)
@@ -339,6 +341,22 @@ def cmd_bake_mesh(args) -> int:
         use_cache=not getattr(args, "no_cache", False),
     )
     print(request.validate().run(lambda: _context(args)))
+    return 0
+
+
+def cmd_bake_volume(args) -> int:
+    lo, hi = parse_region(args.region)
+    request = jobs.VolumeBakeRequest(
+        resolve(load_preset(args.preset), overrides=set_items(args.set)).validate(),
+        args.output,
+        lo,
+        hi,
+        args.voxel,
+        time=args.time,
+        up=args.up,
+        use_cache=not getattr(args, "no_cache", False),
+    )
+    print(request.run(lambda: _context(args)))
     return 0
 
 
@@ -577,15 +595,17 @@ def build_parser() -> argparse.ArgumentParser:
         parents=[common],
         help="generate the tileable 3D Worley noise volume",
         description="Generate the tileable Worley volume on the GPU and write it as .npy ([z, y, x(, channel)]), "
-        "a KTX2 or DDS 3D texture, a PNG or EXR slice atlas, or raw bytes.",
+        "a KTX2 or DDS 3D texture, a PNG or EXR slice atlas, raw bytes, or OpenVDB grids.",
     )
     p.add_argument(
         "-o",
         "--output",
         required=True,
         metavar="PATH",
-        help="output: .npy, .ktx2 or .dds (3D textures), .png or .exr (slice atlas + .json; .exr keeps half floats), .raw (little-endian, + .json)",
+        help="output: .npy, .ktx2 or .dds (3D textures), .png or .exr (slice atlas + .json; .exr keeps half floats), .raw (little-endian, + .json), "
+        ".vdb (OpenVDB float grids: density, octave_1 ..)",
     )
+    p.add_argument("--voxel", type=float, default=None, metavar="M", help="a .vdb's voxel size in metres (default 1 / --size: the tile 1 m across)")
     p.add_argument("--mips", action="store_true", help="a full mip chain (.ktx2, .dds); every level tiles")
     p.add_argument(
         "--compress",
@@ -715,6 +735,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--preset", metavar="NAME|FILE", help="the noise, layers and scroll to bake with (default: the default preset)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="any render parameter, e.g. clouds.displacement=4 (repeatable)")
     p.set_defaults(func=cmd_bake_mesh, no_cache=False)
+
+    p = sub.add_parser(
+        "bake-volume",
+        parents=[common],
+        help="bake the cloud sea in a box into a fog volume (OpenVDB) for path tracers",
+        description="Bake the cloud sea's surface inside a box into a fog volume: dense below the surface, fading over "
+        "fog.band up to it, empty above; written as an OpenVDB float grid named density (.vdb) or a .npy of [z, y, x].",
+    )
+    p.add_argument("-o", "--output", required=True, metavar="OUT.vdb", help=".vdb (OpenVDB fog volume) or .npy")
+    p.add_argument("--region", required=True, metavar="X0,Y0,Z0,X1,Y1,Z1", help="the box, world metres (y up), e.g. -100,-20,-100,100,15,100")
+    p.add_argument("--voxel", type=float, required=True, metavar="M", help="voxel size, m")
+    p.add_argument("--time", type=number(-1e6, 1e6), default=0.0, help="the time to bake, s (default 0)")
+    p.add_argument("--up", choices=("y", "z"), default="y", help="the .vdb's up axis: y (vkclouds, Houdini; default) or z (Blender: x, -z, y)")
+    p.add_argument("--preset", metavar="NAME|FILE", help="the noise, layers, formations and fog to bake with (default: the default preset)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="any render parameter, e.g. fog.band=5 (repeatable)")
+    p.set_defaults(func=cmd_bake_volume, no_cache=False)
 
     p = sub.add_parser(
         "view",

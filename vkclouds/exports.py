@@ -20,7 +20,7 @@ from vkclouds.extras import need
 from vkclouds.noise_params import FORMATS, to_float, to_stored
 from vkclouds.writers import atomic_group, check_writable, write_bytes, write_exr, write_image, write_npy
 
-NOISE_CONTAINERS = (".npy", ".ktx2", ".dds", ".png", ".exr", ".raw")
+NOISE_CONTAINERS = (".npy", ".ktx2", ".dds", ".png", ".exr", ".raw", ".vdb")
 WITH_LEVELS = (".ktx2", ".dds")
 
 # stored format -> (VkFormat, DXGI_FORMAT, bits per channel, float?)
@@ -510,6 +510,10 @@ def check_target(path: str, mips: bool, compress: tuple[str, ...] = (), fmt: str
     check_compress(path, ext, compress, fmt)
     if ext in (".png", ".exr", ".raw"):
         check_writable(sidecar_path(path))
+    if ext == ".vdb":
+        from vkclouds.vdb import openvdb_python
+
+        openvdb_python()  # OpenVDB is there, before any GPU work
     return ext
 
 
@@ -520,12 +524,55 @@ def sidecar_path(path: str) -> str:
 
 
 def write_volume(
-    path: str, data: np.ndarray, params, means, *, mips: bool = False, as_float: bool = False, compress: tuple[str, ...] = ()
+    path: str,
+    data: np.ndarray,
+    params,
+    means,
+    *,
+    mips: bool = False,
+    as_float: bool = False,
+    compress: tuple[str, ...] = (),
+    voxel: float | None = None,
 ) -> list[str]:
     """Write the volume to ``path`` in the container its extension names; returns what was
-    written (and lines to print: the engines' import settings for an atlas)."""
+    written (and lines to print: the engines' import settings for an atlas). ``voxel``: a .vdb's
+    voxel size (default 1 / size: the tile one unit across)."""
     with atomic_group():  # the container and its sidecar land together or not at all
+        if Path(path).suffix.lower() == ".vdb":
+            check_target(path, mips, compress, params.stored)
+            return write_noise_vdb(path, data, params, means, voxel)
         return _write_volume(path, data, params, means, mips=mips, as_float=as_float, compress=compress)
+
+
+VDB_CHANNEL_NAMES = ("density", "octave_1", "octave_2", "octave_3")  # a .vdb's grid a channel
+
+
+def write_noise_vdb(path: str, data: np.ndarray, params, means, voxel: float | None = None) -> list[str]:
+    """The noise volume as OpenVDB float grids (vkclouds/vdb.py): ``density`` (the first channel)
+    and, for octaves, ``octave_1`` .. ``octave_3``, each of ``voxel`` metres (default 1 / size),
+    the first voxel's centre at half a voxel from the origin, so the tile spans [0, size x voxel]
+    on every axis. The values are the stored ones as floats (0..1); zeros are left inactive (the
+    background, 0)."""
+    from vkclouds.vdb import Grid, write_vdb
+
+    n = params.size
+    v = 1.0 / n if voxel is None else float(voxel)
+    values = to_float(data)
+    info = sidecar(params, means, "vdb")
+    info.pop("layout")
+    grids = [
+        Grid(
+            VDB_CHANNEL_NAMES[c],
+            np.ascontiguousarray(values[..., c].transpose(2, 1, 0)),  # [z, y, x] -> OpenVDB's [i, j, k]
+            v,
+            (0.5 * v,) * 3,
+            fog=False,
+            meta={"cells": int(params.cells[c]), "channel_mean": float(means[c])},
+        )
+        for c in range(params.channels)
+    ]
+    write_vdb(path, grids, {k: val for k, val in info.items() if k != "channel_means"})
+    return [f"{len(grids)} grid(s) ({', '.join(g.name for g in grids)}), voxel {v:g} m, tiles every {n * v:g} m"]
 
 
 def _write_volume(path: str, data: np.ndarray, params, means, *, mips: bool, as_float: bool, compress: tuple[str, ...]) -> list[str]:

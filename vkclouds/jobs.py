@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import math
 import os
 import signal
 import threading
@@ -17,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from vkclouds import bake, hostmem
+from vkclouds import bake, hostmem, volume_bake
 from vkclouds._version import __version__
 from vkclouds.api import Renderer, aov_names, display_view, panorama_image, skybox_face
 from vkclouds.config import Config
@@ -685,13 +686,19 @@ class NoiseRequest:
     compress: str | None = None
     preview: str | None = None
     use_cache: bool = True
+    voxel: float | None = None  # a .vdb's voxel size (m; default 1 / size)
 
     def validate(self) -> NoiseRequest:
         params = self.params.validate()
+        if self.voxel is not None:
+            if not self.output.lower().endswith(".vdb"):
+                raise ConfigError("--voxel sets a .vdb's voxel size: give an output ending in .vdb, or leave --voxel out")
+            if not (math.isfinite(self.voxel) and self.voxel > 0):
+                raise ConfigError(f"--voxel must be a positive size in metres, got {self.voxel:g}")
         check_target(self.output, self.mips, parse_compress(self.compress), params.stored)
         texel = params.channels * (4 if self.as_float else params.dtype(0).itemsize)
         hostmem.check_fits(
-            hostmem.volume_bytes(params.size, max(texel, 1), self.mips or self.output.lower().endswith((".png", ".exr"))),
+            hostmem.volume_bytes(params.size, max(texel, 1), self.mips or self.output.lower().endswith((".png", ".exr", ".vdb"))),
             f"a {params.size}^3 volume export",
             "give a smaller --size (or leave out --mips)",
         )
@@ -713,7 +720,9 @@ class NoiseRequest:
         with context(params.stored) as ctx:
             data, means, timings, from_cache = noise_volume(ctx, params, use_cache=self.use_cache)
         with atomic_group():  # the volume, its sidecar and the preview land together or not at all
-            notes = write_volume(self.output, data, params, means, mips=self.mips, as_float=self.as_float, compress=parse_compress(self.compress))
+            notes = write_volume(
+                self.output, data, params, means, mips=self.mips, as_float=self.as_float, compress=parse_compress(self.compress), voxel=self.voxel
+            )
             if self.preview:
                 write_image(self.preview, noise_preview(to_float(data)))
         total = time.perf_counter() - t0
@@ -743,6 +752,47 @@ class EncodeRequest:
         t0 = time.perf_counter()
         frames = encode(self.pattern, self.output, self.fps, allow_gaps=self.allow_gaps)
         return f"{self.output}: {frames} frames of {self.pattern} at {self.fps:g} fps, {time.perf_counter() - t0:.2f} s"
+
+
+@dataclass(frozen=True)
+class VolumeBakeRequest:
+    """`vkclouds bake-volume`: the cloud sea of ``cfg`` at ``time`` in the box ``lo``..``hi``
+    (world metres, y up) as a fog volume of ``voxel`` m voxels, written to ``output`` (.vdb, in
+    a y-up or z-up world, or .npy)."""
+
+    cfg: Config
+    output: str
+    lo: tuple
+    hi: tuple
+    voxel: float
+    time: float = 0.0
+    up: str = "y"
+    use_cache: bool = True
+
+    def validate(self) -> volume_bake.Region:
+        if self.up not in ("y", "z"):
+            raise ConfigError(f"--up must be y or z, got {self.up!r}")
+        region = volume_bake.check_region(self.lo, self.hi, self.voxel)
+        volume_bake.check_output(self.output)
+        return region
+
+    def run(self, context) -> str:
+        region = self.validate()
+        t0 = time.perf_counter()
+        cfg = replace(self.cfg, render=replace(self.cfg.render, time=float(self.time)))
+        ctx = context()
+        try:
+            heights = volume_bake.surface_heights(cfg, region, ctx=ctx, use_cache=self.use_cache)
+        finally:
+            ctx.close()
+        density = volume_bake.fog_density(heights, region, cfg.fog.band)
+        what = volume_bake.write_baked_volume(self.output, density, region, cfg, self.up)
+        nx, ny, nz = region.shape
+        return (
+            f"{self.output}: {nx} x {ny} x {nz} voxels of {region.voxel:g} m, {what}; the surface from {heights.min():.2f} to "
+            f"{heights.max():.2f} m, {float((density > 0).mean()) * 100:.1f}% of the box in cloud, t = {self.time:g} s, "
+            f"{time.perf_counter() - t0:.2f} s"
+        )
 
 
 @dataclass(frozen=True)

@@ -39,7 +39,7 @@ STILL_FORMATS = {".png": "PNG", ".jpg": "JPEG", ".jpeg": "JPEG", ".webp": "WEBP"
 HDR_FORMATS = ("EXR", "HDR")  # stills rendered to a float target: linear light, unclipped
 VIDEO_EXTENSIONS = (".mp4", ".webm", ".mkv", ".mov")
 ANIMATION_EXTENSIONS = (".gif", *VIDEO_EXTENSIONS)
-NOISE_EXTENSIONS = (".npy", ".ktx2", ".dds", ".png", ".exr", ".raw")  # vkclouds/exports.py NOISE_CONTAINERS
+NOISE_EXTENSIONS = (".npy", ".ktx2", ".dds", ".png", ".exr", ".raw", ".vdb")  # vkclouds/exports.py NOISE_CONTAINERS
 KIND_EXTENSIONS = {"still": tuple(STILL_FORMATS), "animation": ANIMATION_EXTENSIONS, "noise": NOISE_EXTENSIONS}
 KIND_WORDS = {"still": "an image", "animation": "an animation", "noise": "a noise volume"}
 

@@ -43,6 +43,16 @@ struct BakePush {
     uint count;         // welded points to bake
 };
 
+const uint SEA_BAKE_GROUP = 8u;  // glsl/sea_bake.comp's workgroups' side
+
+// the volume bake's push constants (vkclouds/renderer/bake.py)
+struct SeaBakePush {
+    vec2 origin;        // the first plane point's x, z (m)
+    float step;         // metres between points: the bake's voxel
+    uint columns;       // points along x
+    uint rows;          // ... and along z
+};
+
 #define FRAME_BINDING 0  // the Frame uniform block (glsl/include/frame.glsl)
 
 #define VOLUME_BINDING 1  // the sea's noise volume: the noise and its differences
@@ -55,7 +65,7 @@ struct BakePush {
 
 #define POINTS_BINDING 4  // the mesh bake's welded points
 
-#define BAKED_BINDING 5  // the mesh bake's output
+#define BAKED_BINDING 5  // the mesh bake's output (and the volume bake's heights)
 
 #define SURFACE_BINDING 7  // the sea's surface buffer, first half (the geometry pass writes it, the light pass reads it: glsl/include/surface.glsl)
 

@@ -304,3 +304,49 @@ def test_hdr_and_convention_bad_input(tmp_path, args, contains):
     args = [str(tmp_path / a) if a.startswith("x.") else a for a in args]
     assert_one_line_error(cli("capture", *args, "--width", "16", "--height", "16"), 2, [contains])
     assert not [p for p in tmp_path.iterdir() if p.name != "cache"]
+
+
+def _openvdb_or_skip():
+    from vkclouds.vdb import openvdb_python
+
+    try:
+        return openvdb_python()
+    except Exception as exc:  # noqa: BLE001
+        pytest.skip(f"OpenVDB's Python module is missing: {exc}")
+
+
+@pytest.mark.parametrize("cells", ["4", "2,4,8"])
+def test_noise_vdb_grids_hold_the_npy_values(tmp_path, cells):
+    """`noise -o w.vdb`: a float grid named density (and one an octave), its voxel size, read
+    back by OpenVDB equal to the .npy's values at every voxel."""
+    from vkclouds.vdb import read_vdb
+
+    _openvdb_or_skip()
+    args = ["--size", "16", "--cells", cells, "--supersample", "1"]
+    assert cli("noise", "-o", tmp_path / "w.npy", *args, "--float").returncode == 0
+    proc = cli("noise", "-o", tmp_path / "w.vdb", *args, "--voxel", "0.5")
+    assert proc.returncode == 0, proc.stderr
+    npy = np.load(tmp_path / "w.npy")
+    npy = npy[..., None] if npy.ndim == 3 else npy
+    got = read_vdb(str(tmp_path / "w.vdb"))
+    names = ["density", "octave_1", "octave_2", "octave_3"][: npy.shape[-1]]
+    assert [g["name"] for g in got["grids"]] == names and got["meta"]["generator"] == "vkclouds"
+    for c, g in enumerate(got["grids"]):
+        assert g["type"] == "float" and g["voxel"] == [0.5] * 3 and g["origin"] == pytest.approx([0.25] * 3)
+        assert g["meta"]["cells"] == int(cells.split(",")[c])
+        full = np.zeros((16, 16, 16), np.float32)
+        lo = g["bbox_min"]
+        full[tuple(slice(lo[a], lo[a] + g["data"].shape[a]) for a in range(3))] = g["data"]
+        assert np.array_equal(full, npy[..., c].transpose(2, 1, 0))  # [z, y, x] -> OpenVDB's (i, j, k) = (x, y, z)
+    assert "tiles every 8 m" in proc.stdout
+
+
+def test_vdb_without_openvdb_is_one_line(tmp_path):
+    env = {"VKCLOUDS_OPENVDB_PYTHON": str(tmp_path / "no-python")}
+    proc = cli("noise", "-o", tmp_path / "w.vdb", "--size", "8", "--cells", "2", "--supersample", "1", env=env)
+    assert_one_line_error(proc, 2, ["VKCLOUDS_OPENVDB_PYTHON", "cannot import OpenVDB's pyopenvdb"])
+    proc = cli("bake-volume", "-o", tmp_path / "r.vdb", "--region", "0,0,0,4,4,4", "--voxel", "1", env=env)
+    assert_one_line_error(proc, 2, ["cannot import OpenVDB's pyopenvdb"])
+    assert not list(tmp_path.iterdir())
+    proc = cli("noise", "-o", tmp_path / "w.png", "--voxel", "1")
+    assert_one_line_error(proc, 2, ["--voxel sets a .vdb's voxel size"])

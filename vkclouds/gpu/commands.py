@@ -417,6 +417,17 @@ def compute_to_draw_barrier(cmd: CommandBuffer) -> None:
     )
 
 
+def compute_to_compute_barrier(cmd: CommandBuffer) -> None:
+    """What one compute dispatch wrote, a later one of the same command buffer reads."""
+    _memory_barrier(
+        cmd,
+        vk.VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT,
+        vk.VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT,
+        vk.VK_ACCESS_SHADER_WRITE_BIT,
+        vk.VK_ACCESS_SHADER_READ_BIT,
+    )
+
+
 def copy_buffer(cmd: CommandBuffer, src, dst, nbytes: int) -> None:
     vk.vkCmdCopyBuffer(cmd.handle, src.handle, dst.handle, 1, [vk.VkBufferCopy(srcOffset=0, dstOffset=0, size=nbytes)])
 

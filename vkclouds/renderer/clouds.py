@@ -422,6 +422,10 @@ class CloudRenderer(GpuObject):
         for s in self.sets:
             s.write_image(WEATHER_BINDING.binding, image, self.weather_sampler)
 
+    def look_for(self, cfg) -> int:
+        """The LOOK bits ``cfg`` draws with (its weather map loaded first, as a frame's would be)."""
+        return look_bits(cfg.clouds, cfg.light, self._sync_weather(cfg))
+
     def set_weather(self, texels) -> None:
         """Draw with the weather map ``texels`` (a numpy array: check_map's shapes and types),
         in place of clouds.weather_map's file; None goes back to the file."""

@@ -183,8 +183,11 @@ class SlicePass(GpuObject):
         return (frame.slot,)
 
     def record(self, cmd, frame) -> None:
+        self.dispatch(cmd, frame.slot)
+
+    def dispatch(self, cmd, slot: int) -> None:
         w, _, d = self.extent  # every draw of the sea (the flat baseline too) samples the planes
-        self.pipeline.dispatch(cmd, (-(-w // SLICE_GROUP.value), -(-d // SLICE_GROUP.value), SEA_SLICES.value), self.sets[frame.slot])
+        self.pipeline.dispatch(cmd, (-(-w // SLICE_GROUP.value), -(-d // SLICE_GROUP.value), SEA_SLICES.value), self.sets[slot])
 
 
 class ObjectsPass(GpuObject):

@@ -233,7 +233,7 @@ PLANES_BINDING = BindingId("PLANES", 2, "the frame's planes of the noise (RGBA16
 HEIGHTS_BINDING = BindingId("HEIGHTS", 3, "... their first channel alone (R16F)")
 WEATHER_BINDING = BindingId("WEATHER", 6, "the weather map")
 POINTS_BINDING = BindingId("POINTS", 4, "the mesh bake's welded points")
-BAKED_BINDING = BindingId("BAKED", 5, "the mesh bake's output")
+BAKED_BINDING = BindingId("BAKED", 5, "the mesh bake's output (and the volume bake's heights)")
 SURFACE_BINDING = BindingId(
     "SURFACE", 7, "the sea's surface buffer, first half (the geometry pass writes it, the light pass reads it: glsl/include/surface.glsl)"
 )
@@ -250,6 +250,17 @@ CLOUD_BINDINGS = (
     SURFACE_MORE_BINDING,
 )
 BAKE_PUSH = Struct("BakePush", (Field("uint", "count", "welded points to bake"),), "the mesh bake's push constants (vkclouds/renderer/bake.py)")
+SEA_BAKE_PUSH = Struct(
+    "SeaBakePush",
+    (
+        Field("vec2", "origin", "the first plane point's x, z (m)"),
+        Field("float", "step", "metres between points: the bake's voxel"),
+        Field("uint", "columns", "points along x"),
+        Field("uint", "rows", "... and along z"),
+    ),
+    "the volume bake's push constants (vkclouds/renderer/bake.py)",
+)
+SEA_BAKE_GROUP = Constant("uint", "SEA_BAKE_GROUP", 8, "glsl/sea_bake.comp's workgroups' side")
 MESH_MAX_LEVEL = Constant(
     "float", "MESH_MAX_LEVEL", 8.0, "a cloud mesh's tessellation cap (its triangles are split beforehand: vkclouds/scene/meshes.py)"
 )
@@ -280,6 +291,7 @@ PUSH_BLOCKS = {
     "cull.comp.spv": CULL_PUSH,
     "noise.comp.spv": NOISE_PUSH,
     "mesh_bake.comp.spv": BAKE_PUSH,
+    "sea_bake.comp.spv": SEA_BAKE_PUSH,
     "ui.vert.spv": UI_PUSH,
     "fma.comp.spv": FMA_PUSH,
 }
@@ -304,6 +316,8 @@ CONTRACT_FILES = {
         AOV_MASK,
         BAKE_GROUP,
         BAKE_PUSH,
+        SEA_BAKE_GROUP,
+        SEA_BAKE_PUSH,
         *CLOUD_BINDINGS,
         MESH_MAX_LEVEL,
         MESH_STRIDE,
