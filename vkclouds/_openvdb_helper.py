@@ -56,7 +56,7 @@ def read(path, out_dir):
     index = {"meta": {k: meta[k] for k in meta.keys()}, "grids": []}
     for n, grid in enumerate(grids):
         lo, hi = grid.evalActiveVoxelBoundingBox()
-        shape = [max(0, b - a + 1) for a, b in zip(lo, hi)]
+        shape = [max(0, b - a + 1) for a, b in zip(lo, hi, strict=True)]
         data = np.zeros(shape, np.float32)
         if all(shape):
             grid.copyToArray(data, ijk=lo)

@@ -51,7 +51,7 @@ def _candidates() -> list[str]:
     return list(dict.fromkeys(p for p in found if p))
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _openvdb_python(candidates: tuple[str, ...]) -> tuple[str, str]:
     for py in candidates:
         try:

@@ -36,7 +36,7 @@ class Region:
     @property
     def shape(self) -> tuple[int, int, int]:
         """Voxels along x, y, z: the box's extent over the voxel, rounded up."""
-        return tuple(max(1, math.ceil((h - l) / self.voxel - 1e-9)) for l, h in zip(self.lo, self.hi, strict=True))
+        return tuple(max(1, math.ceil((b - a) / self.voxel - 1e-9)) for a, b in zip(self.lo, self.hi, strict=True))
 
     @property
     def voxels(self) -> int:
