@@ -8,10 +8,12 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 APT_PACKAGES=(python3 python3-venv mesa-vulkan-drivers libvulkan1 vulkan-validationlayers glslang-tools spirv-tools vulkan-tools xvfb xdotool)
+# what the tests need beyond: OpenVDB for the .vdb exports, and the real clients they open the exports in
+TEST_APT_PACKAGES=(python3-openvdb blender)
 
 setup() {
     local missing=() p
-    for p in "${APT_PACKAGES[@]}"; do
+    for p in "${APT_PACKAGES[@]}" "$@"; do
         dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
     done
     if ((${#missing[@]})); then
@@ -44,7 +46,7 @@ setup() {
 
 task="${1:-demo}"
 shift || true
-setup
+if [ "$task" = test ]; then setup "${TEST_APT_PACKAGES[@]}"; else setup; fi
 case "$task" in
     setup) ;;
     demo)
