@@ -12,7 +12,10 @@ position of voxel (0, 0, 0)'s centre), fog (a fog volume: 0 outside, inactive wh
 exit 1."""
 
 import json
+import os
 import sys
+
+import numpy as np
 
 
 def _transform(vdb, voxel, origin):
@@ -26,8 +29,7 @@ def _meta(value):
 
 
 def write(spec_path):
-    import numpy as np
-    import pyopenvdb as vdb
+    import pyopenvdb as vdb  # (only where this script runs: not every Python that imports vkclouds has it)
 
     with open(spec_path) as f:
         spec = json.load(f)
@@ -47,9 +49,6 @@ def write(spec_path):
 
 
 def read(path, out_dir):
-    import os
-
-    import numpy as np
     import pyopenvdb as vdb
 
     grids, meta = vdb.readAll(path)
@@ -83,7 +82,6 @@ def read(path, out_dir):
 def main(argv):
     try:
         if argv[:1] == ["probe"]:
-            import numpy as np
             import pyopenvdb as vdb
 
             grid = vdb.FloatGrid()

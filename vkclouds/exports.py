@@ -18,6 +18,7 @@ from vkclouds.colour import linear_to_srgb_u8, srgb_to_linear
 from vkclouds.errors import ConfigError, OutputError
 from vkclouds.extras import need
 from vkclouds.noise_params import FORMATS, to_float, to_stored
+from vkclouds.vdb import Grid, openvdb_python, write_vdb
 from vkclouds.writers import atomic_group, check_writable, write_bytes, write_exr, write_image, write_npy
 
 NOISE_CONTAINERS = (".npy", ".ktx2", ".dds", ".png", ".exr", ".raw", ".vdb")
@@ -511,8 +512,6 @@ def check_target(path: str, mips: bool, compress: tuple[str, ...] = (), fmt: str
     if ext in (".png", ".exr", ".raw"):
         check_writable(sidecar_path(path))
     if ext == ".vdb":
-        from vkclouds.vdb import openvdb_python
-
         openvdb_python()  # OpenVDB is there, before any GPU work
     return ext
 
@@ -553,8 +552,6 @@ def write_noise_vdb(path: str, data: np.ndarray, params, means, voxel: float | N
     the first voxel's centre at half a voxel from the origin, so the tile spans [0, size x voxel]
     on every axis. The values are the stored ones as floats (0..1); zeros are left inactive (the
     background, 0)."""
-    from vkclouds.vdb import Grid, write_vdb
-
     n = params.size
     v = 1.0 / n if voxel is None else float(voxel)
     values = to_float(data)

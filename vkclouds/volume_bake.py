@@ -18,6 +18,10 @@ import numpy as np
 
 from vkclouds import hostmem
 from vkclouds.errors import ConfigError, OutputError
+from vkclouds.renderer.bake import SeaBakePass
+from vkclouds.renderer.scene import Scene
+from vkclouds.scene.camera import Camera
+from vkclouds.vdb import Grid, openvdb_python, write_vdb
 from vkclouds.writers import check_writable, write_npy
 
 MAX_SIDE = 2**31 - 1  # voxels along an axis: OpenVDB's coordinates are int32
@@ -88,8 +92,6 @@ def check_output(path: str) -> str:
         raise OutputError(f"cannot write a baked volume to {path}: {got}; use .vdb (OpenVDB) or .npy")
     check_writable(path)
     if ext == ".vdb":
-        from vkclouds.vdb import openvdb_python
-
         openvdb_python()
     return ext
 
@@ -97,10 +99,6 @@ def check_output(path: str) -> str:
 def surface_heights(cfg, region: Region, *, ctx, use_cache: bool = True) -> np.ndarray:
     """[nz, nx] float32: the cloud surface's world y above each voxel column's centre, at
     ``cfg``'s render.time."""
-    from vkclouds.renderer.bake import SeaBakePass
-    from vkclouds.renderer.scene import Scene
-    from vkclouds.scene.camera import Camera
-
     small = replace(cfg, render=replace(cfg.render, width=16, height=16, msaa=1), objects=())
     nx, _, nz = region.shape
     scene = Scene.open(ctx, small, use_cache=use_cache)
@@ -142,8 +140,6 @@ def write_baked_volume(path: str, density: np.ndarray, region: Region, cfg, up: 
     if ext == ".npy":
         write_npy(path, np.ascontiguousarray(density.transpose(2, 1, 0)))
         return "float32 [z, y, x] density, y up"
-    from vkclouds.vdb import Grid, write_vdb
-
     v = region.voxel
     if up == "z":
         data, first = z_up(density, region)

@@ -17,7 +17,7 @@ from support.meshes import played_frames
 pytestmark = pytest.mark.skipif(shutil.which("blender") is None, reason="Blender is not installed (apt install blender)")
 
 # Debian 12's Blender 3.4 glTF importer still names numpy.bool, which its numpy 1.24 no longer has
-SCRIPT = r'''
+SCRIPT = r"""
 import json, sys
 import numpy
 if not hasattr(numpy, "bool"):
@@ -55,7 +55,7 @@ if "vdb" in args:
     out["bbox"] = [list(c) for c in vol.bound_box]
 with open(args["out"], "w") as f:
     json.dump(out, f)
-'''
+"""
 
 
 def blender(tmp_path, **args) -> dict:

@@ -31,6 +31,8 @@ RANKS = {
     "vkclouds.progress": 1,
     "vkclouds.hostmem": 1,
     "vkclouds.writers": 1,
+    "vkclouds.vdb": 1,
+    "vkclouds._openvdb_helper": 0,  # (run as a script by another Python: it imports nothing of vkclouds)
     "vkclouds.spirv_reflect": 1,
     "vkclouds.noise_params": 2,
     "vkclouds.config": 2,
@@ -47,6 +49,7 @@ RANKS = {
     "vkclouds.jobs": 6,
     "vkclouds.bench": 6,
     "vkclouds.bake": 6,
+    "vkclouds.volume_bake": 6,
     "vkclouds.shadercheck": 6,
     "vkclouds.viewer": 7,
     "vkclouds.inspector": 7,
@@ -71,7 +74,7 @@ FORBIDDEN = (
 
 
 # third-party modules a function may import on first use: optional extras and heavy codecs
-LAZY = {"glfw", "imageio", "imageio_ffmpeg", "sarif_om", "jschema_to_python", "OpenEXR", "Imath", "trimesh"}
+LAZY = {"glfw", "imageio", "imageio_ffmpeg", "sarif_om", "jschema_to_python", "OpenEXR", "Imath", "trimesh", "pyopenvdb"}
 
 
 def _name(path: Path, package: Path = PACKAGE) -> str:
