@@ -9,7 +9,7 @@ cd "$(dirname "$0")/.."
 
 APT_PACKAGES=(python3 python3-venv mesa-vulkan-drivers libvulkan1 vulkan-validationlayers glslang-tools spirv-tools vulkan-tools xvfb xdotool)
 # what the tests need beyond: OpenVDB for the .vdb exports, and the real clients they open the exports in
-TEST_APT_PACKAGES=(python3-openvdb blender)
+TEST_APT_PACKAGES=(python3-openvdb blender chromium)
 
 setup() {
     local missing=() p
@@ -46,7 +46,12 @@ setup() {
 
 task="${1:-demo}"
 shift || true
-if [ "$task" = test ]; then setup "${TEST_APT_PACKAGES[@]}"; else setup; fi
+if [ "$task" = test ]; then
+    command -v npm >/dev/null || TEST_APT_PACKAGES+=(npm)  # three.js for the browser tests comes from the npm registry
+    setup "${TEST_APT_PACKAGES[@]}"
+else
+    setup
+fi
 case "$task" in
     setup) ;;
     demo)

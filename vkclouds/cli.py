@@ -28,6 +28,7 @@ from vkclouds.errors import ConfigError, UsageError, VkcloudsError
 from vkclouds.extras import need
 from vkclouds.noise_params import NoiseParams
 from vkclouds.presets import BUILTIN, describe, load_preset, preset_sets, preset_text
+from vkclouds.preview import preview
 from vkclouds.progress import set_quiet
 from vkclouds.scene.skybox import CONVENTIONS
 from vkclouds.schema import fmt_num
@@ -118,7 +119,7 @@ def cmd_noise(args) -> int:
         use_cache=not args.no_cache,
         voxel=args.voxel,
     )
-    for line in request.validate().run(lambda fmt: _context(args, fmt)):
+    for line in request.validate().run(lambda fmt: _context(args, fmt), note=_stderr):
         print(line)
     return 0
 
@@ -357,6 +358,11 @@ def cmd_bake_volume(args) -> int:
         use_cache=not getattr(args, "no_cache", False),
     )
     print(request.run(lambda: _context(args)))
+    return 0
+
+
+def cmd_preview(args) -> int:
+    preview(args.files, three=args.three, port=args.port, browser=not args.no_browser, say=lambda line: print(line, flush=True))
     return 0
 
 
@@ -751,6 +757,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--preset", metavar="NAME|FILE", help="the noise, layers, formations and fog to bake with (default: the default preset)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="any render parameter, e.g. fog.band=5 (repeatable)")
     p.set_defaults(func=cmd_bake_volume, no_cache=False)
+
+    p = sub.add_parser(
+        "preview",
+        parents=[common],
+        help="show exports in three.js: a page served here, opened in the browser",
+        description="Serve a page that shows cube maps (a .ktx2, or six images as sky_{face}.png), panoramas (.png, .jpg, "
+        ".webp, .hdr, .exr), baked glTF (.glb, animated) and noise volumes (.ktx2) in three.js, and open it in the browser. "
+        "A file three.js's loaders cannot take is named with the file to give three.js instead.",
+    )
+    p.add_argument("files", nargs="+", metavar="FILE", help="exports to show")
+    p.add_argument("--three", metavar="DIR", help="serve three.js from this copy of the npm package (offline) instead of the CDN")
+    p.add_argument("--port", type=number(0, 65535, integer=True), default=0, help="the port on 127.0.0.1 (default: any free one)")
+    p.add_argument("--no-browser", action="store_true", help="print the address only")
+    p.set_defaults(func=cmd_preview)
 
     p = sub.add_parser(
         "view",

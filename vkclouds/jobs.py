@@ -26,6 +26,7 @@ from vkclouds.display import resolve_view
 from vkclouds.errors import ConfigError, OutputError, VkcloudsError
 from vkclouds.exports import check_compress, check_target, encode_dds_cube, encode_ktx2_cube, parse_compress, sidecar_path, write_volume
 from vkclouds.extras import need
+from vkclouds.preview import KTX2_COMPRESSED_VOLUME, KTX2_UNCOMPRESSED_CUBE
 from vkclouds.gpu import Context, list_devices
 from vkclouds.gpu.commands import guard_submissions
 from vkclouds.gpu.selection import ANY, RENDER, choose, noise_requirements
@@ -557,6 +558,8 @@ class CaptureRequest:
             return self._panorama_animation(context, note, t0)
         if kind == "cube animation":
             return self._cube_animation(context, t0)
+        if note is not None and self.cubemap and self.output.lower().endswith(".ktx2") and "bc7" not in parse_compress(self.compress):
+            note(f"vkclouds: note: {KTX2_UNCOMPRESSED_CUBE}")
         if kind in ("cube", "panorama"):
             return self._skybox(context, t0)
         if kind == "animation":
@@ -711,10 +714,12 @@ class NoiseRequest:
                 raise ConfigError(f"--preview {self.preview} is the volume's own file ({self.output} or its sidecar): give the preview another name")
         return self
 
-    def run(self, context) -> list[str]:
+    def run(self, context, note=None) -> list[str]:
         """``context``: makes the Vulkan context (a context manager) for a volume of the format
-        it is given: ``context(params.stored)``."""
+        it is given: ``context(params.stored)``; ``note`` takes a line for the user (stderr)."""
         self.validate()
+        if note is not None and self.output.lower().endswith(".ktx2") and set(parse_compress(self.compress)) & {"bc4", "bc7"}:
+            note(f"vkclouds: note: {KTX2_COMPRESSED_VOLUME}")
         params = self.params
         t0 = time.perf_counter()
         with context(params.stored) as ctx:

@@ -50,6 +50,8 @@ RANKS = {
     "vkclouds.bench": 6,
     "vkclouds.bake": 6,
     "vkclouds.volume_bake": 6,
+    "vkclouds.preview": 5,  # (jobs names its notes)
+    "vkclouds.web": 0,
     "vkclouds.shadercheck": 6,
     "vkclouds.viewer": 7,
     "vkclouds.inspector": 7,

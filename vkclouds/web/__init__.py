@@ -1,0 +1,1 @@
+"""The page `vkclouds preview` serves (preview.html, preview.js): the exports in three.js."""
