@@ -26,11 +26,11 @@ from vkclouds.display import resolve_view
 from vkclouds.errors import ConfigError, OutputError, VkcloudsError
 from vkclouds.exports import check_compress, check_target, encode_dds_cube, encode_ktx2_cube, parse_compress, sidecar_path, write_volume
 from vkclouds.extras import need
-from vkclouds.preview import KTX2_COMPRESSED_VOLUME, KTX2_UNCOMPRESSED_CUBE
 from vkclouds.gpu import Context, list_devices
 from vkclouds.gpu.commands import guard_submissions
 from vkclouds.gpu.selection import ANY, RENDER, choose, noise_requirements
 from vkclouds.noise_params import NoiseParams, to_float
+from vkclouds.preview import KTX2_COMPRESSED_VOLUME, KTX2_UNCOMPRESSED_CUBE
 from vkclouds.progress import progress
 from vkclouds.scene.skybox import engine_faces
 from vkclouds.worley.volume import generate
