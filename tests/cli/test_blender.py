@@ -22,7 +22,9 @@ import json, sys
 import numpy
 if not hasattr(numpy, "bool"):
     numpy.bool = bool
+import math
 import bpy
+from mathutils import Vector
 
 args = json.loads(sys.argv[sys.argv.index("--") + 1])
 bpy.ops.wm.read_factory_settings(use_empty=True)
@@ -53,6 +55,33 @@ if "vdb" in args:
     vol.data.grids.load()
     out["grids"] = [g.name for g in vol.data.grids]
     out["bbox"] = [list(c) for c in vol.bound_box]
+if "pano" in args:  # the panorama as the world's environment, rendered from Blender's own camera
+    scene.render.engine = "CYCLES"
+    scene.cycles.device = "CPU"
+    scene.cycles.samples = 16
+    scene.cycles.use_denoising = False
+    scene.cycles.filter_width = 0.01
+    scene.render.resolution_x, scene.render.resolution_y = args["size"]
+    scene.render.resolution_percentage = 100
+    scene.view_settings.view_transform = "Standard"  # sRGB, as vkclouds' 8-bit stills
+    scene.view_settings.look = "None"
+    scene.render.image_settings.file_format = "PNG"
+    scene.render.image_settings.color_mode = "RGB"
+    world = bpy.data.worlds.new("clouds")
+    scene.world = world
+    world.use_nodes = True
+    env = world.node_tree.nodes.new("ShaderNodeTexEnvironment")
+    env.image = bpy.data.images.load(args["pano"])
+    world.node_tree.links.new(env.outputs["Color"], world.node_tree.nodes["Background"].inputs["Color"])
+    cam = bpy.data.objects.new("camera", bpy.data.cameras.new("camera"))
+    scene.collection.objects.link(cam)
+    scene.camera = cam
+    d = args["dir"]  # vkclouds' world; Blender's is (x, -z, y)
+    cam.rotation_euler = Vector((d[0], -d[2], d[1])).to_track_quat("-Z", "Y").to_euler()
+    cam.data.sensor_fit = "VERTICAL"
+    cam.data.angle_y = math.radians(args["fov"])
+    scene.render.filepath = args["render"]
+    bpy.ops.render.render(write_still=True)
 with open(args["out"], "w") as f:
     json.dump(out, f)
 """
@@ -93,7 +122,7 @@ def test_blender_imports_the_shape_keys_and_loops_every_frame(tmp_path):
         assert err < 1e-4 < other, (f, k, err, other)
 
 
-def test_blender_loads_a_baked_fog_volume_where_the_region_is(tmp_path):
+def test_blender_loads_the_vdb_files_where_they_are(tmp_path):
     from vkclouds.vdb import openvdb_python
 
     try:
@@ -111,3 +140,54 @@ def test_blender_loads_a_baked_fog_volume_where_the_region_is(tmp_path):
     assert np.all(lo >= region_lo - 4.0) and np.all(lo <= region_lo + 4.0), lo
     assert np.all(hi[:2] <= region_hi[:2] + 4.0) and np.all(hi[:2] >= region_hi[:2] - 4.0), hi
     assert region_lo[2] < hi[2] <= region_hi[2] + 4.0  # the cloud's top, under the box's
+    # and the noise volume, a grid a channel
+    noise = tmp_path / "worley.vdb"
+    proc = cli("noise", "-o", noise, "--size", "32", "--cells", "2,4", "--supersample", "1", "--voxel", "0.25")
+    assert proc.returncode == 0, proc.stderr
+    got = blender(tmp_path, vdb=str(noise), fps=24)
+    assert got["grids"] == ["density", "octave_1"]
+    assert np.allclose(np.min(got["bbox"], 0), 0.125, atol=1e-4) and np.allclose(np.max(got["bbox"], 0), 7.875, atol=1e-4)
+
+
+@pytest.mark.parametrize("ext", [".exr", ".hdr"])
+def test_a_panorama_as_blenders_world_is_the_view_vkclouds_renders(tmp_path, ext):
+    """An HDR panorama (--convention three: Blender's Environment Texture centres its +X, our
+    +x, as three.js does) as the world's environment, rendered by Cycles from Blender's own camera,
+    is the vkclouds still of that view: the sun, the clouds and the pillar where vkclouds draws
+    them. The default convention (centre -z) is a quarter turn off: the control."""
+    from PIL import Image
+
+    from vkclouds.scene.camera import direction
+
+    yaw, pitch, fov, size = -40.0, 5.0, 60.0, (160, 90)
+    eye = ["--camera", "0,40,0"]
+    proc = cli(
+        "capture",
+        "-o",
+        tmp_path / "still.png",
+        "--width",
+        size[0],
+        "--height",
+        size[1],
+        "--msaa",
+        "4",
+        *eye,
+        "--yaw",
+        yaw,
+        "--pitch",
+        pitch,
+        "--fov",
+        fov,
+    )
+    assert proc.returncode == 0, proc.stderr
+    still = np.asarray(Image.open(tmp_path / "still.png").convert("RGB")).astype(int)
+    got = {}
+    for convention in ("three", "vulkan"):
+        pano = tmp_path / f"pano_{convention}{ext}"
+        proc = cli("capture", "--panorama", "--convention", convention, "-o", pano, "--width", "1024", "--msaa", "1", *eye)
+        assert proc.returncode == 0, proc.stderr
+        render = tmp_path / f"blender_{convention}.png"
+        blender(tmp_path, pano=str(pano), dir=[float(v) for v in direction(yaw, pitch)], fov=fov, size=list(size), render=str(render), fps=24)
+        got[convention] = np.abs(np.asarray(Image.open(render).convert("RGB")).astype(int) - still)
+    assert got["three"].mean() < 4.0 and np.percentile(got["three"], 95) < 16, (got["three"].mean(), np.percentile(got["three"], 95))
+    assert got["vulkan"].mean() > 3 * got["three"].mean() + 4, got["vulkan"].mean()

@@ -185,3 +185,34 @@ def test_preview_refuses_what_it_cannot_show(tmp_path, name, make, words):
         if name == "w.ktx2":
             assert "vkclouds: note: three.js's KTX2Loader refuses compressed 3D textures" in proc.stderr
     assert_one_line_error(cli("preview", "--no-browser", path), 2, words)
+
+
+def test_preview_serves_the_page_and_the_files_until_interrupted(tmp_path):
+    """`vkclouds preview` as a user runs it: the address on stdout, the page naming each file
+    with its note, the files' bytes, three.js from the CDN at the version it names; Ctrl-C ends it."""
+    import signal
+    import sys
+    import time
+    import urllib.request
+
+    cube = tmp_path / "sky.ktx2"
+    proc = cli("capture", "--cubemap", "-o", cube, "--width", "16", "--msaa", "1")
+    assert proc.returncode == 0, proc.stderr
+    server = subprocess.Popen(
+        [sys.executable, "-m", "vkclouds", "preview", "--no-browser", str(cube)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+    try:
+        line = server.stdout.readline()
+        m = re.search(r"at (http://127\.0\.0\.1:\d+/)", line)
+        assert m, line + server.stderr.read()
+        page = urllib.request.urlopen(m.group(1), timeout=30).read().decode()
+        assert f"https://cdn.jsdelivr.net/npm/three@{preview.THREE_VERSION}/build/three.module.js" in page
+        files = json.loads(re.search(r"window.VKCLOUDS_FILES = (.*?);</script>", page).group(1))
+        assert [(f["name"], f["kind"]) for f in files] == [("sky.ktx2", "ktx2-cube")] and "first face" in files[0]["notes"][0]
+        assert urllib.request.urlopen(m.group(1).rstrip("/") + files[0]["url"], timeout=30).read() == cube.read_bytes()
+        assert "first face" in server.stdout.readline()  # the note, on the terminal too
+        time.sleep(0.2)
+        server.send_signal(signal.SIGINT)
+        assert server.wait(timeout=30) in (0, 130)
+    finally:
+        server.kill()
