@@ -65,7 +65,8 @@ sun.rotation_euler = towards_sun.to_track_quat("Z", "Y").to_euler()  # a sun lam
 scene.collection.objects.link(sun)
 
 camera = bpy.data.objects.new("camera", bpy.data.cameras.new("camera"))
-eye, target = blender_axes(-140.0, 60.0, -90.0), blender_axes(30.0, -25.0, 40.0)  # the sun behind, to the left (vkclouds capture --camera -140,60,-90 --look-at 30,-25,40 --fov 50: the same view)
+# the sun behind, to the left: vkclouds capture --camera -140,60,-90 --look-at 30,-25,40 --fov 50 is the same view
+eye, target = blender_axes(-140.0, 60.0, -90.0), blender_axes(30.0, -25.0, 40.0)
 camera.location = eye
 camera.rotation_euler = (target - eye).to_track_quat("-Z", "Y").to_euler()
 camera.data.sensor_fit = "VERTICAL"
