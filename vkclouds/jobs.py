@@ -557,16 +557,23 @@ class CaptureRequest:
         if kind == "panorama animation":
             return self._panorama_animation(context, note, t0)
         if kind == "cube animation":
-            return self._cube_animation(context, t0)
-        if note is not None and self.cubemap and self.output.lower().endswith(".ktx2") and "bc7" not in parse_compress(self.compress):
-            note(f"vkclouds: note: {KTX2_UNCOMPRESSED_CUBE}")
+            line = self._cube_animation(context, t0)
+            self._three_note(note)
+            return line
         if kind in ("cube", "panorama"):
-            return self._skybox(context, t0)
+            line = self._skybox(context, t0)
+            self._three_note(note)
+            return line
         if kind == "animation":
             return self._animation(context, note, t0)
         if self.shard is not None:
             raise ConfigError("--shard splits an animation: give --frames N or --duration SECONDS and an image sequence pattern")
         return self._still(context, t0)
+
+    def _three_note(self, note) -> None:
+        """Once a KTX2 cube map is written: what three.js's KTX2Loader makes of an uncompressed one."""
+        if note is not None and self.cubemap and self.output.lower().endswith(".ktx2") and "bc7" not in self.compression:
+            note(f"vkclouds: note: {KTX2_UNCOMPRESSED_CUBE}")
 
     def _shard_of(self, writer, frames: int, size: tuple[int, int], note):
         """(shard, frames to render, frames skipped as complete) of an animation into ``writer``:
@@ -718,8 +725,6 @@ class NoiseRequest:
         """``context``: makes the Vulkan context (a context manager) for a volume of the format
         it is given: ``context(params.stored)``; ``note`` takes a line for the user (stderr)."""
         self.validate()
-        if note is not None and self.output.lower().endswith(".ktx2") and set(parse_compress(self.compress)) & {"bc4", "bc7"}:
-            note(f"vkclouds: note: {KTX2_COMPRESSED_VOLUME}")
         params = self.params
         t0 = time.perf_counter()
         with context(params.stored) as ctx:
@@ -741,6 +746,8 @@ class NoiseRequest:
         ]
         if self.preview:
             lines.append(f"{self.preview}: preview of {4} z-slices per channel and a 2x2 tiling check")
+        if note is not None and self.output.lower().endswith(".ktx2") and set(parse_compress(self.compress)) & {"bc4", "bc7"}:
+            note(f"vkclouds: note: {KTX2_COMPRESSED_VOLUME}")
         return lines
 
 

@@ -28,6 +28,8 @@ from importlib import resources
 from pathlib import Path
 from urllib.parse import quote, unquote, urlsplit
 
+from PIL import Image, UnidentifiedImageError
+
 from vkclouds.errors import ConfigError
 from vkclouds.scene.camera import CUBE_FACES
 
@@ -86,8 +88,6 @@ def _picture_size(path: Path) -> tuple[int, int]:
         except Exception as exc:  # noqa: BLE001 - OpenEXR's own errors: one line
             raise ConfigError(f"cannot preview {path}: not an OpenEXR picture ({exc})") from None
         return int(x1 - x0 + 1), int(y1 - y0 + 1)
-    from PIL import Image, UnidentifiedImageError
-
     try:
         with Image.open(path) as im:
             return im.size

@@ -10,7 +10,7 @@ import struct
 import numpy as np
 import pytest
 from support import assert_one_line_error, cli
-from support.exports import ktx2_header, stored_volume
+from support.exports import ktx2_header, stored_volume, vdb_grid_array
 
 from vkclouds.exports import FORMAT_CODES, mip_chain, texels
 from vkclouds.noise_params import FORMATS, NoiseParams, to_stored
@@ -334,9 +334,7 @@ def test_noise_vdb_grids_hold_the_npy_values(tmp_path, cells):
     for c, g in enumerate(got["grids"]):
         assert g["type"] == "float" and g["voxel"] == [0.5] * 3 and g["origin"] == pytest.approx([0.25] * 3)
         assert g["meta"]["cells"] == int(cells.split(",")[c])
-        full = np.zeros((16, 16, 16), np.float32)
-        lo = g["bbox_min"]
-        full[tuple(slice(lo[a], lo[a] + g["data"].shape[a]) for a in range(3))] = g["data"]
+        full = vdb_grid_array(g, (16, 16, 16))
         assert np.array_equal(full, npy[..., c].transpose(2, 1, 0))  # [z, y, x] -> OpenVDB's (i, j, k) = (x, y, z)
     assert "tiles every 8 m" in proc.stdout
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from support import assert_one_line_error, cli
+from support.exports import vdb_grid_array
 
 from vkclouds import volume_bake
 from vkclouds.config import Config, apply_overrides
@@ -121,9 +122,7 @@ def test_bake_volume_writes_the_grid_openvdb_reads_back(tmp_path):
         assert g["name"] == "density" and g["class"] == "fog volume" and g["voxel"] == [0.5] * 3
         assert got["meta"]["up"] == up and g["meta"]["fog_band"] == 5.0
         # every voxel's value at its world position: OpenVDB's index -> world, against the .npy
-        full = np.zeros((88, 92, 80) if up == "y" else (88, 80, 92), np.float32)
-        lo = g["bbox_min"]
-        full[tuple(slice(lo[a], lo[a] + g["data"].shape[a]) for a in range(3))] = g["data"]
+        full = vdb_grid_array(g, (88, 92, 80) if up == "y" else (88, 80, 92))
         if up == "y":
             assert g["origin"] == pytest.approx([-19.75, -39.75, -9.75])
             assert np.array_equal(full, npy.transpose(2, 1, 0))

@@ -24,3 +24,12 @@ def ktx2_header(raw: bytes) -> dict:
     h["dfdOffset"], h["dfdLength"], h["kvdOffset"], h["kvdLength"], h["sgdOffset"], h["sgdLength"] = struct.unpack_from("<4I2Q", raw, 48)
     h["levels"] = [struct.unpack_from("<3Q", raw, 80 + 24 * i) for i in range(h["levelCount"])]
     return h
+
+
+def vdb_grid_array(grid: dict, shape) -> np.ndarray:
+    """A grid read_vdb() gave (its active bounding box from bbox_min) as the dense array of
+    ``shape`` from index (0, 0, 0), the inactive voxels at the background 0."""
+    full = np.zeros(shape, np.float32)
+    lo = grid["bbox_min"]
+    full[tuple(slice(lo[a], lo[a] + grid["data"].shape[a]) for a in range(3))] = grid["data"]
+    return full
