@@ -103,3 +103,20 @@ def test_numpy_numbers_are_numbers(ctx):
             overrides={"clouds.displacement": np.float32(8)},
         )
     assert img.shape == (9, 16, 4)
+
+
+def test_ctrl_c_while_a_command_buffer_is_made_is_a_keyboard_interrupt(ctx, monkeypatch):
+    """Ctrl-C (or SIGTERM, which the CLI raises as an exception) between allocating a command
+    buffer and making its fence: the half-made buffer is freed and the interrupt goes on, not an
+    AttributeError of its close() (CI saw `vkclouds: internal error: ... no attribute
+    'submitted'` for a Ctrl-C during a video, exit 1 instead of 130)."""
+    from vkclouds.gpu import commands, live_objects
+
+    def interrupted(*a, **k):
+        raise KeyboardInterrupt
+
+    before = live_objects()
+    monkeypatch.setattr(commands, "Fence", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        commands.CommandBuffer(ctx, "a buffer being interrupted")
+    assert live_objects() == before  # the command buffer was freed

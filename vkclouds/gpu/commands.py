@@ -66,6 +66,13 @@ class CommandBuffer(GpuObject):
         super().__init__(ctx, label)
         info = vk.VkCommandBufferAllocateInfo(commandPool=ctx.command_pool, level=vk.VK_COMMAND_BUFFER_LEVEL_PRIMARY, commandBufferCount=1)
         dev, pool = ctx.device, ctx.command_pool
+        # (set before anything that can fail or be interrupted: close() reads them)
+        self._keepalive: list = []  # cffi objects (push-constant data...) that must outlive recording
+        self.submitted = False  # set by every submit, cleared after the fence wait
+        self._plain = None  # (command buffer array, VkSubmitInfo[1]) of a submission without semaphores
+        # what the recorded commands depend on, set by a caller that resubmits them unchanged
+        # while it holds (vkclouds/renderer/clouds.py's record_key); every begin() clears it
+        self.recorded = None
         try:
             self.handle = self.own(
                 "VkCommandBuffer",
@@ -76,12 +83,6 @@ class CommandBuffer(GpuObject):
         except BaseException:
             self.close()
             raise
-        self._keepalive: list = []  # cffi objects (push-constant data...) that must outlive recording
-        self.submitted = False  # set by every submit, cleared after the fence wait
-        self._plain = None  # (command buffer array, VkSubmitInfo[1]) of a submission without semaphores
-        # what the recorded commands depend on, set by a caller that resubmits them unchanged
-        # while it holds (vkclouds/renderer/clouds.py's record_key); every begin() clears it
-        self.recorded = None
 
     def keep_alive(self, obj):
         """Keep ``obj`` alive until the next ``begin()`` (cffi memory used by recorded commands)."""
