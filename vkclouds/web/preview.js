@@ -9,6 +9,7 @@ import { GLTFLoader } from 'three/addons/loaders/GLTFLoader.js';
 import { KTX2Loader } from 'three/addons/loaders/KTX2Loader.js';
 import { HDRLoader } from 'three/addons/loaders/HDRLoader.js';
 import { EXRLoader } from 'three/addons/loaders/EXRLoader.js';
+import { OrbitControls } from 'three/addons/controls/OrbitControls.js';
 
 const FILES = window.VKCLOUDS_FILES;
 const params = new URLSearchParams(location.search);
@@ -24,6 +25,8 @@ const scene = new THREE.Scene();
 const clock = new THREE.Clock();
 let current = null;   // {file, mixer, root, volume}
 const cache = new Map();
+const orbit = new OrbitControls(camera, renderer.domElement);  // a model's view: drag to turn round it
+orbit.enabled = false;
 
 function resize() {
   const [w, h] = size || [view.clientWidth, view.clientHeight];
@@ -113,6 +116,7 @@ async function show(index) {
   scene.clear();
   scene.background = null;
   current = { file, item, mixer: null };
+  orbit.enabled = !!item.gltf && !capture;
   if (item.sky) {
     scene.background = item.sky;
     camera.position.set(0, 0, 0);
@@ -129,6 +133,8 @@ async function show(index) {
     const r = box.getSize(new THREE.Vector3()).length() / 2;
     camera.position.set(c.x + 0.9 * r, c.y + 0.7 * r, c.z + 1.6 * r);
     camera.lookAt(c);
+    orbit.target.copy(c);
+    orbit.update();
     if (item.gltf.animations.length) {
       current.mixer = new THREE.AnimationMixer(root);
       const action = current.mixer.clipAction(item.gltf.animations[0]);
