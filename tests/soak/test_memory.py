@@ -8,6 +8,7 @@ import gc
 from dataclasses import replace
 
 import numpy as np
+import pytest
 from support.memory import rss_mb
 
 from vkclouds.config import Layer
@@ -21,21 +22,26 @@ def small_cfg(**render):
     return replace(cfg, clouds=replace(cfg.clouds, edge_px=3.0), render=replace(cfg.render, width=96, height=54, msaa=1, **render)).validate()
 
 
-def test_soak_2000_frames_rss_flat(ctx):
+@pytest.mark.parametrize("shading", ["forward", "deferred"])
+def test_soak_2000_frames_rss_flat(ctx, shading):
     """2,000 animated frames through the capture path (draws of every pipeline: tessellated, far,
-    rings, objects, sky, background), after a warm-up of 1,000: RSS grows by less than 1 MB
-    (0.5 KB a frame). The leaks this guards against were 250 to 370 KB a frame. (The allocator and
+    rings, objects, sky, background; on the deferred path the geometry pass, the surface buffer
+    and the light pass too), after a warm-up of 1,000: RSS grows by less than 1 MB (0.5 KB a
+    frame). The leaks this guards against were 250 to 370 KB a frame. (The allocator and
     llvmpipe's bins reach a high-water mark of about 1.5 MB at this size within the first 2,000
-    frames or so and stay there: measured flat from 2,000 to 6,000 frames, validation on.)"""
+    frames or so and stay there: measured flat from 2,000 to 6,000 frames, validation on; both
+    paths +0.00 MB over these 2,000.)"""
     from vkclouds.renderer.scene import Scene
 
-    cfg = small_cfg()
+    cfg = small_cfg(shading=shading)
     scene = Scene.open(ctx, cfg)
     try:
         frame_cfg = [replace(cfg, render=replace(cfg.render, time=i / 30)) for i in range(60)]
         for i in range(1000):
             scene.render(frame_cfg[i % 60])
         assert scene.last_frame.near and scene.last_frame.far and scene.last_frame.rings  # every displaced path
+        if shading == "deferred":
+            assert scene.renderer.surface is not None  # (the frames did take the deferred path)
         gc.collect()
         before = rss_mb()
         samples = []
