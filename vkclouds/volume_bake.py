@@ -25,7 +25,7 @@ from vkclouds.vdb import Grid, openvdb_python, write_vdb
 from vkclouds.writers import check_writable, write_npy
 
 MAX_SIDE = 2**31 - 1  # voxels along an axis: OpenVDB's coordinates are int32
-PER_VOXEL = 16  # bytes a voxel at the peak: the density, its smoothstep's temporaries, the .npy handed to OpenVDB (measured 13)
+PER_VOXEL = 18  # bytes a voxel at the peak, measured: 12 here (the density and its temporaries), then 4 held while OpenVDB's process takes 10
 CONTAINERS = (".vdb", ".npy")
 
 
