@@ -216,3 +216,10 @@ def test_preview_serves_the_page_and_the_files_until_interrupted(tmp_path):
         assert server.wait(timeout=30) in (0, 130)
     finally:
         server.kill()
+
+
+def test_preview_three_must_be_the_npm_package(tmp_path):
+    pano = tmp_path / "p.png"
+    Image.new("RGB", (64, 32)).save(pano)
+    proc = cli("preview", "--no-browser", "--three", tmp_path, pano)
+    assert_one_line_error(proc, 2, ["--three", "no build/three.module.js there"])
