@@ -158,3 +158,19 @@ def test_an_unwritable_vdb_is_one_line(tmp_path):
     assert_one_line_error(proc, 2, ["r.vdb"])
     proc = cli("bake-volume", "-o", tmp_path / "r.tif", "--region", "0,0,0,4,4,4", "--voxel", "1")
     assert_one_line_error(proc, 2, ["not a container bake-volume writes", ".vdb"])
+
+
+def test_a_bake_of_many_dispatches_is_one_surface(ctx):
+    """More points than one dispatch takes (vkclouds/renderer/bake.py's CHUNK): each run of rows
+    starts where the one before ended, so the whole bake equals a bake of its last rows alone."""
+    from vkclouds.renderer.bake import CHUNK
+
+    c = cfg("render.time=2")
+    columns = 1200
+    rows = CHUNK // columns + 40  # two dispatches
+    whole = volume_bake.check_region((0.0, -1.0, 0.0), (columns * 0.5, 1.0, rows * 0.5), 0.5)
+    heights = volume_bake.surface_heights(c, whole, ctx=ctx)
+    assert heights.shape == (rows, columns)
+    tail = volume_bake.check_region((0.0, -1.0, (rows - 100) * 0.5), (columns * 0.5, 1.0, rows * 0.5), 0.5)
+    alone = volume_bake.surface_heights(c, tail, ctx=ctx)
+    assert np.abs(heights[-100:] - alone).max() < 1e-4 and np.ptp(alone) > 1.0
