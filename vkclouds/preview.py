@@ -62,11 +62,12 @@ class Item:
 
 
 def _ktx2(path: Path) -> dict:
-    head = path.read_bytes()[:48] if path.stat().st_size >= 48 else b""
+    with open(path, "rb") as f:
+        head = f.read(48)  # (the header alone: a volume or cube map may be hundreds of MB)
     if len(head) < 48 or head[:12] != KTX2_MAGIC:
         raise ConfigError(f"cannot preview {path}: not a KTX 2.0 file")
-    vk_format, _type, w, h, d, layers, faces, levels, scheme = struct.unpack_from("<9I", head, 12)
-    return {"vkFormat": vk_format, "depth": d, "faces": faces, "scheme": scheme}
+    vk_format, _type, _w, _h, depth, _layers, faces, _levels, scheme = struct.unpack_from("<9I", head, 12)
+    return {"vkFormat": vk_format, "depth": depth, "faces": faces, "scheme": scheme}
 
 
 def _picture_size(path: Path) -> tuple[int, int]:
